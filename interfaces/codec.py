@@ -1,0 +1,139 @@
+"""Encoding and validating decoding of messages.
+
+``decode`` never lets a library exception escape: every failure is a ``DecodeError`` that says
+what was expected, what came, and where in the message.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TypeVar
+
+import msgspec
+
+from interfaces.messages import (
+    ALL_MESSAGES,
+    HeadPose,
+    Image,
+    JointCommand,
+    JointState,
+    MarkerFrame,
+    Message,
+    Pose,
+    StereoImages,
+)
+
+M = TypeVar("M", bound=Message)
+
+MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
+_CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3}
+
+_encoder = msgspec.msgpack.Encoder()
+_decoders: dict[type, msgspec.msgpack.Decoder] = {t: msgspec.msgpack.Decoder(t) for t in ALL_MESSAGES}
+SCHEMAS: dict[str, type[Message]] = {t.__struct_config__.tag: t for t in ALL_MESSAGES}
+
+
+class DecodeError(ValueError):
+    """A payload that is not a valid message of the expected type.
+
+    ``kind`` is one of: ``too_large``, ``not_msgpack``, ``unknown_schema``, ``wrong_schema``,
+    ``wrong_version``, ``invalid`` (types, shapes), ``not_finite``.
+    """
+
+    def __init__(self, kind: str, detail: str):
+        super().__init__(f"{kind}: {detail}")
+        self.kind = kind
+        self.detail = detail
+
+
+class _Peek(msgspec.Struct):
+    schema: str = ""
+
+
+_peek = msgspec.msgpack.Decoder(_Peek)
+
+
+def schema_of(msg_type: type[Message]) -> str:
+    return msg_type.__struct_config__.tag
+
+
+def encode(msg: Message) -> bytes:
+    return _encoder.encode(msg)
+
+
+def decode(data: bytes | bytearray | memoryview, expected: type[M]) -> M:
+    """Decode and validate ``data`` as a message of type ``expected``."""
+    if len(data) > MAX_PAYLOAD_BYTES:
+        raise DecodeError("too_large", f"{len(data)} bytes > {MAX_PAYLOAD_BYTES}")
+    try:
+        msg = _decoders[expected].decode(data)
+    except msgspec.ValidationError as e:
+        raise _classify(data, expected, str(e)) from None
+    except msgspec.DecodeError as e:
+        raise DecodeError("not_msgpack", str(e)) from None
+    validate(msg)
+    return msg
+
+
+def _classify(data, expected: type[Message], detail: str) -> DecodeError:
+    want = schema_of(expected)
+    try:
+        got = _peek.decode(data).schema
+    except (msgspec.ValidationError, msgspec.DecodeError):
+        return DecodeError("invalid", detail)
+    if got == want:
+        return DecodeError("invalid", detail)
+    name, _, _ = got.partition("@")
+    if name == want.partition("@")[0]:
+        return DecodeError("wrong_version", f"expected {want}, got {got!r}")
+    if got in SCHEMAS:
+        return DecodeError("wrong_schema", f"expected {want}, got {got!r}")
+    return DecodeError("unknown_schema", f"expected {want}, got {got!r}")
+
+
+def validate(msg: Message) -> None:
+    """Checks beyond the types: finite floats, consistent lengths, image sizes, unit quaternions."""
+    _check_finite(msg, "$")
+    if isinstance(msg, JointState | JointCommand):
+        if not (len(msg.names) == len(msg.position_rad) == len(msg.velocity_rad_s)):
+            raise DecodeError("invalid", "names, position_rad and velocity_rad_s differ in length")
+    elif isinstance(msg, MarkerFrame):
+        if msg.labels and len(msg.labels) != len(msg.positions_m):
+            raise DecodeError("invalid", "labels and positions_m differ in length")
+    elif isinstance(msg, StereoImages):
+        _check_image(msg.left, "$.left")
+        _check_image(msg.right, "$.right")
+    elif isinstance(msg, HeadPose):
+        if abs(math.hypot(*msg.gaze_dir) - 1.0) > 1e-3:
+            raise DecodeError("invalid", "$.gaze_dir is not a unit vector")
+
+
+def _check_image(img: Image, path: str) -> None:
+    ch = _CHANNELS.get(img.encoding)
+    if ch is None:
+        raise DecodeError("invalid", f"{path}.encoding {img.encoding!r} not in {sorted(_CHANNELS)}")
+    if img.width <= 0 or img.height <= 0:
+        raise DecodeError("invalid", f"{path} has size {img.width}x{img.height}")
+    if len(img.data) != img.width * img.height * ch:
+        raise DecodeError(
+            "invalid", f"{path}.data has {len(img.data)} bytes, {img.width}x{img.height}x{ch} expected"
+        )
+
+
+def _check_finite(value, path: str) -> None:
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise DecodeError("not_finite", f"{path} = {value}")
+    elif isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{path}[{i}]")
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{path}.{k}")
+    elif isinstance(value, msgspec.Struct):
+        for name in value.__struct_fields__:
+            _check_finite(getattr(value, name), f"{path}.{name}")
+        if isinstance(value, Pose):
+            n = math.sqrt(sum(q * q for q in value.quat_xyzw))
+            if abs(n - 1.0) > 1e-3:
+                raise DecodeError("invalid", f"{path}.quat_xyzw has norm {n:.4f}, not 1")

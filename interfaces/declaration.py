@@ -1,0 +1,107 @@
+"""The vocabulary of a component's contract, after GenoM3's ``.gen`` files.
+
+A ``Component`` lists its in and out ports (with message types and nominal rates), its services
+(``attribute``: get/set with validation; ``function``: immediate; ``activity``: long-running,
+interruptible) and its periodic tasks. The runtime binds a declaration to Zenoh; ``ps`` and the
+docs print it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from interfaces.messages import Message
+
+
+@dataclass(frozen=True)
+class OutPort:
+    name: str
+    type: type[Message]
+    rate_hz: float | None = None
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class InPort:
+    """An input, wired by default to ``default_source`` (``component/port``); re-wirable at run time."""
+
+    name: str
+    type: type[Message]
+    default_source: str
+    rate_hz: float | None = None
+    queue: int = 1
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Service:
+    name: str
+    kind: Literal["attribute", "function", "activity"]
+    args: dict[str, str] = field(default_factory=dict)
+    returns: str = "null"
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    period_s: float | None  # None: an aperiodic task woken by its inputs
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Component:
+    name: str
+    doc: str
+    inputs: tuple[InPort, ...] = ()
+    outputs: tuple[OutPort, ...] = ()
+    services: tuple[Service, ...] = ()
+    tasks: tuple[Task, ...] = ()
+
+    def input(self, name: str) -> InPort:
+        return _find(self.inputs, name, self.name, "in port")
+
+    def output(self, name: str) -> OutPort:
+        return _find(self.outputs, name, self.name, "out port")
+
+    def service(self, name: str) -> Service:
+        return _find(self.services, name, self.name, "service")
+
+    def task(self, name: str) -> Task:
+        return _find(self.tasks, name, self.name, "task")
+
+    def describe(self) -> str:
+        """The contract as text, like a ``.gen`` file."""
+        lines = [f"component {self.name}  # {self.doc}"]
+        for p in self.inputs:
+            rate = f" @{p.rate_hz:g}Hz" if p.rate_hz else ""
+            lines.append(f"  in   {p.name}: {p.type.__name__}{rate}  <- {p.default_source}")
+        for p in self.outputs:
+            rate = f" @{p.rate_hz:g}Hz" if p.rate_hz else ""
+            lines.append(f"  out  {p.name}: {p.type.__name__}{rate}")
+        for s in self.services:
+            args = ", ".join(f"{k}: {v}" for k, v in s.args.items())
+            lines.append(f"  {s.kind:<9} {s.name}({args}) -> {s.returns}")
+        for t in self.tasks:
+            per = f"{t.period_s * 1000:g} ms" if t.period_s else "on input"
+            lines.append(f"  task {t.name} every {per}")
+        return "\n".join(lines)
+
+
+def _find(items, name: str, component: str, what: str):
+    for item in items:
+        if item.name == name:
+            return item
+    raise KeyError(f"{component} has no {what} {name!r}")
+
+
+#: Services that the runtime gives every component.
+COMMON_SERVICES: tuple[Service, ...] = (
+    Service("describe", "function", returns="str", doc="the component's declaration as text"),
+    Service("connect_port", "function", {"port": "str", "source": "str"}, "str",
+            doc="re-wire an in port to another component/port, like GenoM's connect_port"),
+    Service("activity_status", "function", {"activity_id": "int"}, "dict"),
+    Service("interrupt", "function", {"activity_id": "int"}, "dict"),
+    Service("kill", "function", doc="stop the component cleanly"),
+)

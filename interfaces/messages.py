@@ -1,0 +1,260 @@
+"""Typed, versioned messages for every port of the system.
+
+Each message is a msgspec ``Struct`` encoded as MessagePack. The ``schema`` tag names the type and
+its version (``"HeadPose@1"``); decoding checks the tag, the field types and tuple lengths, array
+shapes and that every float is finite. Images travel as raw bytes.
+
+Conventions (docs/ARCHITECTURE.md): SI units, world frame Z up, body frames X forward / Y left /
+Z up, camera optical frames X right / Y down / Z forward, quaternions ``quat_xyzw``.
+``stamp_ns`` is the time of the data at its source (the sensor), propagated through the stages;
+``sent_ns`` is when this message was published. Both come from the system clock.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+class Message(msgspec.Struct, kw_only=True, tag_field="schema"):
+    """Common header: source timestamp, sequence number, publishing component."""
+
+    stamp_ns: int = 0
+    sent_ns: int = 0
+    seq: int = 0
+    source: str = ""
+
+
+def _tag(name: str, version: int) -> str:
+    return f"{name}@{version}"
+
+
+class Pose(msgspec.Struct, array_like=True):
+    """A rigid transform as translation (m) and rotation (quaternion, x y z w)."""
+
+    position_m: Vec3
+    quat_xyzw: Quat
+
+
+# --- sensors ---------------------------------------------------------------------------------------
+
+
+class MarkerFrame(Message, tag=_tag("MarkerFrame", 1)):
+    """One frame of a motion-capture server: marker positions in the world frame (m).
+
+    ``labels`` is empty for unlabelled markers, else one label per position.
+    """
+
+    frame_number: int
+    positions_m: list[Vec3]
+    labels: list[str] = []
+
+
+class HeadPose(Message, tag=_tag("HeadPose", 1)):
+    """A person's head pose in the world and the gaze ray (the head's X axis from the eyes)."""
+
+    person: str
+    T_world_head: Pose
+    gaze_origin_m: Vec3
+    gaze_dir: Vec3
+    rms_mm: float
+    markers_used: int
+    stale: bool = False
+    age_s: float = 0.0
+
+
+class CameraInfo(msgspec.Struct, kw_only=True):
+    """Pinhole calibration of one camera, as ROS ``sensor_msgs/CameraInfo``, plus its mounting."""
+
+    camera: str
+    width: int
+    height: int
+    K: tuple[float, float, float, float, float, float, float, float, float]
+    D: list[float] = []
+    distortion_model: str = "plumb_bob"
+    T_head_camera: Pose
+
+
+class Image(msgspec.Struct, kw_only=True):
+    """A raw image: ``mono8`` (1 byte per pixel) or ``rgb8`` (3), row-major, no padding."""
+
+    camera: str
+    width: int
+    height: int
+    encoding: str
+    data: bytes
+
+
+class StereoImages(Message, tag=_tag("StereoImages", 1)):
+    """A synchronised stereo pair, with each camera's calibration."""
+
+    left: Image
+    right: Image
+    left_info: CameraInfo
+    right_info: CameraInfo
+
+
+class JointState(Message, tag=_tag("JointState", 1)):
+    """The robot's neck joints as measured (rad, rad/s)."""
+
+    names: list[str]
+    position_rad: list[float]
+    velocity_rad_s: list[float]
+
+
+class JointCommand(Message, tag=_tag("JointCommand", 1)):
+    """Position set-points for the neck joints (rad) with feed-forward velocity (rad/s)."""
+
+    names: list[str]
+    position_rad: list[float]
+    velocity_rad_s: list[float]
+
+
+# --- perception ------------------------------------------------------------------------------------
+
+
+class ObjectPose(msgspec.Struct, kw_only=True):
+    """One tracked object: its pose, when it was last seen, and how much to believe it (0..1)."""
+
+    object_id: int
+    name: str
+    T_world_object: Pose
+    last_seen_ns: int
+    confidence: float
+    tags_seen: int = 0
+
+
+class ObjectPoses(Message, tag=_tag("ObjectPoses", 1)):
+    objects: list[ObjectPose]
+    unknown_tags: int = 0
+
+
+class ElementVisibility(msgspec.Struct, kw_only=True):
+    """Perspective taking for one element: pixel counts and ``watch = pr_visible / pr_desired``."""
+
+    element_id: int
+    name: str
+    kind: str
+    pr_visible: int
+    pr_desired: int
+    pr_hidden: int
+    watch: float
+    visible: bool
+    angle_rad: float
+    in_cone: bool
+
+
+class Visibility(Message, tag=_tag("Visibility", 1)):
+    """What one agent (a person or a robot camera) sees now."""
+
+    agent: str
+    mu: float
+    elements: list[ElementVisibility]
+
+
+class Candidate(msgspec.Struct, kw_only=True):
+    element_id: int
+    name: str
+    watch: float
+    pr_visible: int
+    pr_desired: int
+    angle_rad: float
+    dwell_progress: float
+
+
+class Attention(Message, tag=_tag("Attention", 1)):
+    """A person's attentional object (``element_id`` -1 when none) and the candidates."""
+
+    person: str
+    element_id: int
+    name: str
+    candidates: list[Candidate]
+    shared: bool = False
+    input_stale: bool = False
+
+
+class AttentionEvent(Message, tag=_tag("AttentionEvent", 1)):
+    """Attention started (``kind`` "start") or ended ("end") on an element at ``stamp_ns``."""
+
+    person: str
+    kind: str
+    element_id: int
+    name: str
+
+
+class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
+    """Where the robot should look: the attentional object's centre of gravity (world, m)."""
+
+    person: str
+    element_id: int
+    name: str
+    p_world: Vec3
+    valid: bool = True
+
+
+# --- evaluation ------------------------------------------------------------------------------------
+
+
+class GroundTruth(Message, tag=_tag("GroundTruth", 1)):
+    """What really is: for evaluation only, never read by a module."""
+
+    person: str
+    T_world_head: Pose
+    objects: list[ObjectPose]
+    attended: str
+    phase: int
+    looking_at: str = ""
+
+
+# --- introspection ---------------------------------------------------------------------------------
+
+
+class TaskStats(msgspec.Struct, kw_only=True):
+    name: str
+    period_s: float
+    cycles: int
+    mean_period_s: float
+    jitter_s: float
+    max_exec_s: float
+    overruns: int
+
+
+class PortStats(msgspec.Struct, kw_only=True):
+    name: str
+    direction: str
+    key: str
+    messages: int
+    rejected: int
+    dropped: int = 0
+
+
+class ComponentState(Message, tag=_tag("ComponentState", 1)):
+    """The genom_state port: who runs where, task timings, per-port counters."""
+
+    component: str
+    pid: int
+    started_ns: int
+    tasks: list[TaskStats]
+    ports: list[PortStats]
+    services: list[str]
+    activities: dict[str, str] = {}
+    status: str = "running"
+    info: dict[str, str] = {}
+
+
+ALL_MESSAGES: tuple[type[Message], ...] = (
+    MarkerFrame,
+    HeadPose,
+    StereoImages,
+    JointState,
+    JointCommand,
+    ObjectPoses,
+    Visibility,
+    Attention,
+    AttentionEvent,
+    HeadTarget,
+    GroundTruth,
+    ComponentState,
+)
