@@ -65,7 +65,7 @@ MOCAP_CLIENT = Component(
         Service("source", "function", returns="dict", doc="the marker source and its link status"),
     ),
     tasks=(
-        Task("track", None, doc="identify, fit and filter each marker frame"),
+        Task("track", None, triggers=("markers",), doc="identify, fit and filter each marker frame"),
         Task("source", None, doc="read a NatNet, libmotioncapture or C3D source when configured"),
     ),
 )
@@ -85,7 +85,10 @@ VIMAN = Component(
                 {"family": "str", "decimate": "float", "sigma": "float", "refine_edges": "bool"}, "dict"),
         Service("objects", "function", returns="list", doc="the tracked objects now"),
     ),
-    tasks=(Task("detect", None, doc="detect, estimate, fuse and track on each stereo pair"),),
+    tasks=(
+        Task("detect", None, triggers=("stereo",), doc="detect, estimate, fuse and track on each stereo pair"),
+        Task("source", None, doc="read video devices, video files or image folders when configured"),
+    ),
 )
 
 GEO = Component(
@@ -123,11 +126,15 @@ HEAD_CTRL = Component(
         OutPort("joint_command", JointCommand, rate_hz=100),
     ),
     services=(
-        Service("look_at", "activity", {"point": "[x,y,z] world m"}, "dict",
-                doc="turn to a point; done when the gaze error is below tolerance"),
-        Service("stop", "function", doc="hold the head where it is"),
-        Service("follow", "function", doc="follow geo's head target (the default mode)"),
-        Service("limits", "attribute", {"value": "{velocity_rad_s, acceleration_rad_s2}"}, "dict"),
+        Service("look_at", "activity",
+                {"point": "[x,y,z] world m", "tolerance_deg": "float (optional)", "timeout_s": "float = 10"},
+                "dict", doc="turn to a point; done when the gaze error is below tolerance (clamped "
+                "targets: when the joints reach the nearest reachable gaze); the head then holds"),
+        Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
+        Service("follow", "function", returns="dict", doc="follow geo's head target (the default mode)"),
+        Service("limits", "attribute",
+                {"value": "{velocity_rad_s, acceleration_rad_s2, pan_deg: [lo, hi], tilt_deg: [lo, hi]}"},
+                "dict", doc="narrow the hardware limits of the scenario (never widen them)"),
     ),
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
 )

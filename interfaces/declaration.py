@@ -45,8 +45,12 @@ class Service:
 
 @dataclass(frozen=True)
 class Task:
+    """A thread of execution. Periodic when ``period_s`` is set; otherwise woken by a new message
+    on any of ``triggers``; with neither, a loop of its own that runs until the component stops."""
+
     name: str
-    period_s: float | None  # None: an aperiodic task woken by its inputs
+    period_s: float | None
+    triggers: tuple[str, ...] = ()
     doc: str = ""
 
 
@@ -84,8 +88,13 @@ class Component:
             args = ", ".join(f"{k}: {v}" for k, v in s.args.items())
             lines.append(f"  {s.kind:<9} {s.name}({args}) -> {s.returns}")
         for t in self.tasks:
-            per = f"{t.period_s * 1000:g} ms" if t.period_s else "on input"
-            lines.append(f"  task {t.name} every {per}")
+            if t.period_s:
+                when = f"every {t.period_s * 1000:g} ms"
+            elif t.triggers:
+                when = "on " + ", ".join(t.triggers)
+            else:
+                when = "own loop"
+            lines.append(f"  task {t.name} {when}")
         return "\n".join(lines)
 
 

@@ -142,12 +142,17 @@ def _object(n: Node) -> ObjectModel:
     extents = obj.extents_m
     tags = []
     for t in n.items("tags", required=False):
-        t.check_keys({"family", "id", "size_m", "face", "offset_m"})
+        t.check_keys({"family", "id", "size_m", "face", "offset_m", "part"})
         face = t.str("face", choices=FACES)
         offset = t.vec("offset_m", 2, [0.0, 0.0])
         size = t.num("size_m", lo=0.005, hi=1.0)
+        if t.has("part"):  # on a face of one part of a compound, in that part's frame
+            part = parts[t.int("part", lo=0, hi=len(parts) - 1)]
+            T_object_tag = part.T_object_part @ tag_pose_on_face(part.size_m, face, offset)
+        else:  # on a face of the object's bounding box
+            T_object_tag = tag_pose_on_face(extents, face, offset)
         tags.append(TagModel(t.str("family", "tag36h11", choices=TAG_FAMILIES), t.int("id", lo=0),
-                             size, face, (offset[0], offset[1]), tag_pose_on_face(extents, face, offset)))
+                             size, face, (offset[0], offset[1]), T_object_tag))
     return ObjectModel(obj.object_id, obj.name, parts, obj.colour, tuple(tags), n.bool("movable", True))
 
 

@@ -75,7 +75,7 @@ world:                          # what the world does: the simulator only
     small_box: {position: [0.70, -0.02, 0.785], yaw_deg: 0}
     cup: {position: [0.80, -0.30, 0.795], yaw_deg: 0}
   person: alice
-  timeline:                     # the person's gaze: look at a target from at_s for hold_s
-    - {at_s: 2.0, look_at: toolbox, hold_s: 5.0}
-    - {at_s: 9.0, look_at: small_box, hold_s: 5.0}
-    - {at_s: 16.0, look_at: cup, hold_s: 5.0}
+  timeline:                     # the person's gaze: shift to a target at at_s, hold it hold_s
+    - {at_s: 2.0, look_at: toolbox, hold_s: 5.0, expect: toolbox}
+    - {at_s: 9.0, look_at: small_box, hold_s: 5.0, expect: small_box}
+    - {at_s: 16.0, look_at: cup, hold_s: 5.0, expect: cup}

@@ -1,0 +1,182 @@
+"""``shared-attention bench geo``: the cost of perspective taking, side by side in one run.
+
+For each resolution (160x120, 320x240, 640x480) and object count (10, 50) on the face_to_face
+table: one segmentation render of the person's view (``single``), the paper's naive method (one
+render of everything plus one render per element alone) and ours (``perspective.py``, method
+``fast``), each the median of ``--repeat`` runs, plus ours / single and ours' rate in Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from modules.geo.mental_rotation import MentalRotation
+from modules.geo.perspective import assess
+from modules.geo.view import eye_view
+from modules.geo.world_model import WorldModel
+from scene.objects import ObjectModel, Part
+from scene.scenario import Knowledge, load_knowledge
+from scene.transforms import look_rotation, make_T, rot_z
+
+RESOLUTIONS = ((160, 120), (320, 240), (640, 480))
+COUNTS = (10, 50)
+
+
+def crowded(knowledge: Knowledge, n: int, seed: int = 0) -> tuple[Knowledge, dict[int, np.ndarray]]:
+    """``knowledge`` with ``n`` boxes and cylinders on its table, and their poses (ids 1..n)."""
+    if not 1 <= n <= 99:
+        raise ValueError(f"object count {n} is outside 1..99")
+    rng = np.random.default_rng(seed)
+    table = next(o for o in knowledge.obstacles if o.name == "table")
+    size = table.parts[0].size_m
+    centre = table.T_world_obstacle[:3, 3]
+    top = centre[2] + size[2] / 2.0
+    cols = int(np.ceil(np.sqrt(n * size[1] / size[0])))
+    rows = int(np.ceil(n / cols))
+    objects, poses = [], {}
+    for i in range(n):
+        r, c = divmod(i, cols)
+        h = float(rng.uniform(0.05, 0.15))
+        w = float(rng.uniform(0.04, min(0.08, 0.8 * size[0] / rows)))
+        shape = "box" if i % 2 == 0 else "cylinder"
+        objects.append(
+            ObjectModel(
+                i + 1, f"obj{i + 1:02d}", (Part(shape, np.array([w, w, h])),), tuple(rng.uniform(0.1, 0.9, 3))
+            )
+        )
+        x = centre[0] - size[0] / 2.0 + (r + 0.5) * size[0] / rows
+        y = centre[1] - size[1] / 2.0 + (c + 0.5) * size[1] / cols
+        poses[i + 1] = make_T(rot_z(float(rng.uniform(0, np.pi))), np.array([x, y, top + h / 2.0]))
+    return dataclasses.replace(knowledge, objects=tuple(objects)), poses
+
+
+def _median_ms(fns: list, repeat: int) -> list[float]:
+    """Median wall time (ms) of each function, run in turn within each repeat so that they all
+    see the same load on a shared machine."""
+    for fn in fns:
+        fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeat):
+        for fn, ts in zip(fns, times, strict=True):
+            t0 = time.perf_counter()
+            fn()
+            ts.append((time.perf_counter() - t0) * 1000.0)
+    return [statistics.median(ts) for ts in times]
+
+
+def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "face_to_face") -> list[dict]:
+    base = load_knowledge(scenario)
+    rows = []
+    for n in counts:
+        k, poses = crowded(base, n)
+        world = WorldModel(k)
+        for oid, T in poses.items():
+            world.set_object(oid, T, 0)
+        person = k.persons[0]
+        T_head = person.T_world_head_nominal()
+        table = next(o for o in k.obstacles if o.name == "table").T_world_obstacle[:3, 3]
+        T_head = make_T(
+            look_rotation(table + np.array([0, 0, 0.1]) - person.eyes_world(T_head)), T_head[:3, 3]
+        )
+        world.set_head(person.name, T_head, 0)
+        viewer = world.person_ids[person.name]
+        mr = MentalRotation(list(world.elements.values()))
+        include = {e for e in world.elements if world.present(e)}
+        for w, h in resolutions:
+            view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, w, h)
+            exclude = {(viewer, "head")}
+            single_fn = partial(mr.render_ids, view, include, exclude)
+            ours_fn = partial(assess, world, mr, view, viewer, "fast")
+            naive_fn = partial(assess, world, mr, view, viewer, "naive")
+            single, naive, ours = _median_ms([single_fn, naive_fn, ours_fn], repeat)
+            a = assess(world, mr, view, viewer, "fast")
+            b = assess(world, mr, view, viewer, "naive")
+            diff = max(
+                (abs(x.pr_desired - y.pr_desired) for x, y in zip(a.elements, b.elements, strict=True)),
+                default=0,
+            )
+            rows.append(
+                {
+                    "resolution": f"{w}x{h}",
+                    "objects": n,
+                    "single_render_ms": round(single, 3),
+                    "naive_ms": round(naive, 3),
+                    "ours_ms": round(ours, 3),
+                    "ours_over_single": round(ours / single, 2),
+                    "ours_hz": round(1000.0 / ours, 1),
+                    "elements_in_view": len(a.elements),
+                    "max_desired_diff_px": int(diff),
+                }
+            )
+        mr.close()
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    head = (
+        "resolution",
+        "objects",
+        "in view",
+        "single ms",
+        "naive ms",
+        "ours ms",
+        "ours/single",
+        "ours Hz",
+        "max |d desired| px",
+    )
+    keys = (
+        "resolution",
+        "objects",
+        "elements_in_view",
+        "single_render_ms",
+        "naive_ms",
+        "ours_ms",
+        "ours_over_single",
+        "ours_hz",
+        "max_desired_diff_px",
+    )
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append("| " + " | ".join(str(r[k]) for k in keys) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention bench geo", description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--json",
+        nargs="?",
+        const="-",
+        default=None,
+        metavar="FILE",
+        help="write one JSON row per case (to FILE, or stdout when no FILE)",
+    )
+    p.add_argument("--repeat", type=int, default=40, help="timed runs per case (median)")
+    p.add_argument("--quick", action="store_true", help="320x240 with 10 objects only")
+    args = p.parse_args(argv)
+    if args.repeat < 1:
+        p.error("--repeat must be >= 1")
+    res = ((320, 240),) if args.quick else RESOLUTIONS
+    counts = (10,) if args.quick else COUNTS
+    rows = run(args.repeat, res, counts)
+    if args.json == "-":
+        for r in rows:
+            print(json.dumps(r))
+    else:
+        print(table(rows))
+        if args.json:
+            Path(args.json).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""The geo component: wires ``GeoEngine`` to ports, services and rerun.
+
+In ports: ``head_pose`` (one message per person, kept per person), ``objects`` (ViMan),
+``joint_state``. The ``assess`` task (30 Hz) applies the latest inputs, assesses every person and
+publishes ``attention``, ``events``, ``visibility`` (per agent) and ``head_target`` (stamped with
+the head pose's ``stamp_ns``, so that latency is measurable from the marker frame). Bad inputs
+are refused with a counted, logged error; the component keeps running.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import msgspec
+import numpy as np
+from runtime.component import ComponentShell, ServiceError
+
+from interfaces.components import GEO
+from interfaces.messages import HeadPose
+from modules.geo.attention import AttentionConfig
+from modules.geo.engine import GeoEngine, PersonCycle
+from modules.geo.perspective import METHODS
+from modules.geo.world_model import GeoInputError
+
+
+class Geo(ComponentShell):
+    declaration = GEO
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--width", type=int, default=320, help="person view width (px)")
+        parser.add_argument("--height", type=int, default=240, help="person view height (px)")
+        parser.add_argument("--robot-width", type=int, default=160, help="robot camera render width (px)")
+        parser.add_argument("--robot-height", type=int, default=120, help="robot camera render height (px)")
+        parser.add_argument("--method", choices=METHODS, default="fast")
+        parser.add_argument("--mu", type=float, default=0.5)
+        parser.add_argument("--dwell-s", type=float, default=0.4)
+        parser.add_argument("--cone-deg", type=float, default=None, help="default: the person model's")
+        parser.add_argument("--stale-s", type=float, default=0.5, help="head pose older than this: stale")
+        parser.add_argument("--rerun-every", type=int, default=3, help="log images every N cycles")
+
+    def setup(self) -> None:
+        a = self.args
+        k = self.knowledge
+        cfg = AttentionConfig(
+            mu=a.mu,
+            dwell_s=a.dwell_s,
+            cone_deg=a.cone_deg if a.cone_deg is not None else k.persons[0].cone_deg,
+        )
+        self.engine = GeoEngine(k, a.width, a.height, a.robot_width, a.robot_height, a.method, cfg, a.stale_s)
+        for err in self.engine.mesh_errors:
+            self.log.error("degenerate mesh left out: %s", err)
+        self.info["mesh_errors"] = str(len(self.engine.mesh_errors))
+        self._lock = threading.Lock()
+        self._heads: dict[str, tuple[HeadPose, int]] = {}
+        self._cycle = 0
+        self._last_objects_seq = -1
+        self._last_joint_seq = -1
+
+    # --- in ports (Zenoh thread: store only) -------------------------------------------------
+
+    def on_head_pose(self, msg: HeadPose) -> None:
+        with self._lock:
+            self._heads[msg.person] = (msg, time.monotonic_ns())
+
+    # --- services ------------------------------------------------------------------------------
+
+    def _attr(self, key: str, value, check) -> float:
+        if value is not None:
+            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+                raise ServiceError(f"{key} must be a number, got {value!r}")
+            err = check(float(value))
+            if err:
+                raise ServiceError(err)
+            with self._lock:
+                setattr(self.engine.config, key, float(value))
+        return getattr(self.engine.config, key)
+
+    def srv_mu(self, value=None):
+        return self._attr("mu", value, lambda v: None if 0.0 < v <= 1.0 else f"mu {v} is outside (0, 1]")
+
+    def srv_cone_deg(self, value=None):
+        fov = min(p.fov_deg for p in self.knowledge.persons)
+        return self._attr(
+            "cone_deg",
+            value,
+            lambda v: None if 0.0 < v <= fov else f"cone {v} deg is outside (0, {fov}] (the fov)",
+        )
+
+    def srv_dwell_s(self, value=None):
+        return self._attr(
+            "dwell_s", value, lambda v: None if 0.0 <= v <= 60.0 else f"dwell {v} s is outside [0, 60]"
+        )
+
+    def srv_fixed_obstacles(self, value=None):
+        if value is None:
+            return self.engine.fixed_names()
+        try:
+            with self._lock:
+                return self.engine.set_fixed(value)
+        except GeoInputError as e:
+            raise ServiceError(str(e)) from None
+
+    def srv_what_does_agent_see(self, agent: str = ""):
+        vis = self.engine.latest_visibility.get(agent)
+        if vis is None:
+            known = sorted(self.engine.latest_visibility)
+            raise ServiceError(f"no view of agent {agent!r} yet (agents seen: {known})")
+        return msgspec.to_builtins(vis)
+
+    # --- the task --------------------------------------------------------------------------------
+
+    def task_assess(self) -> None:
+        eng = self.engine
+        objs = self.latest("objects")
+        if objs is not None and objs.seq != self._last_objects_seq:
+            self._last_objects_seq = objs.seq
+            for err in eng.on_objects(objs):
+                self.reject("objects", err)
+        js = self.latest("joint_state")
+        if js is not None and js.seq != self._last_joint_seq:
+            self._last_joint_seq = js.seq
+            try:
+                eng.on_joint_state(js)
+            except GeoInputError as e:
+                self.reject("joint_state", str(e))
+        with self._lock:
+            heads, self._heads = self._heads, {}
+        for msg, recv_ns in heads.values():
+            try:
+                eng.on_head_pose(msg, recv_ns)
+            except GeoInputError as e:
+                self.reject("head_pose", str(e))
+        self._cycle += 1
+        log_images = self.args.rerun_every > 0 and self._cycle % self.args.rerun_every == 0
+        with self._lock:
+            cycles = eng.step(time.monotonic_ns(), masks=log_images)
+        for c in cycles:
+            for ev in c.events:
+                self.publish("events", ev)
+                self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
+            self.publish("attention", c.attention)
+            if c.visibility is not None:
+                self.publish("visibility", c.visibility)
+                for a in c.robot_views:
+                    vis = eng.latest_visibility.get(a.view.name)
+                    if vis is not None:
+                        self.publish("visibility", vis)
+            if c.head_target is not None:
+                self.publish("head_target", c.head_target)
+            self.info[f"attention/{c.person}"] = c.attention.name or "-"
+            self.info[f"stale/{c.person}"] = str(c.attention.input_stale)
+            try:
+                self._log_rerun(c, log_images)
+            except Exception as e:  # rerun must never stop the assessment
+                self.log.warning("rerun logging failed: %s", e)
+        self.info["renders"] = str(eng.mr.renders)
+
+    def _log_rerun(self, c: PersonCycle, images: bool) -> None:
+        import rerun as rr
+
+        from modules.geo.rerun_log import log_person_cycle
+
+        if self.rr is None:
+            return
+        self.log_time(c.attention.stamp_ns)
+        log_person_cycle(self.rr, rr, c, self.engine, images)

@@ -1,0 +1,146 @@
+"""The elements of GEO's world model: objects, persons, robots and obstacles, with stable ids.
+
+Ids: objects keep their catalogue id (1..99), obstacles 100 + index (100..199), persons
+200 + index (200..299), robots 300. A person is one element (body and head); a robot is one
+element (body and head). Each element is a list of ``ElementPart``: a mesh in its own frame that
+the world model places in the world (static parts once, moving parts every update: a person's
+head from the mocap pose, the robot's head from its joint state, an object from ViMan).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from scene.meshes import person_body_meshes
+from scene.scenario import Knowledge
+from scene.transforms import make_T
+
+KINDS = ("object", "person", "robot", "obstacle")
+OBSTACLE_BASE, PERSON_BASE, ROBOT_BASE = 100, 200, 300
+
+
+class DegenerateMeshError(ValueError):
+    """A mesh that cannot be rendered or measured (no faces, NaN vertices, zero volume)."""
+
+
+@dataclass
+class ElementPart:
+    """A mesh in the part's frame. ``moving``: ``head`` (person), ``neck`` (robot) or ``pose``
+    (an object from ViMan); static parts carry their world transform in ``T_world_part``."""
+
+    name: str
+    mesh: trimesh.Trimesh
+    convex: bool
+    moving: str = ""
+    T_world_part: np.ndarray = field(default_factory=lambda: np.eye(4))
+    edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    radius_m: float = 0.0  # bounding sphere about ``centre_m`` (part frame), for frustum culling
+    centre_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def group(self) -> str:
+        """The render node this part is drawn in: all static parts of an element share one node,
+        all parts moving together (an object's parts, a head) another."""
+        return self.moving or "static"
+
+    def __post_init__(self) -> None:
+        if not len(self.edges):
+            self.edges = feature_edges(self.mesh)
+        self.vertices = np.array(self.mesh.vertices, dtype=float)  # plain array: faster than trimesh's
+        lo, hi = self.mesh.bounds
+        self.centre_m = (lo + hi) / 2.0
+        self.radius_m = float(np.linalg.norm(self.mesh.vertices - self.centre_m, axis=1).max())
+
+
+@dataclass
+class Element:
+    element_id: int
+    name: str
+    kind: str
+    parts: list[ElementPart]
+    fixed: bool = False  # a fixed obstacle: occludes, never a target
+    p_local_cog: np.ndarray = field(default_factory=lambda: np.zeros(3))  # in the frame of moving "pose"
+
+
+def checked_mesh(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
+    """The mesh if it can be rendered and measured, else a ``DegenerateMeshError`` naming it."""
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    if len(f) == 0 or len(v) < 4:
+        raise DegenerateMeshError(f"{what}: mesh has {len(v)} vertices and {len(f)} faces")
+    if not np.all(np.isfinite(v)):
+        raise DegenerateMeshError(f"{what}: mesh has non-finite vertices")
+    ext = v.max(axis=0) - v.min(axis=0)
+    if np.count_nonzero(ext > 1e-6) < 3:
+        raise DegenerateMeshError(f"{what}: mesh is flat or a point (extents {ext.round(6).tolist()} m)")
+    if float(np.max(ext)) > 100.0:
+        raise DegenerateMeshError(f"{what}: mesh is {float(np.max(ext)):.0f} m across")
+    return mesh
+
+
+def feature_edges(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The edges that can bound a silhouette: those between faces that are not coplanar (the
+    diagonals of a box's sides or the spokes of a cylinder's caps never do), plus open edges."""
+    adj_edges = mesh.face_adjacency_edges
+    sharp = adj_edges[mesh.face_adjacency_angles > 1e-6]
+    counts: dict[tuple[int, int], int] = {}
+    for a, b in np.sort(mesh.edges, axis=1):
+        counts[(int(a), int(b))] = counts.get((int(a), int(b)), 0) + 1
+    open_edges = np.array([k for k, n in counts.items() if n == 1], dtype=np.int64).reshape(-1, 2)
+    return np.vstack([sharp, open_edges]).astype(np.int64)
+
+
+def _part(
+    name: str, mesh: trimesh.Trimesh, what: str, moving: str = "", T_world_part: np.ndarray | None = None
+) -> ElementPart:
+    mesh = checked_mesh(mesh, what)
+    return ElementPart(
+        name, mesh, bool(mesh.is_convex), moving, np.eye(4) if T_world_part is None else T_world_part
+    )
+
+
+def head_mesh_local(extents_m: np.ndarray) -> trimesh.Trimesh:
+    m = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    m.apply_scale(np.asarray(extents_m) / 2.0)
+    return m
+
+
+def build_elements(knowledge: Knowledge) -> list[Element]:
+    """Every element of the knowledge, in id order; raises ``DegenerateMeshError`` on a bad mesh."""
+    out: list[Element] = []
+    for o in knowledge.objects:
+        parts = [
+            _part(f"{o.name}[{j}]", p.mesh(), f"object {o.name!r} part {j}", moving="pose")
+            for j, p in enumerate(o.parts)
+        ]
+        out.append(Element(o.object_id, o.name, "object", parts, p_local_cog=np.asarray(o.p_object_cog)))
+    for i, ob in enumerate(knowledge.obstacles):
+        out.append(
+            Element(
+                OBSTACLE_BASE + i,
+                ob.name,
+                "obstacle",
+                [_part(ob.name, ob.mesh(), f"obstacle {ob.name!r}")],
+                fixed=True,
+            )
+        )
+    for i, p in enumerate(knowledge.persons):
+        parts = [_part(n, m, f"person {p.name!r} {n}") for n, m in person_body_meshes(p).items()]
+        parts.append(
+            _part("head", head_mesh_local(p.head_extents_m()), f"person {p.name!r} head", moving="head")
+        )
+        out.append(Element(PERSON_BASE + i, p.name, "person", parts))
+    r = knowledge.robot
+    parts = [
+        _part(n, trimesh.creation.box(extents=ext, transform=T), f"robot {n}") for n, ext, T in r.body_boxes()
+    ]
+    ext, _ = r.head_box(0.0, 0.0)
+    T_head_part = make_T(p=np.array([0.0, 0.0, 0.04]))  # as RobotModel.head_box
+    parts.append(
+        _part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck")
+    )
+    out.append(Element(ROBOT_BASE, r.name, "robot", parts))
+    out.sort(key=lambda e: e.element_id)
+    return out

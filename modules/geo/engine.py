@@ -1,0 +1,304 @@
+"""GEO's cycle without I/O: inputs in (validated), one assessment per person, messages out.
+
+``GeoEngine`` owns the world model, the one ``MentalRotation`` and each person's
+``AttentionState``. The component shell feeds it the ports' messages and publishes what ``step``
+returns; tests drive it directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from interfaces.messages import (
+    Attention,
+    AttentionEvent,
+    Candidate,
+    ElementVisibility,
+    HeadPose,
+    HeadTarget,
+    JointState,
+    ObjectPoses,
+    Visibility,
+)
+from modules.geo.attention import AttentionConfig, AttentionResult, AttentionState
+from modules.geo.elements import DegenerateMeshError, Element, build_elements
+from modules.geo.mental_rotation import MentalRotation
+from modules.geo.perspective import Assessment, assess
+from modules.geo.view import camera_view, eye_view
+from modules.geo.world_model import GeoInputError, WorldModel
+from scene.robot import JOINT_NAMES
+from scene.scenario import Knowledge
+from scene.transforms import T_from_pose
+
+
+@dataclass
+class PersonCycle:
+    """What one person's assessment produced (for publishing and rerun)."""
+
+    person: str
+    assessment: Assessment | None
+    result: AttentionResult | None
+    attention: Attention
+    visibility: Visibility | None
+    head_target: HeadTarget | None
+    events: list[AttentionEvent] = field(default_factory=list)
+    robot_views: list[Assessment] = field(default_factory=list)
+
+
+def visibility_msg(agent: str, a: Assessment, mu: float, cone_half_rad: float, stamp_ns: int) -> Visibility:
+    return Visibility(
+        stamp_ns=stamp_ns,
+        agent=agent,
+        mu=mu,
+        elements=[
+            ElementVisibility(
+                element_id=e.element_id,
+                name=e.name,
+                kind=e.kind,
+                pr_visible=e.pr_visible,
+                pr_desired=e.pr_desired,
+                pr_hidden=e.pr_hidden,
+                watch=float(e.watch),
+                visible=bool(e.watch >= mu),
+                angle_rad=float(e.angle_rad),
+                in_cone=bool(e.angle_rad <= cone_half_rad),
+            )
+            for e in a.elements
+        ],
+    )
+
+
+class GeoEngine:
+    def __init__(
+        self,
+        knowledge: Knowledge,
+        width: int = 320,
+        height: int = 240,
+        robot_width: int = 160,
+        robot_height: int = 120,
+        method: str = "fast",
+        config: AttentionConfig | None = None,
+        stale_s: float = 0.5,
+    ):
+        self.knowledge = knowledge
+        self.mesh_errors: list[str] = []
+        elements = _elements(knowledge, self.mesh_errors)
+        self.world = WorldModel(knowledge, elements)
+        self.mr = MentalRotation(elements, width, height)
+        self.width, self.height = width, height
+        self.robot_size = (robot_width, robot_height)
+        self.method = method
+        self.config = config or AttentionConfig(cone_deg=knowledge.persons[0].cone_deg)
+        self.config.validate()
+        self.stale_s = stale_s
+        self.attention = {p.name: AttentionState(self.config) for p in knowledge.persons}
+        self._head_msgs: dict[str, tuple[HeadPose, int]] = {}
+        self.rejected: Counter[str] = Counter()
+        self.latest_visibility: dict[str, Visibility] = {}
+
+    # --- inputs: each raises GeoInputError (counted) and leaves the model as it was ------------
+
+    def _reject(self, port: str, err: Exception) -> GeoInputError:
+        self.rejected[port] += 1
+        return err if isinstance(err, GeoInputError) else GeoInputError(str(err))
+
+    def on_head_pose(self, msg: HeadPose, recv_ns: int) -> None:
+        try:
+            T = T_from_pose(msg.T_world_head.position_m, msg.T_world_head.quat_xyzw)
+            if not np.all(np.isfinite(T)) or abs(np.linalg.norm(msg.T_world_head.quat_xyzw) - 1.0) > 0.01:
+                raise GeoInputError(f"head pose of {msg.person!r}: quaternion is not a unit quaternion")
+            self.world.set_head(msg.person, T, msg.stamp_ns, msg.stale)
+        except (GeoInputError, ValueError) as e:
+            raise self._reject("head_pose", e) from None
+        self._head_msgs[msg.person] = (msg, recv_ns)
+
+    def on_objects(self, msg: ObjectPoses) -> list[str]:
+        """Apply every valid object of the message; returns the errors of the refused ones."""
+        errors = []
+        for o in msg.objects:
+            try:
+                T = T_from_pose(o.T_world_object.position_m, o.T_world_object.quat_xyzw)
+                self.world.set_object(o.object_id, T, o.last_seen_ns, o.confidence)
+            except (GeoInputError, ValueError) as e:
+                errors.append(str(self._reject("objects", e)))
+        return errors
+
+    def on_joint_state(self, msg: JointState) -> None:
+        try:
+            idx = {n: i for i, n in enumerate(msg.names)}
+            if any(n not in idx for n in JOINT_NAMES) or len(msg.position_rad) != len(msg.names):
+                raise GeoInputError(
+                    f"joint state: needs {list(JOINT_NAMES)} with one position each, "
+                    f"got {msg.names} / {len(msg.position_rad)} positions"
+                )
+            self.world.set_neck(msg.position_rad[idx["pan"]], msg.position_rad[idx["tilt"]], msg.stamp_ns)
+        except (GeoInputError, ValueError) as e:
+            raise self._reject("joint_state", e) from None
+
+    # --- the cycle -----------------------------------------------------------------------------
+
+    def step(self, now_ns: int, masks: bool = False) -> list[PersonCycle]:
+        """Assess every person with a head pose; a stale one keeps its attention (input_stale)."""
+        out = []
+        for person in self.knowledge.persons:
+            got = self._head_msgs.get(person.name)
+            if got is None:
+                continue
+            msg, recv_ns = got
+            state = self.attention[person.name]
+            if msg.stale or (now_ns - recv_ns) > self.stale_s * 1e9:
+                att = Attention(
+                    stamp_ns=msg.stamp_ns,
+                    person=person.name,
+                    element_id=state.current,
+                    name=state.current_name,
+                    candidates=[],
+                    input_stale=True,
+                )
+                out.append(PersonCycle(person.name, None, None, att, None, None))
+                continue
+            out.append(self._assess_person(person, msg, masks))
+        return out
+
+    def _assess_person(self, person, msg: HeadPose, masks: bool) -> PersonCycle:
+        stamp = msg.stamp_ns
+        T_head = self.world.heads[person.name].T_world_head
+        view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, self.width, self.height)
+        viewer = self.world.person_ids[person.name]
+        a = assess(self.world, self.mr, view, viewer, self.method, masks=masks)
+        res = self.attention[person.name].update(stamp, a.elements)
+        c = self.config
+        vis = visibility_msg(person.name, a, c.mu, c.cone_half_rad, stamp)
+        self.latest_visibility[person.name] = vis
+        events = [
+            AttentionEvent(
+                stamp_ns=ev.stamp_ns, person=person.name, kind=ev.kind, element_id=ev.element_id, name=ev.name
+            )
+            for ev in res.events
+        ]
+        shared, robot_views, target = False, [], None
+        if res.element_id >= 0:
+            p = self.world.cog_world(res.element_id)
+            target = HeadTarget(
+                stamp_ns=stamp,
+                person=person.name,
+                element_id=res.element_id,
+                name=res.name,
+                p_world=(float(p[0]), float(p[1]), float(p[2])),
+            )
+            shared, robot_views = self._shared(res.element_id, stamp)
+        else:
+            target = HeadTarget(
+                stamp_ns=stamp,
+                person=person.name,
+                element_id=-1,
+                name="",
+                p_world=(0.0, 0.0, 0.0),
+                valid=False,
+            )
+        cands = [
+            Candidate(
+                element_id=x.element_id,
+                name=x.name,
+                watch=float(x.watch),
+                pr_visible=x.pr_visible,
+                pr_desired=x.pr_desired,
+                angle_rad=float(x.angle_rad),
+                dwell_progress=float(x.dwell_progress),
+            )
+            for x in res.candidates
+        ]
+        att = Attention(
+            stamp_ns=stamp,
+            person=person.name,
+            element_id=res.element_id,
+            name=res.name,
+            candidates=cands,
+            shared=shared,
+        )
+        return PersonCycle(person.name, a, res, att, vis, target, events, robot_views)
+
+    def _shared(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
+        """The robot looks at the element (within the attentional cone of its cyclopean view) and
+        sees it with Watch >= mu from each of its cameras."""
+        robot = self.knowledge.robot
+        pan, tilt = self.world.neck_rad
+        views = []
+        ok = True
+        for name, cam in robot.cameras.items():
+            v = camera_view(
+                f"{robot.name}/{name}",
+                cam.K,
+                cam.width,
+                cam.height,
+                robot.T_world_camera(name, pan, tilt),
+                *self.robot_size,
+            )
+            a = assess(
+                self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method
+            )
+            views.append(a)
+            self.latest_visibility[v.name] = visibility_msg(
+                v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
+            )
+            e = a.get(element_id)
+            ok = ok and e is not None and e.watch >= self.config.mu
+        T_view = robot.T_world_view(pan, tilt)
+        d = self.world.cog_world(element_id) - T_view[:3, 3]
+        angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
+        return ok and angle <= self.config.cone_half_rad, views
+
+    def set_fixed(self, names: list[str]) -> list[str]:
+        """Mark these elements (obstacles or objects, by name) fixed: they occlude, never attract."""
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise GeoInputError(f"fixed obstacles: expected a list of names, got {names!r}")
+        known = {e.name: e for e in self.world.elements.values() if e.kind in ("obstacle", "object")}
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise GeoInputError(f"fixed obstacles: unknown element(s) {unknown} (known: {sorted(known)})")
+        for e in known.values():
+            e.fixed = e.name in names
+        return self.fixed_names()
+
+    def fixed_names(self) -> list[str]:
+        return sorted(e.name for e in self.world.elements.values() if e.fixed)
+
+
+def _elements(knowledge: Knowledge, errors: list[str]) -> list[Element]:
+    """Every element; one with a degenerate mesh is left out and its error recorded."""
+    try:
+        return build_elements(knowledge)
+    except DegenerateMeshError:
+        pass
+    out = []
+    for o in knowledge.objects:
+        try:
+            out += [
+                e
+                for e in build_elements(dataclasses.replace(knowledge, objects=(o,), obstacles=()))
+                if e.kind == "object"
+            ]
+        except DegenerateMeshError as e:
+            errors.append(str(e))
+    for i, ob in enumerate(knowledge.obstacles):
+        try:
+            els = build_elements(dataclasses.replace(knowledge, objects=(), obstacles=(ob,)))
+            for e in els:
+                if e.kind == "obstacle":
+                    e.element_id += i
+                    out.append(e)
+        except DegenerateMeshError as e:
+            errors.append(str(e))
+    try:
+        out += [
+            e
+            for e in build_elements(dataclasses.replace(knowledge, objects=(), obstacles=()))
+            if e.kind in ("person", "robot")
+        ]
+    except DegenerateMeshError as e:
+        errors.append(str(e))
+    return sorted(out, key=lambda e: e.element_id)

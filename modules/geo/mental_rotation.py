@@ -1,0 +1,130 @@
+"""Mental rotation: one pyrender renderer drawing GEO's world model from any view as an id image.
+
+The id image (the paper's MatP) holds, per pixel, the id of the element seen there (0: nothing).
+Ids travel over two colour channels (R = id & 255, G = id >> 8) through ``RenderFlags.SEG``,
+which is exact and aliasing-free. Every element is one node per part group: its static parts
+merged into one mesh (one draw), each moving part (a head, an object) its own node whose pose the
+world model updates. Create ONE ``MentalRotation`` per process (an ``OffscreenRenderer`` costs
+about 250 ms and cannot share meshes with another).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+from modules.geo.elements import Element
+from modules.geo.view import View
+from scene.gl import pyrender
+
+_FLIP_YZ = np.diag([1.0, -1.0, -1.0, 1.0])  # optical frame -> GL camera frame (looks along -Z)
+
+
+def id_colour(element_id: int) -> tuple[int, int, int]:
+    if not 0 < element_id < 65536:
+        raise ValueError(f"element id {element_id} is outside 1..65535")
+    return (element_id & 255, element_id >> 8, 0)
+
+
+class MentalRotation:
+    """Holds the pyrender scene of the elements and renders id images of any subset of them."""
+
+    def __init__(self, elements: list[Element], width: int = 320, height: int = 240):
+        pr = pyrender()
+        self._pr = pr
+        self.scene = pr.Scene(bg_color=np.zeros(4), ambient_light=np.ones(3))
+        self.nodes: dict[tuple[int, str], object] = {}  # (element_id, part group) -> node
+        self._colour: dict[object, tuple[int, int, int]] = {}
+        self.elements = {e.element_id: e for e in elements}
+        for e in elements:
+            static = [p.mesh.copy().apply_transform(p.T_world_part) for p in e.parts if not p.moving]
+            groups: list[tuple[str, trimesh.Trimesh]] = []
+            if static:
+                groups.append(("static", static[0] if len(static) == 1 else trimesh.util.concatenate(static)))
+            moving: dict[str, list[trimesh.Trimesh]] = {}
+            for p in e.parts:
+                if p.moving:
+                    moving.setdefault(p.moving, []).append(p.mesh)
+            groups += [
+                (g, ms[0] if len(ms) == 1 else trimesh.util.concatenate(ms)) for g, ms in moving.items()
+            ]
+            for gname, mesh in groups:
+                node = self.scene.add(pr.Mesh.from_trimesh(mesh, smooth=False), name=f"{e.name}/{gname}")
+                self.nodes[(e.element_id, gname)] = node
+                self._colour[node] = id_colour(e.element_id)
+        self._cam = pr.IntrinsicsCamera(fx=1.0, fy=1.0, cx=0.0, cy=0.0, znear=0.02, zfar=50.0)
+        self._cam_node = self.scene.add(self._cam, pose=np.eye(4))
+        self.renderer = shared_renderer(width, height)
+        self.renders = 0
+
+    def set_pose(self, element_id: int, group: str, T_world_part: np.ndarray) -> None:
+        self.scene.set_pose(self.nodes[(element_id, group)], T_world_part)
+
+    def node_keys(self, element_id: int) -> list[tuple[int, str]]:
+        return [k for k in self.nodes if k[0] == element_id]
+
+    def render_ids(
+        self, view: View, include: set[int] | None = None, exclude: set[tuple[int, str]] = frozenset()
+    ) -> np.ndarray:
+        """The id image (height, width) uint16 of ``view``; only elements in ``include`` (all when
+        None), leaving out the part groups in ``exclude`` (a person's own head in their view)."""
+        seg = {
+            node: self._colour[node]
+            for key, node in self.nodes.items()
+            if (include is None or key[0] in include) and key not in exclude
+        }
+        K = view.K
+        self._cam.fx, self._cam.fy, self._cam.cx, self._cam.cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+        self._cam.znear, self._cam.zfar = view.znear_m, view.zfar_m
+        self.scene.set_pose(self._cam_node, view.T_world_optical @ _FLIP_YZ)
+        r = self.renderer
+        if r.viewport_width != view.width or r.viewport_height != view.height:
+            r.viewport_width, r.viewport_height = view.width, view.height
+        colour, _depth = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
+        self.renders += 1
+        return colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
+
+    def close(self) -> None:
+        """Forget the scene (the process's renderer stays, for the next ``MentalRotation``)."""
+        self.scene = None
+
+
+_RENDERER = None
+
+
+def shared_renderer(width: int, height: int):
+    """The process's one ``OffscreenRenderer`` (created on first use: about 250 ms), with a
+    colour-only read-back."""
+    global _RENDERER
+    if _RENDERER is None:
+        _RENDERER = pyrender().OffscreenRenderer(width, height)
+        _RENDERER._renderer._read_main_framebuffer = _colour_only_reader(_RENDERER._renderer)
+    return _RENDERER
+
+
+def _colour_only_reader(renderer):
+    """pyrender's framebuffer read-back without the depth buffer, which id images do not need
+    (reading and linearising it cost about a third of a small SEG render here)."""
+    from OpenGL.GL import (
+        GL_COLOR_BUFFER_BIT,
+        GL_DRAW_FRAMEBUFFER,
+        GL_LINEAR,
+        GL_READ_FRAMEBUFFER,
+        GL_RGB,
+        GL_UNSIGNED_BYTE,
+        glBindFramebuffer,
+        glBlitFramebuffer,
+        glReadPixels,
+    )
+
+    def read(scene, flags):
+        width, height = renderer._main_fb_dims[0], renderer._main_fb_dims[1]
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._main_fb)
+        glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_LINEAR)
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb)
+        buf = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
+        colour = np.flip(np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3)), axis=0)
+        return colour, None
+
+    return read

@@ -1,0 +1,76 @@
+"""What GEO shows in rerun: the person's rendered view with its id image, the visible and desired
+masks of the candidates, Watch per element as time series, the attentional cone and object in the
+3D world, the attention events in the text log. ``rec`` is a ``rerun.RecordingStream``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from modules.geo.engine import GeoEngine, PersonCycle
+
+
+def cone_lines(
+    apex: np.ndarray, axis: np.ndarray, half_rad: float, length_m: float = 1.2, n: int = 16
+) -> list[np.ndarray]:
+    """Line strips drawing a cone: n generatrices and the rim circle."""
+    axis = axis / np.linalg.norm(axis)
+    u = np.cross(axis, [0.0, 0.0, 1.0])
+    if np.linalg.norm(u) < 1e-6:
+        u = np.cross(axis, [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    r = length_m * np.tan(half_rad)
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    rim = apex + length_m * axis + r * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v)
+    return [np.array([apex, p]) for p in rim[:: max(1, n // 8)]] + [np.vstack([rim, rim[:1]])]
+
+
+def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -> None:
+    base = f"geo/{c.person}"
+    for ev in c.events:
+        rec.log(
+            "events",
+            rr.TextLog(f"{c.person}: attention {ev.kind} {ev.name} (id {ev.element_id})", level="INFO"),
+        )
+    if c.assessment is None:
+        return
+    a = c.assessment
+    for e in a.elements:
+        if not e.fixed:
+            rec.log(f"{base}/watch/{e.name}", rr.Scalars([float(e.watch)]))
+    view = a.view
+    rec.log(
+        f"world/geo/{c.person}/cone",
+        rr.LineStrips3D(
+            cone_lines(view.origin_world, view.axis_world, engine.config.cone_half_rad),
+            colors=[[255, 200, 0]],
+        ),
+    )
+    if c.head_target is not None and c.head_target.valid:
+        eid = c.head_target.element_id
+        pts = [(T @ np.c_[p.mesh.bounds.T, np.ones(2)].T).T[:, :3] for p, T in engine.world.part_poses(eid)]
+        lo, hi = np.min([x.min(axis=0) for x in pts], axis=0), np.max([x.max(axis=0) for x in pts], axis=0)
+        rec.log(
+            f"world/geo/{c.person}/attentional_object",
+            rr.Boxes3D(
+                centers=[(lo + hi) / 2],
+                half_sizes=[(hi - lo) / 2 + 0.01],
+                colors=[[255, 0, 255]],
+                labels=[c.head_target.name],
+            ),
+        )
+    else:
+        rec.log(f"world/geo/{c.person}/attentional_object", rr.Clear(recursive=False))
+    if not images:
+        return
+    rec.log(f"{base}/human_view", rr.Pinhole(image_from_camera=view.K, width=view.width, height=view.height))
+    rec.log(f"{base}/human_view/ids", rr.SegmentationImage(a.ids))
+    ids = {x.element_id for x in c.result.candidates} if c.result else set()
+    for e in a.elements:
+        if e.element_id not in ids or e.desired_mask is None:
+            continue
+        r0, r1, c0, c1 = e.rect
+        img = np.zeros((view.height, view.width), dtype=np.uint8)
+        img[r0:r1, c0:c1][e.desired_mask] = 1  # desired, hidden
+        img[a.ids == e.element_id] = 2  # visible
+        rec.log(f"{base}/masks/{e.name}", rr.SegmentationImage(img))

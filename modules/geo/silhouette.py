@@ -1,0 +1,197 @@
+"""Exact silhouettes of convex meshes at the GL rasteriser's pixel centres, without rendering.
+
+The image of a convex polytope seen from a pinhole camera in front of it is the convex hull of its
+projected vertices; when the polytope crosses the near plane, the GL pipeline clips it there, and
+the clipped solid is the convex hull of the vertices in front plus the points where edges cross the
+plane. A pixel is covered when its centre lies in that polygon (``view.py``), which is the sampling
+rule of the GL rasteriser: the counts agree with a pyrender render of the mesh alone except for
+pixel centres within the rasteriser's sub-pixel precision (1/256 px) of an edge
+(tests/test_geo_silhouette.py measures it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from modules.geo.view import View
+
+
+@dataclass(frozen=True)
+class Spans:
+    """Covered pixels as row spans: row ``r0 + i`` covers columns ``lo[i]..hi[i]`` (inclusive;
+    empty when ``hi < lo``). Rows and columns are clipped to the image."""
+
+    r0: int
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(np.maximum(self.hi - self.lo + 1, 0).sum())
+
+    @property
+    def empty(self) -> bool:
+        return self.count == 0
+
+    def rect(self) -> tuple[int, int, int, int]:
+        """(r0, r1, c0, c1), half-open, of the non-empty rows."""
+        ok = self.hi >= self.lo
+        if not ok.any():
+            return (0, 0, 0, 0)
+        rows = np.nonzero(ok)[0]
+        return (
+            self.r0 + int(rows[0]),
+            self.r0 + int(rows[-1]) + 1,
+            int(self.lo[ok].min()),
+            int(self.hi[ok].max()) + 1,
+        )
+
+    def mask(self, rect: tuple[int, int, int, int]) -> np.ndarray:
+        """A boolean mask over ``rect`` (r0, r1, c0, c1)."""
+        r0, r1, c0, c1 = rect
+        out = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+        rows = np.arange(self.r0, self.r0 + len(self.lo))
+        sel = (rows >= r0) & (rows < r1)
+        if not sel.any():
+            return out
+        cols = np.arange(c0, c1)
+        m = (cols[None, :] >= self.lo[sel, None]) & (cols[None, :] <= self.hi[sel, None])
+        out[rows[sel] - r0] = m
+        return out
+
+
+EMPTY = Spans(0, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+
+
+def clipped_points(p_cam: np.ndarray, edges: np.ndarray, znear: float) -> np.ndarray:
+    """The vertices of a convex polytope (optical frame) clipped to ``z >= znear``."""
+    z = p_cam[:, 2]
+    front = z >= znear
+    if front.all():
+        return p_cam
+    if not front.any():
+        return p_cam[:0]
+    a, b = p_cam[edges[:, 0]], p_cam[edges[:, 1]]
+    za, zb = a[:, 2], b[:, 2]
+    cross = (za - znear) * (zb - znear) < 0
+    t = (znear - za[cross]) / (zb[cross] - za[cross])
+    inter = a[cross] + t[:, None] * (b[cross] - a[cross])
+    return np.vstack([p_cam[front], inter])
+
+
+def convex_hull_2d(pts: np.ndarray) -> np.ndarray:
+    """Counter-clockwise hull of (N, 2) points; fewer than 3 points when they are collinear."""
+    if len(pts) < 3:
+        return pts
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:
+        return pts[:0]
+
+
+def polygon_spans(poly: np.ndarray, width: int, height: int) -> Spans:
+    """Pixels whose centres lie in a convex polygon (N, 2) of image (u, v) points."""
+    if len(poly) < 3:
+        return EMPTY
+    return segment_spans(poly, np.roll(poly, -1, axis=0), width, height)
+
+
+def segment_spans(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Spans:
+    """Pixels whose centres lie between the leftmost and rightmost crossings of each pixel row by
+    the segments p0[i]-p1[i]: the convex hull of the segments, when it is bounded by some of them
+    (a convex polygon's sides, or every projected edge of a convex polytope)."""
+    vmin = min(p0[:, 1].min(), p1[:, 1].min())
+    vmax = max(p0[:, 1].max(), p1[:, 1].max())
+    r_first = max(int(np.ceil(vmin - 0.5)), 0)
+    r_last = min(int(np.floor(vmax - 0.5)), height - 1)
+    if r_last < r_first:
+        return EMPTY
+    y = np.arange(r_first, r_last + 1) + 0.5
+    y0, y1 = p0[:, 1], p1[:, 1]
+    dy = y1 - y0
+    ok = np.abs(dy) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (y[:, None] - y0[None, :]) / np.where(ok, dy, 1.0)[None, :]
+    inside = ok[None, :] & (t >= 0.0) & (t <= 1.0)
+    x = p0[None, :, 0] + t * (p1[:, 0] - p0[:, 0])[None, :]
+    xl = np.where(inside, x, np.inf).min(axis=1)
+    xr = np.where(inside, x, -np.inf).max(axis=1)
+    valid = np.isfinite(xl) & np.isfinite(xr)
+    lo = np.where(valid, np.ceil(xl - 0.5), 1).astype(np.int64)
+    hi = np.where(valid, np.floor(xr - 0.5), 0).astype(np.int64)
+    return Spans(r_first, np.maximum(lo, 0), np.minimum(hi, width - 1))
+
+
+def convex_spans(p_world: np.ndarray, edges: np.ndarray, view: View) -> Spans:
+    """The covered pixels of a convex mesh (world vertices, unique edges) in ``view``.
+
+    In front of the near plane, the silhouette's sides are projected mesh edges, so the span of a
+    row runs between the extreme crossings of all projected edges (no hull needed); a mesh that
+    crosses the near plane is clipped there and its clipped vertices' hull is filled.
+    """
+    T = view.T_optical_world
+    p_cam = p_world @ T[:3, :3].T + T[:3, 3]
+    K = view.K
+    if p_cam[:, 2].min() >= view.znear_m:
+        uv = np.column_stack(
+            [K[0, 0] * p_cam[:, 0] / p_cam[:, 2] + K[0, 2], K[1, 1] * p_cam[:, 1] / p_cam[:, 2] + K[1, 2]]
+        )
+        return segment_spans(uv[edges[:, 0]], uv[edges[:, 1]], view.width, view.height)
+    p_cam = clipped_points(p_cam, edges, view.znear_m)
+    if len(p_cam) < 3:
+        return EMPTY
+    uv = np.column_stack(
+        [K[0, 0] * p_cam[:, 0] / p_cam[:, 2] + K[0, 2], K[1, 1] * p_cam[:, 1] / p_cam[:, 2] + K[1, 2]]
+    )
+    return polygon_spans(convex_hull_2d(uv), view.width, view.height)
+
+
+def batch_edge_spans(
+    uv_list: list[np.ndarray], edge_list: list[np.ndarray], width: int, height: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``segment_spans`` of many convex parts at once (each: projected vertices and feature edges,
+    all in front of the near plane): per part and image row, the first and last covered column,
+    as two (n_parts, height) int arrays (``hi < lo`` where a row is empty). One vectorised pass
+    over every (edge, row) crossing, so that the cost does not grow with a Python loop per part."""
+    n = len(uv_list)
+    lo_x = np.full(n * height, np.inf)
+    hi_x = np.full(n * height, -np.inf)
+    if n:
+        sizes = [len(e) for e in edge_list]
+        part = np.repeat(np.arange(n), sizes)
+        offsets = np.cumsum([0] + [len(u) for u in uv_list[:-1]])
+        uv = np.vstack(uv_list)
+        edges = np.vstack(edge_list) + np.repeat(offsets, sizes)[:, None]
+        p0, p1 = uv[edges[:, 0]], uv[edges[:, 1]]
+        ya, yb = np.minimum(p0[:, 1], p1[:, 1]), np.maximum(p0[:, 1], p1[:, 1])
+        r_first = np.maximum(np.ceil(ya - 0.5), 0).astype(np.int64)
+        r_last = np.minimum(np.floor(yb - 0.5), height - 1).astype(np.int64)
+        dy = p1[:, 1] - p0[:, 1]
+        nrows = np.where(np.abs(dy) > 1e-12, np.maximum(r_last - r_first + 1, 0), 0)
+        total = int(nrows.sum())
+        if total:
+            idx = np.repeat(np.arange(len(edges)), nrows)
+            starts = np.cumsum(nrows) - nrows
+            row = r_first[idx] + (np.arange(total) - starts[idx])
+            t = (row + 0.5 - p0[idx, 1]) / dy[idx]
+            x = p0[idx, 0] + t * (p1[idx, 0] - p0[idx, 0])
+            flat = part[idx] * height + row
+            np.minimum.at(lo_x, flat, x)
+            np.maximum.at(hi_x, flat, x)
+    valid = np.isfinite(lo_x)
+    lo = np.where(valid, np.maximum(np.ceil(lo_x - 0.5), 0), 1).astype(np.int64)
+    hi = np.where(valid, np.minimum(np.floor(hi_x - 0.5), width - 1), 0).astype(np.int64)
+    return lo.reshape(n, height), hi.reshape(n, height)
+
+
+def spans_from_rows(lo_row: np.ndarray, hi_row: np.ndarray) -> Spans:
+    """A ``Spans`` from one part's per-row arrays (all image rows)."""
+    ok = hi_row >= lo_row
+    if not ok.any():
+        return EMPTY
+    rows = np.nonzero(ok)[0]
+    a, b = int(rows[0]), int(rows[-1]) + 1
+    return Spans(a, lo_row[a:b], hi_row[a:b])

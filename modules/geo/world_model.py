@@ -1,0 +1,152 @@
+"""GEO's world model: the static environment from the scenario's knowledge, the persons' heads
+from the mocap client, the robot's neck from its joint state, the dynamic objects from ViMan only.
+
+An object enters the model when ViMan first reports it, is updated on every report and is kept
+(at its last pose) when unseen. Every input is validated here and refused with a
+``GeoInputError`` that says what and where; the model is unchanged by a refused input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from modules.geo.elements import Element, ElementPart, build_elements
+from scene.scenario import Knowledge
+from scene.transforms import make_T
+
+SCENE_MARGIN_M = 3.0  # how far outside the static scene's bounds a pose may be before it is refused
+
+
+class GeoInputError(ValueError):
+    """An input that GEO refuses (NaN, far outside the scene, unknown name or id)."""
+
+
+@dataclass
+class HeadState:
+    T_world_head: np.ndarray
+    stamp_ns: int
+    stale: bool = False
+
+
+@dataclass
+class ObjectState:
+    T_world_object: np.ndarray
+    last_seen_ns: int
+    confidence: float
+
+
+def checked_T(T: np.ndarray, what: str, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise GeoInputError(f"{what}: pose is not a finite 4x4 transform")
+    R = T[:3, :3]
+    if abs(np.linalg.det(R) - 1.0) > 1e-3 or np.abs(R.T @ R - np.eye(3)).max() > 1e-3:
+        raise GeoInputError(f"{what}: rotation is not orthonormal")
+    p = T[:3, 3]
+    if np.any(p < lo) or np.any(p > hi):
+        raise GeoInputError(
+            f"{what}: position {np.round(p, 3).tolist()} m is far outside the scene "
+            f"({np.round(lo, 1).tolist()} .. {np.round(hi, 1).tolist()} m)"
+        )
+    return T
+
+
+class WorldModel:
+    """The state of every element; ``part_poses`` gives what to draw and where."""
+
+    def __init__(self, knowledge: Knowledge, elements: list[Element] | None = None):
+        self.knowledge = knowledge
+        self.elements = {e.element_id: e for e in (elements or build_elements(knowledge))}
+        self.by_name = {(e.kind, e.name): e for e in self.elements.values()}
+        self.person_ids = {p.name: self.by_name[("person", p.name)].element_id for p in knowledge.persons}
+        self.heads: dict[str, HeadState] = {}
+        self.objects: dict[int, ObjectState] = {}
+        self.neck_rad = (0.0, 0.0)
+        self.neck_stamp_ns = 0
+        static = [
+            p.mesh.bounds + p.T_world_part[:3, 3]
+            for e in self.elements.values()
+            for p in e.parts
+            if not p.moving
+        ]
+        b = np.array(static)
+        self.bounds_m = (b[:, 0].min(axis=0) - SCENE_MARGIN_M, b[:, 1].max(axis=0) + SCENE_MARGIN_M)
+
+    # --- inputs -------------------------------------------------------------------------------
+
+    def set_head(self, person: str, T_world_head: np.ndarray, stamp_ns: int, stale: bool = False) -> None:
+        if person not in self.person_ids:
+            raise GeoInputError(f"head pose: unknown person {person!r} (known: {', '.join(self.person_ids)})")
+        T = checked_T(T_world_head, f"head pose of {person!r}", *self.bounds_m)
+        self.heads[person] = HeadState(T, int(stamp_ns), stale)
+
+    def set_object(
+        self, object_id: int, T_world_object: np.ndarray, last_seen_ns: int, confidence: float = 1.0
+    ) -> None:
+        e = self.elements.get(object_id)
+        if e is None or e.kind != "object":
+            raise GeoInputError(f"objects: id {object_id} is not in the object catalogue")
+        if not np.isfinite(confidence) or not 0.0 <= confidence <= 1.0:
+            raise GeoInputError(f"objects: {e.name!r} confidence {confidence} is outside [0, 1]")
+        T = checked_T(T_world_object, f"objects: {e.name!r}", *self.bounds_m)
+        self.objects[object_id] = ObjectState(T, int(last_seen_ns), float(confidence))
+
+    def set_neck(self, pan_rad: float, tilt_rad: float, stamp_ns: int) -> None:
+        if not (np.isfinite(pan_rad) and np.isfinite(tilt_rad)):
+            raise GeoInputError("joint state: neck angles are not finite")
+        lim = self.knowledge.robot.limits
+        if not lim.contains(pan_rad, tilt_rad, tol=0.2):
+            raise GeoInputError(
+                f"joint state: pan {pan_rad:.3f} / tilt {tilt_rad:.3f} rad far outside the limits"
+            )
+        self.neck_rad = (float(pan_rad), float(tilt_rad))
+        self.neck_stamp_ns = int(stamp_ns)
+
+    # --- queries ------------------------------------------------------------------------------
+
+    def element(self, kind: str, name: str) -> Element:
+        return self.by_name[(kind, name)]
+
+    def present(self, element_id: int) -> bool:
+        e = self.elements[element_id]
+        return e.kind != "object" or element_id in self.objects
+
+    def part_pose(self, element_id: int, part: ElementPart) -> np.ndarray | None:
+        """The part's world pose, or None when its element or its moving part is not placed yet."""
+        e = self.elements[element_id]
+        if part.moving == "":
+            return part.T_world_part
+        if part.moving == "pose":
+            s = self.objects.get(element_id)
+            return None if s is None else s.T_world_object
+        if part.moving == "head":
+            h = self.heads.get(e.name)
+            return None if h is None else h.T_world_head
+        if part.moving == "neck":
+            return self.knowledge.robot.T_world_head(*self.neck_rad)
+        raise ValueError(f"unknown moving kind {part.moving!r}")
+
+    def part_poses(self, element_id: int) -> list[tuple[ElementPart, np.ndarray]]:
+        out = []
+        for part in self.elements[element_id].parts:
+            T = self.part_pose(element_id, part)
+            if T is not None:
+                out.append((part, T))
+        return out
+
+    def cog_world(self, element_id: int) -> np.ndarray:
+        """The element's centre of gravity: an object's frame origin; else the parts' bounds' centre."""
+        e = self.elements[element_id]
+        if e.kind == "object":
+            s = self.objects.get(element_id)
+            if s is None:
+                raise GeoInputError(f"{e.name!r} has not been seen yet")
+            return (s.T_world_object @ np.append(e.p_local_cog, 1.0))[:3]
+        pts = np.vstack([(T @ np.append(p.centre_m, 1.0))[None, :3] for p, T in self.part_poses(element_id)])
+        return pts.mean(axis=0)
+
+    def T_world_eyes_axis(self, person: str) -> np.ndarray:
+        h = self.heads[person]
+        return h.T_world_head @ make_T(p=self.knowledge.person(person).p_head_eyes)

@@ -1,0 +1,246 @@
+"""The head_ctrl component: wires the controller codel to ports, services and rerun.
+
+Modes: ``follow`` (the default: look at geo's head target as it comes), ``look_at`` (the activity's
+point), ``hold`` (after ``stop``, an interrupted or finished ``look_at``). The control task ticks
+every 10 ms: read the joint state, take a new head target in follow mode, tick the controller,
+publish the joint command, log to rerun.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+
+from interfaces.components import HEAD_CTRL
+from interfaces.messages import HeadTarget, JointCommand, JointState
+from modules.head_ctrl.controller import HeadController
+from modules.head_ctrl.look_at import TargetRejected, aim_world
+from runtime.component import ComponentShell, ServiceError
+from scene.robot import JOINT_NAMES, NeckLimits
+
+
+def joints_of(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
+    """(pan, tilt) positions and velocities of a joint state, by name; ValueError when absent."""
+    if len(msg.names) != len(msg.position_rad):
+        raise ValueError(f"{len(msg.names)} names for {len(msg.position_rad)} positions")
+    idx = {n: i for i, n in enumerate(msg.names)}
+    missing = [n for n in JOINT_NAMES if n not in idx]
+    if missing:
+        raise ValueError(f"joint state lacks {missing} (has {msg.names})")
+    p = np.array([msg.position_rad[idx[n]] for n in JOINT_NAMES])
+    v = (np.array([msg.velocity_rad_s[idx[n]] for n in JOINT_NAMES])
+         if len(msg.velocity_rad_s) == len(msg.names) else np.zeros(2))
+    return p, v
+
+
+def limits_from_value(current: NeckLimits, value: dict) -> NeckLimits:
+    """New limits from a service argument: any of velocity_rad_s, acceleration_rad_s2,
+    pan_deg [lo, hi], tilt_deg [lo, hi]; the others stay."""
+    if not isinstance(value, dict):
+        raise ValueError(f"limits must be an object, got {value!r}")
+    unknown = set(value) - {"velocity_rad_s", "acceleration_rad_s2", "pan_deg", "tilt_deg"}
+    if unknown:
+        raise ValueError(f"unknown limit(s) {sorted(unknown)}")
+
+    def pair(key: str, now: tuple[float, float]) -> tuple[float, float]:
+        if key not in value:
+            return now
+        v = value[key]
+        if not (isinstance(v, list | tuple) and len(v) == 2 and all(isinstance(x, int | float) for x in v)):
+            raise ValueError(f"{key} must be [lo, hi] in degrees, got {v!r}")
+        return (math.radians(v[0]), math.radians(v[1]))
+
+    def num(key: str, now: float) -> float:
+        if key not in value:
+            return now
+        v = value[key]
+        if not isinstance(v, int | float) or isinstance(v, bool):
+            raise ValueError(f"{key} must be a number, got {v!r}")
+        return float(v)
+
+    return NeckLimits(pair("pan_deg", current.pan_rad), pair("tilt_deg", current.tilt_rad),
+                      num("velocity_rad_s", current.velocity_rad_s),
+                      num("acceleration_rad_s2", current.acceleration_rad_s2))
+
+
+def limits_dict(lim: NeckLimits) -> dict:
+    return {"pan_deg": [math.degrees(x) for x in lim.pan_rad],
+            "tilt_deg": [math.degrees(x) for x in lim.tilt_rad],
+            "velocity_rad_s": lim.velocity_rad_s, "acceleration_rad_s2": lim.acceleration_rad_s2}
+
+
+class HeadCtrl(ComponentShell):
+    declaration = HEAD_CTRL
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--view", default="view",
+                            help="what to centre the target in: 'view' (stereo midpoint), 'left' or 'right'")
+        parser.add_argument("--tolerance-deg", type=float, default=0.2,
+                            help="look_at is done when the gaze error is below this (deg)")
+
+    def setup(self) -> None:
+        robot = self.knowledge.robot
+        self.ctrl = HeadController(robot, view=self.args.view, period_s=HEAD_CTRL.task("control").period_s)
+        self.lock = threading.Lock()
+        self.mode = "follow"
+        self.target_key: tuple | None = None
+        self.target_name = ""
+        self.last_clamped: bool | None = None
+        self.logged_target: np.ndarray | None = None
+        self.ticks = 0
+        self.t0_ns = self.clock.now_ns()  # plans run on seconds since start: full float precision
+        self.info["mode"] = self.mode
+        self.info["view"] = self.args.view
+
+    # --- the control task ----------------------------------------------------------------------
+
+    def task_control(self) -> None:
+        js = self.latest("joint_state")
+        if js is not None:
+            try:
+                p, v = joints_of(js)
+                self.ctrl.measure(p, v)
+            except ValueError as e:
+                self.reject("joint_state", str(e))
+        with self.lock:
+            if self.mode == "follow":
+                self._follow(self.latest("head_target"))
+            now_ns = self.clock.now_ns()
+            cmd = self.ctrl.tick((now_ns - self.t0_ns) * 1e-9)
+        if cmd is None:
+            self.info["status"] = "waiting for joint_state"
+            return
+        self.publish("joint_command", JointCommand(
+            stamp_ns=now_ns, names=list(JOINT_NAMES), position_rad=[float(x) for x in cmd.position_rad],
+            velocity_rad_s=[float(x) for x in cmd.velocity_rad_s]))
+        self.ticks += 1
+        self._report(now_ns, cmd.position_rad)
+
+    def _follow(self, ht: HeadTarget | None) -> None:
+        if ht is None:
+            return
+        key = (ht.source, ht.seq, ht.stamp_ns)
+        if key == self.target_key:
+            return
+        self.target_key = key
+        if not ht.valid:
+            return  # geo has no attentional object: keep looking where we look
+        try:
+            sol = self.ctrl.set_target(ht.p_world)
+        except TargetRejected as e:
+            self.reject("head_target", str(e))
+            return
+        self.target_name = ht.name
+        self._clamp_report(sol.clamped, sol.reason)
+
+    def _clamp_report(self, clamped: bool, reason: str) -> None:
+        if clamped != self.last_clamped:
+            if clamped:
+                self.log.warning("target %s unreachable: %s", self.target_name or "point", reason)
+            self.last_clamped = clamped
+        self.info["clamped"] = reason if clamped else "no"
+
+    def _report(self, now_ns: int, commanded: np.ndarray) -> None:
+        err = self.ctrl.gaze_error_rad()
+        meas = self.ctrl.measured_rad
+        if self.ticks % 10 == 0:
+            self.info["mode"] = self.mode
+            self.info["status"] = "running"
+            self.info["gaze_error_deg"] = "-" if err is None else f"{math.degrees(err):.3f}"
+            self.info["resyncs"] = str(self.ctrl.resyncs)
+        if self.rr is None or not self.rr.is_enabled():
+            return
+        import rerun as rr
+
+        self.log_time(now_ns)
+        for j, name in enumerate(JOINT_NAMES):
+            self.rr.log(f"head_ctrl/joints/{name}/commanded_deg", rr.Scalars(math.degrees(commanded[j])))
+            if meas is not None:
+                self.rr.log(f"head_ctrl/joints/{name}/measured_deg", rr.Scalars(math.degrees(meas[j])))
+            if self.ctrl.goal_rad is not None:
+                goal_deg = math.degrees(self.ctrl.goal_rad[j])
+                self.rr.log(f"head_ctrl/joints/{name}/goal_deg", rr.Scalars(goal_deg))
+        if err is not None:
+            self.rr.log("head_ctrl/gaze_error_deg", rr.Scalars(math.degrees(err)))
+        target = self.ctrl.target
+        if target is not None and (self.logged_target is None or np.any(target != self.logged_target)):
+            self.rr.log("world/head_ctrl/target", rr.Points3D([target], radii=0.015, colors=[255, 0, 255],
+                                                              labels=[self.target_name or "target"]))
+            self.logged_target = target
+        if meas is not None and self.ticks % 5 == 0:
+            o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
+            length = 1.0 if target is None else float(np.linalg.norm(target - o))
+            self.rr.log("world/head_ctrl/gaze",
+                        rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))
+
+    # --- services ------------------------------------------------------------------------------
+
+    def act_look_at(self, activity, point, tolerance_deg: float | None = None, timeout_s: float = 10.0):
+        tol_deg = self.args.tolerance_deg if tolerance_deg is None else tolerance_deg
+        if not isinstance(tol_deg, int | float) or not 0.0 < tol_deg <= 45.0:
+            raise ServiceError(f"tolerance_deg must be in (0, 45], got {tol_deg!r}")
+        if not isinstance(timeout_s, int | float) or not 0.0 < timeout_s <= 600.0:
+            raise ServiceError(f"timeout_s must be in (0, 600], got {timeout_s!r}")
+        with self.lock:
+            try:
+                sol = self.ctrl.set_target(point)
+            except TargetRejected as e:
+                raise ServiceError(f"look_at: {e}") from None
+            self.mode = "look_at"
+            self.target_name = "look_at"
+            self._clamp_report(sol.clamped, sol.reason)
+            target = self.ctrl.target.copy()
+        t0 = self.clock.now_ns()
+        tol = math.radians(tol_deg)
+        while True:
+            with self.lock:
+                if self.mode != "look_at" or self.ctrl.target is None or np.any(self.ctrl.target != target):
+                    raise ServiceError("look_at superseded by another command")
+                if activity.interrupted.is_set():
+                    self.ctrl.hold()
+                    self.mode = "hold"
+                    return self._result(sol, t0, interrupted=True)
+                err = self.ctrl.gaze_error_rad()
+                if err is not None:
+                    activity.progress = f"gaze error {math.degrees(err):.2f} deg"
+                if self.ctrl.settled(tol):
+                    self.mode = "hold"  # stay on the point until follow or another look_at
+                    return self._result(sol, t0, interrupted=False)
+            if (self.clock.now_ns() - t0) * 1e-9 > timeout_s:
+                raise ServiceError(f"look_at not settled within {timeout_s:g} s "
+                                   f"(gaze error {math.degrees(err or math.nan):.2f} deg)")
+            activity.interrupted.wait(0.01)
+
+    def _result(self, sol, t0_ns: int, interrupted: bool) -> dict:
+        meas = self.ctrl.measured_rad
+        err = self.ctrl.gaze_error_rad()
+        return {"interrupted": interrupted, "clamped": sol.clamped, "reason": sol.reason,
+                "error_deg": None if err is None else math.degrees(err),
+                "pan_deg": None if meas is None else math.degrees(meas[0]),
+                "tilt_deg": None if meas is None else math.degrees(meas[1]),
+                "duration_s": (self.clock.now_ns() - t0_ns) * 1e-9}
+
+    def srv_stop(self) -> dict:
+        with self.lock:
+            self.ctrl.hold()
+            self.mode = "hold"
+            goal = self.ctrl.goal_rad
+        return {"mode": "hold", "goal_deg": None if goal is None else [math.degrees(x) for x in goal]}
+
+    def srv_follow(self) -> dict:
+        with self.lock:
+            self.mode = "follow"
+            self.target_key = None  # take the latest head target at the next tick
+        return {"mode": "follow"}
+
+    def srv_limits(self, value: dict | None = None) -> dict:
+        with self.lock:
+            if value is not None:
+                try:
+                    self.ctrl.set_limits(limits_from_value(self.ctrl.limits, value))
+                except ValueError as e:
+                    raise ServiceError(f"limits: {e}") from None
+            return limits_dict(self.ctrl.limits)

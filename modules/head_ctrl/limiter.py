@@ -1,0 +1,80 @@
+"""The last guard before a joint command leaves: range, speed and acceleration, per tick.
+
+The planner already keeps every move inside the limits; this guard makes that a guarantee for
+what is actually sent, whatever happens upstream (a plan from a stale state, a tick that came
+late). It works on the discrete command sequence, so the finite differences that a test or the
+robot sees are bounded: ``|p_k - p_{k-1}| / dt_k <= v_max`` and the change of that velocity over
+the mean of two intervals ``<= a_max``. Near the range ends it brakes so that it can always stop
+inside the range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from modules.head_ctrl.trajectory import JointBounds
+
+
+@dataclass
+class LimitGuard:
+    """Per-joint state of the last command sent (position and finite-difference velocity)."""
+
+    bounds: list[JointBounds]
+    p: np.ndarray | None = None
+    v: np.ndarray | None = None
+    dt_prev: float | None = None
+
+    def reset(self, p: np.ndarray, v: np.ndarray | None = None) -> None:
+        self.p = np.array([np.clip(x, b.lo_rad, b.hi_rad) for x, b in zip(p, self.bounds, strict=True)])
+        v0 = np.zeros(len(self.bounds)) if v is None else np.asarray(v, dtype=float)
+        self.v = np.array([np.clip(x, -b.velocity_rad_s, b.velocity_rad_s)
+                           for x, b in zip(v0, self.bounds, strict=True)])
+        self.dt_prev = None
+
+    def step(self, p_wanted: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The position to send now for ``p_wanted``, its velocity, and whether it was limited."""
+        if self.p is None or self.v is None:
+            self.reset(p_wanted)
+            return self.p.copy(), self.v.copy(), False
+        dt = max(float(dt), 1e-6)
+        dv_dt = 0.5 * (dt + (self.dt_prev if self.dt_prev is not None else dt))
+        p_out = np.empty_like(self.p)
+        v_out = np.empty_like(self.v)
+        for j, b in enumerate(self.bounds):
+            v = (float(p_wanted[j]) - self.p[j]) / dt
+            a, dv = b.acceleration_rad_s2, b.acceleration_rad_s2 * dv_dt
+            # the fastest speed from which the discrete sequence can still stop inside the range
+            v_hi = _stoppable(max(b.hi_rad - self.p[j], 0.0), a, dt)
+            v_lo = _stoppable(max(self.p[j] - b.lo_rad, 0.0), a, dt)
+            v = min(max(v, -min(b.velocity_rad_s, v_lo)), min(b.velocity_rad_s, v_hi))
+            v = min(max(v, self.v[j] - dv), self.v[j] + dv)  # acceleration wins over braking
+            p = min(max(self.p[j] + v * dt, b.lo_rad), b.hi_rad)
+            v_out[j] = (p - self.p[j]) / dt
+            p_out[j] = p
+        limited = bool(np.any(np.abs(p_out - np.asarray(p_wanted, dtype=float)) > 1e-9))
+        self.p, self.v, self.dt_prev = p_out, v_out, dt
+        return p_out.copy(), v_out.copy(), limited
+
+
+def _stoppable(room: float, a: float, dt: float) -> float:
+    """Largest speed v such that one tick at v and then braking by ``a dt`` per tick (v - a dt,
+    v - 2 a dt, ... down to 0) stays within ``room``: found by bisection, the distance grows with v."""
+
+    def distance(v: float) -> float:
+        n = int(v // (a * dt))
+        return dt * (v + n * v - a * dt * n * (n + 1) / 2.0)
+
+    if room <= 0.0:
+        return 0.0
+    lo, hi = 0.0, max(room / dt, 1e-9)
+    if distance(hi) <= room:
+        return hi
+    for _ in range(48):
+        mid = 0.5 * (lo + hi)
+        if distance(mid) <= room:
+            lo = mid
+        else:
+            hi = mid
+    return lo

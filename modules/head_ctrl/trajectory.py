@@ -1,0 +1,213 @@
+"""Minimum-jerk joint trajectories that respect position, velocity and acceleration limits.
+
+A move is one quintic per joint from the current state ``(p0, v0, a0)`` to the goal at rest
+(``(pf, 0, 0)``): the minimum-jerk solution of Flash and Hogan for that duration. Re-planning from
+the state the old plan has now keeps position, velocity and acceleration continuous. The duration
+is the shortest (to a few per cent) for which every joint stays inside its range, velocity and
+acceleration limits on the whole move; limits are checked exactly at the polynomial's extrema
+(the real roots of its derivatives), not by sampling. All joints share the duration, so the gaze
+moves along one smooth path and arrives at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import Polynomial
+
+#: The shortest move considered (s), and the longest before giving up on a smooth one.
+T_MIN_S = 0.05
+T_MAX_S = 60.0
+#: Peak velocity and acceleration of a rest-to-rest minimum-jerk move of distance D over T:
+#: 1.875 D / T and (10 / sqrt(3)) D / T^2.
+PEAK_V = 1.875
+PEAK_A = 10.0 / np.sqrt(3.0)
+
+
+@dataclass(frozen=True)
+class JointBounds:
+    """What one joint may do: range (rad), speed (rad/s), acceleration (rad/s^2)."""
+
+    lo_rad: float
+    hi_rad: float
+    velocity_rad_s: float
+    acceleration_rad_s2: float
+
+
+def quintic(p0: float, v0: float, a0: float, pf: float, T: float) -> Polynomial:
+    """The minimum-jerk polynomial p(t), 0 <= t <= T, from (p0, v0, a0) to (pf, 0, 0)."""
+    D = pf - p0
+    c3 = (20.0 * D - 12.0 * v0 * T - 3.0 * a0 * T**2) / (2.0 * T**3)
+    c4 = (-30.0 * D + 16.0 * v0 * T + 3.0 * a0 * T**2) / (2.0 * T**4)
+    c5 = (12.0 * D - 6.0 * v0 * T - a0 * T**2) / (2.0 * T**5)
+    return Polynomial([p0, v0, a0 / 2.0, c3, c4, c5])
+
+
+def _range_on(c: np.ndarray, crit: np.ndarray, T: float) -> tuple[float, float]:
+    """min and max of the polynomial with ascending coefficients ``c`` on [0, T], given the real
+    and complex roots ``crit`` of its derivative."""
+    ts = [0.0, T] + [float(r.real) for r in crit if abs(r.imag) < 1e-9 and 0.0 < r.real < T]
+    vals = np.polynomial.polynomial.polyval(np.array(ts), c)
+    return float(np.min(vals)), float(np.max(vals))
+
+
+def _roots(c: np.ndarray) -> np.ndarray:
+    """Roots of the polynomial with ascending coefficients ``c`` (leading zeros dropped)."""
+    c = np.trim_zeros(np.asarray(c, dtype=float), "b")
+    if len(c) <= 1:
+        return np.empty(0)
+    if len(c) == 2:
+        return np.array([-c[0] / c[1]])
+    if len(c) == 3:
+        disc = c[1] ** 2 - 4.0 * c[2] * c[0]
+        if disc < 0:
+            return np.empty(0)
+        sq = np.sqrt(disc)
+        return np.array([(-c[1] - sq) / (2.0 * c[2]), (-c[1] + sq) / (2.0 * c[2])])
+    return np.roots(c[::-1])
+
+
+def feasible(p: Polynomial, T: float, b: JointBounds, tol: float = 1e-9) -> bool:
+    """True when position, velocity and acceleration stay within ``b`` on [0, T]: checked at the
+    ends and at the real critical points inside (cheapest check first)."""
+    c = np.zeros(6)
+    c[: len(p.coef)] = p.coef
+    cv = c[1:] * np.arange(1, 6)
+    ca = cv[1:] * np.arange(1, 5)
+    cj = ca[1:] * np.arange(1, 4)
+    lo, hi = _range_on(ca, _roots(cj), T)
+    if max(-lo, hi) > b.acceleration_rad_s2 * (1 + 1e-9):
+        return False
+    lo, hi = _range_on(cv, _roots(ca), T)
+    if max(-lo, hi) > b.velocity_rad_s * (1 + 1e-9):
+        return False
+    lo, hi = _range_on(c, _roots(cv), T)
+    return lo >= b.lo_rad - tol and hi <= b.hi_rad + tol
+
+
+def rest_to_rest_duration(distance: float, b: JointBounds) -> float:
+    """The shortest minimum-jerk rest-to-rest duration for ``distance`` under the limits."""
+    D = abs(distance)
+    return max(T_MIN_S, PEAK_V * D / b.velocity_rad_s, float(np.sqrt(PEAK_A * D / b.acceleration_rad_s2)))
+
+
+@dataclass
+class Segment:
+    """One piece of a plan: a polynomial per joint on [t0_s, t0_s + duration_s]."""
+
+    t0_s: float
+    duration_s: float
+    polys: list[Polynomial]
+
+    def __post_init__(self) -> None:
+        self._v = [q.deriv() for q in self.polys]
+        self._a = [q.deriv(2) for q in self.polys]
+
+    def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tau = min(max(t_s - self.t0_s, 0.0), self.duration_s)
+        return (np.array([q(tau) for q in self.polys]), np.array([q(tau) for q in self._v]),
+                np.array([q(tau) for q in self._a]))
+
+
+@dataclass
+class Plan:
+    """A multi-joint move from ``t0_s``: one or two segments (stop first, then go), then rest at
+    ``goal_rad``."""
+
+    segments: list[Segment]
+    goal_rad: np.ndarray
+
+    @property
+    def t0_s(self) -> float:
+        return self.segments[0].t0_s if self.segments else 0.0
+
+    @property
+    def duration_s(self) -> float:
+        return sum(s.duration_s for s in self.segments)
+
+    def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position, velocity, acceleration) per joint at time ``t_s``."""
+        for seg in self.segments:
+            if t_s < seg.t0_s + seg.duration_s:
+                return seg.state(t_s)
+        n = len(self.goal_rad)
+        return self.goal_rad.copy(), np.zeros(n), np.zeros(n)
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.t0_s + self.duration_s
+
+
+def hold_plan(t_s: float, p: np.ndarray) -> Plan:
+    """Stay at ``p``."""
+    return Plan([], np.asarray(p, dtype=float).copy())
+
+
+def _all_feasible(p0, v0, a0, goal, T, bounds) -> list[Polynomial] | None:
+    polys = [quintic(p0[j], v0[j], a0[j], goal[j], T) for j in range(len(goal))]
+    if all(feasible(q, T, b) for q, b in zip(polys, bounds, strict=True)):
+        return polys
+    return None
+
+
+def _direct(t_s, p0, v0, a0, goal, bounds, T_lo: float, T_hi: float) -> Plan | None:
+    """The shortest one-quintic move with a duration in [T_lo, T_hi], or None."""
+    T_bad, T = None, T_lo
+    polys = _all_feasible(p0, v0, a0, goal, T, bounds)
+    while polys is None and T < T_hi:
+        T_bad, T = T, min(T * 1.25, T_hi)
+        polys = _all_feasible(p0, v0, a0, goal, T, bounds)
+    if polys is None:
+        return None
+    if T_bad is not None:  # tighten the bracket (feasibility is near-monotonic here)
+        for _ in range(5):
+            mid = 0.5 * (T_bad + T)
+            q = _all_feasible(p0, v0, a0, goal, mid, bounds)
+            if q is None:
+                T_bad = mid
+            else:
+                T, polys = mid, q
+    return Plan([Segment(t_s, T, polys)], goal)
+
+
+def _stop_then_go(t_s, p0, v0, goal, bounds) -> Plan | None:
+    """Brake smoothly (velocity v0 (1 - 3 u^2 + 2 u^3), peak deceleration 1.5 v0 / T), then a
+    rest-to-rest move to the goal. None when the braking would leave the range."""
+    T_stop = max(max(1.5 * abs(v) / b.acceleration_rad_s2 for v, b in zip(v0, bounds, strict=True)), T_MIN_S)
+    p_stop = p0 + v0 * T_stop / 2.0
+    if any(not b.lo_rad - 1e-12 <= x <= b.hi_rad + 1e-12 for x, b in zip(p_stop, bounds, strict=True)):
+        return None
+    stop = Segment(t_s, T_stop, [quintic(p, v, 0.0, x, T_stop)
+                                 for p, v, x in zip(p0, v0, p_stop, strict=True)])
+    T_go = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p_stop, bounds, strict=True))
+    if np.all(np.abs(goal - p_stop) < 1e-12):
+        return Plan([stop], p_stop)
+    go = Segment(t_s + T_stop, T_go, [quintic(p, 0.0, 0.0, g, T_go)
+                                      for p, g in zip(p_stop, goal, strict=True)])
+    return Plan([stop, go], goal)
+
+
+def plan_move(t_s: float, p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray,
+              bounds: list[JointBounds]) -> Plan:
+    """The shortest feasible minimum-jerk move from the state ``(p0, v0, a0)`` to ``goal``.
+
+    Candidates: one quintic from the state as it is; one from the state without its
+    acceleration (a step in acceleration, still within the limits); a smooth stop followed by a
+    rest-to-rest move (for reversals at speed, where one quintic would overshoot the range). The
+    goal is clamped into each joint's range first. ValueError when none fits (the state cannot
+    stop inside the range at all).
+    """
+    goal = np.array([np.clip(g, b.lo_rad, b.hi_rad) for g, b in zip(goal, bounds, strict=True)])
+    p0, v0, a0 = (np.asarray(x, dtype=float) for x in (p0, v0, a0))
+    if np.all(np.abs(goal - p0) < 1e-12) and np.all(np.abs(v0) < 1e-12) and np.all(np.abs(a0) < 1e-12):
+        return hold_plan(t_s, goal)
+    T0 = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p0, bounds, strict=True))
+    fallback = _stop_then_go(t_s, p0, v0, goal, bounds)
+    T_hi = T_MAX_S if fallback is None else max(fallback.duration_s, T0)
+    for a_start in (a0, np.zeros_like(a0)):
+        plan = _direct(t_s, p0, v0, a_start, goal, bounds, T0, T_hi)
+        if plan is not None:
+            return plan
+    if fallback is not None:
+        return fallback
+    raise ValueError(f"no feasible move from {p0.tolist()} (v {v0.tolist()}) to {goal.tolist()}")

@@ -1,0 +1,160 @@
+"""``shared-attention mocap c3d FILE --markers A,B,C[,D...] [--json OUT]``: head pose per frame.
+
+Without ``--cap`` the cap model is calibrated from the recording itself: the markers' median layout
+over the first 30 frames where all are valid (``cap_model.robust_layout``), in a head frame with its
+origin at their centroid, X from the back markers toward the front ones (levelled), Z up
+(``cap_model.from_static_markers``). Front and back markers come from ``--front``/``--back``, else
+from known names (Plug-in Gait LFHD RFHD / LBHD RBHD, Motion Analysis FHEA / RHEA), else the first
+and the last marker listed. ``--unlabelled`` drops the labels and shuffles the points, to check the
+identification on real data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from modules.mocap_client.cap_model import CapModel, CapModelError, from_static_markers, robust_layout
+from modules.mocap_client.sources.c3d import C3DError, read_c3d
+from modules.mocap_client.tracker import PersonTracker, TrackerConfig
+from scene.transforms import pose_from_T
+
+KNOWN_FRONT = {"LFHD", "RFHD", "FHEA", "FHD", "HEADF", "FRONT"}
+KNOWN_BACK = {"LBHD", "RBHD", "RHEA", "BHD", "HEADB", "BACK", "REAR"}
+
+
+def front_back(markers: list[str], front: list[str] | None, back: list[str] | None
+               ) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Indices of the front and back markers among ``markers``."""
+    def idx(names: list[str]) -> tuple[int, ...]:
+        missing = [n for n in names if n not in markers]
+        if missing:
+            raise CapModelError(f"front/back markers {missing} are not in --markers {markers}")
+        return tuple(markers.index(n) for n in names)
+
+    if front and back:
+        return idx(front), idx(back)
+    f = tuple(i for i, m in enumerate(markers) if m.upper() in KNOWN_FRONT)
+    b = tuple(i for i, m in enumerate(markers) if m.upper() in KNOWN_BACK)
+    if front:
+        f = idx(front)
+    if back:
+        b = idx(back)
+    if not f or not b:
+        f, b = (0,), (len(markers) - 1,)
+    return f, b
+
+
+def calibrate_from_recording(points: np.ndarray, markers: list[str], front: tuple[int, ...],
+                             back: tuple[int, ...], person: str = "subject") -> CapModel:
+    layout = robust_layout(points)
+    cap, _ = from_static_markers(person, tuple(markers), layout, front, back)
+    return cap
+
+
+def load_cap(path: str, markers: list[str]) -> CapModel:
+    """A cap model as JSON: ``{"labels": [...], "p_head_markers_m": [[x,y,z],...],
+    "p_head_eyes_m": [...]}``."""
+    d = json.loads(Path(path).read_text())
+    cap = CapModel(d.get("person", "subject"), tuple(d["labels"]), np.array(d["p_head_markers_m"]),
+                   np.array(d.get("p_head_eyes_m", [0.0, 0.0, 0.0])))
+    if set(cap.labels) - set(markers):
+        raise CapModelError(f"{path}: cap labels {cap.labels} are not all in --markers {markers}")
+    return cap
+
+
+def track_recording(points: np.ndarray, markers: list[str], cap: CapModel, stamps_ns: list[int],
+                    frame_numbers: list[int], unlabelled: bool = False, seed: int = 0,
+                    config: TrackerConfig | None = None) -> list[dict]:
+    """One entry per frame: the head pose, gaze and quality (stale frames keep the last pose)."""
+    tr = PersonTracker(cap, config)
+    rng = np.random.default_rng(seed)
+    entries = []
+    for i in range(points.shape[0]):
+        p = points[i]
+        labels: list[str] | None = list(markers)
+        if unlabelled:
+            p = p[rng.permutation(len(p))]
+            labels = None
+        out = tr.step(stamps_ns[i], p, labels)
+        e: dict = {"frame": int(frame_numbers[i]), "stamp_ns": int(stamps_ns[i])}
+        if out is None:
+            e.update(position=None, quat_xyzw=None, gaze_dir=None, stale=True, rms_mm=None, markers_used=0,
+                     age_s=None)
+        else:
+            pos, q = pose_from_T(out.T_world_head)
+            e.update(position=list(pos), quat_xyzw=list(q), gaze_dir=[float(x) for x in out.gaze_dir],
+                     stale=bool(out.stale), rms_mm=round(float(out.rms_mm), 4),
+                     markers_used=int(out.markers_used), age_s=round(float(out.age_s), 6))
+        entries.append(e)
+    return entries
+
+
+def cmd_c3d(a: argparse.Namespace) -> int:
+    markers = [m.strip() for m in a.markers.split(",") if m.strip()]
+    if len(markers) < 3:
+        print("error: --markers needs 3 or more names", file=sys.stderr)
+        return 2
+    try:
+        rec = read_c3d(a.file, a.up)
+        pts = rec.select(markers)
+        if a.cap:
+            cap = load_cap(a.cap, markers)
+            pts = rec.select(list(cap.labels))
+            markers = list(cap.labels)
+        else:
+            f, b = front_back(markers, a.front.split(",") if a.front else None,
+                              a.back.split(",") if a.back else None)
+            cap = calibrate_from_recording(pts, markers, f, b)
+    except (C3DError, CapModelError, OSError, KeyError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    stamps = [rec.stamp_ns(i) for i in range(rec.n_frames)]
+    frames = [rec.first_frame + i for i in range(rec.n_frames)]
+    entries = track_recording(pts, markers, cap, stamps, frames, a.unlabelled)
+    if a.json:
+        Path(a.json).write_text(json.dumps({"file": str(a.file), "rate_hz": rec.rate_hz, "units": rec.units,
+                                            "up_axis": rec.up_axis, "cap": cap.to_dict(), "frames": entries}))
+    else:
+        print(f"{'frame':>6} {'x_m':>8} {'y_m':>8} {'z_m':>8} {'yaw_deg':>8} {'pitch_deg':>9} "
+              f"{'rms_mm':>7} {'used':>4} stale")
+        for e in entries:
+            if e["position"] is None:
+                print(f"{e['frame']:>6} {'-':>8} {'-':>8} {'-':>8} {'-':>8} {'-':>9} {'-':>7} {0:>4} yes")
+                continue
+            g = e["gaze_dir"]
+            yaw, pitch = np.degrees(np.arctan2(g[1], g[0])), np.degrees(np.arcsin(np.clip(g[2], -1, 1)))
+            x, y, z = e["position"]
+            print(f"{e['frame']:>6} {x:8.3f} {y:8.3f} {z:8.3f} {yaw:8.1f} {pitch:9.1f} {e['rms_mm']:7.2f} "
+                  f"{e['markers_used']:>4} {'yes' if e['stale'] else 'no'}")
+    posed = [e for e in entries if e["position"] is not None]
+    rms = [e["rms_mm"] for e in posed if not e["stale"]]
+    mean, worst = (np.mean(rms), np.max(rms)) if rms else (float("nan"), float("nan"))
+    n_stale = sum(e["stale"] for e in entries)
+    print(f"{a.file}: {len(entries)} frames, {len(posed)} with a pose, {n_stale} stale, "
+          f"rms {mean:.2f} mm mean, {worst:.2f} max", file=sys.stderr if not a.json else sys.stdout)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="shared-attention mocap", description="motion-capture tools")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("c3d", help="head pose per frame of a C3D recording")
+    c.add_argument("file")
+    c.add_argument("--markers", required=True, help="head markers, comma separated (3 or more)")
+    c.add_argument("--json", help="write the per-frame poses to this JSON file")
+    c.add_argument("--cap", help="a cap model JSON (else calibrated from the recording)")
+    c.add_argument("--front", help="front markers, comma separated")
+    c.add_argument("--back", help="back markers, comma separated")
+    c.add_argument("--up", choices=("y", "z"), help="the file's up axis (default: from POINT:Y_SCREEN)")
+    c.add_argument("--unlabelled", action="store_true", help="ignore labels, shuffle: test identification")
+    a = ap.parse_args(argv)
+    return cmd_c3d(a)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,201 @@
+"""The mocap_client component shell: marker source -> tracker codels -> ``head_pose`` port.
+
+Sources (``--source``): ``zenoh`` (the simulator's ``markers`` in port, default), ``natnet``,
+``motioncapture`` (libmotioncapture rigid bodies) or ``c3d`` (a recording, ``--c3d-rate recorded|fast``).
+The non-Zenoh sources run in the ``source`` task, which reconnects on its own and never blocks the
+``track`` task or the services. One cap per person of the scenario (its knowledge), replaced by the
+``calibrate`` activity.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from runtime.component import ComponentShell, ServiceError
+
+from interfaces.components import MOCAP_CLIENT
+from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
+from modules.mocap_client.head_pose import head_pose_message
+from modules.mocap_client.sources.frame import SourceFrame
+from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput
+
+
+class MocapClient(ComponentShell):
+    declaration = MOCAP_CLIENT
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--source", choices=("zenoh", "natnet", "motioncapture", "c3d"), default="zenoh")
+        parser.add_argument("--natnet-server", default="127.0.0.1")
+        parser.add_argument("--natnet-local", default="127.0.0.1")
+        parser.add_argument("--natnet-command-port", type=int, default=1510)
+        parser.add_argument("--natnet-data-port", type=int, default=1511)
+        parser.add_argument("--natnet-multicast", action="store_true")
+        parser.add_argument("--natnet-markers", choices=("unlabelled", "labelled"), default="unlabelled")
+        parser.add_argument("--up-axis", choices=("y", "z"), default=None,
+                            help="source's up axis (natnet/motioncapture default z, c3d from the file)")
+        parser.add_argument("--mc-type", default="vicon", help="libmotioncapture type: vicon, optitrack...")
+        parser.add_argument("--mc-host", default="localhost")
+        parser.add_argument("--rigid-body", action="append", default=[],
+                            help="PERSON=BODY: take the person's head pose from this rigid body")
+        parser.add_argument("--c3d", help="C3D file for --source c3d")
+        parser.add_argument("--c3d-markers", help="head markers of the C3D file, comma separated")
+        parser.add_argument("--c3d-rate", choices=("recorded", "fast"), default="recorded")
+
+    def setup(self) -> None:
+        self._lock = threading.Lock()
+        self.config = TrackerConfig()
+        self.caps = {p.name: from_person(p) for p in self.knowledge.persons}
+        self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.bodies = dict(s.split("=", 1) for s in self.args.rigid_body if "=" in s)
+        self.src = None
+        self._recent: list[SourceFrame] = []
+        self.info["source"] = self.args.source
+        self.info["persons"] = ",".join(self.caps)
+
+    # --- inputs -------------------------------------------------------------------------------------
+
+    def task_track(self) -> None:
+        for msg in self.drain("markers") or []:
+            labels = list(msg.labels) if msg.labels else None
+            self.process(SourceFrame(msg.stamp_ns, msg.frame_number,
+                                     np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels))
+
+    def task_source(self) -> None:
+        a = self.args
+        if a.source == "zenoh":
+            return
+        try:
+            self.src = self._make_source()
+        except (OSError, ValueError) as e:
+            self.info["source_error"] = str(e)
+            self.log.error("mocap source %s: %s", a.source, e)
+            return
+        while not self.stopping.is_set():
+            for f in self.src.frames(self.stopping):
+                self.process(f)
+                self.info["link"] = "up" if self.src.status.get("connected") else "down"
+            if a.source == "c3d":
+                self.info["link"] = "replay finished"
+                return
+
+    def _make_source(self):
+        a = self.args
+        if a.source == "natnet":
+            from modules.mocap_client.sources.natnet import NatNetSource
+
+            return NatNetSource(a.natnet_server, a.natnet_local, a.natnet_multicast,
+                                command_port=a.natnet_command_port, data_port=a.natnet_data_port,
+                                markers=a.natnet_markers, up_axis=a.up_axis or "z")
+        if a.source == "motioncapture":
+            from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
+
+            return LibMotionCaptureSource(a.mc_type, a.mc_host, up_axis=a.up_axis or "z")
+        from modules.mocap_client.sources.c3d import C3DSource
+
+        if not a.c3d:
+            raise ValueError("--source c3d needs --c3d FILE")
+        markers = a.c3d_markers.split(",") if a.c3d_markers else None
+        return C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis)
+
+    # --- the codel call -----------------------------------------------------------------------------
+
+    def process(self, f: SourceFrame) -> None:
+        with self._lock:
+            outs = self.tracker.step(f.stamp_ns, f.positions_m, f.labels)
+            self._recent.append(f)
+            del self._recent[:-2000]
+        by_person = {o.person: o for o in outs}
+        for person, body in self.bodies.items():
+            T = f.rigid_bodies.get(body)
+            if T is not None and person in self.caps:
+                cap = self.caps[person]
+                eyes = T[:3, :3] @ cap.p_head_eyes + T[:3, 3]
+                by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
+                                                f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0)
+        for o in by_person.values():
+            self.publish("head_pose", head_pose_message(o))
+            self._log_rerun(f, o)
+
+    def _log_rerun(self, f: SourceFrame, o: TrackOutput) -> None:
+        if self.rr is None:
+            return
+        import rerun as rr
+
+        self.log_time(f.stamp_ns)
+        p = np.asarray(f.positions_m, dtype=float).reshape(-1, 3)
+        p = p[np.all(np.isfinite(p), axis=1)]
+        self.rr.log("world/mocap/markers", rr.Points3D(p, radii=0.006))
+        T = o.T_world_head
+        self.rr.log(f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3],
+                                                              axis_length=0.15))
+        self.rr.log(f"mocap_client/{o.person}/rms_mm", rr.Scalars(float(o.rms_mm)))
+        self.rr.log(f"mocap_client/{o.person}/stale", rr.Scalars(float(o.stale)))
+        for i, r in enumerate(o.residuals_mm):
+            if np.isfinite(r):
+                self.rr.log(f"mocap_client/{o.person}/residual_mm/{i}", rr.Scalars(float(r)))
+
+    # --- services -----------------------------------------------------------------------------------
+
+    def srv_filter_cutoff_hz(self, value=None):
+        if value is None:
+            return self.config.min_cutoff_hz
+        try:
+            for tr in self.tracker.trackers.values():
+                tr.filter.set_cutoff(float(value))
+        except (TypeError, ValueError) as e:
+            raise ServiceError(str(e)) from None
+        self.config.min_cutoff_hz = float(value)
+        return self.config.min_cutoff_hz
+
+    def srv_source(self):
+        if self.args.source == "zenoh":
+            return {"kind": "zenoh", "port": "markers", "age_s": self.latest_age_s("markers")}
+        if self.src is None:
+            return {"kind": self.args.source, "connected": False}
+        return dict(self.src.status)
+
+    def act_calibrate(self, activity, person, duration_s, target):
+        """Static capture for ``duration_s`` while ``person`` looks at ``target``; installs the new cap."""
+        if person not in self.caps:
+            raise ServiceError(f"no person {person!r} (persons: {', '.join(self.caps)})")
+        try:
+            target = np.array(target, dtype=float).reshape(3)
+            duration_s = float(duration_s)
+        except (TypeError, ValueError):
+            raise ServiceError("target must be [x, y, z] (m, world) and duration_s a number") from None
+        if not (0.1 <= duration_s <= 60.0) or not np.all(np.isfinite(target)):
+            raise ServiceError("duration_s must be in [0.1, 60] s and target finite")
+        tr = self.tracker.trackers[person]
+        obs, fits = [], []
+        t_end = time.monotonic() + duration_s
+        seen = tr.frames
+        while time.monotonic() < t_end and not activity.interrupted.is_set():
+            time.sleep(0.01)
+            o = tr.last
+            if tr.frames != seen and o is not None and not o.stale and o.markers_used == tr.cap.n:
+                seen = tr.frames
+                with self._lock:
+                    f = self._recent[-1]
+                p = np.asarray(f.positions_m, dtype=float).reshape(-1, 3)
+                obs.append(p[o.assignment])
+                fits.append(o.T_fit)
+            activity.progress = f"{len(obs)} frames"
+        if activity.interrupted.is_set():
+            return {"interrupted": True, "frames": len(obs)}
+        if len(obs) < 5:
+            raise ServiceError(f"only {len(obs)} frames with every marker of {person!r}'s cap were seen")
+        obs = np.array(obs)
+        spread_mm = float(np.max(np.linalg.norm(obs - obs.mean(axis=0), axis=2)) * 1000)
+        if spread_mm > 20.0:
+            raise ServiceError(f"the head moved by {spread_mm:.0f} mm during the capture: keep still")
+        try:
+            cap, T = calibrate_looking_at(tr.cap, fits[len(fits) // 2], obs.mean(axis=0), target)
+        except CapModelError as e:
+            raise ServiceError(str(e)) from None
+        with self._lock:
+            self.caps[person] = cap
+            self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        return {"person": person, "frames": len(obs), "spread_mm": round(spread_mm, 2), **cap.to_dict()}

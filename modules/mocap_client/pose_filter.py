@@ -1,0 +1,94 @@
+"""A low-lag filter on a rigid pose: the One Euro filter (Casiez, Roussel, Vogel, CHI 2012) on SE(3).
+
+Position and orientation are filtered apart. Each is a first-order low-pass whose cutoff rises with
+the filtered speed: ``fc = min_cutoff_hz + beta * speed``. At rest the cutoff is low and the noise is
+smoothed away; in motion it rises and the lag shrinks. Lag for a steady motion: a first-order low-pass
+trails a ramp by its time constant ``tau = 1 / (2 pi fc)``; with the tracker's defaults (min 2 Hz,
+beta 15 per rad/s for rotation) bench.py measures about 3 ms at 3 rad/s, 6 ms at 1 rad/s and 15 ms at
+0.25 rad/s (noise-free steady yaw); at rest the 2 Hz cutoff smooths with tau = 80 ms. Orientation
+is filtered on the rotation group (log/exp maps), never on raw quaternions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def rot_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle, rad) of a rotation matrix."""
+    c = (np.trace(R) - 1.0) / 2.0
+    c = min(1.0, max(-1.0, c))
+    angle = math.acos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-6:
+        return v / 2.0
+    if angle > math.pi - 1e-4:  # near pi: axis from the symmetric part
+        A = (R + np.eye(3)) / 2.0
+        axis = A[int(np.argmax(np.diag(A)))]
+        axis = axis / np.linalg.norm(axis)
+        return axis * angle
+    return v * (angle / (2.0 * math.sin(angle)))
+
+
+def rot_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector (Rodrigues)."""
+    angle = float(np.linalg.norm(w))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = w / angle
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def _alpha(cutoff_hz: float, dt: float) -> float:
+    tau = 1.0 / (2.0 * math.pi * cutoff_hz)
+    return 1.0 / (1.0 + tau / dt)
+
+
+class OneEuroPose:
+    """One Euro filter on a 4x4 pose. ``min_cutoff_hz`` is the ``filter_cutoff_hz`` attribute."""
+
+    def __init__(self, min_cutoff_hz: float = 2.0, beta_rot: float = 15.0, beta_pos: float = 40.0,
+                 d_cutoff_hz: float = 2.0):
+        self.set_cutoff(min_cutoff_hz)
+        self.beta_rot = beta_rot
+        self.beta_pos = beta_pos
+        self.d_cutoff_hz = d_cutoff_hz
+        self.T: np.ndarray | None = None
+        self._v = np.zeros(3)
+        self._w = np.zeros(3)
+
+    def set_cutoff(self, min_cutoff_hz: float) -> None:
+        if not (math.isfinite(min_cutoff_hz) and 0.01 <= min_cutoff_hz <= 1000.0):
+            raise ValueError(f"filter cutoff must be in [0.01, 1000] Hz, got {min_cutoff_hz}")
+        self.min_cutoff_hz = float(min_cutoff_hz)
+
+    def reset(self, T: np.ndarray) -> np.ndarray:
+        self.T = np.array(T, dtype=float)
+        self._v[:] = 0.0
+        self._w[:] = 0.0
+        return self.T.copy()
+
+    def __call__(self, T: np.ndarray, dt: float) -> np.ndarray:
+        if self.T is None or not (dt > 0.0):
+            return self.reset(T)
+        a_d = _alpha(self.d_cutoff_hz, dt)
+        # position
+        p_prev = self.T[:3, 3]
+        v = (T[:3, 3] - p_prev) / dt
+        self._v += a_d * (v - self._v)
+        a = _alpha(self.min_cutoff_hz + self.beta_pos * float(np.linalg.norm(self._v)), dt)
+        p = p_prev + a * (T[:3, 3] - p_prev)
+        # orientation, in the filtered body frame
+        R_prev = self.T[:3, :3]
+        delta = rot_log(R_prev.T @ T[:3, :3])
+        self._w += a_d * (delta / dt - self._w)
+        a = _alpha(self.min_cutoff_hz + self.beta_rot * float(np.linalg.norm(self._w)), dt)
+        R = R_prev @ rot_exp(a * delta)
+        U, _, Vt = np.linalg.svd(R)  # keep R orthonormal over millions of steps
+        self.T = np.eye(4)
+        self.T[:3, :3] = U @ Vt
+        self.T[:3, 3] = p
+        return self.T.copy()

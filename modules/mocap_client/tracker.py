@@ -1,0 +1,293 @@
+"""Per-person head tracking: identify the cap's markers, fit the head pose, filter it.
+
+``PersonTracker.step`` is the codel the component calls for every marker frame. It never raises on
+bad input (NaN or infinite points, empty frames, duplicated or stray markers, wrong shapes): such
+points are ignored and the frame counts as one with fewer markers.
+
+- 3 or more markers identified: least-squares fit with outlier rejection, then the filter.
+- fewer than 3: the last pose is kept, ``stale`` is set and ``age_s`` says how old it is.
+- the set of markers used changes (one drops out or comes back): a fit on a subset differs from the
+  fit on all markers by the cap model's error on that subset, a step in the pose. Each subset's
+  offset to the full set (a head-frame transform) is measured on frames where every marker is seen
+  (the first from the frame just before the subset appeared) and averaged; a subset fit is corrected
+  by it, so the pose does not jump and the correction adds no motion noise (it is never integrated).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from modules.mocap_client.cap_model import CapModel
+from modules.mocap_client.identify import by_distances, by_labels, by_prediction
+from modules.mocap_client.pose_filter import OneEuroPose, rot_exp, rot_log
+from modules.mocap_client.rigid_fit import FitResult, degenerate, fit_rigid, kabsch
+
+
+@dataclass
+class TrackerConfig:
+    tol_m: float = 0.008  # inter-marker distance tolerance of identification
+    gate_m: float = 0.025  # how far a marker may be from its predicted place
+    outlier_m: float = 0.010  # residual above which a marker is rejected (when > 3 remain)
+    max_rms_m: float = 0.006  # a fit worse than this is refused (a stray taken for a marker)
+    bias_rate: float = 0.05  # learning rate of the per-subset offsets
+    max_subsets: int = 6  # subset offsets kept (least recently used dropped)
+    reacquire_s: float = 0.5  # after this long without a fit, identify from distances again
+    max_nodes: int = 20000  # identification search budget per frame
+    max_turn_rad_s: float = 15.0  # a re-identification further than this from the last pose is refused
+    max_speed_m_s: float = 3.0
+    ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio
+    acquire_min_markers: int = 4  # markers needed to identify with no recent pose (caps of 3: all 3)
+    min_cutoff_hz: float = 2.0
+    beta_rot: float = 15.0
+    beta_pos: float = 40.0
+
+
+@dataclass
+class TrackOutput:
+    """What one frame gives for one person: the head pose (filtered) and its quality."""
+
+    person: str
+    stamp_ns: int
+    T_world_head: np.ndarray
+    gaze_origin_m: np.ndarray
+    gaze_dir: np.ndarray
+    rms_mm: float
+    markers_used: int
+    stale: bool
+    age_s: float
+    assignment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) point index / -1
+    residuals_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,) NaN where not used
+    T_fit: np.ndarray | None = None  # the raw least-squares pose of this frame
+
+
+def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (M, 3) float, valid (M,) bool)`` from anything; malformed input gives no points."""
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+    if p.size == 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+    if p.ndim != 2 or p.shape[1] != 3:
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+    valid = np.all(np.isfinite(p), axis=1) & np.all(np.abs(p) < 1e6, axis=1)
+    return np.where(valid[:, None], p, 0.0), valid
+
+
+class PersonTracker:
+    """Identification, fit and filter for one person's cap."""
+
+    def __init__(self, cap: CapModel, config: TrackerConfig | None = None):
+        self.cap = cap
+        self.config = config or TrackerConfig()
+        c = self.config
+        self.filter = OneEuroPose(c.min_cutoff_hz, c.beta_rot, c.beta_pos)
+        self._dist = cap.distances()
+        self.reset()
+
+    def reset(self) -> None:
+        self._last_fit: FitResult | None = None
+        self._last_fit_ns: int | None = None
+        self._last_stamp_ns: int | None = None
+        self._prev_obs = np.full((self.cap.n, 3), np.nan)
+        self._prev_used: frozenset[int] = frozenset()
+        self._bias: dict[frozenset[int], np.ndarray] = {}  # subset -> head-frame offset to the full fit
+        self._full_prev = False
+        self._vel = np.zeros(3)
+        self._out: TrackOutput | None = None
+        self.filter.T = None
+        self.frames = 0
+        self.searches = 0
+
+    @property
+    def last(self) -> TrackOutput | None:
+        return self._out
+
+    # --- identification ---------------------------------------------------------------------------
+
+    def _identify(self, p: np.ndarray, valid: np.ndarray, labels: list[str] | None, stamp_ns: int,
+                  claimed: np.ndarray) -> tuple[np.ndarray, FitResult | None]:
+        cap, c = self.cap, self.config
+        usable = valid & ~claimed
+        if labels is not None and len(labels) == len(p):
+            assign = by_labels(cap.labels, labels, usable)
+            if np.sum(assign >= 0) >= 3 or any(lab in cap.labels for lab in labels):
+                return assign, self._fit(assign, p)
+        cand = np.flatnonzero(usable)
+        pts = p[cand]
+        recent = self._last_fit_ns is not None and (stamp_ns - self._last_fit_ns) * 1e-9 < c.reacquire_s
+        if recent and self._last_fit is not None and len(pts) > 0:
+            T = self._last_fit.T.copy()
+            dt = max(0.0, (stamp_ns - (self._last_stamp_ns or stamp_ns)) * 1e-9)
+            T[:3, 3] += self._vel * min(dt, 0.05)
+            pred = cap.p_head_markers @ T[:3, :3].T + T[:3, 3]
+            local = by_prediction(pred, pts, c.gate_m)
+            assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
+            fit = self._fit(assign, p)
+            if fit is not None:
+                return assign, fit
+        self.searches += 1
+        fits: list[tuple[np.ndarray, FitResult]] = []
+        for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
+            assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
+            fit = self._fit(assign, p)
+            if fit is None or fit.rms_m > c.max_rms_m:
+                continue
+            if recent and not self._plausible(fit.T, stamp_ns):
+                continue
+            if not recent and len(fit.used) < min(c.acquire_min_markers, cap.n):
+                continue  # 3 markers of a 5-marker cap can match a near-congruent wrong triangle
+            fits.append((assign, fit))
+        none = (np.full(cap.n, -1, dtype=int), None)
+        if not fits:
+            return none
+        fits.sort(key=lambda af: (-len(af[1].used), af[1].rms_m))
+        best = fits[0]
+        if not recent:
+            for _, other in fits[1:]:
+                if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * best[1].rms_m:
+                    break
+                if np.linalg.norm(rot_log(best[1].T[:3, :3].T @ other.T[:3, :3])) > 0.1:
+                    return none  # two labellings fit about as well: wait for a frame that tells them apart
+        return best
+
+    def _plausible(self, T: np.ndarray, stamp_ns: int) -> bool:
+        """A head cannot turn or move further than ``max_rate`` allows since the last fit."""
+        c = self.config
+        dt = max(0.0, (stamp_ns - (self._last_fit_ns or stamp_ns)) * 1e-9)
+        R_last, p_last = self._last_fit.T[:3, :3], self._last_fit.T[:3, 3]
+        turn = float(np.linalg.norm(rot_log(R_last.T @ T[:3, :3])))
+        move = float(np.linalg.norm(T[:3, 3] - p_last))
+        return turn <= 0.2 + c.max_turn_rad_s * dt and move <= 0.05 + c.max_speed_m_s * dt
+
+    def _fit(self, assign: np.ndarray, p: np.ndarray) -> FitResult | None:
+        idx = np.flatnonzero(assign >= 0)
+        if len(idx) < 3:
+            return None
+        fit = fit_rigid(self.cap.p_head_markers, p[assign[idx]], idx, self.config.outlier_m)
+        if fit is None or fit.rms_m > self.config.max_rms_m:
+            return None
+        return fit
+
+    # --- the codel ----------------------------------------------------------------------------------
+
+    def step(self, stamp_ns: int, points, labels: list[str] | None = None,
+             claimed: np.ndarray | None = None) -> TrackOutput | None:
+        """One marker frame (world positions, m). None until the first pose has ever been fitted."""
+        self.frames += 1
+        p, valid = clean_points(points)
+        if claimed is None or len(claimed) != len(p):
+            claimed = np.zeros(len(p), dtype=bool)
+        try:
+            stamp_ns = int(stamp_ns)
+        except (TypeError, ValueError, OverflowError):
+            stamp_ns = self._last_stamp_ns or 0
+        assign, fit = self._identify(p, valid, labels, stamp_ns, claimed)
+        if fit is None:
+            out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign)
+        else:
+            out = self._update(stamp_ns, p, assign, fit)
+        self._last_stamp_ns = stamp_ns
+        return out
+
+    def _stale(self, stamp_ns: int, found: int, assign: np.ndarray) -> TrackOutput | None:
+        self._prev_used = frozenset()
+        self._prev_obs[:] = np.nan
+        if self._out is None:
+            return None
+        age = max(0.0, (stamp_ns - (self._last_fit_ns or stamp_ns)) * 1e-9)
+        o = self._out
+        self._out = TrackOutput(self.cap.person, stamp_ns, o.T_world_head, o.gaze_origin_m, o.gaze_dir,
+                                o.rms_mm, found, True, age, assign, np.full(self.cap.n, np.nan), None)
+        return self._out
+
+    def _update(self, stamp_ns: int, p: np.ndarray, assign: np.ndarray, fit: FitResult) -> TrackOutput:
+        c = self.config
+        n = self.cap.n
+        used = frozenset(int(i) for i in fit.used)
+        obs = np.full((n, 3), np.nan)
+        obs[fit.used] = p[assign[fit.used]]
+        dt = (stamp_ns - self._last_fit_ns) * 1e-9 if self._last_fit_ns is not None else 0.0
+        continuing = self._last_fit is not None and 0.0 < dt < c.reacquire_s
+        full = len(used) == n
+        if full:
+            self._learn_offsets(obs, fit.T)
+            C = np.eye(4)
+        else:
+            C = self._bias.get(used)
+            if C is None:
+                C = self._first_offset(used) if continuing else np.eye(4)
+                self._remember(used, C)
+            else:
+                self._remember(used, C)
+        T_raw = fit.T @ C
+        if continuing:
+            self._vel = 0.7 * self._vel + 0.3 * (fit.T[:3, 3] - self._last_fit.T[:3, 3]) / dt
+        else:
+            self._vel[:] = 0.0
+        T_out = self.filter(T_raw, dt if continuing else 0.0)
+        self._last_fit, self._last_fit_ns = fit, stamp_ns
+        self._prev_used, self._prev_obs, self._full_prev = used, obs, full
+        res = np.full(n, np.nan)
+        res[fit.used] = fit.residuals_m * 1000.0
+        eyes = T_out[:3, :3] @ self.cap.p_head_eyes + T_out[:3, 3]
+        gaze = T_out[:3, 0] / np.linalg.norm(T_out[:3, 0])
+        self._out = TrackOutput(self.cap.person, stamp_ns, T_out, eyes, gaze, fit.rms_m * 1000.0,
+                                len(fit.used), False, 0.0, assign, res, fit.T)
+        return self._out
+
+    def _subset_offset(self, subset: frozenset[int], obs: np.ndarray,
+                       T_full: np.ndarray) -> np.ndarray | None:
+        idx = sorted(subset)
+        a = self.cap.p_head_markers[idx]
+        if len(idx) < 3 or degenerate(a) or not np.all(np.isfinite(obs[idx])):
+            return None
+        R, t = kabsch(a, obs[idx])
+        T_sub = np.eye(4)
+        T_sub[:3, :3], T_sub[:3, 3] = R, t
+        return np.linalg.inv(T_sub) @ T_full
+
+    def _first_offset(self, subset: frozenset[int]) -> np.ndarray:
+        """A new subset's offset, from the frame just before when it had every marker."""
+        if self._full_prev and self._last_fit is not None:
+            C = self._subset_offset(subset, self._prev_obs, self._last_fit.T)
+            if C is not None:
+                return C
+        return np.eye(4)
+
+    def _learn_offsets(self, obs: np.ndarray, T_full: np.ndarray) -> None:
+        rate = self.config.bias_rate
+        for subset, C in list(self._bias.items()):
+            D = self._subset_offset(subset, obs, T_full)
+            if D is not None:
+                C2 = np.eye(4)
+                C2[:3, :3] = C[:3, :3] @ rot_exp(rate * rot_log(C[:3, :3].T @ D[:3, :3]))
+                C2[:3, 3] = C[:3, 3] + rate * (D[:3, 3] - C[:3, 3])
+                self._bias[subset] = C2
+
+    def _remember(self, subset: frozenset[int], C: np.ndarray) -> None:
+        self._bias.pop(subset, None)
+        self._bias[subset] = C
+        while len(self._bias) > self.config.max_subsets:
+            self._bias.pop(next(iter(self._bias)))
+
+
+class MultiTracker:
+    """One tracker per person; each takes its markers and leaves the rest to the next."""
+
+    def __init__(self, caps: list[CapModel], config: TrackerConfig | None = None):
+        self.trackers = {c.person: PersonTracker(c, config) for c in caps}
+
+    def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
+        claimed = np.zeros(len(clean_points(points)[0]), dtype=bool)
+        outs = []
+        for tr in self.trackers.values():
+            out = tr.step(stamp_ns, points, labels, claimed)
+            if out is not None:
+                if not out.stale and len(out.assignment) == tr.cap.n:
+                    a = out.assignment[out.assignment >= 0]
+                    claimed[a[a < len(claimed)]] = True
+                outs.append(out)
+        return outs

@@ -1,0 +1,113 @@
+"""``shared-attention tags detect IMAGE... [--family F] [--decimate D] [--sigma S] [--refine-edges 0|1]
+[--camera CALIB.yaml --tag-size M] [--json]``: AprilTag detections of image files, offline.
+
+Prints, per image, each tag's id, its corners in the AprilTag 3 library's order and its centre
+(pixels), and with a calibration its pose in the camera's optical frame (IPPE, refined).
+``--json`` prints a list with one object per image: ``{"image": PATH, "detections": [...]}``
+(``"error"`` instead when the image cannot be read). Exit status 1 if any image failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from modules.viman.calibration import Calibration, CalibrationError, load_calibration
+from modules.viman.detect import FAMILIES, DetectorOptions, TagDetector
+from modules.viman.sources import read_image
+from modules.viman.tag_pose import mono_tag_pose, normalize
+from scene.transforms import pose_from_T
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="shared-attention tags", description="AprilTag tools")
+    sub = p.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("detect", help="detect AprilTags in image files")
+    d.add_argument("images", nargs="+", metavar="IMAGE")
+    d.add_argument("--family", default="tag36h11", choices=FAMILIES)
+    d.add_argument("--decimate", type=float, default=DetectorOptions.decimate)
+    d.add_argument("--sigma", type=float, default=DetectorOptions.sigma)
+    d.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
+    d.add_argument("--camera", metavar="CALIB.yaml", help="ROS camera_info YAML: adds each tag's pose")
+    d.add_argument("--tag-size", type=float, metavar="M", help="edge of the tag's black square (m)")
+    d.add_argument("--json", action="store_true", help="print JSON")
+    return p
+
+
+def detect_images(paths: list[str], options: DetectorOptions, cal: Calibration | None = None,
+                  tag_size_m: float | None = None) -> list[dict]:
+    """One result per image: ``{"image", "detections"}`` or ``{"image", "error"}``."""
+    det = TagDetector(options, slot="cli")
+    results = []
+    for path in paths:
+        try:
+            img = read_image(path)
+            if cal is not None and (img.shape[1], img.shape[0]) != (cal.width, cal.height):
+                raise ValueError(f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration "
+                                 f"{cal.width}x{cal.height}")
+            dets = det.detect(img)
+        except ValueError as e:
+            results.append({"image": path, "error": str(e)})
+            continue
+        out = []
+        for d in dets:
+            j = d.to_json()
+            if cal is not None and tag_size_m is not None:
+                m = mono_tag_pose(normalize(d.corners_px, cal), tag_size_m, float(cal.K[0, 0]))
+                pos, q = pose_from_T(m.T_cam_tag)
+                j["pose"] = {"T_camera_tag": {"position_m": [round(x, 5) for x in pos],
+                                              "quat_xyzw": [round(x, 6) for x in q]},
+                             "distance_m": round(float(np.linalg.norm(pos)), 4),
+                             "error_px": round(m.error_px, 3), "ambiguous": m.ambiguous}
+            out.append(j)
+        results.append({"image": path, "detections": out})
+    return results
+
+
+def _print_text(results: list[dict]) -> None:
+    for r in results:
+        if "error" in r:
+            print(f"{r['image']}: error: {r['error']}")
+            continue
+        print(f"{r['image']}: {len(r['detections'])} tag(s)")
+        for d in r["detections"]:
+            corners = " ".join(f"({u:.1f},{v:.1f})" for u, v in d["corners"])
+            line = f"  id {d['id']:4d}  centre ({d['center'][0]:.1f},{d['center'][1]:.1f})  corners {corners}"
+            if "pose" in d:
+                p = d["pose"]
+                x, y, z = p["T_camera_tag"]["position_m"]
+                line += f"  p_cam ({x:.3f},{y:.3f},{z:.3f}) m  err {p['error_px']:.2f} px"
+                line += "  (ambiguous)" if p["ambiguous"] else ""
+            print(line)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if (args.camera is None) != (args.tag_size is None):
+        print("error: --camera and --tag-size go together", file=sys.stderr)
+        return 2
+    if args.tag_size is not None and not 0.0 < args.tag_size < 10.0:
+        print(f"error: --tag-size {args.tag_size} must be in (0, 10) m", file=sys.stderr)
+        return 2
+    try:
+        options = DetectorOptions(args.family, args.decimate, args.sigma, bool(args.refine_edges)).validated()
+        cal = load_calibration(args.camera) if args.camera else None
+    except (ValueError, CalibrationError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    results = detect_images(args.images, options, cal, args.tag_size)
+    if args.json:
+        print(json.dumps(results, indent=1))
+    else:
+        _print_text(results)
+    for r in results:
+        if "error" in r:
+            print(f"error: {r['error']}", file=sys.stderr)
+    return 1 if any("error" in r for r in results) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

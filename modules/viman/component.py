@@ -1,0 +1,217 @@
+"""The ViMan component: stereo images + joint state -> tracked object poses in the world.
+
+The shell only wires codels to ports: ``frames`` (messages -> checked arrays), ``joint_history``
+(neck angles at the image's time), ``pipeline`` (detect, fit, place, track). Bad input (empty,
+truncated or wrong-size images, a bad calibration, no joint state at the image's time) is
+rejected with a message saying what and where; the component keeps running.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from runtime.component import ComponentShell, ServiceError
+
+from interfaces.components import VIMAN
+from interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
+from modules.viman.calibration import Calibration, CalibrationError, load_calibration
+from modules.viman.detect import FAMILIES, DetectorOptions
+from modules.viman.frames import add_joint_state, stereo_arrays
+from modules.viman.joint_history import JointHistory
+from modules.viman.pipeline import FrameResult, StereoPipeline
+from modules.viman.sources import open_source
+from scene.transforms import pose_from_T
+
+
+class ViMan(ComponentShell):
+    declaration = VIMAN
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--family", default="tag36h11", choices=FAMILIES)
+        parser.add_argument("--decimate", type=float, default=1.0)
+        parser.add_argument("--sigma", type=float, default=0.8, help="quad_sigma (blur against noise)")
+        parser.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
+        parser.add_argument("--left-calib", help="ROS camera_info YAML + T_head_camera, replaces the port's")
+        parser.add_argument("--right-calib", help="ROS camera_info YAML with T_head_camera")
+        parser.add_argument("--left-source", help="video device (0, /dev/video0), video file or image folder")
+        parser.add_argument("--right-source", help="the right camera's source")
+        parser.add_argument("--source-rate", type=float, default=15.0, help="image folders' frame rate (Hz)")
+        parser.add_argument("--fixed-joints", type=float, nargs=2, metavar=("PAN", "TILT"),
+                            help="neck angles (rad) to use when no joint state is received")
+        parser.add_argument("--rr-image-every", type=int, default=3, help="log every Nth image pair to rerun")
+
+    def setup(self) -> None:
+        a = self.args
+        options = DetectorOptions(a.family, a.decimate, a.sigma, bool(a.refine_edges)).validated()
+        self.pipeline = StereoPipeline(self.knowledge.robot, self.knowledge.objects, options)
+        self.history = JointHistory(max_gap_s=0.1)
+        self.lock = threading.Lock()
+        self.overrides: dict[str, Calibration] = {}
+        for side, path in (("left", a.left_calib), ("right", a.right_calib)):
+            if path:
+                try:
+                    self.overrides[side] = load_calibration(path, require_mount=True)
+                except CalibrationError as e:
+                    self.log.error("calibration ignored: %s", e)
+                    self.info[f"{side}_calib"] = f"error: {e}"
+        self._last_seq = -1
+        self._frames = 0
+        self._logged_meshes = False
+        self.info["detector"] = str(options.to_dict())
+
+    # --- inputs ------------------------------------------------------------------------------------
+
+    def _update_history(self) -> None:
+        for js in self.drain("joint_state"):
+            try:
+                add_joint_state(self.history, js)
+            except ValueError as e:
+                self.reject("joint_state", str(e))
+
+    def _joints_at(self, stamp_ns: int) -> tuple[float, float] | None:
+        try:
+            q = self.history.at(stamp_ns)
+            return float(q[0]), float(q[1])
+        except LookupError as e:
+            if self.args.fixed_joints is not None:
+                return float(self.args.fixed_joints[0]), float(self.args.fixed_joints[1])
+            self.reject("stereo", f"cannot place the cameras: {e}")
+            return None
+
+    # --- tasks -------------------------------------------------------------------------------------
+
+    def task_detect(self) -> None:
+        msg: StereoImages | None = self.latest("stereo")
+        self._update_history()
+        if msg is None or msg.seq == self._last_seq:
+            return
+        self._last_seq = msg.seq
+        try:
+            images, cals = stereo_arrays(msg, self.overrides)
+        except ValueError as e:
+            self.reject("stereo", str(e))
+            return
+        joints = self._joints_at(msg.stamp_ns)
+        if joints is not None:
+            self._process(msg.stamp_ns, images, cals, joints)
+
+    def task_source(self) -> None:
+        a = self.args
+        if not a.left_source:
+            self.stopping.wait()
+            return
+        if not a.right_source or set(self.overrides) != {"left", "right"}:
+            self.log.error("an external source needs --left-source, --right-source and valid "
+                           "--left-calib, --right-calib")
+            self.stopping.wait()
+            return
+        try:
+            left = open_source(a.left_source, a.source_rate)
+            right = open_source(a.right_source, a.source_rate)
+        except ValueError as e:
+            self.log.error("source: %s", e)
+            self.info["source"] = f"error: {e}"
+            self.stopping.wait()
+            return
+        start = time.time_ns()
+        period = 1.0 / a.source_rate
+        for (t_l, img_l), (_t_r, img_r) in zip(left.frames(start), right.frames(start), strict=False):
+            if self.stopping.is_set():
+                return
+            self._update_history()
+            joints = self._joints_at(t_l)
+            if joints is not None:
+                try:
+                    self._process(t_l, {"left": img_l, "right": img_r}, self.overrides, joints)
+                except ValueError as e:
+                    self.reject("stereo", f"source frame: {e}")
+            if not getattr(left, "is_device", False):
+                self.stopping.wait(period)
+        self.info["source"] = "ended"
+
+    def _process(self, stamp_ns: int, images: dict[str, np.ndarray], cals: dict[str, Calibration],
+                 joints: tuple[float, float]) -> None:
+        with self.lock:
+            try:
+                res = self.pipeline.process(stamp_ns, images, cals, *joints)
+            except ValueError as e:
+                self.reject("stereo", str(e))
+                return
+            snapshot = self.pipeline.tracker.snapshot(stamp_ns)
+        objects = [ObjectPose(object_id=t.object_id, name=t.name,
+                              T_world_object=Pose(*pose_from_T(t.T_world_object)),
+                              last_seen_ns=t.last_seen_ns, confidence=round(c, 4),
+                              tags_seen=t.tags_seen if t.last_seen_ns == stamp_ns else 0)
+                   for t, c in snapshot]
+        self.publish("objects", ObjectPoses(stamp_ns=stamp_ns, objects=objects,
+                                            unknown_tags=res.unknown_tags))
+        self._frames += 1
+        self.info["frames"] = str(self._frames)
+        self.info["unknown_tags"] = str(self.pipeline.unknown_total)
+        try:
+            self._log_rerun(res, images)
+        except Exception as e:  # rerun must never stop perception
+            self.log.warning("rerun logging failed: %s", e)
+
+    def _log_rerun(self, res: FrameResult, images: dict[str, np.ndarray]) -> None:
+        import rerun as rr
+
+        rec = self.rr
+        if rec is None:
+            return
+        self.log_time(res.stamp_ns)
+        if not self._logged_meshes:
+            for o in self.knowledge.objects:
+                m = o.mesh()
+                rec.log(f"world/viman/objects/{o.name}/mesh",
+                        rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces,
+                                  albedo_factor=[*o.colour, 0.6]), static=True)
+            self._logged_meshes = True
+        if self._frames % max(1, self.args.rr_image_every) == 0:
+            for side, img in images.items():
+                rec.log(f"viman/{side}", rr.Image(img))
+                dets = res.detections.get(side, [])
+                rec.log(f"viman/{side}/tags", rr.LineStrips2D(
+                    [np.vstack([d.corners_px, d.corners_px[:1]]) for d in dets],
+                    labels=[str(d.tag_id) for d in dets], colors=[(0, 255, 0)] * len(dets)))
+        for t, c in self.pipeline.tracker.snapshot(res.stamp_ns):
+            p, q = pose_from_T(t.T_world_object)
+            rec.log(f"world/viman/objects/{t.name}",
+                    rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
+            rec.log(f"viman/confidence/{t.name}", rr.Scalars(c))
+
+    # --- services ----------------------------------------------------------------------------------
+
+    def srv_detector(self, family: str | None = None, decimate: float | None = None,
+                     sigma: float | None = None, refine_edges: bool | None = None) -> dict:
+        """Read the detector options (no arguments) or change some of them."""
+        o = self.pipeline.options
+        if all(v is None for v in (family, decimate, sigma, refine_edges)):
+            return o.to_dict()
+        try:
+            new = DetectorOptions(o.family if family is None else str(family),
+                                  o.decimate if decimate is None else float(decimate),
+                                  o.sigma if sigma is None else float(sigma),
+                                  o.refine_edges if refine_edges is None else bool(refine_edges),
+                                  o.sharpening, o.threads).validated()
+        except (ValueError, TypeError) as e:
+            raise ServiceError(str(e)) from None
+        with self.lock:
+            self.pipeline.configure(new)
+        self.info["detector"] = str(new.to_dict())
+        return new.to_dict()
+
+    def srv_objects(self) -> list:
+        now = self.clock.now_ns()
+        with self.lock:
+            snap = self.pipeline.tracker.snapshot(now)
+        out = []
+        for t, c in snap:
+            p, q = pose_from_T(t.T_world_object)
+            out.append({"object_id": t.object_id, "name": t.name, "position_m": list(p), "quat_xyzw": list(q),
+                        "last_seen_ns": t.last_seen_ns, "age_s": round(t.age_s(now), 3),
+                        "confidence": round(c, 4)})
+        return out

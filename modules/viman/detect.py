@@ -1,0 +1,128 @@
+"""AprilTag 3 detection (pupil-apriltags) with options, one long-lived detector per camera.
+
+The C detector holds one family only (the bindings take the first family they know), and
+creating and dropping many detectors in one process crashes it, so detectors are created once
+per (family, slot) and kept for the life of the process; options other than the family are
+changed in place on the C struct.
+
+Pixel coordinates: the AprilTag library puts a pixel's centre at (0.5, 0.5) (AprilRobotics/apriltag
+issue 121; confirmed here on rendered tags: a constant +0.5 px offset in u and v), OpenCV and the
+ROS camera model at (0, 0). ``TagDetection`` gives OpenCV's convention (the library's values minus
+0.5), the one ``K`` is calibrated in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import cv2
+import numpy as np
+import pupil_apriltags
+
+FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52h13",
+            "tagCircle21h7", "tagCircle49h12", "tagCustom48h12")
+
+#: The library's pixel coordinates minus OpenCV's.
+PIXEL_OFFSET = 0.5
+
+_POOL: dict[tuple[str, str], pupil_apriltags.Detector] = {}
+
+
+@dataclass(frozen=True)
+class DetectorOptions:
+    """``decimate``: quad_decimate (>= 1, faster, less range); ``sigma``: Gaussian blur before quad
+    detection (about 0.8 with noisy images); ``refine_edges``; ``sharpening``: decode sharpening."""
+
+    family: str = "tag36h11"
+    decimate: float = 1.0
+    sigma: float = 0.0
+    refine_edges: bool = True
+    sharpening: float = 0.25
+    threads: int = 1
+
+    def validated(self) -> DetectorOptions:
+        if self.family not in FAMILIES:
+            raise ValueError(f"family {self.family!r} is not one of {', '.join(FAMILIES)}")
+        if not np.isfinite(self.decimate) or self.decimate < 1.0:
+            raise ValueError(f"decimate must be >= 1, got {self.decimate}")
+        if not np.isfinite(self.sigma) or not 0.0 <= self.sigma <= 10.0:
+            raise ValueError(f"sigma must be in [0, 10], got {self.sigma}")
+        if not np.isfinite(self.sharpening) or not 0.0 <= self.sharpening <= 10.0:
+            raise ValueError(f"sharpening must be in [0, 10], got {self.sharpening}")
+        if not 1 <= int(self.threads) <= 64:
+            raise ValueError(f"threads must be in [1, 64], got {self.threads}")
+        return self
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TagDetection:
+    """One tag in one image: corners (4, 2) in px in the AprilTag 3 order, centre (2,) in px, both
+    in OpenCV's pixel convention (pixel centres at integer coordinates)."""
+
+    family: str
+    tag_id: int
+    corners_px: np.ndarray
+    center_px: np.ndarray
+    hamming: int
+    decision_margin: float
+
+    def to_json(self) -> dict:
+        return {"id": self.tag_id, "family": self.family,
+                "corners": [[round(float(u), 3), round(float(v), 3)] for u, v in self.corners_px],
+                "center": [round(float(self.center_px[0]), 3), round(float(self.center_px[1]), 3)],
+                "hamming": self.hamming, "decision_margin": round(self.decision_margin, 2)}
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """A C-contiguous uint8 grey image from an (H, W) or (H, W, 3|4) uint8 array (RGB order)."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise ValueError(f"expected a uint8 image array, got {getattr(image, 'dtype', type(image))}")
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        image = cv2.cvtColor(np.ascontiguousarray(image[:, :, :3]), cv2.COLOR_RGB2GRAY)
+    elif image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim != 2:
+        raise ValueError(f"expected an (H, W) or (H, W, 3) image, got shape {image.shape}")
+    if image.shape[0] < 8 or image.shape[1] < 8:
+        raise ValueError(f"image of {image.shape[1]}x{image.shape[0]} px is too small")
+    return np.ascontiguousarray(image)
+
+
+class TagDetector:
+    """A detector for one camera (``slot``), reconfigurable without creating a new C detector."""
+
+    def __init__(self, options: DetectorOptions | None = None, slot: str = "default"):
+        self.slot = slot
+        self._det: pupil_apriltags.Detector | None = None
+        self.options = DetectorOptions()
+        self.configure(options or DetectorOptions())
+
+    def configure(self, options: DetectorOptions) -> DetectorOptions:
+        options = replace(options).validated()
+        key = (options.family, self.slot)
+        if key not in _POOL:
+            _POOL[key] = pupil_apriltags.Detector(families=options.family, nthreads=int(options.threads))
+        self._det = _POOL[key]
+        c = self._det.tag_detector_ptr.contents
+        c.quad_decimate = float(options.decimate)
+        c.quad_sigma = float(options.sigma)
+        c.refine_edges = int(bool(options.refine_edges))
+        c.decode_sharpening = float(options.sharpening)
+        c.nthreads = int(options.threads)
+        self._det.params["nthreads"] = int(options.threads)
+        self.options = options
+        return options
+
+    def detect(self, image: np.ndarray) -> list[TagDetection]:
+        gray = to_gray(image)
+        out = []
+        for d in self._det.detect(gray):
+            fam = d.tag_family.decode() if isinstance(d.tag_family, bytes) else str(d.tag_family)
+            out.append(TagDetection(fam, int(d.tag_id), np.array(d.corners, dtype=float) - PIXEL_OFFSET,
+                                    np.array(d.center, dtype=float) - PIXEL_OFFSET, int(d.hamming),
+                                    float(d.decision_margin)))
+        out.sort(key=lambda t: t.tag_id)
+        return out

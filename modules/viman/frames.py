@@ -1,0 +1,55 @@
+"""Messages -> arrays for ViMan, checked: an ``Image`` as a numpy array, a ``StereoImages`` pair
+with its calibrations, joint states into the history. Every failure is a ``ValueError`` that says
+what is wrong and where, so that the component can reject the message and keep running."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from interfaces.messages import Image, JointState, StereoImages
+from modules.viman.calibration import Calibration, from_camera_info
+from modules.viman.joint_history import JointHistory
+
+CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3, "rgba8": 4}
+
+
+def image_array(img: Image, where: str = "image") -> np.ndarray:
+    """The image as (H, W) uint8 for ``mono8`` or (H, W, 3) RGB for the colour encodings."""
+    if img.encoding not in CHANNELS:
+        raise ValueError(f"{where}: unsupported encoding {img.encoding!r} (supported: {', '.join(CHANNELS)})")
+    if img.width <= 0 or img.height <= 0:
+        raise ValueError(f"{where}: empty image ({img.width}x{img.height})")
+    c = CHANNELS[img.encoding]
+    expected = img.width * img.height * c
+    if len(img.data) != expected:
+        raise ValueError(f"{where}: {len(img.data)} bytes, but {img.width}x{img.height} {img.encoding} "
+                         f"needs {expected} (truncated or wrong size)")
+    a = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, c)
+    if c == 1:
+        return a[:, :, 0]
+    if img.encoding == "bgr8":
+        return a[:, :, ::-1]
+    return a[:, :, :3]
+
+
+def stereo_arrays(msg: StereoImages, overrides: dict[str, Calibration] | None = None
+                  ) -> tuple[dict[str, np.ndarray], dict[str, Calibration]]:
+    """Both images and calibrations (``overrides``, from files, replace the message's), checked
+    against each other."""
+    images, cals = {}, {}
+    for side, img, info in (("left", msg.left, msg.left_info), ("right", msg.right, msg.right_info)):
+        a = image_array(img, f"{side} image")
+        cal = (overrides or {}).get(side) or from_camera_info(info)
+        if cal.T_head_camera is None:
+            raise ValueError(f"{side} calibration has no T_head_camera")
+        if (a.shape[1], a.shape[0]) != (cal.width, cal.height):
+            raise ValueError(f"{side} image is {a.shape[1]}x{a.shape[0]}, its calibration "
+                             f"{cal.width}x{cal.height}")
+        images[side], cals[side] = a, cal
+    return images, cals
+
+
+def add_joint_state(history: JointHistory, msg: JointState) -> None:
+    if len(msg.velocity_rad_s) not in (0, len(msg.names)):
+        raise ValueError(f"joint state has {len(msg.names)} names and {len(msg.velocity_rad_s)} velocities")
+    history.add(msg.stamp_ns, list(msg.names), list(msg.position_rad))

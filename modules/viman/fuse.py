@@ -1,0 +1,143 @@
+"""Tags -> object poses in the head frame: every corner of every tag of an object, in every camera
+that sees it, fitted as one rigid body (stereo where a tag is seen by both cameras).
+
+The object catalogue comes from the scenario's knowledge: which (family, id) belongs to which
+object and each tag's ``T_object_tag``. Unknown ids are counted and ignored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from modules.viman.calibration import Calibration
+from modules.viman.detect import TagDetection
+from modules.viman.tag_pose import (
+    Observation,
+    mono_tag_pose,
+    normalize,
+    refine_pose,
+    rotation_angle_rad,
+    stereo_tag_pose,
+)
+from scene.objects import ObjectModel, TagModel, tag_corners_tag
+from scene.transforms import invert, transform_points
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """One camera's detections with its calibration (``T_head_camera`` required) and ``uv`` of
+    each detection's corners, normalised (filled by ``make_view``)."""
+
+    cal: Calibration
+    detections: list[TagDetection]
+    uv: dict[tuple[str, int], np.ndarray] = field(default_factory=dict)
+
+
+def make_view(cal: Calibration, detections: list[TagDetection]) -> CameraView:
+    if cal.T_head_camera is None:
+        raise ValueError(f"camera {cal.camera!r} has no T_head_camera")
+    best: dict[tuple[str, int], TagDetection] = {}
+    for d in detections:  # one detection per id: the most confident
+        k = (d.family, d.tag_id)
+        if k not in best or d.decision_margin > best[k].decision_margin:
+            best[k] = d
+    dets = list(best.values())
+    return CameraView(cal, dets, {(d.family, d.tag_id): normalize(d.corners_px, cal) for d in dets})
+
+
+@dataclass(frozen=True)
+class ObjectEstimate:
+    object_id: int
+    name: str
+    T_head_object: np.ndarray
+    rms_px: float
+    tags_seen: int
+    stereo: bool
+    ambiguous: bool
+
+
+class Catalogue:
+    """Which tag belongs to which object (from the scenario's knowledge)."""
+
+    def __init__(self, objects: tuple[ObjectModel, ...] | list[ObjectModel]):
+        self.objects = {o.object_id: o for o in objects}
+        self.by_tag: dict[tuple[str, int], tuple[ObjectModel, TagModel]] = {
+            (t.family, t.tag_id): (o, t) for o in objects for t in o.tags}
+
+    def families(self) -> set[str]:
+        return {f for f, _ in self.by_tag}
+
+
+def estimate_objects(views: list[CameraView], catalogue: Catalogue,
+                     priors: dict[int, np.ndarray] | None = None, max_rms_px: float = 4.0
+                     ) -> tuple[list[ObjectEstimate], int]:
+    """Object poses in the head frame from the views, and the number of unknown tag detections.
+
+    ``priors`` (object id -> previous ``T_head_object``) resolve IPPE's ambiguity consistently
+    over time. A fit whose reprojection RMS exceeds ``max_rms_px`` is dropped (bad detection or a
+    tag that moved on its object).
+    """
+    priors = priors or {}
+    unknown = 0
+    seen: dict[int, dict[tuple[str, int], list[int]]] = {}
+    for ci, v in enumerate(views):
+        for k in v.uv:
+            if k not in catalogue.by_tag:
+                unknown += 1
+                continue
+            obj, _ = catalogue.by_tag[k]
+            seen.setdefault(obj.object_id, {}).setdefault(k, []).append(ci)
+    out = []
+    for oid, tags in sorted(seen.items()):
+        est = _estimate_one(catalogue.objects[oid], tags, views, catalogue, priors.get(oid), max_rms_px)
+        if est is not None:
+            out.append(est)
+    return out, unknown
+
+
+def _estimate_one(obj: ObjectModel, tags: dict[tuple[str, int], list[int]], views: list[CameraView],
+                  catalogue: Catalogue, prior: np.ndarray | None, max_rms_px: float) -> ObjectEstimate | None:
+    obs: list[Observation] = []
+    inits: list[tuple[np.ndarray, float]] = []
+    stereo = False
+    ambiguous = False
+    for k, cams in tags.items():
+        tag = catalogue.by_tag[k][1]
+        corners_obj = transform_points(tag.T_object_tag, tag_corners_tag(tag.size_m))
+        for ci in cams:
+            v = views[ci]
+            obs.append(Observation(v.cal.T_head_camera, corners_obj, v.uv[k], float(v.cal.K[0, 0])))
+        if len(cams) >= 2:
+            a, b = views[cams[0]], views[cams[1]]
+            T_left_right = invert(a.cal.T_head_camera) @ b.cal.T_head_camera
+            try:
+                T_a_tag, rms = stereo_tag_pose(a.uv[k], b.uv[k], T_left_right, tag.size_m,
+                                               float(a.cal.K[0, 0]), float(b.cal.K[0, 0]))
+                inits.append((a.cal.T_head_camera @ T_a_tag @ invert(tag.T_object_tag), rms * 0.5))
+                stereo = True
+                continue
+            except ValueError:
+                pass
+        v = views[cams[0]]
+        prior_R = None
+        if prior is not None:
+            prior_R = (invert(v.cal.T_head_camera) @ prior @ tag.T_object_tag)[:3, :3]
+        m = mono_tag_pose(v.uv[k], tag.size_m, float(v.cal.K[0, 0]), prior_R)
+        ambiguous = ambiguous or m.ambiguous
+        for T, e in ((m.T_cam_tag, m.error_px), (m.T_cam_tag_alt, m.error_alt_px)):
+            inits.append((v.cal.T_head_camera @ T @ invert(tag.T_object_tag), e))
+    # each initial guess refined over every corner; the best fit wins, the prior breaks near-ties
+    fits = []
+    for T0, _ in sorted(inits, key=lambda x: x[1])[:4]:
+        T, rms = refine_pose(T0, obs)
+        fits.append((T, rms))
+    fits.sort(key=lambda f: f[1])
+    T, rms = fits[0]
+    if prior is not None and len(fits) > 1:
+        near = [f for f in fits if f[1] <= max(1.5 * rms, rms + 0.3)]
+        T, rms = min(near, key=lambda f: rotation_angle_rad(f[0][:3, :3], prior[:3, :3]))
+    if rms > max_rms_px:
+        return None
+    return ObjectEstimate(obj.object_id, obj.name, T, rms, len(tags), stereo, ambiguous and not stereo)

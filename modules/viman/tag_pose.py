@@ -1,0 +1,201 @@
+"""Tag poses from corners: mono IPPE with the two-fold ambiguity resolved, stereo triangulation, and a
+least-squares refinement of a rigid pose over the reprojection error in any number of cameras.
+
+Everything works in normalised image coordinates (distortion removed, ``K`` applied), so one code
+path serves every camera model; reprojection errors are reported in pixels through ``fx``.
+Frames: camera optical (X right, Y down, Z forward); tag frame of the AprilTag libraries (X right,
+Y down, Z into the tag).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from modules.viman.calibration import Calibration
+from scene.objects import tag_corners_tag
+from scene.transforms import invert, make_T, transform_points
+
+#: Take the lower-error IPPE solution without looking at the prior when the other one's error is
+#: this many times larger (a clear, unambiguous view).
+CLEAR_RATIO = 4.0
+#: Errors below this (px) count as equal when comparing the two solutions.
+ERROR_FLOOR_PX = 0.05
+
+
+def normalize(points_px: np.ndarray, cal: Calibration) -> np.ndarray:
+    """Pixel coordinates (N, 2) to normalised, undistorted image coordinates (N, 2)."""
+    p = np.asarray(points_px, dtype=np.float64).reshape(-1, 1, 2)
+    if not cal.has_distortion:
+        Kinv = np.linalg.inv(cal.K)
+        return p.reshape(-1, 2) @ Kinv[:2, :2].T + Kinv[:2, 2]
+    if cal.distortion_model == "equidistant":
+        return cv2.fisheye.undistortPoints(p, cal.K, cal.D.reshape(-1, 1)).reshape(-1, 2)
+    return cv2.undistortPoints(p, cal.K, cal.D).reshape(-1, 2)
+
+
+@dataclass(frozen=True)
+class MonoPose:
+    """``T_cam_tag`` chosen among IPPE's two solutions, with both reprojection errors (px)."""
+
+    T_cam_tag: np.ndarray
+    error_px: float
+    T_cam_tag_alt: np.ndarray
+    error_alt_px: float
+    ambiguous: bool
+
+
+def _T(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    return make_T(cv2.Rodrigues(np.asarray(rvec, dtype=float))[0], np.asarray(tvec, dtype=float).ravel())
+
+
+def rotation_angle_rad(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def mono_tag_pose(uv_norm: np.ndarray, size_m: float, fx: float,
+                  prior_R_cam_tag: np.ndarray | None = None, refine: bool = True) -> MonoPose:
+    """The tag's pose from its 4 corners (normalised, AprilTag 3 order) seen by one camera.
+
+    IPPE gives two poses that both explain the corners (a plane seen nearly face-on flips about
+    its centre); each is refined over the reprojection error (IPPE alone is not the minimum:
+    that refinement moved the turntable photos' yaw by up to 3 deg). Take the clearly better one;
+    when the two are close, the one nearer to ``prior_R_cam_tag`` (the tag's previous orientation
+    in this camera frame), so that the choice stays the same from frame to frame; with no prior,
+    the lower error. Errors are RMS per corner in pixels (``fx`` converts).
+    """
+    obj = tag_corners_tag(size_m)
+    uv = np.ascontiguousarray(uv_norm, dtype=np.float64).reshape(-1, 2)
+    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, uv.reshape(-1, 1, 2), np.eye(3), None,
+                                                flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    if n < 1:
+        raise ValueError("IPPE found no pose for these corners")
+    sols = [(_T(rvecs[i], tvecs[i]), float(np.ravel(errs)[i]) * fx * np.sqrt(2.0)) for i in range(n)]
+    sols = [s for s in sols if s[0][2, 3] > 0] or sols
+    if refine:
+        o = [Observation(np.eye(4), obj, uv, fx)]
+        sols = [refine_pose(T, o) for T, _ in sols]
+    sols.sort(key=lambda s: s[1])
+    (Ta, ea), (Tb, eb) = sols[0], sols[-1]
+    if len(sols) == 1 or rotation_angle_rad(Ta[:3, :3], Tb[:3, :3]) < np.radians(0.5):
+        return MonoPose(Ta, ea, Tb, eb, False)
+    clear = eb > CLEAR_RATIO * max(ea, ERROR_FLOOR_PX)
+    if not clear and prior_R_cam_tag is not None:
+        if rotation_angle_rad(Tb[:3, :3], prior_R_cam_tag) < rotation_angle_rad(Ta[:3, :3], prior_R_cam_tag):
+            (Ta, ea), (Tb, eb) = (Tb, eb), (Ta, ea)
+    return MonoPose(Ta, ea, Tb, eb, not clear)
+
+
+def triangulate(uv_a: np.ndarray, uv_b: np.ndarray, T_a_b: np.ndarray) -> np.ndarray:
+    """Points seen at normalised ``uv_a`` in camera a and ``uv_b`` in camera b, in frame a (N, 3)."""
+    P_a = np.hstack([np.eye(3), np.zeros((3, 1))])
+    P_b = invert(T_a_b)[:3, :]
+    X = cv2.triangulatePoints(P_a, P_b, np.asarray(uv_a, float).T, np.asarray(uv_b, float).T)
+    return (X[:3] / X[3]).T
+
+
+def fit_rigid(p_model: np.ndarray, p_measured: np.ndarray) -> np.ndarray:
+    """``T`` minimising ``|T @ p_model - p_measured|`` (Kabsch, no scale)."""
+    a, b = np.asarray(p_model, float), np.asarray(p_measured, float)
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    U, _, Vt = np.linalg.svd((a - ca).T @ (b - cb))
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return make_T(R, cb - R @ ca)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Points ``p_body`` (N, 3) of a rigid body seen at normalised ``uv`` (N, 2) by a camera whose
+    pose in the reference frame is ``T_ref_cam``; ``fx`` converts errors to pixels."""
+
+    T_ref_cam: np.ndarray
+    p_body: np.ndarray
+    uv: np.ndarray
+    fx: float = 1.0
+
+
+def reprojection_rms_px(T_ref_body: np.ndarray, obs: list[Observation]) -> float:
+    res = _residuals_px(T_ref_body, obs)
+    return float(np.sqrt(np.mean(res**2) * 2.0)) if res.size else 0.0
+
+
+def _residuals_px(T_ref_body: np.ndarray, obs: list[Observation]) -> np.ndarray:
+    out = []
+    for o in obs:
+        p_cam = transform_points(invert(o.T_ref_cam) @ T_ref_body, o.p_body)
+        z = np.maximum(p_cam[:, 2:3], 1e-6)
+        out.append(((p_cam[:, :2] / z) - o.uv).ravel() * o.fx)
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """Skew matrices of vectors (N, 3) -> (N, 3, 3)."""
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return S
+
+
+def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int = 12
+                ) -> tuple[np.ndarray, float]:
+    """Refine a rigid pose over the reprojection error in every observation (Levenberg-Marquardt,
+    analytic Jacobian, rotation perturbed on the left); returns the pose and the RMS error (px)."""
+    p_body = np.concatenate([o.p_body for o in obs])
+    uv = np.concatenate([o.uv for o in obs])
+    fx = np.concatenate([np.full(len(o.p_body), o.fx) for o in obs])
+    T_cam_ref = np.concatenate([np.repeat(invert(o.T_ref_cam)[None], len(o.p_body), 0) for o in obs])
+    Rc, tc = T_cam_ref[:, :3, :3], T_cam_ref[:, :3, 3]
+
+    def evaluate(R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = p_body @ R.T  # rotated body points, (N, 3)
+        p_cam = np.einsum("nij,nj->ni", Rc, q + t) + tc
+        z = np.maximum(p_cam[:, 2], 1e-6)
+        res = ((p_cam[:, :2] / z[:, None]) - uv) * fx[:, None]
+        Jp = np.zeros((len(z), 2, 3))
+        Jp[:, 0, 0] = Jp[:, 1, 1] = fx / z
+        Jp[:, 0, 2] = -fx * p_cam[:, 0] / z**2
+        Jp[:, 1, 2] = -fx * p_cam[:, 1] / z**2
+        JR = np.einsum("nij,njk->nik", Jp, Rc)  # d res / d p_ref
+        J = np.concatenate([np.einsum("nij,njk->nik", JR, -_skew(q)), JR], axis=2)
+        return res.ravel(), J.reshape(-1, 6)
+
+    R, t = T_ref_body[:3, :3].copy(), T_ref_body[:3, 3].copy()
+    res, J = evaluate(R, t)
+    cost, lam = float(res @ res), 1e-3
+    for _ in range(iterations):
+        H, g = J.T @ J, J.T @ res
+        step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-9), g)
+        R_new = Rotation.from_rotvec(step[:3]).as_matrix() @ R
+        t_new = t + step[3:]
+        res_new, J_new = evaluate(R_new, t_new)
+        cost_new = float(res_new @ res_new)
+        if cost_new < cost:
+            R, t, res, J, lam = R_new, t_new, res_new, J_new, max(lam / 10.0, 1e-7)
+            done = cost - cost_new < 1e-10 * max(cost, 1e-12) or np.linalg.norm(step) < 1e-10
+            cost = cost_new
+            if done:
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e6:
+                break
+    rms = float(np.sqrt(cost / max(len(p_body), 1)))
+    return make_T(R, t), rms
+
+
+def stereo_tag_pose(uv_left: np.ndarray, uv_right: np.ndarray, T_left_right: np.ndarray, size_m: float,
+                    fx_left: float = 1.0, fx_right: float = 1.0) -> tuple[np.ndarray, float]:
+    """``T_left_tag`` from the 4 corners seen by both cameras: triangulated corners fitted rigidly,
+    then refined over the reprojection error in both images. Returns the pose and RMS error (px)."""
+    p_left = triangulate(uv_left, uv_right, T_left_right)
+    if np.any(p_left[:, 2] <= 0):
+        raise ValueError("triangulated corners behind the camera (left and right detections disagree)")
+    obj = tag_corners_tag(size_m)
+    T0 = fit_rigid(obj, p_left)
+    return refine_pose(T0, [Observation(np.eye(4), obj, uv_left, fx_left),
+                            Observation(T_left_right, obj, uv_right, fx_right)])

@@ -1,0 +1,107 @@
+"""A client of a running system: list components, read their state, call services, watch ports.
+
+Used by ``shared-attention ps`` and ``call``, by the evaluation and by the tests.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from interfaces import keys
+from interfaces.codec import DecodeError, decode
+from interfaces.messages import ComponentState, Message
+from runtime.zenoh_session import open_client
+
+
+class ServiceCallError(Exception):
+    def __init__(self, kind: str, message: str):
+        super().__init__(f"{kind}: {message}")
+        self.kind, self.message = kind, message
+
+
+class Client:
+    def __init__(self, router: str | None = None, config_file: str | None = None):
+        self.session = open_client(router, config_file)
+        self._subs: list[Any] = []
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        self.session.close()
+
+    def __enter__(self) -> Client:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def alive(self, timeout_s: float = 1.0) -> list[str]:
+        names = []
+        for reply in self.session.liveliness().get(keys.alive_prefix(), timeout=timeout_s):
+            if reply.ok is not None:
+                names.append(str(reply.ok.key_expr).rsplit("/", 1)[-1])
+        return sorted(set(names))
+
+    def latest(self, component: str, port: str, msg_type: type[Message], timeout_s: float = 1.0) -> Any:
+        for reply in self.session.get(keys.port_key(component, port), timeout=timeout_s):
+            if reply.ok is not None:
+                try:
+                    return decode(reply.ok.payload.to_bytes(), msg_type)
+                except DecodeError:
+                    continue
+        return None
+
+    def state(self, component: str, timeout_s: float = 1.0) -> ComponentState | None:
+        return self.latest(component, "state", ComponentState, timeout_s)
+
+    def call(self, component: str, service: str, args: dict[str, Any] | None = None,
+             timeout_s: float = 5.0) -> Any:
+        payload = json.dumps(args or {}).encode()
+        replies = list(self.session.get(keys.service_key(component, service), payload=payload, timeout=timeout_s))
+        for reply in replies:
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_bytes())["result"]
+            err = json.loads(reply.err.payload.to_bytes())
+            raise ServiceCallError(err.get("error", "failed"), err.get("message", ""))
+        raise ServiceCallError("unavailable", f"no reply from {component}/{service} within {timeout_s} s")
+
+    def wait_activity(self, component: str, activity_id: int, timeout_s: float = 10.0) -> dict[str, Any]:
+        end = time.monotonic() + timeout_s
+        while True:
+            st = self.call(component, "activity_status", {"activity_id": activity_id})
+            if st["status"] != "running" or time.monotonic() > end:
+                return st
+            time.sleep(0.02)
+
+    def subscribe(self, component: str, port: str, msg_type: type[Message],
+                  callback: Callable[[Any], None]) -> None:
+        """Call ``callback`` with every valid message of ``component/port``."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                callback(decode(sample.payload.to_bytes(), msg_type))
+            except DecodeError:
+                pass
+
+        self._subs.append(self.session.declare_subscriber(keys.port_key(component, port), on_sample))
+
+    def collect(self, component: str, port: str, msg_type: type[Message]) -> list[Any]:
+        """A list that fills with every message of ``component/port`` from now on."""
+        items: list[Any] = []
+        lock = threading.Lock()
+
+        def add(m: Any) -> None:
+            with lock:
+                items.append(m)
+
+        self.subscribe(component, port, msg_type, add)
+        return items
+
+    def put_raw(self, key: str, payload: bytes) -> None:
+        self.session.put(key, payload)

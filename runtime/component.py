@@ -1,0 +1,255 @@
+"""The component shell: what a module subclasses to become a running component.
+
+A subclass names its ``declaration`` (interfaces/components.py) and provides, by naming
+convention, ``setup()``, ``on_<in port>(msg)``, ``task_<task>()``, ``srv_<service>(**args)`` and
+``act_<activity>(activity, **args)``. ``serve()`` binds it all to a Zenoh session: ports, services
+(plus the common ones), tasks, the liveliness token and the 1 Hz ``state`` port.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import logging
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any, ClassVar
+
+import rerun as rr
+import zenoh
+
+from interfaces import keys
+from interfaces.declaration import COMMON_SERVICES, Component
+from interfaces.messages import ComponentState, Message
+from runtime.clock import Clock
+from runtime.ports import InPortBinding, OutPortBinding
+from runtime.ratelimit import RateLimitedLog
+from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
+from runtime.tasks import Task
+
+__all__ = ["ComponentShell", "ServiceError"]
+
+
+class ComponentShell:
+    declaration: ClassVar[Component]
+
+    def __init__(self, args: argparse.Namespace, session: zenoh.Session, knowledge: Any,
+                 clock: Clock, rr_stream: rr.RecordingStream):
+        self.args, self.session, self.knowledge, self.clock, self.rr = args, session, knowledge, clock, rr_stream
+        self.name = self.declaration.name
+        self.log = logging.getLogger(self.name)
+        self.rlog = RateLimitedLog(self.log)
+        self.stopping = threading.Event()
+        self.info: dict[str, str] = {}
+        self.started_ns = clock.now_ns()
+        self.activities = ActivityTable()
+        self._seq: dict[str, int] = {}
+        self._outs: dict[str, OutPortBinding] = {}
+        self._ins: dict[str, InPortBinding] = {}
+        self._tasks: list[Task] = []
+        self._queryables: list[Any] = []
+        self._token = None
+
+    # --- to override ------------------------------------------------------------------------
+
+    @classmethod
+    def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
+        """Extra command-line options of this component."""
+
+    def setup(self) -> None:
+        """Once, after the ports exist and before the tasks start."""
+
+    def teardown(self) -> None:
+        """Once, after the tasks stopped."""
+
+    # --- for the component's code -------------------------------------------------------------
+
+    def publish(self, port: str, msg: Message) -> None:
+        now = self.clock.now_ns()
+        seq = self._seq.get(port, 0) + 1
+        self._seq[port] = seq
+        msg.seq, msg.source, msg.sent_ns = seq, self.name, now
+        if not msg.stamp_ns:
+            msg.stamp_ns = now
+        self._outs[port].publish(msg)
+
+    def latest(self, port: str) -> Any:
+        return self._ins[port].latest()
+
+    def latest_age_s(self, port: str) -> float:
+        return self._ins[port].latest_age_s()
+
+    def drain(self, port: str) -> list[Any]:
+        return self._ins[port].drain()
+
+    def reject(self, port: str, detail: str, kind: str = "invalid") -> None:
+        self._ins[port].count_reject(kind, detail)
+
+    def log_time(self, stamp_ns: int) -> None:
+        self.rr.set_time("time", timestamp=stamp_ns * 1e-9)
+
+    # --- binding ------------------------------------------------------------------------------
+
+    def serve(self) -> None:
+        """Bind, set up, start the tasks, and run until ``stopping`` is set."""
+        d = self.declaration
+        for p in d.outputs:
+            self._outs[p.name] = OutPortBinding(self.session, self.name, p)
+        self._outs["state"] = _state_port(self.session, self.name)
+        tasks_by_trigger: dict[str, list[Task]] = {}
+        for t in d.tasks:
+            body = getattr(self, f"task_{t.name}", None)
+            if body is None:
+                raise TypeError(f"{type(self).__name__} declares task {t.name!r} but has no task_{t.name}()")
+            task = Task(t.name, body, self.stopping, self.rlog, t.period_s, triggered=bool(t.triggers))
+            self._tasks.append(task)
+            for port in t.triggers:
+                tasks_by_trigger.setdefault(port, []).append(task)
+        for p in d.inputs:
+            wakers = tasks_by_trigger.get(p.name, [])
+            self._ins[p.name] = InPortBinding(
+                self.session, p, self.rlog, getattr(self, f"on_{p.name}", None),
+                (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None)
+        self.setup()
+        for s in (*d.services, *COMMON_SERVICES):
+            self._queryables.append(self.session.declare_queryable(
+                keys.service_key(self.name, s.name), lambda q, s=s: self._answer(q, s)))
+        for p in self._ins.values():
+            threading.Thread(target=p.fetch_latest, daemon=True).start()
+        for task in self._tasks:
+            task.start()
+        threading.Thread(target=self._state_loop, name="state", daemon=True).start()
+        self._token = self.session.liveliness().declare_token(keys.alive_key(self.name))
+        self.log.info("%s up (pid %d)", self.name, os.getpid())
+        while not self.stopping.wait(0.2):
+            pass
+        self._shutdown()
+
+    def _shutdown(self) -> None:
+        self.activities.interrupt_all()
+        for task in self._tasks:
+            task.join(2.0)
+        try:
+            self.teardown()
+        except Exception as e:
+            self.rlog.exception("teardown", e)
+        self._publish_state("stopping")
+        if self._token is not None:
+            self._token.undeclare()
+        for q in self._queryables:
+            q.undeclare()
+        for p in self._ins.values():
+            p.close()
+        for p in self._outs.values():
+            p.close()
+
+    def _answer(self, query: zenoh.Query, service) -> None:
+        try:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            args = parse_args(payload)
+            result = self._dispatch(service, args)
+            query.reply(query.key_expr, ok_reply(result))
+        except ServiceError as e:
+            query.reply_err(err_reply(e.kind, str(e)))
+        except Exception as e:
+            self.rlog.exception(f"service {service.name}", e)
+            query.reply_err(err_reply("failed", f"{type(e).__name__}: {e}"))
+
+    def _dispatch(self, service, args: dict[str, Any]) -> Any:
+        common = getattr(self, f"_common_{service.name}", None)
+        if common is not None and service in COMMON_SERVICES:
+            return _call(common, args, service.name)
+        if service.kind == "activity":
+            body = getattr(self, f"act_{service.name}")
+            _check_args(body, args, service.name, skip=1)
+            act = self.activities.start(service.name, lambda a: body(a, **args))
+            return {"activity_id": act.activity_id, "status": act.status}
+        handler = getattr(self, f"srv_{service.name}", None)
+        if handler is None:
+            raise ServiceError(f"{self.name} does not implement {service.name}", "unavailable")
+        return _call(handler, args, service.name)
+
+    # --- common services ----------------------------------------------------------------------
+
+    def _common_describe(self) -> str:
+        return self.declaration.describe()
+
+    def _common_connect_port(self, port: str, source: str) -> str:
+        if port not in self._ins:
+            raise ServiceError(f"no in port {port!r} (in ports: {', '.join(self._ins)})")
+        try:
+            self._ins[port].connect(source)
+        except ValueError as e:
+            raise ServiceError(str(e)) from None
+        return self._ins[port].key
+
+    def _common_activity_status(self, activity_id: int) -> dict:
+        return self.activities.get(activity_id).as_dict()
+
+    def _common_interrupt(self, activity_id: int) -> dict:
+        act = self.activities.get(activity_id)
+        act.interrupted.set()
+        act.done.wait(2.0)
+        return act.as_dict()
+
+    def _common_kill(self) -> None:
+        self.stopping.set()
+
+    # --- state --------------------------------------------------------------------------------
+
+    def state(self, status: str = "running") -> ComponentState:
+        tasks = [t.timer.stats(t.name) for t in self._tasks]
+        ports = [p.stats() for p in (*self._ins.values(), *self._outs.values())]
+        info = dict(self.info)
+        for t in self._tasks:
+            if t.timer.errors:
+                info[f"task_{t.name}_errors"] = str(t.timer.errors)
+        return ComponentState(component=self.name, pid=os.getpid(), started_ns=self.started_ns, tasks=tasks,
+                              ports=ports, services=[s.name for s in self.declaration.services],
+                              activities=self.activities.summary(), status=status, info=info)
+
+    def _publish_state(self, status: str = "running") -> None:
+        try:
+            self.publish("state", self.state(status))
+        except Exception as e:
+            self.rlog.exception("state", e)
+
+    def _state_loop(self) -> None:
+        while not self.stopping.is_set():
+            self._publish_state()
+            self.stopping.wait(1.0)
+
+
+def _state_port(session: zenoh.Session, component: str) -> OutPortBinding:
+    from interfaces.declaration import OutPort
+
+    return OutPortBinding(session, component, OutPort("state", ComponentState, 1.0, "genom_state"))
+
+
+def _check_args(fn, args: dict[str, Any], name: str, skip: int = 0) -> None:
+    try:
+        params = list(inspect.signature(fn).parameters.values())[skip:]
+        inspect.Signature(params).bind(**args)
+    except TypeError as e:
+        raise ServiceError(f"{name}: bad arguments {sorted(args)}: {e}") from None
+
+
+def _call(fn, args: dict[str, Any], name: str) -> Any:
+    _check_args(fn, args, name)
+    return fn(**args)
+
+
+def wait_until(predicate, timeout_s: float, step_s: float = 0.02) -> bool:
+    """Poll ``predicate`` until true or ``timeout_s`` (for tools and tests, never in codels)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(step_s)
+    return bool(predicate())
+
+
+def run_dir_path(value: str | None) -> Path | None:
+    return Path(value) if value else None

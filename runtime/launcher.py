@@ -1,0 +1,198 @@
+"""The multi-process launcher: a Zenoh router, one process per component, supervision, one session.
+
+``Launch`` starts the router on loopback, each component as its own process (logs in
+``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
+restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
+``events.jsonl``), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
+then merges the session's recording into ``<run_dir>/session.rrd``. Children get
+PR_SET_PDEATHSIG, so not even a kill -9 of the launcher leaves orphans.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from interfaces import keys
+from runtime.clock import Clock
+from runtime.recording import merge_session
+from runtime.zenoh_session import free_tcp_port, router_config
+
+_libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+
+
+def _die_with_parent() -> None:
+    if _libc is not None:
+        _libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    proc: subprocess.Popen | None = None
+    restarts: deque = field(default_factory=deque)
+    starts: int = 0
+
+
+class Launch:
+    def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
+                 router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
+                 max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
+                 quiet: bool = False):
+        self.run_dir = Path(run_dir)
+        (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
+        self.router = router or f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.clock = Clock(time.time_ns(), time_scale)
+        self.recording_id = str(uuid.uuid4())
+        self.record_rrd = record_rrd
+        self.stopping = threading.Event()
+        self._events = open(self.run_dir / "events.jsonl", "a")
+        self._lock = threading.Lock()
+        self.alive: set[str] = set()
+        self.session: zenoh.Session | None = None
+        extra_args = extra_args or {}
+        spec = spec or {}
+        self.children = {
+            name: Child(name, [sys.executable, "-m", "runtime.run", spec.get(name, name), "--scenario", scenario,
+                               "--seed", str(seed), "--router", self.router,
+                               *(["--run-dir", str(self.run_dir)] if record_rrd else []),
+                               *extra_args.get(name, [])])
+            for name in components
+        }
+
+    # --- life cycle ---------------------------------------------------------------------------
+
+    def start(self, timeout_s: float = 30.0) -> None:
+        self.session = zenoh.open(router_config(self.router))
+        self._liveliness = self.session.liveliness().declare_subscriber(
+            keys.alive_prefix(), self._on_alive, history=True)
+        with open(self.run_dir / "launch.json", "w") as f:
+            json.dump({"router": self.router, "recording_id": self.recording_id, "scenario": self.scenario,
+                       "seed": self.seed, "components": list(self.children), "pid": os.getpid()}, f, indent=1)
+        for child in self.children.values():
+            self._spawn(child)
+        if not self.wait_alive(list(self.children), timeout_s):
+            missing = sorted(set(self.children) - self.alive)
+            raise RuntimeError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
+                               f"(see {self.run_dir / 'logs'})")
+        self.event("all_alive", components=sorted(self.alive))
+        self._supervisor = threading.Thread(target=self._supervise, name="supervisor", daemon=True)
+        self._supervisor.start()
+
+    def wait_alive(self, names: list[str], timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if set(names) <= self.alive:
+                return True
+            for n in names:
+                c = self.children.get(n)
+                if c and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
+                    self._restart(c, f"exited with {c.proc.returncode} while starting")
+            time.sleep(0.05)
+        return set(names) <= self.alive
+
+    def stop(self, timeout_s: float = 8.0) -> Path | None:
+        """Stop every component and merge the session recording; returns its path."""
+        self.stopping.set()
+        procs = [c.proc for c in self.children.values() if c.proc and c.proc.poll() is None]
+        for p in procs:
+            p.send_signal(signal.SIGTERM)
+        end = time.monotonic() + timeout_s
+        for p in procs:
+            try:
+                p.wait(max(0.1, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(5)
+                self.event("killed", component=self._name_of(p))
+        self.event("stopped")
+        if self.session is not None:
+            self._liveliness.undeclare()
+            self.session.close()
+            self.session = None
+        self._events.close()
+        return merge_session(self.run_dir) if self.record_rrd else None
+
+    # --- supervision --------------------------------------------------------------------------
+
+    def _spawn(self, child: Child) -> None:
+        env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
+                   PYTHONUNBUFFERED="1", **self.clock.env())
+        env.setdefault("LP_NUM_THREADS", "1")
+        log = open(self.run_dir / "logs" / f"{child.name}.log", "ab")
+        child.proc = subprocess.Popen(child.argv, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                      stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+        log.close()
+        child.starts += 1
+        self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
+
+    def _restart(self, child: Child, why: str) -> None:
+        now = time.monotonic()
+        while child.restarts and now - child.restarts[0] > 60.0:
+            child.restarts.popleft()
+        if len(child.restarts) >= self.max_restarts:
+            self.event("gave_up", component=child.name, why=why)
+            return
+        child.restarts.append(now)
+        self.event("restart", component=child.name, why=why)
+        self._spawn(child)
+
+    def _supervise(self) -> None:
+        while not self.stopping.wait(0.05):
+            for child in self.children.values():
+                p = child.proc
+                if p is not None and p.poll() is not None and not self.stopping.is_set():
+                    if len(child.restarts) >= self.max_restarts and time.monotonic() - child.restarts[0] < 60:
+                        continue
+                    self._restart(child, f"exited with {p.returncode}")
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive.add(name)
+            else:
+                self.alive.discard(name)
+        if not self.stopping.is_set():
+            self.event("alive" if sample.kind == zenoh.SampleKind.PUT else "lost", component=name)
+
+    def _name_of(self, proc: subprocess.Popen) -> str:
+        return next((c.name for c in self.children.values() if c.proc is proc), "?")
+
+    def event(self, kind: str, **fields) -> None:
+        row = {"t_s": round(self.clock.elapsed_s(), 3), "event": kind, **fields}
+        with self._lock:
+            if not self._events.closed:
+                self._events.write(json.dumps(row) + "\n")
+                self._events.flush()
+        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed"):
+            print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
+
+    def pids(self) -> dict[str, int]:
+        return {n: c.proc.pid for n, c in self.children.items() if c.proc and c.proc.poll() is None}
+
+    def __enter__(self) -> Launch:
+        try:
+            self.start()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if not self.stopping.is_set():
+            self.stop()

@@ -1,0 +1,148 @@
+"""Ports bound to Zenoh.
+
+An out port is a publisher plus a queryable on the same key that answers the latest value, so a
+late joiner can read it. An in port is a subscriber that decodes and validates every payload at the
+boundary: rejects are counted and logged (rate-limited) and never reach the component. In ports
+keep the latest message and, when declared with ``queue > 1``, a bounded queue that drops the
+oldest when full (counted). They can be re-wired to another source at run time.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+
+import zenoh
+
+from interfaces import keys
+from interfaces.codec import DecodeError, decode, encode
+from interfaces.declaration import InPort, OutPort
+from interfaces.messages import Message, PortStats
+from runtime.ratelimit import RateLimitedLog
+
+
+class OutPortBinding:
+    def __init__(self, session: zenoh.Session, component: str, decl: OutPort):
+        self.decl = decl
+        self.key = keys.port_key(component, decl.name)
+        self.messages = 0
+        self._latest: bytes | None = None
+        self._publisher = session.declare_publisher(self.key)
+        self._queryable = session.declare_queryable(self.key, self._answer_latest)
+
+    def publish(self, msg: Message) -> bytes:
+        if not isinstance(msg, self.decl.type):
+            raise TypeError(f"port {self.decl.name} carries {self.decl.type.__name__}, not {type(msg).__name__}")
+        data = encode(msg)
+        self._latest = data
+        self._publisher.put(data)
+        self.messages += 1
+        return data
+
+    def _answer_latest(self, query: zenoh.Query) -> None:
+        if self._latest is not None:
+            query.reply(self.key, self._latest)
+
+    def stats(self) -> PortStats:
+        return PortStats(name=self.decl.name, direction="out", key=self.key, messages=self.messages, rejected=0)
+
+    def close(self) -> None:
+        self._queryable.undeclare()
+        self._publisher.undeclare()
+
+
+class InPortBinding:
+    def __init__(self, session: zenoh.Session, decl: InPort, log: RateLimitedLog,
+                 on_message: Callable[[Message], None] | None, wake: Callable[[], None] | None):
+        self.decl = decl
+        self._session, self._log, self._on_message, self._wake = session, log, on_message, wake
+        self.messages = 0
+        self.rejected = 0
+        self.dropped = 0
+        self.reject_kinds: dict[str, int] = {}
+        self._latest: Message | None = None
+        self._latest_mono = 0.0
+        self._queue: deque[Message] = deque()
+        self._lock = threading.Lock()
+        self._subscriber = None
+        self.source = ""
+        self.connect(decl.default_source)
+
+    @property
+    def key(self) -> str:
+        component, _, port = self.source.partition("/")
+        return keys.port_key(component, port)
+
+    def connect(self, source: str) -> None:
+        """Subscribe to ``component/port`` (or a full key expression starting with the namespace)."""
+        if source.count("/") < 1:
+            raise ValueError(f"source must be 'component/port', got {source!r}")
+        if self._subscriber is not None:
+            self._subscriber.undeclare()
+        self.source = source
+        self._subscriber = self._session.declare_subscriber(self.key, self._receive)
+
+    def fetch_latest(self, timeout_s: float = 1.0) -> None:
+        """Ask the source's out port for its latest value (late joiner)."""
+        for reply in self._session.get(self.key, timeout=timeout_s):
+            if reply.ok is not None:
+                self._accept(reply.ok.payload.to_bytes())
+
+    def _receive(self, sample: zenoh.Sample) -> None:
+        self._accept(sample.payload.to_bytes())
+
+    def _accept(self, data: bytes) -> None:
+        try:
+            msg = decode(data, self.decl.type)
+        except DecodeError as e:
+            self.count_reject(e.kind, str(e))
+            return
+        except Exception as e:  # belt and braces: nothing escapes into Zenoh's threads
+            self.count_reject("internal", f"{type(e).__name__}: {e}")
+            return
+        with self._lock:
+            self.messages += 1
+            self._latest = msg
+            self._latest_mono = time.monotonic()
+            if self.decl.queue > 1:
+                if len(self._queue) >= self.decl.queue:
+                    self._queue.popleft()
+                    self.dropped += 1
+                self._queue.append(msg)
+        if self._on_message is not None:
+            try:
+                self._on_message(msg)
+            except Exception as e:
+                self._log.exception(f"on_{self.decl.name}", e)
+        if self._wake is not None:
+            self._wake()
+
+    def count_reject(self, kind: str, detail: str) -> None:
+        with self._lock:
+            self.rejected += 1
+            self.reject_kinds[kind] = self.reject_kinds.get(kind, 0) + 1
+        self._log.warning(f"reject:{self.decl.name}:{kind}",
+                          f"in port {self.decl.name} ({self.key}) rejected a payload: {detail[:200]}")
+
+    def latest(self) -> Message | None:
+        return self._latest
+
+    def latest_age_s(self) -> float:
+        return time.monotonic() - self._latest_mono if self._latest is not None else float("inf")
+
+    def drain(self) -> list[Message]:
+        with self._lock:
+            items = list(self._queue)
+            self._queue.clear()
+        return items
+
+    def stats(self) -> PortStats:
+        return PortStats(name=self.decl.name, direction="in", key=self.key, messages=self.messages,
+                         rejected=self.rejected, dropped=self.dropped)
+
+    def close(self) -> None:
+        if self._subscriber is not None:
+            self._subscriber.undeclare()
+            self._subscriber = None

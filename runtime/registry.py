@@ -1,0 +1,25 @@
+"""Which class implements each component. Modules never import each other: only this table
+(and the launcher through it) knows them all."""
+
+from __future__ import annotations
+
+import importlib
+
+COMPONENTS: dict[str, str] = {
+    "sim": "sim.component:Simulator",
+    "mocap_client": "modules.mocap_client.component:MocapClient",
+    "viman": "modules.viman.component:ViMan",
+    "geo": "modules.geo.component:Geo",
+    "head_ctrl": "modules.head_ctrl.component:HeadCtrl",
+}
+
+#: Start order of a launch: the hardware first, then perception, reasoning, action.
+LAUNCH_ORDER: tuple[str, ...] = ("sim", "mocap_client", "viman", "geo", "head_ctrl")
+
+
+def shell_class(name: str, table: dict[str, str] | None = None):
+    table = table or COMPONENTS
+    if name not in table:
+        raise KeyError(f"unknown component {name!r} (known: {', '.join(table)})")
+    module, _, cls = table[name].partition(":")
+    return getattr(importlib.import_module(module), cls)

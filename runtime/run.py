@@ -1,0 +1,69 @@
+"""Run one component as its own process: ``python -m runtime.run <component> [options]``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import sys
+from pathlib import Path
+
+from runtime.clock import Clock
+from runtime.recording import open_recording
+from runtime.registry import COMPONENTS, shell_class
+from runtime.zenoh_session import open_client
+
+
+def common_parser(component: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"runtime.run {component}")
+    p.add_argument("--scenario", default="face_to_face", help="built-in scenario name or YAML file")
+    p.add_argument("--run-dir", type=Path, default=None, help="session directory (logs, rrd)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER)")
+    p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
+    p.add_argument("--log-level", default="INFO")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or (argv[0] not in COMPONENTS and ":" not in argv[0]):
+        print(f"usage: python -m runtime.run {{{','.join(COMPONENTS)}|package.module:Class}} [options]",
+              file=sys.stderr)
+        return 2
+    spec = argv.pop(0)
+    cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})
+    name = cls.declaration.name
+    parser = common_parser(name)
+    cls.add_arguments(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
+                        format=f"%(asctime)s {name} %(levelname)s %(message)s")
+    from scene.scenario import load_knowledge
+
+    knowledge = load_knowledge(args.scenario)
+    clock = Clock.from_env()
+    session = open_client(args.router, args.zenoh_config)
+    stream = open_recording(name, args.run_dir)
+    shell = cls(args, session, knowledge, clock, stream)
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: shell.stopping.set())
+    code = 0
+    try:
+        shell.serve()
+    except Exception:
+        logging.getLogger(name).exception("component failed")
+        code = 1
+    finally:
+        try:
+            stream.flush(timeout_sec=5.0)
+        except Exception:
+            pass
+        session.close()
+    logging.shutdown()
+    os._exit(code)  # Zenoh's background threads must not hold the process
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""Services as Zenoh queryables, with JSON arguments and typed replies.
+
+A call's payload is a JSON object of arguments; the reply is ``{"result": ...}`` or, through
+``reply_err``, ``{"error": kind, "message": ...}``. An ``attribute`` handler gets ``value=None``
+to read. An ``activity`` starts at once in its own thread and returns ``{"activity_id": n}``;
+its status (running, done, interrupted, failed), progress and result are read with the common
+``activity_status`` service and it stops on ``interrupt``. Starting an activity again interrupts
+the running one of the same name, as GenoM's ``interrupts`` does.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ServiceError(Exception):
+    """A typed error reply: ``kind`` says what class of failure (invalid, unavailable, failed)."""
+
+    def __init__(self, message: str, kind: str = "invalid"):
+        super().__init__(message)
+        self.kind = kind
+
+
+@dataclass
+class Activity:
+    activity_id: int
+    name: str
+    status: str = "running"
+    progress: str = ""
+    result: Any = None
+    error: str = ""
+    interrupted: threading.Event = field(default_factory=threading.Event)
+    done: threading.Event = field(default_factory=threading.Event)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"activity_id": self.activity_id, "name": self.name, "status": self.status,
+                "progress": self.progress, "result": self.result, "error": self.error}
+
+
+class ActivityTable:
+    def __init__(self) -> None:
+        self._ids = itertools.count(1)
+        self._all: dict[int, Activity] = {}
+        self._lock = threading.Lock()
+
+    def start(self, name: str, body: Callable[[Activity], Any]) -> Activity:
+        with self._lock:
+            for a in self._all.values():
+                if a.name == name and a.status == "running":
+                    a.interrupted.set()
+            act = Activity(next(self._ids), name)
+            self._all[act.activity_id] = act
+            # keep the table small: forget finished activities beyond the last 50
+            old = [k for k, a in self._all.items() if a.status != "running"][:-50]
+            for k in old:
+                del self._all[k]
+        threading.Thread(target=self._run, args=(act, body), name=f"activity-{name}", daemon=True).start()
+        return act
+
+    def _run(self, act: Activity, body: Callable[[Activity], Any]) -> None:
+        try:
+            act.result = body(act)
+            act.status = "interrupted" if act.interrupted.is_set() else "done"
+        except ServiceError as e:
+            act.status, act.error = "failed", f"{e.kind}: {e}"
+        except Exception as e:
+            act.status, act.error = "failed", f"{type(e).__name__}: {e}"
+        act.done.set()
+
+    def get(self, activity_id: int) -> Activity:
+        try:
+            return self._all[int(activity_id)]
+        except (KeyError, ValueError, TypeError):
+            raise ServiceError(f"no activity {activity_id!r}") from None
+
+    def interrupt_all(self) -> None:
+        for a in list(self._all.values()):
+            a.interrupted.set()
+
+    def summary(self) -> dict[str, str]:
+        return {f"{a.name}#{a.activity_id}": a.status for a in self._all.values()}
+
+
+def parse_args(payload: bytes) -> dict[str, Any]:
+    if not payload:
+        return {}
+    try:
+        args = json.loads(payload)
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ServiceError(f"arguments are not JSON: {e}") from None
+    if not isinstance(args, dict):
+        raise ServiceError(f"arguments must be a JSON object, got {type(args).__name__}")
+    return args
+
+
+def ok_reply(result: Any) -> bytes:
+    return json.dumps({"result": result}, default=_jsonable).encode()
+
+
+def err_reply(kind: str, message: str) -> bytes:
+    return json.dumps({"error": kind, "message": message}).encode()
+
+
+def _jsonable(x: Any) -> Any:
+    import msgspec
+    import numpy as np
+
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, msgspec.Struct):
+        return msgspec.to_builtins(x)
+    raise TypeError(f"{type(x).__name__} is not JSON serialisable")

@@ -1,0 +1,117 @@
+"""Execution tasks: periodic loops with measured period, jitter and overruns; input-triggered
+tasks; free-running loops. A body that raises is counted and logged, and the task goes on."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from interfaces.messages import TaskStats
+from runtime.ratelimit import RateLimitedLog
+
+
+@dataclass
+class TaskTimer:
+    """Running statistics of a task's start-to-start period and execution time (wall seconds)."""
+
+    nominal_s: float
+    cycles: int = 0
+    overruns: int = 0
+    errors: int = 0
+    max_exec_s: float = 0.0
+    _last_start: float | None = None
+    _n: int = 0
+    _mean: float = 0.0
+    _m2: float = 0.0
+    periods: list[float] = field(default_factory=list)
+    keep_periods: int = 0
+
+    def started(self, t: float) -> None:
+        if self._last_start is not None:
+            dt = t - self._last_start
+            self._n += 1
+            delta = dt - self._mean
+            self._mean += delta / self._n
+            self._m2 += delta * (dt - self._mean)
+            if self.keep_periods:
+                self.periods.append(dt)
+                if len(self.periods) > self.keep_periods:
+                    del self.periods[: len(self.periods) - self.keep_periods]
+        self._last_start = t
+        self.cycles += 1
+
+    def finished(self, exec_s: float) -> None:
+        self.max_exec_s = max(self.max_exec_s, exec_s)
+
+    @property
+    def mean_period_s(self) -> float:
+        return self._mean
+
+    @property
+    def jitter_s(self) -> float:
+        return math.sqrt(self._m2 / self._n) if self._n > 1 else 0.0
+
+    def stats(self, name: str) -> TaskStats:
+        return TaskStats(name=name, period_s=self.nominal_s, cycles=self.cycles,
+                         mean_period_s=self.mean_period_s, jitter_s=self.jitter_s,
+                         max_exec_s=self.max_exec_s, overruns=self.overruns)
+
+
+class Task:
+    """A thread that runs ``body``: every ``period_s`` (wall), when ``wake()`` is called, or once."""
+
+    def __init__(self, name: str, body: Callable[[], None], stopping: threading.Event,
+                 log: RateLimitedLog, period_s: float | None = None, triggered: bool = False):
+        self.name, self.body, self.stopping, self.log = name, body, stopping, log
+        self.period_s, self.triggered = period_s, triggered
+        self.timer = TaskTimer(period_s or 0.0)
+        self._wake = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"task-{name}", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def wake(self) -> None:
+        self._wake.set()
+
+    def join(self, timeout: float) -> None:
+        self._wake.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    def _call(self) -> None:
+        t0 = time.perf_counter()
+        self.timer.started(t0)
+        try:
+            self.body()
+        except Exception as e:  # a failing codel never kills the component
+            self.timer.errors += 1
+            self.log.exception(f"task {self.name}", e)
+        self.timer.finished(time.perf_counter() - t0)
+
+    def _run(self) -> None:
+        if self.period_s:
+            self._run_periodic(self.period_s)
+        elif self.triggered:
+            while not self.stopping.is_set():
+                if self._wake.wait(0.1):
+                    self._wake.clear()
+                    if not self.stopping.is_set():
+                        self._call()
+        else:
+            self._call()
+
+    def _run_periodic(self, period: float) -> None:
+        next_t = time.perf_counter()
+        while not self.stopping.is_set():
+            self._call()
+            next_t += period
+            now = time.perf_counter()
+            if now > next_t:
+                self.timer.overruns += 1
+                next_t = now  # skip missed cycles rather than bursting to catch up
+            elif self.stopping.wait(next_t - now):
+                break

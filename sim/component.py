@@ -1,0 +1,175 @@
+"""The world simulator as a component: the shell that wires sim/core.py to its ports.
+
+Tasks: ``neck`` (100 Hz, joint state), ``mocap`` (120 Hz, marker frames on Zenoh and, with
+``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images), ``truth``
+(30 Hz, ground truth and the true scene to rerun). Services: fault injection
+(``occlude_markers``, ``pause_camera``, ``drop_natnet``) and ``scenario``. The launcher stops the
+process after the scenario's ``duration_s`` (given by ``scenario``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from interfaces.components import SIM
+from runtime.component import ComponentShell, ServiceError
+from sim.core import SimCore
+from sim.world import load_scenario
+
+MAX_FAULT_S = 3600.0
+
+
+def _duration(duration_s) -> float:
+    if (
+        isinstance(duration_s, bool)
+        or not isinstance(duration_s, int | float)
+        or not math.isfinite(duration_s)
+        or not 0.0 <= duration_s <= MAX_FAULT_S
+    ):
+        raise ServiceError(f"duration_s must be a number in [0, {MAX_FAULT_S:g}] s, got {duration_s!r}")
+    return float(duration_s)
+
+
+class Simulator(ComponentShell):
+    declaration = SIM
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument(
+            "--natnet-port",
+            type=int,
+            default=0,
+            help="NatNet command port on 127.0.0.1 (0 = no NatNet server)",
+        )
+        parser.add_argument("--marker-noise-mm", type=float, default=0.5, help="marker noise per axis (mm)")
+        parser.add_argument("--marker-dropout", type=float, default=0.0, help="probability a marker is lost")
+        parser.add_argument("--marker-strays", type=int, default=0, help="spurious markers per frame")
+        parser.add_argument("--image-noise", type=float, default=2.0, help="image noise sigma (grey levels)")
+        parser.add_argument("--image-blur", type=float, default=0.5, help="image blur sigma (pixels)")
+
+    def setup(self) -> None:
+        a = self.args
+        scenario = load_scenario(a.scenario)
+        self.core = SimCore(
+            scenario,
+            self.clock.now_ns(),
+            seed=a.seed,
+            marker_noise_mm=a.marker_noise_mm,
+            marker_dropout=a.marker_dropout,
+            marker_strays=a.marker_strays,
+            image_noise=a.image_noise,
+            image_blur=a.image_blur,
+        )
+        self.natnet = None
+        if a.natnet_port:
+            from sim.natnet_server import NatNetServer
+
+            self.natnet = NatNetServer(
+                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model()
+            ).start()
+            self.info["natnet"] = f"udp 127.0.0.1:{self.natnet.port}"
+        self.info["scenario"] = scenario.name
+        self.info["duration_s"] = f"{scenario.world.duration_s:g}"
+        self._attended: str | None = None
+        self._log_static()
+
+    def teardown(self) -> None:
+        if self.natnet is not None:
+            self.natnet.stop()
+
+    # --- ports ----------------------------------------------------------------------------------
+
+    def on_joint_command(self, msg) -> None:
+        err = self.core.command(msg)
+        if err:
+            self.reject("joint_command", err)
+
+    def task_neck(self) -> None:
+        self.publish("joint_state", self.core.neck_step(self.clock.now_ns()))
+
+    def task_mocap(self) -> None:
+        msg, packet = self.core.mocap(self.clock.now_ns())
+        self.publish("markers", msg)
+        if self.natnet is not None:
+            self.natnet.send_frame(packet)
+
+    def task_camera(self) -> None:
+        msg = self.core.camera(self.clock.now_ns())
+        if msg is not None:
+            self.publish("stereo", msg)
+
+    def task_truth(self) -> None:
+        now = self.clock.now_ns()
+        msg, truth, st = self.core.truth(now)
+        self.publish("ground_truth", msg)
+        self.info["t_s"] = f"{self.core.t_s(now):.1f}"
+        self.info["attended"] = truth.attended or "none"
+        self._log_truth(now, truth, st)
+
+    # --- services -------------------------------------------------------------------------------
+
+    def srv_occlude_markers(self, duration_s=None) -> dict:
+        d = _duration(duration_s)
+        self.core.occlude_markers(self.clock.now_ns(), d)
+        return {"occluded_s": d}
+
+    def srv_pause_camera(self, duration_s=None) -> dict:
+        d = _duration(duration_s)
+        self.core.pause_camera(self.clock.now_ns(), d)
+        return {"paused_s": d}
+
+    def srv_drop_natnet(self, duration_s=None) -> dict:
+        d = _duration(duration_s)
+        if self.natnet is None:
+            raise ServiceError("no NatNet server: start the simulator with --natnet-port")
+        scale = float(getattr(self.clock, "scale", 1.0) or 1.0)
+        self.natnet.drop(d / scale)  # the server keeps wall time
+        return {"dropped_s": d}
+
+    def srv_scenario(self) -> dict:
+        out = self.core.describe(self.clock.now_ns())
+        out["natnet_port"] = self.natnet.port if self.natnet is not None else 0
+        out["clock_scale"] = float(getattr(self.clock, "scale", 1.0) or 1.0)
+        return out
+
+    # --- rerun ----------------------------------------------------------------------------------
+
+    def _log_static(self) -> None:
+        import rerun as rr
+
+        from scene.meshes import obstacle_mesh
+
+        for ob in self.core.knowledge.obstacles:
+            m = obstacle_mesh(ob)
+            self.rr.log(
+                f"world/truth/obstacles/{ob.name}",
+                rr.Mesh3D(
+                    vertex_positions=m.vertices, triangle_indices=m.faces, albedo_factor=[*ob.colour, 1.0]
+                ),
+                static=True,
+            )
+
+    def _log_truth(self, now_ns: int, truth, st) -> None:
+        import rerun as rr
+
+        self.log_time(now_ns)
+        names = list(st.T_world_objects)
+        self.rr.log(
+            "world/truth/objects",
+            rr.Points3D(np.array([st.T_world_objects[n][:3, 3] for n in names]), labels=names, radii=0.01),
+        )
+        T = st.T_world_head
+        self.rr.log("world/truth/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+        eyes = self.core.person.eyes_world(T)
+        self.rr.log("world/truth/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
+        if truth.attended != self._attended:
+            self._attended = truth.attended
+            self.rr.log(
+                "events/truth",
+                rr.TextLog(
+                    f"truth: attended {truth.attended or 'none'} "
+                    f"(looking at {truth.looking_at}, {truth.reason})"
+                ),
+            )

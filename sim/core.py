@@ -1,0 +1,241 @@
+"""The simulator's codels, without Zenoh: each sensor and the truth as a call at a given instant.
+
+``SimCore`` holds the world player, the neck plant, the marker synthesiser, the renderer (made
+on first use) and the ground-truth oracle, and builds the messages that sim/component.py
+publishes. Scenario time is ``(now_ns - start_ns) / 1e9``. The neck plant is guarded by a lock
+(the neck, camera and truth tasks run in different threads); the rest is either pure or used by
+one task only.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import replace
+
+import numpy as np
+
+from interfaces.messages import (
+    CameraInfo,
+    GroundTruth,
+    Image,
+    JointCommand,
+    JointState,
+    MarkerFrame,
+    ObjectPose,
+    Pose,
+    StereoImages,
+)
+from scene.robot import JOINT_NAMES
+from scene.transforms import pose_from_T
+from sim import natnet_packets as nn
+from sim.markers import MarkerSynth, natnet_frame, natnet_model
+from sim.neck import NeckPlant
+from sim.player import WorldPlayer, WorldState
+from sim.truth import Truth, TruthOracle
+from sim.world import Scenario
+
+
+def pose(T: np.ndarray) -> Pose:
+    p, q = pose_from_T(T)
+    return Pose(p, q)
+
+
+class SimCore:
+    def __init__(
+        self,
+        scenario: Scenario,
+        start_ns: int,
+        seed: int | None = None,
+        marker_noise_mm: float = 0.5,
+        marker_dropout: float = 0.0,
+        marker_strays: int = 0,
+        image_noise: float = 2.0,
+        image_blur: float = 0.5,
+        truth_period_s: float = 0.1,
+    ):
+        self.scenario, self.knowledge, self.world = scenario, scenario.knowledge, scenario.world
+        self.seed = self.world.seed if not seed else seed  # 0 / None: the scenario's own seed
+        self.start_ns = start_ns
+        self.player = WorldPlayer(self.knowledge, replace(self.world, seed=self.seed))
+        self.person = self.knowledge.person(self.world.person)
+        self.neck = NeckPlant(self.knowledge.robot.limits, self.world.pan_rad, self.world.tilt_rad)
+        self._neck_lock = threading.Lock()
+        self._last_neck_ns: int | None = None
+        self.markers = MarkerSynth(
+            self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed
+        )
+        self.image_noise, self.image_blur = image_noise, image_blur
+        self._renderer = None
+        self.oracle = TruthOracle(self.knowledge, self.world.truth.mu, self.world.truth.rays)
+        self.truth_period_s = truth_period_s
+        self._truth_cache: tuple[tuple, float, Truth] | None = None
+        self.frame_number = 0
+        self.markers_occluded_until_ns = 0
+        self.camera_paused_until_ns = 0
+
+    # --- time -----------------------------------------------------------------------------------
+
+    def t_s(self, now_ns: int) -> float:
+        return (now_ns - self.start_ns) / 1e9
+
+    def state(self, now_ns: int) -> WorldState:
+        return self.player.state(self.t_s(now_ns))
+
+    # --- neck -----------------------------------------------------------------------------------
+
+    def command(self, msg: JointCommand) -> str | None:
+        with self._neck_lock:
+            return self.neck.command(list(msg.names), list(msg.position_rad), list(msg.velocity_rad_s))
+
+    def neck_step(self, now_ns: int) -> JointState:
+        with self._neck_lock:
+            dt = (
+                0.0
+                if self._last_neck_ns is None
+                else min(0.05, max(0.0, (now_ns - self._last_neck_ns) / 1e9))
+            )
+            self._last_neck_ns = now_ns
+            self.neck.step(dt, now_ns)
+            q, v = self.neck.q.copy(), self.neck.v.copy()
+        return JointState(
+            stamp_ns=now_ns,
+            names=list(JOINT_NAMES),
+            position_rad=[float(x) for x in q],
+            velocity_rad_s=[float(x) for x in v],
+        )
+
+    def joints_at(self, now_ns: int) -> np.ndarray:
+        with self._neck_lock:
+            return self.neck.position_at(now_ns)
+
+    # --- mocap ----------------------------------------------------------------------------------
+
+    def natnet_model(self) -> bytes:
+        return natnet_model(self.person)
+
+    def mocap(self, now_ns: int) -> tuple[MarkerFrame, bytes]:
+        """The marker frame (unlabelled, shuffled) and the same frame as a NatNet packet."""
+        t = self.t_s(now_ns)
+        T_head = self.player.head_pose(t)[0]
+        sample = self.markers.frame(T_head, occluded=now_ns < self.markers_occluded_until_ns)
+        self.frame_number += 1
+        msg = MarkerFrame(
+            stamp_ns=now_ns,
+            frame_number=self.frame_number,
+            positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in sample.unlabelled_m],
+        )
+        packet = nn.frame_of_data(natnet_frame(self.frame_number, sample, self.person, T_head, now_ns, t))
+        return msg, packet
+
+    # --- camera ---------------------------------------------------------------------------------
+
+    def camera_infos(self) -> dict[str, CameraInfo]:
+        out = {}
+        for name, cam in self.knowledge.robot.cameras.items():
+            out[name] = CameraInfo(
+                camera=name,
+                width=cam.width,
+                height=cam.height,
+                K=tuple(float(x) for x in cam.K.reshape(-1)),
+                D=[float(x) for x in cam.D],
+                T_head_camera=pose(cam.T_head_camera),
+            )
+        return out
+
+    def camera(self, now_ns: int) -> StereoImages | None:
+        """Both images of the world at ``now_ns`` with the neck as it was then; None while paused."""
+        if now_ns < self.camera_paused_until_ns:
+            return None
+        if self._renderer is None:
+            from sim.camera_render import StereoRenderer  # pyrender: only in the process that renders
+
+            self._renderer = StereoRenderer(
+                self.knowledge, noise_sigma=self.image_noise, blur_px=self.image_blur, seed=self.seed
+            )
+            self._infos = self.camera_infos()
+        st = self.state(now_ns)
+        pan, tilt = self.joints_at(now_ns)
+        left, right = self._renderer.render_stereo(
+            st.T_world_objects,
+            float(pan),
+            float(tilt),
+            self.player.T_world_heads(st),
+            self.player.postures(st),
+        )
+        imgs = [
+            Image(
+                camera=n,
+                width=int(a.shape[1]),
+                height=int(a.shape[0]),
+                encoding="rgb8",
+                data=np.ascontiguousarray(a).tobytes(),
+            )
+            for n, a in (("left", left), ("right", right))
+        ]
+        return StereoImages(
+            stamp_ns=now_ns,
+            left=imgs[0],
+            right=imgs[1],
+            left_info=self._infos["left"],
+            right_info=self._infos["right"],
+        )
+
+    # --- truth ----------------------------------------------------------------------------------
+
+    def truth(self, now_ns: int) -> tuple[GroundTruth, Truth, WorldState]:
+        """The ground truth at ``now_ns``. The ray casts are redone when the gaze phase changes
+        and otherwise at most every ``truth_period_s`` (only hands and objects move meanwhile)."""
+        t = self.t_s(now_ns)
+        st = self.player.state(t)
+        key = (st.phase, st.shifting, st.looking_at)
+        cache = self._truth_cache
+        if cache is None or cache[0] != key or t - cache[1] >= self.truth_period_s or t < cache[1]:
+            pan, tilt = self.joints_at(now_ns)
+            cache = (key, t, self.oracle.assess(st, float(pan), float(tilt)))
+            self._truth_cache = cache
+        truth = cache[2]
+        objects = [
+            ObjectPose(
+                object_id=o.object_id,
+                name=o.name,
+                T_world_object=pose(st.T_world_objects[o.name]),
+                last_seen_ns=now_ns,
+                confidence=1.0,
+                tags_seen=len(o.tags),
+            )
+            for o in self.knowledge.objects
+        ]
+        msg = GroundTruth(
+            stamp_ns=now_ns,
+            person=st.person,
+            T_world_head=pose(st.T_world_head),
+            objects=objects,
+            attended=truth.attended,
+            phase=st.phase,
+            looking_at=st.looking_at,
+        )
+        return msg, truth, st
+
+    # --- faults ---------------------------------------------------------------------------------
+
+    def occlude_markers(self, now_ns: int, duration_s: float) -> None:
+        self.markers_occluded_until_ns = now_ns + int(duration_s * 1e9)
+
+    def pause_camera(self, now_ns: int, duration_s: float) -> None:
+        self.camera_paused_until_ns = now_ns + int(duration_s * 1e9)
+
+    def describe(self, now_ns: int) -> dict:
+        return {
+            "name": self.scenario.name,
+            "description": self.scenario.description,
+            "file": self.scenario.file,
+            "duration_s": self.world.duration_s,
+            "seed": self.seed,
+            "t_s": self.t_s(now_ns),
+            "person": self.world.person,
+            "objects": [o.name for o in self.knowledge.objects],
+            "gazes": [
+                {"at_s": g.at_s, "look_at": g.target_name, "hold_s": g.hold_s, "expect": g.expect}
+                for g in self.world.gazes
+            ],
+        }

@@ -1,0 +1,189 @@
+"""The scenario's timeline as a pure function of time: ``WorldPlayer.state(t_s) -> WorldState``.
+
+The person's head: the gaze is a pair of world angles (yaw about Z, pitch about Y, positive
+down), chosen so that the ray from the eyes along the head's X axis meets the target. A shift to
+a new target follows the minimum-jerk profile (0.3 to 0.6 s, longer for larger shifts); on top
+comes a small seeded jitter of the angles and of the head centre. Between gaze entries the
+person looks at ``rest`` (the robot by default). Hands and objects move with minimum jerk too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scene.person import PersonModel, Posture
+from scene.scenario import Knowledge
+from scene.transforms import make_T, rot_x, rot_y, rot_z, transform_points
+from sim.motion import Jitter, min_jerk
+from sim.world import Gaze, World
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """The true world at one instant."""
+
+    t_s: float
+    T_world_objects: dict[str, np.ndarray]
+    person: str
+    T_world_head: np.ndarray
+    posture: Posture
+    looking_at: str  # an object name, "robot", "point"
+    p_target: np.ndarray  # the looked-at point (world, m)
+    phase: int  # index in the timeline of the gaze entry in force, -1 while at rest
+    shifting: bool  # the head is moving between two targets
+    gaze: Gaze | None
+
+
+@dataclass
+class _Segment:
+    start_s: float
+    target: str | tuple[float, float, float]
+    gaze: Gaze | None
+    a0: np.ndarray  # (yaw, pitch) at the start
+    shift_s: float
+    end_s: float = np.inf  # when the fixation ends (the next segment may start earlier)
+
+
+def wrap_pi(a: np.ndarray) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def gaze_angles(person: PersonModel, p_head_centre: np.ndarray, p_target: np.ndarray) -> np.ndarray:
+    """(yaw, pitch) of the head such that the eyes' ray along the head's X axis passes through
+    ``p_target`` (a few fixed-point iterations: the eyes sit off the head's rotation centre)."""
+    yaw, pitch = 0.0, 0.0
+    for _ in range(5):
+        eyes = p_head_centre + rot_z(yaw) @ rot_y(pitch) @ person.p_head_eyes
+        d = p_target - eyes
+        yaw = float(np.arctan2(d[1], d[0]))
+        pitch = float(np.arctan2(-d[2], np.hypot(d[0], d[1])))
+    return np.array([yaw, pitch])
+
+
+class WorldPlayer:
+    """Plays a scenario's world part over the knowledge's models; deterministic for the seed."""
+
+    def __init__(self, knowledge: Knowledge, world: World):
+        self.knowledge, self.world = knowledge, world
+        self.person = knowledge.person(world.person)
+        self.p_head_centre = transform_points(self.person.T_world_seat, self.person.p_seat_head)
+        hm = world.head_motion
+        self._jitter = Jitter(world.seed * 7919 + 1, 3, np.radians(hm.jitter_deg))
+        self._sway = Jitter(world.seed * 7919 + 2, 3, hm.sway_mm / 1000.0, f_lo_hz=0.1, f_hi_hz=1.0)
+        self._p_robot = knowledge.robot.T_world_view(0.0, 0.0)[:3, 3]
+        self.segments = self._plan()
+
+    # --- the gaze plan ---------------------------------------------------------------------------
+
+    def _target_point(self, target: str | tuple[float, float, float], t_s: float) -> np.ndarray:
+        if isinstance(target, tuple):
+            return np.array(target)
+        if target == "robot":
+            return self._p_robot.copy()
+        return self.object_pose(target, t_s)[:3, 3].copy()
+
+    def _target_angles(self, target: str | tuple[float, float, float], t_s: float) -> np.ndarray:
+        return gaze_angles(self.person, self.p_head_centre, self._target_point(target, t_s))
+
+    def _shift_duration(self, a0: np.ndarray, a1: np.ndarray, gaze: Gaze | None) -> float:
+        if gaze is not None and gaze.shift_s is not None:
+            return gaze.shift_s
+        lo, hi = self.world.head_motion.shift_s
+        amplitude = float(np.hypot(*wrap_pi(a1 - a0)))
+        return lo + (hi - lo) * min(1.0, amplitude / np.radians(60.0))
+
+    def _plan(self) -> list[_Segment]:
+        rest = self.world.rest
+        segs = [_Segment(0.0, rest, None, self._target_angles(rest, 0.0), 0.0)]
+        for g in self.world.gazes:
+            last = segs[-1]
+            if last.gaze is not None and last.end_s < g.at_s:  # back to rest between two gazes
+                self._append(segs, last.end_s, rest, None)
+            self._append(segs, g.at_s, g.target, g)
+            segs[-1].end_s = g.at_s + segs[-1].shift_s + g.hold_s
+        last = segs[-1]
+        if last.gaze is not None and last.end_s < self.world.duration_s:
+            self._append(segs, last.end_s, rest, None)
+        return segs
+
+    def _append(self, segs: list[_Segment], start_s: float, target, gaze: Gaze | None) -> None:
+        a0 = self._angles(segs[-1], start_s)[0]
+        a1 = self._target_angles(target, start_s)
+        segs.append(_Segment(start_s, target, gaze, a0, self._shift_duration(a0, a1, gaze)))
+
+    def _angles(self, seg: _Segment, t_s: float) -> tuple[np.ndarray, bool]:
+        tau = (t_s - seg.start_s) / seg.shift_s if seg.shift_s > 0.0 else 1.0
+        a1 = self._target_angles(seg.target, t_s)
+        return seg.a0 + min_jerk(tau) * wrap_pi(a1 - seg.a0), tau < 1.0
+
+    def segment_at(self, t_s: float) -> _Segment:
+        seg = self.segments[0]
+        for s in self.segments[1:]:
+            if s.start_s > t_s:
+                break
+            seg = s
+        return seg
+
+    # --- state ----------------------------------------------------------------------------------
+
+    def head_pose(self, t_s: float) -> tuple[np.ndarray, _Segment, bool]:
+        seg = self.segment_at(t_s)
+        (yaw, pitch), shifting = self._angles(seg, t_s)
+        j = self._jitter(t_s)
+        R = rot_z(yaw + j[0]) @ rot_y(pitch + j[1]) @ rot_x(j[2])
+        return make_T(R, self.p_head_centre + self._sway(t_s)), seg, shifting
+
+    def object_pose(self, name: str, t_s: float) -> np.ndarray:
+        T = self.world.T_world_objects[name]
+        for m in self.world.object_moves:
+            if m.name != name or t_s < m.at_s:
+                continue
+            s = 1.0 if m.duration_s <= 0.0 else min_jerk((t_s - m.at_s) / m.duration_s)
+            yaw0 = np.arctan2(T[1, 0], T[0, 0])
+            yaw1 = np.arctan2(m.T_world_object[1, 0], m.T_world_object[0, 0])
+            T = make_T(
+                rot_z(yaw0 + s * wrap_pi(yaw1 - yaw0)), T[:3, 3] + s * (m.T_world_object[:3, 3] - T[:3, 3])
+            )
+        return T
+
+    def posture(self, t_s: float) -> Posture:
+        hands = {
+            "left": self.person.posture.left_hand_m.copy(),
+            "right": self.person.posture.right_hand_m.copy(),
+        }
+        for h in self.world.hand_moves:
+            if t_s >= h.at_s:
+                p = hands[h.hand]
+                hands[h.hand] = p + min_jerk((t_s - h.at_s) / h.duration_s) * (h.to_seat_m - p)
+        return Posture(hands["left"], hands["right"])
+
+    def state(self, t_s: float) -> WorldState:
+        T_head, seg, shifting = self.head_pose(t_s)
+        target = seg.target
+        looking_at = target if isinstance(target, str) else "point"
+        return WorldState(
+            t_s,
+            {o.name: self.object_pose(o.name, t_s) for o in self.knowledge.objects},
+            self.person.name,
+            T_head,
+            self.posture(t_s),
+            looking_at,
+            self._target_point(target, t_s),
+            seg.gaze.index if seg.gaze else -1,
+            shifting,
+            seg.gaze,
+        )
+
+    def T_world_heads(self, state: WorldState) -> dict[str, np.ndarray]:
+        """Every person's head: the acting one's from the state, the others' nominal."""
+        return {
+            p.name: (state.T_world_head if p.name == state.person else p.T_world_head_nominal())
+            for p in self.knowledge.persons
+        }
+
+    def postures(self, state: WorldState) -> dict[str, Posture]:
+        return {
+            p.name: (state.posture if p.name == state.person else p.posture) for p in self.knowledge.persons
+        }

@@ -1,0 +1,155 @@
+"""Random scenes: ``random_scenario(seed, n_objects) -> str``, YAML that loads like any scenario.
+
+The environment, robot and person are face_to_face's; ``n_objects`` boxes and cylinders of
+random size and colour stand on the table without overlapping, about a third of them hidden from
+the person behind a taller one placed on the person's side of it; every object carries a
+tag36h11 tag on its robot-facing side (on top for the hiding ones, whose side the hidden one
+covers), and a scene is redrawn until the robot's cameras see every tag at the initial neck
+angles. The gaze plan visits random objects. Each gaze entry carries the
+``expect`` that the ground-truth rule (sim/truth.py) gives in the middle of its hold, unless that
+is a close call (the visible fraction within 0.1 of mu).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scene.scenario import BUILTIN_DIR
+from sim.player import WorldPlayer
+from sim.tag_check import tag_views
+from sim.truth import SceneMeshes, TruthOracle
+from sim.world import parse_scenario
+
+TABLE_X = (0.45, 1.05)  # usable table area (world), the table being face_to_face's
+TABLE_Y = (-0.40, 0.40)
+TABLE_TOP_Z = 0.74
+
+
+def _base_knowledge() -> str:
+    text = (BUILTIN_DIR / "face_to_face.yaml").read_text()
+    return text[text.index("knowledge:") : text.index("  objects:\n")]
+
+
+def _draw(rng: np.random.Generator, n: int) -> list[dict]:
+    objs: list[dict] = []
+    for i in range(n):
+        for _ in range(200):
+            hide = bool(objs) and rng.random() < 0.35
+            shape = "cylinder" if rng.random() < 0.4 else "box"
+            if hide:  # a tall object on the person's (+x) side of an existing one
+                base = objs[int(rng.integers(len(objs)))]
+                d, w, h = (
+                    rng.uniform(0.08, 0.14),
+                    rng.uniform(0.18, 0.30),
+                    base["size"][2] + rng.uniform(0.10, 0.16),
+                )
+                x = base["x"] + base["size"][0] / 2 + d / 2 + rng.uniform(0.03, 0.06)
+                y = base["y"] + rng.uniform(-0.03, 0.03)
+                shape = "box"
+            else:
+                d = w = rng.uniform(0.05, 0.10) if shape == "cylinder" else 0.0
+                if shape == "box":
+                    d, w = rng.uniform(0.06, 0.16), rng.uniform(0.06, 0.20)
+                h = rng.uniform(0.05, 0.16)
+                x, y = rng.uniform(*TABLE_X), rng.uniform(*TABLE_Y)
+            if shape == "cylinder":
+                w = d
+            lo_x, hi_x = x - d / 2, x + d / 2
+            if lo_x < TABLE_X[0] - 0.05 or hi_x > TABLE_X[1] + 0.05 or abs(y) + w / 2 > TABLE_Y[1] + 0.05:
+                continue
+            if any(
+                abs(x - o["x"]) < (d + o["size"][0]) / 2 + 0.02
+                and abs(y - o["y"]) < (w + o["size"][1]) / 2 + 0.02
+                for o in objs
+            ):
+                continue
+            objs.append(
+                {
+                    "name": f"obj{i + 1}",
+                    "id": i + 1,
+                    "shape": shape,
+                    "size": [d, w, h],
+                    "x": x,
+                    "y": y,
+                    "tag_face": "+z" if hide else "-x",
+                    "colour": [float(c) for c in rng.uniform(0.1, 0.95, 3)],
+                }
+            )
+            break
+    return objs
+
+
+def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> str:
+    lines = [
+        f"# random scene, seed {seed}, {len(objs)} objects (sim/random_scene.py)",
+        f"name: random_{seed}_{len(objs)}",
+        "description: a random table-top scene",
+        "",
+        _base_knowledge(),
+    ]
+    lines.append("  objects:")
+    for o in objs:
+        d, w, h = o["size"]
+        tag = round(min(0.08, 0.75 * (min(w, d) if o["tag_face"] == "+z" else min(w, h))), 3)
+        lines += [
+            f"    - name: {o['name']}",
+            f"      id: {o['id']}",
+            f"      shape: {o['shape']}",
+            f"      size: [{d:.3f}, {w:.3f}, {h:.3f}]",
+            "      colour: [{:.2f}, {:.2f}, {:.2f}]".format(*o["colour"]),
+            f'      tags: [{{family: tag36h11, id: {o["id"]}, size_m: {tag}, face: "{o["tag_face"]}"}}]',
+        ]
+    lines += [
+        "",
+        "world:",
+        f"  seed: {seed}",
+        f"  duration_s: {duration_s:.1f}",
+        "  robot: {pan_deg: 0.0, tilt_deg: 32.0}",
+        "  objects:",
+    ]
+    for o in objs:
+        lines.append(
+            f"    {o['name']}: {{position: [{o['x']:.4f}, {o['y']:.4f}, "
+            f"{TABLE_TOP_Z + o['size'][2] / 2 + 0.0005:.4f}], yaw_deg: 0}}"
+        )
+    lines += ["  person: alice", "  timeline:"]
+    for g in gazes:
+        expect = f", expect: {g['expect'] or 'none'}" if "expect" in g else ""
+        lines.append(
+            f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def random_scenario(seed: int, n_objects: int) -> str:
+    """YAML text of a random scene (knowledge and world) with its ground-truth expectations."""
+    if not 1 <= n_objects <= 40:
+        raise ValueError(f"n_objects must be in [1, 40], got {n_objects}")
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        objs = _draw(rng, n_objects)
+        if len(objs) < n_objects:
+            continue
+        t, gazes = 1.0, []
+        for _ in range(int(rng.integers(3, 7))):
+            g = {
+                "at_s": t,
+                "target": objs[int(rng.integers(len(objs)))]["name"],
+                "hold_s": float(rng.uniform(1.5, 4.0)),
+            }
+            gazes.append(g)
+            t += 0.6 + g["hold_s"] + float(rng.uniform(0.0, 1.5))
+        sc = parse_scenario(_yaml(seed, objs, gazes, t + 1.0), f"<random {seed}>")
+        player = WorldPlayer(sc.knowledge, sc.world)
+        meshes = SceneMeshes(sc.knowledge)
+        views = tag_views(meshes, player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
+        if not all(v.seen and v.side_px >= 12.0 for v in views):
+            continue
+        oracle = TruthOracle(sc.knowledge, sc.world.truth.mu, sc.world.truth.rays)
+        for g in gazes:
+            truth = oracle.assess(player.state(g["at_s"] + 0.6 + g["hold_s"] / 2))
+            if abs(truth.watch - oracle.mu) < 0.1:
+                continue
+            g["expect"] = truth.attended
+        return _yaml(seed, objs, gazes, t + 1.0)
+    raise RuntimeError(f"no random scene with {n_objects} objects whose tags the robot sees (seed {seed})")

@@ -1,0 +1,59 @@
+"""First hits of rays against a list of triangle meshes, in numpy (no embree, no rtree needed).
+
+Each mesh is first culled by its axis-aligned bounding box (slab test), then the surviving rays
+are tested against its triangles (Moller-Trumbore). Good for a few thousand rays against a few
+dozen small meshes, which is what the ground truth casts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+
+def _slab(origins: np.ndarray, dirs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / dirs
+        t1, t2 = (lo - origins) * inv, (hi - origins) * inv
+    t1 = np.nan_to_num(t1, nan=-np.inf)
+    t2 = np.nan_to_num(t2, nan=np.inf)
+    tmin = np.minimum(t1, t2).max(axis=1)
+    tmax = np.maximum(t1, t2).min(axis=1)
+    return tmax >= np.maximum(tmin, 0.0)
+
+
+def ray_triangles(origins: np.ndarray, dirs: np.ndarray, tris: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Distance along each ray to its nearest triangle of ``tris`` (M, 3, 3); inf where none."""
+    v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    p = np.cross(dirs[:, None, :], e2[None, :, :])  # (N, M, 3)
+    det = np.einsum("nmk,mk->nm", p, e1)
+    ok = np.abs(det) > eps
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origins[:, None, :] - v0[None, :, :]
+    u = np.einsum("nmk,nmk->nm", s, p) * inv
+    q = np.cross(s, e1[None, :, :])
+    v = np.einsum("nk,nmk->nm", dirs, q) * inv
+    t = np.einsum("mk,nmk->nm", e2, q) * inv
+    hit = ok & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & (t > 1e-9)
+    return np.where(hit, t, np.inf).min(axis=1)
+
+
+def first_hits(
+    origins: np.ndarray, dirs: np.ndarray, meshes: list[trimesh.Trimesh]
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each ray, the index of the first mesh it meets (-1: none) and the distance (inf: none)."""
+    origins = np.broadcast_to(np.asarray(origins, dtype=float), dirs.shape)
+    best_t = np.full(len(dirs), np.inf)
+    best_i = np.full(len(dirs), -1)
+    for i, m in enumerate(meshes):
+        lo, hi = m.bounds
+        sel = np.nonzero(_slab(origins, dirs, lo - 1e-9, hi + 1e-9))[0]
+        if len(sel) == 0:
+            continue
+        tris = m.triangles
+        for chunk in np.array_split(sel, max(1, len(sel) * len(tris) // 400_000 + 1)):
+            t = ray_triangles(origins[chunk], dirs[chunk], tris)
+            closer = t < best_t[chunk]
+            best_t[chunk[closer]] = t[closer]
+            best_i[chunk[closer]] = i
+    return best_i, best_t

@@ -1,0 +1,82 @@
+# The paper's Fig. 11: a tall toolbox hides a small cup from the person (not from the robot, which
+# sees the cup's tag in front of the toolbox). The person looks toward the cup: the attentional
+# object is the toolbox, never the cup.
+name: occluded_cup
+description: the toolbox hides the cup from the person; looking toward the cup attends the toolbox
+
+knowledge:                      # what the robot knows: modules read only this part
+  environment:
+    obstacles:
+      - {name: table, shape: box, size: [0.80, 1.20, 0.04], position: [0.75, 0.0, 0.72], colour: [0.55, 0.40, 0.25]}
+      - {name: floor, shape: box, size: [4.0, 4.0, 0.02], position: [0.6, 0.0, -0.01], colour: [0.35, 0.35, 0.38]}
+  robot:
+    name: hrp2
+    base: {position: [-0.25, 0.0, 0.0], yaw_deg: 0}
+    body: {height_m: 1.57, width_m: 0.613, depth_m: 0.35}
+    neck:
+      pan_axis_m: [0.0, 0.0, 1.36]      # pan joint in the base frame
+      tilt_offset_m: [0.0, 0.0, 0.05]   # tilt joint from the pan joint
+      pan_limits_deg: [-45, 45]
+      tilt_limits_deg: [-30, 45]        # positive: looking down
+      max_velocity_rad_s: 2.0
+      max_acceleration_rad_s2: 8.0
+    cameras:                            # a stereo pair looking along the head's X axis
+      width: 640
+      height: 480
+      fx: 500.0
+      fy: 500.0
+      baseline_m: 0.12
+      position_in_head_m: [0.08, 0.0, 0.06]
+  persons:
+    - name: alice
+      seat: {position: [1.55, 0.0, 0.0], yaw_deg: 180}
+      head_in_seat_m: [0.0, 0.0, 1.20]
+      eyes_in_head_m: [0.085, 0.0, 0.02]
+      cap_markers_in_head_m:            # non-symmetric, so that unlabelled markers identify
+        C1: [0.060, 0.000, 0.110]
+        C2: [-0.030, 0.070, 0.120]
+        C3: [-0.050, -0.060, 0.115]
+        C4: [-0.090, 0.020, 0.100]
+        C5: [0.020, -0.045, 0.125]
+      posture:                          # hands resting on the table edge, seat frame
+        left_hand_m: [0.38, 0.18, 0.78]
+        right_hand_m: [0.38, -0.18, 0.78]
+      fov_deg: 120
+      cone_deg: 30
+  objects:
+    - name: toolbox
+      id: 1
+      shape: box
+      size: [0.20, 0.34, 0.22]
+      colour: [0.80, 0.12, 0.10]
+      tags:
+        - {family: tag36h11, id: 1, size_m: 0.08, face: "-x", offset_m: [0.09, 0.02]}
+        - {family: tag36h11, id: 2, size_m: 0.08, face: "+z", offset_m: [0.0, 0.0]}
+    - name: cup
+      id: 3
+      shape: cylinder
+      size: [0.06, 0.06, 0.07]
+      colour: [0.95, 0.85, 0.20]
+      tags:
+        - {family: tag36h11, id: 4, size_m: 0.04, face: "-x"}
+    - name: small_box
+      id: 2
+      shape: box
+      size: [0.09, 0.09, 0.09]
+      colour: [0.15, 0.35, 0.80]
+      tags:
+        - {family: tag36h11, id: 3, size_m: 0.06, face: "-x"}
+
+world:                          # what the world does: the simulator only
+  seed: 3
+  duration_s: 20.0
+  robot: {pan_deg: 0.0, tilt_deg: 32.0}
+  objects:
+    toolbox: {position: [0.73, 0.02, 0.85], yaw_deg: 0}
+    cup: {position: [0.56, 0.02, 0.775], yaw_deg: 0}
+    small_box: {position: [0.70, -0.38, 0.785], yaw_deg: 0}
+  person: alice
+  timeline:
+    - {at_s: 2.0, look_at: small_box, hold_s: 3.5, expect: small_box}
+    - {at_s: 7.0, look_at: cup, hold_s: 5.0, expect: toolbox}     # hidden: the toolbox holds the attention
+    - {at_s: 14.0, look_at: toolbox, hold_s: 4.0, expect: toolbox}

@@ -1,0 +1,277 @@
+"""The ``world`` part of a scenario file: what the world does (the simulator only reads it).
+
+``knowledge`` (parsed by scene/scenario.py) is what the robot knows; ``world`` is the truth that
+the simulator plays: the true object poses, the robot's initial neck angles, which person acts,
+and a timeline of gaze shifts, hand movements and object movements. The format is documented in
+docs/SCENARIOS.md. Errors name the file, line and key, as scene/scenario.py does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from scene.scenario import Knowledge, parse_knowledge, resolve
+from scene.transforms import make_T, rot_z
+from scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
+
+HANDS = ("left", "right")
+TIMELINE_KINDS = ("look_at", "hand", "move")
+
+
+@dataclass(frozen=True)
+class Gaze:
+    """Look at ``target`` from ``at_s`` (the shift starts then) and hold it ``hold_s`` after the shift.
+
+    ``target`` is an object name, ``"robot"`` (the robot's head) or a world point (3 floats).
+    ``expect`` is the attended object the author expects during the hold ("" = none), or None.
+    """
+
+    index: int
+    at_s: float
+    target: str | tuple[float, float, float]
+    hold_s: float
+    shift_s: float | None = None
+    expect: str | None = None
+
+    @property
+    def target_name(self) -> str:
+        return self.target if isinstance(self.target, str) else "point"
+
+
+@dataclass(frozen=True)
+class HandMove:
+    """Move a hand to ``to_seat_m`` (seat frame) over ``duration_s`` (minimum jerk) from ``at_s``."""
+
+    index: int
+    at_s: float
+    hand: str
+    to_seat_m: np.ndarray
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class ObjectMove:
+    """Move an object to a new pose over ``duration_s`` (minimum jerk; 0 = at once) from ``at_s``."""
+
+    index: int
+    at_s: float
+    name: str
+    T_world_object: np.ndarray
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class HeadMotion:
+    """Human-like head motion: minimum-jerk shifts and a small fixational jitter and sway."""
+
+    shift_s: tuple[float, float] = (0.3, 0.6)  # for small and for large (>= 60 deg) shifts
+    jitter_deg: float = 0.3  # RMS of the head's angular jitter while fixating
+    sway_mm: float = 1.5  # RMS of the head centre's translation
+
+
+@dataclass(frozen=True)
+class TruthSettings:
+    mu: float = 0.5  # the looked-at object is attended when at least this fraction of it is visible
+    rays: int = 32  # rays per side of the grid cast over the looked-at object
+
+
+@dataclass(frozen=True)
+class World:
+    seed: int
+    duration_s: float
+    pan_rad: float
+    tilt_rad: float
+    T_world_objects: dict[str, np.ndarray]
+    person: str
+    rest: str | tuple[float, float, float]
+    head_motion: HeadMotion
+    truth: TruthSettings
+    gazes: tuple[Gaze, ...] = ()
+    hand_moves: tuple[HandMove, ...] = ()
+    object_moves: tuple[ObjectMove, ...] = ()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    file: str
+    knowledge: Knowledge
+    world: World
+    extra: dict = field(default_factory=dict)
+
+
+def load_scenario(scenario: str | Path) -> Scenario:
+    """A built-in scenario name or a YAML path -> knowledge and world, both validated."""
+    path = resolve(scenario)
+    return _scenario(load_yaml(path), str(path))
+
+
+def parse_scenario(text: str, file: str = "<string>") -> Scenario:
+    return _scenario(parse_yaml(text, file), file)
+
+
+def _scenario(root: Node, file: str) -> Scenario:
+    root.check_keys({"name", "description", "knowledge", "world"})
+    knowledge = parse_knowledge(root)
+    world = parse_world(root, knowledge)
+    return Scenario(knowledge.name, root.str("description", ""), file, knowledge, world)
+
+
+def _T_pose(n: Node) -> np.ndarray:
+    return make_T(rot_z(np.radians(n.num("yaw_deg", 0.0))), np.array(n.vec("position", 3)))
+
+
+def _target(n: Node, key: str, knowledge: Knowledge) -> str | tuple[float, float, float]:
+    node = n.child(key)
+    if isinstance(node.value, list):
+        p = n.vec(key, 3)
+        return (p[0], p[1], p[2])
+    names = [o.name for o in knowledge.objects]
+    if node.value == "robot" or node.value in names:
+        return node.value
+    raise node.error(f"{node.value!r} is not an object ({', '.join(names)}), 'robot' or a point [x, y, z]")
+
+
+def parse_world(root: Node, knowledge: Knowledge) -> World:
+    w = root.mapping("world")
+    w.check_keys(
+        {"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline"}
+    )
+    duration = w.num("duration_s", lo=0.1, hi=86400.0)
+
+    robot = w.mapping("robot")
+    robot.check_keys({"pan_deg", "tilt_deg"})
+    pan, tilt = np.radians(robot.num("pan_deg", 0.0)), np.radians(robot.num("tilt_deg", 0.0))
+    if not knowledge.robot.limits.contains(pan, tilt):
+        raise robot.error(
+            f"initial neck angles ({np.degrees(pan):.1f}, {np.degrees(tilt):.1f}) deg are outside "
+            "the neck limits"
+        )
+
+    objs = w.mapping("objects")
+    names = [o.name for o in knowledge.objects]
+    objs.check_keys(set(names))
+    poses: dict[str, np.ndarray] = {}
+    for name in names:
+        if not objs.has(name):
+            raise objs.error(f"missing the true pose of object {name!r}")
+        o = objs.mapping(name)
+        o.check_keys({"position", "yaw_deg"})
+        poses[name] = _T_pose(o)
+
+    persons = [p.name for p in knowledge.persons]
+    person = w.str("person", persons[0], choices=tuple(persons))
+    rest = _target(w, "rest", knowledge) if w.has("rest") else "robot"
+
+    hm = HeadMotion()
+    if w.has("head_motion"):
+        h = w.mapping("head_motion")
+        h.check_keys({"shift_s", "jitter_deg", "sway_mm"})
+        s = h.vec("shift_s", 2, list(hm.shift_s))
+        if not 0.05 <= s[0] <= s[1] <= 5.0:
+            raise h.error("expected [shortest, longest] with 0.05 <= shortest <= longest <= 5", "shift_s")
+        hm = HeadMotion(
+            (s[0], s[1]),
+            h.num("jitter_deg", hm.jitter_deg, lo=0.0, hi=10.0),
+            h.num("sway_mm", hm.sway_mm, lo=0.0, hi=50.0),
+        )
+    ts = TruthSettings()
+    if w.has("truth"):
+        t = w.mapping("truth")
+        t.check_keys({"mu", "rays"})
+        ts = TruthSettings(t.num("mu", ts.mu, lo=0.01, hi=1.0), t.int("rays", ts.rays, lo=4, hi=512))
+
+    gazes: list[Gaze] = []
+    hands: list[HandMove] = []
+    moves: list[ObjectMove] = []
+    for i, e in enumerate(w.items("timeline", required=False)):
+        if not isinstance(e.value, dict):
+            raise e.error("expected a mapping")
+        kinds = [k for k in TIMELINE_KINDS if k in e.value]
+        if len(kinds) != 1:
+            raise e.error(f"an entry needs exactly one of {', '.join(TIMELINE_KINDS)}")
+        at = e.num("at_s", lo=0.0, hi=duration)
+        if kinds[0] == "look_at":
+            e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect"})
+            expect = None
+            if e.has("expect"):
+                expect = e.str("expect")
+                if expect not in (*names, "none"):
+                    raise e.error(f"{expect!r} is not an object ({', '.join(names)}) or none", "expect")
+                expect = "" if expect == "none" else expect
+            shift = e.num("shift_s", lo=0.05, hi=5.0) if e.has("shift_s") else None
+            gazes.append(
+                Gaze(i, at, _target(e, "look_at", knowledge), e.num("hold_s", lo=0.0), shift, expect)
+            )
+        elif kinds[0] == "hand":
+            e.check_keys({"at_s", "hand", "to", "duration_s"})
+            hands.append(
+                HandMove(
+                    i,
+                    at,
+                    e.str("hand", choices=HANDS),
+                    np.array(e.vec("to", 3)),
+                    e.num("duration_s", lo=0.01, hi=60.0),
+                )
+            )
+        else:
+            e.check_keys({"at_s", "move", "to", "yaw_deg", "duration_s"})
+            name = e.str("move")
+            if name not in names:
+                raise e.error(f"{name!r} is not an object ({', '.join(names)})", "move")
+            T = make_T(rot_z(np.radians(e.num("yaw_deg", 0.0))), np.array(e.vec("to", 3)))
+            moves.append(ObjectMove(i, at, name, T, e.num("duration_s", 0.0, lo=0.0, hi=60.0)))
+
+    tl = w.child("timeline") if w.has("timeline") else w
+    _check_order(tl, [(g.index, g.at_s, g.at_s, "look_at") for g in gazes])
+    for hand in HANDS:
+        _check_order(
+            tl, [(h.index, h.at_s, h.at_s + h.duration_s, f"hand {hand}") for h in hands if h.hand == hand]
+        )
+    for name in names:
+        _check_order(
+            tl, [(m.index, m.at_s, m.at_s + m.duration_s, f"move {name}") for m in moves if m.name == name]
+        )
+
+    return World(
+        w.int("seed", 0, lo=0),
+        duration,
+        float(pan),
+        float(tilt),
+        poses,
+        person,
+        rest,
+        hm,
+        ts,
+        tuple(gazes),
+        tuple(hands),
+        tuple(moves),
+    )
+
+
+def _check_order(tl: Node, spans: list[tuple[int, float, float, str]]) -> None:
+    """Entries of one kind (one hand, one object, the gaze) must come in time order, without overlap."""
+    for (_, _, end0, what), (i, start1, _, _) in zip(spans, spans[1:], strict=False):
+        if start1 < end0 or (what == "look_at" and start1 <= end0):
+            raise tl.child(i).error(
+                f"{what}: at_s {start1:g} must come after the previous one (ends at {end0:g} s)", "at_s"
+            )
+
+
+__all__ = [
+    "Gaze",
+    "HandMove",
+    "HeadMotion",
+    "ObjectMove",
+    "Scenario",
+    "ScenarioError",
+    "TruthSettings",
+    "World",
+    "load_scenario",
+    "parse_scenario",
+    "parse_world",
+]

@@ -1,0 +1,149 @@
+"""GEO's cycle without Zenoh: bad inputs are refused with counted errors and it keeps working."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import msgspec
+import numpy as np
+import pytest
+
+from interfaces.messages import HeadPose, JointState, ObjectPose, ObjectPoses, Pose
+from modules.geo.attention import AttentionConfig
+from modules.geo.engine import GeoEngine
+from modules.geo.world_model import GeoInputError
+from scene.objects import ObjectModel, Part
+from scene.scenario import load_knowledge
+from scene.transforms import look_rotation, make_T, pose_from_T
+
+OBJECTS = {"toolbox": [0.78, 0.30, 0.81], "small_box": [0.70, -0.02, 0.785], "cup": [0.80, -0.30, 0.795]}
+
+
+def _head(k, target: str, stamp: int, person: str = "alice") -> HeadPose:
+    p = k.person(person)
+    T = p.T_world_head_nominal()
+    T = make_T(look_rotation(np.array(OBJECTS[target]) - p.eyes_world(T)), T[:3, 3])
+    pos, q = pose_from_T(T)
+    return HeadPose(
+        stamp_ns=stamp,
+        person=person,
+        T_world_head=Pose(pos, q),
+        gaze_origin_m=pos,
+        gaze_dir=tuple(T[:3, 0]),
+        rms_mm=1.0,
+        markers_used=5,
+    )
+
+
+def _objects(k, stamp: int, **override) -> ObjectPoses:
+    out = []
+    for o in k.objects:
+        pos = override.get(o.name, OBJECTS[o.name])
+        out.append(
+            ObjectPose(
+                object_id=o.object_id,
+                name=o.name,
+                T_world_object=Pose(tuple(pos), (0, 0, 0, 1)),
+                last_seen_ns=stamp,
+                confidence=1.0,
+            )
+        )
+    return ObjectPoses(stamp_ns=stamp, objects=out)
+
+
+@pytest.fixture(scope="module")
+def engine():
+    k = load_knowledge("face_to_face")
+    eng = GeoEngine(k, 160, 120, 80, 60, config=AttentionConfig(mu=0.5, cone_deg=30, dwell_s=0.2))
+    yield eng
+    eng.mr.close()
+
+
+def _run(eng, k, target: str, t0: int, n: int = 12):
+    cycles = []
+    for i in range(n):
+        stamp = t0 + i * 33_000_000
+        eng.on_head_pose(_head(k, target, stamp), stamp)
+        cycles += eng.step(stamp)
+    return cycles
+
+
+def test_engine_attends_and_targets_with_head_stamp(engine):
+    k = engine.knowledge
+    assert engine.on_objects(_objects(k, 1)) == []
+    engine.on_joint_state(
+        JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0])
+    )
+    cycles = _run(engine, k, "small_box", 10**9)
+    last = cycles[-1]
+    assert last.attention.name == "small_box"
+    assert last.head_target.valid and last.head_target.stamp_ns == last.attention.stamp_ns
+    assert np.allclose(last.head_target.p_world, OBJECTS["small_box"])
+    assert any(e.kind == "start" for c in cycles for e in c.events)
+    seen = {e.name: e for e in engine.latest_visibility["alice"].elements}
+    assert seen["small_box"].visible and seen["table"].kind == "obstacle"
+    assert "hrp2/left" in engine.latest_visibility  # the shared-attention check ran
+
+
+def test_bad_inputs_are_refused_counted_and_it_keeps_running(engine):
+    k = engine.knowledge
+    before = dict(engine.rejected)
+    nan = msgspec.structs.replace(
+        _head(k, "cup", 2 * 10**9), T_world_head=Pose((float("nan"), 0.0, 1.2), (0, 0, 0, 1))
+    )
+    with pytest.raises(GeoInputError, match="alice"):
+        engine.on_head_pose(nan, 2 * 10**9)
+    with pytest.raises(GeoInputError, match="unknown person"):
+        engine.on_head_pose(msgspec.structs.replace(_head(k, "cup", 1), person="bob"), 1)
+    errs = engine.on_objects(_objects(k, 2, cup=[250.0, 0.0, 0.8]))
+    assert len(errs) == 1 and "far outside the scene" in errs[0] and "cup" in errs[0]
+    with pytest.raises(GeoInputError, match="joint state"):
+        engine.on_joint_state(JointState(stamp_ns=1, names=["pan"], position_rad=[0.0], velocity_rad_s=[0.0]))
+    assert engine.rejected["head_pose"] == before.get("head_pose", 0) + 2
+    assert engine.rejected["objects"] == before.get("objects", 0) + 1
+    assert engine.rejected["joint_state"] == before.get("joint_state", 0) + 1
+    assert np.allclose(engine.world.objects[3].T_world_object[:3, 3], OBJECTS["cup"])  # kept its last pose
+    cycles = _run(engine, k, "toolbox", 3 * 10**9)
+    assert cycles[-1].attention.name == "toolbox"
+
+
+def test_stale_head_pose_keeps_attention(engine):
+    k = engine.knowledge
+    cycles = _run(engine, k, "toolbox", 5 * 10**9)
+    assert cycles[-1].attention.name == "toolbox"
+    later = engine.step(5 * 10**9 + 2 * 10**9)  # no head pose for 2 s
+    assert later[0].attention.input_stale and later[0].attention.name == "toolbox"
+    assert later[0].head_target is None
+
+
+def test_degenerate_mesh_is_left_out_with_an_error():
+    k = load_knowledge("face_to_face")
+    flat = ObjectModel(9, "flat", (Part("box", np.array([0.1, 0.1, 0.0])),), (0.5, 0.5, 0.5))
+    eng = GeoEngine(dataclasses.replace(k, objects=k.objects + (flat,)), 80, 60, 40, 30)
+    try:
+        assert len(eng.mesh_errors) == 1 and "flat" in eng.mesh_errors[0]
+        assert 9 not in eng.world.elements and 1 in eng.world.elements
+        errs = eng.on_objects(
+            ObjectPoses(
+                stamp_ns=1,
+                objects=[
+                    ObjectPose(
+                        object_id=9,
+                        name="flat",
+                        T_world_object=Pose((0.7, 0.0, 0.8), (0, 0, 0, 1)),
+                        last_seen_ns=1,
+                        confidence=1.0,
+                    )
+                ],
+            )
+        )
+        assert errs and "not in the object catalogue" in errs[0] and eng.rejected["objects"] == 1
+    finally:
+        eng.mr.close()
+
+
+def test_set_fixed_validates(engine):
+    with pytest.raises(GeoInputError, match="unknown"):
+        engine.set_fixed(["nope"])
+    assert engine.set_fixed(["table", "floor", "toolbox"]) == ["floor", "table", "toolbox"]
+    assert engine.set_fixed(["table", "floor"]) == ["floor", "table"]

@@ -1,0 +1,175 @@
+"""GEO perspective taking on constructed scenes where Watch is known analytically, and the fast
+method against the naive one (one GL render per element) and against GL renders of each part."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from modules.geo.mental_rotation import MentalRotation
+from modules.geo.perspective import assess
+from modules.geo.silhouette import convex_spans
+from modules.geo.view import View
+from modules.geo.world_model import WorldModel
+from scene.objects import ObjectModel, Obstacle, Part
+from scene.scenario import load_knowledge
+from scene.transforms import R_BODY_OPTICAL, make_T, rot_x, rot_y, rot_z
+
+Z = 3.0  # the test scene floats at this height, above the scenario's robot and person
+
+
+def _scene(objects: list[tuple[int, str, list, np.ndarray]], walls: list[tuple[str, list, np.ndarray]] = ()):
+    """A knowledge with these objects (id, name, parts, pose) and obstacles, and its world model."""
+    k = load_knowledge("face_to_face")
+    obs = tuple(Obstacle(n, tuple(Part(*p) for p in parts), T, (0.5, 0.5, 0.5)) for n, parts, T in walls)
+    objs = tuple(
+        ObjectModel(i, n, tuple(Part(*p) for p in parts), (0.5, 0.5, 0.5)) for i, n, parts, _ in objects
+    )
+    k = dataclasses.replace(k, objects=objs, obstacles=k.obstacles + obs)
+    w = WorldModel(k)
+    for i, _, _, T in objects:
+        w.set_object(i, T, 1)
+    return w
+
+
+def _view(width: int = 320, height: int = 240, f: float = 300.0) -> View:
+    K = np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]])
+    return View("test", K, width, height, make_T(R_BODY_OPTICAL, np.array([0.0, 0.0, Z])))
+
+
+def _square(size: float = 0.2, thick: float = 0.002) -> list:
+    return [("box", np.array([thick, size, size]))]
+
+
+@pytest.fixture(scope="module")
+def renderer_factory():
+    made: list[MentalRotation] = []
+
+    def make(world: WorldModel) -> MentalRotation:
+        mr = MentalRotation(list(world.elements.values()))
+        made.append(mr)
+        return mr
+
+    yield make
+    for mr in made:
+        mr.close()
+
+
+def test_square_fully_in_view_watch_is_one(renderer_factory):
+    w = _scene([(1, "square", _square(), make_T(p=np.array([1.0, 0.0, Z])))])
+    mr = renderer_factory(w)
+    for method in ("fast", "naive"):
+        a = assess(w, mr, _view(), method=method)
+        sq = a.get(1)
+        assert sq.watch == 1.0
+        # 0.2 m at 1 m with f = 300 px: 60 x 60 pixels (the thin box's front face, ~0.4 % nearer)
+        assert abs(sq.pr_desired - 60.12**2) < 2 * 61
+        assert sq.pr_hidden == 0
+
+
+def test_half_covered_square_watch_is_half(renderer_factory):
+    far = (1, "far", _square(), make_T(p=np.array([1.0, 0.0, Z])))
+    # at 0.5 m, 0.05 m wide from the centre leftwards (world +y is image left): covers x/z in [-0.1, 0]
+    near = (2, "near", [("box", np.array([0.002, 0.05, 0.2]))], make_T(p=np.array([0.5, 0.025, Z])))
+    w = _scene([far, near])
+    mr = renderer_factory(w)
+    for method in ("fast", "naive"):
+        a = assess(w, mr, _view(), method=method)
+        e = a.get(1)
+        assert e.watch == pytest.approx(0.5, abs=1.0 / 60.0)  # one pixel column of 60
+        assert e.pr_hidden == e.pr_desired - e.pr_visible > 0
+        assert a.get(2).watch == 1.0
+
+
+def test_behind_the_table_watch_is_zero(renderer_factory):
+    table = (
+        "table",
+        [("box", np.array([0.8, 1.2, 0.04]))],
+        make_T(rot_y(np.pi / 2), np.array([0.8, 0.0, Z])),
+    )
+    w = _scene([(1, "hidden", _square(0.15), make_T(p=np.array([1.5, 0.0, Z])))], [table])
+    mr = renderer_factory(w)
+    for method in ("fast", "naive"):
+        a = assess(w, mr, _view(), method=method)
+        e = a.get(1)
+        assert e.pr_visible == 0 and e.pr_desired > 400 and e.watch == 0.0
+        tbl = next(x for x in a.elements if x.name == "table")
+        assert tbl.fixed and tbl.watch == 1.0
+
+
+def test_fast_equals_naive_on_a_cluttered_scene(renderer_factory):
+    rng = np.random.default_rng(3)
+    objs = []
+    for i in range(12):
+        shape = ("box", "cylinder")[i % 2]
+        size = rng.uniform(0.04, 0.25, 3)
+        if shape == "cylinder":
+            size[1] = size[0]
+        T = make_T(
+            rot_z(rng.uniform(0, 6)) @ rot_x(rng.uniform(0, 6)),
+            np.array([rng.uniform(0.6, 2.0), rng.uniform(-0.6, 0.6), Z + rng.uniform(-0.4, 0.4)]),
+        )
+        objs.append((i + 1, f"o{i}", [(shape, size)], T))
+    # a compound (two overlapping parts) and one object crossing the near plane
+    objs.append(
+        (
+            20,
+            "compound",
+            [
+                ("box", np.array([0.1, 0.3, 0.05])),
+                ("box", np.array([0.05, 0.05, 0.3]), make_T(p=np.array([0.0, 0.1, 0.1]))),
+            ],
+            make_T(rot_z(0.4), np.array([0.9, 0.2, Z - 0.1])),
+        )
+    )
+    objs.append(
+        (21, "across_near_plane", [("box", np.array([0.5, 0.1, 0.1]))], make_T(p=np.array([0.1, -0.1, Z])))
+    )
+    w = _scene(objs)
+    mr = renderer_factory(w)
+    view = _view()
+    fast = {e.element_id: e for e in assess(w, mr, view, method="fast").elements}
+    naive = {e.element_id: e for e in assess(w, mr, view, method="naive").elements}
+    assert set(fast) == set(naive) and len(fast) >= 10
+    for eid, e in naive.items():
+        assert fast[eid].pr_visible == e.pr_visible
+        assert abs(fast[eid].pr_desired - e.pr_desired) <= max(2, 0.005 * e.pr_desired), e.name
+    assert assess(w, mr, view, method="fast").renders == 1
+
+
+def test_silhouette_matches_gl_render_of_each_part(renderer_factory):
+    rng = np.random.default_rng(11)
+    objs = []
+    for i in range(8):
+        size = rng.uniform(0.03, 0.4, 3)
+        T = make_T(
+            rot_z(rng.uniform(0, 6)) @ rot_y(rng.uniform(0, 6)),
+            np.array([rng.uniform(0.05, 1.5), rng.uniform(-0.5, 0.5), Z + rng.uniform(-0.3, 0.3)]),
+        )
+        objs.append((i + 1, f"o{i}", [(("box", "cylinder")[i % 2], size)], T))
+    w = _scene(objs)
+    mr = renderer_factory(w)
+    view = _view(160, 120, 120.0)
+    assess(w, mr, view)  # places the nodes
+    checked = 0
+    for i, _, _, T in objs:
+        part = w.elements[i].parts[0]
+        gl = int(np.count_nonzero(mr.render_ids(view, {i}) == i))
+        ours = convex_spans(part.mesh.vertices @ T[:3, :3].T + T[:3, 3], part.edges, view).count
+        assert abs(gl - ours) <= max(2, 0.005 * gl), (i, gl, ours)
+        checked += gl > 0
+    assert checked >= 5
+
+
+def test_crop_view_renders_the_same_pixels(renderer_factory):
+    w = _scene([(1, "square", _square(), make_T(p=np.array([1.0, 0.1, Z + 0.05])))])
+    mr = renderer_factory(w)
+    view = _view()
+    assess(w, mr, view)  # places the nodes
+    full = mr.render_ids(view, {1})
+    r, c = np.nonzero(full == 1)
+    crop = view.crop(r.min(), r.max() + 1, c.min(), c.max() + 1)
+    sub = mr.render_ids(crop, {1})
+    assert np.array_equal(sub == 1, full[r.min() : r.max() + 1, c.min() : c.max() + 1] == 1)

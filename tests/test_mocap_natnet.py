@@ -1,0 +1,116 @@
+"""mocap_client's NatNet source against the simulator's NatNet server over UDP loopback, and the
+libmotioncapture source with its "mock" system (no hardware)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from interfaces.codec import decode, encode
+from interfaces.messages import MarkerFrame
+from modules.mocap_client.cap_model import from_person, from_rigid_body
+from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
+from modules.mocap_client.sources.natnet import NatNetSource
+from modules.mocap_client.tracker import PersonTracker
+from scene.scenario import load_knowledge
+from scene.transforms import make_T, rot_z
+
+natnet_server = pytest.importorskip("sim.natnet_server", reason="sim/natnet_server.py not written yet")
+sim_markers = pytest.importorskip("sim.markers", reason="sim/markers.py not written yet")
+from sim import natnet_packets  # noqa: E402
+
+PERSON = load_knowledge("face_to_face").persons[0]
+
+
+def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port():
+    model = sim_markers.natnet_model(PERSON)
+    server = natnet_server.NatNetServer("127.0.0.1", 0, model_definitions=model).start()
+    src = NatNetSource("127.0.0.1", "127.0.0.1", command_port=server.port, retry_s=0.5)
+    stop = threading.Event()
+    got: list = []
+
+    def consume() -> None:
+        for f in src.frames(stop):
+            got.append(f)
+
+    th = threading.Thread(target=consume, daemon=True)
+    th.start()
+    synth = sim_markers.MarkerSynth(PERSON, noise_mm=0.5, dropout=0.2, strays=2, seed=3)
+    zenoh_frames = []
+    try:
+        deadline = time.monotonic() + 5.0
+        while not server.clients and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert server.clients, "the NatNet source never connected"
+        T0 = PERSON.T_world_head_nominal()
+        for i in range(120):
+            T = T0 @ make_T(rot_z(0.4 * np.sin(i / 20)))
+            s = synth.frame(T)
+            stamp = 1_000_000_000 + i * 8_333_333
+            pts = [tuple(float(x) for x in p) for p in s.unlabelled_m]
+            msg = MarkerFrame(stamp_ns=stamp, frame_number=i, positions_m=pts)
+            zenoh_frames.append(decode(encode(msg), MarkerFrame))  # what the Zenoh port carries
+            server.send_frame(natnet_packets.frame_of_data(
+                sim_markers.natnet_frame(i, s, PERSON, T, stamp, stamp * 1e-9)))
+            time.sleep(0.002)
+        deadline = time.monotonic() + 3.0
+        while len(got) < 120 and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        stop.set()
+        th.join(timeout=3.0)
+        server.stop()
+    assert src.status["connected"] or len(got) == 120
+    assert len(got) >= 115, f"only {len(got)} of 120 frames over UDP"
+    cap = from_person(PERSON)
+    tz, tn = PersonTracker(cap), PersonTracker(cap)
+    by_number = {f.frame_number: f for f in got}
+    compared = 0
+    for m in zenoh_frames:
+        oz = tz.step(m.stamp_ns, np.array(m.positions_m).reshape(-1, 3))
+        f = by_number.get(m.frame_number)
+        if f is None:
+            continue
+        assert f.stamp_ns == m.stamp_ns
+        on = tn.step(f.stamp_ns, f.positions_m)
+        if oz is None or on is None:
+            assert oz is None and on is None
+            continue
+        assert on.stale == oz.stale and on.markers_used == oz.markers_used
+        np.testing.assert_allclose(on.T_world_head, oz.T_world_head, atol=2e-5)  # float32 on the wire
+        compared += 1
+    assert compared >= 100
+    assert src.descriptions is not None and src.descriptions.rigid_bodies
+    rb = src.descriptions.rigid_bodies[0]  # the rigid body's own marker definition as the cap model
+    cap_rb = from_rigid_body("alice", [m.name for m in rb.markers], np.array([m.pos for m in rb.markers]))
+    np.testing.assert_allclose(cap_rb.p_head_markers, cap.p_head_markers, atol=1e-6)
+
+
+def test_natnet_absent_server_says_so_and_retries():
+    src = NatNetSource("127.0.0.1", "127.0.0.1", command_port=1, retry_s=0.2)
+    stop = threading.Event()
+    th = threading.Thread(target=lambda: [None for _ in src.frames(stop)], daemon=True)
+    th.start()
+    time.sleep(1.0)
+    stop.set()
+    th.join(timeout=2.0)
+    assert not th.is_alive()
+    assert src.status["connected"] is False and "cannot connect" in src.status["error"]
+    assert src.status["reconnects"] >= 2
+
+
+def test_libmotioncapture_mock_rigid_body():
+    src = LibMotionCaptureSource("mock", options={"rigid_bodies": "cap(1.5,0.2,1.2,0.7071068,0,0,0.7071068)"})
+    stop = threading.Event()
+    frames = []
+    for f in src.frames(stop):
+        frames.append(f)
+        if len(frames) == 3:
+            stop.set()
+    T = frames[-1].rigid_bodies["cap"]
+    np.testing.assert_allclose(T[:3, 3], [1.5, 0.2, 1.2], atol=1e-6)
+    np.testing.assert_allclose(T[:3, 0], [0.0, 1.0, 0.0], atol=1e-6)  # yawed 90 deg: X looks along +Y
+    assert src.status["connected"]

@@ -1,0 +1,131 @@
+"""The runtime over real Zenoh between separate processes: ports, services, activities,
+liveliness, supervision, rejects and clean shutdown."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+
+from interfaces import keys
+from interfaces.codec import encode
+from interfaces.messages import HeadPose, JointState, Pose
+from runtime.client import Client, ServiceCallError
+from runtime.component import wait_until
+from runtime.launcher import Launch
+
+ECHO = "tests.echo_component:Echo"
+
+
+@pytest.fixture
+def launch(tmp_path):
+    lc = Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True)
+    lc.start(timeout_s=30)
+    try:
+        yield lc
+    finally:
+        lc.stop()
+        for pid in lc.pids().values():
+            assert not _pid_alive(pid)
+
+
+@pytest.fixture
+def client(launch):
+    c = Client(launch.router)
+    yield c
+    c.close()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _ping(i: float) -> JointState:
+    return JointState(stamp_ns=1000 + int(i), names=["pan"], position_rad=[i], velocity_rad_s=[0.0])
+
+
+def test_pub_sub_round_trip(launch, client):
+    got = client.collect("echo", "pong", JointState)
+    time.sleep(0.3)
+    for i in range(20):
+        client.put_raw(keys.port_key("driver", "ping"), encode(_ping(float(i))))
+    assert wait_until(lambda: len(got) >= 20, 5.0)
+    assert [m.position_rad[0] for m in got[:20]] == [float(i) for i in range(20)]
+    assert got[0].source == "echo" and got[0].seq >= 1 and got[0].stamp_ns == 1000
+    assert got[1].seq == got[0].seq + 1
+
+
+def test_services_results_and_typed_errors(launch, client):
+    assert client.call("echo", "add", {"a": 2, "b": 3.5}) == 5.5
+    assert client.call("echo", "gain", {"value": 2.0}) == 2.0
+    assert client.call("echo", "gain") == 2.0
+    with pytest.raises(ServiceCallError) as e:
+        client.call("echo", "gain", {"value": -1})
+    assert e.value.kind == "invalid" and "positive" in e.value.message
+    with pytest.raises(ServiceCallError) as e:
+        client.call("echo", "add", {"a": 1})
+    assert e.value.kind == "invalid"
+    assert "component echo" in client.call("echo", "describe")
+
+
+def test_activity_runs_and_is_interrupted(launch, client):
+    act = client.call("echo", "count", {"n": 5, "step_s": 0.01})
+    done = client.wait_activity("echo", act["activity_id"])
+    assert done["status"] == "done" and done["result"] == 5
+    act = client.call("echo", "count", {"n": 100000, "step_s": 0.01})
+    time.sleep(0.1)
+    st = client.call("echo", "interrupt", {"activity_id": act["activity_id"]})
+    assert st["status"] == "interrupted" and 0 < st["result"] < 100000
+
+
+def test_periodic_task_and_state_port(launch, client):
+    assert wait_until(lambda: (s := client.state("echo")) is not None and s.tasks[1].cycles > 50, 5.0)
+    st = client.state("echo")
+    tick = next(t for t in st.tasks if t.name == "tick")
+    assert tick.period_s == 0.01 and abs(tick.mean_period_s - 0.01) < 0.005
+    assert st.pid in launch.pids().values()
+
+
+def test_malformed_payloads_are_counted_and_survived(launch, client):
+    got = client.collect("echo", "pong", JointState)
+    time.sleep(0.3)
+    key = keys.port_key("driver", "ping")
+    bad = [b"", b"\xff\x00garbage", encode(_ping(1.0)).replace(b"JointState@1", b"JointState@9"),
+           encode(HeadPose(person="x", T_world_head=Pose((0, 0, 0), (0, 0, 0, 1)), gaze_origin_m=(0, 0, 0),
+                           gaze_dir=(1, 0, 0), rms_mm=0, markers_used=0)),
+           encode(JointState(names=["a", "b"], position_rad=[1.0], velocity_rad_s=[0.0])),
+           encode(JointState(names=["a"], position_rad=[float("nan")], velocity_rad_s=[0.0])),
+           b"\x00" * 40_000_000]
+    for payload in bad:
+        client.put_raw(key, payload)
+    client.put_raw(key, encode(_ping(7.0)))
+    assert wait_until(lambda: len(got) >= 1, 5.0)
+    assert got[-1].position_rad == [7.0]
+    assert wait_until(lambda: next(p for p in client.state("echo").ports if p.name == "ping").rejected
+                      >= len(bad) - 1, 5.0)
+
+
+def test_kill9_is_seen_and_restarted(launch, client):
+    pid = launch.pids()["echo"]
+    lost = []
+    sub = client.session.liveliness().declare_subscriber(
+        keys.alive_key("echo"), lambda s: lost.append(s.kind), history=False)
+    try:
+        t0 = time.monotonic()
+        os.kill(pid, signal.SIGKILL)
+        assert wait_until(lambda: any(str(k).endswith("DELETE") for k in lost), 3.0)
+        assert time.monotonic() - t0 < 3.0
+        assert wait_until(lambda: "echo" in client.alive() and launch.pids().get("echo", pid) != pid, 10.0)
+        assert client.call("echo", "add", {"a": 1, "b": 1}) == 2
+    finally:
+        sub.undeclare()
