@@ -71,6 +71,8 @@ def decode(data: bytes | bytearray | memoryview, expected: type[M]) -> M:
         raise _classify(data, expected, str(e)) from None
     except msgspec.DecodeError as e:
         raise DecodeError("not_msgpack", str(e)) from None
+    except RecursionError:  # msgspec skips unknown fields recursively: a deeply nested one overflows
+        raise DecodeError("invalid", "payload nested too deeply") from None
     validate(msg)
     return msg
 
@@ -79,8 +81,10 @@ def _classify(data, expected: type[Message], detail: str) -> DecodeError:
     want = schema_of(expected)
     try:
         got = _peek.decode(data).schema
-    except (msgspec.ValidationError, msgspec.DecodeError):
+    except (msgspec.ValidationError, msgspec.DecodeError, RecursionError):
         return DecodeError("invalid", detail)
+    if not got:
+        return DecodeError("unknown_schema", f"expected {want}, the payload has no schema tag ({detail})")
     if got == want:
         return DecodeError("invalid", detail)
     name, _, _ = got.partition("@")

@@ -48,6 +48,8 @@ class Simulator(ComponentShell):
         parser.add_argument("--marker-strays", type=int, default=0, help="spurious markers per frame")
         parser.add_argument("--image-noise", type=float, default=2.0, help="image noise sigma (grey levels)")
         parser.add_argument("--image-blur", type=float, default=0.5, help="image blur sigma (pixels)")
+        parser.add_argument("--wait-start", action="store_true",
+                            help="hold the timeline at t=0 until the start service is called")
 
     def setup(self) -> None:
         a = self.args
@@ -62,6 +64,8 @@ class Simulator(ComponentShell):
             image_noise=a.image_noise,
             image_blur=a.image_blur,
         )
+        if a.wait_start:
+            self.core.start_ns = 2**62
         self.natnet = None
         if a.natnet_port:
             from sim.natnet_server import NatNetServer
@@ -127,6 +131,13 @@ class Simulator(ComponentShell):
         scale = float(getattr(self.clock, "scale", 1.0) or 1.0)
         self.natnet.drop(d / scale)  # the server keeps wall time
         return {"dropped_s": d}
+
+    def srv_start(self) -> dict:
+        """Start the timeline now (the launcher calls it once every component is alive)."""
+        now = self.clock.now_ns()
+        if not self.core.started:
+            self.core.start(now)
+        return {"start_ns": self.core.start_ns}
 
     def srv_scenario(self) -> dict:
         out = self.core.describe(self.clock.now_ns())

@@ -76,7 +76,15 @@ class SimCore:
     # --- time -----------------------------------------------------------------------------------
 
     def t_s(self, now_ns: int) -> float:
-        return (now_ns - self.start_ns) / 1e9
+        """Scenario time; held at 0 until the timeline is started (``start``)."""
+        return max(0.0, (now_ns - self.start_ns) / 1e9)
+
+    def start(self, now_ns: int) -> None:
+        self.start_ns = now_ns
+
+    @property
+    def started(self) -> bool:
+        return self.start_ns < 2**62
 
     def state(self, now_ns: int) -> WorldState:
         return self.player.state(self.t_s(now_ns))

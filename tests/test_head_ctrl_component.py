@@ -37,7 +37,8 @@ class Rig:
         endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
         self.router = zenoh.open(router_config(endpoint))
         self.me = zenoh.open(client_config(endpoint))
-        args = argparse.Namespace(scenario="face_to_face", run_dir=None, seed=0, view="view", tolerance_deg=0.2)
+        args = argparse.Namespace(scenario="face_to_face", run_dir=None, seed=0, view="view",
+                                  tolerance_deg=0.2)
         self.shell = HeadCtrl(args, zenoh.open(client_config(endpoint)), KNOWLEDGE, Clock.from_env(),
                               rr.RecordingStream("test_head_ctrl", default_enabled=False))
         self.plant = NeckPlant(ROBOT.limits, 0.0, np.radians(32.0))
@@ -137,8 +138,10 @@ def test_look_at_activity_reports_done_and_clamped(rig: Rig) -> None:
     behind = rig.call("look_at", point=[-1.5, 0.0, 1.3])["activity_id"]
     assert wait_until(lambda: rig.call("activity_status", activity_id=behind)["status"] != "running", 5.0)
     st = rig.call("activity_status", activity_id=behind)
-    assert st["status"] == "done" and st["result"]["clamped"] and "outside the limits" in st["result"]["reason"]
+    assert st["status"] == "done" and st["result"]["clamped"]
+    assert "outside the limits" in st["result"]["reason"]
     assert ROBOT.limits.contains(*rig.q(), tol=1e-9)
+    time.sleep(0.8)  # done means within tolerance: let the plant finish its last creep
     q0 = rig.q()
     for bad, words in (([0.1, "x", 0.2], "not a point"), ([float("nan"), 0.0, 0.8], "not finite"),
                        (list(ROBOT.T_world_view(*q0)[:3, 3]), "from the view camera")):

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from modules.head_ctrl.limiter import LimitGuard
 from modules.head_ctrl.trajectory import JointBounds, feasible, plan_move, quintic, rest_to_rest_duration
 
-B = [JointBounds(np.radians(-45), np.radians(45), 2.0, 8.0), JointBounds(np.radians(-30), np.radians(45), 2.0, 8.0)]
+B = [JointBounds(np.radians(-45), np.radians(45), 2.0, 8.0),
+     JointBounds(np.radians(-30), np.radians(45), 2.0, 8.0)]
 
 
 def sampled(plan, n: int = 1001) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

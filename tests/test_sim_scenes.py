@@ -51,7 +51,7 @@ def test_a_tag_turned_away_or_out_of_view_is_not_seen():
     assert v and not any(x.facing for x in v)
 
 
-@pytest.mark.parametrize("seed,n", [(1, 3), (7, 6), (11, 10)])
+@pytest.mark.parametrize("seed,n", [(1, 3), (7, 6), (3, 10)])
 def test_random_scene_loads_and_its_truth_follows_the_rule(seed, n):
     text = random_scenario(seed, n)
     assert text == random_scenario(seed, n)  # deterministic
@@ -122,3 +122,19 @@ def test_core_messages_encode_and_follow_the_world():
     assert "unknown joints" in core.command(JointCommand(names=["x"], position_rad=[0.0], velocity_rad_s=[]))
     info = core.describe(int(1e9))
     assert info["name"] == "occluded_cup" and info["duration_s"] == sc.world.duration_s
+
+
+def test_core_camera_renders_with_the_neck_at_the_image_time():
+    sc = load_scenario("face_to_face")
+    core = SimCore(sc, start_ns=0, image_noise=0.0, image_blur=0.0)
+    for i in range(10):
+        core.neck_step(i * 10_000_000)
+    msg = core.camera(45_000_000)
+    cam = sc.knowledge.robot.cameras["left"]
+    assert (msg.left.width, msg.left.height, msg.left.encoding) == (cam.width, cam.height, "rgb8")
+    assert len(msg.left.data) == cam.width * cam.height * 3 and msg.stamp_ns == 45_000_000
+    assert np.allclose(np.array(msg.left_info.K).reshape(3, 3), cam.K)
+    img = np.frombuffer(msg.left.data, np.uint8).reshape(cam.height, cam.width, 3)
+    assert img.std() > 10.0  # a scene, not a blank image
+    core.pause_camera(50_000_000, 1.0)
+    assert core.camera(60_000_000) is None

@@ -198,7 +198,9 @@ class HeadCtrl(ComponentShell):
         while True:
             with self.lock:
                 if self.mode != "look_at" or self.ctrl.target is None or np.any(self.ctrl.target != target):
-                    raise ServiceError("look_at superseded by another command")
+                    if activity.interrupted.is_set():  # a new look_at interrupted this one
+                        return self._result(sol, t0, interrupted=True) | {"superseded": True}
+                    raise ServiceError("look_at superseded by another command (stop, follow)")
                 if activity.interrupted.is_set():
                     self.ctrl.hold()
                     self.mode = "hold"

@@ -13,13 +13,13 @@ import threading
 import time
 
 import numpy as np
-from runtime.component import ComponentShell, ServiceError
 
 from interfaces.components import MOCAP_CLIENT
 from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
 from modules.mocap_client.head_pose import head_pose_message
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput
+from runtime.component import ComponentShell, ServiceError
 
 
 class MocapClient(ComponentShell):
@@ -48,12 +48,24 @@ class MocapClient(ComponentShell):
         self._lock = threading.Lock()
         self.config = TrackerConfig()
         self.caps = {p.name: from_person(p) for p in self.knowledge.persons}
+        if self.args.source == "c3d" and self.args.c3d and self.args.c3d_markers:
+            self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
         self.bodies = dict(s.split("=", 1) for s in self.args.rigid_body if "=" in s)
         self.src = None
         self._recent: list[SourceFrame] = []
         self.info["source"] = self.args.source
         self.info["persons"] = ",".join(self.caps)
+
+    def _c3d_cap(self):
+        """A recording's own cap model (see cli.py) for the scenario's first person."""
+        from modules.mocap_client.cli import calibrate_from_recording, front_back
+        from modules.mocap_client.sources.c3d import read_c3d
+
+        markers = self.args.c3d_markers.split(",")
+        rec = read_c3d(self.args.c3d, self.args.up_axis)
+        f, b = front_back(markers, None, None)
+        return calibrate_from_recording(rec.select(markers), markers, f, b, self.knowledge.persons[0].name)
 
     # --- inputs -------------------------------------------------------------------------------------
 

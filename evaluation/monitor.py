@@ -1,0 +1,60 @@
+"""Watches a running system: the ground truth, GEO's attention and head targets, the neck.
+
+Everything a session's progress line, its summary and the evaluation need, recorded with the
+system clock's receive time. Reads ground truth, which only the evaluation may do.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadPose, HeadTarget, JointState
+from runtime.client import Client
+from runtime.clock import Clock
+
+
+@dataclass
+class Sample:
+    recv_ns: int
+    msg: object
+
+
+@dataclass
+class Recorder:
+    truth: list[Sample] = field(default_factory=list)
+    attention: list[Sample] = field(default_factory=list)
+    events: list[Sample] = field(default_factory=list)
+    head_targets: list[Sample] = field(default_factory=list)
+    head_poses: list[Sample] = field(default_factory=list)
+    joints: list[Sample] = field(default_factory=list)
+
+
+class Monitor:
+    def __init__(self, client: Client, clock: Clock, joint_every: int = 5):
+        self.clock = clock
+        self.rec = Recorder()
+        self._lock = threading.Lock()
+        self._joint_every, self._joint_n = joint_every, 0
+        subs = (("sim", "ground_truth", GroundTruth, self.rec.truth),
+                ("geo", "attention", Attention, self.rec.attention),
+                ("geo", "events", AttentionEvent, self.rec.events),
+                ("geo", "head_target", HeadTarget, self.rec.head_targets),
+                ("mocap_client", "head_pose", HeadPose, self.rec.head_poses))
+        for comp, port, typ, into in subs:
+            client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m))
+        client.subscribe("sim", "joint_state", JointState, self._on_joint)
+
+    def _add(self, into: list[Sample], msg: object) -> None:
+        s = Sample(self.clock.now_ns(), msg)
+        with self._lock:
+            into.append(s)
+
+    def _on_joint(self, msg: JointState) -> None:
+        self._joint_n += 1
+        if self._joint_n % self._joint_every == 0:
+            self._add(self.rec.joints, msg)
+
+    def last(self, name: str):
+        items = getattr(self.rec, name)
+        return items[-1].msg if items else None

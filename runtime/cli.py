@@ -1,0 +1,180 @@
+"""The ``shared-attention`` command line.
+
+    shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
+    shared-attention ps [--json]
+    shared-attention call COMPONENT SERVICE [ARGS...]
+    shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
+    shared-attention play SESSION.rrd [--speed X]
+    shared-attention tags detect IMAGE... [options]
+    shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
+    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
+    shared-attention component NAME [options]      (one component in the foreground)
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from collections.abc import Callable
+
+# Sub-commands that live with their module: name -> "module:function(argv) -> int".
+DELEGATED: dict[str, str] = {
+    "tags": "modules.viman.cli:main",
+    "mocap": "modules.mocap_client.cli:main",
+    "eval": "runtime.evaluate:main",
+    "play": "runtime.playback:main",
+}
+BENCHES: dict[str, str] = {
+    "runtime": "runtime.bench:main",
+    "geo": "modules.geo.bench:main",
+    "viman": "modules.viman.bench:main",
+    "mocap": "modules.mocap_client.bench:main",
+    "head_ctrl": "modules.head_ctrl.bench:main",
+    "sim_camera": "sim.camera_bench:main",
+}
+
+
+def _load(spec: str) -> Callable[[list[str]], int]:
+    module, _, fn = spec.partition(":")
+    return getattr(importlib.import_module(module), fn)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0 if argv else 2
+    cmd, rest = argv[0], argv[1:]
+    if cmd in DELEGATED:
+        return int(_load(DELEGATED[cmd])(rest) or 0)
+    if cmd == "bench":
+        if not rest or rest[0] not in BENCHES:
+            print(f"usage: shared-attention bench {{{','.join(BENCHES)}}} [options]", file=sys.stderr)
+            return 2
+        return int(_load(BENCHES[rest[0]])(rest[1:]) or 0)
+    if cmd == "component":
+        from runtime.run import main as run_main
+
+        return run_main(rest)
+    handlers = {"launch": _launch, "ps": _ps, "call": _call}
+    if cmd not in handlers:
+        print(f"unknown command {cmd!r}\n{__doc__}", file=sys.stderr)
+        return 2
+    return handlers[cmd](rest)
+
+
+def _launch(argv: list[str]) -> int:
+    from runtime.session import add_launch_arguments, run_session
+
+    p = argparse.ArgumentParser(prog="shared-attention launch")
+    add_launch_arguments(p)
+    return run_session(p.parse_args(argv))
+
+
+def _router_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER or the "
+                   "latest launch's, else tcp/127.0.0.1:7447)")
+    p.add_argument("--zenoh-config", default=None)
+
+
+def _router(args: argparse.Namespace) -> str | None:
+    from runtime.session import latest_router
+
+    return args.router or latest_router()
+
+
+def _ps(argv: list[str]) -> int:
+    from interfaces.components import ALL_COMPONENTS
+    from runtime.client import Client
+
+    p = argparse.ArgumentParser(prog="shared-attention ps")
+    _router_arg(p)
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    rows = []
+    with Client(_router(args), args.zenoh_config) as c:
+        for name in c.alive():
+            st = c.state(name)
+            decl = ALL_COMPONENTS.get(name)
+            row = {"component": name, "pid": st.pid if st else None, "status": st.status if st else "unknown",
+                   "ports": [{"name": x.name, "direction": x.direction, "key": x.key, "messages": x.messages,
+                              "rejected": x.rejected, "dropped": x.dropped} for x in (st.ports if st else [])],
+                   "services": [s.name for s in decl.services] if decl else (st.services if st else []),
+                   "tasks": [{"name": t.name, "period_s": t.period_s, "cycles": t.cycles,
+                              "mean_period_s": t.mean_period_s, "jitter_s": t.jitter_s, "overruns": t.overruns}
+                             for t in (st.tasks if st else [])],
+                   "info": st.info if st else {}}
+            rows.append(row)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    if not rows:
+        print("no live components")
+        return 1
+    print(f"{'component':<14}{'pid':>8}  {'status':<9}{'in msgs':>9}{'rejected':>9}{'out msgs':>9}  services")
+    for r in rows:
+        ins = [x for x in r["ports"] if x["direction"] == "in"]
+        outs = [x for x in r["ports"] if x["direction"] == "out"]
+        print(f"{r['component']:<14}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
+              f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  "
+              f"{', '.join(r['services'])}")
+    return 0
+
+
+def _call(argv: list[str]) -> int:
+    from runtime.client import Client, ServiceCallError
+
+    p = argparse.ArgumentParser(prog="shared-attention call",
+                                description="ARGS: key=value pairs (values in JSON), a JSON object, or one "
+                                            "bare value for an attribute (shared-attention call geo mu 0.6)")
+    _router_arg(p)
+    p.add_argument("component")
+    p.add_argument("service")
+    p.add_argument("args", nargs="*")
+    p.add_argument("--timeout", type=float, default=5.0)
+    a = p.parse_args(argv)
+    try:
+        call_args = parse_call_args(a.args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    with Client(_router(a), a.zenoh_config) as c:
+        try:
+            result = c.call(a.component, a.service, call_args, a.timeout)
+        except ServiceCallError as e:
+            print(f"error: {e.kind}: {e.message}", file=sys.stderr)
+            return 1
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+def parse_call_args(items: list[str]) -> dict:
+    if not items:
+        return {}
+    if len(items) == 1 and items[0].lstrip().startswith("{"):
+        obj = json.loads(items[0])
+        if not isinstance(obj, dict):
+            raise ValueError("a JSON argument must be an object")
+        return obj
+    if len(items) == 1 and "=" not in items[0]:
+        return {"value": _json_or_str(items[0])}
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ValueError(f"argument {item!r} is not key=value")
+        out[key] = _json_or_str(value)
+    return out
+
+
+def _json_or_str(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+if __name__ == "__main__":
+    sys.exit(main())
