@@ -29,7 +29,14 @@ MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
 _CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3}
 
 _encoder = msgspec.msgpack.Encoder()
-_decoders: dict[type, msgspec.msgpack.Decoder] = {t: msgspec.msgpack.Decoder(t) for t in ALL_MESSAGES}
+
+
+class _NoSchema(Message, tag="\x00no-schema"):
+    """Never sent. Decoding ``expected | _NoSchema`` (a tagged union) makes msgspec require the
+    ``schema`` tag: decoded as one Struct type alone, a payload without a tag would be accepted."""
+
+
+_decoders: dict[type, msgspec.msgpack.Decoder] = {t: msgspec.msgpack.Decoder(t | _NoSchema) for t in ALL_MESSAGES}
 SCHEMAS: dict[str, type[Message]] = {t.__struct_config__.tag: t for t in ALL_MESSAGES}
 
 
@@ -73,6 +80,8 @@ def decode(data: bytes | bytearray | memoryview, expected: type[M]) -> M:
         raise DecodeError("not_msgpack", str(e)) from None
     except RecursionError:  # msgspec skips unknown fields recursively: a deeply nested one overflows
         raise DecodeError("invalid", "payload nested too deeply") from None
+    if not isinstance(msg, expected):
+        raise DecodeError("unknown_schema", f"expected {schema_of(expected)}, got {schema_of(type(msg))!r}")
     validate(msg)
     return msg
 

@@ -113,6 +113,8 @@ class ComponentShell:
                 self.session, p, self.rlog, getattr(self, f"on_{p.name}", None),
                 (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None)
         self.setup()
+        for p in self._ins.values():
+            p.ready = True
         for s in (*d.services, *COMMON_SERVICES):
             self._queryables.append(self.session.declare_queryable(
                 keys.service_key(self.name, s.name), lambda q, s=s: self._answer(q, s)))

@@ -67,6 +67,7 @@ class InPortBinding:
         self._queue: deque[Message] = deque()
         self._lock = threading.Lock()
         self._subscriber = None
+        self.ready = False  # set once the component's setup is done: handlers run only then
         self.source = ""
         self.connect(decl.default_source)
 
@@ -111,6 +112,8 @@ class InPortBinding:
                     self._queue.popleft()
                     self.dropped += 1
                 self._queue.append(msg)
+        if not self.ready:
+            return
         if self._on_message is not None:
             try:
                 self._on_message(msg)

@@ -27,7 +27,6 @@ drawn in its own cameras (the cameras sit inside the head's box).
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
@@ -36,6 +35,7 @@ import numpy as np
 import trimesh
 from PIL import Image as PILImage
 
+from scene.gl import GL_LOCK, release_context, shared_renderer
 from scene.gl import pyrender as _import_pyrender
 from scene.meshes import box, person_body_meshes
 from scene.objects import ObjectModel, TagModel
@@ -59,58 +59,9 @@ ROBOT_COLOUR = (0.78, 0.80, 0.84)
 BODY_COLOUR = (0.25, 0.45, 0.55)
 SKIN_COLOUR = (0.85, 0.68, 0.55)
 
-_GL_LOCK = threading.RLock()
-_RENDERER: pyrender.OffscreenRenderer | None = None
 
 
 # --- the process's one renderer ---------------------------------------------------------------
-
-
-def _read_colour_only(renderer, scene, flags):
-    """pyrender's ``Renderer._read_main_framebuffer`` without the depth read and linearisation."""
-    from OpenGL.GL import (
-        GL_COLOR_BUFFER_BIT,
-        GL_DRAW_FRAMEBUFFER,
-        GL_LINEAR,
-        GL_READ_FRAMEBUFFER,
-        GL_RGB,
-        GL_UNSIGNED_BYTE,
-        glBindFramebuffer,
-        glBlitFramebuffer,
-        glReadPixels,
-    )
-
-    width, height = renderer._main_fb_dims
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
-    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._main_fb)
-    glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_LINEAR)
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb)
-    buf = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
-    colour = np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3))
-    return np.ascontiguousarray(colour[::-1]), None
-
-
-def _shared_renderer(width: int, height: int) -> pyrender.OffscreenRenderer:
-    """The process's one OffscreenRenderer, resized to ``width`` x ``height`` (call under _GL_LOCK)."""
-    global _RENDERER
-    if _RENDERER is None:
-        _RENDERER = pyrender.OffscreenRenderer(width, height)
-        inner = _RENDERER._renderer
-        needed = ("_main_fb_dims", "_main_fb_ms", "_main_fb", "_read_main_framebuffer")
-        if all(hasattr(inner, a) for a in needed):
-            inner._read_main_framebuffer = lambda scene, flags: _read_colour_only(inner, scene, flags)
-    _RENDERER.viewport_width, _RENDERER.viewport_height = width, height
-    return _RENDERER
-
-
-def _release_context(r: pyrender.OffscreenRenderer) -> None:
-    """Make the EGL context current nowhere, so that the next render may come from another thread."""
-    display = getattr(r._platform, "_egl_display", None)
-    if display is None:
-        return
-    from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglMakeCurrent
-
-    eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
 
 
 # --- shading and geometry ----------------------------------------------------------------------
@@ -400,19 +351,19 @@ class StereoRenderer:
               hide: Iterable[str]) -> np.ndarray:
         hidden = [self._nodes[n].mesh for n in hide]
         was = [m.is_visible for m in hidden]
-        with _GL_LOCK:
+        with GL_LOCK:
             node = self._camera_node(K, width, height)
             self._scene.main_camera_node = node
             self._scene.set_pose(node, T_world_camera @ T_OPTICAL_GL)
             for m in hidden:
                 m.is_visible = False
-            r = _shared_renderer(width, height)
+            r = shared_renderer(width, height)
             try:
                 colour, _ = r.render(self._scene, flags=pyrender.RenderFlags.FLAT)
             finally:
                 for m, v in zip(hidden, was, strict=True):
                     m.is_visible = v
-                _release_context(r)
+                release_context(r)
         return np.ascontiguousarray(colour[:, :, :3])
 
     def _noise(self, shape: tuple[int, ...]) -> np.ndarray:
@@ -439,7 +390,7 @@ class StereoRenderer:
                       T_world_heads: Mapping[str, np.ndarray] | None = None,
                       postures: Mapping[str, Posture] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The left and right camera images (H x W x 3 uint8 RGB) with the neck at (pan, tilt)."""
-        with _GL_LOCK:  # the scene's state and the draws together, so that threads may share it
+        with GL_LOCK:  # the scene's state and the draws together, so that threads may share it
             self.set_state(T_world_objects, pan_rad, tilt_rad, T_world_heads, postures)
             out = []
             for side in ("left", "right"):
@@ -463,7 +414,7 @@ class StereoRenderer:
         unknown = [n for n in hide if n not in self._nodes]
         if unknown:
             raise ValueError(f"hide: unknown elements {unknown} (known: {', '.join(self._nodes)})")
-        with _GL_LOCK:
+        with GL_LOCK:
             if T_world_objects is not None:
                 self.set_state(T_world_objects, pan_rad, tilt_rad, T_world_heads, postures)
             img = self._draw(K, w, h, T_world_camera, hide)

@@ -98,7 +98,7 @@ def test_objects_within_1cm_of_the_truth(system, pair) -> None:
     assert out.source == "viman" and out.unknown_tags == 0
     assert {o.name for o in out.objects} == {"toolbox", "small_box", "cup"}
     for o in out.objects:
-        T = T_from_pose(o.T_world_object)
+        T = T_from_pose(o.T_world_object.position_m, o.T_world_object.quat_xyzw)
         err_m = np.linalg.norm(T[:3, 3] - sc.world.T_world_objects[o.name][:3, 3])
         assert err_m < 0.01, (o.name, err_m)
         assert o.last_seen_ns == stamp and o.tags_seen >= 1 and o.confidence > 0.3

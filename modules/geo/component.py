@@ -55,8 +55,8 @@ class Geo(ComponentShell):
         self._lock = threading.Lock()
         self._heads: dict[str, tuple[HeadPose, int]] = {}
         self._cycle = 0
-        self._last_objects_seq = -1
-        self._last_joint_seq = -1
+        self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
+        self._last_joint = None
 
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
@@ -114,13 +114,13 @@ class Geo(ComponentShell):
     def task_assess(self) -> None:
         eng = self.engine
         objs = self.latest("objects")
-        if objs is not None and objs.seq != self._last_objects_seq:
-            self._last_objects_seq = objs.seq
+        if objs is not None and objs is not self._last_objects:
+            self._last_objects = objs
             for err in eng.on_objects(objs):
                 self.reject("objects", err)
         js = self.latest("joint_state")
-        if js is not None and js.seq != self._last_joint_seq:
-            self._last_joint_seq = js.seq
+        if js is not None and js is not self._last_joint:
+            self._last_joint = js
             try:
                 eng.on_joint_state(js)
             except GeoInputError as e:

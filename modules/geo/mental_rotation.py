@@ -15,7 +15,7 @@ import trimesh
 
 from modules.geo.elements import Element
 from modules.geo.view import View
-from scene.gl import pyrender
+from scene.gl import GL_LOCK, pyrender, release_context, shared_renderer
 
 _FLIP_YZ = np.diag([1.0, -1.0, -1.0, 1.0])  # optical frame -> GL camera frame (looks along -Z)
 
@@ -78,9 +78,13 @@ class MentalRotation:
         self._cam.znear, self._cam.zfar = view.znear_m, view.zfar_m
         self.scene.set_pose(self._cam_node, view.T_world_optical @ _FLIP_YZ)
         r = self.renderer
-        if r.viewport_width != view.width or r.viewport_height != view.height:
-            r.viewport_width, r.viewport_height = view.width, view.height
-        colour, _depth = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
+        with GL_LOCK:  # one renderer per process, usable from any thread
+            if r.viewport_width != view.width or r.viewport_height != view.height:
+                r.viewport_width, r.viewport_height = view.width, view.height
+            try:
+                colour, _depth = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
+            finally:
+                release_context(r)
         self.renders += 1
         return colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
 
@@ -89,42 +93,3 @@ class MentalRotation:
         self.scene = None
 
 
-_RENDERER = None
-
-
-def shared_renderer(width: int, height: int):
-    """The process's one ``OffscreenRenderer`` (created on first use: about 250 ms), with a
-    colour-only read-back."""
-    global _RENDERER
-    if _RENDERER is None:
-        _RENDERER = pyrender().OffscreenRenderer(width, height)
-        _RENDERER._renderer._read_main_framebuffer = _colour_only_reader(_RENDERER._renderer)
-    return _RENDERER
-
-
-def _colour_only_reader(renderer):
-    """pyrender's framebuffer read-back without the depth buffer, which id images do not need
-    (reading and linearising it cost about a third of a small SEG render here)."""
-    from OpenGL.GL import (
-        GL_COLOR_BUFFER_BIT,
-        GL_DRAW_FRAMEBUFFER,
-        GL_LINEAR,
-        GL_READ_FRAMEBUFFER,
-        GL_RGB,
-        GL_UNSIGNED_BYTE,
-        glBindFramebuffer,
-        glBlitFramebuffer,
-        glReadPixels,
-    )
-
-    def read(scene, flags):
-        width, height = renderer._main_fb_dims[0], renderer._main_fb_dims[1]
-        glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
-        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._main_fb)
-        glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_LINEAR)
-        glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb)
-        buf = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
-        colour = np.flip(np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3)), axis=0)
-        return colour, None
-
-    return read

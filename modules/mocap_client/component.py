@@ -141,8 +141,8 @@ class MocapClient(ComponentShell):
         p = p[np.all(np.isfinite(p), axis=1)]
         self.rr.log("world/mocap/markers", rr.Points3D(p, radii=0.006))
         T = o.T_world_head
-        self.rr.log(f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3],
-                                                              axis_length=0.15))
+        self.rr.log(f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
+                    rr.TransformAxes3D(0.15))
         self.rr.log(f"mocap_client/{o.person}/rms_mm", rr.Scalars(float(o.rms_mm)))
         self.rr.log(f"mocap_client/{o.person}/stale", rr.Scalars(float(o.stale)))
         for i, r in enumerate(o.residuals_mm):

@@ -57,7 +57,7 @@ class ViMan(ComponentShell):
                 except CalibrationError as e:
                     self.log.error("calibration ignored: %s", e)
                     self.info[f"{side}_calib"] = f"error: {e}"
-        self._last_seq = -1
+        self._last_msg: StereoImages | None = None
         self._frames = 0
         self._logged_meshes = False
         self.info["detector"] = str(options.to_dict())
@@ -86,9 +86,9 @@ class ViMan(ComponentShell):
     def task_detect(self) -> None:
         msg: StereoImages | None = self.latest("stereo")
         self._update_history()
-        if msg is None or msg.seq == self._last_seq:
+        if msg is None or msg is self._last_msg:  # identity, not seq: raw publishers all send seq 0
             return
-        self._last_seq = msg.seq
+        self._last_msg = msg
         try:
             images, cals = stereo_arrays(msg, self.overrides)
         except ValueError as e:
