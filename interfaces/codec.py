@@ -36,7 +36,9 @@ class _NoSchema(Message, tag="\x00no-schema"):
     ``schema`` tag: decoded as one Struct type alone, a payload without a tag would be accepted."""
 
 
-_decoders: dict[type, msgspec.msgpack.Decoder] = {t: msgspec.msgpack.Decoder(t | _NoSchema) for t in ALL_MESSAGES}
+_decoders: dict[type, msgspec.msgpack.Decoder] = {
+    t: msgspec.msgpack.Decoder(t | _NoSchema) for t in ALL_MESSAGES
+}
 SCHEMAS: dict[str, type[Message]] = {t.__struct_config__.tag: t for t in ALL_MESSAGES}
 
 

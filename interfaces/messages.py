@@ -31,7 +31,7 @@ def _tag(name: str, version: int) -> str:
     return f"{name}@{version}"
 
 
-class Pose(msgspec.Struct, array_like=True):
+class Pose(msgspec.Struct, array_like=True, forbid_unknown_fields=True):
     """A rigid transform as translation (m) and rotation (quaternion, x y z w)."""
 
     position_m: Vec3

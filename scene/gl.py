@@ -43,6 +43,7 @@ def shared_renderer(width: int, height: int):
             needed = ("_main_fb_dims", "_main_fb_ms", "_main_fb", "_read_main_framebuffer")
             if all(hasattr(inner, a) for a in needed):
                 inner._read_main_framebuffer = lambda scene, flags: _read_colour_only(inner)
+            release_context(_RENDERER)  # created current in this thread; may render from any
         _RENDERER.viewport_width, _RENDERER.viewport_height = width, height
         return _RENDERER
 

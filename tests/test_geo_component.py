@@ -135,7 +135,7 @@ def test_attention_and_head_target_on_the_toolbox(system, world) -> None:
     a = attention[first]
     assert a.person == state.person and a.element_id >= 0 and not a.input_stale
     toolbox = sc.knowledge.object("toolbox")
-    cog = transform_points(state.T_world_objects["toolbox"], toolbox.p_object_cog())
+    cog = transform_points(state.T_world_objects["toolbox"], toolbox.p_object_cog)
     valid = [t for t in targets if t.valid]
     assert valid and all(t.name == "toolbox" for t in valid)
     for t in valid:

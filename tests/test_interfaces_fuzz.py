@@ -30,9 +30,11 @@ from interfaces.messages import (
     StereoImages,
 )
 
-KINDS = {"too_large", "not_msgpack", "unknown_schema", "wrong_schema", "wrong_version", "invalid", "not_finite"}
-FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+KINDS = {"too_large", "not_msgpack", "unknown_schema", "wrong_schema", "wrong_version", "invalid",
+         "not_finite"}
+FAST = settings(max_examples=60, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 TYPES = st.sampled_from(ALL_MESSAGES)
+IDENTITY = Pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 
 # --- strategies from the schema -----------------------------------------------------------------
 
@@ -62,8 +64,8 @@ def image(draw) -> Image:
     enc = draw(st.sampled_from(["mono8", "rgb8", "bgr8"]))
     w, h = draw(st.integers(1, 6)), draw(st.integers(1, 6))
     ch = 1 if enc == "mono8" else 3
-    return Image(camera=draw(text), width=w, height=h, encoding=enc, data=draw(st.binary(min_size=w * h * ch,
-                                                                                         max_size=w * h * ch)))
+    data = draw(st.binary(min_size=w * h * ch, max_size=w * h * ch))
+    return Image(camera=draw(text), width=w, height=h, encoding=enc, data=data)
 
 
 OVERRIDES: dict[type, st.SearchStrategy] = {
@@ -94,7 +96,8 @@ def strategy_for(t: mi.Type, min_list: int = 0) -> st.SearchStrategy:
     if isinstance(t, mi.TupleType):
         return st.tuples(*[strategy_for(i, min_list) for i in t.item_types])
     if isinstance(t, mi.DictType):
-        return st.dictionaries(strategy_for(t.key_type, min_list), strategy_for(t.value_type, min_list), max_size=3)
+        keys, values = strategy_for(t.key_type, min_list), strategy_for(t.value_type, min_list)
+        return st.dictionaries(keys, values, max_size=3)
     raise TypeError(f"no strategy for {t!r}: extend tests/test_interfaces_fuzz.py")
 
 
@@ -102,7 +105,8 @@ def _make_consistent(msg):
     """Apply the codec's cross-field rules so that the generated message is valid."""
     if isinstance(msg, JointState | JointCommand):
         n = min(len(msg.names), len(msg.position_rad), len(msg.velocity_rad_s))
-        msg.names, msg.position_rad, msg.velocity_rad_s = msg.names[:n], msg.position_rad[:n], msg.velocity_rad_s[:n]
+        msg.names, msg.position_rad = msg.names[:n], msg.position_rad[:n]
+        msg.velocity_rad_s = msg.velocity_rad_s[:n]
     elif isinstance(msg, MarkerFrame):
         msg.labels = [f"m{i}" for i in range(len(msg.positions_m))] if msg.labels else []
     elif isinstance(msg, HeadPose):
@@ -126,7 +130,15 @@ def messages(nonempty: bool = False) -> st.SearchStrategy:
 
 def to_tree(msg) -> dict:
     """The message as plain dicts and lists (bytes kept), ready to mutate and re-encode."""
-    return msgspec.to_builtins(msg, builtin_types=(bytes,))
+    return _lists(msgspec.to_builtins(msg, builtin_types=(bytes,)))
+
+
+def _lists(tree):
+    if isinstance(tree, list | tuple):
+        return [_lists(v) for v in tree]
+    if isinstance(tree, dict):
+        return {k: _lists(v) for k, v in tree.items()}
+    return tree
 
 
 def typed_leaves(tree, t: mi.Type, path: tuple = ()):
@@ -190,7 +202,8 @@ msgpack_values = st.recursive(
 
 
 @FAST
-@given(t=TYPES, tag=st.sampled_from([*SCHEMAS, "", "x@1"]), body=st.dictionaries(text, msgpack_values, max_size=6))
+@given(t=TYPES, tag=st.sampled_from([*SCHEMAS, "", "x@1"]),
+       body=st.dictionaries(text, msgpack_values, max_size=6))
 def test_random_msgpack_with_a_schema_tag_only_raises_decode_error(t: type, tag: str, body: dict) -> None:
     body["schema"] = tag
     kind = kind_of(msgspec.msgpack.encode(body), t)
@@ -211,7 +224,8 @@ def test_byte_flips_of_valid_messages_only_raise_decode_error(msg, data) -> None
 
 def test_deep_nesting_in_an_unknown_field_is_a_decode_error() -> None:
     # found by this file: msgspec skips unknown fields recursively and raised RecursionError
-    head = msgspec.msgpack.encode({"schema": "JointState@1", "names": [], "position_rad": [], "velocity_rad_s": []})
+    head = msgspec.msgpack.encode(
+        {"schema": "JointState@1", "names": [], "position_rad": [], "velocity_rad_s": []})
     deep = b"\x85" + head[1:] + b"\xa1x" + b"\x91" * 200_000 + b"\xc0"
     assert kind_of(deep, JointState) == "invalid"
     assert kind_of(b"\x81\xa1x" + b"\x91" * 200_000 + b"\xc0", JointState) == "invalid"
@@ -330,7 +344,7 @@ def test_unequal_lengths_are_invalid() -> None:
 
 
 def test_bad_image_encoding_and_size_are_invalid() -> None:
-    info = CameraInfo(camera="c", width=1, height=1, K=(1.0,) * 9, T_head_camera=Pose((0, 0, 0), (0, 0, 0, 1)))
+    info = CameraInfo(camera="c", width=1, height=1, K=(1.0,) * 9, T_head_camera=IDENTITY)
     ok = Image(camera="l", width=2, height=1, encoding="mono8", data=b"\x00\x01")
     for bad in (Image(camera="l", width=2, height=1, encoding="yuv422", data=b"\x00\x01"),
                 Image(camera="l", width=0, height=0, encoding="mono8", data=b""),
@@ -344,7 +358,7 @@ def test_bad_image_encoding_and_size_are_invalid() -> None:
 def test_huge_payloads_are_too_large_before_decoding() -> None:
     w, h = 4096, (MAX_PAYLOAD_BYTES // (2 * 4096 * 3)) + 1
     big = Image(camera="l", width=w, height=h, encoding="rgb8", data=bytes(w * h * 3))
-    info = CameraInfo(camera="c", width=w, height=h, K=(1.0,) * 9, T_head_camera=Pose((0, 0, 0), (0, 0, 0, 1)))
+    info = CameraInfo(camera="c", width=w, height=h, K=(1.0,) * 9, T_head_camera=IDENTITY)
     data = encode(StereoImages(left=big, right=big, left_info=info, right_info=info))
     assert len(data) > MAX_PAYLOAD_BYTES
     assert kind_of(data, StereoImages) == "too_large"

@@ -29,8 +29,8 @@ MS = 1_000_000
 
 def camera_info(name: str, cam) -> CameraInfo:
     p, q = pose_from_T(cam.T_head_camera)
-    return CameraInfo(camera=name, width=cam.width, height=cam.height, K=tuple(float(x) for x in cam.K.ravel()),
-                      D=[0.0] * 5, T_head_camera=Pose(p, q))
+    return CameraInfo(camera=name, width=cam.width, height=cam.height,
+                      K=tuple(float(x) for x in cam.K.ravel()), D=[0.0] * 5, T_head_camera=Pose(p, q))
 
 
 def image(name: str, a: np.ndarray) -> Image:
@@ -46,7 +46,8 @@ def pair():
         w.T_world_objects, w.pan_rad, w.tilt_rad)
     cams = k.robot.cameras
     msg = StereoImages(left=image("left", left), right=image("right", right),
-                       left_info=camera_info("left", cams["left"]), right_info=camera_info("right", cams["right"]))
+                       left_info=camera_info("left", cams["left"]),
+                       right_info=camera_info("right", cams["right"]))
     return sc, msg
 
 
@@ -138,7 +139,7 @@ def test_malformed_images_are_rejected_and_it_keeps_publishing(system, pair) -> 
         rep(msg, left=rep(msg.left, data=msg.left.data[:1000])),  # truncated: refused by the codec
         rep(msg, right=rep(msg.right, encoding="yuv422")),  # unknown encoding: codec
         rep(msg, left=image("left", small)),  # image size differs from its calibration: viman
-        rep(msg, left_info=rep(msg.left_info, K=(0.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0))),  # bad K
+        rep(msg, left_info=rep(msg.left_info, K=(0.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0))),  # fx 0
     ]
     for i, m in enumerate(bad):
         send(client, sc, m, base + i * 200 * MS)

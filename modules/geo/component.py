@@ -14,7 +14,6 @@ import time
 
 import msgspec
 import numpy as np
-from runtime.component import ComponentShell, ServiceError
 
 from interfaces.components import GEO
 from interfaces.messages import HeadPose
@@ -22,6 +21,7 @@ from modules.geo.attention import AttentionConfig
 from modules.geo.engine import GeoEngine, PersonCycle
 from modules.geo.perspective import METHODS
 from modules.geo.world_model import GeoInputError
+from runtime.component import ComponentShell, ServiceError
 
 
 class Geo(ComponentShell):

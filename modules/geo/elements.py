@@ -141,6 +141,7 @@ def build_elements(knowledge: Knowledge) -> list[Element]:
     parts.append(
         _part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck")
     )
-    out.append(Element(ROBOT_BASE, r.name, "robot", parts))
+    # The robot occludes but is never the attention target it would turn its own head to.
+    out.append(Element(ROBOT_BASE, r.name, "robot", parts, fixed=True))
     out.sort(key=lambda e: e.element_id)
     return out

@@ -54,7 +54,9 @@ class MentalRotation:
                 self._colour[node] = id_colour(e.element_id)
         self._cam = pr.IntrinsicsCamera(fx=1.0, fy=1.0, cx=0.0, cy=0.0, znear=0.02, zfar=50.0)
         self._cam_node = self.scene.add(self._cam, pose=np.eye(4))
-        self.renderer = shared_renderer(width, height)
+        with GL_LOCK:  # creating the renderer leaves its context current in this thread: release it,
+            self.renderer = shared_renderer(width, height)  # or a task thread cannot render (EGL_BAD_ACCESS)
+            release_context(self.renderer)
         self.renders = 0
 
     def set_pose(self, element_id: int, group: str, T_world_part: np.ndarray) -> None:

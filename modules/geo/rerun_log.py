@@ -5,8 +5,10 @@ masks of the candidates, Watch per element as time series, the attentional cone 
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 
 from modules.geo.engine import GeoEngine, PersonCycle
+from scene.transforms import transform_points
 
 
 def cone_lines(
@@ -48,7 +50,8 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
     )
     if c.head_target is not None and c.head_target.valid:
         eid = c.head_target.element_id
-        pts = [(T @ np.c_[p.mesh.bounds.T, np.ones(2)].T).T[:, :3] for p, T in engine.world.part_poses(eid)]
+        pts = [transform_points(T, trimesh.bounds.corners(p.mesh.bounds))
+               for p, T in engine.world.part_poses(eid)]
         lo, hi = np.min([x.min(axis=0) for x in pts], axis=0), np.max([x.max(axis=0) for x in pts], axis=0)
         rec.log(
             f"world/geo/{c.person}/attentional_object",

@@ -12,7 +12,6 @@ import threading
 import time
 
 import numpy as np
-from runtime.component import ComponentShell, ServiceError
 
 from interfaces.components import VIMAN
 from interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
@@ -22,6 +21,7 @@ from modules.viman.frames import add_joint_state, stereo_arrays
 from modules.viman.joint_history import JointHistory
 from modules.viman.pipeline import FrameResult, StereoPipeline
 from modules.viman.sources import open_source
+from runtime.component import ComponentShell, ServiceError
 from scene.transforms import pose_from_T
 
 
