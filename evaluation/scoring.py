@@ -58,8 +58,8 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             start = i
     results = []
     for t0, t1, attended in phases:
-        if (t1 - t0) * 1e-9 < th.min_phase_s:
-            continue
+        if (t1 - t0) * 1e-9 < th.min_phase_s or t1 > t_att[-1]:
+            continue  # too short to judge, or the session ended before GEO's view of its end
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
         tail = att[lo:hi]

@@ -103,7 +103,8 @@ class ComponentShell:
             body = getattr(self, f"task_{t.name}", None)
             if body is None:
                 raise TypeError(f"{type(self).__name__} declares task {t.name!r} but has no task_{t.name}()")
-            task = Task(t.name, body, self.stopping, self.rlog, t.period_s, triggered=bool(t.triggers))
+            wall_period = t.period_s / self.clock.scale if t.period_s else None  # periods are system time
+            task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers))
             self._tasks.append(task)
             for port in t.triggers:
                 tasks_by_trigger.setdefault(port, []).append(task)

@@ -67,6 +67,8 @@ def latest_router() -> str | None:
 
 def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> dict[str, list[str]]:
     extra: dict[str, list[str]] = {"sim": ["--wait-start"]}
+    if getattr(args, "record", False):
+        extra["sim"].append("--record-inputs")
     if natnet_port:
         extra["sim"] += ["--natnet-port", str(natnet_port)]
         extra["mocap_client"] = ["--source", "natnet", "--natnet-server", "127.0.0.1",
@@ -74,35 +76,52 @@ def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> 
     return extra
 
 
-def run_session(args: argparse.Namespace) -> int:
+def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out: Path = Path("runs"),
+             quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
+             components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
+             stop: threading.Event | None = None, progress: bool = False,
+             extra_args: dict[str, list[str]] | None = None) -> dict:
+    """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
+
+    Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.
+    """
     from evaluation.monitor import Monitor
     from runtime.client import Client
     from runtime.launcher import Launch
     from runtime.zenoh_session import free_tcp_port
 
+    args = argparse.Namespace(scenario=scenario, duration=duration, seed=seed, out=Path(out), quiet=quiet,
+                              record=record, time_scale=time_scale, router=router, components=components,
+                              natnet=natnet)
+    stop = stop or threading.Event()
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    tmp_dir = args.out / f"pending-{stamp}-{os.getpid()}"
-    name, scenario = scenario_file(args.scenario, tmp_dir)
-    run_dir = args.out / f"{name}-{stamp}"
+    tmp_dir = args.out / f"pending-{stamp}-{os.getpid()}-{seed}"
+    name, scenario_path = scenario_file(args.scenario, tmp_dir)
+    base = f"{name}-{stamp}" if not seed else f"{name}-seed{seed}-{stamp}"
+    run_dir, n = args.out / base, 1
+    while run_dir.exists():
+        n += 1
+        run_dir = args.out / f"{base}-{n}"
     if tmp_dir.exists():
         tmp_dir.rename(run_dir)
-        scenario = str(run_dir / "scenario.yaml")
-    duration = args.duration or scenario_duration(scenario)
+        scenario_path = str(run_dir / "scenario.yaml")
+    duration = args.duration or scenario_duration(scenario_path)
     natnet_port = free_tcp_port() if args.natnet else None
-    launch = Launch(args.components.split(","), run_dir, scenario=scenario, seed=args.seed,
-                    router=args.router, time_scale=args.time_scale,
-                    extra_args=component_args(args, natnet_port), quiet=args.quiet)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    extra = component_args(args, natnet_port)
+    for comp, more in (extra_args or {}).items():
+        extra.setdefault(comp, []).extend(more)
+    launch = Launch(args.components.split(","), run_dir, scenario=scenario_path, seed=args.seed,
+                    router=args.router, time_scale=args.time_scale, extra_args=extra, quiet=args.quiet)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     say(f"[launch] {name}: {', '.join(launch.children)} -> {run_dir}")
     t0 = time.monotonic()
     client = None
+    summary: dict = {}
     try:
         launch.start()
         STATE_FILE.write_text(json.dumps({"router": launch.router, "run_dir": str(run_dir)}))
-        say(f"[launch] all alive in {time.monotonic() - t0:.1f} s (router {launch.router}); "
+        startup_s = time.monotonic() - t0
+        say(f"[launch] all alive in {startup_s:.1f} s (router {launch.router}); "
             f"running {duration:g} s of scenario time")
         client = Client(launch.router)
         monitor = Monitor(client, launch.clock)
@@ -113,20 +132,39 @@ def run_session(args: argparse.Namespace) -> int:
             t = (launch.clock.now_ns() - start) * 1e-9
             if t >= duration:
                 break
-            say(progress_line(t, monitor))
+            if progress:
+                say(progress_line(t, monitor))
             stop.wait(launch.clock.wall_s(1.0))
         summary = summarise(monitor, launch)
+        summary.update(scenario=name, seed=seed, duration_s=duration, startup_s=round(startup_s, 2),
+                       interrupted=stop.is_set())
     finally:
         if client is not None:
             client.close()
+        procs = [c.proc for c in launch.children.values() if c.proc is not None]
         rrd = launch.stop()
         try:
             STATE_FILE.unlink()
         except OSError:
             pass
+    summary["rrd"] = str(rrd) if rrd else None
+    summary["pids"] = [p.pid for p in procs]
+    summary["reaped"] = all(p.returncode is not None for p in procs)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-    say(format_summary(summary))
-    say(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})")
+    return summary
+
+
+def run_session(args: argparse.Namespace) -> int:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
+                       record=args.record, time_scale=args.time_scale, router=args.router,
+                       components=args.components, natnet=args.natnet, stop=stop, progress=True)
+    if not args.quiet:
+        print(format_summary(summary), flush=True)
+        rrd = summary.get("rrd")
+        print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
     return 0
 
 
@@ -135,7 +173,8 @@ def progress_line(t_s: float, monitor) -> str:
     attended = (truth.attended or "none") if truth else "?"
     geo = (att.name or "none") if att else "?"
     shared = "shared" if att and att.shared else "      "
-    head = f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg" if js else ""
+    head = (f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg"
+            if js else "")
     return f"  t={t_s:5.1f}s  truth: {attended:<10} geo: {geo:<10} {shared}  {head}"
 
 

@@ -51,8 +51,9 @@ def pose_from_T(T: np.ndarray) -> tuple[tuple[float, float, float], tuple[float,
     return (float(p[0]), float(p[1]), float(p[2])), (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
 
-def look_rotation(forward: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_rotation(forward: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
     """Rotation of a body frame (X forward, Y left, Z up) whose X axis points along ``forward``."""
+    up = np.array([0.0, 0.0, 1.0]) if up is None else up
     x = np.asarray(forward, dtype=float)
     x = x / np.linalg.norm(x)
     y = np.cross(up, x)

@@ -8,9 +8,9 @@ import threading
 import cv2
 import numpy as np
 import pytest
-from pupil_apriltags import Detector
-from sim_camera_detector import detector as shared_detector
 
+from modules.viman.detect import SafeDetector as Detector
+from modules.viman.detect import shared_detector
 from scene.objects import tag_corners_tag
 from scene.robot import CameraModel
 from scene.transforms import R_BODY_OPTICAL, invert, look_rotation, make_T, rot_z, transform_points
@@ -32,7 +32,7 @@ def renderer(scenario) -> StereoRenderer:
 
 @pytest.fixture(scope="module")
 def detector() -> Detector:
-    return shared_detector("tag36h11")
+    return shared_detector("tag36h11", "test_sim_camera_render", decimate=2.0)
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pupil_apriltags import Detector
-from sim_camera_detector import detector
 
+from modules.viman.detect import SafeDetector as Detector
+from modules.viman.detect import shared_detector
 from scene.objects import tag_corners_tag
 from sim.tag_texture import FAMILIES, family, quad_size_m, tag_bitmap, tag_texture_rgb
 
@@ -16,7 +16,7 @@ ORIGIN_PX = 40
 
 @pytest.fixture(scope="module")
 def detectors() -> dict[str, Detector]:
-    return {f: detector(f, quad_decimate=1.0) for f in FAMILIES}
+    return {f: shared_detector(f, "test_sim_camera_tags", decimate=1.0) for f in FAMILIES}
 
 
 def _place(bitmap: np.ndarray) -> np.ndarray:

@@ -10,7 +10,6 @@ are refused with a counted, logged error; the component keeps running.
 from __future__ import annotations
 
 import threading
-import time
 
 import msgspec
 import numpy as np
@@ -62,7 +61,7 @@ class Geo(ComponentShell):
 
     def on_head_pose(self, msg: HeadPose) -> None:
         with self._lock:
-            self._heads[msg.person] = (msg, time.monotonic_ns())
+            self._heads[msg.person] = (msg, self.clock.now_ns())
 
     # --- services ------------------------------------------------------------------------------
 
@@ -135,7 +134,7 @@ class Geo(ComponentShell):
         self._cycle += 1
         log_images = self.args.rerun_every > 0 and self._cycle % self.args.rerun_every == 0
         with self._lock:
-            cycles = eng.step(time.monotonic_ns(), masks=log_images)
+            cycles = eng.step(self.clock.now_ns(), masks=log_images)
         for c in cycles:
             for ev in c.events:
                 self.publish("events", ev)

@@ -1,9 +1,12 @@
 """AprilTag 3 detection (pupil-apriltags) with options, one long-lived detector per camera.
 
-The C detector holds one family only (the bindings take the first family they know), and
-creating and dropping many detectors in one process crashes it, so detectors are created once
-per (family, slot) and kept for the life of the process; options other than the family are
-changed in place on the C struct.
+The C detector holds one family only (the bindings take the first family they know). Every
+detector of the process comes from ``shared_detector`` (the ONE factory: viman, its CLI, the
+tests): created once per (family, slot), kept for the life of the process, options other than the
+family changed in place on the C struct. Its class, ``SafeDetector``, fixes pupil-apriltags
+1.0.4's destructor, which frees the tag families before the detector whose destruction then reads
+them (a use after free: ``malloc(): mismatching next->prev_size`` aborts a later allocation,
+e.g. when two test files that create detectors run in one pytest process, or at exit).
 
 Pixel coordinates: the AprilTag library puts a pixel's centre at (0.5, 0.5) (AprilRobotics/apriltag
 issue 121; confirmed here on rendered tags: a constant +0.5 px offset in u and v), OpenCV and the
@@ -13,6 +16,7 @@ ROS camera model at (0, 0). ``TagDetection`` gives OpenCV's convention (the libr
 
 from __future__ import annotations
 
+import threading
 from dataclasses import asdict, dataclass, replace
 
 import cv2
@@ -25,7 +29,50 @@ FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52
 #: The library's pixel coordinates minus OpenCV's.
 PIXEL_OFFSET = 0.5
 
-_POOL: dict[tuple[str, str], pupil_apriltags.Detector] = {}
+
+
+class SafeDetector(pupil_apriltags.Detector):
+    """``pupil_apriltags.Detector`` freed in the upstream library's order: the detector first
+    (``apriltag_detector_destroy`` clears its families, reading them), then the families."""
+
+    def __del__(self) -> None:
+        ptr = getattr(self, "tag_detector_ptr", None)
+        if ptr is None:
+            return
+        self.libc.apriltag_detector_destroy.restype = None
+        self.libc.apriltag_detector_destroy(ptr)
+        self.tag_detector_ptr = None
+        for family, tf in self.tag_families.items():
+            destroy = getattr(self.libc, f"{family}_destroy")
+            destroy.restype = None
+            destroy(tf)
+        self.tag_families = {}
+
+
+_POOL: dict[tuple[str, str], SafeDetector] = {}
+_POOL_LOCK = threading.Lock()
+
+
+def shared_detector(family: str = "tag36h11", slot: str = "default", *, decimate: float = 1.0,
+                    sigma: float = 0.0, refine_edges: bool = True, sharpening: float = 0.25,
+                    threads: int = 1) -> SafeDetector:
+    """The process's long-lived AprilTag 3 detector of ``family`` for ``slot`` (one slot per user:
+    a camera, a test module), with these options set in place on every call. It gives the
+    library's raw detections (pixel centres at +0.5); ``TagDetector`` converts them."""
+    if family not in FAMILIES:
+        raise ValueError(f"family {family!r} is not one of {', '.join(FAMILIES)}")
+    with _POOL_LOCK:
+        det = _POOL.get((family, slot))
+        if det is None:
+            det = _POOL[(family, slot)] = SafeDetector(families=family, nthreads=int(threads))
+    c = det.tag_detector_ptr.contents
+    c.quad_decimate = float(decimate)
+    c.quad_sigma = float(sigma)
+    c.refine_edges = int(bool(refine_edges))
+    c.decode_sharpening = float(sharpening)
+    c.nthreads = int(threads)
+    det.params["nthreads"] = int(threads)
+    return det
 
 
 @dataclass(frozen=True)
@@ -96,23 +143,15 @@ class TagDetector:
 
     def __init__(self, options: DetectorOptions | None = None, slot: str = "default"):
         self.slot = slot
-        self._det: pupil_apriltags.Detector | None = None
+        self._det: SafeDetector | None = None
         self.options = DetectorOptions()
         self.configure(options or DetectorOptions())
 
     def configure(self, options: DetectorOptions) -> DetectorOptions:
         options = replace(options).validated()
-        key = (options.family, self.slot)
-        if key not in _POOL:
-            _POOL[key] = pupil_apriltags.Detector(families=options.family, nthreads=int(options.threads))
-        self._det = _POOL[key]
-        c = self._det.tag_detector_ptr.contents
-        c.quad_decimate = float(options.decimate)
-        c.quad_sigma = float(options.sigma)
-        c.refine_edges = int(bool(options.refine_edges))
-        c.decode_sharpening = float(options.sharpening)
-        c.nthreads = int(options.threads)
-        self._det.params["nthreads"] = int(options.threads)
+        self._det = shared_detector(options.family, self.slot, decimate=options.decimate, sigma=options.sigma,
+                                    refine_edges=options.refine_edges, sharpening=options.sharpening,
+                                    threads=options.threads)
         self.options = options
         return options
 

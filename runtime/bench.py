@@ -1,0 +1,434 @@
+"""Benchmark of the runtime's own overhead between processes on loopback, against raw Zenoh.
+
+``shared-attention bench runtime [--count N] [--large-count N] [--burst N] [--large-burst N]
+[--large-bytes B] [--json FILE]``
+
+Path measured, the same for both columns: the bench process (a Zenoh client) -> the launcher's
+router (in the bench process, TCP on 127.0.0.1) -> an echo process -> router -> the bench process.
+
+- **ours**: the bench publishes through an ``OutPortBinding`` (encode), the ``BenchEcho``
+  component (its own process, started by ``Launch``) receives it on an in port (decode,
+  validate), its triggered task republishes it on an out port, and an ``InPortBinding`` in the
+  bench decodes and validates the echo. Services go through ``Client.call`` (JSON arguments,
+  dispatch, typed reply).
+- **raw**: the same bytes through a plain zenoh-python subscriber that puts them back, and a plain
+  queryable that replies with them, in another process (``--serve-raw-echo``).
+
+Small payloads are a two-joint ``JointState`` (about 100 B), large ones a ``StereoImages`` of two
+mono images (about 100 kB). Round trips are sequential (one in flight); a burst sends N messages
+back to back and counts the echoes (messages/s = echoes / (last echo - first send)).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from interfaces.declaration import Component, InPort, OutPort, Service, Task
+from interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
+from runtime.component import ComponentShell
+
+RAW_PING, RAW_PONG, RAW_SRV, RAW_ALIVE = "bench/raw/ping", "bench/raw/pong", "bench/raw/srv", "bench/raw/alive"
+SENDER = "bench_sender"
+
+BENCH_ECHO = Component(
+    name="bench_echo",
+    doc="the runtime benchmark's echo: republishes what it gets, answers services with their argument",
+    inputs=(InPort("ping", JointState, f"{SENDER}/ping", queue=8192),
+            InPort("images", StereoImages, f"{SENDER}/images", queue=2048)),
+    outputs=(OutPort("pong", JointState), OutPort("images_echo", StereoImages)),
+    services=(Service("echo", "function", {"blob": "str"}, "str", doc="returns its argument"),),
+    tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",))),
+)
+
+
+class BenchEcho(ComponentShell):
+    declaration = BENCH_ECHO
+
+    def task_echo(self) -> None:
+        for msg in self.drain("ping"):
+            self.publish("pong", JointState(stamp_ns=msg.stamp_ns, names=msg.names, position_rad=msg.position_rad,
+                                            velocity_rad_s=msg.velocity_rad_s))
+
+    def task_echo_images(self) -> None:
+        for msg in self.drain("images"):
+            self.publish("images_echo", StereoImages(stamp_ns=msg.stamp_ns, left=msg.left, right=msg.right,
+                                                     left_info=msg.left_info, right_info=msg.right_info))
+
+    def srv_echo(self, blob: str) -> str:
+        return blob
+
+
+# --- payloads -------------------------------------------------------------------------------------
+
+
+def small_message(i: int) -> JointState:
+    return JointState(stamp_ns=i, names=["pan", "tilt"], position_rad=[0.1, -0.2], velocity_rad_s=[0.0, 0.0])
+
+
+def large_message(i: int, n_bytes: int) -> StereoImages:
+    """A stereo pair of square mono images whose two images hold about ``n_bytes`` together."""
+    side = max(1, int((n_bytes / 2) ** 0.5))
+    img = Image(camera="left", width=side, height=side, encoding="mono8", data=bytes(side * side))
+    info = CameraInfo(camera="left", width=side, height=side, K=(500.0, 0, side / 2, 0, 500.0, side / 2, 0, 0, 1.0),
+                      T_head_camera=Pose((0.0, 0.05, 0.1), (0.0, 0.0, 0.0, 1.0)))
+    return StereoImages(stamp_ns=i, left=img, right=img, left_info=info, right_info=info)
+
+
+# --- measurement ------------------------------------------------------------------------------------
+
+
+class Echoes:
+    """Collects the ids of echoed messages (from Zenoh threads) for one sender."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.ids: set[int] = set()
+        self.count = 0
+        self.last_ns = 0
+
+    def got(self, ident: int) -> None:
+        t = time.perf_counter_ns()
+        with self.cond:
+            self.ids.add(ident)
+            self.count += 1
+            self.last_ns = t
+            self.cond.notify_all()
+
+    def reset(self) -> None:
+        with self.cond:
+            self.ids.clear()
+            self.count = 0
+
+    def wait_id(self, ident: int, timeout_s: float) -> bool:
+        with self.cond:
+            return self.cond.wait_for(lambda: ident in self.ids, timeout_s)
+
+    def wait_count(self, n: int, timeout_s: float) -> int:
+        with self.cond:
+            self.cond.wait_for(lambda: self.count >= n, timeout_s)
+            return self.count
+
+
+def round_trips(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int,
+                timeout_s: float = 2.0) -> tuple[list[float], int]:
+    """``n`` sequential round trips; returns their times in ms and how many got no echo."""
+    times, lost = [], 0
+    for k in range(n):
+        ident = first_id + k
+        t0 = time.perf_counter_ns()
+        send(ident)
+        if echoes.wait_id(ident, timeout_s):
+            times.append((time.perf_counter_ns() - t0) / 1e6)
+        else:
+            lost += 1
+    echoes.reset()
+    return times, lost
+
+
+def burst(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int,
+          settle_s: float = 1.0) -> tuple[float, int]:
+    """Send ``n`` back to back; returns (echoes per second, echoes received)."""
+    echoes.reset()
+    t0 = time.perf_counter_ns()
+    for k in range(n):
+        send(first_id + k)
+    got = 0
+    while True:  # until all came back or nothing more arrives for settle_s
+        before = got
+        got = echoes.wait_count(n, settle_s)
+        if got >= n or got == before:
+            break
+    with echoes.cond:
+        got, last = echoes.count, echoes.last_ns
+    echoes.reset()
+    rate = got / ((last - t0) / 1e9) if got and last > t0 else 0.0
+    return rate, got
+
+
+def timed_calls(call: Callable[[], None], n: int) -> list[float]:
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter_ns()
+        call()
+        times.append((time.perf_counter_ns() - t0) / 1e6)
+    return times
+
+
+@dataclass
+class Row:
+    case: str
+    payload: str
+    payload_bytes: int
+    n: int
+    ours_median_ms: float | None = None
+    ours_p99_ms: float | None = None
+    raw_median_ms: float | None = None
+    raw_p99_ms: float | None = None
+    ours_msgs_s: float | None = None
+    raw_msgs_s: float | None = None
+    ours_received: int | None = None
+    raw_received: int | None = None
+    lost: int = 0
+
+    @property
+    def ratio(self) -> float | None:
+        if self.ours_median_ms and self.raw_median_ms:
+            return self.ours_median_ms / self.raw_median_ms
+        if self.ours_msgs_s and self.raw_msgs_s:
+            return self.raw_msgs_s / self.ours_msgs_s
+        return None
+
+
+def _stats(times: list[float]) -> tuple[float | None, float | None]:
+    if not times:
+        return None, None
+    a = np.asarray(times)
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+# --- the raw echo process ------------------------------------------------------------------------
+
+
+def serve_raw_echo(router: str) -> int:
+    """A plain zenoh-python echo: what our ports and services add is measured against this."""
+    from runtime.zenoh_session import open_client
+
+    session = open_client(router)
+    pub = session.declare_publisher(RAW_PONG)
+    sub = session.declare_subscriber(RAW_PING, lambda s: pub.put(s.payload))
+    qbl = session.declare_queryable(RAW_SRV, lambda q: q.reply(q.key_expr, q.payload if q.payload is not None else b""))
+    token = session.liveliness().declare_token(RAW_ALIVE)
+    stop = threading.Event()
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    while not stop.wait(0.2):
+        pass
+    for item in (token, qbl, sub, pub):
+        item.undeclare()
+    session.close()
+    os._exit(0)
+
+
+def _start_raw_echo(router: str, session: zenoh.Session, timeout_s: float = 20.0) -> subprocess.Popen:
+    from runtime.launcher import _die_with_parent
+
+    seen = threading.Event()
+    watch = session.liveliness().declare_subscriber(RAW_ALIVE, lambda s: seen.set(), history=True)
+    proc = subprocess.Popen([sys.executable, "-m", "runtime.bench", "--serve-raw-echo", router],
+                            stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent,
+                            env=dict(os.environ, PYTHONPATH=os.pathsep.join(
+                                filter(None, [str(Path(__file__).resolve().parents[1]),
+                                              os.environ.get("PYTHONPATH")]))))
+    ok = seen.wait(timeout_s)
+    watch.undeclare()
+    if not ok:
+        proc.kill()
+        raise RuntimeError(f"raw echo process not alive after {timeout_s:.0f} s")
+    return proc
+
+
+# --- the benchmark ----------------------------------------------------------------------------------
+
+
+def _warm(send: Callable[[int], None], echoes: Echoes, first_id: int, timeout_s: float = 10.0) -> None:
+    """Send until an echo comes back: subscriptions take a moment to propagate through the router."""
+    end = time.monotonic() + timeout_s
+    ident = first_id
+    while time.monotonic() < end:
+        send(ident)
+        if echoes.wait_id(ident, 0.1):
+            round_trips(send, echoes, 20, ident + 1)
+            return
+        ident += 1
+    raise RuntimeError("no echo came back: is the echo process subscribed?")
+
+
+def run(args: argparse.Namespace) -> list[Row]:
+    from runtime.client import Client
+    from runtime.launcher import Launch
+    from runtime.ports import InPortBinding, OutPortBinding
+    from runtime.ratelimit import RateLimitedLog
+
+    tmp = tempfile.TemporaryDirectory(prefix="sa-bench-")
+    run_dir = Path(args.run_dir) if args.run_dir else Path(tmp.name)
+    launch = Launch(["bench_echo"], run_dir, spec={"bench_echo": "runtime.bench:BenchEcho"}, record_rrd=False,
+                    quiet=True)
+    rows: list[Row] = []
+    raw_proc = None
+    client = None
+    try:
+        launch.start(timeout_s=30)
+        client = Client(launch.router)
+        s = client.session
+        raw_proc = _start_raw_echo(launch.router, s)
+        log = RateLimitedLog(__import__("logging").getLogger("bench"))
+
+        # ours: out ports of a "bench_sender" and in ports on the echo's out ports
+        ours_small, ours_large = Echoes(), Echoes()
+        out_small = OutPortBinding(s, SENDER, OutPort("ping", JointState))
+        out_large = OutPortBinding(s, SENDER, OutPort("images", StereoImages))
+        in_small = InPortBinding(s, InPort("pong", JointState, "bench_echo/pong"), log,
+                                 lambda m: ours_small.got(m.stamp_ns), None)
+        in_large = InPortBinding(s, InPort("images_echo", StereoImages, "bench_echo/images_echo"), log,
+                                 lambda m: ours_large.got(m.stamp_ns), None)
+        template = large_message(0, args.large_bytes)
+
+        def send_small(i: int) -> None:
+            out_small.publish(small_message(i))
+
+        def send_large(i: int) -> None:
+            template.stamp_ns = i
+            out_large.publish(template)
+
+        # raw: the same number of bytes, the id in the first 8
+        small_bytes = len(out_small.publish(small_message(1)))
+        large_bytes = len(out_large.publish(large_message(1, args.large_bytes)))
+        raw_echoes = Echoes()
+        raw_pub = s.declare_publisher(RAW_PING)
+        raw_sub = s.declare_subscriber(RAW_PONG, lambda smp: raw_echoes.got(
+            int.from_bytes(smp.payload.to_bytes()[:8], "little")))
+        small_fill, large_fill = bytes(small_bytes - 8), bytes(large_bytes - 8)
+
+        def raw_small(i: int) -> None:
+            raw_pub.put(i.to_bytes(8, "little") + small_fill)
+
+        def raw_large(i: int) -> None:
+            raw_pub.put(i.to_bytes(8, "little") + large_fill)
+
+        ident = 1000
+        for send, echoes in ((send_small, ours_small), (send_large, ours_large), (raw_small, raw_echoes)):
+            _warm(send, echoes, ident)
+            ident += 10_000
+
+        cases = (("small", small_bytes, send_small, ours_small, raw_small, args.count, args.burst),
+                 ("large", large_bytes, send_large, ours_large, raw_large, args.large_count, args.large_burst))
+        for label, nbytes, ours_send, ours_echoes, raw_send, n, n_burst in cases:
+            ours_t, lost_o = round_trips(ours_send, ours_echoes, n, ident)
+            ident += n
+            raw_t, lost_r = round_trips(raw_send, raw_echoes, n, ident)
+            ident += n
+            row = Row("port round trip", label, nbytes, n, lost=lost_o + lost_r)
+            row.ours_median_ms, row.ours_p99_ms = _stats(ours_t)
+            row.raw_median_ms, row.raw_p99_ms = _stats(raw_t)
+            rows.append(row)
+
+            ours_rate, ours_got = burst(ours_send, ours_echoes, n_burst, ident)
+            ident += n_burst
+            time.sleep(0.2)
+            raw_rate, raw_got = burst(raw_send, raw_echoes, n_burst, ident)
+            ident += n_burst
+            time.sleep(0.2)
+            rows.append(Row("port burst", label, nbytes, n_burst, ours_msgs_s=ours_rate, raw_msgs_s=raw_rate,
+                            ours_received=ours_got, raw_received=raw_got))
+
+        for label, size, n in (("small", 100, args.count), ("large", args.large_bytes, args.large_count)):
+            blob = "x" * size
+            nbytes = len(json.dumps({"blob": blob}).encode())
+            raw_payload = bytes(nbytes)
+
+            def ours_call(blob: str = blob) -> None:
+                if client.call("bench_echo", "echo", {"blob": blob}) != blob:
+                    raise RuntimeError("bench_echo answered something else")
+
+            def raw_call(payload: bytes = raw_payload) -> None:
+                replies = [r for r in s.get(RAW_SRV, payload=payload, timeout=5.0) if r.ok is not None]
+                if not replies or len(replies[0].ok.payload.to_bytes()) != len(payload):
+                    raise RuntimeError("the raw echo answered something else")
+
+            timed_calls(ours_call, 20)
+            timed_calls(raw_call, 20)
+            row = Row("service round trip", label, nbytes, n)
+            row.ours_median_ms, row.ours_p99_ms = _stats(timed_calls(ours_call, n))
+            row.raw_median_ms, row.raw_p99_ms = _stats(timed_calls(raw_call, n))
+            rows.append(row)
+
+        for item in (raw_sub, raw_pub):
+            item.undeclare()
+        for p in (in_small, in_large, out_small, out_large):
+            p.close()
+    finally:
+        if raw_proc is not None:
+            raw_proc.terminate()
+            try:
+                raw_proc.wait(5)
+            except subprocess.TimeoutExpired:
+                raw_proc.kill()
+        if client is not None:
+            client.close()
+        launch.stop()
+        tmp.cleanup()
+    return rows
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def _size(n: int) -> str:
+    return f"{n} B" if n < 10_000 else f"{n / 1000:.0f} kB"
+
+
+def table(rows: list[Row]) -> str:
+    lines = ["runtime overhead on loopback, separate processes: bench -> router -> echo process -> router -> bench",
+             "ours = our ports (encode, decode, validate, triggered task) and Client.call; raw = plain zenoh-python",
+             "",
+             f"{'case':<20}{'payload':>14}{'n':>7}  {'ours median':>11}{'p99':>8}  {'raw median':>10}{'p99':>8}"
+             f"  {'ratio':>6}",
+             ]
+    for r in rows:
+        if r.ours_msgs_s is None:
+            lines.append(f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
+                         f"{_fmt(r.ours_median_ms, '.3f'):>8} ms{_fmt(r.ours_p99_ms, '.3f'):>8}  "
+                         f"{_fmt(r.raw_median_ms, '.3f'):>7} ms{_fmt(r.raw_p99_ms, '.3f'):>8}  "
+                         f"{_fmt(r.ratio, '.2f'):>5}x" + (f"  ({r.lost} lost)" if r.lost else ""))
+    lines += ["", f"{'burst':<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
+                  f"{'echoed':>8}  {'ratio':>6}"]
+    for r in rows:
+        if r.ours_msgs_s is not None:
+            lines.append(f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
+                         f"{r.ours_msgs_s:>11.0f}{r.ours_received:>8}  {r.raw_msgs_s:>10.0f}{r.raw_received:>8}  "
+                         f"{_fmt(r.ratio, '.2f'):>5}x")
+    lines += ["", "ratio: ours / raw for times, raw / ours for rates (1.0 = no overhead)"]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention bench runtime", description=__doc__.split("\n\n")[0])
+    p.add_argument("--count", type=int, default=2000, help="round trips with small payloads (and service calls)")
+    p.add_argument("--large-count", type=int, default=300, help="round trips with large payloads")
+    p.add_argument("--burst", type=int, default=20000, help="small messages sent back to back")
+    p.add_argument("--large-burst", type=int, default=1000, help="large messages sent back to back")
+    p.add_argument("--large-bytes", type=int, default=100_000, help="image bytes of a large payload")
+    p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
+    p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
+    p.add_argument("--serve-raw-echo", metavar="ROUTER", default=None, help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.serve_raw_echo:
+        return serve_raw_echo(args.serve_raw_echo)
+    for name in ("count", "large_count", "burst", "large_burst", "large_bytes"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1")
+    rows = run(args)
+    print(table(rows))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps([{**asdict(r), "ratio": r.ratio} for r in rows], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
