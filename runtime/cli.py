@@ -23,7 +23,7 @@ from collections.abc import Callable
 DELEGATED: dict[str, str] = {
     "tags": "modules.viman.cli:main",
     "mocap": "modules.mocap_client.cli:main",
-    "eval": "runtime.evaluate:main",
+    "eval": "evaluation.run:main",
     "play": "runtime.playback:main",
 }
 BENCHES: dict[str, str] = {

@@ -1,0 +1,119 @@
+"""``shared-attention eval``: score scenarios through the real multi-process system.
+
+    shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--json FILE]
+
+Each scenario (default: the four paper scenarios) runs ``--seeds`` times (the simulator's seed
+changes sensor noise and jitter) and ``--random N`` adds random scenes ``random:0`` ..
+``random:N-1``; runs are sequential, each a full launch (runtime/session.py ``run_once``). Prints
+a table, writes one JSON object per scenario and seed, and exits 1 when a run (or the random
+scenes pooled) falls below its thresholds (evaluation/thresholds.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import threading
+from pathlib import Path
+
+from evaluation.thresholds import PAPER_SCENARIOS, RANDOM, failures, is_random, thresholds_for
+
+COLUMNS = (("phase_accuracy", "phase acc", "{:.3f}"), ("frame_agreement", "frame agr", "{:.3f}"),
+           ("reaction_median_s", "react med s", "{:.2f}"), ("reaction_p95_s", "react p95 s", "{:.2f}"),
+           ("latency_median_ms", "lat med ms", "{:.1f}"), ("latency_p95_ms", "lat p95 ms", "{:.1f}"))
+KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
+        "reactions", "latency_median_ms", "latency_p95_ms", "attention_events", "restarts", "startup_s",
+        "duration_s", "run_dir", "rrd", "reaped", "phase_detail", "error")
+
+
+def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
+    """(scenario, sim seed) of every run, in order."""
+    runs = [(s, seed) for s in scenarios for seed in range(seeds)]
+    suffix = f":{random_objects}" if random_objects else ""
+    runs += [(f"random:{i}{suffix}", 0) for i in range(n_random)]
+    return runs
+
+
+def judge(rows: list[dict]) -> list[dict]:
+    """Per-run verdicts plus one pooled row for the random scenes; sets ``row["failures"]``."""
+    pooled: list[dict] = []
+    for r in rows:
+        random = is_random(r.get("scenario", ""))
+        r["failures"] = ([r["error"]] if r.get("error") else []) + failures(
+            r, thresholds_for(r.get("scenario", "")), check_phases=not random)
+        if r.get("phase_accuracy") is not None and r.get("phases", 0) == 0:
+            r["failures"].append("no phase could be judged")
+        r["passed"] = not r["failures"]
+    rnd = [r for r in rows if is_random(r.get("scenario", ""))]
+    if rnd:
+        n = sum(r.get("phases", 0) for r in rnd)
+        ok = sum(round(r.get("phase_accuracy", 0.0) * r.get("phases", 0)) for r in rnd)
+        acc = ok / n if n else 0.0
+        fails = [] if acc >= RANDOM.min_phase_accuracy else [
+            f"pooled phase_accuracy {acc:.3f} < {RANDOM.min_phase_accuracy:g}"]
+        pooled.append({"scenario": f"random (pooled, {len(rnd)} scenes)", "phases": n, "phase_accuracy": acc,
+                       "failures": fails, "passed": not fails, "pooled": True})
+    return pooled
+
+
+def format_table(rows: list[dict]) -> str:
+    head = f"{'scenario':<28}{'seed':>5}{'phases':>7}" + "".join(f"{h:>12}" for _, h, _ in COLUMNS) + "  result"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        cells = "".join(f"{(f.format(r[k]) if r.get(k) is not None else '-'):>12}" for k, _, f in COLUMNS)
+        seed = "" if r.get("pooled") else str(r.get("seed", ""))
+        verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures", []))
+        lines.append(f"{r.get('scenario', '?'):<28}{seed:>5}{r.get('phases', 0):>7}{cells}  {verdict}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention eval", description=__doc__.split("\n\n")[0])
+    p.add_argument("scenarios", nargs="*", help=f"names, YAML files or random:SEED[:N] "
+                   f"(default: {' '.join(PAPER_SCENARIOS)})")
+    p.add_argument("--seeds", type=int, default=1, help="simulator seeds per scenario (0..N-1)")
+    p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
+    p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
+    p.add_argument("--random-objects", type=int, default=None, help="objects per random scene")
+    p.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
+    p.add_argument("--out", type=Path, default=Path("runs/eval"), help="where run directories go")
+    p.add_argument("--json", type=Path, default=None, help="write the results here (a JSON list)")
+    p.add_argument("--time-scale", type=float, default=1.0)
+    p.add_argument("--quiet", action="store_true", help="only the table")
+    args = p.parse_args(argv)
+    if args.seeds < 1 or args.random < 0:
+        p.error("--seeds must be >= 1 and --random >= 0")
+    scenarios = args.scenarios or ([] if args.no_paper else list(PAPER_SCENARIOS))
+    runs = plan(scenarios, args.seeds, args.random, args.random_objects)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    from runtime.session import run_once
+
+    rows: list[dict] = []
+    for i, (scenario, seed) in enumerate(runs):
+        if stop.is_set():
+            break
+        if not args.quiet:
+            print(f"[eval] {i + 1}/{len(runs)} {scenario} seed {seed} ...", flush=True)
+        try:
+            s = run_once(scenario, duration=args.duration, seed=seed, out=args.out, quiet=True,
+                         time_scale=args.time_scale, stop=stop)
+        except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
+            s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}
+        row = {k: s[k] for k in KEEP if k in s}
+        row.setdefault("scenario", scenario)
+        row["spec"] = scenario
+        rows.append(row)
+        if not args.quiet:
+            judge([row])
+            print(format_table([row]).splitlines()[-1], flush=True)
+    pooled = judge(rows)
+    print(format_table(rows + pooled))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows + pooled, indent=1))
+    passed = bool(rows) and len(rows) == len(runs) and all(r["passed"] for r in rows + pooled)
+    print(f"[eval] {'PASS' if passed else 'FAIL'}: {sum(r['passed'] for r in rows)}/{len(runs)} runs pass")
+    return 0 if passed else 1

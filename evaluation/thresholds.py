@@ -1,0 +1,63 @@
+"""The evaluation's pass/fail table (issue 8): what each kind of scenario must reach.
+
+The four paper scenarios must get every phase right; random scenes are judged on the share of
+phases right over all their seeds together (one hard random layout must not hide in a mean of
+ones). Reaction time is bounded by GEO's dwell time plus one second; end-to-end latency (marker
+frame to the head target it causes) by the design budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+PAPER_SCENARIOS: tuple[str, ...] = ("face_to_face", "occluded_cup", "laptop", "hand_occlusion")
+GEO_DWELL_S = 0.4  # GEO's default --dwell-s
+
+
+@dataclass(frozen=True)
+class EvalThresholds:
+    min_phase_accuracy: float
+    min_frame_agreement: float = 0.95
+    max_reaction_p95_s: float = GEO_DWELL_S + 1.0
+    max_latency_p95_ms: float = 50.0
+
+
+PAPER = EvalThresholds(min_phase_accuracy=1.0)
+RANDOM = EvalThresholds(min_phase_accuracy=0.95)
+
+
+def is_random(scenario: str) -> bool:
+    return scenario.startswith("random")
+
+
+def thresholds_for(scenario: str) -> EvalThresholds:
+    return RANDOM if is_random(scenario) else PAPER
+
+
+def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[str]:
+    """What ``row`` (one scored run) misses of ``th``, in words; empty when it passes.
+
+    A missing measure (no reaction, no head target) fails: the run did not show it.
+    """
+    out = []
+
+    def low(key: str, limit: float) -> None:
+        v = row.get(key)
+        if v is None or v < limit:
+            out.append(f"{key} {_fmt(v)} < {limit:g}")
+
+    def high(key: str, limit: float) -> None:
+        v = row.get(key)
+        if v is None or v > limit:
+            out.append(f"{key} {_fmt(v)} > {limit:g}")
+
+    if check_phases:
+        low("phase_accuracy", th.min_phase_accuracy)
+    low("frame_agreement", th.min_frame_agreement)
+    high("reaction_p95_s", th.max_reaction_p95_s)
+    high("latency_p95_ms", th.max_latency_p95_ms)
+    return out
+
+
+def _fmt(v) -> str:
+    return "missing" if v is None else f"{v:.3g}"
