@@ -62,7 +62,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             continue  # too short to judge, or the session ended before GEO's view of its end
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
-        tail = att[lo:hi]
+        tail = att[lo:hi] or att[max(0, hi - 1):hi]  # GEO's latest view of the phase's end
         ok = bool(tail) and all(a.name == attended and (a.shared or not attended) for a in tail)
         results.append({"start_s": (t0 - t_truth[0]) * 1e-9, "end_s": (t1 - t_truth[0]) * 1e-9,
                         "attended": attended or "none", "correct": ok,

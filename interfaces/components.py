@@ -40,7 +40,8 @@ SIM = Component(
         Service("pause_camera", "function", {"duration_s": "float"}, doc="stop the images (fault)"),
         Service("drop_natnet", "function", {"duration_s": "float"}, doc="NatNet server goes away (fault)"),
         Service("scenario", "function", returns="dict", doc="name, duration and clock of the scenario"),
-        Service("start", "function", returns="dict", doc="start the timeline (with --wait-start)"),
+        Service("start", "function", {"start_ns": "int (optional)"}, "dict",
+                doc="start the timeline (with --wait-start), or resume it at start_ns after a restart"),
     ),
     tasks=(
         Task("neck", 0.01, doc="integrate joint commands under velocity limits, publish joint state"),

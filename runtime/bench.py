@@ -285,6 +285,7 @@ def run(args: argparse.Namespace) -> list[Row]:
                                  lambda m: ours_small.got(m.stamp_ns), None)
         in_large = InPortBinding(s, InPort("images_echo", StereoImages, "bench_echo/images_echo"), log,
                                  lambda m: ours_large.got(m.stamp_ns), None)
+        in_small.ready = in_large.ready = True
         template = large_message(0, args.large_bytes)
 
         def send_small(i: int) -> None:

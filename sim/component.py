@@ -50,6 +50,9 @@ class Simulator(ComponentShell):
         parser.add_argument("--image-blur", type=float, default=0.5, help="image blur sigma (pixels)")
         parser.add_argument("--wait-start", action="store_true",
                             help="hold the timeline at t=0 until the start service is called")
+        parser.add_argument("--record-inputs", action="store_true",
+                            help="log every published marker frame, stereo pair and joint state to rerun "
+                                 "(inputs/..., with the encoded payload) for shared-attention play")
 
     def setup(self) -> None:
         a = self.args
@@ -91,11 +94,14 @@ class Simulator(ComponentShell):
             self.reject("joint_command", err)
 
     def task_neck(self) -> None:
-        self.publish("joint_state", self.core.neck_step(self.clock.now_ns()))
+        msg = self.core.neck_step(self.clock.now_ns())
+        self.publish("joint_state", msg)
+        self._record_input("joint_state", msg)
 
     def task_mocap(self) -> None:
         msg, packet = self.core.mocap(self.clock.now_ns())
         self.publish("markers", msg)
+        self._record_input("markers", msg)
         if self.natnet is not None:
             self.natnet.send_frame(packet)
 
@@ -103,6 +109,7 @@ class Simulator(ComponentShell):
         msg = self.core.camera(self.clock.now_ns())
         if msg is not None:
             self.publish("stereo", msg)
+            self._record_input("stereo", msg)
 
     def task_truth(self) -> None:
         now = self.clock.now_ns()
@@ -132,10 +139,15 @@ class Simulator(ComponentShell):
         self.natnet.drop(d / scale)  # the server keeps wall time
         return {"dropped_s": d}
 
-    def srv_start(self) -> dict:
-        """Start the timeline now (the launcher calls it once every component is alive)."""
+    def srv_start(self, start_ns=None) -> dict:
+        """Start the timeline now (the launcher calls it once every component is alive), or at
+        ``start_ns`` (system ns): a restarted simulator resumes its session's timeline there."""
         now = self.clock.now_ns()
-        if not self.core.started:
+        if start_ns is not None:
+            if isinstance(start_ns, bool) or not isinstance(start_ns, int) or not 0 < start_ns <= now:
+                raise ServiceError(f"start_ns must be a past system time in ns, got {start_ns!r}")
+            self.core.start(start_ns)
+        elif not self.core.started:
             self.core.start(now)
         return {"start_ns": self.core.start_ns}
 
@@ -146,6 +158,30 @@ class Simulator(ComponentShell):
         return out
 
     # --- rerun ----------------------------------------------------------------------------------
+
+    def _record_input(self, port: str, msg) -> None:
+        """With --record-inputs: the published message to ``inputs/<port>`` (runtime/playback.py reads it).
+
+        The encoded payload (after publish set its header, so the very bytes that went out) and its
+        ``stamp_ns`` / ``sent_ns`` as int64 columns (the float ``time`` timeline is not ns-exact);
+        the stereo images also as JPEG under ``inputs/stereo/left|right`` for the viewer.
+        """
+        if not self.args.record_inputs:
+            return
+        import pyarrow as pa
+        import rerun as rr
+
+        from interfaces.codec import encode
+
+        self.log_time(msg.stamp_ns)
+        self.rr.log(f"inputs/{port}", rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()),
+                                                   stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
+        if port == "stereo":
+            for side, img in (("left", msg.left), ("right", msg.right)):
+                channels = 3 if img.encoding == "rgb8" else 1
+                pixels = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, channels)
+                self.rr.log(f"inputs/stereo/{side}",
+                            rr.Image(pixels, color_model="RGB" if channels == 3 else "L").compress(jpeg_quality=75))
 
     def _log_static(self) -> None:
         import rerun as rr

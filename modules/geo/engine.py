@@ -265,7 +265,9 @@ class GeoEngine:
         return self.fixed_names()
 
     def fixed_names(self) -> list[str]:
-        return sorted(e.name for e in self.world.elements.values() if e.fixed)
+        """The fixed obstacles and objects, as ``set_fixed`` takes them (the robot, always fixed since
+        it never attends to itself, is not settable and not listed: the attribute reads what it set)."""
+        return sorted(e.name for e in self.world.elements.values() if e.fixed and e.kind in ("obstacle", "object"))
 
 
 def _elements(knowledge: Knowledge, errors: list[str]) -> list[Element]:

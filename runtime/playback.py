@@ -1,0 +1,158 @@
+"""``shared-attention play SESSION.rrd [--speed X] [--json EVENTS]``: recompute a recorded session.
+
+A session launched with ``--record`` holds the simulator's raw inputs (``inputs/markers``,
+``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads with their ``stamp_ns`` and
+``sent_ns``). Playback launches mocap_client, viman, geo and head_ctrl (not the simulator) on the
+session's scenario, publishes the payloads again on the simulator's keys at their recorded timing
+(``--speed`` times faster), collects GEO's attention events and prints them.
+
+Determinism: the payloads are identical and every stage stamps its output with its input's
+``stamp_ns``, so GEO's dwell runs on recorded stamps; but GEO assesses at 30 Hz on the latest head
+pose, so which poses get assessed depends on the scheduling. Two plays give the same sequence of
+events ``(kind, name)`` with stamps equal within ``STAMP_TOLERANCE_S`` (two GEO periods: where the
+dwell starts and where it completes may each move by one cycle); ``same_events`` checks that.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from interfaces import keys
+
+INPUT_PORTS: tuple[str, ...] = ("markers", "stereo", "joint_state")
+PLAY_COMPONENTS: tuple[str, ...] = ("mocap_client", "viman", "geo", "head_ctrl")
+STAMP_TOLERANCE_S = 2 / 30
+
+
+@dataclass(frozen=True)
+class RecordedInput:
+    sent_ns: int
+    stamp_ns: int
+    port: str
+    payload: bytes
+
+
+def read_inputs(rrd: Path) -> list[RecordedInput]:
+    """Every recorded input of ``rrd``, in the order the simulator sent them."""
+    import rerun as rr
+
+    table = rr.chunk.RrdReader(str(rrd)).stream().collect().reader(index="time").to_arrow_table()
+    out: list[RecordedInput] = []
+    for port in INPUT_PORTS:
+        cols = [f"/inputs/{port}:{c}" for c in ("payload", "stamp_ns", "sent_ns")]
+        if cols[0] not in table.column_names:
+            continue
+        for payload, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
+            if payload:  # rows of other entities are null here
+                out.extend(RecordedInput(int(se), int(st), port, bytes(p))
+                           for p, st, se in zip(payload, stamp, sent, strict=True))
+    if not out:
+        raise ValueError(f"{rrd}: no recorded inputs (inputs/markers, ...): was it launched with --record?")
+    out.sort(key=lambda r: (r.sent_ns, INPUT_PORTS.index(r.port)))
+    return out
+
+
+def session_scenario(rrd: Path) -> tuple[str, int]:
+    """The scenario (path or name) and seed of the session that wrote ``rrd`` (its launch.json)."""
+    info = json.loads((Path(rrd).parent / "launch.json").read_text())
+    return info["scenario"], int(info.get("seed", 0))
+
+
+def publish_inputs(put, inputs: list[RecordedInput], speed: float, stop: threading.Event) -> int:
+    """Put every payload on the simulator's key at its recorded time / ``speed``; returns how many."""
+    t0_wall = time.monotonic()
+    first = inputs[0].sent_ns
+    key = {p: keys.port_key("sim", p) for p in INPUT_PORTS}
+    n = 0
+    for r in inputs:
+        due = t0_wall + (r.sent_ns - first) * 1e-9 / speed
+        wait = due - time.monotonic()
+        if wait > 0 and stop.wait(wait):
+            break
+        put(key[r.port], r.payload)
+        n += 1
+    return n
+
+
+def event_rows(events: list) -> list[dict]:
+    return [{"stamp_ns": e.stamp_ns, "person": e.person, "kind": e.kind, "name": e.name} for e in events]
+
+
+def same_events(a: list[dict], b: list[dict], tolerance_s: float = STAMP_TOLERANCE_S) -> str | None:
+    """None when two plays' events agree (same (person, kind, name) sequence, stamps within tolerance)."""
+    ka = [(e["person"], e["kind"], e["name"]) for e in a]
+    kb = [(e["person"], e["kind"], e["name"]) for e in b]
+    if ka != kb:
+        return f"event sequences differ: {ka} vs {kb}"
+    for ea, eb in zip(a, b, strict=True):
+        d = abs(ea["stamp_ns"] - eb["stamp_ns"]) * 1e-9
+        if d > tolerance_s:
+            return f"{ea['kind']} {ea['name']}: stamps differ by {d:.3f} s > {tolerance_s:.3f} s"
+    return None
+
+
+def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str | None = None,
+         settle_s: float = 1.5, quiet: bool = True, stop: threading.Event | None = None) -> dict:
+    """Play ``rrd`` once through the components; returns events, attention count and inputs sent."""
+    from interfaces.messages import Attention, AttentionEvent
+    from runtime.client import Client
+    from runtime.launcher import Launch
+
+    if speed <= 0:
+        raise ValueError(f"speed must be positive, got {speed}")
+    stop = stop or threading.Event()
+    inputs = read_inputs(rrd)
+    rec_scenario, seed = session_scenario(rrd) if scenario is None else (scenario, 0)
+    run_dir = (out or Path(rrd).parent / "plays") / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
+    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet)
+    client = None
+    try:
+        launch.start()
+        client = Client(launch.router)
+        events = client.collect("geo", "events", AttentionEvent)
+        attention = client.collect("geo", "attention", Attention)
+        time.sleep(0.3)  # let the subscriptions reach the router
+        sent = publish_inputs(client.put_raw, inputs, speed, stop)
+        stop.wait(settle_s)
+        result = {"rrd": str(rrd), "speed": speed, "inputs": len(inputs), "sent": sent,
+                  "attention_messages": len(attention), "events": event_rows(list(events))}
+    finally:
+        if client is not None:
+            client.close()
+        procs = [c.proc for c in launch.children.values() if c.proc is not None]
+        launch.stop()
+    result["run_dir"] = str(run_dir)
+    result["reaped"] = all(p.returncode is not None for p in procs)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention play", description=__doc__.split("\n\n")[0])
+    p.add_argument("rrd", type=Path, help="a session.rrd of a launch --record")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (2: twice as fast)")
+    p.add_argument("--json", type=Path, default=None, help="write the attention events here")
+    p.add_argument("--scenario", default=None, help="default: the session's (launch.json next to the rrd)")
+    p.add_argument("--out", type=Path, default=None, help="play run directories (default: next to the rrd)")
+    args = p.parse_args(argv)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop)
+    except (OSError, ValueError, KeyError) as e:
+        print(f"error: {e}")
+        return 2
+    t0 = r["events"][0]["stamp_ns"] if r["events"] else 0
+    print(f"[play] {r['sent']}/{r['inputs']} inputs at x{r['speed']:g}, {r['attention_messages']} attention "
+          f"messages, {len(r['events'])} events:")
+    for e in r["events"]:
+        print(f"  +{(e['stamp_ns'] - t0) * 1e-9:7.3f} s  {e['person']:<8} {e['kind']:<6} {e['name']}")
+    if args.json:
+        args.json.write_text(json.dumps(r, indent=1))
+    return 0
