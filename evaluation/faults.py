@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import sys
@@ -40,7 +39,6 @@ import numpy as np
 import yaml
 
 from interfaces import keys
-from interfaces.codec import encode
 from interfaces.components import ALL_COMPONENTS
 from interfaces.messages import (
     CameraInfo,
@@ -252,6 +250,15 @@ class LoopWatch:
             if ok[i:i + need].size == need and ok[i:i + need].all():
                 return outage, max(0.0, float(grid[i] - t_end))
         return outage, None
+
+    def max_gaps(self, t0: float, t1: float) -> dict[str, float]:
+        """Longest time without a message of each stream in [t0, t1] (s): says what an outage was."""
+        out = {}
+        with self.lock:
+            for name, s in self.streams.items():
+                ts = [t0, *(t for t in s.recv_s if t0 <= t <= t1), t1]
+                out[name] = round(max(b - a for a, b in zip(ts, ts[1:], strict=False)), 3)
+        return out
 
     def lost(self, t0: float, t1: float) -> int:
         n = 0

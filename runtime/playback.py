@@ -9,8 +9,10 @@ session's scenario, publishes the payloads again on the simulator's keys at thei
 Determinism: the payloads are identical and every stage stamps its output with its input's
 ``stamp_ns``, so GEO's dwell runs on recorded stamps; but GEO assesses at 30 Hz on the latest head
 pose, so which poses get assessed depends on the scheduling. Two plays give the same sequence of
-events ``(kind, name)`` with stamps equal within ``STAMP_TOLERANCE_S`` (two GEO periods: where the
-dwell starts and where it completes may each move by one cycle); ``same_events`` checks that.
+events ``(kind, name)`` with stamps equal within two GEO periods (where the dwell starts and where
+it completes may each move by one cycle): ``STAMP_TOLERANCE_S`` at GEO's nominal 30 Hz, or two of
+the periods measured in the plays (``geo_period_s``, the median spacing of GEO's attention stamps)
+when a loaded machine runs GEO slower; ``same_events`` checks that.
 """
 
 from __future__ import annotations
@@ -84,6 +86,21 @@ def event_rows(events: list) -> list[dict]:
     return [{"stamp_ns": e.stamp_ns, "person": e.person, "kind": e.kind, "name": e.name} for e in events]
 
 
+def geo_period_s(attention: list) -> float:
+    """GEO's measured assessment period: the median spacing of its attention messages' stamps."""
+    import numpy as np
+
+    stamps = np.array(sorted(a.stamp_ns for a in attention), dtype=np.int64)
+    d = np.diff(stamps)
+    d = d[d > 0]
+    return float(np.median(d)) * 1e-9 if d.size else 1 / 30
+
+
+def tolerance_s(*plays: dict) -> float:
+    """Two GEO periods: nominal, or the slowest measured in ``plays``."""
+    return max([STAMP_TOLERANCE_S, *(2 * p.get("geo_period_s", 0.0) for p in plays)])
+
+
 def same_events(a: list[dict], b: list[dict], tolerance_s: float = STAMP_TOLERANCE_S) -> str | None:
     """None when two plays' events agree (same (person, kind, name) sequence, stamps within tolerance)."""
     ka = [(e["person"], e["kind"], e["name"]) for e in a]
@@ -121,7 +138,8 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
         sent = publish_inputs(client.put_raw, inputs, speed, stop)
         stop.wait(settle_s)
         result = {"rrd": str(rrd), "speed": speed, "inputs": len(inputs), "sent": sent,
-                  "attention_messages": len(attention), "events": event_rows(list(events))}
+                  "attention_messages": len(attention), "geo_period_s": geo_period_s(list(attention)),
+                  "events": event_rows(list(events))}
     finally:
         if client is not None:
             client.close()

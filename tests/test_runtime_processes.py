@@ -26,9 +26,9 @@ def launch(tmp_path):
     try:
         yield lc
     finally:
+        pids = [c.proc.pid for c in lc.children.values() if c.proc is not None]
         lc.stop()
-        for pid in lc.pids().values():
-            assert not _pid_alive(pid)
+        assert pids and not any(_pid_alive(pid) for pid in pids)
 
 
 @pytest.fixture
@@ -104,15 +104,29 @@ def test_malformed_payloads_are_counted_and_survived(launch, client):
            encode(HeadPose(person="x", T_world_head=Pose((0, 0, 0), (0, 0, 0, 1)), gaze_origin_m=(0, 0, 0),
                            gaze_dir=(1, 0, 0), rms_mm=0, markers_used=0)),
            encode(JointState(names=["a", "b"], position_rad=[1.0], velocity_rad_s=[0.0])),
-           encode(JointState(names=["a"], position_rad=[float("nan")], velocity_rad_s=[0.0])),
-           b"\x00" * 40_000_000]
+           encode(JointState(names=["a"], position_rad=[float("nan")], velocity_rad_s=[0.0]))]
     for payload in bad:
         client.put_raw(key, payload)
-    client.put_raw(key, encode(_ping(7.0)))
-    assert wait_until(lambda: len(got) >= 1, 5.0)
+    client.put_raw(key, b"\x00" * 40_000_000)  # zenoh may drop this itself; it must not hurt either way
+
+    def echoed() -> bool:
+        client.put_raw(key, encode(_ping(7.0)))
+        return bool(got)
+
+    assert wait_until(echoed, 10.0, step_s=0.2)
     assert got[-1].position_rad == [7.0]
     assert wait_until(lambda: next(p for p in client.state("echo").ports if p.name == "ping").rejected
-                      >= len(bad) - 1, 5.0)
+                      >= len(bad), 5.0)
+
+
+def test_clean_shutdown_leaves_no_process(tmp_path):
+    lc = Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True)
+    lc.start(timeout_s=30)
+    pid = lc.pids()["echo"]
+    lc.stop()
+    assert not _pid_alive(pid)
+    events = (tmp_path / "run" / "events.jsonl").read_text()
+    assert '"started"' in events and '"stopped"' in events
 
 
 def test_kill9_is_seen_and_restarted(launch, client):

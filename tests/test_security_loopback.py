@@ -147,18 +147,32 @@ def test_echo_component_binds_only_loopback(tmp_path):
     assert all(s.loopback for s in bound)
 
 
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_the_whole_system_binds_only_loopback(tmp_path):
+    """All real components, with the motion capture over NatNet (UDP) instead of Zenoh."""
     from runtime.registry import LAUNCH_ORDER
 
-    lc = Launch(list(LAUNCH_ORDER), tmp_path / "run", record_rrd=False, quiet=True)
+    natnet, data = _free_udp_port(), _free_udp_port()
+    extra = {"sim": ["--natnet-port", str(natnet)],
+             "mocap_client": ["--source", "natnet", "--natnet-command-port", str(natnet),
+                              "--natnet-data-port", str(data)]}
+    lc = Launch(list(LAUNCH_ORDER), tmp_path / "run", record_rrd=False, quiet=True, extra_args=extra)
     try:
-        lc.start(timeout_s=25)
+        # five processes importing pyrender, apriltags and rerun at once: slow on a loaded 2-core machine
+        lc.start(timeout_s=float(os.environ.get("SA_TEST_SYSTEM_START_S", "45")))
     except Exception as e:  # the real components are others' work in progress
         lc.stop()
         pytest.skip(f"the real components did not start cleanly: {e}")
     try:
         bound = _check_launch(lc)
-        # the sim's NatNet server, when it runs, binds UDP on loopback: it is among what was checked
-        assert all(s.loopback for s in bound)
+        sim = lc.pids()["sim"]
+        assert any(s.pid == sim and s.proto == "udp" and s.port == natnet for s in bound), \
+            f"the sim's NatNet server (udp {natnet}) was not among the checked sockets"
+        assert any(s.pid == lc.pids()["mocap_client"] and s.proto == "udp" for s in bound)
     finally:
         lc.stop()
