@@ -23,7 +23,9 @@ COLUMNS = (("phase_accuracy", "phase acc", "{:.3f}"), ("frame_agreement", "frame
            ("reaction_median_s", "react med s", "{:.2f}"), ("reaction_p95_s", "react p95 s", "{:.2f}"),
            ("latency_median_ms", "lat med ms", "{:.1f}"), ("latency_p95_ms", "lat p95 ms", "{:.1f}"))
 KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
-        "reactions", "latency_median_ms", "latency_p95_ms", "attention_events", "restarts", "startup_s",
+        "reactions", "latency_median_ms", "latency_p95_ms",
+        "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
+        "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
         "duration_s", "run_dir", "rrd", "reaped", "phase_detail", "error")
 
 

@@ -179,9 +179,10 @@ def progress_line(t_s: float, monitor) -> str:
 
 
 def summarise(monitor, launch) -> dict:
+    from evaluation.latency import stage_latencies_ms
     from evaluation.scoring import score
 
-    s = score(monitor.rec)
+    s = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
     restarts = sum(max(0, c.starts - 1) for c in launch.children.values())
     return {**s, "restarts": restarts, "run_dir": str(launch.run_dir)}
 

@@ -130,3 +130,19 @@ def test_random_scenes_are_judged_pooled():
     pooled = judge(rows)
     assert not pooled[0]["passed"]
     assert "FAIL: pooled phase_accuracy" in format_table(rows + pooled)
+
+
+def test_stage_latencies_split_the_marker_path():
+    from evaluation.latency import stage_latencies_ms
+    from interfaces.messages import HeadPose
+
+    rec = recording(latency_ms=[40.0] * 10)
+    for k in range(10):
+        stamp = T0 + k * DT
+        hp = HeadPose(stamp_ns=stamp, sent_ns=stamp + 5_000_000, person="alice",
+                      T_world_head=Pose([0.0, 0.0, 1.2], [0.0, 0.0, 0.0, 1.0]), gaze_origin_m=[0.0, 0.0, 1.2],
+                      gaze_dir=[1.0, 0.0, 0.0], rms_mm=0.5, markers_used=4)
+        rec.head_poses.append(Sample(stamp, hp))
+    lat = stage_latencies_ms(rec)
+    assert lat["head_pose_latency_median_ms"] == pytest.approx(5.0)
+    assert lat["head_target_latency_p95_ms"] == pytest.approx(40.0)

@@ -70,7 +70,10 @@ class MocapClient(ComponentShell):
     # --- inputs -------------------------------------------------------------------------------------
 
     def task_track(self) -> None:
-        for msg in self.drain("markers") or []:
+        msgs = self.drain("markers") or []
+        if self.args.source != "zenoh":
+            return  # another source feeds the tracker: two sources would double (and mask) its frames
+        for msg in msgs:
             labels = list(msg.labels) if msg.labels else None
             self.process(SourceFrame(msg.stamp_ns, msg.frame_number,
                                      np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels))

@@ -31,12 +31,12 @@ knowledge:                      # what the robot knows: modules read only this p
       seat: {position: [1.55, 0.0, 0.0], yaw_deg: 180}
       head_in_seat_m: [0.0, 0.0, 1.20]
       eyes_in_head_m: [0.085, 0.0, 0.02]
-      cap_markers_in_head_m:            # non-symmetric, so that unlabelled markers identify
-        C1: [0.060, 0.000, 0.110]
-        C2: [-0.030, 0.070, 0.120]
-        C3: [-0.050, -0.060, 0.115]
-        C4: [-0.090, 0.020, 0.100]
-        C5: [0.020, -0.045, 0.125]
+      cap_markers_in_head_m:            # no two inter-marker distances within 8 mm: unlabelled markers identify
+        C1: [0.087, 0.013, 0.094]
+        C2: [-0.011, 0.040, 0.110]
+        C3: [-0.046, -0.082, 0.092]
+        C4: [-0.090, -0.009, 0.093]
+        C5: [0.037, 0.043, 0.105]
       posture:                          # hands resting on the table edge, seat frame
         left_hand_m: [0.38, 0.18, 0.78]
         right_hand_m: [0.38, -0.18, 0.78]

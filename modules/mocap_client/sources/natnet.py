@@ -94,10 +94,8 @@ class NatNetSource:
 
     def frames(self, stop: threading.Event) -> Iterator[SourceFrame]:
         """Frames until ``stop`` is set; connects, and reconnects after failure or silence."""
-        from natnet import NatNetClient
-
         while not stop.is_set():
-            client = NatNetClient(**self.kw)
+            client = _client_class()(**self.kw)
             client.on_data_frame_received_event.handlers.append(self._on_frame)
             client.on_data_description_received_event.handlers.append(self._on_desc)
             try:
@@ -135,3 +133,21 @@ class NatNetSource:
             finally:
                 client.shutdown()
             self.status["reconnects"] += 1
+
+
+def _client_class():
+    """``natnet.NatNetClient`` whose unicast data socket binds on ``local_ip_address``.
+
+    natnet 0.3 binds that socket on 0.0.0.0 (all interfaces) in unicast mode, where frames come
+    back on the command socket anyway: it would accept packets from any host. Found by
+    tests/test_security_loopback.py; multicast keeps the library's own binding.
+    """
+    from natnet import NatNetClient
+
+    class LocalNatNetClient(NatNetClient):
+        def _NatNetClient__create_data_socket(self, port):  # the library's private method, name-mangled
+            if self._NatNetClient__use_multicast:
+                return super()._NatNetClient__create_data_socket(port)
+            return self._NatNetClient__create_socket(self._NatNetClient__local_ip_address, 0)
+
+    return LocalNatNetClient
