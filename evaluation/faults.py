@@ -6,13 +6,13 @@ cup in turn, one gaze per fault, each held ``hold_s``. ``fault_at_s`` after each
 garbage storm on every subscribed key, markers occluded, camera paused, NatNet dropped (with
 ``--natnet``). Per fault:
 
-- ``outage_s``: time, from the fault's start to the next gaze shift, during which the loop was
+- ``outage_s``: time, from the fault's start to the end of that gaze's hold, during which the loop was
   not correct. The loop is *correct* at time t when GEO's latest attention (received within
   ``FRESH_S``) names the ground truth's attended object and head_ctrl's joint commands are
   fresh (received within ``FRESH_S``). Sampled every 20 ms on the monitor's receive times.
 - ``recovery_s``: from the fault's end (the restarted component alive again; the storm sent; the
   sensor back) to the first time the loop is correct and stays so for ``STABLE_S``. 0 when it
-  never went wrong; None when it did not recover before the next gaze shift.
+  never went wrong; None when it did not recover before the end of the hold.
 - ``rejected``: increase, over the fault's window, of the sum of every in port's ``rejected``
   counter read from the components' state ports (a restarted component starts again from 0).
 - ``lost``: valid messages lost during the fault's window: sequence gaps in the valid streams the
@@ -57,6 +57,7 @@ from interfaces.messages import (
 FRESH_S = 0.3
 STABLE_S = 0.5
 STEP_S = 0.02
+HOLD_MARGIN_S = 0.3
 SCENARIOS = Path(__file__).resolve().parents[1] / "sim" / "scenarios"
 TARGETS = ("toolbox", "small_box", "cup")
 LOOP = ("sim", "mocap_client", "viman", "geo", "head_ctrl")
@@ -260,6 +261,16 @@ class LoopWatch:
                 out[name] = round(max(b - a for a, b in zip(ts, ts[1:], strict=False)), 3)
         return out
 
+    def names(self, t0: float, t1: float) -> dict[str, int]:
+        """How many attentions named each element (``+stale`` when GEO said its input was stale)."""
+        out: dict[str, int] = {}
+        with self.lock:
+            for t, name, stale in self.attention:
+                if t0 <= t <= t1:
+                    k = (name or "none") + ("+stale" if stale else "")
+                    out[k] = out.get(k, 0) + 1
+        return out
+
     def lost(self, t0: float, t1: float) -> int:
         n = 0
         with self.lock:
@@ -316,7 +327,7 @@ def schedule(natnet: bool) -> list[tuple[str, str]]:
     return out
 
 
-def run_faults(out: Path, natnet: bool = False, hold_s: float = 9.0, fault_at_s: float = 3.0,
+def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s: float = 3.0,
                sensor_s: float = 2.0, burst: int = 10_000, quiet: bool = False, seed: int = 0) -> list[dict]:
     """Run the fault schedule on one session; returns one row per fault."""
     from runtime.client import Client
@@ -339,10 +350,11 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 9.0, fault_at_s:
         client = Client(launch.router)
         watch = LoopWatch(client, launch.clock)
         start_ns = client.call("sim", "start")["start_ns"]
+        launch.children["sim"].argv += ["--start-ns", str(start_ns)]  # a restarted sim resumes the timeline
         t_start = start_ns * 1e-9
         for i, (fault, what) in enumerate(faults):
             t_fault = t_start + shifts[i] + fault_at_s
-            t_window = t_start + (shifts[i + 1] if i + 1 < len(shifts) else shifts[i] + hold_s)
+            t_window = t_start + shifts[i] + hold_s - HOLD_MARGIN_S  # the gaze's hold ends there
             while watch.now_s() < t_fault:
                 time.sleep(0.01)
             rej0 = rejected_total(client, list(LOOP))
@@ -350,9 +362,7 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 9.0, fault_at_s:
             if fault.startswith("kill"):
                 old = launch.pids()[what]
                 os.kill(old, signal.SIGKILL)
-                ok = wait_restarted(launch, what, old, 60.0)
-                if what == "sim" and ok:
-                    client.call("sim", "start", {"start_ns": start_ns}, timeout_s=10.0)
+                wait_restarted(launch, what, old, 60.0)
                 t_end = watch.now_s()
             elif fault == "garbage storm":
                 storm(client, subscribed_keys(list(LOOP)), burst, seed)
@@ -365,9 +375,10 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 9.0, fault_at_s:
             outage, recovery = watch.outage(t0, t_end, t_window)
             row = {"fault": fault, "at_s": round(t0 - t_start, 2), "outage_s": round(outage, 2),
                    "recovery_s": None if recovery is None else round(recovery, 2),
-                   "rejected": max(0, rejected_total(client, list(LOOP)) - rej0) if not fault.startswith("kill")
-                   else rejected_total(client, list(LOOP)) - rej0,
-                   "lost": watch.lost(t0, t_window), "fault_s": round(t_end - t0, 2)}
+                   "rejected": max(0, rejected_total(client, list(LOOP)) - rej0),
+                   "lost": watch.lost(t0, t_window), "fault_s": round(t_end - t0, 2),
+                   "max_gap_s": watch.max_gaps(t0, t_window), "attention_seen": watch.names(t0, t_window),
+                   "truth_seen": sorted({a or "none" for t, a in watch.truth if t0 <= t <= t_window})}
             rows.append(row)
             say(f"[faults] {format_row(row)}")
     finally:
@@ -390,14 +401,17 @@ def format_row(r: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="shared-attention eval --faults", description=__doc__.split("\n")[0])
+    p.add_argument("scenarios", nargs="*", help="face_to_face (the only one the schedule is written for)")
     p.add_argument("--faults", action="store_true", help="(the eval command's switch; implied here)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     p.add_argument("--json", type=Path, default=None, help="write one row per fault")
     p.add_argument("--natnet", action="store_true", help="mocap over NatNet, and add the NatNet drop")
-    p.add_argument("--hold-s", type=float, default=9.0)
+    p.add_argument("--hold-s", type=float, default=18.0, help="gaze hold: room for a restart and its recovery")
     p.add_argument("--burst", type=int, default=10_000)
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
+    if any(Path(s).stem != "face_to_face" for s in a.scenarios):
+        p.error(f"the fault schedule runs on face_to_face only, got {a.scenarios}")
     rows = run_faults(a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed)
     print(HEADER)
     for r in rows:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import signal
+import sys
 import threading
 from pathlib import Path
 
@@ -26,7 +27,7 @@ KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "reac
         "reactions", "latency_median_ms", "latency_p95_ms",
         "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
         "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
-        "duration_s", "run_dir", "rrd", "reaped", "phase_detail", "error")
+        "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "error")
 
 
 def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
@@ -42,7 +43,8 @@ def judge(rows: list[dict]) -> list[dict]:
     pooled: list[dict] = []
     for r in rows:
         random = is_random(r.get("scenario", ""))
-        r["failures"] = ([r["error"]] if r.get("error") else []) + failures(
+        r["failures"] = ([r["error"]] if r.get("error") else []) + (
+            ["interrupted"] if r.get("interrupted") else []) + failures(
             r, thresholds_for(r.get("scenario", "")), check_phases=not random)
         if r.get("phase_accuracy") is not None and r.get("phases", 0) == 0:
             r["failures"].append("no phase could be judged")
@@ -70,7 +72,17 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def write_json(path: Path, rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rows, indent=1))
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--faults" in argv:  # the fault schedule (issue 9): evaluation/faults.py
+        from evaluation.faults import main as faults_main
+
+        return faults_main(argv)
     p = argparse.ArgumentParser(prog="shared-attention eval", description=__doc__.split("\n\n")[0])
     p.add_argument("scenarios", nargs="*", help=f"names, YAML files or random:SEED[:N] "
                    f"(default: {' '.join(PAPER_SCENARIOS)})")
@@ -111,11 +123,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quiet:
             judge([row])
             print(format_table([row]).splitlines()[-1], flush=True)
+        if args.json:  # after every run, so that an interrupted evaluation keeps what it measured
+            write_json(args.json, rows)
     pooled = judge(rows)
     print(format_table(rows + pooled))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows + pooled, indent=1))
+        write_json(args.json, rows + pooled)
     passed = bool(rows) and len(rows) == len(runs) and all(r["passed"] for r in rows + pooled)
     print(f"[eval] {'PASS' if passed else 'FAIL'}: {sum(r['passed'] for r in rows)}/{len(runs)} runs pass")
     return 0 if passed else 1

@@ -16,7 +16,8 @@ router (in the bench process, TCP on 127.0.0.1) -> an echo process -> router -> 
 
 Small payloads are a two-joint ``JointState`` (about 100 B), large ones a ``StereoImages`` of two
 mono images (about 100 kB). Round trips are sequential (one in flight); a burst sends N messages
-back to back and counts the echoes (messages/s = echoes / (last echo - first send)).
+back to back, at most ``--window`` unanswered (64; 0 = no limit, which overflows queues and
+measures what survives), and counts the echoes (messages/s = echoes / (last echo - first send)).
 """
 
 from __future__ import annotations
@@ -138,12 +139,15 @@ def round_trips(send: Callable[[int], None], echoes: Echoes, n: int, first_id: i
     return times, lost
 
 
-def burst(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int,
+def burst(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int, window: int = 0,
           settle_s: float = 1.0) -> tuple[float, int]:
-    """Send ``n`` back to back; returns (echoes per second, echoes received)."""
+    """Send ``n`` back to back, at most ``window`` unanswered at a time (0: no limit);
+    returns (echoes per second, echoes received)."""
     echoes.reset()
     t0 = time.perf_counter_ns()
     for k in range(n):
+        if window and k >= window:
+            echoes.wait_count(k - window + 1, settle_s)
         send(first_id + k)
     got = 0
     while True:  # until all came back or nothing more arrives for settle_s
@@ -327,10 +331,10 @@ def run(args: argparse.Namespace) -> list[Row]:
             row.raw_median_ms, row.raw_p99_ms = _stats(raw_t)
             rows.append(row)
 
-            ours_rate, ours_got = burst(ours_send, ours_echoes, n_burst, ident)
+            ours_rate, ours_got = burst(ours_send, ours_echoes, n_burst, ident, args.window)
             ident += n_burst
             time.sleep(0.2)
-            raw_rate, raw_got = burst(raw_send, raw_echoes, n_burst, ident)
+            raw_rate, raw_got = burst(raw_send, raw_echoes, n_burst, ident, args.window)
             ident += n_burst
             time.sleep(0.2)
             rows.append(Row("port burst", label, nbytes, n_burst, ours_msgs_s=ours_rate, raw_msgs_s=raw_rate,
@@ -383,7 +387,7 @@ def _size(n: int) -> str:
     return f"{n} B" if n < 10_000 else f"{n / 1000:.0f} kB"
 
 
-def table(rows: list[Row]) -> str:
+def table(rows: list[Row], window: int = 0) -> str:
     lines = ["runtime overhead on loopback, separate processes: bench -> router -> echo process -> router -> bench",
              "ours = our ports (encode, decode, validate, triggered task) and Client.call; raw = plain zenoh-python",
              "",
@@ -396,7 +400,8 @@ def table(rows: list[Row]) -> str:
                          f"{_fmt(r.ours_median_ms, '.3f'):>8} ms{_fmt(r.ours_p99_ms, '.3f'):>8}  "
                          f"{_fmt(r.raw_median_ms, '.3f'):>7} ms{_fmt(r.raw_p99_ms, '.3f'):>8}  "
                          f"{_fmt(r.ratio, '.2f'):>5}x" + (f"  ({r.lost} lost)" if r.lost else ""))
-    lines += ["", f"{'burst':<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
+    head = f"burst (window {window or 'none'})"
+    lines += ["", f"{head:<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
                   f"{'echoed':>8}  {'ratio':>6}"]
     for r in rows:
         if r.ours_msgs_s is not None:
@@ -413,6 +418,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--large-count", type=int, default=300, help="round trips with large payloads")
     p.add_argument("--burst", type=int, default=20000, help="small messages sent back to back")
     p.add_argument("--large-burst", type=int, default=1000, help="large messages sent back to back")
+    p.add_argument("--window", type=int, default=64,
+                   help="most burst messages unanswered at a time (0: no limit, the queues overflow and drop)")
     p.add_argument("--large-bytes", type=int, default=100_000, help="image bytes of a large payload")
     p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
@@ -423,8 +430,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("count", "large_count", "burst", "large_burst", "large_bytes"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.window < 0:
+        p.error("--window must be >= 0")
     rows = run(args)
-    print(table(rows))
+    print(table(rows, args.window))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps([{**asdict(r), "ratio": r.ratio} for r in rows], indent=1))

@@ -115,7 +115,8 @@ def same_events(a: list[dict], b: list[dict], tolerance_s: float = STAMP_TOLERAN
 
 
 def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str | None = None,
-         settle_s: float = 1.5, quiet: bool = True, stop: threading.Event | None = None) -> dict:
+         settle_s: float = 1.5, quiet: bool = True, stop: threading.Event | None = None,
+         startup_timeout_s: float = 90.0) -> dict:
     """Play ``rrd`` once through the components; returns events, attention count and inputs sent."""
     from interfaces.messages import Attention, AttentionEvent
     from runtime.client import Client
@@ -130,7 +131,7 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
     launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet)
     client = None
     try:
-        launch.start()
+        launch.start(startup_timeout_s)
         client = Client(launch.router)
         events = client.collect("geo", "events", AttentionEvent)
         attention = client.collect("geo", "attention", Attention)

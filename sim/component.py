@@ -50,6 +50,8 @@ class Simulator(ComponentShell):
         parser.add_argument("--image-blur", type=float, default=0.5, help="image blur sigma (pixels)")
         parser.add_argument("--wait-start", action="store_true",
                             help="hold the timeline at t=0 until the start service is called")
+        parser.add_argument("--start-ns", type=int, default=0,
+                            help="resume a timeline started at this system time (ns): a restarted simulator")
         parser.add_argument("--record-inputs", action="store_true",
                             help="log every published marker frame, stereo pair and joint state to rerun "
                                  "(inputs/..., with the encoded payload) for shared-attention play")
@@ -67,7 +69,9 @@ class Simulator(ComponentShell):
             image_noise=a.image_noise,
             image_blur=a.image_blur,
         )
-        if a.wait_start:
+        if a.start_ns:
+            self.core.start(a.start_ns)
+        elif a.wait_start:
             self.core.start_ns = 2**62
         self.natnet = None
         if a.natnet_port:

@@ -90,10 +90,16 @@ def test_garbage_storm_on_every_key_is_counted_and_survived(loop):
         st = client.state(name)
         assert st is not None and st.status == "running"
         assert all(p.rejected > 0 for p in st.ports if p.direction == "in"), f"{name}: a port saw no garbage"
+    for name in LOOP:  # logged, but rate-limited: one line per port and kind every 2 s
+        lines = (launch.run_dir / "logs" / f"{name}.log").read_text().count("rejected a payload")
+        assert 0 < lines < 300, f"{name}: {lines} reject lines in its log"
     assert _settled(watch), "the loop is not correct after the storm"
     t1 = watch.now_s()
-    outage, _ = watch.outage(t0, t1, t1)
-    assert outage <= 0.5, f"the storm broke the loop for {outage:.2f} s: {watch.max_gaps(t0, t1)}"
+    # the valid stream in between stayed correct: every attention GEO published names the target
+    with watch.lock:
+        during = [name for t, name, _ in watch.attention if t0 <= t <= t1]
+    assert len(during) > 10, f"geo published {len(during)} attentions during and after the storm"
+    assert set(during) == {TARGET}, set(during)
     assert watch.lost(t0, t1) == 0
 
 

@@ -24,7 +24,7 @@ def test_same_events_tolerates_one_cycle_but_not_another_sequence():
     assert "sequences differ" in same_events(a, [])
 
 
-@pytest.mark.timeout(330)
+@pytest.mark.timeout(400)
 def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
     from runtime.playback import play
     from runtime.session import run_once

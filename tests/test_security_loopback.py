@@ -164,7 +164,7 @@ def test_the_whole_system_binds_only_loopback(tmp_path):
     lc = Launch(list(LAUNCH_ORDER), tmp_path / "run", record_rrd=False, quiet=True, extra_args=extra)
     try:
         # five processes importing pyrender, apriltags and rerun at once: slow on a loaded 2-core machine
-        lc.start(timeout_s=float(os.environ.get("SA_TEST_SYSTEM_START_S", "45")))
+        lc.start(timeout_s=float(os.environ.get("SA_TEST_SYSTEM_START_S", "40")))
     except Exception as e:  # the real components are others' work in progress
         lc.stop()
         pytest.skip(f"the real components did not start cleanly: {e}")

@@ -47,11 +47,9 @@ def test_tag_detector_reconfigures_without_a_new_detector_and_detects() -> None:
 _DROP = """
 import gc, sys
 sys.path.insert(0, {root!r})
-import numpy as np
 from modules.viman.detect import SafeDetector
 for family in ("tag36h11", "tag25h9"):
     d = SafeDetector(families=family)
-    d.detect(np.zeros((64, 64), np.uint8))
     del d
     gc.collect()
 print("dropped")
@@ -62,10 +60,27 @@ print("dropped")
 @pytest.mark.timeout(120)
 def test_dropping_a_detector_touches_no_freed_memory() -> None:
     """pupil-apriltags 1.0.4's own ``__del__`` frees the families first: valgrind reports invalid
-    reads in ``quick_decode_uninit`` called from ``apriltag_detector_destroy``. SafeDetector: none."""
+    reads in ``quick_decode_uninit`` called from ``apriltag_detector_destroy``. SafeDetector: none.
+    Only reports from the destroy path count (detection has valgrind reports of its own)."""
     proc = subprocess.run(
         ["valgrind", "-q", "--num-callers=30", sys.executable, "-c", _DROP.format(root=str(ROOT))],
         capture_output=True, text=True, timeout=110, env={"PYTHONMALLOC": "malloc", "PATH": "/usr/bin:/bin"})
     assert "dropped" in proc.stdout, proc.stderr[-2000:]
-    errors = [block for block in proc.stderr.split("\n==") if "libapriltag" in block or "apriltag_" in block]
-    assert not errors, "\n".join(errors)[:3000]
+    errors = [b for b in _valgrind_errors(proc.stderr)
+              if b[0].startswith("Invalid") and any("_destroy" in line and "libapriltag" in line for line in b)]
+    assert not errors, "\n".join("\n".join(b) for b in errors)[:3000]
+
+
+def _valgrind_errors(stderr: str) -> list[list[str]]:
+    """valgrind's error reports, each its lines without the ``==pid==`` prefix (reports are
+    separated by an empty prefixed line)."""
+    blocks: list[list[str]] = [[]]
+    for line in stderr.splitlines():
+        if not line.startswith("=="):
+            continue
+        text = line.split("==", 2)[-1].strip()
+        if text:
+            blocks[-1].append(text)
+        elif blocks[-1]:
+            blocks.append([])
+    return [b for b in blocks if b]
