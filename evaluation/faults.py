@@ -126,21 +126,26 @@ def _set(obj, path, value):
     obj[path[-1]] = value
 
 
+def _raw(msg_type: type):
+    """The template as plain dicts and lists (tuples too become lists), ready to mutate."""
+    return msgspec.msgpack.decode(msgspec.msgpack.encode(_template(msg_type)))
+
+
 def garbage(msg_type: type, rng: np.random.Generator) -> list[tuple[str, bytes]]:
     """Malformed payloads for an in port of ``msg_type``: (kind, bytes)."""
-    raw = msgspec.to_builtins(_template(msg_type))
+    raw = _raw(msg_type)
     enc = msgspec.msgpack.encode
     out = [("random", rng.bytes(int(rng.integers(1, 512)))), ("empty", b""),
            ("wrong_version", enc({**raw, "schema": raw["schema"].replace("@1", "@9")})),
            ("wrong_schema", enc({**raw, "schema": "HeadPose@1" if msg_type is not HeadPose else "JointState@1"})),
            ("huge", b"\x92" + bytes(33 * 1024 * 1024))]
     for kind, value in (("nan", float("nan")), ("inf", float("inf"))):
-        bad = msgspec.to_builtins(_template(msg_type))
+        bad = _raw(msg_type)
         p = _first(bad, lambda v: isinstance(v, float))
         if p is not None:
             _set(bad, p, value)
             out.append((kind, enc(bad)))
-    bad = msgspec.to_builtins(_template(msg_type))
+    bad = _raw(msg_type)
     p = _first(bad, lambda v: isinstance(v, list) and len(v) >= 2 and all(isinstance(x, float | int) for x in v))
     if p is not None:  # a fixed-size tuple one short, or a joint list that no longer matches its names
         parent = bad
@@ -148,7 +153,7 @@ def garbage(msg_type: type, rng: np.random.Generator) -> list[tuple[str, bytes]]
             parent = parent[k]
         parent[p[-1]] = parent[p[-1]][:-1]
         out.append(("wrong_shape", enc(bad)))
-    bad = msgspec.to_builtins(_template(msg_type))
+    bad = _raw(msg_type)
     p = _first(bad, lambda v: isinstance(v, float | int) and not isinstance(v, bool))
     if p is not None:
         _set(bad, p, "not a number")

@@ -94,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="where run directories go")
     p.add_argument("--json", type=Path, default=None, help="write the results here (a JSON list)")
     p.add_argument("--time-scale", type=float, default=1.0)
+    p.add_argument("--startup-timeout", type=float, default=180.0,
+                   help="seconds for every component to come alive (a loaded 2-core machine needs minutes)")
     p.add_argument("--quiet", action="store_true", help="only the table")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.random < 0:
@@ -113,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[eval] {i + 1}/{len(runs)} {scenario} seed {seed} ...", flush=True)
         try:
             s = run_once(scenario, duration=args.duration, seed=seed, out=args.out, quiet=True,
-                         time_scale=args.time_scale, stop=stop)
+                         time_scale=args.time_scale, stop=stop, startup_timeout_s=args.startup_timeout)
         except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
             s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}
         row = {k: s[k] for k in KEEP if k in s}

@@ -44,7 +44,7 @@ def read_inputs(rrd: Path) -> list[RecordedInput]:
     """Every recorded input of ``rrd``, in the order the simulator sent them."""
     import rerun as rr
 
-    table = rr.chunk.RrdReader(str(rrd)).stream().collect().reader(index="time").to_arrow_table()
+    table = rr.chunk.RrdReader(str(rrd)).stream().collect().reader(index="log_time").to_arrow_table()
     out: list[RecordedInput] = []
     for port in INPUT_PORTS:
         cols = [f"/inputs/{port}:{c}" for c in ("payload", "stamp_ns", "sent_ns")]

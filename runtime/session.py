@@ -80,7 +80,7 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
              quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
              components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
              stop: threading.Event | None = None, progress: bool = False,
-             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 90.0) -> dict:
+             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.

@@ -164,28 +164,11 @@ class Simulator(ComponentShell):
     # --- rerun ----------------------------------------------------------------------------------
 
     def _record_input(self, port: str, msg) -> None:
-        """With --record-inputs: the published message to ``inputs/<port>`` (runtime/playback.py reads it).
+        """With --record-inputs: the published message to rerun (sim/input_record.py)."""
+        if self.args.record_inputs:
+            from sim.input_record import log_input
 
-        The encoded payload (after publish set its header, so the very bytes that went out) and its
-        ``stamp_ns`` / ``sent_ns`` as int64 columns (the float ``time`` timeline is not ns-exact);
-        the stereo images also as JPEG under ``inputs/stereo/left|right`` for the viewer.
-        """
-        if not self.args.record_inputs:
-            return
-        import pyarrow as pa
-        import rerun as rr
-
-        from interfaces.codec import encode
-
-        self.log_time(msg.stamp_ns)
-        self.rr.log(f"inputs/{port}", rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()),
-                                                   stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
-        if port == "stereo":
-            for side, img in (("left", msg.left), ("right", msg.right)):
-                channels = 3 if img.encoding == "rgb8" else 1
-                pixels = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, channels)
-                self.rr.log(f"inputs/stereo/{side}",
-                            rr.Image(pixels, color_model="RGB" if channels == 3 else "L").compress(jpeg_quality=75))
+            log_input(self.rr, port, msg)
 
     def _log_static(self) -> None:
         import rerun as rr

@@ -48,17 +48,18 @@ def test_natnet_drop_and_the_mocap_source_reconnects(tmp_path):
             assert wait_until(lambda: len(poses) > 50 and not poses[-1].stale, 20.0), "no head poses over NatNet"
             assert client.call("mocap_client", "source")["connected"]
             before = client.call("mocap_client", "source")
+            t_drop = launch.clock.now_ns()
             client.call("sim", "drop_natnet", {"duration_s": 2.0})
-            time.sleep(0.6)
-            n = len(poses)
-            time.sleep(1.0)  # server still away: no frames, so no new head poses
-            assert len(poses) - n < 5, f"{len(poses) - n} head poses while the server was away"
-            t_back = time.monotonic() + 0.4
-            assert wait_until(lambda: len(poses) > n + 50 and not poses[-1].stale, 8.0), "head poses did not resume"
-            resumed_after = time.monotonic() - t_back
+            back_ns = t_drop + int(2.0e9)
+            # by source time (a loaded client may still be working through frames from before)
+            assert wait_until(lambda: any(p.stamp_ns > back_ns and not p.stale for p in poses[-20:]), 10.0), \
+                "head poses did not resume after the server came back"
+            away = [p for p in poses if t_drop + 0.3e9 < p.stamp_ns < back_ns - 0.3e9 and not p.stale]
+            assert not away, f"{len(away)} fresh head poses stamped while the server was away"
             after = client.call("mocap_client", "source")
             assert after["connected"] and after["frames"] > before["frames"]
-            assert resumed_after < 5.0
+            first_back = min(p.stamp_ns for p in poses if p.stamp_ns > back_ns and not p.stale)
+            assert (first_back - back_ns) * 1e-9 < 3.0, "the source took more than 3 s to reconnect"
     finally:
         _reaped(launch)
 

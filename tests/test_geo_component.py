@@ -70,6 +70,7 @@ def system(tmp_path_factory):
             client.close()
     finally:
         rrd = lc.stop()
+        assert all(c.proc is None or c.proc.poll() is not None for c in lc.children.values())  # reaped
         log = (run_dir / "logs" / "geo.log").read_text()
         assert "rerun logging failed" not in log, log[-2000:]
         assert "Traceback" not in log, log[-3000:]

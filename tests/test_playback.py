@@ -24,6 +24,54 @@ def test_same_events_tolerates_one_cycle_but_not_another_sequence():
     assert "sequences differ" in same_events(a, [])
 
 
+def test_recorded_inputs_read_back_as_the_exact_payloads(tmp_path: Path):
+    import rerun as rr
+
+    from interfaces.codec import decode, encode
+    from interfaces.messages import CameraInfo, Image, JointState, MarkerFrame, Pose, StereoImages
+    from sim.input_record import log_input
+
+    stream = rr.RecordingStream("test_playback", recording_id="rec")
+    stream.save(str(tmp_path / "sim.rrd"))
+    t = 1_797_000_000_123_456_789
+    info = CameraInfo(camera="left", width=8, height=4, K=(1.0, 0.0, 4.0, 0.0, 1.0, 2.0, 0.0, 0.0, 1.0),
+                      T_head_camera=Pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]))
+    img = Image(camera="left", width=8, height=4, encoding="mono8", data=bytes(range(32)))
+    msgs = [("markers", MarkerFrame(stamp_ns=t, sent_ns=t + 7, seq=1, source="sim", frame_number=1,
+                                    positions_m=[[1.0, 2.0, 3.0]])),
+            ("joint_state", JointState(stamp_ns=t + 1, sent_ns=t + 9, seq=1, source="sim", names=["pan", "tilt"],
+                                       position_rad=[0.1, -0.2], velocity_rad_s=[0.0, 0.0])),
+            ("stereo", StereoImages(stamp_ns=t + 2, sent_ns=t + 5, seq=1, source="sim", left=img, right=img,
+                                    left_info=info, right_info=info)),
+            ("markers", MarkerFrame(stamp_ns=t + 3, sent_ns=t + 11, seq=2, source="sim", frame_number=2,
+                                    positions_m=[[1.0, 2.0, 3.5]]))]
+    for port, m in msgs:
+        log_input(stream, port, m)
+    stream.flush()
+    stream.disconnect()
+    got = read_inputs(tmp_path / "sim.rrd")
+    assert [(r.port, r.sent_ns) for r in got] == [("stereo", t + 5), ("markers", t + 7), ("joint_state", t + 9),
+                                                 ("markers", t + 11)]  # in the order they were sent
+    by_sent = {m.sent_ns: (port, m) for port, m in msgs}
+    for r in got:
+        port, m = by_sent[r.sent_ns]
+        assert r.payload == encode(m) and r.stamp_ns == m.stamp_ns
+        back = decode(r.payload, type(m))
+        assert (back.seq, back.source, back.sent_ns) == (m.seq, m.source, m.sent_ns) and encode(back) == r.payload
+
+
+def test_a_session_without_recorded_inputs_is_refused(tmp_path: Path):
+    import rerun as rr
+
+    stream = rr.RecordingStream("test_playback", recording_id="rec")
+    stream.save(str(tmp_path / "empty.rrd"))
+    stream.log("events", rr.TextLog("nothing recorded"))
+    stream.flush()
+    stream.disconnect()
+    with pytest.raises(ValueError, match="launched with --record"):
+        read_inputs(tmp_path / "empty.rrd")
+
+
 @pytest.mark.timeout(400)
 def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
     from runtime.playback import play

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -57,6 +58,8 @@ print("dropped")
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+@pytest.mark.skipif(os.environ.get("SA_VALGRIND") != "1",
+                    reason="10 to 50 s under valgrind: run with SA_VALGRIND=1")
 @pytest.mark.timeout(120)
 def test_dropping_a_detector_touches_no_freed_memory() -> None:
     """pupil-apriltags 1.0.4's own ``__del__`` frees the families first: valgrind reports invalid

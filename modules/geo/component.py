@@ -10,6 +10,7 @@ are refused with a counted, logged error; the component keeps running.
 from __future__ import annotations
 
 import threading
+import time
 
 import msgspec
 import numpy as np
@@ -51,6 +52,12 @@ class Geo(ComponentShell):
         for err in self.engine.mesh_errors:
             self.log.error("degenerate mesh left out: %s", err)
         self.info["mesh_errors"] = str(len(self.engine.mesh_errors))
+        t0 = time.monotonic()
+        try:
+            self.engine.warm_up()  # before the liveliness token: alive means ready
+        except Exception as e:  # a cold first cycle is slower, never wrong
+            self.log.warning("warm-up render failed: %s", e)
+        self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
         self._lock = threading.Lock()
         self._heads: dict[str, tuple[HeadPose, int]] = {}
         self._cycle = 0

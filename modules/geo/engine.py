@@ -252,6 +252,22 @@ class GeoEngine:
         angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
         return ok and angle <= self.config.cone_half_rad, views
 
+    def warm_up(self) -> None:
+        """One person view and one robot camera view rendered from the nominal poses, so that the
+        first real cycle does not pay for shader compilation and mesh upload (a restarted GEO is
+        then ready when it says it is alive). Changes no state."""
+        person = self.knowledge.persons[0]
+        T_head = person.T_world_seat.copy()
+        T_head[:3, 3] = person.T_world_seat[:3, :3] @ person.p_seat_head + person.T_world_seat[:3, 3]
+        view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, self.width, self.height)
+        assess(self.world, self.mr, view, self.world.person_ids[person.name], self.method)
+        robot = self.knowledge.robot
+        name, cam = next(iter(robot.cameras.items()))
+        pan, tilt = self.world.neck_rad
+        v = camera_view(f"{robot.name}/{name}", cam.K, cam.width, cam.height,
+                        robot.T_world_camera(name, pan, tilt), *self.robot_size)
+        assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
+
     def set_fixed(self, names: list[str]) -> list[str]:
         """Mark these elements (obstacles or objects, by name) fixed: they occlude, never attract."""
         if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
