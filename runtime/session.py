@@ -126,7 +126,9 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
         client = Client(launch.router)
         monitor = Monitor(client, launch.clock)
         if "sim" in launch.children:
-            client.call("sim", "start")
+            started = client.call("sim", "start")
+            # a restarted simulator resumes the same timeline instead of waiting at t=0
+            launch.children["sim"].argv += ["--start-ns", str(started["start_ns"])]
         start = launch.clock.now_ns()
         while not stop.is_set():
             t = (launch.clock.now_ns() - start) * 1e-9
