@@ -38,7 +38,7 @@ class Geo(ComponentShell):
         parser.add_argument("--dwell-s", type=float, default=0.4)
         parser.add_argument("--cone-deg", type=float, default=None, help="default: the person model's")
         parser.add_argument("--stale-s", type=float, default=0.5, help="head pose older than this: stale")
-        parser.add_argument("--rerun-every", type=int, default=3, help="log images every N cycles")
+        parser.add_argument("--rerun-every", type=int, default=6, help="log images every N cycles")
 
     def setup(self) -> None:
         a = self.args

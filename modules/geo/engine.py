@@ -99,6 +99,7 @@ class GeoEngine:
         self._head_msgs: dict[str, tuple[HeadPose, int]] = {}
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
+        self._shared_cache: tuple[int, int, bool] | None = None  # (element_id, stamp_ns, shared)
 
     # --- inputs: each raises GeoInputError (counted) and leaves the model as it was ------------
 
@@ -222,9 +223,21 @@ class GeoEngine:
         )
         return PersonCycle(person.name, a, res, att, vis, target, events, robot_views)
 
+    #: The shared-attention check renders the robot's two cameras; the robot's head moves slowly
+    #: next to GEO's 30 Hz, so the result is reused for this long (system time) per element.
+    SHARED_REFRESH_NS = 200_000_000
+
     def _shared(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
         """The robot looks at the element (within the attentional cone of its cyclopean view) and
-        sees it with Watch >= mu from each of its cameras."""
+        sees it with Watch >= mu from each of its cameras (refreshed every SHARED_REFRESH_NS)."""
+        cache = self._shared_cache
+        if cache and cache[0] == element_id and 0 <= stamp_ns - cache[1] < self.SHARED_REFRESH_NS:
+            return cache[2], []
+        ok, views = self._shared_now(element_id, stamp_ns)
+        self._shared_cache = (element_id, stamp_ns, ok)
+        return ok, views
+
+    def _shared_now(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
         robot = self.knowledge.robot
         pan, tilt = self.world.neck_rad
         views = []

@@ -43,9 +43,11 @@ class MocapClient(ComponentShell):
         parser.add_argument("--c3d", help="C3D file for --source c3d")
         parser.add_argument("--c3d-markers", help="head markers of the C3D file, comma separated")
         parser.add_argument("--c3d-rate", choices=("recorded", "fast"), default="recorded")
+        parser.add_argument("--rr-every", type=int, default=4, help="log every Nth frame to rerun (0: none)")
 
     def setup(self) -> None:
         self._lock = threading.Lock()
+        self._frames = 0
         self.config = TrackerConfig()
         self.caps = {p.name: from_person(p) for p in self.knowledge.persons}
         if self.args.source == "c3d" and self.args.c3d and self.args.c3d_markers:
@@ -130,9 +132,12 @@ class MocapClient(ComponentShell):
                 eyes = T[:3, :3] @ cap.p_head_eyes + T[:3, 3]
                 by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
                                                 f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0)
+        self._frames += 1
+        log = self.args.rr_every > 0 and self._frames % self.args.rr_every == 0
         for o in by_person.values():
             self.publish("head_pose", head_pose_message(o))
-            self._log_rerun(f, o)
+            if log:
+                self._log_rerun(f, o)
 
     def _log_rerun(self, f: SourceFrame, o: TrackOutput) -> None:
         if self.rr is None:
