@@ -3,9 +3,9 @@
 The environment, robot and person are face_to_face's; ``n_objects`` boxes and cylinders of
 random size and colour stand on the table without overlapping, about a third of them hidden from
 the person behind a taller one placed on the person's side of it; every object carries a
-tag36h11 tag on its robot-facing side (on top for the hiding ones, whose side the hidden one
-covers), and a scene is redrawn until the robot's cameras see every tag at the initial neck
-angles. The gaze plan visits random objects. Each gaze entry carries the
+tag36h11 tag on its robot-facing side (for a hiding one, on the band of that side above the
+hidden one), and a scene is redrawn until the robot's cameras see every tag at the initial neck
+angles, none of its edges shorter than 14 px. The gaze plan visits random objects. Each gaze entry carries the
 ``expect`` that the ground-truth rule (sim/truth.py) gives in the middle of its hold, unless that
 is a close call (the visible fraction within 0.1 of mu).
 """
@@ -71,7 +71,9 @@ def _draw(rng: np.random.Generator, n: int) -> list[dict]:
                     "size": [d, w, h],
                     "x": x,
                     "y": y,
-                    "tag_face": "+z" if hide else "-x",
+                    "tag_face": "-x",
+                    # a hiding object's tag sits on its robot-facing side, above the hidden one
+                    "tag_band": (base["size"][2], h) if hide else (0.0, h),
                     "colour": [float(c) for c in rng.uniform(0.1, 0.95, 3)],
                 }
             )
@@ -90,14 +92,17 @@ def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> 
     lines.append("  objects:")
     for o in objs:
         d, w, h = o["size"]
-        tag = round(min(0.08, 0.75 * (min(w, d) if o["tag_face"] == "+z" else min(w, h))), 3)
+        lo, hi = o["tag_band"]
+        tag = round(min(0.08, 0.75 * min(w, hi - lo)), 3)
+        up = (lo + hi) / 2.0 - h / 2.0  # the band's middle, from the face's centre
         lines += [
             f"    - name: {o['name']}",
             f"      id: {o['id']}",
             f"      shape: {o['shape']}",
             f"      size: [{d:.3f}, {w:.3f}, {h:.3f}]",
             "      colour: [{:.2f}, {:.2f}, {:.2f}]".format(*o["colour"]),
-            f'      tags: [{{family: tag36h11, id: {o["id"]}, size_m: {tag}, face: "{o["tag_face"]}"}}]',
+            f'      tags: [{{family: tag36h11, id: {o["id"]}, size_m: {tag}, face: "{o["tag_face"]}", '
+            f"offset_m: [0.0, {up:.4f}]}}]",
         ]
     lines += [
         "",
@@ -143,7 +148,7 @@ def random_scenario(seed: int, n_objects: int) -> str:
         player = WorldPlayer(sc.knowledge, sc.world)
         meshes = SceneMeshes(sc.knowledge)
         views = tag_views(meshes, player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
-        if not all(v.seen and v.side_px >= 12.0 for v in views):
+        if not all(v.seen and v.min_side_px >= 14.0 for v in views):
             continue
         oracle = TruthOracle(sc.knowledge, sc.world.truth.mu, sc.world.truth.rays)
         for g in gazes:

@@ -27,6 +27,7 @@ class TagView:
     facing: bool
     unoccluded: bool
     side_px: float  # mean edge length in the image
+    min_side_px: float = 0.0  # shortest edge: small when the tag is seen at a grazing angle
 
     @property
     def seen(self) -> bool:
@@ -66,6 +67,7 @@ def tag_views(
                 dist = np.linalg.norm(d, axis=1)
                 _, t = first_hits(eye, d / dist[:, None], elements)
                 unoccluded = bool(np.all(t >= dist - 1e-3))
-                side = float(np.mean(np.linalg.norm(uv[:4] - np.roll(uv[:4], 1, axis=0), axis=1)))
-                out.append(TagView(obj.name, tag.tag_id, cam_name, in_image, facing, unoccluded, side))
+                edges = np.linalg.norm(uv[:4] - np.roll(uv[:4], 1, axis=0), axis=1)
+                out.append(TagView(obj.name, tag.tag_id, cam_name, in_image, facing, unoccluded,
+                                   float(np.mean(edges)), float(np.min(edges))))
     return out
