@@ -77,7 +77,7 @@ def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
     from runtime.playback import play
     from runtime.session import run_once
 
-    rec = run_once("face_to_face", duration=8.0, out=tmp_path, record=True)
+    rec = run_once("face_to_face", duration=10.5, out=tmp_path, record=True)  # the toolbox phase ends ~7.5 s
     assert rec["reaped"] and rec["rrd"], rec
     rrd = Path(rec["rrd"])
     inputs = read_inputs(rrd)
