@@ -223,8 +223,8 @@ class GeoEngine:
         )
         return PersonCycle(person.name, a, res, att, vis, target, events, robot_views)
 
-    #: The shared-attention check renders the robot's two cameras; the robot's head moves slowly
-    #: next to GEO's 30 Hz, so the result is reused for this long (system time) per element.
+    #: The shared-attention check renders the robot's two cameras; once shared, the robot's head
+    #: holds still next to GEO's 30 Hz, so a positive result is reused this long (system time).
     SHARED_REFRESH_NS = 200_000_000
 
     def _shared(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
@@ -234,7 +234,8 @@ class GeoEngine:
         if cache and cache[0] == element_id and 0 <= stamp_ns - cache[1] < self.SHARED_REFRESH_NS:
             return cache[2], []
         ok, views = self._shared_now(element_id, stamp_ns)
-        self._shared_cache = (element_id, stamp_ns, ok)
+        # only a positive answer is reused: while the head still turns, ask again next cycle
+        self._shared_cache = (element_id, stamp_ns, ok) if ok else None
         return ok, views
 
     def _shared_now(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
