@@ -146,7 +146,7 @@ def _call(argv: list[str]) -> int:
         except ServiceCallError as e:
             print(f"error: {e.kind}: {e.message}", file=sys.stderr)
             return 1
-    print(json.dumps(result, indent=1))
+    print(result if isinstance(result, str) else json.dumps(result, indent=1))
     return 0
 
 
