@@ -28,14 +28,18 @@ import zenoh
 from interfaces import keys
 from runtime.clock import Clock
 from runtime.recording import merge_session
+from runtime.registry import NICENESS
 from runtime.zenoh_session import free_tcp_port, router_config
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
-def _die_with_parent() -> None:
+def _child_setup(niceness: int) -> None:
+    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), take its niceness."""
     if _libc is not None:
-        _libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        _libc.prctl(1, signal.SIGTERM)
+    if niceness:
+        os.nice(niceness)
 
 
 @dataclass
@@ -134,8 +138,9 @@ class Launch:
                    PYTHONUNBUFFERED="1", **self.clock.env())
         env.setdefault("LP_NUM_THREADS", "1")
         log = open(self.run_dir / "logs" / f"{child.name}.log", "ab")
+        niceness = NICENESS.get(child.name, 0)
         child.proc = subprocess.Popen(child.argv, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                      stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+                                      stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_setup(niceness))
         log.close()
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
