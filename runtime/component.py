@@ -58,6 +58,10 @@ class ComponentShell:
     def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
         """Extra command-line options of this component."""
 
+    @classmethod
+    def preload(cls) -> None:
+        """Costly imports a warm spare does before it is needed (e.g. OpenGL)."""
+
     def setup(self) -> None:
         """Once, after the ports exist and before the tasks start."""
 

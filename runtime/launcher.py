@@ -49,13 +49,15 @@ class Child:
     proc: subprocess.Popen | None = None
     restarts: deque = field(default_factory=deque)
     starts: int = 0
+    spare: subprocess.Popen | None = None  # a warm standby process, promoted on a restart
+    spare_argc: int = 0  # len(argv) when the spare was started: later arguments go with its 'go'
 
 
 class Launch:
     def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False):
+                 quiet: bool = False, warm_spares: bool = True):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
@@ -63,6 +65,7 @@ class Launch:
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
+        self.warm_spares = warm_spares
         self.stopping = threading.Event()
         self._events = open(self.run_dir / "events.jsonl", "a")
         self._lock = threading.Lock()
@@ -94,6 +97,9 @@ class Launch:
             raise RuntimeError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
                                f"(see {self.run_dir / 'logs'})")
         self.event("all_alive", components=sorted(self.alive))
+        if self.warm_spares:
+            for child in self.children.values():
+                self._spawn_spare(child)
         self._supervisor = threading.Thread(target=self._supervise, name="supervisor", daemon=True)
         self._supervisor.start()
 
@@ -112,7 +118,10 @@ class Launch:
     def stop(self, timeout_s: float = 8.0) -> Path | None:
         """Stop every component and merge the session recording; returns its path."""
         self.stopping.set()
-        procs = [c.proc for c in self.children.values() if c.proc and c.proc.poll() is None]
+        for c in self.children.values():
+            if c.spare is not None and c.spare.poll() is None:
+                c.spare.stdin.close()  # a spare that is not promoted exits when its stdin closes
+        procs = [p for c in self.children.values() for p in (c.proc, c.spare) if p and p.poll() is None]
         for p in procs:
             p.send_signal(signal.SIGTERM)
         end = time.monotonic() + timeout_s
@@ -133,15 +142,36 @@ class Launch:
 
     # --- supervision --------------------------------------------------------------------------
 
-    def _spawn(self, child: Child) -> None:
+    def _popen(self, child: Child, argv: list[str], stdin) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    PYTHONUNBUFFERED="1", **self.clock.env())
         env.setdefault("LP_NUM_THREADS", "1")
-        log = open(self.run_dir / "logs" / f"{child.name}.log", "ab")
         niceness = NICENESS.get(child.name, 0)
-        child.proc = subprocess.Popen(child.argv, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                      stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_setup(niceness))
-        log.close()
+        with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
+            return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
+                                    preexec_fn=lambda: _child_setup(niceness))
+
+    def _spawn_spare(self, child: Child) -> None:
+        """Start a standby copy that imports and loads now, so that a restart costs only set-up."""
+        child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE)
+        child.spare_argc = len(child.argv)
+
+    def _promote_spare(self, child: Child) -> bool:
+        spare, child.spare = child.spare, None
+        if spare is None or spare.poll() is not None:
+            return False
+        try:
+            spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc:])}\n".encode())
+            spare.stdin.flush()
+        except OSError:
+            return False
+        child.proc = spare
+        child.starts += 1
+        self.event("started", component=child.name, pid=spare.pid, start=child.starts, warm=True)
+        return True
+
+    def _spawn(self, child: Child) -> None:
+        child.proc = self._popen(child, child.argv, subprocess.DEVNULL)
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
 
@@ -154,7 +184,10 @@ class Launch:
             return
         child.restarts.append(now)
         self.event("restart", component=child.name, why=why)
-        self._spawn(child)
+        if not self._promote_spare(child):
+            self._spawn(child)
+        if self.warm_spares and not self.stopping.is_set():
+            self._spawn_spare(child)
 
     def _supervise(self) -> None:
         while not self.stopping.wait(0.05):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import signal
@@ -13,6 +14,7 @@ from runtime.clock import Clock
 from runtime.recording import open_recording
 from runtime.registry import COMPONENTS, shell_class
 from runtime.zenoh_session import open_client
+from scene.scenario import load_knowledge
 
 
 def common_parser(component: str) -> argparse.ArgumentParser:
@@ -23,7 +25,18 @@ def common_parser(component: str) -> argparse.ArgumentParser:
     p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER)")
     p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
     p.add_argument("--log-level", default="INFO")
+    p.add_argument("--standby", action="store_true",
+                   help="a warm spare: import and load, then wait for a 'go' line on stdin")
     return p
+
+
+def wait_for_go(stdin=None) -> list[str] | None:
+    """Block until the launcher says ``go [extra args as JSON]``; None when stdin closes."""
+    line = (stdin or sys.stdin).readline()
+    if not line.startswith("go"):
+        return None
+    extra = line[2:].strip()
+    return json.loads(extra) if extra else []
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,10 +51,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = common_parser(name)
     cls.add_arguments(parser)
     args = parser.parse_args(argv)
+    if args.standby:  # the costly imports and the scenario are done: wait to be promoted
+        cls.preload()
+        extra = wait_for_go()
+        if extra is None:
+            return 0
+        args = parser.parse_args([a for a in argv if a != "--standby"] + extra)
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
                         format=f"%(asctime)s {name} %(levelname)s %(message)s")
-    from scene.scenario import load_knowledge
-
     knowledge = load_knowledge(args.scenario)
     clock = Clock.from_env()
     session = open_client(args.router, args.zenoh_config)

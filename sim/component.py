@@ -36,6 +36,12 @@ class Simulator(ComponentShell):
     declaration = SIM
 
     @classmethod
+    def preload(cls) -> None:
+        from scene.gl import pyrender
+
+        pyrender()
+
+    @classmethod
     def add_arguments(cls, parser) -> None:
         parser.add_argument(
             "--natnet-port",

@@ -28,6 +28,12 @@ class Geo(ComponentShell):
     declaration = GEO
 
     @classmethod
+    def preload(cls) -> None:
+        from scene.gl import pyrender
+
+        pyrender()
+
+    @classmethod
     def add_arguments(cls, parser) -> None:
         parser.add_argument("--width", type=int, default=320, help="person view width (px)")
         parser.add_argument("--height", type=int, default=240, help="person view height (px)")
