@@ -228,12 +228,12 @@ def serve_raw_echo(router: str) -> int:
 
 
 def _start_raw_echo(router: str, session: zenoh.Session, timeout_s: float = 20.0) -> subprocess.Popen:
-    from runtime.launcher import _die_with_parent
+    from runtime.launcher import _child_setup
 
     seen = threading.Event()
     watch = session.liveliness().declare_subscriber(RAW_ALIVE, lambda s: seen.set(), history=True)
     proc = subprocess.Popen([sys.executable, "-m", "runtime.bench", "--serve-raw-echo", router],
-                            stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent,
+                            stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_setup(0),
                             env=dict(os.environ, PYTHONPATH=os.pathsep.join(
                                 filter(None, [str(Path(__file__).resolve().parents[1]),
                                               os.environ.get("PYTHONPATH")]))))

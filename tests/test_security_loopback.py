@@ -12,6 +12,7 @@ import ipaddress
 import os
 import socket
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -169,7 +170,13 @@ def test_the_whole_system_binds_only_loopback(tmp_path):
         lc.stop()
         pytest.skip(f"the real components did not start cleanly: {e}")
     try:
-        bound = _check_launch(lc)
+        mocap = lc.pids()["mocap_client"]
+        deadline = time.monotonic() + 15.0  # the NatNet source binds its sockets in its own task
+        while True:
+            bound = _check_launch(lc)
+            if any(s.pid == mocap and s.proto == "udp" for s in bound) or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
         sim = lc.pids()["sim"]
         assert any(s.pid == sim and s.proto == "udp" and s.port == natnet for s in bound), \
             f"the sim's NatNet server (udp {natnet}) was not among the checked sockets"
