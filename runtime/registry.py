@@ -17,7 +17,9 @@ COMPONENTS: dict[str, str] = {
 #: than the system wants, the latency-critical path (mocap_client -> geo -> head_ctrl) gets the CPU
 #: first; object perception changes slowly, and the simulator stands in for hardware that has its
 #: own processors in a real lab.
-NICENESS: dict[str, int] = {"sim": 10, "viman": 5}
+# The simulator at +10 cut the latency further but starved the "hardware": images stamped late
+# misplaced the objects (docs/ARCHITECTURE.md).
+NICENESS: dict[str, int] = {"viman": 5}
 
 #: Start order of a launch: the hardware first, then perception, reasoning, action.
 LAUNCH_ORDER: tuple[str, ...] = ("sim", "mocap_client", "viman", "geo", "head_ctrl")
