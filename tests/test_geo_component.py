@@ -17,10 +17,10 @@ from interfaces.components import GEO
 from interfaces.messages import Attention, HeadPose, HeadTarget, JointState, ObjectPose, ObjectPoses, Pose
 from runtime.client import Client, ServiceCallError
 from runtime.component import wait_until
-from runtime.launcher import Launch
 from scene.transforms import pose_from_T, transform_points
 from sim.player import WorldPlayer
 from sim.world import load_scenario
+from tests.component_launch import launched_component
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -59,22 +59,7 @@ def object_poses(sc, state, stamp_ns: int) -> ObjectPoses:
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("geo_run")
-    lc = Launch(["geo"], run_dir, record_rrd=True, quiet=True)
-    try:
-        lc.start(timeout_s=40)
-        client = Client(lc.router)
-        try:
-            yield lc, client
-        finally:
-            client.close()
-    finally:
-        rrd = lc.stop()
-        assert all(c.proc is None or c.proc.poll() is not None for c in lc.children.values())  # reaped
-        log = (run_dir / "logs" / "geo.log").read_text()
-        assert "rerun logging failed" not in log, log[-2000:]
-        assert "Traceback" not in log, log[-3000:]
-        assert rrd is not None and rrd.stat().st_size > 10_000
+    yield from launched_component("geo", tmp_path_factory.mktemp("geo_run"))
 
 
 class Feeder:

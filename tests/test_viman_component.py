@@ -15,10 +15,10 @@ from interfaces.components import VIMAN
 from interfaces.messages import CameraInfo, Image, JointState, ObjectPoses, Pose, StereoImages
 from runtime.client import Client, ServiceCallError
 from runtime.component import wait_until
-from runtime.launcher import Launch
 from scene.transforms import T_from_pose, pose_from_T
 from sim.camera_render import StereoRenderer
 from sim.world import load_scenario
+from tests.component_launch import launched_component
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -53,22 +53,7 @@ def pair():
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("viman_run")
-    lc = Launch(["viman"], run_dir, record_rrd=True, quiet=True)
-    try:
-        lc.start(timeout_s=40)
-        client = Client(lc.router)
-        try:
-            yield lc, client
-        finally:
-            client.close()
-    finally:
-        rrd = lc.stop()
-        assert all(c.proc is None or c.proc.poll() is not None for c in lc.children.values())  # reaped
-        log = (run_dir / "logs" / "viman.log").read_text()
-        assert "rerun logging failed" not in log, log[-2000:]
-        assert "Traceback" not in log, log[-3000:]
-        assert rrd is not None and rrd.stat().st_size > 10_000  # images and poses reached the recording
+    yield from launched_component("viman", tmp_path_factory.mktemp("viman_run"))
 
 
 def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = True) -> None:
