@@ -27,6 +27,7 @@ import zenoh
 
 from interfaces import keys
 from runtime.clock import Clock
+from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
 from runtime.recording import merge_session
 from runtime.registry import NICENESS
 from runtime.zenoh_session import free_tcp_port, router_config
@@ -66,6 +67,7 @@ class Launch:
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
         self.warm_spares = warm_spares
+        self._may_renice = warm_spares and can_raise_priority()
         self.stopping = threading.Event()
         self._events = open(self.run_dir / "events.jsonl", "a")
         self._lock = threading.Lock()
@@ -142,18 +144,21 @@ class Launch:
 
     # --- supervision --------------------------------------------------------------------------
 
-    def _popen(self, child: Child, argv: list[str], stdin) -> subprocess.Popen:
+    def _popen(self, child: Child, argv: list[str], stdin, niceness: int | None = None) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    PYTHONUNBUFFERED="1", **self.clock.env())
         env.setdefault("LP_NUM_THREADS", "1")
-        niceness = NICENESS.get(child.name, 0)
+        niceness = NICENESS.get(child.name, 0) if niceness is None else niceness
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
                                     preexec_fn=lambda: _child_setup(niceness))
 
     def _spawn_spare(self, child: Child) -> None:
-        """Start a standby copy that imports and loads now, so that a restart costs only set-up."""
-        child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE)
+        """Start a standby copy that imports and loads now, so that a restart costs only set-up.
+        It warms up at the lowest priority when this launcher may give the priority back on
+        promotion (runtime/priority.py), so that spares never slow the running loop."""
+        niceness = SPARE_NICENESS if self._may_renice else None
+        child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE, niceness)
         child.spare_argc = len(child.argv)
 
     def _promote_spare(self, child: Child) -> bool:
@@ -161,9 +166,13 @@ class Launch:
         if spare is None or spare.poll() is not None:
             return False
         try:
+            if self._may_renice:
+                set_niceness(NICENESS.get(child.name, 0), spare.pid)
             spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc:])}\n".encode())
             spare.stdin.flush()
         except OSError:
+            spare.kill()  # gone, or could not be given its priority back: start a cold one
+            spare.wait(5)
             return False
         child.proc = spare
         child.starts += 1

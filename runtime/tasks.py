@@ -3,7 +3,9 @@ tasks; free-running loops. A body that raises is counted and logged, and the tas
 
 from __future__ import annotations
 
+import ctypes
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -11,6 +13,14 @@ from dataclasses import dataclass, field
 
 from interfaces.messages import TaskStats
 from runtime.ratelimit import RateLimitedLog
+
+_libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+
+
+def name_os_thread(name: str) -> None:
+    """Give the calling thread ``name`` in the OS too (top -H, /proc/PID/task/TID/comm; 15 bytes)."""
+    if _libc is not None:
+        _libc.prctl(15, name.encode()[:15])  # PR_SET_NAME
 
 
 @dataclass
@@ -93,6 +103,7 @@ class Task:
         self.timer.finished(time.perf_counter() - t0)
 
     def _run(self) -> None:
+        name_os_thread(f"task-{self.name}")
         if self.period_s:
             self._run_periodic(self.period_s)
         elif self.triggered:

@@ -25,26 +25,47 @@ def pyrender():
 # meshes bound to the first one's context: the simulator and GEO (and tests that use both) share
 # this one. Hold GL_LOCK while rendering; call release_context() after, so that the next render
 # may come from another thread.
+#
+# pyrender 0.1.45 draws into one 4x multisampled framebuffer, recreated at every size change, and
+# reads colour and depth back. Here each (size, samples) keeps a framebuffer of its own (GEO
+# alternates a person view and robot views every cycle), id renders draw single-sampled (exact ids,
+# no resolve pass: about half the cost of a small render on llvmpipe) and only colour is read.
 
 import threading  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 
 GL_LOCK = threading.RLock()
 _RENDERER = None
 
 
-def shared_renderer(width: int, height: int):
-    """The process's OffscreenRenderer, resized to ``width`` x ``height``, reading back colour only
-    (the depth read and its linearisation cost about a third of a small render here)."""
+@dataclass
+class _Target:
+    draw: int  # the framebuffer drawn into (multisampled when samples > 1)
+    read: int  # the single-sampled one read back (== draw when samples == 1)
+    renderbuffers: tuple[int, ...]
+
+
+_TARGETS: dict[tuple[int, int, int], _Target] = {}
+_SAMPLES = {"value": 1}  # of the next render, set by shared_renderer
+
+
+def shared_renderer(width: int, height: int, samples: int = 1):
+    """The process's OffscreenRenderer, drawing the next renders at ``width`` x ``height`` with
+    ``samples`` per pixel (1: exact, for id images; 4: antialiased, like pyrender's default)."""
     global _RENDERER
+    if samples not in (1, 2, 4, 8):
+        raise ValueError(f"samples must be 1, 2, 4 or 8, got {samples}")
     with GL_LOCK:
         if _RENDERER is None:
             _RENDERER = pyrender().OffscreenRenderer(width, height)
             inner = _RENDERER._renderer
-            needed = ("_main_fb_dims", "_main_fb_ms", "_main_fb", "_read_main_framebuffer")
+            needed = ("_configure_forward_pass_viewport", "_read_main_framebuffer")
             if all(hasattr(inner, a) for a in needed):
+                inner._configure_forward_pass_viewport = lambda flags: _bind_target(inner, flags)
                 inner._read_main_framebuffer = lambda scene, flags: _read_colour_only(inner)
             release_context(_RENDERER)  # created current in this thread; may render from any
         _RENDERER.viewport_width, _RENDERER.viewport_height = width, height
+        _SAMPLES["value"] = samples
         return _RENDERER
 
 
@@ -59,12 +80,76 @@ def release_context(renderer=None) -> None:
     eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
 
 
+def _framebuffer(width: int, height: int, samples: int) -> tuple[int, tuple[int, int]]:
+    from OpenGL.GL import (
+        GL_COLOR_ATTACHMENT0,
+        GL_DEPTH_ATTACHMENT,
+        GL_DEPTH_COMPONENT24,
+        GL_DRAW_FRAMEBUFFER,
+        GL_RENDERBUFFER,
+        GL_RGBA,
+        glBindFramebuffer,
+        glBindRenderbuffer,
+        glFramebufferRenderbuffer,
+        glGenFramebuffers,
+        glGenRenderbuffers,
+        glRenderbufferStorage,
+        glRenderbufferStorageMultisample,
+    )
+
+    colour, depth = glGenRenderbuffers(2)
+    for rb, fmt in ((colour, GL_RGBA), (depth, GL_DEPTH_COMPONENT24)):
+        glBindRenderbuffer(GL_RENDERBUFFER, rb)
+        if samples > 1:
+            glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples, fmt, width, height)
+        else:
+            glRenderbufferStorage(GL_RENDERBUFFER, fmt, width, height)
+    fb = glGenFramebuffers(1)
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, fb)
+    glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour)
+    glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth)
+    return int(fb), (int(colour), int(depth))
+
+
+def _target(width: int, height: int, samples: int) -> _Target:
+    key = (width, height, samples)
+    t = _TARGETS.get(key)
+    if t is None:
+        draw, rbs = _framebuffer(width, height, samples)
+        read, rbs_read = (draw, ()) if samples == 1 else _framebuffer(width, height, 1)
+        t = _TARGETS[key] = _Target(draw, read, rbs + rbs_read)
+    return t
+
+
+def _bind_target(renderer, flags) -> None:
+    """Replaces pyrender's ``Renderer._configure_forward_pass_viewport`` (offscreen only)."""
+    from OpenGL.GL import (
+        GL_DEPTH_TEST,
+        GL_DRAW_FRAMEBUFFER,
+        GL_LESS,
+        GL_TRUE,
+        glBindFramebuffer,
+        glDepthFunc,
+        glDepthMask,
+        glEnable,
+        glViewport,
+    )
+
+    w, h = renderer.viewport_width, renderer.viewport_height
+    renderer._sa_target = _target(w, h, _SAMPLES["value"])
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._sa_target.draw)
+    glViewport(0, 0, w, h)
+    glEnable(GL_DEPTH_TEST)
+    glDepthMask(GL_TRUE)
+    glDepthFunc(GL_LESS)
+
+
 def _read_colour_only(renderer):
-    """pyrender 0.1.45's ``Renderer._read_main_framebuffer`` without the depth read."""
+    """The colour of the last render (H x W x 3 uint8, top row first); no depth read."""
     from OpenGL.GL import (
         GL_COLOR_BUFFER_BIT,
         GL_DRAW_FRAMEBUFFER,
-        GL_LINEAR,
+        GL_NEAREST,
         GL_READ_FRAMEBUFFER,
         GL_RGB,
         GL_UNSIGNED_BYTE,
@@ -73,11 +158,13 @@ def _read_colour_only(renderer):
         glReadPixels,
     )
 
-    width, height = renderer._main_fb_dims[0], renderer._main_fb_dims[1]
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
-    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, renderer._main_fb)
-    glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_LINEAR)
-    glBindFramebuffer(GL_READ_FRAMEBUFFER, renderer._main_fb)
+    t: _Target = renderer._sa_target
+    width, height = renderer.viewport_width, renderer.viewport_height
+    if t.read != t.draw:  # resolve the samples
+        glBindFramebuffer(GL_READ_FRAMEBUFFER, t.draw)
+        glBindFramebuffer(GL_DRAW_FRAMEBUFFER, t.read)
+        glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL_COLOR_BUFFER_BIT, GL_NEAREST)
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, t.read)
     buf = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
     colour = np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3))
     return np.ascontiguousarray(colour[::-1]), None

@@ -224,7 +224,13 @@ class StereoRenderer:
     """
 
     def __init__(self, knowledge: Knowledge, noise_sigma: float = 0.0, blur_px: float = 0.0, seed: int = 0,
-                 tag_px: int = 256, lighting: Lighting | None = None):
+                 tag_px: int = 256, lighting: Lighting | None = None, samples: int = 1):
+        """``samples`` per pixel: 1 is a point-sampling sensor whose optics are the Gaussian
+        ``blur_px`` (half the cost of 4x antialiasing on llvmpipe, and the same tag poses within the
+        noise of ``bench viman accuracy``); 4 is pyrender's antialiasing."""
+        if samples not in (1, 2, 4, 8):
+            raise ValueError(f"samples must be 1, 2, 4 or 8, got {samples}")
+        self.samples = samples
         if not (math.isfinite(noise_sigma) and noise_sigma >= 0):
             raise ValueError(f"noise_sigma must be a finite number >= 0, got {noise_sigma}")
         if not (math.isfinite(blur_px) and blur_px >= 0):
@@ -357,7 +363,7 @@ class StereoRenderer:
             self._scene.set_pose(node, T_world_camera @ T_OPTICAL_GL)
             for m in hidden:
                 m.is_visible = False
-            r = shared_renderer(width, height)
+            r = shared_renderer(width, height, samples=self.samples)
             try:
                 colour, _ = r.render(self._scene, flags=pyrender.RenderFlags.FLAT)
             finally:

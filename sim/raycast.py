@@ -2,13 +2,43 @@
 
 Each mesh is first culled by its axis-aligned bounding box (slab test), then the surviving rays
 are tested against its triangles (Moller-Trumbore). Good for a few thousand rays against a few
-dozen small meshes, which is what the ground truth casts.
+dozen small meshes, which is what the ground truth casts. Meshes are ``RayMesh`` (triangles and
+bounds only, cheap to move) or anything with ``triangles`` and ``bounds``, like ``trimesh.Trimesh``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
 import numpy as np
 import trimesh
+
+
+class HasTriangles(Protocol):
+    triangles: np.ndarray
+    bounds: np.ndarray
+
+
+@dataclass(frozen=True)
+class RayMesh:
+    """What a ray cast needs of a mesh: its triangles ``(M, 3, 3)`` and bounds ``(2, 3)``, world m."""
+
+    triangles: np.ndarray
+    bounds: np.ndarray
+
+    @classmethod
+    def from_trimesh(cls, m: trimesh.Trimesh) -> RayMesh:
+        return cls.from_triangles(np.asarray(m.triangles, dtype=float))
+
+    @classmethod
+    def from_triangles(cls, triangles: np.ndarray) -> RayMesh:
+        flat = triangles.reshape(-1, 3)
+        return cls(triangles, np.array([flat.min(axis=0), flat.max(axis=0)]))
+
+    def transformed(self, T: np.ndarray) -> RayMesh:
+        return RayMesh.from_triangles(self.triangles @ T[:3, :3].T + T[:3, 3])
 
 
 def _slab(origins: np.ndarray, dirs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -39,7 +69,7 @@ def ray_triangles(origins: np.ndarray, dirs: np.ndarray, tris: np.ndarray, eps: 
 
 
 def first_hits(
-    origins: np.ndarray, dirs: np.ndarray, meshes: list[trimesh.Trimesh]
+    origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]
 ) -> tuple[np.ndarray, np.ndarray]:
     """For each ray, the index of the first mesh it meets (-1: none) and the distance (inf: none)."""
     origins = np.broadcast_to(np.asarray(origins, dtype=float), dirs.shape)

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from scene.meshes import box, obstacle_mesh, person_body_meshes, person_head_mesh
+from scene.meshes import obstacle_mesh, person_head_mesh
 from scene.scenario import Knowledge
 from sim.player import WorldState
-from sim.raycast import first_hits
+from sim.raycast import RayMesh, first_hits
 
 
 @dataclass(frozen=True)
@@ -54,23 +54,60 @@ def ray_grid(eye: np.ndarray, centre: np.ndarray, radius_m: float, n: int) -> np
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+_UNIT_BOX = RayMesh.from_trimesh(trimesh.creation.box(extents=(1.0, 1.0, 1.0)))
+
+
+def box_mesh(extents_m: np.ndarray, T_world_part: np.ndarray) -> RayMesh:
+    """A box of ``extents_m`` centred at ``T_world_part``, as triangles (no trimesh per call)."""
+    return RayMesh.from_triangles(
+        (_UNIT_BOX.triangles * np.asarray(extents_m)) @ T_world_part[:3, :3].T + T_world_part[:3, 3]
+    )
+
+
 class SceneMeshes:
-    """The scene's meshes as ``(name, kind, world mesh)``, kind: object, obstacle, person, robot.
-    The fixed ones (obstacles, robot body, idle persons) are built once."""
+    """The scene's meshes as ``(name, kind, world RayMesh)``, kind: object, obstacle, person, robot.
+
+    Built for 10 Hz ray casts: the fixed ones (obstacles, robot body, idle persons) once, the
+    others moved from prebuilt triangles; the moving person's body is rebuilt only when the
+    posture changes."""
 
     def __init__(self, knowledge: Knowledge):
         self.knowledge = knowledge
-        self.object_meshes = {o.name: o.mesh() for o in knowledge.objects}
-        self.fixed = [(ob.name, "obstacle", obstacle_mesh(ob)) for ob in knowledge.obstacles]
+        self.object_meshes = {o.name: RayMesh.from_trimesh(o.mesh()) for o in knowledge.objects}
+        self.object_spheres = {}  # name -> (centre in the object frame, radius)
+        for o in knowledge.objects:
+            sphere = o.mesh().bounding_sphere.primitive
+            self.object_spheres[o.name] = (np.asarray(sphere.center, dtype=float), float(sphere.radius))
+        self.fixed = [(ob.name, "obstacle", RayMesh.from_trimesh(obstacle_mesh(ob))) for ob in knowledge.obstacles]
         robot = knowledge.robot
-        self.fixed += [(f"{robot.name}.{part}", "robot", box(ext, T)) for part, ext, T in robot.body_boxes()]
-        self.idle: dict[str, list[tuple[str, str, trimesh.Trimesh]]] = {}
+        self.fixed += [(f"{robot.name}.{part}", "robot", box_mesh(ext, T)) for part, ext, T in robot.body_boxes()]
+        self.idle: dict[str, list[tuple[str, str, RayMesh]]] = {}
+        self._head_unit = {}  # person -> head triangles in the head frame
         for p in knowledge.persons:
-            parts = [
-                (f"{p.name}.{part}", "person", m) for part, m in person_body_meshes(p, p.posture).items()
-            ]
-            parts.append((f"{p.name}.head", "person", person_head_mesh(p, p.T_world_head_nominal())))
+            head = person_head_mesh(p, np.eye(4))
+            self._head_unit[p.name] = RayMesh.from_trimesh(head)
+            parts = self._body(p, p.posture)
+            parts.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(p.T_world_head_nominal())))
             self.idle[p.name] = parts
+        self._posture_cache: tuple[str, bytes, list[tuple[str, str, RayMesh]]] | None = None
+
+    @staticmethod
+    def _body(p, posture) -> list[tuple[str, str, RayMesh]]:
+        return [(f"{p.name}.{part}", "person", box_mesh(ext, T)) for part, ext, T in p.body_boxes(posture)]
+
+    def _moving_body(self, p, posture) -> list[tuple[str, str, RayMesh]]:
+        key = np.concatenate([np.ravel(posture.left_hand_m), np.ravel(posture.right_hand_m)]).tobytes()
+        cache = self._posture_cache
+        if cache is None or cache[0] != p.name or cache[1] != key:
+            cache = (p.name, key, self._body(p, posture))
+            self._posture_cache = cache
+        return cache[2]
+
+    def object_sphere(self, state: WorldState, name: str) -> tuple[np.ndarray, float]:
+        """The bounding sphere (world centre, radius m) of object ``name`` in ``state``."""
+        c, r = self.object_spheres[name]
+        T = state.T_world_objects[name]
+        return T[:3, :3] @ c + T[:3, 3], r
 
     def elements(
         self,
@@ -79,25 +116,24 @@ class SceneMeshes:
         tilt_rad: float,
         with_own_head: bool = False,
         with_robot_head: bool = True,
-    ) -> list[tuple[str, str, trimesh.Trimesh]]:
+    ) -> list[tuple[str, str, RayMesh]]:
         """Every element in ``state``; the acting person's head only when ``with_own_head`` (the
         person's eyes are inside it, so it is left out of the person's own view), the robot's
         head only when ``with_robot_head`` (its cameras are inside it)."""
-        out = []
-        for name, m in self.object_meshes.items():
-            out.append((name, "object", m.copy().apply_transform(state.T_world_objects[name])))
+        out = [
+            (name, "object", m.transformed(state.T_world_objects[name])) for name, m in self.object_meshes.items()
+        ]
         out += self.fixed
         if with_robot_head:
             ext, T = self.knowledge.robot.head_box(pan_rad, tilt_rad)
-            out.append((f"{self.knowledge.robot.name}.head", "robot", box(ext, T)))
+            out.append((f"{self.knowledge.robot.name}.head", "robot", box_mesh(ext, T)))
         for p in self.knowledge.persons:
             if p.name != state.person:
                 out += self.idle[p.name]
                 continue
-            for part, m in person_body_meshes(p, state.posture).items():
-                out.append((f"{p.name}.{part}", "person", m))
+            out += self._moving_body(p, state.posture)
             if with_own_head:
-                out.append((f"{p.name}.head", "person", person_head_mesh(p, state.T_world_head)))
+                out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(state.T_world_head)))
         return out
 
 
@@ -117,8 +153,7 @@ class TruthOracle:
         elements = self._meshes.elements(state, pan_rad, tilt_rad)
         index = next(i for i, (name, kind, _) in enumerate(elements) if name == target and kind == "object")
         tmesh = elements[index][2]
-        sphere_c = tmesh.bounding_sphere.primitive.center
-        sphere_r = tmesh.bounding_sphere.primitive.radius
+        sphere_c, sphere_r = self._meshes.object_sphere(state, target)
         dirs = ray_grid(eye, sphere_c, sphere_r, self.rays)
         desired = first_hits(eye, dirs, [tmesh])[0] >= 0
         n_desired = int(desired.sum())

@@ -2,8 +2,9 @@
 
 In ports: ``head_pose`` (one message per person, kept per person), ``objects`` (ViMan),
 ``joint_state``. The ``assess`` task (30 Hz) applies the latest inputs, assesses every person and
-publishes ``attention``, ``events``, ``visibility`` (per agent) and ``head_target`` (stamped with
-the head pose's ``stamp_ns``, so that latency is measurable from the marker frame). Bad inputs
+publishes ``head_target`` (stamped with the head pose's ``stamp_ns``, so that latency is measurable
+from the marker frame) and ``events`` as soon as attention is decided, then checks whether the robot
+shares it (renders of its cameras) and publishes ``attention`` and ``visibility`` (per agent). Bad inputs
 are refused with a counted, logged error; the component keeps running.
 """
 
@@ -147,11 +148,16 @@ class Geo(ComponentShell):
         self._cycle += 1
         log_images = self.args.rerun_every > 0 and self._cycle % self.args.rerun_every == 0
         with self._lock:
-            cycles = eng.step(self.clock.now_ns(), masks=log_images)
-        for c in cycles:
+            cycles = eng.decide(self.clock.now_ns(), masks=log_images)
+        for c in cycles:  # the head targets first: the robot's view check is off their path
+            if c.head_target is not None:
+                self.publish("head_target", c.head_target)
             for ev in c.events:
                 self.publish("events", ev)
                 self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
+        for c in cycles:
+            with self._lock:
+                eng.share(c)
             self.publish("attention", c.attention)
             if c.visibility is not None:
                 self.publish("visibility", c.visibility)
@@ -159,8 +165,6 @@ class Geo(ComponentShell):
                     vis = eng.latest_visibility.get(a.view.name)
                     if vis is not None:
                         self.publish("visibility", vis)
-            if c.head_target is not None:
-                self.publish("head_target", c.head_target)
             self.info[f"attention/{c.person}"] = c.attention.name or "-"
             self.info[f"stale/{c.person}"] = str(c.attention.input_stale)
             try:

@@ -143,7 +143,16 @@ class GeoEngine:
     # --- the cycle -----------------------------------------------------------------------------
 
     def step(self, now_ns: int, masks: bool = False) -> list[PersonCycle]:
-        """Assess every person with a head pose; a stale one keeps its attention (input_stale)."""
+        """``decide`` then ``share``: the whole cycle, for callers that publish at the end."""
+        cycles = self.decide(now_ns, masks)
+        for c in cycles:
+            self.share(c)
+        return cycles
+
+    def decide(self, now_ns: int, masks: bool = False) -> list[PersonCycle]:
+        """Assess every person with a head pose and decide their attention and head target; a stale
+        one keeps its attention (input_stale). The head target is final here, so that it can go out
+        before ``share`` renders the robot's cameras: that check is off the marker-to-target path."""
         out = []
         for person in self.knowledge.persons:
             got = self._head_msgs.get(person.name)
@@ -181,7 +190,6 @@ class GeoEngine:
             )
             for ev in res.events
         ]
-        shared, robot_views, target = False, [], None
         if res.element_id >= 0:
             p = self.world.cog_world(res.element_id)
             target = HeadTarget(
@@ -191,7 +199,6 @@ class GeoEngine:
                 name=res.name,
                 p_world=(float(p[0]), float(p[1]), float(p[2])),
             )
-            shared, robot_views = self._shared(res.element_id, stamp)
         else:
             target = HeadTarget(
                 stamp_ns=stamp,
@@ -219,9 +226,14 @@ class GeoEngine:
             element_id=res.element_id,
             name=res.name,
             candidates=cands,
-            shared=shared,
         )
-        return PersonCycle(person.name, a, res, att, vis, target, events, robot_views)
+        return PersonCycle(person.name, a, res, att, vis, target, events)
+
+    def share(self, c: PersonCycle) -> None:
+        """Complete ``c.attention.shared``: does the robot attend to the person's object too?"""
+        if c.result is None or c.attention.element_id < 0:
+            return
+        c.attention.shared, c.robot_views = self._shared(c.attention.element_id, c.attention.stamp_ns)
 
     #: The shared-attention check renders the robot's two cameras; once shared, the robot's head
     #: holds still next to GEO's 30 Hz, so a positive result is reused this long (system time).

@@ -79,10 +79,8 @@ class MentalRotation:
         self._cam.fx, self._cam.fy, self._cam.cx, self._cam.cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
         self._cam.znear, self._cam.zfar = view.znear_m, view.zfar_m
         self.scene.set_pose(self._cam_node, view.T_world_optical @ _FLIP_YZ)
-        r = self.renderer
         with GL_LOCK:  # one renderer per process, usable from any thread
-            if r.viewport_width != view.width or r.viewport_height != view.height:
-                r.viewport_width, r.viewport_height = view.width, view.height
+            r = shared_renderer(view.width, view.height, samples=1)  # exact ids: no antialiasing
             try:
                 colour, _depth = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
             finally:

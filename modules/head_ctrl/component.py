@@ -78,6 +78,8 @@ class HeadCtrl(ComponentShell):
     def add_arguments(cls, parser) -> None:
         parser.add_argument("--view", default="view",
                             help="what to centre the target in: 'view' (stereo midpoint), 'left' or 'right'")
+        parser.add_argument("--rr-every", type=int, default=4,
+                            help="log the joints to rerun every Nth control tick (0: never)")
         parser.add_argument("--tolerance-deg", type=float, default=0.2,
                             help="look_at is done when the gaze error is below this (deg)")
 
@@ -151,8 +153,9 @@ class HeadCtrl(ComponentShell):
             self.info["status"] = "running"
             self.info["gaze_error_deg"] = "-" if err is None else f"{math.degrees(err):.3f}"
             self.info["resyncs"] = str(self.ctrl.resyncs)
-        if self.rr is None or not self.rr.is_enabled():
-            return
+        every = self.args.rr_every
+        if self.rr is None or every <= 0 or self.ticks % every or not self.rr.is_enabled():
+            return  # 25 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
         import rerun as rr
 
         self.log_time(now_ns)
@@ -170,7 +173,7 @@ class HeadCtrl(ComponentShell):
             self.rr.log("world/head_ctrl/target", rr.Points3D([target], radii=0.015, colors=[255, 0, 255],
                                                               labels=[self.target_name or "target"]))
             self.logged_target = target
-        if meas is not None and self.ticks % 5 == 0:
+        if meas is not None and self.ticks % (5 * every) == 0:
             o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
             length = 1.0 if target is None else float(np.linalg.norm(target - o))
             self.rr.log("world/head_ctrl/gaze",

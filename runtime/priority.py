@@ -1,0 +1,49 @@
+"""Niceness of whole processes: Linux keeps one per thread, so a process is reniced thread by thread.
+
+Warm spares import and load at the lowest priority (``SPARE_NICENESS``) so that five of them
+warming up do not take the processors from the running loop; a promoted spare is given its
+component's niceness back, which needs the right to raise a priority (root with CAP_SYS_NICE, or
+an RLIMIT_NICE that allows it). ``can_raise_priority`` tells whether this process has it.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+SPARE_NICENESS = 19
+
+
+def set_niceness(niceness: int, pid: int | None = None) -> None:
+    """Every thread of process ``pid`` (default: this one) to ``niceness``; raises OSError
+    (PermissionError when lowering it is not allowed, ProcessLookupError when it is gone)."""
+    pid = pid or os.getpid()
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except FileNotFoundError:
+        raise ProcessLookupError(f"no process {pid}") from None
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, niceness)
+        except ProcessLookupError:
+            continue  # a thread that ended meanwhile
+
+
+def can_raise_priority() -> bool:
+    """Whether this process may lower a niceness it raised (tried on a thread of its own)."""
+    result: list[bool] = []
+
+    def probe() -> None:
+        tid = threading.get_native_id()
+        base = os.getpriority(os.PRIO_PROCESS, tid)
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, min(base + 1, 19))
+            os.setpriority(os.PRIO_PROCESS, tid, base)
+            result.append(os.getpriority(os.PRIO_PROCESS, tid) == base)
+        except OSError:
+            result.append(False)
+
+    t = threading.Thread(target=probe, name="priority-probe")
+    t.start()
+    t.join()
+    return bool(result and result[0])
