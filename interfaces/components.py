@@ -114,7 +114,8 @@ GEO = Component(
         Service("fixed_obstacles", "attribute", {"value": "[name, ...]"}, "list"),
         Service("what_does_agent_see", "function", {"agent": "str"}, "Visibility"),
     ),
-    tasks=(Task("assess", 1 / 30, doc="render each person's view, assess, decide attention"),),
+    tasks=(Task("assess", 1 / 30, triggers=("head_pose",),
+                doc="render each person's view, assess, decide attention (on a fresh head pose)"),),
 )
 
 HEAD_CTRL = Component(

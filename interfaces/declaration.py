@@ -45,8 +45,9 @@ class Service:
 
 @dataclass(frozen=True)
 class Task:
-    """A thread of execution. Periodic when ``period_s`` is set; otherwise woken by a new message
-    on any of ``triggers``; with neither, a loop of its own that runs until the component stops."""
+    """A thread of execution. Periodic when ``period_s`` is set; woken by a new message on any of
+    ``triggers`` when they are set; both: periodic with each cycle started by a fresh trigger
+    (runtime/tasks.py); with neither, a loop of its own that runs until the component stops."""
 
     name: str
     period_s: float | None
@@ -88,7 +89,9 @@ class Component:
             args = ", ".join(f"{k}: {v}" for k, v in s.args.items())
             lines.append(f"  {s.kind:<9} {s.name}({args}) -> {s.returns}")
         for t in self.tasks:
-            if t.period_s:
+            if t.period_s and t.triggers:
+                when = f"every {t.period_s * 1000:g} ms, on a fresh " + " or ".join(t.triggers)
+            elif t.period_s:
                 when = f"every {t.period_s * 1000:g} ms"
             elif t.triggers:
                 when = "on " + ", ".join(t.triggers)

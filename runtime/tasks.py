@@ -1,5 +1,6 @@
 """Execution tasks: periodic loops with measured period, jitter and overruns; input-triggered
-tasks; free-running loops. A body that raises is counted and logged, and the task goes on."""
+tasks; periodic tasks locked to their inputs; free-running loops. A body that raises is counted
+and logged, and the task goes on."""
 
 from __future__ import annotations
 
@@ -71,7 +72,12 @@ class TaskTimer:
 
 
 class Task:
-    """A thread that runs ``body``: every ``period_s`` (wall), when ``wake()`` is called, or once."""
+    """A thread that runs ``body``: every ``period_s`` (wall), when ``wake()`` is called, or once.
+
+    Periodic *and* triggered: every ``period_s`` on average, each cycle starting on a trigger
+    (the first ``wake()`` once most of a period has passed), so that the newest input is fresh
+    when the cycle reads it; without triggers for a period, it runs anyway. A 30 Hz task fed at
+    120 Hz then reads an input ~0 ms old instead of 0-8 ms (4 ms on average)."""
 
     def __init__(self, name: str, body: Callable[[], None], stopping: threading.Event,
                  log: RateLimitedLog, period_s: float | None = None, triggered: bool = False):
@@ -79,12 +85,19 @@ class Task:
         self.period_s, self.triggered = period_s, triggered
         self.timer = TaskTimer(period_s or 0.0)
         self._wake = threading.Event()
+        self._last_wake: float | None = None
+        self.trigger_interval_s = 0.0  # running mean of the time between triggers
         self._thread = threading.Thread(target=self._run, name=f"task-{name}", daemon=True)
 
     def start(self) -> None:
         self._thread.start()
 
     def wake(self) -> None:
+        t = time.perf_counter()
+        if self._last_wake is not None:
+            dt = min(t - self._last_wake, self.period_s or 1.0)
+            self.trigger_interval_s += 0.05 * (dt - self.trigger_interval_s)
+        self._last_wake = t
         self._wake.set()
 
     def join(self, timeout: float) -> None:
@@ -104,7 +117,9 @@ class Task:
 
     def _run(self) -> None:
         name_os_thread(f"task-{self.name}")
-        if self.period_s:
+        if self.period_s and self.triggered:
+            self._run_locked(self.period_s)
+        elif self.period_s:
             self._run_periodic(self.period_s)
         elif self.triggered:
             while not self.stopping.is_set():
@@ -126,3 +141,20 @@ class Task:
                 next_t = now  # skip missed cycles rather than bursting to catch up
             elif self.stopping.wait(next_t - now):
                 break
+
+    def _run_locked(self, period: float) -> None:
+        last = time.perf_counter() - period
+        while not self.stopping.is_set():
+            # a trigger comes on average half a trigger interval after the wait: start waiting
+            # that much early, so that the mean period stays ``period``
+            early = min(self.trigger_interval_s / 2.0, period / 2.0)
+            if self.stopping.wait(max(0.0, last + period - early - time.perf_counter())):
+                break
+            self._wake.clear()  # triggers of the wait are old news: wait for a fresh one,
+            self._wake.wait(period)  # or run after a period of silence (stale inputs are news too)
+            if self.stopping.is_set():
+                break
+            last = time.perf_counter()
+            self._call()
+            if time.perf_counter() - last > period:
+                self.timer.overruns += 1

@@ -1,12 +1,12 @@
 """The geo component: wires ``GeoEngine`` to ports, services and rerun.
 
 In ports: ``head_pose`` (one message per person, kept per person), ``objects`` (ViMan),
-``joint_state``. The ``assess`` task (30 Hz) applies the latest inputs, assesses every person and
-publishes ``head_target`` (stamped with the head pose's ``stamp_ns``, so that latency is measurable
-from the marker frame) and ``events`` as soon as attention is decided, then checks whether the robot
-shares it (renders of its cameras) and publishes ``attention`` and ``visibility`` (per agent). Bad inputs
-are refused with a counted, logged error; the component keeps running.
-"""
+``joint_state``. The ``assess`` task (30 Hz, each cycle started by a fresh head pose) applies the
+latest inputs, assesses every person and publishes ``head_target`` (stamped with the head pose's
+``stamp_ns``, so that latency is measurable from the marker frame) and ``events`` as soon as
+attention is decided, then checks whether the robot shares it (renders of its cameras) and
+publishes ``attention`` and ``visibility`` (per agent). Bad inputs are refused with a counted,
+logged error; the component keeps running."""
 
 from __future__ import annotations
 
