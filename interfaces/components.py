@@ -46,8 +46,10 @@ SIM = Component(
     tasks=(
         Task("neck", 0.01, doc="integrate joint commands under velocity limits, publish joint state"),
         Task("mocap", 1 / 120, doc="cap markers on Zenoh and NatNet"),
-        Task("camera", 1 / 15, doc="render both cameras"),
-        Task("truth", 1 / 30, doc="ground truth and the true scene to rerun"),
+        # the cameras and the oracle yield the processors to the mocap and neck tasks, which stand
+        # in for hardware with processors of its own (a camera frame that comes late is still true)
+        Task("camera", 1 / 15, doc="render both cameras", niceness=10),
+        Task("truth", 1 / 30, doc="ground truth and the true scene to rerun", niceness=10),
     ),
 )
 
@@ -88,7 +90,8 @@ VIMAN = Component(
         Service("objects", "function", returns="list", doc="the tracked objects now"),
     ),
     tasks=(
-        Task("detect", None, triggers=("stereo",), doc="detect, estimate, fuse and track on each stereo pair"),
+        Task("detect", None, triggers=("stereo",), niceness=10,
+             doc="detect, estimate, fuse and track on each stereo pair (objects move slowly: yields)"),
         Task("source", None, doc="read video devices, video files or image folders when configured"),
     ),
 )

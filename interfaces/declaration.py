@@ -47,12 +47,20 @@ class Service:
 class Task:
     """A thread of execution. Periodic when ``period_s`` is set; woken by a new message on any of
     ``triggers`` when they are set; both: periodic with each cycle started by a fresh trigger
-    (runtime/tasks.py); with neither, a loop of its own that runs until the component stops."""
+    (runtime/tasks.py); with neither, a loop of its own that runs until the component stops.
+
+    ``niceness`` is GenoM's task priority, as a Linux niceness added to the process's (0..19): a
+    task off the marker-to-head-target path raises it, so that it yields the processors."""
 
     name: str
     period_s: float | None
     triggers: tuple[str, ...] = ()
     doc: str = ""
+    niceness: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.niceness <= 19:
+            raise ValueError(f"task {self.name}: niceness {self.niceness} is outside 0..19")
 
 
 @dataclass(frozen=True)
@@ -97,7 +105,8 @@ class Component:
                 when = "on " + ", ".join(t.triggers)
             else:
                 when = "own loop"
-            lines.append(f"  task {t.name} {when}")
+            nice = f", nice +{t.niceness}" if t.niceness else ""
+            lines.append(f"  task {t.name} {when}{nice}")
         return "\n".join(lines)
 
 

@@ -108,7 +108,8 @@ class ComponentShell:
             if body is None:
                 raise TypeError(f"{type(self).__name__} declares task {t.name!r} but has no task_{t.name}()")
             wall_period = t.period_s / self.clock.scale if t.period_s else None  # periods are system time
-            task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers))
+            task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers),
+                        niceness=t.niceness)
             self._tasks.append(task)
             for port in t.triggers:
                 tasks_by_trigger.setdefault(port, []).append(task)

@@ -29,14 +29,13 @@ from interfaces import keys
 from runtime.clock import Clock
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
 from runtime.recording import merge_session
-from runtime.registry import NICENESS
 from runtime.zenoh_session import free_tcp_port, router_config
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
 def _child_setup(niceness: int) -> None:
-    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), take its niceness."""
+    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), raise its niceness."""
     if _libc is not None:
         _libc.prctl(1, signal.SIGTERM)
     if niceness:
@@ -144,11 +143,12 @@ class Launch:
 
     # --- supervision --------------------------------------------------------------------------
 
-    def _popen(self, child: Child, argv: list[str], stdin, niceness: int | None = None) -> subprocess.Popen:
+    def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    PYTHONUNBUFFERED="1", **self.clock.env())
-        env.setdefault("LP_NUM_THREADS", "1")
-        niceness = NICENESS.get(child.name, 0) if niceness is None else niceness
+        # llvmpipe rasterises in the rendering thread (no thread of its own): fastest for our small
+        # renders on 2 cores, and the render then takes its task's niceness (interfaces/components.py)
+        env.setdefault("LP_NUM_THREADS", "0")
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
                                     preexec_fn=lambda: _child_setup(niceness))
@@ -157,7 +157,7 @@ class Launch:
         """Start a standby copy that imports and loads now, so that a restart costs only set-up.
         It warms up at the lowest priority when this launcher may give the priority back on
         promotion (runtime/priority.py), so that spares never slow the running loop."""
-        niceness = SPARE_NICENESS if self._may_renice else None
+        niceness = SPARE_NICENESS if self._may_renice else 0
         child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE, niceness)
         child.spare_argc = len(child.argv)
 
@@ -167,7 +167,7 @@ class Launch:
             return False
         try:
             if self._may_renice:
-                set_niceness(NICENESS.get(child.name, 0), spare.pid)
+                set_niceness(os.getpriority(os.PRIO_PROCESS, 0), spare.pid)  # the launcher's own
             spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc:])}\n".encode())
             spare.stdin.flush()
         except OSError:

@@ -13,14 +13,6 @@ COMPONENTS: dict[str, str] = {
     "head_ctrl": "modules.head_ctrl.component:HeadCtrl",
 }
 
-#: Scheduling niceness per component when the launcher starts it. On a machine with fewer cores
-#: than the system wants, the latency-critical path (mocap_client -> geo -> head_ctrl) gets the CPU
-#: first; object perception changes slowly, and the simulator stands in for hardware that has its
-#: own processors in a real lab.
-# The simulator at +10 cut the latency further but starved the simulated hardware and broke the
-# scores (docs/ARCHITECTURE.md): it stays at 0.
-NICENESS: dict[str, int] = {"viman": 5}
-
 #: Start order of a launch: the hardware first, then perception, reasoning, action.
 LAUNCH_ORDER: tuple[str, ...] = ("sim", "mocap_client", "viman", "geo", "head_ctrl")
 

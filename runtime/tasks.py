@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import sys
 import threading
 import time
@@ -80,9 +81,10 @@ class Task:
     120 Hz then reads an input ~0 ms old instead of 0-8 ms (4 ms on average)."""
 
     def __init__(self, name: str, body: Callable[[], None], stopping: threading.Event,
-                 log: RateLimitedLog, period_s: float | None = None, triggered: bool = False):
+                 log: RateLimitedLog, period_s: float | None = None, triggered: bool = False,
+                 niceness: int = 0):
         self.name, self.body, self.stopping, self.log = name, body, stopping, log
-        self.period_s, self.triggered = period_s, triggered
+        self.period_s, self.triggered, self.niceness = period_s, triggered, niceness
         self.timer = TaskTimer(period_s or 0.0)
         self._wake = threading.Event()
         self._last_wake: float | None = None
@@ -117,6 +119,9 @@ class Task:
 
     def _run(self) -> None:
         name_os_thread(f"task-{self.name}")
+        if self.niceness:
+            tid = threading.get_native_id()  # Linux niceness is per thread
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + self.niceness))
         if self.period_s and self.triggered:
             self._run_locked(self.period_s)
         elif self.period_s:
