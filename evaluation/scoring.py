@@ -10,7 +10,8 @@ the comparison:
 - **frame agreement** is the share of GEO's attention messages equal to the ground truth at their
   stamp, leaving out the ``dwell_s + grace_s`` after each ground-truth change (the dwell windows);
 - **reaction time** runs from the start of a gaze shift (the ground truth's ``looking_at``
-  changes) to the first shared attention on the newly attended object;
+  changes) to the first shared attention on the newly attended object (``reaction_detail``
+  also gives ``attention_s``, to GEO's first attention on it: the rest is the robot's head);
 - **latency** is ``sent_ns - stamp_ns`` of the head targets: from the marker frame to the head
   target it causes, dwell excluded by construction.
 """
@@ -86,7 +87,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     out["frame_agreement"] = agree / total if total else 0.0
 
     # reaction times
-    reactions = []
+    reactions, detail = [], []
     for i in range(1, len(truth)):
         if truth[i].looking_at != truth[i - 1].looking_at:
             t_shift = truth[i].stamp_ns
@@ -98,8 +99,13 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             hit = next((a for a in att[k:] if a.name == target and a.shared), None)
             if hit is not None:
                 reactions.append((hit.stamp_ns - t_shift) * 1e-9)
+                seen = next(a for a in att[k:] if a.name == target)  # GEO's share of the reaction
+                detail.append({"shift_s": (t_shift - truth[0].stamp_ns) * 1e-9, "target": target,
+                               "from": truth[i - 1].looking_at, "attention_s": (seen.stamp_ns - t_shift) * 1e-9,
+                               "reaction_s": reactions[-1]})
     if reactions:
         out["reaction_median_s"] = float(np.median(reactions))
         out["reaction_p95_s"] = float(np.percentile(reactions, 95))
     out["reactions"] = len(reactions)
+    out["reaction_detail"] = detail
     return out

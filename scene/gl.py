@@ -28,8 +28,9 @@ def pyrender():
 #
 # pyrender 0.1.45 draws into one 4x multisampled framebuffer, recreated at every size change, and
 # reads colour and depth back. Here each (size, samples) keeps a framebuffer of its own (GEO
-# alternates a person view and robot views every cycle), id renders draw single-sampled (exact ids,
-# no resolve pass: about half the cost of a small render on llvmpipe) and only colour is read.
+# alternates a person view and robot views every cycle), renders are single-sampled unless asked
+# (no multisample buffer to fill and resolve: half the cost of the simulator's 640x480 images on
+# llvmpipe; pyrender's SEG id images are exact either way) and only colour is read.
 
 import threading  # noqa: E402
 from dataclasses import dataclass  # noqa: E402

@@ -10,6 +10,7 @@ process after the scenario's ``duration_s`` (given by ``scenario``).
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -91,6 +92,9 @@ class Simulator(ComponentShell):
         self.info["duration_s"] = f"{scenario.world.duration_s:g}"
         self._attended: str | None = None
         self._log_static()
+        t0 = time.monotonic()
+        self.core.warm_up()  # before the liveliness token: alive means the cameras are ready
+        self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
 
     def teardown(self) -> None:
         if self.natnet is not None:

@@ -150,10 +150,7 @@ class SimCore:
             )
         return out
 
-    def camera(self, now_ns: int) -> StereoImages | None:
-        """Both images of the world at ``now_ns`` with the neck as it was then; None while paused."""
-        if now_ns < self.camera_paused_until_ns:
-            return None
+    def _ensure_renderer(self) -> None:
         if self._renderer is None:
             from sim.camera_render import StereoRenderer  # pyrender: only in the process that renders
 
@@ -161,6 +158,20 @@ class SimCore:
                 self.knowledge, noise_sigma=self.image_noise, blur_px=self.image_blur, seed=self.seed
             )
             self._infos = self.camera_infos()
+
+    def warm_up(self) -> None:
+        """Build the cameras' scene and draw it once (shaders, tag textures), so that the first
+        image of the timeline comes on time rather than seconds late. Publishes nothing."""
+        self._ensure_renderer()
+        st = self.player.state(0.0)
+        self._renderer.render_stereo(st.T_world_objects, self.world.pan_rad, self.world.tilt_rad,
+                                     self.player.T_world_heads(st), self.player.postures(st))
+
+    def camera(self, now_ns: int) -> StereoImages | None:
+        """Both images of the world at ``now_ns`` with the neck as it was then; None while paused."""
+        if now_ns < self.camera_paused_until_ns:
+            return None
+        self._ensure_renderer()
         st = self.state(now_ns)
         pan, tilt = self.joints_at(now_ns)
         left, right = self._renderer.render_stereo(

@@ -147,3 +147,26 @@ def test_set_fixed_validates(engine):
         engine.set_fixed(["nope"])
     assert engine.set_fixed(["table", "floor", "toolbox"]) == ["floor", "table", "toolbox"]
     assert engine.set_fixed(["table", "floor"]) == ["floor", "table"]
+
+
+def test_the_head_target_is_decided_before_the_robot_views_are_rendered(engine):
+    """``decide`` renders the person's view once and settles the head target; only ``share``
+    renders the robot's cameras (off the marker-to-target path) and fills ``shared``."""
+    k = engine.knowledge
+    engine.on_objects(_objects(k, 1))
+    engine.on_joint_state(
+        JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0])
+    )
+    _run(engine, k, "cup", 50 * 10**9)
+    engine._shared_cache = None  # ask the robot's cameras again
+    stamp = 51 * 10**9
+    engine.on_head_pose(_head(k, "cup", stamp), stamp)
+    renders = engine.mr.renders
+    (c,) = engine.decide(stamp)
+    assert engine.mr.renders - renders == 1  # the person's view only
+    assert c.head_target.valid and c.head_target.name == "cup" and not c.attention.shared
+    assert c.robot_views == []
+    target = c.head_target
+    engine.share(c)
+    assert engine.mr.renders - renders > 2 and len(c.robot_views) == len(k.robot.cameras)
+    assert c.head_target is target  # unchanged by the check

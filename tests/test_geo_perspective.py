@@ -173,3 +173,21 @@ def test_crop_view_renders_the_same_pixels(renderer_factory):
     crop = view.crop(r.min(), r.max() + 1, c.min(), c.max() + 1)
     sub = mr.render_ids(crop, {1})
     assert np.array_equal(sub == 1, full[r.min() : r.max() + 1, c.min() : c.max() + 1] == 1)
+
+
+def test_id_images_hold_only_element_ids_at_sizes_in_turn(renderer_factory):
+    """Each size keeps its own framebuffer (scene/gl.py): alternating sizes, as GEO's person and
+    robot views do every cycle, give the same id images, holding element ids only."""
+    objs = [(1, "a", [("box", np.array([0.2, 0.3, 0.3]))], make_T(rot_z(0.4), np.array([1.0, 0.0, Z]))),
+            (8, "b", [("cylinder", np.array([0.2, 0.2, 0.4]))], make_T(p=np.array([1.3, 0.12, Z + 0.05])))]
+    w = _scene(objs)
+    mr = renderer_factory(w)
+    big, small = _view(320, 240, 300.0), _view(160, 120, 150.0)
+    assess(w, mr, big)  # places the nodes
+    first_big = mr.render_ids(big)
+    first_small = mr.render_ids(small)
+    assert np.array_equal(mr.render_ids(big), first_big)
+    assert np.array_equal(mr.render_ids(small), first_small)
+    for img in (first_big, first_small):
+        ids = set(np.unique(img).tolist())
+        assert {1, 8} <= ids <= {0} | set(w.elements), ids

@@ -143,3 +143,25 @@ def test_kill9_is_seen_and_restarted(launch, client):
         assert client.call("echo", "add", {"a": 1, "b": 1}) == 2
     finally:
         sub.undeclare()
+
+
+def _niceness_of_threads(pid: int) -> set[int]:
+    out = set()
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{tid}/stat") as f:
+            out.add(int(f.read().rsplit(")", 1)[1].split()[16]))
+    return out
+
+
+def test_warm_spares_wait_at_low_priority_and_a_promoted_one_gets_it_back(launch, client):
+    from runtime.priority import SPARE_NICENESS, can_raise_priority
+
+    if not can_raise_priority():
+        pytest.skip("this user may not lower a niceness: spares run at the component's")
+    spare = launch.children["echo"].spare
+    assert spare is not None and spare.poll() is None
+    assert _niceness_of_threads(spare.pid) == {SPARE_NICENESS}
+    os.kill(launch.pids()["echo"], signal.SIGKILL)
+    assert wait_until(lambda: launch.pids().get("echo") == spare.pid and "echo" in client.alive(), 10.0)
+    assert _niceness_of_threads(spare.pid) == {os.getpriority(os.PRIO_PROCESS, 0)}
+    assert client.call("echo", "add", {"a": 2, "b": 3}) == 5

@@ -11,7 +11,7 @@ import trimesh
 from scene.transforms import invert, make_T, transform_points
 from sim.player import WorldPlayer
 from sim.raycast import first_hits, ray_triangles
-from sim.truth import TruthOracle
+from sim.truth import SceneMeshes, TruthOracle, box_mesh
 from sim.world import load_scenario
 
 
@@ -155,6 +155,8 @@ def test_raycast_matches_analytic_box():
     d = targets - origin
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     idx, t = first_hits(origin, d, [m])
+    idx_ray, t_ray = first_hits(origin, d, [box_mesh(size, T)])  # the oracle's own box: the same hits
+    assert np.array_equal(idx_ray, idx) and np.allclose(t_ray[idx == 0], t[idx == 0])
     far = origin + d * 10.0
     expected = _segment_hits_box(origin, far, T, size)
     assert np.array_equal(idx == 0, expected)
@@ -164,3 +166,28 @@ def test_raycast_matches_analytic_box():
     local = np.abs(transform_points(invert(T), hit_pts))
     assert np.allclose(np.max(local / (size / 2), axis=1), 1.0, atol=1e-6)
     assert np.isinf(ray_triangles(origin[None], np.array([[0.0, 0.0, -1.0]]), m.triangles)).all()
+
+
+def test_scene_meshes_follow_the_hands_and_objects():
+    """The oracle caches the moving person's body per posture: a raised hand is a new mesh, a
+    repeated posture the same one; objects move with their poses."""
+    sc, player, _ = _play("hand_occlusion")
+    meshes = SceneMeshes(sc.knowledge)
+    times = np.linspace(0.0, sc.world.duration_s, 40)
+    states = [player.state(float(t)) for t in times]
+    moved = next(s for s in states if not np.allclose(s.posture.right_hand_m, states[0].posture.right_hand_m)
+                 or not np.allclose(s.posture.left_hand_m, states[0].posture.left_hand_m))
+
+    def hands(state):
+        return {n: m for n, k, m in meshes.elements(state, 0.0, 0.5) if n.endswith("_hand")}
+
+    first, again, other = hands(states[0]), hands(states[0]), hands(moved)
+    assert all(first[n] is again[n] for n in first)
+    assert any(not np.allclose(first[n].triangles, other[n].triangles) for n in first)
+    name = sc.knowledge.objects[0].name
+    st = states[0]
+    T = st.T_world_objects[name] @ make_T(p=np.array([0.0, 0.0, 0.1]))
+    lifted = replace(st, T_world_objects={**st.T_world_objects, name: T})
+    a = next(m for n, _, m in meshes.elements(st, 0.0, 0.5) if n == name)
+    b = next(m for n, _, m in meshes.elements(lifted, 0.0, 0.5) if n == name)
+    assert np.allclose(b.bounds - a.bounds, [[0, 0, 0.1], [0, 0, 0.1]])

@@ -80,7 +80,7 @@ class MentalRotation:
         self._cam.znear, self._cam.zfar = view.znear_m, view.zfar_m
         self.scene.set_pose(self._cam_node, view.T_world_optical @ _FLIP_YZ)
         with GL_LOCK:  # one renderer per process, usable from any thread
-            r = shared_renderer(view.width, view.height, samples=1)  # exact ids: no antialiasing
+            r = shared_renderer(view.width, view.height, samples=1)  # no multisample buffer to resolve
             try:
                 colour, _depth = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
             finally:

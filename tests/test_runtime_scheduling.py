@@ -1,0 +1,115 @@
+"""Task scheduling: niceness per task (GenoM's task priority), periodic tasks locked to their
+triggers, and renicing whole processes (warm spares)."""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from interfaces.declaration import Task as TaskDecl
+from runtime.priority import can_raise_priority, set_niceness
+from runtime.ratelimit import RateLimitedLog
+from runtime.tasks import Task
+
+
+def _log() -> RateLimitedLog:
+    return RateLimitedLog(logging.getLogger("test"))
+
+
+def _thread_niceness(pid: int) -> list[int]:
+    out = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{tid}/stat") as f:
+            out.append(int(f.read().rsplit(")", 1)[1].split()[16]))
+    return out
+
+
+def test_a_task_runs_at_its_niceness_and_the_process_keeps_its_own():
+    stopping = threading.Event()
+    seen: list[int] = []
+
+    def body() -> None:
+        seen.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+
+    base = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    t = Task("low", body, stopping, _log(), niceness=7)
+    t.start()
+    t.join(5.0)
+    assert seen == [min(19, base + 7)]
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == base
+
+
+def test_task_niceness_is_checked_in_the_declaration():
+    with pytest.raises(ValueError, match="niceness -1 is outside 0..19"):
+        TaskDecl("t", 0.1, niceness=-1)
+
+
+def test_a_periodic_triggered_task_waits_for_a_fresh_trigger():
+    """Each cycle starts on the first trigger after (most of) a period: with triggers coming a
+    quarter period late, every cycle starts after its trigger, where a periodic task would not
+    have waited."""
+    stopping = threading.Event()
+    starts: list[float] = []
+    started = threading.Event()
+
+    def body() -> None:
+        starts.append(time.perf_counter())
+        started.set()
+
+    t = Task("locked", body, stopping, _log(), period_s=0.2, triggered=True)
+    t.start()
+    wakes = []
+    try:
+        for _ in range(4):
+            assert started.wait(3.0)
+            started.clear()
+            time.sleep(0.25)  # a plain 0.2 s task would have run by now; silence runs it at >= 0.3 s
+            wakes.append(time.perf_counter())
+            t.wake()
+        assert started.wait(3.0)
+    finally:
+        stopping.set()
+        t.join(2.0)
+    for w, s in zip(wakes, starts[1:], strict=False):
+        assert s >= w, "a cycle started before its trigger"
+
+
+def test_a_periodic_triggered_task_still_runs_when_its_triggers_stop():
+    """Silence is news too (a stale head pose must be reported): without triggers the task runs
+    about every other period."""
+    stopping = threading.Event()
+    starts: list[float] = []
+    t = Task("silent", lambda: starts.append(time.perf_counter()), stopping, _log(), period_s=0.05, triggered=True)
+    t.start()
+    time.sleep(0.6)
+    stopping.set()
+    t.join(2.0)
+    assert 3 <= len(starts) <= 15
+
+
+def test_set_niceness_renices_every_thread_of_a_process():
+    code = "import threading, time\n[threading.Thread(target=time.sleep, args=(30,)).start() for _ in range(3)]\n" \
+           "print('ready', flush=True)\ntime.sleep(30)\n"
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        assert len(_thread_niceness(p.pid)) == 4
+        set_niceness(12, p.pid)
+        assert _thread_niceness(p.pid) == [12] * 4
+        if can_raise_priority():
+            set_niceness(0, p.pid)
+            assert _thread_niceness(p.pid) == [0] * 4
+        else:
+            with pytest.raises(PermissionError):
+                set_niceness(0, p.pid)
+    finally:
+        p.kill()
+        p.wait(5)
+    with pytest.raises(ProcessLookupError):
+        set_niceness(1, p.pid)
