@@ -2,8 +2,9 @@
 
     python -m sim.camera_bench [--scenario face_to_face] [--frames 50]
 
-Rows: the renderer's creation, one stereo pair at the scenario's resolution (clean; with noise and
-blur), a pair while an object turns (re-shading every frame), and one 320x240 view.
+Rows: the renderer's creation, one stereo pair at the scenario's resolution (clean; with 4x
+multisampling, pyrender's default, for comparison; with noise and blur), a pair while an object
+turns (re-shading every frame), and one 320x240 view; each with its time relative to the clean pair.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     clean.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
     first_ms = (time.perf_counter() - t0) * 1e3
     noisy = StereoRenderer(k, noise_sigma=6.0, blur_px=0.8)
+    msaa = StereoRenderer(k, samples=4)
     name0 = k.objects[0].name
 
     def turning(i: int = 0) -> None:
@@ -55,6 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     def pair(i: int = 0) -> None:
         clean.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
 
+    def msaa_pair(i: int = 0) -> None:
+        msaa.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
+
     def noisy_pair(i: int = 0) -> None:
         noisy.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
 
@@ -64,15 +69,17 @@ def main(argv: list[str] | None = None) -> int:
     size = f"{cam.width}x{cam.height}"
     rows = [
         (f"stereo pair {size}", _times_ms(pair, args.frames)),
+        (f"stereo pair {size}, 4x multisampling", _times_ms(msaa_pair, args.frames)),
         (f"stereo pair {size}, noise 6 + blur 0.8", _times_ms(noisy_pair, args.frames)),
         (f"stereo pair {size}, object turning", _times_ms(turning, args.frames)),
         ("one view 320x240", _times_ms(small_view, args.frames)),
     ]
-    print(f"{'case':44s} {'median ms':>10s} {'p95 ms':>8s} {'per s':>7s}")
-    print(f"{'first pair (renderer + scene + upload)':44s} {first_ms:10.1f} {'':>8s} {'':>7s}")
+    print(f"{'case':44s} {'median ms':>10s} {'p95 ms':>8s} {'per s':>7s} {'ratio':>6s}")
+    print(f"{'first pair (renderer + scene + upload)':44s} {first_ms:10.1f}")
+    base = float(np.median(rows[0][1]))
     for name, t in rows:
         med = float(np.median(t))
-        print(f"{name:44s} {med:10.1f} {float(np.percentile(t, 95)):8.1f} {1e3 / med:7.1f}")
+        print(f"{name:44s} {med:10.1f} {float(np.percentile(t, 95)):8.1f} {1e3 / med:7.1f} {med / base:6.2f}")
     return 0
 
 

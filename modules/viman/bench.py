@@ -35,7 +35,7 @@ def _errors(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
 
 
 def accuracy(trials: int, object_name: str, options: DetectorOptions, seed: int = 1,
-             track_frames: int = 8) -> list[dict]:
+             track_frames: int = 8, samples: int = 1) -> list[dict]:
     """Per distance, angle and mode: one frame (mono, stereo) and the tracker's pose after
     ``track_frames`` frames of the still object (mono+track, stereo+track)."""
     from sim.camera_render import StereoRenderer
@@ -45,7 +45,7 @@ def accuracy(trials: int, object_name: str, options: DetectorOptions, seed: int 
     k = sc.knowledge
     obj = k.object(object_name)
     cals = _cals(k)
-    r = StereoRenderer(k, noise_sigma=2.0, blur_px=0.6, seed=seed)
+    r = StereoRenderer(k, noise_sigma=2.0, blur_px=0.6, seed=seed, samples=samples)
     rng = np.random.default_rng(seed)
     hide = ("robot/head", *[e for e in r.elements if e.startswith("person/")])
     pan, tilt = 0.0, 0.0
@@ -156,11 +156,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--decimate", type=float, default=1.0)
     ap.add_argument("--sigma", type=float, default=0.8)
+    ap.add_argument("--samples", type=int, default=1, choices=(1, 2, 4, 8),
+                    help="samples per pixel of the rendered images (4: antialiased)")
     a = ap.parse_args(argv)
     options = DetectorOptions(decimate=a.decimate, sigma=a.sigma).validated()
     if a.what in ("accuracy", "all"):
-        rows = accuracy(a.trials, a.object, options, track_frames=a.frames)
-        print(f"accuracy: {a.object} alone, noise 2 grey levels, blur 0.6 px, {a.trials} trials per row; "
+        rows = accuracy(a.trials, a.object, options, track_frames=a.frames, samples=a.samples)
+        print(f"accuracy: {a.object} alone, noise 2 grey levels, blur 0.6 px, {a.samples} sample(s) per pixel, "
+              f"{a.trials} trials per row; "
               f"+track: the tracker's pose after {a.frames} frames")
         print("| distance m | angle deg | mode         | found | pos rms mm | pos max mm | rot rms deg "
               "| rot max deg |")
