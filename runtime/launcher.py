@@ -146,9 +146,6 @@ class Launch:
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    PYTHONUNBUFFERED="1", **self.clock.env())
-        # llvmpipe rasterises in the rendering thread (no thread of its own): fastest for our small
-        # renders on 2 cores, and the render then takes its task's niceness (interfaces/components.py)
-        env.setdefault("LP_NUM_THREADS", "0")
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
                                     preexec_fn=lambda: _child_setup(niceness))

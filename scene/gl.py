@@ -1,7 +1,7 @@
 """Headless OpenGL for pyrender, set up in one place: EGL (Mesa llvmpipe on CPU machines).
 
-Import pyrender through ``pyrender()`` so that the platform is chosen before PyOpenGL loads and
-numpy 2's missing ``np.infty`` (still used by pyrender) is aliased.
+Import pyrender through ``pyrender()`` so that the platform and llvmpipe's threading are chosen
+before PyOpenGL loads and numpy 2's missing ``np.infty`` (still used by pyrender) is aliased.
 """
 
 from __future__ import annotations
@@ -13,6 +13,9 @@ import numpy as np
 
 def pyrender():
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    # llvmpipe rasterises in the rendering thread (no threads of its own): the fastest for our small
+    # renders on 2 cores, and a render then takes its task's niceness (interfaces/components.py)
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     if not hasattr(np, "infty"):
         np.infty = np.inf  # type: ignore[attr-defined]
     import pyrender as _pyrender
