@@ -1,9 +1,11 @@
 """The component shell: what a module subclasses to become a running component.
 
 A subclass names its ``declaration`` (interfaces/components.py) and provides, by naming
-convention, ``setup()``, ``on_<in port>(msg)``, ``task_<task>()``, ``srv_<service>(**args)`` and
-``act_<activity>(activity, **args)``. ``serve()`` binds it all to a Zenoh session: ports, services
-(plus the common ones), tasks, the liveliness token and the 1 Hz ``state`` port.
+convention, ``setup()``, ``on_<in port>(msg)``, ``task_<task>()`` (and, for a periodic task with
+triggers, optionally ``due_<task>()``: is the newest input the one to start a cycle on),
+``srv_<service>(**args)`` and ``act_<activity>(activity, **args)``. ``serve()`` binds it all to a
+Zenoh session: ports, services (plus the common ones), tasks, the liveliness token and the 1 Hz
+``state`` port.
 """
 
 from __future__ import annotations
@@ -109,7 +111,7 @@ class ComponentShell:
                 raise TypeError(f"{type(self).__name__} declares task {t.name!r} but has no task_{t.name}()")
             wall_period = t.period_s / self.clock.scale if t.period_s else None  # periods are system time
             task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers),
-                        niceness=t.niceness)
+                        niceness=t.niceness, due=getattr(self, f"due_{t.name}", None))
             self._tasks.append(task)
             for port in t.triggers:
                 tasks_by_trigger.setdefault(port, []).append(task)

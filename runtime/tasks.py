@@ -78,13 +78,16 @@ class Task:
     Periodic *and* triggered: every ``period_s`` on average, each cycle starting on a trigger
     (the first ``wake()`` once most of a period has passed), so that the newest input is fresh
     when the cycle reads it; without triggers for a period, it runs anyway. A 30 Hz task fed at
-    120 Hz then reads an input ~0 ms old instead of 0-8 ms (4 ms on average)."""
+    120 Hz then reads an input ~0 ms old instead of 0-8 ms (4 ms on average). With ``due``, the
+    cycle starts on the first trigger after half a period for which ``due()`` is true: the
+    component picks its inputs by their stamps, so a replay picks the same ones."""
 
     def __init__(self, name: str, body: Callable[[], None], stopping: threading.Event,
                  log: RateLimitedLog, period_s: float | None = None, triggered: bool = False,
-                 niceness: int = 0):
+                 niceness: int = 0, due: Callable[[], bool] | None = None):
         self.name, self.body, self.stopping, self.log = name, body, stopping, log
         self.period_s, self.triggered, self.niceness = period_s, triggered, niceness
+        self.due = due  # periodic and triggered: whether a trigger is the one to start a cycle on
         self.timer = TaskTimer(period_s or 0.0)
         self._wake = threading.Event()
         self._last_wake: float | None = None
@@ -150,13 +153,20 @@ class Task:
     def _run_locked(self, period: float) -> None:
         last = time.perf_counter() - period
         while not self.stopping.is_set():
-            # a trigger comes on average half a trigger interval after the wait: start waiting
-            # that much early, so that the mean period stays ``period``
-            early = min(self.trigger_interval_s / 2.0, period / 2.0)
+            if self.due is not None:
+                early = period / 2.0  # the inputs' own stamps say which trigger is due
+            else:
+                # a trigger comes on average half a trigger interval after the wait: start waiting
+                # that much early, so that the mean period stays ``period``
+                early = min(self.trigger_interval_s / 2.0, period / 2.0)
             if self.stopping.wait(max(0.0, last + period - early - time.perf_counter())):
                 break
             self._wake.clear()  # triggers of the wait are old news: wait for a fresh one,
-            self._wake.wait(period)  # or run after a period of silence (stale inputs are news too)
+            deadline = time.perf_counter() + period  # or run after a period of silence (stale
+            while self._wake.wait(max(0.0, deadline - time.perf_counter())):  # inputs are news too)
+                if self.stopping.is_set() or self.due is None or self.due():
+                    break
+                self._wake.clear()
             if self.stopping.is_set():
                 break
             last = time.perf_counter()

@@ -1,8 +1,9 @@
 """The geo component: wires ``GeoEngine`` to ports, services and rerun.
 
-In ports: ``head_pose`` (one message per person, kept per person), ``objects`` (ViMan),
-``joint_state``. The ``assess`` task (30 Hz, each cycle started by a fresh head pose) applies the
-latest inputs, assesses every person and publishes ``head_target`` (stamped with the head pose's
+In ports: ``head_pose`` (held per person, modules/geo/pose_slots.py), ``objects`` (ViMan),
+``joint_state``. The ``assess`` task (30 Hz, each cycle started by the first head pose of a new
+33 ms slot of the stamp clock, so that a replay assesses the same poses) applies the latest
+inputs, assesses every person and publishes ``head_target`` (stamped with the head pose's
 ``stamp_ns``, so that latency is measurable from the marker frame) and ``events`` as soon as
 attention is decided, then checks whether the robot shares it (renders of its cameras) and
 publishes ``attention`` and ``visibility`` (per agent). Bad inputs are refused with a counted,
@@ -21,6 +22,7 @@ from interfaces.messages import HeadPose
 from modules.geo.attention import AttentionConfig
 from modules.geo.engine import GeoEngine, PersonCycle
 from modules.geo.perspective import METHODS
+from modules.geo.pose_slots import HeadPoseSlots
 from modules.geo.world_model import GeoInputError
 from runtime.component import ComponentShell, ServiceError
 
@@ -66,7 +68,7 @@ class Geo(ComponentShell):
             self.log.warning("warm-up render failed: %s", e)
         self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
         self._lock = threading.Lock()
-        self._heads: dict[str, tuple[HeadPose, int]] = {}
+        self._heads = HeadPoseSlots(int(GEO.tasks[0].period_s * 1e9))  # which poses to assess
         self._cycle = 0
         self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
         self._last_joint = None
@@ -75,7 +77,11 @@ class Geo(ComponentShell):
 
     def on_head_pose(self, msg: HeadPose) -> None:
         with self._lock:
-            self._heads[msg.person] = (msg, self.clock.now_ns())
+            self._heads.offer(msg, self.clock.now_ns())
+
+    def due_assess(self) -> bool:
+        with self._lock:
+            return self._heads.due()
 
     # --- services ------------------------------------------------------------------------------
 
@@ -139,8 +145,8 @@ class Geo(ComponentShell):
             except GeoInputError as e:
                 self.reject("joint_state", str(e))
         with self._lock:
-            heads, self._heads = self._heads, {}
-        for msg, recv_ns in heads.values():
+            heads = self._heads.take()
+        for msg, recv_ns in heads:
             try:
                 eng.on_head_pose(msg, recv_ns)
             except GeoInputError as e:
