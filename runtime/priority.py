@@ -29,6 +29,12 @@ def set_niceness(niceness: int, pid: int | None = None) -> None:
             continue  # a thread that ended meanwhile
 
 
+def raise_thread_niceness(by: int) -> None:
+    """Raise the calling thread's niceness by ``by`` (at most to 19); always allowed."""
+    tid = threading.get_native_id()
+    os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + by))
+
+
 def can_raise_priority() -> bool:
     """Whether this process may lower a niceness it raised (tried on a thread of its own)."""
     result: list[bool] = []

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 import sys
 import threading
 import time
@@ -14,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from interfaces.messages import TaskStats
+from runtime.priority import raise_thread_niceness
 from runtime.ratelimit import RateLimitedLog
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
@@ -75,12 +75,11 @@ class TaskTimer:
 class Task:
     """A thread that runs ``body``: every ``period_s`` (wall), when ``wake()`` is called, or once.
 
-    Periodic *and* triggered: every ``period_s`` on average, each cycle starting on a trigger
-    (the first ``wake()`` once most of a period has passed), so that the newest input is fresh
-    when the cycle reads it; without triggers for a period, it runs anyway. A 30 Hz task fed at
-    120 Hz then reads an input ~0 ms old instead of 0-8 ms (4 ms on average). With ``due``, the
-    cycle starts on the first trigger after half a period for which ``due()`` is true: the
-    component picks its inputs by their stamps, so a replay picks the same ones."""
+    Periodic *and* triggered: each cycle starts on a trigger, the first ``wake()`` once a period
+    has passed, so that the newest input is fresh when the cycle reads it (a 30 Hz task fed at
+    120 Hz reads it ~0 ms old instead of 0-8 ms); without triggers for a period, it runs anyway.
+    With ``due``, the first trigger after half a period that ``due()`` accepts: the component picks
+    its inputs by their own stamps (GEO's head-pose slots), so a replay picks the same ones."""
 
     def __init__(self, name: str, body: Callable[[], None], stopping: threading.Event,
                  log: RateLimitedLog, period_s: float | None = None, triggered: bool = False,
@@ -90,19 +89,12 @@ class Task:
         self.due = due  # periodic and triggered: whether a trigger is the one to start a cycle on
         self.timer = TaskTimer(period_s or 0.0)
         self._wake = threading.Event()
-        self._last_wake: float | None = None
-        self.trigger_interval_s = 0.0  # running mean of the time between triggers
         self._thread = threading.Thread(target=self._run, name=f"task-{name}", daemon=True)
 
     def start(self) -> None:
         self._thread.start()
 
     def wake(self) -> None:
-        t = time.perf_counter()
-        if self._last_wake is not None:
-            dt = min(t - self._last_wake, self.period_s or 1.0)
-            self.trigger_interval_s += 0.05 * (dt - self.trigger_interval_s)
-        self._last_wake = t
         self._wake.set()
 
     def join(self, timeout: float) -> None:
@@ -123,8 +115,7 @@ class Task:
     def _run(self) -> None:
         name_os_thread(f"task-{self.name}")
         if self.niceness:
-            tid = threading.get_native_id()  # Linux niceness is per thread
-            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + self.niceness))
+            raise_thread_niceness(self.niceness)
         if self.period_s and self.triggered:
             self._run_locked(self.period_s)
         elif self.period_s:
@@ -153,12 +144,7 @@ class Task:
     def _run_locked(self, period: float) -> None:
         last = time.perf_counter() - period
         while not self.stopping.is_set():
-            if self.due is not None:
-                early = period / 2.0  # the inputs' own stamps say which trigger is due
-            else:
-                # a trigger comes on average half a trigger interval after the wait: start waiting
-                # that much early, so that the mean period stays ``period``
-                early = min(self.trigger_interval_s / 2.0, period / 2.0)
+            early = period / 2.0 if self.due is not None else 0.0  # with due, the stamps decide
             if self.stopping.wait(max(0.0, last + period - early - time.perf_counter())):
                 break
             self._wake.clear()  # triggers of the wait are old news: wait for a fresh one,

@@ -51,7 +51,7 @@ def test_task_niceness_is_checked_in_the_declaration():
 
 
 def test_a_periodic_triggered_task_waits_for_a_fresh_trigger():
-    """Each cycle starts on the first trigger after (most of) a period: with triggers coming a
+    """Each cycle starts on the first trigger after a period: with triggers coming a
     quarter period late, every cycle starts after its trigger, where a periodic task would not
     have waited."""
     stopping = threading.Event()

@@ -68,7 +68,8 @@ class Geo(ComponentShell):
             self.log.warning("warm-up render failed: %s", e)
         self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
         self._lock = threading.Lock()
-        self._heads = HeadPoseSlots(int(GEO.tasks[0].period_s * 1e9))  # which poses to assess
+        period_s = next(t.period_s for t in GEO.tasks if t.name == "assess")
+        self._heads = HeadPoseSlots(int(period_s * 1e9))  # which poses to assess
         self._cycle = 0
         self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
         self._last_joint = None
