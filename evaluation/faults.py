@@ -7,7 +7,7 @@ garbage storm on every subscribed key, markers occluded, camera paused, NatNet d
 ``--natnet``). Per fault:
 
 - ``outage_s``: time, from the fault's start to the end of that gaze's hold, during which the loop was
-  not correct. The loop is *correct* at time t when GEO's latest attention (received within
+  not correct. The loop is *correct* (evaluation/loop_health.py) at time t when GEO's latest attention (received within
   ``FRESH_S``) names the ground truth's attended object and head_ctrl's joint commands are
   fresh (received within ``FRESH_S``). Sampled every 20 ms on the monitor's receive times.
 - ``recovery_s``: from the fault's end (the restarted component alive again; the storm sent; the
@@ -29,15 +29,15 @@ import json
 import os
 import signal
 import sys
-import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import msgspec
 import numpy as np
 import yaml
 
+from evaluation.loop_health import LoopHealth
+from evaluation.monitor import Monitor
 from interfaces import keys
 from interfaces.components import ALL_COMPONENTS
 from interfaces.messages import (
@@ -53,14 +53,12 @@ from interfaces.messages import (
     Pose,
     StereoImages,
 )
+from runtime.registry import LAUNCH_ORDER
+from runtime.session import LiveSession, new_run_dir
 
-FRESH_S = 0.3
-STABLE_S = 0.5
-STEP_S = 0.02
 HOLD_MARGIN_S = 0.3
 SCENARIOS = Path(__file__).resolve().parents[1] / "sim" / "scenarios"
 TARGETS = ("toolbox", "small_box", "cup")
-LOOP = ("sim", "mocap_client", "viman", "geo", "head_ctrl")
 
 
 # --- the scenario ----------------------------------------------------------------------------
@@ -188,118 +186,6 @@ def storm(client, key_types: dict[str, type], burst: int = 10_000, seed: int = 0
     return sent
 
 
-# --- watching the loop -------------------------------------------------------------------------
-
-
-@dataclass
-class Stream:
-    """Receive times and (source, seq) of one valid stream."""
-
-    source: str
-    recv_s: list[float] = field(default_factory=list)
-    seqs: list[int] = field(default_factory=list)
-
-
-class LoopWatch:
-    """Ground truth, GEO's attention and head_ctrl's joint commands, on the system clock (s)."""
-
-    def __init__(self, client, clock):
-        self.clock = clock
-        self.lock = threading.Lock()
-        self.truth: list[tuple[float, str]] = []
-        self.attention: list[tuple[float, str, bool]] = []
-        self.streams = {name: Stream(name.split("/")[0]) for name in
-                        ("sim/ground_truth", "mocap_client/head_pose", "geo/attention", "geo/head_target",
-                         "head_ctrl/joint_command")}
-        from interfaces.messages import Attention, GroundTruth
-
-        types = {"sim/ground_truth": GroundTruth, "mocap_client/head_pose": HeadPose, "geo/attention": Attention,
-                 "geo/head_target": HeadTarget, "head_ctrl/joint_command": JointCommand}
-        for name, typ in types.items():
-            comp, _, port = name.partition("/")
-            client.subscribe(comp, port, typ, lambda m, n=name: self._on(n, m))
-
-    def now_s(self) -> float:
-        return self.clock.now_ns() * 1e-9
-
-    def _on(self, name: str, m) -> None:
-        t = self.now_s()
-        s = self.streams[name]
-        with self.lock:
-            if m.source == s.source:
-                s.recv_s.append(t)
-                s.seqs.append(m.seq)
-            if name == "sim/ground_truth":
-                self.truth.append((t, m.attended))
-            elif name == "geo/attention" and m.source == "geo":
-                self.attention.append((t, m.name, m.input_stale))
-
-    def correct_at(self, t: float) -> bool:
-        with self.lock:
-            att = _last_before(self.attention, t)
-            truth = _last_before(self.truth, t)
-            js = self.streams["head_ctrl/joint_command"].recv_s
-            i = _bisect(js, t)
-            cmd_fresh = i > 0 and t - js[i - 1] <= FRESH_S
-        return (att is not None and truth is not None and t - att[0] <= FRESH_S and att[1] == truth[1]
-                and bool(truth[1]) and cmd_fresh)
-
-    def outage(self, t0: float, t_end: float, t_window: float) -> tuple[float, float | None]:
-        """(outage_s over [t0, t_window], recovery_s from t_end)."""
-        grid = np.arange(t0, t_window, STEP_S)
-        ok = np.array([self.correct_at(float(t)) for t in grid], dtype=bool)
-        outage = float(np.sum(~ok) * STEP_S)
-        if ok.all():
-            return outage, 0.0
-        need = int(round(STABLE_S / STEP_S))
-        for i in np.flatnonzero(grid >= t_end):
-            if ok[i:i + need].size == need and ok[i:i + need].all():
-                return outage, max(0.0, float(grid[i] - t_end))
-        return outage, None
-
-    def max_gaps(self, t0: float, t1: float) -> dict[str, float]:
-        """Longest time without a message of each stream in [t0, t1] (s): says what an outage was."""
-        out = {}
-        with self.lock:
-            for name, s in self.streams.items():
-                ts = [t0, *(t for t in s.recv_s if t0 <= t <= t1), t1]
-                out[name] = round(max(b - a for a, b in zip(ts, ts[1:], strict=False)), 3)
-        return out
-
-    def names(self, t0: float, t1: float) -> dict[str, int]:
-        """How many attentions named each element (``+stale`` when GEO said its input was stale)."""
-        out: dict[str, int] = {}
-        with self.lock:
-            for t, name, stale in self.attention:
-                if t0 <= t <= t1:
-                    k = (name or "none") + ("+stale" if stale else "")
-                    out[k] = out.get(k, 0) + 1
-        return out
-
-    def lost(self, t0: float, t1: float) -> int:
-        n = 0
-        with self.lock:
-            for s in self.streams.values():
-                seqs = [q for t, q in zip(s.recv_s, s.seqs, strict=True) if t0 <= t <= t1]
-                for a, b in zip(seqs, seqs[1:], strict=False):
-                    if b > a + 1:
-                        n += b - a - 1  # a gap inside one run (b < a: a restart, a new run)
-        return n
-
-
-def _bisect(ts: list[float], t: float) -> int:
-    import bisect
-
-    return bisect.bisect_right(ts, t)
-
-
-def _last_before(rows: list[tuple], t: float):
-    import bisect
-
-    i = bisect.bisect_right(rows, (t, "\uffff", True))
-    return rows[i - 1] if i else None
-
-
 def rejected_total(client, components: list[str]) -> int:
     """Sum of the in ports' ``rejected`` counters of ``components`` (state ports)."""
     total = 0
@@ -325,7 +211,7 @@ def wait_restarted(launch, name: str, old_pid: int, timeout_s: float) -> bool:
 
 def schedule(natnet: bool) -> list[tuple[str, str]]:
     """(fault, what): the faults in order, one per gaze."""
-    out = [(f"kill -9 {c}", c) for c in LOOP]
+    out = [(f"kill -9 {c}", c) for c in LAUNCH_ORDER]
     out += [("garbage storm", ""), ("markers occluded 2 s", "occlude_markers"), ("camera paused 2 s", "pause_camera")]
     if natnet:
         out.append(("natnet dropped 2 s", "drop_natnet"))
@@ -335,34 +221,24 @@ def schedule(natnet: bool) -> list[tuple[str, str]]:
 def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s: float = 3.0,
                sensor_s: float = 2.0, burst: int = 10_000, quiet: bool = False, seed: int = 0) -> list[dict]:
     """Run the fault schedule on one session; returns one row per fault."""
-    from runtime.client import Client
-    from runtime.launcher import Launch
-    from runtime.session import component_args
-    from runtime.zenoh_session import free_tcp_port
-
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
     faults = schedule(natnet)
-    run_dir = out / f"faults-{time.strftime('%Y%m%d-%H%M%S')}"
+    run_dir = new_run_dir(out, "faults")
     gazes = [TARGETS[i % len(TARGETS)] for i in range(len(faults))]
     scenario, shifts = gaze_scenario(run_dir, gazes, hold_s)
-    natnet_port = free_tcp_port() if natnet else None
-    launch = Launch(list(LOOP), run_dir, scenario=str(scenario), seed=seed,
-                    extra_args=component_args(argparse.Namespace(), natnet_port), quiet=True)
+    loop = list(LAUNCH_ORDER)
+    live = LiveSession(str(scenario), run_dir, seed=seed, natnet=natnet, startup_timeout_s=120)
     rows: list[dict] = []
-    client = None
-    try:
-        launch.start(timeout_s=120)
-        client = Client(launch.router)
-        watch = LoopWatch(client, launch.clock)
-        start_ns = client.call("sim", "start")["start_ns"]
-        launch.children["sim"].argv += ["--start-ns", str(start_ns)]  # a restarted sim resumes the timeline
-        t_start = start_ns * 1e-9
+    with live:
+        client, launch = live.client, live.launch
+        watch = LoopHealth(Monitor(client, live.clock))
+        t_start = live.start_ns * 1e-9
         for i, (fault, what) in enumerate(faults):
             t_fault = t_start + shifts[i] + fault_at_s
             t_window = t_start + shifts[i] + hold_s - HOLD_MARGIN_S  # the gaze's hold ends there
             while watch.now_s() < t_fault:
                 time.sleep(0.01)
-            rej0 = rejected_total(client, list(LOOP))
+            rej0 = rejected_total(client, loop)
             t0 = watch.now_s()
             if fault.startswith("kill"):
                 old = launch.pids()[what]
@@ -370,7 +246,7 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
                 wait_restarted(launch, what, old, 60.0)
                 t_end = watch.now_s()
             elif fault == "garbage storm":
-                storm(client, subscribed_keys(list(LOOP)), burst, seed)
+                storm(client, subscribed_keys(loop), burst, seed)
                 t_end = watch.now_s()
             else:
                 client.call("sim", what, {"duration_s": sensor_s})
@@ -380,18 +256,15 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
             outage, recovery = watch.outage(t0, t_end, t_window)
             row = {"fault": fault, "at_s": round(t0 - t_start, 2), "outage_s": round(outage, 2),
                    "recovery_s": None if recovery is None else round(recovery, 2),
-                   "rejected": max(0, rejected_total(client, list(LOOP)) - rej0),
+                   "rejected": max(0, rejected_total(client, loop) - rej0),
                    "lost": watch.lost(t0, t_window), "fault_s": round(t_end - t0, 2),
                    "max_gap_s": watch.max_gaps(t0, t_window), "attention_seen": watch.names(t0, t_window),
-                   "truth_seen": sorted({a or "none" for t, a in watch.truth if t0 <= t <= t_window})}
+                   "truth_seen": watch.truth_names(t0, t_window)}
             rows.append(row)
             say(f"[faults] {format_row(row)}")
-    finally:
-        if client is not None:
-            client.close()
-        rrd = launch.stop()
-    restarts = sum(max(0, c.starts - 1) for c in launch.children.values())
-    (run_dir / "faults.json").write_text(json.dumps({"rows": rows, "restarts": restarts, "rrd": str(rrd)}, indent=1))
+    result = live.result()
+    (run_dir / "faults.json").write_text(json.dumps({"rows": rows, "restarts": result["restarts"],
+                                                     "rrd": result["rrd"]}, indent=1))
     return rows
 
 

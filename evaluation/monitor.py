@@ -1,4 +1,4 @@
-"""Watches a running system: the ground truth, GEO's attention and head targets, the neck.
+"""Watches a running system: the ground truth, GEO's attention and head targets, the neck commands.
 
 Everything a session's progress line, its summary and the evaluation need, recorded with the
 system clock's receive time. Reads ground truth, which only the evaluation may do.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 
-from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadPose, HeadTarget, JointState
+from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadPose, HeadTarget, JointCommand, JointState
 from runtime.client import Client
 from runtime.clock import Clock
 
@@ -28,6 +28,7 @@ class Recorder:
     head_targets: list[Sample] = field(default_factory=list)
     head_poses: list[Sample] = field(default_factory=list)
     joints: list[Sample] = field(default_factory=list)
+    joint_commands: list[Sample] = field(default_factory=list)
 
 
 class Monitor:
@@ -40,7 +41,8 @@ class Monitor:
                 ("geo", "attention", Attention, self.rec.attention),
                 ("geo", "events", AttentionEvent, self.rec.events),
                 ("geo", "head_target", HeadTarget, self.rec.head_targets),
-                ("mocap_client", "head_pose", HeadPose, self.rec.head_poses))
+                ("mocap_client", "head_pose", HeadPose, self.rec.head_poses),
+                ("head_ctrl", "joint_command", JointCommand, self.rec.joint_commands))
         for comp, port, typ, into in subs:
             client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m))
         client.subscribe("sim", "joint_state", JointState, self._on_joint)
@@ -54,6 +56,14 @@ class Monitor:
         self._joint_n += 1
         if self._joint_n % self._joint_every == 0:
             self._add(self.rec.joints, msg)
+
+    def now_s(self) -> float:
+        return self.clock.now_ns() * 1e-9
+
+    def snapshot(self, name: str) -> list[Sample]:
+        """A copy of one record, safe to read while the subscriptions append to it."""
+        with self._lock:
+            return list(getattr(self.rec, name))
 
     def last(self, name: str):
         items = getattr(self.rec, name)

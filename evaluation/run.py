@@ -4,7 +4,7 @@
 
 Each scenario (default: the four paper scenarios) runs ``--seeds`` times (the simulator's seed
 changes sensor noise and jitter) and ``--random N`` adds random scenes ``random:0`` ..
-``random:N-1``; runs are sequential, each a full launch (runtime/session.py ``run_once``). Prints
+``random:N-1``; runs are sequential, each a full launch (evaluation/session.py ``run_once``). Prints
 a table, writes one JSON object per scenario and seed, and exits 1 when a run (or the random
 scenes pooled) falls below its thresholds (evaluation/thresholds.py).
 """
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    from runtime.session import run_once
+    from evaluation.session import run_once
 
     rows: list[dict] = []
     for i, (scenario, seed) in enumerate(runs):

@@ -1,76 +1,30 @@
-"""The ``shared-attention`` command line.
+"""The runtime's own commands: ``ps``, ``call`` and ``component`` (shared_attention/cli.py has them all).
 
-    shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
     shared-attention ps [--json]
     shared-attention call COMPONENT SERVICE [ARGS...]
-    shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
-    shared-attention play SESSION.rrd [--speed X]
-    shared-attention tags detect IMAGE... [options]
-    shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
-    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
     shared-attention component NAME [options]      (one component in the foreground)
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
-from collections.abc import Callable
-
-# Sub-commands that live with their module: name -> "module:function(argv) -> int".
-DELEGATED: dict[str, str] = {
-    "tags": "modules.viman.cli:main",
-    "mocap": "modules.mocap_client.cli:main",
-    "eval": "evaluation.run:main",
-    "play": "runtime.playback:main",
-}
-BENCHES: dict[str, str] = {
-    "runtime": "runtime.bench:main",
-    "geo": "modules.geo.bench:main",
-    "viman": "modules.viman.bench:main",
-    "mocap": "modules.mocap_client.bench:main",
-    "head_ctrl": "modules.head_ctrl.bench:main",
-    "sim_camera": "sim.camera_bench:main",
-}
-
-
-def _load(spec: str) -> Callable[[list[str]], int]:
-    module, _, fn = spec.partition(":")
-    return getattr(importlib.import_module(module), fn)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help"):
-        print(__doc__)
-        return 0 if argv else 2
-    cmd, rest = argv[0], argv[1:]
-    if cmd in DELEGATED:
-        return int(_load(DELEGATED[cmd])(rest) or 0)
-    if cmd == "bench":
-        if not rest or rest[0] not in BENCHES:
-            print(f"usage: shared-attention bench {{{','.join(BENCHES)}}} [options]", file=sys.stderr)
-            return 2
-        return int(_load(BENCHES[rest[0]])(rest[1:]) or 0)
-    if cmd == "component":
-        from runtime.run import main as run_main
-
-        return run_main(rest)
-    handlers = {"launch": _launch, "ps": _ps, "call": _call}
-    if cmd not in handlers:
-        print(f"unknown command {cmd!r}\n{__doc__}", file=sys.stderr)
+    handlers = {"ps": _ps, "call": _call, "component": _component}
+    if not argv or argv[0] not in handlers:
+        print(__doc__, file=sys.stderr)
         return 2
-    return handlers[cmd](rest)
+    return handlers[argv[0]](argv[1:])
 
 
-def _launch(argv: list[str]) -> int:
-    from runtime.session import add_launch_arguments, run_session
+def _component(argv: list[str]) -> int:
+    from runtime.run import main as run_main
 
-    p = argparse.ArgumentParser(prog="shared-attention launch")
-    add_launch_arguments(p)
-    return run_session(p.parse_args(argv))
+    return run_main(argv)
 
 
 def _router_arg(p: argparse.ArgumentParser) -> None:

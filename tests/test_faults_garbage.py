@@ -6,19 +6,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evaluation.faults import LOOP, garbage, gaze_scenario, subscribed_keys
+from evaluation.faults import garbage, gaze_scenario, subscribed_keys
 from interfaces.codec import DecodeError, decode
 from interfaces.messages import JointState
+from runtime.registry import LAUNCH_ORDER
 from scene.scenario import load_root
 
 
 def test_every_in_port_key_is_covered():
-    keys = subscribed_keys(list(LOOP))
+    keys = subscribed_keys(list(LAUNCH_ORDER))
     assert len(keys) == 7  # 9 in ports, sim/joint_state shared by viman, geo and head_ctrl
-    assert sum(len(subscribed_keys([c])) for c in LOOP) == 9
+    assert sum(len(subscribed_keys([c])) for c in LAUNCH_ORDER) == 9
 
 
-@pytest.mark.parametrize("msg_type", sorted(set(subscribed_keys(list(LOOP)).values()), key=lambda t: t.__name__))
+@pytest.mark.parametrize("msg_type", sorted(set(subscribed_keys(list(LAUNCH_ORDER)).values()),
+                                             key=lambda t: t.__name__))
 def test_garbage_is_refused_at_the_boundary(msg_type):
     payloads = garbage(msg_type, np.random.default_rng(0))
     kinds = [k for k, _ in payloads]

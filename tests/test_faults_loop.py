@@ -15,12 +15,15 @@ import time
 
 import pytest
 
-from evaluation.faults import LOOP, LoopWatch, gaze_scenario, rejected_total, storm, subscribed_keys, wait_restarted
+from evaluation.faults import gaze_scenario, rejected_total, storm, subscribed_keys, wait_restarted
+from evaluation.loop_health import LoopHealth
+from evaluation.monitor import Monitor
 from interfaces.messages import JointCommand
 from runtime.client import Client
 from runtime.component import wait_until
 from runtime.launcher import Launch
 from runtime.recording import rerun_cli
+from runtime.registry import LAUNCH_ORDER
 
 TARGET = "toolbox"
 
@@ -29,13 +32,13 @@ TARGET = "toolbox"
 def loop(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("faults")
     scenario, _ = gaze_scenario(run_dir, [TARGET], hold_s=600.0, first_s=0.5)
-    launch = Launch(list(LOOP), run_dir / "run", scenario=str(scenario), extra_args={"sim": ["--wait-start"]},
+    launch = Launch(list(LAUNCH_ORDER), run_dir / "run", scenario=str(scenario), extra_args={"sim": ["--wait-start"]},
                     quiet=True)
     client = None
     try:
         launch.start(timeout_s=120)
         client = Client(launch.router)
-        watch = LoopWatch(client, launch.clock)
+        watch = LoopHealth(Monitor(client, launch.clock))
         client.call("sim", "start")
         assert wait_until(lambda: watch.correct_at(watch.now_s()), 60.0), "attention never established"
         yield launch, client, watch
@@ -59,7 +62,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _settled(watch: LoopWatch, timeout_s: float = 10.0) -> bool:
+def _settled(watch: LoopHealth, timeout_s: float = 10.0) -> bool:
     """Correct now and for the next 0.5 s."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -73,31 +76,30 @@ def _settled(watch: LoopWatch, timeout_s: float = 10.0) -> bool:
 def test_garbage_storm_on_every_key_is_counted_and_survived(loop):
     launch, client, watch = loop
     pids = dict(launch.pids())
-    rej0 = rejected_total(client, list(LOOP))
+    rej0 = rejected_total(client, list(LAUNCH_ORDER))
     t0 = watch.now_s()
-    key_types = subscribed_keys(list(LOOP))
+    key_types = subscribed_keys(list(LAUNCH_ORDER))
     burst = 10_000
     sent = storm(client, key_types, burst=burst)
     assert sent >= burst * len(key_types)
-    n_in_ports = sum(1 for c in LOOP for k in subscribed_keys([c]))
+    n_in_ports = sum(1 for c in LAUNCH_ORDER for k in subscribed_keys([c]))
     # every component counts its rejects (state ports publish at 1 Hz)
     want = n_in_ports * burst // 2  # Zenoh may drop part of a burst under congestion: still a storm
-    assert wait_until(lambda: rejected_total(client, list(LOOP)) - rej0 >= want, 15.0, 0.5), \
-        f"rejects {rejected_total(client, list(LOOP)) - rej0} < {want}"
+    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, 0.5), \
+        f"rejects {rejected_total(client, list(LAUNCH_ORDER)) - rej0} < {want}"
     assert launch.pids() == pids, "a component died or restarted under the storm"
-    assert set(client.alive()) >= set(LOOP)
-    for name in LOOP:
+    assert set(client.alive()) >= set(LAUNCH_ORDER)
+    for name in LAUNCH_ORDER:
         st = client.state(name)
         assert st is not None and st.status == "running"
         assert all(p.rejected > 0 for p in st.ports if p.direction == "in"), f"{name}: a port saw no garbage"
-    for name in LOOP:  # logged, but rate-limited: one line per port and kind every 2 s
+    for name in LAUNCH_ORDER:  # logged, but rate-limited: one line per port and kind every 2 s
         lines = (launch.run_dir / "logs" / f"{name}.log").read_text().count("rejected a payload")
         assert 0 < lines < 300, f"{name}: {lines} reject lines in its log"
     assert _settled(watch), "the loop is not correct after the storm"
     t1 = watch.now_s()
     # the valid stream in between stayed correct: every attention GEO published names the target
-    with watch.lock:
-        during = [name for t, name, _ in watch.attention if t0 <= t <= t1]
+    during = watch.attention_names(t0, t1)
     assert len(during) > 10, f"geo published {len(during)} attentions during and after the storm"
     assert set(during) == {TARGET}, set(during)
     assert watch.lost(t0, t1) == 0

@@ -74,8 +74,8 @@ def test_a_session_without_recorded_inputs_is_refused(tmp_path: Path):
 
 @pytest.mark.timeout(400)
 def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
+    from evaluation.session import run_once
     from runtime.playback import play
-    from runtime.session import run_once
 
     rec = run_once("face_to_face", duration=10.5, out=tmp_path, record=True)  # the toolbox phase ends ~7.5 s
     assert rec["reaped"] and rec["rrd"], rec

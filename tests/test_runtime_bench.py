@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from runtime.bench import main
+from bench.runtime import main
 
 
 def test_runtime_bench_prints_a_table_and_json(tmp_path, capsys):

@@ -14,12 +14,15 @@ import time
 
 import numpy as np
 
+from bench.timing import Goal, goal_cells
 from modules.mocap_client.cap_model import from_person
 from modules.mocap_client.pose_filter import rot_exp, rot_log
 from modules.mocap_client.tracker import PersonTracker, TrackerConfig
 from scene.scenario import load_knowledge
 
 RATE_HZ = 120.0
+#: The budget of ../shared/DESIGN.md: at least 1000 marker frames per second through the head fit.
+GOAL_FPS = Goal(1000, at_most=False)
 
 
 def head_motion(T0: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -98,14 +101,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"mocap_client: {a.scenario} cap ({cap.n} markers), {n} frames per case at {RATE_HZ:g} Hz, "
           "unlabelled, shuffled, 2 strays")
     print(f"{'noise_mm':>8} {'dropout':>7} {'frames/s':>9} {'orient_rms_deg':>14} {'p95_deg':>7} "
-          f"{'unfiltered_deg':>14} {'pos_rms_mm':>10} {'stale_%':>7}")
+          f"{'unfiltered_deg':>14} {'pos_rms_mm':>10} {'stale_%':>7} {'goal':>8} {'meets':>5}")
     for noise in (0.5, 1.0, 2.0):
         for drop in (0.0, 0.2, 0.4):
             rng = np.random.default_rng(a.seed)
             truth = head_motion(T0, n, rng)
             r = run_case(cap, truth, noise * 1e-3, drop, rng)
+            goal, meets = goal_cells(GOAL_FPS, r["fps"])
             print(f"{noise:8.1f} {drop * 100:6.0f}% {r['fps']:9.0f} {r['rms_deg']:14.3f} {r['p95_deg']:7.3f} "
-                  f"{r['raw_rms_deg']:14.3f} {r['pos_rms_mm']:10.2f} {r['stale_pct']:7.1f}")
+                  f"{r['raw_rms_deg']:14.3f} {r['pos_rms_mm']:10.2f} {r['stale_pct']:7.1f} {goal:>8} {meets:>5}")
     lags = ", ".join(f"{w:g} rad/s: {lag_ms(cap, T0, w):.1f} ms" for w in (0.25, 1.0, 3.0))
     print(f"filter lag (steady yaw, noise-free): {lags}")
     return 0

@@ -7,7 +7,7 @@ Path measured, the same for both columns: the bench process (a Zenoh client) -> 
 router (in the bench process, TCP on 127.0.0.1) -> an echo process -> router -> the bench process.
 
 - **ours**: the bench publishes through an ``OutPortBinding`` (encode), the ``BenchEcho``
-  component (its own process, started by ``Launch``) receives it on an in port (decode,
+  component (bench/echo.py, its own process, started by ``Launch``) receives it on an in port (decode,
   validate), its triggered task republishes it on an out port, and an ``InPortBinding`` in the
   bench decodes and validates the echo. Services go through ``Client.call`` (JSON arguments,
   dispatch, typed reply).
@@ -23,7 +23,9 @@ measures what survives), and counts the echoes (messages/s = echoes / (last echo
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -32,44 +34,23 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
-import numpy as np
 import zenoh
 
-from interfaces.declaration import Component, InPort, OutPort, Service, Task
+from bench.echo import SENDER
+from bench.timing import Goal, goal_cells, goal_fields, interleaved_ms, median, percentile
+from interfaces.declaration import InPort, OutPort
 from interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
-from runtime.component import ComponentShell
+from runtime.client import Client
+from runtime.launcher import Launch
+from runtime.ports import InPortBinding, OutPortBinding
+from runtime.ratelimit import RateLimitedLog
 
 RAW_PING, RAW_PONG, RAW_SRV, RAW_ALIVE = "bench/raw/ping", "bench/raw/pong", "bench/raw/srv", "bench/raw/alive"
-SENDER = "bench_sender"
-
-BENCH_ECHO = Component(
-    name="bench_echo",
-    doc="the runtime benchmark's echo: republishes what it gets, answers services with their argument",
-    inputs=(InPort("ping", JointState, f"{SENDER}/ping", queue=8192),
-            InPort("images", StereoImages, f"{SENDER}/images", queue=2048)),
-    outputs=(OutPort("pong", JointState), OutPort("images_echo", StereoImages)),
-    services=(Service("echo", "function", {"blob": "str"}, "str", doc="returns its argument"),),
-    tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",))),
-)
-
-
-class BenchEcho(ComponentShell):
-    declaration = BENCH_ECHO
-
-    def task_echo(self) -> None:
-        for msg in self.drain("ping"):
-            self.publish("pong", JointState(stamp_ns=msg.stamp_ns, names=msg.names, position_rad=msg.position_rad,
-                                            velocity_rad_s=msg.velocity_rad_s))
-
-    def task_echo_images(self) -> None:
-        for msg in self.drain("images"):
-            self.publish("images_echo", StereoImages(stamp_ns=msg.stamp_ns, left=msg.left, right=msg.right,
-                                                     left_info=msg.left_info, right_info=msg.right_info))
-
-    def srv_echo(self, blob: str) -> str:
-        return blob
+#: What our runtime may add to raw Zenoh, per case (issue 19): at most twice its time, or half its rate.
+GOAL_RATIO = Goal(2.0, unit="x")
 
 
 # --- payloads -------------------------------------------------------------------------------------
@@ -162,15 +143,6 @@ def burst(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int, wi
     return rate, got
 
 
-def timed_calls(call: Callable[[], None], n: int) -> list[float]:
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter_ns()
-        call()
-        times.append((time.perf_counter_ns() - t0) / 1e6)
-    return times
-
-
 @dataclass
 class Row:
     case: str
@@ -197,10 +169,7 @@ class Row:
 
 
 def _stats(times: list[float]) -> tuple[float | None, float | None]:
-    if not times:
-        return None, None
-    a = np.asarray(times)
-    return float(np.median(a)), float(np.percentile(a, 99))
+    return median(times), percentile(times, 99)
 
 
 # --- the raw echo process ------------------------------------------------------------------------
@@ -232,7 +201,7 @@ def _start_raw_echo(router: str, session: zenoh.Session, timeout_s: float = 20.0
 
     seen = threading.Event()
     watch = session.liveliness().declare_subscriber(RAW_ALIVE, lambda s: seen.set(), history=True)
-    proc = subprocess.Popen([sys.executable, "-m", "runtime.bench", "--serve-raw-echo", router],
+    proc = subprocess.Popen([sys.executable, "-m", "bench.runtime", "--serve-raw-echo", router],
                             stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_setup(0),
                             env=dict(os.environ, PYTHONPATH=os.pathsep.join(
                                 filter(None, [str(Path(__file__).resolve().parents[1]),
@@ -261,121 +230,144 @@ def _warm(send: Callable[[int], None], echoes: Echoes, first_id: int, timeout_s:
     raise RuntimeError("no echo came back: is the echo process subscribed?")
 
 
-def run(args: argparse.Namespace) -> list[Row]:
-    from runtime.client import Client
-    from runtime.launcher import Launch
-    from runtime.ports import InPortBinding, OutPortBinding
-    from runtime.ratelimit import RateLimitedLog
+@dataclass
+class Stream:
+    """One way to send a numbered message of ``nbytes`` and to see its echo come back."""
 
-    tmp = tempfile.TemporaryDirectory(prefix="sa-bench-")
-    run_dir = Path(args.run_dir) if args.run_dir else Path(tmp.name)
-    launch = Launch(["bench_echo"], run_dir, spec={"bench_echo": "runtime.bench:BenchEcho"}, record_rrd=False,
-                    quiet=True)
-    rows: list[Row] = []
-    raw_proc = None
-    client = None
-    try:
-        launch.start(timeout_s=30)
-        client = Client(launch.router)
-        s = client.session
-        raw_proc = _start_raw_echo(launch.router, s)
-        log = RateLimitedLog(__import__("logging").getLogger("bench"))
+    nbytes: int
+    send: Callable[[int], None]
+    echoes: Echoes
 
-        # ours: out ports of a "bench_sender" and in ports on the echo's out ports
-        ours_small, ours_large = Echoes(), Echoes()
+
+class Loopback:
+    """The measured set-up: the echo component (ours) and the raw echo process, both behind the
+    launcher's router, and this process's client session with its ports on both."""
+
+    def __init__(self, run_dir: Path, large_bytes: int):
+        self.launch = Launch(["bench_echo"], run_dir, spec={"bench_echo": "bench.echo:BenchEcho"},
+                             record_rrd=False, quiet=True)
+        self.large_bytes = large_bytes
+        self.client: Client | None = None
+        self.raw_proc: subprocess.Popen | None = None
+        self._closers: list[Callable[[], None]] = []
+
+    def __enter__(self) -> Loopback:
+        try:
+            self.launch.start(timeout_s=30)
+            self.client = Client(self.launch.router)
+            self.raw_proc = _start_raw_echo(self.launch.router, self.client.session)
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for close in reversed(self._closers):
+            close()
+        if self.raw_proc is not None:
+            self.raw_proc.terminate()
+            try:
+                self.raw_proc.wait(5)
+            except subprocess.TimeoutExpired:
+                self.raw_proc.kill()
+        if self.client is not None:
+            self.client.close()
+        self.launch.stop()
+
+    def ours(self) -> tuple[Stream, Stream]:
+        """Small and large messages through our out port, the echo component and our in port."""
+        s = self.client.session
+        log = RateLimitedLog(logging.getLogger("bench"))
+        small, large = Echoes(), Echoes()
         out_small = OutPortBinding(s, SENDER, OutPort("ping", JointState))
         out_large = OutPortBinding(s, SENDER, OutPort("images", StereoImages))
         in_small = InPortBinding(s, InPort("pong", JointState, "bench_echo/pong"), log,
-                                 lambda m: ours_small.got(m.stamp_ns), None)
+                                 lambda m: small.got(m.stamp_ns), None)
         in_large = InPortBinding(s, InPort("images_echo", StereoImages, "bench_echo/images_echo"), log,
-                                 lambda m: ours_large.got(m.stamp_ns), None)
+                                 lambda m: large.got(m.stamp_ns), None)
         in_small.ready = in_large.ready = True
-        template = large_message(0, args.large_bytes)
-
-        def send_small(i: int) -> None:
-            out_small.publish(small_message(i))
+        self._closers += [p.close for p in (in_small, in_large, out_small, out_large)]
+        template = large_message(0, self.large_bytes)
 
         def send_large(i: int) -> None:
             template.stamp_ns = i
             out_large.publish(template)
 
-        # raw: the same number of bytes, the id in the first 8
-        small_bytes = len(out_small.publish(small_message(1)))
-        large_bytes = len(out_large.publish(large_message(1, args.large_bytes)))
-        raw_echoes = Echoes()
-        raw_pub = s.declare_publisher(RAW_PING)
-        raw_sub = s.declare_subscriber(RAW_PONG, lambda smp: raw_echoes.got(
-            int.from_bytes(smp.payload.to_bytes()[:8], "little")))
-        small_fill, large_fill = bytes(small_bytes - 8), bytes(large_bytes - 8)
+        return (Stream(len(out_small.publish(small_message(1))), lambda i: out_small.publish(small_message(i)),
+                       small),
+                Stream(len(out_large.publish(large_message(1, self.large_bytes))), send_large, large))
 
-        def raw_small(i: int) -> None:
-            raw_pub.put(i.to_bytes(8, "little") + small_fill)
+    def raw(self, nbytes: tuple[int, ...]) -> tuple[Stream, ...]:
+        """The same byte counts through plain zenoh-python, the message id in the first 8 bytes."""
+        s = self.client.session
+        echoes = Echoes()
+        pub = s.declare_publisher(RAW_PING)
+        sub = s.declare_subscriber(RAW_PONG, lambda smp: echoes.got(int.from_bytes(smp.payload.to_bytes()[:8],
+                                                                                   "little")))
+        self._closers += [pub.undeclare, sub.undeclare]
 
-        def raw_large(i: int) -> None:
-            raw_pub.put(i.to_bytes(8, "little") + large_fill)
+        def sender(fill: bytes) -> Callable[[int], None]:
+            return lambda i: pub.put(i.to_bytes(8, "little") + fill)
 
-        ident = 1000
-        for send, echoes in ((send_small, ours_small), (send_large, ours_large), (raw_small, raw_echoes)):
-            _warm(send, echoes, ident)
-            ident += 10_000
+        return tuple(Stream(n, sender(bytes(n - 8)), echoes) for n in nbytes)
 
-        cases = (("small", small_bytes, send_small, ours_small, raw_small, args.count, args.burst),
-                 ("large", large_bytes, send_large, ours_large, raw_large, args.large_count, args.large_burst))
-        for label, nbytes, ours_send, ours_echoes, raw_send, n, n_burst in cases:
-            ours_t, lost_o = round_trips(ours_send, ours_echoes, n, ident)
-            ident += n
-            raw_t, lost_r = round_trips(raw_send, raw_echoes, n, ident)
-            ident += n
-            row = Row("port round trip", label, nbytes, n, lost=lost_o + lost_r)
-            row.ours_median_ms, row.ours_p99_ms = _stats(ours_t)
-            row.raw_median_ms, row.raw_p99_ms = _stats(raw_t)
-            rows.append(row)
+    def ours_call(self, blob: str) -> None:
+        if self.client.call("bench_echo", "echo", {"blob": blob}) != blob:
+            raise RuntimeError("bench_echo answered something else")
 
-            ours_rate, ours_got = burst(ours_send, ours_echoes, n_burst, ident, args.window)
-            ident += n_burst
-            time.sleep(0.2)
-            raw_rate, raw_got = burst(raw_send, raw_echoes, n_burst, ident, args.window)
-            ident += n_burst
-            time.sleep(0.2)
-            rows.append(Row("port burst", label, nbytes, n_burst, ours_msgs_s=ours_rate, raw_msgs_s=raw_rate,
-                            ours_received=ours_got, raw_received=raw_got))
+    def raw_call(self, payload: bytes) -> None:
+        replies = [r for r in self.client.session.get(RAW_SRV, payload=payload, timeout=5.0) if r.ok is not None]
+        if not replies or len(replies[0].ok.payload.to_bytes()) != len(payload):
+            raise RuntimeError("the raw echo answered something else")
 
-        for label, size, n in (("small", 100, args.count), ("large", args.large_bytes, args.large_count)):
-            blob = "x" * size
-            nbytes = len(json.dumps({"blob": blob}).encode())
-            raw_payload = bytes(nbytes)
 
-            def ours_call(blob: str = blob) -> None:
-                if client.call("bench_echo", "echo", {"blob": blob}) != blob:
-                    raise RuntimeError("bench_echo answered something else")
+def port_rows(label: str, ours: Stream, raw: Stream, n: int, n_burst: int, window: int,
+              ids: itertools.count) -> list[Row]:
+    """Sequential round trips, then a burst, ours and raw in turn."""
+    ours_t, lost_o = round_trips(ours.send, ours.echoes, n, next_ids(ids, n))
+    raw_t, lost_r = round_trips(raw.send, raw.echoes, n, next_ids(ids, n))
+    trip = Row("port round trip", label, ours.nbytes, n, lost=lost_o + lost_r)
+    trip.ours_median_ms, trip.ours_p99_ms = _stats(ours_t)
+    trip.raw_median_ms, trip.raw_p99_ms = _stats(raw_t)
+    ours_rate, ours_got = burst(ours.send, ours.echoes, n_burst, next_ids(ids, n_burst), window)
+    time.sleep(0.2)  # let the queues empty between the two bursts
+    raw_rate, raw_got = burst(raw.send, raw.echoes, n_burst, next_ids(ids, n_burst), window)
+    time.sleep(0.2)
+    return [trip, Row("port burst", label, ours.nbytes, n_burst, ours_msgs_s=ours_rate, raw_msgs_s=raw_rate,
+                      ours_received=ours_got, raw_received=raw_got)]
 
-            def raw_call(payload: bytes = raw_payload) -> None:
-                replies = [r for r in s.get(RAW_SRV, payload=payload, timeout=5.0) if r.ok is not None]
-                if not replies or len(replies[0].ok.payload.to_bytes()) != len(payload):
-                    raise RuntimeError("the raw echo answered something else")
 
-            timed_calls(ours_call, 20)
-            timed_calls(raw_call, 20)
-            row = Row("service round trip", label, nbytes, n)
-            row.ours_median_ms, row.ours_p99_ms = _stats(timed_calls(ours_call, n))
-            row.raw_median_ms, row.raw_p99_ms = _stats(timed_calls(raw_call, n))
-            rows.append(row)
+def service_row(lb: Loopback, label: str, size: int, n: int) -> Row:
+    blob = "x" * size
+    nbytes = len(json.dumps({"blob": blob}).encode())
+    payload = bytes(nbytes)
+    ours_t, raw_t = interleaved_ms([partial(lb.ours_call, blob), partial(lb.raw_call, payload)], n, warm=20)
+    row = Row("service round trip", label, nbytes, n)
+    row.ours_median_ms, row.ours_p99_ms = _stats(ours_t)
+    row.raw_median_ms, row.raw_p99_ms = _stats(raw_t)
+    return row
 
-        for item in (raw_sub, raw_pub):
-            item.undeclare()
-        for p in (in_small, in_large, out_small, out_large):
-            p.close()
-    finally:
-        if raw_proc is not None:
-            raw_proc.terminate()
-            try:
-                raw_proc.wait(5)
-            except subprocess.TimeoutExpired:
-                raw_proc.kill()
-        if client is not None:
-            client.close()
-        launch.stop()
-        tmp.cleanup()
+
+def next_ids(ids: itertools.count, n: int) -> int:
+    """The first of ``n`` fresh message ids."""
+    first = next(ids)
+    for _ in range(n - 1):
+        next(ids)
+    return first
+
+
+def run(args: argparse.Namespace) -> list[Row]:
+    with tempfile.TemporaryDirectory(prefix="sa-bench-") as tmp, \
+            Loopback(Path(args.run_dir or tmp), args.large_bytes) as lb:
+        small, large = lb.ours()
+        raw_small, raw_large = lb.raw((small.nbytes, large.nbytes))
+        ids = itertools.count(1000)
+        for st in (small, large, raw_small):
+            _warm(st.send, st.echoes, next_ids(ids, 10_000))
+        rows = [*port_rows("small", small, raw_small, args.count, args.burst, args.window, ids),
+                *port_rows("large", large, raw_large, args.large_count, args.large_burst, args.window, ids)]
+        rows += [service_row(lb, "small", 100, args.count),
+                 service_row(lb, "large", args.large_bytes, args.large_count)]
     return rows
 
 
@@ -387,27 +379,32 @@ def _size(n: int) -> str:
     return f"{n} B" if n < 10_000 else f"{n / 1000:.0f} kB"
 
 
+def _goal(r: Row) -> str:
+    goal, meets = goal_cells(GOAL_RATIO, r.ratio)
+    return f"{goal:>7}{meets:>6}"
+
+
 def table(rows: list[Row], window: int = 0) -> str:
     lines = ["runtime overhead on loopback, separate processes: bench -> router -> echo process -> router -> bench",
              "ours = our ports (encode, decode, validate, triggered task) and Client.call; raw = plain zenoh-python",
              "",
              f"{'case':<20}{'payload':>14}{'n':>7}  {'ours median':>11}{'p99':>8}  {'raw median':>10}{'p99':>8}"
-             f"  {'ratio':>6}",
+             f"  {'ratio':>6}{'goal':>7}{'meets':>6}",
              ]
     for r in rows:
         if r.ours_msgs_s is None:
             lines.append(f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
                          f"{_fmt(r.ours_median_ms, '.3f'):>8} ms{_fmt(r.ours_p99_ms, '.3f'):>8}  "
                          f"{_fmt(r.raw_median_ms, '.3f'):>7} ms{_fmt(r.raw_p99_ms, '.3f'):>8}  "
-                         f"{_fmt(r.ratio, '.2f'):>5}x" + (f"  ({r.lost} lost)" if r.lost else ""))
+                         f"{_fmt(r.ratio, '.2f'):>5}x{_goal(r)}" + (f"  ({r.lost} lost)" if r.lost else ""))
     head = f"burst (window {window or 'none'})"
     lines += ["", f"{head:<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
-                  f"{'echoed':>8}  {'ratio':>6}"]
+                  f"{'echoed':>8}  {'ratio':>6}{'goal':>7}{'meets':>6}"]
     for r in rows:
         if r.ours_msgs_s is not None:
             lines.append(f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
                          f"{r.ours_msgs_s:>11.0f}{r.ours_received:>8}  {r.raw_msgs_s:>10.0f}{r.raw_received:>8}  "
-                         f"{_fmt(r.ratio, '.2f'):>5}x")
+                         f"{_fmt(r.ratio, '.2f'):>5}x{_goal(r)}")
     lines += ["", "ratio: ours / raw for times, raw / ours for rates (1.0 = no overhead)"]
     return "\n".join(lines)
 
@@ -436,7 +433,8 @@ def main(argv: list[str] | None = None) -> int:
     print(table(rows, args.window))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps([{**asdict(r), "ratio": r.ratio} for r in rows], indent=1))
+        args.json.write_text(json.dumps([{**asdict(r), "ratio": r.ratio, **goal_fields(GOAL_RATIO, r.ratio)}
+                                         for r in rows], indent=1))
     return 0
 
 

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from bench.timing import Goal, goal_cells, percentile
 from modules.head_ctrl.controller import HeadController
 from modules.head_ctrl.look_at import aim_world, gaze_error_rad
 from runtime.ratelimit import RateLimitedLog
@@ -29,6 +30,8 @@ from scene.scenario import load_knowledge
 from sim.neck import NeckPlant
 
 DT = 0.01
+#: The budget of ../shared/DESIGN.md: the control task at 100 Hz or more (mean period <= 10 ms, 1 % slack).
+GOAL_PERIOD_MS = Goal(10.1, unit=" ms")
 
 
 def settle(ctrl: HeadController, plant: NeckPlant, p_target: np.ndarray, px_rad: float,
@@ -132,9 +135,9 @@ def bench_timing(scenario: str, view: str, seconds: float) -> dict[str, float]:
     cost = np.array(costs)
     return {"ticks": task.timer.cycles, "mean_period_ms": periods.mean() * 1e3,
             "std_ms": task.timer.jitter_s * 1e3,
-            "p99_dev_ms": float(np.percentile(dev, 99)) * 1e3, "max_dev_ms": dev.max() * 1e3,
+            "p99_dev_ms": percentile(dev, 99) * 1e3, "max_dev_ms": dev.max() * 1e3,
             "overruns": task.timer.overruns,
-            "tick_mean_ms": cost.mean() * 1e3, "tick_p99_ms": float(np.percentile(cost, 99)) * 1e3,
+            "tick_mean_ms": cost.mean() * 1e3, "tick_p99_ms": percentile(cost, 99) * 1e3,
             "tick_max_ms": cost.max() * 1e3}
 
 
@@ -154,10 +157,11 @@ def main(argv: list[str] | None = None) -> int:
     r = bench_timing(args.scenario, args.view, args.seconds)
     print(f"\nhead_ctrl control loop, real time, {args.seconds:g} s at 100 Hz, target jumps every 0.4 s")
     print(f"{'ticks':>7}{'mean ms':>9}{'std ms':>8}{'p99 |dev| ms':>14}{'max |dev| ms':>14}{'overruns':>10}"
-          f"{'tick mean ms':>14}{'tick p99 ms':>13}{'tick max ms':>13}")
+          f"{'tick mean ms':>14}{'tick p99 ms':>13}{'tick max ms':>13}{'goal mean':>12}{'meets':>6}")
+    goal, meets = goal_cells(GOAL_PERIOD_MS, r["mean_period_ms"])
     print(f"{r['ticks']:>7}{r['mean_period_ms']:>9.3f}{r['std_ms']:>8.3f}{r['p99_dev_ms']:>14.3f}"
           f"{r['max_dev_ms']:>14.3f}{r['overruns']:>10}{r['tick_mean_ms']:>14.3f}{r['tick_p99_ms']:>13.3f}"
-          f"{r['tick_max_ms']:>13.3f}")
+          f"{r['tick_max_ms']:>13.3f}{goal:>12}{meets:>6}")
     return 0
 
 

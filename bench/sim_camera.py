@@ -1,6 +1,6 @@
 """Benchmark of the simulator's camera rendering (sim/camera_render.py): prints a table.
 
-    python -m sim.camera_bench [--scenario face_to_face] [--frames 50]
+    shared-attention bench sim_camera [--scenario face_to_face] [--frames 50]
 
 Rows: the renderer's creation, one stereo pair at the scenario's resolution (clean; with 4x
 multisampling, pyrender's default, for comparison; with noise and blur), a pair while an object
@@ -14,23 +14,20 @@ import time
 
 import numpy as np
 
+from bench.timing import times_ms
 from scene.transforms import make_T, rot_z
 from sim.camera_render import StereoRenderer
 from sim.world import load_scenario
 
 
 def _times_ms(fn, frames: int) -> np.ndarray:
-    fn()  # warm: first upload of meshes and textures
-    out = []
-    for i in range(frames):
-        t0 = time.perf_counter()
-        fn(i)
-        out.append((time.perf_counter() - t0) * 1e3)
-    return np.array(out)
+    """Per-frame times; the first, untimed call uploads meshes and textures."""
+    frame = iter(range(frames + 1))
+    return np.array(times_ms(lambda: fn(next(frame)), frames))
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="sim.camera_bench", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="shared-attention bench sim_camera", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="face_to_face")
     ap.add_argument("--frames", type=int, default=50)
     args = ap.parse_args(argv)
@@ -80,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, t in rows:
         med = float(np.median(t))
         print(f"{name:44s} {med:10.1f} {float(np.percentile(t, 95)):8.1f} {1e3 / med:7.1f} {med / base:6.2f}")
+    print("goal: none (the simulator stands in for the hardware; it is not under test)")
     return 0
 
 

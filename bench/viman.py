@@ -17,11 +17,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bench.timing import Goal, goal_cells
 from modules.viman.calibration import Calibration
 from modules.viman.detect import DetectorOptions
 from modules.viman.pipeline import StereoPipeline
 from modules.viman.tag_pose import rotation_angle_rad
 from scene.transforms import make_T, rot_z, transform_points
+
+#: The budget of ../shared/DESIGN.md: at least 15 stereo pairs per second at 640x480, 6 tags in view.
+GOAL_PAIRS_S = Goal(15, at_most=False)
 
 
 def _cals(knowledge) -> dict[str, Calibration]:
@@ -92,7 +96,7 @@ def accuracy(trials: int, object_name: str, options: DetectorOptions, seed: int 
 
 def six_tag_scenario(folder: Path) -> Path:
     """face_to_face with two more tagged boxes on the table: 6 tags in the robot's view."""
-    src = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "face_to_face.yaml"
+    src = Path(__file__).resolve().parents[1] / "sim" / "scenarios" / "face_to_face.yaml"
     doc = yaml.safe_load(src.read_text())
     for i, (name, y) in enumerate((("box_a", 0.12), ("box_b", -0.16))):
         doc["knowledge"]["objects"].append({
@@ -175,10 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     if a.what in ("throughput", "all"):
         t = throughput(a.seconds, options)
         print(f"throughput: 640x480 stereo, {t['tags_in_view']:.1f} tags in view, options {t['options']}")
-        print("| pairs | pairs/s | ms/pair | detect ms/image |")
-        print("|------:|--------:|--------:|----------------:|")
+        goal, meets = goal_cells(GOAL_PAIRS_S, t["pairs_per_s"])
+        print("| pairs | pairs/s | ms/pair | detect ms/image | goal pairs/s | meets |")
+        print("|------:|--------:|--------:|----------------:|-------------:|------:|")
         print(f"| {t['pairs']:5d} | {t['pairs_per_s']:7.1f} | {t['ms_per_pair']:7.1f} | "
-              f"{t['detect_ms_per_image']:15.1f} |")
+              f"{t['detect_ms_per_image']:15.1f} | {goal:>12} | {meets:>5} |")
     return 0
 
 

@@ -11,14 +11,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import statistics
 import sys
-import time
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
+from bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.perspective import assess
 from modules.geo.view import eye_view
@@ -29,6 +28,8 @@ from scene.transforms import look_rotation, make_T, rot_z
 
 RESOLUTIONS = ((160, 120), (320, 240), (640, 480))
 COUNTS = (10, 50)
+#: The budget of ../shared/DESIGN.md: a full assessment costs at most 2x one segmentation render.
+GOAL_OVER_SINGLE = Goal(2.0, unit="x")
 
 
 def crowded(knowledge: Knowledge, n: int, seed: int = 0) -> tuple[Knowledge, dict[int, np.ndarray]]:
@@ -59,20 +60,6 @@ def crowded(knowledge: Knowledge, n: int, seed: int = 0) -> tuple[Knowledge, dic
     return dataclasses.replace(knowledge, objects=tuple(objects)), poses
 
 
-def _median_ms(fns: list, repeat: int) -> list[float]:
-    """Median wall time (ms) of each function, run in turn within each repeat so that they all
-    see the same load on a shared machine."""
-    for fn in fns:
-        fn()
-    times: list[list[float]] = [[] for _ in fns]
-    for _ in range(repeat):
-        for fn, ts in zip(fns, times, strict=True):
-            t0 = time.perf_counter()
-            fn()
-            ts.append((time.perf_counter() - t0) * 1000.0)
-    return [statistics.median(ts) for ts in times]
-
-
 def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "face_to_face") -> list[dict]:
     base = load_knowledge(scenario)
     rows = []
@@ -97,7 +84,7 @@ def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "fa
             single_fn = partial(mr.render_ids, view, include, exclude)
             ours_fn = partial(assess, world, mr, view, viewer, "fast")
             naive_fn = partial(assess, world, mr, view, viewer, "naive")
-            single, naive, ours = _median_ms([single_fn, naive_fn, ours_fn], repeat)
+            single, naive, ours = interleaved_medians_ms([single_fn, naive_fn, ours_fn], repeat)
             a = assess(world, mr, view, viewer, "fast")
             b = assess(world, mr, view, viewer, "naive")
             diff = max(
@@ -115,6 +102,7 @@ def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "fa
                     "ours_hz": round(1000.0 / ours, 1),
                     "elements_in_view": len(a.elements),
                     "max_desired_diff_px": int(diff),
+                    **goal_fields(GOAL_OVER_SINGLE, ours / single),
                 }
             )
         mr.close()
@@ -132,6 +120,8 @@ def table(rows: list[dict]) -> str:
         "ours/single",
         "ours Hz",
         "max |d desired| px",
+        "goal",
+        "meets",
     )
     keys = (
         "resolution",
@@ -146,7 +136,8 @@ def table(rows: list[dict]) -> str:
     )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        lines.append("| " + " | ".join(str(r[k]) for k in keys) + " |")
+        cells = [str(r[k]) for k in keys] + list(goal_cells(GOAL_OVER_SINGLE, r["ours_over_single"]))
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

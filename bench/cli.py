@@ -1,0 +1,28 @@
+"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]``."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: name -> module whose ``main(argv) -> int`` runs that benchmark.
+BENCHES: dict[str, str] = {
+    "runtime": "bench.runtime",
+    "geo": "bench.geo",
+    "viman": "bench.viman",
+    "mocap": "bench.mocap",
+    "head_ctrl": "bench.head_ctrl",
+    "sim_camera": "bench.sim_camera",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in BENCHES:
+        print(f"usage: shared-attention bench {{{','.join(BENCHES)}}} [options]", file=sys.stderr)
+        return 2
+    return int(importlib.import_module(BENCHES[argv[0]]).main(argv[1:]) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""``shared-attention launch``: one session of the whole system, watched and scored.
+
+Resolves the scenario (a built-in, a file or ``random:SEED[:N]``), runs a ``LiveSession``
+(runtime/session.py) in ``<out>/<scenario>-<time>/``, shows a progress line each second, stops at
+the scenario's end (or on Ctrl-C / SIGTERM), scores the session against the ground truth, and
+prints a summary and where the session recording is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from evaluation.latency import stage_latencies_ms
+from evaluation.monitor import Monitor
+from evaluation.scoring import score
+from runtime.registry import LAUNCH_ORDER
+from runtime.session import LiveSession, add_launch_arguments, new_run_dir
+from scene.scenario import load_root
+from sim.scenario_spec import resolve_scenario, scenario_name
+
+
+def scenario_duration(scenario: str) -> float:
+    return load_root(scenario).mapping("world").num("duration_s")
+
+
+def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out: Path = Path("runs"),
+             quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
+             components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
+             stop: threading.Event | None = None, progress: bool = False,
+             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0) -> dict:
+    """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
+
+    Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.
+    """
+    stop = stop or threading.Event()
+    name = scenario_name(scenario)
+    run_dir = new_run_dir(out, name, seed)
+    scenario_path = resolve_scenario(scenario, run_dir)
+    duration = duration or scenario_duration(scenario_path)
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
+                       components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
+                       startup_timeout_s=startup_timeout_s)
+    say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
+    summary: dict = {}
+    with live:
+        say(f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
+            f"running {duration:g} s of scenario time")
+        monitor = Monitor(live.client, live.clock)
+        while not stop.is_set():
+            t = live.elapsed_s()
+            if t >= duration:
+                break
+            if progress:
+                say(progress_line(t, monitor))
+            stop.wait(live.clock.wall_s(1.0))
+        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
+        summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
+    summary.update(live.result())
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def progress_line(t_s: float, monitor: Monitor) -> str:
+    truth, att, js = monitor.last("truth"), monitor.last("attention"), monitor.last("joints")
+    attended = (truth.attended or "none") if truth else "?"
+    geo = (att.name or "none") if att else "?"
+    shared = "shared" if att and att.shared else "      "
+    head = (f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg"
+            if js else "")
+    return f"  t={t_s:5.1f}s  truth: {attended:<10} geo: {geo:<10} {shared}  {head}"
+
+
+def format_summary(s: dict) -> str:
+    lines = ["[launch] summary:"]
+    for key in ("phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
+                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts"):
+        if key in s:
+            v = s[key]
+            lines.append(f"    {key:<18} {v:.3f}" if isinstance(v, float) else f"    {key:<18} {v}")
+    return "\n".join(lines)
+
+
+def run_session(args: argparse.Namespace) -> int:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
+                       record=args.record, time_scale=args.time_scale, router=args.router,
+                       components=args.components, natnet=args.natnet, stop=stop, progress=True)
+    if not args.quiet:
+        print(format_summary(summary), flush=True)
+        rrd = summary.get("rrd")
+        print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention launch")
+    add_launch_arguments(p)
+    return run_session(p.parse_args(argv if argv is not None else sys.argv[1:]))

@@ -1,0 +1,1 @@
+"""The ``shared-attention`` command line: the one place that knows every other package."""

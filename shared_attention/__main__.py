@@ -1,0 +1,5 @@
+import sys
+
+from shared_attention.cli import main
+
+sys.exit(main())

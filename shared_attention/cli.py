@@ -1,0 +1,49 @@
+"""The ``shared-attention`` command line.
+
+    shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
+    shared-attention ps [--json]
+    shared-attention call COMPONENT SERVICE [ARGS...]
+    shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
+    shared-attention play SESSION.rrd [--speed X]
+    shared-attention tags detect IMAGE... [options]
+    shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
+    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
+    shared-attention component NAME [options]      (one component in the foreground)
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: command -> the module whose ``main(argv) -> int`` runs it (imported only when used).
+COMMANDS: dict[str, str] = {
+    "launch": "evaluation.session",
+    "ps": "runtime.cli",
+    "call": "runtime.cli",
+    "component": "runtime.cli",
+    "eval": "evaluation.run",
+    "play": "runtime.playback",
+    "tags": "modules.viman.cli",
+    "mocap": "modules.mocap_client.cli",
+    "bench": "bench.cli",
+}
+#: commands whose module also reads the command's own name
+WITH_NAME = {"ps", "call", "component"}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0 if argv else 2
+    cmd = argv[0]
+    if cmd not in COMMANDS:
+        print(f"unknown command {cmd!r}\n{__doc__}", file=sys.stderr)
+        return 2
+    run = importlib.import_module(COMMANDS[cmd]).main
+    return int(run(argv if cmd in WITH_NAME else argv[1:]) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
