@@ -15,6 +15,19 @@ def make_T(R: np.ndarray | None = None, p: np.ndarray | None = None) -> np.ndarr
     return T
 
 
+def checked_transform(T: np.ndarray, what: str, atol: float = 1e-3) -> np.ndarray:
+    """``T`` as a float 4x4 array; ValueError, naming ``what``, unless it is a finite rigid transform."""
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"{what}: expected a 4x4 transform, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"{what}: transform has NaN or infinite entries")
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > atol or abs(np.linalg.det(R) - 1.0) > atol:
+        raise ValueError(f"{what}: the rotation part is not a rotation")
+    return T
+
+
 def rot_x(a_rad: float) -> np.ndarray:
     c, s = np.cos(a_rad), np.sin(a_rad)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])

@@ -42,7 +42,7 @@ from scene.objects import ObjectModel, TagModel
 from scene.person import PersonModel, Posture
 from scene.robot import CameraModel
 from scene.scenario import Knowledge
-from scene.transforms import transform_points
+from scene.transforms import checked_transform, transform_points
 from sim.tag_texture import quad_size_m, tag_texture_rgb
 
 pyrender = _import_pyrender()
@@ -58,10 +58,6 @@ BACKGROUND = (0.62, 0.66, 0.72)
 ROBOT_COLOUR = (0.78, 0.80, 0.84)
 BODY_COLOUR = (0.25, 0.45, 0.55)
 SKIN_COLOUR = (0.85, 0.68, 0.55)
-
-
-
-# --- the process's one renderer ---------------------------------------------------------------
 
 
 # --- shading and geometry ----------------------------------------------------------------------
@@ -168,18 +164,6 @@ def object_body(obj: ObjectModel, tag_px: int = 256) -> _Body:
 
 
 # --- checks ------------------------------------------------------------------------------------
-
-
-def _check_T(T: np.ndarray, what: str) -> np.ndarray:
-    T = np.asarray(T, dtype=float)
-    if T.shape != (4, 4):
-        raise ValueError(f"{what}: expected a 4x4 transform, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
-        raise ValueError(f"{what}: transform has NaN or infinite entries")
-    R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
-        raise ValueError(f"{what}: the rotation part is not a rotation")
-    return T
 
 
 def _check_angle(a: float, what: str) -> float:
@@ -316,13 +300,13 @@ class StereoRenderer:
             if name not in known:
                 raise ValueError(f"T_world_objects: unknown object {name!r} "
                                  f"(known: {', '.join(sorted(known))})")
-        objects = {n: _check_T(T, f"T_world_objects[{n!r}]") for n, T in T_world_objects.items()}
+        objects = {n: checked_transform(T, f"T_world_objects[{n!r}]") for n, T in T_world_objects.items()}
         persons = {p.name: p for p in self.knowledge.persons}
         for what, given in (("T_world_heads", T_world_heads), ("postures", postures)):
             for name in given or {}:
                 if name not in persons:
                     raise ValueError(f"{what}: unknown person {name!r} (known: {', '.join(sorted(persons))})")
-        heads = {n: _check_T(T, f"T_world_heads[{n!r}]") for n, T in (T_world_heads or {}).items()}
+        heads = {n: checked_transform(T, f"T_world_heads[{n!r}]") for n, T in (T_world_heads or {}).items()}
         for name, p in (postures or {}).items():
             for side in ("left_hand_m", "right_hand_m"):
                 v = np.asarray(getattr(p, side), dtype=float)
@@ -415,7 +399,7 @@ class StereoRenderer:
         None the scene keeps the state of the last call; otherwise it is set as ``set_state`` does.
         ``hide`` names elements left out (e.g. ``person/alice/head`` for a view from her eyes)."""
         K, w, h = _camera_triplet(camera)
-        T_world_camera = _check_T(T_world_camera, "T_world_camera")
+        T_world_camera = checked_transform(T_world_camera, "T_world_camera")
         hide = tuple(hide)
         unknown = [n for n in hide if n not in self._nodes]
         if unknown:

@@ -178,3 +178,16 @@ def test_head_pose_message_round_trips_through_the_codec():
     np.testing.assert_allclose(msg.gaze_origin_m, T[:3, :3] @ CAP.p_head_eyes + T[:3, 3], atol=1e-9)
     stale = decode(encode(head_pose_message(tr.step(8_000_123, []))), HeadPose)
     assert stale.stale and stale.age_s == pytest.approx(0.008) and stale.markers_used == 0
+
+
+def test_rot_log_is_exact_up_to_pi():
+    """Near pi the rotation's symmetric part loses the axis' sign: the log must not."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    for k in range(500):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = np.pi - 10 ** rng.uniform(-7, -1) if k % 2 else rng.uniform(0, np.pi)
+        w = rot_log(Rotation.from_rotvec(axis * angle).as_matrix())
+        assert np.linalg.norm(w - axis * angle) < 1e-9

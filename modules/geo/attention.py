@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interfaces.messages import Candidate
 from modules.geo.perspective import ElementAssessment
 
 
@@ -44,17 +45,6 @@ class AttentionConfig:
 
 
 @dataclass(frozen=True)
-class CandidateState:
-    element_id: int
-    name: str
-    watch: float
-    pr_visible: int
-    pr_desired: int
-    angle_rad: float
-    dwell_progress: float
-
-
-@dataclass(frozen=True)
 class Event:
     kind: str  # "start" or "end"
     element_id: int
@@ -66,7 +56,7 @@ class Event:
 class AttentionResult:
     element_id: int  # -1: none
     name: str
-    candidates: list[CandidateState]
+    candidates: list[Candidate]
     events: list[Event] = field(default_factory=list)
 
 
@@ -122,9 +112,9 @@ class AttentionState:
                 self.current, self.current_name = best, by_id[best].name
                 events.append(Event("start", best, self.current_name, stamp_ns))
         cands = [
-            CandidateState(
-                e.element_id, e.name, e.watch, e.pr_visible, e.pr_desired, e.angle_rad, progress(e.element_id)
-            )
+            Candidate(element_id=e.element_id, name=e.name, watch=float(e.watch), pr_visible=int(e.pr_visible),
+                      pr_desired=int(e.pr_desired), angle_rad=float(e.angle_rad),
+                      dwell_progress=float(progress(e.element_id)))
             for e in sorted(by_id.values(), key=lambda x: x.angle_rad)
             if e.angle_rad <= half + c.cone_margin_rad or e.element_id == self.current
         ]

@@ -16,7 +16,6 @@ import numpy as np
 from interfaces.messages import (
     Attention,
     AttentionEvent,
-    Candidate,
     ElementVisibility,
     HeadPose,
     HeadTarget,
@@ -30,7 +29,7 @@ from modules.geo.mental_rotation import MentalRotation
 from modules.geo.perspective import Assessment, assess
 from modules.geo.view import camera_view, eye_view
 from modules.geo.world_model import GeoInputError, WorldModel
-from scene.robot import JOINT_NAMES
+from scene.joints import neck_joints
 from scene.scenario import Knowledge
 from scene.transforms import T_from_pose
 
@@ -112,7 +111,7 @@ class GeoEngine:
             T = T_from_pose(msg.T_world_head.position_m, msg.T_world_head.quat_xyzw)
             if not np.all(np.isfinite(T)) or abs(np.linalg.norm(msg.T_world_head.quat_xyzw) - 1.0) > 0.01:
                 raise GeoInputError(f"head pose of {msg.person!r}: quaternion is not a unit quaternion")
-            self.world.set_head(msg.person, T, msg.stamp_ns, msg.stale)
+            self.world.set_head(msg.person, T, msg.stamp_ns, msg.stale, msg.gaze_origin_m)
         except (GeoInputError, ValueError) as e:
             raise self._reject("head_pose", e) from None
         self._head_msgs[msg.person] = (msg, recv_ns)
@@ -130,13 +129,8 @@ class GeoEngine:
 
     def on_joint_state(self, msg: JointState) -> None:
         try:
-            idx = {n: i for i, n in enumerate(msg.names)}
-            if any(n not in idx for n in JOINT_NAMES) or len(msg.position_rad) != len(msg.names):
-                raise GeoInputError(
-                    f"joint state: needs {list(JOINT_NAMES)} with one position each, "
-                    f"got {msg.names} / {len(msg.position_rad)} positions"
-                )
-            self.world.set_neck(msg.position_rad[idx["pan"]], msg.position_rad[idx["tilt"]], msg.stamp_ns)
+            (pan_rad, tilt_rad), _ = neck_joints(msg)
+            self.world.set_neck(pan_rad, tilt_rad, msg.stamp_ns)
         except (GeoInputError, ValueError) as e:
             raise self._reject("joint_state", e) from None
 
@@ -177,7 +171,8 @@ class GeoEngine:
     def _assess_person(self, person, msg: HeadPose, masks: bool) -> PersonCycle:
         stamp = msg.stamp_ns
         T_head = self.world.heads[person.name].T_world_head
-        view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, self.width, self.height)
+        p_head_eyes = self.world.p_head_eyes(person.name)  # the mocap client's: one source of the eyes
+        view = eye_view(person.name, T_head, p_head_eyes, person.fov_deg, self.width, self.height)
         viewer = self.world.person_ids[person.name]
         a = assess(self.world, self.mr, view, viewer, self.method, masks=masks)
         res = self.attention[person.name].update(stamp, a.elements)
@@ -208,24 +203,12 @@ class GeoEngine:
                 p_world=(0.0, 0.0, 0.0),
                 valid=False,
             )
-        cands = [
-            Candidate(
-                element_id=x.element_id,
-                name=x.name,
-                watch=float(x.watch),
-                pr_visible=x.pr_visible,
-                pr_desired=x.pr_desired,
-                angle_rad=float(x.angle_rad),
-                dwell_progress=float(x.dwell_progress),
-            )
-            for x in res.candidates
-        ]
         att = Attention(
             stamp_ns=stamp,
             person=person.name,
             element_id=res.element_id,
             name=res.name,
-            candidates=cands,
+            candidates=list(res.candidates),
         )
         return PersonCycle(person.name, a, res, att, vis, target, events)
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from modules.geo.elements import Element, ElementPart, build_elements
 from scene.scenario import Knowledge
-from scene.transforms import make_T
+from scene.transforms import checked_transform, make_T
 
 SCENE_MARGIN_M = 3.0  # how far outside the static scene's bounds a pose may be before it is refused
 
@@ -25,9 +25,13 @@ class GeoInputError(ValueError):
 
 @dataclass
 class HeadState:
+    """A person's head pose and where its eyes are in the head frame (from the mocap client's
+    ``gaze_origin_m``, else the knowledge's person model)."""
+
     T_world_head: np.ndarray
     stamp_ns: int
     stale: bool = False
+    p_head_eyes: np.ndarray | None = None
 
 
 @dataclass
@@ -38,12 +42,10 @@ class ObjectState:
 
 
 def checked_T(T: np.ndarray, what: str, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    T = np.asarray(T, dtype=float)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise GeoInputError(f"{what}: pose is not a finite 4x4 transform")
-    R = T[:3, :3]
-    if abs(np.linalg.det(R) - 1.0) > 1e-3 or np.abs(R.T @ R - np.eye(3)).max() > 1e-3:
-        raise GeoInputError(f"{what}: rotation is not orthonormal")
+    try:
+        T = checked_transform(T, what)
+    except ValueError as e:
+        raise GeoInputError(str(e)) from None
     p = T[:3, 3]
     if np.any(p < lo) or np.any(p > hi):
         raise GeoInputError(
@@ -76,11 +78,30 @@ class WorldModel:
 
     # --- inputs -------------------------------------------------------------------------------
 
-    def set_head(self, person: str, T_world_head: np.ndarray, stamp_ns: int, stale: bool = False) -> None:
+    def set_head(self, person: str, T_world_head: np.ndarray, stamp_ns: int, stale: bool = False,
+                 p_world_eyes: np.ndarray | None = None) -> None:
+        """The head pose; ``p_world_eyes`` (the mocap client's gaze origin) places the eyes, which
+        otherwise sit where the knowledge's person model puts them."""
         if person not in self.person_ids:
             raise GeoInputError(f"head pose: unknown person {person!r} (known: {', '.join(self.person_ids)})")
         T = checked_T(T_world_head, f"head pose of {person!r}", *self.bounds_m)
-        self.heads[person] = HeadState(T, int(stamp_ns), stale)
+        eyes = self.knowledge.person(person).p_head_eyes
+        if p_world_eyes is not None:
+            p = np.asarray(p_world_eyes, dtype=float)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise GeoInputError(f"head pose of {person!r}: gaze origin is not a finite 3-vector")
+            eyes = T[:3, :3].T @ (p - T[:3, 3])
+            if np.linalg.norm(eyes) > 0.3:
+                raise GeoInputError(f"head pose of {person!r}: gaze origin {np.round(p, 3).tolist()} m is "
+                                    f"{np.linalg.norm(eyes):.2f} m from the head (more than 0.3 m)")
+        self.heads[person] = HeadState(T, int(stamp_ns), stale, np.asarray(eyes, dtype=float))
+
+    def p_head_eyes(self, person: str) -> np.ndarray:
+        """The eyes in the head frame: the last head pose's, else the person model's."""
+        h = self.heads.get(person)
+        if h is not None and h.p_head_eyes is not None:
+            return h.p_head_eyes
+        return np.asarray(self.knowledge.person(person).p_head_eyes, dtype=float)
 
     def set_object(
         self, object_id: int, T_world_object: np.ndarray, last_seen_ns: int, confidence: float = 1.0
@@ -148,5 +169,4 @@ class WorldModel:
         return pts.mean(axis=0)
 
     def T_world_eyes_axis(self, person: str) -> np.ndarray:
-        h = self.heads[person]
-        return h.T_world_head @ make_T(p=self.knowledge.person(person).p_head_eyes)
+        return self.heads[person].T_world_head @ make_T(p=self.p_head_eyes(person))

@@ -14,25 +14,12 @@ import threading
 import numpy as np
 
 from interfaces.components import HEAD_CTRL
-from interfaces.messages import HeadTarget, JointCommand, JointState
+from interfaces.messages import HeadTarget, JointCommand
 from modules.head_ctrl.controller import HeadController
 from modules.head_ctrl.look_at import TargetRejected, aim_world
 from runtime.component import ComponentShell, ServiceError
+from scene.joints import neck_joints
 from scene.robot import JOINT_NAMES, NeckLimits
-
-
-def joints_of(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
-    """(pan, tilt) positions and velocities of a joint state, by name; ValueError when absent."""
-    if len(msg.names) != len(msg.position_rad):
-        raise ValueError(f"{len(msg.names)} names for {len(msg.position_rad)} positions")
-    idx = {n: i for i, n in enumerate(msg.names)}
-    missing = [n for n in JOINT_NAMES if n not in idx]
-    if missing:
-        raise ValueError(f"joint state lacks {missing} (has {msg.names})")
-    p = np.array([msg.position_rad[idx[n]] for n in JOINT_NAMES])
-    v = (np.array([msg.velocity_rad_s[idx[n]] for n in JOINT_NAMES])
-         if len(msg.velocity_rad_s) == len(msg.names) else np.zeros(2))
-    return p, v
 
 
 def limits_from_value(current: NeckLimits, value: dict) -> NeckLimits:
@@ -103,7 +90,7 @@ class HeadCtrl(ComponentShell):
         js = self.latest("joint_state")
         if js is not None:
             try:
-                p, v = joints_of(js)
+                p, v = neck_joints(js)
                 self.ctrl.measure(p, v)
             except ValueError as e:
                 self.reject("joint_state", str(e))

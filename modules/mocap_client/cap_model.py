@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from modules.mocap_client.rigid_fit import kabsch
+from scene.rigid import kabsch
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
 

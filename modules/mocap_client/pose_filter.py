@@ -14,22 +14,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 
 def rot_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle, rad) of a rotation matrix."""
-    c = (np.trace(R) - 1.0) / 2.0
-    c = min(1.0, max(-1.0, c))
-    angle = math.acos(c)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if angle < 1e-6:
-        return v / 2.0
-    if angle > math.pi - 1e-4:  # near pi: axis from the symmetric part
-        A = (R + np.eye(3)) / 2.0
-        axis = A[int(np.argmax(np.diag(A)))]
-        axis = axis / np.linalg.norm(axis)
-        return axis * angle
-    return v * (angle / (2.0 * math.sin(angle)))
+    """Rotation vector (axis * angle, rad) of a rotation matrix, exact up to pi (scipy)."""
+    return Rotation.from_matrix(R).as_rotvec()
 
 
 def rot_exp(w: np.ndarray) -> np.ndarray:

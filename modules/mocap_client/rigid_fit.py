@@ -1,7 +1,6 @@
 """Least-squares rigid fit of model points onto observed points, with outlier rejection.
 
-``kabsch`` is the closed-form SVD solution (Arun / Umeyama, no scale) minimising
-``sum w_i |R a_i + t - b_i|^2`` with a proper rotation (det +1). ``fit_rigid`` repeats it, dropping
+``fit_rigid`` repeats the closed-form fit (``scene.rigid.kabsch``), dropping
 the worst marker while its residual exceeds a gate and more than 3 markers remain.
 """
 
@@ -11,23 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``R, t`` with ``b ~ R a + t`` for (N, 3) point sets, N >= 3, optional weights (N,)."""
-    if w is None:
-        ca, cb = a.mean(axis=0), b.mean(axis=0)
-        H = (a - ca).T @ (b - cb)
-    else:
-        w = w / w.sum()
-        ca, cb = w @ a, w @ b
-        H = ((a - ca) * w[:, None]).T @ (b - cb)
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    if d == 0:
-        d = 1.0
-    D = np.diag([1.0, 1.0, d])
-    R = Vt.T @ D @ U.T
-    return R, cb - R @ ca
+from scene.rigid import degenerate, kabsch
 
 
 @dataclass
@@ -42,13 +25,6 @@ class FitResult:
     @property
     def rms_m(self) -> float:
         return float(np.sqrt(np.mean(self.residuals_m ** 2))) if len(self.residuals_m) else float("nan")
-
-
-def degenerate(points: np.ndarray, min_spread_m: float = 0.005) -> bool:
-    """True when the points are (nearly) collinear: the rotation about their line is unknown."""
-    c = points - points.mean(axis=0)
-    s = np.linalg.svd(c, compute_uv=False)
-    return len(s) < 2 or s[1] / np.sqrt(len(points)) < min_spread_m
 
 
 def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -22,7 +22,8 @@ import numpy as np
 from modules.mocap_client.cap_model import CapModel
 from modules.mocap_client.identify import by_distances, by_labels, by_prediction
 from modules.mocap_client.pose_filter import OneEuroPose, rot_exp, rot_log
-from modules.mocap_client.rigid_fit import FitResult, degenerate, fit_rigid, kabsch
+from modules.mocap_client.rigid_fit import FitResult, fit_rigid
+from scene.rigid import degenerate, kabsch
 
 
 @dataclass

@@ -9,6 +9,8 @@ import numpy as np
 from interfaces.messages import Image, JointState, StereoImages
 from modules.viman.calibration import Calibration, from_camera_info
 from modules.viman.joint_history import JointHistory
+from scene.joints import neck_joints
+from scene.robot import JOINT_NAMES
 
 CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3, "rgba8": 4}
 
@@ -50,6 +52,5 @@ def stereo_arrays(msg: StereoImages, overrides: dict[str, Calibration] | None = 
 
 
 def add_joint_state(history: JointHistory, msg: JointState) -> None:
-    if len(msg.velocity_rad_s) not in (0, len(msg.names)):
-        raise ValueError(f"joint state has {len(msg.names)} names and {len(msg.velocity_rad_s)} velocities")
-    history.add(msg.stamp_ns, list(msg.names), list(msg.position_rad))
+    q, _ = neck_joints(msg)  # the one parser of joint states: ValueError when malformed
+    history.add(msg.stamp_ns, list(JOINT_NAMES), list(q))

@@ -8,6 +8,8 @@ from collections import deque
 
 import numpy as np
 
+from scene.joints import joint_positions
+
 
 class JointHistory:
     """Samples ``(stamp_ns, positions)`` of the named joints, kept for ``horizon_s``."""
@@ -25,13 +27,7 @@ class JointHistory:
 
     def add(self, stamp_ns: int, names: list[str], positions_rad: list[float]) -> None:
         """Add one sample; raises ``ValueError`` when a joint is missing or the lengths differ."""
-        if len(names) != len(positions_rad):
-            raise ValueError(f"joint state has {len(names)} names and {len(positions_rad)} positions")
-        index = {n: i for i, n in enumerate(names)}
-        missing = [n for n in self.names if n not in index]
-        if missing:
-            raise ValueError(f"joint state lacks joint(s) {', '.join(missing)} (has {', '.join(names)})")
-        q = np.array([positions_rad[index[n]] for n in self.names], dtype=float)
+        q = joint_positions(names, positions_rad, self.names)
         if not np.all(np.isfinite(q)):
             raise ValueError("joint positions not finite")
         if self._t and stamp_ns <= self._t[-1]:

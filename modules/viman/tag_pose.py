@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from modules.viman.calibration import Calibration
 from scene.objects import tag_corners_tag
+from scene.rigid import degenerate, kabsch
 from scene.transforms import invert, make_T, transform_points
 
 #: Take the lower-error IPPE solution without looking at the prior when the other one's error is
@@ -99,13 +100,11 @@ def triangulate(uv_a: np.ndarray, uv_b: np.ndarray, T_a_b: np.ndarray) -> np.nda
 
 
 def fit_rigid(p_model: np.ndarray, p_measured: np.ndarray) -> np.ndarray:
-    """``T`` minimising ``|T @ p_model - p_measured|`` (Kabsch, no scale)."""
-    a, b = np.asarray(p_model, float), np.asarray(p_measured, float)
-    ca, cb = a.mean(axis=0), b.mean(axis=0)
-    U, _, Vt = np.linalg.svd((a - ca).T @ (b - cb))
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-    return make_T(R, cb - R @ ca)
+    """``T`` minimising ``|T @ p_model - p_measured|``; ValueError for (nearly) collinear points."""
+    if degenerate(p_model, min_spread_m=1e-4):
+        raise ValueError("rigid fit: the model points are (nearly) collinear")
+    R, t = kabsch(p_model, p_measured)
+    return make_T(R, t)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,34 @@
+"""The closed-form rigid fit of two point sets (Kabsch / Arun / Umeyama, no scale).
+
+Shared by mocap_client (cap markers onto the cap model) and ViMan (tag corners onto the object).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def degenerate(points: np.ndarray, min_spread_m: float = 0.005) -> bool:
+    """True when the points are (nearly) collinear: the rotation about their line is unknown."""
+    points = np.asarray(points, dtype=float)
+    if len(points) < 3:
+        return True
+    s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return s[1] / np.sqrt(len(points)) < min_spread_m
+
+
+def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``R, t`` minimising ``sum w_i |R a_i + t - b_i|^2`` with a proper rotation (det +1), for
+    (N, 3) point sets, N >= 3, optional weights (N,)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if w is None:
+        ca, cb = a.mean(axis=0), b.mean(axis=0)
+        H = (a - ca).T @ (b - cb)
+    else:
+        w = np.asarray(w, dtype=float) / np.sum(w)
+        ca, cb = w @ a, w @ b
+        H = ((a - ca) * w[:, None]).T @ (b - cb)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return R, cb - R @ ca
