@@ -15,8 +15,6 @@ import inspect
 import logging
 import os
 import threading
-import time
-from pathlib import Path
 from typing import Any, ClassVar
 
 import rerun as rr
@@ -249,17 +247,3 @@ def _check_args(fn, args: dict[str, Any], name: str, skip: int = 0) -> None:
 def _call(fn, args: dict[str, Any], name: str) -> Any:
     _check_args(fn, args, name)
     return fn(**args)
-
-
-def wait_until(predicate, timeout_s: float, step_s: float = 0.02) -> bool:
-    """Poll ``predicate`` until true or ``timeout_s`` (for tools and tests, never in codels)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(step_s)
-    return bool(predicate())
-
-
-def run_dir_path(value: str | None) -> Path | None:
-    return Path(value) if value else None

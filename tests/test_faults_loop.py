@@ -20,10 +20,10 @@ from evaluation.loop_health import LoopHealth
 from evaluation.monitor import Monitor
 from interfaces.messages import JointCommand
 from runtime.client import Client
-from runtime.component import wait_until
 from runtime.launcher import Launch
 from runtime.recording import rerun_cli
 from runtime.registry import LAUNCH_ORDER
+from tests.waiting import wait_until
 
 TARGET = "toolbox"
 

@@ -15,12 +15,12 @@ from interfaces.codec import encode
 from interfaces.declaration import InPort
 from interfaces.messages import HeadPose, JointState
 from runtime.client import Client
-from runtime.component import wait_until
 from runtime.launcher import Launch
 from runtime.ports import InPortBinding
 from runtime.ratelimit import RateLimitedLog
 from runtime.session import component_args
 from runtime.zenoh_session import free_tcp_port
+from tests.waiting import wait_until
 
 
 def _reaped(launch: Launch) -> None:

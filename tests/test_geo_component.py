@@ -16,11 +16,11 @@ from interfaces.codec import encode
 from interfaces.components import GEO
 from interfaces.messages import Attention, HeadPose, HeadTarget, JointState, ObjectPose, ObjectPoses, Pose
 from runtime.client import Client, ServiceCallError
-from runtime.component import wait_until
 from scene.transforms import pose_from_T, transform_points
 from sim.player import WorldPlayer
 from sim.world import load_scenario
 from tests.component_launch import launched_component
+from tests.waiting import wait_until
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -35,6 +35,15 @@ def _head(k, target: str, stamp: int, person: str = "alice") -> HeadPose:
     )
 
 
+
+def _cycle(engine, now_ns: int):
+    """One whole GEO cycle, as the component runs it: decide, then the robot's shared check."""
+    cycles = engine.decide(now_ns)
+    for c in cycles:
+        engine.share(c)
+    return cycles
+
+
 def _objects(k, stamp: int, **override) -> ObjectPoses:
     out = []
     for o in k.objects:
@@ -64,7 +73,7 @@ def _run(eng, k, target: str, t0: int, n: int = 12):
     for i in range(n):
         stamp = t0 + i * 33_000_000
         eng.on_head_pose(_head(k, target, stamp), stamp)
-        cycles += eng.step(stamp)
+        cycles += _cycle(eng, stamp)
     return cycles
 
 
@@ -111,7 +120,7 @@ def test_stale_head_pose_keeps_attention(engine):
     k = engine.knowledge
     cycles = _run(engine, k, "toolbox", 5 * 10**9)
     assert cycles[-1].attention.name == "toolbox"
-    later = engine.step(5 * 10**9 + 2 * 10**9)  # no head pose for 2 s
+    later = _cycle(engine, 5 * 10**9 + 2 * 10**9)  # no head pose for 2 s
     assert later[0].attention.input_stale and later[0].attention.name == "toolbox"
     assert later[0].head_target is None
 

@@ -22,11 +22,11 @@ from interfaces.codec import decode, encode
 from interfaces.messages import HeadTarget, JointCommand, JointState
 from modules.head_ctrl.component import HeadCtrl
 from runtime.clock import Clock
-from runtime.component import wait_until
 from runtime.zenoh_session import client_config, free_tcp_port, router_config
 from scene.scenario import load_knowledge
 from scene.transforms import invert, transform_points
 from sim.neck import NeckPlant
+from tests.waiting import wait_until
 
 KNOWLEDGE = load_knowledge("face_to_face")
 ROBOT = KNOWLEDGE.robot

@@ -13,8 +13,8 @@ from interfaces import keys
 from interfaces.codec import encode
 from interfaces.messages import HeadPose, JointState, Pose
 from runtime.client import Client, ServiceCallError
-from runtime.component import wait_until
 from runtime.launcher import Launch
+from tests.waiting import wait_until
 
 ECHO = "tests.echo_component:Echo"
 

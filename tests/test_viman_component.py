@@ -14,11 +14,11 @@ from interfaces.codec import encode
 from interfaces.components import VIMAN
 from interfaces.messages import CameraInfo, Image, JointState, ObjectPoses, Pose, StereoImages
 from runtime.client import Client, ServiceCallError
-from runtime.component import wait_until
 from scene.transforms import T_from_pose, pose_from_T
 from sim.camera_render import StereoRenderer
 from sim.world import load_scenario
 from tests.component_launch import launched_component
+from tests.waiting import wait_until
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -47,7 +47,7 @@ class Geo(ComponentShell):
         parser.add_argument("--dwell-s", type=float, default=0.4)
         parser.add_argument("--cone-deg", type=float, default=None, help="default: the person model's")
         parser.add_argument("--stale-s", type=float, default=0.5, help="head pose older than this: stale")
-        parser.add_argument("--rerun-every", type=int, default=6, help="log images every N cycles")
+        parser.add_argument("--rr-every", type=int, default=6, help="log images to rerun every Nth cycle (0: none)")
 
     def setup(self) -> None:
         a = self.args
@@ -153,7 +153,7 @@ class Geo(ComponentShell):
             except GeoInputError as e:
                 self.reject("head_pose", str(e))
         self._cycle += 1
-        log_images = self.args.rerun_every > 0 and self._cycle % self.args.rerun_every == 0
+        log_images = self.args.rr_every > 0 and self._cycle % self.args.rr_every == 0
         with self._lock:
             cycles = eng.decide(self.clock.now_ns(), masks=log_images)
         for c in cycles:  # the head targets first: the robot's view check is off their path

@@ -136,13 +136,6 @@ class GeoEngine:
 
     # --- the cycle -----------------------------------------------------------------------------
 
-    def step(self, now_ns: int, masks: bool = False) -> list[PersonCycle]:
-        """``decide`` then ``share``: the whole cycle, for callers that publish at the end."""
-        cycles = self.decide(now_ns, masks)
-        for c in cycles:
-            self.share(c)
-        return cycles
-
     def decide(self, now_ns: int, masks: bool = False) -> list[PersonCycle]:
         """Assess every person with a head pose and decide their attention and head target; a stale
         one keeps its attention (input_stale). The head target is final here, so that it can go out
