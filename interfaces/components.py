@@ -8,7 +8,23 @@ the runtime's common services (``describe``, ``connect_port``, ``activity_status
 
 from __future__ import annotations
 
-from interfaces.declaration import Component, InPort, OutPort, Service, Task
+from interfaces.declaration import (
+    Arg,
+    Bool,
+    Component,
+    Float,
+    InPort,
+    Int,
+    ListOf,
+    OneOf,
+    OutPort,
+    Record,
+    Service,
+    Str,
+    Task,
+    Vec,
+    attribute,
+)
 from interfaces.messages import (
     Attention,
     AttentionEvent,
@@ -23,6 +39,16 @@ from interfaces.messages import (
     Visibility,
 )
 
+#: A point in the world frame (m).
+POINT_WORLD = Vec(names=("x", "y", "z"), unit="m (world)")
+#: How long a simulated fault lasts (s).
+FAULT_S = Arg("duration_s", Float(ge=0, le=3600, unit="s"))
+#: The AprilTag families that the detector knows (pupil-apriltags, AprilTag 3).
+TAG_FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52h13",
+                "tagCircle21h7", "tagCircle49h12", "tagCustom48h12")
+#: GEO's perspective-taking methods (modules/geo/perspective.py).
+GEO_METHODS = ("fast", "naive")
+
 SIM = Component(
     name="sim",
     doc="world simulator: the true scene, the scripted person, the robot's cameras, mocap and neck",
@@ -36,11 +62,11 @@ SIM = Component(
         OutPort("ground_truth", GroundTruth, rate_hz=30, doc="for evaluation only"),
     ),
     services=(
-        Service("occlude_markers", "function", {"duration_s": "float"}, doc="hide the cap (fault)"),
-        Service("pause_camera", "function", {"duration_s": "float"}, doc="stop the images (fault)"),
-        Service("drop_natnet", "function", {"duration_s": "float"}, doc="NatNet server goes away (fault)"),
+        Service("occlude_markers", "function", (FAULT_S,), "dict", doc="hide the cap (fault)"),
+        Service("pause_camera", "function", (FAULT_S,), "dict", doc="stop the images (fault)"),
+        Service("drop_natnet", "function", (FAULT_S,), "dict", doc="NatNet server goes away (fault)"),
         Service("scenario", "function", returns="dict", doc="name, duration and clock of the scenario"),
-        Service("start", "function", {"start_ns": "int (optional)"}, "dict",
+        Service("start", "function", (Arg("start_ns", Int(gt=0, unit="ns"), None),), "dict",
                 doc="start the timeline (with --wait-start), or resume it at start_ns after a restart"),
     ),
     tasks=(
@@ -63,9 +89,10 @@ MOCAP_CLIENT = Component(
         OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
     ),
     services=(
-        Service("calibrate", "activity", {"person": "str", "duration_s": "float", "target": "[x,y,z]"},
+        Service("calibrate", "activity",
+                (Arg("person", Str()), Arg("duration_s", Float(ge=0.1, le=60, unit="s")), Arg("target", POINT_WORLD)),
                 "dict", doc="build a cap model from a static capture looking at a known point"),
-        Service("filter_cutoff_hz", "attribute", {"value": "float"}, "float"),
+        attribute("filter_cutoff_hz", Float(ge=0.01, le=1000, unit="Hz"), doc="the pose filter's minimum cutoff"),
         Service("source", "function", returns="dict", doc="the marker source and its link status"),
     ),
     tasks=(
@@ -86,7 +113,9 @@ VIMAN = Component(
     ),
     services=(
         Service("detector", "attribute",
-                {"family": "str", "decimate": "float", "sigma": "float", "refine_edges": "bool"}, "dict"),
+                (Arg("family", OneOf(TAG_FAMILIES), None), Arg("decimate", Float(ge=1, le=8), None),
+                 Arg("sigma", Float(ge=0, le=10), None), Arg("refine_edges", Bool(), None)),
+                "dict", doc="the AprilTag detector's options: none given reads them"),
         Service("objects", "function", returns="list", doc="the tracked objects now"),
     ),
     tasks=(
@@ -111,14 +140,26 @@ GEO = Component(
         OutPort("head_target", HeadTarget, rate_hz=30),
     ),
     services=(
-        Service("mu", "attribute", {"value": "float in (0, 1]"}, "float"),
-        Service("cone_deg", "attribute", {"value": "float in (0, fov]"}, "float"),
-        Service("dwell_s", "attribute", {"value": "float >= 0"}, "float"),
-        Service("fixed_obstacles", "attribute", {"value": "[name, ...]"}, "list"),
-        Service("what_does_agent_see", "function", {"agent": "str"}, "Visibility"),
+        attribute("mu", Float(gt=0, le=1), doc="visibility threshold on Watch = visible / desired pixels"),
+        attribute("cone_deg", Float(gt=0, le="fov_deg", unit="deg"), doc="attentional cone, within the field of view"),
+        attribute("dwell_s", Float(ge=0, le=60, unit="s"), doc="time an element must hold the attention"),
+        attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
+        Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
     ),
     tasks=(Task("assess", 1 / 30, triggers=("head_pose",),
                 doc="render each person's view, assess, decide attention (on a fresh head pose)"),),
+    params=(
+        Arg("width", Int(ge=16, le=4096, unit="px"), 320, doc="person view width"),
+        Arg("height", Int(ge=16, le=4096, unit="px"), 240, doc="person view height"),
+        Arg("robot_width", Int(ge=16, le=4096, unit="px"), 160, doc="robot camera render width"),
+        Arg("robot_height", Int(ge=16, le=4096, unit="px"), 120, doc="robot camera render height"),
+        Arg("method", OneOf(GEO_METHODS), "fast", doc="perspective taking: fast (one SEG render) or naive"),
+        Arg("mu", Float(gt=0, le=1), 0.5, doc="the mu attribute at start"),
+        Arg("dwell_s", Float(ge=0, le=60, unit="s"), 0.4, doc="the dwell_s attribute at start"),
+        Arg("cone_deg", Float(gt=0, le="fov_deg", unit="deg"), None, doc="default: the person model's"),
+        Arg("stale_s", Float(gt=0, le=60, unit="s"), 0.5, doc="a head pose older than this is stale"),
+        Arg("rerun_every", Int(ge=0), 6, doc="log images every N cycles (0: never)"),
+    ),
 )
 
 HEAD_CTRL = Component(
@@ -133,16 +174,26 @@ HEAD_CTRL = Component(
     ),
     services=(
         Service("look_at", "activity",
-                {"point": "[x,y,z] world m", "tolerance_deg": "float (optional)", "timeout_s": "float = 10"},
+                (Arg("point", POINT_WORLD), Arg("tolerance_deg", Float(gt=0, le=45, unit="deg"), None,
+                                                doc="default: --tolerance-deg"),
+                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 10.0)),
                 "dict", doc="turn to a point; done when the gaze error is below tolerance (clamped "
                 "targets: when the joints reach the nearest reachable gaze); the head then holds"),
         Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
         Service("follow", "function", returns="dict", doc="follow geo's head target (the default mode)"),
-        Service("limits", "attribute",
-                {"value": "{velocity_rad_s, acceleration_rad_s2, pan_deg: [lo, hi], tilt_deg: [lo, hi]}"},
-                "dict", doc="narrow the hardware limits of the scenario (never widen them)"),
+        attribute("limits", Record((
+            Arg("velocity_rad_s", Float(gt=0, unit="rad/s"), None),
+            Arg("acceleration_rad_s2", Float(gt=0, unit="rad/s2"), None),
+            Arg("pan_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
+            Arg("tilt_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
+        )), doc="narrow the hardware limits of the scenario (never widen them); the keys left out stay"),
     ),
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
+    params=(
+        Arg("view", Str(), "view", doc="what to centre the target in: 'view' (stereo midpoint) or a camera"),
+        Arg("rr_every", Int(ge=0), 4, doc="log the joints to rerun every Nth control tick (0: never)"),
+        Arg("tolerance_deg", Float(gt=0, le=45, unit="deg"), 0.2, doc="look_at is done below this gaze error"),
+    ),
 )
 
 ALL_COMPONENTS: dict[str, Component] = {c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, HEAD_CTRL)}

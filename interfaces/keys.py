@@ -8,8 +8,12 @@
 from __future__ import annotations
 
 import os
+import re
 
 DEFAULT_NAMESPACE = "sa"
+
+#: One chunk of a key: no wildcard (``*``, ``$*``), no ``?#`` and no empty chunk.
+_CHUNK = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*")
 
 
 def namespace() -> str:
@@ -34,3 +38,18 @@ def alive_prefix(ns: str | None = None) -> str:
 
 def state_key(component: str, ns: str | None = None) -> str:
     return port_key(component, "state", ns)
+
+
+def parse_source(source: str) -> tuple[str, str]:
+    """An in port's source, ``component/port`` (the port may have several chunks), as
+    ``(component, port)``; ``ValueError`` saying what is wrong with it otherwise."""
+    if not isinstance(source, str) or not source:
+        raise ValueError(f"source must be 'component/port', got {source!r}")
+    chunks = source.split("/")
+    if len(chunks) < 2:
+        raise ValueError(f"source must be 'component/port', got {source!r}")
+    for chunk in chunks:
+        if not _CHUNK.fullmatch(chunk):
+            what = "an empty part" if not chunk else f"{chunk!r}, not a plain name (letters, digits, _ . -)"
+            raise ValueError(f"source {source!r} has {what}: it must be 'component/port'")
+    return chunks[0], "/".join(chunks[1:])

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from interfaces.declaration import Component, InPort, OutPort, Service, Task
+from interfaces.declaration import Arg, Component, InPort, OutPort, Service, Str, Task
 from interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
 from runtime.component import ComponentShell
 
@@ -50,7 +50,8 @@ BENCH_ECHO = Component(
     inputs=(InPort("ping", JointState, f"{SENDER}/ping", queue=8192),
             InPort("images", StereoImages, f"{SENDER}/images", queue=2048)),
     outputs=(OutPort("pong", JointState), OutPort("images_echo", StereoImages)),
-    services=(Service("echo", "function", {"blob": "str"}, "str", doc="returns its argument"),),
+    services=(Service("echo", "function", (Arg("blob", Str(max_len=1 << 30, nonempty=False)),), "str",
+                      doc="returns its argument"),),
     tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",))),
 )
 

@@ -2,7 +2,7 @@
 
     shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
     shared-attention ps [--json]
-    shared-attention call COMPONENT SERVICE [ARGS...]
+    shared-attention call COMPONENT SERVICE [ARGS...] [--timeout S] [--no-wait]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
     shared-attention play SESSION.rrd [--speed X]
     shared-attention tags detect IMAGE... [options]
@@ -17,6 +17,7 @@ import argparse
 import importlib
 import json
 import sys
+import time
 from collections.abc import Callable
 
 # Sub-commands that live with their module: name -> "module:function(argv) -> int".
@@ -124,6 +125,9 @@ def _ps(argv: list[str]) -> int:
 
 
 def _call(argv: list[str]) -> int:
+    """Call a service; exit 0 on a result, 1 with one line on stderr on an error reply. A service
+    that starts an activity is waited for (``--timeout``) and exits 1 when it fails, is
+    interrupted or is still running at the timeout, with the reason."""
     from runtime.client import Client, ServiceCallError
 
     p = argparse.ArgumentParser(prog="shared-attention call",
@@ -133,21 +137,51 @@ def _call(argv: list[str]) -> int:
     p.add_argument("component")
     p.add_argument("service")
     p.add_argument("args", nargs="*")
-    p.add_argument("--timeout", type=float, default=5.0)
+    p.add_argument("--timeout", type=float, default=30.0,
+                   help="seconds to wait for the reply and, for an activity, for its end (default 30)")
+    p.add_argument("--no-wait", action="store_true", help="an activity: print its id, do not wait for its end")
     a = p.parse_args(argv)
     try:
         call_args = parse_call_args(a.args)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    end = time.monotonic() + a.timeout
     with Client(_router(a), a.zenoh_config) as c:
         try:
             result = c.call(a.component, a.service, call_args, a.timeout)
+            if _started_activity(result) and not a.no_wait:
+                result = _wait(c, a.component, result, end)
         except ServiceCallError as e:
             print(f"error: {e.kind}: {e.message}", file=sys.stderr)
             return 1
     print(result if isinstance(result, str) else json.dumps(result, indent=1))
     return 0
+
+
+def _started_activity(result) -> bool:
+    return isinstance(result, dict) and "activity_id" in result and "activity" in result
+
+
+def _wait(c, component: str, started: dict, end: float) -> dict:
+    """The activity's final status; ``ServiceCallError`` when it did not end done."""
+    from runtime.client import ServiceCallError
+
+    act_id, name = started["activity_id"], f"{component} {started['activity']} #{started['activity_id']}"
+    try:
+        st = c.wait_activity(component, act_id, max(0.0, end - time.monotonic()))
+    except KeyboardInterrupt:
+        c.call(component, "interrupt", {"activity_id": act_id})
+        raise ServiceCallError("interrupted", f"{name} interrupted from the keyboard") from None
+    if st["status"] == "running":
+        progress = st.get("progress") or "no progress"
+        raise ServiceCallError("timeout", f"{name} still running at the --timeout ({progress}); stop it with: "
+                                          f"shared-attention call {component} interrupt activity_id={act_id}")
+    if st["status"] == "failed":
+        raise ServiceCallError("failed", f"{name} failed: {st.get('error') or 'no reason given'}")
+    if st["status"] == "interrupted":
+        raise ServiceCallError("interrupted", f"{name} was interrupted (result {json.dumps(st.get('result'))})")
+    return st
 
 
 def parse_call_args(items: list[str]) -> dict:

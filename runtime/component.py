@@ -3,9 +3,13 @@
 A subclass names its ``declaration`` (interfaces/components.py) and provides, by naming
 convention, ``setup()``, ``on_<in port>(msg)``, ``task_<task>()`` (and, for a periodic task with
 triggers, optionally ``due_<task>()``: is the newest input the one to start a cycle on),
-``srv_<service>(**args)`` and ``act_<activity>(activity, **args)``. ``serve()`` binds it all to a
-Zenoh session: ports, services (plus the common ones), tasks, the liveliness token and the 1 Hz
-``state`` port.
+``srv_<service>(**args)`` and ``act_<activity>(activity, **args)``, and ``resolve_bounds()``
+for the named bounds of its contract. ``serve()`` first checks that the code covers the contract
+(every service, activity and task has its code, taking the declared arguments; every named bound is
+resolved; every parameter obeys its rule) and fails at start, naming what is missing, when not; it
+then binds it all to a Zenoh session: ports, services (plus the common ones), tasks, the liveliness
+token and the 1 Hz ``state`` port. Every call's arguments are validated against the declaration
+before the handler runs (``interfaces.declaration.validate_args``): handlers get clean values.
 """
 
 from __future__ import annotations
@@ -23,7 +27,15 @@ import rerun as rr
 import zenoh
 
 from interfaces import keys
-from interfaces.declaration import COMMON_SERVICES, Component
+from interfaces.declaration import (
+    COMMON_SERVICES,
+    ArgError,
+    Component,
+    Service,
+    UnresolvedBound,
+    check_value,
+    validate_args,
+)
 from interfaces.messages import ComponentState, Message
 from runtime.clock import Clock
 from runtime.ports import InPortBinding, OutPortBinding
@@ -31,7 +43,11 @@ from runtime.ratelimit import RateLimitedLog
 from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
 from runtime.tasks import Task
 
-__all__ = ["ComponentShell", "ServiceError"]
+__all__ = ["ComponentShell", "ContractError", "ServiceError"]
+
+
+class ContractError(TypeError):
+    """The component's code does not cover its declaration: found at start, never at a call."""
 
 
 class ComponentShell:
@@ -47,6 +63,7 @@ class ComponentShell:
         self.info: dict[str, str] = {}
         self.started_ns = clock.now_ns()
         self.activities = ActivityTable()
+        self.bounds: dict[str, float] = {}
         self._seq: dict[str, int] = {}
         self._outs: dict[str, OutPortBinding] = {}
         self._ins: dict[str, InPortBinding] = {}
@@ -63,6 +80,11 @@ class ComponentShell:
     @classmethod
     def preload(cls) -> None:
         """Costly imports a warm spare does before it is needed (e.g. OpenGL)."""
+
+    def resolve_bounds(self) -> dict[str, float]:
+        """The values of the named bounds of the contract (e.g. GEO's ``fov_deg``), from the
+        knowledge; called once at start, before ``setup``."""
+        return {}
 
     def setup(self) -> None:
         """Once, after the ports exist and before the tasks start."""
@@ -99,16 +121,15 @@ class ComponentShell:
     # --- binding ------------------------------------------------------------------------------
 
     def serve(self) -> None:
-        """Bind, set up, start the tasks, and run until ``stopping`` is set."""
+        """Check the contract, bind, set up, start the tasks, and run until ``stopping`` is set."""
         d = self.declaration
+        self.check_contract()
         for p in d.outputs:
             self._outs[p.name] = OutPortBinding(self.session, self.name, p)
         self._outs["state"] = _state_port(self.session, self.name)
         tasks_by_trigger: dict[str, list[Task]] = {}
         for t in d.tasks:
-            body = getattr(self, f"task_{t.name}", None)
-            if body is None:
-                raise TypeError(f"{type(self).__name__} declares task {t.name!r} but has no task_{t.name}()")
+            body = getattr(self, f"task_{t.name}")
             wall_period = t.period_s / self.clock.scale if t.period_s else None  # periods are system time
             task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers),
                         niceness=t.niceness, due=getattr(self, f"due_{t.name}", None))
@@ -136,6 +157,34 @@ class ComponentShell:
         while not self.stopping.wait(0.2):
             pass
         self._shutdown()
+
+    def check_contract(self) -> None:
+        """Every declared service, activity and task has its code, taking the declared arguments;
+        every named bound resolves; every parameter obeys its rule. ``ContractError`` otherwise."""
+        d, cls = self.declaration, type(self).__name__
+        problems = []
+        for s in d.services:
+            prefix, skip = ("act_", 1) if s.kind == "activity" else ("srv_", 0)
+            fn = getattr(self, f"{prefix}{s.name}", None)
+            if fn is None:
+                problems.append(f"{s.kind} {s.name!r} has no {prefix}{s.name}()")
+            elif (why := _signature_problem(fn, s, skip)) is not None:
+                problems.append(f"{prefix}{s.name}() does not take the declared arguments: {why}")
+        for t in d.tasks:
+            if getattr(self, f"task_{t.name}", None) is None:
+                problems.append(f"task {t.name!r} has no task_{t.name}()")
+        if problems:
+            raise ContractError(f"component {d.name} ({cls}): " + "; ".join(problems))
+        self.bounds = dict(self.resolve_bounds())
+        missing = sorted(d.named_bounds() - set(self.bounds))
+        if missing:
+            raise ContractError(f"component {d.name} ({cls}): resolve_bounds() gives no value for {missing}")
+        for p in d.params:
+            try:
+                setattr(self.args, p.name, check_value(p, getattr(self.args, p.name, p.default), self.bounds))
+            except ArgError as e:
+                raise ContractError(f"component {d.name}: parameter --{p.name.replace('_', '-')} "
+                                    f"{e.value}: {e.reason} (wants {e.wants})") from None
 
     def _shutdown(self) -> None:
         self.activities.interrupt_all()
@@ -167,24 +216,25 @@ class ComponentShell:
             self.rlog.exception(f"service {service.name}", e)
             query.reply_err(err_reply("failed", f"{type(e).__name__}: {e}"))
 
-    def _dispatch(self, service, args: dict[str, Any]) -> Any:
-        common = getattr(self, f"_common_{service.name}", None)
-        if common is not None and service in COMMON_SERVICES:
-            return _call(common, args, service.name)
+    def _dispatch(self, service: Service, args: dict[str, Any]) -> Any:
+        try:
+            clean = validate_args(service, args, self.bounds)
+        except ArgError as e:
+            raise ServiceError(f"{self.name} {service.name}: {e}", "invalid") from None
+        except UnresolvedBound as e:  # check_contract makes this impossible; say so if it happens
+            raise ServiceError(f"{self.name} {service.name}: bound {e} is not resolved", "failed") from None
+        if service in COMMON_SERVICES:
+            return getattr(self, f"_common_{service.name}")(**clean)
         if service.kind == "activity":
             body = getattr(self, f"act_{service.name}")
-            _check_args(body, args, service.name, skip=1)
-            act = self.activities.start(service.name, lambda a: body(a, **args))
-            return {"activity_id": act.activity_id, "status": act.status}
-        handler = getattr(self, f"srv_{service.name}", None)
-        if handler is None:
-            raise ServiceError(f"{self.name} does not implement {service.name}", "unavailable")
-        return _call(handler, args, service.name)
+            act = self.activities.start(service.name, lambda a: body(a, **clean))
+            return {"activity_id": act.activity_id, "activity": service.name, "status": act.status}
+        return getattr(self, f"srv_{service.name}")(**clean)
 
     # --- common services ----------------------------------------------------------------------
 
     def _common_describe(self) -> str:
-        return self.declaration.describe()
+        return self.declaration.describe(self.bounds)
 
     def _common_connect_port(self, port: str, source: str) -> str:
         if port not in self._ins:
@@ -238,17 +288,14 @@ def _state_port(session: zenoh.Session, component: str) -> OutPortBinding:
     return OutPortBinding(session, component, OutPort("state", ComponentState, 1.0, "genom_state"))
 
 
-def _check_args(fn, args: dict[str, Any], name: str, skip: int = 0) -> None:
+def _signature_problem(fn, service: Service, skip: int) -> str | None:
+    """Why ``fn`` cannot be called with every declared argument by name (None when it can)."""
     try:
         params = list(inspect.signature(fn).parameters.values())[skip:]
-        inspect.Signature(params).bind(**args)
+        inspect.Signature(params).bind(**{a.name: None for a in service.args})
     except TypeError as e:
-        raise ServiceError(f"{name}: bad arguments {sorted(args)}: {e}") from None
-
-
-def _call(fn, args: dict[str, Any], name: str) -> Any:
-    _check_args(fn, args, name)
-    return fn(**args)
+        return str(e)
+    return None
 
 
 def wait_until(predicate, timeout_s: float, step_s: float = 0.02) -> bool:

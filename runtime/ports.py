@@ -73,17 +73,23 @@ class InPortBinding:
 
     @property
     def key(self) -> str:
-        component, _, port = self.source.partition("/")
-        return keys.port_key(component, port)
+        return keys.port_key(*keys.parse_source(self.source))
 
     def connect(self, source: str) -> None:
-        """Subscribe to ``component/port`` (or a full key expression starting with the namespace)."""
-        if source.count("/") < 1:
-            raise ValueError(f"source must be 'component/port', got {source!r}")
-        if self._subscriber is not None:
-            self._subscriber.undeclare()
-        self.source = source
-        self._subscriber = self._session.declare_subscriber(self.key, self._receive)
+        """Subscribe to ``component/port``. The new source is checked and its subscriber declared
+        before the old one is undeclared: on any failure (``ValueError``) the old wiring stays."""
+        key = keys.port_key(*keys.parse_source(source))
+        try:
+            key_expr = zenoh.KeyExpr(key)
+        except Exception as e:  # zenoh raises ZError; say it as the caller's error
+            raise ValueError(f"source {source!r} gives {key!r}, not a valid Zenoh key expression: {e}") from None
+        try:
+            new = self._session.declare_subscriber(key_expr, self._receive)
+        except Exception as e:
+            raise ValueError(f"cannot subscribe to {key!r}: {e}") from None
+        old, self._subscriber, self.source = self._subscriber, new, source
+        if old is not None:
+            old.undeclare()
 
     def fetch_latest(self, timeout_s: float = 1.0) -> None:
         """Ask the source's out port for its latest value (late joiner)."""

@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 
 from runtime.clock import Clock
+from runtime.component import ContractError
+from runtime.params import add_params
 from runtime.recording import open_recording
 from runtime.registry import COMPONENTS, shell_class
 from runtime.zenoh_session import open_client
@@ -49,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})
     name = cls.declaration.name
     parser = common_parser(name)
+    add_params(parser, cls.declaration.params)
     cls.add_arguments(parser)
     args = parser.parse_args(argv)
     if args.standby:  # the costly imports and the scenario are done: wait to be promoted
@@ -69,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         shell.serve()
+    except ContractError as e:  # the code does not cover the contract: one line, no traceback
+        logging.getLogger(name).error("%s", e)
+        code = 1
     except Exception:
         logging.getLogger(name).exception("component failed")
         code = 1

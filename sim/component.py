@@ -9,7 +9,6 @@ process after the scenario's ``duration_s`` (given by ``scenario``).
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -18,19 +17,6 @@ from interfaces.components import SIM
 from runtime.component import ComponentShell, ServiceError
 from sim.core import SimCore
 from sim.world import load_scenario
-
-MAX_FAULT_S = 3600.0
-
-
-def _duration(duration_s) -> float:
-    if (
-        isinstance(duration_s, bool)
-        or not isinstance(duration_s, int | float)
-        or not math.isfinite(duration_s)
-        or not 0.0 <= duration_s <= MAX_FAULT_S
-    ):
-        raise ServiceError(f"duration_s must be a number in [0, {MAX_FAULT_S:g}] s, got {duration_s!r}")
-    return float(duration_s)
 
 
 class Simulator(ComponentShell):
@@ -135,31 +121,33 @@ class Simulator(ComponentShell):
 
     # --- services -------------------------------------------------------------------------------
 
-    def srv_occlude_markers(self, duration_s=None) -> dict:
-        d = _duration(duration_s)
+    # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
+
+    def srv_occlude_markers(self, duration_s: float) -> dict:
+        d = duration_s
         self.core.occlude_markers(self.clock.now_ns(), d)
         return {"occluded_s": d}
 
-    def srv_pause_camera(self, duration_s=None) -> dict:
-        d = _duration(duration_s)
+    def srv_pause_camera(self, duration_s: float) -> dict:
+        d = duration_s
         self.core.pause_camera(self.clock.now_ns(), d)
         return {"paused_s": d}
 
-    def srv_drop_natnet(self, duration_s=None) -> dict:
-        d = _duration(duration_s)
+    def srv_drop_natnet(self, duration_s: float) -> dict:
+        d = duration_s
         if self.natnet is None:
             raise ServiceError("no NatNet server: start the simulator with --natnet-port")
         scale = float(getattr(self.clock, "scale", 1.0) or 1.0)
         self.natnet.drop(d / scale)  # the server keeps wall time
         return {"dropped_s": d}
 
-    def srv_start(self, start_ns=None) -> dict:
+    def srv_start(self, start_ns: int | None) -> dict:
         """Start the timeline now (the launcher calls it once every component is alive), or at
         ``start_ns`` (system ns): a restarted simulator resumes its session's timeline there."""
         now = self.clock.now_ns()
         if start_ns is not None:
-            if isinstance(start_ns, bool) or not isinstance(start_ns, int) or not 0 < start_ns <= now:
-                raise ServiceError(f"start_ns must be a past system time in ns, got {start_ns!r}")
+            if start_ns > now:  # a moving bound: checked here, not in the contract
+                raise ServiceError(f"start_ns={start_ns} is in the future (now {now}): it must be a past time")
             self.core.start(start_ns)
         elif not self.core.started:
             self.core.start(now)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from interfaces.declaration import Component, InPort, OutPort, Service, Task
+from interfaces.declaration import Arg, Component, Float, InPort, Int, OutPort, Service, Task, attribute
 from interfaces.messages import JointState
 from runtime.component import ComponentShell, ServiceError
 
@@ -12,9 +12,11 @@ ECHO = Component(
     inputs=(InPort("ping", JointState, "driver/ping", queue=256),),
     outputs=(OutPort("pong", JointState), OutPort("tick", JointState, rate_hz=100)),
     services=(
-        Service("gain", "attribute", {"value": "float > 0"}, "float"),
-        Service("add", "function", {"a": "float", "b": "float"}, "float"),
-        Service("count", "activity", {"n": "int", "step_s": "float"}, "int"),
+        attribute("gain", Float(gt=0)),
+        Service("add", "function", (Arg("a", Float()), Arg("b", Float())), "float"),
+        Service("count", "activity", (Arg("n", Int(ge=0)), Arg("step_s", Float(gt=0, le=1, unit="s"), 0.01),
+                                      Arg("fail_at", Int(ge=1), None, doc="fail when the count gets there")),
+                "int"),
     ),
     tasks=(Task("echo", None, triggers=("ping",)), Task("tick", 0.01)),
 )
@@ -35,20 +37,20 @@ class Echo(ComponentShell):
     def task_tick(self) -> None:
         self.publish("tick", JointState(names=[], position_rad=[], velocity_rad_s=[]))
 
-    def srv_gain(self, value=None):
+    def srv_gain(self, value: float | None):
         if value is not None:
-            if not isinstance(value, int | float) or value <= 0:
-                raise ServiceError(f"gain must be a positive number, got {value!r}")
-            self.gain = float(value)
+            self.gain = value
         return self.gain
 
     def srv_add(self, a: float, b: float) -> float:
         return a + b
 
-    def act_count(self, activity, n: int, step_s: float = 0.01) -> int:
+    def act_count(self, activity, n: int, step_s: float, fail_at: int | None) -> int:
         i = 0
         while i < n and not activity.interrupted.is_set():
             i += 1
+            if i == fail_at:
+                raise ServiceError(f"count reached {i}, where it was told to fail", "failed")
             activity.progress = f"{i}/{n}"
             activity.interrupted.wait(step_s)
         return i

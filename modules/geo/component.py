@@ -15,13 +15,11 @@ import threading
 import time
 
 import msgspec
-import numpy as np
 
 from interfaces.components import GEO
 from interfaces.messages import HeadPose
 from modules.geo.attention import AttentionConfig
 from modules.geo.engine import GeoEngine, PersonCycle
-from modules.geo.perspective import METHODS
 from modules.geo.pose_slots import HeadPoseSlots
 from modules.geo.world_model import GeoInputError
 from runtime.component import ComponentShell, ServiceError
@@ -36,18 +34,9 @@ class Geo(ComponentShell):
 
         pyrender()
 
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--width", type=int, default=320, help="person view width (px)")
-        parser.add_argument("--height", type=int, default=240, help="person view height (px)")
-        parser.add_argument("--robot-width", type=int, default=160, help="robot camera render width (px)")
-        parser.add_argument("--robot-height", type=int, default=120, help="robot camera render height (px)")
-        parser.add_argument("--method", choices=METHODS, default="fast")
-        parser.add_argument("--mu", type=float, default=0.5)
-        parser.add_argument("--dwell-s", type=float, default=0.4)
-        parser.add_argument("--cone-deg", type=float, default=None, help="default: the person model's")
-        parser.add_argument("--stale-s", type=float, default=0.5, help="head pose older than this: stale")
-        parser.add_argument("--rerun-every", type=int, default=6, help="log images every N cycles")
+    def resolve_bounds(self) -> dict[str, float]:
+        # the attentional cone lies within every person's field of view
+        return {"fov_deg": min(p.fov_deg for p in self.knowledge.persons)}
 
     def setup(self) -> None:
         a = self.args
@@ -86,43 +75,33 @@ class Geo(ComponentShell):
 
     # --- services ------------------------------------------------------------------------------
 
-    def _attr(self, key: str, value, check) -> float:
+    # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
+
+    def _config(self, key: str, value: float | None) -> float:
         if value is not None:
-            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-                raise ServiceError(f"{key} must be a number, got {value!r}")
-            err = check(float(value))
-            if err:
-                raise ServiceError(err)
             with self._lock:
-                setattr(self.engine.config, key, float(value))
+                setattr(self.engine.config, key, value)
         return getattr(self.engine.config, key)
 
-    def srv_mu(self, value=None):
-        return self._attr("mu", value, lambda v: None if 0.0 < v <= 1.0 else f"mu {v} is outside (0, 1]")
+    def srv_mu(self, value: float | None):
+        return self._config("mu", value)
 
-    def srv_cone_deg(self, value=None):
-        fov = min(p.fov_deg for p in self.knowledge.persons)
-        return self._attr(
-            "cone_deg",
-            value,
-            lambda v: None if 0.0 < v <= fov else f"cone {v} deg is outside (0, {fov}] (the fov)",
-        )
+    def srv_cone_deg(self, value: float | None):
+        return self._config("cone_deg", value)
 
-    def srv_dwell_s(self, value=None):
-        return self._attr(
-            "dwell_s", value, lambda v: None if 0.0 <= v <= 60.0 else f"dwell {v} s is outside [0, 60]"
-        )
+    def srv_dwell_s(self, value: float | None):
+        return self._config("dwell_s", value)
 
-    def srv_fixed_obstacles(self, value=None):
+    def srv_fixed_obstacles(self, value: tuple[str, ...] | None):
         if value is None:
             return self.engine.fixed_names()
-        try:
+        try:  # the names must be elements of the world model: run-time knowledge
             with self._lock:
-                return self.engine.set_fixed(value)
+                return self.engine.set_fixed(list(value))
         except GeoInputError as e:
             raise ServiceError(str(e)) from None
 
-    def srv_what_does_agent_see(self, agent: str = ""):
+    def srv_what_does_agent_see(self, agent: str):
         vis = self.engine.latest_visibility.get(agent)
         if vis is None:
             known = sorted(self.engine.latest_visibility)

@@ -24,12 +24,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interfaces.components import GEO_METHODS
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.silhouette import Spans, batch_edge_spans, convex_spans, spans_from_rows
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
-METHODS = ("fast", "naive")
+METHODS = GEO_METHODS  # declared in GEO's contract (its --method parameter)
 
 
 @dataclass

@@ -36,33 +36,15 @@ def joints_of(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
 
 
 def limits_from_value(current: NeckLimits, value: dict) -> NeckLimits:
-    """New limits from a service argument: any of velocity_rad_s, acceleration_rad_s2,
-    pan_deg [lo, hi], tilt_deg [lo, hi]; the others stay."""
-    if not isinstance(value, dict):
-        raise ValueError(f"limits must be an object, got {value!r}")
-    unknown = set(value) - {"velocity_rad_s", "acceleration_rad_s2", "pan_deg", "tilt_deg"}
-    if unknown:
-        raise ValueError(f"unknown limit(s) {sorted(unknown)}")
+    """New limits from the ``limits`` attribute's validated value (interfaces/components.py): any
+    of velocity_rad_s, acceleration_rad_s2, pan_deg (lo, hi), tilt_deg (lo, hi); the others stay."""
 
     def pair(key: str, now: tuple[float, float]) -> tuple[float, float]:
-        if key not in value:
-            return now
-        v = value[key]
-        if not (isinstance(v, list | tuple) and len(v) == 2 and all(isinstance(x, int | float) for x in v)):
-            raise ValueError(f"{key} must be [lo, hi] in degrees, got {v!r}")
-        return (math.radians(v[0]), math.radians(v[1]))
-
-    def num(key: str, now: float) -> float:
-        if key not in value:
-            return now
-        v = value[key]
-        if not isinstance(v, int | float) or isinstance(v, bool):
-            raise ValueError(f"{key} must be a number, got {v!r}")
-        return float(v)
+        return now if key not in value else (math.radians(value[key][0]), math.radians(value[key][1]))
 
     return NeckLimits(pair("pan_deg", current.pan_rad), pair("tilt_deg", current.tilt_rad),
-                      num("velocity_rad_s", current.velocity_rad_s),
-                      num("acceleration_rad_s2", current.acceleration_rad_s2))
+                      value.get("velocity_rad_s", current.velocity_rad_s),
+                      value.get("acceleration_rad_s2", current.acceleration_rad_s2))
 
 
 def limits_dict(lim: NeckLimits) -> dict:
@@ -73,15 +55,6 @@ def limits_dict(lim: NeckLimits) -> dict:
 
 class HeadCtrl(ComponentShell):
     declaration = HEAD_CTRL
-
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--view", default="view",
-                            help="what to centre the target in: 'view' (stereo midpoint), 'left' or 'right'")
-        parser.add_argument("--rr-every", type=int, default=4,
-                            help="log the joints to rerun every Nth control tick (0: never)")
-        parser.add_argument("--tolerance-deg", type=float, default=0.2,
-                            help="look_at is done when the gaze error is below this (deg)")
 
     def setup(self) -> None:
         robot = self.knowledge.robot
@@ -181,14 +154,13 @@ class HeadCtrl(ComponentShell):
 
     # --- services ------------------------------------------------------------------------------
 
-    def act_look_at(self, activity, point, tolerance_deg: float | None = None, timeout_s: float = 10.0):
+    # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
+
+    def act_look_at(self, activity, point: tuple[float, float, float], tolerance_deg: float | None,
+                    timeout_s: float):
         tol_deg = self.args.tolerance_deg if tolerance_deg is None else tolerance_deg
-        if not isinstance(tol_deg, int | float) or not 0.0 < tol_deg <= 45.0:
-            raise ServiceError(f"tolerance_deg must be in (0, 45], got {tol_deg!r}")
-        if not isinstance(timeout_s, int | float) or not 0.0 < timeout_s <= 600.0:
-            raise ServiceError(f"timeout_s must be in (0, 600], got {timeout_s!r}")
         with self.lock:
-            try:
+            try:  # reach and range depend on where the head is: checked here, not in the contract
                 sol = self.ctrl.set_target(point)
             except TargetRejected as e:
                 raise ServiceError(f"look_at: {e}") from None
@@ -241,7 +213,7 @@ class HeadCtrl(ComponentShell):
             self.target_key = None  # take the latest head target at the next tick
         return {"mode": "follow"}
 
-    def srv_limits(self, value: dict | None = None) -> dict:
+    def srv_limits(self, value: dict | None) -> dict:
         with self.lock:
             if value is not None:
                 try:

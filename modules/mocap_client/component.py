@@ -159,15 +159,14 @@ class MocapClient(ComponentShell):
 
     # --- services -----------------------------------------------------------------------------------
 
-    def srv_filter_cutoff_hz(self, value=None):
+    # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
+
+    def srv_filter_cutoff_hz(self, value: float | None):
         if value is None:
             return self.config.min_cutoff_hz
-        try:
-            for tr in self.tracker.trackers.values():
-                tr.filter.set_cutoff(float(value))
-        except (TypeError, ValueError) as e:
-            raise ServiceError(str(e)) from None
-        self.config.min_cutoff_hz = float(value)
+        for tr in self.tracker.trackers.values():
+            tr.filter.set_cutoff(value)
+        self.config.min_cutoff_hz = value
         return self.config.min_cutoff_hz
 
     def srv_source(self):
@@ -177,17 +176,11 @@ class MocapClient(ComponentShell):
             return {"kind": self.args.source, "connected": False}
         return dict(self.src.status)
 
-    def act_calibrate(self, activity, person, duration_s, target):
+    def act_calibrate(self, activity, person: str, duration_s: float, target: tuple[float, float, float]):
         """Static capture for ``duration_s`` while ``person`` looks at ``target``; installs the new cap."""
         if person not in self.caps:
             raise ServiceError(f"no person {person!r} (persons: {', '.join(self.caps)})")
-        try:
-            target = np.array(target, dtype=float).reshape(3)
-            duration_s = float(duration_s)
-        except (TypeError, ValueError):
-            raise ServiceError("target must be [x, y, z] (m, world) and duration_s a number") from None
-        if not (0.1 <= duration_s <= 60.0) or not np.all(np.isfinite(target)):
-            raise ServiceError("duration_s must be in [0.1, 60] s and target finite")
+        target = np.array(target, dtype=float)
         tr = self.tracker.trackers[person]
         obs, fits = [], []
         t_end = time.monotonic() + duration_s

@@ -21,7 +21,7 @@ from modules.viman.frames import add_joint_state, stereo_arrays
 from modules.viman.joint_history import JointHistory
 from modules.viman.pipeline import FrameResult, StereoPipeline
 from modules.viman.sources import open_source
-from runtime.component import ComponentShell, ServiceError
+from runtime.component import ComponentShell
 from scene.transforms import pose_from_T
 
 
@@ -185,20 +185,18 @@ class ViMan(ComponentShell):
 
     # --- services ----------------------------------------------------------------------------------
 
-    def srv_detector(self, family: str | None = None, decimate: float | None = None,
-                     sigma: float | None = None, refine_edges: bool | None = None) -> dict:
-        """Read the detector options (no arguments) or change some of them."""
+    def srv_detector(self, family: str | None, decimate: float | None, sigma: float | None,
+                     refine_edges: bool | None) -> dict:
+        """Read the detector options (no arguments) or change some of them (validated against the
+        contract on the way in)."""
         o = self.pipeline.options
         if all(v is None for v in (family, decimate, sigma, refine_edges)):
             return o.to_dict()
-        try:
-            new = DetectorOptions(o.family if family is None else str(family),
-                                  o.decimate if decimate is None else float(decimate),
-                                  o.sigma if sigma is None else float(sigma),
-                                  o.refine_edges if refine_edges is None else bool(refine_edges),
-                                  o.sharpening, o.threads).validated()
-        except (ValueError, TypeError) as e:
-            raise ServiceError(str(e)) from None
+        new = DetectorOptions(o.family if family is None else family,
+                              o.decimate if decimate is None else decimate,
+                              o.sigma if sigma is None else sigma,
+                              o.refine_edges if refine_edges is None else refine_edges,
+                              o.sharpening, o.threads).validated()
         with self.lock:
             self.pipeline.configure(new)
         self.info["detector"] = str(new.to_dict())

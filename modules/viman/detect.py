@@ -23,8 +23,9 @@ import cv2
 import numpy as np
 import pupil_apriltags
 
-FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52h13",
-            "tagCircle21h7", "tagCircle49h12", "tagCustom48h12")
+from interfaces.components import TAG_FAMILIES
+
+FAMILIES = TAG_FAMILIES  # declared with ViMan's contract (its detector attribute)
 
 #: The library's pixel coordinates minus OpenCV's.
 PIXEL_OFFSET = 0.5
