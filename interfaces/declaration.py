@@ -104,7 +104,7 @@ class _Number:
             raise ArgError(path, value, "is not finite", str(self))
         return value
 
-    def _in_range(self, x: float, path: str, bounds: Mapping[str, float]) -> None:
+    def _in_range(self, x: float, path: str, bounds: Mapping[str, float], value: Any = None) -> None:
         for attr, breaks, word in _COMPARE:
             b = getattr(self, attr)
             if b is None:
@@ -116,7 +116,7 @@ class _Number:
             else:
                 lim, named = b, _g(b)
             if breaks(x, lim):
-                raise ArgError(path, x, f"is {word} {named}", str(self))
+                raise ArgError(path, x if value is None else value, f"is {word} {named}", str(self))
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ class Float(_Number):
 
     def check(self, value: Any, path: str, bounds: Mapping[str, float]) -> float:
         x = float(self._finite(value, path))
-        self._in_range(x, path, bounds)
+        self._in_range(x, path, bounds, value)
         return x
 
     def parse(self, text: str) -> float:

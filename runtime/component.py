@@ -158,27 +158,35 @@ class ComponentShell:
             pass
         self._shutdown()
 
-    def check_contract(self) -> None:
-        """Every declared service, activity and task has its code, taking the declared arguments;
-        every named bound resolves; every parameter obeys its rule. ``ContractError`` otherwise."""
-        d, cls = self.declaration, type(self).__name__
+    @classmethod
+    def check_code(cls) -> None:
+        """Every declared service, activity and task has its code, taking the declared arguments
+        (``ContractError`` naming each one missing otherwise). Needs no session: ``runtime.run``
+        calls it before it connects."""
+        d = cls.declaration
         problems = []
         for s in d.services:
-            prefix, skip = ("act_", 1) if s.kind == "activity" else ("srv_", 0)
-            fn = getattr(self, f"{prefix}{s.name}", None)
-            if fn is None:
+            prefix, skip = ("act_", 2) if s.kind == "activity" else ("srv_", 1)  # self (and activity)
+            fn = getattr(cls, f"{prefix}{s.name}", None)
+            if not callable(fn):
                 problems.append(f"{s.kind} {s.name!r} has no {prefix}{s.name}()")
             elif (why := _signature_problem(fn, s, skip)) is not None:
                 problems.append(f"{prefix}{s.name}() does not take the declared arguments: {why}")
         for t in d.tasks:
-            if getattr(self, f"task_{t.name}", None) is None:
+            if not callable(getattr(cls, f"task_{t.name}", None)):
                 problems.append(f"task {t.name!r} has no task_{t.name}()")
         if problems:
-            raise ContractError(f"component {d.name} ({cls}): " + "; ".join(problems))
+            raise ContractError(f"component {d.name} ({cls.__name__}): " + "; ".join(problems))
+
+    def check_contract(self) -> None:
+        """``check_code``, then: every named bound resolves and every parameter obeys its rule."""
+        d = self.declaration
+        self.check_code()
         self.bounds = dict(self.resolve_bounds())
         missing = sorted(d.named_bounds() - set(self.bounds))
         if missing:
-            raise ContractError(f"component {d.name} ({cls}): resolve_bounds() gives no value for {missing}")
+            raise ContractError(f"component {d.name} ({type(self).__name__}): resolve_bounds() gives no value "
+                                f"for {missing}")
         for p in d.params:
             try:
                 setattr(self.args, p.name, check_value(p, getattr(self.args, p.name, p.default), self.bounds))

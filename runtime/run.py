@@ -54,6 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     add_params(parser, cls.declaration.params)
     cls.add_arguments(parser)
     args = parser.parse_args(argv)
+    try:
+        cls.check_code()  # before any connection: a contract the code does not cover fails at once
+    except ContractError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     if args.standby:  # the costly imports and the scenario are done: wait to be promoted
         cls.preload()
         extra = wait_for_go()
@@ -89,4 +94,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

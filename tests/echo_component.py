@@ -54,3 +54,9 @@ class Echo(ComponentShell):
             activity.progress = f"{i}/{n}"
             activity.interrupted.wait(step_s)
         return i
+
+
+class EchoWithoutCount(Echo):
+    """Echo whose code lacks the declared ``count`` activity: ``serve()`` must refuse to start."""
+
+    act_count = None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import threading
 import time
 
@@ -143,12 +144,16 @@ def test_look_at_activity_reports_done_and_clamped(rig: Rig) -> None:
     assert ROBOT.limits.contains(*rig.q(), tol=1e-9)
     time.sleep(0.8)  # done means within tolerance: let the plant finish its last creep
     q0 = rig.q()
-    for bad, words in (([0.1, "x", 0.2], "not a point"), ([float("nan"), 0.0, 0.8], "not finite"),
-                       (list(ROBOT.T_world_view(*q0)[:3, 3]), "from the view camera")):
-        a = rig.call("look_at", point=bad)["activity_id"]
-        assert wait_until(lambda a=a: rig.call("activity_status", activity_id=a)["status"] != "running", 2.0)
-        st = rig.call("activity_status", activity_id=a)
-        assert st["status"] == "failed" and words in st["error"]
+    # refused at the call by the contract (types, finite values) ...
+    for bad, words in (([0.1, "x", 0.2], "element 1 (y) is a string"), ([float("nan"), 0.0, 0.8], "not finite"),
+                       ([1.0, 0.0], "has 2 elements, not 3")):
+        with pytest.raises(RuntimeError, match=re.escape(words)):
+            rig.call("look_at", point=bad)
+    # ... or by the activity, for what depends on where the head is
+    a = rig.call("look_at", point=list(ROBOT.T_world_view(*q0)[:3, 3]))["activity_id"]
+    assert wait_until(lambda a=a: rig.call("activity_status", activity_id=a)["status"] != "running", 2.0)
+    st = rig.call("activity_status", activity_id=a)
+    assert st["status"] == "failed" and "from the view camera" in st["error"]
     time.sleep(0.3)
     assert np.abs(rig.q() - q0).max() < 1e-4  # the head held still
 
@@ -160,7 +165,7 @@ def test_limits_stop_and_follow_services(rig: Rig) -> None:
     assert lim["velocity_rad_s"] == 0.5
     with pytest.raises(RuntimeError, match="hardware"):
         rig.call("limits", value={"velocity_rad_s": 9.0})
-    with pytest.raises(RuntimeError, match="unknown limit"):
+    with pytest.raises(RuntimeError, match=r"value\.speed=1\.0: unknown argument"):
         rig.call("limits", value={"speed": 1.0})
     rig.call("look_at", point=[0.8, 0.5, 0.8])
     time.sleep(0.3)

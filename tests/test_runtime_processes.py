@@ -71,7 +71,7 @@ def test_services_results_and_typed_errors(launch, client):
     assert client.call("echo", "gain") == 2.0
     with pytest.raises(ServiceCallError) as e:
         client.call("echo", "gain", {"value": -1})
-    assert e.value.kind == "invalid" and "positive" in e.value.message
+    assert e.value.kind == "invalid" and "value=-1: is at or below 0" in e.value.message
     with pytest.raises(ServiceCallError) as e:
         client.call("echo", "add", {"a": 1})
     assert e.value.kind == "invalid"
