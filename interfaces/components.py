@@ -77,6 +77,18 @@ SIM = Component(
         Task("camera", 1 / 15, doc="render both cameras", niceness=10),
         Task("truth", 1 / 30, doc="ground truth and the true scene to rerun", niceness=10),
     ),
+    params=(
+        Arg("natnet_port", Int(ge=0, le=65535), 0, doc="NatNet command port on 127.0.0.1 (0: no NatNet server)"),
+        Arg("marker_noise_mm", Float(ge=0, le=100, unit="mm"), 0.5, doc="marker noise per axis"),
+        Arg("marker_dropout", Float(ge=0, le=1), 0.0, doc="probability that a marker is lost"),
+        Arg("marker_strays", Int(ge=0, le=1000), 0, doc="spurious markers per frame"),
+        Arg("image_noise", Float(ge=0, le=255), 2.0, doc="image noise sigma (grey levels)"),
+        Arg("image_blur", Float(ge=0, le=50, unit="px"), 0.5, doc="image blur sigma"),
+        Arg("wait_start", Bool(), False, doc="hold the timeline at t=0 until the start service is called"),
+        Arg("start_ns", Int(ge=0, unit="ns"), 0, doc="resume a timeline started at this system time (a restart)"),
+        Arg("record_inputs", Bool(), False,
+            doc="log every published marker frame, stereo pair and joint state to rerun for shared-attention play"),
+    ),
 )
 
 MOCAP_CLIENT = Component(
@@ -98,6 +110,23 @@ MOCAP_CLIENT = Component(
     tasks=(
         Task("track", None, triggers=("markers",), doc="identify, fit and filter each marker frame"),
         Task("source", None, doc="read a NatNet, libmotioncapture or C3D source when configured"),
+    ),
+    params=(
+        Arg("source", OneOf(("zenoh", "natnet", "motioncapture", "c3d")), "zenoh", doc="where the markers come from"),
+        Arg("natnet_server", Str(), "127.0.0.1", doc="the NatNet server's address"),
+        Arg("natnet_local", Str(), "127.0.0.1", doc="the local address to receive NatNet on"),
+        Arg("natnet_command_port", Int(ge=1, le=65535), 1510),
+        Arg("natnet_data_port", Int(ge=1, le=65535), 1511),
+        Arg("natnet_multicast", Bool(), False),
+        Arg("natnet_markers", OneOf(("unlabelled", "labelled")), "unlabelled"),
+        Arg("up_axis", OneOf(("y", "z")), None, doc="the source's up axis (natnet/motioncapture: z, c3d: the file's)"),
+        Arg("mc_type", Str(), "vicon", doc="libmotioncapture type: vicon, optitrack..."),
+        Arg("mc_host", Str(), "localhost"),
+        Arg("rigid_body", ListOf(Str()), (), doc="PERSON=BODY (repeatable): the person's head pose from a rigid body"),
+        Arg("c3d", Str(max_len=4096), None, doc="C3D file for --source c3d"),
+        Arg("c3d_markers", Str(), None, doc="head markers of the C3D file, comma separated"),
+        Arg("c3d_rate", OneOf(("recorded", "fast")), "recorded"),
+        Arg("rr_every", Int(ge=0), 4, doc="log every Nth frame to rerun (0: none)"),
     ),
 )
 
@@ -122,6 +151,20 @@ VIMAN = Component(
         Task("detect", None, triggers=("stereo",), niceness=10,
              doc="detect, estimate, fuse and track on each stereo pair (objects move slowly: yields)"),
         Task("source", None, doc="read video devices, video files or image folders when configured"),
+    ),
+    params=(
+        Arg("family", OneOf(TAG_FAMILIES), "tag36h11"),
+        Arg("decimate", Float(ge=1, le=8), 1.0),
+        Arg("sigma", Float(ge=0, le=10), 0.8, doc="quad_sigma (blur against noise)"),
+        Arg("refine_edges", Bool(), True),
+        Arg("left_calib", Str(max_len=4096), None, doc="ROS camera_info YAML + T_head_camera, replaces the port's"),
+        Arg("right_calib", Str(max_len=4096), None, doc="ROS camera_info YAML with T_head_camera"),
+        Arg("left_source", Str(max_len=4096), None, doc="video device (0, /dev/video0), video file or image folder"),
+        Arg("right_source", Str(max_len=4096), None, doc="the right camera's source"),
+        Arg("source_rate", Float(gt=0, le=1000, unit="Hz"), 15.0, doc="image folders' frame rate"),
+        Arg("fixed_joints", Vec(names=("pan", "tilt"), unit="rad"), None,
+            doc="neck angles to use when no joint state is received"),
+        Arg("rr_image_every", Int(ge=0), 3, doc="log every Nth image pair to rerun (0: none)"),
     ),
 )
 

@@ -357,11 +357,11 @@ def validate_args(service: Service, values: Mapping[str, Any],
 
 
 def check_value(arg: Arg, value: Any, bounds: Mapping[str, float] | None = None) -> Any:
-    """One value (a parameter's) against its declaration; None stays None when optional."""
+    """One value (a parameter's) against its declaration; None gives the default when optional."""
     if value is None:
         if not arg.optional:
             raise ArgError(arg.name, None, "is required", str(arg.type))
-        return None
+        return arg.default
     return arg.type.check(value, arg.name, bounds or {})
 
 

@@ -3,7 +3,7 @@
 ``--dwell-s`` for ``dwell_s``; each option's text is parsed by its declared type and checked
 against its rule at parse time (named bounds wait for the component's ``resolve_bounds`` at start:
 ``ComponentShell.serve`` checks them there). A ``Vec`` takes its elements as separate words, a
-``Bool`` is ``--x`` / ``--no-x``.
+``Bool`` is ``--x`` / ``--no-x``, a ``ListOf`` is the option repeated.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from interfaces.declaration import Arg, ArgError, Bool, OneOf, UnresolvedBound, Vec
+from interfaces.declaration import Arg, ArgError, Bool, ListOf, OneOf, UnresolvedBound, Vec
 
 
 def flag(arg: Arg) -> str:
@@ -28,6 +28,10 @@ def add_params(parser: argparse.ArgumentParser, params: tuple[Arg, ...]) -> None
             parser.add_argument(flag(p), action=argparse.BooleanOptionalAction, **kw)
         elif isinstance(p.type, Vec):
             parser.add_argument(flag(p), type=float, nargs=len(p.type.names), metavar=p.type.names, **kw)
+        elif isinstance(p.type, ListOf):  # repeated: --rigid-body A=1 --rigid-body B=2
+            kw["default"] = None  # argparse appends to its default: the declared one is filled at start
+            parser.add_argument(flag(p), action="append", type=_parser(Arg(p.name, p.type.item)),
+                                metavar=p.name.upper(), **kw)
         elif isinstance(p.type, OneOf):
             parser.add_argument(flag(p), choices=p.type.choices, **kw)
         else:

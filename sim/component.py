@@ -28,27 +28,6 @@ class Simulator(ComponentShell):
 
         pyrender()
 
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument(
-            "--natnet-port",
-            type=int,
-            default=0,
-            help="NatNet command port on 127.0.0.1 (0 = no NatNet server)",
-        )
-        parser.add_argument("--marker-noise-mm", type=float, default=0.5, help="marker noise per axis (mm)")
-        parser.add_argument("--marker-dropout", type=float, default=0.0, help="probability a marker is lost")
-        parser.add_argument("--marker-strays", type=int, default=0, help="spurious markers per frame")
-        parser.add_argument("--image-noise", type=float, default=2.0, help="image noise sigma (grey levels)")
-        parser.add_argument("--image-blur", type=float, default=0.5, help="image blur sigma (pixels)")
-        parser.add_argument("--wait-start", action="store_true",
-                            help="hold the timeline at t=0 until the start service is called")
-        parser.add_argument("--start-ns", type=int, default=0,
-                            help="resume a timeline started at this system time (ns): a restarted simulator")
-        parser.add_argument("--record-inputs", action="store_true",
-                            help="log every published marker frame, stereo pair and joint state to rerun "
-                                 "(inputs/..., with the encoded payload) for shared-attention play")
-
     def setup(self) -> None:
         a = self.args
         scenario = load_scenario(a.scenario)

@@ -25,26 +25,6 @@ from runtime.component import ComponentShell, ServiceError
 class MocapClient(ComponentShell):
     declaration = MOCAP_CLIENT
 
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--source", choices=("zenoh", "natnet", "motioncapture", "c3d"), default="zenoh")
-        parser.add_argument("--natnet-server", default="127.0.0.1")
-        parser.add_argument("--natnet-local", default="127.0.0.1")
-        parser.add_argument("--natnet-command-port", type=int, default=1510)
-        parser.add_argument("--natnet-data-port", type=int, default=1511)
-        parser.add_argument("--natnet-multicast", action="store_true")
-        parser.add_argument("--natnet-markers", choices=("unlabelled", "labelled"), default="unlabelled")
-        parser.add_argument("--up-axis", choices=("y", "z"), default=None,
-                            help="source's up axis (natnet/motioncapture default z, c3d from the file)")
-        parser.add_argument("--mc-type", default="vicon", help="libmotioncapture type: vicon, optitrack...")
-        parser.add_argument("--mc-host", default="localhost")
-        parser.add_argument("--rigid-body", action="append", default=[],
-                            help="PERSON=BODY: take the person's head pose from this rigid body")
-        parser.add_argument("--c3d", help="C3D file for --source c3d")
-        parser.add_argument("--c3d-markers", help="head markers of the C3D file, comma separated")
-        parser.add_argument("--c3d-rate", choices=("recorded", "fast"), default="recorded")
-        parser.add_argument("--rr-every", type=int, default=4, help="log every Nth frame to rerun (0: none)")
-
     def setup(self) -> None:
         self._lock = threading.Lock()
         self._frames = 0

@@ -16,7 +16,7 @@ import numpy as np
 from interfaces.components import VIMAN
 from interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
 from modules.viman.calibration import Calibration, CalibrationError, load_calibration
-from modules.viman.detect import FAMILIES, DetectorOptions
+from modules.viman.detect import DetectorOptions
 from modules.viman.frames import add_joint_state, stereo_arrays
 from modules.viman.joint_history import JointHistory
 from modules.viman.pipeline import FrameResult, StereoPipeline
@@ -28,24 +28,9 @@ from scene.transforms import pose_from_T
 class ViMan(ComponentShell):
     declaration = VIMAN
 
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--family", default="tag36h11", choices=FAMILIES)
-        parser.add_argument("--decimate", type=float, default=1.0)
-        parser.add_argument("--sigma", type=float, default=0.8, help="quad_sigma (blur against noise)")
-        parser.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
-        parser.add_argument("--left-calib", help="ROS camera_info YAML + T_head_camera, replaces the port's")
-        parser.add_argument("--right-calib", help="ROS camera_info YAML with T_head_camera")
-        parser.add_argument("--left-source", help="video device (0, /dev/video0), video file or image folder")
-        parser.add_argument("--right-source", help="the right camera's source")
-        parser.add_argument("--source-rate", type=float, default=15.0, help="image folders' frame rate (Hz)")
-        parser.add_argument("--fixed-joints", type=float, nargs=2, metavar=("PAN", "TILT"),
-                            help="neck angles (rad) to use when no joint state is received")
-        parser.add_argument("--rr-image-every", type=int, default=3, help="log every Nth image pair to rerun")
-
     def setup(self) -> None:
         a = self.args
-        options = DetectorOptions(a.family, a.decimate, a.sigma, bool(a.refine_edges)).validated()
+        options = DetectorOptions(a.family, a.decimate, a.sigma, a.refine_edges).validated()
         self.pipeline = StereoPipeline(self.knowledge.robot, self.knowledge.objects, options)
         self.history = JointHistory(max_gap_s=0.1)
         self.lock = threading.Lock()
