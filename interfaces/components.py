@@ -4,6 +4,10 @@ Read top to bottom, this is the data flow of docs/ARCHITECTURE.md: the simulator
 hardware; viman and mocap_client perceive; geo reasons; head_ctrl acts. Every component also has
 the runtime's common services (``describe``, ``connect_port``, ``activity_status``,
 ``interrupt``, ``kill``) and a ``state`` out port (``ComponentState``, 1 Hz).
+
+Service arguments, attribute values and parameters (command-line options) are typed and bounded
+data (interfaces/declaration.py), validated by the runtime before any handler runs; a bound named
+by a string (``"fov_deg"``) is resolved by the component from its knowledge at start.
 """
 
 from __future__ import annotations
@@ -48,6 +52,11 @@ TAG_FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStanda
                 "tagCircle21h7", "tagCircle49h12", "tagCustom48h12")
 #: GEO's perspective-taking methods (modules/geo/perspective.py).
 GEO_METHODS = ("fast", "naive")
+# GEO's and head_ctrl's values that are both an attribute (or argument) and a start parameter
+MU = Float(gt=0, le=1)
+CONE_DEG = Float(gt=0, le="fov_deg", unit="deg")  # fov_deg: the persons' field of view (GEO resolves it)
+DWELL_S = Float(ge=0, le=60, unit="s")
+TOLERANCE_DEG = Float(gt=0, le=45, unit="deg")
 
 SIM = Component(
     name="sim",
@@ -183,9 +192,9 @@ GEO = Component(
         OutPort("head_target", HeadTarget, rate_hz=30),
     ),
     services=(
-        attribute("mu", Float(gt=0, le=1), doc="visibility threshold on Watch = visible / desired pixels"),
-        attribute("cone_deg", Float(gt=0, le="fov_deg", unit="deg"), doc="attentional cone, within the field of view"),
-        attribute("dwell_s", Float(ge=0, le=60, unit="s"), doc="time an element must hold the attention"),
+        attribute("mu", MU, doc="visibility threshold on Watch = visible / desired pixels"),
+        attribute("cone_deg", CONE_DEG, doc="attentional cone, within the field of view"),
+        attribute("dwell_s", DWELL_S, doc="time an element must hold the attention"),
         attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
         Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
     ),
@@ -197,9 +206,9 @@ GEO = Component(
         Arg("robot_width", Int(ge=16, le=4096, unit="px"), 160, doc="robot camera render width"),
         Arg("robot_height", Int(ge=16, le=4096, unit="px"), 120, doc="robot camera render height"),
         Arg("method", OneOf(GEO_METHODS), "fast", doc="perspective taking: fast (one SEG render) or naive"),
-        Arg("mu", Float(gt=0, le=1), 0.5, doc="the mu attribute at start"),
-        Arg("dwell_s", Float(ge=0, le=60, unit="s"), 0.4, doc="the dwell_s attribute at start"),
-        Arg("cone_deg", Float(gt=0, le="fov_deg", unit="deg"), None, doc="default: the person model's"),
+        Arg("mu", MU, 0.5, doc="the mu attribute at start"),
+        Arg("dwell_s", DWELL_S, 0.4, doc="the dwell_s attribute at start"),
+        Arg("cone_deg", CONE_DEG, None, doc="default: the person model's"),
         Arg("stale_s", Float(gt=0, le=60, unit="s"), 0.5, doc="a head pose older than this is stale"),
         Arg("rerun_every", Int(ge=0), 6, doc="log images every N cycles (0: never)"),
     ),
@@ -217,7 +226,7 @@ HEAD_CTRL = Component(
     ),
     services=(
         Service("look_at", "activity",
-                (Arg("point", POINT_WORLD), Arg("tolerance_deg", Float(gt=0, le=45, unit="deg"), None,
+                (Arg("point", POINT_WORLD), Arg("tolerance_deg", TOLERANCE_DEG, None,
                                                 doc="default: --tolerance-deg"),
                  Arg("timeout_s", Float(gt=0, le=600, unit="s"), 10.0)),
                 "dict", doc="turn to a point; done when the gaze error is below tolerance (clamped "
@@ -235,7 +244,7 @@ HEAD_CTRL = Component(
     params=(
         Arg("view", Str(), "view", doc="what to centre the target in: 'view' (stereo midpoint) or a camera"),
         Arg("rr_every", Int(ge=0), 4, doc="log the joints to rerun every Nth control tick (0: never)"),
-        Arg("tolerance_deg", Float(gt=0, le=45, unit="deg"), 0.2, doc="look_at is done below this gaze error"),
+        Arg("tolerance_deg", TOLERANCE_DEG, 0.2, doc="look_at is done below this gaze error"),
     ),
 )
 

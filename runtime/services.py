@@ -1,8 +1,10 @@
 """Services as Zenoh queryables, with JSON arguments and typed replies.
 
-A call's payload is a JSON object of arguments; the reply is ``{"result": ...}`` or, through
+A call's payload is a JSON object of arguments, validated against the service's declaration by
+the component shell before the handler runs; the reply is ``{"result": ...}`` or, through
 ``reply_err``, ``{"error": kind, "message": ...}``. An ``attribute`` handler gets ``value=None``
-to read. An ``activity`` starts at once in its own thread and returns ``{"activity_id": n}``;
+to read. An ``activity`` starts at once in its own thread and returns ``{"activity_id": n, "activity":
+name, "status": ...}``;
 its status (running, done, interrupted, failed), progress and result are read with the common
 ``activity_status`` service and it stops on ``interrupt``. Starting an activity again interrupts
 the running one of the same name, as GenoM's ``interrupts`` does.
