@@ -100,7 +100,11 @@ class _Number:
             raise ArgError(path, value, "is a bool, not a number", str(self))
         if not isinstance(value, int | float):
             raise ArgError(path, value, f"is {_kind(value)}, not a number", str(self))
-        if not math.isfinite(value):
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer beyond any float
+            raise ArgError(path, value, "is too large", str(self)) from None
+        if not finite:
             raise ArgError(path, value, "is not finite", str(self))
         return value
 

@@ -113,6 +113,7 @@ def test_int_refuses_fractions_and_bools():
     assert "not an integer" in str(_refused(count, {"n": 2.5}))
     assert "bool" in str(_refused(count, {"n": False}))
     assert "below 0" in str(_refused(count, {"n": -1}))
+    assert "is too large" in str(_refused(GEO.service("mu"), {"value": 10**400}))
 
 
 def test_declarations_check_themselves():
@@ -164,6 +165,7 @@ TOY = Component(
     services=(Service("ping", "function", (Arg("n", Int()),)), Service("walk", "activity"),
               attribute("gain", Float(gt=0, le="max_gain"))),
     tasks=(Task("loop", 0.1),),
+    params=(Arg("start_gain", Float(gt=0, le="max_gain"), 1.0),),
 )
 
 
@@ -200,26 +202,16 @@ def test_check_contract_names_every_missing_piece():
 
     with pytest.raises(ContractError, match=r"resolve_bounds\(\) gives no value for \['max_gain'\]"):
         Complete().check_contract()
-    Complete({"max_gain": 2.0}).check_contract()
+    with pytest.raises(ContractError, match=r"parameter --start-gain 1.0: is above max_gain = 0.5"):
+        Complete({"max_gain": 0.5}).check_contract()
+    toy = Complete({"max_gain": 2.0})
+    toy.check_contract()
+    assert toy.args.start_gain == 1.0 and toy.bounds == {"max_gain": 2.0}  # the default, filled in
 
 
 @pytest.mark.parametrize("name", sorted(COMPONENTS))
 def test_every_component_has_code_for_its_whole_contract(name):
-    cls = shell_class(name)
-    shell = cls.__new__(cls)
-    shell.args = argparse.Namespace()
-    shell.knowledge = None
-    d = cls.declaration
-    for s in d.services:  # the code half of check_contract, without knowledge
-        prefix = "act_" if s.kind == "activity" else "srv_"
-        assert callable(getattr(shell, f"{prefix}{s.name}", None)), f"{name}: {prefix}{s.name}"
-    for t in d.tasks:
-        assert callable(getattr(shell, f"task_{t.name}", None)), f"{name}: task_{t.name}"
-    from runtime.component import _signature_problem
-
-    for s in d.services:
-        fn = getattr(shell, ("act_" if s.kind == "activity" else "srv_") + s.name)
-        assert _signature_problem(fn, s, 1 if s.kind == "activity" else 0) is None, (name, s.name)
+    shell_class(name).check_code()
 
 
 def test_choice_and_str_render():
