@@ -7,6 +7,8 @@ import argparse
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from interfaces.components import ALL_COMPONENTS, GEO, HEAD_CTRL, SIM
 from interfaces.declaration import (
@@ -218,3 +220,42 @@ def test_choice_and_str_render():
     assert str(OneOf(("a", "b"))) == "a|b"
     assert str(ListOf(Str())) == "[str, ...]"
     assert str(Record((Arg("k", Float(ge=0), None),))) == "{k?: float >= 0}"
+
+
+# --- any JSON a caller can send: a clean value or an ArgError, never anything else ----------------
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+    max_leaves=8,
+)
+ALL_SERVICES = [(c, s) for c in ALL_COMPONENTS.values() for s in c.services]
+BOUNDS = {"fov_deg": 120.0}
+
+
+def _finite_leaves(x) -> bool:
+    if isinstance(x, float):
+        return math.isfinite(x)
+    if isinstance(x, tuple | list):
+        return all(_finite_leaves(v) for v in x)
+    if isinstance(x, dict):
+        return all(_finite_leaves(v) for v in x.values())
+    return True
+
+
+@settings(max_examples=300, deadline=None)
+@given(idx=st.integers(0, len(ALL_SERVICES) - 1),
+       args=st.dictionaries(st.sampled_from(["value", "point", "agent", "tolerance_deg", "duration_s", "x"]),
+                            JSON, max_size=3))
+def test_any_json_gives_clean_values_or_an_arg_error(idx, args):
+    component, service = ALL_SERVICES[idx]
+    try:
+        clean = validate_args(service, args, BOUNDS)
+    except ArgError as e:
+        assert e.arg and "\n" not in str(e)
+        return
+    assert set(clean) == {a.name for a in service.args}
+    assert _finite_leaves(clean)
+    for a in service.args:  # a bool only where a Bool is declared
+        if isinstance(a.type, Float | Int | Vec):
+            assert not isinstance(clean[a.name], bool)
