@@ -151,9 +151,17 @@ def test_geo_head_pose_input_survives_a_bad_connect_port(system):
         st = client.state("geo")
         return None if st is None else next(p for p in st.ports if p.name == "head_pose")
 
+    old_key = keys.port_key("mocap_client", "head_pose")
     one_clear_error(*call(lc.router, "geo", "connect_port", "port=head_pose", "source=mocap_client/"),
                     "source 'mocap_client/' has an empty part")
-    assert head_pose_port().key == keys.port_key("mocap_client", "head_pose")
+    assert head_pose_port().key == old_key
+    before = head_pose_port().rejected
+
+    def heard() -> bool:  # geo's subscriber on the old key is alive: it counts what it refuses
+        client.put_raw(old_key, b"\x00not a head pose")
+        return head_pose_port().rejected > before
+
+    assert wait_until(heard, 5.0, step_s=0.3)
     p, _ = call(lc.router, "geo", "connect_port", "port=head_pose", "source=mocap_client/head_pose")
     assert p.returncode == 0, p.stderr  # no "Undeclared subscriber"
     one_clear_error(*call(lc.router, "geo", "connect_port", "port=nope", "source=a/b"), "no in port 'nope'")
