@@ -6,7 +6,7 @@
 Path measured, the same for both columns: the bench process (a Zenoh client) -> the launcher's
 router (in the bench process, TCP on 127.0.0.1) -> an echo process -> router -> the bench process.
 
-- **ours**: the bench publishes through an ``OutPortBinding`` (encode), the ``BenchEcho``
+- **ours**: the bench publishes through an ``OutPortBinding`` (encode), the ``Echo``
   component (bench/echo.py, its own process, started by ``Launch``) receives it on an in port (decode,
   validate), its triggered task republishes it on an out port, and an ``InPortBinding`` in the
   bench decodes and validates the echo. Services go through ``Client.call`` (JSON arguments,
@@ -244,7 +244,7 @@ class Loopback:
     launcher's router, and this process's client session with its ports on both."""
 
     def __init__(self, run_dir: Path, large_bytes: int):
-        self.launch = Launch(["bench_echo"], run_dir, spec={"bench_echo": "bench.echo:BenchEcho"},
+        self.launch = Launch(["echo"], run_dir, spec={"echo": "bench.echo:Echo"},
                              record_rrd=False, quiet=True)
         self.large_bytes = large_bytes
         self.client: Client | None = None
@@ -281,9 +281,9 @@ class Loopback:
         small, large = Echoes(), Echoes()
         out_small = OutPortBinding(s, SENDER, OutPort("ping", JointState))
         out_large = OutPortBinding(s, SENDER, OutPort("images", StereoImages))
-        in_small = InPortBinding(s, InPort("pong", JointState, "bench_echo/pong"), log,
+        in_small = InPortBinding(s, InPort("pong", JointState, "echo/pong"), log,
                                  lambda m: small.got(m.stamp_ns), None)
-        in_large = InPortBinding(s, InPort("images_echo", StereoImages, "bench_echo/images_echo"), log,
+        in_large = InPortBinding(s, InPort("images_echo", StereoImages, "echo/images_echo"), log,
                                  lambda m: large.got(m.stamp_ns), None)
         in_small.ready = in_large.ready = True
         self._closers += [p.close for p in (in_small, in_large, out_small, out_large)]
@@ -312,8 +312,8 @@ class Loopback:
         return tuple(Stream(n, sender(bytes(n - 8)), echoes) for n in nbytes)
 
     def ours_call(self, blob: str) -> None:
-        if self.client.call("bench_echo", "echo", {"blob": blob}) != blob:
-            raise RuntimeError("bench_echo answered something else")
+        if self.client.call("echo", "echo", {"blob": blob}) != blob:
+            raise RuntimeError("the echo component answered something else")
 
     def raw_call(self, payload: bytes) -> None:
         replies = [r for r in self.client.session.get(RAW_SRV, payload=payload, timeout=5.0) if r.ok is not None]

@@ -4,11 +4,31 @@ Read top to bottom, this is the data flow of docs/ARCHITECTURE.md: the simulator
 hardware; viman and mocap_client perceive; geo reasons; head_ctrl acts. Every component also has
 the runtime's common services (``describe``, ``connect_port``, ``activity_status``,
 ``interrupt``, ``kill``) and a ``state`` out port (``ComponentState``, 1 Hz).
+
+Service arguments, attribute values and parameters (command-line options) are typed and bounded
+data (interfaces/declaration.py), validated by the runtime before any handler runs; a bound named
+by a string (``"fov_deg"``) is resolved by the component from its knowledge at start.
 """
 
 from __future__ import annotations
 
-from interfaces.declaration import Component, InPort, OutPort, Service, Task
+from interfaces.declaration import (
+    Arg,
+    Bool,
+    Component,
+    Float,
+    InPort,
+    Int,
+    ListOf,
+    OneOf,
+    OutPort,
+    Record,
+    Service,
+    Str,
+    Task,
+    Vec,
+    attribute,
+)
 from interfaces.messages import (
     Attention,
     AttentionEvent,
@@ -23,6 +43,21 @@ from interfaces.messages import (
     Visibility,
 )
 
+#: A point in the world frame (m).
+POINT_WORLD = Vec(names=("x", "y", "z"), unit="m (world)")
+#: How long a simulated fault lasts (s).
+FAULT_S = Arg("duration_s", Float(ge=0, le=3600, unit="s"))
+#: The AprilTag families that the detector knows (pupil-apriltags, AprilTag 3).
+TAG_FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52h13",
+                "tagCircle21h7", "tagCircle49h12", "tagCustom48h12")
+#: GEO's perspective-taking methods (modules/geo/perspective.py).
+GEO_METHODS = ("fast", "naive")
+# GEO's and head_ctrl's values that are both an attribute (or argument) and a start parameter
+MU = Float(gt=0, le=1)
+CONE_DEG = Float(gt=0, le="fov_deg", unit="deg")  # fov_deg: the persons' field of view (GEO resolves it)
+DWELL_S = Float(ge=0, le=60, unit="s")
+TOLERANCE_DEG = Float(gt=0, le=45, unit="deg")
+
 SIM = Component(
     name="sim",
     doc="world simulator: the true scene, the scripted person, the robot's cameras, mocap and neck",
@@ -36,11 +71,11 @@ SIM = Component(
         OutPort("ground_truth", GroundTruth, rate_hz=30, doc="for evaluation only"),
     ),
     services=(
-        Service("occlude_markers", "function", {"duration_s": "float"}, doc="hide the cap (fault)"),
-        Service("pause_camera", "function", {"duration_s": "float"}, doc="stop the images (fault)"),
-        Service("drop_natnet", "function", {"duration_s": "float"}, doc="NatNet server goes away (fault)"),
+        Service("occlude_markers", "function", (FAULT_S,), "dict", doc="hide the cap (fault)"),
+        Service("pause_camera", "function", (FAULT_S,), "dict", doc="stop the images (fault)"),
+        Service("drop_natnet", "function", (FAULT_S,), "dict", doc="NatNet server goes away (fault)"),
         Service("scenario", "function", returns="dict", doc="name, duration and clock of the scenario"),
-        Service("start", "function", {"start_ns": "int (optional)"}, "dict",
+        Service("start", "function", (Arg("start_ns", Int(gt=0, unit="ns"), None),), "dict",
                 doc="start the timeline (with --wait-start), or resume it at start_ns after a restart"),
     ),
     tasks=(
@@ -50,6 +85,18 @@ SIM = Component(
         # in for hardware with processors of its own (a camera frame that comes late is still true)
         Task("camera", 1 / 15, doc="render both cameras", niceness=10),
         Task("truth", 1 / 30, doc="ground truth and the true scene to rerun", niceness=10),
+    ),
+    params=(
+        Arg("natnet_port", Int(ge=0, le=65535), 0, doc="NatNet command port on 127.0.0.1 (0: no NatNet server)"),
+        Arg("marker_noise_mm", Float(ge=0, le=100, unit="mm"), 0.5, doc="marker noise per axis"),
+        Arg("marker_dropout", Float(ge=0, le=1), 0.0, doc="probability that a marker is lost"),
+        Arg("marker_strays", Int(ge=0, le=1000), 0, doc="spurious markers per frame"),
+        Arg("image_noise", Float(ge=0, le=255), 2.0, doc="image noise sigma (grey levels)"),
+        Arg("image_blur", Float(ge=0, le=50, unit="px"), 0.5, doc="image blur sigma"),
+        Arg("wait_start", Bool(), False, doc="hold the timeline at t=0 until the start service is called"),
+        Arg("start_ns", Int(ge=0, unit="ns"), 0, doc="resume a timeline started at this system time (a restart)"),
+        Arg("record_inputs", Bool(), False,
+            doc="log every published marker frame, stereo pair and joint state to rerun for shared-attention play"),
     ),
 )
 
@@ -63,14 +110,32 @@ MOCAP_CLIENT = Component(
         OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
     ),
     services=(
-        Service("calibrate", "activity", {"person": "str", "duration_s": "float", "target": "[x,y,z]"},
+        Service("calibrate", "activity",
+                (Arg("person", Str()), Arg("duration_s", Float(ge=0.1, le=60, unit="s")), Arg("target", POINT_WORLD)),
                 "dict", doc="build a cap model from a static capture looking at a known point"),
-        Service("filter_cutoff_hz", "attribute", {"value": "float"}, "float"),
+        attribute("filter_cutoff_hz", Float(ge=0.01, le=1000, unit="Hz"), doc="the pose filter's minimum cutoff"),
         Service("source", "function", returns="dict", doc="the marker source and its link status"),
     ),
     tasks=(
         Task("track", None, triggers=("markers",), doc="identify, fit and filter each marker frame"),
         Task("source", None, doc="read a NatNet, libmotioncapture or C3D source when configured"),
+    ),
+    params=(
+        Arg("source", OneOf(("zenoh", "natnet", "motioncapture", "c3d")), "zenoh", doc="where the markers come from"),
+        Arg("natnet_server", Str(), "127.0.0.1", doc="the NatNet server's address"),
+        Arg("natnet_local", Str(), "127.0.0.1", doc="the local address to receive NatNet on"),
+        Arg("natnet_command_port", Int(ge=1, le=65535), 1510),
+        Arg("natnet_data_port", Int(ge=1, le=65535), 1511),
+        Arg("natnet_multicast", Bool(), False),
+        Arg("natnet_markers", OneOf(("unlabelled", "labelled")), "unlabelled"),
+        Arg("up_axis", OneOf(("y", "z")), None, doc="the source's up axis (natnet/motioncapture: z, c3d: the file's)"),
+        Arg("mc_type", Str(), "vicon", doc="libmotioncapture type: vicon, optitrack..."),
+        Arg("mc_host", Str(), "localhost"),
+        Arg("rigid_body", ListOf(Str()), (), doc="PERSON=BODY (repeatable): the person's head pose from a rigid body"),
+        Arg("c3d", Str(max_len=4096), None, doc="C3D file for --source c3d"),
+        Arg("c3d_markers", Str(), None, doc="head markers of the C3D file, comma separated"),
+        Arg("c3d_rate", OneOf(("recorded", "fast")), "recorded"),
+        Arg("rr_every", Int(ge=0), 4, doc="log every Nth frame to rerun (0: none)"),
     ),
 )
 
@@ -86,13 +151,29 @@ VIMAN = Component(
     ),
     services=(
         Service("detector", "attribute",
-                {"family": "str", "decimate": "float", "sigma": "float", "refine_edges": "bool"}, "dict"),
+                (Arg("family", OneOf(TAG_FAMILIES), None), Arg("decimate", Float(ge=1, le=8), None),
+                 Arg("sigma", Float(ge=0, le=10), None), Arg("refine_edges", Bool(), None)),
+                "dict", doc="the AprilTag detector's options: none given reads them"),
         Service("objects", "function", returns="list", doc="the tracked objects now"),
     ),
     tasks=(
         Task("detect", None, triggers=("stereo",), niceness=10,
              doc="detect, estimate, fuse and track on each stereo pair (objects move slowly: yields)"),
         Task("source", None, doc="read video devices, video files or image folders when configured"),
+    ),
+    params=(
+        Arg("family", OneOf(TAG_FAMILIES), "tag36h11"),
+        Arg("decimate", Float(ge=1, le=8), 1.0),
+        Arg("sigma", Float(ge=0, le=10), 0.8, doc="quad_sigma (blur against noise)"),
+        Arg("refine_edges", Bool(), True),
+        Arg("left_calib", Str(max_len=4096), None, doc="ROS camera_info YAML + T_head_camera, replaces the port's"),
+        Arg("right_calib", Str(max_len=4096), None, doc="ROS camera_info YAML with T_head_camera"),
+        Arg("left_source", Str(max_len=4096), None, doc="video device (0, /dev/video0), video file or image folder"),
+        Arg("right_source", Str(max_len=4096), None, doc="the right camera's source"),
+        Arg("source_rate", Float(gt=0, le=1000, unit="Hz"), 15.0, doc="image folders' frame rate"),
+        Arg("fixed_joints", Vec(names=("pan", "tilt"), unit="rad"), None,
+            doc="neck angles to use when no joint state is received"),
+        Arg("rr_image_every", Int(ge=0), 3, doc="log every Nth image pair to rerun (0: none)"),
     ),
 )
 
@@ -111,14 +192,26 @@ GEO = Component(
         OutPort("head_target", HeadTarget, rate_hz=30),
     ),
     services=(
-        Service("mu", "attribute", {"value": "float in (0, 1]"}, "float"),
-        Service("cone_deg", "attribute", {"value": "float in (0, fov]"}, "float"),
-        Service("dwell_s", "attribute", {"value": "float >= 0"}, "float"),
-        Service("fixed_obstacles", "attribute", {"value": "[name, ...]"}, "list"),
-        Service("what_does_agent_see", "function", {"agent": "str"}, "Visibility"),
+        attribute("mu", MU, doc="visibility threshold on Watch = visible / desired pixels"),
+        attribute("cone_deg", CONE_DEG, doc="attentional cone, within the field of view"),
+        attribute("dwell_s", DWELL_S, doc="time an element must hold the attention"),
+        attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
+        Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
     ),
     tasks=(Task("assess", 1 / 30, triggers=("head_pose",),
                 doc="render each person's view, assess, decide attention (on a fresh head pose)"),),
+    params=(
+        Arg("width", Int(ge=16, le=4096, unit="px"), 320, doc="person view width"),
+        Arg("height", Int(ge=16, le=4096, unit="px"), 240, doc="person view height"),
+        Arg("robot_width", Int(ge=16, le=4096, unit="px"), 160, doc="robot camera render width"),
+        Arg("robot_height", Int(ge=16, le=4096, unit="px"), 120, doc="robot camera render height"),
+        Arg("method", OneOf(GEO_METHODS), "fast", doc="perspective taking: fast (one SEG render) or naive"),
+        Arg("mu", MU, 0.5, doc="the mu attribute at start"),
+        Arg("dwell_s", DWELL_S, 0.4, doc="the dwell_s attribute at start"),
+        Arg("cone_deg", CONE_DEG, None, doc="default: the person model's"),
+        Arg("stale_s", Float(gt=0, le=60, unit="s"), 0.5, doc="a head pose older than this is stale"),
+        Arg("rr_every", Int(ge=0), 6, doc="log images to rerun every Nth cycle (0: never)"),
+    ),
 )
 
 HEAD_CTRL = Component(
@@ -133,16 +226,26 @@ HEAD_CTRL = Component(
     ),
     services=(
         Service("look_at", "activity",
-                {"point": "[x,y,z] world m", "tolerance_deg": "float (optional)", "timeout_s": "float = 10"},
+                (Arg("point", POINT_WORLD), Arg("tolerance_deg", TOLERANCE_DEG, None,
+                                                doc="default: --tolerance-deg"),
+                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 10.0)),
                 "dict", doc="turn to a point; done when the gaze error is below tolerance (clamped "
                 "targets: when the joints reach the nearest reachable gaze); the head then holds"),
         Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
         Service("follow", "function", returns="dict", doc="follow geo's head target (the default mode)"),
-        Service("limits", "attribute",
-                {"value": "{velocity_rad_s, acceleration_rad_s2, pan_deg: [lo, hi], tilt_deg: [lo, hi]}"},
-                "dict", doc="narrow the hardware limits of the scenario (never widen them)"),
+        attribute("limits", Record((
+            Arg("velocity_rad_s", Float(gt=0, unit="rad/s"), None),
+            Arg("acceleration_rad_s2", Float(gt=0, unit="rad/s2"), None),
+            Arg("pan_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
+            Arg("tilt_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
+        )), doc="narrow the hardware limits of the scenario (never widen them); the keys left out stay"),
     ),
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
+    params=(
+        Arg("view", Str(), "view", doc="what to centre the target in: 'view' (stereo midpoint) or a camera"),
+        Arg("rr_every", Int(ge=0), 4, doc="log the joints to rerun every Nth control tick (0: never)"),
+        Arg("tolerance_deg", TOLERANCE_DEG, 0.2, doc="look_at is done below this gaze error"),
+    ),
 )
 
 ALL_COMPONENTS: dict[str, Component] = {c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, HEAD_CTRL)}

@@ -2,7 +2,7 @@
 
     shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
     shared-attention ps [--json]
-    shared-attention call COMPONENT SERVICE [ARGS...]
+    shared-attention call COMPONENT SERVICE [ARGS...] [--timeout S] [--no-wait]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
     shared-attention play SESSION.rrd [--speed X]
     shared-attention tags detect IMAGE... [options]

@@ -9,7 +9,6 @@ process after the scenario's ``duration_s`` (given by ``scenario``).
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -18,19 +17,6 @@ from interfaces.components import SIM
 from runtime.component import ComponentShell, ServiceError
 from sim.core import SimCore
 from sim.world import load_scenario
-
-MAX_FAULT_S = 3600.0
-
-
-def _duration(duration_s) -> float:
-    if (
-        isinstance(duration_s, bool)
-        or not isinstance(duration_s, int | float)
-        or not math.isfinite(duration_s)
-        or not 0.0 <= duration_s <= MAX_FAULT_S
-    ):
-        raise ServiceError(f"duration_s must be a number in [0, {MAX_FAULT_S:g}] s, got {duration_s!r}")
-    return float(duration_s)
 
 
 class Simulator(ComponentShell):
@@ -41,27 +27,6 @@ class Simulator(ComponentShell):
         from scene.gl import pyrender
 
         pyrender()
-
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument(
-            "--natnet-port",
-            type=int,
-            default=0,
-            help="NatNet command port on 127.0.0.1 (0 = no NatNet server)",
-        )
-        parser.add_argument("--marker-noise-mm", type=float, default=0.5, help="marker noise per axis (mm)")
-        parser.add_argument("--marker-dropout", type=float, default=0.0, help="probability a marker is lost")
-        parser.add_argument("--marker-strays", type=int, default=0, help="spurious markers per frame")
-        parser.add_argument("--image-noise", type=float, default=2.0, help="image noise sigma (grey levels)")
-        parser.add_argument("--image-blur", type=float, default=0.5, help="image blur sigma (pixels)")
-        parser.add_argument("--wait-start", action="store_true",
-                            help="hold the timeline at t=0 until the start service is called")
-        parser.add_argument("--start-ns", type=int, default=0,
-                            help="resume a timeline started at this system time (ns): a restarted simulator")
-        parser.add_argument("--record-inputs", action="store_true",
-                            help="log every published marker frame, stereo pair and joint state to rerun "
-                                 "(inputs/..., with the encoded payload) for shared-attention play")
 
     def setup(self) -> None:
         a = self.args
@@ -135,31 +100,33 @@ class Simulator(ComponentShell):
 
     # --- services -------------------------------------------------------------------------------
 
-    def srv_occlude_markers(self, duration_s=None) -> dict:
-        d = _duration(duration_s)
+    # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
+
+    def srv_occlude_markers(self, duration_s: float) -> dict:
+        d = duration_s
         self.core.occlude_markers(self.clock.now_ns(), d)
         return {"occluded_s": d}
 
-    def srv_pause_camera(self, duration_s=None) -> dict:
-        d = _duration(duration_s)
+    def srv_pause_camera(self, duration_s: float) -> dict:
+        d = duration_s
         self.core.pause_camera(self.clock.now_ns(), d)
         return {"paused_s": d}
 
-    def srv_drop_natnet(self, duration_s=None) -> dict:
-        d = _duration(duration_s)
+    def srv_drop_natnet(self, duration_s: float) -> dict:
+        d = duration_s
         if self.natnet is None:
             raise ServiceError("no NatNet server: start the simulator with --natnet-port")
         scale = float(getattr(self.clock, "scale", 1.0) or 1.0)
         self.natnet.drop(d / scale)  # the server keeps wall time
         return {"dropped_s": d}
 
-    def srv_start(self, start_ns=None) -> dict:
+    def srv_start(self, start_ns: int | None) -> dict:
         """Start the timeline now (the launcher calls it once every component is alive), or at
         ``start_ns`` (system ns): a restarted simulator resumes its session's timeline there."""
         now = self.clock.now_ns()
         if start_ns is not None:
-            if isinstance(start_ns, bool) or not isinstance(start_ns, int) or not 0 < start_ns <= now:
-                raise ServiceError(f"start_ns must be a past system time in ns, got {start_ns!r}")
+            if start_ns > now:  # a moving bound: checked here, not in the contract
+                raise ServiceError(f"start_ns={start_ns} is in the future (now {now}): it must be a past time")
             self.core.start(start_ns)
         elif not self.core.started:
             self.core.start(now)

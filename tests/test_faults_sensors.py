@@ -65,7 +65,7 @@ def test_natnet_drop_and_the_mocap_source_reconnects(tmp_path):
 
 
 def test_blocked_subscriber_never_stalls_the_producer(tmp_path):
-    launch = Launch(["echo"], tmp_path / "run", spec={"echo": "tests.echo_component:Echo"}, record_rrd=False,
+    launch = Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"}, record_rrd=False,
                     quiet=True)
     try:
         launch.start(timeout_s=60)

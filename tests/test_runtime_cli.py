@@ -42,7 +42,7 @@ def _cli(*args: str, router: str) -> subprocess.CompletedProcess:
 
 
 def test_ps_and_call_against_a_live_component(tmp_path):
-    with Launch(["echo"], tmp_path / "run", spec={"echo": "tests.echo_component:Echo"},
+    with Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"},
                 record_rrd=False, quiet=True) as lc:
         ps = _cli("ps", "--json", router=lc.router)
         assert ps.returncode == 0, ps.stderr

@@ -16,7 +16,7 @@ from runtime.client import Client, ServiceCallError
 from runtime.launcher import Launch
 from tests.waiting import wait_until
 
-ECHO = "tests.echo_component:Echo"
+ECHO = "bench.echo:Echo"
 
 
 @pytest.fixture
@@ -71,7 +71,7 @@ def test_services_results_and_typed_errors(launch, client):
     assert client.call("echo", "gain") == 2.0
     with pytest.raises(ServiceCallError) as e:
         client.call("echo", "gain", {"value": -1})
-    assert e.value.kind == "invalid" and "positive" in e.value.message
+    assert e.value.kind == "invalid" and "value=-1: is at or below 0" in e.value.message
     with pytest.raises(ServiceCallError) as e:
         client.call("echo", "add", {"a": 1})
     assert e.value.kind == "invalid"
@@ -89,9 +89,12 @@ def test_activity_runs_and_is_interrupted(launch, client):
 
 
 def test_periodic_task_and_state_port(launch, client):
-    assert wait_until(lambda: (s := client.state("echo")) is not None and s.tasks[1].cycles > 50, 5.0)
+    def tick_of(st):
+        return next(t for t in st.tasks if t.name == "tick")
+
+    assert wait_until(lambda: (s := client.state("echo")) is not None and tick_of(s).cycles > 50, 5.0)
     st = client.state("echo")
-    tick = next(t for t in st.tasks if t.name == "tick")
+    tick = tick_of(st)
     assert tick.period_s == 0.01 and abs(tick.mean_period_s - 0.01) < 0.005
     assert st.pid in launch.pids().values()
 

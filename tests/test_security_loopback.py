@@ -20,7 +20,7 @@ import pytest
 
 from runtime.launcher import Launch
 
-ECHO = "tests.echo_component:Echo"
+ECHO = "bench.echo:Echo"
 TCP_LISTEN = "0A"
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads Linux /proc")
 

@@ -25,26 +25,6 @@ from runtime.component import ComponentShell, ServiceError
 class MocapClient(ComponentShell):
     declaration = MOCAP_CLIENT
 
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--source", choices=("zenoh", "natnet", "motioncapture", "c3d"), default="zenoh")
-        parser.add_argument("--natnet-server", default="127.0.0.1")
-        parser.add_argument("--natnet-local", default="127.0.0.1")
-        parser.add_argument("--natnet-command-port", type=int, default=1510)
-        parser.add_argument("--natnet-data-port", type=int, default=1511)
-        parser.add_argument("--natnet-multicast", action="store_true")
-        parser.add_argument("--natnet-markers", choices=("unlabelled", "labelled"), default="unlabelled")
-        parser.add_argument("--up-axis", choices=("y", "z"), default=None,
-                            help="source's up axis (natnet/motioncapture default z, c3d from the file)")
-        parser.add_argument("--mc-type", default="vicon", help="libmotioncapture type: vicon, optitrack...")
-        parser.add_argument("--mc-host", default="localhost")
-        parser.add_argument("--rigid-body", action="append", default=[],
-                            help="PERSON=BODY: take the person's head pose from this rigid body")
-        parser.add_argument("--c3d", help="C3D file for --source c3d")
-        parser.add_argument("--c3d-markers", help="head markers of the C3D file, comma separated")
-        parser.add_argument("--c3d-rate", choices=("recorded", "fast"), default="recorded")
-        parser.add_argument("--rr-every", type=int, default=4, help="log every Nth frame to rerun (0: none)")
-
     def setup(self) -> None:
         self._lock = threading.Lock()
         self._frames = 0
@@ -159,15 +139,14 @@ class MocapClient(ComponentShell):
 
     # --- services -----------------------------------------------------------------------------------
 
-    def srv_filter_cutoff_hz(self, value=None):
+    # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
+
+    def srv_filter_cutoff_hz(self, value: float | None):
         if value is None:
             return self.config.min_cutoff_hz
-        try:
-            for tr in self.tracker.trackers.values():
-                tr.filter.set_cutoff(float(value))
-        except (TypeError, ValueError) as e:
-            raise ServiceError(str(e)) from None
-        self.config.min_cutoff_hz = float(value)
+        for tr in self.tracker.trackers.values():
+            tr.filter.set_cutoff(value)
+        self.config.min_cutoff_hz = value
         return self.config.min_cutoff_hz
 
     def srv_source(self):
@@ -177,17 +156,11 @@ class MocapClient(ComponentShell):
             return {"kind": self.args.source, "connected": False}
         return dict(self.src.status)
 
-    def act_calibrate(self, activity, person, duration_s, target):
+    def act_calibrate(self, activity, person: str, duration_s: float, target: tuple[float, float, float]):
         """Static capture for ``duration_s`` while ``person`` looks at ``target``; installs the new cap."""
         if person not in self.caps:
             raise ServiceError(f"no person {person!r} (persons: {', '.join(self.caps)})")
-        try:
-            target = np.array(target, dtype=float).reshape(3)
-            duration_s = float(duration_s)
-        except (TypeError, ValueError):
-            raise ServiceError("target must be [x, y, z] (m, world) and duration_s a number") from None
-        if not (0.1 <= duration_s <= 60.0) or not np.all(np.isfinite(target)):
-            raise ServiceError("duration_s must be in [0.1, 60] s and target finite")
+        target = np.array(target, dtype=float)
         tr = self.tracker.trackers[person]
         obs, fits = [], []
         t_end = time.monotonic() + duration_s

@@ -16,36 +16,21 @@ import numpy as np
 from interfaces.components import VIMAN
 from interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
 from modules.viman.calibration import Calibration, CalibrationError, load_calibration
-from modules.viman.detect import FAMILIES, DetectorOptions
+from modules.viman.detect import DetectorOptions
 from modules.viman.frames import add_joint_state, stereo_arrays
 from modules.viman.joint_history import JointHistory
 from modules.viman.pipeline import FrameResult, StereoPipeline
 from modules.viman.sources import open_source
-from runtime.component import ComponentShell, ServiceError
+from runtime.component import ComponentShell
 from scene.transforms import pose_from_T
 
 
 class ViMan(ComponentShell):
     declaration = VIMAN
 
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--family", default="tag36h11", choices=FAMILIES)
-        parser.add_argument("--decimate", type=float, default=1.0)
-        parser.add_argument("--sigma", type=float, default=0.8, help="quad_sigma (blur against noise)")
-        parser.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
-        parser.add_argument("--left-calib", help="ROS camera_info YAML + T_head_camera, replaces the port's")
-        parser.add_argument("--right-calib", help="ROS camera_info YAML with T_head_camera")
-        parser.add_argument("--left-source", help="video device (0, /dev/video0), video file or image folder")
-        parser.add_argument("--right-source", help="the right camera's source")
-        parser.add_argument("--source-rate", type=float, default=15.0, help="image folders' frame rate (Hz)")
-        parser.add_argument("--fixed-joints", type=float, nargs=2, metavar=("PAN", "TILT"),
-                            help="neck angles (rad) to use when no joint state is received")
-        parser.add_argument("--rr-image-every", type=int, default=3, help="log every Nth image pair to rerun")
-
     def setup(self) -> None:
         a = self.args
-        options = DetectorOptions(a.family, a.decimate, a.sigma, bool(a.refine_edges)).validated()
+        options = DetectorOptions(a.family, a.decimate, a.sigma, a.refine_edges).validated()
         self.pipeline = StereoPipeline(self.knowledge.robot, self.knowledge.objects, options)
         self.history = JointHistory(max_gap_s=0.1)
         self.lock = threading.Lock()
@@ -185,20 +170,18 @@ class ViMan(ComponentShell):
 
     # --- services ----------------------------------------------------------------------------------
 
-    def srv_detector(self, family: str | None = None, decimate: float | None = None,
-                     sigma: float | None = None, refine_edges: bool | None = None) -> dict:
-        """Read the detector options (no arguments) or change some of them."""
+    def srv_detector(self, family: str | None, decimate: float | None, sigma: float | None,
+                     refine_edges: bool | None) -> dict:
+        """Read the detector options (no arguments) or change some of them (validated against the
+        contract on the way in)."""
         o = self.pipeline.options
         if all(v is None for v in (family, decimate, sigma, refine_edges)):
             return o.to_dict()
-        try:
-            new = DetectorOptions(o.family if family is None else str(family),
-                                  o.decimate if decimate is None else float(decimate),
-                                  o.sigma if sigma is None else float(sigma),
-                                  o.refine_edges if refine_edges is None else bool(refine_edges),
-                                  o.sharpening, o.threads).validated()
-        except (ValueError, TypeError) as e:
-            raise ServiceError(str(e)) from None
+        new = DetectorOptions(o.family if family is None else family,
+                              o.decimate if decimate is None else decimate,
+                              o.sigma if sigma is None else sigma,
+                              o.refine_edges if refine_edges is None else refine_edges,
+                              o.sharpening, o.threads).validated()
         with self.lock:
             self.pipeline.configure(new)
         self.info["detector"] = str(new.to_dict())
