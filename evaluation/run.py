@@ -2,7 +2,7 @@
 
     shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--json FILE]
 
-Each scenario (default: the four paper scenarios) runs ``--seeds`` times (the simulator's seed
+Each scenario (default: the four paper scenarios and the four of issue 13) runs ``--seeds`` times (the simulator's seed
 changes sensor noise and jitter) and ``--random N`` adds random scenes ``random:0`` ..
 ``random:N-1``; runs are sequential, each a full launch (runtime/session.py ``run_once``). Prints
 a table, writes one JSON object per scenario and seed, and exits 1 when a run (or the random
@@ -18,16 +18,18 @@ import sys
 import threading
 from pathlib import Path
 
-from evaluation.thresholds import PAPER_SCENARIOS, RANDOM, failures, is_random, thresholds_for
+from evaluation.thresholds import BUILTIN_SCENARIOS, RANDOM, failures, is_random, thresholds_for
 
 COLUMNS = (("phase_accuracy", "phase acc", "{:.3f}"), ("frame_agreement", "frame agr", "{:.3f}"),
+           ("expect_agreement", "expect agr", "{:.3f}"), ("spurious_events", "spurious", "{:d}"),
            ("reaction_median_s", "react med s", "{:.2f}"), ("reaction_p95_s", "react p95 s", "{:.2f}"),
            ("latency_median_ms", "lat med ms", "{:.1f}"), ("latency_p95_ms", "lat p95 ms", "{:.1f}"))
-KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
-        "reactions", "latency_median_ms", "latency_p95_ms",
+KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "expect_agreement", "expect_ticks",
+        "spurious_events", "reaction_median_s", "reaction_p95_s", "reactions", "reactions_due", "reactions_missed", "latency_median_ms", "latency_p95_ms",
         "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
         "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
-        "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail", "error")
+        "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail",
+        "spurious_detail", "error")
 
 
 def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
@@ -85,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         return faults_main(argv)
     p = argparse.ArgumentParser(prog="shared-attention eval", description=__doc__.split("\n\n")[0])
     p.add_argument("scenarios", nargs="*", help=f"names, YAML files or random:SEED[:N] "
-                   f"(default: {' '.join(PAPER_SCENARIOS)})")
+                   f"(default: {' '.join(BUILTIN_SCENARIOS)})")
     p.add_argument("--seeds", type=int, default=1, help="simulator seeds per scenario (0..N-1)")
     p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
     p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
@@ -100,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.seeds < 1 or args.random < 0:
         p.error("--seeds must be >= 1 and --random >= 0")
-    scenarios = args.scenarios or ([] if args.no_paper else list(PAPER_SCENARIOS))
+    scenarios = args.scenarios or ([] if args.no_paper else list(BUILTIN_SCENARIOS))
     runs = plan(scenarios, args.seeds, args.random, args.random_objects)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

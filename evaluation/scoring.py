@@ -1,17 +1,25 @@
-"""Scores of a session against the simulator's ground truth.
+"""Scores of a session against the simulator's ground truth (sim/truth.py: attention decided
+from the true world by the paper's rules, published at every tick of the truth's clock).
 
 Times are the messages' own ``stamp_ns`` (source times) so that processing delays do not blur
 the comparison:
 
-- a **phase** is a maximal run of ground truth with one gaze index and one attended object (or
-  none) lasting at least ``min_phase_s``; it is correct when, over its last ``settle_tail_s``,
-  GEO's attention equals the attended object and is shared (the robot looks at it and sees it),
-  or is none when nothing is attended;
-- **frame agreement** is the share of GEO's attention messages equal to the ground truth at their
-  stamp, leaving out the ``dwell_s + grace_s`` after each ground-truth change (the dwell windows);
-- **reaction time** runs from the start of a gaze shift (the ground truth's ``looking_at``
-  changes) to the first shared attention on the newly attended object (``reaction_detail``
-  also gives ``attention_s``, to GEO's first attention on it: the rest is the robot's head);
+- a **phase** is a maximal interval of constant ``attended`` truth lasting at least
+  ``min_phase_s``, whatever caused it. It is correct when, over its last ``settle_tail_s``, GEO's
+  attention equals the attended element and is shared (the robot looks at it and sees it); a
+  phase of none is correct when GEO says none there and sends no valid head target (the head
+  does not turn toward an object) from ``dwell_s + grace_s`` after its start to its end;
+- **frame agreement** is the share of GEO's attention messages equal to the truth at their
+  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth;
+- a **reaction** is due at every change of the truth that starts a phase (a gaze shift, a moved
+  object, a moved hand, an occluder taken away). It is timed from the start of the truth's
+  ``instant`` streak that led to the change (the element entering the cone or becoming visible;
+  the change itself for none) to GEO's first attention on the new element, shared, or none;
+  ``reactions_missed`` counts the due reactions that never came;
+- **spurious_events** counts GEO's attention start events on an element that the truth does not
+  attend within ``event_tolerance_s`` of the event (a glance shorter than the dwell gives none);
+- **expect_agreement** is the share of truth ticks where the author's statement in force
+  (``expect``: a gaze's expect over its hold, or a top-level window) equals the truth;
 - **latency** is ``sent_ns - stamp_ns`` of the head targets: from the marker frame to the head
   target it causes, dwell excluded by construction.
 """
@@ -30,6 +38,29 @@ class Thresholds:
     grace_s: float = 0.6
     min_phase_s: float = 1.0
     settle_tail_s: float = 0.3
+    event_tolerance_s: float = 1.0
+
+
+def truth_phases(truth: list, min_phase_s: float) -> list[tuple[int, int, str]]:
+    """(first, last) indices and the attended element of each maximal run of constant
+    ``attended`` lasting at least ``min_phase_s``."""
+    runs, start = [], 0
+    for i in range(1, len(truth) + 1):
+        if i == len(truth) or truth[i].attended != truth[start].attended:
+            if (truth[i - 1].stamp_ns - truth[start].stamp_ns) * 1e-9 >= min_phase_s - 1e-9:
+                runs.append((start, i - 1, truth[start].attended))
+            start = i
+    return runs
+
+
+def cause_index(truth: list, i: int) -> int:
+    """Where the change of ``attended`` at index ``i`` began: the start of the ``instant`` streak
+    of the new element that ends at ``i`` (``i`` itself when the instant is not it)."""
+    target = truth[i].attended
+    j = i
+    while j > 0 and truth[j - 1].instant == target and truth[j - 1].attended != target:
+        j -= 1
+    return j
 
 
 def score(rec, th: Thresholds = Thresholds()) -> dict:
@@ -41,40 +72,48 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     if lat.size:
         out["latency_median_ms"] = float(np.median(lat))
         out["latency_p95_ms"] = float(np.percentile(lat, 95))
+    stated = [m for m in truth if getattr(m, "expect", "?") != "?"]
+    out["expect_ticks"] = len(stated)
+    out["expect_agreement"] = (sum(m.attended == m.expect for m in stated) / len(stated)) if stated else None
     if not truth or not att:
-        out.update(phases=0, phase_accuracy=0.0, frame_agreement=0.0)
+        out.update(phases=0, phase_accuracy=0.0, frame_agreement=0.0, reactions_due=0, reactions=0)
         return out
     t_truth = [m.stamp_ns for m in truth]
     t_att = [m.stamp_ns for m in att]
+    targets = sorted((s.msg for s in rec.head_targets), key=lambda m: m.stamp_ns)
+    t_targets = [m.stamp_ns for m in targets]
+    window = int((th.dwell_s + th.grace_s) * 1e9)
 
     def truth_at(t_ns: int):
         i = bisect.bisect_right(t_truth, t_ns) - 1
         return truth[max(i, 0)]
 
     # phases
-    phases, start = [], 0
-    for i in range(1, len(truth) + 1):
-        if i == len(truth) or (truth[i].phase, truth[i].attended) != (truth[start].phase, truth[start].attended):
-            phases.append((truth[start].stamp_ns, truth[i - 1].stamp_ns, truth[start].attended))
-            start = i
+    runs = truth_phases(truth, th.min_phase_s)
     results = []
-    for t0, t1, attended in phases:
-        if (t1 - t0) * 1e-9 < th.min_phase_s or t1 > t_att[-1]:
-            continue  # too short to judge, or the session ended before GEO's view of its end
+    for first, last, attended in runs:
+        t0, t1 = t_truth[first], t_truth[last]
+        if t1 > t_att[-1]:
+            continue  # the session ended before GEO's view of the phase's end
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
         tail = att[lo:hi] or att[max(0, hi - 1):hi]  # GEO's latest view of the phase's end
         ok = bool(tail) and all(a.name == attended and (a.shared or not attended) for a in tail)
-        results.append({"start_s": (t0 - t_truth[0]) * 1e-9, "end_s": (t1 - t_truth[0]) * 1e-9,
+        turned = []
+        if not attended:
+            a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
+            turned = sorted({m.name for m in targets[a:b] if m.valid})
+            ok = ok and not turned
+        results.append({"start_s": truth[first].t_s, "end_s": truth[last].t_s,
                         "attended": attended or "none", "correct": ok,
-                        "geo": tail[-1].name if tail else "?"})
+                        "geo": (tail[-1].name or "none") if tail else "?",
+                        **({"head_turned_to": turned} if turned else {})})
     out["phases"] = len(results)
     out["phase_accuracy"] = float(np.mean([r["correct"] for r in results])) if results else 0.0
     out["phase_detail"] = results
 
     # frame agreement outside the dwell windows
-    changes = [truth[i].stamp_ns for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
-    window = int((th.dwell_s + th.grace_s) * 1e9)
+    changes = [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
     agree = total = 0
     for a in att:
         j = bisect.bisect_right(changes, a.stamp_ns) - 1
@@ -86,26 +125,45 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         agree += a.name == (truth_at(a.stamp_ns).attended or "")
     out["frame_agreement"] = agree / total if total else 0.0
 
-    # reaction times
-    reactions, detail = [], []
-    for i in range(1, len(truth)):
-        if truth[i].looking_at != truth[i - 1].looking_at:
-            t_shift = truth[i].stamp_ns
-            later = [m for m in truth[i:] if m.looking_at == truth[i].looking_at]
-            target = next((m.attended for m in later if m.attended), "")
-            if not target:
-                continue
-            k = bisect.bisect_left(t_att, t_shift)
-            hit = next((a for a in att[k:] if a.name == target and a.shared), None)
-            if hit is not None:
-                reactions.append((hit.stamp_ns - t_shift) * 1e-9)
-                seen = next(a for a in att[k:] if a.name == target)  # GEO's share of the reaction
-                detail.append({"shift_s": (t_shift - truth[0].stamp_ns) * 1e-9, "target": target,
-                               "from": truth[i - 1].looking_at, "attention_s": (seen.stamp_ns - t_shift) * 1e-9,
-                               "reaction_s": reactions[-1]})
+    # reactions: due at every change of the truth that starts a phase
+    reactions, detail, missed = [], [], 0
+    for first, last, target in runs:
+        if first == 0 or t_truth[last] > t_att[-1]:
+            continue  # the run's first phase has no change; GEO's view of the end is missing
+        c = cause_index(truth, first)
+        t_cause = t_truth[c]
+        k = bisect.bisect_left(t_att, t_cause)
+        hit = next((a for a in att[k:] if a.stamp_ns <= t_truth[last]
+                    and a.name == target and (a.shared or not target)), None)
+        row = {"change_s": truth[first].t_s, "cause_s": truth[c].t_s, "target": target or "none",
+               "from": truth[first - 1].attended or "none", "looking_at": truth[first].looking_at}
+        if hit is None:
+            missed += 1
+            detail.append({**row, "reaction_s": None})
+            continue
+        reactions.append((hit.stamp_ns - t_cause) * 1e-9)
+        seen = next(a for a in att[k:] if a.name == target)  # GEO's share of the reaction
+        detail.append({**row, "attention_s": (seen.stamp_ns - t_cause) * 1e-9, "reaction_s": reactions[-1]})
     if reactions:
         out["reaction_median_s"] = float(np.median(reactions))
         out["reaction_p95_s"] = float(np.percentile(reactions, 95))
+    out["reactions_due"] = len(reactions) + missed
     out["reactions"] = len(reactions)
+    out["reactions_missed"] = missed
     out["reaction_detail"] = detail
+
+    # spurious attention events
+    tol = int(th.event_tolerance_s * 1e9)
+    spurious = []
+    for s in rec.events:
+        ev = s.msg
+        if ev.kind != "start":
+            continue
+        a, b = bisect.bisect_left(t_truth, ev.stamp_ns - tol), bisect.bisect_right(t_truth, ev.stamp_ns + tol)
+        if b <= a or ev.stamp_ns < t_truth[0] or ev.stamp_ns > t_truth[-1]:
+            continue  # outside the truth's record: cannot be judged
+        if not any(m.attended == ev.name for m in truth[a:b]):
+            spurious.append({"t_s": truth_at(ev.stamp_ns).t_s, "name": ev.name})
+    out["spurious_events"] = len(spurious)
+    out["spurious_detail"] = spurious
     return out

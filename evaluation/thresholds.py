@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 PAPER_SCENARIOS: tuple[str, ...] = ("face_to_face", "occluded_cup", "laptop", "hand_occlusion")
+TRUTH_SCENARIOS: tuple[str, ...] = ("tie_break", "occluder_leaves", "moving_hand", "bare_table")  # issue 13
+BUILTIN_SCENARIOS: tuple[str, ...] = PAPER_SCENARIOS + TRUTH_SCENARIOS
 GEO_DWELL_S = 0.4  # GEO's default --dwell-s
 
 
@@ -20,9 +22,11 @@ class EvalThresholds:
     min_frame_agreement: float = 0.95
     max_reaction_p95_s: float = GEO_DWELL_S + 1.0
     max_latency_p95_ms: float = 50.0
+    min_expect_agreement: float | None = None  # the author's statements against the truth
+    max_spurious_events: int | None = None
 
 
-PAPER = EvalThresholds(min_phase_accuracy=1.0)
+PAPER = EvalThresholds(min_phase_accuracy=1.0, min_expect_agreement=1.0, max_spurious_events=0)
 RANDOM = EvalThresholds(min_phase_accuracy=0.95)
 
 
@@ -37,7 +41,8 @@ def thresholds_for(scenario: str) -> EvalThresholds:
 def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[str]:
     """What ``row`` (one scored run) misses of ``th``, in words; empty when it passes.
 
-    A missing measure (no reaction, no head target) fails: the run did not show it.
+    A missing measure (no head target) fails: the run did not show it. A missing reaction fails
+    only where one was due (a change of the truth); one due and never seen fails.
     """
     out = []
 
@@ -54,8 +59,15 @@ def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[s
     if check_phases:
         low("phase_accuracy", th.min_phase_accuracy)
     low("frame_agreement", th.min_frame_agreement)
-    high("reaction_p95_s", th.max_reaction_p95_s)
+    if row.get("reactions_due", 1):
+        high("reaction_p95_s", th.max_reaction_p95_s)
+    if row.get("reactions_missed"):
+        out.append(f"reactions_missed {row['reactions_missed']} > 0")
     high("latency_p95_ms", th.max_latency_p95_ms)
+    if th.min_expect_agreement is not None and row.get("expect_ticks", 1):
+        low("expect_agreement", th.min_expect_agreement)
+    if th.max_spurious_events is not None:
+        high("spurious_events", th.max_spurious_events)
     return out
 
 

@@ -197,8 +197,24 @@ class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
 # --- evaluation ------------------------------------------------------------------------------------
 
 
-class GroundTruth(Message, tag=_tag("GroundTruth", 1)):
-    """What really is: for evaluation only, never read by a module."""
+class TruthWatch(msgspec.Struct, kw_only=True):
+    """The truth's visibility of one element: Watch (pixels visible / pixels desired) and the angle
+    from the true line of sight to its centre of gravity."""
+
+    name: str
+    watch: float
+    pr_visible: int
+    pr_desired: int
+    angle_rad: float
+
+
+class GroundTruth(Message, tag=_tag("GroundTruth", 2)):
+    """What really is, at one tick of the truth's clock: for evaluation only, never read by a module.
+
+    ``attended`` is the attentional element after the dwell, ``instant`` the one without dwell ("" =
+    none), both decided from the true world (sim/truth.py); ``watch`` lists the elements weighed
+    (in the cone and its margin). ``looking_at`` and ``phase`` say what the gaze script does;
+    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none."""
 
     person: str
     T_world_head: Pose
@@ -206,6 +222,10 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 1)):
     attended: str
     phase: int
     looking_at: str = ""
+    instant: str = ""
+    t_s: float = 0.0
+    watch: list[TruthWatch] = []
+    expect: str = "?"
 
 
 # --- introspection ---------------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 Tasks: ``neck`` (100 Hz, joint state), ``mocap`` (120 Hz, marker frames on Zenoh and, with
 ``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images), ``truth``
-(30 Hz, ground truth and the true scene to rerun). Services: fault injection
+(10 Hz, the truth's clock: ground truth and the true scene to rerun). Services: fault injection
 (``occlude_markers``, ``pause_camera``, ``drop_natnet``) and ``scenario``. The launcher stops the
 process after the scenario's ``duration_s`` (given by ``scenario``).
 """
@@ -208,12 +208,14 @@ class Simulator(ComponentShell):
         self.rr.log("world/truth/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         eyes = self.core.person.eyes_world(T)
         self.rr.log("world/truth/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
+        for w in truth.watches:
+            self.rr.log(f"world/truth/watch/{w.name}", rr.Scalars(w.watch))
         if truth.attended != self._attended:
             self._attended = truth.attended
             self.rr.log(
                 "events/truth",
                 rr.TextLog(
                     f"truth: attended {truth.attended or 'none'} "
-                    f"(looking at {truth.looking_at}, {truth.reason})"
+                    f"(instant {truth.instant or 'none'}, looking at {truth.looking_at})"
                 ),
             )

@@ -24,6 +24,7 @@ from interfaces.messages import (
     ObjectPose,
     Pose,
     StereoImages,
+    TruthWatch,
 )
 from scene.robot import JOINT_NAMES
 from scene.transforms import pose_from_T
@@ -31,7 +32,8 @@ from sim import natnet_packets as nn
 from sim.markers import MarkerSynth, natnet_frame, natnet_model
 from sim.neck import NeckPlant
 from sim.player import WorldPlayer, WorldState
-from sim.truth import Truth, TruthOracle
+from sim.expect import expected_at, statements
+from sim.truth import TruthOracle, TruthTick
 from sim.world import Scenario
 
 
@@ -51,7 +53,6 @@ class SimCore:
         marker_strays: int = 0,
         image_noise: float = 2.0,
         image_blur: float = 0.5,
-        truth_period_s: float = 0.1,
     ):
         self.scenario, self.knowledge, self.world = scenario, scenario.knowledge, scenario.world
         self.seed = self.world.seed if not seed else seed  # 0 / None: the scenario's own seed
@@ -66,9 +67,9 @@ class SimCore:
         )
         self.image_noise, self.image_blur = image_noise, image_blur
         self._renderer = None
-        self.oracle = TruthOracle(self.knowledge, self.world.truth.mu, self.world.truth.rays)
-        self.truth_period_s = truth_period_s
-        self._truth_cache: tuple[tuple, float, Truth] | None = None
+        ts = self.world.truth
+        self.oracle = TruthOracle(self.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
+        self.statements = statements(self.player, ts.dwell_s)
         self.frame_number = 0
         self.markers_occluded_until_ns = 0
         self.camera_paused_until_ns = 0
@@ -201,18 +202,12 @@ class SimCore:
 
     # --- truth ----------------------------------------------------------------------------------
 
-    def truth(self, now_ns: int) -> tuple[GroundTruth, Truth, WorldState]:
-        """The ground truth at ``now_ns``. The ray casts are redone when the gaze phase changes
-        and otherwise at most every ``truth_period_s`` (only hands and objects move meanwhile)."""
-        t = self.t_s(now_ns)
-        st = self.player.state(t)
-        key = (st.phase, st.shifting, st.looking_at)
-        cache = self._truth_cache
-        if cache is None or cache[0] != key or t - cache[1] >= self.truth_period_s or t < cache[1]:
-            pan, tilt = self.joints_at(now_ns)
-            cache = (key, t, self.oracle.assess(st, float(pan), float(tilt)))
-            self._truth_cache = cache
-        truth = cache[2]
+    def truth(self, now_ns: int) -> tuple[GroundTruth, TruthTick, WorldState]:
+        """One tick of the truth at ``now_ns`` (the truth task's period is its clock): the true
+        world seen from the true eyes, the robot's head at the neck's true angles."""
+        st = self.player.state(self.t_s(now_ns))
+        pan, tilt = self.joints_at(now_ns)
+        tick = self.oracle.tick(st, float(pan), float(tilt))
         objects = [
             ObjectPose(
                 object_id=o.object_id,
@@ -224,16 +219,22 @@ class SimCore:
             )
             for o in self.knowledge.objects
         ]
+        expect = expected_at(self.statements, st.person, st.t_s)
         msg = GroundTruth(
             stamp_ns=now_ns,
             person=st.person,
             T_world_head=pose(st.T_world_head),
             objects=objects,
-            attended=truth.attended,
+            attended=tick.attended,
             phase=st.phase,
             looking_at=st.looking_at,
+            instant=tick.instant,
+            t_s=st.t_s,
+            watch=[TruthWatch(name=w.name, watch=w.watch, pr_visible=w.pr_visible, pr_desired=w.pr_desired,
+                              angle_rad=w.angle_rad) for w in tick.watches],
+            expect="?" if expect is None else expect,
         )
-        return msg, truth, st
+        return msg, tick, st
 
     # --- faults ---------------------------------------------------------------------------------
 
@@ -254,7 +255,10 @@ class SimCore:
             "person": self.world.person,
             "objects": [o.name for o in self.knowledge.objects],
             "gazes": [
-                {"at_s": g.at_s, "look_at": g.target_name, "hold_s": g.hold_s, "expect": g.expect}
+                {"at_s": g.at_s, "look_at": g.target_name, "hold_s": g.hold_s, "expect": g.expect,
+                 "offset_deg": list(g.offset_deg)}
                 for g in self.world.gazes
             ],
+            "expect": [{"person": s.person, "from_s": s.from_s, "to_s": s.to_s, "attended": s.attended,
+                        "source": s.source} for s in self.statements],
         }

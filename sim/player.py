@@ -73,6 +73,7 @@ class WorldPlayer:
         self._jitter = Jitter(world.seed * 7919 + 1, 3, np.radians(hm.jitter_deg))
         self._sway = Jitter(world.seed * 7919 + 2, 3, hm.sway_mm / 1000.0, f_lo_hz=0.1, f_hi_hz=1.0)
         self._p_robot = knowledge.robot.T_world_view(0.0, 0.0)[:3, 3]
+        self._persons = {p.name: p for p in knowledge.persons if p.name != self.person.name}
         self.segments = self._plan()
 
     # --- the gaze plan ---------------------------------------------------------------------------
@@ -82,10 +83,15 @@ class WorldPlayer:
             return np.array(target)
         if target == "robot":
             return self._p_robot.copy()
+        if target in self._persons:
+            return self._persons[target].T_world_head_nominal()[:3, 3].copy()
         return self.object_pose(target, t_s)[:3, 3].copy()
 
-    def _target_angles(self, target: str | tuple[float, float, float], t_s: float) -> np.ndarray:
-        return gaze_angles(self.person, self.p_head_centre, self._target_point(target, t_s))
+    def _target_angles(self, target: str | tuple[float, float, float], t_s: float,
+                       gaze: Gaze | None = None) -> np.ndarray:
+        """(yaw, pitch) toward ``target``, turned by the gaze's ``offset_deg`` (yaw left, pitch down)."""
+        a = gaze_angles(self.person, self.p_head_centre, self._target_point(target, t_s))
+        return a + np.radians(gaze.offset_deg) if gaze is not None else a
 
     def _shift_duration(self, a0: np.ndarray, a1: np.ndarray, gaze: Gaze | None) -> float:
         if gaze is not None and gaze.shift_s is not None:
@@ -110,12 +116,12 @@ class WorldPlayer:
 
     def _append(self, segs: list[_Segment], start_s: float, target, gaze: Gaze | None) -> None:
         a0 = self._angles(segs[-1], start_s)[0]
-        a1 = self._target_angles(target, start_s)
+        a1 = self._target_angles(target, start_s, gaze)
         segs.append(_Segment(start_s, target, gaze, a0, self._shift_duration(a0, a1, gaze)))
 
     def _angles(self, seg: _Segment, t_s: float) -> tuple[np.ndarray, bool]:
         tau = (t_s - seg.start_s) / seg.shift_s if seg.shift_s > 0.0 else 1.0
-        a1 = self._target_angles(seg.target, t_s)
+        a1 = self._target_angles(seg.target, t_s, seg.gaze)
         return seg.a0 + min_jerk(tau) * wrap_pi(a1 - seg.a0), tau < 1.0
 
     def segment_at(self, t_s: float) -> _Segment:

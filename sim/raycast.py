@@ -87,3 +87,19 @@ def first_hits(
             best_t[chunk[closer]] = t[closer]
             best_i[chunk[closer]] = i
     return best_i, best_t
+
+
+def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]) -> np.ndarray:
+    """Distance along each ray to each mesh, ``(len(meshes), N)``, inf where it misses: the first
+    hit is the argmin over meshes, and whether a ray meets one mesh alone is a finite entry."""
+    origins = np.broadcast_to(np.asarray(origins, dtype=float), dirs.shape)
+    out = np.full((len(meshes), len(dirs)), np.inf)
+    for i, m in enumerate(meshes):
+        lo, hi = m.bounds
+        sel = np.nonzero(_slab(origins, dirs, lo - 1e-9, hi + 1e-9))[0]
+        if len(sel) == 0:
+            continue
+        tris = m.triangles
+        for chunk in np.array_split(sel, max(1, len(sel) * len(tris) // 400_000 + 1)):
+            out[i, chunk] = ray_triangles(origins[chunk], dirs[chunk], tris)
+    return out

@@ -1,17 +1,18 @@
-"""Ground truth of the attentional object, from the simulator's own geometry (ray casts, sim/raycast.py).
+"""Ground truth of attention, decided from the true world by the paper's rules (never GEO's code).
 
-Independent of GEO's renderer. A grid of ``rays x rays`` rays from the person's eyes covers the
-looked-at object's bounding sphere (uniform on a tangent plane, like the pixels of a camera
-aimed at it). ``desired`` = rays that meet the object alone; ``visible`` = those of them whose
-first hit in the whole scene (objects, fixed obstacles, the person's body and hands, the robot;
-not the person's own head, which holds the eyes) is the object; ``watch = visible / desired``.
+Inputs: the true eye pose (from the true head), the true object poses, every person's true body
+(hands included, as the timeline moves them), the robot's body and head (at the neck's true
+angles) and the fixed obstacles. The truth's own eye camera is a pinhole at the eyes looking
+along the head's X axis, ``fov_deg`` across its width, at GEO's resolution (320 x 240) or finer;
+one ray goes through the centre of every pixel (sim/raycast.py, Moller-Trumbore in numpy).
 
-The rule (docs/SCENARIOS.md):
-1. during a gaze shift, or while looking at something that is not an object: none;
-2. else the looked-at object when ``watch >= mu``;
-3. else the element that hides most of its hidden rays: that object when it is an object (the
-   paper's Fig. 11: the toolbox hides the cup -> the toolbox), none when it is a fixed obstacle,
-   a part of a person or the robot.
+For each element that could hold attention (every object, every other person; not the fixed
+obstacles, not the robot, not the person themself) whose bounding box reaches the image:
+``desired`` = pixels of its screen rectangle whose ray meets the element alone, ``visible`` =
+those whose first hit among all elements is the element, ``watch = visible / desired``. Then
+the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle to the line of
+sight, the dwell and its hysteresis, on the truth's own clock (its ticks, 10 Hz by default).
+The gaze script only moves the head: what the person looks "at" plays no part in the decision.
 """
 
 from __future__ import annotations
@@ -23,18 +24,10 @@ import trimesh
 
 from scene.meshes import obstacle_mesh, person_head_mesh
 from scene.scenario import Knowledge
+from scene.transforms import R_BODY_OPTICAL, make_T
 from sim.player import WorldState
-from sim.raycast import RayMesh, first_hits
-
-
-@dataclass(frozen=True)
-class Truth:
-    attended: str  # an object name, "" for none
-    looking_at: str
-    phase: int
-    watch: float  # visible fraction of the looked-at object (1.0 when not an object)
-    occluder: str  # the element hiding most of it ("" when none)
-    reason: str  # "shift", "no object", "visible", "hidden by object", "hidden by <kind>"
+from sim.raycast import RayMesh, hit_distances
+from sim.truth_attention import DwellAttention, DwellRules, instant_choice
 
 
 def ray_grid(eye: np.ndarray, centre: np.ndarray, radius_m: float, n: int) -> np.ndarray:
@@ -137,48 +130,206 @@ class SceneMeshes:
         return out
 
 
+
+
+
+@dataclass(frozen=True)
+class EyeCamera:
+    """A pinhole at the eyes: ``fov_deg`` across ``width`` pixels, principal point at the image
+    centre, optical frame X right, Y down, Z along the line of sight (the head's X axis)."""
+
+    T_world_optical: np.ndarray
+    width: int
+    height: int
+    f_px: float
+
+    @classmethod
+    def at_eyes(cls, T_world_head: np.ndarray, p_head_eyes: np.ndarray, fov_deg: float, width: int,
+                height: int) -> EyeCamera:
+        if not 1.0 <= fov_deg < 179.0:
+            raise ValueError(f"field of view {fov_deg} deg is outside [1, 179)")
+        f = (width / 2.0) / np.tan(np.radians(fov_deg) / 2.0)
+        T = T_world_head @ make_T(R_BODY_OPTICAL, np.asarray(p_head_eyes, dtype=float))
+        return cls(T, int(width), int(height), float(f))
+
+    @property
+    def p_eye(self) -> np.ndarray:
+        return self.T_world_optical[:3, 3]
+
+    @property
+    def line_of_sight(self) -> np.ndarray:
+        return self.T_world_optical[:3, 2]
+
+    def rect(self, bounds: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Pixel columns and rows ``(u0, u1, v0, v1)`` (end exclusive) whose centres may see a world
+        box ``bounds`` (2, 3); the whole image when the box reaches behind the eye; None when none."""
+        lo, hi = bounds
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        R, t = self.T_world_optical[:3, :3], self.T_world_optical[:3, 3]
+        p = (corners - t) @ R
+        if np.all(p[:, 2] <= 1e-6):
+            return None
+        if np.any(p[:, 2] <= 1e-6):
+            return 0, self.width, 0, self.height
+        u = self.f_px * p[:, 0] / p[:, 2] + self.width / 2.0
+        v = self.f_px * p[:, 1] / p[:, 2] + self.height / 2.0
+        u0, u1 = max(0, int(np.ceil(u.min() - 0.5))), min(self.width, int(np.floor(u.max() - 0.5)) + 1)
+        v0, v1 = max(0, int(np.ceil(v.min() - 0.5))), min(self.height, int(np.floor(v.max() - 0.5)) + 1)
+        if u0 >= u1 or v0 >= v1:
+            return None
+        return u0, u1, v0, v1
+
+    def rays(self, pixels: np.ndarray) -> np.ndarray:
+        """World unit directions through the centres of ``pixels`` (N, 2) as (column, row)."""
+        x = (pixels[:, 0] + 0.5 - self.width / 2.0) / self.f_px
+        y = (pixels[:, 1] + 0.5 - self.height / 2.0) / self.f_px
+        d = np.stack([x, y, np.ones_like(x)], axis=1) @ self.T_world_optical[:3, :3].T
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class Element:
+    """One element of the true scene: its parts' meshes, whether it can hold attention, its
+    centre of gravity (world)."""
+
+    name: str
+    kind: str  # object, person, robot, obstacle
+    parts: tuple[RayMesh, ...]
+    target: bool
+    p_cog: np.ndarray
+
+    @property
+    def bounds(self) -> np.ndarray:
+        b = np.array([m.bounds for m in self.parts])
+        return np.array([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+
+@dataclass(frozen=True)
+class ElementWatch:
+    name: str
+    kind: str
+    watch: float
+    pr_visible: int
+    pr_desired: int
+    angle_rad: float  # from the line of sight to the centre of gravity
+
+
+def angle_to(cam: EyeCamera, p_world: np.ndarray) -> float:
+    """Angle (rad) from the line of sight to the direction of ``p_world`` from the eye."""
+    d = np.asarray(p_world, dtype=float) - cam.p_eye
+    cos = float(np.dot(d, cam.line_of_sight) / max(float(np.linalg.norm(d)), 1e-12))
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def element_watches(cam: EyeCamera, elements: list[Element], max_angle_rad: float = np.pi) -> list[ElementWatch]:
+    """Watch of every target element whose box reaches the image, by one ray per pixel centre.
+
+    ``max_angle_rad`` leaves out elements whose centre of gravity is farther than that from the
+    line of sight (they cannot be candidates; the live truth weighs only the cone and its margin)."""
+    rects = {}
+    for i, el in enumerate(elements):
+        if el.target and angle_to(cam, el.p_cog) <= max_angle_rad:
+            r = cam.rect(el.bounds)
+            if r is not None:
+                rects[i] = r
+    if not rects:
+        return []
+    mask = np.zeros((cam.height, cam.width), dtype=bool)
+    for u0, u1, v0, v1 in rects.values():
+        mask[v0:v1, u0:u1] = True
+    rows, cols = np.nonzero(mask)
+    dirs = cam.rays(np.stack([cols, rows], axis=1))
+    meshes, owner = [], []
+    for i, el in enumerate(elements):
+        meshes += list(el.parts)
+        owner += [i] * len(el.parts)
+    t = hit_distances(cam.p_eye, dirs, meshes)  # (parts, rays)
+    owner_arr = np.asarray(owner)
+    first = np.where(np.isfinite(t.min(axis=0)), owner_arr[np.argmin(t, axis=0)], -1)
+    seen_at = np.full((cam.height, cam.width), -1)
+    seen_at[rows, cols] = np.arange(len(rows))
+    out = []
+    for i, (u0, u1, v0, v1) in rects.items():
+        el = elements[i]
+        ray = seen_at[v0:v1, u0:u1].ravel()
+        alone = np.isfinite(t[owner_arr == i][:, ray].min(axis=0))
+        desired = int(alone.sum())
+        visible = int((alone & (first[ray] == i)).sum())
+        angle = angle_to(cam, el.p_cog)
+        out.append(ElementWatch(el.name, el.kind, visible / desired if desired else 0.0, visible, desired, angle))
+    return out
+
+
+@dataclass(frozen=True)
+class TruthTick:
+    """The truth at one tick: ``instant`` (no dwell) and ``attended`` (after the dwell), "" = none."""
+
+    t_s: float
+    instant: str
+    attended: str
+    watches: tuple[ElementWatch, ...]
+    looking_at: str
+    phase: int
+
+
 class TruthOracle:
-    """Decides the true attentional object of the acting person in a ``WorldState``."""
+    """Decides the true attention of the acting person, tick after tick (``tick``), or sees one
+    instant (``see``). ``width`` x ``height``: the eye camera's pixels (GEO's 320 x 240 by default)."""
 
-    def __init__(self, knowledge: Knowledge, mu: float = 0.5, rays: int = 32):
-        self.knowledge, self.mu, self.rays = knowledge, mu, rays
+    def __init__(self, knowledge: Knowledge, mu: float = 0.5, width: int = 320, height: int = 240,
+                 dwell_s: float = 0.4, rules: DwellRules | None = None):
+        self.knowledge, self.mu, self.width, self.height = knowledge, mu, width, height
         self._meshes = SceneMeshes(knowledge)
+        self.rules = rules or DwellRules(mu=mu, cone_deg=knowledge.persons[0].cone_deg, dwell_s=dwell_s)
+        self.attention: dict[str, DwellAttention] = {}
 
-    def visibility(
-        self, state: WorldState, target: str, pan_rad: float = 0.0, tilt_rad: float = 0.0
-    ) -> tuple[float, dict[str, int], int]:
-        """(watch, hidden rays per occluder, desired rays) of object ``target`` from the eyes."""
-        person = self.knowledge.person(state.person)
-        eye = person.eyes_world(state.T_world_head)
-        elements = self._meshes.elements(state, pan_rad, tilt_rad)
-        index = next(i for i, (name, kind, _) in enumerate(elements) if name == target and kind == "object")
-        tmesh = elements[index][2]
-        sphere_c, sphere_r = self._meshes.object_sphere(state, target)
-        dirs = ray_grid(eye, sphere_c, sphere_r, self.rays)
-        desired = first_hits(eye, dirs, [tmesh])[0] >= 0
-        n_desired = int(desired.sum())
-        if n_desired == 0:
-            return 0.0, {}, 0
-        hit = first_hits(eye, dirs[desired], [m for _, _, m in elements])[0]
-        visible = int((hit == index).sum())
-        hidden: dict[str, int] = {}
-        for i in hit[(hit != index) & (hit >= 0)]:
-            hidden[elements[i][0]] = hidden.get(elements[i][0], 0) + 1
-        return visible / n_desired, hidden, n_desired
+    def elements(self, state: WorldState, pan_rad: float, tilt_rad: float) -> list[Element]:
+        """The true scene as elements: parts grouped by owner (a person, the robot, an object)."""
+        groups: dict[str, tuple[str, list[RayMesh]]] = {}
+        for name, kind, mesh in self._meshes.elements(state, pan_rad, tilt_rad):
+            owner = name if kind in ("object", "obstacle") else name.split(".", 1)[0]
+            groups.setdefault(owner, (kind, []))[1].append(mesh)
+        out = []
+        for owner, (kind, parts) in groups.items():
+            if kind == "object":
+                p_cog = state.T_world_objects[owner][:3, 3].copy()
+            else:
+                b = np.array([m.bounds for m in parts])
+                p_cog = (b[:, 0].min(axis=0) + b[:, 1].max(axis=0)) / 2.0
+            target = kind == "object" or (kind == "person" and owner != state.person)
+            out.append(Element(owner, kind, tuple(parts), target, p_cog))
+        return out
 
-    def assess(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0) -> Truth:
-        object_names = {o.name for o in self.knowledge.objects}
-        if state.shifting:
-            return Truth("", state.looking_at, state.phase, 1.0, "", "shift")
-        if state.looking_at not in object_names:
-            return Truth("", state.looking_at, state.phase, 1.0, "", "no object")
-        watch, hidden, _ = self.visibility(state, state.looking_at, pan_rad, tilt_rad)
-        if watch >= self.mu:
-            return Truth(state.looking_at, state.looking_at, state.phase, watch, "", "visible")
-        occluder = max(hidden, key=hidden.get) if hidden else ""
-        if occluder in object_names:
-            return Truth(occluder, state.looking_at, state.phase, watch, occluder, "hidden by object")
-        kind = {name: kind for name, kind, _ in self._meshes.elements(state, pan_rad, tilt_rad)}.get(
-            occluder, "nothing"
-        )
-        return Truth("", state.looking_at, state.phase, watch, occluder, f"hidden by {kind}")
+    def camera(self, state: WorldState) -> EyeCamera:
+        p = self.knowledge.person(state.person)
+        return EyeCamera.at_eyes(state.T_world_head, p.p_head_eyes, p.fov_deg, self.width, self.height)
+
+    def see(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0,
+            max_angle_rad: float = np.pi) -> list[ElementWatch]:
+        """Watch and angle of every element that could hold attention and reaches the view (within
+        ``max_angle_rad`` of the line of sight)."""
+        return element_watches(self.camera(state), self.elements(state, pan_rad, tilt_rad), max_angle_rad)
+
+    @property
+    def weighed_angle_rad(self) -> float:
+        """The farthest a candidate can be from the line of sight: half the cone and its margin."""
+        return self.rules.half_cone_rad + self.rules.cone_margin_rad + 1e-6
+
+    def tick(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0) -> TruthTick:
+        """One tick of the truth's clock at ``state.t_s``: see, then the cone, mu, ties and dwell."""
+        watches = self.see(state, pan_rad, tilt_rad, self.weighed_angle_rad)
+        seen = {w.name: (w.watch, w.angle_rad) for w in watches}
+        att = self.attention.setdefault(state.person, DwellAttention(self.rules))
+        attended = att.update(state.t_s, seen)
+        return TruthTick(state.t_s, instant_choice(seen, self.rules), attended, tuple(watches),
+                         state.looking_at, state.phase)
+
+
+def truth_timeline(oracle: TruthOracle, player, period_s: float = 0.1, pan_rad: float | None = None,
+                   tilt_rad: float | None = None) -> list[TruthTick]:
+    """The truth over a whole scenario, offline, the robot's neck held at its initial angles."""
+    w = player.world
+    pan = w.pan_rad if pan_rad is None else pan_rad
+    tilt = w.tilt_rad if tilt_rad is None else tilt_rad
+    n = int(np.floor(w.duration_s / period_s + 1e-9)) + 1
+    return [oracle.tick(player.state(k * period_s), pan, tilt) for k in range(n)]

@@ -8,7 +8,7 @@ docs/SCENARIOS.md. Errors name the file, line and key, as scene/scenario.py does
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +25,10 @@ TIMELINE_KINDS = ("look_at", "hand", "move")
 class Gaze:
     """Look at ``target`` from ``at_s`` (the shift starts then) and hold it ``hold_s`` after the shift.
 
-    ``target`` is an object name, ``"robot"`` (the robot's head) or a world point (3 floats).
-    ``expect`` is the attended object the author expects during the hold ("" = none), or None.
+    ``target`` is an object name, a person's name (their head), ``"robot"`` (the robot's head) or
+    a world point (3 floats); ``offset_deg`` (yaw left, pitch down) turns the gaze from it, for
+    near misses and ties. ``expect`` is the attended element the author expects during the hold
+    once the dwell has passed ("" = none), or None.
     """
 
     index: int
@@ -35,6 +37,7 @@ class Gaze:
     hold_s: float
     shift_s: float | None = None
     expect: str | None = None
+    offset_deg: tuple[float, float] = (0.0, 0.0)
 
     @property
     def target_name(self) -> str:
@@ -73,9 +76,22 @@ class HeadMotion:
 
 
 @dataclass(frozen=True)
+class ExpectWindow:
+    """The author's statement: ``person`` attends ``attended`` ("" = none) from ``from_s`` to ``to_s``."""
+
+    person: str
+    from_s: float
+    to_s: float
+    attended: str
+
+
+@dataclass(frozen=True)
 class TruthSettings:
-    mu: float = 0.5  # the looked-at object is attended when at least this fraction of it is visible
-    rays: int = 32  # rays per side of the grid cast over the looked-at object
+    mu: float = 0.5  # an element is visible when at least this fraction of it is
+    width: int = 320  # the truth's eye camera (GEO's resolution or finer)
+    height: int = 240
+    period_s: float = 0.1  # the truth's clock (10 Hz)
+    dwell_s: float = 0.4  # GEO's documented dwell
 
 
 @dataclass(frozen=True)
@@ -92,6 +108,7 @@ class World:
     gazes: tuple[Gaze, ...] = ()
     hand_moves: tuple[HandMove, ...] = ()
     object_moves: tuple[ObjectMove, ...] = ()
+    expect: tuple[ExpectWindow, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -115,9 +132,11 @@ def parse_scenario(text: str, file: str = "<string>") -> Scenario:
 
 
 def _scenario(root: Node, file: str) -> Scenario:
-    root.check_keys({"name", "description", "knowledge", "world"})
+    root.check_keys({"name", "description", "knowledge", "world", "expect"})
     knowledge = parse_knowledge(root)
     world = parse_world(root, knowledge)
+    if root.has("expect"):
+        world = replace(world, expect=parse_expect(root, knowledge, world))
     return Scenario(knowledge.name, root.str("description", ""), file, knowledge, world)
 
 
@@ -125,15 +144,43 @@ def _T_pose(n: Node) -> np.ndarray:
     return make_T(rot_z(np.radians(n.num("yaw_deg", 0.0))), np.array(n.vec("position", 3)))
 
 
-def _target(n: Node, key: str, knowledge: Knowledge) -> str | tuple[float, float, float]:
+def _target(n: Node, key: str, knowledge: Knowledge, actor: str | None = None) -> str | tuple[float, float, float]:
     node = n.child(key)
     if isinstance(node.value, list):
         p = n.vec(key, 3)
         return (p[0], p[1], p[2])
-    names = [o.name for o in knowledge.objects]
+    names = [o.name for o in knowledge.objects] + [p.name for p in knowledge.persons if p.name != actor]
     if node.value == "robot" or node.value in names:
         return node.value
-    raise node.error(f"{node.value!r} is not an object ({', '.join(names)}), 'robot' or a point [x, y, z]")
+    raise node.error(
+        f"{node.value!r} is not an object or another person ({', '.join(names)}), 'robot' or a point [x, y, z]"
+    )
+
+
+def _attended(n: Node, key: str, knowledge: Knowledge) -> str:
+    """An element that can hold attention (an object, a person) or none (returned as "")."""
+    value = n.str(key)
+    names = [o.name for o in knowledge.objects] + [p.name for p in knowledge.persons]
+    if value not in (*names, "none"):
+        raise n.error(f"{value!r} is not an object or a person ({', '.join(names)}) or none", key)
+    return "" if value == "none" else value
+
+
+def parse_expect(root: Node, knowledge: Knowledge, world: World) -> tuple[ExpectWindow, ...]:
+    """The top-level ``expect:`` list of ``{person, from_s, to_s, attended}`` windows."""
+    persons = tuple(p.name for p in knowledge.persons)
+    out = []
+    for e in root.items("expect"):
+        if not isinstance(e.value, dict):
+            raise e.error("expected a mapping {person, from_s, to_s, attended}")
+        e.check_keys({"person", "from_s", "to_s", "attended"})
+        t0 = e.num("from_s", lo=0.0, hi=world.duration_s)
+        t1 = e.num("to_s", lo=0.0, hi=world.duration_s)
+        if t1 < t0:
+            raise e.error(f"to_s {t1:g} is before from_s {t0:g}", "to_s")
+        out.append(ExpectWindow(e.str("person", world.person, choices=persons), t0, t1,
+                                _attended(e, "attended", knowledge)))
+    return tuple(out)
 
 
 def parse_world(root: Node, knowledge: Knowledge) -> World:
@@ -165,7 +212,7 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
 
     persons = [p.name for p in knowledge.persons]
     person = w.str("person", persons[0], choices=tuple(persons))
-    rest = _target(w, "rest", knowledge) if w.has("rest") else "robot"
+    rest = _target(w, "rest", knowledge, person) if w.has("rest") else "robot"
 
     hm = HeadMotion()
     if w.has("head_motion"):
@@ -182,8 +229,14 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
     ts = TruthSettings()
     if w.has("truth"):
         t = w.mapping("truth")
-        t.check_keys({"mu", "rays"})
-        ts = TruthSettings(t.num("mu", ts.mu, lo=0.01, hi=1.0), t.int("rays", ts.rays, lo=4, hi=512))
+        t.check_keys({"mu", "width", "height", "period_s", "dwell_s"})
+        ts = TruthSettings(
+            t.num("mu", ts.mu, lo=0.01, hi=1.0),
+            t.int("width", ts.width, lo=16, hi=4096),
+            t.int("height", ts.height, lo=12, hi=4096),
+            t.num("period_s", ts.period_s, lo=0.01, hi=1.0),
+            t.num("dwell_s", ts.dwell_s, lo=0.0, hi=60.0),
+        )
 
     gazes: list[Gaze] = []
     hands: list[HandMove] = []
@@ -196,16 +249,15 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
             raise e.error(f"an entry needs exactly one of {', '.join(TIMELINE_KINDS)}")
         at = e.num("at_s", lo=0.0, hi=duration)
         if kinds[0] == "look_at":
-            e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect"})
-            expect = None
-            if e.has("expect"):
-                expect = e.str("expect")
-                if expect not in (*names, "none"):
-                    raise e.error(f"{expect!r} is not an object ({', '.join(names)}) or none", "expect")
-                expect = "" if expect == "none" else expect
+            e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect", "offset_deg"})
+            expect = _attended(e, "expect", knowledge) if e.has("expect") else None
             shift = e.num("shift_s", lo=0.05, hi=5.0) if e.has("shift_s") else None
+            off = e.vec("offset_deg", 2) if e.has("offset_deg") else [0.0, 0.0]
+            if max(abs(off[0]), abs(off[1])) > 90.0:
+                raise e.error(f"offset_deg {off} must be within [-90, 90] degrees", "offset_deg")
             gazes.append(
-                Gaze(i, at, _target(e, "look_at", knowledge), e.num("hold_s", lo=0.0), shift, expect)
+                Gaze(i, at, _target(e, "look_at", knowledge, person), e.num("hold_s", lo=0.0), shift, expect,
+                     (float(off[0]), float(off[1])))
             )
         elif kinds[0] == "hand":
             e.check_keys({"at_s", "hand", "to", "duration_s"})
@@ -263,6 +315,7 @@ def _check_order(tl: Node, spans: list[tuple[int, float, float, str]]) -> None:
 
 
 __all__ = [
+    "ExpectWindow",
     "Gaze",
     "HandMove",
     "HeadMotion",

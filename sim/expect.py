@@ -1,0 +1,49 @@
+"""The author's statements about attention, in force at an instant of the scenario.
+
+Two sources, both written by the scenario's author and never computed: a gaze's ``expect``
+(it holds over the gaze's hold, from the head's arrival plus the dwell and one truth tick of
+slack to the end of the hold) and the top-level ``expect:`` windows (``from_s`` .. ``to_s``).
+The evaluation checks them against the truth (``expect_agreement``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sim.player import WorldPlayer
+
+SLACK_S = 0.2  # a truth tick and the streak's quantisation, after the dwell
+
+
+@dataclass(frozen=True)
+class Statement:
+    person: str
+    from_s: float
+    to_s: float
+    attended: str  # "" = none
+    source: str  # "gaze <index>" or "window <k>"
+
+
+def statements(player: WorldPlayer, dwell_s: float) -> list[Statement]:
+    """Every statement of the scenario, in time order."""
+    out = []
+    segs = player.segments
+    for k, seg in enumerate(segs):
+        g = seg.gaze
+        if g is None or g.expect is None:
+            continue
+        end = min(seg.end_s, segs[k + 1].start_s if k + 1 < len(segs) else player.world.duration_s)
+        start = seg.start_s + seg.shift_s + dwell_s + SLACK_S
+        if end > start:
+            out.append(Statement(player.world.person, start, end, g.expect, f"gaze {g.index}"))
+    for k, w in enumerate(player.world.expect):
+        out.append(Statement(w.person, w.from_s, w.to_s, w.attended, f"window {k}"))
+    return sorted(out, key=lambda s: s.from_s)
+
+
+def expected_at(stmts: list[Statement], person: str, t_s: float) -> str | None:
+    """What the author expects ``person`` to attend at ``t_s`` ("" none), None where nothing is said."""
+    for s in stmts:
+        if s.person == person and s.from_s <= t_s <= s.to_s:
+            return s.attended
+    return None
