@@ -25,7 +25,8 @@ COLUMNS = (("phase_accuracy", "phase acc", "{:.3f}"), ("frame_agreement", "frame
            ("reaction_median_s", "react med s", "{:.2f}"), ("reaction_p95_s", "react p95 s", "{:.2f}"),
            ("latency_median_ms", "lat med ms", "{:.1f}"), ("latency_p95_ms", "lat p95 ms", "{:.1f}"))
 KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "expect_agreement", "expect_ticks",
-        "spurious_events", "reaction_median_s", "reaction_p95_s", "reactions", "reactions_due", "reactions_missed", "latency_median_ms", "latency_p95_ms",
+        "spurious_events", "reaction_median_s", "reaction_p95_s", "reactions", "reactions_due", "reactions_missed",
+        "latency_median_ms", "latency_p95_ms",
         "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
         "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
         "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail",

@@ -64,9 +64,9 @@ def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[s
     if row.get("reactions_missed"):
         out.append(f"reactions_missed {row['reactions_missed']} > 0")
     high("latency_p95_ms", th.max_latency_p95_ms)
-    if th.min_expect_agreement is not None and row.get("expect_ticks", 1):
+    if th.min_expect_agreement is not None and row.get("expect_ticks"):
         low("expect_agreement", th.min_expect_agreement)
-    if th.max_spurious_events is not None:
+    if th.max_spurious_events is not None and "spurious_events" in row:
         high("spurious_events", th.max_spurious_events)
     return out
 

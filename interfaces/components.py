@@ -49,7 +49,7 @@ SIM = Component(
         # the cameras and the oracle yield the processors to the mocap and neck tasks, which stand
         # in for hardware with processors of its own (a camera frame that comes late is still true)
         Task("camera", 1 / 15, doc="render both cameras", niceness=10),
-        Task("truth", 1 / 10, doc="the truth's clock: attention from the true world, and the true scene to rerun", niceness=10),
+        Task("truth", 1 / 10, doc="the truth's clock: attention from the true world", niceness=10),
     ),
 )
 

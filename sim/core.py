@@ -29,10 +29,10 @@ from interfaces.messages import (
 from scene.robot import JOINT_NAMES
 from scene.transforms import pose_from_T
 from sim import natnet_packets as nn
+from sim.expect import expected_at, statements
 from sim.markers import MarkerSynth, natnet_frame, natnet_model
 from sim.neck import NeckPlant
 from sim.player import WorldPlayer, WorldState
-from sim.expect import expected_at, statements
 from sim.truth import TruthOracle, TruthTick
 from sim.world import Scenario
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sim.player import WorldPlayer
+from sim.world import Gaze
 
 SLACK_S = 0.2  # a truth tick and the streak's quantisation, after the dwell
 
@@ -24,18 +25,24 @@ class Statement:
     source: str  # "gaze <index>" or "window <k>"
 
 
-def statements(player: WorldPlayer, dwell_s: float) -> list[Statement]:
-    """Every statement of the scenario, in time order."""
+def hold_windows(player: WorldPlayer, dwell_s: float) -> list[tuple[Gaze, float, float]]:
+    """(gaze, from_s, to_s) over which a gaze's ``expect`` holds: its hold, after the dwell."""
     out = []
     segs = player.segments
     for k, seg in enumerate(segs):
-        g = seg.gaze
-        if g is None or g.expect is None:
+        if seg.gaze is None:
             continue
         end = min(seg.end_s, segs[k + 1].start_s if k + 1 < len(segs) else player.world.duration_s)
         start = seg.start_s + seg.shift_s + dwell_s + SLACK_S
         if end > start:
-            out.append(Statement(player.world.person, start, end, g.expect, f"gaze {g.index}"))
+            out.append((seg.gaze, start, end))
+    return out
+
+
+def statements(player: WorldPlayer, dwell_s: float) -> list[Statement]:
+    """Every statement of the scenario, in time order."""
+    out = [Statement(player.world.person, t0, t1, g.expect, f"gaze {g.index}")
+           for g, t0, t1 in hold_windows(player, dwell_s) if g.expect is not None]
     for k, w in enumerate(player.world.expect):
         out.append(Statement(w.person, w.from_s, w.to_s, w.attended, f"window {k}"))
     return sorted(out, key=lambda s: s.from_s)

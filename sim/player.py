@@ -165,6 +165,17 @@ class WorldPlayer:
                 hands[h.hand] = p + min_jerk((t_s - h.at_s) / h.duration_s) * (h.to_seat_m - p)
         return Posture(hands["left"], hands["right"])
 
+    def looked_at_point(self, seg: _Segment, t_s: float) -> np.ndarray:
+        """The point the gaze rests on: the target, or with ``offset_deg`` the point at the target's
+        distance along the turned line of sight."""
+        p = self._target_point(seg.target, t_s)
+        if seg.gaze is None or not any(seg.gaze.offset_deg):
+            return p
+        yaw, pitch = self._target_angles(seg.target, t_s, seg.gaze)
+        R = rot_z(yaw) @ rot_y(pitch)
+        eyes = self.p_head_centre + R @ self.person.p_head_eyes
+        return eyes + R[:, 0] * float(np.linalg.norm(p - eyes))
+
     def state(self, t_s: float) -> WorldState:
         T_head, seg, shifting = self.head_pose(t_s)
         target = seg.target
@@ -176,7 +187,7 @@ class WorldPlayer:
             T_head,
             self.posture(t_s),
             looking_at,
-            self._target_point(target, t_s),
+            self.looked_at_point(seg, t_s),
             seg.gaze.index if seg.gaze else -1,
             shifting,
             seg.gaze,

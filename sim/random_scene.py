@@ -6,8 +6,9 @@ the person behind a taller one placed on the person's side of it; every object c
 tag36h11 tag on its robot-facing side (for a hiding one, on the band of that side above the
 hidden one), and a scene is redrawn until the robot's cameras see every tag at the initial neck
 angles, none of its edges shorter than 14 px. The gaze plan visits random objects. Each gaze entry carries the
-``expect`` that the ground-truth rule (sim/truth.py) gives in the middle of its hold, unless that
-is a close call (the visible fraction within 0.1 of mu).
+``expect`` that the truth (sim/truth.py, played offline with the neck at its initial angles) gives
+over its hold, when the truth's ``attended`` and ``instant`` both hold one value there (no close
+call); a random scene's expect is thus the truth's own, not an independent statement.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from scene.scenario import BUILTIN_DIR
+from sim.expect import hold_windows
 from sim.player import WorldPlayer
 from sim.tag_check import tag_views
-from sim.truth import SceneMeshes, TruthOracle
+from sim.truth import SceneMeshes, TruthOracle, truth_timeline
 from sim.world import parse_scenario
 
 TABLE_X = (0.45, 1.05)  # usable table area (world), the table being face_to_face's
@@ -150,11 +152,15 @@ def random_scenario(seed: int, n_objects: int) -> str:
         views = tag_views(meshes, player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
         if not all(v.seen and v.min_side_px >= 14.0 for v in views):
             continue
-        oracle = TruthOracle(sc.knowledge, sc.world.truth.mu, sc.world.truth.rays)
-        for g in gazes:
-            truth = oracle.assess(player.state(g["at_s"] + 0.6 + g["hold_s"] / 2))
-            if abs(truth.watch - oracle.mu) < 0.1:
-                continue
-            g["expect"] = truth.attended
+        ts = sc.world.truth
+        ticks = truth_timeline(TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s), player,
+                               ts.period_s)
+        index = {g.index: k for k, g in enumerate(sc.world.gazes)}
+        for g, t0, t1 in hold_windows(player, ts.dwell_s):
+            k = index[g.index]
+            during = [x for x in ticks if t0 <= x.t_s <= t1]
+            values = {(x.attended, x.instant) for x in during}
+            if len(values) == 1 and len({*next(iter(values))}) == 1:
+                gazes[k]["expect"] = during[0].attended
         return _yaml(seed, objs, gazes, t + 1.0)
     raise RuntimeError(f"no random scene with {n_objects} objects whose tags the robot sees (seed {seed})")

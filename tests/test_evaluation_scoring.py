@@ -8,16 +8,18 @@ from evaluation.monitor import Recorder, Sample
 from evaluation.run import format_table, judge, plan
 from evaluation.scoring import score
 from evaluation.thresholds import PAPER, failures
-from interfaces.messages import Attention, GroundTruth, HeadTarget, Pose
+from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadTarget, Pose
 
 S = 1_000_000_000
 T0 = 5 * S
-DT = S // 30  # 30 Hz, as the simulator's truth and GEO's assess task
+DT = S // 30  # 30 Hz, as GEO's assess task (the truth ticks at 10 Hz: every third)
 
 
-def _truth(t_ns: int, attended: str, phase: int, looking_at: str) -> GroundTruth:
+def _truth(t_ns: int, attended: str, phase: int, looking_at: str, instant: str | None = None,
+           expect: str = "?") -> GroundTruth:
     return GroundTruth(stamp_ns=t_ns, person="alice", T_world_head=Pose([0.0, 0.0, 1.2], [0.0, 0.0, 0.0, 1.0]),
-                       objects=[], attended=attended, phase=phase, looking_at=looking_at)
+                       objects=[], attended=attended, phase=phase, looking_at=looking_at,
+                       instant=attended if instant is None else instant, t_s=(t_ns - T0) / S, expect=expect)
 
 
 def _att(t_ns: int, name: str, shared: bool) -> Attention:
@@ -37,16 +39,20 @@ def _truth_at(t_s: float) -> tuple[str, int, str]:
 
 
 def recording(geo_delay_s: float = 0.5, wrong: tuple[float, float] | None = None,
-              unshared: tuple[float, float] | None = None, latency_ms: list[float] | None = None) -> Recorder:
+              unshared: tuple[float, float] | None = None, latency_ms: list[float] | None = None,
+              expect: str | None = None) -> Recorder:
     """A session where GEO follows the truth ``geo_delay_s`` late; ``wrong`` names a window where GEO
-    says "bowl", ``unshared`` one where the right attention lacks the shared flag."""
+    says "bowl", ``unshared`` one where the right attention lacks the shared flag; ``expect``: the
+    author's statement over 3-5 s."""
     rec = Recorder()
     n = int(9.0 * 30)
     for i in range(n):
         t = T0 + i * DT
         t_s = i * DT / S
         attended, phase, looking = _truth_at(t_s)
-        rec.truth.append(Sample(t, _truth(t, attended, phase, looking)))
+        if i % 3 == 0:
+            stated = expect if expect is not None and 3.0 <= t_s <= 5.0 else "?"
+            rec.truth.append(Sample(t, _truth(t, attended, phase, looking, expect=stated)))
         geo_name = _truth_at(max(0.0, t_s - geo_delay_s))[0]
         shared = bool(geo_name)
         if wrong and wrong[0] <= t_s < wrong[1]:
@@ -67,9 +73,68 @@ def test_a_faithful_geo_scores_full_marks():
     assert s["phases"] == 3
     assert s["phase_accuracy"] == 1.0
     assert s["frame_agreement"] == pytest.approx(1.0)
-    # one gaze shift onto an attended object (robot -> cup); GEO sees it 0.5 s late
-    assert s["reactions"] == 1
-    assert s["reaction_median_s"] == pytest.approx(0.5, abs=DT / S + 1e-9)
+    # a reaction is due at every change of the truth: robot -> cup and cup -> none; GEO is 0.5 s late
+    assert s["reactions"] == s["reactions_due"] == 2 and s["reactions_missed"] == 0
+    assert s["reaction_median_s"] == pytest.approx(0.5, abs=0.1 + 1e-9)  # within one truth tick
+    assert s["spurious_events"] == 0 and s["expect_agreement"] is None
+
+
+def test_a_none_phase_fails_when_the_head_turns_to_an_object():
+    rec = recording()
+    stamp = T0 + int(8.0 * S)  # in the last phase (none since 6 s)
+    rec.head_targets.append(Sample(stamp, HeadTarget(stamp_ns=stamp, sent_ns=stamp, person="alice",
+                                                     element_id=3, name="cup", p_world=[1.0, 0.0, 0.8])))
+    s = score(rec)
+    last = s["phase_detail"][-1]
+    assert last["attended"] == "none" and not last["correct"] and last["head_turned_to"] == ["cup"]
+    assert s["phase_accuracy"] == pytest.approx(2 / 3)
+
+
+def test_a_glance_that_geo_reports_is_a_spurious_event():
+    rec = recording()
+    for t_s, kind, name in ((1.0, "start", "bowl"), (1.2, "end", "bowl"), (2.6, "start", "cup")):
+        t = T0 + int(t_s * S)
+        rec.events.append(Sample(t, AttentionEvent(stamp_ns=t, person="alice", kind=kind, element_id=3,
+                                                   name=name)))
+    s = score(rec)
+    assert s["spurious_events"] == 1 and s["spurious_detail"][0]["name"] == "bowl"
+
+
+def test_the_authors_expect_is_checked_against_the_truth():
+    assert score(recording(expect="cup"))["expect_agreement"] == 1.0
+    s = score(recording(expect="bowl"))
+    assert s["expect_agreement"] == 0.0 and s["expect_ticks"] in (20, 21)
+    assert "expect_agreement 0 < 1" in failures(dict(s, phase_accuracy=1.0, frame_agreement=1.0,
+                                                     reaction_p95_s=1.0, latency_p95_ms=10.0), PAPER)
+
+
+def test_a_truth_that_never_changes_needs_no_reaction():
+    rec = recording()
+    rec.truth = [Sample(x.recv_ns, _truth(x.msg.stamp_ns, "", 0, "point")) for x in rec.truth]
+    rec.attention = [Sample(x.recv_ns, _att(x.msg.stamp_ns, "", False)) for x in rec.attention]
+    s = score(rec)
+    assert s["phases"] == 1 and s["phase_accuracy"] == 1.0 and s["reactions_due"] == 0
+    row = dict(s, latency_p95_ms=10.0)
+    assert failures(row, PAPER) == []  # no reaction was due: none missing
+
+
+def test_a_due_reaction_that_never_comes_fails():
+    rec = recording()
+    rec.attention = [Sample(x.recv_ns, _att(x.msg.stamp_ns, "", False)) for x in rec.attention]
+    s = score(rec)
+    assert s["reactions_missed"] == 1 and s["reactions_due"] == 2  # the cup never; none comes at once
+    assert any(f.startswith("reactions_missed") for f in failures(dict(s, latency_p95_ms=10.0), PAPER))
+
+
+def test_the_reaction_is_timed_from_the_start_of_the_instant_streak():
+    rec = recording(geo_delay_s=0.5)
+    # the truth's instant saw the cup 0.4 s before its attended did (the dwell)
+    rec.truth = [Sample(x.recv_ns, _truth(x.msg.stamp_ns, x.msg.attended, x.msg.phase, x.msg.looking_at,
+                                          instant=_truth_at((x.msg.stamp_ns - T0) / S + 0.4)[0]))
+                 for x in rec.truth]
+    s = score(rec)
+    cup = next(d for d in s["reaction_detail"] if d["target"] == "cup")
+    assert cup["cause_s"] == pytest.approx(1.6, abs=0.11) and cup["reaction_s"] == pytest.approx(0.9, abs=0.12)
 
 
 def test_a_wrong_attention_fails_its_phase_and_lowers_frame_agreement():
@@ -88,7 +153,8 @@ def test_a_missing_shared_flag_fails_the_phase_but_not_frame_agreement():
 
 def test_a_missing_shared_flag_for_the_whole_phase_gives_no_reaction():
     s = score(recording(unshared=(0.0, 9.0)))
-    assert s["reactions"] == 0 and "reaction_p95_s" not in s
+    assert s["reactions_missed"] == 1 and s["reaction_detail"][0]["reaction_s"] is None  # the cup's
+    assert s["reactions"] == 1  # the return to none needs no sharing
 
 
 def test_latency_is_sent_minus_stamp_of_valid_head_targets():
@@ -114,7 +180,7 @@ def test_thresholds_name_what_fails():
     bad = dict(good, latency_p95_ms=80.0)
     assert failures(bad, PAPER) == ["latency_p95_ms 80 > 50"]
     assert failures({k: v for k, v in good.items() if k != "reaction_p95_s"}, PAPER) == [
-        "reaction_p95_s missing > 1.4"]
+        "reaction_p95_s missing > 1.4"]  # reactions_due unknown: taken as due
 
 
 def test_random_scenes_are_judged_pooled():

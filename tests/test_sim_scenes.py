@@ -9,11 +9,12 @@ from interfaces.codec import decode, encode
 from interfaces.messages import GroundTruth, JointCommand, MarkerFrame
 from scene.scenario import builtin_names
 from sim.core import SimCore
+from sim.expect import expected_at, statements
 from sim.markers import MarkerSynth
 from sim.player import WorldPlayer
 from sim.random_scene import random_scenario
 from sim.tag_check import tag_views
-from sim.truth import SceneMeshes, TruthOracle
+from sim.truth import SceneMeshes, TruthOracle, truth_timeline
 from sim.world import load_scenario, parse_scenario
 
 
@@ -58,18 +59,16 @@ def test_random_scene_loads_and_its_truth_follows_the_rule(seed, n):
     sc = parse_scenario(text, "random.yaml")
     assert len(sc.knowledge.objects) == n and sc.world.gazes
     player = WorldPlayer(sc.knowledge, sc.world)
-    oracle = TruthOracle(sc.knowledge, sc.world.truth.mu, sc.world.truth.rays)
     assert all(
         v.seen
         for v in tag_views(SceneMeshes(sc.knowledge), player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
     )
-    checked = 0
-    for g in sc.world.gazes:
-        if g.expect is None:
-            continue
-        checked += 1
-        assert oracle.assess(player.state(g.at_s + 0.65)).attended == g.expect
-    assert checked >= 1
+    stmts = statements(player, sc.world.truth.dwell_s)
+    assert stmts
+    ticks = truth_timeline(TruthOracle(sc.knowledge), player)
+    for k in ticks:
+        want = expected_at(stmts, sc.world.person, k.t_s)
+        assert want is None or k.attended == want
 
 
 def test_random_scenes_include_occlusions():
@@ -109,9 +108,12 @@ def test_core_messages_encode_and_follow_the_world():
     assert decode(encode(msg), MarkerFrame).positions_m == msg.positions_m and len(msg.positions_m) == 5
     assert packet[:2] == (7).to_bytes(2, "little")
     cup = next(g for g in sc.world.gazes if g.target == "cup")
-    gt, truth, _ = core.truth(int((cup.at_s + 2.0) * 1e9))
+    for k in range(int((cup.at_s + 2.0) * 10) + 1):  # the truth's clock: 10 Hz ticks up to then
+        gt, tick, _ = core.truth(k * 100_000_000)
     gt = decode(encode(gt), GroundTruth)
-    assert gt.attended == "toolbox" and gt.looking_at == "cup" and gt.phase == cup.index
+    assert gt.attended == "toolbox" == gt.instant and gt.looking_at == "cup" and gt.phase == cup.index
+    assert gt.expect == "toolbox" and gt.t_s == pytest.approx(cup.at_s + 2.0)
+    assert {w.name: w.watch for w in gt.watch}["cup"] == 0.0
     core.occlude_markers(int(3e9), 1.0)
     assert core.mocap(int(3.5e9))[0].positions_m == [] and len(core.mocap(int(4.1e9))[0].positions_m) == 5
     # the neck follows commands within its limits, stamped joint states

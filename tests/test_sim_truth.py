@@ -1,4 +1,6 @@
-"""Ground truth of attention agrees with the geometry, checked by independent ray casts."""
+"""The truth decides attention from the true geometry: Watch by one ray per pixel centre checked on
+constructed scenes where it is known analytically, the paper's rules (cone, mu, ties, dwell,
+hysteresis) on the truth's own clock, and every author's ``expect`` of the built-in scenarios."""
 
 from __future__ import annotations
 
@@ -8,11 +10,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from scene.transforms import invert, make_T, transform_points
+from scene.scenario import builtin_names
+from scene.transforms import invert, make_T, rot_z, transform_points
+from sim.expect import expected_at, statements
 from sim.player import WorldPlayer
-from sim.raycast import first_hits, ray_triangles
-from sim.truth import SceneMeshes, TruthOracle, box_mesh
-from sim.world import load_scenario
+from sim.raycast import RayMesh, first_hits, ray_triangles
+from sim.truth import Element, EyeCamera, SceneMeshes, TruthOracle, box_mesh, element_watches, truth_timeline
+from sim.truth_attention import DwellAttention, DwellRules, instant_choice
+from sim.world import load_scenario, parse_scenario
 
 
 def _segment_hits_box(
@@ -31,116 +36,66 @@ def _segment_hits_box(
     return (tmax >= np.maximum(tmin, 0.0)) & (tmin < 0.999)
 
 
-def _surface_points(mesh: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
-    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
-    return pts
-
-
-def _fixation_times(sc, gaze, step=0.5):
-    return np.arange(gaze.at_s + 0.7, gaze.at_s + 0.6 + gaze.hold_s, step)
-
-
 def _play(name):
     sc = load_scenario(name)
-    return (
-        sc,
-        WorldPlayer(sc.knowledge, sc.world),
-        TruthOracle(sc.knowledge, sc.world.truth.mu, sc.world.truth.rays),
-    )
+    ts = sc.world.truth
+    return sc, WorldPlayer(sc.knowledge, sc.world), TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
 
 
-@pytest.mark.parametrize("name", ["face_to_face", "occluded_cup", "laptop", "hand_occlusion"])
-def test_expectations_hold_over_every_fixation(name):
-    sc, player, oracle = _play(name)
-    for g in sc.world.gazes:
-        assert g.expect is not None, f"{name}: every built-in gaze states what it expects"
-        for t in _fixation_times(sc, g):
-            truth = oracle.assess(player.state(float(t)))
-            assert truth.attended == g.expect, (name, t, truth)
-    # none during a shift
-    g = sc.world.gazes[0]
-    st = player.state(g.at_s + 0.1)
-    assert st.shifting and oracle.assess(st).attended == "" and oracle.assess(st).reason == "shift"
+# --- visibility on constructed scenes --------------------------------------------------------------
+
+EYE = make_T(p=np.array([0.0, 0.0, 3.0]))  # a head at 3 m looking along world +x
 
 
-def test_occluded_cup_is_never_attended_and_is_hidden_by_the_toolbox():
-    sc, player, oracle = _play("occluded_cup")
-    cup_gaze = next(g for g in sc.world.gazes if g.target == "cup")
-    for t in np.arange(0.0, sc.world.duration_s, 0.25):
-        assert oracle.assess(player.state(float(t))).attended != "cup"
-    st = player.state(cup_gaze.at_s + 2.0)
-    truth = oracle.assess(st)
-    assert truth.attended == "toolbox" and truth.watch == 0.0 and truth.occluder == "toolbox"
-    # independent check: every sampled point of the cup's surface is behind the toolbox's box
-    eyes = sc.knowledge.person("alice").eyes_world(st.T_world_head)
-    cup = sc.knowledge.object("cup")
-    pts = _surface_points(cup.mesh().apply_transform(st.T_world_objects["cup"]), 400, seed=1)
-    toolbox = sc.knowledge.object("toolbox")
-    hidden = _segment_hits_box(eyes, pts, st.T_world_objects["toolbox"], toolbox.parts[0].size_m)
-    assert hidden.all(), f"{(~hidden).sum()} cup points seen"
-    # ... and the robot's camera sees the cup's tag side (nothing between)
-    cam = sc.knowledge.robot.T_world_camera("left", sc.world.pan_rad, sc.world.tilt_rad)[:3, 3]
-    front = pts[pts[:, 0] < st.T_world_objects["cup"][0, 3] - 0.02]
-    assert len(front) > 10
-    assert not _segment_hits_box(cam, front, st.T_world_objects["toolbox"], toolbox.parts[0].size_m).any()
+def _el(name: str, size, p, target: bool = True, kind: str = "object") -> Element:
+    T = make_T(p=np.asarray(p, dtype=float))
+    return Element(name, kind, (box_mesh(np.asarray(size, dtype=float), T),), target, T[:3, 3].copy())
 
 
-def test_laptop_hides_bottle_and_white_box_from_the_person():
-    sc, player, oracle = _play("laptop")
-    st = player.state(sc.world.gazes[0].at_s + 2.0)
-    assert oracle.assess(st).attended == "laptop"
-    eyes = sc.knowledge.person("alice").eyes_world(st.T_world_head)
-    laptop = sc.knowledge.object("laptop")
-    T_laptop = st.T_world_objects["laptop"]
-    for name in ("bottle", "white_box"):
-        watch, hidden, desired = oracle.visibility(st, name)
-        assert desired > 100 and watch == 0.0 and set(hidden) == {"laptop"}, (name, watch, hidden)
-        pts = _surface_points(
-            sc.knowledge.object(name).mesh().apply_transform(st.T_world_objects[name]), 300, 2
-        )
-        behind = np.zeros(len(pts), dtype=bool)
-        for part in laptop.parts:  # the screen is a tilted box: test in each part's own frame
-            behind |= _segment_hits_box(eyes, pts, T_laptop @ part.T_object_part, part.size_m)
-        assert behind.all(), f"{name}: {(~behind).sum()} points seen past the laptop"
-    # looking toward the white box attends the laptop that hides it
-    wb = next(g for g in sc.world.gazes if g.target == "white_box")
-    assert oracle.assess(player.state(wb.at_s + 2.0)).attended == "laptop"
+def _cam(fov_deg: float = 40.0) -> EyeCamera:
+    return EyeCamera.at_eyes(EYE, np.zeros(3), fov_deg, 320, 240)
 
 
-def test_hand_partly_hides_the_laptop():
-    sc, player, oracle = _play("hand_occlusion")
-    g = sc.world.gazes[0]
-    watches = []
-    for t in _fixation_times(sc, g):
-        truth = oracle.assess(player.state(float(t)))
-        assert truth.attended == "laptop"
-        watches.append(truth.watch)
-        _, hidden, _ = oracle.visibility(player.state(float(t)), "laptop")
-        assert "alice.right_hand" in hidden
-    assert oracle.mu <= min(watches) and max(watches) < 0.9  # partly covered, still attended
-    during = oracle.visibility(player.state(7.0), "laptop")
-    assert "alice.left_hand" in during[1]  # the moved hand covers it too
+def _by_name(watches):
+    return {w.name: w for w in watches}
 
 
-def test_hidden_by_fixed_obstacle_is_none_and_hand_covering_all_is_none():
-    sc, player, oracle = _play("face_to_face")
-    cup_gaze = next(g for g in sc.world.gazes if g.target == "cup")
-    st = player.state(cup_gaze.at_s + 2.0)
-    under = dict(st.T_world_objects)
-    under["cup"] = make_T(p=np.array([0.75, 0.0, 0.45]))  # on a shelf under the table top
-    truth = oracle.assess(replace(st, T_world_objects=under, p_target=under["cup"][:3, 3]))
-    assert truth.attended == "" and truth.occluder == "table" and truth.reason == "hidden by obstacle"
-    eyes_seat = transform_points(
-        invert(sc.knowledge.person("alice").T_world_seat),
-        sc.knowledge.person("alice").eyes_world(st.T_world_head),
-    )
-    cup_seat = transform_points(
-        invert(sc.knowledge.person("alice").T_world_seat), st.T_world_objects["cup"][:3, 3]
-    )
-    hand = eyes_seat + 0.12 * (cup_seat - eyes_seat) / np.linalg.norm(cup_seat - eyes_seat)
-    covered = replace(st, posture=replace(st.posture, right_hand_m=hand))
-    truth = oracle.assess(covered)
-    assert truth.attended == "" and truth.reason == "hidden by person", truth
+def test_square_in_full_view_has_watch_one_and_the_pixels_it_should():
+    w = _by_name(element_watches(_cam(), [_el("sq", [0.002, 0.2, 0.2], [1.0, 0.0, 3.0])]))["sq"]
+    f = 160.0 / np.tan(np.radians(20.0))
+    side_px = 0.2 * f / 0.999  # the front face, 1 mm nearer than the centre
+    assert w.watch == 1.0 and abs(w.pr_desired - side_px**2) < 2 * side_px
+    assert w.angle_rad == pytest.approx(0.0, abs=1e-9)
+
+
+def test_square_half_covered_by_a_nearer_one_has_watch_half():
+    far = _el("far", [0.002, 0.2, 0.2], [1.0, 0.0, 3.0])
+    # at 0.5 m, 0.06 m from the centre leftwards (world +y): covers exactly the left half of the far one
+    near = _el("near", [0.002, 0.06, 0.2], [0.5, 0.03, 3.0], target=False)
+    w = _by_name(element_watches(_cam(), [far, near]))
+    assert w["far"].watch == 0.5  # pixel centres never fall on the image's centre column
+    assert w["far"].pr_visible * 2 == w["far"].pr_desired and "near" not in w
+    quarter = _el("quarter", [0.002, 0.05, 0.05], [0.5, 0.025, 3.025], target=False)  # top-left quarter
+    assert _by_name(element_watches(_cam(), [far, quarter]))["far"].watch == pytest.approx(0.75, abs=1e-3)
+
+
+def test_hidden_behind_an_obstacle_is_zero_and_out_of_view_is_not_weighed():
+    far = _el("far", [0.002, 0.2, 0.2], [1.5, 0.0, 3.0])
+    wall = _el("wall", [0.01, 1.0, 1.0], [0.8, 0.0, 3.0], target=False, kind="obstacle")
+    behind = _el("behind", [0.1, 0.1, 0.1], [-1.0, 0.0, 3.0])
+    aside = _el("aside", [0.1, 0.1, 0.1], [0.3, 1.0, 3.0])  # 73 deg off the axis: outside the 40 deg view
+    w = _by_name(element_watches(_cam(), [far, wall, behind, aside]))
+    assert w["far"].watch == 0.0 and w["far"].pr_desired > 1000
+    assert "behind" not in w and "aside" not in w
+    assert "far" not in _by_name(element_watches(_cam(), [far], max_angle_rad=-1.0))
+
+
+def test_pixels_are_rays_through_pixel_centres():
+    cam = _cam(90.0)  # f = 160 px
+    d = cam.rays(np.array([[159, 119], [160, 120], [0, 0]]))
+    p = (d / d[:, :1])  # world: x forward, y left, z up
+    assert np.allclose(p[0], [1.0, 0.5 / 160.0, 0.5 / 160.0]) and np.allclose(p[1], [1.0, -0.5 / 160, -0.5 / 160])
+    assert np.allclose(p[2], [1.0, 159.5 / 160.0, 119.5 / 160.0])
 
 
 def test_raycast_matches_analytic_box():
@@ -157,15 +112,122 @@ def test_raycast_matches_analytic_box():
     idx, t = first_hits(origin, d, [m])
     idx_ray, t_ray = first_hits(origin, d, [box_mesh(size, T)])  # the oracle's own box: the same hits
     assert np.array_equal(idx_ray, idx) and np.allclose(t_ray[idx == 0], t[idx == 0])
-    far = origin + d * 10.0
-    expected = _segment_hits_box(origin, far, T, size)
+    expected = _segment_hits_box(origin, origin + d * 10.0, T, size)
     assert np.array_equal(idx == 0, expected)
     assert 50 < expected.sum() < 450
-    # the distance is the distance to the box's surface
     hit_pts = origin + d[idx == 0] * t[idx == 0][:, None]
     local = np.abs(transform_points(invert(T), hit_pts))
     assert np.allclose(np.max(local / (size / 2), axis=1), 1.0, atol=1e-6)
     assert np.isinf(ray_triangles(origin[None], np.array([[0.0, 0.0, -1.0]]), m.triangles)).all()
+    assert isinstance(RayMesh.from_trimesh(m), RayMesh)
+
+
+# --- the rules over time ---------------------------------------------------------------------------
+
+RULES = DwellRules(mu=0.5, cone_deg=30.0, dwell_s=0.4)
+DEG = np.pi / 180.0
+
+
+def _run(att: DwellAttention, seq):
+    return [att.update(t, seen) for t, seen in seq]
+
+
+def test_instant_takes_the_visible_candidate_closest_to_the_line_of_sight():
+    seen = {"a": (1.0, 1 * DEG), "b": (1.0, 5 * DEG), "c": (0.4, 0.1 * DEG), "d": (1.0, 16 * DEG)}
+    assert instant_choice(seen, RULES) == "a"  # c is hidden (Watch < mu), d outside the 15 deg half cone
+    assert instant_choice({"d": (1.0, 16 * DEG)}, RULES) == ""
+
+
+def test_a_glance_shorter_than_the_dwell_gives_nothing():
+    att = DwellAttention(RULES)
+    ticks = np.arange(0.0, 2.0, 0.1)
+    out = _run(att, [(t, {"a": (1.0, 2 * DEG)} if 0.5 <= t < 0.8 else {}) for t in ticks])
+    assert set(out) == {""}
+    att.reset()
+    out = _run(att, [(t, {"a": (1.0, 2 * DEG)} if t >= 0.5 else {}) for t in ticks])
+    assert out[int(round(0.8 / 0.1))] == "" and out[int(round(0.9 / 0.1))] == "a"  # 0.4 s after 0.5 s
+
+
+def test_hysteresis_release_and_switch_margin():
+    att = DwellAttention(RULES)
+    seq = [(t / 10, {"a": (1.0, 2 * DEG)}) for t in range(10)]
+    seq += [(1.0, {"a": (0.47, 2 * DEG)}), (1.1, {"a": (1.0, 16 * DEG)})]  # within the margins: held
+    seq += [(1.2, {}), (1.3, {}), (1.4, {"a": (1.0, 2 * DEG)})]  # a drop-out of 0.2 s < release 0.25 s
+    out = _run(att, seq)
+    assert out[-5:] == ["a"] * 5
+    # b closer by 1 deg does not take over, by 3 deg it does (b's streak is already long)
+    out = _run(att, [(1.5 + k / 10, {"a": (1.0, 2 * DEG), "b": (1.0, 1 * DEG)}) for k in range(6)])
+    assert set(out) == {"a"}
+    assert att.update(2.2, {"a": (1.0, 4 * DEG), "b": (1.0, 0.5 * DEG)}) == "b"
+    assert att.update(2.3, {"b": (0.2, 0.5 * DEG)}) == "b"  # below mu - margin: streak kept until release
+    assert att.update(2.6, {}) == ""
+
+
+def test_dwell_starts_over_when_the_timeline_goes_back():
+    att = DwellAttention(RULES)
+    _run(att, [(t / 10, {"a": (1.0, 0.0)}) for t in range(10)])
+    assert att.attended == "a" and att.update(0.0, {"a": (1.0, 0.0)}) == ""
+
+
+# --- the built-in scenarios ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_the_truth_agrees_with_every_expect_of_every_builtin_scenario(name):
+    sc, player, oracle = _play(name)
+    stmts = statements(player, sc.world.truth.dwell_s)
+    assert stmts, f"{name} states nothing about attention"
+    ticks = truth_timeline(oracle, player, sc.world.truth.period_s)
+    checked = 0
+    for k in ticks:
+        want = expected_at(stmts, sc.world.person, k.t_s)
+        if want is not None:
+            checked += 1
+            assert k.attended == want, (name, k.t_s, k.attended, want, k.watches)
+    assert checked >= 10
+
+
+def test_occluded_cup_is_never_attended_and_the_toolbox_takes_it():
+    sc, player, oracle = _play("occluded_cup")
+    ticks = truth_timeline(oracle, player)
+    assert all(k.attended != "cup" and k.instant != "cup" for k in ticks)
+    cup = next(g for g in sc.world.gazes if g.target == "cup")
+    k = ticks[int(round((cup.at_s + 2.0) / 0.1))]
+    assert k.attended == "toolbox" and k.looking_at == "cup"
+    assert {w.name: w.watch for w in k.watches}["cup"] == 0.0
+
+
+def test_the_moving_hand_lowers_the_laptops_watch():
+    sc, player, oracle = _play("hand_occlusion")
+    st = player.state(7.0)  # the left hand raised in front of the laptop
+    w = _by_name(oracle.see(st, sc.world.pan_rad, sc.world.tilt_rad))["laptop"]
+    assert 0.6 < w.watch < 0.67  # the issue measured 0.634 (GEO, with the knowledge's posture: 0.759)
+    rest = _by_name(oracle.see(replace(st, posture=sc.knowledge.person("alice").posture), sc.world.pan_rad,
+                               sc.world.tilt_rad))["laptop"]
+    assert rest.watch > w.watch + 0.05
+    sc, player, oracle = _play("moving_hand")
+    ticks = truth_timeline(oracle, player)
+    assert {k.attended for k in ticks if 6.5 <= k.t_s <= 9.0} == {""}  # most of it covered: none
+
+
+def test_a_gaze_at_a_point_next_to_an_object_attends_the_object():
+    """The old truth said none for any gaze at a point; the geometry says the box."""
+    sc = load_scenario("tie_break")
+    text = open(sc.file).read().replace(
+        "look_at: box_a, offset_deg: [1.0, 0.0]", "look_at: [0.78, 0.041, 0.80]"
+    )
+    sc2 = parse_scenario(text)
+    player = WorldPlayer(sc2.knowledge, sc2.world)
+    ticks = truth_timeline(TruthOracle(sc2.knowledge), player)
+    assert ticks[50].looking_at == "point" and ticks[50].attended == "box_a"
+
+
+def test_an_object_slid_away_ends_its_attention_without_any_gaze_change():
+    sc, player, oracle = _play("occluder_leaves")
+    ticks = truth_timeline(oracle, player)
+    phases = {k.phase for k in ticks if 3.0 <= k.t_s <= 13.0}
+    assert len(phases) == 1  # one gaze holds throughout
+    assert ticks[50].attended == "laptop" and ticks[110].attended == "bottle"
 
 
 def test_scene_meshes_follow_the_hands_and_objects():
@@ -173,10 +235,8 @@ def test_scene_meshes_follow_the_hands_and_objects():
     repeated posture the same one; objects move with their poses."""
     sc, player, _ = _play("hand_occlusion")
     meshes = SceneMeshes(sc.knowledge)
-    times = np.linspace(0.0, sc.world.duration_s, 40)
-    states = [player.state(float(t)) for t in times]
-    moved = next(s for s in states if not np.allclose(s.posture.right_hand_m, states[0].posture.right_hand_m)
-                 or not np.allclose(s.posture.left_hand_m, states[0].posture.left_hand_m))
+    states = [player.state(float(t)) for t in np.linspace(0.0, sc.world.duration_s, 40)]
+    moved = next(s for s in states if not np.allclose(s.posture.left_hand_m, states[0].posture.left_hand_m))
 
     def hands(state):
         return {n: m for n, k, m in meshes.elements(state, 0.0, 0.5) if n.endswith("_hand")}
@@ -186,8 +246,8 @@ def test_scene_meshes_follow_the_hands_and_objects():
     assert any(not np.allclose(first[n].triangles, other[n].triangles) for n in first)
     name = sc.knowledge.objects[0].name
     st = states[0]
-    T = st.T_world_objects[name] @ make_T(p=np.array([0.0, 0.0, 0.1]))
-    lifted = replace(st, T_world_objects={**st.T_world_objects, name: T})
+    lifted = replace(st, T_world_objects={**st.T_world_objects,
+                                          name: st.T_world_objects[name] @ make_T(rot_z(0.0), [0, 0, 0.1])})
     a = next(m for n, _, m in meshes.elements(st, 0.0, 0.5) if n == name)
     b = next(m for n, _, m in meshes.elements(lifted, 0.0, 0.5) if n == name)
     assert np.allclose(b.bounds - a.bounds, [[0, 0, 0.1], [0, 0, 0.1]])
