@@ -83,6 +83,8 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     targets = sorted((s.msg for s in rec.head_targets), key=lambda m: m.stamp_ns)
     t_targets = [m.stamp_ns for m in targets]
     window = int((th.dwell_s + th.grace_s) * 1e9)
+    # the truth's clock quantises its changes (10 Hz against GEO's 30 Hz): GEO may lead it by a tick
+    tick = int(np.median(np.diff(t_truth))) if len(t_truth) > 1 else 0
 
     def truth_at(t_ns: int):
         i = bisect.bisect_right(t_truth, t_ns) - 1
@@ -92,7 +94,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     runs = truth_phases(truth, th.min_phase_s)
     results = []
     for first, last, attended in runs:
-        t0, t1 = t_truth[first], t_truth[last]
+        t0, t1 = t_truth[first], t_truth[last] - tick
         if t1 > t_att[-1]:
             continue  # the session ended before GEO's view of the phase's end
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))

@@ -52,8 +52,17 @@ class MarkerFrame(Message, tag=_tag("MarkerFrame", 1)):
     labels: list[str] = []
 
 
-class HeadPose(Message, tag=_tag("HeadPose", 1)):
-    """A person's head pose in the world and the gaze ray (the head's X axis from the eyes)."""
+class HandPosition(msgspec.Struct, kw_only=True):
+    """Where a hand's wrist marker is (world, m), ``age_s`` since it was last seen."""
+
+    side: str  # "left" or "right"
+    p_world_m: Vec3
+    age_s: float = 0.0
+
+
+class HeadPose(Message, tag=_tag("HeadPose", 2)):
+    """A person's head pose in the world and the gaze ray (the head's X axis from the eyes), and
+    the person's wrist markers where the knowledge gives them (version 2: ``hands``)."""
 
     person: str
     T_world_head: Pose
@@ -63,6 +72,7 @@ class HeadPose(Message, tag=_tag("HeadPose", 1)):
     markers_used: int
     stale: bool = False
     age_s: float = 0.0
+    hands: list[HandPosition] = []
 
 
 class CameraInfo(msgspec.Struct, kw_only=True):

@@ -13,6 +13,8 @@ import numpy as np
 
 from scene.transforms import look_rotation, make_T, transform_points
 
+WRIST_M = 0.06  # from the wrist to the hand's centre
+
 
 @dataclass(frozen=True)
 class Posture:
@@ -37,6 +39,7 @@ class PersonModel:
     shoulder_width_m: float = 0.40
     torso_size_m: tuple[float, float, float] = (0.24, 0.40, 0.55)
     seat_height_m: float = 0.47
+    wrist_markers: tuple[str, ...] = ()  # hands ("left", "right") that carry a marker on the wrist
 
     def T_world_head_nominal(self) -> np.ndarray:
         return self.T_world_seat @ make_T(p=self.p_seat_head)
@@ -50,15 +53,44 @@ class PersonModel:
         d, w, h = self.torso_size_m
         z0 = self.seat_height_m
         parts = [("torso", np.array([d, w, h]), make_T(p=np.array([0.0, 0.0, z0 + h / 2.0])))]
-        shoulder_z = z0 + h - 0.05
-        for side, sign, hand in (("left", 1.0, posture.left_hand_m), ("right", -1.0, posture.right_hand_m)):
-            shoulder = np.array([0.0, sign * self.shoulder_width_m / 2.0, shoulder_z])
+        for side, hand in (("left", posture.left_hand_m), ("right", posture.right_hand_m)):
+            shoulder = self.shoulder_seat_m(side)
             hand = np.asarray(hand, dtype=float)
-            wrist = hand - 0.06 * _unit(hand - shoulder)
+            wrist = self.wrist_seat_m(side, hand)
             parts.append((f"{side}_arm", *_segment_box(shoulder, wrist, 0.08)))
             parts.append((f"{side}_hand", np.array([0.12, 0.09, 0.03]),
                           make_T(look_rotation(_unit(hand - shoulder)), hand)))
         return [(name, ext, self.T_world_seat @ T) for name, ext, T in parts]
+
+    def shoulder_seat_m(self, side: str) -> np.ndarray:
+        sign = 1.0 if side == "left" else -1.0
+        return np.array([0.0, sign * self.shoulder_width_m / 2.0, self.seat_height_m + self.torso_size_m[2] - 0.05])
+
+    def wrist_seat_m(self, side: str, hand_seat_m: np.ndarray) -> np.ndarray:
+        """The wrist (where a wrist marker sits): on the line from the shoulder, WRIST_M short of the hand."""
+        hand = np.asarray(hand_seat_m, dtype=float)
+        return hand - WRIST_M * _unit(hand - self.shoulder_seat_m(side))
+
+    def hand_from_wrist_seat_m(self, side: str, wrist_seat_m: np.ndarray) -> np.ndarray:
+        """The inverse of ``wrist_seat_m``: the hand lies WRIST_M further along the shoulder-wrist line."""
+        wrist = np.asarray(wrist_seat_m, dtype=float)
+        return wrist + WRIST_M * _unit(wrist - self.shoulder_seat_m(side))
+
+    def wrist_markers_world(self, posture: Posture | None = None) -> dict[str, np.ndarray]:
+        """The wrist markers' true places (world) for ``posture``, per hand that carries one."""
+        posture = posture or self.posture
+        hands = {"left": posture.left_hand_m, "right": posture.right_hand_m}
+        return {side: transform_points(self.T_world_seat, self.wrist_seat_m(side, hands[side]))
+                for side in self.wrist_markers}
+
+    def posture_from_wrists(self, p_world_wrists: dict[str, np.ndarray]) -> Posture:
+        """The posture that puts the wrists where the markers are; a hand without one keeps the
+        knowledge's posture."""
+        T_seat_world = np.linalg.inv(self.T_world_seat)
+        hands = {"left": self.posture.left_hand_m, "right": self.posture.right_hand_m}
+        for side, p in p_world_wrists.items():
+            hands[side] = self.hand_from_wrist_seat_m(side, transform_points(T_seat_world, p))
+        return Posture(np.asarray(hands["left"], dtype=float), np.asarray(hands["right"], dtype=float))
 
     def head_extents_m(self) -> np.ndarray:
         r = self.head_radius_m

@@ -65,7 +65,7 @@ def builtin_names() -> list[str]:
 
 def load_root(scenario: str | Path) -> Node:
     root = load_yaml(resolve(scenario))
-    root.check_keys({"name", "description", "knowledge", "world"})
+    root.check_keys({"name", "description", "knowledge", "world", "expect"})  # expect: sim/world.py
     return root
 
 
@@ -180,7 +180,7 @@ def _robot(n: Node) -> RobotModel:
 
 def _person(n: Node) -> PersonModel:
     n.check_keys({"name", "seat", "head_in_seat_m", "eyes_in_head_m", "cap_markers_in_head_m",
-                  "posture", "fov_deg", "cone_deg"})
+                  "posture", "fov_deg", "cone_deg", "wrist_markers"})
     markers = n.mapping("cap_markers_in_head_m")
     labels = tuple(markers.keys())
     if len(labels) < 4:
@@ -190,11 +190,18 @@ def _person(n: Node) -> PersonModel:
     posture.check_keys({"left_hand_m", "right_hand_m"})
     fov = n.num("fov_deg", 120.0, lo=10.0, hi=170.0)
     cone = n.num("cone_deg", 30.0, lo=1.0, hi=fov)
+    wrists: tuple[str, ...] = ()
+    if n.has("wrist_markers"):
+        nodes = n.items("wrist_markers")
+        wrists = tuple(w.value for w in nodes)
+        for k, side in enumerate(wrists):
+            if side not in ("left", "right") or side in wrists[:k]:
+                raise nodes[k].error(f"{side!r}: expected left or right, each hand once")
     return PersonModel(
         n.str("name"), _T_planar(n.mapping("seat")), np.array(n.vec("head_in_seat_m", 3)),
         np.array(n.vec("eyes_in_head_m", 3)), labels, p_markers,
         Posture(np.array(posture.vec("left_hand_m", 3)), np.array(posture.vec("right_hand_m", 3))),
-        fov, cone)
+        fov, cone, wrist_markers=wrists)
 
 
 __all__ = ["Knowledge", "ScenarioError", "load_knowledge", "parse_knowledge", "resolve", "builtin_names",

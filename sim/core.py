@@ -126,7 +126,8 @@ class SimCore:
         """The marker frame (unlabelled, shuffled) and the same frame as a NatNet packet."""
         t = self.t_s(now_ns)
         T_head = self.player.head_pose(t)[0]
-        sample = self.markers.frame(T_head, occluded=now_ns < self.markers_occluded_until_ns)
+        sample = self.markers.frame(T_head, occluded=now_ns < self.markers_occluded_until_ns,
+                                    posture=self.player.posture(t))
         self.frame_number += 1
         msg = MarkerFrame(
             stamp_ns=now_ns,

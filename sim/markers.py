@@ -3,6 +3,7 @@
 ``MarkerSynth.frame(T_world_head)`` places the cap model's markers with the true head pose, adds
 isotropic Gaussian noise (``noise_mm``, per axis), drops each marker with probability
 ``dropout``, adds ``strays`` spurious points near the head (reflections), and shuffles the order.
+Wrist markers (one per hand the knowledge names in ``wrist_markers``) join the unlabelled cloud.
 Also returns the labelled positions (for NatNet's marker set; dropped ones as None).
 """
 
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scene.person import PersonModel
+from scene.person import PersonModel, Posture
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,9 @@ class MarkerSynth:
         self.person, self.noise_m, self.dropout, self.strays = person, noise_mm / 1000.0, dropout, strays
         self.rng = np.random.default_rng(seed)
 
-    def frame(self, T_world_head: np.ndarray, occluded: bool = False) -> MarkerSample:
+    def frame(self, T_world_head: np.ndarray, occluded: bool = False, posture: Posture | None = None) -> MarkerSample:
+        """One frame; with ``posture``, the person's wrist markers (knowledge ``wrist_markers``) come
+        in the same unlabelled cloud, with the same noise and dropout."""
         labels = self.person.marker_labels
         if occluded:
             return MarkerSample(np.zeros((0, 3)), [None] * len(labels), labels)
@@ -42,6 +45,10 @@ class MarkerSynth:
         keep = self.rng.random(len(p)) >= self.dropout
         labelled = [p[i] if keep[i] else None for i in range(len(p))]
         pts = p[keep]
+        if posture is not None and self.person.wrist_markers:
+            w = np.array(list(self.person.wrist_markers_world(posture).values()))
+            w = w + self.rng.normal(0.0, self.noise_m, size=w.shape) if self.noise_m > 0 else w
+            pts = np.vstack([pts, w[self.rng.random(len(w)) >= self.dropout]])
         if self.strays:
             centre = T_world_head[:3, 3]
             pts = np.vstack([pts, centre + self.rng.uniform(-0.3, 0.3, size=(self.strays, 3))])

@@ -28,8 +28,10 @@ class DegenerateMeshError(ValueError):
 
 @dataclass
 class ElementPart:
-    """A mesh in the part's frame. ``moving``: ``head`` (person), ``neck`` (robot) or ``pose``
-    (an object from ViMan); static parts carry their world transform in ``T_world_part``."""
+    """A mesh in the part's frame. ``moving``: ``head`` (person), ``neck`` (robot), ``pose``
+    (an object from ViMan) or ``<side>_arm`` / ``<side>_hand`` (a person's hand that follows a
+    wrist marker: a unit box posed and scaled by the posture); static parts carry their world
+    transform in ``T_world_part``."""
 
     name: str
     mesh: trimesh.Trimesh
@@ -127,7 +129,12 @@ def build_elements(knowledge: Knowledge) -> list[Element]:
             )
         )
     for i, p in enumerate(knowledge.persons):
-        parts = [_part(n, m, f"person {p.name!r} {n}") for n, m in person_body_meshes(p).items()]
+        # a hand with a wrist marker follows it: its hand and arm are unit boxes posed (and
+        # scaled) by the posture (WorldModel.part_pose); the rest of the body stays put
+        follow = {f"{side}_{what}" for side in p.wrist_markers for what in ("arm", "hand")}
+        parts = [_part(n, m, f"person {p.name!r} {n}") for n, m in person_body_meshes(p).items() if n not in follow]
+        parts += [_part(n, trimesh.creation.box(extents=(1.0, 1.0, 1.0)), f"person {p.name!r} {n}", moving=n)
+                  for n in sorted(follow)]
         parts.append(
             _part("head", head_mesh_local(p.head_extents_m()), f"person {p.name!r} head", moving="head")
         )

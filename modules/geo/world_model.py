@@ -1,5 +1,6 @@
 """GEO's world model: the static environment from the scenario's knowledge, the persons' heads
-from the mocap client, the robot's neck from its joint state, the dynamic objects from ViMan only.
+(and, where the knowledge gives wrist markers, their hands) from the mocap client, the robot's
+neck from its joint state, the dynamic objects from ViMan only.
 
 An object enters the model when ViMan first reports it, is updated on every report and is kept
 (at its last pose) when unseen. Every input is validated here and refused with a
@@ -13,10 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from modules.geo.elements import Element, ElementPart, build_elements
+from scene.person import Posture
 from scene.scenario import Knowledge
-from scene.transforms import make_T
+from scene.transforms import make_T, transform_points
 
 SCENE_MARGIN_M = 3.0  # how far outside the static scene's bounds a pose may be before it is refused
+MAX_REACH_M = 1.0  # a wrist marker farther than this from its shoulder is not that person's
 
 
 class GeoInputError(ValueError):
@@ -65,6 +68,8 @@ class WorldModel:
         self.objects: dict[int, ObjectState] = {}
         self.neck_rad = (0.0, 0.0)
         self.neck_stamp_ns = 0
+        self.postures: dict[str, Posture] = {p.name: p.posture for p in knowledge.persons}
+        self._limb_cache: dict[str, tuple[bytes, dict[str, np.ndarray]]] = {}
         static = [
             p.mesh.bounds + p.T_world_part[:3, 3]
             for e in self.elements.values()
@@ -92,6 +97,43 @@ class WorldModel:
             raise GeoInputError(f"objects: {e.name!r} confidence {confidence} is outside [0, 1]")
         T = checked_T(T_world_object, f"objects: {e.name!r}", *self.bounds_m)
         self.objects[object_id] = ObjectState(T, int(last_seen_ns), float(confidence))
+
+    def set_hands(self, person: str, p_world_wrists: dict[str, np.ndarray]) -> None:
+        """A person's wrist markers (world m) -> the posture GEO's person model follows; a hand the
+        knowledge gives no wrist marker, or one not in this message, keeps its last posture."""
+        if person not in self.person_ids:
+            raise GeoInputError(f"hands: unknown person {person!r} (known: {', '.join(self.person_ids)})")
+        model = self.knowledge.person(person)
+        wrists = {}
+        for side, p in p_world_wrists.items():
+            if side not in model.wrist_markers:
+                continue
+            p = np.asarray(p, dtype=float)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise GeoInputError(f"hands of {person!r}: {side} wrist {p.tolist()} is not a finite point")
+            shoulder = transform_points(model.T_world_seat, model.shoulder_seat_m(side))
+            if float(np.linalg.norm(p - shoulder)) > MAX_REACH_M:
+                raise GeoInputError(f"hands of {person!r}: {side} wrist {np.round(p, 3).tolist()} is more than "
+                                    f"{MAX_REACH_M} m from the shoulder")
+            wrists[side] = p
+        if wrists:
+            old = self.postures[person]
+            new = model.posture_from_wrists(wrists)
+            keep = {"left": old.left_hand_m, "right": old.right_hand_m}
+            hands = {side: (new.left_hand_m if side == "left" else new.right_hand_m) if side in wrists else keep[side]
+                     for side in ("left", "right")}
+            self.postures[person] = Posture(hands["left"], hands["right"])
+
+    def _limbs(self, person: str) -> dict[str, np.ndarray]:
+        """World poses, scale included, of the unit boxes of a person's arms and hands."""
+        posture = self.postures[person]
+        key = np.concatenate([posture.left_hand_m, posture.right_hand_m]).tobytes()
+        cached = self._limb_cache.get(person)
+        if cached is None or cached[0] != key:
+            boxes = self.knowledge.person(person).body_boxes(posture)
+            cached = (key, {name: T @ np.diag([*ext, 1.0]) for name, ext, T in boxes})
+            self._limb_cache[person] = cached
+        return cached[1]
 
     def set_neck(self, pan_rad: float, tilt_rad: float, stamp_ns: int) -> None:
         if not (np.isfinite(pan_rad) and np.isfinite(tilt_rad)):
@@ -126,6 +168,8 @@ class WorldModel:
             return None if h is None else h.T_world_head
         if part.moving == "neck":
             return self.knowledge.robot.T_world_head(*self.neck_rad)
+        if part.moving.endswith(("_arm", "_hand")) and e.kind == "person":
+            return self._limbs(e.name)[part.moving]
         raise ValueError(f"unknown moving kind {part.moving!r}")
 
     def part_poses(self, element_id: int) -> list[tuple[ElementPart, np.ndarray]]:

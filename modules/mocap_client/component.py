@@ -18,7 +18,8 @@ from interfaces.components import MOCAP_CLIENT
 from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
 from modules.mocap_client.head_pose import head_pose_message
 from modules.mocap_client.sources.frame import SourceFrame
-from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput
+from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
+from modules.mocap_client.wrists import WristTracker
 from runtime.component import ComponentShell, ServiceError
 
 
@@ -53,6 +54,8 @@ class MocapClient(ComponentShell):
         if self.args.source == "c3d" and self.args.c3d and self.args.c3d_markers:
             self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
+                       for p in self.knowledge.persons if p.wrist_markers and p.name in self.caps}
         self.bodies = dict(s.split("=", 1) for s in self.args.rigid_body if "=" in s)
         self.src = None
         self._recent: list[SourceFrame] = []
@@ -133,11 +136,27 @@ class MocapClient(ComponentShell):
                 by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
                                                 f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0)
         self._frames += 1
+        hands = self._hands(f, outs, by_person)
         log = self.args.rr_every > 0 and self._frames % self.args.rr_every == 0
         for o in by_person.values():
-            self.publish("head_pose", head_pose_message(o))
+            self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
             if log:
                 self._log_rerun(f, o)
+
+    def _hands(self, f: SourceFrame, outs, by_person) -> dict:
+        """Each person's wrist markers among the points that no cap took."""
+        if not self.wrists:
+            return {}
+        p, valid = clean_points(f.positions_m)
+        free = valid.copy()
+        for o in outs:
+            a = np.asarray(o.assignment, dtype=int)
+            free[a[(a >= 0) & (a < len(free))]] = False
+        out = {}
+        for person, wt in self.wrists.items():
+            o = by_person.get(person)
+            out[person] = wt.step(int(f.stamp_ns), p, free, None if o is None else o.T_world_head[:3, 3])
+        return out
 
     def _log_rerun(self, f: SourceFrame, o: TrackOutput) -> None:
         if self.rr is None:
@@ -218,4 +237,6 @@ class MocapClient(ComponentShell):
         with self._lock:
             self.caps[person] = cap
             self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
+                       for p in self.knowledge.persons if p.wrist_markers and p.name in self.caps}
         return {"person": person, "frames": len(obs), "spread_mm": round(spread_mm, 2), **cap.to_dict()}

@@ -44,6 +44,7 @@ knowledge:                      # what the robot knows: modules read only this p
         right_hand_m: [0.30, -0.05, 1.00]  # raised: it covers part of the laptop
       fov_deg: 120
       cone_deg: 30
+      wrist_markers: [left, right]      # one marker on each wrist: GEO follows the hands
   objects:
     - name: laptop
       id: 1
