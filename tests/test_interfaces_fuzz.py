@@ -254,10 +254,11 @@ def test_a_message_decoded_as_another_type_is_wrong_schema(msg, other: type) -> 
 
 
 @FAST
-@given(msg=messages(), version=st.integers(2, 99), junk=st.text(min_size=1, max_size=8))
+@given(msg=messages(), version=st.integers(1, 99), junk=st.text(min_size=1, max_size=8))
 def test_schema_tag_mutations(msg, version: int, junk: str) -> None:
     t = type(msg)
     name = schema_of(t).partition("@")[0]
+    assume(f"{name}@{version}" != schema_of(t))  # any version but the current one
     tree = to_tree(msg)
     tree["schema"] = f"{name}@{version}"
     assert kind_of(msgspec.msgpack.encode(tree), t) == "wrong_version"
