@@ -10,7 +10,8 @@ the comparison:
   phase of none is correct when GEO says none there and sends no valid head target (the head
   does not turn toward an object) from ``dwell_s + grace_s`` after its start to its end;
 - **frame agreement** is the share of GEO's attention messages equal to the truth at their
-  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth;
+  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth and the stretches
+  between two truth ticks more than two periods apart (``truth_max_gap_s`` reports the longest);
 - a **reaction** is due at every change of the truth that starts a phase (a gaze shift, a moved
   object, a moved hand, an occluder taken away). It is timed from the start of the truth's
   ``instant`` streak that led to the change (the element entering the cone or becoming visible;
@@ -20,8 +21,9 @@ the comparison:
   attend within ``event_tolerance_s`` of the event (a glance shorter than the dwell gives none);
 - **expect_agreement** is the share of truth ticks where the author's statement in force
   (``expect``: a gaze's expect over its hold, or a top-level window) equals the truth;
-- **latency** is ``sent_ns - stamp_ns`` of the head targets: from the marker frame to the head
-  target it causes, dwell excluded by construction.
+- **latency** is ``sent_ns - stamp_ns`` of the valid head targets: from the marker frame to the
+  head target it causes, dwell excluded by construction (of all of them, "no target" included,
+  in a run where nothing is ever attended).
 """
 
 from __future__ import annotations
@@ -68,7 +70,9 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     att = sorted((s.msg for s in rec.attention), key=lambda m: m.stamp_ns)
     out: dict = {"truth_samples": len(truth), "attention_samples": len(att),
                  "attention_events": len(rec.events)}
-    lat = np.array([(s.msg.sent_ns - s.msg.stamp_ns) * 1e-6 for s in rec.head_targets if s.msg.valid])
+    valid = [s.msg for s in rec.head_targets if s.msg.valid]
+    timed = valid or [s.msg for s in rec.head_targets]  # none attended all along: GEO's "no target" ones
+    lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
     if lat.size:
         out["latency_median_ms"] = float(np.median(lat))
         out["latency_p95_ms"] = float(np.percentile(lat, 95))
@@ -114,7 +118,10 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     out["phase_accuracy"] = float(np.mean([r["correct"] for r in results])) if results else 0.0
     out["phase_detail"] = results
 
-    # frame agreement outside the dwell windows
+    # frame agreement outside the dwell windows, where the truth was looking (a truth task starved
+    # on a loaded machine leaves gaps: GEO is not judged against a stale truth)
+    gaps = np.diff(t_truth) * 1e-9 if len(t_truth) > 1 else np.zeros(0)
+    out["truth_max_gap_s"] = float(gaps.max()) if gaps.size else None
     changes = [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
     agree = total = 0
     for a in att:
@@ -123,6 +130,9 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             continue
         if a.stamp_ns < t_truth[0] or a.stamp_ns > t_truth[-1]:
             continue
+        i = bisect.bisect_right(t_truth, a.stamp_ns)
+        if 0 < i < len(t_truth) and t_truth[i] - t_truth[i - 1] > 2 * tick:
+            continue  # between two truth ticks too far apart: not observed
         total += 1
         agree += a.name == (truth_at(a.stamp_ns).attended or "")
     out["frame_agreement"] = agree / total if total else 0.0
