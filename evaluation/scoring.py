@@ -122,6 +122,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     # on a loaded machine leaves gaps: GEO is not judged against a stale truth)
     gaps = np.diff(t_truth) * 1e-9 if len(t_truth) > 1 else np.zeros(0)
     out["truth_max_gap_s"] = float(gaps.max()) if gaps.size else None
+    out["truth_rate_hz"] = float(len(gaps) / gaps.sum()) if gaps.size and gaps.sum() > 0 else None
     changes = [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
     agree = total = 0
     for a in att:
