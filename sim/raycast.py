@@ -23,10 +23,13 @@ class HasTriangles(Protocol):
 
 @dataclass(frozen=True)
 class RayMesh:
-    """What a ray cast needs of a mesh: its triangles ``(M, 3, 3)`` and bounds ``(2, 3)``, world m."""
+    """What a ray cast needs of a mesh: its triangles ``(M, 3, 3)`` and bounds ``(2, 3)``, world m;
+    for a convex mesh also its face planes ``(P, 4)`` (outward unit normal, offset: n.x <= d
+    inside), which a ray meets by clipping against them (exact, P planes instead of M triangles)."""
 
     triangles: np.ndarray
     bounds: np.ndarray
+    planes: np.ndarray | None = None
 
     @classmethod
     def from_trimesh(cls, m: trimesh.Trimesh) -> RayMesh:
@@ -35,10 +38,51 @@ class RayMesh:
     @classmethod
     def from_triangles(cls, triangles: np.ndarray) -> RayMesh:
         flat = triangles.reshape(-1, 3)
-        return cls(triangles, np.array([flat.min(axis=0), flat.max(axis=0)]))
+        return cls(triangles, np.array([flat.min(axis=0), flat.max(axis=0)]), convex_planes(triangles))
 
     def transformed(self, T: np.ndarray) -> RayMesh:
-        return RayMesh.from_triangles(self.triangles @ T[:3, :3].T + T[:3, 3])
+        """The mesh moved by a rigid transform ``T``."""
+        R, t = T[:3, :3], T[:3, 3]
+        tris = self.triangles @ R.T + t
+        flat = tris.reshape(-1, 3)
+        planes = None
+        if self.planes is not None:
+            n = self.planes[:, :3] @ R.T
+            planes = np.hstack([n, (self.planes[:, 3] + n @ t)[:, None]])
+        return RayMesh(tris, np.array([flat.min(axis=0), flat.max(axis=0)]), planes)
+
+
+def convex_planes(triangles: np.ndarray, tol_m: float = 1e-7) -> np.ndarray | None:
+    """The distinct face planes of a closed convex mesh, outward; None when it is not convex."""
+    v0, v1, v2 = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    n = np.cross(v1 - v0, v2 - v0)
+    length = np.linalg.norm(n, axis=1)
+    ok = length > 1e-12
+    if not np.any(ok):
+        return None
+    n = n[ok] / length[ok, None]
+    flat = triangles.reshape(-1, 3)
+    centre = flat.mean(axis=0)
+    d = np.einsum("ij,ij->i", n, v0[ok])
+    flip = (n @ centre - d) > 0.0  # the centre must lie inside: normals point away from it
+    n[flip], d[flip] = -n[flip], -d[flip]
+    planes = np.unique(np.round(np.hstack([n, d[:, None]]), 9), axis=0)
+    if np.any(flat @ planes[:, :3].T - planes[:, 3] > tol_m):
+        return None  # a vertex outside one face's plane: not convex
+    return planes
+
+
+def convex_distances(origin: np.ndarray, dirs: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Distance along each ray (one origin) to a convex polytope's surface; inf where it misses."""
+    num = planes[:, 3] - planes[:, :3] @ origin  # >= 0: the origin is inside that face's half-space
+    den = dirs @ planes[:, :3].T  # (N, P)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    t_near = np.where(den < 0.0, t, -np.inf).max(axis=1)
+    t_far = np.where(den > 0.0, t, np.inf).min(axis=1)
+    parallel_out = np.any((den == 0.0) & (num < 0.0), axis=1)
+    hit = (t_near <= t_far) & (t_far > 1e-9) & ~parallel_out
+    return np.where(hit, np.maximum(t_near, 0.0), np.inf)
 
 
 def _slab(origins: np.ndarray, dirs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -92,9 +136,15 @@ def first_hits(
 def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]) -> np.ndarray:
     """Distance along each ray to each mesh, ``(len(meshes), N)``, inf where it misses: the first
     hit is the argmin over meshes, and whether a ray meets one mesh alone is a finite entry."""
+    one = np.asarray(origins, dtype=float).reshape(-1, 3)
+    single = one[0] if len(one) == 1 else None
     origins = np.broadcast_to(np.asarray(origins, dtype=float), dirs.shape)
     out = np.full((len(meshes), len(dirs)), np.inf)
     for i, m in enumerate(meshes):
+        planes = getattr(m, "planes", None)
+        if planes is not None and single is not None:  # convex: clip the rays against its planes
+            out[i] = convex_distances(single, dirs, planes)
+            continue
         lo, hi = m.bounds
         sel = np.nonzero(_slab(origins, dirs, lo - 1e-9, hi + 1e-9))[0]
         if len(sel) == 0:

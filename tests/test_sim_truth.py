@@ -251,3 +251,28 @@ def test_scene_meshes_follow_the_hands_and_objects():
     a = next(m for n, _, m in meshes.elements(st, 0.0, 0.5) if n == name)
     b = next(m for n, _, m in meshes.elements(lifted, 0.0, 0.5) if n == name)
     assert np.allclose(b.bounds - a.bounds, [[0, 0, 0.1], [0, 0, 0.1]])
+
+
+@pytest.mark.parametrize("mesh", [trimesh.creation.box(extents=(0.3, 0.2, 0.1)),
+                                  trimesh.creation.cylinder(radius=0.05, height=0.12, sections=32),
+                                  trimesh.creation.icosphere(subdivisions=2, radius=0.1)])
+def test_convex_clipping_gives_the_triangles_distances(mesh):
+    from sim.raycast import convex_distances
+
+    rng = np.random.default_rng(1)
+    T = make_T(trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3], np.array([1.0, 0.1, 0.2]))
+    m = RayMesh.from_trimesh(mesh).transformed(T)
+    assert m.planes is not None
+    origin = np.zeros(3)
+    d = T[:3, 3] + rng.uniform(-0.2, 0.2, size=(2000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    t_tri = ray_triangles(np.broadcast_to(origin, d.shape), d, m.triangles)
+    t_cvx = convex_distances(origin, d, m.planes)
+    assert np.array_equal(np.isfinite(t_tri), np.isfinite(t_cvx)) and 100 < np.isfinite(t_cvx).sum() < 1900
+    assert np.allclose(t_tri[np.isfinite(t_tri)], t_cvx[np.isfinite(t_cvx)], atol=1e-9)
+
+
+def test_a_non_convex_mesh_keeps_its_triangles():
+    a = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    b = trimesh.creation.box(extents=(0.1, 0.1, 0.1), transform=make_T(p=np.array([0.3, 0.0, 0.0])))
+    assert RayMesh.from_trimesh(trimesh.util.concatenate([a, b])).planes is None
