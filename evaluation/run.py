@@ -30,7 +30,8 @@ KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "expe
         "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
         "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
         "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail",
-        "spurious_detail", "truth_max_gap_s", "truth_rate_hz", "error")
+        "spurious_detail", "truth_max_gap_s", "truth_rate_hz",
+        "frame_disagreements", "error")
 
 
 def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:

@@ -87,7 +87,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     targets = sorted((s.msg for s in rec.head_targets), key=lambda m: m.stamp_ns)
     t_targets = [m.stamp_ns for m in targets]
     window = int((th.dwell_s + th.grace_s) * 1e9)
-    # the truth's clock quantises its changes (10 Hz against GEO's 30 Hz): GEO may lead it by a tick
+    # the truth's clock quantises its changes (10-12 Hz against GEO's 30 Hz): GEO may lead it by a tick
     tick = int(np.median(np.diff(t_truth))) if len(t_truth) > 1 else 0
 
     def truth_at(t_ns: int):
@@ -125,6 +125,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     out["truth_rate_hz"] = float(len(gaps) / gaps.sum()) if gaps.size and gaps.sum() > 0 else None
     changes = [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
     agree = total = 0
+    disagree: list[dict] = []
     for a in att:
         j = bisect.bisect_right(changes, a.stamp_ns) - 1
         if j >= 0 and a.stamp_ns - changes[j] < window:
@@ -135,8 +136,18 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         if 0 < i < len(t_truth) and t_truth[i] - t_truth[i - 1] > 2 * tick:
             continue  # between two truth ticks too far apart: not observed
         total += 1
-        agree += a.name == (truth_at(a.stamp_ns).attended or "")
+        want = truth_at(a.stamp_ns).attended or ""
+        agree += a.name == want
+        if a.name != want:  # where they differ, merged into intervals (frame_disagreements)
+            t_s = truth_at(a.stamp_ns).t_s + (a.stamp_ns - truth_at(a.stamp_ns).stamp_ns) * 1e-9
+            last = disagree[-1] if disagree else None
+            if last and last["geo"] == (a.name or "none") and last["truth"] == (want or "none") \
+                    and t_s - last["to_s"] < 0.2:
+                last["to_s"] = t_s
+            else:
+                disagree.append({"from_s": t_s, "to_s": t_s, "geo": a.name or "none", "truth": want or "none"})
     out["frame_agreement"] = agree / total if total else 0.0
+    out["frame_disagreements"] = disagree
 
     # reactions: due at every change of the truth that starts a phase
     reactions, detail, missed = [], [], 0

@@ -33,7 +33,7 @@ SIM = Component(
         OutPort("stereo", StereoImages, rate_hz=15, doc="left and right camera images with calibration"),
         OutPort("markers", MarkerFrame, rate_hz=120, doc="cap markers, unlabelled, shuffled"),
         OutPort("joint_state", JointState, rate_hz=100, doc="measured neck joints"),
-        OutPort("ground_truth", GroundTruth, rate_hz=10, doc="for evaluation only"),
+        OutPort("ground_truth", GroundTruth, rate_hz=12, doc="for evaluation only"),
     ),
     services=(
         Service("occlude_markers", "function", {"duration_s": "float"}, doc="hide the cap (fault)"),
@@ -49,7 +49,7 @@ SIM = Component(
         # the cameras and the oracle yield the processors to the mocap and neck tasks, which stand
         # in for hardware with processors of its own (a camera frame that comes late is still true)
         Task("camera", 1 / 15, doc="render both cameras", niceness=10),
-        Task("truth", 1 / 10, doc="the truth's clock: attention from the true world", niceness=10),
+        Task("truth", 1 / 12, doc="the truth's clock: attention from the true world", niceness=10),
     ),
 )
 

@@ -2,7 +2,8 @@
 
 Tasks: ``neck`` (100 Hz, joint state), ``mocap`` (120 Hz, marker frames on Zenoh and, with
 ``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images), ``truth``
-(10 Hz, the truth's clock: ground truth and the true scene to rerun). Services: fault injection
+(12 Hz nominal, at least 10 under load: the truth's clock, ground truth and the true scene to
+rerun). Services: fault injection
 (``occlude_markers``, ``pause_camera``, ``drop_natnet``) and ``scenario``. The launcher stops the
 process after the scenario's ``duration_s`` (given by ``scenario``).
 """

@@ -153,8 +153,7 @@ def random_scenario(seed: int, n_objects: int) -> str:
         if not all(v.seen and v.min_side_px >= 14.0 for v in views):
             continue
         ts = sc.world.truth
-        ticks = truth_timeline(TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s), player,
-                               ts.period_s)
+        ticks = truth_timeline(TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s), player)
         index = {g.index: k for k, g in enumerate(sc.world.gazes)}
         for g, t0, t1 in hold_windows(player, ts.dwell_s):
             k = index[g.index]

@@ -11,7 +11,8 @@ obstacles, not the robot, not the person themself) whose bounding box reaches th
 ``desired`` = pixels of its screen rectangle whose ray meets the element alone, ``visible`` =
 those whose first hit among all elements is the element, ``watch = visible / desired``. Then
 the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle to the line of
-sight, the dwell and its hysteresis, on the truth's own clock (its ticks, 10 Hz by default).
+sight, the dwell and its hysteresis, on the truth's own clock (the simulator's truth task: 12 Hz
+nominal; 10 Hz offline).
 The gaze script only moves the head: what the person looks "at" plays no part in the decision.
 """
 

@@ -90,7 +90,6 @@ class TruthSettings:
     mu: float = 0.5  # an element is visible when at least this fraction of it is
     width: int = 320  # the truth's eye camera (GEO's resolution or finer)
     height: int = 240
-    period_s: float = 0.1  # the truth's clock (10 Hz)
     dwell_s: float = 0.4  # GEO's documented dwell
 
 
@@ -229,12 +228,11 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
     ts = TruthSettings()
     if w.has("truth"):
         t = w.mapping("truth")
-        t.check_keys({"mu", "width", "height", "period_s", "dwell_s"})
+        t.check_keys({"mu", "width", "height", "dwell_s"})
         ts = TruthSettings(
             t.num("mu", ts.mu, lo=0.01, hi=1.0),
             t.int("width", ts.width, lo=16, hi=4096),
             t.int("height", ts.height, lo=12, hi=4096),
-            t.num("period_s", ts.period_s, lo=0.01, hi=1.0),
             t.num("dwell_s", ts.dwell_s, lo=0.0, hi=60.0),
         )
 

@@ -177,7 +177,7 @@ def test_the_truth_agrees_with_every_expect_of_every_builtin_scenario(name):
     sc, player, oracle = _play(name)
     stmts = statements(player, sc.world.truth.dwell_s)
     assert stmts, f"{name} states nothing about attention"
-    ticks = truth_timeline(oracle, player, sc.world.truth.period_s)
+    ticks = truth_timeline(oracle, player)
     checked = 0
     for k in ticks:
         want = expected_at(stmts, sc.world.person, k.t_s)
