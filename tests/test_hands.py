@@ -114,3 +114,48 @@ def test_implausible_hands_are_refused_and_change_nothing(laptop_views):
     world.set_hands("alice", {"elbow": np.zeros(3)})  # not a hand with a wrist marker: ignored
     assert world.postures["alice"] is before
     assert replace(before) == before
+
+
+def test_the_wrists_go_over_natnet_with_the_cap():
+    """The simulator's NatNet stream (decoded by the `natnet` PyPI client) carries the wrist
+    markers in the unlabelled cloud, where mocap_client's wrist tracker finds them."""
+    import time
+
+    from natnet import NatNetClient
+
+    from sim import natnet_packets as nn
+    from sim.markers import natnet_frame, natnet_model
+    from sim.natnet_server import NatNetServer
+
+    sc = load_scenario("moving_hand")
+    person = sc.knowledge.person("alice")
+    player = WorldPlayer(sc.knowledge, sc.world)
+    server = NatNetServer(command_port=0, model_definitions=natnet_model(person)).start()
+    client = NatNetClient(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1",
+                          command_port=server.port, use_multicast=False)
+    frames = []
+    client.on_data_frame_received_event.handlers.append(frames.append)
+    try:
+        client.connect(timeout=3.0)
+        synth = MarkerSynth(person, noise_mm=0.0, seed=5)
+        t = 7.0  # the left hand up before the eyes
+        T, posture = player.head_pose(t)[0], player.posture(t)
+        s = synth.frame(T, posture=posture)
+        assert len(s.unlabelled_m) == len(person.marker_labels) + 2
+        assert server.send_frame(nn.frame_of_data(natnet_frame(1, s, person, T, 10**9, t))) == 1
+        t0 = time.monotonic()
+        while not frames and time.monotonic() - t0 < 2.0:
+            client.update_sync()
+            time.sleep(0.005)
+    finally:
+        client.shutdown()
+        server.stop()
+    cloud = np.asarray(frames[0].unlabeled_marker_pos, dtype=float)
+    tracker = MultiTracker([from_person(person)])
+    outs = tracker.step(10**9, cloud)
+    free = np.ones(len(cloud), dtype=bool)
+    free[outs[0].assignment[outs[0].assignment >= 0]] = False
+    got = WristTracker(person.wrist_markers, person.wrist_markers_world(posture)).step(10**9, cloud, free, T[:3, 3])
+    true = person.wrist_markers_world(posture)
+    assert set(got) == {"left", "right"}
+    assert all(np.linalg.norm(got[k][0] - true[k]) < 1e-5 for k in got)  # float32 on the wire
