@@ -67,7 +67,8 @@ class SceneMeshes:
 
     def __init__(self, knowledge: Knowledge):
         self.knowledge = knowledge
-        self.object_meshes = {o.name: RayMesh.from_trimesh(o.mesh()) for o in knowledge.objects}
+        # one mesh per part: each convex (a compound's union is not), so rays clip against planes
+        self.object_meshes = {o.name: [RayMesh.from_trimesh(p.mesh()) for p in o.parts] for o in knowledge.objects}
         self.object_spheres = {}  # name -> (centre in the object frame, radius)
         for o in knowledge.objects:
             sphere = o.mesh().bounding_sphere.primitive
@@ -115,7 +116,9 @@ class SceneMeshes:
         person's eyes are inside it, so it is left out of the person's own view), the robot's
         head only when ``with_robot_head`` (its cameras are inside it)."""
         out = [
-            (name, "object", m.transformed(state.T_world_objects[name])) for name, m in self.object_meshes.items()
+            (name, "object", m.transformed(state.T_world_objects[name]))
+            for name, parts in self.object_meshes.items()
+            for m in parts
         ]
         out += self.fixed
         if with_robot_head:
@@ -244,7 +247,14 @@ def element_watches(cam: EyeCamera, elements: list[Element], max_angle_rad: floa
     for i, el in enumerate(elements):
         meshes += list(el.parts)
         owner += [i] * len(el.parts)
-    t = hit_distances(cam.p_eye, dirs, meshes)  # (parts, rays)
+    t = np.full((len(meshes), len(dirs)), np.inf)  # (parts, rays): distance to each part
+    for k, m in enumerate(meshes):
+        r = cam.rect(m.bounds)  # only the rays whose pixels the part's box can cover
+        if r is None:
+            continue
+        sel = np.nonzero((cols >= r[0]) & (cols < r[1]) & (rows >= r[2]) & (rows < r[3]))[0]
+        if len(sel):
+            t[k, sel] = hit_distances(cam.p_eye, dirs[sel], [m])[0]
     owner_arr = np.asarray(owner)
     first = np.where(np.isfinite(t.min(axis=0)), owner_arr[np.argmin(t, axis=0)], -1)
     seen_at = np.full((cam.height, cam.width), -1)
