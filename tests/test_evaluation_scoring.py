@@ -212,3 +212,11 @@ def test_stage_latencies_split_the_marker_path():
     lat = stage_latencies_ms(rec)
     assert lat["head_pose_latency_median_ms"] == pytest.approx(5.0)
     assert lat["head_target_latency_p95_ms"] == pytest.approx(40.0)
+
+
+def test_a_run_with_nothing_attended_times_the_no_target_head_targets():
+    rec = recording()
+    rec.head_targets = [Sample(T0 + k * DT, HeadTarget(stamp_ns=T0 + k * DT, sent_ns=T0 + k * DT + 12_000_000,
+                                                       person="alice", element_id=-1, name="",
+                                                       p_world=[0.0, 0.0, 0.0], valid=False)) for k in range(10)]
+    assert score(rec)["latency_p95_ms"] == pytest.approx(12.0)
