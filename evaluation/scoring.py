@@ -10,7 +10,8 @@ the comparison:
   phase of none is correct when GEO says none there and sends no valid head target (the head
   does not turn toward an object) from ``dwell_s + grace_s`` after its start to its end;
 - **frame agreement** is the share of GEO's attention messages equal to the truth at their
-  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth and the stretches
+  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth (and the truth
+  tick before it: the truth's clock quantises the change) and the stretches
   between two truth ticks more than two periods apart (``truth_max_gap_s`` reports the longest);
 - a **reaction** is due at every change of the truth that starts a phase (a gaze shift, a moved
   object, a moved hand, an occluder taken away). It is timed from the start of the truth's
@@ -130,6 +131,8 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         j = bisect.bisect_right(changes, a.stamp_ns) - 1
         if j >= 0 and a.stamp_ns - changes[j] < window:
             continue
+        if j + 1 < len(changes) and changes[j + 1] - a.stamp_ns <= tick:
+            continue  # GEO may complete the same dwell up to a truth tick before the truth
         if a.stamp_ns < t_truth[0] or a.stamp_ns > t_truth[-1]:
             continue
         i = bisect.bisect_right(t_truth, a.stamp_ns)
