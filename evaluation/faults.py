@@ -136,7 +136,7 @@ def garbage(msg_type: type, rng: np.random.Generator) -> list[tuple[str, bytes]]
     raw = _raw(msg_type)
     enc = msgspec.msgpack.encode
     out = [("random", rng.bytes(int(rng.integers(1, 512)))), ("empty", b""),
-           ("wrong_version", enc({**raw, "schema": raw["schema"].replace("@1", "@9")})),
+           ("wrong_version", enc({**raw, "schema": raw["schema"].partition("@")[0] + "@99"})),
            ("wrong_schema", enc({**raw, "schema": "HeadPose@1" if msg_type is not HeadPose else "JointState@1"})),
            ("huge", b"\x92" + bytes(33 * 1024 * 1024))]
     for kind, value in (("nan", float("nan")), ("inf", float("inf"))):
