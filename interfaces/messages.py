@@ -1,7 +1,7 @@
 """Typed, versioned messages for every port of the system.
 
 Each message is a msgspec ``Struct`` encoded as MessagePack. The ``schema`` tag names the type and
-its version (``"HeadPose@1"``); decoding checks the tag, the field types and tuple lengths, array
+its version (``"HeadPose@2"``); decoding checks the tag, the field types and tuple lengths, array
 shapes and that every float is finite. Images travel as raw bytes.
 
 Conventions (docs/ARCHITECTURE.md): SI units, world frame Z up, body frames X forward / Y left /
