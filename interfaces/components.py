@@ -68,7 +68,7 @@ SIM = Component(
         OutPort("stereo", StereoImages, rate_hz=15, doc="left and right camera images with calibration"),
         OutPort("markers", MarkerFrame, rate_hz=120, doc="cap markers, unlabelled, shuffled"),
         OutPort("joint_state", JointState, rate_hz=100, doc="measured neck joints"),
-        OutPort("ground_truth", GroundTruth, rate_hz=30, doc="for evaluation only"),
+        OutPort("ground_truth", GroundTruth, rate_hz=12, doc="for evaluation only"),
     ),
     services=(
         Service("occlude_markers", "function", (FAULT_S,), "dict", doc="hide the cap (fault)"),
@@ -84,7 +84,7 @@ SIM = Component(
         # the cameras and the oracle yield the processors to the mocap and neck tasks, which stand
         # in for hardware with processors of its own (a camera frame that comes late is still true)
         Task("camera", 1 / 15, doc="render both cameras", niceness=10),
-        Task("truth", 1 / 30, doc="ground truth and the true scene to rerun", niceness=10),
+        Task("truth", 1 / 12, doc="the truth's clock: attention from the true world", niceness=10),
     ),
     params=(
         Arg("natnet_port", Int(ge=0, le=65535), 0, doc="NatNet command port on 127.0.0.1 (0: no NatNet server)"),

@@ -1,7 +1,7 @@
 """Typed, versioned messages for every port of the system.
 
 Each message is a msgspec ``Struct`` encoded as MessagePack. The ``schema`` tag names the type and
-its version (``"HeadPose@1"``); decoding checks the tag, the field types and tuple lengths, array
+its version (``"HeadPose@2"``); decoding checks the tag, the field types and tuple lengths, array
 shapes and that every float is finite. Images travel as raw bytes.
 
 Conventions (docs/ARCHITECTURE.md): SI units, world frame Z up, body frames X forward / Y left /
@@ -52,8 +52,17 @@ class MarkerFrame(Message, tag=_tag("MarkerFrame", 1)):
     labels: list[str] = []
 
 
-class HeadPose(Message, tag=_tag("HeadPose", 1)):
-    """A person's head pose in the world and the gaze ray (the head's X axis from the eyes)."""
+class HandPosition(msgspec.Struct, kw_only=True):
+    """Where a hand's wrist marker is (world, m), ``age_s`` since it was last seen."""
+
+    side: str  # "left" or "right"
+    p_world_m: Vec3
+    age_s: float = 0.0
+
+
+class HeadPose(Message, tag=_tag("HeadPose", 2)):
+    """A person's head pose in the world and the gaze ray (the head's X axis from the eyes), and
+    the person's wrist markers where the knowledge gives them (version 2: ``hands``)."""
 
     person: str
     T_world_head: Pose
@@ -63,6 +72,7 @@ class HeadPose(Message, tag=_tag("HeadPose", 1)):
     markers_used: int
     stale: bool = False
     age_s: float = 0.0
+    hands: list[HandPosition] = []
 
 
 class CameraInfo(msgspec.Struct, kw_only=True):
@@ -197,8 +207,24 @@ class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
 # --- evaluation ------------------------------------------------------------------------------------
 
 
-class GroundTruth(Message, tag=_tag("GroundTruth", 1)):
-    """What really is: for evaluation only, never read by a module."""
+class TruthWatch(msgspec.Struct, kw_only=True):
+    """The truth's visibility of one element: Watch (pixels visible / pixels desired) and the angle
+    from the true line of sight to its centre of gravity."""
+
+    name: str
+    watch: float
+    pr_visible: int
+    pr_desired: int
+    angle_rad: float
+
+
+class GroundTruth(Message, tag=_tag("GroundTruth", 2)):
+    """What really is, at one tick of the truth's clock: for evaluation only, never read by a module.
+
+    ``attended`` is the attentional element after the dwell, ``instant`` the one without dwell ("" =
+    none), both decided from the true world (sim/truth.py); ``watch`` lists the elements weighed
+    (in the cone and its margin). ``looking_at`` and ``phase`` say what the gaze script does;
+    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none."""
 
     person: str
     T_world_head: Pose
@@ -206,6 +232,10 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 1)):
     attended: str
     phase: int
     looking_at: str = ""
+    instant: str = ""
+    t_s: float = 0.0
+    watch: list[TruthWatch] = []
+    expect: str = "?"
 
 
 # --- introspection ---------------------------------------------------------------------------------
