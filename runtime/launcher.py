@@ -27,6 +27,7 @@ import zenoh
 
 from interfaces import keys
 from runtime.clock import Clock
+from runtime.config_error import EXIT_CONFIG
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
 from runtime.recording import merge_session
 from runtime.zenoh_session import free_tcp_port, router_config
@@ -112,6 +113,8 @@ class Launch:
             for n in names:
                 c = self.children.get(n)
                 if c and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
+                    if c.proc.returncode == EXIT_CONFIG:
+                        raise RuntimeError(self._config_error(c))
                     self._restart(c, f"exited with {c.proc.returncode} while starting")
             time.sleep(0.05)
         return set(names) <= self.alive
@@ -200,9 +203,26 @@ class Launch:
             for child in self.children.values():
                 p = child.proc
                 if p is not None and p.poll() is not None and not self.stopping.is_set():
+                    if p.returncode == EXIT_CONFIG:  # a configuration error: a restart would fail the same way
+                        self._config_error(child)
+                        child.proc = None
+                        continue
                     if len(child.restarts) >= self.max_restarts and time.monotonic() - child.restarts[0] < 60:
                         continue
                     self._restart(child, f"exited with {p.returncode}")
+
+    def _config_error(self, child: Child) -> str:
+        """Log a component's configuration-error exit (not restarted); returns its one-line message."""
+        why = f"{child.name}: configuration error (exit {EXIT_CONFIG}), not restarted"
+        try:
+            lines = (self.run_dir / "logs" / f"{child.name}.log").read_text(errors="replace").splitlines()
+            why = next((ln for ln in reversed(lines) if "configuration error" in ln), why)
+        except OSError:
+            pass
+        self.event("config_error", component=child.name, why=why)
+        if not self.quiet:
+            print(f"[launch] {why}", file=sys.stderr, flush=True)
+        return why
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]

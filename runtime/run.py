@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from runtime.clock import Clock
+from runtime.config_error import EXIT_CONFIG, ConfigError
 from runtime.recording import open_recording
 from runtime.registry import COMPONENTS, shell_class
 from runtime.zenoh_session import open_client
@@ -69,6 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         shell.serve()
+    except ConfigError as e:  # one clear line, and no restart (runtime/config_error.py)
+        print(f"{name}: configuration error: {e}", file=sys.stderr, flush=True)
+        code = EXIT_CONFIG
     except Exception:
         logging.getLogger(name).exception("component failed")
         code = 1

@@ -50,6 +50,10 @@ class Simulator(ComponentShell):
             default=0,
             help="NatNet command port on 127.0.0.1 (0 = no NatNet server)",
         )
+        parser.add_argument("--natnet-up-axis", choices=("y", "z"), default="y",
+                            help="NatNet's streamed up axis (Motive's default: y)")
+        parser.add_argument("--natnet-cap", choices=("markers", "rigid-body"), default="markers",
+                            help="stream the cap as unlabelled markers (no Motive asset) or as a Motive rigid body")
         parser.add_argument("--marker-noise-mm", type=float, default=0.5, help="marker noise per axis (mm)")
         parser.add_argument("--marker-dropout", type=float, default=0.0, help="probability a marker is lost")
         parser.add_argument("--marker-strays", type=int, default=0, help="spurious markers per frame")
@@ -75,6 +79,8 @@ class Simulator(ComponentShell):
             marker_strays=a.marker_strays,
             image_noise=a.image_noise,
             image_blur=a.image_blur,
+            natnet_up_axis=a.natnet_up_axis,
+            natnet_cap=a.natnet_cap,
         )
         if a.start_ns:
             self.core.start(a.start_ns)
@@ -85,7 +91,8 @@ class Simulator(ComponentShell):
             from sim.natnet_server import NatNetServer
 
             self.natnet = NatNetServer(
-                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model()
+                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model(),
+                clock=self.core.natnet_clock, now_ns=self.clock.now_ns,
             ).start()
             self.info["natnet"] = f"udp 127.0.0.1:{self.natnet.port}"
         self.info["scenario"] = scenario.name

@@ -52,6 +52,8 @@ class SimCore:
         image_noise: float = 2.0,
         image_blur: float = 0.5,
         truth_period_s: float = 0.1,
+        natnet_up_axis: str = "y",
+        natnet_cap: str = "markers",
     ):
         self.scenario, self.knowledge, self.world = scenario, scenario.knowledge, scenario.world
         self.seed = self.world.seed if not seed else seed  # 0 / None: the scenario's own seed
@@ -70,6 +72,10 @@ class SimCore:
         self.truth_period_s = truth_period_s
         self._truth_cache: tuple[tuple, float, Truth] | None = None
         self.frame_number = 0
+        # NatNet as Motive streams it: its own tick clock (counted from here), Y up by default; the cap
+        # as unlabelled markers ("markers": no Motive asset) or as a Motive rigid body ("rigid-body")
+        self.natnet_clock = nn.TickClock(nn.SIM_CLOCK_HZ, start_ns)
+        self.natnet_up_axis, self.natnet_cap = natnet_up_axis, natnet_cap
         self.markers_occluded_until_ns = 0
         self.camera_paused_until_ns = 0
 
@@ -119,7 +125,7 @@ class SimCore:
     # --- mocap ----------------------------------------------------------------------------------
 
     def natnet_model(self) -> bytes:
-        return natnet_model(self.person)
+        return natnet_model(self.person, up_axis=self.natnet_up_axis, cap=self.natnet_cap)
 
     def mocap(self, now_ns: int) -> tuple[MarkerFrame, bytes]:
         """The marker frame (unlabelled, shuffled) and the same frame as a NatNet packet."""
@@ -132,7 +138,9 @@ class SimCore:
             frame_number=self.frame_number,
             positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in sample.unlabelled_m],
         )
-        packet = nn.frame_of_data(natnet_frame(self.frame_number, sample, self.person, T_head, now_ns, t))
+        packet = nn.frame_of_data(natnet_frame(self.frame_number, sample, self.person, T_head,
+                                               self.natnet_clock.ticks(now_ns), t, up_axis=self.natnet_up_axis,
+                                               cap=self.natnet_cap))
         return msg, packet
 
     # --- camera ---------------------------------------------------------------------------------

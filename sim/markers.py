@@ -20,6 +20,7 @@ class MarkerSample:
     unlabelled_m: np.ndarray  # (K, 3) shuffled, noisy, without dropped markers, with strays
     labelled_m: list[np.ndarray | None]  # per cap marker in model order; None when dropped
     labels: tuple[str, ...]
+    strays_m: np.ndarray | None = None  # (S, 3) the spurious points among unlabelled_m
 
 
 class MarkerSynth:
@@ -42,17 +43,34 @@ class MarkerSynth:
         keep = self.rng.random(len(p)) >= self.dropout
         labelled = [p[i] if keep[i] else None for i in range(len(p))]
         pts = p[keep]
+        strays = np.zeros((0, 3))
         if self.strays:
             centre = T_world_head[:3, 3]
-            pts = np.vstack([pts, centre + self.rng.uniform(-0.3, 0.3, size=(self.strays, 3))])
-        return MarkerSample(pts[self.rng.permutation(len(pts))], labelled, labels)
+            strays = centre + self.rng.uniform(-0.3, 0.3, size=(self.strays, 3))
+            pts = np.vstack([pts, strays])
+        return MarkerSample(pts[self.rng.permutation(len(pts))], labelled, labels, strays)
 
 
-def natnet_model(person: PersonModel, rigid_body_id: int = 1):
-    """NatNet model definitions of a person's cap: a marker set and a rigid body (head frame)."""
+def _to_streamed(up_axis: str) -> np.ndarray:
+    """Rotation from our Z-up world (X, Y, Z up) to the streamed frame. Motive's Y up (its default):
+    X the same, Y up (our Z), Z toward the viewer (our -Y); right-handed both ways."""
+    if up_axis == "z":
+        return np.eye(3)
+    if up_axis == "y":
+        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    raise ValueError(f"NatNet up axis must be 'y' or 'z', got {up_axis!r}")
+
+
+def natnet_model(person: PersonModel, rigid_body_id: int = 1, up_axis: str = "y", cap: str = "rigid-body"):
+    """NatNet model definitions of a person's cap. ``cap="rigid-body"``: a marker set and a rigid body
+    (head frame; its marker layout in the streamed axes), as Motive sends an asset; ``"markers"``: no
+    asset (the cap's markers stream unlabelled)."""
     from sim import natnet_packets as nn
 
-    pts = [tuple(float(x) for x in p) for p in person.p_head_markers]
+    if cap == "markers":
+        return nn.model_definitions([], [])
+    R = _to_streamed(up_axis)
+    pts = [tuple(float(x) for x in R @ p) for p in person.p_head_markers]
     return nn.model_definitions(
         [(f"cap_{person.name}", list(person.marker_labels))],
         [nn.RigidBodyDef(f"cap_{person.name}", rigid_body_id, pts)],
@@ -64,19 +82,35 @@ def natnet_frame(
     sample: MarkerSample,
     person: PersonModel,
     T_world_head: np.ndarray,
-    stamp_ns: int,
+    stamp_ticks: int,
     t_s: float,
     rigid_body_id: int = 1,
+    up_axis: str = "y",
+    cap: str = "rigid-body",
 ):
-    """A NatNet frame: the cap's marker set (dropped markers at the origin, as Motive sends
-    occluded ones), the unlabelled point cloud, the cap's rigid body and its labelled markers."""
+    """A NatNet frame as Motive sends it, in the streamed axes (Y up by default).
+
+    ``cap="rigid-body"`` (the cap is a Motive asset): the cap's marker set (dropped markers at the
+    origin, as Motive sends occluded ones), its rigid body (the true pose), the labelled list with the
+    cap's markers under the rigid body's model id and the strays under model id 0, and the legacy
+    "other markers" list holding the cap's own markers (as in real Motive frames). ``cap="markers"``
+    (no asset): every point unlabelled, model id 0 in the labelled list and in "other markers".
+    ``stamp_ticks`` is the mid-exposure tick of the server's clock.
+    """
     from scene.transforms import pose_from_T
     from sim import natnet_packets as nn
 
-    labelled = [
-        (float(p[0]), float(p[1]), float(p[2])) if p is not None else (0.0, 0.0, 0.0)
-        for p in sample.labelled_m
-    ]
+    R = _to_streamed(up_axis)
+
+    def v(p) -> tuple[float, float, float]:
+        q = R @ np.asarray(p, dtype=float)
+        return (float(q[0]), float(q[1]), float(q[2]))
+
+    if cap == "markers":
+        pts = [v(p) for p in sample.unlabelled_m]
+        lab = [(i + 1, p, False) for i, p in enumerate(pts)]  # model id 0: unlabelled
+        return nn.Frame(frame_number, [], pts, [], lab, t_s, stamp_ticks)
+    labelled = [v(p) if p is not None else (0.0, 0.0, 0.0) for p in sample.labelled_m]
     seen = [p for p in sample.labelled_m if p is not None]
     valid = len(seen) >= 3
     err = 0.0
@@ -85,18 +119,23 @@ def natnet_frame(
         err = float(
             np.mean([np.linalg.norm(p - model[i]) for i, p in enumerate(sample.labelled_m) if p is not None])
         )
-    pos, quat = pose_from_T(T_world_head)
+    M = np.eye(4)
+    M[:3, :3] = R
+    pos, quat = pose_from_T(M @ T_world_head @ M.T)
     rb = nn.RigidBodyFrame(rigid_body_id, pos, quat, err, valid)
     lab = [
         ((rigid_body_id << 16) | (i + 1), labelled[i], sample.labelled_m[i] is None)
         for i in range(len(labelled))
     ]
+    strays = [] if sample.strays_m is None else [v(p) for p in sample.strays_m]
+    lab += [(len(labelled) + 1 + k, p, False) for k, p in enumerate(strays)]
+    others = [labelled[i] for i in range(len(labelled)) if sample.labelled_m[i] is not None]
     return nn.Frame(
         frame_number,
         [(f"cap_{person.name}", labelled)],
-        [tuple(float(x) for x in p) for p in sample.unlabelled_m],
+        others,
         [rb] if valid else [],
         lab,
         t_s,
-        stamp_ns,
+        stamp_ticks,
     )

@@ -3,8 +3,10 @@
 Every packet: ``uint16 message id, uint16 payload size, payload``. Implemented: server info
 (reply to a connect), model definitions (marker sets and rigid bodies) and frames of data
 (marker sets, unlabelled markers, rigid bodies, empty skeletons, labelled markers, force plates
-and devices, and the frame suffix with timecode, timestamp and the high-resolution stamps).
-Positions are metres, in the world frame as streamed (Motive's "Up axis: Z" setting).
+and devices, and the frame suffix with timecode, timestamp, the three high-resolution stamps,
+params and end of data). Positions are metres, in the frame as streamed (``sim.markers`` turns our
+Z-up world into Motive's default Y up). The high-resolution clock is the server's own
+(``TickClock``, ``SIM_CLOCK_HZ``), announced in the server info as Motive does.
 """
 
 from __future__ import annotations
@@ -28,6 +30,20 @@ NAT_UNRECOGNIZED_REQUEST = 100
 NATNET_VERSION = (3, 0, 0, 0)
 SERVER_VERSION = (2, 1, 0, 0)
 MAX_PACKET = 65503  # NatNet's MAX_PACKETSIZE
+#: The simulated server's high-resolution clock (Hz): Windows' 10 MHz performance counter, as Motive 3
+#: on Windows 10 reports it (Motive 2.1 in one capture: 3 312 787 Hz). Never 1e9.
+SIM_CLOCK_HZ = 10_000_000
+
+
+@dataclass(frozen=True)
+class TickClock:
+    """The server's high-resolution clock: ``hz`` ticks per second since ``epoch_ns`` (system time)."""
+
+    hz: int = SIM_CLOCK_HZ
+    epoch_ns: int = 0
+
+    def ticks(self, t_ns: int) -> int:
+        return (int(t_ns) - self.epoch_ns) * self.hz // 1_000_000_000
 
 
 Vec3 = tuple[float, float, float]
@@ -48,9 +64,11 @@ class Frame:
     marker_sets: list[tuple[str, list[Vec3]]] = field(default_factory=list)
     unlabelled_m: list[Vec3] = field(default_factory=list)
     rigid_bodies: list[RigidBodyFrame] = field(default_factory=list)
-    labelled: list[tuple[int, Vec3, bool]] = field(default_factory=list)  # (id, position, occluded)
+    labelled: list[tuple[int, Vec3, bool]] = field(default_factory=list)  # (model<<16|marker, pos, occluded)
     timestamp_s: float = 0.0
-    stamp_ticks: int = 0  # high-resolution clock (ns here: the clock frequency is 1e9)
+    stamp_ticks: int = 0  # camera mid-exposure, in the server's high-resolution clock
+    received_ticks: int | None = None  # data received (default: the mid-exposure tick)
+    transmit_ticks: int | None = None  # transmit (default: received; NatNetServer stamps it when sending)
 
 
 @dataclass(frozen=True)
@@ -72,7 +90,7 @@ def packet(message_id: int, payload: bytes) -> bytes:
 
 def server_info(
     app_name: str = "shared-attention sim",
-    clock_hz: int = 1_000_000_000,
+    clock_hz: int = SIM_CLOCK_HZ,
     data_port: int = 1511,
     multicast: bool = False,
 ) -> bytes:
@@ -124,9 +142,16 @@ def frame_of_data(f: Frame) -> bytes:
     for id_num, p, occluded in f.labelled:
         out.append(struct.pack("<I3ffHf", id_num, *p, 0.014, 0x01 if occluded else 0x04, 0.0))
     out.append(struct.pack("<II", 0, 0))  # force plates, devices
-    ticks = f.stamp_ticks
-    out.append(struct.pack("<IIdQQQH", 0, 0, f.timestamp_s, ticks, ticks, ticks, 0))
+    mid = f.stamp_ticks
+    rx = mid if f.received_ticks is None else f.received_ticks
+    tx = rx if f.transmit_ticks is None else f.transmit_ticks
+    out.append(struct.pack("<IIdQQQhi", 0, 0, f.timestamp_s, mid, rx, tx, 0, 0))
     return packet(NAT_FRAMEOFDATA, b"".join(out))
+
+
+def with_transmit_ticks(frame: bytes, ticks: int) -> bytes:
+    """An encoded frame with its transmit stamp (the suffix's third uint64) replaced."""
+    return frame[:-14] + struct.pack("<Q", ticks) + frame[-6:]
 
 
 def parse_request(data: bytes) -> tuple[int, str] | None:

@@ -5,6 +5,10 @@ request the marker sets and rigid bodies, a frame request the latest frame. Fram
 client heard from in the last ``client_timeout_s`` (connect or keep-alive), to the address its
 requests came from (the client's command socket, as Motive does in unicast mode).
 ``drop(duration_s)`` makes the server go silent (fault injection). Encoding: sim/natnet_packets.py.
+
+As Motive does, the server has its own high-resolution clock (``clock``, ``nn.SIM_CLOCK_HZ``, counted
+from the server's start on ``now_ns``, the system clock), announces its frequency in the server info
+and stamps each frame's transmit tick when it sends it.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ class NatNetServer:
         command_port: int = 1510,
         client_timeout_s: float = 10.0,
         model_definitions: bytes | None = None,
+        clock: nn.TickClock | None = None,
+        now_ns=time.time_ns,
     ):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         self.sock.bind((host, command_port))
@@ -33,6 +39,8 @@ class NatNetServer:
         self.port = self.sock.getsockname()[1]
         self.client_timeout_s = client_timeout_s
         self.model_definitions = model_definitions or nn.model_definitions([], [])
+        self.now_ns = now_ns
+        self.clock = clock or nn.TickClock(nn.SIM_CLOCK_HZ, now_ns())
         self.clients: dict[tuple[str, int], float] = {}
         self.last_frame: bytes | None = None
         self.frames_sent = 0
@@ -62,7 +70,9 @@ class NatNetServer:
         return time.monotonic() < self._silent_until
 
     def send_frame(self, frame: bytes) -> int:
-        """Send an encoded frame of data to every live client; returns how many got it."""
+        """Send an encoded frame of data to every live client, stamped with its transmit tick; returns
+        how many got it."""
+        frame = nn.with_transmit_ticks(frame, self.clock.ticks(self.now_ns()))
         self.last_frame = frame
         if self.silent:
             return 0
@@ -107,7 +117,7 @@ class NatNetServer:
             with self._lock:
                 self.clients[addr] = time.monotonic()
             if message_id == nn.NAT_CONNECT:
-                reply = nn.server_info()
+                reply = nn.server_info(clock_hz=self.clock.hz)
         elif message_id == nn.NAT_DISCONNECT:
             with self._lock:
                 self.clients.pop(addr, None)

@@ -4,9 +4,15 @@ Without ``--cap`` the cap model is calibrated from the recording itself: the mar
 over the first 30 frames where all are valid (``cap_model.robust_layout``), in a head frame with its
 origin at their centroid, X from the back markers toward the front ones (levelled), Z up
 (``cap_model.from_static_markers``). Front and back markers come from ``--front``/``--back``, else
-from known names (Plug-in Gait LFHD RFHD / LBHD RBHD, Motion Analysis FHEA / RHEA), else the first
-and the last marker listed. ``--unlabelled`` drops the labels and shuffles the points, to check the
-identification on real data.
+from known names (Plug-in Gait LFHD RFHD / LBHD RBHD, Motion Analysis FHEA / RHEA). A 3-marker set
+with other names is refused: which marker is in front cannot be guessed (the first and last listed
+gave a gaze 70 deg off on a real skin set): give ``--front``/``--back`` or ``--cap``. With 4 or more
+unknown names the first and the last listed are taken, with a warning.
+
+The up axis comes from ``--up``, else from the data (sources/c3d.py: where the head markers stand
+highest above the others), with a warning whenever ``POINT:Y_SCREEN`` is missing or overruled. A
+file with fewer frames than it declares is an error (exit 1) unless ``--allow-truncated``.
+``--unlabelled`` drops the labels and shuffles the points, to check the identification on real data.
 """
 
 from __future__ import annotations
@@ -27,9 +33,9 @@ KNOWN_FRONT = {"LFHD", "RFHD", "FHEA", "FHD", "HEADF", "FRONT"}
 KNOWN_BACK = {"LBHD", "RBHD", "RHEA", "BHD", "HEADB", "BACK", "REAR"}
 
 
-def front_back(markers: list[str], front: list[str] | None, back: list[str] | None
-               ) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Indices of the front and back markers among ``markers``."""
+def front_back(markers: list[str], front: list[str] | None, back: list[str] | None,
+               warn=None) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Indices of the front and back markers among ``markers``; refuses to guess for 3 markers."""
     def idx(names: list[str]) -> tuple[int, ...]:
         missing = [n for n in names if n not in markers]
         if missing:
@@ -45,7 +51,14 @@ def front_back(markers: list[str], front: list[str] | None, back: list[str] | No
     if back:
         b = idx(back)
     if not f or not b:
+        if len(markers) <= 3:
+            raise CapModelError(f"which of {', '.join(markers)} are at the front and at the back of the head "
+                                f"cannot be guessed for a {len(markers)}-marker set: give --front and --back "
+                                f"(names), or a calibrated cap (--cap)")
         f, b = (0,), (len(markers) - 1,)
+        if warn is not None:
+            warn(f"front/back guessed: {markers[0]} in front, {markers[-1]} at the back (the first and last "
+                 f"listed); give --front/--back if that is wrong")
     return f, b
 
 
@@ -99,8 +112,18 @@ def cmd_c3d(a: argparse.Namespace) -> int:
     if len(markers) < 3:
         print("error: --markers needs 3 or more names", file=sys.stderr)
         return 2
+    def warn(text: str) -> None:
+        print(f"warning: {text}", file=sys.stderr)
+
     try:
-        rec = read_c3d(a.file, a.up)
+        rec = read_c3d(a.file, a.up, markers)
+        for w in rec.warnings:
+            if not (rec.truncated and not a.allow_truncated and "truncated" in w):
+                warn(w)
+        if rec.truncated and not a.allow_truncated:
+            print(f"error: {a.file}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
+                  f"(--allow-truncated uses what is there)", file=sys.stderr)
+            return 1
         pts = rec.select(markers)
         if a.cap:
             cap = load_cap(a.cap, markers)
@@ -108,7 +131,7 @@ def cmd_c3d(a: argparse.Namespace) -> int:
             markers = list(cap.labels)
         else:
             f, b = front_back(markers, a.front.split(",") if a.front else None,
-                              a.back.split(",") if a.back else None)
+                              a.back.split(",") if a.back else None, warn)
             cap = calibrate_from_recording(pts, markers, f, b)
     except (C3DError, CapModelError, OSError, KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -132,6 +155,10 @@ def cmd_c3d(a: argparse.Namespace) -> int:
             print(f"{e['frame']:>6} {x:8.3f} {y:8.3f} {z:8.3f} {yaw:8.1f} {pitch:9.1f} {e['rms_mm']:7.2f} "
                   f"{e['markers_used']:>4} {'yes' if e['stale'] else 'no'}")
     posed = [e for e in entries if e["position"] is not None]
+    z = [e["position"][2] for e in posed]
+    if z and not 0.3 <= float(np.median(z)) <= 2.5:
+        warn(f"the head is {np.median(z):.2f} m above the floor (median), outside [0.3, 2.5] m: "
+             f"is the up axis ({rec.up_axis}) right? --up overrides")
     rms = [e["rms_mm"] for e in posed if not e["stale"]]
     mean, worst = (np.mean(rms), np.max(rms)) if rms else (float("nan"), float("nan"))
     n_stale = sum(e["stale"] for e in entries)
@@ -150,10 +177,17 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--cap", help="a cap model JSON (else calibrated from the recording)")
     c.add_argument("--front", help="front markers, comma separated")
     c.add_argument("--back", help="back markers, comma separated")
-    c.add_argument("--up", choices=("y", "z"), help="the file's up axis (default: from POINT:Y_SCREEN)")
+    c.add_argument("--up", choices=("x", "y", "z", "-x", "-y", "-z"),
+                   help="the file's up axis (default: from the data, see sources/c3d.py; use --up=-z for a sign)")
+    c.add_argument("--allow-truncated", action="store_true",
+                   help="use a file with fewer frames than it declares (else: error)")
     c.add_argument("--unlabelled", action="store_true", help="ignore labels, shuffle: test identification")
     a = ap.parse_args(argv)
-    return cmd_c3d(a)
+    try:
+        return cmd_c3d(a)
+    except BrokenPipeError:  # | head: the reader went away
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

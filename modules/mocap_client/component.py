@@ -20,6 +20,22 @@ from modules.mocap_client.head_pose import head_pose_message
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput
 from runtime.component import ComponentShell, ServiceError
+from runtime.config_error import ConfigError
+
+#: A head outside this height range (m above the floor) is worth a warning: usually a wrong up axis.
+HEAD_Z_RANGE_M = (0.3, 2.5)
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+
+
+def rigid_body_name(spec: str, bodies: dict, ids: dict[int, str]) -> str | None:
+    """The rigid body that ``--rigid-body PERSON=spec`` names: by name first, else by id."""
+    if spec in bodies:
+        return spec
+    try:
+        name = ids.get(int(spec))
+    except ValueError:
+        return None
+    return name if name in bodies else None
 
 
 class MocapClient(ComponentShell):
@@ -34,14 +50,20 @@ class MocapClient(ComponentShell):
         parser.add_argument("--natnet-data-port", type=int, default=1511)
         parser.add_argument("--natnet-multicast", action="store_true")
         parser.add_argument("--natnet-markers", choices=("unlabelled", "labelled"), default="unlabelled")
-        parser.add_argument("--up-axis", choices=("y", "z"), default=None,
-                            help="source's up axis (natnet/motioncapture default z, c3d from the file)")
+        parser.add_argument("--up-axis", choices=UP_AXES, default=None,
+                            help="source's up axis (natnet default y as Motive streams, motioncapture z, "
+                                 "c3d from the file and its data)")
         parser.add_argument("--mc-type", default="vicon", help="libmotioncapture type: vicon, optitrack...")
         parser.add_argument("--mc-host", default="localhost")
         parser.add_argument("--rigid-body", action="append", default=[],
-                            help="PERSON=BODY: take the person's head pose from this rigid body")
+                            help="PERSON=BODY: take the person's head pose from this rigid body, by its "
+                                 "name or its id")
         parser.add_argument("--c3d", help="C3D file for --source c3d")
         parser.add_argument("--c3d-markers", help="head markers of the C3D file, comma separated")
+        parser.add_argument("--c3d-front", help="front head markers of the C3D file, comma separated")
+        parser.add_argument("--c3d-back", help="back head markers of the C3D file, comma separated")
+        parser.add_argument("--c3d-allow-truncated", action="store_true",
+                            help="replay a C3D file with fewer frames than it declares")
         parser.add_argument("--c3d-rate", choices=("recorded", "fast"), default="recorded")
         parser.add_argument("--rr-every", type=int, default=4, help="log every Nth frame to rerun (0: none)")
 
@@ -50,24 +72,56 @@ class MocapClient(ComponentShell):
         self._frames = 0
         self.config = TrackerConfig()
         self.caps = {p.name: from_person(p) for p in self.knowledge.persons}
-        if self.args.source == "c3d" and self.args.c3d and self.args.c3d_markers:
-            self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
-        self.tracker = MultiTracker(list(self.caps.values()), self.config)
-        self.bodies = dict(s.split("=", 1) for s in self.args.rigid_body if "=" in s)
         self.src = None
+        if self.args.source == "c3d":
+            self.src = self._c3d_source()  # a bad file or marker is a configuration error: exit 2
+            if self.args.c3d_markers:
+                self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
+        self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.bodies = {}
+        for spec in self.args.rigid_body:
+            person, _, body = spec.partition("=")
+            if not body or person not in self.caps:
+                raise ConfigError(f"--rigid-body {spec!r}: expected PERSON=BODY (name or id) with PERSON one "
+                                  f"of {', '.join(self.caps)}")
+            self.bodies[person] = body
+        self._warned: set[str] = set()
         self._recent: list[SourceFrame] = []
         self.info["source"] = self.args.source
         self.info["persons"] = ",".join(self.caps)
 
+    def _c3d_source(self):
+        from modules.mocap_client.sources.c3d import C3DError, C3DSource
+
+        a = self.args
+        if not a.c3d:
+            raise ConfigError("--source c3d needs --c3d FILE")
+        markers = a.c3d_markers.split(",") if a.c3d_markers else None
+        try:
+            src = C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis,
+                            head_markers=markers)
+        except (C3DError, OSError) as e:
+            raise ConfigError(str(e)) from None
+        rec = src.rec
+        if rec.truncated and not a.c3d_allow_truncated:
+            raise ConfigError(f"{rec.path}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
+                              f"(--c3d-allow-truncated replays what is there)")
+        for w in rec.warnings:
+            self.log.warning("%s", w)
+        return src
+
     def _c3d_cap(self):
         """A recording's own cap model (see cli.py) for the scenario's first person."""
         from modules.mocap_client.cli import calibrate_from_recording, front_back
-        from modules.mocap_client.sources.c3d import read_c3d
 
-        markers = self.args.c3d_markers.split(",")
-        rec = read_c3d(self.args.c3d, self.args.up_axis)
-        f, b = front_back(markers, None, None)
-        return calibrate_from_recording(rec.select(markers), markers, f, b, self.knowledge.persons[0].name)
+        a = self.args
+        markers = a.c3d_markers.split(",")
+        try:
+            f, b = front_back(markers, a.c3d_front.split(",") if a.c3d_front else None,
+                              a.c3d_back.split(",") if a.c3d_back else None)
+            return calibrate_from_recording(self.src.points, markers, f, b, self.knowledge.persons[0].name)
+        except CapModelError as e:
+            raise ConfigError(str(e)) from None
 
     # --- inputs -------------------------------------------------------------------------------------
 
@@ -85,7 +139,8 @@ class MocapClient(ComponentShell):
         if a.source == "zenoh":
             return
         try:
-            self.src = self._make_source()
+            if self.src is None:
+                self.src = self._make_source()
         except (OSError, ValueError) as e:
             self.info["source_error"] = str(e)
             self.log.error("mocap source %s: %s", a.source, e)
@@ -105,17 +160,12 @@ class MocapClient(ComponentShell):
 
             return NatNetSource(a.natnet_server, a.natnet_local, a.natnet_multicast,
                                 command_port=a.natnet_command_port, data_port=a.natnet_data_port,
-                                markers=a.natnet_markers, up_axis=a.up_axis or "z")
+                                markers=a.natnet_markers, up_axis=a.up_axis or "y", now_ns=self.clock.now_ns)
         if a.source == "motioncapture":
             from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
 
             return LibMotionCaptureSource(a.mc_type, a.mc_host, up_axis=a.up_axis or "z")
-        from modules.mocap_client.sources.c3d import C3DSource
-
-        if not a.c3d:
-            raise ValueError("--source c3d needs --c3d FILE")
-        markers = a.c3d_markers.split(",") if a.c3d_markers else None
-        return C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis)
+        return self._c3d_source()
 
     # --- the codel call -----------------------------------------------------------------------------
 
@@ -125,9 +175,16 @@ class MocapClient(ComponentShell):
             self._recent.append(f)
             del self._recent[:-2000]
         by_person = {o.person: o for o in outs}
-        for person, body in self.bodies.items():
-            T = f.rigid_bodies.get(body)
-            if T is not None and person in self.caps:
+        for person, spec in self.bodies.items():
+            body = rigid_body_name(spec, f.rigid_bodies, f.rigid_body_ids)
+            if body is None:
+                if f.rigid_bodies:
+                    have = ", ".join(f"{n} (id {i})" for i, n in f.rigid_body_ids.items()) or ", ".join(f.rigid_bodies)
+                    self._warn_once(f"rb:{spec}", f"--rigid-body {person}={spec}: no rigid body named or "
+                                                  f"numbered {spec!r} in the stream (there are: {have})")
+                continue
+            T = f.rigid_bodies[body]
+            if person in self.caps:
                 cap = self.caps[person]
                 eyes = T[:3, :3] @ cap.p_head_eyes + T[:3, 3]
                 by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
@@ -135,9 +192,28 @@ class MocapClient(ComponentShell):
         self._frames += 1
         log = self.args.rr_every > 0 and self._frames % self.args.rr_every == 0
         for o in by_person.values():
+            z = float(o.T_world_head[2, 3])
+            if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
+                self._warn_once(f"z:{o.person}", f"{o.person}'s head is {z:.2f} m above the floor, outside "
+                                f"[{HEAD_Z_RANGE_M[0]}, {HEAD_Z_RANGE_M[1]}] m: is the source's up axis right "
+                                f"(--up-axis, now {self._up_axis()})? Is the floor at height 0?")
             self.publish("head_pose", head_pose_message(o))
             if log:
                 self._log_rerun(f, o)
+
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log.warning("%s", text)
+            self.info[f"warning_{len(self._warned)}"] = text
+
+    def _up_axis(self) -> str:
+        a = self.args
+        if a.up_axis:
+            return a.up_axis
+        if a.source == "c3d" and self.src is not None:
+            return self.src.rec.up_axis
+        return {"natnet": "y", "zenoh": "z (our world)"}.get(a.source, "z")
 
     def _log_rerun(self, f: SourceFrame, o: TrackOutput) -> None:
         if self.rr is None:

@@ -11,19 +11,33 @@ import numpy as np
 R_ZUP_FROM_YUP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
+#: X up: x' = -z, y' = y, z' = x.
+R_ZUP_FROM_XUP = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
 def axis_rotation(up_axis: str) -> np.ndarray:
-    """Rotation taking a source's coordinates into ours, for ``up_axis`` "z" (none) or "y"."""
-    up = up_axis.lower().lstrip("+")
-    if up == "z":
-        return np.eye(3)
-    if up == "y":
-        return R_ZUP_FROM_YUP
-    raise ValueError(f"up axis must be 'y' or 'z', got {up_axis!r}")
+    """Rotation taking a source's coordinates into ours (Z up), for ``up_axis`` "z" (none), "y" or "x",
+    or one of them negated ("-y": a half turn about X after the "y" mapping)."""
+    a = up_axis.strip().lower()
+    neg = a.startswith("-")
+    up = a.lstrip("+-")
+    R = {"z": np.eye(3), "y": R_ZUP_FROM_YUP, "x": R_ZUP_FROM_XUP}.get(up)
+    if R is None or len(a) - len(up) > 1:
+        raise ValueError(f"up axis must be x, y or z, optionally signed (+y, -z), got {up_axis!r}")
+    return np.diag([1.0, -1.0, -1.0]) @ R if neg else R
+
+
+def canonical_axis(up_axis: str) -> str:
+    """``"+Y"`` -> ``"y"``, ``"-z"`` -> ``"-z"``."""
+    a = up_axis.strip().lower()
+    axis_rotation(a)
+    return a.lstrip("+") if not a.startswith("-") else a
 
 
 @dataclass
 class SourceFrame:
-    """Markers (M, 3) in our world frame (m), labels (or None), rigid bodies name -> T_world_body."""
+    """Markers (M, 3) in our world frame (m), labels (or None), rigid bodies name -> T_world_body
+    (and their ids -> names, where the source numbers them)."""
 
     stamp_ns: int
     frame_number: int
@@ -31,3 +45,4 @@ class SourceFrame:
     labels: list[str] | None = None
     rigid_bodies: dict[str, np.ndarray] = field(default_factory=dict)
     rigid_body_errors_m: dict[str, float] = field(default_factory=dict)
+    rigid_body_ids: dict[int, str] = field(default_factory=dict)

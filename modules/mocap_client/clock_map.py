@@ -1,0 +1,107 @@
+"""Mapping a motion-capture server's tick clock onto our system clock (ns).
+
+NatNet 3+ stamps every frame with three ticks of the server's high-resolution clock (camera
+mid-exposure, data received, transmit) and gives that clock's frequency in the server info. Each
+received frame gives one sample ``offset = received_ns - transmit_ticks / clock_hz`` which is the
+true offset plus the network delay (never less than the true offset). The estimate is the lower
+envelope of those samples: the minimum per ``chunk_s`` of server time over the last ``window_s``,
+with a straight line fitted through the chunk minima to follow the drift between the two clocks.
+
+The offset that stamps frames (``applied_ns``) follows the estimate at no more than
+``max_slew_ppm`` of the elapsed server time, so consecutive stamps stay as far apart as the ticks
+say (within ``max_slew_ppm``); it steps to the estimate when they differ by more than
+``step_ns`` (the first frame, a server restart, our clock stepped).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class ClockMapConfig:
+    window_s: float = 30.0
+    chunk_s: float = 1.0
+    max_slew_ppm: float = 1000.0
+    step_ns: float = 20e6
+
+
+class ClockMap:
+    def __init__(self, clock_hz: float, config: ClockMapConfig | None = None):
+        if not clock_hz > 0:
+            raise ValueError(f"clock frequency must be positive, got {clock_hz}")
+        self.clock_hz = int(round(clock_hz))
+        self.config = config or ClockMapConfig()
+        self._chunks: deque[tuple[float, float]] = deque()  # (server s at the chunk's minimum, min offset ns)
+        self._chunk_start_s: float | None = None
+        self._last_s: float | None = None
+        self.applied_ns: float | None = None  # relative to ``_ref_ns`` (floats keep 0.2 ns, not 256 ns)
+        self._ref_ns: int | None = None
+        self.steps = 0
+
+    def seconds(self, ticks: int) -> float:
+        return ticks / self.clock_hz
+
+    def tick_ns(self, ticks: int) -> int:
+        """Server ticks as integer ns of server time (exact integer arithmetic)."""
+        return int(ticks) * 1_000_000_000 // self.clock_hz
+
+    def update(self, transmit_ticks: int, received_ns: int) -> None:
+        """One sample: the frame left the server at ``transmit_ticks`` and arrived at ``received_ns``."""
+        t_s = self.seconds(transmit_ticks)
+        if self._ref_ns is None:
+            self._ref_ns = int(received_ns) - self.tick_ns(transmit_ticks)
+        offset = float(int(received_ns) - self.tick_ns(transmit_ticks) - self._ref_ns)
+        c = self.config
+        if self._last_s is not None and t_s < self._last_s - 1.0:  # the server clock went back: restarted
+            self._chunks.clear()
+            self._chunk_start_s = None
+        if self._chunk_start_s is None or t_s - self._chunk_start_s >= c.chunk_s:
+            self._chunks.append((t_s, offset))
+            self._chunk_start_s = t_s
+        elif offset < self._chunks[-1][1]:
+            self._chunks[-1] = (t_s, offset)
+        while self._chunks and self._chunks[0][0] < t_s - c.window_s:
+            self._chunks.popleft()
+        target = self.estimate_ns(t_s)
+        if self.applied_ns is None or abs(target - self.applied_ns) > c.step_ns:
+            self.applied_ns = target
+            self.steps += 1
+        else:
+            dt = 0.0 if self._last_s is None else max(0.0, t_s - self._last_s)
+            slew = c.max_slew_ppm * 1e-6 * dt * 1e9
+            self.applied_ns += float(np.clip(target - self.applied_ns, -slew, slew))
+        self._last_s = t_s
+
+    def estimate_ns(self, t_s: float) -> float:
+        """The offset (ns) at server time ``t_s``: the lower envelope, with its drift."""
+        if len(self._chunks) >= 3:
+            ts = np.array([x[0] for x in self._chunks])
+            off = np.array([x[1] for x in self._chunks])
+            slope, icpt = np.polyfit(ts - ts[-1], off, 1)
+            # the lower envelope: shift the line down onto the lowest chunk minimum
+            icpt += float(np.min(off - (slope * (ts - ts[-1]) + icpt)))
+            return float(icpt + slope * (t_s - ts[-1]))
+        return float(min(x[1] for x in self._chunks))
+
+    @property
+    def drift_ppm(self) -> float:
+        if len(self._chunks) < 3:
+            return 0.0
+        ts = np.array([x[0] for x in self._chunks])
+        off = np.array([x[1] for x in self._chunks])
+        return float(np.polyfit(ts - ts[-1], off, 1)[0] * 1e-3)  # ns per s -> ppm
+
+    def to_system_ns(self, ticks: int) -> int:
+        """A server tick as system time (ns); ``update`` first."""
+        if self.applied_ns is None:
+            raise ValueError("no clock sample yet")
+        return self.tick_ns(ticks) + self._ref_ns + int(round(self.applied_ns))
+
+    @property
+    def offset_ns(self) -> int | None:
+        """System time at server tick 0, as applied."""
+        return None if self.applied_ns is None else self._ref_ns + int(round(self.applied_ns))
