@@ -25,9 +25,15 @@ from sim import natnet_packets  # noqa: E402
 PERSON = load_knowledge("face_to_face").persons[0]
 
 
-def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port():
-    model = sim_markers.natnet_model(PERSON)
+@pytest.mark.parametrize("cap", ["markers", "rigid-body"])
+def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port(cap):
+    """The simulator streams as Motive does (its own 10 MHz clock, Y up, model ids in the labelled list):
+    with the cap as unlabelled markers (no Motive asset) the tracker sees the same points as on the Zenoh
+    port; with the cap as a Motive rigid body its markers are labelled (model id 1), only the strays are
+    unlabelled, and the rigid body gives the pose."""
+    model = sim_markers.natnet_model(PERSON, cap=cap)
     server = natnet_server.NatNetServer("127.0.0.1", 0, model_definitions=model).start()
+    assert server.clock.hz != 1_000_000_000
     src = NatNetSource("127.0.0.1", "127.0.0.1", command_port=server.port, retry_s=0.5)
     stop = threading.Event()
     got: list = []
@@ -39,23 +45,26 @@ def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port():
     th = threading.Thread(target=consume, daemon=True)
     th.start()
     synth = sim_markers.MarkerSynth(PERSON, noise_mm=0.5, dropout=0.2, strays=2, seed=3)
-    zenoh_frames = []
+    zenoh_frames, truth = [], {}
     try:
         deadline = time.monotonic() + 5.0
-        while not server.clients and time.monotonic() < deadline:
+        while not (server.clients and src.descriptions is not None) and time.monotonic() < deadline:
             time.sleep(0.02)
         assert server.clients, "the NatNet source never connected"
         T0 = PERSON.T_world_head_nominal()
+        t0 = time.time_ns()
         for i in range(120):
+            stamp = t0 + i * 8_333_333
+            while time.time_ns() < stamp:
+                time.sleep(0.0005)
             T = T0 @ make_T(rot_z(0.4 * np.sin(i / 20)))
+            truth[i] = T
             s = synth.frame(T)
-            stamp = 1_000_000_000 + i * 8_333_333
             pts = [tuple(float(x) for x in p) for p in s.unlabelled_m]
             msg = MarkerFrame(stamp_ns=stamp, frame_number=i, positions_m=pts)
             zenoh_frames.append(decode(encode(msg), MarkerFrame))  # what the Zenoh port carries
             server.send_frame(natnet_packets.frame_of_data(
-                sim_markers.natnet_frame(i, s, PERSON, T, stamp, stamp * 1e-9)))
-            time.sleep(0.002)
+                sim_markers.natnet_frame(i, s, PERSON, T, server.clock.ticks(stamp), stamp * 1e-9, cap=cap)))
         deadline = time.monotonic() + 3.0
         while len(got) < 120 and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -65,8 +74,9 @@ def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port():
         server.stop()
     assert src.status["connected"] or len(got) == 120
     assert len(got) >= 115, f"only {len(got)} of 120 frames over UDP"
-    cap = from_person(PERSON)
-    tz, tn = PersonTracker(cap), PersonTracker(cap)
+    assert src.status["clock_hz"] == server.clock.hz
+    cap_model = from_person(PERSON)
+    tz, tn = PersonTracker(cap_model), PersonTracker(cap_model)
     by_number = {f.frame_number: f for f in got}
     compared = 0
     for m in zenoh_frames:
@@ -74,7 +84,13 @@ def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port():
         f = by_number.get(m.frame_number)
         if f is None:
             continue
-        assert f.stamp_ns == m.stamp_ns
+        assert abs(f.stamp_ns - m.stamp_ns) < 2e6  # mid-exposure, through the server's own clock
+        if cap == "rigid-body":
+            assert len(f.positions_m) == 2  # the strays only: the cap's markers belong to the asset
+            if "cap_alice" in f.rigid_bodies:
+                np.testing.assert_allclose(f.rigid_bodies["cap_alice"], truth[m.frame_number], atol=2e-6)
+                compared += 1
+            continue
         on = tn.step(f.stamp_ns, f.positions_m)
         if oz is None or on is None:
             assert oz is None and on is None
@@ -82,11 +98,11 @@ def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port():
         assert on.stale == oz.stale and on.markers_used == oz.markers_used
         np.testing.assert_allclose(on.T_world_head, oz.T_world_head, atol=2e-5)  # float32 on the wire
         compared += 1
-    assert compared >= 100
-    assert src.descriptions is not None and src.descriptions.rigid_bodies
-    rb = src.descriptions.rigid_bodies[0]  # the rigid body's own marker definition as the cap model
-    cap_rb = from_rigid_body("alice", [m.name for m in rb.markers], np.array([m.pos for m in rb.markers]))
-    np.testing.assert_allclose(cap_rb.p_head_markers, cap.p_head_markers, atol=1e-6)
+    assert compared >= 80
+    if cap == "rigid-body":  # the rigid body's own marker definition (Y up on the wire) as the cap model
+        names, p = src.rigid_body_markers("1")
+        cap_rb = from_rigid_body("alice", names, p)
+        np.testing.assert_allclose(cap_rb.p_head_markers, cap_model.p_head_markers, atol=1e-6)
 
 
 def test_natnet_absent_server_says_so_and_retries():

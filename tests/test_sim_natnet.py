@@ -1,4 +1,5 @@
-"""The NatNet server, decoded by the `natnet` PyPI client over UDP loopback."""
+"""The NatNet server, decoded by the `natnet` PyPI client over UDP loopback: what it sends is what
+Motive sends (its own clock frequency in the server info, Y up, model ids in the labelled list)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from sim.world import load_scenario
 def link():
     sc = load_scenario("face_to_face")
     person = sc.knowledge.person("alice")
-    server = NatNetServer(command_port=0, model_definitions=natnet_model(person)).start()
+    server = NatNetServer(command_port=0, model_definitions=natnet_model(person, cap="rigid-body")).start()
     client = NatNetClient(
         server_ip_address="127.0.0.1",
         local_ip_address="127.0.0.1",
@@ -53,7 +54,17 @@ def test_connect_model_and_frames_decode_to_what_was_sent(link):
     assert descs[0].marker_sets[0].marker_names == person.marker_labels
     rb = descs[0].rigid_bodies[0]
     assert rb.name == "cap_alice" and rb.id_num == 1
-    assert np.allclose([m.pos for m in rb.markers], person.p_head_markers, atol=1e-6)
+    Y = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # our Z-up world as Motive's Y-up one
+    assert np.allclose([m.pos for m in rb.markers], person.p_head_markers @ Y.T, atol=1e-6)
+    import socket
+    import struct
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:  # a connect, read byte by byte
+        raw.settimeout(2.0)
+        raw.sendto(struct.pack("<HH", nn.NAT_CONNECT, 5) + b"Ping\0", ("127.0.0.1", server.port))
+        info, _ = raw.recvfrom(4096)
+    assert struct.unpack_from("<H", info)[0] == nn.NAT_SERVERINFO
+    assert struct.unpack_from("<Q", info, 4 + 264)[0] == server.clock.hz == nn.SIM_CLOCK_HZ != 10**9
 
     player = WorldPlayer(sc.knowledge, sc.world)
     synth = MarkerSynth(person, noise_mm=0.5, dropout=0.2, strays=1, seed=4)
@@ -63,21 +74,29 @@ def test_connect_model_and_frames_decode_to_what_was_sent(link):
         s = synth.frame(T)
         sent.append((s, T))
         assert (
-            server.send_frame(nn.frame_of_data(natnet_frame(100 + i, s, person, T, 10**9 + i, i / 120))) == 1
+            server.send_frame(nn.frame_of_data(natnet_frame(100 + i, s, person, T, 10**9 + i, i / 120,
+                                                            cap="rigid-body"))) == 1
         )
     _pump(client, lambda: len(frames) >= 20)
     assert [f.prefix.frame_number for f in frames] == list(range(100, 120))
+    M = np.eye(4)
+    M[:3, :3] = Y
     for f, (s, T) in zip(frames, sent, strict=True):
-        assert np.allclose(f.unlabeled_marker_pos, s.unlabelled_m, atol=1e-6)  # float32 on the wire
-        labelled = [(0.0, 0.0, 0.0) if p is None else p for p in s.labelled_m]
+        seen = [p @ Y.T for p in s.labelled_m if p is not None]
+        assert np.allclose(f.unlabeled_marker_pos, seen, atol=1e-6)  # "other markers": the asset's own
+        labelled = [(0.0, 0.0, 0.0) if p is None else p @ Y.T for p in s.labelled_m]
         assert np.allclose(f.marker_sets[0].marker_pos_list, labelled, atol=1e-6)
-        assert [m.occluded for m in f.labeled_markers] == [p is None for p in s.labelled_m]
+        cap = [m for m in f.labeled_markers if m.model_id == 1]
+        strays = [m for m in f.labeled_markers if m.model_id == 0]
+        assert [m.occluded for m in cap] == [p is None for p in s.labelled_m]
+        assert np.allclose([m.pos for m in strays], s.strays_m @ Y.T, atol=1e-6)
         if sum(p is not None for p in s.labelled_m) >= 3:
-            pos, quat = pose_from_T(T)
+            pos, quat = pose_from_T(M @ T @ M.T)
             assert f.rigid_bodies[0].tracking_valid
             assert np.allclose(f.rigid_bodies[0].pos, pos, atol=1e-6)
             assert np.allclose(f.rigid_bodies[0].rot, quat, atol=1e-6)
     assert frames[-1].suffix.stamp_camera_mid_exposure == 10**9 + 19
+    assert frames[-1].suffix.stamp_transmit >= server.clock.ticks(time.time_ns()) - nn.SIM_CLOCK_HZ  # sent now
     assert sum(len(s.unlabelled_m) for s, _ in sent) < 20 * 6  # dropouts happened
 
 
