@@ -63,6 +63,10 @@ def test_connect_model_and_frames_decode_to_what_was_sent(link):
         raw.settimeout(2.0)
         raw.sendto(struct.pack("<HH", nn.NAT_CONNECT, 5) + b"Ping\0", ("127.0.0.1", server.port))
         info, _ = raw.recvfrom(4096)
+        raw.sendto(struct.pack("<HH", nn.NAT_DISCONNECT, 1) + b"\0", ("127.0.0.1", server.port))
+        deadline = time.monotonic() + 2.0
+        while len(server.clients) > 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
     assert struct.unpack_from("<H", info)[0] == nn.NAT_SERVERINFO
     assert struct.unpack_from("<Q", info, 4 + 264)[0] == server.clock.hz == nn.SIM_CLOCK_HZ != 10**9
 
