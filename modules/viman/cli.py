@@ -2,15 +2,20 @@
 [--camera CALIB.yaml --tag-size M] [--json]``: AprilTag detections of image files, offline.
 
 Prints, per image, each tag's id, its corners in the AprilTag 3 library's order and its centre
-(pixels), and with a calibration its pose in the camera's optical frame (IPPE, refined).
-``--json`` prints a list with one object per image: ``{"image": PATH, "detections": [...]}``
-(``"error"`` instead when the image cannot be read). Exit status 1 if any image failed.
+(pixels, OpenCV's convention: pixel centres at integer coordinates, i.e. the library's values minus
+0.5), and with a calibration its pose in the camera's optical frame (IPPE, refined). Images are
+decoded straight to grey, as the library's own tests do. ``--json`` prints a list with one object
+per image: ``{"image": PATH, "detections": [...]}`` (``"error"`` instead when the image cannot be
+used). Each error is printed once, on stderr, naming the file; exit status 1 if any image failed.
+An image that decimation would leave under 16 px a side is refused (the C library crashes on it).
+A closed pipe (``| head``) ends the output quietly.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -25,10 +30,15 @@ from scene.transforms import pose_from_T
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="shared-attention tags", description="AprilTag tools")
     sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("detect", help="detect AprilTags in image files")
+    d = sub.add_parser(
+        "detect", help="detect AprilTags in image files",
+        description="Detect AprilTags in image files (decoded straight to grey). Corners and centres are in "
+                    "pixels in OpenCV's convention: the centre of the top-left pixel is (0, 0), so each value "
+                    "is the AprilTag library's own minus 0.5. Corners come in the library's order.")
     d.add_argument("images", nargs="+", metavar="IMAGE")
     d.add_argument("--family", default="tag36h11", choices=FAMILIES)
-    d.add_argument("--decimate", type=float, default=DetectorOptions.decimate)
+    d.add_argument("--decimate", type=float, default=DetectorOptions.decimate,
+                   help="quad decimation (>= 1); images must keep 16 px a side after it")
     d.add_argument("--sigma", type=float, default=DetectorOptions.sigma)
     d.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
     d.add_argument("--camera", metavar="CALIB.yaml", help="ROS camera_info YAML: adds each tag's pose")
@@ -44,13 +54,14 @@ def detect_images(paths: list[str], options: DetectorOptions, cal: Calibration |
     results = []
     for path in paths:
         try:
-            img = read_image(path)
+            img = read_image(path, grey=True)
             if cal is not None and (img.shape[1], img.shape[0]) != (cal.width, cal.height):
                 raise ValueError(f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration "
                                  f"{cal.width}x{cal.height}")
             dets = det.detect(img)
         except ValueError as e:
-            results.append({"image": path, "error": str(e)})
+            msg = str(e)
+            results.append({"image": path, "error": msg if msg.startswith(str(path)) else f"{path}: {msg}"})
             continue
         out = []
         for d in dets:
@@ -70,8 +81,7 @@ def detect_images(paths: list[str], options: DetectorOptions, cal: Calibration |
 def _print_text(results: list[dict]) -> None:
     for r in results:
         if "error" in r:
-            print(f"{r['image']}: error: {r['error']}")
-            continue
+            continue  # on stderr, once (main)
         print(f"{r['image']}: {len(r['detections'])} tag(s)")
         for d in r["detections"]:
             corners = " ".join(f"({u:.1f},{v:.1f})" for u, v in d["corners"])
@@ -99,10 +109,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     results = detect_images(args.images, options, cal, args.tag_size)
-    if args.json:
-        print(json.dumps(results, indent=1))
-    else:
-        _print_text(results)
+    try:
+        if args.json:
+            print(json.dumps(results, indent=1))
+        else:
+            _print_text(results)
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader went away (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     for r in results:
         if "error" in r:
             print(f"error: {r['error']}", file=sys.stderr)

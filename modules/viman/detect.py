@@ -28,6 +28,31 @@ FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52
 
 #: The library's pixel coordinates minus OpenCV's.
 PIXEL_OFFSET = 0.5
+#: The smallest side (px) the detector may work on after decimation: the C library crashes (segfault)
+#: on images of about 2 px left by decimation (an 8x8 image at decimate 4; 799x533 at decimate 267).
+MIN_DECIMATED_PX = 16
+
+
+def decimated_size(width: int, height: int, decimate: float) -> tuple[int, int]:
+    """The size the AprilTag 3 library decimates an image to (``image_u8_decimate``): 2/3 of it at
+    1.5, else ``1 + (side - 1) // int(decimate)``; unchanged at 1."""
+    if decimate <= 1.0:
+        return width, height
+    if decimate == 1.5:
+        return width // 3 * 2, height // 3 * 2
+    f = int(decimate)
+    return 1 + (width - 1) // f, 1 + (height - 1) // f
+
+
+def check_size(width: int, height: int, decimate: float) -> None:
+    """Refuse an image that would leave fewer than ``MIN_DECIMATED_PX`` a side after decimation."""
+    w, h = decimated_size(width, height, decimate)
+    if min(w, h) < MIN_DECIMATED_PX:
+        most = max(1, min(width, height) // MIN_DECIMATED_PX)
+        hint = (f"use --decimate {most} or less" if min(width, height) >= MIN_DECIMATED_PX
+                else f"images need {MIN_DECIMATED_PX} px a side or more")
+        raise ValueError(f"image of {width}x{height} px leaves {w}x{h} px after decimation by {decimate:g}, "
+                         f"under {MIN_DECIMATED_PX} px a side: {hint}")
 
 
 
@@ -133,8 +158,6 @@ def to_gray(image: np.ndarray) -> np.ndarray:
         image = image[:, :, 0]
     if image.ndim != 2:
         raise ValueError(f"expected an (H, W) or (H, W, 3) image, got shape {image.shape}")
-    if image.shape[0] < 8 or image.shape[1] < 8:
-        raise ValueError(f"image of {image.shape[1]}x{image.shape[0]} px is too small")
     return np.ascontiguousarray(image)
 
 
@@ -156,7 +179,9 @@ class TagDetector:
         return options
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
+        """Detections in an RGB or grey image; ``ValueError`` for one too small for the decimation."""
         gray = to_gray(image)
+        check_size(gray.shape[1], gray.shape[0], self.options.decimate)
         out = []
         for d in self._det.detect(gray):
             fam = d.tag_family.decode() if isinstance(d.tag_family, bytes) else str(d.tag_family)

@@ -14,9 +14,11 @@ import numpy as np
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff")
 
 
-def read_image(path: str | Path) -> np.ndarray:
-    """An image file as RGB uint8 (H, W, 3); raises ``ValueError`` naming the file when it is
-    missing, empty, truncated or not an image."""
+def read_image(path: str | Path, grey: bool = False) -> np.ndarray:
+    """An image file as RGB uint8 (H, W, 3), or with ``grey`` as (H, W) decoded straight to grey (as
+    the AprilTag library's own tests do: corners within 0.14 px of its reference, against 0.29 px
+    decoded in colour and converted); raises ``ValueError`` naming the file when it is missing,
+    empty, truncated or not an image."""
     p = Path(path)
     try:
         data = p.read_bytes()
@@ -24,10 +26,10 @@ def read_image(path: str | Path) -> np.ndarray:
         raise ValueError(f"{p}: cannot read: {e.strerror}") from None
     if not data:
         raise ValueError(f"{p}: empty file")
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR)
     if img is None or img.size == 0:
         raise ValueError(f"{p}: not a readable image (truncated or unknown format, {len(data)} bytes)")
-    return np.ascontiguousarray(img[:, :, ::-1])
+    return np.ascontiguousarray(img if grey else img[:, :, ::-1])
 
 
 def _natural_key(p: Path) -> list:
