@@ -67,7 +67,7 @@ print(json.dumps(out))
     assert r.returncode == 0, f"exit {r.returncode}: {r.stderr[-2000:]}"
     rows = json.loads(r.stdout)
     assert len(rows) == 2000
-    for d, path, err, ids in rows:
+    for d, path, err, _ids in rows:
         if path == str(tiny):
             assert err and "tiny.png" in err and "16 px a side" in err
         elif decimated_size(540, 413, d)[1] < 16:

@@ -25,6 +25,8 @@ from runtime.config_error import ConfigError
 #: A head outside this height range (m above the floor) is worth a warning: usually a wrong up axis.
 HEAD_Z_RANGE_M = (0.3, 2.5)
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+#: Frames with rigid bodies but never the one ``--rigid-body`` names before it is worth a warning.
+RB_MISSING_WARN_FRAMES = 120
 
 
 def rigid_body_name(spec: str, bodies: dict, ids: dict[int, str]) -> str | None:
@@ -86,6 +88,8 @@ class MocapClient(ComponentShell):
                                   f"of {', '.join(self.caps)}")
             self.bodies[person] = body
         self._warned: set[str] = set()
+        self._rb_missing: dict[str, int] = {}
+        self._rb_found: set[str] = set()
         self._recent: list[SourceFrame] = []
         self.info["source"] = self.args.source
         self.info["persons"] = ",".join(self.caps)
@@ -178,11 +182,14 @@ class MocapClient(ComponentShell):
         for person, spec in self.bodies.items():
             body = rigid_body_name(spec, f.rigid_bodies, f.rigid_body_ids)
             if body is None:
-                if f.rigid_bodies:
-                    have = ", ".join(f"{n} (id {i})" for i, n in f.rigid_body_ids.items()) or ", ".join(f.rigid_bodies)
+                self._rb_missing[person] = self._rb_missing.get(person, 0) + bool(f.rigid_bodies)
+                if self._rb_missing[person] >= RB_MISSING_WARN_FRAMES and person not in self._rb_found:
+                    have = (", ".join(f"{n} (id {i})" for i, n in f.rigid_body_ids.items())
+                            or ", ".join(f.rigid_bodies))
                     self._warn_once(f"rb:{spec}", f"--rigid-body {person}={spec}: no rigid body named or "
                                                   f"numbered {spec!r} in the stream (there are: {have})")
                 continue
+            self._rb_found.add(person)
             T = f.rigid_bodies[body]
             if person in self.caps:
                 cap = self.caps[person]
