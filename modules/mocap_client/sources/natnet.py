@@ -106,7 +106,8 @@ class NatNetSource:
         self._bad: queue.SimpleQueue = queue.SimpleQueue()
         self.status: dict = {"kind": "natnet", "server": f"{server}:{command_port}",
                              "mode": "multicast" if multicast else "unicast", "up_axis": up_axis,
-                             "connected": False, "error": "", "frames": 0, "reconnects": 0, "bad_packets": 0,
+                             "connected": False, "error": "", "last_error": "", "frames": 0, "reconnects": 0,
+                             "bad_packets": 0,
                              "natnet": "", "clock_hz": 0, "latency_ms": None, "drift_ppm": 0.0}
 
     # --- callbacks from the library's receive threads -------------------------------------------------
@@ -213,7 +214,7 @@ class NatNetSource:
         return client
 
     def _fail(self, error: str, stop: threading.Event) -> None:
-        self.status.update(connected=False, error=error)
+        self.status.update(connected=False, error=error, last_error=error)
         self.status["reconnects"] += 1
         log.warning("natnet %s: %s; reconnecting in %.1f s", self.status["server"], error, self.retry_s)
         stop.wait(self.retry_s)
