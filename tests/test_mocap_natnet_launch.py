@@ -4,15 +4,23 @@ id and by name (``--rigid-body alice=1`` / ``alice=cap_alice``), between real pr
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
 from interfaces.messages import HeadPose
 from runtime.client import Client
-from runtime.component import wait_until
 from runtime.launcher import Launch
 from runtime.zenoh_session import free_tcp_port
 from scene.scenario import load_knowledge
+
+
+def _wait(predicate, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while not predicate() and time.monotonic() < end:
+        time.sleep(0.02)
+    return bool(predicate())
 
 
 @pytest.mark.parametrize("body", ["1", "cap_alice"])
@@ -27,7 +35,7 @@ def test_rigid_body_by_id_or_name_over_natnet(tmp_path, body):
         with Client(launch.router) as client:
             poses = client.collect("mocap_client", "head_pose", HeadPose)
             client.call("sim", "start")
-            assert wait_until(lambda: len(poses) > 100, 20.0), "no head poses from the rigid body"
+            assert _wait(lambda: len(poses) > 100, 20.0), "no head poses from the rigid body"
             src = client.call("mocap_client", "source")
         assert src["connected"] and src["clock_hz"] == 10_000_000 and src["natnet"] == "3.0.0.0"
         assert src["up_axis"] == "y" and src["bad_packets"] == 0
