@@ -91,7 +91,7 @@ def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port(cap):
                 np.testing.assert_allclose(f.rigid_bodies["cap_alice"], truth[m.frame_number], atol=2e-6)
                 compared += 1
             continue
-        on = tn.step(f.stamp_ns, f.positions_m)
+        on = tn.step(m.stamp_ns, f.positions_m)  # the same stamps: the filter's output depends on them
         if oz is None or on is None:
             assert oz is None and on is None
             continue

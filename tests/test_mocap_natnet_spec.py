@@ -250,3 +250,41 @@ def test_natnet_4_0_decodes():
     assert names == ["M1", "M2", "M3", "M4"]
     np.testing.assert_allclose(p[0], [0.08, 0.0, 0.05], atol=1e-6)  # sent (0.08, 0.05, 0) Y up -> (x, -z, y)
     assert "cap" in got[-1].rigid_bodies
+
+
+def test_a_backlog_at_start_keeps_stamps_increasing():
+    """Frames that waited in a socket buffer (a stalled client at start-up) arrive together: the clock
+    map must not take their waiting for the offset, and stamps must keep increasing."""
+    server = SpecServer()
+    src = NatNetSource("127.0.0.1", "127.0.0.1", command_port=server.port, retry_s=0.5)
+    got, stop = [], threading.Event()
+    th = threading.Thread(target=lambda: [got.append(f) for f in src.frames(stop)], daemon=True)
+    th.start()
+    deadline = time.monotonic() + 5
+    while (server.client is None or src.descriptions is None) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    t0 = time.time_ns() - 40 * int(1e9 / RATE_HZ)  # 40 frames ago
+    q = Rotation.from_matrix(A_YUP_FROM_ZUP @ _head_T(0)[:3, :3] @ A_YUP_FROM_ZUP.T).as_quat()
+    try:
+        for i in range(100):
+            t_mid = t0 + int(round(i * 1e9 / RATE_HZ))
+            while time.time_ns() < t_mid + 3_000_000:
+                time.sleep(0.0005)
+            # the first 40 were sent on time but sat in the buffer: all arrive now
+            server.send(frame(i, (1.0, 1.5, 0.3), tuple(q), [], [], server.ticks(t_mid),
+                              server.ticks(t_mid + 3_000_000)))
+        time.sleep(0.3)
+    finally:
+        stop.set()
+        th.join(3.0)
+        server.close()
+    stamps = np.array([f.stamp_ns for f in got])
+    numbers = np.array([f.frame_number for f in got])
+    assert np.all(np.diff(stamps) > 0)  # frames stamped before the last one (a step back) are dropped
+    assert src.status["dropped_stamp_back"] == 100 - len(got) < 45, src.status
+    late = numbers >= 45
+    assert list(numbers[late]) == list(range(45, 100))  # after the backlog: every frame, evenly spaced
+    gaps = np.diff(stamps[late]) / np.diff(numbers[late])
+    assert np.max(np.abs(gaps - 1e9 / RATE_HZ)) < 0.1e6
+    true_mid = t0 + np.round(numbers[late] * 1e9 / RATE_HZ)
+    assert np.max(np.abs(stamps[late] - true_mid)) < 2e6  # the waiting was not taken for the offset

@@ -10,7 +10,9 @@ with a straight line fitted through the chunk minima to follow the drift between
 The offset that stamps frames (``applied_ns``) follows the estimate at no more than
 ``max_slew_ppm`` of the elapsed server time, so consecutive stamps stay as far apart as the ticks
 say (within ``max_slew_ppm``); it steps to the estimate when they differ by more than
-``step_ns`` (the first frame, a server restart, our clock stepped).
+``step_ns`` (the first frame, a server restart, our clock stepped). For the first ``warmup_s``
+(frames that sat in a buffer while the client started make the first samples late) it converges
+faster: ``warmup_slew_ppm`` and steps beyond ``warmup_step_ns``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ class ClockMapConfig:
     chunk_s: float = 1.0
     max_slew_ppm: float = 1000.0
     step_ns: float = 20e6
+    warmup_s: float = 5.0
+    warmup_slew_ppm: float = 5000.0
+    warmup_step_ns: float = 5e6
 
 
 class ClockMap:
@@ -38,6 +43,7 @@ class ClockMap:
         self._chunks: deque[tuple[float, float]] = deque()  # (server s at the chunk's minimum, min offset ns)
         self._chunk_start_s: float | None = None
         self._last_s: float | None = None
+        self._first_s: float | None = None
         self.applied_ns: float | None = None  # relative to ``_ref_ns`` (floats keep 0.2 ns, not 256 ns)
         self._ref_ns: int | None = None
         self.steps = 0
@@ -59,6 +65,10 @@ class ClockMap:
         if self._last_s is not None and t_s < self._last_s - 1.0:  # the server clock went back: restarted
             self._chunks.clear()
             self._chunk_start_s = None
+            self._first_s = None
+        if self._first_s is None:
+            self._first_s = t_s
+        warm = t_s - self._first_s < c.warmup_s
         if self._chunk_start_s is None or t_s - self._chunk_start_s >= c.chunk_s:
             self._chunks.append((t_s, offset))
             self._chunk_start_s = t_s
@@ -67,12 +77,12 @@ class ClockMap:
         while self._chunks and self._chunks[0][0] < t_s - c.window_s:
             self._chunks.popleft()
         target = self.estimate_ns(t_s)
-        if self.applied_ns is None or abs(target - self.applied_ns) > c.step_ns:
+        if self.applied_ns is None or abs(target - self.applied_ns) > (c.warmup_step_ns if warm else c.step_ns):
             self.applied_ns = target
             self.steps += 1
         else:
             dt = 0.0 if self._last_s is None else max(0.0, t_s - self._last_s)
-            slew = c.max_slew_ppm * 1e-6 * dt * 1e9
+            slew = (c.warmup_slew_ppm if warm else c.max_slew_ppm) * 1e-6 * dt * 1e9
             self.applied_ns += float(np.clip(target - self.applied_ns, -slew, slew))
         self._last_s = t_s
 

@@ -5,8 +5,11 @@ What Motive sends (NatNet 3.0, Motive 2.1, read from real captures; 4.0/4.1 for 
 - Server info: NatNet version and the frequency of Motive's high-resolution clock (3 312 787 Hz in
   one capture, not 1e9). Each frame carries three ticks of that clock: camera mid-exposure, data
   received, transmit. A frame is stamped with its mid-exposure tick mapped onto our system clock
-  (``clock_map.ClockMap``: offset from the transmit tick, lower envelope, drift followed);
-  ``status["latency_ms"]`` is Motive's own latency (transmit minus mid-exposure).
+  (``clock_map.ClockMap``: offset from the transmit tick, lower envelope, drift followed; the frames
+  waiting in the queue are all sampled before any is stamped, so that a backlog after a stall does
+  not bias the offset; a frame whose stamp would not be after the last one, after a clock step, is
+  dropped and counted in ``dropped_stamp_back``). ``status["latency_ms"]`` is Motive's own latency
+  (transmit minus mid-exposure).
 - Positions in metres, Y up by default (Motive's "Up axis" setting; ``up_axis="z"`` for Z-up).
 - Markers (``markers="unlabelled"``): NatNet's rules. A labelled-list marker whose id has model id 0
   (high 16 bits) is unlabelled; a legacy "other markers" entry is unlabelled only when it belongs to
@@ -104,10 +107,11 @@ class NatNetSource:
         self.clock: ClockMap | None = None
         self._q: queue.Queue = queue.Queue(maxsize=1024)
         self._bad: queue.SimpleQueue = queue.SimpleQueue()
+        self._last_stamp_ns = 0
         self.status: dict = {"kind": "natnet", "server": f"{server}:{command_port}",
                              "mode": "multicast" if multicast else "unicast", "up_axis": up_axis,
                              "connected": False, "error": "", "last_error": "", "frames": 0, "reconnects": 0,
-                             "bad_packets": 0,
+                             "bad_packets": 0, "dropped_stamp_back": 0,
                              "natnet": "", "clock_hz": 0, "latency_ms": None, "drift_ppm": 0.0}
 
     # --- callbacks from the library's receive threads -------------------------------------------------
@@ -145,19 +149,33 @@ class NatNetSource:
                 return [m.name for m in rb.markers], p
         return None
 
-    def stamp_frame(self, df, received_ns: int) -> int:
-        """The frame's mid-exposure time on our system clock (ns); received time without a clock."""
+    def _ticks(self, df) -> tuple[int, int, int] | None:
         s = df.suffix
         mid, tx = getattr(s, "stamp_camera_mid_exposure", None), getattr(s, "stamp_transmit", None)
         clock_hz = self.server.get("clock_hz")
         if self.stamp != "server" or not clock_hz or not mid or not tx:
-            return received_ns
-        if self.clock is None or self.clock.clock_hz != int(clock_hz):
+            return None
+        return int(clock_hz), int(mid), int(tx)
+
+    def clock_sample(self, df, received_ns: int) -> None:
+        """Feed the clock map with a frame's transmit tick and arrival time."""
+        t = self._ticks(df)
+        if t is None:
+            return
+        clock_hz, mid, tx = t
+        if self.clock is None or self.clock.clock_hz != clock_hz:
             self.clock = ClockMap(clock_hz)
         self.clock.update(tx, received_ns)
         self.status["latency_ms"] = round((tx - mid) * 1e3 / clock_hz, 3)
         self.status["drift_ppm"] = round(self.clock.drift_ppm, 2)
-        return self.clock.to_system_ns(mid)
+
+    def stamp_frame(self, df, received_ns: int) -> int:
+        """The frame's mid-exposure time on our system clock (ns), once ``clock_sample`` has seen it;
+        the received time without a clock."""
+        t = self._ticks(df)
+        if t is None or self.clock is None or self.clock.applied_ns is None:
+            return received_ns
+        return self.clock.to_system_ns(t[1])
 
     def convert(self, df, received_ns: int) -> SourceFrame:
         """A natnet ``DataFrame`` as a ``SourceFrame`` in our frame (m, Z up)."""
@@ -258,12 +276,32 @@ class NatNetSource:
                     last = time.monotonic()
                     if self.descriptions is None:
                         client.request_modeldef()
-                    self.status["frames"] += 1
-                    try:
-                        yield self.convert(df, received)
-                    except (ValueError, TypeError, AttributeError) as e:
-                        self.status["bad_packets"] += 1
-                        self.status["error"] = f"bad frame: {e}"
+                    # every frame already waiting goes through the clock map first: after a stall (a
+                    # backlog in the socket) the last one waited least, and the offset is the lower envelope
+                    batch = [(received, df)]
+                    while True:
+                        try:
+                            batch.append(self._q.get_nowait())
+                        except queue.Empty:
+                            break
+                    for received, df in batch:
+                        try:
+                            self.clock_sample(df, received)
+                        except (ValueError, TypeError, AttributeError):
+                            pass
+                    for received, df in batch:
+                        self.status["frames"] += 1
+                        try:
+                            f = self.convert(df, received)
+                        except (ValueError, TypeError, AttributeError) as e:
+                            self.status["bad_packets"] += 1
+                            self.status["error"] = f"bad frame: {e}"
+                            continue
+                        if f.stamp_ns <= self._last_stamp_ns:  # a clock step back (start-up backlog): the
+                            self.status["dropped_stamp_back"] += 1  # tracker needs increasing stamps
+                            continue
+                        self._last_stamp_ns = f.stamp_ns
+                        yield f
             finally:
                 client.shutdown()
             if error:
