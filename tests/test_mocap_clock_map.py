@@ -30,7 +30,7 @@ def test_stamps_follow_mid_exposure_through_jitter_and_drift():
     cm = ClockMap(HZ)
     stamps, truth = [], []
     for mid, tx, rx, true_mid in _stream(120 * 60, drift_ppm=80.0):
-        cm.update(tx, rx)
+        cm.update(tx, rx, mid)
         stamps.append(cm.to_system_ns(mid))
         truth.append(true_mid)
     s, t = np.array(stamps, dtype=np.int64), np.array(truth, dtype=np.int64)

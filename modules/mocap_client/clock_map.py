@@ -44,6 +44,7 @@ class ClockMap:
         self._chunk_start_s: float | None = None
         self._last_s: float | None = None
         self._first_s: float | None = None
+        self._last_stamp_s: float | None = None
         self.applied_ns: float | None = None  # relative to ``_ref_ns`` (floats keep 0.2 ns, not 256 ns)
         self._ref_ns: int | None = None
         self.steps = 0
@@ -55,9 +56,14 @@ class ClockMap:
         """Server ticks as integer ns of server time (exact integer arithmetic)."""
         return int(ticks) * 1_000_000_000 // self.clock_hz
 
-    def update(self, transmit_ticks: int, received_ns: int) -> None:
-        """One sample: the frame left the server at ``transmit_ticks`` and arrived at ``received_ns``."""
+    def update(self, transmit_ticks: int, received_ns: int, stamp_ticks: int | None = None) -> None:
+        """One sample: the frame left the server at ``transmit_ticks`` and arrived at ``received_ns``.
+
+        ``stamp_ticks`` (the tick the frame will be stamped with: mid-exposure) bounds the slew by the
+        time between the stamps themselves, so that a frame transmitted late cannot move its stamp.
+        """
         t_s = self.seconds(transmit_ticks)
+        s_s = t_s if stamp_ticks is None else self.seconds(stamp_ticks)
         if self._ref_ns is None:
             self._ref_ns = int(received_ns) - self.tick_ns(transmit_ticks)
         offset = float(int(received_ns) - self.tick_ns(transmit_ticks) - self._ref_ns)
@@ -81,10 +87,11 @@ class ClockMap:
             self.applied_ns = target
             self.steps += 1
         else:
-            dt = 0.0 if self._last_s is None else max(0.0, t_s - self._last_s)
+            dt = 0.0 if self._last_stamp_s is None else max(0.0, s_s - self._last_stamp_s)
             slew = (c.warmup_slew_ppm if warm else c.max_slew_ppm) * 1e-6 * dt * 1e9
             self.applied_ns += float(np.clip(target - self.applied_ns, -slew, slew))
         self._last_s = t_s
+        self._last_stamp_s = s_s
 
     def estimate_ns(self, t_s: float) -> float:
         """The offset (ns) at server time ``t_s``: the lower envelope, with its drift."""

@@ -165,7 +165,7 @@ class NatNetSource:
         clock_hz, mid, tx = t
         if self.clock is None or self.clock.clock_hz != clock_hz:
             self.clock = ClockMap(clock_hz)
-        self.clock.update(tx, received_ns)
+        self.clock.update(tx, received_ns, mid)
         self.status["latency_ms"] = round((tx - mid) * 1e3 / clock_hz, 3)
         self.status["drift_ppm"] = round(self.clock.drift_ppm, 2)
 
