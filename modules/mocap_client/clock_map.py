@@ -56,14 +56,10 @@ class ClockMap:
         """Server ticks as integer ns of server time (exact integer arithmetic)."""
         return int(ticks) * 1_000_000_000 // self.clock_hz
 
-    def update(self, transmit_ticks: int, received_ns: int, stamp_ticks: int | None = None) -> None:
-        """One sample: the frame left the server at ``transmit_ticks`` and arrived at ``received_ns``.
-
-        ``stamp_ticks`` (the tick the frame will be stamped with: mid-exposure) bounds the slew by the
-        time between the stamps themselves, so that a frame transmitted late cannot move its stamp.
-        """
+    def observe(self, transmit_ticks: int, received_ns: int) -> None:
+        """One sample of the offset: the frame left the server at ``transmit_ticks`` and arrived at
+        ``received_ns``. Moves the estimate, not the applied offset (``advance``)."""
         t_s = self.seconds(transmit_ticks)
-        s_s = t_s if stamp_ticks is None else self.seconds(stamp_ticks)
         if self._ref_ns is None:
             self._ref_ns = int(received_ns) - self.tick_ns(transmit_ticks)
         offset = float(int(received_ns) - self.tick_ns(transmit_ticks) - self._ref_ns)
@@ -72,9 +68,9 @@ class ClockMap:
             self._chunks.clear()
             self._chunk_start_s = None
             self._first_s = None
+            self._last_stamp_s = None
         if self._first_s is None:
             self._first_s = t_s
-        warm = t_s - self._first_s < c.warmup_s
         if self._chunk_start_s is None or t_s - self._chunk_start_s >= c.chunk_s:
             self._chunks.append((t_s, offset))
             self._chunk_start_s = t_s
@@ -82,7 +78,18 @@ class ClockMap:
             self._chunks[-1] = (t_s, offset)
         while self._chunks and self._chunks[0][0] < t_s - c.window_s:
             self._chunks.popleft()
-        target = self.estimate_ns(t_s)
+        self._last_s = t_s
+
+    def advance(self, stamp_ticks: int) -> None:
+        """Move the applied offset toward the estimate for a frame stamped at ``stamp_ticks``: at most
+        the slew rate times the time since the last stamp, so consecutive stamps stay as far apart as
+        their ticks (a frame transmitted late, or frames that arrive together, cannot bunch them)."""
+        if not self._chunks:
+            raise ValueError("no clock sample yet")
+        c = self.config
+        s_s = self.seconds(stamp_ticks)
+        warm = self._first_s is None or s_s - self._first_s < c.warmup_s
+        target = self.estimate_ns(s_s)
         if self.applied_ns is None or abs(target - self.applied_ns) > (c.warmup_step_ns if warm else c.step_ns):
             self.applied_ns = target
             self.steps += 1
@@ -90,8 +97,12 @@ class ClockMap:
             dt = 0.0 if self._last_stamp_s is None else max(0.0, s_s - self._last_stamp_s)
             slew = (c.warmup_slew_ppm if warm else c.max_slew_ppm) * 1e-6 * dt * 1e9
             self.applied_ns += float(np.clip(target - self.applied_ns, -slew, slew))
-        self._last_s = t_s
         self._last_stamp_s = s_s
+
+    def update(self, transmit_ticks: int, received_ns: int, stamp_ticks: int | None = None) -> None:
+        """``observe`` then ``advance`` (to ``stamp_ticks``, default the transmit tick)."""
+        self.observe(transmit_ticks, received_ns)
+        self.advance(transmit_ticks if stamp_ticks is None else stamp_ticks)
 
     def estimate_ns(self, t_s: float) -> float:
         """The offset (ns) at server time ``t_s``: the lower envelope, with its drift."""
@@ -113,7 +124,7 @@ class ClockMap:
         return float(np.polyfit(ts - ts[-1], off, 1)[0] * 1e-3)  # ns per s -> ppm
 
     def to_system_ns(self, ticks: int) -> int:
-        """A server tick as system time (ns); ``update`` first."""
+        """A server tick as system time (ns) with the applied offset; ``update`` (or ``advance``) first."""
         if self.applied_ns is None:
             raise ValueError("no clock sample yet")
         return self.tick_ns(ticks) + self._ref_ns + int(round(self.applied_ns))

@@ -158,14 +158,14 @@ class NatNetSource:
         return int(clock_hz), int(mid), int(tx)
 
     def clock_sample(self, df, received_ns: int) -> None:
-        """Feed the clock map with a frame's transmit tick and arrival time."""
+        """Feed the clock map's estimate with a frame's transmit tick and arrival time."""
         t = self._ticks(df)
         if t is None:
             return
         clock_hz, mid, tx = t
         if self.clock is None or self.clock.clock_hz != clock_hz:
             self.clock = ClockMap(clock_hz)
-        self.clock.update(tx, received_ns, mid)
+        self.clock.observe(tx, received_ns)
         self.status["latency_ms"] = round((tx - mid) * 1e3 / clock_hz, 3)
         self.status["drift_ppm"] = round(self.clock.drift_ppm, 2)
 
@@ -173,7 +173,11 @@ class NatNetSource:
         """The frame's mid-exposure time on our system clock (ns), once ``clock_sample`` has seen it;
         the received time without a clock."""
         t = self._ticks(df)
-        if t is None or self.clock is None or self.clock.applied_ns is None:
+        if t is None or self.clock is None:
+            return received_ns
+        try:
+            self.clock.advance(t[1])
+        except ValueError:
             return received_ns
         return self.clock.to_system_ns(t[1])
 
@@ -213,6 +217,11 @@ class NatNetSource:
     # --- the receive loop ---------------------------------------------------------------------------
 
     def _connect(self):
+        while True:  # bad packets of a connection already given up are not this one's
+            try:
+                self._bad.get_nowait()
+            except queue.Empty:
+                break
         client = _client_class()(**self.kw)
         client.on_data_frame_received_event.handlers.append(self._on_frame)
         client.on_data_description_received_event.handlers.append(self._on_desc)
