@@ -12,6 +12,7 @@ from pathlib import Path
 
 from runtime.clock import Clock
 from runtime.component import ContractError
+from runtime.config_error import EXIT_CONFIG, ConfigError
 from runtime.params import add_params
 from runtime.recording import open_recording
 from runtime.registry import COMPONENTS, shell_class
@@ -80,6 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     except ContractError as e:  # the code does not cover the contract: one line, no traceback
         logging.getLogger(name).error("%s", e)
         code = 1
+    except ConfigError as e:  # one clear line, and no restart (runtime/config_error.py)
+        print(f"{name}: configuration error: {e}", file=sys.stderr, flush=True)
+        code = EXIT_CONFIG
     except Exception:
         logging.getLogger(name).exception("component failed")
         code = 1

@@ -41,6 +41,8 @@ class Simulator(ComponentShell):
             marker_strays=a.marker_strays,
             image_noise=a.image_noise,
             image_blur=a.image_blur,
+            natnet_up_axis=a.natnet_up_axis,
+            natnet_cap=a.natnet_cap,
         )
         if a.start_ns:
             self.core.start(a.start_ns)
@@ -51,7 +53,8 @@ class Simulator(ComponentShell):
             from sim.natnet_server import NatNetServer
 
             self.natnet = NatNetServer(
-                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model()
+                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model(),
+                clock=self.core.natnet_clock, now_ns=self.clock.now_ns,
             ).start()
             self.info["natnet"] = f"udp 127.0.0.1:{self.natnet.port}"
         self.info["scenario"] = scenario.name

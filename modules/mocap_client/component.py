@@ -21,6 +21,24 @@ from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
 from modules.mocap_client.wrists import WristTracker
 from runtime.component import ComponentShell, ServiceError
+from runtime.config_error import ConfigError
+
+#: A head outside this height range (m above the floor) is worth a warning: usually a wrong up axis.
+HEAD_Z_RANGE_M = (0.3, 2.5)
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+#: Frames with rigid bodies but never the one ``--rigid-body`` names before it is worth a warning.
+RB_MISSING_WARN_FRAMES = 120
+
+
+def rigid_body_name(spec: str, bodies: dict, ids: dict[int, str]) -> str | None:
+    """The rigid body that ``--rigid-body PERSON=spec`` names: by name first, else by id."""
+    if spec in bodies:
+        return spec
+    try:
+        name = ids.get(int(spec))
+    except ValueError:
+        return None
+    return name if name in bodies else None
 
 
 class MocapClient(ComponentShell):
@@ -31,26 +49,60 @@ class MocapClient(ComponentShell):
         self._frames = 0
         self.config = TrackerConfig()
         self.caps = {p.name: from_person(p) for p in self.knowledge.persons}
-        if self.args.source == "c3d" and self.args.c3d and self.args.c3d_markers:
-            self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
+        self.src = None
+        if self.args.source == "c3d":
+            self.src = self._c3d_source()  # a bad file or marker is a configuration error: exit 2
+            if self.args.c3d_markers:
+                self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
         self.wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
                        for p in self.knowledge.persons if p.wrist_markers and p.name in self.caps}
-        self.bodies = dict(s.split("=", 1) for s in self.args.rigid_body if "=" in s)
-        self.src = None
+        self.bodies = {}
+        for spec in self.args.rigid_body:
+            person, _, body = spec.partition("=")
+            if not body or person not in self.caps:
+                raise ConfigError(f"--rigid-body {spec!r}: expected PERSON=BODY (name or id) with PERSON one "
+                                  f"of {', '.join(self.caps)}")
+            self.bodies[person] = body
+        self._warned: set[str] = set()
+        self._rb_missing: dict[str, int] = {}
+        self._rb_found: set[str] = set()
         self._recent: list[SourceFrame] = []
         self.info["source"] = self.args.source
         self.info["persons"] = ",".join(self.caps)
 
+    def _c3d_source(self):
+        from modules.mocap_client.sources.c3d import C3DError, C3DSource
+
+        a = self.args
+        if not a.c3d:
+            raise ConfigError("--source c3d needs --c3d FILE")
+        markers = a.c3d_markers.split(",") if a.c3d_markers else None
+        try:
+            src = C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis,
+                            head_markers=markers)
+        except (C3DError, OSError) as e:
+            raise ConfigError(str(e)) from None
+        rec = src.rec
+        if rec.truncated and not a.c3d_allow_truncated:
+            raise ConfigError(f"{rec.path}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
+                              f"(--c3d-allow-truncated replays what is there)")
+        for w in rec.warnings:
+            self.log.warning("%s", w)
+        return src
+
     def _c3d_cap(self):
         """A recording's own cap model (see cli.py) for the scenario's first person."""
         from modules.mocap_client.cli import calibrate_from_recording, front_back
-        from modules.mocap_client.sources.c3d import read_c3d
 
-        markers = self.args.c3d_markers.split(",")
-        rec = read_c3d(self.args.c3d, self.args.up_axis)
-        f, b = front_back(markers, None, None)
-        return calibrate_from_recording(rec.select(markers), markers, f, b, self.knowledge.persons[0].name)
+        a = self.args
+        markers = a.c3d_markers.split(",")
+        try:
+            f, b = front_back(markers, a.c3d_front.split(",") if a.c3d_front else None,
+                              a.c3d_back.split(",") if a.c3d_back else None)
+            return calibrate_from_recording(self.src.points, markers, f, b, self.knowledge.persons[0].name)
+        except CapModelError as e:
+            raise ConfigError(str(e)) from None
 
     # --- inputs -------------------------------------------------------------------------------------
 
@@ -68,7 +120,8 @@ class MocapClient(ComponentShell):
         if a.source == "zenoh":
             return
         try:
-            self.src = self._make_source()
+            if self.src is None:
+                self.src = self._make_source()
         except (OSError, ValueError) as e:
             self.info["source_error"] = str(e)
             self.log.error("mocap source %s: %s", a.source, e)
@@ -88,17 +141,12 @@ class MocapClient(ComponentShell):
 
             return NatNetSource(a.natnet_server, a.natnet_local, a.natnet_multicast,
                                 command_port=a.natnet_command_port, data_port=a.natnet_data_port,
-                                markers=a.natnet_markers, up_axis=a.up_axis or "z")
+                                markers=a.natnet_markers, up_axis=a.up_axis or "y", now_ns=self.clock.now_ns)
         if a.source == "motioncapture":
             from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
 
             return LibMotionCaptureSource(a.mc_type, a.mc_host, up_axis=a.up_axis or "z")
-        from modules.mocap_client.sources.c3d import C3DSource
-
-        if not a.c3d:
-            raise ValueError("--source c3d needs --c3d FILE")
-        markers = a.c3d_markers.split(",") if a.c3d_markers else None
-        return C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis)
+        return self._c3d_source()
 
     # --- the codel call -----------------------------------------------------------------------------
 
@@ -108,9 +156,19 @@ class MocapClient(ComponentShell):
             self._recent.append(f)
             del self._recent[:-2000]
         by_person = {o.person: o for o in outs}
-        for person, body in self.bodies.items():
-            T = f.rigid_bodies.get(body)
-            if T is not None and person in self.caps:
+        for person, spec in self.bodies.items():
+            body = rigid_body_name(spec, f.rigid_bodies, f.rigid_body_ids)
+            if body is None:
+                self._rb_missing[person] = self._rb_missing.get(person, 0) + bool(f.rigid_bodies)
+                if self._rb_missing[person] >= RB_MISSING_WARN_FRAMES and person not in self._rb_found:
+                    have = (", ".join(f"{n} (id {i})" for i, n in f.rigid_body_ids.items())
+                            or ", ".join(f.rigid_bodies))
+                    self._warn_once(f"rb:{spec}", f"--rigid-body {person}={spec}: no rigid body named or "
+                                                  f"numbered {spec!r} in the stream (there are: {have})")
+                continue
+            self._rb_found.add(person)
+            T = f.rigid_bodies[body]
+            if person in self.caps:
                 cap = self.caps[person]
                 eyes = T[:3, :3] @ cap.p_head_eyes + T[:3, 3]
                 by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
@@ -119,6 +177,11 @@ class MocapClient(ComponentShell):
         hands = self._hands(f, outs, by_person)
         log = self.args.rr_every > 0 and self._frames % self.args.rr_every == 0
         for o in by_person.values():
+            z = float(o.T_world_head[2, 3])
+            if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
+                self._warn_once(f"z:{o.person}", f"{o.person}'s head is {z:.2f} m above the floor, outside "
+                                f"[{HEAD_Z_RANGE_M[0]}, {HEAD_Z_RANGE_M[1]}] m: is the source's up axis right "
+                                f"(--up-axis, now {self._up_axis()})? Is the floor at height 0?")
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
             if log:
                 self._log_rerun(f, o)
@@ -137,6 +200,20 @@ class MocapClient(ComponentShell):
             o = by_person.get(person)
             out[person] = wt.step(int(f.stamp_ns), p, free, None if o is None else o.T_world_head[:3, 3])
         return out
+
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log.warning("%s", text)
+            self.info[f"warning_{len(self._warned)}"] = text
+
+    def _up_axis(self) -> str:
+        a = self.args
+        if a.up_axis:
+            return a.up_axis
+        if a.source == "c3d" and self.src is not None:
+            return self.src.rec.up_axis
+        return {"natnet": "y", "zenoh": "z (our world)"}.get(a.source, "z")
 
     def _log_rerun(self, f: SourceFrame, o: TrackOutput) -> None:
         if self.rr is None:
