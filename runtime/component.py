@@ -24,8 +24,10 @@ from interfaces import keys
 from interfaces.declaration import COMMON_SERVICES, Component
 from interfaces.messages import ComponentState, Message
 from runtime.clock import Clock
+from runtime.port_record import SKIPPED, log_port
 from runtime.ports import InPortBinding, OutPortBinding
 from runtime.ratelimit import RateLimitedLog
+from runtime.rerun_blueprint import set_time_ns
 from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
 from runtime.tasks import Task
 
@@ -78,6 +80,8 @@ class ComponentShell:
         if not msg.stamp_ns:
             msg.stamp_ns = now
         self._outs[port].publish(msg)
+        if getattr(self.args, "record_ports", False) and port not in SKIPPED:
+            log_port(self.rr, self.name, port, msg)
 
     def latest(self, port: str) -> Any:
         return self._ins[port].latest()
@@ -92,7 +96,7 @@ class ComponentShell:
         self._ins[port].count_reject(kind, detail)
 
     def log_time(self, stamp_ns: int) -> None:
-        self.rr.set_time("time", timestamp=stamp_ns * 1e-9)
+        set_time_ns(self.rr, stamp_ns)
 
     # --- binding ------------------------------------------------------------------------------
 

@@ -57,7 +57,7 @@ class Launch:
     def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True):
+                 quiet: bool = False, warm_spares: bool = True, viewer_url: str | None = None):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
@@ -65,6 +65,7 @@ class Launch:
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
+        self.viewer_url = viewer_url
         self.warm_spares = warm_spares
         self._may_renice = warm_spares and can_raise_priority()
         self.stopping = threading.Event()
@@ -91,6 +92,8 @@ class Launch:
         with open(self.run_dir / "launch.json", "w") as f:
             json.dump({"router": self.router, "recording_id": self.recording_id, "scenario": self.scenario,
                        "seed": self.seed, "components": list(self.children), "pid": os.getpid()}, f, indent=1)
+        if self.record_rrd:
+            self._write_blueprint()
         for child in self.children.values():
             self._spawn(child)
         if not self.wait_alive(list(self.children), timeout_s):
@@ -141,11 +144,28 @@ class Launch:
         self._events.close()
         return merge_session(self.run_dir) if self.record_rrd else None
 
+    def _write_blueprint(self) -> None:
+        """The session's default viewer layout, once (runtime/rerun_blueprint.py)."""
+        from runtime.recording import APP_ID
+        from runtime.rerun_blueprint import write_blueprint_rrd
+        from scene.scenario import load_knowledge
+
+        try:
+            persons = [p.name for p in load_knowledge(self.scenario).persons]
+        except Exception as e:  # the components report a bad scenario themselves
+            self.event("blueprint_failed", error=str(e))
+            return
+        (self.run_dir / "rrd").mkdir(parents=True, exist_ok=True)
+        write_blueprint_rrd(self.run_dir / "rrd" / "blueprint.rrd", APP_ID, self.recording_id, persons,
+                            self.viewer_url)
+
     # --- supervision --------------------------------------------------------------------------
 
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    PYTHONUNBUFFERED="1", **self.clock.env())
+        if self.viewer_url:
+            env["SA_RERUN_URL"] = self.viewer_url
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
                                     preexec_fn=lambda: _child_setup(niceness))

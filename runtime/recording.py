@@ -3,7 +3,8 @@
 Each process saves its own ``<run_dir>/rrd/<component>-<pid>.rrd`` with the session's
 ``recording_id`` (``SA_RECORDING_ID``); the launcher merges them into ``session.rrd`` at the end.
 Writing to a local file never waits on a viewer, and a process that dies leaves a readable file
-up to its last flush.
+up to its last flush. With ``SA_RERUN_URL`` set (``launch --viewer``), each process streams to
+that live viewer as well.
 """
 
 from __future__ import annotations
@@ -15,7 +16,11 @@ from pathlib import Path
 
 import rerun as rr
 
+from runtime.rerun_blueprint import log_world_conventions
+
 APP_ID = "shared_attention"
+#: the gRPC url of a live viewer that every process also streams to (runtime/viewer.py)
+VIEWER_ENV = "SA_RERUN_URL"
 
 
 def open_recording(component: str, run_dir: Path | None) -> rr.RecordingStream:
@@ -25,7 +30,11 @@ def open_recording(component: str, run_dir: Path | None) -> rr.RecordingStream:
     stream = rr.RecordingStream(APP_ID, recording_id=recording_id)
     out = Path(run_dir) / "rrd"
     out.mkdir(parents=True, exist_ok=True)
-    stream.save(str(out / f"{component}-{os.getpid()}.rrd"))
+    sinks = [rr.FileSink(str(out / f"{component}-{os.getpid()}.rrd"))]
+    if os.environ.get(VIEWER_ENV):  # launch --viewer / --web: a live viewer too
+        sinks.append(rr.GrpcSink(os.environ[VIEWER_ENV]))
+    stream.set_sinks(*sinks)
+    log_world_conventions(stream)
     return stream
 
 

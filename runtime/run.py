@@ -25,6 +25,8 @@ def common_parser(component: str) -> argparse.ArgumentParser:
     p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER)")
     p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
     p.add_argument("--log-level", default="INFO")
+    p.add_argument("--record-ports", action="store_true",
+                   help="also log every published message to the rerun stream (runtime/port_record.py)")
     p.add_argument("--standby", action="store_true",
                    help="a warm spare: import and load, then wait for a 'go' line on stdin")
     return p

@@ -65,6 +65,8 @@ def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> 
     extra: dict[str, list[str]] = {"sim": ["--wait-start"]}
     if getattr(args, "record", False):
         extra["sim"].append("--record-inputs")
+        for name in LAUNCH_ORDER[1:]:  # the simulator's outputs are its recorded inputs
+            extra.setdefault(name, []).append("--record-ports")
     if natnet_port:
         extra["sim"] += ["--natnet-port", str(natnet_port)]
         extra["mocap_client"] = ["--source", "natnet", "--natnet-server", "127.0.0.1",

@@ -4,7 +4,8 @@
     shared-attention ps [--json]
     shared-attention call COMPONENT SERVICE [ARGS...]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
-    shared-attention play SESSION.rrd [--speed X]
+    shared-attention play SESSION.rrd [--speed X] [--viewer|--web]
+    shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
     shared-attention tags detect IMAGE... [options]
     shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
     shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
@@ -24,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "component": "runtime.cli",
     "eval": "evaluation.run",
     "play": "runtime.playback",
+    "export": "modules.ros2.export",
     "tags": "modules.viman.cli",
     "mocap": "modules.mocap_client.cli",
     "bench": "bench.cli",

@@ -208,6 +208,8 @@ class Simulator(ComponentShell):
         self.rr.log("world/truth/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         eyes = self.core.person.eyes_world(T)
         self.rr.log("world/truth/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
+        ids = {o.name: o.object_id for o in self.core.knowledge.objects}
+        self.rr.log(f"attention/{truth.person}/truth", rr.Scalars(float(ids.get(truth.attended, -1))))
         if truth.attended != self._attended:
             self._attended = truth.attended
             self.rr.log(

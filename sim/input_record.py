@@ -1,7 +1,7 @@
 """The simulator's raw inputs into its rerun stream, for ``shared-attention play`` (runtime/playback.py).
 
 ``inputs/<port>`` gets the encoded payload (the very bytes that were published, header included)
-and its ``stamp_ns`` / ``sent_ns`` as int64 columns (the float ``time`` timeline is not ns-exact);
+and its ``stamp_ns`` / ``sent_ns`` as int64 columns (exact, whatever the viewer shows);
 a stereo pair also goes to ``inputs/stereo/left|right`` as JPEG images for the viewer.
 """
 
@@ -12,10 +12,11 @@ import pyarrow as pa
 import rerun as rr
 
 from interfaces.codec import encode
+from runtime.rerun_blueprint import set_time_ns
 
 
 def log_input(stream: rr.RecordingStream, port: str, msg) -> None:
-    stream.set_time("time", timestamp=msg.stamp_ns * 1e-9)
+    set_time_ns(stream, msg.stamp_ns)
     stream.log(f"inputs/{port}", rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()),
                                               stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
     if port == "stereo":

@@ -61,6 +61,7 @@ class Geo(ComponentShell):
         for err in self.engine.mesh_errors:
             self.log.error("degenerate mesh left out: %s", err)
         self.info["mesh_errors"] = str(len(self.engine.mesh_errors))
+        self._log_annotations()
         t0 = time.monotonic()
         try:
             self.engine.warm_up()  # before the liveliness token: alive means ready
@@ -180,6 +181,15 @@ class Geo(ComponentShell):
                 self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)
 
+    def _log_annotations(self) -> None:
+        """Segmentation ids -> element names and colours, for every person's id image and masks."""
+        from runtime.rerun_blueprint import element_annotations, mask_annotations
+
+        ann = element_annotations((e.element_id, e.name, e.kind) for e in self.engine.world.elements.values())
+        self.rr.log("geo", ann, static=True)
+        for p in self.knowledge.persons:
+            self.rr.log(f"geo/{p.name}/masks", mask_annotations(), static=True)
+
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
         import rerun as rr
 
@@ -189,3 +199,4 @@ class Geo(ComponentShell):
             return
         self.log_time(c.attention.stamp_ns)
         log_person_cycle(self.rr, rr, c, self.engine, images)
+        self.rr.log(f"attention/{c.person}/geo", rr.Scalars(float(c.attention.element_id)))

@@ -1,0 +1,94 @@
+"""What makes a session's rerun viewer open ready: the default layout (blueprint), the world's
+up axis, segmentation labels, and nanosecond-exact stamps on the ``time`` timeline.
+
+The blueprint is built from the scenario's knowledge (the persons' names) and shipped once per
+session by the launcher (``write_blueprint_rrd``); ``ViewCoordinates`` goes with every process's
+stream (``log_world_conventions``). Entity paths are those of docs/ARCHITECTURE.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+TIMELINE = "time"
+
+#: colours of the element kinds in segmentation images (RGB)
+KIND_COLOURS: dict[str, tuple[int, int, int]] = {
+    "object": (230, 160, 30),
+    "obstacle": (120, 100, 80),
+    "person": (60, 140, 230),
+    "robot": (150, 150, 150),
+}
+#: the desired-vs-visible mask of one candidate (modules/geo/rerun_log.py): 1 hidden, 2 visible
+MASK_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
+    (0, "background", (0, 0, 0)),
+    (1, "hidden", (200, 60, 60)),
+    (2, "visible", (60, 200, 60)),
+)
+
+
+def set_time_ns(stream: rr.RecordingStream, stamp_ns: int) -> None:
+    """Put ``stamp_ns`` on the ``time`` timeline exactly (a float of seconds loses ~240 ns today)."""
+    stream.set_time(TIMELINE, timestamp=np.datetime64(int(stamp_ns), "ns"))
+
+
+def log_world_conventions(stream: rr.RecordingStream) -> None:
+    """The world frame is right-handed, Z up (docs/ARCHITECTURE.md)."""
+    stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+
+def element_colour(element_id: int, kind: str) -> tuple[int, int, int]:
+    """A distinct colour per element, in the hue family of its kind."""
+    base = np.array(KIND_COLOURS.get(kind, (200, 200, 200)), dtype=float)
+    shade = 0.65 + 0.35 * (((element_id * 37) % 11) / 10.0)
+    return tuple(int(c) for c in np.clip(base * shade, 0, 255))
+
+
+def element_annotations(elements: Iterable[tuple[int, str, str]]) -> rr.AnnotationContext:
+    """An ``AnnotationContext`` naming every element id ``(element_id, name, kind)`` of an id image;
+    id 0 is the background."""
+    classes = [rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0))]
+    classes += [rr.AnnotationInfo(id=int(i), label=f"{name} ({kind})", color=element_colour(int(i), kind))
+                for i, name, kind in elements]
+    return rr.AnnotationContext(classes)
+
+
+def mask_annotations() -> rr.AnnotationContext:
+    return rr.AnnotationContext([rr.AnnotationInfo(id=i, label=n, color=c) for i, n, c in MASK_CLASSES])
+
+
+def session_blueprint(persons: Sequence[str]) -> rrb.Blueprint:
+    """The default layout: the 3D world, the robot's left camera with its tags, each person's view
+    with the attentional cone, and the time series (Watch; attention against the truth)."""
+    person_views = [
+        rrb.Spatial2DView(origin=f"geo/{p}/human_view", name=f"{p}'s view",
+                          contents=["$origin/**", f"/world/geo/{p}/cone"])
+        for p in persons
+    ]
+    series = [rrb.TimeSeriesView(origin=f"geo/{p}/watch", name=f"{p}: Watch") for p in persons]
+    series += [rrb.TimeSeriesView(origin=f"attention/{p}", name=f"{p}: attention vs truth") for p in persons]
+    top = rrb.Horizontal(
+        rrb.Spatial3DView(origin="world", name="world (Z up)"),
+        rrb.Vertical(rrb.Spatial2DView(origin="viman/left", name="robot left camera + tags"), *person_views),
+        column_shares=[3, 2],
+    )
+    bottom = rrb.Horizontal(*series, rrb.TextLogView(origin="events", name="attention events"))
+    return rrb.Blueprint(rrb.Vertical(top, bottom, row_shares=[3, 2]), collapse_panels=False)
+
+
+def write_blueprint_rrd(path: Path, application_id: str, recording_id: str, persons: Sequence[str],
+                        viewer_url: str | None = None) -> Path:
+    """A one-off ``.rrd`` carrying the session's blueprint and world conventions, merged with the
+    processes' files at the end of a launch; also sent to a live viewer at ``viewer_url``."""
+    stream = rr.RecordingStream(application_id, recording_id=recording_id)
+    sinks = [rr.FileSink(str(path))] + ([rr.GrpcSink(viewer_url)] if viewer_url else [])
+    stream.set_sinks(*sinks, default_blueprint=session_blueprint(persons))
+    log_world_conventions(stream)
+    stream.flush()
+    stream.disconnect()
+    return path
