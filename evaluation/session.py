@@ -19,7 +19,7 @@ from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
 from runtime.registry import LAUNCH_ORDER
-from runtime.session import LiveSession, add_launch_arguments, new_run_dir
+from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir
 from scene.scenario import load_root
 from sim.scenario_spec import resolve_scenario, scenario_name
 
@@ -32,7 +32,8 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
              quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
              components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
              stop: threading.Event | None = None, progress: bool = False,
-             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0) -> dict:
+             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0,
+             viewer: str | None = None) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.
@@ -45,8 +46,10 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
                        components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
-                       startup_timeout_s=startup_timeout_s)
+                       startup_timeout_s=startup_timeout_s, viewer=viewer)
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
+    if live.viewer is not None and live.viewer.web_url:
+        say(f"[launch] web viewer: {live.viewer.web_url}")
     summary: dict = {}
     with live:
         say(f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
@@ -90,9 +93,11 @@ def run_session(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    components, extra = launched_components(args)
     summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
                        record=args.record, time_scale=args.time_scale, router=args.router,
-                       components=args.components, natnet=args.natnet, stop=stop, progress=True)
+                       components=components, natnet=args.natnet, stop=stop, progress=True, extra_args=extra,
+                       viewer=args.viewer)
     if not args.quiet:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")

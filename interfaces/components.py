@@ -145,4 +145,26 @@ HEAD_CTRL = Component(
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
 )
 
-ALL_COMPONENTS: dict[str, Component] = {c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, HEAD_CTRL)}
+ROS2 = Component(
+    name="ros2",
+    doc="the system as ROS 2 sees it: REP-155 frames and topics on rmw_zenoh's keys (off by default)",
+    inputs=(
+        InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120, queue=256),
+        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=256),
+        InPort("objects", ObjectPoses, "viman/objects", rate_hz=15, queue=16),
+        InPort("attention", Attention, "geo/attention", rate_hz=30, queue=64),
+        InPort("events", AttentionEvent, "geo/events", queue=64),
+        InPort("stereo", StereoImages, "sim/stereo", rate_hz=15, queue=2),
+    ),
+    services=(
+        Service("ros2", "function", returns="dict",
+                doc="domain, node, data keys, liveliness tokens, and what ROS 2 sent us"),
+    ),
+    tasks=(
+        # ROS 2 users watch; the robot's own loop comes first
+        Task("bridge", None, triggers=("head_pose", "joint_state", "objects", "attention", "events", "stereo"),
+             niceness=5, doc="convert to ROS 2 messages (CDR) and put them on rmw_zenoh's keys"),
+    ),
+)
+
+ALL_COMPONENTS: dict[str, Component] = {c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, HEAD_CTRL, ROS2)}

@@ -116,7 +116,7 @@ def same_events(a: list[dict], b: list[dict], tolerance_s: float = STAMP_TOLERAN
 
 def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str | None = None,
          settle_s: float = 1.5, quiet: bool = True, stop: threading.Event | None = None,
-         startup_timeout_s: float = 90.0) -> dict:
+         startup_timeout_s: float = 90.0, viewer: str | None = None) -> dict:
     """Play ``rrd`` once through the components; returns events, attention count and inputs sent."""
     from interfaces.messages import Attention, AttentionEvent
     from runtime.client import Client
@@ -128,7 +128,15 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
     inputs = read_inputs(rrd)
     rec_scenario, seed = session_scenario(rrd) if scenario is None else (scenario, 0)
     run_dir = (out or Path(rrd).parent / "plays") / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
-    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet)
+    live_viewer = None
+    if viewer:
+        from runtime.viewer import start_viewer
+
+        live_viewer = start_viewer(viewer)
+        if live_viewer.web_url:
+            print(f"[play] web viewer: {live_viewer.web_url}", flush=True)
+    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet,
+                    viewer_url=live_viewer.url if live_viewer else None)
     client = None
     try:
         launch.start(startup_timeout_s)
@@ -146,25 +154,30 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
             client.close()
         procs = [c.proc for c in launch.children.values() if c.proc is not None]
         launch.stop()
+        if live_viewer is not None:
+            live_viewer.stop()
     result["run_dir"] = str(run_dir)
     result["reaped"] = all(p.returncode is not None for p in procs)
     return result
 
 
 def main(argv: list[str] | None = None) -> int:
+    from runtime.session import add_viewer_arguments
+
     p = argparse.ArgumentParser(prog="shared-attention play", description=__doc__.split("\n\n")[0])
     p.add_argument("rrd", type=Path, help="a session.rrd of a launch --record")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (2: twice as fast)")
     p.add_argument("--json", type=Path, default=None, help="write the attention events here")
     p.add_argument("--scenario", default=None, help="default: the session's (launch.json next to the rrd)")
     p.add_argument("--out", type=Path, default=None, help="play run directories (default: next to the rrd)")
+    add_viewer_arguments(p)
     args = p.parse_args(argv)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop)
-    except (OSError, ValueError, KeyError) as e:
+        r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop, viewer=args.viewer)
+    except (OSError, ValueError, KeyError, RuntimeError) as e:
         print(f"error: {e}")
         return 2
     t0 = r["events"][0]["stamp_ns"] if r["events"] else 0

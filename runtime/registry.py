@@ -11,6 +11,7 @@ COMPONENTS: dict[str, str] = {
     "viman": "modules.viman.component:ViMan",
     "geo": "modules.geo.component:Geo",
     "head_ctrl": "modules.head_ctrl.component:HeadCtrl",
+    "ros2": "modules.ros2.component:Ros2",  # off by default: launch --ros2
 }
 
 #: Start order of a launch: the hardware first, then perception, reasoning, action.

@@ -35,7 +35,32 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--router", default=None, help="router endpoint to open (default: a free loopback port)")
     p.add_argument("--components", default=",".join(LAUNCH_ORDER))
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
+    p.add_argument("--ros2", action="store_true",
+                   help="also run the ros2 component: ROS 2 topics on rmw_zenoh's keys (docs/ROS2.md)")
+    p.add_argument("--ros-domain", type=int, default=None,
+                   help="ROS_DOMAIN_ID of --ros2 (default: $ROS_DOMAIN_ID or 0)")
+    add_viewer_arguments(p)
     p.add_argument("--quiet", action="store_true")
+
+
+def add_viewer_arguments(p: argparse.ArgumentParser) -> None:
+    v = p.add_mutually_exclusive_group()
+    v.add_argument("--viewer", dest="viewer", action="store_const", const="native",
+                   help="open the rerun viewer live")
+    v.add_argument("--web", dest="viewer", action="store_const", const="web",
+                   help="serve the browser rerun viewer live (prints its address)")
+
+
+def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
+    """``--components`` plus ``ros2`` with ``--ros2``, and the ros2 component's arguments."""
+    names = [c for c in args.components.split(",") if c]
+    extra: dict[str, list[str]] = {}
+    if getattr(args, "ros2", False):
+        if "ros2" not in names:
+            names.append("ros2")
+        if args.ros_domain is not None:
+            extra["ros2"] = ["--ros-domain", str(args.ros_domain)]
+    return ",".join(names), extra
 
 
 def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
@@ -82,14 +107,20 @@ class LiveSession:
     def __init__(self, scenario_path: str, run_dir: Path, *, seed: int = 0, record: bool = False,
                  time_scale: float = 1.0, router: str | None = None, components: str = ",".join(LAUNCH_ORDER),
                  natnet: bool = False, extra_args: dict[str, list[str]] | None = None, quiet: bool = True,
-                 startup_timeout_s: float = 180.0):
+                 startup_timeout_s: float = 180.0, viewer: str | None = None):
         natnet_port = free_tcp_port() if natnet else None
         extra = component_args(argparse.Namespace(record=record), natnet_port)
         for comp, more in (extra_args or {}).items():
             extra.setdefault(comp, []).extend(more)
         self.run_dir = Path(run_dir)
+        self.viewer = None
+        if viewer:
+            from runtime.viewer import start_viewer
+
+            self.viewer = start_viewer(viewer)
         self.launch = Launch(components.split(","), self.run_dir, scenario=scenario_path, seed=seed, router=router,
-                             time_scale=time_scale, extra_args=extra, quiet=quiet)
+                             time_scale=time_scale, extra_args=extra, quiet=quiet,
+                             viewer_url=self.viewer.url if self.viewer else None)
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
         self.start_ns = 0
@@ -124,6 +155,8 @@ class LiveSession:
             self.client.close()
         self._procs = [c.proc for c in self.launch.children.values() if c.proc is not None]
         self.rrd = self.launch.stop()
+        if self.viewer is not None:
+            self.viewer.stop()
         try:
             STATE_FILE.unlink()
         except OSError:

@@ -1,0 +1,135 @@
+"""The ``ros2`` component: the system's ports as ROS 2 topics, spoken the way rmw_zenoh does.
+
+It is a client of the session's Zenoh router (or of whatever ``--zenoh-config`` names, a user's
+``zenohd`` or ``rmw_zenohd``), so a ROS 2 node running with ``RMW_IMPLEMENTATION=rmw_zenoh_cpp`` on
+the same Zenoh network sees node ``/shared_attention`` and its topics (docs/ROS2.md). The
+conversion is ``RosBridge`` (convert.py), the wire format rmw_zenoh.py.
+
+It subscribes to ``/shared_attention/direct_attention`` (shared_attention_msgs/DirectAttention): a
+request is decoded and validated; with no behaviour component to serve it yet, it is counted and
+answered with a log line saying so.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+from interfaces.components import ROS2
+from modules.ros2 import rmw_zenoh
+from modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, RosBridge
+from modules.ros2.types import deserialize, serialize
+from runtime.component import ComponentShell
+
+NODE = "shared_attention"
+
+
+class Ros2(ComponentShell):
+    declaration = ROS2
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--ros-domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")),
+                            help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")
+        parser.add_argument("--image-every", type=int, default=1,
+                            help="publish one stereo pair in N on /robot/<camera>/image_raw (0: none)")
+
+    def setup(self) -> None:
+        self.domain = rmw_zenoh.check_domain(self.args.ros_domain)
+        self.bridge = RosBridge(self.knowledge)
+        self.zid = str(self.session.info.zid())
+        self._lock = threading.Lock()
+        self._stereo_n = 0
+        self.requests = {"received": 0, "rejected": 0, "unserved": 0}
+        self.last_request: dict = {}
+        self._tokens = [self.session.liveliness().declare_token(rmw_zenoh.node_token(self.domain, self.zid, 0, NODE))]
+        self._pubs: dict[str, tuple] = {}  # topic -> (publisher, gid, typename)
+        entity = 10
+        for topic, typename in self.bridge.topics().items():
+            key = rmw_zenoh.topic_key(self.domain, topic, typename)
+            gid = rmw_zenoh.gid_for(self.zid, entity)
+            self._pubs[topic] = [self.session.declare_publisher(key), gid, typename, 0]
+            self._tokens.append(self.session.liveliness().declare_token(
+                rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MP", NODE, topic, typename)))
+            entity += 1
+        typename = SUBSCRIBED[DIRECT_ATTENTION]
+        self._sub = self.session.declare_subscriber(
+            rmw_zenoh.topic_key(self.domain, DIRECT_ATTENTION, typename), self._on_direct_attention)
+        self._tokens.append(self.session.liveliness().declare_token(
+            rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MS", NODE, DIRECT_ATTENTION, typename)))
+        self.info.update(ros_domain=str(self.domain), node=f"/{NODE}", session_id=self.zid)
+
+    def teardown(self) -> None:
+        self._sub.undeclare()
+        for pub, *_ in self._pubs.values():
+            pub.undeclare()
+        for t in self._tokens:
+            t.undeclare()
+
+    # --- out: our ports -> ROS 2 --------------------------------------------------------------
+
+    def task_bridge(self) -> None:
+        for port in ("joint_state", "head_pose", "objects", "attention", "events"):
+            for msg in self.drain(port):
+                self._put_all(self.bridge.convert(msg))
+        pairs = self.drain("stereo")
+        every = self.args.image_every
+        if pairs and every > 0:
+            self._stereo_n += 1
+            if (self._stereo_n - 1) % every == 0:
+                self._put_all(self.bridge.convert(pairs[-1]))  # the newest pair only: images are heavy
+
+    def _put_all(self, messages) -> None:
+        now = self.clock.now_ns()
+        for m in messages:
+            entry = self._pubs[m.topic]
+            pub, gid, typename, seq = entry
+            entry[3] = seq = seq + 1
+            pub.put(serialize(m.msg, typename), attachment=rmw_zenoh.encode_attachment(seq, now, gid))
+
+    # --- in: ROS 2 -> us ----------------------------------------------------------------------
+
+    def _on_direct_attention(self, sample) -> None:
+        """A DirectAttention request from a ROS 2 node (Zenoh thread): decode, validate, report."""
+        with self._lock:
+            self.requests["received"] += 1
+        try:
+            req = deserialize(sample.payload.to_bytes(), SUBSCRIBED[DIRECT_ATTENTION])
+            problem = self._check_request(req)
+        except Exception as e:  # a payload that does not decode is the sender's fault, never ours
+            problem = f"does not decode as shared_attention_msgs/DirectAttention: {type(e).__name__}: {e}"
+            req = None
+        with self._lock:
+            if problem:
+                self.requests["rejected"] += 1
+                self.info["direct_attention_rejected"] = str(self.requests["rejected"])
+                self.rlog.warning("direct_attention:bad", f"{DIRECT_ATTENTION}: request rejected: {problem}")
+                return
+            self.requests["unserved"] += 1
+            self.last_request = {"person": req.person, "target": req.target, "timeout_s": float(req.timeout_s)}
+            self.info["direct_attention_unserved"] = str(self.requests["unserved"])
+        self.rlog.warning("direct_attention:unserved",
+                          f"{DIRECT_ATTENTION}: direct {req.person}'s attention to {req.target}: valid, but no "
+                          "behaviour component is running to serve it")
+
+    def _check_request(self, req) -> str:
+        persons = [p.name for p in self.knowledge.persons]
+        objects = [o.name for o in self.knowledge.objects]
+        if req.person not in persons:
+            return f"unknown person {req.person!r} (known: {', '.join(persons)})"
+        if req.target not in objects:
+            return f"unknown target {req.target!r} (objects: {', '.join(objects)})"
+        t = float(req.timeout_s)
+        if not math.isfinite(t) or t < 0:
+            return f"timeout_s must be finite and >= 0, got {t}"
+        return ""
+
+    # --- services -----------------------------------------------------------------------------
+
+    def srv_ros2(self) -> dict:
+        with self._lock:
+            return {"domain": self.domain, "node": f"/{NODE}", "session_id": self.zid,
+                    "topics": {t: {"type": e[2], "key": str(e[0].key_expr),
+                                   "sent": e[3]} for t, e in self._pubs.items()},
+                    "direct_attention": dict(self.requests), "last_request": dict(self.last_request)}
