@@ -1,6 +1,6 @@
 """``shared-attention eval``: score scenarios through the real multi-process system.
 
-    shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--json FILE]
+    shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--json FILE] [--plots DIR]
 
 Each scenario (default: the four paper scenarios) runs ``--seeds`` times (the simulator's seed
 changes sensor noise and jitter) and ``--random N`` adds random scenes ``random:0`` ..
@@ -27,7 +27,8 @@ KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "reac
         "reactions", "latency_median_ms", "latency_p95_ms",
         "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
         "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
-        "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail", "error")
+        "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail", "error",
+        "plot", "plot_error")
 
 
 def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
@@ -96,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--time-scale", type=float, default=1.0)
     p.add_argument("--startup-timeout", type=float, default=180.0,
                    help="seconds for every component to come alive (a loaded 2-core machine needs minutes)")
+    p.add_argument("--plots", type=Path, default=None, metavar="DIR",
+                   help="write one PNG per run: attention against the truth, reactions, latency")
     p.add_argument("--quiet", action="store_true", help="only the table")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.random < 0:
@@ -115,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[eval] {i + 1}/{len(runs)} {scenario} seed {seed} ...", flush=True)
         try:
             s = run_once(scenario, duration=args.duration, seed=seed, out=args.out, quiet=True,
-                         time_scale=args.time_scale, stop=stop, startup_timeout_s=args.startup_timeout)
+                         time_scale=args.time_scale, stop=stop, startup_timeout_s=args.startup_timeout,
+                         plots=args.plots)
         except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
             s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}
         row = {k: s[k] for k in KEEP if k in s}

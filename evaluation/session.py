@@ -33,10 +33,11 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
              components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
              stop: threading.Event | None = None, progress: bool = False,
              extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0,
-             viewer: str | None = None) -> dict:
+             viewer: str | None = None, plots: Path | None = None) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
-    Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.
+    Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
+    ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``).
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
@@ -65,6 +66,13 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
         summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
+    if plots is not None:
+        from evaluation.plots import plot_name, plot_run
+
+        try:
+            summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
+        except ValueError as e:
+            summary["plot_error"] = str(e)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
