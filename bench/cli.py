@@ -1,4 +1,4 @@
-"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]``."""
+"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]``."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ BENCHES: dict[str, str] = {
     "mocap": "bench.mocap",
     "head_ctrl": "bench.head_ctrl",
     "sim_camera": "bench.sim_camera",
+    "ros2": "bench.ros2",
 }
 
 

@@ -8,7 +8,7 @@
     shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
     shared-attention tags detect IMAGE... [options]
     shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
-    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
+    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]
     shared-attention component NAME [options]      (one component in the foreground)
 """
 
