@@ -72,13 +72,21 @@ class Ros2(ComponentShell):
     def task_bridge(self) -> None:
         for port in ("joint_state", "head_pose", "objects", "attention", "events"):
             for msg in self.drain(port):
-                self._put_all(self.bridge.convert(msg))
+                self._convert_and_put(port, msg)
         pairs = self.drain("stereo")
         every = self.args.image_every
         if pairs and every > 0:
             self._stereo_n += 1
             if (self._stereo_n - 1) % every == 0:
-                self._put_all(self.bridge.convert(pairs[-1]))  # the newest pair only: images are heavy
+                self._convert_and_put("stereo", pairs[-1])  # the newest pair only: images are heavy
+
+    def _convert_and_put(self, port: str, msg) -> None:
+        try:
+            out = self.bridge.convert(msg)
+        except ValueError as e:  # e.g. a joint state without the neck's joints: counted, never fatal
+            self.reject(port, f"cannot convert to ROS 2: {e}", "unconvertible")
+            return
+        self._put_all(out)
 
     def _put_all(self, messages) -> None:
         now = self.clock.now_ns()

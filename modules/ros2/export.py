@@ -101,11 +101,11 @@ def export_mcap(rrd: Path, out: Path, knowledge=None, images_every: int = 1) -> 
                 if (stereo_seen - 1) % images_every:
                     continue
             try:
-                msg = decode(r.payload, message_type(r.entity))
-            except DecodeError:
+                converted = bridge.convert(decode(r.payload, message_type(r.entity)))
+            except (DecodeError, ValueError):  # DecodeError is a ValueError; so are unconvertible messages
                 rejected += 1
                 continue
-            for m in bridge.convert(msg):
+            for m in converted:
                 n = counts.get(m.topic, 0)
                 w.add_message(channel_id=channels[m.topic], log_time=m.stamp_ns, publish_time=m.stamp_ns,
                               data=serialize(m.msg, m.typename), sequence=n)

@@ -38,7 +38,10 @@ def camera_frame(camera: str) -> str:
 def T_world_gaze(T_world_head: np.ndarray, gaze_origin_m: np.ndarray, gaze_dir: np.ndarray) -> np.ndarray:
     """The gaze frame: Z along ``gaze_dir``, X to the head's right (orthogonal to Z), Y = Z x X (down)."""
     z = np.asarray(gaze_dir, dtype=float)
-    z = z / np.linalg.norm(z)
+    n = np.linalg.norm(z)
+    if not np.isfinite(n) or n < 1e-9:
+        raise ValueError(f"gaze direction {tuple(z)} has no length")
+    z = z / n
     left = T_world_head[:3, 1]
     x = -(left - np.dot(left, z) * z)
     n = np.linalg.norm(x)
