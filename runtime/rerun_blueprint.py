@@ -66,8 +66,7 @@ def session_blueprint(persons: Sequence[str]) -> rrb.Blueprint:
     """The default layout: the 3D world, the robot's left camera with its tags, each person's view
     with the attentional cone, and the time series (Watch; attention against the truth)."""
     person_views = [
-        rrb.Spatial2DView(origin=f"geo/{p}/human_view", name=f"{p}'s view",
-                          contents=["$origin/**", f"/world/geo/{p}/cone"])
+        rrb.Spatial2DView(origin=f"geo/{p}/human_view", name=f"{p}'s view + attentional cone")
         for p in persons
     ]
     series = [rrb.TimeSeriesView(origin=f"geo/{p}/watch", name=f"{p}: Watch") for p in persons]

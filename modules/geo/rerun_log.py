@@ -27,6 +27,14 @@ def cone_lines(
     return [np.array([apex, p]) for p in rim[:: max(1, n // 8)]] + [np.vstack([rim, rim[:1]])]
 
 
+def cone_in_view(K: np.ndarray, half_rad: float, n: int = 48) -> np.ndarray:
+    """The attentional cone's rim in the person's view (the view looks along the cone's axis):
+    pixel coordinates (n + 1, 2) of the rays at ``half_rad`` from the optical axis, closed."""
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    t = np.tan(half_rad)
+    return np.column_stack([K[0, 2] + K[0, 0] * t * np.cos(a), K[1, 2] + K[1, 1] * t * np.sin(a)])
+
+
 def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -> None:
     base = f"geo/{c.person}"
     for ev in c.events:
@@ -68,6 +76,8 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
         return
     rec.log(f"{base}/human_view", rr.Pinhole(image_from_camera=view.K, width=view.width, height=view.height))
     rec.log(f"{base}/human_view/ids", rr.SegmentationImage(a.ids))
+    rec.log(f"{base}/human_view/cone", rr.LineStrips2D([cone_in_view(view.K, engine.config.cone_half_rad)],
+                                                       colors=[[255, 200, 0]]))
     ids = {x.element_id for x in c.result.candidates} if c.result else set()
     for e in a.elements:
         if e.element_id not in ids or e.desired_mask is None:
