@@ -12,6 +12,7 @@ import threading
 
 import numpy as np
 import pytest
+import yaml
 
 from interfaces.messages import AttentionEvent, HeadPose
 from modules.ros2.convert import T_of_transform, pose_T
@@ -80,6 +81,10 @@ def test_mcap_has_the_documented_topics_and_types(exported):
     with open(out, "rb") as f:
         s = make_reader(f).get_summary()
     channels = {c.topic: (c.message_encoding, s.schemas[c.schema_id]) for c in s.channels.values()}
+    for c in s.channels.values():  # rosbag2's channel metadata: the QoS profile and the type hash
+        qos = yaml.safe_load(c.metadata["offered_qos_profiles"])
+        assert qos[0]["reliability"] == 1 and qos[0]["depth"] == 10
+        assert c.metadata["type_description_hash"].startswith("RIHS01_")
     for topic, typename in EXPECTED_TYPES.items():
         enc, schema = channels[topic]
         assert enc == "cdr" and schema.encoding == "ros2msg" and schema.name == typename, (topic, schema.name)

@@ -17,7 +17,7 @@ from pathlib import Path
 from interfaces.codec import DecodeError, decode
 from interfaces.components import ALL_COMPONENTS, SIM
 from modules.ros2.convert import RosBridge
-from modules.ros2.types import msgdef, serialize
+from modules.ros2.types import msgdef, serialize, type_hash
 from scene.scenario import load_knowledge
 
 #: what the export reads: recorded entity -> (component, port)
@@ -29,6 +29,15 @@ SOURCES: dict[str, tuple[str, str]] = {
     "ports/geo/attention": ("geo", "attention"),
     "ports/geo/events": ("geo", "events"),
 }
+
+
+#: rosbag2's channel metadata for our publishers' QoS (reliable, volatile, keep last 10), in the
+#: numeric form of rosbag2's metadata.yaml (rmw enums: history 1 keep last, reliability 1 reliable,
+#: durability 2 volatile, liveliness 1 automatic; "infinite" durations)
+_INF = "\n    sec: 9223372036\n    nsec: 854775807"
+OFFERED_QOS = ("- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:" + _INF
+               + "\n  lifespan:" + _INF + "\n  liveliness: 1\n  liveliness_lease_duration:" + _INF
+               + "\n  avoid_ros_namespace_conventions: false")
 
 
 @dataclass(frozen=True)
@@ -93,8 +102,9 @@ def export_mcap(rrd: Path, out: Path, knowledge=None, images_every: int = 1) -> 
             if typename not in schemas:
                 schemas[typename] = w.register_schema(name=typename, encoding="ros2msg",
                                                       data=msgdef(typename).encode())
-            channels[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schemas[typename],
-                                                 metadata={"offered_qos_profiles": ""})
+            channels[topic] = w.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=schemas[typename],
+                metadata={"offered_qos_profiles": OFFERED_QOS, "type_description_hash": type_hash(typename)})
         for r in recorded:
             if r.entity == "inputs/stereo":
                 stereo_seen += 1
