@@ -102,10 +102,14 @@ def run_session(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     components, extra = launched_components(args)
-    summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
-                       record=args.record, time_scale=args.time_scale, router=args.router,
-                       components=components, natnet=args.natnet, stop=stop, progress=True, extra_args=extra,
-                       viewer=args.viewer)
+    try:
+        summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
+                           record=args.record, time_scale=args.time_scale, router=args.router,
+                           components=components, natnet=args.natnet, stop=stop, progress=True, extra_args=extra,
+                           viewer=args.viewer)
+    except RuntimeError as e:  # a viewer that cannot open, components that never came alive
+        print(f"[launch] error: {e}", flush=True)
+        return 2
     if not args.quiet:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")

@@ -156,8 +156,11 @@ class Launch:
             self.event("blueprint_failed", error=str(e))
             return
         (self.run_dir / "rrd").mkdir(parents=True, exist_ok=True)
-        write_blueprint_rrd(self.run_dir / "rrd" / "blueprint.rrd", APP_ID, self.recording_id, persons,
-                            self.viewer_url)
+        try:
+            write_blueprint_rrd(self.run_dir / "rrd" / "blueprint.rrd", APP_ID, self.recording_id, persons,
+                                self.viewer_url)
+        except Exception as e:  # a viewer that went away never stops a launch
+            self.event("blueprint_failed", error=str(e))
 
     # --- supervision --------------------------------------------------------------------------
 

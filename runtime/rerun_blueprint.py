@@ -85,9 +85,13 @@ def write_blueprint_rrd(path: Path, application_id: str, recording_id: str, pers
     """A one-off ``.rrd`` carrying the session's blueprint and world conventions, merged with the
     processes' files at the end of a launch; also sent to a live viewer at ``viewer_url``."""
     stream = rr.RecordingStream(application_id, recording_id=recording_id)
-    sinks = [rr.FileSink(str(path))] + ([rr.GrpcSink(viewer_url)] if viewer_url else [])
-    stream.set_sinks(*sinks, default_blueprint=session_blueprint(persons))
+    stream.save(str(path), default_blueprint=session_blueprint(persons))
     log_world_conventions(stream)
     stream.flush()
     stream.disconnect()
+    if viewer_url:
+        live = rr.RecordingStream(application_id, recording_id=recording_id)
+        live.set_sinks(rr.GrpcSink(viewer_url), default_blueprint=session_blueprint(persons))
+        log_world_conventions(live)
+        live.flush(timeout_sec=5.0)
     return path

@@ -18,6 +18,7 @@ from runtime.recording import rerun_cli
 from runtime.zenoh_session import free_tcp_port
 
 KINDS = ("native", "web")
+SETTLE_S = 1.5
 
 
 @dataclass
@@ -57,15 +58,22 @@ def start_viewer(kind: str, timeout_s: float = 15.0) -> Viewer:
         web_port = free_tcp_port()
         argv += ["--serve-web", "--web-viewer-port", str(web_port)]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    hint = " (no display here? --web serves the viewer to a browser)" if kind == "native" else ""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if proc.poll() is not None:
-            raise RuntimeError(f"rerun viewer exited with {proc.returncode} ({' '.join(argv)})")
+            raise RuntimeError(f"rerun viewer exited with {proc.returncode} ({' '.join(argv)}){hint}")
         try:
             with socket.create_connection(("127.0.0.1", grpc_port), timeout=0.2):
-                return Viewer(kind, proc, grpc_port, web_port)
+                pass
         except OSError:
             time.sleep(0.1)
+            continue
+        try:  # a native viewer listens before it opens its window, and may die there
+            proc.wait(SETTLE_S)
+        except subprocess.TimeoutExpired:
+            return Viewer(kind, proc, grpc_port, web_port)
+        raise RuntimeError(f"rerun viewer exited with {proc.returncode} ({' '.join(argv)}){hint}")
     proc.kill()
     proc.wait(5)
     raise RuntimeError(f"rerun viewer did not listen on 127.0.0.1:{grpc_port} within {timeout_s:g} s")
