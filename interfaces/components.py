@@ -163,7 +163,7 @@ ROS2 = Component(
     tasks=(
         # ROS 2 users watch; the robot's own loop comes first
         Task("bridge", None, triggers=("head_pose", "joint_state", "objects", "attention", "events", "stereo"),
-             niceness=5, doc="convert to ROS 2 messages (CDR) and put them on rmw_zenoh's keys"),
+             niceness=10, doc="convert to ROS 2 messages (CDR) and put them on rmw_zenoh's keys"),
     ),
 )
 
