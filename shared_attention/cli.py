@@ -4,10 +4,11 @@
     shared-attention ps [--json]
     shared-attention call COMPONENT SERVICE [ARGS...] [--timeout S] [--no-wait]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
-    shared-attention play SESSION.rrd [--speed X]
+    shared-attention play SESSION.rrd [--speed X] [--viewer|--web]
+    shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
     shared-attention tags detect IMAGE... [options]
     shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
-    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
+    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]
     shared-attention component NAME [options]      (one component in the foreground)
 """
 
@@ -24,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "component": "runtime.cli",
     "eval": "evaluation.run",
     "play": "runtime.playback",
+    "export": "modules.ros2.export",
     "tags": "modules.viman.cli",
     "mocap": "modules.mocap_client.cli",
     "bench": "bench.cli",

@@ -181,6 +181,8 @@ class Simulator(ComponentShell):
         self.rr.log("world/truth/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
         for w in truth.watches:
             self.rr.log(f"world/truth/watch/{w.name}", rr.Scalars(w.watch))
+        ids = {o.name: o.object_id for o in self.core.knowledge.objects}
+        self.rr.log(f"attention/{truth.person}/truth", rr.Scalars(float(ids.get(truth.attended, -1))))
         if truth.attended != self._attended:
             self._attended = truth.attended
             self.rr.log(
