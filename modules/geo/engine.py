@@ -112,9 +112,12 @@ class GeoEngine:
             T = T_from_pose(msg.T_world_head.position_m, msg.T_world_head.quat_xyzw)
             if not np.all(np.isfinite(T)) or abs(np.linalg.norm(msg.T_world_head.quat_xyzw) - 1.0) > 0.01:
                 raise GeoInputError(f"head pose of {msg.person!r}: quaternion is not a unit quaternion")
+            posture = None
             if msg.hands:  # validated whole before anything changes: a refused message changes nothing
-                self.world.set_hands(msg.person, {h.side: np.array(h.p_world_m) for h in msg.hands})
+                posture = self.world.hands_posture(msg.person, {h.side: np.array(h.p_world_m) for h in msg.hands})
             self.world.set_head(msg.person, T, msg.stamp_ns, msg.stale)
+            if posture is not None:
+                self.world.postures[msg.person] = posture
         except (GeoInputError, ValueError) as e:
             raise self._reject("head_pose", e) from None
         self._head_msgs[msg.person] = (msg, recv_ns)

@@ -101,6 +101,10 @@ class WorldModel:
     def set_hands(self, person: str, p_world_wrists: dict[str, np.ndarray]) -> None:
         """A person's wrist markers (world m) -> the posture GEO's person model follows; a hand the
         knowledge gives no wrist marker, or one not in this message, keeps its last posture."""
+        self.postures[person] = self.hands_posture(person, p_world_wrists)
+
+    def hands_posture(self, person: str, p_world_wrists: dict[str, np.ndarray]) -> Posture:
+        """The posture ``set_hands`` would set, validated, without setting it."""
         if person not in self.person_ids:
             raise GeoInputError(f"hands: unknown person {person!r} (known: {', '.join(self.person_ids)})")
         model = self.knowledge.person(person)
@@ -116,13 +120,14 @@ class WorldModel:
                 raise GeoInputError(f"hands of {person!r}: {side} wrist {np.round(p, 3).tolist()} is more than "
                                     f"{MAX_REACH_M} m from the shoulder")
             wrists[side] = p
-        if wrists:
-            old = self.postures[person]
-            new = model.posture_from_wrists(wrists)
-            keep = {"left": old.left_hand_m, "right": old.right_hand_m}
-            hands = {side: (new.left_hand_m if side == "left" else new.right_hand_m) if side in wrists else keep[side]
-                     for side in ("left", "right")}
-            self.postures[person] = Posture(hands["left"], hands["right"])
+        old = self.postures[person]
+        if not wrists:
+            return old
+        new = model.posture_from_wrists(wrists)
+        keep = {"left": old.left_hand_m, "right": old.right_hand_m}
+        hands = {side: (new.left_hand_m if side == "left" else new.right_hand_m) if side in wrists else keep[side]
+                 for side in ("left", "right")}
+        return Posture(hands["left"], hands["right"])
 
     def _limbs(self, person: str) -> dict[str, np.ndarray]:
         """World poses, scale included, of the unit boxes of a person's arms and hands."""
