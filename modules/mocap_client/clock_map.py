@@ -32,6 +32,7 @@ class ClockMapConfig:
     warmup_s: float = 5.0
     warmup_slew_ppm: float = 5000.0
     warmup_step_ns: float = 5e6
+    settle_s: float = 0.25
 
 
 class ClockMap:
@@ -45,6 +46,8 @@ class ClockMap:
         self._last_s: float | None = None
         self._first_s: float | None = None
         self._last_stamp_s: float | None = None
+        self._first_rx: int | None = None
+        self._last_rx: int = 0
         self.applied_ns: float | None = None  # relative to ``_ref_ns`` (floats keep 0.2 ns, not 256 ns)
         self._ref_ns: int | None = None
         self.steps = 0
@@ -69,8 +72,12 @@ class ClockMap:
             self._chunk_start_s = None
             self._first_s = None
             self._last_stamp_s = None
+            self._first_rx = None
         if self._first_s is None:
             self._first_s = t_s
+        if self._first_rx is None:
+            self._first_rx = int(received_ns)
+        self._last_rx = int(received_ns)
         if self._chunk_start_s is None or t_s - self._chunk_start_s >= c.chunk_s:
             self._chunks.append((t_s, offset))
             self._chunk_start_s = t_s
@@ -79,6 +86,12 @@ class ClockMap:
         while self._chunks and self._chunks[0][0] < t_s - c.window_s:
             self._chunks.popleft()
         self._last_s = t_s
+
+    def settled(self) -> bool:
+        """Whether ``settle_s`` of server time has been observed: before that the estimate rests on a
+        few samples, which a client starting up may have received late (a backlog arrives all at once,
+        so the time counted is ours, of arrival); hold the frames until then."""
+        return self._first_rx is not None and self._last_rx - self._first_rx >= self.config.settle_s * 1e9
 
     def advance(self, stamp_ticks: int) -> None:
         """Move the applied offset toward the estimate for a frame stamped at ``stamp_ticks``: at most

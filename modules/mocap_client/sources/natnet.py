@@ -6,8 +6,9 @@ What Motive sends (NatNet 3.0, Motive 2.1, read from real captures; 4.0/4.1 for 
   one capture, not 1e9). Each frame carries three ticks of that clock: camera mid-exposure, data
   received, transmit. A frame is stamped with its mid-exposure tick mapped onto our system clock
   (``clock_map.ClockMap``: offset from the transmit tick, lower envelope, drift followed; the frames
-  waiting in the queue are all sampled before any is stamped, so that a backlog after a stall does
-  not bias the offset; a frame whose stamp would not be after the last one, after a clock step, is
+  waiting in the queue are all sampled before any is stamped, and the first 0.25 s of frames are held
+  until the estimate has seen them all, so that a backlog at start-up or after a stall does not bias
+  the offset; a frame whose stamp would not be after the last one, after a clock step, is
   dropped and counted in ``dropped_stamp_back``). ``status["latency_ms"]`` is Motive's own latency
   (transmit minus mid-exposure).
 - Positions in metres, Y up by default (Motive's "Up axis" setting; ``up_axis="z"`` for Z-up).
@@ -42,6 +43,7 @@ log = logging.getLogger(__name__)
 #: NatNet versions the ``natnet`` 0.3 package decodes (frames and model definitions): [3.0, 4.2).
 SUPPORTED = ((3, 0), (4, 2))
 NAT_SERVERINFO, NAT_FRAMEOFDATA = 1, 7
+HOLD_MAX_S = 0.5  # frames held for the clock estimate at most this long (a stream that stops early)
 
 
 class NatNetVersionError(RuntimeError):
@@ -246,6 +248,22 @@ class NatNetSource:
         log.warning("natnet %s: %s; reconnecting in %.1f s", self.status["server"], error, self.retry_s)
         stop.wait(self.retry_s)
 
+    def _emit(self, batch: list) -> Iterator[SourceFrame]:
+        """Stamp and convert frames whose clock samples were all taken; drop those stamped back."""
+        for received, df in batch:
+            self.status["frames"] += 1
+            try:
+                f = self.convert(df, received)
+            except (ValueError, TypeError, AttributeError) as e:
+                self.status["bad_packets"] += 1
+                self.status["error"] = f"bad frame: {e}"
+                continue
+            if f.stamp_ns <= self._last_stamp_ns:  # a clock step back: the tracker needs increasing stamps
+                self.status["dropped_stamp_back"] += 1
+                continue
+            self._last_stamp_ns = f.stamp_ns
+            yield f
+
     def frames(self, stop: threading.Event) -> Iterator[SourceFrame]:
         """Frames until ``stop`` is set; connects, and reconnects after failure, garbage or silence."""
         while not stop.is_set():
@@ -262,6 +280,8 @@ class NatNetSource:
                                clock_hz=int(self.server.get("clock_hz") or 0))
             last = time.monotonic()
             error = ""
+            pending: list = []
+            held_since = time.monotonic()
             try:
                 while not stop.is_set():
                     try:
@@ -278,11 +298,16 @@ class NatNetSource:
                     try:
                         received, df = self._q.get(timeout=0.1)
                     except queue.Empty:
+                        if pending and time.monotonic() - held_since >= HOLD_MAX_S:
+                            batch, pending = pending, []
+                            yield from self._emit(batch)
                         if time.monotonic() - last > self.silence_s:
                             error = f"no frame for {self.silence_s:g} s (server silent)"
                             break
                         continue
                     last = time.monotonic()
+                    if not pending:
+                        held_since = last
                     if self.descriptions is None:
                         client.request_modeldef()
                     # every frame already waiting goes through the clock map first: after a stall (a
@@ -298,19 +323,12 @@ class NatNetSource:
                             self.clock_sample(df, received)
                         except (ValueError, TypeError, AttributeError):
                             pass
-                    for received, df in batch:
-                        self.status["frames"] += 1
-                        try:
-                            f = self.convert(df, received)
-                        except (ValueError, TypeError, AttributeError) as e:
-                            self.status["bad_packets"] += 1
-                            self.status["error"] = f"bad frame: {e}"
-                            continue
-                        if f.stamp_ns <= self._last_stamp_ns:  # a clock step back (start-up backlog): the
-                            self.status["dropped_stamp_back"] += 1  # tracker needs increasing stamps
-                            continue
-                        self._last_stamp_ns = f.stamp_ns
-                        yield f
+                    pending.extend(batch)
+                    if self.clock is not None and not self.clock.settled() and \
+                            time.monotonic() - held_since < HOLD_MAX_S:
+                        continue  # the first 0.25 s: held until the offset estimate has seen them all
+                    batch, pending = pending, []
+                    yield from self._emit(batch)
             finally:
                 client.shutdown()
             if error:
