@@ -73,6 +73,7 @@ class SpecServer:
         self.sock.settimeout(0.05)
         self.port, self.version = self.sock.getsockname()[1], version
         self.client: tuple | None = None
+        self.last_latency_ms = 0.0
         self.epoch_ns = time.time_ns() - 86_400 * 10**9  # Motive's clock counts from its machine's boot
         self._stop = threading.Event()
         self._th = threading.Thread(target=self._serve, daemon=True)
@@ -136,9 +137,9 @@ def _run(server: SpecServer, src: NatNetSource, n: int, strays=((0.5, 0.02, 0.3)
         pos = tuple(np.float32(Ty[:3, 3]))
         quat = tuple(Rotation.from_matrix(Ty[:3, :3]).as_quat())
         markers = [tuple(Ty[:3, :3] @ (A_YUP_FROM_ZUP @ p) + Ty[:3, 3]) for p in p_body]
-        mid = server.ticks(t_mid)
-        server.send(frame(1000 + i, pos, quat, markers, list(strays), mid, server.ticks(time.time_ns()),
-                          bad_name=(i == bad_at)))
+        mid, tx = server.ticks(t_mid), server.ticks(time.time_ns())
+        server.send(frame(1000 + i, pos, quat, markers, list(strays), mid, tx, bad_name=(i == bad_at)))
+        server.last_latency_ms = (tx - mid) * 1e3 / CLOCK_HZ
         sent.append((1000 + i, t_mid, pos))
     deadline = time.monotonic() + 5
     while len(got) < n - (bad_at is not None) * 40 and time.monotonic() < deadline:
@@ -178,7 +179,9 @@ def test_spec_packets_give_evenly_spaced_stamps_and_exact_y_up_positions():
         assert abs(f.stamp_ns - t_mid) < 2e6, f"stamp {(f.stamp_ns - t_mid) / 1e6:.2f} ms off mid-exposure"
     gaps = [(s2 - s1) / (n2 - n1) for (n1, s1), (n2, s2) in zip(stamps, stamps[1:], strict=False)]
     assert max(abs(g - 1e9 / RATE_HZ) for g in gaps) < 0.1e6, "consecutive stamps are not 1/rate apart"
-    assert 2.5 < src.status["latency_ms"] < 30.0  # Motive's own latency: transmit minus mid-exposure
+    # Motive's own latency (transmit minus mid-exposure): 3 ms here, plus the sender's lateness
+    assert src.status["latency_ms"] >= 2.99
+    assert abs(src.status["latency_ms"] - server.last_latency_ms) < 0.01
 
 
 def test_unlabelled_rule_on_a_decoded_frame():
