@@ -22,6 +22,7 @@ class MarkerSample:
     labelled_m: list[np.ndarray | None]  # per cap marker in model order; None when dropped
     labels: tuple[str, ...]
     strays_m: np.ndarray | None = None  # (S, 3) the spurious points among unlabelled_m
+    wrists_m: np.ndarray | None = None  # (W, 3) the wrist markers among unlabelled_m (no Motive asset)
 
 
 class MarkerSynth:
@@ -46,16 +47,18 @@ class MarkerSynth:
         keep = self.rng.random(len(p)) >= self.dropout
         labelled = [p[i] if keep[i] else None for i in range(len(p))]
         pts = p[keep]
+        wrists = np.zeros((0, 3))
         if posture is not None and self.person.wrist_markers:
             w = np.array(list(self.person.wrist_markers_world(posture).values()))
             w = w + self.rng.normal(0.0, self.noise_m, size=w.shape) if self.noise_m > 0 else w
-            pts = np.vstack([pts, w[self.rng.random(len(w)) >= self.dropout]])
+            wrists = w[self.rng.random(len(w)) >= self.dropout]
+            pts = np.vstack([pts, wrists])
         strays = np.zeros((0, 3))
         if self.strays:
             centre = T_world_head[:3, 3]
             strays = centre + self.rng.uniform(-0.3, 0.3, size=(self.strays, 3))
             pts = np.vstack([pts, strays])
-        return MarkerSample(pts[self.rng.permutation(len(pts))], labelled, labels, strays)
+        return MarkerSample(pts[self.rng.permutation(len(pts))], labelled, labels, strays, wrists)
 
 
 def _to_streamed(up_axis: str) -> np.ndarray:
@@ -99,7 +102,7 @@ def natnet_frame(
 
     ``cap="rigid-body"`` (the cap is a Motive asset): the cap's marker set (dropped markers at the
     origin, as Motive sends occluded ones), its rigid body (the true pose), the labelled list with the
-    cap's markers under the rigid body's model id and the strays under model id 0, and the legacy
+    cap's markers under the rigid body's model id and the strays and wrist markers under model id 0, and the legacy
     "other markers" list holding the cap's own markers (as in real Motive frames). ``cap="markers"``
     (no asset): every point unlabelled, model id 0 in the labelled list and in "other markers".
     ``stamp_ticks`` is the mid-exposure tick of the server's clock.
@@ -134,8 +137,9 @@ def natnet_frame(
         ((rigid_body_id << 16) | (i + 1), labelled[i], sample.labelled_m[i] is None)
         for i in range(len(labelled))
     ]
-    strays = [] if sample.strays_m is None else [v(p) for p in sample.strays_m]
-    lab += [(len(labelled) + 1 + k, p, False) for k, p in enumerate(strays)]
+    # what belongs to no asset (strays, wrist markers) streams unlabelled: model id 0
+    loose = [v(p) for extra in (sample.strays_m, sample.wrists_m) if extra is not None for p in extra]
+    lab += [(len(labelled) + 1 + k, p, False) for k, p in enumerate(loose)]
     others = [labelled[i] for i in range(len(labelled)) if sample.labelled_m[i] is not None]
     return nn.Frame(
         frame_number,

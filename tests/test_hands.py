@@ -116,13 +116,16 @@ def test_implausible_hands_are_refused_and_change_nothing(laptop_views):
     assert replace(before) == before
 
 
-def test_the_wrists_go_over_natnet_with_the_cap():
+@pytest.mark.parametrize("cap", ["markers", "rigid-body"])
+def test_the_wrists_go_over_natnet_with_the_cap(cap):
     """The simulator's NatNet stream (decoded by the `natnet` PyPI client) carries the wrist
-    markers in the unlabelled cloud, where mocap_client's wrist tracker finds them."""
+    markers among NatNet's unlabelled markers (model id 0: they belong to no Motive asset), where
+    mocap_client's wrist tracker finds them; with the cap as unlabelled markers too, or as a rigid body."""
     import time
 
     from natnet import NatNetClient
 
+    from modules.mocap_client.sources.natnet import axis_rotation, unlabelled_points
     from sim import natnet_packets as nn
     from sim.markers import natnet_frame, natnet_model
     from sim.natnet_server import NatNetServer
@@ -130,7 +133,7 @@ def test_the_wrists_go_over_natnet_with_the_cap():
     sc = load_scenario("moving_hand")
     person = sc.knowledge.person("alice")
     player = WorldPlayer(sc.knowledge, sc.world)
-    server = NatNetServer(command_port=0, model_definitions=natnet_model(person)).start()
+    server = NatNetServer(command_port=0, model_definitions=natnet_model(person, cap=cap)).start()
     client = NatNetClient(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1",
                           command_port=server.port, use_multicast=False)
     frames = []
@@ -142,15 +145,24 @@ def test_the_wrists_go_over_natnet_with_the_cap():
         T, posture = player.head_pose(t)[0], player.posture(t)
         s = synth.frame(T, posture=posture)
         assert len(s.unlabelled_m) == len(person.marker_labels) + 2
-        assert server.send_frame(nn.frame_of_data(natnet_frame(1, s, person, T, 10**9, t))) == 1
+        packet = nn.frame_of_data(natnet_frame(1, s, person, T, 10**9, t, cap=cap))
         t0 = time.monotonic()
-        while not frames and time.monotonic() - t0 < 2.0:
+        while not frames and time.monotonic() - t0 < 3.0:  # the client may drop frames while it connects
+            assert server.send_frame(packet) == 1
             client.update_sync()
-            time.sleep(0.005)
+            time.sleep(0.02)
     finally:
         client.shutdown()
         server.stop()
-    cloud = np.asarray(frames[0].unlabeled_marker_pos, dtype=float)
+    # the client's reading of the frame: NatNet's unlabelled markers, from Motive's Y up to our Z up
+    R = axis_rotation("y")
+    cloud = np.asarray(unlabelled_points(frames[0]), dtype=float) @ R.T
+    true = person.wrist_markers_world(posture)
+    if cap == "rigid-body":  # the cap is Motive's asset: only the wrists are unlabelled
+        assert len(cloud) == 2
+        for p in true.values():
+            assert np.min(np.linalg.norm(cloud - p, axis=1)) < 1e-5
+        return
     tracker = MultiTracker([from_person(person)])
     outs = tracker.step(10**9, cloud)
     free = np.ones(len(cloud), dtype=bool)
