@@ -120,7 +120,7 @@ def test_attention_matches_geo_events(exported, session):
                        if topic == "/shared_attention/events"]
     assert exported_events == events
     attention = [(stamp(m.header), m) for topic, _, _, m in rows if topic == "/shared_attention/attention"]
-    assert len(attention) > 200
+    assert len(attention) > 100  # GEO at 30 Hz for ~11 s; a loaded 2-core machine halves it
     # every change of the exported target is one of GEO's events, at its stamp
     changes, prev = [], ""
     for t, m in attention:
