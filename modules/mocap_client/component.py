@@ -93,7 +93,7 @@ class MocapClient(ComponentShell):
 
     def _c3d_cap(self):
         """A recording's own cap model (see cli.py) for the scenario's first person."""
-        from modules.mocap_client.cli import calibrate_from_recording, front_back
+        from modules.mocap_client.recording_cap import calibrate_from_recording, front_back
 
         a = self.args
         markers = a.c3d_markers.split(",")
