@@ -112,27 +112,6 @@ def ray_triangles(origins: np.ndarray, dirs: np.ndarray, tris: np.ndarray, eps: 
     return np.where(hit, t, np.inf).min(axis=1)
 
 
-def first_hits(
-    origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]
-) -> tuple[np.ndarray, np.ndarray]:
-    """For each ray, the index of the first mesh it meets (-1: none) and the distance (inf: none)."""
-    origins = np.broadcast_to(np.asarray(origins, dtype=float), dirs.shape)
-    best_t = np.full(len(dirs), np.inf)
-    best_i = np.full(len(dirs), -1)
-    for i, m in enumerate(meshes):
-        lo, hi = m.bounds
-        sel = np.nonzero(_slab(origins, dirs, lo - 1e-9, hi + 1e-9))[0]
-        if len(sel) == 0:
-            continue
-        tris = m.triangles
-        for chunk in np.array_split(sel, max(1, len(sel) * len(tris) // 400_000 + 1)):
-            t = ray_triangles(origins[chunk], dirs[chunk], tris)
-            closer = t < best_t[chunk]
-            best_t[chunk[closer]] = t[closer]
-            best_i[chunk[closer]] = i
-    return best_i, best_t
-
-
 def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]) -> np.ndarray:
     """Distance along each ray to each mesh, ``(len(meshes), N)``, inf where it misses: the first
     hit is the argmin over meshes, and whether a ray meets one mesh alone is a finite entry."""
@@ -153,3 +132,15 @@ def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTri
         for chunk in np.array_split(sel, max(1, len(sel) * len(tris) // 400_000 + 1)):
             out[i, chunk] = ray_triangles(origins[chunk], dirs[chunk], tris)
     return out
+
+
+def first_hits(
+    origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each ray, the index of the first mesh it meets (-1: none) and the distance (inf: none)."""
+    if not len(meshes):
+        return np.full(len(dirs), -1), np.full(len(dirs), np.inf)
+    d = hit_distances(origins, dirs, meshes)
+    idx = np.argmin(d, axis=0)
+    t = d[idx, np.arange(d.shape[1])]
+    return np.where(np.isfinite(t), idx, -1), t
