@@ -37,25 +37,25 @@ class Monitor:
         self.rec = Recorder()
         self._lock = threading.Lock()
         self._joint_every, self._joint_n = joint_every, 0
-        subs = (("sim", "ground_truth", GroundTruth, self.rec.truth),
-                ("geo", "attention", Attention, self.rec.attention),
-                ("geo", "events", AttentionEvent, self.rec.events),
-                ("geo", "head_target", HeadTarget, self.rec.head_targets),
-                ("mocap_client", "head_pose", HeadPose, self.rec.head_poses),
-                ("head_ctrl", "joint_command", JointCommand, self.rec.joint_commands))
+        subs = (("sim", "ground_truth", GroundTruth, "truth"),
+                ("geo", "attention", Attention, "attention"),
+                ("geo", "events", AttentionEvent, "events"),
+                ("geo", "head_target", HeadTarget, "head_targets"),
+                ("mocap_client", "head_pose", HeadPose, "head_poses"),
+                ("head_ctrl", "joint_command", JointCommand, "joint_commands"))
         for comp, port, typ, into in subs:
             client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m))
         client.subscribe("sim", "joint_state", JointState, self._on_joint)
 
-    def _add(self, into: list[Sample], msg: object) -> None:
+    def _add(self, into: str, msg: object) -> None:
         s = Sample(self.clock.now_ns(), msg)
         with self._lock:
-            into.append(s)
+            getattr(self.rec, into).append(s)
 
     def _on_joint(self, msg: JointState) -> None:
         self._joint_n += 1
         if self._joint_n % self._joint_every == 0:
-            self._add(self.rec.joints, msg)
+            self._add("joints", msg)
 
     def now_s(self) -> float:
         return self.clock.now_ns() * 1e-9
@@ -64,6 +64,13 @@ class Monitor:
         """A copy of one record, safe to read while the subscriptions append to it."""
         with self._lock:
             return list(getattr(self.rec, name))
+
+    def take(self) -> Recorder:
+        """Everything recorded so far, and a fresh record from now on (a long session scores and
+        drops its records window by window, so that watching it does not grow without end)."""
+        with self._lock:
+            rec, self.rec = self.rec, Recorder()
+        return rec
 
     def last(self, name: str):
         items = getattr(self.rec, name)

@@ -18,8 +18,9 @@ from pathlib import Path
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
+from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from runtime.registry import LAUNCH_ORDER
-from runtime.session import LiveSession, add_launch_arguments, new_run_dir
+from runtime.session import LiveSession, add_launch_arguments, new_run_dir, recording_args
 from scene.scenario import load_root
 from sim.scenario_spec import resolve_scenario, scenario_name
 
@@ -32,20 +33,22 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
              quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
              components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
              stop: threading.Event | None = None, progress: bool = False,
-             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0) -> dict:
+             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0,
+             segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    recover_runs(out, say)  # what a killed launcher left unmerged
     run_dir = new_run_dir(out, name, seed)
     scenario_path = resolve_scenario(scenario, run_dir)
     duration = duration or scenario_duration(scenario_path)
-    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
                        components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
-                       startup_timeout_s=startup_timeout_s)
+                       startup_timeout_s=startup_timeout_s, segment_s=segment_s, keep_parts=keep_parts)
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     summary: dict = {}
     with live:
@@ -90,13 +93,23 @@ def run_session(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    try:
+        extra = recording_args(args.rr_images, args.rr_level)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
                        record=args.record, time_scale=args.time_scale, router=args.router,
-                       components=args.components, natnet=args.natnet, stop=stop, progress=True)
+                       components=args.components, natnet=args.natnet, stop=stop, progress=True,
+                       extra_args=extra, segment_s=args.segment, keep_parts=args.keep_parts)
     if not args.quiet:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")
-        print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
+        if rrd and Path(rrd).is_dir():
+            print(f"[launch] session recording: {rrd}/session-*.rrd   (open it with: rerun {rrd}/session-*.rrd)",
+                  flush=True)
+        else:
+            print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
     return 0
 
 

@@ -27,8 +27,9 @@ import zenoh
 
 from interfaces import keys
 from runtime.clock import Clock
+from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
-from runtime.recording import merge_session
+from runtime.recording import DEFAULT_SEGMENT_S, merge_run, merge_session, segment_index
 from runtime.zenoh_session import free_tcp_port, router_config
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
@@ -57,7 +58,8 @@ class Launch:
     def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True):
+                 quiet: bool = False, warm_spares: bool = True, segment_s: float = DEFAULT_SEGMENT_S,
+                 keep_parts: bool = False):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
@@ -65,6 +67,10 @@ class Launch:
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
+        self.segment_s, self.keep_parts = float(segment_s), keep_parts
+        self.segment_epoch_ns = time.time_ns()
+        self.disk = DiskGuard(self.run_dir)
+        self._merge_lock = threading.Lock()
         self.warm_spares = warm_spares
         self._may_renice = warm_spares and can_raise_priority()
         self.stopping = threading.Event()
@@ -78,7 +84,7 @@ class Launch:
             name: Child(name, [sys.executable, "-m", "runtime.run", spec.get(name, name), "--scenario", scenario,
                                "--seed", str(seed), "--router", self.router,
                                *(["--run-dir", str(self.run_dir)] if record_rrd else []),
-                               *extra_args.get(name, [])])
+                               *extra_args.get("*", []), *extra_args.get(name, [])])
             for name in components
         }
 
@@ -91,6 +97,8 @@ class Launch:
         with open(self.run_dir / "launch.json", "w") as f:
             json.dump({"router": self.router, "recording_id": self.recording_id, "scenario": self.scenario,
                        "seed": self.seed, "components": list(self.children), "pid": os.getpid()}, f, indent=1)
+        if self.record_rrd:
+            self._check_disk()
         for child in self.children.values():
             self._spawn(child)
         if not self.wait_alive(list(self.children), timeout_s):
@@ -103,6 +111,8 @@ class Launch:
                 self._spawn_spare(child)
         self._supervisor = threading.Thread(target=self._supervise, name="supervisor", daemon=True)
         self._supervisor.start()
+        if self.record_rrd:
+            threading.Thread(target=self._recording_loop, name="recording", daemon=True).start()
 
     def wait_alive(self, names: list[str], timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
@@ -138,13 +148,24 @@ class Launch:
             self._liveliness.undeclare()
             self.session.close()
             self.session = None
-        self._events.close()
-        return merge_session(self.run_dir) if self.record_rrd else None
+        if not self.record_rrd:
+            self._events.close()
+            return None
+        try:
+            with self._merge_lock:
+                return merge_session(self.run_dir, self.keep_parts)
+        except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+            self.event("merge_failed", error=str(e)[:300])
+            print(f"[launch] the recording parts stay in {self.run_dir / 'rrd'}: {e}", file=sys.stderr)
+            return None
+        finally:
+            self._events.close()
 
     # --- supervision --------------------------------------------------------------------------
 
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
+                   SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns), SA_SEGMENT_S=repr(self.segment_s),
                    PYTHONUNBUFFERED="1", **self.clock.env())
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
@@ -204,6 +225,30 @@ class Launch:
                         continue
                     self._restart(child, f"exited with {p.returncode}")
 
+    def _recording_loop(self) -> None:
+        """The disk guard every minute; each finished segment merged (its parts deleted)."""
+        next_check = time.monotonic() + CHECK_S
+        while not self.stopping.wait(5.0):
+            if time.monotonic() >= next_check:
+                next_check += CHECK_S
+                self._check_disk()
+            # a segment is finished once every process has moved on (they look every 2 s)
+            current = segment_index(time.time_ns() - 10_000_000_000, self.segment_epoch_ns, self.segment_s)
+            with self._merge_lock:
+                if self.stopping.is_set():
+                    return
+                try:
+                    merge_run(self.run_dir, self.keep_parts, below=current)
+                except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+                    self.event("merge_failed", error=str(e)[:300])
+
+    def _check_disk(self) -> None:
+        was_stopped = self.disk.stopped
+        c = self.disk.check(self.clock.elapsed_s())
+        if c.state != "ok" and not was_stopped:
+            self.event(f"disk_{c.state}", free_mb=round(c.free_bytes / 1e6, 1),
+                       rate_mb_s=round(c.rate_bytes_s / 1e6, 4), left_min=round(c.left_s / 60, 1))
+
     def _on_alive(self, sample: zenoh.Sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._lock:
@@ -223,7 +268,8 @@ class Launch:
             if not self._events.closed:
                 self._events.write(json.dumps(row) + "\n")
                 self._events.flush()
-        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed"):
+        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed", "disk_warn", "disk_stop",
+                                       "disk_stopped", "merge_failed"):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 
     def pids(self) -> dict[str, int]:

@@ -1,9 +1,10 @@
-"""``shared-attention play SESSION.rrd [--speed X] [--json EVENTS]``: recompute a recorded session.
+"""``shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--json EVENTS]``: recompute a recorded session.
 
 A session launched with ``--record`` holds the simulator's raw inputs (``inputs/markers``,
-``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads with their ``stamp_ns`` and
-``sent_ns``). Playback launches mocap_client, viman, geo and head_ctrl (not the simulator) on the
-session's scenario, publishes the payloads again on the simulator's keys at their recorded timing
+``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads, compressed losslessly, with
+their ``stamp_ns`` and ``sent_ns``), in ``session.rrd`` or, for a long one, its segments.
+Playback launches mocap_client, viman, geo and head_ctrl (not the simulator) on the session's
+scenario, publishes the payloads again on the simulator's keys at their recorded timing
 (``--speed`` times faster), collects GEO's attention events and prints them.
 
 Determinism: the payloads are identical and every stage stamps its output with its input's
@@ -40,29 +41,61 @@ class RecordedInput:
     payload: bytes
 
 
-def read_inputs(rrd: Path) -> list[RecordedInput]:
-    """Every recorded input of ``rrd``, in the order the simulator sent them."""
-    import rerun as rr
+def recording_paths(path: Path) -> list[Path]:
+    """The recording files of a run directory (session.rrd or its segments), or ``path`` itself."""
+    from runtime.recording import recording_files
 
-    table = rr.chunk.RrdReader(str(rrd)).stream().collect().reader(index="log_time").to_arrow_table()
+    path = Path(path)
+    if path.is_dir():
+        files = recording_files(path)
+        if not files:
+            raise ValueError(f"{path}: no session recording (session.rrd or session-NNNN.rrd); "
+                             f"if its launcher died, run: shared-attention merge {path}")
+        return files
+    return [path]
+
+
+def read_inputs(rrd: Path) -> list[RecordedInput]:
+    """Every recorded input of ``rrd`` (a file, or a run directory: all its segments), in the order
+    the simulator sent them."""
     out: list[RecordedInput] = []
-    for port in INPUT_PORTS:
-        cols = [f"/inputs/{port}:{c}" for c in ("payload", "stamp_ns", "sent_ns")]
-        if cols[0] not in table.column_names:
-            continue
-        for payload, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
-            if payload:  # rows of other entities are null here
-                out.extend(RecordedInput(int(se), int(st), port, bytes(p))
-                           for p, st, se in zip(payload, stamp, sent, strict=True))
+    for path in recording_paths(rrd):
+        out.extend(_read_file(path))
     if not out:
         raise ValueError(f"{rrd}: no recorded inputs (inputs/markers, ...): was it launched with --record?")
     out.sort(key=lambda r: (r.sent_ns, INPUT_PORTS.index(r.port)))
     return out
 
 
+def _read_file(path: Path) -> list[RecordedInput]:
+    import rerun as rr
+
+    from runtime.recording import decompress_payload
+
+    table = rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table()
+    out: list[RecordedInput] = []
+    for port in INPUT_PORTS:
+        base = f"/inputs/{port}:"
+        names = table.column_names
+        if base + "payload_zstd" in names:  # compressed losslessly (sim/input_record.py)
+            cols = [base + c for c in ("payload_zstd", "payload_bytes", "stamp_ns", "sent_ns")]
+        elif base + "payload" in names:  # raw payloads, as older recordings hold them
+            cols = [base + c for c in ("payload", "stamp_ns", "stamp_ns", "sent_ns")]
+        else:
+            continue
+        compressed = cols[0].endswith("_zstd")
+        for payload, size, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
+            if payload:  # rows of other entities are null here
+                for p, n, st, se in zip(payload, size, stamp, sent, strict=True):
+                    data = decompress_payload(p, int(n)) if compressed else bytes(p)
+                    out.append(RecordedInput(int(se), int(st), port, data))
+    return out
+
+
 def session_scenario(rrd: Path) -> tuple[str, int]:
     """The scenario (path or name) and seed of the session that wrote ``rrd`` (its launch.json)."""
-    info = json.loads((Path(rrd).parent / "launch.json").read_text())
+    rrd = Path(rrd)
+    info = json.loads(((rrd if rrd.is_dir() else rrd.parent) / "launch.json").read_text())
     return info["scenario"], int(info.get("seed", 0))
 
 
@@ -127,7 +160,8 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
     stop = stop or threading.Event()
     inputs = read_inputs(rrd)
     rec_scenario, seed = session_scenario(rrd) if scenario is None else (scenario, 0)
-    run_dir = (out or Path(rrd).parent / "plays") / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
+    plays = out or (Path(rrd) if Path(rrd).is_dir() else Path(rrd).parent) / "plays"
+    run_dir = plays / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
     launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet)
     client = None
     try:
@@ -153,7 +187,7 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="shared-attention play", description=__doc__.split("\n\n")[0])
-    p.add_argument("rrd", type=Path, help="a session.rrd of a launch --record")
+    p.add_argument("rrd", type=Path, help="the run directory (or a session.rrd) of a launch --record")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (2: twice as fast)")
     p.add_argument("--json", type=Path, default=None, help="write the attention events here")
     p.add_argument("--scenario", default=None, help="default: the session's (launch.json next to the rrd)")

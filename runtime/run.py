@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from runtime.clock import Clock
-from runtime.recording import open_recording
+from runtime.recording import SegmentedRecording, add_recording_arguments
 from runtime.registry import COMPONENTS, shell_class
 from runtime.zenoh_session import open_client
 from scene.scenario import load_knowledge
@@ -27,6 +27,7 @@ def common_parser(component: str) -> argparse.ArgumentParser:
     p.add_argument("--log-level", default="INFO")
     p.add_argument("--standby", action="store_true",
                    help="a warm spare: import and load, then wait for a 'go' line on stdin")
+    add_recording_arguments(p)
     return p
 
 
@@ -62,8 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     knowledge = load_knowledge(args.scenario)
     clock = Clock.from_env()
     session = open_client(args.router, args.zenoh_config)
-    stream = open_recording(name, args.run_dir)
-    shell = cls(args, session, knowledge, clock, stream)
+    recording = SegmentedRecording.from_env(name, args.run_dir, args.rr_level)
+    shell = cls(args, session, knowledge, clock, recording.stream)
+    recording.on_swap = lambda stream: setattr(shell, "rr", stream)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: shell.stopping.set())
     code = 0
@@ -73,10 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger(name).exception("component failed")
         code = 1
     finally:
-        try:
-            stream.flush(timeout_sec=5.0)
-        except Exception:
-            pass
+        recording.close(5.0)
         session.close()
     logging.shutdown()
     os._exit(code)  # Zenoh's background threads must not hold the process

@@ -18,6 +18,7 @@ from pathlib import Path
 from runtime.client import Client
 from runtime.clock import Clock
 from runtime.launcher import Launch
+from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_files
 from runtime.registry import LAUNCH_ORDER
 from runtime.zenoh_session import free_tcp_port
 
@@ -36,6 +37,25 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--components", default=",".join(LAUNCH_ORDER))
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--rr-images", choices=RR_MODES, default=None,
+                   help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off")
+    p.add_argument("--rr-level", action="append", default=[], metavar="[COMPONENT=]LEVEL",
+                   help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off")
+    p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
+    p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
+
+
+def recording_args(rr_images: str | None = None, rr_levels: list[str] | None = None) -> dict[str, list[str]]:
+    """Component arguments of ``--rr-images`` and ``--rr-level [COMPONENT=]LEVEL`` ('*': every one)."""
+    extra: dict[str, list[str]] = {}
+    if rr_images:
+        extra["*"] = ["--rr-images", rr_images]
+    for spec in rr_levels or []:
+        comp, _, level = spec.rpartition("=")
+        if level not in RR_MODES:
+            raise ValueError(f"--rr-level {spec!r}: the level must be one of {', '.join(RR_MODES)}")
+        extra.setdefault(comp or "*", []).extend(["--rr-level", level])
+    return extra
 
 
 def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
@@ -80,14 +100,15 @@ class LiveSession:
     def __init__(self, scenario_path: str, run_dir: Path, *, seed: int = 0, record: bool = False,
                  time_scale: float = 1.0, router: str | None = None, components: str = ",".join(LAUNCH_ORDER),
                  natnet: bool = False, extra_args: dict[str, list[str]] | None = None, quiet: bool = True,
-                 startup_timeout_s: float = 180.0):
+                 startup_timeout_s: float = 180.0, segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False):
         natnet_port = free_tcp_port() if natnet else None
         extra = component_args(argparse.Namespace(record=record), natnet_port)
         for comp, more in (extra_args or {}).items():
             extra.setdefault(comp, []).extend(more)
         self.run_dir = Path(run_dir)
         self.launch = Launch(components.split(","), self.run_dir, scenario=scenario_path, seed=seed, router=router,
-                             time_scale=time_scale, extra_args=extra, quiet=quiet)
+                             time_scale=time_scale, extra_args=extra, quiet=quiet, segment_s=segment_s,
+                             keep_parts=keep_parts)
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
         self.start_ns = 0
@@ -131,8 +152,13 @@ class LiveSession:
         """Seconds of scenario time since the timeline started."""
         return (self.clock.now_ns() - self.start_ns) * 1e-9
 
+    def restarts(self) -> int:
+        return sum(max(0, c.starts - 1) for c in self.launch.children.values())
+
     def result(self) -> dict:
+        files = recording_files(self.run_dir)
         return {"run_dir": str(self.run_dir), "startup_s": round(self.startup_s, 2),
-                "restarts": sum(max(0, c.starts - 1) for c in self.launch.children.values()),
+                "restarts": self.restarts(),
+                "recording": {"files": [str(f) for f in files], "bytes": sum(f.stat().st_size for f in files)},
                 "rrd": str(self.rrd) if self.rrd else None, "pids": [p.pid for p in self._procs],
                 "reaped": all(p.returncode is not None for p in self._procs)}

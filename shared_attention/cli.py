@@ -4,7 +4,9 @@
     shared-attention ps [--json]
     shared-attention call COMPONENT SERVICE [ARGS...]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
-    shared-attention play SESSION.rrd [--speed X]
+    shared-attention play RUN_DIR|SESSION.rrd [--speed X]
+    shared-attention merge RUN_DIR [--keep-parts]  (the recording of a run whose launcher died)
+    shared-attention soak [SCENARIO] --duration S [--json FILE]
     shared-attention tags detect IMAGE... [options]
     shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
     shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera} [options]
@@ -24,6 +26,8 @@ COMMANDS: dict[str, str] = {
     "component": "runtime.cli",
     "eval": "evaluation.run",
     "play": "runtime.playback",
+    "merge": "runtime.recording",
+    "soak": "evaluation.soak",
     "tags": "modules.viman.cli",
     "mocap": "modules.mocap_client.cli",
     "bench": "bench.cli",

@@ -176,9 +176,12 @@ class Simulator(ComponentShell):
     def _record_input(self, port: str, msg) -> None:
         """With --record-inputs: the published message to rerun (sim/input_record.py)."""
         if self.args.record_inputs:
+            from runtime.recording import ImageRate
             from sim.input_record import log_input
 
-            log_input(self.rr, port, msg)
+            if not hasattr(self, "_input_images"):
+                self._input_images = ImageRate.from_args(self.args)
+            log_input(self.rr, port, msg, self._input_images)
 
     def _log_static(self) -> None:
         import rerun as rr

@@ -1,8 +1,10 @@
 """The simulator's raw inputs into its rerun stream, for ``shared-attention play`` (runtime/playback.py).
 
 ``inputs/<port>`` gets the encoded payload (the very bytes that were published, header included)
-and its ``stamp_ns`` / ``sent_ns`` as int64 columns (the float ``time`` timeline is not ns-exact);
-a stereo pair also goes to ``inputs/stereo/left|right`` as JPEG images for the viewer.
+compressed losslessly with zstd (``payload_zstd``, and ``payload_bytes`` its size before), and its
+``stamp_ns`` / ``sent_ns`` as int64 columns (the float ``time`` timeline is not ns-exact). A
+stereo pair also goes to ``inputs/stereo/left|right`` as JPEG images for the viewer, at the
+recording's image rate (runtime/recording.py ``ImageRate``).
 """
 
 from __future__ import annotations
@@ -12,14 +14,19 @@ import pyarrow as pa
 import rerun as rr
 
 from interfaces.codec import encode
+from runtime.recording import ImageRate, compress_payload
 
 
-def log_input(stream: rr.RecordingStream, port: str, msg) -> None:
+def log_input(stream: rr.RecordingStream, port: str, msg, images: ImageRate | None = None) -> None:
     stream.set_time("time", timestamp=msg.stamp_ns * 1e-9)
-    stream.log(f"inputs/{port}", rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()),
-                                              stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
-    if port == "stereo":
+    data = encode(msg)
+    stream.log(f"inputs/{port}", rr.AnyValues(payload_zstd=pa.array([compress_payload(data)], pa.binary()),
+                                              payload_bytes=[len(data)], stamp_ns=[msg.stamp_ns],
+                                              sent_ns=[msg.sent_ns]))
+    if port == "stereo" and images is not None:
         for side, img in (("left", msg.left), ("right", msg.right)):
+            if not images.due(side, msg.stamp_ns):
+                continue
             channels = 3 if img.encoding == "rgb8" else 1
             pixels = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, channels)
             stream.log(f"inputs/stereo/{side}",

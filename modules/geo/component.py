@@ -25,6 +25,7 @@ from modules.geo.perspective import METHODS
 from modules.geo.pose_slots import HeadPoseSlots
 from modules.geo.world_model import GeoInputError
 from runtime.component import ComponentShell, ServiceError
+from runtime.recording import images_mode, log_every
 
 
 class Geo(ComponentShell):
@@ -153,7 +154,8 @@ class Geo(ComponentShell):
             except GeoInputError as e:
                 self.reject("head_pose", str(e))
         self._cycle += 1
-        log_images = self.args.rr_every > 0 and self._cycle % self.args.rr_every == 0
+        every = log_every(self.args, self.args.rr_every)
+        log_images = every > 0 and self._cycle % every == 0 and images_mode(self.args) != "off"
         with self._lock:
             cycles = eng.decide(self.clock.now_ns(), masks=log_images)
         for c in cycles:  # the head targets first: the robot's view check is off their path

@@ -18,6 +18,7 @@ from interfaces.messages import HeadTarget, JointCommand
 from modules.head_ctrl.controller import HeadController
 from modules.head_ctrl.look_at import TargetRejected, aim_world
 from runtime.component import ComponentShell, ServiceError
+from runtime.recording import log_every
 from scene.joints import neck_joints
 from scene.robot import JOINT_NAMES, NeckLimits
 
@@ -140,7 +141,7 @@ class HeadCtrl(ComponentShell):
             self.info["status"] = "running"
             self.info["gaze_error_deg"] = "-" if err is None else f"{math.degrees(err):.3f}"
             self.info["resyncs"] = str(self.ctrl.resyncs)
-        every = self.args.rr_every
+        every = log_every(self.args, self.args.rr_every)
         if self.rr is None or every <= 0 or self.ticks % every or not self.rr.is_enabled():
             return  # 25 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
         import rerun as rr

@@ -20,6 +20,7 @@ from modules.mocap_client.head_pose import head_pose_message
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput
 from runtime.component import ComponentShell, ServiceError
+from runtime.recording import log_every
 
 
 class MocapClient(ComponentShell):
@@ -133,7 +134,8 @@ class MocapClient(ComponentShell):
                 by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
                                                 f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0)
         self._frames += 1
-        log = self.args.rr_every > 0 and self._frames % self.args.rr_every == 0
+        every = log_every(self.args, self.args.rr_every)
+        log = every > 0 and self._frames % every == 0
         for o in by_person.values():
             self.publish("head_pose", head_pose_message(o))
             if log:

@@ -22,6 +22,7 @@ from modules.viman.joint_history import JointHistory
 from modules.viman.pipeline import FrameResult, StereoPipeline
 from modules.viman.sources import open_source
 from runtime.component import ComponentShell, ServiceError
+from runtime.recording import ImageRate, image_archetype
 from scene.transforms import pose_from_T
 
 
@@ -41,7 +42,6 @@ class ViMan(ComponentShell):
         parser.add_argument("--source-rate", type=float, default=15.0, help="image folders' frame rate (Hz)")
         parser.add_argument("--fixed-joints", type=float, nargs=2, metavar=("PAN", "TILT"),
                             help="neck angles (rad) to use when no joint state is received")
-        parser.add_argument("--rr-image-every", type=int, default=3, help="log every Nth image pair to rerun")
 
     def setup(self) -> None:
         a = self.args
@@ -60,6 +60,7 @@ class ViMan(ComponentShell):
         self._last_msg: StereoImages | None = None
         self._frames = 0
         self._logged_meshes = False
+        self.images = ImageRate.from_args(a)  # which images go to rerun (runtime/recording.py)
         self.info["detector"] = str(options.to_dict())
 
     # --- inputs ------------------------------------------------------------------------------------
@@ -170,9 +171,9 @@ class ViMan(ComponentShell):
                         rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces,
                                   albedo_factor=[*o.colour, 0.6]), static=True)
             self._logged_meshes = True
-        if self._frames % max(1, self.args.rr_image_every) == 0:
-            for side, img in images.items():
-                rec.log(f"viman/{side}", rr.Image(img))
+        for side, img in images.items():
+            if self.images.due(side, res.stamp_ns):
+                rec.log(f"viman/{side}", image_archetype(img, self.images.mode))
                 dets = res.detections.get(side, [])
                 rec.log(f"viman/{side}/tags", rr.LineStrips2D(
                     [np.vstack([d.corners_px, d.corners_px[:1]]) for d in dets],

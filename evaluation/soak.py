@@ -1,0 +1,238 @@
+"""``shared-attention soak [SCENARIO] --duration S [--json FILE]``: a long session, watched for drift.
+
+The scenario's timeline is repeated until ``--duration`` (the person keeps shifting gaze all along,
+so every window has phases to judge). Every ``--sample-every`` seconds the resident memory (RSS,
+``/proc/<pid>/status``) of each component is read; every ``--window`` seconds the records of the
+window are scored (phase accuracy, end-to-end latency percentiles) and dropped. At the end, per
+component: RSS at start and end and the least-squares slope (MB/h) of the samples after
+``--warmup``; the recording's disk rate (MB/s: the recording files of the run over its duration);
+restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, ``DISK_GOAL_MB_S``,
+``LATENCY_DRIFT``, no restarts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from evaluation.monitor import Monitor
+from evaluation.scoring import score
+from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
+from runtime.session import LiveSession, new_run_dir
+from scene.scenario import BUILTIN_DIR
+from sim.scenario_spec import resolve_scenario, scenario_name
+
+SLOPE_GOAL_MB_H = 5.0
+DISK_GOAL_MB_S = 0.5
+LATENCY_DRIFT = 0.20  # each window's latency p95 within 20 % of the first window's
+
+
+def repeated_scenario(spec: str, run_dir: Path, duration_s: float) -> Path:
+    """The scenario with its timeline repeated every ``duration_s`` of the original until
+    ``duration_s``, written into the run directory."""
+    path = Path(resolve_scenario(spec, run_dir))
+    if not path.exists():
+        path = BUILTIN_DIR / f"{spec}.yaml"
+    root = yaml.safe_load(path.read_text())
+    world = root["world"]
+    period = float(world["duration_s"])
+    base = list(world.get("timeline") or [])
+    timeline = []
+    k = 0
+    while base and k * period < duration_s:
+        timeline += [{**e, "at_s": float(e["at_s"]) + k * period} for e in base
+                     if float(e["at_s"]) + k * period < duration_s]
+        k += 1
+    world["timeline"] = timeline
+    world["duration_s"] = float(duration_s)
+    out = Path(run_dir) / f"{path.stem}_soak.yaml"
+    out.write_text(yaml.safe_dump(root, sort_keys=False))
+    return out
+
+
+def rss_mb(pid: int) -> float | None:
+    """Resident memory of ``pid`` in MB (10^6 bytes), None when it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024 / 1e6
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def slope_mb_per_h(t_s: list[float], mb: list[float]) -> float | None:
+    """Least-squares slope of memory over time, MB per hour (None with fewer than 3 samples)."""
+    if len(t_s) < 3:
+        return None
+    return float(np.polyfit(np.asarray(t_s) / 3600.0, np.asarray(mb), 1)[0])
+
+
+@dataclass
+class MemoryTrace:
+    """RSS samples of one component; a restart (new pid) starts the trace again."""
+
+    pid: int = 0
+    t_s: list[float] = field(default_factory=list)
+    mb: list[float] = field(default_factory=list)
+    first_mb: float | None = None
+
+    def add(self, pid: int, t_s: float, mb: float) -> None:
+        if pid != self.pid:
+            self.pid, self.t_s, self.mb = pid, [], []
+        self.t_s.append(t_s)
+        self.mb.append(mb)
+        if self.first_mb is None:
+            self.first_mb = mb
+
+    def summary(self, warmup_s: float) -> dict:
+        after = [(t, m) for t, m in zip(self.t_s, self.mb, strict=True) if t >= warmup_s]
+        s = slope_mb_per_h([t for t, _ in after], [m for _, m in after])
+        return {"pid": self.pid, "rss_start_mb": _r(self.first_mb), "rss_end_mb": _r(self.mb[-1] if self.mb else None),
+                "rss_after_warmup_mb": _r(after[0][1] if after else None), "samples": len(after),
+                "slope_mb_h": _r(s, 2)}
+
+
+def _r(v: float | None, nd: int = 1) -> float | None:
+    return None if v is None else round(float(v), nd)
+
+
+def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int) -> dict:
+    s = score(rec)
+    return {"window": i, "from_s": round(t0_s, 1), "to_s": round(t1_s, 1), "phases": s.get("phases", 0),
+            "phase_accuracy": s.get("phase_accuracy"), "latency_median_ms": s.get("latency_median_ms"),
+            "latency_p95_ms": s.get("latency_p95_ms"), "restarts": restarts}
+
+
+def run_soak(scenario: str = "face_to_face", *, duration_s: float = 3600.0, window_s: float = 600.0,
+             warmup_s: float = 300.0, sample_every_s: float = 10.0, out: Path = Path("runs/soak"),
+             rr_images: str | None = None, segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False,
+             stop: threading.Event | None = None, say=None, startup_timeout_s: float = 180.0) -> dict:
+    """Run one long session and return the soak report (see the module's docstring)."""
+    stop = stop or threading.Event()
+    say = say or (lambda *a: None)
+    run_dir = new_run_dir(out, f"soak-{scenario_name(scenario)}")
+    path = repeated_scenario(scenario, run_dir, duration_s)
+    extra = {"*": ["--rr-images", rr_images]} if rr_images else None
+    live = LiveSession(str(path), run_dir, extra_args=extra, startup_timeout_s=startup_timeout_s,
+                       segment_s=segment_s, keep_parts=keep_parts)
+    traces: dict[str, MemoryTrace] = {}
+    windows: list[dict] = []
+    with live:
+        monitor = Monitor(live.client, live.clock)
+        names = list(live.launch.children)
+        t_win, next_sample, restarts_before = 0.0, 0.0, 0
+        while not stop.is_set():
+            t = live.elapsed_s()
+            if t >= next_sample:
+                for n, pid in live.launch.pids().items():
+                    mb = rss_mb(pid)
+                    if mb is not None:
+                        traces.setdefault(n, MemoryTrace()).add(pid, t, mb)
+                next_sample += sample_every_s
+            end = t >= duration_s
+            if t - t_win >= window_s or end:
+                restarts = live.restarts()
+                windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before))
+                restarts_before, t_win = restarts, t
+                w = windows[-1]
+                say(f"[soak] window {w['window']} {w['from_s']:.0f}-{w['to_s']:.0f} s: phases {w['phases']} "
+                    f"acc {_fmt(w['phase_accuracy'], '.3f')} lat p95 {_fmt(w['latency_p95_ms'], '.1f')} ms, "
+                    f"rss " + ", ".join(f"{n} {traces[n].mb[-1]:.0f}" for n in names if n in traces) + " MB")
+            if end:
+                break
+            stop.wait(live.clock.wall_s(min(1.0, sample_every_s)))
+        elapsed_s = live.elapsed_s()
+    result = live.result()
+    disk = recording_bytes(run_dir)
+    report = {"scenario": scenario_name(scenario), "run_dir": str(run_dir), "duration_s": round(elapsed_s, 1),
+              "warmup_s": warmup_s, "window_s": window_s, "interrupted": stop.is_set(),
+              "components": {n: traces[n].summary(warmup_s) for n in sorted(traces)},
+              "disk_bytes": disk, "disk_mb_s": round(disk / 1e6 / max(elapsed_s, 1e-9), 4),
+              "recording": result.get("recording", {}),
+              "restarts": result["restarts"], "reaped": result["reaped"], "windows": windows}
+    report["failures"] = failures(report)
+    return report
+
+
+def _fmt(v, f: str) -> str:
+    return "-" if v is None else format(v, f)
+
+
+def failures(report: dict) -> list[str]:
+    out = []
+    for n, c in report["components"].items():
+        if c["slope_mb_h"] is not None and c["slope_mb_h"] > SLOPE_GOAL_MB_H:
+            out.append(f"{n}: memory grows {c['slope_mb_h']:.1f} MB/h > {SLOPE_GOAL_MB_H:g}")
+    if report["disk_mb_s"] > DISK_GOAL_MB_S:
+        out.append(f"disk rate {report['disk_mb_s']:.3f} MB/s > {DISK_GOAL_MB_S:g}")
+    lat = [w["latency_p95_ms"] for w in report["windows"]]
+    if lat and lat[0]:
+        for w in report["windows"][1:]:
+            if w["latency_p95_ms"] is not None and w["latency_p95_ms"] > lat[0] * (1 + LATENCY_DRIFT):
+                out.append(f"window {w['window']}: latency p95 {w['latency_p95_ms']:.1f} ms > "
+                           f"{1 + LATENCY_DRIFT:.2f} x {lat[0]:.1f} ms")
+    if report["restarts"]:
+        out.append(f"{report['restarts']} restarts")
+    return out
+
+
+def format_report(r: dict) -> str:
+    lines = [f"soak {r['scenario']}: {r['duration_s']:.0f} s, warm-up {r['warmup_s']:g} s, run {r['run_dir']}",
+             f"{'component':<14}{'rss start MB':>14}{'after warm-up':>15}{'rss end MB':>12}{'slope MB/h':>12}"]
+    for n, c in r["components"].items():
+        lines.append(f"{n:<14}{_fmt(c['rss_start_mb'], '.1f'):>14}{_fmt(c['rss_after_warmup_mb'], '.1f'):>15}"
+                     f"{_fmt(c['rss_end_mb'], '.1f'):>12}{_fmt(c['slope_mb_h'], '+.2f'):>12}")
+    lines.append(f"disk: {r['disk_bytes'] / 1e6:.1f} MB, {r['disk_mb_s']:.3f} MB/s; restarts {r['restarts']}")
+    lines.append(f"{'window':>6}{'from s':>8}{'to s':>8}{'phases':>8}{'phase acc':>11}{'lat med ms':>12}"
+                 f"{'lat p95 ms':>12}{'restarts':>10}")
+    for w in r["windows"]:
+        lines.append(f"{w['window']:>6}{w['from_s']:>8.0f}{w['to_s']:>8.0f}{w['phases']:>8}"
+                     f"{_fmt(w['phase_accuracy'], '.3f'):>11}{_fmt(w['latency_median_ms'], '.1f'):>12}"
+                     f"{_fmt(w['latency_p95_ms'], '.1f'):>12}{w['restarts']:>10}")
+    lines.append("[soak] PASS" if not r["failures"] else "[soak] FAIL: " + "; ".join(r["failures"]))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention soak", description=__doc__.split("\n\n")[0])
+    p.add_argument("scenario", nargs="?", default="face_to_face")
+    p.add_argument("--duration", type=float, default=3600.0, help="seconds of scenario time")
+    p.add_argument("--window", type=float, default=600.0, help="seconds per scored window")
+    p.add_argument("--warmup", type=float, default=None, help="seconds left out of the slopes "
+                   "(default: 300, or a third of a shorter run)")
+    p.add_argument("--sample-every", type=float, default=10.0, help="seconds between memory samples")
+    p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
+    p.add_argument("--rr-images", choices=RR_MODES, default=None)
+    p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
+    p.add_argument("--out", type=Path, default=Path("runs/soak"))
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--quiet", action="store_true")
+    a = p.parse_args(argv)
+    if a.duration <= 0 or a.window <= 0 or a.sample_every <= 0:
+        p.error("--duration, --window and --sample-every must be positive")
+    warmup = a.warmup if a.warmup is not None else min(300.0, a.duration / 3)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    say = (lambda *m: None) if a.quiet else (lambda *m: print(*m, flush=True))
+    r = run_soak(a.scenario, duration_s=a.duration, window_s=a.window, warmup_s=warmup,
+                 sample_every_s=a.sample_every, out=a.out, rr_images=a.rr_images, segment_s=a.segment,
+                 keep_parts=a.keep_parts, stop=stop, say=say)
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(r, indent=1))
+    print(format_report(r))
+    return 0 if not r["failures"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
