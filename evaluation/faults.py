@@ -262,10 +262,74 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
                    "truth_seen": watch.truth_names(t0, t_window)}
             rows.append(row)
             say(f"[faults] {format_row(row)}")
+    rows.append(launcher_kill_row(run_dir / "launcher_kill", say=say))
+    say(f"[faults] {format_row(rows[-1])}")
     result = live.result()
     (run_dir / "faults.json").write_text(json.dumps({"rows": rows, "restarts": result["restarts"],
                                                      "rrd": result["rrd"]}, indent=1))
     return rows
+
+
+def launcher_kill_row(out: Path, run_s: float = 12.0, say=lambda *a: None) -> dict:
+    """kill -9 of the launcher itself, ``run_s`` into a face_to_face session: its components die
+    with it (PR_SET_PDEATHSIG), the next launch's recovery (runtime/recording.py ``recover_runs``)
+    merges what they left. ``recovery_s``: the merge's time (None: no readable recording);
+    ``recording_lost_s``: from the kill back to the last row of the recovered recording."""
+    import subprocess
+
+    from runtime.recording import recording_files, recover_runs, rerun_cli
+
+    out.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.Popen([sys.executable, "-m", "shared_attention.cli", "launch", "face_to_face", "--duration",
+                             str(run_s * 10), "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    row = {"fault": "launcher kill -9", "at_s": 0.0, "fault_s": 0.0, "outage_s": 0.0, "recovery_s": None,
+           "rejected": 0, "lost": 0, "recovered": False}
+    try:
+        run_dir, t_alive = None, None
+        end = time.monotonic() + 180.0
+        while time.monotonic() < end and t_alive is None and proc.poll() is None:
+            time.sleep(0.2)
+            run_dir = next(iter(sorted(out.glob("face_to_face-*"))), None)
+            if run_dir is not None and '"all_alive"' in _read(run_dir / "events.jsonl"):
+                t_alive = time.monotonic()
+        if t_alive is None:
+            row["error"] = "the launched session never came alive"
+            return row
+        time.sleep(run_s)
+        kill_ns = time.time_ns()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        row["at_s"] = round(time.monotonic() - t_alive, 2)
+        time.sleep(3.0)  # its components end on their parent's death, flushing what they hold
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    t0 = time.monotonic()
+    recovered = recover_runs(out, say)
+    row["recovery_s"] = round(time.monotonic() - t0, 2) if recovered else None
+    files = recording_files(run_dir)
+    ok = bool(files) and all(subprocess.run([rerun_cli(), "rrd", "verify", str(f)], capture_output=True,
+                                            timeout=120).returncode == 0 for f in files)
+    if not ok:
+        row["recovery_s"] = None
+        return row
+    import rerun as rr
+
+    last_ns = max(max(v for v in rr.chunk.RrdReader(str(f)).stream().collect().reader(index="log_time")
+                      .to_arrow_table().column("log_time").cast("int64").to_pylist() if v is not None)
+                  for f in files)
+    row.update(recovered=True, recording_lost_s=round((kill_ns - last_ns) * 1e-9, 2),
+               recording=[str(f) for f in files])
+    return row
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text()
+    except OSError:
+        return ""
 
 
 HEADER = f"{'fault':<22} {'at_s':>6} {'fault_s':>7} {'outage_s':>8} {'recovery_s':>10} {'rejected':>8} {'lost':>5}"

@@ -29,7 +29,7 @@ from interfaces import keys
 from runtime.clock import Clock
 from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
-from runtime.recording import DEFAULT_SEGMENT_S, merge_run, merge_session, segment_index
+from runtime.recording import DEFAULT_SEGMENT_S, RERUN_FLUSH_TICK_S, merge_run, merge_session, segment_index
 from runtime.zenoh_session import free_tcp_port, router_config
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
@@ -166,6 +166,7 @@ class Launch:
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns), SA_SEGMENT_S=repr(self.segment_s),
+                   RERUN_FLUSH_TICK_SECS=os.environ.get("RERUN_FLUSH_TICK_SECS", repr(RERUN_FLUSH_TICK_S)),
                    PYTHONUNBUFFERED="1", **self.clock.env())
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,

@@ -78,16 +78,16 @@ def _read_file(path: Path) -> list[RecordedInput]:
         base = f"/inputs/{port}:"
         names = table.column_names
         if base + "payload_zstd" in names:  # compressed losslessly (sim/input_record.py)
-            cols = [base + c for c in ("payload_zstd", "payload_bytes", "stamp_ns", "sent_ns")]
+            cols = [base + c for c in ("payload_zstd", "payload_bytes", "payload_stride", "stamp_ns", "sent_ns")]
         elif base + "payload" in names:  # raw payloads, as older recordings hold them
-            cols = [base + c for c in ("payload", "stamp_ns", "stamp_ns", "sent_ns")]
+            cols = [base + c for c in ("payload", "stamp_ns", "stamp_ns", "stamp_ns", "sent_ns")]
         else:
             continue
         compressed = cols[0].endswith("_zstd")
-        for payload, size, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
+        for payload, size, stride, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
             if payload:  # rows of other entities are null here
-                for p, n, st, se in zip(payload, size, stamp, sent, strict=True):
-                    data = decompress_payload(p, int(n)) if compressed else bytes(p)
+                for p, n, k, st, se in zip(payload, size, stride, stamp, sent, strict=True):
+                    data = decompress_payload(p, int(n), int(k)) if compressed else bytes(p)
                     out.append(RecordedInput(int(se), int(st), port, data))
     return out
 

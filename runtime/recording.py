@@ -32,6 +32,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import rerun as rr
 
 APP_ID = "shared_attention"
@@ -39,6 +40,9 @@ RR_MODES = ("full", "reduced", "off")
 DEFAULT_SEGMENT_S = 600.0
 DEFAULT_IMAGE_HZ = 2.0
 FLUSH_S = 2.0
+#: rerun's batcher: one chunk per entity per second instead of one per 8 ms, a third of the bytes
+#: and of the encoding work; a kill loses at most this much more (set by the launcher)
+RERUN_FLUSH_TICK_S = 1.0
 STOP_FILE = "STOP"
 SEGMENT_GLOB = "seg-[0-9][0-9][0-9][0-9]"
 
@@ -104,16 +108,32 @@ def image_archetype(img, mode: str, jpeg_quality: int = 75):
 PAYLOAD_CODEC = "zstd"  # level 1: fast enough for 15 stereo pairs a second on one core
 
 
-def compress_payload(data: bytes) -> bytes:
+def _codec():
     import pyarrow as pa
 
-    return pa.Codec(PAYLOAD_CODEC, compression_level=1).compress(data, asbytes=True)
+    return pa.Codec(PAYLOAD_CODEC, compression_level=1)
 
 
-def decompress_payload(data: bytes, size: int) -> bytes:
-    import pyarrow as pa
+def compress_payload(data: bytes, stride: int = 0) -> bytes:
+    """zstd of ``data``; with ``stride`` (an image row's bytes) of each byte's difference, mod 256,
+    from the byte ``stride`` before it (PNG's "up" filter): a noisy image's rows are alike, its
+    bytes are not, and zstd alone does not shrink it at all."""
+    if stride > 0:
+        a = np.frombuffer(data, np.uint8)
+        d = a.copy()
+        d[stride:] -= a[:-stride]
+        data = d.tobytes()
+    return _codec().compress(data, asbytes=True)
 
-    return pa.Codec(PAYLOAD_CODEC).decompress(data, decompressed_size=size, asbytes=True)
+
+def decompress_payload(data: bytes, size: int, stride: int = 0) -> bytes:
+    out = _codec().decompress(data, decompressed_size=size, asbytes=True)
+    if stride <= 0:
+        return out
+    d = np.frombuffer(out, np.uint8)
+    pad = (-d.size) % stride
+    rows = np.concatenate([d, np.zeros(pad, np.uint8)]).reshape(-1, stride)
+    return np.cumsum(rows, axis=0, dtype=np.uint8).reshape(-1)[: d.size].tobytes()
 
 
 # --- the writing side: one per process --------------------------------------------------------------
@@ -245,11 +265,13 @@ def _nice() -> None:
 
 
 def merge_files(parts: list[Path], out: Path, timeout_s: float = 600.0) -> Path:
-    """``rerun rrd merge`` of ``parts`` into ``out`` (written beside, then renamed: never half a file)."""
+    """Merge ``parts`` into ``out`` with ``rerun rrd optimize`` (``merge`` that also compacts the many
+    small chunks a live process writes into few: a third of the bytes here); written beside, then
+    renamed: never half a file."""
     tmp = out.with_name(out.name + ".part")
     with open(tmp, "wb") as f:
-        proc = subprocess.run([rerun_cli(), "rrd", "merge", *map(str, parts)], stdout=f, stderr=subprocess.PIPE,
-                              timeout=timeout_s, preexec_fn=_nice)
+        proc = subprocess.run([rerun_cli(), "rrd", "optimize", *map(str, parts)], stdout=f,
+                              stderr=subprocess.PIPE, timeout=timeout_s, preexec_fn=_nice)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
         raise RuntimeError(f"rerun rrd merge of {len(parts)} parts into {out} failed: "

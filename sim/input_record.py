@@ -1,7 +1,8 @@
 """The simulator's raw inputs into its rerun stream, for ``shared-attention play`` (runtime/playback.py).
 
 ``inputs/<port>`` gets the encoded payload (the very bytes that were published, header included)
-compressed losslessly with zstd (``payload_zstd``, and ``payload_bytes`` its size before), and its
+compressed losslessly (``payload_zstd``: zstd of the rows' differences, ``payload_stride`` the
+row length, ``payload_bytes`` the size before; runtime/recording.py ``compress_payload``), and its
 ``stamp_ns`` / ``sent_ns`` as int64 columns (the float ``time`` timeline is not ns-exact). A
 stereo pair also goes to ``inputs/stereo/left|right`` as JPEG images for the viewer, at the
 recording's image rate (runtime/recording.py ``ImageRate``).
@@ -20,9 +21,10 @@ from runtime.recording import ImageRate, compress_payload
 def log_input(stream: rr.RecordingStream, port: str, msg, images: ImageRate | None = None) -> None:
     stream.set_time("time", timestamp=msg.stamp_ns * 1e-9)
     data = encode(msg)
-    stream.log(f"inputs/{port}", rr.AnyValues(payload_zstd=pa.array([compress_payload(data)], pa.binary()),
-                                              payload_bytes=[len(data)], stamp_ns=[msg.stamp_ns],
-                                              sent_ns=[msg.sent_ns]))
+    stride = msg.left.width * (3 if msg.left.encoding == "rgb8" else 1) if port == "stereo" else 0
+    stream.log(f"inputs/{port}", rr.AnyValues(payload_zstd=pa.array([compress_payload(data, stride)], pa.binary()),
+                                              payload_bytes=[len(data)], payload_stride=[stride],
+                                              stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
     if port == "stereo" and images is not None:
         for side, img in (("left", msg.left), ("right", msg.right)):
             if not images.due(side, msg.stamp_ns):

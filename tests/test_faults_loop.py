@@ -165,14 +165,16 @@ def test_kill9_geo_restarted_and_attention_correct_within_3s(loop):
 
 def test_session_recording_readable_across_the_crash(loop):
     launch, client, watch = loop
-    parts = sorted((launch.run_dir / "rrd").glob("geo-*.rrd"), key=lambda p: -p.stat().st_size)
+    parts = sorted((launch.run_dir / "rrd").glob("seg-*/geo-*.rrd"), key=lambda p: -p.stat().st_size)
     assert len(parts) >= 2, f"expected the killed and the restarted geo's recordings, got {parts}"
+    # the killed process's own file has no footer (it never closed) but reads up to its last flush
+    proc = subprocess.run([rerun_cli(), "rrd", "print", str(parts[0])], capture_output=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
+    printed = proc.stdout
     client.close()
     rrd = launch.stop()
     assert rrd is not None and rrd.stat().st_size > 0
     proc = subprocess.run([rerun_cli(), "rrd", "verify", str(rrd)], capture_output=True, timeout=60)
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
-    # the killed process's own file has no footer (it never closed) but reads up to its last flush
-    proc = subprocess.run([rerun_cli(), "rrd", "print", str(parts[0])], capture_output=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
-    assert proc.stdout.count(b"/geo/") > 10, "the killed geo's recording is empty"
+    assert not any((launch.run_dir / "rrd").glob("seg-*/*.rrd")), "the parts were not deleted after the merge"
+    assert printed.count(b"/geo/") > 10, "the killed geo's recording is empty"

@@ -1,0 +1,195 @@
+"""The session recording: the image budget, segments, the merge of what a killed launcher left,
+the disk guard (runtime/recording.py, runtime/disk_guard.py)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from runtime.disk_guard import STOP_S, WARN_S, DiskGuard, verdict
+from runtime.recording import (
+    STOP_FILE,
+    ImageRate,
+    SegmentedRecording,
+    compress_payload,
+    decompress_payload,
+    merge_run,
+    needs_recovery,
+    recording_files,
+    rerun_cli,
+    segment_dirs,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rows(path: Path, entity: str) -> int:
+    table = rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table()
+    cols = [c for c in table.column_names if c.startswith(entity + ":")]
+    return sum(1 for v in table.column(cols[0]).to_pylist() if v is not None) if cols else 0
+
+
+def verify(path: Path) -> None:
+    proc = subprocess.run([rerun_cli(), "rrd", "verify", str(path)], capture_output=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
+
+
+def test_reduced_images_at_most_the_rate_per_camera_on_their_own_stamps():
+    rate = ImageRate("reduced", 2.0)
+    stamps = [int(i * 1e9 / 15) for i in range(45)]  # 3 s of a 15 Hz camera
+    assert sum(rate.due("left", t) for t in stamps) == 6
+    assert sum(rate.due("right", t) for t in stamps) == 6  # each camera on its own
+    assert all(ImageRate("full").due("left", t) for t in stamps)
+    assert not any(ImageRate("off").due("left", t) for t in stamps)
+    with pytest.raises(ValueError, match="image mode"):
+        ImageRate("some")
+
+
+def test_payloads_compress_losslessly():
+    rng = np.random.default_rng(1)
+    img = np.clip(np.tile(np.linspace(40, 220, 640), (480, 1)) + rng.normal(0, 2, (480, 640)), 0, 255)
+    data = b"header" + img.astype(np.uint8).tobytes()
+    packed = compress_payload(data, 640)
+    assert len(packed) < 0.6 * len(data), len(packed) / len(data)
+    assert decompress_payload(packed, len(data), 640) == data
+    odd = data[:-7]  # not a whole number of rows
+    assert decompress_payload(compress_payload(odd, 640), len(odd), 640) == odd
+    assert decompress_payload(compress_payload(b"abc"), 3) == b"abc"
+
+
+def _log(stream: rr.RecordingStream, t0: int, n: int) -> None:
+    for i in range(n):
+        stream.set_time("time", timestamp=(t0 + i) * 0.01)
+        stream.log("value", rr.Scalars(float(t0 + i)))
+
+
+def test_segments_rotate_and_merge_into_session_files(tmp_path: Path):
+    epoch = time.time_ns()
+    rec = SegmentedRecording("probe", tmp_path, "rec-1", epoch_ns=epoch, segment_s=600.0)
+    _log(rec.stream, 0, 50)
+    rec.tick(epoch + 601 * 10**9)  # the next segment: the first file is finished
+    _log(rec.stream, 50, 30)
+    rec.tick(epoch + 1201 * 10**9)
+    _log(rec.stream, 80, 20)
+    rec.close()
+    assert [i for i, _ in segment_dirs(tmp_path)] == [0, 1, 2]
+    verify(next((tmp_path / "rrd" / "seg-0000").glob("*.rrd")))  # closed at rotation, footer and all
+    files = merge_run(tmp_path, below=2)  # what the launcher does while the session runs
+    assert [f.name for f in files] == ["session-0000.rrd", "session-0001.rrd"]
+    assert [i for i, _ in segment_dirs(tmp_path)] == [2] and not (tmp_path / "rrd" / "seg-0000").exists()
+    files = merge_run(tmp_path)
+    assert [f.name for f in files] == ["session-0000.rrd", "session-0001.rrd", "session-0002.rrd"]
+    assert [rows(f, "/value") for f in files] == [50, 30, 20]
+    for f in files:
+        verify(f)
+
+
+def test_one_segment_is_session_rrd_and_parts_can_be_kept(tmp_path: Path):
+    rec = SegmentedRecording("probe", tmp_path, "rec-2")
+    _log(rec.stream, 0, 40)
+    rec.close()
+    part = next((tmp_path / "rrd" / "seg-0000").glob("*.rrd"))
+    assert [f.name for f in merge_run(tmp_path, keep_parts=True)] == ["session.rrd"]
+    assert part.exists() and rows(tmp_path / "session.rrd", "/value") == 40
+    assert recording_files(tmp_path) == [tmp_path / "session.rrd"]
+
+
+def test_the_stop_file_stops_recording_not_the_process(tmp_path: Path):
+    rec = SegmentedRecording("probe", tmp_path, "rec-3")
+    swapped = []
+    rec.on_swap = swapped.append
+    _log(rec.stream, 0, 10)
+    (tmp_path / "rrd" / STOP_FILE).write_text("disk full\n")
+    rec.tick()
+    assert rec.stopped and swapped and not swapped[0].is_enabled()
+    _log(rec.stream, 10, 10)  # goes nowhere, raises nothing
+    rec.close()
+    merge_run(tmp_path)
+    assert rows(tmp_path / "session.rrd", "/value") == 10
+
+
+def test_disk_guard_warns_then_stops_recording(tmp_path: Path):
+    assert verdict(10**12, 0.5e6)[0] == "ok"
+    assert verdict(int(0.5e6 * (WARN_S - 60)), 0.5e6)[0] == "warn"
+    assert verdict(int(0.5e6 * (STOP_S - 10)), 0.5e6)[0] == "stop"
+    free = {"bytes": 10**12}
+    guard = DiskGuard(tmp_path, free=lambda p: free["bytes"])
+    assert guard.check(0.0).state == "ok"
+    free["bytes"] = int(guard.budget * 20 * 60)
+    assert guard.check(60.0).state == "warn" and not (tmp_path / "rrd" / STOP_FILE).exists()
+    free["bytes"] = int(guard.budget * 60)
+    assert guard.check(120.0).state == "stopped" and (tmp_path / "rrd" / STOP_FILE).exists()
+
+
+LAUNCHER = """
+import sys, time
+from pathlib import Path
+from runtime.launcher import Launch
+lc = Launch(["probe"], Path(sys.argv[1]), spec={"probe": "tests.rr_probe_component:Probe"}, quiet=True,
+            warm_spares=False)
+lc.start(timeout_s=20)
+print("alive", flush=True)
+time.sleep(60)
+"""
+
+
+@pytest.mark.timeout(30)
+def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: Path):
+    run_dir = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    t0 = time.monotonic()
+    launcher = subprocess.Popen([sys.executable, "-c", LAUNCHER, str(run_dir)], stdout=subprocess.PIPE, env=env,
+                                cwd=ROOT)
+    try:
+        assert launcher.stdout.readline().strip() == b"alive"
+        time.sleep(2.5)  # the probe logs 100 rows a second, flushed every 2 s
+        launcher.send_signal(signal.SIGKILL)
+        launcher.wait(5)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait(5)
+    pid = json.loads((run_dir / "launch.json").read_text())["pid"]
+    assert pid == launcher.pid
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(p) for p in _probe_pids(run_dir)):
+        time.sleep(0.05)  # the probe dies with its launcher (PR_SET_PDEATHSIG)
+    assert not (run_dir / "session.rrd").exists() and needs_recovery(run_dir)
+    t_merge = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "shared_attention.cli", "merge", str(run_dir)], env=env, cwd=ROOT,
+                          capture_output=True, timeout=30)
+    merge_s = time.monotonic() - t_merge
+    assert proc.returncode == 0, proc.stdout.decode() + proc.stderr.decode()
+    assert b"session.rrd" in proc.stdout
+    verify(run_dir / "session.rrd")
+    assert rows(run_dir / "session.rrd", "/probe/value") >= 100  # at least the first second and a half
+    assert not needs_recovery(run_dir) and not segment_dirs(run_dir)
+    assert merge_s < 10.0, f"the merge took {merge_s:.1f} s"
+    assert time.monotonic() - t0 < 25.0  # ~5 s on a quiet machine: start, 2.5 s of recording, kill, merge
+
+
+def test_merge_of_a_directory_without_a_recording_says_so(tmp_path: Path):
+    proc = subprocess.run([sys.executable, "-m", "shared_attention.cli", "merge", str(tmp_path)],
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd=ROOT, capture_output=True, timeout=30)
+    assert proc.returncode == 1 and b"no recording" in proc.stdout
+
+
+def _probe_pids(run_dir: Path) -> list[int]:
+    return [int(p.stem.rsplit("-", 1)[1]) for p in (run_dir / "rrd").glob("seg-*/probe-*.rrd")]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text()

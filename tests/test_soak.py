@@ -1,0 +1,58 @@
+"""``shared-attention soak``: the repeated scenario, the memory slope, and a short real session
+checked against the recording budget and a loose memory bound (evaluation/soak.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from evaluation.soak import DISK_GOAL_MB_S, MemoryTrace, failures, repeated_scenario, run_soak, slope_mb_per_h
+
+
+def test_the_timeline_repeats_until_the_duration(tmp_path: Path):
+    path = repeated_scenario("face_to_face", tmp_path, 100.0)
+    world = yaml.safe_load(path.read_text())["world"]
+    at = [e["at_s"] for e in world["timeline"]]
+    assert world["duration_s"] == 100.0
+    assert at == sorted(at) and at[:3] == [2.0, 9.0, 16.0] and at[3:6] == [26.0, 33.0, 40.0] and max(at) < 100.0
+    assert [e["look_at"] for e in world["timeline"][:4]] == ["toolbox", "small_box", "cup", "toolbox"]
+
+
+def test_slope_and_restarts_start_a_new_trace():
+    t = [0.0, 1800.0, 3600.0]
+    assert slope_mb_per_h(t, [100.0, 103.0, 106.0]) == pytest.approx(6.0)
+    assert slope_mb_per_h(t[:2], [1.0, 2.0]) is None
+    tr = MemoryTrace()
+    for i, mb in enumerate([100.0, 300.0, 301.0]):
+        tr.add(1, i * 100.0, mb)
+    tr.add(2, 400.0, 90.0)  # a restarted process
+    assert tr.t_s == [400.0] and tr.first_mb == 100.0
+    s = tr.summary(warmup_s=0.0)
+    assert s["pid"] == 2 and s["slope_mb_h"] is None
+
+
+def test_failures_name_what_missed_its_goal():
+    report = {"components": {"geo": {"slope_mb_h": 12.0}, "sim": {"slope_mb_h": 1.0}}, "disk_mb_s": 0.7,
+              "restarts": 1, "windows": [{"window": 0, "latency_p95_ms": 20.0},
+                                         {"window": 1, "latency_p95_ms": 25.0}]}
+    f = failures(report)
+    assert any(x.startswith("geo: memory grows") for x in f) and not any(x.startswith("sim") for x in f)
+    assert any("disk rate" in x for x in f) and any("window 1" in x for x in f) and "1 restarts" in f
+
+
+@pytest.mark.timeout(90)
+def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: Path):
+    r = run_soak("face_to_face", duration_s=30.0, window_s=15.0, warmup_s=10.0, sample_every_s=2.0,
+                 out=tmp_path, startup_timeout_s=60.0)
+    assert r["reaped"] and not r["interrupted"] and r["restarts"] == 0, r
+    assert r["disk_bytes"] > 100_000, r  # it recorded
+    assert r["disk_mb_s"] <= DISK_GOAL_MB_S, r
+    assert len(r["windows"]) == 2 and all(w["phases"] > 0 for w in r["windows"]), r["windows"]
+    assert set(r["components"]) == {"sim", "mocap_client", "viman", "geo", "head_ctrl"}
+    head = r["components"]["head_ctrl"]
+    assert head["samples"] >= 5 and head["slope_mb_h"] is not None
+    # 20 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
+    # kept, histories without bound) reads as thousands
+    assert head["slope_mb_h"] < 1000.0, head
