@@ -26,7 +26,7 @@ import yaml
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
 from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
-from runtime.session import LiveSession, new_run_dir
+from runtime.session import LiveSession, new_run_dir, recording_args
 from scene.scenario import BUILTIN_DIR
 from sim.scenario_spec import resolve_scenario, scenario_name
 
@@ -114,14 +114,15 @@ def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int) -> dict:
 
 def run_soak(scenario: str = "face_to_face", *, duration_s: float = 3600.0, window_s: float = 600.0,
              warmup_s: float = 300.0, sample_every_s: float = 10.0, out: Path = Path("runs/soak"),
-             rr_images: str | None = None, segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False,
+             rr_images: str | None = None, rr_levels: list[str] | None = None,
+             segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False,
              stop: threading.Event | None = None, say=None, startup_timeout_s: float = 180.0) -> dict:
     """Run one long session and return the soak report (see the module's docstring)."""
     stop = stop or threading.Event()
     say = say or (lambda *a: None)
     run_dir = new_run_dir(out, f"soak-{scenario_name(scenario)}")
     path = repeated_scenario(scenario, run_dir, duration_s)
-    extra = {"*": ["--rr-images", rr_images]} if rr_images else None
+    extra = recording_args(rr_images, rr_levels)
     live = LiveSession(str(path), run_dir, extra_args=extra, startup_timeout_s=startup_timeout_s,
                        segment_s=segment_s, keep_parts=keep_parts)
     traces: dict[str, MemoryTrace] = {}
@@ -212,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sample-every", type=float, default=10.0, help="seconds between memory samples")
     p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
     p.add_argument("--rr-images", choices=RR_MODES, default=None)
+    p.add_argument("--rr-level", action="append", default=[], metavar="[COMPONENT=]LEVEL")
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
     p.add_argument("--out", type=Path, default=Path("runs/soak"))
     p.add_argument("--json", type=Path, default=None)
@@ -225,7 +227,8 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     say = (lambda *m: None) if a.quiet else (lambda *m: print(*m, flush=True))
     r = run_soak(a.scenario, duration_s=a.duration, window_s=a.window, warmup_s=warmup,
-                 sample_every_s=a.sample_every, out=a.out, rr_images=a.rr_images, segment_s=a.segment,
+                 sample_every_s=a.sample_every, out=a.out, rr_images=a.rr_images, rr_levels=a.rr_level,
+                 segment_s=a.segment,
                  keep_parts=a.keep_parts, stop=stop, say=say)
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)

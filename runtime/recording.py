@@ -6,7 +6,9 @@ start (``SA_SEGMENT_EPOCH_NS``) divided by the segment length (``SA_SEGMENT_S``,
 default): at each boundary a process closes its file (footer written) and opens the next one.
 Every ``FLUSH_S`` it flushes, so a process, or the whole machine, that dies loses at most that
 much of the segment being written; ``rerun rrd merge`` reads a file cut short (no footer, a torn
-last message) up to its last whole message.
+last message) up to its last whole message. Parts are written without rerun's footer (a manifest
+of every chunk, kept in memory until the file closes: the largest of the processes' memory growth);
+the merged files have one.
 
 The launcher merges each finished segment into ``<run_dir>/session-NNNN.rrd`` and deletes its
 parts (``keep_parts`` keeps them); at the end a session of one segment is ``session.rrd``.
@@ -167,7 +169,7 @@ class SegmentedRecording:
             return
         self.stream = rr.RecordingStream(APP_ID, recording_id=recording_id)
         self.segment = segment_index(time.time_ns(), self.epoch_ns, segment_s)
-        self.stream.save(str(self._path(self.segment)))
+        self.stream.save(str(self._path(self.segment)), write_footer=False)
         threading.Thread(target=self._loop, name="rr-flush", daemon=True).start()
 
     @classmethod
@@ -192,7 +194,7 @@ class SegmentedRecording:
         index = segment_index(time.time_ns() if now_ns is None else now_ns, self.epoch_ns, self.segment_s)
         if index != self.segment:
             self.segment = index
-            self.stream.save(str(self._path(index)))  # the previous file is finished, footer and all
+            self.stream.save(str(self._path(index)), write_footer=False)  # the previous file is finished
         else:
             self.stream.flush(timeout_sec=FLUSH_S)
 

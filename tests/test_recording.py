@@ -82,7 +82,6 @@ def test_segments_rotate_and_merge_into_session_files(tmp_path: Path):
     _log(rec.stream, 80, 20)
     rec.close()
     assert [i for i, _ in segment_dirs(tmp_path)] == [0, 1, 2]
-    verify(next((tmp_path / "rrd" / "seg-0000").glob("*.rrd")))  # closed at rotation, footer and all
     files = merge_run(tmp_path, below=2)  # what the launcher does while the session runs
     assert [f.name for f in files] == ["session-0000.rrd", "session-0001.rrd"]
     assert [i for i, _ in segment_dirs(tmp_path)] == [2] and not (tmp_path / "rrd" / "seg-0000").exists()

@@ -66,8 +66,8 @@ class HeadCtrl(ComponentShell):
     def add_arguments(cls, parser) -> None:
         parser.add_argument("--view", default="view",
                             help="what to centre the target in: 'view' (stereo midpoint), 'left' or 'right'")
-        parser.add_argument("--rr-every", type=int, default=4,
-                            help="log the joints to rerun every Nth control tick (0: never)")
+        parser.add_argument("--rr-every", type=int, default=10,
+                            help="log the joints to rerun every Nth control tick (0: never; 10: 10 Hz)")
         parser.add_argument("--tolerance-deg", type=float, default=0.2,
                             help="look_at is done when the gaze error is below this (deg)")
 
@@ -143,7 +143,7 @@ class HeadCtrl(ComponentShell):
             self.info["resyncs"] = str(self.ctrl.resyncs)
         every = log_every(self.args, self.args.rr_every)
         if self.rr is None or every <= 0 or self.ticks % every or not self.rr.is_enabled():
-            return  # 25 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
+            return  # 10 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
         import rerun as rr
 
         self.log_time(now_ns)

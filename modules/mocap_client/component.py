@@ -44,7 +44,8 @@ class MocapClient(ComponentShell):
         parser.add_argument("--c3d", help="C3D file for --source c3d")
         parser.add_argument("--c3d-markers", help="head markers of the C3D file, comma separated")
         parser.add_argument("--c3d-rate", choices=("recorded", "fast"), default="recorded")
-        parser.add_argument("--rr-every", type=int, default=4, help="log every Nth frame to rerun (0: none)")
+        parser.add_argument("--rr-every", type=int, default=12,
+                            help="log every Nth frame to rerun (0: none; 12: 10 Hz of 120)")
 
     def setup(self) -> None:
         self._lock = threading.Lock()
