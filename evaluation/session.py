@@ -65,6 +65,8 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
         summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
+    rec_bytes = summary["recording"]["bytes"]
+    summary["recording_mb_s"] = round(rec_bytes / 1e6 / max(summary["duration_s"], 1e-9), 4)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -82,7 +84,7 @@ def progress_line(t_s: float, monitor: Monitor) -> str:
 def format_summary(s: dict) -> str:
     lines = ["[launch] summary:"]
     for key in ("phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
-                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts"):
+                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts", "recording_mb_s"):
         if key in s:
             v = s[key]
             lines.append(f"    {key:<18} {v:.3f}" if isinstance(v, float) else f"    {key:<18} {v}")

@@ -25,6 +25,7 @@ guard's, runtime/disk_guard.py) makes every process stop recording, never workin
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import shutil
@@ -47,6 +48,7 @@ FLUSH_S = 2.0
 RERUN_FLUSH_TICK_S = 1.0
 STOP_FILE = "STOP"
 SEGMENT_GLOB = "seg-[0-9][0-9][0-9][0-9]"
+FINISHED = "recording.json"  # written once a session's recording is merged: nothing to recover
 
 log = logging.getLogger("recording")
 
@@ -317,7 +319,7 @@ def merge_run(run_dir: Path, keep_parts: bool = False, below: int | None = None)
             merge_segment(run_dir, index, keep_parts)
     if below is not None:
         return recording_files(run_dir)
-    old = legacy_parts(run_dir)
+    old = [] if (run_dir / "session.rrd").exists() else legacy_parts(run_dir)
     segments = sorted(run_dir.glob("session-[0-9][0-9][0-9][0-9].rrd"))
     if old:
         merge_files(old + segments, run_dir / "session.rrd")
@@ -326,7 +328,9 @@ def merge_run(run_dir: Path, keep_parts: bool = False, below: int | None = None)
                 p.unlink(missing_ok=True)
     elif len(segments) == 1 and not (run_dir / "session.rrd").exists():
         segments[0].replace(run_dir / "session.rrd")
-    return recording_files(run_dir)
+    files = recording_files(run_dir)
+    (run_dir / FINISHED).write_text(json.dumps({"files": [f.name for f in files], "parts_kept": keep_parts}))
+    return files
 
 
 def merge_session(run_dir: Path, keep_parts: bool = False) -> Path | None:
@@ -350,9 +354,10 @@ def _pid_alive(pid: int) -> bool:
 
 def needs_recovery(run_dir: Path) -> bool:
     """A run left with parts not merged by a launcher that is gone (kill -9, a power cut)."""
-    import json
 
     run_dir = Path(run_dir)
+    if (run_dir / FINISHED).exists() or (run_dir / "session.rrd").exists():
+        return False  # merged at the end (parts may be kept on purpose)
     if not segment_dirs(run_dir) and not legacy_parts(run_dir):
         return False
     try:

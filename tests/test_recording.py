@@ -100,6 +100,8 @@ def test_one_segment_is_session_rrd_and_parts_can_be_kept(tmp_path: Path):
     assert [f.name for f in merge_run(tmp_path, keep_parts=True)] == ["session.rrd"]
     assert part.exists() and rows(tmp_path / "session.rrd", "/value") == 40
     assert recording_files(tmp_path) == [tmp_path / "session.rrd"]
+    (tmp_path / "launch.json").write_text(json.dumps({"pid": 2**22 + 12345}))  # a launcher long gone
+    assert not needs_recovery(tmp_path)  # finished: the kept parts are not merged again
 
 
 def test_the_stop_file_stops_recording_not_the_process(tmp_path: Path):

@@ -56,3 +56,17 @@ def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: 
     # 20 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
     # kept, histories without bound) reads as thousands
     assert head["slope_mb_h"] < 1000.0, head
+    # the viewer's camera images: JPEG at 2 Hz per camera, each with its tag detections
+    files = [Path(f) for f in r["recording"]["files"]]
+    jpeg = sum(_rows(f, "/viman/left:", "EncodedImage") for f in files)
+    tags = sum(_rows(f, "/viman/left/tags:", "LineStrips2D") for f in files)
+    assert 0.8 * 2 * 30 <= jpeg <= 2 * 45 and tags == jpeg, (jpeg, tags)  # 30 s run, plus start-up
+    assert sum(_rows(f, "/viman/left:", ":Image:") for f in files) == 0  # no raw images
+
+
+def _rows(path: Path, entity: str, kind: str) -> int:
+    import rerun as rr
+
+    table = rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table()
+    cols = [c for c in table.column_names if c.startswith(entity) and kind in c]
+    return max((table.num_rows - table.column(c).null_count for c in cols), default=0)
