@@ -60,6 +60,33 @@ def test_recorded_inputs_read_back_as_the_exact_payloads(tmp_path: Path):
         assert (back.seq, back.source, back.sent_ns) == (m.seq, m.source, m.sent_ns) and encode(back) == r.payload
 
 
+def test_a_run_directory_plays_all_its_segments_in_order(tmp_path: Path):
+    import rerun as rr
+
+    from interfaces.messages import MarkerFrame
+    from runtime.playback import session_scenario
+    from sim.input_record import log_input
+
+    t = 1_797_000_000_000_000_000
+    for seg in range(2):  # two merged segments, written out of order on purpose
+        stream = rr.RecordingStream("test_playback", recording_id="rec")
+        stream.save(str(tmp_path / f"session-{1 - seg:04d}.rrd"))
+        for i in range(3):
+            k = (1 - seg) * 3 + i
+            log_input(stream, "markers", MarkerFrame(stamp_ns=t + k, sent_ns=t + k + 1, seq=k + 1, source="sim",
+                                                     frame_number=k, positions_m=[[1.0, 2.0, float(k)]]))
+        stream.flush()
+        stream.disconnect()
+    (tmp_path / "launch.json").write_text('{"scenario": "face_to_face", "seed": 3, "pid": 1}')
+    got = read_inputs(tmp_path)
+    assert [r.stamp_ns - t for r in got] == list(range(6))
+    assert session_scenario(tmp_path) == ("face_to_face", 3)
+    unmerged = tmp_path / "unmerged"
+    unmerged.mkdir()
+    with pytest.raises(ValueError, match="shared-attention merge"):
+        read_inputs(unmerged)
+
+
 def test_a_session_without_recorded_inputs_is_refused(tmp_path: Path):
     import rerun as rr
 
