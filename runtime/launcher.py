@@ -167,10 +167,6 @@ class Launch:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns), SA_SEGMENT_S=repr(self.segment_s),
                    RERUN_FLUSH_TICK_SECS=os.environ.get("RERUN_FLUSH_TICK_SECS", repr(RERUN_FLUSH_TICK_S)),
-                   # rerun's Python side builds its arrays with pyarrow; pyarrow's default pool
-                   # (mimalloc) kept growing by ~0.7 MB/min in a process logging 1000 rows/s, the C
-                   # library's malloc levelled off (runtime/recording.py)
-                   ARROW_DEFAULT_MEMORY_POOL=os.environ.get("ARROW_DEFAULT_MEMORY_POOL", "system"),
                    PYTHONUNBUFFERED="1", **self.clock.env())
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
