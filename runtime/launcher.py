@@ -4,8 +4,11 @@
 ``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
 restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
 ``events.jsonl``), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
-then merges the session's recording into ``<run_dir>/session.rrd``. Children get
-PR_SET_PDEATHSIG, so not even a kill -9 of the launcher leaves orphans.
+then merges the session's recording into ``<run_dir>/session.rrd`` (or ``session-NNNN.rrd``, one
+per segment: runtime/recording.py). While it runs it merges each finished segment and checks the
+disk once a minute (runtime/disk_guard.py). Children get PR_SET_PDEATHSIG, so not even a kill -9
+of the launcher leaves orphans; the recording parts it leaves are merged by ``shared-attention
+merge`` or the next launch.
 """
 
 from __future__ import annotations
