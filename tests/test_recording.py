@@ -194,3 +194,29 @@ def _alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text()
+
+
+@pytest.mark.timeout(60)
+def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
+    from runtime.launcher import Launch
+
+    lc = Launch(["probe"], tmp_path / "run", spec={"probe": "tests.rr_probe_component:Probe"}, quiet=True,
+                warm_spares=False)
+    try:
+        lc.start(timeout_s=30)
+        time.sleep(2.5)
+        lc.disk.free = lambda p: int(lc.disk.budget * 60)  # one minute of recording left
+        lc._check_disk()
+        assert (lc.run_dir / "rrd" / STOP_FILE).exists()
+        events = (lc.run_dir / "events.jsonl").read_text()
+        assert '"disk_stopped"' in events
+        time.sleep(3.0)  # the probe reads the STOP file at its next flush (2 s)
+        part = next((lc.run_dir / "rrd").glob("seg-*/probe-*.rrd"))
+        size = part.stat().st_size
+        time.sleep(3.0)
+        assert part.stat().st_size == size, "still recording"
+        assert "probe" in lc.alive and lc.children["probe"].proc.poll() is None  # still running
+        assert "recording stopped" in (lc.run_dir / "logs" / "probe.log").read_text()
+    finally:
+        rrd = lc.stop()
+    assert rrd is not None and rows(rrd, "/probe/value") >= 200
