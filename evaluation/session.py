@@ -18,8 +18,9 @@ from pathlib import Path
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
+from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from runtime.registry import LAUNCH_ORDER
-from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir
+from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir, recording_args
 from scene.scenario import load_root
 from sim.scenario_spec import resolve_scenario, scenario_name
 
@@ -33,7 +34,8 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
              components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
              stop: threading.Event | None = None, progress: bool = False,
              extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0,
-             viewer: str | None = None, plots: Path | None = None) -> dict:
+             viewer: str | None = None, plots: Path | None = None,
+             segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
@@ -41,13 +43,15 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    recover_runs(out, say)  # what a killed launcher left unmerged
     run_dir = new_run_dir(out, name, seed)
     scenario_path = resolve_scenario(scenario, run_dir)
     duration = duration or scenario_duration(scenario_path)
-    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
                        components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
-                       startup_timeout_s=startup_timeout_s, viewer=viewer)
+                       startup_timeout_s=startup_timeout_s, viewer=viewer, segment_s=segment_s,
+                       keep_parts=keep_parts)
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     if live.viewer is not None and live.viewer.web_url:
         say(f"[launch] web viewer: {live.viewer.web_url}")
@@ -73,6 +77,8 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
             summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
         except ValueError as e:
             summary["plot_error"] = str(e)
+    rec_bytes = summary["recording"]["bytes"]
+    summary["recording_mb_s"] = round(rec_bytes / 1e6 / max(summary["duration_s"], 1e-9), 4)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -90,7 +96,7 @@ def progress_line(t_s: float, monitor: Monitor) -> str:
 def format_summary(s: dict) -> str:
     lines = ["[launch] summary:"]
     for key in ("phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
-                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts"):
+                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts", "recording_mb_s"):
         if key in s:
             v = s[key]
             lines.append(f"    {key:<18} {v:.3f}" if isinstance(v, float) else f"    {key:<18} {v}")
@@ -103,17 +109,27 @@ def run_session(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     components, extra = launched_components(args)
     try:
+        for comp, more in recording_args(args.rr_images, args.rr_level).items():
+            extra.setdefault(comp, []).extend(more)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
         summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
                            record=args.record, time_scale=args.time_scale, router=args.router,
                            components=components, natnet=args.natnet, stop=stop, progress=True, extra_args=extra,
-                           viewer=args.viewer)
+                           viewer=args.viewer, segment_s=args.segment, keep_parts=args.keep_parts)
     except RuntimeError as e:  # a viewer that cannot open, components that never came alive
         print(f"[launch] error: {e}", flush=True)
         return 2
     if not args.quiet:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")
-        print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
+        if rrd and Path(rrd).is_dir():
+            print(f"[launch] session recording: {rrd}/session-*.rrd   (open it with: rerun {rrd}/session-*.rrd)",
+                  flush=True)
+        else:
+            print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
     return 0
 
 

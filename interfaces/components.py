@@ -143,7 +143,7 @@ MOCAP_CLIENT = Component(
         Arg("c3d_back", Str(), None, doc="back head markers of the C3D file, comma separated"),
         Arg("c3d_allow_truncated", Bool(), False, doc="replay a C3D file with fewer frames than it declares"),
         Arg("c3d_rate", OneOf(("recorded", "fast")), "recorded"),
-        Arg("rr_every", Int(ge=0), 4, doc="log every Nth frame to rerun (0: none)"),
+        Arg("rr_every", Int(ge=0), 12, doc="log every Nth frame to rerun (0: none; 12: 10 Hz of 120)"),
     ),
 )
 
@@ -251,7 +251,7 @@ HEAD_CTRL = Component(
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
     params=(
         Arg("view", Str(), "view", doc="what to centre the target in: 'view' (stereo midpoint) or a camera"),
-        Arg("rr_every", Int(ge=0), 4, doc="log the joints to rerun every Nth control tick (0: never)"),
+        Arg("rr_every", Int(ge=0), 10, doc="log the joints to rerun every Nth control tick (0: never; 10: 10 Hz)"),
         Arg("tolerance_deg", TOLERANCE_DEG, 0.2, doc="look_at is done below this gaze error"),
     ),
 )

@@ -4,8 +4,11 @@
 ``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
 restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
 ``events.jsonl``), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
-then merges the session's recording into ``<run_dir>/session.rrd``. Children get
-PR_SET_PDEATHSIG, so not even a kill -9 of the launcher leaves orphans.
+then merges the session's recording into ``<run_dir>/session.rrd`` (or ``session-NNNN.rrd``, one
+per segment: runtime/recording.py). While it runs it merges each finished segment and checks the
+disk once a minute (runtime/disk_guard.py). Children get PR_SET_PDEATHSIG, so not even a kill -9
+of the launcher leaves orphans; the recording parts it leaves are merged by ``shared-attention
+merge`` or the next launch.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ import zenoh
 from interfaces import keys
 from runtime.clock import Clock
 from runtime.config_error import EXIT_CONFIG
+from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
-from runtime.recording import merge_session
+from runtime.recording import DEFAULT_SEGMENT_S, RERUN_FLUSH_TICK_S, merge_run, merge_session, segment_index
 from runtime.zenoh_session import free_tcp_port, router_config
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
@@ -58,7 +62,8 @@ class Launch:
     def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True, viewer_url: str | None = None):
+                 quiet: bool = False, warm_spares: bool = True, viewer_url: str | None = None,
+                 segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
@@ -67,6 +72,10 @@ class Launch:
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
         self.viewer_url = viewer_url
+        self.segment_s, self.keep_parts = float(segment_s), keep_parts
+        self.segment_epoch_ns = time.time_ns()
+        self.disk = DiskGuard(self.run_dir)
+        self._merge_lock = threading.Lock()
         self.warm_spares = warm_spares
         self._may_renice = warm_spares and can_raise_priority()
         self.stopping = threading.Event()
@@ -80,7 +89,7 @@ class Launch:
             name: Child(name, [sys.executable, "-m", "runtime.run", spec.get(name, name), "--scenario", scenario,
                                "--seed", str(seed), "--router", self.router,
                                *(["--run-dir", str(self.run_dir)] if record_rrd else []),
-                               *extra_args.get(name, [])])
+                               *extra_args.get("*", []), *extra_args.get(name, [])])
             for name in components
         }
 
@@ -95,6 +104,7 @@ class Launch:
                        "seed": self.seed, "components": list(self.children), "pid": os.getpid()}, f, indent=1)
         if self.record_rrd:
             self._write_blueprint()
+            self._check_disk()
         for child in self.children.values():
             self._spawn(child)
         if not self.wait_alive(list(self.children), timeout_s):
@@ -107,6 +117,8 @@ class Launch:
                 self._spawn_spare(child)
         self._supervisor = threading.Thread(target=self._supervise, name="supervisor", daemon=True)
         self._supervisor.start()
+        if self.record_rrd:
+            threading.Thread(target=self._recording_loop, name="recording", daemon=True).start()
 
     def wait_alive(self, names: list[str], timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
@@ -144,8 +156,18 @@ class Launch:
             self._liveliness.undeclare()
             self.session.close()
             self.session = None
-        self._events.close()
-        return merge_session(self.run_dir) if self.record_rrd else None
+        if not self.record_rrd:
+            self._events.close()
+            return None
+        try:
+            with self._merge_lock:
+                return merge_session(self.run_dir, self.keep_parts)
+        except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+            self.event("merge_failed", error=str(e)[:300])
+            print(f"[launch] the recording parts stay in {self.run_dir / 'rrd'}: {e}", file=sys.stderr)
+            return None
+        finally:
+            self._events.close()
 
     def _write_blueprint(self) -> None:
         """The session's default viewer layout, once (runtime/rerun_blueprint.py)."""
@@ -169,6 +191,8 @@ class Launch:
 
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
+                   SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns), SA_SEGMENT_S=repr(self.segment_s),
+                   RERUN_FLUSH_TICK_SECS=os.environ.get("RERUN_FLUSH_TICK_SECS", repr(RERUN_FLUSH_TICK_S)),
                    PYTHONUNBUFFERED="1", **self.clock.env())
         if self.viewer_url:
             env["SA_RERUN_URL"] = self.viewer_url
@@ -247,6 +271,30 @@ class Launch:
             print(f"[launch] {why}", file=sys.stderr, flush=True)
         return why
 
+    def _recording_loop(self) -> None:
+        """The disk guard every minute; each finished segment merged (its parts deleted)."""
+        next_check = time.monotonic() + CHECK_S
+        while not self.stopping.wait(5.0):
+            if time.monotonic() >= next_check:
+                next_check += CHECK_S
+                self._check_disk()
+            # a segment is finished once every process has moved on (they look every 2 s)
+            current = segment_index(time.time_ns() - 10_000_000_000, self.segment_epoch_ns, self.segment_s)
+            with self._merge_lock:
+                if self.stopping.is_set():
+                    return
+                try:
+                    merge_run(self.run_dir, self.keep_parts, below=current)
+                except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+                    self.event("merge_failed", error=str(e)[:300])
+
+    def _check_disk(self) -> None:
+        was_stopped = self.disk.stopped
+        c = self.disk.check(self.clock.elapsed_s())
+        if c.state != "ok" and not was_stopped:
+            self.event(f"disk_{c.state}", free_mb=round(c.free_bytes / 1e6, 1),
+                       rate_mb_s=round(c.rate_bytes_s / 1e6, 4), left_min=round(c.left_s / 60, 1))
+
     def _on_alive(self, sample: zenoh.Sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._lock:
@@ -266,7 +314,8 @@ class Launch:
             if not self._events.closed:
                 self._events.write(json.dumps(row) + "\n")
                 self._events.flush()
-        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed"):
+        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed", "disk_warn", "disk_stop",
+                                       "disk_stopped", "merge_failed"):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 
     def pids(self) -> dict[str, int]:

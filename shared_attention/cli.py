@@ -4,8 +4,10 @@
     shared-attention ps [--json]
     shared-attention call COMPONENT SERVICE [ARGS...] [--timeout S] [--no-wait]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
-    shared-attention play SESSION.rrd [--speed X] [--viewer|--web]
+    shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--viewer|--web]
     shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
+    shared-attention merge RUN_DIR [--keep-parts]  (the recording of a run whose launcher died)
+    shared-attention soak [SCENARIO] --duration S [--json FILE]
     shared-attention tags detect IMAGE... [options]
     shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
     shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]
@@ -26,6 +28,8 @@ COMMANDS: dict[str, str] = {
     "eval": "evaluation.run",
     "play": "runtime.playback",
     "export": "modules.ros2.export",
+    "merge": "runtime.recording",
+    "soak": "evaluation.soak",
     "tags": "modules.viman.cli",
     "mocap": "modules.mocap_client.cli",
     "bench": "bench.cli",

@@ -22,6 +22,7 @@ from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutpu
 from modules.mocap_client.wrists import WristTracker
 from runtime.component import ComponentShell, ServiceError
 from runtime.config_error import ConfigError
+from runtime.recording import log_every
 
 #: A head outside this height range (m above the floor) is worth a warning: usually a wrong up axis.
 HEAD_Z_RANGE_M = (0.3, 2.5)
@@ -175,7 +176,8 @@ class MocapClient(ComponentShell):
                                                 f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0)
         self._frames += 1
         hands = self._hands(f, outs, by_person)
-        log = self.args.rr_every > 0 and self._frames % self.args.rr_every == 0
+        every = log_every(self.args, self.args.rr_every)
+        log = every > 0 and self._frames % every == 0
         for o in by_person.values():
             z = float(o.T_world_head[2, 3])
             if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
