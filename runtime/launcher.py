@@ -33,7 +33,14 @@ from runtime.clock import Clock
 from runtime.config_error import EXIT_CONFIG
 from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
-from runtime.recording import DEFAULT_SEGMENT_S, RERUN_FLUSH_TICK_S, merge_run, merge_session, segment_index
+from runtime.recording import (
+    BLUEPRINT_FILE,
+    DEFAULT_SEGMENT_S,
+    RERUN_FLUSH_TICK_S,
+    merge_run,
+    merge_session,
+    segment_index,
+)
 from runtime.zenoh_session import free_tcp_port, router_config
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
@@ -182,7 +189,7 @@ class Launch:
             return
         (self.run_dir / "rrd").mkdir(parents=True, exist_ok=True)
         try:
-            write_blueprint_rrd(self.run_dir / "rrd" / "blueprint.rrd", APP_ID, self.recording_id, persons,
+            write_blueprint_rrd(self.run_dir / "rrd" / BLUEPRINT_FILE, APP_ID, self.recording_id, persons,
                                 self.viewer_url)
         except Exception as e:  # a viewer that went away never stops a launch
             self.event("blueprint_failed", error=str(e))

@@ -50,6 +50,7 @@ FLUSH_S = 2.0
 #: and of the encoding work; a kill loses at most this much more (set by the launcher)
 RERUN_FLUSH_TICK_S = 1.0
 STOP_FILE = "STOP"
+BLUEPRINT_FILE = "blueprint.rrd"  # the default layout, written once by the launcher
 #: the gRPC url of a live viewer that every process also streams to (runtime/viewer.py)
 VIEWER_ENV = "SA_RERUN_URL"
 SEGMENT_GLOB = "seg-[0-9][0-9][0-9][0-9]"
@@ -307,7 +308,8 @@ def merge_segment(run_dir: Path, index: int, keep_parts: bool = False) -> Path |
     out = segment_file(run_dir, index)
     if keep_parts and out.exists():
         return out  # merged before, parts kept
-    merge_files(parts, out)
+    blueprint = Path(run_dir) / "rrd" / BLUEPRINT_FILE  # the default layout goes into every segment's file
+    merge_files(parts + ([blueprint] if blueprint.exists() else []), out)
     if not keep_parts:
         for p in parts:
             p.unlink(missing_ok=True)
@@ -319,8 +321,8 @@ def merge_segment(run_dir: Path, index: int, keep_parts: bool = False) -> Path |
 
 
 def legacy_parts(run_dir: Path) -> list[Path]:
-    """Parts written straight into ``rrd/`` (no segment folder)."""
-    return sorted((Path(run_dir) / "rrd").glob("*.rrd"))
+    """Parts written straight into ``rrd/`` (no segment folder; not the session's blueprint)."""
+    return sorted(p for p in (Path(run_dir) / "rrd").glob("*.rrd") if p.name != BLUEPRINT_FILE)
 
 
 def merge_run(run_dir: Path, keep_parts: bool = False, below: int | None = None) -> list[Path]:
