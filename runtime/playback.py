@@ -68,28 +68,10 @@ def read_inputs(rrd: Path) -> list[RecordedInput]:
 
 
 def _read_file(path: Path) -> list[RecordedInput]:
-    import rerun as rr
+    from runtime.recording import read_payloads
 
-    from runtime.recording import decompress_payload
-
-    table = rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table()
-    out: list[RecordedInput] = []
-    for port in INPUT_PORTS:
-        base = f"/inputs/{port}:"
-        names = table.column_names
-        if base + "payload_zstd" in names:  # compressed losslessly (sim/input_record.py)
-            cols = [base + c for c in ("payload_zstd", "payload_bytes", "payload_stride", "stamp_ns", "sent_ns")]
-        elif base + "payload" in names:  # raw payloads, as older recordings hold them
-            cols = [base + c for c in ("payload", "stamp_ns", "stamp_ns", "stamp_ns", "sent_ns")]
-        else:
-            continue
-        compressed = cols[0].endswith("_zstd")
-        for payload, size, stride, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
-            if payload:  # rows of other entities are null here
-                for p, n, k, st, se in zip(payload, size, stride, stamp, sent, strict=True):
-                    data = decompress_payload(p, int(n), int(k)) if compressed else bytes(p)
-                    out.append(RecordedInput(int(se), int(st), port, data))
-    return out
+    return [RecordedInput(sent, stamp, entity.removeprefix("inputs/"), data)
+            for entity, stamp, sent, data in read_payloads(path, [f"inputs/{port}" for port in INPUT_PORTS])]
 
 
 def session_scenario(rrd: Path) -> tuple[str, int]:

@@ -146,6 +146,31 @@ def decompress_payload(data: bytes, size: int, stride: int = 0) -> bytes:
     return np.cumsum(rows, axis=0, dtype=np.uint8).reshape(-1)[: d.size].tobytes()
 
 
+def read_payloads(path: Path, entities) -> list[tuple[str, int, int, bytes]]:
+    """(entity, stamp_ns, sent_ns, payload) of every encoded message logged under ``entities`` in
+    one recording file: the simulator's inputs (compressed, ``payload_zstd``) or any component's
+    published messages (``payload``, runtime/port_record.py). Used by ``play`` and ``export``."""
+    table = rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table()
+    names = set(table.column_names)
+    out: list[tuple[str, int, int, bytes]] = []
+    for entity in entities:
+        base = f"/{entity}:"
+        if base + "payload_zstd" in names:
+            cols = ("payload_zstd", "payload_bytes", "payload_stride", "stamp_ns", "sent_ns")
+        elif base + "payload" in names:
+            cols = ("payload", "stamp_ns", "stamp_ns", "stamp_ns", "sent_ns")  # size/stride unused
+        else:
+            continue
+        compressed = cols[0] == "payload_zstd"
+        columns = [table.column(base + c).to_pylist() for c in cols]
+        for payload, size, stride, stamp, sent in zip(*columns, strict=True):
+            if payload:  # rows of other entities are null here
+                for p, n, k, st, se in zip(payload, size, stride, stamp, sent, strict=True):
+                    data = decompress_payload(p, int(n), int(k)) if compressed else bytes(p)
+                    out.append((entity, int(st), int(se), data))
+    return out
+
+
 # --- the writing side: one per process --------------------------------------------------------------
 
 

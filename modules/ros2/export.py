@@ -50,18 +50,9 @@ class Recorded:
 
 def read_recorded(rrd: Path, entities=tuple(SOURCES)) -> list[Recorded]:
     """Every recorded payload of ``entities`` in ``rrd``, in (stamp, sent) order."""
-    import rerun as rr
+    from runtime.recording import read_payloads
 
-    table = rr.chunk.RrdReader(str(rrd)).stream().collect().reader(index="log_time").to_arrow_table()
-    out: list[Recorded] = []
-    for entity in entities:
-        cols = [f"/{entity}:{c}" for c in ("payload", "stamp_ns", "sent_ns")]
-        if cols[0] not in table.column_names:
-            continue
-        for payload, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
-            if payload:  # rows of other entities are null here
-                out.extend(Recorded(int(st), int(se), entity, bytes(p))
-                           for p, st, se in zip(payload, stamp, sent, strict=True))
+    out = [Recorded(stamp, sent, entity, data) for entity, stamp, sent, data in read_payloads(rrd, entities)]
     out.sort(key=lambda r: (r.stamp_ns, r.sent_ns))
     return out
 
