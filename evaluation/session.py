@@ -4,12 +4,18 @@ Resolves the scenario (a built-in, a file or ``random:SEED[:N]``), runs a ``Live
 (runtime/session.py) in ``<out>/<scenario>-<time>/``, shows a progress line each second, stops at
 the scenario's end (or on Ctrl-C / SIGTERM), scores the session against the ground truth, and
 prints a summary and where the session recording is.
+
+Everything is checked before anything starts: the arguments, the output directory, the whole
+scenario (knowledge and world). A bad one is one line (file, line, key) and exit code 2; a launch
+that fails (a component failing at setup, or dying in a loop) is one line with the reason from
+that component's log, and exit code 1. Ctrl-C stops it at any stage.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -18,10 +24,13 @@ from pathlib import Path
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
+from runtime.launcher import LaunchCancelled, LaunchError
 from runtime.registry import LAUNCH_ORDER
 from runtime.session import LiveSession, add_launch_arguments, new_run_dir
 from scene.scenario import load_root
-from sim.scenario_spec import resolve_scenario, scenario_name
+from scene.yamlread import ScenarioError
+from sim.scenario_spec import parse_random, resolve_scenario, scenario_name
+from sim.world import load_scenario
 
 
 def scenario_duration(scenario: str) -> float:
@@ -39,13 +48,16 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
+    if parse_random(scenario) is None:
+        load_scenario(scenario)  # the whole scenario, before a directory or a process exists
+    check_out_dir(out)
     run_dir = new_run_dir(out, name, seed)
     scenario_path = resolve_scenario(scenario, run_dir)
     duration = duration or scenario_duration(scenario_path)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
                        components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
-                       startup_timeout_s=startup_timeout_s)
+                       startup_timeout_s=startup_timeout_s, cancel=stop)
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     summary: dict = {}
     with live:
@@ -64,6 +76,20 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     summary.update(live.result())
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def check_out_dir(out: Path) -> None:
+    """``--out`` must be a directory this process can write in (created if missing)."""
+    try:
+        Path(out).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"--out {out}: cannot create it: {e.strerror}") from None
+    if not Path(out).is_dir() or not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out}: not a writable directory")
+
+
+class UsageError(ValueError):
+    """A bad command-line value, reported in one line."""
 
 
 def progress_line(t_s: float, monitor: Monitor) -> str:
@@ -90,9 +116,19 @@ def run_session(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
-                       record=args.record, time_scale=args.time_scale, router=args.router,
-                       components=args.components, natnet=args.natnet, stop=stop, progress=True)
+    try:
+        summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out,
+                           quiet=args.quiet, record=args.record, time_scale=args.time_scale, router=args.router,
+                           components=args.components, natnet=args.natnet, stop=stop, progress=True)
+    except (ScenarioError, UsageError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except LaunchCancelled:
+        print("[launch] interrupted while starting; stopped", file=sys.stderr)
+        return 130
+    except LaunchError as e:
+        print(f"error: launch failed: {e}", file=sys.stderr)
+        return 1
     if not args.quiet:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")

@@ -1,8 +1,12 @@
 """The runtime's own commands: ``ps``, ``call`` and ``component`` (shared_attention/cli.py has them all).
 
-    shared-attention ps [--json]
-    shared-attention call COMPONENT SERVICE [ARGS...]
+    shared-attention ps [--json] [--run DIR]
+    shared-attention call COMPONENT SERVICE [ARGS...] [--run DIR]
     shared-attention component NAME [options]      (one component in the foreground)
+
+Which system they talk to: ``--router`` (or ``--zenoh-config``, or ``$SA_ROUTER``) names one
+router; else every live launch of this user (runtime/live_launches.py), or the one ``--run DIR``
+picks. Nothing there: one line and exit code 1 within about 2 s, never a hang.
 """
 
 from __future__ import annotations
@@ -27,58 +31,103 @@ def _component(argv: list[str]) -> int:
     return run_main(argv)
 
 
+#: how long ``ps`` and ``call`` wait for a router before they say there is none
+CONNECT_TIMEOUT_S = 1.5
+
+
 def _router_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER or the "
-                   "latest launch's, else tcp/127.0.0.1:7447)")
-    p.add_argument("--zenoh-config", default=None)
+    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER, else the "
+                   "live launch)")
+    p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
+    p.add_argument("--run", default=None, metavar="DIR", help="the live launch running in this run directory")
 
 
-def _router(args: argparse.Namespace) -> str | None:
-    from runtime.session import latest_router
+def _targets(args: argparse.Namespace) -> tuple[list[dict], str | None]:
+    """The systems to talk to, as [{"router", "run_dir"}], or an error line."""
+    import os
 
-    return args.router or latest_router()
+    from runtime.live_launches import pick
+
+    if args.router or args.zenoh_config or (os.environ.get("SA_ROUTER") and not args.run):
+        return [{"router": args.router or os.environ.get("SA_ROUTER"), "run_dir": None}], None
+    return pick(args.run)
+
+
+def _open(target: dict, config_file: str | None):
+    """A Client of ``target``, or an error line."""
+    from runtime.client import Client
+    from runtime.zenoh_session import RouterUnreachable, ZenohConfigError
+
+    try:
+        return Client(target["router"], config_file, connect_timeout_s=CONNECT_TIMEOUT_S), None
+    except (RouterUnreachable, ZenohConfigError) as e:
+        return None, str(e)
 
 
 def _ps(argv: list[str]) -> int:
-    from interfaces.components import ALL_COMPONENTS
-    from runtime.client import Client
-
     p = argparse.ArgumentParser(prog="shared-attention ps")
     _router_arg(p)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    rows = []
-    with Client(_router(args), args.zenoh_config) as c:
-        for name in c.alive():
-            st = c.state(name)
-            decl = ALL_COMPONENTS.get(name)
-            row = {"component": name, "pid": st.pid if st else None, "status": st.status if st else "unknown",
-                   "ports": [{"name": x.name, "direction": x.direction, "key": x.key, "messages": x.messages,
-                              "rejected": x.rejected, "dropped": x.dropped} for x in (st.ports if st else [])],
-                   "services": [s.name for s in decl.services] if decl else (st.services if st else []),
-                   "tasks": [{"name": t.name, "period_s": t.period_s, "cycles": t.cycles,
-                              "mean_period_s": t.mean_period_s, "jitter_s": t.jitter_s, "overruns": t.overruns}
-                             for t in (st.tasks if st else [])],
-                   "info": st.info if st else {}}
-            rows.append(row)
+    targets, error = _targets(args)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    rows, errors = [], []
+    for target in targets:
+        client, error = _open(target, args.zenoh_config)
+        if error:
+            errors.append(error)
+            continue
+        with client:
+            rows += [{**r, "run_dir": target["run_dir"], "router": target["router"]} for r in _ps_rows(client)]
     if args.json:
         print(json.dumps(rows, indent=1))
-        return 0
+    for e in errors:
+        print(f"error: {e}", file=sys.stderr)
+    if args.json:
+        return 0 if rows or not errors else 1
     if not rows:
-        print("no live components")
+        if not errors:
+            print("no live components", file=sys.stderr)
         return 1
-    print(f"{'component':<14}{'pid':>8}  {'status':<9}{'in msgs':>9}{'rejected':>9}{'out msgs':>9}  services")
-    for r in rows:
-        ins = [x for x in r["ports"] if x["direction"] == "in"]
-        outs = [x for x in r["ports"] if x["direction"] == "out"]
-        print(f"{r['component']:<14}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
-              f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  "
-              f"{', '.join(r['services'])}")
+    runs = sorted({r["run_dir"] for r in rows if r["run_dir"]})
+    for run in runs or [None]:
+        if run is not None and len(targets) > 1:
+            print(f"launch in {run}:")
+        print(f"{'component':<14}{'pid':>8}  {'status':<9}{'in msgs':>9}{'rejected':>9}{'out msgs':>9}  services")
+        for r in rows:
+            if run is not None and r["run_dir"] != run:
+                continue
+            ins = [x for x in r["ports"] if x["direction"] == "in"]
+            outs = [x for x in r["ports"] if x["direction"] == "out"]
+            print(f"{r['component']:<14}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
+                  f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  "
+                  f"{', '.join(r['services'])}")
     return 0
 
 
+def _ps_rows(c) -> list[dict]:
+    from interfaces.components import ALL_COMPONENTS
+
+    rows = []
+    for name in c.alive():
+        st = c.state(name)
+        decl = ALL_COMPONENTS.get(name)
+        row = {"component": name, "pid": st.pid if st else None, "status": st.status if st else "unknown",
+               "ports": [{"name": x.name, "direction": x.direction, "key": x.key, "messages": x.messages,
+                          "rejected": x.rejected, "dropped": x.dropped} for x in (st.ports if st else [])],
+               "services": [s.name for s in decl.services] if decl else (st.services if st else []),
+               "tasks": [{"name": t.name, "period_s": t.period_s, "cycles": t.cycles,
+                          "mean_period_s": t.mean_period_s, "jitter_s": t.jitter_s, "overruns": t.overruns}
+                         for t in (st.tasks if st else [])],
+               "info": st.info if st else {}}
+        rows.append(row)
+    return rows
+
+
 def _call(argv: list[str]) -> int:
-    from runtime.client import Client, ServiceCallError
+    from runtime.client import ServiceCallError
 
     p = argparse.ArgumentParser(prog="shared-attention call",
                                 description="ARGS: key=value pairs (values in JSON), a JSON object, or one "
@@ -94,7 +143,17 @@ def _call(argv: list[str]) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    with Client(_router(a), a.zenoh_config) as c:
+    targets, error = _targets(a)
+    if not error and len(targets) > 1:
+        error = (f"{len(targets)} launches are running ({', '.join(t['run_dir'] for t in targets)}): "
+                 f"pick one with --run DIR")
+    client = None
+    if not error:
+        client, error = _open(targets[0], a.zenoh_config)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    with client as c:
         try:
             result = c.call(a.component, a.service, call_args, a.timeout)
         except ServiceCallError as e:

@@ -16,7 +16,7 @@ import zenoh
 from interfaces import keys
 from interfaces.codec import DecodeError, decode
 from interfaces.messages import ComponentState, Message
-from runtime.zenoh_session import open_client
+from runtime.zenoh_session import COMPONENT_CONNECT_S, open_client
 
 
 class ServiceCallError(Exception):
@@ -26,8 +26,9 @@ class ServiceCallError(Exception):
 
 
 class Client:
-    def __init__(self, router: str | None = None, config_file: str | None = None):
-        self.session = open_client(router, config_file)
+    def __init__(self, router: str | None = None, config_file: str | None = None,
+                 connect_timeout_s: float = COMPONENT_CONNECT_S):
+        self.session = open_client(router, config_file, connect_timeout_s)
         self._subs: list[Any] = []
 
     def close(self) -> None:

@@ -1,9 +1,12 @@
 """The multi-process launcher: a Zenoh router, one process per component, supervision, one session.
 
-``Launch`` starts the router on loopback, each component as its own process (logs in
+``Launch`` starts the router on a Unix socket in the user's private directory (registered there
+for ``ps``: runtime/live_launches.py), each component as its own process (logs in
 ``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
 restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
-``events.jsonl``), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
+``events.jsonl``; giving up is reported once, with the reason read from the component's log; a
+component that exits with code 2, a configuration error, is not restarted and fails the start at
+once), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
 then merges the session's recording into ``<run_dir>/session.rrd``. Children get
 PR_SET_PDEATHSIG, so not even a kill -9 of the launcher leaves orphans.
 """
@@ -27,9 +30,13 @@ import zenoh
 
 from interfaces import keys
 from runtime.clock import Clock
+from runtime.live_launches import new_router_endpoint, register, unregister
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
 from runtime.recording import merge_session
-from runtime.zenoh_session import free_tcp_port, router_config
+from runtime.zenoh_session import router_config
+
+#: a component's exit code for a configuration error (bad scenario, bad option): not restarted
+CONFIG_ERROR_EXIT = 2
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
@@ -42,11 +49,36 @@ def _child_setup(niceness: int) -> None:
         os.nice(niceness)
 
 
+class LaunchError(RuntimeError):
+    """The launch could not start: a component failed at setup, or kept dying."""
+
+
+class LaunchCancelled(LaunchError):
+    """``cancel`` was set (Ctrl-C) while the components were starting."""
+
+
+def log_reason(log: Path, max_bytes: int = 16384) -> str:
+    """The last line of a component's log that says why it stopped (an exception's message, or
+    the last error line), for a one-line report."""
+    try:
+        with open(log, "rb") as f:
+            f.seek(max(0, os.path.getsize(log) - max_bytes))
+            lines = f.read().decode(errors="replace").splitlines()
+    except OSError:
+        return "no log"
+    lines = [x.rstrip() for x in lines if x.strip()]
+    for line in reversed(lines):
+        if not line[0].isspace() and not line.startswith("Traceback"):
+            return line[:300]
+    return "empty log"
+
+
 @dataclass
 class Child:
     name: str
     argv: list[str]
     proc: subprocess.Popen | None = None
+    failed: str = ""  # why it is not restarted any more (given up, configuration error)
     restarts: deque = field(default_factory=deque)
     starts: int = 0
     spare: subprocess.Popen | None = None  # a warm standby process, promoted on a restart
@@ -57,11 +89,13 @@ class Launch:
     def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True):
+                 quiet: bool = False, warm_spares: bool = True, cancel: threading.Event | None = None):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
-        self.router = router or f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.router = router or new_router_endpoint()
+        self.cancel = cancel or threading.Event()
+        self._state_file: Path | None = None
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
@@ -86,6 +120,7 @@ class Launch:
 
     def start(self, timeout_s: float = 30.0) -> None:
         self.session = zenoh.open(router_config(self.router))
+        self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
             keys.alive_prefix(), self._on_alive, history=True)
         with open(self.run_dir / "launch.json", "w") as f:
@@ -94,9 +129,14 @@ class Launch:
         for child in self.children.values():
             self._spawn(child)
         if not self.wait_alive(list(self.children), timeout_s):
+            if self.cancel.is_set():
+                raise LaunchCancelled("interrupted while the components were starting")
+            failed = [c for c in self.children.values() if c.failed]
+            if failed:
+                raise LaunchError("; ".join(f"{c.name} {c.failed}" for c in failed))
             missing = sorted(set(self.children) - self.alive)
-            raise RuntimeError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
-                               f"(see {self.run_dir / 'logs'})")
+            raise LaunchError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
+                              f"(see {self.run_dir / 'logs'})")
         self.event("all_alive", components=sorted(self.alive))
         if self.warm_spares:
             for child in self.children.values():
@@ -106,14 +146,16 @@ class Launch:
 
     def wait_alive(self, names: list[str], timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
+        while time.monotonic() < end and not self.cancel.is_set():
             if set(names) <= self.alive:
                 return True
             for n in names:
                 c = self.children.get(n)
-                if c and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
-                    self._restart(c, f"exited with {c.proc.returncode} while starting")
-            time.sleep(0.05)
+                if c and not c.failed and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
+                    self._died(c, "while starting")
+            if any(self.children[n].failed for n in names if n in self.children):
+                return False
+            self.cancel.wait(0.05)
         return set(names) <= self.alive
 
     def stop(self, timeout_s: float = 8.0) -> Path | None:
@@ -139,6 +181,8 @@ class Launch:
             self.session.close()
             self.session = None
         self._events.close()
+        unregister(self._state_file, self.router)
+        self._state_file = None
         return merge_session(self.run_dir) if self.record_rrd else None
 
     # --- supervision --------------------------------------------------------------------------
@@ -181,12 +225,25 @@ class Launch:
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
 
+    def _died(self, child: Child, when: str = "") -> None:
+        """A component's process ended: restart it, unless it reported a configuration error."""
+        code = child.proc.returncode
+        log = self.run_dir / "logs" / f"{child.name}.log"
+        if code == CONFIG_ERROR_EXIT:
+            child.failed = f"failed at setup (configuration error): {log_reason(log)}"
+            self.event("config_error", component=child.name, why=log_reason(log), log=str(log))
+            return
+        self._restart(child, f"exited with {code}{' ' + when if when else ''}")
+
     def _restart(self, child: Child, why: str) -> None:
         now = time.monotonic()
         while child.restarts and now - child.restarts[0] > 60.0:
             child.restarts.popleft()
         if len(child.restarts) >= self.max_restarts:
-            self.event("gave_up", component=child.name, why=why)
+            log = self.run_dir / "logs" / f"{child.name}.log"
+            child.failed = (f"kept dying ({self.max_restarts} restarts within 60 s, last {why}): "
+                            f"{log_reason(log)} (see {log})")
+            self.event("gave_up", component=child.name, why=why, reason=log_reason(log))
             return
         child.restarts.append(now)
         self.event("restart", component=child.name, why=why)
@@ -199,10 +256,8 @@ class Launch:
         while not self.stopping.wait(0.05):
             for child in self.children.values():
                 p = child.proc
-                if p is not None and p.poll() is not None and not self.stopping.is_set():
-                    if len(child.restarts) >= self.max_restarts and time.monotonic() - child.restarts[0] < 60:
-                        continue
-                    self._restart(child, f"exited with {p.returncode}")
+                if p is not None and not child.failed and p.poll() is not None and not self.stopping.is_set():
+                    self._died(child)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -223,7 +278,7 @@ class Launch:
             if not self._events.closed:
                 self._events.write(json.dumps(row) + "\n")
                 self._events.flush()
-        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed"):
+        if not self.quiet and kind in ("restart", "gave_up", "config_error", "lost", "killed"):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 
     def pids(self) -> dict[str, int]:

@@ -1,4 +1,8 @@
-"""Run one component as its own process: ``python -m runtime.run <component> [options]``."""
+"""Run one component as its own process: ``python -m runtime.run <component> [options]``.
+
+Exit codes: 0 stopped, 1 failed while running, 2 a configuration error (the scenario, an option,
+the Zenoh configuration: one line in the log, and the launcher does not restart it).
+"""
 
 from __future__ import annotations
 
@@ -13,8 +17,11 @@ from pathlib import Path
 from runtime.clock import Clock
 from runtime.recording import open_recording
 from runtime.registry import COMPONENTS, shell_class
-from runtime.zenoh_session import open_client
+from runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_client
 from scene.scenario import load_knowledge
+from scene.yamlread import ScenarioError
+
+CONFIG_ERROR_EXIT = 2  # runtime/launcher.py does not restart a component that exits with it
 
 
 def common_parser(component: str) -> argparse.ArgumentParser:
@@ -59,9 +66,19 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args([a for a in argv if a != "--standby"] + extra)
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
                         format=f"%(asctime)s {name} %(levelname)s %(message)s")
-    knowledge = load_knowledge(args.scenario)
-    clock = Clock.from_env()
-    session = open_client(args.router, args.zenoh_config)
+    log = logging.getLogger(name)
+    try:
+        knowledge = load_knowledge(args.scenario)
+        clock = Clock.from_env()
+        session = open_client(args.router, args.zenoh_config)
+    except (ScenarioError, ZenohConfigError, ValueError) as e:
+        log.error("configuration error: %s", e)
+        logging.shutdown()
+        return CONFIG_ERROR_EXIT
+    except RouterUnreachable as e:
+        log.error("%s", e)
+        logging.shutdown()
+        return 1
     stream = open_recording(name, args.run_dir)
     shell = cls(args, session, knowledge, clock, stream)
     for sig in (signal.SIGTERM, signal.SIGINT):
@@ -69,8 +86,11 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         shell.serve()
+    except ScenarioError as e:  # found by the component's own setup (e.g. the simulator's world)
+        log.error("configuration error: %s", e)
+        code = CONFIG_ERROR_EXIT
     except Exception:
-        logging.getLogger(name).exception("component failed")
+        log.exception("component failed")
         code = 1
     finally:
         try:
@@ -83,4 +103,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

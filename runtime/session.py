@@ -1,7 +1,7 @@
 """One live session of the system: the launch mechanics, nothing about scoring or the world.
 
-``LiveSession`` launches the components on a scenario file (runtime/launcher.py), records the
-router in the state file for ``ps`` and ``call``, starts the simulator's timeline once every
+``LiveSession`` checks the scenario's knowledge, launches the components on it
+(runtime/launcher.py, which registers the launch for ``ps`` and ``call``), starts the simulator's timeline once every
 component is alive, and on exit stops and reaps every process and merges the recording. What
 watches or drives the session (the progress line and the scores of evaluation/session.py, the
 fault schedule of evaluation/faults.py) runs inside its ``with`` block.
@@ -10,8 +10,8 @@ fault schedule of evaluation/faults.py) runs inside its ``with`` block.
 from __future__ import annotations
 
 import argparse
-import json
-import os
+import math
+import threading
 import time
 from pathlib import Path
 
@@ -20,22 +20,40 @@ from runtime.clock import Clock
 from runtime.launcher import Launch
 from runtime.registry import LAUNCH_ORDER
 from runtime.zenoh_session import free_tcp_port
-
-STATE_FILE = Path(os.environ.get("XDG_RUNTIME_DIR", "/tmp")) / f"shared-attention-{os.getuid()}.json"
+from scene.scenario import load_knowledge
 
 
 def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", default="face_to_face",
                    help="built-in name, a YAML file, or random:SEED[:N_OBJECTS]")
-    p.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
+    p.add_argument("--duration", type=_positive_seconds, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--out", type=Path, default=Path("runs"), help="where run directories go")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--record", action="store_true", help="keep the raw sensor inputs in the recording")
-    p.add_argument("--time-scale", type=float, default=1.0, help="system time per wall second (<1: slower)")
+    p.add_argument("--time-scale", type=_positive_scale, default=1.0,
+                   help="system time per wall second (<1: slower)")
     p.add_argument("--router", default=None, help="router endpoint to open (default: a free loopback port)")
     p.add_argument("--components", default=",".join(LAUNCH_ORDER))
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
     p.add_argument("--quiet", action="store_true")
+
+
+def _positive(text: str, what: str, hi: float) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v) or not 0 < v <= hi:
+        raise argparse.ArgumentTypeError(f"{text!r}: {what} must be a finite number in (0, {hi:g}]")
+    return v
+
+
+def _positive_seconds(text: str) -> float:
+    return _positive(text, "seconds", 7 * 24 * 3600.0)
+
+
+def _positive_scale(text: str) -> float:
+    return _positive(text, "the time scale", 100.0)
 
 
 def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
@@ -50,15 +68,6 @@ def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
         except FileExistsError:
             n += 1
             run_dir = Path(out) / f"{base}-{n}"
-
-
-def latest_router() -> str | None:
-    if os.environ.get("SA_ROUTER"):
-        return os.environ["SA_ROUTER"]
-    try:
-        return json.loads(STATE_FILE.read_text())["router"]
-    except (OSError, ValueError, KeyError):
-        return None
 
 
 def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> dict[str, list[str]]:
@@ -80,14 +89,15 @@ class LiveSession:
     def __init__(self, scenario_path: str, run_dir: Path, *, seed: int = 0, record: bool = False,
                  time_scale: float = 1.0, router: str | None = None, components: str = ",".join(LAUNCH_ORDER),
                  natnet: bool = False, extra_args: dict[str, list[str]] | None = None, quiet: bool = True,
-                 startup_timeout_s: float = 180.0):
+                 startup_timeout_s: float = 180.0, cancel: threading.Event | None = None):
+        load_knowledge(scenario_path)  # a ScenarioError (file, line, key) before anything starts
         natnet_port = free_tcp_port() if natnet else None
         extra = component_args(argparse.Namespace(record=record), natnet_port)
         for comp, more in (extra_args or {}).items():
             extra.setdefault(comp, []).extend(more)
         self.run_dir = Path(run_dir)
         self.launch = Launch(components.split(","), self.run_dir, scenario=scenario_path, seed=seed, router=router,
-                             time_scale=time_scale, extra_args=extra, quiet=quiet)
+                             time_scale=time_scale, extra_args=extra, quiet=quiet, cancel=cancel)
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
         self.start_ns = 0
@@ -103,7 +113,6 @@ class LiveSession:
         t0 = time.monotonic()
         try:
             self.launch.start(self.startup_timeout_s)
-            STATE_FILE.write_text(json.dumps({"router": self.launch.router, "run_dir": str(self.run_dir)}))
             self.startup_s = time.monotonic() - t0
             self.client = Client(self.launch.router)
             if "sim" in self.launch.children:
@@ -121,11 +130,8 @@ class LiveSession:
         if self.client is not None:
             self.client.close()
         self._procs = [c.proc for c in self.launch.children.values() if c.proc is not None]
-        self.rrd = self.launch.stop()
-        try:
-            STATE_FILE.unlink()
-        except OSError:
-            pass
+        cancelled_at_start = self.launch.cancel.is_set() and not self.startup_s
+        self.rrd = self.launch.stop(2.0 if cancelled_at_start else 8.0)
 
     def elapsed_s(self) -> float:
         """Seconds of scenario time since the timeline started."""

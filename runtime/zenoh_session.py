@@ -1,7 +1,9 @@
 """Zenoh sessions: loopback only and multicast scouting off by default.
 
-On one machine the launcher runs a router on ``tcp/127.0.0.1:PORT`` and every component is a
-client of it. ``--zenoh-config FILE`` replaces all of this by a standard Zenoh JSON5 file (e.g. a
+On one machine the launcher runs a router on a Unix socket in the user's private directory
+(runtime/live_launches.py: no other local user can reach it) and every component is a client of
+it. A client gives up connecting after ``connect_timeout_s`` (``zenoh.open`` raises) instead of
+retrying for ever. ``--zenoh-config FILE`` replaces all of this by a standard Zenoh JSON5 file (e.g. a
 client of a ``zenohd`` router on the network, with TLS: docs/DEPLOYMENT.md).
 """
 
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 
 import zenoh
@@ -20,21 +23,53 @@ def router_endpoint() -> str:
     return os.environ.get("SA_ROUTER", DEFAULT_ROUTER)
 
 
-def client_config(endpoint: str | None = None, config_file: str | None = None) -> zenoh.Config:
+#: how long a component waits for its router (the launcher starts the router first)
+COMPONENT_CONNECT_S = 10.0
+
+
+class ZenohConfigError(ValueError):
+    """A ``--zenoh-config`` file that is missing or not valid JSON5: one line, file named."""
+
+
+class RouterUnreachable(ConnectionError):
+    """No router answered at the endpoint within the connect timeout."""
+
+
+def load_config_file(path: str) -> zenoh.Config:
+    if not os.path.isfile(path):
+        raise ZenohConfigError(f"--zenoh-config {path}: no such file")
+    try:
+        return zenoh.Config.from_file(path)
+    except Exception as e:  # zenoh raises ZError with a multi-line parser message
+        raise ZenohConfigError(f"--zenoh-config {path}: not a valid Zenoh configuration: {_one_line(e)}") from None
+
+
+def _one_line(e: BaseException) -> str:
+    """Zenoh's error text without the source location; a parser's ``--> line:col`` and ``= why``
+    kept."""
+    text = re.sub(r" at /\S+\.rs:\d+\.?", "", str(e))
+    lines = [x.strip() for x in text.splitlines() if x.strip()]
+    where = next((x[3:].strip() for x in lines if x.startswith("-->")), "")
+    why = next((x[1:].strip() for x in lines if x.startswith("=")), lines[0] if lines else type(e).__name__)
+    return f"line {where.replace(':', ', column ')}: {why}"[:200] if where else why[:200]
+
+
+def client_config(endpoint: str | None = None, config_file: str | None = None,
+                  connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Config:
     if config_file:
-        return zenoh.Config.from_file(config_file)
+        return load_config_file(config_file)
     c = zenoh.Config()
     c.insert_json5("mode", '"client"')
     c.insert_json5("connect/endpoints", json.dumps([endpoint or router_endpoint()]))
-    c.insert_json5("connect/timeout_ms", '{"client": -1}')
-    c.insert_json5("connect/exit_on_failure", '{"client": false}')
+    c.insert_json5("connect/timeout_ms", json.dumps({"client": int(connect_timeout_s * 1000)}))
+    c.insert_json5("connect/exit_on_failure", '{"client": true}')
     _local_only(c)
     return c
 
 
 def router_config(endpoint: str | None = None, config_file: str | None = None) -> zenoh.Config:
     if config_file:
-        return zenoh.Config.from_file(config_file)
+        return load_config_file(config_file)
     c = zenoh.Config()
     c.insert_json5("mode", '"router"')
     c.insert_json5("listen/endpoints", json.dumps([endpoint or router_endpoint()]))
@@ -54,5 +89,13 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def open_client(endpoint: str | None = None, config_file: str | None = None) -> zenoh.Session:
-    return zenoh.open(client_config(endpoint, config_file))
+def open_client(endpoint: str | None = None, config_file: str | None = None,
+                connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Session:
+    """A client session; ``RouterUnreachable`` when no router answers within the timeout."""
+    config = client_config(endpoint, config_file, connect_timeout_s)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as e:
+        where = config_file or endpoint or router_endpoint()
+        raise RouterUnreachable(f"no Zenoh router reachable at {where} within {connect_timeout_s:g} s "
+                                f"({_one_line(e)})") from None

@@ -1,4 +1,5 @@
-"""By default nothing listens beyond loopback (issue 9, item 5).
+"""By default nothing listens beyond loopback (issue 9, item 5), and the router not even there: it
+listens on a Unix socket in a 0700 directory (issue 18).
 
 Launches components as the launcher does (router in this process, one process per component),
 then reads every socket of this process and of every descendant from ``/proc/<pid>/fd`` and
@@ -136,10 +137,23 @@ def _check_launch(lc: Launch) -> list[Sock]:
     assert set(lc.pids().values()) <= pids and len(lc.pids()) == len(lc.children)
     bound, bad = exposed(pids)
     assert not bad, "sockets beyond loopback:\n" + "\n".join(map(str, bad))
-    router_port = int(lc.router.rsplit(":", 1)[1])
-    assert any(s.pid == os.getpid() and s.port == router_port and s.state == TCP_LISTEN for s in bound), \
+    assert lc.router.startswith("unixsock-stream/"), lc.router  # the default: no TCP port at all
+    path = lc.router.removeprefix("unixsock-stream/")
+    assert path in unix_listening(os.getpid()), \
         f"the router's listening socket {lc.router} was not found: the check would see nothing"
+    assert os.stat(os.path.dirname(path)).st_mode & 0o777 == 0o700
     return bound
+
+
+def unix_listening(pid: int) -> set[str]:
+    """Paths of the pid's listening Unix sockets (/proc/net/unix, filtered by inode)."""
+    mine = socket_inodes(pid)
+    out = set()
+    for line in Path(f"/proc/{pid}/net/unix").read_text().splitlines()[1:]:
+        f = line.split()
+        if len(f) >= 8 and int(f[6]) in mine and f[5] == "01" and int(f[3], 16) & 0x10000:  # LISTEN, ACC
+            out.add(f[7])
+    return out
 
 
 def test_echo_component_binds_only_loopback(tmp_path):
