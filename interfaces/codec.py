@@ -13,6 +13,7 @@ import msgspec
 
 from interfaces.messages import (
     ALL_MESSAGES,
+    STAMP_WINDOW_NS,
     HeadPose,
     Image,
     JointCommand,
@@ -46,7 +47,7 @@ class DecodeError(ValueError):
     """A payload that is not a valid message of the expected type.
 
     ``kind`` is one of: ``too_large``, ``not_msgpack``, ``unknown_schema``, ``wrong_schema``,
-    ``wrong_version``, ``invalid`` (types, shapes), ``not_finite``.
+    ``wrong_version``, ``invalid`` (types, shapes, bounds), ``not_finite``, ``bad_stamp`` (check_stamp).
     """
 
     def __init__(self, kind: str, detail: str):
@@ -106,8 +107,17 @@ def _classify(data, expected: type[Message], detail: str) -> DecodeError:
     return DecodeError("unknown_schema", f"expected {want}, got {got!r}")
 
 
+def check_stamp(msg: Message, now_ns: int, window_ns: int = STAMP_WINDOW_NS) -> None:
+    """``stamp_ns`` within ``window_ns`` (a day) of the receiver's clock ``now_ns``: a stamp from
+    another epoch would poison every latency and dwell computed from it."""
+    if abs(msg.stamp_ns - now_ns) > window_ns:
+        raise DecodeError("bad_stamp", f"$.stamp_ns = {msg.stamp_ns} is more than "
+                                       f"{window_ns / 3.6e12:g} h from now ({now_ns})")
+
+
 def validate(msg: Message) -> None:
-    """Checks beyond the types: finite floats, consistent lengths, image sizes, unit quaternions."""
+    """Checks beyond the types: finite floats, consistent lengths, image sizes (against their
+    calibration), unit quaternions."""
     _check_finite(msg, "$")
     if isinstance(msg, JointState | JointCommand):
         if not (len(msg.names) == len(msg.position_rad) == len(msg.velocity_rad_s)):
@@ -118,6 +128,10 @@ def validate(msg: Message) -> None:
     elif isinstance(msg, StereoImages):
         _check_image(msg.left, "$.left")
         _check_image(msg.right, "$.right")
+        for side, img, info in (("left", msg.left, msg.left_info), ("right", msg.right, msg.right_info)):
+            if (img.width, img.height) != (info.width, info.height):
+                raise DecodeError("invalid", f"$.{side} is {img.width}x{img.height}, its calibration "
+                                             f"$.{side}_info {info.width}x{info.height}")
     elif isinstance(msg, HeadPose):
         if abs(math.hypot(*msg.gaze_dir) - 1.0) > 1e-3:
             raise DecodeError("invalid", "$.gaze_dir is not a unit vector")

@@ -8,23 +8,50 @@ Conventions (docs/ARCHITECTURE.md): SI units, world frame Z up, body frames X fo
 Z up, camera optical frames X right / Y down / Z forward, quaternions ``quat_xyzw``.
 ``stamp_ns`` is the time of the data at its source (the sensor), propagated through the stages;
 ``sent_ns`` is when this message was published. Both come from the system clock.
+
+Bounds per field (issue 18), declared here with ``msgspec.Meta`` so that the decoder refuses an
+over-long list when it reads the list's length, before it decodes an element: a payload over a
+bound is rejected (``invalid``) at a cost independent of its size. Checks that need two fields or
+the clock are in interfaces/codec.py: an image's size against its calibration, a stamp within
+``STAMP_WINDOW_NS`` of the receiver's clock.
 """
 
 from __future__ import annotations
+
+from typing import Annotated
 
 import msgspec
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
+#: markers in one motion-capture frame (a few people in caps, body markers and strays)
+MAX_MARKERS = 5000
+#: joints in a JointState or JointCommand (a whole humanoid has about 40)
+MAX_JOINTS = 64
+#: objects in ObjectPoses and GroundTruth, elements in Visibility, candidates in Attention
+MAX_ELEMENTS = 1000
+#: pixels per image side; an image must also match its calibration's size (codec)
+MAX_IMAGE_SIDE = 4096
+#: characters in a name or label
+MAX_NAME = 256
+#: a stamp (``stamp_ns``, ``sent_ns``) is a non-negative int64; the codec checks it is within this
+#: window of the receiver's clock (a day)
+STAMP_WINDOW_NS = 86_400 * 10**9
+MAX_STAMP_NS = 2**63 - 1
+
+Stamp = Annotated[int, msgspec.Meta(ge=0, le=MAX_STAMP_NS)]
+Name = Annotated[str, msgspec.Meta(max_length=MAX_NAME)]
+Side = Annotated[int, msgspec.Meta(ge=1, le=MAX_IMAGE_SIDE)]
+
 
 class Message(msgspec.Struct, kw_only=True, tag_field="schema"):
     """Common header: source timestamp, sequence number, publishing component."""
 
-    stamp_ns: int = 0
-    sent_ns: int = 0
+    stamp_ns: Stamp = 0
+    sent_ns: Stamp = 0
     seq: int = 0
-    source: str = ""
+    source: Name = ""
 
 
 def _tag(name: str, version: int) -> str:
@@ -48,8 +75,8 @@ class MarkerFrame(Message, tag=_tag("MarkerFrame", 1)):
     """
 
     frame_number: int
-    positions_m: list[Vec3]
-    labels: list[str] = []
+    positions_m: Annotated[list[Vec3], msgspec.Meta(max_length=MAX_MARKERS)]
+    labels: Annotated[list[Name], msgspec.Meta(max_length=MAX_MARKERS)] = []
 
 
 class HeadPose(Message, tag=_tag("HeadPose", 1)):
@@ -68,9 +95,9 @@ class HeadPose(Message, tag=_tag("HeadPose", 1)):
 class CameraInfo(msgspec.Struct, kw_only=True):
     """Pinhole calibration of one camera, as ROS ``sensor_msgs/CameraInfo``, plus its mounting."""
 
-    camera: str
-    width: int
-    height: int
+    camera: Name
+    width: Side
+    height: Side
     K: tuple[float, float, float, float, float, float, float, float, float]
     D: list[float] = []
     distortion_model: str = "plumb_bob"
@@ -80,10 +107,10 @@ class CameraInfo(msgspec.Struct, kw_only=True):
 class Image(msgspec.Struct, kw_only=True):
     """A raw image: ``mono8`` (1 byte per pixel) or ``rgb8`` (3), row-major, no padding."""
 
-    camera: str
-    width: int
-    height: int
-    encoding: str
+    camera: Name
+    width: Side
+    height: Side
+    encoding: Name
     data: bytes
 
 
@@ -99,17 +126,17 @@ class StereoImages(Message, tag=_tag("StereoImages", 1)):
 class JointState(Message, tag=_tag("JointState", 1)):
     """The robot's neck joints as measured (rad, rad/s)."""
 
-    names: list[str]
-    position_rad: list[float]
-    velocity_rad_s: list[float]
+    names: Annotated[list[Name], msgspec.Meta(max_length=MAX_JOINTS)]
+    position_rad: Annotated[list[float], msgspec.Meta(max_length=MAX_JOINTS)]
+    velocity_rad_s: Annotated[list[float], msgspec.Meta(max_length=MAX_JOINTS)]
 
 
 class JointCommand(Message, tag=_tag("JointCommand", 1)):
     """Position set-points for the neck joints (rad) with feed-forward velocity (rad/s)."""
 
-    names: list[str]
-    position_rad: list[float]
-    velocity_rad_s: list[float]
+    names: Annotated[list[Name], msgspec.Meta(max_length=MAX_JOINTS)]
+    position_rad: Annotated[list[float], msgspec.Meta(max_length=MAX_JOINTS)]
+    velocity_rad_s: Annotated[list[float], msgspec.Meta(max_length=MAX_JOINTS)]
 
 
 # --- perception ------------------------------------------------------------------------------------
@@ -127,7 +154,7 @@ class ObjectPose(msgspec.Struct, kw_only=True):
 
 
 class ObjectPoses(Message, tag=_tag("ObjectPoses", 1)):
-    objects: list[ObjectPose]
+    objects: Annotated[list[ObjectPose], msgspec.Meta(max_length=MAX_ELEMENTS)]
     unknown_tags: int = 0
 
 
@@ -151,7 +178,7 @@ class Visibility(Message, tag=_tag("Visibility", 1)):
 
     agent: str
     mu: float
-    elements: list[ElementVisibility]
+    elements: Annotated[list[ElementVisibility], msgspec.Meta(max_length=MAX_ELEMENTS)]
 
 
 class Candidate(msgspec.Struct, kw_only=True):
@@ -170,7 +197,7 @@ class Attention(Message, tag=_tag("Attention", 1)):
     person: str
     element_id: int
     name: str
-    candidates: list[Candidate]
+    candidates: Annotated[list[Candidate], msgspec.Meta(max_length=MAX_ELEMENTS)]
     shared: bool = False
     input_stale: bool = False
 

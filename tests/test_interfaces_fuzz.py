@@ -81,8 +81,10 @@ def strategy_for(t: mi.Type, min_list: int = 0) -> st.SearchStrategy:
             return OVERRIDES[t.cls]
         fields = {f.name: strategy_for(f.type, min_list) for f in t.fields}
         return st.builds(t.cls, **fields).map(_make_consistent)
-    if isinstance(t, mi.IntType):
-        return int64
+    if isinstance(t, mi.IntType):  # within the declared bounds (interfaces/messages.py)
+        lo = -(2**63) if t.ge is None else t.ge
+        hi = 2**63 - 1 if t.le is None else t.le
+        return st.integers(lo, hi)
     if isinstance(t, mi.FloatType):
         return finite
     if isinstance(t, mi.StrType):
@@ -109,6 +111,9 @@ def _make_consistent(msg):
         msg.velocity_rad_s = msg.velocity_rad_s[:n]
     elif isinstance(msg, MarkerFrame):
         msg.labels = [f"m{i}" for i in range(len(msg.positions_m))] if msg.labels else []
+    elif isinstance(msg, StereoImages):  # each image the size of its calibration
+        for img, info in ((msg.left, msg.left_info), (msg.right, msg.right_info)):
+            info.width, info.height = img.width, img.height
     elif isinstance(msg, HeadPose):
         v = msg.gaze_dir
         n = math.sqrt(sum(x * x for x in v))
@@ -310,9 +315,11 @@ def test_wrong_field_types_are_invalid(msg, data) -> None:
 @FAST
 @given(left=image(), right=image(), side=st.sampled_from(["left", "right"]), delta=st.sampled_from([-1, 1]))
 def test_image_byte_count_off_by_one_is_invalid(left: Image, right: Image, side: str, delta: int) -> None:
-    info = CameraInfo(camera="c", width=1, height=1, K=(1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0),
-                      T_head_camera=Pose((0, 0, 0), (0, 0, 0, 1)))
-    msg = StereoImages(left=left, right=right, left_info=info, right_info=info)
+    def info(img: Image) -> CameraInfo:
+        return CameraInfo(camera="c", width=img.width, height=img.height, K=(1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0),
+                          T_head_camera=Pose((0, 0, 0), (0, 0, 0, 1)))
+
+    msg = StereoImages(left=left, right=right, left_info=info(left), right_info=info(right))
     assert decode(encode(msg), StereoImages) == msg
     img = getattr(msg, side)
     img.data = img.data + b"\x00" if delta > 0 else img.data[:-1]
@@ -368,7 +375,8 @@ def test_huge_payloads_are_too_large_before_decoding() -> None:
     # just under the limit still decodes
     h_ok = (MAX_PAYLOAD_BYTES - 4096) // (2 * 4096 * 3)
     ok = Image(camera="l", width=w, height=h_ok, encoding="rgb8", data=bytes(w * h_ok * 3))
-    data = encode(StereoImages(left=ok, right=ok, left_info=info, right_info=info))
+    info_ok = CameraInfo(camera="c", width=w, height=h_ok, K=(1.0,) * 9, T_head_camera=IDENTITY)
+    data = encode(StereoImages(left=ok, right=ok, left_info=info_ok, right_info=info_ok))
     assert len(data) <= MAX_PAYLOAD_BYTES
     assert decode(data, StereoImages).left.height == h_ok
 
@@ -376,3 +384,53 @@ def test_huge_payloads_are_too_large_before_decoding() -> None:
 def test_every_message_type_has_a_strategy() -> None:
     # strategy_for raises on a field type it does not know: a new message type must be covered
     assert set(_STRATEGIES) == set(ALL_MESSAGES) == set(SCHEMAS.values())
+
+
+# --- per-field bounds (issue 18) -----------------------------------------------------------------
+
+
+def _frame(n: int) -> bytes:
+    return encode(MarkerFrame(frame_number=1, positions_m=[(0.1, 0.2, 0.3)] * n))
+
+
+def test_a_marker_cloud_over_the_bound_is_refused_before_it_is_decoded() -> None:
+    import time
+
+    from interfaces.messages import MAX_MARKERS
+
+    assert decode(_frame(MAX_MARKERS), MarkerFrame).positions_m[0] == (0.1, 0.2, 0.3)
+    big = _frame(1_100_000)  # 29 MB, under the payload cap
+    t0 = time.process_time()  # CPU time: the machine's load does not count
+    with pytest.raises(DecodeError) as e:
+        decode(big, MarkerFrame)
+    assert time.process_time() - t0 < 0.1  # the list's length is read first (was 1.9 s to decode)
+    assert e.value.kind == "invalid" and "$.positions_m" in e.value.detail
+
+
+def test_joints_stamps_and_image_sizes_are_bounded() -> None:
+    from interfaces.codec import check_stamp
+    from interfaces.messages import MAX_JOINTS, STAMP_WINDOW_NS
+
+    many = JointState(names=["j"] * 200_000, position_rad=[0.0] * 200_000, velocity_rad_s=[0.0] * 200_000)
+    with pytest.raises(DecodeError, match=r"\$.names"):
+        decode(encode(many), JointState)
+    ok = JointState(names=["j"] * MAX_JOINTS, position_rad=[0.0] * MAX_JOINTS, velocity_rad_s=[0.0] * MAX_JOINTS)
+    assert len(decode(encode(ok), JointState).names) == MAX_JOINTS
+    raw = msgspec.msgpack.decode(encode(ok))
+    raw["stamp_ns"] = 2**64 - 1
+    with pytest.raises(DecodeError, match=r"\$.stamp_ns"):
+        decode(msgspec.msgpack.encode(raw), JointState)
+    now = 1_765_000_000 * 10**9
+    check_stamp(JointState(stamp_ns=now - STAMP_WINDOW_NS + 1, names=[], position_rad=[], velocity_rad_s=[]), now)
+    for stamp in (1, now + STAMP_WINDOW_NS + 1):
+        with pytest.raises(DecodeError) as e:
+            check_stamp(JointState(stamp_ns=stamp, names=[], position_rad=[], velocity_rad_s=[]), now)
+        assert e.value.kind == "bad_stamp"
+    pose = Pose((0, 0, 0), (0, 0, 0, 1))
+    info = CameraInfo(camera="c", width=640, height=480, K=(1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0), T_head_camera=pose)
+    img = Image(camera="c", width=4000, height=3000, encoding="mono8", data=bytes(4000 * 3000))
+    with pytest.raises(DecodeError, match="calibration"):
+        decode(encode(StereoImages(left=img, right=img, left_info=info, right_info=info)), StereoImages)
+    huge = Image(camera="c", width=5000, height=1, encoding="mono8", data=bytes(5000))
+    with pytest.raises(DecodeError, match=r"\$.left.width"):
+        decode(encode(StereoImages(left=huge, right=huge, left_info=info, right_info=info)), StereoImages)

@@ -17,6 +17,7 @@ import numpy as np
 from interfaces.components import MOCAP_CLIENT
 from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
 from modules.mocap_client.head_pose import head_pose_message
+from modules.mocap_client.identify import MAX_SEARCH_POINTS
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput
 from runtime.component import ComponentShell, ServiceError
@@ -77,8 +78,12 @@ class MocapClient(ComponentShell):
             return  # another source feeds the tracker: two sources would double (and mask) its frames
         for msg in msgs:
             labels = list(msg.labels) if msg.labels else None
+            refused = sum(t.refused for t in self.tracker.trackers.values())
             self.process(SourceFrame(msg.stamp_ns, msg.frame_number,
                                      np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels))
+            if sum(t.refused for t in self.tracker.trackers.values()) > refused:
+                self.reject("markers", f"{len(msg.positions_m)} markers: more than {MAX_SEARCH_POINTS} "
+                                       f"to identify by distances", "too_many_markers")
 
     def task_source(self) -> None:
         a = self.args
@@ -123,7 +128,7 @@ class MocapClient(ComponentShell):
         with self._lock:
             outs = self.tracker.step(f.stamp_ns, f.positions_m, f.labels)
             self._recent.append(f)
-            del self._recent[:-2000]
+            del self._recent[:-2]  # the last frame is all calibrate reads: a big cloud is not kept
         by_person = {o.person: o for o in outs}
         for person, body in self.bodies.items():
             T = f.rigid_bodies.get(body)

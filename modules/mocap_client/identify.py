@@ -6,11 +6,19 @@ distances (``by_distances``, an interpretation tree: marker k is given a point w
 points already given agree with the model within ``tol_m``, or is declared missing; the largest
 consistent assignment wins, ties broken by the distance error). An assignment is an int array (N,)
 of point indices, -1 for a marker not seen.
+
+The search by distances costs O(M^2) in the M points of a frame (the distance matrix and one
+compatibility mask per marker pair), so a frame with more than ``MAX_SEARCH_POINTS`` points is
+refused before any work (the caller counts it); labels and prediction cost O(N M) and take any
+frame the message allows (``interfaces.messages.MAX_MARKERS``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+#: the most points ``by_distances`` searches (a cap has 4-8 markers; a few people and strays fit)
+MAX_SEARCH_POINTS = 256
 
 
 def by_labels(cap_labels: tuple[str, ...], labels: list[str], valid: np.ndarray) -> np.ndarray:
@@ -71,7 +79,7 @@ def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_n
     a cloud of strays cannot stall the tracker.
     """
     n, m = len(model_dist), len(points)
-    if m < min_markers:
+    if m < min_markers or m > MAX_SEARCH_POINTS:
         return []
     e = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
     compat = [[None if i == k else (np.abs(e - model_dist[i, k]) < tol_m) for k in range(n)]

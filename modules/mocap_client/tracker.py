@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from modules.mocap_client.cap_model import CapModel
-from modules.mocap_client.identify import by_distances, by_labels, by_prediction
+from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
 from modules.mocap_client.pose_filter import OneEuroPose, rot_exp, rot_log
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from scene.rigid import degenerate, kabsch
@@ -101,6 +101,7 @@ class PersonTracker:
         self.filter.T = None
         self.frames = 0
         self.searches = 0
+        self.refused = 0  # searches refused: more than MAX_SEARCH_POINTS points
 
     @property
     def last(self) -> TrackOutput | None:
@@ -130,6 +131,9 @@ class PersonTracker:
             if fit is not None:
                 return assign, fit
         self.searches += 1
+        if len(pts) > MAX_SEARCH_POINTS:
+            self.refused += 1
+            return np.full(cap.n, -1, dtype=int), None
         fits: list[tuple[np.ndarray, FitResult]] = []
         for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
             assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
