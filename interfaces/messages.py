@@ -255,6 +255,7 @@ class PortStats(msgspec.Struct, kw_only=True):
     messages: int
     rejected: int
     dropped: int = 0
+    limited: int = 0  # of ``rejected``: over the source's rate, dropped before decoding
 
 
 class ComponentState(Message, tag=_tag("ComponentState", 1)):

@@ -104,5 +104,7 @@ class Client:
         self.subscribe(component, port, msg_type, add)
         return items
 
-    def put_raw(self, key: str, payload: bytes) -> None:
-        self.session.put(key, payload)
+    def put_raw(self, key: str, payload: bytes, source: str | None = None) -> None:
+        """Put ``payload`` as is; ``source`` names the component it stands in for (the attachment
+        an in port admits by: runtime/admission.py)."""
+        self.session.put(key, payload, attachment=source.encode() if source else None)

@@ -23,7 +23,9 @@ import zenoh
 from interfaces import keys
 from interfaces.declaration import COMMON_SERVICES, Component
 from interfaces.messages import ComponentState, Message
+from runtime.admission import Admission
 from runtime.clock import Clock
+from runtime.heap import HeapTrimmer
 from runtime.ports import InPortBinding, OutPortBinding
 from runtime.ratelimit import RateLimitedLog
 from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
@@ -117,7 +119,9 @@ class ComponentShell:
             wakers = tasks_by_trigger.get(p.name, [])
             self._ins[p.name] = InPortBinding(
                 self.session, p, self.rlog, getattr(self, f"on_{p.name}", None),
-                (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None)
+                (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None,
+                admission=Admission(_source_rate_hz(p) * self.clock.scale if _source_rate_hz(p) else None),
+                now_ns=self.clock.now_ns, stamp_window_ns=_stamp_window_ns())
         self.setup()
         for p in self._ins.values():
             p.ready = True
@@ -225,8 +229,10 @@ class ComponentShell:
             self.rlog.exception("state", e)
 
     def _state_loop(self) -> None:
+        heap = HeapTrimmer()
         while not self.stopping.is_set():
             self._publish_state()
+            heap.tick()
             self.stopping.wait(1.0)
 
 
@@ -234,6 +240,28 @@ def _state_port(session: zenoh.Session, component: str) -> OutPortBinding:
     from interfaces.declaration import OutPort
 
     return OutPortBinding(session, component, OutPort("state", ComponentState, 1.0, "genom_state"))
+
+
+def _stamp_window_ns() -> int:
+    """How far from the clock an input's stamp may be: a day, or ``SA_STAMP_WINDOW_S`` (a replay
+    of an older recording sets it)."""
+    from interfaces.messages import STAMP_WINDOW_NS
+
+    try:
+        return int(float(os.environ["SA_STAMP_WINDOW_S"]) * 1e9)
+    except (KeyError, ValueError):
+        return STAMP_WINDOW_NS
+
+
+def _source_rate_hz(port) -> float | None:
+    """The declared rate of the out port an in port is wired to by default (its own if it says)."""
+    from interfaces.components import ALL_COMPONENTS
+
+    if port.rate_hz:
+        return port.rate_hz
+    comp, _, name = port.default_source.partition("/")
+    decl = ALL_COMPONENTS.get(comp)
+    return next((o.rate_hz for o in decl.outputs if o.name == name), None) if decl else None
 
 
 def _check_args(fn, args: dict[str, Any], name: str, skip: int = 0) -> None:

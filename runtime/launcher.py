@@ -89,12 +89,14 @@ class Launch:
     def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True, cancel: threading.Event | None = None):
+                 quiet: bool = False, warm_spares: bool = True, cancel: threading.Event | None = None,
+                 stamp_window_s: float | None = None):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
         self.router = router or new_router_endpoint()
         self.cancel = cancel or threading.Event()
+        self.stamp_window_s = stamp_window_s  # None: the in ports' default (a day)
         self._state_file: Path | None = None
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
@@ -190,6 +192,8 @@ class Launch:
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
         env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
                    PYTHONUNBUFFERED="1", **self.clock.env())
+        if self.stamp_window_s is not None:
+            env["SA_STAMP_WINDOW_S"] = repr(float(self.stamp_window_s))
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
                                     preexec_fn=lambda: _child_setup(niceness))

@@ -128,7 +128,9 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
     inputs = read_inputs(rrd)
     rec_scenario, seed = session_scenario(rrd) if scenario is None else (scenario, 0)
     run_dir = (out or Path(rrd).parent / "plays") / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
-    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet)
+    age_s = max(0.0, (time.time_ns() - inputs[0].stamp_ns) * 1e-9) if inputs else 0.0
+    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet,
+                    stamp_window_s=age_s + 86_400.0)  # the recorded stamps are as old as the recording
     client = None
     try:
         launch.start(startup_timeout_s)
@@ -136,7 +138,7 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
         events = client.collect("geo", "events", AttentionEvent)
         attention = client.collect("geo", "attention", Attention)
         time.sleep(0.3)  # let the subscriptions reach the router
-        sent = publish_inputs(client.put_raw, inputs, speed, stop)
+        sent = publish_inputs(lambda k, p: client.put_raw(k, p, source="sim"), inputs, speed, stop)
         stop.wait(settle_s)
         result = {"rrd": str(rrd), "speed": speed, "inputs": len(inputs), "sent": sent,
                   "attention_messages": len(attention), "geo_period_s": geo_period_s(list(attention)),

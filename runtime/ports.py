@@ -1,8 +1,11 @@
 """Ports bound to Zenoh.
 
 An out port is a publisher plus a queryable on the same key that answers the latest value, so a
-late joiner can read it. An in port is a subscriber that decodes and validates every payload at the
-boundary: rejects are counted and logged (rate-limited) and never reach the component. In ports
+late joiner can read it; each sample carries the publishing component's name as its attachment.
+An in port is a subscriber that first admits a sample (per-source token buckets,
+runtime/admission.py; its size against the payload cap), and only then copies, decodes and
+validates it (types, bounds, finite values, the stamp against the component's clock): rejects are
+counted and logged (rate-limited) and never reach the component. In ports
 keep the latest message and, when declared with ``queue > 1``, a bounded queue that drops the
 oldest when full (counted). They can be re-wired to another source at run time.
 """
@@ -17,9 +20,10 @@ from collections.abc import Callable
 import zenoh
 
 from interfaces import keys
-from interfaces.codec import DecodeError, decode, encode
+from interfaces.codec import MAX_PAYLOAD_BYTES, DecodeError, check_stamp, decode, encode
 from interfaces.declaration import InPort, OutPort
-from interfaces.messages import Message, PortStats
+from interfaces.messages import STAMP_WINDOW_NS, Message, PortStats
+from runtime.admission import Admission
 from runtime.ratelimit import RateLimitedLog
 
 
@@ -29,6 +33,7 @@ class OutPortBinding:
         self.key = keys.port_key(component, decl.name)
         self.messages = 0
         self._latest: bytes | None = None
+        self._attachment = component.encode()
         self._publisher = session.declare_publisher(self.key)
         self._queryable = session.declare_queryable(self.key, self._answer_latest)
 
@@ -37,7 +42,7 @@ class OutPortBinding:
             raise TypeError(f"port {self.decl.name} carries {self.decl.type.__name__}, not {type(msg).__name__}")
         data = encode(msg)
         self._latest = data
-        self._publisher.put(data)
+        self._publisher.put(data, attachment=self._attachment)
         self.messages += 1
         return data
 
@@ -55,11 +60,15 @@ class OutPortBinding:
 
 class InPortBinding:
     def __init__(self, session: zenoh.Session, decl: InPort, log: RateLimitedLog,
-                 on_message: Callable[[Message], None] | None, wake: Callable[[], None] | None):
+                 on_message: Callable[[Message], None] | None, wake: Callable[[], None] | None,
+                 admission: Admission | None = None, now_ns: Callable[[], int] | None = None,
+                 stamp_window_ns: int = STAMP_WINDOW_NS):
         self.decl = decl
         self._session, self._log, self._on_message, self._wake = session, log, on_message, wake
+        self._admission, self._now_ns, self._stamp_window_ns = admission, now_ns, stamp_window_ns
         self.messages = 0
-        self.rejected = 0
+        self.rejected = 0  # everything refused at the boundary, rate-limited samples included
+        self.limited = 0
         self.dropped = 0
         self.reject_kinds: dict[str, int] = {}
         self._latest: Message | None = None
@@ -92,11 +101,23 @@ class InPortBinding:
                 self._accept(reply.ok.payload.to_bytes())
 
     def _receive(self, sample: zenoh.Sample) -> None:
-        self._accept(sample.payload.to_bytes())
+        if self._admission is not None:
+            att = sample.attachment
+            if not self._admission.admit(att.to_bytes() if att is not None else b"",
+                                         self.source.partition("/")[0].encode()):
+                self.count_limited()
+                return
+        payload = sample.payload
+        if len(payload) > MAX_PAYLOAD_BYTES:  # before the copy
+            self.count_reject("too_large", f"{len(payload)} bytes > {MAX_PAYLOAD_BYTES}")
+            return
+        self._accept(payload.to_bytes())
 
     def _accept(self, data: bytes) -> None:
         try:
             msg = decode(data, self.decl.type)
+            if self._now_ns is not None:
+                check_stamp(msg, self._now_ns(), self._stamp_window_ns)
         except DecodeError as e:
             self.count_reject(e.kind, str(e))
             return
@@ -122,6 +143,14 @@ class InPortBinding:
         if self._wake is not None:
             self._wake()
 
+    def count_limited(self) -> None:
+        with self._lock:
+            self.limited += 1
+            self.rejected += 1
+            self.reject_kinds["rate_limited"] = self.reject_kinds.get("rate_limited", 0) + 1
+        self._log.warning(f"limit:{self.decl.name}", f"in port {self.decl.name} ({self.key}): samples over "
+                                                    f"their source's rate dropped before decoding")
+
     def count_reject(self, kind: str, detail: str) -> None:
         with self._lock:
             self.rejected += 1
@@ -143,7 +172,7 @@ class InPortBinding:
 
     def stats(self) -> PortStats:
         return PortStats(name=self.decl.name, direction="in", key=self.key, messages=self.messages,
-                         rejected=self.rejected, dropped=self.dropped)
+                         rejected=self.rejected, dropped=self.dropped, limited=self.limited)
 
     def close(self) -> None:
         if self._subscriber is not None:
