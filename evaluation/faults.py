@@ -4,7 +4,8 @@ The session plays face_to_face with a longer timeline: the person looks at toolb
 cup in turn, one gaze per fault, each held ``hold_s``. ``fault_at_s`` after each gaze shift
 (attention is established by then) one fault is injected: kill -9 of each component in turn, a
 garbage storm on every subscribed key, markers occluded, camera paused, NatNet dropped (with
-``--natnet``). Per fault:
+``--natnet``), and (issue 18) a 5 s flood of garbage on every key, oversized marker clouds, and
+service calls with bad arguments. Per fault:
 
 - ``outage_s``: time, from the fault's start to the end of that gaze's hold, during which the loop was
   not correct. The loop is *correct* (evaluation/loop_health.py) at time t when GEO's latest attention (received within
@@ -20,6 +21,12 @@ garbage storm on every subscribed key, markers occluded, camera paused, NatNet d
   head_ctrl/joint_command), counting within each publisher's run only (a restart starts ``seq``
   at 1 again: what a dead process did not publish is outage, not loss), ignoring messages that
   the storm injected (``source`` not the publisher's name).
+
+The issue-18 rows add ``extra``: for the flood, the head-target latency p95 during the flood, the
+phase accuracy of that gaze (evaluation/scoring.py on the gaze's records), each component's
+resident memory before the flood and 30 s after it (``mem_back``: every one within 20 %); for the
+marker clouds, mocap_client's memory and the head pose's longest gap; for the bad arguments, each
+call's reply (a typed error, or what came back) and whether every component kept its pid.
 """
 
 from __future__ import annotations
@@ -64,15 +71,16 @@ TARGETS = ("toolbox", "small_box", "cup")
 # --- the scenario ----------------------------------------------------------------------------
 
 
-def gaze_scenario(out_dir: Path, gazes: list[str], hold_s: float, first_s: float = 2.0,
+def gaze_scenario(out_dir: Path, gazes: list[str], hold_s: float | list[float], first_s: float = 2.0,
                   gap_s: float = 2.0, base: str = "face_to_face") -> tuple[Path, list[float]]:
-    """face_to_face with a timeline of ``gazes`` (object names), each held ``hold_s``; returns the
-    scenario file and the gaze shift times (s)."""
+    """face_to_face with a timeline of ``gazes`` (object names), each held ``hold_s`` (one for all,
+    or one per gaze); returns the scenario file and the gaze shift times (s)."""
     root = yaml.safe_load((SCENARIOS / f"{base}.yaml").read_text())
-    shifts = [first_s + i * (hold_s + gap_s) for i in range(len(gazes))]
-    root["world"]["timeline"] = [{"at_s": t, "look_at": g, "hold_s": hold_s, "expect": g}
-                                 for t, g in zip(shifts, gazes, strict=True)]
-    root["world"]["duration_s"] = shifts[-1] + hold_s + gap_s
+    holds = list(hold_s) if isinstance(hold_s, list) else [hold_s] * len(gazes)
+    shifts = [first_s + sum(holds[:i]) + i * gap_s for i in range(len(gazes))]
+    root["world"]["timeline"] = [{"at_s": t, "look_at": g, "hold_s": h, "expect": g}
+                                 for t, g, h in zip(shifts, gazes, holds, strict=True)]
+    root["world"]["duration_s"] = shifts[-1] + holds[-1] + gap_s
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{base}_faults.yaml"
     path.write_text(yaml.safe_dump(root, sort_keys=False))
@@ -186,6 +194,123 @@ def storm(client, key_types: dict[str, type], burst: int = 10_000, seed: int = 0
     return sent
 
 
+def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0) -> int:
+    """Garbage of every kind but the 33 MB one, on every key in turn, as fast as this thread can
+    put it, for ``duration_s``; returns how many payloads were sent."""
+    rng = np.random.default_rng(seed)
+    payloads = [(key, p) for key, typ in key_types.items() for kind, p in garbage(typ, rng) if kind != "huge"]
+    sent, end = 0, time.monotonic() + duration_s
+    while time.monotonic() < end:
+        for key, p in payloads:
+            client.put_raw(key, p)
+        sent += len(payloads)
+    return sent
+
+
+def marker_clouds(client, n_valid: int = 3, markers: int = 3000, n_over: int = 3, over: int = 1_100_000,
+                  seed: int = 0) -> int:
+    """The issue's clouds on the markers key: ``n_valid`` valid frames of ``markers`` points (the
+    latest real frame's cap markers among strays in the room), then ``n_over`` frames over the
+    message's bound (rejected when their length is read). Returns the payloads sent."""
+    rng = np.random.default_rng(seed)
+    key = keys.port_key("sim", "markers")
+    real = client.latest("sim", "markers", MarkerFrame)
+    cap = [tuple(p) for p in real.positions_m] if real is not None else []
+    for i in range(n_valid):
+        strays = rng.uniform((-1.0, -2.0, 0.0), (3.0, 2.0, 2.5), (markers - len(cap), 3))
+        pts = cap + [tuple(map(float, p)) for p in strays]
+        frame = MarkerFrame(stamp_ns=time.time_ns(), seq=10**9 + i, source="intruder", frame_number=10**9 + i,
+                            positions_m=[pts[j] for j in rng.permutation(len(pts))])
+        client.put_raw(key, msgspec.msgpack.encode(frame))
+    big = msgspec.msgpack.encode(MarkerFrame(stamp_ns=time.time_ns(), source="intruder", frame_number=1,
+                                             positions_m=[(0.5, 0.0, 1.0)] * over))
+    for _ in range(n_over):
+        client.put_raw(key, big)
+    return n_valid + n_over
+
+
+#: (component, service, arguments): each must get a typed error reply, and nothing may die
+BAD_CALLS: tuple[tuple[str, str, dict], ...] = (
+    ("head_ctrl", "look_at", {"point": [float("nan"), 0.0, 0.0]}),
+    ("head_ctrl", "look_at", {"point": [1.0, 2.0]}),
+    ("head_ctrl", "look_at", {"point": [100.0, 0.0, 0.0]}),
+    ("head_ctrl", "look_at", {"point": "cup"}),
+    ("head_ctrl", "look_at", {"point": [0.8, 0.0, 0.8], "tolerance_deg": True}),
+    ("geo", "what_does_agent_see", {"agent": [1]}),
+    ("geo", "what_does_agent_see", {"agent": "nobody"}),
+    ("geo", "mu", {"value": "high"}),
+    ("geo", "mu", {"value": -1.0}),
+    ("geo", "cone_deg", {"value": 1e300}),
+    ("geo", "connect_port", {"port": "head_pose", "source": "nowhere"}),
+    ("geo", "connect_port", {"port": "no_such_port", "source": "mocap_client/head_pose"}),
+    ("sim", "occlude_markers", {"duration_s": -5}),
+    ("sim", "pause_camera", {"duration_s": "long"}),
+    ("mocap_client", "filter_cutoff_hz", {"value": float("inf")}),
+    ("viman", "detector", {"value": {"no": "such"}}),
+    ("geo", "no_such_service", {}),
+    ("head_ctrl", "activity_status", {"activity_id": "x"}),
+)
+
+
+def bad_calls(client, calls=BAD_CALLS) -> list[dict]:
+    """Each call's outcome: ``error`` (the typed error's kind, or an activity that failed) or
+    ``accepted`` (what came back; an activity's final status)."""
+    from runtime.client import ServiceCallError
+
+    saved = {(c, s): client.call(c, s) for c, s in (("geo", "mu"), ("geo", "cone_deg"))}
+    out = []
+    for comp, service, args in calls:
+        row: dict = {"call": f"{comp} {service} {json.dumps(args)}"}
+        try:
+            result = client.call(comp, service, args, timeout_s=3.0)
+            if isinstance(result, dict) and "activity_id" in result:
+                result = client.wait_activity(comp, result["activity_id"], 5.0)
+            if isinstance(result, dict) and result.get("status") == "failed":
+                row["error"] = f"activity failed: {result.get('error') or result.get('message') or 'no reason'}"
+            else:
+                row["accepted"] = result
+        except ServiceCallError as e:
+            row["error"] = e.kind
+            row["message"] = e.message[:160]
+        except Exception as e:  # a reply that is not even JSON
+            row["error"] = f"malformed reply: {type(e).__name__}"
+        out.append(row)
+    for (comp, service), value in saved.items():  # a bad value that was taken must not stay
+        client.call(comp, service, {"value": value})
+    client.call("head_ctrl", "follow")
+    return out
+
+
+def rss_mb(pids: dict[str, int]) -> dict[str, float]:
+    """Resident memory of each component (MB), from /proc."""
+    out = {}
+    for name, pid in pids.items():
+        try:
+            with open(f"/proc/{pid}/statm") as f:
+                out[name] = round(int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6, 1)
+        except (OSError, ValueError, IndexError):
+            out[name] = float("nan")
+    return out
+
+
+def window_scores(rec, t0_ns: int, t1_ns: int) -> dict:
+    """Phase accuracy of the records whose stamps fall in [t0_ns, t1_ns]."""
+    from evaluation.monitor import Recorder
+    from evaluation.scoring import score
+
+    part = Recorder(**{name: [s for s in getattr(rec, name) if t0_ns <= s.msg.stamp_ns <= t1_ns]
+                       for name in Recorder.__dataclass_fields__})
+    s = score(part)
+    return {"phase_accuracy": s.get("phase_accuracy"), "phases": s.get("phases")}
+
+
+def latency_p95_ms(monitor, t0_s: float, t1_s: float) -> float | None:
+    """p95 of the head target's ``sent_ns - stamp_ns`` (marker frame to head target), received in [t0, t1]."""
+    lat = [(s.msg.sent_ns - s.msg.stamp_ns) * 1e-6 for s in monitor.snapshot("head_targets")
+           if t0_s <= s.recv_ns * 1e-9 <= t1_s and s.msg.valid and s.msg.source == "geo"]
+    return round(float(np.percentile(lat, 95)), 1) if lat else None
+
+
 def rejected_total(client, components: list[str]) -> int:
     """Sum of the in ports' ``rejected`` counters of ``components`` (state ports)."""
     total = 0
@@ -209,23 +334,34 @@ def wait_restarted(launch, name: str, old_pid: int, timeout_s: float) -> bool:
 # --- the schedule ------------------------------------------------------------------------------
 
 
+FLOOD_S = 5.0
+MEMORY_AFTER_S = 30.0  # the flood's memory is read again this long after it ends
+FLOOD_HOLD_S = 3.0 + FLOOD_S + MEMORY_AFTER_S + 2.0
+
+
 def schedule(natnet: bool) -> list[tuple[str, str]]:
     """(fault, what): the faults in order, one per gaze."""
     out = [(f"kill -9 {c}", c) for c in LAUNCH_ORDER]
     out += [("garbage storm", ""), ("markers occluded 2 s", "occlude_markers"), ("camera paused 2 s", "pause_camera")]
     if natnet:
         out.append(("natnet dropped 2 s", "drop_natnet"))
+    out += [(f"flood all keys {FLOOD_S:g} s", "flood"), ("oversized marker cloud", "clouds"),
+            ("bad service arguments", "calls")]
     return out
 
 
 def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s: float = 3.0,
-               sensor_s: float = 2.0, burst: int = 10_000, quiet: bool = False, seed: int = 0) -> list[dict]:
-    """Run the fault schedule on one session; returns one row per fault."""
+               sensor_s: float = 2.0, burst: int = 10_000, quiet: bool = False, seed: int = 0,
+               only: list[str] | None = None) -> list[dict]:
+    """Run the fault schedule (or the faults named in ``only``) on one session; one row per fault."""
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
-    faults = schedule(natnet)
+    faults = [f for f in schedule(natnet) if not only or f[0] in only]
+    if not faults:
+        raise ValueError(f"no fault named {only} (faults: {', '.join(f for f, _ in schedule(natnet))})")
     run_dir = new_run_dir(out, "faults")
     gazes = [TARGETS[i % len(TARGETS)] for i in range(len(faults))]
-    scenario, shifts = gaze_scenario(run_dir, gazes, hold_s)
+    holds = [max(hold_s, FLOOD_HOLD_S) if what == "flood" else hold_s for _, what in faults]
+    scenario, shifts = gaze_scenario(run_dir, gazes, holds)
     loop = list(LAUNCH_ORDER)
     live = LiveSession(str(scenario), run_dir, seed=seed, natnet=natnet, startup_timeout_s=120)
     rows: list[dict] = []
@@ -235,12 +371,25 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
         t_start = live.start_ns * 1e-9
         for i, (fault, what) in enumerate(faults):
             t_fault = t_start + shifts[i] + fault_at_s
-            t_window = t_start + shifts[i] + hold_s - HOLD_MARGIN_S  # the gaze's hold ends there
+            t_window = t_start + shifts[i] + holds[i] - HOLD_MARGIN_S  # the gaze's hold ends there
             while watch.now_s() < t_fault:
                 time.sleep(0.01)
             rej0 = rejected_total(client, loop)
+            pids0 = launch.pids()
+            mem0 = rss_mb(pids0)
+            extra: dict = {}
             t0 = watch.now_s()
-            if fault.startswith("kill"):
+            if what == "flood":
+                extra["sent"] = flood(client, subscribed_keys(loop), FLOOD_S, seed)
+                t_end = watch.now_s()
+                extra["latency_p95_ms"] = latency_p95_ms(watch.monitor, t0, t_end)
+            elif what == "clouds":
+                marker_clouds(client, seed=seed)
+                t_end = watch.now_s()
+            elif what == "calls":
+                extra["calls"] = bad_calls(client)
+                t_end = watch.now_s()
+            elif fault.startswith("kill"):
                 old = launch.pids()[what]
                 os.kill(old, signal.SIGKILL)
                 wait_restarted(launch, what, old, 60.0)
@@ -251,8 +400,24 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
             else:
                 client.call("sim", what, {"duration_s": sensor_s})
                 t_end = t0 + sensor_s
+            if what == "flood":  # memory, 30 s after the flood
+                while watch.now_s() < t_end + MEMORY_AFTER_S:
+                    time.sleep(0.05)
+                mem1 = rss_mb(launch.pids())
+                extra.update(mem_before_mb=mem0, mem_after_mb=mem1,
+                             mem_back=all(mem1.get(n, 0) <= 1.2 * m for n, m in mem0.items()))
             while watch.now_s() < t_window:
                 time.sleep(0.05)
+            if what == "flood":
+                shift_ns = int((t_start + shifts[i]) * 1e9)
+                extra.update(window_scores(watch.monitor.rec, shift_ns, int(t_window * 1e9)))
+            if what == "clouds":
+                extra.update(mocap_mem_before_mb=mem0.get("mocap_client"),
+                             mocap_mem_after_mb=rss_mb(launch.pids()).get("mocap_client"))
+            if what in ("flood", "clouds", "calls"):
+                extra["same_pids"] = launch.pids() == pids0
+            if what == "calls":
+                extra["typed_errors"] = sum(1 for c in extra["calls"] if "error" in c)
             outage, recovery = watch.outage(t0, t_end, t_window)
             row = {"fault": fault, "at_s": round(t0 - t_start, 2), "outage_s": round(outage, 2),
                    "recovery_s": None if recovery is None else round(recovery, 2),
@@ -260,6 +425,8 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
                    "lost": watch.lost(t0, t_window), "fault_s": round(t_end - t0, 2),
                    "max_gap_s": watch.max_gaps(t0, t_window), "attention_seen": watch.names(t0, t_window),
                    "truth_seen": watch.truth_names(t0, t_window)}
+            if extra:
+                row["extra"] = extra
             rows.append(row)
             say(f"[faults] {format_row(row)}")
     result = live.result()
@@ -273,8 +440,32 @@ HEADER = f"{'fault':<22} {'at_s':>6} {'fault_s':>7} {'outage_s':>8} {'recovery_s
 
 def format_row(r: dict) -> str:
     rec = "never" if r["recovery_s"] is None else f"{r['recovery_s']:.2f}"
-    return (f"{r['fault']:<22} {r['at_s']:6.1f} {r['fault_s']:7.2f} {r['outage_s']:8.2f} {rec:>10} "
+    line = (f"{r['fault']:<22} {r['at_s']:6.1f} {r['fault_s']:7.2f} {r['outage_s']:8.2f} {rec:>10} "
             f"{r['rejected']:8d} {r['lost']:5d}")
+    x = r.get("extra", {})
+    if "mem_back" in x:
+        line += (f"  p95 {x['latency_p95_ms']} ms, phase accuracy {x.get('phase_accuracy')}, "
+                 f"memory back: {x['mem_back']}, same pids: {x['same_pids']}")
+    elif "mocap_mem_before_mb" in x:
+        line += (f"  mocap {x['mocap_mem_before_mb']} -> {x['mocap_mem_after_mb']} MB, "
+                 f"head pose gap {r['max_gap_s'].get('mocap_client/head_pose')} s, same pids: {x['same_pids']}")
+    elif "typed_errors" in x:
+        line += f"  {x['typed_errors']}/{len(x['calls'])} typed errors, same pids: {x['same_pids']}"
+    return line
+
+
+def row_failed(r: dict) -> bool:
+    """A fault row that misses its goal (issue 9's recovery and loss; issue 18's flood budgets)."""
+    x = r.get("extra", {})
+    if r["recovery_s"] is None or r["lost"]:
+        return True
+    if "mem_back" in x:
+        p95 = x.get("latency_p95_ms")
+        return p95 is None or p95 > 100.0 or x.get("phase_accuracy") != 1.0 or not x["mem_back"] \
+            or not x["same_pids"]
+    if "same_pids" in x:
+        return not x["same_pids"]
+    return False
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -287,16 +478,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--hold-s", type=float, default=18.0, help="gaze hold: room for a restart and its recovery")
     p.add_argument("--burst", type=int, default=10_000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--only", default=None, help="comma-separated fault names: run only these")
     a = p.parse_args(argv)
     if any(Path(s).stem != "face_to_face" for s in a.scenarios):
         p.error(f"the fault schedule runs on face_to_face only, got {a.scenarios}")
-    rows = run_faults(a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed)
+    only = [x.strip() for x in a.only.split(",")] if a.only else None
+    rows = run_faults(a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only)
     print(HEADER)
     for r in rows:
         print(format_row(r))
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
-    bad = [r for r in rows if r["recovery_s"] is None or r["lost"]]
+    bad = [r for r in rows if row_failed(r)]
     return 0 if not bad and rows else (1 if rows else 2)
 
 

@@ -23,7 +23,13 @@ ECHO = Component(
 class Echo(ComponentShell):
     declaration = ECHO
 
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--fail-setup", default=None, help="raise this at set-up (a crash loop)")
+
     def setup(self) -> None:
+        if self.args.fail_setup:
+            raise RuntimeError(self.args.fail_setup)
         self.gain = 1.0
 
     def task_echo(self) -> None:

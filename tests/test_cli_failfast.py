@@ -221,6 +221,19 @@ def test_a_component_failing_at_setup_is_not_restarted(private, tmp_path):
     assert events.count("config_error") == 1 and "restart" not in events
 
 
+def test_a_restart_loop_is_reported_once_with_the_reason_from_the_log(private, tmp_path):
+    lc = Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True, max_restarts=2,
+                warm_spares=False, extra_args={"echo": ["--fail-setup", "the gripper is on fire"]})
+    with pytest.raises(RuntimeError) as e:
+        lc.start(timeout_s=60)
+    lc.stop()
+    assert "kept dying" in str(e.value) and "RuntimeError: the gripper is on fire" in str(e.value)
+    events = [json.loads(x) for x in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
+    kinds = [x["event"] for x in events]
+    assert kinds.count("gave_up") == 1 and kinds.count("restart") == 2 and lc.children["echo"].starts == 3
+    assert next(x for x in events if x["event"] == "gave_up")["reason"].endswith("the gripper is on fire")
+
+
 def test_ctrl_c_while_starting_acts_within_3_s(private, tmp_path):
     """SIGINT while the components are still importing: the launcher stops within 3 s."""
     p = subprocess.Popen([sys.executable, "-m", "shared_attention", "launch", "--out", str(tmp_path / "runs")],
@@ -237,3 +250,12 @@ def test_ctrl_c_while_starting_acts_within_3_s(private, tmp_path):
         if p.poll() is None:
             p.kill()
             p.wait(10)
+
+
+def test_a_component_with_a_bad_zenoh_config_exits_2_in_one_line(private, tmp_path):
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ mode: ")
+    for path in (tmp_path / "missing.json5", bad):
+        r, dt = sa("component", ECHO, "--zenoh-config", str(path))
+        line = one_clear_line(r)
+        assert r.returncode == 2 and dt < 10.0 and "configuration error: --zenoh-config" in line and str(path) in line
