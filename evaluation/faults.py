@@ -194,6 +194,22 @@ def storm(client, key_types: dict[str, type], burst: int = 10_000, seed: int = 0
     return sent
 
 
+def flood_process(router: str, components: list[str], duration_s: float, seed: int = 0) -> int:
+    """The flood from a process of its own (another program on the bus, as a real flood is): runs
+    ``flood`` in a child Python and returns how many payloads it sent."""
+    import subprocess
+
+    code = ("import sys; from runtime.client import Client; from evaluation.faults import flood, subscribed_keys; "
+            "c = Client(sys.argv[1]); "
+            "print(flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]))); "
+            "c.close()")
+    r = subprocess.run([sys.executable, "-c", code, router, ",".join(components), str(duration_s), str(seed)],
+                       capture_output=True, text=True, timeout=duration_s + 60)
+    if r.returncode != 0:
+        raise RuntimeError(f"the flood process failed: {r.stderr[-500:]}")
+    return int(r.stdout.strip().splitlines()[-1])
+
+
 def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0) -> int:
     """Garbage of every kind but the 33 MB one, on every key in turn, as fast as this thread can
     put it, for ``duration_s``; returns how many payloads were sent."""
@@ -380,7 +396,7 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
             extra: dict = {}
             t0 = watch.now_s()
             if what == "flood":
-                extra["sent"] = flood(client, subscribed_keys(loop), FLOOD_S, seed)
+                extra["sent"] = flood_process(launch.router, loop, FLOOD_S, seed)
                 t_end = watch.now_s()
                 extra["latency_p95_ms"] = latency_p95_ms(watch.monitor, t0, t_end)
             elif what == "clouds":

@@ -43,9 +43,9 @@ class Monitor:
                 ("geo", "head_target", HeadTarget, self.rec.head_targets),
                 ("mocap_client", "head_pose", HeadPose, self.rec.head_poses),
                 ("head_ctrl", "joint_command", JointCommand, self.rec.joint_commands))
-        for comp, port, typ, into in subs:
-            client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m))
-        client.subscribe("sim", "joint_state", JointState, self._on_joint)
+        for comp, port, typ, into in subs:  # what the components published (not what a flood injects)
+            client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m), only_publisher=True)
+        client.subscribe("sim", "joint_state", JointState, self._on_joint, only_publisher=True)
 
     def _add(self, into: list[Sample], msg: object) -> None:
         s = Sample(self.clock.now_ns(), msg)

@@ -81,10 +81,17 @@ class Client:
             time.sleep(0.02)
 
     def subscribe(self, component: str, port: str, msg_type: type[Message],
-                  callback: Callable[[Any], None]) -> None:
-        """Call ``callback`` with every valid message of ``component/port``."""
+                  callback: Callable[[Any], None], only_publisher: bool = False) -> None:
+        """Call ``callback`` with every valid message of ``component/port``; with ``only_publisher``,
+        only with those that ``component`` itself published (its out ports attach its name), and
+        nothing else on the key is even decoded (a flood costs the watcher nothing)."""
+        own = component.encode()
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if only_publisher:
+                att = sample.attachment
+                if att is None or att.to_bytes() != own:
+                    return
             try:
                 callback(decode(sample.payload.to_bytes(), msg_type))
             except DecodeError:
