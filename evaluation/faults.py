@@ -309,12 +309,14 @@ def rss_mb(pids: dict[str, int]) -> dict[str, float]:
     return out
 
 
-def window_scores(rec, t0_ns: int, t1_ns: int) -> dict:
-    """Phase accuracy of the records whose stamps fall in [t0_ns, t1_ns]."""
+def window_scores(rec, t0_ns: int, t1_ns: int, lag_ns: int = 1_000_000_000) -> dict:
+    """Phase accuracy of the ground truth stamped in [t0_ns, t1_ns], against what the system said
+    then (its records up to ``lag_ns`` later: GEO's view of a phase's end comes after it)."""
     from evaluation.monitor import Recorder
     from evaluation.scoring import score
 
-    part = Recorder(**{name: [s for s in getattr(rec, name) if t0_ns <= s.msg.stamp_ns <= t1_ns]
+    part = Recorder(**{name: [s for s in getattr(rec, name)
+                              if t0_ns <= s.msg.stamp_ns <= t1_ns + (0 if name == "truth" else lag_ns)]
                        for name in Recorder.__dataclass_fields__})
     s = score(part)
     return {"phase_accuracy": s.get("phase_accuracy"), "phases": s.get("phases")}

@@ -12,7 +12,7 @@ bus, and a process of the same user that claims a component's name shares that c
 
 from __future__ import annotations
 
-import time
+from time import monotonic as _monotonic
 
 #: the wired source may publish this many times its declared rate (bursts after a stall)
 RATE_FACTOR = 4.0
@@ -29,15 +29,16 @@ class TokenBucket:
 
     def __init__(self, rate_hz: float, burst: float):
         self.rate_hz, self.burst = rate_hz, burst
-        self.tokens, self.last = burst, time.monotonic()
+        self.tokens, self.last = burst, _monotonic()
 
     def take(self) -> bool:
-        now = time.monotonic()
-        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.rate_hz)
+        now = _monotonic()
+        tokens = self.tokens + (now - self.last) * self.rate_hz
         self.last = now
-        if self.tokens >= 1.0:
-            self.tokens -= 1.0
+        if tokens >= 1.0:
+            self.tokens = min(self.burst, tokens) - 1.0
             return True
+        self.tokens = tokens
         return False
 
 

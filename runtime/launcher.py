@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -57,19 +58,24 @@ class LaunchCancelled(LaunchError):
     """``cancel`` was set (Ctrl-C) while the components were starting."""
 
 
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_EXCEPTION = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt)\b")
+
+
 def log_reason(log: Path, max_bytes: int = 16384) -> str:
-    """The last line of a component's log that says why it stopped (an exception's message, or
-    the last error line), for a one-line report."""
+    """Why a component stopped, in one line from its log: the last exception's message, else the
+    last ERROR line, else the last line."""
     try:
         with open(log, "rb") as f:
             f.seek(max(0, os.path.getsize(log) - max_bytes))
-            lines = f.read().decode(errors="replace").splitlines()
+            lines = [_ANSI.sub("", x).rstrip() for x in f.read().decode(errors="replace").splitlines()]
     except OSError:
         return "no log"
-    lines = [x.rstrip() for x in lines if x.strip()]
-    for line in reversed(lines):
-        if not line[0].isspace() and not line.startswith("Traceback"):
-            return line[:300]
+    lines = [x for x in lines if x.strip()]
+    for pick in (lambda x: _EXCEPTION.match(x), lambda x: " ERROR " in x, lambda x: not x[0].isspace()):
+        for line in reversed(lines):
+            if pick(line):
+                return line[:300]
     return "empty log"
 
 

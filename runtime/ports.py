@@ -34,7 +34,9 @@ class OutPortBinding:
         self.messages = 0
         self._latest: bytes | None = None
         self._attachment = component.encode()
-        self._publisher = session.declare_publisher(self.key)
+        # above the default priority: a flood put at the default waits in its own queue (Zenoh
+        # keeps one per priority on every link), the system's samples go first
+        self._publisher = session.declare_publisher(self.key, priority=zenoh.Priority.DATA_HIGH)
         self._queryable = session.declare_queryable(self.key, self._answer_latest)
 
     def publish(self, msg: Message) -> bytes:
@@ -67,10 +69,11 @@ class InPortBinding:
         self._session, self._log, self._on_message, self._wake = session, log, on_message, wake
         self._admission, self._now_ns, self._stamp_window_ns = admission, now_ns, stamp_window_ns
         self.messages = 0
-        self.rejected = 0  # everything refused at the boundary, rate-limited samples included
-        self.limited = 0
+        self.limited = 0  # over the source's rate: dropped before the copy (part of ``rejected``)
         self.dropped = 0
-        self.reject_kinds: dict[str, int] = {}
+        self._refused = 0
+        self._kinds: dict[str, int] = {}
+        self._wired_source, self._wired_name = "", b""
         self._latest: Message | None = None
         self._latest_mono = 0.0
         self._queue: deque[Message] = deque()
@@ -100,12 +103,25 @@ class InPortBinding:
             if reply.ok is not None:
                 self._accept(reply.ok.payload.to_bytes())
 
+    @property
+    def rejected(self) -> int:
+        """Everything refused at the boundary: over the rate, too large, not decodable, invalid."""
+        return self._refused + self.limited
+
+    @property
+    def reject_kinds(self) -> dict[str, int]:
+        return {**self._kinds, "rate_limited": self.limited} if self.limited else dict(self._kinds)
+
     def _receive(self, sample: zenoh.Sample) -> None:
-        if self._admission is not None:
+        if self._admission is not None:  # the cheap path first: a flood costs this much per sample
+            if self._wired_source is not self.source:
+                self._wired_source, self._wired_name = self.source, self.source.partition("/")[0].encode()
             att = sample.attachment
-            if not self._admission.admit(att.to_bytes() if att is not None else b"",
-                                         self.source.partition("/")[0].encode()):
-                self.count_limited()
+            if not self._admission.admit(att.to_bytes() if att is not None else b"", self._wired_name):
+                self.limited += 1  # only Zenoh's thread for this subscriber writes it
+                if self.limited & 0xFFF == 1:
+                    self._log.warning(f"limit:{self.decl.name}", f"in port {self.decl.name} ({self.key}): "
+                                      f"{self.limited} samples over their source's rate dropped before decoding")
                 return
         payload = sample.payload
         if len(payload) > MAX_PAYLOAD_BYTES:  # before the copy
@@ -143,18 +159,10 @@ class InPortBinding:
         if self._wake is not None:
             self._wake()
 
-    def count_limited(self) -> None:
-        with self._lock:
-            self.limited += 1
-            self.rejected += 1
-            self.reject_kinds["rate_limited"] = self.reject_kinds.get("rate_limited", 0) + 1
-        self._log.warning(f"limit:{self.decl.name}", f"in port {self.decl.name} ({self.key}): samples over "
-                                                    f"their source's rate dropped before decoding")
-
     def count_reject(self, kind: str, detail: str) -> None:
         with self._lock:
-            self.rejected += 1
-            self.reject_kinds[kind] = self.reject_kinds.get(kind, 0) + 1
+            self._refused += 1
+            self._kinds[kind] = self._kinds.get(kind, 0) + 1
         self._log.warning(f"reject:{self.decl.name}:{kind}",
                           f"in port {self.decl.name} ({self.key}) rejected a payload: {detail[:200]}")
 
