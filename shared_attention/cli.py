@@ -1,8 +1,8 @@
 """The ``shared-attention`` command line.
 
     shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
-    shared-attention ps [--json]
-    shared-attention call COMPONENT SERVICE [ARGS...]
+    shared-attention ps [--json] [--run DIR]
+    shared-attention call COMPONENT SERVICE [ARGS...] [--run DIR]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
     shared-attention play SESSION.rrd [--speed X]
     shared-attention tags detect IMAGE... [options]
