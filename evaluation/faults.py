@@ -194,32 +194,39 @@ def storm(client, key_types: dict[str, type], burst: int = 10_000, seed: int = 0
     return sent
 
 
-def flood_process(router: str, components: list[str], duration_s: float, seed: int = 0) -> int:
+def flood_process(router: str, components: list[str], duration_s: float, seed: int = 0,
+                  rate_hz: float = 0.0) -> int:
     """The flood from a process of its own (another program on the bus, as a real flood is): runs
     ``flood`` in a child Python and returns how many payloads it sent."""
     import subprocess
 
     code = ("import sys; from runtime.client import Client; from evaluation.faults import flood, subscribed_keys; "
             "c = Client(sys.argv[1]); "
-            "print(flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]))); "
-            "c.close()")
-    r = subprocess.run([sys.executable, "-c", code, router, ",".join(components), str(duration_s), str(seed)],
+            "print(flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]), "
+            "float(sys.argv[5]))); c.close()")
+    r = subprocess.run([sys.executable, "-c", code, router, ",".join(components), str(duration_s), str(seed),
+                        str(rate_hz)],
                        capture_output=True, text=True, timeout=duration_s + 60)
     if r.returncode != 0:
         raise RuntimeError(f"the flood process failed: {r.stderr[-500:]}")
     return int(r.stdout.strip().splitlines()[-1])
 
 
-def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0) -> int:
-    """Garbage of every kind but the 33 MB one, on every key in turn, as fast as this thread can
-    put it, for ``duration_s``; returns how many payloads were sent."""
+def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0, rate_hz: float = 0.0) -> int:
+    """Garbage of every kind but the 33 MB one, on every key in turn, for ``duration_s``: as fast as
+    this thread can put it, or ``rate_hz`` payloads a second in all; returns how many were sent."""
     rng = np.random.default_rng(seed)
     payloads = [(key, p) for key, typ in key_types.items() for kind, p in garbage(typ, rng) if kind != "huge"]
-    sent, end = 0, time.monotonic() + duration_s
+    t0 = time.monotonic()
+    sent, end = 0, t0 + duration_s
     while time.monotonic() < end:
         for key, p in payloads:
             client.put_raw(key, p)
         sent += len(payloads)
+        if rate_hz > 0:
+            ahead = t0 + sent / rate_hz - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
     return sent
 
 
@@ -370,7 +377,7 @@ def schedule(natnet: bool) -> list[tuple[str, str]]:
 
 def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s: float = 3.0,
                sensor_s: float = 2.0, burst: int = 10_000, quiet: bool = False, seed: int = 0,
-               only: list[str] | None = None) -> list[dict]:
+               only: list[str] | None = None, flood_rate_hz: float = 0.0) -> list[dict]:
     """Run the fault schedule (or the faults named in ``only``) on one session; one row per fault."""
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
     faults = [f for f in schedule(natnet) if not only or f[0] in only]
@@ -398,7 +405,8 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
             extra: dict = {}
             t0 = watch.now_s()
             if what == "flood":
-                extra["sent"] = flood_process(launch.router, loop, FLOOD_S, seed)
+                extra["sent"] = flood_process(launch.router, loop, FLOOD_S, seed, flood_rate_hz)
+                extra["flood_rate_hz"] = round(extra["sent"] / FLOOD_S)
                 t_end = watch.now_s()
                 extra["latency_p95_ms"] = latency_p95_ms(watch.monitor, t0, t_end)
             elif what == "clouds":
@@ -497,11 +505,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--burst", type=int, default=10_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--only", default=None, help="comma-separated fault names: run only these")
+    p.add_argument("--flood-rate", type=float, default=0.0,
+                   help="payloads a second of the flood, in all (default 0: as fast as one process can)")
     a = p.parse_args(argv)
     if any(Path(s).stem != "face_to_face" for s in a.scenarios):
         p.error(f"the fault schedule runs on face_to_face only, got {a.scenarios}")
     only = [x.strip() for x in a.only.split(",")] if a.only else None
-    rows = run_faults(a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only)
+    rows = run_faults(a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only,
+                      flood_rate_hz=a.flood_rate)
     print(HEADER)
     for r in rows:
         print(format_row(r))
