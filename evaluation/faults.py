@@ -195,21 +195,23 @@ def storm(client, key_types: dict[str, type], burst: int = 10_000, seed: int = 0
 
 
 def flood_process(router: str, components: list[str], duration_s: float, seed: int = 0,
-                  rate_hz: float = 0.0) -> int:
+                  rate_hz: float = 0.0) -> tuple[int, int, int]:
     """The flood from a process of its own (another program on the bus, as a real flood is): runs
-    ``flood`` in a child Python and returns how many payloads it sent."""
+    ``flood`` in a child Python; returns (payloads sent, wall ns of its first and last put)."""
     import subprocess
 
     code = ("import sys; from runtime.client import Client; from evaluation.faults import flood, subscribed_keys; "
             "c = Client(sys.argv[1]); "
-            "print(flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]), "
-            "float(sys.argv[5]))); c.close()")
+            "import time; t0 = time.time_ns(); "
+            "n = flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]), "
+            "float(sys.argv[5])); print(n, t0, time.time_ns()); c.close()")
     r = subprocess.run([sys.executable, "-c", code, router, ",".join(components), str(duration_s), str(seed),
                         str(rate_hz)],
                        capture_output=True, text=True, timeout=duration_s + 60)
     if r.returncode != 0:
         raise RuntimeError(f"the flood process failed: {r.stderr[-500:]}")
-    return int(r.stdout.strip().splitlines()[-1])
+    n, t0, t1 = (int(x) for x in r.stdout.strip().splitlines()[-1].split())
+    return n, t0, t1
 
 
 def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0, rate_hz: float = 0.0) -> int:
@@ -405,10 +407,13 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
             extra: dict = {}
             t0 = watch.now_s()
             if what == "flood":
-                extra["sent"] = flood_process(launch.router, loop, FLOOD_S, seed, flood_rate_hz)
-                extra["flood_rate_hz"] = round(extra["sent"] / FLOOD_S)
+                sent, w0, w1 = flood_process(launch.router, loop, FLOOD_S, seed, flood_rate_hz)
                 t_end = watch.now_s()
-                extra["latency_p95_ms"] = latency_p95_ms(watch.monitor, t0, t_end)
+                c = live.clock  # the flood's own first and last put, in system time
+                f0, f1 = ((c.epoch_ns + (w - c.epoch_ns) * c.scale) * 1e-9 for w in (w0, w1))
+                extra.update(sent=sent, flood_rate_hz=round(sent / max(1e-9, f1 - f0)),
+                             flood_s=round(f1 - f0, 2), latency_p95_ms=latency_p95_ms(watch.monitor, f0, f1),
+                             latency_p95_before_ms=latency_p95_ms(watch.monitor, t0 - 3.0, t0))
             elif what == "clouds":
                 marker_clouds(client, seed=seed)
                 t_end = watch.now_s()
