@@ -70,6 +70,18 @@ def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
             run_dir = Path(out) / f"{base}-{n}"
 
 
+def latest_router() -> str | None:
+    """``$SA_ROUTER``, else the router of the newest live launch of this user (None: none)."""
+    import os
+
+    from runtime.live_launches import live_launches
+
+    if os.environ.get("SA_ROUTER"):
+        return os.environ["SA_ROUTER"]
+    launches = live_launches()
+    return launches[-1]["router"] if launches else None
+
+
 def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> dict[str, list[str]]:
     extra: dict[str, list[str]] = {"sim": ["--wait-start"]}
     if getattr(args, "record", False):
