@@ -232,11 +232,12 @@ def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0, 
     return sent
 
 
-def marker_clouds(client, n_valid: int = 3, markers: int = 3000, n_over: int = 3, over: int = 1_100_000,
-                  seed: int = 0) -> int:
+def marker_clouds(client, n_valid: int = 3, markers: int = 3000, n_over: int = 3, over: int = 6000,
+                  huge: int = 1_100_000, seed: int = 0) -> int:
     """The issue's clouds on the markers key: ``n_valid`` valid frames of ``markers`` points (the
-    latest real frame's cap markers among strays in the room), then ``n_over`` frames over the
-    message's bound (rejected when their length is read). Returns the payloads sent."""
+    latest real frame's cap markers among strays in the room), then ``n_over`` frames of ``over``
+    points, over the message's bound (rejected when their length is read), and one of ``huge``
+    points (26 MB: Zenoh may drop it on the way). Returns the payloads sent."""
     rng = np.random.default_rng(seed)
     key = keys.port_key("sim", "markers")
     real = client.latest("sim", "markers", MarkerFrame)
@@ -247,11 +248,12 @@ def marker_clouds(client, n_valid: int = 3, markers: int = 3000, n_over: int = 3
         frame = MarkerFrame(stamp_ns=time.time_ns(), seq=10**9 + i, source="intruder", frame_number=10**9 + i,
                             positions_m=[pts[j] for j in rng.permutation(len(pts))])
         client.put_raw(key, msgspec.msgpack.encode(frame))
-    big = msgspec.msgpack.encode(MarkerFrame(stamp_ns=time.time_ns(), source="intruder", frame_number=1,
-                                             positions_m=[(0.5, 0.0, 1.0)] * over))
-    for _ in range(n_over):
-        client.put_raw(key, big)
-    return n_valid + n_over
+    for n, times in ((over, n_over), (huge, 1)):
+        big = msgspec.msgpack.encode(MarkerFrame(stamp_ns=time.time_ns(), source="intruder", frame_number=1,
+                                                 positions_m=[(0.5, 0.0, 1.0)] * n))
+        for _ in range(times):
+            client.put_raw(key, big)
+    return n_valid + n_over + 1
 
 
 #: (component, service, arguments): each must get a typed error reply, and nothing may die
