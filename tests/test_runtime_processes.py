@@ -50,8 +50,11 @@ def _pid_alive(pid: int) -> bool:
         return False
 
 
+T0_NS = time.time_ns()  # stamps near now: an in port refuses a stamp a day away from its clock
+
+
 def _ping(i: float) -> JointState:
-    return JointState(stamp_ns=1000 + int(i), names=["pan"], position_rad=[i], velocity_rad_s=[0.0])
+    return JointState(stamp_ns=T0_NS + int(i), names=["pan"], position_rad=[i], velocity_rad_s=[0.0])
 
 
 def test_pub_sub_round_trip(launch, client):
@@ -61,7 +64,7 @@ def test_pub_sub_round_trip(launch, client):
         client.put_raw(keys.port_key("driver", "ping"), encode(_ping(float(i))))
     assert wait_until(lambda: len(got) >= 20, 5.0)
     assert [m.position_rad[0] for m in got[:20]] == [float(i) for i in range(20)]
-    assert got[0].source == "echo" and got[0].seq >= 1 and got[0].stamp_ns == 1000
+    assert got[0].source == "echo" and got[0].seq >= 1 and got[0].stamp_ns == T0_NS
     assert got[1].seq == got[0].seq + 1
 
 

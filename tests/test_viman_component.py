@@ -63,9 +63,9 @@ def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = Tr
         for dt in range(-50, 60, 10):
             js = JointState(stamp_ns=stamp_ns + dt * MS, names=["pan", "tilt"],
                             position_rad=[w.pan_rad, w.tilt_rad], velocity_rad_s=[0.0, 0.0])
-            client.put_raw(JOINT_KEY, encode(js))
+            client.put_raw(JOINT_KEY, encode(js), source="sim")  # standing in for the simulator
         time.sleep(0.05)  # the joint states are queued before the image wakes the detect task
-    client.put_raw(STEREO_KEY, encode(msgspec.structs.replace(msg, stamp_ns=stamp_ns)))
+    client.put_raw(STEREO_KEY, encode(msgspec.structs.replace(msg, stamp_ns=stamp_ns)), source="sim")
 
 
 def stereo_rejects(client: Client) -> int:
