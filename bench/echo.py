@@ -34,6 +34,7 @@ ECHO = Component(
     ),
     tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",)),
            Task("tick", 0.01)),
+    params=(Arg("fail_setup", Str(), None, doc="raise this at set-up (a crash loop, for the launcher's tests)"),),
 )
 
 
@@ -41,6 +42,8 @@ class Echo(ComponentShell):
     declaration = ECHO
 
     def setup(self) -> None:
+        if self.args.fail_setup:
+            raise RuntimeError(self.args.fail_setup)
         self.gain = 1.0
 
     def task_echo(self) -> None:

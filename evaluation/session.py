@@ -4,12 +4,18 @@ Resolves the scenario (a built-in, a file or ``random:SEED[:N]``), runs a ``Live
 (runtime/session.py) in ``<out>/<scenario>-<time>/``, shows a progress line each second, stops at
 the scenario's end (or on Ctrl-C / SIGTERM), scores the session against the ground truth, and
 prints a summary and where the session recording is.
+
+Everything is checked before anything starts: the arguments, the output directory, the whole
+scenario (knowledge and world). A bad one is one line (file, line, key) and exit code 2; a launch
+that fails (a component failing at setup, or dying in a loop) is one line with the reason from
+that component's log, and exit code 1. Ctrl-C stops it at any stage.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -18,11 +24,14 @@ from pathlib import Path
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
+from runtime.launcher import LaunchCancelled, LaunchError
 from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from runtime.registry import LAUNCH_ORDER
 from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir, recording_args
 from scene.scenario import load_root
-from sim.scenario_spec import resolve_scenario, scenario_name
+from scene.yamlread import ScenarioError
+from sim.scenario_spec import parse_random, resolve_scenario, scenario_name
+from sim.world import load_scenario
 
 
 def scenario_duration(scenario: str) -> float:
@@ -45,13 +54,16 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     name = scenario_name(scenario)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     recover_runs(out, say)  # what a killed launcher left unmerged
+    if parse_random(scenario) is None:
+        load_scenario(scenario)  # the whole scenario, before a directory or a process exists
+    check_out_dir(out)
     run_dir = new_run_dir(out, name, seed)
     scenario_path = resolve_scenario(scenario, run_dir)
     duration = duration or scenario_duration(scenario_path)
     live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
                        components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
                        startup_timeout_s=startup_timeout_s, viewer=viewer, segment_s=segment_s,
-                       keep_parts=keep_parts)
+                       keep_parts=keep_parts, cancel=stop)
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     if live.viewer is not None and live.viewer.web_url:
         say(f"[launch] web viewer: {live.viewer.web_url}")
@@ -81,6 +93,20 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     summary["recording_mb_s"] = round(rec_bytes / 1e6 / max(summary["duration_s"], 1e-9), 4)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def check_out_dir(out: Path) -> None:
+    """``--out`` must be a directory this process can write in (created if missing)."""
+    try:
+        Path(out).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"--out {out}: cannot create it: {e.strerror}") from None
+    if not Path(out).is_dir() or not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out}: not a writable directory")
+
+
+class UsageError(ValueError):
+    """A bad command-line value, reported in one line."""
 
 
 def progress_line(t_s: float, monitor: Monitor) -> str:
@@ -119,7 +145,16 @@ def run_session(args: argparse.Namespace) -> int:
                            record=args.record, time_scale=args.time_scale, router=args.router,
                            components=components, natnet=args.natnet, stop=stop, progress=True, extra_args=extra,
                            viewer=args.viewer, segment_s=args.segment, keep_parts=args.keep_parts)
-    except RuntimeError as e:  # a viewer that cannot open, components that never came alive
+    except (ScenarioError, UsageError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except LaunchCancelled:
+        print("[launch] interrupted while starting; stopped", file=sys.stderr)
+        return 130
+    except LaunchError as e:
+        print(f"error: launch failed: {e}", file=sys.stderr)
+        return 1
+    except RuntimeError as e:  # a viewer that cannot open
         print(f"[launch] error: {e}", flush=True)
         return 2
     if not args.quiet:

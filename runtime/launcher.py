@@ -1,9 +1,12 @@
 """The multi-process launcher: a Zenoh router, one process per component, supervision, one session.
 
-``Launch`` starts the router on loopback, each component as its own process (logs in
+``Launch`` starts the router on a Unix socket in the user's private directory (registered there
+for ``ps``: runtime/live_launches.py), each component as its own process (logs in
 ``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
 restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
-``events.jsonl``), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
+``events.jsonl``; giving up is reported once, with the reason read from the component's log; a
+component that exits with code 2, a configuration error, is not restarted and fails the start at
+once), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
 then merges the session's recording into ``<run_dir>/session.rrd`` (or ``session-NNNN.rrd``, one
 per segment: runtime/recording.py). While it runs it merges each finished segment and checks the
 disk once a minute (runtime/disk_guard.py). Children get PR_SET_PDEATHSIG, so not even a kill -9
@@ -16,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -32,6 +36,7 @@ from interfaces import keys
 from runtime.clock import Clock
 from runtime.config_error import EXIT_CONFIG
 from runtime.disk_guard import CHECK_S, DiskGuard
+from runtime.live_launches import new_router_endpoint, register, unregister
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
 from runtime.recording import (
     BLUEPRINT_FILE,
@@ -41,7 +46,10 @@ from runtime.recording import (
     merge_session,
     segment_index,
 )
-from runtime.zenoh_session import free_tcp_port, router_config
+from runtime.zenoh_session import router_config
+
+#: a component's exit code for a configuration error (bad scenario, bad option): not restarted
+CONFIG_ERROR_EXIT = EXIT_CONFIG
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
@@ -54,11 +62,41 @@ def _child_setup(niceness: int) -> None:
         os.nice(niceness)
 
 
+class LaunchError(RuntimeError):
+    """The launch could not start: a component failed at setup, or kept dying."""
+
+
+class LaunchCancelled(LaunchError):
+    """``cancel`` was set (Ctrl-C) while the components were starting."""
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_EXCEPTION = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt)\b")
+
+
+def log_reason(log: Path, max_bytes: int = 16384) -> str:
+    """Why a component stopped, in one line from its log: the last exception's message, else the
+    last ERROR line, else the last line."""
+    try:
+        with open(log, "rb") as f:
+            f.seek(max(0, os.path.getsize(log) - max_bytes))
+            lines = [_ANSI.sub("", x).rstrip() for x in f.read().decode(errors="replace").splitlines()]
+    except OSError:
+        return "no log"
+    lines = [x for x in lines if x.strip()]
+    for pick in (lambda x: _EXCEPTION.match(x), lambda x: " ERROR " in x, lambda x: not x[0].isspace()):
+        for line in reversed(lines):
+            if pick(line):
+                return line[:300]
+    return "empty log"
+
+
 @dataclass
 class Child:
     name: str
     argv: list[str]
     proc: subprocess.Popen | None = None
+    failed: str = ""  # why it is not restarted any more (given up, configuration error)
     restarts: deque = field(default_factory=deque)
     starts: int = 0
     spare: subprocess.Popen | None = None  # a warm standby process, promoted on a restart
@@ -70,11 +108,15 @@ class Launch:
                  router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
                  max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
                  quiet: bool = False, warm_spares: bool = True, viewer_url: str | None = None,
-                 segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False):
+                 segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False,
+                 cancel: threading.Event | None = None, stamp_window_s: float | None = None):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
-        self.router = router or f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.router = router or new_router_endpoint()
+        self.cancel = cancel or threading.Event()
+        self.stamp_window_s = stamp_window_s  # None: the in ports' default (a day)
+        self._state_file: Path | None = None
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
@@ -104,6 +146,7 @@ class Launch:
 
     def start(self, timeout_s: float = 30.0) -> None:
         self.session = zenoh.open(router_config(self.router))
+        self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
             keys.alive_prefix(), self._on_alive, history=True)
         with open(self.run_dir / "launch.json", "w") as f:
@@ -115,9 +158,14 @@ class Launch:
         for child in self.children.values():
             self._spawn(child)
         if not self.wait_alive(list(self.children), timeout_s):
+            if self.cancel.is_set():
+                raise LaunchCancelled("interrupted while the components were starting")
+            failed = [c for c in self.children.values() if c.failed]
+            if failed:
+                raise LaunchError("; ".join(f"{c.name} {c.failed}" for c in failed))
             missing = sorted(set(self.children) - self.alive)
-            raise RuntimeError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
-                               f"(see {self.run_dir / 'logs'})")
+            raise LaunchError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
+                              f"(see {self.run_dir / 'logs'})")
         self.event("all_alive", components=sorted(self.alive))
         if self.warm_spares:
             for child in self.children.values():
@@ -129,16 +177,16 @@ class Launch:
 
     def wait_alive(self, names: list[str], timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
+        while time.monotonic() < end and not self.cancel.is_set():
             if set(names) <= self.alive:
                 return True
             for n in names:
                 c = self.children.get(n)
-                if c and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
-                    if c.proc.returncode == EXIT_CONFIG:
-                        raise RuntimeError(self._config_error(c))
-                    self._restart(c, f"exited with {c.proc.returncode} while starting")
-            time.sleep(0.05)
+                if c and not c.failed and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
+                    self._died(c, "while starting")
+            if any(self.children[n].failed for n in names if n in self.children):
+                return False
+            self.cancel.wait(0.05)
         return set(names) <= self.alive
 
     def stop(self, timeout_s: float = 8.0) -> Path | None:
@@ -163,19 +211,17 @@ class Launch:
             self._liveliness.undeclare()
             self.session.close()
             self.session = None
+        self._events.close()
+        unregister(self._state_file, self.router)
+        self._state_file = None
         if not self.record_rrd:
-            self._events.close()
             return None
         try:
             with self._merge_lock:
                 return merge_session(self.run_dir, self.keep_parts)
         except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
-            self.event("merge_failed", error=str(e)[:300])
             print(f"[launch] the recording parts stay in {self.run_dir / 'rrd'}: {e}", file=sys.stderr)
             return None
-        finally:
-            self._events.close()
-
     def _write_blueprint(self) -> None:
         """The session's default viewer layout, once (runtime/rerun_blueprint.py)."""
         from runtime.recording import APP_ID
@@ -203,6 +249,8 @@ class Launch:
                    PYTHONUNBUFFERED="1", **self.clock.env())
         if self.viewer_url:
             env["SA_RERUN_URL"] = self.viewer_url
+        if self.stamp_window_s is not None:
+            env["SA_STAMP_WINDOW_S"] = repr(float(self.stamp_window_s))
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
             return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
                                     preexec_fn=lambda: _child_setup(niceness))
@@ -238,12 +286,25 @@ class Launch:
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
 
+    def _died(self, child: Child, when: str = "") -> None:
+        """A component's process ended: restart it, unless it reported a configuration error."""
+        code = child.proc.returncode
+        log = self.run_dir / "logs" / f"{child.name}.log"
+        if code == CONFIG_ERROR_EXIT:
+            child.failed = f"failed at setup (configuration error): {log_reason(log)}"
+            self.event("config_error", component=child.name, why=log_reason(log), log=str(log))
+            return
+        self._restart(child, f"exited with {code}{' ' + when if when else ''}")
+
     def _restart(self, child: Child, why: str) -> None:
         now = time.monotonic()
         while child.restarts and now - child.restarts[0] > 60.0:
             child.restarts.popleft()
         if len(child.restarts) >= self.max_restarts:
-            self.event("gave_up", component=child.name, why=why)
+            log = self.run_dir / "logs" / f"{child.name}.log"
+            child.failed = (f"kept dying ({self.max_restarts} restarts within 60 s, last {why}): "
+                            f"{log_reason(log)} (see {log})")
+            self.event("gave_up", component=child.name, why=why, reason=log_reason(log))
             return
         child.restarts.append(now)
         self.event("restart", component=child.name, why=why)
@@ -256,27 +317,8 @@ class Launch:
         while not self.stopping.wait(0.05):
             for child in self.children.values():
                 p = child.proc
-                if p is not None and p.poll() is not None and not self.stopping.is_set():
-                    if p.returncode == EXIT_CONFIG:  # a configuration error: a restart would fail the same way
-                        self._config_error(child)
-                        child.proc = None
-                        continue
-                    if len(child.restarts) >= self.max_restarts and time.monotonic() - child.restarts[0] < 60:
-                        continue
-                    self._restart(child, f"exited with {p.returncode}")
-
-    def _config_error(self, child: Child) -> str:
-        """Log a component's configuration-error exit (not restarted); returns its one-line message."""
-        why = f"{child.name}: configuration error (exit {EXIT_CONFIG}), not restarted"
-        try:
-            lines = (self.run_dir / "logs" / f"{child.name}.log").read_text(errors="replace").splitlines()
-            why = next((ln for ln in reversed(lines) if "configuration error" in ln), why)
-        except OSError:
-            pass
-        self.event("config_error", component=child.name, why=why)
-        if not self.quiet:
-            print(f"[launch] {why}", file=sys.stderr, flush=True)
-        return why
+                if p is not None and not child.failed and p.poll() is not None and not self.stopping.is_set():
+                    self._died(child)
 
     def _recording_loop(self) -> None:
         """The disk guard every minute; each finished segment merged (its parts deleted)."""
@@ -321,8 +363,8 @@ class Launch:
             if not self._events.closed:
                 self._events.write(json.dumps(row) + "\n")
                 self._events.flush()
-        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed", "disk_warn", "disk_stop",
-                                       "disk_stopped", "merge_failed"):
+        if not self.quiet and kind in ("restart", "gave_up", "config_error", "lost", "killed", "disk_warn",
+                                       "disk_stop", "disk_stopped", "merge_failed"):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 
     def pids(self) -> dict[str, int]:

@@ -1,8 +1,8 @@
 """The ``shared-attention`` command line.
 
     shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
-    shared-attention ps [--json]
-    shared-attention call COMPONENT SERVICE [ARGS...] [--timeout S] [--no-wait]
+    shared-attention ps [--json] [--run DIR]
+    shared-attention call COMPONENT SERVICE [ARGS...] [--run DIR] [--timeout S] [--no-wait]
     shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
     shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--viewer|--web]
     shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
