@@ -117,8 +117,13 @@ def test_describe_prints_types_ranges_defaults_params_and_resolved_bounds(system
     assert 0 < fov <= 180
 
 
+def _ping(value: float) -> bytes:
+    """A ping stamped now (inputs far from the clock are refused, interfaces/codec.py)."""
+    return encode(JointState(stamp_ns=time.time_ns(), names=["pan"], position_rad=[value], velocity_rad_s=[0.0]))
+
+
 def _pong_count(client: Client, got: list, key: str, value: float) -> bool:
-    client.put_raw(key, encode(JointState(stamp_ns=1, names=["pan"], position_rad=[value], velocity_rad_s=[0.0])))
+    client.put_raw(key, _ping(value), source=key.split("/")[-2])  # as the driver component
     return any(m.position_rad == [value] for m in got)
 
 
@@ -137,7 +142,7 @@ def test_bad_connect_port_keeps_the_old_wiring_and_a_valid_one_works(system):
     assert p.returncode == 0 and p.stdout.strip() == new_key, p.stderr
     assert wait_until(lambda: _pong_count(client, got, new_key, 3.0), 5.0, step_s=0.2)
     got.clear()
-    client.put_raw(old_key, encode(JointState(stamp_ns=1, names=["pan"], position_rad=[4.0], velocity_rad_s=[0.0])))
+    client.put_raw(old_key, _ping(4.0), source="driver")
     time.sleep(0.5)
     assert not any(m.position_rad == [4.0] for m in got)  # the old source is no longer heard
     p, _ = call(lc.router, "echo", "connect_port", "port=ping", "source=driver/ping")
