@@ -49,6 +49,9 @@ from runtime.ports import InPortBinding, OutPortBinding
 from runtime.ratelimit import RateLimitedLog
 
 RAW_PING, RAW_PONG, RAW_SRV, RAW_ALIVE = "bench/raw/ping", "bench/raw/pong", "bench/raw/srv", "bench/raw/alive"
+#: Message ids ride in ``stamp_ns`` above this (now, at import): inputs stamped far from the clock are
+#: refused at the boundary (interfaces/codec.py).
+ID_EPOCH_NS = time.time_ns()
 #: What our runtime may add to raw Zenoh, per case (issue 19): at most twice its time, or half its rate.
 GOAL_RATIO = Goal(2.0, unit="x")
 
@@ -57,7 +60,8 @@ GOAL_RATIO = Goal(2.0, unit="x")
 
 
 def small_message(i: int) -> JointState:
-    return JointState(stamp_ns=i, names=["pan", "tilt"], position_rad=[0.1, -0.2], velocity_rad_s=[0.0, 0.0])
+    return JointState(stamp_ns=ID_EPOCH_NS + i, names=["pan", "tilt"], position_rad=[0.1, -0.2],
+                      velocity_rad_s=[0.0, 0.0])
 
 
 def large_message(i: int, n_bytes: int) -> StereoImages:
@@ -66,7 +70,7 @@ def large_message(i: int, n_bytes: int) -> StereoImages:
     img = Image(camera="left", width=side, height=side, encoding="mono8", data=bytes(side * side))
     info = CameraInfo(camera="left", width=side, height=side, K=(500.0, 0, side / 2, 0, 500.0, side / 2, 0, 0, 1.0),
                       T_head_camera=Pose((0.0, 0.05, 0.1), (0.0, 0.0, 0.0, 1.0)))
-    return StereoImages(stamp_ns=i, left=img, right=img, left_info=info, right_info=info)
+    return StereoImages(stamp_ns=ID_EPOCH_NS + i, left=img, right=img, left_info=info, right_info=info)
 
 
 # --- measurement ------------------------------------------------------------------------------------
@@ -282,15 +286,15 @@ class Loopback:
         out_small = OutPortBinding(s, SENDER, OutPort("ping", JointState))
         out_large = OutPortBinding(s, SENDER, OutPort("images", StereoImages))
         in_small = InPortBinding(s, InPort("pong", JointState, "echo/pong"), log,
-                                 lambda m: small.got(m.stamp_ns), None)
+                                 lambda m: small.got(m.stamp_ns - ID_EPOCH_NS), None)
         in_large = InPortBinding(s, InPort("images_echo", StereoImages, "echo/images_echo"), log,
-                                 lambda m: large.got(m.stamp_ns), None)
+                                 lambda m: large.got(m.stamp_ns - ID_EPOCH_NS), None)
         in_small.ready = in_large.ready = True
         self._closers += [p.close for p in (in_small, in_large, out_small, out_large)]
         template = large_message(0, self.large_bytes)
 
         def send_large(i: int) -> None:
-            template.stamp_ns = i
+            template.stamp_ns = ID_EPOCH_NS + i
             out_large.publish(template)
 
         return (Stream(len(out_small.publish(small_message(1))), lambda i: out_small.publish(small_message(i)),

@@ -75,8 +75,8 @@ _EXCEPTION = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt)\b")
 
 
 def log_reason(log: Path, max_bytes: int = 16384) -> str:
-    """Why a component stopped, in one line from its log: the last exception's message, else the
-    last ERROR line, else the last line."""
+    """Why a component stopped, in one line from its log: its configuration error, else the last
+    exception's message, else the last ERROR line, else the last line."""
     try:
         with open(log, "rb") as f:
             f.seek(max(0, os.path.getsize(log) - max_bytes))
@@ -84,7 +84,8 @@ def log_reason(log: Path, max_bytes: int = 16384) -> str:
     except OSError:
         return "no log"
     lines = [x for x in lines if x.strip()]
-    for pick in (lambda x: _EXCEPTION.match(x), lambda x: " ERROR " in x, lambda x: not x[0].isspace()):
+    for pick in (lambda x: "configuration error:" in x, lambda x: _EXCEPTION.match(x), lambda x: " ERROR " in x,
+                 lambda x: not x[0].isspace()):
         for line in reversed(lines):
             if pick(line):
                 return line[:300]
