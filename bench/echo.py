@@ -19,21 +19,33 @@ SENDER = "driver"
 ECHO = Component(
     name="echo",
     doc="echoes joint states and images, adds numbers, counts, answers with its argument",
-    inputs=(InPort("ping", JointState, f"{SENDER}/ping", queue=8192),
-            InPort("images", StereoImages, f"{SENDER}/images", queue=2048)),
-    outputs=(OutPort("pong", JointState), OutPort("images_echo", StereoImages),
-             OutPort("tick", JointState, rate_hz=100)),
+    inputs=(
+        InPort("ping", JointState, f"{SENDER}/ping", queue=8192),
+        InPort("images", StereoImages, f"{SENDER}/images", queue=2048),
+    ),
+    outputs=(
+        OutPort("pong", JointState),
+        OutPort("images_echo", StereoImages),
+        OutPort("tick", JointState, rate_hz=100),
+    ),
     services=(
         attribute("gain", Float(gt=0)),
         Service("add", "function", (Arg("a", Float()), Arg("b", Float())), "float"),
-        Service("echo", "function", (Arg("blob", Str(max_len=1 << 30, nonempty=False)),), "str",
-                doc="returns its argument"),
-        Service("count", "activity", (Arg("n", Int(ge=0)), Arg("step_s", Float(gt=0, le=1, unit="s"), 0.01),
-                                      Arg("fail_at", Int(ge=1), None, doc="fail when the count gets there")),
-                "int"),
+        Service(
+            "echo", "function", (Arg("blob", Str(max_len=1 << 30, nonempty=False)),), "str", doc="returns its argument"
+        ),
+        Service(
+            "count",
+            "activity",
+            (
+                Arg("n", Int(ge=0)),
+                Arg("step_s", Float(gt=0, le=1, unit="s"), 0.01),
+                Arg("fail_at", Int(ge=1), None, doc="fail when the count gets there"),
+            ),
+            "int",
+        ),
     ),
-    tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",)),
-           Task("tick", 0.01)),
+    tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",)), Task("tick", 0.01)),
     params=(Arg("fail_setup", Str(), None, doc="raise this at set-up (a crash loop, for the launcher's tests)"),),
 )
 
@@ -49,13 +61,25 @@ class Echo(ComponentShell):
     def task_echo(self) -> None:
         for msg in self.drain("ping"):
             position = msg.position_rad if self.gain == 1.0 else [self.gain * x for x in msg.position_rad]
-            self.publish("pong", JointState(stamp_ns=msg.stamp_ns, names=msg.names, position_rad=position,
-                                            velocity_rad_s=msg.velocity_rad_s))
+            self.publish(
+                "pong",
+                JointState(
+                    stamp_ns=msg.stamp_ns, names=msg.names, position_rad=position, velocity_rad_s=msg.velocity_rad_s
+                ),
+            )
 
     def task_echo_images(self) -> None:
         for msg in self.drain("images"):
-            self.publish("images_echo", StereoImages(stamp_ns=msg.stamp_ns, left=msg.left, right=msg.right,
-                                                     left_info=msg.left_info, right_info=msg.right_info))
+            self.publish(
+                "images_echo",
+                StereoImages(
+                    stamp_ns=msg.stamp_ns,
+                    left=msg.left,
+                    right=msg.right,
+                    left_info=msg.left_info,
+                    right_info=msg.right_info,
+                ),
+            )
 
     def task_tick(self) -> None:
         self.publish("tick", JointState(names=[], position_rad=[], velocity_rad_s=[]))

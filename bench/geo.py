@@ -50,9 +50,7 @@ def crowded(knowledge: Knowledge, n: int, seed: int = 0) -> tuple[Knowledge, dic
         w = float(rng.uniform(0.04, min(0.08, 0.8 * size[0] / rows)))
         shape = "box" if i % 2 == 0 else "cylinder"
         objects.append(
-            ObjectModel(
-                i + 1, f"obj{i + 1:02d}", (Part(shape, np.array([w, w, h])),), tuple(rng.uniform(0.1, 0.9, 3))
-            )
+            ObjectModel(i + 1, f"obj{i + 1:02d}", (Part(shape, np.array([w, w, h])),), tuple(rng.uniform(0.1, 0.9, 3)))
         )
         x = centre[0] - size[0] / 2.0 + (r + 0.5) * size[0] / rows
         y = centre[1] - size[1] / 2.0 + (c + 0.5) * size[1] / cols
@@ -71,9 +69,7 @@ def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "fa
         person = k.persons[0]
         T_head = person.T_world_head_nominal()
         table = next(o for o in k.obstacles if o.name == "table").T_world_obstacle[:3, 3]
-        T_head = make_T(
-            look_rotation(table + np.array([0, 0, 0.1]) - person.eyes_world(T_head)), T_head[:3, 3]
-        )
+        T_head = make_T(look_rotation(table + np.array([0, 0, 0.1]) - person.eyes_world(T_head)), T_head[:3, 3])
         world.set_head(person.name, T_head, 0)
         viewer = world.person_ids[person.name]
         mr = MentalRotation(list(world.elements.values()))

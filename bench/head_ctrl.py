@@ -34,8 +34,9 @@ DT = 0.01
 GOAL_PERIOD_MS = Goal(10.1, unit=" ms")
 
 
-def settle(ctrl: HeadController, plant: NeckPlant, p_target: np.ndarray, px_rad: float,
-           max_s: float = 5.0) -> tuple[float, float, float]:
+def settle(
+    ctrl: HeadController, plant: NeckPlant, p_target: np.ndarray, px_rad: float, max_s: float = 5.0
+) -> tuple[float, float, float]:
     """(plan duration, time to stay within 2 px, time to stay within 0.1 deg) after a new target."""
     ctrl.set_target(p_target)
     t_px = t_deg = None
@@ -97,8 +98,7 @@ def bench_settling(scenario: str, view: str) -> list[tuple[str, float, float, fl
         px_rad = float(np.arctan2(2.0, ctrl.aim.camera.K[0, 0]))
         settle(ctrl, plant, point_on_gaze(ctrl, *np.radians(a)), px_rad)
         T, t_px, t_deg = settle(ctrl, plant, point_on_gaze(ctrl, *np.radians(b)), px_rad)
-        label = (f"{name} {gaze_shift_deg(ctrl, a, b):.1f} deg "
-                 f"(pan {b[0] - a[0]:+.1f}, tilt {b[1] - a[1]:+.1f})")
+        label = f"{name} {gaze_shift_deg(ctrl, a, b):.1f} deg (pan {b[0] - a[0]:+.1f}, tilt {b[1] - a[1]:+.1f})"
         rows.append((label, T, t_px, t_deg))
     return rows
 
@@ -107,8 +107,7 @@ def bench_timing(scenario: str, view: str, seconds: float) -> dict[str, float]:
     """The controller as the body of the runtime's periodic task (``runtime.tasks.Task``, 10 ms)."""
     robot = load_knowledge(scenario).robot
     ctrl = HeadController(robot, view)
-    targets = [np.array([0.78, 0.30, 0.81]), np.array([0.80, -0.30, 0.795]),
-               np.array([0.70, -0.02, 0.785])]
+    targets = [np.array([0.78, 0.30, 0.81]), np.array([0.80, -0.30, 0.795]), np.array([0.70, -0.02, 0.785])]
     costs: list[float] = []
     state = {"k": 0, "q": np.array([0.0, np.radians(32.0)]), "v": np.zeros(2)}
     t_start = time.perf_counter()
@@ -133,35 +132,42 @@ def bench_timing(scenario: str, view: str, seconds: float) -> dict[str, float]:
     periods = np.array(task.timer.periods)
     dev = np.abs(periods - DT)
     cost = np.array(costs)
-    return {"ticks": task.timer.cycles, "mean_period_ms": periods.mean() * 1e3,
-            "std_ms": task.timer.jitter_s * 1e3,
-            "p99_dev_ms": percentile(dev, 99) * 1e3, "max_dev_ms": dev.max() * 1e3,
-            "overruns": task.timer.overruns,
-            "tick_mean_ms": cost.mean() * 1e3, "tick_p99_ms": percentile(cost, 99) * 1e3,
-            "tick_max_ms": cost.max() * 1e3}
+    return {
+        "ticks": task.timer.cycles,
+        "mean_period_ms": periods.mean() * 1e3,
+        "std_ms": task.timer.jitter_s * 1e3,
+        "p99_dev_ms": percentile(dev, 99) * 1e3,
+        "max_dev_ms": dev.max() * 1e3,
+        "overruns": task.timer.overruns,
+        "tick_mean_ms": cost.mean() * 1e3,
+        "tick_p99_ms": percentile(cost, 99) * 1e3,
+        "tick_max_ms": cost.max() * 1e3,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention bench head_ctrl",
-                                 description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="shared-attention bench head_ctrl", description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", default="face_to_face")
     ap.add_argument("--view", default="view")
     ap.add_argument("--seconds", type=float, default=5.0, help="real-time timing run (s)")
     args = ap.parse_args(argv)
 
-    print(f"head_ctrl settling, {args.scenario}, view {args.view!r}, "
-          "sim.neck.NeckPlant at 100 Hz (simulated time)")
+    print(f"head_ctrl settling, {args.scenario}, view {args.view!r}, sim.neck.NeckPlant at 100 Hz (simulated time)")
     print(f"{'30 deg gaze shift':<44}{'plan s':>8}{'2 px s':>8}{'0.1 deg s':>11}")
     for name, T, t_px, t_deg in bench_settling(args.scenario, args.view):
         print(f"{name:<44}{T:>8.3f}{t_px:>8.3f}{t_deg:>11.3f}")
     r = bench_timing(args.scenario, args.view, args.seconds)
     print(f"\nhead_ctrl control loop, real time, {args.seconds:g} s at 100 Hz, target jumps every 0.4 s")
-    print(f"{'ticks':>7}{'mean ms':>9}{'std ms':>8}{'p99 |dev| ms':>14}{'max |dev| ms':>14}{'overruns':>10}"
-          f"{'tick mean ms':>14}{'tick p99 ms':>13}{'tick max ms':>13}{'goal mean':>12}{'meets':>6}")
+    print(
+        f"{'ticks':>7}{'mean ms':>9}{'std ms':>8}{'p99 |dev| ms':>14}{'max |dev| ms':>14}{'overruns':>10}"
+        f"{'tick mean ms':>14}{'tick p99 ms':>13}{'tick max ms':>13}{'goal mean':>12}{'meets':>6}"
+    )
     goal, meets = goal_cells(GOAL_PERIOD_MS, r["mean_period_ms"])
-    print(f"{r['ticks']:>7}{r['mean_period_ms']:>9.3f}{r['std_ms']:>8.3f}{r['p99_dev_ms']:>14.3f}"
-          f"{r['max_dev_ms']:>14.3f}{r['overruns']:>10}{r['tick_mean_ms']:>14.3f}{r['tick_p99_ms']:>13.3f}"
-          f"{r['tick_max_ms']:>13.3f}{goal:>12}{meets:>6}")
+    print(
+        f"{r['ticks']:>7}{r['mean_period_ms']:>9.3f}{r['std_ms']:>8.3f}{r['p99_dev_ms']:>14.3f}"
+        f"{r['max_dev_ms']:>14.3f}{r['overruns']:>10}{r['tick_mean_ms']:>14.3f}{r['tick_p99_ms']:>13.3f}"
+        f"{r['tick_max_ms']:>13.3f}{goal:>12}{meets:>6}"
+    )
     return 0
 
 

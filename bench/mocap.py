@@ -42,8 +42,15 @@ def head_motion(T0: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     return T
 
 
-def run_case(cap, truth: np.ndarray, noise_m: float, dropout: float, rng: np.random.Generator,
-             config: TrackerConfig | None = None, strays: int = 2) -> dict:
+def run_case(
+    cap,
+    truth: np.ndarray,
+    noise_m: float,
+    dropout: float,
+    rng: np.random.Generator,
+    config: TrackerConfig | None = None,
+    strays: int = 2,
+) -> dict:
     n = len(truth)
     frames = []
     for i in range(n):
@@ -70,8 +77,15 @@ def run_case(cap, truth: np.ndarray, noise_m: float, dropout: float, rng: np.ran
     rms = lambda x: float(np.degrees(np.sqrt(np.mean(np.square(x))))) if x else float("nan")  # noqa: E731
     p95 = float(np.degrees(np.percentile(err, 95))) if err else float("nan")
     pos = float(np.sqrt(np.mean(np.square(perr))) * 1000) if perr else float("nan")
-    return {"fps": n / dt, "rms_deg": rms(err), "raw_rms_deg": rms(raw), "p95_deg": p95, "pos_rms_mm": pos,
-            "stale_pct": 100.0 * stale / n, "searches": tr.searches}
+    return {
+        "fps": n / dt,
+        "rms_deg": rms(err),
+        "raw_rms_deg": rms(raw),
+        "p95_deg": p95,
+        "pos_rms_mm": pos,
+        "stale_pct": 100.0 * stale / n,
+        "searches": tr.searches,
+    }
 
 
 def lag_ms(cap, T0: np.ndarray, rate_rad_s: float, config: TrackerConfig | None = None) -> float:
@@ -98,18 +112,24 @@ def main(argv: list[str] | None = None) -> int:
     cap = from_person(person)
     T0 = person.T_world_head_nominal()
     n = int(a.seconds * RATE_HZ)
-    print(f"mocap_client: {a.scenario} cap ({cap.n} markers), {n} frames per case at {RATE_HZ:g} Hz, "
-          "unlabelled, shuffled, 2 strays")
-    print(f"{'noise_mm':>8} {'dropout':>7} {'frames/s':>9} {'orient_rms_deg':>14} {'p95_deg':>7} "
-          f"{'unfiltered_deg':>14} {'pos_rms_mm':>10} {'stale_%':>7} {'goal':>8} {'meets':>5}")
+    print(
+        f"mocap_client: {a.scenario} cap ({cap.n} markers), {n} frames per case at {RATE_HZ:g} Hz, "
+        "unlabelled, shuffled, 2 strays"
+    )
+    print(
+        f"{'noise_mm':>8} {'dropout':>7} {'frames/s':>9} {'orient_rms_deg':>14} {'p95_deg':>7} "
+        f"{'unfiltered_deg':>14} {'pos_rms_mm':>10} {'stale_%':>7} {'goal':>8} {'meets':>5}"
+    )
     for noise in (0.5, 1.0, 2.0):
         for drop in (0.0, 0.2, 0.4):
             rng = np.random.default_rng(a.seed)
             truth = head_motion(T0, n, rng)
             r = run_case(cap, truth, noise * 1e-3, drop, rng)
             goal, meets = goal_cells(GOAL_FPS, r["fps"])
-            print(f"{noise:8.1f} {drop * 100:6.0f}% {r['fps']:9.0f} {r['rms_deg']:14.3f} {r['p95_deg']:7.3f} "
-                  f"{r['raw_rms_deg']:14.3f} {r['pos_rms_mm']:10.2f} {r['stale_pct']:7.1f} {goal:>8} {meets:>5}")
+            print(
+                f"{noise:8.1f} {drop * 100:6.0f}% {r['fps']:9.0f} {r['rms_deg']:14.3f} {r['p95_deg']:7.3f} "
+                f"{r['raw_rms_deg']:14.3f} {r['pos_rms_mm']:10.2f} {r['stale_pct']:7.1f} {goal:>8} {meets:>5}"
+            )
     lags = ", ".join(f"{w:g} rad/s: {lag_ms(cap, T0, w):.1f} ms" for w in (0.25, 1.0, 3.0))
     print(f"filter lag (steady yaw, noise-free): {lags}")
     return 0

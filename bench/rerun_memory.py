@@ -50,8 +50,14 @@ def run(seconds: float, rows_per_s: float, footer: bool) -> dict:
         stream.flush()
     t = np.array([s for s in samples if s[0] >= 20.0])
     slope = float(np.polyfit(t[:, 0] / 60.0, t[:, 1], 1)[0]) if len(t) >= 3 else float("nan")
-    return {"footer": footer, "rows": i * 10, "seconds": seconds, "rss_start_mb": round(t[0, 1], 1),
-            "rss_end_mb": round(t[-1, 1], 1), "slope_mb_min": round(slope, 3)}
+    return {
+        "footer": footer,
+        "rows": i * 10,
+        "seconds": seconds,
+        "rss_start_mb": round(t[0, 1], 1),
+        "rss_end_mb": round(t[-1, 1], 1),
+        "slope_mb_min": round(slope, 3),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

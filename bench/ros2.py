@@ -43,34 +43,70 @@ def sample_messages(knowledge) -> dict[str, object]:
     stamp = 1_765_000_000_000_000_000
     person = knowledge.persons[0]
     p, q = pose_from_T(person.T_world_head_nominal())
-    head = HeadPose(stamp_ns=stamp, person=person.name, T_world_head=Pose(position_m=p, quat_xyzw=q),
-                    gaze_origin_m=p, gaze_dir=(1.0, 0.0, -0.3), rms_mm=0.8, markers_used=5)
-    objs = ObjectPoses(stamp_ns=stamp, objects=[
-        ObjectPose(object_id=o.object_id, name=o.name, T_world_object=Pose(position_m=(0.8, 0.1 * i, 0.8),
-                   quat_xyzw=(0.0, 0.0, 0.0, 1.0)), last_seen_ns=stamp, confidence=0.9)
-        for i, o in enumerate(knowledge.objects)])
+    head = HeadPose(
+        stamp_ns=stamp,
+        person=person.name,
+        T_world_head=Pose(position_m=p, quat_xyzw=q),
+        gaze_origin_m=p,
+        gaze_dir=(1.0, 0.0, -0.3),
+        rms_mm=0.8,
+        markers_used=5,
+    )
+    objs = ObjectPoses(
+        stamp_ns=stamp,
+        objects=[
+            ObjectPose(
+                object_id=o.object_id,
+                name=o.name,
+                T_world_object=Pose(position_m=(0.8, 0.1 * i, 0.8), quat_xyzw=(0.0, 0.0, 0.0, 1.0)),
+                last_seen_ns=stamp,
+                confidence=0.9,
+            )
+            for i, o in enumerate(knowledge.objects)
+        ],
+    )
     o = knowledge.objects[0]
-    cands = [Candidate(element_id=x.object_id, name=x.name, watch=0.8, pr_visible=800, pr_desired=1000,
-                       angle_rad=0.1, dwell_progress=1.0) for x in knowledge.objects]
-    att = Attention(stamp_ns=stamp, person=person.name, element_id=o.object_id, name=o.name, candidates=cands,
-                    shared=True)
+    cands = [
+        Candidate(
+            element_id=x.object_id,
+            name=x.name,
+            watch=0.8,
+            pr_visible=800,
+            pr_desired=1000,
+            angle_rad=0.1,
+            dwell_progress=1.0,
+        )
+        for x in knowledge.objects
+    ]
+    att = Attention(
+        stamp_ns=stamp, person=person.name, element_id=o.object_id, name=o.name, candidates=cands, shared=True
+    )
     imgs, infos = [], []
     for name, cam in list(knowledge.robot.cameras.items())[:2]:
-        imgs.append(Image(camera=name, width=cam.width, height=cam.height, encoding="rgb8",
-                          data=bytes(cam.width * cam.height * 3)))
+        imgs.append(
+            Image(
+                camera=name, width=cam.width, height=cam.height, encoding="rgb8", data=bytes(cam.width * cam.height * 3)
+            )
+        )
         p_c, q_c = pose_from_T(cam.T_head_camera)
-        infos.append(CameraInfo(camera=name, width=cam.width, height=cam.height,
-                                K=tuple(float(v) for v in np.asarray(cam.K).ravel()),
-                                T_head_camera=Pose(position_m=p_c, quat_xyzw=q_c)))
+        infos.append(
+            CameraInfo(
+                camera=name,
+                width=cam.width,
+                height=cam.height,
+                K=tuple(float(v) for v in np.asarray(cam.K).ravel()),
+                T_head_camera=Pose(position_m=p_c, quat_xyzw=q_c),
+            )
+        )
     stereo = StereoImages(stamp_ns=stamp, left=imgs[0], right=imgs[1], left_info=infos[0], right_info=infos[1])
     return {
         "head_pose": head,
-        "joint_state": JointState(stamp_ns=stamp, names=["pan", "tilt"], position_rad=[0.1, 0.3],
-                                  velocity_rad_s=[0.0, 0.0]),
+        "joint_state": JointState(
+            stamp_ns=stamp, names=["pan", "tilt"], position_rad=[0.1, 0.3], velocity_rad_s=[0.0, 0.0]
+        ),
         "objects": objs,
         "attention": att,
-        "events": AttentionEvent(stamp_ns=stamp, person=person.name, kind="start", element_id=o.object_id,
-                                 name=o.name),
+        "events": AttentionEvent(stamp_ns=stamp, person=person.name, kind="start", element_id=o.object_id, name=o.name),
         "stereo": stereo,
     }
 
@@ -92,8 +128,16 @@ def run(repeat: int) -> list[dict]:
         ts = times_ms(once, n, warm=2)
         rate = port.rate_hz or 1.0
         med = median(ts)
-        rows.append({"port": port.name, "rate_hz": rate, "median_ms": med, "p99_ms": percentile(ts, 99),
-                     "core_share_pct": med * rate / 10.0, "bytes": sum(len(b) for b in once())})
+        rows.append(
+            {
+                "port": port.name,
+                "rate_hz": rate,
+                "median_ms": med,
+                "p99_ms": percentile(ts, 99),
+                "core_share_pct": med * rate / 10.0,
+                "bytes": sum(len(b) for b in once()),
+            }
+        )
     return rows
 
 
@@ -106,11 +150,14 @@ def main(argv: list[str] | None = None) -> int:
     total = sum(r["core_share_pct"] for r in rows)
     print(f"{'port':<12}{'rate Hz':>9}{'median ms':>11}{'p99 ms':>9}{'CDR bytes':>11}{'core %':>8}")
     for r in rows:
-        print(f"{r['port']:<12}{r['rate_hz']:>9g}{r['median_ms']:>11.3f}{r['p99_ms']:>9.3f}{r['bytes']:>11}"
-              f"{r['core_share_pct']:>8.2f}")
+        print(
+            f"{r['port']:<12}{r['rate_hz']:>9g}{r['median_ms']:>11.3f}{r['p99_ms']:>9.3f}{r['bytes']:>11}"
+            f"{r['core_share_pct']:>8.2f}"
+        )
     goal, meets = goal_cells(GOAL_CORE_SHARE, total)
     print(f"{'all':<12}{'':>9}{'':>11}{'':>9}{'':>11}{total:>8.2f}   goal {goal}: {meets}")
     if args.json:
-        args.json.write_text(json.dumps({"rows": rows, "core_share_pct": total,
-                                         **goal_fields(GOAL_CORE_SHARE, total)}, indent=1))
+        args.json.write_text(
+            json.dumps({"rows": rows, "core_share_pct": total, **goal_fields(GOAL_CORE_SHARE, total)}, indent=1)
+        )
     return 0

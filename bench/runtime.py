@@ -60,16 +60,22 @@ GOAL_RATIO = Goal(2.0, unit="x")
 
 
 def small_message(i: int) -> JointState:
-    return JointState(stamp_ns=ID_EPOCH_NS + i, names=["pan", "tilt"], position_rad=[0.1, -0.2],
-                      velocity_rad_s=[0.0, 0.0])
+    return JointState(
+        stamp_ns=ID_EPOCH_NS + i, names=["pan", "tilt"], position_rad=[0.1, -0.2], velocity_rad_s=[0.0, 0.0]
+    )
 
 
 def large_message(i: int, n_bytes: int) -> StereoImages:
     """A stereo pair of square mono images whose two images hold about ``n_bytes`` together."""
     side = max(1, int((n_bytes / 2) ** 0.5))
     img = Image(camera="left", width=side, height=side, encoding="mono8", data=bytes(side * side))
-    info = CameraInfo(camera="left", width=side, height=side, K=(500.0, 0, side / 2, 0, 500.0, side / 2, 0, 0, 1.0),
-                      T_head_camera=Pose((0.0, 0.05, 0.1), (0.0, 0.0, 0.0, 1.0)))
+    info = CameraInfo(
+        camera="left",
+        width=side,
+        height=side,
+        K=(500.0, 0, side / 2, 0, 500.0, side / 2, 0, 0, 1.0),
+        T_head_camera=Pose((0.0, 0.05, 0.1), (0.0, 0.0, 0.0, 1.0)),
+    )
     return StereoImages(stamp_ns=ID_EPOCH_NS + i, left=img, right=img, left_info=info, right_info=info)
 
 
@@ -108,8 +114,9 @@ class Echoes:
             return self.count
 
 
-def round_trips(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int,
-                timeout_s: float = 2.0) -> tuple[list[float], int]:
+def round_trips(
+    send: Callable[[int], None], echoes: Echoes, n: int, first_id: int, timeout_s: float = 2.0
+) -> tuple[list[float], int]:
     """``n`` sequential round trips; returns their times in ms and how many got no echo."""
     times, lost = [], 0
     for k in range(n):
@@ -124,8 +131,9 @@ def round_trips(send: Callable[[int], None], echoes: Echoes, n: int, first_id: i
     return times, lost
 
 
-def burst(send: Callable[[int], None], echoes: Echoes, n: int, first_id: int, window: int = 0,
-          settle_s: float = 1.0) -> tuple[float, int]:
+def burst(
+    send: Callable[[int], None], echoes: Echoes, n: int, first_id: int, window: int = 0, settle_s: float = 1.0
+) -> tuple[float, int]:
     """Send ``n`` back to back, at most ``window`` unanswered at a time (0: no limit);
     returns (echoes per second, echoes received)."""
     echoes.reset()
@@ -205,11 +213,17 @@ def _start_raw_echo(router: str, session: zenoh.Session, timeout_s: float = 20.0
 
     seen = threading.Event()
     watch = session.liveliness().declare_subscriber(RAW_ALIVE, lambda s: seen.set(), history=True)
-    proc = subprocess.Popen([sys.executable, "-m", "bench.runtime", "--serve-raw-echo", router],
-                            stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_setup(0),
-                            env=dict(os.environ, PYTHONPATH=os.pathsep.join(
-                                filter(None, [str(Path(__file__).resolve().parents[1]),
-                                              os.environ.get("PYTHONPATH")]))))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bench.runtime", "--serve-raw-echo", router],
+        stdin=subprocess.DEVNULL,
+        preexec_fn=lambda: _child_setup(0),
+        env=dict(
+            os.environ,
+            PYTHONPATH=os.pathsep.join(
+                filter(None, [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH")])
+            ),
+        ),
+    )
     ok = seen.wait(timeout_s)
     watch.undeclare()
     if not ok:
@@ -248,8 +262,7 @@ class Loopback:
     launcher's router, and this process's client session with its ports on both."""
 
     def __init__(self, run_dir: Path, large_bytes: int):
-        self.launch = Launch(["echo"], run_dir, spec={"echo": "bench.echo:Echo"},
-                             record_rrd=False, quiet=True)
+        self.launch = Launch(["echo"], run_dir, spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True)
         self.large_bytes = large_bytes
         self.client: Client | None = None
         self.raw_proc: subprocess.Popen | None = None
@@ -285,10 +298,16 @@ class Loopback:
         small, large = Echoes(), Echoes()
         out_small = OutPortBinding(s, SENDER, OutPort("ping", JointState))
         out_large = OutPortBinding(s, SENDER, OutPort("images", StereoImages))
-        in_small = InPortBinding(s, InPort("pong", JointState, "echo/pong"), log,
-                                 lambda m: small.got(m.stamp_ns - ID_EPOCH_NS), None)
-        in_large = InPortBinding(s, InPort("images_echo", StereoImages, "echo/images_echo"), log,
-                                 lambda m: large.got(m.stamp_ns - ID_EPOCH_NS), None)
+        in_small = InPortBinding(
+            s, InPort("pong", JointState, "echo/pong"), log, lambda m: small.got(m.stamp_ns - ID_EPOCH_NS), None
+        )
+        in_large = InPortBinding(
+            s,
+            InPort("images_echo", StereoImages, "echo/images_echo"),
+            log,
+            lambda m: large.got(m.stamp_ns - ID_EPOCH_NS),
+            None,
+        )
         in_small.ready = in_large.ready = True
         self._closers += [p.close for p in (in_small, in_large, out_small, out_large)]
         template = large_message(0, self.large_bytes)
@@ -297,17 +316,19 @@ class Loopback:
             template.stamp_ns = ID_EPOCH_NS + i
             out_large.publish(template)
 
-        return (Stream(len(out_small.publish(small_message(1))), lambda i: out_small.publish(small_message(i)),
-                       small),
-                Stream(len(out_large.publish(large_message(1, self.large_bytes))), send_large, large))
+        return (
+            Stream(len(out_small.publish(small_message(1))), lambda i: out_small.publish(small_message(i)), small),
+            Stream(len(out_large.publish(large_message(1, self.large_bytes))), send_large, large),
+        )
 
     def raw(self, nbytes: tuple[int, ...]) -> tuple[Stream, ...]:
         """The same byte counts through plain zenoh-python, the message id in the first 8 bytes."""
         s = self.client.session
         echoes = Echoes()
         pub = s.declare_publisher(RAW_PING)
-        sub = s.declare_subscriber(RAW_PONG, lambda smp: echoes.got(int.from_bytes(smp.payload.to_bytes()[:8],
-                                                                                   "little")))
+        sub = s.declare_subscriber(
+            RAW_PONG, lambda smp: echoes.got(int.from_bytes(smp.payload.to_bytes()[:8], "little"))
+        )
         self._closers += [pub.undeclare, sub.undeclare]
 
         def sender(fill: bytes) -> Callable[[int], None]:
@@ -325,8 +346,9 @@ class Loopback:
             raise RuntimeError("the raw echo answered something else")
 
 
-def port_rows(label: str, ours: Stream, raw: Stream, n: int, n_burst: int, window: int,
-              ids: itertools.count) -> list[Row]:
+def port_rows(
+    label: str, ours: Stream, raw: Stream, n: int, n_burst: int, window: int, ids: itertools.count
+) -> list[Row]:
     """Sequential round trips, then a burst, ours and raw in turn."""
     ours_t, lost_o = round_trips(ours.send, ours.echoes, n, next_ids(ids, n))
     raw_t, lost_r = round_trips(raw.send, raw.echoes, n, next_ids(ids, n))
@@ -337,8 +359,19 @@ def port_rows(label: str, ours: Stream, raw: Stream, n: int, n_burst: int, windo
     time.sleep(0.2)  # let the queues empty between the two bursts
     raw_rate, raw_got = burst(raw.send, raw.echoes, n_burst, next_ids(ids, n_burst), window)
     time.sleep(0.2)
-    return [trip, Row("port burst", label, ours.nbytes, n_burst, ours_msgs_s=ours_rate, raw_msgs_s=raw_rate,
-                      ours_received=ours_got, raw_received=raw_got)]
+    return [
+        trip,
+        Row(
+            "port burst",
+            label,
+            ours.nbytes,
+            n_burst,
+            ours_msgs_s=ours_rate,
+            raw_msgs_s=raw_rate,
+            ours_received=ours_got,
+            raw_received=raw_got,
+        ),
+    ]
 
 
 def service_row(lb: Loopback, label: str, size: int, n: int) -> Row:
@@ -361,17 +394,23 @@ def next_ids(ids: itertools.count, n: int) -> int:
 
 
 def run(args: argparse.Namespace) -> list[Row]:
-    with tempfile.TemporaryDirectory(prefix="sa-bench-") as tmp, \
-            Loopback(Path(args.run_dir or tmp), args.large_bytes) as lb:
+    with (
+        tempfile.TemporaryDirectory(prefix="sa-bench-") as tmp,
+        Loopback(Path(args.run_dir or tmp), args.large_bytes) as lb,
+    ):
         small, large = lb.ours()
         raw_small, raw_large = lb.raw((small.nbytes, large.nbytes))
         ids = itertools.count(1000)
         for st in (small, large, raw_small):
             _warm(st.send, st.echoes, next_ids(ids, 10_000))
-        rows = [*port_rows("small", small, raw_small, args.count, args.burst, args.window, ids),
-                *port_rows("large", large, raw_large, args.large_count, args.large_burst, args.window, ids)]
-        rows += [service_row(lb, "small", 100, args.count),
-                 service_row(lb, "large", args.large_bytes, args.large_count)]
+        rows = [
+            *port_rows("small", small, raw_small, args.count, args.burst, args.window, ids),
+            *port_rows("large", large, raw_large, args.large_count, args.large_burst, args.window, ids),
+        ]
+        rows += [
+            service_row(lb, "small", 100, args.count),
+            service_row(lb, "large", args.large_bytes, args.large_count),
+        ]
     return rows
 
 
@@ -389,26 +428,34 @@ def _goal(r: Row) -> str:
 
 
 def table(rows: list[Row], window: int = 0) -> str:
-    lines = ["runtime overhead on loopback, separate processes: bench -> router -> echo process -> router -> bench",
-             "ours = our ports (encode, decode, validate, triggered task) and Client.call; raw = plain zenoh-python",
-             "",
-             f"{'case':<20}{'payload':>14}{'n':>7}  {'ours median':>11}{'p99':>8}  {'raw median':>10}{'p99':>8}"
-             f"  {'ratio':>6}{'goal':>7}{'meets':>6}",
-             ]
+    lines = [
+        "runtime overhead on loopback, separate processes: bench -> router -> echo process -> router -> bench",
+        "ours = our ports (encode, decode, validate, triggered task) and Client.call; raw = plain zenoh-python",
+        "",
+        f"{'case':<20}{'payload':>14}{'n':>7}  {'ours median':>11}{'p99':>8}  {'raw median':>10}{'p99':>8}"
+        f"  {'ratio':>6}{'goal':>7}{'meets':>6}",
+    ]
     for r in rows:
         if r.ours_msgs_s is None:
-            lines.append(f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
-                         f"{_fmt(r.ours_median_ms, '.3f'):>8} ms{_fmt(r.ours_p99_ms, '.3f'):>8}  "
-                         f"{_fmt(r.raw_median_ms, '.3f'):>7} ms{_fmt(r.raw_p99_ms, '.3f'):>8}  "
-                         f"{_fmt(r.ratio, '.2f'):>5}x{_goal(r)}" + (f"  ({r.lost} lost)" if r.lost else ""))
+            lines.append(
+                f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
+                f"{_fmt(r.ours_median_ms, '.3f'):>8} ms{_fmt(r.ours_p99_ms, '.3f'):>8}  "
+                f"{_fmt(r.raw_median_ms, '.3f'):>7} ms{_fmt(r.raw_p99_ms, '.3f'):>8}  "
+                f"{_fmt(r.ratio, '.2f'):>5}x{_goal(r)}" + (f"  ({r.lost} lost)" if r.lost else "")
+            )
     head = f"burst (window {window or 'none'})"
-    lines += ["", f"{head:<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
-                  f"{'echoed':>8}  {'ratio':>6}{'goal':>7}{'meets':>6}"]
+    lines += [
+        "",
+        f"{head:<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
+        f"{'echoed':>8}  {'ratio':>6}{'goal':>7}{'meets':>6}",
+    ]
     for r in rows:
         if r.ours_msgs_s is not None:
-            lines.append(f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
-                         f"{r.ours_msgs_s:>11.0f}{r.ours_received:>8}  {r.raw_msgs_s:>10.0f}{r.raw_received:>8}  "
-                         f"{_fmt(r.ratio, '.2f'):>5}x{_goal(r)}")
+            lines.append(
+                f"{r.case:<20}{r.payload + ' ' + _size(r.payload_bytes):>14}{r.n:>7}  "
+                f"{r.ours_msgs_s:>11.0f}{r.ours_received:>8}  {r.raw_msgs_s:>10.0f}{r.raw_received:>8}  "
+                f"{_fmt(r.ratio, '.2f'):>5}x{_goal(r)}"
+            )
     lines += ["", "ratio: ours / raw for times, raw / ours for rates (1.0 = no overhead)"]
     return "\n".join(lines)
 
@@ -419,8 +466,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--large-count", type=int, default=300, help="round trips with large payloads")
     p.add_argument("--burst", type=int, default=20000, help="small messages sent back to back")
     p.add_argument("--large-burst", type=int, default=1000, help="large messages sent back to back")
-    p.add_argument("--window", type=int, default=64,
-                   help="most burst messages unanswered at a time (0: no limit, the queues overflow and drop)")
+    p.add_argument(
+        "--window",
+        type=int,
+        default=64,
+        help="most burst messages unanswered at a time (0: no limit, the queues overflow and drop)",
+    )
     p.add_argument("--large-bytes", type=int, default=100_000, help="image bytes of a large payload")
     p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
@@ -437,8 +488,9 @@ def main(argv: list[str] | None = None) -> int:
     print(table(rows, args.window))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps([{**asdict(r), "ratio": r.ratio, **goal_fields(GOAL_RATIO, r.ratio)}
-                                         for r in rows], indent=1))
+        args.json.write_text(
+            json.dumps([{**asdict(r), "ratio": r.ratio, **goal_fields(GOAL_RATIO, r.ratio)} for r in rows], indent=1)
+        )
     return 0
 
 

@@ -29,17 +29,22 @@ GOAL_PAIRS_S = Goal(15, at_most=False)
 
 
 def _cals(knowledge) -> dict[str, Calibration]:
-    return {c: Calibration(c, m.width, m.height, m.K, np.zeros(5), "plumb_bob", m.T_head_camera)
-            for c, m in knowledge.robot.cameras.items()}
+    return {
+        c: Calibration(c, m.width, m.height, m.K, np.zeros(5), "plumb_bob", m.T_head_camera)
+        for c, m in knowledge.robot.cameras.items()
+    }
 
 
 def _errors(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
-    return (float(np.linalg.norm(T[:3, 3] - T_true[:3, 3])),
-            float(np.degrees(rotation_angle_rad(T[:3, :3], T_true[:3, :3]))))
+    return (
+        float(np.linalg.norm(T[:3, 3] - T_true[:3, 3])),
+        float(np.degrees(rotation_angle_rad(T[:3, :3], T_true[:3, :3]))),
+    )
 
 
-def accuracy(trials: int, object_name: str, options: DetectorOptions, seed: int = 1,
-             track_frames: int = 8, samples: int = 1) -> list[dict]:
+def accuracy(
+    trials: int, object_name: str, options: DetectorOptions, seed: int = 1, track_frames: int = 8, samples: int = 1
+) -> list[dict]:
     """Per distance, angle and mode: one frame (mono, stereo) and the tracker's pose after
     ``track_frames`` frames of the still object (mono+track, stereo+track)."""
     from sim.camera_render import StereoRenderer
@@ -67,14 +72,23 @@ def accuracy(trials: int, object_name: str, options: DetectorOptions, seed: int 
                 yaw0 = np.arctan2(face_normal[1], face_normal[0])  # the object's yaw pointing that at +X
                 T = make_T(rot_z(-yaw0 + np.radians(angle_deg) * rng.choice([-1.0, 1.0])), p_world)
                 T[:3, 3] -= T[:3, :3] @ tag.T_object_tag[:3, 3]  # put the tag's centre on the view ray
-                pipes = {"mono": StereoPipeline(k.robot, [obj], options, cameras=("left",)),
-                         "stereo": StereoPipeline(k.robot, [obj], options)}
+                pipes = {
+                    "mono": StereoPipeline(k.robot, [obj], options, cameras=("left",)),
+                    "stereo": StereoPipeline(k.robot, [obj], options),
+                }
                 for frame in range(track_frames):  # a still object, fresh sensor noise each frame
                     images = {}
                     for side in ("left", "right"):
                         cam = k.robot.cameras[side]
-                        images[side] = r.render_view(cam, k.robot.T_world_camera(side, pan, tilt),
-                                                     {obj.name: T}, pan, tilt, hide=hide, sensor=True)
+                        images[side] = r.render_view(
+                            cam,
+                            k.robot.T_world_camera(side, pan, tilt),
+                            {obj.name: T},
+                            pan,
+                            tilt,
+                            hide=hide,
+                            sensor=True,
+                        )
                     for mode, p in pipes.items():
                         res = p.process(frame * 66_000_000, images, cals, pan, tilt)
                         if frame == 0 and res.estimates:
@@ -85,12 +99,18 @@ def accuracy(trials: int, object_name: str, options: DetectorOptions, seed: int 
                         errs.setdefault(f"{mode}+track", []).append(_errors(tr.T_world_object, T))
             for mode, e in errs.items():
                 a = np.array(e) if e else np.zeros((0, 2))
-                rows.append({"distance_m": dist, "angle_deg": angle_deg, "mode": mode,
-                             "found": f"{len(e)}/{trials}",
-                             "pos_rms_mm": float(np.sqrt(np.mean(a[:, 0] ** 2)) * 1e3) if e else np.nan,
-                             "pos_max_mm": float(a[:, 0].max() * 1000) if e else float("nan"),
-                             "rot_rms_deg": float(np.sqrt(np.mean(a[:, 1] ** 2))) if e else float("nan"),
-                             "rot_max_deg": float(a[:, 1].max()) if e else float("nan")})
+                rows.append(
+                    {
+                        "distance_m": dist,
+                        "angle_deg": angle_deg,
+                        "mode": mode,
+                        "found": f"{len(e)}/{trials}",
+                        "pos_rms_mm": float(np.sqrt(np.mean(a[:, 0] ** 2)) * 1e3) if e else np.nan,
+                        "pos_max_mm": float(a[:, 0].max() * 1000) if e else float("nan"),
+                        "rot_rms_deg": float(np.sqrt(np.mean(a[:, 1] ** 2))) if e else float("nan"),
+                        "rot_max_deg": float(a[:, 1].max()) if e else float("nan"),
+                    }
+                )
     return rows
 
 
@@ -99,10 +119,16 @@ def six_tag_scenario(folder: Path) -> Path:
     src = Path(__file__).resolve().parents[1] / "sim" / "scenarios" / "face_to_face.yaml"
     doc = yaml.safe_load(src.read_text())
     for i, (name, y) in enumerate((("box_a", 0.12), ("box_b", -0.16))):
-        doc["knowledge"]["objects"].append({
-            "name": name, "id": 10 + i, "shape": "box", "size": [0.08, 0.08, 0.08],
-            "colour": [0.3, 0.7, 0.3],
-            "tags": [{"family": "tag36h11", "id": 5 + i, "size_m": 0.06, "face": "-x"}]})
+        doc["knowledge"]["objects"].append(
+            {
+                "name": name,
+                "id": 10 + i,
+                "shape": "box",
+                "size": [0.08, 0.08, 0.08],
+                "colour": [0.3, 0.7, 0.3],
+                "tags": [{"family": "tag36h11", "id": 5 + i, "size_m": 0.06, "face": "-x"}],
+            }
+        )
         doc["world"]["objects"][name] = {"position": [0.62, y, 0.78], "yaw_deg": 0}
     out = folder / "six_tags.yaml"
     out.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -124,11 +150,23 @@ def throughput(seconds: float, options: DetectorOptions) -> dict:
     msgs = []
     for pan in (-0.04, 0.0, 0.04):
         left, right = r.render_stereo(w.T_world_objects, pan, w.tilt_rad)
-        imgs = {s: Image(camera=s, width=a.shape[1], height=a.shape[0], encoding="rgb8", data=a.tobytes())
-                for s, a in (("left", left), ("right", right))}
-        msgs.append((pan, encode(StereoImages(left=imgs["left"], right=imgs["right"],
-                                              left_info=cals["left"].to_camera_info(),
-                                              right_info=cals["right"].to_camera_info()))))
+        imgs = {
+            s: Image(camera=s, width=a.shape[1], height=a.shape[0], encoding="rgb8", data=a.tobytes())
+            for s, a in (("left", left), ("right", right))
+        }
+        msgs.append(
+            (
+                pan,
+                encode(
+                    StereoImages(
+                        left=imgs["left"],
+                        right=imgs["right"],
+                        left_info=cals["left"].to_camera_info(),
+                        right_info=cals["right"].to_camera_info(),
+                    )
+                ),
+            )
+        )
     p = StereoPipeline(k.robot, k.objects, options)
     n, tags, t_det = 0, 0, 0.0
     t0 = time.perf_counter()
@@ -143,8 +181,14 @@ def throughput(seconds: float, options: DetectorOptions) -> dict:
         tags += min(len(v) for v in res.detections.values())
         n += 1
     dt = time.perf_counter() - t0 - t_det
-    return {"pairs": n, "pairs_per_s": n / dt, "ms_per_pair": dt / n * 1000, "tags_in_view": tags / n,
-            "detect_ms_per_image": t_det / n / 2 * 1000, "options": options.to_dict()}
+    return {
+        "pairs": n,
+        "pairs_per_s": n / dt,
+        "ms_per_pair": dt / n * 1000,
+        "tags_in_view": tags / n,
+        "detect_ms_per_image": t_det / n / 2 * 1000,
+        "options": options.to_dict(),
+    }
 
 
 def _fmt(x: float) -> str:
@@ -160,30 +204,40 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--decimate", type=float, default=1.0)
     ap.add_argument("--sigma", type=float, default=0.8)
-    ap.add_argument("--samples", type=int, default=1, choices=(1, 2, 4, 8),
-                    help="samples per pixel of the rendered images (4: antialiased)")
+    ap.add_argument(
+        "--samples",
+        type=int,
+        default=1,
+        choices=(1, 2, 4, 8),
+        help="samples per pixel of the rendered images (4: antialiased)",
+    )
     a = ap.parse_args(argv)
     options = DetectorOptions(decimate=a.decimate, sigma=a.sigma).validated()
     if a.what in ("accuracy", "all"):
         rows = accuracy(a.trials, a.object, options, track_frames=a.frames, samples=a.samples)
-        print(f"accuracy: {a.object} alone, noise 2 grey levels, blur 0.6 px, {a.samples} sample(s) per pixel, "
-              f"{a.trials} trials per row; "
-              f"+track: the tracker's pose after {a.frames} frames")
-        print("| distance m | angle deg | mode         | found | pos rms mm | pos max mm | rot rms deg "
-              "| rot max deg |")
+        print(
+            f"accuracy: {a.object} alone, noise 2 grey levels, blur 0.6 px, {a.samples} sample(s) per pixel, "
+            f"{a.trials} trials per row; "
+            f"+track: the tracker's pose after {a.frames} frames"
+        )
+        print("| distance m | angle deg | mode         | found | pos rms mm | pos max mm | rot rms deg | rot max deg |")
         print("|-----------:|----------:|--------------|------:|-----------:|-----------:|------------:|------------:|")
         for r in rows:
-            print(f"| {r['distance_m']:10.1f} | {r['angle_deg']:9.0f} | {r['mode']:<12} | {r['found']:>5} |"
-                  f"    {_fmt(r['pos_rms_mm'])} |    {_fmt(r['pos_max_mm'])} |     {_fmt(r['rot_rms_deg'])} |"
-                  f"     {_fmt(r['rot_max_deg'])} |")
+            print(
+                f"| {r['distance_m']:10.1f} | {r['angle_deg']:9.0f} | {r['mode']:<12} | {r['found']:>5} |"
+                f"    {_fmt(r['pos_rms_mm'])} |    {_fmt(r['pos_max_mm'])} |     {_fmt(r['rot_rms_deg'])} |"
+                f"     {_fmt(r['rot_max_deg'])} |"
+            )
     if a.what in ("throughput", "all"):
         t = throughput(a.seconds, options)
         print(f"throughput: 640x480 stereo, {t['tags_in_view']:.1f} tags in view, options {t['options']}")
         goal, meets = goal_cells(GOAL_PAIRS_S, t["pairs_per_s"])
         print("| pairs | pairs/s | ms/pair | detect ms/image | goal pairs/s | meets |")
         print("|------:|--------:|--------:|----------------:|-------------:|------:|")
-        print(f"| {t['pairs']:5d} | {t['pairs_per_s']:7.1f} | {t['ms_per_pair']:7.1f} | "
-              f"{t['detect_ms_per_image']:15.1f} | {goal:>12} | {meets:>5} |")
+        print(
+            f"| {t['pairs']:5d} | {t['pairs_per_s']:7.1f} | {t['ms_per_pair']:7.1f} | "
+            f"{t['detect_ms_per_image']:15.1f} | {goal:>12} | {meets:>5} |"
+        )
     return 0
 
 

@@ -71,15 +71,22 @@ TARGETS = ("toolbox", "small_box", "cup")
 # --- the scenario ----------------------------------------------------------------------------
 
 
-def gaze_scenario(out_dir: Path, gazes: list[str], hold_s: float | list[float], first_s: float = 2.0,
-                  gap_s: float = 2.0, base: str = "face_to_face") -> tuple[Path, list[float]]:
+def gaze_scenario(
+    out_dir: Path,
+    gazes: list[str],
+    hold_s: float | list[float],
+    first_s: float = 2.0,
+    gap_s: float = 2.0,
+    base: str = "face_to_face",
+) -> tuple[Path, list[float]]:
     """face_to_face with a timeline of ``gazes`` (object names), each held ``hold_s`` (one for all,
     or one per gaze); returns the scenario file and the gaze shift times (s)."""
     root = yaml.safe_load((SCENARIOS / f"{base}.yaml").read_text())
     holds = list(hold_s) if isinstance(hold_s, list) else [hold_s] * len(gazes)
     shifts = [first_s + sum(holds[:i]) + i * gap_s for i in range(len(gazes))]
-    root["world"]["timeline"] = [{"at_s": t, "look_at": g, "hold_s": h, "expect": g}
-                                 for t, g, h in zip(shifts, gazes, holds, strict=True)]
+    root["world"]["timeline"] = [
+        {"at_s": t, "look_at": g, "hold_s": h, "expect": g} for t, g, h in zip(shifts, gazes, holds, strict=True)
+    ]
     root["world"]["duration_s"] = shifts[-1] + holds[-1] + gap_s
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{base}_faults.yaml"
@@ -98,11 +105,18 @@ def _template(msg_type: type) -> msgspec.Struct:
     if msg_type is MarkerFrame:
         return MarkerFrame(frame_number=1, positions_m=[(0.1, 0.2, 1.2)] * 4)
     if msg_type is HeadPose:
-        return HeadPose(person="alice", T_world_head=pose, gaze_origin_m=(0.0, 0.0, 1.2), gaze_dir=(1.0, 0, 0),
-                        rms_mm=0.5, markers_used=4)
+        return HeadPose(
+            person="alice",
+            T_world_head=pose,
+            gaze_origin_m=(0.0, 0.0, 1.2),
+            gaze_dir=(1.0, 0, 0),
+            rms_mm=0.5,
+            markers_used=4,
+        )
     if msg_type is ObjectPoses:
-        return ObjectPoses(objects=[ObjectPose(object_id=1, name="cup", T_world_object=pose, last_seen_ns=1,
-                                               confidence=1.0)])
+        return ObjectPoses(
+            objects=[ObjectPose(object_id=1, name="cup", T_world_object=pose, last_seen_ns=1, confidence=1.0)]
+        )
     if msg_type is HeadTarget:
         return HeadTarget(person="alice", element_id=1, name="cup", p_world=(0.8, -0.3, 0.8))
     if msg_type is StereoImages:
@@ -141,10 +155,13 @@ def garbage(msg_type: type, rng: np.random.Generator) -> list[tuple[str, bytes]]
     """Malformed payloads for an in port of ``msg_type``: (kind, bytes)."""
     raw = _raw(msg_type)
     enc = msgspec.msgpack.encode
-    out = [("random", rng.bytes(int(rng.integers(1, 512)))), ("empty", b""),
-           ("wrong_version", enc({**raw, "schema": raw["schema"].partition("@")[0] + "@99"})),
-           ("wrong_schema", enc({**raw, "schema": "HeadPose@1" if msg_type is not HeadPose else "JointState@1"})),
-           ("huge", b"\x92" + bytes(33 * 1024 * 1024))]
+    out = [
+        ("random", rng.bytes(int(rng.integers(1, 512)))),
+        ("empty", b""),
+        ("wrong_version", enc({**raw, "schema": raw["schema"].partition("@")[0] + "@99"})),
+        ("wrong_schema", enc({**raw, "schema": "HeadPose@1" if msg_type is not HeadPose else "JointState@1"})),
+        ("huge", b"\x92" + bytes(33 * 1024 * 1024)),
+    ]
     for kind, value in (("nan", float("nan")), ("inf", float("inf"))):
         bad = _raw(msg_type)
         p = _first(bad, lambda v: isinstance(v, float))
@@ -189,25 +206,31 @@ def storm(client, key_types: dict[str, type], burst: int = 10_000, seed: int = 0
     for key in key_types:
         blob = rng.bytes(burst * 16)
         for i in range(burst):
-            client.put_raw(key, b"\xc1" + blob[i * 16:(i + 1) * 16])  # 0xc1: never valid msgpack
+            client.put_raw(key, b"\xc1" + blob[i * 16 : (i + 1) * 16])  # 0xc1: never valid msgpack
             sent += 1
     return sent
 
 
-def flood_process(router: str, components: list[str], duration_s: float, seed: int = 0,
-                  rate_hz: float = 0.0) -> tuple[int, int, int]:
+def flood_process(
+    router: str, components: list[str], duration_s: float, seed: int = 0, rate_hz: float = 0.0
+) -> tuple[int, int, int]:
     """The flood from a process of its own (another program on the bus, as a real flood is): runs
     ``flood`` in a child Python; returns (payloads sent, wall ns of its first and last put)."""
     import subprocess
 
-    code = ("import sys; from runtime.client import Client; from evaluation.faults import flood, subscribed_keys; "
-            "c = Client(sys.argv[1]); "
-            "import time; t0 = time.time_ns(); "
-            "n = flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]), "
-            "float(sys.argv[5])); print(n, t0, time.time_ns()); c.close()")
-    r = subprocess.run([sys.executable, "-c", code, router, ",".join(components), str(duration_s), str(seed),
-                        str(rate_hz)],
-                       capture_output=True, text=True, timeout=duration_s + 60)
+    code = (
+        "import sys; from runtime.client import Client; from evaluation.faults import flood, subscribed_keys; "
+        "c = Client(sys.argv[1]); "
+        "import time; t0 = time.time_ns(); "
+        "n = flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]), "
+        "float(sys.argv[5])); print(n, t0, time.time_ns()); c.close()"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, router, ",".join(components), str(duration_s), str(seed), str(rate_hz)],
+        capture_output=True,
+        text=True,
+        timeout=duration_s + 60,
+    )
     if r.returncode != 0:
         raise RuntimeError(f"the flood process failed: {r.stderr[-500:]}")
     n, t0, t1 = (int(x) for x in r.stdout.strip().splitlines()[-1].split())
@@ -232,8 +255,15 @@ def flood(client, key_types: dict[str, type], duration_s: float, seed: int = 0, 
     return sent
 
 
-def marker_clouds(client, n_valid: int = 3, markers: int = 3000, n_over: int = 3, over: int = 6000,
-                  huge: int = 1_100_000, seed: int = 0) -> int:
+def marker_clouds(
+    client,
+    n_valid: int = 3,
+    markers: int = 3000,
+    n_over: int = 3,
+    over: int = 6000,
+    huge: int = 1_100_000,
+    seed: int = 0,
+) -> int:
     """The issue's clouds on the markers key: ``n_valid`` valid frames of ``markers`` points (the
     latest real frame's cap markers among strays in the room), then ``n_over`` frames of ``over``
     points, over the message's bound (rejected when their length is read), and one of ``huge``
@@ -245,12 +275,18 @@ def marker_clouds(client, n_valid: int = 3, markers: int = 3000, n_over: int = 3
     for i in range(n_valid):
         strays = rng.uniform((-1.0, -2.0, 0.0), (3.0, 2.0, 2.5), (markers - len(cap), 3))
         pts = cap + [tuple(map(float, p)) for p in strays]
-        frame = MarkerFrame(stamp_ns=time.time_ns(), seq=10**9 + i, source="intruder", frame_number=10**9 + i,
-                            positions_m=[pts[j] for j in rng.permutation(len(pts))])
+        frame = MarkerFrame(
+            stamp_ns=time.time_ns(),
+            seq=10**9 + i,
+            source="intruder",
+            frame_number=10**9 + i,
+            positions_m=[pts[j] for j in rng.permutation(len(pts))],
+        )
         client.put_raw(key, msgspec.msgpack.encode(frame))
     for n, times in ((over, n_over), (huge, 1)):
-        big = msgspec.msgpack.encode(MarkerFrame(stamp_ns=time.time_ns(), source="intruder", frame_number=1,
-                                                 positions_m=[(0.5, 0.0, 1.0)] * n))
+        big = msgspec.msgpack.encode(
+            MarkerFrame(stamp_ns=time.time_ns(), source="intruder", frame_number=1, positions_m=[(0.5, 0.0, 1.0)] * n)
+        )
         for _ in range(times):
             client.put_raw(key, big)
     return n_valid + n_over + 1
@@ -326,17 +362,25 @@ def window_scores(rec, t0_ns: int, t1_ns: int, lag_ns: int = 1_000_000_000) -> d
     from evaluation.monitor import Recorder
     from evaluation.scoring import score
 
-    part = Recorder(**{name: [s for s in getattr(rec, name)
-                              if t0_ns <= s.msg.stamp_ns <= t1_ns + (0 if name == "truth" else lag_ns)]
-                       for name in Recorder.__dataclass_fields__})
+    part = Recorder(
+        **{
+            name: [
+                s for s in getattr(rec, name) if t0_ns <= s.msg.stamp_ns <= t1_ns + (0 if name == "truth" else lag_ns)
+            ]
+            for name in Recorder.__dataclass_fields__
+        }
+    )
     s = score(part)
     return {"phase_accuracy": s.get("phase_accuracy"), "phases": s.get("phases")}
 
 
 def latency_p95_ms(monitor, t0_s: float, t1_s: float) -> float | None:
     """p95 of the head target's ``sent_ns - stamp_ns`` (marker frame to head target), received in [t0, t1]."""
-    lat = [(s.msg.sent_ns - s.msg.stamp_ns) * 1e-6 for s in monitor.snapshot("head_targets")
-           if t0_s <= s.recv_ns * 1e-9 <= t1_s and s.msg.valid and s.msg.source == "geo"]
+    lat = [
+        (s.msg.sent_ns - s.msg.stamp_ns) * 1e-6
+        for s in monitor.snapshot("head_targets")
+        if t0_s <= s.recv_ns * 1e-9 <= t1_s and s.msg.valid and s.msg.source == "geo"
+    ]
     return round(float(np.percentile(lat, 95)), 1) if lat else None
 
 
@@ -374,14 +418,26 @@ def schedule(natnet: bool) -> list[tuple[str, str]]:
     out += [("garbage storm", ""), ("markers occluded 2 s", "occlude_markers"), ("camera paused 2 s", "pause_camera")]
     if natnet:
         out.append(("natnet dropped 2 s", "drop_natnet"))
-    out += [(f"flood all keys {FLOOD_S:g} s", "flood"), ("oversized marker cloud", "clouds"),
-            ("bad service arguments", "calls")]
+    out += [
+        (f"flood all keys {FLOOD_S:g} s", "flood"),
+        ("oversized marker cloud", "clouds"),
+        ("bad service arguments", "calls"),
+    ]
     return out
 
 
-def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s: float = 3.0,
-               sensor_s: float = 2.0, burst: int = 10_000, quiet: bool = False, seed: int = 0,
-               only: list[str] | None = None, flood_rate_hz: float = 0.0) -> list[dict]:
+def run_faults(
+    out: Path,
+    natnet: bool = False,
+    hold_s: float = 18.0,
+    fault_at_s: float = 3.0,
+    sensor_s: float = 2.0,
+    burst: int = 10_000,
+    quiet: bool = False,
+    seed: int = 0,
+    only: list[str] | None = None,
+    flood_rate_hz: float = 0.0,
+) -> list[dict]:
     """Run the fault schedule (or the faults named in ``only``) on one session; one row per fault."""
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
     faults = [f for f in schedule(natnet) if not only or f[0] in only]
@@ -413,9 +469,13 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
                 t_end = watch.now_s()
                 c = live.clock  # the flood's own first and last put, in system time
                 f0, f1 = ((c.epoch_ns + (w - c.epoch_ns) * c.scale) * 1e-9 for w in (w0, w1))
-                extra.update(sent=sent, flood_rate_hz=round(sent / max(1e-9, f1 - f0)),
-                             flood_s=round(f1 - f0, 2), latency_p95_ms=latency_p95_ms(watch.monitor, f0, f1),
-                             latency_p95_before_ms=latency_p95_ms(watch.monitor, t0 - 3.0, t0))
+                extra.update(
+                    sent=sent,
+                    flood_rate_hz=round(sent / max(1e-9, f1 - f0)),
+                    flood_s=round(f1 - f0, 2),
+                    latency_p95_ms=latency_p95_ms(watch.monitor, f0, f1),
+                    latency_p95_before_ms=latency_p95_ms(watch.monitor, t0 - 3.0, t0),
+                )
             elif what == "clouds":
                 marker_clouds(client, seed=seed)
                 t_end = watch.now_s()
@@ -437,27 +497,38 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
                 while watch.now_s() < t_end + MEMORY_AFTER_S:
                     time.sleep(0.05)
                 mem1 = rss_mb(launch.pids())
-                extra.update(mem_before_mb=mem0, mem_after_mb=mem1,
-                             mem_back=all(mem1.get(n, 0) <= 1.2 * m for n, m in mem0.items()))
+                extra.update(
+                    mem_before_mb=mem0,
+                    mem_after_mb=mem1,
+                    mem_back=all(mem1.get(n, 0) <= 1.2 * m for n, m in mem0.items()),
+                )
             while watch.now_s() < t_window:
                 time.sleep(0.05)
             if what == "flood":
                 shift_ns = int((t_start + shifts[i]) * 1e9)
                 extra.update(window_scores(watch.monitor.rec, shift_ns, int(t_window * 1e9)))
             if what == "clouds":
-                extra.update(mocap_mem_before_mb=mem0.get("mocap_client"),
-                             mocap_mem_after_mb=rss_mb(launch.pids()).get("mocap_client"))
+                extra.update(
+                    mocap_mem_before_mb=mem0.get("mocap_client"),
+                    mocap_mem_after_mb=rss_mb(launch.pids()).get("mocap_client"),
+                )
             if what in ("flood", "clouds", "calls"):
                 extra["same_pids"] = launch.pids() == pids0
             if what == "calls":
                 extra["typed_errors"] = sum(1 for c in extra["calls"] if "error" in c)
             outage, recovery = watch.outage(t0, t_end, t_window)
-            row = {"fault": fault, "at_s": round(t0 - t_start, 2), "outage_s": round(outage, 2),
-                   "recovery_s": None if recovery is None else round(recovery, 2),
-                   "rejected": max(0, rejected_total(client, loop) - rej0),
-                   "lost": watch.lost(t0, t_window), "fault_s": round(t_end - t0, 2),
-                   "max_gap_s": watch.max_gaps(t0, t_window), "attention_seen": watch.names(t0, t_window),
-                   "truth_seen": watch.truth_names(t0, t_window)}
+            row = {
+                "fault": fault,
+                "at_s": round(t0 - t_start, 2),
+                "outage_s": round(outage, 2),
+                "recovery_s": None if recovery is None else round(recovery, 2),
+                "rejected": max(0, rejected_total(client, loop) - rej0),
+                "lost": watch.lost(t0, t_window),
+                "fault_s": round(t_end - t0, 2),
+                "max_gap_s": watch.max_gaps(t0, t_window),
+                "attention_seen": watch.names(t0, t_window),
+                "truth_seen": watch.truth_names(t0, t_window),
+            }
             if extra:
                 row["extra"] = extra
             rows.append(row)
@@ -465,8 +536,9 @@ def run_faults(out: Path, natnet: bool = False, hold_s: float = 18.0, fault_at_s
     rows.append(launcher_kill_row(run_dir / "launcher_kill", say=say))
     say(f"[faults] {format_row(rows[-1])}")
     result = live.result()
-    (run_dir / "faults.json").write_text(json.dumps({"rows": rows, "restarts": result["restarts"],
-                                                     "rrd": result["rrd"]}, indent=1))
+    (run_dir / "faults.json").write_text(
+        json.dumps({"rows": rows, "restarts": result["restarts"], "rrd": result["rrd"]}, indent=1)
+    )
     return rows
 
 
@@ -480,11 +552,32 @@ def launcher_kill_row(out: Path, run_s: float = 12.0, say=lambda *a: None) -> di
     from runtime.recording import recording_files, recover_runs, rerun_cli
 
     out.mkdir(parents=True, exist_ok=True)
-    proc = subprocess.Popen([sys.executable, "-m", "shared_attention.cli", "launch", "face_to_face", "--duration",
-                             str(run_s * 10), "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    row = {"fault": "launcher kill -9", "at_s": 0.0, "fault_s": 0.0, "outage_s": 0.0, "recovery_s": None,
-           "rejected": 0, "lost": 0, "recovered": False}
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "shared_attention.cli",
+            "launch",
+            "face_to_face",
+            "--duration",
+            str(run_s * 10),
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    row = {
+        "fault": "launcher kill -9",
+        "at_s": 0.0,
+        "fault_s": 0.0,
+        "outage_s": 0.0,
+        "recovery_s": None,
+        "rejected": 0,
+        "lost": 0,
+        "recovered": False,
+    }
     try:
         run_dir, t_alive = None, None
         end = time.monotonic() + 180.0
@@ -510,18 +603,31 @@ def launcher_kill_row(out: Path, run_s: float = 12.0, say=lambda *a: None) -> di
     recovered = recover_runs(out, say)
     row["recovery_s"] = round(time.monotonic() - t0, 2) if recovered else None
     files = recording_files(run_dir)
-    ok = bool(files) and all(subprocess.run([rerun_cli(), "rrd", "verify", str(f)], capture_output=True,
-                                            timeout=120).returncode == 0 for f in files)
+    ok = bool(files) and all(
+        subprocess.run([rerun_cli(), "rrd", "verify", str(f)], capture_output=True, timeout=120).returncode == 0
+        for f in files
+    )
     if not ok:
         row["recovery_s"] = None
         return row
     import rerun as rr
 
-    last_ns = max(max(v for v in rr.chunk.RrdReader(str(f)).stream().collect().reader(index="log_time")
-                      .to_arrow_table().column("log_time").cast("int64").to_pylist() if v is not None)
-                  for f in files)
-    row.update(recovered=True, recording_lost_s=round((kill_ns - last_ns) * 1e-9, 2),
-               recording=[str(f) for f in files])
+    last_ns = max(
+        max(
+            v
+            for v in rr.chunk.RrdReader(str(f))
+            .stream()
+            .collect()
+            .reader(index="log_time")
+            .to_arrow_table()
+            .column("log_time")
+            .cast("int64")
+            .to_pylist()
+            if v is not None
+        )
+        for f in files
+    )
+    row.update(recovered=True, recording_lost_s=round((kill_ns - last_ns) * 1e-9, 2), recording=[str(f) for f in files])
     return row
 
 
@@ -537,15 +643,21 @@ HEADER = f"{'fault':<22} {'at_s':>6} {'fault_s':>7} {'outage_s':>8} {'recovery_s
 
 def format_row(r: dict) -> str:
     rec = "never" if r["recovery_s"] is None else f"{r['recovery_s']:.2f}"
-    line = (f"{r['fault']:<22} {r['at_s']:6.1f} {r['fault_s']:7.2f} {r['outage_s']:8.2f} {rec:>10} "
-            f"{r['rejected']:8d} {r['lost']:5d}")
+    line = (
+        f"{r['fault']:<22} {r['at_s']:6.1f} {r['fault_s']:7.2f} {r['outage_s']:8.2f} {rec:>10} "
+        f"{r['rejected']:8d} {r['lost']:5d}"
+    )
     x = r.get("extra", {})
     if "mem_back" in x:
-        line += (f"  p95 {x['latency_p95_ms']} ms, phase accuracy {x.get('phase_accuracy')}, "
-                 f"memory back: {x['mem_back']}, same pids: {x['same_pids']}")
+        line += (
+            f"  p95 {x['latency_p95_ms']} ms, phase accuracy {x.get('phase_accuracy')}, "
+            f"memory back: {x['mem_back']}, same pids: {x['same_pids']}"
+        )
     elif "mocap_mem_before_mb" in x:
-        line += (f"  mocap {x['mocap_mem_before_mb']} -> {x['mocap_mem_after_mb']} MB, "
-                 f"head pose gap {r['max_gap_s'].get('mocap_client/head_pose')} s, same pids: {x['same_pids']}")
+        line += (
+            f"  mocap {x['mocap_mem_before_mb']} -> {x['mocap_mem_after_mb']} MB, "
+            f"head pose gap {r['max_gap_s'].get('mocap_client/head_pose')} s, same pids: {x['same_pids']}"
+        )
     elif "typed_errors" in x:
         line += f"  {x['typed_errors']}/{len(x['calls'])} typed errors, same pids: {x['same_pids']}"
     return line
@@ -558,8 +670,7 @@ def row_failed(r: dict) -> bool:
         return True
     if "mem_back" in x:
         p95 = x.get("latency_p95_ms")
-        return p95 is None or p95 > 100.0 or x.get("phase_accuracy") != 1.0 or not x["mem_back"] \
-            or not x["same_pids"]
+        return p95 is None or p95 > 100.0 or x.get("phase_accuracy") != 1.0 or not x["mem_back"] or not x["same_pids"]
     if "same_pids" in x:
         return not x["same_pids"]
     return False
@@ -576,14 +687,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--burst", type=int, default=10_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--only", default=None, help="comma-separated fault names: run only these")
-    p.add_argument("--flood-rate", type=float, default=0.0,
-                   help="payloads a second of the flood, in all (default 0: as fast as one process can)")
+    p.add_argument(
+        "--flood-rate",
+        type=float,
+        default=0.0,
+        help="payloads a second of the flood, in all (default 0: as fast as one process can)",
+    )
     a = p.parse_args(argv)
     if any(Path(s).stem != "face_to_face" for s in a.scenarios):
         p.error(f"the fault schedule runs on face_to_face only, got {a.scenarios}")
     only = [x.strip() for x in a.only.split(",")] if a.only else None
-    rows = run_faults(a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only,
-                      flood_rate_hz=a.flood_rate)
+    rows = run_faults(
+        a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only, flood_rate_hz=a.flood_rate
+    )
     print(HEADER)
     for r in rows:
         print(format_row(r))

@@ -35,8 +35,11 @@ class LoopHealth:
     def _own(self, record: str, t0: float = -np.inf, t1: float = np.inf) -> list[tuple[float, object]]:
         """(receive time s, message) of the publisher's own messages in [t0, t1]."""
         source = STREAMS[record][1]
-        return [(s.recv_ns * 1e-9, s.msg) for s in self.monitor.snapshot(record)
-                if s.msg.source == source and t0 <= s.recv_ns * 1e-9 <= t1]
+        return [
+            (s.recv_ns * 1e-9, s.msg)
+            for s in self.monitor.snapshot(record)
+            if s.msg.source == source and t0 <= s.recv_ns * 1e-9 <= t1
+        ]
 
     def correct(self, ts: np.ndarray) -> np.ndarray:
         """Whether the loop was correct at each time of ``ts`` (s)."""
@@ -54,8 +57,12 @@ class LoopHealth:
             if ia[k] < 0 or it[k] < 0 or ic[k] < 0:
                 continue
             attended = truth[it[k]][1].attended
-            ok[k] = (t - att_t[ia[k]] <= FRESH_S and t - cmd_t[ic[k]] <= FRESH_S and bool(attended)
-                     and att[ia[k]][1].name == attended)
+            ok[k] = (
+                t - att_t[ia[k]] <= FRESH_S
+                and t - cmd_t[ic[k]] <= FRESH_S
+                and bool(attended)
+                and att[ia[k]][1].name == attended
+            )
         return ok
 
     def correct_at(self, t: float) -> bool:
@@ -70,7 +77,7 @@ class LoopHealth:
             return outage, 0.0
         need = int(round(STABLE_S / STEP_S))
         for i in np.flatnonzero(grid >= t_end):
-            if ok[i:i + need].size == need and ok[i:i + need].all():
+            if ok[i : i + need].size == need and ok[i : i + need].all():
                 return outage, max(0.0, float(grid[i] - t_end))
         return outage, None
 
@@ -107,5 +114,3 @@ class LoopHealth:
                 if b > a + 1:
                     n += b - a - 1
         return n
-
-

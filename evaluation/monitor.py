@@ -37,12 +37,14 @@ class Monitor:
         self.rec = Recorder()
         self._lock = threading.Lock()
         self._joint_every, self._joint_n = joint_every, 0
-        subs = (("sim", "ground_truth", GroundTruth, "truth"),
-                ("geo", "attention", Attention, "attention"),
-                ("geo", "events", AttentionEvent, "events"),
-                ("geo", "head_target", HeadTarget, "head_targets"),
-                ("mocap_client", "head_pose", HeadPose, "head_poses"),
-                ("head_ctrl", "joint_command", JointCommand, "joint_commands"))
+        subs = (
+            ("sim", "ground_truth", GroundTruth, "truth"),
+            ("geo", "attention", Attention, "attention"),
+            ("geo", "events", AttentionEvent, "events"),
+            ("geo", "head_target", HeadTarget, "head_targets"),
+            ("mocap_client", "head_pose", HeadPose, "head_poses"),
+            ("head_ctrl", "joint_command", JointCommand, "joint_commands"),
+        )
         for comp, port, typ, into in subs:  # what the components published (not what a flood injects)
             client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m), only_publisher=True)
         client.subscribe("sim", "joint_state", JointState, self._on_joint, only_publisher=True)

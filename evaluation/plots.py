@@ -31,8 +31,13 @@ def plot_run(rec, summary: dict, out: Path) -> Path:
         raise ValueError("no ground truth was recorded: nothing to plot")
     t0 = min(s.msg.stamp_ns for s in truth_all)
     persons = sorted({s.msg.person for s in truth_all})
-    fig, axes = plt.subplots(len(persons) + 1, 1, figsize=(11, 2.6 * len(persons) + 2.4), sharex=True,
-                             gridspec_kw={"height_ratios": [3] * len(persons) + [2]})
+    fig, axes = plt.subplots(
+        len(persons) + 1,
+        1,
+        figsize=(11, 2.6 * len(persons) + 2.4),
+        sharex=True,
+        gridspec_kw={"height_ratios": [3] * len(persons) + [2]},
+    )
     axes = np.atleast_1d(axes)
     for ax, person in zip(axes, persons, strict=False):
         truth = [s for s in truth_all if s.msg.person == person]
@@ -42,8 +47,15 @@ def plot_run(rec, summary: dict, out: Path) -> Path:
         shared = np.array([m.shared for m in sorted((s.msg for s in att), key=lambda m: m.stamp_ns)], dtype=bool)
         names = ["none"] + sorted({*v_truth, *v_att} - {"none"})
         level = {n: i for i, n in enumerate(names)}
-        ax.step(t_truth, [level[v] for v in v_truth], where="post", color="black", lw=2.5, alpha=0.5,
-                label="ground truth (attended)")
+        ax.step(
+            t_truth,
+            [level[v] for v in v_truth],
+            where="post",
+            color="black",
+            lw=2.5,
+            alpha=0.5,
+            label="ground truth (attended)",
+        )
         y_att = np.array([level[v] for v in v_att], dtype=float)
         ax.step(t_att, y_att, where="post", color="tab:blue", lw=1.2, label="GEO attention")
         if len(t_att):
@@ -52,8 +64,12 @@ def plot_run(rec, summary: dict, out: Path) -> Path:
             if r.get("target") in level:
                 y = level[r["target"]]
                 ax.axvline(r["shift_s"], color="tab:orange", ls="--", lw=0.8)
-                ax.annotate("", xy=(r["shift_s"] + r["reaction_s"], y + 0.3), xytext=(r["shift_s"], y + 0.3),
-                            arrowprops={"arrowstyle": "->", "color": "tab:orange"})
+                ax.annotate(
+                    "",
+                    xy=(r["shift_s"] + r["reaction_s"], y + 0.3),
+                    xytext=(r["shift_s"], y + 0.3),
+                    arrowprops={"arrowstyle": "->", "color": "tab:orange"},
+                )
                 ax.text(r["shift_s"], y + 0.4, f"react {r['reaction_s']:.2f} s", fontsize=8, color="tab:orange")
         ax.set_yticks(range(len(names)), names)
         ax.set_ylim(-0.5, len(names) - 0.2)
@@ -72,8 +88,10 @@ def plot_run(rec, summary: dict, out: Path) -> Path:
     ax.set_ylabel("latency ms")
     ax.set_xlabel("scenario time s (source stamps)")
     ax.grid(alpha=0.3)
-    title = (f"{summary.get('scenario', '?')} seed {summary.get('seed', 0)}: phase accuracy "
-             f"{summary.get('phase_accuracy', 0):.3f}, frame agreement {summary.get('frame_agreement', 0):.3f}")
+    title = (
+        f"{summary.get('scenario', '?')} seed {summary.get('seed', 0)}: phase accuracy "
+        f"{summary.get('phase_accuracy', 0):.3f}, frame agreement {summary.get('frame_agreement', 0):.3f}"
+    )
     if summary.get("reaction_median_s") is not None:
         title += f", reaction median {summary['reaction_median_s']:.2f} s"
     if summary.get("latency_p95_ms") is not None:

@@ -20,18 +20,54 @@ from pathlib import Path
 
 from evaluation.thresholds import BUILTIN_SCENARIOS, RANDOM, failures, is_random, thresholds_for
 
-COLUMNS = (("phase_accuracy", "phase acc", "{:.3f}"), ("frame_agreement", "frame agr", "{:.3f}"),
-           ("expect_agreement", "expect agr", "{:.3f}"), ("spurious_events", "spurious", "{:d}"),
-           ("reaction_median_s", "react med s", "{:.2f}"), ("reaction_p95_s", "react p95 s", "{:.2f}"),
-           ("latency_median_ms", "lat med ms", "{:.1f}"), ("latency_p95_ms", "lat p95 ms", "{:.1f}"))
-KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "expect_agreement", "expect_ticks",
-        "spurious_events", "reaction_median_s", "reaction_p95_s", "reactions", "reactions_due", "reactions_missed",
-        "latency_median_ms", "latency_p95_ms",
-        "head_pose_latency_median_ms", "head_pose_latency_p95_ms", "head_target_latency_median_ms",
-        "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
-        "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail",
-        "spurious_detail", "truth_max_gap_s", "truth_rate_hz",
-        "frame_disagreements", "error", "plot", "plot_error")
+COLUMNS = (
+    ("phase_accuracy", "phase acc", "{:.3f}"),
+    ("frame_agreement", "frame agr", "{:.3f}"),
+    ("expect_agreement", "expect agr", "{:.3f}"),
+    ("spurious_events", "spurious", "{:d}"),
+    ("reaction_median_s", "react med s", "{:.2f}"),
+    ("reaction_p95_s", "react p95 s", "{:.2f}"),
+    ("latency_median_ms", "lat med ms", "{:.1f}"),
+    ("latency_p95_ms", "lat p95 ms", "{:.1f}"),
+)
+KEEP = (
+    "scenario",
+    "seed",
+    "phases",
+    "phase_accuracy",
+    "frame_agreement",
+    "expect_agreement",
+    "expect_ticks",
+    "spurious_events",
+    "reaction_median_s",
+    "reaction_p95_s",
+    "reactions",
+    "reactions_due",
+    "reactions_missed",
+    "latency_median_ms",
+    "latency_p95_ms",
+    "head_pose_latency_median_ms",
+    "head_pose_latency_p95_ms",
+    "head_target_latency_median_ms",
+    "head_target_latency_p95_ms",
+    "attention_events",
+    "restarts",
+    "startup_s",
+    "duration_s",
+    "interrupted",
+    "run_dir",
+    "rrd",
+    "reaped",
+    "phase_detail",
+    "reaction_detail",
+    "spurious_detail",
+    "truth_max_gap_s",
+    "truth_rate_hz",
+    "frame_disagreements",
+    "error",
+    "plot",
+    "plot_error",
+)
 
 
 def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
@@ -47,9 +83,11 @@ def judge(rows: list[dict]) -> list[dict]:
     pooled: list[dict] = []
     for r in rows:
         random = is_random(r.get("scenario", ""))
-        r["failures"] = ([r["error"]] if r.get("error") else []) + (
-            ["interrupted"] if r.get("interrupted") else []) + failures(
-            r, thresholds_for(r.get("scenario", "")), check_phases=not random)
+        r["failures"] = (
+            ([r["error"]] if r.get("error") else [])
+            + (["interrupted"] if r.get("interrupted") else [])
+            + failures(r, thresholds_for(r.get("scenario", "")), check_phases=not random)
+        )
         if r.get("phase_accuracy") is not None and r.get("phases", 0) == 0:
             r["failures"].append("no phase could be judged")
         r["passed"] = not r["failures"]
@@ -58,10 +96,21 @@ def judge(rows: list[dict]) -> list[dict]:
         n = sum(r.get("phases", 0) for r in rnd)
         ok = sum(round(r.get("phase_accuracy", 0.0) * r.get("phases", 0)) for r in rnd)
         acc = ok / n if n else 0.0
-        fails = [] if acc >= RANDOM.min_phase_accuracy else [
-            f"pooled phase_accuracy {acc:.3f} < {RANDOM.min_phase_accuracy:g}"]
-        pooled.append({"scenario": f"random (pooled, {len(rnd)} scenes)", "phases": n, "phase_accuracy": acc,
-                       "failures": fails, "passed": not fails, "pooled": True})
+        fails = (
+            []
+            if acc >= RANDOM.min_phase_accuracy
+            else [f"pooled phase_accuracy {acc:.3f} < {RANDOM.min_phase_accuracy:g}"]
+        )
+        pooled.append(
+            {
+                "scenario": f"random (pooled, {len(rnd)} scenes)",
+                "phases": n,
+                "phase_accuracy": acc,
+                "failures": fails,
+                "passed": not fails,
+                "pooled": True,
+            }
+        )
     return pooled
 
 
@@ -88,8 +137,9 @@ def main(argv: list[str] | None = None) -> int:
 
         return faults_main(argv)
     p = argparse.ArgumentParser(prog="shared-attention eval", description=__doc__.split("\n\n")[0])
-    p.add_argument("scenarios", nargs="*", help=f"names, YAML files or random:SEED[:N] "
-                   f"(default: {' '.join(BUILTIN_SCENARIOS)})")
+    p.add_argument(
+        "scenarios", nargs="*", help=f"names, YAML files or random:SEED[:N] (default: {' '.join(BUILTIN_SCENARIOS)})"
+    )
     p.add_argument("--seeds", type=int, default=1, help="simulator seeds per scenario (0..N-1)")
     p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
     p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
@@ -98,10 +148,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="where run directories go")
     p.add_argument("--json", type=Path, default=None, help="write the results here (a JSON list)")
     p.add_argument("--time-scale", type=float, default=1.0)
-    p.add_argument("--startup-timeout", type=float, default=180.0,
-                   help="seconds for every component to come alive (a loaded 2-core machine needs minutes)")
-    p.add_argument("--plots", type=Path, default=None, metavar="DIR",
-                   help="write one PNG per run: attention against the truth, reactions, latency")
+    p.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=180.0,
+        help="seconds for every component to come alive (a loaded 2-core machine needs minutes)",
+    )
+    p.add_argument(
+        "--plots",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="write one PNG per run: attention against the truth, reactions, latency",
+    )
     p.add_argument("--quiet", action="store_true", help="only the table")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.random < 0:
@@ -120,9 +179,17 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quiet:
             print(f"[eval] {i + 1}/{len(runs)} {scenario} seed {seed} ...", flush=True)
         try:
-            s = run_once(scenario, duration=args.duration, seed=seed, out=args.out, quiet=True,
-                         time_scale=args.time_scale, stop=stop, startup_timeout_s=args.startup_timeout,
-                         plots=args.plots)
+            s = run_once(
+                scenario,
+                duration=args.duration,
+                seed=seed,
+                out=args.out,
+                quiet=True,
+                time_scale=args.time_scale,
+                stop=stop,
+                startup_timeout_s=args.startup_timeout,
+                plots=args.plots,
+            )
         except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
             s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}
         row = {k: s[k] for k in KEEP if k in s}

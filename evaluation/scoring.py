@@ -69,8 +69,7 @@ def cause_index(truth: list, i: int) -> int:
 def score(rec, th: Thresholds = Thresholds()) -> dict:
     truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
     att = sorted((s.msg for s in rec.attention), key=lambda m: m.stamp_ns)
-    out: dict = {"truth_samples": len(truth), "attention_samples": len(att),
-                 "attention_events": len(rec.events)}
+    out: dict = {"truth_samples": len(truth), "attention_samples": len(att), "attention_events": len(rec.events)}
     valid = [s.msg for s in rec.head_targets if s.msg.valid]
     timed = valid or [s.msg for s in rec.head_targets]  # none attended all along: GEO's "no target" ones
     lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
@@ -104,17 +103,23 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             continue  # the session ended before GEO's view of the phase's end
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
-        tail = att[lo:hi] or att[max(0, hi - 1):hi]  # GEO's latest view of the phase's end
+        tail = att[lo:hi] or att[max(0, hi - 1) : hi]  # GEO's latest view of the phase's end
         ok = bool(tail) and all(a.name == attended and (a.shared or not attended) for a in tail)
         turned = []
         if not attended:
             a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
             turned = sorted({m.name for m in targets[a:b] if m.valid})
             ok = ok and not turned
-        results.append({"start_s": truth[first].t_s, "end_s": truth[last].t_s,
-                        "attended": attended or "none", "correct": ok,
-                        "geo": (tail[-1].name or "none") if tail else "?",
-                        **({"head_turned_to": turned} if turned else {})})
+        results.append(
+            {
+                "start_s": truth[first].t_s,
+                "end_s": truth[last].t_s,
+                "attended": attended or "none",
+                "correct": ok,
+                "geo": (tail[-1].name or "none") if tail else "?",
+                **({"head_turned_to": turned} if turned else {}),
+            }
+        )
     out["phases"] = len(results)
     out["phase_accuracy"] = float(np.mean([r["correct"] for r in results])) if results else 0.0
     out["phase_detail"] = results
@@ -144,8 +149,12 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         if a.name != want:  # where they differ, merged into intervals (frame_disagreements)
             t_s = truth_at(a.stamp_ns).t_s + (a.stamp_ns - truth_at(a.stamp_ns).stamp_ns) * 1e-9
             last = disagree[-1] if disagree else None
-            if last and last["geo"] == (a.name or "none") and last["truth"] == (want or "none") \
-                    and t_s - last["to_s"] < 0.2:
+            if (
+                last
+                and last["geo"] == (a.name or "none")
+                and last["truth"] == (want or "none")
+                and t_s - last["to_s"] < 0.2
+            ):
                 last["to_s"] = t_s
             else:
                 disagree.append({"from_s": t_s, "to_s": t_s, "geo": a.name or "none", "truth": want or "none"})
@@ -160,10 +169,16 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         c = cause_index(truth, first)
         t_cause = t_truth[c]
         k = bisect.bisect_left(t_att, t_cause)
-        hit = next((a for a in att[k:] if a.stamp_ns <= t_truth[last]
-                    and a.name == target and (a.shared or not target)), None)
-        row = {"change_s": truth[first].t_s, "cause_s": truth[c].t_s, "target": target or "none",
-               "from": truth[first - 1].attended or "none", "looking_at": truth[first].looking_at}
+        hit = next(
+            (a for a in att[k:] if a.stamp_ns <= t_truth[last] and a.name == target and (a.shared or not target)), None
+        )
+        row = {
+            "change_s": truth[first].t_s,
+            "cause_s": truth[c].t_s,
+            "target": target or "none",
+            "from": truth[first - 1].attended or "none",
+            "looking_at": truth[first].looking_at,
+        }
         if hit is None:
             missed += 1
             detail.append({**row, "reaction_s": None})

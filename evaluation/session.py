@@ -38,13 +38,27 @@ def scenario_duration(scenario: str) -> float:
     return load_root(scenario).mapping("world").num("duration_s")
 
 
-def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out: Path = Path("runs"),
-             quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
-             components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
-             stop: threading.Event | None = None, progress: bool = False,
-             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0,
-             viewer: str | None = None, plots: Path | None = None,
-             segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False) -> dict:
+def run_once(
+    scenario: str,
+    *,
+    duration: float | None = None,
+    seed: int = 0,
+    out: Path = Path("runs"),
+    quiet: bool = True,
+    record: bool = False,
+    time_scale: float = 1.0,
+    router: str | None = None,
+    components: str = ",".join(LAUNCH_ORDER),
+    natnet: bool = False,
+    stop: threading.Event | None = None,
+    progress: bool = False,
+    extra_args: dict[str, list[str]] | None = None,
+    startup_timeout_s: float = 180.0,
+    viewer: str | None = None,
+    plots: Path | None = None,
+    segment_s: float = DEFAULT_SEGMENT_S,
+    keep_parts: bool = False,
+) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
@@ -60,17 +74,32 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
     run_dir = new_run_dir(out, name, seed)
     scenario_path = resolve_scenario(scenario, run_dir)
     duration = duration or scenario_duration(scenario_path)
-    live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
-                       components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
-                       startup_timeout_s=startup_timeout_s, viewer=viewer, segment_s=segment_s,
-                       keep_parts=keep_parts, cancel=stop)
+    live = LiveSession(
+        scenario_path,
+        run_dir,
+        seed=seed,
+        record=record,
+        time_scale=time_scale,
+        router=router,
+        components=components,
+        natnet=natnet,
+        extra_args=extra_args,
+        quiet=quiet,
+        startup_timeout_s=startup_timeout_s,
+        viewer=viewer,
+        segment_s=segment_s,
+        keep_parts=keep_parts,
+        cancel=stop,
+    )
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     if live.viewer is not None and live.viewer.web_url:
         say(f"[launch] web viewer: {live.viewer.web_url}")
     summary: dict = {}
     with live:
-        say(f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
-            f"running {duration:g} s of scenario time")
+        say(
+            f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
+            f"running {duration:g} s of scenario time"
+        )
         monitor = Monitor(live.client, live.clock)
         while not stop.is_set():
             t = live.elapsed_s()
@@ -114,15 +143,24 @@ def progress_line(t_s: float, monitor: Monitor) -> str:
     attended = (truth.attended or "none") if truth else "?"
     geo = (att.name or "none") if att else "?"
     shared = "shared" if att and att.shared else "      "
-    head = (f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg"
-            if js else "")
+    head = f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg" if js else ""
     return f"  t={t_s:5.1f}s  truth: {attended:<10} geo: {geo:<10} {shared}  {head}"
 
 
 def format_summary(s: dict) -> str:
     lines = ["[launch] summary:"]
-    for key in ("phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
-                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts", "recording_mb_s"):
+    for key in (
+        "phases",
+        "phase_accuracy",
+        "frame_agreement",
+        "reaction_median_s",
+        "reaction_p95_s",
+        "latency_median_ms",
+        "latency_p95_ms",
+        "attention_events",
+        "restarts",
+        "recording_mb_s",
+    ):
         if key in s:
             v = s[key]
             lines.append(f"    {key:<18} {v:.3f}" if isinstance(v, float) else f"    {key:<18} {v}")
@@ -141,10 +179,24 @@ def run_session(args: argparse.Namespace) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
-                           record=args.record, time_scale=args.time_scale, router=args.router,
-                           components=components, natnet=args.natnet, stop=stop, progress=True, extra_args=extra,
-                           viewer=args.viewer, segment_s=args.segment, keep_parts=args.keep_parts)
+        summary = run_once(
+            args.scenario,
+            duration=args.duration,
+            seed=args.seed,
+            out=args.out,
+            quiet=args.quiet,
+            record=args.record,
+            time_scale=args.time_scale,
+            router=args.router,
+            components=components,
+            natnet=args.natnet,
+            stop=stop,
+            progress=True,
+            extra_args=extra,
+            viewer=args.viewer,
+            segment_s=args.segment,
+            keep_parts=args.keep_parts,
+        )
     except (ScenarioError, UsageError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -161,8 +213,10 @@ def run_session(args: argparse.Namespace) -> int:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")
         if rrd and Path(rrd).is_dir():
-            print(f"[launch] session recording: {rrd}/session-*.rrd   (open it with: rerun {rrd}/session-*.rrd)",
-                  flush=True)
+            print(
+                f"[launch] session recording: {rrd}/session-*.rrd   (open it with: rerun {rrd}/session-*.rrd)",
+                flush=True,
+            )
         else:
             print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
     return 0

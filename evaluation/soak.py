@@ -48,8 +48,9 @@ def repeated_scenario(spec: str, run_dir: Path, duration_s: float) -> Path:
     timeline = []
     k = 0
     while base and k * period < duration_s:
-        timeline += [{**e, "at_s": float(e["at_s"]) + k * period} for e in base
-                     if float(e["at_s"]) + k * period < duration_s]
+        timeline += [
+            {**e, "at_s": float(e["at_s"]) + k * period} for e in base if float(e["at_s"]) + k * period < duration_s
+        ]
         k += 1
     world["timeline"] = timeline
     world["duration_s"] = float(duration_s)
@@ -96,9 +97,14 @@ class MemoryTrace:
     def summary(self, warmup_s: float) -> dict:
         after = [(t, m) for t, m in zip(self.t_s, self.mb, strict=True) if t >= warmup_s]
         s = slope_mb_per_h([t for t, _ in after], [m for _, m in after])
-        return {"pid": self.pid, "rss_start_mb": _r(self.first_mb), "rss_end_mb": _r(self.mb[-1] if self.mb else None),
-                "rss_after_warmup_mb": _r(after[0][1] if after else None), "samples": len(after),
-                "slope_mb_h": _r(s, 2)}
+        return {
+            "pid": self.pid,
+            "rss_start_mb": _r(self.first_mb),
+            "rss_end_mb": _r(self.mb[-1] if self.mb else None),
+            "rss_after_warmup_mb": _r(after[0][1] if after else None),
+            "samples": len(after),
+            "slope_mb_h": _r(s, 2),
+        }
 
 
 def _r(v: float | None, nd: int = 1) -> float | None:
@@ -107,24 +113,48 @@ def _r(v: float | None, nd: int = 1) -> float | None:
 
 def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int) -> dict:
     s = score(rec)
-    return {"window": i, "from_s": round(t0_s, 1), "to_s": round(t1_s, 1), "phases": s.get("phases", 0),
-            "phase_accuracy": s.get("phase_accuracy"), "latency_median_ms": s.get("latency_median_ms"),
-            "latency_p95_ms": s.get("latency_p95_ms"), "restarts": restarts}
+    return {
+        "window": i,
+        "from_s": round(t0_s, 1),
+        "to_s": round(t1_s, 1),
+        "phases": s.get("phases", 0),
+        "phase_accuracy": s.get("phase_accuracy"),
+        "latency_median_ms": s.get("latency_median_ms"),
+        "latency_p95_ms": s.get("latency_p95_ms"),
+        "restarts": restarts,
+    }
 
 
-def run_soak(scenario: str = "face_to_face", *, duration_s: float = 3600.0, window_s: float = 600.0,
-             warmup_s: float = 300.0, sample_every_s: float = 10.0, out: Path = Path("runs/soak"),
-             rr_images: str | None = None, rr_levels: list[str] | None = None,
-             segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False,
-             stop: threading.Event | None = None, say=None, startup_timeout_s: float = 180.0) -> dict:
+def run_soak(
+    scenario: str = "face_to_face",
+    *,
+    duration_s: float = 3600.0,
+    window_s: float = 600.0,
+    warmup_s: float = 300.0,
+    sample_every_s: float = 10.0,
+    out: Path = Path("runs/soak"),
+    rr_images: str | None = None,
+    rr_levels: list[str] | None = None,
+    segment_s: float = DEFAULT_SEGMENT_S,
+    keep_parts: bool = False,
+    stop: threading.Event | None = None,
+    say=None,
+    startup_timeout_s: float = 180.0,
+) -> dict:
     """Run one long session and return the soak report (see the module's docstring)."""
     stop = stop or threading.Event()
     say = say or (lambda *a: None)
     run_dir = new_run_dir(out, f"soak-{scenario_name(scenario)}")
     path = repeated_scenario(scenario, run_dir, duration_s)
     extra = recording_args(rr_images, rr_levels)
-    live = LiveSession(str(path), run_dir, extra_args=extra, startup_timeout_s=startup_timeout_s,
-                       segment_s=segment_s, keep_parts=keep_parts)
+    live = LiveSession(
+        str(path),
+        run_dir,
+        extra_args=extra,
+        startup_timeout_s=startup_timeout_s,
+        segment_s=segment_s,
+        keep_parts=keep_parts,
+    )
     traces: dict[str, MemoryTrace] = {}
     windows: list[dict] = []
     with live:
@@ -145,21 +175,32 @@ def run_soak(scenario: str = "face_to_face", *, duration_s: float = 3600.0, wind
                 windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before))
                 restarts_before, t_win = restarts, t
                 w = windows[-1]
-                say(f"[soak] window {w['window']} {w['from_s']:.0f}-{w['to_s']:.0f} s: phases {w['phases']} "
+                say(
+                    f"[soak] window {w['window']} {w['from_s']:.0f}-{w['to_s']:.0f} s: phases {w['phases']} "
                     f"acc {_fmt(w['phase_accuracy'], '.3f')} lat p95 {_fmt(w['latency_p95_ms'], '.1f')} ms, "
-                    f"rss " + ", ".join(f"{n} {traces[n].mb[-1]:.0f}" for n in names if n in traces) + " MB")
+                    f"rss " + ", ".join(f"{n} {traces[n].mb[-1]:.0f}" for n in names if n in traces) + " MB"
+                )
             if end:
                 break
             stop.wait(live.clock.wall_s(min(1.0, sample_every_s)))
         elapsed_s = live.elapsed_s()
     result = live.result()
     disk = recording_bytes(run_dir)
-    report = {"scenario": scenario_name(scenario), "run_dir": str(run_dir), "duration_s": round(elapsed_s, 1),
-              "warmup_s": warmup_s, "window_s": window_s, "interrupted": stop.is_set(),
-              "components": {n: traces[n].summary(warmup_s) for n in sorted(traces)},
-              "disk_bytes": disk, "disk_mb_s": round(disk / 1e6 / max(elapsed_s, 1e-9), 4),
-              "recording": result.get("recording", {}),
-              "restarts": result["restarts"], "reaped": result["reaped"], "windows": windows}
+    report = {
+        "scenario": scenario_name(scenario),
+        "run_dir": str(run_dir),
+        "duration_s": round(elapsed_s, 1),
+        "warmup_s": warmup_s,
+        "window_s": window_s,
+        "interrupted": stop.is_set(),
+        "components": {n: traces[n].summary(warmup_s) for n in sorted(traces)},
+        "disk_bytes": disk,
+        "disk_mb_s": round(disk / 1e6 / max(elapsed_s, 1e-9), 4),
+        "recording": result.get("recording", {}),
+        "restarts": result["restarts"],
+        "reaped": result["reaped"],
+        "windows": windows,
+    }
     report["failures"] = failures(report)
     return report
 
@@ -179,26 +220,36 @@ def failures(report: dict) -> list[str]:
     if lat and lat[0]:
         for w in report["windows"][1:]:
             if w["latency_p95_ms"] is not None and w["latency_p95_ms"] > lat[0] * (1 + LATENCY_DRIFT):
-                out.append(f"window {w['window']}: latency p95 {w['latency_p95_ms']:.1f} ms > "
-                           f"{1 + LATENCY_DRIFT:.2f} x {lat[0]:.1f} ms")
+                out.append(
+                    f"window {w['window']}: latency p95 {w['latency_p95_ms']:.1f} ms > "
+                    f"{1 + LATENCY_DRIFT:.2f} x {lat[0]:.1f} ms"
+                )
     if report["restarts"]:
         out.append(f"{report['restarts']} restarts")
     return out
 
 
 def format_report(r: dict) -> str:
-    lines = [f"soak {r['scenario']}: {r['duration_s']:.0f} s, warm-up {r['warmup_s']:g} s, run {r['run_dir']}",
-             f"{'component':<14}{'rss start MB':>14}{'after warm-up':>15}{'rss end MB':>12}{'slope MB/h':>12}"]
+    lines = [
+        f"soak {r['scenario']}: {r['duration_s']:.0f} s, warm-up {r['warmup_s']:g} s, run {r['run_dir']}",
+        f"{'component':<14}{'rss start MB':>14}{'after warm-up':>15}{'rss end MB':>12}{'slope MB/h':>12}",
+    ]
     for n, c in r["components"].items():
-        lines.append(f"{n:<14}{_fmt(c['rss_start_mb'], '.1f'):>14}{_fmt(c['rss_after_warmup_mb'], '.1f'):>15}"
-                     f"{_fmt(c['rss_end_mb'], '.1f'):>12}{_fmt(c['slope_mb_h'], '+.2f'):>12}")
+        lines.append(
+            f"{n:<14}{_fmt(c['rss_start_mb'], '.1f'):>14}{_fmt(c['rss_after_warmup_mb'], '.1f'):>15}"
+            f"{_fmt(c['rss_end_mb'], '.1f'):>12}{_fmt(c['slope_mb_h'], '+.2f'):>12}"
+        )
     lines.append(f"disk: {r['disk_bytes'] / 1e6:.1f} MB, {r['disk_mb_s']:.3f} MB/s; restarts {r['restarts']}")
-    lines.append(f"{'window':>6}{'from s':>8}{'to s':>8}{'phases':>8}{'phase acc':>11}{'lat med ms':>12}"
-                 f"{'lat p95 ms':>12}{'restarts':>10}")
+    lines.append(
+        f"{'window':>6}{'from s':>8}{'to s':>8}{'phases':>8}{'phase acc':>11}{'lat med ms':>12}"
+        f"{'lat p95 ms':>12}{'restarts':>10}"
+    )
     for w in r["windows"]:
-        lines.append(f"{w['window']:>6}{w['from_s']:>8.0f}{w['to_s']:>8.0f}{w['phases']:>8}"
-                     f"{_fmt(w['phase_accuracy'], '.3f'):>11}{_fmt(w['latency_median_ms'], '.1f'):>12}"
-                     f"{_fmt(w['latency_p95_ms'], '.1f'):>12}{w['restarts']:>10}")
+        lines.append(
+            f"{w['window']:>6}{w['from_s']:>8.0f}{w['to_s']:>8.0f}{w['phases']:>8}"
+            f"{_fmt(w['phase_accuracy'], '.3f'):>11}{_fmt(w['latency_median_ms'], '.1f'):>12}"
+            f"{_fmt(w['latency_p95_ms'], '.1f'):>12}{w['restarts']:>10}"
+        )
     lines.append("[soak] PASS" if not r["failures"] else "[soak] FAIL: " + "; ".join(r["failures"]))
     return "\n".join(lines)
 
@@ -208,8 +259,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("scenario", nargs="?", default="face_to_face")
     p.add_argument("--duration", type=float, default=3600.0, help="seconds of scenario time")
     p.add_argument("--window", type=float, default=600.0, help="seconds per scored window")
-    p.add_argument("--warmup", type=float, default=None, help="seconds left out of the slopes "
-                   "(default: 300, or a third of a shorter run)")
+    p.add_argument(
+        "--warmup",
+        type=float,
+        default=None,
+        help="seconds left out of the slopes (default: 300, or a third of a shorter run)",
+    )
     p.add_argument("--sample-every", type=float, default=10.0, help="seconds between memory samples")
     p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
     p.add_argument("--rr-images", choices=RR_MODES, default=None)
@@ -226,10 +281,20 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     say = (lambda *m: None) if a.quiet else (lambda *m: print(*m, flush=True))
-    r = run_soak(a.scenario, duration_s=a.duration, window_s=a.window, warmup_s=warmup,
-                 sample_every_s=a.sample_every, out=a.out, rr_images=a.rr_images, rr_levels=a.rr_level,
-                 segment_s=a.segment,
-                 keep_parts=a.keep_parts, stop=stop, say=say)
+    r = run_soak(
+        a.scenario,
+        duration_s=a.duration,
+        window_s=a.window,
+        warmup_s=warmup,
+        sample_every_s=a.sample_every,
+        out=a.out,
+        rr_images=a.rr_images,
+        rr_levels=a.rr_level,
+        segment_s=a.segment,
+        keep_parts=a.keep_parts,
+        stop=stop,
+        say=say,
+    )
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(r, indent=1))

@@ -37,9 +37,7 @@ class _NoSchema(Message, tag="\x00no-schema"):
     ``schema`` tag: decoded as one Struct type alone, a payload without a tag would be accepted."""
 
 
-_decoders: dict[type, msgspec.msgpack.Decoder] = {
-    t: msgspec.msgpack.Decoder(t | _NoSchema) for t in ALL_MESSAGES
-}
+_decoders: dict[type, msgspec.msgpack.Decoder] = {t: msgspec.msgpack.Decoder(t | _NoSchema) for t in ALL_MESSAGES}
 SCHEMAS: dict[str, type[Message]] = {t.__struct_config__.tag: t for t in ALL_MESSAGES}
 
 
@@ -111,8 +109,9 @@ def check_stamp(msg: Message, now_ns: int, window_ns: int = STAMP_WINDOW_NS) -> 
     """``stamp_ns`` within ``window_ns`` (a day) of the receiver's clock ``now_ns``: a stamp from
     another epoch would poison every latency and dwell computed from it."""
     if abs(msg.stamp_ns - now_ns) > window_ns:
-        raise DecodeError("bad_stamp", f"$.stamp_ns = {msg.stamp_ns} is more than "
-                                       f"{window_ns / 3.6e12:g} h from now ({now_ns})")
+        raise DecodeError(
+            "bad_stamp", f"$.stamp_ns = {msg.stamp_ns} is more than {window_ns / 3.6e12:g} h from now ({now_ns})"
+        )
 
 
 def validate(msg: Message) -> None:
@@ -130,8 +129,10 @@ def validate(msg: Message) -> None:
         _check_image(msg.right, "$.right")
         for side, img, info in (("left", msg.left, msg.left_info), ("right", msg.right, msg.right_info)):
             if (img.width, img.height) != (info.width, info.height):
-                raise DecodeError("invalid", f"$.{side} is {img.width}x{img.height}, its calibration "
-                                             f"$.{side}_info {info.width}x{info.height}")
+                raise DecodeError(
+                    "invalid",
+                    f"$.{side} is {img.width}x{img.height}, its calibration $.{side}_info {info.width}x{info.height}",
+                )
     elif isinstance(msg, HeadPose):
         if abs(math.hypot(*msg.gaze_dir) - 1.0) > 1e-3:
             raise DecodeError("invalid", "$.gaze_dir is not a unit vector")
@@ -144,9 +145,7 @@ def _check_image(img: Image, path: str) -> None:
     if img.width <= 0 or img.height <= 0:
         raise DecodeError("invalid", f"{path} has size {img.width}x{img.height}")
     if len(img.data) != img.width * img.height * ch:
-        raise DecodeError(
-            "invalid", f"{path}.data has {len(img.data)} bytes, {img.width}x{img.height}x{ch} expected"
-        )
+        raise DecodeError("invalid", f"{path}.data has {len(img.data)} bytes, {img.width}x{img.height}x{ch} expected")
 
 
 def _check_finite(value, path: str) -> None:

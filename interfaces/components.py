@@ -48,8 +48,16 @@ POINT_WORLD = Vec(names=("x", "y", "z"), unit="m (world)")
 #: How long a simulated fault lasts (s).
 FAULT_S = Arg("duration_s", Float(ge=0, le=3600, unit="s"))
 #: The AprilTag families that the detector knows (pupil-apriltags, AprilTag 3).
-TAG_FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", "tagStandard52h13",
-                "tagCircle21h7", "tagCircle49h12", "tagCustom48h12")
+TAG_FAMILIES = (
+    "tag36h11",
+    "tag25h9",
+    "tag16h5",
+    "tagStandard41h12",
+    "tagStandard52h13",
+    "tagCircle21h7",
+    "tagCircle49h12",
+    "tagCustom48h12",
+)
 #: GEO's perspective-taking methods (modules/geo/perspective.py).
 GEO_METHODS = ("fast", "naive")
 # GEO's and head_ctrl's values that are both an attribute (or argument) and a start parameter
@@ -61,9 +69,7 @@ TOLERANCE_DEG = Float(gt=0, le=45, unit="deg")
 SIM = Component(
     name="sim",
     doc="world simulator: the true scene, the scripted person, the robot's cameras, mocap and neck",
-    inputs=(
-        InPort("joint_command", JointCommand, "head_ctrl/joint_command", rate_hz=100),
-    ),
+    inputs=(InPort("joint_command", JointCommand, "head_ctrl/joint_command", rate_hz=100),),
     outputs=(
         OutPort("stereo", StereoImages, rate_hz=15, doc="left and right camera images with calibration"),
         OutPort("markers", MarkerFrame, rate_hz=120, doc="cap markers, unlabelled, shuffled"),
@@ -75,8 +81,13 @@ SIM = Component(
         Service("pause_camera", "function", (FAULT_S,), "dict", doc="stop the images (fault)"),
         Service("drop_natnet", "function", (FAULT_S,), "dict", doc="NatNet server goes away (fault)"),
         Service("scenario", "function", returns="dict", doc="name, duration and clock of the scenario"),
-        Service("start", "function", (Arg("start_ns", Int(gt=0, unit="ns"), None),), "dict",
-                doc="start the timeline (with --wait-start), or resume it at start_ns after a restart"),
+        Service(
+            "start",
+            "function",
+            (Arg("start_ns", Int(gt=0, unit="ns"), None),),
+            "dict",
+            doc="start the timeline (with --wait-start), or resume it at start_ns after a restart",
+        ),
     ),
     tasks=(
         Task("neck", 0.01, doc="integrate joint commands under velocity limits, publish joint state"),
@@ -89,8 +100,12 @@ SIM = Component(
     params=(
         Arg("natnet_port", Int(ge=0, le=65535), 0, doc="NatNet command port on 127.0.0.1 (0: no NatNet server)"),
         Arg("natnet_up_axis", OneOf(("y", "z")), "y", doc="NatNet's streamed up axis (Motive's default: y)"),
-        Arg("natnet_cap", OneOf(("markers", "rigid-body")), "markers",
-            doc="stream the cap as unlabelled markers (no Motive asset) or as a Motive rigid body"),
+        Arg(
+            "natnet_cap",
+            OneOf(("markers", "rigid-body")),
+            "markers",
+            doc="stream the cap as unlabelled markers (no Motive asset) or as a Motive rigid body",
+        ),
         Arg("marker_noise_mm", Float(ge=0, le=100, unit="mm"), 0.5, doc="marker noise per axis"),
         Arg("marker_dropout", Float(ge=0, le=1), 0.0, doc="probability that a marker is lost"),
         Arg("marker_strays", Int(ge=0, le=1000), 0, doc="spurious markers per frame"),
@@ -98,24 +113,28 @@ SIM = Component(
         Arg("image_blur", Float(ge=0, le=50, unit="px"), 0.5, doc="image blur sigma"),
         Arg("wait_start", Bool(), False, doc="hold the timeline at t=0 until the start service is called"),
         Arg("start_ns", Int(ge=0, unit="ns"), 0, doc="resume a timeline started at this system time (a restart)"),
-        Arg("record_inputs", Bool(), False,
-            doc="log every published marker frame, stereo pair and joint state to rerun for shared-attention play"),
+        Arg(
+            "record_inputs",
+            Bool(),
+            False,
+            doc="log every published marker frame, stereo pair and joint state to rerun for shared-attention play",
+        ),
     ),
 )
 
 MOCAP_CLIENT = Component(
     name="mocap_client",
     doc="cap markers -> head pose and gaze of each person",
-    inputs=(
-        InPort("markers", MarkerFrame, "sim/markers", rate_hz=120, queue=256),
-    ),
-    outputs=(
-        OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
-    ),
+    inputs=(InPort("markers", MarkerFrame, "sim/markers", rate_hz=120, queue=256),),
+    outputs=(OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),),
     services=(
-        Service("calibrate", "activity",
-                (Arg("person", Str()), Arg("duration_s", Float(ge=0.1, le=60, unit="s")), Arg("target", POINT_WORLD)),
-                "dict", doc="build a cap model from a static capture looking at a known point"),
+        Service(
+            "calibrate",
+            "activity",
+            (Arg("person", Str()), Arg("duration_s", Float(ge=0.1, le=60, unit="s")), Arg("target", POINT_WORLD)),
+            "dict",
+            doc="build a cap model from a static capture looking at a known point",
+        ),
         attribute("filter_cutoff_hz", Float(ge=0.01, le=1000, unit="Hz"), doc="the pose filter's minimum cutoff"),
         Service("source", "function", returns="dict", doc="the marker source and its link status"),
     ),
@@ -131,12 +150,20 @@ MOCAP_CLIENT = Component(
         Arg("natnet_data_port", Int(ge=1, le=65535), 1511),
         Arg("natnet_multicast", Bool(), False),
         Arg("natnet_markers", OneOf(("unlabelled", "labelled")), "unlabelled"),
-        Arg("up_axis", OneOf(("x", "y", "z", "-x", "-y", "-z")), None,
-            doc="the source's up axis (natnet: y as Motive streams, motioncapture: z, c3d: the file and its data)"),
+        Arg(
+            "up_axis",
+            OneOf(("x", "y", "z", "-x", "-y", "-z")),
+            None,
+            doc="the source's up axis (natnet: y as Motive streams, motioncapture: z, c3d: the file and its data)",
+        ),
         Arg("mc_type", Str(), "vicon", doc="libmotioncapture type: vicon, optitrack..."),
         Arg("mc_host", Str(), "localhost"),
-        Arg("rigid_body", ListOf(Str()), (),
-            doc="PERSON=BODY (repeatable): the person's head pose from a rigid body, by its name or its id"),
+        Arg(
+            "rigid_body",
+            ListOf(Str()),
+            (),
+            doc="PERSON=BODY (repeatable): the person's head pose from a rigid body, by its name or its id",
+        ),
         Arg("c3d", Str(max_len=4096), None, doc="C3D file for --source c3d"),
         Arg("c3d_markers", Str(), None, doc="head markers of the C3D file, comma separated"),
         Arg("c3d_front", Str(), None, doc="front head markers of the C3D file, comma separated"),
@@ -154,19 +181,30 @@ VIMAN = Component(
         InPort("stereo", StereoImages, "sim/stereo", rate_hz=15),
         InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512),
     ),
-    outputs=(
-        OutPort("objects", ObjectPoses, rate_hz=15, doc="tracked objects with age and confidence"),
-    ),
+    outputs=(OutPort("objects", ObjectPoses, rate_hz=15, doc="tracked objects with age and confidence"),),
     services=(
-        Service("detector", "attribute",
-                (Arg("family", OneOf(TAG_FAMILIES), None), Arg("decimate", Float(ge=1, le=8), None),
-                 Arg("sigma", Float(ge=0, le=10), None), Arg("refine_edges", Bool(), None)),
-                "dict", doc="the AprilTag detector's options: none given reads them"),
+        Service(
+            "detector",
+            "attribute",
+            (
+                Arg("family", OneOf(TAG_FAMILIES), None),
+                Arg("decimate", Float(ge=1, le=8), None),
+                Arg("sigma", Float(ge=0, le=10), None),
+                Arg("refine_edges", Bool(), None),
+            ),
+            "dict",
+            doc="the AprilTag detector's options: none given reads them",
+        ),
         Service("objects", "function", returns="list", doc="the tracked objects now"),
     ),
     tasks=(
-        Task("detect", None, triggers=("stereo",), niceness=10,
-             doc="detect, estimate, fuse and track on each stereo pair (objects move slowly: yields)"),
+        Task(
+            "detect",
+            None,
+            triggers=("stereo",),
+            niceness=10,
+            doc="detect, estimate, fuse and track on each stereo pair (objects move slowly: yields)",
+        ),
         Task("source", None, doc="read video devices, video files or image folders when configured"),
     ),
     params=(
@@ -179,8 +217,12 @@ VIMAN = Component(
         Arg("left_source", Str(max_len=4096), None, doc="video device (0, /dev/video0), video file or image folder"),
         Arg("right_source", Str(max_len=4096), None, doc="the right camera's source"),
         Arg("source_rate", Float(gt=0, le=1000, unit="Hz"), 15.0, doc="image folders' frame rate"),
-        Arg("fixed_joints", Vec(names=("pan", "tilt"), unit="rad"), None,
-            doc="neck angles to use when no joint state is received"),
+        Arg(
+            "fixed_joints",
+            Vec(names=("pan", "tilt"), unit="rad"),
+            None,
+            doc="neck angles to use when no joint state is received",
+        ),
         Arg("rr_image_every", Int(ge=0), 3, doc="log every Nth image pair to rerun (0: none)"),
     ),
 )
@@ -206,8 +248,14 @@ GEO = Component(
         attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
         Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
     ),
-    tasks=(Task("assess", 1 / 30, triggers=("head_pose",),
-                doc="render each person's view, assess, decide attention (on a fresh head pose)"),),
+    tasks=(
+        Task(
+            "assess",
+            1 / 30,
+            triggers=("head_pose",),
+            doc="render each person's view, assess, decide attention (on a fresh head pose)",
+        ),
+    ),
     params=(
         Arg("width", Int(ge=16, le=4096, unit="px"), 320, doc="person view width"),
         Arg("height", Int(ge=16, le=4096, unit="px"), 240, doc="person view height"),
@@ -229,24 +277,34 @@ HEAD_CTRL = Component(
         InPort("head_target", HeadTarget, "geo/head_target", rate_hz=30),
         InPort("joint_state", JointState, "sim/joint_state", rate_hz=100),
     ),
-    outputs=(
-        OutPort("joint_command", JointCommand, rate_hz=100),
-    ),
+    outputs=(OutPort("joint_command", JointCommand, rate_hz=100),),
     services=(
-        Service("look_at", "activity",
-                (Arg("point", POINT_WORLD), Arg("tolerance_deg", TOLERANCE_DEG, None,
-                                                doc="default: --tolerance-deg"),
-                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 10.0)),
-                "dict", doc="turn to a point; done when the gaze error is below tolerance (clamped "
-                "targets: when the joints reach the nearest reachable gaze); the head then holds"),
+        Service(
+            "look_at",
+            "activity",
+            (
+                Arg("point", POINT_WORLD),
+                Arg("tolerance_deg", TOLERANCE_DEG, None, doc="default: --tolerance-deg"),
+                Arg("timeout_s", Float(gt=0, le=600, unit="s"), 10.0),
+            ),
+            "dict",
+            doc="turn to a point; done when the gaze error is below tolerance (clamped "
+            "targets: when the joints reach the nearest reachable gaze); the head then holds",
+        ),
         Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
         Service("follow", "function", returns="dict", doc="follow geo's head target (the default mode)"),
-        attribute("limits", Record((
-            Arg("velocity_rad_s", Float(gt=0, unit="rad/s"), None),
-            Arg("acceleration_rad_s2", Float(gt=0, unit="rad/s2"), None),
-            Arg("pan_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
-            Arg("tilt_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
-        )), doc="narrow the hardware limits of the scenario (never widen them); the keys left out stay"),
+        attribute(
+            "limits",
+            Record(
+                (
+                    Arg("velocity_rad_s", Float(gt=0, unit="rad/s"), None),
+                    Arg("acceleration_rad_s2", Float(gt=0, unit="rad/s2"), None),
+                    Arg("pan_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
+                    Arg("tilt_deg", Vec(names=("lo", "hi"), ge=-180, le=180, increasing=True, unit="deg"), None),
+                )
+            ),
+            doc="narrow the hardware limits of the scenario (never widen them); the keys left out stay",
+        ),
     ),
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
     params=(
@@ -268,13 +326,19 @@ ROS2 = Component(
         InPort("stereo", StereoImages, "sim/stereo", rate_hz=15, queue=2),
     ),
     services=(
-        Service("ros2", "function", returns="dict",
-                doc="domain, node, data keys, liveliness tokens, and what ROS 2 sent us"),
+        Service(
+            "ros2", "function", returns="dict", doc="domain, node, data keys, liveliness tokens, and what ROS 2 sent us"
+        ),
     ),
     tasks=(
         # ROS 2 users watch; the robot's own loop comes first
-        Task("bridge", None, triggers=("head_pose", "joint_state", "objects", "attention", "events", "stereo"),
-             niceness=10, doc="convert to ROS 2 messages (CDR) and put them on rmw_zenoh's keys"),
+        Task(
+            "bridge",
+            None,
+            triggers=("head_pose", "joint_state", "objects", "attention", "events", "stereo"),
+            niceness=10,
+            doc="convert to ROS 2 messages (CDR) and put them on rmw_zenoh's keys",
+        ),
     ),
     params=(
         Arg("ros_domain", Int(ge=0, le=232), None, doc="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)"),

@@ -53,8 +53,16 @@ def show(value: Any, limit: int = 80) -> str:
 
 
 def _kind(value: Any) -> str:
-    return {dict: "an object", list: "a list", tuple: "a list", str: "a string", type(None): "null",
-            bool: "a bool", int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
+    return {
+        dict: "an object",
+        list: "a list",
+        tuple: "a list",
+        str: "a string",
+        type(None): "null",
+        bool: "a bool",
+        int: "an integer",
+        float: "a number",
+    }.get(type(value), type(value).__name__)
 
 
 def _g(x: float | int | str) -> str:
@@ -63,8 +71,12 @@ def _g(x: float | int | str) -> str:
 
 # --- value types ------------------------------------------------------------------------------
 
-_COMPARE = (("gt", operator.le, "at or below"), ("ge", operator.lt, "below"),
-            ("lt", operator.ge, "at or above"), ("le", operator.gt, "above"))
+_COMPARE = (
+    ("gt", operator.le, "at or below"),
+    ("ge", operator.lt, "below"),
+    ("lt", operator.ge, "at or above"),
+    ("le", operator.gt, "above"),
+)
 
 
 @dataclass(frozen=True)
@@ -234,7 +246,7 @@ class Vec(_Number):
 
     def __str__(self) -> str:
         each = str(Float(self.gt, self.ge, self.lt, self.le))
-        rng = "" if each == "float" else f", each {each[len('float '):]}"
+        rng = "" if each == "float" else f", each {each[len('float ') :]}"
         inc = f", {' < '.join(self.names)}" if self.increasing else ""
         return f"[{', '.join(self.names)}]{' ' + self.unit if self.unit else ''}{rng}{inc}"
 
@@ -332,8 +344,9 @@ class Arg:
         return f"{self.name}: {self.type}{dflt}"
 
 
-def _check_fields(fields: tuple[Arg, ...], values: Mapping[str, Any], prefix: str,
-                  bounds: Mapping[str, float], fill_none: bool) -> dict[str, Any]:
+def _check_fields(
+    fields: tuple[Arg, ...], values: Mapping[str, Any], prefix: str, bounds: Mapping[str, float], fill_none: bool
+) -> dict[str, Any]:
     known = {f.name: f for f in fields}
     for k in values:
         if k not in known:
@@ -352,8 +365,9 @@ def _check_fields(fields: tuple[Arg, ...], values: Mapping[str, Any], prefix: st
     return out
 
 
-def validate_args(service: Service, values: Mapping[str, Any],
-                  bounds: Mapping[str, float] | None = None) -> dict[str, Any]:
+def validate_args(
+    service: Service, values: Mapping[str, Any], bounds: Mapping[str, float] | None = None
+) -> dict[str, Any]:
     """The clean arguments of a call (every declared one, defaults filled, None where optional and
     absent), or ``ArgError``. ``bounds`` resolves named bounds (``UnresolvedBound`` when one is
     missing)."""
@@ -471,8 +485,7 @@ class Component:
 
     def named_bounds(self) -> set[str]:
         """Every named bound that the component must resolve at start."""
-        return set().union(*(s.named_bounds() for s in self.services),
-                           *(p.type.named_bounds() for p in self.params))
+        return set().union(*(s.named_bounds() for s in self.services), *(p.type.named_bounds() for p in self.params))
 
     def describe(self, bounds: Mapping[str, float] | None = None) -> str:
         """The contract as text, like a ``.gen`` file; ``bounds``: the named bounds' values."""
@@ -519,8 +532,13 @@ def _find(items, name: str, component: str, what: str):
 #: Services that the runtime gives every component.
 COMMON_SERVICES: tuple[Service, ...] = (
     Service("describe", "function", returns="str", doc="the component's declaration as text"),
-    Service("connect_port", "function", (Arg("port", Str()), Arg("source", Str(), doc="component/port")), "str",
-            doc="re-wire an in port to another component/port, like GenoM's connect_port"),
+    Service(
+        "connect_port",
+        "function",
+        (Arg("port", Str()), Arg("source", Str(), doc="component/port")),
+        "str",
+        doc="re-wire an in port to another component/port, like GenoM's connect_port",
+    ),
     Service("activity_status", "function", (Arg("activity_id", Int(ge=1)),), "dict"),
     Service("interrupt", "function", (Arg("activity_id", Int(ge=1)),), "dict"),
     Service("kill", "function", doc="stop the component cleanly"),

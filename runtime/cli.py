@@ -37,8 +37,7 @@ CONNECT_TIMEOUT_S = 1.5
 
 
 def _router_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER, else the "
-                   "live launch)")
+    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER, else the live launch)")
     p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
     p.add_argument("--run", default=None, metavar="DIR", help="the live launch running in this run directory")
 
@@ -102,9 +101,11 @@ def _ps(argv: list[str]) -> int:
                 continue
             ins = [x for x in r["ports"] if x["direction"] == "in"]
             outs = [x for x in r["ports"] if x["direction"] == "out"]
-            print(f"{r['component']:<14}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
-                  f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  "
-                  f"{', '.join(r['services'])}")
+            print(
+                f"{r['component']:<14}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
+                f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  "
+                f"{', '.join(r['services'])}"
+            )
     return 0
 
 
@@ -115,14 +116,35 @@ def _ps_rows(c) -> list[dict]:
     for name in c.alive():
         st = c.state(name)
         decl = ALL_COMPONENTS.get(name)
-        row = {"component": name, "pid": st.pid if st else None, "status": st.status if st else "unknown",
-               "ports": [{"name": x.name, "direction": x.direction, "key": x.key, "messages": x.messages,
-                          "rejected": x.rejected, "dropped": x.dropped} for x in (st.ports if st else [])],
-               "services": [s.name for s in decl.services] if decl else (st.services if st else []),
-               "tasks": [{"name": t.name, "period_s": t.period_s, "cycles": t.cycles,
-                          "mean_period_s": t.mean_period_s, "jitter_s": t.jitter_s, "overruns": t.overruns}
-                         for t in (st.tasks if st else [])],
-               "info": st.info if st else {}}
+        row = {
+            "component": name,
+            "pid": st.pid if st else None,
+            "status": st.status if st else "unknown",
+            "ports": [
+                {
+                    "name": x.name,
+                    "direction": x.direction,
+                    "key": x.key,
+                    "messages": x.messages,
+                    "rejected": x.rejected,
+                    "dropped": x.dropped,
+                }
+                for x in (st.ports if st else [])
+            ],
+            "services": [s.name for s in decl.services] if decl else (st.services if st else []),
+            "tasks": [
+                {
+                    "name": t.name,
+                    "period_s": t.period_s,
+                    "cycles": t.cycles,
+                    "mean_period_s": t.mean_period_s,
+                    "jitter_s": t.jitter_s,
+                    "overruns": t.overruns,
+                }
+                for t in (st.tasks if st else [])
+            ],
+            "info": st.info if st else {},
+        }
         rows.append(row)
     return rows
 
@@ -133,15 +155,21 @@ def _call(argv: list[str]) -> int:
     interrupted or is still running at the timeout, with the reason."""
     from runtime.client import ServiceCallError
 
-    p = argparse.ArgumentParser(prog="shared-attention call",
-                                description="ARGS: key=value pairs (values in JSON), a JSON object, or one "
-                                            "bare value for an attribute (shared-attention call geo mu 0.6)")
+    p = argparse.ArgumentParser(
+        prog="shared-attention call",
+        description="ARGS: key=value pairs (values in JSON), a JSON object, or one "
+        "bare value for an attribute (shared-attention call geo mu 0.6)",
+    )
     _router_arg(p)
     p.add_argument("component")
     p.add_argument("service")
     p.add_argument("args", nargs="*")
-    p.add_argument("--timeout", type=float, default=30.0,
-                   help="seconds to wait for the reply and, for an activity, for its end (default 30)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=30.0,
+        help="seconds to wait for the reply and, for an activity, for its end (default 30)",
+    )
     p.add_argument("--no-wait", action="store_true", help="an activity: print its id, do not wait for its end")
     a = p.parse_args(argv)
     try:
@@ -152,8 +180,9 @@ def _call(argv: list[str]) -> int:
     end = time.monotonic() + a.timeout
     targets, error = _targets(a)
     if not error and len(targets) > 1:
-        error = (f"{len(targets)} launches are running ({', '.join(t['run_dir'] for t in targets)}): "
-                 f"pick one with --run DIR")
+        error = (
+            f"{len(targets)} launches are running ({', '.join(t['run_dir'] for t in targets)}): pick one with --run DIR"
+        )
     client = None
     if not error:
         client, error = _open(targets[0], a.zenoh_config)
@@ -188,8 +217,11 @@ def _wait(c, component: str, started: dict, end: float) -> dict:
         raise ServiceCallError("interrupted", f"{name} interrupted from the keyboard") from None
     if st["status"] == "running":
         progress = st.get("progress") or "no progress"
-        raise ServiceCallError("timeout", f"{name} still running at the --timeout ({progress}); stop it with: "
-                                          f"shared-attention call {component} interrupt activity_id={act_id}")
+        raise ServiceCallError(
+            "timeout",
+            f"{name} still running at the --timeout ({progress}); stop it with: "
+            f"shared-attention call {component} interrupt activity_id={act_id}",
+        )
     if st["status"] == "failed":
         raise ServiceCallError("failed", f"{name} failed: {st.get('error') or 'no reason given'}")
     if st["status"] == "interrupted":

@@ -26,8 +26,9 @@ class ServiceCallError(Exception):
 
 
 class Client:
-    def __init__(self, router: str | None = None, config_file: str | None = None,
-                 connect_timeout_s: float = COMPONENT_CONNECT_S):
+    def __init__(
+        self, router: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
+    ):
         self.session = open_client(router, config_file, connect_timeout_s)
         self._subs: list[Any] = []
 
@@ -61,8 +62,7 @@ class Client:
     def state(self, component: str, timeout_s: float = 1.0) -> ComponentState | None:
         return self.latest(component, "state", ComponentState, timeout_s)
 
-    def call(self, component: str, service: str, args: dict[str, Any] | None = None,
-             timeout_s: float = 5.0) -> Any:
+    def call(self, component: str, service: str, args: dict[str, Any] | None = None, timeout_s: float = 5.0) -> Any:
         payload = json.dumps(args or {}).encode()
         replies = list(self.session.get(keys.service_key(component, service), payload=payload, timeout=timeout_s))
         for reply in replies:
@@ -80,8 +80,14 @@ class Client:
                 return st
             time.sleep(0.02)
 
-    def subscribe(self, component: str, port: str, msg_type: type[Message],
-                  callback: Callable[[Any], None], only_publisher: bool = False) -> None:
+    def subscribe(
+        self,
+        component: str,
+        port: str,
+        msg_type: type[Message],
+        callback: Callable[[Any], None],
+        only_publisher: bool = False,
+    ) -> None:
         """Call ``callback`` with every valid message of ``component/port``; with ``only_publisher``,
         only with those that ``component`` itself published (its out ports attach its name), and
         nothing else on the key is even decoded (a flood costs the watcher nothing)."""

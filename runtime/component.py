@@ -55,8 +55,14 @@ class ContractError(TypeError):
 class ComponentShell:
     declaration: ClassVar[Component]
 
-    def __init__(self, args: argparse.Namespace, session: zenoh.Session, knowledge: Any,
-                 clock: Clock, rr_stream: rr.RecordingStream):
+    def __init__(
+        self,
+        args: argparse.Namespace,
+        session: zenoh.Session,
+        knowledge: Any,
+        clock: Clock,
+        rr_stream: rr.RecordingStream,
+    ):
         self.args, self.session, self.knowledge, self.clock, self.rr = args, session, knowledge, clock, rr_stream
         self.name = self.declaration.name
         self.log = logging.getLogger(self.name)
@@ -135,24 +141,38 @@ class ComponentShell:
         for t in d.tasks:
             body = getattr(self, f"task_{t.name}")
             wall_period = t.period_s / self.clock.scale if t.period_s else None  # periods are system time
-            task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers),
-                        niceness=t.niceness, due=getattr(self, f"due_{t.name}", None))
+            task = Task(
+                t.name,
+                body,
+                self.stopping,
+                self.rlog,
+                wall_period,
+                triggered=bool(t.triggers),
+                niceness=t.niceness,
+                due=getattr(self, f"due_{t.name}", None),
+            )
             self._tasks.append(task)
             for port in t.triggers:
                 tasks_by_trigger.setdefault(port, []).append(task)
         for p in d.inputs:
             wakers = tasks_by_trigger.get(p.name, [])
             self._ins[p.name] = InPortBinding(
-                self.session, p, self.rlog, getattr(self, f"on_{p.name}", None),
+                self.session,
+                p,
+                self.rlog,
+                getattr(self, f"on_{p.name}", None),
                 (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None,
                 admission=Admission(_source_rate_hz(p) * self.clock.scale if _source_rate_hz(p) else None),
-                now_ns=self.clock.now_ns, stamp_window_ns=_stamp_window_ns())
+                now_ns=self.clock.now_ns,
+                stamp_window_ns=_stamp_window_ns(),
+            )
         self.setup()
         for p in self._ins.values():
             p.ready = True
         for s in (*d.services, *COMMON_SERVICES):
-            self._queryables.append(self.session.declare_queryable(
-                keys.service_key(self.name, s.name), lambda q, s=s: self._answer(q, s)))
+            self._queryables.append(
+                self.session.declare_queryable(keys.service_key(self.name, s.name), lambda q, s=s: self._answer(q, s))
+            )
         for p in self._ins.values():
             threading.Thread(target=p.fetch_latest, daemon=True).start()
         for task in self._tasks:
@@ -191,14 +211,17 @@ class ComponentShell:
         self.bounds = dict(self.resolve_bounds())
         missing = sorted(d.named_bounds() - set(self.bounds))
         if missing:
-            raise ContractError(f"component {d.name} ({type(self).__name__}): resolve_bounds() gives no value "
-                                f"for {missing}")
+            raise ContractError(
+                f"component {d.name} ({type(self).__name__}): resolve_bounds() gives no value for {missing}"
+            )
         for p in d.params:
             try:
                 setattr(self.args, p.name, check_value(p, getattr(self.args, p.name, p.default), self.bounds))
             except ArgError as e:
-                raise ContractError(f"component {d.name}: parameter --{p.name.replace('_', '-')} "
-                                    f"{e.value}: {e.reason} (wants {e.wants})") from None
+                raise ContractError(
+                    f"component {d.name}: parameter --{p.name.replace('_', '-')} "
+                    f"{e.value}: {e.reason} (wants {e.wants})"
+                ) from None
 
     def _shutdown(self) -> None:
         self.activities.interrupt_all()
@@ -280,9 +303,17 @@ class ComponentShell:
         for t in self._tasks:
             if t.timer.errors:
                 info[f"task_{t.name}_errors"] = str(t.timer.errors)
-        return ComponentState(component=self.name, pid=os.getpid(), started_ns=self.started_ns, tasks=tasks,
-                              ports=ports, services=[s.name for s in self.declaration.services],
-                              activities=self.activities.summary(), status=status, info=info)
+        return ComponentState(
+            component=self.name,
+            pid=os.getpid(),
+            started_ns=self.started_ns,
+            tasks=tasks,
+            ports=ports,
+            services=[s.name for s in self.declaration.services],
+            activities=self.activities.summary(),
+            status=status,
+            info=info,
+        )
 
     def _publish_state(self, status: str = "running") -> None:
         try:

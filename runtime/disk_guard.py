@@ -38,8 +38,9 @@ class DiskCheck:
 class DiskGuard:
     """``check(t_s)`` once a minute; ``free`` is ``shutil.disk_usage``'s free space (a test gives its own)."""
 
-    def __init__(self, run_dir: Path, free: Callable[[Path], int] | None = None,
-                 budget_bytes_s: float = BUDGET_BYTES_S):
+    def __init__(
+        self, run_dir: Path, free: Callable[[Path], int] | None = None, budget_bytes_s: float = BUDGET_BYTES_S
+    ):
         self.run_dir = Path(run_dir)
         self.free = free or (lambda p: shutil.disk_usage(p).free)
         self.budget = budget_bytes_s

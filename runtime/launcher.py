@@ -84,8 +84,12 @@ def log_reason(log: Path, max_bytes: int = 16384) -> str:
     except OSError:
         return "no log"
     lines = [x for x in lines if x.strip()]
-    for pick in (lambda x: "configuration error:" in x, lambda x: _EXCEPTION.match(x), lambda x: " ERROR " in x,
-                 lambda x: not x[0].isspace()):
+    for pick in (
+        lambda x: "configuration error:" in x,
+        lambda x: _EXCEPTION.match(x),
+        lambda x: " ERROR " in x,
+        lambda x: not x[0].isspace(),
+    ):
         for line in reversed(lines):
             if pick(line):
                 return line[:300]
@@ -105,12 +109,26 @@ class Child:
 
 
 class Launch:
-    def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
-                 router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
-                 max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True, viewer_url: str | None = None,
-                 segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False,
-                 cancel: threading.Event | None = None, stamp_window_s: float | None = None):
+    def __init__(
+        self,
+        components: list[str],
+        run_dir: Path,
+        scenario: str = "face_to_face",
+        seed: int = 0,
+        router: str | None = None,
+        time_scale: float = 1.0,
+        extra_args: dict[str, list[str]] | None = None,
+        max_restarts: int = 5,
+        spec: dict[str, str] | None = None,
+        record_rrd: bool = True,
+        quiet: bool = False,
+        warm_spares: bool = True,
+        viewer_url: str | None = None,
+        segment_s: float = DEFAULT_SEGMENT_S,
+        keep_parts: bool = False,
+        cancel: threading.Event | None = None,
+        stamp_window_s: float | None = None,
+    ):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
@@ -136,10 +154,24 @@ class Launch:
         extra_args = extra_args or {}
         spec = spec or {}
         self.children = {
-            name: Child(name, [sys.executable, "-m", "runtime.run", spec.get(name, name), "--scenario", scenario,
-                               "--seed", str(seed), "--router", self.router,
-                               *(["--run-dir", str(self.run_dir)] if record_rrd else []),
-                               *extra_args.get("*", []), *extra_args.get(name, [])])
+            name: Child(
+                name,
+                [
+                    sys.executable,
+                    "-m",
+                    "runtime.run",
+                    spec.get(name, name),
+                    "--scenario",
+                    scenario,
+                    "--seed",
+                    str(seed),
+                    "--router",
+                    self.router,
+                    *(["--run-dir", str(self.run_dir)] if record_rrd else []),
+                    *extra_args.get("*", []),
+                    *extra_args.get(name, []),
+                ],
+            )
             for name in components
         }
 
@@ -149,10 +181,21 @@ class Launch:
         self.session = zenoh.open(router_config(self.router))
         self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
-            keys.alive_prefix(), self._on_alive, history=True)
+            keys.alive_prefix(), self._on_alive, history=True
+        )
         with open(self.run_dir / "launch.json", "w") as f:
-            json.dump({"router": self.router, "recording_id": self.recording_id, "scenario": self.scenario,
-                       "seed": self.seed, "components": list(self.children), "pid": os.getpid()}, f, indent=1)
+            json.dump(
+                {
+                    "router": self.router,
+                    "recording_id": self.recording_id,
+                    "scenario": self.scenario,
+                    "seed": self.seed,
+                    "components": list(self.children),
+                    "pid": os.getpid(),
+                },
+                f,
+                indent=1,
+            )
         if self.record_rrd:
             self._write_blueprint()
             self._check_disk()
@@ -165,8 +208,9 @@ class Launch:
             if failed:
                 raise LaunchError("; ".join(f"{c.name} {c.failed}" for c in failed))
             missing = sorted(set(self.children) - self.alive)
-            raise LaunchError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
-                              f"(see {self.run_dir / 'logs'})")
+            raise LaunchError(
+                f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} (see {self.run_dir / 'logs'})"
+            )
         self.event("all_alive", components=sorted(self.alive))
         if self.warm_spares:
             for child in self.children.values():
@@ -223,6 +267,7 @@ class Launch:
         except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
             print(f"[launch] the recording parts stay in {self.run_dir / 'rrd'}: {e}", file=sys.stderr)
             return None
+
     def _write_blueprint(self) -> None:
         """The session's default viewer layout, once (runtime/rerun_blueprint.py)."""
         from runtime.recording import APP_ID
@@ -236,25 +281,38 @@ class Launch:
             return
         (self.run_dir / "rrd").mkdir(parents=True, exist_ok=True)
         try:
-            write_blueprint_rrd(self.run_dir / "rrd" / BLUEPRINT_FILE, APP_ID, self.recording_id, persons,
-                                self.viewer_url)
+            write_blueprint_rrd(
+                self.run_dir / "rrd" / BLUEPRINT_FILE, APP_ID, self.recording_id, persons, self.viewer_url
+            )
         except Exception as e:  # a viewer that went away never stops a launch
             self.event("blueprint_failed", error=str(e))
 
     # --- supervision --------------------------------------------------------------------------
 
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
-        env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
-                   SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns), SA_SEGMENT_S=repr(self.segment_s),
-                   RERUN_FLUSH_TICK_SECS=os.environ.get("RERUN_FLUSH_TICK_SECS", repr(RERUN_FLUSH_TICK_S)),
-                   PYTHONUNBUFFERED="1", **self.clock.env())
+        env = dict(
+            os.environ,
+            SA_ROUTER=self.router,
+            SA_RECORDING_ID=self.recording_id,
+            SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns),
+            SA_SEGMENT_S=repr(self.segment_s),
+            RERUN_FLUSH_TICK_SECS=os.environ.get("RERUN_FLUSH_TICK_SECS", repr(RERUN_FLUSH_TICK_S)),
+            PYTHONUNBUFFERED="1",
+            **self.clock.env(),
+        )
         if self.viewer_url:
             env["SA_RERUN_URL"] = self.viewer_url
         if self.stamp_window_s is not None:
             env["SA_STAMP_WINDOW_S"] = repr(float(self.stamp_window_s))
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
-            return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
-                                    preexec_fn=lambda: _child_setup(niceness))
+            return subprocess.Popen(
+                argv,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                stdin=stdin,
+                preexec_fn=lambda: _child_setup(niceness),
+            )
 
     def _spawn_spare(self, child: Child) -> None:
         """Start a standby copy that imports and loads now, so that a restart costs only set-up.
@@ -271,7 +329,7 @@ class Launch:
         try:
             if self._may_renice:
                 set_niceness(os.getpriority(os.PRIO_PROCESS, 0), spare.pid)  # the launcher's own
-            spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc:])}\n".encode())
+            spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc :])}\n".encode())
             spare.stdin.flush()
         except OSError:
             spare.kill()  # gone, or could not be given its priority back: start a cold one
@@ -303,8 +361,9 @@ class Launch:
             child.restarts.popleft()
         if len(child.restarts) >= self.max_restarts:
             log = self.run_dir / "logs" / f"{child.name}.log"
-            child.failed = (f"kept dying ({self.max_restarts} restarts within 60 s, last {why}): "
-                            f"{log_reason(log)} (see {log})")
+            child.failed = (
+                f"kept dying ({self.max_restarts} restarts within 60 s, last {why}): {log_reason(log)} (see {log})"
+            )
             self.event("gave_up", component=child.name, why=why, reason=log_reason(log))
             return
         child.restarts.append(now)
@@ -342,8 +401,12 @@ class Launch:
         was_stopped = self.disk.stopped
         c = self.disk.check(self.clock.elapsed_s())
         if c.state != "ok" and not was_stopped:
-            self.event(f"disk_{c.state}", free_mb=round(c.free_bytes / 1e6, 1),
-                       rate_mb_s=round(c.rate_bytes_s / 1e6, 4), left_min=round(c.left_s / 60, 1))
+            self.event(
+                f"disk_{c.state}",
+                free_mb=round(c.free_bytes / 1e6, 1),
+                rate_mb_s=round(c.rate_bytes_s / 1e6, 4),
+                left_min=round(c.left_s / 60, 1),
+            )
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -364,8 +427,17 @@ class Launch:
             if not self._events.closed:
                 self._events.write(json.dumps(row) + "\n")
                 self._events.flush()
-        if not self.quiet and kind in ("restart", "gave_up", "config_error", "lost", "killed", "disk_warn",
-                                       "disk_stop", "disk_stopped", "merge_failed"):
+        if not self.quiet and kind in (
+            "restart",
+            "gave_up",
+            "config_error",
+            "lost",
+            "killed",
+            "disk_warn",
+            "disk_stop",
+            "disk_stopped",
+            "merge_failed",
+        ):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 
     def pids(self) -> dict[str, int]:

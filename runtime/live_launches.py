@@ -46,7 +46,7 @@ def new_router_endpoint() -> str:
 
 def socket_path(endpoint: str) -> Path | None:
     prefix = "unixsock-stream/"
-    return Path(endpoint[len(prefix):]) if endpoint.startswith(prefix) else None
+    return Path(endpoint[len(prefix) :]) if endpoint.startswith(prefix) else None
 
 
 def register(router: str, run_dir: Path, pid: int | None = None) -> Path:
@@ -56,8 +56,7 @@ def register(router: str, run_dir: Path, pid: int | None = None) -> Path:
     tmp = path.with_suffix(".tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as f:
-        json.dump({"router": router, "run_dir": str(Path(run_dir).resolve()), "pid": pid,
-                   "started": time.time()}, f)
+        json.dump({"router": router, "run_dir": str(Path(run_dir).resolve()), "pid": pid, "started": time.time()}, f)
     os.replace(tmp, path)
     return path
 

@@ -22,16 +22,21 @@ def add_params(parser: argparse.ArgumentParser, params: tuple[Arg, ...]) -> None
     for p in params:
         default = None if not p.optional else p.default
         help_text = f"{p.type}" + (f": {p.doc}" if p.doc else "") + ("" if default is None else f" (default {default})")
-        kw: dict[str, Any] = {"dest": p.name, "default": default, "help": help_text.replace("%", "%%"),
-                              "required": not p.optional}
+        kw: dict[str, Any] = {
+            "dest": p.name,
+            "default": default,
+            "help": help_text.replace("%", "%%"),
+            "required": not p.optional,
+        }
         if isinstance(p.type, Bool):
             parser.add_argument(flag(p), action=argparse.BooleanOptionalAction, **kw)
         elif isinstance(p.type, Vec):
             parser.add_argument(flag(p), type=float, nargs=len(p.type.names), metavar=p.type.names, **kw)
         elif isinstance(p.type, ListOf):  # repeated: --rigid-body A=1 --rigid-body B=2
             kw["default"] = None  # argparse appends to its default: the declared one is filled at start
-            parser.add_argument(flag(p), action="append", type=_parser(Arg(p.name, p.type.item)),
-                                metavar=p.name.upper(), **kw)
+            parser.add_argument(
+                flag(p), action="append", type=_parser(Arg(p.name, p.type.item)), metavar=p.name.upper(), **kw
+            )
         elif isinstance(p.type, OneOf):
             parser.add_argument(flag(p), choices=p.type.choices, **kw)
         else:

@@ -49,8 +49,10 @@ def recording_paths(path: Path) -> list[Path]:
     if path.is_dir():
         files = recording_files(path)
         if not files:
-            raise ValueError(f"{path}: no session recording (session.rrd or session-NNNN.rrd); "
-                             f"if its launcher died, run: shared-attention merge {path}")
+            raise ValueError(
+                f"{path}: no session recording (session.rrd or session-NNNN.rrd); "
+                f"if its launcher died, run: shared-attention merge {path}"
+            )
         return files
     return [path]
 
@@ -70,8 +72,10 @@ def read_inputs(rrd: Path) -> list[RecordedInput]:
 def _read_file(path: Path) -> list[RecordedInput]:
     from runtime.recording import read_payloads
 
-    return [RecordedInput(sent, stamp, entity.removeprefix("inputs/"), data)
-            for entity, stamp, sent, data in read_payloads(path, [f"inputs/{port}" for port in INPUT_PORTS])]
+    return [
+        RecordedInput(sent, stamp, entity.removeprefix("inputs/"), data)
+        for entity, stamp, sent, data in read_payloads(path, [f"inputs/{port}" for port in INPUT_PORTS])
+    ]
 
 
 def session_scenario(rrd: Path) -> tuple[str, int]:
@@ -129,9 +133,17 @@ def same_events(a: list[dict], b: list[dict], tolerance_s: float = STAMP_TOLERAN
     return None
 
 
-def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str | None = None,
-         settle_s: float = 1.5, quiet: bool = True, stop: threading.Event | None = None,
-         startup_timeout_s: float = 90.0, viewer: str | None = None) -> dict:
+def play(
+    rrd: Path,
+    speed: float = 1.0,
+    out: Path | None = None,
+    scenario: str | None = None,
+    settle_s: float = 1.5,
+    quiet: bool = True,
+    stop: threading.Event | None = None,
+    startup_timeout_s: float = 90.0,
+    viewer: str | None = None,
+) -> dict:
     """Play ``rrd`` once through the components; returns events, attention count and inputs sent."""
     from interfaces.messages import Attention, AttentionEvent
     from runtime.client import Client
@@ -152,9 +164,15 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
         if live_viewer.web_url:
             print(f"[play] web viewer: {live_viewer.web_url}", flush=True)
     age_s = max(0.0, (time.time_ns() - inputs[0].stamp_ns) * 1e-9) if inputs else 0.0
-    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet,
-                    viewer_url=live_viewer.url if live_viewer else None,
-                    stamp_window_s=age_s + 86_400.0)  # the recorded stamps are as old as the recording
+    launch = Launch(
+        list(PLAY_COMPONENTS),
+        run_dir,
+        scenario=rec_scenario,
+        seed=seed,
+        quiet=quiet,
+        viewer_url=live_viewer.url if live_viewer else None,
+        stamp_window_s=age_s + 86_400.0,
+    )  # the recorded stamps are as old as the recording
     client = None
     try:
         launch.start(startup_timeout_s)
@@ -164,9 +182,15 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
         time.sleep(0.3)  # let the subscriptions reach the router
         sent = publish_inputs(lambda k, p: client.put_raw(k, p, source="sim"), inputs, speed, stop)
         stop.wait(settle_s)
-        result = {"rrd": str(rrd), "speed": speed, "inputs": len(inputs), "sent": sent,
-                  "attention_messages": len(attention), "geo_period_s": geo_period_s(list(attention)),
-                  "events": event_rows(list(events))}
+        result = {
+            "rrd": str(rrd),
+            "speed": speed,
+            "inputs": len(inputs),
+            "sent": sent,
+            "attention_messages": len(attention),
+            "geo_period_s": geo_period_s(list(attention)),
+            "events": event_rows(list(events)),
+        }
     finally:
         if client is not None:
             client.close()
@@ -199,8 +223,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}")
         return 2
     t0 = r["events"][0]["stamp_ns"] if r["events"] else 0
-    print(f"[play] {r['sent']}/{r['inputs']} inputs at x{r['speed']:g}, {r['attention_messages']} attention "
-          f"messages, {len(r['events'])} events:")
+    print(
+        f"[play] {r['sent']}/{r['inputs']} inputs at x{r['speed']:g}, {r['attention_messages']} attention "
+        f"messages, {len(r['events'])} events:"
+    )
     for e in r["events"]:
         print(f"  +{(e['stamp_ns'] - t0) * 1e-9:7.3f} s  {e['person']:<8} {e['kind']:<6} {e['name']}")
     if args.json:

@@ -23,5 +23,7 @@ def port_entity(component: str, port: str) -> str:
 
 def log_port(stream: rr.RecordingStream, component: str, port: str, msg) -> None:
     set_time_ns(stream, msg.stamp_ns)
-    stream.log(port_entity(component, port), rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()),
-                                                           stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
+    stream.log(
+        port_entity(component, port),
+        rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()), stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]),
+    )

@@ -61,10 +61,17 @@ class OutPortBinding:
 
 
 class InPortBinding:
-    def __init__(self, session: zenoh.Session, decl: InPort, log: RateLimitedLog,
-                 on_message: Callable[[Message], None] | None, wake: Callable[[], None] | None,
-                 admission: Admission | None = None, now_ns: Callable[[], int] | None = None,
-                 stamp_window_ns: int = STAMP_WINDOW_NS):
+    def __init__(
+        self,
+        session: zenoh.Session,
+        decl: InPort,
+        log: RateLimitedLog,
+        on_message: Callable[[Message], None] | None,
+        wake: Callable[[], None] | None,
+        admission: Admission | None = None,
+        now_ns: Callable[[], int] | None = None,
+        stamp_window_ns: int = STAMP_WINDOW_NS,
+    ):
         self.decl = decl
         self._session, self._log, self._on_message, self._wake = session, log, on_message, wake
         self._admission, self._now_ns, self._stamp_window_ns = admission, now_ns, stamp_window_ns
@@ -126,8 +133,11 @@ class InPortBinding:
             if not self._admission.admit(att.to_bytes() if att is not None else b"", self._wired_name):
                 self.limited += 1  # only Zenoh's thread for this subscriber writes it
                 if self.limited & 0xFFF == 1:
-                    self._log.warning(f"limit:{self.decl.name}", f"in port {self.decl.name} ({self.key}): "
-                                      f"{self.limited} samples over their source's rate dropped before decoding")
+                    self._log.warning(
+                        f"limit:{self.decl.name}",
+                        f"in port {self.decl.name} ({self.key}): "
+                        f"{self.limited} samples over their source's rate dropped before decoding",
+                    )
                 return
         payload = sample.payload
         if len(payload) > MAX_PAYLOAD_BYTES:  # before the copy
@@ -169,8 +179,10 @@ class InPortBinding:
         with self._lock:
             self._refused += 1
             self._kinds[kind] = self._kinds.get(kind, 0) + 1
-        self._log.warning(f"reject:{self.decl.name}:{kind}",
-                          f"in port {self.decl.name} ({self.key}) rejected a payload: {detail[:200]}")
+        self._log.warning(
+            f"reject:{self.decl.name}:{kind}",
+            f"in port {self.decl.name} ({self.key}) rejected a payload: {detail[:200]}",
+        )
 
     def latest(self) -> Message | None:
         return self._latest
@@ -185,8 +197,15 @@ class InPortBinding:
         return items
 
     def stats(self) -> PortStats:
-        return PortStats(name=self.decl.name, direction="in", key=self.key, messages=self.messages,
-                         rejected=self.rejected, dropped=self.dropped, limited=self.limited)
+        return PortStats(
+            name=self.decl.name,
+            direction="in",
+            key=self.key,
+            messages=self.messages,
+            rejected=self.rejected,
+            dropped=self.dropped,
+            limited=self.limited,
+        )
 
     def close(self) -> None:
         if self._subscriber is not None:

@@ -61,13 +61,22 @@ log = logging.getLogger("recording")
 
 def add_recording_arguments(p: argparse.ArgumentParser) -> None:
     """The recording options every component takes (one spelling for all)."""
-    p.add_argument("--rr-level", choices=RR_MODES, default="reduced",
-                   help="what this component logs to rerun: full, reduced (default) or off")
-    p.add_argument("--rr-images", choices=RR_MODES, default=None,
-                   help="images: full (every frame, uncompressed), reduced (JPEG at --rr-image-hz; "
-                        "default) or off; default: --rr-level's")
-    p.add_argument("--rr-image-hz", type=float, default=DEFAULT_IMAGE_HZ,
-                   help="images per second per camera when reduced")
+    p.add_argument(
+        "--rr-level",
+        choices=RR_MODES,
+        default="reduced",
+        help="what this component logs to rerun: full, reduced (default) or off",
+    )
+    p.add_argument(
+        "--rr-images",
+        choices=RR_MODES,
+        default=None,
+        help="images: full (every frame, uncompressed), reduced (JPEG at --rr-image-hz; "
+        "default) or off; default: --rr-level's",
+    )
+    p.add_argument(
+        "--rr-image-hz", type=float, default=DEFAULT_IMAGE_HZ, help="images per second per camera when reduced"
+    )
 
 
 def images_mode(args: argparse.Namespace) -> str:
@@ -188,8 +197,15 @@ class SegmentedRecording:
     ``stream`` is what the component logs to; ``on_swap`` is told of a replacement stream (a
     disabled one once the disk guard asks to stop recording)."""
 
-    def __init__(self, component: str, run_dir: Path | None, recording_id: str | None,
-                 epoch_ns: int = 0, segment_s: float = DEFAULT_SEGMENT_S, enabled: bool = True):
+    def __init__(
+        self,
+        component: str,
+        run_dir: Path | None,
+        recording_id: str | None,
+        epoch_ns: int = 0,
+        segment_s: float = DEFAULT_SEGMENT_S,
+        enabled: bool = True,
+    ):
         self.component, self.run_dir = component, Path(run_dir) if run_dir else None
         self.epoch_ns = epoch_ns or time.time_ns()
         self.segment_s = segment_s
@@ -208,10 +224,14 @@ class SegmentedRecording:
 
     @classmethod
     def from_env(cls, component: str, run_dir: Path | None, level: str = "reduced") -> SegmentedRecording:
-        return cls(component, run_dir, os.environ.get("SA_RECORDING_ID"),
-                   int(os.environ.get("SA_SEGMENT_EPOCH_NS", "0") or 0),
-                   float(os.environ.get("SA_SEGMENT_S", DEFAULT_SEGMENT_S) or DEFAULT_SEGMENT_S),
-                   enabled=level != "off")
+        return cls(
+            component,
+            run_dir,
+            os.environ.get("SA_RECORDING_ID"),
+            int(os.environ.get("SA_SEGMENT_EPOCH_NS", "0") or 0),
+            float(os.environ.get("SA_SEGMENT_S", DEFAULT_SEGMENT_S) or DEFAULT_SEGMENT_S),
+            enabled=level != "off",
+        )
 
     def _open(self, path: Path) -> None:
         """Write to ``path`` (no footer), and to the live viewer when there is one."""
@@ -314,12 +334,18 @@ def merge_files(parts: list[Path], out: Path, timeout_s: float = 600.0) -> Path:
     renamed: never half a file."""
     tmp = out.with_name(out.name + ".part")
     with open(tmp, "wb") as f:
-        proc = subprocess.run([rerun_cli(), "rrd", "optimize", *map(str, parts)], stdout=f,
-                              stderr=subprocess.PIPE, timeout=timeout_s, preexec_fn=_nice)
+        proc = subprocess.run(
+            [rerun_cli(), "rrd", "optimize", *map(str, parts)],
+            stdout=f,
+            stderr=subprocess.PIPE,
+            timeout=timeout_s,
+            preexec_fn=_nice,
+        )
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
-        raise RuntimeError(f"rerun rrd merge of {len(parts)} parts into {out} failed: "
-                           f"{proc.stderr.decode(errors='replace')[-500:]}")
+        raise RuntimeError(
+            f"rerun rrd merge of {len(parts)} parts into {out} failed: {proc.stderr.decode(errors='replace')[-500:]}"
+        )
     tmp.replace(out)
     return out
 
@@ -429,8 +455,9 @@ def recover_runs(out_dir: Path, say: Callable[[str], None] | None = None) -> lis
 
 def main(argv: list[str] | None = None) -> int:
     """``shared-attention merge RUN_DIR [--keep-parts]``."""
-    p = argparse.ArgumentParser(prog="shared-attention merge",
-                                description="merge a run directory's recording parts into its session recording")
+    p = argparse.ArgumentParser(
+        prog="shared-attention merge", description="merge a run directory's recording parts into its session recording"
+    )
     p.add_argument("run_dir", type=Path)
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component parts")
     a = p.parse_args(argv)

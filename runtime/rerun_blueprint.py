@@ -53,8 +53,10 @@ def element_annotations(elements: Iterable[tuple[int, str, str]]) -> rr.Annotati
     """An ``AnnotationContext`` naming every element id ``(element_id, name, kind)`` of an id image;
     id 0 is the background."""
     classes = [rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0))]
-    classes += [rr.AnnotationInfo(id=int(i), label=f"{name} ({kind})", color=element_colour(int(i), kind))
-                for i, name, kind in elements]
+    classes += [
+        rr.AnnotationInfo(id=int(i), label=f"{name} ({kind})", color=element_colour(int(i), kind))
+        for i, name, kind in elements
+    ]
     return rr.AnnotationContext(classes)
 
 
@@ -66,8 +68,7 @@ def session_blueprint(persons: Sequence[str]) -> rrb.Blueprint:
     """The default layout: the 3D world, the robot's left camera with its tags, each person's view
     with the attentional cone, and the time series (Watch; attention against the truth)."""
     person_views = [
-        rrb.Spatial2DView(origin=f"geo/{p}/human_view", name=f"{p}'s view + attentional cone")
-        for p in persons
+        rrb.Spatial2DView(origin=f"geo/{p}/human_view", name=f"{p}'s view + attentional cone") for p in persons
     ]
     series = [rrb.TimeSeriesView(origin=f"geo/{p}/watch", name=f"{p}: Watch") for p in persons]
     series += [rrb.TimeSeriesView(origin=f"attention/{p}", name=f"{p}: attention vs truth") for p in persons]
@@ -80,8 +81,9 @@ def session_blueprint(persons: Sequence[str]) -> rrb.Blueprint:
     return rrb.Blueprint(rrb.Vertical(top, bottom, row_shares=[3, 2]), collapse_panels=False)
 
 
-def write_blueprint_rrd(path: Path, application_id: str, recording_id: str, persons: Sequence[str],
-                        viewer_url: str | None = None) -> Path:
+def write_blueprint_rrd(
+    path: Path, application_id: str, recording_id: str, persons: Sequence[str], viewer_url: str | None = None
+) -> Path:
     """A one-off ``.rrd`` carrying the session's blueprint and world conventions, merged with the
     processes' files at the end of a launch; also sent to a live viewer at ``viewer_url``."""
     stream = rr.RecordingStream(application_id, recording_id=recording_id)

@@ -35,10 +35,14 @@ def common_parser(component: str) -> argparse.ArgumentParser:
     p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER)")
     p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
     p.add_argument("--log-level", default="INFO")
-    p.add_argument("--record-ports", action="store_true",
-                   help="also log every published message to the rerun stream (runtime/port_record.py)")
-    p.add_argument("--standby", action="store_true",
-                   help="a warm spare: import and load, then wait for a 'go' line on stdin")
+    p.add_argument(
+        "--record-ports",
+        action="store_true",
+        help="also log every published message to the rerun stream (runtime/port_record.py)",
+    )
+    p.add_argument(
+        "--standby", action="store_true", help="a warm spare: import and load, then wait for a 'go' line on stdin"
+    )
     add_recording_arguments(p)
     return p
 
@@ -55,8 +59,9 @@ def wait_for_go(stdin=None) -> list[str] | None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in COMPONENTS and ":" not in argv[0]):
-        print(f"usage: python -m runtime.run {{{','.join(COMPONENTS)}|package.module:Class}} [options]",
-              file=sys.stderr)
+        print(
+            f"usage: python -m runtime.run {{{','.join(COMPONENTS)}|package.module:Class}} [options]", file=sys.stderr
+        )
         return 2
     spec = argv.pop(0)
     cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})
@@ -76,8 +81,9 @@ def main(argv: list[str] | None = None) -> int:
         if extra is None:
             return 0
         args = parser.parse_args([a for a in argv if a != "--standby"] + extra)
-    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
-                        format=f"%(asctime)s {name} %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=args.log_level.upper(), stream=sys.stderr, format=f"%(asctime)s {name} %(levelname)s %(message)s"
+    )
     log = logging.getLogger(name)
     try:
         knowledge = load_knowledge(args.scenario)

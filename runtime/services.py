@@ -40,8 +40,14 @@ class Activity:
     done: threading.Event = field(default_factory=threading.Event)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"activity_id": self.activity_id, "name": self.name, "status": self.status,
-                "progress": self.progress, "result": self.result, "error": self.error}
+        return {
+            "activity_id": self.activity_id,
+            "name": self.name,
+            "status": self.status,
+            "progress": self.progress,
+            "result": self.result,
+            "error": self.error,
+        }
 
 
 class ActivityTable:

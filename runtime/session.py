@@ -25,27 +25,40 @@ from scene.scenario import load_knowledge
 
 
 def add_launch_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default="face_to_face",
-                   help="built-in name, a YAML file, or random:SEED[:N_OBJECTS]")
+    p.add_argument(
+        "scenario", nargs="?", default="face_to_face", help="built-in name, a YAML file, or random:SEED[:N_OBJECTS]"
+    )
     p.add_argument("--duration", type=_positive_seconds, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--out", type=Path, default=Path("runs"), help="where run directories go")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--record", action="store_true", help="keep the raw sensor inputs in the recording")
-    p.add_argument("--time-scale", type=_positive_scale, default=1.0,
-                   help="system time per wall second (<1: slower)")
+    p.add_argument("--time-scale", type=_positive_scale, default=1.0, help="system time per wall second (<1: slower)")
     p.add_argument("--router", default=None, help="router endpoint to open (default: a free loopback port)")
     p.add_argument("--components", default=",".join(LAUNCH_ORDER))
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
-    p.add_argument("--ros2", action="store_true",
-                   help="also run the ros2 component: ROS 2 topics on rmw_zenoh's keys (docs/ROS2.md)")
-    p.add_argument("--ros-domain", type=int, default=None,
-                   help="ROS_DOMAIN_ID of --ros2 (default: $ROS_DOMAIN_ID or 0)")
+    p.add_argument(
+        "--ros2",
+        action="store_true",
+        help="also run the ros2 component: ROS 2 topics on rmw_zenoh's keys (docs/ROS2.md)",
+    )
+    p.add_argument(
+        "--ros-domain", type=int, default=None, help="ROS_DOMAIN_ID of --ros2 (default: $ROS_DOMAIN_ID or 0)"
+    )
     add_viewer_arguments(p)
     p.add_argument("--quiet", action="store_true")
-    p.add_argument("--rr-images", choices=RR_MODES, default=None,
-                   help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off")
-    p.add_argument("--rr-level", action="append", default=[], metavar="[COMPONENT=]LEVEL",
-                   help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off")
+    p.add_argument(
+        "--rr-images",
+        choices=RR_MODES,
+        default=None,
+        help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off",
+    )
+    p.add_argument(
+        "--rr-level",
+        action="append",
+        default=[],
+        metavar="[COMPONENT=]LEVEL",
+        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
+    )
     p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
 
@@ -65,10 +78,14 @@ def recording_args(rr_images: str | None = None, rr_levels: list[str] | None = N
 
 def add_viewer_arguments(p: argparse.ArgumentParser) -> None:
     v = p.add_mutually_exclusive_group()
-    v.add_argument("--viewer", dest="viewer", action="store_const", const="native",
-                   help="open the rerun viewer live")
-    v.add_argument("--web", dest="viewer", action="store_const", const="web",
-                   help="serve the browser rerun viewer live (prints its address)")
+    v.add_argument("--viewer", dest="viewer", action="store_const", const="native", help="open the rerun viewer live")
+    v.add_argument(
+        "--web",
+        dest="viewer",
+        action="store_const",
+        const="web",
+        help="serve the browser rerun viewer live (prints its address)",
+    )
 
 
 def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
@@ -103,8 +120,11 @@ def _positive_scale(text: str) -> float:
 
 def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
     """A fresh ``<out>/<name>[-seed<N>]-<time>[-k]`` directory, created."""
-    base = f"{name}-{time.strftime('%Y%m%d-%H%M%S')}" if not seed else \
-        f"{name}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+    base = (
+        f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        if not seed
+        else f"{name}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+    )
     run_dir, n = Path(out) / base, 1
     while True:
         try:
@@ -135,8 +155,14 @@ def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> 
             extra.setdefault(name, []).append("--record-ports")
     if natnet_port:
         extra["sim"] += ["--natnet-port", str(natnet_port)]
-        extra["mocap_client"] = ["--source", "natnet", "--natnet-server", "127.0.0.1",
-                                 "--natnet-command-port", str(natnet_port)]
+        extra["mocap_client"] = [
+            "--source",
+            "natnet",
+            "--natnet-server",
+            "127.0.0.1",
+            "--natnet-command-port",
+            str(natnet_port),
+        ]
     return extra
 
 
@@ -145,11 +171,25 @@ class LiveSession:
     ``s.clock`` is its clock and ``s.start_ns`` the timeline's start; ``s.result()`` afterwards
     says where the recording is and whether every process was reaped."""
 
-    def __init__(self, scenario_path: str, run_dir: Path, *, seed: int = 0, record: bool = False,
-                 time_scale: float = 1.0, router: str | None = None, components: str = ",".join(LAUNCH_ORDER),
-                 natnet: bool = False, extra_args: dict[str, list[str]] | None = None, quiet: bool = True,
-                 startup_timeout_s: float = 180.0, viewer: str | None = None,
-                 segment_s: float = DEFAULT_SEGMENT_S, keep_parts: bool = False, cancel: threading.Event | None = None):
+    def __init__(
+        self,
+        scenario_path: str,
+        run_dir: Path,
+        *,
+        seed: int = 0,
+        record: bool = False,
+        time_scale: float = 1.0,
+        router: str | None = None,
+        components: str = ",".join(LAUNCH_ORDER),
+        natnet: bool = False,
+        extra_args: dict[str, list[str]] | None = None,
+        quiet: bool = True,
+        startup_timeout_s: float = 180.0,
+        viewer: str | None = None,
+        segment_s: float = DEFAULT_SEGMENT_S,
+        keep_parts: bool = False,
+        cancel: threading.Event | None = None,
+    ):
         load_knowledge(scenario_path)  # a ScenarioError (file, line, key) before anything starts
         natnet_port = free_tcp_port() if natnet else None
         extra = component_args(argparse.Namespace(record=record), natnet_port)
@@ -161,10 +201,20 @@ class LiveSession:
             from runtime.viewer import start_viewer
 
             self.viewer = start_viewer(viewer)
-        self.launch = Launch(components.split(","), self.run_dir, scenario=scenario_path, seed=seed, router=router,
-                             time_scale=time_scale, extra_args=extra, quiet=quiet,
-                             viewer_url=self.viewer.url if self.viewer else None, segment_s=segment_s,
-                             keep_parts=keep_parts, cancel=cancel)
+        self.launch = Launch(
+            components.split(","),
+            self.run_dir,
+            scenario=scenario_path,
+            seed=seed,
+            router=router,
+            time_scale=time_scale,
+            extra_args=extra,
+            quiet=quiet,
+            viewer_url=self.viewer.url if self.viewer else None,
+            segment_s=segment_s,
+            keep_parts=keep_parts,
+            cancel=cancel,
+        )
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
         self.start_ns = 0
@@ -211,8 +261,12 @@ class LiveSession:
 
     def result(self) -> dict:
         files = recording_files(self.run_dir)
-        return {"run_dir": str(self.run_dir), "startup_s": round(self.startup_s, 2),
-                "restarts": self.restarts(),
-                "recording": {"files": [str(f) for f in files], "bytes": sum(f.stat().st_size for f in files)},
-                "rrd": str(self.rrd) if self.rrd else None, "pids": [p.pid for p in self._procs],
-                "reaped": all(p.returncode is not None for p in self._procs)}
+        return {
+            "run_dir": str(self.run_dir),
+            "startup_s": round(self.startup_s, 2),
+            "restarts": self.restarts(),
+            "recording": {"files": [str(f) for f in files], "bytes": sum(f.stat().st_size for f in files)},
+            "rrd": str(self.rrd) if self.rrd else None,
+            "pids": [p.pid for p in self._procs],
+            "reaped": all(p.returncode is not None for p in self._procs),
+        }

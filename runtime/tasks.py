@@ -67,9 +67,15 @@ class TaskTimer:
         return math.sqrt(self._m2 / self._n) if self._n > 1 else 0.0
 
     def stats(self, name: str) -> TaskStats:
-        return TaskStats(name=name, period_s=self.nominal_s, cycles=self.cycles,
-                         mean_period_s=self.mean_period_s, jitter_s=self.jitter_s,
-                         max_exec_s=self.max_exec_s, overruns=self.overruns)
+        return TaskStats(
+            name=name,
+            period_s=self.nominal_s,
+            cycles=self.cycles,
+            mean_period_s=self.mean_period_s,
+            jitter_s=self.jitter_s,
+            max_exec_s=self.max_exec_s,
+            overruns=self.overruns,
+        )
 
 
 class Task:
@@ -81,9 +87,17 @@ class Task:
     With ``due``, the first trigger after half a period that ``due()`` accepts: the component picks
     its inputs by their own stamps (GEO's head-pose slots), so a replay picks the same ones."""
 
-    def __init__(self, name: str, body: Callable[[], None], stopping: threading.Event,
-                 log: RateLimitedLog, period_s: float | None = None, triggered: bool = False,
-                 niceness: int = 0, due: Callable[[], bool] | None = None):
+    def __init__(
+        self,
+        name: str,
+        body: Callable[[], None],
+        stopping: threading.Event,
+        log: RateLimitedLog,
+        period_s: float | None = None,
+        triggered: bool = False,
+        niceness: int = 0,
+        due: Callable[[], bool] | None = None,
+    ):
         self.name, self.body, self.stopping, self.log = name, body, stopping, log
         self.period_s, self.triggered, self.niceness = period_s, triggered, niceness
         self.due = due  # periodic and triggered: whether a trigger is the one to start a cycle on

@@ -54,8 +54,9 @@ def _one_line(e: BaseException) -> str:
     return f"line {where.replace(':', ', column ')}: {why}"[:200] if where else why[:200]
 
 
-def client_config(endpoint: str | None = None, config_file: str | None = None,
-                  connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Config:
+def client_config(
+    endpoint: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
+) -> zenoh.Config:
     if config_file:
         return load_config_file(config_file)
     c = zenoh.Config()
@@ -89,13 +90,15 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
-def open_client(endpoint: str | None = None, config_file: str | None = None,
-                connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Session:
+def open_client(
+    endpoint: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
+) -> zenoh.Session:
     """A client session; ``RouterUnreachable`` when no router answers within the timeout."""
     config = client_config(endpoint, config_file, connect_timeout_s)
     try:
         return zenoh.open(config)
     except zenoh.ZError as e:
         where = config_file or endpoint or router_endpoint()
-        raise RouterUnreachable(f"no Zenoh router reachable at {where} within {connect_timeout_s:g} s "
-                                f"({_one_line(e)})") from None
+        raise RouterUnreachable(
+            f"no Zenoh router reachable at {where} within {connect_timeout_s:g} s ({_one_line(e)})"
+        ) from None

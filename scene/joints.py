@@ -10,8 +10,7 @@ from interfaces.messages import JointState
 from scene.robot import JOINT_NAMES
 
 
-def joint_positions(names: Sequence[str], values: Sequence[float], wanted: Sequence[str] = JOINT_NAMES
-                    ) -> np.ndarray:
+def joint_positions(names: Sequence[str], values: Sequence[float], wanted: Sequence[str] = JOINT_NAMES) -> np.ndarray:
     """``values`` of the joints ``wanted``, in that order; ValueError when one is absent or the
     lengths differ."""
     if len(names) != len(values):

@@ -69,8 +69,9 @@ class ObjectModel:
         return np.zeros(3)
 
 
-def tag_pose_on_face(extents_m: np.ndarray, face: str, offset_m: tuple[float, float],
-                     standoff_m: float = 0.0005) -> np.ndarray:
+def tag_pose_on_face(
+    extents_m: np.ndarray, face: str, offset_m: tuple[float, float], standoff_m: float = 0.0005
+) -> np.ndarray:
     """``T_object_tag`` for a tag lying on a face of a box of ``extents_m`` centred at the origin.
 
     Seen from outside the face, the tag's X points right and Y down, with "up" being +Z for side

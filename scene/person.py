@@ -58,8 +58,9 @@ class PersonModel:
             hand = np.asarray(hand, dtype=float)
             wrist = self.wrist_seat_m(side, hand)
             parts.append((f"{side}_arm", *_segment_box(shoulder, wrist, 0.08)))
-            parts.append((f"{side}_hand", np.array([0.12, 0.09, 0.03]),
-                          make_T(look_rotation(_unit(hand - shoulder)), hand)))
+            parts.append(
+                (f"{side}_hand", np.array([0.12, 0.09, 0.03]), make_T(look_rotation(_unit(hand - shoulder)), hand))
+            )
         return [(name, ext, self.T_world_seat @ T) for name, ext, T in parts]
 
     def shoulder_seat_m(self, side: str) -> np.ndarray:
@@ -80,8 +81,10 @@ class PersonModel:
         """The wrist markers' true places (world) for ``posture``, per hand that carries one."""
         posture = posture or self.posture
         hands = {"left": posture.left_hand_m, "right": posture.right_hand_m}
-        return {side: transform_points(self.T_world_seat, self.wrist_seat_m(side, hands[side]))
-                for side in self.wrist_markers}
+        return {
+            side: transform_points(self.T_world_seat, self.wrist_seat_m(side, hands[side]))
+            for side in self.wrist_markers
+        }
 
     def posture_from_wrists(self, p_world_wrists: dict[str, np.ndarray]) -> Posture:
         """The posture that puts the wrists where the markers are; a hand without one keeps the

@@ -55,8 +55,10 @@ class NeckLimits:
         return (float(np.clip(pan_rad, *self.pan_rad)), float(np.clip(tilt_rad, *self.tilt_rad)))
 
     def contains(self, pan_rad: float, tilt_rad: float, tol: float = 1e-9) -> bool:
-        return (self.pan_rad[0] - tol <= pan_rad <= self.pan_rad[1] + tol
-                and self.tilt_rad[0] - tol <= tilt_rad <= self.tilt_rad[1] + tol)
+        return (
+            self.pan_rad[0] - tol <= pan_rad <= self.pan_rad[1] + tol
+            and self.tilt_rad[0] - tol <= tilt_rad <= self.tilt_rad[1] + tol
+        )
 
 
 JOINT_NAMES = ("pan", "tilt")
@@ -101,25 +103,41 @@ class RobotModel:
         """Fixed body parts as ``(name, extents_m, T_world_part)``: legs-and-torso, shoulders."""
         torso_h = self.pan_axis_m[2] - 0.12
         return [
-            ("torso", np.array([self.depth_m, self.width_m * 0.75, torso_h]),
-             self.T_world_base @ make_T(p=np.array([-0.05, 0.0, torso_h / 2.0]))),
-            ("shoulders", np.array([self.depth_m * 0.8, self.width_m, 0.12]),
-             self.T_world_base @ make_T(p=np.array([-0.05, 0.0, torso_h - 0.06]))),
+            (
+                "torso",
+                np.array([self.depth_m, self.width_m * 0.75, torso_h]),
+                self.T_world_base @ make_T(p=np.array([-0.05, 0.0, torso_h / 2.0])),
+            ),
+            (
+                "shoulders",
+                np.array([self.depth_m * 0.8, self.width_m, 0.12]),
+                self.T_world_base @ make_T(p=np.array([-0.05, 0.0, torso_h - 0.06])),
+            ),
         ]
 
     def head_box(self, pan_rad: float, tilt_rad: float) -> tuple[np.ndarray, np.ndarray]:
         """The head as ``(extents_m, T_world_part)``, centred a little behind the cameras."""
-        return np.array(self.head_size_m), self.T_world_head(pan_rad, tilt_rad) @ make_T(
-            p=np.array([0.0, 0.0, 0.04]))
+        return np.array(self.head_size_m), self.T_world_head(pan_rad, tilt_rad) @ make_T(p=np.array([0.0, 0.0, 0.04]))
 
 
-def stereo_pair(width: int, height: int, fx: float, fy: float, baseline_m: float,
-                p_head_mid: np.ndarray, cx: float | None = None, cy: float | None = None
-                ) -> dict[str, CameraModel]:
+def stereo_pair(
+    width: int,
+    height: int,
+    fx: float,
+    fy: float,
+    baseline_m: float,
+    p_head_mid: np.ndarray,
+    cx: float | None = None,
+    cy: float | None = None,
+) -> dict[str, CameraModel]:
     """A left and right camera looking along the head's X axis, ``baseline_m`` apart along Y."""
-    K = np.array([[fx, 0.0, (width - 1) / 2.0 if cx is None else cx],
-                  [0.0, fy, (height - 1) / 2.0 if cy is None else cy],
-                  [0.0, 0.0, 1.0]])
+    K = np.array(
+        [
+            [fx, 0.0, (width - 1) / 2.0 if cx is None else cx],
+            [0.0, fy, (height - 1) / 2.0 if cy is None else cy],
+            [0.0, 0.0, 1.0],
+        ]
+    )
     cams = {}
     for name, sign in (("left", 1.0), ("right", -1.0)):
         p = np.asarray(p_head_mid, dtype=float) + np.array([0.0, sign * baseline_m / 2.0, 0.0])

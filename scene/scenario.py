@@ -116,8 +116,13 @@ def _parts(n: Node) -> tuple[Part, ...]:
         if np.any(size <= 0):
             raise p.error("sizes must be positive", "size")
         R = rot_y(np.radians(p.num("pitch_deg", 0.0)))
-        parts.append(Part(p.str("shape", choices=("box", "cylinder")), size,
-                          make_T(R, np.array(p.vec("offset", 3, [0.0, 0.0, 0.0])))))
+        parts.append(
+            Part(
+                p.str("shape", choices=("box", "cylinder")),
+                size,
+                make_T(R, np.array(p.vec("offset", 3, [0.0, 0.0, 0.0]))),
+            )
+        )
     if not parts:
         raise n.error("a compound needs parts", "parts")
     return tuple(parts)
@@ -151,8 +156,16 @@ def _object(n: Node) -> ObjectModel:
             T_object_tag = part.T_object_part @ tag_pose_on_face(part.size_m, face, offset)
         else:  # on a face of the object's bounding box
             T_object_tag = tag_pose_on_face(extents, face, offset)
-        tags.append(TagModel(t.str("family", "tag36h11", choices=TAG_FAMILIES), t.int("id", lo=0),
-                             size, face, (offset[0], offset[1]), T_object_tag))
+        tags.append(
+            TagModel(
+                t.str("family", "tag36h11", choices=TAG_FAMILIES),
+                t.int("id", lo=0),
+                size,
+                face,
+                (offset[0], offset[1]),
+                T_object_tag,
+            )
+        )
     return ObjectModel(obj.object_id, obj.name, parts, obj.colour, tuple(tags), n.bool("movable", True))
 
 
@@ -167,20 +180,47 @@ def _robot(n: Node) -> RobotModel:
         if lim[0] >= lim[1]:
             raise neck.error("the lower limit must be below the upper one", key)
     limits = NeckLimits(
-        (float(pan_lim[0]), float(pan_lim[1])), (float(tilt_lim[0]), float(tilt_lim[1])),
-        neck.num("max_velocity_rad_s", lo=0.01), neck.num("max_acceleration_rad_s2", lo=0.01))
+        (float(pan_lim[0]), float(pan_lim[1])),
+        (float(tilt_lim[0]), float(tilt_lim[1])),
+        neck.num("max_velocity_rad_s", lo=0.01),
+        neck.num("max_acceleration_rad_s2", lo=0.01),
+    )
     w, h = cams.int("width", lo=16, hi=4096), cams.int("height", lo=16, hi=4096)
-    cameras = stereo_pair(w, h, cams.num("fx", lo=1.0), cams.num("fy", lo=1.0), cams.num("baseline_m", lo=0.0),
-                          np.array(cams.vec("position_in_head_m", 3)))
+    cameras = stereo_pair(
+        w,
+        h,
+        cams.num("fx", lo=1.0),
+        cams.num("fy", lo=1.0),
+        cams.num("baseline_m", lo=0.0),
+        np.array(cams.vec("position_in_head_m", 3)),
+    )
     return RobotModel(
-        n.str("name", "hrp2"), _T_planar(n.mapping("base")),
-        body.num("height_m", lo=0.1), body.num("width_m", lo=0.1), body.num("depth_m", 0.35, lo=0.05),
-        np.array(neck.vec("pan_axis_m", 3)), np.array(neck.vec("tilt_offset_m", 3)), limits, cameras)
+        n.str("name", "hrp2"),
+        _T_planar(n.mapping("base")),
+        body.num("height_m", lo=0.1),
+        body.num("width_m", lo=0.1),
+        body.num("depth_m", 0.35, lo=0.05),
+        np.array(neck.vec("pan_axis_m", 3)),
+        np.array(neck.vec("tilt_offset_m", 3)),
+        limits,
+        cameras,
+    )
 
 
 def _person(n: Node) -> PersonModel:
-    n.check_keys({"name", "seat", "head_in_seat_m", "eyes_in_head_m", "cap_markers_in_head_m",
-                  "posture", "fov_deg", "cone_deg", "wrist_markers"})
+    n.check_keys(
+        {
+            "name",
+            "seat",
+            "head_in_seat_m",
+            "eyes_in_head_m",
+            "cap_markers_in_head_m",
+            "posture",
+            "fov_deg",
+            "cone_deg",
+            "wrist_markers",
+        }
+    )
     markers = n.mapping("cap_markers_in_head_m")
     labels = tuple(markers.keys())
     if len(labels) < 4:
@@ -198,11 +238,17 @@ def _person(n: Node) -> PersonModel:
             if side not in ("left", "right") or side in wrists[:k]:
                 raise nodes[k].error(f"{side!r}: expected left or right, each hand once")
     return PersonModel(
-        n.str("name"), _T_planar(n.mapping("seat")), np.array(n.vec("head_in_seat_m", 3)),
-        np.array(n.vec("eyes_in_head_m", 3)), labels, p_markers,
+        n.str("name"),
+        _T_planar(n.mapping("seat")),
+        np.array(n.vec("head_in_seat_m", 3)),
+        np.array(n.vec("eyes_in_head_m", 3)),
+        labels,
+        p_markers,
         Posture(np.array(posture.vec("left_hand_m", 3)), np.array(posture.vec("right_hand_m", 3))),
-        fov, cone, wrist_markers=wrists)
+        fov,
+        cone,
+        wrist_markers=wrists,
+    )
 
 
-__all__ = ["Knowledge", "ScenarioError", "load_knowledge", "parse_knowledge", "resolve", "builtin_names",
-           "load_root"]
+__all__ = ["Knowledge", "ScenarioError", "load_knowledge", "parse_knowledge", "resolve", "builtin_names", "load_root"]

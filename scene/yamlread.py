@@ -105,8 +105,10 @@ class Node:
         if node is None:
             return list(default)  # type: ignore[arg-type]
         v = node.value
-        ok = isinstance(v, list) and len(v) == n and all(
-            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v
+        ok = (
+            isinstance(v, list)
+            and len(v) == n
+            and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v)
         )
         if not ok:
             raise node.error(f"expected {n} finite numbers, got {v!r}")

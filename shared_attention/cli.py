@@ -1,17 +1,17 @@
 """The ``shared-attention`` command line.
 
-    shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
-    shared-attention ps [--json] [--run DIR]
-    shared-attention call COMPONENT SERVICE [ARGS...] [--run DIR] [--timeout S] [--no-wait]
-    shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
-    shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--viewer|--web]
-    shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
-    shared-attention merge RUN_DIR [--keep-parts]  (the recording of a run whose launcher died)
-    shared-attention soak [SCENARIO] --duration S [--json FILE]
-    shared-attention tags detect IMAGE... [options]
-    shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
-    shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]
-    shared-attention component NAME [options]      (one component in the foreground)
+shared-attention launch [SCENARIO] [--duration S] [--out DIR] [--record]
+shared-attention ps [--json] [--run DIR]
+shared-attention call COMPONENT SERVICE [ARGS...] [--run DIR] [--timeout S] [--no-wait]
+shared-attention eval [SCENARIO...] [--seeds N] [--json FILE] [--faults]
+shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--viewer|--web]
+shared-attention export SESSION.rrd --mcap OUT.mcap [--images-every N]
+shared-attention merge RUN_DIR [--keep-parts]  (the recording of a run whose launcher died)
+shared-attention soak [SCENARIO] --duration S [--json FILE]
+shared-attention tags detect IMAGE... [options]
+shared-attention mocap c3d FILE --markers A,B,C [--json OUT]
+shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]
+shared-attention component NAME [options]      (one component in the foreground)
 """
 
 from __future__ import annotations

@@ -70,8 +70,10 @@ class Lighting:
     ambient: float = 0.38
     #: (direction the light travels in the world, intensity): a key light from above and behind
     #: the robot (onto the tags facing it and the person), a weaker fill from the person's side.
-    lights: tuple[tuple[tuple[float, float, float], float], ...] = (((1.0, 0.3, -1.2), 0.62),
-                                                                    ((-1.0, -0.5, -0.8), 0.28))
+    lights: tuple[tuple[tuple[float, float, float], float], ...] = (
+        ((1.0, 0.3, -1.2), 0.62),
+        ((-1.0, -0.5, -0.8), 0.28),
+    )
 
     def shade(self, normals_world: np.ndarray) -> np.ndarray:
         n = np.atleast_2d(normals_world)
@@ -82,26 +84,36 @@ class Lighting:
         return np.clip(s, 0.0, 1.0)
 
 
-_PLAIN = pyrender.MetallicRoughnessMaterial(baseColorFactor=(1.0, 1.0, 1.0, 1.0), metallicFactor=0.0,
-                                            roughnessFactor=1.0, alphaMode="OPAQUE")
+_PLAIN = pyrender.MetallicRoughnessMaterial(
+    baseColorFactor=(1.0, 1.0, 1.0, 1.0), metallicFactor=0.0, roughnessFactor=1.0, alphaMode="OPAQUE"
+)
 
 
-def _flat_primitive(m: trimesh.Trimesh, colour: tuple[float, float, float], R_world_local: np.ndarray,
-                    lighting: Lighting, smooth: bool = False) -> pyrender.Primitive:
+def _flat_primitive(
+    m: trimesh.Trimesh,
+    colour: tuple[float, float, float],
+    R_world_local: np.ndarray,
+    lighting: Lighting,
+    smooth: bool = False,
+) -> pyrender.Primitive:
     """Triangles of ``m`` (local frame) with Lambert colours for the rotation: per face (sharp
     edges, un-indexed vertices) or, ``smooth``, per vertex from the vertex normals (curved bodies)."""
     if smooth:
         shade = lighting.shade(m.vertex_normals @ R_world_local.T)
         rgba = np.ones((len(m.vertices), 4), dtype=np.float32)
         rgba[:, :3] = shade[:, None] * np.asarray(colour)[None, :]
-        return pyrender.Primitive(positions=m.vertices, normals=m.vertex_normals, color_0=rgba,
-                                  indices=m.faces, material=_PLAIN)
+        return pyrender.Primitive(
+            positions=m.vertices, normals=m.vertex_normals, color_0=rgba, indices=m.faces, material=_PLAIN
+        )
     shade = lighting.shade(m.face_normals @ R_world_local.T)
     rgba = np.ones((len(m.faces), 4), dtype=np.float32)
     rgba[:, :3] = shade[:, None] * np.asarray(colour)[None, :]
-    return pyrender.Primitive(positions=m.vertices[m.faces].reshape(-1, 3),
-                              normals=np.repeat(m.face_normals, 3, axis=0),
-                              color_0=np.repeat(rgba, 3, axis=0), material=_PLAIN)
+    return pyrender.Primitive(
+        positions=m.vertices[m.faces].reshape(-1, 3),
+        normals=np.repeat(m.face_normals, 3, axis=0),
+        color_0=np.repeat(rgba, 3, axis=0),
+        material=_PLAIN,
+    )
 
 
 def tag_quad(tag: TagModel, min_px: int = 256) -> trimesh.Trimesh:
@@ -129,8 +141,12 @@ class _TagQuad:
     def of(cls, tag: TagModel, min_px: int) -> _TagQuad:
         quad = tag_quad(tag, min_px)
         gltf = pyrender.GLTF
-        sampler = pyrender.Sampler(magFilter=gltf.LINEAR, minFilter=gltf.LINEAR_MIPMAP_LINEAR,
-                                   wrapS=gltf.CLAMP_TO_EDGE, wrapT=gltf.CLAMP_TO_EDGE)
+        sampler = pyrender.Sampler(
+            magFilter=gltf.LINEAR,
+            minFilter=gltf.LINEAR_MIPMAP_LINEAR,
+            wrapS=gltf.CLAMP_TO_EDGE,
+            wrapT=gltf.CLAMP_TO_EDGE,
+        )
         rgb = np.asarray(quad.visual.material.image.convert("RGB"))
         return cls(quad, pyrender.Texture(source=rgb, source_channels="RGB", sampler=sampler))
 
@@ -138,11 +154,18 @@ class _TagQuad:
         m = self.quad
         s = float(lighting.shade(m.face_normals[:1] @ R_world_local.T)[0])
         material = pyrender.MetallicRoughnessMaterial(
-            baseColorTexture=self.texture, baseColorFactor=(s, s, s, 1.0), metallicFactor=0.0,
-            roughnessFactor=1.0, alphaMode="OPAQUE")
-        return pyrender.Primitive(positions=m.vertices[m.faces].reshape(-1, 3),
-                                  normals=np.repeat(m.face_normals, 3, axis=0),
-                                  texcoord_0=m.visual.uv[m.faces].reshape(-1, 2), material=material)
+            baseColorTexture=self.texture,
+            baseColorFactor=(s, s, s, 1.0),
+            metallicFactor=0.0,
+            roughnessFactor=1.0,
+            alphaMode="OPAQUE",
+        )
+        return pyrender.Primitive(
+            positions=m.vertices[m.faces].reshape(-1, 3),
+            normals=np.repeat(m.face_normals, 3, axis=0),
+            texcoord_0=m.visual.uv[m.faces].reshape(-1, 2),
+            material=material,
+        )
 
 
 @dataclass
@@ -182,10 +205,10 @@ def _camera_triplet(camera: CameraModel | tuple[np.ndarray, int, int]) -> tuple[
         K, w, h = camera.K, camera.width, camera.height
     K = np.asarray(K, dtype=float)
     if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise ValueError(f"camera: K must be a finite 3x3 matrix with positive focal lengths, "
-                         f"got {K.tolist()}")
+        raise ValueError(f"camera: K must be a finite 3x3 matrix with positive focal lengths, got {K.tolist()}")
     if not (isinstance(w, int | np.integer) and isinstance(h, int | np.integer)) or not (
-            16 <= w <= 4096 and 16 <= h <= 4096):
+        16 <= w <= 4096 and 16 <= h <= 4096
+    ):
         raise ValueError(f"camera: width and height must be integers in [16, 4096], got {w!r} x {h!r}")
     return K, int(w), int(h)
 
@@ -207,8 +230,16 @@ class StereoRenderer:
     sequence is reproducible from ``seed``. ``tag_px`` is the tag textures' size in pixels.
     """
 
-    def __init__(self, knowledge: Knowledge, noise_sigma: float = 0.0, blur_px: float = 0.0, seed: int = 0,
-                 tag_px: int = 256, lighting: Lighting | None = None, samples: int = 1):
+    def __init__(
+        self,
+        knowledge: Knowledge,
+        noise_sigma: float = 0.0,
+        blur_px: float = 0.0,
+        seed: int = 0,
+        tag_px: int = 256,
+        lighting: Lighting | None = None,
+        samples: int = 1,
+    ):
         """``samples`` per pixel: 1 is a point-sampling sensor whose optics are the Gaussian
         ``blur_px`` (half the cost of 4x antialiasing on llvmpipe, and the same tag poses within the
         noise of ``bench viman accuracy``); 4 is pyrender's antialiasing."""
@@ -273,8 +304,11 @@ class StereoRenderer:
 
     def _set_person_body(self, person: PersonModel, posture: Posture) -> None:
         old = self._postures.get(person.name)
-        if old is not None and np.array_equal(old.left_hand_m, posture.left_hand_m) and np.array_equal(
-                old.right_hand_m, posture.right_hand_m):
+        if (
+            old is not None
+            and np.array_equal(old.left_hand_m, posture.left_hand_m)
+            and np.array_equal(old.right_hand_m, posture.right_hand_m)
+        ):
             return
         name = f"person/{person.name}/body"
         if name in self._nodes:
@@ -288,9 +322,14 @@ class StereoRenderer:
         """Names of the scene's elements, as ``hide`` takes them."""
         return tuple(self._nodes)
 
-    def set_state(self, T_world_objects: Mapping[str, np.ndarray], pan_rad: float, tilt_rad: float,
-                  T_world_heads: Mapping[str, np.ndarray] | None = None,
-                  postures: Mapping[str, Posture] | None = None) -> None:
+    def set_state(
+        self,
+        T_world_objects: Mapping[str, np.ndarray],
+        pan_rad: float,
+        tilt_rad: float,
+        T_world_heads: Mapping[str, np.ndarray] | None = None,
+        postures: Mapping[str, Posture] | None = None,
+    ) -> None:
         """Move the scene's nodes: objects absent from ``T_world_objects`` are not drawn, persons
         absent from ``T_world_heads`` keep their nominal head pose, and from ``postures`` their
         scenario posture. Everything is checked before anything moves."""
@@ -298,8 +337,7 @@ class StereoRenderer:
         known = {o.name for o in self.knowledge.objects}
         for name in T_world_objects:
             if name not in known:
-                raise ValueError(f"T_world_objects: unknown object {name!r} "
-                                 f"(known: {', '.join(sorted(known))})")
+                raise ValueError(f"T_world_objects: unknown object {name!r} (known: {', '.join(sorted(known))})")
         objects = {n: checked_transform(T, f"T_world_objects[{n!r}]") for n, T in T_world_objects.items()}
         persons = {p.name: p for p in self.knowledge.persons}
         for what, given in (("T_world_heads", T_world_heads), ("postures", postures)):
@@ -311,8 +349,7 @@ class StereoRenderer:
             for side in ("left_hand_m", "right_hand_m"):
                 v = np.asarray(getattr(p, side), dtype=float)
                 if v.shape != (3,) or not np.all(np.isfinite(v)):
-                    raise ValueError(f"postures[{name!r}].{side}: expected 3 finite numbers, "
-                                     f"got {v.tolist()}")
+                    raise ValueError(f"postures[{name!r}].{side}: expected 3 finite numbers, got {v.tolist()}")
 
         for obj in self.knowledge.objects:
             T = objects.get(obj.name)
@@ -331,14 +368,14 @@ class StereoRenderer:
         key = (width, height, *np.round(K.ravel(), 9))
         node = self._camera_nodes.get(key)
         if node is None:
-            cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5,
-                                            znear=ZNEAR_M, zfar=ZFAR_M)
+            cam = pyrender.IntrinsicsCamera(K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5, znear=ZNEAR_M, zfar=ZFAR_M)
             node = self._scene.add(cam, name=f"camera/{len(self._camera_nodes)}")
             self._camera_nodes[key] = node
         return node
 
-    def _draw(self, K: np.ndarray, width: int, height: int, T_world_camera: np.ndarray,
-              hide: Iterable[str]) -> np.ndarray:
+    def _draw(
+        self, K: np.ndarray, width: int, height: int, T_world_camera: np.ndarray, hide: Iterable[str]
+    ) -> np.ndarray:
         hidden = [self._nodes[n].mesh for n in hide]
         was = [m.is_visible for m in hidden]
         with GL_LOCK:
@@ -365,7 +402,7 @@ class StereoRenderer:
             draws = self._rng.standard_normal(4 * n, dtype=np.float32) * np.float32(self.noise_sigma)
             self._noise_pool = np.rint(np.clip(draws, -255, 255)).astype(np.int16)
         start = int(self._rng.integers(0, len(self._noise_pool) - n + 1))
-        return self._noise_pool[start:start + n].reshape(shape)
+        return self._noise_pool[start : start + n].reshape(shape)
 
     def _sensor(self, img: np.ndarray) -> np.ndarray:
         if self.blur_px > 0:
@@ -376,9 +413,14 @@ class StereoRenderer:
             img = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
         return img
 
-    def render_stereo(self, T_world_objects: Mapping[str, np.ndarray], pan_rad: float, tilt_rad: float,
-                      T_world_heads: Mapping[str, np.ndarray] | None = None,
-                      postures: Mapping[str, Posture] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def render_stereo(
+        self,
+        T_world_objects: Mapping[str, np.ndarray],
+        pan_rad: float,
+        tilt_rad: float,
+        T_world_heads: Mapping[str, np.ndarray] | None = None,
+        postures: Mapping[str, Posture] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The left and right camera images (H x W x 3 uint8 RGB) with the neck at (pan, tilt)."""
         with GL_LOCK:  # the scene's state and the draws together, so that threads may share it
             self.set_state(T_world_objects, pan_rad, tilt_rad, T_world_heads, postures)
@@ -389,11 +431,18 @@ class StereoRenderer:
                 out.append(self._draw(cam.K, cam.width, cam.height, T, ("robot/head",)))
         return self._sensor(out[0]), self._sensor(out[1])
 
-    def render_view(self, camera: CameraModel | tuple[np.ndarray, int, int], T_world_camera: np.ndarray,
-                    T_world_objects: Mapping[str, np.ndarray] | None = None, pan_rad: float = 0.0,
-                    tilt_rad: float = 0.0, T_world_heads: Mapping[str, np.ndarray] | None = None,
-                    postures: Mapping[str, Posture] | None = None, hide: Iterable[str] = (),
-                    sensor: bool = False) -> np.ndarray:
+    def render_view(
+        self,
+        camera: CameraModel | tuple[np.ndarray, int, int],
+        T_world_camera: np.ndarray,
+        T_world_objects: Mapping[str, np.ndarray] | None = None,
+        pan_rad: float = 0.0,
+        tilt_rad: float = 0.0,
+        T_world_heads: Mapping[str, np.ndarray] | None = None,
+        postures: Mapping[str, Posture] | None = None,
+        hide: Iterable[str] = (),
+        sensor: bool = False,
+    ) -> np.ndarray:
         """The world seen by any pinhole camera (``CameraModel`` or ``(K, width, height)``) whose
         optical frame is at ``T_world_camera``, as H x W x 3 uint8 RGB. With ``T_world_objects``
         None the scene keeps the state of the last call; otherwise it is set as ``set_state`` does.

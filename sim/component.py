@@ -53,8 +53,11 @@ class Simulator(ComponentShell):
             from sim.natnet_server import NatNetServer
 
             self.natnet = NatNetServer(
-                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model(),
-                clock=self.core.natnet_clock, now_ns=self.clock.now_ns,
+                "127.0.0.1",
+                a.natnet_port,
+                model_definitions=self.core.natnet_model(),
+                clock=self.core.natnet_clock,
+                now_ns=self.clock.now_ns,
             ).start()
             self.info["natnet"] = f"udp 127.0.0.1:{self.natnet.port}"
         self.info["scenario"] = scenario.name
@@ -163,9 +166,7 @@ class Simulator(ComponentShell):
             m = obstacle_mesh(ob)
             self.rr.log(
                 f"world/truth/obstacles/{ob.name}",
-                rr.Mesh3D(
-                    vertex_positions=m.vertices, triangle_indices=m.faces, albedo_factor=[*ob.colour, 1.0]
-                ),
+                rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces, albedo_factor=[*ob.colour, 1.0]),
                 static=True,
             )
 

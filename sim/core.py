@@ -64,9 +64,7 @@ class SimCore:
         self.neck = NeckPlant(self.knowledge.robot.limits, self.world.pan_rad, self.world.tilt_rad)
         self._neck_lock = threading.Lock()
         self._last_neck_ns: int | None = None
-        self.markers = MarkerSynth(
-            self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed
-        )
+        self.markers = MarkerSynth(self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed)
         self.image_noise, self.image_blur = image_noise, image_blur
         self._renderer = None
         ts = self.world.truth
@@ -104,11 +102,7 @@ class SimCore:
 
     def neck_step(self, now_ns: int) -> JointState:
         with self._neck_lock:
-            dt = (
-                0.0
-                if self._last_neck_ns is None
-                else min(0.05, max(0.0, (now_ns - self._last_neck_ns) / 1e9))
-            )
+            dt = 0.0 if self._last_neck_ns is None else min(0.05, max(0.0, (now_ns - self._last_neck_ns) / 1e9))
             self._last_neck_ns = now_ns
             self.neck.step(dt, now_ns)
             q, v = self.neck.q.copy(), self.neck.v.copy()
@@ -132,17 +126,27 @@ class SimCore:
         """The marker frame (unlabelled, shuffled) and the same frame as a NatNet packet."""
         t = self.t_s(now_ns)
         T_head = self.player.head_pose(t)[0]
-        sample = self.markers.frame(T_head, occluded=now_ns < self.markers_occluded_until_ns,
-                                    posture=self.player.posture(t))
+        sample = self.markers.frame(
+            T_head, occluded=now_ns < self.markers_occluded_until_ns, posture=self.player.posture(t)
+        )
         self.frame_number += 1
         msg = MarkerFrame(
             stamp_ns=now_ns,
             frame_number=self.frame_number,
             positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in sample.unlabelled_m],
         )
-        packet = nn.frame_of_data(natnet_frame(self.frame_number, sample, self.person, T_head,
-                                               self.natnet_clock.ticks(now_ns), t, up_axis=self.natnet_up_axis,
-                                               cap=self.natnet_cap))
+        packet = nn.frame_of_data(
+            natnet_frame(
+                self.frame_number,
+                sample,
+                self.person,
+                T_head,
+                self.natnet_clock.ticks(now_ns),
+                t,
+                up_axis=self.natnet_up_axis,
+                cap=self.natnet_cap,
+            )
+        )
         return msg, packet
 
     # --- camera ---------------------------------------------------------------------------------
@@ -174,8 +178,13 @@ class SimCore:
         image of the timeline comes on time rather than seconds late. Publishes nothing."""
         self._ensure_renderer()
         st = self.player.state(0.0)
-        self._renderer.render_stereo(st.T_world_objects, self.world.pan_rad, self.world.tilt_rad,
-                                     self.player.T_world_heads(st), self.player.postures(st))
+        self._renderer.render_stereo(
+            st.T_world_objects,
+            self.world.pan_rad,
+            self.world.tilt_rad,
+            self.player.T_world_heads(st),
+            self.player.postures(st),
+        )
 
     def camera(self, now_ns: int) -> StereoImages | None:
         """Both images of the world at ``now_ns`` with the neck as it was then; None while paused."""
@@ -239,8 +248,12 @@ class SimCore:
             looking_at=st.looking_at,
             instant=tick.instant,
             t_s=st.t_s,
-            watch=[TruthWatch(name=w.name, watch=w.watch, pr_visible=w.pr_visible, pr_desired=w.pr_desired,
-                              angle_rad=w.angle_rad) for w in tick.watches],
+            watch=[
+                TruthWatch(
+                    name=w.name, watch=w.watch, pr_visible=w.pr_visible, pr_desired=w.pr_desired, angle_rad=w.angle_rad
+                )
+                for w in tick.watches
+            ],
             expect="?" if expect is None else expect,
         )
         return msg, tick, st
@@ -264,10 +277,17 @@ class SimCore:
             "person": self.world.person,
             "objects": [o.name for o in self.knowledge.objects],
             "gazes": [
-                {"at_s": g.at_s, "look_at": g.target_name, "hold_s": g.hold_s, "expect": g.expect,
-                 "offset_deg": list(g.offset_deg)}
+                {
+                    "at_s": g.at_s,
+                    "look_at": g.target_name,
+                    "hold_s": g.hold_s,
+                    "expect": g.expect,
+                    "offset_deg": list(g.offset_deg),
+                }
                 for g in self.world.gazes
             ],
-            "expect": [{"person": s.person, "from_s": s.from_s, "to_s": s.to_s, "attended": s.attended,
-                        "source": s.source} for s in self.statements],
+            "expect": [
+                {"person": s.person, "from_s": s.from_s, "to_s": s.to_s, "attended": s.attended, "source": s.source}
+                for s in self.statements
+            ],
         }

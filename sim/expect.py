@@ -41,8 +41,11 @@ def hold_windows(player: WorldPlayer, dwell_s: float) -> list[tuple[Gaze, float,
 
 def statements(player: WorldPlayer, dwell_s: float) -> list[Statement]:
     """Every statement of the scenario, in time order."""
-    out = [Statement(player.world.person, t0, t1, g.expect, f"gaze {g.index}")
-           for g, t0, t1 in hold_windows(player, dwell_s) if g.expect is not None]
+    out = [
+        Statement(player.world.person, t0, t1, g.expect, f"gaze {g.index}")
+        for g, t0, t1 in hold_windows(player, dwell_s)
+        if g.expect is not None
+    ]
     for k, w in enumerate(player.world.expect):
         out.append(Statement(w.person, w.from_s, w.to_s, w.attended, f"window {k}"))
     return sorted(out, key=lambda s: s.from_s)

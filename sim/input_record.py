@@ -23,14 +23,23 @@ def log_input(stream: rr.RecordingStream, port: str, msg, images: ImageRate | No
     set_time_ns(stream, msg.stamp_ns)
     data = encode(msg)
     stride = msg.left.width * (3 if msg.left.encoding == "rgb8" else 1) if port == "stereo" else 0
-    stream.log(f"inputs/{port}", rr.AnyValues(payload_zstd=pa.array([compress_payload(data, stride)], pa.binary()),
-                                              payload_bytes=[len(data)], payload_stride=[stride],
-                                              stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]))
+    stream.log(
+        f"inputs/{port}",
+        rr.AnyValues(
+            payload_zstd=pa.array([compress_payload(data, stride)], pa.binary()),
+            payload_bytes=[len(data)],
+            payload_stride=[stride],
+            stamp_ns=[msg.stamp_ns],
+            sent_ns=[msg.sent_ns],
+        ),
+    )
     if port == "stereo" and images is not None:
         for side, img in (("left", msg.left), ("right", msg.right)):
             if not images.due(side, msg.stamp_ns):
                 continue
             channels = 3 if img.encoding == "rgb8" else 1
             pixels = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, channels)
-            stream.log(f"inputs/stereo/{side}",
-                       rr.Image(pixels, color_model="RGB" if channels == 3 else "L").compress(jpeg_quality=75))
+            stream.log(
+                f"inputs/stereo/{side}",
+                rr.Image(pixels, color_model="RGB" if channels == 3 else "L").compress(jpeg_quality=75),
+            )

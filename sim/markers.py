@@ -126,17 +126,12 @@ def natnet_frame(
     err = 0.0
     if valid:
         model = person.markers_world(T_world_head)
-        err = float(
-            np.mean([np.linalg.norm(p - model[i]) for i, p in enumerate(sample.labelled_m) if p is not None])
-        )
+        err = float(np.mean([np.linalg.norm(p - model[i]) for i, p in enumerate(sample.labelled_m) if p is not None]))
     M = np.eye(4)
     M[:3, :3] = R
     pos, quat = pose_from_T(M @ T_world_head @ M.T)
     rb = nn.RigidBodyFrame(rigid_body_id, pos, quat, err, valid)
-    lab = [
-        ((rigid_body_id << 16) | (i + 1), labelled[i], sample.labelled_m[i] is None)
-        for i in range(len(labelled))
-    ]
+    lab = [((rigid_body_id << 16) | (i + 1), labelled[i], sample.labelled_m[i] is None) for i in range(len(labelled))]
     # what belongs to no asset (strays, wrist markers) streams unlabelled: model id 0
     loose = [v(p) for extra in (sample.strays_m, sample.wrists_m) if extra is not None for p in extra]
     lab += [(len(labelled) + 1 + k, p, False) for k, p in enumerate(loose)]

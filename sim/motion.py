@@ -20,9 +20,7 @@ class Jitter:
     """A smooth random signal of ``dims`` channels with a given RMS: a sum of sinusoids with seeded
     frequencies (``f_lo_hz`` to ``f_hi_hz``) and phases. Continuous in t, zero mean."""
 
-    def __init__(
-        self, seed: int, dims: int, rms: float, n_waves: int = 4, f_lo_hz: float = 0.3, f_hi_hz: float = 3.0
-    ):
+    def __init__(self, seed: int, dims: int, rms: float, n_waves: int = 4, f_lo_hz: float = 0.3, f_hi_hz: float = 3.0):
         rng = np.random.default_rng(seed)
         self.freq_hz = rng.uniform(f_lo_hz, f_hi_hz, size=(dims, n_waves))
         self.phase = rng.uniform(0.0, 2.0 * np.pi, size=(dims, n_waves))

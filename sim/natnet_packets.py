@@ -109,9 +109,7 @@ def model_definitions(marker_sets: list[tuple[str, list[str]]], rigid_bodies: li
         out.append(struct.pack("<I", 0) + _cstr(name) + struct.pack("<I", len(labels)))
         out.extend(_cstr(label) for label in labels)
     for rb in rigid_bodies:
-        out.append(
-            struct.pack("<I", 1) + _cstr(rb.name) + struct.pack("<IIfff", rb.id_num, 0xFFFFFFFF, 0, 0, 0)
-        )
+        out.append(struct.pack("<I", 1) + _cstr(rb.name) + struct.pack("<IIfff", rb.id_num, 0xFFFFFFFF, 0, 0, 0))
         out.append(struct.pack("<I", len(rb.markers_m)))
         out.extend(struct.pack("<fff", *p) for p in rb.markers_m)
         out.extend(struct.pack("<I", i + 1) for i in range(len(rb.markers_m)))  # active labels

@@ -40,10 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.pictures", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="face_to_face")
     ap.add_argument("--out", type=Path, default=Path("docs/img"))
-    ap.add_argument("--look-at", default=None,
-                    help="object the person looks at (default: the first gaze target)")
-    ap.add_argument("--fov-deg", type=float, default=90.0,
-                    help="horizontal field of view of the person picture")
+    ap.add_argument("--look-at", default=None, help="object the person looks at (default: the first gaze target)")
+    ap.add_argument("--fov-deg", type=float, default=90.0, help="horizontal field of view of the person picture")
     args = ap.parse_args(argv)
 
     sc = load_scenario(args.scenario)
@@ -51,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     targets = [g.target for g in w.gazes if isinstance(g.target, str) and g.target != "robot"]
     target = args.look_at or (targets[0] if targets else k.objects[0].name)
     if target not in w.T_world_objects:
-        print(f"--look-at: {target!r} is not an object of {sc.name} ({', '.join(w.T_world_objects)})",
-              file=sys.stderr)
+        print(f"--look-at: {target!r} is not an object of {sc.name} ({', '.join(w.T_world_objects)})", file=sys.stderr)
         return 2
     r = StereoRenderer(k)
     left, _ = r.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
@@ -60,8 +57,15 @@ def main(argv: list[str] | None = None) -> int:
     person = k.person(w.person)
     T_head, T_eyes = person_looking_at(person, w.T_world_objects[target][:3, 3])
     cam = eyes_camera(640, 480, args.fov_deg)
-    view = r.render_view(cam, T_eyes, w.T_world_objects, w.pan_rad, w.tilt_rad,
-                         T_world_heads={person.name: T_head}, hide=(f"person/{person.name}/head",))
+    view = r.render_view(
+        cam,
+        T_eyes,
+        w.T_world_objects,
+        w.pan_rad,
+        w.tilt_rad,
+        T_world_heads={person.name: T_head},
+        hide=(f"person/{person.name}/head",),
+    )
     # The attentional cone around the line of sight (the head's X axis from the eyes).
     radius = int(round(cam.K[0, 0] * np.tan(np.radians(person.cone_deg) / 2.0)))
     centre = (int(round(cam.K[0, 2])), int(round(cam.K[1, 2])))

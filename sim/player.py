@@ -87,8 +87,9 @@ class WorldPlayer:
             return self._persons[target].T_world_head_nominal()[:3, 3].copy()
         return self.object_pose(target, t_s)[:3, 3].copy()
 
-    def _target_angles(self, target: str | tuple[float, float, float], t_s: float,
-                       gaze: Gaze | None = None) -> np.ndarray:
+    def _target_angles(
+        self, target: str | tuple[float, float, float], t_s: float, gaze: Gaze | None = None
+    ) -> np.ndarray:
         """(yaw, pitch) toward ``target``, turned by the gaze's ``offset_deg`` (yaw left, pitch down)."""
         a = gaze_angles(self.person, self.p_head_centre, self._target_point(target, t_s))
         return a + np.radians(gaze.offset_deg) if gaze is not None else a
@@ -149,9 +150,7 @@ class WorldPlayer:
             s = 1.0 if m.duration_s <= 0.0 else min_jerk((t_s - m.at_s) / m.duration_s)
             yaw0 = np.arctan2(T[1, 0], T[0, 0])
             yaw1 = np.arctan2(m.T_world_object[1, 0], m.T_world_object[0, 0])
-            T = make_T(
-                rot_z(yaw0 + s * wrap_pi(yaw1 - yaw0)), T[:3, 3] + s * (m.T_world_object[:3, 3] - T[:3, 3])
-            )
+            T = make_T(rot_z(yaw0 + s * wrap_pi(yaw1 - yaw0)), T[:3, 3] + s * (m.T_world_object[:3, 3] - T[:3, 3]))
         return T
 
     def posture(self, t_s: float) -> Posture:
@@ -201,6 +200,4 @@ class WorldPlayer:
         }
 
     def postures(self, state: WorldState) -> dict[str, Posture]:
-        return {
-            p.name: (state.posture if p.name == state.person else p.posture) for p in self.knowledge.persons
-        }
+        return {p.name: (state.posture if p.name == state.person else p.posture) for p in self.knowledge.persons}

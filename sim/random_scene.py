@@ -60,8 +60,7 @@ def _draw(rng: np.random.Generator, n: int) -> list[dict]:
             if lo_x < TABLE_X[0] - 0.05 or hi_x > TABLE_X[1] + 0.05 or abs(y) + w / 2 > TABLE_Y[1] + 0.05:
                 continue
             if any(
-                abs(x - o["x"]) < (d + o["size"][0]) / 2 + 0.02
-                and abs(y - o["y"]) < (w + o["size"][1]) / 2 + 0.02
+                abs(x - o["x"]) < (d + o["size"][0]) / 2 + 0.02 and abs(y - o["y"]) < (w + o["size"][1]) / 2 + 0.02
                 for o in objs
             ):
                 continue
@@ -122,9 +121,7 @@ def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> 
     lines += ["  person: alice", "  timeline:"]
     for g in gazes:
         expect = f", expect: {g['expect'] or 'none'}" if "expect" in g else ""
-        lines.append(
-            f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}"
-        )
+        lines.append(f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}")
     return "\n".join(lines) + "\n"
 
 

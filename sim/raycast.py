@@ -134,9 +134,7 @@ def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTri
     return out
 
 
-def first_hits(
-    origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]
-) -> tuple[np.ndarray, np.ndarray]:
+def first_hits(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]) -> tuple[np.ndarray, np.ndarray]:
     """For each ray, the index of the first mesh it meets (-1: none) and the distance (inf: none)."""
     if not len(meshes):
         return np.full(len(dirs), -1), np.full(len(dirs), np.inf)

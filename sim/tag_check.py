@@ -39,9 +39,7 @@ def tag_views(
 ) -> list[TagView]:
     knowledge = meshes.knowledge
     robot = knowledge.robot
-    elements = [
-        m for _, _, m in meshes.elements(state, pan_rad, tilt_rad, with_own_head=True, with_robot_head=False)
-    ]
+    elements = [m for _, _, m in meshes.elements(state, pan_rad, tilt_rad, with_own_head=True, with_robot_head=False)]
     out = []
     for cam_name, cam in robot.cameras.items():
         T_world_cam = robot.T_world_camera(cam_name, pan_rad, tilt_rad)
@@ -68,6 +66,16 @@ def tag_views(
                 _, t = first_hits(eye, d / dist[:, None], elements)
                 unoccluded = bool(np.all(t >= dist - 1e-3))
                 edges = np.linalg.norm(uv[:4] - np.roll(uv[:4], 1, axis=0), axis=1)
-                out.append(TagView(obj.name, tag.tag_id, cam_name, in_image, facing, unoccluded,
-                                   float(np.mean(edges)), float(np.min(edges))))
+                out.append(
+                    TagView(
+                        obj.name,
+                        tag.tag_id,
+                        cam_name,
+                        in_image,
+                        facing,
+                        unoccluded,
+                        float(np.mean(edges)),
+                        float(np.min(edges)),
+                    )
+                )
     return out

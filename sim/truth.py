@@ -134,9 +134,6 @@ class SceneMeshes:
         return out
 
 
-
-
-
 @dataclass(frozen=True)
 class EyeCamera:
     """A pinhole at the eyes: ``fov_deg`` across ``width`` pixels, principal point at the image
@@ -148,8 +145,9 @@ class EyeCamera:
     f_px: float
 
     @classmethod
-    def at_eyes(cls, T_world_head: np.ndarray, p_head_eyes: np.ndarray, fov_deg: float, width: int,
-                height: int) -> EyeCamera:
+    def at_eyes(
+        cls, T_world_head: np.ndarray, p_head_eyes: np.ndarray, fov_deg: float, width: int, height: int
+    ) -> EyeCamera:
         if not 1.0 <= fov_deg < 179.0:
             raise ValueError(f"field of view {fov_deg} deg is outside [1, 179)")
         f = (width / 2.0) / np.tan(np.radians(fov_deg) / 2.0)
@@ -287,8 +285,15 @@ class TruthOracle:
     """Decides the true attention of the acting person, tick after tick (``tick``), or sees one
     instant (``see``). ``width`` x ``height``: the eye camera's pixels (GEO's 320 x 240 by default)."""
 
-    def __init__(self, knowledge: Knowledge, mu: float = 0.5, width: int = 320, height: int = 240,
-                 dwell_s: float = 0.4, rules: DwellRules | None = None):
+    def __init__(
+        self,
+        knowledge: Knowledge,
+        mu: float = 0.5,
+        width: int = 320,
+        height: int = 240,
+        dwell_s: float = 0.4,
+        rules: DwellRules | None = None,
+    ):
         self.knowledge, self.mu, self.width, self.height = knowledge, mu, width, height
         self._meshes = SceneMeshes(knowledge)
         self.rules = rules or DwellRules(mu=mu, cone_deg=knowledge.persons[0].cone_deg, dwell_s=dwell_s)
@@ -315,8 +320,9 @@ class TruthOracle:
         p = self.knowledge.person(state.person)
         return EyeCamera.at_eyes(state.T_world_head, p.p_head_eyes, p.fov_deg, self.width, self.height)
 
-    def see(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0,
-            max_angle_rad: float = np.pi) -> list[ElementWatch]:
+    def see(
+        self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0, max_angle_rad: float = np.pi
+    ) -> list[ElementWatch]:
         """Watch and angle of every element that could hold attention and reaches the view (within
         ``max_angle_rad`` of the line of sight)."""
         return element_watches(self.camera(state), self.elements(state, pan_rad, tilt_rad), max_angle_rad)
@@ -332,12 +338,14 @@ class TruthOracle:
         seen = {w.name: (w.watch, w.angle_rad) for w in watches}
         att = self.attention.setdefault(state.person, DwellAttention(self.rules))
         attended = att.update(state.t_s, seen)
-        return TruthTick(state.t_s, instant_choice(seen, self.rules), attended, tuple(watches),
-                         state.looking_at, state.phase)
+        return TruthTick(
+            state.t_s, instant_choice(seen, self.rules), attended, tuple(watches), state.looking_at, state.phase
+        )
 
 
-def truth_timeline(oracle: TruthOracle, player, period_s: float = 0.1, pan_rad: float | None = None,
-                   tilt_rad: float | None = None) -> list[TruthTick]:
+def truth_timeline(
+    oracle: TruthOracle, player, period_s: float = 0.1, pan_rad: float | None = None, tilt_rad: float | None = None
+) -> list[TruthTick]:
     """The truth over a whole scenario, offline, the robot's neck held at its initial angles."""
     w = player.world
     pan = w.pan_rad if pan_rad is None else pan_rad

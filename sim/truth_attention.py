@@ -73,9 +73,7 @@ class DwellAttention:
                 del self._streak_from[name], self._last_candidate[name]
         if self.attended and self.attended not in self._streak_from:
             self.attended = ""
-        ready = sorted(
-            (seen[n][1], n) for n in now if t_s - self._streak_from[n] >= r.dwell_s - 1e-9
-        )
+        ready = sorted((seen[n][1], n) for n in now if t_s - self._streak_from[n] >= r.dwell_s - 1e-9)
         if ready:
             angle, best = ready[0]
             if not self.attended or (

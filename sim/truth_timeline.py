@@ -44,11 +44,14 @@ def main(argv: list[str] | None = None) -> int:
             want = expected_at(stmts, st.person, st.t_s)
             if want is not None and want != tick.attended:
                 bad += 1
-                print(f"  {tick.t_s:6.2f}  the author expects {want or 'none'}, the truth says "
-                      f"{tick.attended or 'none'}")
+                print(
+                    f"  {tick.t_s:6.2f}  the author expects {want or 'none'}, the truth says {tick.attended or 'none'}"
+                )
         ms = np.array(cost) * 1000.0
-        print(f"  {len(stmts)} statements, {bad} ticks against them; tick {np.median(ms):.1f} ms median, "
-              f"{np.percentile(ms, 95):.1f} ms p95 ({len(ms)} ticks)")
+        print(
+            f"  {len(stmts)} statements, {bad} ticks against them; tick {np.median(ms):.1f} ms median, "
+            f"{np.percentile(ms, 95):.1f} ms p95 ({len(ms)} ticks)"
+        )
         bad_total += bad
     return 1 if bad_total else 0
 

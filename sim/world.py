@@ -177,16 +177,15 @@ def parse_expect(root: Node, knowledge: Knowledge, world: World) -> tuple[Expect
         t1 = e.num("to_s", lo=0.0, hi=world.duration_s)
         if t1 < t0:
             raise e.error(f"to_s {t1:g} is before from_s {t0:g}", "to_s")
-        out.append(ExpectWindow(e.str("person", world.person, choices=persons), t0, t1,
-                                _attended(e, "attended", knowledge)))
+        out.append(
+            ExpectWindow(e.str("person", world.person, choices=persons), t0, t1, _attended(e, "attended", knowledge))
+        )
     return tuple(out)
 
 
 def parse_world(root: Node, knowledge: Knowledge) -> World:
     w = root.mapping("world")
-    w.check_keys(
-        {"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline"}
-    )
+    w.check_keys({"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline"})
     duration = w.num("duration_s", lo=0.1, hi=86400.0)
 
     robot = w.mapping("robot")
@@ -194,8 +193,7 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
     pan, tilt = np.radians(robot.num("pan_deg", 0.0)), np.radians(robot.num("tilt_deg", 0.0))
     if not knowledge.robot.limits.contains(pan, tilt):
         raise robot.error(
-            f"initial neck angles ({np.degrees(pan):.1f}, {np.degrees(tilt):.1f}) deg are outside "
-            "the neck limits"
+            f"initial neck angles ({np.degrees(pan):.1f}, {np.degrees(tilt):.1f}) deg are outside the neck limits"
         )
 
     objs = w.mapping("objects")
@@ -254,8 +252,15 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
             if max(abs(off[0]), abs(off[1])) > 90.0:
                 raise e.error(f"offset_deg {off} must be within [-90, 90] degrees", "offset_deg")
             gazes.append(
-                Gaze(i, at, _target(e, "look_at", knowledge, person), e.num("hold_s", lo=0.0), shift, expect,
-                     (float(off[0]), float(off[1])))
+                Gaze(
+                    i,
+                    at,
+                    _target(e, "look_at", knowledge, person),
+                    e.num("hold_s", lo=0.0),
+                    shift,
+                    expect,
+                    (float(off[0]), float(off[1])),
+                )
             )
         elif kinds[0] == "hand":
             e.check_keys({"at_s", "hand", "to", "duration_s"})
@@ -279,13 +284,9 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
     tl = w.child("timeline") if w.has("timeline") else w
     _check_order(tl, [(g.index, g.at_s, g.at_s, "look_at") for g in gazes])
     for hand in HANDS:
-        _check_order(
-            tl, [(h.index, h.at_s, h.at_s + h.duration_s, f"hand {hand}") for h in hands if h.hand == hand]
-        )
+        _check_order(tl, [(h.index, h.at_s, h.at_s + h.duration_s, f"hand {hand}") for h in hands if h.hand == hand])
     for name in names:
-        _check_order(
-            tl, [(m.index, m.at_s, m.at_s + m.duration_s, f"move {name}") for m in moves if m.name == name]
-        )
+        _check_order(tl, [(m.index, m.at_s, m.at_s + m.duration_s, f"move {name}") for m in moves if m.name == name])
 
     return World(
         w.int("seed", 0, lo=0),

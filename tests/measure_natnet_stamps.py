@@ -26,9 +26,11 @@ def main(n: int = 1200) -> None:
     rows = np.array([(k, by[k].stamp_ns, t) for k, t, _ in sent if k in by], dtype=np.int64)
     gap = np.diff(rows[:, 1]) / np.diff(rows[:, 0]) - 1e9 / RATE_HZ
     err = rows[:, 1] - rows[:, 2]
-    print(f"frames {len(rows)}/{n}; consecutive stamps 1/rate apart within {np.abs(gap).max() / 1e3:.1f} us; "
-          f"stamp - true mid-exposure: median {np.median(err) / 1e3:.0f} us, worst {np.abs(err).max() / 1e3:.0f} us; "
-          f"latency_ms {src.status['latency_ms']}; clock steps {src.clock.steps}")
+    print(
+        f"frames {len(rows)}/{n}; consecutive stamps 1/rate apart within {np.abs(gap).max() / 1e3:.1f} us; "
+        f"stamp - true mid-exposure: median {np.median(err) / 1e3:.0f} us, worst {np.abs(err).max() / 1e3:.0f} us; "
+        f"latency_ms {src.status['latency_ms']}; clock steps {src.clock.steps}"
+    )
 
 
 if __name__ == "__main__":

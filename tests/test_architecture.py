@@ -93,7 +93,9 @@ def test_a_module_that_imports_sim_fails_the_rule():
     assert len(found) == 6, found
     assert "modules/geo/wrong.py:2: modules.geo may not import sim.world" in found
     assert any("modules.head_ctrl may not import modules.geo.engine" in v for v in found)
-    ok = {"modules.geo.fine": "from scene.robot import Robot\nfrom runtime.component import ComponentShell\n"
-                              "from modules.geo import attention\n",
-          "evaluation.fine": "from sim.truth import TruthOracle\nfrom modules.geo.engine import GeoEngine\n"}
+    ok = {
+        "modules.geo.fine": "from scene.robot import Robot\nfrom runtime.component import ComponentShell\n"
+        "from modules.geo import attention\n",
+        "evaluation.fine": "from sim.truth import TruthOracle\nfrom modules.geo.engine import GeoEngine\n",
+    }
     assert violations(ok) == []

@@ -54,8 +54,12 @@ def _alive(pid: int) -> bool:
 
 def call(router: str, *args: str) -> tuple[subprocess.CompletedProcess, float]:
     t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "runtime.cli", "call", *args, "--router", router],
-                       capture_output=True, text=True, timeout=CALL_LIMIT_S + 20)
+    p = subprocess.run(
+        [sys.executable, "-m", "runtime.cli", "call", *args, "--router", router],
+        capture_output=True,
+        text=True,
+        timeout=CALL_LIMIT_S + 20,
+    )
     return p, time.monotonic() - t0
 
 
@@ -70,20 +74,27 @@ def one_clear_error(p: subprocess.CompletedProcess, elapsed_s: float, *words: st
     return err
 
 
-@pytest.mark.parametrize("args, words", [
-    (("head_ctrl", "look_at", "point=[NaN,0,0]"), ("invalid: head_ctrl look_at: point=[NaN, 0, 0]", "not finite")),
-    (("head_ctrl", "look_at", "point=[1,2]"), ("point=[1, 2]: has 2 elements, not 3", "[x, y, z]")),
-    (("head_ctrl", "look_at", "point=[100,0,0]"), ("head_ctrl look_at #", "failed", "more than 100 m")),
-    (("geo", "what_does_agent_see", "agent=[1]"), ("invalid: geo what_does_agent_see: agent=[1]",
-                                                    "is a list, not a string")),
-    (("head_ctrl", "look_at", "point=[1,0,1]", "tolerance_deg=true"),
-     ("tolerance_deg=true: is a bool, not a number", "(0, 45]")),
-    (("head_ctrl", "look_at", "point=[1,0,1]", "tolerence_deg=1"), ("tolerence_deg=1: unknown argument",)),
-    (("geo", "mu", "1.5"), ("geo mu: value=1.5: is above 1",)),
-    (("geo", "cone_deg", "500"), ("value=500: is above fov_deg = ",)),
-    (("geo", "dwell_s", "Infinity"), ("value=Infinity: is not finite",)),
-    (("echo", "count", "n=50", "fail_at=3"), ("echo count #", "failed: failed: count reached 3")),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (("head_ctrl", "look_at", "point=[NaN,0,0]"), ("invalid: head_ctrl look_at: point=[NaN, 0, 0]", "not finite")),
+        (("head_ctrl", "look_at", "point=[1,2]"), ("point=[1, 2]: has 2 elements, not 3", "[x, y, z]")),
+        (("head_ctrl", "look_at", "point=[100,0,0]"), ("head_ctrl look_at #", "failed", "more than 100 m")),
+        (
+            ("geo", "what_does_agent_see", "agent=[1]"),
+            ("invalid: geo what_does_agent_see: agent=[1]", "is a list, not a string"),
+        ),
+        (
+            ("head_ctrl", "look_at", "point=[1,0,1]", "tolerance_deg=true"),
+            ("tolerance_deg=true: is a bool, not a number", "(0, 45]"),
+        ),
+        (("head_ctrl", "look_at", "point=[1,0,1]", "tolerence_deg=1"), ("tolerence_deg=1: unknown argument",)),
+        (("geo", "mu", "1.5"), ("geo mu: value=1.5: is above 1",)),
+        (("geo", "cone_deg", "500"), ("value=500: is above fov_deg = ",)),
+        (("geo", "dwell_s", "Infinity"), ("value=Infinity: is not finite",)),
+        (("echo", "count", "n=50", "fail_at=3"), ("echo count #", "failed: failed: count reached 3")),
+    ],
+)
 def test_bad_calls_exit_non_zero_with_one_clear_line(system, args, words):
     lc, _ = system
     one_clear_error(*call(lc.router, *args), *words)
@@ -132,9 +143,13 @@ def test_bad_connect_port_keeps_the_old_wiring_and_a_valid_one_works(system):
     got = client.collect("echo", "pong", JointState)
     old_key, new_key = keys.port_key("driver", "ping"), keys.port_key("driver2", "ping")
     assert wait_until(lambda: _pong_count(client, got, old_key, 1.0), 5.0, step_s=0.2)
-    for source, words in (("driver/", "has an empty part"), ("driver/*", "not a plain name"),
-                          ("driver", "must be 'component/port'"), ("a/$*", "not a plain name"),
-                          ("", "is empty")):
+    for source, words in (
+        ("driver/", "has an empty part"),
+        ("driver/*", "not a plain name"),
+        ("driver", "must be 'component/port'"),
+        ("a/$*", "not a plain name"),
+        ("", "is empty"),
+    ):
         one_clear_error(*call(lc.router, "echo", "connect_port", "port=ping", f"source={source}"), *words)
         assert wait_until(lambda: _pong_count(client, got, old_key, 2.0), 5.0, step_s=0.2), source  # still wired
         got.clear()
@@ -157,8 +172,10 @@ def test_geo_head_pose_input_survives_a_bad_connect_port(system):
         return None if st is None else next(p for p in st.ports if p.name == "head_pose")
 
     old_key = keys.port_key("mocap_client", "head_pose")
-    one_clear_error(*call(lc.router, "geo", "connect_port", "port=head_pose", "source=mocap_client/"),
-                    "source 'mocap_client/' has an empty part")
+    one_clear_error(
+        *call(lc.router, "geo", "connect_port", "port=head_pose", "source=mocap_client/"),
+        "source 'mocap_client/' has an empty part",
+    )
     assert head_pose_port().key == old_key
     before = head_pose_port().rejected
 
@@ -175,9 +192,20 @@ def test_geo_head_pose_input_survives_a_bad_connect_port(system):
 def test_a_component_whose_code_misses_a_declared_activity_fails_at_start(tmp_path):
     t0 = time.monotonic()
     env = dict(os.environ, SA_NAMESPACE=f"broken{os.getpid()}")
-    p = subprocess.run([sys.executable, "-m", "runtime.run", "tests.broken_echo:EchoWithoutCount",
-                        "--router", f"tcp/127.0.0.1:{free_tcp_port()}"],
-                       capture_output=True, text=True, timeout=30, env=env)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "runtime.run",
+            "tests.broken_echo:EchoWithoutCount",
+            "--router",
+            f"tcp/127.0.0.1:{free_tcp_port()}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        env=env,
+    )
     assert p.returncode == 1
     assert "component echo (EchoWithoutCount): activity 'count' has no act_count()" in p.stderr
     assert "Traceback" not in p.stderr

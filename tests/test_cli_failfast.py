@@ -38,8 +38,9 @@ def private(monkeypatch):
 
 def sa(*args: str, timeout_s: float = 10.0) -> tuple[subprocess.CompletedProcess, float]:
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "shared_attention", *args], capture_output=True, text=True,
-                       timeout=timeout_s, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "shared_attention", *args], capture_output=True, text=True, timeout=timeout_s, cwd=ROOT
+    )
     return r, time.monotonic() - t0
 
 
@@ -50,8 +51,9 @@ def one_clear_line(r: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("args", [["ps"], ["ps", "--json"], ["call", "geo", "mu", "0.6"],
-                                  ["call", "geo", "mu", "0.6", "--timeout", "1"]])
+@pytest.mark.parametrize(
+    "args", [["ps"], ["ps", "--json"], ["call", "geo", "mu", "0.6"], ["call", "geo", "mu", "0.6", "--timeout", "1"]]
+)
 def test_client_commands_answer_when_no_launch_runs(private, args):
     r, dt = sa(*args)
     assert dt < 3.0 and r.returncode == 1
@@ -62,8 +64,14 @@ def test_client_commands_answer_when_no_launch_runs(private, args):
 def test_client_commands_answer_when_the_router_is_closed(private, args):
     with socket_port() as port:  # a port nobody listens on
         r, dt = sa(*args, "--router", f"tcp/127.0.0.1:{port}")
-        env_r = subprocess.run([sys.executable, "-m", "shared_attention", *args], capture_output=True, text=True,
-                               timeout=10, cwd=ROOT, env=dict(os.environ, SA_ROUTER=f"tcp/127.0.0.1:{port}"))
+        env_r = subprocess.run(
+            [sys.executable, "-m", "shared_attention", *args],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            cwd=ROOT,
+            env=dict(os.environ, SA_ROUTER=f"tcp/127.0.0.1:{port}"),
+        )
     for x in (r, env_r):
         assert x.returncode == 1
         assert "no Zenoh router reachable" in one_clear_line(x)
@@ -107,8 +115,9 @@ time.sleep(120)
 
 def test_ps_lists_every_live_launch_and_skips_a_killed_one(private, tmp_path):
     with Launch(["echo"], tmp_path / "first", spec={"echo": ECHO}, record_rrd=False, quiet=True) as first:
-        second = subprocess.Popen([sys.executable, "-c", SECOND_LAUNCH, str(tmp_path / "second")],
-                                  stdout=subprocess.PIPE, text=True, cwd=ROOT)
+        second = subprocess.Popen(
+            [sys.executable, "-c", SECOND_LAUNCH, str(tmp_path / "second")], stdout=subprocess.PIPE, text=True, cwd=ROOT
+        )
         try:
             assert second.stdout.readline().strip() == "up"
             r, _ = sa("ps", "--json")
@@ -160,13 +169,19 @@ def _nan_coordinate(root):
 
 def _thousand_objects(root):
     base = root["knowledge"]["objects"][0]
-    root["knowledge"]["objects"] = [{**base, "name": f"o{i}", "id": i + 1,
-                                     "tags": [{**base["tags"][0], "id": i + 1}]} for i in range(1000)]
+    root["knowledge"]["objects"] = [
+        {**base, "name": f"o{i}", "id": i + 1, "tags": [{**base["tags"][0], "id": i + 1}]} for i in range(1000)
+    ]
 
 
-@pytest.mark.parametrize("edit, where", [(_unknown_key, "knowledge.objects[0].colur"),
-                                          (_nan_coordinate, "world.objects.toolbox.position"),
-                                          (_thousand_objects, "knowledge.objects")])
+@pytest.mark.parametrize(
+    "edit, where",
+    [
+        (_unknown_key, "knowledge.objects[0].colur"),
+        (_nan_coordinate, "world.objects.toolbox.position"),
+        (_thousand_objects, "knowledge.objects"),
+    ],
+)
 def test_bad_scenario_fails_before_anything_starts(private, tmp_path, edit, where):
     path = _scenario(tmp_path, edit)
     r, dt = sa("launch", str(path), "--out", str(tmp_path / "runs"))
@@ -179,14 +194,24 @@ def test_bad_scenario_fails_before_anything_starts(private, tmp_path, edit, wher
 def test_missing_scenario_and_yaml_syntax_error(private, tmp_path):
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: x\nknowledge: [1, 2\n")
-    for spec, what in ((str(tmp_path / "nope.yaml"), "cannot read"), ("no_such_builtin", "no such file"),
-                       (str(broken), "not valid YAML")):
+    for spec, what in (
+        (str(tmp_path / "nope.yaml"), "cannot read"),
+        ("no_such_builtin", "no such file"),
+        (str(broken), "not valid YAML"),
+    ):
         r, _ = sa("launch", spec, "--out", str(tmp_path / "runs"))
         assert r.returncode == 2 and what in one_clear_line(r)
 
 
-@pytest.mark.parametrize("args, what", [(["--duration", "-1"], "--duration"), (["--duration", "nan"], "--duration"),
-                                        (["--duration", "inf"], "--duration"), (["--time-scale", "0"], "--time-scale")])
+@pytest.mark.parametrize(
+    "args, what",
+    [
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "nan"], "--duration"),
+        (["--duration", "inf"], "--duration"),
+        (["--time-scale", "0"], "--time-scale"),
+    ],
+)
 def test_bad_launch_arguments(private, tmp_path, args, what):
     r, dt = sa("launch", *args, "--out", str(tmp_path / "runs"))
     assert r.returncode == 2 and dt < 10.0
@@ -208,8 +233,14 @@ def test_out_on_a_read_only_place(private, tmp_path):
 def test_a_component_failing_at_setup_is_not_restarted(private, tmp_path):
     """A component that exits with a configuration error fails the start at once, with the reason
     from its log, and is started once (no restart loop)."""
-    lc = Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True,
-                extra_args={"echo": ["--scenario", str(tmp_path / "nope.yaml")]})
+    lc = Launch(
+        ["echo"],
+        tmp_path / "run",
+        spec={"echo": ECHO},
+        record_rrd=False,
+        quiet=True,
+        extra_args={"echo": ["--scenario", str(tmp_path / "nope.yaml")]},
+    )
     t0 = time.monotonic()
     with pytest.raises(RuntimeError) as e:
         lc.start(timeout_s=60)
@@ -222,8 +253,16 @@ def test_a_component_failing_at_setup_is_not_restarted(private, tmp_path):
 
 
 def test_a_restart_loop_is_reported_once_with_the_reason_from_the_log(private, tmp_path):
-    lc = Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True, max_restarts=2,
-                warm_spares=False, extra_args={"echo": ["--fail-setup", "the gripper is on fire"]})
+    lc = Launch(
+        ["echo"],
+        tmp_path / "run",
+        spec={"echo": ECHO},
+        record_rrd=False,
+        quiet=True,
+        max_restarts=2,
+        warm_spares=False,
+        extra_args={"echo": ["--fail-setup", "the gripper is on fire"]},
+    )
     with pytest.raises(RuntimeError) as e:
         lc.start(timeout_s=60)
     lc.stop()
@@ -236,8 +275,13 @@ def test_a_restart_loop_is_reported_once_with_the_reason_from_the_log(private, t
 
 def test_ctrl_c_while_starting_acts_within_3_s(private, tmp_path):
     """SIGINT while the components are still importing: the launcher stops within 3 s."""
-    p = subprocess.Popen([sys.executable, "-m", "shared_attention", "launch", "--out", str(tmp_path / "runs")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "shared_attention", "launch", "--out", str(tmp_path / "runs")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
     try:
         assert wait_until(lambda: any((tmp_path / "runs").glob("*/launch.json")), 20.0)
         t0 = time.monotonic()

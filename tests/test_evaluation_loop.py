@@ -33,9 +33,26 @@ def _running(pid: int) -> bool:
 def test_eval_face_to_face_first_gaze_phase(tmp_path: Path):
     out_json = tmp_path / "eval.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "shared_attention", "eval", "face_to_face", "--duration", "12",
-         "--out", str(tmp_path / "runs"), "--json", str(out_json), "--quiet"],
-        cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=120)
+        [
+            sys.executable,
+            "-m",
+            "shared_attention",
+            "eval",
+            "face_to_face",
+            "--duration",
+            "12",
+            "--out",
+            str(tmp_path / "runs"),
+            "--json",
+            str(out_json),
+            "--quiet",
+        ],
+        cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out_json.exists(), f"no JSON written (rc {proc.returncode}):\n{proc.stdout}\n{proc.stderr[-3000:]}"
     rows = json.loads(out_json.read_text())
     assert len(rows) == 1, rows

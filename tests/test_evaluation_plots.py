@@ -17,21 +17,56 @@ def _records() -> Recorder:
     for i in range(300):  # 10 s at 30 Hz: nothing, then the cup from 3 s, seen by GEO from 3.8 s
         t = 1_000_000_000_000 + i * 33_333_333
         attended = "cup" if i >= 90 else ""
-        rec.truth.append(Sample(t, GroundTruth(stamp_ns=t, person="alice", T_world_head=POSE, objects=[],
-                                               attended=attended, phase=int(i >= 90), looking_at=attended)))
+        rec.truth.append(
+            Sample(
+                t,
+                GroundTruth(
+                    stamp_ns=t,
+                    person="alice",
+                    T_world_head=POSE,
+                    objects=[],
+                    attended=attended,
+                    phase=int(i >= 90),
+                    looking_at=attended,
+                ),
+            )
+        )
         geo = "cup" if i >= 114 else ""
-        rec.attention.append(Sample(t, Attention(stamp_ns=t, person="alice", element_id=3 if geo else -1, name=geo,
-                                                 candidates=[], shared=i >= 120)))
+        rec.attention.append(
+            Sample(
+                t,
+                Attention(
+                    stamp_ns=t, person="alice", element_id=3 if geo else -1, name=geo, candidates=[], shared=i >= 120
+                ),
+            )
+        )
         if geo:
-            rec.head_targets.append(Sample(t, HeadTarget(stamp_ns=t, sent_ns=t + 12_000_000, person="alice",
-                                                         element_id=3, name="cup", p_world=(1.0, 0.0, 0.8))))
+            rec.head_targets.append(
+                Sample(
+                    t,
+                    HeadTarget(
+                        stamp_ns=t,
+                        sent_ns=t + 12_000_000,
+                        person="alice",
+                        element_id=3,
+                        name="cup",
+                        p_world=(1.0, 0.0, 0.8),
+                    ),
+                )
+            )
     return rec
 
 
 def test_plot_run_writes_a_png(tmp_path):
-    summary = {"scenario": "face_to_face", "seed": 0, "phase_accuracy": 1.0, "frame_agreement": 1.0,
-               "reaction_median_s": 1.0, "latency_p95_ms": 12.0,
-               "reaction_detail": [{"shift_s": 3.0, "target": "cup", "reaction_s": 1.0, "attention_s": 0.8}]}
+    summary = {
+        "scenario": "face_to_face",
+        "seed": 0,
+        "phase_accuracy": 1.0,
+        "frame_agreement": 1.0,
+        "reaction_median_s": 1.0,
+        "latency_p95_ms": 12.0,
+        "reaction_detail": [{"shift_s": 3.0, "target": "cup", "reaction_s": 1.0, "attention_s": 0.8}],
+    }
     out = plot_run(_records(), summary, tmp_path / plot_name("random:3:4", 0))
     assert out.name == "random-3-4-seed0.png"
     img = cv2.imread(str(out))

@@ -15,16 +15,27 @@ T0 = 5 * S
 DT = S // 30  # 30 Hz, as GEO's assess task (the truth ticks at 10 Hz: every third)
 
 
-def _truth(t_ns: int, attended: str, phase: int, looking_at: str, instant: str | None = None,
-           expect: str = "?") -> GroundTruth:
-    return GroundTruth(stamp_ns=t_ns, person="alice", T_world_head=Pose([0.0, 0.0, 1.2], [0.0, 0.0, 0.0, 1.0]),
-                       objects=[], attended=attended, phase=phase, looking_at=looking_at,
-                       instant=attended if instant is None else instant, t_s=(t_ns - T0) / S, expect=expect)
+def _truth(
+    t_ns: int, attended: str, phase: int, looking_at: str, instant: str | None = None, expect: str = "?"
+) -> GroundTruth:
+    return GroundTruth(
+        stamp_ns=t_ns,
+        person="alice",
+        T_world_head=Pose([0.0, 0.0, 1.2], [0.0, 0.0, 0.0, 1.0]),
+        objects=[],
+        attended=attended,
+        phase=phase,
+        looking_at=looking_at,
+        instant=attended if instant is None else instant,
+        t_s=(t_ns - T0) / S,
+        expect=expect,
+    )
 
 
 def _att(t_ns: int, name: str, shared: bool) -> Attention:
-    return Attention(stamp_ns=t_ns, person="alice", element_id=3 if name else -1, name=name, candidates=[],
-                     shared=shared)
+    return Attention(
+        stamp_ns=t_ns, person="alice", element_id=3 if name else -1, name=name, candidates=[], shared=shared
+    )
 
 
 # The script: 0-2 s looking at the robot (nothing attended), 2-6 s at the cup, 6-9 s at the robot again.
@@ -38,9 +49,13 @@ def _truth_at(t_s: float) -> tuple[str, int, str]:
     return SCRIPT[-1][2:]
 
 
-def recording(geo_delay_s: float = 0.5, wrong: tuple[float, float] | None = None,
-              unshared: tuple[float, float] | None = None, latency_ms: list[float] | None = None,
-              expect: str | None = None) -> Recorder:
+def recording(
+    geo_delay_s: float = 0.5,
+    wrong: tuple[float, float] | None = None,
+    unshared: tuple[float, float] | None = None,
+    latency_ms: list[float] | None = None,
+    expect: str | None = None,
+) -> Recorder:
     """A session where GEO follows the truth ``geo_delay_s`` late; ``wrong`` names a window where GEO
     says "bowl", ``unshared`` one where the right attention lacks the shared flag; ``expect``: the
     author's statement over 3-5 s."""
@@ -62,9 +77,19 @@ def recording(geo_delay_s: float = 0.5, wrong: tuple[float, float] | None = None
         rec.attention.append(Sample(t + 20_000_000, _att(t, geo_name, shared)))
     for k, ms in enumerate(latency_ms or []):
         stamp = T0 + k * DT
-        rec.head_targets.append(Sample(stamp, HeadTarget(stamp_ns=stamp, sent_ns=stamp + int(ms * 1e6),
-                                                         person="alice", element_id=3, name="cup",
-                                                         p_world=[1.0, 0.0, 0.8])))
+        rec.head_targets.append(
+            Sample(
+                stamp,
+                HeadTarget(
+                    stamp_ns=stamp,
+                    sent_ns=stamp + int(ms * 1e6),
+                    person="alice",
+                    element_id=3,
+                    name="cup",
+                    p_world=[1.0, 0.0, 0.8],
+                ),
+            )
+        )
     return rec
 
 
@@ -82,8 +107,14 @@ def test_a_faithful_geo_scores_full_marks():
 def test_a_none_phase_fails_when_the_head_turns_to_an_object():
     rec = recording()
     stamp = T0 + int(8.0 * S)  # in the last phase (none since 6 s)
-    rec.head_targets.append(Sample(stamp, HeadTarget(stamp_ns=stamp, sent_ns=stamp, person="alice",
-                                                     element_id=3, name="cup", p_world=[1.0, 0.0, 0.8])))
+    rec.head_targets.append(
+        Sample(
+            stamp,
+            HeadTarget(
+                stamp_ns=stamp, sent_ns=stamp, person="alice", element_id=3, name="cup", p_world=[1.0, 0.0, 0.8]
+            ),
+        )
+    )
     s = score(rec)
     last = s["phase_detail"][-1]
     assert last["attended"] == "none" and not last["correct"] and last["head_turned_to"] == ["cup"]
@@ -94,8 +125,7 @@ def test_a_glance_that_geo_reports_is_a_spurious_event():
     rec = recording()
     for t_s, kind, name in ((1.0, "start", "bowl"), (1.2, "end", "bowl"), (2.6, "start", "cup")):
         t = T0 + int(t_s * S)
-        rec.events.append(Sample(t, AttentionEvent(stamp_ns=t, person="alice", kind=kind, element_id=3,
-                                                   name=name)))
+        rec.events.append(Sample(t, AttentionEvent(stamp_ns=t, person="alice", kind=kind, element_id=3, name=name)))
     s = score(rec)
     assert s["spurious_events"] == 1 and s["spurious_detail"][0]["name"] == "bowl"
 
@@ -104,8 +134,9 @@ def test_the_authors_expect_is_checked_against_the_truth():
     assert score(recording(expect="cup"))["expect_agreement"] == 1.0
     s = score(recording(expect="bowl"))
     assert s["expect_agreement"] == 0.0 and s["expect_ticks"] in (20, 21)
-    assert "expect_agreement 0 < 1" in failures(dict(s, phase_accuracy=1.0, frame_agreement=1.0,
-                                                     reaction_p95_s=1.0, latency_p95_ms=10.0), PAPER)
+    assert "expect_agreement 0 < 1" in failures(
+        dict(s, phase_accuracy=1.0, frame_agreement=1.0, reaction_p95_s=1.0, latency_p95_ms=10.0), PAPER
+    )
 
 
 def test_a_truth_that_never_changes_needs_no_reaction():
@@ -129,9 +160,19 @@ def test_a_due_reaction_that_never_comes_fails():
 def test_the_reaction_is_timed_from_the_start_of_the_instant_streak():
     rec = recording(geo_delay_s=0.5)
     # the truth's instant saw the cup 0.4 s before its attended did (the dwell)
-    rec.truth = [Sample(x.recv_ns, _truth(x.msg.stamp_ns, x.msg.attended, x.msg.phase, x.msg.looking_at,
-                                          instant=_truth_at((x.msg.stamp_ns - T0) / S + 0.4)[0]))
-                 for x in rec.truth]
+    rec.truth = [
+        Sample(
+            x.recv_ns,
+            _truth(
+                x.msg.stamp_ns,
+                x.msg.attended,
+                x.msg.phase,
+                x.msg.looking_at,
+                instant=_truth_at((x.msg.stamp_ns - T0) / S + 0.4)[0],
+            ),
+        )
+        for x in rec.truth
+    ]
     s = score(rec)
     cup = next(d for d in s["reaction_detail"] if d["target"] == "cup")
     assert cup["cause_s"] == pytest.approx(1.6, abs=0.11) and cup["reaction_s"] == pytest.approx(0.9, abs=0.12)
@@ -160,8 +201,14 @@ def test_a_missing_shared_flag_for_the_whole_phase_gives_no_reaction():
 def test_latency_is_sent_minus_stamp_of_valid_head_targets():
     lat = [10.0] * 18 + [100.0, 200.0]
     rec = recording(latency_ms=lat)
-    rec.head_targets.append(Sample(0, HeadTarget(stamp_ns=0, sent_ns=10**12, person="alice", element_id=-1,
-                                                 name="", p_world=[0.0, 0.0, 0.0], valid=False)))
+    rec.head_targets.append(
+        Sample(
+            0,
+            HeadTarget(
+                stamp_ns=0, sent_ns=10**12, person="alice", element_id=-1, name="", p_world=[0.0, 0.0, 0.0], valid=False
+            ),
+        )
+    )
     s = score(rec)
     assert s["latency_median_ms"] == pytest.approx(10.0)
     assert s["latency_p95_ms"] == pytest.approx(105.0)  # numpy's linear p95 of 18x10, 100, 200
@@ -180,7 +227,8 @@ def test_thresholds_name_what_fails():
     bad = dict(good, latency_p95_ms=80.0)
     assert failures(bad, PAPER) == ["latency_p95_ms 80 > 50"]
     assert failures({k: v for k, v in good.items() if k != "reaction_p95_s"}, PAPER) == [
-        "reaction_p95_s missing > 1.4"]  # reactions_due unknown: taken as due
+        "reaction_p95_s missing > 1.4"
+    ]  # reactions_due unknown: taken as due
 
 
 def test_random_scenes_are_judged_pooled():
@@ -205,9 +253,16 @@ def test_stage_latencies_split_the_marker_path():
     rec = recording(latency_ms=[40.0] * 10)
     for k in range(10):
         stamp = T0 + k * DT
-        hp = HeadPose(stamp_ns=stamp, sent_ns=stamp + 5_000_000, person="alice",
-                      T_world_head=Pose([0.0, 0.0, 1.2], [0.0, 0.0, 0.0, 1.0]), gaze_origin_m=[0.0, 0.0, 1.2],
-                      gaze_dir=[1.0, 0.0, 0.0], rms_mm=0.5, markers_used=4)
+        hp = HeadPose(
+            stamp_ns=stamp,
+            sent_ns=stamp + 5_000_000,
+            person="alice",
+            T_world_head=Pose([0.0, 0.0, 1.2], [0.0, 0.0, 0.0, 1.0]),
+            gaze_origin_m=[0.0, 0.0, 1.2],
+            gaze_dir=[1.0, 0.0, 0.0],
+            rms_mm=0.5,
+            markers_used=4,
+        )
         rec.head_poses.append(Sample(stamp, hp))
     lat = stage_latencies_ms(rec)
     assert lat["head_pose_latency_median_ms"] == pytest.approx(5.0)
@@ -216,7 +271,19 @@ def test_stage_latencies_split_the_marker_path():
 
 def test_a_run_with_nothing_attended_times_the_no_target_head_targets():
     rec = recording()
-    rec.head_targets = [Sample(T0 + k * DT, HeadTarget(stamp_ns=T0 + k * DT, sent_ns=T0 + k * DT + 12_000_000,
-                                                       person="alice", element_id=-1, name="",
-                                                       p_world=[0.0, 0.0, 0.0], valid=False)) for k in range(10)]
+    rec.head_targets = [
+        Sample(
+            T0 + k * DT,
+            HeadTarget(
+                stamp_ns=T0 + k * DT,
+                sent_ns=T0 + k * DT + 12_000_000,
+                person="alice",
+                element_id=-1,
+                name="",
+                p_world=[0.0, 0.0, 0.0],
+                valid=False,
+            ),
+        )
+        for k in range(10)
+    ]
     assert score(rec)["latency_p95_ms"] == pytest.approx(12.0)

@@ -19,8 +19,9 @@ def test_every_in_port_key_is_covered():
     assert sum(len(subscribed_keys([c])) for c in LAUNCH_ORDER) == 9
 
 
-@pytest.mark.parametrize("msg_type", sorted(set(subscribed_keys(list(LAUNCH_ORDER)).values()),
-                                             key=lambda t: t.__name__))
+@pytest.mark.parametrize(
+    "msg_type", sorted(set(subscribed_keys(list(LAUNCH_ORDER)).values()), key=lambda t: t.__name__)
+)
 def test_garbage_is_refused_at_the_boundary(msg_type):
     payloads = garbage(msg_type, np.random.default_rng(0))
     kinds = [k for k, _ in payloads]

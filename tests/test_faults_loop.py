@@ -32,8 +32,9 @@ TARGET = "toolbox"
 def loop(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("faults")
     scenario, _ = gaze_scenario(run_dir, [TARGET], hold_s=600.0, first_s=0.5)
-    launch = Launch(list(LAUNCH_ORDER), run_dir / "run", scenario=str(scenario), extra_args={"sim": ["--wait-start"]},
-                    quiet=True)
+    launch = Launch(
+        list(LAUNCH_ORDER), run_dir / "run", scenario=str(scenario), extra_args={"sim": ["--wait-start"]}, quiet=True
+    )
     client = None
     try:
         launch.start(timeout_s=120)
@@ -85,8 +86,9 @@ def test_garbage_storm_on_every_key_is_counted_and_survived(loop):
     n_in_ports = sum(1 for c in LAUNCH_ORDER for k in subscribed_keys([c]))
     # every component counts its rejects (state ports publish at 1 Hz)
     want = n_in_ports * burst // 2  # Zenoh may drop part of a burst under congestion: still a storm
-    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, 0.5), \
+    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, 0.5), (
         f"rejects {rejected_total(client, list(LAUNCH_ORDER)) - rej0} < {want}"
+    )
     assert launch.pids() == pids, "a component died or restarted under the storm"
     assert set(client.alive()) >= set(LAUNCH_ORDER)
     for name in LAUNCH_ORDER:
@@ -122,8 +124,7 @@ def test_markers_occluded_head_pose_stale_attention_kept_head_holds(loop):
     assert stale_poses and all(p.stale for p in stale_poses), "mocap_client did not say its head pose is stale"
     during = [a for a in atts[n_att:] if a.source == "geo"]
     assert during, "geo stopped publishing attention while its input was stale"
-    assert all(a.input_stale and a.name == TARGET for a in during), \
-        {(a.name, a.input_stale) for a in during}
+    assert all(a.input_stale and a.name == TARGET for a in during), {(a.name, a.input_stale) for a in during}
     held = [c.position_rad for c in cmds[n_cmd:] if c.source == "head_ctrl"]
     assert len(held) > 20
     spread = max(max(c[j] for c in held) - min(c[j] for c in held) for j in range(2))

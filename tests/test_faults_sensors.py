@@ -38,8 +38,13 @@ def test_natnet_drop_and_the_mocap_source_reconnects(tmp_path):
     import argparse
 
     port = free_tcp_port()
-    launch = Launch(["sim", "mocap_client"], tmp_path / "run", record_rrd=False, quiet=True,
-                    extra_args=component_args(argparse.Namespace(), port))
+    launch = Launch(
+        ["sim", "mocap_client"],
+        tmp_path / "run",
+        record_rrd=False,
+        quiet=True,
+        extra_args=component_args(argparse.Namespace(), port),
+    )
     try:
         launch.start(timeout_s=90)
         with Client(launch.router) as client:
@@ -52,8 +57,9 @@ def test_natnet_drop_and_the_mocap_source_reconnects(tmp_path):
             client.call("sim", "drop_natnet", {"duration_s": 2.0})
             back_ns = t_drop + int(2.0e9)
             # by source time (a loaded client may still be working through frames from before)
-            assert wait_until(lambda: any(p.stamp_ns > back_ns and not p.stale for p in poses[-20:]), 10.0), \
+            assert wait_until(lambda: any(p.stamp_ns > back_ns and not p.stale for p in poses[-20:]), 10.0), (
                 "head poses did not resume after the server came back"
+            )
             away = [p for p in poses if t_drop + 0.3e9 < p.stamp_ns < back_ns - 0.3e9 and not p.stale]
             assert not away, f"{len(away)} fresh head poses stamped while the server was away"
             after = client.call("mocap_client", "source")
@@ -65,8 +71,7 @@ def test_natnet_drop_and_the_mocap_source_reconnects(tmp_path):
 
 
 def test_blocked_subscriber_never_stalls_the_producer(tmp_path):
-    launch = Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"}, record_rrd=False,
-                    quiet=True)
+    launch = Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True)
     try:
         launch.start(timeout_s=60)
         release = threading.Event()
@@ -101,13 +106,22 @@ def test_in_port_queue_drops_the_oldest_and_counts_it():
     conf.insert_json5("listen/endpoints", "[]")
     session = zenoh.open(conf)
     try:
-        port = InPortBinding(session, InPort("ping", JointState, "driver/ping", queue=8),
-                             RateLimitedLog(logging.getLogger("test")), None, None)
+        port = InPortBinding(
+            session,
+            InPort("ping", JointState, "driver/ping", queue=8),
+            RateLimitedLog(logging.getLogger("test")),
+            None,
+            None,
+        )
         port.ready = True
         key = keys.port_key("driver", "ping")
         for i in range(100):
-            session.put(key, encode(JointState(stamp_ns=i + 1, seq=i + 1, names=["pan"], position_rad=[float(i)],
-                                               velocity_rad_s=[0.0])))
+            session.put(
+                key,
+                encode(
+                    JointState(stamp_ns=i + 1, seq=i + 1, names=["pan"], position_rad=[float(i)], velocity_rad_s=[0.0])
+                ),
+            )
         assert wait_until(lambda: port.messages == 100, 5.0), port.messages
         assert port.dropped == 92 and port.stats().dropped == 92
         assert [m.seq for m in port.drain()] == list(range(93, 101))

@@ -42,16 +42,25 @@ def _session() -> zenoh.Session:
 
 
 def _js(seq: int) -> bytes:
-    return encode(JointState(stamp_ns=time.time_ns(), seq=seq, source="sim", names=["pan"], position_rad=[0.0],
-                             velocity_rad_s=[0.0]))
+    return encode(
+        JointState(
+            stamp_ns=time.time_ns(), seq=seq, source="sim", names=["pan"], position_rad=[0.0], velocity_rad_s=[0.0]
+        )
+    )
 
 
 def test_a_flood_on_the_key_is_dropped_before_decoding_and_the_wired_source_gets_through():
     session = _session()
     try:
-        port = InPortBinding(session, InPort("joint_state", JointState, "sim/joint_state", queue=1000),
-                             RateLimitedLog(logging.getLogger("test")), None, None,
-                             admission=Admission(100.0), now_ns=time.time_ns)
+        port = InPortBinding(
+            session,
+            InPort("joint_state", JointState, "sim/joint_state", queue=1000),
+            RateLimitedLog(logging.getLogger("test")),
+            None,
+            None,
+            admission=Admission(100.0),
+            now_ns=time.time_ns,
+        )
         port.ready = True
         key = keys.port_key("sim", "joint_state")
         legit_sent = [0]
@@ -91,14 +100,21 @@ def test_a_flood_on_the_key_is_dropped_before_decoding_and_the_wired_source_gets
 def test_a_stale_or_future_stamp_is_rejected_at_the_port():
     session = _session()
     try:
-        port = InPortBinding(session, InPort("joint_state", JointState, "sim/joint_state"),
-                             RateLimitedLog(logging.getLogger("test")), None, None,
-                             admission=Admission(100.0), now_ns=time.time_ns)
+        port = InPortBinding(
+            session,
+            InPort("joint_state", JointState, "sim/joint_state"),
+            RateLimitedLog(logging.getLogger("test")),
+            None,
+            None,
+            admission=Admission(100.0),
+            now_ns=time.time_ns,
+        )
         port.ready = True
         key = keys.port_key("sim", "joint_state")
         for stamp in (1, 2**63 - 1):
-            session.put(key, encode(JointState(stamp_ns=stamp, names=[], position_rad=[], velocity_rad_s=[])),
-                        attachment=b"sim")
+            session.put(
+                key, encode(JointState(stamp_ns=stamp, names=[], position_rad=[], velocity_rad_s=[])), attachment=b"sim"
+            )
         assert wait_until(lambda: port.rejected == 2, 3.0)
         assert port.reject_kinds == {"bad_stamp": 2} and port.messages == 0
         port.close()

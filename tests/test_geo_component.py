@@ -33,8 +33,7 @@ def in_key(port: str) -> str:
 def world():
     sc = load_scenario("face_to_face")
     player = WorldPlayer(sc.knowledge, sc.world)
-    t = next(t for t in np.arange(2.0, 7.0, 0.1)
-             if (s := player.state(t)).looking_at == "toolbox" and not s.shifting)
+    t = next(t for t in np.arange(2.0, 7.0, 0.1) if (s := player.state(t)).looking_at == "toolbox" and not s.shifting)
     return sc, player.state(t + 0.5)
 
 
@@ -43,17 +42,31 @@ def head_pose(sc, state, stamp_ns: int) -> HeadPose:
     T = state.T_world_head
     p, q = pose_from_T(T)
     eyes = person.eyes_world(T)
-    return HeadPose(stamp_ns=stamp_ns, person=state.person, T_world_head=Pose(p, q),
-                    gaze_origin_m=tuple(float(x) for x in eyes), gaze_dir=tuple(float(x) for x in T[:3, 0]),
-                    rms_mm=0.5, markers_used=5)
+    return HeadPose(
+        stamp_ns=stamp_ns,
+        person=state.person,
+        T_world_head=Pose(p, q),
+        gaze_origin_m=tuple(float(x) for x in eyes),
+        gaze_dir=tuple(float(x) for x in T[:3, 0]),
+        rms_mm=0.5,
+        markers_used=5,
+    )
 
 
 def object_poses(sc, state, stamp_ns: int) -> ObjectPoses:
     out = []
     for o in sc.knowledge.objects:
         p, q = pose_from_T(state.T_world_objects[o.name])
-        out.append(ObjectPose(object_id=o.object_id, name=o.name, T_world_object=Pose(p, q),
-                              last_seen_ns=stamp_ns, confidence=1.0, tags_seen=1))
+        out.append(
+            ObjectPose(
+                object_id=o.object_id,
+                name=o.name,
+                T_world_object=Pose(p, q),
+                last_seen_ns=stamp_ns,
+                confidence=1.0,
+                tags_seen=1,
+            )
+        )
     return ObjectPoses(stamp_ns=stamp_ns, objects=out)
 
 
@@ -74,8 +87,12 @@ class Feeder:
 
     def __enter__(self) -> Feeder:
         w = self.sc.world
-        js = JointState(stamp_ns=time.time_ns(), names=["pan", "tilt"], position_rad=[w.pan_rad, w.tilt_rad],
-                        velocity_rad_s=[0.0, 0.0])
+        js = JointState(
+            stamp_ns=time.time_ns(),
+            names=["pan", "tilt"],
+            position_rad=[w.pan_rad, w.tilt_rad],
+            velocity_rad_s=[0.0, 0.0],
+        )
         self.client.put_raw(in_key("joint_state"), encode(js))
         self.thread.start()
         return self
@@ -110,8 +127,9 @@ def test_attention_and_head_target_on_the_toolbox(system, world) -> None:
     time.sleep(0.3)
     with Feeder(client, sc, state) as feed:
         t0 = time.monotonic()
-        assert wait_until(lambda: any(a.name == "toolbox" for a in list(attention)), 15.0), \
-            [a.name for a in attention][-5:]
+        assert wait_until(lambda: any(a.name == "toolbox" for a in list(attention)), 15.0), [a.name for a in attention][
+            -5:
+        ]
         t_attended = time.monotonic() - t0
         assert wait_until(lambda: any(t.valid and t.name == "toolbox" for t in list(targets)), 5.0)
         sent = set(feed.stamps)
@@ -152,12 +170,16 @@ def test_nan_and_garbage_are_counted_as_rejected(system, world) -> None:
     before = {p: port_rejects(client, p) for p in ("head_pose", "objects")}
     stamp = time.time_ns()
     good = head_pose(sc, state, stamp)
-    nan_pose = encode(good).replace(
-        np.float64(good.rms_mm).tobytes()[::-1], np.float64(math.nan).tobytes()[::-1])
+    nan_pose = encode(good).replace(np.float64(good.rms_mm).tobytes()[::-1], np.float64(math.nan).tobytes()[::-1])
     assert nan_pose != encode(good)  # the rms_mm double (big-endian in MessagePack) was replaced
     client.put_raw(in_key("head_pose"), nan_pose)
     client.put_raw(in_key("head_pose"), b"\x00\xffnot msgpack")
     client.put_raw(in_key("objects"), encode(good))  # a HeadPose on the objects port: wrong schema
-    assert wait_until(lambda: port_rejects(client, "head_pose") >= before["head_pose"] + 2
-                      and port_rejects(client, "objects") >= before["objects"] + 1, 5.0)
+    assert wait_until(
+        lambda: (
+            port_rejects(client, "head_pose") >= before["head_pose"] + 2
+            and port_rejects(client, "objects") >= before["objects"] + 1
+        ),
+        5.0,
+    )
     assert lc.children["geo"].starts == 1 and client.call("geo", "mu") > 0  # alive and answering

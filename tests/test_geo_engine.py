@@ -35,7 +35,6 @@ def _head(k, target: str, stamp: int, person: str = "alice") -> HeadPose:
     )
 
 
-
 def _cycle(engine, now_ns: int):
     """One whole GEO cycle, as the component runs it: decide, then the robot's shared check."""
     cycles = engine.decide(now_ns)
@@ -97,9 +96,7 @@ def test_engine_attends_and_targets_with_head_stamp(engine):
 def test_bad_inputs_are_refused_counted_and_it_keeps_running(engine):
     k = engine.knowledge
     before = dict(engine.rejected)
-    nan = msgspec.structs.replace(
-        _head(k, "cup", 2 * 10**9), T_world_head=Pose((float("nan"), 0.0, 1.2), (0, 0, 0, 1))
-    )
+    nan = msgspec.structs.replace(_head(k, "cup", 2 * 10**9), T_world_head=Pose((float("nan"), 0.0, 1.2), (0, 0, 0, 1)))
     with pytest.raises(GeoInputError, match="alice"):
         engine.on_head_pose(nan, 2 * 10**9)
     with pytest.raises(GeoInputError, match="unknown person"):

@@ -24,9 +24,7 @@ def _scene(objects: list[tuple[int, str, list, np.ndarray]], walls: list[tuple[s
     """A knowledge with these objects (id, name, parts, pose) and obstacles, and its world model."""
     k = load_knowledge("face_to_face")
     obs = tuple(Obstacle(n, tuple(Part(*p) for p in parts), T, (0.5, 0.5, 0.5)) for n, parts, T in walls)
-    objs = tuple(
-        ObjectModel(i, n, tuple(Part(*p) for p in parts), (0.5, 0.5, 0.5)) for i, n, parts, _ in objects
-    )
+    objs = tuple(ObjectModel(i, n, tuple(Part(*p) for p in parts), (0.5, 0.5, 0.5)) for i, n, parts, _ in objects)
     k = dataclasses.replace(k, objects=objs, obstacles=k.obstacles + obs)
     w = WorldModel(k)
     for i, _, _, T in objects:
@@ -124,9 +122,7 @@ def test_fast_equals_naive_on_a_cluttered_scene(renderer_factory):
             make_T(rot_z(0.4), np.array([0.9, 0.2, Z - 0.1])),
         )
     )
-    objs.append(
-        (21, "across_near_plane", [("box", np.array([0.5, 0.1, 0.1]))], make_T(p=np.array([0.1, -0.1, Z])))
-    )
+    objs.append((21, "across_near_plane", [("box", np.array([0.5, 0.1, 0.1]))], make_T(p=np.array([0.1, -0.1, Z]))))
     w = _scene(objs)
     mr = renderer_factory(w)
     view = _view()
@@ -178,8 +174,10 @@ def test_crop_view_renders_the_same_pixels(renderer_factory):
 def test_id_images_hold_only_element_ids_at_sizes_in_turn(renderer_factory):
     """Each size keeps its own framebuffer (scene/gl.py): alternating sizes, as GEO's person and
     robot views do every cycle, give the same id images, holding element ids only."""
-    objs = [(1, "a", [("box", np.array([0.2, 0.3, 0.3]))], make_T(rot_z(0.4), np.array([1.0, 0.0, Z]))),
-            (8, "b", [("cylinder", np.array([0.2, 0.2, 0.4]))], make_T(p=np.array([1.3, 0.12, Z + 0.05])))]
+    objs = [
+        (1, "a", [("box", np.array([0.2, 0.3, 0.3]))], make_T(rot_z(0.4), np.array([1.0, 0.0, Z]))),
+        (8, "b", [("cylinder", np.array([0.2, 0.2, 0.4]))], make_T(p=np.array([1.3, 0.12, Z + 0.05]))),
+    ]
     w = _scene(objs)
     mr = renderer_factory(w)
     big, small = _view(320, 240, 300.0), _view(160, 120, 150.0)

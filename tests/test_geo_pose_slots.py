@@ -11,8 +11,15 @@ PERIOD_NS = 33_333_333
 
 
 def _pose(stamp_ns: int, person: str = "alice") -> HeadPose:
-    return HeadPose(stamp_ns=stamp_ns, person=person, T_world_head=Pose((0.0, 0.0, 1.2), (0, 0, 0, 1)),
-                    gaze_origin_m=(0.0, 0.0, 1.2), gaze_dir=(1.0, 0.0, 0.0), rms_mm=1.0, markers_used=5)
+    return HeadPose(
+        stamp_ns=stamp_ns,
+        person=person,
+        T_world_head=Pose((0.0, 0.0, 1.2), (0, 0, 0, 1)),
+        gaze_origin_m=(0.0, 0.0, 1.2),
+        gaze_dir=(1.0, 0.0, 0.0),
+        rms_mm=1.0,
+        markers_used=5,
+    )
 
 
 def _assessed(stamps: list[int], wake_every: int, lag: int) -> list[int]:

@@ -31,8 +31,9 @@ def test_the_wrist_is_on_the_arm_and_gives_the_hand_back():
     for t in (0.0, 5.4, 7.0):
         posture = WorldPlayer(sc.knowledge, sc.world).posture(t)
         back = person.posture_from_wrists(person.wrist_markers_world(posture))
-        assert np.allclose(back.left_hand_m, posture.left_hand_m) and np.allclose(back.right_hand_m,
-                                                                                   posture.right_hand_m)
+        assert np.allclose(back.left_hand_m, posture.left_hand_m) and np.allclose(
+            back.right_hand_m, posture.right_hand_m
+        )
     assert load_scenario("face_to_face").knowledge.person("alice").wrist_markers == ()
 
 
@@ -134,8 +135,9 @@ def test_the_wrists_go_over_natnet_with_the_cap(cap):
     person = sc.knowledge.person("alice")
     player = WorldPlayer(sc.knowledge, sc.world)
     server = NatNetServer(command_port=0, model_definitions=natnet_model(person, cap=cap)).start()
-    client = NatNetClient(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1",
-                          command_port=server.port, use_multicast=False)
+    client = NatNetClient(
+        server_ip_address="127.0.0.1", local_ip_address="127.0.0.1", command_port=server.port, use_multicast=False
+    )
     frames = []
     client.on_data_frame_received_event.handlers.append(frames.append)
     try:

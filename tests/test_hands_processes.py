@@ -18,8 +18,9 @@ def test_mocap_client_publishes_the_wrists_the_simulator_streams(tmp_path):
     sc = load_scenario("moving_hand")
     person = sc.knowledge.person("alice")
     player = WorldPlayer(sc.knowledge, sc.world)
-    lc = Launch(["sim", "mocap_client"], tmp_path, scenario="moving_hand", record_rrd=False, quiet=True,
-                warm_spares=False)
+    lc = Launch(
+        ["sim", "mocap_client"], tmp_path, scenario="moving_hand", record_rrd=False, quiet=True, warm_spares=False
+    )
     poses: list[HeadPose] = []
     truths: list[GroundTruth] = []
     try:

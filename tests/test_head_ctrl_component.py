@@ -38,10 +38,14 @@ class Rig:
         endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
         self.router = zenoh.open(router_config(endpoint))
         self.me = zenoh.open(client_config(endpoint))
-        args = argparse.Namespace(scenario="face_to_face", run_dir=None, seed=0, view="view",
-                                  tolerance_deg=0.2)
-        self.shell = HeadCtrl(args, zenoh.open(client_config(endpoint)), KNOWLEDGE, Clock.from_env(),
-                              rr.RecordingStream("test_head_ctrl", default_enabled=False))
+        args = argparse.Namespace(scenario="face_to_face", run_dir=None, seed=0, view="view", tolerance_deg=0.2)
+        self.shell = HeadCtrl(
+            args,
+            zenoh.open(client_config(endpoint)),
+            KNOWLEDGE,
+            Clock.from_env(),
+            rr.RecordingStream("test_head_ctrl", default_enabled=False),
+        )
         self.plant = NeckPlant(ROBOT.limits, 0.0, np.radians(32.0))
         self.lock = threading.Lock()
         self.commands = 0
@@ -49,8 +53,10 @@ class Rig:
         self.sub = self.me.declare_subscriber(keys.port_key("head_ctrl", "joint_command"), self._on_command)
         self.pub_js = self.me.declare_publisher(keys.port_key("sim", "joint_state"))
         self.pub_ht = self.me.declare_publisher(keys.port_key("geo", "head_target"))
-        self.threads = [threading.Thread(target=self.shell.serve, daemon=True),
-                        threading.Thread(target=self._robot, daemon=True)]
+        self.threads = [
+            threading.Thread(target=self.shell.serve, daemon=True),
+            threading.Thread(target=self._robot, daemon=True),
+        ]
         for t in self.threads:
             t.start()
 
@@ -67,16 +73,27 @@ class Rig:
                 self.plant.step(0.01)
                 q, v = self.plant.q.tolist(), self.plant.v.tolist()
             seq += 1
-            self.pub_js.put(encode(JointState(stamp_ns=time.time_ns(), seq=seq, source="sim",
-                                              names=["pan", "tilt"], position_rad=q, velocity_rad_s=v)))
+            self.pub_js.put(
+                encode(
+                    JointState(
+                        stamp_ns=time.time_ns(),
+                        seq=seq,
+                        source="sim",
+                        names=["pan", "tilt"],
+                        position_rad=q,
+                        velocity_rad_s=v,
+                    )
+                )
+            )
 
     def q(self) -> np.ndarray:
         with self.lock:
             return self.plant.q.copy()
 
     def call(self, service: str, **args):
-        replies = list(self.me.get(keys.service_key("head_ctrl", service), payload=json.dumps(args).encode(),
-                                   timeout=5.0))
+        replies = list(
+            self.me.get(keys.service_key("head_ctrl", service), payload=json.dumps(args).encode(), timeout=5.0)
+        )
         assert replies, f"no reply from {service}"
         r = replies[0]
         if r.ok is not None:
@@ -110,19 +127,49 @@ def rig(monkeypatch):
 
 def test_follows_geo_head_target_and_centres_it_then_ignores_bad_ones(rig: Rig) -> None:
     target = [0.78, 0.30, 0.81]
-    rig.pub_ht.put(encode(HeadTarget(stamp_ns=time.time_ns(), seq=1, source="geo", person="alice",
-                                     element_id=1, name="toolbox", p_world=tuple(target))))
+    rig.pub_ht.put(
+        encode(
+            HeadTarget(
+                stamp_ns=time.time_ns(),
+                seq=1,
+                source="geo",
+                person="alice",
+                element_id=1,
+                name="toolbox",
+                p_world=tuple(target),
+            )
+        )
+    )
     assert wait_until(lambda: rig.pixel_error(target) < 2.0, 5.0), rig.pixel_error(target)
     time.sleep(1.0)  # the plant's last creep
     q0 = rig.q()
     # a NaN target (rejected at the port) and one at the camera (rejected by the codel)
-    nan = encode(HeadTarget(stamp_ns=time.time_ns(), seq=2, source="geo", person="alice", element_id=1,
-                            name="toolbox", p_world=(0.7, 0.0, 0.8))).replace(
-        np.float64(0.7).tobytes()[::-1], np.float64(np.nan).tobytes()[::-1])
+    nan = encode(
+        HeadTarget(
+            stamp_ns=time.time_ns(),
+            seq=2,
+            source="geo",
+            person="alice",
+            element_id=1,
+            name="toolbox",
+            p_world=(0.7, 0.0, 0.8),
+        )
+    ).replace(np.float64(0.7).tobytes()[::-1], np.float64(np.nan).tobytes()[::-1])
     rig.pub_ht.put(nan)
     p_cam = tuple(ROBOT.T_world_view(*q0)[:3, 3].tolist())
-    rig.pub_ht.put(encode(HeadTarget(stamp_ns=time.time_ns(), seq=3, source="geo", person="alice",
-                                     element_id=1, name="toolbox", p_world=p_cam)))
+    rig.pub_ht.put(
+        encode(
+            HeadTarget(
+                stamp_ns=time.time_ns(),
+                seq=3,
+                source="geo",
+                person="alice",
+                element_id=1,
+                name="toolbox",
+                p_world=p_cam,
+            )
+        )
+    )
     time.sleep(0.5)
     assert np.abs(rig.q() - q0).max() < 1e-6  # the head held still
     ports = {p.name: p for p in rig.shell.state().ports}
@@ -145,8 +192,11 @@ def test_look_at_activity_reports_done_and_clamped(rig: Rig) -> None:
     time.sleep(0.8)  # done means within tolerance: let the plant finish its last creep
     q0 = rig.q()
     # refused at the call by the contract (types, finite values) ...
-    for bad, words in (([0.1, "x", 0.2], "element 1 (y) is a string"), ([float("nan"), 0.0, 0.8], "not finite"),
-                       ([1.0, 0.0], "has 2 elements, not 3")):
+    for bad, words in (
+        ([0.1, "x", 0.2], "element 1 (y) is a string"),
+        ([float("nan"), 0.0, 0.8], "not finite"),
+        ([1.0, 0.0], "has 2 elements, not 3"),
+    ):
         with pytest.raises(RuntimeError, match=re.escape(words)):
             rig.call("look_at", point=bad)
     # ... or by the activity, for what depends on where the head is

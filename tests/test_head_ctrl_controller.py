@@ -21,8 +21,7 @@ from sim.neck import NeckPlant
 ROBOT = load_knowledge("face_to_face").robot
 LIM = ROBOT.limits
 DT = 0.01
-TABLE = [np.array([x, y, z])
-         for x, y, z in itertools.product((0.55, 0.8, 1.1), (-0.55, 0.0, 0.55), (0.74, 0.9))]
+TABLE = [np.array([x, y, z]) for x, y, z in itertools.product((0.55, 0.8, 1.1), (-0.55, 0.0, 0.55), (0.74, 0.9))]
 
 
 class Loop:
@@ -67,8 +66,7 @@ class Loop:
         assert np.abs(a).max() <= lim.acceleration_rad_s2 * (1 + 1e-6)
 
 
-@pytest.mark.parametrize("view, plant",
-                         [("view", "ideal"), ("left", "ideal"), ("left", "sim"), ("right", "sim")])
+@pytest.mark.parametrize("view, plant", [("view", "ideal"), ("left", "ideal"), ("left", "sim"), ("right", "sim")])
 def test_targets_across_the_table_end_up_within_2px_of_the_image_centre(view: str, plant: str) -> None:
     loop = Loop(view, plant)
     for p in TABLE:

@@ -22,8 +22,7 @@ from scene.transforms import invert, transform_points
 ROBOT = load_knowledge("face_to_face").robot
 # points across the table top (x 0.35 to 1.15, y -0.6 to 0.6, top at z 0.74) and above it; the
 # near edge's middle (x < 0.5) needs more than the 45 deg of tilt this neck has
-TABLE = [np.array([x, y, z])
-         for x, y, z in itertools.product((0.55, 0.8, 1.1), (-0.55, 0.0, 0.55), (0.74, 0.9))]
+TABLE = [np.array([x, y, z]) for x, y, z in itertools.product((0.55, 0.8, 1.1), (-0.55, 0.0, 0.55), (0.74, 0.9))]
 
 
 def pixel(aim, pan: float, tilt: float, p_world: np.ndarray) -> np.ndarray:
@@ -81,8 +80,7 @@ def test_target_behind_the_robot_is_clamped_to_the_nearest_reachable_gaze() -> N
     assert sol.clamped and "outside the limits" in sol.reason
     assert ROBOT.limits.contains(sol.pan_rad, sol.tilt_rad)
     # nearest: no posture of a dense grid over the reachable range looks closer to the target
-    grid = itertools.product(np.linspace(*ROBOT.limits.pan_rad, 41),
-                             np.linspace(*ROBOT.limits.tilt_rad, 41))
+    grid = itertools.product(np.linspace(*ROBOT.limits.pan_rad, 41), np.linspace(*ROBOT.limits.tilt_rad, 41))
     best = min(gaze_error_rad(ROBOT, aim, a, b, p) for a, b in grid)
     assert sol.error_rad <= best + 1e-6
     assert sol.error_rad > np.radians(90)
@@ -96,13 +94,16 @@ def test_target_above_the_tilt_range_is_clamped_in_tilt_only() -> None:
     assert sol.pan_rad == pytest.approx(0.0, abs=1e-4)
 
 
-@pytest.mark.parametrize("bad, words", [
-    ([np.nan, 0.0, 0.8], "not finite"),
-    ([0.7, np.inf, 0.8], "not finite"),
-    ([0.7, 0.0], "3 coordinates"),
-    ("here", "not a point"),
-    ([1e4, 0.0, 0.0], "from the robot"),
-])
+@pytest.mark.parametrize(
+    "bad, words",
+    [
+        ([np.nan, 0.0, 0.8], "not finite"),
+        ([0.7, np.inf, 0.8], "not finite"),
+        ([0.7, 0.0], "3 coordinates"),
+        ("here", "not a point"),
+        ([1e4, 0.0, 0.0], "from the robot"),
+    ],
+)
 def test_bad_targets_are_rejected_with_the_reason(bad, words: str) -> None:
     aim = make_aim(ROBOT, "view")
     with pytest.raises(TargetRejected, match=words):

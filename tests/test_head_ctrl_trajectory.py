@@ -10,8 +10,7 @@ from hypothesis import strategies as st
 from modules.head_ctrl.limiter import LimitGuard
 from modules.head_ctrl.trajectory import JointBounds, feasible, plan_move, quintic, rest_to_rest_duration
 
-B = [JointBounds(np.radians(-45), np.radians(45), 2.0, 8.0),
-     JointBounds(np.radians(-30), np.radians(45), 2.0, 8.0)]
+B = [JointBounds(np.radians(-45), np.radians(45), 2.0, 8.0), JointBounds(np.radians(-30), np.radians(45), 2.0, 8.0)]
 
 
 def sampled(plan, n: int = 1001) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -58,8 +57,12 @@ angles = st.floats(np.radians(-29), np.radians(44))
 
 
 @settings(max_examples=40, deadline=None)
-@given(start=st.tuples(angles, angles), g1=st.tuples(angles, angles), g2=st.tuples(angles, angles),
-       frac=st.floats(0.05, 0.95))
+@given(
+    start=st.tuples(angles, angles),
+    g1=st.tuples(angles, angles),
+    g2=st.tuples(angles, angles),
+    frac=st.floats(0.05, 0.95),
+)
 def test_replanning_mid_move_is_continuous_and_within_limits(start, g1, g2, frac) -> None:
     first = plan_move(0.0, np.array(start), np.zeros(2), np.zeros(2), np.array(g1), B)
     t = frac * first.duration_s

@@ -44,9 +44,14 @@ def _refused(service: Service, args: dict, bounds=None) -> ArgError:
 
 
 def test_look_at_refuses_nan_short_and_bool_arguments_and_names_them():
-    for point, reason in (([math.nan, 0, 0], "element 0 (x) is not finite"), ([1, 2], "has 2 elements, not 3"),
-                          ([1, math.inf, 0], "element 1 (y) is not finite"), ("here", "is a string"),
-                          ([1, True, 0], "element 1 (y) is a bool"), (None, "is required")):
+    for point, reason in (
+        ([math.nan, 0, 0], "element 0 (x) is not finite"),
+        ([1, 2], "has 2 elements, not 3"),
+        ([1, math.inf, 0], "element 1 (y) is not finite"),
+        ("here", "is a string"),
+        ([1, True, 0], "element 1 (y) is a bool"),
+        (None, "is required"),
+    ):
         e = _refused(LOOK_AT, {"point": point})
         assert e.arg == "point" and reason in str(e), str(e)
         assert "[x, y, z]" in str(e) and "\n" not in str(e)
@@ -72,8 +77,13 @@ def test_attribute_reads_with_no_value_and_sets_with_one():
     assert validate_args(mu, {}) == {"value": None}
     assert validate_args(mu, {"value": None}) == {"value": None}
     assert validate_args(mu, {"value": 1}) == {"value": 1.0}
-    for bad, reason in ((0, "at or below 0"), (1.5, "above 1"), (True, "bool"), ("0.5", "string"),
-                        (math.nan, "not finite")):
+    for bad, reason in (
+        (0, "at or below 0"),
+        (1.5, "above 1"),
+        (True, "bool"),
+        ("0.5", "string"),
+        (math.nan, "not finite"),
+    ):
         assert reason in str(_refused(mu, {"value": bad}))
 
 
@@ -137,8 +147,10 @@ def test_describe_prints_types_ranges_defaults_and_params():
     assert "function  what_does_agent_see(agent: str) -> Visibility" in text
     assert "param --dwell-s float in [0, 60] s = 0.4" in text
     assert "bound fov_deg = 120" in text
-    assert "look_at(point: [x, y, z] m (world), tolerance_deg: float in (0, 45] deg (optional), " \
-           "timeout_s: float in (0, 600] s = 10.0)" in HEAD_CTRL.describe()
+    assert (
+        "look_at(point: [x, y, z] m (world), tolerance_deg: float in (0, 45] deg (optional), "
+        "timeout_s: float in (0, 600] s = 10.0)" in HEAD_CTRL.describe()
+    )
     assert "duration_s: float in [0, 3600] s" in SIM.describe()
     for c in ALL_COMPONENTS.values():  # every argument of every service is typed data
         for s in c.services:
@@ -150,9 +162,12 @@ def test_params_become_checked_command_line_options(capsys):
     add_params(p, GEO.params)
     a = p.parse_args(["--mu", "0.7", "--method", "naive", "--cone-deg", "500"])
     assert (a.mu, a.method, a.dwell_s, a.width, a.cone_deg) == (0.7, "naive", 0.4, 320, 500.0)
-    for bad, said in ((["--mu", "1.5"], "argument --mu: 1.5 is above 1 (wants float in (0, 1])"),
-                      (["--mu", "nan"], "nan is not finite"), (["--width", "2.5"], "'2.5' is not int"),
-                      (["--method", "slow"], "invalid choice: 'slow'")):
+    for bad, said in (
+        (["--mu", "1.5"], "argument --mu: 1.5 is above 1 (wants float in (0, 1])"),
+        (["--mu", "nan"], "nan is not finite"),
+        (["--width", "2.5"], "'2.5' is not int"),
+        (["--method", "slow"], "invalid choice: 'slow'"),
+    ):
         with pytest.raises(SystemExit):
             p.parse_args(bad)
         assert said in capsys.readouterr().err
@@ -163,9 +178,13 @@ def test_params_become_checked_command_line_options(capsys):
 
 
 TOY = Component(
-    name="toy", doc="a contract whose code misses parts",
-    services=(Service("ping", "function", (Arg("n", Int()),)), Service("walk", "activity"),
-              attribute("gain", Float(gt=0, le="max_gain"))),
+    name="toy",
+    doc="a contract whose code misses parts",
+    services=(
+        Service("ping", "function", (Arg("n", Int()),)),
+        Service("walk", "activity"),
+        attribute("gain", Float(gt=0, le="max_gain")),
+    ),
     tasks=(Task("loop", 0.1),),
     params=(Arg("start_gain", Float(gt=0, le="max_gain"), 1.0),),
 )
@@ -244,9 +263,12 @@ def _finite_leaves(x) -> bool:
 
 
 @settings(max_examples=300, deadline=None)
-@given(idx=st.integers(0, len(ALL_SERVICES) - 1),
-       args=st.dictionaries(st.sampled_from(["value", "point", "agent", "tolerance_deg", "duration_s", "x"]),
-                            JSON, max_size=3))
+@given(
+    idx=st.integers(0, len(ALL_SERVICES) - 1),
+    args=st.dictionaries(
+        st.sampled_from(["value", "point", "agent", "tolerance_deg", "duration_s", "x"]), JSON, max_size=3
+    ),
+)
 def test_any_json_gives_clean_values_or_an_arg_error(idx, args):
     component, service = ALL_SERVICES[idx]
     try:

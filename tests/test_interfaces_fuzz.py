@@ -30,8 +30,7 @@ from interfaces.messages import (
     StereoImages,
 )
 
-KINDS = {"too_large", "not_msgpack", "unknown_schema", "wrong_schema", "wrong_version", "invalid",
-         "not_finite"}
+KINDS = {"too_large", "not_msgpack", "unknown_schema", "wrong_schema", "wrong_version", "invalid", "not_finite"}
 FAST = settings(max_examples=60, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 TYPES = st.sampled_from(ALL_MESSAGES)
 IDENTITY = Pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
@@ -207,8 +206,7 @@ msgpack_values = st.recursive(
 
 
 @FAST
-@given(t=TYPES, tag=st.sampled_from([*SCHEMAS, "", "x@1"]),
-       body=st.dictionaries(text, msgpack_values, max_size=6))
+@given(t=TYPES, tag=st.sampled_from([*SCHEMAS, "", "x@1"]), body=st.dictionaries(text, msgpack_values, max_size=6))
 def test_random_msgpack_with_a_schema_tag_only_raises_decode_error(t: type, tag: str, body: dict) -> None:
     body["schema"] = tag
     kind = kind_of(msgspec.msgpack.encode(body), t)
@@ -229,8 +227,7 @@ def test_byte_flips_of_valid_messages_only_raise_decode_error(msg, data) -> None
 
 def test_deep_nesting_in_an_unknown_field_is_a_decode_error() -> None:
     # found by this file: msgspec skips unknown fields recursively and raised RecursionError
-    head = msgspec.msgpack.encode(
-        {"schema": "JointState@1", "names": [], "position_rad": [], "velocity_rad_s": []})
+    head = msgspec.msgpack.encode({"schema": "JointState@1", "names": [], "position_rad": [], "velocity_rad_s": []})
     deep = b"\x85" + head[1:] + b"\xa1x" + b"\x91" * 200_000 + b"\xc0"
     assert kind_of(deep, JointState) == "invalid"
     assert kind_of(b"\x81\xa1x" + b"\x91" * 200_000 + b"\xc0", JointState) == "invalid"
@@ -292,8 +289,11 @@ def test_nan_or_inf_anywhere_is_not_finite(msg, data, bad: float) -> None:
 @given(msg=messages(nonempty=True), data=st.data(), longer=st.booleans())
 def test_wrong_tuple_lengths_are_invalid(msg, data, longer: bool) -> None:
     tree = to_tree(msg)
-    tuples = [p for p, t in typed_leaves(tree, mi.type_info(type(msg)))
-              if isinstance(t, mi.TupleType) or (isinstance(t, mi.StructType) and t.array_like)]
+    tuples = [
+        p
+        for p, t in typed_leaves(tree, mi.type_info(type(msg)))
+        if isinstance(t, mi.TupleType) or (isinstance(t, mi.StructType) and t.array_like)
+    ]
     assume(tuples)
     path = data.draw(st.sampled_from(tuples))
     value = list(get_at(tree, path))
@@ -305,8 +305,11 @@ def test_wrong_tuple_lengths_are_invalid(msg, data, longer: bool) -> None:
 @given(msg=messages(), data=st.data())
 def test_wrong_field_types_are_invalid(msg, data) -> None:
     tree = to_tree(msg)
-    scalars = [p for p, t in typed_leaves(tree, mi.type_info(type(msg)))
-               if p and isinstance(t, mi.IntType | mi.StrType | mi.BoolType | mi.BytesType | mi.ListType)]
+    scalars = [
+        p
+        for p, t in typed_leaves(tree, mi.type_info(type(msg)))
+        if p and isinstance(t, mi.IntType | mi.StrType | mi.BoolType | mi.BytesType | mi.ListType)
+    ]
     assume(scalars)
     path = data.draw(st.sampled_from(scalars))
     set_at(tree, path, {"not": "this"})
@@ -317,8 +320,13 @@ def test_wrong_field_types_are_invalid(msg, data) -> None:
 @given(left=image(), right=image(), side=st.sampled_from(["left", "right"]), delta=st.sampled_from([-1, 1]))
 def test_image_byte_count_off_by_one_is_invalid(left: Image, right: Image, side: str, delta: int) -> None:
     def info(img: Image) -> CameraInfo:
-        return CameraInfo(camera="c", width=img.width, height=img.height, K=(1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0),
-                          T_head_camera=Pose((0, 0, 0), (0, 0, 0, 1)))
+        return CameraInfo(
+            camera="c",
+            width=img.width,
+            height=img.height,
+            K=(1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0),
+            T_head_camera=Pose((0, 0, 0), (0, 0, 0, 1)),
+        )
 
     msg = StereoImages(left=left, right=right, left_info=info(left), right_info=info(right))
     assert decode(encode(msg), StereoImages) == msg
@@ -354,9 +362,11 @@ def test_unequal_lengths_are_invalid() -> None:
 def test_bad_image_encoding_and_size_are_invalid() -> None:
     info = CameraInfo(camera="c", width=1, height=1, K=(1.0,) * 9, T_head_camera=IDENTITY)
     ok = Image(camera="l", width=2, height=1, encoding="mono8", data=b"\x00\x01")
-    for bad in (Image(camera="l", width=2, height=1, encoding="yuv422", data=b"\x00\x01"),
-                Image(camera="l", width=0, height=0, encoding="mono8", data=b""),
-                Image(camera="l", width=-2, height=-1, encoding="mono8", data=b"\x00\x01")):
+    for bad in (
+        Image(camera="l", width=2, height=1, encoding="yuv422", data=b"\x00\x01"),
+        Image(camera="l", width=0, height=0, encoding="mono8", data=b""),
+        Image(camera="l", width=-2, height=-1, encoding="mono8", data=b"\x00\x01"),
+    ):
         msg = StereoImages(left=ok, right=bad, left_info=info, right_info=info)
         with pytest.raises(DecodeError) as e:
             decode(encode(msg), StereoImages)

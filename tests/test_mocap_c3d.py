@@ -14,8 +14,7 @@ from modules.mocap_client.sources.c3d import C3DError, C3DSource, read_c3d
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "c3d"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"real test data not found at {DATA}")
 
-CASES = [("vicon_zerowire.c3d", "LFHD,RFHD,LBHD,RBHD", 306, 100.0),
-         ("mac_walk1.c3d", "THEA,FHEA,RHEA", 151, 60.0)]
+CASES = [("vicon_zerowire.c3d", "LFHD,RFHD,LBHD,RBHD", 306, 100.0), ("mac_walk1.c3d", "THEA,FHEA,RHEA", 151, 60.0)]
 
 
 @pytest.mark.parametrize("name,markers,n_frames,rate", CASES)

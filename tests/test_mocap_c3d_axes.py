@@ -50,9 +50,24 @@ def _z_up_labelled_y(out: Path) -> Path:
 
 def _heads(tmp_path: Path, path: Path, markers: list[str], *extra: str) -> tuple[int, np.ndarray, str]:
     out = tmp_path / "poses.json"
-    r = subprocess.run([sys.executable, "-m", "modules.mocap_client.cli", "c3d", str(path), "--markers",
-                        ",".join(markers), "--json", str(out), *extra], capture_output=True, text=True,
-                       cwd=ROOT, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "modules.mocap_client.cli",
+            "c3d",
+            str(path),
+            "--markers",
+            ",".join(markers),
+            "--json",
+            str(out),
+            *extra,
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     if r.returncode != 0:
         return r.returncode, np.zeros((0, 3)), r.stderr
     pos = np.array([e["position"] for e in json.loads(out.read_text())["frames"] if e["position"]])
@@ -64,8 +79,7 @@ def test_head_between_1_2_and_2_m_with_no_flag(tmp_path, kind):
     path, markers = {
         "vicon": (DATA / "vicon_zerowire.c3d", VICON),
         "mac": (DATA / "mac_walk1.c3d", MAC),
-        "y_up_no_screen": (_y_up_without_screen(tmp_path / "yup.c3d") if kind == "y_up_no_screen" else None,
-                           VICON),
+        "y_up_no_screen": (_y_up_without_screen(tmp_path / "yup.c3d") if kind == "y_up_no_screen" else None, VICON),
         "z_up_labelled_y": (_z_up_labelled_y(tmp_path / "zlab.c3d") if kind == "z_up_labelled_y" else None, MAC),
     }[kind]
     code, pos, err = _heads(tmp_path, path, markers)
@@ -122,8 +136,9 @@ def test_three_marker_set_asks_for_front_and_back(tmp_path, capsys):
     assert cli.main(["c3d", str(path), "--markers", "H1,H2,H3"]) == 2
     assert "give --front and --back" in capsys.readouterr().err
     out = tmp_path / "p.json"
-    assert cli.main(["c3d", str(path), "--markers", "H1,H2,H3", "--front", "H2", "--back", "H3",
-                     "--json", str(out)]) == 0
+    assert (
+        cli.main(["c3d", str(path), "--markers", "H1,H2,H3", "--front", "H2", "--back", "H3", "--json", str(out)]) == 0
+    )
     frames = json.loads(out.read_text())["frames"]
     pos = np.array([e["position"] for e in frames])
     walk = (pos[-1, :2] - pos[0, :2]) / np.linalg.norm(pos[-1, :2] - pos[0, :2])
@@ -137,9 +152,13 @@ def test_bad_c3d_in_the_component_is_one_line_exit_2_and_no_restart(tmp_path):
 
     bad = tmp_path / "bad.c3d"
     bad.write_bytes(b"not a c3d file" * 10)
-    launch = Launch(["mocap_client"], tmp_path / "run", record_rrd=False, quiet=True,
-                    extra_args={"mocap_client": ["--source", "c3d", "--c3d", str(bad), "--c3d-markers",
-                                                 "LFHD,RFHD,LBHD,RBHD"]})
+    launch = Launch(
+        ["mocap_client"],
+        tmp_path / "run",
+        record_rrd=False,
+        quiet=True,
+        extra_args={"mocap_client": ["--source", "c3d", "--c3d", str(bad), "--c3d-markers", "LFHD,RFHD,LBHD,RBHD"]},
+    )
     try:
         with pytest.raises(RuntimeError, match="configuration error") as e:
             launch.start(timeout_s=60)

@@ -36,7 +36,7 @@ def test_stamps_follow_mid_exposure_through_jitter_and_drift():
     s, t = np.array(stamps, dtype=np.int64), np.array(truth, dtype=np.int64)
     gaps = np.diff(s) - 1e9 / RATE
     assert np.max(np.abs(gaps)) < 0.1e6  # consecutive stamps 1/rate apart within 0.1 ms, throughout
-    err = (s - t)[120 * 10:]  # after 10 s
+    err = (s - t)[120 * 10 :]  # after 10 s
     assert np.all(err > 0) and np.max(err) < 0.3e6, f"{np.max(err) / 1e6:.3f} ms"  # the 50 us floor + a bit
     assert abs(cm.drift_ppm + 80.0) < 10.0  # our clock loses 80 ppm against the server's
     assert cm.steps == 1

@@ -63,8 +63,11 @@ def test_natnet_udp_gives_the_same_head_poses_as_the_zenoh_port(cap):
             pts = [tuple(float(x) for x in p) for p in s.unlabelled_m]
             msg = MarkerFrame(stamp_ns=stamp, frame_number=i, positions_m=pts)
             zenoh_frames.append(decode(encode(msg), MarkerFrame))  # what the Zenoh port carries
-            server.send_frame(natnet_packets.frame_of_data(
-                sim_markers.natnet_frame(i, s, PERSON, T, server.clock.ticks(stamp), stamp * 1e-9, cap=cap)))
+            server.send_frame(
+                natnet_packets.frame_of_data(
+                    sim_markers.natnet_frame(i, s, PERSON, T, server.clock.ticks(stamp), stamp * 1e-9, cap=cap)
+                )
+            )
         deadline = time.monotonic() + 3.0
         while len(got) < 120 and time.monotonic() < deadline:
             time.sleep(0.02)

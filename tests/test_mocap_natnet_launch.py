@@ -26,9 +26,10 @@ def _wait(predicate, timeout_s: float) -> bool:
 @pytest.mark.parametrize("body", ["1", "cap_alice"])
 def test_rigid_body_by_id_or_name_over_natnet(tmp_path, body):
     port = free_tcp_port()
-    extra = {"sim": ["--wait-start", "--natnet-port", str(port), "--natnet-cap", "rigid-body"],
-             "mocap_client": ["--source", "natnet", "--natnet-command-port", str(port),
-                              "--rigid-body", f"alice={body}"]}
+    extra = {
+        "sim": ["--wait-start", "--natnet-port", str(port), "--natnet-cap", "rigid-body"],
+        "mocap_client": ["--source", "natnet", "--natnet-command-port", str(port), "--rigid-body", f"alice={body}"],
+    }
     launch = Launch(["sim", "mocap_client"], tmp_path / "run", record_rrd=False, quiet=True, extra_args=extra)
     try:
         launch.start(timeout_s=90)

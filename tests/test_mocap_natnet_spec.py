@@ -25,14 +25,16 @@ A_YUP_FROM_ZUP = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # Motive: X
 
 # --- NatNet 3.0 packets, byte by byte (little endian; uint16 message id, uint16 payload size) -----------
 
+
 def _pkt(message_id: int, payload: bytes) -> bytes:
     return struct.pack("<HH", message_id, len(payload)) + payload
 
 
 def server_info(version=(3, 0, 0, 0), clock_hz=CLOCK_HZ) -> bytes:
     name = b"Motive".ljust(256, b"\0")
-    return _pkt(1, name + bytes([2, 1, 0, 0]) + bytes(version)
-                + struct.pack("<QHB4B", clock_hz, 1511, 0, 239, 255, 42, 99))
+    return _pkt(
+        1, name + bytes([2, 1, 0, 0]) + bytes(version) + struct.pack("<QHB4B", clock_hz, 1511, 0, 239, 255, 42, 99)
+    )
 
 
 def model_def(version=(3, 0)) -> bytes:
@@ -274,8 +276,9 @@ def test_a_backlog_at_start_keeps_stamps_increasing():
             while time.time_ns() < t_mid + 3_000_000:
                 time.sleep(0.0005)
             # the first 40 were sent on time but sat in the buffer: all arrive now
-            server.send(frame(i, (1.0, 1.5, 0.3), tuple(q), [], [], server.ticks(t_mid),
-                              server.ticks(t_mid + 3_000_000)))
+            server.send(
+                frame(i, (1.0, 1.5, 0.3), tuple(q), [], [], server.ticks(t_mid), server.ticks(t_mid + 3_000_000))
+            )
         time.sleep(0.3)
     finally:
         stop.set()

@@ -89,8 +89,10 @@ def test_no_jump_when_a_marker_drops_and_returns():
     T = pose(0.0)
     truth = markers(T)  # the real cap (the model is wrong)
     cfg = TrackerConfig(min_cutoff_hz=1000.0)  # no filter smoothing: the correction alone
-    for tracker, limit in ((PersonTracker(model, cfg), 0.05), (PersonTracker(model, TrackerConfig(
-            min_cutoff_hz=1000.0, max_subsets=0)), None)):
+    for tracker, limit in (
+        (PersonTracker(model, cfg), 0.05),
+        (PersonTracker(model, TrackerConfig(min_cutoff_hz=1000.0, max_subsets=0)), None),
+    ):
         prev, steps = None, []
         for i in range(120):
             m = truth if not (40 <= i < 80) else truth[1:]  # marker C1 drops out, then comes back
@@ -110,8 +112,17 @@ def test_bad_input_never_raises():
     assert tr.step(0, []) is None
     out = tr.step(1_000_000, m)
     assert out is not None and not out.stale
-    for bad in ([], np.full((5, 3), np.nan), np.vstack([m, m]), "junk", [[1, 2]], np.zeros((0, 3)),
-                [[np.inf, 0, 0]] * 5, m[:2], [None, None]):
+    for bad in (
+        [],
+        np.full((5, 3), np.nan),
+        np.vstack([m, m]),
+        "junk",
+        [[1, 2]],
+        np.zeros((0, 3)),
+        [[np.inf, 0, 0]] * 5,
+        m[:2],
+        [None, None],
+    ):
         out = tr.step(out.stamp_ns + 8_000_000, bad)
         assert out is not None
     assert tr.step(out.stamp_ns + 8_000_000, np.vstack([m, m])).stale is False  # duplicated markers: fits
@@ -149,6 +160,7 @@ def test_calibrate_looking_at_fixes_a_tilted_cap():
     target = np.array([0.7, 0.0, 0.8])
     eyes = T0[:3, :3] @ CAP.p_head_eyes + T0[:3, 3]
     from scene.transforms import look_rotation
+
     T_true[:3, :3] = look_rotation(target - eyes)
     for _ in range(3):  # fixed point: eyes move with the rotation
         eyes = T_true[:3, :3] @ CAP.p_head_eyes + T_true[:3, 3]

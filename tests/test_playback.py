@@ -34,24 +34,55 @@ def test_recorded_inputs_read_back_as_the_exact_payloads(tmp_path: Path):
     stream = rr.RecordingStream("test_playback", recording_id="rec")
     stream.save(str(tmp_path / "sim.rrd"))
     t = 1_797_000_000_123_456_789
-    info = CameraInfo(camera="left", width=8, height=4, K=(1.0, 0.0, 4.0, 0.0, 1.0, 2.0, 0.0, 0.0, 1.0),
-                      T_head_camera=Pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]))
+    info = CameraInfo(
+        camera="left",
+        width=8,
+        height=4,
+        K=(1.0, 0.0, 4.0, 0.0, 1.0, 2.0, 0.0, 0.0, 1.0),
+        T_head_camera=Pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
+    )
     img = Image(camera="left", width=8, height=4, encoding="mono8", data=bytes(range(32)))
-    msgs = [("markers", MarkerFrame(stamp_ns=t, sent_ns=t + 7, seq=1, source="sim", frame_number=1,
-                                    positions_m=[[1.0, 2.0, 3.0]])),
-            ("joint_state", JointState(stamp_ns=t + 1, sent_ns=t + 9, seq=1, source="sim", names=["pan", "tilt"],
-                                       position_rad=[0.1, -0.2], velocity_rad_s=[0.0, 0.0])),
-            ("stereo", StereoImages(stamp_ns=t + 2, sent_ns=t + 5, seq=1, source="sim", left=img, right=img,
-                                    left_info=info, right_info=info)),
-            ("markers", MarkerFrame(stamp_ns=t + 3, sent_ns=t + 11, seq=2, source="sim", frame_number=2,
-                                    positions_m=[[1.0, 2.0, 3.5]]))]
+    msgs = [
+        (
+            "markers",
+            MarkerFrame(stamp_ns=t, sent_ns=t + 7, seq=1, source="sim", frame_number=1, positions_m=[[1.0, 2.0, 3.0]]),
+        ),
+        (
+            "joint_state",
+            JointState(
+                stamp_ns=t + 1,
+                sent_ns=t + 9,
+                seq=1,
+                source="sim",
+                names=["pan", "tilt"],
+                position_rad=[0.1, -0.2],
+                velocity_rad_s=[0.0, 0.0],
+            ),
+        ),
+        (
+            "stereo",
+            StereoImages(
+                stamp_ns=t + 2, sent_ns=t + 5, seq=1, source="sim", left=img, right=img, left_info=info, right_info=info
+            ),
+        ),
+        (
+            "markers",
+            MarkerFrame(
+                stamp_ns=t + 3, sent_ns=t + 11, seq=2, source="sim", frame_number=2, positions_m=[[1.0, 2.0, 3.5]]
+            ),
+        ),
+    ]
     for port, m in msgs:
         log_input(stream, port, m)
     stream.flush()
     stream.disconnect()
     got = read_inputs(tmp_path / "sim.rrd")
-    assert [(r.port, r.sent_ns) for r in got] == [("stereo", t + 5), ("markers", t + 7), ("joint_state", t + 9),
-                                                 ("markers", t + 11)]  # in the order they were sent
+    assert [(r.port, r.sent_ns) for r in got] == [
+        ("stereo", t + 5),
+        ("markers", t + 7),
+        ("joint_state", t + 9),
+        ("markers", t + 11),
+    ]  # in the order they were sent
     by_sent = {m.sent_ns: (port, m) for port, m in msgs}
     for r in got:
         port, m = by_sent[r.sent_ns]
@@ -73,8 +104,18 @@ def test_a_run_directory_plays_all_its_segments_in_order(tmp_path: Path):
         stream.save(str(tmp_path / f"session-{1 - seg:04d}.rrd"))
         for i in range(3):
             k = (1 - seg) * 3 + i
-            log_input(stream, "markers", MarkerFrame(stamp_ns=t + k, sent_ns=t + k + 1, seq=k + 1, source="sim",
-                                                     frame_number=k, positions_m=[[1.0, 2.0, float(k)]]))
+            log_input(
+                stream,
+                "markers",
+                MarkerFrame(
+                    stamp_ns=t + k,
+                    sent_ns=t + k + 1,
+                    seq=k + 1,
+                    source="sim",
+                    frame_number=k,
+                    positions_m=[[1.0, 2.0, float(k)]],
+                ),
+            )
         stream.flush()
         stream.disconnect()
     (tmp_path / "launch.json").write_text('{"scenario": "face_to_face", "seed": 3, "pid": 1}')

@@ -148,8 +148,9 @@ def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: 
     run_dir = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     t0 = time.monotonic()
-    launcher = subprocess.Popen([sys.executable, "-c", LAUNCHER, str(run_dir)], stdout=subprocess.PIPE, env=env,
-                                cwd=ROOT)
+    launcher = subprocess.Popen(
+        [sys.executable, "-c", LAUNCHER, str(run_dir)], stdout=subprocess.PIPE, env=env, cwd=ROOT
+    )
     try:
         assert launcher.stdout.readline().strip() == b"alive"
         time.sleep(2.5)  # the probe logs 100 rows a second, flushed every 2 s
@@ -166,8 +167,13 @@ def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: 
         time.sleep(0.05)  # the probe dies with its launcher (PR_SET_PDEATHSIG)
     assert not (run_dir / "session.rrd").exists() and needs_recovery(run_dir)
     t_merge = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "shared_attention.cli", "merge", str(run_dir)], env=env, cwd=ROOT,
-                          capture_output=True, timeout=30)
+    proc = subprocess.run(
+        [sys.executable, "-m", "shared_attention.cli", "merge", str(run_dir)],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        timeout=30,
+    )
     merge_s = time.monotonic() - t_merge
     assert proc.returncode == 0, proc.stdout.decode() + proc.stderr.decode()
     assert b"session.rrd" in proc.stdout
@@ -179,8 +185,13 @@ def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: 
 
 
 def test_merge_of_a_directory_without_a_recording_says_so(tmp_path: Path):
-    proc = subprocess.run([sys.executable, "-m", "shared_attention.cli", "merge", str(tmp_path)],
-                          env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd=ROOT, capture_output=True, timeout=30)
+    proc = subprocess.run(
+        [sys.executable, "-m", "shared_attention.cli", "merge", str(tmp_path)],
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        cwd=ROOT,
+        capture_output=True,
+        timeout=30,
+    )
     assert proc.returncode == 1 and b"no recording" in proc.stdout
 
 
@@ -200,8 +211,9 @@ def _alive(pid: int) -> bool:
 def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
     from runtime.launcher import Launch
 
-    lc = Launch(["probe"], tmp_path / "run", spec={"probe": "tests.rr_probe_component:Probe"}, quiet=True,
-                warm_spares=False)
+    lc = Launch(
+        ["probe"], tmp_path / "run", spec={"probe": "tests.rr_probe_component:Probe"}, quiet=True, warm_spares=False
+    )
     try:
         lc.start(timeout_s=30)
         time.sleep(2.5)

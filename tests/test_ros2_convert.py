@@ -42,8 +42,11 @@ def test_every_topic_decodes_with_an_independent_cdr_reader(knowledge):
             data = serialize(m.msg, m.typename)
             assert data[:4] == b"\x00\x01\x00\x00"
             decoded = generate_dynamic(m.typename, msgdef(m.typename))[m.typename](data)
-            headers = [decoded.header] if hasattr(decoded, "header") else \
-                [x.header for x in getattr(decoded, "transforms", []) + getattr(decoded, "markers", [])]
+            headers = (
+                [decoded.header]
+                if hasattr(decoded, "header")
+                else [x.header for x in getattr(decoded, "transforms", []) + getattr(decoded, "markers", [])]
+            )
             assert headers and all(h.stamp.sec * 1_000_000_000 + h.stamp.nanosec == m.stamp_ns for h in headers)
             topics.add(m.topic)
     assert topics == set(bridge.topics())

@@ -32,25 +32,45 @@ STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f
 
 def test_topic_keys_match_the_documented_examples():
     assert type_hash("std_msgs/msg/String") == STRING_HASH
-    assert rmw_zenoh.topic_key(0, "/chatter", "std_msgs/msg/String") == \
-        f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
-    assert rmw_zenoh.topic_key(0, "/robot1/chatter", "std_msgs/msg/String") == \
-        f"0/robot1/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+    assert (
+        rmw_zenoh.topic_key(0, "/chatter", "std_msgs/msg/String")
+        == f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+    )
+    assert (
+        rmw_zenoh.topic_key(0, "/robot1/chatter", "std_msgs/msg/String")
+        == f"0/robot1/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+    )
     with pytest.raises(ValueError, match="domain"):
         rmw_zenoh.topic_key(300, "/chatter", "std_msgs/msg/String")
 
 
 def test_liveliness_tokens_match_the_documented_examples():
-    assert rmw_zenoh.node_token(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, "listener") == \
-        "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
-    assert rmw_zenoh.entity_token(2, "8b20917502ee955ac4476e0266340d5c", 0, 10, "MP", "talker", "/chatter",
-                                  "std_msgs/msg/String", qos="::,7:,:,:,,") == \
-        f"@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/" \
+    assert (
+        rmw_zenoh.node_token(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, "listener")
+        == "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+    )
+    assert (
+        rmw_zenoh.entity_token(
+            2,
+            "8b20917502ee955ac4476e0266340d5c",
+            0,
+            10,
+            "MP",
+            "talker",
+            "/chatter",
+            "std_msgs/msg/String",
+            qos="::,7:,:,:,,",
+        )
+        == f"@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/"
         f"{STRING_HASH}/::,7:,:,:,,"
-    assert rmw_zenoh.entity_token(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, 10, "MS", "listener", "/chatter",
-                                  "std_msgs/msg/String") == \
-        f"@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/std_msgs::msg::dds_::String_/" \
+    )
+    assert (
+        rmw_zenoh.entity_token(
+            2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, 10, "MS", "listener", "/chatter", "std_msgs/msg/String"
+        )
+        == f"@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/std_msgs::msg::dds_::String_/"
         f"{STRING_HASH}/::,10:,:,:,,"
+    )
 
 
 def test_attachment_layout_is_33_bytes_little_endian():
@@ -72,8 +92,9 @@ TF_KEY = rmw_zenoh.topic_key(0, "/tf", "tf2_msgs/msg/TFMessage")
 @pytest.fixture(scope="module")
 def live(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("ros2_live")
-    with LiveSession(str(resolve("face_to_face")), run_dir, components="sim,mocap_client,ros2",
-                     record=False, startup_timeout_s=90) as s:
+    with LiveSession(
+        str(resolve("face_to_face")), run_dir, components="sim,mocap_client,ros2", record=False, startup_timeout_s=90
+    ) as s:
         session = open_client(s.launch.router)
         samples: list[tuple[str, bytes, bytes]] = []
         heads: list[HeadPose] = []
@@ -133,12 +154,20 @@ def test_liveliness_tokens_let_ros2_topic_list_see_us(live):
         assert parts[:5] == ["@ros2_lv", "0", zid, "0", parts[4]] and parts[6:9] == ["%", "%", "shared_attention"]
         pubs[parts[9]] = (parts[10], parts[11], parts[12])
     assert pubs["%tf"] == ("tf2_msgs::msg::dds_::TFMessage_", type_hash("tf2_msgs/msg/TFMessage"), "::,10:,:,:,,")
-    for topic in ("%humans%persons%tracked", "%humans%interactions%gazing", "%shared_attention%attention",
-                  "%shared_attention%markers", "%robot%left%image_raw", "%robot%left%camera_info"):
+    for topic in (
+        "%humans%persons%tracked",
+        "%humans%interactions%gazing",
+        "%shared_attention%attention",
+        "%shared_attention%markers",
+        "%robot%left%image_raw",
+        "%robot%left%camera_info",
+    ):
         assert topic in pubs, sorted(pubs)
     subs = [t for t in tokens if t.split("/")[5] == "MS"]
-    assert len(subs) == 1 and "/%shared_attention%direct_attention/shared_attention_msgs::msg::dds_::" \
-        "DirectAttention_/" in subs[0]
+    assert (
+        len(subs) == 1
+        and "/%shared_attention%direct_attention/shared_attention_msgs::msg::dds_::DirectAttention_/" in subs[0]
+    )
 
 
 def test_tf_follows_the_moving_head(live):

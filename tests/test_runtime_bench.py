@@ -11,15 +11,33 @@ from bench.runtime import main
 
 def test_runtime_bench_prints_a_table_and_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert main(["--count", "5", "--large-count", "3", "--burst", "20", "--large-burst", "5",
-                 "--large-bytes", "20000", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "--count",
+                "5",
+                "--large-count",
+                "3",
+                "--burst",
+                "20",
+                "--large-burst",
+                "5",
+                "--large-bytes",
+                "20000",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     for needle in ("port round trip", "service round trip", "port burst", "ours median", "raw median", "ratio"):
         assert needle in text
     rows = json.loads(out.read_text())
     cases = {(r["case"], r["payload"]) for r in rows}
-    assert cases == {(c, p) for c in ("port round trip", "port burst", "service round trip")
-                     for p in ("small", "large")}
+    assert cases == {
+        (c, p) for c in ("port round trip", "port burst", "service round trip") for p in ("small", "large")
+    }
     for r in rows:
         if r["case"] == "port burst":
             assert r["ours_received"] > 0 and r["raw_received"] > 0 and r["ours_msgs_s"] > 0

@@ -37,13 +37,13 @@ def test_scaled_clock_runs_slower():
 
 
 def _cli(*args: str, router: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "runtime.cli", *args, "--router", router],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "runtime.cli", *args, "--router", router], capture_output=True, text=True, timeout=60
+    )
 
 
 def test_ps_and_call_against_a_live_component(tmp_path):
-    with Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"},
-                record_rrd=False, quiet=True) as lc:
+    with Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True) as lc:
         ps = _cli("ps", "--json", router=lc.router)
         assert ps.returncode == 0, ps.stderr
         rows = json.loads(ps.stdout)

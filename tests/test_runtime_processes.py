@@ -106,11 +106,23 @@ def test_malformed_payloads_are_counted_and_survived(launch, client):
     got = client.collect("echo", "pong", JointState)
     time.sleep(0.3)
     key = keys.port_key("driver", "ping")
-    bad = [b"", b"\xff\x00garbage", encode(_ping(1.0)).replace(b"JointState@1", b"JointState@9"),
-           encode(HeadPose(person="x", T_world_head=Pose((0, 0, 0), (0, 0, 0, 1)), gaze_origin_m=(0, 0, 0),
-                           gaze_dir=(1, 0, 0), rms_mm=0, markers_used=0)),
-           encode(JointState(names=["a", "b"], position_rad=[1.0], velocity_rad_s=[0.0])),
-           encode(JointState(names=["a"], position_rad=[float("nan")], velocity_rad_s=[0.0]))]
+    bad = [
+        b"",
+        b"\xff\x00garbage",
+        encode(_ping(1.0)).replace(b"JointState@1", b"JointState@9"),
+        encode(
+            HeadPose(
+                person="x",
+                T_world_head=Pose((0, 0, 0), (0, 0, 0, 1)),
+                gaze_origin_m=(0, 0, 0),
+                gaze_dir=(1, 0, 0),
+                rms_mm=0,
+                markers_used=0,
+            )
+        ),
+        encode(JointState(names=["a", "b"], position_rad=[1.0], velocity_rad_s=[0.0])),
+        encode(JointState(names=["a"], position_rad=[float("nan")], velocity_rad_s=[0.0])),
+    ]
     for payload in bad:
         client.put_raw(key, payload)
     client.put_raw(key, b"\x00" * 40_000_000)  # zenoh may drop this itself; it must not hurt either way
@@ -121,8 +133,7 @@ def test_malformed_payloads_are_counted_and_survived(launch, client):
 
     assert wait_until(echoed, 10.0, step_s=0.2)
     assert got[-1].position_rad == [7.0]
-    assert wait_until(lambda: next(p for p in client.state("echo").ports if p.name == "ping").rejected
-                      >= len(bad), 5.0)
+    assert wait_until(lambda: next(p for p in client.state("echo").ports if p.name == "ping").rejected >= len(bad), 5.0)
 
 
 def test_clean_shutdown_leaves_no_process(tmp_path):
@@ -139,7 +150,8 @@ def test_kill9_is_seen_and_restarted(launch, client):
     pid = launch.pids()["echo"]
     lost = []
     sub = client.session.liveliness().declare_subscriber(
-        keys.alive_key("echo"), lambda s: lost.append(s.kind), history=False)
+        keys.alive_key("echo"), lambda s: lost.append(s.kind), history=False
+    )
     try:
         t0 = time.monotonic()
         os.kill(pid, signal.SIGKILL)

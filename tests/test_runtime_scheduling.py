@@ -94,8 +94,10 @@ def test_a_periodic_triggered_task_still_runs_when_its_triggers_stop():
 
 
 def test_set_niceness_renices_every_thread_of_a_process():
-    code = "import threading, time\n[threading.Thread(target=time.sleep, args=(30,)).start() for _ in range(3)]\n" \
-           "print('ready', flush=True)\ntime.sleep(30)\n"
+    code = (
+        "import threading, time\n[threading.Thread(target=time.sleep, args=(30,)).start() for _ in range(3)]\n"
+        "print('ready', flush=True)\ntime.sleep(30)\n"
+    )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:
         assert p.stdout.readline().strip() == "ready"

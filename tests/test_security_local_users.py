@@ -42,10 +42,14 @@ pytestmark = [
 
 
 def as_nobody(endpoint: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["setpriv", "--reuid=nobody", "--regid=nogroup", "--clear-groups",
-                           sys.executable, "-c", CLIENT, endpoint],
-                          capture_output=True, text=True, timeout=30, cwd="/",
-                          env={"PYTHONPATH": str(ROOT), "PATH": os.environ.get("PATH", "")})
+    return subprocess.run(
+        ["setpriv", "--reuid=nobody", "--regid=nogroup", "--clear-groups", sys.executable, "-c", CLIENT, endpoint],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        cwd="/",
+        env={"PYTHONPATH": str(ROOT), "PATH": os.environ.get("PATH", "")},
+    )
 
 
 @pytest.fixture
@@ -72,8 +76,14 @@ def test_nobody_cannot_connect_to_a_launch(private, tmp_path):
 
 
 def test_control_nobody_can_connect_to_a_loopback_tcp_router(private, tmp_path):
-    with Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True,
-                router=f"tcp/127.0.0.1:{free_tcp_port()}") as lc:
+    with Launch(
+        ["echo"],
+        tmp_path / "run",
+        spec={"echo": ECHO},
+        record_rrd=False,
+        quiet=True,
+        router=f"tcp/127.0.0.1:{free_tcp_port()}",
+    ) as lc:
         r = as_nobody(lc.router)
         if "ModuleNotFoundError" in r.stdout + r.stderr:
             pytest.skip(f"nobody cannot import this checkout: {r.stderr[-300:]}")

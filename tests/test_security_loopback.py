@@ -55,7 +55,7 @@ def _comm(pid: int) -> str:
 def _address(hex_addr: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
     """/proc/net/* addresses: 32-bit words in host byte order (little-endian here)."""
     raw = bytes.fromhex(hex_addr)
-    words = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4)) if sys.byteorder == "little" else raw
+    words = b"".join(raw[i : i + 4][::-1] for i in range(0, len(raw), 4)) if sys.byteorder == "little" else raw
     family = socket.AF_INET if len(raw) == 4 else socket.AF_INET6
     return ipaddress.ip_address(socket.inet_ntop(family, words))
 
@@ -139,8 +139,9 @@ def _check_launch(lc: Launch) -> list[Sock]:
     assert not bad, "sockets beyond loopback:\n" + "\n".join(map(str, bad))
     assert lc.router.startswith("unixsock-stream/"), lc.router  # the default: no TCP port at all
     path = lc.router.removeprefix("unixsock-stream/")
-    assert path in unix_listening(os.getpid()), \
+    assert path in unix_listening(os.getpid()), (
         f"the router's listening socket {lc.router} was not found: the check would see nothing"
+    )
     assert os.stat(os.path.dirname(path)).st_mode & 0o777 == 0o700
     return bound
 
@@ -173,9 +174,10 @@ def test_the_whole_system_binds_only_loopback(tmp_path):
     from runtime.registry import LAUNCH_ORDER
 
     natnet, data = _free_udp_port(), _free_udp_port()
-    extra = {"sim": ["--natnet-port", str(natnet)],
-             "mocap_client": ["--source", "natnet", "--natnet-command-port", str(natnet),
-                              "--natnet-data-port", str(data)]}
+    extra = {
+        "sim": ["--natnet-port", str(natnet)],
+        "mocap_client": ["--source", "natnet", "--natnet-command-port", str(natnet), "--natnet-data-port", str(data)],
+    }
     lc = Launch(list(LAUNCH_ORDER), tmp_path / "run", record_rrd=False, quiet=True, extra_args=extra)
     try:
         # five processes importing pyrender, apriltags and rerun at once: slow on a loaded 2-core machine
@@ -192,8 +194,9 @@ def test_the_whole_system_binds_only_loopback(tmp_path):
                 break
             time.sleep(0.2)
         sim = lc.pids()["sim"]
-        assert any(s.pid == sim and s.proto == "udp" and s.port == natnet for s in bound), \
+        assert any(s.pid == sim and s.proto == "udp" and s.port == natnet for s in bound), (
             f"the sim's NatNet server (udp {natnet}) was not among the checked sockets"
+        )
         assert any(s.pid == lc.pids()["mocap_client"] and s.proto == "udp" for s in bound)
     finally:
         lc.stop()

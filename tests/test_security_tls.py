@@ -31,13 +31,19 @@ ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy"
 CLIENT_TIMEOUT_S = 40
 
-pytestmark = pytest.mark.skipif(shutil.which("openssl") is None or shutil.which("bash") is None,
-                                reason="deploy/make_certs.sh needs bash and openssl")
+pytestmark = pytest.mark.skipif(
+    shutil.which("openssl") is None or shutil.which("bash") is None,
+    reason="deploy/make_certs.sh needs bash and openssl",
+)
 
 
 def make_certs(out: Path, *clients: str) -> Path:
-    subprocess.run(["bash", str(DEPLOY / "make_certs.sh"), str(out), "DNS:localhost,IP:127.0.0.1", *clients],
-                   check=True, capture_output=True, timeout=30)
+    subprocess.run(
+        ["bash", str(DEPLOY / "make_certs.sh"), str(out), "DNS:localhost,IP:127.0.0.1", *clients],
+        check=True,
+        capture_output=True,
+        timeout=30,
+    )
     return out
 
 
@@ -142,8 +148,13 @@ def run_clients(tmp_path: Path, configs: dict[str, str]) -> dict[str, dict]:
     for name, text in configs.items():
         path = tmp_path / f"client-{name}.json5"
         path.write_text(text)
-        procs[name] = subprocess.Popen([sys.executable, "-m", "tests.test_security_tls", str(path), name], cwd=ROOT,
-                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs[name] = subprocess.Popen(
+            [sys.executable, "-m", "tests.test_security_tls", str(path), name],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
     outs = {}
     for name, proc in procs.items():
         try:
@@ -161,13 +172,16 @@ def run_clients(tmp_path: Path, configs: dict[str, str]) -> dict[str, dict]:
 def outcomes(router, pki, tmp_path_factory) -> dict[str, dict]:
     good, rogue = pki
     p = router.port
-    outs = run_clients(tmp_path_factory.mktemp("clients"), {
-        "valid": client_config(p, good / "ca.pem", good / "client.pem", good / "client.key"),
-        "nocert": client_config(p, good / "ca.pem", None, None),
-        "otherca": client_config(p, good / "ca.pem", rogue / "client.pem", rogue / "client.key"),
-        "distrust": client_config(p, rogue / "ca.pem", rogue / "client.pem", rogue / "client.key"),
-        "intruder": client_config(p, good / "ca.pem", good / "intruder.pem", good / "intruder.key"),
-    })
+    outs = run_clients(
+        tmp_path_factory.mktemp("clients"),
+        {
+            "valid": client_config(p, good / "ca.pem", good / "client.pem", good / "client.key"),
+            "nocert": client_config(p, good / "ca.pem", None, None),
+            "otherca": client_config(p, good / "ca.pem", rogue / "client.pem", rogue / "client.key"),
+            "distrust": client_config(p, rogue / "ca.pem", rogue / "client.pem", rogue / "client.key"),
+            "intruder": client_config(p, good / "ca.pem", good / "intruder.pem", good / "intruder.key"),
+        },
+    )
     seen = router.take()
     for name, out in outs.items():
         out["router_got"] = sorted(k for k in seen if k.endswith(f"/test/{name}"))
@@ -222,8 +236,9 @@ def test_without_access_control_the_same_checks_would_fail(pki, tmp_path):
     good, _ = pki
     r = Router(good, access_control=False)
     try:
-        out = run_clients(tmp_path, {"intruder": client_config(r.port, good / "ca.pem", good / "intruder.pem",
-                                                               good / "intruder.key")})["intruder"]
+        out = run_clients(
+            tmp_path, {"intruder": client_config(r.port, good / "ca.pem", good / "intruder.pem", good / "intruder.key")}
+        )["intruder"]
         assert out["reply"] == "pong"
         assert {"sa/test/intruder", "other/test/intruder"} <= set(r.take())
     finally:

@@ -63,8 +63,10 @@ def read_mcap(path, topics=None):
 
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        return [(ch.topic, schema.name, m.log_time, dec)
-                for schema, ch, m, dec in reader.iter_decoded_messages(topics=topics)]
+        return [
+            (ch.topic, schema.name, m.log_time, dec)
+            for schema, ch, m, dec in reader.iter_decoded_messages(topics=topics)
+        ]
 
 
 def stamp(hdr) -> int:
@@ -88,8 +90,9 @@ def test_mcap_has_the_documented_topics_and_types(exported):
     for topic, typename in EXPECTED_TYPES.items():
         enc, schema = channels[topic]
         assert enc == "cdr" and schema.encoding == "ros2msg" and schema.name == typename, (topic, schema.name)
-        assert s.statistics.channel_message_counts[
-            next(i for i, c in s.channels.items() if c.topic == topic)] > 0, f"no message on {topic}"
+        assert s.statistics.channel_message_counts[next(i for i, c in s.channels.items() if c.topic == topic)] > 0, (
+            f"no message on {topic}"
+        )
     assert summary["rejected"] == 0
 
 
@@ -116,8 +119,9 @@ def test_attention_matches_geo_events(exported, session):
     events = [(e.stamp_ns, e.kind, e.name) for e in session["events"]]
     assert [(k, n) for _, k, n in events][:3] == [("start", "toolbox"), ("end", "toolbox"), ("start", "small_box")]
     rows = read_mcap(out, ["/shared_attention/attention", "/shared_attention/events"])
-    exported_events = [(stamp(m.header), m.kind, m.target) for topic, _, _, m in rows
-                       if topic == "/shared_attention/events"]
+    exported_events = [
+        (stamp(m.header), m.kind, m.target) for topic, _, _, m in rows if topic == "/shared_attention/events"
+    ]
     assert exported_events == events
     attention = [(stamp(m.header), m) for topic, _, _, m in rows if topic == "/shared_attention/attention"]
     assert len(attention) > 100  # GEO at 30 Hz for ~11 s; a loaded 2-core machine halves it
@@ -145,8 +149,16 @@ def test_images_and_camera_frames(exported):
     assert len(img.data) == img.step * img.height and img.encoding in ("rgb8", "mono8")
     assert info.k[0] > 0 and info.k[8] == 1.0
     children = {t.child_frame_id for topic, _, _, m in rows if topic == "/tf" for t in m.transforms}
-    assert {"head", "left_camera_optical_frame", "right_camera_optical_frame", "face_alice", "gaze_alice",
-            "object_toolbox", "object_cup", "object_small_box"} <= children
+    assert {
+        "head",
+        "left_camera_optical_frame",
+        "right_camera_optical_frame",
+        "face_alice",
+        "gaze_alice",
+        "object_toolbox",
+        "object_cup",
+        "object_small_box",
+    } <= children
 
 
 def test_export_of_a_recording_without_outputs_says_so(tmp_path):
@@ -176,10 +188,17 @@ def test_rrd_carries_the_blueprint(session):
     for chunk in reader.stream(store=blueprints[0]).to_chunks():
         rb = chunk.to_record_batch()
         if "ViewBlueprint:space_origin" in rb.schema.names:
-            views[rb.column("ViewBlueprint:space_origin").to_pylist()[0][0]] = \
-                rb.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
-    assert views == {"world": "3D", "viman/left": "2D", "geo/alice/human_view": "2D",
-                     "geo/alice/watch": "TimeSeries", "attention/alice": "TimeSeries", "events": "TextLog"}
+            views[rb.column("ViewBlueprint:space_origin").to_pylist()[0][0]] = rb.column(
+                "ViewBlueprint:class_identifier"
+            ).to_pylist()[0][0]
+    assert views == {
+        "world": "3D",
+        "viman/left": "2D",
+        "geo/alice/human_view": "2D",
+        "geo/alice/watch": "TimeSeries",
+        "attention/alice": "TimeSeries",
+        "events": "TextLog",
+    }
 
 
 def test_rrd_world_is_z_up_segmentation_is_labelled_and_stamps_are_ns(session):

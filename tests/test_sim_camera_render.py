@@ -45,8 +45,7 @@ def _detect(detector: Detector, rgb: np.ndarray) -> dict:
     return {d.tag_id: d for d in detector.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))}
 
 
-def _model_corners_px(scenario, side: str, tag_id: int, T_world_objects=None, pan=None,
-                      tilt=None) -> np.ndarray:
+def _model_corners_px(scenario, side: str, tag_id: int, T_world_objects=None, pan=None, tilt=None) -> np.ndarray:
     k, w = scenario.knowledge, scenario.world
     T_world_objects = T_world_objects or w.T_world_objects
     obj, tag = k.object_by_tag()[("tag36h11", tag_id)]
@@ -87,8 +86,9 @@ def test_tag_pose_from_the_image_matches_the_truth(scenario, start_pair, detecto
     T_cam = k.robot.T_world_camera("left", w.pan_rad, w.tilt_rad)
     for tag_id, d in _detect(detector, start_pair[0]).items():
         obj, tag = k.object_by_tag()[("tag36h11", tag_id)]
-        ok, rvec, tvec = cv2.solvePnP(tag_corners_tag(tag.size_m), d.corners - APRILTAG_PIXEL_OFFSET, cam.K,
-                                      None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+        ok, rvec, tvec = cv2.solvePnP(
+            tag_corners_tag(tag.size_m), d.corners - APRILTAG_PIXEL_OFFSET, cam.K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE
+        )
         assert ok
         T_true = invert(T_cam) @ w.T_world_objects[obj.name] @ tag.T_object_tag
         assert np.linalg.norm(tvec.ravel() - T_true[:3, 3]) < 0.01, tag_id
@@ -134,8 +134,7 @@ def test_noise_and_blur_change_the_image_but_tags_are_still_found(scenario, star
     # reproducible from the seed; blur alone smooths the edges
     twin = StereoRenderer(scenario.knowledge, noise_sigma=6.0, blur_px=0.8, seed=3)
     assert np.array_equal(twin.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)[0], left)
-    blurred = StereoRenderer(scenario.knowledge, blur_px=1.5).render_stereo(w.T_world_objects, w.pan_rad,
-                                                                            w.tilt_rad)[0]
+    blurred = StereoRenderer(scenario.knowledge, blur_px=1.5).render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)[0]
     grad = lambda im: np.abs(np.diff(im.astype(float), axis=1)).mean()  # noqa: E731
     assert grad(blurred) < 0.8 * grad(start_pair[0])
 
@@ -148,8 +147,9 @@ def test_view_from_the_persons_eyes_looks_at_the_toolbox(scenario, renderer) -> 
     T_eyes = make_T(T_head[:3, :3] @ R_BODY_OPTICAL, person.eyes_world(T_head))
     K = np.array([[200.0, 0.0, 159.5], [0.0, 200.0, 119.5], [0.0, 0.0, 1.0]])
     cam = CameraModel("eyes", 320, 240, K, np.eye(4))
-    img = renderer.render_view(cam, T_eyes, w.T_world_objects, w.pan_rad, w.tilt_rad,
-                               hide=(f"person/{person.name}/head",))
+    img = renderer.render_view(
+        cam, T_eyes, w.T_world_objects, w.pan_rad, w.tilt_rad, hide=(f"person/{person.name}/head",)
+    )
     assert img.shape == (240, 320, 3)
     r, g, b = img[115:125, 155:165].reshape(-1, 3).mean(axis=0)
     assert r > 1.6 * g and r > 1.6 * b  # the red toolbox in the middle of the view
@@ -162,8 +162,7 @@ def test_view_from_the_persons_eyes_looks_at_the_toolbox(scenario, renderer) -> 
 def test_render_from_another_thread(scenario, renderer, detector) -> None:
     w = scenario.world
     out: list = []
-    t = threading.Thread(target=lambda: out.append(renderer.render_stereo(w.T_world_objects, w.pan_rad,
-                                                                          w.tilt_rad)))
+    t = threading.Thread(target=lambda: out.append(renderer.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)))
     t.start()
     t.join(timeout=30)
     assert out and set(_detect(detector, out[0][0])) == {1, 2, 3, 4}

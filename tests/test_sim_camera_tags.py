@@ -21,13 +21,12 @@ def detectors() -> dict[str, Detector]:
 
 def _place(bitmap: np.ndarray) -> np.ndarray:
     img = np.full((bitmap.shape[0] + 2 * ORIGIN_PX,) * 2, 160, dtype=np.uint8)
-    img[ORIGIN_PX:ORIGIN_PX + bitmap.shape[0], ORIGIN_PX:ORIGIN_PX + bitmap.shape[1]] = bitmap
+    img[ORIGIN_PX : ORIGIN_PX + bitmap.shape[0], ORIGIN_PX : ORIGIN_PX + bitmap.shape[1]] = bitmap
     return img
 
 
 @pytest.mark.parametrize("fam", sorted(FAMILIES))
-def test_bitmap_decodes_to_its_id_in_apriltag_3_corner_order(fam: str,
-                                                              detectors: dict[str, Detector]) -> None:
+def test_bitmap_decodes_to_its_id_in_apriltag_3_corner_order(fam: str, detectors: dict[str, Detector]) -> None:
     f = family(fam)
     ids = sorted({0, 1, 2, 3, 4, f.n_codes // 2, f.n_codes - 1})
     for tag_id in ids:

@@ -78,8 +78,10 @@ def test_connect_model_and_frames_decode_to_what_was_sent(link):
         s = synth.frame(T)
         sent.append((s, T))
         assert (
-            server.send_frame(nn.frame_of_data(natnet_frame(100 + i, s, person, T, 10**9 + i, i / 120,
-                                                            cap="rigid-body"))) == 1
+            server.send_frame(
+                nn.frame_of_data(natnet_frame(100 + i, s, person, T, 10**9 + i, i / 120, cap="rigid-body"))
+            )
+            == 1
         )
     _pump(client, lambda: len(frames) >= 20)
     assert [f.prefix.frame_number for f in frames] == list(range(100, 120))

@@ -60,8 +60,7 @@ def test_random_scene_loads_and_its_truth_follows_the_rule(seed, n):
     assert len(sc.knowledge.objects) == n and sc.world.gazes
     player = WorldPlayer(sc.knowledge, sc.world)
     assert all(
-        v.seen
-        for v in tag_views(SceneMeshes(sc.knowledge), player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
+        v.seen for v in tag_views(SceneMeshes(sc.knowledge), player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
     )
     stmts = statements(player, sc.world.truth.dwell_s)
     assert stmts

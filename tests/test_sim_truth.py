@@ -20,9 +20,7 @@ from sim.truth_attention import DwellAttention, DwellRules, instant_choice
 from sim.world import load_scenario, parse_scenario
 
 
-def _segment_hits_box(
-    p0: np.ndarray, p1: np.ndarray, T_world_box: np.ndarray, size: np.ndarray
-) -> np.ndarray:
+def _segment_hits_box(p0: np.ndarray, p1: np.ndarray, T_world_box: np.ndarray, size: np.ndarray) -> np.ndarray:
     """Analytic slab test: does each segment p0 -> p1[i] cross the box (strictly before p1)?"""
     T = invert(T_world_box)
     a = transform_points(T, p0)
@@ -93,7 +91,7 @@ def test_hidden_behind_an_obstacle_is_zero_and_out_of_view_is_not_weighed():
 def test_pixels_are_rays_through_pixel_centres():
     cam = _cam(90.0)  # f = 160 px
     d = cam.rays(np.array([[159, 119], [160, 120], [0, 0]]))
-    p = (d / d[:, :1])  # world: x forward, y left, z up
+    p = d / d[:, :1]  # world: x forward, y left, z up
     assert np.allclose(p[0], [1.0, 0.5 / 160.0, 0.5 / 160.0]) and np.allclose(p[1], [1.0, -0.5 / 160, -0.5 / 160])
     assert np.allclose(p[2], [1.0, 159.5 / 160.0, 119.5 / 160.0])
 
@@ -101,9 +99,7 @@ def test_pixels_are_rays_through_pixel_centres():
 def test_raycast_matches_analytic_box():
     rng = np.random.default_rng(0)
     size = np.array([0.3, 0.2, 0.1])
-    T = make_T(
-        trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3], np.array([1.0, 0.2, 0.1])
-    )
+    T = make_T(trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3], np.array([1.0, 0.2, 0.1]))
     m = trimesh.creation.box(extents=size, transform=T)
     origin = np.array([0.0, 0.0, 0.0])
     targets = T[:3, 3] + rng.uniform(-0.15, 0.15, size=(500, 3))
@@ -202,8 +198,9 @@ def test_the_moving_hand_lowers_the_laptops_watch():
     st = player.state(7.0)  # the left hand raised in front of the laptop
     w = _by_name(oracle.see(st, sc.world.pan_rad, sc.world.tilt_rad))["laptop"]
     assert 0.6 < w.watch < 0.67  # the issue measured 0.634 (GEO, with the knowledge's posture: 0.759)
-    rest = _by_name(oracle.see(replace(st, posture=sc.knowledge.person("alice").posture), sc.world.pan_rad,
-                               sc.world.tilt_rad))["laptop"]
+    rest = _by_name(
+        oracle.see(replace(st, posture=sc.knowledge.person("alice").posture), sc.world.pan_rad, sc.world.tilt_rad)
+    )["laptop"]
     assert rest.watch > w.watch + 0.05
     sc, player, oracle = _play("moving_hand")
     ticks = truth_timeline(oracle, player)
@@ -213,9 +210,7 @@ def test_the_moving_hand_lowers_the_laptops_watch():
 def test_a_gaze_at_a_point_next_to_an_object_attends_the_object():
     """The old truth said none for any gaze at a point; the geometry says the box."""
     sc = load_scenario("tie_break")
-    text = open(sc.file).read().replace(
-        "look_at: box_a, offset_deg: [1.0, 0.0]", "look_at: [0.78, 0.041, 0.80]"
-    )
+    text = open(sc.file).read().replace("look_at: box_a, offset_deg: [1.0, 0.0]", "look_at: [0.78, 0.041, 0.80]")
     sc2 = parse_scenario(text)
     player = WorldPlayer(sc2.knowledge, sc2.world)
     ticks = truth_timeline(TruthOracle(sc2.knowledge), player)
@@ -246,16 +241,22 @@ def test_scene_meshes_follow_the_hands_and_objects():
     assert any(not np.allclose(first[n].triangles, other[n].triangles) for n in first)
     name = sc.knowledge.objects[0].name
     st = states[0]
-    lifted = replace(st, T_world_objects={**st.T_world_objects,
-                                          name: st.T_world_objects[name] @ make_T(rot_z(0.0), [0, 0, 0.1])})
+    lifted = replace(
+        st, T_world_objects={**st.T_world_objects, name: st.T_world_objects[name] @ make_T(rot_z(0.0), [0, 0, 0.1])}
+    )
     a = next(m for n, _, m in meshes.elements(st, 0.0, 0.5) if n == name)
     b = next(m for n, _, m in meshes.elements(lifted, 0.0, 0.5) if n == name)
     assert np.allclose(b.bounds - a.bounds, [[0, 0, 0.1], [0, 0, 0.1]])
 
 
-@pytest.mark.parametrize("mesh", [trimesh.creation.box(extents=(0.3, 0.2, 0.1)),
-                                  trimesh.creation.cylinder(radius=0.05, height=0.12, sections=32),
-                                  trimesh.creation.icosphere(subdivisions=2, radius=0.1)])
+@pytest.mark.parametrize(
+    "mesh",
+    [
+        trimesh.creation.box(extents=(0.3, 0.2, 0.1)),
+        trimesh.creation.cylinder(radius=0.05, height=0.12, sections=32),
+        trimesh.creation.icosphere(subdivisions=2, radius=0.1),
+    ],
+)
 def test_convex_clipping_gives_the_triangles_distances(mesh):
     from sim.raycast import convex_distances
 

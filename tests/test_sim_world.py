@@ -90,9 +90,7 @@ def test_hand_and_object_moves():
     p2 = WorldPlayer(sc2.knowledge, sc2.world)
     assert np.allclose(p2.object_pose("cup", 9.9)[:3, 3], [0.80, -0.30, 0.795])
     T = p2.object_pose("cup", 11.5)
-    assert np.allclose(T[:3, 3], [0.9, -0.2, 0.795]) and np.isclose(
-        np.degrees(np.arctan2(T[1, 0], T[0, 0])), 30.0
-    )
+    assert np.allclose(T[:3, 3], [0.9, -0.2, 0.795]) and np.isclose(np.degrees(np.arctan2(T[1, 0], T[0, 0])), 30.0)
     mid = p2.object_pose("cup", 10.5)[:3, 3]
     assert np.allclose(mid, [0.85, -0.25, 0.795], atol=1e-9)  # min-jerk is half-way at mid-time
 

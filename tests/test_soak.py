@@ -34,9 +34,12 @@ def test_slope_and_restarts_start_a_new_trace():
 
 
 def test_failures_name_what_missed_its_goal():
-    report = {"components": {"geo": {"slope_mb_h": 12.0}, "sim": {"slope_mb_h": 1.0}}, "disk_mb_s": 0.7,
-              "restarts": 1, "windows": [{"window": 0, "latency_p95_ms": 20.0},
-                                         {"window": 1, "latency_p95_ms": 25.0}]}
+    report = {
+        "components": {"geo": {"slope_mb_h": 12.0}, "sim": {"slope_mb_h": 1.0}},
+        "disk_mb_s": 0.7,
+        "restarts": 1,
+        "windows": [{"window": 0, "latency_p95_ms": 20.0}, {"window": 1, "latency_p95_ms": 25.0}],
+    }
     f = failures(report)
     assert any(x.startswith("geo: memory grows") for x in f) and not any(x.startswith("sim") for x in f)
     assert any("disk rate" in x for x in f) and any("window 1" in x for x in f) and "1 restarts" in f
@@ -44,8 +47,15 @@ def test_failures_name_what_missed_its_goal():
 
 @pytest.mark.timeout(90)
 def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: Path):
-    r = run_soak("face_to_face", duration_s=30.0, window_s=15.0, warmup_s=10.0, sample_every_s=2.0,
-                 out=tmp_path, startup_timeout_s=60.0)
+    r = run_soak(
+        "face_to_face",
+        duration_s=30.0,
+        window_s=15.0,
+        warmup_s=10.0,
+        sample_every_s=2.0,
+        out=tmp_path,
+        startup_timeout_s=60.0,
+    )
     assert r["reaped"] and not r["interrupted"] and r["restarts"] == 0, r
     assert r["disk_bytes"] > 100_000, r  # it recorded
     assert r["disk_mb_s"] <= DISK_GOAL_MB_S, r

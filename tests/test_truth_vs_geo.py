@@ -36,13 +36,26 @@ def differences():
                 world.set_head(person.name, st.T_world_head, 1)
                 world.set_neck(sc.world.pan_rad, sc.world.tilt_rad, 1)
                 view = eye_view(person.name, st.T_world_head, person.p_head_eyes, person.fov_deg, 320, 240)
-                geo = {e.name: e for e in assess(world, mr, view, viewer=world.person_ids[person.name]).elements
-                       if e.kind == "object"}
+                geo = {
+                    e.name: e
+                    for e in assess(world, mr, view, viewer=world.person_ids[person.name]).elements
+                    if e.kind == "object"
+                }
                 for w in oracle.see(st, sc.world.pan_rad, sc.world.tilt_rad):
                     g = geo.get(w.name)
                     if g is not None and min(g.pr_desired, w.pr_desired) >= 30:
-                        rows.append((seed, float(t_s), w.name, w.watch, g.watch, w.pr_desired, g.pr_desired,
-                                     abs(w.angle_rad - g.angle_rad)))
+                        rows.append(
+                            (
+                                seed,
+                                float(t_s),
+                                w.name,
+                                w.watch,
+                                g.watch,
+                                w.pr_desired,
+                                g.pr_desired,
+                                abs(w.angle_rad - g.angle_rad),
+                            )
+                        )
         finally:
             mr.close()
     return rows

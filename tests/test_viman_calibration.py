@@ -57,17 +57,26 @@ def test_reads_ros_camera_info(tmp_path: Path) -> None:
     assert np.allclose(msg.T_head_camera, cal.T_head_camera) and np.allclose(msg.K, cal.K)
 
 
-@pytest.mark.parametrize("old,new,where", [
-    ("data: [500.0, 0.0, 319.5, 0.0, 501.0, 239.5, 0.0, 0.0, 1.0]", "data: [500.0, 0.0, 319.5]",
-     "camera_matrix.data"),
-    ("data: [500.0, 0.0, 319.5, 0.0, 501.0, 239.5, 0.0, 0.0, 1.0]",
-     "data: [-500.0, 0.0, 319.5, 0.0, 501.0, 239.5, 0.0, 0.0, 1.0]", "camera_matrix"),
-    ("image_width: 640", "image_width: wide", "image_width"),
-    ("distortion_model: plumb_bob", "distortion_model: fisheye9", "distortion_coefficients"),
-    ("  cols: 5\n", "  cols: 3\n", "distortion_coefficients.data"),
-    ("quat_xyzw: [-0.5, 0.5, -0.5, 0.5]", "quat_xyzw: [0, 0, 0, 3]", "T_head_camera.quat_xyzw"),
-    ("camera_name: left", "camera_nmae: left", "camera_nmae"),
-])
+@pytest.mark.parametrize(
+    "old,new,where",
+    [
+        (
+            "data: [500.0, 0.0, 319.5, 0.0, 501.0, 239.5, 0.0, 0.0, 1.0]",
+            "data: [500.0, 0.0, 319.5]",
+            "camera_matrix.data",
+        ),
+        (
+            "data: [500.0, 0.0, 319.5, 0.0, 501.0, 239.5, 0.0, 0.0, 1.0]",
+            "data: [-500.0, 0.0, 319.5, 0.0, 501.0, 239.5, 0.0, 0.0, 1.0]",
+            "camera_matrix",
+        ),
+        ("image_width: 640", "image_width: wide", "image_width"),
+        ("distortion_model: plumb_bob", "distortion_model: fisheye9", "distortion_coefficients"),
+        ("  cols: 5\n", "  cols: 3\n", "distortion_coefficients.data"),
+        ("quat_xyzw: [-0.5, 0.5, -0.5, 0.5]", "quat_xyzw: [0, 0, 0, 3]", "T_head_camera.quat_xyzw"),
+        ("camera_name: left", "camera_nmae: left", "camera_nmae"),
+    ],
+)
 def test_errors_name_file_line_key(tmp_path: Path, old: str, new: str, where: str) -> None:
     assert old in ROS_TEXT
     f = tmp_path / "bad.yaml"

@@ -29,8 +29,14 @@ MS = 1_000_000
 
 def camera_info(name: str, cam) -> CameraInfo:
     p, q = pose_from_T(cam.T_head_camera)
-    return CameraInfo(camera=name, width=cam.width, height=cam.height,
-                      K=tuple(float(x) for x in cam.K.ravel()), D=[0.0] * 5, T_head_camera=Pose(p, q))
+    return CameraInfo(
+        camera=name,
+        width=cam.width,
+        height=cam.height,
+        K=tuple(float(x) for x in cam.K.ravel()),
+        D=[0.0] * 5,
+        T_head_camera=Pose(p, q),
+    )
 
 
 def image(name: str, a: np.ndarray) -> Image:
@@ -43,11 +49,15 @@ def pair():
     sc = load_scenario("face_to_face")
     k, w = sc.knowledge, sc.world
     left, right = StereoRenderer(k, noise_sigma=2.0, blur_px=0.6, seed=3).render_stereo(
-        w.T_world_objects, w.pan_rad, w.tilt_rad)
+        w.T_world_objects, w.pan_rad, w.tilt_rad
+    )
     cams = k.robot.cameras
-    msg = StereoImages(left=image("left", left), right=image("right", right),
-                       left_info=camera_info("left", cams["left"]),
-                       right_info=camera_info("right", cams["right"]))
+    msg = StereoImages(
+        left=image("left", left),
+        right=image("right", right),
+        left_info=camera_info("left", cams["left"]),
+        right_info=camera_info("right", cams["right"]),
+    )
     return sc, msg
 
 
@@ -61,8 +71,12 @@ def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = Tr
     w = sc.world
     if joints:
         for dt in range(-50, 60, 10):
-            js = JointState(stamp_ns=stamp_ns + dt * MS, names=["pan", "tilt"],
-                            position_rad=[w.pan_rad, w.tilt_rad], velocity_rad_s=[0.0, 0.0])
+            js = JointState(
+                stamp_ns=stamp_ns + dt * MS,
+                names=["pan", "tilt"],
+                position_rad=[w.pan_rad, w.tilt_rad],
+                velocity_rad_s=[0.0, 0.0],
+            )
             client.put_raw(JOINT_KEY, encode(js), source="sim")  # standing in for the simulator
         time.sleep(0.05)  # the joint states are queued before the image wakes the detect task
     client.put_raw(STEREO_KEY, encode(msgspec.structs.replace(msg, stamp_ns=stamp_ns)), source="sim")

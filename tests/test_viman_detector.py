@@ -35,7 +35,7 @@ def test_one_detector_per_family_and_slot_with_options_in_place() -> None:
 def test_tag_detector_reconfigures_without_a_new_detector_and_detects() -> None:
     bitmap = tag_bitmap("tag36h11", 7, 12)
     img = np.full((bitmap.shape[0] + 80, bitmap.shape[1] + 80), 160, np.uint8)
-    img[40:40 + bitmap.shape[0], 40:40 + bitmap.shape[1]] = bitmap
+    img[40 : 40 + bitmap.shape[0], 40 : 40 + bitmap.shape[1]] = bitmap
     d = TagDetector(DetectorOptions(), slot="test_viman_detector/td")
     first = d._det
     assert [t.tag_id for t in d.detect(img)] == [7]
@@ -58,8 +58,7 @@ print("dropped")
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
-@pytest.mark.skipif(os.environ.get("SA_VALGRIND") != "1",
-                    reason="10 to 50 s under valgrind: run with SA_VALGRIND=1")
+@pytest.mark.skipif(os.environ.get("SA_VALGRIND") != "1", reason="10 to 50 s under valgrind: run with SA_VALGRIND=1")
 @pytest.mark.timeout(120)
 def test_dropping_a_detector_touches_no_freed_memory() -> None:
     """pupil-apriltags 1.0.4's own ``__del__`` frees the families first: valgrind reports invalid
@@ -67,10 +66,17 @@ def test_dropping_a_detector_touches_no_freed_memory() -> None:
     Only reports from the destroy path count (detection has valgrind reports of its own)."""
     proc = subprocess.run(
         ["valgrind", "-q", "--num-callers=30", sys.executable, "-c", _DROP.format(root=str(ROOT))],
-        capture_output=True, text=True, timeout=110, env={"PYTHONMALLOC": "malloc", "PATH": "/usr/bin:/bin"})
+        capture_output=True,
+        text=True,
+        timeout=110,
+        env={"PYTHONMALLOC": "malloc", "PATH": "/usr/bin:/bin"},
+    )
     assert "dropped" in proc.stdout, proc.stderr[-2000:]
-    errors = [b for b in _valgrind_errors(proc.stderr)
-              if b[0].startswith("Invalid") and any("_destroy" in line and "libapriltag" in line for line in b)]
+    errors = [
+        b
+        for b in _valgrind_errors(proc.stderr)
+        if b[0].startswith("Invalid") and any("_destroy" in line and "libapriltag" in line for line in b)
+    ]
     assert not errors, "\n".join("\n".join(b) for b in errors)[:3000]
 
 

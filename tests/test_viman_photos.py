@@ -21,10 +21,18 @@ pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"real test data absen
 PUPIL = DATA / "pupil_apriltags"
 CPM = DATA / "cpm_lab"
 
-MULTIPLE = {1: {22, 24, 58, 85, 144, 198}, 2: {22, 24, 85, 144, 198}, 3: {22, 24, 58, 85, 144, 198},
-            4: {22, 24, 58, 85, 144, 198}, 5: {22, 24, 85, 198}, 6: {22, 24, 58, 85, 144, 198},
-            7: {22, 24, 58, 85, 144, 198}, 8: {85, 144, 198}, 9: {22, 24, 58, 85, 144},
-            10: {24, 58, 85, 198}}
+MULTIPLE = {
+    1: {22, 24, 58, 85, 144, 198},
+    2: {22, 24, 85, 144, 198},
+    3: {22, 24, 58, 85, 144, 198},
+    4: {22, 24, 58, 85, 144, 198},
+    5: {22, 24, 85, 198},
+    6: {22, 24, 58, 85, 144, 198},
+    7: {22, 24, 58, 85, 144, 198},
+    8: {85, 144, 198},
+    9: {22, 24, 58, 85, 144},
+    10: {24, 58, 85, 198},
+}
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +91,9 @@ def test_cli_json_with_pose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     save_calibration(Calibration("cam", 640, 480, np.array(info["K"], float).reshape(3, 3)), calib)
     bad = tmp_path / "truncated.png"
     bad.write_bytes((PUPIL / "test_image.png").read_bytes()[:200])
-    rc = cli.main(["detect", str(PUPIL / "test_image.png"), str(bad), "--camera", str(calib),
-                   "--tag-size", "0.065", "--json"])
+    rc = cli.main(
+        ["detect", str(PUPIL / "test_image.png"), str(bad), "--camera", str(calib), "--tag-size", "0.065", "--json"]
+    )
     out = json.loads(capsys.readouterr().out)
     assert rc == 1  # one image failed
     assert out[0]["image"].endswith("test_image.png")
@@ -96,8 +105,18 @@ def test_cli_json_with_pose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 
 
 def test_cli_text_and_options(capsys: pytest.CaptureFixture[str]) -> None:
-    rc = cli.main(["detect", str(CPM / "test_img_tag25h9_ids_0_4.jpg"), "--family", "tag25h9",
-                   "--sigma", "0.8", "--refine-edges", "0"])
+    rc = cli.main(
+        [
+            "detect",
+            str(CPM / "test_img_tag25h9_ids_0_4.jpg"),
+            "--family",
+            "tag25h9",
+            "--sigma",
+            "0.8",
+            "--refine-edges",
+            "0",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     assert "id    0" in out and "id    4" in out

@@ -27,21 +27,30 @@ def scene():
 
 
 def calibrations(knowledge) -> dict[str, Calibration]:
-    return {c: Calibration(c, m.width, m.height, m.K, np.zeros(5), "plumb_bob", m.T_head_camera)
-            for c, m in knowledge.robot.cameras.items()}
+    return {
+        c: Calibration(c, m.width, m.height, m.K, np.zeros(5), "plumb_bob", m.T_head_camera)
+        for c, m in knowledge.robot.cameras.items()
+    }
 
 
-def stereo_message(left: np.ndarray, right: np.ndarray, cals: dict[str, Calibration], stamp_ns: int
-                   ) -> StereoImages:
-    imgs = {s: Image(camera=s, width=a.shape[1], height=a.shape[0], encoding="rgb8", data=a.tobytes())
-            for s, a in (("left", left), ("right", right))}
-    return StereoImages(stamp_ns=stamp_ns, left=imgs["left"], right=imgs["right"],
-                        left_info=cals["left"].to_camera_info(), right_info=cals["right"].to_camera_info())
+def stereo_message(left: np.ndarray, right: np.ndarray, cals: dict[str, Calibration], stamp_ns: int) -> StereoImages:
+    imgs = {
+        s: Image(camera=s, width=a.shape[1], height=a.shape[0], encoding="rgb8", data=a.tobytes())
+        for s, a in (("left", left), ("right", right))
+    }
+    return StereoImages(
+        stamp_ns=stamp_ns,
+        left=imgs["left"],
+        right=imgs["right"],
+        left_info=cals["left"].to_camera_info(),
+        right_info=cals["right"].to_camera_info(),
+    )
 
 
 def errors(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
-    return float(np.linalg.norm(T[:3, 3] - T_true[:3, 3])), float(np.degrees(rotation_angle_rad(T[:3, :3],
-                                                                                             T_true[:3, :3])))
+    return float(np.linalg.norm(T[:3, 3] - T_true[:3, 3])), float(
+        np.degrees(rotation_angle_rad(T[:3, :3], T_true[:3, :3]))
+    )
 
 
 def test_face_to_face_objects_within_1cm_2deg(scene) -> None:
@@ -117,8 +126,9 @@ def test_bad_images_are_refused_clearly_and_the_pipeline_goes_on(scene) -> None:
     enc = msgspec.structs.replace(good, left=msgspec.structs.replace(good.left, encoding="yuv422"))
     with pytest.raises(ValueError, match="unsupported encoding 'yuv422'"):
         stereo_arrays(enc)
-    bad_k = msgspec.structs.replace(good, left_info=msgspec.structs.replace(
-        good.left_info, K=(0.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0)))
+    bad_k = msgspec.structs.replace(
+        good, left_info=msgspec.structs.replace(good.left_info, K=(0.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0))
+    )
     with pytest.raises(ValueError, match="left.*K: focal lengths must be positive"):
         stereo_arrays(bad_k)
     p = StereoPipeline(k.robot, k.objects, DetectorOptions(sigma=0.8))

@@ -78,8 +78,9 @@ print(json.dumps(out))
 
 
 def test_closed_pipe_is_quiet() -> None:
-    cmd = (f"{sys.executable} -m modules.viman.cli detect {' '.join(map(str, PHOTOS))} | head -1; "
-           f"exit ${{PIPESTATUS[0]}}")
+    cmd = (
+        f"{sys.executable} -m modules.viman.cli detect {' '.join(map(str, PHOTOS))} | head -1; exit ${{PIPESTATUS[0]}}"
+    )
     r = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert r.stdout.count("\n") == 1 and "tag(s)" in r.stdout
     assert r.stderr == "", r.stderr

@@ -93,10 +93,11 @@ def test_tracker_smooths_follows_and_decays() -> None:
     assert np.mean(filt[10:]) < 0.7 * np.mean(raw[10:])  # noise is smoothed
     moved = truth + np.array([0.1, 0.0, 0.0])
     t = tr.update(61 * 66 * MS, 1, "cup", make_T(rot_z(0.5), moved), 0.9, 1)
-    assert np.allclose(t.T_world_object[:3, 3], moved) and np.isclose(rotation_angle_rad(
-        t.T_world_object[:3, :3], rot_z(0.5)), 0.0, atol=1e-9)  # a move is followed at once
+    assert np.allclose(t.T_world_object[:3, 3], moved) and np.isclose(
+        rotation_angle_rad(t.T_world_object[:3, :3], rot_z(0.5)), 0.0, atol=1e-9
+    )  # a move is followed at once
     seen = t.last_seen_ns
-    (track, c_now), = tr.snapshot(seen)
-    (_, c_later), = tr.snapshot(seen + 2_000 * MS)
+    ((track, c_now),) = tr.snapshot(seen)
+    ((_, c_later),) = tr.snapshot(seen + 2_000 * MS)
     assert c_now > 0.8 and np.isclose(c_later, c_now * np.exp(-1.0))
     assert np.allclose(track.T_world_object[:3, 3], moved)  # unseen: keeps its last pose

@@ -112,9 +112,15 @@ class AttentionState:
                 self.current, self.current_name = best, by_id[best].name
                 events.append(Event("start", best, self.current_name, stamp_ns))
         cands = [
-            Candidate(element_id=e.element_id, name=e.name, watch=float(e.watch), pr_visible=int(e.pr_visible),
-                      pr_desired=int(e.pr_desired), angle_rad=float(e.angle_rad),
-                      dwell_progress=float(progress(e.element_id)))
+            Candidate(
+                element_id=e.element_id,
+                name=e.name,
+                watch=float(e.watch),
+                pr_visible=int(e.pr_visible),
+                pr_desired=int(e.pr_desired),
+                angle_rad=float(e.angle_rad),
+                dwell_progress=float(progress(e.element_id)),
+            )
             for e in sorted(by_id.values(), key=lambda x: x.angle_rad)
             if e.angle_rad <= half + c.cone_margin_rad or e.element_id == self.current
         ]

@@ -98,9 +98,7 @@ def _part(
     name: str, mesh: trimesh.Trimesh, what: str, moving: str = "", T_world_part: np.ndarray | None = None
 ) -> ElementPart:
     mesh = checked_mesh(mesh, what)
-    return ElementPart(
-        name, mesh, bool(mesh.is_convex), moving, np.eye(4) if T_world_part is None else T_world_part
-    )
+    return ElementPart(name, mesh, bool(mesh.is_convex), moving, np.eye(4) if T_world_part is None else T_world_part)
 
 
 def head_mesh_local(extents_m: np.ndarray) -> trimesh.Trimesh:
@@ -133,21 +131,17 @@ def build_elements(knowledge: Knowledge) -> list[Element]:
         # scaled) by the posture (WorldModel.part_pose); the rest of the body stays put
         follow = {f"{side}_{what}" for side in p.wrist_markers for what in ("arm", "hand")}
         parts = [_part(n, m, f"person {p.name!r} {n}") for n, m in person_body_meshes(p).items() if n not in follow]
-        parts += [_part(n, trimesh.creation.box(extents=(1.0, 1.0, 1.0)), f"person {p.name!r} {n}", moving=n)
-                  for n in sorted(follow)]
-        parts.append(
-            _part("head", head_mesh_local(p.head_extents_m()), f"person {p.name!r} head", moving="head")
-        )
+        parts += [
+            _part(n, trimesh.creation.box(extents=(1.0, 1.0, 1.0)), f"person {p.name!r} {n}", moving=n)
+            for n in sorted(follow)
+        ]
+        parts.append(_part("head", head_mesh_local(p.head_extents_m()), f"person {p.name!r} head", moving="head"))
         out.append(Element(PERSON_BASE + i, p.name, "person", parts))
     r = knowledge.robot
-    parts = [
-        _part(n, trimesh.creation.box(extents=ext, transform=T), f"robot {n}") for n, ext, T in r.body_boxes()
-    ]
+    parts = [_part(n, trimesh.creation.box(extents=ext, transform=T), f"robot {n}") for n, ext, T in r.body_boxes()]
     ext, _ = r.head_box(0.0, 0.0)
     T_head_part = make_T(p=np.array([0.0, 0.0, 0.04]))  # as RobotModel.head_box
-    parts.append(
-        _part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck")
-    )
+    parts.append(_part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck"))
     # The robot occludes but is never the attention target it would turn its own head to.
     out.append(Element(ROBOT_BASE, r.name, "robot", parts, fixed=True))
     out.sort(key=lambda e: e.element_id)

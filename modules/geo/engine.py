@@ -245,9 +245,7 @@ class GeoEngine:
                 robot.T_world_camera(name, pan, tilt),
                 *self.robot_size,
             )
-            a = assess(
-                self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method
-            )
+            a = assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
             views.append(a)
             self.latest_visibility[v.name] = visibility_msg(
                 v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
@@ -271,8 +269,14 @@ class GeoEngine:
         robot = self.knowledge.robot
         name, cam = next(iter(robot.cameras.items()))
         pan, tilt = self.world.neck_rad
-        v = camera_view(f"{robot.name}/{name}", cam.K, cam.width, cam.height,
-                        robot.T_world_camera(name, pan, tilt), *self.robot_size)
+        v = camera_view(
+            f"{robot.name}/{name}",
+            cam.K,
+            cam.width,
+            cam.height,
+            robot.T_world_camera(name, pan, tilt),
+            *self.robot_size,
+        )
         assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
 
     def set_fixed(self, names: list[str]) -> list[str]:

@@ -45,9 +45,7 @@ class MentalRotation:
             for p in e.parts:
                 if p.moving:
                     moving.setdefault(p.moving, []).append(p.mesh)
-            groups += [
-                (g, ms[0] if len(ms) == 1 else trimesh.util.concatenate(ms)) for g, ms in moving.items()
-            ]
+            groups += [(g, ms[0] if len(ms) == 1 else trimesh.util.concatenate(ms)) for g, ms in moving.items()]
             for gname, mesh in groups:
                 node = self.scene.add(pr.Mesh.from_trimesh(mesh, smooth=False), name=f"{e.name}/{gname}")
                 self.nodes[(e.element_id, gname)] = node
@@ -91,5 +89,3 @@ class MentalRotation:
     def close(self) -> None:
         """Forget the scene (the process's renderer stays, for the next ``MentalRotation``)."""
         self.scene = None
-
-

@@ -198,9 +198,7 @@ def _desired_fast(
                 other.setdefault(eid, []).append(convex_spans(pw, part.edges, view))
             else:
                 batch_uv.append(
-                    np.column_stack(
-                        [K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]]
-                    )
+                    np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
                 )
                 batch_edges.append(part.edges)
                 owner.append(eid)

@@ -58,8 +58,7 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
     )
     if c.head_target is not None and c.head_target.valid:
         eid = c.head_target.element_id
-        pts = [transform_points(T, trimesh.bounds.corners(p.mesh.bounds))
-               for p, T in engine.world.part_poses(eid)]
+        pts = [transform_points(T, trimesh.bounds.corners(p.mesh.bounds)) for p, T in engine.world.part_poses(eid)]
         lo, hi = np.min([x.min(axis=0) for x in pts], axis=0), np.max([x.max(axis=0) for x in pts], axis=0)
         rec.log(
             f"world/geo/{c.person}/attentional_object",
@@ -76,8 +75,10 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
         return
     rec.log(f"{base}/human_view", rr.Pinhole(image_from_camera=view.K, width=view.width, height=view.height))
     rec.log(f"{base}/human_view/ids", rr.SegmentationImage(a.ids))
-    rec.log(f"{base}/human_view/cone", rr.LineStrips2D([cone_in_view(view.K, engine.config.cone_half_rad)],
-                                                       colors=[[255, 200, 0]]))
+    rec.log(
+        f"{base}/human_view/cone",
+        rr.LineStrips2D([cone_in_view(view.K, engine.config.cone_half_rad)], colors=[[255, 200, 0]]),
+    )
     ids = {x.element_id for x in c.result.candidates} if c.result else set()
     for e in a.elements:
         if e.element_id not in ids or e.desired_mask is None:

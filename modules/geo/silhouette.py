@@ -143,9 +143,7 @@ def convex_spans(p_world: np.ndarray, edges: np.ndarray, view: View) -> Spans:
     p_cam = clipped_points(p_cam, edges, view.znear_m)
     if len(p_cam) < 3:
         return EMPTY
-    uv = np.column_stack(
-        [K[0, 0] * p_cam[:, 0] / p_cam[:, 2] + K[0, 2], K[1, 1] * p_cam[:, 1] / p_cam[:, 2] + K[1, 2]]
-    )
+    uv = np.column_stack([K[0, 0] * p_cam[:, 0] / p_cam[:, 2] + K[0, 2], K[1, 1] * p_cam[:, 1] / p_cam[:, 2] + K[1, 2]])
     return polygon_spans(convex_hull_2d(uv), view.width, view.height)
 
 

@@ -73,18 +73,21 @@ class WorldModel:
         self.postures: dict[str, Posture] = {p.name: p.posture for p in knowledge.persons}
         self._limb_cache: dict[str, tuple[bytes, dict[str, np.ndarray]]] = {}
         static = [
-            p.mesh.bounds + p.T_world_part[:3, 3]
-            for e in self.elements.values()
-            for p in e.parts
-            if not p.moving
+            p.mesh.bounds + p.T_world_part[:3, 3] for e in self.elements.values() for p in e.parts if not p.moving
         ]
         b = np.array(static)
         self.bounds_m = (b[:, 0].min(axis=0) - SCENE_MARGIN_M, b[:, 1].max(axis=0) + SCENE_MARGIN_M)
 
     # --- inputs -------------------------------------------------------------------------------
 
-    def set_head(self, person: str, T_world_head: np.ndarray, stamp_ns: int, stale: bool = False,
-                 p_world_eyes: np.ndarray | None = None) -> None:
+    def set_head(
+        self,
+        person: str,
+        T_world_head: np.ndarray,
+        stamp_ns: int,
+        stale: bool = False,
+        p_world_eyes: np.ndarray | None = None,
+    ) -> None:
         """The head pose; ``p_world_eyes`` (the mocap client's gaze origin) places the eyes, which
         otherwise sit where the knowledge's person model puts them."""
         if person not in self.person_ids:
@@ -97,8 +100,10 @@ class WorldModel:
                 raise GeoInputError(f"head pose of {person!r}: gaze origin is not a finite 3-vector")
             eyes = T[:3, :3].T @ (p - T[:3, 3])
             if np.linalg.norm(eyes) > 0.3:
-                raise GeoInputError(f"head pose of {person!r}: gaze origin {np.round(p, 3).tolist()} m is "
-                                    f"{np.linalg.norm(eyes):.2f} m from the head (more than 0.3 m)")
+                raise GeoInputError(
+                    f"head pose of {person!r}: gaze origin {np.round(p, 3).tolist()} m is "
+                    f"{np.linalg.norm(eyes):.2f} m from the head (more than 0.3 m)"
+                )
         self.heads[person] = HeadState(T, int(stamp_ns), stale, np.asarray(eyes, dtype=float))
 
     def p_head_eyes(self, person: str) -> np.ndarray:
@@ -138,16 +143,20 @@ class WorldModel:
                 raise GeoInputError(f"hands of {person!r}: {side} wrist {p.tolist()} is not a finite point")
             shoulder = transform_points(model.T_world_seat, model.shoulder_seat_m(side))
             if float(np.linalg.norm(p - shoulder)) > MAX_REACH_M:
-                raise GeoInputError(f"hands of {person!r}: {side} wrist {np.round(p, 3).tolist()} is more than "
-                                    f"{MAX_REACH_M} m from the shoulder")
+                raise GeoInputError(
+                    f"hands of {person!r}: {side} wrist {np.round(p, 3).tolist()} is more than "
+                    f"{MAX_REACH_M} m from the shoulder"
+                )
             wrists[side] = p
         old = self.postures[person]
         if not wrists:
             return old
         new = model.posture_from_wrists(wrists)
         keep = {"left": old.left_hand_m, "right": old.right_hand_m}
-        hands = {side: (new.left_hand_m if side == "left" else new.right_hand_m) if side in wrists else keep[side]
-                 for side in ("left", "right")}
+        hands = {
+            side: (new.left_hand_m if side == "left" else new.right_hand_m) if side in wrists else keep[side]
+            for side in ("left", "right")
+        }
         return Posture(hands["left"], hands["right"])
 
     def _limbs(self, person: str) -> dict[str, np.ndarray]:
@@ -166,9 +175,7 @@ class WorldModel:
             raise GeoInputError("joint state: neck angles are not finite")
         lim = self.knowledge.robot.limits
         if not lim.contains(pan_rad, tilt_rad, tol=0.2):
-            raise GeoInputError(
-                f"joint state: pan {pan_rad:.3f} / tilt {tilt_rad:.3f} rad far outside the limits"
-            )
+            raise GeoInputError(f"joint state: pan {pan_rad:.3f} / tilt {tilt_rad:.3f} rad far outside the limits")
         self.neck_rad = (float(pan_rad), float(tilt_rad))
         self.neck_stamp_ns = int(stamp_ns)
 

@@ -30,15 +30,21 @@ def limits_from_value(current: NeckLimits, value: dict) -> NeckLimits:
     def pair(key: str, now: tuple[float, float]) -> tuple[float, float]:
         return now if key not in value else (math.radians(value[key][0]), math.radians(value[key][1]))
 
-    return NeckLimits(pair("pan_deg", current.pan_rad), pair("tilt_deg", current.tilt_rad),
-                      value.get("velocity_rad_s", current.velocity_rad_s),
-                      value.get("acceleration_rad_s2", current.acceleration_rad_s2))
+    return NeckLimits(
+        pair("pan_deg", current.pan_rad),
+        pair("tilt_deg", current.tilt_rad),
+        value.get("velocity_rad_s", current.velocity_rad_s),
+        value.get("acceleration_rad_s2", current.acceleration_rad_s2),
+    )
 
 
 def limits_dict(lim: NeckLimits) -> dict:
-    return {"pan_deg": [math.degrees(x) for x in lim.pan_rad],
-            "tilt_deg": [math.degrees(x) for x in lim.tilt_rad],
-            "velocity_rad_s": lim.velocity_rad_s, "acceleration_rad_s2": lim.acceleration_rad_s2}
+    return {
+        "pan_deg": [math.degrees(x) for x in lim.pan_rad],
+        "tilt_deg": [math.degrees(x) for x in lim.tilt_rad],
+        "velocity_rad_s": lim.velocity_rad_s,
+        "acceleration_rad_s2": lim.acceleration_rad_s2,
+    }
 
 
 class HeadCtrl(ComponentShell):
@@ -76,9 +82,15 @@ class HeadCtrl(ComponentShell):
         if cmd is None:
             self.info["status"] = "waiting for joint_state"
             return
-        self.publish("joint_command", JointCommand(
-            stamp_ns=now_ns, names=list(JOINT_NAMES), position_rad=[float(x) for x in cmd.position_rad],
-            velocity_rad_s=[float(x) for x in cmd.velocity_rad_s]))
+        self.publish(
+            "joint_command",
+            JointCommand(
+                stamp_ns=now_ns,
+                names=list(JOINT_NAMES),
+                position_rad=[float(x) for x in cmd.position_rad],
+                velocity_rad_s=[float(x) for x in cmd.velocity_rad_s],
+            ),
+        )
         self.ticks += 1
         self._report(now_ns, cmd.position_rad)
 
@@ -131,21 +143,21 @@ class HeadCtrl(ComponentShell):
             self.rr.log("head_ctrl/gaze_error_deg", rr.Scalars(math.degrees(err)))
         target = self.ctrl.target
         if target is not None and (self.logged_target is None or np.any(target != self.logged_target)):
-            self.rr.log("world/head_ctrl/target", rr.Points3D([target], radii=0.015, colors=[255, 0, 255],
-                                                              labels=[self.target_name or "target"]))
+            self.rr.log(
+                "world/head_ctrl/target",
+                rr.Points3D([target], radii=0.015, colors=[255, 0, 255], labels=[self.target_name or "target"]),
+            )
             self.logged_target = target
         if meas is not None and self.ticks % (5 * every) == 0:
             o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
             length = 1.0 if target is None else float(np.linalg.norm(target - o))
-            self.rr.log("world/head_ctrl/gaze",
-                        rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))
+            self.rr.log("world/head_ctrl/gaze", rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))
 
     # --- services ------------------------------------------------------------------------------
 
     # (arguments arrive validated against interfaces/components.py: types, ranges, finite values)
 
-    def act_look_at(self, activity, point: tuple[float, float, float], tolerance_deg: float | None,
-                    timeout_s: float):
+    def act_look_at(self, activity, point: tuple[float, float, float], tolerance_deg: float | None, timeout_s: float):
         tol_deg = self.args.tolerance_deg if tolerance_deg is None else tolerance_deg
         with self.lock:
             try:  # reach and range depend on where the head is: checked here, not in the contract
@@ -175,18 +187,23 @@ class HeadCtrl(ComponentShell):
                     self.mode = "hold"  # stay on the point until follow or another look_at
                     return self._result(sol, t0, interrupted=False)
             if (self.clock.now_ns() - t0) * 1e-9 > timeout_s:
-                raise ServiceError(f"look_at not settled within {timeout_s:g} s "
-                                   f"(gaze error {math.degrees(err or math.nan):.2f} deg)")
+                raise ServiceError(
+                    f"look_at not settled within {timeout_s:g} s (gaze error {math.degrees(err or math.nan):.2f} deg)"
+                )
             activity.interrupted.wait(0.01)
 
     def _result(self, sol, t0_ns: int, interrupted: bool) -> dict:
         meas = self.ctrl.measured_rad
         err = self.ctrl.gaze_error_rad()
-        return {"interrupted": interrupted, "clamped": sol.clamped, "reason": sol.reason,
-                "error_deg": None if err is None else math.degrees(err),
-                "pan_deg": None if meas is None else math.degrees(meas[0]),
-                "tilt_deg": None if meas is None else math.degrees(meas[1]),
-                "duration_s": (self.clock.now_ns() - t0_ns) * 1e-9}
+        return {
+            "interrupted": interrupted,
+            "clamped": sol.clamped,
+            "reason": sol.reason,
+            "error_deg": None if err is None else math.degrees(err),
+            "pan_deg": None if meas is None else math.degrees(meas[0]),
+            "tilt_deg": None if meas is None else math.degrees(meas[1]),
+            "duration_s": (self.clock.now_ns() - t0_ns) * 1e-9,
+        }
 
     def srv_stop(self) -> dict:
         with self.lock:

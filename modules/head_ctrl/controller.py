@@ -39,31 +39,47 @@ class Command:
 
 def bounds_of(limits: NeckLimits) -> list[JointBounds]:
     """Per-joint bounds (pan, tilt) of a ``NeckLimits``."""
-    return [JointBounds(*limits.pan_rad, limits.velocity_rad_s, limits.acceleration_rad_s2),
-            JointBounds(*limits.tilt_rad, limits.velocity_rad_s, limits.acceleration_rad_s2)]
+    return [
+        JointBounds(*limits.pan_rad, limits.velocity_rad_s, limits.acceleration_rad_s2),
+        JointBounds(*limits.tilt_rad, limits.velocity_rad_s, limits.acceleration_rad_s2),
+    ]
 
 
 def check_limits(hardware: NeckLimits, wanted: NeckLimits, position_rad: np.ndarray | None) -> None:
     """Refuse limits that exceed the hardware's or that leave the head outside its range."""
-    for name, hw, w in (("pan_rad", hardware.pan_rad, wanted.pan_rad),
-                        ("tilt_rad", hardware.tilt_rad, wanted.tilt_rad)):
+    for name, hw, w in (
+        ("pan_rad", hardware.pan_rad, wanted.pan_rad),
+        ("tilt_rad", hardware.tilt_rad, wanted.tilt_rad),
+    ):
         if not (np.all(np.isfinite(w)) and hw[0] - 1e-12 <= w[0] < w[1] <= hw[1] + 1e-12):
-            raise ValueError(f"{name} must be an increasing pair within the hardware's "
-                             f"[{hw[0]:.4f}, {hw[1]:.4f}] rad, got {list(w)}")
-    for name, hw, w in (("velocity_rad_s", hardware.velocity_rad_s, wanted.velocity_rad_s),
-                        ("acceleration_rad_s2", hardware.acceleration_rad_s2, wanted.acceleration_rad_s2)):
+            raise ValueError(
+                f"{name} must be an increasing pair within the hardware's [{hw[0]:.4f}, {hw[1]:.4f}] rad, got {list(w)}"
+            )
+    for name, hw, w in (
+        ("velocity_rad_s", hardware.velocity_rad_s, wanted.velocity_rad_s),
+        ("acceleration_rad_s2", hardware.acceleration_rad_s2, wanted.acceleration_rad_s2),
+    ):
         if not (np.isfinite(w) and 0.0 < w <= hw + 1e-12):
             raise ValueError(f"{name} must be in (0, {hw:g}] (the hardware's), got {w}")
     if position_rad is not None and not wanted.contains(*position_rad, tol=1e-6):
-        raise ValueError(f"the head is at {np.degrees(position_rad).round(2).tolist()} deg, outside the new "
-                         "range: move it inside first")
+        raise ValueError(
+            f"the head is at {np.degrees(position_rad).round(2).tolist()} deg, outside the new "
+            "range: move it inside first"
+        )
 
 
 class HeadController:
     """Plans and limits neck motion towards the gaze that centres a target in ``view``."""
 
-    def __init__(self, robot: RobotModel, view: str = "view", limits: NeckLimits | None = None,
-                 period_s: float = 0.01, replan_tol_rad: float = 1e-4, resync_rad: float = 0.2) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        view: str = "view",
+        limits: NeckLimits | None = None,
+        period_s: float = 0.01,
+        replan_tol_rad: float = 1e-4,
+        resync_rad: float = 0.2,
+    ) -> None:
         self.robot = robot
         self.aim = make_aim(robot, view)
         self.limits = limits or robot.limits
@@ -96,8 +112,11 @@ class HeadController:
 
     def posture(self) -> np.ndarray | None:
         """The best knowledge of where the head is: the last command, else the measurement."""
-        return self.guard.p.copy() if self.guard.p is not None else (
-            None if self.measured_rad is None else self.measured_rad.copy())
+        return (
+            self.guard.p.copy()
+            if self.guard.p is not None
+            else (None if self.measured_rad is None else self.measured_rad.copy())
+        )
 
     def set_target(self, p_world) -> LookAtSolution:
         """Look at a world point (m). Raises ``TargetRejected`` (and changes nothing) when bad."""
@@ -157,8 +176,7 @@ class HeadController:
             self.guard.reset(self.measured_rad, self.measured_vel)
             self.plan = hold_plan(t_s, self.guard.p)
             self._replan = self.goal_rad is not None
-        elif (self.measured_rad is not None
-              and np.max(np.abs(self.measured_rad - self.guard.p)) > self.resync_rad):
+        elif self.measured_rad is not None and np.max(np.abs(self.measured_rad - self.guard.p)) > self.resync_rad:
             # the robot is not where it was told to be (moved by hand, blocked): start from it
             self.resyncs += 1
             self.guard.reset(self.measured_rad, self.measured_vel)
@@ -193,8 +211,9 @@ class HeadController:
         """Angle between the measured gaze and the target (rad), or None without both."""
         if self.target is None or self.measured_rad is None:
             return None
-        return gaze_error_rad(self.robot, self.aim, float(self.measured_rad[0]), float(self.measured_rad[1]),
-                              self.target)
+        return gaze_error_rad(
+            self.robot, self.aim, float(self.measured_rad[0]), float(self.measured_rad[1]), self.target
+        )
 
     def joint_error_rad(self) -> float | None:
         """Largest difference between the measured joints and the goal (rad)."""

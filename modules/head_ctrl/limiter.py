@@ -29,8 +29,9 @@ class LimitGuard:
     def reset(self, p: np.ndarray, v: np.ndarray | None = None) -> None:
         self.p = np.array([np.clip(x, b.lo_rad, b.hi_rad) for x, b in zip(p, self.bounds, strict=True)])
         v0 = np.zeros(len(self.bounds)) if v is None else np.asarray(v, dtype=float)
-        self.v = np.array([np.clip(x, -b.velocity_rad_s, b.velocity_rad_s)
-                           for x, b in zip(v0, self.bounds, strict=True)])
+        self.v = np.array(
+            [np.clip(x, -b.velocity_rad_s, b.velocity_rad_s) for x, b in zip(v0, self.bounds, strict=True)]
+        )
         self.dt_prev = None
 
     def step(self, p_wanted: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:

@@ -78,8 +78,7 @@ def aim_world(robot: RobotModel, aim: Aim, pan_rad: float, tilt_rad: float) -> t
     return T[:3, :3] @ aim.origin_head + T[:3, 3], T[:3, :3] @ aim.dir_head
 
 
-def gaze_error_rad(robot: RobotModel, aim: Aim, pan_rad: float, tilt_rad: float,
-                   p_world: np.ndarray) -> float:
+def gaze_error_rad(robot: RobotModel, aim: Aim, pan_rad: float, tilt_rad: float, p_world: np.ndarray) -> float:
     """Angle between the aim ray at these joints and the direction from its origin to the point."""
     o, d = aim_world(robot, aim, pan_rad, tilt_rad)
     v = np.asarray(p_world, dtype=float) - o
@@ -105,8 +104,10 @@ def check_target(robot: RobotModel, aim: Aim, p_world, pan_rad: float, tilt_rad:
     dists = {n: float(np.linalg.norm(p - transform_points(T_head, o))) for n, o in origins.items()}
     name = min(dists, key=dists.__getitem__)
     if dists[name] < MIN_RANGE_M:
-        raise TargetRejected(f"target {p.tolist()} is {dists[name] * 1000:.0f} mm from the {name} camera "
-                             f"(less than {MIN_RANGE_M * 1000:.0f} mm)")
+        raise TargetRejected(
+            f"target {p.tolist()} is {dists[name] * 1000:.0f} mm from the {name} camera "
+            f"(less than {MIN_RANGE_M * 1000:.0f} mm)"
+        )
     return p
 
 
@@ -159,8 +160,7 @@ def _residual(robot: RobotModel, aim: Aim, p_world: np.ndarray, x: np.ndarray) -
     return np.array([(R @ e1) @ v, (R @ e2) @ v]) / along
 
 
-def solve_exact(robot: RobotModel, aim: Aim, p_world: np.ndarray,
-                iterations: int = 12) -> tuple[float, float] | None:
+def solve_exact(robot: RobotModel, aim: Aim, p_world: np.ndarray, iterations: int = 12) -> tuple[float, float] | None:
     """Joint angles (ignoring limits) that put the point on the aim ray, or None if there are none."""
     guess = _closed_form(robot, aim, p_world)
     if guess is None:
@@ -191,16 +191,18 @@ def solve_exact(robot: RobotModel, aim: Aim, p_world: np.ndarray,
     return _wrap(x[0]), _wrap(x[1])
 
 
-def _nearest_on_boundary(robot: RobotModel, aim: Aim, p_world: np.ndarray,
-                         lim: NeckLimits) -> tuple[float, float]:
+def _nearest_on_boundary(robot: RobotModel, aim: Aim, p_world: np.ndarray, lim: NeckLimits) -> tuple[float, float]:
     """The joint angles on the limits' boundary whose gaze is closest in angle to the point."""
     (p_lo, p_hi), (t_lo, t_hi) = lim.pan_rad, lim.tilt_rad
     edges = [  # (fixed joint index, fixed value, free range)
-        (0, p_lo, (t_lo, t_hi)), (0, p_hi, (t_lo, t_hi)),
-        (1, t_lo, (p_lo, p_hi)), (1, t_hi, (p_lo, p_hi)),
+        (0, p_lo, (t_lo, t_hi)),
+        (0, p_hi, (t_lo, t_hi)),
+        (1, t_lo, (p_lo, p_hi)),
+        (1, t_hi, (p_lo, p_hi)),
     ]
     best = (np.inf, p_lo, t_lo)
     for fixed, value, (lo, hi) in edges:
+
         def f(u: float, fixed: int = fixed, value: float = value) -> float:
             pan, tilt = (value, u) if fixed == 0 else (u, value)
             return gaze_error_rad(robot, aim, pan, tilt, p_world)
@@ -215,8 +217,7 @@ def _nearest_on_boundary(robot: RobotModel, aim: Aim, p_world: np.ndarray,
     return best[1], best[2]
 
 
-def solve_look_at(robot: RobotModel, aim: Aim, p_world: np.ndarray,
-                  limits: NeckLimits | None = None) -> LookAtSolution:
+def solve_look_at(robot: RobotModel, aim: Aim, p_world: np.ndarray, limits: NeckLimits | None = None) -> LookAtSolution:
     """The pan and tilt that centre ``p_world`` in the aim's image, within ``limits`` (default:
     the robot's). Check the target with ``check_target`` first."""
     lim = limits or robot.limits
@@ -237,5 +238,4 @@ def solve_look_at(robot: RobotModel, aim: Aim, p_world: np.ndarray,
         if not lim.tilt_rad[0] <= exact[1] <= lim.tilt_rad[1]:
             parts.append(f"tilt {np.degrees(exact[1]):.1f} deg")
         reason = "needs " + " and ".join(parts) + " (outside the limits)"
-    return LookAtSolution(pan, tilt, True, err, f"{reason}; clamped, {np.degrees(err):.1f} deg off",
-                          ex[0], ex[1])
+    return LookAtSolution(pan, tilt, True, err, f"{reason}; clamped, {np.degrees(err):.1f} deg off", ex[0], ex[1])

@@ -106,8 +106,11 @@ class Segment:
 
     def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tau = min(max(t_s - self.t0_s, 0.0), self.duration_s)
-        return (np.array([q(tau) for q in self.polys]), np.array([q(tau) for q in self._v]),
-                np.array([q(tau) for q in self._a]))
+        return (
+            np.array([q(tau) for q in self.polys]),
+            np.array([q(tau) for q in self._v]),
+            np.array([q(tau) for q in self._a]),
+        )
 
 
 @dataclass
@@ -177,18 +180,17 @@ def _stop_then_go(t_s, p0, v0, goal, bounds) -> Plan | None:
     p_stop = p0 + v0 * T_stop / 2.0
     if any(not b.lo_rad - 1e-12 <= x <= b.hi_rad + 1e-12 for x, b in zip(p_stop, bounds, strict=True)):
         return None
-    stop = Segment(t_s, T_stop, [quintic(p, v, 0.0, x, T_stop)
-                                 for p, v, x in zip(p0, v0, p_stop, strict=True)])
+    stop = Segment(t_s, T_stop, [quintic(p, v, 0.0, x, T_stop) for p, v, x in zip(p0, v0, p_stop, strict=True)])
     T_go = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p_stop, bounds, strict=True))
     if np.all(np.abs(goal - p_stop) < 1e-12):
         return Plan([stop], p_stop)
-    go = Segment(t_s + T_stop, T_go, [quintic(p, 0.0, 0.0, g, T_go)
-                                      for p, g in zip(p_stop, goal, strict=True)])
+    go = Segment(t_s + T_stop, T_go, [quintic(p, 0.0, 0.0, g, T_go) for p, g in zip(p_stop, goal, strict=True)])
     return Plan([stop, go], goal)
 
 
-def plan_move(t_s: float, p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray,
-              bounds: list[JointBounds]) -> Plan:
+def plan_move(
+    t_s: float, p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, bounds: list[JointBounds]
+) -> Plan:
     """The shortest feasible minimum-jerk move from the state ``(p0, v0, a0)`` to ``goal``.
 
     Candidates: one quintic from the state as it is; one from the state without its

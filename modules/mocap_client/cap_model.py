@@ -62,19 +62,31 @@ class CapModel:
         return float(np.min(np.diff(s))) if len(s) > 1 else float("inf")
 
     def to_dict(self) -> dict:
-        return {"person": self.person, "labels": list(self.labels),
-                "p_head_markers_m": self.p_head_markers.round(6).tolist(),
-                "p_head_eyes_m": self.p_head_eyes.round(6).tolist()}
+        return {
+            "person": self.person,
+            "labels": list(self.labels),
+            "p_head_markers_m": self.p_head_markers.round(6).tolist(),
+            "p_head_eyes_m": self.p_head_eyes.round(6).tolist(),
+        }
 
 
 def from_person(person) -> CapModel:
     """The cap of a scene ``PersonModel`` (the scenario's knowledge)."""
-    return CapModel(person.name, tuple(person.marker_labels), np.array(person.p_head_markers, dtype=float),
-                    np.array(person.p_head_eyes, dtype=float))
+    return CapModel(
+        person.name,
+        tuple(person.marker_labels),
+        np.array(person.p_head_markers, dtype=float),
+        np.array(person.p_head_eyes, dtype=float),
+    )
 
 
-def from_rigid_body(person: str, names: list[str | None], p_body_markers: np.ndarray,
-                    T_head_body: np.ndarray | None = None, p_head_eyes: np.ndarray | None = None) -> CapModel:
+def from_rigid_body(
+    person: str,
+    names: list[str | None],
+    p_body_markers: np.ndarray,
+    T_head_body: np.ndarray | None = None,
+    p_head_eyes: np.ndarray | None = None,
+) -> CapModel:
     """A Motive rigid body's marker definition (positions in the body frame) as the cap model.
 
     ``T_head_body`` places the rigid body's frame in the head frame (identity: the body frame is the
@@ -109,10 +121,15 @@ def robust_layout(frames: np.ndarray, max_frames: int = 30) -> np.ndarray:
     return np.median(np.array(aligned), axis=0)
 
 
-def from_static_markers(person: str, labels: tuple[str, ...], p_world_markers: np.ndarray,
-                        front: tuple[int, ...], back: tuple[int, ...],
-                        up: np.ndarray = WORLD_UP, p_head_eyes: np.ndarray | None = None
-                        ) -> tuple[CapModel, np.ndarray]:
+def from_static_markers(
+    person: str,
+    labels: tuple[str, ...],
+    p_world_markers: np.ndarray,
+    front: tuple[int, ...],
+    back: tuple[int, ...],
+    up: np.ndarray = WORLD_UP,
+    p_head_eyes: np.ndarray | None = None,
+) -> tuple[CapModel, np.ndarray]:
     """A head frame defined by the markers themselves, for recordings with no cap model.
 
     Origin: the centroid of the markers. X: from the mean of the ``back`` markers toward the mean of
@@ -138,9 +155,14 @@ def from_static_markers(person: str, labels: tuple[str, ...], p_world_markers: n
     return CapModel(person, tuple(labels), p_head, eyes), T
 
 
-def calibrate_looking_at(prior: CapModel, T_world_head_fit: np.ndarray, p_world_markers: np.ndarray,
-                         target_world: np.ndarray, up: np.ndarray = WORLD_UP, iterations: int = 5
-                         ) -> tuple[CapModel, np.ndarray]:
+def calibrate_looking_at(
+    prior: CapModel,
+    T_world_head_fit: np.ndarray,
+    p_world_markers: np.ndarray,
+    target_world: np.ndarray,
+    up: np.ndarray = WORLD_UP,
+    iterations: int = 5,
+) -> tuple[CapModel, np.ndarray]:
     """Re-seat the cap on the head from a static capture while the person looks at ``target_world``.
 
     ``T_world_head_fit`` is the head pose fitted with the ``prior`` model and ``p_world_markers`` (N, 3)

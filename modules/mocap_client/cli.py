@@ -31,9 +31,16 @@ from modules.mocap_client.tracker import PersonTracker, TrackerConfig
 from scene.transforms import pose_from_T
 
 
-def track_recording(points: np.ndarray, markers: list[str], cap: CapModel, stamps_ns: list[int],
-                    frame_numbers: list[int], unlabelled: bool = False, seed: int = 0,
-                    config: TrackerConfig | None = None) -> list[dict]:
+def track_recording(
+    points: np.ndarray,
+    markers: list[str],
+    cap: CapModel,
+    stamps_ns: list[int],
+    frame_numbers: list[int],
+    unlabelled: bool = False,
+    seed: int = 0,
+    config: TrackerConfig | None = None,
+) -> list[dict]:
     """One entry per frame: the head pose, gaze and quality (stale frames keep the last pose)."""
     tr = PersonTracker(cap, config)
     rng = np.random.default_rng(seed)
@@ -47,13 +54,18 @@ def track_recording(points: np.ndarray, markers: list[str], cap: CapModel, stamp
         out = tr.step(stamps_ns[i], p, labels)
         e: dict = {"frame": int(frame_numbers[i]), "stamp_ns": int(stamps_ns[i])}
         if out is None:
-            e.update(position=None, quat_xyzw=None, gaze_dir=None, stale=True, rms_mm=None, markers_used=0,
-                     age_s=None)
+            e.update(position=None, quat_xyzw=None, gaze_dir=None, stale=True, rms_mm=None, markers_used=0, age_s=None)
         else:
             pos, q = pose_from_T(out.T_world_head)
-            e.update(position=list(pos), quat_xyzw=list(q), gaze_dir=[float(x) for x in out.gaze_dir],
-                     stale=bool(out.stale), rms_mm=round(float(out.rms_mm), 4),
-                     markers_used=int(out.markers_used), age_s=round(float(out.age_s), 6))
+            e.update(
+                position=list(pos),
+                quat_xyzw=list(q),
+                gaze_dir=[float(x) for x in out.gaze_dir],
+                stale=bool(out.stale),
+                rms_mm=round(float(out.rms_mm), 4),
+                markers_used=int(out.markers_used),
+                age_s=round(float(out.age_s), 6),
+            )
         entries.append(e)
     return entries
 
@@ -63,6 +75,7 @@ def cmd_c3d(a: argparse.Namespace) -> int:
     if len(markers) < 3:
         print("error: --markers needs 3 or more names", file=sys.stderr)
         return 2
+
     def warn(text: str) -> None:
         print(f"warning: {text}", file=sys.stderr)
 
@@ -72,8 +85,11 @@ def cmd_c3d(a: argparse.Namespace) -> int:
             if not (rec.truncated and not a.allow_truncated and "truncated" in w):
                 warn(w)
         if rec.truncated and not a.allow_truncated:
-            print(f"error: {a.file}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
-                  f"(--allow-truncated uses what is there)", file=sys.stderr)
+            print(
+                f"error: {a.file}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
+                f"(--allow-truncated uses what is there)",
+                file=sys.stderr,
+            )
             return 1
         pts = rec.select(markers)
         if a.cap:
@@ -81,8 +97,9 @@ def cmd_c3d(a: argparse.Namespace) -> int:
             pts = rec.select(list(cap.labels))
             markers = list(cap.labels)
         else:
-            f, b = front_back(markers, a.front.split(",") if a.front else None,
-                              a.back.split(",") if a.back else None, warn)
+            f, b = front_back(
+                markers, a.front.split(",") if a.front else None, a.back.split(",") if a.back else None, warn
+            )
             cap = calibrate_from_recording(pts, markers, f, b)
     except (C3DError, CapModelError, OSError, KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -91,11 +108,23 @@ def cmd_c3d(a: argparse.Namespace) -> int:
     frames = [rec.first_frame + i for i in range(rec.n_frames)]
     entries = track_recording(pts, markers, cap, stamps, frames, a.unlabelled)
     if a.json:
-        Path(a.json).write_text(json.dumps({"file": str(a.file), "rate_hz": rec.rate_hz, "units": rec.units,
-                                            "up_axis": rec.up_axis, "cap": cap.to_dict(), "frames": entries}))
+        Path(a.json).write_text(
+            json.dumps(
+                {
+                    "file": str(a.file),
+                    "rate_hz": rec.rate_hz,
+                    "units": rec.units,
+                    "up_axis": rec.up_axis,
+                    "cap": cap.to_dict(),
+                    "frames": entries,
+                }
+            )
+        )
     else:
-        print(f"{'frame':>6} {'x_m':>8} {'y_m':>8} {'z_m':>8} {'yaw_deg':>8} {'pitch_deg':>9} "
-              f"{'rms_mm':>7} {'used':>4} stale")
+        print(
+            f"{'frame':>6} {'x_m':>8} {'y_m':>8} {'z_m':>8} {'yaw_deg':>8} {'pitch_deg':>9} "
+            f"{'rms_mm':>7} {'used':>4} stale"
+        )
         for e in entries:
             if e["position"] is None:
                 print(f"{e['frame']:>6} {'-':>8} {'-':>8} {'-':>8} {'-':>8} {'-':>9} {'-':>7} {0:>4} yes")
@@ -103,18 +132,25 @@ def cmd_c3d(a: argparse.Namespace) -> int:
             g = e["gaze_dir"]
             yaw, pitch = np.degrees(np.arctan2(g[1], g[0])), np.degrees(np.arcsin(np.clip(g[2], -1, 1)))
             x, y, z = e["position"]
-            print(f"{e['frame']:>6} {x:8.3f} {y:8.3f} {z:8.3f} {yaw:8.1f} {pitch:9.1f} {e['rms_mm']:7.2f} "
-                  f"{e['markers_used']:>4} {'yes' if e['stale'] else 'no'}")
+            print(
+                f"{e['frame']:>6} {x:8.3f} {y:8.3f} {z:8.3f} {yaw:8.1f} {pitch:9.1f} {e['rms_mm']:7.2f} "
+                f"{e['markers_used']:>4} {'yes' if e['stale'] else 'no'}"
+            )
     posed = [e for e in entries if e["position"] is not None]
     z = [e["position"][2] for e in posed]
     if z and not 0.3 <= float(np.median(z)) <= 2.5:
-        warn(f"the head is {np.median(z):.2f} m above the floor (median), outside [0.3, 2.5] m: "
-             f"is the up axis ({rec.up_axis}) right? --up overrides")
+        warn(
+            f"the head is {np.median(z):.2f} m above the floor (median), outside [0.3, 2.5] m: "
+            f"is the up axis ({rec.up_axis}) right? --up overrides"
+        )
     rms = [e["rms_mm"] for e in posed if not e["stale"]]
     mean, worst = (np.mean(rms), np.max(rms)) if rms else (float("nan"), float("nan"))
     n_stale = sum(e["stale"] for e in entries)
-    print(f"{a.file}: {len(entries)} frames, {len(posed)} with a pose, {n_stale} stale, "
-          f"rms {mean:.2f} mm mean, {worst:.2f} max", file=sys.stderr if not a.json else sys.stdout)
+    print(
+        f"{a.file}: {len(entries)} frames, {len(posed)} with a pose, {n_stale} stale, "
+        f"rms {mean:.2f} mm mean, {worst:.2f} max",
+        file=sys.stderr if not a.json else sys.stdout,
+    )
     return 0
 
 
@@ -128,10 +164,14 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--cap", help="a cap model JSON (else calibrated from the recording)")
     c.add_argument("--front", help="front markers, comma separated")
     c.add_argument("--back", help="back markers, comma separated")
-    c.add_argument("--up", choices=("x", "y", "z", "-x", "-y", "-z"),
-                   help="the file's up axis (default: from the data, see sources/c3d.py; use --up=-z for a sign)")
-    c.add_argument("--allow-truncated", action="store_true",
-                   help="use a file with fewer frames than it declares (else: error)")
+    c.add_argument(
+        "--up",
+        choices=("x", "y", "z", "-x", "-y", "-z"),
+        help="the file's up axis (default: from the data, see sources/c3d.py; use --up=-z for a sign)",
+    )
+    c.add_argument(
+        "--allow-truncated", action="store_true", help="use a file with fewer frames than it declares (else: error)"
+    )
     c.add_argument("--unlabelled", action="store_true", help="ignore labels, shuffle: test identification")
     a = ap.parse_args(argv)
     try:

@@ -57,14 +57,19 @@ class MocapClient(ComponentShell):
             if self.args.c3d_markers:
                 self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
-        self.wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
-                       for p in self.knowledge.persons if p.wrist_markers and p.name in self.caps}
+        self.wrists = {
+            p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
+            for p in self.knowledge.persons
+            if p.wrist_markers and p.name in self.caps
+        }
         self.bodies = {}
         for spec in self.args.rigid_body:
             person, _, body = spec.partition("=")
             if not body or person not in self.caps:
-                raise ConfigError(f"--rigid-body {spec!r}: expected PERSON=BODY (name or id) with PERSON one "
-                                  f"of {', '.join(self.caps)}")
+                raise ConfigError(
+                    f"--rigid-body {spec!r}: expected PERSON=BODY (name or id) with PERSON one "
+                    f"of {', '.join(self.caps)}"
+                )
             self.bodies[person] = body
         self._warned: set[str] = set()
         self._rb_missing: dict[str, int] = {}
@@ -81,14 +86,15 @@ class MocapClient(ComponentShell):
             raise ConfigError("--source c3d needs --c3d FILE")
         markers = a.c3d_markers.split(",") if a.c3d_markers else None
         try:
-            src = C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis,
-                            head_markers=markers)
+            src = C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis, head_markers=markers)
         except (C3DError, OSError) as e:
             raise ConfigError(str(e)) from None
         rec = src.rec
         if rec.truncated and not a.c3d_allow_truncated:
-            raise ConfigError(f"{rec.path}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
-                              f"(--c3d-allow-truncated replays what is there)")
+            raise ConfigError(
+                f"{rec.path}: truncated: {rec.n_frames} of {rec.frames_declared} frames read "
+                f"(--c3d-allow-truncated replays what is there)"
+            )
         for w in rec.warnings:
             self.log.warning("%s", w)
         return src
@@ -100,8 +106,9 @@ class MocapClient(ComponentShell):
         a = self.args
         markers = a.c3d_markers.split(",")
         try:
-            f, b = front_back(markers, a.c3d_front.split(",") if a.c3d_front else None,
-                              a.c3d_back.split(",") if a.c3d_back else None)
+            f, b = front_back(
+                markers, a.c3d_front.split(",") if a.c3d_front else None, a.c3d_back.split(",") if a.c3d_back else None
+            )
             return calibrate_from_recording(self.src.points, markers, f, b, self.knowledge.persons[0].name)
         except CapModelError as e:
             raise ConfigError(str(e)) from None
@@ -115,11 +122,17 @@ class MocapClient(ComponentShell):
         for msg in msgs:
             labels = list(msg.labels) if msg.labels else None
             refused = sum(t.refused for t in self.tracker.trackers.values())
-            self.process(SourceFrame(msg.stamp_ns, msg.frame_number,
-                                     np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels))
+            self.process(
+                SourceFrame(
+                    msg.stamp_ns, msg.frame_number, np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels
+                )
+            )
             if sum(t.refused for t in self.tracker.trackers.values()) > refused:
-                self.reject("markers", f"{len(msg.positions_m)} markers: more than {MAX_SEARCH_POINTS} "
-                                       f"to identify by distances", "too_many_markers")
+                self.reject(
+                    "markers",
+                    f"{len(msg.positions_m)} markers: more than {MAX_SEARCH_POINTS} to identify by distances",
+                    "too_many_markers",
+                )
 
     def task_source(self) -> None:
         a = self.args
@@ -145,9 +158,16 @@ class MocapClient(ComponentShell):
         if a.source == "natnet":
             from modules.mocap_client.sources.natnet import NatNetSource
 
-            return NatNetSource(a.natnet_server, a.natnet_local, a.natnet_multicast,
-                                command_port=a.natnet_command_port, data_port=a.natnet_data_port,
-                                markers=a.natnet_markers, up_axis=a.up_axis or "y", now_ns=self.clock.now_ns)
+            return NatNetSource(
+                a.natnet_server,
+                a.natnet_local,
+                a.natnet_multicast,
+                command_port=a.natnet_command_port,
+                data_port=a.natnet_data_port,
+                markers=a.natnet_markers,
+                up_axis=a.up_axis or "y",
+                now_ns=self.clock.now_ns,
+            )
         if a.source == "motioncapture":
             from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
 
@@ -167,18 +187,21 @@ class MocapClient(ComponentShell):
             if body is None:
                 self._rb_missing[person] = self._rb_missing.get(person, 0) + bool(f.rigid_bodies)
                 if self._rb_missing[person] >= RB_MISSING_WARN_FRAMES and person not in self._rb_found:
-                    have = (", ".join(f"{n} (id {i})" for i, n in f.rigid_body_ids.items())
-                            or ", ".join(f.rigid_bodies))
-                    self._warn_once(f"rb:{spec}", f"--rigid-body {person}={spec}: no rigid body named or "
-                                                  f"numbered {spec!r} in the stream (there are: {have})")
+                    have = ", ".join(f"{n} (id {i})" for i, n in f.rigid_body_ids.items()) or ", ".join(f.rigid_bodies)
+                    self._warn_once(
+                        f"rb:{spec}",
+                        f"--rigid-body {person}={spec}: no rigid body named or "
+                        f"numbered {spec!r} in the stream (there are: {have})",
+                    )
                 continue
             self._rb_found.add(person)
             T = f.rigid_bodies[body]
             if person in self.caps:
                 cap = self.caps[person]
                 eyes = T[:3, :3] @ cap.p_head_eyes + T[:3, 3]
-                by_person[person] = TrackOutput(person, f.stamp_ns, T, eyes, T[:3, 0],
-                                                f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0)
+                by_person[person] = TrackOutput(
+                    person, f.stamp_ns, T, eyes, T[:3, 0], f.rigid_body_errors_m.get(body, 0.0) * 1000.0, 0, False, 0.0
+                )
         self._frames += 1
         hands = self._hands(f, outs, by_person)
         every = log_every(self.args, self.args.rr_every)
@@ -186,9 +209,12 @@ class MocapClient(ComponentShell):
         for o in by_person.values():
             z = float(o.T_world_head[2, 3])
             if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
-                self._warn_once(f"z:{o.person}", f"{o.person}'s head is {z:.2f} m above the floor, outside "
-                                f"[{HEAD_Z_RANGE_M[0]}, {HEAD_Z_RANGE_M[1]}] m: is the source's up axis right "
-                                f"(--up-axis, now {self._up_axis()})? Is the floor at height 0?")
+                self._warn_once(
+                    f"z:{o.person}",
+                    f"{o.person}'s head is {z:.2f} m above the floor, outside "
+                    f"[{HEAD_Z_RANGE_M[0]}, {HEAD_Z_RANGE_M[1]}] m: is the source's up axis right "
+                    f"(--up-axis, now {self._up_axis()})? Is the floor at height 0?",
+                )
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
             if log:
                 self._log_rerun(f, o)
@@ -232,8 +258,9 @@ class MocapClient(ComponentShell):
         p = p[np.all(np.isfinite(p), axis=1)]
         self.rr.log("world/mocap/markers", rr.Points3D(p, radii=0.006))
         T = o.T_world_head
-        self.rr.log(f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
-                    rr.TransformAxes3D(0.15))
+        self.rr.log(
+            f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), rr.TransformAxes3D(0.15)
+        )
         self.rr.log(f"mocap_client/{o.person}/rms_mm", rr.Scalars(float(o.rms_mm)))
         self.rr.log(f"mocap_client/{o.person}/stale", rr.Scalars(float(o.stale)))
         for i, r in enumerate(o.residuals_mm):
@@ -294,6 +321,9 @@ class MocapClient(ComponentShell):
         with self._lock:
             self.caps[person] = cap
             self.tracker = MultiTracker(list(self.caps.values()), self.config)
-        self.wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
-                       for p in self.knowledge.persons if p.wrist_markers and p.name in self.caps}
+        self.wrists = {
+            p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
+            for p in self.knowledge.persons
+            if p.wrist_markers and p.name in self.caps
+        }
         return {"person": person, "frames": len(obs), "spread_mm": round(spread_mm, 2), **cap.to_dict()}

@@ -68,8 +68,14 @@ def by_prediction(predicted: np.ndarray, points: np.ndarray, gate_m: float) -> n
     return assign
 
 
-def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_nodes: int = 20000,
-                 max_solutions: int = 16, min_markers: int = 3) -> list[np.ndarray]:
+def by_distances(
+    model_dist: np.ndarray,
+    points: np.ndarray,
+    tol_m: float,
+    max_nodes: int = 20000,
+    max_solutions: int = 16,
+    min_markers: int = 3,
+) -> list[np.ndarray]:
     """Assignments consistent with the cap's inter-marker distances, the largest first.
 
     Returns up to ``max_solutions`` assignments with the largest number of markers found (>= 3) or one
@@ -82,8 +88,7 @@ def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_n
     if m < min_markers or m > MAX_SEARCH_POINTS:
         return []
     e = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    compat = [[None if i == k else (np.abs(e - model_dist[i, k]) < tol_m) for k in range(n)]
-              for i in range(n)]
+    compat = [[None if i == k else (np.abs(e - model_dist[i, k]) < tol_m) for k in range(n)] for i in range(n)]
     best_count = [min_markers]
     sols: list[tuple[int, float, np.ndarray]] = []
     assign = np.full(n, -1, dtype=int)

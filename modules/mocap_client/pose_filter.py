@@ -40,8 +40,9 @@ def _alpha(cutoff_hz: float, dt: float) -> float:
 class OneEuroPose:
     """One Euro filter on a 4x4 pose. ``min_cutoff_hz`` is the ``filter_cutoff_hz`` attribute."""
 
-    def __init__(self, min_cutoff_hz: float = 2.0, beta_rot: float = 15.0, beta_pos: float = 40.0,
-                 d_cutoff_hz: float = 2.0):
+    def __init__(
+        self, min_cutoff_hz: float = 2.0, beta_rot: float = 15.0, beta_pos: float = 40.0, d_cutoff_hz: float = 2.0
+    ):
         self.set_cutoff(min_cutoff_hz)
         self.beta_rot = beta_rot
         self.beta_pos = beta_pos

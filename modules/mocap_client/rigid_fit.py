@@ -24,7 +24,7 @@ class FitResult:
 
     @property
     def rms_m(self) -> float:
-        return float(np.sqrt(np.mean(self.residuals_m ** 2))) if len(self.residuals_m) else float("nan")
+        return float(np.sqrt(np.mean(self.residuals_m**2))) if len(self.residuals_m) else float("nan")
 
 
 def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -32,8 +32,9 @@ def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return R, t, np.linalg.norm(a @ R.T + t - b, axis=1)
 
 
-def fit_rigid(model: np.ndarray, observed: np.ndarray, model_idx: np.ndarray,
-              gate_m: float = 0.010, min_markers: int = 3) -> FitResult | None:
+def fit_rigid(
+    model: np.ndarray, observed: np.ndarray, model_idx: np.ndarray, gate_m: float = 0.010, min_markers: int = 3
+) -> FitResult | None:
     """Fit ``model[model_idx]`` onto ``observed`` (same order). None when fewer than 3 usable markers.
 
     Outliers: while the largest residual is above ``gate_m`` and more than ``min_markers`` remain,

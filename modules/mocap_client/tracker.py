@@ -109,8 +109,9 @@ class PersonTracker:
 
     # --- identification ---------------------------------------------------------------------------
 
-    def _identify(self, p: np.ndarray, valid: np.ndarray, labels: list[str] | None, stamp_ns: int,
-                  claimed: np.ndarray) -> tuple[np.ndarray, FitResult | None]:
+    def _identify(
+        self, p: np.ndarray, valid: np.ndarray, labels: list[str] | None, stamp_ns: int, claimed: np.ndarray
+    ) -> tuple[np.ndarray, FitResult | None]:
         cap, c = self.cap, self.config
         usable = valid & ~claimed
         if labels is not None and len(labels) == len(p):
@@ -178,8 +179,9 @@ class PersonTracker:
 
     # --- the codel ----------------------------------------------------------------------------------
 
-    def step(self, stamp_ns: int, points, labels: list[str] | None = None,
-             claimed: np.ndarray | None = None) -> TrackOutput | None:
+    def step(
+        self, stamp_ns: int, points, labels: list[str] | None = None, claimed: np.ndarray | None = None
+    ) -> TrackOutput | None:
         """One marker frame (world positions, m). None until the first pose has ever been fitted."""
         self.frames += 1
         p, valid = clean_points(points)
@@ -204,8 +206,20 @@ class PersonTracker:
             return None
         age = max(0.0, (stamp_ns - (self._last_fit_ns or stamp_ns)) * 1e-9)
         o = self._out
-        self._out = TrackOutput(self.cap.person, stamp_ns, o.T_world_head, o.gaze_origin_m, o.gaze_dir,
-                                o.rms_mm, found, True, age, assign, np.full(self.cap.n, np.nan), None)
+        self._out = TrackOutput(
+            self.cap.person,
+            stamp_ns,
+            o.T_world_head,
+            o.gaze_origin_m,
+            o.gaze_dir,
+            o.rms_mm,
+            found,
+            True,
+            age,
+            assign,
+            np.full(self.cap.n, np.nan),
+            None,
+        )
         return self._out
 
     def _update(self, stamp_ns: int, p: np.ndarray, assign: np.ndarray, fit: FitResult) -> TrackOutput:
@@ -239,12 +253,23 @@ class PersonTracker:
         res[fit.used] = fit.residuals_m * 1000.0
         eyes = T_out[:3, :3] @ self.cap.p_head_eyes + T_out[:3, 3]
         gaze = T_out[:3, 0] / np.linalg.norm(T_out[:3, 0])
-        self._out = TrackOutput(self.cap.person, stamp_ns, T_out, eyes, gaze, fit.rms_m * 1000.0,
-                                len(fit.used), False, 0.0, assign, res, fit.T)
+        self._out = TrackOutput(
+            self.cap.person,
+            stamp_ns,
+            T_out,
+            eyes,
+            gaze,
+            fit.rms_m * 1000.0,
+            len(fit.used),
+            False,
+            0.0,
+            assign,
+            res,
+            fit.T,
+        )
         return self._out
 
-    def _subset_offset(self, subset: frozenset[int], obs: np.ndarray,
-                       T_full: np.ndarray) -> np.ndarray | None:
+    def _subset_offset(self, subset: frozenset[int], obs: np.ndarray, T_full: np.ndarray) -> np.ndarray | None:
         idx = sorted(subset)
         a = self.cap.p_head_markers[idx]
         if len(idx) < 3 or degenerate(a) or not np.all(np.isfinite(obs[idx])):

@@ -28,8 +28,9 @@ class WristTracker:
     def __post_init__(self) -> None:
         self.last_m = {s: np.asarray(self.start_world_m[s], dtype=float).copy() for s in self.sides}
 
-    def step(self, stamp_ns: int, p_world: np.ndarray, free: np.ndarray, p_head_m: np.ndarray | None
-             ) -> dict[str, tuple[np.ndarray, float]]:
+    def step(
+        self, stamp_ns: int, p_world: np.ndarray, free: np.ndarray, p_head_m: np.ndarray | None
+    ) -> dict[str, tuple[np.ndarray, float]]:
         """``p_world`` (N, 3), ``free`` (N,) the points no cap took -> side: (wrist world m, age s)."""
         if len(p_world) and p_head_m is not None:
             free = free & (np.linalg.norm(p_world - p_head_m, axis=1) > self.head_clear_m)

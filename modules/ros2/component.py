@@ -54,14 +54,21 @@ class Ros2(ComponentShell):
             key = rmw_zenoh.topic_key(self.domain, topic, typename)
             gid = rmw_zenoh.gid_for(self.zid, entity)
             self._pubs[topic] = [self.session.declare_publisher(key), gid, typename, 0]
-            self._tokens.append(self.session.liveliness().declare_token(
-                rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MP", NODE, topic, typename)))
+            self._tokens.append(
+                self.session.liveliness().declare_token(
+                    rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MP", NODE, topic, typename)
+                )
+            )
             entity += 1
         typename = SUBSCRIBED[DIRECT_ATTENTION]
         self._sub = self.session.declare_subscriber(
-            rmw_zenoh.topic_key(self.domain, DIRECT_ATTENTION, typename), self._on_direct_attention)
-        self._tokens.append(self.session.liveliness().declare_token(
-            rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MS", NODE, DIRECT_ATTENTION, typename)))
+            rmw_zenoh.topic_key(self.domain, DIRECT_ATTENTION, typename), self._on_direct_attention
+        )
+        self._tokens.append(
+            self.session.liveliness().declare_token(
+                rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MS", NODE, DIRECT_ATTENTION, typename)
+            )
+        )
         self.info.update(ros_domain=str(self.domain), node=f"/{NODE}", session_id=self.zid)
 
     def teardown(self) -> None:
@@ -121,9 +128,11 @@ class Ros2(ComponentShell):
             self.requests["unserved"] += 1
             self.last_request = {"person": req.person, "target": req.target, "timeout_s": float(req.timeout_s)}
             self.info["direct_attention_unserved"] = str(self.requests["unserved"])
-        self.rlog.warning("direct_attention:unserved",
-                          f"{DIRECT_ATTENTION}: direct {req.person}'s attention to {req.target}: valid, but no "
-                          "behaviour component is running to serve it")
+        self.rlog.warning(
+            "direct_attention:unserved",
+            f"{DIRECT_ATTENTION}: direct {req.person}'s attention to {req.target}: valid, but no "
+            "behaviour component is running to serve it",
+        )
 
     def _check_request(self, req) -> str:
         persons = [p.name for p in self.knowledge.persons]
@@ -141,7 +150,11 @@ class Ros2(ComponentShell):
 
     def srv_ros2(self) -> dict:
         with self._lock:
-            return {"domain": self.domain, "node": f"/{NODE}", "session_id": self.zid,
-                    "topics": {t: {"type": e[2], "key": str(e[0].key_expr),
-                                   "sent": e[3]} for t, e in self._pubs.items()},
-                    "direct_attention": dict(self.requests), "last_request": dict(self.last_request)}
+            return {
+                "domain": self.domain,
+                "node": f"/{NODE}",
+                "session_id": self.zid,
+                "topics": {t: {"type": e[2], "key": str(e[0].key_expr), "sent": e[3]} for t, e in self._pubs.items()},
+                "direct_attention": dict(self.requests),
+                "last_request": dict(self.last_request),
+            }

@@ -110,9 +110,22 @@ def _zero(kind, desc):
     return []
 
 
-_NP = {"float64": np.float64, "float32": np.float32, "uint8": np.uint8, "int8": np.int8, "int32": np.int32,
-       "uint32": np.uint32, "int16": np.int16, "uint16": np.uint16, "int64": np.int64, "uint64": np.uint64,
-       "bool": np.bool_, "byte": np.uint8, "char": np.uint8, "octet": np.uint8}
+_NP = {
+    "float64": np.float64,
+    "float32": np.float32,
+    "uint8": np.uint8,
+    "int8": np.int8,
+    "int32": np.int32,
+    "uint32": np.uint32,
+    "int16": np.int16,
+    "uint16": np.uint16,
+    "int64": np.int64,
+    "uint64": np.uint64,
+    "bool": np.bool_,
+    "byte": np.uint8,
+    "char": np.uint8,
+    "octet": np.uint8,
+}
 
 
 def pose_T(pose) -> np.ndarray:
@@ -122,8 +135,9 @@ def pose_T(pose) -> np.ndarray:
 
 def header(stamp_ns: int, frame_id: str = frames.WORLD):
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return make("std_msgs/msg/Header", stamp=make("builtin_interfaces/msg/Time", sec=sec, nanosec=nanosec),
-                frame_id=frame_id)
+    return make(
+        "std_msgs/msg/Header", stamp=make("builtin_interfaces/msg/Time", sec=sec, nanosec=nanosec), frame_id=frame_id
+    )
 
 
 def stamp_ns_of(hdr) -> int:
@@ -132,23 +146,30 @@ def stamp_ns_of(hdr) -> int:
 
 def ros_pose(T: np.ndarray):
     p, q = pose_from_T(T)
-    return make("geometry_msgs/msg/Pose", position=make("geometry_msgs/msg/Point", x=p[0], y=p[1], z=p[2]),
-                orientation=make("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]))
+    return make(
+        "geometry_msgs/msg/Pose",
+        position=make("geometry_msgs/msg/Point", x=p[0], y=p[1], z=p[2]),
+        orientation=make("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]),
+    )
 
 
 def transform_stamped(stamp_ns: int, parent: str, child: str, T: np.ndarray):
     p, q = pose_from_T(T)
-    tf = make("geometry_msgs/msg/Transform",
-              translation=make("geometry_msgs/msg/Vector3", x=p[0], y=p[1], z=p[2]),
-              rotation=make("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]))
-    return make("geometry_msgs/msg/TransformStamped", header=header(stamp_ns, parent), child_frame_id=child,
-                transform=tf)
+    tf = make(
+        "geometry_msgs/msg/Transform",
+        translation=make("geometry_msgs/msg/Vector3", x=p[0], y=p[1], z=p[2]),
+        rotation=make("geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]),
+    )
+    return make(
+        "geometry_msgs/msg/TransformStamped", header=header(stamp_ns, parent), child_frame_id=child, transform=tf
+    )
 
 
 def T_of_transform(t) -> np.ndarray:
     """A ``geometry_msgs/Transform`` back to a 4x4 matrix."""
-    return T_from_pose((t.translation.x, t.translation.y, t.translation.z),
-                       (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w))
+    return T_from_pose(
+        (t.translation.x, t.translation.y, t.translation.z), (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w)
+    )
 
 
 def _colour(r: float, g: float, b: float, a: float = 1.0):
@@ -159,8 +180,9 @@ def _point(p):
     return make("geometry_msgs/msg/Point", x=float(p[0]), y=float(p[1]), z=float(p[2]))
 
 
-def cone_segments(apex: np.ndarray, axis: np.ndarray, half_rad: float, length_m: float = 1.2,
-                  n: int = 16) -> np.ndarray:
+def cone_segments(
+    apex: np.ndarray, axis: np.ndarray, half_rad: float, length_m: float = 1.2, n: int = 16
+) -> np.ndarray:
     """Pairs of points (2k, 3) drawing a cone as a LINE_LIST: generatrices and the rim."""
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     u = np.cross(axis, [0.0, 0.0, 1.0])
@@ -213,48 +235,87 @@ class RosBridge:
         self.heads[hp.person] = hp
         T = pose_T(hp.T_world_head)
         s = hp.stamp_ns
-        tfs = [transform_stamped(s, frames.WORLD, frames.face_frame(hp.person), T),
-               transform_stamped(s, frames.face_frame(hp.person), frames.gaze_frame(hp.person),
-                                 frames.T_face_gaze(T, np.asarray(hp.gaze_origin_m), np.asarray(hp.gaze_dir)))]
-        ids = sorted(p for p, h in self.heads.items()
-                     if not h.stale and (s - h.stamp_ns) * 1e-9 <= TRACKED_MAX_AGE_S)
-        return [RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs)),
-                RosMessage(TRACKED, TOPICS[TRACKED], s, make(TOPICS[TRACKED], header=header(s), ids=ids))]
+        tfs = [
+            transform_stamped(s, frames.WORLD, frames.face_frame(hp.person), T),
+            transform_stamped(
+                s,
+                frames.face_frame(hp.person),
+                frames.gaze_frame(hp.person),
+                frames.T_face_gaze(T, np.asarray(hp.gaze_origin_m), np.asarray(hp.gaze_dir)),
+            ),
+        ]
+        ids = sorted(p for p, h in self.heads.items() if not h.stale and (s - h.stamp_ns) * 1e-9 <= TRACKED_MAX_AGE_S)
+        return [
+            RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs)),
+            RosMessage(TRACKED, TOPICS[TRACKED], s, make(TOPICS[TRACKED], header=header(s), ids=ids)),
+        ]
 
     def from_joint_state(self, js: JointState) -> list[RosMessage]:
         (pan, tilt), _ = neck_joints(js)
         r, s = self.k.robot, js.stamp_ns
         tfs = [transform_stamped(s, frames.WORLD, frames.ROBOT_HEAD, r.T_world_head(pan, tilt))]
-        tfs += [transform_stamped(s, frames.ROBOT_HEAD, frames.camera_frame(name), cam.T_head_camera)
-                for name, cam in r.cameras.items()]
+        tfs += [
+            transform_stamped(s, frames.ROBOT_HEAD, frames.camera_frame(name), cam.T_head_camera)
+            for name, cam in r.cameras.items()
+        ]
         return [RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs))]
 
     def from_objects(self, op: ObjectPoses) -> list[RosMessage]:
         self.objects = op
-        tfs = [transform_stamped(op.stamp_ns, frames.WORLD, frames.object_frame(o.name), pose_T(o.T_world_object))
-               for o in op.objects]
+        tfs = [
+            transform_stamped(op.stamp_ns, frames.WORLD, frames.object_frame(o.name), pose_T(o.T_world_object))
+            for o in op.objects
+        ]
         return [RosMessage(TF, TOPICS[TF], op.stamp_ns, make(TOPICS[TF], transforms=tfs))] if tfs else []
 
     def from_attention(self, a: Attention) -> list[RosMessage]:
         s = a.stamp_ns
         target = a.name if a.element_id >= 0 else ""
         watch = next((c.watch for c in a.candidates if c.element_id == a.element_id), 0.0) if target else 0.0
-        cands = [make("shared_attention_msgs/msg/Candidate", name=c.name, element_id=c.element_id, watch=c.watch,
-                      pr_visible=c.pr_visible, pr_desired=c.pr_desired, angle_rad=c.angle_rad,
-                      dwell_progress=c.dwell_progress) for c in a.candidates]
-        att = make(TOPICS[ATTENTION], header=header(s), person=a.person, target=target,
-                   target_kind=self.kinds.get(target, "object" if target else ""), target_id=a.element_id,
-                   watch=float(watch), shared=bool(a.shared), input_stale=bool(a.input_stale), candidates=cands)
+        cands = [
+            make(
+                "shared_attention_msgs/msg/Candidate",
+                name=c.name,
+                element_id=c.element_id,
+                watch=c.watch,
+                pr_visible=c.pr_visible,
+                pr_desired=c.pr_desired,
+                angle_rad=c.angle_rad,
+                dwell_progress=c.dwell_progress,
+            )
+            for c in a.candidates
+        ]
+        att = make(
+            TOPICS[ATTENTION],
+            header=header(s),
+            person=a.person,
+            target=target,
+            target_kind=self.kinds.get(target, "object" if target else ""),
+            target_id=a.element_id,
+            watch=float(watch),
+            shared=bool(a.shared),
+            input_stale=bool(a.input_stale),
+            candidates=cands,
+        )
         out = [RosMessage(ATTENTION, TOPICS[ATTENTION], s, att)]
         if target:
-            out.append(RosMessage(GAZING, TOPICS[GAZING], s,
-                                  make(TOPICS[GAZING], header=header(s), sender=a.person, receiver=target)))
+            out.append(
+                RosMessage(
+                    GAZING, TOPICS[GAZING], s, make(TOPICS[GAZING], header=header(s), sender=a.person, receiver=target)
+                )
+            )
         out.append(RosMessage(MARKERS, TOPICS[MARKERS], s, self.markers(a)))
         return out
 
     def from_event(self, ev: AttentionEvent) -> list[RosMessage]:
-        m = make(TOPICS[EVENTS], header=header(ev.stamp_ns), person=ev.person, kind=ev.kind, target=ev.name,
-                 target_id=ev.element_id)
+        m = make(
+            TOPICS[EVENTS],
+            header=header(ev.stamp_ns),
+            person=ev.person,
+            kind=ev.kind,
+            target=ev.name,
+            target_id=ev.element_id,
+        )
         return [RosMessage(EVENTS, TOPICS[EVENTS], ev.stamp_ns, m)]
 
     def from_stereo(self, st: StereoImages) -> list[RosMessage]:
@@ -263,14 +324,30 @@ class RosBridge:
             frame = frames.camera_frame(info.camera)
             hdr = header(st.stamp_ns, frame)
             channels = 3 if img.encoding == "rgb8" else 1
-            image = make("sensor_msgs/msg/Image", header=hdr, height=img.height, width=img.width,
-                         encoding=img.encoding, is_bigendian=0, step=img.width * channels,
-                         data=np.frombuffer(img.data, dtype=np.uint8))
+            image = make(
+                "sensor_msgs/msg/Image",
+                header=hdr,
+                height=img.height,
+                width=img.width,
+                encoding=img.encoding,
+                is_bigendian=0,
+                step=img.width * channels,
+                data=np.frombuffer(img.data, dtype=np.uint8),
+            )
             K = np.asarray(info.K, dtype=float)
             P = np.hstack([K.reshape(3, 3), np.zeros((3, 1))]).ravel()
             d = np.asarray(info.D if info.D else [0.0] * 5, dtype=float)
-            cinfo = make("sensor_msgs/msg/CameraInfo", header=hdr, height=info.height, width=info.width,
-                         distortion_model=info.distortion_model, d=d, k=K, r=np.eye(3).ravel(), p=P)
+            cinfo = make(
+                "sensor_msgs/msg/CameraInfo",
+                header=hdr,
+                height=info.height,
+                width=info.width,
+                distortion_model=info.distortion_model,
+                d=d,
+                k=K,
+                r=np.eye(3).ravel(),
+                p=P,
+            )
             out.append(RosMessage(image_topic(info.camera), "sensor_msgs/msg/Image", st.stamp_ns, image))
             out.append(RosMessage(camera_info_topic(info.camera), "sensor_msgs/msg/CameraInfo", st.stamp_ns, cinfo))
         return out
@@ -285,23 +362,53 @@ class RosBridge:
         for i, o in enumerate(objs):
             ext = self.extents.get(o.name, np.full(3, 0.05))
             attended = o.object_id == a.element_id
-            ms.append(make(marker, header=header(s), ns="objects", id=i, type=1, action=0,  # CUBE, ADD
-                           pose=ros_pose(pose_T(o.T_world_object)),
-                           scale=make("geometry_msgs/msg/Vector3", x=ext[0], y=ext[1], z=ext[2]),
-                           color=_colour(1.0, 0.0, 1.0, 0.8) if attended else _colour(0.9, 0.6, 0.1, 0.5),
-                           text=o.name))
+            ms.append(
+                make(
+                    marker,
+                    header=header(s),
+                    ns="objects",
+                    id=i,
+                    type=1,
+                    action=0,  # CUBE, ADD
+                    pose=ros_pose(pose_T(o.T_world_object)),
+                    scale=make("geometry_msgs/msg/Vector3", x=ext[0], y=ext[1], z=ext[2]),
+                    color=_colour(1.0, 0.0, 1.0, 0.8) if attended else _colour(0.9, 0.6, 0.1, 0.5),
+                    text=o.name,
+                )
+            )
         hp = self.heads.get(a.person)
         if hp is not None:
-            segs = cone_segments(np.asarray(hp.gaze_origin_m), np.asarray(hp.gaze_dir),
-                                 self.cone_half_rad.get(a.person, np.radians(15.0)))
-            ms.append(make(marker, header=header(s), ns=f"cone/{a.person}", id=0, type=5, action=0,  # LINE_LIST
-                           pose=ros_pose(np.eye(4)), scale=make("geometry_msgs/msg/Vector3", x=0.005),
-                           color=_colour(1.0, 0.8, 0.0, 0.9), points=[_point(p) for p in segs]))
+            segs = cone_segments(
+                np.asarray(hp.gaze_origin_m),
+                np.asarray(hp.gaze_dir),
+                self.cone_half_rad.get(a.person, np.radians(15.0)),
+            )
+            ms.append(
+                make(
+                    marker,
+                    header=header(s),
+                    ns=f"cone/{a.person}",
+                    id=0,
+                    type=5,
+                    action=0,  # LINE_LIST
+                    pose=ros_pose(np.eye(4)),
+                    scale=make("geometry_msgs/msg/Vector3", x=0.005),
+                    color=_colour(1.0, 0.8, 0.0, 0.9),
+                    points=[_point(p) for p in segs],
+                )
+            )
         attended_obj = next((o for o in objs if o.object_id == a.element_id), None)
-        m = make(marker, header=header(s), ns=f"attended/{a.person}", id=0, type=9,  # TEXT_VIEW_FACING
-                 action=0 if attended_obj is not None else 2,  # ADD or DELETE
-                 scale=make("geometry_msgs/msg/Vector3", z=0.06), color=_colour(1.0, 0.0, 1.0),
-                 text=f"{a.person} -> {a.name}" + (" (shared)" if a.shared else ""))
+        m = make(
+            marker,
+            header=header(s),
+            ns=f"attended/{a.person}",
+            id=0,
+            type=9,  # TEXT_VIEW_FACING
+            action=0 if attended_obj is not None else 2,  # ADD or DELETE
+            scale=make("geometry_msgs/msg/Vector3", z=0.06),
+            color=_colour(1.0, 0.0, 1.0),
+            text=f"{a.person} -> {a.name}" + (" (shared)" if a.shared else ""),
+        )
         if attended_obj is not None:
             T = pose_T(attended_obj.T_world_object)
             T[2, 3] += 0.15

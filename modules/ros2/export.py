@@ -35,9 +35,15 @@ SOURCES: dict[str, tuple[str, str]] = {
 #: numeric form of rosbag2's metadata.yaml (rmw enums: history 1 keep last, reliability 1 reliable,
 #: durability 2 volatile, liveliness 1 automatic; "infinite" durations)
 _INF = "\n    sec: 9223372036\n    nsec: 854775807"
-OFFERED_QOS = ("- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:" + _INF
-               + "\n  lifespan:" + _INF + "\n  liveliness: 1\n  liveliness_lease_duration:" + _INF
-               + "\n  avoid_ros_namespace_conventions: false")
+OFFERED_QOS = (
+    "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:"
+    + _INF
+    + "\n  lifespan:"
+    + _INF
+    + "\n  liveliness: 1\n  liveliness_lease_duration:"
+    + _INF
+    + "\n  avoid_ros_namespace_conventions: false"
+)
 
 
 @dataclass(frozen=True)
@@ -91,11 +97,13 @@ def export_mcap(rrd: Path, out: Path, knowledge=None, images_every: int = 1) -> 
         channels: dict[str, int] = {}
         for topic, typename in bridge.topics().items():
             if typename not in schemas:
-                schemas[typename] = w.register_schema(name=typename, encoding="ros2msg",
-                                                      data=msgdef(typename).encode())
+                schemas[typename] = w.register_schema(name=typename, encoding="ros2msg", data=msgdef(typename).encode())
             channels[topic] = w.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=schemas[typename],
-                metadata={"offered_qos_profiles": OFFERED_QOS, "type_description_hash": type_hash(typename)})
+                topic=topic,
+                message_encoding="cdr",
+                schema_id=schemas[typename],
+                metadata={"offered_qos_profiles": OFFERED_QOS, "type_description_hash": type_hash(typename)},
+            )
         for r in recorded:
             if r.entity == "inputs/stereo":
                 stereo_seen += 1
@@ -108,8 +116,13 @@ def export_mcap(rrd: Path, out: Path, knowledge=None, images_every: int = 1) -> 
                 continue
             for m in converted:
                 n = counts.get(m.topic, 0)
-                w.add_message(channel_id=channels[m.topic], log_time=m.stamp_ns, publish_time=m.stamp_ns,
-                              data=serialize(m.msg, m.typename), sequence=n)
+                w.add_message(
+                    channel_id=channels[m.topic],
+                    log_time=m.stamp_ns,
+                    publish_time=m.stamp_ns,
+                    data=serialize(m.msg, m.typename),
+                    sequence=n,
+                )
                 counts[m.topic] = n + 1
         w.finish()
     return {"mcap": str(out), "messages": counts, "rejected": rejected, "recorded": len(recorded)}
@@ -129,8 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as e:
         print(f"error: {e}")
         return 2
-    print(f"[export] {args.mcap}: {sum(r['messages'].values())} messages "
-          f"({r['rejected']} recorded payloads rejected)")
+    print(f"[export] {args.mcap}: {sum(r['messages'].values())} messages ({r['rejected']} recorded payloads rejected)")
     for topic, n in sorted(r["messages"].items()):
         print(f"  {topic:<40} {n}")
     return 0

@@ -77,16 +77,30 @@ def decode_attachment(data: bytes) -> Attachment:
     return Attachment(seq, stamp, gid)
 
 
-def node_token(domain_id: int, session_id: str, node_id: int, node: str, namespace: str = "",
-               enclave: str = "") -> str:
-    return (f"{LIVELINESS_PREFIX}/{domain_id}/{session_id}/{node_id}/{node_id}/NN/"
-            f"{mangle(enclave)}/{mangle(namespace)}/{node}")
+def node_token(domain_id: int, session_id: str, node_id: int, node: str, namespace: str = "", enclave: str = "") -> str:
+    return (
+        f"{LIVELINESS_PREFIX}/{domain_id}/{session_id}/{node_id}/{node_id}/NN/"
+        f"{mangle(enclave)}/{mangle(namespace)}/{node}"
+    )
 
 
-def entity_token(domain_id: int, session_id: str, node_id: int, entity_id: int, kind: str, node: str,
-                 topic: str, typename: str, namespace: str = "", enclave: str = "", qos: str = DEFAULT_QOS) -> str:
+def entity_token(
+    domain_id: int,
+    session_id: str,
+    node_id: int,
+    entity_id: int,
+    kind: str,
+    node: str,
+    topic: str,
+    typename: str,
+    namespace: str = "",
+    enclave: str = "",
+    qos: str = DEFAULT_QOS,
+) -> str:
     if kind not in ENTITY_KINDS[1:]:
         raise ValueError(f"entity kind must be one of {ENTITY_KINDS[1:]}, got {kind!r}")
-    return (f"{LIVELINESS_PREFIX}/{domain_id}/{session_id}/{node_id}/{entity_id}/{kind}/"
-            f"{mangle(enclave)}/{mangle(namespace)}/{node}/{mangle(topic)}/{dds_type_name(typename)}/"
-            f"{type_hash(typename)}/{qos}")
+    return (
+        f"{LIVELINESS_PREFIX}/{domain_id}/{session_id}/{node_id}/{entity_id}/{kind}/"
+        f"{mangle(enclave)}/{mangle(namespace)}/{node}/{mangle(topic)}/{dds_type_name(typename)}/"
+        f"{type_hash(typename)}/{qos}"
+    )

@@ -21,8 +21,17 @@ from scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
 
 CalibrationError = ScenarioError
 DISTORTION_MODELS = {"plumb_bob": (4, 5, 8, 12, 14), "rational_polynomial": (8, 12, 14), "equidistant": (4,)}
-ROS_KEYS = {"image_width", "image_height", "camera_name", "camera_matrix", "distortion_model",
-            "distortion_coefficients", "rectification_matrix", "projection_matrix", "T_head_camera"}
+ROS_KEYS = {
+    "image_width",
+    "image_height",
+    "camera_name",
+    "camera_matrix",
+    "distortion_model",
+    "distortion_coefficients",
+    "rectification_matrix",
+    "projection_matrix",
+    "T_head_camera",
+}
 
 
 @dataclass(frozen=True)
@@ -44,9 +53,15 @@ class Calibration:
     def to_camera_info(self) -> CameraInfo:
         T = np.eye(4) if self.T_head_camera is None else self.T_head_camera
         p, q = pose_from_T(T)
-        return CameraInfo(camera=self.camera, width=self.width, height=self.height,
-                          K=tuple(float(x) for x in self.K.ravel()), D=[float(x) for x in self.D],
-                          distortion_model=self.distortion_model, T_head_camera=Pose(p, q))
+        return CameraInfo(
+            camera=self.camera,
+            width=self.width,
+            height=self.height,
+            K=tuple(float(x) for x in self.K.ravel()),
+            D=[float(x) for x in self.D],
+            distortion_model=self.distortion_model,
+            T_head_camera=Pose(p, q),
+        )
 
 
 def from_camera_info(info: CameraInfo) -> Calibration:
@@ -97,8 +112,11 @@ def parse_calibration(root: Node, require_mount: bool = False) -> Calibration:
     K = _matrix(root, "camera_matrix", 3, 3)
     _check_K(K, lambda msg: root.error(msg, "camera_matrix"))
     model = root.str("distortion_model", "plumb_bob")
-    D = _matrix(root, "distortion_coefficients", 1, None).ravel() if root.has("distortion_coefficients") \
+    D = (
+        _matrix(root, "distortion_coefficients", 1, None).ravel()
+        if root.has("distortion_coefficients")
         else np.zeros(5)
+    )
     _check_D(model, len(D), lambda msg: root.error(msg, "distortion_coefficients"))
     if root.has("rectification_matrix"):
         R = _matrix(root, "rectification_matrix", 3, 3)
@@ -133,7 +151,9 @@ def dumps_calibration(cal: Calibration) -> str:
     """The calibration as ROS camera_info YAML (what ``camera_calibration`` writes), plus the mount."""
     P = np.hstack([cal.K, np.zeros((3, 1))])
     doc: dict = {
-        "image_width": cal.width, "image_height": cal.height, "camera_name": cal.camera,
+        "image_width": cal.width,
+        "image_height": cal.height,
+        "camera_name": cal.camera,
         "camera_matrix": {"rows": 3, "cols": 3, "data": [float(x) for x in cal.K.ravel()]},
         "distortion_model": cal.distortion_model,
         "distortion_coefficients": {"rows": 1, "cols": len(cal.D), "data": [float(x) for x in cal.D]},

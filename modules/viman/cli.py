@@ -31,14 +31,20 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="shared-attention tags", description="AprilTag tools")
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser(
-        "detect", help="detect AprilTags in image files",
+        "detect",
+        help="detect AprilTags in image files",
         description="Detect AprilTags in image files (decoded straight to grey). Corners and centres are in "
-                    "pixels in OpenCV's convention: the centre of the top-left pixel is (0, 0), so each value "
-                    "is the AprilTag library's own minus 0.5. Corners come in the library's order.")
+        "pixels in OpenCV's convention: the centre of the top-left pixel is (0, 0), so each value "
+        "is the AprilTag library's own minus 0.5. Corners come in the library's order.",
+    )
     d.add_argument("images", nargs="+", metavar="IMAGE")
     d.add_argument("--family", default="tag36h11", choices=FAMILIES)
-    d.add_argument("--decimate", type=float, default=DetectorOptions.decimate,
-                   help="quad decimation (>= 1); images must keep 16 px a side after it")
+    d.add_argument(
+        "--decimate",
+        type=float,
+        default=DetectorOptions.decimate,
+        help="quad decimation (>= 1); images must keep 16 px a side after it",
+    )
     d.add_argument("--sigma", type=float, default=DetectorOptions.sigma)
     d.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
     d.add_argument("--camera", metavar="CALIB.yaml", help="ROS camera_info YAML: adds each tag's pose")
@@ -47,8 +53,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def detect_images(paths: list[str], options: DetectorOptions, cal: Calibration | None = None,
-                  tag_size_m: float | None = None) -> list[dict]:
+def detect_images(
+    paths: list[str], options: DetectorOptions, cal: Calibration | None = None, tag_size_m: float | None = None
+) -> list[dict]:
     """One result per image: ``{"image", "detections"}`` or ``{"image", "error"}``."""
     det = TagDetector(options, slot="cli")
     results = []
@@ -56,8 +63,9 @@ def detect_images(paths: list[str], options: DetectorOptions, cal: Calibration |
         try:
             img = read_image(path, grey=True)
             if cal is not None and (img.shape[1], img.shape[0]) != (cal.width, cal.height):
-                raise ValueError(f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration "
-                                 f"{cal.width}x{cal.height}")
+                raise ValueError(
+                    f"{path}: image is {img.shape[1]}x{img.shape[0]}, the calibration {cal.width}x{cal.height}"
+                )
             dets = det.detect(img)
         except ValueError as e:
             msg = str(e)
@@ -69,10 +77,12 @@ def detect_images(paths: list[str], options: DetectorOptions, cal: Calibration |
             if cal is not None and tag_size_m is not None:
                 m = mono_tag_pose(normalize(d.corners_px, cal), tag_size_m, float(cal.K[0, 0]))
                 pos, q = pose_from_T(m.T_cam_tag)
-                j["pose"] = {"T_camera_tag": {"position_m": [round(x, 5) for x in pos],
-                                              "quat_xyzw": [round(x, 6) for x in q]},
-                             "distance_m": round(float(np.linalg.norm(pos)), 4),
-                             "error_px": round(m.error_px, 3), "ambiguous": m.ambiguous}
+                j["pose"] = {
+                    "T_camera_tag": {"position_m": [round(x, 5) for x in pos], "quat_xyzw": [round(x, 6) for x in q]},
+                    "distance_m": round(float(np.linalg.norm(pos)), 4),
+                    "error_px": round(m.error_px, 3),
+                    "ambiguous": m.ambiguous,
+                }
             out.append(j)
         results.append({"image": path, "detections": out})
     return results

@@ -91,8 +91,9 @@ class ViMan(ComponentShell):
             self.stopping.wait()
             return
         if not a.right_source or set(self.overrides) != {"left", "right"}:
-            self.log.error("an external source needs --left-source, --right-source and valid "
-                           "--left-calib, --right-calib")
+            self.log.error(
+                "an external source needs --left-source, --right-source and valid --left-calib, --right-calib"
+            )
             self.stopping.wait()
             return
         try:
@@ -119,8 +120,9 @@ class ViMan(ComponentShell):
                 self.stopping.wait(period)
         self.info["source"] = "ended"
 
-    def _process(self, stamp_ns: int, images: dict[str, np.ndarray], cals: dict[str, Calibration],
-                 joints: tuple[float, float]) -> None:
+    def _process(
+        self, stamp_ns: int, images: dict[str, np.ndarray], cals: dict[str, Calibration], joints: tuple[float, float]
+    ) -> None:
         with self.lock:
             try:
                 res = self.pipeline.process(stamp_ns, images, cals, *joints)
@@ -128,13 +130,18 @@ class ViMan(ComponentShell):
                 self.reject("stereo", str(e))
                 return
             snapshot = self.pipeline.tracker.snapshot(stamp_ns)
-        objects = [ObjectPose(object_id=t.object_id, name=t.name,
-                              T_world_object=Pose(*pose_from_T(t.T_world_object)),
-                              last_seen_ns=t.last_seen_ns, confidence=round(c, 4),
-                              tags_seen=t.tags_seen if t.last_seen_ns == stamp_ns else 0)
-                   for t, c in snapshot]
-        self.publish("objects", ObjectPoses(stamp_ns=stamp_ns, objects=objects,
-                                            unknown_tags=res.unknown_tags))
+        objects = [
+            ObjectPose(
+                object_id=t.object_id,
+                name=t.name,
+                T_world_object=Pose(*pose_from_T(t.T_world_object)),
+                last_seen_ns=t.last_seen_ns,
+                confidence=round(c, 4),
+                tags_seen=t.tags_seen if t.last_seen_ns == stamp_ns else 0,
+            )
+            for t, c in snapshot
+        ]
+        self.publish("objects", ObjectPoses(stamp_ns=stamp_ns, objects=objects, unknown_tags=res.unknown_tags))
         self._frames += 1
         self.info["frames"] = str(self._frames)
         self.info["unknown_tags"] = str(self.pipeline.unknown_total)
@@ -153,37 +160,47 @@ class ViMan(ComponentShell):
         if not self._logged_meshes:
             for o in self.knowledge.objects:
                 m = o.mesh()
-                rec.log(f"world/viman/objects/{o.name}/mesh",
-                        rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces,
-                                  albedo_factor=[*o.colour, 0.6]), static=True)
+                rec.log(
+                    f"world/viman/objects/{o.name}/mesh",
+                    rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces, albedo_factor=[*o.colour, 0.6]),
+                    static=True,
+                )
             self._logged_meshes = True
         for side, img in images.items():
             if self.images.due(side, res.stamp_ns):
                 rec.log(f"viman/{side}", image_archetype(img, self.images.mode))
                 dets = res.detections.get(side, [])
-                rec.log(f"viman/{side}/tags", rr.LineStrips2D(
-                    [np.vstack([d.corners_px, d.corners_px[:1]]) for d in dets],
-                    labels=[str(d.tag_id) for d in dets], colors=[(0, 255, 0)] * len(dets)))
+                rec.log(
+                    f"viman/{side}/tags",
+                    rr.LineStrips2D(
+                        [np.vstack([d.corners_px, d.corners_px[:1]]) for d in dets],
+                        labels=[str(d.tag_id) for d in dets],
+                        colors=[(0, 255, 0)] * len(dets),
+                    ),
+                )
         for t, c in self.pipeline.tracker.snapshot(res.stamp_ns):
             p, q = pose_from_T(t.T_world_object)
-            rec.log(f"world/viman/objects/{t.name}",
-                    rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
+            rec.log(f"world/viman/objects/{t.name}", rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
             rec.log(f"viman/confidence/{t.name}", rr.Scalars(c))
 
     # --- services ----------------------------------------------------------------------------------
 
-    def srv_detector(self, family: str | None, decimate: float | None, sigma: float | None,
-                     refine_edges: bool | None) -> dict:
+    def srv_detector(
+        self, family: str | None, decimate: float | None, sigma: float | None, refine_edges: bool | None
+    ) -> dict:
         """Read the detector options (no arguments) or change some of them (validated against the
         contract on the way in)."""
         o = self.pipeline.options
         if all(v is None for v in (family, decimate, sigma, refine_edges)):
             return o.to_dict()
-        new = DetectorOptions(o.family if family is None else family,
-                              o.decimate if decimate is None else decimate,
-                              o.sigma if sigma is None else sigma,
-                              o.refine_edges if refine_edges is None else refine_edges,
-                              o.sharpening, o.threads).validated()
+        new = DetectorOptions(
+            o.family if family is None else family,
+            o.decimate if decimate is None else decimate,
+            o.sigma if sigma is None else sigma,
+            o.refine_edges if refine_edges is None else refine_edges,
+            o.sharpening,
+            o.threads,
+        ).validated()
         with self.lock:
             self.pipeline.configure(new)
         self.info["detector"] = str(new.to_dict())
@@ -196,7 +213,15 @@ class ViMan(ComponentShell):
         out = []
         for t, c in snap:
             p, q = pose_from_T(t.T_world_object)
-            out.append({"object_id": t.object_id, "name": t.name, "position_m": list(p), "quat_xyzw": list(q),
-                        "last_seen_ns": t.last_seen_ns, "age_s": round(t.age_s(now), 3),
-                        "confidence": round(c, 4)})
+            out.append(
+                {
+                    "object_id": t.object_id,
+                    "name": t.name,
+                    "position_m": list(p),
+                    "quat_xyzw": list(q),
+                    "last_seen_ns": t.last_seen_ns,
+                    "age_s": round(t.age_s(now), 3),
+                    "confidence": round(c, 4),
+                }
+            )
         return out

@@ -50,11 +50,15 @@ def check_size(width: int, height: int, decimate: float) -> None:
     w, h = decimated_size(width, height, decimate)
     if min(w, h) < MIN_DECIMATED_PX:
         most = max(1, min(width, height) // MIN_DECIMATED_PX)
-        hint = (f"use --decimate {most} or less" if min(width, height) >= MIN_DECIMATED_PX
-                else f"images need {MIN_DECIMATED_PX} px a side or more")
-        raise ValueError(f"image of {width}x{height} px leaves {w}x{h} px after decimation by {decimate:g}, "
-                         f"under {MIN_DECIMATED_PX} px a side: {hint}")
-
+        hint = (
+            f"use --decimate {most} or less"
+            if min(width, height) >= MIN_DECIMATED_PX
+            else f"images need {MIN_DECIMATED_PX} px a side or more"
+        )
+        raise ValueError(
+            f"image of {width}x{height} px leaves {w}x{h} px after decimation by {decimate:g}, "
+            f"under {MIN_DECIMATED_PX} px a side: {hint}"
+        )
 
 
 class SafeDetector(pupil_apriltags.Detector):
@@ -79,9 +83,16 @@ _POOL: dict[tuple[str, str], SafeDetector] = {}
 _POOL_LOCK = threading.Lock()
 
 
-def shared_detector(family: str = "tag36h11", slot: str = "default", *, decimate: float = 1.0,
-                    sigma: float = 0.0, refine_edges: bool = True, sharpening: float = 0.25,
-                    threads: int = 1) -> SafeDetector:
+def shared_detector(
+    family: str = "tag36h11",
+    slot: str = "default",
+    *,
+    decimate: float = 1.0,
+    sigma: float = 0.0,
+    refine_edges: bool = True,
+    sharpening: float = 0.25,
+    threads: int = 1,
+) -> SafeDetector:
     """The process's long-lived AprilTag 3 detector of ``family`` for ``slot`` (one slot per user:
     a camera, a test module), with these options set in place on every call. It gives the
     library's raw detections (pixel centres at +0.5); ``TagDetector`` converts them."""
@@ -143,10 +154,14 @@ class TagDetection:
     decision_margin: float
 
     def to_json(self) -> dict:
-        return {"id": self.tag_id, "family": self.family,
-                "corners": [[round(float(u), 3), round(float(v), 3)] for u, v in self.corners_px],
-                "center": [round(float(self.center_px[0]), 3), round(float(self.center_px[1]), 3)],
-                "hamming": self.hamming, "decision_margin": round(self.decision_margin, 2)}
+        return {
+            "id": self.tag_id,
+            "family": self.family,
+            "corners": [[round(float(u), 3), round(float(v), 3)] for u, v in self.corners_px],
+            "center": [round(float(self.center_px[0]), 3), round(float(self.center_px[1]), 3)],
+            "hamming": self.hamming,
+            "decision_margin": round(self.decision_margin, 2),
+        }
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -173,9 +188,15 @@ class TagDetector:
 
     def configure(self, options: DetectorOptions) -> DetectorOptions:
         options = replace(options).validated()
-        self._det = shared_detector(options.family, self.slot, decimate=options.decimate, sigma=options.sigma,
-                                    refine_edges=options.refine_edges, sharpening=options.sharpening,
-                                    threads=options.threads)
+        self._det = shared_detector(
+            options.family,
+            self.slot,
+            decimate=options.decimate,
+            sigma=options.sigma,
+            refine_edges=options.refine_edges,
+            sharpening=options.sharpening,
+            threads=options.threads,
+        )
         self.options = options
         return options
 
@@ -186,8 +207,15 @@ class TagDetector:
         out = []
         for d in self._det.detect(gray):
             fam = d.tag_family.decode() if isinstance(d.tag_family, bytes) else str(d.tag_family)
-            out.append(TagDetection(fam, int(d.tag_id), np.array(d.corners, dtype=float) - PIXEL_OFFSET,
-                                    np.array(d.center, dtype=float) - PIXEL_OFFSET, int(d.hamming),
-                                    float(d.decision_margin)))
+            out.append(
+                TagDetection(
+                    fam,
+                    int(d.tag_id),
+                    np.array(d.corners, dtype=float) - PIXEL_OFFSET,
+                    np.array(d.center, dtype=float) - PIXEL_OFFSET,
+                    int(d.hamming),
+                    float(d.decision_margin),
+                )
+            )
         out.sort(key=lambda t: t.tag_id)
         return out

@@ -24,8 +24,10 @@ def image_array(img: Image, where: str = "image") -> np.ndarray:
     c = CHANNELS[img.encoding]
     expected = img.width * img.height * c
     if len(img.data) != expected:
-        raise ValueError(f"{where}: {len(img.data)} bytes, but {img.width}x{img.height} {img.encoding} "
-                         f"needs {expected} (truncated or wrong size)")
+        raise ValueError(
+            f"{where}: {len(img.data)} bytes, but {img.width}x{img.height} {img.encoding} "
+            f"needs {expected} (truncated or wrong size)"
+        )
     a = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, c)
     if c == 1:
         return a[:, :, 0]
@@ -34,8 +36,9 @@ def image_array(img: Image, where: str = "image") -> np.ndarray:
     return a[:, :, :3]
 
 
-def stereo_arrays(msg: StereoImages, overrides: dict[str, Calibration] | None = None
-                  ) -> tuple[dict[str, np.ndarray], dict[str, Calibration]]:
+def stereo_arrays(
+    msg: StereoImages, overrides: dict[str, Calibration] | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, Calibration]]:
     """Both images and calibrations (``overrides``, from files, replace the message's), checked
     against each other."""
     images, cals = {}, {}
@@ -45,8 +48,7 @@ def stereo_arrays(msg: StereoImages, overrides: dict[str, Calibration] | None = 
         if cal.T_head_camera is None:
             raise ValueError(f"{side} calibration has no T_head_camera")
         if (a.shape[1], a.shape[0]) != (cal.width, cal.height):
-            raise ValueError(f"{side} image is {a.shape[1]}x{a.shape[0]}, its calibration "
-                             f"{cal.width}x{cal.height}")
+            raise ValueError(f"{side} image is {a.shape[1]}x{a.shape[0]}, its calibration {cal.width}x{cal.height}")
         images[side], cals[side] = a, cal
     return images, cals
 

@@ -64,15 +64,16 @@ class Catalogue:
     def __init__(self, objects: tuple[ObjectModel, ...] | list[ObjectModel]):
         self.objects = {o.object_id: o for o in objects}
         self.by_tag: dict[tuple[str, int], tuple[ObjectModel, TagModel]] = {
-            (t.family, t.tag_id): (o, t) for o in objects for t in o.tags}
+            (t.family, t.tag_id): (o, t) for o in objects for t in o.tags
+        }
 
     def families(self) -> set[str]:
         return {f for f, _ in self.by_tag}
 
 
-def estimate_objects(views: list[CameraView], catalogue: Catalogue,
-                     priors: dict[int, np.ndarray] | None = None, max_rms_px: float = 4.0
-                     ) -> tuple[list[ObjectEstimate], int]:
+def estimate_objects(
+    views: list[CameraView], catalogue: Catalogue, priors: dict[int, np.ndarray] | None = None, max_rms_px: float = 4.0
+) -> tuple[list[ObjectEstimate], int]:
     """Object poses in the head frame from the views, and the number of unknown tag detections.
 
     ``priors`` (object id -> previous ``T_head_object``) resolve IPPE's ambiguity consistently
@@ -97,8 +98,14 @@ def estimate_objects(views: list[CameraView], catalogue: Catalogue,
     return out, unknown
 
 
-def _estimate_one(obj: ObjectModel, tags: dict[tuple[str, int], list[int]], views: list[CameraView],
-                  catalogue: Catalogue, prior: np.ndarray | None, max_rms_px: float) -> ObjectEstimate | None:
+def _estimate_one(
+    obj: ObjectModel,
+    tags: dict[tuple[str, int], list[int]],
+    views: list[CameraView],
+    catalogue: Catalogue,
+    prior: np.ndarray | None,
+    max_rms_px: float,
+) -> ObjectEstimate | None:
     obs: list[Observation] = []
     inits: list[tuple[np.ndarray, float]] = []
     stereo = False
@@ -113,8 +120,9 @@ def _estimate_one(obj: ObjectModel, tags: dict[tuple[str, int], list[int]], view
             a, b = views[cams[0]], views[cams[1]]
             T_left_right = invert(a.cal.T_head_camera) @ b.cal.T_head_camera
             try:
-                T_a_tag, rms = stereo_tag_pose(a.uv[k], b.uv[k], T_left_right, tag.size_m,
-                                               float(a.cal.K[0, 0]), float(b.cal.K[0, 0]))
+                T_a_tag, rms = stereo_tag_pose(
+                    a.uv[k], b.uv[k], T_left_right, tag.size_m, float(a.cal.K[0, 0]), float(b.cal.K[0, 0])
+                )
                 inits.append((a.cal.T_head_camera @ T_a_tag @ invert(tag.T_object_tag), rms * 0.5))
                 stereo = True
                 continue

@@ -14,8 +14,7 @@ from scene.joints import joint_positions
 class JointHistory:
     """Samples ``(stamp_ns, positions)`` of the named joints, kept for ``horizon_s``."""
 
-    def __init__(self, names: tuple[str, ...] = ("pan", "tilt"), horizon_s: float = 3.0,
-                 max_gap_s: float = 0.1):
+    def __init__(self, names: tuple[str, ...] = ("pan", "tilt"), horizon_s: float = 3.0, max_gap_s: float = 0.1):
         self.names = tuple(names)
         self.horizon_ns = int(horizon_s * 1e9)
         self.max_gap_ns = int(max_gap_s * 1e9)

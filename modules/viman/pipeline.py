@@ -32,9 +32,15 @@ class FrameResult:
 class StereoPipeline:
     """Detectors (one per camera, long-lived), the catalogue, the robot's kinematics, the tracker."""
 
-    def __init__(self, robot: RobotModel, objects: tuple[ObjectModel, ...] | list[ObjectModel],
-                 options: DetectorOptions | None = None, tracker: TrackerSettings | None = None,
-                 cameras: tuple[str, ...] = ("left", "right"), max_rms_px: float = 4.0):
+    def __init__(
+        self,
+        robot: RobotModel,
+        objects: tuple[ObjectModel, ...] | list[ObjectModel],
+        options: DetectorOptions | None = None,
+        tracker: TrackerSettings | None = None,
+        cameras: tuple[str, ...] = ("left", "right"),
+        max_rms_px: float = 4.0,
+    ):
         self.robot = robot
         self.catalogue = Catalogue(objects)
         self.cameras = cameras
@@ -51,8 +57,14 @@ class StereoPipeline:
         self.options = options
         return options
 
-    def process(self, stamp_ns: int, images: dict[str, np.ndarray], cals: dict[str, Calibration],
-                pan_rad: float, tilt_rad: float) -> FrameResult:
+    def process(
+        self,
+        stamp_ns: int,
+        images: dict[str, np.ndarray],
+        cals: dict[str, Calibration],
+        pan_rad: float,
+        tilt_rad: float,
+    ) -> FrameResult:
         """Detect, fit and track one synchronised set of images (``images[camera]`` RGB or grey)."""
         T_world_head = self.robot.T_world_head(pan_rad, tilt_rad)
         T_head_world = invert(T_world_head)
@@ -61,8 +73,9 @@ class StereoPipeline:
         for c in self.cameras:
             img, cal = images[c], cals[c]
             if img.shape[0] != cal.height or img.shape[1] != cal.width:
-                raise ValueError(f"{c} image is {img.shape[1]}x{img.shape[0]}, its calibration "
-                                 f"{cal.width}x{cal.height}")
+                raise ValueError(
+                    f"{c} image is {img.shape[1]}x{img.shape[0]}, its calibration {cal.width}x{cal.height}"
+                )
             dets[c] = [d for d in self.detectors[c].detect(img) if d.family == self.options.family]
             views.append(make_view(cal, dets[c]))
         priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items()}
@@ -72,6 +85,7 @@ class StereoPipeline:
         for e in estimates:
             T_world_object = T_world_head @ e.T_head_object
             res.T_world_objects[e.object_id] = T_world_object
-            self.tracker.update(stamp_ns, e.object_id, e.name, T_world_object,
-                                measurement_quality(e.rms_px, e.stereo), e.tags_seen)
+            self.tracker.update(
+                stamp_ns, e.object_id, e.name, T_world_object, measurement_quality(e.rms_px, e.stereo), e.tags_seen
+            )
         return res

@@ -44,8 +44,7 @@ class FolderSource:
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise ValueError(f"{self.folder}: not a folder")
-        self.files = sorted((f for f in self.folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES),
-                            key=_natural_key)
+        self.files = sorted((f for f in self.folder.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES), key=_natural_key)
         if not self.files:
             raise ValueError(f"{self.folder}: no images ({', '.join(IMAGE_SUFFIXES)})")
         self.period_ns = int(1e9 / rate_hz)

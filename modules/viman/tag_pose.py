@@ -58,8 +58,9 @@ def rotation_angle_rad(Ra: np.ndarray, Rb: np.ndarray) -> float:
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def mono_tag_pose(uv_norm: np.ndarray, size_m: float, fx: float,
-                  prior_R_cam_tag: np.ndarray | None = None, refine: bool = True) -> MonoPose:
+def mono_tag_pose(
+    uv_norm: np.ndarray, size_m: float, fx: float, prior_R_cam_tag: np.ndarray | None = None, refine: bool = True
+) -> MonoPose:
     """The tag's pose from its 4 corners (normalised, AprilTag 3 order) seen by one camera.
 
     IPPE gives two poses that both explain the corners (a plane seen nearly face-on flips about
@@ -71,8 +72,9 @@ def mono_tag_pose(uv_norm: np.ndarray, size_m: float, fx: float,
     """
     obj = tag_corners_tag(size_m)
     uv = np.ascontiguousarray(uv_norm, dtype=np.float64).reshape(-1, 2)
-    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(obj, uv.reshape(-1, 1, 2), np.eye(3), None,
-                                                flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(
+        obj, uv.reshape(-1, 1, 2), np.eye(3), None, flags=cv2.SOLVEPNP_IPPE_SQUARE
+    )
     if n < 1:
         raise ValueError("IPPE found no pose for these corners")
     sols = [(_T(rvecs[i], tvecs[i]), float(np.ravel(errs)[i]) * fx * np.sqrt(2.0)) for i in range(n)]
@@ -140,8 +142,7 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return S
 
 
-def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int = 12
-                ) -> tuple[np.ndarray, float]:
+def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int = 12) -> tuple[np.ndarray, float]:
     """Refine a rigid pose over the reprojection error in every observation (Levenberg-Marquardt,
     analytic Jacobian, rotation perturbed on the left); returns the pose and the RMS error (px)."""
     p_body = np.concatenate([o.p_body for o in obs])
@@ -187,8 +188,14 @@ def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int 
     return make_T(R, t), rms
 
 
-def stereo_tag_pose(uv_left: np.ndarray, uv_right: np.ndarray, T_left_right: np.ndarray, size_m: float,
-                    fx_left: float = 1.0, fx_right: float = 1.0) -> tuple[np.ndarray, float]:
+def stereo_tag_pose(
+    uv_left: np.ndarray,
+    uv_right: np.ndarray,
+    T_left_right: np.ndarray,
+    size_m: float,
+    fx_left: float = 1.0,
+    fx_right: float = 1.0,
+) -> tuple[np.ndarray, float]:
     """``T_left_tag`` from the 4 corners seen by both cameras: triangulated corners fitted rigidly,
     then refined over the reprojection error in both images. Returns the pose and RMS error (px)."""
     p_left = triangulate(uv_left, uv_right, T_left_right)
@@ -196,5 +203,6 @@ def stereo_tag_pose(uv_left: np.ndarray, uv_right: np.ndarray, T_left_right: np.
         raise ValueError("triangulated corners behind the camera (left and right detections disagree)")
     obj = tag_corners_tag(size_m)
     T0 = fit_rigid(obj, p_left)
-    return refine_pose(T0, [Observation(np.eye(4), obj, uv_left, fx_left),
-                            Observation(T_left_right, obj, uv_right, fx_right)])
+    return refine_pose(
+        T0, [Observation(np.eye(4), obj, uv_left, fx_left), Observation(T_left_right, obj, uv_right, fx_right)]
+    )

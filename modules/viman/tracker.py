@@ -50,8 +50,9 @@ class Tracker:
         self.settings = settings or TrackerSettings()
         self.tracks: dict[int, Track] = {}
 
-    def update(self, stamp_ns: int, object_id: int, name: str, T_world_object: np.ndarray, quality: float,
-               tags_seen: int) -> Track:
+    def update(
+        self, stamp_ns: int, object_id: int, name: str, T_world_object: np.ndarray, quality: float, tags_seen: int
+    ) -> Track:
         s = self.settings
         tr = self.tracks.get(object_id)
         if tr is None or stamp_ns < tr.last_seen_ns - int(1e9):

@@ -148,12 +148,14 @@ def read_c3d(path: str | Path, up_axis: str | None = None, head_markers: list[st
     declared = _declared_frames(path)
     if declared > pts.shape[0]:
         warnings.append(f"{path}: truncated: {pts.shape[0]} of {declared} frames read")
-    return C3DRecording(path, labels, pts, rate, int(c["header"]["points"]["first_frame"]), units, up_axis,
-                        declared, tuple(warnings))
+    return C3DRecording(
+        path, labels, pts, rate, int(c["header"]["points"]["first_frame"]), units, up_axis, declared, tuple(warnings)
+    )
 
 
-def _up_axis(path: Path, par: dict, pts: np.ndarray, labels: list[str], head_markers: list[str] | None,
-             warnings: list[str]) -> str:
+def _up_axis(
+    path: Path, par: dict, pts: np.ndarray, labels: list[str], head_markers: list[str] | None, warnings: list[str]
+) -> str:
     ys = str(par.get("Y_SCREEN", {}).get("value", [""])[0]).strip().upper() if "Y_SCREEN" in par else ""
     screen = None
     if ys:
@@ -169,8 +171,10 @@ def _up_axis(path: Path, par: dict, pts: np.ndarray, labels: list[str], head_mar
     why = f"the head markers stand {scores[best]:.2f} m {what} along {best}"
     if not others and scores[best] < ALONE_MIN_HEIGHT_M:
         if screen is None:
-            warnings.append(f"{path}: no POINT:Y_SCREEN and no axis puts the head above {ALONE_MIN_HEIGHT_M:g} m "
-                            f"(best {best}: {scores[best]:.2f} m): taking z; give --up")
+            warnings.append(
+                f"{path}: no POINT:Y_SCREEN and no axis puts the head above {ALONE_MIN_HEIGHT_M:g} m "
+                f"(best {best}: {scores[best]:.2f} m): taking z; give --up"
+            )
             return "z"
         return screen
     if screen is not None and scores[screen] >= 0.5 * scores[best]:
@@ -178,23 +182,39 @@ def _up_axis(path: Path, par: dict, pts: np.ndarray, labels: list[str], head_mar
     if screen is None:
         warnings.append(f"{path}: up axis {best} taken from the data (no POINT:Y_SCREEN): {why}; --up overrides")
     else:
-        warnings.append(f"{path}: up axis {best} taken from the data, not POINT:Y_SCREEN {ys} "
-                        f"(there the head stands {scores[screen]:.2f} m up): {why}; --up overrides")
+        warnings.append(
+            f"{path}: up axis {best} taken from the data, not POINT:Y_SCREEN {ys} "
+            f"(there the head stands {scores[screen]:.2f} m up): {why}; --up overrides"
+        )
     return best
 
 
 class C3DSource:
     """Replays a recording as ``SourceFrame``s, at its own rate (``realtime``) or as fast as possible."""
 
-    def __init__(self, path: str | Path, markers: list[str] | None = None, realtime: bool = True,
-                 loop: bool = False, up_axis: str | None = None, head_markers: list[str] | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        markers: list[str] | None = None,
+        realtime: bool = True,
+        loop: bool = False,
+        up_axis: str | None = None,
+        head_markers: list[str] | None = None,
+    ):
         self.rec = read_c3d(path, up_axis, head_markers)
         self.markers = markers or self.rec.labels
         self.points = self.rec.select(self.markers)
         self.realtime, self.loop = realtime, loop
-        self.status = {"kind": "c3d", "file": str(path), "connected": True, "frames": self.rec.n_frames,
-                       "frames_declared": self.rec.frames_declared, "rate_hz": self.rec.rate_hz,
-                       "up_axis": self.rec.up_axis, "warnings": list(self.rec.warnings)}
+        self.status = {
+            "kind": "c3d",
+            "file": str(path),
+            "connected": True,
+            "frames": self.rec.n_frames,
+            "frames_declared": self.rec.frames_declared,
+            "rate_hz": self.rec.rate_hz,
+            "up_axis": self.rec.up_axis,
+            "warnings": list(self.rec.warnings),
+        }
 
     def frames(self, stop=None) -> Iterator[SourceFrame]:
         t0 = time.monotonic()
@@ -207,8 +227,12 @@ class C3DSource:
                     wait = t0 + k / self.rec.rate_hz - time.monotonic()
                     if wait > 0:
                         time.sleep(wait)
-                yield SourceFrame(time.time_ns() if self.realtime else self.rec.stamp_ns(i),
-                                  self.rec.first_frame + i, self.points[i], list(self.markers))
+                yield SourceFrame(
+                    time.time_ns() if self.realtime else self.rec.stamp_ns(i),
+                    self.rec.first_frame + i,
+                    self.points[i],
+                    list(self.markers),
+                )
                 k += 1
             if not self.loop:
                 return

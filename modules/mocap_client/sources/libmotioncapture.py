@@ -43,13 +43,25 @@ def _connect_in_thread(kind: str, cfg: dict[str, str], timeout_s: float):
 
 
 class LibMotionCaptureSource:
-    def __init__(self, kind: str, hostname: str = "localhost", options: dict[str, str] | None = None,
-                 up_axis: str = "z", connect_timeout_s: float = 5.0, retry_s: float = 2.0):
+    def __init__(
+        self,
+        kind: str,
+        hostname: str = "localhost",
+        options: dict[str, str] | None = None,
+        up_axis: str = "z",
+        connect_timeout_s: float = 5.0,
+        retry_s: float = 2.0,
+    ):
         self.kind, self.cfg = kind, {"hostname": hostname, **(options or {})}
         self.R = axis_rotation(up_axis)
         self.connect_timeout_s, self.retry_s = connect_timeout_s, retry_s
-        self.status: dict = {"kind": f"libmotioncapture/{kind}", "server": hostname, "connected": False,
-                             "error": "", "frames": 0}
+        self.status: dict = {
+            "kind": f"libmotioncapture/{kind}",
+            "server": hostname,
+            "connected": False,
+            "error": "",
+            "frames": 0,
+        }
 
     def convert(self, bodies: dict, frame_number: int) -> SourceFrame:
         M = np.eye(4)
@@ -63,9 +75,13 @@ class LibMotionCaptureSource:
             if not (np.isfinite(n) and n > 1e-6 and np.all(np.isfinite(p))):
                 continue
             x, y, z, w = x / n, y / n, z / n, w / n
-            R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+            R = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+                ]
+            )
             T = np.eye(4)
             T[:3, :3], T[:3, 3] = R, p
             out[str(name)] = M @ T @ M.T

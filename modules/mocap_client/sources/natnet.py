@@ -56,15 +56,19 @@ def check_version(version: tuple[int, ...], app: str = "", server_version: tuple
         who = f" ({app} {'.'.join(map(str, server_version))})" if app else ""
         raise NatNetVersionError(
             f"the server{who} speaks NatNet {'.'.join(map(str, version))}: this client (natnet 0.3) decodes "
-            f"NatNet 3.0 to 4.1 only; set Motive's streaming to a supported NatNet version")
+            f"NatNet 3.0 to 4.1 only; set Motive's streaming to a supported NatNet version"
+        )
 
 
 def parse_server_info_extra(packet: bytes) -> dict:
     """What the library leaves out of a NatNet 3+ server-info packet: the clock frequency, data port and
     multicast group (after the 256-byte name and the two 4-byte versions)."""
     payload = memoryview(packet)[4:]
-    out = {"app": bytes(payload[:256]).split(b"\0", 1)[0].decode("utf-8", "replace"),
-           "server_version": tuple(payload[256:260]), "natnet_version": tuple(payload[260:264])}
+    out = {
+        "app": bytes(payload[:256]).split(b"\0", 1)[0].decode("utf-8", "replace"),
+        "server_version": tuple(payload[256:260]),
+        "natnet_version": tuple(payload[260:264]),
+    }
     if len(payload) >= 264 + 8:
         out["clock_hz"] = struct.unpack_from("<Q", payload, 264)[0]
     if len(payload) >= 264 + 15:
@@ -91,16 +95,33 @@ def unlabelled_points(df) -> list[tuple[float, float, float]]:
 
 
 class NatNetSource:
-    def __init__(self, server: str = "127.0.0.1", local: str = "127.0.0.1", multicast: bool = False,
-                 multicast_address: str = "239.255.42.99", command_port: int = 1510, data_port: int = 1511,
-                 markers: str = "unlabelled", up_axis: str = "y", stamp: str = "server", retry_s: float = 1.0,
-                 silence_s: float = 2.0, now_ns: Callable[[], int] = time.time_ns):
+    def __init__(
+        self,
+        server: str = "127.0.0.1",
+        local: str = "127.0.0.1",
+        multicast: bool = False,
+        multicast_address: str = "239.255.42.99",
+        command_port: int = 1510,
+        data_port: int = 1511,
+        markers: str = "unlabelled",
+        up_axis: str = "y",
+        stamp: str = "server",
+        retry_s: float = 1.0,
+        silence_s: float = 2.0,
+        now_ns: Callable[[], int] = time.time_ns,
+    ):
         if markers not in ("unlabelled", "labelled"):
             raise ValueError(f"natnet markers must be 'unlabelled' or 'labelled', got {markers!r}")
         if stamp not in ("server", "received"):
             raise ValueError(f"natnet stamp must be 'server' or 'received', got {stamp!r}")
-        self.kw = dict(server_ip_address=server, local_ip_address=local, multicast_address=multicast_address,
-                       command_port=command_port, data_port=data_port, use_multicast=multicast)
+        self.kw = dict(
+            server_ip_address=server,
+            local_ip_address=local,
+            multicast_address=multicast_address,
+            command_port=command_port,
+            data_port=data_port,
+            use_multicast=multicast,
+        )
         self.markers, self.R, self.stamp = markers, axis_rotation(up_axis), stamp
         self.up_axis = up_axis
         self.retry_s, self.silence_s, self.now_ns = retry_s, silence_s, now_ns
@@ -110,11 +131,23 @@ class NatNetSource:
         self._q: queue.Queue = queue.Queue(maxsize=1024)
         self._bad: queue.SimpleQueue = queue.SimpleQueue()
         self._last_stamp_ns = 0
-        self.status: dict = {"kind": "natnet", "server": f"{server}:{command_port}",
-                             "mode": "multicast" if multicast else "unicast", "up_axis": up_axis,
-                             "connected": False, "error": "", "last_error": "", "frames": 0, "reconnects": 0,
-                             "bad_packets": 0, "dropped_stamp_back": 0,
-                             "natnet": "", "clock_hz": 0, "latency_ms": None, "drift_ppm": 0.0}
+        self.status: dict = {
+            "kind": "natnet",
+            "server": f"{server}:{command_port}",
+            "mode": "multicast" if multicast else "unicast",
+            "up_axis": up_axis,
+            "connected": False,
+            "error": "",
+            "last_error": "",
+            "frames": 0,
+            "reconnects": 0,
+            "bad_packets": 0,
+            "dropped_stamp_back": 0,
+            "natnet": "",
+            "clock_hz": 0,
+            "latency_ms": None,
+            "drift_ppm": 0.0,
+        }
 
     # --- callbacks from the library's receive threads -------------------------------------------------
 
@@ -145,7 +178,7 @@ class NatNetSource:
     def rigid_body_markers(self, name_or_id: str) -> tuple[list[str | None], np.ndarray] | None:
         """A rigid body's own marker layout (names, (N, 3) in its frame, our axes), from the model definitions."""
         d = self.descriptions
-        for rb in (d.rigid_bodies if d is not None else ()):
+        for rb in d.rigid_bodies if d is not None else ():
             if name_or_id in (rb.name, str(rb.id_num)):
                 p = np.array([m.pos for m in rb.markers], dtype=float).reshape(-1, 3) @ self.R.T
                 return [m.name for m in rb.markers], p
@@ -232,8 +265,9 @@ class NatNetSource:
         try:
             client.connect(timeout=self.retry_s)
             info = self.server
-            check_version(tuple(info.get("natnet_version", ())), info.get("app", ""),
-                          tuple(info.get("server_version", ())))
+            check_version(
+                tuple(info.get("natnet_version", ())), info.get("app", ""), tuple(info.get("server_version", ()))
+            )
             client.sa_decode = True
             client.request_modeldef()
             client.run_async()
@@ -276,8 +310,9 @@ class NatNetSource:
                 self._fail(f"cannot connect: {type(e).__name__} {e}".strip(), stop)
                 continue
             v = self.server.get("natnet_version", ())
-            self.status.update(connected=True, error="", natnet=".".join(map(str, v)),
-                               clock_hz=int(self.server.get("clock_hz") or 0))
+            self.status.update(
+                connected=True, error="", natnet=".".join(map(str, v)), clock_hz=int(self.server.get("clock_hz") or 0)
+            )
             last = time.monotonic()
             error = ""
             pending: list = []
@@ -324,8 +359,11 @@ class NatNetSource:
                         except (ValueError, TypeError, AttributeError):
                             pass
                     pending.extend(batch)
-                    if self.clock is not None and not self.clock.settled() and \
-                            time.monotonic() - held_since < HOLD_MAX_S:
+                    if (
+                        self.clock is not None
+                        and not self.clock.settled()
+                        and time.monotonic() - held_since < HOLD_MAX_S
+                    ):
                         continue  # the first 0.25 s: held until the offset estimate has seen them all
                     batch, pending = pending, []
                     yield from self._emit(batch)
