@@ -236,15 +236,8 @@ class GeoEngine:
         pan, tilt = self.world.neck_rad
         views = []
         ok = True
-        for name, cam in robot.cameras.items():
-            v = camera_view(
-                f"{robot.name}/{name}",
-                cam.K,
-                cam.width,
-                cam.height,
-                robot.T_world_camera(name, pan, tilt),
-                *self.robot_size,
-            )
+        for name in robot.cameras:
+            v = self._robot_view(name, pan, tilt)
             a = assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
             views.append(a)
             self.latest_visibility[v.name] = visibility_msg(
@@ -257,6 +250,19 @@ class GeoEngine:
         angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
         return ok and angle <= self.config.cone_half_rad, views
 
+    def _robot_view(self, camera: str, pan_rad: float, tilt_rad: float):
+        """One of the robot's cameras at the neck angles, rendered at GEO's robot resolution."""
+        robot = self.knowledge.robot
+        cam = robot.cameras[camera]
+        return camera_view(
+            f"{robot.name}/{camera}",
+            cam.K,
+            cam.width,
+            cam.height,
+            robot.T_world_camera(camera, pan_rad, tilt_rad),
+            *self.robot_size,
+        )
+
     def warm_up(self) -> None:
         """One person view and one robot camera view rendered from the nominal poses, so that the
         first real cycle does not pay for shader compilation and mesh upload (a restarted GEO is
@@ -267,16 +273,7 @@ class GeoEngine:
         view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, self.width, self.height)
         assess(self.world, self.mr, view, self.world.person_ids[person.name], self.method)
         robot = self.knowledge.robot
-        name, cam = next(iter(robot.cameras.items()))
-        pan, tilt = self.world.neck_rad
-        v = camera_view(
-            f"{robot.name}/{name}",
-            cam.K,
-            cam.width,
-            cam.height,
-            robot.T_world_camera(name, pan, tilt),
-            *self.robot_size,
-        )
+        v = self._robot_view(next(iter(robot.cameras)), *self.world.neck_rad)
         assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
 
     def set_fixed(self, names: list[str]) -> list[str]:
