@@ -80,16 +80,20 @@ class MarkerFrame(Message, tag=_tag("MarkerFrame", 1)):
 
 
 class HandPosition(msgspec.Struct, kw_only=True):
-    """Where a hand's wrist marker is (world, m), ``age_s`` since it was last seen."""
+    """Where a hand's wrist marker is (world, m), ``age_s`` since it was last seen; for a hand
+    cluster (version 3), the fitted hand frame: ``p_world_m`` its origin (the hand's centre) and
+    ``quat_xyzw`` its orientation (None for a wrist marker)."""
 
     side: str  # "left" or "right"
     p_world_m: Vec3
     age_s: float = 0.0
+    quat_xyzw: Quat | None = None
 
 
-class HeadPose(Message, tag=_tag("HeadPose", 2)):
+class HeadPose(Message, tag=_tag("HeadPose", 3)):
     """A person's head pose in the world and the gaze ray (the head's X axis from the eyes), and
-    the person's wrist markers where the knowledge gives them (version 2: ``hands``)."""
+    the person's hand markers where the knowledge gives them (version 2: ``hands``; version 3: a
+    hand cluster's pose)."""
 
     person: str
     T_world_head: Pose

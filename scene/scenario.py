@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from scene.objects import FACES, ObjectModel, Obstacle, Part, TagModel, tag_pose_on_face
-from scene.person import PersonModel, Posture
+from scene.person import HAND_CLUSTER_M, PersonModel, Posture
 from scene.robot import NeckLimits, RobotModel, stereo_pair
 from scene.transforms import make_T, rot_y, rot_z
 from scene.yamlread import Node, ScenarioError, load_yaml
@@ -219,6 +219,8 @@ def _person(n: Node) -> PersonModel:
             "fov_deg",
             "cone_deg",
             "wrist_markers",
+            "hand_clusters",
+            "hand_cluster_in_hand_m",
         }
     )
     markers = n.mapping("cap_markers_in_head_m")
@@ -230,13 +232,22 @@ def _person(n: Node) -> PersonModel:
     posture.check_keys({"left_hand_m", "right_hand_m"})
     fov = n.num("fov_deg", 120.0, lo=10.0, hi=170.0)
     cone = n.num("cone_deg", 30.0, lo=1.0, hi=fov)
-    wrists: tuple[str, ...] = ()
-    if n.has("wrist_markers"):
-        nodes = n.items("wrist_markers")
-        wrists = tuple(w.value for w in nodes)
-        for k, side in enumerate(wrists):
-            if side not in ("left", "right") or side in wrists[:k]:
-                raise nodes[k].error(f"{side!r}: expected left or right, each hand once")
+    wrists, clusters = _hands(n, "wrist_markers"), _hands(n, "hand_clusters")
+    both = [w for w in n.items("hand_clusters") if w.value in wrists] if clusters else []
+    if both:
+        raise both[0].error(f"the {both[0].value} hand has a wrist marker already: a hand carries one or the other")
+    layout = HAND_CLUSTER_M.copy()
+    if n.has("hand_cluster_in_hand_m"):  # like the cap: label -> [x, y, z], hand frame
+        m = n.mapping("hand_cluster_in_hand_m")
+        if len(m.value) != 3:
+            raise m.error(f"a hand cluster has exactly 3 markers, got {len(m.value)}")
+        layout = np.array([m.vec(lab, 3) for lab in m.value])
+        d = np.sort([np.linalg.norm(layout[i] - layout[j]) for i, j in ((0, 1), (0, 2), (1, 2))])
+        if d[0] < 0.02 or np.min(np.diff(d)) < 0.004:
+            raise m.error(
+                f"hand cluster distances {np.round(d * 1000, 1).tolist()} mm: each must be >= 20 mm and differ "
+                "from the others by >= 4 mm (each marker is known by its two distances)"
+            )
     return PersonModel(
         n.str("name"),
         _T_planar(n.mapping("seat")),
@@ -248,7 +259,21 @@ def _person(n: Node) -> PersonModel:
         fov,
         cone,
         wrist_markers=wrists,
+        hand_clusters=clusters,
+        p_hand_cluster=layout,
     )
+
+
+def _hands(n: Node, key: str) -> tuple[str, ...]:
+    """A person's list of hands (``left``/``right``, each once) under ``key``; empty when absent."""
+    if not n.has(key):
+        return ()
+    nodes = n.items(key)
+    sides = tuple(w.value for w in nodes)
+    for k, side in enumerate(sides):
+        if side not in ("left", "right") or side in sides[:k]:
+            raise nodes[k].error(f"{side!r}: expected left or right, each hand once")
+    return sides
 
 
 __all__ = ["Knowledge", "ScenarioError", "load_knowledge", "parse_knowledge", "resolve", "builtin_names", "load_root"]

@@ -3,7 +3,8 @@
 ``MarkerSynth.frame(T_world_head)`` places the cap model's markers with the true head pose, adds
 isotropic Gaussian noise (``noise_mm``, per axis), drops each marker with probability
 ``dropout``, adds ``strays`` spurious points near the head (reflections), and shuffles the order.
-Wrist markers (one per hand the knowledge names in ``wrist_markers``) join the unlabelled cloud.
+Hand markers (one per hand the knowledge names in ``wrist_markers``, three per hand in
+``hand_clusters``) join the unlabelled cloud.
 Also returns the labelled positions (for NatNet's marker set; dropped ones as None).
 """
 
@@ -22,7 +23,9 @@ class MarkerSample:
     labelled_m: list[np.ndarray | None]  # per cap marker in model order; None when dropped
     labels: tuple[str, ...]
     strays_m: np.ndarray | None = None  # (S, 3) the spurious points among unlabelled_m
-    wrists_m: np.ndarray | None = None  # (W, 3) the wrist markers among unlabelled_m (no Motive asset)
+    wrists_m: np.ndarray | None = (
+        None  # (W, 3) the hand markers (wrists, clusters) among unlabelled_m (no Motive asset)
+    )
 
 
 class MarkerSynth:
@@ -37,8 +40,8 @@ class MarkerSynth:
         self.rng = np.random.default_rng(seed)
 
     def frame(self, T_world_head: np.ndarray, occluded: bool = False, posture: Posture | None = None) -> MarkerSample:
-        """One frame; with ``posture``, the person's wrist markers (knowledge ``wrist_markers``) come
-        in the same unlabelled cloud, with the same noise and dropout."""
+        """One frame; with ``posture``, the person's hand markers (knowledge ``wrist_markers`` and
+        ``hand_clusters``) come in the same unlabelled cloud, with the same noise and dropout."""
         labels = self.person.marker_labels
         if occluded:
             return MarkerSample(np.zeros((0, 3)), [None] * len(labels), labels)
@@ -48,8 +51,8 @@ class MarkerSynth:
         labelled = [p[i] if keep[i] else None for i in range(len(p))]
         pts = p[keep]
         wrists = np.zeros((0, 3))
-        if posture is not None and self.person.wrist_markers:
-            w = np.array(list(self.person.wrist_markers_world(posture).values()))
+        if posture is not None and (self.person.wrist_markers or self.person.hand_clusters):
+            w = np.vstack(list(self.person.hand_markers_world(posture).values()))
             w = w + self.rng.normal(0.0, self.noise_m, size=w.shape) if self.noise_m > 0 else w
             wrists = w[self.rng.random(len(w)) >= self.dropout]
             pts = np.vstack([pts, wrists])

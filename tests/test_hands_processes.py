@@ -1,5 +1,6 @@
-"""The hands over real Zenoh between processes: the simulator streams the wrist markers of
-moving_hand with the cap, mocap_client publishes them in HeadPose@2, where they follow the truth."""
+"""The hands over real Zenoh between processes: the simulator streams moving_hand's hand markers (a
+3-marker cluster on the left hand, a wrist marker on the right) with the cap, mocap_client publishes
+them in HeadPose@3 (the cluster as a fitted hand pose), where they follow the truth."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from sim.player import WorldPlayer
 from sim.world import load_scenario
 
 
-def test_mocap_client_publishes_the_wrists_the_simulator_streams(tmp_path):
+def test_mocap_client_publishes_the_hands_the_simulator_streams(tmp_path):
     sc = load_scenario("moving_hand")
     person = sc.knowledge.person("alice")
     player = WorldPlayer(sc.knowledge, sc.world)
@@ -43,8 +44,13 @@ def test_mocap_client_publishes_the_wrists_the_simulator_streams(tmp_path):
     errs, up = [], 0
     for p in with_hands[::10]:
         t_s = (p.stamp_ns - start_ns) * 1e-9
-        true = person.wrist_markers_world(player.posture(t_s))
+        posture = player.posture(t_s)
+        true = {
+            **person.wrist_markers_world(posture),
+            **{s: T[:3, 3] for s, T in person.T_world_hands(posture).items()},
+        }
         for h in p.hands:
+            assert (h.quat_xyzw is not None) == (h.side == "left")  # the left hand's cluster: a pose
             if h.age_s == 0.0:
                 errs.append(float(np.linalg.norm(np.array(h.p_world_m) - true[h.side])))
                 up += h.side == "left" and 6.0 <= t_s <= 8.5

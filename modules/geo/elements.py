@@ -127,9 +127,9 @@ def build_elements(knowledge: Knowledge) -> list[Element]:
             )
         )
     for i, p in enumerate(knowledge.persons):
-        # a hand with a wrist marker follows it: its hand and arm are unit boxes posed (and
+        # a hand with a wrist marker or a hand cluster follows it: its hand and arm are unit boxes posed (and
         # scaled) by the posture (WorldModel.part_pose); the rest of the body stays put
-        follow = {f"{side}_{what}" for side in p.wrist_markers for what in ("arm", "hand")}
+        follow = {f"{side}_{what}" for side in (*p.wrist_markers, *p.hand_clusters) for what in ("arm", "hand")}
         parts = [_part(n, m, f"person {p.name!r} {n}") for n, m in person_body_meshes(p).items() if n not in follow]
         parts += [
             _part(n, trimesh.creation.box(extents=(1.0, 1.0, 1.0)), f"person {p.name!r} {n}", moving=n)

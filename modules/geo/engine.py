@@ -113,7 +113,9 @@ class GeoEngine:
                 raise GeoInputError(f"head pose of {msg.person!r}: quaternion is not a unit quaternion")
             posture = None
             if msg.hands:  # validated whole before anything changes: a refused message changes nothing
-                posture = self.world.hands_posture(msg.person, {h.side: np.array(h.p_world_m) for h in msg.hands})
+                wrists = {h.side: np.array(h.p_world_m) for h in msg.hands if h.quat_xyzw is None}
+                hands = {h.side: _hand_T(h) for h in msg.hands if h.quat_xyzw is not None}
+                posture = self.world.hands_posture(msg.person, wrists, hands)
             self.world.set_head(msg.person, T, msg.stamp_ns, msg.stale, msg.gaze_origin_m)
             if posture is not None:
                 self.world.postures[msg.person] = posture
@@ -328,3 +330,10 @@ def _elements(knowledge: Knowledge, errors: list[str]) -> list[Element]:
     except DegenerateMeshError as e:
         errors.append(str(e))
     return sorted(out, key=lambda e: e.element_id)
+
+
+def _hand_T(h) -> np.ndarray:
+    """A hand cluster's pose from ``HandPosition`` (unit quaternion checked)."""
+    if abs(float(np.linalg.norm(h.quat_xyzw)) - 1.0) > 0.01:
+        raise GeoInputError(f"hands: {h.side} hand quaternion {list(h.quat_xyzw)} is not a unit quaternion")
+    return T_from_pose(h.p_world_m, h.quat_xyzw)

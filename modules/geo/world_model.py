@@ -124,45 +124,61 @@ class WorldModel:
         T = checked_T(T_world_object, f"objects: {e.name!r}", *self.bounds_m)
         self.objects[object_id] = ObjectState(T, int(last_seen_ns), float(confidence))
 
-    def set_hands(self, person: str, p_world_wrists: dict[str, np.ndarray]) -> None:
-        """A person's wrist markers (world m) -> the posture GEO's person model follows; a hand the
-        knowledge gives no wrist marker, or one not in this message, keeps its last posture."""
-        self.postures[person] = self.hands_posture(person, p_world_wrists)
+    def set_hands(
+        self, person: str, p_world_wrists: dict[str, np.ndarray], T_world_hands: dict[str, np.ndarray] | None = None
+    ) -> None:
+        """A person's wrist markers (world m) and hand clusters' fits (hand frames, world) -> the
+        posture GEO's person model follows; a hand the knowledge gives no marker, or one not in
+        this message, keeps its last posture."""
+        self.postures[person] = self.hands_posture(person, p_world_wrists, T_world_hands)
 
-    def hands_posture(self, person: str, p_world_wrists: dict[str, np.ndarray]) -> Posture:
+    def hands_posture(
+        self, person: str, p_world_wrists: dict[str, np.ndarray], T_world_hands: dict[str, np.ndarray] | None = None
+    ) -> Posture:
         """The posture ``set_hands`` would set, validated, without setting it."""
         if person not in self.person_ids:
             raise GeoInputError(f"hands: unknown person {person!r} (known: {', '.join(self.person_ids)})")
         model = self.knowledge.person(person)
-        wrists = {}
+        wrists, hands = {}, {}
         for side, p in p_world_wrists.items():
-            if side not in model.wrist_markers:
+            if side in model.wrist_markers:
+                wrists[side] = self._reach(person, model, side, "wrist", p)
+        for side, T in (T_world_hands or {}).items():
+            if side not in model.hand_clusters:
                 continue
-            p = np.asarray(p, dtype=float)
-            if p.shape != (3,) or not np.all(np.isfinite(p)):
-                raise GeoInputError(f"hands of {person!r}: {side} wrist {p.tolist()} is not a finite point")
-            shoulder = transform_points(model.T_world_seat, model.shoulder_seat_m(side))
-            if float(np.linalg.norm(p - shoulder)) > MAX_REACH_M:
-                raise GeoInputError(
-                    f"hands of {person!r}: {side} wrist {np.round(p, 3).tolist()} is more than "
-                    f"{MAX_REACH_M} m from the shoulder"
-                )
-            wrists[side] = p
+            T = np.asarray(T, dtype=float)
+            if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+                raise GeoInputError(f"hands of {person!r}: {side} hand pose is not a finite 4x4 transform")
+            if not np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-3) or np.linalg.det(T[:3, :3]) < 0:
+                raise GeoInputError(f"hands of {person!r}: {side} hand pose has no proper rotation")
+            self._reach(person, model, side, "hand", T[:3, 3])
+            hands[side] = T
         old = self.postures[person]
-        if not wrists:
+        if not wrists and not hands:
             return old
-        new = model.posture_from_wrists(wrists)
-        keep = {"left": old.left_hand_m, "right": old.right_hand_m}
-        hands = {
-            side: (new.left_hand_m if side == "left" else new.right_hand_m) if side in wrists else keep[side]
-            for side in ("left", "right")
-        }
-        return Posture(hands["left"], hands["right"])
+        return model.posture_from_wrists(wrists, hands, base=old)
+
+    @staticmethod
+    def _reach(person: str, model, side: str, what: str, p) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise GeoInputError(f"hands of {person!r}: {side} {what} {p.tolist()} is not a finite point")
+        shoulder = transform_points(model.T_world_seat, model.shoulder_seat_m(side))
+        if float(np.linalg.norm(p - shoulder)) > MAX_REACH_M:
+            raise GeoInputError(
+                f"hands of {person!r}: {side} {what} {np.round(p, 3).tolist()} is more than "
+                f"{MAX_REACH_M} m from the shoulder"
+            )
+        return p
 
     def _limbs(self, person: str) -> dict[str, np.ndarray]:
         """World poses, scale included, of the unit boxes of a person's arms and hands."""
         posture = self.postures[person]
-        key = np.concatenate([posture.left_hand_m, posture.right_hand_m]).tobytes()
+        key = b"".join(
+            np.asarray(v, dtype=float).tobytes()
+            for v in (posture.left_hand_m, posture.right_hand_m, posture.left_hand_R, posture.right_hand_R)
+            if v is not None
+        ) + bytes([posture.left_hand_R is None, posture.right_hand_R is None])
         cached = self._limb_cache.get(person)
         if cached is None or cached[0] != key:
             boxes = self.knowledge.person(person).body_boxes(posture)

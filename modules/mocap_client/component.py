@@ -20,7 +20,7 @@ from modules.mocap_client.head_pose import head_pose_message
 from modules.mocap_client.identify import MAX_SEARCH_POINTS
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
-from modules.mocap_client.wrists import WristTracker
+from modules.mocap_client.wrists import hand_trackers
 from runtime.component import ComponentShell, ServiceError
 from runtime.config_error import ConfigError
 from runtime.recording import log_every
@@ -57,11 +57,7 @@ class MocapClient(ComponentShell):
             if self.args.c3d_markers:
                 self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
-        self.wrists = {
-            p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
-            for p in self.knowledge.persons
-            if p.wrist_markers and p.name in self.caps
-        }
+        self.wrists, self.clusters = hand_trackers(self.knowledge.persons, self.caps)
         self.bodies = {}
         for spec in self.args.rigid_body:
             person, _, body = spec.partition("=")
@@ -220,18 +216,20 @@ class MocapClient(ComponentShell):
                 self._log_rerun(f, o)
 
     def _hands(self, f: SourceFrame, outs, by_person) -> dict:
-        """Each person's wrist markers among the points that no cap took."""
-        if not self.wrists:
+        """Each person's hand clusters, then wrist markers, among the points that no cap took."""
+        if not self.wrists and not self.clusters:
             return {}
         p, valid = clean_points(f.positions_m)
         free = valid.copy()
         for o in outs:
             a = np.asarray(o.assignment, dtype=int)
             free[a[(a >= 0) & (a < len(free))]] = False
-        out = {}
-        for person, wt in self.wrists.items():
-            o = by_person.get(person)
-            out[person] = wt.step(int(f.stamp_ns), p, free, None if o is None else o.T_world_head[:3, 3])
+        out: dict[str, dict] = {}
+        for trackers in (self.clusters, self.wrists):  # clusters first: they take their points
+            for person, tr in trackers.items():
+                o = by_person.get(person)
+                got = tr.step(int(f.stamp_ns), p, free, None if o is None else o.T_world_head[:3, 3])
+                out.setdefault(person, {}).update(got)
         return out
 
     def _warn_once(self, key: str, text: str) -> None:
@@ -321,9 +319,5 @@ class MocapClient(ComponentShell):
         with self._lock:
             self.caps[person] = cap
             self.tracker = MultiTracker(list(self.caps.values()), self.config)
-        self.wrists = {
-            p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
-            for p in self.knowledge.persons
-            if p.wrist_markers and p.name in self.caps
-        }
+        self.wrists, self.clusters = hand_trackers(self.knowledge.persons, self.caps)
         return {"person": person, "frames": len(obs), "spread_mm": round(spread_mm, 2), **cap.to_dict()}

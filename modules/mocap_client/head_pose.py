@@ -10,8 +10,9 @@ from scene.transforms import pose_from_T
 
 
 def head_pose_message(o: TrackOutput, hands: dict[str, tuple[np.ndarray, float]] | None = None) -> HeadPose:
-    """``stamp_ns`` is the marker frame's; a stale pose keeps the last fit's rms; ``hands``: the
-    wrist markers (side: (world m, age s)) from ``WristTracker``."""
+    """``stamp_ns`` is the marker frame's; a stale pose keeps the last fit's rms; ``hands``: side:
+    (wrist world m, age s) from ``WristTracker``, or (T_world_hand 4x4, age s) from
+    ``HandClusterTracker``."""
     pos, q = pose_from_T(o.T_world_head)
     return HeadPose(
         stamp_ns=int(o.stamp_ns),
@@ -23,8 +24,13 @@ def head_pose_message(o: TrackOutput, hands: dict[str, tuple[np.ndarray, float]]
         markers_used=int(o.markers_used),
         stale=bool(o.stale),
         age_s=float(o.age_s),
-        hands=[
-            HandPosition(side=side, p_world_m=tuple(float(x) for x in p), age_s=float(age))
-            for side, (p, age) in sorted((hands or {}).items())
-        ],
+        hands=[_hand(side, p, age) for side, (p, age) in sorted((hands or {}).items())],
     )
+
+
+def _hand(side: str, p: np.ndarray, age_s: float) -> HandPosition:
+    p = np.asarray(p, dtype=float)
+    if p.shape == (4, 4):  # a cluster's hand frame
+        pos, q = pose_from_T(p)
+        return HandPosition(side=side, p_world_m=pos, age_s=float(age_s), quat_xyzw=q)
+    return HandPosition(side=side, p_world_m=tuple(float(x) for x in p), age_s=float(age_s))

@@ -12,6 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from modules.mocap_client.hand_clusters import HandClusterTracker
+from scene.person import PersonModel
+
 
 @dataclass
 class WristTracker:
@@ -58,3 +61,18 @@ class WristTracker:
                 if age <= self.hold_s:
                     out[side] = (self.last_m[side].copy(), age)
         return out
+
+
+def hand_trackers(persons: list[PersonModel], tracked) -> tuple[dict[str, WristTracker], dict[str, HandClusterTracker]]:
+    """Per tracked person (a name in ``tracked``), the wrist tracker and the hand cluster tracker
+    their knowledge asks for."""
+    wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world()) for p in persons if p.wrist_markers}
+    clusters = {
+        p.name: HandClusterTracker(p.hand_clusters, p.p_hand_cluster, p.T_world_hands())
+        for p in persons
+        if p.hand_clusters
+    }
+    return (
+        {n: t for n, t in wrists.items() if n in tracked},
+        {n: t for n, t in clusters.items() if n in tracked},
+    )

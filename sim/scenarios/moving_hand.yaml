@@ -1,7 +1,8 @@
 # Issue 13: a moving hand. The person looks at the laptop; at 4 s the left hand rises in front
 # of the eyes and covers most of the laptop (attention ends: Watch below mu, and a hand is never
-# a target); at 9 s it goes back down and the attention returns. GEO follows the hand only
-# through the hand markers (knowledge: hand_markers).
+# a target); at 9 s it goes back down and the attention returns. GEO follows the hands only
+# through their markers: a rigid cluster of 3 on the back of the moving (left) hand
+# (knowledge: hand_clusters), one marker on the right wrist (wrist_markers).
 name: moving_hand
 description: the hand rises to cover most of the laptop (attention ends), then goes down (attention returns)
 
@@ -44,7 +45,8 @@ knowledge:                      # what the robot knows: modules read only this p
         right_hand_m: [0.30, -0.05, 1.00]  # raised: it covers part of the laptop
       fov_deg: 120
       cone_deg: 30
-      wrist_markers: [left, right]      # one marker on each wrist: GEO follows the hands
+      wrist_markers: [right]            # one marker on the right wrist
+      hand_clusters: [left]             # 3 markers on the back of the left hand (default layout, scene/person.py)
   objects:
     - name: laptop
       id: 1
