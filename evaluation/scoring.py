@@ -6,7 +6,10 @@ the comparison:
 
 - a **phase** is a maximal interval of constant ``attended`` truth lasting at least
   ``min_phase_s``, whatever caused it. It is correct when, over its last ``settle_tail_s``, GEO's
-  attention equals the attended element and is shared (the robot looks at it and sees it); a
+  attention equals the attended element and is shared (the robot looks at it and sees it), or,
+  where the truth says the robot looks at it and cannot see it (``robot_hidden``: in the true
+  world the robot's cameras see it with Watch < mu, another object in the way), GEO's attention
+  equals it (sharing is then impossible, whatever GEO does; ``phases_robot_hidden`` counts them); a
   phase of none is correct when GEO says none there and sends no valid head target (the head
   does not turn toward an object) from ``dwell_s + grace_s`` after its start to its end;
 - **frame agreement** is the share of GEO's attention messages equal to the truth at their
@@ -94,6 +97,11 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         i = bisect.bisect_right(t_truth, t_ns) - 1
         return truth[max(i, 0)]
 
+    def sharing_done(a) -> bool:
+        """GEO's attention ``a`` is shared, or is none, or the truth says the robot, looking at the
+        element, cannot see it (sharing impossible in the true world)."""
+        return a.shared or not a.name or bool(getattr(truth_at(a.stamp_ns), "robot_hidden", False))
+
     # phases
     runs = truth_phases(truth, th.min_phase_s)
     results = []
@@ -104,7 +112,8 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
         tail = att[lo:hi] or att[max(0, hi - 1) : hi]  # GEO's latest view of the phase's end
-        ok = bool(tail) and all(a.name == attended and (a.shared or not attended) for a in tail)
+        ok = bool(tail) and all(a.name == attended and sharing_done(a) for a in tail)
+        hidden = bool(attended) and any(truth_at(a.stamp_ns).robot_hidden for a in tail)
         turned = []
         if not attended:
             a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
@@ -118,10 +127,12 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
                 "correct": ok,
                 "geo": (tail[-1].name or "none") if tail else "?",
                 **({"head_turned_to": turned} if turned else {}),
+                **({"robot_hidden": True} if hidden else {}),
             }
         )
     out["phases"] = len(results)
     out["phase_accuracy"] = float(np.mean([r["correct"] for r in results])) if results else 0.0
+    out["phases_robot_hidden"] = sum(bool(r.get("robot_hidden")) for r in results)
     out["phase_detail"] = results
 
     # frame agreement outside the dwell windows, where the truth was looking (a truth task starved
@@ -169,9 +180,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         c = cause_index(truth, first)
         t_cause = t_truth[c]
         k = bisect.bisect_left(t_att, t_cause)
-        hit = next(
-            (a for a in att[k:] if a.stamp_ns <= t_truth[last] and a.name == target and (a.shared or not target)), None
-        )
+        hit = next((a for a in att[k:] if a.stamp_ns <= t_truth[last] and a.name == target and sharing_done(a)), None)
         row = {
             "change_s": truth[first].t_s,
             "cause_s": truth[c].t_s,

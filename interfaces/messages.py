@@ -249,13 +249,16 @@ class TruthWatch(msgspec.Struct, kw_only=True):
     angle_rad: float
 
 
-class GroundTruth(Message, tag=_tag("GroundTruth", 2)):
+class GroundTruth(Message, tag=_tag("GroundTruth", 3)):
     """What really is, at one tick of the truth's clock: for evaluation only, never read by a module.
 
     ``attended`` is the attentional element after the dwell, ``instant`` the one without dwell ("" =
     none), both decided from the true world (sim/truth.py); ``watch`` lists the elements weighed
     (in the cone and its margin). ``looking_at`` and ``phase`` say what the gaze script does;
-    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none."""
+    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none.
+    Version 3: ``robot_watch``, the attended element's Watch from the robot's cameras at the neck's
+    true angles where the robot looks at it (-1 otherwise), and ``robot_hidden``, the robot looks at
+    it and sees it with Watch < mu (the true world does not let it share)."""
 
     person: str
     T_world_head: Pose
@@ -267,6 +270,8 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 2)):
     t_s: float = 0.0
     watch: list[TruthWatch] = []
     expect: str = "?"
+    robot_watch: float = -1.0
+    robot_hidden: bool = False
 
 
 # --- introspection ---------------------------------------------------------------------------------

@@ -255,6 +255,8 @@ class SimCore:
                 for w in tick.watches
             ],
             expect="?" if expect is None else expect,
+            robot_watch=tick.robot_watch,
+            robot_hidden=tick.robot_hidden,
         )
         return msg, tick, st
 

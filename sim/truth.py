@@ -14,11 +14,18 @@ the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle
 sight, the dwell and its hysteresis, on the truth's own clock (the simulator's truth task: 12 Hz
 nominal; 10 Hz offline).
 The gaze script only moves the head: what the person looks "at" plays no part in the decision.
+
+The robot's side of sharing (``robot_watch``): where something is attended, the same rays from each
+of the robot's cameras (at the neck's true angles, half the cameras' resolution, the person's head
+included, the robot's own head left out) give the attended element's Watch, the smaller of the two,
+when the robot's view axis points at it (its centre of gravity within half the cone); -1 otherwise.
+``robot_hidden``: the robot looks at it and still sees it with Watch < mu: the true world does not
+let the robot share that attention, whatever GEO does.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import trimesh
@@ -279,6 +286,8 @@ class TruthTick:
     watches: tuple[ElementWatch, ...]
     looking_at: str
     phase: int
+    robot_watch: float = -1.0  # the attended element's Watch from the robot's cameras, if it looks at it
+    robot_hidden: bool = False  # the robot looks at it and sees it with Watch < mu
 
 
 class TruthOracle:
@@ -298,11 +307,16 @@ class TruthOracle:
         self._meshes = SceneMeshes(knowledge)
         self.rules = rules or DwellRules(mu=mu, cone_deg=knowledge.persons[0].cone_deg, dwell_s=dwell_s)
         self.attention: dict[str, DwellAttention] = {}
+        self._robot_cache: dict[tuple, float] = {}
 
-    def elements(self, state: WorldState, pan_rad: float, tilt_rad: float) -> list[Element]:
-        """The true scene as elements: parts grouped by owner (a person, the robot, an object)."""
+    def elements(self, state: WorldState, pan_rad: float, tilt_rad: float, robot_view: bool = False) -> list[Element]:
+        """The true scene as elements: parts grouped by owner (a person, the robot, an object);
+        ``robot_view``: as the robot's cameras see it (the person's head in, the robot's out)."""
         groups: dict[str, tuple[str, list[RayMesh]]] = {}
-        for name, kind, mesh in self._meshes.elements(state, pan_rad, tilt_rad):
+        meshes = self._meshes.elements(
+            state, pan_rad, tilt_rad, with_own_head=robot_view, with_robot_head=not robot_view
+        )
+        for name, kind, mesh in meshes:
             owner = name if kind in ("object", "obstacle") else name.split(".", 1)[0]
             groups.setdefault(owner, (kind, []))[1].append(mesh)
         out = []
@@ -312,7 +326,7 @@ class TruthOracle:
             else:
                 b = np.array([m.bounds for m in parts])
                 p_cog = (b[:, 0].min(axis=0) + b[:, 1].max(axis=0)) / 2.0
-            target = kind == "object" or (kind == "person" and owner != state.person)
+            target = kind == "object" or (kind == "person" and (owner != state.person or robot_view))
             out.append(Element(owner, kind, tuple(parts), target, p_cog))
         return out
 
@@ -332,15 +346,63 @@ class TruthOracle:
         """The farthest a candidate can be from the line of sight: half the cone and its margin."""
         return self.rules.half_cone_rad + self.rules.cone_margin_rad + 1e-6
 
+    def robot_watch(self, state: WorldState, pan_rad: float, tilt_rad: float, name: str) -> float:
+        """Element ``name``'s Watch from the robot's cameras (the smaller), where the robot's view axis
+        points at it (centre of gravity within half the cone); -1 where it looks elsewhere."""
+        robot = self.knowledge.robot
+        key = (name, round(pan_rad, 3), round(tilt_rad, 3), state.person, _pose_key(state))
+        if key in self._robot_cache:
+            return self._robot_cache[key]
+        elements = self.elements(state, pan_rad, tilt_rad, robot_view=True)
+        el = next((e for e in elements if e.name == name), None)
+        view = robot.T_world_view(pan_rad, tilt_rad)
+        watch = -1.0
+        if el is not None:
+            d = el.p_cog - view[:3, 3]
+            cos = float(view[:3, 2] @ d / max(float(np.linalg.norm(d)), 1e-12))
+            if np.arccos(np.clip(cos, -1.0, 1.0)) <= self.rules.half_cone_rad:
+                only = [replace(e, target=e.name == name) for e in elements]
+                watches = []
+                for cam_name, cam in robot.cameras.items():
+                    eye = EyeCamera(
+                        robot.T_world_camera(cam_name, pan_rad, tilt_rad),
+                        cam.width // 2,
+                        cam.height // 2,
+                        cam.K[0, 0] / 2,
+                    )
+                    w = element_watches(eye, only)
+                    watches.append(w[0].watch if w else 0.0)
+                watch = float(min(watches))
+        if len(self._robot_cache) > 256:
+            self._robot_cache.clear()
+        self._robot_cache[key] = watch
+        return watch
+
     def tick(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0) -> TruthTick:
-        """One tick of the truth's clock at ``state.t_s``: see, then the cone, mu, ties and dwell."""
+        """One tick of the truth's clock at ``state.t_s``: see, then the cone, mu, ties and dwell,
+        and, where something is attended, how the robot sees it."""
         watches = self.see(state, pan_rad, tilt_rad, self.weighed_angle_rad)
         seen = {w.name: (w.watch, w.angle_rad) for w in watches}
         att = self.attention.setdefault(state.person, DwellAttention(self.rules))
         attended = att.update(state.t_s, seen)
+        rw = self.robot_watch(state, pan_rad, tilt_rad, attended) if attended else -1.0
         return TruthTick(
-            state.t_s, instant_choice(seen, self.rules), attended, tuple(watches), state.looking_at, state.phase
+            state.t_s,
+            instant_choice(seen, self.rules),
+            attended,
+            tuple(watches),
+            state.looking_at,
+            state.phase,
+            rw,
+            0.0 <= rw < self.rules.mu,
         )
+
+
+def _pose_key(state: WorldState) -> bytes:
+    """What the robot's view of the scene depends on besides the neck: objects, head, hands."""
+    parts = [state.T_world_objects[n] for n in sorted(state.T_world_objects)] + [state.T_world_head]
+    parts += [np.asarray(state.posture.left_hand_m), np.asarray(state.posture.right_hand_m)]
+    return b"".join(np.round(np.asarray(x, dtype=float), 3).tobytes() for x in parts)
 
 
 def truth_timeline(

@@ -16,7 +16,13 @@ DT = S // 30  # 30 Hz, as GEO's assess task (the truth ticks at 10 Hz: every thi
 
 
 def _truth(
-    t_ns: int, attended: str, phase: int, looking_at: str, instant: str | None = None, expect: str = "?"
+    t_ns: int,
+    attended: str,
+    phase: int,
+    looking_at: str,
+    instant: str | None = None,
+    expect: str = "?",
+    robot_hidden: bool = False,
 ) -> GroundTruth:
     return GroundTruth(
         stamp_ns=t_ns,
@@ -29,6 +35,7 @@ def _truth(
         instant=attended if instant is None else instant,
         t_s=(t_ns - T0) / S,
         expect=expect,
+        robot_hidden=robot_hidden,
     )
 
 
@@ -55,10 +62,12 @@ def recording(
     unshared: tuple[float, float] | None = None,
     latency_ms: list[float] | None = None,
     expect: str | None = None,
+    robot_hidden: bool = False,
 ) -> Recorder:
     """A session where GEO follows the truth ``geo_delay_s`` late; ``wrong`` names a window where GEO
     says "bowl", ``unshared`` one where the right attention lacks the shared flag; ``expect``: the
-    author's statement over 3-5 s."""
+    author's statement over 3-5 s; ``robot_hidden``: the truth says the robot, looking at what is
+    attended, cannot see it."""
     rec = Recorder()
     n = int(9.0 * 30)
     for i in range(n):
@@ -67,7 +76,8 @@ def recording(
         attended, phase, looking = _truth_at(t_s)
         if i % 3 == 0:
             stated = expect if expect is not None and 3.0 <= t_s <= 5.0 else "?"
-            rec.truth.append(Sample(t, _truth(t, attended, phase, looking, expect=stated)))
+            hidden = robot_hidden and bool(attended)
+            rec.truth.append(Sample(t, _truth(t, attended, phase, looking, expect=stated, robot_hidden=hidden)))
         geo_name = _truth_at(max(0.0, t_s - geo_delay_s))[0]
         shared = bool(geo_name)
         if wrong and wrong[0] <= t_s < wrong[1]:
@@ -196,6 +206,16 @@ def test_a_missing_shared_flag_for_the_whole_phase_gives_no_reaction():
     s = score(recording(unshared=(0.0, 9.0)))
     assert s["reactions_missed"] == 1 and s["reaction_detail"][0]["reaction_s"] is None  # the cup's
     assert s["reactions"] == 1  # the return to none needs no sharing
+
+
+def test_where_the_true_world_hides_the_object_from_the_robot_sharing_is_not_asked():
+    """The truth says the robot looks at the cup and sees it with Watch < mu: GEO's right attention
+    counts without the shared flag (no GEO could share there); a wrong one still fails."""
+    s = score(recording(unshared=(0.0, 9.0), robot_hidden=True))
+    assert s["phase_accuracy"] == 1.0 and s["reactions_missed"] == 0 and s["phases_robot_hidden"] == 1
+    s = score(recording(unshared=(0.0, 9.0), wrong=(5.0, 6.0), robot_hidden=True))
+    assert s["phase_accuracy"] == pytest.approx(2 / 3)
+    assert score(recording())["phases_robot_hidden"] == 0
 
 
 def test_latency_is_sent_minus_stamp_of_valid_head_targets():

@@ -277,3 +277,33 @@ def test_a_non_convex_mesh_keeps_its_triangles():
     a = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
     b = trimesh.creation.box(extents=(0.1, 0.1, 0.1), transform=make_T(p=np.array([0.3, 0.0, 0.0])))
     assert RayMesh.from_trimesh(trimesh.util.concatenate([a, b])).planes is None
+
+
+def test_the_robots_sight_of_the_attended_element_agrees_with_geos_and_says_when_it_is_hidden():
+    """random:14's obj4 (a tall box behind a short one, seen from the robot) stays under mu from the
+    robot's cameras even when the robot looks straight at it: the truth calls it ``robot_hidden``;
+    the truth's robot Watch matches GEO's robot-camera assessment of the same true world; an object
+    the robot does not look at gives -1."""
+    from modules.geo.engine import GeoEngine
+    from modules.head_ctrl.look_at import make_aim, solve_look_at
+    from sim.random_scene import random_scenario
+
+    sc = parse_scenario(random_scenario(14, 4), "<random 14>")
+    k = sc.knowledge
+    st = WorldPlayer(k, sc.world).state(0.0)
+    oracle = TruthOracle(k)
+    geo = GeoEngine(k)
+    for o in k.objects:
+        geo.world.set_object(o.object_id, st.T_world_objects[o.name], 1)
+    aim = make_aim(k.robot)
+    got = {}
+    for o in k.objects:
+        sol = solve_look_at(k.robot, aim, st.T_world_objects[o.name][:3, 3])
+        got[o.name] = oracle.robot_watch(st, sol.pan_rad, sol.tilt_rad, o.name)
+        geo.world.set_neck(sol.pan_rad, sol.tilt_rad, 1)
+        eid = geo.world.element("object", o.name).element_id
+        _, views = geo._shared_now(eid, 1)
+        assert got[o.name] == pytest.approx(min(v.get(eid).watch for v in views), abs=0.03), o.name
+    assert got["obj4"] < 0.5 and got["obj1"] == pytest.approx(1.0)
+    far = solve_look_at(k.robot, aim, st.T_world_objects["obj1"][:3, 3] + [0.0, 1.5, 0.0])
+    assert oracle.robot_watch(st, far.pan_rad, far.tilt_rad, "obj1") == -1.0
