@@ -27,7 +27,7 @@ class EvalThresholds:
 
 
 PAPER = EvalThresholds(min_phase_accuracy=1.0, min_expect_agreement=1.0, max_spurious_events=0)
-RANDOM = EvalThresholds(min_phase_accuracy=0.95)
+RANDOM = EvalThresholds(min_phase_accuracy=0.98)  # issue 13: >= 98 % of the pooled phases
 
 
 def is_random(scenario: str) -> bool:
