@@ -22,7 +22,8 @@ the comparison:
   the change itself for none) to GEO's first attention on the new element, shared, or none;
   ``reactions_missed`` counts the due reactions that never came;
 - **spurious_events** counts GEO's attention start events on an element that the truth does not
-  attend within ``event_tolerance_s`` of the event (a glance shorter than the dwell gives none);
+  attend within ``event_tolerance_s`` of the event, at a tick or at a step of its dwell rules
+  between ticks (``attended_between``; a glance shorter than the dwell gives none);
 - **expect_agreement** is the share of truth ticks where the author's statement in force
   (``expect``: a gaze's expect over its hold, or a top-level window) equals the truth;
 - **latency** is ``sent_ns - stamp_ns`` of the valid head targets: from the marker frame to the
@@ -213,7 +214,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         a, b = bisect.bisect_left(t_truth, ev.stamp_ns - tol), bisect.bisect_right(t_truth, ev.stamp_ns + tol)
         if b <= a or ev.stamp_ns < t_truth[0] or ev.stamp_ns > t_truth[-1]:
             continue  # outside the truth's record: cannot be judged
-        if not any(m.attended == ev.name for m in truth[a:b]):
+        if not any(m.attended == ev.name or ev.name in getattr(m, "attended_between", ()) for m in truth[a:b]):
             spurious.append({"t_s": truth_at(ev.stamp_ns).t_s, "name": ev.name})
     out["spurious_events"] = len(spurious)
     out["spurious_detail"] = spurious

@@ -258,7 +258,8 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 3)):
     ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none.
     Version 3: ``robot_watch``, the attended element's Watch from the robot's cameras at the neck's
     true angles where the robot looks at it (-1 otherwise), and ``robot_hidden``, the robot looks at
-    it and sees it with Watch < mu (the true world does not let it share)."""
+    it and sees it with Watch < mu (the true world does not let it share); ``attended_between``, what
+    the dwell rules' steps between the last tick and this one attended (sim/truth.py, 30 Hz)."""
 
     person: str
     T_world_head: Pose
@@ -272,6 +273,7 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 3)):
     expect: str = "?"
     robot_watch: float = -1.0
     robot_hidden: bool = False
+    attended_between: list[Name] = []  # attended at a step of the dwell rules since the last tick
 
 
 # --- introspection ---------------------------------------------------------------------------------

@@ -225,7 +225,7 @@ class SimCore:
         world seen from the true eyes, the robot's head at the neck's true angles."""
         st = self.player.state(self.t_s(now_ns))
         pan, tilt = self.joints_at(now_ns)
-        tick = self.oracle.tick(st, float(pan), float(tilt))
+        tick = self.oracle.tick(st, float(pan), float(tilt), self.player.state)
         objects = [
             ObjectPose(
                 object_id=o.object_id,
@@ -257,6 +257,7 @@ class SimCore:
             expect="?" if expect is None else expect,
             robot_watch=tick.robot_watch,
             robot_hidden=tick.robot_hidden,
+            attended_between=list(tick.attended_between),
         )
         return msg, tick, st
 

@@ -12,7 +12,9 @@ obstacles, not the robot, not the person themself) whose bounding box reaches th
 those whose first hit among all elements is the element, ``watch = visible / desired``. Then
 the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle to the line of
 sight, the dwell and its hysteresis, on the truth's own clock (the simulator's truth task: 12 Hz
-nominal; 10 Hz offline).
+nominal; 10 Hz offline). Between two ray casts the dwell rules also step at ``SUBSTEP_S`` (30 Hz),
+with the angles of that instant (the true head and objects then: a gaze shift sweeps 100 deg/s
+and more, faster than the ray casts resolve) and the Watch of the next ray cast.
 The gaze script only moves the head: what the person looks "at" plays no part in the decision.
 
 The robot's side of sharing (``robot_watch``): where something is attended, the same rays from each
@@ -25,6 +27,7 @@ let the robot share that attention, whatever GEO does.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -288,6 +291,12 @@ class TruthTick:
     phase: int
     robot_watch: float = -1.0  # the attended element's Watch from the robot's cameras, if it looks at it
     robot_hidden: bool = False  # the robot looks at it and sees it with Watch < mu
+    attended_between: tuple[str, ...] = ()  # what the steps since the last tick attended, before this one
+
+
+#: The dwell rules' step between two ray casts (s): angles are exact at every step, Watch is the
+#: next ray cast's.
+SUBSTEP_S = 1.0 / 30.0
 
 
 class TruthOracle:
@@ -308,6 +317,7 @@ class TruthOracle:
         self.rules = rules or DwellRules(mu=mu, cone_deg=knowledge.persons[0].cone_deg, dwell_s=dwell_s)
         self.attention: dict[str, DwellAttention] = {}
         self._robot_cache: dict[tuple, float] = {}
+        self._last_t_s: dict[str, float] = {}
 
     def elements(self, state: WorldState, pan_rad: float, tilt_rad: float, robot_view: bool = False) -> list[Element]:
         """The true scene as elements: parts grouped by owner (a person, the robot, an object);
@@ -378,12 +388,32 @@ class TruthOracle:
         self._robot_cache[key] = watch
         return watch
 
-    def tick(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0) -> TruthTick:
+    def tick(
+        self,
+        state: WorldState,
+        pan_rad: float = 0.0,
+        tilt_rad: float = 0.0,
+        state_at: Callable[[float], WorldState] | None = None,
+    ) -> TruthTick:
         """One tick of the truth's clock at ``state.t_s``: see, then the cone, mu, ties and dwell,
-        and, where something is attended, how the robot sees it."""
-        watches = self.see(state, pan_rad, tilt_rad, self.weighed_angle_rad)
+        and, where something is attended, how the robot sees it. ``state_at`` (the true world at a
+        time, e.g. ``WorldPlayer.state``): the dwell rules also step every ``SUBSTEP_S`` since the
+        last tick, with the angles of those instants."""
+        elements = self.elements(state, pan_rad, tilt_rad)
+        watches = element_watches(self.camera(state), elements, self.weighed_angle_rad)
         seen = {w.name: (w.watch, w.angle_rad) for w in watches}
         att = self.attention.setdefault(state.person, DwellAttention(self.rules))
+        last = self._last_t_s.get(state.person)
+        self._last_t_s[state.person] = state.t_s
+        between: list[str] = []
+        if state_at is not None and last is not None and state.t_s > last:
+            n = int(np.ceil((state.t_s - last) / SUBSTEP_S - 1e-9))
+            cogs = {e.name: e.p_cog for e in elements}
+            for k in range(1, min(n, 30)):
+                sub = state_at(last + k * (state.t_s - last) / n)
+                cam = self.camera(sub)
+                at = {n: sub.T_world_objects[n][:3, 3] if n in sub.T_world_objects else cogs[n] for n in seen}
+                between.append(att.update(sub.t_s, {n: (w, angle_to(cam, at[n])) for n, (w, _) in seen.items()}))
         attended = att.update(state.t_s, seen)
         rw = self.robot_watch(state, pan_rad, tilt_rad, attended) if attended else -1.0
         return TruthTick(
@@ -395,6 +425,7 @@ class TruthOracle:
             state.phase,
             rw,
             0.0 <= rw < self.rules.mu,
+            tuple(sorted({b for b in between if b})),
         )
 
 
@@ -413,4 +444,4 @@ def truth_timeline(
     pan = w.pan_rad if pan_rad is None else pan_rad
     tilt = w.tilt_rad if tilt_rad is None else tilt_rad
     n = int(np.floor(w.duration_s / period_s + 1e-9)) + 1
-    return [oracle.tick(player.state(k * period_s), pan, tilt) for k in range(n)]
+    return [oracle.tick(player.state(k * period_s), pan, tilt, player.state) for k in range(n)]

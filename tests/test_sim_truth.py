@@ -307,3 +307,29 @@ def test_the_robots_sight_of_the_attended_element_agrees_with_geos_and_says_when
     assert got["obj4"] < 0.5 and got["obj1"] == pytest.approx(1.0)
     far = solve_look_at(k.robot, aim, st.T_world_objects["obj1"][:3, 3] + [0.0, 1.5, 0.0])
     assert oracle.robot_watch(st, far.pan_rad, far.tilt_rad, "obj1") == -1.0
+
+
+def test_the_dwell_rules_step_between_ray_casts_so_a_short_attention_is_seen_at_any_tick_phase():
+    """random:3 at 1.6-1.7 s: the gaze arrives at obj2 past obj4, whose dwell completes about 30 ms
+    before obj2's: obj4 is attended for one 30 Hz step, then obj2 (closer by more than the switch
+    margin) takes over, as GEO at 30 Hz does. Ray casts at 12 Hz, whatever their phase, have it
+    (``attended_between``: the rules step at 30 Hz with the angles of each instant); without the
+    steps most phases of a 12 Hz clock miss it (both obj4 and obj2 are ready at the same tick)."""
+    from sim.random_scene import random_scenario
+
+    sc = parse_scenario(random_scenario(3, 4), "<random 3>")
+    ts = sc.world.truth
+
+    def sees_obj4(offset_s: float, steps: bool) -> bool:
+        oracle = TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
+        player = WorldPlayer(sc.knowledge, sc.world)
+        seen = False
+        for k in range(int(2.0 * 12)):
+            st = player.state(k / 12 + offset_s)
+            x = oracle.tick(st, sc.world.pan_rad, sc.world.tilt_rad, player.state if steps else None)
+            seen |= x.attended == "obj4" or "obj4" in x.attended_between
+        return seen
+
+    offsets = np.arange(8) / 96.0
+    assert all(sees_obj4(o, True) for o in offsets)
+    assert sum(sees_obj4(o, False) for o in offsets) <= 3
