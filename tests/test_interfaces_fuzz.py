@@ -99,6 +99,10 @@ def strategy_for(t: mi.Type, min_list: int = 0) -> st.SearchStrategy:
     if isinstance(t, mi.DictType):
         keys, values = strategy_for(t.key_type, min_list), strategy_for(t.value_type, min_list)
         return st.dictionaries(keys, values, max_size=3)
+    if isinstance(t, mi.UnionType):  # an optional field (X | None)
+        return st.one_of(*[st.none() if isinstance(u, mi.NoneType) else strategy_for(u, min_list) for u in t.types])
+    if isinstance(t, mi.NoneType):
+        return st.none()
     raise TypeError(f"no strategy for {t!r}: extend tests/test_interfaces_fuzz.py")
 
 
