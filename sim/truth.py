@@ -407,9 +407,9 @@ class TruthOracle:
         self._last_t_s[state.person] = state.t_s
         between: list[str] = []
         if state_at is not None and last is not None and state.t_s > last:
-            n = int(np.ceil((state.t_s - last) / SUBSTEP_S - 1e-9))
+            n = min(int(np.ceil((state.t_s - last) / SUBSTEP_S - 1e-9)), 30)  # a starved tick: 30 at most
             cogs = {e.name: e.p_cog for e in elements}
-            for k in range(1, min(n, 30)):
+            for k in range(1, n):
                 sub = state_at(last + k * (state.t_s - last) / n)
                 cam = self.camera(sub)
                 at = {n: sub.T_world_objects[n][:3, 3] if n in sub.T_world_objects else cogs[n] for n in seen}
