@@ -430,10 +430,13 @@ class TruthOracle:
 
 
 def _pose_key(state: WorldState) -> bytes:
-    """What the robot's view of the scene depends on besides the neck: objects, head, hands."""
-    parts = [state.T_world_objects[n] for n in sorted(state.T_world_objects)] + [state.T_world_head]
-    parts += [np.asarray(state.posture.left_hand_m), np.asarray(state.posture.right_hand_m)]
-    return b"".join(np.round(np.asarray(x, dtype=float), 3).tobytes() for x in parts)
+    """What the robot's view of the scene depends on besides the neck: objects and hands (to 1 mm),
+    the person's head (to 1 cm: it moves all the time, and only its place can hide anything)."""
+    parts = [np.round(state.T_world_objects[n], 3) for n in sorted(state.T_world_objects)]
+    parts += [np.round(np.asarray(state.posture.left_hand_m, dtype=float), 3)]
+    parts += [np.round(np.asarray(state.posture.right_hand_m, dtype=float), 3)]
+    parts += [np.round(state.T_world_head[:3, 3], 2)]
+    return b"".join(np.asarray(x, dtype=float).tobytes() for x in parts)
 
 
 def truth_timeline(
