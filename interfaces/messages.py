@@ -80,16 +80,20 @@ class MarkerFrame(Message, tag=_tag("MarkerFrame", 1)):
 
 
 class HandPosition(msgspec.Struct, kw_only=True):
-    """Where a hand's wrist marker is (world, m), ``age_s`` since it was last seen."""
+    """Where a hand's wrist marker is (world, m), ``age_s`` since it was last seen; for a hand
+    cluster (version 3), the fitted hand frame: ``p_world_m`` its origin (the hand's centre) and
+    ``quat_xyzw`` its orientation (None for a wrist marker)."""
 
     side: str  # "left" or "right"
     p_world_m: Vec3
     age_s: float = 0.0
+    quat_xyzw: Quat | None = None
 
 
-class HeadPose(Message, tag=_tag("HeadPose", 2)):
+class HeadPose(Message, tag=_tag("HeadPose", 3)):
     """A person's head pose in the world and the gaze ray (the head's X axis from the eyes), and
-    the person's wrist markers where the knowledge gives them (version 2: ``hands``)."""
+    the person's hand markers where the knowledge gives them (version 2: ``hands``; version 3: a
+    hand cluster's pose)."""
 
     person: str
     T_world_head: Pose
@@ -245,13 +249,17 @@ class TruthWatch(msgspec.Struct, kw_only=True):
     angle_rad: float
 
 
-class GroundTruth(Message, tag=_tag("GroundTruth", 2)):
+class GroundTruth(Message, tag=_tag("GroundTruth", 3)):
     """What really is, at one tick of the truth's clock: for evaluation only, never read by a module.
 
     ``attended`` is the attentional element after the dwell, ``instant`` the one without dwell ("" =
     none), both decided from the true world (sim/truth.py); ``watch`` lists the elements weighed
     (in the cone and its margin). ``looking_at`` and ``phase`` say what the gaze script does;
-    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none."""
+    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none.
+    Version 3: ``robot_watch``, the attended element's Watch from the robot's cameras at the neck's
+    true angles where the robot looks at it (-1 otherwise), and ``robot_hidden``, the robot looks at
+    it and sees it with Watch < mu (the true world does not let it share); ``attended_between``, what
+    the dwell rules' steps between the last tick and this one attended (sim/truth.py, 30 Hz)."""
 
     person: str
     T_world_head: Pose
@@ -263,6 +271,9 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 2)):
     t_s: float = 0.0
     watch: list[TruthWatch] = []
     expect: str = "?"
+    robot_watch: float = -1.0
+    robot_hidden: bool = False
+    attended_between: list[Name] = []  # attended at a step of the dwell rules since the last tick
 
 
 # --- introspection ---------------------------------------------------------------------------------
