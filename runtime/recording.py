@@ -3,7 +3,8 @@
 Each process saves ``<run_dir>/rrd/seg-NNNN/<component>-<pid>.rrd`` with the session's
 ``recording_id`` (``SA_RECORDING_ID``). Segment ``NNNN`` is the wall time since the launcher's
 start (``SA_SEGMENT_EPOCH_NS``) divided by the segment length (``SA_SEGMENT_S``, 600 s by
-default): at each boundary a process closes its file (footer written) and opens the next one.
+default): at each boundary a process closes its file (footer written) and opens the next one,
+which starts with every static logged so far (meshes, annotation contexts: ``StaticMemoStream``).
 Every ``FLUSH_S`` it flushes, so a process, or the whole machine, that dies loses at most that
 much of the segment being written; ``rerun rrd merge`` reads a file cut short (no footer, a torn
 last message) up to its last whole message. Parts are written without rerun's footer (a manifest
@@ -191,6 +192,31 @@ def segment_dir(run_dir: Path, index: int) -> Path:
     return Path(run_dir) / "rrd" / f"seg-{index:04d}"
 
 
+class StaticMemoStream(rr.RecordingStream):
+    """A recording stream that keeps the last of each static log (per entity and archetype), so
+    that every segment's file can start with them (meshes, annotation contexts, view coordinates
+    logged once at setup): a segment opened on its own is complete."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.statics: dict[tuple[str, str], tuple] = {}
+        self._statics_lock = threading.Lock()
+
+    def log(self, entity_path, entity, *extra, static: bool = False, strict: bool | None = None) -> None:
+        if static:
+            with self._statics_lock:
+                self.statics[(str(entity_path), type(entity).__name__)] = (entity_path, entity, extra)
+        super().log(entity_path, entity, *extra, static=static, strict=strict)
+
+    def relog_statics(self) -> int:
+        """Log every kept static again (into the file just opened); returns how many."""
+        with self._statics_lock:
+            kept = list(self.statics.values())
+        for entity_path, entity, extra in kept:
+            super().log(entity_path, entity, *extra, static=True)
+        return len(kept)
+
+
 class SegmentedRecording:
     """A process's recording stream, rotated into segments and flushed on a schedule.
 
@@ -216,7 +242,7 @@ class SegmentedRecording:
             self.stream = rr.RecordingStream(APP_ID, default_enabled=False)
             self.segment = -1
             return
-        self.stream = rr.RecordingStream(APP_ID, recording_id=recording_id)
+        self.stream = StaticMemoStream(APP_ID, recording_id=recording_id)
         self.segment = segment_index(time.time_ns(), self.epoch_ns, segment_s)
         self._open(self._path(self.segment))
         log_world_conventions(self.stream)
@@ -257,6 +283,7 @@ class SegmentedRecording:
         if index != self.segment:
             self.segment = index
             self._open(self._path(index))  # the previous file is finished
+            self.stream.relog_statics()  # a segment opened on its own has the meshes, annotations...
         else:
             self.stream.flush(timeout_sec=FLUSH_S)
 

@@ -92,6 +92,29 @@ def test_segments_rotate_and_merge_into_session_files(tmp_path: Path):
         verify(f)
 
 
+def columns(path: Path) -> set[str]:
+    return set(rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table().column_names)
+
+
+def test_every_segment_starts_with_the_statics_logged_once(tmp_path: Path):
+    epoch = time.time_ns()
+    rec = SegmentedRecording("probe", tmp_path, "rec-s", epoch_ns=epoch, segment_s=600.0)
+    rec.stream.log("world/mesh", rr.Points3D([[0.0, 0.0, 0.0]]), static=True)  # once, at setup
+    rec.stream.log("world/mesh", rr.Points3D([[1.0, 0.0, 0.0]]), static=True)  # replaced, not kept twice
+    _log(rec.stream, 0, 5)
+    rec.tick(epoch + 601 * 10**9)
+    _log(rec.stream, 5, 5)
+    rec.tick(epoch + 1201 * 10**9)
+    _log(rec.stream, 10, 5)
+    rec.close()
+    assert len(rec.stream.statics) == 2  # the mesh and the world's view coordinates
+    files = merge_run(tmp_path)
+    assert len(files) == 3
+    for f in files:  # each segment opened on its own has the mesh and the conventions
+        assert {"/world/mesh:Points3D:positions", "/world:ViewCoordinates:xyz"} <= columns(f), f.name
+        assert rows(f, "/value") == 5
+
+
 def test_one_segment_is_session_rrd_and_parts_can_be_kept(tmp_path: Path):
     rec = SegmentedRecording("probe", tmp_path, "rec-2")
     _log(rec.stream, 0, 40)
