@@ -1,15 +1,19 @@
 """Resident memory of a process logging to a rerun file, with and without rerun's footer manifest.
 
-    python -m bench.rerun_memory [--seconds 300] [--rows-per-s 1000] [--footer]
+    python -m bench.rerun_memory [--seconds 300] [--rows-per-s 1000] [--footer] [--purge-delay-ms MS]
 
 Logs ``--rows-per-s`` scalar rows a second (10 entities) to a file in a temporary folder, flushing
 every 2 s as the components do, samples the RSS every 5 s and prints its least-squares slope after
-the first 20 s. One process per run: compare a run with ``--footer`` and one without.
+the first 20 s. One process per run: compare a run with ``--footer`` and one without, or one with
+``--purge-delay-ms 0`` (``MIMALLOC_PURGE_DELAY``: how long rerun's allocator, mimalloc, keeps freed
+pages before it returns them; what the components run with, runtime/recording.py) and one without.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -24,7 +28,9 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def run(seconds: float, rows_per_s: float, footer: bool) -> dict:
+def run(seconds: float, rows_per_s: float, footer: bool, purge_delay_ms: int | None = None) -> dict:
+    if purge_delay_ms is not None:  # read by mimalloc when rerun's library loads
+        os.environ["MIMALLOC_PURGE_DELAY"] = str(int(purge_delay_ms))
     import rerun as rr
 
     with tempfile.TemporaryDirectory() as d:
@@ -50,13 +56,17 @@ def run(seconds: float, rows_per_s: float, footer: bool) -> dict:
         stream.flush()
     t = np.array([s for s in samples if s[0] >= 20.0])
     slope = float(np.polyfit(t[:, 0] / 60.0, t[:, 1], 1)[0]) if len(t) >= 3 else float("nan")
+    ru = resource.getrusage(resource.RUSAGE_SELF)
     return {
         "footer": footer,
+        "purge_delay_ms": os.environ.get("MIMALLOC_PURGE_DELAY", "default"),
         "rows": i * 10,
         "seconds": seconds,
-        "rss_start_mb": round(t[0, 1], 1),
-        "rss_end_mb": round(t[-1, 1], 1),
+        "rss_start_mb": round(float(t[0, 1]), 1),
+        "rss_end_mb": round(float(t[-1, 1]), 1),
         "slope_mb_min": round(slope, 3),
+        "slope_mb_h": round(slope * 60, 1),
+        "cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
     }
 
 
@@ -65,8 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=300.0)
     p.add_argument("--rows-per-s", type=float, default=1000.0)
     p.add_argument("--footer", action="store_true", help="write rerun's footer (the manifest kept in memory)")
+    p.add_argument("--purge-delay-ms", type=int, default=None, help="MIMALLOC_PURGE_DELAY for this run")
     a = p.parse_args(argv)
-    print(run(a.seconds, a.rows_per_s, a.footer))
+    print(run(a.seconds, a.rows_per_s, a.footer, a.purge_delay_ms))
     return 0
 
 

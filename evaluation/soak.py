@@ -104,6 +104,7 @@ class MemoryTrace:
             "rss_after_warmup_mb": _r(after[0][1] if after else None),
             "samples": len(after),
             "slope_mb_h": _r(s, 2),
+            "trace": [[round(t, 1), round(m, 2)] for t, m in zip(self.t_s, self.mb, strict=True)],
         }
 
 

@@ -50,6 +50,11 @@ FLUSH_S = 2.0
 #: rerun's batcher: one chunk per entity per second instead of one per 8 ms, a third of the bytes
 #: and of the encoding work; a kill loses at most this much more (set by the launcher)
 RERUN_FLUSH_TICK_S = 1.0
+#: rerun's allocator (mimalloc, inside its library) keeps the pages it frees for a while before it
+#: gives them back; with rows logged all the time a component's resident memory then grows for
+#: hours (~1 MB/min at 1000 rows/s). 0: give them back at once (``python -m bench.rerun_memory
+#: --purge-delay-ms 0``; set by the launcher for every component unless the environment has it)
+MIMALLOC_PURGE_DELAY_MS = 0
 STOP_FILE = "STOP"
 BLUEPRINT_FILE = "blueprint.rrd"  # the default layout, written once by the launcher
 #: the gRPC url of a live viewer that every process also streams to (runtime/viewer.py)
