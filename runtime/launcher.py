@@ -49,25 +49,6 @@ from runtime.recording import (
 )
 from runtime.zenoh_session import router_config
 
-#: the router passes on each out port's key at most this many times its declared rate from one
-#: session (Zenoh's downsampling at its ingress: runtime/zenoh_session.py); 0 turns it off
-ROUTER_RATE_FACTOR = float(os.environ.get("SA_ROUTER_RATE_FACTOR", "20"))
-
-
-def router_ingress_hz(factor: float = ROUTER_RATE_FACTOR) -> dict[str, float]:
-    """key -> Hz for every declared out port with a rate: ``factor`` times that rate."""
-    from interfaces.components import ALL_COMPONENTS
-
-    if factor <= 0:
-        return {}
-    return {
-        keys.port_key(c.name, o.name): factor * o.rate_hz
-        for c in ALL_COMPONENTS.values()
-        for o in c.outputs
-        if o.rate_hz
-    }
-
-
 #: a component's exit code for a configuration error (bad scenario, bad option): not restarted
 CONFIG_ERROR_EXIT = EXIT_CONFIG
 
@@ -198,7 +179,7 @@ class Launch:
     # --- life cycle ---------------------------------------------------------------------------
 
     def start(self, timeout_s: float = 30.0) -> None:
-        self.session = zenoh.open(router_config(self.router, ingress_hz=router_ingress_hz()))
+        self.session = zenoh.open(router_config(self.router))
         self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
             keys.alive_prefix(), self._on_alive, history=True

@@ -68,29 +68,14 @@ def client_config(
     return c
 
 
-def router_config(
-    endpoint: str | None = None, config_file: str | None = None, ingress_hz: dict[str, float] | None = None
-) -> zenoh.Config:
-    """The launcher's router; ``ingress_hz`` (key -> Hz) adds its ingress limits (``ingress_limits``)."""
+def router_config(endpoint: str | None = None, config_file: str | None = None) -> zenoh.Config:
     if config_file:
         return load_config_file(config_file)
     c = zenoh.Config()
     c.insert_json5("mode", '"router"')
     c.insert_json5("listen/endpoints", json.dumps([endpoint or router_endpoint()]))
-    if ingress_hz:
-        c.insert_json5("downsampling", json.dumps(ingress_limits(ingress_hz)))
     _local_only(c)
     return c
-
-
-def ingress_limits(ingress_hz: dict[str, float]) -> list[dict]:
-    """Zenoh's downsampling, at the router's ingress: on each key, from each session (the router
-    keeps one timer per rule and per transport), puts closer together than ``1 / Hz`` are dropped
-    inside the router, before they are forwarded, so a flood costs the subscribers nothing."""
-    rules = [{"key_expr": k, "freq": float(hz)} for k, hz in sorted(ingress_hz.items()) if hz > 0]
-    if not rules:
-        return []
-    return [{"id": "sa_ingress", "flows": ["ingress"], "messages": ["put"], "rules": rules}]
 
 
 def _local_only(c: zenoh.Config) -> None:
