@@ -3,7 +3,9 @@
 glibc keeps freed memory in its arenas: after a flood a component's resident size stays at its
 peak though nothing uses it. ``HeapTrimmer.tick()`` (once a second, from the state loop) calls
 ``malloc_trim(0)`` when the resident size is more than ``margin`` above the lowest level seen, at
-most once every ``min_interval_s`` (a trim walks the heap: a few milliseconds).
+most once every ``min_interval_s`` (a trim walks the heap: a few milliseconds), and in any case
+every ``every_s``: a slow creep (pages freed in the middle of the heap, never given back) is
+returned too, so that a long session's resident size stays flat.
 """
 
 from __future__ import annotations
@@ -27,11 +29,12 @@ def rss_bytes() -> int:
 
 
 class HeapTrimmer:
-    def __init__(self, margin: float = 0.15, min_interval_s: float = 5.0):
-        self.margin, self.min_interval_s = margin, min_interval_s
+    def __init__(self, margin: float = 0.15, min_interval_s: float = 5.0, every_s: float = 60.0):
+        self.margin, self.min_interval_s, self.every_s = margin, min_interval_s, every_s
         self.floor = 0
         self.trims = 0
         self._last = -1e9
+        self._next_periodic: float | None = None
 
     def tick(self) -> None:
         rss = rss_bytes()
@@ -41,7 +44,10 @@ class HeapTrimmer:
             self.floor = rss
             return
         now = time.monotonic()
-        if rss > self.floor * (1.0 + self.margin) and now - self._last >= self.min_interval_s:
-            self._last = now
+        if self._next_periodic is None:
+            self._next_periodic = now + self.every_s
+        burst = rss > self.floor * (1.0 + self.margin) and now - self._last >= self.min_interval_s
+        if burst or now >= self._next_periodic:
+            self._last, self._next_periodic = now, now + self.every_s
             _libc.malloc_trim(0)
             self.trims += 1

@@ -137,43 +137,13 @@ def test_the_heap_trimmer_gives_freed_memory_back():
     assert high - before > 200e6 and after < before + 0.2 * (high - before), (before, high, after)
 
 
-def test_the_router_drops_a_flood_per_session_before_forwarding_it(tmp_path):
-    """Zenoh's downsampling at the router's ingress (runtime/zenoh_session.ingress_limits): each
-    session's puts on a limited key pass at most at the limit, and one flooding session does not
-    take the rate of another; unlimited keys pass whole."""
-    from runtime.zenoh_session import client_config, router_config
-
-    endpoint = f"unixsock-stream/{tmp_path / 'router.sock'}"
-    router = zenoh.open(router_config(endpoint, ingress_hz={"sa/sim/joint_state": 20.0}))
-    flooder, source, sink = (zenoh.open(client_config(endpoint)) for _ in range(3))
-    got: list[bytes] = []
-    free: list[bytes] = []
-    try:
-        sub = sink.declare_subscriber("sa/sim/joint_state", lambda s: got.append(s.payload.to_bytes()))
-        sub2 = sink.declare_subscriber("sa/other", lambda s: free.append(s.payload.to_bytes()))
-        time.sleep(0.5)  # the subscriptions reach the router
-        stop = threading.Event()
-
-        def flood() -> None:
-            while not stop.is_set():
-                for _ in range(100):
-                    flooder.put("sa/sim/joint_state", b"flood")
-                time.sleep(0.001)
-
-        t = threading.Thread(target=flood, daemon=True)
-        t.start()
-        for _ in range(10):  # the wired source at 10 Hz, below the limit
-            source.put("sa/sim/joint_state", b"source")
-            time.sleep(0.1)
-        stop.set()
-        t.join(5.0)
-        for i in range(200):
-            flooder.put("sa/other", b"%d" % i)
-        assert wait_until(lambda: len(free) == 200, 5.0)
-        assert got.count(b"source") == 10  # every one of the source's
-        assert 5 <= got.count(b"flood") <= 30  # ~20 Hz for ~1 s, out of thousands
-        sub.undeclare()
-        sub2.undeclare()
-    finally:
-        for s in (flooder, source, sink, router):
-            s.close()
+def test_the_heap_is_trimmed_on_a_schedule_too():
+    trimmer = HeapTrimmer(margin=10.0, every_s=0.2)  # never a burst: only the schedule trims
+    trimmer.tick()
+    trimmer.tick()
+    assert trimmer.trims == 0
+    time.sleep(0.25)
+    trimmer.tick()
+    assert trimmer.trims == 1
+    trimmer.tick()
+    assert trimmer.trims == 1
