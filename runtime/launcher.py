@@ -37,7 +37,14 @@ from runtime.clock import Clock
 from runtime.config_error import EXIT_CONFIG
 from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.live_launches import new_router_endpoint, register, unregister
-from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
+from runtime.priority import (
+    SPARE_NICENESS,
+    can_raise_priority,
+    loop_niceness,
+    set_niceness,
+    set_threads_niceness,
+    threads,
+)
 from runtime.recording import (
     BLUEPRINT_FILE,
     DEFAULT_SEGMENT_S,
@@ -56,11 +63,14 @@ _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") el
 
 
 def _child_setup(niceness: int) -> None:
-    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), raise its niceness."""
+    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), take its niceness."""
     if _libc is not None:
         _libc.prctl(1, signal.SIGTERM)
-    if niceness:
-        os.nice(niceness)
+    if niceness != os.getpriority(os.PRIO_PROCESS, 0):
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, niceness)
+        except OSError:
+            pass  # not allowed: the launcher's own
 
 
 class LaunchError(RuntimeError):
@@ -147,6 +157,7 @@ class Launch:
         self._merge_lock = threading.Lock()
         self.warm_spares = warm_spares
         self._may_renice = warm_spares and can_raise_priority()
+        self.niceness = loop_niceness()  # the loop's processes (runtime/priority.py)
         self.stopping = threading.Event()
         self._events = open(self.run_dir / "events.jsonl", "a")
         self._lock = threading.Lock()
@@ -179,7 +190,9 @@ class Launch:
     # --- life cycle ---------------------------------------------------------------------------
 
     def start(self, timeout_s: float = 30.0) -> None:
+        before = threads()
         self.session = zenoh.open(router_config(self.router))
+        set_threads_niceness(threads() - before, self.niceness)  # the router forwards the loop's samples
         self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
             keys.alive_prefix(), self._on_alive, history=True
@@ -320,7 +333,7 @@ class Launch:
         """Start a standby copy that imports and loads now, so that a restart costs only set-up.
         It warms up at the lowest priority when this launcher may give the priority back on
         promotion (runtime/priority.py), so that spares never slow the running loop."""
-        niceness = SPARE_NICENESS if self._may_renice else 0
+        niceness = SPARE_NICENESS if self._may_renice else self.niceness
         child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE, niceness)
         child.spare_argc = len(child.argv)
 
@@ -330,7 +343,7 @@ class Launch:
             return False
         try:
             if self._may_renice:
-                set_niceness(os.getpriority(os.PRIO_PROCESS, 0), spare.pid)  # the launcher's own
+                set_niceness(self.niceness, spare.pid)  # the loop's
             spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc :])}\n".encode())
             spare.stdin.flush()
         except OSError:
@@ -343,7 +356,7 @@ class Launch:
         return True
 
     def _spawn(self, child: Child) -> None:
-        child.proc = self._popen(child, child.argv, subprocess.DEVNULL)
+        child.proc = self._popen(child, child.argv, subprocess.DEVNULL, self.niceness)
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
 

@@ -12,6 +12,52 @@ import os
 import threading
 
 SPARE_NICENESS = 19
+#: the loop's processes (components, and the router's threads in the launcher) run this much
+#: above the default priority where that is allowed (``SA_LOOP_NICENESS``; 0: the default), as
+#: GenoM runs its tasks at a priority of their own: another program on the machine, a flood of
+#: the bus among them, then gets the processors only when the loop leaves them
+LOOP_NICENESS = -5
+
+
+def loop_niceness() -> int:
+    """The loop's niceness: this process's own plus ``SA_LOOP_NICENESS`` (default
+    ``LOOP_NICENESS``), where this process may set it; else its own."""
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    want = max(-20, min(19, own + int(os.environ.get("SA_LOOP_NICENESS", LOOP_NICENESS))))
+    return want if want >= own or can_set_niceness(want) else own
+
+
+def can_set_niceness(niceness: int) -> bool:
+    """Whether a thread of this process may take ``niceness`` (tried on a thread of its own)."""
+    result: list[bool] = []
+
+    def probe() -> None:
+        tid = threading.get_native_id()
+        base = os.getpriority(os.PRIO_PROCESS, tid)
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, niceness)
+            result.append(os.getpriority(os.PRIO_PROCESS, tid) == niceness)
+            os.setpriority(os.PRIO_PROCESS, tid, base)
+        except OSError:
+            result.append(False)
+
+    t = threading.Thread(target=probe, name="priority-probe")
+    t.start()
+    t.join()
+    return bool(result and result[0])
+
+
+def threads() -> set[int]:
+    """The thread ids of this process."""
+    return {int(t) for t in os.listdir("/proc/self/task")}
+
+
+def set_threads_niceness(tids, niceness: int) -> None:
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, niceness)
+        except (ProcessLookupError, PermissionError):
+            continue
 
 
 def set_niceness(niceness: int, pid: int | None = None) -> None:
