@@ -135,3 +135,15 @@ def test_the_heap_trimmer_gives_freed_memory_back():
     after = rss_bytes()
     assert trimmer.trims == 1
     assert high - before > 200e6 and after < before + 0.2 * (high - before), (before, high, after)
+
+
+def test_the_heap_is_trimmed_on_a_schedule_too():
+    trimmer = HeapTrimmer(margin=10.0, every_s=0.2)  # never a burst: only the schedule trims
+    trimmer.tick()
+    trimmer.tick()
+    assert trimmer.trims == 0
+    time.sleep(0.25)
+    trimmer.tick()
+    assert trimmer.trims == 1
+    trimmer.tick()
+    assert trimmer.trims == 1
