@@ -53,3 +53,13 @@ def parse_source(source: str) -> tuple[str, str]:
             what = "an empty part" if not chunk else f"{chunk!r}, not a plain name (letters, digits, _ . -)"
             raise ValueError(f"source {source!r} has {what}: it must be 'component/port'")
     return chunks[0], "/".join(chunks[1:])
+
+
+def time_key(ns: str | None = None) -> str:
+    """The router host's time service (runtime/timesync_zenoh.py)."""
+    return f"{ns or namespace()}/_time"
+
+
+def launch_info_key(ns: str | None = None) -> str:
+    """The router host's launch: its recording id and run directory, for the other hosts."""
+    return f"{ns or namespace()}/_launch"

@@ -46,12 +46,15 @@ Side = Annotated[int, msgspec.Meta(ge=1, le=MAX_IMAGE_SIDE)]
 
 
 class Message(msgspec.Struct, kw_only=True, tag_field="schema"):
-    """Common header: source timestamp, sequence number, publishing component."""
+    """Common header: source timestamp, sequence number, publishing component, and whether the
+    publisher's clock was not reconciled with the router host's (offset unknown, or uncertain by
+    more than the bound: runtime/timesync.py); a consumer treats such a message as stale."""
 
     stamp_ns: Stamp = 0
     sent_ns: Stamp = 0
     seq: int = 0
     source: Name = ""
+    clock_unsynced: bool = False
 
 
 def _tag(name: str, version: int) -> str:

@@ -78,6 +78,8 @@ class ComponentShell:
         self._tasks: list[Task] = []
         self._queryables: list[Any] = []
         self._token = None
+        self.timesync = None  # runtime/timesync_zenoh.TimeSync on a deployment: the outputs' clock flag
+        self.host = os.environ.get("SA_HOST", "")
 
     # --- to override ------------------------------------------------------------------------
 
@@ -107,6 +109,8 @@ class ComponentShell:
         seq = self._seq.get(port, 0) + 1
         self._seq[port] = seq
         msg.seq, msg.source, msg.sent_ns = seq, self.name, now
+        if self.timesync is not None:
+            msg.clock_unsynced = not self.timesync.ok
         if not msg.stamp_ns:
             msg.stamp_ns = now
         self._outs[port].publish(msg)
@@ -300,6 +304,10 @@ class ComponentShell:
         tasks = [t.timer.stats(t.name) for t in self._tasks]
         ports = [p.stats() for p in (*self._ins.values(), *self._outs.values())]
         info = dict(self.info)
+        if self.host:
+            info["host"] = self.host
+        if self.timesync is not None:
+            info.update(self.timesync.status())
         for t in self._tasks:
             if t.timer.errors:
                 info[f"task_{t.name}_errors"] = str(t.timer.errors)

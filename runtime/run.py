@@ -56,6 +56,18 @@ def wait_for_go(stdin=None) -> list[str] | None:
     return json.loads(extra) if extra else []
 
 
+def start_timesync(session, clock: Clock):
+    """On a deployment (``SA_CLOCK_SYNC=on``): the clock's offset to the router host, estimated
+    before the component starts and then kept (runtime/timesync_zenoh.py); else None."""
+    from runtime.timesync_zenoh import TimeSync, bound_ms, sync_mode
+
+    if sync_mode() != "on":
+        return None
+    ts = TimeSync(session, clock, bound_ms())
+    ts.burst(8)  # no reply (the router host not there yet): flagged until the next refresh
+    return ts.start()
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in COMPONENTS and ":" not in argv[0]):
@@ -89,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         knowledge = load_knowledge(args.scenario)
         clock = Clock.from_env()
         session = open_client(args.router, args.zenoh_config)
+        timesync = start_timesync(session, clock)
     except (ScenarioError, ZenohConfigError, ValueError) as e:
         log.error("configuration error: %s", e)
         logging.shutdown()
@@ -99,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     recording = SegmentedRecording.from_env(name, args.run_dir, args.rr_level)
     shell = cls(args, session, knowledge, clock, recording.stream)
+    shell.timesync = timesync
     recording.on_swap = lambda stream: setattr(shell, "rr", stream)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: shell.stopping.set())
@@ -118,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         log.exception("component failed")
         code = 1
     finally:
+        if timesync is not None:
+            timesync.stop()
         recording.close(5.0)
         session.close()
     logging.shutdown()

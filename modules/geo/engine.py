@@ -123,6 +123,9 @@ class GeoEngine:
 
     def on_objects(self, msg: ObjectPoses) -> list[str]:
         """Apply every valid object of the message; returns the errors of the refused ones."""
+        if msg.clock_unsynced:  # stamps in an unknown time base: stale, the model keeps what it had
+            self.rejected["objects_clock_unsynced"] += 1
+            return []
         errors = []
         for o in msg.objects:
             try:
@@ -133,6 +136,9 @@ class GeoEngine:
         return errors
 
     def on_joint_state(self, msg: JointState) -> None:
+        if msg.clock_unsynced:  # stale (see on_objects)
+            self.rejected["joint_state_clock_unsynced"] += 1
+            return
         try:
             (pan_rad, tilt_rad), _ = neck_joints(msg)
             self.world.set_neck(pan_rad, tilt_rad, msg.stamp_ns)
@@ -152,7 +158,7 @@ class GeoEngine:
                 continue
             msg, recv_ns = got
             state = self.attention[person.name]
-            if msg.stale or (now_ns - recv_ns) > self.stale_s * 1e9:
+            if msg.stale or msg.clock_unsynced or (now_ns - recv_ns) > self.stale_s * 1e9:
                 att = Attention(
                     stamp_ns=msg.stamp_ns,
                     person=person.name,
