@@ -58,6 +58,9 @@ def run_once(
     plots: Path | None = None,
     segment_s: float = DEFAULT_SEGMENT_S,
     keep_parts: bool = False,
+    deployment=None,
+    host: str | None = None,
+    clock_sync: str = "on",
 ) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
@@ -90,6 +93,9 @@ def run_once(
         segment_s=segment_s,
         keep_parts=keep_parts,
         cancel=stop,
+        deployment=deployment,
+        host=host,
+        clock_sync=clock_sync,
     )
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     if live.viewer is not None and live.viewer.web_url:
@@ -172,6 +178,18 @@ def run_session(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     components, extra = launched_components(args)
+    deployment = None
+    if args.deployment is not None or args.host is not None:
+        from runtime.deployment import check_deployment_file
+
+        if args.deployment is None or args.host is None:
+            print("error: --deployment FILE and --host NAME go together", file=sys.stderr)
+            return 2
+        try:
+            deployment = check_deployment_file(args.deployment, args.host)
+        except ScenarioError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     try:
         for comp, more in recording_args(args.rr_images, args.rr_level).items():
             extra.setdefault(comp, []).extend(more)
@@ -196,6 +214,9 @@ def run_session(args: argparse.Namespace) -> int:
             viewer=args.viewer,
             segment_s=args.segment,
             keep_parts=args.keep_parts,
+            deployment=deployment,
+            host=args.host,
+            clock_sync=args.clock_sync,
         )
     except (ScenarioError, UsageError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)

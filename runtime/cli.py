@@ -81,6 +81,7 @@ def _ps(argv: list[str]) -> int:
             continue
         with client:
             rows += [{**r, "run_dir": target["run_dir"], "router": target["router"]} for r in _ps_rows(client)]
+    rows = _dedupe(rows)
     if args.json:
         print(json.dumps(rows, indent=1))
     for e in errors:
@@ -92,20 +93,30 @@ def _ps(argv: list[str]) -> int:
             print("no live components", file=sys.stderr)
         return 1
     runs = sorted({r["run_dir"] for r in rows if r["run_dir"]})
+    several_hosts = any(r["host"] for r in rows)
     for run in runs or [None]:
-        if run is not None and len(targets) > 1:
+        if run is not None and len(targets) > 1 and not several_hosts:
             print(f"launch in {run}:")
-        print(f"{'component':<14}{'pid':>8}  {'status':<9}{'in msgs':>9}{'rejected':>9}{'out msgs':>9}  services")
+        host_col = f"{'host':<14}" if several_hosts else ""
+        clock_col = f"{'clock offset ms':>17}{'+-':>8}  " if several_hosts else ""
+        print(
+            f"{'component':<14}{host_col}{'pid':>8}  {'status':<9}{'in msgs':>9}{'rejected':>9}{'out msgs':>9}  "
+            f"{clock_col}services"
+        )
         for r in rows:
-            if run is not None and r["run_dir"] != run:
+            if run is not None and r["run_dir"] != run and not several_hosts:
                 continue
             ins = [x for x in r["ports"] if x["direction"] == "in"]
             outs = [x for x in r["ports"] if x["direction"] == "out"]
+            clock = f"{_clock_cell(r):>25}  " if several_hosts else ""
+            host = f"{r['host'] or '-':<14}" if several_hosts else ""
             print(
-                f"{r['component']:<14}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
-                f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  "
+                f"{r['component']:<14}{host}{r['pid'] or '-':>8}  {r['status']:<9}{sum(x['messages'] for x in ins):>9}"
+                f"{sum(x['rejected'] for x in ins):>9}{sum(x['messages'] for x in outs):>9}  {clock}"
                 f"{', '.join(r['services'])}"
             )
+        if several_hosts:
+            break  # every launch of a deployment sees every host's components: one table
     return 0
 
 
@@ -145,8 +156,34 @@ def _ps_rows(c) -> list[dict]:
             ],
             "info": st.info if st else {},
         }
+        info = row["info"]
+        row["host"] = info.get("host", "")
+        row["clock_offset_ms"] = info.get("clock_offset_ms")
+        row["clock_uncertainty_ms"] = info.get("clock_uncertainty_ms")
+        row["clock_ok"] = info.get("clock_ok")
         rows.append(row)
     return rows
+
+
+def _dedupe(rows: list[dict]) -> list[dict]:
+    """One row per (host, component, pid): the launches of one deployment see the same components."""
+    seen, out = set(), []
+    for r in rows:
+        k = (r["host"], r["component"], r["pid"])
+        if k not in seen:
+            seen.add(k)
+            out.append(r)
+    return out
+
+
+def _clock_cell(r: dict) -> str:
+    """``-250.012 +- 0.031`` (the offset added to the component's clock to reach the router
+    host's, and its uncertainty), ``! `` in front when over the bound (its outputs are flagged)."""
+    off, unc = r.get("clock_offset_ms"), r.get("clock_uncertainty_ms")
+    if off is None:
+        return "-"
+    flag = "" if r.get("clock_ok") == "true" else "! "
+    return f"{flag}{off}{unc:>8}" if unc is not None else f"{flag}{off}"
 
 
 def _call(argv: list[str]) -> int:

@@ -33,7 +33,7 @@ from pathlib import Path
 import zenoh
 
 from interfaces import keys
-from runtime.clock import Clock
+from runtime.clock import Clock, clock_test_offset_ns
 from runtime.config_error import EXIT_CONFIG
 from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.live_launches import new_router_endpoint, register, unregister
@@ -128,15 +128,26 @@ class Launch:
         keep_parts: bool = False,
         cancel: threading.Event | None = None,
         stamp_window_s: float | None = None,
+        deployment=None,
+        host: str | None = None,
+        clock_sync: str = "on",
     ):
         self.run_dir = Path(run_dir)
+        # several machines (runtime/deployment.py): this host's share of the deployment
+        self.deployment, self.host, self.clock_sync = deployment, host, clock_sync
+        self.router_host = deployment is None or host == deployment.router_host
+        self.timesync = None
+        self.linked: bool | None = None  # the link to the deployment's router (None: one machine)
+        self._main_router: zenoh.Session | None = None
+        self._queryables: list = []
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
         self.router = router or new_router_endpoint()
         self.cancel = cancel or threading.Event()
         self.stamp_window_s = stamp_window_s  # None: the in ports' default (a day)
         self._state_file: Path | None = None
-        self.clock = Clock(time.time_ns(), time_scale)
+        skew = clock_test_offset_ns()
+        self.clock = Clock(time.time_ns() + skew, time_scale, skew)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
         self.viewer_url = viewer_url
@@ -178,7 +189,10 @@ class Launch:
     # --- life cycle ---------------------------------------------------------------------------
 
     def start(self, timeout_s: float = 30.0) -> None:
-        self.session = zenoh.open(router_config(self.router))
+        if self.deployment is None:
+            self.session = zenoh.open(router_config(self.router))
+        else:
+            self._open_deployment(timeout_s)
         self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
             keys.alive_prefix(), self._on_alive, history=True
@@ -192,6 +206,8 @@ class Launch:
                     "seed": self.seed,
                     "components": list(self.children),
                     "pid": os.getpid(),
+                    "host": self.host,
+                    "deployment": str(self.deployment.file) if self.deployment else None,
                 },
                 f,
                 indent=1,
@@ -252,15 +268,24 @@ class Launch:
                 p.wait(5)
                 self.event("killed", component=self._name_of(p))
         self.event("stopped")
+        if self.timesync is not None:
+            self.timesync.stop()
+        for q in self._queryables:
+            q.undeclare()
+        self._queryables = []
         if self.session is not None:
-            self._liveliness.undeclare()
+            if getattr(self, "_liveliness", None) is not None:
+                self._liveliness.undeclare()
             self.session.close()
             self.session = None
+        if self._main_router is not None:
+            self._main_router.close()
+            self._main_router = None
         self._events.close()
         unregister(self._state_file, self.router)
         self._state_file = None
-        if not self.record_rrd:
-            return None
+        if not self.record_rrd or not self.router_host:
+            return None  # another host's parts stay in rrd/: merged on the router host's run
         try:
             with self._merge_lock:
                 return merge_session(self.run_dir, self.keep_parts)
@@ -287,6 +312,94 @@ class Launch:
         except Exception as e:  # a viewer that went away never stops a launch
             self.event("blueprint_failed", error=str(e))
 
+    # --- several machines -----------------------------------------------------------------------
+
+    def _open_deployment(self, timeout_s: float) -> None:
+        """The router host opens the deployment's router and serves the time and its launch; every
+        host opens its own router linked to it; another host waits for the router host, takes its
+        recording id and keeps its own clock's offset (runtime/timesync_zenoh.py)."""
+        from interfaces import keys
+        from runtime.timesync_zenoh import TimeSync, serve_time, wait_for_time_service
+
+        d = self.deployment
+        if self.clock.scale != 1.0:
+            raise LaunchError("--time-scale is not supported across machines (the clocks run at wall time)")
+        if self.router_host:
+            try:
+                self._main_router = zenoh.open(d.router_config())
+            except zenoh.ZError as e:
+                raise LaunchError(f"the deployment's router cannot listen on {d.router_endpoint}: {e}") from None
+        self.session = zenoh.open(d.local_router_config(self.host, self.router))
+        if self.router_host:
+            self._queryables.append(serve_time(self.session, self.clock))
+            info = {"recording_id": self.recording_id, "run_dir": str(self.run_dir.resolve()), "host": self.host}
+            self._queryables.append(
+                self.session.declare_queryable(
+                    keys.launch_info_key(), lambda q: q.reply(keys.launch_info_key(), json.dumps(info).encode())
+                )
+            )
+        else:
+            end = time.monotonic() + timeout_s
+            while not wait_for_time_service(self.session, self.clock, 1.0):
+                if self.cancel.is_set():
+                    raise LaunchCancelled("interrupted while waiting for the router host")
+                if time.monotonic() > end:
+                    raise LaunchError(
+                        f"the router host {d.router_host!r} does not answer at {d.router_endpoint} "
+                        f"after {timeout_s:.0f} s (is its launch running? is the link up?)"
+                    )
+            for reply in self.session.get(keys.launch_info_key(), timeout=2.0):
+                if reply.ok is not None:
+                    self.recording_id = json.loads(reply.ok.payload.to_bytes())["recording_id"]
+            if self.clock_sync == "on":
+                self.timesync = TimeSync(self.session, self.clock, d.bound_ms)
+                self.timesync.burst(8)
+                self.timesync.start()
+        self.linked = True
+        self.event("linked", host=self.host, router=d.router_endpoint, **self.clock_status())
+        threading.Thread(target=self._watch_link, name="link", daemon=True).start()
+
+    def clock_status(self) -> dict[str, str]:
+        if self.timesync is not None:
+            return self.timesync.status()
+        if self.router_host:
+            return {"clock_offset_ms": "0.000", "clock_uncertainty_ms": "0.000", "clock_ok": "true"}
+        return {"clock_offset_ms": "uncorrected", "clock_uncertainty_ms": "unknown", "clock_ok": "false"}
+
+    def _watch_link(self) -> None:
+        """``link_down`` / ``link_up`` in events.jsonl when this host's router loses or regains the
+        deployment's router (Zenoh reconnects by itself, every deployment.RETRY_MS)."""
+        down_at = 0.0
+        while not self.stopping.wait(0.1):
+            session = self.session
+            if session is None:
+                return
+            try:
+                up = bool(list(session.info.routers_zid()))
+            except Exception:
+                return
+            if up == self.linked:
+                continue
+            self.linked = up
+            if up:
+                if self.timesync is not None:
+                    self.timesync.burst()
+                self.event(
+                    "link_up", host=self.host, down_s=round(time.monotonic() - down_at, 3), **self.clock_status()
+                )
+            else:
+                down_at = time.monotonic()
+                self.event("link_down", host=self.host, router=self.deployment.router_endpoint)
+
+    def wait_for_components(self, names: list[str], timeout_s: float) -> bool:
+        """Until every one of ``names`` (on any host) is alive."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and not self.cancel.is_set():
+            if set(names) <= self.alive:
+                return True
+            self.cancel.wait(0.05)
+        return set(names) <= self.alive
+
     # --- supervision --------------------------------------------------------------------------
 
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
@@ -302,6 +415,10 @@ class Launch:
         )
         if self.viewer_url:
             env["SA_RERUN_URL"] = self.viewer_url
+        if self.deployment is not None:
+            env.update(
+                SA_HOST=self.host, SA_CLOCK_SYNC=self.clock_sync, SA_CLOCK_BOUND_MS=repr(self.deployment.bound_ms)
+            )
         if self.stamp_window_s is not None:
             env["SA_STAMP_WINDOW_S"] = repr(float(self.stamp_window_s))
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
@@ -392,6 +509,8 @@ class Launch:
             with self._merge_lock:
                 if self.stopping.is_set():
                     return
+                if not self.router_host:
+                    continue
                 try:
                     merge_run(self.run_dir, self.keep_parts, below=current)
                 except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
@@ -437,6 +556,8 @@ class Launch:
             "disk_stop",
             "disk_stopped",
             "merge_failed",
+            "link_down",
+            "link_up",
         ):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from runtime.client import Client
 from runtime.clock import Clock
-from runtime.launcher import Launch
+from runtime.launcher import Launch, LaunchCancelled, LaunchError
 from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_files
 from runtime.registry import LAUNCH_ORDER
 from runtime.zenoh_session import free_tcp_port
@@ -61,6 +61,14 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
+    p.add_argument("--deployment", type=Path, default=None, help="several machines: the deployment file (YAML)")
+    p.add_argument("--host", default=None, help="with --deployment: which host's share this launch starts")
+    p.add_argument(
+        "--clock-sync",
+        choices=("on", "off"),
+        default="on",
+        help="with --deployment: correct each clock to the router host's (off: trust the clocks as they are)",
+    )
 
 
 def recording_args(rr_images: str | None = None, rr_levels: list[str] | None = None) -> dict[str, list[str]]:
@@ -189,6 +197,9 @@ class LiveSession:
         segment_s: float = DEFAULT_SEGMENT_S,
         keep_parts: bool = False,
         cancel: threading.Event | None = None,
+        deployment=None,
+        host: str | None = None,
+        clock_sync: str = "on",
     ):
         load_knowledge(scenario_path)  # a ScenarioError (file, line, key) before anything starts
         natnet_port = free_tcp_port() if natnet else None
@@ -201,6 +212,9 @@ class LiveSession:
             from runtime.viewer import start_viewer
 
             self.viewer = start_viewer(viewer)
+        self.deployment = deployment
+        if deployment is not None:
+            components = ",".join(deployment.host(host).components)
         self.launch = Launch(
             components.split(","),
             self.run_dir,
@@ -214,6 +228,9 @@ class LiveSession:
             segment_s=segment_s,
             keep_parts=keep_parts,
             cancel=cancel,
+            deployment=deployment,
+            host=host,
+            clock_sync=clock_sync,
         )
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
@@ -232,12 +249,23 @@ class LiveSession:
             self.launch.start(self.startup_timeout_s)
             self.startup_s = time.monotonic() - t0
             self.client = Client(self.launch.router)
+            if self.deployment is not None:  # the timeline starts once every host's share is up
+                everyone = self.deployment.all_components()
+                if not self.launch.wait_for_components(everyone, self.startup_timeout_s):
+                    if self.launch.cancel.is_set():
+                        raise LaunchCancelled("interrupted while waiting for the other hosts")
+                    missing = ", ".join(sorted(set(everyone) - self.launch.alive))
+                    raise LaunchError(
+                        f"components of other hosts not alive after {self.startup_timeout_s:.0f} s: {missing}"
+                    )
+                self.launch.event("all_hosts_alive", components=sorted(everyone))
             if "sim" in self.launch.children:
                 self.start_ns = self.client.call("sim", "start")["start_ns"]
                 # a restarted simulator resumes the same timeline instead of waiting at t=0
                 self.launch.children["sim"].argv += ["--start-ns", str(self.start_ns)]
             else:
                 self.start_ns = self.clock.now_ns()
+            self.launch.event("timeline", start_ns=self.start_ns)
         except BaseException:
             self.__exit__()
             raise
