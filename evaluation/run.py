@@ -130,6 +130,88 @@ def write_json(path: Path, rows: list[dict]) -> None:
     path.write_text(json.dumps(rows, indent=1))
 
 
+HOST_COLUMNS = (
+    ("hosts", "hosts", "{:d}"),
+    ("link_delay_ms", "delay ms", "{:g}"),
+    ("clock_offset_error_ms", "clk err ms", "{:.3f}"),
+    ("recovery_s", "recover s", "{:.2f}"),
+)
+
+
+def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
+    """``eval SCENARIO --hosts 2``: a single-host run, then each variant across two namespaces."""
+    from evaluation.hosts import VARIANTS, check_row, netns_unavailable, run_two_hosts
+    from evaluation.session import run_once
+
+    variants = [v for v in args.variants.split(",") if v]
+    bad = [v for v in variants if v not in VARIANTS]
+    if bad or not variants or len(args.scenarios) != 1:
+        p.error(f"--hosts 2 takes one SCENARIO and --variants from {', '.join(VARIANTS)} (got {bad or variants})")
+    why = netns_unavailable()
+    if why:
+        print(f"error: --hosts 2 {why}", file=sys.stderr)
+        return 2
+    scenario = args.scenarios[0]
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    say(f"[eval] {scenario}: single host first (the latency reference)")
+    single = run_once(scenario, duration=args.duration, out=args.out, stop=stop, startup_timeout_s=args.startup_timeout)
+    ref = {k: single[k] for k in KEEP if k in single}
+    ref.update(hosts=1, variant="single", link_delay_ms=0)
+    rows = [ref]
+    judge([ref])
+    for v in variants:
+        if stop.is_set():
+            break
+        try:
+            row = run_two_hosts(
+                scenario,
+                args.out,
+                link_delay_ms=args.link_delay_ms,
+                clock_offset_ms=args.clock_offset_ms,
+                variant=v,
+                link_down_s=args.link_down_s,
+                duration=args.duration,
+                stop=stop,
+                say=say,
+            )
+            row["failures"] = check_row(row, ref.get("latency_p95_ms"))
+        except KeyboardInterrupt:
+            row = {"scenario": scenario, "variant": v, "hosts": 2, "failures": ["interrupted"]}
+        except Exception as e:  # a run that cannot start is a failed run
+            row = {"scenario": scenario, "variant": v, "hosts": 2, "failures": [f"{type(e).__name__}: {e}"]}
+        row["passed"] = not row["failures"]
+        if v == "no_correction":  # it must fail: that it does shows the correction is what passes
+            row["expected_to_fail"] = True
+        rows.append(row)
+        if args.json:
+            write_json(args.json, rows)
+    print(format_hosts_table(rows))
+    if args.json:
+        write_json(args.json, rows)
+    ok = all(r["passed"] != bool(r.get("expected_to_fail")) for r in rows[1:]) and len(rows) == len(variants) + 1
+    print(f"[eval] {'PASS' if ok else 'FAIL'}: --hosts 2 {', '.join(variants)}")
+    return 0 if ok else 1
+
+
+def format_hosts_table(rows: list[dict]) -> str:
+    cols = COLUMNS[:2] + COLUMNS[6:] + HOST_COLUMNS
+    head = f"{'scenario':<16}{'variant':<15}" + "".join(f"{h:>12}" for _, h, _ in cols) + "  result"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        cells = "".join(f"{(f.format(r[k]) if r.get(k) is not None else '-'):>12}" for k, _, f in cols)
+        if r.get("expected_to_fail"):
+            verdict = ("fails, as it must: " if not r["passed"] else "PASSES, but must fail: ") + "; ".join(
+                r.get("failures", [])
+            )
+        else:
+            verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures", []))
+        lines.append(f"{r.get('scenario', '?'):<16}{r.get('variant', ''):<15}{cells}  {verdict}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--faults" in argv:  # the fault schedule (issue 9): evaluation/faults.py
@@ -162,7 +244,20 @@ def main(argv: list[str] | None = None) -> int:
         help="write one PNG per run: attention against the truth, reactions, latency",
     )
     p.add_argument("--quiet", action="store_true", help="only the table")
+    g = p.add_argument_group("several machines (evaluation/hosts.py; root, ip netns)")
+    g.add_argument("--hosts", type=int, choices=(1, 2), default=1, help="2: robot and workstation namespaces")
+    g.add_argument("--link-delay-ms", type=float, default=5.0, help="the relay's delay each way (ms)")
+    g.add_argument("--clock-offset-ms", type=float, default=250.0, help="the workstation's clock ahead by (ms)")
+    g.add_argument(
+        "--variants",
+        default="base",
+        help="comma-separated: base, link_down (the link down --link-down-s in the middle), "
+        "no_correction (clock correction off: must fail)",
+    )
+    g.add_argument("--link-down-s", type=float, default=3.0)
     args = p.parse_args(argv)
+    if args.hosts == 2:
+        return hosts_main(args, p)
     if args.seeds < 1 or args.random < 0:
         p.error("--seeds must be >= 1 and --random >= 0")
     scenarios = args.scenarios or ([] if args.no_paper else list(BUILTIN_SCENARIOS))
