@@ -14,6 +14,7 @@ BENCHES: dict[str, str] = {
     "head_ctrl": "bench.head_ctrl",
     "sim_camera": "bench.sim_camera",
     "ros2": "bench.ros2",
+    "clock": "bench.clock",
 }
 
 

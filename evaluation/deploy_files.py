@@ -42,7 +42,7 @@ def write_deployment(
     router_endpoint: str,
     workstation_connect: str,
     san: str,
-    lease_ms: int = 1000,
+    lease_ms: int = 2000,
     bound_ms: float = 2.0,
 ) -> Path:
     """``out/deployment.yaml`` and its files: the robot runs the router, sim, viman and head_ctrl,

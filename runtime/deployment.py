@@ -4,7 +4,7 @@
       host: robot                          # the host whose launcher runs the router
       endpoint: tls/192.168.1.10:7447      # where it listens (overrides the file's listen)
       zenoh: zenoh/router-tls.json5        # its Zenoh configuration (TLS, access control)
-    lease_ms: 1000                         # how soon a lost link is noticed (Zenoh's lease)
+    lease_ms: 2000                         # how soon a lost link is noticed (Zenoh's lease)
     clock:
       bound_ms: 2                          # uncertainty above which outputs are flagged
     hosts:
@@ -56,7 +56,7 @@ class Deployment:
     router_endpoint: str
     router_file: Path
     hosts: dict[str, Host]
-    lease_ms: int = 1000
+    lease_ms: int = 2000
     bound_ms: float = DEFAULT_BOUND_MS
 
     def host(self, name: str) -> Host:
@@ -149,7 +149,7 @@ def load_deployment(path: str | Path) -> Deployment:
         router_endpoint=endpoint,
         router_file=_config_file(path, r, "zenoh"),
         hosts=hosts,
-        lease_ms=root.int("lease_ms", 1000, lo=100, hi=60_000),
+        lease_ms=root.int("lease_ms", 2000, lo=100, hi=60_000),
         bound_ms=bound,
     )
 

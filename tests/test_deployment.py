@@ -1,0 +1,84 @@
+"""The deployment file (runtime/deployment.py): checked whole, errors with file:line: key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from evaluation.deploy_files import write_deployment
+from runtime.deployment import check_deployment_file, load_deployment
+from scene.yamlread import ScenarioError
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("dep")
+    return write_deployment(out, "tls/10.0.0.1:7447", "tls/127.0.0.1:7448", "IP:10.0.0.1,IP:127.0.0.1")
+
+
+def test_the_made_deployment_loads(good: Path):
+    d = load_deployment(good)
+    assert d.router_host == "robot" and d.router_endpoint == "tls/10.0.0.1:7447"
+    assert d.hosts["workstation"].components == ("mocap_client", "geo")
+    assert d.host_of("geo") == "workstation" and d.host_of("sim") == "robot"
+    assert sorted(d.all_components()) == ["geo", "head_ctrl", "mocap_client", "sim", "viman"]
+    c = d.local_router_config("workstation", "unixsock-stream//tmp/x.sock")
+    assert '"router"' in c.get_json("mode")
+    assert "tls/127.0.0.1:7448" in c.get_json("connect/endpoints")  # the host's own file says where
+    assert "unixsock-stream" in c.get_json("transport/link/protocols")
+    assert c.get_json("transport/link/tx/lease") == "2000"
+    r = d.router_config()
+    assert "tls/10.0.0.1:7447" in r.get_json("listen/endpoints")
+    assert "true" in r.get_json("access_control/enabled")
+
+
+def _bad(good: Path, tmp_path: Path, old: str, new: str) -> str:
+    text = good.read_text()
+    assert old in text
+    p = good.parent / f"bad-{abs(hash((old, new)))}.yaml"
+    p.write_text(text.replace(old, new))
+    with pytest.raises(ScenarioError) as e:
+        load_deployment(p)
+    return str(e.value)
+
+
+@pytest.mark.parametrize(
+    "old, new, where",
+    [
+        (
+            "components: [mocap_client, geo]",
+            "components: [mocap_client, geo, sim]",
+            ":14: hosts.workstation.components[2]: sim already runs on",
+        ),
+        (
+            "components: [mocap_client, geo]",
+            "components: [mocap, geo]",
+            ":14: hosts.workstation.components[0]: unknown component",
+        ),
+        ("  host: robot", "  host: lab", ":3: router.host: 'lab' is not one of the hosts"),
+        ("endpoint: tls/10.0.0.1:7447", "endpoint: 10.0.0.1", ":4: router.endpoint: '10.0.0.1' is not PROTOCOL/"),
+        ("zenoh: workstation.json5", "zenoh: missing.json5", ":15: hosts.workstation.zenoh: "),
+        ("lease_ms: 2000", "lease_ms: 5", ":6: lease_ms: 5 is outside"),
+        ("lease_ms: 2000", "lease_ms: 2000\nrouters: 2", "routers: unknown key"),
+        ("  bound_ms: 2.0", "  bound_ms: -1", ":8: clock.bound_ms: -1 is outside"),
+    ],
+)
+def test_errors_name_file_line_key(good: Path, tmp_path: Path, old: str, new: str, where: str):
+    msg = _bad(good, tmp_path, old, new)
+    assert where in msg, msg
+    assert ".yaml" in msg
+
+
+def test_a_zenoh_file_zenoh_refuses_is_named(good: Path):
+    broken = good.parent / "broken.json5"
+    broken.write_text("{ mode: 'router', nonsense_key: { a: 1 } }")
+    p = good.parent / "bad-zenoh.yaml"
+    p.write_text(good.read_text().replace("zenoh: robot.json5", f"zenoh: {broken}"))
+    with pytest.raises(ScenarioError, match=r"hosts\.robot\.zenoh: .*not a valid Zenoh configuration"):
+        load_deployment(p)
+
+
+def test_the_host_must_be_in_the_file(good: Path):
+    with pytest.raises(ScenarioError, match="no host 'kitchen'"):
+        check_deployment_file(good, "kitchen")

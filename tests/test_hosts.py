@@ -1,0 +1,99 @@
+"""Two hosts over a real network stack (evaluation/hosts.py): two network namespaces, a veth pair,
+TLS, the delaying relay; and the relay alone. The namespace test needs root and ``ip netns``."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from evaluation.hosts import netns_unavailable
+
+REPO = Path(__file__).resolve().parent.parent
+WHY = netns_unavailable()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_relay_delays_each_way_and_closes_both_sides():
+    echo = socket.socket()
+    echo.bind(("127.0.0.1", 0))
+    echo.listen(1)
+
+    def serve():
+        c, _ = echo.accept()
+        with c:
+            while data := c.recv(4096):
+                c.sendall(data)
+
+    threading.Thread(target=serve, daemon=True).start()
+    port = _free_port()
+    relay = subprocess.Popen(
+        [sys.executable, "-m", "evaluation.tcp_relay", "--listen", f"127.0.0.1:{port}"]
+        + ["--to", f"127.0.0.1:{echo.getsockname()[1]}", "--delay-ms", "40"],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert "delay 40 ms each way" in relay.stdout.readline()
+        with socket.create_connection(("127.0.0.1", port), timeout=5) as s:
+            rtts = []
+            for i in range(3):
+                t0 = time.monotonic()
+                s.sendall(f"ping{i}".encode())
+                assert s.recv(100) == f"ping{i}".encode()  # in order, intact
+                rtts.append(time.monotonic() - t0)
+            assert min(rtts) >= 0.080  # 40 ms out and 40 ms back, at least
+        echo.close()
+    finally:
+        relay.send_signal(signal.SIGTERM)
+        relay.wait(10)
+    assert relay.returncode == 0
+
+
+def _namespaces() -> set[str]:
+    r = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True)
+    return {line.split()[0] for line in r.stdout.splitlines() if line.strip()}
+
+
+@pytest.mark.skipif(WHY is not None, reason=f"two network namespaces: {WHY}")
+def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
+    """A short face_to_face across the namespaces: the rows carry hosts, link_delay_ms and a clock
+    offset error within 1 ms for a workstation 250 ms ahead; nothing is left behind."""
+    before = _namespaces()
+    out = tmp_path / "rows.json"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    r = subprocess.run(
+        [sys.executable, "-m", "shared_attention.cli", "eval", "face_to_face", "--hosts", "2"]
+        + ["--duration", "12", "--link-delay-ms", "5", "--clock-offset-ms", "250"]
+        + ["--out", str(tmp_path / "runs"), "--json", str(out), "--quiet"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=420,
+    )
+    rows = json.loads(out.read_text())
+    assert [x["variant"] for x in rows] == ["single", "base"], r.stdout + r.stderr
+    two = rows[1]
+    assert two["hosts"] == 2 and two["link_delay_ms"] == 5
+    assert two["clock_offset_error_ms"] is not None and two["clock_offset_error_ms"] <= 1.0, two
+    assert set(two["clock_offset_errors_ms"]) == {"sim", "viman", "head_ctrl", "mocap_client", "geo"}
+    assert two["phase_accuracy"] == 1.0, two.get("phase_detail")
+    assert Path(two["rrd"]).is_file()  # both hosts' parts merged into one recording
+    assert _namespaces() == before  # torn down
+    ps = subprocess.run(["pgrep", "-f", two["run_dir"]], capture_output=True, text=True)
+    assert not ps.stdout.strip(), "processes of the run are still alive"
