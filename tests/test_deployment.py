@@ -82,3 +82,9 @@ def test_a_zenoh_file_zenoh_refuses_is_named(good: Path):
 def test_the_host_must_be_in_the_file(good: Path):
     with pytest.raises(ScenarioError, match="no host 'kitchen'"):
         check_deployment_file(good, "kitchen")
+
+
+def test_the_example_in_deploy_loads():
+    d = load_deployment(Path(__file__).resolve().parent.parent / "deploy" / "deployment.yaml")
+    assert d.router_host == "robot" and set(d.hosts) == {"robot", "workstation"}
+    assert d.bound_ms == 2.0 and d.lease_ms == 2000
