@@ -1,9 +1,9 @@
 """``shared-attention bench clock``: what the clock correction of several machines costs on one.
 
-Rows (interleaved medians of blocks of ``--n`` calls, ns per call): ``time.time_ns()`` itself, the
-clock's ``now_ns()`` as it was before (no correction), on one machine (no correction), with a correction set (a deployment), and the
-one-machine ``publish`` header step with and without a ``TimeSync`` (the quality flag), plus the
-encoded size of a HeadPose (the flag adds one field to every message).
+Rows (interleaved medians of blocks of ``--n`` calls, ns per call): ``time.time_ns()`` itself,
+the clock's ``now_ns()`` as it was before issue 22, as it is now on one machine (no correction),
+with a correction set (a deployment), and the ``publish`` header step with and without a
+``TimeSync`` (the quality flag), plus the encoded size of a HeadPose (the flag adds one field to every message).
 """
 
 from __future__ import annotations

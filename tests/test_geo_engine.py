@@ -176,3 +176,22 @@ def test_the_head_target_is_decided_before_the_robot_views_are_rendered(engine):
     engine.share(c)
     assert engine.mr.renders - renders > 2 and len(c.robot_views) == len(k.robot.cameras)
     assert c.head_target is target  # unchanged by the check
+
+
+def test_inputs_from_an_unsynced_clock_are_stale(engine):
+    """A publisher whose clock is not reconciled with the router host's (clock_unsynced): its head
+    pose counts as stale (attention kept, no head target), its objects and joints are not applied."""
+    k = engine.knowledge
+    assert engine.on_objects(_objects(k, 1)) == []
+    cycles = _run(engine, k, "toolbox", 90 * 10**9, n=30)
+    assert cycles[-1].attention.name == "toolbox" and not cycles[-1].attention.input_stale
+    t = 90 * 10**9 + 30 * 33_000_000
+    flagged = msgspec.structs.replace(_head(k, "cup", t), clock_unsynced=True)
+    engine.on_head_pose(flagged, t)
+    out = _cycle(engine, t)
+    assert out[0].attention.input_stale and out[0].attention.name == "toolbox"
+    assert out[0].head_target is None
+    moved = msgspec.structs.replace(_objects(k, t, cup=[0.9, 0.4, 0.8]), clock_unsynced=True)
+    assert engine.on_objects(moved) == []
+    assert np.allclose(engine.world.objects[3].T_world_object[:3, 3], OBJECTS["cup"])  # not applied
+    assert engine.rejected["objects_clock_unsynced"] == 1

@@ -134,6 +134,9 @@ class Geo(ComponentShell):
             except GeoInputError as e:
                 self.reject("head_pose", str(e))
         self._cycle += 1
+        if self._cycle % 30 == 0:  # which inputs have gone quiet (a lost host: runtime/deployment.py)
+            stale = [p for p in ("head_pose", "objects", "joint_state") if self.latest_age_s(p) > eng.stale_s]
+            self.info["stale_inputs"] = ",".join(stale) or "none"
         every = log_every(self.args, self.args.rr_every)
         log_images = every > 0 and self._cycle % every == 0 and images_mode(self.args) != "off"
         with self._lock:

@@ -103,6 +103,9 @@ class HeadCtrl(ComponentShell):
         self.target_key = key
         if not ht.valid:
             return  # geo has no attentional object: keep looking where we look
+        if ht.clock_unsynced:  # stamped in an unknown time base (runtime/timesync.py): stale, hold
+            self.info["unsynced_targets"] = str(int(self.info.get("unsynced_targets", "0")) + 1)
+            return
         try:
             sol = self.ctrl.set_target(ht.p_world)
         except TargetRejected as e:
@@ -123,7 +126,9 @@ class HeadCtrl(ComponentShell):
         meas = self.ctrl.measured_rad
         if self.ticks % 10 == 0:
             self.info["mode"] = self.mode
-            self.info["status"] = "running"
+            age_s = self.latest_age_s("head_target")
+            following = self.mode == "follow" and math.isfinite(age_s) and age_s > 1.0
+            self.info["status"] = f"holding: no head target for {age_s:.1f} s" if following else "running"
             self.info["gaze_error_deg"] = "-" if err is None else f"{math.degrees(err):.3f}"
             self.info["resyncs"] = str(self.ctrl.resyncs)
         every = log_every(self.args, self.args.rr_every)
