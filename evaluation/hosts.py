@@ -322,8 +322,14 @@ def _outage(rec, events: dict[str, list[dict]], down_ns: int | None, up_ns: int 
     """The link-down checks: the outage in events.jsonl, nothing restarted, how soon after the link
     came back the loop was correct again (``recovery_s``), and how far the head moved meanwhile."""
     out: dict = {"link_down_at_ns": down_ns, "link_up_at_ns": up_ns}
-    ws_events = [e["event"] for e in events["workstation"]]
-    out["outage_in_events"] = "link_down" in ws_events and "link_up" in ws_events[ws_events.index("link_down") :]
+    # the link_down / link_up pair of the outage (stamped in the router host's time base, at_ns)
+    ws = [e for e in events["workstation"] if e["event"] in ("link_down", "link_up") and "at_ns" in e]
+    downs = [e for e in ws if e["event"] == "link_down" and down_ns and down_ns <= e["at_ns"] <= (up_ns or 0) + 1e9]
+    ups = [e for e in ws if e["event"] == "link_up" and downs and e["at_ns"] > downs[0]["at_ns"]]
+    out["outage_in_events"] = bool(downs and ups)
+    if downs and ups:
+        out["outage_detected_after_s"] = round((downs[0]["at_ns"] - down_ns) * 1e-9, 3)
+        out["relinked_after_s"] = round((ups[0]["at_ns"] - up_ns) * 1e-9, 3)
     out["starts_per_component"] = {
         e["component"]: sum(1 for x in evs if x["event"] == "started" and x["component"] == e["component"])
         for evs in events.values()
@@ -371,8 +377,12 @@ def _merge_hosts(robot_dir: Path, ws_dir: Path | None) -> str | None:
 
 def check_row(row: dict, single_p95_ms: float | None) -> list[str]:
     """Why a two-host row fails (empty: it passes)."""
-    why = list(failures(row, thresholds_for(row["scenario"])))
-    if single_p95_ms is not None and row.get("latency_p95_ms") is not None:
+    # the eval's thresholds, the latency one replaced by the two-host criterion: at most the single
+    # host's p95 of the same evaluation plus LATENCY_MARGIN_MS (the link's delay and one more router)
+    why = [f for f in failures(row, thresholds_for(row["scenario"])) if not f.startswith("latency_p95_ms")]
+    if row.get("latency_p95_ms") is None:
+        why.append("no latency measured")
+    elif single_p95_ms is not None:
         if row["latency_p95_ms"] > single_p95_ms + LATENCY_MARGIN_MS:
             why.append(f"latency_p95_ms {row['latency_p95_ms']:.1f} > single-host {single_p95_ms:.1f} + 12")
     err = row.get("clock_offset_error_ms")

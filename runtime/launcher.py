@@ -380,16 +380,16 @@ class Launch:
                 return
             if up == self.linked:
                 continue
+            at_ns = self.clock.now_ns()  # the router host's time base on every host
             self.linked = up
             if up:
                 if self.timesync is not None:
                     self.timesync.burst()
-                self.event(
-                    "link_up", host=self.host, down_s=round(time.monotonic() - down_at, 3), **self.clock_status()
-                )
+                down_s = round(time.monotonic() - down_at, 3)
+                self.event("link_up", host=self.host, at_ns=at_ns, down_s=down_s, **self.clock_status())
             else:
                 down_at = time.monotonic()
-                self.event("link_down", host=self.host, router=self.deployment.router_endpoint)
+                self.event("link_down", host=self.host, at_ns=at_ns, router=self.deployment.router_endpoint)
 
     def wait_for_components(self, names: list[str], timeout_s: float) -> bool:
         """Until every one of ``names`` (on any host) is alive."""
