@@ -364,15 +364,11 @@ def _outage(rec, events: dict[str, list[dict]], down_ns: int | None, up_ns: int 
 def _merge_hosts(robot_dir: Path, ws_dir: Path | None) -> str | None:
     """The workstation's recording parts merged into the robot's session.rrd: one timeline (every
     stamp is in the router host's time base)."""
-    from runtime.recording import merge_files
+    from runtime.recording import merge_hosts
 
-    session = robot_dir / "session.rrd"
-    parts = sorted((ws_dir / "rrd").glob("seg-*/*.rrd")) if ws_dir else []
-    if not session.exists():
+    if not (robot_dir / "session.rrd").exists():
         return None
-    if parts:
-        merge_files([session, *parts], session)
-    return str(session)
+    return str(merge_hosts(robot_dir, [ws_dir] if ws_dir else []))
 
 
 def check_row(row: dict, single_p95_ms: float | None) -> list[str]:

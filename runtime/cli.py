@@ -216,6 +216,8 @@ def _call(argv: list[str]) -> int:
         return 2
     end = time.monotonic() + a.timeout
     targets, error = _targets(a)
+    if not error and len({t.get("deployment") for t in targets}) == 1 and targets[0].get("deployment"):
+        targets = targets[:1]  # the hosts of one deployment: any one's router reaches every component
     if not error and len(targets) > 1:
         error = (
             f"{len(targets)} launches are running ({', '.join(t['run_dir'] for t in targets)}): pick one with --run DIR"

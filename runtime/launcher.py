@@ -193,7 +193,9 @@ class Launch:
             self.session = zenoh.open(router_config(self.router))
         else:
             self._open_deployment(timeout_s)
-        self._state_file = register(self.router, self.run_dir)
+        self._state_file = register(
+            self.router, self.run_dir, deployment=str(self.deployment.file) if self.deployment else None
+        )
         self._liveliness = self.session.liveliness().declare_subscriber(
             keys.alive_prefix(), self._on_alive, history=True
         )

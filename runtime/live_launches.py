@@ -49,14 +49,18 @@ def socket_path(endpoint: str) -> Path | None:
     return Path(endpoint[len(prefix) :]) if endpoint.startswith(prefix) else None
 
 
-def register(router: str, run_dir: Path, pid: int | None = None) -> Path:
-    """Write this launch's state file (0600); returns its path."""
+def register(router: str, run_dir: Path, pid: int | None = None, deployment: str | None = None) -> Path:
+    """Write this launch's state file (0600); returns its path. ``deployment``: the deployment file
+    of a launch that is one host's share (the launches of one deployment reach the same system)."""
     pid = pid or os.getpid()
     path = private_dir() / f"launch-{pid}.json"
     tmp = path.with_suffix(".tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as f:
-        json.dump({"router": router, "run_dir": str(Path(run_dir).resolve()), "pid": pid, "started": time.time()}, f)
+        info = {"router": router, "run_dir": str(Path(run_dir).resolve()), "pid": pid, "started": time.time()}
+        if deployment:
+            info["deployment"] = str(Path(deployment).resolve())
+        json.dump(info, f)
     os.replace(tmp, path)
     return path
 

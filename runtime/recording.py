@@ -453,19 +453,44 @@ def recover_runs(out_dir: Path, say: Callable[[str], None] | None = None) -> lis
     return done
 
 
+def merge_hosts(run_dir: Path, others: list[Path]) -> Path:
+    """The other hosts' parts (``rrd/seg-*/*.rrd`` of their run directories) merged into
+    ``run_dir``'s ``session.rrd`` (one segment's sessions; their stamps are all in the router
+    host's time base: one timeline)."""
+    session = Path(run_dir) / "session.rrd"
+    if not session.exists():
+        raise RuntimeError(f"{run_dir}: no session.rrd to merge the other hosts into")
+    parts = [p for d in others for p in sorted(Path(d).glob("rrd/seg-*/*.rrd"))]
+    if parts:
+        merge_files([session, *parts], session)
+    return session
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``shared-attention merge RUN_DIR [--keep-parts]``."""
+    """``shared-attention merge RUN_DIR [--keep-parts] [--with OTHER_HOST_RUN_DIR ...]``."""
     p = argparse.ArgumentParser(
         prog="shared-attention merge", description="merge a run directory's recording parts into its session recording"
     )
     p.add_argument("run_dir", type=Path)
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component parts")
+    p.add_argument(
+        "--with",
+        dest="others",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="RUN_DIR",
+        help="another host's run directory of the same deployment: its parts go into the same session.rrd",
+    )
     a = p.parse_args(argv)
-    if not a.run_dir.is_dir():
-        print(f"error: {a.run_dir}: not a run directory")
-        return 2
+    for d in [a.run_dir, *a.others]:
+        if not d.is_dir():
+            print(f"error: {d}: not a run directory")
+            return 2
     try:
         files = merge_run(a.run_dir, a.keep_parts)
+        if a.others and files:
+            files = [merge_hosts(a.run_dir, a.others)]
     except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
         print(f"error: {e}")
         return 1
