@@ -156,12 +156,17 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    say(f"[eval] {scenario}: single host first (the latency reference)")
-    single = run_once(scenario, duration=args.duration, out=args.out, stop=stop, startup_timeout_s=args.startup_timeout)
-    ref = {k: single[k] for k in KEEP if k in single}
-    ref.update(hosts=1, variant="single", link_delay_ms=0)
-    rows = [ref]
-    judge([ref])
+    rows: list[dict] = []
+    ref: dict = {}
+    if not args.no_reference:
+        say(f"[eval] {scenario}: single host first (the latency reference)")
+        single = run_once(
+            scenario, duration=args.duration, out=args.out, stop=stop, startup_timeout_s=args.startup_timeout
+        )
+        ref = {k: single[k] for k in KEEP if k in single}
+        ref.update(hosts=1, variant="single", link_delay_ms=0)
+        rows.append(ref)
+        judge([ref])
     for v in variants:
         if stop.is_set():
             break
@@ -191,7 +196,8 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     print(format_hosts_table(rows))
     if args.json:
         write_json(args.json, rows)
-    ok = all(r["passed"] != bool(r.get("expected_to_fail")) for r in rows[1:]) and len(rows) == len(variants) + 1
+    two = [r for r in rows if r.get("hosts") == 2]
+    ok = len(two) == len(variants) and all(r["passed"] != bool(r.get("expected_to_fail")) for r in two)
     print(f"[eval] {'PASS' if ok else 'FAIL'}: --hosts 2 {', '.join(variants)}")
     return 0 if ok else 1
 
@@ -255,6 +261,7 @@ def main(argv: list[str] | None = None) -> int:
         "no_correction (clock correction off: must fail)",
     )
     g.add_argument("--link-down-s", type=float, default=3.0)
+    g.add_argument("--no-reference", action="store_true", help="skip the single-host run (no latency comparison then)")
     args = p.parse_args(argv)
     if args.hosts == 2:
         return hosts_main(args, p)

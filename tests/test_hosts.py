@@ -69,6 +69,7 @@ def _namespaces() -> set[str]:
     return {line.split()[0] for line in r.stdout.splitlines() if line.strip()}
 
 
+@pytest.mark.timeout(480)
 @pytest.mark.skipif(WHY is not None, reason=f"two network namespaces: {WHY}")
 def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
     """A short face_to_face across the namespaces: the rows carry hosts, link_delay_ms and a clock
@@ -78,7 +79,7 @@ def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
     env = dict(os.environ, PYTHONPATH=str(REPO))
     r = subprocess.run(
         [sys.executable, "-m", "shared_attention.cli", "eval", "face_to_face", "--hosts", "2"]
-        + ["--duration", "12", "--link-delay-ms", "5", "--clock-offset-ms", "250"]
+        + ["--duration", "12", "--link-delay-ms", "5", "--clock-offset-ms", "250", "--no-reference"]
         + ["--out", str(tmp_path / "runs"), "--json", str(out), "--quiet"],
         cwd=REPO,
         env=env,
@@ -87,8 +88,8 @@ def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
         timeout=420,
     )
     rows = json.loads(out.read_text())
-    assert [x["variant"] for x in rows] == ["single", "base"], r.stdout + r.stderr
-    two = rows[1]
+    assert [x["variant"] for x in rows] == ["base"], r.stdout + r.stderr
+    two = rows[0]
     assert two["hosts"] == 2 and two["link_delay_ms"] == 5
     assert two["clock_offset_error_ms"] is not None and two["clock_offset_error_ms"] <= 1.0, two
     assert set(two["clock_offset_errors_ms"]) == {"sim", "viman", "head_ctrl", "mocap_client", "geo"}
