@@ -94,6 +94,8 @@ def _ps(argv: list[str]) -> int:
         return 1
     runs = sorted({r["run_dir"] for r in rows if r["run_dir"]})
     several_hosts = any(r["host"] for r in rows)
+    if several_hosts:
+        rows.sort(key=lambda r: (r["host"], r["component"]))
     for run in runs or [None]:
         if run is not None and len(targets) > 1 and not several_hosts:
             print(f"launch in {run}:")

@@ -88,3 +88,14 @@ def test_the_example_in_deploy_loads():
     d = load_deployment(Path(__file__).resolve().parent.parent / "deploy" / "deployment.yaml")
     assert d.router_host == "robot" and set(d.hosts) == {"robot", "workstation"}
     assert d.bound_ms == 2.0 and d.lease_ms == 2000
+
+
+def test_ps_clock_cell_and_one_row_per_component():
+    from runtime.cli import _clock_cell, _dedupe
+
+    ok = {"clock_offset_ms": "-249.985", "clock_uncertainty_ms": "0.124", "clock_ok": "true"}
+    assert _clock_cell(ok) == "-249.985   0.124"
+    assert _clock_cell({**ok, "clock_ok": "false"}).startswith("! ")  # over the bound: flagged
+    assert _clock_cell({}) == "-"  # one machine: no clock column value
+    rows = [{"host": "ws", "component": "geo", "pid": 7, "run_dir": d} for d in ("a", "b")]
+    assert len(_dedupe(rows)) == 1  # two launches of one deployment see the same component
