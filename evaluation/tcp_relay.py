@@ -65,7 +65,11 @@ async def serve(listen: tuple[str, int], to: tuple[str, int], delay_s: float) ->
             sock = w.get_extra_info("socket")
             if sock is not None:
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        await asyncio.gather(_pump(r_in, w_out, delay_s), _pump(r_out, w_in, delay_s))
+        try:
+            await asyncio.gather(_pump(r_in, w_out, delay_s), _pump(r_out, w_in, delay_s))
+        except asyncio.CancelledError:  # the relay stops
+            for w in (w_in, w_out):
+                w.close()
 
     server = await asyncio.start_server(handle, *listen)
     print(f"relay {listen[0]}:{listen[1]} -> {to[0]}:{to[1]} delay {delay_s * 1e3:g} ms each way", flush=True)

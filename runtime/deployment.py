@@ -70,11 +70,22 @@ class Deployment:
     def all_components(self) -> list[str]:
         return [c for h in self.hosts.values() for c in h.components]
 
-    def router_config(self) -> zenoh.Config:
-        """The deployment's router (on ``router_host``): its file, listening on ``router_endpoint``."""
+    def router_config(self, local_endpoint: str | None = None) -> zenoh.Config:
+        """The deployment's router (on ``router_host``): its file, listening on ``router_endpoint``
+        and, with ``local_endpoint``, on the host's own Unix socket too (one router on the router
+        host: its own components are its clients, as on one machine). The access control, when the
+        file has it on, then also allows ``sa/**`` over the Unix socket, which only this user can
+        open (runtime/live_launches.py)."""
         c = load_config_file(str(self.router_file))
         c.insert_json5("mode", '"router"')
-        c.insert_json5("listen/endpoints", json.dumps([self.router_endpoint]))
+        listen = [self.router_endpoint, *([local_endpoint] if local_endpoint else [])]
+        c.insert_json5("listen/endpoints", json.dumps(listen))
+        if local_endpoint:
+            protocols = json.loads(c.get_json("transport/link/protocols") or "null")
+            if protocols:
+                c.insert_json5("transport/link/protocols", json.dumps(sorted({*protocols, "unixsock-stream"})))
+            if "true" in (c.get_json("access_control/enabled") or ""):
+                _allow_local(c)
         self._lease(c)
         return c
 
@@ -102,6 +113,17 @@ class Deployment:
     def _lease(self, c: zenoh.Config) -> None:
         c.insert_json5("transport/link/tx/lease", str(self.lease_ms))
         c.insert_json5("transport/link/tx/keep_alive", "4")
+
+
+def _allow_local(c: zenoh.Config) -> None:
+    """Every rule of the file's policies also for the local Unix-socket clients."""
+    subjects = json.loads(c.get_json("access_control/subjects") or "[]")
+    policies = json.loads(c.get_json("access_control/policies") or "[]")
+    subjects.append({"id": "sa_local_unixsock", "link_protocols": ["unixsock-stream"]})
+    rules = sorted({r for p in policies for r in p.get("rules", [])})
+    policies.append({"rules": rules, "subjects": ["sa_local_unixsock"]})
+    c.insert_json5("access_control/subjects", json.dumps(subjects))
+    c.insert_json5("access_control/policies", json.dumps(policies))
 
 
 def load_deployment(path: str | Path) -> Deployment:

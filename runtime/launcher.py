@@ -138,7 +138,6 @@ class Launch:
         self.router_host = deployment is None or host == deployment.router_host
         self.timesync = None
         self.linked: bool | None = None  # the link to the deployment's router (None: one machine)
-        self._main_router: zenoh.Session | None = None
         self._queryables: list = []
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
@@ -280,9 +279,6 @@ class Launch:
                 self._liveliness.undeclare()
             self.session.close()
             self.session = None
-        if self._main_router is not None:
-            self._main_router.close()
-            self._main_router = None
         self._events.close()
         unregister(self._state_file, self.router)
         self._state_file = None
@@ -326,12 +322,13 @@ class Launch:
         d = self.deployment
         if self.clock.scale != 1.0:
             raise LaunchError("--time-scale is not supported across machines (the clocks run at wall time)")
-        if self.router_host:
+        if self.router_host:  # one router: the deployment's endpoint and this host's Unix socket
             try:
-                self._main_router = zenoh.open(d.router_config())
+                self.session = zenoh.open(d.router_config(self.router))
             except zenoh.ZError as e:
                 raise LaunchError(f"the deployment's router cannot listen on {d.router_endpoint}: {e}") from None
-        self.session = zenoh.open(d.local_router_config(self.host, self.router))
+        else:
+            self.session = zenoh.open(d.local_router_config(self.host, self.router))
         if self.router_host:
             self._queryables.append(serve_time(self.session, self.clock))
             info = {"recording_id": self.recording_id, "run_dir": str(self.run_dir.resolve()), "host": self.host}
@@ -357,7 +354,9 @@ class Launch:
                 self.timesync = TimeSync(self.session, self.clock, d.bound_ms)
                 self.timesync.burst(8)
                 self.timesync.start()
-        self.linked = True
+        # another host: linked to the router host's router; the router host: another host's router is
+        # linked to it (link_up / link_down then say when the other hosts come and go)
+        self.linked = not self.router_host
         self.event("linked", host=self.host, router=d.router_endpoint, **self.clock_status())
         threading.Thread(target=self._watch_link, name="link", daemon=True).start()
 
@@ -370,7 +369,8 @@ class Launch:
 
     def _watch_link(self) -> None:
         """``link_down`` / ``link_up`` in events.jsonl when this host's router loses or regains the
-        deployment's router (Zenoh reconnects by itself, every deployment.RETRY_MS)."""
+        deployment's router (Zenoh reconnects by itself, every deployment.RETRY_MS); on the router
+        host, when the last other host's router goes and when one comes."""
         down_at = 0.0
         while not self.stopping.wait(0.1):
             session = self.session

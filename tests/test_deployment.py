@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -99,3 +100,15 @@ def test_ps_clock_cell_and_one_row_per_component():
     assert _clock_cell({}) == "-"  # one machine: no clock column value
     rows = [{"host": "ws", "component": "geo", "pid": 7, "run_dir": d} for d in ("a", "b")]
     assert len(_dedupe(rows)) == 1  # two launches of one deployment see the same component
+
+
+def test_the_router_host_has_one_router_that_lets_its_own_unix_socket_in(good: Path):
+    d = load_deployment(good)
+    c = d.router_config("unixsock-stream//tmp/sa-x.sock")
+    assert json.loads(c.get_json("listen/endpoints")) == ["tls/10.0.0.1:7447", "unixsock-stream//tmp/sa-x.sock"]
+    subjects = json.loads(c.get_json("access_control/subjects"))
+    local = [x for x in subjects if x.get("link_protocols") == ["unixsock-stream"]]
+    assert len(local) == 1
+    policies = json.loads(c.get_json("access_control/policies"))
+    assert {"rules": ["sa_keys"], "subjects": [local[0]["id"]]} in policies
+    assert json.loads(d.router_config().get_json("listen/endpoints")) == ["tls/10.0.0.1:7447"]
