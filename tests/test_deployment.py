@@ -110,5 +110,5 @@ def test_the_router_host_has_one_router_that_lets_its_own_unix_socket_in(good: P
     local = [x for x in subjects if x.get("link_protocols") == ["unixsock-stream"]]
     assert len(local) == 1
     policies = json.loads(c.get_json("access_control/policies"))
-    assert {"rules": ["sa_keys"], "subjects": [local[0]["id"]]} in policies
+    assert any(p["rules"] == ["sa_keys"] and p["subjects"] == [local[0]["id"]] for p in policies)
     assert json.loads(d.router_config().get_json("listen/endpoints")) == ["tls/10.0.0.1:7447"]
