@@ -1,0 +1,1 @@
+"""The robot's head behaviour: whom to follow, eye contact, directing a person's attention."""
