@@ -40,7 +40,7 @@ class Monitor:
         subs = (("sim", "ground_truth", GroundTruth, self.rec.truth),
                 ("geo", "attention", Attention, self.rec.attention),
                 ("geo", "events", AttentionEvent, self.rec.events),
-                ("geo", "head_target", HeadTarget, self.rec.head_targets),
+                ("attention_behaviour", "head_target", HeadTarget, self.rec.head_targets),
                 ("mocap_client", "head_pose", HeadPose, self.rec.head_poses),
                 ("head_ctrl", "joint_command", JointCommand, self.rec.joint_commands))
         for comp, port, typ, into in subs:

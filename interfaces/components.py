@@ -1,7 +1,8 @@
 """The contract of every component, in one file, like GenoM3 ``.gen`` files.
 
 Read top to bottom, this is the data flow of docs/ARCHITECTURE.md: the simulator stands in for the
-hardware; viman and mocap_client perceive; geo reasons; head_ctrl acts. Every component also has
+hardware; viman and mocap_client perceive; geo reasons; attention_behaviour chooses where the robot
+looks; head_ctrl acts. Every component also has
 the runtime's common services (``describe``, ``connect_port``, ``activity_status``,
 ``interrupt``, ``kill``) and a ``state`` out port (``ComponentState``, 1 Hz).
 
@@ -32,6 +33,7 @@ from interfaces.declaration import (
 from interfaces.messages import (
     Attention,
     AttentionEvent,
+    BehaviourState,
     GroundTruth,
     HeadPose,
     HeadTarget,
@@ -179,7 +181,7 @@ VIMAN = Component(
 
 GEO = Component(
     name="geo",
-    doc="world model, mental rotation, perspective taking -> attention and head target",
+    doc="world model, mental rotation, perspective taking -> attention, visibility, what each agent sees",
     inputs=(
         InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120),
         InPort("objects", ObjectPoses, "viman/objects", rate_hz=15),
@@ -189,7 +191,9 @@ GEO = Component(
         OutPort("attention", Attention, rate_hz=30),
         OutPort("events", AttentionEvent, doc="attention start and end"),
         OutPort("visibility", Visibility, rate_hz=30, doc="per agent, per element"),
-        OutPort("head_target", HeadTarget, rate_hz=30),
+        OutPort("attended", HeadTarget, rate_hz=30,
+                doc="each person's attentional object and its centre, as soon as decided (before the "
+                "robot's view check): what attention_behaviour follows"),
     ),
     services=(
         attribute("mu", MU, doc="visibility threshold on Watch = visible / desired pixels"),
@@ -197,6 +201,13 @@ GEO = Component(
         attribute("dwell_s", DWELL_S, doc="time an element must hold the attention"),
         attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
         Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
+        Service("visible_to", "function",
+                (Arg("person", Str()), Arg("object", Str()),
+                 Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion"),
+                 Arg("suggest", Bool(), True, doc="search where the object would be visible")),
+                "dict", doc="is the object visible to the person from where they are (Watch >= mu, in "
+                "the cone); why not (hidden_by: <element>, outside_field_of_view, too_small); and the "
+                "nearest spot on the table top, within reach, where they would see it"),
     ),
     tasks=(Task("assess", 1 / 30, triggers=("head_pose",),
                 doc="render each person's view, assess, decide attention (on a fresh head pose)"),),
@@ -214,11 +225,42 @@ GEO = Component(
     ),
 )
 
+ATTENTION_BEHAVIOUR = Component(
+    name="attention_behaviour",
+    doc="the robot's head behaviour: follow, eye contact, direct a person's attention, rest -> head target",
+    inputs=(
+        InPort("attended", HeadTarget, "geo/attended", rate_hz=30),
+        InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120, doc="the persons' faces"),
+    ),
+    outputs=(
+        OutPort("head_target", HeadTarget, rate_hz=30, doc="where the active behaviour looks"),
+        OutPort("behaviour", BehaviourState, rate_hz=30, doc="the active behaviour, and each switch with its reason"),
+    ),
+    services=(
+        attribute("follow", Str(), doc="whom to follow: person:<name>, latest or majority"),
+        Service("direct_attention", "activity",
+                (Arg("person", Str()), Arg("object", Str()),
+                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 6.0),
+                 Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion")),
+                "dict", doc="carry the person's attention to the object: ask geo whether they can see it "
+                "(else fail at once with the reason and a suggested spot), eye contact, then look at the "
+                "object; done when geo reports their attention on it, failed at the timeout"),
+        Service("behaviour", "function", returns="dict", doc="the active behaviour and the last switches"),
+    ),
+    tasks=(Task("arbitrate", 1 / 30, doc="timers of the behaviours: direct's phases, stale inputs, eye contact"),),
+    params=(
+        Arg("follow", Str(), "latest", doc="the follow attribute at start"),
+        Arg("eye_contact_s", Float(ge=0, le=10, unit="s"), 0.8, doc="eye contact before a referential look"),
+        Arg("stale_s", Float(gt=0, le=60, unit="s"), 0.5, doc="an attention or face older than this is stale"),
+        Arg("rest_point", POINT_WORLD, None, doc="where rest looks (default: hold the head where it is)"),
+    ),
+)
+
 HEAD_CTRL = Component(
     name="head_ctrl",
     doc="head target -> smooth neck motion within limits",
     inputs=(
-        InPort("head_target", HeadTarget, "geo/head_target", rate_hz=30),
+        InPort("head_target", HeadTarget, "attention_behaviour/head_target", rate_hz=30),
         InPort("joint_state", JointState, "sim/joint_state", rate_hz=100),
     ),
     outputs=(
@@ -248,4 +290,5 @@ HEAD_CTRL = Component(
     ),
 )
 
-ALL_COMPONENTS: dict[str, Component] = {c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, HEAD_CTRL)}
+ALL_COMPONENTS: dict[str, Component] = {
+    c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL)}

@@ -204,6 +204,21 @@ class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
     valid: bool = True
 
 
+class BehaviourState(Message, tag=_tag("BehaviourState", 1)):
+    """The robot's active head behaviour (attention_behaviour): ``behaviour`` is direct,
+    eye_contact, follow or rest; ``phase`` of direct: eye_contact or object; ``switched`` when this
+    message reports a switch, with its ``reason``."""
+
+    behaviour: str
+    reason: str
+    person: str = ""
+    target: str = ""
+    p_world: Vec3 = (0.0, 0.0, 0.0)
+    phase: str = ""
+    policy: str = ""
+    switched: bool = False
+
+
 # --- evaluation ------------------------------------------------------------------------------------
 
 
@@ -285,6 +300,7 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     Attention,
     AttentionEvent,
     HeadTarget,
+    BehaviourState,
     GroundTruth,
     ComponentState,
 )

@@ -10,11 +10,12 @@ COMPONENTS: dict[str, str] = {
     "mocap_client": "modules.mocap_client.component:MocapClient",
     "viman": "modules.viman.component:ViMan",
     "geo": "modules.geo.component:Geo",
+    "attention_behaviour": "modules.attention_behaviour.component:AttentionBehaviour",
     "head_ctrl": "modules.head_ctrl.component:HeadCtrl",
 }
 
-#: Start order of a launch: the hardware first, then perception, reasoning, action.
-LAUNCH_ORDER: tuple[str, ...] = ("sim", "mocap_client", "viman", "geo", "head_ctrl")
+#: Start order of a launch: the hardware first, then perception, reasoning, behaviour, action.
+LAUNCH_ORDER: tuple[str, ...] = ("sim", "mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl")
 
 
 def shell_class(name: str, table: dict[str, str] | None = None):

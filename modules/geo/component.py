@@ -3,8 +3,9 @@
 In ports: ``head_pose`` (held per person, modules/geo/pose_slots.py), ``objects`` (ViMan),
 ``joint_state``. The ``assess`` task (30 Hz, each cycle started by the first head pose of a new
 33 ms slot of the stamp clock, so that a replay assesses the same poses) applies the latest
-inputs, assesses every person and publishes ``head_target`` (stamped with the head pose's
-``stamp_ns``, so that latency is measurable from the marker frame) and ``events`` as soon as
+inputs, assesses every person and publishes ``attended`` (each person's attentional object and its
+centre, stamped with the head pose's ``stamp_ns``, so that latency is measurable from the marker
+frame; attention_behaviour turns it into the robot's head target) and ``events`` as soon as
 attention is decided, then checks whether the robot shares it (renders of its cameras) and
 publishes ``attention`` and ``visibility`` (per agent). Bad inputs are refused with a counted,
 logged error; the component keeps running."""
@@ -108,6 +109,15 @@ class Geo(ComponentShell):
             raise ServiceError(f"no view of agent {agent!r} yet (agents seen: {known})")
         return msgspec.to_builtins(vis)
 
+    def srv_visible_to(self, person: str, object: str, reach_m: float, suggest: bool) -> dict:
+        from modules.geo.visible_to import visible_to
+
+        try:
+            with self._lock:
+                return visible_to(self.engine, person, object, reach_m, suggest)
+        except GeoInputError as e:
+            raise ServiceError(f"visible_to: {e}") from None
+
     # --- the task --------------------------------------------------------------------------------
 
     def task_assess(self) -> None:
@@ -135,9 +145,9 @@ class Geo(ComponentShell):
         log_images = self.args.rr_every > 0 and self._cycle % self.args.rr_every == 0
         with self._lock:
             cycles = eng.decide(self.clock.now_ns(), masks=log_images)
-        for c in cycles:  # the head targets first: the robot's view check is off their path
+        for c in cycles:  # the attended points first: the robot's view check is off the head's path
             if c.head_target is not None:
-                self.publish("head_target", c.head_target)
+                self.publish("attended", c.head_target)
             for ev in c.events:
                 self.publish("events", ev)
                 self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)

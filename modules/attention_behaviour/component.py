@@ -1,0 +1,186 @@
+"""The attention_behaviour component: wires the ``Arbiter`` codel to ports, services and rerun.
+
+In ports: ``attended`` (GEO's per-person attentional object and point) and ``head_pose`` (the
+persons' eyes, for eye contact). An attended message is arbitrated and the head target published
+at once, in the port's callback: the follow path costs one Zenoh hop and a few microseconds. The
+``arbitrate`` task (30 Hz) runs the behaviours' timers: direct's eye contact then object, stale
+inputs, eye contact as the face moves. Every switch is logged, published on ``behaviour`` and kept.
+``direct_attention`` asks GEO's ``visible_to`` first, then runs the referential gaze."""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections import deque
+
+from interfaces import keys
+from interfaces.components import ATTENTION_BEHAVIOUR
+from interfaces.messages import BehaviourState, HeadPose, HeadTarget
+from modules.attention_behaviour.arbiter import Arbiter, Decision, FollowPolicy, PolicyError, Switch
+from runtime.component import ComponentShell, ServiceError
+
+#: How long to wait for GEO's visible_to answer (its placement search renders up to ~120 views).
+VISIBLE_TO_TIMEOUT_S = 10.0
+
+
+class AttentionBehaviour(ComponentShell):
+    declaration = ATTENTION_BEHAVIOUR
+
+    def setup(self) -> None:
+        a = self.args
+        self.persons = tuple(p.name for p in self.knowledge.persons)
+        try:
+            policy = FollowPolicy.parse(a.follow, self.persons)
+        except PolicyError as e:
+            raise SystemExit(f"attention_behaviour: --follow: {e}") from None
+        self.lock = threading.Lock()
+        self.arbiter = Arbiter(policy, a.rest_point, a.stale_s)
+        self.switches: deque[dict] = deque(maxlen=50)
+        self.reached: dict[str, tuple[str, int]] = {}  # person -> (attended name, recv_ns): direct's goal
+        self.cycles = 0
+        self.info["follow"] = str(policy)
+
+    # --- in ports ----------------------------------------------------------------------------------
+
+    def on_attended(self, msg: HeadTarget) -> None:
+        now = self.clock.now_ns()
+        with self.lock:
+            self.arbiter.observe(msg.person, msg.name if msg.valid else "", msg.p_world if msg.valid else None,
+                                 msg.stamp_ns, now)
+            if msg.valid:
+                self.reached[msg.person] = (msg.name, now)
+            d = self._step(now)
+            if d.behaviour in ("follow", "rest") and (d.person in ("", msg.person)):
+                self._target(d, msg.element_id if d.behaviour == "follow" else -1)
+
+    def on_head_pose(self, msg: HeadPose) -> None:
+        if msg.stale:
+            return
+        with self.lock:
+            self.arbiter.face(msg.person, msg.gaze_origin_m, self.clock.now_ns())
+
+    # --- arbitration ---------------------------------------------------------------------------
+
+    def _step(self, now_ns: int) -> Decision:
+        d, sw = self.arbiter.step(now_ns)
+        if sw is not None:
+            self._switched(d, sw)
+        return d
+
+    def _target(self, d: Decision, element_id: int = -1) -> None:
+        p = d.p_world
+        self.publish("head_target", HeadTarget(
+            stamp_ns=d.stamp_ns, person=d.person, element_id=element_id, name=d.target if p else "",
+            p_world=p or (0.0, 0.0, 0.0), valid=p is not None))
+
+    def _state(self, d: Decision, switched: bool) -> BehaviourState:
+        return BehaviourState(behaviour=d.behaviour, reason=d.reason, person=d.person, target=d.target,
+                              p_world=d.p_world or (0.0, 0.0, 0.0), phase=d.phase,
+                              policy=str(self.arbiter.policy), switched=switched)
+
+    def _switched(self, d: Decision, sw: Switch) -> None:
+        self.log.info("behaviour %s -> %s%s: %s", sw.old or "-", sw.new, f" ({d.phase})" if d.phase else "", sw.reason)
+        self.switches.append({"t_ns": sw.t_ns, "from": sw.old, "to": sw.new, "phase": d.phase, "reason": sw.reason})
+        self.info["behaviour"] = d.behaviour + (f"/{d.phase}" if d.phase else "")
+        self.publish("behaviour", self._state(d, True))
+        self._log_rerun(d, sw)
+
+    def task_arbitrate(self) -> None:
+        now = self.clock.now_ns()
+        with self.lock:
+            d = self._step(now)
+            if d.behaviour in ("direct", "eye_contact") or (d.behaviour == "rest" and d.p_world is not None):
+                self._target(d)
+            self.cycles += 1
+            if self.cycles % 10 == 0:
+                self.publish("behaviour", self._state(d, False))
+
+    # --- services ----------------------------------------------------------------------------------
+
+    def srv_follow(self, value: str | None):
+        if value is not None:
+            try:
+                policy = FollowPolicy.parse(value, self.persons)
+            except PolicyError as e:
+                raise ServiceError(str(e)) from None
+            with self.lock:
+                self.arbiter.policy = policy
+            self.info["follow"] = str(policy)
+        return str(self.arbiter.policy)
+
+    def srv_behaviour(self) -> dict:
+        with self.lock:
+            d = self.arbiter.current
+            return {"behaviour": d.behaviour if d else "", "reason": d.reason if d else "",
+                    "phase": d.phase if d else "", "target": d.target if d else "",
+                    "policy": str(self.arbiter.policy), "switches": list(self.switches)[-10:]}
+
+    def _visible_to(self, person: str, obj: str, reach_m: float) -> dict:
+        payload = json.dumps({"person": person, "object": obj, "reach_m": reach_m}).encode()
+        replies = list(self.session.get(keys.service_key("geo", "visible_to"), payload=payload,
+                                        timeout=VISIBLE_TO_TIMEOUT_S))
+        for r in replies:
+            if r.ok is not None:
+                return json.loads(r.ok.payload.to_bytes())["result"]
+            err = json.loads(r.err.payload.to_bytes())
+            raise ServiceError(f"geo visible_to: {err.get('message', err)}", "failed")
+        raise ServiceError(f"geo visible_to: no reply within {VISIBLE_TO_TIMEOUT_S:g} s", "unavailable")
+
+    def act_direct_attention(self, activity, person: str, object: str, timeout_s: float, reach_m: float) -> dict:
+        if person not in self.persons:
+            raise ServiceError(f"direct_attention: unknown person {person!r} (known: {', '.join(self.persons)})")
+        t0 = self.clock.now_ns()
+        seen = self._visible_to(person, object, reach_m)
+        base = {"person": person, "object": object, "watch": seen["watch"], "suggestion": seen["suggestion"]}
+        if not seen["visible"]:
+            self.log.info("direct_attention %s->%s refused: %s", person, object, seen["reason"])
+            return base | {"outcome": "not_visible", "reason": seen["reason"], "hidden_by": seen["hidden_by"],
+                           "time_to_joint_attention_s": None}
+        activity.progress = "eye contact"
+        with self.lock:
+            self.arbiter.start_direct(person, object, seen["p_object"], t0, self.args.eye_contact_s)
+            self._step(t0)
+        try:
+            while True:
+                now = self.clock.now_ns()
+                with self.lock:
+                    got = self.reached.get(person)
+                    d = self.arbiter.current
+                if d is not None and d.phase == "object":
+                    activity.progress = f"looking at {object}"
+                if got is not None and got[0] == object and got[1] >= t0:
+                    t_ja = (got[1] - t0) * 1e-9
+                    self.log.info("direct_attention %s->%s: joint attention after %.2f s", person, object, t_ja)
+                    return base | {"outcome": "succeeded", "reason": "", "time_to_joint_attention_s": t_ja}
+                if activity.interrupted.is_set():
+                    return base | {"outcome": "interrupted", "reason": "interrupted", "time_to_joint_attention_s": None}
+                if (now - t0) * 1e-9 > timeout_s:
+                    self.log.info("direct_attention %s->%s: timeout after %g s", person, object, timeout_s)
+                    return base | {"outcome": "timeout", "reason": f"no attention on {object} within {timeout_s:g} s",
+                                   "time_to_joint_attention_s": None}
+                activity.interrupted.wait(0.01)
+        finally:
+            with self.lock:
+                self.arbiter.end_direct()
+                self._step(self.clock.now_ns())
+
+    # --- rerun ------------------------------------------------------------------------------------
+
+    def _log_rerun(self, d: Decision, sw: Switch) -> None:
+        if self.rr is None:
+            return
+        try:
+            import rerun as rr
+
+            self.log_time(sw.t_ns)
+            phase = f" ({d.phase})" if d.phase else ""
+            self.rr.log("attention_behaviour/switches", rr.TextLog(f"{sw.old or '-'} -> {sw.new}{phase}: {sw.reason}"))
+            self.rr.log("attention_behaviour/behaviour",
+                        rr.Scalars(float(("rest", "follow", "eye_contact", "direct").index(d.behaviour))))
+            if d.behaviour == "direct" and d.p_world is not None:
+                robot = self.knowledge.robot
+                p_eyes = robot.T_world_view(0.0, 0.0)[:3, 3]
+                self.rr.log("world/attention_behaviour/referential_gaze",
+                            rr.LineStrips3D([[p_eyes, d.p_world]], colors=[[255, 160, 0]], labels=[d.target]))
+        except Exception as e:  # rerun must never stop the behaviour
+            self.log.warning("rerun logging failed: %s", e)

@@ -1,0 +1,68 @@
+"""GEO's visible_to without Zenoh: visible, hidden_by, outside_field_of_view, and the suggested spot
+checked by a fresh assessment of the person's view with the object moved there."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from interfaces.messages import HeadPose, ObjectPose, ObjectPoses, Pose
+from modules.geo.engine import GeoEngine
+from modules.geo.visible_to import seen_by, visible_to
+from modules.geo.world_model import GeoInputError
+from scene.scenario import load_knowledge
+from scene.transforms import look_rotation, make_T, pose_from_T
+
+# occluded_cup's world: the toolbox hides the cup from alice
+OCCLUDED = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}
+
+
+def _engine(positions: dict, look_at):
+    k = load_knowledge("occluded_cup")
+    eng = GeoEngine(k)
+    eng.on_objects(ObjectPoses(stamp_ns=1, objects=[
+        ObjectPose(object_id=o.object_id, name=o.name, T_world_object=Pose(tuple(positions[o.name]), (0, 0, 0, 1)),
+                   last_seen_ns=1, confidence=1.0) for o in k.objects]))
+    p = k.person("alice")
+    T = p.T_world_head_nominal()
+    T = make_T(look_rotation(np.asarray(look_at, dtype=float) - p.eyes_world(T)), T[:3, 3])
+    pos, q = pose_from_T(T)
+    eng.on_head_pose(HeadPose(stamp_ns=1, person="alice", T_world_head=Pose(pos, q), gaze_origin_m=pos,
+                              gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5), 1)
+    return eng
+
+
+def test_visible_object():
+    eng = _engine(OCCLUDED, OCCLUDED["small_box"])
+    r = visible_to(eng, "alice", "small_box")
+    assert r["visible"] and r["reason"] == "" and r["watch"] >= eng.config.mu and r["suggestion"] is None
+
+
+def test_hidden_by_the_toolbox_and_the_suggested_spot_is_seen():
+    eng = _engine(OCCLUDED, OCCLUDED["cup"])
+    r = visible_to(eng, "alice", "cup", reach_m=0.9)
+    assert not r["visible"] and r["reason"] == "hidden_by: toolbox" and r["hidden_by"] == "toolbox"
+    sug = r["suggestion"]
+    assert sug is not None and sug["p_world"] is not None, sug
+    p = np.array(sug["p_world"])
+    assert 0 < sug["distance_m"] <= 0.5 and abs(p[2] - OCCLUDED["cup"][2]) < 1e-6
+    # the world model was restored, and the person does see the cup at the spot
+    assert not seen_by(eng, "alice", "cup").visible
+    moved = dict(OCCLUDED, cup=list(p))
+    eng2 = _engine(moved, OCCLUDED["cup"])
+    s = seen_by(eng2, "alice", "cup")
+    assert s.visible and s.watch >= eng2.config.mu
+
+
+def test_outside_the_cone():
+    eng = _engine(OCCLUDED, [0.70, 0.60, 0.80])  # looking far to one side
+    r = visible_to(eng, "alice", "small_box", suggest=False)
+    assert not r["visible"] and r["reason"] == "outside_field_of_view" and r["suggestion"] is None
+
+
+def test_bad_names_are_clear_errors():
+    eng = _engine(OCCLUDED, OCCLUDED["cup"])
+    with pytest.raises(GeoInputError, match="unknown object 'mug'"):
+        visible_to(eng, "alice", "mug")
+    with pytest.raises(GeoInputError, match="unknown person 'zoe'"):
+        visible_to(eng, "zoe", "cup")
