@@ -27,12 +27,13 @@ from interfaces.messages import (
     TruthWatch,
 )
 from scene.robot import JOINT_NAMES
-from scene.transforms import pose_from_T
+from scene.transforms import make_T, pose_from_T, rot_y, rot_z
 from sim import natnet_packets as nn
 from sim.expect import expected_at, statements
+from sim.gaze_response import GazeResponder, Response
 from sim.markers import MarkerSynth, natnet_frame, natnet_model
 from sim.neck import NeckPlant
-from sim.player import WorldPlayer, WorldState
+from sim.player import WorldPlayer, WorldState, gaze_angles
 from sim.truth import TruthOracle, TruthTick
 from sim.world import Scenario
 
@@ -70,6 +71,9 @@ class SimCore:
         ts = self.world.truth
         self.oracle = TruthOracle(self.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
         self.statements = statements(self.player, ts.dwell_s)
+        rtg = self.world.responds_to_gaze
+        self.responder = GazeResponder(rtg, self.seed) if rtg is not None else None
+        self.responses: list[Response] = []
         self.frame_number = 0
         self.markers_occluded_until_ns = 0
         self.camera_paused_until_ns = 0
@@ -209,6 +213,8 @@ class SimCore:
         st = self.player.state(self.t_s(now_ns))
         pan, tilt = self.joints_at(now_ns)
         tick = self.oracle.tick(st, float(pan), float(tilt))
+        if self.responder is not None:
+            self._respond(st, float(pan), float(tilt))
         objects = [
             ObjectPose(
                 object_id=o.object_id,
@@ -236,6 +242,28 @@ class SimCore:
             expect="?" if expect is None else expect,
         )
         return msg, tick, st
+
+    def visible_if_looked_at(self, st: WorldState, name: str, pan_rad: float, tilt_rad: float) -> bool:
+        """Would the person see the object (truth's Watch >= mu) if they turned their head to it
+        from where they sit now?"""
+        p_obj = st.T_world_objects[name][:3, 3]
+        yaw, pitch = gaze_angles(self.person, st.T_world_head[:3, 3], p_obj)
+        T = make_T(rot_z(yaw) @ rot_y(pitch), st.T_world_head[:3, 3])
+        seen = self.oracle.see(replace(st, T_world_head=T), pan_rad, tilt_rad, self.oracle.weighed_angle_rad)
+        return any(w.name == name and w.watch >= self.oracle.mu for w in seen)
+
+    def _respond(self, st: WorldState, pan_rad: float, tilt_rad: float) -> None:
+        """The person's response to a referential gaze of the robot (``responds_to_gaze``)."""
+        T_view = self.knowledge.robot.T_world_view(pan_rad, tilt_rad)
+        p_eyes = (st.T_world_head @ np.append(self.person.p_head_eyes, 1.0))[:3]
+        objects = {n: T[:3, 3] for n, T in st.T_world_objects.items()}
+        r = self.responder.update(st.t_s, T_view[:3, 3], T_view[:3, 2], p_eyes, objects,
+                                  lambda n: self.visible_if_looked_at(st, n, pan_rad, tilt_rad))
+        if r is None:
+            return
+        self.responses.append(r)
+        if r.target:
+            self.player.respond(r.start_s, r.target, self.world.responds_to_gaze.hold_s, 1000 + len(self.responses))
 
     # --- faults ---------------------------------------------------------------------------------
 

@@ -114,6 +114,25 @@ class WorldPlayer:
             self._append(segs, last.end_s, rest, None)
         return segs
 
+    def respond(self, start_s: float, target: str, hold_s: float, index: int) -> None:
+        """A gaze decided at run time (the person responds to the robot): ``target`` from
+        ``start_s`` until ``hold_s`` after the shift; script entries that start meanwhile are left
+        out, then the script resumes (rest until its next entry). The plan is replaced whole, so
+        that a reader in another thread sees the old one or the new one."""
+        g = Gaze(index, start_s, target, hold_s, expect=target)
+        new = [s for s in self.segments if s.start_s <= start_s]
+        after = [s for s in self.segments if s.start_s > start_s]
+        self._append(new, start_s, target, g)
+        end_s = start_s + new[-1].shift_s + hold_s
+        new[-1].end_s = end_s
+        after = [s for s in after if s.start_s >= end_s]
+        if not after or after[0].start_s > end_s:
+            self._append(new, end_s, self.world.rest, None)
+        for s in after:
+            self._append(new, s.start_s, s.target, s.gaze)
+            new[-1].end_s = s.end_s
+        self.segments = new
+
     def _append(self, segs: list[_Segment], start_s: float, target, gaze: Gaze | None) -> None:
         a0 = self._angles(segs[-1], start_s)[0]
         a1 = self._target_angles(target, start_s, gaze)

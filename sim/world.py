@@ -18,7 +18,10 @@ from scene.transforms import make_T, rot_z
 from scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
 
 HANDS = ("left", "right")
-TIMELINE_KINDS = ("look_at", "hand", "move")
+TIMELINE_KINDS = ("look_at", "hand", "move", "request")
+#: What a robot request in the timeline may ask (attention_behaviour's activities).
+REQUEST_KINDS = ("direct_attention",)
+REQUEST_OUTCOMES = ("succeeded", "not_visible", "timeout")
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,38 @@ class ObjectMove:
 
 
 @dataclass(frozen=True)
+class Request:
+    """A robot request the evaluation makes at ``at_s``: ``direct_attention(person, object,
+    timeout_s)`` of attention_behaviour; ``expect`` is the outcome the author expects (or None),
+    ``hidden_by`` the occluder expected when the outcome is not_visible."""
+
+    index: int
+    at_s: float
+    kind: str
+    person: str
+    object: str
+    timeout_s: float
+    expect: str | None = None
+    hidden_by: str | None = None
+
+    def args(self) -> dict:
+        return {"person": self.person, "object": self.object, "timeout_s": self.timeout_s}
+
+
+@dataclass(frozen=True)
+class RespondsToGaze:
+    """The acting person follows the robot's referential gaze (eye contact, then an object) with
+    ``probability``, after a latency drawn in ``latency_s``, when the object is visible to them;
+    they then hold it ``hold_s``. Otherwise (``otherwise``) they keep their script or look back at
+    the robot."""
+
+    probability: float = 1.0
+    latency_s: tuple[float, float] = (0.4, 1.2)
+    hold_s: float = 3.0
+    otherwise: str = "script"  # or "robot"
+
+
+@dataclass(frozen=True)
 class HeadMotion:
     """Human-like head motion: minimum-jerk shifts and a small fixational jitter and sway."""
 
@@ -108,6 +143,8 @@ class World:
     hand_moves: tuple[HandMove, ...] = ()
     object_moves: tuple[ObjectMove, ...] = ()
     expect: tuple[ExpectWindow, ...] = ()
+    requests: tuple[Request, ...] = ()
+    responds_to_gaze: RespondsToGaze | None = None
 
 
 @dataclass(frozen=True)
@@ -185,7 +222,8 @@ def parse_expect(root: Node, knowledge: Knowledge, world: World) -> tuple[Expect
 def parse_world(root: Node, knowledge: Knowledge) -> World:
     w = root.mapping("world")
     w.check_keys(
-        {"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline"}
+        {"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline",
+         "responds_to_gaze"}
     )
     duration = w.num("duration_s", lo=0.1, hi=86400.0)
 
@@ -236,6 +274,18 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
             t.num("dwell_s", ts.dwell_s, lo=0.0, hi=60.0),
         )
 
+    rtg = None
+    if w.has("responds_to_gaze"):
+        r = w.mapping("responds_to_gaze")
+        r.check_keys({"probability", "latency_s", "hold_s", "otherwise"})
+        lat = r.vec("latency_s", 2, [0.4, 1.2])
+        if not 0.0 <= lat[0] <= lat[1] <= 10.0:
+            raise r.error("expected [shortest, longest] with 0 <= shortest <= longest <= 10", "latency_s")
+        rtg = RespondsToGaze(r.num("probability", 1.0, lo=0.0, hi=1.0), (lat[0], lat[1]),
+                             r.num("hold_s", 3.0, lo=0.1, hi=600.0),
+                             r.str("otherwise", "script", choices=("script", "robot")))
+
+    requests: list[Request] = []
     gazes: list[Gaze] = []
     hands: list[HandMove] = []
     moves: list[ObjectMove] = []
@@ -257,6 +307,21 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
                 Gaze(i, at, _target(e, "look_at", knowledge, person), e.num("hold_s", lo=0.0), shift, expect,
                      (float(off[0]), float(off[1])))
             )
+        elif kinds[0] == "request":
+            e.check_keys({"at_s", "request", "expect", "hidden_by"})
+            rq = e.mapping("request")
+            rq.check_keys(set(REQUEST_KINDS))
+            if len(rq.value) != 1:
+                raise e.error(f"a request names exactly one of {', '.join(REQUEST_KINDS)}", "request")
+            kind = next(iter(rq.value))
+            a = rq.mapping(kind)
+            a.check_keys({"person", "object", "timeout_s"})
+            persons = tuple(p.name for p in knowledge.persons)
+            requests.append(Request(
+                i, at, kind, a.str("person", person, choices=persons), a.str("object", choices=tuple(names)),
+                a.num("timeout_s", 6.0, lo=0.1, hi=600.0),
+                e.str("expect", choices=REQUEST_OUTCOMES) if e.has("expect") else None,
+                e.str("hidden_by") if e.has("hidden_by") else None))
         elif kinds[0] == "hand":
             e.check_keys({"at_s", "hand", "to", "duration_s"})
             hands.append(
@@ -300,6 +365,8 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         tuple(gazes),
         tuple(hands),
         tuple(moves),
+        requests=tuple(requests),
+        responds_to_gaze=rtg,
     )
 
 
@@ -318,6 +385,8 @@ __all__ = [
     "HandMove",
     "HeadMotion",
     "ObjectMove",
+    "Request",
+    "RespondsToGaze",
     "Scenario",
     "ScenarioError",
     "TruthSettings",

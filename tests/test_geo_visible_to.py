@@ -54,8 +54,13 @@ def test_hidden_by_the_toolbox_and_the_suggested_spot_is_seen():
     assert s.visible and s.watch >= eng2.config.mu
 
 
-def test_outside_the_cone():
-    eng = _engine(OCCLUDED, [0.70, 0.60, 0.80])  # looking far to one side
+def test_visible_from_where_she_is_even_looking_elsewhere():
+    eng = _engine(OCCLUDED, [0.70, 0.60, 0.80])  # looking to one side: the small box is in her field of view
+    assert visible_to(eng, "alice", "small_box")["visible"]
+
+
+def test_outside_the_field_of_view():
+    eng = _engine(OCCLUDED, [1.55, 2.0, 1.2])  # looking sideways along the table edge, 90 degrees off
     r = visible_to(eng, "alice", "small_box", suggest=False)
     assert not r["visible"] and r["reason"] == "outside_field_of_view" and r["suggestion"] is None
 

@@ -1,10 +1,11 @@
 """Is an object visible to a person from where they are, why not, and where would it be?
 
-``visible_to`` assesses the person's current view (the mental rotation renderer, the object's
-desired mask kept): visible means Watch >= mu inside the attentional cone. Otherwise the reason,
-checked in this order: ``outside_field_of_view`` (out of the image or outside the cone),
-``too_small`` (fewer desired pixels than ``min_pixels``: too far or too thin to be seen),
-``hidden_by: <element>`` (the element covering most of its hidden pixels).
+``visible_to`` asks whether the person could see the object from where they are: it must lie in
+their field of view (within half of it from their current line of sight), and in the view from
+their eyes turned to it (the mental rotation renderer, the object's desired mask kept) Watch must
+reach mu. Otherwise the reason, checked in this order: ``outside_field_of_view``, ``too_small``
+(fewer desired pixels than ``MIN_PIXELS``: too far or too thin to be seen), ``hidden_by:
+<element>`` (the element covering most of its hidden pixels).
 
 ``suggest_placement`` is perspective placement (the paper's references 19, 20): positions on the
 table top on rings around the object, nearest first, within ``reach_m`` of the robot's neck axis;
@@ -18,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from modules.geo.perspective import assess
+from modules.geo.perspective import angle_to_axis, assess
 from modules.geo.view import eye_view
 from modules.geo.world_model import GeoInputError
+from scene.transforms import look_rotation, make_T
 
 #: Fewer desired pixels than this (at GEO's person view size) is too small to be seen.
 MIN_PIXELS = 12
@@ -43,15 +45,26 @@ class Seen:
     hidden_by: str = ""
 
 
-def _person_view(engine, person: str):
+def _person_view(engine, person: str, p_look_world=None):
+    """The person's view now, or turned (about the head) so that the eyes look at ``p_look_world``."""
     w = engine.world
     if person not in w.person_ids:
         raise GeoInputError(f"unknown person {person!r} (known: {', '.join(w.person_ids)})")
     if person not in w.heads:
         raise GeoInputError(f"no head pose of {person!r} yet")
     model = engine.knowledge.person(person)
-    return eye_view(person, w.heads[person].T_world_head, w.p_head_eyes(person), model.fov_deg,
-                    engine.width, engine.height), w.person_ids[person]
+    T = w.heads[person].T_world_head
+    eyes = w.p_head_eyes(person)
+    if p_look_world is not None:
+        p_eyes = T[:3, :3] @ eyes + T[:3, 3]
+        T = make_T(look_rotation(np.asarray(p_look_world, dtype=float) - p_eyes), T[:3, 3])
+    return eye_view(person, T, eyes, model.fov_deg, engine.width, engine.height), w.person_ids[person]
+
+
+def _in_field_of_view(engine, person: str, p_world) -> tuple[bool, float]:
+    view, _ = _person_view(engine, person)
+    angle = angle_to_axis(view, p_world)
+    return angle <= np.radians(engine.knowledge.person(person).fov_deg) / 2.0, float(np.degrees(angle))
 
 
 def _object_id(engine, obj: str) -> int:
@@ -66,21 +79,22 @@ def _object_id(engine, obj: str) -> int:
 
 
 def seen_by(engine, person: str, obj: str) -> Seen:
-    view, viewer = _person_view(engine, person)
     eid = _object_id(engine, obj)
+    p_obj = engine.world.cog_world(eid)
+    in_fov, angle_deg = _in_field_of_view(engine, person, p_obj)
+    if not in_fov:
+        return Seen(False, 0.0, False, angle_deg, 0, "outside_field_of_view")
+    view, viewer = _person_view(engine, person, p_obj)
     a = assess(engine.world, engine.mr, view, viewer, engine.method, masks=True)
     cfg = engine.config
     e = a.get(eid)
     if e is None or e.pr_desired == 0:
-        return Seen(False, 0.0, False, 180.0, 0, "outside_field_of_view")
+        return Seen(False, 0.0, False, angle_deg, 0, "outside_field_of_view")
     in_cone = bool(e.angle_rad <= cfg.cone_half_rad)
-    s = Seen(bool(e.watch >= cfg.mu and in_cone), float(e.watch), in_cone, float(np.degrees(e.angle_rad)),
-             int(e.pr_desired), "")
+    s = Seen(bool(e.watch >= cfg.mu and in_cone), float(e.watch), in_cone, angle_deg, int(e.pr_desired), "")
     if s.visible:
         return s
-    if not in_cone:
-        s.reason = "outside_field_of_view"
-    elif e.pr_desired < MIN_PIXELS:
+    if e.pr_desired < MIN_PIXELS:
         s.reason = "too_small"
     else:
         s.hidden_by = _occluder(engine, a, e)
@@ -132,7 +146,6 @@ def suggest_placement(engine, person: str, obj: str, reach_m: float) -> dict | N
     lift = T0[2, 3] - z_top  # the object's frame above the table top stays so
     robot = engine.knowledge.robot
     p_base = robot.T_world_head(0.0, 0.0)[:3, 3]
-    view, viewer = _person_view(engine, person)
     cfg = engine.config
     tried = 0
     try:
@@ -145,8 +158,9 @@ def suggest_placement(engine, person: str, obj: str, reach_m: float) -> dict | N
                 m = EDGE_MARGIN_M
                 if not (x0 + m <= p[0] <= x1 - m and y0 + m <= p[1] <= y1 - m):
                     continue
-                if float(np.linalg.norm((p - p_base)[:2])) > reach_m:
+                if float(np.linalg.norm((p - p_base)[:2])) > reach_m or not _in_field_of_view(engine, person, p)[0]:
                     continue
+                view, viewer = _person_view(engine, person, p)
                 T = T0.copy()
                 T[:3, 3] = p
                 w.objects[eid] = type(st)(T, st.last_seen_ns, st.confidence)

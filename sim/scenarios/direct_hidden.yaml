@@ -1,0 +1,82 @@
+# Issue 16: the cup is behind the toolbox for alice (occluded_cup's table). The robot is asked to
+# direct her to the cup: GEO says it is hidden by the toolbox, so the request fails at once with
+# that reason, and the suggestion is the nearest spot on the table where she would see it.
+name: direct_hidden
+description: the cup is hidden from alice by the toolbox; direct_attention fails with hidden_by toolbox and a suggestion
+
+knowledge:                      # what the robot knows: modules read only this part
+  environment:
+    obstacles:
+      - {name: table, shape: box, size: [0.80, 1.20, 0.04], position: [0.75, 0.0, 0.72], colour: [0.55, 0.40, 0.25]}
+      - {name: floor, shape: box, size: [4.0, 4.0, 0.02], position: [0.6, 0.0, -0.01], colour: [0.35, 0.35, 0.38]}
+  robot:
+    name: hrp2
+    base: {position: [-0.25, 0.0, 0.0], yaw_deg: 0}
+    body: {height_m: 1.57, width_m: 0.613, depth_m: 0.35}
+    neck:
+      pan_axis_m: [0.0, 0.0, 1.36]      # pan joint in the base frame
+      tilt_offset_m: [0.0, 0.0, 0.05]   # tilt joint from the pan joint
+      pan_limits_deg: [-45, 45]
+      tilt_limits_deg: [-30, 45]        # positive: looking down
+      max_velocity_rad_s: 2.0
+      max_acceleration_rad_s2: 8.0
+    cameras:                            # a stereo pair looking along the head's X axis
+      width: 640
+      height: 480
+      fx: 500.0
+      fy: 500.0
+      baseline_m: 0.12
+      position_in_head_m: [0.08, 0.0, 0.06]
+  persons:
+    - name: alice
+      seat: {position: [1.55, 0.0, 0.0], yaw_deg: 180}
+      head_in_seat_m: [0.0, 0.0, 1.20]
+      eyes_in_head_m: [0.085, 0.0, 0.02]
+      cap_markers_in_head_m:            # no two inter-marker distances within 8 mm: unlabelled markers identify
+        C1: [0.087, 0.013, 0.094]
+        C2: [-0.011, 0.040, 0.110]
+        C3: [-0.046, -0.082, 0.092]
+        C4: [-0.090, -0.009, 0.093]
+        C5: [0.037, 0.043, 0.105]
+      posture:                          # hands resting on the table edge, seat frame
+        left_hand_m: [0.38, 0.18, 0.78]
+        right_hand_m: [0.38, -0.18, 0.78]
+      fov_deg: 120
+      cone_deg: 30
+  objects:
+    - name: toolbox
+      id: 1
+      shape: box
+      size: [0.20, 0.34, 0.22]
+      colour: [0.80, 0.12, 0.10]
+      tags:
+        - {family: tag36h11, id: 1, size_m: 0.08, face: "-x", offset_m: [0.09, 0.02]}
+        - {family: tag36h11, id: 2, size_m: 0.08, face: "+z", offset_m: [0.0, 0.0]}
+    - name: cup
+      id: 3
+      shape: cylinder
+      size: [0.06, 0.06, 0.07]
+      colour: [0.95, 0.85, 0.20]
+      tags:
+        - {family: tag36h11, id: 4, size_m: 0.04, face: "-x"}
+    - name: small_box
+      id: 2
+      shape: box
+      size: [0.09, 0.09, 0.09]
+      colour: [0.15, 0.35, 0.80]
+      tags:
+        - {family: tag36h11, id: 3, size_m: 0.06, face: "-x"}
+
+world:                          # what the world does: the simulator only
+  seed: 13
+  duration_s: 10.0
+  robot: {pan_deg: 0.0, tilt_deg: 32.0}
+  objects:
+    toolbox: {position: [0.73, 0.02, 0.85], yaw_deg: 0}
+    cup: {position: [0.56, 0.02, 0.775], yaw_deg: 0}
+    small_box: {position: [0.70, -0.38, 0.785], yaw_deg: 0}
+  person: alice
+  responds_to_gaze: {probability: 1.0, latency_s: [0.4, 1.2], hold_s: 3.0}
+  timeline:
+    - {at_s: 1.0, look_at: small_box, hold_s: 2.5, expect: small_box}
+    - {at_s: 5.0, request: {direct_attention: {person: alice, object: cup, timeout_s: 4.0}}, expect: not_visible, hidden_by: toolbox}
