@@ -31,7 +31,7 @@ KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "expe
         "head_target_latency_p95_ms", "attention_events", "restarts", "startup_s",
         "duration_s", "interrupted", "run_dir", "rrd", "reaped", "phase_detail", "reaction_detail",
         "spurious_detail", "truth_max_gap_s", "truth_rate_hz",
-        "frame_disagreements", "error")
+        "frame_disagreements", "requests", "error")
 
 
 def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
@@ -50,6 +50,9 @@ def judge(rows: list[dict]) -> list[dict]:
         r["failures"] = ([r["error"]] if r.get("error") else []) + (
             ["interrupted"] if r.get("interrupted") else []) + failures(
             r, thresholds_for(r.get("scenario", "")), check_phases=not random)
+        for q in r.get("requests", []):
+            if not q.get("ok"):
+                r["failures"].append(f"request {q['request']}: {q.get('why') or q.get('outcome')}")
         if r.get("phase_accuracy") is not None and r.get("phases", 0) == 0:
             r["failures"].append("no phase could be judged")
         r["passed"] = not r["failures"]

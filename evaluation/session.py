@@ -17,11 +17,13 @@ from pathlib import Path
 
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
+from evaluation.requests import RequestRunner
 from evaluation.scoring import score
 from runtime.registry import LAUNCH_ORDER
 from runtime.session import LiveSession, add_launch_arguments, new_run_dir
 from scene.scenario import load_root
 from sim.scenario_spec import resolve_scenario, scenario_name
+from sim.world import load_scenario
 
 
 def scenario_duration(scenario: str) -> float:
@@ -52,14 +54,22 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
         say(f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
             f"running {duration:g} s of scenario time")
         monitor = Monitor(live.client, live.clock)
+        requests = RequestRunner(live.client, load_scenario(scenario_path))
+        last_progress = -1.0
         while not stop.is_set():
             t = live.elapsed_s()
             if t >= duration:
                 break
-            if progress:
+            requests.poll(t)
+            if progress and t - last_progress >= 1.0:
                 say(progress_line(t, monitor))
-            stop.wait(live.clock.wall_s(1.0))
+                last_progress = t
+            nxt = requests.next_at_s()
+            stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
+        made = requests.finish() if requests.made_any() else []
         summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
+        if made:
+            summary["requests"] = made
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -27,13 +27,13 @@ from interfaces.messages import (
     TruthWatch,
 )
 from scene.robot import JOINT_NAMES
-from scene.transforms import make_T, pose_from_T, rot_y, rot_z
+from scene.transforms import pose_from_T
 from sim import natnet_packets as nn
 from sim.expect import expected_at, statements
-from sim.gaze_response import GazeResponder, Response
+from sim.gaze_response import GazeResponder, Response, visible_if_looked_at
 from sim.markers import MarkerSynth, natnet_frame, natnet_model
 from sim.neck import NeckPlant
-from sim.player import WorldPlayer, WorldState, gaze_angles
+from sim.player import WorldPlayer, WorldState
 from sim.truth import TruthOracle, TruthTick
 from sim.world import Scenario
 
@@ -244,13 +244,7 @@ class SimCore:
         return msg, tick, st
 
     def visible_if_looked_at(self, st: WorldState, name: str, pan_rad: float, tilt_rad: float) -> bool:
-        """Would the person see the object (truth's Watch >= mu) if they turned their head to it
-        from where they sit now?"""
-        p_obj = st.T_world_objects[name][:3, 3]
-        yaw, pitch = gaze_angles(self.person, st.T_world_head[:3, 3], p_obj)
-        T = make_T(rot_z(yaw) @ rot_y(pitch), st.T_world_head[:3, 3])
-        seen = self.oracle.see(replace(st, T_world_head=T), pan_rad, tilt_rad, self.oracle.weighed_angle_rad)
-        return any(w.name == name and w.watch >= self.oracle.mu for w in seen)
+        return visible_if_looked_at(self.oracle, self.person, st, name, pan_rad, tilt_rad)
 
     def _respond(self, st: WorldState, pan_rad: float, tilt_rad: float) -> None:
         """The person's response to a referential gaze of the robot (``responds_to_gaze``)."""

@@ -10,10 +10,14 @@ truth); otherwise they keep their script or look back at the robot. Pure: no I/O
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from scene.person import PersonModel
+from scene.transforms import make_T, rot_y, rot_z
+from sim.player import WorldState, gaze_angles
+from sim.truth import TruthOracle
 from sim.world import RespondsToGaze
 
 EYE_CONTACT_DEG = 8.0
@@ -74,3 +78,14 @@ class GazeResponder:
             return Response(name, name, start, True, True)
         back = "robot" if self.cfg.otherwise == "robot" else ""
         return Response(name, back, start, responds, seen)
+
+
+def visible_if_looked_at(oracle: TruthOracle, person: PersonModel, st: WorldState, name: str,
+                         pan_rad: float = 0.0, tilt_rad: float = 0.0) -> bool:
+    """Would the person see the object (the truth's Watch >= mu) if they turned their head to it
+    from where they are in ``st``?"""
+    p_obj = st.T_world_objects[name][:3, 3]
+    yaw, pitch = gaze_angles(person, st.T_world_head[:3, 3], p_obj)
+    T = make_T(rot_z(yaw) @ rot_y(pitch), st.T_world_head[:3, 3])
+    seen = oracle.see(replace(st, T_world_head=T), pan_rad, tilt_rad, oracle.weighed_angle_rad)
+    return any(w.name == name and w.watch >= oracle.mu for w in seen)
