@@ -18,6 +18,8 @@ import sys
 import threading
 from pathlib import Path
 
+import numpy as np
+
 from evaluation.thresholds import BUILTIN_SCENARIOS, RANDOM, failures, is_random, thresholds_for
 
 COLUMNS = (("phase_accuracy", "phase acc", "{:.3f}"), ("frame_agreement", "frame agr", "{:.3f}"),
@@ -34,11 +36,13 @@ KEEP = ("scenario", "seed", "phases", "phase_accuracy", "frame_agreement", "expe
         "frame_disagreements", "requests", "error")
 
 
-def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
+def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None,
+         requests: bool = False) -> list[tuple[str, int]]:
     """(scenario, sim seed) of every run, in order."""
     runs = [(s, seed) for s in scenarios for seed in range(seeds)]
     suffix = f":{random_objects}" if random_objects else ""
-    runs += [(f"random:{i}{suffix}", 0) for i in range(n_random)]
+    kind = "random+requests" if requests else "random"
+    runs += [(f"{kind}:{i}{suffix}", 0) for i in range(n_random)]
     return runs
 
 
@@ -79,6 +83,26 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def format_requests(rows: list[dict]) -> str:
+    """One line per robot request, then the tallies of the issue's claims."""
+    lines = [f"{'scenario':<28}{'request':<46}{'expect':>12}{'outcome':>12}{'t_JA s':>8}  reason"]
+    qs = [(r.get("scenario", "?"), q) for r in rows for q in r.get("requests", [])]
+    for name, q in qs:
+        t = q.get("time_to_joint_attention_s")
+        lines.append(f"{name:<28}{q['request']:<46}{q.get('expect') or '-':>12}{q['outcome']:>12}"
+                     f"{'-' if t is None else f'{t:.2f}':>8}  {q.get('reason') or ''}"
+                     + ("" if q.get("ok") else f"  FAIL: {q.get('why')}"))
+    vis = [q for _, q in qs if q.get("expect") == "succeeded"]
+    hid = [q for _, q in qs if q.get("expect") == "not_visible"]
+    t_ja = [q["time_to_joint_attention_s"] for q in vis if q.get("time_to_joint_attention_s") is not None]
+    lines.append(f"[requests] visible: {sum(q['outcome'] == 'succeeded' for q in vis)}/{len(vis)} succeeded; "
+                 f"hidden: {sum(q['outcome'] == 'not_visible' for q in hid)}/{len(hid)} refused, "
+                 f"{sum(bool(q.get('ok')) for q in hid)}/{len(hid)} with the expected reason and a seen spot; "
+                 f"time to joint attention p95 "
+                 + (f"{float(np.percentile(t_ja, 95)):.2f} s" if t_ja else "-"))
+    return "\n".join(lines)
+
+
 def write_json(path: Path, rows: list[dict]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(rows, indent=1))
@@ -95,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                    f"(default: {' '.join(BUILTIN_SCENARIOS)})")
     p.add_argument("--seeds", type=int, default=1, help="simulator seeds per scenario (0..N-1)")
     p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
+    p.add_argument("--requests", action="store_true",
+                   help="the random scenes carry a robot request (direct_attention) and a responding person")
     p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
     p.add_argument("--random-objects", type=int, default=None, help="objects per random scene")
     p.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
@@ -108,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds < 1 or args.random < 0:
         p.error("--seeds must be >= 1 and --random >= 0")
     scenarios = args.scenarios or ([] if args.no_paper else list(BUILTIN_SCENARIOS))
-    runs = plan(scenarios, args.seeds, args.random, args.random_objects)
+    runs = plan(scenarios, args.seeds, args.random, args.random_objects, args.requests)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -136,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
             write_json(args.json, rows)
     pooled = judge(rows)
     print(format_table(rows + pooled))
+    if any(r.get("requests") for r in rows):
+        print(format_requests(rows))
     if args.json:
         write_json(args.json, rows + pooled)
     passed = bool(rows) and len(rows) == len(runs) and all(r["passed"] for r in rows + pooled)

@@ -9,6 +9,12 @@ angles, none of its edges shorter than 14 px. The gaze plan visits random object
 ``expect`` that the truth (sim/truth.py, played offline with the neck at its initial angles) gives
 over its hold, when the truth's ``attended`` and ``instant`` both hold one value there (no close
 call); a random scene's expect is thus the truth's own, not an independent statement.
+
+With ``requests``, the person responds to the robot's gaze (``responds_to_gaze``) and, after the
+gaze plan, the timeline asks the robot to direct the person to a random object; its ``expect`` is
+the truth's: ``succeeded`` when the person would see the object from where they are (Watch >= mu
+with their head turned to it, by ray casting), else ``not_visible`` (with ``hidden_by`` the taller
+object placed in front of it, when the scene placed one).
 """
 
 from __future__ import annotations
@@ -65,6 +71,8 @@ def _draw(rng: np.random.Generator, n: int) -> list[dict]:
                 for o in objs
             ):
                 continue
+            if hide:
+                base["hidden_by"] = f"obj{i + 1}"
             objs.append(
                 {
                     "name": f"obj{i + 1}",
@@ -83,7 +91,7 @@ def _draw(rng: np.random.Generator, n: int) -> list[dict]:
     return objs
 
 
-def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> str:
+def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float, request: dict | None = None) -> str:
     lines = [
         f"# random scene, seed {seed}, {len(objs)} objects (sim/random_scene.py)",
         f"name: random_{seed}_{len(objs)}",
@@ -119,16 +127,45 @@ def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> 
             f"    {o['name']}: {{position: [{o['x']:.4f}, {o['y']:.4f}, "
             f"{TABLE_TOP_Z + o['size'][2] / 2 + 0.0005:.4f}], yaw_deg: 0}}"
         )
-    lines += ["  person: alice", "  timeline:"]
+    lines += ["  person: alice"]
+    if request is not None:
+        lines.append("  responds_to_gaze: {probability: 1.0, latency_s: [0.4, 1.2], hold_s: 4.0}")
+    lines += ["  timeline:"]
     for g in gazes:
         expect = f", expect: {g['expect'] or 'none'}" if "expect" in g else ""
         lines.append(
             f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}"
         )
+    if request is not None:
+        extra = f", hidden_by: {request['hidden_by']}" if request.get("hidden_by") else ""
+        expect = f", expect: {request['expect']}" if request.get("expect") else ""
+        lines.append(
+            f"    - {{at_s: {request['at_s']:.2f}, request: {{direct_attention: {{person: alice, "
+            f"object: {request['object']}, timeout_s: {request['timeout_s']:.1f}}}}}{expect}{extra}}}"
+        )
     return "\n".join(lines) + "\n"
 
 
-def random_scenario(seed: int, n_objects: int) -> str:
+#: A random request's timeout (s), and the scene's time after it.
+REQUEST_TIMEOUT_S = 6.0
+REQUEST_TAIL_S = 2.0
+
+
+def _request(rng: np.random.Generator, objs: list[dict], at_s: float, sc, player) -> dict:
+    """A direct_attention request for a random object, its expect decided by the truth."""
+    from sim.gaze_response import visible_if_looked_at
+
+    o = objs[int(rng.integers(len(objs)))]
+    ts = sc.world.truth
+    oracle = TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
+    seen = visible_if_looked_at(oracle, sc.knowledge.person("alice"), player.state(at_s), o["name"],
+                                sc.world.pan_rad, sc.world.tilt_rad)
+    return {"at_s": at_s, "object": o["name"], "timeout_s": REQUEST_TIMEOUT_S,
+            "expect": "succeeded" if seen else "not_visible",
+            "hidden_by": None if seen else o.get("hidden_by")}
+
+
+def random_scenario(seed: int, n_objects: int, requests: bool = False) -> str:
     """YAML text of a random scene (knowledge and world) with its ground-truth expectations."""
     if not 1 <= n_objects <= 40:
         raise ValueError(f"n_objects must be in [1, 40], got {n_objects}")
@@ -161,5 +198,9 @@ def random_scenario(seed: int, n_objects: int) -> str:
             values = {(x.attended, x.instant) for x in during}
             if len(values) == 1 and len({*next(iter(values))}) == 1:
                 gazes[k]["expect"] = during[0].attended
-        return _yaml(seed, objs, gazes, t + 1.0)
+        if not requests:
+            return _yaml(seed, objs, gazes, t + 1.0)
+        at = t + 0.5
+        req = _request(rng, objs, at, sc, player)
+        return _yaml(seed, objs, gazes, at + REQUEST_TIMEOUT_S + REQUEST_TAIL_S, req)
     raise RuntimeError(f"no random scene with {n_objects} objects whose tags the robot sees (seed {seed})")

@@ -10,8 +10,9 @@ from pathlib import Path
 
 
 def parse_random(spec: str) -> tuple[int, int] | None:
-    """(seed, object count) of ``random:SEED[:N]``; None for any other spec."""
-    if not spec.startswith("random:"):
+    """(seed, object count) of ``random:SEED[:N]`` (or ``random+requests:...``, a random scene
+    with a robot request); None for any other spec."""
+    if not spec.startswith(("random:", "random+requests:")):
         return None
     parts = spec.split(":")
     try:
@@ -27,7 +28,9 @@ def parse_random(spec: str) -> tuple[int, int] | None:
 def scenario_name(spec: str) -> str:
     """The name a run directory and an eval row use: ``random-SEED-N`` or the file's stem."""
     rnd = parse_random(spec)
-    return f"random-{rnd[0]}-{rnd[1]}" if rnd else Path(spec).stem
+    if rnd is None:
+        return Path(spec).stem
+    return f"random-{rnd[0]}-{rnd[1]}" + ("-requests" if spec.startswith("random+requests:") else "")
 
 
 def resolve_scenario(spec: str, run_dir: Path) -> str:
@@ -38,5 +41,5 @@ def resolve_scenario(spec: str, run_dir: Path) -> str:
     from sim.random_scene import random_scenario
 
     path = Path(run_dir) / "scenario.yaml"
-    path.write_text(random_scenario(*rnd))
+    path.write_text(random_scenario(*rnd, requests=spec.startswith("random+requests:")))
     return str(path)

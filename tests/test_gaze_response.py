@@ -38,9 +38,9 @@ def test_referential_gaze_is_detected_once_with_the_latency():
 def test_not_visible_or_not_responding_keeps_the_script_or_looks_back():
     for prob, visible, otherwise, target in ((1.0, False, "script", ""), (0.0, True, "robot", "robot")):
         r = GazeResponder(RespondsToGaze(prob, (0.4, 1.2), 3.0, otherwise), seed=2)
-        r.update(1.0, ROBOT, _axis(EYES), EYES, {"cup": CUP}, lambda n: visible)
-        r.update(1.5, ROBOT, _axis(CUP), EYES, {"cup": CUP}, lambda n: visible)
-        got = r.update(1.7, ROBOT, _axis(CUP), EYES, {"cup": CUP}, lambda n: visible)
+        r.update(1.0, ROBOT, _axis(EYES), EYES, {"cup": CUP}, lambda n, v=visible: v)
+        r.update(1.5, ROBOT, _axis(CUP), EYES, {"cup": CUP}, lambda n, v=visible: v)
+        got = r.update(1.7, ROBOT, _axis(CUP), EYES, {"cup": CUP}, lambda n, v=visible: v)
         assert got is not None and got.target == target and got.visible == visible
 
 
