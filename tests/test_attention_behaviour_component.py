@@ -1,0 +1,169 @@
+"""attention_behaviour as a component over real Zenoh: one router, the component in a thread of
+this process (its own client session); the test plays GEO (its ``attended`` port and a
+``visible_to`` service answering as interfaces/components.py declares it) and the mocap client."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import threading
+import time
+
+import pytest
+import rerun as rr
+import zenoh
+
+from interfaces import keys
+from interfaces.codec import decode, encode
+from interfaces.messages import HeadPose, HeadTarget, Pose
+from modules.attention_behaviour.component import AttentionBehaviour
+from runtime.clock import Clock
+from runtime.zenoh_session import client_config, free_tcp_port, router_config
+from scene.scenario import load_knowledge
+from tests.waiting import wait_until
+
+KNOWLEDGE = load_knowledge("face_to_face")
+CUP = (0.80, -0.30, 0.795)
+FACE = (1.62, 0.0, 1.22)
+
+
+class Rig:
+    def __init__(self) -> None:
+        endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.router = zenoh.open(router_config(endpoint))
+        self.me = zenoh.open(client_config(endpoint))
+        args = argparse.Namespace(scenario="face_to_face", run_dir=None, seed=0, follow="latest",
+                                  eye_contact_s=0.8, stale_s=0.5, rest_point=None)
+        self.shell = AttentionBehaviour(args, zenoh.open(client_config(endpoint)), KNOWLEDGE, Clock.from_env(),
+                                        rr.RecordingStream("test_attention_behaviour", default_enabled=False))
+        self.lock = threading.Lock()
+        self.targets: list[HeadTarget] = []
+        self.visible_answer: dict = {}
+        self.sub = self.me.declare_subscriber(keys.port_key("attention_behaviour", "head_target"), self._on_target)
+        self.pub_att = self.me.declare_publisher(keys.port_key("geo", "attended"))
+        self.pub_head = self.me.declare_publisher(keys.port_key("mocap_client", "head_pose"))
+        self.geo = self.me.declare_queryable(keys.service_key("geo", "visible_to"), self._visible_to)
+        self.stop = threading.Event()
+        self.threads = [threading.Thread(target=self.shell.serve, daemon=True),
+                        threading.Thread(target=self._faces, daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def _visible_to(self, q: zenoh.Query) -> None:
+        args = json.loads(q.payload.to_bytes()) if q.payload is not None else {}
+        ans = dict(self.visible_answer, person=args.get("person"), object=args.get("object"))
+        q.reply(q.key_expr, json.dumps({"result": ans}).encode())
+
+    def _on_target(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.targets.append(decode(sample.payload.to_bytes(), HeadTarget))
+
+    def _faces(self) -> None:
+        while not self.stop.wait(0.02):
+            self.pub_head.put(encode(HeadPose(stamp_ns=time.time_ns(), person="alice",
+                                              T_world_head=Pose((1.55, 0.0, 1.2), (0, 0, 1, 0)),
+                                              gaze_origin_m=FACE, gaze_dir=(-1, 0, 0), rms_mm=1.0,
+                                              markers_used=5)))
+
+    def attended(self, name: str, p=CUP, person: str = "alice") -> int:
+        stamp = time.time_ns()
+        self.pub_att.put(encode(HeadTarget(stamp_ns=stamp, person=person, element_id=3 if name else -1,
+                                           name=name, p_world=p, valid=bool(name))))
+        return stamp
+
+    def call(self, service: str, **args):
+        replies = list(self.me.get(keys.service_key("attention_behaviour", service),
+                                   payload=json.dumps(args).encode(), timeout=5.0))
+        assert replies, f"no reply from {service}"
+        r = replies[0]
+        if r.ok is None:
+            return {"error": json.loads(r.err.payload.to_bytes())}
+        return json.loads(r.ok.payload.to_bytes())["result"]
+
+    def wait_activity(self, activity_id: int, timeout_s: float) -> dict:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            st = self.call("activity_status", activity_id=activity_id)
+            if st["status"] != "running":
+                return st
+            time.sleep(0.02)
+        raise AssertionError("activity did not end")
+
+    def close(self) -> None:
+        self.stop.set()
+        self.shell.stopping.set()
+        self.threads[0].join(5)
+        for x in (self.sub, self.geo, self.pub_att, self.pub_head):
+            x.undeclare()
+        self.me.close()
+        self.router.close()
+
+
+@pytest.fixture(scope="module")
+def rig():
+    r = Rig()
+    try:
+        assert wait_until(lambda: r.call("behaviour").get("behaviour") is not None, 10.0)
+        yield r
+    finally:
+        r.close()
+
+
+def _latest(rig: Rig) -> HeadTarget | None:
+    with rig.lock:
+        return rig.targets[-1] if rig.targets else None
+
+
+def test_follow_passes_geo_attended_point_on_with_its_stamp(rig):
+    stamp = rig.attended("cup")
+    assert wait_until(lambda: (t := _latest(rig)) is not None and t.stamp_ns == stamp, 3.0)
+    t = _latest(rig)
+    assert t.valid and t.name == "cup" and tuple(t.p_world) == CUP and t.person == "alice"
+    assert rig.call("behaviour")["behaviour"] == "follow"
+
+
+def test_bad_follow_policy_is_refused_and_a_good_one_taken(rig):
+    assert "error" in rig.call("follow", value="person:zoe")
+    assert rig.call("follow", value="person:alice") == "person:alice"
+    assert rig.call("follow") == "person:alice"
+    rig.call("follow", value="latest")
+
+
+def test_direct_attention_not_visible_fails_at_once_with_the_reason(rig):
+    rig.visible_answer = {"visible": False, "watch": 0.1, "reason": "hidden_by: toolbox", "hidden_by": "toolbox",
+                          "p_object": list(CUP), "suggestion": {"p_world": [0.7, -0.2, 0.795]}}
+    t0 = time.monotonic()
+    act = rig.call("direct_attention", person="alice", object="cup", timeout_s=5.0)
+    st = rig.wait_activity(act["activity_id"], 5.0)
+    assert time.monotonic() - t0 < 2.0
+    res = st["result"]
+    assert res["outcome"] == "not_visible" and res["reason"] == "hidden_by: toolbox"
+    assert res["suggestion"]["p_world"] == [0.7, -0.2, 0.795]
+
+
+def test_direct_attention_eye_contact_then_the_object_then_joint_attention(rig):
+    rig.visible_answer = {"visible": True, "watch": 0.9, "reason": "", "hidden_by": "", "p_object": list(CUP),
+                          "suggestion": None}
+    rig.attended("")  # alice attends nothing
+    act = rig.call("direct_attention", person="alice", object="cup", timeout_s=5.0)
+    assert wait_until(lambda: (t := _latest(rig)) is not None and tuple(t.p_world) == FACE, 0.6)
+    assert rig.call("behaviour")["phase"] == "eye_contact"
+    assert wait_until(lambda: (t := _latest(rig)) is not None and t.name == "cup", 1.5)
+    time.sleep(0.2)
+    rig.attended("cup")  # GEO reports alice on the cup
+    st = rig.wait_activity(act["activity_id"], 3.0)
+    res = st["result"]
+    assert res["outcome"] == "succeeded" and 0.8 <= res["time_to_joint_attention_s"] <= 2.5
+    sw = rig.call("behaviour")["switches"]
+    assert any(s["to"] == "direct" and s["phase"] == "eye_contact" for s in sw)
+    assert any(s["to"] == "direct" and s["phase"] == "object" for s in sw)
+
+
+def test_direct_attention_times_out(rig):
+    rig.attended("")
+    act = rig.call("direct_attention", person="alice", object="cup", timeout_s=1.0)
+    res = rig.wait_activity(act["activity_id"], 4.0)["result"]
+    assert res["outcome"] == "timeout" and res["time_to_joint_attention_s"] is None
+    act = rig.call("direct_attention", person="zoe", object="cup")
+    st = rig.wait_activity(act["activity_id"], 2.0)
+    assert st["status"] == "failed" and "unknown person 'zoe'" in st["error"]
