@@ -2,7 +2,7 @@
 
 A session launched with ``--record`` holds the simulator's raw inputs (``inputs/markers``,
 ``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads with their ``stamp_ns`` and
-``sent_ns``). Playback launches mocap_client, viman, geo and head_ctrl (not the simulator) on the
+``sent_ns``). Playback launches mocap_client, viman, geo, attention_behaviour and head_ctrl (not the simulator) on the
 session's scenario, publishes the payloads again on the simulator's keys at their recorded timing
 (``--speed`` times faster), collects GEO's attention events and prints them.
 
@@ -28,7 +28,7 @@ from pathlib import Path
 from interfaces import keys
 
 INPUT_PORTS: tuple[str, ...] = ("markers", "stereo", "joint_state")
-PLAY_COMPONENTS: tuple[str, ...] = ("mocap_client", "viman", "geo", "head_ctrl")
+PLAY_COMPONENTS: tuple[str, ...] = ("mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl")
 STAMP_TOLERANCE_S = 2 / 30
 
 
