@@ -231,6 +231,8 @@ ATTENTION_BEHAVIOUR = Component(
     inputs=(
         InPort("attended", HeadTarget, "geo/attended", rate_hz=30),
         InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120, doc="the persons' faces"),
+        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100,
+               doc="where the head looks: direct's phases start when it is on the face, the object"),
     ),
     outputs=(
         OutPort("head_target", HeadTarget, rate_hz=30, doc="where the active behaviour looks"),

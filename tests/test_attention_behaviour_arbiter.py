@@ -88,12 +88,28 @@ def test_direct_has_priority_with_eye_contact_then_the_object():
     d, sw = a.step(S + 1)
     assert (d.behaviour, d.phase, d.p_world) == ("direct", "eye_contact", (2.0, 0.5, 1.6))
     assert sw.old == "eye_contact" and sw.new == "direct"
-    d, sw = a.step(S + int(0.81 * S))
+    a.face("alice", (2.0, 0.5, 1.6), S + int(0.5 * S))
+    assert a.step(S + int(0.9 * S))[0].phase == "eye_contact"  # the head is not on the face yet
+    a.on_target(S + int(0.5 * S), True)  # on the face since 0.5 s: eye contact until 1.3 s
+    a.face("alice", (2.0, 0.5, 1.6), S + int(1.2 * S))
+    assert a.step(S + int(1.2 * S))[0].phase == "eye_contact"
+    d, sw = a.step(S + int(1.31 * S))
     assert (d.phase, d.target, d.p_world) == ("object", "cup", (1.0, -0.2, 0.8)) and sw is not None
-    assert a.step(S + int(0.9 * S))[1] is None  # holding: no switch
+    assert a.step(S + int(1.4 * S))[1] is None  # holding: no switch
     a.end_direct()
-    d, sw = a.step(S + int(0.95 * S))  # alice's observation is stale by now
+    d, sw = a.step(S + int(1.45 * S))  # alice's observation is stale by now
     assert d.behaviour == "rest" and sw.old == "direct"
+
+
+def test_direct_eye_contact_without_reaching_the_face_ends_after_the_turn_limit():
+    a = arb()
+    a.max_turn_s = 1.0
+    a.start_direct("alice", "cup", (1, 0, 0), 0, eye_contact_s=0.8)
+    for t_s in (0.0, 0.5, 1.0, 1.5, 1.79):
+        a.face("alice", (2.0, 0.5, 1.6), int(t_s * S))
+        assert a.step(int(t_s * S))[0].phase == "eye_contact", t_s
+    a.face("alice", (2.0, 0.5, 1.6), int(1.81 * S))
+    assert a.step(int(1.81 * S))[0].phase == "object"
 
 
 def test_direct_without_a_face_goes_straight_to_the_object():

@@ -148,12 +148,16 @@ def test_direct_attention_eye_contact_then_the_object_then_joint_attention(rig):
     act = rig.call("direct_attention", person="alice", object="cup", timeout_s=5.0)
     assert wait_until(lambda: (t := _latest(rig)) is not None and tuple(t.p_world) == FACE, 0.6)
     assert rig.call("behaviour")["phase"] == "eye_contact"
+    # no joint state here: the head never reports being on the face, so eye contact ends after the
+    # turn limit and the eye contact time (1.5 + 0.8 s)
+    assert not wait_until(lambda: (t := _latest(rig)) is not None and t.name == "cup", 1.8)
     assert wait_until(lambda: (t := _latest(rig)) is not None and t.name == "cup", 1.5)
     time.sleep(0.2)
     rig.attended("cup")  # GEO reports alice on the cup
     st = rig.wait_activity(act["activity_id"], 3.0)
     res = st["result"]
-    assert res["outcome"] == "succeeded" and 0.8 <= res["time_to_joint_attention_s"] <= 2.5
+    assert res["outcome"] == "succeeded" and not res["gaze_on_object"]
+    assert 2.3 <= res["time_to_joint_attention_s"] == res["total_s"] <= 4.0
     sw = rig.call("behaviour")["switches"]
     assert any(s["to"] == "direct" and s["phase"] == "eye_contact" for s in sw)
     assert any(s["to"] == "direct" and s["phase"] == "object" for s in sw)

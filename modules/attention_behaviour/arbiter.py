@@ -3,7 +3,8 @@
 Four behaviours, one active at a time, by priority (highest first):
 
 - ``direct``: a referential gaze of the ``direct_attention`` activity: eye contact with the person
-  for ``eye_contact_s``, then the object, held until the request ends;
+  for ``eye_contact_s`` once the head is on their face (``on_target``; at most ``max_turn_s`` of
+  turning first), then the object, held until the request ends;
 - ``eye_contact``: the followed person attends the robot (target kind ``robot``): look at their
   face (the eyes of their head pose);
 - ``follow``: look where the followed person attends;
@@ -74,6 +75,8 @@ class Direct:
     p_object: np.ndarray
     started_ns: int
     eye_contact_s: float
+    contact_ns: int | None = None  # when the head reached the face
+    on_object_ns: int | None = None  # when the head reached the object
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,7 @@ class Arbiter:
     faces: dict[str, tuple[np.ndarray, int]] = field(default_factory=dict)  # person -> (p_eyes, recv_ns)
     direct: Direct | None = None
     current: Decision | None = None
+    max_turn_s: float = 1.5  # eye contact starts when the head is on the face, or after this
 
     # --- inputs ---------------------------------------------------------------------------------
 
@@ -121,6 +125,16 @@ class Arbiter:
 
     def start_direct(self, person: str, obj: str, p_object, now_ns: int, eye_contact_s: float = 0.8) -> None:
         self.direct = Direct(person, obj, np.asarray(p_object, dtype=float), now_ns, eye_contact_s)
+
+    def on_target(self, now_ns: int, on: bool) -> None:
+        """The head is (or is not) on the current decision's point: direct's phases run on it."""
+        d, cur = self.direct, self.current
+        if d is None or cur is None or cur.behaviour != "direct" or not on:
+            return
+        if cur.phase == "eye_contact" and d.contact_ns is None:
+            d.contact_ns = now_ns
+        elif cur.phase == "object" and d.on_object_ns is None:
+            d.on_object_ns = now_ns
 
     def end_direct(self) -> None:
         self.direct = None
@@ -160,8 +174,9 @@ class Arbiter:
         d = self.direct
         if d is not None:
             t_s = (now_ns - d.started_ns) * 1e-9
+            since = d.contact_ns if d.contact_ns is not None else d.started_ns + int(self.max_turn_s * 1e9)
             face = self._face(d.person, now_ns)
-            if t_s < d.eye_contact_s and face is not None:
+            if now_ns < since + d.eye_contact_s * 1e9 and face is not None and t_s < self.max_turn_s + d.eye_contact_s:
                 return Decision("direct", f"direct_attention {d.person}->{d.obj}: eye contact", d.person,
                                 d.person, _t(face), "eye_contact", now_ns)
             return Decision("direct", f"direct_attention {d.person}->{d.obj}: look at {d.obj}", d.person,

@@ -10,17 +10,23 @@ inputs, eye contact as the face moves. Every switch is logged, published on ``be
 from __future__ import annotations
 
 import json
+import math
 import threading
 from collections import deque
+
+import numpy as np
 
 from interfaces import keys
 from interfaces.components import ATTENTION_BEHAVIOUR
 from interfaces.messages import BehaviourState, HeadPose, HeadTarget
 from modules.attention_behaviour.arbiter import Arbiter, Decision, FollowPolicy, PolicyError, Switch
 from runtime.component import ComponentShell, ServiceError
+from scene.joints import neck_joints
 
 #: How long to wait for GEO's visible_to answer (its placement search renders up to ~120 views).
 VISIBLE_TO_TIMEOUT_S = 10.0
+#: The head is on a point when its view axis passes this close to it (deg).
+ON_TARGET_DEG = 3.0
 
 
 class AttentionBehaviour(ComponentShell):
@@ -85,9 +91,27 @@ class AttentionBehaviour(ComponentShell):
         self.publish("behaviour", self._state(d, True))
         self._log_rerun(d, sw)
 
+    def _on_target(self, d: Decision | None) -> bool:
+        """Is the head's view axis (measured joints) on the decision's point?"""
+        js = self.latest("joint_state")
+        if js is None or d is None or d.p_world is None:
+            return False
+        try:
+            (pan, tilt), _ = neck_joints(js)
+        except ValueError as e:
+            self.reject("joint_state", str(e))
+            return False
+        T = self.knowledge.robot.T_world_view(pan, tilt)
+        v = np.asarray(d.p_world) - T[:3, 3]
+        c = float(T[:3, 2] @ v / max(float(np.linalg.norm(v)), 1e-9))
+        return math.degrees(math.acos(max(-1.0, min(1.0, c)))) <= ON_TARGET_DEG
+
     def task_arbitrate(self) -> None:
         now = self.clock.now_ns()
         with self.lock:
+            cur = self.arbiter.current
+            if cur is not None and cur.behaviour == "direct":
+                self.arbiter.on_target(now, self._on_target(cur))
             d = self._step(now)
             if d.behaviour in ("direct", "eye_contact") or (d.behaviour == "rest" and d.p_world is not None):
                 self._target(d)
@@ -134,6 +158,7 @@ class AttentionBehaviour(ComponentShell):
         base = {"person": person, "object": object, "watch": seen["watch"], "suggestion": seen["suggestion"]}
         if not seen["visible"]:
             self.log.info("direct_attention %s->%s refused: %s", person, object, seen["reason"])
+            self._log_suggestion(object, seen.get("suggestion"))
             return base | {"outcome": "not_visible", "reason": seen["reason"], "hidden_by": seen["hidden_by"],
                            "time_to_joint_attention_s": None}
         activity.progress = "eye contact"
@@ -149,9 +174,16 @@ class AttentionBehaviour(ComponentShell):
                 if d is not None and d.phase == "object":
                     activity.progress = f"looking at {object}"
                 if got is not None and got[0] == object and got[1] >= t0:
-                    t_ja = (got[1] - t0) * 1e-9
-                    self.log.info("direct_attention %s->%s: joint attention after %.2f s", person, object, t_ja)
-                    return base | {"outcome": "succeeded", "reason": "", "time_to_joint_attention_s": t_ja}
+                    with self.lock:
+                        dr = self.arbiter.direct
+                        on_obj = dr.on_object_ns if dr is not None else None
+                    # from the moment the robot's gaze is on the object (the request's start if never)
+                    t_ja = (got[1] - (on_obj if on_obj is not None and on_obj <= got[1] else t0)) * 1e-9
+                    total = (got[1] - t0) * 1e-9
+                    self.log.info("direct_attention %s->%s: joint attention %.2f s after the look (%.2f s in all)",
+                                  person, object, t_ja, total)
+                    return base | {"outcome": "succeeded", "reason": "", "time_to_joint_attention_s": t_ja,
+                                   "total_s": total, "gaze_on_object": on_obj is not None}
                 if activity.interrupted.is_set():
                     return base | {"outcome": "interrupted", "reason": "interrupted", "time_to_joint_attention_s": None}
                 if (now - t0) * 1e-9 > timeout_s:
@@ -166,6 +198,21 @@ class AttentionBehaviour(ComponentShell):
 
     # --- rerun ------------------------------------------------------------------------------------
 
+    def _log_suggestion(self, obj: str, suggestion: dict | None) -> None:
+        """The suggested placement as a ring on the table (rerun)."""
+        if self.rr is None or not suggestion or suggestion.get("p_world") is None:
+            return
+        try:
+            import rerun as rr
+
+            p = np.asarray(suggestion["p_world"])
+            ring = [p + 0.05 * np.array([math.cos(a), math.sin(a), 0.0]) for a in np.linspace(0, 2 * math.pi, 33)]
+            self.log_time(self.clock.now_ns())
+            self.rr.log("world/attention_behaviour/suggested_spot",
+                        rr.LineStrips3D([ring], colors=[[0, 220, 0]], labels=[f"{obj} here"]))
+        except Exception as e:  # rerun must never stop the behaviour
+            self.log.warning("rerun logging failed: %s", e)
+
     def _log_rerun(self, d: Decision, sw: Switch) -> None:
         if self.rr is None:
             return
@@ -178,8 +225,9 @@ class AttentionBehaviour(ComponentShell):
             self.rr.log("attention_behaviour/behaviour",
                         rr.Scalars(float(("rest", "follow", "eye_contact", "direct").index(d.behaviour))))
             if d.behaviour == "direct" and d.p_world is not None:
-                robot = self.knowledge.robot
-                p_eyes = robot.T_world_view(0.0, 0.0)[:3, 3]
+                js = self.latest("joint_state")
+                pan, tilt = neck_joints(js)[0] if js is not None else (0.0, 0.0)
+                p_eyes = self.knowledge.robot.T_world_view(pan, tilt)[:3, 3]
                 self.rr.log("world/attention_behaviour/referential_gaze",
                             rr.LineStrips3D([[p_eyes, d.p_world]], colors=[[255, 160, 0]], labels=[d.target]))
         except Exception as e:  # rerun must never stop the behaviour
