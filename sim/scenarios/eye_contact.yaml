@@ -76,6 +76,6 @@ world:                          # what the world does: the simulator only
     small_box: {position: [0.70, -0.02, 0.785], yaw_deg: 0}
     cup: {position: [0.80, -0.30, 0.795], yaw_deg: 0}
   person: alice
-  rest: toolbox
   timeline:
-    - {at_s: 3.0, look_at: robot, hold_s: 5.0}
+    - {at_s: 1.0, look_at: toolbox, hold_s: 2.0, expect: toolbox}
+    - {at_s: 4.5, look_at: robot, hold_s: 5.0, expect: none}   # issue 15: the robot becomes a target
