@@ -14,7 +14,8 @@ def stage_latencies_ms(rec) -> dict[str, float]:
     out: dict[str, float] = {}
     for name, samples in (("head_pose", rec.head_poses), ("head_target", rec.head_targets)):
         lat = np.array([(s.msg.sent_ns - s.msg.stamp_ns) * 1e-6 for s in samples
-                        if getattr(s.msg, "valid", True) and s.msg.sent_ns and s.msg.stamp_ns])
+                        if getattr(s.msg, "valid", True) and getattr(s.msg, "element_id", 0) >= 0
+                        and s.msg.sent_ns and s.msg.stamp_ns])
         if lat.size:
             out[f"{name}_latency_median_ms"] = float(np.median(lat))
             out[f"{name}_latency_p95_ms"] = float(np.percentile(lat, 95))

@@ -103,7 +103,8 @@ class Rig:
 def rig():
     r = Rig()
     try:
-        assert wait_until(lambda: r.call("behaviour").get("behaviour") is not None, 10.0)
+        key = keys.service_key("attention_behaviour", "behaviour")
+        assert wait_until(lambda: any(x.ok is not None for x in r.me.get(key, timeout=0.5)), 20.0)
         yield r
     finally:
         r.close()

@@ -57,7 +57,9 @@ class AttentionBehaviour(ComponentShell):
                 self.reached[msg.person] = (msg.name, now)
             d = self._step(now)
             if d.behaviour in ("follow", "rest") and (d.person in ("", msg.person)):
-                self._target(d, msg.element_id if d.behaviour == "follow" else -1)
+                # a follow target carries GEO's element id; the robot's own targets (rest, eye
+                # contact, direct) carry -1: the evaluation tells them apart
+                self._target(d, msg.element_id if d.behaviour == "follow" else -1, msg.stamp_ns)
 
     def on_head_pose(self, msg: HeadPose) -> None:
         if msg.stale:
@@ -73,11 +75,11 @@ class AttentionBehaviour(ComponentShell):
             self._switched(d, sw)
         return d
 
-    def _target(self, d: Decision, element_id: int = -1) -> None:
+    def _target(self, d: Decision, element_id: int = -1, stamp_ns: int | None = None) -> None:
         p = d.p_world
         self.publish("head_target", HeadTarget(
-            stamp_ns=d.stamp_ns, person=d.person, element_id=element_id, name=d.target if p else "",
-            p_world=p or (0.0, 0.0, 0.0), valid=p is not None))
+            stamp_ns=d.stamp_ns if stamp_ns is None else stamp_ns, person=d.person, element_id=element_id,
+            name=d.target if p else "", p_world=p or (0.0, 0.0, 0.0), valid=p is not None))
 
     def _state(self, d: Decision, switched: bool) -> BehaviourState:
         return BehaviourState(behaviour=d.behaviour, reason=d.reason, person=d.person, target=d.target,

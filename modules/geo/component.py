@@ -112,9 +112,8 @@ class Geo(ComponentShell):
     def srv_visible_to(self, person: str, object: str, reach_m: float, suggest: bool) -> dict:
         from modules.geo.visible_to import visible_to
 
-        try:
-            with self._lock:
-                return visible_to(self.engine, person, object, reach_m, suggest)
+        try:  # the lock is taken per render: the assess task runs between the search's candidates
+            return visible_to(self.engine, person, object, reach_m, suggest, guard=lambda: self._lock)
         except GeoInputError as e:
             raise ServiceError(f"visible_to: {e}") from None
 

@@ -15,6 +15,7 @@ they would see it (Watch >= mu, in the cone) is the suggestion. The world model 
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,8 +134,11 @@ def _table(engine, p_object: np.ndarray):
     return best
 
 
-def suggest_placement(engine, person: str, obj: str, reach_m: float) -> dict | None:
-    """The nearest table-top spot within the robot's reach where the person would see the object."""
+def suggest_placement(engine, person: str, obj: str, reach_m: float, guard=nullcontext) -> dict | None:
+    """The nearest table-top spot within the robot's reach where the person would see the object.
+
+    ``guard()`` is held around each candidate's render (the object moved, assessed, put back), so
+    that a component's periodic assessment can run between candidates, never seeing a moved object."""
     eid = _object_id(engine, obj)
     w = engine.world
     st = w.objects[eid]
@@ -148,41 +152,48 @@ def suggest_placement(engine, person: str, obj: str, reach_m: float) -> dict | N
     p_base = robot.T_world_head(0.0, 0.0)[:3, 3]
     cfg = engine.config
     tried = 0
-    try:
-        for ring in range(1, RINGS + 1):
-            r = ring * RING_STEP_M
-            for k in range(PER_RING):
-                ang = 2 * np.pi * k / PER_RING
-                p = T0[:3, 3] + r * np.array([np.cos(ang), np.sin(ang), 0.0])
-                p[2] = z_top + lift
-                m = EDGE_MARGIN_M
-                if not (x0 + m <= p[0] <= x1 - m and y0 + m <= p[1] <= y1 - m):
-                    continue
-                if float(np.linalg.norm((p - p_base)[:2])) > reach_m or not _in_field_of_view(engine, person, p)[0]:
+    for ring in range(1, RINGS + 1):
+        r = ring * RING_STEP_M
+        for k in range(PER_RING):
+            ang = 2 * np.pi * k / PER_RING
+            p = T0[:3, 3] + r * np.array([np.cos(ang), np.sin(ang), 0.0])
+            p[2] = z_top + lift
+            m = EDGE_MARGIN_M
+            if not (x0 + m <= p[0] <= x1 - m and y0 + m <= p[1] <= y1 - m):
+                continue
+            if float(np.linalg.norm((p - p_base)[:2])) > reach_m:
+                continue
+            with guard():
+                if not _in_field_of_view(engine, person, p)[0]:
                     continue
                 view, viewer = _person_view(engine, person, p)
                 T = T0.copy()
                 T[:3, 3] = p
-                w.objects[eid] = type(st)(T, st.last_seen_ns, st.confidence)
-                tried += 1
-                a = assess(w, engine.mr, view, viewer, engine.method)
-                e = a.get(eid)
-                if e is not None and e.watch >= cfg.mu and e.angle_rad <= cfg.cone_half_rad:
-                    return {"p_world": [float(x) for x in p], "distance_m": float(r), "watch": float(e.watch),
-                            "on": table_name, "tried": tried}
-    finally:
-        w.objects[eid] = st
+                now = w.objects[eid]  # ViMan may have moved it since the last candidate
+                w.objects[eid] = type(st)(T, now.last_seen_ns, now.confidence)
+                try:
+                    a = assess(w, engine.mr, view, viewer, engine.method)
+                finally:
+                    w.objects[eid] = now
+            tried += 1
+            e = a.get(eid)
+            if e is not None and e.watch >= cfg.mu and e.angle_rad <= cfg.cone_half_rad:
+                return {"p_world": [float(x) for x in p], "distance_m": float(r), "watch": float(e.watch),
+                        "on": table_name, "tried": tried}
     return {"p_world": None, "tried": tried, "on": table_name,
             "why": f"no spot within {reach_m:g} m of the robot and {RINGS * RING_STEP_M:g} m of the object"}
 
 
-def visible_to(engine, person: str, obj: str, reach_m: float = 0.8, suggest: bool = True) -> dict:
-    s = seen_by(engine, person, obj)
-    eid = _object_id(engine, obj)
-    p = engine.world.cog_world(eid)
+def visible_to(engine, person: str, obj: str, reach_m: float = 0.8, suggest: bool = True,
+               guard=nullcontext) -> dict:
+    """The answer of GEO's ``visible_to`` service; ``guard()`` is held around each use of the engine."""
+    with guard():
+        s = seen_by(engine, person, obj)
+        eid = _object_id(engine, obj)
+        p = engine.world.cog_world(eid)
     out = {"person": person, "object": obj, "visible": s.visible, "watch": s.watch, "mu": engine.config.mu,
            "in_cone": s.in_cone, "angle_deg": s.angle_deg, "pr_desired": s.pr_desired, "reason": s.reason,
            "hidden_by": s.hidden_by, "p_object": [float(x) for x in p], "suggestion": None}
     if not s.visible and suggest:
-        out["suggestion"] = suggest_placement(engine, person, obj, reach_m)
+        out["suggestion"] = suggest_placement(engine, person, obj, reach_m, guard)
     return out
