@@ -17,7 +17,7 @@ import numpy as np
 from scene.person import PersonModel
 from scene.transforms import make_T, rot_y, rot_z
 from sim.player import WorldState, gaze_angles
-from sim.truth import TruthOracle
+from sim.truth import TruthOracle, angle_to
 from sim.world import RespondsToGaze
 
 EYE_CONTACT_DEG = 8.0
@@ -82,9 +82,11 @@ class GazeResponder:
 
 def visible_if_looked_at(oracle: TruthOracle, person: PersonModel, st: WorldState, name: str,
                          pan_rad: float = 0.0, tilt_rad: float = 0.0) -> bool:
-    """Would the person see the object (the truth's Watch >= mu) if they turned their head to it
-    from where they are in ``st``?"""
+    """Would the person see the object from where they are in ``st``: within their field of view
+    (half of it from the line of sight) and, their head turned to it, the truth's Watch >= mu?"""
     p_obj = st.T_world_objects[name][:3, 3]
+    if angle_to(oracle.camera(st), p_obj) > np.radians(person.fov_deg) / 2.0:
+        return False
     yaw, pitch = gaze_angles(person, st.T_world_head[:3, 3], p_obj)
     T = make_T(rot_z(yaw) @ rot_y(pitch), st.T_world_head[:3, 3])
     seen = oracle.see(replace(st, T_world_head=T), pan_rad, tilt_rad, oracle.weighed_angle_rad)
