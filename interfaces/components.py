@@ -276,7 +276,8 @@ HEAD_CTRL = Component(
                 "dict", doc="turn to a point; done when the gaze error is below tolerance (clamped "
                 "targets: when the joints reach the nearest reachable gaze); the head then holds"),
         Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
-        Service("follow", "function", returns="dict", doc="follow geo's head target (the default mode)"),
+        Service("follow", "function", returns="dict",
+                doc="follow attention_behaviour's head target (the default mode)"),
         attribute("limits", Record((
             Arg("velocity_rad_s", Float(gt=0, unit="rad/s"), None),
             Arg("acceleration_rad_s2", Float(gt=0, unit="rad/s2"), None),

@@ -1,6 +1,6 @@
 """The head_ctrl component: wires the controller codel to ports, services and rerun.
 
-Modes: ``follow`` (the default: look at geo's head target as it comes), ``look_at`` (the activity's
+Modes: ``follow`` (the default: look at attention_behaviour's head target as it comes), ``look_at`` (the activity's
 point), ``hold`` (after ``stop``, an interrupted or finished ``look_at``). The control task ticks
 every 10 ms: read the joint state, take a new head target in follow mode, tick the controller,
 publish the joint command, log to rerun.
