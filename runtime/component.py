@@ -35,9 +35,13 @@ from interfaces.declaration import (
     validate_args,
 )
 from interfaces.messages import ComponentState, Message
+from runtime.admission import Admission
 from runtime.clock import Clock
+from runtime.heap import HeapTrimmer
+from runtime.port_record import SKIPPED, log_port
 from runtime.ports import InPortBinding, OutPortBinding
 from runtime.ratelimit import RateLimitedLog
+from runtime.rerun_blueprint import set_time_ns
 from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
 from runtime.tasks import Task
 
@@ -51,8 +55,14 @@ class ContractError(TypeError):
 class ComponentShell:
     declaration: ClassVar[Component]
 
-    def __init__(self, args: argparse.Namespace, session: zenoh.Session, knowledge: Any,
-                 clock: Clock, rr_stream: rr.RecordingStream):
+    def __init__(
+        self,
+        args: argparse.Namespace,
+        session: zenoh.Session,
+        knowledge: Any,
+        clock: Clock,
+        rr_stream: rr.RecordingStream,
+    ):
         self.args, self.session, self.knowledge, self.clock, self.rr = args, session, knowledge, clock, rr_stream
         self.name = self.declaration.name
         self.log = logging.getLogger(self.name)
@@ -100,6 +110,8 @@ class ComponentShell:
         if not msg.stamp_ns:
             msg.stamp_ns = now
         self._outs[port].publish(msg)
+        if getattr(self.args, "record_ports", False) and port not in SKIPPED:
+            log_port(self.rr, self.name, port, msg)
 
     def latest(self, port: str) -> Any:
         return self._ins[port].latest()
@@ -114,7 +126,7 @@ class ComponentShell:
         self._ins[port].count_reject(kind, detail)
 
     def log_time(self, stamp_ns: int) -> None:
-        self.rr.set_time("time", timestamp=stamp_ns * 1e-9)
+        set_time_ns(self.rr, stamp_ns)
 
     # --- binding ------------------------------------------------------------------------------
 
@@ -129,22 +141,38 @@ class ComponentShell:
         for t in d.tasks:
             body = getattr(self, f"task_{t.name}")
             wall_period = t.period_s / self.clock.scale if t.period_s else None  # periods are system time
-            task = Task(t.name, body, self.stopping, self.rlog, wall_period, triggered=bool(t.triggers),
-                        niceness=t.niceness, due=getattr(self, f"due_{t.name}", None))
+            task = Task(
+                t.name,
+                body,
+                self.stopping,
+                self.rlog,
+                wall_period,
+                triggered=bool(t.triggers),
+                niceness=t.niceness,
+                due=getattr(self, f"due_{t.name}", None),
+            )
             self._tasks.append(task)
             for port in t.triggers:
                 tasks_by_trigger.setdefault(port, []).append(task)
         for p in d.inputs:
             wakers = tasks_by_trigger.get(p.name, [])
             self._ins[p.name] = InPortBinding(
-                self.session, p, self.rlog, getattr(self, f"on_{p.name}", None),
-                (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None)
+                self.session,
+                p,
+                self.rlog,
+                getattr(self, f"on_{p.name}", None),
+                (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None,
+                admission=Admission(_source_rate_hz(p) * self.clock.scale if _source_rate_hz(p) else None),
+                now_ns=self.clock.now_ns,
+                stamp_window_ns=_stamp_window_ns(),
+            )
         self.setup()
         for p in self._ins.values():
             p.ready = True
         for s in (*d.services, *COMMON_SERVICES):
-            self._queryables.append(self.session.declare_queryable(
-                keys.service_key(self.name, s.name), lambda q, s=s: self._answer(q, s)))
+            self._queryables.append(
+                self.session.declare_queryable(keys.service_key(self.name, s.name), lambda q, s=s: self._answer(q, s))
+            )
         for p in self._ins.values():
             threading.Thread(target=p.fetch_latest, daemon=True).start()
         for task in self._tasks:
@@ -183,14 +211,17 @@ class ComponentShell:
         self.bounds = dict(self.resolve_bounds())
         missing = sorted(d.named_bounds() - set(self.bounds))
         if missing:
-            raise ContractError(f"component {d.name} ({type(self).__name__}): resolve_bounds() gives no value "
-                                f"for {missing}")
+            raise ContractError(
+                f"component {d.name} ({type(self).__name__}): resolve_bounds() gives no value for {missing}"
+            )
         for p in d.params:
             try:
                 setattr(self.args, p.name, check_value(p, getattr(self.args, p.name, p.default), self.bounds))
             except ArgError as e:
-                raise ContractError(f"component {d.name}: parameter --{p.name.replace('_', '-')} "
-                                    f"{e.value}: {e.reason} (wants {e.wants})") from None
+                raise ContractError(
+                    f"component {d.name}: parameter --{p.name.replace('_', '-')} "
+                    f"{e.value}: {e.reason} (wants {e.wants})"
+                ) from None
 
     def _shutdown(self) -> None:
         self.activities.interrupt_all()
@@ -272,9 +303,17 @@ class ComponentShell:
         for t in self._tasks:
             if t.timer.errors:
                 info[f"task_{t.name}_errors"] = str(t.timer.errors)
-        return ComponentState(component=self.name, pid=os.getpid(), started_ns=self.started_ns, tasks=tasks,
-                              ports=ports, services=[s.name for s in self.declaration.services],
-                              activities=self.activities.summary(), status=status, info=info)
+        return ComponentState(
+            component=self.name,
+            pid=os.getpid(),
+            started_ns=self.started_ns,
+            tasks=tasks,
+            ports=ports,
+            services=[s.name for s in self.declaration.services],
+            activities=self.activities.summary(),
+            status=status,
+            info=info,
+        )
 
     def _publish_state(self, status: str = "running") -> None:
         try:
@@ -283,8 +322,10 @@ class ComponentShell:
             self.rlog.exception("state", e)
 
     def _state_loop(self) -> None:
+        heap = HeapTrimmer()
         while not self.stopping.is_set():
             self._publish_state()
+            heap.tick()
             self.stopping.wait(1.0)
 
 
@@ -292,6 +333,28 @@ def _state_port(session: zenoh.Session, component: str) -> OutPortBinding:
     from interfaces.declaration import OutPort
 
     return OutPortBinding(session, component, OutPort("state", ComponentState, 1.0, "genom_state"))
+
+
+def _stamp_window_ns() -> int:
+    """How far from the clock an input's stamp may be: a day, or ``SA_STAMP_WINDOW_S`` (a replay
+    of an older recording sets it)."""
+    from interfaces.messages import STAMP_WINDOW_NS
+
+    try:
+        return int(float(os.environ["SA_STAMP_WINDOW_S"]) * 1e9)
+    except (KeyError, ValueError):
+        return STAMP_WINDOW_NS
+
+
+def _source_rate_hz(port) -> float | None:
+    """The declared rate of the out port an in port is wired to by default (its own if it says)."""
+    from interfaces.components import ALL_COMPONENTS
+
+    if port.rate_hz:
+        return port.rate_hz
+    comp, _, name = port.default_source.partition("/")
+    decl = ALL_COMPONENTS.get(comp)
+    return next((o.rate_hz for o in decl.outputs if o.name == name), None) if decl else None
 
 
 def _signature_problem(fn, service: Service, skip: int) -> str | None:

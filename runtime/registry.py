@@ -12,6 +12,7 @@ COMPONENTS: dict[str, str] = {
     "geo": "modules.geo.component:Geo",
     "attention_behaviour": "modules.attention_behaviour.component:AttentionBehaviour",
     "head_ctrl": "modules.head_ctrl.component:HeadCtrl",
+    "ros2": "modules.ros2.component:Ros2",  # off by default: launch --ros2
 }
 
 #: Start order of a launch: the hardware first, then perception, reasoning, behaviour, action.

@@ -1,4 +1,8 @@
-"""Run one component as its own process: ``python -m runtime.run <component> [options]``."""
+"""Run one component as its own process: ``python -m runtime.run <component> [options]``.
+
+Exit codes: 0 stopped, 1 failed while running, 2 a configuration error (the scenario, an option,
+the Zenoh configuration: one line in the log, and the launcher does not restart it).
+"""
 
 from __future__ import annotations
 
@@ -12,11 +16,15 @@ from pathlib import Path
 
 from runtime.clock import Clock
 from runtime.component import ContractError
+from runtime.config_error import EXIT_CONFIG, ConfigError
 from runtime.params import add_params
-from runtime.recording import open_recording
+from runtime.recording import SegmentedRecording, add_recording_arguments
 from runtime.registry import COMPONENTS, shell_class
-from runtime.zenoh_session import open_client
+from runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_client
 from scene.scenario import load_knowledge
+from scene.yamlread import ScenarioError
+
+CONFIG_ERROR_EXIT = EXIT_CONFIG  # runtime/launcher.py does not restart a component that exits with it
 
 
 def common_parser(component: str) -> argparse.ArgumentParser:
@@ -27,8 +35,15 @@ def common_parser(component: str) -> argparse.ArgumentParser:
     p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER)")
     p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
     p.add_argument("--log-level", default="INFO")
-    p.add_argument("--standby", action="store_true",
-                   help="a warm spare: import and load, then wait for a 'go' line on stdin")
+    p.add_argument(
+        "--record-ports",
+        action="store_true",
+        help="also log every published message to the rerun stream (runtime/port_record.py)",
+    )
+    p.add_argument(
+        "--standby", action="store_true", help="a warm spare: import and load, then wait for a 'go' line on stdin"
+    )
+    add_recording_arguments(p)
     return p
 
 
@@ -44,8 +59,9 @@ def wait_for_go(stdin=None) -> list[str] | None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in COMPONENTS and ":" not in argv[0]):
-        print(f"usage: python -m runtime.run {{{','.join(COMPONENTS)}|package.module:Class}} [options]",
-              file=sys.stderr)
+        print(
+            f"usage: python -m runtime.run {{{','.join(COMPONENTS)}|package.module:Class}} [options]", file=sys.stderr
+        )
         return 2
     spec = argv.pop(0)
     cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})
@@ -65,13 +81,25 @@ def main(argv: list[str] | None = None) -> int:
         if extra is None:
             return 0
         args = parser.parse_args([a for a in argv if a != "--standby"] + extra)
-    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
-                        format=f"%(asctime)s {name} %(levelname)s %(message)s")
-    knowledge = load_knowledge(args.scenario)
-    clock = Clock.from_env()
-    session = open_client(args.router, args.zenoh_config)
-    stream = open_recording(name, args.run_dir)
-    shell = cls(args, session, knowledge, clock, stream)
+    logging.basicConfig(
+        level=args.log_level.upper(), stream=sys.stderr, format=f"%(asctime)s {name} %(levelname)s %(message)s"
+    )
+    log = logging.getLogger(name)
+    try:
+        knowledge = load_knowledge(args.scenario)
+        clock = Clock.from_env()
+        session = open_client(args.router, args.zenoh_config)
+    except (ScenarioError, ZenohConfigError, ValueError) as e:
+        log.error("configuration error: %s", e)
+        logging.shutdown()
+        return CONFIG_ERROR_EXIT
+    except RouterUnreachable as e:
+        log.error("%s", e)
+        logging.shutdown()
+        return 1
+    recording = SegmentedRecording.from_env(name, args.run_dir, args.rr_level)
+    shell = cls(args, session, knowledge, clock, recording.stream)
+    recording.on_swap = lambda stream: setattr(shell, "rr", stream)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: shell.stopping.set())
     code = 0
@@ -80,14 +108,17 @@ def main(argv: list[str] | None = None) -> int:
     except ContractError as e:  # the code does not cover the contract: one line, no traceback
         logging.getLogger(name).error("%s", e)
         code = 1
+    except ConfigError as e:  # one clear line, and no restart (runtime/config_error.py)
+        print(f"{name}: configuration error: {e}", file=sys.stderr, flush=True)
+        code = EXIT_CONFIG
+    except ScenarioError as e:  # found by the component's own setup (e.g. the simulator's world)
+        log.error("configuration error: %s", e)
+        code = CONFIG_ERROR_EXIT
     except Exception:
-        logging.getLogger(name).exception("component failed")
+        log.exception("component failed")
         code = 1
     finally:
-        try:
-            stream.flush(timeout_sec=5.0)
-        except Exception:
-            pass
+        recording.close(5.0)
         session.close()
     logging.shutdown()
     os._exit(code)  # Zenoh's background threads must not hold the process

@@ -1,7 +1,7 @@
 """One live session of the system: the launch mechanics, nothing about scoring or the world.
 
-``LiveSession`` launches the components on a scenario file (runtime/launcher.py), records the
-router in the state file for ``ps`` and ``call``, starts the simulator's timeline once every
+``LiveSession`` checks the scenario's knowledge, launches the components on it
+(runtime/launcher.py, which registers the launch for ``ps`` and ``call``), starts the simulator's timeline once every
 component is alive, and on exit stops and reaps every process and merges the recording. What
 watches or drives the session (the progress line and the scores of evaluation/session.py, the
 fault schedule of evaluation/faults.py) runs inside its ``with`` block.
@@ -10,38 +10,121 @@ fault schedule of evaluation/faults.py) runs inside its ``with`` block.
 from __future__ import annotations
 
 import argparse
-import json
-import os
+import math
+import threading
 import time
 from pathlib import Path
 
 from runtime.client import Client
 from runtime.clock import Clock
 from runtime.launcher import Launch
+from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_files
 from runtime.registry import LAUNCH_ORDER
 from runtime.zenoh_session import free_tcp_port
-
-STATE_FILE = Path(os.environ.get("XDG_RUNTIME_DIR", "/tmp")) / f"shared-attention-{os.getuid()}.json"
+from scene.scenario import load_knowledge
 
 
 def add_launch_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default="face_to_face",
-                   help="built-in name, a YAML file, or random:SEED[:N_OBJECTS]")
-    p.add_argument("--duration", type=float, default=None, help="seconds (default: the scenario's)")
+    p.add_argument(
+        "scenario", nargs="?", default="face_to_face", help="built-in name, a YAML file, or random:SEED[:N_OBJECTS]"
+    )
+    p.add_argument("--duration", type=_positive_seconds, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--out", type=Path, default=Path("runs"), help="where run directories go")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--record", action="store_true", help="keep the raw sensor inputs in the recording")
-    p.add_argument("--time-scale", type=float, default=1.0, help="system time per wall second (<1: slower)")
+    p.add_argument("--time-scale", type=_positive_scale, default=1.0, help="system time per wall second (<1: slower)")
     p.add_argument("--router", default=None, help="router endpoint to open (default: a free loopback port)")
     p.add_argument("--components", default=",".join(LAUNCH_ORDER))
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
+    p.add_argument(
+        "--ros2",
+        action="store_true",
+        help="also run the ros2 component: ROS 2 topics on rmw_zenoh's keys (docs/ROS2.md)",
+    )
+    p.add_argument(
+        "--ros-domain", type=int, default=None, help="ROS_DOMAIN_ID of --ros2 (default: $ROS_DOMAIN_ID or 0)"
+    )
+    add_viewer_arguments(p)
     p.add_argument("--quiet", action="store_true")
+    p.add_argument(
+        "--rr-images",
+        choices=RR_MODES,
+        default=None,
+        help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off",
+    )
+    p.add_argument(
+        "--rr-level",
+        action="append",
+        default=[],
+        metavar="[COMPONENT=]LEVEL",
+        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
+    )
+    p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
+    p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
+
+
+def recording_args(rr_images: str | None = None, rr_levels: list[str] | None = None) -> dict[str, list[str]]:
+    """Component arguments of ``--rr-images`` and ``--rr-level [COMPONENT=]LEVEL`` ('*': every one)."""
+    extra: dict[str, list[str]] = {}
+    if rr_images:
+        extra["*"] = ["--rr-images", rr_images]
+    for spec in rr_levels or []:
+        comp, _, level = spec.rpartition("=")
+        if level not in RR_MODES:
+            raise ValueError(f"--rr-level {spec!r}: the level must be one of {', '.join(RR_MODES)}")
+        extra.setdefault(comp or "*", []).extend(["--rr-level", level])
+    return extra
+
+
+def add_viewer_arguments(p: argparse.ArgumentParser) -> None:
+    v = p.add_mutually_exclusive_group()
+    v.add_argument("--viewer", dest="viewer", action="store_const", const="native", help="open the rerun viewer live")
+    v.add_argument(
+        "--web",
+        dest="viewer",
+        action="store_const",
+        const="web",
+        help="serve the browser rerun viewer live (prints its address)",
+    )
+
+
+def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
+    """``--components`` plus ``ros2`` with ``--ros2``, and the ros2 component's arguments."""
+    names = [c for c in args.components.split(",") if c]
+    extra: dict[str, list[str]] = {}
+    if getattr(args, "ros2", False):
+        if "ros2" not in names:
+            names.append("ros2")
+        if args.ros_domain is not None:
+            extra["ros2"] = ["--ros-domain", str(args.ros_domain)]
+    return ",".join(names), extra
+
+
+def _positive(text: str, what: str, hi: float) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v) or not 0 < v <= hi:
+        raise argparse.ArgumentTypeError(f"{text!r}: {what} must be a finite number in (0, {hi:g}]")
+    return v
+
+
+def _positive_seconds(text: str) -> float:
+    return _positive(text, "seconds", 7 * 24 * 3600.0)
+
+
+def _positive_scale(text: str) -> float:
+    return _positive(text, "the time scale", 100.0)
 
 
 def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
     """A fresh ``<out>/<name>[-seed<N>]-<time>[-k]`` directory, created."""
-    base = f"{name}-{time.strftime('%Y%m%d-%H%M%S')}" if not seed else \
-        f"{name}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+    base = (
+        f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        if not seed
+        else f"{name}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+    )
     run_dir, n = Path(out) / base, 1
     while True:
         try:
@@ -53,22 +136,33 @@ def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
 
 
 def latest_router() -> str | None:
+    """``$SA_ROUTER``, else the router of the newest live launch of this user (None: none)."""
+    import os
+
+    from runtime.live_launches import live_launches
+
     if os.environ.get("SA_ROUTER"):
         return os.environ["SA_ROUTER"]
-    try:
-        return json.loads(STATE_FILE.read_text())["router"]
-    except (OSError, ValueError, KeyError):
-        return None
+    launches = live_launches()
+    return launches[-1]["router"] if launches else None
 
 
 def component_args(args: argparse.Namespace, natnet_port: int | None = None) -> dict[str, list[str]]:
     extra: dict[str, list[str]] = {"sim": ["--wait-start"]}
     if getattr(args, "record", False):
         extra["sim"].append("--record-inputs")
+        for name in LAUNCH_ORDER[1:]:  # the simulator's outputs are its recorded inputs
+            extra.setdefault(name, []).append("--record-ports")
     if natnet_port:
         extra["sim"] += ["--natnet-port", str(natnet_port)]
-        extra["mocap_client"] = ["--source", "natnet", "--natnet-server", "127.0.0.1",
-                                 "--natnet-command-port", str(natnet_port)]
+        extra["mocap_client"] = [
+            "--source",
+            "natnet",
+            "--natnet-server",
+            "127.0.0.1",
+            "--natnet-command-port",
+            str(natnet_port),
+        ]
     return extra
 
 
@@ -77,17 +171,50 @@ class LiveSession:
     ``s.clock`` is its clock and ``s.start_ns`` the timeline's start; ``s.result()`` afterwards
     says where the recording is and whether every process was reaped."""
 
-    def __init__(self, scenario_path: str, run_dir: Path, *, seed: int = 0, record: bool = False,
-                 time_scale: float = 1.0, router: str | None = None, components: str = ",".join(LAUNCH_ORDER),
-                 natnet: bool = False, extra_args: dict[str, list[str]] | None = None, quiet: bool = True,
-                 startup_timeout_s: float = 180.0):
+    def __init__(
+        self,
+        scenario_path: str,
+        run_dir: Path,
+        *,
+        seed: int = 0,
+        record: bool = False,
+        time_scale: float = 1.0,
+        router: str | None = None,
+        components: str = ",".join(LAUNCH_ORDER),
+        natnet: bool = False,
+        extra_args: dict[str, list[str]] | None = None,
+        quiet: bool = True,
+        startup_timeout_s: float = 180.0,
+        viewer: str | None = None,
+        segment_s: float = DEFAULT_SEGMENT_S,
+        keep_parts: bool = False,
+        cancel: threading.Event | None = None,
+    ):
+        load_knowledge(scenario_path)  # a ScenarioError (file, line, key) before anything starts
         natnet_port = free_tcp_port() if natnet else None
         extra = component_args(argparse.Namespace(record=record), natnet_port)
         for comp, more in (extra_args or {}).items():
             extra.setdefault(comp, []).extend(more)
         self.run_dir = Path(run_dir)
-        self.launch = Launch(components.split(","), self.run_dir, scenario=scenario_path, seed=seed, router=router,
-                             time_scale=time_scale, extra_args=extra, quiet=quiet)
+        self.viewer = None
+        if viewer:
+            from runtime.viewer import start_viewer
+
+            self.viewer = start_viewer(viewer)
+        self.launch = Launch(
+            components.split(","),
+            self.run_dir,
+            scenario=scenario_path,
+            seed=seed,
+            router=router,
+            time_scale=time_scale,
+            extra_args=extra,
+            quiet=quiet,
+            viewer_url=self.viewer.url if self.viewer else None,
+            segment_s=segment_s,
+            keep_parts=keep_parts,
+            cancel=cancel,
+        )
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
         self.start_ns = 0
@@ -103,7 +230,6 @@ class LiveSession:
         t0 = time.monotonic()
         try:
             self.launch.start(self.startup_timeout_s)
-            STATE_FILE.write_text(json.dumps({"router": self.launch.router, "run_dir": str(self.run_dir)}))
             self.startup_s = time.monotonic() - t0
             self.client = Client(self.launch.router)
             if "sim" in self.launch.children:
@@ -121,18 +247,26 @@ class LiveSession:
         if self.client is not None:
             self.client.close()
         self._procs = [c.proc for c in self.launch.children.values() if c.proc is not None]
-        self.rrd = self.launch.stop()
-        try:
-            STATE_FILE.unlink()
-        except OSError:
-            pass
+        cancelled_at_start = self.launch.cancel.is_set() and not self.startup_s
+        self.rrd = self.launch.stop(2.0 if cancelled_at_start else 8.0)
+        if self.viewer is not None:
+            self.viewer.stop()
 
     def elapsed_s(self) -> float:
         """Seconds of scenario time since the timeline started."""
         return (self.clock.now_ns() - self.start_ns) * 1e-9
 
+    def restarts(self) -> int:
+        return sum(max(0, c.starts - 1) for c in self.launch.children.values())
+
     def result(self) -> dict:
-        return {"run_dir": str(self.run_dir), "startup_s": round(self.startup_s, 2),
-                "restarts": sum(max(0, c.starts - 1) for c in self.launch.children.values()),
-                "rrd": str(self.rrd) if self.rrd else None, "pids": [p.pid for p in self._procs],
-                "reaped": all(p.returncode is not None for p in self._procs)}
+        files = recording_files(self.run_dir)
+        return {
+            "run_dir": str(self.run_dir),
+            "startup_s": round(self.startup_s, 2),
+            "restarts": self.restarts(),
+            "recording": {"files": [str(f) for f in files], "bytes": sum(f.stat().st_size for f in files)},
+            "rrd": str(self.rrd) if self.rrd else None,
+            "pids": [p.pid for p in self._procs],
+            "reaped": all(p.returncode is not None for p in self._procs),
+        }

@@ -66,8 +66,7 @@ def _draw(rng: np.random.Generator, n: int) -> list[dict]:
             if lo_x < TABLE_X[0] - 0.05 or hi_x > TABLE_X[1] + 0.05 or abs(y) + w / 2 > TABLE_Y[1] + 0.05:
                 continue
             if any(
-                abs(x - o["x"]) < (d + o["size"][0]) / 2 + 0.02
-                and abs(y - o["y"]) < (w + o["size"][1]) / 2 + 0.02
+                abs(x - o["x"]) < (d + o["size"][0]) / 2 + 0.02 and abs(y - o["y"]) < (w + o["size"][1]) / 2 + 0.02
                 for o in objs
             ):
                 continue

@@ -24,6 +24,7 @@ from modules.geo.engine import GeoEngine, PersonCycle
 from modules.geo.pose_slots import HeadPoseSlots
 from modules.geo.world_model import GeoInputError
 from runtime.component import ComponentShell, ServiceError
+from runtime.recording import images_mode, log_every
 
 
 class Geo(ComponentShell):
@@ -51,6 +52,7 @@ class Geo(ComponentShell):
         for err in self.engine.mesh_errors:
             self.log.error("degenerate mesh left out: %s", err)
         self.info["mesh_errors"] = str(len(self.engine.mesh_errors))
+        self._log_annotations()
         t0 = time.monotonic()
         try:
             self.engine.warm_up()  # before the liveliness token: alive means ready
@@ -141,7 +143,8 @@ class Geo(ComponentShell):
             except GeoInputError as e:
                 self.reject("head_pose", str(e))
         self._cycle += 1
-        log_images = self.args.rr_every > 0 and self._cycle % self.args.rr_every == 0
+        every = log_every(self.args, self.args.rr_every)
+        log_images = every > 0 and self._cycle % every == 0 and images_mode(self.args) != "off"
         with self._lock:
             cycles = eng.decide(self.clock.now_ns(), masks=log_images)
         for c in cycles:  # the attended points first: the robot's view check is off the head's path
@@ -168,6 +171,15 @@ class Geo(ComponentShell):
                 self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)
 
+    def _log_annotations(self) -> None:
+        """Segmentation ids -> element names and colours, for every person's id image and masks."""
+        from runtime.rerun_blueprint import element_annotations, mask_annotations
+
+        ann = element_annotations((e.element_id, e.name, e.kind) for e in self.engine.world.elements.values())
+        self.rr.log("geo", ann, static=True)
+        for p in self.knowledge.persons:
+            self.rr.log(f"geo/{p.name}/masks", mask_annotations(), static=True)
+
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
         import rerun as rr
 
@@ -177,3 +189,4 @@ class Geo(ComponentShell):
             return
         self.log_time(c.attention.stamp_ns)
         log_person_cycle(self.rr, rr, c, self.engine, images)
+        self.rr.log(f"attention/{c.person}/geo", rr.Scalars(float(c.attention.element_id)))
