@@ -17,7 +17,7 @@ service calls with bad arguments. Per fault:
 - ``rejected``: increase, over the fault's window, of the sum of every in port's ``rejected``
   counter read from the components' state ports (a restarted component starts again from 0).
 - ``lost``: valid messages lost during the fault's window: sequence gaps in the valid streams the
-  monitor receives (sim/ground_truth, mocap_client/head_pose, geo/attention, attention_behaviour/head_target,
+  monitor receives (sim/ground_truth, mocap_client/head_pose, geo/attention, geo/head_target,
   head_ctrl/joint_command), counting within each publisher's run only (a restart starts ``seq``
   at 1 again: what a dead process did not publish is outage, not loss), ignoring messages that
   the storm injected (``source`` not the publisher's name).

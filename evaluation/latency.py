@@ -17,10 +17,7 @@ def stage_latencies_ms(rec) -> dict[str, float]:
             [
                 (s.msg.sent_ns - s.msg.stamp_ns) * 1e-6
                 for s in samples
-                if getattr(s.msg, "valid", True)
-                and getattr(s.msg, "element_id", 0) >= 0
-                and s.msg.sent_ns
-                and s.msg.stamp_ns
+                if getattr(s.msg, "valid", True) and s.msg.sent_ns and s.msg.stamp_ns
             ]
         )
         if lat.size:

@@ -20,7 +20,7 @@ STREAMS: dict[str, tuple[str, str]] = {
     "truth": ("sim/ground_truth", "sim"),
     "head_poses": ("mocap_client/head_pose", "mocap_client"),
     "attention": ("geo/attention", "geo"),
-    "head_targets": ("attention_behaviour/head_target", "attention_behaviour"),
+    "head_targets": ("geo/head_target", "geo"),
     "joint_commands": ("head_ctrl/joint_command", "head_ctrl"),
 }
 

@@ -41,7 +41,7 @@ class Monitor:
             ("sim", "ground_truth", GroundTruth, "truth"),
             ("geo", "attention", Attention, "attention"),
             ("geo", "events", AttentionEvent, "events"),
-            ("attention_behaviour", "head_target", HeadTarget, "head_targets"),
+            ("geo", "head_target", HeadTarget, "head_targets"),
             ("mocap_client", "head_pose", HeadPose, "head_poses"),
             ("head_ctrl", "joint_command", JointCommand, "joint_commands"),
         )

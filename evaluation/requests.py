@@ -88,10 +88,18 @@ class RequestRunner:
             res = {"error": f"{type(e).__name__}: {e}"}
         ok, why = verdict(r, res)
         sug = res.get("suggestion") or {}
-        row = {"request": request_text(r), "at_s": r.at_s, "outcome": res.get("outcome", "error"),
-               "reason": res.get("reason", res.get("error", "")), "hidden_by": res.get("hidden_by", ""),
-               "time_to_joint_attention_s": res.get("time_to_joint_attention_s"), "expect": r.expect,
-               "ok": ok, "why": why, "suggestion": sug.get("p_world")}
+        row = {
+            "request": request_text(r),
+            "at_s": r.at_s,
+            "outcome": res.get("outcome", "error"),
+            "reason": res.get("reason", res.get("error", "")),
+            "hidden_by": res.get("hidden_by", ""),
+            "time_to_joint_attention_s": res.get("time_to_joint_attention_s"),
+            "expect": r.expect,
+            "ok": ok,
+            "why": why,
+            "suggestion": sug.get("p_world"),
+        }
         if res.get("outcome") == "not_visible":
             row["suggestion_seen"] = suggestion_seen(self.scenario, r, sug.get("p_world"))
             if row["suggestion_seen"] is not True:
@@ -104,7 +112,16 @@ class RequestRunner:
         for th in self._threads:
             th.join(timeout_s)
         for r in self.pending:
-            self.rows.append({"request": request_text(r), "at_s": r.at_s, "outcome": "not_made",
-                              "reason": "the session ended first", "expect": r.expect, "ok": False,
-                              "why": "not made", "time_to_joint_attention_s": None})
+            self.rows.append(
+                {
+                    "request": request_text(r),
+                    "at_s": r.at_s,
+                    "outcome": "not_made",
+                    "reason": "the session ended first",
+                    "expect": r.expect,
+                    "ok": False,
+                    "why": "not made",
+                    "time_to_joint_attention_s": None,
+                }
+            )
         return sorted(self.rows, key=lambda x: x["at_s"])

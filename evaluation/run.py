@@ -73,8 +73,9 @@ KEEP = (
 )
 
 
-def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None,
-         requests: bool = False) -> list[tuple[str, int]]:
+def plan(
+    scenarios: list[str], seeds: int, n_random: int, random_objects: int | None, requests: bool = False
+) -> list[tuple[str, int]]:
     """(scenario, sim seed) of every run, in order."""
     runs = [(s, seed) for s in scenarios for seed in range(seeds)]
     suffix = f":{random_objects}" if random_objects else ""
@@ -139,17 +140,20 @@ def format_requests(rows: list[dict]) -> str:
     qs = [(r.get("scenario", "?"), q) for r in rows for q in r.get("requests", [])]
     for name, q in qs:
         t = q.get("time_to_joint_attention_s")
-        lines.append(f"{name:<28}{q['request']:<46}{q.get('expect') or '-':>12}{q['outcome']:>12}"
-                     f"{'-' if t is None else f'{t:.2f}':>8}  {q.get('reason') or ''}"
-                     + ("" if q.get("ok") else f"  FAIL: {q.get('why')}"))
+        lines.append(
+            f"{name:<28}{q['request']:<46}{q.get('expect') or '-':>12}{q['outcome']:>12}"
+            f"{'-' if t is None else f'{t:.2f}':>8}  {q.get('reason') or ''}"
+            + ("" if q.get("ok") else f"  FAIL: {q.get('why')}")
+        )
     vis = [q for _, q in qs if q.get("expect") == "succeeded"]
     hid = [q for _, q in qs if q.get("expect") == "not_visible"]
     t_ja = [q["time_to_joint_attention_s"] for q in vis if q.get("time_to_joint_attention_s") is not None]
-    lines.append(f"[requests] visible: {sum(q['outcome'] == 'succeeded' for q in vis)}/{len(vis)} succeeded; "
-                 f"hidden: {sum(q['outcome'] == 'not_visible' for q in hid)}/{len(hid)} refused, "
-                 f"{sum(bool(q.get('ok')) for q in hid)}/{len(hid)} with the expected reason and a seen spot; "
-                 f"time to joint attention p95 "
-                 + (f"{float(np.percentile(t_ja, 95)):.2f} s" if t_ja else "-"))
+    lines.append(
+        f"[requests] visible: {sum(q['outcome'] == 'succeeded' for q in vis)}/{len(vis)} succeeded; "
+        f"hidden: {sum(q['outcome'] == 'not_visible' for q in hid)}/{len(hid)} refused, "
+        f"{sum(bool(q.get('ok')) for q in hid)}/{len(hid)} with the expected reason and a seen spot; "
+        f"time to joint attention p95 " + (f"{float(np.percentile(t_ja, 95)):.2f} s" if t_ja else "-")
+    )
     return "\n".join(lines)
 
 
@@ -170,8 +174,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--seeds", type=int, default=1, help="simulator seeds per scenario (0..N-1)")
     p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
-    p.add_argument("--requests", action="store_true",
-                   help="the random scenes carry a robot request (direct_attention) and a responding person")
+    p.add_argument(
+        "--requests",
+        action="store_true",
+        help="the random scenes carry a robot request (direct_attention) and a responding person",
+    )
     p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
     p.add_argument("--random-objects", type=int, default=None, help="objects per random scene")
     p.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")

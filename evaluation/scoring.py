@@ -70,9 +70,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
     att = sorted((s.msg for s in rec.attention), key=lambda m: m.stamp_ns)
     out: dict = {"truth_samples": len(truth), "attention_samples": len(att), "attention_events": len(rec.events)}
-    # the head targets that follow GEO's attention (element_id >= 0); attention_behaviour's own
-    # (eye contact, a referential gaze, rest: element_id -1) are the robot's initiative, not GEO's
-    valid = [s.msg for s in rec.head_targets if s.msg.valid and s.msg.element_id >= 0]
+    valid = [s.msg for s in rec.head_targets if s.msg.valid]
     timed = valid or [s.msg for s in rec.head_targets]  # none attended all along: GEO's "no target" ones
     lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
     if lat.size:
@@ -110,7 +108,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         turned = []
         if not attended:
             a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
-            turned = sorted({m.name for m in targets[a:b] if m.valid and m.element_id >= 0})
+            turned = sorted({m.name for m in targets[a:b] if m.valid})
             ok = ok and not turned
         results.append(
             {

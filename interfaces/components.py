@@ -241,9 +241,13 @@ GEO = Component(
         OutPort("attention", Attention, rate_hz=30),
         OutPort("events", AttentionEvent, doc="attention start and end"),
         OutPort("visibility", Visibility, rate_hz=30, doc="per agent, per element"),
-        OutPort("attended", HeadTarget, rate_hz=30,
-                doc="each person's attentional object and its centre, as soon as decided (before the "
-                "robot's view check): what attention_behaviour follows"),
+        OutPort(
+            "head_target",
+            HeadTarget,
+            rate_hz=30,
+            doc="per person: the attentional object's centre, as soon as decided (before the robot's "
+            "view check); head_ctrl follows it straight while attention_behaviour's behaviour is follow",
+        ),
     ),
     services=(
         attribute("mu", MU, doc="visibility threshold on Watch = visible / desired pixels"),
@@ -251,13 +255,20 @@ GEO = Component(
         attribute("dwell_s", DWELL_S, doc="time an element must hold the attention"),
         attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
         Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
-        Service("visible_to", "function",
-                (Arg("person", Str()), Arg("object", Str()),
-                 Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion"),
-                 Arg("suggest", Bool(), True, doc="search where the object would be visible")),
-                "dict", doc="is the object visible to the person from where they are (Watch >= mu, in "
-                "the cone); why not (hidden_by: <element>, outside_field_of_view, too_small); and the "
-                "nearest spot on the table top, within reach, where they would see it"),
+        Service(
+            "visible_to",
+            "function",
+            (
+                Arg("person", Str()),
+                Arg("object", Str()),
+                Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion"),
+                Arg("suggest", Bool(), True, doc="search where the object would be visible"),
+            ),
+            "dict",
+            doc="is the object visible to the person from where they are (Watch >= mu, in "
+            "the cone); why not (hidden_by: <element>, outside_field_of_view, too_small); and the "
+            "nearest spot on the table top, within reach, where they would see it",
+        ),
     ),
     tasks=(
         Task(
@@ -265,6 +276,14 @@ GEO = Component(
             1 / 30,
             triggers=("head_pose",),
             doc="render each person's view, assess, decide attention (on a fresh head pose)",
+        ),
+        Task(
+            "place",
+            None,
+            triggers=(),
+            niceness=10,
+            doc="visible_to's checks and placement search, on a snapshot of the world model with a "
+            "renderer of its own, at a lower priority (never holding the assess task's lock)",
         ),
     ),
     params=(
@@ -278,31 +297,55 @@ GEO = Component(
         Arg("cone_deg", CONE_DEG, None, doc="default: the person model's"),
         Arg("stale_s", Float(gt=0, le=60, unit="s"), 0.5, doc="a head pose older than this is stale"),
         Arg("rr_every", Int(ge=0), 6, doc="log images to rerun every Nth cycle (0: never)"),
+        Arg(
+            "place_budget_s",
+            Float(gt=0, le=60, unit="s"),
+            2.0,
+            doc="the placement search's wall-time budget: past it, the best answer so far (none)",
+        ),
     ),
 )
 
 ATTENTION_BEHAVIOUR = Component(
     name="attention_behaviour",
-    doc="the robot's head behaviour: follow, eye contact, direct a person's attention, rest -> head target",
+    doc="the robot's head behaviour: follow, eye contact, direct a person's attention, rest -> "
+    "which head target head_ctrl takes (and where its own behaviours look)",
     inputs=(
-        InPort("attended", HeadTarget, "geo/attended", rate_hz=30),
+        InPort("attended", HeadTarget, "geo/head_target", rate_hz=30, doc="each person's attentional object"),
         InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120, doc="the persons' faces"),
-        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100,
-               doc="where the head looks: direct's phases start when it is on the face, the object"),
+        InPort(
+            "joint_state",
+            JointState,
+            "sim/joint_state",
+            rate_hz=100,
+            doc="where the head looks: direct's phases start when it is on the face, the object",
+        ),
     ),
     outputs=(
-        OutPort("head_target", HeadTarget, rate_hz=30, doc="where the active behaviour looks"),
-        OutPort("behaviour", BehaviourState, rate_hz=30, doc="the active behaviour, and each switch with its reason"),
+        OutPort(
+            "behaviour",
+            BehaviourState,
+            rate_hz=30,
+            doc="the active behaviour, at each switch (with its reason) and every cycle: head_ctrl's "
+            "selector (follow: geo's head target of ``person``; else the point ``p_world`` when ``aim``)",
+        ),
     ),
     services=(
         attribute("follow", Str(), doc="whom to follow: person:<name>, latest or majority"),
-        Service("direct_attention", "activity",
-                (Arg("person", Str()), Arg("object", Str()),
-                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 6.0),
-                 Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion")),
-                "dict", doc="carry the person's attention to the object: ask geo whether they can see it "
-                "(else fail at once with the reason and a suggested spot), eye contact, then look at the "
-                "object; done when geo reports their attention on it, failed at the timeout"),
+        Service(
+            "direct_attention",
+            "activity",
+            (
+                Arg("person", Str()),
+                Arg("object", Str()),
+                Arg("timeout_s", Float(gt=0, le=600, unit="s"), 6.0),
+                Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion"),
+            ),
+            "dict",
+            doc="carry the person's attention to the object: ask geo whether they can see it "
+            "(else fail at once with the reason and a suggested spot), eye contact, then look at the "
+            "object; done when geo reports their attention on it, failed at the timeout",
+        ),
         Service("behaviour", "function", returns="dict", doc="the active behaviour and the last switches"),
     ),
     tasks=(Task("arbitrate", 1 / 30, doc="timers of the behaviours: direct's phases, stale inputs, eye contact"),),
@@ -318,7 +361,14 @@ HEAD_CTRL = Component(
     name="head_ctrl",
     doc="head target -> smooth neck motion within limits",
     inputs=(
-        InPort("head_target", HeadTarget, "attention_behaviour/head_target", rate_hz=30),
+        InPort("head_target", HeadTarget, "geo/head_target", rate_hz=30, doc="each person's attended point"),
+        InPort(
+            "behaviour",
+            BehaviourState,
+            "attention_behaviour/behaviour",
+            rate_hz=30,
+            doc="which target to follow (without it, or stale: geo's latest head target)",
+        ),
         InPort("joint_state", JointState, "sim/joint_state", rate_hz=100),
     ),
     outputs=(OutPort("joint_command", JointCommand, rate_hz=100),),
@@ -336,7 +386,19 @@ HEAD_CTRL = Component(
             "targets: when the joints reach the nearest reachable gaze); the head then holds",
         ),
         Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
-        Service("follow", "function", returns="dict", doc="follow geo's head target (the default mode)"),
+        Service(
+            "follow",
+            "function",
+            returns="dict",
+            doc="follow the head target attention_behaviour selects (the default mode)",
+        ),
+        Service(
+            "follow_latency",
+            "function",
+            (Arg("reset", Bool(), False),),
+            "dict",
+            doc="marker frame -> head target at this port, of the targets followed: count, median, p95 (ms)",
+        ),
         attribute(
             "limits",
             Record(
@@ -390,4 +452,6 @@ ROS2 = Component(
     ),
 )
 
-ALL_COMPONENTS: dict[str, Component] = {c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL, ROS2)}
+ALL_COMPONENTS: dict[str, Component] = {
+    c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL, ROS2)
+}

@@ -232,15 +232,18 @@ class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
 
 
 class BehaviourState(Message, tag=_tag("BehaviourState", 1)):
-    """The robot's active head behaviour (attention_behaviour): ``behaviour`` is direct,
-    eye_contact, follow or rest; ``phase`` of direct: eye_contact or object; ``switched`` when this
-    message reports a switch, with its ``reason``."""
+    """The robot's active head behaviour (attention_behaviour), head_ctrl's selector: ``behaviour``
+    is direct, eye_contact, follow or rest. Under ``follow`` head_ctrl takes geo's head target of
+    ``person`` straight (no hop through attention_behaviour); under the others it looks at
+    ``p_world`` when ``aim`` (else it holds the head). ``phase`` of direct: eye_contact or object;
+    ``switched`` when this message reports a switch, with its ``reason``."""
 
     behaviour: str
     reason: str
     person: str = ""
     target: str = ""
     p_world: Vec3 = (0.0, 0.0, 0.0)
+    aim: bool = False
     phase: str = ""
     policy: str = ""
     switched: bool = False

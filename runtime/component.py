@@ -4,7 +4,10 @@ A subclass names its ``declaration`` (interfaces/components.py) and provides, by
 convention, ``setup()``, ``on_<in port>(msg)``, ``task_<task>()`` (and, for a periodic task with
 triggers, optionally ``due_<task>()``: is the newest input the one to start a cycle on),
 ``srv_<service>(**args)`` and ``act_<activity>(activity, **args)``, and ``resolve_bounds()``
-for the named bounds of its contract. ``serve()`` first checks that the code covers the contract
+for the named bounds of its contract. A function service that takes long is answered off Zenoh's
+thread: ``defer(name)`` gives the queue its validated calls go to, and a task of the component
+answers each with ``answer_deferred(call)`` (a Zenoh callback must never block the session).
+``serve()`` first checks that the code covers the contract
 (every service, activity and task has its code, taking the declared arguments; every named bound is
 resolved; every parameter obeys its rule) and fails at start, naming what is missing, when not; it
 then binds it all to a Zenoh session: ports, services (plus the common ones), tasks, the liveliness
@@ -18,7 +21,9 @@ import argparse
 import inspect
 import logging
 import os
+import queue
 import threading
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import rerun as rr
@@ -45,11 +50,22 @@ from runtime.rerun_blueprint import set_time_ns
 from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
 from runtime.tasks import Task
 
-__all__ = ["ComponentShell", "ContractError", "ServiceError"]
+__all__ = ["ComponentShell", "ContractError", "DeferredCall", "ServiceError"]
+
+_LATER = object()  # _answer's mark: a deferred call, answered by a task
 
 
 class ContractError(TypeError):
     """The component's code does not cover its declaration: found at start, never at a call."""
+
+
+@dataclass
+class DeferredCall:
+    """A validated call of a deferred service, waiting for a task to answer it."""
+
+    query: Any  # zenoh.Query: kept alive until answered, then dropped (the reply's end)
+    service: Service
+    args: dict[str, Any]
 
 
 class ComponentShell:
@@ -77,6 +93,7 @@ class ComponentShell:
         self._ins: dict[str, InPortBinding] = {}
         self._tasks: list[Task] = []
         self._queryables: list[Any] = []
+        self._deferred: dict[str, queue.Queue] = {}
         self._token = None
 
     # --- to override ------------------------------------------------------------------------
@@ -127,6 +144,21 @@ class ComponentShell:
 
     def log_time(self, stamp_ns: int) -> None:
         set_time_ns(self.rr, stamp_ns)
+
+    def defer(self, service: str, maxsize: int = 8) -> queue.Queue:
+        """Answer function service ``service`` off Zenoh's thread: its validated calls go to the
+        returned queue (refused as ``unavailable`` when it is full) for a task to ``answer_deferred``."""
+        s = self.declaration.service(service)
+        if s.kind == "activity":
+            raise ValueError(f"{self.name} {service}: an activity already runs in its own thread")
+        return self._deferred.setdefault(service, queue.Queue(maxsize))
+
+    def answer_deferred(self, call: DeferredCall) -> None:
+        """Run a deferred call's ``srv_<service>`` here and reply as ``_answer`` would."""
+        try:
+            self._reply(call.query, call.service, lambda: getattr(self, f"srv_{call.service.name}")(**call.args))
+        finally:
+            call.query.drop()
 
     # --- binding ------------------------------------------------------------------------------
 
@@ -242,10 +274,27 @@ class ComponentShell:
             p.close()
 
     def _answer(self, query: zenoh.Query, service) -> None:
-        try:
+        def run() -> Any:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             args = parse_args(payload)
-            result = self._dispatch(service, args)
+            later = self._deferred.get(service.name)
+            if later is None:
+                return self._dispatch(service, args)
+            try:
+                later.put_nowait(DeferredCall(query, service, self._validated(service, args)))
+            except queue.Full:
+                raise ServiceError(
+                    f"{self.name} {service.name}: {later.maxsize} calls already waiting", "unavailable"
+                ) from None
+            return _LATER
+
+        self._reply(query, service, run)
+
+    def _reply(self, query: zenoh.Query, service, run) -> None:
+        try:
+            result = run()
+            if result is _LATER:
+                return
             query.reply(query.key_expr, ok_reply(result))
         except ServiceError as e:
             query.reply_err(err_reply(e.kind, str(e)))
@@ -253,13 +302,16 @@ class ComponentShell:
             self.rlog.exception(f"service {service.name}", e)
             query.reply_err(err_reply("failed", f"{type(e).__name__}: {e}"))
 
-    def _dispatch(self, service: Service, args: dict[str, Any]) -> Any:
+    def _validated(self, service: Service, args: dict[str, Any]) -> dict[str, Any]:
         try:
-            clean = validate_args(service, args, self.bounds)
+            return validate_args(service, args, self.bounds)
         except ArgError as e:
             raise ServiceError(f"{self.name} {service.name}: {e}", "invalid") from None
         except UnresolvedBound as e:  # check_contract makes this impossible; say so if it happens
             raise ServiceError(f"{self.name} {service.name}: bound {e} is not resolved", "failed") from None
+
+    def _dispatch(self, service: Service, args: dict[str, Any]) -> Any:
+        clean = self._validated(service, args)
         if service in COMMON_SERVICES:
             return getattr(self, f"_common_{service.name}")(**clean)
         if service.kind == "activity":

@@ -272,8 +272,14 @@ class SimCore:
         T_view = self.knowledge.robot.T_world_view(pan_rad, tilt_rad)
         p_eyes = (st.T_world_head @ np.append(self.person.p_head_eyes, 1.0))[:3]
         objects = {n: T[:3, 3] for n, T in st.T_world_objects.items()}
-        r = self.responder.update(st.t_s, T_view[:3, 3], T_view[:3, 2], p_eyes, objects,
-                                  lambda n: self.visible_if_looked_at(st, n, pan_rad, tilt_rad))
+        r = self.responder.update(
+            st.t_s,
+            T_view[:3, 3],
+            T_view[:3, 2],
+            p_eyes,
+            objects,
+            lambda n: self.visible_if_looked_at(st, n, pan_rad, tilt_rad),
+        )
         if r is None:
             return
         self.responses.append(r)

@@ -51,8 +51,15 @@ class GazeResponder:
         self._on: tuple[str, float] | None = None  # object looked at, since
         self._done_for: float | None = None  # the eye contact already answered
 
-    def update(self, t_s: float, p_view: np.ndarray, axis_view: np.ndarray, p_eyes: np.ndarray,
-               objects: dict[str, np.ndarray], visible) -> Response | None:
+    def update(
+        self,
+        t_s: float,
+        p_view: np.ndarray,
+        axis_view: np.ndarray,
+        p_eyes: np.ndarray,
+        objects: dict[str, np.ndarray],
+        visible,
+    ) -> Response | None:
         """One look at the robot's line of sight; ``visible(name) -> bool`` asks the truth whether
         the person could see the object from where they are. A new referential gaze -> a Response."""
         if _angle_deg(p_view, axis_view, p_eyes) <= EYE_CONTACT_DEG:
@@ -80,8 +87,9 @@ class GazeResponder:
         return Response(name, back, start, responds, seen)
 
 
-def visible_if_looked_at(oracle: TruthOracle, person: PersonModel, st: WorldState, name: str,
-                         pan_rad: float = 0.0, tilt_rad: float = 0.0) -> bool:
+def visible_if_looked_at(
+    oracle: TruthOracle, person: PersonModel, st: WorldState, name: str, pan_rad: float = 0.0, tilt_rad: float = 0.0
+) -> bool:
     """Would the person see the object from where they are in ``st``: within their field of view
     (half of it from the line of sight) and, their head turned to it, the truth's Watch >= mu?"""
     p_obj = st.T_world_objects[name][:3, 3]

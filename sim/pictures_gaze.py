@@ -65,14 +65,23 @@ def main(argv: list[str] | None = None) -> int:
 
     p_eyes = k.robot.T_world_view(pan, tilt)[:3, 3]
     cv2.line(img, px(p_eyes), px(p_obj), (255, 160, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, f"referential gaze -> {args.object}", (20, 40), cv2.FONT_HERSHEY_SIMPLEX, 0.9,
-                (255, 255, 255), 2, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        f"referential gaze -> {args.object}",
+        (20, 40),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.9,
+        (255, 255, 255),
+        2,
+        cv2.LINE_AA,
+    )
     if args.spot is not None:
         spot = np.array(args.spot)
         ring = [px(spot + 0.05 * np.array([np.cos(a), np.sin(a), 0.0])) for a in np.linspace(0, 2 * np.pi, 40)]
         cv2.polylines(img, [np.array(ring, dtype=np.int32)], True, (0, 255, 0), 2, cv2.LINE_AA)
-        cv2.putText(img, "suggested spot", px(spot + [0, 0.07, 0]), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                    (0, 255, 0), 2, cv2.LINE_AA)
+        cv2.putText(
+            img, "suggested spot", px(spot + [0, 0.07, 0]), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 255, 0), 2, cv2.LINE_AA
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "referential_gaze.png"
     if not cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):

@@ -132,9 +132,7 @@ def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float, req
     lines += ["  timeline:"]
     for g in gazes:
         expect = f", expect: {g['expect'] or 'none'}" if "expect" in g else ""
-        lines.append(
-            f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}"
-        )
+        lines.append(f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}")
     if request is not None:
         extra = f", hidden_by: {request['hidden_by']}" if request.get("hidden_by") else ""
         expect = f", expect: {request['expect']}" if request.get("expect") else ""
@@ -157,11 +155,16 @@ def _request(rng: np.random.Generator, objs: list[dict], at_s: float, sc, player
     o = objs[int(rng.integers(len(objs)))]
     ts = sc.world.truth
     oracle = TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
-    seen = visible_if_looked_at(oracle, sc.knowledge.person("alice"), player.state(at_s), o["name"],
-                                sc.world.pan_rad, sc.world.tilt_rad)
-    return {"at_s": at_s, "object": o["name"], "timeout_s": REQUEST_TIMEOUT_S,
-            "expect": "succeeded" if seen else "not_visible",
-            "hidden_by": None if seen else o.get("hidden_by")}
+    seen = visible_if_looked_at(
+        oracle, sc.knowledge.person("alice"), player.state(at_s), o["name"], sc.world.pan_rad, sc.world.tilt_rad
+    )
+    return {
+        "at_s": at_s,
+        "object": o["name"],
+        "timeout_s": REQUEST_TIMEOUT_S,
+        "expect": "succeeded" if seen else "not_visible",
+        "hidden_by": None if seen else o.get("hidden_by"),
+    }
 
 
 def random_scenario(seed: int, n_objects: int, requests: bool = False) -> str:

@@ -223,8 +223,18 @@ def parse_expect(root: Node, knowledge: Knowledge, world: World) -> tuple[Expect
 def parse_world(root: Node, knowledge: Knowledge) -> World:
     w = root.mapping("world")
     w.check_keys(
-        {"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline",
-         "responds_to_gaze"}
+        {
+            "seed",
+            "duration_s",
+            "robot",
+            "objects",
+            "person",
+            "rest",
+            "head_motion",
+            "truth",
+            "timeline",
+            "responds_to_gaze",
+        }
     )
     duration = w.num("duration_s", lo=0.1, hi=86400.0)
 
@@ -281,9 +291,12 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         lat = r.vec("latency_s", 2, [0.4, 1.2])
         if not 0.0 <= lat[0] <= lat[1] <= 10.0:
             raise r.error("expected [shortest, longest] with 0 <= shortest <= longest <= 10", "latency_s")
-        rtg = RespondsToGaze(r.num("probability", 1.0, lo=0.0, hi=1.0), (lat[0], lat[1]),
-                             r.num("hold_s", 3.0, lo=0.1, hi=600.0),
-                             r.str("otherwise", "script", choices=("script", "robot")))
+        rtg = RespondsToGaze(
+            r.num("probability", 1.0, lo=0.0, hi=1.0),
+            (lat[0], lat[1]),
+            r.num("hold_s", 3.0, lo=0.1, hi=600.0),
+            r.str("otherwise", "script", choices=("script", "robot")),
+        )
 
     requests: list[Request] = []
     gazes: list[Gaze] = []
@@ -324,11 +337,18 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
             a = rq.mapping(kind)
             a.check_keys({"person", "object", "timeout_s"})
             persons = tuple(p.name for p in knowledge.persons)
-            requests.append(Request(
-                i, at, kind, a.str("person", person, choices=persons), a.str("object", choices=tuple(names)),
-                a.num("timeout_s", 6.0, lo=0.1, hi=600.0),
-                e.str("expect", choices=REQUEST_OUTCOMES) if e.has("expect") else None,
-                e.str("hidden_by") if e.has("hidden_by") else None))
+            requests.append(
+                Request(
+                    i,
+                    at,
+                    kind,
+                    a.str("person", person, choices=persons),
+                    a.str("object", choices=tuple(names)),
+                    a.num("timeout_s", 6.0, lo=0.1, hi=600.0),
+                    e.str("expect", choices=REQUEST_OUTCOMES) if e.has("expect") else None,
+                    e.str("hidden_by") if e.has("hidden_by") else None,
+                )
+            )
         elif kinds[0] == "hand":
             e.check_keys({"at_s", "hand", "to", "duration_s"})
             hands.append(

@@ -1,6 +1,7 @@
 """attention_behaviour as a component over real Zenoh: one router, the component in a thread of
-this process (its own client session); the test plays GEO (its ``attended`` port and a
-``visible_to`` service answering as interfaces/components.py declares it) and the mocap client."""
+this process (its own client session); the test plays GEO (its ``head_target`` port and a
+``visible_to`` service answering as interfaces/components.py declares it) and the mocap client,
+and reads the ``behaviour`` port as head_ctrl does (modules/head_ctrl/selector.py)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import zenoh
 
 from interfaces import keys
 from interfaces.codec import decode, encode
-from interfaces.messages import HeadPose, HeadTarget, Pose
+from interfaces.messages import BehaviourState, HeadPose, HeadTarget, Pose
 from modules.attention_behaviour.component import AttentionBehaviour
 from runtime.clock import Clock
 from runtime.zenoh_session import client_config, free_tcp_port, router_config
@@ -32,20 +33,34 @@ class Rig:
         endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
         self.router = zenoh.open(router_config(endpoint))
         self.me = zenoh.open(client_config(endpoint))
-        args = argparse.Namespace(scenario="face_to_face", run_dir=None, seed=0, follow="latest",
-                                  eye_contact_s=0.8, stale_s=0.5, rest_point=None)
-        self.shell = AttentionBehaviour(args, zenoh.open(client_config(endpoint)), KNOWLEDGE, Clock.from_env(),
-                                        rr.RecordingStream("test_attention_behaviour", default_enabled=False))
+        args = argparse.Namespace(
+            scenario="face_to_face",
+            run_dir=None,
+            seed=0,
+            follow="latest",
+            eye_contact_s=0.8,
+            stale_s=0.5,
+            rest_point=None,
+        )
+        self.shell = AttentionBehaviour(
+            args,
+            zenoh.open(client_config(endpoint)),
+            KNOWLEDGE,
+            Clock.from_env(),
+            rr.RecordingStream("test_attention_behaviour", default_enabled=False),
+        )
         self.lock = threading.Lock()
-        self.targets: list[HeadTarget] = []
+        self.states: list[BehaviourState] = []
         self.visible_answer: dict = {}
-        self.sub = self.me.declare_subscriber(keys.port_key("attention_behaviour", "head_target"), self._on_target)
-        self.pub_att = self.me.declare_publisher(keys.port_key("geo", "attended"))
+        self.sub = self.me.declare_subscriber(keys.port_key("attention_behaviour", "behaviour"), self._on_state)
+        self.pub_att = self.me.declare_publisher(keys.port_key("geo", "head_target"))
         self.pub_head = self.me.declare_publisher(keys.port_key("mocap_client", "head_pose"))
         self.geo = self.me.declare_queryable(keys.service_key("geo", "visible_to"), self._visible_to)
         self.stop = threading.Event()
-        self.threads = [threading.Thread(target=self.shell.serve, daemon=True),
-                        threading.Thread(target=self._faces, daemon=True)]
+        self.threads = [
+            threading.Thread(target=self.shell.serve, daemon=True),
+            threading.Thread(target=self._faces, daemon=True),
+        ]
         for t in self.threads:
             t.start()
 
@@ -54,26 +69,52 @@ class Rig:
         ans = dict(self.visible_answer, person=args.get("person"), object=args.get("object"))
         q.reply(q.key_expr, json.dumps({"result": ans}).encode())
 
-    def _on_target(self, sample: zenoh.Sample) -> None:
+    def _on_state(self, sample: zenoh.Sample) -> None:
         with self.lock:
-            self.targets.append(decode(sample.payload.to_bytes(), HeadTarget))
+            self.states.append(decode(sample.payload.to_bytes(), BehaviourState))
 
     def _faces(self) -> None:
         while not self.stop.wait(0.02):
-            self.pub_head.put(encode(HeadPose(stamp_ns=time.time_ns(), person="alice",
-                                              T_world_head=Pose((1.55, 0.0, 1.2), (0, 0, 1, 0)),
-                                              gaze_origin_m=FACE, gaze_dir=(-1, 0, 0), rms_mm=1.0,
-                                              markers_used=5)))
+            self.pub_head.put(
+                encode(
+                    HeadPose(
+                        stamp_ns=time.time_ns(),
+                        person="alice",
+                        T_world_head=Pose((1.55, 0.0, 1.2), (0, 0, 1, 0)),
+                        gaze_origin_m=FACE,
+                        gaze_dir=(-1, 0, 0),
+                        rms_mm=1.0,
+                        markers_used=5,
+                        source="mocap_client",
+                    )
+                ),
+                attachment=b"mocap_client",
+            )
 
     def attended(self, name: str, p=CUP, person: str = "alice") -> int:
         stamp = time.time_ns()
-        self.pub_att.put(encode(HeadTarget(stamp_ns=stamp, person=person, element_id=3 if name else -1,
-                                           name=name, p_world=p, valid=bool(name))))
+        self.pub_att.put(
+            encode(
+                HeadTarget(
+                    stamp_ns=stamp,
+                    person=person,
+                    element_id=3 if name else -1,
+                    name=name,
+                    p_world=p,
+                    valid=bool(name),
+                    source="geo",
+                )
+            ),
+            attachment=b"geo",
+        )
         return stamp
 
     def call(self, service: str, **args):
-        replies = list(self.me.get(keys.service_key("attention_behaviour", service),
-                                   payload=json.dumps(args).encode(), timeout=5.0))
+        replies = list(
+            self.me.get(
+                keys.service_key("attention_behaviour", service), payload=json.dumps(args).encode(), timeout=5.0
+            )
+        )
         assert replies, f"no reply from {service}"
         r = replies[0]
         if r.ok is None:
@@ -110,17 +151,24 @@ def rig():
         r.close()
 
 
-def _latest(rig: Rig) -> HeadTarget | None:
+def _latest(rig: Rig) -> BehaviourState | None:
     with rig.lock:
-        return rig.targets[-1] if rig.targets else None
+        return rig.states[-1] if rig.states else None
 
 
-def test_follow_passes_geo_attended_point_on_with_its_stamp(rig):
-    stamp = rig.attended("cup")
-    assert wait_until(lambda: (t := _latest(rig)) is not None and t.stamp_ns == stamp, 3.0)
+def _aims_at(rig: Rig, target: str) -> bool:
     t = _latest(rig)
-    assert t.valid and t.name == "cup" and tuple(t.p_world) == CUP and t.person == "alice"
+    return t is not None and t.aim and t.target == target
+
+
+def test_follow_selects_geo_target_of_the_person_and_carries_no_point(rig):
+    rig.attended("cup")
+    assert wait_until(lambda: (t := _latest(rig)) is not None and t.behaviour == "follow", 3.0)
+    t = _latest(rig)
+    assert t.person == "alice" and not t.aim and t.target == "cup"  # head_ctrl takes GEO's own target
     assert rig.call("behaviour")["behaviour"] == "follow"
+    n = len(rig.states)
+    assert wait_until(lambda: len(rig.states) >= n + 5, 1.0)  # the selector stays fresh (every cycle)
 
 
 def test_bad_follow_policy_is_refused_and_a_good_one_taken(rig):
@@ -131,8 +179,14 @@ def test_bad_follow_policy_is_refused_and_a_good_one_taken(rig):
 
 
 def test_direct_attention_not_visible_fails_at_once_with_the_reason(rig):
-    rig.visible_answer = {"visible": False, "watch": 0.1, "reason": "hidden_by: toolbox", "hidden_by": "toolbox",
-                          "p_object": list(CUP), "suggestion": {"p_world": [0.7, -0.2, 0.795]}}
+    rig.visible_answer = {
+        "visible": False,
+        "watch": 0.1,
+        "reason": "hidden_by: toolbox",
+        "hidden_by": "toolbox",
+        "p_object": list(CUP),
+        "suggestion": {"p_world": [0.7, -0.2, 0.795]},
+    }
     t0 = time.monotonic()
     act = rig.call("direct_attention", person="alice", object="cup", timeout_s=5.0)
     st = rig.wait_activity(act["activity_id"], 5.0)
@@ -143,16 +197,23 @@ def test_direct_attention_not_visible_fails_at_once_with_the_reason(rig):
 
 
 def test_direct_attention_eye_contact_then_the_object_then_joint_attention(rig):
-    rig.visible_answer = {"visible": True, "watch": 0.9, "reason": "", "hidden_by": "", "p_object": list(CUP),
-                          "suggestion": None}
+    rig.visible_answer = {
+        "visible": True,
+        "watch": 0.9,
+        "reason": "",
+        "hidden_by": "",
+        "p_object": list(CUP),
+        "suggestion": None,
+    }
     rig.attended("")  # alice attends nothing
     act = rig.call("direct_attention", person="alice", object="cup", timeout_s=5.0)
-    assert wait_until(lambda: (t := _latest(rig)) is not None and tuple(t.p_world) == FACE, 0.6)
-    assert rig.call("behaviour")["phase"] == "eye_contact"
+    assert wait_until(lambda: (t := _latest(rig)) is not None and t.aim and tuple(t.p_world) == FACE, 0.6)
+    assert _latest(rig).behaviour == "direct" and rig.call("behaviour")["phase"] == "eye_contact"
     # no joint state here: the head never reports being on the face, so eye contact ends after the
     # turn limit and the eye contact time (1.5 + 0.8 s)
-    assert not wait_until(lambda: (t := _latest(rig)) is not None and t.name == "cup", 1.8)
-    assert wait_until(lambda: (t := _latest(rig)) is not None and t.name == "cup", 1.5)
+    assert not wait_until(lambda: _aims_at(rig, "cup"), 1.8)
+    assert wait_until(lambda: _aims_at(rig, "cup"), 1.5)
+    assert tuple(_latest(rig).p_world) == CUP
     time.sleep(0.2)
     rig.attended("cup")  # GEO reports alice on the cup
     st = rig.wait_activity(act["activity_id"], 3.0)
@@ -162,6 +223,7 @@ def test_direct_attention_eye_contact_then_the_object_then_joint_attention(rig):
     sw = rig.call("behaviour")["switches"]
     assert any(s["to"] == "direct" and s["phase"] == "eye_contact" for s in sw)
     assert any(s["to"] == "direct" and s["phase"] == "object" for s in sw)
+    assert wait_until(lambda: (t := _latest(rig)) is not None and t.behaviour == "follow" and not t.aim, 1.0)
 
 
 def test_direct_attention_times_out(rig):

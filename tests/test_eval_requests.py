@@ -29,12 +29,33 @@ def test_the_truth_checks_a_suggested_spot():
 
 
 def test_requests_fail_the_run_and_are_tallied():
-    rows = [{"scenario": "direct_visible", "phases": 2, "phase_accuracy": 1.0, "frame_agreement": 1.0,
-             "expect_agreement": 1.0, "spurious_events": 0, "latency_median_ms": 10, "latency_p95_ms": 20,
-             "reaction_p95_s": 0.5, "reactions": 1, "reactions_due": 1,
-             "requests": [{"request": "direct_attention person=alice object=cup", "at_s": 5, "outcome": "timeout",
-                           "reason": "no attention", "expect": "succeeded", "ok": False, "why": "outcome timeout",
-                           "time_to_joint_attention_s": None}]}]
+    rows = [
+        {
+            "scenario": "direct_visible",
+            "phases": 2,
+            "phase_accuracy": 1.0,
+            "frame_agreement": 1.0,
+            "expect_agreement": 1.0,
+            "spurious_events": 0,
+            "latency_median_ms": 10,
+            "latency_p95_ms": 20,
+            "reaction_p95_s": 0.5,
+            "reactions": 1,
+            "reactions_due": 1,
+            "requests": [
+                {
+                    "request": "direct_attention person=alice object=cup",
+                    "at_s": 5,
+                    "outcome": "timeout",
+                    "reason": "no attention",
+                    "expect": "succeeded",
+                    "ok": False,
+                    "why": "outcome timeout",
+                    "time_to_joint_attention_s": None,
+                }
+            ],
+        }
+    ]
     judge(rows)
     assert not rows[0]["passed"] and any("request direct_attention" in f for f in rows[0]["failures"])
     text = format_requests(rows)

@@ -66,8 +66,13 @@ def test_truth_visibility_if_looked_at():
 def test_request_entries_parse_and_bad_ones_say_where():
     s = load_scenario("direct_hidden")
     (r,) = s.world.requests
-    assert (r.kind, r.person, r.object, r.expect, r.hidden_by) == ("direct_attention", "alice", "cup",
-                                                                    "not_visible", "toolbox")
+    assert (r.kind, r.person, r.object, r.expect, r.hidden_by) == (
+        "direct_attention",
+        "alice",
+        "cup",
+        "not_visible",
+        "toolbox",
+    )
     text = open(s.file).read()
     bad = text.replace("object: cup, timeout_s: 4.0", "object: mug, timeout_s: 4.0")
     with pytest.raises(ScenarioError, match="mug"):

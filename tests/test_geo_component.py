@@ -123,7 +123,7 @@ def test_attention_and_head_target_on_the_toolbox(system, world) -> None:
     sc, state = world
     dwell_s = client.call("geo", "dwell_s")
     attention = client.collect("geo", "attention", Attention)
-    targets = client.collect("geo", "attended", HeadTarget)
+    targets = client.collect("geo", "head_target", HeadTarget)
     time.sleep(0.3)
     with Feeder(client, sc, state) as feed:
         t0 = time.monotonic()

@@ -20,15 +20,37 @@ OCCLUDED = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_bo
 def _engine(positions: dict, look_at):
     k = load_knowledge("occluded_cup")
     eng = GeoEngine(k)
-    eng.on_objects(ObjectPoses(stamp_ns=1, objects=[
-        ObjectPose(object_id=o.object_id, name=o.name, T_world_object=Pose(tuple(positions[o.name]), (0, 0, 0, 1)),
-                   last_seen_ns=1, confidence=1.0) for o in k.objects]))
+    eng.on_objects(
+        ObjectPoses(
+            stamp_ns=1,
+            objects=[
+                ObjectPose(
+                    object_id=o.object_id,
+                    name=o.name,
+                    T_world_object=Pose(tuple(positions[o.name]), (0, 0, 0, 1)),
+                    last_seen_ns=1,
+                    confidence=1.0,
+                )
+                for o in k.objects
+            ],
+        )
+    )
     p = k.person("alice")
     T = p.T_world_head_nominal()
     T = make_T(look_rotation(np.asarray(look_at, dtype=float) - p.eyes_world(T)), T[:3, 3])
     pos, q = pose_from_T(T)
-    eng.on_head_pose(HeadPose(stamp_ns=1, person="alice", T_world_head=Pose(pos, q), gaze_origin_m=pos,
-                              gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5), 1)
+    eng.on_head_pose(
+        HeadPose(
+            stamp_ns=1,
+            person="alice",
+            T_world_head=Pose(pos, q),
+            gaze_origin_m=pos,
+            gaze_dir=tuple(T[:3, 0]),
+            rms_mm=1.0,
+            markers_used=5,
+        ),
+        1,
+    )
     return eng
 
 

@@ -52,7 +52,7 @@ class Rig:
         self.stop = threading.Event()
         self.sub = self.me.declare_subscriber(keys.port_key("head_ctrl", "joint_command"), self._on_command)
         self.pub_js = self.me.declare_publisher(keys.port_key("sim", "joint_state"))
-        self.pub_ht = self.me.declare_publisher(keys.port_key("attention_behaviour", "head_target"))
+        self.pub_ht = self.me.declare_publisher(keys.port_key("geo", "head_target"))
         self.threads = [
             threading.Thread(target=self.shell.serve, daemon=True),
             threading.Thread(target=self._robot, daemon=True),

@@ -43,8 +43,8 @@ class FollowPolicy:
         t = text.strip()
         if t in ("latest", "majority"):
             return cls(t)
-        if t.startswith("person:") and t[len("person:"):]:
-            name = t[len("person:"):]
+        if t.startswith("person:") and t[len("person:") :]:
+            name = t[len("person:") :]
             if persons and name not in persons:
                 raise PolicyError(f"follow policy {text!r}: no person {name!r} (known: {', '.join(persons)})")
             return cls("person", name)
@@ -177,16 +177,31 @@ class Arbiter:
             since = d.contact_ns if d.contact_ns is not None else d.started_ns + int(self.max_turn_s * 1e9)
             face = self._face(d.person, now_ns)
             if now_ns < since + d.eye_contact_s * 1e9 and face is not None and t_s < self.max_turn_s + d.eye_contact_s:
-                return Decision("direct", f"direct_attention {d.person}->{d.obj}: eye contact", d.person,
-                                d.person, _t(face), "eye_contact", now_ns)
-            return Decision("direct", f"direct_attention {d.person}->{d.obj}: look at {d.obj}", d.person,
-                            d.obj, _t(d.p_object), "object", now_ns)
+                return Decision(
+                    "direct",
+                    f"direct_attention {d.person}->{d.obj}: eye contact",
+                    d.person,
+                    d.person,
+                    _t(face),
+                    "eye_contact",
+                    now_ns,
+                )
+            return Decision(
+                "direct",
+                f"direct_attention {d.person}->{d.obj}: look at {d.obj}",
+                d.person,
+                d.obj,
+                _t(d.p_object),
+                "object",
+                now_ns,
+            )
         o, why = self.followed(now_ns)
         if o is not None and o.name == ROBOT_TARGET:
             face = self._face(o.person, now_ns)
             if face is not None:
-                return Decision("eye_contact", f"{o.person} attends the robot", o.person, o.person,
-                                _t(face), stamp_ns=o.stamp_ns)
+                return Decision(
+                    "eye_contact", f"{o.person} attends the robot", o.person, o.person, _t(face), stamp_ns=o.stamp_ns
+                )
             why = f"{o.person} attends the robot but their face is unknown"
         elif o is not None and o.p_world is not None:
             return Decision("follow", why, o.person, o.name, _t(o.p_world), stamp_ns=o.stamp_ns)

@@ -1,11 +1,16 @@
 """The attention_behaviour component: wires the ``Arbiter`` codel to ports, services and rerun.
 
-In ports: ``attended`` (GEO's per-person attentional object and point) and ``head_pose`` (the
-persons' eyes, for eye contact). An attended message is arbitrated and the head target published
-at once, in the port's callback: the follow path costs one Zenoh hop and a few microseconds. The
-``arbitrate`` task (30 Hz) runs the behaviours' timers: direct's eye contact then object, stale
-inputs, eye contact as the face moves. Every switch is logged, published on ``behaviour`` and kept.
-``direct_attention`` asks GEO's ``visible_to`` first, then runs the referential gaze."""
+It arbitrates and does not relay. In ports: ``attended`` (GEO's head target per person: their
+attentional object and point), ``head_pose`` (the persons' eyes, for eye contact) and
+``joint_state`` (is the head on the point yet). Out port ``behaviour`` (``BehaviourState``) is
+head_ctrl's selector (modules/head_ctrl/selector.py): under ``follow`` head_ctrl takes GEO's head
+target of the followed person straight from GEO, so the follow path has no hop more than without
+this component; under ``eye_contact``, ``direct`` and ``rest`` the state carries the point to look
+at. A GEO message is arbitrated in the port's callback, and a switch published at once; the
+``arbitrate`` task (30 Hz) runs the behaviours' timers (direct's eye contact then object, stale
+inputs, eye contact as the face moves) and publishes the state every cycle (head_ctrl's selector
+stays fresh). Every switch is logged, published and kept. ``direct_attention`` asks GEO's
+``visible_to`` first, then runs the referential gaze."""
 
 from __future__ import annotations
 
@@ -51,15 +56,12 @@ class AttentionBehaviour(ComponentShell):
     def on_attended(self, msg: HeadTarget) -> None:
         now = self.clock.now_ns()
         with self.lock:
-            self.arbiter.observe(msg.person, msg.name if msg.valid else "", msg.p_world if msg.valid else None,
-                                 msg.stamp_ns, now)
+            self.arbiter.observe(
+                msg.person, msg.name if msg.valid else "", msg.p_world if msg.valid else None, msg.stamp_ns, now
+            )
             if msg.valid:
                 self.reached[msg.person] = (msg.name, now)
-            d = self._step(now)
-            if d.behaviour in ("follow", "rest") and (d.person in ("", msg.person)):
-                # a follow target carries GEO's element id; the robot's own targets (rest, eye
-                # contact, direct) carry -1: the evaluation tells them apart
-                self._target(d, msg.element_id if d.behaviour == "follow" else -1, msg.stamp_ns)
+            self._step(now)  # a switch goes out at once; under follow, head_ctrl has GEO's target
 
     def on_head_pose(self, msg: HeadPose) -> None:
         if msg.stale:
@@ -75,16 +77,21 @@ class AttentionBehaviour(ComponentShell):
             self._switched(d, sw)
         return d
 
-    def _target(self, d: Decision, element_id: int = -1, stamp_ns: int | None = None) -> None:
-        p = d.p_world
-        self.publish("head_target", HeadTarget(
-            stamp_ns=d.stamp_ns if stamp_ns is None else stamp_ns, person=d.person, element_id=element_id,
-            name=d.target if p else "", p_world=p or (0.0, 0.0, 0.0), valid=p is not None))
-
     def _state(self, d: Decision, switched: bool) -> BehaviourState:
-        return BehaviourState(behaviour=d.behaviour, reason=d.reason, person=d.person, target=d.target,
-                              p_world=d.p_world or (0.0, 0.0, 0.0), phase=d.phase,
-                              policy=str(self.arbiter.policy), switched=switched)
+        """The selector: under follow, no point (head_ctrl takes GEO's target of ``person``)."""
+        aim = d.behaviour != "follow" and d.p_world is not None
+        return BehaviourState(
+            stamp_ns=d.stamp_ns,
+            behaviour=d.behaviour,
+            reason=d.reason,
+            person=d.person,
+            target=d.target,
+            p_world=d.p_world if aim else (0.0, 0.0, 0.0),
+            aim=aim,
+            phase=d.phase,
+            policy=str(self.arbiter.policy),
+            switched=switched,
+        )
 
     def _switched(self, d: Decision, sw: Switch) -> None:
         self.log.info("behaviour %s -> %s%s: %s", sw.old or "-", sw.new, f" ({d.phase})" if d.phase else "", sw.reason)
@@ -115,11 +122,8 @@ class AttentionBehaviour(ComponentShell):
             if cur is not None and cur.behaviour == "direct":
                 self.arbiter.on_target(now, self._on_target(cur))
             d = self._step(now)
-            if d.behaviour in ("direct", "eye_contact") or (d.behaviour == "rest" and d.p_world is not None):
-                self._target(d)
             self.cycles += 1
-            if self.cycles % 10 == 0:
-                self.publish("behaviour", self._state(d, False))
+            self.publish("behaviour", self._state(d, False))
 
     # --- services ----------------------------------------------------------------------------------
 
@@ -137,14 +141,20 @@ class AttentionBehaviour(ComponentShell):
     def srv_behaviour(self) -> dict:
         with self.lock:
             d = self.arbiter.current
-            return {"behaviour": d.behaviour if d else "", "reason": d.reason if d else "",
-                    "phase": d.phase if d else "", "target": d.target if d else "",
-                    "policy": str(self.arbiter.policy), "switches": list(self.switches)[-10:]}
+            return {
+                "behaviour": d.behaviour if d else "",
+                "reason": d.reason if d else "",
+                "phase": d.phase if d else "",
+                "target": d.target if d else "",
+                "policy": str(self.arbiter.policy),
+                "switches": list(self.switches)[-10:],
+            }
 
     def _visible_to(self, person: str, obj: str, reach_m: float) -> dict:
         payload = json.dumps({"person": person, "object": obj, "reach_m": reach_m}).encode()
-        replies = list(self.session.get(keys.service_key("geo", "visible_to"), payload=payload,
-                                        timeout=VISIBLE_TO_TIMEOUT_S))
+        replies = list(
+            self.session.get(keys.service_key("geo", "visible_to"), payload=payload, timeout=VISIBLE_TO_TIMEOUT_S)
+        )
         for r in replies:
             if r.ok is not None:
                 return json.loads(r.ok.payload.to_bytes())["result"]
@@ -161,8 +171,12 @@ class AttentionBehaviour(ComponentShell):
         if not seen["visible"]:
             self.log.info("direct_attention %s->%s refused: %s", person, object, seen["reason"])
             self._log_suggestion(object, seen.get("suggestion"))
-            return base | {"outcome": "not_visible", "reason": seen["reason"], "hidden_by": seen["hidden_by"],
-                           "time_to_joint_attention_s": None}
+            return base | {
+                "outcome": "not_visible",
+                "reason": seen["reason"],
+                "hidden_by": seen["hidden_by"],
+                "time_to_joint_attention_s": None,
+            }
         activity.progress = "eye contact"
         with self.lock:
             self.arbiter.start_direct(person, object, seen["p_object"], t0, self.args.eye_contact_s)
@@ -182,16 +196,29 @@ class AttentionBehaviour(ComponentShell):
                     # from the moment the robot's gaze is on the object (the request's start if never)
                     t_ja = (got[1] - (on_obj if on_obj is not None and on_obj <= got[1] else t0)) * 1e-9
                     total = (got[1] - t0) * 1e-9
-                    self.log.info("direct_attention %s->%s: joint attention %.2f s after the look (%.2f s in all)",
-                                  person, object, t_ja, total)
-                    return base | {"outcome": "succeeded", "reason": "", "time_to_joint_attention_s": t_ja,
-                                   "total_s": total, "gaze_on_object": on_obj is not None}
+                    self.log.info(
+                        "direct_attention %s->%s: joint attention %.2f s after the look (%.2f s in all)",
+                        person,
+                        object,
+                        t_ja,
+                        total,
+                    )
+                    return base | {
+                        "outcome": "succeeded",
+                        "reason": "",
+                        "time_to_joint_attention_s": t_ja,
+                        "total_s": total,
+                        "gaze_on_object": on_obj is not None,
+                    }
                 if activity.interrupted.is_set():
                     return base | {"outcome": "interrupted", "reason": "interrupted", "time_to_joint_attention_s": None}
                 if (now - t0) * 1e-9 > timeout_s:
                     self.log.info("direct_attention %s->%s: timeout after %g s", person, object, timeout_s)
-                    return base | {"outcome": "timeout", "reason": f"no attention on {object} within {timeout_s:g} s",
-                                   "time_to_joint_attention_s": None}
+                    return base | {
+                        "outcome": "timeout",
+                        "reason": f"no attention on {object} within {timeout_s:g} s",
+                        "time_to_joint_attention_s": None,
+                    }
                 activity.interrupted.wait(0.01)
         finally:
             with self.lock:
@@ -210,8 +237,10 @@ class AttentionBehaviour(ComponentShell):
             p = np.asarray(suggestion["p_world"])
             ring = [p + 0.05 * np.array([math.cos(a), math.sin(a), 0.0]) for a in np.linspace(0, 2 * math.pi, 33)]
             self.log_time(self.clock.now_ns())
-            self.rr.log("world/attention_behaviour/suggested_spot",
-                        rr.LineStrips3D([ring], colors=[[0, 220, 0]], labels=[f"{obj} here"]))
+            self.rr.log(
+                "world/attention_behaviour/suggested_spot",
+                rr.LineStrips3D([ring], colors=[[0, 220, 0]], labels=[f"{obj} here"]),
+            )
         except Exception as e:  # rerun must never stop the behaviour
             self.log.warning("rerun logging failed: %s", e)
 
@@ -224,13 +253,17 @@ class AttentionBehaviour(ComponentShell):
             self.log_time(sw.t_ns)
             phase = f" ({d.phase})" if d.phase else ""
             self.rr.log("attention_behaviour/switches", rr.TextLog(f"{sw.old or '-'} -> {sw.new}{phase}: {sw.reason}"))
-            self.rr.log("attention_behaviour/behaviour",
-                        rr.Scalars(float(("rest", "follow", "eye_contact", "direct").index(d.behaviour))))
+            self.rr.log(
+                "attention_behaviour/behaviour",
+                rr.Scalars(float(("rest", "follow", "eye_contact", "direct").index(d.behaviour))),
+            )
             if d.behaviour == "direct" and d.p_world is not None:
                 js = self.latest("joint_state")
                 pan, tilt = neck_joints(js)[0] if js is not None else (0.0, 0.0)
                 p_eyes = self.knowledge.robot.T_world_view(pan, tilt)[:3, 3]
-                self.rr.log("world/attention_behaviour/referential_gaze",
-                            rr.LineStrips3D([[p_eyes, d.p_world]], colors=[[255, 160, 0]], labels=[d.target]))
+                self.rr.log(
+                    "world/attention_behaviour/referential_gaze",
+                    rr.LineStrips3D([[p_eyes, d.p_world]], colors=[[255, 160, 0]], labels=[d.target]),
+                )
         except Exception as e:  # rerun must never stop the behaviour
             self.log.warning("rerun logging failed: %s", e)

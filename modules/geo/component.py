@@ -3,15 +3,20 @@
 In ports: ``head_pose`` (held per person, modules/geo/pose_slots.py), ``objects`` (ViMan),
 ``joint_state``. The ``assess`` task (30 Hz, each cycle started by the first head pose of a new
 33 ms slot of the stamp clock, so that a replay assesses the same poses) applies the latest
-inputs, assesses every person and publishes ``attended`` (each person's attentional object and its
-centre, stamped with the head pose's ``stamp_ns``, so that latency is measurable from the marker
-frame; attention_behaviour turns it into the robot's head target) and ``events`` as soon as
+inputs, assesses every person and publishes ``head_target`` (each person's attentional object and
+its centre, stamped with the head pose's ``stamp_ns``, so that latency is measurable from the
+marker frame; head_ctrl follows it while attention_behaviour's behaviour is ``follow``) and
+``events`` as soon as
 attention is decided, then checks whether the robot shares it (renders of its cameras) and
-publishes ``attention`` and ``visibility`` (per agent). Bad inputs are refused with a counted,
+publishes ``attention`` and ``visibility`` (per agent). The ``place`` task answers ``visible_to``
+(deferred off Zenoh's thread) at a lower priority, on a snapshot of the world model and a twin of
+the renderer's scene, never holding the assessment's lock while it renders; the placement search
+has a wall-time budget and yields between candidates. Bad inputs are refused with a counted,
 logged error; the component keeps running."""
 
 from __future__ import annotations
 
+import queue
 import threading
 import time
 
@@ -23,8 +28,11 @@ from modules.geo.attention import AttentionConfig
 from modules.geo.engine import GeoEngine, PersonCycle
 from modules.geo.pose_slots import HeadPoseSlots
 from modules.geo.world_model import GeoInputError
-from runtime.component import ComponentShell, ServiceError
+from runtime.component import ComponentShell, DeferredCall, ServiceError
 from runtime.recording import images_mode, log_every
+
+#: The placement search sleeps this long between candidates (it yields the processor and the GIL).
+PLACE_YIELD_S = 0.002
 
 
 class Geo(ComponentShell):
@@ -65,6 +73,8 @@ class Geo(ComponentShell):
         self._cycle = 0
         self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
         self._last_joint = None
+        self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
+        self._place_calls = self.defer("visible_to")
 
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
@@ -112,12 +122,30 @@ class Geo(ComponentShell):
         return msgspec.to_builtins(vis)
 
     def srv_visible_to(self, person: str, object: str, reach_m: float, suggest: bool) -> dict:
-        from modules.geo.visible_to import visible_to
+        """Run by the place task (deferred): the assess task keeps its lock and its period."""
+        from modules.geo.visible_to import snapshot, visible_to
 
-        try:  # the lock is taken per render: the assess task runs between the search's candidates
-            return visible_to(self.engine, person, object, reach_m, suggest, guard=lambda: self._lock)
+        with self._lock:  # the inputs now: a copy (microseconds), then no lock while rendering
+            snap = snapshot(self.engine, self._placer_mr)
+        t0 = time.monotonic()
+        try:
+            out = visible_to(
+                snap, person, object, reach_m, suggest, self.args.place_budget_s, lambda: time.sleep(PLACE_YIELD_S)
+            )
         except GeoInputError as e:
             raise ServiceError(f"visible_to: {e}") from None
+        out["answer_s"] = time.monotonic() - t0
+        self.info["visible_to_s"] = f"{out['answer_s']:.3f}"
+        return out
+
+    def task_place(self) -> None:
+        """visible_to's calls, one at a time (nice +10, interfaces/components.py)."""
+        while not self.stopping.is_set():
+            try:
+                call: DeferredCall = self._place_calls.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            self.answer_deferred(call)
 
     # --- the task --------------------------------------------------------------------------------
 
@@ -147,9 +175,9 @@ class Geo(ComponentShell):
         log_images = every > 0 and self._cycle % every == 0 and images_mode(self.args) != "off"
         with self._lock:
             cycles = eng.decide(self.clock.now_ns(), masks=log_images)
-        for c in cycles:  # the attended points first: the robot's view check is off the head's path
+        for c in cycles:  # the head targets first: the robot's view check is off their path
             if c.head_target is not None:
-                self.publish("attended", c.head_target)
+                self.publish("head_target", c.head_target)
             for ev in c.events:
                 self.publish("events", ev)
                 self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)

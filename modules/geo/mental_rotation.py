@@ -5,7 +5,9 @@ Ids travel over two colour channels (R = id & 255, G = id >> 8) through ``Render
 which is exact and aliasing-free. Every element is one node per part group: its static parts
 merged into one mesh (one draw), each moving part (a head, an object) its own node whose pose the
 world model updates. Create ONE ``MentalRotation`` per process (an ``OffscreenRenderer`` costs
-about 250 ms and cannot share meshes with another).
+about 250 ms and cannot share meshes with another); ``twin()`` gives a second scene over the same
+meshes, with poses of its own, for work in another thread (the renderer uploads meshes per set of
+meshes drawn: twins alternate at no cost, two separate scenes would upload all at each switch).
 """
 
 from __future__ import annotations
@@ -56,6 +58,21 @@ class MentalRotation:
             self.renderer = shared_renderer(width, height)  # or a task thread cannot render (EGL_BAD_ACCESS)
             release_context(self.renderer)
         self.renders = 0
+
+    def twin(self) -> MentalRotation:
+        """Another scene of the same meshes (shared, uploaded once) and nodes of its own."""
+        pr = self._pr
+        t = object.__new__(MentalRotation)
+        t._pr, t.elements, t.renderer, t.renders = pr, self.elements, self.renderer, 0
+        t.scene = pr.Scene(bg_color=np.zeros(4), ambient_light=np.ones(3))
+        t.nodes, t._colour = {}, {}
+        for key, node in self.nodes.items():
+            n = t.scene.add(node.mesh, name=node.name, pose=node.matrix)
+            t.nodes[key] = n
+            t._colour[n] = self._colour[node]
+        t._cam = pr.IntrinsicsCamera(fx=1.0, fy=1.0, cx=0.0, cy=0.0, znear=0.02, zfar=50.0)
+        t._cam_node = t.scene.add(t._cam, pose=np.eye(4))
+        return t
 
     def set_pose(self, element_id: int, group: str, T_world_part: np.ndarray) -> None:
         self.scene.set_pose(self.nodes[(element_id, group)], T_world_part)

@@ -10,12 +10,18 @@ reach mu. Otherwise the reason, checked in this order: ``outside_field_of_view``
 ``suggest_placement`` is perspective placement (the paper's references 19, 20): positions on the
 table top on rings around the object, nearest first, within ``reach_m`` of the robot's neck axis;
 the object is moved there in the world model, the person's view rendered, and the first where
-they would see it (Watch >= mu, in the cone) is the suggestion. The world model is restored.
+they would see it (Watch >= mu, in the cone) is the suggestion, within a wall-time budget.
+
+Both work on a ``Snapshot`` (``snapshot``): a copy of the world model and of the attention
+settings with a renderer scene of its own, so that GEO runs them off its assessment thread without
+its lock; moving the object for a candidate changes only the copy.
 """
 
 from __future__ import annotations
 
-from contextlib import nullcontext
+import dataclasses
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +39,32 @@ RINGS = 10
 PER_RING = 12
 #: Keep a suggested spot this far inside the table's edge (m).
 EDGE_MARGIN_M = 0.05
+
+
+@dataclass
+class Snapshot:
+    """What ``visible_to`` reads of a GEO engine (the attributes of the same names), frozen."""
+
+    world: object  # WorldModel
+    mr: object  # MentalRotation: not the engine's (its scene's poses are the assessment's)
+    knowledge: object
+    config: object  # AttentionConfig
+    width: int
+    height: int
+    method: str
+
+
+def snapshot(engine, mr) -> Snapshot:
+    """The engine's state now, with renderer ``mr`` (call it under the lock the engine's inputs take)."""
+    return Snapshot(
+        engine.world.snapshot(),
+        mr,
+        engine.knowledge,
+        dataclasses.replace(engine.config),
+        engine.width,
+        engine.height,
+        engine.method,
+    )
 
 
 @dataclass
@@ -134,11 +166,19 @@ def _table(engine, p_object: np.ndarray):
     return best
 
 
-def suggest_placement(engine, person: str, obj: str, reach_m: float, guard=nullcontext) -> dict | None:
+def suggest_placement(
+    engine,
+    person: str,
+    obj: str,
+    reach_m: float,
+    budget_s: float = 2.0,
+    pause: Callable[[], None] = lambda: None,
+) -> dict | None:
     """The nearest table-top spot within the robot's reach where the person would see the object.
 
-    ``guard()`` is held around each candidate's render (the object moved, assessed, put back), so
-    that a component's periodic assessment can run between candidates, never seeing a moved object."""
+    ``engine`` is a ``Snapshot`` (or an engine nothing else uses meanwhile): each candidate moves
+    the object in its world model, assesses and puts it back. ``pause()`` runs between candidates
+    (a yield of the processor); past ``budget_s`` of wall time the search stops, without a spot."""
     eid = _object_id(engine, obj)
     w = engine.world
     st = w.objects[eid]
@@ -152,6 +192,7 @@ def suggest_placement(engine, person: str, obj: str, reach_m: float, guard=nullc
     p_base = robot.T_world_head(0.0, 0.0)[:3, 3]
     cfg = engine.config
     tried = 0
+    t0 = time.monotonic()
     for ring in range(1, RINGS + 1):
         r = ring * RING_STEP_M
         for k in range(PER_RING):
@@ -163,37 +204,70 @@ def suggest_placement(engine, person: str, obj: str, reach_m: float, guard=nullc
                 continue
             if float(np.linalg.norm((p - p_base)[:2])) > reach_m:
                 continue
-            with guard():
-                if not _in_field_of_view(engine, person, p)[0]:
-                    continue
-                view, viewer = _person_view(engine, person, p)
-                T = T0.copy()
-                T[:3, 3] = p
-                now = w.objects[eid]  # ViMan may have moved it since the last candidate
-                w.objects[eid] = type(st)(T, now.last_seen_ns, now.confidence)
-                try:
-                    a = assess(w, engine.mr, view, viewer, engine.method)
-                finally:
-                    w.objects[eid] = now
+            if not _in_field_of_view(engine, person, p)[0]:
+                continue
+            if time.monotonic() - t0 > budget_s:
+                return {
+                    "p_world": None,
+                    "tried": tried,
+                    "on": table_name,
+                    "why": f"no spot found within the search's budget of {budget_s:g} s ({tried} tried)",
+                }
+            pause()
+            view, viewer = _person_view(engine, person, p)
+            T = T0.copy()
+            T[:3, 3] = p
+            w.objects[eid] = type(st)(T, st.last_seen_ns, st.confidence)
+            try:
+                a = assess(w, engine.mr, view, viewer, engine.method)
+            finally:
+                w.objects[eid] = st
             tried += 1
             e = a.get(eid)
             if e is not None and e.watch >= cfg.mu and e.angle_rad <= cfg.cone_half_rad:
-                return {"p_world": [float(x) for x in p], "distance_m": float(r), "watch": float(e.watch),
-                        "on": table_name, "tried": tried}
-    return {"p_world": None, "tried": tried, "on": table_name,
-            "why": f"no spot within {reach_m:g} m of the robot and {RINGS * RING_STEP_M:g} m of the object"}
+                return {
+                    "p_world": [float(x) for x in p],
+                    "distance_m": float(r),
+                    "watch": float(e.watch),
+                    "on": table_name,
+                    "tried": tried,
+                    "search_s": time.monotonic() - t0,
+                }
+    return {
+        "p_world": None,
+        "tried": tried,
+        "on": table_name,
+        "why": f"no spot within {reach_m:g} m of the robot and {RINGS * RING_STEP_M:g} m of the object",
+    }
 
 
-def visible_to(engine, person: str, obj: str, reach_m: float = 0.8, suggest: bool = True,
-               guard=nullcontext) -> dict:
-    """The answer of GEO's ``visible_to`` service; ``guard()`` is held around each use of the engine."""
-    with guard():
-        s = seen_by(engine, person, obj)
-        eid = _object_id(engine, obj)
-        p = engine.world.cog_world(eid)
-    out = {"person": person, "object": obj, "visible": s.visible, "watch": s.watch, "mu": engine.config.mu,
-           "in_cone": s.in_cone, "angle_deg": s.angle_deg, "pr_desired": s.pr_desired, "reason": s.reason,
-           "hidden_by": s.hidden_by, "p_object": [float(x) for x in p], "suggestion": None}
+def visible_to(
+    engine,
+    person: str,
+    obj: str,
+    reach_m: float = 0.8,
+    suggest: bool = True,
+    budget_s: float = 2.0,
+    pause: Callable[[], None] = lambda: None,
+) -> dict:
+    """The answer of GEO's ``visible_to`` service, from a ``Snapshot`` (see ``suggest_placement``)."""
+    s = seen_by(engine, person, obj)
+    eid = _object_id(engine, obj)
+    p = engine.world.cog_world(eid)
+    out = {
+        "person": person,
+        "object": obj,
+        "visible": s.visible,
+        "watch": s.watch,
+        "mu": engine.config.mu,
+        "in_cone": s.in_cone,
+        "angle_deg": s.angle_deg,
+        "pr_desired": s.pr_desired,
+        "reason": s.reason,
+        "hidden_by": s.hidden_by,
+        "p_object": [float(x) for x in p],
+        "suggestion": None,
+    }
     if not s.visible and suggest:
-        out["suggestion"] = suggest_placement(engine, person, obj, reach_m, guard)
+        out["suggestion"] = suggest_placement(engine, person, obj, reach_m, budget_s, pause)
     return out

@@ -9,6 +9,7 @@ An object enters the model when ViMan first reports it, is updated on every repo
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -178,6 +179,14 @@ class WorldModel:
             raise GeoInputError(f"joint state: pan {pan_rad:.3f} / tilt {tilt_rad:.3f} rad far outside the limits")
         self.neck_rad = (float(pan_rad), float(tilt_rad))
         self.neck_stamp_ns = int(stamp_ns)
+
+    def snapshot(self) -> WorldModel:
+        """A copy that later inputs leave as it is (states are replaced whole, never changed in
+        place: the dicts are copied, the states shared), for work off the assessment's thread."""
+        snap = copy.copy(self)
+        snap.heads, snap.objects, snap.postures = dict(self.heads), dict(self.objects), dict(self.postures)
+        snap._limb_cache = dict(self._limb_cache)
+        return snap
 
     # --- queries ------------------------------------------------------------------------------
 

@@ -1,22 +1,26 @@
 """The head_ctrl component: wires the controller codel to ports, services and rerun.
 
-Modes: ``follow`` (the default: look at attention_behaviour's head target as it comes), ``look_at`` (the activity's
-point), ``hold`` (after ``stop``, an interrupted or finished ``look_at``). The control task ticks
-every 10 ms: read the joint state, take a new head target in follow mode, tick the controller,
-publish the joint command, log to rerun.
+Modes: ``follow`` (the default: the target attention_behaviour selects, modules/head_ctrl/selector.py:
+GEO's head target of the followed person, straight from GEO, or the behaviour's own point),
+``look_at`` (the activity's point), ``hold`` (after ``stop``, an interrupted or finished
+``look_at``). The control task ticks every 10 ms: read the joint state, take a new target in
+follow mode, tick the controller, publish the joint command, log to rerun. ``follow_latency``
+reports marker frame -> head target at this port for the GEO targets it followed.
 """
 
 from __future__ import annotations
 
 import math
 import threading
+from collections import deque
 
 import numpy as np
 
 from interfaces.components import HEAD_CTRL
-from interfaces.messages import HeadTarget, JointCommand
+from interfaces.messages import BehaviourState, HeadTarget, JointCommand
 from modules.head_ctrl.controller import HeadController
 from modules.head_ctrl.look_at import TargetRejected, aim_world
+from modules.head_ctrl.selector import Pick, TargetSelector
 from runtime.component import ComponentShell, ServiceError
 from runtime.recording import log_every
 from scene.joints import neck_joints
@@ -47,6 +51,10 @@ def limits_dict(lim: NeckLimits) -> dict:
     }
 
 
+#: follow_latency keeps the last this many GEO targets followed (about 5 minutes at 30 Hz).
+FOLLOW_LATENCY_SAMPLES = 10000
+
+
 class HeadCtrl(ComponentShell):
     declaration = HEAD_CTRL
 
@@ -60,9 +68,25 @@ class HeadCtrl(ComponentShell):
         self.last_clamped: bool | None = None
         self.logged_target: np.ndarray | None = None
         self.ticks = 0
+        self.selector = TargetSelector()
+        self.follow_lat_ms: deque[float] = deque(maxlen=FOLLOW_LATENCY_SAMPLES)
         self.t0_ns = self.clock.now_ns()  # plans run on seconds since start: full float precision
         self.info["mode"] = self.mode
         self.info["view"] = self.args.view
+
+    # --- in ports (Zenoh thread: store only) ---------------------------------------------------
+
+    def on_head_target(self, msg: HeadTarget) -> None:
+        now = self.clock.now_ns()
+        with self.lock:
+            self.selector.on_geo(msg)
+            if msg.valid and msg.stamp_ns and self.selector.follows_geo(msg, now):
+                self.follow_lat_ms.append((now - msg.stamp_ns) * 1e-6)
+
+    def on_behaviour(self, msg: BehaviourState) -> None:
+        now = self.clock.now_ns()
+        with self.lock:
+            self.selector.on_behaviour(msg, now)
 
     # --- the control task ----------------------------------------------------------------------
 
@@ -76,7 +100,7 @@ class HeadCtrl(ComponentShell):
                 self.reject("joint_state", str(e))
         with self.lock:
             if self.mode == "follow":
-                self._follow(self.latest("head_target"))
+                self._follow(self.selector.pick(self.clock.now_ns()))
             now_ns = self.clock.now_ns()
             cmd = self.ctrl.tick((now_ns - self.t0_ns) * 1e-9)
         if cmd is None:
@@ -94,21 +118,19 @@ class HeadCtrl(ComponentShell):
         self.ticks += 1
         self._report(now_ns, cmd.position_rad)
 
-    def _follow(self, ht: HeadTarget | None) -> None:
-        if ht is None:
+    def _follow(self, pick: Pick | None) -> None:
+        if pick is None or pick.key == self.target_key:
             return
-        key = (ht.source, ht.seq, ht.stamp_ns)
-        if key == self.target_key:
-            return
-        self.target_key = key
-        if not ht.valid:
-            return  # geo has no attentional object: keep looking where we look
+        self.target_key = pick.key
+        self.info["source"] = pick.source
+        if pick.p_world is None:
+            return  # no attentional object, or a behaviour that holds: keep looking where we look
         try:
-            sol = self.ctrl.set_target(ht.p_world)
+            sol = self.ctrl.set_target(pick.p_world)
         except TargetRejected as e:
-            self.reject("head_target", str(e))
+            self.reject("head_target" if pick.source == "geo" else "behaviour", str(e))
             return
-        self.target_name = ht.name
+        self.target_name = pick.name
         self._clamp_report(sol.clamped, sol.reason)
 
     def _clamp_report(self, clamped: bool, reason: str) -> None:
@@ -217,6 +239,15 @@ class HeadCtrl(ComponentShell):
             self.mode = "follow"
             self.target_key = None  # take the latest head target at the next tick
         return {"mode": "follow"}
+
+    def srv_follow_latency(self, reset: bool) -> dict:
+        with self.lock:
+            lat = np.array(self.follow_lat_ms)
+            if reset:
+                self.follow_lat_ms.clear()
+        if lat.size == 0:
+            return {"count": 0, "median_ms": None, "p95_ms": None}
+        return {"count": int(lat.size), "median_ms": float(np.median(lat)), "p95_ms": float(np.percentile(lat, 95))}
 
     def srv_limits(self, value: dict | None) -> dict:
         with self.lock:
