@@ -19,6 +19,7 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from evaluation.latency import stage_latencies_ms
@@ -59,11 +60,13 @@ def run_once(
     plots: Path | None = None,
     segment_s: float = DEFAULT_SEGMENT_S,
     keep_parts: bool = False,
+    before_end: Callable[[LiveSession], dict] | None = None,
 ) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
-    ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``).
+    ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``);
+    ``before_end(live)``, called while the system still runs, adds to the summary (a bench's reads).
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
@@ -116,6 +119,8 @@ def run_once(
             stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
         made = requests.finish() if requests.made_any() else []
         summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
+        if before_end is not None and not stop.is_set():
+            summary.update(before_end(live))
         if made:
             summary["requests"] = made
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())

@@ -1,0 +1,198 @@
+"""``shared-attention bench placement``: GEO's 30 Hz assessment while visible_to's placement search runs.
+
+In one process, as in GEO's component: an assess thread runs the person's perspective taking every
+33.3 ms (``modules.geo.perspective.assess`` on the engine's renderer) and records how long each
+cycle took and how late it started; meanwhile placement searches run back to back for the cup
+that the toolbox hides from alice (occluded_cup). Three modes, each for ``--seconds``, back to back:
+
+- ``idle``: no search (the reference);
+- ``locked``: the search on the engine itself, the engine's lock held around each candidate
+  (how issue 16's first version ran it; the assess cycle takes the same lock);
+- ``task``: GEO's ``place`` task: a snapshot, a twin of the renderer's scene, a thread at nice +10
+  that sleeps 2 ms between candidates, no engine lock while rendering.
+
+The table gives each mode's cycle duration and start lateness (median, p95, max, ms) and the
+searches completed. Run it under ``flock /tmp/sa-heavy.lock``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from interfaces.messages import HeadPose, ObjectPose, ObjectPoses, Pose
+from modules.geo.component import PLACE_YIELD_S
+from modules.geo.engine import GeoEngine
+from modules.geo.perspective import assess
+from modules.geo.visible_to import _person_view, snapshot, visible_to
+from runtime.priority import raise_thread_niceness
+from scene.scenario import load_knowledge
+from scene.transforms import look_rotation, make_T, pose_from_T
+
+#: occluded_cup's world: the toolbox hides the cup from alice.
+POSITIONS = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}
+PERIOD_S = 1 / 30
+MODES = ("idle", "locked", "task")
+
+
+def engine() -> GeoEngine:
+    k = load_knowledge("occluded_cup")
+    eng = GeoEngine(k)
+    objs = [
+        ObjectPose(
+            object_id=o.object_id,
+            name=o.name,
+            T_world_object=Pose(tuple(POSITIONS[o.name]), (0, 0, 0, 1)),
+            last_seen_ns=1,
+            confidence=1.0,
+        )
+        for o in k.objects
+    ]
+    eng.on_objects(ObjectPoses(stamp_ns=1, objects=objs))
+    p = k.person("alice")
+    T = p.T_world_head_nominal()
+    T = make_T(look_rotation(np.asarray(POSITIONS["cup"]) - p.eyes_world(T)), T[:3, 3])
+    pos, q = pose_from_T(T)
+    msg = HeadPose(
+        stamp_ns=1,
+        person="alice",
+        T_world_head=Pose(pos, q),
+        gaze_origin_m=pos,
+        gaze_dir=tuple(T[:3, 0]),
+        rms_mm=1.0,
+        markers_used=5,
+    )
+    eng.on_head_pose(msg, 1)
+    return eng
+
+
+def run_mode(eng: GeoEngine, mode: str, seconds: float) -> dict:
+    lock = threading.Lock()
+    stop = threading.Event()
+    twin = eng.mr.twin()
+    searches = []
+
+    def search() -> None:
+        if mode == "task":
+            raise_thread_niceness(10)
+        while not stop.is_set():
+            t0 = time.monotonic()
+            if mode == "locked":
+                r = _locked_search(eng, lock)
+            else:
+                with lock:
+                    snap = snapshot(eng, twin)
+                r = visible_to(snap, "alice", "cup", 0.9, True, 2.0, lambda: time.sleep(PLACE_YIELD_S))
+            searches.append((time.monotonic() - t0, r["suggestion"]["tried"] if r["suggestion"] else 0))
+
+    view, viewer = _person_view(eng, "alice")
+    dur, late = [], []
+    worker = threading.Thread(target=search, daemon=True) if mode != "idle" else None
+    if worker:
+        worker.start()
+    next_t = time.perf_counter() + PERIOD_S
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        delay = next_t - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        t0 = time.perf_counter()
+        late.append((t0 - next_t) * 1e3)
+        with lock:
+            assess(eng.world, eng.mr, view, viewer, eng.method)
+        dur.append((time.perf_counter() - t0) * 1e3)
+        next_t += PERIOD_S
+        if next_t < time.perf_counter():  # a missed cycle: the next starts now (as runtime/tasks.py)
+            next_t = time.perf_counter()
+    stop.set()
+    if worker:
+        worker.join(10)
+
+    def stats(x):
+        return [round(float(np.median(x)), 2), round(float(np.percentile(x, 95)), 2), round(float(np.max(x)), 2)]
+
+    return {
+        "mode": mode,
+        "cycles": len(dur),
+        "duration_ms": stats(dur),
+        "late_ms": stats(late),
+        "searches": len(searches),
+        "search_s_median": round(float(np.median([s for s, _ in searches])), 3) if searches else None,
+    }
+
+
+def _locked_search(eng: GeoEngine, lock: threading.Lock) -> dict:
+    """The first version's way: the engine itself, its lock held around each candidate's render."""
+    from contextlib import contextmanager
+
+    import modules.geo.visible_to as vt
+
+    @contextmanager
+    def guard():
+        with lock:
+            yield
+
+    eid = vt._object_id(eng, "cup")
+    st = eng.world.objects[eid]
+    with lock:
+        seen = vt.seen_by(eng, "alice", "cup")
+    tried = 0
+    for ring in range(1, vt.RINGS + 1):
+        for k in range(vt.PER_RING):
+            ang = 2 * np.pi * k / vt.PER_RING
+            p = st.T_world_object[:3, 3] + ring * vt.RING_STEP_M * np.array([np.cos(ang), np.sin(ang), 0.0])
+            with guard():
+                view, viewer = vt._person_view(eng, "alice", p)
+                T = st.T_world_object.copy()
+                T[:3, 3] = p
+                eng.world.objects[eid] = type(st)(T, st.last_seen_ns, st.confidence)
+                try:
+                    a = assess(eng.world, eng.mr, view, viewer, eng.method)
+                finally:
+                    eng.world.objects[eid] = st
+            tried += 1
+            e = a.get(eid)
+            if e is not None and e.watch >= eng.config.mu and e.angle_rad <= eng.config.cone_half_rad:
+                return {"visible": seen.visible, "suggestion": {"tried": tried}}
+    return {"visible": seen.visible, "suggestion": {"tried": tried}}
+
+
+def table(rows: list[dict]) -> str:
+    lines = [
+        "| mode | cycles | cycle ms median / p95 / max | start late ms median / p95 / max | searches | search s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        d, la = r["duration_ms"], r["late_ms"]
+        lines.append(
+            f"| {r['mode']} | {r['cycles']} | {d[0]} / {d[1]} / {d[2]} | {la[0]} / {la[1]} / {la[2]} "
+            f"| {r['searches']} | {r['search_s_median'] if r['search_s_median'] is not None else '-'} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention bench placement", description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=10.0, help="per mode")
+    p.add_argument("--modes", default=",".join(MODES), help=f"comma-separated, of {', '.join(MODES)}")
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    modes = [m for m in args.modes.split(",") if m]
+    if not modes or any(m not in MODES for m in modes) or args.seconds <= 0:
+        p.error(f"--modes must name some of {', '.join(MODES)}; --seconds > 0")
+    eng = engine()
+    rows = [run_mode(eng, m, args.seconds) for m in modes]
+    print(table(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
