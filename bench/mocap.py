@@ -5,6 +5,11 @@ Truth: the face_to_face person's cap (scene knowledge), random smooth head motio
 yaw +-35 deg, pitch +-15 deg, roll +-5 deg, sway +-3 cm, up to ~1.5 rad/s), 120 Hz. Each frame: Gaussian
 noise on every marker, each marker dropped with the dropout probability, 2 stray markers, shuffled,
 unlabelled. ``shared-attention bench mocap [--seconds S] [--seed N]``.
+
+Several persons (``--persons N --markers M``): N random caps (5 markers, distinct distances), heads
+0.3 m apart around a table, each with its own random motion, in one unlabelled cloud padded with strays
+to M points; the ``MultiTracker`` identifies every cap and the row reports frames/s and, per pose
+given, whether it is the right person's (within 3 cm and 5 deg of that person's truth).
 """
 
 from __future__ import annotations
@@ -15,9 +20,9 @@ import time
 import numpy as np
 
 from bench.timing import Goal, goal_cells
-from modules.mocap_client.cap_model import from_person
+from modules.mocap_client.cap_model import CapModel, from_person
 from modules.mocap_client.pose_filter import rot_exp, rot_log
-from modules.mocap_client.tracker import PersonTracker, TrackerConfig
+from modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
 from scene.scenario import load_knowledge
 
 RATE_HZ = 120.0
@@ -88,12 +93,120 @@ def lag_ms(cap, T0: np.ndarray, rate_rad_s: float, config: TrackerConfig | None 
     return float(np.mean(errs) / rate_rad_s * 1000)
 
 
+def random_caps(count: int, rng: np.random.Generator, markers: int = 5, tries: int = 20000) -> list[CapModel]:
+    """``count`` caps of ``markers`` markers on the top of a 0.1 m head, each with inter-marker
+    distances >= 30 mm that differ by >= 8 mm (unambiguous by themselves)."""
+    caps: list[CapModel] = []
+    for _ in range(tries):
+        if len(caps) == count:
+            break
+        az = rng.uniform(-np.pi, np.pi, markers)
+        el = rng.uniform(np.radians(25), np.radians(75), markers)
+        p = 0.11 * np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        d = np.linalg.norm(p[:, None] - p[None], axis=2)[np.triu_indices(markers, 1)]
+        if d.min() < 0.03 or np.diff(np.sort(d)).min() < 0.008:
+            continue
+        name = f"p{len(caps) + 1}"
+        caps.append(CapModel(name, tuple(f"{name}_C{i + 1}" for i in range(markers)), p, np.array([0.085, 0, 0.02])))
+    if len(caps) < count:
+        raise RuntimeError(f"could not draw {count} distinct caps")
+    return caps
+
+
+def seat_heads(count: int, spacing_m: float = 0.3) -> list[np.ndarray]:
+    """Nominal head poses on a line ``spacing_m`` apart (the closest a table allows), facing +X."""
+    out = []
+    for k in range(count):
+        T = np.eye(4)
+        T[:3, 3] = [0.0, (k - (count - 1) / 2) * spacing_m, 1.2]
+        out.append(T)
+    return out
+
+
+def multi_cloud(caps: list[CapModel], truths: list[np.ndarray], i: int, noise_m: float, dropout: float,
+                strays: int, rng: np.random.Generator) -> tuple[np.ndarray, list[int]]:
+    """Frame ``i``: every cap's markers (noise, dropout), ``strays`` points around the heads, shuffled;
+    and how many markers of each cap are in it."""
+    parts, seen = [], []
+    for cap, truth in zip(caps, truths):
+        m = cap.p_head_markers @ truth[i, :3, :3].T + truth[i, :3, 3] + rng.normal(0, noise_m, (cap.n, 3))
+        m = m[rng.random(cap.n) >= dropout]
+        parts.append(m)
+        seen.append(len(m))
+    centre = np.mean([t[i, :3, 3] for t in truths], axis=0)
+    half = np.array([0.6, 0.3 * len(caps), 0.4])
+    parts.append(centre + rng.uniform(-half, half, (strays, 3)))
+    cloud = np.vstack(parts)
+    return cloud[rng.permutation(len(cloud))], seen
+
+
+def run_multi(persons: int, total_markers: int, n_frames: int, noise_m: float, dropout: float, seed: int,
+              strays: int | None = None) -> dict:
+    """Several caps in one cloud through ``MultiTracker``: frames/s and pose correctness per person."""
+    rng = np.random.default_rng(seed)
+    caps = random_caps(persons, rng)
+    truths = [head_motion(T0, n_frames, rng) for T0 in seat_heads(persons)]
+    if strays is None:
+        strays = max(0, total_markers - sum(c.n for c in caps))
+    frames = [multi_cloud(caps, truths, i, noise_m, dropout, strays, rng) for i in range(n_frames)]
+    mt = MultiTracker(caps)
+    outs = []
+    t0 = time.perf_counter()
+    for i, (cloud, _) in enumerate(frames):
+        outs.append(mt.step(int(i * 1e9 / RATE_HZ), cloud))
+    dt = time.perf_counter() - t0
+    index = {c.person: k for k, c in enumerate(caps)}
+    posed = correct = wrong = visible = posed_visible = 0
+    for i, frame_outs in enumerate(outs):
+        for o in frame_outs:
+            k = index[o.person]
+            if frames[i][1][k] >= 3:
+                visible += 1
+            if o.stale:
+                continue
+            posed += 1
+            T = truths[k][i]
+            ok = (np.linalg.norm(T[:3, 3] - o.T_world_head[:3, 3]) < 0.03
+                  and np.linalg.norm(rot_log(T[:3, :3].T @ o.T_world_head[:3, :3])) < np.radians(5))
+            correct += ok
+            wrong += not ok
+            posed_visible += frames[i][1][k] >= 3
+    return {"fps": n_frames / dt, "posed": posed, "correct": correct, "wrong": wrong, "visible": visible,
+            "correct_pct": 100.0 * correct / max(posed, 1), "posed_of_visible_pct": 100.0 * posed / max(visible, 1),
+            "points": int(np.mean([len(f[0]) for f in frames]))}
+
+
+def main_multi(persons: list[int], markers: int, seconds: float, seed: int) -> int:
+    n = int(seconds * RATE_HZ)
+    print(f"mocap_client, several persons in one unlabelled cloud ({n} frames per case at {RATE_HZ:g} Hz, "
+          f"heads 0.3 m apart, 1 mm noise, 20 % dropout, padded with strays to {markers} points)")
+    print(f"{'persons':>7} {'points':>6} {'frames/s':>9} {'posed_%':>7} {'correct_%':>9} {'wrong':>5} "
+          f"{'goal':>8} {'meets':>5}")
+    for count in persons:
+        r = run_multi(count, markers, n, 0.001, 0.2, seed)
+        goal, meets = goal_cells(GOAL_FPS, r["fps"])
+        print(f"{count:7d} {r['points']:6d} {r['fps']:9.0f} {r['posed_of_visible_pct']:7.1f} "
+              f"{r['correct_pct']:9.2f} {r['wrong']:5d} {goal:>8} {meets:>5}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="shared-attention bench mocap", description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per case (120 Hz)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--scenario", default="face_to_face")
+    ap.add_argument("--persons", default=None,
+                    help="several caps in one cloud: comma-separated person counts (e.g. 2,4)")
+    ap.add_argument("--markers", type=int, default=300, help="points per cloud with --persons (strays pad)")
     a = ap.parse_args(argv)
+    if a.persons:
+        try:
+            counts = [int(x) for x in a.persons.split(",")]
+        except ValueError:
+            ap.error(f"--persons {a.persons!r}: expected comma-separated integers")
+        if any(c < 1 or c > 8 for c in counts):
+            ap.error(f"--persons {a.persons!r}: each count must be 1 to 8")
+        return main_multi(counts, a.markers, min(a.seconds, 10.0), a.seed)
     person = load_knowledge(a.scenario).persons[0]
     cap = from_person(person)
     T0 = person.T_world_head_nominal()

@@ -84,9 +84,12 @@ def parse_knowledge(root: Node) -> Knowledge:
     tags = [(t.family, t.tag_id) for o in objects for t in o.tags]
     if len(set(tags)) != len(tags):
         raise k.error("a tag (family, id) is used twice", "objects")
-    persons = tuple(_person(n) for n in k.items("persons"))
+    person_nodes = k.items("persons")
+    persons = tuple(_person(n) for n in person_nodes)
     if not persons:
         raise k.error("at least one person is needed", "persons")
+    _unique(k, "persons", [p.name for p in persons], list(range(len(persons))))
+    _caps_separable(person_nodes, persons)
     return Knowledge(root.str("name"), obstacles, _robot(k.mapping("robot")), persons, objects)
 
 
@@ -95,6 +98,32 @@ def _unique(node: Node, key: str, names: list[str], ids: list[int]) -> None:
         raise node.error("names must be unique", key)
     if len(set(ids)) != len(ids):
         raise node.error("ids must be unique", key)
+
+
+#: Two caps' inter-marker distances must differ by more than this (the identification tolerance of
+#: mocap_client), so that markers of one cap can never be taken for the other's in an unlabelled cloud.
+CAP_SEPARATION_M = 0.008
+
+
+def _cap_distances(p_markers: np.ndarray) -> np.ndarray:
+    iu = np.triu_indices(len(p_markers), 1)
+    return np.linalg.norm(p_markers[:, None, :] - p_markers[None, :, :], axis=2)[iu]
+
+
+def _caps_separable(nodes: list[Node], persons: tuple[PersonModel, ...]) -> None:
+    """Refuse two persons whose caps share an inter-marker distance within ``CAP_SEPARATION_M``."""
+    dists = [_cap_distances(p.p_head_markers) for p in persons]
+    for b in range(len(persons)):
+        for a in range(b):
+            gap = np.abs(dists[a][:, None] - dists[b][None, :])
+            if np.min(gap) <= CAP_SEPARATION_M:
+                i, j = np.unravel_index(np.argmin(gap), gap.shape)
+                other = nodes[a].mapping("cap_markers_in_head_m")
+                raise nodes[b].mapping("cap_markers_in_head_m").error(
+                    f"the cap of {persons[b].name!r} is too close to the cap of {persons[a].name!r} "
+                    f"({other.file}:{other.line}): inter-marker distances {dists[b][j] * 1000:.1f} mm and "
+                    f"{dists[a][i] * 1000:.1f} mm differ by {gap[i, j] * 1000:.1f} mm <= "
+                    f"{CAP_SEPARATION_M * 1000:g} mm, so unlabelled markers could be taken for the other's")
 
 
 def _T_planar(n: Node) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Three ways, cheapest first: by label (``by_labels``); by prediction from the last pose (``by_prediction``,
 nearest point within a gate, each point used once); and from nothing but the cap's inter-marker
-distances (``by_distances``, an interpretation tree: marker k is given a point whose distances to the
+distances (``by_distances``, an interpretation tree over a k-d tree's neighbours: marker k is given a point whose distances to the
 points already given agree with the model within ``tol_m``, or is declared missing; the largest
 consistent assignment wins, ties broken by the distance error). An assignment is an int array (N,)
 of point indices, -1 for a marker not seen.
@@ -11,6 +11,7 @@ of point indices, -1 for a marker not seen.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 def by_labels(cap_labels: tuple[str, ...], labels: list[str], valid: np.ndarray) -> np.ndarray:
@@ -60,6 +61,22 @@ def by_prediction(predicted: np.ndarray, points: np.ndarray, gate_m: float) -> n
     return assign
 
 
+def _neighbours(points: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every point's neighbours within ``radius_m``, as CSR ``(start (M+1,), index, distance_m)``.
+
+    A k-d tree gives only the pairs a cap can span, so the cost grows with the cloud's size and its
+    local density, never with its square (3000 markers spread over a room stay cheap).
+    """
+    m = len(points)
+    pairs = cKDTree(points).query_pairs(radius_m, output_type="ndarray")
+    a = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    b = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    order = np.argsort(a, kind="stable")
+    a, b = a[order], b[order]
+    d = np.linalg.norm(points[a] - points[b], axis=1)
+    return np.searchsorted(a, np.arange(m + 1)), b, d
+
+
 def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_nodes: int = 20000,
                  max_solutions: int = 16, min_markers: int = 3) -> list[np.ndarray]:
     """Assignments consistent with the cap's inter-marker distances, the largest first.
@@ -67,15 +84,15 @@ def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_n
     Returns up to ``max_solutions`` assignments with the largest number of markers found (>= 3) or one
     fewer (a stray that happens to fit the distances must not hide the true assignment: the caller's
     rigid fit decides), most markers and best distance agreement first; empty when none. The search
-    stops after ``max_nodes`` tree nodes so that
-    a cloud of strays cannot stall the tracker.
+    stops after ``max_nodes`` tree nodes so that a cloud of strays cannot stall the tracker; a marker's
+    candidates are the neighbours (k-d tree, within the cap's span) of a point already given, so no
+    array is M x M.
     """
     n, m = len(model_dist), len(points)
     if m < min_markers:
         return []
-    e = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    compat = [[None if i == k else (np.abs(e - model_dist[i, k]) < tol_m) for k in range(n)]
-              for i in range(n)]
+    points = np.asarray(points, dtype=float)
+    start, nbr, nbr_d = _neighbours(points, float(np.max(model_dist)) + tol_m)
     best_count = [min_markers]
     sols: list[tuple[int, float, np.ndarray]] = []
     assign = np.full(n, -1, dtype=int)
@@ -84,15 +101,30 @@ def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_n
 
     def record(count: int) -> None:
         got = np.flatnonzero(assign >= 0)
-        err = 0.0
-        for a in range(len(got)):
-            for b in range(a + 1, len(got)):
-                i, k = got[a], got[b]
-                err += (e[assign[i], assign[k]] - model_dist[i, k]) ** 2
+        q = points[assign[got]]
+        e = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2)
+        iu = np.triu_indices(len(got), 1)
+        err = float(np.sum((e[iu] - model_dist[np.ix_(got, got)][iu]) ** 2))
         if count > best_count[0]:
             best_count[0] = count
             sols[:] = [x for x in sols if x[0] >= count - 1]
         sols.append((count, err, assign.copy()))
+
+    def candidates(k: int) -> np.ndarray:
+        given = np.flatnonzero(assign[:k] >= 0)
+        if len(given) == 0:
+            return np.flatnonzero(free)
+        i0 = given[0]
+        j0 = assign[i0]
+        s, t = start[j0], start[j0 + 1]
+        cand = nbr[s:t][np.abs(nbr_d[s:t] - model_dist[i0, k]) < tol_m]
+        cand = cand[free[cand]]
+        for i in given[1:]:
+            if len(cand) == 0:
+                break
+            dist = np.linalg.norm(points[cand] - points[assign[i]], axis=1)
+            cand = cand[np.abs(dist - model_dist[i, k]) < tol_m]
+        return cand
 
     def dfs(k: int, count: int) -> None:
         nodes[0] += 1
@@ -102,11 +134,9 @@ def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_n
             if count >= max(min_markers, best_count[0] - 1):
                 record(count)
             return
-        mask = free.copy()
-        for i in range(k):
-            if assign[i] >= 0:
-                mask &= compat[i][k][assign[i]]
-        for j in np.flatnonzero(mask):
+        if count + (n - k) < max(min_markers, best_count[0] - 1):
+            return  # cannot reach a recorded size any more
+        for j in candidates(k):
             assign[k] = j
             free[j] = False
             dfs(k + 1, count + 1)

@@ -61,6 +61,7 @@ class TrackOutput:
     assignment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) point index / -1
     residuals_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,) NaN where not used
     T_fit: np.ndarray | None = None  # the raw least-squares pose of this frame
+    reason: str = ""  # why the pose is stale ("" when it is not): lost, ambiguous, no fit
 
 
 def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
@@ -101,6 +102,11 @@ class PersonTracker:
         self.filter.T = None
         self.frames = 0
         self.searches = 0
+        self._why = ""
+
+    def recent(self, stamp_ns: int) -> bool:
+        """Whether a pose was fitted within ``reacquire_s`` (the tracker follows by prediction)."""
+        return self._last_fit_ns is not None and (stamp_ns - self._last_fit_ns) * 1e-9 < self.config.reacquire_s
 
     @property
     def last(self) -> TrackOutput | None:
@@ -112,6 +118,10 @@ class PersonTracker:
                   claimed: np.ndarray) -> tuple[np.ndarray, FitResult | None]:
         cap, c = self.cap, self.config
         usable = valid & ~claimed
+        self._why = ""
+        if int(np.sum(usable)) < 3:
+            self._why = f"lost: {int(np.sum(usable))} unclaimed points, a pose needs 3 markers"
+            return np.full(cap.n, -1, dtype=int), None
         if labels is not None and len(labels) == len(p):
             assign = by_labels(cap.labels, labels, usable)
             if np.sum(assign >= 0) >= 3 or any(lab in cap.labels for lab in labels):
@@ -143,6 +153,8 @@ class PersonTracker:
             fits.append((assign, fit))
         none = (np.full(cap.n, -1, dtype=int), None)
         if not fits:
+            self._why = (f"lost: no {min(c.acquire_min_markers, cap.n)} points match the cap's distances"
+                         if not recent else "lost: no points match the cap's distances near the last pose")
             return none
         fits.sort(key=lambda af: (-len(af[1].used), af[1].rms_m))
         best = fits[0]
@@ -151,6 +163,8 @@ class PersonTracker:
                 if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * best[1].rms_m:
                     break
                 if np.linalg.norm(rot_log(best[1].T[:3, :3].T @ other.T[:3, :3])) > 0.1:
+                    self._why = (f"ambiguous: two labellings fit within {c.ambiguity_ratio:g}x rms "
+                                 f"({best[1].rms_m * 1000:.1f} and {other.rms_m * 1000:.1f} mm)")
                     return none  # two labellings fit about as well: wait for a frame that tells them apart
         return best
 
@@ -187,13 +201,13 @@ class PersonTracker:
             stamp_ns = self._last_stamp_ns or 0
         assign, fit = self._identify(p, valid, labels, stamp_ns, claimed)
         if fit is None:
-            out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign)
+            out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign, self._why or "lost: no fit")
         else:
             out = self._update(stamp_ns, p, assign, fit)
         self._last_stamp_ns = stamp_ns
         return out
 
-    def _stale(self, stamp_ns: int, found: int, assign: np.ndarray) -> TrackOutput | None:
+    def _stale(self, stamp_ns: int, found: int, assign: np.ndarray, reason: str) -> TrackOutput | None:
         self._prev_used = frozenset()
         self._prev_obs[:] = np.nan
         if self._out is None:
@@ -201,7 +215,7 @@ class PersonTracker:
         age = max(0.0, (stamp_ns - (self._last_fit_ns or stamp_ns)) * 1e-9)
         o = self._out
         self._out = TrackOutput(self.cap.person, stamp_ns, o.T_world_head, o.gaze_origin_m, o.gaze_dir,
-                                o.rms_mm, found, True, age, assign, np.full(self.cap.n, np.nan), None)
+                                o.rms_mm, found, True, age, assign, np.full(self.cap.n, np.nan), None, reason)
         return self._out
 
     def _update(self, stamp_ns: int, p: np.ndarray, assign: np.ndarray, fit: FitResult) -> TrackOutput:
@@ -276,19 +290,32 @@ class PersonTracker:
 
 
 class MultiTracker:
-    """One tracker per person; each takes its markers and leaves the rest to the next."""
+    """One tracker per person over one unlabelled cloud; a marker belongs to one person at most.
+
+    Persons followed by prediction (a recent pose) take their markers first, each within its gate of
+    its own predicted cap, so two heads 0.3 m apart never trade markers; persons being (re)acquired
+    then search only the points nobody claimed. A person whose fit fails is reported stale with the
+    reason. The cost is one prediction per tracked person (N x M distances, N the cap's markers) plus
+    a bounded search per lost one: linear in the persons and in the cloud.
+    """
 
     def __init__(self, caps: list[CapModel], config: TrackerConfig | None = None):
         self.trackers = {c.person: PersonTracker(c, config) for c in caps}
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
         claimed = np.zeros(len(clean_points(points)[0]), dtype=bool)
-        outs = []
-        for tr in self.trackers.values():
+        try:
+            now = int(stamp_ns)
+        except (TypeError, ValueError, OverflowError):
+            now = 0
+        first = [tr for tr in self.trackers.values() if tr.recent(now)]
+        order = first + [tr for tr in self.trackers.values() if not tr.recent(now)]
+        outs: dict[str, TrackOutput] = {}
+        for tr in order:
             out = tr.step(stamp_ns, points, labels, claimed)
             if out is not None:
                 if not out.stale and len(out.assignment) == tr.cap.n:
                     a = out.assignment[out.assignment >= 0]
                     claimed[a[a < len(claimed)]] = True
-                outs.append(out)
-        return outs
+                outs[tr.cap.person] = out
+        return [outs[name] for name in self.trackers if name in outs]
