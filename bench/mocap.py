@@ -9,7 +9,9 @@ unlabelled. ``shared-attention bench mocap [--seconds S] [--seed N]``.
 Several persons (``--persons N --markers M``): N random caps (5 markers, distinct distances), heads
 0.3 m apart around a table, each with its own random motion, in one unlabelled cloud padded with strays
 to M points; the ``MultiTracker`` identifies every cap and the row reports frames/s and, per pose
-given, whether it is the right person's (within 3 cm and 5 deg of that person's truth).
+given, whether it is the right person's: within 5 cm of that person's true head (the next head is
+0.3 m away) and within 30 deg of its orientation (a cap labelled wrongly turns the head far more; three
+markers 3 cm apart with 2 mm noise legitimately err by up to ~20 deg).
 """
 
 from __future__ import annotations
@@ -97,13 +99,14 @@ def random_caps(count: int, rng: np.random.Generator, markers: int = 5, tries: i
     """``count`` caps of ``markers`` markers on the top of a 0.1 m head, each with inter-marker
     distances >= 30 mm that differ by >= 8 mm (unambiguous by themselves)."""
     caps: list[CapModel] = []
+    iu = np.triu_indices(markers, 1)
     for _ in range(tries):
         if len(caps) == count:
             break
         az = rng.uniform(-np.pi, np.pi, markers)
         el = rng.uniform(np.radians(25), np.radians(75), markers)
         p = 0.11 * np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-        d = np.linalg.norm(p[:, None] - p[None], axis=2)[np.triu_indices(markers, 1)]
+        d = np.linalg.norm(p[:, None] - p[None], axis=2)[iu]
         if d.min() < 0.03 or np.diff(np.sort(d)).min() < 0.008:
             continue
         name = f"p{len(caps) + 1}"
@@ -166,8 +169,8 @@ def run_multi(persons: int, total_markers: int, n_frames: int, noise_m: float, d
                 continue
             posed += 1
             T = truths[k][i]
-            ok = (np.linalg.norm(T[:3, 3] - o.T_world_head[:3, 3]) < 0.03
-                  and np.linalg.norm(rot_log(T[:3, :3].T @ o.T_world_head[:3, :3])) < np.radians(5))
+            ok = (np.linalg.norm(T[:3, 3] - o.T_world_head[:3, 3]) < 0.05
+                  and np.linalg.norm(rot_log(T[:3, :3].T @ o.T_world_head[:3, :3])) < np.radians(30))
             correct += ok
             wrong += not ok
             posed_visible += frames[i][1][k] >= 3

@@ -118,12 +118,17 @@ def _caps_separable(nodes: list[Node], persons: tuple[PersonModel, ...]) -> None
             gap = np.abs(dists[a][:, None] - dists[b][None, :])
             if np.min(gap) <= CAP_SEPARATION_M:
                 i, j = np.unravel_index(np.argmin(gap), gap.shape)
+                pa, pb = persons[a], persons[b]
+                ia, ib = np.triu_indices(len(pa.p_head_markers), 1), np.triu_indices(len(pb.p_head_markers), 1)
+                la = f"{pa.marker_labels[ia[0][i]]}-{pa.marker_labels[ia[1][i]]}"
+                lb = f"{pb.marker_labels[ib[0][j]]}-{pb.marker_labels[ib[1][j]]}"
                 other = nodes[a].mapping("cap_markers_in_head_m")
+                other_line = other.child(pa.marker_labels[ia[0][i]]).line
                 raise nodes[b].mapping("cap_markers_in_head_m").error(
-                    f"the cap of {persons[b].name!r} is too close to the cap of {persons[a].name!r} "
-                    f"({other.file}:{other.line}): inter-marker distances {dists[b][j] * 1000:.1f} mm and "
-                    f"{dists[a][i] * 1000:.1f} mm differ by {gap[i, j] * 1000:.1f} mm <= "
-                    f"{CAP_SEPARATION_M * 1000:g} mm, so unlabelled markers could be taken for the other's")
+                    f"the cap of {pb.name!r} is too close to the cap of {pa.name!r} ({other.file}:{other_line}): "
+                    f"{pb.name}'s {lb} is {dists[b][j] * 1000:.1f} mm and {pa.name}'s {la} is "
+                    f"{dists[a][i] * 1000:.1f} mm, within {CAP_SEPARATION_M * 1000:g} mm, so unlabelled markers "
+                    "could be taken for the other's", pb.marker_labels[ib[0][j]])
 
 
 def _T_planar(n: Node) -> np.ndarray:

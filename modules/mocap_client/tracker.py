@@ -38,7 +38,7 @@ class TrackerConfig:
     max_nodes: int = 20000  # identification search budget per frame
     max_turn_rad_s: float = 15.0  # a re-identification further than this from the last pose is refused
     max_speed_m_s: float = 3.0
-    ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio
+    ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio (of >= 0.3 mm)
     acquire_min_markers: int = 4  # markers needed to identify with no recent pose (caps of 3: all 3)
     min_cutoff_hz: float = 2.0
     beta_rot: float = 15.0
@@ -160,7 +160,7 @@ class PersonTracker:
         best = fits[0]
         if not recent:
             for _, other in fits[1:]:
-                if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * best[1].rms_m:
+                if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * max(best[1].rms_m, 3e-4):
                     break
                 if np.linalg.norm(rot_log(best[1].T[:3, :3].T @ other.T[:3, :3])) > 0.1:
                     self._why = (f"ambiguous: two labellings fit within {c.ambiguity_ratio:g}x rms "

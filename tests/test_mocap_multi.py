@@ -1,0 +1,135 @@
+"""mocap_client with several persons in one unlabelled cloud: identification, stale reasons, bounded cost,
+and the knowledge refusing caps that could be taken for each other."""
+
+from __future__ import annotations
+
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench.mocap import run_multi
+from modules.mocap_client.cap_model import CapModel
+from modules.mocap_client.identify import by_distances
+from modules.mocap_client.pose_filter import rot_exp
+from modules.mocap_client.tracker import MultiTracker
+from scene.scenario import BUILTIN_DIR, ScenarioError, load_knowledge
+
+
+@pytest.mark.parametrize("persons", [2, 4])
+@pytest.mark.parametrize("noise_mm", [0.0, 1.0, 2.0])
+def test_several_caps_identified_with_noise_dropout_and_strays(persons, noise_mm):
+    """Heads 0.3 m apart, 20 % dropout, 10 strays: every pose given is the right person's."""
+    r = run_multi(persons, 0, 240, noise_mm * 1e-3, 0.2, seed=persons * 10 + int(noise_mm), strays=10)
+    assert r["wrong"] == 0, r  # never a wrong pose without a stale flag
+    assert r["correct"] >= 0.995 * r["posed"], r
+    assert r["posed"] >= 0.97 * r["visible"], r  # frames with >= 3 of the cap's markers get a pose
+
+
+def _cap(name: str, p: np.ndarray) -> CapModel:
+    return CapModel(name, tuple(f"{name}_{i}" for i in range(len(p))), p)
+
+
+CAP_A = _cap("alice", np.array([[0.087, 0.013, 0.094], [-0.011, 0.040, 0.110], [-0.046, -0.082, 0.092],
+                                [-0.090, -0.009, 0.093], [0.037, 0.043, 0.105]]))
+
+
+def _at(cap: CapModel, x_m: float, y_m: float, yaw_rad: float = 0.0) -> np.ndarray:
+    R = rot_exp(np.array([0.0, 0.0, yaw_rad]))
+    return cap.p_head_markers @ R.T + np.array([x_m, y_m, 1.2])
+
+
+def test_lost_person_is_stale_with_a_reason_and_the_other_keeps_its_pose():
+    cap_b = _cap("bob", np.array([[0.06, 0.0, 0.1], [-0.05, 0.07, 0.09], [-0.04, -0.08, 0.095], [0.0, 0.0, 0.125]]))
+    mt = MultiTracker([CAP_A, cap_b])
+    for i in range(20):
+        outs = mt.step(i * 8_000_000, np.vstack([_at(CAP_A, 0.0, 0.15), _at(cap_b, 0.0, -0.15)]))
+    assert [o.person for o in outs] == ["alice", "bob"] and not any(o.stale for o in outs)
+    for i in range(20, 30):  # bob leaves the volume
+        outs = mt.step(i * 8_000_000, _at(CAP_A, 0.0, 0.15))
+    a, b = outs
+    assert not a.stale and a.reason == ""
+    assert b.stale and b.reason.startswith("lost"), b.reason
+    assert b.age_s == pytest.approx(10 * 0.008, abs=1e-6)
+
+
+def test_symmetric_cap_is_ambiguous_never_posed():
+    """A rectangle of markers has two labellings that fit exactly: stale, reason 'ambiguous'."""
+    square = _cap("carol", np.array([[0.05, 0.03, 0.1], [-0.05, 0.03, 0.1], [-0.05, -0.03, 0.1], [0.05, -0.03, 0.1]]))
+    mt = MultiTracker([CAP_A, square])
+    # carol has never been posed, so she gives no output at all; alice is posed
+    outs = mt.step(0, np.vstack([_at(CAP_A, 0.0, 0.3), _at(square, 0.0, -0.3, 0.4)]))
+    assert [o.person for o in outs] == ["alice"]
+    tr = mt.trackers["carol"]
+    tr.step(0, _at(square, 0.0, -0.3, 0.4))
+    assert tr.last is None and tr._why.startswith("ambiguous"), tr._why
+
+
+def test_large_cloud_identification_is_bounded():
+    """3000 markers over a room: found in bounded time and memory (no M x M arrays)."""
+    rng = np.random.default_rng(3)
+    cloud = np.vstack([rng.uniform([-3, -3, 0], [3, 3, 2.5], (2995, 3)), _at(CAP_A, 0.5, 0.5)])
+    tracemalloc.start()
+    sols = by_distances(CAP_A.distances(), cloud, 0.004)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 50e6, f"{peak / 1e6:.0f} MB"
+    assert sols and np.array_equal(sols[0], np.arange(2995, 3000))
+
+
+def _two_person_yaml(tmp_path: Path, bob_markers: str) -> Path:
+    text = (BUILTIN_DIR / "face_to_face.yaml").read_text()
+    head, tail = text.split("  objects:", 1)
+    bob = f"""    - name: bob
+      seat: {{position: [1.55, 0.5, 0.0], yaw_deg: 180}}
+      head_in_seat_m: [0.0, 0.0, 1.20]
+      eyes_in_head_m: [0.085, 0.0, 0.02]
+      cap_markers_in_head_m:
+{bob_markers}
+      posture:
+        left_hand_m: [0.38, 0.18, 0.78]
+        right_hand_m: [0.38, -0.18, 0.78]
+"""
+    path = tmp_path / "two.yaml"
+    path.write_text(head + bob + "  objects:" + tail)
+    return path
+
+
+def test_knowledge_refuses_a_cap_too_close_to_another_persons(tmp_path):
+    # bob's cap is alice's, shifted by 2 mm on one marker: the same distances
+    bob = """        B1: [0.087, 0.013, 0.094]
+        B2: [-0.011, 0.040, 0.110]
+        B3: [-0.046, -0.082, 0.092]
+        B4: [-0.090, -0.009, 0.093]
+        B5: [0.037, 0.043, 0.107]"""
+    path = _two_person_yaml(tmp_path, bob)
+    with pytest.raises(ScenarioError) as e:
+        load_knowledge(path)
+    msg = str(e.value)
+    lines = path.read_text().splitlines()
+    bob_lines = [i + 1 for i, x in enumerate(lines) if x.strip().startswith("B")]
+    alice_lines = [i + 1 for i, x in enumerate(lines) if x.strip().startswith("C") and ": [" in x]
+    assert f"{path}:" in msg and "'bob'" in msg and "'alice'" in msg, msg
+    assert e.value.line in bob_lines, msg  # the line of one of bob's two markers
+    assert any(f"{path}:{n})" in msg for n in alice_lines), msg  # and where alice's cap is
+
+
+def test_knowledge_accepts_distinct_caps(tmp_path):
+    """Two 4-marker caps whose distances (33-84 mm and 98-168 mm) never come within 8 mm."""
+    bob = """        B1: [-0.044, 0.023, 0.104]
+        B2: [0.104, -0.026, 0.041]
+        B3: [0.029, -0.055, 0.097]
+        B4: [0.043, 0.094, 0.051]"""
+    path = _two_person_yaml(tmp_path, bob)
+    alice = """        C1: [0.003, 0.004, 0.115]
+        C2: [0.051, 0.019, 0.101]
+        C3: [-0.003, -0.028, 0.112]
+        C4: [-0.032, 0.028, 0.107]
+"""
+    text = path.read_text()
+    start = text.index("        C1:")
+    end = text.index("      posture:", start)
+    path.write_text(text[:start] + alice + text[end:])
+    k = load_knowledge(path)
+    assert [p.name for p in k.persons] == ["alice", "bob"]
