@@ -131,7 +131,7 @@ def multi_cloud(caps: list[CapModel], truths: list[np.ndarray], i: int, noise_m:
     """Frame ``i``: every cap's markers (noise, dropout), ``strays`` points around the heads, shuffled;
     and how many markers of each cap are in it."""
     parts, seen = [], []
-    for cap, truth in zip(caps, truths):
+    for cap, truth in zip(caps, truths, strict=True):
         m = cap.p_head_markers @ truth[i, :3, :3].T + truth[i, :3, 3] + rng.normal(0, noise_m, (cap.n, 3))
         m = m[rng.random(cap.n) >= dropout]
         parts.append(m)

@@ -39,6 +39,7 @@ from interfaces.messages import (
     JointState,
     MarkerFrame,
     ObjectPoses,
+    PersonsPresent,
     StereoImages,
     Visibility,
 )
@@ -108,6 +109,8 @@ MOCAP_CLIENT = Component(
     ),
     outputs=(
         OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
+        OutPort("persons", PersonsPresent, rate_hz=2,
+                doc="who is tracked or lost, with times: on every change and every 0.5 s"),
     ),
     services=(
         Service("calibrate", "activity",

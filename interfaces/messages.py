@@ -60,9 +60,10 @@ class HandPosition(msgspec.Struct, kw_only=True):
     age_s: float = 0.0
 
 
-class HeadPose(Message, tag=_tag("HeadPose", 2)):
+class HeadPose(Message, tag=_tag("HeadPose", 3)):
     """A person's head pose in the world and the gaze ray (the head's X axis from the eyes), and
-    the person's wrist markers where the knowledge gives them (version 2: ``hands``)."""
+    the person's wrist markers where the knowledge gives them (version 2: ``hands``; version 3:
+    ``stale_reason``, why a stale pose is stale: ``lost: ...`` or ``ambiguous: ...``)."""
 
     person: str
     T_world_head: Pose
@@ -73,6 +74,27 @@ class HeadPose(Message, tag=_tag("HeadPose", 2)):
     stale: bool = False
     age_s: float = 0.0
     hands: list[HandPosition] = []
+    stale_reason: str = ""
+
+
+class PersonState(msgspec.Struct, kw_only=True):
+    """One declared person: tracked (a pose fitted within the last ``lost_after_s``) or lost.
+
+    ``since_ns``: when the person became tracked or lost (0: never seen); ``last_seen_ns``: the last
+    fitted pose's stamp (0: never); ``reason``: why the person is lost (empty when tracked)."""
+
+    person: str
+    tracked: bool
+    since_ns: int = 0
+    last_seen_ns: int = 0
+    reason: str = ""
+
+
+class PersonsPresent(Message, tag=_tag("PersonsPresent", 1)):
+    """Who of the declared persons is at the table now: published when someone appears or is lost,
+    and as a heartbeat (every ``heartbeat_s``) otherwise. ``stamp_ns``: the marker frame's."""
+
+    persons: list[PersonState]
 
 
 class CameraInfo(msgspec.Struct, kw_only=True):
@@ -277,6 +299,7 @@ class ComponentState(Message, tag=_tag("ComponentState", 1)):
 ALL_MESSAGES: tuple[type[Message], ...] = (
     MarkerFrame,
     HeadPose,
+    PersonsPresent,
     StereoImages,
     JointState,
     JointCommand,

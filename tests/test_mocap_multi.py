@@ -133,3 +133,28 @@ def test_knowledge_accepts_distinct_caps(tmp_path):
     path.write_text(text[:start] + alice + text[end:])
     k = load_knowledge(path)
     assert [p.name for p in k.persons] == ["alice", "bob"]
+
+
+def test_presence_appears_lost_with_times_and_reason_and_round_trips():
+    from interfaces.codec import decode, encode
+    from interfaces.messages import PersonsPresent
+    from modules.mocap_client.head_pose import persons_present_message
+    from modules.mocap_client.presence import Presence
+
+    mt = MultiTracker([CAP_A])
+    pres = Presence(["alice", "bob"], lost_after_s=0.5, heartbeat_s=0.5)
+    sent = []
+    for i in range(200):  # 8 ms frames: alice seen for 0.8 s, then gone
+        t = i * 8_000_000
+        outs = mt.step(t, _at(CAP_A, 0.0, 0.0) if i < 100 else np.zeros((0, 3)))
+        if pres.update(t, outs):
+            sent.append((t, {s.person: (s.tracked, s.since_ns, s.reason) for s in pres.state.values()}))
+    assert sent[0][1]["alice"] == (True, 0, "") and sent[0][1]["bob"] == (False, 0, "never seen")
+    lost = [(t, s["alice"]) for t, s in sent if not s["alice"][0]]
+    t_lost, (_, since, reason) = lost[0]
+    assert since == t_lost and abs(t_lost - (99 * 8_000_000 + 500_000_000)) <= 8_000_000
+    assert reason.startswith("lost"), reason
+    assert len(sent) <= 2 + 200 * 0.008 / 0.5 + 1  # changes and heartbeats, not every frame
+    msg = persons_present_message(sent[-1][0], pres)
+    back = decode(encode(msg), PersonsPresent)
+    assert [(s.person, s.tracked) for s in back.persons] == [("alice", False), ("bob", False)]

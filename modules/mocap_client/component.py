@@ -16,7 +16,8 @@ import numpy as np
 
 from interfaces.components import MOCAP_CLIENT
 from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
-from modules.mocap_client.head_pose import head_pose_message
+from modules.mocap_client.head_pose import head_pose_message, persons_present_message
+from modules.mocap_client.presence import Presence
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
 from modules.mocap_client.wrists import WristTracker
@@ -34,6 +35,7 @@ class MocapClient(ComponentShell):
         if self.args.source == "c3d" and self.args.c3d and self.args.c3d_markers:
             self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.presence = Presence(list(self.caps))
         self.wrists = {p.name: WristTracker(p.wrist_markers, p.wrist_markers_world())
                        for p in self.knowledge.persons if p.wrist_markers and p.name in self.caps}
         self.bodies = dict(s.split("=", 1) for s in self.args.rigid_body if "=" in s)
@@ -122,6 +124,12 @@ class MocapClient(ComponentShell):
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
             if log:
                 self._log_rerun(f, o)
+        with self._lock:
+            publish = self.presence.update(int(f.stamp_ns), list(by_person.values()))
+        if publish:
+            msg = persons_present_message(int(f.stamp_ns), self.presence)
+            self.publish("persons", msg)
+            self.info["present"] = ",".join(s.person for s in msg.persons if s.tracked)
 
     def _hands(self, f: SourceFrame, outs, by_person) -> dict:
         """Each person's wrist markers among the points that no cap took."""

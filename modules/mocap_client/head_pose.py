@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from interfaces.messages import HandPosition, HeadPose, Pose
+from interfaces.messages import HandPosition, HeadPose, PersonsPresent, PersonState, Pose
+from modules.mocap_client.presence import Presence
 from modules.mocap_client.tracker import TrackOutput
 from scene.transforms import pose_from_T
 
@@ -19,4 +20,12 @@ def head_pose_message(o: TrackOutput, hands: dict[str, tuple[np.ndarray, float]]
                     rms_mm=float(o.rms_mm) if np.isfinite(o.rms_mm) else 0.0,
                     markers_used=int(o.markers_used), stale=bool(o.stale), age_s=float(o.age_s),
                     hands=[HandPosition(side=side, p_world_m=tuple(float(x) for x in p), age_s=float(age))
-                           for side, (p, age) in sorted((hands or {}).items())])
+                           for side, (p, age) in sorted((hands or {}).items())],
+                    stale_reason=o.reason if o.stale else "")
+
+
+def persons_present_message(stamp_ns: int, presence: Presence) -> PersonsPresent:
+    """The ``persons`` port's message: every declared person, tracked or lost, with times."""
+    return PersonsPresent(stamp_ns=int(stamp_ns), persons=[
+        PersonState(person=s.person, tracked=s.tracked, since_ns=s.since_ns, last_seen_ns=s.last_seen_ns,
+                    reason=s.reason) for s in presence.state.values()])

@@ -2,8 +2,9 @@
 
 Three ways, cheapest first: by label (``by_labels``); by prediction from the last pose (``by_prediction``,
 nearest point within a gate, each point used once); and from nothing but the cap's inter-marker
-distances (``by_distances``, an interpretation tree over a k-d tree's neighbours: marker k is given a point whose distances to the
-points already given agree with the model within ``tol_m``, or is declared missing; the largest
+distances (``by_distances``, an interpretation tree over a k-d tree's neighbours: marker k is given a
+point whose distances to the points already given agree with the model within ``tol_m``, or is
+declared missing; the largest
 consistent assignment wins, ties broken by the distance error). An assignment is an int array (N,)
 of point indices, -1 for a marker not seen.
 """

@@ -25,11 +25,11 @@ def rot_log(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     c = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5))
     v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    angle = math.acos(c)
+    angle = math.atan2(0.5 * math.sqrt(v @ v), c)  # atan2, not acos: exact near 0 and pi
     if angle < 1e-6:
         return 0.5 * v
     if angle < math.pi - 1e-3:
-        return (angle / (2.0 * math.sin(angle))) * v
+        return (angle / math.sqrt(v @ v)) * v
     S = 0.5 * (R + R.T) - c * np.eye(3)
     i = int(np.argmax(np.diag(S)))
     k = S[:, i] / math.sqrt(max(S[i, i], 1e-300))
