@@ -35,6 +35,7 @@ from interfaces.messages import (
     GroundTruth,
     HeadPose,
     HeadTarget,
+    InteractionEvent,
     JointCommand,
     JointState,
     MarkerFrame,
@@ -191,6 +192,8 @@ GEO = Component(
     outputs=(
         OutPort("attention", Attention, rate_hz=30),
         OutPort("events", AttentionEvent, doc="attention start and end"),
+        OutPort("interactions", InteractionEvent,
+                doc="mutual_gaze, people_gazing and joint_attention start and end"),
         OutPort("visibility", Visibility, rate_hz=30, doc="per agent, per element"),
         OutPort("head_target", HeadTarget, rate_hz=30),
     ),

@@ -196,8 +196,12 @@ class Candidate(msgspec.Struct, kw_only=True):
     dwell_progress: float
 
 
-class Attention(Message, tag=_tag("Attention", 1)):
-    """A person's attentional object (``element_id`` -1 when none) and the candidates."""
+class Attention(Message, tag=_tag("Attention", 2)):
+    """A person's attentional object (``element_id`` -1 when none) and the candidates.
+
+    Version 2: ``target_kind``, what the target is: ``object``, ``person`` (named by the person,
+    looked at in the face), ``robot`` (named ``robot``, looked at in its head), "" when none.
+    ``shared`` is this person's: the robot attends this person's target."""
 
     person: str
     element_id: int
@@ -205,15 +209,35 @@ class Attention(Message, tag=_tag("Attention", 1)):
     candidates: list[Candidate]
     shared: bool = False
     input_stale: bool = False
+    target_kind: str = ""
 
 
-class AttentionEvent(Message, tag=_tag("AttentionEvent", 1)):
-    """Attention started (``kind`` "start") or ended ("end") on an element at ``stamp_ns``."""
+class AttentionEvent(Message, tag=_tag("AttentionEvent", 2)):
+    """Attention started (``kind`` "start") or ended ("end") on an element at ``stamp_ns``.
+
+    Version 2: ``target_kind`` (object, person, robot), as in ``Attention``."""
 
     person: str
     kind: str
     element_id: int
     name: str
+    target_kind: str = ""
+
+
+class InteractionEvent(Message, tag=_tag("InteractionEvent", 1)):
+    """A social gaze relation started (``kind`` "start") or ended ("end") at ``stamp_ns``.
+
+    ``relation``: ``mutual_gaze`` (``persons`` = [the person]: the person attends the robot while the
+    robot looks at that person's face), ``people_gazing`` (``persons`` = [A, B]: A attends B, as
+    ROS4HRI's /humans/interactions/gazing) or ``joint_attention`` (``persons``: the two or more
+    persons who attend the same object ``target``). ``since_ns``: when the relation began (on an
+    end, the start it closes)."""
+
+    relation: str
+    kind: str
+    persons: list[str]
+    target: str = ""
+    since_ns: int = 0
 
 
 class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
@@ -307,6 +331,7 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     Visibility,
     Attention,
     AttentionEvent,
+    InteractionEvent,
     HeadTarget,
     GroundTruth,
     ComponentState,

@@ -6,14 +6,16 @@ angles) and the fixed obstacles. The truth's own eye camera is a pinhole at the 
 along the head's X axis, ``fov_deg`` across its width, at GEO's resolution (320 x 240) or finer;
 one ray goes through the centre of every pixel (sim/raycast.py, Moller-Trumbore in numpy).
 
-For each element that could hold attention (every object, every other person; not the fixed
-obstacles, not the robot, not the person themself) whose bounding box reaches the image:
+For each element that could hold attention (every object, every other person, the robot, named
+``robot``; not the fixed obstacles, not the person themself) whose bounding box reaches the image:
 ``desired`` = pixels of its screen rectangle whose ray meets the element alone, ``visible`` =
 those whose first hit among all elements is the element, ``watch = visible / desired``. Then
 the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle to the line of
 sight, the dwell and its hysteresis, on the truth's own clock (the simulator's truth task: 12 Hz
 nominal; 10 Hz offline).
 The gaze script only moves the head: what the person looks "at" plays no part in the decision.
+A person or the robot is looked at in the face: its angle is to its head's centre (its Watch is
+the whole body's, as for any element).
 """
 
 from __future__ import annotations
@@ -297,17 +299,25 @@ class TruthOracle:
     def elements(self, state: WorldState, pan_rad: float, tilt_rad: float) -> list[Element]:
         """The true scene as elements: parts grouped by owner (a person, the robot, an object)."""
         groups: dict[str, tuple[str, list[RayMesh]]] = {}
+        heads: dict[str, RayMesh] = {}
         for name, kind, mesh in self._meshes.elements(state, pan_rad, tilt_rad):
             owner = name if kind in ("object", "obstacle") else name.split(".", 1)[0]
+            if kind == "robot":
+                owner = "robot"  # the robot as a target is 'robot', whatever its model's name
             groups.setdefault(owner, (kind, []))[1].append(mesh)
+            if kind in ("person", "robot") and name.endswith(".head"):
+                heads[owner] = mesh
         out = []
         for owner, (kind, parts) in groups.items():
             if kind == "object":
                 p_cog = state.T_world_objects[owner][:3, 3].copy()
+            elif owner in heads:  # a person or the robot is looked at in the face: its head's centre
+                b = heads[owner].bounds
+                p_cog = (b[0] + b[1]) / 2.0
             else:
                 b = np.array([m.bounds for m in parts])
                 p_cog = (b[:, 0].min(axis=0) + b[:, 1].max(axis=0)) / 2.0
-            target = kind == "object" or (kind == "person" and owner != state.person)
+            target = kind == "object" or (kind == "person" and owner != state.person) or kind == "robot"
             out.append(Element(owner, kind, tuple(parts), target, p_cog))
         return out
 

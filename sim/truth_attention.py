@@ -1,9 +1,10 @@
 """The truth's attention over time: the paper's dwell, with the hysteresis rules GEO documents.
 
 Written from the rules as documented (docs/EVAL.md "The truth", GEO's contract), not from GEO's
-code. An element is a *candidate* at a tick when it is a possible target (not a fixed obstacle,
-not the robot, not the person themself), its Watch is at least ``mu`` and the angle from the line
-of sight to its centre of gravity is at most half the cone. ``instant`` is the candidate closest
+code. An element is a *candidate* at a tick when it is a possible target (an object, another
+person or the robot, whose centre is then its head; not a fixed obstacle, not the person
+themself), its Watch is at least ``mu`` and the angle from the line of sight to its centre of
+gravity is at most half the cone. ``instant`` is the candidate closest
 to the line of sight, with no dwell. ``attended`` follows the dwell: an element becomes the
 attentional object once it has been a candidate for ``dwell_s`` (the closest to the line of sight
 of those that have); a candidate stays one while Watch >= mu - ``watch_margin`` and the angle

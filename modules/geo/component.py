@@ -141,6 +141,12 @@ class Geo(ComponentShell):
             for ev in c.events:
                 self.publish("events", ev)
                 self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
+        if cycles:
+            with self._lock:
+                social = eng.interactions(cycles, max(c.attention.stamp_ns for c in cycles))
+            for ev in social:
+                self.publish("interactions", ev)
+                self.log.info("%s %s: %s %s", ev.relation, ev.kind, ",".join(ev.persons), ev.target)
         for c in cycles:
             with self._lock:
                 eng.share(c)

@@ -20,6 +20,8 @@ from scene.transforms import make_T
 
 KINDS = ("object", "person", "robot", "obstacle")
 OBSTACLE_BASE, PERSON_BASE, ROBOT_BASE = 100, 200, 300
+#: The robot's name as an element and an attention target, whatever its model is called.
+ROBOT_TARGET = "robot"
 
 
 class DegenerateMeshError(ValueError):
@@ -148,7 +150,8 @@ def build_elements(knowledge: Knowledge) -> list[Element]:
     parts.append(
         _part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck")
     )
-    # The robot occludes but is never the attention target it would turn its own head to.
-    out.append(Element(ROBOT_BASE, r.name, "robot", parts, fixed=True))
+    # The robot is a target (a person who looks at its head attends 'robot'); its own views leave
+    # it out as the viewer, and GEO never makes it a head target (it cannot look at itself).
+    out.append(Element(ROBOT_BASE, ROBOT_TARGET, "robot", parts))
     out.sort(key=lambda e: e.element_id)
     return out

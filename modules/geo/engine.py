@@ -19,14 +19,16 @@ from interfaces.messages import (
     ElementVisibility,
     HeadPose,
     HeadTarget,
+    InteractionEvent,
     JointState,
     ObjectPoses,
     Visibility,
 )
 from modules.geo.attention import AttentionConfig, AttentionResult, AttentionState
-from modules.geo.elements import DegenerateMeshError, Element, build_elements
+from modules.geo.elements import ROBOT_TARGET, DegenerateMeshError, Element, build_elements
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.perspective import Assessment, assess
+from modules.geo.social import SocialState, face_looked_at
 from modules.geo.view import camera_view, eye_view
 from modules.geo.world_model import GeoInputError, WorldModel
 from scene.joints import neck_joints
@@ -99,6 +101,12 @@ class GeoEngine:
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
         self._shared_cache: tuple[int, int, bool] | None = None  # (element_id, stamp_ns, shared)
+        self.social = SocialState()
+
+    def target_kind(self, element_id: int) -> str:
+        """The kind of an attention target (object, person, robot); "" for none."""
+        e = self.world.elements.get(element_id) if element_id >= 0 else None
+        return "" if e is None else e.kind
 
     # --- inputs: each raises GeoInputError (counted) and leaves the model as it was ------------
 
@@ -157,6 +165,7 @@ class GeoEngine:
                     name=state.current_name,
                     candidates=[],
                     input_stale=True,
+                    target_kind=self.target_kind(state.current),
                 )
                 out.append(PersonCycle(person.name, None, None, att, None, None))
                 continue
@@ -176,11 +185,13 @@ class GeoEngine:
         self.latest_visibility[person.name] = vis
         events = [
             AttentionEvent(
-                stamp_ns=ev.stamp_ns, person=person.name, kind=ev.kind, element_id=ev.element_id, name=ev.name
+                stamp_ns=ev.stamp_ns, person=person.name, kind=ev.kind, element_id=ev.element_id, name=ev.name,
+                target_kind=self.target_kind(ev.element_id),
             )
             for ev in res.events
         ]
-        if res.element_id >= 0:
+        kind = self.target_kind(res.element_id)
+        if res.element_id >= 0 and kind != "robot":  # the robot cannot look at its own head
             p = self.world.cog_world(res.element_id)
             target = HeadTarget(
                 stamp_ns=stamp,
@@ -204,8 +215,24 @@ class GeoEngine:
             element_id=res.element_id,
             name=res.name,
             candidates=list(res.candidates),
+            target_kind=kind,
         )
         return PersonCycle(person.name, a, res, att, vis, target, events)
+
+    def interactions(self, cycles: list[PersonCycle], stamp_ns: int) -> list[InteractionEvent]:
+        """The cycle's social events: mutual gaze, people gazing at each other, joint attention."""
+        attended = {c.person: (c.attention.name, c.attention.target_kind) for c in cycles}
+        faces = {}
+        for p in self.knowledge.persons:
+            h = self.world.heads.get(p.name)
+            if h is not None:
+                faces[p.name] = self.world.cog_world(self.world.person_ids[p.name])
+        T_view = self.knowledge.robot.T_world_view(*self.world.neck_rad)
+        looks_at = face_looked_at(T_view, faces, self.config.cone_half_rad)
+        return [InteractionEvent(stamp_ns=ev.stamp_ns, relation=ev.relation.relation, kind=ev.kind,
+                                 persons=list(ev.relation.persons), target=ev.relation.target,
+                                 since_ns=ev.since_ns)
+                for ev in self.social.update(stamp_ns, attended, looks_at)]
 
     def share(self, c: PersonCycle) -> None:
         """Complete ``c.attention.shared``: does the robot attend to the person's object too?"""
@@ -243,7 +270,7 @@ class GeoEngine:
                 *self.robot_size,
             )
             a = assess(
-                self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method
+                self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method
             )
             views.append(a)
             self.latest_visibility[v.name] = visibility_msg(
@@ -270,7 +297,7 @@ class GeoEngine:
         pan, tilt = self.world.neck_rad
         v = camera_view(f"{robot.name}/{name}", cam.K, cam.width, cam.height,
                         robot.T_world_camera(name, pan, tilt), *self.robot_size)
-        assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
+        assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
 
     def set_fixed(self, names: list[str]) -> list[str]:
         """Mark these elements (obstacles or objects, by name) fixed: they occlude, never attract."""

@@ -202,14 +202,19 @@ class WorldModel:
         return out
 
     def cog_world(self, element_id: int) -> np.ndarray:
-        """The element's centre of gravity: an object's frame origin; else the parts' bounds' centre."""
+        """The element's centre of gravity: an object's frame origin; a person's or the robot's head
+        centre (they are looked at in the face); else the parts' bounds' centre."""
         e = self.elements[element_id]
         if e.kind == "object":
             s = self.objects.get(element_id)
             if s is None:
                 raise GeoInputError(f"{e.name!r} has not been seen yet")
             return (s.T_world_object @ np.append(e.p_local_cog, 1.0))[:3]
-        pts = np.vstack([(T @ np.append(p.centre_m, 1.0))[None, :3] for p, T in self.part_poses(element_id)])
+        poses = self.part_poses(element_id)
+        if e.kind in ("person", "robot"):
+            heads = [(p, T) for p, T in poses if p.name == "head"]
+            poses = heads or poses
+        pts = np.vstack([(T @ np.append(p.centre_m, 1.0))[None, :3] for p, T in poses])
         return pts.mean(axis=0)
 
     def T_world_eyes_axis(self, person: str) -> np.ndarray:
