@@ -1,0 +1,104 @@
+"""GEO's persons and the robot as attention targets, and the social relations: mutual gaze, people
+gazing at each other, joint attention."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from interfaces.messages import HeadPose, JointState, Pose
+from modules.geo.engine import GeoEngine
+from modules.geo.social import Relation, SocialState, relations_now
+from scene.scenario import load_knowledge
+from scene.transforms import look_rotation, make_T, pose_from_T
+from tests.test_geo_engine import _cycle, _objects
+
+K = load_knowledge("face_to_face")
+
+
+def _head_at(person: str, p_world: np.ndarray, stamp: int) -> HeadPose:
+    p = K.person(person)
+    T = p.T_world_head_nominal()
+    T = make_T(look_rotation(np.asarray(p_world) - p.eyes_world(T)), T[:3, 3])
+    pos, q = pose_from_T(T)
+    return HeadPose(stamp_ns=stamp, person=person, T_world_head=Pose(pos, q), gaze_origin_m=pos,
+                    gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5)
+
+
+def _neck_looking_at(p_world: np.ndarray) -> tuple[float, float]:
+    """The neck angles whose view axis is closest to ``p_world`` (a grid search, from the model)."""
+    r = K.robot
+    best = (np.inf, 0.0, 0.0)
+    for pan in np.radians(np.arange(-45, 45.1, 0.5)):
+        for tilt in np.radians(np.arange(-30, 45.1, 0.5)):
+            T = r.T_world_view(pan, tilt)
+            d = p_world - T[:3, 3]
+            a = np.arccos(np.clip(T[:3, 2] @ d / np.linalg.norm(d), -1, 1))
+            if a < best[0]:
+                best = (a, pan, tilt)
+    return best[1], best[2]
+
+
+def test_a_person_looking_at_the_robots_head_attends_robot_then_mutual_gaze():
+    eng = GeoEngine(K)
+    eng.on_objects(_objects(K, 1))
+    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0]))
+    robot_head = K.robot.head_box(0.0, 0.55)[1][:3, 3]
+    cycles, events, social = [], [], []
+    for i in range(90):  # 3 s at 30 Hz
+        t = 10**9 + i * 33_333_333
+        eng.on_head_pose(_head_at("alice", robot_head, t), t)
+        cycles = _cycle(eng, t)
+        events += [e for c in cycles for e in c.events]
+        social += eng.interactions(cycles, t)
+    att = cycles[-1].attention
+    assert (att.name, att.target_kind) == ("robot", "robot")
+    assert cycles[-1].head_target is not None and not cycles[-1].head_target.valid  # not its own head
+    assert [(e.kind, e.name, e.target_kind) for e in events] == [("start", "robot", "robot")]
+    assert social == []  # the robot looks down at the table, not at alice's face
+    face = eng.world.cog_world(eng.world.person_ids["alice"])
+    pan, tilt = _neck_looking_at(face)
+    t += 33_333_333
+    eng.on_joint_state(JointState(stamp_ns=t, names=["pan", "tilt"], position_rad=[pan, tilt], velocity_rad_s=[0, 0]))
+    eng.on_head_pose(_head_at("alice", K.robot.head_box(pan, tilt)[1][:3, 3], t), t)
+    cycles = _cycle(eng, t)
+    ev = eng.interactions(cycles, t)
+    assert [(e.relation, e.kind, e.persons, e.since_ns) for e in ev] == [("mutual_gaze", "start", ["alice"], t)]
+
+
+def test_an_object_target_keeps_its_kind_and_head_target():
+    eng = GeoEngine(K)
+    eng.on_objects(_objects(K, 1))
+    cup = np.array([0.80, -0.30, 0.795])
+    for i in range(30):
+        t = 10**9 + i * 33_333_333
+        eng.on_head_pose(_head_at("alice", cup, t), t)
+        cycles = _cycle(eng, t)
+    c = cycles[-1]
+    assert (c.attention.name, c.attention.target_kind) == ("cup", "object")
+    assert c.head_target.valid and c.head_target.name == "cup"
+
+
+def test_relations_from_attention():
+    att = {"alice": ("cup", "object"), "bob": ("cup", "object"), "carol": ("alice", "person"),
+           "dan": ("robot", "robot")}
+    assert relations_now(att, "dan") == {
+        Relation("joint_attention", ("alice", "bob"), "cup"),
+        Relation("people_gazing", ("carol", "alice"), "alice"),
+        Relation("mutual_gaze", ("dan",), "robot"),
+    }
+    assert relations_now(att, "alice") == {Relation("joint_attention", ("alice", "bob"), "cup"),
+                                           Relation("people_gazing", ("carol", "alice"), "alice")}
+
+
+def test_joint_attention_group_changes_end_and_start_with_since():
+    s = SocialState()
+    assert s.update(1, {"a": ("cup", "object"), "b": ("box", "object")}, "") == []
+    ev = s.update(2, {"a": ("cup", "object"), "b": ("cup", "object")}, "")
+    assert [(e.relation.relation, e.kind, e.relation.persons, e.since_ns) for e in ev] == [
+        ("joint_attention", "start", ("a", "b"), 2)]
+    ev = s.update(5, {"a": ("cup", "object"), "b": ("cup", "object"), "c": ("cup", "object")}, "")
+    assert [(e.kind, e.relation.persons, e.since_ns) for e in ev] == [
+        ("end", ("a", "b"), 2), ("start", ("a", "b", "c"), 5)]
+    ev = s.update(9, {"a": ("", ""), "b": ("cup", "object"), "c": ("box", "object")}, "")
+    assert [(e.kind, e.relation.persons, e.stamp_ns, e.since_ns) for e in ev] == [("end", ("a", "b", "c"), 9, 5)]
+    assert s.active == {}
