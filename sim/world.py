@@ -157,11 +157,11 @@ def _target(n: Node, key: str, knowledge: Knowledge, actor: str | None = None) -
 
 
 def _attended(n: Node, key: str, knowledge: Knowledge) -> str:
-    """An element that can hold attention (an object, a person) or none (returned as "")."""
+    """An element that can hold attention (an object, a person, the robot) or none (returned as "")."""
     value = n.str(key)
-    names = [o.name for o in knowledge.objects] + [p.name for p in knowledge.persons]
+    names = [o.name for o in knowledge.objects] + [p.name for p in knowledge.persons] + ["robot"]
     if value not in (*names, "none"):
-        raise n.error(f"{value!r} is not an object or a person ({', '.join(names)}) or none", key)
+        raise n.error(f"{value!r} is not an object, a person or the robot ({', '.join(names)}) or none", key)
     return "" if value == "none" else value
 
 

@@ -1,7 +1,8 @@
 # Issue 13: the person looks at a bare patch of table, far from every object: nothing is in the
-# attentional cone, so the truth is none throughout and the robot's head must never turn.
+# attentional cone, so the truth is none during the holds and the robot's head must never turn
+# (at rest she looks at the robot's head, a target GEO never turns the head to).
 name: bare_table
-description: the person looks at an empty patch of table; none throughout, and the head never turns
+description: the person looks at an empty patch of table; none during the holds (the robot at rest), and the head never turns
 
 knowledge:                      # what the robot knows: modules read only this part
   environment:
@@ -72,4 +73,8 @@ world:
     - {at_s: 8.0, look_at: [0.62, 0.02, 0.74], hold_s: 4.0, expect: none}
 
 expect:
-  - {person: alice, from_s: 0.0, to_s: 14.0, attended: none}
+  # between the holds she rests, looking straight at the robot's head (issue 15: the robot is a target)
+  - {person: alice, from_s: 0.5, to_s: 1.9, attended: robot}
+  - {person: alice, from_s: 3.0, to_s: 6.5, attended: none}
+  - {person: alice, from_s: 7.5, to_s: 7.9, attended: robot}
+  - {person: alice, from_s: 9.0, to_s: 12.5, attended: none}
