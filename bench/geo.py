@@ -153,7 +153,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--repeat", type=int, default=40, help="timed runs per case (median)")
     p.add_argument("--quick", action="store_true", help="320x240 with 10 objects only")
+    p.add_argument("--persons", default=None, metavar="N[,M...]",
+                   help="GEO's whole cycle with N persons at the table (bench/geo_persons.py), e.g. 1,2,3")
     args = p.parse_args(argv)
+    if args.persons:
+        try:
+            counts = [int(x) for x in args.persons.split(",")]
+        except ValueError:
+            p.error(f"--persons {args.persons!r}: expected comma-separated integers")
+        if any(not 1 <= c <= 4 for c in counts):
+            p.error(f"--persons {args.persons!r}: each count must be 1 to 4")
+        from bench.geo_persons import main as persons_main
+
+        return persons_main(counts, args.repeat)
     if args.repeat < 1:
         p.error("--repeat must be >= 1")
     res = ((320, 240),) if args.quick else RESOLUTIONS
