@@ -102,3 +102,35 @@ def test_joint_attention_group_changes_end_and_start_with_since():
     ev = s.update(9, {"a": ("", ""), "b": ("cup", "object"), "c": ("box", "object")}, "")
     assert [(e.kind, e.relation.persons, e.stamp_ns, e.since_ns) for e in ev] == [("end", ("a", "b", "c"), 9, 5)]
     assert s.active == {}
+
+
+def test_two_persons_on_the_same_object_is_joint_attention_and_each_is_named():
+    import rerun as rr
+
+    from bench.geo_persons import seated
+    from modules.geo.rerun_log import log_joint_attention
+
+    k2 = seated(K, 2)
+    eng = GeoEngine(k2)
+    eng.on_objects(_objects(k2, 1))
+    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0]))
+    cup = np.array([0.80, -0.30, 0.795])
+    social = []
+    for i in range(30):
+        t = 10**9 + i * 33_333_333
+        for person in ("alice", "bob"):
+            p = k2.person(person)
+            T = p.T_world_head_nominal()
+            T = make_T(look_rotation(cup - p.eyes_world(T)), T[:3, 3])
+            pos, q = pose_from_T(T)
+            eng.on_head_pose(HeadPose(stamp_ns=t, person=person, T_world_head=Pose(pos, q), gaze_origin_m=pos,
+                                      gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5), t)
+        cycles = _cycle(eng, t)
+        social += eng.interactions(cycles, t)
+    assert {(c.attention.person, c.attention.name, c.attention.target_kind) for c in cycles} == {
+        ("alice", "cup", "object"), ("bob", "cup", "object")}
+    assert [(e.relation, e.kind, e.persons, e.target) for e in social] == [
+        ("joint_attention", "start", ["alice", "bob"], "cup")]
+    rec = rr.RecordingStream("test_joint_attention")
+    rec.memory_recording()
+    log_joint_attention(rec, rr, eng)  # lines from both heads to the cup

@@ -163,6 +163,15 @@ class Geo(ComponentShell):
                 self._log_rerun(c, log_images)
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
+        if cycles and self.rr is not None and log_images:
+            try:
+                import rerun as rr
+
+                from modules.geo.rerun_log import log_joint_attention
+
+                log_joint_attention(self.rr, rr, eng)
+            except Exception as e:  # rerun must never stop the assessment
+                self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)
 
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:

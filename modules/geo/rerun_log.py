@@ -27,8 +27,43 @@ def cone_lines(
     return [np.array([apex, p]) for p in rim[:: max(1, n // 8)]] + [np.vstack([rim, rim[:1]])]
 
 
+#: One colour per person, in the knowledge's order (then round again): view, cone, target, lines.
+PERSON_COLOURS = ((255, 200, 0), (0, 190, 255), (120, 230, 60), (255, 90, 160), (180, 120, 255))
+
+
+def person_colour(engine: GeoEngine, person: str) -> list[int]:
+    names = [p.name for p in engine.knowledge.persons]
+    k = names.index(person) if person in names else 0
+    return list(PERSON_COLOURS[k % len(PERSON_COLOURS)])
+
+
+def log_joint_attention(rec, rr, engine: GeoEngine) -> None:
+    """Each active joint attention as lines from every attending person's eyes to the shared object."""
+    strips, colours, labels = [], [], []
+    by_name = {e.name: e.element_id for e in engine.world.elements.values() if e.kind == "object"}
+    for r in engine.social.active:
+        if r.relation != "joint_attention" or r.target not in by_name:
+            continue
+        try:
+            p_obj = engine.world.cog_world(by_name[r.target])
+        except ValueError:
+            continue
+        for person in r.persons:
+            if person not in engine.world.heads:
+                continue
+            eyes = engine.world.T_world_eyes_axis(person)[:3, 3]
+            strips.append(np.array([eyes, p_obj]))
+            colours.append(person_colour(engine, person))
+            labels.append(f"{person} -> {r.target}")
+    if strips:
+        rec.log("world/geo/joint_attention", rr.LineStrips3D(strips, colors=colours, labels=labels))
+    else:
+        rec.log("world/geo/joint_attention", rr.Clear(recursive=False))
+
+
 def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -> None:
     base = f"geo/{c.person}"
+    colour = person_colour(engine, c.person)
     for ev in c.events:
         rec.log(
             "events",
@@ -45,7 +80,7 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
         f"world/geo/{c.person}/cone",
         rr.LineStrips3D(
             cone_lines(view.origin_world, view.axis_world, engine.config.cone_half_rad),
-            colors=[[255, 200, 0]],
+            colors=[colour],
         ),
     )
     if c.head_target is not None and c.head_target.valid:
@@ -58,8 +93,8 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
             rr.Boxes3D(
                 centers=[(lo + hi) / 2],
                 half_sizes=[(hi - lo) / 2 + 0.01],
-                colors=[[255, 0, 255]],
-                labels=[c.head_target.name],
+                colors=[colour],
+                labels=[f"{c.person}: {c.head_target.name}"],
             ),
         )
     else:
