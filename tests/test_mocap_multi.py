@@ -62,7 +62,7 @@ def test_symmetric_cap_is_ambiguous_never_posed():
     outs = mt.step(0, np.vstack([_at(CAP_A, 0.0, 0.3), _at(square, 0.0, -0.3, 0.4)]))
     assert [o.person for o in outs] == ["alice"]
     tr = mt.trackers["carol"]
-    tr.step(0, _at(square, 0.0, -0.3, 0.4))
+    tr.step(100_000_000, _at(square, 0.0, -0.3, 0.4))
     assert tr.last is None and tr._why.startswith("ambiguous"), tr._why
 
 

@@ -40,6 +40,7 @@ class TrackerConfig:
     max_speed_m_s: float = 3.0
     ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio (of >= 0.3 mm)
     acquire_min_markers: int = 4  # markers needed to identify with no recent pose (caps of 3: all 3)
+    acquire_every_s: float = 0.02  # a lost person's full-cloud search runs at most this often
     min_cutoff_hz: float = 2.0
     beta_rot: float = 15.0
     beta_pos: float = 40.0
@@ -87,6 +88,7 @@ class PersonTracker:
         c = self.config
         self.filter = OneEuroPose(c.min_cutoff_hz, c.beta_rot, c.beta_pos)
         self._dist = cap.distances()
+        self._cap_radius = float(np.max(np.linalg.norm(cap.p_head_markers, axis=1)))
         self.reset()
 
     def reset(self) -> None:
@@ -103,6 +105,7 @@ class PersonTracker:
         self.frames = 0
         self.searches = 0
         self._why = ""
+        self._last_search_ns: int | None = None
 
     def recent(self, stamp_ns: int) -> bool:
         """Whether a pose was fitted within ``reacquire_s`` (the tracker follows by prediction)."""
@@ -139,6 +142,17 @@ class PersonTracker:
             fit = self._fit(assign, p)
             if fit is not None:
                 return assign, fit
+            # a re-identification must be plausible (_plausible): only points that close can be the cap
+            since = max(0.0, (stamp_ns - self._last_fit_ns) * 1e-9)
+            reach = self._cap_radius + 0.05 + c.max_speed_m_s * since
+            near = np.linalg.norm(pts - self._last_fit.T[:3, 3], axis=1) <= reach
+            cand, pts = cand[near], pts[near]
+        elif not recent and self._last_search_ns is not None and \
+                0 <= stamp_ns - self._last_search_ns < c.acquire_every_s * 1e9:
+            self._why = "lost: waiting to search again"
+            return np.full(cap.n, -1, dtype=int), None
+        if not recent:
+            self._last_search_ns = stamp_ns
         self.searches += 1
         fits: list[tuple[np.ndarray, FitResult]] = []
         for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
