@@ -65,6 +65,9 @@ class SimCore:
         self.markers = MarkerSynth(
             self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed
         )
+        # every other person sits still at the nominal head pose; their caps share the one cloud
+        self.idle_markers = [MarkerSynth(p, marker_noise_mm, marker_dropout, 0, seed=self.seed + 1 + i)
+                             for i, p in enumerate(self.knowledge.persons) if p.name != self.person.name]
         self.image_noise, self.image_blur = image_noise, image_blur
         self._renderer = None
         ts = self.world.truth
@@ -129,10 +132,15 @@ class SimCore:
         sample = self.markers.frame(T_head, occluded=now_ns < self.markers_occluded_until_ns,
                                     posture=self.player.posture(t))
         self.frame_number += 1
+        cloud = [sample.unlabelled_m] + [m.frame(m.person.T_world_head_nominal()).unlabelled_m
+                                         for m in self.idle_markers]
+        points = np.vstack(cloud) if len(cloud) > 1 else sample.unlabelled_m
+        if len(cloud) > 1:
+            points = points[self.markers.rng.permutation(len(points))]
         msg = MarkerFrame(
             stamp_ns=now_ns,
             frame_number=self.frame_number,
-            positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in sample.unlabelled_m],
+            positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in points],
         )
         packet = nn.frame_of_data(natnet_frame(self.frame_number, sample, self.person, T_head, now_ns, t))
         return msg, packet

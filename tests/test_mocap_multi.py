@@ -158,3 +158,37 @@ def test_presence_appears_lost_with_times_and_reason_and_round_trips():
     msg = persons_present_message(sent[-1][0], pres)
     back = decode(encode(msg), PersonsPresent)
     assert [(s.person, s.tracked) for s in back.persons] == [("alice", False), ("bob", False)]
+
+
+def test_simulator_streams_every_persons_cap_in_one_cloud_and_both_are_tracked(tmp_path):
+    """Two persons with distinct caps: the simulator's cloud holds both, the tracker poses both."""
+    from modules.mocap_client.cap_model import from_person
+    from sim.core import SimCore
+    from sim.world import load_scenario
+
+    path = _two_person_yaml(tmp_path, """        B1: [-0.044, 0.023, 0.104]
+        B2: [0.104, -0.026, 0.041]
+        B3: [0.029, -0.055, 0.097]
+        B4: [0.043, 0.094, 0.051]""")
+    text = path.read_text()
+    start = text.index("        C1:")
+    end = text.index("      posture:", start)
+    path.write_text(text[:start] + """        C1: [0.003, 0.004, 0.115]
+        C2: [0.051, 0.019, 0.101]
+        C3: [-0.003, -0.028, 0.112]
+        C4: [-0.032, 0.028, 0.107]
+""" + text[end:])
+    sc = load_scenario(path)
+    core = SimCore(sc, start_ns=0, seed=3, marker_noise_mm=0.5, marker_dropout=0.1, marker_strays=4)
+    mt = MultiTracker([from_person(p) for p in sc.knowledge.persons])
+    posed = {"alice": 0, "bob": 0}
+    for i in range(120):
+        msg, _ = core.mocap(i * 8_333_333)
+        assert len(msg.positions_m) <= 4 + 4 + 4
+        for o in mt.step(msg.stamp_ns, np.array(msg.positions_m)):
+            if not o.stale:
+                posed[o.person] += 1
+                if o.person == "bob":
+                    T = sc.knowledge.person("bob").T_world_head_nominal()
+                    assert np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3]) < 0.01
+    assert posed["alice"] >= 110 and posed["bob"] >= 110, posed
