@@ -68,9 +68,12 @@ def cause_index(truth: list, i: int) -> int:
 
 def score(rec, th: Thresholds = Thresholds()) -> dict:
     truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
-    att = sorted((s.msg for s in rec.attention), key=lambda m: m.stamp_ns)
+    # the truth is the acting person's: GEO's attention of every other person at the table is not scored here
+    persons = {m.person for m in truth}
+    att = sorted((s.msg for s in rec.attention if not persons or s.msg.person in persons), key=lambda m: m.stamp_ns)
+    events = [s for s in rec.events if not persons or s.msg.person in persons]
     out: dict = {"truth_samples": len(truth), "attention_samples": len(att),
-                 "attention_events": len(rec.events)}
+                 "attention_events": len(events)}
     valid = [s.msg for s in rec.head_targets if s.msg.valid]
     timed = valid or [s.msg for s in rec.head_targets]  # none attended all along: GEO's "no target" ones
     lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
@@ -182,7 +185,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     # spurious attention events
     tol = int(th.event_tolerance_s * 1e9)
     spurious = []
-    for s in rec.events:
+    for s in events:
         ev = s.msg
         if ev.kind != "start":
             continue
