@@ -6,7 +6,8 @@ the comparison:
 
 - a **phase** is a maximal interval of constant ``attended`` truth lasting at least
   ``min_phase_s``, whatever caused it. It is correct when, over its last ``settle_tail_s``, GEO's
-  attention equals the attended element and is shared (the robot looks at it and sees it); a
+  attention equals the attended element and is shared (the robot looks at it and sees it; a
+  phase of the robot itself needs no sharing: the robot cannot look at its own head); a
   phase of none is correct when GEO says none there and sends no valid head target (the head
   does not turn toward an object) from ``dwell_s + grace_s`` after its start to its end;
 - **frame agreement** is the share of GEO's attention messages equal to the truth at their
@@ -42,6 +43,12 @@ class Thresholds:
     min_phase_s: float = 1.0
     settle_tail_s: float = 0.3
     event_tolerance_s: float = 1.0
+
+
+def _needs_sharing(attended: str) -> bool:
+    """Whether a correct attention on ``attended`` must also be shared: not for none, not for the
+    robot itself (its head is the target; eye contact is scored as mutual gaze, not here)."""
+    return bool(attended) and attended != "robot"
 
 
 def truth_phases(truth: list, min_phase_s: float) -> list[tuple[int, int, str]]:
@@ -108,7 +115,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
         tail = att[lo:hi] or att[max(0, hi - 1):hi]  # GEO's latest view of the phase's end
-        ok = bool(tail) and all(a.name == attended and (a.shared or not attended) for a in tail)
+        ok = bool(tail) and all(a.name == attended and (a.shared or not _needs_sharing(attended)) for a in tail)
         turned = []
         if not attended:
             a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
@@ -164,7 +171,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         t_cause = t_truth[c]
         k = bisect.bisect_left(t_att, t_cause)
         hit = next((a for a in att[k:] if a.stamp_ns <= t_truth[last]
-                    and a.name == target and (a.shared or not target)), None)
+                    and a.name == target and (a.shared or not _needs_sharing(target))), None)
         row = {"change_s": truth[first].t_s, "cause_s": truth[c].t_s, "target": target or "none",
                "from": truth[first - 1].attended or "none", "looking_at": truth[first].looking_at}
         if hit is None:
