@@ -258,6 +258,11 @@ class GeoEngine:
     def _shared_now(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
         robot = self.knowledge.robot
         pan, tilt = self.world.neck_rad
+        T_view = robot.T_world_view(pan, tilt)
+        d = self.world.cog_world(element_id) - T_view[:3, 3]
+        angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
+        if angle > self.config.cone_half_rad:
+            return False, []  # the robot looks elsewhere: no need to render its cameras (several persons)
         views = []
         ok = True
         for name, cam in robot.cameras.items():
@@ -278,10 +283,7 @@ class GeoEngine:
             )
             e = a.get(element_id)
             ok = ok and e is not None and e.watch >= self.config.mu
-        T_view = robot.T_world_view(pan, tilt)
-        d = self.world.cog_world(element_id) - T_view[:3, 3]
-        angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
-        return ok and angle <= self.config.cone_half_rad, views
+        return ok, views
 
     def warm_up(self) -> None:
         """One person view and one robot camera view rendered from the nominal poses, so that the
