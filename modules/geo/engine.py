@@ -314,8 +314,8 @@ class GeoEngine:
         return self.fixed_names()
 
     def fixed_names(self) -> list[str]:
-        """The fixed obstacles and objects, as ``set_fixed`` takes them (the robot, always fixed since
-        it never attends to itself, is not settable and not listed: the attribute reads what it set)."""
+        """The fixed obstacles and objects, as ``set_fixed`` takes them (persons and the robot are
+        always targets, never settable: the attribute reads what it set)."""
         return sorted(e.name for e in self.world.elements.values() if e.fixed and e.kind in ("obstacle", "object"))
 
 
