@@ -4,12 +4,18 @@ Resolves the scenario (a built-in, a file or ``random:SEED[:N]``), runs a ``Live
 (runtime/session.py) in ``<out>/<scenario>-<time>/``, shows a progress line each second, stops at
 the scenario's end (or on Ctrl-C / SIGTERM), scores the session against the ground truth, and
 prints a summary and where the session recording is.
+
+Everything is checked before anything starts: the arguments, the output directory, the whole
+scenario (knowledge and world). A bad one is one line (file, line, key) and exit code 2; a launch
+that fails (a component failing at setup, or dying in a loop) is one line with the reason from
+that component's log, and exit code 1. Ctrl-C stops it at any stage.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -18,39 +24,82 @@ from pathlib import Path
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
+from runtime.launcher import LaunchCancelled, LaunchError
+from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from runtime.registry import LAUNCH_ORDER
-from runtime.session import LiveSession, add_launch_arguments, new_run_dir
+from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir, recording_args
 from scene.scenario import load_root
-from sim.scenario_spec import resolve_scenario, scenario_name
+from scene.yamlread import ScenarioError
+from sim.scenario_spec import parse_random, resolve_scenario, scenario_name
+from sim.world import load_scenario
 
 
 def scenario_duration(scenario: str) -> float:
     return load_root(scenario).mapping("world").num("duration_s")
 
 
-def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out: Path = Path("runs"),
-             quiet: bool = True, record: bool = False, time_scale: float = 1.0, router: str | None = None,
-             components: str = ",".join(LAUNCH_ORDER), natnet: bool = False,
-             stop: threading.Event | None = None, progress: bool = False,
-             extra_args: dict[str, list[str]] | None = None, startup_timeout_s: float = 180.0) -> dict:
+def run_once(
+    scenario: str,
+    *,
+    duration: float | None = None,
+    seed: int = 0,
+    out: Path = Path("runs"),
+    quiet: bool = True,
+    record: bool = False,
+    time_scale: float = 1.0,
+    router: str | None = None,
+    components: str = ",".join(LAUNCH_ORDER),
+    natnet: bool = False,
+    stop: threading.Event | None = None,
+    progress: bool = False,
+    extra_args: dict[str, list[str]] | None = None,
+    startup_timeout_s: float = 180.0,
+    viewer: str | None = None,
+    plots: Path | None = None,
+    segment_s: float = DEFAULT_SEGMENT_S,
+    keep_parts: bool = False,
+) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
-    Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early.
+    Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
+    ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``).
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    recover_runs(out, say)  # what a killed launcher left unmerged
+    if parse_random(scenario) is None:
+        load_scenario(scenario)  # the whole scenario, before a directory or a process exists
+    check_out_dir(out)
     run_dir = new_run_dir(out, name, seed)
     scenario_path = resolve_scenario(scenario, run_dir)
     duration = duration or scenario_duration(scenario_path)
-    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
-    live = LiveSession(scenario_path, run_dir, seed=seed, record=record, time_scale=time_scale, router=router,
-                       components=components, natnet=natnet, extra_args=extra_args, quiet=quiet,
-                       startup_timeout_s=startup_timeout_s)
+    live = LiveSession(
+        scenario_path,
+        run_dir,
+        seed=seed,
+        record=record,
+        time_scale=time_scale,
+        router=router,
+        components=components,
+        natnet=natnet,
+        extra_args=extra_args,
+        quiet=quiet,
+        startup_timeout_s=startup_timeout_s,
+        viewer=viewer,
+        segment_s=segment_s,
+        keep_parts=keep_parts,
+        cancel=stop,
+    )
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
+    if live.viewer is not None and live.viewer.web_url:
+        say(f"[launch] web viewer: {live.viewer.web_url}")
     summary: dict = {}
     with live:
-        say(f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
-            f"running {duration:g} s of scenario time")
+        say(
+            f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
+            f"running {duration:g} s of scenario time"
+        )
         monitor = Monitor(live.client, live.clock)
         while not stop.is_set():
             t = live.elapsed_s()
@@ -62,8 +111,31 @@ def run_once(scenario: str, *, duration: float | None = None, seed: int = 0, out
         summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
+    if plots is not None:
+        from evaluation.plots import plot_name, plot_run
+
+        try:
+            summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
+        except ValueError as e:
+            summary["plot_error"] = str(e)
+    rec_bytes = summary["recording"]["bytes"]
+    summary["recording_mb_s"] = round(rec_bytes / 1e6 / max(summary["duration_s"], 1e-9), 4)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def check_out_dir(out: Path) -> None:
+    """``--out`` must be a directory this process can write in (created if missing)."""
+    try:
+        Path(out).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"--out {out}: cannot create it: {e.strerror}") from None
+    if not Path(out).is_dir() or not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out}: not a writable directory")
+
+
+class UsageError(ValueError):
+    """A bad command-line value, reported in one line."""
 
 
 def progress_line(t_s: float, monitor: Monitor) -> str:
@@ -71,15 +143,24 @@ def progress_line(t_s: float, monitor: Monitor) -> str:
     attended = (truth.attended or "none") if truth else "?"
     geo = (att.name or "none") if att else "?"
     shared = "shared" if att and att.shared else "      "
-    head = (f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg"
-            if js else "")
+    head = f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg" if js else ""
     return f"  t={t_s:5.1f}s  truth: {attended:<10} geo: {geo:<10} {shared}  {head}"
 
 
 def format_summary(s: dict) -> str:
     lines = ["[launch] summary:"]
-    for key in ("phases", "phase_accuracy", "frame_agreement", "reaction_median_s", "reaction_p95_s",
-                "latency_median_ms", "latency_p95_ms", "attention_events", "restarts"):
+    for key in (
+        "phases",
+        "phase_accuracy",
+        "frame_agreement",
+        "reaction_median_s",
+        "reaction_p95_s",
+        "latency_median_ms",
+        "latency_p95_ms",
+        "attention_events",
+        "restarts",
+        "recording_mb_s",
+    ):
         if key in s:
             v = s[key]
             lines.append(f"    {key:<18} {v:.3f}" if isinstance(v, float) else f"    {key:<18} {v}")
@@ -90,13 +171,54 @@ def run_session(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    summary = run_once(args.scenario, duration=args.duration, seed=args.seed, out=args.out, quiet=args.quiet,
-                       record=args.record, time_scale=args.time_scale, router=args.router,
-                       components=args.components, natnet=args.natnet, stop=stop, progress=True)
+    components, extra = launched_components(args)
+    try:
+        for comp, more in recording_args(args.rr_images, args.rr_level).items():
+            extra.setdefault(comp, []).extend(more)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        summary = run_once(
+            args.scenario,
+            duration=args.duration,
+            seed=args.seed,
+            out=args.out,
+            quiet=args.quiet,
+            record=args.record,
+            time_scale=args.time_scale,
+            router=args.router,
+            components=components,
+            natnet=args.natnet,
+            stop=stop,
+            progress=True,
+            extra_args=extra,
+            viewer=args.viewer,
+            segment_s=args.segment,
+            keep_parts=args.keep_parts,
+        )
+    except (ScenarioError, UsageError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except LaunchCancelled:
+        print("[launch] interrupted while starting; stopped", file=sys.stderr)
+        return 130
+    except LaunchError as e:
+        print(f"error: launch failed: {e}", file=sys.stderr)
+        return 1
+    except RuntimeError as e:  # a viewer that cannot open
+        print(f"[launch] error: {e}", flush=True)
+        return 2
     if not args.quiet:
         print(format_summary(summary), flush=True)
         rrd = summary.get("rrd")
-        print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
+        if rrd and Path(rrd).is_dir():
+            print(
+                f"[launch] session recording: {rrd}/session-*.rrd   (open it with: rerun {rrd}/session-*.rrd)",
+                flush=True,
+            )
+        else:
+            print(f"[launch] session recording: {rrd}   (open it with: rerun {rrd})", flush=True)
     return 0
 
 

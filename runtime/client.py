@@ -16,7 +16,7 @@ import zenoh
 from interfaces import keys
 from interfaces.codec import DecodeError, decode
 from interfaces.messages import ComponentState, Message
-from runtime.zenoh_session import open_client
+from runtime.zenoh_session import COMPONENT_CONNECT_S, open_client
 
 
 class ServiceCallError(Exception):
@@ -26,8 +26,10 @@ class ServiceCallError(Exception):
 
 
 class Client:
-    def __init__(self, router: str | None = None, config_file: str | None = None):
-        self.session = open_client(router, config_file)
+    def __init__(
+        self, router: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
+    ):
+        self.session = open_client(router, config_file, connect_timeout_s)
         self._subs: list[Any] = []
 
     def close(self) -> None:
@@ -60,8 +62,7 @@ class Client:
     def state(self, component: str, timeout_s: float = 1.0) -> ComponentState | None:
         return self.latest(component, "state", ComponentState, timeout_s)
 
-    def call(self, component: str, service: str, args: dict[str, Any] | None = None,
-             timeout_s: float = 5.0) -> Any:
+    def call(self, component: str, service: str, args: dict[str, Any] | None = None, timeout_s: float = 5.0) -> Any:
         payload = json.dumps(args or {}).encode()
         replies = list(self.session.get(keys.service_key(component, service), payload=payload, timeout=timeout_s))
         for reply in replies:
@@ -79,11 +80,24 @@ class Client:
                 return st
             time.sleep(0.02)
 
-    def subscribe(self, component: str, port: str, msg_type: type[Message],
-                  callback: Callable[[Any], None]) -> None:
-        """Call ``callback`` with every valid message of ``component/port``."""
+    def subscribe(
+        self,
+        component: str,
+        port: str,
+        msg_type: type[Message],
+        callback: Callable[[Any], None],
+        only_publisher: bool = False,
+    ) -> None:
+        """Call ``callback`` with every valid message of ``component/port``; with ``only_publisher``,
+        only with those that ``component`` itself published (its out ports attach its name), and
+        nothing else on the key is even decoded (a flood costs the watcher nothing)."""
+        own = component.encode()
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if only_publisher:
+                att = sample.attachment
+                if att is None or att.to_bytes() != own:
+                    return
             try:
                 callback(decode(sample.payload.to_bytes(), msg_type))
             except DecodeError:
@@ -103,5 +117,7 @@ class Client:
         self.subscribe(component, port, msg_type, add)
         return items
 
-    def put_raw(self, key: str, payload: bytes) -> None:
-        self.session.put(key, payload)
+    def put_raw(self, key: str, payload: bytes, source: str | None = None) -> None:
+        """Put ``payload`` as is; ``source`` names the component it stands in for (the attachment
+        an in port admits by: runtime/admission.py)."""
+        self.session.put(key, payload, attachment=source.encode() if source else None)

@@ -1,11 +1,17 @@
 """The multi-process launcher: a Zenoh router, one process per component, supervision, one session.
 
-``Launch`` starts the router on loopback, each component as its own process (logs in
+``Launch`` starts the router on a Unix socket in the user's private directory (registered there
+for ``ps``: runtime/live_launches.py), each component as its own process (logs in
 ``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
 restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
-``events.jsonl``), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
-then merges the session's recording into ``<run_dir>/session.rrd``. Children get
-PR_SET_PDEATHSIG, so not even a kill -9 of the launcher leaves orphans.
+``events.jsonl``; giving up is reported once, with the reason read from the component's log; a
+component that exits with code 2, a configuration error, is not restarted and fails the start at
+once), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
+then merges the session's recording into ``<run_dir>/session.rrd`` (or ``session-NNNN.rrd``, one
+per segment: runtime/recording.py). While it runs it merges each finished segment and checks the
+disk once a minute (runtime/disk_guard.py). Children get PR_SET_PDEATHSIG, so not even a kill -9
+of the launcher leaves orphans; the recording parts it leaves are merged by ``shared-attention
+merge`` or the next launch.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -27,9 +34,22 @@ import zenoh
 
 from interfaces import keys
 from runtime.clock import Clock
+from runtime.config_error import EXIT_CONFIG
+from runtime.disk_guard import CHECK_S, DiskGuard
+from runtime.live_launches import new_router_endpoint, register, unregister
 from runtime.priority import SPARE_NICENESS, can_raise_priority, set_niceness
-from runtime.recording import merge_session
-from runtime.zenoh_session import free_tcp_port, router_config
+from runtime.recording import (
+    BLUEPRINT_FILE,
+    DEFAULT_SEGMENT_S,
+    RERUN_FLUSH_TICK_S,
+    merge_run,
+    merge_session,
+    segment_index,
+)
+from runtime.zenoh_session import router_config
+
+#: a component's exit code for a configuration error (bad scenario, bad option): not restarted
+CONFIG_ERROR_EXIT = EXIT_CONFIG
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
@@ -42,11 +62,46 @@ def _child_setup(niceness: int) -> None:
         os.nice(niceness)
 
 
+class LaunchError(RuntimeError):
+    """The launch could not start: a component failed at setup, or kept dying."""
+
+
+class LaunchCancelled(LaunchError):
+    """``cancel`` was set (Ctrl-C) while the components were starting."""
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_EXCEPTION = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt)\b")
+
+
+def log_reason(log: Path, max_bytes: int = 16384) -> str:
+    """Why a component stopped, in one line from its log: its configuration error, else the last
+    exception's message, else the last ERROR line, else the last line."""
+    try:
+        with open(log, "rb") as f:
+            f.seek(max(0, os.path.getsize(log) - max_bytes))
+            lines = [_ANSI.sub("", x).rstrip() for x in f.read().decode(errors="replace").splitlines()]
+    except OSError:
+        return "no log"
+    lines = [x for x in lines if x.strip()]
+    for pick in (
+        lambda x: "configuration error:" in x,
+        lambda x: _EXCEPTION.match(x),
+        lambda x: " ERROR " in x,
+        lambda x: not x[0].isspace(),
+    ):
+        for line in reversed(lines):
+            if pick(line):
+                return line[:300]
+    return "empty log"
+
+
 @dataclass
 class Child:
     name: str
     argv: list[str]
     proc: subprocess.Popen | None = None
+    failed: str = ""  # why it is not restarted any more (given up, configuration error)
     restarts: deque = field(default_factory=deque)
     starts: int = 0
     spare: subprocess.Popen | None = None  # a warm standby process, promoted on a restart
@@ -54,17 +109,41 @@ class Child:
 
 
 class Launch:
-    def __init__(self, components: list[str], run_dir: Path, scenario: str = "face_to_face", seed: int = 0,
-                 router: str | None = None, time_scale: float = 1.0, extra_args: dict[str, list[str]] | None = None,
-                 max_restarts: int = 5, spec: dict[str, str] | None = None, record_rrd: bool = True,
-                 quiet: bool = False, warm_spares: bool = True):
+    def __init__(
+        self,
+        components: list[str],
+        run_dir: Path,
+        scenario: str = "face_to_face",
+        seed: int = 0,
+        router: str | None = None,
+        time_scale: float = 1.0,
+        extra_args: dict[str, list[str]] | None = None,
+        max_restarts: int = 5,
+        spec: dict[str, str] | None = None,
+        record_rrd: bool = True,
+        quiet: bool = False,
+        warm_spares: bool = True,
+        viewer_url: str | None = None,
+        segment_s: float = DEFAULT_SEGMENT_S,
+        keep_parts: bool = False,
+        cancel: threading.Event | None = None,
+        stamp_window_s: float | None = None,
+    ):
         self.run_dir = Path(run_dir)
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         self.scenario, self.seed, self.max_restarts, self.quiet = scenario, seed, max_restarts, quiet
-        self.router = router or f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.router = router or new_router_endpoint()
+        self.cancel = cancel or threading.Event()
+        self.stamp_window_s = stamp_window_s  # None: the in ports' default (a day)
+        self._state_file: Path | None = None
         self.clock = Clock(time.time_ns(), time_scale)
         self.recording_id = str(uuid.uuid4())
         self.record_rrd = record_rrd
+        self.viewer_url = viewer_url
+        self.segment_s, self.keep_parts = float(segment_s), keep_parts
+        self.segment_epoch_ns = time.time_ns()
+        self.disk = DiskGuard(self.run_dir)
+        self._merge_lock = threading.Lock()
         self.warm_spares = warm_spares
         self._may_renice = warm_spares and can_raise_priority()
         self.stopping = threading.Event()
@@ -75,10 +154,24 @@ class Launch:
         extra_args = extra_args or {}
         spec = spec or {}
         self.children = {
-            name: Child(name, [sys.executable, "-m", "runtime.run", spec.get(name, name), "--scenario", scenario,
-                               "--seed", str(seed), "--router", self.router,
-                               *(["--run-dir", str(self.run_dir)] if record_rrd else []),
-                               *extra_args.get(name, [])])
+            name: Child(
+                name,
+                [
+                    sys.executable,
+                    "-m",
+                    "runtime.run",
+                    spec.get(name, name),
+                    "--scenario",
+                    scenario,
+                    "--seed",
+                    str(seed),
+                    "--router",
+                    self.router,
+                    *(["--run-dir", str(self.run_dir)] if record_rrd else []),
+                    *extra_args.get("*", []),
+                    *extra_args.get(name, []),
+                ],
+            )
             for name in components
         }
 
@@ -86,34 +179,59 @@ class Launch:
 
     def start(self, timeout_s: float = 30.0) -> None:
         self.session = zenoh.open(router_config(self.router))
+        self._state_file = register(self.router, self.run_dir)
         self._liveliness = self.session.liveliness().declare_subscriber(
-            keys.alive_prefix(), self._on_alive, history=True)
+            keys.alive_prefix(), self._on_alive, history=True
+        )
         with open(self.run_dir / "launch.json", "w") as f:
-            json.dump({"router": self.router, "recording_id": self.recording_id, "scenario": self.scenario,
-                       "seed": self.seed, "components": list(self.children), "pid": os.getpid()}, f, indent=1)
+            json.dump(
+                {
+                    "router": self.router,
+                    "recording_id": self.recording_id,
+                    "scenario": self.scenario,
+                    "seed": self.seed,
+                    "components": list(self.children),
+                    "pid": os.getpid(),
+                },
+                f,
+                indent=1,
+            )
+        if self.record_rrd:
+            self._write_blueprint()
+            self._check_disk()
         for child in self.children.values():
             self._spawn(child)
         if not self.wait_alive(list(self.children), timeout_s):
+            if self.cancel.is_set():
+                raise LaunchCancelled("interrupted while the components were starting")
+            failed = [c for c in self.children.values() if c.failed]
+            if failed:
+                raise LaunchError("; ".join(f"{c.name} {c.failed}" for c in failed))
             missing = sorted(set(self.children) - self.alive)
-            raise RuntimeError(f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} "
-                               f"(see {self.run_dir / 'logs'})")
+            raise LaunchError(
+                f"components not alive after {timeout_s:.0f} s: {', '.join(missing)} (see {self.run_dir / 'logs'})"
+            )
         self.event("all_alive", components=sorted(self.alive))
         if self.warm_spares:
             for child in self.children.values():
                 self._spawn_spare(child)
         self._supervisor = threading.Thread(target=self._supervise, name="supervisor", daemon=True)
         self._supervisor.start()
+        if self.record_rrd:
+            threading.Thread(target=self._recording_loop, name="recording", daemon=True).start()
 
     def wait_alive(self, names: list[str], timeout_s: float) -> bool:
         end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
+        while time.monotonic() < end and not self.cancel.is_set():
             if set(names) <= self.alive:
                 return True
             for n in names:
                 c = self.children.get(n)
-                if c and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
-                    self._restart(c, f"exited with {c.proc.returncode} while starting")
-            time.sleep(0.05)
+                if c and not c.failed and c.proc and c.proc.poll() is not None and not self.stopping.is_set():
+                    self._died(c, "while starting")
+            if any(self.children[n].failed for n in names if n in self.children):
+                return False
+            self.cancel.wait(0.05)
         return set(names) <= self.alive
 
     def stop(self, timeout_s: float = 8.0) -> Path | None:
@@ -139,16 +257,62 @@ class Launch:
             self.session.close()
             self.session = None
         self._events.close()
-        return merge_session(self.run_dir) if self.record_rrd else None
+        unregister(self._state_file, self.router)
+        self._state_file = None
+        if not self.record_rrd:
+            return None
+        try:
+            with self._merge_lock:
+                return merge_session(self.run_dir, self.keep_parts)
+        except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+            print(f"[launch] the recording parts stay in {self.run_dir / 'rrd'}: {e}", file=sys.stderr)
+            return None
+
+    def _write_blueprint(self) -> None:
+        """The session's default viewer layout, once (runtime/rerun_blueprint.py)."""
+        from runtime.recording import APP_ID
+        from runtime.rerun_blueprint import write_blueprint_rrd
+        from scene.scenario import load_knowledge
+
+        try:
+            persons = [p.name for p in load_knowledge(self.scenario).persons]
+        except Exception as e:  # the components report a bad scenario themselves
+            self.event("blueprint_failed", error=str(e))
+            return
+        (self.run_dir / "rrd").mkdir(parents=True, exist_ok=True)
+        try:
+            write_blueprint_rrd(
+                self.run_dir / "rrd" / BLUEPRINT_FILE, APP_ID, self.recording_id, persons, self.viewer_url
+            )
+        except Exception as e:  # a viewer that went away never stops a launch
+            self.event("blueprint_failed", error=str(e))
 
     # --- supervision --------------------------------------------------------------------------
 
     def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
-        env = dict(os.environ, SA_ROUTER=self.router, SA_RECORDING_ID=self.recording_id,
-                   PYTHONUNBUFFERED="1", **self.clock.env())
+        env = dict(
+            os.environ,
+            SA_ROUTER=self.router,
+            SA_RECORDING_ID=self.recording_id,
+            SA_SEGMENT_EPOCH_NS=str(self.segment_epoch_ns),
+            SA_SEGMENT_S=repr(self.segment_s),
+            RERUN_FLUSH_TICK_SECS=os.environ.get("RERUN_FLUSH_TICK_SECS", repr(RERUN_FLUSH_TICK_S)),
+            PYTHONUNBUFFERED="1",
+            **self.clock.env(),
+        )
+        if self.viewer_url:
+            env["SA_RERUN_URL"] = self.viewer_url
+        if self.stamp_window_s is not None:
+            env["SA_STAMP_WINDOW_S"] = repr(float(self.stamp_window_s))
         with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
-            return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, stdin=stdin,
-                                    preexec_fn=lambda: _child_setup(niceness))
+            return subprocess.Popen(
+                argv,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                stdin=stdin,
+                preexec_fn=lambda: _child_setup(niceness),
+            )
 
     def _spawn_spare(self, child: Child) -> None:
         """Start a standby copy that imports and loads now, so that a restart costs only set-up.
@@ -165,7 +329,7 @@ class Launch:
         try:
             if self._may_renice:
                 set_niceness(os.getpriority(os.PRIO_PROCESS, 0), spare.pid)  # the launcher's own
-            spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc:])}\n".encode())
+            spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc :])}\n".encode())
             spare.stdin.flush()
         except OSError:
             spare.kill()  # gone, or could not be given its priority back: start a cold one
@@ -181,12 +345,26 @@ class Launch:
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
 
+    def _died(self, child: Child, when: str = "") -> None:
+        """A component's process ended: restart it, unless it reported a configuration error."""
+        code = child.proc.returncode
+        log = self.run_dir / "logs" / f"{child.name}.log"
+        if code == CONFIG_ERROR_EXIT:
+            child.failed = f"failed at setup (configuration error): {log_reason(log)}"
+            self.event("config_error", component=child.name, why=log_reason(log), log=str(log))
+            return
+        self._restart(child, f"exited with {code}{' ' + when if when else ''}")
+
     def _restart(self, child: Child, why: str) -> None:
         now = time.monotonic()
         while child.restarts and now - child.restarts[0] > 60.0:
             child.restarts.popleft()
         if len(child.restarts) >= self.max_restarts:
-            self.event("gave_up", component=child.name, why=why)
+            log = self.run_dir / "logs" / f"{child.name}.log"
+            child.failed = (
+                f"kept dying ({self.max_restarts} restarts within 60 s, last {why}): {log_reason(log)} (see {log})"
+            )
+            self.event("gave_up", component=child.name, why=why, reason=log_reason(log))
             return
         child.restarts.append(now)
         self.event("restart", component=child.name, why=why)
@@ -199,10 +377,36 @@ class Launch:
         while not self.stopping.wait(0.05):
             for child in self.children.values():
                 p = child.proc
-                if p is not None and p.poll() is not None and not self.stopping.is_set():
-                    if len(child.restarts) >= self.max_restarts and time.monotonic() - child.restarts[0] < 60:
-                        continue
-                    self._restart(child, f"exited with {p.returncode}")
+                if p is not None and not child.failed and p.poll() is not None and not self.stopping.is_set():
+                    self._died(child)
+
+    def _recording_loop(self) -> None:
+        """The disk guard every minute; each finished segment merged (its parts deleted)."""
+        next_check = time.monotonic() + CHECK_S
+        while not self.stopping.wait(5.0):
+            if time.monotonic() >= next_check:
+                next_check += CHECK_S
+                self._check_disk()
+            # a segment is finished once every process has moved on (they look every 2 s)
+            current = segment_index(time.time_ns() - 10_000_000_000, self.segment_epoch_ns, self.segment_s)
+            with self._merge_lock:
+                if self.stopping.is_set():
+                    return
+                try:
+                    merge_run(self.run_dir, self.keep_parts, below=current)
+                except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
+                    self.event("merge_failed", error=str(e)[:300])
+
+    def _check_disk(self) -> None:
+        was_stopped = self.disk.stopped
+        c = self.disk.check(self.clock.elapsed_s())
+        if c.state != "ok" and not was_stopped:
+            self.event(
+                f"disk_{c.state}",
+                free_mb=round(c.free_bytes / 1e6, 1),
+                rate_mb_s=round(c.rate_bytes_s / 1e6, 4),
+                left_min=round(c.left_s / 60, 1),
+            )
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -223,7 +427,17 @@ class Launch:
             if not self._events.closed:
                 self._events.write(json.dumps(row) + "\n")
                 self._events.flush()
-        if not self.quiet and kind in ("restart", "gave_up", "lost", "killed"):
+        if not self.quiet and kind in (
+            "restart",
+            "gave_up",
+            "config_error",
+            "lost",
+            "killed",
+            "disk_warn",
+            "disk_stop",
+            "disk_stopped",
+            "merge_failed",
+        ):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 
     def pids(self) -> dict[str, int]:

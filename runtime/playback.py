@@ -1,9 +1,10 @@
-"""``shared-attention play SESSION.rrd [--speed X] [--json EVENTS]``: recompute a recorded session.
+"""``shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--json EVENTS]``: recompute a recorded session.
 
 A session launched with ``--record`` holds the simulator's raw inputs (``inputs/markers``,
-``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads with their ``stamp_ns`` and
-``sent_ns``). Playback launches mocap_client, viman, geo and head_ctrl (not the simulator) on the
-session's scenario, publishes the payloads again on the simulator's keys at their recorded timing
+``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads, compressed losslessly, with
+their ``stamp_ns`` and ``sent_ns``), in ``session.rrd`` or, for a long one, its segments.
+Playback launches mocap_client, viman, geo and head_ctrl (not the simulator) on the session's
+scenario, publishes the payloads again on the simulator's keys at their recorded timing
 (``--speed`` times faster), collects GEO's attention events and prints them.
 
 Determinism: the payloads are identical and every stage stamps its output with its input's
@@ -40,29 +41,47 @@ class RecordedInput:
     payload: bytes
 
 
-def read_inputs(rrd: Path) -> list[RecordedInput]:
-    """Every recorded input of ``rrd``, in the order the simulator sent them."""
-    import rerun as rr
+def recording_paths(path: Path) -> list[Path]:
+    """The recording files of a run directory (session.rrd or its segments), or ``path`` itself."""
+    from runtime.recording import recording_files
 
-    table = rr.chunk.RrdReader(str(rrd)).stream().collect().reader(index="log_time").to_arrow_table()
+    path = Path(path)
+    if path.is_dir():
+        files = recording_files(path)
+        if not files:
+            raise ValueError(
+                f"{path}: no session recording (session.rrd or session-NNNN.rrd); "
+                f"if its launcher died, run: shared-attention merge {path}"
+            )
+        return files
+    return [path]
+
+
+def read_inputs(rrd: Path) -> list[RecordedInput]:
+    """Every recorded input of ``rrd`` (a file, or a run directory: all its segments), in the order
+    the simulator sent them."""
     out: list[RecordedInput] = []
-    for port in INPUT_PORTS:
-        cols = [f"/inputs/{port}:{c}" for c in ("payload", "stamp_ns", "sent_ns")]
-        if cols[0] not in table.column_names:
-            continue
-        for payload, stamp, sent in zip(*(table.column(c).to_pylist() for c in cols), strict=True):
-            if payload:  # rows of other entities are null here
-                out.extend(RecordedInput(int(se), int(st), port, bytes(p))
-                           for p, st, se in zip(payload, stamp, sent, strict=True))
+    for path in recording_paths(rrd):
+        out.extend(_read_file(path))
     if not out:
         raise ValueError(f"{rrd}: no recorded inputs (inputs/markers, ...): was it launched with --record?")
     out.sort(key=lambda r: (r.sent_ns, INPUT_PORTS.index(r.port)))
     return out
 
 
+def _read_file(path: Path) -> list[RecordedInput]:
+    from runtime.recording import read_payloads
+
+    return [
+        RecordedInput(sent, stamp, entity.removeprefix("inputs/"), data)
+        for entity, stamp, sent, data in read_payloads(path, [f"inputs/{port}" for port in INPUT_PORTS])
+    ]
+
+
 def session_scenario(rrd: Path) -> tuple[str, int]:
     """The scenario (path or name) and seed of the session that wrote ``rrd`` (its launch.json)."""
-    info = json.loads((Path(rrd).parent / "launch.json").read_text())
+    rrd = Path(rrd)
+    info = json.loads(((rrd if rrd.is_dir() else rrd.parent) / "launch.json").read_text())
     return info["scenario"], int(info.get("seed", 0))
 
 
@@ -114,9 +133,17 @@ def same_events(a: list[dict], b: list[dict], tolerance_s: float = STAMP_TOLERAN
     return None
 
 
-def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str | None = None,
-         settle_s: float = 1.5, quiet: bool = True, stop: threading.Event | None = None,
-         startup_timeout_s: float = 90.0) -> dict:
+def play(
+    rrd: Path,
+    speed: float = 1.0,
+    out: Path | None = None,
+    scenario: str | None = None,
+    settle_s: float = 1.5,
+    quiet: bool = True,
+    stop: threading.Event | None = None,
+    startup_timeout_s: float = 90.0,
+    viewer: str | None = None,
+) -> dict:
     """Play ``rrd`` once through the components; returns events, attention count and inputs sent."""
     from interfaces.messages import Attention, AttentionEvent
     from runtime.client import Client
@@ -127,8 +154,25 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
     stop = stop or threading.Event()
     inputs = read_inputs(rrd)
     rec_scenario, seed = session_scenario(rrd) if scenario is None else (scenario, 0)
-    run_dir = (out or Path(rrd).parent / "plays") / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
-    launch = Launch(list(PLAY_COMPONENTS), run_dir, scenario=rec_scenario, seed=seed, quiet=quiet)
+    plays = out or (Path(rrd) if Path(rrd).is_dir() else Path(rrd).parent) / "plays"
+    run_dir = plays / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
+    live_viewer = None
+    if viewer:
+        from runtime.viewer import start_viewer
+
+        live_viewer = start_viewer(viewer)
+        if live_viewer.web_url:
+            print(f"[play] web viewer: {live_viewer.web_url}", flush=True)
+    age_s = max(0.0, (time.time_ns() - inputs[0].stamp_ns) * 1e-9) if inputs else 0.0
+    launch = Launch(
+        list(PLAY_COMPONENTS),
+        run_dir,
+        scenario=rec_scenario,
+        seed=seed,
+        quiet=quiet,
+        viewer_url=live_viewer.url if live_viewer else None,
+        stamp_window_s=age_s + 86_400.0,
+    )  # the recorded stamps are as old as the recording
     client = None
     try:
         launch.start(startup_timeout_s)
@@ -136,40 +180,53 @@ def play(rrd: Path, speed: float = 1.0, out: Path | None = None, scenario: str |
         events = client.collect("geo", "events", AttentionEvent)
         attention = client.collect("geo", "attention", Attention)
         time.sleep(0.3)  # let the subscriptions reach the router
-        sent = publish_inputs(client.put_raw, inputs, speed, stop)
+        sent = publish_inputs(lambda k, p: client.put_raw(k, p, source="sim"), inputs, speed, stop)
         stop.wait(settle_s)
-        result = {"rrd": str(rrd), "speed": speed, "inputs": len(inputs), "sent": sent,
-                  "attention_messages": len(attention), "geo_period_s": geo_period_s(list(attention)),
-                  "events": event_rows(list(events))}
+        result = {
+            "rrd": str(rrd),
+            "speed": speed,
+            "inputs": len(inputs),
+            "sent": sent,
+            "attention_messages": len(attention),
+            "geo_period_s": geo_period_s(list(attention)),
+            "events": event_rows(list(events)),
+        }
     finally:
         if client is not None:
             client.close()
         procs = [c.proc for c in launch.children.values() if c.proc is not None]
         launch.stop()
+        if live_viewer is not None:
+            live_viewer.stop()
     result["run_dir"] = str(run_dir)
     result["reaped"] = all(p.returncode is not None for p in procs)
     return result
 
 
 def main(argv: list[str] | None = None) -> int:
+    from runtime.session import add_viewer_arguments
+
     p = argparse.ArgumentParser(prog="shared-attention play", description=__doc__.split("\n\n")[0])
-    p.add_argument("rrd", type=Path, help="a session.rrd of a launch --record")
+    p.add_argument("rrd", type=Path, help="the run directory (or a session.rrd) of a launch --record")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (2: twice as fast)")
     p.add_argument("--json", type=Path, default=None, help="write the attention events here")
     p.add_argument("--scenario", default=None, help="default: the session's (launch.json next to the rrd)")
     p.add_argument("--out", type=Path, default=None, help="play run directories (default: next to the rrd)")
+    add_viewer_arguments(p)
     args = p.parse_args(argv)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop)
-    except (OSError, ValueError, KeyError) as e:
+        r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop, viewer=args.viewer)
+    except (OSError, ValueError, KeyError, RuntimeError) as e:
         print(f"error: {e}")
         return 2
     t0 = r["events"][0]["stamp_ns"] if r["events"] else 0
-    print(f"[play] {r['sent']}/{r['inputs']} inputs at x{r['speed']:g}, {r['attention_messages']} attention "
-          f"messages, {len(r['events'])} events:")
+    print(
+        f"[play] {r['sent']}/{r['inputs']} inputs at x{r['speed']:g}, {r['attention_messages']} attention "
+        f"messages, {len(r['events'])} events:"
+    )
     for e in r["events"]:
         print(f"  +{(e['stamp_ns'] - t0) * 1e-9:7.3f} s  {e['person']:<8} {e['kind']:<6} {e['name']}")
     if args.json:

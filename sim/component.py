@@ -41,6 +41,8 @@ class Simulator(ComponentShell):
             marker_strays=a.marker_strays,
             image_noise=a.image_noise,
             image_blur=a.image_blur,
+            natnet_up_axis=a.natnet_up_axis,
+            natnet_cap=a.natnet_cap,
         )
         if a.start_ns:
             self.core.start(a.start_ns)
@@ -51,7 +53,11 @@ class Simulator(ComponentShell):
             from sim.natnet_server import NatNetServer
 
             self.natnet = NatNetServer(
-                "127.0.0.1", a.natnet_port, model_definitions=self.core.natnet_model()
+                "127.0.0.1",
+                a.natnet_port,
+                model_definitions=self.core.natnet_model(),
+                clock=self.core.natnet_clock,
+                now_ns=self.clock.now_ns,
             ).start()
             self.info["natnet"] = f"udp 127.0.0.1:{self.natnet.port}"
         self.info["scenario"] = scenario.name
@@ -144,9 +150,12 @@ class Simulator(ComponentShell):
     def _record_input(self, port: str, msg) -> None:
         """With --record-inputs: the published message to rerun (sim/input_record.py)."""
         if self.args.record_inputs:
+            from runtime.recording import ImageRate
             from sim.input_record import log_input
 
-            log_input(self.rr, port, msg)
+            if not hasattr(self, "_input_images"):
+                self._input_images = ImageRate.from_args(self.args)
+            log_input(self.rr, port, msg, self._input_images)
 
     def _log_static(self) -> None:
         import rerun as rr
@@ -157,9 +166,7 @@ class Simulator(ComponentShell):
             m = obstacle_mesh(ob)
             self.rr.log(
                 f"world/truth/obstacles/{ob.name}",
-                rr.Mesh3D(
-                    vertex_positions=m.vertices, triangle_indices=m.faces, albedo_factor=[*ob.colour, 1.0]
-                ),
+                rr.Mesh3D(vertex_positions=m.vertices, triangle_indices=m.faces, albedo_factor=[*ob.colour, 1.0]),
                 static=True,
             )
 
@@ -178,6 +185,8 @@ class Simulator(ComponentShell):
         self.rr.log("world/truth/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
         for w in truth.watches:
             self.rr.log(f"world/truth/watch/{w.name}", rr.Scalars(w.watch))
+        ids = {o.name: o.object_id for o in self.core.knowledge.objects}
+        self.rr.log(f"attention/{truth.person}/truth", rr.Scalars(float(ids.get(truth.attended, -1))))
         if truth.attended != self._attended:
             self._attended = truth.attended
             self.rr.log(

@@ -32,8 +32,9 @@ TARGET = "toolbox"
 def loop(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("faults")
     scenario, _ = gaze_scenario(run_dir, [TARGET], hold_s=600.0, first_s=0.5)
-    launch = Launch(list(LAUNCH_ORDER), run_dir / "run", scenario=str(scenario), extra_args={"sim": ["--wait-start"]},
-                    quiet=True)
+    launch = Launch(
+        list(LAUNCH_ORDER), run_dir / "run", scenario=str(scenario), extra_args={"sim": ["--wait-start"]}, quiet=True
+    )
     client = None
     try:
         launch.start(timeout_s=120)
@@ -85,8 +86,9 @@ def test_garbage_storm_on_every_key_is_counted_and_survived(loop):
     n_in_ports = sum(1 for c in LAUNCH_ORDER for k in subscribed_keys([c]))
     # every component counts its rejects (state ports publish at 1 Hz)
     want = n_in_ports * burst // 2  # Zenoh may drop part of a burst under congestion: still a storm
-    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, 0.5), \
+    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, 0.5), (
         f"rejects {rejected_total(client, list(LAUNCH_ORDER)) - rej0} < {want}"
+    )
     assert launch.pids() == pids, "a component died or restarted under the storm"
     assert set(client.alive()) >= set(LAUNCH_ORDER)
     for name in LAUNCH_ORDER:
@@ -122,8 +124,7 @@ def test_markers_occluded_head_pose_stale_attention_kept_head_holds(loop):
     assert stale_poses and all(p.stale for p in stale_poses), "mocap_client did not say its head pose is stale"
     during = [a for a in atts[n_att:] if a.source == "geo"]
     assert during, "geo stopped publishing attention while its input was stale"
-    assert all(a.input_stale and a.name == TARGET for a in during), \
-        {(a.name, a.input_stale) for a in during}
+    assert all(a.input_stale and a.name == TARGET for a in during), {(a.name, a.input_stale) for a in during}
     held = [c.position_rad for c in cmds[n_cmd:] if c.source == "head_ctrl"]
     assert len(held) > 20
     spread = max(max(c[j] for c in held) - min(c[j] for c in held) for j in range(2))
@@ -165,14 +166,16 @@ def test_kill9_geo_restarted_and_attention_correct_within_3s(loop):
 
 def test_session_recording_readable_across_the_crash(loop):
     launch, client, watch = loop
-    parts = sorted((launch.run_dir / "rrd").glob("geo-*.rrd"), key=lambda p: -p.stat().st_size)
+    parts = sorted((launch.run_dir / "rrd").glob("seg-*/geo-*.rrd"), key=lambda p: -p.stat().st_size)
     assert len(parts) >= 2, f"expected the killed and the restarted geo's recordings, got {parts}"
+    # the killed process's own file has no footer (it never closed) but reads up to its last flush
+    proc = subprocess.run([rerun_cli(), "rrd", "print", str(parts[0])], capture_output=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
+    printed = proc.stdout
     client.close()
     rrd = launch.stop()
     assert rrd is not None and rrd.stat().st_size > 0
     proc = subprocess.run([rerun_cli(), "rrd", "verify", str(rrd)], capture_output=True, timeout=60)
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
-    # the killed process's own file has no footer (it never closed) but reads up to its last flush
-    proc = subprocess.run([rerun_cli(), "rrd", "print", str(parts[0])], capture_output=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
-    assert proc.stdout.count(b"/geo/") > 10, "the killed geo's recording is empty"
+    assert not any((launch.run_dir / "rrd").glob("seg-*/*.rrd")), "the parts were not deleted after the merge"
+    assert printed.count(b"/geo/") > 10, "the killed geo's recording is empty"

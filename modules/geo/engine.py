@@ -119,9 +119,12 @@ class GeoEngine:
             T = T_from_pose(msg.T_world_head.position_m, msg.T_world_head.quat_xyzw)
             if not np.all(np.isfinite(T)) or abs(np.linalg.norm(msg.T_world_head.quat_xyzw) - 1.0) > 0.01:
                 raise GeoInputError(f"head pose of {msg.person!r}: quaternion is not a unit quaternion")
+            posture = None
             if msg.hands:  # validated whole before anything changes: a refused message changes nothing
-                self.world.set_hands(msg.person, {h.side: np.array(h.p_world_m) for h in msg.hands})
+                posture = self.world.hands_posture(msg.person, {h.side: np.array(h.p_world_m) for h in msg.hands})
             self.world.set_head(msg.person, T, msg.stamp_ns, msg.stale, msg.gaze_origin_m)
+            if posture is not None:
+                self.world.postures[msg.person] = posture
         except (GeoInputError, ValueError) as e:
             raise self._reject("head_pose", e) from None
         self._head_msgs[msg.person] = (msg, recv_ns)
@@ -265,18 +268,9 @@ class GeoEngine:
             return False, []  # the robot looks elsewhere: no need to render its cameras (several persons)
         views = []
         ok = True
-        for name, cam in robot.cameras.items():
-            v = camera_view(
-                f"{robot.name}/{name}",
-                cam.K,
-                cam.width,
-                cam.height,
-                robot.T_world_camera(name, pan, tilt),
-                *self.robot_size,
-            )
-            a = assess(
-                self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method
-            )
+        for name in robot.cameras:
+            v = self._robot_view(name, pan, tilt)
+            a = assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
             views.append(a)
             self.latest_visibility[v.name] = visibility_msg(
                 v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
@@ -284,6 +278,19 @@ class GeoEngine:
             e = a.get(element_id)
             ok = ok and e is not None and e.watch >= self.config.mu
         return ok, views
+
+    def _robot_view(self, camera: str, pan_rad: float, tilt_rad: float):
+        """One of the robot's cameras at the neck angles, rendered at GEO's robot resolution."""
+        robot = self.knowledge.robot
+        cam = robot.cameras[camera]
+        return camera_view(
+            f"{robot.name}/{camera}",
+            cam.K,
+            cam.width,
+            cam.height,
+            robot.T_world_camera(camera, pan_rad, tilt_rad),
+            *self.robot_size,
+        )
 
     def warm_up(self) -> None:
         """One person view and one robot camera view rendered from the nominal poses, so that the
@@ -295,10 +302,7 @@ class GeoEngine:
         view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, self.width, self.height)
         assess(self.world, self.mr, view, self.world.person_ids[person.name], self.method)
         robot = self.knowledge.robot
-        name, cam = next(iter(robot.cameras.items()))
-        pan, tilt = self.world.neck_rad
-        v = camera_view(f"{robot.name}/{name}", cam.K, cam.width, cam.height,
-                        robot.T_world_camera(name, pan, tilt), *self.robot_size)
+        v = self._robot_view(next(iter(robot.cameras)), *self.world.neck_rad)
         assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
 
     def set_fixed(self, names: list[str]) -> list[str]:

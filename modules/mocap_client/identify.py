@@ -4,15 +4,24 @@ Three ways, cheapest first: by label (``by_labels``); by prediction from the las
 nearest point within a gate, each point used once); and from nothing but the cap's inter-marker
 distances (``by_distances``, an interpretation tree over a k-d tree's neighbours: marker k is given a
 point whose distances to the points already given agree with the model within ``tol_m``, or is
-declared missing; the largest
-consistent assignment wins, ties broken by the distance error). An assignment is an int array (N,)
-of point indices, -1 for a marker not seen.
+declared missing; the largest consistent assignment wins, ties broken by the distance error). An
+assignment is an int array (N,) of point indices, -1 for a marker not seen.
+
+The search by distances visits only pairs of points within the cap's span (k-d tree), so its cost
+grows with the cloud's size and local density, never with its square; a frame with more than
+``MAX_SEARCH_POINTS`` points is still refused before any work (the caller counts it), which bounds
+a lost person's search in a flood; labels and prediction cost O(N M) and take any frame the message
+allows (``interfaces.messages.MAX_MARKERS``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+#: the most points ``by_distances`` searches (a lab's cloud is 50-300 markers: a few people's caps,
+#: hands, objects and strays)
+MAX_SEARCH_POINTS = 1024
 
 
 def by_labels(cap_labels: tuple[str, ...], labels: list[str], valid: np.ndarray) -> np.ndarray:
@@ -90,7 +99,7 @@ def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_n
     array is M x M.
     """
     n, m = len(model_dist), len(points)
-    if m < min_markers:
+    if m < min_markers or m > MAX_SEARCH_POINTS:
         return []
     points = np.asarray(points, dtype=float)
     start, nbr, nbr_d = _neighbours(points, float(np.max(model_dist)) + tol_m)

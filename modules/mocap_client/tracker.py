@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from modules.mocap_client.cap_model import CapModel
-from modules.mocap_client.identify import by_distances, by_labels, by_prediction
+from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
 from modules.mocap_client.pose_filter import OneEuroPose, rot_exp, rot_log
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from scene.rigid import degenerate, kabsch
@@ -106,6 +106,7 @@ class PersonTracker:
         self.searches = 0
         self._why = ""
         self._last_search_ns: int | None = None
+        self.refused = 0  # searches refused: more than MAX_SEARCH_POINTS points
 
     def recent(self, stamp_ns: int) -> bool:
         """Whether a pose was fitted within ``reacquire_s`` (the tracker follows by prediction)."""
@@ -117,8 +118,9 @@ class PersonTracker:
 
     # --- identification ---------------------------------------------------------------------------
 
-    def _identify(self, p: np.ndarray, valid: np.ndarray, labels: list[str] | None, stamp_ns: int,
-                  claimed: np.ndarray) -> tuple[np.ndarray, FitResult | None]:
+    def _identify(
+        self, p: np.ndarray, valid: np.ndarray, labels: list[str] | None, stamp_ns: int, claimed: np.ndarray
+    ) -> tuple[np.ndarray, FitResult | None]:
         cap, c = self.cap, self.config
         usable = valid & ~claimed
         self._why = ""
@@ -154,6 +156,10 @@ class PersonTracker:
         if not recent:
             self._last_search_ns = stamp_ns
         self.searches += 1
+        if len(pts) > MAX_SEARCH_POINTS:
+            self.refused += 1
+            self._why = f"lost: {len(pts)} points, more than {MAX_SEARCH_POINTS} to search by distances"
+            return np.full(cap.n, -1, dtype=int), None
         fits: list[tuple[np.ndarray, FitResult]] = []
         for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
             assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
@@ -202,8 +208,9 @@ class PersonTracker:
 
     # --- the codel ----------------------------------------------------------------------------------
 
-    def step(self, stamp_ns: int, points, labels: list[str] | None = None,
-             claimed: np.ndarray | None = None) -> TrackOutput | None:
+    def step(
+        self, stamp_ns: int, points, labels: list[str] | None = None, claimed: np.ndarray | None = None
+    ) -> TrackOutput | None:
         """One marker frame (world positions, m). None until the first pose has ever been fitted."""
         self.frames += 1
         p, valid = clean_points(points)
@@ -263,12 +270,23 @@ class PersonTracker:
         res[fit.used] = fit.residuals_m * 1000.0
         eyes = T_out[:3, :3] @ self.cap.p_head_eyes + T_out[:3, 3]
         gaze = T_out[:3, 0] / np.linalg.norm(T_out[:3, 0])
-        self._out = TrackOutput(self.cap.person, stamp_ns, T_out, eyes, gaze, fit.rms_m * 1000.0,
-                                len(fit.used), False, 0.0, assign, res, fit.T)
+        self._out = TrackOutput(
+            self.cap.person,
+            stamp_ns,
+            T_out,
+            eyes,
+            gaze,
+            fit.rms_m * 1000.0,
+            len(fit.used),
+            False,
+            0.0,
+            assign,
+            res,
+            fit.T,
+        )
         return self._out
 
-    def _subset_offset(self, subset: frozenset[int], obs: np.ndarray,
-                       T_full: np.ndarray) -> np.ndarray | None:
+    def _subset_offset(self, subset: frozenset[int], obs: np.ndarray, T_full: np.ndarray) -> np.ndarray | None:
         idx = sorted(subset)
         a = self.cap.p_head_markers[idx]
         if len(idx) < 3 or degenerate(a) or not np.all(np.isfinite(obs[idx])):
