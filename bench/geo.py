@@ -149,8 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--repeat", type=int, default=40, help="timed runs per case (median)")
     p.add_argument("--quick", action="store_true", help="320x240 with 10 objects only")
-    p.add_argument("--persons", default=None, metavar="N[,M...]",
-                   help="GEO's whole cycle with N persons at the table (bench/geo_persons.py), e.g. 1,2,3")
+    p.add_argument(
+        "--persons",
+        default=None,
+        metavar="N[,M...]",
+        help="GEO's whole cycle with N persons at the table (bench/geo_persons.py), e.g. 1,2,3",
+    )
     args = p.parse_args(argv)
     if args.persons:
         try:

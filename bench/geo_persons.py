@@ -23,8 +23,12 @@ from scene.transforms import look_rotation, make_T, pose_from_T, rot_z
 #: The issue's budget per person: 30 Hz each with two persons, 20 Hz each with three or more.
 GOALS_HZ = {1: Goal(30, at_most=False), 2: Goal(30, at_most=False)}
 GOAL_MANY_HZ = Goal(20, at_most=False)
-SEATS = (("alice", None), ("bob", ((0.75, 0.95, 0.0), -90.0)), ("carol", ((0.75, -0.95, 0.0), 90.0)),
-         ("dan", ((1.55, 0.45, 0.0), 180.0)))
+SEATS = (
+    ("alice", None),
+    ("bob", ((0.75, 0.95, 0.0), -90.0)),
+    ("carol", ((0.75, -0.95, 0.0), 90.0)),
+    ("dan", ((1.55, 0.45, 0.0), 180.0)),
+)
 LOOKS = ("cup", "toolbox", "small_box", "cup")
 
 
@@ -45,19 +49,39 @@ def _head(k: Knowledge, person: str, p_world: np.ndarray, stamp: int) -> HeadPos
     T = p.T_world_head_nominal()
     T = make_T(look_rotation(p_world - p.eyes_world(T)), T[:3, 3])
     pos, q = pose_from_T(T)
-    return HeadPose(stamp_ns=stamp, person=person, T_world_head=Pose(pos, q), gaze_origin_m=pos,
-                    gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5)
+    return HeadPose(
+        stamp_ns=stamp,
+        person=person,
+        T_world_head=Pose(pos, q),
+        gaze_origin_m=pos,
+        gaze_dir=tuple(T[:3, 0]),
+        rms_mm=1.0,
+        markers_used=5,
+    )
 
 
 def run_persons(n: int, repeat: int = 60, width: int = 320, height: int = 240) -> dict:
     k = seated(load_knowledge("face_to_face"), n)
     eng = GeoEngine(k, width, height)
     place = {"toolbox": [0.78, 0.30, 0.81], "small_box": [0.70, -0.02, 0.785], "cup": [0.80, -0.30, 0.795]}
-    eng.on_objects(ObjectPoses(stamp_ns=1, objects=[
-        ObjectPose(object_id=o.object_id, name=o.name, T_world_object=Pose(tuple(place[o.name]), (0, 0, 0, 1)),
-                   last_seen_ns=1, confidence=1.0) for o in k.objects]))
-    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55],
-                                  velocity_rad_s=[0.0, 0.0]))
+    eng.on_objects(
+        ObjectPoses(
+            stamp_ns=1,
+            objects=[
+                ObjectPose(
+                    object_id=o.object_id,
+                    name=o.name,
+                    T_world_object=Pose(tuple(place[o.name]), (0, 0, 0, 1)),
+                    last_seen_ns=1,
+                    confidence=1.0,
+                )
+                for o in k.objects
+            ],
+        )
+    )
+    eng.on_joint_state(
+        JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0.0, 0.0])
+    )
     eng.warm_up()
     times, renders = [], []
     for i in range(repeat + 5):
@@ -76,18 +100,29 @@ def run_persons(n: int, repeat: int = 60, width: int = 320, height: int = 240) -
             renders.append(eng.mr.renders - r0)
     ms = float(np.median(times) * 1000)
     att = {c.person: c.attention.name for c in cycles}
-    return {"persons": n, "width": width, "height": height, "cycle_ms": ms, "hz_per_person": 1000.0 / ms,
-            "renders_per_cycle": float(np.median(renders)), "attention": att}
+    return {
+        "persons": n,
+        "width": width,
+        "height": height,
+        "cycle_ms": ms,
+        "hz_per_person": 1000.0 / ms,
+        "renders_per_cycle": float(np.median(renders)),
+        "attention": att,
+    }
 
 
 def main(counts: list[int], repeat: int) -> int:
-    print("GEO cycle with several persons (face_to_face table, 320x240, decide + share + relations, "
-          f"median of {repeat} cycles)")
+    print(
+        "GEO cycle with several persons (face_to_face table, 320x240, decide + share + relations, "
+        f"median of {repeat} cycles)"
+    )
     print(f"{'persons':>7} {'cycle_ms':>8} {'Hz/person':>9} {'renders':>7} {'goal':>8} {'meets':>5}  attention")
     for n in counts:
         r = run_persons(n, repeat)
         goal, meets = goal_cells(GOALS_HZ.get(n, GOAL_MANY_HZ), r["hz_per_person"])
         att = ", ".join(f"{p}: {a or '-'}" for p, a in r["attention"].items())
-        print(f"{n:7d} {r['cycle_ms']:8.1f} {r['hz_per_person']:9.1f} {r['renders_per_cycle']:7.0f} "
-              f"{goal:>8} {meets:>5}  {att}")
+        print(
+            f"{n:7d} {r['cycle_ms']:8.1f} {r['hz_per_person']:9.1f} {r['renders_per_cycle']:7.0f} "
+            f"{goal:>8} {meets:>5}  {att}"
+        )
     return 0

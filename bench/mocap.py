@@ -140,8 +140,15 @@ def seat_heads(count: int, spacing_m: float = 0.3) -> list[np.ndarray]:
     return out
 
 
-def multi_cloud(caps: list[CapModel], truths: list[np.ndarray], i: int, noise_m: float, dropout: float,
-                strays: int, rng: np.random.Generator) -> tuple[np.ndarray, list[int]]:
+def multi_cloud(
+    caps: list[CapModel],
+    truths: list[np.ndarray],
+    i: int,
+    noise_m: float,
+    dropout: float,
+    strays: int,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, list[int]]:
     """Frame ``i``: every cap's markers (noise, dropout), ``strays`` points around the heads, shuffled;
     and how many markers of each cap are in it."""
     parts, seen = [], []
@@ -157,8 +164,15 @@ def multi_cloud(caps: list[CapModel], truths: list[np.ndarray], i: int, noise_m:
     return cloud[rng.permutation(len(cloud))], seen
 
 
-def run_multi(persons: int, total_markers: int, n_frames: int, noise_m: float, dropout: float, seed: int,
-              strays: int | None = None) -> dict:
+def run_multi(
+    persons: int,
+    total_markers: int,
+    n_frames: int,
+    noise_m: float,
+    dropout: float,
+    seed: int,
+    strays: int | None = None,
+) -> dict:
     """Several caps in one cloud through ``MultiTracker``: frames/s and pose correctness per person."""
     rng = np.random.default_rng(seed)
     caps = random_caps(persons, rng)
@@ -183,27 +197,41 @@ def run_multi(persons: int, total_markers: int, n_frames: int, noise_m: float, d
                 continue
             posed += 1
             T = truths[k][i]
-            ok = (np.linalg.norm(T[:3, 3] - o.T_world_head[:3, 3]) < 0.05
-                  and np.linalg.norm(rot_log(T[:3, :3].T @ o.T_world_head[:3, :3])) < np.radians(30))
+            ok = np.linalg.norm(T[:3, 3] - o.T_world_head[:3, 3]) < 0.05 and np.linalg.norm(
+                rot_log(T[:3, :3].T @ o.T_world_head[:3, :3])
+            ) < np.radians(30)
             correct += ok
             wrong += not ok
             posed_visible += frames[i][1][k] >= 3
-    return {"fps": n_frames / dt, "posed": posed, "correct": correct, "wrong": wrong, "visible": visible,
-            "correct_pct": 100.0 * correct / max(posed, 1), "posed_of_visible_pct": 100.0 * posed / max(visible, 1),
-            "points": int(np.mean([len(f[0]) for f in frames]))}
+    return {
+        "fps": n_frames / dt,
+        "posed": posed,
+        "correct": correct,
+        "wrong": wrong,
+        "visible": visible,
+        "correct_pct": 100.0 * correct / max(posed, 1),
+        "posed_of_visible_pct": 100.0 * posed / max(visible, 1),
+        "points": int(np.mean([len(f[0]) for f in frames])),
+    }
 
 
 def main_multi(persons: list[int], markers: int, seconds: float, seed: int) -> int:
     n = int(seconds * RATE_HZ)
-    print(f"mocap_client, several persons in one unlabelled cloud ({n} frames per case at {RATE_HZ:g} Hz, "
-          f"heads 0.3 m apart, 1 mm noise, 20 % dropout, padded with strays to {markers} points)")
-    print(f"{'persons':>7} {'points':>6} {'frames/s':>9} {'posed_%':>7} {'correct_%':>9} {'wrong':>5} "
-          f"{'goal':>8} {'meets':>5}")
+    print(
+        f"mocap_client, several persons in one unlabelled cloud ({n} frames per case at {RATE_HZ:g} Hz, "
+        f"heads 0.3 m apart, 1 mm noise, 20 % dropout, padded with strays to {markers} points)"
+    )
+    print(
+        f"{'persons':>7} {'points':>6} {'frames/s':>9} {'posed_%':>7} {'correct_%':>9} {'wrong':>5} "
+        f"{'goal':>8} {'meets':>5}"
+    )
     for count in persons:
         r = run_multi(count, markers, n, 0.001, 0.2, seed)
         goal, meets = goal_cells(GOAL_FPS, r["fps"])
-        print(f"{count:7d} {r['points']:6d} {r['fps']:9.0f} {r['posed_of_visible_pct']:7.1f} "
-              f"{r['correct_pct']:9.2f} {r['wrong']:5d} {goal:>8} {meets:>5}")
+        print(
+            f"{count:7d} {r['points']:6d} {r['fps']:9.0f} {r['posed_of_visible_pct']:7.1f} "
+            f"{r['correct_pct']:9.2f} {r['wrong']:5d} {goal:>8} {meets:>5}"
+        )
     return 0
 
 
@@ -212,8 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per case (120 Hz)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--scenario", default="face_to_face")
-    ap.add_argument("--persons", default=None,
-                    help="several caps in one cloud: comma-separated person counts (e.g. 2,4)")
+    ap.add_argument(
+        "--persons", default=None, help="several caps in one cloud: comma-separated person counts (e.g. 2,4)"
+    )
     ap.add_argument("--markers", type=int, default=300, help="points per cloud with --persons (strays pad)")
     a = ap.parse_args(argv)
     if a.persons:

@@ -131,7 +131,10 @@ MOCAP_CLIENT = Component(
     outputs=(
         OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
         OutPort(
-            "persons", PersonsPresent, rate_hz=2, doc="who is tracked or lost, with times: on every change and every 0.5 s"
+            "persons",
+            PersonsPresent,
+            rate_hz=2,
+            doc="who is tracked or lost, with times: on every change and every 0.5 s",
         ),
     ),
     services=(
@@ -245,8 +248,7 @@ GEO = Component(
     outputs=(
         OutPort("attention", Attention, rate_hz=30),
         OutPort("events", AttentionEvent, doc="attention start and end"),
-        OutPort("interactions", InteractionEvent,
-                doc="mutual_gaze, people_gazing and joint_attention start and end"),
+        OutPort("interactions", InteractionEvent, doc="mutual_gaze, people_gazing and joint_attention start and end"),
         OutPort("visibility", Visibility, rate_hz=30, doc="per agent, per element"),
         OutPort("head_target", HeadTarget, rate_hz=30),
     ),

@@ -124,11 +124,17 @@ def _caps_separable(nodes: list[Node], persons: tuple[PersonModel, ...]) -> None
                 lb = f"{pb.marker_labels[ib[0][j]]}-{pb.marker_labels[ib[1][j]]}"
                 other = nodes[a].mapping("cap_markers_in_head_m")
                 other_line = other.child(pa.marker_labels[ia[0][i]]).line
-                raise nodes[b].mapping("cap_markers_in_head_m").error(
-                    f"the cap of {pb.name!r} is too close to the cap of {pa.name!r} ({other.file}:{other_line}): "
-                    f"{pb.name}'s {lb} is {dists[b][j] * 1000:.1f} mm and {pa.name}'s {la} is "
-                    f"{dists[a][i] * 1000:.1f} mm, within {CAP_SEPARATION_M * 1000:g} mm, so unlabelled markers "
-                    "could be taken for the other's", pb.marker_labels[ib[0][j]])
+                raise (
+                    nodes[b]
+                    .mapping("cap_markers_in_head_m")
+                    .error(
+                        f"the cap of {pb.name!r} is too close to the cap of {pa.name!r} ({other.file}:{other_line}): "
+                        f"{pb.name}'s {lb} is {dists[b][j] * 1000:.1f} mm and {pa.name}'s {la} is "
+                        f"{dists[a][i] * 1000:.1f} mm, within {CAP_SEPARATION_M * 1000:g} mm, so unlabelled markers "
+                        "could be taken for the other's",
+                        pb.marker_labels[ib[0][j]],
+                    )
+                )
 
 
 def _T_planar(n: Node) -> np.ndarray:

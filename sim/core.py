@@ -64,12 +64,13 @@ class SimCore:
         self.neck = NeckPlant(self.knowledge.robot.limits, self.world.pan_rad, self.world.tilt_rad)
         self._neck_lock = threading.Lock()
         self._last_neck_ns: int | None = None
-        self.markers = MarkerSynth(
-            self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed
-        )
+        self.markers = MarkerSynth(self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed)
         # every other person sits still at the nominal head pose; their caps share the one cloud
-        self.idle_markers = [MarkerSynth(p, marker_noise_mm, marker_dropout, 0, seed=self.seed + 1 + i)
-                             for i, p in enumerate(self.knowledge.persons) if p.name != self.person.name]
+        self.idle_markers = [
+            MarkerSynth(p, marker_noise_mm, marker_dropout, 0, seed=self.seed + 1 + i)
+            for i, p in enumerate(self.knowledge.persons)
+            if p.name != self.person.name
+        ]
         self.image_noise, self.image_blur = image_noise, image_blur
         self._renderer = None
         ts = self.world.truth
@@ -135,8 +136,9 @@ class SimCore:
             T_head, occluded=now_ns < self.markers_occluded_until_ns, posture=self.player.posture(t)
         )
         self.frame_number += 1
-        cloud = [sample.unlabelled_m] + [m.frame(m.person.T_world_head_nominal()).unlabelled_m
-                                         for m in self.idle_markers]
+        cloud = [sample.unlabelled_m] + [
+            m.frame(m.person.T_world_head_nominal()).unlabelled_m for m in self.idle_markers
+        ]
         points = np.vstack(cloud) if len(cloud) > 1 else sample.unlabelled_m
         if len(cloud) > 1:
             points = points[self.markers.rng.permutation(len(points))]

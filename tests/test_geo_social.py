@@ -20,8 +20,15 @@ def _head_at(person: str, p_world: np.ndarray, stamp: int) -> HeadPose:
     T = p.T_world_head_nominal()
     T = make_T(look_rotation(np.asarray(p_world) - p.eyes_world(T)), T[:3, 3])
     pos, q = pose_from_T(T)
-    return HeadPose(stamp_ns=stamp, person=person, T_world_head=Pose(pos, q), gaze_origin_m=pos,
-                    gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5)
+    return HeadPose(
+        stamp_ns=stamp,
+        person=person,
+        T_world_head=Pose(pos, q),
+        gaze_origin_m=pos,
+        gaze_dir=tuple(T[:3, 0]),
+        rms_mm=1.0,
+        markers_used=5,
+    )
 
 
 def _neck_looking_at(p_world: np.ndarray) -> tuple[float, float]:
@@ -79,15 +86,21 @@ def test_an_object_target_keeps_its_kind_and_head_target():
 
 
 def test_relations_from_attention():
-    att = {"alice": ("cup", "object"), "bob": ("cup", "object"), "carol": ("alice", "person"),
-           "dan": ("robot", "robot")}
+    att = {
+        "alice": ("cup", "object"),
+        "bob": ("cup", "object"),
+        "carol": ("alice", "person"),
+        "dan": ("robot", "robot"),
+    }
     assert relations_now(att, "dan") == {
         Relation("joint_attention", ("alice", "bob"), "cup"),
         Relation("people_gazing", ("carol", "alice"), "alice"),
         Relation("mutual_gaze", ("dan",), "robot"),
     }
-    assert relations_now(att, "alice") == {Relation("joint_attention", ("alice", "bob"), "cup"),
-                                           Relation("people_gazing", ("carol", "alice"), "alice")}
+    assert relations_now(att, "alice") == {
+        Relation("joint_attention", ("alice", "bob"), "cup"),
+        Relation("people_gazing", ("carol", "alice"), "alice"),
+    }
 
 
 def test_joint_attention_group_changes_end_and_start_with_since():
@@ -95,10 +108,13 @@ def test_joint_attention_group_changes_end_and_start_with_since():
     assert s.update(1, {"a": ("cup", "object"), "b": ("box", "object")}, "") == []
     ev = s.update(2, {"a": ("cup", "object"), "b": ("cup", "object")}, "")
     assert [(e.relation.relation, e.kind, e.relation.persons, e.since_ns) for e in ev] == [
-        ("joint_attention", "start", ("a", "b"), 2)]
+        ("joint_attention", "start", ("a", "b"), 2)
+    ]
     ev = s.update(5, {"a": ("cup", "object"), "b": ("cup", "object"), "c": ("cup", "object")}, "")
     assert [(e.kind, e.relation.persons, e.since_ns) for e in ev] == [
-        ("end", ("a", "b"), 2), ("start", ("a", "b", "c"), 5)]
+        ("end", ("a", "b"), 2),
+        ("start", ("a", "b", "c"), 5),
+    ]
     ev = s.update(9, {"a": ("", ""), "b": ("cup", "object"), "c": ("box", "object")}, "")
     assert [(e.kind, e.relation.persons, e.stamp_ns, e.since_ns) for e in ev] == [("end", ("a", "b", "c"), 9, 5)]
     assert s.active == {}
@@ -123,14 +139,27 @@ def test_two_persons_on_the_same_object_is_joint_attention_and_each_is_named():
             T = p.T_world_head_nominal()
             T = make_T(look_rotation(cup - p.eyes_world(T)), T[:3, 3])
             pos, q = pose_from_T(T)
-            eng.on_head_pose(HeadPose(stamp_ns=t, person=person, T_world_head=Pose(pos, q), gaze_origin_m=pos,
-                                      gaze_dir=tuple(T[:3, 0]), rms_mm=1.0, markers_used=5), t)
+            eng.on_head_pose(
+                HeadPose(
+                    stamp_ns=t,
+                    person=person,
+                    T_world_head=Pose(pos, q),
+                    gaze_origin_m=pos,
+                    gaze_dir=tuple(T[:3, 0]),
+                    rms_mm=1.0,
+                    markers_used=5,
+                ),
+                t,
+            )
         cycles = _cycle(eng, t)
         social += eng.interactions(cycles, t)
     assert {(c.attention.person, c.attention.name, c.attention.target_kind) for c in cycles} == {
-        ("alice", "cup", "object"), ("bob", "cup", "object")}
+        ("alice", "cup", "object"),
+        ("bob", "cup", "object"),
+    }
     assert [(e.relation, e.kind, e.persons, e.target) for e in social] == [
-        ("joint_attention", "start", ["alice", "bob"], "cup")]
+        ("joint_attention", "start", ["alice", "bob"], "cup")
+    ]
     rec = rr.RecordingStream("test_joint_attention")
     rec.memory_recording()
     log_joint_attention(rec, rr, eng)  # lines from both heads to the cup

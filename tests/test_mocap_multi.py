@@ -31,8 +31,18 @@ def _cap(name: str, p: np.ndarray) -> CapModel:
     return CapModel(name, tuple(f"{name}_{i}" for i in range(len(p))), p)
 
 
-CAP_A = _cap("alice", np.array([[0.087, 0.013, 0.094], [-0.011, 0.040, 0.110], [-0.046, -0.082, 0.092],
-                                [-0.090, -0.009, 0.093], [0.037, 0.043, 0.105]]))
+CAP_A = _cap(
+    "alice",
+    np.array(
+        [
+            [0.087, 0.013, 0.094],
+            [-0.011, 0.040, 0.110],
+            [-0.046, -0.082, 0.092],
+            [-0.090, -0.009, 0.093],
+            [0.037, 0.043, 0.105],
+        ]
+    ),
+)
 
 
 def _at(cap: CapModel, x_m: float, y_m: float, yaw_rad: float = 0.0) -> np.ndarray:
@@ -166,18 +176,25 @@ def test_simulator_streams_every_persons_cap_in_one_cloud_and_both_are_tracked(t
     from sim.core import SimCore
     from sim.world import load_scenario
 
-    path = _two_person_yaml(tmp_path, """        B1: [-0.044, 0.023, 0.104]
+    path = _two_person_yaml(
+        tmp_path,
+        """        B1: [-0.044, 0.023, 0.104]
         B2: [0.104, -0.026, 0.041]
         B3: [0.029, -0.055, 0.097]
-        B4: [0.043, 0.094, 0.051]""")
+        B4: [0.043, 0.094, 0.051]""",
+    )
     text = path.read_text()
     start = text.index("        C1:")
     end = text.index("      posture:", start)
-    path.write_text(text[:start] + """        C1: [0.003, 0.004, 0.115]
+    path.write_text(
+        text[:start]
+        + """        C1: [0.003, 0.004, 0.115]
         C2: [0.051, 0.019, 0.101]
         C3: [-0.003, -0.028, 0.112]
         C4: [-0.032, 0.028, 0.107]
-""" + text[end:])
+"""
+        + text[end:]
+    )
     sc = load_scenario(path)
     core = SimCore(sc, start_ns=0, seed=3, marker_noise_mm=0.5, marker_dropout=0.1, marker_strays=4)
     mt = MultiTracker([from_person(p) for p in sc.knowledge.persons])

@@ -143,9 +143,7 @@ def build_elements(knowledge: Knowledge) -> list[Element]:
     parts = [_part(n, trimesh.creation.box(extents=ext, transform=T), f"robot {n}") for n, ext, T in r.body_boxes()]
     ext, _ = r.head_box(0.0, 0.0)
     T_head_part = make_T(p=np.array([0.0, 0.0, 0.04]))  # as RobotModel.head_box
-    parts.append(
-        _part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck")
-    )
+    parts.append(_part("head", trimesh.creation.box(extents=ext, transform=T_head_part), "robot head", moving="neck"))
     # The robot is a target (a person who looks at its head attends 'robot'); its own views leave
     # it out as the viewer, and GEO never makes it a head target (it cannot look at itself).
     out.append(Element(ROBOT_BASE, ROBOT_TARGET, "robot", parts))

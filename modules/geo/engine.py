@@ -188,7 +188,11 @@ class GeoEngine:
         self.latest_visibility[person.name] = vis
         events = [
             AttentionEvent(
-                stamp_ns=ev.stamp_ns, person=person.name, kind=ev.kind, element_id=ev.element_id, name=ev.name,
+                stamp_ns=ev.stamp_ns,
+                person=person.name,
+                kind=ev.kind,
+                element_id=ev.element_id,
+                name=ev.name,
                 target_kind=self.target_kind(ev.element_id),
             )
             for ev in res.events
@@ -232,10 +236,17 @@ class GeoEngine:
                 faces[p.name] = self.world.cog_world(self.world.person_ids[p.name])
         T_view = self.knowledge.robot.T_world_view(*self.world.neck_rad)
         looks_at = face_looked_at(T_view, faces, self.config.cone_half_rad)
-        return [InteractionEvent(stamp_ns=ev.stamp_ns, relation=ev.relation.relation, kind=ev.kind,
-                                 persons=list(ev.relation.persons), target=ev.relation.target,
-                                 since_ns=ev.since_ns)
-                for ev in self.social.update(stamp_ns, attended, looks_at)]
+        return [
+            InteractionEvent(
+                stamp_ns=ev.stamp_ns,
+                relation=ev.relation.relation,
+                kind=ev.kind,
+                persons=list(ev.relation.persons),
+                target=ev.relation.target,
+                since_ns=ev.since_ns,
+            )
+            for ev in self.social.update(stamp_ns, attended, looks_at)
+        ]
 
     def share(self, c: PersonCycle) -> None:
         """Complete ``c.attention.shared``: does the robot attend to the person's object too?"""

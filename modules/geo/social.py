@@ -57,8 +57,11 @@ class SocialState:
 
     def update(self, stamp_ns: int, attended: dict[str, tuple[str, str]], robot_looks_at: str) -> list[RelationEvent]:
         now = relations_now(attended, robot_looks_at)
-        events = [RelationEvent(r, "end", stamp_ns, since) for r, since in sorted(self.active.items(), key=_key)
-                  if r not in now]
+        events = [
+            RelationEvent(r, "end", stamp_ns, since)
+            for r, since in sorted(self.active.items(), key=_key)
+            if r not in now
+        ]
         for r in [r for r in self.active if r not in now]:
             del self.active[r]
         for r in sorted(now - set(self.active), key=lambda r: (r.relation, r.persons, r.target)):

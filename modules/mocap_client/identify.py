@@ -87,8 +87,14 @@ def _neighbours(points: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.nda
     return np.searchsorted(a, np.arange(m + 1)), b, d
 
 
-def by_distances(model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_nodes: int = 20000,
-                 max_solutions: int = 16, min_markers: int = 3) -> list[np.ndarray]:
+def by_distances(
+    model_dist: np.ndarray,
+    points: np.ndarray,
+    tol_m: float,
+    max_nodes: int = 20000,
+    max_solutions: int = 16,
+    min_markers: int = 3,
+) -> list[np.ndarray]:
     """Assignments consistent with the cap's inter-marker distances, the largest first.
 
     Returns up to ``max_solutions`` assignments with the largest number of markers found (>= 3) or one

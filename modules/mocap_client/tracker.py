@@ -149,8 +149,11 @@ class PersonTracker:
             reach = self._cap_radius + 0.05 + c.max_speed_m_s * since
             near = np.linalg.norm(pts - self._last_fit.T[:3, 3], axis=1) <= reach
             cand, pts = cand[near], pts[near]
-        elif not recent and self._last_search_ns is not None and \
-                0 <= stamp_ns - self._last_search_ns < c.acquire_every_s * 1e9:
+        elif (
+            not recent
+            and self._last_search_ns is not None
+            and 0 <= stamp_ns - self._last_search_ns < c.acquire_every_s * 1e9
+        ):
             self._why = "lost: waiting to search again"
             return np.full(cap.n, -1, dtype=int), None
         if not recent:
@@ -173,8 +176,11 @@ class PersonTracker:
             fits.append((assign, fit))
         none = (np.full(cap.n, -1, dtype=int), None)
         if not fits:
-            self._why = (f"lost: no {min(c.acquire_min_markers, cap.n)} points match the cap's distances"
-                         if not recent else "lost: no points match the cap's distances near the last pose")
+            self._why = (
+                f"lost: no {min(c.acquire_min_markers, cap.n)} points match the cap's distances"
+                if not recent
+                else "lost: no points match the cap's distances near the last pose"
+            )
             return none
         fits.sort(key=lambda af: (-len(af[1].used), af[1].rms_m))
         best = fits[0]
@@ -183,8 +189,10 @@ class PersonTracker:
                 if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * max(best[1].rms_m, 3e-4):
                     break
                 if np.linalg.norm(rot_log(best[1].T[:3, :3].T @ other.T[:3, :3])) > 0.1:
-                    self._why = (f"ambiguous: two labellings fit within {c.ambiguity_ratio:g}x rms "
-                                 f"({best[1].rms_m * 1000:.1f} and {other.rms_m * 1000:.1f} mm)")
+                    self._why = (
+                        f"ambiguous: two labellings fit within {c.ambiguity_ratio:g}x rms "
+                        f"({best[1].rms_m * 1000:.1f} and {other.rms_m * 1000:.1f} mm)"
+                    )
                     return none  # two labellings fit about as well: wait for a frame that tells them apart
         return best
 
@@ -235,8 +243,21 @@ class PersonTracker:
             return None
         age = max(0.0, (stamp_ns - (self._last_fit_ns or stamp_ns)) * 1e-9)
         o = self._out
-        self._out = TrackOutput(self.cap.person, stamp_ns, o.T_world_head, o.gaze_origin_m, o.gaze_dir,
-                                o.rms_mm, found, True, age, assign, np.full(self.cap.n, np.nan), None, reason)
+        self._out = TrackOutput(
+            self.cap.person,
+            stamp_ns,
+            o.T_world_head,
+            o.gaze_origin_m,
+            o.gaze_dir,
+            o.rms_mm,
+            found,
+            True,
+            age,
+            assign,
+            np.full(self.cap.n, np.nan),
+            None,
+            reason,
+        )
         return self._out
 
     def _update(self, stamp_ns: int, p: np.ndarray, assign: np.ndarray, fit: FitResult) -> TrackOutput:
