@@ -11,7 +11,7 @@ import pytest
 
 from bench.mocap import run_multi
 from modules.mocap_client.cap_model import CapModel
-from modules.mocap_client.identify import by_distances
+from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances
 from modules.mocap_client.pose_filter import rot_exp
 from modules.mocap_client.tracker import MultiTracker
 from scene.scenario import BUILTIN_DIR, ScenarioError, load_knowledge
@@ -77,15 +77,17 @@ def test_symmetric_cap_is_ambiguous_never_posed():
 
 
 def test_large_cloud_identification_is_bounded():
-    """3000 markers over a room: found in bounded time and memory (no M x M arrays)."""
+    """The largest cloud searched (MAX_SEARCH_POINTS markers over a room): found in bounded memory
+    (no M x M arrays); a bigger one is refused (tests/test_mocap_cloud_bounds.py)."""
     rng = np.random.default_rng(3)
-    cloud = np.vstack([rng.uniform([-3, -3, 0], [3, 3, 2.5], (2995, 3)), _at(CAP_A, 0.5, 0.5)])
+    m = MAX_SEARCH_POINTS - CAP_A.n
+    cloud = np.vstack([rng.uniform([-3, -3, 0], [3, 3, 2.5], (m, 3)), _at(CAP_A, 0.5, 0.5)])
     tracemalloc.start()
     sols = by_distances(CAP_A.distances(), cloud, 0.004)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert peak < 50e6, f"{peak / 1e6:.0f} MB"
-    assert sols and np.array_equal(sols[0], np.arange(2995, 3000))
+    assert peak < 10e6, f"{peak / 1e6:.0f} MB"  # the M x M masks took 8 bytes x M^2 x N^2 / 2
+    assert sols and np.array_equal(sols[0], np.arange(m, m + CAP_A.n))
 
 
 def _two_person_yaml(tmp_path: Path, bob_markers: str) -> Path:
