@@ -62,7 +62,7 @@ class Simulator(ComponentShell):
             self.info["natnet"] = f"udp 127.0.0.1:{self.natnet.port}"
         self.info["scenario"] = scenario.name
         self.info["duration_s"] = f"{scenario.world.duration_s:g}"
-        self._attended: str | None = None
+        self._attended: dict[str, str] = {}
         self._log_static()
         t0 = time.monotonic()
         self.core.warm_up()  # before the liveliness token: alive means the cameras are ready
@@ -99,11 +99,13 @@ class Simulator(ComponentShell):
 
     def task_truth(self) -> None:
         now = self.clock.now_ns()
-        msg, truth, st = self.core.truth(now)
-        self.publish("ground_truth", msg)
+        out = self.core.truths(now)  # one per acting person, the scenario's acting one first
+        for msg, _, _ in out:
+            self.publish("ground_truth", msg)
         self.info["t_s"] = f"{self.core.t_s(now):.1f}"
-        self.info["attended"] = truth.attended or "none"
-        self._log_truth(now, truth, st)
+        self.info["attended"] = ",".join(truth.attended or "none" for _, truth, _ in out)
+        for k, (_, truth, st) in enumerate(out):
+            self._log_truth(now, truth, st, many=len(out) > 1, first=k == 0)
 
     # --- services -------------------------------------------------------------------------------
 
@@ -170,29 +172,34 @@ class Simulator(ComponentShell):
                 static=True,
             )
 
-    def _log_truth(self, now_ns: int, truth, st) -> None:
+    def _log_truth(self, now_ns: int, truth, st, many: bool = False, first: bool = True) -> None:
+        """The true scene to rerun; with several acting persons each one's head, gaze and Watch go
+        under ``world/truth/<person>/`` (one person: ``world/truth/``, as before)."""
         import rerun as rr
 
-        self.log_time(now_ns)
-        names = list(st.T_world_objects)
-        self.rr.log(
-            "world/truth/objects",
-            rr.Points3D(np.array([st.T_world_objects[n][:3, 3] for n in names]), labels=names, radii=0.01),
-        )
+        if first:
+            self.log_time(now_ns)
+            names = list(st.T_world_objects)
+            self.rr.log(
+                "world/truth/objects",
+                rr.Points3D(np.array([st.T_world_objects[n][:3, 3] for n in names]), labels=names, radii=0.01),
+            )
+        base = f"world/truth/{st.person}" if many else "world/truth"
         T = st.T_world_head
-        self.rr.log("world/truth/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-        eyes = self.core.person.eyes_world(T)
-        self.rr.log("world/truth/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
+        self.rr.log(f"{base}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+        eyes = self.core.knowledge.person(st.person).eyes_world(T)
+        self.rr.log(f"{base}/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
         for w in truth.watches:
-            self.rr.log(f"world/truth/watch/{w.name}", rr.Scalars(w.watch))
+            self.rr.log(f"{base}/watch/{w.name}", rr.Scalars(w.watch))
         ids = {o.name: o.object_id for o in self.core.knowledge.objects}
-        self.rr.log(f"attention/{truth.person}/truth", rr.Scalars(float(ids.get(truth.attended, -1))))
-        if truth.attended != self._attended:
-            self._attended = truth.attended
+        self.rr.log(f"attention/{st.person}/truth", rr.Scalars(float(ids.get(truth.attended, -1))))
+        if truth.attended != self._attended.get(st.person):
+            self._attended[st.person] = truth.attended
+            who = f"{st.person}: " if many else ""
             self.rr.log(
                 "events/truth",
                 rr.TextLog(
-                    f"truth: attended {truth.attended or 'none'} "
+                    f"truth: {who}attended {truth.attended or 'none'} "
                     f"(instant {truth.instant or 'none'}, looking at {truth.looking_at})"
                 ),
             )

@@ -30,7 +30,7 @@ from scene.robot import JOINT_NAMES
 from scene.transforms import pose_from_T
 from sim import natnet_packets as nn
 from sim.expect import expected_at, statements
-from sim.markers import MarkerSynth, natnet_frame, natnet_model
+from sim.markers import MarkerSynth, natnet_frame_persons, natnet_models
 from sim.neck import NeckPlant
 from sim.player import WorldPlayer, WorldState
 from sim.truth import TruthOracle, TruthTick
@@ -65,12 +65,13 @@ class SimCore:
         self._neck_lock = threading.Lock()
         self._last_neck_ns: int | None = None
         self.markers = MarkerSynth(self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed)
-        # every other person sits still at the nominal head pose; their caps share the one cloud
-        self.idle_markers = [
-            MarkerSynth(p, marker_noise_mm, marker_dropout, 0, seed=self.seed + 1 + i)
-            for i, p in enumerate(self.knowledge.persons)
-            if p.name != self.person.name
-        ]
+        # every person's cap joins the one cloud: the acting ones' on their heads, the others' at
+        # their nominal head pose (the strays come with the scenario's acting person's cap)
+        others = [p for p in self.knowledge.persons if p.name != self.person.name]
+        self.synths = {self.person.name: self.markers} | {
+            p.name: MarkerSynth(p, marker_noise_mm, marker_dropout, 0, seed=self.seed + 1 + i)
+            for i, p in enumerate(others)
+        }
         self.image_noise, self.image_blur = image_noise, image_blur
         self._renderer = None
         ts = self.world.truth
@@ -126,20 +127,25 @@ class SimCore:
     # --- mocap ----------------------------------------------------------------------------------
 
     def natnet_model(self) -> bytes:
-        return natnet_model(self.person, up_axis=self.natnet_up_axis, cap=self.natnet_cap)
+        """Every person's cap (with ``natnet_cap="rigid-body"``: rigid body k+1 for the knowledge's k-th)."""
+        return natnet_models(list(self.knowledge.persons), up_axis=self.natnet_up_axis, cap=self.natnet_cap)
 
     def mocap(self, now_ns: int) -> tuple[MarkerFrame, bytes]:
-        """The marker frame (unlabelled, shuffled) and the same frame as a NatNet packet."""
+        """The marker frame (every person's markers in one cloud, unlabelled, shuffled) and the same
+        frame as a NatNet packet. ``occlude_markers`` hides the scenario's acting person's cap."""
         t = self.t_s(now_ns)
-        T_head = self.player.head_pose(t)[0]
-        sample = self.markers.frame(
-            T_head, occluded=now_ns < self.markers_occluded_until_ns, posture=self.player.posture(t)
-        )
+        st = self.player.state(t)
+        entries = []
+        for p in self.knowledge.persons:
+            ps = st.persons[p.name]
+            occluded = p.name == self.person.name and now_ns < self.markers_occluded_until_ns
+            posture = ps.posture if ps.acting else None
+            entries.append(
+                (p, self.synths[p.name].frame(ps.T_world_head, occluded=occluded, posture=posture), ps.T_world_head)
+            )
         self.frame_number += 1
-        cloud = [sample.unlabelled_m] + [
-            m.frame(m.person.T_world_head_nominal()).unlabelled_m for m in self.idle_markers
-        ]
-        points = np.vstack(cloud) if len(cloud) > 1 else sample.unlabelled_m
+        cloud = [s.unlabelled_m for _, s, _ in entries]
+        points = np.vstack(cloud)
         if len(cloud) > 1:
             points = points[self.markers.rng.permutation(len(points))]
         msg = MarkerFrame(
@@ -148,15 +154,14 @@ class SimCore:
             positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in points],
         )
         packet = nn.frame_of_data(
-            natnet_frame(
+            natnet_frame_persons(
                 self.frame_number,
-                sample,
-                self.person,
-                T_head,
+                entries,
                 self.natnet_clock.ticks(now_ns),
                 t,
                 up_axis=self.natnet_up_axis,
                 cap=self.natnet_cap,
+                cloud_m=points,
             )
         )
         return msg, packet
@@ -233,24 +238,36 @@ class SimCore:
     # --- truth ----------------------------------------------------------------------------------
 
     def truth(self, now_ns: int) -> tuple[GroundTruth, TruthTick, WorldState]:
-        """One tick of the truth at ``now_ns`` (the truth task's period is its clock): the true
-        world seen from the true eyes, the robot's head at the neck's true angles."""
-        st = self.player.state(self.t_s(now_ns))
+        """One tick of the truth at ``now_ns`` for the scenario's acting person (``truths``: all)."""
+        return self.truths(now_ns)[0]
+
+    def truths(self, now_ns: int) -> list[tuple[GroundTruth, TruthTick, WorldState]]:
+        """One tick of the truth at ``now_ns`` (the truth task's period is its clock) for every
+        acting person, the scenario's acting one first: the true world seen from each one's true
+        eyes, the others' true heads and hands in it, the robot's head at the neck's true angles."""
+        world = self.player.state(self.t_s(now_ns))
         pan, tilt = self.joints_at(now_ns)
-        tick = self.oracle.tick(st, float(pan), float(tilt))
         objects = [
             ObjectPose(
                 object_id=o.object_id,
                 name=o.name,
-                T_world_object=pose(st.T_world_objects[o.name]),
+                T_world_object=pose(world.T_world_objects[o.name]),
                 last_seen_ns=now_ns,
                 confidence=1.0,
                 tags_seen=len(o.tags),
             )
             for o in self.knowledge.objects
         ]
+        out = []
+        for name in world.acting:
+            st = world.of(name)
+            tick = self.oracle.tick(st, float(pan), float(tilt))
+            out.append((self._truth_msg(now_ns, st, tick, objects), tick, st))
+        return out
+
+    def _truth_msg(self, now_ns: int, st: WorldState, tick: TruthTick, objects: list[ObjectPose]) -> GroundTruth:
         expect = expected_at(self.statements, st.person, st.t_s)
-        msg = GroundTruth(
+        return GroundTruth(
             stamp_ns=now_ns,
             person=st.person,
             T_world_head=pose(st.T_world_head),
@@ -268,7 +285,6 @@ class SimCore:
             ],
             expect="?" if expect is None else expect,
         )
-        return msg, tick, st
 
     # --- faults ---------------------------------------------------------------------------------
 
@@ -287,6 +303,7 @@ class SimCore:
             "seed": self.seed,
             "t_s": self.t_s(now_ns),
             "person": self.world.person,
+            "persons": list(self.player.acting),
             "objects": [o.name for o in self.knowledge.objects],
             "gazes": [
                 {
@@ -295,6 +312,7 @@ class SimCore:
                     "hold_s": g.hold_s,
                     "expect": g.expect,
                     "offset_deg": list(g.offset_deg),
+                    "person": g.person or self.world.person,
                 }
                 for g in self.world.gazes
             ],

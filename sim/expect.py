@@ -25,10 +25,11 @@ class Statement:
     source: str  # "gaze <index>" or "window <k>"
 
 
-def hold_windows(player: WorldPlayer, dwell_s: float) -> list[tuple[Gaze, float, float]]:
-    """(gaze, from_s, to_s) over which a gaze's ``expect`` holds: its hold, after the dwell."""
+def hold_windows(player: WorldPlayer, dwell_s: float, person: str | None = None) -> list[tuple[Gaze, float, float]]:
+    """(gaze, from_s, to_s) over which a gaze's ``expect`` holds: its hold, after the dwell
+    (``person``'s gazes; the scenario's acting person's by default)."""
     out = []
-    segs = player.segments
+    segs = player.players[person].segments if person else player.segments
     for k, seg in enumerate(segs):
         if seg.gaze is None:
             continue
@@ -42,8 +43,9 @@ def hold_windows(player: WorldPlayer, dwell_s: float) -> list[tuple[Gaze, float,
 def statements(player: WorldPlayer, dwell_s: float) -> list[Statement]:
     """Every statement of the scenario, in time order."""
     out = [
-        Statement(player.world.person, t0, t1, g.expect, f"gaze {g.index}")
-        for g, t0, t1 in hold_windows(player, dwell_s)
+        Statement(name, t0, t1, g.expect, f"gaze {g.index}")
+        for name in player.acting
+        for g, t0, t1 in hold_windows(player, dwell_s, name)
         if g.expect is not None
     ]
     for k, w in enumerate(player.world.expect):

@@ -75,16 +75,23 @@ def natnet_model(person: PersonModel, rigid_body_id: int = 1, up_axis: str = "y"
     """NatNet model definitions of a person's cap. ``cap="rigid-body"``: a marker set and a rigid body
     (head frame; its marker layout in the streamed axes), as Motive sends an asset; ``"markers"``: no
     asset (the cap's markers stream unlabelled)."""
+    return natnet_models([person], up_axis, cap, first_id=rigid_body_id)
+
+
+def natnet_models(persons: list[PersonModel], up_axis: str = "y", cap: str = "rigid-body", first_id: int = 1):
+    """NatNet model definitions of every person's cap: with ``cap="rigid-body"`` one marker set
+    ``cap_<name>`` and one rigid body (id ``first_id + k``, in the persons' order) each."""
     from sim import natnet_packets as nn
 
     if cap == "markers":
         return nn.model_definitions([], [])
     R = _to_streamed(up_axis)
-    pts = [tuple(float(x) for x in R @ p) for p in person.p_head_markers]
-    return nn.model_definitions(
-        [(f"cap_{person.name}", list(person.marker_labels))],
-        [nn.RigidBodyDef(f"cap_{person.name}", rigid_body_id, pts)],
-    )
+    sets, bodies = [], []
+    for k, person in enumerate(persons):
+        pts = [tuple(float(x) for x in R @ p) for p in person.p_head_markers]
+        sets.append((f"cap_{person.name}", list(person.marker_labels)))
+        bodies.append(nn.RigidBodyDef(f"cap_{person.name}", first_id + k, pts))
+    return nn.model_definitions(sets, bodies)
 
 
 def natnet_frame(
@@ -107,6 +114,26 @@ def natnet_frame(
     (no asset): every point unlabelled, model id 0 in the labelled list and in "other markers".
     ``stamp_ticks`` is the mid-exposure tick of the server's clock.
     """
+    return natnet_frame_persons(
+        frame_number, [(person, sample, T_world_head)], stamp_ticks, t_s, up_axis, cap, first_id=rigid_body_id
+    )
+
+
+def natnet_frame_persons(
+    frame_number: int,
+    entries: list[tuple[PersonModel, MarkerSample, np.ndarray]],
+    stamp_ticks: int,
+    t_s: float,
+    up_axis: str = "y",
+    cap: str = "rigid-body",
+    first_id: int = 1,
+    cloud_m: np.ndarray | None = None,
+):
+    """One NatNet frame of several persons' caps ``(person, sample, T_world_head)``, as
+    ``natnet_frame`` lays out one: with ``cap="rigid-body"`` a marker set and a rigid body per
+    person (ids as ``natnet_models``), each cap's markers under its body's model id, every loose
+    point (strays, wrists) under model id 0; with ``cap="markers"`` the one unlabelled cloud
+    (``cloud_m``, the same points as the Zenoh frame, or the samples' points in order)."""
     from scene.transforms import pose_from_T
     from sim import natnet_packets as nn
 
@@ -117,31 +144,32 @@ def natnet_frame(
         return (float(q[0]), float(q[1]), float(q[2]))
 
     if cap == "markers":
-        pts = [v(p) for p in sample.unlabelled_m]
+        cloud = cloud_m if cloud_m is not None else np.vstack([s.unlabelled_m for _, s, _ in entries])
+        pts = [v(p) for p in cloud]
         lab = [(i + 1, p, False) for i, p in enumerate(pts)]  # model id 0: unlabelled
         return nn.Frame(frame_number, [], pts, [], lab, t_s, stamp_ticks)
-    labelled = [v(p) if p is not None else (0.0, 0.0, 0.0) for p in sample.labelled_m]
-    seen = [p for p in sample.labelled_m if p is not None]
-    valid = len(seen) >= 3
-    err = 0.0
-    if valid:
-        model = person.markers_world(T_world_head)
-        err = float(np.mean([np.linalg.norm(p - model[i]) for i, p in enumerate(sample.labelled_m) if p is not None]))
     M = np.eye(4)
     M[:3, :3] = R
-    pos, quat = pose_from_T(M @ T_world_head @ M.T)
-    rb = nn.RigidBodyFrame(rigid_body_id, pos, quat, err, valid)
-    lab = [((rigid_body_id << 16) | (i + 1), labelled[i], sample.labelled_m[i] is None) for i in range(len(labelled))]
-    # what belongs to no asset (strays, wrist markers) streams unlabelled: model id 0
-    loose = [v(p) for extra in (sample.strays_m, sample.wrists_m) if extra is not None for p in extra]
-    lab += [(len(labelled) + 1 + k, p, False) for k, p in enumerate(loose)]
-    others = [labelled[i] for i in range(len(labelled)) if sample.labelled_m[i] is not None]
-    return nn.Frame(
-        frame_number,
-        [(f"cap_{person.name}", labelled)],
-        others,
-        [rb] if valid else [],
-        lab,
-        t_s,
-        stamp_ticks,
-    )
+    sets, others, bodies, lab, loose = [], [], [], [], []
+    for k, (person, sample, T_world_head) in enumerate(entries):
+        rb_id = first_id + k
+        labelled = [v(p) if p is not None else (0.0, 0.0, 0.0) for p in sample.labelled_m]
+        seen = [p for p in sample.labelled_m if p is not None]
+        valid = len(seen) >= 3
+        err = 0.0
+        if valid:
+            model = person.markers_world(T_world_head)
+            err = float(
+                np.mean([np.linalg.norm(p - model[i]) for i, p in enumerate(sample.labelled_m) if p is not None])
+            )
+        pos, quat = pose_from_T(M @ T_world_head @ M.T)
+        if valid:
+            bodies.append(nn.RigidBodyFrame(rb_id, pos, quat, err, valid))
+        lab += [((rb_id << 16) | (i + 1), labelled[i], sample.labelled_m[i] is None) for i in range(len(labelled))]
+        # what belongs to no asset (strays, wrist markers) streams unlabelled: model id 0
+        loose += [v(p) for extra in (sample.strays_m, sample.wrists_m) if extra is not None for p in extra]
+        others += [labelled[i] for i in range(len(labelled)) if sample.labelled_m[i] is not None]
+        sets.append((f"cap_{person.name}", labelled))
+    n_cap = sum(len(s.labelled_m) for _, s, _ in entries)
+    lab += [(n_cap + 1 + k, p, False) for k, p in enumerate(loose)]
+    return nn.Frame(frame_number, sets, others, bodies, lab, t_s, stamp_ticks)

@@ -5,11 +5,18 @@ down), chosen so that the ray from the eyes along the head's X axis meets the ta
 a new target follows the minimum-jerk profile (0.3 to 0.6 s, longer for larger shifts); on top
 comes a small seeded jitter of the angles and of the head centre. Between gaze entries the
 person looks at ``rest`` (the robot by default). Hands and objects move with minimum jerk too.
+
+Every acting person (``World.actors``) has a ``PersonPlayer`` of their own: their gaze entries,
+their rest, their hands, their own jitter. A person looked at is looked at in the face (their head
+centre, which moves only with the sway, so two persons can look at each other). The others sit
+still at their nominal head pose and posture. ``WorldState`` is the scene at one instant seen for
+one person (``person``, the scenario's acting one by default; ``of(name)`` for another), with
+every person's head and hands in ``persons``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,19 +28,58 @@ from sim.world import Gaze, World
 
 
 @dataclass(frozen=True)
+class PersonState:
+    """One person at one instant."""
+
+    person: str
+    T_world_head: np.ndarray
+    posture: Posture
+    looking_at: str  # an object name, a person's name, "robot", "point"; "" for a person who sits still
+    p_target: np.ndarray | None  # the looked-at point (world, m); None for a person who sits still
+    phase: int  # index in the timeline of the gaze entry in force, -1 while at rest
+    shifting: bool  # the head is moving between two targets
+    gaze: Gaze | None
+    acting: bool = True
+
+
+@dataclass(frozen=True)
 class WorldState:
-    """The true world at one instant."""
+    """The true world at one instant, seen for ``person`` (``of`` gives another person's)."""
 
     t_s: float
     T_world_objects: dict[str, np.ndarray]
     person: str
     T_world_head: np.ndarray
     posture: Posture
-    looking_at: str  # an object name, "robot", "point"
+    looking_at: str  # an object name, a person's name, "robot", "point"
     p_target: np.ndarray  # the looked-at point (world, m)
     phase: int  # index in the timeline of the gaze entry in force, -1 while at rest
     shifting: bool  # the head is moving between two targets
     gaze: Gaze | None
+    persons: dict[str, PersonState] = field(default_factory=dict)  # everyone at the table
+
+    def of(self, person: str) -> WorldState:
+        """The same instant seen for ``person`` (an acting person: its head, hands and gaze)."""
+        if person == self.person:
+            return self
+        ps = self.persons.get(person)
+        if ps is None or not ps.acting:
+            raise KeyError(f"{person!r} does not act in this scenario (acting: {', '.join(self.acting)})")
+        return replace(
+            self,
+            person=person,
+            T_world_head=ps.T_world_head,
+            posture=ps.posture,
+            looking_at=ps.looking_at,
+            p_target=ps.p_target,
+            phase=ps.phase,
+            shifting=ps.shifting,
+            gaze=ps.gaze,
+        )
+
+    @property
+    def acting(self) -> tuple[str, ...]:
+        return tuple(n for n, ps in self.persons.items() if ps.acting) or (self.person,)
 
 
 @dataclass
@@ -62,27 +108,38 @@ def gaze_angles(person: PersonModel, p_head_centre: np.ndarray, p_target: np.nda
     return np.array([yaw, pitch])
 
 
-class WorldPlayer:
-    """Plays a scenario's world part over the knowledge's models; deterministic for the seed."""
+class PersonPlayer:
+    """One acting person's timeline: head (gaze plan, jitter, sway) and hands over time."""
 
-    def __init__(self, knowledge: Knowledge, world: World):
+    def __init__(self, knowledge: Knowledge, world: World, name: str, k: int = 0, heads=None):
         self.knowledge, self.world = knowledge, world
-        self.person = knowledge.person(world.person)
+        self.person = knowledge.person(name)
         self.p_head_centre = transform_points(self.person.T_world_seat, self.person.p_seat_head)
         hm = world.head_motion
-        self._jitter = Jitter(world.seed * 7919 + 1, 3, np.radians(hm.jitter_deg))
-        self._sway = Jitter(world.seed * 7919 + 2, 3, hm.sway_mm / 1000.0, f_lo_hz=0.1, f_hi_hz=1.0)
+        base = world.seed * 7919 + 10 * k  # the first actor's streams are the single-person ones
+        self._jitter = Jitter(base + 1, 3, np.radians(hm.jitter_deg))
+        self._sway = Jitter(base + 2, 3, hm.sway_mm / 1000.0, f_lo_hz=0.1, f_hi_hz=1.0)
         self._p_robot = knowledge.robot.T_world_view(0.0, 0.0)[:3, 3]
         self._persons = {p.name: p for p in knowledge.persons if p.name != self.person.name}
-        self.segments = self._plan()
+        self._heads = heads if heads is not None else {}  # name -> PersonPlayer of the acting others
+        self.rest = world.rest_of(name)
+        self.gazes = world.gazes_of(name)
+        self.hand_moves = world.hand_moves_of(name)
+        self.segments = self._plan() if heads is None else []  # WorldPlayer plans once all are built
 
     # --- the gaze plan ---------------------------------------------------------------------------
+
+    def head_centre(self, t_s: float) -> np.ndarray:
+        """The head's centre (world, m): the seat's head point and the sway (the gaze does not move it)."""
+        return self.p_head_centre + self._sway(t_s)
 
     def _target_point(self, target: str | tuple[float, float, float], t_s: float) -> np.ndarray:
         if isinstance(target, tuple):
             return np.array(target)
         if target == "robot":
             return self._p_robot.copy()
+        if target in self._heads:  # an acting person's face, where it is now
+            return self._heads[target].head_centre(t_s)
         if target in self._persons:
             return self._persons[target].T_world_head_nominal()[:3, 3].copy()
         return self.object_pose(target, t_s)[:3, 3].copy()
@@ -102,9 +159,9 @@ class WorldPlayer:
         return lo + (hi - lo) * min(1.0, amplitude / np.radians(60.0))
 
     def _plan(self) -> list[_Segment]:
-        rest = self.world.rest
+        rest = self.rest
         segs = [_Segment(0.0, rest, None, self._target_angles(rest, 0.0), 0.0)]
-        for g in self.world.gazes:
+        for g in self.gazes:
             last = segs[-1]
             if last.gaze is not None and last.end_s < g.at_s:  # back to rest between two gazes
                 self._append(segs, last.end_s, rest, None)
@@ -140,7 +197,7 @@ class WorldPlayer:
         (yaw, pitch), shifting = self._angles(seg, t_s)
         j = self._jitter(t_s)
         R = rot_z(yaw + j[0]) @ rot_y(pitch + j[1]) @ rot_x(j[2])
-        return make_T(R, self.p_head_centre + self._sway(t_s)), seg, shifting
+        return make_T(R, self.head_centre(t_s)), seg, shifting
 
     def object_pose(self, name: str, t_s: float) -> np.ndarray:
         T = self.world.T_world_objects[name]
@@ -158,7 +215,7 @@ class WorldPlayer:
             "left": self.person.posture.left_hand_m.copy(),
             "right": self.person.posture.right_hand_m.copy(),
         }
-        for h in self.world.hand_moves:
+        for h in self.hand_moves:
             if t_s >= h.at_s:
                 p = hands[h.hand]
                 hands[h.hand] = p + min_jerk((t_s - h.at_s) / h.duration_s) * (h.to_seat_m - p)
@@ -175,29 +232,86 @@ class WorldPlayer:
         eyes = self.p_head_centre + R @ self.person.p_head_eyes
         return eyes + R[:, 0] * float(np.linalg.norm(p - eyes))
 
-    def state(self, t_s: float) -> WorldState:
+    def person_state(self, t_s: float) -> PersonState:
         T_head, seg, shifting = self.head_pose(t_s)
         target = seg.target
-        looking_at = target if isinstance(target, str) else "point"
-        return WorldState(
-            t_s,
-            {o.name: self.object_pose(o.name, t_s) for o in self.knowledge.objects},
+        return PersonState(
             self.person.name,
             T_head,
             self.posture(t_s),
-            looking_at,
+            target if isinstance(target, str) else "point",
             self.looked_at_point(seg, t_s),
             seg.gaze.index if seg.gaze else -1,
             shifting,
             seg.gaze,
         )
 
+
+class WorldPlayer:
+    """Plays a scenario's world part over the knowledge's models; deterministic for the seed.
+
+    ``person``, ``segments``, ``head_pose`` and ``posture`` are the scenario's acting person's
+    (``World.person``); ``players`` holds every acting person's ``PersonPlayer``."""
+
+    def __init__(self, knowledge: Knowledge, world: World):
+        self.knowledge, self.world = knowledge, world
+        self.players: dict[str, PersonPlayer] = {}
+        for k, name in enumerate(world.actors):
+            self.players[name] = PersonPlayer(knowledge, world, name, k, self.players)
+        for pl in self.players.values():  # a gaze at another's face needs that person's player
+            pl.segments = pl._plan()
+        self.main = self.players[world.person]
+        self.person = self.main.person
+        self.p_head_centre = self.main.p_head_centre
+        self.segments = self.main.segments
+
+    @property
+    def acting(self) -> tuple[str, ...]:
+        return tuple(self.players)
+
+    def head_pose(self, t_s: float, person: str | None = None) -> tuple[np.ndarray, _Segment, bool]:
+        return self.players[person or self.person.name].head_pose(t_s)
+
+    def posture(self, t_s: float, person: str | None = None) -> Posture:
+        return self.players[person or self.person.name].posture(t_s)
+
+    def object_pose(self, name: str, t_s: float) -> np.ndarray:
+        return self.main.object_pose(name, t_s)
+
+    def state(self, t_s: float) -> WorldState:
+        persons = {}
+        for p in self.knowledge.persons:
+            if p.name in self.players:
+                persons[p.name] = self.players[p.name].person_state(t_s)
+            else:
+                persons[p.name] = PersonState(
+                    p.name, p.T_world_head_nominal(), p.posture, "", None, -1, False, None, False
+                )
+        me = persons[self.person.name]
+        return WorldState(
+            t_s,
+            {o.name: self.object_pose(o.name, t_s) for o in self.knowledge.objects},
+            me.person,
+            me.T_world_head,
+            me.posture,
+            me.looking_at,
+            me.p_target,
+            me.phase,
+            me.shifting,
+            me.gaze,
+            persons,
+        )
+
     def T_world_heads(self, state: WorldState) -> dict[str, np.ndarray]:
-        """Every person's head: the acting one's from the state, the others' nominal."""
+        """Every person's head: the acting ones' from the state, the others' nominal."""
+        if state.persons:
+            return {n: ps.T_world_head for n, ps in state.persons.items()}
         return {
             p.name: (state.T_world_head if p.name == state.person else p.T_world_head_nominal())
             for p in self.knowledge.persons
         }
 
     def postures(self, state: WorldState) -> dict[str, Posture]:
+        if state.persons:
+            return {n: ps.posture for n, ps in state.persons.items()}
         return {p.name: (state.posture if p.name == state.person else p.posture) for p in self.knowledge.persons}

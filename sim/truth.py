@@ -64,7 +64,7 @@ class SceneMeshes:
     """The scene's meshes as ``(name, kind, world RayMesh)``, kind: object, obstacle, person, robot.
 
     Built for 10 Hz ray casts: the fixed ones (obstacles, robot body, idle persons) once, the
-    others moved from prebuilt triangles; the moving person's body is rebuilt only when the
+    others moved from prebuilt triangles; an acting person's body is rebuilt only when their
     posture changes."""
 
     def __init__(self, knowledge: Knowledge):
@@ -86,7 +86,7 @@ class SceneMeshes:
             parts = self._body(p, p.posture)
             parts.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(p.T_world_head_nominal())))
             self.idle[p.name] = parts
-        self._posture_cache: tuple[str, bytes, list[tuple[str, str, RayMesh]]] | None = None
+        self._posture_cache: dict[str, tuple[bytes, list[tuple[str, str, RayMesh]]]] = {}
 
     @staticmethod
     def _body(p, posture) -> list[tuple[str, str, RayMesh]]:
@@ -94,11 +94,11 @@ class SceneMeshes:
 
     def _moving_body(self, p, posture) -> list[tuple[str, str, RayMesh]]:
         key = np.concatenate([np.ravel(posture.left_hand_m), np.ravel(posture.right_hand_m)]).tobytes()
-        cache = self._posture_cache
-        if cache is None or cache[0] != p.name or cache[1] != key:
-            cache = (p.name, key, self._body(p, posture))
-            self._posture_cache = cache
-        return cache[2]
+        cache = self._posture_cache.get(p.name)
+        if cache is None or cache[0] != key:
+            cache = (key, self._body(p, posture))
+            self._posture_cache[p.name] = cache
+        return cache[1]
 
     def object_sphere(self, state: WorldState, name: str) -> tuple[np.ndarray, float]:
         """The bounding sphere (world centre, radius m) of object ``name`` in ``state``."""
@@ -114,9 +114,10 @@ class SceneMeshes:
         with_own_head: bool = False,
         with_robot_head: bool = True,
     ) -> list[tuple[str, str, RayMesh]]:
-        """Every element in ``state``; the acting person's head only when ``with_own_head`` (the
-        person's eyes are inside it, so it is left out of the person's own view), the robot's
-        head only when ``with_robot_head`` (its cameras are inside it)."""
+        """Every element in ``state``; the person's (``state.person``) own head only when
+        ``with_own_head`` (the person's eyes are inside it, so it is left out of the person's own
+        view), the robot's head only when ``with_robot_head`` (its cameras are inside it). Every
+        other acting person (``state.persons``) with their true head and hands."""
         out = [
             (name, "object", m.transformed(state.T_world_objects[name]))
             for name, parts in self.object_meshes.items()
@@ -127,12 +128,17 @@ class SceneMeshes:
             ext, T = self.knowledge.robot.head_box(pan_rad, tilt_rad)
             out.append((f"{self.knowledge.robot.name}.head", "robot", box_mesh(ext, T)))
         for p in self.knowledge.persons:
-            if p.name != state.person:
+            if p.name == state.person:
+                out += self._moving_body(p, state.posture)
+                if with_own_head:
+                    out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(state.T_world_head)))
+                continue
+            ps = state.persons.get(p.name)
+            if ps is None or not ps.acting:
                 out += self.idle[p.name]
                 continue
-            out += self._moving_body(p, state.posture)
-            if with_own_head:
-                out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(state.T_world_head)))
+            out += self._moving_body(p, ps.posture)
+            out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(ps.T_world_head)))
         return out
 
 
@@ -281,11 +287,13 @@ class TruthTick:
     watches: tuple[ElementWatch, ...]
     looking_at: str
     phase: int
+    person: str = ""
 
 
 class TruthOracle:
-    """Decides the true attention of the acting person, tick after tick (``tick``), or sees one
-    instant (``see``). ``width`` x ``height``: the eye camera's pixels (GEO's 320 x 240 by default)."""
+    """Decides the true attention of a person (``state.person``; each has their own dwell), tick
+    after tick (``tick``; ``ticks`` for every acting person at once), or sees one instant
+    (``see``). ``width`` x ``height``: the eye camera's pixels (GEO's 320 x 240 by default)."""
 
     def __init__(
         self,
@@ -349,16 +357,33 @@ class TruthOracle:
         att = self.attention.setdefault(state.person, DwellAttention(self.rules))
         attended = att.update(state.t_s, seen)
         return TruthTick(
-            state.t_s, instant_choice(seen, self.rules), attended, tuple(watches), state.looking_at, state.phase
+            state.t_s,
+            instant_choice(seen, self.rules),
+            attended,
+            tuple(watches),
+            state.looking_at,
+            state.phase,
+            state.person,
         )
+
+    def ticks(self, state: WorldState, pan_rad: float = 0.0, tilt_rad: float = 0.0) -> dict[str, TruthTick]:
+        """One tick for every acting person of ``state`` (each seen with the others' true heads)."""
+        return {name: self.tick(state.of(name), pan_rad, tilt_rad) for name in state.acting}
 
 
 def truth_timeline(
-    oracle: TruthOracle, player, period_s: float = 0.1, pan_rad: float | None = None, tilt_rad: float | None = None
+    oracle: TruthOracle,
+    player,
+    period_s: float = 0.1,
+    pan_rad: float | None = None,
+    tilt_rad: float | None = None,
+    person: str | None = None,
 ) -> list[TruthTick]:
-    """The truth over a whole scenario, offline, the robot's neck held at its initial angles."""
+    """The truth over a whole scenario, offline, the robot's neck held at its initial angles:
+    ``person``'s (the scenario's acting person by default)."""
     w = player.world
     pan = w.pan_rad if pan_rad is None else pan_rad
     tilt = w.tilt_rad if tilt_rad is None else tilt_rad
     n = int(np.floor(w.duration_s / period_s + 1e-9)) + 1
-    return [oracle.tick(player.state(k * period_s), pan, tilt) for k in range(n)]
+    who = person or w.person
+    return [oracle.tick(player.state(k * period_s).of(who), pan, tilt) for k in range(n)]

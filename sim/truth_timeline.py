@@ -31,22 +31,29 @@ def main(argv: list[str] | None = None) -> int:
         player = WorldPlayer(sc.knowledge, sc.world)
         oracle = TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
         stmts = statements(player, ts.dwell_s)
-        cost, prev, bad = [], None, 0
-        print(f"{sc.name}: t_s instant/attended (looking at)")
+        cost, prev, bad = [], {}, 0
+        print(f"{sc.name}: t_s [person] instant/attended (looking at)")
+        many = len(player.acting) > 1
         for k in range(int(np.floor(sc.world.duration_s / args.period + 1e-9)) + 1):
             st = player.state(k * args.period)
             t0 = time.perf_counter()
-            tick = oracle.tick(st, sc.world.pan_rad, sc.world.tilt_rad)
+            ticks = oracle.ticks(st, sc.world.pan_rad, sc.world.tilt_rad)
             cost.append(time.perf_counter() - t0)
-            if (tick.instant, tick.attended) != prev:
-                prev = (tick.instant, tick.attended)
-                print(f"  {tick.t_s:6.2f}  {tick.instant or 'none'}/{tick.attended or 'none'}  ({tick.looking_at})")
-            want = expected_at(stmts, st.person, st.t_s)
-            if want is not None and want != tick.attended:
-                bad += 1
-                print(
-                    f"  {tick.t_s:6.2f}  the author expects {want or 'none'}, the truth says {tick.attended or 'none'}"
-                )
+            for who, tick in ticks.items():
+                tag = f"{who}: " if many else ""
+                if (tick.instant, tick.attended) != prev.get(who):
+                    prev[who] = (tick.instant, tick.attended)
+                    print(
+                        f"  {tick.t_s:6.2f}  {tag}{tick.instant or 'none'}/{tick.attended or 'none'}  "
+                        f"({tick.looking_at})"
+                    )
+                want = expected_at(stmts, who, st.t_s)
+                if want is not None and want != tick.attended:
+                    bad += 1
+                    print(
+                        f"  {tick.t_s:6.2f}  {tag}the author expects {want or 'none'}, "
+                        f"the truth says {tick.attended or 'none'}"
+                    )
         ms = np.array(cost) * 1000.0
         print(
             f"  {len(stmts)} statements, {bad} ticks against them; tick {np.median(ms):.1f} ms median, "

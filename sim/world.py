@@ -1,8 +1,10 @@
 """The ``world`` part of a scenario file: what the world does (the simulator only reads it).
 
 ``knowledge`` (parsed by scene/scenario.py) is what the robot knows; ``world`` is the truth that
-the simulator plays: the true object poses, the robot's initial neck angles, which person acts,
-and a timeline of gaze shifts, hand movements and object movements. The format is documented in
+the simulator plays: the true object poses, the robot's initial neck angles, which persons act,
+and a timeline of gaze shifts, hand movements and object movements. Each gaze and hand entry
+belongs to one person (``person:``, default the scenario's ``person``); every person named by an
+entry, by ``rest`` or by ``persons`` acts on a timeline of their own, the others sit still. The format is documented in
 docs/SCENARIOS.md. Errors name the file, line and key, as scene/scenario.py does.
 """
 
@@ -38,6 +40,7 @@ class Gaze:
     shift_s: float | None = None
     expect: str | None = None
     offset_deg: tuple[float, float] = (0.0, 0.0)
+    person: str = ""  # whose gaze ("" = the scenario's acting person)
 
     @property
     def target_name(self) -> str:
@@ -53,6 +56,7 @@ class HandMove:
     hand: str
     to_seat_m: np.ndarray
     duration_s: float
+    person: str = ""  # whose hand ("" = the scenario's acting person)
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,26 @@ class World:
     hand_moves: tuple[HandMove, ...] = ()
     object_moves: tuple[ObjectMove, ...] = ()
     expect: tuple[ExpectWindow, ...] = ()
+    #: the persons who act (``person`` first, then in the knowledge's order); the others sit still
+    acting: tuple[str, ...] = ()
+    #: a person's own rest target, where it differs from ``rest``
+    rests: dict[str, str | tuple[float, float, float]] = field(default_factory=dict)
+
+    @property
+    def actors(self) -> tuple[str, ...]:
+        return self.acting or (self.person,)
+
+    def rest_of(self, person: str) -> str | tuple[float, float, float]:
+        """Where ``person`` looks between gaze entries (the shared ``rest``, or the robot for the
+        person that ``rest`` names)."""
+        r = self.rests.get(person, self.rest)
+        return "robot" if r == person else r
+
+    def gazes_of(self, person: str) -> tuple[Gaze, ...]:
+        return tuple(g for g in self.gazes if (g.person or self.person) == person)
+
+    def hand_moves_of(self, person: str) -> tuple[HandMove, ...]:
+        return tuple(h for h in self.hand_moves if (h.person or self.person) == person)
 
 
 @dataclass(frozen=True)
@@ -185,7 +209,9 @@ def parse_expect(root: Node, knowledge: Knowledge, world: World) -> tuple[Expect
 
 def parse_world(root: Node, knowledge: Knowledge) -> World:
     w = root.mapping("world")
-    w.check_keys({"seed", "duration_s", "robot", "objects", "person", "rest", "head_motion", "truth", "timeline"})
+    w.check_keys(
+        {"seed", "duration_s", "robot", "objects", "person", "persons", "rest", "head_motion", "truth", "timeline"}
+    )
     duration = w.num("duration_s", lo=0.1, hi=86400.0)
 
     robot = w.mapping("robot")
@@ -209,7 +235,24 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
 
     persons = [p.name for p in knowledge.persons]
     person = w.str("person", persons[0], choices=tuple(persons))
-    rest = _target(w, "rest", knowledge, person) if w.has("rest") else "robot"
+    named = {person}
+    if w.has("persons"):
+        for item in w.items("persons"):
+            if item.value not in persons:
+                raise item.error(f"{item.value!r} is not a person ({', '.join(persons)})")
+            named.add(item.value)
+    rest: str | tuple[float, float, float] = "robot"
+    rests: dict[str, str | tuple[float, float, float]] = {}
+    if w.has("rest") and isinstance(w.child("rest").value, dict):  # {person: target} each their own
+        r = w.mapping("rest")
+        r.check_keys(set(persons))
+        for name in persons:
+            if r.has(name):
+                rests[name] = _target(r, name, knowledge, name)
+                named.add(name)
+        rest = rests.pop(person, "robot")
+    elif w.has("rest"):
+        rest = _target(w, "rest", knowledge, person)
 
     hm = HeadMotion()
     if w.has("head_motion"):
@@ -244,8 +287,11 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         if len(kinds) != 1:
             raise e.error(f"an entry needs exactly one of {', '.join(TIMELINE_KINDS)}")
         at = e.num("at_s", lo=0.0, hi=duration)
+        who = e.str("person", person, choices=tuple(persons)) if kinds[0] != "move" else person
+        if kinds[0] != "move":
+            named.add(who)
         if kinds[0] == "look_at":
-            e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect", "offset_deg"})
+            e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect", "offset_deg", "person"})
             expect = _attended(e, "expect", knowledge) if e.has("expect") else None
             shift = e.num("shift_s", lo=0.05, hi=5.0) if e.has("shift_s") else None
             off = e.vec("offset_deg", 2) if e.has("offset_deg") else [0.0, 0.0]
@@ -255,15 +301,16 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
                 Gaze(
                     i,
                     at,
-                    _target(e, "look_at", knowledge, person),
+                    _target(e, "look_at", knowledge, who),
                     e.num("hold_s", lo=0.0),
                     shift,
                     expect,
                     (float(off[0]), float(off[1])),
+                    who,
                 )
             )
         elif kinds[0] == "hand":
-            e.check_keys({"at_s", "hand", "to", "duration_s"})
+            e.check_keys({"at_s", "hand", "to", "duration_s", "person"})
             hands.append(
                 HandMove(
                     i,
@@ -271,6 +318,7 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
                     e.str("hand", choices=HANDS),
                     np.array(e.vec("to", 3)),
                     e.num("duration_s", lo=0.01, hi=60.0),
+                    who,
                 )
             )
         else:
@@ -282,9 +330,19 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
             moves.append(ObjectMove(i, at, name, T, e.num("duration_s", 0.0, lo=0.0, hi=60.0)))
 
     tl = w.child("timeline") if w.has("timeline") else w
-    _check_order(tl, [(g.index, g.at_s, g.at_s, "look_at") for g in gazes])
-    for hand in HANDS:
-        _check_order(tl, [(h.index, h.at_s, h.at_s + h.duration_s, f"hand {hand}") for h in hands if h.hand == hand])
+    many = len(named) > 1
+    for who in persons:
+        mine = f"{who}'s " if many else ""
+        _check_order(tl, [(g.index, g.at_s, g.at_s, f"{mine}look_at") for g in gazes if g.person == who])
+        for hand in HANDS:
+            _check_order(
+                tl,
+                [
+                    (h.index, h.at_s, h.at_s + h.duration_s, f"{mine}hand {hand}")
+                    for h in hands
+                    if h.hand == hand and h.person == who
+                ],
+            )
     for name in names:
         _check_order(tl, [(m.index, m.at_s, m.at_s + m.duration_s, f"move {name}") for m in moves if m.name == name])
 
@@ -301,13 +359,15 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         tuple(gazes),
         tuple(hands),
         tuple(moves),
+        acting=(person, *(n for n in persons if n in named and n != person)),
+        rests=rests,
     )
 
 
 def _check_order(tl: Node, spans: list[tuple[int, float, float, str]]) -> None:
     """Entries of one kind (one hand, one object, the gaze) must come in time order, without overlap."""
     for (_, _, end0, what), (i, start1, _, _) in zip(spans, spans[1:], strict=False):
-        if start1 < end0 or (what == "look_at" and start1 <= end0):
+        if start1 < end0 or (what.endswith("look_at") and start1 <= end0):
             raise tl.child(i).error(
                 f"{what}: at_s {start1:g} must come after the previous one (ends at {end0:g} s)", "at_s"
             )
