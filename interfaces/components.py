@@ -37,10 +37,12 @@ from interfaces.messages import (
     GroundTruth,
     HeadPose,
     HeadTarget,
+    InteractionEvent,
     JointCommand,
     JointState,
     MarkerFrame,
     ObjectPoses,
+    PersonsPresent,
     StereoImages,
     Visibility,
 )
@@ -128,7 +130,15 @@ MOCAP_CLIENT = Component(
     name="mocap_client",
     doc="cap markers -> head pose and gaze of each person",
     inputs=(InPort("markers", MarkerFrame, "sim/markers", rate_hz=120, queue=256),),
-    outputs=(OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),),
+    outputs=(
+        OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
+        OutPort(
+            "persons",
+            PersonsPresent,
+            rate_hz=2,
+            doc="who is tracked or lost, with times: on every change and every 0.5 s",
+        ),
+    ),
     services=(
         Service(
             "calibrate",
@@ -240,6 +250,7 @@ GEO = Component(
     outputs=(
         OutPort("attention", Attention, rate_hz=30),
         OutPort("events", AttentionEvent, doc="attention start and end"),
+        OutPort("interactions", InteractionEvent, doc="mutual_gaze, people_gazing and joint_attention start and end"),
         OutPort("visibility", Visibility, rate_hz=30, doc="per agent, per element"),
         OutPort(
             "head_target",

@@ -87,9 +87,10 @@ class HandPosition(msgspec.Struct, kw_only=True):
     age_s: float = 0.0
 
 
-class HeadPose(Message, tag=_tag("HeadPose", 2)):
+class HeadPose(Message, tag=_tag("HeadPose", 3)):
     """A person's head pose in the world and the gaze ray (the head's X axis from the eyes), and
-    the person's wrist markers where the knowledge gives them (version 2: ``hands``)."""
+    the person's wrist markers where the knowledge gives them (version 2: ``hands``; version 3:
+    ``stale_reason``, why a stale pose is stale: ``lost: ...`` or ``ambiguous: ...``)."""
 
     person: str
     T_world_head: Pose
@@ -100,6 +101,27 @@ class HeadPose(Message, tag=_tag("HeadPose", 2)):
     stale: bool = False
     age_s: float = 0.0
     hands: list[HandPosition] = []
+    stale_reason: str = ""
+
+
+class PersonState(msgspec.Struct, kw_only=True):
+    """One declared person: tracked (a pose fitted within the last ``lost_after_s``) or lost.
+
+    ``since_ns``: when the person became tracked or lost (0: never seen); ``last_seen_ns``: the last
+    fitted pose's stamp (0: never); ``reason``: why the person is lost (empty when tracked)."""
+
+    person: str
+    tracked: bool
+    since_ns: int = 0
+    last_seen_ns: int = 0
+    reason: str = ""
+
+
+class PersonsPresent(Message, tag=_tag("PersonsPresent", 1)):
+    """Who of the declared persons is at the table now: published when someone appears or is lost,
+    and as a heartbeat (every ``heartbeat_s``) otherwise. ``stamp_ns``: the marker frame's."""
+
+    persons: list[PersonState]
 
 
 class CameraInfo(msgspec.Struct, kw_only=True):
@@ -201,8 +223,12 @@ class Candidate(msgspec.Struct, kw_only=True):
     dwell_progress: float
 
 
-class Attention(Message, tag=_tag("Attention", 1)):
-    """A person's attentional object (``element_id`` -1 when none) and the candidates."""
+class Attention(Message, tag=_tag("Attention", 2)):
+    """A person's attentional object (``element_id`` -1 when none) and the candidates.
+
+    Version 2: ``target_kind``, what the target is: ``object``, ``person`` (named by the person,
+    looked at in the face), ``robot`` (named ``robot``, looked at in its head), "" when none.
+    ``shared`` is this person's: the robot attends this person's target."""
 
     person: str
     element_id: int
@@ -210,15 +236,35 @@ class Attention(Message, tag=_tag("Attention", 1)):
     candidates: Annotated[list[Candidate], msgspec.Meta(max_length=MAX_ELEMENTS)]
     shared: bool = False
     input_stale: bool = False
+    target_kind: str = ""
 
 
-class AttentionEvent(Message, tag=_tag("AttentionEvent", 1)):
-    """Attention started (``kind`` "start") or ended ("end") on an element at ``stamp_ns``."""
+class AttentionEvent(Message, tag=_tag("AttentionEvent", 2)):
+    """Attention started (``kind`` "start") or ended ("end") on an element at ``stamp_ns``.
+
+    Version 2: ``target_kind`` (object, person, robot), as in ``Attention``."""
 
     person: str
     kind: str
     element_id: int
     name: str
+    target_kind: str = ""
+
+
+class InteractionEvent(Message, tag=_tag("InteractionEvent", 1)):
+    """A social gaze relation started (``kind`` "start") or ended ("end") at ``stamp_ns``.
+
+    ``relation``: ``mutual_gaze`` (``persons`` = [the person]: the person attends the robot while the
+    robot looks at that person's face), ``people_gazing`` (``persons`` = [A, B]: A attends B, as
+    ROS4HRI's /humans/interactions/gazing) or ``joint_attention`` (``persons``: the two or more
+    persons who attend the same object ``target``). ``since_ns``: when the relation began (on an
+    end, the start it closes)."""
+
+    relation: str
+    kind: str
+    persons: list[str]
+    target: str = ""
+    since_ns: int = 0
 
 
 class HeadTarget(Message, tag=_tag("HeadTarget", 1)):
@@ -323,6 +369,7 @@ class ComponentState(Message, tag=_tag("ComponentState", 1)):
 ALL_MESSAGES: tuple[type[Message], ...] = (
     MarkerFrame,
     HeadPose,
+    PersonsPresent,
     StereoImages,
     JointState,
     JointCommand,
@@ -330,6 +377,7 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     Visibility,
     Attention,
     AttentionEvent,
+    InteractionEvent,
     HeadTarget,
     BehaviourState,
     GroundTruth,

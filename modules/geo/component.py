@@ -181,6 +181,12 @@ class Geo(ComponentShell):
             for ev in c.events:
                 self.publish("events", ev)
                 self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
+        if cycles:
+            with self._lock:
+                social = eng.interactions(cycles, max(c.attention.stamp_ns for c in cycles))
+            for ev in social:
+                self.publish("interactions", ev)
+                self.log.info("%s %s: %s %s", ev.relation, ev.kind, ",".join(ev.persons), ev.target)
         for c in cycles:
             with self._lock:
                 eng.share(c)
@@ -195,6 +201,15 @@ class Geo(ComponentShell):
             self.info[f"stale/{c.person}"] = str(c.attention.input_stale)
             try:
                 self._log_rerun(c, log_images)
+            except Exception as e:  # rerun must never stop the assessment
+                self.log.warning("rerun logging failed: %s", e)
+        if cycles and self.rr is not None and log_images:
+            try:
+                import rerun as rr
+
+                from modules.geo.rerun_log import log_joint_attention
+
+                log_joint_attention(self.rr, rr, eng)
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)

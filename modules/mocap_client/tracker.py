@@ -38,8 +38,9 @@ class TrackerConfig:
     max_nodes: int = 20000  # identification search budget per frame
     max_turn_rad_s: float = 15.0  # a re-identification further than this from the last pose is refused
     max_speed_m_s: float = 3.0
-    ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio
+    ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio (of >= 0.3 mm)
     acquire_min_markers: int = 4  # markers needed to identify with no recent pose (caps of 3: all 3)
+    acquire_every_s: float = 0.02  # a lost person's full-cloud search runs at most this often
     min_cutoff_hz: float = 2.0
     beta_rot: float = 15.0
     beta_pos: float = 40.0
@@ -61,6 +62,7 @@ class TrackOutput:
     assignment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) point index / -1
     residuals_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,) NaN where not used
     T_fit: np.ndarray | None = None  # the raw least-squares pose of this frame
+    reason: str = ""  # why the pose is stale ("" when it is not): lost, ambiguous, no fit
 
 
 def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
@@ -86,6 +88,7 @@ class PersonTracker:
         c = self.config
         self.filter = OneEuroPose(c.min_cutoff_hz, c.beta_rot, c.beta_pos)
         self._dist = cap.distances()
+        self._cap_radius = float(np.max(np.linalg.norm(cap.p_head_markers, axis=1)))
         self.reset()
 
     def reset(self) -> None:
@@ -101,7 +104,13 @@ class PersonTracker:
         self.filter.T = None
         self.frames = 0
         self.searches = 0
+        self._why = ""
+        self._last_search_ns: int | None = None
         self.refused = 0  # searches refused: more than MAX_SEARCH_POINTS points
+
+    def recent(self, stamp_ns: int) -> bool:
+        """Whether a pose was fitted within ``reacquire_s`` (the tracker follows by prediction)."""
+        return self._last_fit_ns is not None and (stamp_ns - self._last_fit_ns) * 1e-9 < self.config.reacquire_s
 
     @property
     def last(self) -> TrackOutput | None:
@@ -114,6 +123,10 @@ class PersonTracker:
     ) -> tuple[np.ndarray, FitResult | None]:
         cap, c = self.cap, self.config
         usable = valid & ~claimed
+        self._why = ""
+        if int(np.sum(usable)) < 3:
+            self._why = f"lost: {int(np.sum(usable))} unclaimed points, a pose needs 3 markers"
+            return np.full(cap.n, -1, dtype=int), None
         if labels is not None and len(labels) == len(p):
             assign = by_labels(cap.labels, labels, usable)
             if np.sum(assign >= 0) >= 3 or any(lab in cap.labels for lab in labels):
@@ -131,9 +144,24 @@ class PersonTracker:
             fit = self._fit(assign, p)
             if fit is not None:
                 return assign, fit
+            # a re-identification must be plausible (_plausible): only points that close can be the cap
+            since = max(0.0, (stamp_ns - self._last_fit_ns) * 1e-9)
+            reach = self._cap_radius + 0.05 + c.max_speed_m_s * since
+            near = np.linalg.norm(pts - self._last_fit.T[:3, 3], axis=1) <= reach
+            cand, pts = cand[near], pts[near]
+        elif (
+            not recent
+            and self._last_search_ns is not None
+            and 0 <= stamp_ns - self._last_search_ns < c.acquire_every_s * 1e9
+        ):
+            self._why = "lost: waiting to search again"
+            return np.full(cap.n, -1, dtype=int), None
+        if not recent:
+            self._last_search_ns = stamp_ns
         self.searches += 1
         if len(pts) > MAX_SEARCH_POINTS:
             self.refused += 1
+            self._why = f"lost: {len(pts)} points, more than {MAX_SEARCH_POINTS} to search by distances"
             return np.full(cap.n, -1, dtype=int), None
         fits: list[tuple[np.ndarray, FitResult]] = []
         for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
@@ -148,14 +176,23 @@ class PersonTracker:
             fits.append((assign, fit))
         none = (np.full(cap.n, -1, dtype=int), None)
         if not fits:
+            self._why = (
+                f"lost: no {min(c.acquire_min_markers, cap.n)} points match the cap's distances"
+                if not recent
+                else "lost: no points match the cap's distances near the last pose"
+            )
             return none
         fits.sort(key=lambda af: (-len(af[1].used), af[1].rms_m))
         best = fits[0]
         if not recent:
             for _, other in fits[1:]:
-                if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * best[1].rms_m:
+                if len(other.used) < len(best[1].used) or other.rms_m >= c.ambiguity_ratio * max(best[1].rms_m, 3e-4):
                     break
                 if np.linalg.norm(rot_log(best[1].T[:3, :3].T @ other.T[:3, :3])) > 0.1:
+                    self._why = (
+                        f"ambiguous: two labellings fit within {c.ambiguity_ratio:g}x rms "
+                        f"({best[1].rms_m * 1000:.1f} and {other.rms_m * 1000:.1f} mm)"
+                    )
                     return none  # two labellings fit about as well: wait for a frame that tells them apart
         return best
 
@@ -193,13 +230,13 @@ class PersonTracker:
             stamp_ns = self._last_stamp_ns or 0
         assign, fit = self._identify(p, valid, labels, stamp_ns, claimed)
         if fit is None:
-            out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign)
+            out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign, self._why or "lost: no fit")
         else:
             out = self._update(stamp_ns, p, assign, fit)
         self._last_stamp_ns = stamp_ns
         return out
 
-    def _stale(self, stamp_ns: int, found: int, assign: np.ndarray) -> TrackOutput | None:
+    def _stale(self, stamp_ns: int, found: int, assign: np.ndarray, reason: str) -> TrackOutput | None:
         self._prev_used = frozenset()
         self._prev_obs[:] = np.nan
         if self._out is None:
@@ -219,6 +256,7 @@ class PersonTracker:
             assign,
             np.full(self.cap.n, np.nan),
             None,
+            reason,
         )
         return self._out
 
@@ -305,19 +343,32 @@ class PersonTracker:
 
 
 class MultiTracker:
-    """One tracker per person; each takes its markers and leaves the rest to the next."""
+    """One tracker per person over one unlabelled cloud; a marker belongs to one person at most.
+
+    Persons followed by prediction (a recent pose) take their markers first, each within its gate of
+    its own predicted cap, so two heads 0.3 m apart never trade markers; persons being (re)acquired
+    then search only the points nobody claimed. A person whose fit fails is reported stale with the
+    reason. The cost is one prediction per tracked person (N x M distances, N the cap's markers) plus
+    a bounded search per lost one: linear in the persons and in the cloud.
+    """
 
     def __init__(self, caps: list[CapModel], config: TrackerConfig | None = None):
         self.trackers = {c.person: PersonTracker(c, config) for c in caps}
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
         claimed = np.zeros(len(clean_points(points)[0]), dtype=bool)
-        outs = []
-        for tr in self.trackers.values():
+        try:
+            now = int(stamp_ns)
+        except (TypeError, ValueError, OverflowError):
+            now = 0
+        first = [tr for tr in self.trackers.values() if tr.recent(now)]
+        order = first + [tr for tr in self.trackers.values() if not tr.recent(now)]
+        outs: dict[str, TrackOutput] = {}
+        for tr in order:
             out = tr.step(stamp_ns, points, labels, claimed)
             if out is not None:
                 if not out.stale and len(out.assignment) == tr.cap.n:
                     a = out.assignment[out.assignment >= 0]
                     claimed[a[a < len(claimed)]] = True
-                outs.append(out)
-        return outs
+                outs[tr.cap.person] = out
+        return [outs[name] for name in self.trackers if name in outs]
