@@ -9,7 +9,17 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 
-from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadPose, HeadTarget, JointCommand, JointState
+from interfaces.messages import (
+    Attention,
+    AttentionEvent,
+    BehaviourState,
+    GroundTruth,
+    HeadPose,
+    HeadTarget,
+    InteractionEvent,
+    JointCommand,
+    JointState,
+)
 from runtime.client import Client
 from runtime.clock import Clock
 
@@ -29,6 +39,8 @@ class Recorder:
     head_poses: list[Sample] = field(default_factory=list)
     joints: list[Sample] = field(default_factory=list)
     joint_commands: list[Sample] = field(default_factory=list)
+    interactions: list[Sample] = field(default_factory=list)
+    behaviour: list[Sample] = field(default_factory=list)  # attention_behaviour's switches only
 
 
 class Monitor:
@@ -44,15 +56,21 @@ class Monitor:
             ("geo", "head_target", HeadTarget, "head_targets"),
             ("mocap_client", "head_pose", HeadPose, "head_poses"),
             ("head_ctrl", "joint_command", JointCommand, "joint_commands"),
+            ("geo", "interactions", InteractionEvent, "interactions"),
         )
         for comp, port, typ, into in subs:  # what the components published (not what a flood injects)
             client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m), only_publisher=True)
         client.subscribe("sim", "joint_state", JointState, self._on_joint, only_publisher=True)
+        client.subscribe("attention_behaviour", "behaviour", BehaviourState, self._on_behaviour, only_publisher=True)
 
     def _add(self, into: str, msg: object) -> None:
         s = Sample(self.clock.now_ns(), msg)
         with self._lock:
             getattr(self.rec, into).append(s)
+
+    def _on_behaviour(self, msg: BehaviourState) -> None:
+        if msg.switched:
+            self._add("behaviour", msg)
 
     def _on_joint(self, msg: JointState) -> None:
         self._joint_n += 1

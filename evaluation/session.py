@@ -22,6 +22,7 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
+from evaluation.eye_contact import score_mutual_gaze
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.requests import RequestRunner
@@ -118,7 +119,12 @@ def run_once(
             nxt = requests.next_at_s()
             stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
         made = requests.finish() if requests.made_any() else []
-        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
+        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec), **score_mutual_gaze(monitor.rec)}
+        switches = [s.msg for s in monitor.rec.behaviour]
+        if switches:
+            summary["behaviour_switches"] = [
+                {"to": m.behaviour, "phase": m.phase, "reason": m.reason} for m in switches
+            ]
         if before_end is not None and not stop.is_set():
             summary.update(before_end(live))
         if made:

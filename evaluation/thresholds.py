@@ -63,6 +63,8 @@ def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[s
         high("reaction_p95_s", th.max_reaction_p95_s)
     if row.get("reactions_missed"):
         out.append(f"reactions_missed {row['reactions_missed']} > 0")
+    if row.get("mutual_gaze_missed"):  # the person attended the robot and GEO never reported mutual gaze
+        out.append(f"mutual_gaze_missed {row['mutual_gaze_missed']} > 0")
     high("latency_p95_ms", th.max_latency_p95_ms)
     if th.min_expect_agreement is not None and row.get("expect_ticks"):
         low("expect_agreement", th.min_expect_agreement)

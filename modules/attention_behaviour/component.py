@@ -24,7 +24,7 @@ import numpy as np
 from interfaces import keys
 from interfaces.components import ATTENTION_BEHAVIOUR
 from interfaces.messages import BehaviourState, HeadPose, HeadTarget
-from modules.attention_behaviour.arbiter import Arbiter, Decision, FollowPolicy, PolicyError, Switch
+from modules.attention_behaviour.arbiter import ROBOT_TARGET, Arbiter, Decision, FollowPolicy, PolicyError, Switch
 from runtime.component import ComponentShell, ServiceError
 from scene.joints import neck_joints
 
@@ -56,9 +56,9 @@ class AttentionBehaviour(ComponentShell):
     def on_attended(self, msg: HeadTarget) -> None:
         now = self.clock.now_ns()
         with self.lock:
-            self.arbiter.observe(
-                msg.person, msg.name if msg.valid else "", msg.p_world if msg.valid else None, msg.stamp_ns, now
-            )
+            # the robot as the target comes without a point (GEO's head target is not valid then)
+            name = msg.name if msg.valid or msg.name == ROBOT_TARGET else ""
+            self.arbiter.observe(msg.person, name, msg.p_world if msg.valid else None, msg.stamp_ns, now)
             if msg.valid:
                 self.reached[msg.person] = (msg.name, now)
             self._step(now)  # a switch goes out at once; under follow, head_ctrl has GEO's target

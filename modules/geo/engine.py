@@ -207,12 +207,13 @@ class GeoEngine:
                 name=res.name,
                 p_world=(float(p[0]), float(p[1]), float(p[2])),
             )
-        else:
+        else:  # nothing attended, or the robot: no point to look at (the robot's name says which)
+            robot = kind == "robot"
             target = HeadTarget(
                 stamp_ns=stamp,
                 person=person.name,
-                element_id=-1,
-                name="",
+                element_id=res.element_id if robot else -1,
+                name=res.name if robot else "",
                 p_world=(0.0, 0.0, 0.0),
                 valid=False,
             )

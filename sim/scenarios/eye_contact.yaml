@@ -1,6 +1,6 @@
-# Issue 16: alice looks at the robot and the robot looks back (eye contact). The robot becomes an
-# attention target of GEO with issue 15: until then GEO reports no attention while she looks at
-# the robot, and the robot rests; attention_behaviour's reaction to a 'robot' target is unit-tested.
+# Issue 16: alice looks at the robot and the robot looks back (eye contact). GEO has the robot as
+# an attention target (issue 15): attention_behaviour switches to eye_contact and head_ctrl turns to
+# her face; GEO then reports mutual_gaze (eval: mutual_gaze_due / _missed / _max_s).
 name: eye_contact
 description: alice looks at the robot; the robot looks back at her face
 
@@ -78,4 +78,4 @@ world:                          # what the world does: the simulator only
   person: alice
   timeline:
     - {at_s: 1.0, look_at: toolbox, hold_s: 2.0, expect: toolbox}
-    - {at_s: 4.5, look_at: robot, hold_s: 5.0, expect: none}   # issue 15: the robot becomes a target
+    - {at_s: 4.5, look_at: robot, hold_s: 5.0, expect: robot}   # the robot looks back: eye contact, GEO reports mutual_gaze

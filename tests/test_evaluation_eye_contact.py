@@ -1,0 +1,61 @@
+"""Eye contact scored against the truth, without processes: a phase on the robot is due a
+mutual_gaze start of that person within it; short phases are not due."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from evaluation.eye_contact import robot_phases, score_mutual_gaze
+from evaluation.monitor import Sample
+from interfaces.messages import GroundTruth, InteractionEvent, Pose
+
+S = 1_000_000_000
+
+
+def truth(t_s: float, attended: str) -> Sample:
+    msg = GroundTruth(
+        stamp_ns=int(t_s * S),
+        person="alice",
+        T_world_head=Pose((1.5, 0, 1.2), (0, 0, 0, 1)),
+        objects=[],
+        attended=attended,
+        phase="hold",
+        looking_at=attended,
+        instant=attended,
+        t_s=t_s,
+    )
+    return Sample(msg.stamp_ns, msg)
+
+
+def mutual(t_s: float, kind: str = "start", person: str = "alice") -> Sample:
+    msg = InteractionEvent(stamp_ns=int(t_s * S), relation="mutual_gaze", kind=kind, persons=[person], target="robot")
+    return Sample(msg.stamp_ns, msg)
+
+
+@dataclass
+class Rec:
+    truth: list = field(default_factory=list)
+    interactions: list = field(default_factory=list)
+
+
+def _rec(events) -> Rec:
+    # toolbox 0-3 s, robot 3-8 s, a glance at the robot 9-9.5 s, toolbox after
+    ts = [truth(i / 10, "toolbox" if i < 30 else "robot" if i < 80 else "toolbox") for i in range(90)]
+    ts += [truth(9 + i / 10, "robot") for i in range(5)] + [truth(9.5 + i / 10, "toolbox") for i in range(10)]
+    return Rec(ts, events)
+
+
+def test_robot_phases_are_the_runs_on_the_robot():
+    ph = robot_phases([s.msg for s in _rec([]).truth])
+    assert [(p, round(a / S, 1), round(b / S, 1)) for p, a, b in ph] == [("alice", 3.0, 8.0), ("alice", 9.0, 9.5)]
+
+
+def test_mutual_gaze_in_the_phase_is_scored_with_its_delay():
+    out = score_mutual_gaze(_rec([mutual(4.2), mutual(7.9, "end")]))
+    assert out["mutual_gaze_due"] == 1 and out["mutual_gaze_missed"] == 0
+    assert abs(out["mutual_gaze_max_s"] - 1.2) < 1e-6
+
+
+def test_no_mutual_gaze_is_a_miss_and_another_persons_does_not_count():
+    out = score_mutual_gaze(_rec([mutual(4.2, person="bob"), mutual(8.5)]))
+    assert out["mutual_gaze_due"] == 1 and out["mutual_gaze_missed"] == 1 and out["mutual_gaze_max_s"] is None
