@@ -136,6 +136,14 @@ def run_once(
 
         try:
             summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
+            if monitor.rec.behaviour and any(
+                m.msg.behaviour in ("direct", "eye_contact") for m in monitor.rec.behaviour
+            ):
+                from evaluation.plots import plot_gaze
+                from scene.scenario import load_knowledge
+
+                gaze = Path(plots) / plot_name(name, seed).replace(".png", "-gaze.png")
+                summary["gaze_plot"] = str(plot_gaze(monitor.rec, summary, load_knowledge(scenario_path), gaze))
         except ValueError as e:
             summary["plot_error"] = str(e)
     rec_bytes = summary["recording"]["bytes"]

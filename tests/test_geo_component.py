@@ -183,3 +183,22 @@ def test_nan_and_garbage_are_counted_as_rejected(system, world) -> None:
         5.0,
     )
     assert lc.children["geo"].starts == 1 and client.call("geo", "mu") > 0  # alive and answering
+
+
+def test_visible_to_is_answered_by_the_place_task_while_the_cycles_go_on(system, world) -> None:
+    lc, client = system
+    sc, state = world
+    targets = client.collect("geo", "head_target", HeadTarget)
+    with Feeder(client, sc, state):
+        assert wait_until(lambda: len(targets) > 3, 10.0)
+        n0 = len(targets)
+        r = client.call("geo", "visible_to", {"person": state.person, "object": "cup"}, timeout_s=20.0)
+        n1 = len(targets)
+        with pytest.raises(ServiceCallError) as e:  # a GeoInputError in the task is a clean error reply
+            client.call("geo", "visible_to", {"person": "zoe", "object": "cup"}, timeout_s=20.0)
+        assert wait_until(lambda: len(targets) > n1 + 3, 5.0)  # GEO's cycles went on
+    assert r["person"] == state.person and r["object"] == "cup" and isinstance(r["visible"], bool)
+    assert r["answer_s"] >= 0 and n1 >= n0
+    assert e.value.kind == "invalid" and "unknown person 'zoe'" in e.value.message
+    st = client.state("geo")
+    assert any(t.name == "place" for t in st.tasks)
