@@ -408,7 +408,8 @@ HEAD_CTRL = Component(
             "function",
             (Arg("reset", Bool(), False),),
             "dict",
-            doc="marker frame -> head target at this port, of the targets followed: count, median, p95 (ms)",
+            doc="marker frame -> GEO head target followable here (at its port, or at the switch to "
+            "follow that selects it): count, median, p95 (ms)",
         ),
         attribute(
             "limits",

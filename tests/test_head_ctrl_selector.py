@@ -76,3 +76,14 @@ def test_geo_invalid_or_robot_targets_hold_the_head():
     assert s.pick(0).p_world is None
     s.on_geo(geo("alice", "robot", 2))
     assert s.pick(0).p_world is None and not s.follows_geo(geo("alice", "robot", 3), 0)
+
+
+def test_each_geo_target_is_timed_once_when_it_becomes_followable():
+    s = TargetSelector()
+    assert s.on_geo(geo("alice", "cup", 1), 0).seq == 1  # no selector: followed at once
+    s.on_behaviour(state("eye_contact", "alice", p=(1.6, 0.0, 1.2)), 0)
+    assert s.on_geo(geo("alice", "box", 2), 0) is None  # not followed under eye contact
+    got = s.on_behaviour(state("follow", "alice", seq=2), 0)  # the switch makes it followable
+    assert got is not None and got.seq == 2
+    assert s.on_behaviour(state("follow", "alice", seq=3), 0) is None  # once
+    assert s.on_geo(geo("alice", "box", 3), 0).seq == 3

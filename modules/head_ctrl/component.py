@@ -5,7 +5,8 @@ GEO's head target of the followed person, straight from GEO, or the behaviour's 
 ``look_at`` (the activity's point), ``hold`` (after ``stop``, an interrupted or finished
 ``look_at``). The control task ticks every 10 ms: read the joint state, take a new target in
 follow mode, tick the controller, publish the joint command, log to rerun. ``follow_latency``
-reports marker frame -> head target at this port for the GEO targets it followed.
+reports marker frame -> GEO head target followable here, for each one: when it arrives while
+selected, or when a switch to follow selects it (then the path had attention_behaviour's hop).
 """
 
 from __future__ import annotations
@@ -79,14 +80,17 @@ class HeadCtrl(ComponentShell):
     def on_head_target(self, msg: HeadTarget) -> None:
         now = self.clock.now_ns()
         with self.lock:
-            self.selector.on_geo(msg)
-            if msg.valid and msg.stamp_ns and self.selector.follows_geo(msg, now):
-                self.follow_lat_ms.append((now - msg.stamp_ns) * 1e-6)
+            self._timed(self.selector.on_geo(msg, now), now)
 
     def on_behaviour(self, msg: BehaviourState) -> None:
         now = self.clock.now_ns()
         with self.lock:
-            self.selector.on_behaviour(msg, now)
+            self._timed(self.selector.on_behaviour(msg, now), now)
+
+    def _timed(self, ht: HeadTarget | None, now_ns: int) -> None:
+        """A GEO target that became followable now: marker frame -> here, in follow_latency."""
+        if ht is not None and ht.stamp_ns:
+            self.follow_lat_ms.append((now_ns - ht.stamp_ns) * 1e-6)
 
     # --- the control task ----------------------------------------------------------------------
 

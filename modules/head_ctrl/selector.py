@@ -38,13 +38,29 @@ class TargetSelector:
     last_geo: HeadTarget | None = None
     state: BehaviourState | None = None
     state_recv_ns: int = 0
+    followed_keys: dict[str, tuple] = field(default_factory=dict)  # person -> key of the last followable
 
-    def on_geo(self, ht: HeadTarget) -> None:
+    def on_geo(self, ht: HeadTarget, now_ns: int = 0) -> HeadTarget | None:
+        """Store GEO's target; it, when it is followable now (for the follow path's latency)."""
         self.geo[ht.person] = ht
         self.last_geo = ht
+        return self._newly_followable(ht) if self.follows_geo(ht, now_ns) else None
 
-    def on_behaviour(self, st: BehaviourState, recv_ns: int) -> None:
+    def on_behaviour(self, st: BehaviourState, recv_ns: int) -> HeadTarget | None:
+        """Store the selector; GEO's target that it makes followable (a switch to follow someone
+        whose target came before the switch: that target's path had the behaviour's hop)."""
         self.state, self.state_recv_ns = st, recv_ns
+        if st.behaviour != "follow":
+            return None
+        ht = self.geo.get(st.person)
+        return None if ht is None or ht.name in ROBOT_TARGETS else self._newly_followable(ht)
+
+    def _newly_followable(self, ht: HeadTarget) -> HeadTarget | None:
+        key = (ht.source, ht.seq, ht.stamp_ns)
+        if not ht.valid or self.followed_keys.get(ht.person) == key:
+            return None
+        self.followed_keys[ht.person] = key
+        return ht
 
     def selector(self, now_ns: int) -> BehaviourState | None:
         """The behaviour's state when fresh, else None (follow GEO's latest)."""
