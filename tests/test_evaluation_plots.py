@@ -77,3 +77,39 @@ def test_plot_run_writes_a_png(tmp_path):
 def test_plot_run_without_truth_says_so(tmp_path):
     with pytest.raises(ValueError, match="no ground truth"):
         plot_run(Recorder(), {}, tmp_path / "x.png")
+
+
+def test_plot_gaze_draws_the_robot_line_of_sight_per_behaviour(tmp_path):
+    from evaluation.plots import plot_gaze
+    from interfaces.messages import BehaviourState, JointState
+    from scene.robot import JOINT_NAMES
+    from scene.scenario import load_knowledge
+
+    k = load_knowledge("face_to_face")
+    rec = _records()
+    t0 = rec.truth[0].msg.stamp_ns
+    for i, (beh, phase) in enumerate((("direct", "eye_contact"), ("direct", "object"), ("follow", ""))):
+        m = BehaviourState(stamp_ns=t0 + i * 3_000_000_000, behaviour=beh, reason="test", phase=phase, switched=True)
+        rec.behaviour.append(Sample(m.stamp_ns, m))
+    for i in range(100):
+        t = t0 + i * 100_000_000
+        js = JointState(
+            stamp_ns=t, names=list(JOINT_NAMES), position_rad=[0.01 * i - 0.5, 0.3], velocity_rad_s=[0.0, 0.0]
+        )
+        rec.joints.append(Sample(t, js))
+    summary = {
+        "scenario": "direct_visible",
+        "requests": [
+            {
+                "request": "direct_attention alice cup",
+                "outcome": "not_visible",
+                "reason": "hidden_by: toolbox",
+                "suggestion": {"p_world": [0.6, 0.2, 0.78]},
+            }
+        ],
+    }
+    out = plot_gaze(rec, summary, k, tmp_path / "g.png")
+    img = cv2.imread(str(out))
+    assert img is not None and img.shape[0] > 300 and img.shape[1] > 600
+    with pytest.raises(ValueError):
+        plot_gaze(Recorder(), summary, k, tmp_path / "none.png")
