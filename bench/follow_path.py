@@ -44,7 +44,7 @@ def _head_ctrl_latency(live) -> dict:
     }
 
 
-def run(scenario: str, duration_s: float, pairs: int, out: Path) -> list[dict]:
+def run(scenario: str, duration_s: float, pairs: int, out: Path, startup_timeout_s: float = 180.0) -> list[dict]:
     from evaluation.session import run_once
 
     rows = []
@@ -57,6 +57,7 @@ def run(scenario: str, duration_s: float, pairs: int, out: Path) -> list[dict]:
                 out=out,
                 components=VARIANTS[variant],
                 before_end=_head_ctrl_latency,
+                startup_timeout_s=startup_timeout_s,
             )
             rows.append(
                 {
@@ -115,11 +116,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pairs", type=int, default=2, help="pairs of runs (without, with), order alternating")
     p.add_argument("--out", type=Path, default=Path("runs/bench-follow-path"))
     p.add_argument("--json", type=Path, default=None, help="write the rows and the verdict here")
+    p.add_argument("--startup-timeout", type=float, default=180.0, help="seconds for the components to come up")
     args = p.parse_args(argv)
     if args.pairs < 1 or args.duration <= 0:
         p.error("--pairs must be >= 1 and --duration > 0")
     print(HEAD, flush=True)
-    rows = run(args.scenario, args.duration, args.pairs, args.out)
+    rows = run(args.scenario, args.duration, args.pairs, args.out, args.startup_timeout)
     lines = verdict(rows)
     print("\n".join(lines))
     if args.json:
