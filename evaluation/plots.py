@@ -61,16 +61,18 @@ def plot_run(rec, summary: dict, out: Path) -> Path:
         if len(t_att):
             ax.scatter(t_att[shared], y_att[shared] + 0.12, s=4, color="tab:green", label="shared (robot looks at it)")
         for r in summary.get("reaction_detail", []):
-            if r.get("target") in level:
+            # scoring's rows: the truth's change caused at cause_s (older rows: shift_s); a missed one has no reaction
+            t_cause = r.get("cause_s", r.get("shift_s"))
+            if r.get("target") in level and t_cause is not None and r.get("reaction_s") is not None:
                 y = level[r["target"]]
-                ax.axvline(r["shift_s"], color="tab:orange", ls="--", lw=0.8)
+                ax.axvline(t_cause, color="tab:orange", ls="--", lw=0.8)
                 ax.annotate(
                     "",
-                    xy=(r["shift_s"] + r["reaction_s"], y + 0.3),
-                    xytext=(r["shift_s"], y + 0.3),
+                    xy=(t_cause + r["reaction_s"], y + 0.3),
+                    xytext=(t_cause, y + 0.3),
                     arrowprops={"arrowstyle": "->", "color": "tab:orange"},
                 )
-                ax.text(r["shift_s"], y + 0.4, f"react {r['reaction_s']:.2f} s", fontsize=8, color="tab:orange")
+                ax.text(t_cause, y + 0.4, f"react {r['reaction_s']:.2f} s", fontsize=8, color="tab:orange")
         ax.set_yticks(range(len(names)), names)
         ax.set_ylim(-0.5, len(names) - 0.2)
         ax.set_ylabel(person)
