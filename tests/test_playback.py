@@ -163,4 +163,4 @@ def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
     tol = tolerance_s(first, second)
     assert tol < 0.5, f"GEO ran at {1 / first['geo_period_s']:.1f} / {1 / second['geo_period_s']:.1f} Hz"
     assert same_events(first["events"], second["events"], tol) is None, (first["events"], second["events"])
-    assert len(PLAY_COMPONENTS) == 4 and "sim" not in PLAY_COMPONENTS
+    assert len(PLAY_COMPONENTS) == 5 and "sim" not in PLAY_COMPONENTS and "attention_behaviour" in PLAY_COMPONENTS
