@@ -48,6 +48,7 @@ from evaluation.monitor import Monitor
 from interfaces import keys
 from interfaces.components import ALL_COMPONENTS
 from interfaces.messages import (
+    BehaviourState,
     CameraInfo,
     HeadPose,
     HeadTarget,
@@ -119,6 +120,8 @@ def _template(msg_type: type) -> msgspec.Struct:
         )
     if msg_type is HeadTarget:
         return HeadTarget(person="alice", element_id=1, name="cup", p_world=(0.8, -0.3, 0.8))
+    if msg_type is BehaviourState:
+        return BehaviourState(behaviour="direct", reason="x", person="alice", target="cup", p_world=(0.8, -0.3, 0.8))
     if msg_type is StereoImages:
         img = Image(camera="left", width=4, height=4, encoding="mono8", data=bytes(16))
         info = CameraInfo(camera="left", width=4, height=4, K=(2.0, 0, 2, 0, 2.0, 2, 0, 0, 1), T_head_camera=pose)

@@ -9,7 +9,8 @@ thread: ``defer(name)`` gives the queue its validated calls go to, and a task of
 answers each with ``answer_deferred(call)`` (a Zenoh callback must never block the session).
 ``serve()`` first checks that the code covers the contract (every service, activity and task has
 its code, taking the declared arguments; every named bound is resolved; every parameter obeys its
-rule) and fails at start, naming what is missing, when not; it then binds it all to a Zenoh session: ports, services (plus the common ones), tasks, the liveliness
+rule) and fails at start, naming what is missing, when not; it then binds it all to a Zenoh
+session: ports, services (plus the common ones), tasks, the liveliness
 token and the 1 Hz ``state`` port. Every call's arguments are validated against the declaration
 before the handler runs (``interfaces.declaration.validate_args``): handlers get clean values.
 """

@@ -66,6 +66,6 @@ def test_eval_face_to_face_first_gaze_phase(tmp_path: Path):
     assert "face_to_face" in proc.stdout and "phase acc" in proc.stdout
     assert row["reaped"] is True
     summary = json.loads((Path(row["run_dir"]) / "summary.json").read_text())
-    assert len(summary["pids"]) == 5
+    assert len(summary["pids"]) == 6  # sim, mocap_client, viman, geo, attention_behaviour, head_ctrl
     left = [pid for pid in summary["pids"] if _running(pid)]
     assert not left, f"processes left after the eval: {left}"

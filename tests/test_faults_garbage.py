@@ -15,8 +15,11 @@ from scene.scenario import load_root
 
 def test_every_in_port_key_is_covered():
     keys = subscribed_keys(list(LAUNCH_ORDER))
-    assert len(keys) == 7  # 9 in ports, sim/joint_state shared by viman, geo and head_ctrl
-    assert sum(len(subscribed_keys([c])) for c in LAUNCH_ORDER) == 9
+    # 13 in ports on 8 keys: sim/joint_state shared by viman, geo, attention_behaviour and
+    # head_ctrl, mocap_client/head_pose by geo and attention_behaviour, geo/head_target by
+    # attention_behaviour and head_ctrl; attention_behaviour/behaviour is head_ctrl's
+    assert len(keys) == 8
+    assert sum(len(subscribed_keys([c])) for c in LAUNCH_ORDER) == 13
 
 
 @pytest.mark.parametrize(
