@@ -41,7 +41,12 @@ def loop(tmp_path_factory):
         client = Client(launch.router)
         watch = LoopHealth(Monitor(client, launch.clock))
         client.call("sim", "start")
-        assert wait_until(lambda: watch.correct_at(watch.now_s()), 60.0), "attention never established"
+        # alice rests on the robot (a GEO target since issue 15; eye contact) until the timeline
+        # starts: established means correct and on the toolbox
+        assert wait_until(
+            lambda: watch.correct_at(now := watch.now_s()) and set(watch.attention_names(now - 0.5, now)) == {TARGET},
+            60.0,
+        ), "attention never established"
         yield launch, client, watch
     finally:
         if client is not None:
