@@ -117,12 +117,15 @@ def test_face_frame_equals_the_published_head_pose(exported, session):
 def test_attention_matches_geo_events(exported, session):
     out, _ = exported
     events = [(e.stamp_ns, e.kind, e.name) for e in session["events"]]
-    assert [(k, n) for _, k, n in events][:3] == [("start", "toolbox"), ("end", "toolbox"), ("start", "small_box")]
+    # alice may rest on the robot first (a GEO target since issue 15): the gaze plan's objects follow
+    objects = [(k, n) for _, k, n in events if n != "robot"]
+    assert objects[:3] == [("start", "toolbox"), ("end", "toolbox"), ("start", "small_box")]
     rows = read_mcap(out, ["/shared_attention/attention", "/shared_attention/events"])
     exported_events = [
         (stamp(m.header), m.kind, m.target) for topic, _, _, m in rows if topic == "/shared_attention/events"
     ]
-    assert exported_events == events
+    # the export may hold events from before the test's collector joined (alice on the robot at the start)
+    assert exported_events[len(exported_events) - len(events) :] == events
     attention = [(stamp(m.header), m) for topic, _, _, m in rows if topic == "/shared_attention/attention"]
     assert len(attention) > 100  # GEO at 30 Hz for ~11 s; a loaded 2-core machine halves it
     # every change of the exported target is one of GEO's events, at its stamp
@@ -132,10 +135,11 @@ def test_attention_matches_geo_events(exported, session):
         if m.target != prev:
             changes.append((t, "start" if m.target else "end", m.target or prev))
             prev = m.target
-    assert changes == events
+    assert changes[len(changes) - len(events) :] == events
     for _, m in attention:
         if m.target:
-            assert m.target_kind == "object" and 0.5 <= m.watch <= 1.0 and m.target_id >= 0
+            assert m.target_kind in ("object", "robot") and m.target_id >= 0
+            assert m.target_kind == "robot" or 0.5 <= m.watch <= 1.0
         else:
             assert m.target_kind == "" and m.target_id == -1
 
