@@ -60,7 +60,7 @@ def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: 
     assert r["disk_bytes"] > 100_000, r  # it recorded
     assert r["disk_mb_s"] <= DISK_GOAL_MB_S, r
     assert len(r["windows"]) == 2 and all(w["phases"] > 0 for w in r["windows"]), r["windows"]
-    assert set(r["components"]) == {"sim", "mocap_client", "viman", "geo", "head_ctrl"}
+    assert set(r["components"]) == {"sim", "mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl"}
     head = r["components"]["head_ctrl"]
     assert head["samples"] >= 5 and head["slope_mb_h"] is not None
     # 20 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
