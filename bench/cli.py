@@ -1,4 +1,4 @@
-"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]``."""
+"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2,follow_path,placement} [options]``."""
 
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ BENCHES: dict[str, str] = {
     "sim_camera": "bench.sim_camera",
     "ros2": "bench.ros2",
     "clock": "bench.clock",
+    "follow_path": "bench.follow_path",
+    "placement": "bench.placement",
 }
 
 

@@ -6,7 +6,8 @@ the comparison:
 
 - a **phase** is a maximal interval of constant ``attended`` truth lasting at least
   ``min_phase_s``, whatever caused it. It is correct when, over its last ``settle_tail_s``, GEO's
-  attention equals the attended element and is shared (the robot looks at it and sees it), or,
+  attention equals the attended element and is shared (the robot looks at it and sees it; a
+  phase of the robot itself needs no sharing: the robot cannot look at its own head), or,
   where the truth says the robot looks at it and cannot see it (``robot_hidden``: in the true
   world the robot's cameras see it with Watch < mu, another object in the way), GEO's attention
   equals it (sharing is then impossible, whatever GEO does; ``phases_robot_hidden`` counts them); a
@@ -48,6 +49,12 @@ class Thresholds:
     event_tolerance_s: float = 1.0
 
 
+def _needs_sharing(attended: str) -> bool:
+    """Whether a correct attention on ``attended`` must also be shared: not for none, not for the
+    robot itself (its head is the target; eye contact is scored as mutual gaze, not here)."""
+    return bool(attended) and attended != "robot"
+
+
 def truth_phases(truth: list, min_phase_s: float) -> list[tuple[int, int, str]]:
     """(first, last) indices and the attended element of each maximal run of constant
     ``attended`` lasting at least ``min_phase_s``."""
@@ -72,8 +79,11 @@ def cause_index(truth: list, i: int) -> int:
 
 def score(rec, th: Thresholds = Thresholds()) -> dict:
     truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
-    att = sorted((s.msg for s in rec.attention), key=lambda m: m.stamp_ns)
-    out: dict = {"truth_samples": len(truth), "attention_samples": len(att), "attention_events": len(rec.events)}
+    # the truth is the acting person's: GEO's attention of every other person at the table is not scored here
+    persons = {m.person for m in truth}
+    att = sorted((s.msg for s in rec.attention if not persons or s.msg.person in persons), key=lambda m: m.stamp_ns)
+    events = [s for s in rec.events if not persons or s.msg.person in persons]
+    out: dict = {"truth_samples": len(truth), "attention_samples": len(att), "attention_events": len(events)}
     valid = [s.msg for s in rec.head_targets if s.msg.valid]
     timed = valid or [s.msg for s in rec.head_targets]  # none attended all along: GEO's "no target" ones
     lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
@@ -99,9 +109,9 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         return truth[max(i, 0)]
 
     def sharing_done(a) -> bool:
-        """GEO's attention ``a`` is shared, or is none, or the truth says the robot, looking at the
-        element, cannot see it (sharing impossible in the true world)."""
-        return a.shared or not a.name or bool(getattr(truth_at(a.stamp_ns), "robot_hidden", False))
+        """GEO's attention ``a`` is shared, or needs no sharing (none, the robot), or the truth
+        says the robot, looking at the element, cannot see it (sharing impossible in the true world)."""
+        return a.shared or not _needs_sharing(a.name) or bool(getattr(truth_at(a.stamp_ns), "robot_hidden", False))
 
     # phases
     runs = truth_phases(truth, th.min_phase_s)
@@ -207,7 +217,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
     # spurious attention events
     tol = int(th.event_tolerance_s * 1e9)
     spurious = []
-    for s in rec.events:
+    for s in events:
         ev = s.msg
         if ev.kind != "start":
             continue

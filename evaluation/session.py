@@ -19,10 +19,13 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
+from evaluation.eye_contact import score_mutual_gaze
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
+from evaluation.requests import RequestRunner
 from evaluation.scoring import score
 from runtime.launcher import LaunchCancelled, LaunchError
 from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
@@ -61,11 +64,13 @@ def run_once(
     deployment=None,
     host: str | None = None,
     clock_sync: str = "on",
+    before_end: Callable[[LiveSession], dict] | None = None,
 ) -> dict:
     """Run one session of ``scenario`` and return its summary (scores, run_dir, rrd, pids, reaped).
 
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
-    ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``).
+    ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``);
+    ``before_end(live)``, called while the system still runs, adds to the summary (a bench's reads).
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
@@ -107,14 +112,29 @@ def run_once(
             f"running {duration:g} s of scenario time"
         )
         monitor = Monitor(live.client, live.clock)
+        requests = RequestRunner(live.client, load_scenario(scenario_path))
+        last_progress = -1.0
         while not stop.is_set():
             t = live.elapsed_s()
             if t >= duration:
                 break
-            if progress:
+            requests.poll(t)
+            if progress and t - last_progress >= 1.0:
                 say(progress_line(t, monitor))
-            stop.wait(live.clock.wall_s(1.0))
-        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
+                last_progress = t
+            nxt = requests.next_at_s()
+            stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
+        made = requests.finish() if requests.made_any() else []
+        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec), **score_mutual_gaze(monitor.rec)}
+        switches = [s.msg for s in monitor.rec.behaviour]
+        if switches:
+            summary["behaviour_switches"] = [
+                {"to": m.behaviour, "phase": m.phase, "reason": m.reason} for m in switches
+            ]
+        if before_end is not None and not stop.is_set():
+            summary.update(before_end(live))
+        if made:
+            summary["requests"] = made
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
     if plots is not None:
@@ -122,6 +142,14 @@ def run_once(
 
         try:
             summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
+            if monitor.rec.behaviour and any(
+                m.msg.behaviour in ("direct", "eye_contact") for m in monitor.rec.behaviour
+            ):
+                from evaluation.plots import plot_gaze
+                from scene.scenario import load_knowledge
+
+                gaze = Path(plots) / plot_name(name, seed).replace(".png", "-gaze.png")
+                summary["gaze_plot"] = str(plot_gaze(monitor.rec, summary, load_knowledge(scenario_path), gaze))
         except ValueError as e:
             summary["plot_error"] = str(e)
     rec_bytes = summary["recording"]["bytes"]

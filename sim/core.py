@@ -30,7 +30,8 @@ from scene.robot import JOINT_NAMES
 from scene.transforms import pose_from_T
 from sim import natnet_packets as nn
 from sim.expect import expected_at, statements
-from sim.markers import MarkerSynth, natnet_frame, natnet_model
+from sim.gaze_response import GazeResponder, Response, visible_if_looked_at
+from sim.markers import MarkerSynth, natnet_frame_persons, natnet_models
 from sim.neck import NeckPlant
 from sim.player import WorldPlayer, WorldState
 from sim.truth import TruthOracle, TruthTick
@@ -65,11 +66,21 @@ class SimCore:
         self._neck_lock = threading.Lock()
         self._last_neck_ns: int | None = None
         self.markers = MarkerSynth(self.person, marker_noise_mm, marker_dropout, marker_strays, seed=self.seed)
+        # every person's cap joins the one cloud: the acting ones' on their heads, the others' at
+        # their nominal head pose (the strays come with the scenario's acting person's cap)
+        others = [p for p in self.knowledge.persons if p.name != self.person.name]
+        self.synths = {self.person.name: self.markers} | {
+            p.name: MarkerSynth(p, marker_noise_mm, marker_dropout, 0, seed=self.seed + 1 + i)
+            for i, p in enumerate(others)
+        }
         self.image_noise, self.image_blur = image_noise, image_blur
         self._renderer = None
         ts = self.world.truth
         self.oracle = TruthOracle(self.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
         self.statements = statements(self.player, ts.dwell_s)
+        rtg = self.world.responds_to_gaze
+        self.responder = GazeResponder(rtg, self.seed) if rtg is not None else None
+        self.responses: list[Response] = []
         self.frame_number = 0
         # NatNet as Motive streams it: its own tick clock (counted from here), Y up by default; the cap
         # as unlabelled markers ("markers": no Motive asset) or as a Motive rigid body ("rigid-body")
@@ -120,31 +131,41 @@ class SimCore:
     # --- mocap ----------------------------------------------------------------------------------
 
     def natnet_model(self) -> bytes:
-        return natnet_model(self.person, up_axis=self.natnet_up_axis, cap=self.natnet_cap)
+        """Every person's cap (with ``natnet_cap="rigid-body"``: rigid body k+1 for the knowledge's k-th)."""
+        return natnet_models(list(self.knowledge.persons), up_axis=self.natnet_up_axis, cap=self.natnet_cap)
 
     def mocap(self, now_ns: int) -> tuple[MarkerFrame, bytes]:
-        """The marker frame (unlabelled, shuffled) and the same frame as a NatNet packet."""
+        """The marker frame (every person's markers in one cloud, unlabelled, shuffled) and the same
+        frame as a NatNet packet. ``occlude_markers`` hides the scenario's acting person's cap."""
         t = self.t_s(now_ns)
-        T_head = self.player.head_pose(t)[0]
-        sample = self.markers.frame(
-            T_head, occluded=now_ns < self.markers_occluded_until_ns, posture=self.player.posture(t)
-        )
+        st = self.player.state(t)
+        entries = []
+        for p in self.knowledge.persons:
+            ps = st.persons[p.name]
+            occluded = p.name == self.person.name and now_ns < self.markers_occluded_until_ns
+            posture = ps.posture if ps.acting else None
+            entries.append(
+                (p, self.synths[p.name].frame(ps.T_world_head, occluded=occluded, posture=posture), ps.T_world_head)
+            )
         self.frame_number += 1
+        cloud = [s.unlabelled_m for _, s, _ in entries]
+        points = np.vstack(cloud)
+        if len(cloud) > 1:
+            points = points[self.markers.rng.permutation(len(points))]
         msg = MarkerFrame(
             stamp_ns=now_ns,
             frame_number=self.frame_number,
-            positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in sample.unlabelled_m],
+            positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in points],
         )
         packet = nn.frame_of_data(
-            natnet_frame(
+            natnet_frame_persons(
                 self.frame_number,
-                sample,
-                self.person,
-                T_head,
+                entries,
                 self.natnet_clock.ticks(now_ns),
                 t,
                 up_axis=self.natnet_up_axis,
                 cap=self.natnet_cap,
+                cloud_m=points,
             )
         )
         return msg, packet
@@ -221,24 +242,42 @@ class SimCore:
     # --- truth ----------------------------------------------------------------------------------
 
     def truth(self, now_ns: int) -> tuple[GroundTruth, TruthTick, WorldState]:
-        """One tick of the truth at ``now_ns`` (the truth task's period is its clock): the true
-        world seen from the true eyes, the robot's head at the neck's true angles."""
-        st = self.player.state(self.t_s(now_ns))
+        """One tick of the truth at ``now_ns`` for the scenario's acting person (``truths``: all)."""
+        return self.truths(now_ns)[0]
+
+    def truths(self, now_ns: int) -> list[tuple[GroundTruth, TruthTick, WorldState]]:
+        """One tick of the truth at ``now_ns`` (the truth task's period is its clock) for every
+        acting person, the scenario's acting one first: the true world seen from each one's true
+        eyes, the others' true heads and hands in it, the robot's head at the neck's true angles."""
+        world = self.player.state(self.t_s(now_ns))
         pan, tilt = self.joints_at(now_ns)
-        tick = self.oracle.tick(st, float(pan), float(tilt), self.player.state)
         objects = [
             ObjectPose(
                 object_id=o.object_id,
                 name=o.name,
-                T_world_object=pose(st.T_world_objects[o.name]),
+                T_world_object=pose(world.T_world_objects[o.name]),
                 last_seen_ns=now_ns,
                 confidence=1.0,
                 tags_seen=len(o.tags),
             )
             for o in self.knowledge.objects
         ]
+        out = []
+        for name in world.acting:
+            st = world.of(name)
+            tick = self.oracle.tick(st, float(pan), float(tilt), self._state_of(name))
+            if self.responder is not None and name == self.person.name:
+                self._respond(st, float(pan), float(tilt))
+            out.append((self._truth_msg(now_ns, st, tick, objects), tick, st))
+        return out
+
+    def _state_of(self, person: str):
+        """The true world at a time as ``person`` acts in it (the truth's steps between ray casts)."""
+        return lambda t_s: self.player.state(t_s).of(person)
+
+    def _truth_msg(self, now_ns: int, st: WorldState, tick: TruthTick, objects: list[ObjectPose]) -> GroundTruth:
         expect = expected_at(self.statements, st.person, st.t_s)
-        msg = GroundTruth(
+        return GroundTruth(
             stamp_ns=now_ns,
             person=st.person,
             T_world_head=pose(st.T_world_head),
@@ -259,7 +298,28 @@ class SimCore:
             robot_hidden=tick.robot_hidden,
             attended_between=list(tick.attended_between),
         )
-        return msg, tick, st
+
+    def visible_if_looked_at(self, st: WorldState, name: str, pan_rad: float, tilt_rad: float) -> bool:
+        return visible_if_looked_at(self.oracle, self.person, st, name, pan_rad, tilt_rad)
+
+    def _respond(self, st: WorldState, pan_rad: float, tilt_rad: float) -> None:
+        """The person's response to a referential gaze of the robot (``responds_to_gaze``)."""
+        T_view = self.knowledge.robot.T_world_view(pan_rad, tilt_rad)
+        p_eyes = (st.T_world_head @ np.append(self.person.p_head_eyes, 1.0))[:3]
+        objects = {n: T[:3, 3] for n, T in st.T_world_objects.items()}
+        r = self.responder.update(
+            st.t_s,
+            T_view[:3, 3],
+            T_view[:3, 2],
+            p_eyes,
+            objects,
+            lambda n: self.visible_if_looked_at(st, n, pan_rad, tilt_rad),
+        )
+        if r is None:
+            return
+        self.responses.append(r)
+        if r.target:
+            self.player.respond(r.start_s, r.target, self.world.responds_to_gaze.hold_s, 1000 + len(self.responses))
 
     # --- faults ---------------------------------------------------------------------------------
 
@@ -278,6 +338,7 @@ class SimCore:
             "seed": self.seed,
             "t_s": self.t_s(now_ns),
             "person": self.world.person,
+            "persons": list(self.player.acting),
             "objects": [o.name for o in self.knowledge.objects],
             "gazes": [
                 {
@@ -286,6 +347,7 @@ class SimCore:
                     "hold_s": g.hold_s,
                     "expect": g.expect,
                     "offset_deg": list(g.offset_deg),
+                    "person": g.person or self.world.person,
                 }
                 for g in self.world.gazes
             ],

@@ -6,8 +6,8 @@ angles) and the fixed obstacles. The truth's own eye camera is a pinhole at the 
 along the head's X axis, ``fov_deg`` across its width, at GEO's resolution (320 x 240) or finer;
 one ray goes through the centre of every pixel (sim/raycast.py, Moller-Trumbore in numpy).
 
-For each element that could hold attention (every object, every other person; not the fixed
-obstacles, not the robot, not the person themself) whose bounding box reaches the image:
+For each element that could hold attention (every object, every other person, the robot, named
+``robot``; not the fixed obstacles, not the person themself) whose bounding box reaches the image:
 ``desired`` = pixels of its screen rectangle whose ray meets the element alone, ``visible`` =
 those whose first hit among all elements is the element, ``watch = visible / desired``. Then
 the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle to the line of
@@ -23,6 +23,8 @@ included, the robot's own head left out) give the attended element's Watch, the 
 when the robot's view axis points at it (its centre of gravity within half the cone); -1 otherwise.
 ``robot_hidden``: the robot looks at it and still sees it with Watch < mu: the true world does not
 let the robot share that attention, whatever GEO does.
+A person or the robot is looked at in the face: its angle is to its head's centre (its Watch is
+the whole body's, as for any element).
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ class SceneMeshes:
     """The scene's meshes as ``(name, kind, world RayMesh)``, kind: object, obstacle, person, robot.
 
     Built for 10 Hz ray casts: the fixed ones (obstacles, robot body, idle persons) once, the
-    others moved from prebuilt triangles; the moving person's body is rebuilt only when the
+    others moved from prebuilt triangles; an acting person's body is rebuilt only when their
     posture changes."""
 
     def __init__(self, knowledge: Knowledge):
@@ -94,7 +96,7 @@ class SceneMeshes:
             parts = self._body(p, p.posture)
             parts.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(p.T_world_head_nominal())))
             self.idle[p.name] = parts
-        self._posture_cache: tuple[str, bytes, list[tuple[str, str, RayMesh]]] | None = None
+        self._posture_cache: dict[str, tuple[bytes, list[tuple[str, str, RayMesh]]]] = {}
 
     @staticmethod
     def _body(p, posture) -> list[tuple[str, str, RayMesh]]:
@@ -102,11 +104,11 @@ class SceneMeshes:
 
     def _moving_body(self, p, posture) -> list[tuple[str, str, RayMesh]]:
         key = np.concatenate([np.ravel(posture.left_hand_m), np.ravel(posture.right_hand_m)]).tobytes()
-        cache = self._posture_cache
-        if cache is None or cache[0] != p.name or cache[1] != key:
-            cache = (p.name, key, self._body(p, posture))
-            self._posture_cache = cache
-        return cache[2]
+        cache = self._posture_cache.get(p.name)
+        if cache is None or cache[0] != key:
+            cache = (key, self._body(p, posture))
+            self._posture_cache[p.name] = cache
+        return cache[1]
 
     def object_sphere(self, state: WorldState, name: str) -> tuple[np.ndarray, float]:
         """The bounding sphere (world centre, radius m) of object ``name`` in ``state``."""
@@ -122,9 +124,10 @@ class SceneMeshes:
         with_own_head: bool = False,
         with_robot_head: bool = True,
     ) -> list[tuple[str, str, RayMesh]]:
-        """Every element in ``state``; the acting person's head only when ``with_own_head`` (the
-        person's eyes are inside it, so it is left out of the person's own view), the robot's
-        head only when ``with_robot_head`` (its cameras are inside it)."""
+        """Every element in ``state``; the person's (``state.person``) own head only when
+        ``with_own_head`` (the person's eyes are inside it, so it is left out of the person's own
+        view), the robot's head only when ``with_robot_head`` (its cameras are inside it). Every
+        other acting person (``state.persons``) with their true head and hands."""
         out = [
             (name, "object", m.transformed(state.T_world_objects[name]))
             for name, parts in self.object_meshes.items()
@@ -135,12 +138,17 @@ class SceneMeshes:
             ext, T = self.knowledge.robot.head_box(pan_rad, tilt_rad)
             out.append((f"{self.knowledge.robot.name}.head", "robot", box_mesh(ext, T)))
         for p in self.knowledge.persons:
-            if p.name != state.person:
+            if p.name == state.person:
+                out += self._moving_body(p, state.posture)
+                if with_own_head:
+                    out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(state.T_world_head)))
+                continue
+            ps = state.persons.get(p.name)
+            if ps is None or not ps.acting:
                 out += self.idle[p.name]
                 continue
-            out += self._moving_body(p, state.posture)
-            if with_own_head:
-                out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(state.T_world_head)))
+            out += self._moving_body(p, ps.posture)
+            out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(ps.T_world_head)))
         return out
 
 
@@ -289,6 +297,7 @@ class TruthTick:
     watches: tuple[ElementWatch, ...]
     looking_at: str
     phase: int
+    person: str = ""
     robot_watch: float = -1.0  # the attended element's Watch from the robot's cameras, if it looks at it
     robot_hidden: bool = False  # the robot looks at it and sees it with Watch < mu
     attended_between: tuple[str, ...] = ()  # what the steps since the last tick attended, before this one
@@ -300,8 +309,9 @@ SUBSTEP_S = 1.0 / 30.0
 
 
 class TruthOracle:
-    """Decides the true attention of the acting person, tick after tick (``tick``), or sees one
-    instant (``see``). ``width`` x ``height``: the eye camera's pixels (GEO's 320 x 240 by default)."""
+    """Decides the true attention of a person (``state.person``; each has their own dwell), tick
+    after tick (``tick``; ``ticks`` for every acting person at once), or sees one instant
+    (``see``). ``width`` x ``height``: the eye camera's pixels (GEO's 320 x 240 by default)."""
 
     def __init__(
         self,
@@ -323,20 +333,32 @@ class TruthOracle:
         """The true scene as elements: parts grouped by owner (a person, the robot, an object);
         ``robot_view``: as the robot's cameras see it (the person's head in, the robot's out)."""
         groups: dict[str, tuple[str, list[RayMesh]]] = {}
+        heads: dict[str, RayMesh] = {}
         meshes = self._meshes.elements(
             state, pan_rad, tilt_rad, with_own_head=robot_view, with_robot_head=not robot_view
         )
         for name, kind, mesh in meshes:
             owner = name if kind in ("object", "obstacle") else name.split(".", 1)[0]
+            if kind == "robot":
+                owner = "robot"  # the robot as a target is 'robot', whatever its model's name
             groups.setdefault(owner, (kind, []))[1].append(mesh)
+            if kind in ("person", "robot") and name.endswith(".head"):
+                heads[owner] = mesh
         out = []
         for owner, (kind, parts) in groups.items():
             if kind == "object":
                 p_cog = state.T_world_objects[owner][:3, 3].copy()
+            elif owner in heads:  # a person or the robot is looked at in the face: its head's centre
+                b = heads[owner].bounds
+                p_cog = (b[0] + b[1]) / 2.0
             else:
                 b = np.array([m.bounds for m in parts])
                 p_cog = (b[:, 0].min(axis=0) + b[:, 1].max(axis=0)) / 2.0
-            target = kind == "object" or (kind == "person" and (owner != state.person or robot_view))
+            target = (
+                kind == "object"
+                or (kind == "person" and (owner != state.person or robot_view))
+                or (kind == "robot" and not robot_view)
+            )
             out.append(Element(owner, kind, tuple(parts), target, p_cog))
         return out
 
@@ -423,10 +445,30 @@ class TruthOracle:
             tuple(watches),
             state.looking_at,
             state.phase,
+            state.person,
             rw,
             0.0 <= rw < self.rules.mu,
             tuple(sorted({b for b in between if b})),
         )
+
+    def ticks(
+        self,
+        state: WorldState,
+        pan_rad: float = 0.0,
+        tilt_rad: float = 0.0,
+        state_at: Callable[[float], WorldState] | None = None,
+    ) -> dict[str, TruthTick]:
+        """One tick for every acting person of ``state`` (each seen with the others' true heads);
+        ``state_at`` as for ``tick``, the whole world's."""
+        return {
+            name: self.tick(state.of(name), pan_rad, tilt_rad, None if state_at is None else _of(state_at, name))
+            for name in state.acting
+        }
+
+
+def _of(state_at: Callable[[float], WorldState], person: str) -> Callable[[float], WorldState]:
+    """The true world at a time as ``person`` acts in it."""
+    return lambda t_s: state_at(t_s).of(person)
 
 
 def _pose_key(state: WorldState) -> bytes:
@@ -440,11 +482,18 @@ def _pose_key(state: WorldState) -> bytes:
 
 
 def truth_timeline(
-    oracle: TruthOracle, player, period_s: float = 0.1, pan_rad: float | None = None, tilt_rad: float | None = None
+    oracle: TruthOracle,
+    player,
+    period_s: float = 0.1,
+    pan_rad: float | None = None,
+    tilt_rad: float | None = None,
+    person: str | None = None,
 ) -> list[TruthTick]:
-    """The truth over a whole scenario, offline, the robot's neck held at its initial angles."""
+    """The truth over a whole scenario, offline, the robot's neck held at its initial angles:
+    ``person``'s (the scenario's acting person by default)."""
     w = player.world
     pan = w.pan_rad if pan_rad is None else pan_rad
     tilt = w.tilt_rad if tilt_rad is None else tilt_rad
     n = int(np.floor(w.duration_s / period_s + 1e-9)) + 1
-    return [oracle.tick(player.state(k * period_s), pan, tilt, player.state) for k in range(n)]
+    who = person or w.person
+    return [oracle.tick(player.state(k * period_s).of(who), pan, tilt, _of(player.state, who)) for k in range(n)]

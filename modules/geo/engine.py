@@ -19,14 +19,16 @@ from interfaces.messages import (
     ElementVisibility,
     HeadPose,
     HeadTarget,
+    InteractionEvent,
     JointState,
     ObjectPoses,
     Visibility,
 )
 from modules.geo.attention import AttentionConfig, AttentionResult, AttentionState
-from modules.geo.elements import DegenerateMeshError, Element, build_elements
+from modules.geo.elements import ROBOT_TARGET, DegenerateMeshError, Element, build_elements
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.perspective import Assessment, assess
+from modules.geo.social import SocialState, face_looked_at
 from modules.geo.view import camera_view, eye_view
 from modules.geo.world_model import GeoInputError, WorldModel
 from scene.joints import neck_joints
@@ -99,6 +101,12 @@ class GeoEngine:
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
         self._shared_cache: tuple[int, int, bool] | None = None  # (element_id, stamp_ns, shared)
+        self.social = SocialState()
+
+    def target_kind(self, element_id: int) -> str:
+        """The kind of an attention target (object, person, robot); "" for none."""
+        e = self.world.elements.get(element_id) if element_id >= 0 else None
+        return "" if e is None else e.kind
 
     # --- inputs: each raises GeoInputError (counted) and leaves the model as it was ------------
 
@@ -168,6 +176,7 @@ class GeoEngine:
                     name=state.current_name,
                     candidates=[],
                     input_stale=True,
+                    target_kind=self.target_kind(state.current),
                 )
                 out.append(PersonCycle(person.name, None, None, att, None, None))
                 continue
@@ -187,11 +196,17 @@ class GeoEngine:
         self.latest_visibility[person.name] = vis
         events = [
             AttentionEvent(
-                stamp_ns=ev.stamp_ns, person=person.name, kind=ev.kind, element_id=ev.element_id, name=ev.name
+                stamp_ns=ev.stamp_ns,
+                person=person.name,
+                kind=ev.kind,
+                element_id=ev.element_id,
+                name=ev.name,
+                target_kind=self.target_kind(ev.element_id),
             )
             for ev in res.events
         ]
-        if res.element_id >= 0:
+        kind = self.target_kind(res.element_id)
+        if res.element_id >= 0 and kind != "robot":  # the robot cannot look at its own head
             p = self.world.cog_world(res.element_id)
             target = HeadTarget(
                 stamp_ns=stamp,
@@ -200,12 +215,13 @@ class GeoEngine:
                 name=res.name,
                 p_world=(float(p[0]), float(p[1]), float(p[2])),
             )
-        else:
+        else:  # nothing attended, or the robot: no point to look at (the robot's name says which)
+            robot = kind == "robot"
             target = HeadTarget(
                 stamp_ns=stamp,
                 person=person.name,
-                element_id=-1,
-                name="",
+                element_id=res.element_id if robot else -1,
+                name=res.name if robot else "",
                 p_world=(0.0, 0.0, 0.0),
                 valid=False,
             )
@@ -215,8 +231,31 @@ class GeoEngine:
             element_id=res.element_id,
             name=res.name,
             candidates=list(res.candidates),
+            target_kind=kind,
         )
         return PersonCycle(person.name, a, res, att, vis, target, events)
+
+    def interactions(self, cycles: list[PersonCycle], stamp_ns: int) -> list[InteractionEvent]:
+        """The cycle's social events: mutual gaze, people gazing at each other, joint attention."""
+        attended = {c.person: (c.attention.name, c.attention.target_kind) for c in cycles}
+        faces = {}
+        for p in self.knowledge.persons:
+            h = self.world.heads.get(p.name)
+            if h is not None:
+                faces[p.name] = self.world.cog_world(self.world.person_ids[p.name])
+        T_view = self.knowledge.robot.T_world_view(*self.world.neck_rad)
+        looks_at = face_looked_at(T_view, faces, self.config.cone_half_rad)
+        return [
+            InteractionEvent(
+                stamp_ns=ev.stamp_ns,
+                relation=ev.relation.relation,
+                kind=ev.kind,
+                persons=list(ev.relation.persons),
+                target=ev.relation.target,
+                since_ns=ev.since_ns,
+            )
+            for ev in self.social.update(stamp_ns, attended, looks_at)
+        ]
 
     def share(self, c: PersonCycle) -> None:
         """Complete ``c.attention.shared``: does the robot attend to the person's object too?"""
@@ -242,21 +281,23 @@ class GeoEngine:
     def _shared_now(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
         robot = self.knowledge.robot
         pan, tilt = self.world.neck_rad
+        T_view = robot.T_world_view(pan, tilt)
+        d = self.world.cog_world(element_id) - T_view[:3, 3]
+        angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
+        if angle > self.config.cone_half_rad:
+            return False, []  # the robot looks elsewhere: no need to render its cameras (several persons)
         views = []
         ok = True
         for name in robot.cameras:
             v = self._robot_view(name, pan, tilt)
-            a = assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
+            a = assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
             views.append(a)
             self.latest_visibility[v.name] = visibility_msg(
                 v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
             )
             e = a.get(element_id)
             ok = ok and e is not None and e.watch >= self.config.mu
-        T_view = robot.T_world_view(pan, tilt)
-        d = self.world.cog_world(element_id) - T_view[:3, 3]
-        angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
-        return ok and angle <= self.config.cone_half_rad, views
+        return ok, views
 
     def _robot_view(self, camera: str, pan_rad: float, tilt_rad: float):
         """One of the robot's cameras at the neck angles, rendered at GEO's robot resolution."""
@@ -282,7 +323,7 @@ class GeoEngine:
         assess(self.world, self.mr, view, self.world.person_ids[person.name], self.method)
         robot = self.knowledge.robot
         v = self._robot_view(next(iter(robot.cameras)), *self.world.neck_rad)
-        assess(self.world, self.mr, v, self.world.element("robot", robot.name).element_id, self.method)
+        assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
 
     def set_fixed(self, names: list[str]) -> list[str]:
         """Mark these elements (obstacles or objects, by name) fixed: they occlude, never attract."""
@@ -297,8 +338,8 @@ class GeoEngine:
         return self.fixed_names()
 
     def fixed_names(self) -> list[str]:
-        """The fixed obstacles and objects, as ``set_fixed`` takes them (the robot, always fixed since
-        it never attends to itself, is not settable and not listed: the attribute reads what it set)."""
+        """The fixed obstacles and objects, as ``set_fixed`` takes them (persons and the robot are
+        always targets, never settable: the attribute reads what it set)."""
         return sorted(e.name for e in self.world.elements.values() if e.fixed and e.kind in ("obstacle", "object"))
 
 

@@ -16,8 +16,9 @@ import numpy as np
 
 from interfaces.components import MOCAP_CLIENT
 from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
-from modules.mocap_client.head_pose import head_pose_message
+from modules.mocap_client.head_pose import head_pose_message, persons_present_message
 from modules.mocap_client.identify import MAX_SEARCH_POINTS
+from modules.mocap_client.presence import Presence
 from modules.mocap_client.sources.frame import SourceFrame
 from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
 from modules.mocap_client.wrists import hand_trackers
@@ -57,6 +58,7 @@ class MocapClient(ComponentShell):
             if self.args.c3d_markers:
                 self.caps = {self.knowledge.persons[0].name: self._c3d_cap()}
         self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.presence = Presence(list(self.caps))
         self.wrists, self.clusters = hand_trackers(self.knowledge.persons, self.caps)
         self.bodies = {}
         for spec in self.args.rigid_body:
@@ -214,6 +216,12 @@ class MocapClient(ComponentShell):
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
             if log:
                 self._log_rerun(f, o)
+        with self._lock:
+            publish = self.presence.update(int(f.stamp_ns), list(by_person.values()))
+        if publish:
+            msg = persons_present_message(int(f.stamp_ns), self.presence)
+            self.publish("persons", msg)
+            self.info["present"] = ",".join(s.person for s in msg.persons if s.tracked)
 
     def _hands(self, f: SourceFrame, outs, by_person) -> dict:
         """Each person's hand clusters, then wrist markers, among the points that no cap took."""
@@ -319,5 +327,6 @@ class MocapClient(ComponentShell):
         with self._lock:
             self.caps[person] = cap
             self.tracker = MultiTracker(list(self.caps.values()), self.config)
+        self.presence = Presence(list(self.caps))
         self.wrists, self.clusters = hand_trackers(self.knowledge.persons, self.caps)
         return {"person": person, "frames": len(obs), "spread_mm": round(spread_mm, 2), **cap.to_dict()}
