@@ -24,8 +24,8 @@ from modules.viman.pipeline import StereoPipeline
 from modules.viman.tag_pose import rotation_angle_rad
 from scene.transforms import make_T, rot_z, transform_points
 
-#: The budget of ../shared/DESIGN.md: at least 15 stereo pairs per second at 640x480, 6 tags in view.
-GOAL_PAIRS_S = Goal(15, at_most=False)
+#: Issue 19: at least 40 stereo pairs per second at 640x480, 6 tags in view (DESIGN.md asked 15).
+GOAL_PAIRS_S = Goal(40, at_most=False)
 
 
 def _cals(knowledge) -> dict[str, Calibration]:

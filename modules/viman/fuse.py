@@ -110,6 +110,7 @@ def _estimate_one(
     inits: list[tuple[np.ndarray, float]] = []
     stereo = False
     ambiguous = False
+    stereo_only: tuple[np.ndarray, float] | None = None
     for k, cams in tags.items():
         tag = catalogue.by_tag[k][1]
         corners_obj = transform_points(tag.T_object_tag, tag_corners_tag(tag.size_m))
@@ -124,6 +125,8 @@ def _estimate_one(
                     a.uv[k], b.uv[k], T_left_right, tag.size_m, float(a.cal.K[0, 0]), float(b.cal.K[0, 0])
                 )
                 inits.append((a.cal.T_head_camera @ T_a_tag @ invert(tag.T_object_tag), rms * 0.5))
+                if len(tags) == 1 and len(cams) == 2:
+                    stereo_only = (inits[-1][0], rms)
                 stereo = True
                 continue
             except ValueError:
@@ -136,6 +139,10 @@ def _estimate_one(
         ambiguous = ambiguous or m.ambiguous
         for T, e in ((m.T_cam_tag, m.error_px), (m.T_cam_tag_alt, m.error_alt_px)):
             inits.append((v.cal.T_head_camera @ T @ invert(tag.T_object_tag), e))
+    if stereo_only is not None:
+        # one tag, seen by two cameras: its stereo fit was refined over exactly these corners already
+        T, rms = stereo_only
+        return _accept(obj, T, rms, max_rms_px, len(tags), True, False)
     # each initial guess refined over every corner; the best fit wins, the prior breaks near-ties
     fits = []
     for T0, _ in sorted(inits, key=lambda x: x[1])[:4]:
@@ -146,6 +153,12 @@ def _estimate_one(
     if prior is not None and len(fits) > 1:
         near = [f for f in fits if f[1] <= max(1.5 * rms, rms + 0.3)]
         T, rms = min(near, key=lambda f: rotation_angle_rad(f[0][:3, :3], prior[:3, :3]))
+    return _accept(obj, T, rms, max_rms_px, len(tags), stereo, ambiguous and not stereo)
+
+
+def _accept(
+    obj: ObjectModel, T: np.ndarray, rms: float, max_rms_px: float, tags_seen: int, stereo: bool, ambiguous: bool
+) -> ObjectEstimate | None:
     if rms > max_rms_px:
         return None
-    return ObjectEstimate(obj.object_id, obj.name, T, rms, len(tags), stereo, ambiguous and not stereo)
+    return ObjectEstimate(obj.object_id, obj.name, T, rms, tags_seen, stereo, ambiguous)

@@ -4,6 +4,7 @@ component shell feeds it and publishes what it returns."""
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +47,9 @@ class StereoPipeline:
         self.cameras = cameras
         self.options = (options or DetectorOptions()).validated()
         self.detectors = {c: TagDetector(self.options, slot=f"viman/{c}") for c in cameras}
+        # one thread per extra camera: the C detector runs without the GIL (ctypes), so the two
+        # images of a pair are searched at once on two cores
+        self._pool = ThreadPoolExecutor(len(cameras) - 1, "viman-detect") if len(cameras) > 1 else None
         self.tracker = Tracker(tracker)
         self.max_rms_px = max_rms_px
         self.unknown_total = 0
@@ -56,6 +60,14 @@ class StereoPipeline:
             d.configure(options)
         self.options = options
         return options
+
+    def detect(self, images: dict[str, np.ndarray]) -> dict[str, list[TagDetection]]:
+        """Every camera's detections, the cameras searched in parallel (the first in this thread)."""
+        first, *rest = self.cameras
+        futures = {c: self._pool.submit(self.detectors[c].detect, images[c]) for c in rest}
+        out = {first: self.detectors[first].detect(images[first])}
+        out.update({c: f.result() for c, f in futures.items()})
+        return out
 
     def process(
         self,
@@ -68,16 +80,15 @@ class StereoPipeline:
         """Detect, fit and track one synchronised set of images (``images[camera]`` RGB or grey)."""
         T_world_head = self.robot.T_world_head(pan_rad, tilt_rad)
         T_head_world = invert(T_world_head)
-        dets = {}
-        views = []
         for c in self.cameras:
             img, cal = images[c], cals[c]
             if img.shape[0] != cal.height or img.shape[1] != cal.width:
                 raise ValueError(
                     f"{c} image is {img.shape[1]}x{img.shape[0]}, its calibration {cal.width}x{cal.height}"
                 )
-            dets[c] = [d for d in self.detectors[c].detect(img) if d.family == self.options.family]
-            views.append(make_view(cal, dets[c]))
+        found = self.detect(images)
+        dets = {c: [d for d in found[c] if d.family == self.options.family] for c in self.cameras}
+        views = [make_view(cals[c], dets[c]) for c in self.cameras]
         priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items()}
         estimates, unknown = estimate_objects(views, self.catalogue, priors, self.max_rms_px)
         self.unknown_total += unknown

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from modules.viman.calibration import Calibration
 from scene.objects import tag_corners_tag
@@ -134,35 +133,48 @@ def _residuals_px(T_ref_body: np.ndarray, obs: list[Observation]) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """Skew matrices of vectors (N, 3) -> (N, 3, 3)."""
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return S
+#: Index orders of a cross product: (q x a)_i = q_{i+1} a_{i+2} - q_{i+2} a_{i+1}.
+_NEXT, _PREV = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a rotation vector (Rodrigues' formula; no scipy object per call)."""
+    theta = float(np.sqrt(w @ w))
+    if theta < 1e-12:
+        return np.eye(3)
+    kx, ky, kz = w / theta
+    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
+    return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * (K @ K)
 
 
 def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int = 12) -> tuple[np.ndarray, float]:
     """Refine a rigid pose over the reprojection error in every observation (Levenberg-Marquardt,
-    analytic Jacobian, rotation perturbed on the left); returns the pose and the RMS error (px)."""
+    analytic Jacobian, rotation perturbed on the left); returns the pose and the RMS error (px).
+
+    Vectorised over every point of every camera at once: about 15 numpy calls per evaluation,
+    whatever the number of points (the fit of 6 tags per stereo pair is call-bound, not flop-bound).
+    """
     p_body = np.concatenate([o.p_body for o in obs])
     uv = np.concatenate([o.uv for o in obs])
-    fx = np.concatenate([np.full(len(o.p_body), o.fx) for o in obs])
+    fx = np.concatenate([np.full(len(o.p_body), float(o.fx)) for o in obs])
     T_cam_ref = np.concatenate([np.repeat(invert(o.T_ref_cam)[None], len(o.p_body), 0) for o in obs])
     Rc, tc = T_cam_ref[:, :3, :3], T_cam_ref[:, :3, 3]
+    n = len(p_body)
+    Jp = np.zeros((n, 2, 3))
 
     def evaluate(R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = p_body @ R.T  # rotated body points, (N, 3)
-        p_cam = np.einsum("nij,nj->ni", Rc, q + t) + tc
+        p_cam = (Rc @ (q + t)[:, :, None])[:, :, 0] + tc
         z = np.maximum(p_cam[:, 2], 1e-6)
-        res = ((p_cam[:, :2] / z[:, None]) - uv) * fx[:, None]
-        Jp = np.zeros((len(z), 2, 3))
-        Jp[:, 0, 0] = Jp[:, 1, 1] = fx / z
-        Jp[:, 0, 2] = -fx * p_cam[:, 0] / z**2
-        Jp[:, 1, 2] = -fx * p_cam[:, 1] / z**2
-        JR = np.einsum("nij,njk->nik", Jp, Rc)  # d res / d p_ref
-        J = np.concatenate([np.einsum("nij,njk->nik", JR, -_skew(q)), JR], axis=2)
-        return res.ravel(), J.reshape(-1, 6)
+        fz = fx / z
+        res = (p_cam[:, :2] * fz[:, None] - uv * fx[:, None]).ravel()
+        Jp[:, 0, 0] = Jp[:, 1, 1] = fz
+        Jp[:, :, 2] = -p_cam[:, :2] * (fz / z)[:, None]
+        JR = Jp @ Rc  # d res / d p_ref, (N, 2, 3)
+        # d p_ref / d omega = -[q]x, so each row a of JR gives a @ -[q]x = q x a
+        qa, qb = q[:, None, _NEXT], q[:, None, _PREV]
+        J = np.concatenate([qa * JR[:, :, _PREV] - qb * JR[:, :, _NEXT], JR], axis=2)
+        return res, J.reshape(-1, 6)
 
     R, t = T_ref_body[:3, :3].copy(), T_ref_body[:3, 3].copy()
     res, J = evaluate(R, t)
@@ -170,13 +182,13 @@ def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int 
     for _ in range(iterations):
         H, g = J.T @ J, J.T @ res
         step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-9), g)
-        R_new = Rotation.from_rotvec(step[:3]).as_matrix() @ R
+        R_new = _rotvec_matrix(step[:3]) @ R
         t_new = t + step[3:]
         res_new, J_new = evaluate(R_new, t_new)
         cost_new = float(res_new @ res_new)
         if cost_new < cost:
             R, t, res, J, lam = R_new, t_new, res_new, J_new, max(lam / 10.0, 1e-7)
-            done = cost - cost_new < 1e-10 * max(cost, 1e-12) or np.linalg.norm(step) < 1e-10
+            done = cost - cost_new < 1e-10 * max(cost, 1e-12) or float(step @ step) < 1e-20
             cost = cost_new
             if done:
                 break
@@ -184,7 +196,7 @@ def refine_pose(T_ref_body: np.ndarray, obs: list[Observation], iterations: int 
             lam *= 10.0
             if lam > 1e6:
                 break
-    rms = float(np.sqrt(cost / max(len(p_body), 1)))
+    rms = float(np.sqrt(cost / max(n, 1)))
     return make_T(R, t), rms
 
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from modules.viman.tag_pose import rotation_angle_rad
 from scene.transforms import make_T
@@ -45,6 +45,14 @@ def measurement_quality(rms_px: float, stereo: bool) -> float:
     return q if stereo else 0.8 * q
 
 
+def slerp(R0: np.ndarray, R1: np.ndarray, alpha: float) -> np.ndarray:
+    """The rotation ``alpha`` of the way from ``R0`` to ``R1`` along the shortest arc (``R1`` at 1)."""
+    if alpha >= 1.0:
+        return R1.copy()
+    rvec = cv2.Rodrigues(np.ascontiguousarray(R0.T @ R1))[0]
+    return R0 @ cv2.Rodrigues(alpha * rvec)[0]
+
+
 class Tracker:
     def __init__(self, settings: TrackerSettings | None = None):
         self.settings = settings or TrackerSettings()
@@ -67,8 +75,7 @@ class Tracker:
         else:
             alpha = s.alpha_min + (1.0 - s.alpha_min) * r**2
         p = tr.T_world_object[:3, 3] + alpha * (T_world_object[:3, 3] - tr.T_world_object[:3, 3])
-        rots = Rotation.from_matrix(np.stack([tr.T_world_object[:3, :3], T_world_object[:3, :3]]))
-        R = Slerp([0.0, 1.0], rots)(alpha).as_matrix()
+        R = slerp(tr.T_world_object[:3, :3], T_world_object[:3, :3], alpha)
         decayed = self.confidence(tr, stamp_ns)
         tr.T_world_object = make_T(R, p)
         tr.confidence_seen = min(1.0, max(quality, decayed + 0.5 * quality))
