@@ -28,23 +28,29 @@ def times_ms(fn: Callable[[], object], n: int, warm: int = 1) -> list[float]:
     return out
 
 
-def interleaved_ms(fns: Sequence[Callable[[], object]], repeat: int, warm: int = 1) -> list[list[float]]:
-    """Wall times (ms) of each function, run in turn within each of ``repeat`` rounds."""
+def interleaved_ms(
+    fns: Sequence[Callable[[], object]], repeat: int, warm: int = 1, clock: Callable[[], int] = time.perf_counter_ns
+) -> list[list[float]]:
+    """Times (ms) of each function, run in turn within each of ``repeat`` rounds: wall time, or
+    ``clock=time.thread_time_ns`` for this thread's CPU time (what a loaded machine does not
+    stretch: preemption by other jobs is left out)."""
     for _ in range(warm):
         for fn in fns:
             fn()
     out: list[list[float]] = [[] for _ in fns]
     for _ in range(repeat):
         for fn, ts in zip(fns, out, strict=True):
-            t0 = time.perf_counter_ns()
+            t0 = clock()
             fn()
-            ts.append((time.perf_counter_ns() - t0) / 1e6)
+            ts.append((clock() - t0) / 1e6)
     return out
 
 
-def interleaved_medians_ms(fns: Sequence[Callable[[], object]], repeat: int, warm: int = 1) -> list[float]:
+def interleaved_medians_ms(
+    fns: Sequence[Callable[[], object]], repeat: int, warm: int = 1, clock: Callable[[], int] = time.perf_counter_ns
+) -> list[float]:
     """The median of each function's times from ``interleaved_ms``."""
-    return [float(np.median(ts)) for ts in interleaved_ms(fns, repeat, warm)]
+    return [float(np.median(ts)) for ts in interleaved_ms(fns, repeat, warm, clock)]
 
 
 def percentile(values: Sequence[float], q: float) -> float | None:

@@ -7,6 +7,7 @@ what was expected, what came, and where in the message.
 from __future__ import annotations
 
 import math
+import typing
 from typing import TypeVar
 
 import msgspec
@@ -117,7 +118,8 @@ def check_stamp(msg: Message, now_ns: int, window_ns: int = STAMP_WINDOW_NS) -> 
 def validate(msg: Message) -> None:
     """Checks beyond the types: finite floats, consistent lengths, image sizes (against their
     calibration), unit quaternions."""
-    _check_finite(msg, "$")
+    if not _finite_fast(msg):  # the exact check, with the path of what failed, only when needed
+        _check_finite(msg, "$")
     if isinstance(msg, JointState | JointCommand):
         if not (len(msg.names) == len(msg.position_rad) == len(msg.velocity_rad_s)):
             raise DecodeError("invalid", "names, position_rad and velocity_rad_s differ in length")
@@ -165,3 +167,100 @@ def _check_finite(value, path: str) -> None:
             n = math.sqrt(sum(q * q for q in value.quat_xyzw))
             if abs(n - 1.0) > 1e-3:
                 raise DecodeError("invalid", f"{path}.quat_xyzw has norm {n:.4f}, not 1")
+
+
+# --- the fast path of the finite check ----------------------------------------------------------
+# Per struct type, once: which fields hold floats and how (a float, a sequence of floats, a list of
+# float sequences, a struct, a list of structs). A sequence of floats is finite when its sum is
+# (inf - inf is nan); a sum that overflows sends the message to the exact check above, which then
+# accepts it. No Python loop per float, no path string per element: a 2-joint JointState costs
+# about 1 us instead of 17.
+
+_FLOAT, _FLOATS, _FLOATSS, _STRUCT, _STRUCTS, _ANY = range(6)
+_PLANS: dict[type, tuple[tuple[str, int, type | None], ...]] = {}
+
+
+def _strip(tp):
+    while typing.get_origin(tp) is typing.Annotated:
+        tp = typing.get_args(tp)[0]
+    return tp
+
+
+def _is_floats(tp) -> bool:
+    """tuple[float, ...], tuple[float, float, float], list[float]."""
+    tp = _strip(tp)
+    if typing.get_origin(tp) not in (list, tuple):
+        return False
+    args = [a for a in typing.get_args(tp) if a is not Ellipsis]
+    return bool(args) and all(_strip(a) is float for a in args)
+
+
+def _kind(tp) -> tuple[int, type | None] | None:
+    tp = _strip(tp)
+    if tp is float:
+        return _FLOAT, None
+    if tp in (int, str, bool, bytes):
+        return None
+    if isinstance(tp, type) and issubclass(tp, msgspec.Struct):
+        return _STRUCT, tp
+    if _is_floats(tp):
+        return _FLOATS, None
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is list and len(args) == 1:
+        inner = _strip(args[0])
+        if inner in (int, str, bool, bytes):
+            return None
+        if _is_floats(inner):
+            return _FLOATSS, None
+        if isinstance(inner, type) and issubclass(inner, msgspec.Struct):
+            return _STRUCTS, inner
+    if origin is dict and len(args) == 2 and all(_strip(a) in (int, str, bool) for a in args):
+        return None
+    return _ANY, None
+
+
+def _plan(cls: type) -> tuple[tuple[str, int, type | None], ...]:
+    plan = _PLANS.get(cls)
+    if plan is None:
+        hints = typing.get_type_hints(cls, include_extras=True)
+        fields = []
+        for name in cls.__struct_fields__:
+            k = _kind(hints[name])
+            if k is not None:
+                fields.append((name, *k))
+        plan = _PLANS[cls] = tuple(fields)
+    return plan
+
+
+def _finite_fast(value: msgspec.Struct) -> bool:
+    """True when every float of the struct is finite and every Pose's quaternion is a unit one
+    (False: let the exact check say what and where)."""
+    isfinite = math.isfinite
+    for name, kind, _sub in _plan(type(value)):
+        v = getattr(value, name)
+        if kind == _FLOATS:
+            if not isfinite(sum(v)):
+                return False
+        elif kind == _FLOAT:
+            if not isfinite(v):
+                return False
+        elif kind == _STRUCT:
+            if not _finite_fast(v):
+                return False
+        elif kind == _FLOATSS:
+            if not isfinite(sum(map(sum, v))):
+                return False
+        elif kind == _STRUCTS:
+            for item in v:
+                if not _finite_fast(item):
+                    return False
+        else:
+            try:
+                _check_finite(v, "$")
+            except DecodeError:
+                return False
+    if type(value) is Pose:
+        q = value.quat_xyzw
+        if abs(math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) - 1.0) > 1e-3:
+            return False
+    return True

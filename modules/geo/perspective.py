@@ -26,7 +26,7 @@ import numpy as np
 
 from interfaces.components import GEO_METHODS
 from modules.geo.mental_rotation import MentalRotation
-from modules.geo.silhouette import Spans, batch_edge_spans, convex_spans, spans_from_rows
+from modules.geo.silhouette import batch_edge_spans, convex_spans
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
@@ -161,6 +161,49 @@ def assess(
     return Assessment(view, ids, out, mr.renders - renders0)
 
 
+@dataclass
+class _Silhouette:
+    """One element's desired silhouette in one view, before the union with its visible pixels:
+    ``count`` alone (one batched convex part, no mask asked) or ``mask`` over ``rect``."""
+
+    count: int
+    rect: tuple[int, int, int, int] = (0, 0, 0, 0)
+    mask: np.ndarray | None = None
+
+
+_NOTHING = _Silhouette(0)
+
+
+class SilhouetteCache:
+    """Per view name, the last view's key and each element's silhouette with the part poses it
+    was computed from: an element whose poses and view did not change is not projected again
+    (the table and the floor in a robot camera while the neck holds still; every element in a
+    person view that did not move)."""
+
+    def __init__(self) -> None:
+        self._views: dict[str, tuple[bytes, dict[int, tuple[tuple, _Silhouette]]]] = {}
+
+    def for_view(self, view: View, want_masks: bool) -> dict[int, tuple[tuple, _Silhouette]]:
+        key = b"".join(
+            (
+                np.array([view.width, view.height, view.znear_m, view.zfar_m, float(want_masks)]).tobytes(),
+                view.K.tobytes(),
+                np.asarray(view.T_world_optical, dtype=float).tobytes(),
+            )
+        )
+        got = self._views.get(view.name)
+        if got is None or got[0] != key:
+            got = self._views[view.name] = (key, {})
+        return got[1]
+
+
+def _cache_of(mr: MentalRotation) -> SilhouetteCache:
+    cache = getattr(mr, "silhouette_cache", None)
+    if cache is None:
+        cache = mr.silhouette_cache = SilhouetteCache()
+    return cache
+
+
 def _desired_fast(
     mr: MentalRotation,
     view: View,
@@ -170,71 +213,120 @@ def _desired_fast(
     unplaced: set[tuple[int, str]],
     want_masks: bool,
 ) -> dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]]:
-    """Pr_desired of every element from exact silhouettes (see the module's docstring)."""
+    """Pr_desired of every element from exact silhouettes (see the module's docstring).
+
+    Silhouettes of elements whose part poses and view did not change come from the cache; the
+    others are projected together: every vertex of every part in one matrix product, every
+    (edge, row) crossing in one pass (``batch_edge_spans``), each multi-part element's mask in one
+    expression. Only the union with the element's visible pixels is redone every time."""
+    cached = _cache_of(mr).for_view(view, want_masks)
+    sil: dict[int, _Silhouette] = {}
+    todo = []
+    for eid, parts in items:
+        key = tuple((id(p), T.tobytes()) for p, T in parts)
+        hit = cached.get(eid)
+        if hit is not None and hit[0] == key:
+            sil[eid] = hit[1]
+        else:
+            todo.append((eid, parts, key))
+    if todo:
+        fresh = _silhouettes(mr, view, todo, unplaced, want_masks)
+        for eid, _, key in todo:
+            sil[eid] = fresh.get(eid, _NOTHING)  # out of the view frustum: nothing
+            cached[eid] = (key, sil[eid])
+    out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]] = {}
+    for eid, sl in sil.items():
+        if sl.mask is None:
+            out[eid] = (sl.count, sl.rect, None)
+            continue
+        r0, r1, c0, c1 = sl.rect
+        sub = ids[r0:r1, c0:c1] == eid
+        mask = sl.mask | sub
+        out[eid] = (int(np.count_nonzero(mask)) + int(counts[eid]) - int(np.count_nonzero(sub)), sl.rect, mask)
+    return out
+
+
+def _silhouettes(
+    mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]], want_masks: bool
+) -> dict[int, _Silhouette]:
+    """The silhouettes of the elements in ``todo`` ((eid, parts, key) each), those in view only."""
     T_cam = view.T_optical_world
     K = view.K
-    batch_uv: list[np.ndarray] = []
-    batch_edges: list[np.ndarray] = []
-    owner: list[int] = []  # element id of each batched part
-    other: dict[int, list[Spans]] = {}  # near-plane crossing parts: hull spans
-    render: set[int] = set()  # elements with a part that must be rendered alone
-    flat = [(eid, part, T) for eid, parts in items for part, T in parts]
+    H, W = view.height, view.width
+    flat = [(eid, part, T) for eid, parts, _ in todo for part, T in parts]
     if not flat:
         return {}
-    centres = np.array([T[:3, :3] @ part.centre_m + T[:3, 3] for _, part, T in flat])
+    Ts = np.stack([T for _, _, T in flat])
+    cen = np.stack([part.centre_m for _, part, _ in flat])
+    centres = np.einsum("nij,nj->ni", Ts[:, :3, :3], cen) + Ts[:, :3, 3]
     radii = np.array([part.radius_m for _, part, _ in flat])
-    keep = _in_frustum_all(view, centres, radii)
-    for (eid, part, T), inside in zip(flat, keep, strict=True):
-        if inside:
-            M = T_cam @ T
-            p_cam = part.vertices @ M[:3, :3].T + M[:3, 3]
-            z = p_cam[:, 2]
-            if not part.convex or z.max() > view.zfar_m:
+    inside = np.nonzero(_in_frustum_all(view, centres, radii))[0]
+    if not len(inside):
+        return {}
+    # every vertex of every part in view, in the optical frame, at once
+    verts = [flat[i][1].vertices for i in inside]
+    nv = np.array([len(v) for v in verts])
+    starts = np.cumsum(nv) - nv
+    M = T_cam @ Ts[inside]
+    rep = np.repeat(np.arange(len(inside)), nv)
+    V = np.vstack(verts)
+    p_cam = np.einsum("vij,vj->vi", M[rep, :3, :3], V) + M[rep, :3, 3]
+    z = p_cam[:, 2]
+    zmin, zmax = np.minimum.reduceat(z, starts), np.maximum.reduceat(z, starts)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
+    rows_lo: list[np.ndarray] = []  # per listed part: (H,) first and last covered column
+    rows_hi: list[np.ndarray] = []
+    part_rows: dict[int, list[int]] = {}  # element id -> its rows in the lists above
+    render: set[int] = set()  # elements with a part that must be rendered alone
+    b_uv, b_edges, b_owner = [], [], []
+    for j, i in enumerate(inside):
+        eid, part, T = flat[i]
+        a, b = starts[j], starts[j] + nv[j]
+        if not part.convex or zmax[j] > view.zfar_m or zmin[j] < view.znear_m:
+            if not part.convex or zmax[j] > view.zfar_m:
                 render.add(eid)
-                pw = part.vertices @ T[:3, :3].T + T[:3, 3]
-                other.setdefault(eid, []).append(convex_spans(pw, part.mesh.edges_unique, view))
-            elif z.min() < view.znear_m:
-                pw = part.vertices @ T[:3, :3].T + T[:3, 3]
-                other.setdefault(eid, []).append(convex_spans(pw, part.edges, view))
+                edges = part.mesh.edges_unique
             else:
-                batch_uv.append(
-                    np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
-                )
-                batch_edges.append(part.edges)
-                owner.append(eid)
-    lo, hi = batch_edge_spans(batch_uv, batch_edges, view.width, view.height)
-    part_counts = np.maximum(hi - lo + 1, 0).sum(axis=1)
-    spans: dict[int, list[tuple[int, Spans | None]]] = {}
-    for i, eid in enumerate(owner):
-        spans.setdefault(eid, []).append((i, None))
-    for eid, ss in other.items():
-        spans.setdefault(eid, []).extend((-1, s) for s in ss)
-    out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]] = {}
-    for eid, entries in spans.items():
-        vis = int(counts[eid])
-        if len(entries) == 1 and entries[0][0] >= 0 and not want_masks and eid not in render:
-            out[eid] = (int(part_counts[entries[0][0]]), (0, 0, 0, 0), None)  # exact up to edge ties
+                edges = part.edges
+            pw = part.vertices @ T[:3, :3].T + T[:3, 3]
+            sp = convex_spans(pw, edges, view)
+            lo, hi = np.ones(H, dtype=np.int64), np.zeros(H, dtype=np.int64)
+            lo[sp.r0 : sp.r0 + len(sp.lo)], hi[sp.r0 : sp.r0 + len(sp.hi)] = sp.lo, sp.hi
+            part_rows.setdefault(eid, []).append(len(rows_lo))
+            rows_lo.append(lo)
+            rows_hi.append(hi)
+        else:
+            b_uv.append(uv[a:b])
+            b_edges.append(part.edges)
+            b_owner.append(eid)
+    blo, bhi = batch_edge_spans(b_uv, b_edges, W, H)
+    base = len(rows_lo)
+    for k, eid in enumerate(b_owner):
+        part_rows.setdefault(eid, []).append(base + k)
+    LO = np.concatenate([np.array(rows_lo).reshape(-1, H), blo]) if rows_lo else blo
+    HI = np.concatenate([np.array(rows_hi).reshape(-1, H), bhi]) if rows_hi else bhi
+    covered = HI >= LO
+    part_counts = np.where(covered, HI - LO + 1, 0).sum(axis=1)
+    out: dict[int, _Silhouette] = {}
+    for eid, rows in part_rows.items():
+        if len(rows) == 1 and rows[0] >= base and not want_masks:
+            out[eid] = _Silhouette(int(part_counts[rows[0]]))  # exact up to edge ties
             continue
-        ss = [s if i < 0 else spans_from_rows(lo[i], hi[i]) for i, s in entries]
-        ss = [s for s in ss if not s.empty]
-        if not ss:
-            out[eid] = (vis, (0, 0, 0, 0), None)
+        any_row = covered[rows].any(axis=0)
+        if not any_row.any():
+            out[eid] = _Silhouette(0)
             continue
-        rects = np.array([s.rect() for s in ss])
-        rect = (
-            int(rects[:, 0].min()),
-            int(rects[:, 1].max()),
-            int(rects[:, 2].min()),
-            int(rects[:, 3].max()),
-        )
-        r0, r1, c0, c1 = rect
+        rr = np.nonzero(any_row)[0]
+        r0, r1 = int(rr[0]), int(rr[-1]) + 1
+        lo, hi = LO[rows, r0:r1], HI[rows, r0:r1]
+        ok = hi >= lo
+        c0, c1 = int(lo[ok].min()), int(hi[ok].max()) + 1
+        rect = (r0, r1, c0, c1)
         if eid in render:
             mask = mr.render_ids(view.crop(r0, r1, c0, c1), {eid}, unplaced) == eid
         else:
-            mask = ss[0].mask(rect)
-            for s in ss[1:]:
-                mask |= s.mask(rect)
-        sub = ids[r0:r1, c0:c1] == eid
-        mask |= sub
-        out[eid] = (int(np.count_nonzero(mask)) + vis - int(np.count_nonzero(sub)), rect, mask)
+            cols = np.arange(c0, c1)
+            mask = ((cols >= lo[:, :, None]) & (cols <= hi[:, :, None])).any(axis=0)
+        out[eid] = _Silhouette(int(np.count_nonzero(mask)), rect, mask)
     return out
