@@ -4,14 +4,23 @@ For each resolution (160x120, 320x240, 640x480) and object count (10, 50) on the
 table: one segmentation render of the person's view (``single``), the paper's naive method (one
 render of everything plus one render per element alone) and ours (``perspective.py``, method
 ``fast``), each the median of ``--repeat`` runs, plus ours / single and ours' rate in Hz.
+
+Two cases for ours: the head still (the same view every call: each element's silhouette comes
+from the cache, only the render, the counts and the union with the visible pixels are redone)
+and the head moving (each call a new view, turned by up to 1 deg: every silhouette is projected
+again, the case of a live person); ``single`` is timed on the same views in each case. The goal
+(``ours / single``) is taken on the moving case. ``--cpu`` times this thread's CPU time instead
+of wall time: on a machine shared with other jobs, the ratio then leaves their preemption out.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import sys
+import time
 from functools import partial
 from pathlib import Path
 
@@ -28,8 +37,10 @@ from scene.transforms import look_rotation, make_T, rot_z
 
 RESOLUTIONS = ((160, 120), (320, 240), (640, 480))
 COUNTS = (10, 50)
-#: The budget of ../shared/DESIGN.md: a full assessment costs at most 2x one segmentation render.
-GOAL_OVER_SINGLE = Goal(2.0, unit="x")
+#: Issue 19: a full assessment costs at most 1.3x one segmentation render (DESIGN.md asked 2x).
+GOAL_OVER_SINGLE = Goal(1.3, unit="x")
+#: The moving case's views: the head turned about the vertical by up to this (deg), a new view each call.
+MOVING_DEG = 1.0
 
 
 def crowded(knowledge: Knowledge, n: int, seed: int = 0) -> tuple[Knowledge, dict[int, np.ndarray]]:
@@ -58,7 +69,19 @@ def crowded(knowledge: Knowledge, n: int, seed: int = 0) -> tuple[Knowledge, dic
     return dataclasses.replace(knowledge, objects=tuple(objects)), poses
 
 
-def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "face_to_face") -> list[dict]:
+def _cycling(fn, views):
+    """A call of ``fn`` on the next of ``views`` each time."""
+    return lambda: fn(next(views))
+
+
+def _assess_in(world, mr, viewer, view):
+    return assess(world, mr, view, viewer, "fast")
+
+
+def run(
+    repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "face_to_face", cpu: bool = False
+) -> list[dict]:
+    clock = time.thread_time_ns if cpu else time.perf_counter_ns
     base = load_knowledge(scenario)
     rows = []
     for n in counts:
@@ -76,11 +99,20 @@ def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "fa
         include = {e for e in world.elements if world.present(e)}
         for w, h in resolutions:
             view = eye_view(person.name, T_head, person.p_head_eyes, person.fov_deg, w, h)
+            moving = [
+                eye_view(person.name, T_head @ make_T(rot_z(np.radians(d))), person.p_head_eyes, person.fov_deg, w, h)
+                for d in np.linspace(-MOVING_DEG, MOVING_DEG, max(repeat + 2, 32))
+            ]  # no view comes twice before the cache of recent views has forgotten it
             exclude = {(viewer, "head")}
             single_fn = partial(mr.render_ids, view, include, exclude)
             ours_fn = partial(assess, world, mr, view, viewer, "fast")
             naive_fn = partial(assess, world, mr, view, viewer, "naive")
-            single, naive, ours = interleaved_medians_ms([single_fn, naive_fn, ours_fn], repeat)
+            views_s, views_o = itertools.cycle(moving), itertools.cycle(moving)
+            single_moving_fn = _cycling(lambda v, f=mr.render_ids, i=include, x=exclude: f(v, i, x), views_s)
+            ours_moving_fn = _cycling(partial(_assess_in, world, mr, viewer), views_o)
+            single, naive, ours, single_m, ours_m = interleaved_medians_ms(
+                [single_fn, naive_fn, ours_fn, single_moving_fn, ours_moving_fn], repeat, clock=clock
+            )
             a = assess(world, mr, view, viewer, "fast")
             b = assess(world, mr, view, viewer, "naive")
             diff = max(
@@ -93,12 +125,16 @@ def run(repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "fa
                     "objects": n,
                     "single_render_ms": round(single, 3),
                     "naive_ms": round(naive, 3),
-                    "ours_ms": round(ours, 3),
-                    "ours_over_single": round(ours / single, 2),
-                    "ours_hz": round(1000.0 / ours, 1),
+                    "ours_still_ms": round(ours, 3),
+                    "ours_still_over_single": round(ours / single, 2),
+                    "single_moving_ms": round(single_m, 3),
+                    "ours_ms": round(ours_m, 3),
+                    "ours_over_single": round(ours_m / single_m, 2),
+                    "ours_hz": round(1000.0 / ours_m, 1),
                     "elements_in_view": len(a.elements),
                     "max_desired_diff_px": int(diff),
-                    **goal_fields(GOAL_OVER_SINGLE, ours / single),
+                    "clock": "cpu" if cpu else "wall",
+                    **goal_fields(GOAL_OVER_SINGLE, ours_m / single_m),
                 }
             )
         mr.close()
@@ -112,8 +148,11 @@ def table(rows: list[dict]) -> str:
         "in view",
         "single ms",
         "naive ms",
-        "ours ms",
-        "ours/single",
+        "ours still ms",
+        "still/single",
+        "single moving ms",
+        "ours moving ms",
+        "moving/single",
         "ours Hz",
         "max |d desired| px",
         "goal",
@@ -125,6 +164,9 @@ def table(rows: list[dict]) -> str:
         "elements_in_view",
         "single_render_ms",
         "naive_ms",
+        "ours_still_ms",
+        "ours_still_over_single",
+        "single_moving_ms",
         "ours_ms",
         "ours_over_single",
         "ours_hz",
@@ -149,16 +191,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--repeat", type=int, default=40, help="timed runs per case (median)")
     p.add_argument("--quick", action="store_true", help="320x240 with 10 objects only")
+    p.add_argument("--cpu", action="store_true", help="time this thread's CPU time, not wall time")
     args = p.parse_args(argv)
     if args.repeat < 1:
         p.error("--repeat must be >= 1")
     res = ((320, 240),) if args.quick else RESOLUTIONS
     counts = (10,) if args.quick else COUNTS
-    rows = run(args.repeat, res, counts)
+    rows = run(args.repeat, res, counts, cpu=args.cpu)
     if args.json == "-":
         for r in rows:
             print(json.dumps(r))
     else:
+        print(f"times: {'CPU time of the benchmark thread' if args.cpu else 'wall'}, medians of {args.repeat}")
         print(table(rows))
         if args.json:
             Path(args.json).write_text("".join(json.dumps(r) + "\n" for r in rows))

@@ -20,13 +20,14 @@ Two methods, exact and equal up to the rasteriser's sub-pixel precision on silho
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from interfaces.components import GEO_METHODS
 from modules.geo.mental_rotation import MentalRotation
-from modules.geo.silhouette import batch_edge_spans, convex_spans
+from modules.geo.silhouette import convex_spans, edge_spans
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
@@ -149,16 +150,28 @@ def assess(
             )
     else:
         desired = _desired_fast(mr, view, items, ids, counts, unplaced, masks)
-    out: list[ElementAssessment] = []
+    seen = []
     for eid, _ in items:
         vis = int(counts[eid])
         d, rect, mask = desired.get(eid, (0, (0, 0, 0, 0), None))
-        if d == 0 and vis == 0:
-            continue
+        if d or vis:
+            seen.append((eid, vis, max(d, vis), rect, mask))
+    angles = _angles_to_axis(view, [world.cog_world(eid) for eid, *_ in seen])
+    out: list[ElementAssessment] = []
+    for (eid, vis, d, rect, mask), angle in zip(seen, angles, strict=True):
         e = world.elements[eid]
-        angle = angle_to_axis(view, world.cog_world(eid))
-        out.append(ElementAssessment(eid, e.name, e.kind, vis, max(d, vis), angle, e.fixed, rect, mask))
+        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask))
     return Assessment(view, ids, out, mr.renders - renders0)
+
+
+def _angles_to_axis(view: View, p_world: list[np.ndarray]) -> list[float]:
+    """``angle_to_axis`` of many points at once."""
+    if not p_world:
+        return []
+    d = np.asarray(p_world, dtype=float) - view.origin_world
+    n = np.linalg.norm(d, axis=1)
+    c = np.clip(d @ view.axis_world / np.where(n < 1e-9, 1.0, n), -1.0, 1.0)
+    return np.where(n < 1e-9, 0.0, np.arccos(c)).tolist()
 
 
 @dataclass
@@ -175,26 +188,32 @@ _NOTHING = _Silhouette(0)
 
 
 class SilhouetteCache:
-    """Per view name, the last view's key and each element's silhouette with the part poses it
-    was computed from: an element whose poses and view did not change is not projected again
-    (the table and the floor in a robot camera while the neck holds still; every element in a
-    person view that did not move)."""
+    """The silhouettes of the last ``size`` views (by their exact key: name, intrinsics, pose),
+    each element's with the part poses it was computed from: an element whose poses and view did
+    not change is not projected again (the table and the floor in a robot camera while the neck
+    holds still; every element in a person view that did not move)."""
 
-    def __init__(self) -> None:
-        self._views: dict[str, tuple[bytes, dict[int, tuple[tuple, _Silhouette]]]] = {}
+    def __init__(self, size: int = 8) -> None:
+        self.size = size
+        self._views: OrderedDict[bytes, dict[int, tuple[tuple, _Silhouette]]] = OrderedDict()
 
     def for_view(self, view: View, want_masks: bool) -> dict[int, tuple[tuple, _Silhouette]]:
         key = b"".join(
             (
+                view.name.encode(),
                 np.array([view.width, view.height, view.znear_m, view.zfar_m, float(want_masks)]).tobytes(),
                 view.K.tobytes(),
                 np.asarray(view.T_world_optical, dtype=float).tobytes(),
             )
         )
-        got = self._views.get(view.name)
-        if got is None or got[0] != key:
-            got = self._views[view.name] = (key, {})
-        return got[1]
+        got = self._views.get(key)
+        if got is None:
+            got = self._views[key] = {}
+            while len(self._views) > self.size:
+                self._views.popitem(last=False)
+        else:
+            self._views.move_to_end(key)
+        return got
 
 
 def _cache_of(mr: MentalRotation) -> SilhouetteCache:
@@ -217,7 +236,7 @@ def _desired_fast(
 
     Silhouettes of elements whose part poses and view did not change come from the cache; the
     others are projected together: every vertex of every part in one matrix product, every
-    (edge, row) crossing in one pass (``batch_edge_spans``), each multi-part element's mask in one
+    (edge, row) crossing in one pass (``edge_spans``), each multi-part element's mask in one
     expression. Only the union with the element's visible pixels is redone every time."""
     cached = _cache_of(mr).for_view(view, want_masks)
     sil: dict[int, _Silhouette] = {}
@@ -246,64 +265,102 @@ def _desired_fast(
     return out
 
 
+@dataclass
+class _Layout:
+    """The parts of a set of elements laid out for one vectorised pass, built once per set (the
+    same parts come back every cycle): every vertex, every feature edge (offset into the
+    vertices), which part each belongs to."""
+
+    parts: list
+    V: np.ndarray  # (n_vertices, 3) in the part frames
+    nv: np.ndarray
+    starts: np.ndarray
+    edges: np.ndarray  # (n_edges, 2) into V
+    edge_part: np.ndarray
+    centres: np.ndarray  # (n_parts, 3) bounding-sphere centres in the part frames
+    radii: np.ndarray
+    convex: np.ndarray
+
+    @classmethod
+    def of(cls, parts: list) -> _Layout:
+        nv = np.array([len(p.vertices) for p in parts])
+        starts = np.cumsum(nv) - nv
+        ne = [len(p.edges) for p in parts]
+        edges = np.vstack([p.edges for p in parts]) + np.repeat(starts, ne)[:, None]
+        return cls(
+            parts,
+            np.vstack([p.vertices for p in parts]),
+            nv,
+            starts,
+            edges,
+            np.repeat(np.arange(len(parts)), ne),
+            np.stack([p.centre_m for p in parts]),
+            np.array([p.radius_m for p in parts]),
+            np.array([p.convex for p in parts]),
+        )
+
+
+_LAYOUTS: dict[tuple[int, ...], _Layout] = {}
+
+
+def _layout(parts: list) -> _Layout:
+    key = tuple(id(p) for p in parts)
+    got = _LAYOUTS.get(key)
+    if got is None or any(a is not b for a, b in zip(got.parts, parts, strict=True)):
+        if len(_LAYOUTS) > 64:
+            _LAYOUTS.clear()
+        got = _LAYOUTS[key] = _Layout.of(parts)
+    return got
+
+
 def _silhouettes(
     mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]], want_masks: bool
 ) -> dict[int, _Silhouette]:
     """The silhouettes of the elements in ``todo`` ((eid, parts, key) each), those in view only."""
-    T_cam = view.T_optical_world
     K = view.K
     H, W = view.height, view.width
     flat = [(eid, part, T) for eid, parts, _ in todo for part, T in parts]
     if not flat:
         return {}
+    L = _layout([part for _, part, _ in flat])
     Ts = np.stack([T for _, _, T in flat])
-    cen = np.stack([part.centre_m for _, part, _ in flat])
-    centres = np.einsum("nij,nj->ni", Ts[:, :3, :3], cen) + Ts[:, :3, 3]
-    radii = np.array([part.radius_m for _, part, _ in flat])
-    inside = np.nonzero(_in_frustum_all(view, centres, radii))[0]
-    if not len(inside):
+    centres = (Ts[:, :3, :3] @ L.centres[:, :, None])[:, :, 0] + Ts[:, :3, 3]
+    inside = _in_frustum_all(view, centres, L.radii)
+    if not inside.any():
         return {}
-    # every vertex of every part in view, in the optical frame, at once
-    verts = [flat[i][1].vertices for i in inside]
-    nv = np.array([len(v) for v in verts])
-    starts = np.cumsum(nv) - nv
-    M = T_cam @ Ts[inside]
-    rep = np.repeat(np.arange(len(inside)), nv)
-    V = np.vstack(verts)
-    p_cam = np.einsum("vij,vj->vi", M[rep, :3, :3], V) + M[rep, :3, 3]
+    # every vertex of every part, in the optical frame, at once
+    M = view.T_optical_world @ Ts
+    rep = np.repeat(np.arange(len(flat)), L.nv)
+    p_cam = (M[rep, :3, :3] @ L.V[:, :, None])[:, :, 0] + M[rep, :3, 3]
     z = p_cam[:, 2]
-    zmin, zmax = np.minimum.reduceat(z, starts), np.maximum.reduceat(z, starts)
+    zmin, zmax = np.minimum.reduceat(z, L.starts), np.maximum.reduceat(z, L.starts)
     with np.errstate(divide="ignore", invalid="ignore"):
         uv = np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
-    rows_lo: list[np.ndarray] = []  # per listed part: (H,) first and last covered column
+    batched = inside & L.convex & (zmax <= view.zfar_m) & (zmin >= view.znear_m)
+    rows_lo: list[np.ndarray] = []  # per part not batched: (H,) first and last covered column
     rows_hi: list[np.ndarray] = []
-    part_rows: dict[int, list[int]] = {}  # element id -> its rows in the lists above
+    part_rows: dict[int, list[int]] = {}  # element id -> its rows in LO, HI below
     render: set[int] = set()  # elements with a part that must be rendered alone
-    b_uv, b_edges, b_owner = [], [], []
-    for j, i in enumerate(inside):
+    for i in np.nonzero(inside & ~batched)[0]:
         eid, part, T = flat[i]
-        a, b = starts[j], starts[j] + nv[j]
-        if not part.convex or zmax[j] > view.zfar_m or zmin[j] < view.znear_m:
-            if not part.convex or zmax[j] > view.zfar_m:
-                render.add(eid)
-                edges = part.mesh.edges_unique
-            else:
-                edges = part.edges
-            pw = part.vertices @ T[:3, :3].T + T[:3, 3]
-            sp = convex_spans(pw, edges, view)
-            lo, hi = np.ones(H, dtype=np.int64), np.zeros(H, dtype=np.int64)
-            lo[sp.r0 : sp.r0 + len(sp.lo)], hi[sp.r0 : sp.r0 + len(sp.hi)] = sp.lo, sp.hi
-            part_rows.setdefault(eid, []).append(len(rows_lo))
-            rows_lo.append(lo)
-            rows_hi.append(hi)
+        if not part.convex or zmax[i] > view.zfar_m:
+            render.add(eid)
+            edges = part.mesh.edges_unique
         else:
-            b_uv.append(uv[a:b])
-            b_edges.append(part.edges)
-            b_owner.append(eid)
-    blo, bhi = batch_edge_spans(b_uv, b_edges, W, H)
+            edges = part.edges
+        sp = convex_spans(part.vertices @ T[:3, :3].T + T[:3, 3], edges, view)
+        lo, hi = np.ones(H, dtype=np.int64), np.zeros(H, dtype=np.int64)
+        lo[sp.r0 : sp.r0 + len(sp.lo)], hi[sp.r0 : sp.r0 + len(sp.hi)] = sp.lo, sp.hi
+        part_rows.setdefault(eid, []).append(len(rows_lo))
+        rows_lo.append(lo)
+        rows_hi.append(hi)
+    b_parts = np.nonzero(batched)[0]
+    on_edge = batched[L.edge_part]
+    blo, bhi = edge_spans(uv, L.edges[on_edge], L.edge_part[on_edge], len(flat), W, H)
     base = len(rows_lo)
-    for k, eid in enumerate(b_owner):
-        part_rows.setdefault(eid, []).append(base + k)
+    for k, i in enumerate(b_parts):
+        part_rows.setdefault(flat[i][0], []).append(base + k)
+    blo, bhi = blo[b_parts], bhi[b_parts]
     LO = np.concatenate([np.array(rows_lo).reshape(-1, H), blo]) if rows_lo else blo
     HI = np.concatenate([np.array(rows_hi).reshape(-1, H), bhi]) if rows_hi else bhi
     covered = HI >= LO

@@ -82,14 +82,44 @@ def clipped_points(p_cam: np.ndarray, edges: np.ndarray, znear: float) -> np.nda
     return np.vstack([p_cam[front], inter])
 
 
+#: Up to this many points, the hull is Andrew's monotone chain in Python (a clipped box has 8 to
+#: 12 points: a few microseconds, where qhull's set-up costs tens).
+SMALL_HULL = 48
+
+
 def convex_hull_2d(pts: np.ndarray) -> np.ndarray:
     """Counter-clockwise hull of (N, 2) points; fewer than 3 points when they are collinear."""
     if len(pts) < 3:
         return pts
+    if len(pts) <= SMALL_HULL:
+        return _monotone_chain(pts)
     try:
         return pts[ConvexHull(pts).vertices]
     except QhullError:
         return pts[:0]
+
+
+def _monotone_chain(pts: np.ndarray) -> np.ndarray:
+    """Andrew's monotone chain: the strict hull (no collinear points), counter-clockwise."""
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    P = [(float(x), float(y), int(i)) for i, (x, y) in zip(order, pts[order], strict=True)]
+
+    def half(points):
+        h = []
+        for p in points:
+            while (
+                len(h) >= 2
+                and (h[-1][0] - h[-2][0]) * (p[1] - h[-2][1]) - (h[-1][1] - h[-2][1]) * (p[0] - h[-2][0]) <= 0.0
+            ):
+                h.pop()
+            h.append(p)
+        return h
+
+    lower, upper = half(P), half(reversed(P))
+    hull = lower[:-1] + upper[:-1]
+    if len(hull) < 3:
+        return pts[:0]
+    return pts[[i for _, _, i in hull]]
 
 
 def polygon_spans(poly: np.ndarray, width: int, height: int) -> Spans:
@@ -152,17 +182,29 @@ def batch_edge_spans(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``segment_spans`` of many convex parts at once (each: projected vertices and feature edges,
     all in front of the near plane): per part and image row, the first and last covered column,
-    as two (n_parts, height) int arrays (``hi < lo`` where a row is empty). One vectorised pass
-    over every (edge, row) crossing, so that the cost does not grow with a Python loop per part."""
+    as two (n_parts, height) int arrays (``hi < lo`` where a row is empty)."""
     n = len(uv_list)
-    lo_x = np.full(n * height, np.inf)
-    hi_x = np.full(n * height, -np.inf)
-    if n:
-        sizes = [len(e) for e in edge_list]
-        part = np.repeat(np.arange(n), sizes)
-        offsets = np.cumsum([0] + [len(u) for u in uv_list[:-1]])
-        uv = np.vstack(uv_list)
-        edges = np.vstack(edge_list) + np.repeat(offsets, sizes)[:, None]
+    if not n:
+        return edge_spans(
+            np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), 0, width, height
+        )
+    sizes = [len(e) for e in edge_list]
+    offsets = np.cumsum([0] + [len(u) for u in uv_list[:-1]])
+    edges = np.vstack(edge_list) + np.repeat(offsets, sizes)[:, None]
+    return edge_spans(np.vstack(uv_list), edges, np.repeat(np.arange(n), sizes), n, width, height)
+
+
+def edge_spans(
+    uv: np.ndarray, edges: np.ndarray, edge_part: np.ndarray, n_parts: int, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per part and image row, the first and last covered column (two (n_parts, height) int
+    arrays, ``hi < lo`` where a row is empty) from projected points ``uv`` and the feature edges
+    (index pairs into ``uv``) of convex parts in front of the near plane, ``edge_part`` naming
+    each edge's part. One vectorised pass over every (edge, row) crossing, so that the cost does
+    not grow with a Python loop per part."""
+    lo_x = np.full(n_parts * height, np.inf)
+    hi_x = np.full(n_parts * height, -np.inf)
+    if len(edges):
         p0, p1 = uv[edges[:, 0]], uv[edges[:, 1]]
         ya, yb = np.minimum(p0[:, 1], p1[:, 1]), np.maximum(p0[:, 1], p1[:, 1])
         r_first = np.maximum(np.ceil(ya - 0.5), 0).astype(np.int64)
@@ -176,13 +218,13 @@ def batch_edge_spans(
             row = r_first[idx] + (np.arange(total) - starts[idx])
             t = (row + 0.5 - p0[idx, 1]) / dy[idx]
             x = p0[idx, 0] + t * (p1[idx, 0] - p0[idx, 0])
-            flat = part[idx] * height + row
+            flat = edge_part[idx] * height + row
             np.minimum.at(lo_x, flat, x)
             np.maximum.at(hi_x, flat, x)
     valid = np.isfinite(lo_x)
     lo = np.where(valid, np.maximum(np.ceil(lo_x - 0.5), 0), 1).astype(np.int64)
     hi = np.where(valid, np.minimum(np.floor(hi_x - 0.5), width - 1), 0).astype(np.int64)
-    return lo.reshape(n, height), hi.reshape(n, height)
+    return lo.reshape(n_parts, height), hi.reshape(n_parts, height)
 
 
 def spans_from_rows(lo_row: np.ndarray, hi_row: np.ndarray) -> Spans:
