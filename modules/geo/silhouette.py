@@ -126,7 +126,7 @@ def polygon_spans(poly: np.ndarray, width: int, height: int) -> Spans:
     """Pixels whose centres lie in a convex polygon (N, 2) of image (u, v) points."""
     if len(poly) < 3:
         return EMPTY
-    return segment_spans(poly, np.roll(poly, -1, axis=0), width, height)
+    return segment_spans(poly, np.concatenate([poly[1:], poly[:1]]), width, height)
 
 
 def segment_spans(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Spans:
