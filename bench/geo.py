@@ -192,10 +192,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=40, help="timed runs per case (median)")
     p.add_argument("--quick", action="store_true", help="320x240 with 10 objects only")
     p.add_argument("--cpu", action="store_true", help="time this thread's CPU time, not wall time")
+    p.add_argument(
+        "--resolution", action="append", default=None, metavar="WxH", help="only this resolution (repeatable)"
+    )
     args = p.parse_args(argv)
     if args.repeat < 1:
         p.error("--repeat must be >= 1")
     res = ((320, 240),) if args.quick else RESOLUTIONS
+    if args.resolution:
+        try:
+            res = tuple(tuple(int(x) for x in r.lower().split("x")) for r in args.resolution)
+        except ValueError:
+            p.error(f"--resolution wants WxH, got {args.resolution}")
     counts = (10,) if args.quick else COUNTS
     rows = run(args.repeat, res, counts, cpu=args.cpu)
     if args.json == "-":
