@@ -40,7 +40,7 @@ from pathlib import Path
 import zenoh
 
 from bench.echo import SENDER
-from bench.timing import Goal, goal_cells, goal_fields, interleaved_ms, median, percentile
+from bench.timing import Goal, interleaved_ms, median, percentile
 from interfaces.declaration import InPort, OutPort
 from interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
 from runtime.client import Client
@@ -54,6 +54,8 @@ RAW_PING, RAW_PONG, RAW_SRV, RAW_ALIVE = "bench/raw/ping", "bench/raw/pong", "be
 ID_EPOCH_NS = time.time_ns()
 #: What our runtime may add to raw Zenoh, per case (issue 19): at most twice its time, or half its rate.
 GOAL_RATIO = Goal(2.0, unit="x")
+#: And a round trip's 99th percentile through our runtime (issue 19).
+GOAL_P99_MS = Goal(2.0, unit=" ms")
 
 
 # --- payloads -------------------------------------------------------------------------------------
@@ -170,6 +172,18 @@ class Row:
     ours_received: int | None = None
     raw_received: int | None = None
     lost: int = 0
+
+    @property
+    def meets_goal(self) -> bool | None:
+        """The ratio within ``GOAL_RATIO`` and, for round trips, our p99 within ``GOAL_P99_MS``."""
+        ok = GOAL_RATIO.met(self.ratio)
+        if ok and self.ours_p99_ms is not None:
+            ok = GOAL_P99_MS.met(self.ours_p99_ms)
+        return ok
+
+    @property
+    def goal(self) -> str:
+        return GOAL_RATIO.text() if self.ours_p99_ms is None else f"{GOAL_RATIO.text()}, p99 {GOAL_P99_MS.text()}"
 
     @property
     def ratio(self) -> float | None:
@@ -423,8 +437,8 @@ def _size(n: int) -> str:
 
 
 def _goal(r: Row) -> str:
-    goal, meets = goal_cells(GOAL_RATIO, r.ratio)
-    return f"{goal:>7}{meets:>6}"
+    meets = "-" if r.meets_goal is None else ("yes" if r.meets_goal else "NO")
+    return f"  {r.goal:<22}{meets:>5}"
 
 
 def table(rows: list[Row], window: int = 0) -> str:
@@ -433,7 +447,7 @@ def table(rows: list[Row], window: int = 0) -> str:
         "ours = our ports (encode, decode, validate, triggered task) and Client.call; raw = plain zenoh-python",
         "",
         f"{'case':<20}{'payload':>14}{'n':>7}  {'ours median':>11}{'p99':>8}  {'raw median':>10}{'p99':>8}"
-        f"  {'ratio':>6}{'goal':>7}{'meets':>6}",
+        f"  {'ratio':>6}  {'goal':<22}{'meets':>5}",
     ]
     for r in rows:
         if r.ours_msgs_s is None:
@@ -447,7 +461,7 @@ def table(rows: list[Row], window: int = 0) -> str:
     lines += [
         "",
         f"{head:<20}{'payload':>14}{'sent':>7}  {'ours msg/s':>11}{'echoed':>8}  {'raw msg/s':>10}"
-        f"{'echoed':>8}  {'ratio':>6}{'goal':>7}{'meets':>6}",
+        f"{'echoed':>8}  {'ratio':>6}  {'goal':<22}{'meets':>5}",
     ]
     for r in rows:
         if r.ours_msgs_s is not None:
@@ -473,12 +487,19 @@ def main(argv: list[str] | None = None) -> int:
         help="most burst messages unanswered at a time (0: no limit, the queues overflow and drop)",
     )
     p.add_argument("--large-bytes", type=int, default=100_000, help="image bytes of a large payload")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer messages (--count 400 --large-count 100 --burst 3000 --large-burst 200), for the CI guard",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
     p.add_argument("--serve-raw-echo", metavar="ROUTER", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.serve_raw_echo:
         return serve_raw_echo(args.serve_raw_echo)
+    if args.quick:
+        args.count, args.large_count, args.burst, args.large_burst = 400, 100, 3000, 200
     for name in ("count", "large_count", "burst", "large_burst", "large_bytes"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
@@ -489,7 +510,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
-            json.dumps([{**asdict(r), "ratio": r.ratio, **goal_fields(GOAL_RATIO, r.ratio)} for r in rows], indent=1)
+            json.dumps(
+                [{**asdict(r), "ratio": r.ratio, "goal": r.goal, "meets_goal": r.meets_goal} for r in rows], indent=1
+            )
         )
     return 0
 
