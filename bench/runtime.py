@@ -428,6 +428,36 @@ def run(args: argparse.Namespace) -> list[Row]:
     return rows
 
 
+def layers(repeat: int = 5) -> list[dict]:
+    """In one process, no Zenoh link: what each layer of a port costs per message (us, best of
+    ``repeat`` timeit runs): the encode, ZBytes -> bytes, msgspec's typed decode, the finite and
+    quaternion check as it was (a walk with a path string per element) and as it is now (one
+    plan per type, sums of float sequences), and the whole ``decode``."""
+    import timeit
+
+    from interfaces import codec
+
+    out = []
+    for label, msg, t, n in (
+        ("small", small_message(1), JointState, 20000),
+        ("large", large_message(1, 100_000), StereoImages, 2000),
+    ):
+        data = codec.encode(msg)
+        z = zenoh.ZBytes(data)
+        cases = {
+            "encode": lambda m=msg: codec.encode(m),
+            "ZBytes.to_bytes": lambda z=z: z.to_bytes(),
+            "msgspec decode": lambda d=data, t=t: codec._decoders[t].decode(d),
+            "finite check, exact walk (before)": lambda m=msg: codec._check_finite(m, "$"),
+            "finite check, per-type plan (now)": lambda m=msg: codec._finite_fast(m),
+            "decode (all of it, now)": lambda d=data, t=t: codec.decode(d, t),
+        }
+        for name, fn in cases.items():
+            us = min(timeit.repeat(fn, number=n, repeat=repeat)) / n * 1e6
+            out.append({"payload": f"{label} {_size(len(data))}", "layer": name, "us": round(us, 2)})
+    return out
+
+
 def _fmt(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
@@ -494,10 +524,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
+    p.add_argument("--layers", action="store_true", help="only the cost of each layer per message, in this process")
     p.add_argument("--serve-raw-echo", metavar="ROUTER", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.serve_raw_echo:
         return serve_raw_echo(args.serve_raw_echo)
+    if args.layers:
+        print(f"{'payload':<14}{'layer':<36}{'us':>9}")
+        for r in layers():
+            print(f"{r['payload']:<14}{r['layer']:<36}{r['us']:>9.2f}")
+        return 0
     if args.quick:
         args.count, args.large_count, args.burst, args.large_burst = 400, 100, 3000, 200
     for name in ("count", "large_count", "burst", "large_burst", "large_bytes"):
