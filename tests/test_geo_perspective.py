@@ -189,3 +189,30 @@ def test_id_images_hold_only_element_ids_at_sizes_in_turn(renderer_factory):
     for img in (first_big, first_small):
         ids = set(np.unique(img).tolist())
         assert {1, 8} <= ids <= {0} | set(w.elements), ids
+
+
+@pytest.mark.parametrize("masks", [False, True])
+def test_cached_silhouettes_follow_a_moved_object_and_a_turned_view(renderer_factory, masks):
+    """The silhouette cache (issue 19) gives what a fresh assessment gives, after an object moved
+    and after the view turned: only unchanged elements are reused."""
+    objects = [
+        (1, "near", _square(0.2), make_T(p=np.array([1.0, -0.1, Z]))),
+        (2, "far", _square(0.3), make_T(p=np.array([2.0, 0.1, Z]))),
+        (3, "side", [("cylinder", np.array([0.1, 0.1, 0.2]))], make_T(p=np.array([1.5, 0.4, Z]))),
+    ]
+    w = _scene(objects)
+    mr = renderer_factory(w)
+    view = _view()
+
+    def table(a):
+        return {e.element_id: (e.pr_visible, e.pr_desired, e.rect) for e in a.elements}
+
+    first = table(assess(w, mr, view, masks=masks))
+    w.set_object(1, make_T(p=np.array([1.0, 0.05, Z])), 2)  # moves over the far square
+    turned = View("test", view.K, view.width, view.height, view.T_world_optical @ make_T(rot_y(0.05)))
+    for v in (view, turned, view):
+        cached = table(assess(w, mr, v, masks=masks))
+        mr.silhouette_cache = None  # forget every silhouette
+        fresh = table(assess(w, mr, v, masks=masks))
+        assert cached == fresh
+    assert cached[2] != first[2]  # the far square is covered more now: the test could fail

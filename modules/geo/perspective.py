@@ -156,12 +156,33 @@ def assess(
         d, rect, mask = desired.get(eid, (0, (0, 0, 0, 0), None))
         if d or vis:
             seen.append((eid, vis, max(d, vis), rect, mask))
-    angles = _angles_to_axis(view, [world.cog_world(eid) for eid, *_ in seen])
+    angles = _angles_to_axis(view, _cogs(world, mr, [eid for eid, *_ in seen], items, unplaced))
     out: list[ElementAssessment] = []
     for (eid, vis, d, rect, mask), angle in zip(seen, angles, strict=True):
         e = world.elements[eid]
         out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask))
     return Assessment(view, ids, out, mr.renders - renders0)
+
+
+def _cogs(
+    world: WorldModel, mr: MentalRotation, eids: list[int], items: list, unplaced: set[tuple[int, str]]
+) -> list[np.ndarray]:
+    """``world.cog_world`` of each element, remembered with its part poses (every part of it is in
+    ``items`` unless a group is hidden; then it is asked again)."""
+    cogs = _cache_of(mr).cogs
+    parts_of = dict(items)
+    out = []
+    for eid in eids:
+        parts = parts_of.get(eid)
+        if parts is None or any(k[0] == eid for k in unplaced):
+            out.append(world.cog_world(eid))
+            continue
+        key = tuple((id(p), T.tobytes()) for p, T in parts)
+        hit = cogs.get(eid)
+        if hit is None or hit[0] != key:
+            hit = cogs[eid] = (key, world.cog_world(eid))
+        out.append(hit[1])
+    return out
 
 
 def _angles_to_axis(view: View, p_world: list[np.ndarray]) -> list[float]:
@@ -196,6 +217,7 @@ class SilhouetteCache:
     def __init__(self, size: int = 8) -> None:
         self.size = size
         self._views: OrderedDict[bytes, dict[int, tuple[tuple, _Silhouette]]] = OrderedDict()
+        self.cogs: dict[int, tuple[tuple, np.ndarray]] = {}  # element -> (part poses, centre of gravity)
 
     def for_view(self, view: View, want_masks: bool) -> dict[int, tuple[tuple, _Silhouette]]:
         key = b"".join(
@@ -367,8 +389,8 @@ def _silhouettes(
     part_counts = np.where(covered, HI - LO + 1, 0).sum(axis=1)
     out: dict[int, _Silhouette] = {}
     for eid, rows in part_rows.items():
-        if len(rows) == 1 and rows[0] >= base and not want_masks:
-            out[eid] = _Silhouette(int(part_counts[rows[0]]))  # exact up to edge ties
+        if len(rows) == 1 and eid not in render and not want_masks:
+            out[eid] = _Silhouette(int(part_counts[rows[0]]))  # one convex part: exact up to edge ties
             continue
         any_row = covered[rows].any(axis=0)
         if not any_row.any():
