@@ -1,4 +1,4 @@
-"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2} [options]``."""
+"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2,guard} [options]``."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ BENCHES: dict[str, str] = {
     "head_ctrl": "bench.head_ctrl",
     "sim_camera": "bench.sim_camera",
     "ros2": "bench.ros2",
+    "guard": "bench.guard",
 }
 
 
