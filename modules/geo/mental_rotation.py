@@ -56,6 +56,7 @@ class MentalRotation:
             self.renderer = shared_renderer(width, height)  # or a task thread cannot render (EGL_BAD_ACCESS)
             release_context(self.renderer)
         self.renders = 0
+        self.silhouette_cache = None  # perspective.py's SilhouetteCache, made on first use
 
     def set_pose(self, element_id: int, group: str, T_world_part: np.ndarray) -> None:
         self.scene.set_pose(self.nodes[(element_id, group)], T_world_part)

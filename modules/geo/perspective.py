@@ -20,6 +20,7 @@ Two methods, exact and equal up to the rasteriser's sub-pixel precision on silho
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -218,6 +219,7 @@ class SilhouetteCache:
         self.size = size
         self._views: OrderedDict[bytes, dict[int, tuple[tuple, _Silhouette]]] = OrderedDict()
         self.cogs: dict[int, tuple[tuple, np.ndarray]] = {}  # element -> (part poses, centre of gravity)
+        self._lock = threading.Lock()
 
     def for_view(self, view: View, want_masks: bool) -> dict[int, tuple[tuple, _Silhouette]]:
         key = b"".join(
@@ -228,17 +230,19 @@ class SilhouetteCache:
                 np.asarray(view.T_world_optical, dtype=float).tobytes(),
             )
         )
-        got = self._views.get(key)
-        if got is None:
-            got = self._views[key] = {}
-            while len(self._views) > self.size:
-                self._views.popitem(last=False)
-        else:
-            self._views.move_to_end(key)
-        return got
+        with self._lock:  # GEO's task and its what_does_agent_see service may assess at once
+            got = self._views.get(key)
+            if got is None:
+                got = self._views[key] = {}
+                while len(self._views) > self.size:
+                    self._views.popitem(last=False)
+            else:
+                self._views.move_to_end(key)
+            return got
 
 
 def _cache_of(mr: MentalRotation) -> SilhouetteCache:
+    """The renderer's silhouette cache (``MentalRotation.silhouette_cache``; None: a fresh one)."""
     cache = getattr(mr, "silhouette_cache", None)
     if cache is None:
         cache = mr.silhouette_cache = SilhouetteCache()
