@@ -19,9 +19,12 @@ SENDER = "driver"
 ECHO = Component(
     name="echo",
     doc="echoes joint states and images, adds numbers, counts, answers with its argument",
+    # rates above what the runtime benchmark bursts (about 30 000 small messages a second): the
+    # in ports' admission (4x the declared rate) would otherwise drop a burst past 250 a second,
+    # and the bench's window would wait a second for each lost echo
     inputs=(
-        InPort("ping", JointState, f"{SENDER}/ping", queue=8192),
-        InPort("images", StereoImages, f"{SENDER}/images", queue=2048),
+        InPort("ping", JointState, f"{SENDER}/ping", queue=8192, rate_hz=25_000),
+        InPort("images", StereoImages, f"{SENDER}/images", queue=2048, rate_hz=2_500),
     ),
     outputs=(
         OutPort("pong", JointState),
