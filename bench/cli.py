@@ -1,4 +1,4 @@
-"""``shared-attention bench {runtime,geo,viman,mocap,head_ctrl,sim_camera,ros2,follow_path,placement} [options]``."""
+"""``shared-attention bench NAME [options]``: every benchmark, by name (``BENCHES``)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ BENCHES: dict[str, str] = {
     "clock": "bench.clock",
     "follow_path": "bench.follow_path",
     "placement": "bench.placement",
+    "guard": "bench.guard",
 }
 
 

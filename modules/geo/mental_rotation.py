@@ -58,6 +58,7 @@ class MentalRotation:
             self.renderer = shared_renderer(width, height)  # or a task thread cannot render (EGL_BAD_ACCESS)
             release_context(self.renderer)
         self.renders = 0
+        self.silhouette_cache = None  # perspective.py's SilhouetteCache, made on first use
 
     def twin(self) -> MentalRotation:
         """Another scene of the same meshes (shared, uploaded once) and nodes of its own."""
@@ -66,6 +67,7 @@ class MentalRotation:
         t._pr, t.elements, t.renderer, t.renders = pr, self.elements, self.renderer, 0
         t.scene = pr.Scene(bg_color=np.zeros(4), ambient_light=np.ones(3))
         t.nodes, t._colour = {}, {}
+        t.silhouette_cache = None  # its own: its nodes move on their own
         for key, node in self.nodes.items():
             n = t.scene.add(node.mesh, name=node.name, pose=node.matrix)
             t.nodes[key] = n

@@ -20,13 +20,15 @@ Two methods, exact and equal up to the rasteriser's sub-pixel precision on silho
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from interfaces.components import GEO_METHODS
 from modules.geo.mental_rotation import MentalRotation
-from modules.geo.silhouette import Spans, batch_edge_spans, convex_spans, spans_from_rows
+from modules.geo.silhouette import convex_spans, edge_spans
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
@@ -149,16 +151,102 @@ def assess(
             )
     else:
         desired = _desired_fast(mr, view, items, ids, counts, unplaced, masks)
-    out: list[ElementAssessment] = []
+    seen = []
     for eid, _ in items:
         vis = int(counts[eid])
         d, rect, mask = desired.get(eid, (0, (0, 0, 0, 0), None))
-        if d == 0 and vis == 0:
-            continue
+        if d or vis:
+            seen.append((eid, vis, max(d, vis), rect, mask))
+    angles = _angles_to_axis(view, _cogs(world, mr, [eid for eid, *_ in seen], items, unplaced))
+    out: list[ElementAssessment] = []
+    for (eid, vis, d, rect, mask), angle in zip(seen, angles, strict=True):
         e = world.elements[eid]
-        angle = angle_to_axis(view, world.cog_world(eid))
-        out.append(ElementAssessment(eid, e.name, e.kind, vis, max(d, vis), angle, e.fixed, rect, mask))
+        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask))
     return Assessment(view, ids, out, mr.renders - renders0)
+
+
+def _cogs(
+    world: WorldModel, mr: MentalRotation, eids: list[int], items: list, unplaced: set[tuple[int, str]]
+) -> list[np.ndarray]:
+    """``world.cog_world`` of each element, remembered with its part poses (every part of it is in
+    ``items`` unless a group is hidden; then it is asked again)."""
+    cogs = _cache_of(mr).cogs
+    parts_of = dict(items)
+    out = []
+    for eid in eids:
+        parts = parts_of.get(eid)
+        if parts is None or any(k[0] == eid for k in unplaced):
+            out.append(world.cog_world(eid))
+            continue
+        key = tuple((id(p), T.tobytes()) for p, T in parts)
+        hit = cogs.get(eid)
+        if hit is None or hit[0] != key:
+            hit = cogs[eid] = (key, world.cog_world(eid))
+        out.append(hit[1])
+    return out
+
+
+def _angles_to_axis(view: View, p_world: list[np.ndarray]) -> list[float]:
+    """``angle_to_axis`` of many points at once."""
+    if not p_world:
+        return []
+    d = np.asarray(p_world, dtype=float) - view.origin_world
+    n = np.linalg.norm(d, axis=1)
+    c = np.clip(d @ view.axis_world / np.where(n < 1e-9, 1.0, n), -1.0, 1.0)
+    return np.where(n < 1e-9, 0.0, np.arccos(c)).tolist()
+
+
+@dataclass
+class _Silhouette:
+    """One element's desired silhouette in one view, before the union with its visible pixels:
+    ``count`` alone (one batched convex part, no mask asked) or ``mask`` over ``rect``."""
+
+    count: int
+    rect: tuple[int, int, int, int] = (0, 0, 0, 0)
+    mask: np.ndarray | None = None
+
+
+_NOTHING = _Silhouette(0)
+
+
+class SilhouetteCache:
+    """The silhouettes of the last ``size`` views (by their exact key: name, intrinsics, pose),
+    each element's with the part poses it was computed from: an element whose poses and view did
+    not change is not projected again (the table and the floor in a robot camera while the neck
+    holds still; every element in a person view that did not move)."""
+
+    def __init__(self, size: int = 8) -> None:
+        self.size = size
+        self._views: OrderedDict[bytes, dict[int, tuple[tuple, _Silhouette]]] = OrderedDict()
+        self.cogs: dict[int, tuple[tuple, np.ndarray]] = {}  # element -> (part poses, centre of gravity)
+        self._lock = threading.Lock()
+
+    def for_view(self, view: View, want_masks: bool) -> dict[int, tuple[tuple, _Silhouette]]:
+        key = b"".join(
+            (
+                view.name.encode(),
+                np.array([view.width, view.height, view.znear_m, view.zfar_m, float(want_masks)]).tobytes(),
+                view.K.tobytes(),
+                np.asarray(view.T_world_optical, dtype=float).tobytes(),
+            )
+        )
+        with self._lock:  # GEO's task and its what_does_agent_see service may assess at once
+            got = self._views.get(key)
+            if got is None:
+                got = self._views[key] = {}
+                while len(self._views) > self.size:
+                    self._views.popitem(last=False)
+            else:
+                self._views.move_to_end(key)
+            return got
+
+
+def _cache_of(mr: MentalRotation) -> SilhouetteCache:
+    """The renderer's silhouette cache (``MentalRotation.silhouette_cache``; None: a fresh one)."""
+    cache = getattr(mr, "silhouette_cache", None)
+    if cache is None:
+        cache = mr.silhouette_cache = SilhouetteCache()
+    return cache
 
 
 def _desired_fast(
@@ -170,71 +258,158 @@ def _desired_fast(
     unplaced: set[tuple[int, str]],
     want_masks: bool,
 ) -> dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]]:
-    """Pr_desired of every element from exact silhouettes (see the module's docstring)."""
-    T_cam = view.T_optical_world
+    """Pr_desired of every element from exact silhouettes (see the module's docstring).
+
+    Silhouettes of elements whose part poses and view did not change come from the cache; the
+    others are projected together: every vertex of every part in one matrix product, every
+    (edge, row) crossing in one pass (``edge_spans``), each multi-part element's mask in one
+    expression. Only the union with the element's visible pixels is redone every time."""
+    cached = _cache_of(mr).for_view(view, want_masks)
+    sil: dict[int, _Silhouette] = {}
+    todo = []
+    for eid, parts in items:
+        key = tuple((id(p), T.tobytes()) for p, T in parts)
+        hit = cached.get(eid)
+        if hit is not None and hit[0] == key:
+            sil[eid] = hit[1]
+        else:
+            todo.append((eid, parts, key))
+    if todo:
+        fresh = _silhouettes(mr, view, todo, unplaced, want_masks)
+        for eid, _, key in todo:
+            sil[eid] = fresh.get(eid, _NOTHING)  # out of the view frustum: nothing
+            cached[eid] = (key, sil[eid])
+    out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]] = {}
+    for eid, sl in sil.items():
+        if sl.mask is None:
+            out[eid] = (sl.count, sl.rect, None)
+            continue
+        r0, r1, c0, c1 = sl.rect
+        sub = ids[r0:r1, c0:c1] == eid
+        mask = sl.mask | sub
+        out[eid] = (int(np.count_nonzero(mask)) + int(counts[eid]) - int(np.count_nonzero(sub)), sl.rect, mask)
+    return out
+
+
+@dataclass
+class _Layout:
+    """The parts of a set of elements laid out for one vectorised pass, built once per set (the
+    same parts come back every cycle): every vertex, every feature edge (offset into the
+    vertices), which part each belongs to."""
+
+    parts: list
+    V: np.ndarray  # (n_vertices, 3) in the part frames
+    nv: np.ndarray
+    starts: np.ndarray
+    edges: np.ndarray  # (n_edges, 2) into V
+    edge_part: np.ndarray
+    centres: np.ndarray  # (n_parts, 3) bounding-sphere centres in the part frames
+    radii: np.ndarray
+    convex: np.ndarray
+
+    @classmethod
+    def of(cls, parts: list) -> _Layout:
+        nv = np.array([len(p.vertices) for p in parts])
+        starts = np.cumsum(nv) - nv
+        ne = [len(p.edges) for p in parts]
+        edges = np.vstack([p.edges for p in parts]) + np.repeat(starts, ne)[:, None]
+        return cls(
+            parts,
+            np.vstack([p.vertices for p in parts]),
+            nv,
+            starts,
+            edges,
+            np.repeat(np.arange(len(parts)), ne),
+            np.stack([p.centre_m for p in parts]),
+            np.array([p.radius_m for p in parts]),
+            np.array([p.convex for p in parts]),
+        )
+
+
+_LAYOUTS: dict[tuple[int, ...], _Layout] = {}
+
+
+def _layout(parts: list) -> _Layout:
+    key = tuple(id(p) for p in parts)
+    got = _LAYOUTS.get(key)
+    if got is None or any(a is not b for a, b in zip(got.parts, parts, strict=True)):
+        if len(_LAYOUTS) > 64:
+            _LAYOUTS.clear()
+        got = _LAYOUTS[key] = _Layout.of(parts)
+    return got
+
+
+def _silhouettes(
+    mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]], want_masks: bool
+) -> dict[int, _Silhouette]:
+    """The silhouettes of the elements in ``todo`` ((eid, parts, key) each), those in view only."""
     K = view.K
-    batch_uv: list[np.ndarray] = []
-    batch_edges: list[np.ndarray] = []
-    owner: list[int] = []  # element id of each batched part
-    other: dict[int, list[Spans]] = {}  # near-plane crossing parts: hull spans
-    render: set[int] = set()  # elements with a part that must be rendered alone
-    flat = [(eid, part, T) for eid, parts in items for part, T in parts]
+    H, W = view.height, view.width
+    flat = [(eid, part, T) for eid, parts, _ in todo for part, T in parts]
     if not flat:
         return {}
-    centres = np.array([T[:3, :3] @ part.centre_m + T[:3, 3] for _, part, T in flat])
-    radii = np.array([part.radius_m for _, part, _ in flat])
-    keep = _in_frustum_all(view, centres, radii)
-    for (eid, part, T), inside in zip(flat, keep, strict=True):
-        if inside:
-            M = T_cam @ T
-            p_cam = part.vertices @ M[:3, :3].T + M[:3, 3]
-            z = p_cam[:, 2]
-            if not part.convex or z.max() > view.zfar_m:
-                render.add(eid)
-                pw = part.vertices @ T[:3, :3].T + T[:3, 3]
-                other.setdefault(eid, []).append(convex_spans(pw, part.mesh.edges_unique, view))
-            elif z.min() < view.znear_m:
-                pw = part.vertices @ T[:3, :3].T + T[:3, 3]
-                other.setdefault(eid, []).append(convex_spans(pw, part.edges, view))
-            else:
-                batch_uv.append(
-                    np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
-                )
-                batch_edges.append(part.edges)
-                owner.append(eid)
-    lo, hi = batch_edge_spans(batch_uv, batch_edges, view.width, view.height)
-    part_counts = np.maximum(hi - lo + 1, 0).sum(axis=1)
-    spans: dict[int, list[tuple[int, Spans | None]]] = {}
-    for i, eid in enumerate(owner):
-        spans.setdefault(eid, []).append((i, None))
-    for eid, ss in other.items():
-        spans.setdefault(eid, []).extend((-1, s) for s in ss)
-    out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]] = {}
-    for eid, entries in spans.items():
-        vis = int(counts[eid])
-        if len(entries) == 1 and entries[0][0] >= 0 and not want_masks and eid not in render:
-            out[eid] = (int(part_counts[entries[0][0]]), (0, 0, 0, 0), None)  # exact up to edge ties
+    L = _layout([part for _, part, _ in flat])
+    Ts = np.stack([T for _, _, T in flat])
+    centres = (Ts[:, :3, :3] @ L.centres[:, :, None])[:, :, 0] + Ts[:, :3, 3]
+    inside = _in_frustum_all(view, centres, L.radii)
+    if not inside.any():
+        return {}
+    # every vertex of every part, in the optical frame, at once
+    M = view.T_optical_world @ Ts
+    rep = np.repeat(np.arange(len(flat)), L.nv)
+    p_cam = (M[rep, :3, :3] @ L.V[:, :, None])[:, :, 0] + M[rep, :3, 3]
+    z = p_cam[:, 2]
+    zmin, zmax = np.minimum.reduceat(z, L.starts), np.maximum.reduceat(z, L.starts)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
+    batched = inside & L.convex & (zmax <= view.zfar_m) & (zmin >= view.znear_m)
+    rows_lo: list[np.ndarray] = []  # per part not batched: (H,) first and last covered column
+    rows_hi: list[np.ndarray] = []
+    part_rows: dict[int, list[int]] = {}  # element id -> its rows in LO, HI below
+    render: set[int] = set()  # elements with a part that must be rendered alone
+    for i in np.nonzero(inside & ~batched)[0]:
+        eid, part, T = flat[i]
+        if not part.convex or zmax[i] > view.zfar_m:
+            render.add(eid)
+            edges = part.mesh.edges_unique
+        else:
+            edges = part.edges
+        sp = convex_spans(part.vertices @ T[:3, :3].T + T[:3, 3], edges, view)
+        lo, hi = np.ones(H, dtype=np.int64), np.zeros(H, dtype=np.int64)
+        lo[sp.r0 : sp.r0 + len(sp.lo)], hi[sp.r0 : sp.r0 + len(sp.hi)] = sp.lo, sp.hi
+        part_rows.setdefault(eid, []).append(len(rows_lo))
+        rows_lo.append(lo)
+        rows_hi.append(hi)
+    b_parts = np.nonzero(batched)[0]
+    on_edge = batched[L.edge_part]
+    blo, bhi = edge_spans(uv, L.edges[on_edge], L.edge_part[on_edge], len(flat), W, H)
+    base = len(rows_lo)
+    for k, i in enumerate(b_parts):
+        part_rows.setdefault(flat[i][0], []).append(base + k)
+    blo, bhi = blo[b_parts], bhi[b_parts]
+    LO = np.concatenate([np.array(rows_lo).reshape(-1, H), blo]) if rows_lo else blo
+    HI = np.concatenate([np.array(rows_hi).reshape(-1, H), bhi]) if rows_hi else bhi
+    covered = HI >= LO
+    part_counts = np.where(covered, HI - LO + 1, 0).sum(axis=1)
+    out: dict[int, _Silhouette] = {}
+    for eid, rows in part_rows.items():
+        if len(rows) == 1 and eid not in render and not want_masks:
+            out[eid] = _Silhouette(int(part_counts[rows[0]]))  # one convex part: exact up to edge ties
             continue
-        ss = [s if i < 0 else spans_from_rows(lo[i], hi[i]) for i, s in entries]
-        ss = [s for s in ss if not s.empty]
-        if not ss:
-            out[eid] = (vis, (0, 0, 0, 0), None)
+        any_row = covered[rows].any(axis=0)
+        if not any_row.any():
+            out[eid] = _Silhouette(0)
             continue
-        rects = np.array([s.rect() for s in ss])
-        rect = (
-            int(rects[:, 0].min()),
-            int(rects[:, 1].max()),
-            int(rects[:, 2].min()),
-            int(rects[:, 3].max()),
-        )
-        r0, r1, c0, c1 = rect
+        rr = np.nonzero(any_row)[0]
+        r0, r1 = int(rr[0]), int(rr[-1]) + 1
+        lo, hi = LO[rows, r0:r1], HI[rows, r0:r1]
+        ok = hi >= lo
+        c0, c1 = int(lo[ok].min()), int(hi[ok].max()) + 1
+        rect = (r0, r1, c0, c1)
         if eid in render:
             mask = mr.render_ids(view.crop(r0, r1, c0, c1), {eid}, unplaced) == eid
         else:
-            mask = ss[0].mask(rect)
-            for s in ss[1:]:
-                mask |= s.mask(rect)
-        sub = ids[r0:r1, c0:c1] == eid
-        mask |= sub
-        out[eid] = (int(np.count_nonzero(mask)) + vis - int(np.count_nonzero(sub)), rect, mask)
+            cols = np.arange(c0, c1)
+            mask = ((cols >= lo[:, :, None]) & (cols <= hi[:, :, None])).any(axis=0)
+        out[eid] = _Silhouette(int(np.count_nonzero(mask)), rect, mask)
     return out
