@@ -18,6 +18,7 @@ from interfaces.messages import HeadTarget, JointCommand
 from modules.head_ctrl.controller import HeadController
 from modules.head_ctrl.look_at import TargetRejected, aim_world
 from runtime.component import ComponentShell, ServiceError
+from runtime.config_error import ConfigError
 from runtime.recording import log_every
 from scene.joints import neck_joints
 from scene.robot import JOINT_NAMES, NeckLimits
@@ -63,6 +64,19 @@ class HeadCtrl(ComponentShell):
         self.t0_ns = self.clock.now_ns()  # plans run on seconds since start: full float precision
         self.info["mode"] = self.mode
         self.info["view"] = self.args.view
+        # GEO publishes a head target per person: the robot follows one of them (the knowledge's
+        # first person unless --follow-person says), the others' targets are kept but not followed
+        names = [p.name for p in self.knowledge.persons]
+        self.follow_person = self.args.follow_person or names[0]
+        if self.follow_person not in names:
+            raise ConfigError(
+                f"--follow-person {self.follow_person!r}: not a person of the knowledge ({', '.join(names)})"
+            )
+        self._targets: dict[str, HeadTarget] = {}
+        self.info["follow_person"] = self.follow_person
+
+    def on_head_target(self, msg: HeadTarget) -> None:
+        self._targets[msg.person] = msg  # the latest per person (one dict store: no lock needed)
 
     # --- the control task ----------------------------------------------------------------------
 
@@ -76,7 +90,7 @@ class HeadCtrl(ComponentShell):
                 self.reject("joint_state", str(e))
         with self.lock:
             if self.mode == "follow":
-                self._follow(self.latest("head_target"))
+                self._follow(self._targets.get(self.follow_person))
             now_ns = self.clock.now_ns()
             cmd = self.ctrl.tick((now_ns - self.t0_ns) * 1e-9)
         if cmd is None:
