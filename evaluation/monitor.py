@@ -9,7 +9,16 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 
-from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadPose, HeadTarget, JointCommand, JointState
+from interfaces.messages import (
+    Attention,
+    AttentionEvent,
+    GroundTruth,
+    HeadPose,
+    HeadTarget,
+    InteractionEvent,
+    JointCommand,
+    JointState,
+)
 from runtime.client import Client
 from runtime.clock import Clock
 
@@ -25,6 +34,7 @@ class Recorder:
     truth: list[Sample] = field(default_factory=list)
     attention: list[Sample] = field(default_factory=list)
     events: list[Sample] = field(default_factory=list)
+    interactions: list[Sample] = field(default_factory=list)
     head_targets: list[Sample] = field(default_factory=list)
     head_poses: list[Sample] = field(default_factory=list)
     joints: list[Sample] = field(default_factory=list)
@@ -41,6 +51,7 @@ class Monitor:
             ("sim", "ground_truth", GroundTruth, "truth"),
             ("geo", "attention", Attention, "attention"),
             ("geo", "events", AttentionEvent, "events"),
+            ("geo", "interactions", InteractionEvent, "interactions"),
             ("geo", "head_target", HeadTarget, "head_targets"),
             ("mocap_client", "head_pose", HeadPose, "head_poses"),
             ("head_ctrl", "joint_command", JointCommand, "joint_commands"),

@@ -33,6 +33,7 @@ COLUMNS = (
 KEEP = (
     "scenario",
     "seed",
+    "person",
     "phases",
     "phase_accuracy",
     "frame_agreement",
@@ -67,13 +68,56 @@ KEEP = (
     "error",
     "plot",
     "plot_error",
+    "interactions",
+)
+#: the scores that are each person's own (the rest of a row is the session's)
+PER_PERSON = (
+    "phases",
+    "phase_accuracy",
+    "frame_agreement",
+    "expect_agreement",
+    "expect_ticks",
+    "spurious_events",
+    "reaction_median_s",
+    "reaction_p95_s",
+    "reactions",
+    "reactions_due",
+    "reactions_missed",
+    "latency_median_ms",
+    "latency_p95_ms",
+    "attention_events",
+    "phase_detail",
+    "reaction_detail",
+    "spurious_detail",
+    "frame_disagreements",
 )
 
 
-def plan(scenarios: list[str], seeds: int, n_random: int, random_objects: int | None) -> list[tuple[str, int]]:
-    """(scenario, sim seed) of every run, in order."""
+def person_rows(s: dict) -> list[dict]:
+    """One row per (scenario, seed, person) of a session's summary: a single-person session gives
+    one row as before; with several persons each row carries that person's own scores, and the
+    interaction check (joint attention, people gazing, mutual gaze) goes with every row."""
+    row = {k: s[k] for k in KEEP if k in s}
+    persons = s.get("persons")
+    if not persons:
+        return [row]
+    out = []
+    for name, ps in persons.items():
+        r = {k: v for k, v in row.items() if k not in PER_PERSON}
+        r.update({k: ps[k] for k in PER_PERSON if k in ps})
+        r["person"] = name
+        r["follows"] = name == s.get("follow_person")
+        out.append(r)
+    return out
+
+
+def plan(
+    scenarios: list[str], seeds: int, n_random: int, random_objects: int | None, persons: int = 1
+) -> list[tuple[str, int]]:
+    """(scenario, sim seed) of every run, in order (random scenes with ``persons`` acting persons)."""
     runs = [(s, seed) for s in scenarios for seed in range(seeds)]
-    suffix = f":{random_objects}" if random_objects else ""
+    suffix = f":{random_objects or ''}" if random_objects or persons > 1 else ""
+    suffix += f":{persons}" if persons > 1 else ""
     runs += [(f"random:{i}{suffix}", 0) for i in range(n_random)]
     return runs
 
@@ -115,13 +159,23 @@ def judge(rows: list[dict]) -> list[dict]:
 
 
 def format_table(rows: list[dict]) -> str:
-    head = f"{'scenario':<28}{'seed':>5}{'phases':>7}" + "".join(f"{h:>12}" for _, h, _ in COLUMNS) + "  result"
+    head = (
+        f"{'scenario':<28}{'seed':>5}{'person':>8}{'phases':>7}"
+        + "".join(f"{h:>12}" for _, h, _ in COLUMNS)
+        + f"{'joint':>7}{'gazing':>7}  result"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         cells = "".join(f"{(f.format(r[k]) if r.get(k) is not None else '-'):>12}" for k, _, f in COLUMNS)
         seed = "" if r.get("pooled") else str(r.get("seed", ""))
+        it = r.get("interactions") or {}
+        joint = f"{it['joint_attention_found']}/{it['joint_attention_due']}" if it else "-"
+        gazing = f"{it['people_gazing_found']}/{it['people_gazing_due']}" if it else "-"
         verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures", []))
-        lines.append(f"{r.get('scenario', '?'):<28}{seed:>5}{r.get('phases', 0):>7}{cells}  {verdict}")
+        lines.append(
+            f"{r.get('scenario', '?'):<28}{seed:>5}{r.get('person', '') or '':>8}{r.get('phases', 0):>7}{cells}"
+            f"{joint:>7}{gazing:>7}  {verdict}"
+        )
     return "\n".join(lines)
 
 
@@ -144,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
     p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
     p.add_argument("--random-objects", type=int, default=None, help="objects per random scene")
+    p.add_argument("--persons", type=int, default=1, choices=(1, 2, 3, 4), help="acting persons per random scene")
     p.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="where run directories go")
     p.add_argument("--json", type=Path, default=None, help="write the results here (a JSON list)")
@@ -166,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds < 1 or args.random < 0:
         p.error("--seeds must be >= 1 and --random >= 0")
     scenarios = args.scenarios or ([] if args.no_paper else list(BUILTIN_SCENARIOS))
-    runs = plan(scenarios, args.seeds, args.random, args.random_objects)
+    runs = plan(scenarios, args.seeds, args.random, args.random_objects, args.persons)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -192,19 +247,22 @@ def main(argv: list[str] | None = None) -> int:
             )
         except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
             s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}
-        row = {k: s[k] for k in KEEP if k in s}
-        row.setdefault("scenario", scenario)
-        row["spec"] = scenario
-        rows.append(row)
+        new = person_rows(s)
+        for row in new:
+            row.setdefault("scenario", scenario)
+            row["spec"] = scenario
+        rows += new
         if not args.quiet:
-            judge([row])
-            print(format_table([row]).splitlines()[-1], flush=True)
+            judge(new)
+            print("\n".join(format_table(new).splitlines()[2:]), flush=True)
         if args.json:  # after every run, so that an interrupted evaluation keeps what it measured
             write_json(args.json, rows)
     pooled = judge(rows)
     print(format_table(rows + pooled))
     if args.json:
         write_json(args.json, rows + pooled)
-    passed = bool(rows) and len(rows) == len(runs) and all(r["passed"] for r in rows + pooled)
-    print(f"[eval] {'PASS' if passed else 'FAIL'}: {sum(r['passed'] for r in rows)}/{len(runs)} runs pass")
+    done = {(r["spec"], r.get("seed")) for r in rows}
+    ok_runs = sum(all(r["passed"] for r in rows if (r["spec"], r.get("seed")) == k) for k in done)
+    passed = bool(rows) and len(done) == len(runs) and all(r["passed"] for r in rows + pooled)
+    print(f"[eval] {'PASS' if passed else 'FAIL'}: {ok_runs}/{len(runs)} runs pass ({len(rows)} rows)")
     return 0 if passed else 1

@@ -73,15 +73,43 @@ def cause_index(truth: list, i: int) -> int:
     return j
 
 
-def score(rec, th: Thresholds = Thresholds()) -> dict:
-    truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
-    # the truth is the acting person's: GEO's attention of every other person at the table is not scored here
-    persons = {m.person for m in truth}
-    att = sorted((s.msg for s in rec.attention if not persons or s.msg.person in persons), key=lambda m: m.stamp_ns)
-    events = [s for s in rec.events if not persons or s.msg.person in persons]
+def truth_persons(rec) -> list[str]:
+    """The persons the truth speaks of, in the order of their first truth message."""
+    return list(dict.fromkeys(s.msg.person for s in sorted(rec.truth, key=lambda s: s.msg.stamp_ns)))
+
+
+def score(rec, th: Thresholds = Thresholds(), follow: str | None = None) -> dict:
+    """Scores of the session: one person's at the top level (``follow``, the person whose head
+    targets the robot follows; by default the first the truth speaks of). With several acting
+    persons, ``persons`` holds each one's scores (``score_person``) and ``interactions`` the
+    joint-attention and gaze events checked against the truth (``score_interactions``)."""
+    names = truth_persons(rec)
+    follow = follow if follow in names else (names[0] if names else follow)
+    out = score_person(rec, follow, th, shared_needed=True)
+    if len(names) > 1:
+        out["persons"] = {n: score_person(rec, n, th, shared_needed=n == follow) for n in names}
+        out["follow_person"] = follow
+        out["interactions"] = score_interactions(rec, th)
+    return out
+
+
+def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_needed: bool = True) -> dict:
+    """``person``'s scores (None: every message, the single-person case). ``shared_needed``: a
+    correct attention must also be shared (the robot follows this person); for the others the
+    attended element alone is judged (the robot cannot look at two objects at once)."""
+
+    def mine(s) -> bool:
+        return person is None or s.msg.person == person
+
+    truth = sorted((s.msg for s in rec.truth if mine(s)), key=lambda m: m.stamp_ns)
+    att = sorted((s.msg for s in rec.attention if mine(s)), key=lambda m: m.stamp_ns)
+    events = [s for s in rec.events if mine(s)]
     out: dict = {"truth_samples": len(truth), "attention_samples": len(att), "attention_events": len(events)}
-    valid = [s.msg for s in rec.head_targets if s.msg.valid]
-    timed = valid or [s.msg for s in rec.head_targets]  # none attended all along: GEO's "no target" ones
+    if person is not None:
+        out["person"] = person
+    heads = [s for s in rec.head_targets if mine(s)]
+    valid = [s.msg for s in heads if s.msg.valid]
+    timed = valid or [s.msg for s in heads]  # none attended all along: GEO's "no target" ones
     lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
     if lat.size:
         out["latency_median_ms"] = float(np.median(lat))
@@ -94,7 +122,11 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         return out
     t_truth = [m.stamp_ns for m in truth]
     t_att = [m.stamp_ns for m in att]
-    targets = sorted((s.msg for s in rec.head_targets), key=lambda m: m.stamp_ns)
+    targets = sorted((s.msg for s in heads), key=lambda m: m.stamp_ns)
+
+    def needs_sharing(attended: str) -> bool:
+        return shared_needed and _needs_sharing(attended)
+
     t_targets = [m.stamp_ns for m in targets]
     window = int((th.dwell_s + th.grace_s) * 1e9)
     # the truth's clock quantises its changes (10-12 Hz against GEO's 30 Hz): GEO may lead it by a tick
@@ -114,7 +146,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
         lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
         hi = bisect.bisect_right(t_att, t1)
         tail = att[lo:hi] or att[max(0, hi - 1) : hi]  # GEO's latest view of the phase's end
-        ok = bool(tail) and all(a.name == attended and (a.shared or not _needs_sharing(attended)) for a in tail)
+        ok = bool(tail) and all(a.name == attended and (a.shared or not needs_sharing(attended)) for a in tail)
         turned = []
         if not attended:
             a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
@@ -183,7 +215,7 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             (
                 a
                 for a in att[k:]
-                if a.stamp_ns <= t_truth[last] and a.name == target and (a.shared or not _needs_sharing(target))
+                if a.stamp_ns <= t_truth[last] and a.name == target and (a.shared or not needs_sharing(target))
             ),
             None,
         )
@@ -223,4 +255,91 @@ def score(rec, th: Thresholds = Thresholds()) -> dict:
             spurious.append({"t_s": truth_at(ev.stamp_ns).t_s, "name": ev.name})
     out["spurious_events"] = len(spurious)
     out["spurious_detail"] = spurious
+    return out
+
+
+def truth_relations(rec, min_s: float) -> list[dict]:
+    """The truth's social relations as intervals: ``joint_attention`` (two or more persons attend
+    the same object at the same truth tick; ``persons`` sorted), ``people_gazing`` (A attends B,
+    another person) and ``attends_robot`` (the necessary half of a mutual gaze), each lasting at
+    least ``min_s``. Ticks of one instant share their stamp (one truth task, every person)."""
+    persons = set(truth_persons(rec))
+    by_stamp: dict[int, dict[str, str]] = {}
+    for s in rec.truth:
+        by_stamp.setdefault(s.msg.stamp_ns, {})[s.msg.person] = s.msg.attended
+    keys_at: list[tuple[int, set]] = []
+    for stamp in sorted(by_stamp):
+        att = by_stamp[stamp]
+        keys: set = set()
+        on: dict[str, list[str]] = {}
+        for p, a in att.items():
+            if a in persons:
+                keys.add(("people_gazing", (p, a), a))
+            elif a == "robot":
+                keys.add(("attends_robot", (p,), "robot"))
+            elif a:
+                on.setdefault(a, []).append(p)
+        keys |= {("joint_attention", tuple(sorted(ps)), t) for t, ps in on.items() if len(ps) >= 2}
+        keys_at.append((stamp, keys))
+    out: list[dict] = []
+    open_: dict = {}
+    for i, (stamp, keys) in enumerate(keys_at):
+        for k in keys - set(open_):
+            open_[k] = stamp
+        last = i == len(keys_at) - 1
+        for k in [k for k in open_ if k not in keys or last]:
+            t0, t1 = open_.pop(k), stamp
+            if (t1 - t0) * 1e-9 >= min_s:
+                out.append({"relation": k[0], "persons": list(k[1]), "target": k[2], "from_ns": t0, "to_ns": t1})
+    return sorted(out, key=lambda r: r["from_ns"])
+
+
+def score_interactions(rec, th: Thresholds = Thresholds()) -> dict:
+    """GEO's ``joint_attention``, ``people_gazing`` and ``mutual_gaze`` events against the truth.
+
+    Due: each truth relation of at least ``min_phase_s``; found when GEO starts the same relation
+    (same persons, same target) between the truth's start less one tick tolerance and its end.
+    Spurious: a GEO start that no truth relation of the kind covers within ``event_tolerance_s``
+    (a ``mutual_gaze`` needs the truth's person to attend the robot: the robot's half, its look at
+    the face, is GEO's own view of the neck)."""
+    rel = truth_relations(rec, th.min_phase_s)
+    tol = int(th.event_tolerance_s * 1e9)
+    starts = [s.msg for s in rec.interactions if s.msg.kind == "start"]
+    t0 = min((s.msg.stamp_ns for s in rec.truth), default=0)
+    t1 = max((s.msg.stamp_ns for s in rec.truth), default=0)
+    out: dict = {}
+    detail = []
+    for kind in ("joint_attention", "people_gazing"):
+        due = [r for r in rel if r["relation"] == kind]
+        found = 0
+        for r in due:
+            ok = any(
+                e.relation == kind
+                and sorted(e.persons) == sorted(r["persons"])
+                and (kind != "joint_attention" or e.target == r["target"])
+                and (kind != "people_gazing" or list(e.persons) == r["persons"])
+                and r["from_ns"] - tol <= e.stamp_ns <= r["to_ns"]
+                for e in starts
+            )
+            found += ok
+            detail.append({**r, "found": ok})
+        out[f"{kind}_due"], out[f"{kind}_found"] = len(due), found
+    spurious = []
+    every = truth_relations(rec, 0.0)
+    cover = {"joint_attention": "joint_attention", "people_gazing": "people_gazing", "mutual_gaze": "attends_robot"}
+    for e in starts:
+        if e.relation not in cover or not t0 <= e.stamp_ns <= t1:
+            continue
+        want = cover[e.relation]
+        if not any(
+            r["relation"] == want
+            and set(e.persons) == set(r["persons"])
+            and r["from_ns"] - tol <= e.stamp_ns <= r["to_ns"] + tol
+            for r in every
+        ):
+            spurious.append({"relation": e.relation, "persons": list(e.persons), "target": e.target})
+    out["mutual_gaze_events"] = sum(e.relation == "mutual_gaze" for e in starts)
+    out["interaction_spurious"] = len(spurious)
+    out["interaction_spurious_detail"] = spurious
+    out["interaction_detail"] = detail
     return out

@@ -108,7 +108,8 @@ def run_once(
             if progress:
                 say(progress_line(t, monitor))
             stop.wait(live.clock.wall_s(1.0))
-        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec)}
+        follow = load_scenario(scenario_path).knowledge.persons[0].name  # head_ctrl's default
+        summary = {**score(monitor.rec, follow=follow), **stage_latencies_ms(monitor.rec)}
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
     if plots is not None:

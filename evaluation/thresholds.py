@@ -68,6 +68,13 @@ def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[s
         low("expect_agreement", th.min_expect_agreement)
     if th.max_spurious_events is not None and "spurious_events" in row:
         high("spurious_events", th.max_spurious_events)
+    it = row.get("interactions")  # several persons: the social relations against the truth
+    if it:
+        for kind in ("joint_attention", "people_gazing"):
+            if it.get(f"{kind}_found", 0) < it.get(f"{kind}_due", 0):
+                out.append(f"{kind} found {it[f'{kind}_found']} of {it[f'{kind}_due']}")
+        if th.max_spurious_events is not None and it.get("interaction_spurious"):
+            out.append(f"interaction_spurious {it['interaction_spurious']} > 0")
     return out
 
 
