@@ -98,6 +98,7 @@ class PersonTracker:
         self._prev_obs = np.full((self.cap.n, 3), np.nan)
         self._prev_used: frozenset[int] = frozenset()
         self._bias: dict[frozenset[int], np.ndarray] = {}  # subset -> head-frame offset to the full fit
+        self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
         self._full_prev = False
         self._vel = np.zeros(3)
         self._out: TrackOutput | None = None
@@ -217,11 +218,17 @@ class PersonTracker:
     # --- the codel ----------------------------------------------------------------------------------
 
     def step(
-        self, stamp_ns: int, points, labels: list[str] | None = None, claimed: np.ndarray | None = None
+        self,
+        stamp_ns: int,
+        points,
+        labels: list[str] | None = None,
+        claimed: np.ndarray | None = None,
+        cleaned: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> TrackOutput | None:
-        """One marker frame (world positions, m). None until the first pose has ever been fitted."""
+        """One marker frame (world positions, m). None until the first pose has ever been fitted.
+        ``cleaned``: ``clean_points(points)`` when the caller has it (MultiTracker: once a frame)."""
         self.frames += 1
-        p, valid = clean_points(points)
+        p, valid = cleaned if cleaned is not None else clean_points(points)
         if claimed is None or len(claimed) != len(p):
             claimed = np.zeros(len(p), dtype=bool)
         try:
@@ -307,15 +314,21 @@ class PersonTracker:
         )
         return self._out
 
+    def _usable_subset(self, subset: frozenset[int]) -> bool:
+        """Whether a subset of the cap's markers fixes a pose (3 or more, not collinear): cached."""
+        ok = self._subset_ok.get(subset)
+        if ok is None:
+            idx = sorted(subset)
+            ok = len(idx) >= 3 and not degenerate(self.cap.p_head_markers[idx])
+            self._subset_ok[subset] = ok
+        return ok
+
     def _subset_offset(self, subset: frozenset[int], obs: np.ndarray, T_full: np.ndarray) -> np.ndarray | None:
         idx = sorted(subset)
-        a = self.cap.p_head_markers[idx]
-        if len(idx) < 3 or degenerate(a) or not np.all(np.isfinite(obs[idx])):
+        if not self._usable_subset(subset) or not np.all(np.isfinite(obs[idx])):
             return None
-        R, t = kabsch(a, obs[idx])
-        T_sub = np.eye(4)
-        T_sub[:3, :3], T_sub[:3, 3] = R, t
-        return np.linalg.inv(T_sub) @ T_full
+        R, t = kabsch(self.cap.p_head_markers[idx], obs[idx])
+        return _rigid_inv(R, t) @ T_full
 
     def _first_offset(self, subset: frozenset[int]) -> np.ndarray:
         """A new subset's offset, from the frame just before when it had every marker."""
@@ -326,20 +339,49 @@ class PersonTracker:
         return np.eye(4)
 
     def _learn_offsets(self, obs: np.ndarray, T_full: np.ndarray) -> None:
+        """Move every remembered subset's offset toward this full frame's (one batched fit of all
+        the subsets: a weighted Kabsch per subset, their 3x3 SVDs in one call)."""
         rate = self.config.bias_rate
-        for subset, C in list(self._bias.items()):
-            D = self._subset_offset(subset, obs, T_full)
-            if D is not None:
-                C2 = np.eye(4)
-                C2[:3, :3] = C[:3, :3] @ rot_exp(rate * rot_log(C[:3, :3].T @ D[:3, :3]))
-                C2[:3, 3] = C[:3, 3] + rate * (D[:3, 3] - C[:3, 3])
-                self._bias[subset] = C2
+        subsets = [s for s in self._bias if self._usable_subset(s)]
+        if not subsets or not np.all(np.isfinite(obs)):
+            return
+        a = self.cap.p_head_markers
+        W = np.zeros((len(subsets), len(a)))
+        for k, sub in enumerate(subsets):
+            W[k, sorted(sub)] = 1.0
+        W /= W.sum(axis=1, keepdims=True)
+        ca, cb = W @ a, W @ obs  # (S, 3) weighted centroids
+        da, db = a[None] - ca[:, None], obs[None] - cb[:, None]  # (S, N, 3)
+        H = np.einsum("sn,sni,snj->sij", W, da, db)
+        U, _, Vt = np.linalg.svd(H)
+        d = np.sign(np.linalg.det(np.transpose(Vt, (0, 2, 1)) @ np.transpose(U, (0, 2, 1))))
+        d[d == 0] = 1.0
+        Dg = np.zeros((len(subsets), 3, 3))
+        Dg[:, 0, 0] = Dg[:, 1, 1] = 1.0
+        Dg[:, 2, 2] = d
+        R = np.transpose(Vt, (0, 2, 1)) @ Dg @ np.transpose(U, (0, 2, 1))
+        t = cb - np.einsum("sij,sj->si", R, ca)
+        for k, sub in enumerate(subsets):
+            C = self._bias[sub]
+            D = _rigid_inv(R[k], t[k]) @ T_full
+            C2 = np.eye(4)
+            C2[:3, :3] = C[:3, :3] @ rot_exp(rate * rot_log(C[:3, :3].T @ D[:3, :3]))
+            C2[:3, 3] = C[:3, 3] + rate * (D[:3, 3] - C[:3, 3])
+            self._bias[sub] = C2
 
     def _remember(self, subset: frozenset[int], C: np.ndarray) -> None:
         self._bias.pop(subset, None)
         self._bias[subset] = C
         while len(self._bias) > self.config.max_subsets:
             self._bias.pop(next(iter(self._bias)))
+
+
+def _rigid_inv(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The 4x4 inverse of the rigid transform (R, t), in closed form."""
+    T = np.eye(4)
+    T[:3, :3] = R.T
+    T[:3, 3] = -R.T @ t
+    return T
 
 
 class MultiTracker:
@@ -356,7 +398,8 @@ class MultiTracker:
         self.trackers = {c.person: PersonTracker(c, config) for c in caps}
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
-        claimed = np.zeros(len(clean_points(points)[0]), dtype=bool)
+        cleaned = clean_points(points)
+        claimed = np.zeros(len(cleaned[0]), dtype=bool)
         try:
             now = int(stamp_ns)
         except (TypeError, ValueError, OverflowError):
@@ -365,7 +408,7 @@ class MultiTracker:
         order = first + [tr for tr in self.trackers.values() if not tr.recent(now)]
         outs: dict[str, TrackOutput] = {}
         for tr in order:
-            out = tr.step(stamp_ns, points, labels, claimed)
+            out = tr.step(stamp_ns, points, labels, claimed, cleaned)
             if out is not None:
                 if not out.stale and len(out.assignment) == tr.cap.n:
                     a = out.assignment[out.assignment >= 0]
