@@ -145,6 +145,10 @@ class PersonTracker:
             fit = self._fit(assign, p)
             if fit is not None:
                 return assign, fit
+            found = int(np.sum(local >= 0))
+            if 0 < found < 3:  # the cap is where predicted, too few of its markers seen: no search
+                self._why = f"lost: {found} markers where predicted, a pose needs 3"
+                return assign, None
             # a re-identification must be plausible (_plausible): only points that close can be the cap
             since = max(0.0, (stamp_ns - self._last_fit_ns) * 1e-9)
             reach = self._cap_radius + 0.05 + c.max_speed_m_s * since
