@@ -27,9 +27,16 @@ TABLE_Y = (-0.40, 0.40)
 TABLE_TOP_Z = 0.74
 
 
-def _base_knowledge() -> str:
+def _base_knowledge(persons: int = 1) -> str:
+    """face_to_face's environment, robot and person; with ``persons`` > 1, three_people's first
+    ``persons`` persons (their caps separable: alice across the table, bob and carol at its sides)."""
     text = (BUILTIN_DIR / "face_to_face.yaml").read_text()
-    return text[text.index("knowledge:") : text.index("  objects:\n")]
+    if persons == 1:
+        return text[text.index("knowledge:") : text.index("  objects:\n")]
+    multi = (BUILTIN_DIR / "three_people.yaml").read_text()
+    block = multi[multi.index("  persons:\n") + len("  persons:\n") : multi.index("  objects:\n")]
+    entries = ["    - name:" + e for e in block.split("    - name:")[1:]]
+    return text[text.index("knowledge:") : text.index("  persons:\n")] + "  persons:\n" + "".join(entries[:persons])
 
 
 def _draw(rng: np.random.Generator, n: int) -> list[dict]:
@@ -82,13 +89,15 @@ def _draw(rng: np.random.Generator, n: int) -> list[dict]:
     return objs
 
 
-def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> str:
+def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float, persons: int = 1) -> str:
+    tail = f"_p{persons}" if persons > 1 else ""
     lines = [
-        f"# random scene, seed {seed}, {len(objs)} objects (sim/random_scene.py)",
-        f"name: random_{seed}_{len(objs)}",
+        f"# random scene, seed {seed}, {len(objs)} objects{f', {persons} acting persons' if persons > 1 else ''}"
+        " (sim/random_scene.py)",
+        f"name: random_{seed}_{len(objs)}{tail}",
         "description: a random table-top scene",
         "",
-        _base_knowledge(),
+        _base_knowledge(persons),
     ]
     lines.append("  objects:")
     for o in objs:
@@ -121,42 +130,61 @@ def _yaml(seed: int, objs: list[dict], gazes: list[dict], duration_s: float) -> 
     lines += ["  person: alice", "  timeline:"]
     for g in gazes:
         expect = f", expect: {g['expect'] or 'none'}" if "expect" in g else ""
-        lines.append(f"    - {{at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}")
+        who = f"person: {g['person']}, " if g.get("person", "alice") != "alice" else ""
+        lines.append(f"    - {{{who}at_s: {g['at_s']:.2f}, look_at: {g['target']}, hold_s: {g['hold_s']:.2f}{expect}}}")
     return "\n".join(lines) + "\n"
 
 
-def random_scenario(seed: int, n_objects: int) -> str:
-    """YAML text of a random scene (knowledge and world) with its ground-truth expectations."""
+def _gaze_plan(
+    rng: np.random.Generator, objs: list[dict], person: str, t_end: float | None = None
+) -> tuple[list[dict], float]:
+    """A random gaze plan (3 to 6 objects) from 1 s, within ``t_end`` when given; and its end."""
+    t, gazes = 1.0 + (float(rng.uniform(0.0, 1.5)) if t_end else 0.0), []
+    for _ in range(int(rng.integers(3, 7))):
+        g = {
+            "at_s": t,
+            "target": objs[int(rng.integers(len(objs)))]["name"],
+            "hold_s": float(rng.uniform(1.5, 4.0)),
+            "person": person,
+        }
+        if t_end is not None and t + 0.6 + g["hold_s"] > t_end:
+            break
+        gazes.append(g)
+        t += 0.6 + g["hold_s"] + float(rng.uniform(0.0, 1.5))
+    return gazes, t
+
+
+def random_scenario(seed: int, n_objects: int, persons: int = 1) -> str:
+    """YAML text of a random scene (knowledge and world) with its ground-truth expectations; with
+    ``persons`` > 1, bob (and carol) act too, each on a random gaze plan of their own."""
     if not 1 <= n_objects <= 40:
         raise ValueError(f"n_objects must be in [1, 40], got {n_objects}")
+    if not 1 <= persons <= 3:
+        raise ValueError(f"persons must be in [1, 3], got {persons}")
     rng = np.random.default_rng(seed)
     for _ in range(50):
         objs = _draw(rng, n_objects)
         if len(objs) < n_objects:
             continue
-        t, gazes = 1.0, []
-        for _ in range(int(rng.integers(3, 7))):
-            g = {
-                "at_s": t,
-                "target": objs[int(rng.integers(len(objs)))]["name"],
-                "hold_s": float(rng.uniform(1.5, 4.0)),
-            }
-            gazes.append(g)
-            t += 0.6 + g["hold_s"] + float(rng.uniform(0.0, 1.5))
-        sc = parse_scenario(_yaml(seed, objs, gazes, t + 1.0), f"<random {seed}>")
+        gazes, t = _gaze_plan(rng, objs, "alice")
+        for who in ("bob", "carol")[: persons - 1]:
+            gazes += _gaze_plan(rng, objs, who, t)[0]
+        sc = parse_scenario(_yaml(seed, objs, gazes, t + 1.0, persons), f"<random {seed}>")
         player = WorldPlayer(sc.knowledge, sc.world)
         meshes = SceneMeshes(sc.knowledge)
         views = tag_views(meshes, player.state(0.0), sc.world.pan_rad, sc.world.tilt_rad)
         if not all(v.seen and v.min_side_px >= 14.0 for v in views):
             continue
         ts = sc.world.truth
-        ticks = truth_timeline(TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s), player)
+        oracle = TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
         index = {g.index: k for k, g in enumerate(sc.world.gazes)}
-        for g, t0, t1 in hold_windows(player, ts.dwell_s):
-            k = index[g.index]
-            during = [x for x in ticks if t0 <= x.t_s <= t1]
-            values = {(x.attended, x.instant) for x in during}
-            if len(values) == 1 and len({*next(iter(values))}) == 1:
-                gazes[k]["expect"] = during[0].attended
-        return _yaml(seed, objs, gazes, t + 1.0)
+        for who in player.acting:
+            ticks = truth_timeline(oracle, player, person=who)
+            for g, t0, t1 in hold_windows(player, ts.dwell_s, who):
+                k = index[g.index]
+                during = [x for x in ticks if t0 <= x.t_s <= t1]
+                values = {(x.attended, x.instant) for x in during}
+                if len(values) == 1 and len({*next(iter(values))}) == 1:
+                    gazes[k]["expect"] = during[0].attended
+        return _yaml(seed, objs, gazes, t + 1.0, persons)
     raise RuntimeError(f"no random scene with {n_objects} objects whose tags the robot sees (seed {seed})")

@@ -1,4 +1,5 @@
-"""What a scenario named on the command line is: a built-in name, a YAML file, or ``random:SEED[:N]``.
+"""What a scenario named on the command line is: a built-in name, a YAML file, or ``random:SEED[:N[:P]]``
+(N objects, default 4; P acting persons, default 1).
 
 A random scene is generated (sim/random_scene.py) into the run directory, so that every component
 of the session, and a later replay, reads the same file.
@@ -9,25 +10,29 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def parse_random(spec: str) -> tuple[int, int] | None:
-    """(seed, object count) of ``random:SEED[:N]``; None for any other spec."""
+def parse_random(spec: str) -> tuple[int, int] | tuple[int, int, int] | None:
+    """(seed, object count) of ``random:SEED[:N]``, (seed, objects, persons) of
+    ``random:SEED[:N]:P`` with P > 1 (N may be empty: 4); None for any other spec."""
     if not spec.startswith("random:"):
         return None
     parts = spec.split(":")
     try:
         seed = int(parts[1])
-        n = int(parts[2]) if len(parts) > 2 else 4
+        n = int(parts[2]) if len(parts) > 2 and parts[2] else 4
+        persons = int(parts[3]) if len(parts) > 3 else 1
     except (IndexError, ValueError):
-        raise ValueError(f"scenario {spec!r}: expected random:SEED[:N_OBJECTS] with whole numbers") from None
-    if len(parts) > 3 or n < 1:
-        raise ValueError(f"scenario {spec!r}: expected random:SEED[:N_OBJECTS], N_OBJECTS >= 1")
-    return seed, n
+        raise ValueError(f"scenario {spec!r}: expected random:SEED[:N_OBJECTS[:PERSONS]] with whole numbers") from None
+    if len(parts) > 4 or n < 1 or not 1 <= persons <= 3:
+        raise ValueError(f"scenario {spec!r}: expected random:SEED[:N_OBJECTS[:PERSONS]], N_OBJECTS >= 1, PERSONS 1-3")
+    return (seed, n) if persons == 1 else (seed, n, persons)
 
 
 def scenario_name(spec: str) -> str:
     """The name a run directory and an eval row use: ``random-SEED-N`` or the file's stem."""
     rnd = parse_random(spec)
-    return f"random-{rnd[0]}-{rnd[1]}" if rnd else Path(spec).stem
+    if rnd is None:
+        return Path(spec).stem
+    return f"random-{rnd[0]}-{rnd[1]}" + (f"-p{rnd[2]}" if len(rnd) > 2 else "")
 
 
 def resolve_scenario(spec: str, run_dir: Path) -> str:
