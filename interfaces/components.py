@@ -322,7 +322,12 @@ HEAD_CTRL = Component(
         Arg("view", Str(), "view", doc="what to centre the target in: 'view' (stereo midpoint) or a camera"),
         Arg("rr_every", Int(ge=0), 10, doc="log the joints to rerun every Nth control tick (0: never; 10: 10 Hz)"),
         Arg("tolerance_deg", TOLERANCE_DEG, 0.2, doc="look_at is done below this gaze error"),
-        Arg("follow_person", Str(), "", doc="whose head target to follow (default: the knowledge's first person)"),
+        Arg(
+            "follow_person",
+            Str(nonempty=False),
+            "",
+            doc="whose head target to follow (default: the knowledge's first person)",
+        ),
     ),
 )
 
