@@ -146,3 +146,35 @@ def test_joint_attention_and_gazing_are_checked_against_the_truth():
     wrong = InteractionEvent(stamp_ns=int(2e9), relation="mutual_gaze", kind="start", persons=["alice"])
     rec.interactions.append(Sample(wrong.stamp_ns, wrong))
     assert score_interactions(rec)["interaction_spurious"] == 1  # alice never attended the robot
+
+
+def test_eval_writes_a_row_per_person_and_random_specs_take_persons():
+    from evaluation.run import person_rows, plan
+    from sim.scenario_spec import parse_random, scenario_name
+
+    s = {
+        "scenario": "two_people",
+        "seed": 0,
+        "phase_accuracy": 1.0,
+        "latency_p95_ms": 20.0,
+        "follow_person": "alice",
+        "interactions": {"joint_attention_due": 2, "joint_attention_found": 2},
+        "persons": {
+            "alice": {"phase_accuracy": 1.0, "phases": 4, "latency_p95_ms": 20.0},
+            "bob": {"phase_accuracy": 0.5, "phases": 2, "latency_p95_ms": 25.0},
+        },
+    }
+    rows = person_rows(s)
+    assert [(r["person"], r["phase_accuracy"], r["follows"]) for r in rows] == [
+        ("alice", 1.0, True),
+        ("bob", 0.5, False),
+    ]
+    assert all(r["interactions"]["joint_attention_found"] == 2 for r in rows)
+    assert person_rows({"scenario": "face_to_face", "phase_accuracy": 1.0}) == [
+        {"scenario": "face_to_face", "phase_accuracy": 1.0}
+    ]
+    assert plan([], 1, 2, None, 2) == [("random:0::2", 0), ("random:1::2", 0)]
+    assert parse_random("random:3::2") == (3, 4, 2) and scenario_name("random:3:5:2") == "random-3-5-p2"
+    assert parse_random("random:3:5") == (3, 5)
+    with pytest.raises(ValueError, match="PERSONS 1-3"):
+        parse_random("random:3:5:4")
