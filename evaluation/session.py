@@ -125,7 +125,12 @@ def run_once(
             nxt = requests.next_at_s()
             stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
         made = requests.finish() if requests.made_any() else []
-        summary = {**score(monitor.rec), **stage_latencies_ms(monitor.rec), **score_mutual_gaze(monitor.rec)}
+        follow = load_scenario(scenario_path).knowledge.persons[0].name  # head_ctrl's default
+        summary = {
+            **score(monitor.rec, follow=follow),
+            **stage_latencies_ms(monitor.rec),
+            **score_mutual_gaze(monitor.rec),
+        }
         switches = [s.msg for s in monitor.rec.behaviour]
         if switches:
             summary["behaviour_switches"] = [

@@ -23,6 +23,7 @@ from modules.head_ctrl.controller import HeadController
 from modules.head_ctrl.look_at import TargetRejected, aim_world
 from modules.head_ctrl.selector import Pick, TargetSelector
 from runtime.component import ComponentShell, ServiceError
+from runtime.config_error import ConfigError
 from runtime.recording import log_every
 from scene.joints import neck_joints
 from scene.robot import JOINT_NAMES, NeckLimits
@@ -74,6 +75,16 @@ class HeadCtrl(ComponentShell):
         self.t0_ns = self.clock.now_ns()  # plans run on seconds since start: full float precision
         self.info["mode"] = self.mode
         self.info["view"] = self.args.view
+        # GEO publishes a head target per person: the robot follows one of them (the knowledge's
+        # first person unless --follow-person says), the others' targets are kept but not followed
+        names = [p.name for p in self.knowledge.persons]
+        self.follow_person = self.args.follow_person or names[0]
+        if self.follow_person not in names:
+            raise ConfigError(
+                f"--follow-person {self.follow_person!r}: not a person of the knowledge ({', '.join(names)})"
+            )
+        self.selector.fallback_person = self.follow_person
+        self.info["follow_person"] = self.follow_person
 
     # --- in ports (Zenoh thread: store only) ---------------------------------------------------
 

@@ -5,8 +5,9 @@ attention_behaviour arbitrates; it does not relay. Its ``BehaviourState`` is a s
 frame to head target path is then exactly the one without a behaviour component), under
 ``eye_contact``, ``direct`` and ``rest`` the state's own point (``aim``; none: hold the head).
 Without a selector, or with one older than ``stale_s`` (attention_behaviour not running, or
-dead), head_ctrl follows GEO's latest head target of any person, as it did before the behaviour
-component existed. GEO's targets on the robot itself (``ROBOT_TARGETS``) are never followed: a
+dead), head_ctrl follows GEO's head target of ``fallback_person`` (head_ctrl's ``--follow-person``;
+empty: GEO's latest of any person), as it did before the behaviour component existed. GEO's
+targets on the robot itself (``ROBOT_TARGETS``) are never followed: a
 person looking at the robot is eye contact, attention_behaviour's to decide.
 """
 
@@ -39,6 +40,7 @@ class TargetSelector:
     state: BehaviourState | None = None
     state_recv_ns: int = 0
     followed_keys: dict[str, tuple] = field(default_factory=dict)  # person -> key of the last followable
+    fallback_person: str = ""  # whom to follow without a fresh selector ("": GEO's latest of anyone)
 
     def on_geo(self, ht: HeadTarget, now_ns: int = 0) -> HeadTarget | None:
         """Store GEO's target; it, when it is followable now (for the follow path's latency)."""
@@ -71,12 +73,19 @@ class TargetSelector:
     def follows_geo(self, ht: HeadTarget, now_ns: int) -> bool:
         """Would a GEO head target of ``ht.person`` be followed now (the follow path's latency)?"""
         st = self.selector(now_ns)
-        return ht.name not in ROBOT_TARGETS and (st is None or (st.behaviour == "follow" and st.person == ht.person))
+        if ht.name in ROBOT_TARGETS:
+            return False
+        if st is None:
+            return not self.fallback_person or ht.person == self.fallback_person
+        return st.behaviour == "follow" and st.person == ht.person
+
+    def _fallback(self) -> HeadTarget | None:
+        return self.geo.get(self.fallback_person) if self.fallback_person else self.last_geo
 
     def pick(self, now_ns: int) -> Pick | None:
         st = self.selector(now_ns)
         if st is None or st.behaviour == "follow":
-            ht = self.last_geo if st is None else self.geo.get(st.person)
+            ht = self._fallback() if st is None else self.geo.get(st.person)
             if ht is None:
                 return None
             valid = ht.valid and ht.name not in ROBOT_TARGETS
