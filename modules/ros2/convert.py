@@ -206,6 +206,7 @@ class RosBridge:
         self.kinds = {o.name: "object" for o in knowledge.objects}
         self.kinds.update({p.name: "person" for p in knowledge.persons})
         self.kinds[knowledge.robot.name] = "robot"
+        self.kinds["robot"] = "robot"  # GEO names the robot as a target 'robot', whatever its model's name
         self.extents = {o.name: np.asarray(o.extents_m, dtype=float) for o in knowledge.objects}
         self.cone_half_rad = {p.name: float(np.radians(p.cone_deg) / 2.0) for p in knowledge.persons}
         self.heads: dict[str, HeadPose] = {}
@@ -290,7 +291,7 @@ class RosBridge:
             header=header(s),
             person=a.person,
             target=target,
-            target_kind=self.kinds.get(target, "object" if target else ""),
+            target_kind=(a.target_kind or self.kinds.get(target, "object")) if target else "",
             target_id=a.element_id,
             watch=float(watch),
             shared=bool(a.shared),
