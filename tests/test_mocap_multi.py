@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from bench.mocap import run_multi
-from modules.mocap_client.cap_model import CapModel
+from modules.mocap_client.cap_model import CapModel, from_person
 from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances
-from modules.mocap_client.pose_filter import rot_exp
+from modules.mocap_client.pose_filter import rot_exp, rot_log
 from modules.mocap_client.tracker import MultiTracker
 from scene.scenario import BUILTIN_DIR, ScenarioError, load_knowledge
 
@@ -211,3 +211,31 @@ def test_simulator_streams_every_persons_cap_in_one_cloud_and_both_are_tracked(t
                     T = sc.knowledge.person("bob").T_world_head_nominal()
                     assert np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3]) < 0.01
     assert posed["alice"] >= 110 and posed["bob"] >= 110, posed
+
+
+def test_two_caps_tracked_through_bursty_delivery_never_a_wrong_pose():
+    """A loaded source delivers late, then in bursts: frames 1 ms apart, then 20-35 ms gaps. The
+    cap's velocity must not turn 1 ms of marker noise into metres per second (it once predicted
+    alice's cap 2 cm off and a wrong 3-marker labelling won, 45 deg off, not stale)."""
+    from sim.core import SimCore
+    from sim.world import load_scenario
+
+    sc = load_scenario("two_people")
+    core = SimCore(sc, 0, seed=0)
+    core.start(0)
+    tracker = MultiTracker([from_person(p) for p in core.knowledge.persons])
+    rng = np.random.default_rng(1)
+    t_s, wrong, stale, posed = 2.5, [], 0, 0
+    while t_s < 8.0:  # alice's toolbox hold, bob's gaze shift to it
+        t_s += float(rng.choice([0.001, 0.0083, 0.0083, 0.0083, 0.02, 0.035]))
+        now = int(t_s * 1e9)
+        msg, _ = core.mocap(now)
+        for o in tracker.step(now, np.array(msg.positions_m).reshape(-1, 3), None):
+            R_true = core.player.state(t_s).persons[o.person].T_world_head[:3, :3]
+            err_deg = np.degrees(np.linalg.norm(rot_log(o.T_world_head[:3, :3].T @ R_true)))
+            stale += o.stale
+            posed += not o.stale
+            if not o.stale and err_deg > 5.0:
+                wrong.append((round(t_s, 3), o.person, round(float(err_deg), 1)))
+    assert wrong == []
+    assert stale <= 0.01 * (stale + posed), (stale, posed)

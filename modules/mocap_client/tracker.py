@@ -11,6 +11,11 @@ points are ignored and the frame counts as one with fewer markers.
   offset to the full set (a head-frame transform) is measured on frames where every marker is seen
   (the first from the frame just before the subset appeared) and averaged; a subset fit is corrected
   by it, so the pose does not jump and the correction adds no motion noise (it is never integrated).
+- between frames the cap is predicted from the last fit and a velocity averaged over time, not over
+  frames (``velocity_tau_s``): a source that delivers late and then in bursts (frames 1 ms apart,
+  then a 35 ms gap) must not turn marker noise into a metre per second and mislead the prediction.
+  A prediction that finds fewer than all the cap's markers is checked against the distances search
+  near the last pose: a wrong 3-marker labelling can fit within ``max_rms_m``, the right 4 cannot lose.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ class TrackerConfig:
     max_nodes: int = 20000  # identification search budget per frame
     max_turn_rad_s: float = 15.0  # a re-identification further than this from the last pose is refused
     max_speed_m_s: float = 3.0
+    velocity_tau_s: float = 0.023  # the cap velocity's averaging time (0.3 of a new 120 Hz frame)
     ambiguity_ratio: float = 1.5  # acquisition refused when the runner-up fits within this rms ratio (of >= 0.3 mm)
     acquire_min_markers: int = 4  # markers needed to identify with no recent pose (caps of 3: all 3)
     acquire_every_s: float = 0.02  # a lost person's full-cloud search runs at most this often
@@ -134,6 +140,7 @@ class PersonTracker:
                 return assign, self._fit(assign, p)
         cand = np.flatnonzero(usable)
         pts = p[cand]
+        predicted = None
         recent = self._last_fit_ns is not None and (stamp_ns - self._last_fit_ns) * 1e-9 < c.reacquire_s
         if recent and self._last_fit is not None and len(pts) > 0:
             T = self._last_fit.T.copy()
@@ -143,10 +150,11 @@ class PersonTracker:
             local = by_prediction(pred, pts, c.gate_m)
             assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
             fit = self._fit(assign, p)
-            if fit is not None:
+            if fit is not None and len(fit.used) == cap.n:
                 return assign, fit
+            predicted = (assign, fit) if fit is not None else None  # a subset: weighed against the search
             found = int(np.sum(local >= 0))
-            if 0 < found < 3:  # the cap is where predicted, too few of its markers seen: no search
+            if predicted is None and 0 < found < 3:  # the cap is where predicted, too few markers: no search
                 self._why = f"lost: {found} markers where predicted, a pose needs 3"
                 return assign, None
             # a re-identification must be plausible (_plausible): only points that close can be the cap
@@ -165,10 +173,12 @@ class PersonTracker:
             self._last_search_ns = stamp_ns
         self.searches += 1
         if len(pts) > MAX_SEARCH_POINTS:
+            if predicted is not None:
+                return predicted
             self.refused += 1
             self._why = f"lost: {len(pts)} points, more than {MAX_SEARCH_POINTS} to search by distances"
             return np.full(cap.n, -1, dtype=int), None
-        fits: list[tuple[np.ndarray, FitResult]] = []
+        fits: list[tuple[np.ndarray, FitResult]] = [predicted] if predicted is not None else []
         for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
             assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
             fit = self._fit(assign, p)
@@ -292,7 +302,8 @@ class PersonTracker:
                 self._remember(used, C)
         T_raw = fit.T @ C
         if continuing:
-            self._vel = 0.7 * self._vel + 0.3 * (fit.T[:3, 3] - self._last_fit.T[:3, 3]) / dt
+            gain = 1.0 - np.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
+            self._vel += gain * ((fit.T[:3, 3] - self._last_fit.T[:3, 3]) / dt - self._vel)
         else:
             self._vel[:] = 0.0
         T_out = self.filter(T_raw, dt if continuing else 0.0)
