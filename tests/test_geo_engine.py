@@ -164,7 +164,7 @@ def test_the_head_target_is_decided_before_the_robot_views_are_rendered(engine):
         JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0])
     )
     _run(engine, k, "cup", 50 * 10**9)
-    engine._shared_cache = None  # ask the robot's cameras again
+    engine._shared_cache = {}  # ask the robot's cameras again
     stamp = 51 * 10**9
     engine.on_head_pose(_head(k, "cup", stamp), stamp)
     renders = engine.mr.renders

@@ -10,7 +10,7 @@ from modules.geo.engine import GeoEngine
 from modules.geo.social import Relation, SocialState, relations_now
 from scene.scenario import load_knowledge
 from scene.transforms import look_rotation, make_T, pose_from_T
-from tests.test_geo_engine import _cycle, _objects
+from tests.test_geo_engine import OBJECTS, _cycle, _objects
 
 K = load_knowledge("face_to_face")
 
@@ -163,3 +163,44 @@ def test_two_persons_on_the_same_object_is_joint_attention_and_each_is_named():
     rec = rr.RecordingStream("test_joint_attention")
     rec.memory_recording()
     log_joint_attention(rec, rr, eng)  # lines from both heads to the cup
+
+
+def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
+    """The robot's views are the same for every person of a cycle: its cameras render once, and
+    each person's element is checked in them (the robot looks between the two, both in its cone)."""
+    from bench.geo_persons import seated
+
+    k2 = seated(K, 2)
+    eng = GeoEngine(k2)
+    eng.on_objects(_objects(k2, 1))
+    cup, box = np.array(OBJECTS["cup"]), np.array(OBJECTS["small_box"])
+    pan, tilt = _neck_looking_at((cup + box) / 2)
+    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[pan, tilt], velocity_rad_s=[0, 0]))
+    for i in range(30):
+        t = 10**9 + i * 33_333_333
+        for person, target in (("alice", box), ("bob", cup)):
+            p = k2.person(person)
+            T = p.T_world_head_nominal()
+            T = make_T(look_rotation(target - p.eyes_world(T)), T[:3, 3])
+            pos, q = pose_from_T(T)
+            eng.on_head_pose(
+                HeadPose(
+                    stamp_ns=t,
+                    person=person,
+                    T_world_head=Pose(pos, q),
+                    gaze_origin_m=pos,
+                    gaze_dir=tuple(T[:3, 0]),
+                    rms_mm=1.0,
+                    markers_used=5,
+                ),
+                t,
+            )
+        eng._shared_cache = {}  # no reuse across cycles: every cycle checks again
+        cycles = eng.decide(t)
+        before = eng.mr.renders
+        for c in cycles:
+            eng.share(c)
+    assert {(c.attention.person, c.attention.name) for c in cycles} == {("alice", "small_box"), ("bob", "cup")}
+    assert eng.mr.renders - before == len(k2.robot.cameras)  # once for both persons
+    assert {c.attention.person: c.attention.shared for c in cycles} == {"alice": True, "bob": True}
+    assert sum(len(c.robot_views) for c in cycles) == len(k2.robot.cameras)  # published once

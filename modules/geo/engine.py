@@ -100,7 +100,8 @@ class GeoEngine:
         self._head_msgs: dict[str, tuple[HeadPose, int]] = {}
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
-        self._shared_cache: tuple[int, int, bool] | None = None  # (element_id, stamp_ns, shared)
+        self._shared_cache: dict[int, int] = {}  # element_id -> stamp_ns of its last positive check
+        self._cycle_views: list[Assessment] | None = None  # the robot's cameras, this cycle (all persons)
         self.social = SocialState()
 
     def target_kind(self, element_id: int) -> str:
@@ -162,6 +163,7 @@ class GeoEngine:
         one keeps its attention (input_stale). The head target is final here, so that it can go out
         before ``share`` renders the robot's cameras: that check is off the marker-to-target path."""
         out = []
+        self._cycle_views = None  # the world moved since the last cycle: the robot's views are new
         for person in self.knowledge.persons:
             got = self._head_msgs.get(person.name)
             if got is None:
@@ -270,12 +272,15 @@ class GeoEngine:
     def _shared(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
         """The robot looks at the element (within the attentional cone of its cyclopean view) and
         sees it with Watch >= mu from each of its cameras (refreshed every SHARED_REFRESH_NS)."""
-        cache = self._shared_cache
-        if cache and cache[0] == element_id and 0 <= stamp_ns - cache[1] < self.SHARED_REFRESH_NS:
-            return cache[2], []
+        since = self._shared_cache.get(element_id)
+        if since is not None and 0 <= stamp_ns - since < self.SHARED_REFRESH_NS:
+            return True, []
         ok, views = self._shared_now(element_id, stamp_ns)
         # only a positive answer is reused: while the head still turns, ask again next cycle
-        self._shared_cache = (element_id, stamp_ns, ok) if ok else None
+        if ok:
+            self._shared_cache[element_id] = stamp_ns
+        else:
+            self._shared_cache.pop(element_id, None)
         return ok, views
 
     def _shared_now(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
@@ -286,18 +291,22 @@ class GeoEngine:
         angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
         if angle > self.config.cone_half_rad:
             return False, []  # the robot looks elsewhere: no need to render its cameras (several persons)
-        views = []
+        views, fresh = self._cycle_views, self._cycle_views is None
+        if fresh:  # the cameras render once a cycle, whichever persons' elements they check
+            views = []
+            for name in robot.cameras:
+                v = self._robot_view(name, pan, tilt)
+                a = assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
+                views.append(a)
+                self.latest_visibility[v.name] = visibility_msg(
+                    v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
+                )
+            self._cycle_views = views
         ok = True
-        for name in robot.cameras:
-            v = self._robot_view(name, pan, tilt)
-            a = assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
-            views.append(a)
-            self.latest_visibility[v.name] = visibility_msg(
-                v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
-            )
+        for a in views:
             e = a.get(element_id)
             ok = ok and e is not None and e.watch >= self.config.mu
-        return ok, views
+        return ok, views if fresh else []  # (the views go out once: with the cycle that rendered them)
 
     def _robot_view(self, camera: str, pan_rad: float, tilt_rad: float):
         """One of the robot's cameras at the neck angles, rendered at GEO's robot resolution."""
