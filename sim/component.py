@@ -98,6 +98,8 @@ class Simulator(ComponentShell):
             self._record_input("stereo", msg)
 
     def task_truth(self) -> None:
+        if not self.core.started:
+            return  # held at t=0 (--wait-start) until every host is alive: nothing is true yet
         now = self.clock.now_ns()
         out = self.core.truths(now)  # one per acting person, the scenario's acting one first
         for msg, _, _ in out:

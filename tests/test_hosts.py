@@ -98,10 +98,10 @@ def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
     assert two["hosts"] == 2 and two["link_delay_ms"] == 5
     assert two["clock_offset_error_ms"] is not None and two["clock_offset_error_ms"] <= 1.0, two
     assert set(two["clock_offset_errors_ms"]) == {"sim", "viman", "head_ctrl", "mocap_client", "geo"}
-    # every phase right once the timeline runs; the first one (t_s 0, before the router host starts
-    # the timeline on every host) is GEO's start-up and is left out here: known gap (issue 22's note)
+    # every phase right: the truth says nothing while the timeline is held (before the router host
+    # starts it on every host), so GEO's start-up is no phase
     detail = two.get("phase_detail") or []
-    assert detail and all(p["correct"] for p in detail if p["start_s"] > 0.0), detail
+    assert detail and all(p["correct"] for p in detail), detail
     assert Path(two["rrd"]).is_file()  # both hosts' parts merged into one recording
     assert _namespaces() == before  # torn down
     ps = subprocess.run(["pgrep", "-f", two["run_dir"]], capture_output=True, text=True)
