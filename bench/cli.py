@@ -18,6 +18,7 @@ BENCHES: dict[str, str] = {
     "follow_path": "bench.follow_path",
     "placement": "bench.placement",
     "guard": "bench.guard",
+    "cpu_share": "bench.cpu_share",
 }
 
 

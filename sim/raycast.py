@@ -112,6 +112,27 @@ def ray_triangles(origins: np.ndarray, dirs: np.ndarray, tris: np.ndarray, eps: 
     return np.where(hit, t, np.inf).min(axis=1)
 
 
+def convex_distances_many(origin: np.ndarray, dirs: np.ndarray, planes: Sequence[np.ndarray]) -> np.ndarray:
+    """``convex_distances`` of every polytope at once, ``(len(planes), N)``: one product and one
+    reduction per side for all their faces together (a few dozen small parts cost a handful of
+    numpy calls, not a handful each: the truth's cost was numpy's per-call overhead)."""
+    if not len(planes):
+        return np.empty((0, len(dirs)))
+    allp = np.vstack(planes)
+    starts = np.cumsum([0] + [len(p) for p in planes[:-1]])
+    num = allp[:, 3] - allp[:, :3] @ origin
+    den = dirs @ allp[:, :3].T  # (N, sum P)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    t_near = np.maximum.reduceat(np.where(den < 0.0, t, -np.inf), starts, axis=1)
+    t_far = np.minimum.reduceat(np.where(den > 0.0, t, np.inf), starts, axis=1)
+    hit = (t_near <= t_far) & (t_far > 1e-9)
+    out_side = (num < 0.0)[None, :] & (den == 0.0)
+    if np.any(out_side):  # parallel to a face and outside it: a miss (rare: exact zeros only)
+        hit &= ~np.logical_or.reduceat(out_side, starts, axis=1)
+    return np.where(hit, np.maximum(t_near, 0.0), np.inf).T
+
+
 def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTriangles]) -> np.ndarray:
     """Distance along each ray to each mesh, ``(len(meshes), N)``, inf where it misses: the first
     hit is the argmin over meshes, and whether a ray meets one mesh alone is a finite entry."""
@@ -119,10 +140,12 @@ def hit_distances(origins: np.ndarray, dirs: np.ndarray, meshes: Sequence[HasTri
     single = one[0] if len(one) == 1 else None
     origins = np.broadcast_to(np.asarray(origins, dtype=float), dirs.shape)
     out = np.full((len(meshes), len(dirs)), np.inf)
+    convex = [i for i, m in enumerate(meshes) if getattr(m, "planes", None) is not None] if single is not None else []
+    if convex:  # convex: the rays clipped against their planes, all of them in one pass
+        out[convex] = convex_distances_many(single, dirs, [meshes[i].planes for i in convex])
+    done = set(convex)
     for i, m in enumerate(meshes):
-        planes = getattr(m, "planes", None)
-        if planes is not None and single is not None:  # convex: clip the rays against its planes
-            out[i] = convex_distances(single, dirs, planes)
+        if i in done:
             continue
         lo, hi = m.bounds
         sel = np.nonzero(_slab(origins, dirs, lo - 1e-9, hi + 1e-9))[0]

@@ -241,6 +241,11 @@ def angle_to(cam: EyeCamera, p_world: np.ndarray) -> float:
     return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
+#: Rays x faces up to which every part is cast against every ray in one pass (numpy's per-call
+#: overhead dominates small casts); above it, each part only against the rays of its box's rect.
+BATCH_MAX = 250_000
+
+
 def element_watches(cam: EyeCamera, elements: list[Element], max_angle_rad: float = np.pi) -> list[ElementWatch]:
     """Watch of every target element whose box reaches the image, by one ray per pixel centre.
 
@@ -263,14 +268,17 @@ def element_watches(cam: EyeCamera, elements: list[Element], max_angle_rad: floa
     for i, el in enumerate(elements):
         meshes += list(el.parts)
         owner += [i] * len(el.parts)
-    t = np.full((len(meshes), len(dirs)), np.inf)  # (parts, rays): distance to each part
-    for k, m in enumerate(meshes):
-        r = cam.rect(m.bounds)  # only the rays whose pixels the part's box can cover
-        if r is None:
-            continue
-        sel = np.nonzero((cols >= r[0]) & (cols < r[1]) & (rows >= r[2]) & (rows < r[3]))[0]
-        if len(sel):
-            t[k, sel] = hit_distances(cam.p_eye, dirs[sel], [m])[0]
+    if len(dirs) * sum(len(m.planes) if m.planes is not None else 64 for m in meshes) <= BATCH_MAX:
+        t = hit_distances(cam.p_eye, dirs, meshes)  # (parts, rays): few rays, one pass for every part
+    else:  # many rays: each part only against those its box can cover
+        t = np.full((len(meshes), len(dirs)), np.inf)
+        for k, m in enumerate(meshes):
+            r = cam.rect(m.bounds)
+            if r is None:
+                continue
+            sel = np.nonzero((cols >= r[0]) & (cols < r[1]) & (rows >= r[2]) & (rows < r[3]))[0]
+            if len(sel):
+                t[k, sel] = hit_distances(cam.p_eye, dirs[sel], [m])[0]
     owner_arr = np.asarray(owner)
     first = np.where(np.isfinite(t.min(axis=0)), owner_arr[np.argmin(t, axis=0)], -1)
     seen_at = np.full((cam.height, cam.width), -1)

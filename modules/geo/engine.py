@@ -101,7 +101,9 @@ class GeoEngine:
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
         self._shared_cache: dict[int, int] = {}  # element_id -> stamp_ns of its last positive check
-        self._cycle_views: list[Assessment] | None = None  # the robot's cameras, this cycle (all persons)
+        self._cycle = 0  # decide()'s count: the robot's views below are this cycle's
+        self._cycle_views: tuple[tuple, list[Assessment]] | None = None  # ((cycle, pan, tilt), views)
+        self._views_out: tuple | None = None  # the key of the views last handed to a PersonCycle
         self.social = SocialState()
 
     def target_kind(self, element_id: int) -> str:
@@ -163,7 +165,7 @@ class GeoEngine:
         one keeps its attention (input_stale). The head target is final here, so that it can go out
         before ``share`` renders the robot's cameras: that check is off the marker-to-target path."""
         out = []
-        self._cycle_views = None  # the world moved since the last cycle: the robot's views are new
+        self._cycle += 1  # the world moved since the last cycle: the robot's views are new
         for person in self.knowledge.persons:
             got = self._head_msgs.get(person.name)
             if got is None:
@@ -281,6 +283,10 @@ class GeoEngine:
             self._shared_cache[element_id] = stamp_ns
         else:
             self._shared_cache.pop(element_id, None)
+        key = self._cycle_views[0] if self._cycle_views is not None and views else None
+        if key is None or key == self._views_out:
+            return ok, []  # the views go out once: with the first person whose check rendered them
+        self._views_out = key
         return ok, views
 
     def _shared_now(self, element_id: int, stamp_ns: int) -> tuple[bool, list[Assessment]]:
@@ -291,8 +297,10 @@ class GeoEngine:
         angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
         if angle > self.config.cone_half_rad:
             return False, []  # the robot looks elsewhere: no need to render its cameras (several persons)
-        views, fresh = self._cycle_views, self._cycle_views is None
-        if fresh:  # the cameras render once a cycle, whichever persons' elements they check
+        key = (self._cycle, pan, tilt)
+        if self._cycle_views is not None and self._cycle_views[0] == key:
+            views = self._cycle_views[1]  # rendered for another person of this cycle
+        else:  # the cameras render once a cycle, whichever persons' elements they check
             views = []
             for name in robot.cameras:
                 v = self._robot_view(name, pan, tilt)
@@ -301,12 +309,12 @@ class GeoEngine:
                 self.latest_visibility[v.name] = visibility_msg(
                     v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
                 )
-            self._cycle_views = views
+            self._cycle_views = (key, views)
         ok = True
         for a in views:
             e = a.get(element_id)
             ok = ok and e is not None and e.watch >= self.config.mu
-        return ok, views if fresh else []  # (the views go out once: with the cycle that rendered them)
+        return ok, views
 
     def _robot_view(self, camera: str, pan_rad: float, tilt_rad: float):
         """One of the robot's cameras at the neck angles, rendered at GEO's robot resolution."""
