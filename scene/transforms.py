@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def make_T(R: np.ndarray | None = None, p: np.ndarray | None = None) -> np.ndarray:
@@ -54,14 +55,56 @@ def transform_points(T: np.ndarray, p: np.ndarray) -> np.ndarray:
     return p @ T[:3, :3].T + T[:3, 3]
 
 
+# The conversions below run for every marker frame, head pose and object: written on floats, they
+# cost a few microseconds where scipy's Rotation (its array-API layer) cost 30 to 120 on our machines.
+
+
+def R_from_quat(quat_xyzw) -> np.ndarray:
+    """Rotation matrix of a quaternion (x, y, z, w), normalised first; ValueError for a zero or
+    non-finite one."""
+    x, y, z, w = (float(v) for v in quat_xyzw)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (n > 0.0 and math.isfinite(n)):
+        raise ValueError(f"quaternion {tuple(quat_xyzw)} has zero or non-finite norm")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_from_R(R) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Shepperd's method: the largest of
+    the four squares first, so that no division is by a small number)."""
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(R, dtype=float)[:3, :3].tolist()
+    tr = a + e + i
+    if tr >= a and tr >= e and tr >= i:
+        r = math.sqrt(max(0.0, 1.0 + tr)) * 2.0
+        q = ((h - f) / r, (c - g) / r, (d - b) / r, r / 4.0)
+    elif a >= e and a >= i:
+        r = math.sqrt(max(0.0, 1.0 + a - e - i)) * 2.0
+        q = (r / 4.0, (b + d) / r, (c + g) / r, (h - f) / r)
+    elif e >= i:
+        r = math.sqrt(max(0.0, 1.0 + e - a - i)) * 2.0
+        q = ((b + d) / r, r / 4.0, (f + h) / r, (c - g) / r)
+    else:
+        r = math.sqrt(max(0.0, 1.0 + i - a - e)) * 2.0
+        q = ((c + g) / r, (f + h) / r, r / 4.0, (d - b) / r)
+    n = math.sqrt(sum(v * v for v in q))
+    sign = -1.0 if q[3] < 0.0 else 1.0
+    return (sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n)
+
+
 def T_from_pose(position_m, quat_xyzw) -> np.ndarray:
-    return make_T(Rotation.from_quat(quat_xyzw).as_matrix(), np.asarray(position_m, dtype=float))
+    return make_T(R_from_quat(quat_xyzw), np.asarray(position_m, dtype=float))
 
 
 def pose_from_T(T: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
-    q = Rotation.from_matrix(T[:3, :3]).as_quat()
-    p = T[:3, 3]
-    return (float(p[0]), float(p[1]), float(p[2])), (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+    p = T[:3, 3].tolist()
+    return (float(p[0]), float(p[1]), float(p[2])), quat_from_R(T)
 
 
 def look_rotation(forward: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
@@ -69,12 +112,19 @@ def look_rotation(forward: np.ndarray, up: np.ndarray | None = None) -> np.ndarr
     up = np.array([0.0, 0.0, 1.0]) if up is None else up
     x = np.asarray(forward, dtype=float)
     x = x / np.linalg.norm(x)
-    y = np.cross(up, x)
+    y = _cross(up, x)
     if np.linalg.norm(y) < 1e-9:
-        y = np.cross(np.array([0.0, 1.0, 0.0]) if abs(x[1]) < 0.9 else np.array([1.0, 0.0, 0.0]), x)
+        y = _cross(np.array([0.0, 1.0, 0.0]) if abs(x[1]) < 0.9 else np.array([1.0, 0.0, 0.0]), x)
     y = y / np.linalg.norm(y)
-    z = np.cross(x, y)
+    z = _cross(x, y)
     return np.column_stack([x, y, z])
+
+
+def _cross(a, b) -> np.ndarray:
+    """The cross product of two 3-vectors (numpy's ``cross`` costs tens of microseconds a call)."""
+    a0, a1, a2 = (float(v) for v in a)
+    b0, b1, b2 = (float(v) for v in b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 #: Rotation from a body frame (X forward, Y left, Z up) to the OpenCV optical frame
