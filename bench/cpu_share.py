@@ -125,16 +125,20 @@ def speed_ms(n: int = 2_000_000) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention bench cpu_share", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="shared-attention bench cpu_share",
+        description=__doc__.split("\n\n")[0],
+        epilog="arguments after -- go to launch (e.g. -- --rr-level off)",
+    )
     ap.add_argument("scenario", nargs="?", default="face_to_face")
     ap.add_argument("--warmup", type=float, default=25.0, help="seconds after the launch before the window")
     ap.add_argument("--window", type=float, default=10.0, help="seconds of the measured window")
     ap.add_argument("--json", help="write the table here")
-    ap.add_argument("launch_args", nargs=argparse.REMAINDER, help="after --: more arguments for launch")
-    a = ap.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra = argv[argv.index("--") + 1 :] if "--" in argv else []  # after --: more arguments for launch
+    a = ap.parse_args(argv[: argv.index("--")] if "--" in argv else argv)
     if a.warmup < 0 or not a.window > 0:
         ap.error("--warmup must be >= 0 and --window > 0")
-    extra = a.launch_args[1:] if a.launch_args[:1] == ["--"] else a.launch_args
     speed = speed_ms()
     with tempfile.TemporaryDirectory(prefix="sa-cpu-") as tmp:
         cmd = [sys.executable, "-m", "shared_attention.cli", "launch", a.scenario, "--out", tmp, "--quiet"]
