@@ -14,8 +14,8 @@ the comparison:
   phase of none is correct when GEO says none there and sends no valid head target (the head
   does not turn toward an object) from ``dwell_s + grace_s`` after its start to its end;
 - **frame agreement** is the share of GEO's attention messages equal to the truth at their
-  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth (and the truth
-  tick before it: the truth's clock quantises the change) and the stretches
+  stamp, leaving out the ``dwell_s + grace_s`` after each change of the truth and after its first
+  tick (and the truth tick before a change: the truth's clock quantises the change) and the stretches
   between two truth ticks more than two periods apart (``truth_max_gap_s`` reports the longest);
 - a **reaction** is due at every change of the truth that starts a phase (a gaze shift, a moved
   object, a moved hand, an occluder taken away). It is timed from the start of the truth's
@@ -184,7 +184,9 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
     gaps = np.diff(t_truth) * 1e-9 if len(t_truth) > 1 else np.zeros(0)
     out["truth_max_gap_s"] = float(gaps.max()) if gaps.size else None
     out["truth_rate_hz"] = float(len(gaps) / gaps.sum()) if gaps.size and gaps.sum() > 0 else None
-    changes = [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
+    # the first tick counts as a change: the truth's dwell starts with the timeline, while GEO's may
+    # have settled on the person at rest while the timeline was held (a deployment's start-up)
+    changes = [t_truth[0]] + [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
     agree = total = 0
     disagree: list[dict] = []
     for a in att:

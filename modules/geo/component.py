@@ -75,6 +75,7 @@ class Geo(ComponentShell):
         self._last_joint = None
         self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
         self._place_calls = self.defer("visible_to")
+        self._watch_logged: dict[str, dict[str, float]] = {}  # person -> element -> Watch last logged
 
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
@@ -234,5 +235,5 @@ class Geo(ComponentShell):
         if self.rr is None:
             return
         self.log_time(c.attention.stamp_ns)
-        log_person_cycle(self.rr, rr, c, self.engine, images)
+        log_person_cycle(self.rr, rr, c, self.engine, images, self._watch_logged.setdefault(c.person, {}))
         self.rr.log(f"attention/{c.person}/geo", rr.Scalars(float(c.attention.element_id)))

@@ -69,7 +69,17 @@ def cone_in_view(K: np.ndarray, half_rad: float, n: int = 48) -> np.ndarray:
     return np.column_stack([K[0, 2] + K[0, 0] * t * np.cos(a), K[1, 2] + K[1, 1] * t * np.sin(a)])
 
 
-def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -> None:
+#: A Watch is logged again when it changed by more than this (a plot of steps: the same curve,
+#: a tenth of the log calls of a person who holds still; every element's log call cost ~70 us).
+WATCH_LOG_STEP = 0.005
+
+
+def log_person_cycle(
+    rec, rr, c: PersonCycle, engine: GeoEngine, images: bool, logged: dict[str, float] | None = None
+) -> None:
+    """One person's cycle: events, each element's Watch (``logged``: the last values logged, name ->
+    Watch, updated here: only changes go out), the cone, the attentional object; with ``images``
+    the id image and the candidates' masks."""
     base = f"geo/{c.person}"
     colour = person_colour(engine, c.person)
     for ev in c.events:
@@ -81,8 +91,15 @@ def log_person_cycle(rec, rr, c: PersonCycle, engine: GeoEngine, images: bool) -
         return
     a = c.assessment
     for e in a.elements:
-        if not e.fixed:
-            rec.log(f"{base}/watch/{e.name}", rr.Scalars([float(e.watch)]))
+        if e.fixed:
+            continue
+        w = float(e.watch)
+        if logged is not None:
+            last = logged.get(e.name)
+            if last is not None and abs(w - last) <= WATCH_LOG_STEP and not images:
+                continue  # (every images cycle logs them all: a fresh viewer has every curve)
+            logged[e.name] = w
+        rec.log(f"{base}/watch/{e.name}", rr.Scalars([w]))
     view = a.view
     rec.log(
         f"world/geo/{c.person}/cone",

@@ -101,16 +101,20 @@ class Segment:
     polys: list[Polynomial]
 
     def __post_init__(self) -> None:
-        self._v = [q.deriv() for q in self.polys]
-        self._a = [q.deriv(2) for q in self.polys]
+        # plain float coefficients (highest first) for Horner's rule: the 100 Hz control tick
+        # evaluates six polynomials, and numpy's Polynomial costs ~20 us a call
+        self._coef = [[tuple(float(x) for x in d.coef[::-1]) for d in (q, q.deriv(), q.deriv(2))] for q in self.polys]
 
     def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tau = min(max(t_s - self.t0_s, 0.0), self.duration_s)
-        return (
-            np.array([q(tau) for q in self.polys]),
-            np.array([q(tau) for q in self._v]),
-            np.array([q(tau) for q in self._a]),
-        )
+        out = np.empty((3, len(self.polys)))
+        for j, derivs in enumerate(self._coef):
+            for k, coef in enumerate(derivs):
+                acc = 0.0
+                for c in coef:
+                    acc = acc * tau + c
+                out[k, j] = acc
+        return out[0], out[1], out[2]
 
 
 @dataclass
