@@ -40,7 +40,6 @@ class Recorder:
     head_poses: list[Sample] = field(default_factory=list)
     joints: list[Sample] = field(default_factory=list)
     joint_commands: list[Sample] = field(default_factory=list)
-    interactions: list[Sample] = field(default_factory=list)
     behaviour: list[Sample] = field(default_factory=list)  # attention_behaviour's switches only
 
 
@@ -58,7 +57,6 @@ class Monitor:
             ("geo", "head_target", HeadTarget, "head_targets"),
             ("mocap_client", "head_pose", HeadPose, "head_poses"),
             ("head_ctrl", "joint_command", JointCommand, "joint_commands"),
-            ("geo", "interactions", InteractionEvent, "interactions"),
         )
         for comp, port, typ, into in subs:  # what the components published (not what a flood injects)
             client.subscribe(comp, port, typ, lambda m, into=into: self._add(into, m), only_publisher=True)

@@ -140,11 +140,25 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
         i = bisect.bisect_right(t_truth, t_ns) - 1
         return truth[max(i, 0)]
 
+    switches = sorted((s.msg for s in getattr(rec, "behaviour", [])), key=lambda m: m.stamp_ns)
+    t_switches = [m.stamp_ns for m in switches]
+
+    def leading(t_ns: int) -> bool:
+        """The robot's head behaviour at ``t_ns`` is its own (direct: it leads the person's gaze;
+        eye_contact: it looks at a face), not following: nothing to share then."""
+        i = bisect.bisect_right(t_switches, t_ns) - 1
+        return i >= 0 and switches[i].behaviour in ("direct", "eye_contact")
+
     def sharing_done(a) -> bool:
         """GEO's attention ``a`` is shared, or needs no sharing (none, the robot, a person the robot
-        does not follow), or the truth
-        says the robot, looking at the element, cannot see it (sharing impossible in the true world)."""
-        return a.shared or not needs_sharing(a.name) or bool(getattr(truth_at(a.stamp_ns), "robot_hidden", False))
+        does not follow, a moment the robot leads: ``leading``), or the truth says the robot, looking
+        at the element, cannot see it (sharing impossible in the true world)."""
+        return (
+            a.shared
+            or not needs_sharing(a.name)
+            or leading(a.stamp_ns)
+            or bool(getattr(truth_at(a.stamp_ns), "robot_hidden", False))
+        )
 
     # phases
     runs = truth_phases(truth, th.min_phase_s)
