@@ -3,8 +3,9 @@
 
 A truth phase on ``robot`` (consecutive truth samples whose ``attended`` is the robot) that lasts
 at least ``min_phase_s`` is due one: a ``mutual_gaze`` start of that person from GEO's
-``interactions`` within the phase. Its delay runs from the phase's start; a due phase without
-one is missed.
+``interactions`` within the phase, or one still in force at its start (begun before it, not ended:
+a deployment's start-up holds the timeline while GEO already sees the person at rest look at the
+robot). Its delay runs from the phase's start; a due phase without one is missed.
 """
 
 from __future__ import annotations
@@ -29,16 +30,25 @@ def robot_phases(truth: list) -> list[tuple[str, int, int]]:
 
 def score_mutual_gaze(rec, min_phase_s: float = 2.0) -> dict:
     truth = [s.msg for s in rec.truth]
-    starts = sorted(
-        (s.msg for s in getattr(rec, "interactions", []) if s.msg.relation == "mutual_gaze" and s.msg.kind == "start"),
+    events = sorted(
+        (s.msg for s in getattr(rec, "interactions", []) if s.msg.relation == "mutual_gaze"),
         key=lambda m: m.stamp_ns,
     )
+    starts = [m for m in events if m.kind == "start"]
+
+    def on_at(person: str, t_ns: int) -> bool:
+        """A mutual gaze of ``person`` begun before ``t_ns`` and not ended by then."""
+        mine = [m for m in events if person in m.persons and m.stamp_ns <= t_ns]
+        return bool(mine) and mine[-1].kind == "start"
+
     detail = []
     for person, t0, t1 in robot_phases(truth):
         if (t1 - t0) * 1e-9 < min_phase_s:
             continue
         # a mutual gaze already on at the phase's start counts from there
         hit = next((m for m in starts if person in m.persons and t0 - 5e8 <= m.stamp_ns <= t1), None)
+        if hit is None and on_at(person, t0):
+            hit = next(m for m in reversed(events) if person in m.persons and m.stamp_ns <= t0)
         detail.append(
             {
                 "person": person,

@@ -59,3 +59,13 @@ def test_mutual_gaze_in_the_phase_is_scored_with_its_delay():
 def test_no_mutual_gaze_is_a_miss_and_another_persons_does_not_count():
     out = score_mutual_gaze(_rec([mutual(4.2, person="bob"), mutual(8.5)]))
     assert out["mutual_gaze_due"] == 1 and out["mutual_gaze_missed"] == 1 and out["mutual_gaze_max_s"] is None
+
+
+def test_a_mutual_gaze_begun_before_the_phase_and_not_ended_counts_one_that_ended_does_not():
+    """A deployment holds the timeline while GEO sees the person at rest look at the robot: the
+    mutual gaze can begin seconds before the truth's first phase, and is still on in it."""
+    phase = [truth(t / 10, "robot") for t in range(5, 31)] + [truth(3.2, "cup")]
+    on = score_mutual_gaze(Rec(truth=phase, interactions=[mutual(-3.0)]))
+    assert on["mutual_gaze_missed"] == 0 and on["mutual_gaze_detail"][0]["mutual_gaze_after_s"] == 0.0
+    off = score_mutual_gaze(Rec(truth=phase, interactions=[mutual(-3.0), mutual(-2.0, "end")]))
+    assert off["mutual_gaze_missed"] == 1
