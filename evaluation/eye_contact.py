@@ -2,10 +2,12 @@
 ``mutual_gaze`` (the person attends the robot while the robot looks at their face), and how soon?
 
 A truth phase on ``robot`` (consecutive truth samples whose ``attended`` is the robot) that lasts
-at least ``min_phase_s`` is due one: a ``mutual_gaze`` start of that person from GEO's
-``interactions`` within the phase, or one still in force at its start (begun before it, not ended:
-a deployment's start-up holds the timeline while GEO already sees the person at rest look at the
-robot). Its delay runs from the phase's start; a due phase without one is missed.
+at least ``min_phase_s`` is due one, where the robot attends that person (its behaviour names the
+person at some time of the phase; with several persons it can look at one face only): a
+``mutual_gaze`` start of that person from GEO's ``interactions`` within the phase, or one still in
+force at its start (begun before it, not ended: a deployment's start-up holds the timeline while
+GEO already sees the person at rest look at the robot). Its delay runs from the phase's start; a
+due phase without one is missed.
 """
 
 from __future__ import annotations
@@ -41,9 +43,19 @@ def score_mutual_gaze(rec, min_phase_s: float = 2.0) -> dict:
         mine = [m for m in events if person in m.persons and m.stamp_ns <= t_ns]
         return bool(mine) and mine[-1].kind == "start"
 
+    switches = sorted((s.msg for s in getattr(rec, "behaviour", [])), key=lambda m: m.stamp_ns)
+
+    def engaged(person: str, t0: int, t1: int) -> bool:
+        """The robot's behaviour names ``person`` at some time in [t0, t1] (no behaviour: always)."""
+        if not switches:
+            return True
+        before = [m for m in switches if m.stamp_ns <= t0]
+        during = [m for m in switches if t0 < m.stamp_ns <= t1]
+        return any(m.person == person for m in before[-1:] + during)
+
     detail = []
     for person, t0, t1 in robot_phases(truth):
-        if (t1 - t0) * 1e-9 < min_phase_s:
+        if (t1 - t0) * 1e-9 < min_phase_s or not engaged(person, t0, t1):
             continue
         # a mutual gaze already on at the phase's start counts from there
         hit = next((m for m in starts if person in m.persons and t0 - 5e8 <= m.stamp_ns <= t1), None)

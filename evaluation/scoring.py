@@ -144,10 +144,16 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
     t_switches = [m.stamp_ns for m in switches]
 
     def leading(t_ns: int) -> bool:
-        """The robot's head behaviour at ``t_ns`` is its own (direct: it leads the person's gaze;
-        eye_contact: it looks at a face), not following: nothing to share then."""
+        """The robot's head behaviour at ``t_ns`` is not following this person: its own (direct: it
+        leads the person's gaze; eye_contact: it looks at a face) or following another person
+        (``latest`` and ``majority`` choose whom as they go): nothing for this person to share."""
         i = bisect.bisect_right(t_switches, t_ns) - 1
-        return i >= 0 and switches[i].behaviour in ("direct", "eye_contact")
+        if i < 0:
+            return False
+        b = switches[i]
+        return b.behaviour in ("direct", "eye_contact") or (
+            b.behaviour == "follow" and person is not None and bool(b.person) and b.person != person
+        )
 
     def sharing_done(a) -> bool:
         """GEO's attention ``a`` is shared, or needs no sharing (none, the robot, a person the robot

@@ -307,3 +307,22 @@ def test_a_run_with_nothing_attended_times_the_no_target_head_targets():
         for k in range(10)
     ]
     assert score(rec)["latency_p95_ms"] == pytest.approx(12.0)
+
+
+def _switch(t_ns: int, behaviour: str, person: str = "alice") -> Sample:
+    from interfaces.messages import BehaviourState
+
+    return Sample(t_ns, BehaviourState(stamp_ns=t_ns, behaviour=behaviour, reason="test", person=person, switched=True))
+
+
+@pytest.mark.parametrize(
+    ("behaviour", "person", "correct"),
+    [("follow", "alice", False), ("follow", "bob", True), ("direct", "alice", True), ("eye_contact", "bob", True)],
+)
+def test_sharing_is_asked_only_while_the_robot_follows_this_person(behaviour, person, correct):
+    """The robot follows bob (``latest``), leads alice's gaze (direct) or looks at a face: alice's
+    unshared cup is right then; while it follows alice, it is not."""
+    rec = recording(unshared=(5.0, 6.0))
+    rec.behaviour.append(_switch(T0 - S, behaviour, person))
+    s = score(rec)
+    assert s["phase_accuracy"] == pytest.approx(1.0 if correct else 2 / 3)
