@@ -15,8 +15,9 @@ from tests.test_geo_engine import OBJECTS, _cycle, _objects
 K = load_knowledge("face_to_face")
 
 
-def _head_at(person: str, p_world: np.ndarray, stamp: int) -> HeadPose:
-    p = K.person(person)
+def _head_at(person: str, p_world: np.ndarray, stamp: int, k=K) -> HeadPose:
+    """``person`` seated at their nominal head position, looking at ``p_world``."""
+    p = k.person(person)
     T = p.T_world_head_nominal()
     T = make_T(look_rotation(np.asarray(p_world) - p.eyes_world(T)), T[:3, 3])
     pos, q = pose_from_T(T)
@@ -135,22 +136,7 @@ def test_two_persons_on_the_same_object_is_joint_attention_and_each_is_named():
     for i in range(30):
         t = 10**9 + i * 33_333_333
         for person in ("alice", "bob"):
-            p = k2.person(person)
-            T = p.T_world_head_nominal()
-            T = make_T(look_rotation(cup - p.eyes_world(T)), T[:3, 3])
-            pos, q = pose_from_T(T)
-            eng.on_head_pose(
-                HeadPose(
-                    stamp_ns=t,
-                    person=person,
-                    T_world_head=Pose(pos, q),
-                    gaze_origin_m=pos,
-                    gaze_dir=tuple(T[:3, 0]),
-                    rms_mm=1.0,
-                    markers_used=5,
-                ),
-                t,
-            )
+            eng.on_head_pose(_head_at(person, cup, t, k2), t)
         cycles = _cycle(eng, t)
         social += eng.interactions(cycles, t)
     assert {(c.attention.person, c.attention.name, c.attention.target_kind) for c in cycles} == {
@@ -179,22 +165,7 @@ def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
     for i in range(30):
         t = 10**9 + i * 33_333_333
         for person, target in (("alice", box), ("bob", cup)):
-            p = k2.person(person)
-            T = p.T_world_head_nominal()
-            T = make_T(look_rotation(target - p.eyes_world(T)), T[:3, 3])
-            pos, q = pose_from_T(T)
-            eng.on_head_pose(
-                HeadPose(
-                    stamp_ns=t,
-                    person=person,
-                    T_world_head=Pose(pos, q),
-                    gaze_origin_m=pos,
-                    gaze_dir=tuple(T[:3, 0]),
-                    rms_mm=1.0,
-                    markers_used=5,
-                ),
-                t,
-            )
+            eng.on_head_pose(_head_at(person, target, t, k2), t)
         eng._shared_cache = {}  # no reuse across cycles: every cycle checks again
         cycles = eng.decide(t)
         before = eng.mr.renders
