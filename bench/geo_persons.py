@@ -14,11 +14,12 @@ import time
 
 import numpy as np
 
+from bench.geo_inputs import FACE_TO_FACE_OBJECTS, head_looking_at, object_poses
 from bench.timing import Goal, goal_cells
-from interfaces.messages import HeadPose, JointState, ObjectPose, ObjectPoses, Pose
+from interfaces.messages import JointState
 from modules.geo.engine import GeoEngine
 from scene.scenario import Knowledge, load_knowledge
-from scene.transforms import look_rotation, make_T, pose_from_T, rot_z
+from scene.transforms import make_T, rot_z
 
 #: The issue's budget per person: 30 Hz each with two persons, 20 Hz each with three or more.
 GOALS_HZ = {1: Goal(30, at_most=False), 2: Goal(30, at_most=False)}
@@ -44,41 +45,10 @@ def seated(knowledge: Knowledge, n: int) -> Knowledge:
     return dataclasses.replace(knowledge, persons=tuple(persons))
 
 
-def _head(k: Knowledge, person: str, p_world: np.ndarray, stamp: int) -> HeadPose:
-    p = k.person(person)
-    T = p.T_world_head_nominal()
-    T = make_T(look_rotation(p_world - p.eyes_world(T)), T[:3, 3])
-    pos, q = pose_from_T(T)
-    return HeadPose(
-        stamp_ns=stamp,
-        person=person,
-        T_world_head=Pose(pos, q),
-        gaze_origin_m=pos,
-        gaze_dir=tuple(T[:3, 0]),
-        rms_mm=1.0,
-        markers_used=5,
-    )
-
-
 def run_persons(n: int, repeat: int = 60, width: int = 320, height: int = 240) -> dict:
     k = seated(load_knowledge("face_to_face"), n)
     eng = GeoEngine(k, width, height)
-    place = {"toolbox": [0.78, 0.30, 0.81], "small_box": [0.70, -0.02, 0.785], "cup": [0.80, -0.30, 0.795]}
-    eng.on_objects(
-        ObjectPoses(
-            stamp_ns=1,
-            objects=[
-                ObjectPose(
-                    object_id=o.object_id,
-                    name=o.name,
-                    T_world_object=Pose(tuple(place[o.name]), (0, 0, 0, 1)),
-                    last_seen_ns=1,
-                    confidence=1.0,
-                )
-                for o in k.objects
-            ],
-        )
-    )
+    eng.on_objects(object_poses(k, FACE_TO_FACE_OBJECTS))
     eng.on_joint_state(
         JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0.0, 0.0])
     )
@@ -87,7 +57,7 @@ def run_persons(n: int, repeat: int = 60, width: int = 320, height: int = 240) -
     for i in range(repeat + 5):
         t = 10**9 + i * 33_333_333
         for j, p in enumerate(k.persons):
-            eng.on_head_pose(_head(k, p.name, np.array(place[LOOKS[j]]), t), t)
+            eng.on_head_pose(head_looking_at(k, p.name, FACE_TO_FACE_OBJECTS[LOOKS[j]], t), t)
         r0 = eng.mr.renders
         t0 = time.perf_counter()
         cycles = eng.decide(t)

@@ -26,14 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from interfaces.messages import HeadPose, ObjectPose, ObjectPoses, Pose
+from bench.geo_inputs import head_looking_at, object_poses
 from modules.geo.component import PLACE_YIELD_S
 from modules.geo.engine import GeoEngine
 from modules.geo.perspective import assess
 from modules.geo.visible_to import _person_view, snapshot, visible_to
 from runtime.priority import raise_thread_niceness
 from scene.scenario import load_knowledge
-from scene.transforms import look_rotation, make_T, pose_from_T
 
 #: occluded_cup's world: the toolbox hides the cup from alice.
 POSITIONS = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}
@@ -44,31 +43,8 @@ MODES = ("idle", "locked", "task")
 def engine() -> GeoEngine:
     k = load_knowledge("occluded_cup")
     eng = GeoEngine(k)
-    objs = [
-        ObjectPose(
-            object_id=o.object_id,
-            name=o.name,
-            T_world_object=Pose(tuple(POSITIONS[o.name]), (0, 0, 0, 1)),
-            last_seen_ns=1,
-            confidence=1.0,
-        )
-        for o in k.objects
-    ]
-    eng.on_objects(ObjectPoses(stamp_ns=1, objects=objs))
-    p = k.person("alice")
-    T = p.T_world_head_nominal()
-    T = make_T(look_rotation(np.asarray(POSITIONS["cup"]) - p.eyes_world(T)), T[:3, 3])
-    pos, q = pose_from_T(T)
-    msg = HeadPose(
-        stamp_ns=1,
-        person="alice",
-        T_world_head=Pose(pos, q),
-        gaze_origin_m=pos,
-        gaze_dir=tuple(T[:3, 0]),
-        rms_mm=1.0,
-        markers_used=5,
-    )
-    eng.on_head_pose(msg, 1)
+    eng.on_objects(object_poses(k, POSITIONS))
+    eng.on_head_pose(head_looking_at(k, "alice", POSITIONS["cup"], 1), 1)
     return eng
 
 

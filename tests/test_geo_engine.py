@@ -8,31 +8,19 @@ import msgspec
 import numpy as np
 import pytest
 
+from bench.geo_inputs import FACE_TO_FACE_OBJECTS, head_looking_at, object_poses
 from interfaces.messages import HeadPose, JointState, ObjectPose, ObjectPoses, Pose
 from modules.geo.attention import AttentionConfig
 from modules.geo.engine import GeoEngine
 from modules.geo.world_model import GeoInputError
 from scene.objects import ObjectModel, Part
 from scene.scenario import load_knowledge
-from scene.transforms import look_rotation, make_T, pose_from_T
 
-OBJECTS = {"toolbox": [0.78, 0.30, 0.81], "small_box": [0.70, -0.02, 0.785], "cup": [0.80, -0.30, 0.795]}
+OBJECTS = FACE_TO_FACE_OBJECTS
 
 
 def _head(k, target: str, stamp: int, person: str = "alice") -> HeadPose:
-    p = k.person(person)
-    T = p.T_world_head_nominal()
-    T = make_T(look_rotation(np.array(OBJECTS[target]) - p.eyes_world(T)), T[:3, 3])
-    pos, q = pose_from_T(T)
-    return HeadPose(
-        stamp_ns=stamp,
-        person=person,
-        T_world_head=Pose(pos, q),
-        gaze_origin_m=pos,
-        gaze_dir=tuple(T[:3, 0]),
-        rms_mm=1.0,
-        markers_used=5,
-    )
+    return head_looking_at(k, person, OBJECTS[target], stamp)
 
 
 def _cycle(engine, now_ns: int):
@@ -44,19 +32,7 @@ def _cycle(engine, now_ns: int):
 
 
 def _objects(k, stamp: int, **override) -> ObjectPoses:
-    out = []
-    for o in k.objects:
-        pos = override.get(o.name, OBJECTS[o.name])
-        out.append(
-            ObjectPose(
-                object_id=o.object_id,
-                name=o.name,
-                T_world_object=Pose(tuple(pos), (0, 0, 0, 1)),
-                last_seen_ns=stamp,
-                confidence=1.0,
-            )
-        )
-    return ObjectPoses(stamp_ns=stamp, objects=out)
+    return object_poses(k, OBJECTS | override, stamp)
 
 
 @pytest.fixture(scope="module")

@@ -5,31 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from interfaces.messages import HeadPose, JointState, Pose
+from bench.geo_inputs import head_looking_at
+from interfaces.messages import HeadPose, JointState
 from modules.geo.engine import GeoEngine
 from modules.geo.social import Relation, SocialState, relations_now
 from scene.scenario import load_knowledge
-from scene.transforms import look_rotation, make_T, pose_from_T
 from tests.test_geo_engine import OBJECTS, _cycle, _objects
 
 K = load_knowledge("face_to_face")
 
 
 def _head_at(person: str, p_world: np.ndarray, stamp: int, k=K) -> HeadPose:
-    """``person`` seated at their nominal head position, looking at ``p_world``."""
-    p = k.person(person)
-    T = p.T_world_head_nominal()
-    T = make_T(look_rotation(np.asarray(p_world) - p.eyes_world(T)), T[:3, 3])
-    pos, q = pose_from_T(T)
-    return HeadPose(
-        stamp_ns=stamp,
-        person=person,
-        T_world_head=Pose(pos, q),
-        gaze_origin_m=pos,
-        gaze_dir=tuple(T[:3, 0]),
-        rms_mm=1.0,
-        markers_used=5,
-    )
+    return head_looking_at(k, person, p_world, stamp)
 
 
 def _neck_looking_at(p_world: np.ndarray) -> tuple[float, float]:

@@ -6,12 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interfaces.messages import HeadPose, ObjectPose, ObjectPoses, Pose
+from bench.geo_inputs import head_looking_at, object_poses
 from modules.geo.engine import GeoEngine
 from modules.geo.visible_to import seen_by, visible_to
 from modules.geo.world_model import GeoInputError
 from scene.scenario import load_knowledge
-from scene.transforms import look_rotation, make_T, pose_from_T
 
 # occluded_cup's world: the toolbox hides the cup from alice
 OCCLUDED = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}
@@ -20,37 +19,8 @@ OCCLUDED = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_bo
 def _engine(positions: dict, look_at):
     k = load_knowledge("occluded_cup")
     eng = GeoEngine(k)
-    eng.on_objects(
-        ObjectPoses(
-            stamp_ns=1,
-            objects=[
-                ObjectPose(
-                    object_id=o.object_id,
-                    name=o.name,
-                    T_world_object=Pose(tuple(positions[o.name]), (0, 0, 0, 1)),
-                    last_seen_ns=1,
-                    confidence=1.0,
-                )
-                for o in k.objects
-            ],
-        )
-    )
-    p = k.person("alice")
-    T = p.T_world_head_nominal()
-    T = make_T(look_rotation(np.asarray(look_at, dtype=float) - p.eyes_world(T)), T[:3, 3])
-    pos, q = pose_from_T(T)
-    eng.on_head_pose(
-        HeadPose(
-            stamp_ns=1,
-            person="alice",
-            T_world_head=Pose(pos, q),
-            gaze_origin_m=pos,
-            gaze_dir=tuple(T[:3, 0]),
-            rms_mm=1.0,
-            markers_used=5,
-        ),
-        1,
-    )
+    eng.on_objects(object_poses(k, positions))
+    eng.on_head_pose(head_looking_at(k, "alice", look_at, 1), 1)
     return eng
 
 
