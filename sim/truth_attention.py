@@ -7,9 +7,11 @@ themself), its Watch is at least ``mu`` and the angle from the line of sight to 
 gravity is at most half the cone. ``instant`` is the candidate closest
 to the line of sight, with no dwell. ``attended`` follows the dwell: an element becomes the
 attentional object once it has been a candidate for ``dwell_s`` (the closest to the line of sight
-of those that have); a candidate stays one while Watch >= mu - ``watch_margin`` and the angle
-<= half cone + ``cone_margin_rad``, and keeps its streak through drop-outs up to ``release_s``;
-the attentional object yields only to one closer to the axis by more than ``switch_margin_rad``.
+of those that have); a candidate keeps its streak through drop-outs up to ``release_s``. The
+attentional object stays a candidate while Watch >= mu - ``watch_margin`` and the angle <= half
+cone + ``cone_margin_rad``, and yields only to one closer to the axis by more than
+``switch_margin_rad``. The margins hold the attentional object only: every other streak is
+earned by the strict rule.
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ class DwellAttention:
         now: set[str] = set()
         for name, (watch, angle) in seen.items():
             strict = watch >= r.mu and angle <= half
-            held = name in self._streak_from and watch >= r.mu - r.watch_margin and angle <= half + r.cone_margin_rad
+            held = name == self.attended and watch >= r.mu - r.watch_margin and angle <= half + r.cone_margin_rad
             if strict or held:
                 now.add(name)
                 self._streak_from.setdefault(name, t_s)

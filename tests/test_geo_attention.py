@@ -75,3 +75,28 @@ def test_attention_ends_after_release_and_switches():
     res3 = run(s, [[]] * 20, t0_ms=32 * 33)
     assert [(e.kind, e.element_id) for r in res3 for e in r.events] == [("end", 2)]
     assert res3[-1].element_id == -1
+
+
+def test_a_neighbour_held_only_by_the_margins_does_not_take_over_when_the_gaze_sweeps_away():
+    # the gaze leaves e1 (attended) toward the robot; e2 was a candidate the whole time (10 deg) and now
+    # leaves the cone too: at 16 deg it is still held by the margin, but it must not become the attention
+    s = AttentionState(AttentionConfig(mu=0.5, cone_deg=30, dwell_s=0.2, release_s=0.25))
+    res = run(s, [[el(1, 1.0, 1), el(2, 0.8, 10)]] * 12)
+    assert res[-1].element_id == 1
+    sweep = [[el(2, 0.8, 16)], [el(2, 0.8, 19)], [el(2, 0.8, 23)], [], [], [], [], [], [], []]
+    res2 = run(s, sweep, t0_ms=12 * 33)
+    assert all(r.element_id in (1, -1) for r in res2)
+    assert [(e.kind, e.element_id) for r in res2 for e in r.events] == [("end", 1)]
+    # while strictly inside the cone it does take over from an attended element that left
+    s = AttentionState(AttentionConfig(mu=0.5, cone_deg=30, dwell_s=0.2, release_s=0.25))
+    run(s, [[el(1, 1.0, 1), el(2, 0.8, 10)]] * 12)
+    assert run(s, [[el(2, 0.8, 12)]], t0_ms=12 * 33)[-1].element_id == 2
+
+
+def test_one_noisy_sample_above_mu_earns_no_dwell_for_seconds_just_below_it():
+    # Watch 0.49 against mu 0.5 (within the margin) for seconds, one frame at 0.51 among them: the robot in
+    # random:5 at rest. Only the attentional object is held by the margins; nothing else dwells on them.
+    s = AttentionState(AttentionConfig(mu=0.5, cone_deg=30, dwell_s=0.4))
+    frames = [[el(1, 0.51 if i == 3 else 0.49, 2)] for i in range(60)] + [[el(1, 0.52, 2)]]
+    res = run(s, frames)
+    assert all(r.element_id == -1 for r in res)

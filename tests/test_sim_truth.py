@@ -159,6 +159,24 @@ def test_hysteresis_release_and_switch_margin():
     assert att.update(2.6, {}) == ""
 
 
+def test_the_margins_hold_but_never_hand_the_attention_to_a_neighbour_leaving_the_cone():
+    att = DwellAttention(RULES)
+    _run(att, [(t / 10, {"a": (1.0, 1 * DEG), "b": (0.8, 10 * DEG)}) for t in range(10)])
+    assert att.attended == "a"
+    # a sweeps out of view; b, dwelt, at 16 deg is held by the margin only: it is not adopted
+    out = _run(att, [(1.0, {"b": (0.8, 16 * DEG)}), (1.1, {"b": (0.8, 16.5 * DEG)}), (1.3, {}), (1.4, {})])
+    assert out == ["a", "a", "", ""]
+    att.reset()
+    _run(att, [(t / 10, {"a": (1.0, 1 * DEG), "b": (0.8, 10 * DEG)}) for t in range(10)])
+    assert att.update(1.0, {"b": (0.8, 12 * DEG)}) == "b"  # strictly inside the cone, it takes over
+
+
+def test_a_streak_is_earned_strictly_only_the_attended_is_held_by_the_margins():
+    att = DwellAttention(RULES)
+    seq = [(t / 10, {"a": (0.51 if t == 1 else 0.48, 2 * DEG)}) for t in range(30)]
+    assert set(_run(att, seq)) == {""}  # one sample above mu, then 0.48 (within the margin): no dwell
+
+
 def test_dwell_starts_over_when_the_timeline_goes_back():
     att = DwellAttention(RULES)
     _run(att, [(t / 10, {"a": (1.0, 0.0)}) for t in range(10)])

@@ -4,11 +4,13 @@ A pure state machine over time stamps, one per person. An element is a *candidat
 not a fixed obstacle, is visible (``Watch >= mu``) and lies inside the attentional cone (the
 angle from the line of sight to its centre of gravity is at most half the cone). It becomes the
 attentional object once it has stayed a candidate for ``dwell_s``; if several have, the one
-closest to the line of sight wins (ties broken by the smallest angle). Hysteresis keeps noise
-from making the choice flicker: an element that is already a candidate stays one while
-``Watch >= mu - watch_margin`` and the angle is within half the cone plus ``cone_margin_rad``,
-and keeps its dwell through drop-outs shorter than ``release_s``; the attentional object only
-yields to another one that is closer to the axis by more than ``switch_margin_rad``.
+closest to the line of sight wins (ties broken by the smallest angle). A candidate keeps its
+dwell through drop-outs shorter than ``release_s``. Hysteresis keeps noise from making the choice
+flicker: the attentional object stays a candidate while ``Watch >= mu - watch_margin`` and the
+angle is within half the cone plus ``cone_margin_rad``, and only yields to another one that is
+closer to the axis by more than ``switch_margin_rad``. The margins hold the attentional object
+only: a dwell is earned by the strict rule, so that neither one noisy sample above mu followed by
+seconds within the margin, nor a neighbour leaving the cone with the gaze, becomes the attention.
 """
 
 from __future__ import annotations
@@ -81,8 +83,8 @@ class AttentionState:
         ok: set[int] = set()
         for eid, e in by_id.items():
             strict = e.watch >= c.mu and e.angle_rad <= half
-            relaxed = e.watch >= c.mu - c.watch_margin and e.angle_rad <= half + c.cone_margin_rad
-            if strict or (relaxed and eid in self._since):
+            held = eid == self.current and e.watch >= c.mu - c.watch_margin and e.angle_rad <= half + c.cone_margin_rad
+            if strict or held:
                 ok.add(eid)
                 self._since.setdefault(eid, stamp_ns)
                 self._last_ok[eid] = stamp_ns
