@@ -321,8 +321,9 @@ class GroundTruth(Message, tag=_tag("GroundTruth", 3)):
 
     ``attended`` is the attentional element after the dwell, ``instant`` the one without dwell ("" =
     none), both decided from the true world (sim/truth.py); ``watch`` lists the elements weighed
-    (in the cone and its margin). ``looking_at`` and ``phase`` say what the gaze script does;
-    ``expect`` is the author's statement in force at ``t_s`` (scenario seconds), "?" where none.
+    (in the cone and its margin, now or at a step of the dwell rules since the last tick);
+    ``looking_at`` and ``phase`` say what the gaze script does; ``expect`` is the author's statement
+    in force at ``t_s`` (scenario seconds), "?" where none.
     Version 3: ``robot_watch``, the attended element's Watch from the robot's cameras at the neck's
     true angles where the robot looks at it (-1 otherwise), and ``robot_hidden``, the robot looks at
     it and sees it with Watch < mu (the true world does not let it share); ``attended_between``, what

@@ -14,7 +14,9 @@ the rules of sim/truth_attention.py: the cone, mu, the tie by the smallest angle
 sight, the dwell and its hysteresis, on the truth's own clock (the simulator's truth task: 12 Hz
 nominal; 10 Hz offline). Between two ray casts the dwell rules also step at ``SUBSTEP_S`` (30 Hz),
 with the angles of that instant (the true head and objects then: a gaze shift sweeps 100 deg/s
-and more, faster than the ray casts resolve) and the Watch of the next ray cast.
+and more, faster than the ray casts resolve) and the Watch of the next ray cast, which weighs
+every element that the cone holds at one of those instants (a gaze sweeping past a neighbour
+leaves it before the cast).
 The gaze script only moves the head: what the person looks "at" plays no part in the decision.
 
 The robot's side of sharing (``robot_watch``): where something is attended, the same rays from each
@@ -246,14 +248,17 @@ def angle_to(cam: EyeCamera, p_world: np.ndarray) -> float:
 BATCH_MAX = 250_000
 
 
-def element_watches(cam: EyeCamera, elements: list[Element], max_angle_rad: float = np.pi) -> list[ElementWatch]:
+def element_watches(
+    cam: EyeCamera, elements: list[Element], max_angle_rad: float = np.pi, also: frozenset[str] = frozenset()
+) -> list[ElementWatch]:
     """Watch of every target element whose box reaches the image, by one ray per pixel centre.
 
     ``max_angle_rad`` leaves out elements whose centre of gravity is farther than that from the
-    line of sight (they cannot be candidates; the live truth weighs only the cone and its margin)."""
+    line of sight (they cannot be candidates; the live truth weighs only the cone and its margin),
+    except those named in ``also``."""
     rects = {}
     for i, el in enumerate(elements):
-        if el.target and angle_to(cam, el.p_cog) <= max_angle_rad:
+        if el.target and (el.name in also or angle_to(cam, el.p_cog) <= max_angle_rad):
             r = cam.rect(el.bounds)
             if r is not None:
                 rects[i] = r
@@ -430,20 +435,31 @@ class TruthOracle:
         time, e.g. ``WorldPlayer.state``): the dwell rules also step every ``SUBSTEP_S`` since the
         last tick, with the angles of those instants."""
         elements = self.elements(state, pan_rad, tilt_rad)
-        watches = element_watches(self.camera(state), elements, self.weighed_angle_rad)
-        seen = {w.name: (w.watch, w.angle_rad) for w in watches}
         att = self.attention.setdefault(state.person, DwellAttention(self.rules))
         last = self._last_t_s.get(state.person)
         self._last_t_s[state.person] = state.t_s
-        between: list[str] = []
+        # the instants between the last tick and this one, and every target's angle at each: an element
+        # that is in the cone at one of them is weighed (its Watch from this cast) though this tick's
+        # gaze has left it (a sweep past a neighbour)
+        subs: list[tuple[float, dict[str, float]]] = []
         if state_at is not None and last is not None and state.t_s > last:
             n = min(int(np.ceil((state.t_s - last) / SUBSTEP_S - 1e-9)), 30)  # a starved tick: 30 at most
-            cogs = {e.name: e.p_cog for e in elements}
             for k in range(1, n):
                 sub = state_at(last + k * (state.t_s - last) / n)
                 cam = self.camera(sub)
-                at = {n: sub.T_world_objects[n][:3, 3] if n in sub.T_world_objects else cogs[n] for n in seen}
-                between.append(att.update(sub.t_s, {n: (w, angle_to(cam, at[n])) for n, (w, _) in seen.items()}))
+                at = {
+                    e.name: sub.T_world_objects[e.name][:3, 3] if e.name in sub.T_world_objects else e.p_cog
+                    for e in elements
+                    if e.target
+                }
+                subs.append((sub.t_s, {name: angle_to(cam, p) for name, p in at.items()}))
+        weighed = self.weighed_angle_rad
+        also = frozenset(name for _, angles in subs for name, a in angles.items() if a <= weighed)
+        watches = element_watches(self.camera(state), elements, weighed, also)
+        seen = {w.name: (w.watch, w.angle_rad) for w in watches}
+        between: list[str] = []
+        for t_s, angles in subs:
+            between.append(att.update(t_s, {name: (w, angles[name]) for name, (w, _) in seen.items()}))
         attended = att.update(state.t_s, seen)
         rw = self.robot_watch(state, pan_rad, tilt_rad, attended) if attended else -1.0
         return TruthTick(

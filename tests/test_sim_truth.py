@@ -351,3 +351,26 @@ def test_the_dwell_rules_step_between_ray_casts_so_a_short_attention_is_seen_at_
     offsets = np.arange(8) / 96.0
     assert all(sees_obj4(o, True) for o in offsets)
     assert sum(sees_obj4(o, False) for o in offsets) <= 3
+
+
+def test_a_neighbour_the_gaze_sweeps_past_between_two_casts_is_weighed():
+    """random:16 at 13.5 s: the gaze leaves obj2 for the robot past obj4 (dwelt: in the cone for
+    seconds), which is closer to the line of sight than obj2 by more than the switch margin for a few
+    30 Hz steps, both out of the cone by the next cast. The steps weigh every element the cone held
+    at one of them (its Watch from the next cast), so every tick phase has obj4, as GEO at 30 Hz;
+    weighing only the elements in the cone at the cast, most phases missed it."""
+    from sim.random_scene import random_scenario
+
+    sc = parse_scenario(random_scenario(16, 4), "<random 16>")
+    ts = sc.world.truth
+
+    def sees_obj4(offset_s: float) -> bool:
+        oracle = TruthOracle(sc.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
+        player = WorldPlayer(sc.knowledge, sc.world)
+        seen = False
+        for k in range(int(12.5 * 12), int(14.2 * 12)):
+            x = oracle.tick(player.state(k / 12 + offset_s), sc.world.pan_rad, sc.world.tilt_rad, player.state)
+            seen |= x.attended == "obj4" or "obj4" in x.attended_between
+        return seen
+
+    assert all(sees_obj4(o) for o in np.arange(8) / 96.0)
