@@ -44,6 +44,7 @@ from runtime.priority import (
     set_niceness,
     set_threads_niceness,
     threads,
+    wanted_loop_niceness,
 )
 from runtime.recording import (
     BLUEPRINT_FILE,
@@ -206,6 +207,14 @@ class Launch:
         else:
             self._open_deployment(timeout_s)
         set_threads_niceness(threads() - before, self.niceness)  # the router forwards the loop's samples
+        if self.niceness > wanted_loop_niceness():
+            self.event(
+                "no_priority",
+                niceness=self.niceness,
+                wanted=wanted_loop_niceness(),
+                why="lowering a niceness needs root or CAP_SYS_NICE: under load or a flood the loop "
+                "shares the processors with every other program (docs/FAULTS.md)",
+            )
         self._state_file = register(
             self.router, self.run_dir, deployment=str(self.deployment.file) if self.deployment else None
         )
@@ -575,6 +584,7 @@ class Launch:
             "merge_failed",
             "link_down",
             "link_up",
+            "no_priority",
         ):
             print(f"[launch] {kind}: {fields}", file=sys.stderr, flush=True)
 

@@ -19,11 +19,16 @@ SPARE_NICENESS = 19
 LOOP_NICENESS = -5
 
 
-def loop_niceness() -> int:
-    """The loop's niceness: this process's own plus ``SA_LOOP_NICENESS`` (default
-    ``LOOP_NICENESS``), where this process may set it; else its own."""
+def wanted_loop_niceness() -> int:
+    """This process's own niceness plus ``SA_LOOP_NICENESS`` (default ``LOOP_NICENESS``)."""
     own = os.getpriority(os.PRIO_PROCESS, 0)
-    want = max(-20, min(19, own + int(os.environ.get("SA_LOOP_NICENESS", LOOP_NICENESS))))
+    return max(-20, min(19, own + int(os.environ.get("SA_LOOP_NICENESS", LOOP_NICENESS))))
+
+
+def loop_niceness() -> int:
+    """The loop's niceness: ``wanted_loop_niceness()`` where this process may set it; else its own."""
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    want = wanted_loop_niceness()
     return want if want >= own or can_set_niceness(want) else own
 
 

@@ -115,3 +115,15 @@ def test_set_niceness_renices_every_thread_of_a_process():
         p.wait(5)
     with pytest.raises(ProcessLookupError):
         set_niceness(1, p.pid)
+
+
+def test_the_loop_asks_for_its_niceness_and_falls_back_to_its_own(monkeypatch):
+    import runtime.priority as pr
+
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    monkeypatch.setenv("SA_LOOP_NICENESS", "-3")
+    assert pr.wanted_loop_niceness() == max(-20, own - 3)
+    monkeypatch.setattr(pr, "can_set_niceness", lambda n: False)  # an unprivileged user
+    assert pr.loop_niceness() == own  # the launcher then says so once (event no_priority)
+    monkeypatch.setenv("SA_LOOP_NICENESS", "0")
+    assert pr.loop_niceness() == own == pr.wanted_loop_niceness()
