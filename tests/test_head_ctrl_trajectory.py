@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from modules.head_ctrl.limiter import LimitGuard
+from modules.head_ctrl.limiter import LimitGuard, _stoppable, braking_distance
 from modules.head_ctrl.trajectory import JointBounds, feasible, plan_move, quintic, rest_to_rest_duration
 
 B = [JointBounds(np.radians(-45), np.radians(45), 2.0, 8.0), JointBounds(np.radians(-30), np.radians(45), 2.0, 8.0)]
@@ -117,3 +117,28 @@ def test_guard_brakes_before_the_range_end() -> None:
     v = np.diff(np.array([0.0] + ps)) / 0.01
     assert max(ps) <= B[0].hi_rad + 1e-12
     assert np.abs(np.diff(v)).max() / 0.01 <= 8.0 + 1e-6
+
+
+def _stoppable_by_bisection(room: float, a: float, dt: float) -> float:
+    """The definition, searched: the largest v whose braking distance stays within ``room``."""
+    if room <= 0.0:
+        return 0.0
+    lo, hi = 0.0, max(room / dt, 1e-9)
+    if braking_distance(hi, a, dt) <= room:
+        return hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if braking_distance(mid, a, dt) <= room else (lo, mid)
+    return lo
+
+
+def test_the_closed_form_stoppable_speed_is_the_searched_one_and_never_over_the_room() -> None:
+    rng = np.random.default_rng(0)
+    rooms = np.concatenate([rng.uniform(0, 2.0, 3000), rng.uniform(0, 1e-3, 1000)])
+    c_dt = 8.0 * 0.01 * 0.01  # the kinks: one tick's braking a dt, times dt
+    kinks = np.array([c_dt * n * (n + 1) / 2.0 for n in range(200)])  # exactly at a kink, and around it
+    for room in [*rooms, *kinks, *(kinks * (1 + 1e-12)), *(kinks * (1 - 1e-12))]:
+        for a, dt in ((8.0, 0.01), (3.0, 0.013)):
+            v = _stoppable(float(room), a, dt)
+            assert braking_distance(v, a, dt) <= room
+            assert abs(v - _stoppable_by_bisection(float(room), a, dt)) <= 1e-9 * max(1.0, v)

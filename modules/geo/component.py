@@ -230,10 +230,11 @@ class Geo(ComponentShell):
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
         import rerun as rr
 
-        from modules.geo.rerun_log import log_person_cycle
+        from modules.geo.rerun_log import SCENE_EVERY, log_person_cycle
 
         if self.rr is None:
             return
         self.log_time(c.attention.stamp_ns)
-        log_person_cycle(self.rr, rr, c, self.engine, images, self._watch_logged.setdefault(c.person, {}))
+        logged = self._watch_logged.setdefault(c.person, {})
+        log_person_cycle(self.rr, rr, c, self.engine, images, logged, scene=self._cycle % SCENE_EVERY == 0)
         self.rr.log(f"attention/{c.person}/geo", rr.Scalars(float(c.attention.element_id)))

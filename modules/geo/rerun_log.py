@@ -74,12 +74,23 @@ def cone_in_view(K: np.ndarray, half_rad: float, n: int = 48) -> np.ndarray:
 WATCH_LOG_STEP = 0.005
 
 
+#: The cone and the attentional object's box go out every this many cycles (10 Hz of GEO's 30), and
+#: at every attention event: they were a fifth of the assess thread's time at 30 Hz.
+SCENE_EVERY = 3
+
+
 def log_person_cycle(
-    rec, rr, c: PersonCycle, engine: GeoEngine, images: bool, logged: dict[str, float] | None = None
+    rec,
+    rr,
+    c: PersonCycle,
+    engine: GeoEngine,
+    images: bool,
+    logged: dict[str, float] | None = None,
+    scene: bool = True,
 ) -> None:
     """One person's cycle: events, each element's Watch (``logged``: the last values logged, name ->
-    Watch, updated here: only changes go out), the cone, the attentional object; with ``images``
-    the id image and the candidates' masks."""
+    Watch, updated here: only changes go out); with ``scene`` (or an event) the cone and the
+    attentional object; with ``images`` the id image and the candidates' masks."""
     base = f"geo/{c.person}"
     colour = person_colour(engine, c.person)
     for ev in c.events:
@@ -101,6 +112,8 @@ def log_person_cycle(
             logged[e.name] = w
         rec.log(f"{base}/watch/{e.name}", rr.Scalars([w]))
     view = a.view
+    if not (scene or images or c.events):
+        return
     rec.log(
         f"world/geo/{c.person}/cone",
         rr.LineStrips3D(

@@ -159,6 +159,10 @@ class HeadCtrl(ComponentShell):
         self.info["clamped"] = reason if clamped else "no"
 
     def _report(self, now_ns: int, commanded: np.ndarray) -> None:
+        every = log_every(self.args, self.args.rr_every)
+        logging_tick = self.rr is not None and every > 0 and self.ticks % every == 0 and self.rr.is_enabled()
+        if self.ticks % 10 and not logging_tick:
+            return  # the gaze error's kinematics cost a fifth of the 100 Hz tick: only when reported
         err = self.ctrl.gaze_error_rad()
         meas = self.ctrl.measured_rad
         if self.ticks % 10 == 0:
@@ -168,8 +172,7 @@ class HeadCtrl(ComponentShell):
             self.info["status"] = f"holding: no head target for {age_s:.1f} s" if following else "running"
             self.info["gaze_error_deg"] = "-" if err is None else f"{math.degrees(err):.3f}"
             self.info["resyncs"] = str(self.ctrl.resyncs)
-        every = log_every(self.args, self.args.rr_every)
-        if self.rr is None or every <= 0 or self.ticks % every or not self.rr.is_enabled():
+        if not logging_tick:
             return  # 10 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
         import rerun as rr
 

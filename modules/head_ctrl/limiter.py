@@ -59,23 +59,31 @@ class LimitGuard:
         return p_out.copy(), v_out.copy(), limited
 
 
+def braking_distance(v: float, a: float, dt: float) -> float:
+    """Distance covered by one tick at ``v`` and then braking by ``a dt`` per tick down to 0."""
+    n = int(v // (a * dt))
+    return dt * (v + n * v - a * dt * n * (n + 1) / 2.0)
+
+
 def _stoppable(room: float, a: float, dt: float) -> float:
     """Largest speed v such that one tick at v and then braking by ``a dt`` per tick (v - a dt,
-    v - 2 a dt, ... down to 0) stays within ``room``: found by bisection, the distance grows with v."""
+    v - 2 a dt, ... down to 0) stays within ``room``.
 
-    def distance(v: float) -> float:
-        n = int(v // (a * dt))
-        return dt * (v + n * v - a * dt * n * (n + 1) / 2.0)
-
+    ``braking_distance`` is continuous and piecewise linear in v, with kinks at the multiples of
+    ``c = a dt`` where it is ``dt c n (n + 1) / 2``: find the piece, then solve it (closed form: it
+    runs four times a tick at 100 Hz, where a bisection cost half of the tick)."""
     if room <= 0.0:
         return 0.0
-    lo, hi = 0.0, max(room / dt, 1e-9)
-    if distance(hi) <= room:
-        return hi
-    for _ in range(48):
-        mid = 0.5 * (lo + hi)
-        if distance(mid) <= room:
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    c = a * dt
+    if c <= 0.0:
+        return room / dt
+    x = room / (dt * c)  # the kinks at n (n + 1) / 2 in these units
+    n = max(int((np.sqrt(1.0 + 8.0 * x) - 1.0) / 2.0), 0)
+    while (n + 1) * (n + 2) / 2.0 <= x:  # the square root's rounding, at a kink
+        n += 1
+    while n > 0 and n * (n + 1) / 2.0 > x:
+        n -= 1
+    v = (room / dt + c * n * (n + 1) / 2.0) / (n + 1)
+    while v > 0.0 and braking_distance(v, a, dt) > room:  # never a hair over the room
+        v = float(np.nextafter(v, 0.0))
+    return v
