@@ -62,6 +62,15 @@ def test_c3d_source_fast_replay():
     assert frames[0].positions_m.shape == (4, 3) and frames[0].labels == ["LFHD", "RFHD", "LBHD", "RBHD"]
 
 
+def test_c3d_real_time_replay_stamps_with_the_components_clock():
+    """On several hosts the component's clock is corrected to the router host's: the replay's stamps
+    must come from it, not from the system clock."""
+    ticks = iter(range(10**12, 10**12 + 10**9, 1000))
+    src = C3DSource(DATA / "vicon_zerowire.c3d", ["LFHD", "RFHD"], realtime=True, now_ns=lambda: next(ticks))
+    frames = src.frames()
+    assert [next(frames).stamp_ns for _ in range(3)] == [10**12, 10**12 + 1000, 10**12 + 2000]
+
+
 def test_cli_errors_are_clear(capsys):
     assert cli.main(["c3d", str(DATA / "mac_walk1.c3d"), "--markers", "THEA,XX,RHEA"]) == 2
     assert "no marker 'XX'" in capsys.readouterr().err

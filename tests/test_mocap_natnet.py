@@ -133,3 +133,11 @@ def test_libmotioncapture_mock_rigid_body():
     np.testing.assert_allclose(T[:3, 3], [1.5, 0.2, 1.2], atol=1e-6)
     np.testing.assert_allclose(T[:3, 0], [0.0, 1.0, 0.0], atol=1e-6)  # yawed 90 deg: X looks along +Y
     assert src.status["connected"]
+
+
+def test_libmotioncapture_frames_are_stamped_by_the_components_clock():
+    src = LibMotionCaptureSource(
+        "mock", options={"rigid_bodies": "cap(1.5,0.2,1.2,1,0,0,0)"}, now_ns=lambda: 123_456_789
+    )
+    frame = next(iter(src.frames(threading.Event())))
+    assert frame.stamp_ns == 123_456_789

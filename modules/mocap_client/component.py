@@ -84,7 +84,14 @@ class MocapClient(ComponentShell):
             raise ConfigError("--source c3d needs --c3d FILE")
         markers = a.c3d_markers.split(",") if a.c3d_markers else None
         try:
-            src = C3DSource(a.c3d, markers, realtime=a.c3d_rate == "recorded", up_axis=a.up_axis, head_markers=markers)
+            src = C3DSource(
+                a.c3d,
+                markers,
+                realtime=a.c3d_rate == "recorded",
+                up_axis=a.up_axis,
+                head_markers=markers,
+                now_ns=self.clock.now_ns,
+            )
         except (C3DError, OSError) as e:
             raise ConfigError(str(e)) from None
         rec = src.rec
@@ -169,7 +176,7 @@ class MocapClient(ComponentShell):
         if a.source == "motioncapture":
             from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
 
-            return LibMotionCaptureSource(a.mc_type, a.mc_host, up_axis=a.up_axis or "z")
+            return LibMotionCaptureSource(a.mc_type, a.mc_host, up_axis=a.up_axis or "z", now_ns=self.clock.now_ns)
         return self._c3d_source()
 
     # --- the codel call -----------------------------------------------------------------------------

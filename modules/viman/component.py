@@ -9,7 +9,6 @@ rejected with a message saying what and where; the component keeps running.
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 
@@ -97,14 +96,14 @@ class ViMan(ComponentShell):
             self.stopping.wait()
             return
         try:
-            left = open_source(a.left_source, a.source_rate)
-            right = open_source(a.right_source, a.source_rate)
+            left = open_source(a.left_source, a.source_rate, self.clock.now_ns)
+            right = open_source(a.right_source, a.source_rate, self.clock.now_ns)
         except ValueError as e:
             self.log.error("source: %s", e)
             self.info["source"] = f"error: {e}"
             self.stopping.wait()
             return
-        start = time.time_ns()
+        start = self.clock.now_ns()  # file and folder frames from here, on the (corrected) clock
         period = 1.0 / a.source_rate
         for (t_l, img_l), (_t_r, img_r) in zip(left.frames(start), right.frames(start), strict=False):
             if self.stopping.is_set():

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import re
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import cv2
@@ -70,8 +70,14 @@ class VideoSource:
     """An OpenCV video device (an integer index or ``/dev/videoN``) or a video file. Device frames
     are stamped with the system clock when read; file frames by their position in the file."""
 
-    def __init__(self, spec: str | int, width: int | None = None, height: int | None = None):
-        self.spec = spec
+    def __init__(
+        self,
+        spec: str | int,
+        width: int | None = None,
+        height: int | None = None,
+        now_ns: Callable[[], int] = time.time_ns,
+    ):
+        self.spec, self.now_ns = spec, now_ns  # device frames: the component's clock (corrected on several hosts)
         self.is_device = isinstance(spec, int) or str(spec).isdigit() or str(spec).startswith("/dev/video")
         target = int(spec) if isinstance(spec, int) or str(spec).isdigit() else str(spec)
         if not self.is_device and not Path(str(spec)).exists():
@@ -92,7 +98,7 @@ class VideoSource:
                 if not ok or img is None:
                     return
                 if self.is_device:
-                    stamp = time.time_ns()
+                    stamp = self.now_ns()
                 else:
                     stamp = start_ns + int(i * 1e9 / fps)
                 i += 1
@@ -101,8 +107,11 @@ class VideoSource:
             self.cap.release()
 
 
-def open_source(spec: str, rate_hz: float = 15.0) -> FolderSource | VideoSource:
-    """A folder of images, a video file, or a video device (``0``, ``/dev/video0``)."""
+def open_source(
+    spec: str, rate_hz: float = 15.0, now_ns: Callable[[], int] = time.time_ns
+) -> FolderSource | VideoSource:
+    """A folder of images, a video file, or a video device (``0``, ``/dev/video0``); ``now_ns``:
+    the clock that stamps a device's frames (the component's)."""
     if Path(spec).is_dir():
         return FolderSource(spec, rate_hz)
-    return VideoSource(spec)
+    return VideoSource(spec, now_ns=now_ns)

@@ -19,7 +19,7 @@ is read as far as it goes and flagged ``truncated``: callers refuse it unless to
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -200,8 +200,10 @@ class C3DSource:
         loop: bool = False,
         up_axis: str | None = None,
         head_markers: list[str] | None = None,
+        now_ns: Callable[[], int] = time.time_ns,
     ):
         self.rec = read_c3d(path, up_axis, head_markers)
+        self.now_ns = now_ns  # real-time replay stamps: the component's clock (corrected on several hosts)
         self.markers = markers or self.rec.labels
         self.points = self.rec.select(self.markers)
         self.realtime, self.loop = realtime, loop
@@ -228,7 +230,7 @@ class C3DSource:
                     if wait > 0:
                         time.sleep(wait)
                 yield SourceFrame(
-                    time.time_ns() if self.realtime else self.rec.stamp_ns(i),
+                    self.now_ns() if self.realtime else self.rec.stamp_ns(i),
                     self.rec.first_frame + i,
                     self.points[i],
                     list(self.markers),

@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -51,8 +51,10 @@ class LibMotionCaptureSource:
         up_axis: str = "z",
         connect_timeout_s: float = 5.0,
         retry_s: float = 2.0,
+        now_ns: Callable[[], int] = time.time_ns,
     ):
         self.kind, self.cfg = kind, {"hostname": hostname, **(options or {})}
+        self.now_ns = now_ns  # the component's clock: corrected to the router host's on several hosts
         self.R = axis_rotation(up_axis)
         self.connect_timeout_s, self.retry_s = connect_timeout_s, retry_s
         self.status: dict = {
@@ -85,7 +87,7 @@ class LibMotionCaptureSource:
             T = np.eye(4)
             T[:3, :3], T[:3, 3] = R, p
             out[str(name)] = M @ T @ M.T
-        return SourceFrame(time.time_ns(), frame_number, np.zeros((0, 3)), None, out)
+        return SourceFrame(self.now_ns(), frame_number, np.zeros((0, 3)), None, out)
 
     def frames(self, stop: threading.Event) -> Iterator[SourceFrame]:
         while not stop.is_set():
