@@ -95,3 +95,10 @@ class Monitor:
     def last(self, name: str):
         items = getattr(self.rec, name)
         return items[-1].msg if items else None
+
+    def last_per_person(self, name: str, window: int = 64) -> dict:
+        """The latest message of each person among the last ``window`` of ``name`` (by person)."""
+        out: dict = {}
+        for s in reversed(getattr(self.rec, name)[-window:]):
+            out.setdefault(s.msg.person, s.msg)
+        return out

@@ -178,12 +178,21 @@ class UsageError(ValueError):
 
 
 def progress_line(t_s: float, monitor: Monitor) -> str:
-    truth, att, js = monitor.last("truth"), monitor.last("attention"), monitor.last("joints")
-    attended = (truth.attended or "none") if truth else "?"
-    geo = (att.name or "none") if att else "?"
-    shared = "shared" if att and att.shared else "      "
+    """Once a second: each person's true and GEO's attention (the same person's), and the neck."""
+    truths, atts, js = monitor.last_per_person("truth"), monitor.last_per_person("attention"), monitor.last("joints")
+    persons = sorted(set(truths) | set(atts))
     head = f"pan {js.position_rad[0] * 57.2958:+5.1f} tilt {js.position_rad[1] * 57.2958:+5.1f} deg" if js else ""
-    return f"  t={t_s:5.1f}s  truth: {attended:<10} geo: {geo:<10} {shared}  {head}"
+
+    def one(person: str) -> str:
+        truth, att = truths.get(person), atts.get(person)
+        attended = (truth.attended or "none") if truth else "?"
+        geo = (att.name or "none") if att else "?"
+        shared = "shared" if att and att.shared else "      "
+        return f"truth: {attended:<10} geo: {geo:<10} {shared}"
+
+    if len(persons) <= 1:
+        return f"  t={t_s:5.1f}s  {one(persons[0] if persons else '')}  {head}"
+    return f"  t={t_s:5.1f}s  " + " | ".join(f"{p}: {one(p)}" for p in persons) + f"  {head}"
 
 
 def format_summary(s: dict) -> str:

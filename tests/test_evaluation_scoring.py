@@ -326,3 +326,20 @@ def test_sharing_is_asked_only_while_the_robot_follows_this_person(behaviour, pe
     rec.behaviour.append(_switch(T0 - S, behaviour, person))
     s = score(rec)
     assert s["phase_accuracy"] == pytest.approx(1.0 if correct else 2 / 3)
+
+
+def test_the_progress_line_shows_each_persons_truth_beside_the_same_persons_geo():
+    from types import SimpleNamespace as NS
+
+    from evaluation.monitor import Monitor
+    from evaluation.session import progress_line
+
+    mon = Monitor.__new__(Monitor)  # no Zenoh: only its records
+    mon.rec = Recorder()
+    for person, truth, geo in (("alice", "cup", "cup"), ("bob", "", "laptop")):
+        mon.rec.truth.append(Sample(0, NS(person=person, attended=truth)))
+        mon.rec.attention.append(Sample(0, NS(person=person, name=geo, shared=person == "alice")))
+    mon.rec.truth.append(Sample(1, NS(person="alice", attended="cup")))  # the latest is bob's no more
+    line = progress_line(3.0, mon)
+    assert "alice: truth: cup" in line and "geo: cup" in line and "shared" in line
+    assert "bob: truth: none       geo: laptop" in line
