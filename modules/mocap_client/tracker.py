@@ -150,9 +150,9 @@ class PersonTracker:
             local = by_prediction(pred, pts, c.gate_m)
             assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
             fit = self._fit(assign, p)
-            if fit is not None and len(fit.used) == cap.n:
-                return assign, fit
-            predicted = (assign, fit) if fit is not None else None  # a subset: weighed against the search
+            if fit is not None and len(fit.used) >= min(c.acquire_min_markers, cap.n):
+                return assign, fit  # as many markers as an acquisition needs: as trustworthy as one
+            predicted = (assign, fit) if fit is not None else None  # 3 markers: weighed against the search
             found = int(np.sum(local >= 0))
             if predicted is None and 0 < found < 3:  # the cap is where predicted, too few markers: no search
                 self._why = f"lost: {found} markers where predicted, a pose needs 3"
