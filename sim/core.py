@@ -29,7 +29,7 @@ from interfaces.messages import (
 from scene.robot import JOINT_NAMES
 from scene.transforms import pose_from_T
 from sim import natnet_packets as nn
-from sim.expect import expected_at, statements
+from sim.expect import Expectations, statements
 from sim.gaze_response import GazeResponder, Response, visible_if_looked_at
 from sim.markers import MarkerSynth, natnet_frame_persons, natnet_models
 from sim.neck import NeckPlant
@@ -78,6 +78,7 @@ class SimCore:
         ts = self.world.truth
         self.oracle = TruthOracle(self.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
         self.statements = statements(self.player, ts.dwell_s)
+        self.expectations = Expectations(self.statements)
         rtg = self.world.responds_to_gaze
         self.responder = GazeResponder(rtg, self.seed) if rtg is not None else None
         self.responses: list[Response] = []
@@ -276,7 +277,7 @@ class SimCore:
         return lambda t_s: self.player.state(t_s).of(person)
 
     def _truth_msg(self, now_ns: int, st: WorldState, tick: TruthTick, objects: list[ObjectPose]) -> GroundTruth:
-        expect = expected_at(self.statements, st.person, st.t_s)
+        expect = self.expectations.at(st.person, st.t_s)
         return GroundTruth(
             stamp_ns=now_ns,
             person=st.person,

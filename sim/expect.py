@@ -8,6 +8,7 @@ The evaluation checks them against the truth (``expect_agreement``).
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 from sim.player import WorldPlayer
@@ -51,6 +52,33 @@ def statements(player: WorldPlayer, dwell_s: float) -> list[Statement]:
     for k, w in enumerate(player.world.expect):
         out.append(Statement(w.person, w.from_s, w.to_s, w.attended, f"window {k}"))
     return sorted(out, key=lambda s: s.from_s)
+
+
+class Expectations:
+    """The statements indexed per person: what is expected at an instant in O(log n), for the
+    truth's every tick over a day's session of thousands of gazes (``expected_at`` scans)."""
+
+    def __init__(self, stmts: list[Statement]):
+        by: dict[str, list[Statement]] = {}
+        for s in sorted(stmts, key=lambda s: s.from_s):
+            by.setdefault(s.person, []).append(s)
+        self._index = {}
+        for person, ss in by.items():
+            reach, top = [], float("-inf")
+            for s in ss:
+                top = max(top, s.to_s)
+                reach.append(top)  # the latest end among this one and those before
+            self._index[person] = (ss, reach)
+
+    def at(self, person: str, t_s: float) -> str | None:
+        """As ``expected_at``: the first statement (in time order) in force at ``t_s``, None where none.
+        The first whose end reaches ``t_s`` in the running maximum is that one, if it has begun."""
+        got = self._index.get(person)
+        if got is None:
+            return None
+        ss, reach = got
+        j = bisect.bisect_left(reach, t_s)
+        return ss[j].attended if j < len(ss) and ss[j].from_s <= t_s else None
 
 
 def expected_at(stmts: list[Statement], person: str, t_s: float) -> str | None:

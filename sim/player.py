@@ -16,6 +16,7 @@ every person's head and hands in ``persons``.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -201,13 +202,20 @@ class PersonPlayer:
         a1 = self._target_angles(seg.target, t_s, seg.gaze)
         return seg.a0 + min_jerk(tau) * wrap_pi(a1 - seg.a0), tau < 1.0
 
+    @property
+    def segments(self) -> list[_Segment]:
+        """The gaze plan in time order (replaced whole: a reader sees the old plan or the new one)."""
+        return self._plan_index[0]
+
+    @segments.setter
+    def segments(self, segs: list[_Segment]) -> None:
+        self._plan_index = (segs, [s.start_s for s in segs])  # one assignment: plan and starts together
+
     def segment_at(self, t_s: float) -> _Segment:
-        seg = self.segments[0]
-        for s in self.segments[1:]:
-            if s.start_s > t_s:
-                break
-            seg = s
-        return seg
+        """The segment in force at ``t_s`` (the first before its start): by bisection, since a day's
+        session plans thousands of segments and every marker frame, image and truth step asks."""
+        segs, starts = self._plan_index
+        return segs[max(bisect.bisect_right(starts, t_s) - 1, 0)]
 
     # --- state ----------------------------------------------------------------------------------
 

@@ -374,3 +374,40 @@ def test_a_neighbour_the_gaze_sweeps_past_between_two_casts_is_weighed():
         return seen
 
     assert all(sees_obj4(o) for o in np.arange(8) / 96.0)
+
+
+def test_the_expectations_index_answers_as_the_scan_with_overlapping_windows():
+    from sim.expect import Expectations, Statement
+
+    rng = np.random.default_rng(3)
+    stmts = []
+    for k in range(300):
+        t0 = float(rng.uniform(0, 100))
+        stmts.append(Statement(str(rng.choice(["alice", "bob"])), t0, t0 + float(rng.uniform(0, 8)), f"o{k}", f"w{k}"))
+    stmts.sort(key=lambda s: s.from_s)
+    index = Expectations(stmts)
+    for t in rng.uniform(-5, 110, 3000):
+        for person in ("alice", "bob", "carol"):
+            assert index.at(person, float(t)) == expected_at(stmts, person, float(t))
+
+
+def test_segment_at_by_bisection_is_the_plans_segment_in_force():
+    from sim.random_scene import random_scenario
+
+    sc = parse_scenario(random_scenario(7, 4), "<random 7>")
+    pl = WorldPlayer(sc.knowledge, sc.world).main
+    segs = pl.segments
+
+    def scan(t_s: float):
+        seg = segs[0]
+        for s in segs[1:]:
+            if s.start_s > t_s:
+                break
+            seg = s
+        return seg
+
+    ts = [*np.linspace(-1.0, sc.world.duration_s + 1.0, 500), *(s.start_s for s in segs)]
+    assert all(pl.segment_at(float(t)) is scan(float(t)) for t in ts)
+    pl.respond(3.0, sc.knowledge.objects[0].name, 1.0, 99)  # a new plan: its own starts
+    segs = pl.segments
+    assert all(pl.segment_at(float(t)) is scan(float(t)) for t in ts)
