@@ -109,6 +109,15 @@ def gaze_angles(person: PersonModel, p_head_centre: np.ndarray, p_target: np.nda
     return np.array([yaw, pitch])
 
 
+def _after_last_done(moves, started: int, t_s: float) -> int:
+    """The index after the last of ``moves[:started]`` finished at ``t_s`` (0 if none): from there on
+    the moves still shape the pose (a finished move puts it where it goes, whatever came before)."""
+    k = started - 1
+    while k >= 0 and not (moves[k].duration_s <= 0.0 or (t_s - moves[k].at_s) / moves[k].duration_s >= 1.0):
+        k -= 1
+    return k + 1
+
+
 class PersonPlayer:
     """One acting person's timeline: head (gaze plan, jitter, sway) and hands over time."""
 
@@ -126,6 +135,17 @@ class PersonPlayer:
         self.rest = world.rest_of(name)
         self.gazes = world.gazes_of(name)
         self.hand_moves = world.hand_moves_of(name)
+        self._object_index = {
+            o.name: (ms, [m.at_s for m in ms])
+            for o in knowledge.objects
+            for ms in [sorted((m for m in world.object_moves if m.name == o.name), key=lambda m: m.at_s)]
+        }
+        # per hand, in time order, with their starts: a day's session has thousands of moves
+        self._hand_index = {
+            side: (ms, [h.at_s for h in ms])
+            for side in ("left", "right")
+            for ms in [sorted((h for h in self.hand_moves if h.hand == side), key=lambda h: h.at_s)]
+        }
         self.segments = self._plan() if heads is None else []  # WorldPlayer plans once all are built
 
     # --- the gaze plan ---------------------------------------------------------------------------
@@ -228,9 +248,13 @@ class PersonPlayer:
 
     def object_pose(self, name: str, t_s: float) -> np.ndarray:
         T = self.world.T_world_objects[name]
-        for m in self.world.object_moves:
-            if m.name != name or t_s < m.at_s:
-                continue
+        moves, starts = self._object_index.get(name, ((), []))
+        started = bisect.bisect_right(starts, t_s)
+        first = _after_last_done(moves, started, t_s)
+        if first > 0:  # a finished move puts the object where it goes, turned about z only
+            m = moves[first - 1]
+            T = make_T(rot_z(np.arctan2(m.T_world_object[1, 0], m.T_world_object[0, 0])), m.T_world_object[:3, 3])
+        for m in moves[first:started]:
             s = 1.0 if m.duration_s <= 0.0 else min_jerk((t_s - m.at_s) / m.duration_s)
             yaw0 = np.arctan2(T[1, 0], T[0, 0])
             yaw1 = np.arctan2(m.T_world_object[1, 0], m.T_world_object[0, 0])
@@ -242,10 +266,14 @@ class PersonPlayer:
             "left": self.person.posture.left_hand_m.copy(),
             "right": self.person.posture.right_hand_m.copy(),
         }
-        for h in self.hand_moves:
-            if t_s >= h.at_s:
-                p = hands[h.hand]
-                hands[h.hand] = p + min_jerk((t_s - h.at_s) / h.duration_s) * (h.to_seat_m - p)
+        for side, (moves, starts) in self._hand_index.items():
+            started = bisect.bisect_right(starts, t_s)
+            first = _after_last_done(moves, started, t_s)
+            if first > 0:
+                hands[side] = moves[first - 1].to_seat_m.copy()  # a finished move ends where it goes
+            for h in moves[first:started]:
+                p = hands[side]
+                hands[side] = p + min_jerk((t_s - h.at_s) / h.duration_s) * (h.to_seat_m - p)
         return Posture(hands["left"], hands["right"])
 
     def looked_at_point(self, seg: _Segment, t_s: float) -> np.ndarray:

@@ -411,3 +411,46 @@ def test_segment_at_by_bisection_is_the_plans_segment_in_force():
     pl.respond(3.0, sc.knowledge.objects[0].name, 1.0, 99)  # a new plan: its own starts
     segs = pl.segments
     assert all(pl.segment_at(float(t)) is scan(float(t)) for t in ts)
+
+
+def test_hands_and_objects_from_their_moves_in_force_are_the_whole_timelines():
+    """posture and object_pose start from the last finished move (a day's session has thousands):
+    the same poses as composing every move since the start."""
+    from scene.transforms import make_T, rot_z
+    from sim.motion import min_jerk
+    from sim.player import wrap_pi
+
+    def posture_ref(pl, t_s):
+        hands = {"left": pl.person.posture.left_hand_m.copy(), "right": pl.person.posture.right_hand_m.copy()}
+        for h in pl.hand_moves:
+            if t_s >= h.at_s:
+                p = hands[h.hand]
+                hands[h.hand] = p + min_jerk((t_s - h.at_s) / h.duration_s) * (h.to_seat_m - p)
+        return hands
+
+    def object_ref(pl, name, t_s):
+        T = pl.world.T_world_objects[name]
+        for m in pl.world.object_moves:
+            if m.name != name or t_s < m.at_s:
+                continue
+            s = 1.0 if m.duration_s <= 0.0 else min_jerk((t_s - m.at_s) / m.duration_s)
+            yaw0, yaw1 = np.arctan2(T[1, 0], T[0, 0]), np.arctan2(m.T_world_object[1, 0], m.T_world_object[0, 0])
+            T = make_T(rot_z(yaw0 + s * wrap_pi(yaw1 - yaw0)), T[:3, 3] + s * (m.T_world_object[:3, 3] - T[:3, 3]))
+        return T
+
+    checked = 0
+    for name in ("moving_hand", "hand_occlusion", "occluder_leaves"):
+        sc = load_scenario(name)
+        pl = WorldPlayer(sc.knowledge, sc.world).main
+        assert pl.hand_moves or sc.world.object_moves
+        times = [*np.linspace(-0.5, sc.world.duration_s + 1.0, 400)]
+        times += [m.at_s + d for m in (*pl.hand_moves, *sc.world.object_moves) for d in (0.0, m.duration_s)]
+        for t in times:
+            got, want = pl.posture(float(t)), posture_ref(pl, float(t))
+            np.testing.assert_allclose(got.left_hand_m, want["left"], atol=1e-12)
+            np.testing.assert_allclose(got.right_hand_m, want["right"], atol=1e-12)
+            for o in sc.knowledge.objects:
+                got_T, want_T = pl.object_pose(o.name, float(t)), object_ref(pl, o.name, float(t))
+                np.testing.assert_allclose(got_T, want_T, atol=1e-12)
+            checked += 1
+    assert checked > 1000
