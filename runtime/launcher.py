@@ -57,13 +57,6 @@ from runtime.recording import (
 )
 from runtime.zenoh_session import router_config
 
-#: glibc malloc settings per component, unless the environment has them. ViMan allocates and frees
-#: 300-900 kB images all the time; glibc raises its mmap threshold past them after the first free,
-#: so they then come from its arenas (one per thread), which fragment and grow for hours (issue 21:
-#: +12 MB/h). A fixed threshold keeps every image buffer mmapped, given back at its free. Not for
-#: the others: the truth's and GEO's large numpy temporaries would then page-fault on every cast.
-MALLOC_ENV = {"viman": {"MALLOC_MMAP_THRESHOLD_": "262144", "MALLOC_ARENA_MAX": "2"}}
-
 #: a component's exit code for a configuration error (bad scenario, bad option): not restarted
 CONFIG_ERROR_EXIT = EXIT_CONFIG
 
@@ -446,8 +439,6 @@ class Launch:
             PYTHONUNBUFFERED="1",
             **self.clock.env(),
         )
-        for key, value in MALLOC_ENV.get(child.name, {}).items():
-            env.setdefault(key, value)
         if self.viewer_url:
             env["SA_RERUN_URL"] = self.viewer_url
         if self.deployment is not None:
