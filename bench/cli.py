@@ -19,6 +19,7 @@ BENCHES: dict[str, str] = {
     "placement": "bench.placement",
     "guard": "bench.guard",
     "cpu_share": "bench.cpu_share",
+    "sim_timeline": "bench.sim_timeline",
 }
 
 
