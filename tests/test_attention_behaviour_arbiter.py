@@ -79,24 +79,6 @@ def test_eye_contact_when_the_followed_person_attends_the_robot():
     assert a.step(S + 1)[0].behaviour == "follow"
 
 
-def test_eye_contact_stays_with_its_person_while_they_attend_the_robot():
-    a = arb("latest")
-    for who, x in (("alice", 2.0), ("bob", 2.2)):
-        a.face(who, (x, 0.5, 1.6), S)
-    a.observe("alice", "robot", None, S, S)
-    assert a.step(S)[0].person == "alice"
-    a.observe("bob", "robot", None, S + 10, S + 10)  # bob is latest now, alice still looks at the robot
-    d, sw = a.step(S + 10)
-    assert (d.behaviour, d.person, sw) == ("eye_contact", "alice", None)
-    a.observe("alice", "", None, S + 20, S + 20)  # alice looks away: bob's turn
-    d = a.step(S + 20)[0]
-    assert (d.behaviour, d.person) == ("eye_contact", "bob")
-    a.observe("alice", "robot", None, S + 30, S + 30)  # alice back (latest again): bob keeps it
-    assert a.step(S + 30)[0].person == "bob"
-    a.observe("alice", "cup", (1, 0, 0), S + 40, S + 40)  # a new object still takes the latest's follow
-    assert a.step(S + 40)[0].behaviour == "follow"
-
-
 def test_direct_has_priority_with_eye_contact_then_the_object():
     a = arb("person:alice")
     a.face("alice", (2.0, 0.5, 1.6), S)

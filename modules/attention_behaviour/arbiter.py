@@ -197,7 +197,6 @@ class Arbiter:
             )
         o, why = self.followed(now_ns)
         if o is not None and o.name == ROBOT_TARGET:
-            o = self._eye_contact_kept(o, now_ns)
             face = self._face(o.person, now_ns)
             if face is not None:
                 return Decision(
@@ -207,19 +206,6 @@ class Arbiter:
         elif o is not None and o.p_world is not None:
             return Decision("follow", why, o.person, o.name, _t(o.p_world), stamp_ns=o.stamp_ns)
         return Decision("rest", why, target="rest", p_world=self.rest_point, stamp_ns=now_ns)
-
-    def _eye_contact_kept(self, o: Observed, now_ns: int) -> Observed:
-        """Eye contact stays with the person it serves while they still attend the robot (and their
-        face is known), against another who starts attending the robot too: two persons looking at
-        the robot at once, each flicker of one making them ``latest`` again, would turn the head from
-        face to face and let it settle on neither (issue 15's mutual gaze)."""
-        cur = self.current
-        if cur is None or cur.behaviour != "eye_contact" or cur.person == o.person:
-            return o
-        held = next((x for x in self._fresh(now_ns) if x.person == cur.person), None)
-        if held is None or held.name != ROBOT_TARGET or self._face(held.person, now_ns) is None:
-            return o
-        return held
 
     def step(self, now_ns: int) -> tuple[Decision, Switch | None]:
         """Decide; a change of behaviour (or of the person followed) is a switch with its reason."""
