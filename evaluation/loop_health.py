@@ -2,8 +2,10 @@
 
 The loop is *correct* at time t when GEO's latest attention (received within ``FRESH_S``) names
 the ground truth's attended object and head_ctrl's joint commands are fresh (received within
-``FRESH_S``). Times are the monitor's receive times on the system clock, in seconds. Only the
-publishers' own messages count: anything else on their keys (a garbage storm) is left out.
+``FRESH_S``). Times are the monitor's receive times on the system clock, in seconds, except the
+truth's: it is true as of its stamp (its clock judges instants on a grid, at times a few ticks
+late: sim/truth_clock.py). Only the publishers' own messages count: anything else on their keys
+(a garbage storm) is left out.
 """
 
 from __future__ import annotations
@@ -33,13 +35,15 @@ class LoopHealth:
         return self.monitor.now_s()
 
     def _own(self, record: str, t0: float = -np.inf, t1: float = np.inf) -> list[tuple[float, object]]:
-        """(receive time s, message) of the publisher's own messages in [t0, t1]."""
+        """(time s, message) of the publisher's own messages in [t0, t1], in time order: the receive
+        time, the stamp for the truth."""
         source = STREAMS[record][1]
-        return [
-            (s.recv_ns * 1e-9, s.msg)
+        own = [
+            ((s.msg.stamp_ns if record == "truth" else s.recv_ns) * 1e-9, s.msg)
             for s in self.monitor.snapshot(record)
-            if s.msg.source == source and t0 <= s.recv_ns * 1e-9 <= t1
+            if s.msg.source == source
         ]
+        return sorted((x for x in own if t0 <= x[0] <= t1), key=lambda x: x[0])
 
     def correct(self, ts: np.ndarray) -> np.ndarray:
         """Whether the loop was correct at each time of ``ts`` (s)."""

@@ -99,7 +99,13 @@ SIM = Component(
         # the cameras and the oracle yield the processors to the mocap and neck tasks, which stand
         # in for hardware with processors of its own (a camera frame that comes late is still true)
         Task("camera", 1 / 15, doc="render both cameras", niceness=10),
-        Task("truth", 1 / 12, doc="the truth's clock: attention from the true world", niceness=10),
+        Task(
+            "truth",
+            1 / 12,
+            doc="the truth's clock: attention from the true world at every instant of a 12 Hz grid, "
+            "those a late cycle missed included (sim/truth_clock.py)",
+            niceness=10,
+        ),
     ),
     params=(
         Arg("natnet_port", Int(ge=0, le=65535), 0, doc="NatNet command port on 127.0.0.1 (0: no NatNet server)"),

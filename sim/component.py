@@ -2,8 +2,8 @@
 
 Tasks: ``neck`` (100 Hz, joint state), ``mocap`` (120 Hz, marker frames on Zenoh and, with
 ``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images), ``truth``
-(12 Hz nominal, at least 10 under load: the truth's clock, ground truth and the true scene to
-rerun). Services: fault injection
+(12 Hz: the truth's clock, a fixed grid of instants judged in order however late the task runs,
+sim/truth_clock.py; ground truth and the true scene to rerun). Services: fault injection
 (``occlude_markers``, ``pause_camera``, ``drop_natnet``) and ``scenario``. The launcher stops the
 process after the scenario's ``duration_s`` (given by ``scenario``).
 """
@@ -17,6 +17,7 @@ import numpy as np
 from interfaces.components import SIM
 from runtime.component import ComponentShell, ServiceError
 from sim.core import SimCore
+from sim.truth_clock import TruthClock
 from sim.world import load_scenario
 
 
@@ -63,6 +64,7 @@ class Simulator(ComponentShell):
         self.info["scenario"] = scenario.name
         self.info["duration_s"] = f"{scenario.world.duration_s:g}"
         self._attended: dict[str, str] = {}
+        self.truth_clock = TruthClock(round(SIM.task("truth").period_s * 1e9))
         self._log_static()
         t0 = time.monotonic()
         self.core.warm_up()  # before the liveliness token: alive means the cameras are ready
@@ -100,14 +102,17 @@ class Simulator(ComponentShell):
     def task_truth(self) -> None:
         if not self.core.started:
             return  # held at t=0 (--wait-start) until every host is alive: nothing is true yet
-        now = self.clock.now_ns()
-        out = self.core.truths(now)  # one per acting person, the scenario's acting one first
-        for msg, _, _ in out:
-            self.publish("ground_truth", msg)
-        self.info["t_s"] = f"{self.core.t_s(now):.1f}"
-        self.info["attended"] = ",".join(truth.attended or "none" for _, truth, _ in out)
-        for k, (_, truth, st) in enumerate(out):
-            self._log_truth(now, truth, st, many=len(out) > 1, first=k == 0)
+        # every instant of the truth's grid since the last cycle, stamped with its own time, so a
+        # cycle that starts late (low priority, a loaded machine) does not lower the truth's rate
+        for instant_ns in self.truth_clock.due(self.clock.now_ns(), self.core.start_ns):
+            out = self.core.truths(instant_ns)  # one per acting person, the scenario's acting one first
+            for msg, _, _ in out:
+                self.publish("ground_truth", msg)
+            self.info["t_s"] = f"{self.core.t_s(instant_ns):.1f}"
+            self.info["attended"] = ",".join(truth.attended or "none" for _, truth, _ in out)
+            for k, (_, truth, st) in enumerate(out):
+                self._log_truth(instant_ns, truth, st, many=len(out) > 1, first=k == 0)
+        self.info["truth_skipped"] = str(self.truth_clock.skipped)
 
     # --- services -------------------------------------------------------------------------------
 

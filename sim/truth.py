@@ -4,7 +4,9 @@ Inputs: the true eye pose (from the true head), the true object poses, every per
 (hands included, as the timeline moves them), the robot's body and head (at the neck's true
 angles) and the fixed obstacles. The truth's own eye camera is a pinhole at the eyes looking
 along the head's X axis, ``fov_deg`` across its width, at GEO's resolution (320 x 240) or finer;
-one ray goes through the centre of every pixel (sim/raycast.py, Moller-Trumbore in numpy).
+one ray goes through the centre of every pixel that can matter (``element_watches``: convex parts
+clipped against their face planes, any other by Moller-Trumbore, sim/raycast.py; equal, pixel for
+pixel, to every pixel's ray against every part, tests/test_sim_truth.py).
 
 For each element that could hold attention (every object, every other person, the robot, named
 ``robot``; not the fixed obstacles, not the person themself) whose bounding box reaches the image:
@@ -41,7 +43,7 @@ from scene.meshes import obstacle_mesh, person_head_mesh
 from scene.scenario import Knowledge
 from scene.transforms import R_BODY_OPTICAL, make_T
 from sim.player import WorldState
-from sim.raycast import RayMesh, hit_distances
+from sim.raycast import RayMesh, ray_triangles
 from sim.truth_attention import DwellAttention, DwellRules, instant_choice
 
 
@@ -66,10 +68,17 @@ _UNIT_BOX = RayMesh.from_trimesh(trimesh.creation.box(extents=(1.0, 1.0, 1.0)))
 
 
 def box_mesh(extents_m: np.ndarray, T_world_part: np.ndarray) -> RayMesh:
-    """A box of ``extents_m`` centred at ``T_world_part``, as triangles (no trimesh per call)."""
-    return RayMesh.from_triangles(
-        (_UNIT_BOX.triangles * np.asarray(extents_m)) @ T_world_part[:3, :3].T + T_world_part[:3, 3]
+    """A box of ``extents_m`` centred at ``T_world_part``, as triangles and planes (no trimesh, no
+    convexity check per call: the unit box's planes, scaled and moved)."""
+    ext = np.asarray(extents_m, dtype=float)
+    n = _UNIT_BOX.planes[:, :3] / ext
+    norm = np.linalg.norm(n, axis=1)
+    local = RayMesh(
+        _UNIT_BOX.triangles * ext,
+        np.array([-ext / 2.0, ext / 2.0]),
+        np.hstack([n / norm[:, None], (_UNIT_BOX.planes[:, 3] / norm)[:, None]]),
     )
+    return local.transformed(T_world_part)
 
 
 class SceneMeshes:
@@ -154,6 +163,15 @@ class SceneMeshes:
         return out
 
 
+#: The eye camera's cut of boxes that reach behind the eye (m, along the line of sight), and how near
+#: the eye may come to a box before its rays are all cast against it (a hit closer than
+#: ``NEAR_M / cos(half the field of view)`` to the eye would be missed otherwise).
+NEAR_M = 1e-6
+EYE_MARGIN_M = 1e-3
+_CORNER_PICK = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])  # (8, 3): lo/hi per axis
+_EDGES = np.array([(i, i ^ bit) for i in range(8) for bit in (1, 2, 4) if i < i ^ bit])  # (12, 2)
+
+
 @dataclass(frozen=True)
 class EyeCamera:
     """A pinhole at the eyes: ``fov_deg`` across ``width`` pixels, principal point at the image
@@ -184,22 +202,50 @@ class EyeCamera:
 
     def rect(self, bounds: np.ndarray) -> tuple[int, int, int, int] | None:
         """Pixel columns and rows ``(u0, u1, v0, v1)`` (end exclusive) whose centres may see a world
-        box ``bounds`` (2, 3); the whole image when the box reaches behind the eye; None when none."""
-        lo, hi = bounds
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        box ``bounds`` (2, 3); None when none (``rects`` for many)."""
+        r = self.rects(np.asarray(bounds)[None])[0]
+        return None if r[0] < 0 else (int(r[0]), int(r[1]), int(r[2]), int(r[3]))
+
+    def rects(self, bounds: np.ndarray) -> np.ndarray:
+        """``rect`` of many world boxes ``bounds`` (B, 2, 3) at once, ``(B, 4)`` int, ``-1`` rows for
+        none. A box that reaches behind the eye is cut at the image plane's side first (its corners in
+        front and its edges' crossings of ``z = NEAR_M``): the floor, the table and the person's own
+        arms would otherwise take the whole image, and every ray with them. The whole image only
+        when the eye is within ``EYE_MARGIN_M`` of the box."""
+        bounds = np.asarray(bounds, dtype=float).reshape(-1, 2, 3)
+        out = np.full((len(bounds), 4), -1, dtype=int)
+        if not len(bounds):
+            return out
+        corners = bounds[:, _CORNER_PICK, [0, 1, 2]]  # (B, 8, 3)
         R, t = self.T_world_optical[:3, :3], self.T_world_optical[:3, 3]
-        p = (corners - t) @ R
-        if np.all(p[:, 2] <= 1e-6):
-            return None
-        if np.any(p[:, 2] <= 1e-6):
-            return 0, self.width, 0, self.height
-        u = self.f_px * p[:, 0] / p[:, 2] + self.width / 2.0
-        v = self.f_px * p[:, 1] / p[:, 2] + self.height / 2.0
-        u0, u1 = max(0, int(np.ceil(u.min() - 0.5))), min(self.width, int(np.floor(u.max() - 0.5)) + 1)
-        v0, v1 = max(0, int(np.ceil(v.min() - 0.5))), min(self.height, int(np.floor(v.max() - 0.5)) + 1)
-        if u0 >= u1 or v0 >= v1:
-            return None
-        return u0, u1, v0, v1
+        p = (corners - t) @ R  # optical frame
+        a, b = p[:, _EDGES[:, 0]], p[:, _EDGES[:, 1]]  # (B, 12, 3): the box's edges
+        za, zb = a[:, :, 2] - NEAR_M, b[:, :, 2] - NEAR_M
+        crosses = za * zb < 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.where(crosses, za / (za - zb), 0.0)
+        cut = a + w[:, :, None] * (b - a)
+        pts = np.concatenate([p, cut], axis=1)  # (B, 20, 3)
+        keep = np.concatenate([p[:, :, 2] >= NEAR_M, crosses], axis=1)
+        z = np.where(keep, np.maximum(pts[:, :, 2], NEAR_M), 1.0)
+        lim = 4.0 * (self.width + self.height)  # beyond the image either way: clipped below
+        u = np.clip(self.f_px * pts[:, :, 0] / z + self.width / 2.0, -lim, lim)
+        v = np.clip(self.f_px * pts[:, :, 1] / z + self.height / 2.0, -lim, lim)
+        seen = keep.any(axis=1)
+        u_lo = np.where(seen, np.where(keep, u, np.inf).min(axis=1), 0.0)
+        u_hi = np.where(seen, np.where(keep, u, -np.inf).max(axis=1), 0.0)
+        v_lo = np.where(seen, np.where(keep, v, np.inf).min(axis=1), 0.0)
+        v_hi = np.where(seen, np.where(keep, v, -np.inf).max(axis=1), 0.0)
+        u0 = np.maximum(0, np.ceil(u_lo - 0.5)).astype(int)
+        u1 = np.minimum(self.width, np.floor(u_hi - 0.5).astype(int) + 1)
+        v0 = np.maximum(0, np.ceil(v_lo - 0.5)).astype(int)
+        v1 = np.minimum(self.height, np.floor(v_hi - 0.5).astype(int) + 1)
+        seen &= (u0 < u1) & (v0 < v1)
+        out[seen] = np.stack([u0, u1, v0, v1], axis=1)[seen]
+        eye = self.T_world_optical[:3, 3]
+        around = np.all((bounds[:, 0] - EYE_MARGIN_M <= eye) & (eye <= bounds[:, 1] + EYE_MARGIN_M), axis=1)
+        out[around] = (0, self.width, 0, self.height)
+        return out
 
     def rays(self, pixels: np.ndarray) -> np.ndarray:
         """World unit directions through the centres of ``pixels`` (N, 2) as (column, row)."""
@@ -243,11 +289,6 @@ def angle_to(cam: EyeCamera, p_world: np.ndarray) -> float:
     return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-#: Rays x faces up to which every part is cast against every ray in one pass (numpy's per-call
-#: overhead dominates small casts); above it, each part only against the rays of its box's rect.
-BATCH_MAX = 250_000
-
-
 def element_watches(
     cam: EyeCamera, elements: list[Element], max_angle_rad: float = np.pi, also: frozenset[str] = frozenset()
 ) -> list[ElementWatch]:
@@ -255,49 +296,93 @@ def element_watches(
 
     ``max_angle_rad`` leaves out elements whose centre of gravity is farther than that from the
     line of sight (they cannot be candidates; the live truth weighs only the cone and its margin),
-    except those named in ``also``."""
-    rects = {}
-    for i, el in enumerate(elements):
-        if el.target and (el.name in also or angle_to(cam, el.p_cog) <= max_angle_rad):
-            r = cam.rect(el.bounds)
-            if r is not None:
-                rects[i] = r
-    if not rects:
+    except those named in ``also``.
+
+    The rays are the pixel centres of the weighed elements' screen rectangles. Each weighed
+    element's parts are cast against the rays of their own rectangles: ``desired`` counts the rays
+    it meets. Only the rays that meet a weighed element can make it visible or hide it, so every
+    other part is cast against those rays only, and only where its box can be nearer than the
+    nearest weighed element on the ray: ``visible`` counts the rays whose first hit is the element.
+    """
+    cands = [
+        i
+        for i, el in enumerate(elements)
+        if el.target and (el.name in also or angle_to(cam, el.p_cog) <= max_angle_rad)
+    ]
+    if not cands:
         return []
-    mask = np.zeros((cam.height, cam.width), dtype=bool)
-    for u0, u1, v0, v1 in rects.values():
-        mask[v0:v1, u0:u1] = True
-    rows, cols = np.nonzero(mask)
+    part_rects = cam.rects(np.array([m.bounds for el in elements for m in el.parts]))
+    first_part = np.cumsum([0] + [len(el.parts) for el in elements])
+    weighed = {
+        i: r for i, r in zip(cands, cam.rects(np.array([elements[i].bounds for i in cands])), strict=True) if r[0] >= 0
+    }
+    if not weighed:
+        return []
+    ray_at = np.full((cam.height, cam.width), -1)
+    for u0, u1, v0, v1 in weighed.values():
+        ray_at[v0:v1, u0:u1] = 0
+    rows, cols = np.nonzero(ray_at == 0)
+    ray_at[rows, cols] = np.arange(len(rows))
     dirs = cam.rays(np.stack([cols, rows], axis=1))
-    meshes, owner = [], []
-    for i, el in enumerate(elements):
-        meshes += list(el.parts)
-        owner += [i] * len(el.parts)
-    if len(dirs) * sum(len(m.planes) if m.planes is not None else 64 for m in meshes) <= BATCH_MAX:
-        t = hit_distances(cam.p_eye, dirs, meshes)  # (parts, rays): few rays, one pass for every part
-    else:  # many rays: each part only against those its box can cover
-        t = np.full((len(meshes), len(dirs)), np.inf)
-        for k, m in enumerate(meshes):
-            r = cam.rect(m.bounds)
-            if r is None:
-                continue
-            sel = np.nonzero((cols >= r[0]) & (cols < r[1]) & (rows >= r[2]) & (rows < r[3]))[0]
-            if len(sel):
-                t[k, sel] = hit_distances(cam.p_eye, dirs[sel], [m])[0]
-    owner_arr = np.asarray(owner)
-    first = np.where(np.isfinite(t.min(axis=0)), owner_arr[np.argmin(t, axis=0)], -1)
-    seen_at = np.full((cam.height, cam.width), -1)
-    seen_at[rows, cols] = np.arange(len(rows))
+    eye = cam.p_eye
+    # the weighed elements on the rays of their parts' rectangles
+    order = list(weighed)
+    t_el = np.full((len(order), len(dirs)), np.inf)
+    for row, i in enumerate(order):
+        parts = elements[i].parts
+        for m, r in zip(parts, part_rects[first_part[i] : first_part[i + 1]], strict=True):
+            ray = _rays_in(ray_at, r)
+            if len(ray):
+                t_el[row, ray] = np.minimum(t_el[row, ray], _distances(eye, dirs[ray], m))
+    desired = np.isfinite(t_el).sum(axis=1)
+    nearest = t_el.argmin(axis=0)
+    t_near = t_el[nearest, np.arange(len(dirs))]
+    # every other part, where it can be in front of a weighed element
+    hidden = np.zeros(len(dirs), dtype=bool)
+    met = np.isfinite(t_near)
+    ray_met = np.full(ray_at.shape, -1)
+    ray_met[rows[met], cols[met]] = np.flatnonzero(met)
+    others = [k for i, el in enumerate(elements) if i not in weighed for k in range(first_part[i], first_part[i + 1])]
+    if others and met.any():
+        meshes = [m for el in elements for m in el.parts]
+        bounds = np.array([meshes[k].bounds for k in others])
+        d_min = np.linalg.norm(np.maximum(0.0, np.maximum(bounds[:, 0] - eye, eye - bounds[:, 1])), axis=1)
+        for k, d in zip(others, d_min, strict=True):
+            m, r = meshes[k], part_rects[k]
+            ray = _rays_in(ray_met, r)
+            ray = ray[~hidden[ray] & (t_near[ray] > d)]
+            if len(ray):
+                hidden[ray] = _distances(eye, dirs[ray], m) < t_near[ray]
+    visible = np.bincount(nearest[met & ~hidden], minlength=len(order))
     out = []
-    for i, (u0, u1, v0, v1) in rects.items():
-        el = elements[i]
-        ray = seen_at[v0:v1, u0:u1].ravel()
-        alone = np.isfinite(t[owner_arr == i][:, ray].min(axis=0))
-        desired = int(alone.sum())
-        visible = int((alone & (first[ray] == i)).sum())
-        angle = angle_to(cam, el.p_cog)
-        out.append(ElementWatch(el.name, el.kind, visible / desired if desired else 0.0, visible, desired, angle))
+    for row, i in enumerate(order):
+        el, d, v = elements[i], int(desired[row]), int(visible[row])
+        out.append(ElementWatch(el.name, el.kind, v / d if d else 0.0, v, d, angle_to(cam, el.p_cog)))
     return out
+
+
+def _rays_in(ray_at: np.ndarray, rect: np.ndarray) -> np.ndarray:
+    """The ray indices of the pixels of ``rect`` (-1 rows: none) in an image of ray indices (-1: none)."""
+    if rect[0] < 0:
+        return np.zeros(0, dtype=int)
+    ray = ray_at[rect[2] : rect[3], rect[0] : rect[1]].ravel()
+    return ray[ray >= 0]
+
+
+def _distances(eye: np.ndarray, dirs: np.ndarray, m: RayMesh) -> np.ndarray:
+    """Distance along each ray from ``eye`` to mesh ``m``, inf where it misses: a convex mesh clipped
+    against its planes (rows of a (P, K) array: numpy reduces over a leading axis fast), any other by
+    its triangles."""
+    if m.planes is None:
+        return ray_triangles(np.broadcast_to(eye, dirs.shape), dirs, m.triangles)
+    num = (m.planes[:, 3] - m.planes[:, :3] @ eye)[:, None]  # >= 0 where the eye is inside that face
+    den = m.planes[:, :3] @ dirs.T  # (P, K)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    t_in = np.where(den < 0.0, t, -np.inf).max(axis=0)
+    t_out = np.where(den > 0.0, t, np.inf).min(axis=0)
+    ok = (t_in <= t_out) & (t_out > 1e-9) & ~np.any((den == 0.0) & (num < 0.0), axis=0)
+    return np.where(ok, np.maximum(t_in, 0.0), np.inf)
 
 
 @dataclass(frozen=True)

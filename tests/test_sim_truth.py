@@ -14,7 +14,7 @@ from scene.scenario import builtin_names
 from scene.transforms import invert, make_T, rot_z, transform_points
 from sim.expect import expected_at, statements
 from sim.player import WorldPlayer
-from sim.raycast import RayMesh, first_hits, ray_triangles
+from sim.raycast import RayMesh, first_hits, hit_distances, ray_triangles
 from sim.truth import Element, EyeCamera, SceneMeshes, TruthOracle, box_mesh, element_watches, truth_timeline
 from sim.truth_attention import DwellAttention, DwellRules, instant_choice
 from sim.world import load_scenario, parse_scenario
@@ -86,6 +86,66 @@ def test_hidden_behind_an_obstacle_is_zero_and_out_of_view_is_not_weighed():
     assert w["far"].watch == 0.0 and w["far"].pr_desired > 1000
     assert "behind" not in w and "aside" not in w
     assert "far" not in _by_name(element_watches(_cam(), [far], max_angle_rad=-1.0))
+
+
+def _watches_by_every_ray(cam: EyeCamera, elements: list[Element]) -> dict[str, tuple[int, int]]:
+    """The definition, by brute force: every pixel's ray against every part of every element."""
+    cols, rows = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
+    dirs = cam.rays(np.stack([cols.ravel(), rows.ravel()], axis=1))
+    parts = [m for el in elements for m in el.parts]
+    owner = np.array([i for i, el in enumerate(elements) for _ in el.parts])
+    t = hit_distances(cam.p_eye, dirs, parts)
+    first = np.where(np.isfinite(t.min(axis=0)), owner[np.argmin(t, axis=0)], -1)
+    out = {}
+    for i, el in enumerate(elements):
+        alone = np.isfinite(t[owner == i].min(axis=0))
+        out[el.name] = (int((alone & (first == i)).sum()), int(alone.sum()))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_watch_is_every_pixels_ray_on_random_scenes_and_boxes_around_the_eye(seed):
+    """element_watches casts only the rays that can matter; the counts are those of every ray: boxes
+    in front, behind and around the eye (a floor and arms reach behind it), compound elements,
+    occluders that are not targets, and an icosphere head."""
+    rng = np.random.default_rng(seed)
+    els = []
+    for k in range(8):
+        p = np.array([rng.uniform(0.4, 2.5), rng.uniform(-0.8, 0.8), 3.0 + rng.uniform(-0.6, 0.6)])
+        parts = [box_mesh(rng.uniform(0.03, 0.4, 3), make_T(rot_z(rng.uniform(-1, 1)), p + rng.uniform(-0.1, 0.1, 3)))]
+        if k % 3 == 0:
+            parts.append(box_mesh(rng.uniform(0.03, 0.2, 3), make_T(p=p + [0.0, 0.1, 0.1])))
+        els.append(Element(f"e{k}", "object", tuple(parts), k % 4 != 3, p))
+    floor = box_mesh(np.array([6.0, 6.0, 0.02]), make_T(p=np.array([0.0, 0.0, 2.2])))  # under the eye, behind it too
+    arm = box_mesh(np.array([1.2, 0.08, 0.08]), make_T(p=np.array([0.1, -0.25, 2.75])))  # from behind the eye forward
+    els.append(Element("floor", "obstacle", (floor,), False, np.array([0.0, 0.0, 2.2])))
+    els.append(Element("arm", "person", (arm,), True, np.array([0.1, -0.25, 2.75])))
+    head = RayMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=2, radius=0.12))
+    els.append(
+        Element(
+            "head", "person", (head.transformed(make_T(p=np.array([1.2, 0.3, 3.1]))),), True, np.array([1.2, 0.3, 3.1])
+        )
+    )
+    cam = _cam(70.0)
+    got = {w.name: (w.pr_visible, w.pr_desired) for w in element_watches(cam, els)}
+    want = _watches_by_every_ray(cam, els)
+    assert got, "nothing in view"
+    for name, counts in got.items():
+        assert counts == want[name], name
+    for el in els:  # an element left out reaches no pixel
+        if el.target and el.name not in got:
+            assert want[el.name][1] == 0, el.name
+    assert got["arm"][1] > 0 and sum(v for v, _ in got.values()) > 1000
+
+
+def test_a_box_reaching_behind_the_eye_is_cut_at_the_image_plane_not_given_the_whole_image():
+    cam = _cam(60.0)
+    floor = np.array([[-3.0, -30.0, 2.0], [60.0, 30.0, 2.02]])  # 1 m under the eye, in front of and behind it
+    u0, u1, v0, v1 = cam.rect(floor)
+    assert (u0, u1, v1) == (0, 320, 240) and 120 < v0 < 130  # the lower half: below the horizon
+    around = np.array([[-0.1, -0.1, 2.9], [0.1, 0.1, 3.1]])  # the eye inside: every ray
+    assert cam.rect(around) == (0, 320, 0, 240)
+    assert cam.rect(np.array([[-2.0, -0.1, 2.9], [-1.0, 0.1, 3.1]])) is None  # behind the eye
 
 
 def test_pixels_are_rays_through_pixel_centres():
