@@ -2,17 +2,40 @@
 ``mutual_gaze`` (the person attends the robot while the robot looks at their face), and how soon?
 
 A truth phase on ``robot`` (consecutive truth samples whose ``attended`` is the robot) that lasts
-at least ``min_phase_s`` is due one, where the robot attends that person (its behaviour names the
-person at some time of the phase; with several persons it can look at one face only): a
-``mutual_gaze`` start of that person from GEO's ``interactions`` within the phase, or one still in
-force at its start (begun before it, not ended: a deployment's start-up holds the timeline while
-GEO already sees the person at rest look at the robot). Its delay runs from the phase's start; a
-due phase without one is missed.
+at least ``min_phase_s`` is due one where the robot seeks that person's eyes for at least
+``MIN_CONTACT_S`` of it without a break (its behaviour is ``eye_contact`` with the person, or the
+eye contact of a ``direct`` request: with several persons at the robot it can look at one face
+only, and a behaviour that only follows the person, or turns to them for a moment, cannot make
+eye contact): a ``mutual_gaze`` start of that person from GEO's ``interactions`` within the phase,
+or one still in force at its start (begun before it, not ended: a deployment's start-up holds the
+timeline while GEO already sees the person at rest look at the robot). Its delay runs from the
+later of the phase's start and the eye contact's; a due phase without one is missed. Without any
+behaviour switch recorded (no attention_behaviour) every phase is due, from its start.
 """
 
 from __future__ import annotations
 
 ROBOT = "robot"
+#: The least unbroken time of a phase for which the robot seeks a person's eyes before a mutual gaze
+#: is due: the head's turn to the face and GEO's cycles.
+MIN_CONTACT_S = 1.0
+
+
+def contact_intervals(switches: list, person: str, until_ns: int) -> list[tuple[int, int]]:
+    """(start_ns, end_ns) of the times the robot's behaviour seeks ``person``'s eyes, from the
+    behaviour switches in time order (each in force until the next; the last until ``until_ns``)."""
+    out = []
+    for k, m in enumerate(switches):
+        end = switches[k + 1].stamp_ns if k + 1 < len(switches) else until_ns
+        seeks = m.person == person and (
+            m.behaviour == "eye_contact" or (m.behaviour == "direct" and m.phase == "eye_contact")
+        )
+        if seeks and end > m.stamp_ns:
+            if out and out[-1][1] == m.stamp_ns:
+                out[-1] = (out[-1][0], end)  # a switch that keeps the eye contact: one interval
+            else:
+                out.append((m.stamp_ns, end))
+    return out
 
 
 def robot_phases(truth: list) -> list[tuple[str, int, int]]:
@@ -44,18 +67,25 @@ def score_mutual_gaze(rec, min_phase_s: float = 2.0) -> dict:
         return bool(mine) and mine[-1].kind == "start"
 
     switches = sorted((s.msg for s in getattr(rec, "behaviour", [])), key=lambda m: m.stamp_ns)
+    end_ns = max((m.stamp_ns for m in truth), default=0)
 
-    def engaged(person: str, t0: int, t1: int) -> bool:
-        """The robot's behaviour names ``person`` at some time in [t0, t1] (no behaviour: always)."""
+    def contact_from(person: str, t0: int, t1: int) -> int | None:
+        """When, in [t0, t1], the first unbroken eye contact of ``MIN_CONTACT_S`` with ``person``
+        begins (no behaviour recorded: t0); None when there is none."""
         if not switches:
-            return True
-        before = [m for m in switches if m.stamp_ns <= t0]
-        during = [m for m in switches if t0 < m.stamp_ns <= t1]
-        return any(m.person == person for m in before[-1:] + during)
+            return t0
+        for a, b in contact_intervals(switches, person, end_ns):
+            a, b = max(a, t0), min(b, t1)
+            if (b - a) * 1e-9 >= MIN_CONTACT_S - 1e-9:
+                return a
+        return None
 
     detail = []
     for person, t0, t1 in robot_phases(truth):
-        if (t1 - t0) * 1e-9 < min_phase_s or not engaged(person, t0, t1):
+        if (t1 - t0) * 1e-9 < min_phase_s:
+            continue
+        since = contact_from(person, t0, t1)
+        if since is None:
             continue
         # a mutual gaze already on at the phase's start counts from there
         hit = next((m for m in starts if person in m.persons and t0 - 5e8 <= m.stamp_ns <= t1), None)
@@ -65,7 +95,8 @@ def score_mutual_gaze(rec, min_phase_s: float = 2.0) -> dict:
             {
                 "person": person,
                 "phase_s": round((t1 - t0) * 1e-9, 2),
-                "mutual_gaze_after_s": None if hit is None else round(max(0.0, (hit.stamp_ns - t0) * 1e-9), 3),
+                "eye_contact_from_s": round((since - t0) * 1e-9, 2),
+                "mutual_gaze_after_s": None if hit is None else round(max(0.0, (hit.stamp_ns - since) * 1e-9), 3),
             }
         )
     out: dict = {"mutual_gaze_due": len(detail)}

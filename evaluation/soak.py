@@ -3,7 +3,10 @@
 The scenario's timeline is repeated until ``--duration`` (the person keeps shifting gaze all along,
 so every window has phases to judge). Every ``--sample-every`` seconds the resident memory (RSS,
 ``/proc/<pid>/status``) of each component is read; every ``--window`` seconds the records of the
-window are scored (phase accuracy, end-to-end latency percentiles) and dropped. At the end, per
+window are scored (phase accuracy, end-to-end latency percentiles, the marker frame -> head pose
+share of it) and dropped, and each component's processor share over the window is read
+(``/proc/<pid>/stat``, % of one core; ``launcher``: this process, the router and the monitor), so
+a latency that drifts points at the component whose work grows. At the end, per
 component: RSS at start and end and the least-squares slope (MB/h) of the samples after
 ``--warmup``; the recording's disk rate (MB/s: the recording files of the run over its duration);
 restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, ``DISK_GOAL_MB_S``,
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -23,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
 from evaluation.scoring import score
 from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
@@ -70,6 +75,26 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
+def cpu_s(pid: int) -> float | None:
+    """Processor time (user + system, s) that ``pid`` has used, None when it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def cpu_shares(before: dict[str, tuple[int, float]], after: dict[str, tuple[int, float]], wall_s: float) -> dict:
+    """% of one core per component between two readings ``name -> (pid, cpu s)``; a component
+    restarted in between (another pid) is left out."""
+    out = {}
+    for name, (pid, c1) in after.items():
+        b = before.get(name)
+        if b is not None and b[0] == pid and wall_s > 0:
+            out[name] = round(100.0 * (c1 - b[1]) / wall_s, 1)
+    return out
+
+
 def slope_mb_per_h(t_s: list[float], mb: list[float]) -> float | None:
     """Least-squares slope of memory over time, MB per hour (None with fewer than 3 samples)."""
     if len(t_s) < 3:
@@ -112,8 +137,8 @@ def _r(v: float | None, nd: int = 1) -> float | None:
     return None if v is None else round(float(v), nd)
 
 
-def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int) -> dict:
-    s = score(rec)
+def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int, cpu_pct: dict | None = None) -> dict:
+    s = {**score(rec), **stage_latencies_ms(rec)}
     return {
         "window": i,
         "from_s": round(t0_s, 1),
@@ -122,8 +147,20 @@ def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int) -> dict:
         "phase_accuracy": s.get("phase_accuracy"),
         "latency_median_ms": s.get("latency_median_ms"),
         "latency_p95_ms": s.get("latency_p95_ms"),
+        "head_pose_latency_median_ms": s.get("head_pose_latency_median_ms"),
+        "head_pose_latency_p95_ms": s.get("head_pose_latency_p95_ms"),
         "restarts": restarts,
+        "cpu_pct": cpu_pct or {},
     }
+
+
+def _cpu_readings(pids: dict[str, int]) -> dict[str, tuple[int, float]]:
+    out = {}
+    for name, pid in {**pids, "launcher": os.getpid()}.items():
+        c = cpu_s(pid)
+        if c is not None:
+            out[name] = (pid, c)
+    return out
 
 
 def run_soak(
@@ -162,6 +199,7 @@ def run_soak(
         monitor = Monitor(live.client, live.clock)
         names = list(live.launch.children)
         t_win, next_sample, restarts_before = 0.0, 0.0, 0
+        cpu_before = _cpu_readings(live.launch.pids())
         while not stop.is_set():
             t = live.elapsed_s()
             if t >= next_sample:
@@ -173,7 +211,10 @@ def run_soak(
             end = t >= duration_s
             if t - t_win >= window_s or end:
                 restarts = live.restarts()
-                windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before))
+                cpu_now = _cpu_readings(live.launch.pids())
+                shares = cpu_shares(cpu_before, cpu_now, live.clock.wall_s(t - t_win))
+                cpu_before = cpu_now
+                windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before, shares))
                 restarts_before, t_win = restarts, t
                 w = windows[-1]
                 say(
@@ -243,13 +284,15 @@ def format_report(r: dict) -> str:
     lines.append(f"disk: {r['disk_bytes'] / 1e6:.1f} MB, {r['disk_mb_s']:.3f} MB/s; restarts {r['restarts']}")
     lines.append(
         f"{'window':>6}{'from s':>8}{'to s':>8}{'phases':>8}{'phase acc':>11}{'lat med ms':>12}"
-        f"{'lat p95 ms':>12}{'restarts':>10}"
+        f"{'lat p95 ms':>12}{'pose p95 ms':>13}{'restarts':>10}  % of a core"
     )
     for w in r["windows"]:
+        cpu = ", ".join(f"{n} {v:.0f}" for n, v in sorted(w.get("cpu_pct", {}).items()))
         lines.append(
             f"{w['window']:>6}{w['from_s']:>8.0f}{w['to_s']:>8.0f}{w['phases']:>8}"
             f"{_fmt(w['phase_accuracy'], '.3f'):>11}{_fmt(w['latency_median_ms'], '.1f'):>12}"
-            f"{_fmt(w['latency_p95_ms'], '.1f'):>12}{w['restarts']:>10}"
+            f"{_fmt(w['latency_p95_ms'], '.1f'):>12}{_fmt(w.get('head_pose_latency_p95_ms'), '.1f'):>13}"
+            f"{w['restarts']:>10}  {cpu}"
         )
     lines.append("[soak] PASS" if not r["failures"] else "[soak] FAIL: " + "; ".join(r["failures"]))
     return "\n".join(lines)

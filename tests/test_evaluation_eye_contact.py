@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from evaluation.eye_contact import robot_phases, score_mutual_gaze
 from evaluation.monitor import Sample
-from interfaces.messages import GroundTruth, InteractionEvent, Pose
+from interfaces.messages import BehaviourState, GroundTruth, InteractionEvent, Pose
 
 S = 1_000_000_000
 
@@ -69,3 +69,32 @@ def test_a_mutual_gaze_begun_before_the_phase_and_not_ended_counts_one_that_ende
     assert on["mutual_gaze_missed"] == 0 and on["mutual_gaze_detail"][0]["mutual_gaze_after_s"] == 0.0
     off = score_mutual_gaze(Rec(truth=phase, interactions=[mutual(-3.0), mutual(-2.0, "end")]))
     assert off["mutual_gaze_missed"] == 1
+
+
+def behaviour(t_s: float, name: str, person: str = "alice", phase: str = "") -> Sample:
+    msg = BehaviourState(stamp_ns=int(t_s * S), behaviour=name, reason="test", person=person, phase=phase)
+    return Sample(msg.stamp_ns, msg)
+
+
+@dataclass
+class RecB(Rec):
+    behaviour: list = field(default_factory=list)
+
+
+def test_a_mutual_gaze_is_due_only_where_the_robot_seeks_the_persons_eyes_for_a_second():
+    """Two persons at the robot: it can look at one face. Following alice to the toolbox at the end
+    of her phase, or turning to her face for half a second, is no eye contact to be scored."""
+    base = _rec([mutual(4.2), mutual(7.9, "end")])
+    follow = RecB(base.truth, base.interactions, [behaviour(0.0, "follow"), behaviour(7.9, "follow")])
+    assert score_mutual_gaze(follow)["mutual_gaze_due"] == 0
+    glance = RecB(base.truth, [], [behaviour(3.0, "eye_contact"), behaviour(3.5, "eye_contact", "bob")])
+    assert score_mutual_gaze(glance)["mutual_gaze_due"] == 0
+    late = RecB(base.truth, base.interactions, [behaviour(3.0, "eye_contact", "bob"), behaviour(4.0, "eye_contact")])
+    out = score_mutual_gaze(late)
+    assert out["mutual_gaze_due"] == 1 and out["mutual_gaze_missed"] == 0
+    d = out["mutual_gaze_detail"][0]
+    assert d["eye_contact_from_s"] == 1.0 and abs(d["mutual_gaze_after_s"] - 0.2) < 1e-6  # from the eye contact
+    direct = RecB(
+        base.truth, [], [behaviour(2.0, "direct", phase="eye_contact"), behaviour(6.0, "direct", phase="object")]
+    )
+    assert score_mutual_gaze(direct)["mutual_gaze_missed"] == 1  # a referential gaze's eye contact is due one

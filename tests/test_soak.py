@@ -61,6 +61,11 @@ def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: 
     assert r["disk_mb_s"] <= DISK_GOAL_MB_S, r
     assert len(r["windows"]) == 2 and all(w["phases"] > 0 for w in r["windows"]), r["windows"]
     assert set(r["components"]) == {"sim", "mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl"}
+    # each window's processor share per component, and the marker frame -> head pose part of the latency
+    for w in r["windows"]:
+        assert set(w["cpu_pct"]) == {*r["components"], "launcher"}, w
+        assert 0.0 < w["cpu_pct"]["geo"] < 200.0 and 0.0 < w["cpu_pct"]["sim"] < 200.0, w
+        assert 0.0 < w["head_pose_latency_p95_ms"] <= w["latency_p95_ms"], w
     head = r["components"]["head_ctrl"]
     assert head["samples"] >= 5 and head["slope_mb_h"] is not None
     # 20 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
