@@ -117,3 +117,34 @@ def test_direct_without_a_face_goes_straight_to_the_object():
     a.start_direct("bob", "cup", (1, 0, 0), 0)
     d = a.step(1)[0]
     assert (d.behaviour, d.phase) == ("direct", "object")
+
+
+def test_latest_does_not_move_to_a_person_whose_attention_flickers_back():
+    """Two persons at the robot: bob attends it last and has the eye contact. alice's attention on
+    the robot drops to none for a moment and comes back: no move, bob keeps it. Once she is away
+    longer than ``return_s``, coming back is a move."""
+    a = arb("latest")
+
+    def step(t_ns: int):
+        for who, y in (("alice", 0.5), ("bob", -0.5)):
+            a.face(who, (1.0, y, 1.2), t_ns)
+        return a.step(t_ns)[0]
+
+    a.observe("alice", "robot", (0, 0, 1), 1 * S, 1 * S)
+    a.observe("bob", "robot", (0, 0, 1), 2 * S, 2 * S)
+    assert step(2 * S).person == "bob"
+    a.observe("alice", "", None, 3 * S, 3 * S)
+    a.observe("alice", "robot", (0, 0, 1), 3 * S + S // 2, 3 * S + S // 2)
+    a.observe("bob", "robot", (0, 0, 1), 3 * S + S // 2, 3 * S + S // 2)
+    d = step(3 * S + S // 2)
+    assert (d.behaviour, d.person) == ("eye_contact", "bob")
+    a.observe("alice", "", None, 4 * S, 4 * S)
+    a.observe("bob", "robot", (0, 0, 1), 6 * S, 6 * S)
+    a.observe("alice", "robot", (0, 0, 1), 6 * S, 6 * S)  # 2 s away: a move
+    assert step(6 * S).person == "alice"
+    # a brief other target is a move (GEO's dwell made it one), and so is coming back from it
+    a.observe("bob", "cup", (1, 0, 0), 7 * S, 7 * S)
+    a.observe("alice", "robot", (0, 0, 1), 7 * S, 7 * S)
+    a.observe("bob", "robot", (0, 0, 1), 7 * S + S // 4, 7 * S + S // 4)
+    a.observe("alice", "robot", (0, 0, 1), 7 * S + S // 4, 7 * S + S // 4)
+    assert step(7 * S + S // 4).person == "bob"

@@ -110,13 +110,28 @@ class Arbiter:
     direct: Direct | None = None
     current: Decision | None = None
     max_turn_s: float = 1.5  # eye contact starts when the head is on the face, or after this
+    return_s: float = 1.0  # back to the target left for none within this: no move (``observe``)
+    _left: dict[str, tuple[str, int, int]] = field(default_factory=dict)  # person -> (target, left_ns, since_ns)
 
     # --- inputs ---------------------------------------------------------------------------------
 
     def observe(self, person: str, name: str, p_world, stamp_ns: int, recv_ns: int) -> None:
-        """GEO's attention of one person (``name`` "" when none)."""
+        """GEO's attention of one person (``name`` "" when none). An attention that comes back to
+        the target it left for none at most ``return_s`` ago has not moved (``latest`` would
+        otherwise hand the head to whoever flickers, and two persons at the robot would take the
+        eye contact from each other)."""
         prev = self.observed.get(person)
-        since = prev.since_ns if prev is not None and prev.name == name else stamp_ns
+        if prev is not None and prev.name == name:
+            since = prev.since_ns
+        else:
+            since = stamp_ns
+            left = self._left.get(person)
+            if name and prev is not None and not prev.name and left is not None:
+                left_name, left_ns, left_since = left
+                if left_name == name and stamp_ns - left_ns <= self.return_s * 1e9:
+                    since = left_since
+            if prev is not None and prev.name and not name:
+                self._left[person] = (prev.name, stamp_ns, prev.since_ns)
         p = None if p_world is None else np.asarray(p_world, dtype=float)
         self.observed[person] = Observed(person, name, p, stamp_ns, recv_ns, since)
 
