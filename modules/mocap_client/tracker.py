@@ -16,6 +16,8 @@ points are ignored and the frame counts as one with fewer markers.
   then a 35 ms gap) must not turn marker noise into a metre per second and mislead the prediction.
   A prediction that finds fewer than all the cap's markers is checked against the distances search
   near the last pose: a wrong 3-marker labelling can fit within ``max_rms_m``, the right 4 cannot lose.
+  The search runs only where a free point lies near a missing marker's predicted place
+  (``recheck_m``): a marker that dropped out leaves none, and most 3-marker frames are that.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from scene.rigid import degenerate, kabsch
 class TrackerConfig:
     tol_m: float = 0.008  # inter-marker distance tolerance of identification
     gate_m: float = 0.025  # how far a marker may be from its predicted place
+    recheck_m: float = 0.075  # a 3-marker prediction is searched again when a free point is this near a missing one
     outlier_m: float = 0.010  # residual above which a marker is rejected (when > 3 remain)
     max_rms_m: float = 0.006  # a fit worse than this is refused (a stray taken for a marker)
     bias_rate: float = 0.05  # learning rate of the per-subset offsets
@@ -153,6 +156,8 @@ class PersonTracker:
             if fit is not None and len(fit.used) >= min(c.acquire_min_markers, cap.n):
                 return assign, fit  # as many markers as an acquisition needs: as trustworthy as one
             predicted = (assign, fit) if fit is not None else None  # 3 markers: weighed against the search
+            if predicted is not None and not self._could_be_missing(pred, pts, local):
+                return predicted  # no free point near a missing marker's place: nothing a search could add
             found = int(np.sum(local >= 0))
             if predicted is None and 0 < found < 3:  # the cap is where predicted, too few markers: no search
                 self._why = f"lost: {found} markers where predicted, a pose needs 3"
@@ -210,6 +215,20 @@ class PersonTracker:
                     )
                     return none  # two labellings fit about as well: wait for a frame that tells them apart
         return best
+
+    def _could_be_missing(self, predicted: np.ndarray, pts: np.ndarray, local: np.ndarray) -> bool:
+        """Whether a point that the prediction left free lies within ``recheck_m`` of the predicted
+        place of a marker it did not find: a wrong labelling (a prediction off by centimetres after a
+        gap) leaves the cap's own markers there, a marker that dropped out leaves nothing."""
+        missing = np.flatnonzero(local < 0)
+        if not len(missing):
+            return False
+        free = np.ones(len(pts), dtype=bool)
+        free[local[local >= 0]] = False
+        if not free.any():
+            return False
+        d = np.linalg.norm(predicted[missing][:, None, :] - pts[free][None, :, :], axis=2)
+        return bool((d < self.config.recheck_m).any())
 
     def _plausible(self, T: np.ndarray, stamp_ns: int) -> bool:
         """A head cannot turn or move further than ``max_rate`` allows since the last fit."""
