@@ -49,3 +49,24 @@ def test_a_tracked_head_survives_three_3000_marker_frames():
     lost = MultiTracker([CAP])  # nothing to predict from: the search is refused and counted
     out = lost.step(stamp, rng.uniform(-1, 2, (3000, 3)))
     assert lost.trackers[PERSON.name].refused == 1
+
+
+def test_the_pair_table_and_the_kd_tree_give_the_same_labellings(monkeypatch):
+    """by_distances on a few points tests candidates on every pair's distance, on many on a k-d
+    tree's neighbours: the same assignments, in the same order, either way."""
+    from modules.mocap_client import identify
+
+    rng = np.random.default_rng(5)
+    model = rng.uniform(-0.08, 0.08, (5, 3))
+    dist = np.linalg.norm(model[:, None] - model[None], axis=2)
+    clouds = []
+    for _ in range(40):
+        pts = np.vstack([model + rng.normal(0, 0.001, (5, 3)), rng.uniform(-0.15, 0.15, (rng.integers(0, 30), 3))])
+        pts = pts[rng.permutation(len(pts))][: len(pts) - rng.integers(0, 3)]
+        clouds.append(pts)
+    dense = [identify.by_distances(dist, p, 0.008) for p in clouds]
+    monkeypatch.setattr(identify, "DENSE_MAX_POINTS", 0)
+    tree = [identify.by_distances(dist, p, 0.008) for p in clouds]
+    assert sum(len(d) for d in dense) > 40
+    for a, b in zip(dense, tree, strict=True):
+        assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))

@@ -22,6 +22,9 @@ from scipy.spatial import cKDTree
 #: the most points ``by_distances`` searches (a lab's cloud is 50-300 markers: a few people's caps,
 #: hands, objects and strays)
 MAX_SEARCH_POINTS = 1024
+#: up to this many points ``by_distances`` tests candidates on a table of every pair's distances
+#: (a search near the last pose: a few dozen points); above it, on a k-d tree's neighbours
+DENSE_MAX_POINTS = 48
 
 
 def by_labels(cap_labels: tuple[str, ...], labels: list[str], valid: np.ndarray) -> np.ndarray:
@@ -108,7 +111,14 @@ def by_distances(
     if m < min_markers or m > MAX_SEARCH_POINTS:
         return []
     points = np.asarray(points, dtype=float)
-    start, nbr, nbr_d = _neighbours(points, float(np.max(model_dist)) + tol_m)
+    if m <= DENSE_MAX_POINTS:  # few points (a search near the last pose): every pair's distance at once
+        d_pts = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+        # fits[i][k][j]: the points that can be marker k when marker i is point j
+        fits = np.abs(d_pts[None, None] - model_dist[:, :, None, None]) < tol_m
+        np.einsum("ikjj->ikj", fits)[...] = False  # a point is never two markers
+    else:
+        fits = None
+        start, nbr, nbr_d = _neighbours(points, float(np.max(model_dist)) + tol_m)
     best_count = [min_markers]
     sols: list[tuple[int, float, np.ndarray]] = []
     assign = np.full(n, -1, dtype=int)
@@ -130,6 +140,11 @@ def by_distances(
         given = np.flatnonzero(assign[:k] >= 0)
         if len(given) == 0:
             return np.flatnonzero(free)
+        if fits is not None:
+            ok = free.copy()
+            for i in given:
+                ok &= fits[i, k, assign[i]]
+            return np.flatnonzero(ok)
         i0 = given[0]
         j0 = assign[i0]
         s, t = start[j0], start[j0 + 1]
