@@ -73,14 +73,16 @@ def convex_planes(triangles: np.ndarray, tol_m: float = 1e-7) -> np.ndarray | No
 
 
 def convex_distances(origin: np.ndarray, dirs: np.ndarray, planes: np.ndarray) -> np.ndarray:
-    """Distance along each ray (one origin) to a convex polytope's surface; inf where it misses."""
-    num = planes[:, 3] - planes[:, :3] @ origin  # >= 0: the origin is inside that face's half-space
-    den = dirs @ planes[:, :3].T  # (N, P)
+    """Distance along each ray (one origin) to a convex polytope's surface; inf where it misses.
+    The products are (P, N), faces by rays: numpy reduces over a leading axis with whole-row
+    operations, over a short trailing one slowly."""
+    num = (planes[:, 3] - planes[:, :3] @ origin)[:, None]  # >= 0: the origin is inside that face's half-space
+    den = planes[:, :3] @ dirs.T  # (P, N)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = num / den
-    t_near = np.where(den < 0.0, t, -np.inf).max(axis=1)
-    t_far = np.where(den > 0.0, t, np.inf).min(axis=1)
-    parallel_out = np.any((den == 0.0) & (num < 0.0), axis=1)
+    t_near = np.where(den < 0.0, t, -np.inf).max(axis=0)
+    t_far = np.where(den > 0.0, t, np.inf).min(axis=0)
+    parallel_out = np.any((den == 0.0) & (num < 0.0), axis=0)
     hit = (t_near <= t_far) & (t_far > 1e-9) & ~parallel_out
     return np.where(hit, np.maximum(t_near, 0.0), np.inf)
 

@@ -43,7 +43,7 @@ from scene.meshes import obstacle_mesh, person_head_mesh
 from scene.scenario import Knowledge
 from scene.transforms import R_BODY_OPTICAL, make_T
 from sim.player import WorldState
-from sim.raycast import RayMesh, ray_triangles
+from sim.raycast import RayMesh, convex_distances, ray_triangles
 from sim.truth_attention import DwellAttention, DwellRules, instant_choice
 
 
@@ -371,18 +371,10 @@ def _rays_in(ray_at: np.ndarray, rect: np.ndarray) -> np.ndarray:
 
 def _distances(eye: np.ndarray, dirs: np.ndarray, m: RayMesh) -> np.ndarray:
     """Distance along each ray from ``eye`` to mesh ``m``, inf where it misses: a convex mesh clipped
-    against its planes (rows of a (P, K) array: numpy reduces over a leading axis fast), any other by
-    its triangles."""
+    against its planes, any other by its triangles."""
     if m.planes is None:
         return ray_triangles(np.broadcast_to(eye, dirs.shape), dirs, m.triangles)
-    num = (m.planes[:, 3] - m.planes[:, :3] @ eye)[:, None]  # >= 0 where the eye is inside that face
-    den = m.planes[:, :3] @ dirs.T  # (P, K)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = num / den
-    t_in = np.where(den < 0.0, t, -np.inf).max(axis=0)
-    t_out = np.where(den > 0.0, t, np.inf).min(axis=0)
-    ok = (t_in <= t_out) & (t_out > 1e-9) & ~np.any((den == 0.0) & (num < 0.0), axis=0)
-    return np.where(ok, np.maximum(t_in, 0.0), np.inf)
+    return convex_distances(eye, dirs, m.planes)
 
 
 @dataclass(frozen=True)
