@@ -5,7 +5,9 @@ peak though nothing uses it. ``HeapTrimmer.tick()`` (once a second, from the sta
 ``malloc_trim(0)`` when the resident size is more than ``margin`` above the lowest level seen, at
 most once every ``min_interval_s`` (a trim walks the heap: a few milliseconds), and in any case
 every ``every_s``: a slow creep (pages freed in the middle of the heap, never given back) is
-returned too, so that a long session's resident size stays flat.
+returned too, so that a long session's resident size stays flat. What a trim cannot give back is
+live: the level after it becomes the floor, so that a process that grew on purpose (its start-up,
+a bigger scene) is not trimmed every ``min_interval_s`` from then on (a trim holds the heap's lock).
 """
 
 from __future__ import annotations
@@ -51,3 +53,4 @@ class HeapTrimmer:
             self._last, self._next_periodic = now, now + self.every_s
             _libc.malloc_trim(0)
             self.trims += 1
+            self.floor = max(self.floor, rss_bytes())

@@ -147,3 +147,18 @@ def test_the_heap_is_trimmed_on_a_schedule_too():
     assert trimmer.trims == 1
     trimmer.tick()
     assert trimmer.trims == 1
+
+
+def test_what_a_trim_cannot_give_back_becomes_the_floor():
+    trimmer = HeapTrimmer(margin=0.05, min_interval_s=0.0, every_s=3600.0)
+    trimmer.tick()
+    live = [bytearray(64 * 1024) for _ in range(2000)]  # 128 MB still in use: nothing to give back
+    for b in live:
+        b[0] = 1
+    trimmer.tick()
+    assert trimmer.trims == 1
+    for _ in range(5):
+        trimmer.tick()
+    assert trimmer.trims == 1, "a process that grew on purpose is trimmed once, not at every tick"
+    assert trimmer.floor >= rss_bytes() * 0.9
+    del live

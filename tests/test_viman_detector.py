@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
 import subprocess
@@ -12,10 +13,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modules.viman.detect import DetectorOptions, SafeDetector, TagDetector, shared_detector
+from modules.viman.detect import (
+    MIN_CLUSTER_PIXELS,
+    DetectorOptions,
+    SafeDetector,
+    TagDetector,
+    quad_params,
+    shared_detector,
+    to_gray,
+)
+from modules.viman.sources import read_image
 from sim.tag_texture import tag_bitmap
 
 ROOT = Path(__file__).resolve().parents[1]
+PHOTOS = ROOT.parent / "shared" / "data" / "apriltag"
 
 
 def test_one_detector_per_family_and_slot_with_options_in_place() -> None:
@@ -93,3 +104,69 @@ def _valgrind_errors(stderr: str) -> list[list[str]]:
         elif blocks[-1]:
             blocks.append([])
     return [b for b in blocks if b]
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [
+        (n, ctypes.c_size_t)
+        for n in "arena ordblks smblks hblks hblkhd usmblks fsmblks uordblks fordblks keepcost".split()
+    ]
+
+
+def _heap_in_use() -> int:
+    """Bytes glibc's malloc has handed out and not got back, all arenas (``mallinfo2``)."""
+    f = ctypes.CDLL(None).mallinfo2
+    f.restype = _MallInfo2
+    info = f()
+    return int(info.uordblks + info.hblkhd)
+
+
+@pytest.fixture(scope="module")
+def noisy_views() -> list[np.ndarray]:
+    """The robot's noisy view of face_to_face: blurred by the detector (sigma 0.8, viman's default),
+    its noise leaves many tiny round blobs, the leak's food."""
+    from sim.camera_render import StereoRenderer
+    from sim.world import load_scenario
+
+    sc = load_scenario("face_to_face")
+    r = StereoRenderer(sc.knowledge, noise_sigma=2.0, blur_px=0.6, seed=3)
+    return [to_gray(r.render_stereo(sc.world.T_world_objects, pan, sc.world.tilt_rad)[0]) for pan in (-0.05, 0.0, 0.05)]
+
+
+def _kept_bytes_per_image(det, images: list[np.ndarray], n: int = 300) -> float:
+    for g in images * 3:  # warm up
+        det.detect(g)
+    before = _heap_in_use()
+    for i in range(n):
+        det.detect(images[i % len(images)])
+    return (_heap_in_use() - before) / n
+
+
+@pytest.mark.skipif(not hasattr(ctypes.CDLL(None), "mallinfo2"), reason="needs glibc 2.33 or later")
+def test_the_detector_keeps_no_heap_where_the_library_leaks(noisy_views) -> None:
+    ours = shared_detector("tag36h11", "test_viman_detector/leak", sigma=0.8)
+    assert quad_params(ours).min_cluster_pixels == MIN_CLUSTER_PIXELS
+    assert len(ours.detect(noisy_views[0])) >= 3
+    assert _kept_bytes_per_image(ours, noisy_views) < 20
+    upstream = shared_detector("tag36h11", "test_viman_detector/leak-upstream", sigma=0.8)
+    quad_params(upstream).min_cluster_pixels = 5  # the library's default
+    kept = _kept_bytes_per_image(upstream, noisy_views)
+    assert kept > 100, f"the library no longer leaks ({kept:.0f} B an image): MIN_CLUSTER_PIXELS may go back to 5"
+
+
+@pytest.mark.skipif(not PHOTOS.is_dir(), reason=f"real test data absent ({PHOTOS})")
+def test_dropping_the_small_clusters_loses_no_tag_on_real_photos() -> None:
+    """Every real photo of ../shared/data/apriltag: the same tags and corners as the library's
+    default of 5 points."""
+    ours = shared_detector("tag36h11", "test_viman_detector/photos", sigma=0.8)
+    default = shared_detector("tag36h11", "test_viman_detector/photos-default", sigma=0.8)
+    quad_params(default).min_cluster_pixels = 5
+    tags = 0
+    for path in sorted(PHOTOS.rglob("*.*g")):
+        grey = to_gray(read_image(path))
+        a, b = ours.detect(grey), default.detect(grey)
+        assert [d.tag_id for d in a] == [d.tag_id for d in b], path.name
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_allclose(x.corners, y.corners, atol=1e-9, err_msg=path.name)
+        tags += len(a)
+    assert tags >= 60

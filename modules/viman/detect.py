@@ -12,10 +12,20 @@ Pixel coordinates: the AprilTag library puts a pixel's centre at (0.5, 0.5) (Apr
 issue 121; confirmed here on rendered tags: a constant +0.5 px offset in u and v), OpenCV and the
 ROS camera model at (0, 0). ``TagDetection`` gives OpenCV's convention (the library's values minus
 0.5), the one ``K`` is calibrated in.
+
+The library leaks: ``quad_segment_maxima`` keeps two buffers (12 bytes a boundary point) of every
+cluster whose boundary gives fewer than 4 corners (valgrind: "definitely lost", called from
+``fit_quad``), 0.2 to 0.5 kB an image of tiny blobs: 33 MB an hour in a viman at 15 stereo pairs
+a second. Those clusters are small (about 30 boundary points); a tag's outer edge gives about 12
+points per pixel of its side. ``MIN_CLUSTER_PIXELS`` (the library's ``qtp.min_cluster_pixels``, 5
+by default) drops every cluster under 64 points before the fit: no leak, and no tag lost that the
+library could decode (one of under 6 px a side; the real photos give the same detections, corner
+for corner: tests/test_viman_detector.py).
 """
 
 from __future__ import annotations
 
+import ctypes
 import threading
 from dataclasses import asdict, dataclass, replace
 
@@ -59,6 +69,44 @@ def check_size(width: int, height: int, decimate: float) -> None:
             f"image of {width}x{height} px leaves {w}x{h} px after decimation by {decimate:g}, "
             f"under {MIN_DECIMATED_PX} px a side: {hint}"
         )
+
+
+#: Clusters of fewer boundary points are not fitted (see the module's docstring: the library's leak).
+MIN_CLUSTER_PIXELS = 64
+
+
+class _QuadThreshParams(ctypes.Structure):
+    """``struct apriltag_quad_thresh_params`` (apriltag.h)."""
+
+    _fields_ = [
+        ("min_cluster_pixels", ctypes.c_int),
+        ("max_nmaxima", ctypes.c_int),
+        ("critical_rad", ctypes.c_float),
+        ("cos_critical_rad", ctypes.c_float),
+        ("max_line_fit_mse", ctypes.c_float),
+        ("min_white_black_diff", ctypes.c_int),
+        ("deglitch", ctypes.c_int),
+    ]
+
+
+class _DetectorHead(ctypes.Structure):
+    """The head of ``struct apriltag_detector`` up to its quad parameters (pupil-apriltags' own
+    struct stops before them)."""
+
+    _fields_ = [
+        ("nthreads", ctypes.c_int),
+        ("quad_decimate", ctypes.c_float),
+        ("quad_sigma", ctypes.c_float),
+        ("refine_edges", ctypes.c_int),
+        ("decode_sharpening", ctypes.c_double),
+        ("debug", ctypes.c_int),
+        ("qtp", _QuadThreshParams),
+    ]
+
+
+def quad_params(det: pupil_apriltags.Detector) -> _QuadThreshParams:
+    """The detector's quad-threshold parameters, in place on its C struct."""
+    return _DetectorHead.from_address(ctypes.addressof(det.tag_detector_ptr.contents)).qtp
 
 
 class SafeDetector(pupil_apriltags.Detector):
@@ -109,6 +157,7 @@ def shared_detector(
     c.decode_sharpening = float(sharpening)
     c.nthreads = int(threads)
     det.params["nthreads"] = int(threads)
+    quad_params(det).min_cluster_pixels = MIN_CLUSTER_PIXELS
     return det
 
 
