@@ -86,12 +86,18 @@ def score(rec, th: Thresholds = Thresholds(), follow: str | None = None) -> dict
     """Scores of the session: one person's at the top level (``follow``, the person whose head
     targets the robot follows; by default the first the truth speaks of). With several acting
     persons, ``persons`` holds each one's scores (``score_person``) and ``interactions`` the
-    joint-attention and gaze events checked against the truth (``score_interactions``)."""
+    joint-attention and gaze events checked against the truth (``score_interactions``).
+
+    Whose attention must be shared: with the robot's behaviour switches recorded (the
+    attention_behaviour component: its ``latest`` and ``majority`` policies choose whom to follow
+    as they go), every person's, wherever the behaviour in force follows them (``leading`` in
+    ``score_person`` excuses the others); without them, ``follow``'s alone."""
     names = truth_persons(rec)
     follow = follow if follow in names else (names[0] if names else follow)
     out = score_person(rec, follow, th, shared_needed=True)
     if len(names) > 1:
-        out["persons"] = {n: score_person(rec, n, th, shared_needed=n == follow) for n in names}
+        chosen_as_it_goes = bool(getattr(rec, "behaviour", None))
+        out["persons"] = {n: score_person(rec, n, th, shared_needed=chosen_as_it_goes or n == follow) for n in names}
         out["follow_person"] = follow
         out["interactions"] = score_interactions(rec, th)
     return out

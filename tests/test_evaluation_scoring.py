@@ -328,6 +328,31 @@ def test_sharing_is_asked_only_while_the_robot_follows_this_person(behaviour, pe
     assert s["phase_accuracy"] == pytest.approx(1.0 if correct else 2 / 3)
 
 
+def _as_person(rec: Recorder, person: str) -> Recorder:
+    import msgspec
+
+    out = Recorder()
+    for kind in ("truth", "attention"):
+        getattr(out, kind).extend(
+            Sample(s.recv_ns, msgspec.structs.replace(s.msg, person=person)) for s in getattr(rec, kind)
+        )
+    return out
+
+
+@pytest.mark.parametrize(("followed", "alice_ok", "bob_ok"), [("bob", True, False), ("alice", False, True)])
+def test_whoever_the_behaviour_follows_must_share_not_only_the_first_person(followed, alice_ok, bob_ok):
+    """Two persons with the same unshared end of their cup phase; the behaviour follows one of them
+    (``latest`` chose): that one's phase is wrong, the other's is excused, bob's as well as alice's."""
+    rec = recording(unshared=(5.0, 6.0))
+    bob = _as_person(rec, "bob")
+    rec.truth += bob.truth
+    rec.attention += bob.attention
+    rec.behaviour.append(_switch(T0 - S, "follow", followed))
+    persons = score(rec, follow="alice")["persons"]
+    assert persons["alice"]["phase_accuracy"] == pytest.approx(1.0 if alice_ok else 2 / 3)
+    assert persons["bob"]["phase_accuracy"] == pytest.approx(1.0 if bob_ok else 2 / 3)
+
+
 def test_the_progress_line_shows_each_persons_truth_beside_the_same_persons_geo():
     from types import SimpleNamespace as NS
 
