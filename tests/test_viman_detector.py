@@ -18,6 +18,7 @@ from modules.viman.detect import (
     DetectorOptions,
     SafeDetector,
     TagDetector,
+    min_cluster_px,
     quad_params,
     shared_detector,
     to_gray,
@@ -146,6 +147,7 @@ def _kept_bytes_per_image(det, images: list[np.ndarray], n: int = 300) -> float:
 def test_the_detector_keeps_no_heap_where_the_library_leaks(noisy_views) -> None:
     ours = shared_detector("tag36h11", "test_viman_detector/leak", sigma=0.8)
     assert quad_params(ours).min_cluster_pixels == MIN_CLUSTER_PIXELS
+    assert [min_cluster_px(d) for d in (1.0, 1.5, 2.0, 3.0, 4.0, 8.0)] == [64, 64, 64, 42, 32, 16]
     assert len(ours.detect(noisy_views[0])) >= 3
     assert _kept_bytes_per_image(ours, noisy_views) < 20
     upstream = shared_detector("tag36h11", "test_viman_detector/leak-upstream", sigma=0.8)
@@ -155,11 +157,12 @@ def test_the_detector_keeps_no_heap_where_the_library_leaks(noisy_views) -> None
 
 
 @pytest.mark.skipif(not PHOTOS.is_dir(), reason=f"real test data absent ({PHOTOS})")
-def test_dropping_the_small_clusters_loses_no_tag_on_real_photos() -> None:
+@pytest.mark.parametrize("decimate", [1.0, 2.0, 3.0, 4.0])
+def test_dropping_the_small_clusters_loses_no_tag_on_real_photos(decimate) -> None:
     """Every real photo of ../shared/data/apriltag: the same tags and corners as the library's
-    default of 5 points."""
-    ours = shared_detector("tag36h11", "test_viman_detector/photos", sigma=0.8)
-    default = shared_detector("tag36h11", "test_viman_detector/photos-default", sigma=0.8)
+    default of 5 points, at viman's blur and up to a decimation of 4."""
+    ours = shared_detector("tag36h11", f"test_viman_detector/photos-{decimate}", decimate=decimate, sigma=0.8)
+    default = shared_detector("tag36h11", f"test_viman_detector/default-{decimate}", decimate=decimate, sigma=0.8)
     quad_params(default).min_cluster_pixels = 5
     tags = 0
     for path in sorted(PHOTOS.rglob("*.*g")):
@@ -169,4 +172,4 @@ def test_dropping_the_small_clusters_loses_no_tag_on_real_photos() -> None:
         for x, y in zip(a, b, strict=True):
             np.testing.assert_allclose(x.corners, y.corners, atol=1e-9, err_msg=path.name)
         tags += len(a)
-    assert tags >= 60
+    assert tags >= 15

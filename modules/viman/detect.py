@@ -20,7 +20,10 @@ a second. Those clusters are small (about 30 boundary points); a tag's outer edg
 points per pixel of its side. ``MIN_CLUSTER_PIXELS`` (the library's ``qtp.min_cluster_pixels``, 5
 by default) drops every cluster under 64 points before the fit: no leak, and no tag lost that the
 library could decode (one of under 6 px a side; the real photos give the same detections, corner
-for corner: tests/test_viman_detector.py).
+for corner: tests/test_viman_detector.py). That holds up to a decimation of 2. Above it, a tag's
+cluster shrinks with the decimated image: the bound falls as ``128 / decimate`` (``min_cluster_px``),
+which keeps every tag of the real photos, and there the leak remains (measured at 3 and 4: the
+small tags' clusters are the leaky blobs' size).
 """
 
 from __future__ import annotations
@@ -73,6 +76,12 @@ def check_size(width: int, height: int, decimate: float) -> None:
 
 #: Clusters of fewer boundary points are not fitted (see the module's docstring: the library's leak).
 MIN_CLUSTER_PIXELS = 64
+
+
+def min_cluster_px(decimate: float) -> int:
+    """The cluster bound at a decimation: ``MIN_CLUSTER_PIXELS`` up to 2, then ``128 / decimate``
+    (never under the library's default of 5)."""
+    return MIN_CLUSTER_PIXELS if decimate <= 2.0 else max(5, int(2 * MIN_CLUSTER_PIXELS / decimate))
 
 
 class _QuadThreshParams(ctypes.Structure):
@@ -157,7 +166,7 @@ def shared_detector(
     c.decode_sharpening = float(sharpening)
     c.nthreads = int(threads)
     det.params["nthreads"] = int(threads)
-    quad_params(det).min_cluster_pixels = MIN_CLUSTER_PIXELS
+    quad_params(det).min_cluster_pixels = min_cluster_px(float(decimate))
     return det
 
 
