@@ -203,3 +203,21 @@ def test_rot_log_is_exact_up_to_pi():
         angle = np.pi - 10 ** rng.uniform(-7, -1) if k % 2 else rng.uniform(0, np.pi)
         w = rot_log(Rotation.from_rotvec(axis * angle).as_matrix())
         assert np.linalg.norm(w - axis * angle) < 1e-9
+
+
+def test_the_batched_rotation_maps_match_the_single_ones():
+    from modules.mocap_client.pose_filter import rot_exp, rot_exp_many, rot_log, rot_log_many
+
+    rng = np.random.default_rng(7)
+    axes = rng.normal(size=(200, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, 1e-9, 1e-7, 1e-3, np.pi - 1e-4, np.pi - 2e-3, np.pi], rng.uniform(0, np.pi, 193)])
+    w = axes * angles[:, None]
+    R = rot_exp_many(w)
+    for i in range(len(w)):
+        np.testing.assert_allclose(R[i], rot_exp(w[i]), atol=1e-12)
+    back = rot_log_many(R)
+    for i in range(len(w)):
+        np.testing.assert_allclose(back[i], rot_log(R[i]), atol=1e-9)
+    ok = angles < np.pi - 1e-6  # at pi the axis' sign is either
+    np.testing.assert_allclose(back[ok], w[ok], atol=1e-6)

@@ -49,6 +49,34 @@ def rot_exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
+def rot_log_many(R: np.ndarray) -> np.ndarray:
+    """``rot_log`` of each of (S, 3, 3) rotations in one pass, (S, 3); those within 1e-3 rad of pi
+    (rare: the axis comes from the symmetric part) one by one."""
+    R = np.asarray(R, dtype=float)
+    c = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) * 0.5, -1.0, 1.0)
+    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    norm = np.sqrt(np.einsum("si,si->s", v, v))
+    angle = np.arctan2(0.5 * norm, c)
+    scale = np.where(angle < 1e-6, 0.5, angle / np.maximum(norm, 1e-300))
+    out = scale[:, None] * v
+    for i in np.flatnonzero(angle >= math.pi - 1e-3):
+        out[i] = rot_log(R[i])
+    return out
+
+
+def rot_exp_many(w: np.ndarray) -> np.ndarray:
+    """``rot_exp`` of each of (S, 3) rotation vectors in one pass, (S, 3, 3)."""
+    w = np.asarray(w, dtype=float)
+    angle = np.sqrt(np.einsum("si,si->s", w, w))
+    k = w / np.maximum(angle, 1e-300)[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    sin = np.where(angle < 1e-12, 0.0, np.sin(angle))[:, None, None]
+    cos1 = np.where(angle < 1e-12, 0.0, 1.0 - np.cos(angle))[:, None, None]
+    return np.eye(3) + sin * K + cos1 * (K @ K)
+
+
 def _alpha(cutoff_hz: float, dt: float) -> float:
     tau = 1.0 / (2.0 * math.pi * cutoff_hz)
     return 1.0 / (1.0 + tau / dt)

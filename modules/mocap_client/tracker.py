@@ -28,7 +28,7 @@ import numpy as np
 
 from modules.mocap_client.cap_model import CapModel
 from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
-from modules.mocap_client.pose_filter import OneEuroPose, rot_exp, rot_log
+from modules.mocap_client.pose_filter import OneEuroPose, rot_exp_many, rot_log, rot_log_many
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from scene.rigid import degenerate, kabsch
 
@@ -395,13 +395,17 @@ class PersonTracker:
         Dg[:, 2, 2] = d
         R = np.transpose(Vt, (0, 2, 1)) @ Dg @ np.transpose(U, (0, 2, 1))
         t = cb - np.einsum("sij,sj->si", R, ca)
+        # each subset's offset D = (R, t)^-1 T_full, and C moved toward it by ``rate`` on SE(3)'s parts
+        Rt = np.transpose(R, (0, 2, 1))
+        D_R = Rt @ T_full[:3, :3]
+        D_t = np.einsum("sij,sj->si", Rt, T_full[:3, 3] - t)
+        C = np.stack([self._bias[sub] for sub in subsets])
+        C_R = C[:, :3, :3]
+        C2 = np.tile(np.eye(4), (len(subsets), 1, 1))
+        C2[:, :3, :3] = C_R @ rot_exp_many(rate * rot_log_many(np.transpose(C_R, (0, 2, 1)) @ D_R))
+        C2[:, :3, 3] = C[:, :3, 3] + rate * (D_t - C[:, :3, 3])
         for k, sub in enumerate(subsets):
-            C = self._bias[sub]
-            D = _rigid_inv(R[k], t[k]) @ T_full
-            C2 = np.eye(4)
-            C2[:3, :3] = C[:3, :3] @ rot_exp(rate * rot_log(C[:3, :3].T @ D[:3, :3]))
-            C2[:3, 3] = C[:3, 3] + rate * (D[:3, 3] - C[:3, 3])
-            self._bias[sub] = C2
+            self._bias[sub] = C2[k]
 
     def _remember(self, subset: frozenset[int], C: np.ndarray) -> None:
         self._bias.pop(subset, None)
