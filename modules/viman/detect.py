@@ -100,7 +100,8 @@ class _QuadThreshParams(ctypes.Structure):
 
 class _DetectorHead(ctypes.Structure):
     """The head of ``struct apriltag_detector`` up to its quad parameters (pupil-apriltags' own
-    struct stops before them)."""
+    struct stops before them). Its fields are written out again, not inherited: a ctypes subclass
+    would pad the base to 8 bytes and put ``qtp`` at 32, not at the C offset of 28."""
 
     _fields_ = [
         ("nthreads", ctypes.c_int),
