@@ -5,8 +5,11 @@ so every window has phases to judge). Every ``--sample-every`` seconds the resid
 ``/proc/<pid>/status``) of each component is read; every ``--window`` seconds the records of the
 window are scored (phase accuracy, end-to-end latency percentiles, the marker frame -> head pose
 share of it) and dropped, and each component's processor share over the window is read
-(``/proc/<pid>/stat``, % of one core; ``launcher``: this process, the router and the monitor), so
-a latency that drifts points at the component whose work grows. At the end, per
+(``/proc/<pid>/stat``, % of one core; ``launcher``: this process, the router and the monitor;
+``merge``: the recording merges it ran), with each component's busiest threads, and the
+machine's own account (``/proc/stat``: busy, iowait, steal by the hypervisor, and ``others``: busy
+time that is none of the session's), so a latency that drifts points at the component whose work
+grows, or at whatever outside the session took the cores. At the end, per
 component: RSS at start and end and the least-squares slope (MB/h) of the samples after
 ``--warmup``; the recording's disk rate (MB/s: the recording files of the run over its duration);
 restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, ``DISK_GOAL_MB_S``,
@@ -84,6 +87,73 @@ def cpu_s(pid: int) -> float | None:
         return None
 
 
+def child_cpu_s(pid: int) -> float | None:
+    """Processor time (s) of ``pid``'s children that it has waited for (here: the recording merges)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[13]) + int(fields[14])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def thread_cpu_s(pid: int) -> dict[str, float]:
+    """Processor time (s) per thread name of ``pid`` (threads of one name summed)."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return out
+    for t in tasks:
+        try:
+            head, rest = t.joinpath("stat").read_text().rsplit(")", 1)
+            name = head.split("(", 1)[1]
+            f = rest.split()
+            out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / tick
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+MACHINE_FIELDS = ("user", "nice", "system", "idle", "iowait", "irq", "softirq", "steal")
+
+
+def machine_cpu_s() -> dict[str, float]:
+    """The machine's processor time (s, all cores) by kind, from ``/proc/stat``'s ``cpu`` line."""
+    try:
+        first = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    except OSError:
+        return {}
+    tick = os.sysconf("SC_CLK_TCK")
+    return {k: int(v) / tick for k, v in zip(MACHINE_FIELDS, first[1:], strict=False)}
+
+
+def machine_shares(before: dict[str, float], after: dict[str, float], wall_s: float, ours_pct: float) -> dict:
+    """% of one core over a window: ``busy`` (user, nice, system, irq, softirq), ``iowait``,
+    ``steal`` (taken by the hypervisor) and ``others`` (busy time that is not ``ours_pct``)."""
+    if not before or not after or wall_s <= 0:
+        return {}
+    d = {k: after.get(k, 0.0) - before.get(k, 0.0) for k in MACHINE_FIELDS}
+    busy = sum(d[k] for k in ("user", "nice", "system", "irq", "softirq"))
+    pct = {
+        "busy": 100.0 * busy / wall_s,
+        "iowait": 100.0 * d["iowait"] / wall_s,
+        "steal": 100.0 * d["steal"] / wall_s,
+    }
+    pct["others"] = max(0.0, pct["busy"] - ours_pct)
+    return {k: round(v, 1) for k, v in pct.items()}
+
+
+def top_threads(before: dict[str, dict[str, float]], after: dict[str, dict[str, float]], wall_s: float, n: int = 4):
+    """Each component's ``n`` busiest thread names over a window, % of one core."""
+    out = {}
+    for comp, t1 in after.items():
+        t0 = before.get(comp, {})
+        shares = {k: 100.0 * (v - t0.get(k, 0.0)) / wall_s for k, v in t1.items() if wall_s > 0}
+        out[comp] = {k: round(v, 1) for k, v in sorted(shares.items(), key=lambda kv: -kv[1])[:n]}
+    return out
+
+
 def cpu_shares(before: dict[str, tuple[int, float]], after: dict[str, tuple[int, float]], wall_s: float) -> dict:
     """% of one core per component between two readings ``name -> (pid, cpu s)``; a component
     restarted in between (another pid) is left out."""
@@ -137,7 +207,16 @@ def _r(v: float | None, nd: int = 1) -> float | None:
     return None if v is None else round(float(v), nd)
 
 
-def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int, cpu_pct: dict | None = None) -> dict:
+def window_row(
+    i: int,
+    t0_s: float,
+    t1_s: float,
+    rec,
+    restarts: int,
+    cpu_pct: dict | None = None,
+    machine_pct: dict | None = None,
+    threads_pct: dict | None = None,
+) -> dict:
     s = {**score(rec), **stage_latencies_ms(rec)}
     return {
         "window": i,
@@ -151,16 +230,38 @@ def window_row(i: int, t0_s: float, t1_s: float, rec, restarts: int, cpu_pct: di
         "head_pose_latency_p95_ms": s.get("head_pose_latency_p95_ms"),
         "restarts": restarts,
         "cpu_pct": cpu_pct or {},
+        "machine_pct": machine_pct or {},
+        "threads_pct": threads_pct or {},
     }
 
 
-def _cpu_readings(pids: dict[str, int]) -> dict[str, tuple[int, float]]:
-    out = {}
-    for name, pid in {**pids, "launcher": os.getpid()}.items():
-        c = cpu_s(pid)
-        if c is not None:
-            out[name] = (pid, c)
-    return out
+@dataclass
+class CpuReading:
+    """One reading of everything a window's processor account needs."""
+
+    processes: dict[str, tuple[int, float]]
+    threads: dict[str, dict[str, float]]
+    machine: dict[str, float]
+
+    @classmethod
+    def now(cls, pids: dict[str, int]) -> CpuReading:
+        me = os.getpid()
+        processes, threads = {}, {}
+        for name, pid in {**pids, "launcher": me}.items():
+            c = cpu_s(pid)
+            if c is not None:
+                processes[name] = (pid, c)
+                threads[name] = thread_cpu_s(pid)
+        merges = child_cpu_s(me)
+        if merges is not None:
+            processes["merge"] = (me, merges)
+        return cls(processes, threads, machine_cpu_s())
+
+    def shares(self, before: CpuReading, wall_s: float) -> tuple[dict, dict, dict]:
+        """(per process, the machine's account, each process's busiest threads), % of one core."""
+        procs = cpu_shares(before.processes, self.processes, wall_s)
+        machine = machine_shares(before.machine, self.machine, wall_s, sum(procs.values()))
+        return procs, machine, top_threads(before.threads, self.threads, wall_s)
 
 
 def run_soak(
@@ -199,7 +300,7 @@ def run_soak(
         monitor = Monitor(live.client, live.clock)
         names = list(live.launch.children)
         t_win, next_sample, restarts_before = 0.0, 0.0, 0
-        cpu_before = _cpu_readings(live.launch.pids())
+        cpu_before = CpuReading.now(live.launch.pids())
         while not stop.is_set():
             t = live.elapsed_s()
             if t >= next_sample:
@@ -211,10 +312,10 @@ def run_soak(
             end = t >= duration_s
             if t - t_win >= window_s or end:
                 restarts = live.restarts()
-                cpu_now = _cpu_readings(live.launch.pids())
-                shares = cpu_shares(cpu_before, cpu_now, live.clock.wall_s(t - t_win))
+                cpu_now = CpuReading.now(live.launch.pids())
+                shares = cpu_now.shares(cpu_before, live.clock.wall_s(t - t_win))
                 cpu_before = cpu_now
-                windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before, shares))
+                windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before, *shares))
                 restarts_before, t_win = restarts, t
                 w = windows[-1]
                 say(
@@ -284,10 +385,13 @@ def format_report(r: dict) -> str:
     lines.append(f"disk: {r['disk_bytes'] / 1e6:.1f} MB, {r['disk_mb_s']:.3f} MB/s; restarts {r['restarts']}")
     lines.append(
         f"{'window':>6}{'from s':>8}{'to s':>8}{'phases':>8}{'phase acc':>11}{'lat med ms':>12}"
-        f"{'lat p95 ms':>12}{'pose p95 ms':>13}{'restarts':>10}  % of a core"
+        f"{'lat p95 ms':>12}{'pose p95 ms':>13}{'restarts':>10}  % of a core (machine: busy, others, steal, iowait)"
     )
     for w in r["windows"]:
         cpu = ", ".join(f"{n} {v:.0f}" for n, v in sorted(w.get("cpu_pct", {}).items()))
+        m = w.get("machine_pct") or {}
+        if m:
+            cpu += f" (machine: {m['busy']:.0f}, {m['others']:.0f}, {m['steal']:.0f}, {m['iowait']:.0f})"
         lines.append(
             f"{w['window']:>6}{w['from_s']:>8.0f}{w['to_s']:>8.0f}{w['phases']:>8}"
             f"{_fmt(w['phase_accuracy'], '.3f'):>11}{_fmt(w['latency_median_ms'], '.1f'):>12}"

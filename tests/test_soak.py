@@ -8,7 +8,15 @@ from pathlib import Path
 import pytest
 import yaml
 
-from evaluation.soak import DISK_GOAL_MB_S, MemoryTrace, failures, repeated_scenario, run_soak, slope_mb_per_h
+from evaluation.soak import (
+    DISK_GOAL_MB_S,
+    MemoryTrace,
+    failures,
+    machine_shares,
+    repeated_scenario,
+    run_soak,
+    slope_mb_per_h,
+)
 
 
 def test_the_timeline_repeats_until_the_duration(tmp_path: Path):
@@ -31,6 +39,17 @@ def test_slope_and_restarts_start_a_new_trace():
     assert tr.t_s == [400.0] and tr.first_mb == 100.0
     s = tr.summary(warmup_s=0.0)
     assert s["pid"] == 2 and s["slope_mb_h"] is None
+
+
+def test_the_machine_account_says_what_took_the_cores_outside_the_session():
+    before = {"user": 100.0, "nice": 10.0, "system": 20.0, "idle": 500.0, "iowait": 1.0, "irq": 0.0, "softirq": 1.0}
+    before["steal"] = 5.0
+    after = {**before, "user": 160.0, "nice": 30.0, "system": 40.0, "iowait": 3.0, "steal": 15.0}
+    m = machine_shares(before, after, wall_s=100.0, ours_pct=80.0)
+    # busy 60 + 20 + 20 s over 100 s: one core; 80 % of it was the session's
+    assert m == {"busy": 100.0, "iowait": 2.0, "steal": 10.0, "others": 20.0}
+    assert machine_shares(before, after, wall_s=100.0, ours_pct=130.0)["others"] == 0.0
+    assert machine_shares({}, after, wall_s=100.0, ours_pct=0.0) == {}
 
 
 def test_failures_name_what_missed_its_goal():
@@ -63,7 +82,10 @@ def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: 
     assert set(r["components"]) == {"sim", "mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl"}
     # each window's processor share per component, and the marker frame -> head pose part of the latency
     for w in r["windows"]:
-        assert set(w["cpu_pct"]) == {*r["components"], "launcher"}, w
+        assert {*r["components"], "launcher"} <= set(w["cpu_pct"]) <= {*r["components"], "launcher", "merge"}, w
+        m = w["machine_pct"]
+        assert m["busy"] >= sum(w["cpu_pct"].values()) * 0.9 and m["others"] >= 0.0, w  # ticks round
+        assert set(w["threads_pct"]) == {*r["components"], "launcher"} and w["threads_pct"]["geo"], w
         assert 0.0 < w["cpu_pct"]["geo"] < 200.0 and 0.0 < w["cpu_pct"]["sim"] < 200.0, w
         assert 0.0 < w["head_pose_latency_p95_ms"] <= w["latency_p95_ms"], w
     head = r["components"]["head_ctrl"]
