@@ -363,13 +363,30 @@ def failures(report: dict) -> list[str]:
     if lat and lat[0]:
         for w in report["windows"][1:]:
             if w["latency_p95_ms"] is not None and w["latency_p95_ms"] > lat[0] * (1 + LATENCY_DRIFT):
+                taken = _taken_outside(w)
                 out.append(
                     f"window {w['window']}: latency p95 {w['latency_p95_ms']:.1f} ms > "
-                    f"{1 + LATENCY_DRIFT:.2f} x {lat[0]:.1f} ms"
+                    f"{1 + LATENCY_DRIFT:.2f} x {lat[0]:.1f} ms" + (f" ({taken})" if taken else "")
                 )
     if report["restarts"]:
         out.append(f"{report['restarts']} restarts")
     return out
+
+
+#: processor time taken outside the session (% of one core) worth naming beside a latency miss
+OUTSIDE_PCT = 5.0
+
+
+def _taken_outside(w: dict) -> str:
+    """What took the cores outside the session in a window, when it is worth saying: a latency
+    miss with the hypervisor's steal or other programs beside it is the machine's, not a drift."""
+    m = w.get("machine_pct") or {}
+    said = [
+        f"{what} took {m[key]:.0f} % of a core"
+        for key, what in (("steal", "the hypervisor"), ("others", "other programs"))
+        if m.get(key, 0.0) >= OUTSIDE_PCT
+    ]
+    return "; ".join(said)
 
 
 def format_report(r: dict) -> str:

@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 
 from evaluation.hosts import netns_unavailable
+from evaluation.tcp_relay import RELAY_NICENESS
+from runtime.priority import LOOP_NICENESS
 
 REPO = Path(__file__).resolve().parent.parent
 WHY = netns_unavailable()
@@ -49,6 +51,9 @@ def test_relay_delays_each_way_and_closes_both_sides():
     )
     try:
         assert "delay 40 ms each way" in relay.stdout.readline()
+        if os.geteuid() == 0:  # the link runs above the loop's processes (the network is not on their cores)
+            nice = int(Path(f"/proc/{relay.pid}/stat").read_text().rsplit(")", 1)[1].split()[16])
+            assert nice == RELAY_NICENESS < LOOP_NICENESS, nice
         with socket.create_connection(("127.0.0.1", port), timeout=5) as s:
             rtts = []
             for i in range(3):

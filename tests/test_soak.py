@@ -61,6 +61,8 @@ def test_failures_name_what_missed_its_goal():
     }
     f = failures(report)
     assert any(x.startswith("geo: memory grows") for x in f) and not any(x.startswith("sim") for x in f)
+    report["windows"][1]["machine_pct"] = {"busy": 160.0, "others": 0.0, "steal": 17.0, "iowait": 0.0}
+    assert any(x.endswith("(the hypervisor took 17 % of a core)") for x in failures(report))
     assert any("disk rate" in x for x in f) and any("window 1" in x for x in f) and "1 restarts" in f
 
 
