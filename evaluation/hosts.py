@@ -37,7 +37,7 @@ import numpy as np
 from evaluation.deploy_files import write_deployment
 from evaluation.latency import stage_latencies_ms
 from evaluation.monitor import Monitor
-from evaluation.scoring import score
+from evaluation.scoring import Thresholds, score
 from evaluation.thresholds import failures, thresholds_for
 
 #: the two-host latency p95 may exceed the single host's by this much (ms)
@@ -279,6 +279,7 @@ def run_two_hosts(
         row["restarts"] = sum(e["event"] == "restart" for evs in events.values() for e in evs)
         if variant == "link_down":
             row.update(_outage(rec, events, down_ns, up_ns))
+            row.update(_unjudged_in_outage(row, rec, down_ns, up_ns, Thresholds().settle_tail_s))
         row["rrd"] = _merge_hosts(robot_dir, ws_dir)
     finally:
         net.close()
@@ -358,6 +359,28 @@ def _outage(rec, events: dict[str, list[dict]], down_ns: int | None, up_ns: int 
     if len(joints) >= 2:
         q = np.array([s.msg.position_rad[:2] for s in joints])
         out["outage_head_motion_deg"] = round(float(np.degrees(np.abs(q - q[0]).max())), 2)
+    return out
+
+
+def _unjudged_in_outage(row: dict, rec, down_ns: int | None, up_ns: int | None, tail_s: float) -> dict:
+    """The phases whose end the judge could not see: a phase is judged on GEO's attention over its
+    last ``tail_s``, and while the link is down none of it crosses to the judge (it listens on the
+    robot's side), so a phase whose tail falls in the outage would be judged on a message older than
+    the phase's end. Those are marked ``in_outage``, counted in ``phases_in_outage`` and left out of
+    ``phase_accuracy``; the loop's recovery is checked apart (``recovery_s``)."""
+    truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
+    detail = row.get("phase_detail") or []
+    if down_ns is None or up_ns is None or not truth or not detail:
+        return {"phases_in_outage": 0}
+    base_ns = truth[0].stamp_ns - int(truth[0].t_s * 1e9)  # the truth's scenario seconds in stamps
+    t_down, t_up = (down_ns - base_ns) * 1e-9, (up_ns - base_ns) * 1e-9
+    for ph in detail:
+        if ph["end_s"] - tail_s < t_up and ph["end_s"] > t_down:
+            ph["in_outage"] = True
+    judged = [ph for ph in detail if not ph.get("in_outage")]
+    out = {"phases_in_outage": len(detail) - len(judged), "phase_detail": detail}
+    if judged:
+        out["phase_accuracy"] = float(np.mean([ph["correct"] for ph in judged]))
     return out
 
 

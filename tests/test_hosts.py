@@ -111,3 +111,24 @@ def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
     assert _namespaces() == before  # torn down
     ps = subprocess.run(["pgrep", "-f", two["run_dir"]], capture_output=True, text=True)
     assert not ps.stdout.strip(), "processes of the run are still alive"
+
+
+def test_a_phase_whose_end_falls_in_the_outage_is_not_judged():
+    """While the link is down GEO's attention cannot cross to the judge: a phase whose settle tail
+    lies in the outage is marked and left out of the accuracy; the others still count."""
+    from types import SimpleNamespace as NS
+
+    from evaluation.hosts import _unjudged_in_outage
+
+    base = 1_000_000_000_000
+    rec = NS(truth=[NS(msg=NS(stamp_ns=base + int(t * 1e9), t_s=t)) for t in (0.0, 5.0, 10.0, 20.0)])
+    detail = [
+        {"start_s": 0.5, "end_s": 9.0, "correct": True},  # ended before the cut
+        {"start_s": 9.5, "end_s": 14.0, "correct": False},  # its tail (13.7-14.0) in the outage 12-15
+        {"start_s": 15.2, "end_s": 20.0, "correct": False},  # after: a real miss, still counted
+    ]
+    row = {"phase_detail": detail, "phase_accuracy": 1 / 3}
+    out = _unjudged_in_outage(row, rec, base + 12 * 10**9, base + 15 * 10**9, tail_s=0.3)
+    assert out["phases_in_outage"] == 1 and [p.get("in_outage", False) for p in detail] == [False, True, False]
+    assert out["phase_accuracy"] == 0.5
+    assert _unjudged_in_outage(row, rec, None, None, 0.3) == {"phases_in_outage": 0}
