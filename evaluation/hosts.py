@@ -15,7 +15,8 @@ Variants (``--variants``): ``base``; ``link_down`` (the veth link taken down for
 ``--link-down-s`` in the middle: both sides must stay alive, the outage must be in events.jsonl,
 and the loop must be correct again within 3 s of the link coming back); ``no_correction`` (the
 clock correction turned off: must fail the latency or dwell checks). A single-host run of the
-same scenario comes first: the two-host latency p95 may exceed its p95 by at most 12 ms.
+same scenario comes first and another last: the two-host latency p95 may exceed the mean of
+their p95s by at most 12 ms (evaluation/run.py ``reference_p95_ms``).
 """
 
 from __future__ import annotations

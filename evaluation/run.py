@@ -234,7 +234,8 @@ HOST_COLUMNS = (
 
 
 def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
-    """``eval SCENARIO --hosts 2``: a single-host run, then each variant across two namespaces."""
+    """``eval SCENARIO --hosts 2``: a single-host run, each variant across two namespaces, and a
+    single-host run again (the latency reference is both single runs')."""
     from evaluation.hosts import VARIANTS, check_row, netns_unavailable, run_two_hosts
     from evaluation.session import run_once
 
@@ -252,16 +253,22 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
         signal.signal(sig, lambda *_: stop.set())
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     rows: list[dict] = []
-    ref: dict = {}
-    if not args.no_reference:
-        say(f"[eval] {scenario}: single host first (the latency reference)")
+    refs: list[dict] = []
+
+    def reference(when: str) -> None:
+        say(f"[eval] {scenario}: single host {when} (the latency reference)")
         single = run_once(
             scenario, duration=args.duration, out=args.out, stop=stop, startup_timeout_s=args.startup_timeout
         )
         ref = {k: single[k] for k in KEEP if k in single}
-        ref.update(hosts=1, variant="single", link_delay_ms=0)
+        ref.update(hosts=1, variant=f"single ({when})", link_delay_ms=0)
         rows.append(ref)
+        refs.append(ref)
         judge([ref])
+
+    if not args.no_reference:
+        reference("first")
+    two: list[dict] = []
     for v in variants:
         if stop.is_set():
             break
@@ -277,24 +284,38 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
                 stop=stop,
                 say=say,
             )
-            row["failures"] = check_row(row, ref.get("latency_p95_ms"))
         except KeyboardInterrupt:
             row = {"scenario": scenario, "variant": v, "hosts": 2, "failures": ["interrupted"]}
         except Exception as e:  # a run that cannot start is a failed run
             row = {"scenario": scenario, "variant": v, "hosts": 2, "failures": [f"{type(e).__name__}: {e}"]}
-        row["passed"] = not row["failures"]
-        if v == "no_correction":  # it must fail: that it does shows the correction is what passes
-            row["expected_to_fail"] = True
         rows.append(row)
+        two.append(row)
         if args.json:
             write_json(args.json, rows)
+    if not args.no_reference and not stop.is_set():
+        reference("last")
+    single_p95 = reference_p95_ms(refs)
+    for row in two:
+        if "failures" not in row:
+            row["failures"] = check_row(row, single_p95)
+        row["single_host_p95_ms"] = single_p95
+        row["passed"] = not row["failures"]
+        if row["variant"] == "no_correction":  # it must fail: that it does shows the correction is what passes
+            row["expected_to_fail"] = True
     print(format_hosts_table(rows))
     if args.json:
         write_json(args.json, rows)
-    two = [r for r in rows if r.get("hosts") == 2]
     ok = len(two) == len(variants) and all(r["passed"] != bool(r.get("expected_to_fail")) for r in two)
     print(f"[eval] {'PASS' if ok else 'FAIL'}: --hosts 2 {', '.join(variants)}")
     return 0 if ok else 1
+
+
+def reference_p95_ms(refs: list[dict]) -> float | None:
+    """The single-host latency p95 that the two-host rows are held to: the mean of the reference
+    runs' (one before the variants, one after). A 24 s run's p95 varies by several ms from run to
+    run on two shared cores; two runs, around the variants, halve that and cancel a drift."""
+    p95 = [r["latency_p95_ms"] for r in refs if r.get("latency_p95_ms") is not None]
+    return float(np.mean(p95)) if p95 else None
 
 
 def format_hosts_table(rows: list[dict]) -> str:

@@ -132,3 +132,11 @@ def test_a_phase_whose_end_falls_in_the_outage_is_not_judged():
     assert out["phases_in_outage"] == 1 and [p.get("in_outage", False) for p in detail] == [False, True, False]
     assert out["phase_accuracy"] == 0.5
     assert _unjudged_in_outage(row, rec, None, None, 0.3) == {"phases_in_outage": 0}
+
+
+def test_the_latency_reference_is_both_single_host_runs():
+    from evaluation.run import reference_p95_ms
+
+    assert reference_p95_ms([{"latency_p95_ms": 34.5}, {"latency_p95_ms": 45.5}]) == 40.0
+    assert reference_p95_ms([{"latency_p95_ms": 30.0}, {"latency_p95_ms": None}]) == 30.0
+    assert reference_p95_ms([]) is None
