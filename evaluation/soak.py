@@ -78,22 +78,23 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
-def cpu_s(pid: int) -> float | None:
-    """Processor time (user + system, s) that ``pid`` has used, None when it is gone."""
+def _stat_s(pid: int, first: int) -> float | None:
+    """Fields ``first`` and ``first + 1`` of ``/proc/<pid>/stat`` (after the name), summed, in s."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return (int(fields[first]) + int(fields[first + 1])) / os.sysconf("SC_CLK_TCK")
     except (OSError, ValueError, IndexError):
         return None
+
+
+def cpu_s(pid: int) -> float | None:
+    """Processor time (user + system, s) that ``pid`` has used, None when it is gone."""
+    return _stat_s(pid, 11)
 
 
 def child_cpu_s(pid: int) -> float | None:
     """Processor time (s) of ``pid``'s children that it has waited for (here: the recording merges)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[13]) + int(fields[14])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return None
+    return _stat_s(pid, 13)
 
 
 def thread_cpu_s(pid: int) -> dict[str, float]:
