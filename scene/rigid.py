@@ -32,3 +32,19 @@ def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[n
     d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
     R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
     return R, cb - R @ ca
+
+
+def kabsch_many(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``kabsch`` of S problems in one pass: (S, N, 3) point sets and (S, N) weights (zero for a point
+    that is not in that problem, each row with >= 3 positive), giving ``R`` (S, 3, 3) and ``t`` (S, 3).
+    Their 3x3 SVDs go in one call: the cost of many small fits is a few numpy calls, not S times as
+    many."""
+    w = w / np.sum(w, axis=1, keepdims=True)
+    ca, cb = np.einsum("sn,sni->si", w, a), np.einsum("sn,sni->si", w, b)
+    H = np.einsum("sn,sni,snj->sij", w, a - ca[:, None], b - cb[:, None])
+    U, _, Vt = np.linalg.svd(H)
+    V, Ut = np.transpose(Vt, (0, 2, 1)), np.transpose(U, (0, 2, 1))
+    d = np.sign(np.linalg.det(V @ Ut))
+    V[:, :, 2] *= np.where(d == 0, 1.0, d)[:, None]  # V diag(1, 1, d): a proper rotation
+    R = V @ Ut
+    return R, cb - np.einsum("sij,sj->si", R, ca)

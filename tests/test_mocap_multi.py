@@ -239,3 +239,26 @@ def test_two_caps_tracked_through_bursty_delivery_never_a_wrong_pose():
                 wrong.append((round(t_s, 3), o.person, round(float(err_deg), 1)))
     assert wrong == []
     assert stale <= 0.01 * (stale + posed), (stale, posed)
+
+
+def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypatch):
+    """MultiTracker fits every person its prediction identifies at once; the same frames through the
+    one-by-one path (the batch turned off) give the same poses and the same stale flags."""
+    from bench.mocap import head_motion, multi_cloud, random_caps, seat_heads
+
+    rng = np.random.default_rng(3)
+    caps = random_caps(3, rng)
+    truths = [head_motion(T0, 240, rng) for T0 in seat_heads(3)]
+    frames = [multi_cloud(caps, truths, i, 0.001, 0.2, 20, rng)[0] for i in range(240)]
+    batched = MultiTracker(caps)
+    got = [batched.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
+    assert batched.batched > 0.6 * 3 * 240  # most person-frames go through the batch
+    monkeypatch.setattr(MultiTracker, "_predicted_fits", lambda self, now, p, valid: {})
+    single = MultiTracker(caps)
+    ref = [single.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
+    assert single.batched == 0
+    for a_outs, b_outs in zip(got, ref, strict=True):
+        assert [(o.person, o.stale) for o in a_outs] == [(o.person, o.stale) for o in b_outs]
+        for a, b in zip(a_outs, b_outs, strict=True):
+            np.testing.assert_allclose(a.T_world_head, b.T_world_head, atol=1e-9)
+            np.testing.assert_array_equal(a.assignment, b.assignment)

@@ -2,10 +2,11 @@
 
 Three ways, cheapest first: by label (``by_labels``); by prediction from the last pose (``by_prediction``,
 nearest point within a gate, each point used once); and from nothing but the cap's inter-marker
-distances (``by_distances``, an interpretation tree over a k-d tree's neighbours: marker k is given a
-point whose distances to the points already given agree with the model within ``tol_m``, or is
-declared missing; the largest consistent assignment wins, ties broken by the distance error). An
-assignment is an int array (N,) of point indices, -1 for a marker not seen.
+distances (``by_distances``, an interpretation tree grown a marker at a time over every partial
+assignment at once: marker k is given a point whose distances to the points already given agree
+with the model within ``tol_m``, or is declared missing; the largest consistent assignment wins, ties
+broken by the distance error). An assignment is an int array (N,) of point indices, -1 for a marker
+not seen.
 
 The search by distances visits only pairs of points within the cap's span (k-d tree), so its cost
 grows with the cloud's size and local density, never with its square; a frame with more than
@@ -103,81 +104,103 @@ def by_distances(
     Returns up to ``max_solutions`` assignments with the largest number of markers found (>= 3) or one
     fewer (a stray that happens to fit the distances must not hide the true assignment: the caller's
     rigid fit decides), most markers and best distance agreement first; empty when none. The search
-    stops after ``max_nodes`` tree nodes so that a cloud of strays cannot stall the tracker; a marker's
-    candidates are the neighbours (k-d tree, within the cap's span) of a point already given, so no
-    array is M x M.
+    stops after ``max_nodes`` tree nodes (a few points: keeps that many partial assignments a
+    marker) so that a cloud of strays cannot stall the tracker; a marker's candidates are the
+    neighbours (k-d tree, within the cap's span) of a point already given, so no array is M x M.
     """
-    n, m = len(model_dist), len(points)
+    m = len(points)
     if m < min_markers or m > MAX_SEARCH_POINTS:
         return []
     points = np.asarray(points, dtype=float)
-    if m <= DENSE_MAX_POINTS:  # few points (a search near the last pose): every pair's distance at once
-        d_pts = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-        # fits[i][k][j]: the points that can be marker k when marker i is point j
-        fits = np.abs(d_pts[None, None] - model_dist[:, :, None, None]) < tol_m
-        np.einsum("ikjj->ikj", fits)[...] = False  # a point is never two markers
-    else:
-        fits = None
-        start, nbr, nbr_d = _neighbours(points, float(np.max(model_dist)) + tol_m)
-    best_count = [min_markers]
-    sols: list[tuple[int, float, np.ndarray]] = []
-    assign = np.full(n, -1, dtype=int)
-    nodes = [0]
-    free = np.ones(m, dtype=bool)
+    found = _assignments(model_dist, points, tol_m, max_nodes, min_markers)
+    if not len(found):
+        return []
+    count, err = np.sum(found >= 0, axis=1), _distance_errors(model_dist, points, found)
+    order = np.lexsort((err, -count))  # stable: equal keys keep the depth-first order
+    return list(found[order[:max_solutions]])
 
-    def record(count: int) -> None:
-        got = np.flatnonzero(assign >= 0)
-        q = points[assign[got]]
-        e = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2)
-        iu = np.triu_indices(len(got), 1)
-        err = float(np.sum((e[iu] - model_dist[np.ix_(got, got)][iu]) ** 2))
-        if count > best_count[0]:
-            best_count[0] = count
-            sols[:] = [x for x in sols if x[0] >= count - 1]
-        sols.append((count, err, assign.copy()))
 
-    def candidates(k: int) -> np.ndarray:
-        given = np.flatnonzero(assign[:k] >= 0)
-        if len(given) == 0:
-            return np.flatnonzero(free)
-        if fits is not None:
-            ok = free.copy()
-            for i in given:
-                ok &= fits[i, k, assign[i]]
-            return np.flatnonzero(ok)
-        i0 = given[0]
-        j0 = assign[i0]
-        s, t = start[j0], start[j0 + 1]
-        cand = nbr[s:t][np.abs(nbr_d[s:t] - model_dist[i0, k]) < tol_m]
-        cand = cand[free[cand]]
-        for i in given[1:]:
-            if len(cand) == 0:
+def _distance_errors(model_dist: np.ndarray, points: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """Per assignment (K, N): the sum of squared differences between the given points' distances and
+    the model's."""
+    q = points[np.maximum(found, 0)]  # (K, N, 3)
+    e = np.linalg.norm(q[:, :, None, :] - q[:, None, :, :], axis=3)
+    both = (found >= 0)[:, :, None] & (found >= 0)[:, None, :]
+    both &= np.triu(np.ones(both.shape[1:], dtype=bool), 1)
+    return np.sum(np.where(both, (e - model_dist) ** 2, 0.0), axis=(1, 2))
+
+
+def _assignments(
+    model_dist: np.ndarray, points: np.ndarray, tol_m: float, max_states: int, min_markers: int
+) -> np.ndarray:
+    """The interpretation tree, a level (a marker) at a time over every partial assignment at once:
+    marker k is given each point whose distances to the points already given agree with the model
+    within ``tol_m``, or is declared missing. Keeps every assignment of the largest size (>=
+    ``min_markers``) or one fewer, in depth-first order (lowest point first, missing last); at most
+    ``max_states`` partial assignments a level. A few numpy calls a marker, not a Python call a node."""
+    n, m = len(model_dist), len(points)
+    candidates = _pair_table if m <= DENSE_MAX_POINTS else _neighbour_lists
+    grow = candidates(model_dist, points, tol_m)
+    states = np.zeros((1, 0), dtype=int)
+    for k in range(n):
+        s_idx, j_idx = grow(states, k)
+        grown = np.concatenate([states[s_idx], j_idx[:, None]], axis=1)
+        missed = np.concatenate([states, np.full((len(states), 1), -1)], axis=1)
+        states = np.concatenate([grown, missed])
+        count = np.sum(states >= 0, axis=1)
+        floor = max(min_markers, int(count.max(initial=0)) - 1)  # the best so far can only grow
+        states = states[count + (n - k - 1) >= floor][:max_states]
+    count = np.sum(states >= 0, axis=1)
+    states = states[count >= max(min_markers, int(count.max(initial=0)) - 1)]
+    return states[np.lexsort(np.where(states < 0, m, states).T[::-1])]
+
+
+def _pair_table(model_dist: np.ndarray, points: np.ndarray, tol_m: float):
+    """Candidates from every pair's distance (a few points: a search near the last pose)."""
+    d_pts = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    # fits[i, k, j, l]: point l can be marker k when marker i is point j (never the same point)
+    fits = np.abs(d_pts[None, None] - model_dist[:, :, None, None]) < tol_m
+    np.einsum("ikjj->ikj", fits)[...] = False
+
+    def grow(states: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        ok = np.ones((len(states), len(points)), dtype=bool)
+        for i in range(k):
+            given = states[:, i]
+            ok &= fits[i, k][np.maximum(given, 0)] | (given < 0)[:, None]
+        return np.nonzero(ok)
+
+    return grow
+
+
+def _neighbour_lists(model_dist: np.ndarray, points: np.ndarray, tol_m: float):
+    """Candidates among a k-d tree's neighbours of the first point given (a whole cloud: no M x M)."""
+    m = len(points)
+    start, nbr, nbr_d = _neighbours(points, float(np.max(model_dist)) + tol_m)
+
+    def grow(states: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        given = states >= 0
+        anyone = given.any(axis=1) if k else np.zeros(len(states), dtype=bool)
+        empty = np.flatnonzero(~anyone)  # nothing given yet: every point
+        s_all, j_all = np.repeat(empty, m), np.tile(np.arange(m), len(empty))
+        led = np.flatnonzero(anyone)
+        i0 = np.argmax(given[led], axis=1) if k else np.zeros(0, dtype=int)
+        j0 = states[led, i0]
+        lo, hi = start[j0], start[j0 + 1]
+        length = hi - lo
+        s_nb = np.repeat(led, length)
+        flat = np.repeat(lo - np.cumsum(length) + length, length) + np.arange(int(length.sum()))
+        j_nb = nbr[flat]
+        keep = np.abs(nbr_d[flat] - model_dist[np.repeat(i0, length), k]) < tol_m
+        s_nb, j_nb = s_nb[keep], j_nb[keep]
+        for i in range(k):
+            if not len(s_nb):
                 break
-            dist = np.linalg.norm(points[cand] - points[assign[i]], axis=1)
-            cand = cand[np.abs(dist - model_dist[i, k]) < tol_m]
-        return cand
+            other = states[s_nb, i]
+            d = np.linalg.norm(points[j_nb] - points[np.maximum(other, 0)], axis=1)
+            ok = (other < 0) | ((np.abs(d - model_dist[i, k]) < tol_m) & (other != j_nb))
+            s_nb, j_nb = s_nb[ok], j_nb[ok]
+        s_idx, j_idx = np.concatenate([s_all, s_nb]), np.concatenate([j_all, j_nb])
+        order = np.lexsort((j_idx, s_idx))
+        return s_idx[order], j_idx[order]
 
-    def dfs(k: int, count: int) -> None:
-        nodes[0] += 1
-        if nodes[0] > max_nodes:
-            return
-        if k == n:
-            if count >= max(min_markers, best_count[0] - 1):
-                record(count)
-            return
-        if count + (n - k) < max(min_markers, best_count[0] - 1):
-            return  # cannot reach a recorded size any more
-        for j in candidates(k):
-            assign[k] = j
-            free[j] = False
-            dfs(k + 1, count + 1)
-            free[j] = True
-            assign[k] = -1
-            if nodes[0] > max_nodes:
-                return
-        if count + (n - k - 1) >= best_count[0] - 1:
-            dfs(k + 1, count)
-
-    dfs(0, 0)
-    sols.sort(key=lambda s: (-s[0], s[1]))
-    return [s[2] for s in sols[:max_solutions]]
+    return grow

@@ -77,11 +77,6 @@ def rot_exp_many(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + sin * K + cos1 * (K @ K)
 
 
-def _alpha(cutoff_hz: float, dt: float) -> float:
-    tau = 1.0 / (2.0 * math.pi * cutoff_hz)
-    return 1.0 / (1.0 + tau / dt)
-
-
 class OneEuroPose:
     """One Euro filter on a 4x4 pose. ``min_cutoff_hz`` is the ``filter_cutoff_hz`` attribute."""
 
@@ -108,23 +103,48 @@ class OneEuroPose:
         return self.T.copy()
 
     def __call__(self, T: np.ndarray, dt: float) -> np.ndarray:
-        if self.T is None or not (dt > 0.0):
-            return self.reset(T)
-        a_d = _alpha(self.d_cutoff_hz, dt)
-        # position
-        p_prev = self.T[:3, 3]
-        v = (T[:3, 3] - p_prev) / dt
-        self._v += a_d * (v - self._v)
-        a = _alpha(self.min_cutoff_hz + self.beta_pos * float(np.linalg.norm(self._v)), dt)
-        p = p_prev + a * (T[:3, 3] - p_prev)
-        # orientation, in the filtered body frame
-        R_prev = self.T[:3, :3]
-        delta = rot_log(R_prev.T @ T[:3, :3])
-        self._w += a_d * (delta / dt - self._w)
-        a = _alpha(self.min_cutoff_hz + self.beta_rot * float(np.linalg.norm(self._w)), dt)
-        R = R_prev @ rot_exp(a * delta)
-        U, _, Vt = np.linalg.svd(R)  # keep R orthonormal over millions of steps
-        self.T = np.eye(4)
-        self.T[:3, :3] = U @ Vt
-        self.T[:3, 3] = p
-        return self.T.copy()
+        return filter_many([self], np.asarray(T, dtype=float)[None], np.array([dt], dtype=float))[0]
+
+
+def _alpha_many(cutoff_hz: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff_hz * dt))
+
+
+def filter_many(filters: list[OneEuroPose], T: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Each filter's next pose for its new raw pose ``T`` (P, 4, 4) after ``dt`` (P,) seconds, in one
+    pass over the P filters (several persons' heads in one marker frame). A filter with no pose yet,
+    or ``dt`` not > 0, restarts at its raw pose."""
+    out = np.empty_like(T)
+    live = []
+    for k, f in enumerate(filters):
+        if f.T is None or not (dt[k] > 0.0):
+            out[k] = f.reset(T[k])
+        else:
+            live.append(k)
+    if not live:
+        return out
+    F = [filters[k] for k in live]
+    T_new, dt_l = T[live], dt[live]
+    T_prev = np.stack([f.T for f in F])
+    v_prev, w_prev = np.stack([f._v for f in F]), np.stack([f._w for f in F])
+    min_c = np.array([f.min_cutoff_hz for f in F])
+    beta_pos, beta_rot = np.array([f.beta_pos for f in F]), np.array([f.beta_rot for f in F])
+    a_d = _alpha_many(np.array([f.d_cutoff_hz for f in F]), dt_l)[:, None]
+    # position
+    p_prev = T_prev[:, :3, 3]
+    v = v_prev + a_d * ((T_new[:, :3, 3] - p_prev) / dt_l[:, None] - v_prev)
+    a = _alpha_many(min_c + beta_pos * np.sqrt(np.einsum("si,si->s", v, v)), dt_l)[:, None]
+    p = p_prev + a * (T_new[:, :3, 3] - p_prev)
+    # orientation, in the filtered body frame
+    R_prev = T_prev[:, :3, :3]
+    delta = rot_log_many(np.transpose(R_prev, (0, 2, 1)) @ T_new[:, :3, :3])
+    w = w_prev + a_d * (delta / dt_l[:, None] - w_prev)
+    a = _alpha_many(min_c + beta_rot * np.sqrt(np.einsum("si,si->s", w, w)), dt_l)[:, None]
+    U, _, Vt = np.linalg.svd(R_prev @ rot_exp_many(a * delta))  # keep R orthonormal over millions of steps
+    T_out = np.tile(np.eye(4), (len(F), 1, 1))
+    T_out[:, :3, :3] = U @ Vt
+    T_out[:, :3, 3] = p
+    for s, f in enumerate(F):
+        f.T, f._v, f._w = T_out[s], v[s], w[s]
+    out[live] = T_out
+    return out

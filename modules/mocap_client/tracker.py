@@ -28,9 +28,9 @@ import numpy as np
 
 from modules.mocap_client.cap_model import CapModel
 from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
-from modules.mocap_client.pose_filter import OneEuroPose, rot_exp_many, rot_log, rot_log_many
+from modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_exp_many, rot_log, rot_log_many
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
-from scene.rigid import degenerate, kabsch
+from scene.rigid import degenerate, kabsch, kabsch_many
 
 
 @dataclass
@@ -108,6 +108,7 @@ class PersonTracker:
         self._prev_used: frozenset[int] = frozenset()
         self._bias: dict[frozenset[int], np.ndarray] = {}  # subset -> head-frame offset to the full fit
         self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
+        self._weights: dict[frozenset[int], np.ndarray] = {}  # subset -> its row in a batched fit
         self._full_prev = False
         self._vel = np.zeros(3)
         self._out: TrackOutput | None = None
@@ -125,6 +126,15 @@ class PersonTracker:
     @property
     def last(self) -> TrackOutput | None:
         return self._out
+
+    def predicted_markers(self, stamp_ns: int) -> np.ndarray | None:
+        """Where the last fit and the cap's velocity put its markers (N, 3) at ``stamp_ns``; None
+        without a recent fit."""
+        if self._last_fit is None or not self.recent(stamp_ns):
+            return None
+        T = self._last_fit.T
+        dt = max(0.0, (stamp_ns - (self._last_stamp_ns or stamp_ns)) * 1e-9)
+        return self.cap.p_head_markers @ T[:3, :3].T + (T[:3, 3] + self._vel * min(dt, 0.05))
 
     # --- identification ---------------------------------------------------------------------------
 
@@ -146,10 +156,7 @@ class PersonTracker:
         predicted = None
         recent = self._last_fit_ns is not None and (stamp_ns - self._last_fit_ns) * 1e-9 < c.reacquire_s
         if recent and self._last_fit is not None and len(pts) > 0:
-            T = self._last_fit.T.copy()
-            dt = max(0.0, (stamp_ns - (self._last_stamp_ns or stamp_ns)) * 1e-9)
-            T[:3, 3] += self._vel * min(dt, 0.05)
-            pred = cap.p_head_markers @ T[:3, :3].T + T[:3, 3]
+            pred = self.predicted_markers(stamp_ns)
             local = by_prediction(pred, pts, c.gate_m)
             assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
             fit = self._fit(assign, p)
@@ -301,50 +308,16 @@ class PersonTracker:
         return self._out
 
     def _update(self, stamp_ns: int, p: np.ndarray, assign: np.ndarray, fit: FitResult) -> TrackOutput:
-        c = self.config
-        n = self.cap.n
-        used = frozenset(int(i) for i in fit.used)
-        obs = np.full((n, 3), np.nan)
-        obs[fit.used] = p[assign[fit.used]]
-        dt = (stamp_ns - self._last_fit_ns) * 1e-9 if self._last_fit_ns is not None else 0.0
-        continuing = self._last_fit is not None and 0.0 < dt < c.reacquire_s
-        full = len(used) == n
-        if full:
-            self._learn_offsets(obs, fit.T)
-            C = np.eye(4)
-        else:
-            C = self._bias.get(used)
-            if C is None:
-                C = self._first_offset(used) if continuing else np.eye(4)
-                self._remember(used, C)
-            else:
-                self._remember(used, C)
-        T_raw = fit.T @ C
-        if continuing:
-            gain = 1.0 - np.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
-            self._vel += gain * ((fit.T[:3, 3] - self._last_fit.T[:3, 3]) / dt - self._vel)
-        else:
-            self._vel[:] = 0.0
-        T_out = self.filter(T_raw, dt if continuing else 0.0)
-        self._last_fit, self._last_fit_ns = fit, stamp_ns
-        self._prev_used, self._prev_obs, self._full_prev = used, obs, full
-        res = np.full(n, np.nan)
+        return _update_many([(self, assign, fit)], stamp_ns, p)[0]
+
+    def _output(self, stamp_ns: int, assign: np.ndarray, fit: FitResult, T_out: np.ndarray) -> TrackOutput:
+        res = np.full(self.cap.n, np.nan)
         res[fit.used] = fit.residuals_m * 1000.0
         eyes = T_out[:3, :3] @ self.cap.p_head_eyes + T_out[:3, 3]
         gaze = T_out[:3, 0] / np.linalg.norm(T_out[:3, 0])
+        rms_mm = fit.rms_m * 1000.0
         self._out = TrackOutput(
-            self.cap.person,
-            stamp_ns,
-            T_out,
-            eyes,
-            gaze,
-            fit.rms_m * 1000.0,
-            len(fit.used),
-            False,
-            0.0,
-            assign,
-            res,
-            fit.T,
+            self.cap.person, stamp_ns, T_out, eyes, gaze, rms_mm, len(fit.used), False, 0.0, assign, res, fit.T
         )
         return self._out
 
@@ -372,46 +345,94 @@ class PersonTracker:
                 return C
         return np.eye(4)
 
-    def _learn_offsets(self, obs: np.ndarray, T_full: np.ndarray) -> None:
-        """Move every remembered subset's offset toward this full frame's (one batched fit of all
-        the subsets: a weighted Kabsch per subset, their 3x3 SVDs in one call)."""
-        rate = self.config.bias_rate
-        subsets = [s for s in self._bias if self._usable_subset(s)]
-        if not subsets or not np.all(np.isfinite(obs)):
-            return
-        a = self.cap.p_head_markers
-        W = np.zeros((len(subsets), len(a)))
-        for k, sub in enumerate(subsets):
-            W[k, sorted(sub)] = 1.0
-        W /= W.sum(axis=1, keepdims=True)
-        ca, cb = W @ a, W @ obs  # (S, 3) weighted centroids
-        da, db = a[None] - ca[:, None], obs[None] - cb[:, None]  # (S, N, 3)
-        H = np.einsum("sn,sni,snj->sij", W, da, db)
-        U, _, Vt = np.linalg.svd(H)
-        d = np.sign(np.linalg.det(np.transpose(Vt, (0, 2, 1)) @ np.transpose(U, (0, 2, 1))))
-        d[d == 0] = 1.0
-        Dg = np.zeros((len(subsets), 3, 3))
-        Dg[:, 0, 0] = Dg[:, 1, 1] = 1.0
-        Dg[:, 2, 2] = d
-        R = np.transpose(Vt, (0, 2, 1)) @ Dg @ np.transpose(U, (0, 2, 1))
-        t = cb - np.einsum("sij,sj->si", R, ca)
-        # each subset's offset D = (R, t)^-1 T_full, and C moved toward it by ``rate`` on SE(3)'s parts
-        Rt = np.transpose(R, (0, 2, 1))
-        D_R = Rt @ T_full[:3, :3]
-        D_t = np.einsum("sij,sj->si", Rt, T_full[:3, 3] - t)
-        C = np.stack([self._bias[sub] for sub in subsets])
-        C_R = C[:, :3, :3]
-        C2 = np.tile(np.eye(4), (len(subsets), 1, 1))
-        C2[:, :3, :3] = C_R @ rot_exp_many(rate * rot_log_many(np.transpose(C_R, (0, 2, 1)) @ D_R))
-        C2[:, :3, 3] = C[:, :3, 3] + rate * (D_t - C[:, :3, 3])
-        for k, sub in enumerate(subsets):
-            self._bias[sub] = C2[k]
+    def _subset_weights(self, subset: frozenset[int]) -> np.ndarray:
+        """(N,) 1 on the subset's markers, 0 elsewhere: a row of a batched fit (cached)."""
+        w = self._weights.get(subset)
+        if w is None:
+            w = self._weights[subset] = np.zeros(self.cap.n)
+            w[sorted(subset)] = 1.0
+        return w
 
     def _remember(self, subset: frozenset[int], C: np.ndarray) -> None:
         self._bias.pop(subset, None)
         self._bias[subset] = C
         while len(self._bias) > self.config.max_subsets:
             self._bias.pop(next(iter(self._bias)))
+
+
+def _update_many(
+    items: list[tuple[PersonTracker, np.ndarray, FitResult]], stamp_ns: int, p: np.ndarray
+) -> list[TrackOutput]:
+    """Each person's accepted fit of this frame (tracker, assignment, fit) turned into its output:
+    the subset offsets (learnt on full frames, applied on the others), the cap's velocity and the
+    filter. The persons' offsets are learnt in one batched fit and their filters run in one pass."""
+    learn, raw, dts = [], [], []
+    for tr, assign, fit in items:
+        c, n = tr.config, tr.cap.n
+        used = frozenset(fit.used.tolist())
+        obs = np.full((n, 3), np.nan)
+        obs[fit.used] = p[assign[fit.used]]
+        dt = (stamp_ns - tr._last_fit_ns) * 1e-9 if tr._last_fit_ns is not None else 0.0
+        continuing = tr._last_fit is not None and 0.0 < dt < c.reacquire_s
+        full = len(used) == n
+        if full:
+            learn.append((tr, obs, fit.T))
+            raw.append(fit.T)
+        else:
+            C = tr._bias.get(used)
+            if C is None:
+                C = tr._first_offset(used) if continuing else np.eye(4)
+            tr._remember(used, C)
+            raw.append(fit.T @ C)
+        if continuing:
+            gain = 1.0 - np.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
+            tr._vel += gain * ((fit.T[:3, 3] - tr._last_fit.T[:3, 3]) / dt - tr._vel)
+        else:
+            tr._vel[:] = 0.0
+        dts.append(dt if continuing else 0.0)
+        tr._last_fit, tr._last_fit_ns = fit, stamp_ns
+        tr._prev_used, tr._prev_obs, tr._full_prev = used, obs, full
+    _learn_offsets_many(learn)
+    T_out = filter_many([tr.filter for tr, _, _ in items], np.stack(raw), np.array(dts))
+    return [tr._output(stamp_ns, assign, fit, T_out[k]) for k, (tr, assign, fit) in enumerate(items)]
+
+
+def _learn_offsets_many(full_frames: list[tuple[PersonTracker, np.ndarray, np.ndarray]]) -> None:
+    """For each (tracker, observed markers (N, 3), full fit ``T_full``) of a frame that saw the
+    whole cap: move every remembered subset's offset toward this frame's, ``bias_rate`` of the way.
+    One weighted Kabsch per subset, every person's subsets in one batched fit."""
+    jobs = []
+    for tr, obs, T_full in full_frames:
+        subsets = [sub for sub in tr._bias if tr._usable_subset(sub)]
+        if subsets and np.all(np.isfinite(obs)):
+            jobs.append((tr, obs, T_full, subsets))
+    if not jobs:
+        return
+    rows = sum(len(j[3]) for j in jobs)
+    n_max = max(tr.cap.n for tr, *_ in jobs)
+    a, b, W = np.zeros((rows, n_max, 3)), np.zeros((rows, n_max, 3)), np.zeros((rows, n_max))
+    T_full, rate = np.zeros((rows, 4, 4)), np.zeros(rows)
+    s0 = 0
+    for tr, obs, T, subsets in jobs:
+        s1, n = s0 + len(subsets), tr.cap.n
+        a[s0:s1, :n], b[s0:s1, :n], T_full[s0:s1], rate[s0:s1] = tr.cap.p_head_markers, obs, T, tr.config.bias_rate
+        W[s0:s1, :n] = [tr._subset_weights(sub) for sub in subsets]
+        s0 = s1
+    R, t = kabsch_many(a, b, W)
+    # each subset's offset D = (R, t)^-1 T_full, and C moved toward it by ``rate`` on SE(3)'s parts
+    Rt = np.transpose(R, (0, 2, 1))
+    D_R = Rt @ T_full[:, :3, :3]
+    D_t = np.einsum("sij,sj->si", Rt, T_full[:, :3, 3] - t)
+    C = np.stack([tr._bias[sub] for tr, _, _, subsets in jobs for sub in subsets])
+    C_R = C[:, :3, :3]
+    C2 = np.tile(np.eye(4), (rows, 1, 1))
+    C2[:, :3, :3] = C_R @ rot_exp_many(rate[:, None] * rot_log_many(np.transpose(C_R, (0, 2, 1)) @ D_R))
+    C2[:, :3, 3] = C[:, :3, 3] + rate[:, None] * (D_t - C[:, :3, 3])
+    k = 0
+    for tr, _, _, subsets in jobs:
+        for sub in subsets:
+            tr._bias[sub] = C2[k]
+            k += 1
 
 
 def _rigid_inv(R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -425,27 +446,42 @@ def _rigid_inv(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 class MultiTracker:
     """One tracker per person over one unlabelled cloud; a marker belongs to one person at most.
 
-    Persons followed by prediction (a recent pose) take their markers first, each within its gate of
-    its own predicted cap, so two heads 0.3 m apart never trade markers; persons being (re)acquired
-    then search only the points nobody claimed. A person whose fit fails is reported stale with the
-    reason. The cost is one prediction per tracked person (N x M distances, N the cap's markers) plus
-    a bounded search per lost one: linear in the persons and in the cloud.
+    Every person followed by prediction (a recent pose) is predicted, identified and fitted at once
+    (one distance table, the fits' SVDs in one call) when that is unambiguous: no point within two
+    predicted markers' gates, no outlier, and, for a person with only 3 markers found, no free point
+    near a missing one's place. Those persons take their markers first. The others then go one by
+    one through ``PersonTracker.step`` on the points nobody claimed: followed persons first (each
+    within its gate of its own predicted cap, so heads 0.3 m apart never trade markers), then the
+    persons being (re)acquired. A person whose fit fails is reported stale with the reason. The cost
+    is linear in the persons and in the cloud.
     """
 
     def __init__(self, caps: list[CapModel], config: TrackerConfig | None = None):
         self.trackers = {c.person: PersonTracker(c, config) for c in caps}
+        self.batched = 0  # person-frames posed by the batched prediction (the rest: one by one)
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
         cleaned = clean_points(points)
-        claimed = np.zeros(len(cleaned[0]), dtype=bool)
+        p, valid = cleaned
+        claimed = np.zeros(len(p), dtype=bool)
+        outs: dict[str, TrackOutput] = {}
         try:
             now = int(stamp_ns)
         except (TypeError, ValueError, OverflowError):
-            now = 0
-        first = [tr for tr in self.trackers.values() if tr.recent(now)]
-        order = first + [tr for tr in self.trackers.values() if not tr.recent(now)]
-        outs: dict[str, TrackOutput] = {}
-        for tr in order:
+            now = None
+        if now is not None and labels is None:
+            found = self._predicted_fits(now, p, valid)
+            items = [(self.trackers[name], assign, fit) for name, (assign, fit) in found.items()]
+            for tr, assign, _ in items:
+                tr.frames += 1
+                claimed[assign[assign >= 0]] = True
+            for out in _update_many(items, now, p) if items else []:
+                outs[out.person] = out
+                self.trackers[out.person]._last_stamp_ns = now
+            self.batched += len(items)
+        rest = [tr for name, tr in self.trackers.items() if name not in outs]
+        t = now or 0
+        for tr in [tr for tr in rest if tr.recent(t)] + [tr for tr in rest if not tr.recent(t)]:
             out = tr.step(stamp_ns, points, labels, claimed, cleaned)
             if out is not None:
                 if not out.stale and len(out.assignment) == tr.cap.n:
@@ -453,3 +489,70 @@ class MultiTracker:
                     claimed[a[a < len(claimed)]] = True
                 outs[tr.cap.person] = out
         return [outs[name] for name in self.trackers if name in outs]
+
+    def _predicted_fits(self, now: int, p: np.ndarray, valid: np.ndarray) -> dict[str, tuple[np.ndarray, FitResult]]:
+        """The persons whose prediction alone identifies their cap, each with its assignment (point
+        indices) and fit: what ``PersonTracker.step`` would find for them, in a few numpy calls."""
+        predicted = [(tr, tr.predicted_markers(now)) for tr in self.trackers.values()]
+        predicted = [(tr, q) for tr, q in predicted if q is not None]
+        cand = np.flatnonzero(valid)
+        if not predicted or len(cand) < 3:
+            return {}
+        trs = [tr for tr, _ in predicted]
+        sizes = [tr.cap.n for tr in trs]
+        rows = np.vstack([q for _, q in predicted])  # (K, 3): every predicted marker
+        gate = np.repeat([tr.config.gate_m for tr in trs], sizes)
+        pts = p[cand]
+        d = np.linalg.norm(rows[:, None, :] - pts[None, :, :], axis=2)
+        near = np.argmin(d, axis=1)
+        hit = d[np.arange(len(rows)), near] < gate
+        if len(np.unique(near[hit])) != int(hit.sum()):
+            return {}  # a point within two predicted markers' gates: one by one, closest pairs first
+        local = np.where(hit, near, -1)
+        starts = np.cumsum([0, *sizes])
+        n_max = max(sizes)
+        a, b, w = np.zeros((len(trs), n_max, 3)), np.zeros((len(trs), n_max, 3)), np.zeros((len(trs), n_max))
+        fitted: list[int] = []
+        for k, tr in enumerate(trs):
+            loc = local[starts[k] : starts[k + 1]]
+            seen = loc >= 0
+            if seen.sum() < 3 or not tr._usable_subset(frozenset(np.flatnonzero(seen).tolist())):
+                continue
+            a[k, : tr.cap.n], b[k, : tr.cap.n][seen], w[k, : tr.cap.n] = tr.cap.p_head_markers, pts[loc[seen]], seen
+            fitted.append(k)
+        if not fitted:
+            return {}
+        R, t = kabsch_many(a[fitted], b[fitted], w[fitted])
+        res = np.linalg.norm(np.einsum("sij,snj->sni", R, a[fitted]) + t[:, None] - b[fitted], axis=2)
+        res = np.where(w[fitted] > 0, res, 0.0)
+        rms = np.sqrt(np.sum(res**2, axis=1) / np.sum(w[fitted], axis=1))
+        good: dict[int, tuple[np.ndarray, FitResult]] = {}
+        for s, k in enumerate(fitted):
+            tr, c = trs[k], trs[k].config
+            if res[s].max() > c.outlier_m or rms[s] > c.max_rms_m:
+                continue  # an outlier to reject, or no fit: one by one
+            loc = local[starts[k] : starts[k + 1]]
+            used = np.flatnonzero(loc >= 0)
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R[s], t[s]
+            fit = FitResult(T, used, res[s, used], np.zeros(0, dtype=int))
+            good[k] = (np.where(loc >= 0, cand[np.maximum(loc, 0)], -1), fit)
+        # a person found with fewer markers than an acquisition needs is searched for (one by one)
+        # when a point no confident person took lies near a missing marker's predicted place
+        sure = {k for k, (_, fit) in good.items() if len(fit.used) >= min(trs[k].config.acquire_min_markers, sizes[k])}
+        taken = np.zeros(len(pts), dtype=bool)
+        for k in sure:
+            loc = local[starts[k] : starts[k + 1]]
+            taken[loc[loc >= 0]] = True
+        out: dict[str, tuple[np.ndarray, FitResult]] = {}
+        for k, found in good.items():
+            loc = local[starts[k] : starts[k + 1]]
+            if k not in sure:
+                free = ~taken
+                free[loc[loc >= 0]] = False
+                missing = rows[starts[k] : starts[k + 1]][loc < 0]
+                gap = np.linalg.norm(missing[:, None, :] - pts[free][None, :, :], axis=2)
+                if (gap < trs[k].config.recheck_m).any():
+                    continue
+            out[trs[k].cap.person] = found
+        return out
