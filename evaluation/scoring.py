@@ -7,7 +7,9 @@ the comparison:
 - a **phase** is a maximal interval of constant ``attended`` truth lasting at least
   ``min_phase_s``, whatever caused it. It is correct when, over its last ``settle_tail_s``, GEO's
   attention equals the attended element and is shared (the robot looks at it and sees it; a
-  phase of the robot itself needs no sharing: the robot cannot look at its own head), or,
+  phase of the robot itself needs no sharing: the robot cannot look at its own head; nor, with
+  the attention_behaviour component, while the robot follows another person or leads, or within
+  ``dwell_s + grace_s`` of its switch to following this person: its head is on its way), or,
   where the truth says the robot looks at it and cannot see it (``robot_hidden``: in the true
   world the robot's cameras see it with Watch < mu, another object in the way), GEO's attention
   equals it (sharing is then impossible, whatever GEO does; ``phases_robot_hidden`` counts them); a
@@ -152,14 +154,18 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
     def leading(t_ns: int) -> bool:
         """The robot's head behaviour at ``t_ns`` is not following this person: its own (direct: it
         leads the person's gaze; eye_contact: it looks at a face) or following another person
-        (``latest`` and ``majority`` choose whom as they go): nothing for this person to share."""
+        (``latest`` and ``majority`` choose whom as they go): nothing for this person to share. Nor
+        within ``window`` of a switch to following this person: the head is on its way (the time
+        GEO itself is given after the truth changes)."""
         i = bisect.bisect_right(t_switches, t_ns) - 1
         if i < 0:
             return False
         b = switches[i]
-        return b.behaviour in ("direct", "eye_contact") or (
-            b.behaviour == "follow" and person is not None and bool(b.person) and b.person != person
-        )
+        if b.behaviour in ("direct", "eye_contact"):
+            return True
+        if b.behaviour == "follow" and person is not None and bool(b.person) and b.person != person:
+            return True
+        return b.behaviour == "follow" and t_ns - b.stamp_ns < window
 
     def sharing_done(a) -> bool:
         """GEO's attention ``a`` is shared, or needs no sharing (none, the robot, a person the robot

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -24,7 +25,7 @@ from pathlib import Path
 
 from evaluation.eye_contact import score_mutual_gaze
 from evaluation.latency import stage_latencies_ms
-from evaluation.monitor import Monitor
+from evaluation.monitor import Monitor, Recorder
 from evaluation.requests import RequestRunner
 from evaluation.scoring import score
 from runtime.launcher import LaunchCancelled, LaunchError
@@ -126,6 +127,7 @@ def run_once(
             stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
         made = requests.finish() if requests.made_any() else []
         follow = load_scenario(scenario_path).knowledge.persons[0].name  # head_ctrl's default
+        save_record(monitor.rec, run_dir)
         summary = {
             **score(monitor.rec, follow=follow),
             **stage_latencies_ms(monitor.rec),
@@ -134,7 +136,8 @@ def run_once(
         switches = [s.msg for s in monitor.rec.behaviour]
         if switches:
             summary["behaviour_switches"] = [
-                {"to": m.behaviour, "phase": m.phase, "reason": m.reason} for m in switches
+                {"to": m.behaviour, "person": m.person, "phase": m.phase, "reason": m.reason, "stamp_ns": m.stamp_ns}
+                for m in switches
             ]
         if before_end is not None and not stop.is_set():
             summary.update(before_end(live))
@@ -161,6 +164,26 @@ def run_once(
     summary["recording_mb_s"] = round(rec_bytes / 1e6 / max(summary["duration_s"], 1e-9), 4)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+#: the evaluation's record of a run (truth, attention, head targets, switches), for scoring again
+RECORD_FILE = "scoring_record.pkl"
+
+
+def save_record(rec: Recorder, run_dir: Path) -> None:
+    """Keep what the score was computed from (``python -m evaluation.rescore RUN_DIR`` scores it
+    again with today's rules: a change of scoring is measured on the same runs)."""
+    (run_dir / RECORD_FILE).write_bytes(pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def load_record(run_dir: Path) -> Recorder:
+    path = run_dir / RECORD_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no scoring record (runs made before it was kept, or not by eval)")
+    rec = pickle.loads(path.read_bytes())
+    if not isinstance(rec, Recorder):
+        raise ValueError(f"{path}: not a scoring record")
+    return rec
 
 
 def check_out_dir(out: Path) -> None:

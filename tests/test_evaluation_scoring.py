@@ -328,6 +328,17 @@ def test_sharing_is_asked_only_while_the_robot_follows_this_person(behaviour, pe
     assert s["phase_accuracy"] == pytest.approx(1.0 if correct else 2 / 3)
 
 
+@pytest.mark.parametrize(("before_end_s", "correct"), [(0.5, True), (1.5, False)])
+def test_a_switch_to_following_this_person_gives_the_head_time_to_get_there(before_end_s, correct):
+    """The robot led (eye contact with bob) and switches back to following alice shortly before her
+    cup phase ends, unshared over its last second: within dwell + grace of the switch the head is
+    still on its way (excused); a switch longer ago than that is not."""
+    rec = recording(unshared=(5.0, 6.0))
+    rec.behaviour.append(_switch(T0 + 3 * S, "eye_contact", "bob"))
+    rec.behaviour.append(_switch(T0 + int((6.0 - before_end_s) * S), "follow", "alice"))
+    assert score(rec)["phase_accuracy"] == pytest.approx(1.0 if correct else 2 / 3)
+
+
 def _as_person(rec: Recorder, person: str) -> Recorder:
     import msgspec
 
@@ -368,3 +379,26 @@ def test_the_progress_line_shows_each_persons_truth_beside_the_same_persons_geo(
     line = progress_line(3.0, mon)
     assert "alice: truth: cup" in line and "geo: cup" in line and "shared" in line
     assert "bob: truth: none       geo: laptop" in line
+
+
+def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
+    """eval keeps what it scored; ``evaluation.rescore`` scores it again (same rows, today's rules);
+    a file that is not such a record is refused, naming it."""
+    import shutil
+
+    from evaluation.rescore import main as rescore_main
+    from evaluation.rescore import rescore
+    from evaluation.session import RECORD_FILE, load_record, save_record
+    from scene.scenario import BUILTIN_DIR
+
+    rec = recording(unshared=(5.0, 6.0))
+    save_record(rec, tmp_path)
+    shutil.copy(BUILTIN_DIR / "face_to_face.yaml", tmp_path / "scenario.yaml")
+    assert score(load_record(tmp_path)) == score(rec)
+    (row,) = rescore(tmp_path)
+    assert row["phase_accuracy"] == pytest.approx(2 / 3)
+    assert rescore_main([str(tmp_path)]) == 0
+    assert "pooled: 2/3" in capsys.readouterr().out
+    (tmp_path / RECORD_FILE).write_bytes(b"\x80\x04K\x01.")  # a pickle of the number 1
+    with pytest.raises(ValueError, match="not a scoring record"):
+        load_record(tmp_path)

@@ -1,0 +1,54 @@
+"""``python -m evaluation.rescore RUN_DIR...``: score recorded eval runs again with today's rules.
+
+Each run directory that ``eval`` made keeps what its score was computed from
+(``evaluation.session.RECORD_FILE``). A change of the scoring is then measured on the very runs it
+is meant to judge, without running them again; a change of the system still needs a new ``eval``.
+Prints a row per (run, person), every wrong phase, and the pooled phase accuracy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from evaluation.run import person_rows
+from evaluation.scoring import score
+from evaluation.session import load_record
+from sim.world import load_scenario
+
+
+def rescore(run_dir: Path) -> list[dict]:
+    """The rows ``eval`` would write for ``run_dir`` (per person), scored now."""
+    rec = load_record(run_dir)
+    follow = load_scenario(run_dir / "scenario.yaml").knowledge.persons[0].name  # head_ctrl's default
+    rows = person_rows({**score(rec, follow=follow), "run_dir": str(run_dir)})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m evaluation.rescore", description=__doc__.splitlines()[0])
+    ap.add_argument("run_dirs", nargs="+", type=Path, help="directories eval made (runs/eval/<scenario>-<time>)")
+    args = ap.parse_args(argv)
+    phases = correct = 0
+    for run_dir in args.run_dirs:
+        try:
+            rows = rescore(run_dir)
+        except (OSError, ValueError) as e:
+            print(f"{run_dir}: {e}", file=sys.stderr)
+            continue
+        for r in rows:
+            n, acc = r.get("phases", 0), r.get("phase_accuracy", 0.0)
+            phases += n
+            correct += round(acc * n)
+            print(f"{run_dir.name:40s} {r.get('person', '-'):8s} phases {n:3d}  accuracy {acc:.3f}")
+            for ph in r.get("phase_detail", []):
+                if not ph.get("correct", True):
+                    print(f"    wrong: {ph}")
+    if phases:
+        print(f"pooled: {correct}/{phases} = {correct / phases:.3f}")
+    return 0 if phases else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
