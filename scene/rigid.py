@@ -41,10 +41,11 @@ def kabsch_many(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray
     many."""
     w = w / np.sum(w, axis=1, keepdims=True)
     ca, cb = np.einsum("sn,sni->si", w, a), np.einsum("sn,sni->si", w, b)
-    H = np.einsum("sn,sni,snj->sij", w, a - ca[:, None], b - cb[:, None])
+    H = np.transpose((a - ca[:, None]) * w[:, :, None], (0, 2, 1)) @ (b - cb[:, None])
     U, _, Vt = np.linalg.svd(H)
     V, Ut = np.transpose(Vt, (0, 2, 1)), np.transpose(U, (0, 2, 1))
-    d = np.sign(np.linalg.det(V @ Ut))
-    V[:, :, 2] *= np.where(d == 0, 1.0, d)[:, None]  # V diag(1, 1, d): a proper rotation
+    # V diag(1, 1, d) U^T, d = det(V U^T): a proper rotation (not det(H)'s sign: 3 markers, or a
+    # flat cap, make H singular)
+    V[:, :, 2] *= np.where(np.linalg.det(V @ Ut) < 0.0, -1.0, 1.0)[:, None]
     R = V @ Ut
     return R, cb - np.einsum("sij,sj->si", R, ca)

@@ -54,27 +54,30 @@ def rot_log_many(R: np.ndarray) -> np.ndarray:
     (rare: the axis comes from the symmetric part) one by one."""
     R = np.asarray(R, dtype=float)
     c = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) * 0.5, -1.0, 1.0)
-    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    v = (R - np.transpose(R, (0, 2, 1)))[:, _SKEW_ROW, _SKEW_COL]  # 2 sin(angle) * axis
     norm = np.sqrt(np.einsum("si,si->s", v, v))
     angle = np.arctan2(0.5 * norm, c)
-    scale = np.where(angle < 1e-6, 0.5, angle / np.maximum(norm, 1e-300))
-    out = scale[:, None] * v
-    for i in np.flatnonzero(angle >= math.pi - 1e-3):
-        out[i] = rot_log(R[i])
+    out = np.where(angle < 1e-6, 0.5, angle / np.maximum(norm, 1e-300))[:, None] * v
+    if angle.max(initial=0.0) >= math.pi - 1e-3:
+        for i in np.flatnonzero(angle >= math.pi - 1e-3):
+            out[i] = rot_log(R[i])
     return out
+
+
+_SKEW_ROW, _SKEW_COL = np.array([2, 0, 1]), np.array([1, 2, 0])  # (x, y, z) of a skew matrix
 
 
 def rot_exp_many(w: np.ndarray) -> np.ndarray:
     """``rot_exp`` of each of (S, 3) rotation vectors in one pass, (S, 3, 3)."""
     w = np.asarray(w, dtype=float)
     angle = np.sqrt(np.einsum("si,si->s", w, w))
-    k = w / np.maximum(angle, 1e-300)[:, None]
+    small = angle < 1e-12
+    k = w / np.where(small, 1.0, angle)[:, None]
     K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-    sin = np.where(angle < 1e-12, 0.0, np.sin(angle))[:, None, None]
-    cos1 = np.where(angle < 1e-12, 0.0, 1.0 - np.cos(angle))[:, None, None]
-    return np.eye(3) + sin * K + cos1 * (K @ K)
+    K[:, _SKEW_ROW, _SKEW_COL] = k
+    K -= np.transpose(K, (0, 2, 1))
+    sin, cos1 = np.where(small, 0.0, np.sin(angle)), np.where(small, 0.0, 1.0 - np.cos(angle))
+    return np.eye(3) + sin[:, None, None] * K + cos1[:, None, None] * (K @ K)
 
 
 class OneEuroPose:
@@ -106,6 +109,14 @@ class OneEuroPose:
         return filter_many([self], np.asarray(T, dtype=float)[None], np.array([dt], dtype=float))[0]
 
 
+def orthonormal(R: np.ndarray) -> np.ndarray:
+    """The rotations nearest to (S, 3, 3) matrices that are already nearly rotations (a product of
+    rotations, rounding apart; a blend of two close ones): one Newton step of the polar
+    decomposition, ``R (3 I - R^T R) / 2``, the error squared at each step, for a fraction of an
+    SVD's cost."""
+    return 0.5 * R @ (3.0 * np.eye(3) - np.transpose(R, (0, 2, 1)) @ R)
+
+
 def _alpha_many(cutoff_hz: np.ndarray, dt: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff_hz * dt))
 
@@ -127,23 +138,20 @@ def filter_many(filters: list[OneEuroPose], T: np.ndarray, dt: np.ndarray) -> np
     T_new, dt_l = T[live], dt[live]
     T_prev = np.stack([f.T for f in F])
     v_prev, w_prev = np.stack([f._v for f in F]), np.stack([f._w for f in F])
-    min_c = np.array([f.min_cutoff_hz for f in F])
-    beta_pos, beta_rot = np.array([f.beta_pos for f in F]), np.array([f.beta_rot for f in F])
-    a_d = _alpha_many(np.array([f.d_cutoff_hz for f in F]), dt_l)[:, None]
-    # position
-    p_prev = T_prev[:, :3, 3]
-    v = v_prev + a_d * ((T_new[:, :3, 3] - p_prev) / dt_l[:, None] - v_prev)
-    a = _alpha_many(min_c + beta_pos * np.sqrt(np.einsum("si,si->s", v, v)), dt_l)[:, None]
-    p = p_prev + a * (T_new[:, :3, 3] - p_prev)
-    # orientation, in the filtered body frame
-    R_prev = T_prev[:, :3, :3]
-    delta = rot_log_many(np.transpose(R_prev, (0, 2, 1)) @ T_new[:, :3, :3])
+    params = np.array([(f.min_cutoff_hz, f.beta_pos, f.beta_rot, f.d_cutoff_hz) for f in F])
+    a_d = _alpha_many(params[:, 3], dt_l)[:, None]
+    p_prev, R_prev = T_prev[:, :3, 3], T_prev[:, :3, :3]
+    step = T_new[:, :3, 3] - p_prev
+    delta = rot_log_many(np.transpose(R_prev, (0, 2, 1)) @ T_new[:, :3, :3])  # in the filtered body frame
+    v = v_prev + a_d * (step / dt_l[:, None] - v_prev)
     w = w_prev + a_d * (delta / dt_l[:, None] - w_prev)
-    a = _alpha_many(min_c + beta_rot * np.sqrt(np.einsum("si,si->s", w, w)), dt_l)[:, None]
-    U, _, Vt = np.linalg.svd(R_prev @ rot_exp_many(a * delta))  # keep R orthonormal over millions of steps
-    T_out = np.tile(np.eye(4), (len(F), 1, 1))
-    T_out[:, :3, :3] = U @ Vt
-    T_out[:, :3, 3] = p
+    speed = np.sqrt(np.stack([np.einsum("si,si->s", v, v), np.einsum("si,si->s", w, w)], axis=1))
+    a = _alpha_many(params[:, :1] + params[:, 1:3] * speed, dt_l[:, None])  # (P, 2): position, rotation
+    R = R_prev @ rot_exp_many(a[:, 1:] * delta)
+    T_out = np.zeros_like(T_prev)
+    T_out[:, :3, :3] = orthonormal(R)  # keep R orthonormal over millions of steps
+    T_out[:, :3, 3] = p_prev + a[:, :1] * step
+    T_out[:, 3, 3] = 1.0
     for s, f in enumerate(F):
         f.T, f._v, f._w = T_out[s], v[s], w[s]
     out[live] = T_out

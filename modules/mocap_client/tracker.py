@@ -28,7 +28,7 @@ import numpy as np
 
 from modules.mocap_client.cap_model import CapModel
 from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
-from modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_exp_many, rot_log, rot_log_many
+from modules.mocap_client.pose_filter import OneEuroPose, filter_many, orthonormal, rot_log
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from scene.rigid import degenerate, kabsch, kabsch_many
 
@@ -109,6 +109,7 @@ class PersonTracker:
         self._bias: dict[frozenset[int], np.ndarray] = {}  # subset -> head-frame offset to the full fit
         self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
         self._weights: dict[frozenset[int], np.ndarray] = {}  # subset -> its row in a batched fit
+        self._bits_ok: dict[int, bool] = {}  # _subset_ok by bit mask
         self._full_prev = False
         self._vel = np.zeros(3)
         self._out: TrackOutput | None = None
@@ -191,9 +192,9 @@ class PersonTracker:
             self._why = f"lost: {len(pts)} points, more than {MAX_SEARCH_POINTS} to search by distances"
             return np.full(cap.n, -1, dtype=int), None
         fits: list[tuple[np.ndarray, FitResult]] = [predicted] if predicted is not None else []
-        for local in by_distances(self._dist, pts, c.tol_m, c.max_nodes):
-            assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
-            fit = self._fit(assign, p)
+        labellings = by_distances(self._dist, pts, c.tol_m, c.max_nodes)
+        assigns = [np.where(local >= 0, cand[np.maximum(local, 0)], -1) for local in labellings]
+        for assign, fit in zip(assigns, self._fit_many(assigns, p), strict=True):
             if fit is None or fit.rms_m > c.max_rms_m:
                 continue
             if recent and not self._plausible(fit.T, stamp_ns):
@@ -246,6 +247,35 @@ class PersonTracker:
         move = float(np.linalg.norm(T[:3, 3] - p_last))
         return turn <= 0.2 + c.max_turn_rad_s * dt and move <= 0.05 + c.max_speed_m_s * dt
 
+    def _fit_many(self, assigns: list[np.ndarray], p: np.ndarray) -> list[FitResult | None]:
+        """``_fit`` of each assignment: those with no marker to reject fitted together (one batched
+        Kabsch), the others one by one (``fit_rigid``'s outlier rejection)."""
+        out: list[FitResult | None] = [None] * len(assigns)
+        if not assigns:
+            return out
+        seen = np.stack(assigns) >= 0
+        bits = seen @ (1 << np.arange(self.cap.n))
+        ok = [k for k in range(len(assigns)) if seen[k].sum() >= 3 and self._usable_bits(int(bits[k]))]
+        if not ok:
+            return out
+        w = seen[ok].astype(float)
+        b = np.zeros((len(ok), self.cap.n, 3))
+        b[seen[ok]] = p[np.stack(assigns)[ok][seen[ok]]]
+        a = np.broadcast_to(self.cap.p_head_markers, b.shape)
+        R, t = kabsch_many(a, b, w)
+        res = np.linalg.norm(a @ np.transpose(R, (0, 2, 1)) + t[:, None] - b, axis=2) * w
+        c = self.config
+        for s, k in enumerate(ok):
+            if res[s].max() > c.outlier_m:
+                out[k] = self._fit(assigns[k], p)  # a marker to reject
+                continue
+            used = np.flatnonzero(seen[k])
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R[s], t[s]
+            fit = FitResult(T, used, res[s, used], np.zeros(0, dtype=int))
+            out[k] = fit if fit.rms_m <= c.max_rms_m else None
+        return out
+
     def _fit(self, assign: np.ndarray, p: np.ndarray) -> FitResult | None:
         idx = np.flatnonzero(assign >= 0)
         if len(idx) < 3:
@@ -267,19 +297,30 @@ class PersonTracker:
     ) -> TrackOutput | None:
         """One marker frame (world positions, m). None until the first pose has ever been fitted.
         ``cleaned``: ``clean_points(points)`` when the caller has it (MultiTracker: once a frame)."""
-        self.frames += 1
         p, valid = cleaned if cleaned is not None else clean_points(points)
         if claimed is None or len(claimed) != len(p):
             claimed = np.zeros(len(p), dtype=bool)
+        stamp_ns, assign, fit = self.identify(stamp_ns, p, valid, labels, claimed)
+        if fit is None:
+            return self.lost(stamp_ns, assign)
+        return _update_many([(self, assign, fit)], stamp_ns, p)[0]
+
+    def identify(
+        self, stamp_ns, p: np.ndarray, valid: np.ndarray, labels: list[str] | None, claimed: np.ndarray
+    ) -> tuple[int, np.ndarray, FitResult | None]:
+        """The first half of ``step``: the frame's stamp (the last one when it is not a number),
+        the cap's assignment and its fit (None: no pose this frame, ``lost`` says why)."""
+        self.frames += 1
         try:
             stamp_ns = int(stamp_ns)
         except (TypeError, ValueError, OverflowError):
             stamp_ns = self._last_stamp_ns or 0
         assign, fit = self._identify(p, valid, labels, stamp_ns, claimed)
-        if fit is None:
-            out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign, self._why or "lost: no fit")
-        else:
-            out = self._update(stamp_ns, p, assign, fit)
+        return stamp_ns, assign, fit
+
+    def lost(self, stamp_ns: int, assign: np.ndarray) -> TrackOutput | None:
+        """The second half of ``step`` for a frame with no fit: the last pose, stale, with the reason."""
+        out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign, self._why or "lost: no fit")
         self._last_stamp_ns = stamp_ns
         return out
 
@@ -320,6 +361,13 @@ class PersonTracker:
             self.cap.person, stamp_ns, T_out, eyes, gaze, rms_mm, len(fit.used), False, 0.0, assign, res, fit.T
         )
         return self._out
+
+    def _usable_bits(self, bits: int) -> bool:
+        """``_usable_subset`` of the markers whose bits are set in ``bits`` (cached)."""
+        ok = self._bits_ok.get(bits)
+        if ok is None:
+            ok = self._bits_ok[bits] = self._usable_subset(frozenset(i for i in range(self.cap.n) if bits >> i & 1))
+        return ok
 
     def _usable_subset(self, subset: frozenset[int]) -> bool:
         """Whether a subset of the cap's markers fixes a pose (3 or more, not collinear): cached."""
@@ -394,6 +442,8 @@ def _update_many(
         tr._prev_used, tr._prev_obs, tr._full_prev = used, obs, full
     _learn_offsets_many(learn)
     T_out = filter_many([tr.filter for tr, _, _ in items], np.stack(raw), np.array(dts))
+    for tr, _, _ in items:
+        tr._last_stamp_ns = stamp_ns
     return [tr._output(stamp_ns, assign, fit, T_out[k]) for k, (tr, assign, fit) in enumerate(items)]
 
 
@@ -419,14 +469,13 @@ def _learn_offsets_many(full_frames: list[tuple[PersonTracker, np.ndarray, np.nd
         W[s0:s1, :n] = [tr._subset_weights(sub) for sub in subsets]
         s0 = s1
     R, t = kabsch_many(a, b, W)
-    # each subset's offset D = (R, t)^-1 T_full, and C moved toward it by ``rate`` on SE(3)'s parts
+    # each subset's offset D = (R, t)^-1 T_full, and C moved ``rate`` of the way toward it
     Rt = np.transpose(R, (0, 2, 1))
     D_R = Rt @ T_full[:, :3, :3]
     D_t = np.einsum("sij,sj->si", Rt, T_full[:, :3, 3] - t)
     C = np.stack([tr._bias[sub] for tr, _, _, subsets in jobs for sub in subsets])
-    C_R = C[:, :3, :3]
-    C2 = np.tile(np.eye(4), (rows, 1, 1))
-    C2[:, :3, :3] = C_R @ rot_exp_many(rate[:, None] * rot_log_many(np.transpose(C_R, (0, 2, 1)) @ D_R))
+    C2 = C.copy()  # the rotation blended and made a rotation again: D is within a degree of C
+    C2[:, :3, :3] = orthonormal(C[:, :3, :3] + rate[:, None, None] * (D_R - C[:, :3, :3]))
     C2[:, :3, 3] = C[:, :3, 3] + rate[:, None] * (D_t - C[:, :3, 3])
     k = 0
     for tr, _, _, subsets in jobs:
@@ -459,6 +508,21 @@ class MultiTracker:
     def __init__(self, caps: list[CapModel], config: TrackerConfig | None = None):
         self.trackers = {c.person: PersonTracker(c, config) for c in caps}
         self.batched = 0  # person-frames posed by the batched prediction (the rest: one by one)
+        # every cap's model padded to the largest, and each person's gates: the batch's tables
+        self._trackers = list(self.trackers.values())
+        self._sizes = np.array([c.n for c in caps], dtype=int)
+        n_max = int(self._sizes.max(initial=0))
+        self._model = np.zeros((len(caps), n_max, 3))
+        self._real = np.zeros((len(caps), n_max), dtype=bool)
+        for k, c in enumerate(caps):
+            self._model[k, : c.n], self._real[k, : c.n] = c.p_head_markers, True
+        self._bits = 1 << np.arange(n_max)
+        cfg = [tr.config for tr in self._trackers]
+        self._gate_m = np.array([c.gate_m for c in cfg])
+        self._outlier_m = np.array([c.outlier_m for c in cfg])
+        self._max_rms_m = np.array([c.max_rms_m for c in cfg])
+        self._recheck_m = np.array([c.recheck_m for c in cfg])
+        self._need = np.minimum([c.acquire_min_markers for c in cfg], self._sizes)
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
         cleaned = clean_points(points)
@@ -469,90 +533,90 @@ class MultiTracker:
             now = int(stamp_ns)
         except (TypeError, ValueError, OverflowError):
             now = None
+        items: list[tuple[PersonTracker, np.ndarray, FitResult]] = []  # fitted this frame, updated at once
         if now is not None and labels is None:
-            found = self._predicted_fits(now, p, valid)
-            items = [(self.trackers[name], assign, fit) for name, (assign, fit) in found.items()]
-            for tr, assign, _ in items:
+            for name, (assign, fit) in self._predicted_fits(now, p, valid).items():
+                tr = self.trackers[name]
                 tr.frames += 1
+                items.append((tr, assign, fit))
                 claimed[assign[assign >= 0]] = True
-            for out in _update_many(items, now, p) if items else []:
-                outs[out.person] = out
-                self.trackers[out.person]._last_stamp_ns = now
             self.batched += len(items)
-        rest = [tr for name, tr in self.trackers.items() if name not in outs]
+        done = {tr.cap.person for tr, _, _ in items}
+        rest = [tr for name, tr in self.trackers.items() if name not in done]
         t = now or 0
         for tr in [tr for tr in rest if tr.recent(t)] + [tr for tr in rest if not tr.recent(t)]:
-            out = tr.step(stamp_ns, points, labels, claimed, cleaned)
-            if out is not None:
-                if not out.stale and len(out.assignment) == tr.cap.n:
-                    a = out.assignment[out.assignment >= 0]
-                    claimed[a[a < len(claimed)]] = True
-                outs[tr.cap.person] = out
+            stamp, assign, fit = tr.identify(stamp_ns, p, valid, labels, claimed)
+            if fit is not None and stamp == now:
+                items.append((tr, assign, fit))
+            else:
+                out = tr.lost(stamp, assign) if fit is None else _update_many([(tr, assign, fit)], stamp, p)[0]
+                if out is not None:
+                    outs[tr.cap.person] = out
+            if fit is not None:
+                a = assign[assign >= 0]
+                claimed[a[a < len(claimed)]] = True
+        for out in _update_many(items, now, p) if items else []:
+            outs[out.person] = out
         return [outs[name] for name in self.trackers if name in outs]
 
     def _predicted_fits(self, now: int, p: np.ndarray, valid: np.ndarray) -> dict[str, tuple[np.ndarray, FitResult]]:
         """The persons whose prediction alone identifies their cap, each with its assignment (point
         indices) and fit: what ``PersonTracker.step`` would find for them, in a few numpy calls."""
-        predicted = [(tr, tr.predicted_markers(now)) for tr in self.trackers.values()]
-        predicted = [(tr, q) for tr, q in predicted if q is not None]
+        trs = self._trackers
+        act = [k for k, tr in enumerate(trs) if tr._last_fit is not None and tr.recent(now)]
         cand = np.flatnonzero(valid)
-        if not predicted or len(cand) < 3:
+        if not act or len(cand) < 3:
             return {}
-        trs = [tr for tr, _ in predicted]
-        sizes = [tr.cap.n for tr in trs]
-        rows = np.vstack([q for _, q in predicted])  # (K, 3): every predicted marker
-        gate = np.repeat([tr.config.gate_m for tr in trs], sizes)
-        pts = p[cand]
-        d = np.linalg.norm(rows[:, None, :] - pts[None, :, :], axis=2)
-        near = np.argmin(d, axis=1)
-        hit = d[np.arange(len(rows)), near] < gate
-        if len(np.unique(near[hit])) != int(hit.sum()):
+        act = np.array(act)
+        T_last = np.stack([trs[k]._last_fit.T for k in act])
+        ahead_s = np.array([max(0.0, (now - (trs[k]._last_stamp_ns or now)) * 1e-9) for k in act])
+        vel = np.stack([trs[k]._vel for k in act])
+        t = T_last[:, :3, 3] + vel * np.minimum(ahead_s, 0.05)[:, None]
+        pred = np.einsum("anj,aij->ani", self._model[act], T_last[:, :3, :3]) + t[:, None]  # (A, n_max, 3)
+        real = self._real[act]
+        rows, pts = pred[real], p[cand]  # every predicted marker, every usable point
+        centre = rows.mean(axis=0)
+        r, q = rows - centre, pts - centre
+        d2 = np.einsum("ki,ki->k", r, r)[:, None] + np.einsum("mi,mi->m", q, q)[None] - 2.0 * (r @ q.T)
+        near = np.argmin(d2, axis=1)
+        hit = np.linalg.norm(rows - pts[near], axis=1) < np.repeat(self._gate_m[act], self._sizes[act])
+        if hit.any() and np.bincount(near[hit]).max() > 1:
             return {}  # a point within two predicted markers' gates: one by one, closest pairs first
-        local = np.where(hit, near, -1)
-        starts = np.cumsum([0, *sizes])
-        n_max = max(sizes)
-        a, b, w = np.zeros((len(trs), n_max, 3)), np.zeros((len(trs), n_max, 3)), np.zeros((len(trs), n_max))
-        fitted: list[int] = []
-        for k, tr in enumerate(trs):
-            loc = local[starts[k] : starts[k + 1]]
-            seen = loc >= 0
-            if seen.sum() < 3 or not tr._usable_subset(frozenset(np.flatnonzero(seen).tolist())):
-                continue
-            a[k, : tr.cap.n], b[k, : tr.cap.n][seen], w[k, : tr.cap.n] = tr.cap.p_head_markers, pts[loc[seen]], seen
-            fitted.append(k)
-        if not fitted:
+        local = np.full(real.shape, -1)
+        local[real] = np.where(hit, near, -1)
+        seen = local >= 0
+        count = seen.sum(axis=1)
+        bits = seen @ self._bits
+        usable = np.array([trs[k]._usable_bits(int(m)) for k, m in zip(act, bits, strict=True)])
+        sel = np.flatnonzero((count >= 3) & usable)
+        if not len(sel):
             return {}
-        R, t = kabsch_many(a[fitted], b[fitted], w[fitted])
-        res = np.linalg.norm(np.einsum("sij,snj->sni", R, a[fitted]) + t[:, None] - b[fitted], axis=2)
-        res = np.where(w[fitted] > 0, res, 0.0)
-        rms = np.sqrt(np.sum(res**2, axis=1) / np.sum(w[fitted], axis=1))
-        good: dict[int, tuple[np.ndarray, FitResult]] = {}
-        for s, k in enumerate(fitted):
-            tr, c = trs[k], trs[k].config
-            if res[s].max() > c.outlier_m or rms[s] > c.max_rms_m:
-                continue  # an outlier to reject, or no fit: one by one
-            loc = local[starts[k] : starts[k + 1]]
+        ks, seen_s, local_s = act[sel], seen[sel], local[sel]
+        b = np.zeros((len(sel), real.shape[1], 3))
+        b[seen_s] = pts[local_s[seen_s]]
+        model = self._model[ks]
+        R, t = kabsch_many(model, b, seen_s.astype(float))
+        res = np.linalg.norm(np.einsum("sij,snj->sni", R, model) + t[:, None] - b, axis=2) * seen_s
+        rms = np.sqrt(np.sum(res**2, axis=1) / count[sel])
+        ok = (res.max(axis=1) <= self._outlier_m[ks]) & (rms <= self._max_rms_m[ks])
+        sure = ok & (count[sel] >= self._need[ks])
+        # a person found with fewer markers than an acquisition needs is searched for (one by one)
+        # when a point no confident person took lies near a missing marker's predicted place
+        taken = np.zeros(len(pts), dtype=bool)
+        taken[local_s[sure][seen_s[sure]]] = True
+        for s in np.flatnonzero(ok & ~sure):
+            free = ~taken
+            free[local_s[s][seen_s[s]]] = False
+            missing = pred[sel[s]][real[sel[s]] & ~seen_s[s]]
+            gap = np.linalg.norm(missing[:, None, :] - pts[free][None, :, :], axis=2)
+            ok[s] = not (gap < self._recheck_m[ks[s]]).any()
+        out: dict[str, tuple[np.ndarray, FitResult]] = {}
+        for s in np.flatnonzero(ok):
+            tr = trs[ks[s]]
+            loc = local_s[s, : tr.cap.n]
             used = np.flatnonzero(loc >= 0)
             T = np.eye(4)
             T[:3, :3], T[:3, 3] = R[s], t[s]
-            fit = FitResult(T, used, res[s, used], np.zeros(0, dtype=int))
-            good[k] = (np.where(loc >= 0, cand[np.maximum(loc, 0)], -1), fit)
-        # a person found with fewer markers than an acquisition needs is searched for (one by one)
-        # when a point no confident person took lies near a missing marker's predicted place
-        sure = {k for k, (_, fit) in good.items() if len(fit.used) >= min(trs[k].config.acquire_min_markers, sizes[k])}
-        taken = np.zeros(len(pts), dtype=bool)
-        for k in sure:
-            loc = local[starts[k] : starts[k + 1]]
-            taken[loc[loc >= 0]] = True
-        out: dict[str, tuple[np.ndarray, FitResult]] = {}
-        for k, found in good.items():
-            loc = local[starts[k] : starts[k + 1]]
-            if k not in sure:
-                free = ~taken
-                free[loc[loc >= 0]] = False
-                missing = rows[starts[k] : starts[k + 1]][loc < 0]
-                gap = np.linalg.norm(missing[:, None, :] - pts[free][None, :, :], axis=2)
-                if (gap < trs[k].config.recheck_m).any():
-                    continue
-            out[trs[k].cap.person] = found
+            assign = np.where(loc >= 0, cand[np.maximum(loc, 0)], -1)
+            out[tr.cap.person] = (assign, FitResult(T, used, res[s, used], np.zeros(0, dtype=int)))
         return out
