@@ -6,6 +6,7 @@ the worst marker while its residual exceeds a gate and more than 3 markers remai
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,8 @@ class FitResult:
 
     @property
     def rms_m(self) -> float:
-        return float(np.sqrt(np.mean(self.residuals_m**2))) if len(self.residuals_m) else float("nan")
+        r = self.residuals_m
+        return math.sqrt(float(r @ r) / len(r)) if len(r) else float("nan")
 
 
 def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

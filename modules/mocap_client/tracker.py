@@ -22,6 +22,7 @@ points are ignored and the frame counts as one with fewer markers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -355,7 +356,8 @@ class PersonTracker:
         res = np.full(self.cap.n, np.nan)
         res[fit.used] = fit.residuals_m * 1000.0
         eyes = T_out[:3, :3] @ self.cap.p_head_eyes + T_out[:3, 3]
-        gaze = T_out[:3, 0] / np.linalg.norm(T_out[:3, 0])
+        x = T_out[:3, 0]
+        gaze = x / math.sqrt(float(x @ x))
         rms_mm = fit.rms_m * 1000.0
         self._out = TrackOutput(
             self.cap.person, stamp_ns, T_out, eyes, gaze, rms_mm, len(fit.used), False, 0.0, assign, res, fit.T
