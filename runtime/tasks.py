@@ -163,7 +163,10 @@ class Task:
                 break
             self._wake.clear()  # triggers of the wait are old news: wait for a fresh one,
             deadline = time.perf_counter() + period  # or run after a period of silence (stale
-            while self._wake.wait(max(0.0, deadline - time.perf_counter())):  # inputs are news too)
+            # inputs are news too); with due, an input that came during the wait and opens the
+            # cycle is not old news: waiting for the next one would only age it (a frame period)
+            ready = self.due is not None and self.due()
+            while not ready and self._wake.wait(max(0.0, deadline - time.perf_counter())):
                 if self.stopping.is_set() or self.due is None or self.due():
                     break
                 self._wake.clear()

@@ -80,6 +80,36 @@ def test_a_periodic_triggered_task_waits_for_a_fresh_trigger():
         assert s >= w, "a cycle started before its trigger"
 
 
+def test_a_due_input_that_came_during_the_cycle_starts_the_next_at_once():
+    """With ``due`` (GEO's head-pose slots), an input that opens the next cycle while the body still
+    runs starts that cycle as soon as half a period has passed, not at the next trigger: waiting
+    for it would age the input by a frame period for nothing."""
+    stopping = threading.Event()
+    starts: list[float] = []
+    pending = threading.Event()
+
+    def body() -> None:
+        starts.append(time.perf_counter())
+        pending.clear()
+        if len(starts) == 1:
+            pending.set()  # the next cycle's input arrives while this one runs
+            t.wake()
+            time.sleep(0.15)
+
+    t = Task("due", body, stopping, _log(), period_s=0.2, triggered=True, due=pending.is_set)
+    t.start()
+    try:
+        deadline = time.perf_counter() + 3.0
+        while len(starts) < 2 and time.perf_counter() < deadline:
+            time.sleep(0.01)
+    finally:
+        stopping.set()
+        t.join(2.0)
+    assert len(starts) >= 2
+    # half a period after the first start (0.1 s), the body still ran: the second starts when it ends
+    assert starts[1] - starts[0] < 0.15 + 0.08, starts  # no trigger came after it: it did not wait for one
+
+
 def test_a_periodic_triggered_task_still_runs_when_its_triggers_stop():
     """Silence is news too (a stale head pose must be reported): without triggers the task runs
     about every other period."""
