@@ -84,8 +84,9 @@ class Task:
     Periodic *and* triggered: each cycle starts on a trigger, the first ``wake()`` once a period
     has passed, so that the newest input is fresh when the cycle reads it (a 30 Hz task fed at
     120 Hz reads it ~0 ms old instead of 0-8 ms); without triggers for a period, it runs anyway.
-    With ``due``, the first trigger after half a period that ``due()`` accepts: the component picks
-    its inputs by their own stamps (GEO's head-pose slots), so a replay picks the same ones."""
+    With ``due``, the first trigger that ``due()`` accepts, however soon: the component picks its
+    inputs by their own stamps (GEO's head-pose slots, one cycle a slot and person), so a replay
+    picks the same ones, and several persons' cycles may come a fraction of a period apart."""
 
     def __init__(
         self,
@@ -158,7 +159,9 @@ class Task:
     def _run_locked(self, period: float) -> None:
         last = time.perf_counter() - period
         while not self.stopping.is_set():
-            early = period / 2.0 if self.due is not None else 0.0  # with due, the stamps decide
+            # with due, the stamps decide (one cycle a slot and person): cycles may come an eighth
+            # of a period apart (four persons' interleaved slots), never back to back in a spin
+            early = period * 7.0 / 8.0 if self.due is not None else 0.0
             if self.stopping.wait(max(0.0, last + period - early - time.perf_counter())):
                 break
             self._wake.clear()  # triggers of the wait are old news: wait for a fresh one,

@@ -63,3 +63,29 @@ def test_a_source_that_restarts_its_clock_is_assessed_again_at_once():
     slots.offer(_pose(2 * PERIOD_NS), 0)  # 98 slots back: a restarted source
     assert slots.due()
     assert [m.stamp_ns for m, _ in slots.take()] == [2 * PERIOD_NS]
+
+
+def test_several_persons_cycles_interleave_each_on_its_own_slots():
+    """Two persons' poses come from the same marker frames; their slots are half a period apart,
+    so each cycle takes one person's pose (the first of that person's slot) and the two persons'
+    cycles alternate, each person still at one pose a slot."""
+    slots = HeadPoseSlots(PERIOD_NS, ("alice", "bob"))
+    taken: list[tuple[str, int]] = []
+    t = 10**12
+    for _ in range(240):  # 2 s at 120 Hz
+        t += 8_333_333
+        for name in ("alice", "bob"):
+            slots.offer(_pose(t, name), t)
+        if slots.due():
+            got = slots.take()
+            assert len(got) == 1 or not taken, [m.person for m, _ in got]  # both only at the start
+            taken += [(m.person, m.stamp_ns) for m, _ in got]
+    persons = [p for p, _ in taken[2:]]
+    assert all(a != b for a, b in zip(persons, persons[1:], strict=False))  # alternating
+    for name, phase in (("alice", 0), ("bob", PERIOD_NS // 2)):
+        stamps = [s for p, s in taken if p == name]
+        assert 55 <= len(stamps) <= 61  # ~30 Hz each
+        first = {}
+        for s in range(10**12 + 8_333_333, t + 1, 8_333_333):
+            first.setdefault((s - phase) // PERIOD_NS, s)
+        assert stamps == [first[(s - phase) // PERIOD_NS] for s in stamps]  # the first of each slot

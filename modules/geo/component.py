@@ -1,9 +1,11 @@
 """The geo component: wires ``GeoEngine`` to ports, services and rerun.
 
 In ports: ``head_pose`` (held per person, modules/geo/pose_slots.py), ``objects`` (ViMan),
-``joint_state``. The ``assess`` task (30 Hz, each cycle started by the first head pose of a new
-33 ms slot of the stamp clock, so that a replay assesses the same poses) applies the latest
-inputs, assesses every person and publishes ``head_target`` (each person's attentional object and
+``joint_state``. The ``assess`` task (30 Hz a person, each cycle started by the first head pose of
+a new 33 ms slot of the stamp clock, so that a replay assesses the same poses; each person's slots
+shifted by a share of the period, so that several persons' cycles interleave and a head target
+waits for one render, not for everyone's) applies the latest inputs, assesses the persons whose
+slot opened and publishes ``head_target`` (each person's attentional object and
 its centre, stamped with the head pose's ``stamp_ns``, so that latency is measurable from the
 marker frame; head_ctrl follows it while attention_behaviour's behaviour is ``follow``) and
 ``events`` as soon as
@@ -69,8 +71,10 @@ class Geo(ComponentShell):
         self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
         self._lock = threading.Lock()
         period_s = next(t.period_s for t in GEO.tasks if t.name == "assess")
-        self._heads = HeadPoseSlots(int(period_s * 1e9))  # which poses to assess
+        persons = tuple(p.name for p in self.knowledge.persons)
+        self._heads = HeadPoseSlots(int(period_s * 1e9), persons)  # which poses to assess, whose cycle
         self._cycle = 0
+        self._person_cycles: dict[str, int] = {}  # person -> cycles that assessed them
         self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
         self._last_joint = None
         self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
@@ -175,10 +179,17 @@ class Geo(ComponentShell):
         if self._cycle % 30 == 0:  # which inputs have gone quiet (a lost host: runtime/deployment.py)
             stale = [p for p in ("head_pose", "objects", "joint_state") if self.latest_age_s(p) > eng.stale_s]
             self.info["stale_inputs"] = ",".join(stale) or "none"
+        due = [m.person for m, _ in heads]
+        for name in due:  # the persons' cycles interleave: each person's own count paces its images
+            self._person_cycles[name] = self._person_cycles.get(name, 0) + 1
         every = log_every(self.args, self.args.rr_every)
-        log_images = every > 0 and self._cycle % every == 0 and images_mode(self.args) != "off"
+        log_images = (
+            every > 0
+            and any(self._person_cycles[name] % every == 0 for name in due)
+            and images_mode(self.args) != "off"
+        )
         with self._lock:
-            cycles = eng.decide(self.clock.now_ns(), masks=log_images)
+            cycles = eng.decide(self.clock.now_ns(), masks=log_images, persons=due)
         for c in cycles:  # the head targets first: the robot's view check is off their path
             if c.head_target is not None:
                 self.publish("head_target", c.head_target)
@@ -236,5 +247,6 @@ class Geo(ComponentShell):
             return
         self.log_time(c.attention.stamp_ns)
         logged = self._watch_logged.setdefault(c.person, {})
-        log_person_cycle(self.rr, rr, c, self.engine, images, logged, scene=self._cycle % SCENE_EVERY == 0)
+        scene = self._person_cycles.get(c.person, self._cycle) % SCENE_EVERY == 0
+        log_person_cycle(self.rr, rr, c, self.engine, images, logged, scene=scene)
         self.rr.log(f"attention/{c.person}/geo", rr.Scalars(float(c.attention.element_id)))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,6 +99,7 @@ class GeoEngine:
         self.stale_s = stale_s
         self.attention = {p.name: AttentionState(self.config) for p in knowledge.persons}
         self._head_msgs: dict[str, tuple[HeadPose, int]] = {}
+        self._attended: dict[str, tuple[str, str]] = {}  # person -> (name, kind) of the latest decision
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
         self._shared_cache: dict[int, int] = {}  # element_id -> stamp_ns of its last positive check
@@ -160,10 +162,11 @@ class GeoEngine:
 
     # --- the cycle -----------------------------------------------------------------------------
 
-    def decide(self, now_ns: int, masks: bool = False) -> list[PersonCycle]:
-        """Assess every person with a head pose and decide their attention and head target; a stale
-        one keeps its attention (input_stale). The head target is final here, so that it can go out
-        before ``share`` renders the robot's cameras: that check is off the marker-to-target path."""
+    def decide(self, now_ns: int, masks: bool = False, persons: Collection[str] | None = None) -> list[PersonCycle]:
+        """Assess each person of ``persons`` (None: every person with a head pose) and decide their
+        attention and head target; a stale one, named or not, keeps its attention (input_stale).
+        The head target is final here, so that it can go out before ``share`` renders the robot's
+        cameras: that check is off the marker-to-target path."""
         out = []
         self._cycle += 1  # the world moved since the last cycle: the robot's views are new
         for person in self.knowledge.persons:
@@ -172,7 +175,10 @@ class GeoEngine:
                 continue
             msg, recv_ns = got
             state = self.attention[person.name]
-            if msg.stale or msg.clock_unsynced or (now_ns - recv_ns) > self.stale_s * 1e9:
+            stale = msg.stale or msg.clock_unsynced or (now_ns - recv_ns) > self.stale_s * 1e9
+            if not stale and persons is not None and person.name not in persons:
+                continue  # not this person's cycle (modules/geo/pose_slots.py: cycles interleave)
+            if stale:
                 att = Attention(
                     stamp_ns=msg.stamp_ns,
                     person=person.name,
@@ -185,6 +191,8 @@ class GeoEngine:
                 out.append(PersonCycle(person.name, None, None, att, None, None))
                 continue
             out.append(self._assess_person(person, msg, masks))
+        for c in out:
+            self._attended[c.person] = (c.attention.name, c.attention.target_kind)
         return out
 
     def _assess_person(self, person, msg: HeadPose, masks: bool) -> PersonCycle:
@@ -240,8 +248,9 @@ class GeoEngine:
         return PersonCycle(person.name, a, res, att, vis, target, events)
 
     def interactions(self, cycles: list[PersonCycle], stamp_ns: int) -> list[InteractionEvent]:
-        """The cycle's social events: mutual gaze, people gazing at each other, joint attention."""
-        attended = {c.person: (c.attention.name, c.attention.target_kind) for c in cycles}
+        """The cycle's social events: mutual gaze, people gazing at each other, joint attention; of
+        every person's latest decision, this cycle's or an earlier one's."""
+        attended = {**self._attended, **{c.person: (c.attention.name, c.attention.target_kind) for c in cycles}}
         faces = {}
         for p in self.knowledge.persons:
             h = self.world.heads.get(p.name)

@@ -1,9 +1,14 @@
 """Which head poses GEO assesses, chosen by their own stamps so that a replay chooses the same.
 
-The stamp clock is cut into slots one assessment period long (slot = stamp // period). Per
-person, the first pose of each new slot starts a cycle; a later pose of the same slot does not
-replace it before the cycle has taken it. Which poses are assessed is then a function of the
-poses alone, not of when they arrive, as long as GEO keeps up with one slot per cycle.
+The stamp clock is cut into slots one assessment period long. Per person, the first pose of each
+new slot starts a cycle for that person; a later pose of the same slot does not replace it before
+the cycle has taken it. Which poses are assessed is then a function of the poses alone, not of
+when they arrive, as long as GEO keeps up with one slot per cycle.
+
+With several persons, each person's slots are shifted by an equal share of the period (person k
+of P: ``k * period / P``): their poses come from the same marker frames, and their cycles then
+interleave instead of coming due together, so that a person's head target waits for that
+person's render alone, not for everyone's.
 """
 
 from __future__ import annotations
@@ -15,15 +20,17 @@ RESTART_SLOTS = 30
 
 
 class HeadPoseSlots:
-    def __init__(self, period_ns: int):
+    def __init__(self, period_ns: int, persons: tuple[str, ...] = ()):
         if period_ns <= 0:
             raise ValueError(f"period_ns must be positive, got {period_ns}")
         self.period_ns = period_ns
+        n = max(1, len(persons))
+        self._phase_ns = {name: k * period_ns // n for k, name in enumerate(persons)}  # others: 0
         self._held: dict[str, tuple[HeadPose, int]] = {}  # person -> (pose, receive time ns)
         self._slot: dict[str, int] = {}  # person -> slot of the last pose taken
 
     def _slot_of(self, msg: HeadPose) -> int:
-        return msg.stamp_ns // self.period_ns
+        return (msg.stamp_ns - self._phase_ns.get(msg.person, 0)) // self.period_ns
 
     def opens_slot(self, msg: HeadPose) -> bool:
         last = self._slot.get(msg.person)
@@ -42,8 +49,10 @@ class HeadPoseSlots:
         return any(self.opens_slot(m) for m, _ in self._held.values())
 
     def take(self) -> list[tuple[HeadPose, int]]:
-        """The held poses, for this cycle; their slots become the last assessed ones."""
-        held, self._held = self._held, {}
-        for m, _ in held.values():
+        """The held poses that open a new slot, for this cycle; their slots become the last
+        assessed ones. The others stay held until their own slot opens."""
+        due = [(m, r) for m, r in self._held.values() if self.opens_slot(m)]
+        for m, _ in due:
+            del self._held[m.person]
             self._slot[m.person] = self._slot_of(m)
-        return list(held.values())
+        return due
