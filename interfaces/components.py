@@ -292,7 +292,8 @@ GEO = Component(
             "assess",
             1 / 30,
             triggers=("head_pose",),
-            doc="render each person's view, assess, decide attention (on a fresh head pose)",
+            doc="render a person's view, assess, decide attention (on a fresh head pose; several "
+            "persons' cycles interleave, modules/geo/pose_slots.py)",
         ),
         Task(
             "place",
@@ -313,6 +314,13 @@ GEO = Component(
         Arg("dwell_s", DWELL_S, 0.4, doc="the dwell_s attribute at start"),
         Arg("cone_deg", CONE_DEG, None, doc="default: the person model's"),
         Arg("stale_s", Float(gt=0, le=60, unit="s"), 0.5, doc="a head pose older than this is stale"),
+        Arg(
+            "cycles_hz",
+            Float(gt=0, le=1000, unit="Hz"),
+            60.0,
+            doc="assessments a second, all persons together: each person at the assess task's 30 Hz "
+            "or this shared among them, the lower (three persons: 20 Hz each)",
+        ),
         Arg("rr_every", Int(ge=0), 6, doc="log images to rerun every Nth cycle (0: never)"),
         Arg(
             "place_budget_s",

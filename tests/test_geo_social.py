@@ -138,6 +138,33 @@ def test_two_persons_on_the_same_object_is_joint_attention_and_each_is_named():
     log_joint_attention(rec, rr, eng)  # lines from both heads to the cup
 
 
+def test_interleaved_cycles_one_person_each_still_see_joint_attention():
+    """With several persons, GEO's cycles interleave (one person each, modules/geo/pose_slots.py):
+    the social relations weigh every person's latest decision, not only this cycle's; and each
+    person's cycle goes out (``decided``) in the order asked, as soon as it is decided."""
+    from bench.geo_persons import seated
+
+    k2 = seated(K, 2)
+    eng = GeoEngine(k2)
+    eng.on_objects(_objects(k2, 1))
+    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0]))
+    cup = np.array([0.80, -0.30, 0.795])
+    social, order = [], []
+    for i in range(60):  # each person every other cycle, 60 cycles a second
+        t = 10**9 + i * 16_666_666
+        person = ("alice", "bob")[i % 2]
+        eng.on_head_pose(_head_at(person, cup, t, k2), t)
+        cycles = eng.decide(t, persons=[person], decided=lambda c: order.append(c.person))
+        assert [c.person for c in cycles] == [person]
+        social += eng.interactions(cycles, t)
+    assert order == ["alice", "bob"] * 30
+    assert [(e.relation, e.kind, e.persons, e.target) for e in social] == [
+        ("joint_attention", "start", ["alice", "bob"], "cup")
+    ]
+    both = eng.decide(t, persons=["bob", "alice"], decided=lambda c: order.append(c.person))
+    assert [c.person for c in both] == ["bob", "alice"] == order[-2:]  # the order asked
+
+
 def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
     """The robot's views are the same for every person of a cycle: its cameras render once, and
     each person's element is checked in them (the robot looks between the two, both in its cone)."""

@@ -1,20 +1,19 @@
 """The geo component: wires ``GeoEngine`` to ports, services and rerun.
 
 In ports: ``head_pose`` (held per person, modules/geo/pose_slots.py), ``objects`` (ViMan),
-``joint_state``. The ``assess`` task (30 Hz a person, each cycle started by the first head pose of
-a new 33 ms slot of the stamp clock, so that a replay assesses the same poses; each person's slots
-shifted by a share of the period, so that several persons' cycles interleave and a head target
-waits for one render, not for everyone's) applies the latest inputs, assesses the persons whose
-slot opened and publishes ``head_target`` (each person's attentional object and
-its centre, stamped with the head pose's ``stamp_ns``, so that latency is measurable from the
-marker frame; head_ctrl follows it while attention_behaviour's behaviour is ``follow``) and
-``events`` as soon as
-attention is decided, then checks whether the robot shares it (renders of its cameras) and
-publishes ``attention`` and ``visibility`` (per agent). The ``place`` task answers ``visible_to``
-(deferred off Zenoh's thread) at a lower priority, on a snapshot of the world model and a twin of
-the renderer's scene, never holding the assessment's lock while it renders; the placement search
-has a wall-time budget and yields between candidates. Bad inputs are refused with a counted,
-logged error; the component keeps running."""
+``joint_state``. The ``assess`` task (30 Hz a person, or ``cycles_hz`` shared among the persons
+when that is less) starts each cycle on the first head pose of a new slot of the stamp clock, so
+that a replay assesses the same poses; each person's slots are shifted by a share of the period, so
+that several persons' cycles interleave and a head target waits for one render, not everyone's. A
+cycle applies the latest inputs, assesses the persons whose slot opened and publishes
+``head_target`` (each person's attentional object and its centre, stamped with the head pose's
+``stamp_ns``, so that latency is measurable from the marker frame; head_ctrl follows it while
+attention_behaviour's behaviour is ``follow``) and ``events`` as soon as attention is decided,
+then checks whether the robot shares it (renders of its cameras) and publishes ``attention`` and
+``visibility`` (per agent). The ``place`` task answers ``visible_to`` (deferred off Zenoh's thread)
+at a lower priority, on a snapshot of the world model and a twin of the renderer's scene, never
+holding the assessment's lock while it renders; the placement search has a wall-time budget and
+yields between candidates. Bad inputs are refused with a counted, logged error; the component keeps running."""
 
 from __future__ import annotations
 
@@ -72,7 +71,8 @@ class Geo(ComponentShell):
         self._lock = threading.Lock()
         period_s = next(t.period_s for t in GEO.tasks if t.name == "assess")
         persons = tuple(p.name for p in self.knowledge.persons)
-        self._heads = HeadPoseSlots(int(period_s * 1e9), persons)  # which poses to assess, whose cycle
+        slot_s = max(period_s, len(persons) / self.args.cycles_hz)  # each person's assessment period
+        self._heads = HeadPoseSlots(int(slot_s * 1e9), persons)  # which poses to assess, whose cycle
         self._cycle = 0
         self._person_cycles: dict[str, int] = {}  # person -> cycles that assessed them
         self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
@@ -179,7 +179,7 @@ class Geo(ComponentShell):
         if self._cycle % 30 == 0:  # which inputs have gone quiet (a lost host: runtime/deployment.py)
             stale = [p for p in ("head_pose", "objects", "joint_state") if self.latest_age_s(p) > eng.stale_s]
             self.info["stale_inputs"] = ",".join(stale) or "none"
-        due = [m.person for m, _ in heads]
+        due = [m.person for m, _ in sorted(heads, key=lambda mr: mr[1])]  # the longest waiting first
         for name in due:  # the persons' cycles interleave: each person's own count paces its images
             self._person_cycles[name] = self._person_cycles.get(name, 0) + 1
         every = log_every(self.args, self.args.rr_every)
@@ -189,13 +189,7 @@ class Geo(ComponentShell):
             and images_mode(self.args) != "off"
         )
         with self._lock:
-            cycles = eng.decide(self.clock.now_ns(), masks=log_images, persons=due)
-        for c in cycles:  # the head targets first: the robot's view check is off their path
-            if c.head_target is not None:
-                self.publish("head_target", c.head_target)
-            for ev in c.events:
-                self.publish("events", ev)
-                self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
+            cycles = eng.decide(self.clock.now_ns(), masks=log_images, persons=due, decided=self._decided)
         if cycles:
             with self._lock:
                 social = eng.interactions(cycles, max(c.attention.stamp_ns for c in cycles))
@@ -228,6 +222,15 @@ class Geo(ComponentShell):
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)
+
+    def _decided(self, c: PersonCycle) -> None:
+        """A person's head target and events, out as soon as that person is decided: the robot's
+        view check and the other persons' renders are off their path."""
+        if c.head_target is not None:
+            self.publish("head_target", c.head_target)
+        for ev in c.events:
+            self.publish("events", ev)
+            self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
 
     def _log_annotations(self) -> None:
         """Segmentation ids -> element names and colours, for every person's id image and masks."""

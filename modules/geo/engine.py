@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -162,14 +162,22 @@ class GeoEngine:
 
     # --- the cycle -----------------------------------------------------------------------------
 
-    def decide(self, now_ns: int, masks: bool = False, persons: Collection[str] | None = None) -> list[PersonCycle]:
-        """Assess each person of ``persons`` (None: every person with a head pose) and decide their
-        attention and head target; a stale one, named or not, keeps its attention (input_stale).
+    def decide(
+        self,
+        now_ns: int,
+        masks: bool = False,
+        persons: Collection[str] | None = None,
+        decided: Callable[[PersonCycle], None] | None = None,
+    ) -> list[PersonCycle]:
+        """Assess each person of ``persons``, in that order (None: every person with a head pose),
+        and decide their attention and head target; a stale one, named or not, keeps its attention (input_stale).
         The head target is final here, so that it can go out before ``share`` renders the robot's
-        cameras: that check is off the marker-to-target path."""
+        cameras: that check is off the marker-to-target path. ``decided`` is called with each
+        person's cycle as soon as it is decided (its head target need not wait for the others')."""
         out = []
         self._cycle += 1  # the world moved since the last cycle: the robot's views are new
-        for person in self.knowledge.persons:
+        rank = {name: i for i, name in enumerate(persons or ())}  # in the order given, then the rest
+        for person in sorted(self.knowledge.persons, key=lambda p: rank.get(p.name, len(rank))):
             got = self._head_msgs.get(person.name)
             if got is None:
                 continue
@@ -188,11 +196,13 @@ class GeoEngine:
                     input_stale=True,
                     target_kind=self.target_kind(state.current),
                 )
-                out.append(PersonCycle(person.name, None, None, att, None, None))
-                continue
-            out.append(self._assess_person(person, msg, masks))
-        for c in out:
+                c = PersonCycle(person.name, None, None, att, None, None)
+            else:
+                c = self._assess_person(person, msg, masks)
             self._attended[c.person] = (c.attention.name, c.attention.target_kind)
+            out.append(c)
+            if decided is not None:
+                decided(c)
         return out
 
     def _assess_person(self, person, msg: HeadPose, masks: bool) -> PersonCycle:
