@@ -189,3 +189,31 @@ def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
     assert eng.mr.renders - before == len(k2.robot.cameras)  # once for both persons
     assert {c.attention.person: c.attention.shared for c in cycles} == {"alice": True, "bob": True}
     assert sum(len(c.robot_views) for c in cycles) == len(k2.robot.cameras)  # published once
+
+
+def test_interleaved_persons_share_the_robots_views_within_one_robot_frame():
+    """Two persons' cycles 16.7 ms apart (interleaved): the second's shared check reuses the robot's
+    camera views of the first (one robot frame, 33 ms, of stamps); a cycle a frame later renders."""
+    from bench.geo_persons import seated
+
+    k2 = seated(K, 2)
+    eng = GeoEngine(k2)
+    eng.on_objects(_objects(k2, 1))
+    cup, box = np.array(OBJECTS["cup"]), np.array(OBJECTS["small_box"])
+    pan, tilt = _neck_looking_at((cup + box) / 2)
+    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[pan, tilt], velocity_rad_s=[0, 0]))
+    renders = []
+    for i in range(80):  # past the dwell
+        t = 10**9 + i * 16_666_666
+        person, target = (("alice", box), ("bob", cup))[i % 2]
+        eng.on_head_pose(_head_at(person, target, t, k2), t)
+        eng._shared_cache = {}  # no reuse of a positive answer: every cycle checks
+        (c,) = eng.decide(t, persons=[person])
+        before = eng.mr.renders
+        eng.share(c)
+        renders.append(eng.mr.renders - before)
+    cams = len(k2.robot.cameras)
+    assert set(renders[-24:]) == {0, cams}
+    at = [i for i, n in enumerate(renders[-24:]) if n]
+    gaps = {b - a for a, b in zip(at, at[1:], strict=False)}
+    assert gaps <= {2, 3}  # never two cycles in a row (16.7 ms): once per 33 ms robot frame, at most

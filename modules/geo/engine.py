@@ -74,6 +74,11 @@ def visibility_msg(agent: str, a: Assessment, mu: float, cone_half_rad: float, s
     )
 
 
+#: The robot's camera views of the shared check are reused this long (of stamps: one frame of the
+#: robot's 30 Hz) by the checks of other persons, whose cycles interleave (modules/geo/pose_slots.py).
+ROBOT_VIEWS_REUSE_NS = 33_333_333
+
+
 class GeoEngine:
     def __init__(
         self,
@@ -103,8 +108,8 @@ class GeoEngine:
         self.rejected: Counter[str] = Counter()
         self.latest_visibility: dict[str, Visibility] = {}
         self._shared_cache: dict[int, int] = {}  # element_id -> stamp_ns of its last positive check
-        self._cycle = 0  # decide()'s count: the robot's views below are this cycle's
-        self._cycle_views: tuple[tuple, list[Assessment]] | None = None  # ((cycle, pan, tilt), views)
+        # the robot's views, ((stamp_ns, pan, tilt), views): reused for ROBOT_VIEWS_REUSE_NS of stamps
+        self._cycle_views: tuple[tuple, list[Assessment]] | None = None
         self._views_out: tuple | None = None  # the key of the views last handed to a PersonCycle
         self.social = SocialState()
 
@@ -175,7 +180,6 @@ class GeoEngine:
         cameras: that check is off the marker-to-target path. ``decided`` is called with each
         person's cycle as soon as it is decided (its head target need not wait for the others')."""
         out = []
-        self._cycle += 1  # the world moved since the last cycle: the robot's views are new
         rank = {name: i for i, name in enumerate(persons or ())}  # in the order given, then the rest
         for person in sorted(self.knowledge.persons, key=lambda p: rank.get(p.name, len(rank))):
             got = self._head_msgs.get(person.name)
@@ -316,10 +320,10 @@ class GeoEngine:
         angle = float(np.arccos(np.clip(T_view[:3, 2] @ d / max(np.linalg.norm(d), 1e-9), -1, 1)))
         if angle > self.config.cone_half_rad:
             return False, []  # the robot looks elsewhere: no need to render its cameras (several persons)
-        key = (self._cycle, pan, tilt)
-        if self._cycle_views is not None and self._cycle_views[0] == key:
-            views = self._cycle_views[1]  # rendered for another person of this cycle
-        else:  # the cameras render once a cycle, whichever persons' elements they check
+        last = self._cycle_views
+        if last is not None and last[0][1:] == (pan, tilt) and 0 <= stamp_ns - last[0][0] < ROBOT_VIEWS_REUSE_NS:
+            views = last[1]  # rendered for another person's check within the same robot frame
+        else:  # the cameras render at most once a robot frame, whichever persons' elements they check
             views = []
             for name in robot.cameras:
                 v = self._robot_view(name, pan, tilt)
@@ -328,7 +332,7 @@ class GeoEngine:
                 self.latest_visibility[v.name] = visibility_msg(
                     v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns
                 )
-            self._cycle_views = (key, views)
+            self._cycle_views = ((stamp_ns, pan, tilt), views)
         ok = True
         for a in views:
             e = a.get(element_id)
