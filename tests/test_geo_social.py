@@ -165,9 +165,8 @@ def test_interleaved_cycles_one_person_each_still_see_joint_attention():
     assert [c.person for c in both] == ["bob", "alice"] == order[-2:]  # the order asked
 
 
-def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
-    """The robot's views are the same for every person of a cycle: its cameras render once, and
-    each person's element is checked in them (the robot looks between the two, both in its cone)."""
+def _two_persons_robot_between_cup_and_box():
+    """Two seated persons; the robot looks between the cup and the small box (both in its cone)."""
     from bench.geo_persons import seated
 
     k2 = seated(K, 2)
@@ -176,6 +175,13 @@ def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
     cup, box = np.array(OBJECTS["cup"]), np.array(OBJECTS["small_box"])
     pan, tilt = _neck_looking_at((cup + box) / 2)
     eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[pan, tilt], velocity_rad_s=[0, 0]))
+    return k2, eng, cup, box
+
+
+def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
+    """The robot's views are the same for every person of a cycle: its cameras render once, and
+    each person's element is checked in them (the robot looks between the two, both in its cone)."""
+    k2, eng, cup, box = _two_persons_robot_between_cup_and_box()
     for i in range(30):
         t = 10**9 + i * 33_333_333
         for person, target in (("alice", box), ("bob", cup)):
@@ -194,14 +200,7 @@ def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
 def test_interleaved_persons_share_the_robots_views_within_one_robot_frame():
     """Two persons' cycles 16.7 ms apart (interleaved): the second's shared check reuses the robot's
     camera views of the first (one robot frame, 33 ms, of stamps); a cycle a frame later renders."""
-    from bench.geo_persons import seated
-
-    k2 = seated(K, 2)
-    eng = GeoEngine(k2)
-    eng.on_objects(_objects(k2, 1))
-    cup, box = np.array(OBJECTS["cup"]), np.array(OBJECTS["small_box"])
-    pan, tilt = _neck_looking_at((cup + box) / 2)
-    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[pan, tilt], velocity_rad_s=[0, 0]))
+    k2, eng, cup, box = _two_persons_robot_between_cup_and_box()
     renders = []
     for i in range(80):  # past the dwell
         t = 10**9 + i * 16_666_666
