@@ -394,7 +394,7 @@ class Launch:
         """``link_down`` / ``link_up`` in events.jsonl when this host's router loses or regains the
         deployment's router (Zenoh reconnects by itself, every deployment.RETRY_MS); on the router
         host, when the last other host's router goes and when one comes."""
-        down_at = 0.0
+        down_at: float | None = None  # the first link_up (on the router host) ends no outage
         while not self.stopping.wait(0.1):
             session = self.session
             if session is None:
@@ -410,8 +410,8 @@ class Launch:
             if up:
                 if self.timesync is not None:
                     self.timesync.burst()
-                down_s = round(time.monotonic() - down_at, 3)
-                self.event("link_up", host=self.host, at_ns=at_ns, down_s=down_s, **self.clock_status())
+                outage = {} if down_at is None else {"down_s": round(time.monotonic() - down_at, 3)}
+                self.event("link_up", host=self.host, at_ns=at_ns, **outage, **self.clock_status())
             else:
                 down_at = time.monotonic()
                 self.event("link_down", host=self.host, at_ns=at_ns, router=self.deployment.router_endpoint)
