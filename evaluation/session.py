@@ -14,6 +14,7 @@ that component's log, and exit code 1. Ctrl-C stops it at any stage.
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import os
 import pickle
@@ -167,20 +168,25 @@ def run_once(
 
 
 #: the evaluation's record of a run (truth, attention, head targets, switches), for scoring again
-RECORD_FILE = "scoring_record.pkl"
+RECORD_FILE = "scoring_record.pkl.gz"
 
 
 def save_record(rec: Recorder, run_dir: Path) -> None:
     """Keep what the score was computed from (``python -m evaluation.rescore RUN_DIR`` scores it
-    again with today's rules: a change of scoring is measured on the same runs)."""
-    (run_dir / RECORD_FILE).write_bytes(pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL))
+    again with today's rules: a change of scoring is measured on the same runs). Compressed: about
+    a quarter of the run's recording (20 s, two persons: 0.8 MB)."""
+    data = pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL)
+    (run_dir / RECORD_FILE).write_bytes(gzip.compress(data, compresslevel=3))
 
 
 def load_record(run_dir: Path) -> Recorder:
     path = run_dir / RECORD_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no scoring record (runs made before it was kept, or not by eval)")
-    rec = pickle.loads(path.read_bytes())
+    try:
+        rec = pickle.loads(gzip.decompress(path.read_bytes()))
+    except (OSError, EOFError, pickle.UnpicklingError) as e:
+        raise ValueError(f"{path}: not a scoring record ({e})") from None
     if not isinstance(rec, Recorder):
         raise ValueError(f"{path}: not a scoring record")
     return rec

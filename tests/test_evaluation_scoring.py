@@ -399,6 +399,11 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
     assert row["phase_accuracy"] == pytest.approx(2 / 3)
     assert rescore_main([str(tmp_path)]) == 0
     assert "pooled: 2/3" in capsys.readouterr().out
-    (tmp_path / RECORD_FILE).write_bytes(b"\x80\x04K\x01.")  # a pickle of the number 1
+    import gzip
+
+    (tmp_path / RECORD_FILE).write_bytes(gzip.compress(b"\x80\x04K\x01."))  # a pickle of the number 1
+    with pytest.raises(ValueError, match="not a scoring record"):
+        load_record(tmp_path)
+    (tmp_path / RECORD_FILE).write_bytes(b"not gzip at all")
     with pytest.raises(ValueError, match="not a scoring record"):
         load_record(tmp_path)
