@@ -129,14 +129,19 @@ class PersonTracker:
     def last(self) -> TrackOutput | None:
         return self._out
 
-    def predicted_markers(self, stamp_ns: int) -> np.ndarray | None:
-        """Where the last fit and the cap's velocity put its markers (N, 3) at ``stamp_ns``; None
+    def predicted_pose(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(R, t)`` where the last fit and the cap's velocity put the head at ``stamp_ns``; None
         without a recent fit."""
         if self._last_fit is None or not self.recent(stamp_ns):
             return None
         T = self._last_fit.T
         dt = max(0.0, (stamp_ns - (self._last_stamp_ns or stamp_ns)) * 1e-9)
-        return self.cap.p_head_markers @ T[:3, :3].T + (T[:3, 3] + self._vel * min(dt, 0.05))
+        return T[:3, :3], T[:3, 3] + self._vel * min(dt, 0.05)
+
+    def predicted_markers(self, stamp_ns: int) -> np.ndarray | None:
+        """Where ``predicted_pose`` puts the cap's markers (N, 3); None without a recent fit."""
+        pose = self.predicted_pose(stamp_ns)
+        return None if pose is None else self.cap.p_head_markers @ pose[0].T + pose[1]
 
     # --- identification ---------------------------------------------------------------------------
 
@@ -565,16 +570,14 @@ class MultiTracker:
         """The persons whose prediction alone identifies their cap, each with its assignment (point
         indices) and fit: what ``PersonTracker.step`` would find for them, in a few numpy calls."""
         trs = self._trackers
-        act = [k for k, tr in enumerate(trs) if tr._last_fit is not None and tr.recent(now)]
+        poses = [(k, tr.predicted_pose(now)) for k, tr in enumerate(trs)]
+        poses = [(k, pose) for k, pose in poses if pose is not None]
         cand = np.flatnonzero(valid)
-        if not act or len(cand) < 3:
+        if not poses or len(cand) < 3:
             return {}
-        act = np.array(act)
-        T_last = np.stack([trs[k]._last_fit.T for k in act])
-        ahead_s = np.array([max(0.0, (now - (trs[k]._last_stamp_ns or now)) * 1e-9) for k in act])
-        vel = np.stack([trs[k]._vel for k in act])
-        t = T_last[:, :3, 3] + vel * np.minimum(ahead_s, 0.05)[:, None]
-        pred = np.einsum("anj,aij->ani", self._model[act], T_last[:, :3, :3]) + t[:, None]  # (A, n_max, 3)
+        act = np.array([k for k, _ in poses])
+        R_pred, t_pred = np.stack([pose[0] for _, pose in poses]), np.stack([pose[1] for _, pose in poses])
+        pred = np.einsum("anj,aij->ani", self._model[act], R_pred) + t_pred[:, None]  # (A, n_max, 3)
         real = self._real[act]
         rows, pts = pred[real], p[cand]  # every predicted marker, every usable point
         centre = rows.mean(axis=0)
