@@ -268,17 +268,14 @@ class PersonTracker:
         b = np.zeros((len(ok), self.cap.n, 3))
         b[seen[ok]] = p[np.stack(assigns)[ok][seen[ok]]]
         a = np.broadcast_to(self.cap.p_head_markers, b.shape)
-        R, t = kabsch_many(a, b, w)
-        res = np.linalg.norm(a @ np.transpose(R, (0, 2, 1)) + t[:, None] - b, axis=2) * w
+        R, t, res = _fit_batch(a, b, w)
         c = self.config
         for s, k in enumerate(ok):
             if res[s].max() > c.outlier_m:
                 out[k] = self._fit(assigns[k], p)  # a marker to reject
                 continue
             used = np.flatnonzero(seen[k])
-            T = np.eye(4)
-            T[:3, :3], T[:3, 3] = R[s], t[s]
-            fit = FitResult(T, used, res[s, used], np.zeros(0, dtype=int))
+            fit = _fit_result(R[s], t[s], used, res[s, used])
             out[k] = fit if fit.rms_m <= c.max_rms_m else None
         return out
 
@@ -491,6 +488,20 @@ def _learn_offsets_many(full_frames: list[tuple[PersonTracker, np.ndarray, np.nd
             k += 1
 
 
+def _fit_batch(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fits of model points ``a`` onto observed ``b`` (S, N, 3), weights ``w`` (S, N) 1 or 0: ``R``
+    (S, 3, 3), ``t`` (S, 3) and each point's residual (S, N), 0 where not used."""
+    R, t = kabsch_many(a, b, w)
+    return R, t, np.linalg.norm(a @ np.transpose(R, (0, 2, 1)) + t[:, None] - b, axis=2) * w
+
+
+def _fit_result(R: np.ndarray, t: np.ndarray, used: np.ndarray, residuals_m: np.ndarray) -> FitResult:
+    """One fit of a batch, with nothing rejected."""
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return FitResult(T, used, residuals_m, np.zeros(0, dtype=int))
+
+
 def _rigid_inv(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The 4x4 inverse of the rigid transform (R, t), in closed form."""
     T = np.eye(4)
@@ -600,8 +611,7 @@ class MultiTracker:
         b = np.zeros((len(sel), real.shape[1], 3))
         b[seen_s] = pts[local_s[seen_s]]
         model = self._model[ks]
-        R, t = kabsch_many(model, b, seen_s.astype(float))
-        res = np.linalg.norm(np.einsum("sij,snj->sni", R, model) + t[:, None] - b, axis=2) * seen_s
+        R, t, res = _fit_batch(model, b, seen_s.astype(float))
         rms = np.sqrt(np.sum(res**2, axis=1) / count[sel])
         ok = (res.max(axis=1) <= self._outlier_m[ks]) & (rms <= self._max_rms_m[ks])
         sure = ok & (count[sel] >= self._need[ks])
@@ -620,8 +630,6 @@ class MultiTracker:
             tr = trs[ks[s]]
             loc = local_s[s, : tr.cap.n]
             used = np.flatnonzero(loc >= 0)
-            T = np.eye(4)
-            T[:3, :3], T[:3, 3] = R[s], t[s]
             assign = np.where(loc >= 0, cand[np.maximum(loc, 0)], -1)
-            out[tr.cap.person] = (assign, FitResult(T, used, res[s, used], np.zeros(0, dtype=int)))
+            out[tr.cap.person] = (assign, _fit_result(R[s], t[s], used, res[s, used]))
         return out
