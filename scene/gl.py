@@ -1,7 +1,8 @@
 """Headless OpenGL for pyrender, set up in one place: EGL (Mesa llvmpipe on CPU machines).
 
 Import pyrender through ``pyrender()`` so that the platform and llvmpipe's threading are chosen
-before PyOpenGL loads and numpy 2's missing ``np.infty`` (still used by pyrender) is aliased.
+before PyOpenGL loads and numpy 2's missing ``np.infty`` (still used by pyrender) is aliased, and
+pyrender's uniform setter is replaced by one that keeps the locations (scene/gl_uniforms.py).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ def pyrender():
         np.infty = np.inf  # type: ignore[attr-defined]
     import pyrender as _pyrender
 
+    from scene.gl_uniforms import install
+
+    install(_pyrender.shader_program.ShaderProgram)  # its locations kept: a quarter of a render's CPU
     return _pyrender
 
 

@@ -18,6 +18,7 @@ import trimesh
 from modules.geo.elements import Element
 from modules.geo.view import View
 from scene.gl import GL_LOCK, pyrender, release_context, shared_renderer
+from scene.gl_seg import render_seg
 
 _FLIP_YZ = np.diag([1.0, -1.0, -1.0, 1.0])  # optical frame -> GL camera frame (looks along -Z)
 
@@ -99,7 +100,7 @@ class MentalRotation:
         with GL_LOCK:  # one renderer per process, usable from any thread
             r = shared_renderer(view.width, view.height, samples=1)  # no multisample buffer to resolve
             try:
-                colour, _depth = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
+                colour = render_seg(r, self.scene, seg)
             finally:
                 release_context(r)
         self.renders += 1

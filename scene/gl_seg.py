@@ -1,0 +1,115 @@
+"""A segmentation render drawn without pyrender's per-primitive bookkeeping: GEO's id images.
+
+pyrender 0.1.45's forward pass sets the camera's uniforms, looks the shader program up and sets
+the same culling, blending and polygon state again for every primitive, through PyOpenGL's checked
+wrappers. For an id image none of that changes between primitives: one program, one camera, one
+state. ``render_seg`` draws pyrender's own uploaded primitives with pyrender's own segmentation
+program, in pyrender's order (solid nodes furthest first, as ``Renderer._sorted_mesh_nodes``), with
+the camera set once and each primitive costing a colour, a pose and a draw. The image is pyrender's
+to the bit (tests/test_gl_seg.py); the 320x240 render of ten objects took 35 % less CPU
+(docs/PERFORMANCE.md, round 6).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from scene.gl import pyrender
+
+
+def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
+    """The colour image (H, W, 3) uint8 of ``scene`` with each node of ``seg_node_map`` flat in
+    its (3,) 0..255 colour and every other node left out, as ``offscreen.render(scene,
+    RenderFlags.SEG, seg_node_map)`` draws it. Hold ``scene.gl.GL_LOCK`` around the call."""
+    pr = pyrender()
+    from OpenGL.GL import (
+        GL_BACK,
+        GL_BLEND,
+        GL_COLOR_BUFFER_BIT,
+        GL_CULL_FACE,
+        GL_DEPTH_BUFFER_BIT,
+        GL_FILL,
+        GL_FRONT_AND_BACK,
+        GL_MULTISAMPLE,
+        GL_ONE,
+        GL_PROGRAM_POINT_SIZE,
+        GL_UNSIGNED_INT,
+        GL_ZERO,
+        glBlendFunc,
+        glClear,
+        glClearColor,
+        glCullFace,
+        glDisable,
+        glEnable,
+        glFlush,
+        glPointSize,
+        glPolygonMode,
+    )
+    from OpenGL.raw.GL.VERSION import GL_3_0 as gl3
+    from OpenGL.raw.GL.VERSION import GL_3_1 as gl31
+
+    flags = pr.RenderFlags.SEG | pr.RenderFlags.OFFSCREEN
+    inner = offscreen._renderer
+    offscreen._platform.make_current()
+    inner.viewport_width, inner.viewport_height = offscreen.viewport_width, offscreen.viewport_height
+    inner._update_context(scene, flags)  # meshes new to the context are uploaded (once)
+    inner._configure_forward_pass_viewport(flags)
+    glClearColor(0.0, 0.0, 0.0, 1.0)
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT)
+    glDisable(GL_MULTISAMPLE)
+    glEnable(GL_CULL_FACE)
+    glEnable(GL_BLEND)
+    glCullFace(GL_BACK)
+    glBlendFunc(GL_ONE, GL_ZERO)
+    glPolygonMode(GL_FRONT_AND_BACK, GL_FILL)
+    glDisable(GL_PROGRAM_POINT_SIZE)
+    V, P = inner._get_camera_matrices(scene)
+    cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
+    program = None
+    for node in _sorted_solid_first(scene, cam_pos):
+        mesh = node.mesh
+        if not mesh.is_visible or node not in seg_node_map:
+            continue
+        colour = np.asarray(seg_node_map[node], dtype=float) / 255.0
+        pose = scene.get_pose(node)
+        for primitive in mesh.primitives:
+            p = inner._get_primitive_program(primitive, flags, pr.constants.ProgramFlags.USE_MATERIAL)
+            if p is not program:
+                program = p
+                program._bind()
+                program.set_uniform("V", V)
+                program.set_uniform("P", P)
+                program.set_uniform("cam_pos", cam_pos)
+            program.set_uniform("color", colour)
+            program.set_uniform("M", pose)
+            gl3.glBindVertexArray(primitive._vaid)
+            count = 1 if primitive.poses is None else len(primitive.poses)
+            if primitive.mode == pr.constants.GLTF.POINTS:
+                glEnable(GL_PROGRAM_POINT_SIZE)
+                glPointSize(inner.point_size)
+            if primitive.indices is not None:
+                gl31.glDrawElementsInstanced(
+                    primitive.mode, primitive.indices.size, GL_UNSIGNED_INT, ctypes.c_void_p(0), count
+                )
+            else:
+                gl31.glDrawArraysInstanced(primitive.mode, 0, len(primitive.positions), count)
+            if primitive.mode == pr.constants.GLTF.POINTS:
+                glDisable(GL_PROGRAM_POINT_SIZE)
+            gl3.glBindVertexArray(0)
+    if program is not None:
+        program._unbind()
+    glFlush()
+    colour_image, _ = inner._read_main_framebuffer(scene, flags)
+    offscreen._platform.make_uncurrent()
+    return colour_image
+
+
+def _sorted_solid_first(scene, cam_pos: np.ndarray) -> list:
+    """pyrender's drawing order: solid nodes, then transparent ones, each furthest first."""
+    solid = [n for n in scene.mesh_nodes if not n.mesh.is_transparent]
+    transparent = [n for n in scene.mesh_nodes if n.mesh.is_transparent]
+    for nodes in (solid, transparent):
+        nodes.sort(key=lambda n: -np.linalg.norm(scene.get_pose(n)[:3, 3] - cam_pos))
+    return solid + transparent
