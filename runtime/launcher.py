@@ -39,6 +39,7 @@ from runtime.disk_guard import CHECK_S, DiskGuard
 from runtime.live_launches import new_router_endpoint, register, unregister
 from runtime.priority import (
     SPARE_NICENESS,
+    SPARE_POLICY,
     can_raise_priority,
     loop_niceness,
     set_niceness,
@@ -63,8 +64,9 @@ CONFIG_ERROR_EXIT = EXIT_CONFIG
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
-def _child_setup(niceness: int) -> None:
-    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), take its niceness."""
+def _child_setup(niceness: int, policy: int | None = None) -> None:
+    """In the child before exec: die with the launcher (PR_SET_PDEATHSIG), take its niceness
+    (and its scheduling policy: a warm spare's ``SCHED_IDLE``)."""
     if _libc is not None:
         _libc.prctl(1, signal.SIGTERM)
     if niceness != os.getpriority(os.PRIO_PROCESS, 0):
@@ -72,6 +74,11 @@ def _child_setup(niceness: int) -> None:
             os.setpriority(os.PRIO_PROCESS, 0, niceness)
         except OSError:
             pass  # not allowed: the launcher's own
+    if policy is not None:
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(0))
+        except OSError:
+            pass  # not allowed: the normal policy
 
 
 class LaunchError(RuntimeError):
@@ -427,7 +434,9 @@ class Launch:
 
     # --- supervision --------------------------------------------------------------------------
 
-    def _popen(self, child: Child, argv: list[str], stdin, niceness: int = 0) -> subprocess.Popen:
+    def _popen(
+        self, child: Child, argv: list[str], stdin, niceness: int = 0, policy: int | None = None
+    ) -> subprocess.Popen:
         env = dict(
             os.environ,
             SA_ROUTER=self.router,
@@ -454,7 +463,7 @@ class Launch:
                 stderr=subprocess.STDOUT,
                 env=env,
                 stdin=stdin,
-                preexec_fn=lambda: _child_setup(niceness),
+                preexec_fn=lambda: _child_setup(niceness, policy),
             )
 
     def _spawn_spare(self, child: Child) -> None:
@@ -462,7 +471,8 @@ class Launch:
         It warms up at the lowest priority when this launcher may give the priority back on
         promotion (runtime/priority.py), so that spares never slow the running loop."""
         niceness = SPARE_NICENESS if self._may_renice else self.niceness
-        child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE, niceness)
+        policy = SPARE_POLICY if self._may_renice else None
+        child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE, niceness, policy)
         child.spare_argc = len(child.argv)
 
     def _promote_spare(self, child: Child) -> bool:
@@ -471,7 +481,7 @@ class Launch:
             return False
         try:
             if self._may_renice:
-                set_niceness(self.niceness, spare.pid)  # the loop's
+                set_niceness(self.niceness, spare.pid, normal_policy=True)  # the loop's
             spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc :])}\n".encode())
             spare.stdin.flush()
         except OSError:

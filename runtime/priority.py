@@ -1,8 +1,9 @@
 """Niceness of whole processes: Linux keeps one per thread, so a process is reniced thread by thread.
 
-Warm spares import and load at the lowest priority (``SPARE_NICENESS``) so that five of them
+Warm spares import and load at the lowest priority (``SPARE_NICENESS``, and Linux's
+``SCHED_IDLE`` policy: they run only on a processor nothing else wants) so that five of them
 warming up do not take the processors from the running loop; a promoted spare is given its
-component's niceness back, which needs the right to raise a priority (root with CAP_SYS_NICE, or
+component's niceness and the normal policy back, which needs the right to raise a priority (root with CAP_SYS_NICE, or
 an RLIMIT_NICE that allows it). ``can_raise_priority`` tells whether this process has it.
 """
 
@@ -12,6 +13,9 @@ import os
 import threading
 
 SPARE_NICENESS = 19
+#: the scheduling policy of a warm spare (None where Linux's SCHED_IDLE is not available): at
+#: niceness 19 alone, six spares importing took 12 % of a core from a saturated loop (three_people)
+SPARE_POLICY = getattr(os, "SCHED_IDLE", None)
 #: the loop's processes (components, and the router's threads in the launcher) run this much
 #: above the default priority where that is allowed (``SA_LOOP_NICENESS``; 0: the default), as
 #: GenoM runs its tasks at a priority of their own: another program on the machine, a flood of
@@ -65,9 +69,10 @@ def set_threads_niceness(tids, niceness: int) -> None:
             continue
 
 
-def set_niceness(niceness: int, pid: int | None = None) -> None:
-    """Every thread of process ``pid`` (default: this one) to ``niceness``; raises OSError
-    (PermissionError when lowering it is not allowed, ProcessLookupError when it is gone)."""
+def set_niceness(niceness: int, pid: int | None = None, normal_policy: bool = False) -> None:
+    """Every thread of process ``pid`` (default: this one) to ``niceness`` (and, with
+    ``normal_policy``, to the normal scheduling policy, from a spare's ``SCHED_IDLE``); raises
+    OSError (PermissionError when lowering it is not allowed, ProcessLookupError when it is gone)."""
     pid = pid or os.getpid()
     try:
         tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
@@ -75,6 +80,8 @@ def set_niceness(niceness: int, pid: int | None = None) -> None:
         raise ProcessLookupError(f"no process {pid}") from None
     for tid in tids:
         try:
+            if normal_policy and os.sched_getscheduler(tid) != os.SCHED_OTHER:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
             os.setpriority(os.PRIO_PROCESS, tid, niceness)
         except ProcessLookupError:
             continue  # a thread that ended meanwhile

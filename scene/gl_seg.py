@@ -68,6 +68,7 @@ def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
     V, P = inner._get_camera_matrices(scene)
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program = None
+    programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
     for node in _sorted_solid_first(scene, cam_pos):
         mesh = node.mesh
         if not mesh.is_visible or node not in seg_node_map:
@@ -75,7 +76,12 @@ def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
         colour = np.asarray(seg_node_map[node], dtype=float) / 255.0
         pose = scene.get_pose(node)
         for primitive in mesh.primitives:
-            p = inner._get_primitive_program(primitive, flags, pr.constants.ProgramFlags.USE_MATERIAL)
+            key = (primitive.buf_flags, primitive.material.tex_flags, type(primitive.material))
+            p = programs.get(key)
+            if p is None:
+                p = programs[key] = inner._get_primitive_program(
+                    primitive, flags, pr.constants.ProgramFlags.USE_MATERIAL
+                )
             if p is not program:
                 program = p
                 program._bind()

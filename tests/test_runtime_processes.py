@@ -171,18 +171,24 @@ def _niceness_of_threads(pid: int) -> set[int]:
     return out
 
 
+def _policies_of_threads(pid: int) -> set[int]:
+    return {os.sched_getscheduler(int(tid)) for tid in os.listdir(f"/proc/{pid}/task")}
+
+
 def test_warm_spares_wait_at_low_priority_and_a_promoted_one_gets_it_back(launch, client):
-    from runtime.priority import LOOP_NICENESS, SPARE_NICENESS, can_raise_priority, can_set_niceness
+    from runtime.priority import LOOP_NICENESS, SPARE_NICENESS, SPARE_POLICY, can_raise_priority, can_set_niceness
 
     if not can_raise_priority():
         pytest.skip("this user may not lower a niceness: spares run at the component's")
     spare = launch.children["echo"].spare
     assert spare is not None and spare.poll() is None
     assert _niceness_of_threads(spare.pid) == {SPARE_NICENESS}
+    assert _policies_of_threads(spare.pid) == {SPARE_POLICY}  # runs only where nothing else would
     own = os.getpriority(os.PRIO_PROCESS, 0)
     assert launch.niceness == (max(-20, own + LOOP_NICENESS) if can_set_niceness(own + LOOP_NICENESS) else own)
     assert _niceness_of_threads(launch.pids()["echo"]) == {launch.niceness}  # the loop's, above the default
     os.kill(launch.pids()["echo"], signal.SIGKILL)
     assert wait_until(lambda: launch.pids().get("echo") == spare.pid and "echo" in client.alive(), 10.0)
     assert _niceness_of_threads(spare.pid) == {launch.niceness}
+    assert _policies_of_threads(spare.pid) == {os.SCHED_OTHER}
     assert client.call("echo", "add", {"a": 2, "b": 3}) == 5
