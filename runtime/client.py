@@ -5,7 +5,6 @@ Used by ``shared-attention ps`` and ``call``, by the evaluation and by the tests
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from collections.abc import Callable
@@ -16,6 +15,7 @@ import zenoh
 from interfaces import keys
 from interfaces.codec import DecodeError, decode
 from interfaces.messages import ComponentState, Message
+from runtime.services import decode_json, encode_json
 from runtime.zenoh_session import COMPONENT_CONNECT_S, open_client
 
 
@@ -63,12 +63,12 @@ class Client:
         return self.latest(component, "state", ComponentState, timeout_s)
 
     def call(self, component: str, service: str, args: dict[str, Any] | None = None, timeout_s: float = 5.0) -> Any:
-        payload = json.dumps(args or {}).encode()
+        payload = encode_json(args or {})
         replies = list(self.session.get(keys.service_key(component, service), payload=payload, timeout=timeout_s))
         for reply in replies:
             if reply.ok is not None:
-                return json.loads(reply.ok.payload.to_bytes())["result"]
-            err = json.loads(reply.err.payload.to_bytes())
+                return decode_json(reply.ok.payload.to_bytes())["result"]
+            err = decode_json(reply.err.payload.to_bytes())
             raise ServiceCallError(err.get("error", "failed"), err.get("message", ""))
         raise ServiceCallError("unavailable", f"no reply from {component}/{service} within {timeout_s} s")
 
