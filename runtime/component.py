@@ -47,6 +47,7 @@ from runtime.port_record import SKIPPED, log_port
 from runtime.ports import InPortBinding, OutPortBinding
 from runtime.ratelimit import RateLimitedLog
 from runtime.rerun_blueprint import set_time_ns
+from runtime.rerun_scalars import ScalarColumns
 from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
 from runtime.tasks import Task
 
@@ -96,6 +97,8 @@ class ComponentShell:
         self._deferred: dict[str, queue.Queue] = {}
         self._token = None
         self.timesync = None  # runtime/timesync_zenoh.TimeSync on a deployment: the outputs' clock flag
+        self.scalars: ScalarColumns | None = None  # the recording's (runtime/run.py); None: logged at once
+        self._rr_stamp_ns = 0
         self.host = os.environ.get("SA_HOST", "")
 
     # --- to override ------------------------------------------------------------------------
@@ -148,6 +151,15 @@ class ComponentShell:
 
     def log_time(self, stamp_ns: int) -> None:
         set_time_ns(self.rr, stamp_ns)
+        self._rr_stamp_ns = int(stamp_ns)
+
+    def log_scalar(self, path: str, value: float) -> None:
+        """One point of the plot at ``path``, at the stamp of the last ``log_time``: gathered and
+        sent as columns by the recording (runtime/rerun_scalars.py), else logged at once."""
+        if self.scalars is not None:
+            self.scalars.add(path, self._rr_stamp_ns, value)
+        elif self.rr is not None:
+            self.rr.log(path, rr.Scalars(float(value)))
 
     def defer(self, service: str, maxsize: int = 8) -> queue.Queue:
         """Answer function service ``service`` off Zenoh's thread: its validated calls go to the

@@ -5,6 +5,7 @@ Each process saves ``<run_dir>/rrd/seg-NNNN/<component>-<pid>.rrd`` with the ses
 start (``SA_SEGMENT_EPOCH_NS``) divided by the segment length (``SA_SEGMENT_S``, 600 s by
 default): at each boundary a process closes its file (footer written) and opens the next one,
 which starts with every static logged so far (meshes, annotation contexts: ``StaticMemoStream``).
+Scalar plots are gathered and sent as columns every ``SCALAR_FLUSH_S`` (runtime/rerun_scalars.py).
 Every ``FLUSH_S`` it flushes, so a process, or the whole machine, that dies loses at most that
 much of the segment being written; ``rerun rrd merge`` reads a file cut short (no footer, a torn
 last message) up to its last whole message. Parts are written without rerun's footer (a manifest
@@ -41,6 +42,7 @@ import numpy as np
 import rerun as rr
 
 from runtime.rerun_blueprint import log_world_conventions
+from runtime.rerun_scalars import SCALAR_FLUSH_S, ScalarColumns
 
 APP_ID = "shared_attention"
 RR_MODES = ("full", "reduced", "off")
@@ -245,8 +247,10 @@ class SegmentedRecording:
         self._stop = threading.Event()
         if self.run_dir is None or not recording_id or not enabled:
             self.stream = rr.RecordingStream(APP_ID, default_enabled=False)
+            self.scalars = ScalarColumns(enabled=False)
             self.segment = -1
             return
+        self.scalars = ScalarColumns()  # the components' plots, sent as columns by the flush thread
         self.stream = StaticMemoStream(APP_ID, recording_id=recording_id)
         self.segment = segment_index(time.time_ns(), self.epoch_ns, segment_s)
         self._open(self._path(self.segment))
@@ -297,6 +301,7 @@ class SegmentedRecording:
         if self.stopped:
             return
         self.stopped = True
+        self.scalars.enabled = False
         old, self.stream = self.stream, rr.RecordingStream(APP_ID, default_enabled=False)
         if self.on_swap is not None:
             self.on_swap(self.stream)
@@ -305,15 +310,20 @@ class SegmentedRecording:
         log.warning("%s: recording stopped (%s)", self.component, self.run_dir / "rrd" / STOP_FILE)
 
     def _loop(self) -> None:
-        while not self._stop.wait(FLUSH_S):
+        last_tick = time.monotonic()
+        while not self._stop.wait(SCALAR_FLUSH_S):
             try:
-                self.tick()
+                self.scalars.flush(self.stream)
+                if time.monotonic() - last_tick >= FLUSH_S:
+                    last_tick = time.monotonic()
+                    self.tick()
             except Exception as e:  # recording must never stop the component
                 log.warning("recording: %s", e)
 
     def close(self, timeout_s: float = 5.0) -> None:
         self._stop.set()
         try:
+            self.scalars.flush(self.stream, yield_s=0.0)
             self.stream.flush(timeout_sec=timeout_s)
         except Exception:
             pass

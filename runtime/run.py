@@ -132,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     recording = SegmentedRecording.from_env(name, args.run_dir, args.rr_level)
     shell = cls(args, session, knowledge, clock, recording.stream)
     shell.timesync = timesync
+    shell.scalars = recording.scalars
     recording.on_swap = lambda stream: setattr(shell, "rr", stream)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: shell.stopping.set())

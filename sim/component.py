@@ -197,9 +197,9 @@ class Simulator(ComponentShell):
         eyes = self.core.knowledge.person(st.person).eyes_world(T)
         self.rr.log(f"{base}/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
         for w in truth.watches:
-            self.rr.log(f"{base}/watch/{w.name}", rr.Scalars(w.watch))
+            self.log_scalar(f"{base}/watch/{w.name}", w.watch)
         ids = {o.name: o.object_id for o in self.core.knowledge.objects}
-        self.rr.log(f"attention/{st.person}/truth", rr.Scalars(float(ids.get(truth.attended, -1))))
+        self.log_scalar(f"attention/{st.person}/truth", float(ids.get(truth.attended, -1)))
         if truth.attended != self._attended.get(st.person):
             self._attended[st.person] = truth.attended
             who = f"{st.person}: " if many else ""

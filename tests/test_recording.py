@@ -255,3 +255,25 @@ def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
     finally:
         rrd = lc.stop()
     assert rrd is not None and rows(rrd, "/probe/value") >= 200
+
+
+def test_scalar_plots_go_out_as_columns_with_their_stamps(tmp_path: Path):
+    from runtime.rerun_scalars import ScalarColumns
+
+    rec = SegmentedRecording("probe", tmp_path, "rec-sc")
+    t0 = 1_700_000_000_000_000_000
+    for i in range(40):
+        rec.scalars.add("geo/alice/watch/cup", t0 + i * 33_333_333, 0.01 * i)
+        rec.scalars.add("attention/alice/geo", t0 + i * 33_333_333, float(i % 3))
+    assert rec.scalars.pending() == 80
+    rec.close()  # what is still gathered goes out before the file closes
+    assert rec.scalars.pending() == 0 and rec.scalars.sent == 80
+    (f,) = merge_run(tmp_path)
+    t = rr.chunk.RrdReader(str(f)).stream().collect().reader(index="time").to_arrow_table()
+    stamps = [v.value if hasattr(v, "value") else v for v in t.column("time").to_pylist()]
+    watch = t.column("/geo/alice/watch/cup:Scalars:scalars").to_pylist()
+    got = {int(np.datetime64(s, "ns").astype(np.int64)): w[0] for s, w in zip(stamps, watch, strict=True) if w}
+    assert got == {t0 + i * 33_333_333: pytest.approx(0.01 * i) for i in range(40)}
+    off = ScalarColumns(enabled=False)
+    off.add("x", 1, 1.0)
+    assert off.pending() == 0  # a recording that is off gathers nothing

@@ -251,5 +251,5 @@ class Geo(ComponentShell):
         self.log_time(c.attention.stamp_ns)
         logged = self._watch_logged.setdefault(c.person, {})
         scene = self._person_cycles.get(c.person, self._cycle) % SCENE_EVERY == 0
-        log_person_cycle(self.rr, rr, c, self.engine, images, logged, scene=scene)
-        self.rr.log(f"attention/{c.person}/geo", rr.Scalars(float(c.attention.element_id)))
+        log_person_cycle(self.rr, rr, c, self.engine, images, logged, scene=scene, scalar=self.log_scalar)
+        self.log_scalar(f"attention/{c.person}/geo", float(c.attention.element_id))

@@ -4,6 +4,8 @@ masks of the candidates, Watch per element as time series, the attentional cone 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import trimesh
 
@@ -87,10 +89,14 @@ def log_person_cycle(
     images: bool,
     logged: dict[str, float] | None = None,
     scene: bool = True,
+    scalar: Callable[[str, float], None] | None = None,
 ) -> None:
     """One person's cycle: events, each element's Watch (``logged``: the last values logged, name ->
-    Watch, updated here: only changes go out); with ``scene`` (or an event) the cone and the
-    attentional object; with ``images`` the id image and the candidates' masks."""
+    Watch, updated here: only changes go out; ``scalar(path, value)`` plots a point, by default
+    ``rec.log``); with ``scene`` (or an event) the cone and the attentional object; with ``images``
+    the id image and the candidates' masks."""
+    if scalar is None:
+        scalar = lambda path, value: rec.log(path, rr.Scalars([value]))  # noqa: E731
     base = f"geo/{c.person}"
     colour = person_colour(engine, c.person)
     for ev in c.events:
@@ -110,7 +116,7 @@ def log_person_cycle(
             if last is not None and abs(w - last) <= WATCH_LOG_STEP and not images:
                 continue  # (every images cycle logs them all: a fresh viewer has every curve)
             logged[e.name] = w
-        rec.log(f"{base}/watch/{e.name}", rr.Scalars([w]))
+        scalar(f"{base}/watch/{e.name}", w)
     view = a.view
     if not (scene or images or c.events):
         return

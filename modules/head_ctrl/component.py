@@ -178,14 +178,13 @@ class HeadCtrl(ComponentShell):
 
         self.log_time(now_ns)
         for j, name in enumerate(JOINT_NAMES):
-            self.rr.log(f"head_ctrl/joints/{name}/commanded_deg", rr.Scalars(math.degrees(commanded[j])))
+            self.log_scalar(f"head_ctrl/joints/{name}/commanded_deg", math.degrees(commanded[j]))
             if meas is not None:
-                self.rr.log(f"head_ctrl/joints/{name}/measured_deg", rr.Scalars(math.degrees(meas[j])))
+                self.log_scalar(f"head_ctrl/joints/{name}/measured_deg", math.degrees(meas[j]))
             if self.ctrl.goal_rad is not None:
-                goal_deg = math.degrees(self.ctrl.goal_rad[j])
-                self.rr.log(f"head_ctrl/joints/{name}/goal_deg", rr.Scalars(goal_deg))
+                self.log_scalar(f"head_ctrl/joints/{name}/goal_deg", math.degrees(self.ctrl.goal_rad[j]))
         if err is not None:
-            self.rr.log("head_ctrl/gaze_error_deg", rr.Scalars(math.degrees(err)))
+            self.log_scalar("head_ctrl/gaze_error_deg", math.degrees(err))
         target = self.ctrl.target
         if target is not None and (self.logged_target is None or np.any(target != self.logged_target)):
             self.rr.log(

@@ -274,11 +274,11 @@ class MocapClient(ComponentShell):
         self.rr.log(
             f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), rr.TransformAxes3D(0.15)
         )
-        self.rr.log(f"mocap_client/{o.person}/rms_mm", rr.Scalars(float(o.rms_mm)))
-        self.rr.log(f"mocap_client/{o.person}/stale", rr.Scalars(float(o.stale)))
+        self.log_scalar(f"mocap_client/{o.person}/rms_mm", float(o.rms_mm))
+        self.log_scalar(f"mocap_client/{o.person}/stale", float(o.stale))
         for i, r in enumerate(o.residuals_mm):
             if np.isfinite(r):
-                self.rr.log(f"mocap_client/{o.person}/residual_mm/{i}", rr.Scalars(float(r)))
+                self.log_scalar(f"mocap_client/{o.person}/residual_mm/{i}", float(r))
 
     # --- services -----------------------------------------------------------------------------------
 
