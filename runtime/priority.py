@@ -3,8 +3,9 @@
 Warm spares import and load at the lowest priority (``SPARE_NICENESS``, and Linux's
 ``SCHED_IDLE`` policy: they run only on a processor nothing else wants) so that five of them
 warming up do not take the processors from the running loop; a promoted spare is given its
-component's niceness and the normal policy back, which needs the right to raise a priority (root with CAP_SYS_NICE, or
-an RLIMIT_NICE that allows it). ``can_raise_priority`` tells whether this process has it.
+component's niceness and the normal policy back, which needs the right to raise a priority (root
+with CAP_SYS_NICE, or an RLIMIT_NICE that allows it). ``can_raise_priority`` tells whether this
+process has it.
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 A call's payload is a JSON object of arguments (msgspec's JSON codec: a 100 kB string argument
 costs 40 us to encode against the standard library's 300), validated against the service's
-declaration by the component shell before the handler runs; the reply is ``{"result": ...}`` or, through
-``reply_err``, ``{"error": kind, "message": ...}``. An ``attribute`` handler gets ``value=None``
+declaration by the component shell before the handler runs; the reply is ``{"result": ...}`` or,
+through ``reply_err``, ``{"error": kind, "message": ...}``. An ``attribute`` handler gets ``value=None``
 to read. An ``activity`` starts at once in its own thread and returns ``{"activity_id": n, "activity":
 name, "status": ...}``;
 its status (running, done, interrupted, failed), progress and result are read with the common

@@ -6,8 +6,9 @@ wrappers. For an id image none of that changes between primitives: one program, 
 state. ``render_seg`` draws pyrender's own uploaded primitives with pyrender's own segmentation
 program, in pyrender's order (solid nodes furthest first, as ``Renderer._sorted_mesh_nodes``), with
 the camera set once and each primitive costing a colour, a pose and a draw. The image is pyrender's
-to the bit (tests/test_gl_seg.py); the 320x240 render of ten objects took 35 % less CPU
-(docs/PERFORMANCE.md, round 6).
+to the bit (tests/test_gl_seg.py). With the kept uniform locations (scene/gl_uniforms.py) a
+320x240 id image of ten objects takes half the CPU time of pyrender's pass (docs/PERFORMANCE.md,
+round 6).
 """
 
 from __future__ import annotations
