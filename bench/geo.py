@@ -9,8 +9,13 @@ Two cases for ours: the head still (the same view every call: each element's sil
 from the cache, only the render, the counts and the union with the visible pixels are redone)
 and the head moving (each call a new view, turned by up to 1 deg: every silhouette is projected
 again, the case of a live person); ``single`` is timed on the same views in each case. The goal
-(``ours / single``) is taken on the moving case. ``--cpu`` times this thread's CPU time instead
-of wall time: on a machine shared with other jobs, the ratio then leaves their preemption out.
+(``ours / single``) is taken on the moving case. ``single`` is GEO's own lean segmentation pass
+(scene/gl_seg.py); ``pyrender single`` is pyrender's forward pass drawing the same image (the
+render the goal was first set against, here with the uniform locations kept, scene/gl_uniforms.py,
+as every pyrender pass in this process), and ``moving/pyrender`` ours over it: information, the
+goal stays on ``single``. ``--cpu`` times this
+thread's CPU time instead of wall time: on a machine shared with other jobs, the ratio then leaves
+their preemption out.
 """
 
 from __future__ import annotations
@@ -110,8 +115,14 @@ def run(
             views_s, views_o = itertools.cycle(moving), itertools.cycle(moving)
             single_moving_fn = _cycling(lambda v, f=mr.render_ids, i=include, x=exclude: f(v, i, x), views_s)
             ours_moving_fn = _cycling(partial(_assess_in, world, mr, viewer), views_o)
-            single, naive, ours, single_m, ours_m = interleaved_medians_ms(
-                [single_fn, naive_fn, ours_fn, single_moving_fn, ours_moving_fn], repeat, clock=clock
+            views_p = itertools.cycle(moving)
+            pyrender_moving_fn = _cycling(
+                lambda v, f=mr.render_ids, i=include, x=exclude: f(v, i, x, pyrender_pass=True), views_p
+            )
+            single, naive, ours, single_m, ours_m, pyrender_m = interleaved_medians_ms(
+                [single_fn, naive_fn, ours_fn, single_moving_fn, ours_moving_fn, pyrender_moving_fn],
+                repeat,
+                clock=clock,
             )
             a = assess(world, mr, view, viewer, "fast")
             b = assess(world, mr, view, viewer, "naive")
@@ -130,6 +141,8 @@ def run(
                     "single_moving_ms": round(single_m, 3),
                     "ours_ms": round(ours_m, 3),
                     "ours_over_single": round(ours_m / single_m, 2),
+                    "pyrender_single_moving_ms": round(pyrender_m, 3),
+                    "ours_over_pyrender_single": round(ours_m / pyrender_m, 2),
                     "ours_hz": round(1000.0 / ours_m, 1),
                     "elements_in_view": len(a.elements),
                     "max_desired_diff_px": int(diff),
@@ -153,6 +166,8 @@ def table(rows: list[dict]) -> str:
         "single moving ms",
         "ours moving ms",
         "moving/single",
+        "pyrender single ms",
+        "moving/pyrender",
         "ours Hz",
         "max |d desired| px",
         "goal",
@@ -169,6 +184,8 @@ def table(rows: list[dict]) -> str:
         "single_moving_ms",
         "ours_ms",
         "ours_over_single",
+        "pyrender_single_moving_ms",
+        "ours_over_pyrender_single",
         "ours_hz",
         "max_desired_diff_px",
     )

@@ -80,10 +80,10 @@ def test_render_ids_goes_through_it_and_leaves_the_context_free() -> None:
     mr = MentalRotation(list(world.elements.values()))
     person = k.persons[0]
     view = eye_view(person.name, person.T_world_head_nominal(), person.p_head_eyes, person.fov_deg, 320, 240)
-    ids = mr.render_ids(view, None, {(world.person_ids[person.name], "head")})
-    seg = {n: mr._colour[n] for key, n in mr.nodes.items() if key != (world.person_ids[person.name], "head")}
-    ref = _pyrender_ids(mr, view, seg)
-    assert np.array_equal(ids, ref[:, :, 0].astype(np.uint16) | (ref[:, :, 1].astype(np.uint16) << 8))
+    own_head = {(world.person_ids[person.name], "head")}
+    ids = mr.render_ids(view, None, own_head)
+    assert len(np.unique(ids)) >= 3
+    assert np.array_equal(ids, mr.render_ids(view, None, own_head, pyrender_pass=True))
     from OpenGL.EGL import eglGetCurrentContext
 
     assert not eglGetCurrentContext()  # another thread may render next

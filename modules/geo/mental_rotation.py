@@ -84,10 +84,16 @@ class MentalRotation:
         return [k for k in self.nodes if k[0] == element_id]
 
     def render_ids(
-        self, view: View, include: set[int] | None = None, exclude: set[tuple[int, str]] = frozenset()
+        self,
+        view: View,
+        include: set[int] | None = None,
+        exclude: set[tuple[int, str]] = frozenset(),
+        pyrender_pass: bool = False,
     ) -> np.ndarray:
         """The id image (height, width) uint16 of ``view``; only elements in ``include`` (all when
-        None), leaving out the part groups in ``exclude`` (a person's own head in their view)."""
+        None), leaving out the part groups in ``exclude`` (a person's own head in their view).
+        ``pyrender_pass``: drawn by pyrender's own forward pass instead of the lean one
+        (scene/gl_seg.py), the same image at twice the cost: the reference of tests and benches."""
         seg = {
             node: self._colour[node]
             for key, node in self.nodes.items()
@@ -100,7 +106,10 @@ class MentalRotation:
         with GL_LOCK:  # one renderer per process, usable from any thread
             r = shared_renderer(view.width, view.height, samples=1)  # no multisample buffer to resolve
             try:
-                colour = render_seg(r, self.scene, seg)
+                if pyrender_pass:
+                    colour, _ = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
+                else:
+                    colour = render_seg(r, self.scene, seg)
             finally:
                 release_context(r)
         self.renders += 1
