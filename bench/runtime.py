@@ -213,7 +213,9 @@ def serve_raw_echo(router: str) -> int:
     stop = threading.Event()
     import signal
 
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    from runtime.stop_signals import stop_on_signals
+
+    stop_on_signals(stop, (signal.SIGTERM,))
     while not stop.wait(0.2):
         pass
     for item in (token, qbl, sub, pub):

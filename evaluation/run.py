@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
 from pathlib import Path
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from evaluation.thresholds import BUILTIN_SCENARIOS, RANDOM, failures, is_random, thresholds_for
+from runtime.stop_signals import stop_on_signals
 
 COLUMNS = (
     ("phase_accuracy", "phase acc", "{:.3f}"),
@@ -249,8 +249,7 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
         return 2
     scenario = args.scenarios[0]
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     rows: list[dict] = []
     refs: list[dict] = []
@@ -392,8 +391,7 @@ def main(argv: list[str] | None = None) -> int:
     scenarios = args.scenarios or ([] if args.no_paper else list(BUILTIN_SCENARIOS))
     runs = plan(scenarios, args.seeds, args.random, args.random_objects, args.persons, args.requests)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     from evaluation.session import run_once
 
     rows: list[dict] = []

@@ -18,7 +18,6 @@ import gzip
 import json
 import os
 import pickle
-import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -33,6 +32,7 @@ from runtime.launcher import LaunchCancelled, LaunchError
 from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from runtime.registry import LAUNCH_ORDER
 from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir, recording_args
+from runtime.stop_signals import stop_on_signals
 from scene.scenario import load_root
 from scene.yamlread import ScenarioError
 from sim.scenario_spec import parse_random, resolve_scenario, scenario_name
@@ -246,8 +246,7 @@ def format_summary(s: dict) -> str:
 
 def run_session(args: argparse.Namespace) -> int:
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     components, extra = launched_components(args)
     deployment = None
     if args.deployment is not None or args.host is not None:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import threading
 from dataclasses import dataclass, field
@@ -35,6 +34,7 @@ from evaluation.monitor import Monitor
 from evaluation.scoring import score
 from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
 from runtime.session import LiveSession, new_run_dir, recording_args
+from runtime.stop_signals import stop_on_signals
 from scene.scenario import BUILTIN_DIR
 from sim.scenario_spec import resolve_scenario, scenario_name
 
@@ -444,8 +444,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--duration, --window and --sample-every must be positive")
     warmup = a.warmup if a.warmup is not None else min(300.0, a.duration / 3)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     say = (lambda *m: None) if a.quiet else (lambda *m: print(*m, flush=True))
     r = run_soak(
         a.scenario,

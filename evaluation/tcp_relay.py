@@ -19,11 +19,12 @@ from __future__ import annotations
 import argparse
 import os
 import queue
-import signal
 import socket
 import sys
 import threading
 import time
+
+from runtime.stop_signals import stop_on_signals
 
 #: above the loop's processes (runtime/priority.py LOOP_NICENESS = -5): the link is not on the hosts' cores
 RELAY_NICENESS = -10
@@ -146,8 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         print(f"error: cannot listen on {a.listen[0]}:{a.listen[1]}: {e.strerror}", file=sys.stderr)
         return 1
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: relay.stop.set())
+    stop_on_signals(relay.stop)
     print(f"relay {a.listen[0]}:{a.listen[1]} -> {a.to[0]}:{a.to[1]} delay {a.delay_ms:g} ms each way", flush=True)
     relay.serve()
     return 0

@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from interfaces import keys
+from runtime.stop_signals import stop_on_signals
 
 INPUT_PORTS: tuple[str, ...] = ("markers", "stereo", "joint_state")
 PLAY_COMPONENTS: tuple[str, ...] = ("mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl")
@@ -215,8 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     add_viewer_arguments(p)
     args = p.parse_args(argv)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop)
     try:
         r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop, viewer=args.viewer)
     except (OSError, ValueError, KeyError, RuntimeError) as e:

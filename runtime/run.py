@@ -10,7 +10,6 @@ import argparse
 import json
 import logging
 import os
-import signal
 import sys
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from runtime.config_error import EXIT_CONFIG, ConfigError
 from runtime.params import add_params
 from runtime.recording import SegmentedRecording, add_recording_arguments
 from runtime.registry import COMPONENTS, shell_class
+from runtime.stop_signals import stop_on_signals
 from runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_client
 from scene.scenario import load_knowledge
 from scene.yamlread import ScenarioError
@@ -134,8 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     shell.timesync = timesync
     shell.scalars = recording.scalars
     recording.on_swap = lambda stream: setattr(shell, "rr", stream)
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: shell.stopping.set())
+    stop_on_signals(shell.stopping)
     code = 0
     try:
         shell.serve()
