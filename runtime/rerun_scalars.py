@@ -5,8 +5,8 @@ conversion), and the components log a few hundred a second (GEO's Watch of every
 person and cycle; the truth's; the tracker's residuals; the neck's joints): with three persons, GEO
 alone spent 8 % of a core on them, on its assessment thread. ``ScalarColumns`` keeps each series'
 (stamp, value) samples and the recording's flush thread sends them, one ``send_columns`` a series,
-every ``flush_s`` (~200 us for any number of rows). The recording holds the same values on the same
-``time`` timeline; a live viewer sees them up to ``flush_s`` late.
+every ``SCALAR_FLUSH_S`` (~200 us for any number of rows). The recording holds the same values on
+the same ``time`` timeline; a live viewer sees them up to ``SCALAR_FLUSH_S`` late.
 """
 
 from __future__ import annotations

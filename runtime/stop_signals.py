@@ -5,10 +5,10 @@ A Python signal handler runs in the main thread between two bytecodes, wherever 
 ``Event.set`` (the Event's lock is not re-entrant: the second handler waits for the lock the first
 holds, in the same thread, for ever). It happened: the echo component of a launch that a test
 killed (tests/test_cli_failfast.py) got three signals in a row and hung, orphaned, for half an
-hour with its main thread in three nested ``Event.set`` calls (py-spy); tests/test_stop_signals.py
-sends such storms. Here the handler does nothing; the interpreter's
-C-level handler writes the signal's number to a pipe (``signal.set_wakeup_fd``, async-signal-safe),
-and a watcher thread reading it sets the event.
+hour with its main thread in three nested ``Event.set`` calls (py-spy). Here the handler does
+nothing; the interpreter's C-level handler writes the signal's number to a pipe
+(``signal.set_wakeup_fd``, async-signal-safe), and a watcher thread reading it sets the event
+(tests/test_stop_signals.py).
 """
 
 from __future__ import annotations

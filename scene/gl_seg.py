@@ -4,7 +4,7 @@ pyrender 0.1.45's forward pass sets the camera's uniforms, looks the shader prog
 the same culling, blending and polygon state again for every primitive, through PyOpenGL's checked
 wrappers. For an id image none of that changes between primitives: one program, one camera, one
 state. ``render_seg`` draws pyrender's own uploaded primitives with pyrender's own segmentation
-program, in pyrender's order (solid nodes furthest first, as ``Renderer._sorted_mesh_nodes``), with
+program, in pyrender's order (``Renderer._sorted_mesh_nodes``: solid nodes furthest first), with
 the camera set once and each primitive costing a colour, a pose and a draw. The image is pyrender's
 to the bit (tests/test_gl_seg.py). With the kept uniform locations (scene/gl_uniforms.py) a
 320x240 id image of ten objects takes half the CPU time of pyrender's pass (docs/PERFORMANCE.md,
@@ -70,7 +70,7 @@ def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program = None
     programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
-    for node in _sorted_solid_first(scene, cam_pos):
+    for node in inner._sorted_mesh_nodes(scene):  # pyrender's order: solid, then transparent, far first
         mesh = node.mesh
         if not mesh.is_visible or node not in seg_node_map:
             continue
@@ -111,12 +111,3 @@ def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
     colour_image, _ = inner._read_main_framebuffer(scene, flags)
     offscreen._platform.make_uncurrent()
     return colour_image
-
-
-def _sorted_solid_first(scene, cam_pos: np.ndarray) -> list:
-    """pyrender's drawing order: solid nodes, then transparent ones, each furthest first."""
-    solid = [n for n in scene.mesh_nodes if not n.mesh.is_transparent]
-    transparent = [n for n in scene.mesh_nodes if n.mesh.is_transparent]
-    for nodes in (solid, transparent):
-        nodes.sort(key=lambda n: -np.linalg.norm(scene.get_pose(n)[:3, 3] - cam_pos))
-    return solid + transparent

@@ -1,5 +1,5 @@
 """scene/gl_seg.py: GEO's id render is pyrender's segmentation render to the bit, over many views
-of several scenes (crowded ones too), with parts left out, for person and robot views."""
+at three sizes of several scenes (a crowded one too), with a quarter of the parts left out."""
 
 from __future__ import annotations
 
@@ -7,42 +7,11 @@ import numpy as np
 import pytest
 
 from bench.geo import crowded
-from modules.geo.mental_rotation import _FLIP_YZ, MentalRotation
+from modules.geo.mental_rotation import MentalRotation
 from modules.geo.view import eye_view
 from modules.geo.world_model import WorldModel
-from scene.gl import GL_LOCK, pyrender, release_context, shared_renderer
-from scene.gl_seg import render_seg
 from scene.scenario import load_knowledge
 from scene.transforms import make_T, rot_y, rot_z
-
-
-def _aim(mr: MentalRotation, view) -> None:
-    K = view.K
-    mr._cam.fx, mr._cam.fy, mr._cam.cx, mr._cam.cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    mr._cam.znear, mr._cam.zfar = view.znear_m, view.zfar_m
-    mr.scene.set_pose(mr._cam_node, view.T_world_optical @ _FLIP_YZ)
-
-
-def _pyrender_ids(mr: MentalRotation, view, seg: dict) -> np.ndarray:
-    """The same image through pyrender's own forward pass."""
-    _aim(mr, view)
-    with GL_LOCK:
-        r = shared_renderer(view.width, view.height, samples=1)
-        try:
-            colour, _ = r.render(mr.scene, flags=pyrender().RenderFlags.SEG, seg_node_map=seg)
-        finally:
-            release_context(r)
-    return colour
-
-
-def _ours(mr: MentalRotation, view, seg: dict) -> np.ndarray:
-    _aim(mr, view)
-    with GL_LOCK:
-        r = shared_renderer(view.width, view.height, samples=1)
-        try:
-            return render_seg(r, mr.scene, seg)
-        finally:
-            release_context(r)
 
 
 @pytest.mark.parametrize(("scenario", "objects"), [("face_to_face", 0), ("occluded_cup", 0), ("face_to_face", 30)])
@@ -66,11 +35,10 @@ def test_id_images_equal_pyrenders(scenario: str, objects: int) -> None:
         view = eye_view(person.name, T, person.p_head_eyes, person.fov_deg, w, h)
         keys = list(mr.nodes)
         left_out = {keys[j] for j in rng.choice(len(keys), size=len(keys) // 4, replace=False)} | {(viewer, "head")}
-        seg = {node: mr._colour[node] for key, node in mr.nodes.items() if key not in left_out}
-        ours = _ours(mr, view, seg)
-        assert ours.shape == (h, w, 3)
-        assert np.array_equal(ours, _pyrender_ids(mr, view, seg))
-        compared += len(np.unique(ours.reshape(-1, 3), axis=0)) > 2
+        ours = mr.render_ids(view, None, left_out)  # scene/gl_seg.py
+        assert ours.shape == (h, w)
+        assert np.array_equal(ours, mr.render_ids(view, None, left_out, pyrender_pass=True))
+        compared += len(np.unique(ours)) > 2
     assert compared >= 4  # most views show the table and something on it
 
 
