@@ -2,7 +2,8 @@
 
 Import pyrender through ``pyrender()`` so that the platform and llvmpipe's threading are chosen
 before PyOpenGL loads and numpy 2's missing ``np.infty`` (still used by pyrender) is aliased, and
-pyrender's uniform setter is replaced by one that keeps the locations (scene/gl_uniforms.py).
+pyrender's uniform setter is replaced by one that keeps the locations (scene/gl_uniforms.py) and
+its world pose of a node by one that skips the product for a child of the world (scene/gl_poses.py).
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ def pyrender():
         np.infty = np.inf  # type: ignore[attr-defined]
     import pyrender as _pyrender
 
-    from scene.gl_uniforms import install
+    from scene import gl_poses, gl_uniforms
 
-    install(_pyrender.shader_program.ShaderProgram)  # its locations kept: a quarter of a render's CPU
+    gl_uniforms.install(_pyrender.shader_program.ShaderProgram)  # its locations kept: a quarter of a render's CPU
+    gl_poses.install(_pyrender.Scene)  # a node's pose asked twice a render: its matrix, no product
     return _pyrender
 
 

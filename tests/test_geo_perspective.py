@@ -216,3 +216,42 @@ def test_cached_silhouettes_follow_a_moved_object_and_a_turned_view(renderer_fac
         fresh = table(assess(w, mr, v, masks=masks))
         assert cached == fresh
     assert cached[2] != first[2]  # the far square is covered more now: the test could fail
+
+
+def test_clipped_segments_fill_the_hull_of_the_clipped_solid():
+    """A convex part across the near plane: the row spans of its clipped segments (GEO's batched
+    pass) are those of the clipped solid's hull (``convex_spans``), row by row."""
+    import trimesh
+
+    from modules.geo.elements import ElementPart
+    from modules.geo.silhouette import clipped_segments, edge_spans
+
+    rng = np.random.default_rng(5)
+    view = _view()
+    T_optical_world, K = view.T_optical_world, view.K
+    clipped = 0
+    for k in range(120):
+        size = rng.uniform(0.03, 0.6, 3)
+        if k % 2:
+            mesh = trimesh.creation.cylinder(radius=size[0] / 2, height=size[2], sections=24)
+        else:
+            mesh = trimesh.creation.box(size)
+        part = ElementPart("p", mesh, True)
+        R = rot_z(rng.uniform(0, 6)) @ rot_y(rng.uniform(0, 6)) @ rot_x(rng.uniform(0, 6))
+        T = make_T(R, np.array([rng.uniform(-0.2, 0.4), rng.uniform(-0.3, 0.3), Z + rng.uniform(-0.3, 0.3)]))
+        p_world = part.vertices @ T[:3, :3].T + T[:3, 3]
+        p_cam = p_world @ T_optical_world[:3, :3].T + T_optical_world[:3, 3]
+        clipped += p_cam[:, 2].min() < view.znear_m < p_cam[:, 2].max()
+        pts, segments, segment_part = clipped_segments(
+            p_cam, part.edges, np.zeros(len(part.edges), dtype=np.int64), view.znear_m
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.column_stack([K[0, 0] * pts[:, 0] / pts[:, 2] + K[0, 2], K[1, 1] * pts[:, 1] / pts[:, 2] + K[1, 2]])
+        lo, hi = edge_spans(uv, segments, segment_part, 1, view.width, view.height)
+        ref = convex_spans(p_world, part.edges, view)
+        ref_lo, ref_hi = np.ones(view.height, dtype=np.int64), np.zeros(view.height, dtype=np.int64)
+        ref_lo[ref.r0 : ref.r0 + len(ref.lo)], ref_hi[ref.r0 : ref.r0 + len(ref.hi)] = ref.lo, ref.hi
+        ours_rows, ref_rows = np.maximum(hi[0] - lo[0] + 1, 0), np.maximum(ref_hi - ref_lo + 1, 0)
+        assert np.array_equal(ours_rows, ref_rows), k
+        assert np.array_equal(lo[0][ours_rows > 0], ref_lo[ref_rows > 0]), k
+    assert clipped >= 60

@@ -28,7 +28,7 @@ import numpy as np
 
 from interfaces.components import GEO_METHODS
 from modules.geo.mental_rotation import MentalRotation
-from modules.geo.silhouette import convex_spans, edge_spans
+from modules.geo.silhouette import clipped_segments, convex_spans, edge_spans
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
@@ -92,13 +92,23 @@ def _in_frustum_all(view: View, centres_world: np.ndarray, radii_m: np.ndarray) 
     T = view.T_optical_world
     c = centres_world @ T[:3, :3].T + T[:3, 3]
     ok = (c[:, 2] >= view.znear_m - radii_m) & (c[:, 2] <= view.zfar_m + radii_m)
+    return ok & np.all(c @ _side_normals(view).T <= radii_m[:, None], axis=1)
+
+
+def _side_normals(view: View) -> np.ndarray:
+    """The outward unit normals (4, 3), optical frame, of the frustum's left, right, top and
+    bottom planes (through the optical centre)."""
     K = view.K
-    for axis, f, cc, size in ((0, K[0, 0], K[0, 2], view.width), (1, K[1, 1], K[1, 2], view.height)):
-        for edge in (-cc, size - cc):
-            n = np.zeros(3)
-            n[axis], n[2] = (1.0, -edge / f) if edge > 0 else (-1.0, edge / f)
-            ok &= (c @ n) / np.linalg.norm(n) <= radii_m
-    return ok
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    n = np.array(
+        [
+            [-1.0, 0.0, -cx / fx],
+            [1.0, 0.0, -(view.width - cx) / fx],
+            [0.0, -1.0, -cy / fy],
+            [0.0, 1.0, -(view.height - cy) / fy],
+        ]
+    )
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 def angle_to_axis(view: View, p_world: np.ndarray) -> float:
@@ -139,10 +149,10 @@ def assess(
             continue
         parts = [(p, T) for p, T in world.part_poses(eid) if (eid, p.group) not in unplaced]
         if parts:
-            items.append((eid, parts))
+            items.append((eid, parts, tuple((id(p), T.tobytes()) for p, T in parts)))  # the poses' key
     if method == "naive":
         desired = {}
-        for eid, _ in items:
+        for eid, *_ in items:
             alone = mr.render_ids(view, {eid}, unplaced) == eid
             desired[eid] = (
                 int(np.count_nonzero(alone)),
@@ -152,7 +162,7 @@ def assess(
     else:
         desired = _desired_fast(mr, view, items, ids, counts, unplaced, masks)
     seen = []
-    for eid, _ in items:
+    for eid, *_ in items:
         vis = int(counts[eid])
         d, rect, mask = desired.get(eid, (0, (0, 0, 0, 0), None))
         if d or vis:
@@ -171,14 +181,14 @@ def _cogs(
     """``world.cog_world`` of each element, remembered with its part poses (every part of it is in
     ``items`` unless a group is hidden; then it is asked again)."""
     cogs = _cache_of(mr).cogs
-    parts_of = dict(items)
+    key_of = {eid: key for eid, _, key in items}
+    hidden = {k[0] for k in unplaced}
     out = []
     for eid in eids:
-        parts = parts_of.get(eid)
-        if parts is None or any(k[0] == eid for k in unplaced):
+        key = key_of.get(eid)
+        if key is None or eid in hidden:
             out.append(world.cog_world(eid))
             continue
-        key = tuple((id(p), T.tobytes()) for p, T in parts)
         hit = cogs.get(eid)
         if hit is None or hit[0] != key:
             hit = cogs[eid] = (key, world.cog_world(eid))
@@ -267,8 +277,7 @@ def _desired_fast(
     cached = _cache_of(mr).for_view(view, want_masks)
     sil: dict[int, _Silhouette] = {}
     todo = []
-    for eid, parts in items:
-        key = tuple((id(p), T.tobytes()) for p, T in parts)
+    for eid, parts, key in items:
         hit = cached.get(eid)
         if hit is not None and hit[0] == key:
             sil[eid] = hit[1]
@@ -358,23 +367,16 @@ def _silhouettes(
     M = view.T_optical_world @ Ts
     rep = np.repeat(np.arange(len(flat)), L.nv)
     p_cam = (M[rep, :3, :3] @ L.V[:, :, None])[:, :, 0] + M[rep, :3, 3]
-    z = p_cam[:, 2]
-    zmin, zmax = np.minimum.reduceat(z, L.starts), np.maximum.reduceat(z, L.starts)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = np.column_stack([K[0, 0] * p_cam[:, 0] / z + K[0, 2], K[1, 1] * p_cam[:, 1] / z + K[1, 2]])
-    batched = inside & L.convex & (zmax <= view.zfar_m) & (zmin >= view.znear_m)
+    zmax = np.maximum.reduceat(p_cam[:, 2], L.starts)
+    batched = inside & L.convex & (zmax <= view.zfar_m)  # those across the near plane clipped there
     rows_lo: list[np.ndarray] = []  # per part not batched: (H,) first and last covered column
     rows_hi: list[np.ndarray] = []
     part_rows: dict[int, list[int]] = {}  # element id -> its rows in LO, HI below
     render: set[int] = set()  # elements with a part that must be rendered alone
-    for i in np.nonzero(inside & ~batched)[0]:
+    for i in np.nonzero(inside & ~batched)[0]:  # not convex, or past the far plane: rendered alone
         eid, part, T = flat[i]
-        if not part.convex or zmax[i] > view.zfar_m:
-            render.add(eid)
-            edges = part.mesh.edges_unique
-        else:
-            edges = part.edges
-        sp = convex_spans(part.vertices @ T[:3, :3].T + T[:3, 3], edges, view)
+        render.add(eid)
+        sp = convex_spans(part.vertices @ T[:3, :3].T + T[:3, 3], part.mesh.edges_unique, view)
         lo, hi = np.ones(H, dtype=np.int64), np.zeros(H, dtype=np.int64)
         lo[sp.r0 : sp.r0 + len(sp.lo)], hi[sp.r0 : sp.r0 + len(sp.hi)] = sp.lo, sp.hi
         part_rows.setdefault(eid, []).append(len(rows_lo))
@@ -382,7 +384,10 @@ def _silhouettes(
         rows_hi.append(hi)
     b_parts = np.nonzero(batched)[0]
     on_edge = batched[L.edge_part]
-    blo, bhi = edge_spans(uv, L.edges[on_edge], L.edge_part[on_edge], len(flat), W, H)
+    pts, segments, segment_part = clipped_segments(p_cam, L.edges[on_edge], L.edge_part[on_edge], view.znear_m)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a vertex behind the camera: on no segment
+        uv = np.column_stack([K[0, 0] * pts[:, 0] / pts[:, 2] + K[0, 2], K[1, 1] * pts[:, 1] / pts[:, 2] + K[1, 2]])
+    blo, bhi = edge_spans(uv, segments, segment_part, len(flat), W, H)
     base = len(rows_lo)
     for k, i in enumerate(b_parts):
         part_rows.setdefault(flat[i][0], []).append(base + k)

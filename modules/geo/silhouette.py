@@ -82,6 +82,37 @@ def clipped_points(p_cam: np.ndarray, edges: np.ndarray, znear: float) -> np.nda
     return np.vstack([p_cam[front], inter])
 
 
+def clipped_segments(
+    p_cam: np.ndarray, edges: np.ndarray, edge_part: np.ndarray, znear: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges of convex polytopes (optical frame vertices, index pairs, each edge's part)
+    clipped to ``z >= znear``, as segments whose row extremes give each clipped solid's image:
+    ``(points, segments, segment_part)``, the points being the vertices then the crossings.
+
+    An edge in front is kept, an edge across the plane ends at its crossing, one behind goes. The
+    clipped solid's new face (on the near plane) has the crossings of one part for vertices; every
+    pair of them is a segment inside that face, so its sides are among the segments. The image of
+    the clipped solid is the hull of the points in front, and every segment lies in it: each row's
+    leftmost and rightmost crossing of the segments are the hull's (``edge_spans``), the hull that
+    ``convex_spans`` fills, with no hull computed and no loop over parts."""
+    front = p_cam[:, 2] >= znear
+    if front.all():
+        return p_cam, edges, edge_part
+    f = front[edges]
+    cross = np.flatnonzero(f[:, 0] != f[:, 1])
+    a, b = p_cam[edges[cross, 0]], p_cam[edges[cross, 1]]
+    t = (znear - a[:, 2]) / (b[:, 2] - a[:, 2])
+    n = len(p_cam)
+    clipped = edges[cross]  # a copy: its end behind the plane becomes the crossing
+    clipped[np.arange(len(cross)), f[cross, 0].view(np.int8)] = n + np.arange(len(cross))
+    part = edge_part[cross]
+    i, j = np.nonzero(np.triu(part[:, None] == part[None, :], 1))  # the new face's pairs of crossings
+    both = f[:, 0] & f[:, 1]
+    segments = np.concatenate([edges[both], clipped, np.column_stack([n + i, n + j])])
+    points = np.concatenate([p_cam, a + t[:, None] * (b - a)])
+    return points, segments, np.concatenate([edge_part[both], part, part[i]])
+
+
 #: Up to this many points, the hull is Andrew's monotone chain in Python (a clipped box has 8 to
 #: 12 points: a few microseconds, where qhull's set-up costs tens).
 SMALL_HULL = 48
@@ -177,23 +208,6 @@ def convex_spans(p_world: np.ndarray, edges: np.ndarray, view: View) -> Spans:
     return polygon_spans(convex_hull_2d(uv), view.width, view.height)
 
 
-def batch_edge_spans(
-    uv_list: list[np.ndarray], edge_list: list[np.ndarray], width: int, height: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """``segment_spans`` of many convex parts at once (each: projected vertices and feature edges,
-    all in front of the near plane): per part and image row, the first and last covered column,
-    as two (n_parts, height) int arrays (``hi < lo`` where a row is empty)."""
-    n = len(uv_list)
-    if not n:
-        return edge_spans(
-            np.zeros((0, 2)), np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64), 0, width, height
-        )
-    sizes = [len(e) for e in edge_list]
-    offsets = np.cumsum([0] + [len(u) for u in uv_list[:-1]])
-    edges = np.vstack(edge_list) + np.repeat(offsets, sizes)[:, None]
-    return edge_spans(np.vstack(uv_list), edges, np.repeat(np.arange(n), sizes), n, width, height)
-
-
 def edge_spans(
     uv: np.ndarray, edges: np.ndarray, edge_part: np.ndarray, n_parts: int, width: int, height: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -206,32 +220,21 @@ def edge_spans(
     hi_x = np.full(n_parts * height, -np.inf)
     if len(edges):
         p0, p1 = uv[edges[:, 0]], uv[edges[:, 1]]
-        ya, yb = np.minimum(p0[:, 1], p1[:, 1]), np.maximum(p0[:, 1], p1[:, 1])
-        r_first = np.maximum(np.ceil(ya - 0.5), 0).astype(np.int64)
-        r_last = np.minimum(np.floor(yb - 0.5), height - 1).astype(np.int64)
         dy = p1[:, 1] - p0[:, 1]
-        nrows = np.where(np.abs(dy) > 1e-12, np.maximum(r_last - r_first + 1, 0), 0)
+        r_first = np.maximum(np.ceil(np.minimum(p0[:, 1], p1[:, 1]) - 0.5), 0).astype(np.int64)
+        r_last = np.minimum(np.floor(np.maximum(p0[:, 1], p1[:, 1]) - 0.5), height - 1).astype(np.int64)
+        nrows = np.maximum(r_last - r_first + 1, 0)
+        nrows[np.abs(dy) <= 1e-12] = 0  # a horizontal edge crosses no row centre alone
         total = int(nrows.sum())
         if total:
-            idx = np.repeat(np.arange(len(edges)), nrows)
-            starts = np.cumsum(nrows) - nrows
-            row = r_first[idx] + (np.arange(total) - starts[idx])
-            t = (row + 0.5 - p0[idx, 1]) / dy[idx]
-            x = p0[idx, 0] + t * (p1[idx, 0] - p0[idx, 0])
-            flat = edge_part[idx] * height + row
+            # row of each crossing: a running count shifted to each edge's first row
+            row = np.arange(total) + np.repeat(r_first - (np.cumsum(nrows) - nrows), nrows)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                slope = (p1[:, 0] - p0[:, 0]) / dy  # column per row along the edge
+            x = np.repeat(p0[:, 0], nrows) + (row + 0.5 - np.repeat(p0[:, 1], nrows)) * np.repeat(slope, nrows)
+            flat = np.repeat(edge_part * height, nrows) + row
             np.minimum.at(lo_x, flat, x)
             np.maximum.at(hi_x, flat, x)
-    valid = np.isfinite(lo_x)
-    lo = np.where(valid, np.maximum(np.ceil(lo_x - 0.5), 0), 1).astype(np.int64)
-    hi = np.where(valid, np.minimum(np.floor(hi_x - 0.5), width - 1), 0).astype(np.int64)
+    lo = np.clip(np.ceil(lo_x - 0.5), 0, width).astype(np.int64)  # width where a row is empty
+    hi = np.clip(np.floor(hi_x - 0.5), -1, width - 1).astype(np.int64)  # -1 where it is empty
     return lo.reshape(n_parts, height), hi.reshape(n_parts, height)
-
-
-def spans_from_rows(lo_row: np.ndarray, hi_row: np.ndarray) -> Spans:
-    """A ``Spans`` from one part's per-row arrays (all image rows)."""
-    ok = hi_row >= lo_row
-    if not ok.any():
-        return EMPTY
-    rows = np.nonzero(ok)[0]
-    a, b = int(rows[0]), int(rows[-1]) + 1
-    return Spans(a, lo_row[a:b], hi_row[a:b])
