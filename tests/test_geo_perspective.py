@@ -135,6 +135,44 @@ def test_fast_equals_naive_on_a_cluttered_scene(renderer_factory):
     assert assess(w, mr, view, method="fast").renders == 1
 
 
+def test_desired_masks_drawn_on_demand_are_the_naive_renders(renderer_factory):
+    """``Assessment.desired``: each element's mask, a single convex part's drawn from its spans
+    when asked, covers the pixels of its render alone (the naive method) and its visible ones."""
+    rng = np.random.default_rng(8)
+    objs = [
+        (
+            i + 1,
+            f"o{i}",
+            [(("box", "cylinder")[i % 2], rng.uniform(0.05, 0.3, 3))],
+            make_T(
+                rot_z(rng.uniform(0, 6)) @ rot_x(rng.uniform(0, 6)),
+                np.array([rng.uniform(0.6, 2.0), rng.uniform(-0.5, 0.5), Z + rng.uniform(-0.3, 0.3)]),
+            ),
+        )
+        for i in range(8)
+    ]
+    objs.append((21, "across_near_plane", [("box", np.array([0.5, 0.1, 0.1]))], make_T(p=np.array([0.1, -0.1, Z]))))
+    w = _scene(objs)
+    mr = renderer_factory(w)
+    view = _view()
+    fast = assess(w, mr, view, method="fast")
+    naive = {e.element_id: e for e in assess(w, mr, view, method="naive", masks=True).elements}
+    checked = 0
+    for e in fast.elements:
+        got = fast.desired(e)
+        alone = naive[e.element_id].desired_mask | (fast.ids == e.element_id)
+        if got is None:
+            assert not alone.any()
+            continue
+        (r0, r1, c0, c1), mask = got
+        ours = np.zeros_like(alone)
+        ours[r0:r1, c0:c1] = mask
+        assert np.count_nonzero(ours != alone) <= max(2, 0.005 * np.count_nonzero(alone)), e.name
+        assert fast.desired(e)[1] is mask  # drawn once
+        checked += e.kind == "object"
+    assert checked >= 6
+
+
 def test_silhouette_matches_gl_render_of_each_part(renderer_factory):
     rng = np.random.default_rng(11)
     objs = []
@@ -205,7 +243,9 @@ def test_cached_silhouettes_follow_a_moved_object_and_a_turned_view(renderer_fac
     view = _view()
 
     def table(a):
-        return {e.element_id: (e.pr_visible, e.pr_desired, e.rect) for e in a.elements}
+        return {
+            e.element_id: (e.pr_visible, e.pr_desired, (a.desired(e) or ((0, 0, 0, 0), None))[0]) for e in a.elements
+        }
 
     first = table(assess(w, mr, view, masks=masks))
     w.set_object(1, make_T(p=np.array([1.0, 0.05, Z])), 2)  # moves over the far square

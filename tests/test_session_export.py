@@ -216,6 +216,7 @@ def test_rrd_world_is_z_up_segmentation_is_labelled_and_stamps_are_ns(session):
     assert {labels[1], labels[2], labels[3]} == {"toolbox (object)", "small_box (object)", "cup (object)"}
     assert any(v.endswith("(person)") for v in labels.values())
     assert any(c.startswith("/geo/alice/human_view/cone:") for c in t.column_names)  # the cone in the view
+    assert any(c.startswith("/geo/alice/masks/") for c in t.column_names)  # the candidates' masks, drawn when logged
     assert str(t.schema.field("time").type) == "timestamp[ns]"
     times = t.column("time").cast("int64").to_pylist()
     stamps = t.column("/ports/mocap_client/head_pose:stamp_ns").to_pylist()

@@ -46,6 +46,9 @@ class ElementAssessment:
     fixed: bool = False
     rect: tuple[int, int, int, int] = (0, 0, 0, 0)  # desired mask's rectangle (r0, r1, c0, c1)
     desired_mask: np.ndarray | None = field(default=None, repr=False)
+    # one convex part's first and last covered column per image row: its mask drawn when asked
+    # (``Assessment.desired``), not in every cycle
+    spans: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def pr_hidden(self) -> int:
@@ -70,6 +73,28 @@ class Assessment:
             if e.element_id == element_id:
                 return e
         return None
+
+    def desired(self, e: ElementAssessment) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
+        """``(rect, mask)``: the pixels ``e`` would cover alone, united with its visible ones, over
+        the rectangle ``rect`` (r0, r1, c0, c1); None when it covers none. A single convex part's
+        mask is drawn here from its spans, on the first ask (kept in ``e``): a display or a
+        service asks for a few elements' masks, a cycle needs none."""
+        if e.desired_mask is not None:
+            return e.rect, e.desired_mask
+        if e.spans is None:
+            return None
+        lo, hi = e.spans
+        ok = hi >= lo
+        if not ok.any():
+            return None
+        rows = np.flatnonzero(ok)
+        r0, r1 = int(rows[0]), int(rows[-1]) + 1
+        c0, c1 = int(lo[ok].min()), int(hi[ok].max()) + 1
+        cols = np.arange(c0, c1)
+        mask = (cols >= lo[r0:r1, None]) & (cols <= hi[r0:r1, None])
+        mask |= self.ids[r0:r1, c0:c1] == e.element_id
+        e.rect, e.desired_mask = (r0, r1, c0, c1), mask
+        return e.rect, mask
 
 
 def sync_scene(world: WorldModel, mr: MentalRotation) -> set[tuple[int, str]]:
@@ -132,7 +157,8 @@ def assess(
 
     ``viewer``: the element whose eyes these are (its head is left out of the render, its body
     occludes, and it is not assessed); ``hide``: more part groups to leave out; ``masks``: keep
-    each element's desired mask (for display).
+    each element's desired mask (the naive method: the fast one draws them when asked,
+    ``Assessment.desired``).
     """
     if method not in METHODS:
         raise ValueError(f"method {method!r} is not one of {', '.join(METHODS)}")
@@ -158,20 +184,21 @@ def assess(
                 int(np.count_nonzero(alone)),
                 (0, view.height, 0, view.width),
                 alone if masks else None,
+                None,
             )
     else:
-        desired = _desired_fast(mr, view, items, ids, counts, unplaced, masks)
+        desired = _desired_fast(mr, view, items, ids, counts, unplaced)
     seen = []
     for eid, *_ in items:
         vis = int(counts[eid])
-        d, rect, mask = desired.get(eid, (0, (0, 0, 0, 0), None))
+        d, rect, mask, spans = desired.get(eid, (0, (0, 0, 0, 0), None, None))
         if d or vis:
-            seen.append((eid, vis, max(d, vis), rect, mask))
+            seen.append((eid, vis, max(d, vis), rect, mask, spans))
     angles = _angles_to_axis(view, _cogs(world, mr, [eid for eid, *_ in seen], items, unplaced))
     out: list[ElementAssessment] = []
-    for (eid, vis, d, rect, mask), angle in zip(seen, angles, strict=True):
+    for (eid, vis, d, rect, mask, spans), angle in zip(seen, angles, strict=True):
         e = world.elements[eid]
-        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask))
+        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask, spans))
     return Assessment(view, ids, out, mr.renders - renders0)
 
 
@@ -209,11 +236,14 @@ def _angles_to_axis(view: View, p_world: list[np.ndarray]) -> list[float]:
 @dataclass
 class _Silhouette:
     """One element's desired silhouette in one view, before the union with its visible pixels:
-    ``count`` alone (one batched convex part, no mask asked) or ``mask`` over ``rect``."""
+    ``count`` with its rows' spans ``lo``, ``hi`` (one batched convex part: a mask is drawn from
+    them when asked) or with ``mask`` over ``rect``."""
 
     count: int
     rect: tuple[int, int, int, int] = (0, 0, 0, 0)
     mask: np.ndarray | None = None
+    lo: np.ndarray | None = None  # (height,) first covered column per image row
+    hi: np.ndarray | None = None  # (height,) last one (< lo: none)
 
 
 _NOTHING = _Silhouette(0)
@@ -231,11 +261,11 @@ class SilhouetteCache:
         self.cogs: dict[int, tuple[tuple, np.ndarray]] = {}  # element -> (part poses, centre of gravity)
         self._lock = threading.Lock()
 
-    def for_view(self, view: View, want_masks: bool) -> dict[int, tuple[tuple, _Silhouette]]:
+    def for_view(self, view: View) -> dict[int, tuple[tuple, _Silhouette]]:
         key = b"".join(
             (
                 view.name.encode(),
-                np.array([view.width, view.height, view.znear_m, view.zfar_m, float(want_masks)]).tobytes(),
+                np.array([view.width, view.height, view.znear_m, view.zfar_m]).tobytes(),
                 view.K.tobytes(),
                 np.asarray(view.T_world_optical, dtype=float).tobytes(),
             )
@@ -266,15 +296,14 @@ def _desired_fast(
     ids: np.ndarray,
     counts: np.ndarray,
     unplaced: set[tuple[int, str]],
-    want_masks: bool,
-) -> dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]]:
+) -> dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None, tuple | None]]:
     """Pr_desired of every element from exact silhouettes (see the module's docstring).
 
     Silhouettes of elements whose part poses and view did not change come from the cache; the
     others are projected together: every vertex of every part in one matrix product, every
     (edge, row) crossing in one pass (``edge_spans``), each multi-part element's mask in one
     expression. Only the union with the element's visible pixels is redone every time."""
-    cached = _cache_of(mr).for_view(view, want_masks)
+    cached = _cache_of(mr).for_view(view)
     sil: dict[int, _Silhouette] = {}
     todo = []
     for eid, parts, key in items:
@@ -284,19 +313,20 @@ def _desired_fast(
         else:
             todo.append((eid, parts, key))
     if todo:
-        fresh = _silhouettes(mr, view, todo, unplaced, want_masks)
+        fresh = _silhouettes(mr, view, todo, unplaced)
         for eid, _, key in todo:
             sil[eid] = fresh.get(eid, _NOTHING)  # out of the view frustum: nothing
             cached[eid] = (key, sil[eid])
-    out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None]] = {}
+    out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None, tuple | None]] = {}
     for eid, sl in sil.items():
         if sl.mask is None:
-            out[eid] = (sl.count, sl.rect, None)
+            out[eid] = (sl.count, sl.rect, None, None if sl.lo is None else (sl.lo, sl.hi))
             continue
         r0, r1, c0, c1 = sl.rect
         sub = ids[r0:r1, c0:c1] == eid
         mask = sl.mask | sub
-        out[eid] = (int(np.count_nonzero(mask)) + int(counts[eid]) - int(np.count_nonzero(sub)), sl.rect, mask)
+        d = int(np.count_nonzero(mask)) + int(counts[eid]) - int(np.count_nonzero(sub))
+        out[eid] = (d, sl.rect, mask, None)
     return out
 
 
@@ -348,9 +378,7 @@ def _layout(parts: list) -> _Layout:
     return got
 
 
-def _silhouettes(
-    mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]], want_masks: bool
-) -> dict[int, _Silhouette]:
+def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]]) -> dict[int, _Silhouette]:
     """The silhouettes of the elements in ``todo`` ((eid, parts, key) each), those in view only."""
     K = view.K
     H, W = view.height, view.width
@@ -398,8 +426,9 @@ def _silhouettes(
     part_counts = np.where(covered, HI - LO + 1, 0).sum(axis=1)
     out: dict[int, _Silhouette] = {}
     for eid, rows in part_rows.items():
-        if len(rows) == 1 and eid not in render and not want_masks:
-            out[eid] = _Silhouette(int(part_counts[rows[0]]))  # one convex part: exact up to edge ties
+        if len(rows) == 1 and eid not in render:  # one convex part: exact up to edge ties
+            r = rows[0]
+            out[eid] = _Silhouette(int(part_counts[r]), lo=LO[r], hi=HI[r])
             continue
         any_row = covered[rows].any(axis=0)
         if not any_row.any():

@@ -152,10 +152,11 @@ def log_person_cycle(
     )
     ids = {x.element_id for x in c.result.candidates} if c.result else set()
     for e in a.elements:
-        if e.element_id not in ids or e.desired_mask is None:
+        got = a.desired(e) if e.element_id in ids else None
+        if got is None:
             continue
-        r0, r1, c0, c1 = e.rect
+        (r0, r1, c0, c1), mask = got
         img = np.zeros((view.height, view.width), dtype=np.uint8)
-        img[r0:r1, c0:c1][e.desired_mask] = 1  # desired, hidden
+        img[r0:r1, c0:c1][mask] = 1  # desired, hidden
         img[a.ids == e.element_id] = 2  # visible
         rec.log(f"{base}/masks/{e.name}", rr.SegmentationImage(img))

@@ -137,10 +137,10 @@ def seen_by(engine, person: str, obj: str) -> Seen:
 
 def _occluder(engine, a, e) -> str:
     """The element drawn over most of the object's desired pixels (the id image, mask's rectangle)."""
-    r0, r1, c0, c1 = e.rect
-    if e.desired_mask is None:
+    got = a.desired(e)
+    if got is None:
         return "?"
-    m = e.desired_mask
+    (r0, r1, c0, c1), m = got
     ids = a.ids[r0:r1, c0:c1] if m.shape != a.ids.shape else a.ids
     over = ids[m & (ids != e.element_id)]
     over = over[over > 0]
