@@ -20,6 +20,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import msgspec
 
@@ -31,6 +32,9 @@ from modules.geo.pose_slots import HeadPoseSlots
 from modules.geo.world_model import GeoInputError
 from runtime.component import ComponentShell, DeferredCall, ServiceError
 from runtime.recording import images_mode, log_every
+
+if TYPE_CHECKING:
+    from modules.geo.rerun_log import LogMemo
 
 #: The placement search sleeps this long between candidates (it yields the processor and the GIL).
 PLACE_YIELD_S = 0.002
@@ -79,7 +83,7 @@ class Geo(ComponentShell):
         self._last_joint = None
         self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
         self._place_calls = self.defer("visible_to")
-        self._watch_logged: dict[str, dict[str, float]] = {}  # person -> element -> Watch last logged
+        self._log_memo: dict[str, LogMemo] = {}  # person -> what went out to rerun last
 
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
@@ -244,12 +248,12 @@ class Geo(ComponentShell):
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
         import rerun as rr
 
-        from modules.geo.rerun_log import SCENE_EVERY, log_person_cycle
+        from modules.geo.rerun_log import SCENE_EVERY, LogMemo, log_person_cycle
 
         if self.rr is None:
             return
         self.log_time(c.attention.stamp_ns)
-        logged = self._watch_logged.setdefault(c.person, {})
+        memo = self._log_memo.setdefault(c.person, LogMemo())
         scene = self._person_cycles.get(c.person, self._cycle) % SCENE_EVERY == 0
-        log_person_cycle(self.rr, rr, c, self.engine, images, logged, scene=scene, scalar=self.log_scalar)
+        log_person_cycle(self.rr, rr, c, self.engine, images, memo, scene=scene, scalar=self.log_scalar)
         self.log_scalar(f"attention/{c.person}/geo", float(c.attention.element_id))

@@ -5,6 +5,7 @@ masks of the candidates, Watch per element as time series, the attentional cone 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
@@ -13,19 +14,13 @@ from modules.geo.engine import GeoEngine, PersonCycle
 from scene.transforms import transform_points
 
 
-def cone_lines(
-    apex: np.ndarray, axis: np.ndarray, half_rad: float, length_m: float = 1.2, n: int = 16
-) -> list[np.ndarray]:
-    """Line strips drawing a cone: n generatrices and the rim circle."""
-    axis = axis / np.linalg.norm(axis)
-    u = np.cross(axis, [0.0, 0.0, 1.0])
-    if np.linalg.norm(u) < 1e-6:
-        u = np.cross(axis, [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
+def cone_lines(half_rad: float, length_m: float = 1.2, n: int = 16) -> list[np.ndarray]:
+    """Line strips drawing a cone in its own frame (apex at the origin, axis +z, a view's optical
+    frame): n // 8 spaced generatrices and the rim circle."""
     r = length_m * np.tan(half_rad)
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    rim = apex + length_m * axis + r * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v)
+    rim = np.column_stack([r * np.cos(a), r * np.sin(a), np.full(n, length_m)])
+    apex = np.zeros(3)
     return [np.array([apex, p]) for p in rim[:: max(1, n // 8)]] + [np.vstack([rim, rim[:1]])]
 
 
@@ -76,9 +71,26 @@ def cone_in_view(K: np.ndarray, half_rad: float, n: int = 48) -> np.ndarray:
 WATCH_LOG_STEP = 0.005
 
 
-#: The cone and the attentional object's box go out every this many cycles (10 Hz of GEO's 30), and
-#: at every attention event: they were a fifth of the assess thread's time at 30 Hz.
+#: The cone's pose and the attentional object's box go out every this many cycles (10 Hz of
+#: GEO's 30), and at every attention event: they were a fifth of the assess thread's time at 30 Hz.
 SCENE_EVERY = 3
+#: An unchanged attentional object's box goes out again after this long (stamps), so that a
+#: recording's segment opened alone shows it within a second.
+BOX_EVERY_NS = 1_000_000_000
+
+
+@dataclass
+class LogMemo:
+    """What went out last for one person, so that only changes go out again: each element's Watch,
+    the cone's and the view's static drawings (their keys: what they were drawn from), the
+    attentional object's box and its stamp. Statics are logged again in every segment of the
+    recording (runtime/recording.py, ``StaticMemoStream``)."""
+
+    watch: dict[str, float] = field(default_factory=dict)
+    cone: tuple | None = None
+    view: tuple | None = None
+    box: tuple | None = None
+    box_ns: int = 0
 
 
 def log_person_cycle(
@@ -87,16 +99,18 @@ def log_person_cycle(
     c: PersonCycle,
     engine: GeoEngine,
     images: bool,
-    logged: dict[str, float] | None = None,
+    memo: LogMemo | None = None,
     scene: bool = True,
     scalar: Callable[[str, float], None] | None = None,
 ) -> None:
-    """One person's cycle: events, each element's Watch (``logged``: the last values logged, name ->
-    Watch, updated here: only changes go out; ``scalar(path, value)`` plots a point, by default
-    ``rec.log``); with ``scene`` (or an event) the cone and the attentional object; with ``images``
-    the id image and the candidates' masks."""
+    """One person's cycle: events, each element's Watch (``memo``: what went out last, updated
+    here: only changes go out; ``scalar(path, value)`` plots a point, by default ``rec.log``); with
+    ``scene`` (or an event) the cone's pose and the attentional object; with ``images`` the id
+    image and the candidates' masks. The cone and the view's pinhole are drawn once (static) and
+    again only when what they are drawn from changes."""
     if scalar is None:
         scalar = lambda path, value: rec.log(path, rr.Scalars([value]))  # noqa: E731
+    memo = memo if memo is not None else LogMemo()
     base = f"geo/{c.person}"
     colour = person_colour(engine, c.person)
     for ev in c.events:
@@ -111,45 +125,34 @@ def log_person_cycle(
         if e.fixed:
             continue
         w = float(e.watch)
-        if logged is not None:
-            last = logged.get(e.name)
-            if last is not None and abs(w - last) <= WATCH_LOG_STEP and not images:
-                continue  # (every images cycle logs them all: a fresh viewer has every curve)
-            logged[e.name] = w
+        last = memo.watch.get(e.name)
+        if last is not None and abs(w - last) <= WATCH_LOG_STEP and not images:
+            continue  # (every images cycle logs them all: a fresh viewer has every curve)
+        memo.watch[e.name] = w
         scalar(f"{base}/watch/{e.name}", w)
     view = a.view
     if not (scene or images or c.events):
         return
-    rec.log(
-        f"world/geo/{c.person}/cone",
-        rr.LineStrips3D(
-            cone_lines(view.origin_world, view.axis_world, engine.config.cone_half_rad),
-            colors=[colour],
-        ),
-    )
-    if c.head_target is not None and c.head_target.valid:
-        eid = c.head_target.element_id
-        pts = [transform_points(T, trimesh.bounds.corners(p.mesh.bounds)) for p, T in engine.world.part_poses(eid)]
-        lo, hi = np.min([x.min(axis=0) for x in pts], axis=0), np.max([x.max(axis=0) for x in pts], axis=0)
-        rec.log(
-            f"world/geo/{c.person}/attentional_object",
-            rr.Boxes3D(
-                centers=[(lo + hi) / 2],
-                half_sizes=[(hi - lo) / 2 + 0.01],
-                colors=[colour],
-                labels=[f"{c.person}: {c.head_target.name}"],
-            ),
-        )
-    else:
-        rec.log(f"world/geo/{c.person}/attentional_object", rr.Clear(recursive=False))
+    half = engine.config.cone_half_rad
+    cone = f"world/geo/{c.person}/cone"
+    if memo.cone != (half, tuple(colour)):
+        rec.log(cone, rr.LineStrips3D(cone_lines(half), colors=[colour]), static=True)
+        memo.cone = (half, tuple(colour))
+    T = view.T_world_optical
+    rec.log(cone, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+    _log_attentional_object(rec, rr, c, engine, memo, colour)
     if not images:
         return
-    rec.log(f"{base}/human_view", rr.Pinhole(image_from_camera=view.K, width=view.width, height=view.height))
+    key = (view.K.tobytes(), view.width, view.height, half, tuple(colour))
+    if memo.view != key:
+        rec.log(
+            f"{base}/human_view",
+            rr.Pinhole(image_from_camera=view.K, width=view.width, height=view.height),
+            static=True,
+        )
+        rec.log(f"{base}/human_view/cone", rr.LineStrips2D([cone_in_view(view.K, half)], colors=[colour]), static=True)
+        memo.view = key
     rec.log(f"{base}/human_view/ids", rr.SegmentationImage(a.ids))
-    rec.log(
-        f"{base}/human_view/cone",
-        rr.LineStrips2D([cone_in_view(view.K, engine.config.cone_half_rad)], colors=[colour]),
-    )
     ids = {x.element_id for x in c.result.candidates} if c.result else set()
     for e in a.elements:
         got = a.desired(e) if e.element_id in ids else None
@@ -160,3 +163,32 @@ def log_person_cycle(
         img[r0:r1, c0:c1][mask] = 1  # desired, hidden
         img[a.ids == e.element_id] = 2  # visible
         rec.log(f"{base}/masks/{e.name}", rr.SegmentationImage(img))
+
+
+def _log_attentional_object(rec, rr, c: PersonCycle, engine: GeoEngine, memo: LogMemo, colour: list[int]) -> None:
+    """The attentional object's box (its parts' world bounds), or a clear: when it changed, and at
+    least every ``BOX_EVERY_NS``."""
+    path = f"world/geo/{c.person}/attentional_object"
+    stamp = c.attention.stamp_ns
+    if c.head_target is not None and c.head_target.valid:
+        eid = c.head_target.element_id
+        pts = [transform_points(T, trimesh.bounds.corners(p.mesh.bounds)) for p, T in engine.world.part_poses(eid)]
+        lo, hi = np.min([x.min(axis=0) for x in pts], axis=0), np.max([x.max(axis=0) for x in pts], axis=0)
+        box = (c.head_target.name, tuple(np.round(lo, 3)), tuple(np.round(hi, 3)))
+    else:
+        box = None
+    if box == memo.box and 0 <= stamp - memo.box_ns < BOX_EVERY_NS:
+        return
+    memo.box, memo.box_ns = box, stamp
+    if box is None:
+        rec.log(path, rr.Clear(recursive=False))
+        return
+    rec.log(
+        path,
+        rr.Boxes3D(
+            centers=[(lo + hi) / 2],
+            half_sizes=[(hi - lo) / 2 + 0.01],
+            colors=[colour],
+            labels=[f"{c.person}: {c.head_target.name}"],
+        ),
+    )
