@@ -9,6 +9,7 @@ Prints a row per (run, person), every wrong phase, and the pooled phase accuracy
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -18,10 +19,23 @@ from evaluation.session import load_record
 from sim.world import load_scenario
 
 
+def _scenario(run_dir: Path):
+    """The run's scenario: its own file (a random scene is written there), else the one its launch
+    names (a built-in name or a file path, in ``launch.json``)."""
+    own = run_dir / "scenario.yaml"
+    if own.exists():
+        return load_scenario(own)
+    try:
+        name = json.loads((run_dir / "launch.json").read_text())["scenario"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{run_dir}: no scenario.yaml, and no scenario named in launch.json ({e})") from None
+    return load_scenario(name)
+
+
 def rescore(run_dir: Path) -> list[dict]:
     """The rows ``eval`` would write for ``run_dir`` (per person), scored now."""
     rec = load_record(run_dir)
-    follow = load_scenario(run_dir / "scenario.yaml").knowledge.persons[0].name  # head_ctrl's default
+    follow = _scenario(run_dir).knowledge.persons[0].name  # head_ctrl's default
     rows = person_rows({**score(rec, follow=follow), "run_dir": str(run_dir)})
     return rows
 

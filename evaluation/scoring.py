@@ -26,7 +26,9 @@ the comparison:
   ``reactions_missed`` counts the due reactions that never came;
 - **spurious_events** counts GEO's attention start events on an element that the truth does not
   attend within ``event_tolerance_s`` of the event, at a tick or at a step of its dwell rules
-  between ticks (``attended_between``; a glance shorter than the dwell gives none);
+  between ticks (``attended_between``; a glance shorter than the dwell gives none); where the
+  truth left a gap of more than two periods across either end of that window (its task starved),
+  the tick beyond the gap counts too;
 - **expect_agreement** is the share of truth ticks where the author's statement in force
   (``expect``: a gaze's expect over its hold, or a top-level window) equals the truth;
 - **latency** is ``sent_ns - stamp_ns`` of the valid head targets: from the marker frame to the
@@ -289,8 +291,16 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
         if ev.kind != "start":
             continue
         a, b = bisect.bisect_left(t_truth, ev.stamp_ns - tol), bisect.bisect_right(t_truth, ev.stamp_ns + tol)
-        if b <= a or ev.stamp_ns < t_truth[0] or ev.stamp_ns > t_truth[-1]:
+        if ev.stamp_ns < t_truth[0] or ev.stamp_ns > t_truth[-1]:
             continue  # outside the truth's record: cannot be judged
+        # a truth starved on a loaded machine skips instants: a gap across either end of the
+        # window is bridged by the tick beyond it (what the truth found once it ran again)
+        if 0 < b < len(t_truth) and t_truth[b] - t_truth[b - 1] > 2 * tick:
+            b += 1
+        if 0 < a < len(t_truth) and t_truth[a] - t_truth[a - 1] > 2 * tick:
+            a -= 1
+        if b <= a:
+            continue
         if not any(m.attended == ev.name or ev.name in getattr(m, "attended_between", ()) for m in truth[a:b]):
             spurious.append({"t_s": truth_at(ev.stamp_ns).t_s, "name": ev.name})
     out["spurious_events"] = len(spurious)

@@ -140,6 +140,20 @@ def test_a_glance_that_geo_reports_is_a_spurious_event():
     assert s["spurious_events"] == 1 and s["spurious_detail"][0]["name"] == "bowl"
 
 
+def test_a_gap_in_a_starved_truth_is_bridged_by_the_tick_beyond_it():
+    """A truth task starved on a loaded machine skips instants: GEO's start of the cup just after
+    the gaze got there is judged by the truth's first tick after the gap, not called spurious;
+    a start of something the truth never attends still is."""
+    rec = recording()
+    rec.truth = [s for s in rec.truth if not (T0 + int(1.4 * S) < s.msg.stamp_ns < T0 + int(3.3 * S))]
+    for t_s, kind, name in ((2.1, "start", "cup"), (2.2, "start", "bowl")):
+        t = T0 + int(t_s * S)
+        rec.events.append(Sample(t, AttentionEvent(stamp_ns=t, person="alice", kind=kind, element_id=3, name=name)))
+    s = score(rec)
+    assert [d["name"] for d in s["spurious_detail"]] == ["bowl"]
+    assert s["truth_max_gap_s"] > 1.5
+
+
 def test_the_authors_expect_is_checked_against_the_truth():
     assert score(recording(expect="cup"))["expect_agreement"] == 1.0
     s = score(recording(expect="bowl"))
@@ -401,6 +415,12 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
     assert "pooled: 2/3" in capsys.readouterr().out
     import gzip
 
+    (tmp_path / "scenario.yaml").unlink()  # a built-in scenario: its name in the launch's file
+    (tmp_path / "launch.json").write_text('{"scenario": "face_to_face", "seed": 0}')
+    assert rescore(tmp_path) == [row]
+    (tmp_path / "launch.json").unlink()
+    with pytest.raises(ValueError, match="no scenario"):
+        rescore(tmp_path)
     (tmp_path / RECORD_FILE).write_bytes(gzip.compress(b"\x80\x04K\x01."))  # a pickle of the number 1
     with pytest.raises(ValueError, match="not a scoring record"):
         load_record(tmp_path)
