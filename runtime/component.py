@@ -133,9 +133,9 @@ class ComponentShell:
             msg.clock_unsynced = not self.timesync.ok
         if not msg.stamp_ns:
             msg.stamp_ns = now
-        self._outs[port].publish(msg)
+        data = self._outs[port].publish(msg)
         if getattr(self.args, "record_ports", False) and port not in SKIPPED:
-            log_port(self.rr, self.name, port, msg)
+            log_port(self.rr, self.name, port, msg, data)
 
     def latest(self, port: str) -> Any:
         return self._ins[port].latest()

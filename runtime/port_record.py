@@ -21,9 +21,11 @@ def port_entity(component: str, port: str) -> str:
     return f"ports/{component}/{port}"
 
 
-def log_port(stream: rr.RecordingStream, component: str, port: str, msg) -> None:
+def log_port(stream: rr.RecordingStream, component: str, port: str, msg, data: bytes | None = None) -> None:
+    """``msg`` at its stamp; ``data``: its encoding when the caller has it (the port's publish)."""
     set_time_ns(stream, msg.stamp_ns)
+    payload = encode(msg) if data is None else data
     stream.log(
         port_entity(component, port),
-        rr.AnyValues(payload=pa.array([encode(msg)], pa.binary()), stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]),
+        rr.AnyValues(payload=pa.array([payload], pa.binary()), stamp_ns=[msg.stamp_ns], sent_ns=[msg.sent_ns]),
     )
