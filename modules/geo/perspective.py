@@ -13,8 +13,9 @@ Two methods, exact and equal up to the rasteriser's sub-pixel precision on silho
   projected vertices, filled at the rasteriser's pixel centres), a few tens of microseconds per
   part instead of a render call; elements out of the view frustum are culled by their bounding
   spheres first. A part that is not convex (a generic mesh), or reaches past the far plane, is
-  rendered alone through an off-axis crop to its screen rectangle. The desired mask is united
-  with the element's visible pixels, so Watch never exceeds 1 on an edge tie. No approximation:
+  rendered alone through an off-axis crop to its screen rectangle. An element's desired pixels
+  include its visible ones (a multi-part element's mask is united with them, a single part's
+  count is at least its visible count), so Watch never exceeds 1 on an edge tie. No approximation:
   every element in view gets its exact Pr_desired, inside the cone or not.
 """
 
@@ -302,7 +303,7 @@ def _desired_fast(
     Silhouettes of elements whose part poses and view did not change come from the cache; the
     others are projected together: every vertex of every part in one matrix product, every
     (edge, row) crossing in one pass (``edge_spans``), each multi-part element's mask in one
-    expression. Only the union with the element's visible pixels is redone every time."""
+    expression. Only a multi-part element's union with its visible pixels is redone every time."""
     cached = _cache_of(mr).for_view(view)
     sil: dict[int, _Silhouette] = {}
     todo = []
