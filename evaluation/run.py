@@ -176,6 +176,33 @@ def judge(rows: list[dict]) -> list[dict]:
     return pooled
 
 
+#: A run whose truth ticked below this share of its grid's rate gets a note under the table.
+STARVED_TRUTH_SHARE = 0.75
+
+
+def starved_truth_notes(rows: list[dict]) -> list[str]:
+    """A line for each run whose truth ticked well below its grid's rate: its task (niceness 10)
+    starved on a loaded machine, so that run's latency and its coarser truth say as much about
+    the machine as about the system (docs/EVAL.md)."""
+    from interfaces.components import SIM
+
+    nominal_hz = 1.0 / SIM.task("truth").period_s
+    out, seen = [], set()
+    for r in rows:
+        key = (r.get("spec", r.get("scenario")), r.get("seed"))
+        hz = r.get("truth_rate_hz")
+        if key in seen or hz is None or hz >= STARVED_TRUTH_SHARE * nominal_hz:
+            continue
+        seen.add(key)
+        gap = r.get("truth_max_gap_s")
+        out.append(
+            f"[eval] note: {key[0]} seed {key[1]}: the truth ticked at {hz:.1f} Hz of its {nominal_hz:g}"
+            + (f" (longest gap {gap:.2f} s)" if gap is not None else "")
+            + ": its task starved on a loaded machine"
+        )
+    return out
+
+
 def format_table(rows: list[dict]) -> str:
     head = (
         f"{'scenario':<28}{'seed':>5}{'person':>8}{'phases':>7}"
@@ -426,6 +453,8 @@ def main(argv: list[str] | None = None) -> int:
             write_json(args.json, rows)
     pooled = judge(rows)
     print(format_table(rows + pooled))
+    for line in starved_truth_notes(rows):
+        print(line)
     if any(r.get("requests") for r in rows):
         print(format_requests(rows))
     if args.json:

@@ -427,3 +427,16 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
     (tmp_path / RECORD_FILE).write_bytes(b"not gzip at all")
     with pytest.raises(ValueError, match="not a scoring record"):
         load_record(tmp_path)
+
+
+def test_a_run_whose_truth_starved_gets_a_note_once():
+    from evaluation.run import starved_truth_notes
+
+    rows = [
+        {"spec": "three_people", "seed": 0, "person": p, "truth_rate_hz": 4.9, "truth_max_gap_s": 1.33}
+        for p in ("alice", "bob")
+    ]
+    rows += [{"spec": "face_to_face", "seed": 0, "person": "alice", "truth_rate_hz": 12.0, "truth_max_gap_s": 0.08}]
+    rows += [{"spec": "bare_table", "seed": 1, "person": "alice", "truth_rate_hz": None}]
+    (note,) = starved_truth_notes(rows)
+    assert "three_people seed 0" in note and "4.9 Hz of its 12" in note and "1.33 s" in note
