@@ -29,7 +29,7 @@ import numpy as np
 
 from interfaces.components import GEO_METHODS
 from modules.geo.mental_rotation import MentalRotation
-from modules.geo.silhouette import clipped_segments, convex_spans, edge_spans
+from modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
@@ -84,18 +84,13 @@ class Assessment:
             return e.rect, e.desired_mask
         if e.spans is None:
             return None
-        lo, hi = e.spans
-        ok = hi >= lo
-        if not ok.any():
+        spans = Spans(0, *e.spans)  # every image row
+        r0, r1, c0, c1 = rect = spans.rect()
+        if r1 <= r0:
             return None
-        rows = np.flatnonzero(ok)
-        r0, r1 = int(rows[0]), int(rows[-1]) + 1
-        c0, c1 = int(lo[ok].min()), int(hi[ok].max()) + 1
-        cols = np.arange(c0, c1)
-        mask = (cols >= lo[r0:r1, None]) & (cols <= hi[r0:r1, None])
-        mask |= self.ids[r0:r1, c0:c1] == e.element_id
-        e.rect, e.desired_mask = (r0, r1, c0, c1), mask
-        return e.rect, mask
+        mask = spans.mask(rect) | (self.ids[r0:r1, c0:c1] == e.element_id)
+        e.rect, e.desired_mask = rect, mask
+        return rect, mask
 
 
 def sync_scene(world: WorldModel, mr: MentalRotation) -> set[tuple[int, str]]:
