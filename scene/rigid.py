@@ -5,6 +5,7 @@ Shared by mocap_client (cap markers onto the cap model) and ViMan (tag corners o
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 
@@ -13,8 +14,8 @@ def degenerate(points: np.ndarray, min_spread_m: float = 0.005) -> bool:
     points = np.asarray(points, dtype=float)
     if len(points) < 3:
         return True
-    s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    return s[1] / np.sqrt(len(points)) < min_spread_m
+    s = cv2.SVDecomp(np.ascontiguousarray(points - points.mean(axis=0)), flags=cv2.SVD_NO_UV)[0]
+    return float(s[1, 0]) / np.sqrt(len(points)) < min_spread_m
 
 
 def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -28,10 +29,18 @@ def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[n
         w = np.asarray(w, dtype=float) / np.sum(w)
         ca, cb = w @ a, w @ b
         H = ((a - ca) * w[:, None]).T @ (b - cb)
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
-    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    R = _proper_rotation(H)
     return R, cb - R @ ca
+
+
+def _proper_rotation(H: np.ndarray) -> np.ndarray:
+    """``V diag(1, 1, d) U^T`` of ``H = U S V^T``, ``d = det(V U^T)``: the rotation of a Kabsch fit.
+    OpenCV's SVD of a 3x3 costs a quarter of numpy's (whose per-call overhead dominates a fit)."""
+    _, U, Vt = cv2.SVDecomp(np.ascontiguousarray(H))
+    R = Vt.T @ U.T
+    if cv2.determinant(R) < 0.0:
+        R -= 2.0 * np.outer(Vt[2], U[:, 2])
+    return R
 
 
 def kabsch_many(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -205,19 +205,39 @@ def test_rot_log_is_exact_up_to_pi():
         assert np.linalg.norm(w - axis * angle) < 1e-9
 
 
-def test_the_batched_rotation_maps_match_the_single_ones():
-    from modules.mocap_client.pose_filter import rot_exp, rot_exp_many, rot_log, rot_log_many
+def test_the_rotation_maps_match_scipy_and_invert_each_other():
+    from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(7)
     axes = rng.normal(size=(200, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     angles = np.concatenate([[0.0, 1e-9, 1e-7, 1e-3, np.pi - 1e-4, np.pi - 2e-3, np.pi], rng.uniform(0, np.pi, 193)])
     w = axes * angles[:, None]
-    R = rot_exp_many(w)
     for i in range(len(w)):
-        np.testing.assert_allclose(R[i], rot_exp(w[i]), atol=1e-12)
-    back = rot_log_many(R)
-    for i in range(len(w)):
-        np.testing.assert_allclose(back[i], rot_log(R[i]), atol=1e-9)
-    ok = angles < np.pi - 1e-6  # at pi the axis' sign is either
-    np.testing.assert_allclose(back[ok], w[ok], atol=1e-6)
+        R = rot_exp(w[i])
+        np.testing.assert_allclose(R, Rotation.from_rotvec(w[i]).as_matrix(), atol=1e-12)
+        if angles[i] < np.pi - 1e-6:  # at pi the axis' sign is either
+            np.testing.assert_allclose(rot_log(R), w[i], atol=1e-9)
+        else:
+            np.testing.assert_allclose(rot_exp(rot_log(R)), R, atol=1e-9)
+
+
+def test_the_filter_of_several_persons_is_each_persons_filter_and_stays_a_rotation():
+    """``filter_many`` steps each person's filter as if alone; 5000 noisy steps leave R orthonormal."""
+    from modules.mocap_client.pose_filter import OneEuroPose, filter_many
+
+    rng = np.random.default_rng(3)
+    together, alone = [OneEuroPose() for _ in range(3)], [OneEuroPose() for _ in range(3)]
+    for i in range(5000):
+        T = np.stack([pose(0.8 * np.sin(i / 90.0 + k)) for k in range(3)])
+        T[:, :3, :3] = T[:, :3, :3] @ np.stack([rot_exp(rng.normal(0, 0.01, 3)) for _ in range(3)])
+        dt = np.full(3, 1 / 120) if i % 50 else np.array([1 / 120, 0.0, 1 / 120])  # dt 0: a restart
+        out = filter_many(together, T, dt)
+        if i % 1000 == 0:
+            for k in range(3):
+                np.testing.assert_array_equal(out[k], alone[k](T[k], float(dt[k])))
+        else:
+            for k in range(3):
+                alone[k](T[k], float(dt[k]))
+    R = out[:, :3, :3]
+    np.testing.assert_allclose(R @ np.transpose(R, (0, 2, 1)), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)

@@ -7,6 +7,10 @@ trails a ramp by its time constant ``tau = 1 / (2 pi fc)``; with the tracker's d
 beta 15 per rad/s for rotation) bench.py measures about 3 ms at 3 rad/s, 6 ms at 1 rad/s and 15 ms at
 0.25 rad/s (noise-free steady yaw); at rest the 2 Hz cutoff smooths with tau = 80 ms. Orientation
 is filtered on the rotation group (log/exp maps), never on raw quaternions.
+
+A step is a few dozen float operations on 3-vectors and one 3x3 rotation: they run on Python floats
+(``log3``, ``exp3``), a tenth of the cost of the same work as numpy calls on arrays that small (a
+marker frame's budget is a fraction of a millisecond for every person at the table).
 """
 
 from __future__ import annotations
@@ -15,69 +19,80 @@ import math
 
 import numpy as np
 
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+
+#: a filtered rotation is made orthonormal again every this many steps (products of rotations
+#: drift by rounding, ~1e-16 a step)
+REORTHONORMALISE_EVERY = 64
+
+
+def log3(R) -> Vec3:
+    """Rotation vector (axis * angle, rad) of a 3x3 rotation given as nested sequences, exact up to pi.
+
+    The skew part gives ``2 sin(angle) k``; near pi, where it vanishes, the axis comes from the
+    symmetric part instead and its sign from the skew part."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    c = min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) * 0.5))
+    vx, vy, vz = r21 - r12, r02 - r20, r10 - r01
+    norm = math.sqrt(vx * vx + vy * vy + vz * vz)
+    angle = math.atan2(0.5 * norm, c)  # atan2, not acos: exact near 0 and pi
+    if angle < 1e-6:
+        return 0.5 * vx, 0.5 * vy, 0.5 * vz
+    if angle < math.pi - 1e-3:
+        s = angle / norm
+        return s * vx, s * vy, s * vz
+    # S = (R + R^T) / 2 - c I = (1 - c) k k^T: its largest diagonal entry's column is the axis
+    s00, s11, s22 = r00 - c, r11 - c, r22 - c
+    cols = (
+        (s00, 0.5 * (r10 + r01), 0.5 * (r20 + r02)),
+        (0.5 * (r01 + r10), s11, 0.5 * (r21 + r12)),
+        (0.5 * (r02 + r20), 0.5 * (r12 + r21), s22),
+    )
+    kx, ky, kz = cols[max(range(3), key=(s00, s11, s22).__getitem__)]
+    n = math.sqrt(kx * kx + ky * ky + kz * kz)
+    if kx * vx + ky * vy + kz * vz < 0.0:
+        n = -n
+    return angle * kx / n, angle * ky / n, angle * kz / n
+
+
+def exp3(wx: float, wy: float, wz: float) -> Mat3:
+    """The rotation of a rotation vector (Rodrigues), as rows: ``cos I + sin K + (1 - cos) k k^T``."""
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-12:
+        return (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+    kx, ky, kz = wx / angle, wy / angle, wz / angle
+    c, s = math.cos(angle), math.sin(angle)
+    c1 = 1.0 - c
+    xy, xz, yz = c1 * kx * ky, c1 * kx * kz, c1 * ky * kz
+    return (
+        (c + c1 * kx * kx, xy - s * kz, xz + s * ky),
+        (xy + s * kz, c + c1 * ky * ky, yz - s * kx),
+        (xz - s * ky, yz + s * kx, c + c1 * kz * kz),
+    )
+
 
 def rot_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle, rad) of a rotation matrix, exact up to pi.
-
-    Closed form (a tenth of scipy's per-call cost, which dominated a tracker step): the skew part gives
-    ``2 sin(angle) k``; near pi, where it vanishes, the axis comes from the symmetric part instead.
-    """
-    R = np.asarray(R, dtype=float)
-    c = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5))
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    angle = math.atan2(0.5 * math.sqrt(v @ v), c)  # atan2, not acos: exact near 0 and pi
-    if angle < 1e-6:
-        return 0.5 * v
-    if angle < math.pi - 1e-3:
-        return (angle / math.sqrt(v @ v)) * v
-    S = 0.5 * (R + R.T) - c * np.eye(3)
-    i = int(np.argmax(np.diag(S)))
-    k = S[:, i] / math.sqrt(max(S[i, i], 1e-300))
-    k /= np.linalg.norm(k)
-    if k @ v < 0.0:
-        k = -k
-    return angle * k
+    """``log3`` of a rotation matrix, as an array (3,)."""
+    return np.array(log3(np.asarray(R, dtype=float).tolist()))
 
 
 def rot_exp(w: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a rotation vector (Rodrigues)."""
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = w / angle
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+    """``exp3`` of a rotation vector, as a matrix (3, 3)."""
+    wx, wy, wz = np.asarray(w, dtype=float).tolist()
+    return np.array(exp3(wx, wy, wz))
 
 
-def rot_log_many(R: np.ndarray) -> np.ndarray:
-    """``rot_log`` of each of (S, 3, 3) rotations in one pass, (S, 3); those within 1e-3 rad of pi
-    (rare: the axis comes from the symmetric part) one by one."""
-    R = np.asarray(R, dtype=float)
-    c = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) * 0.5, -1.0, 1.0)
-    v = (R - np.transpose(R, (0, 2, 1)))[:, _SKEW_ROW, _SKEW_COL]  # 2 sin(angle) * axis
-    norm = np.sqrt(np.einsum("si,si->s", v, v))
-    angle = np.arctan2(0.5 * norm, c)
-    out = np.where(angle < 1e-6, 0.5, angle / np.maximum(norm, 1e-300))[:, None] * v
-    if angle.max(initial=0.0) >= math.pi - 1e-3:
-        for i in np.flatnonzero(angle >= math.pi - 1e-3):
-            out[i] = rot_log(R[i])
-    return out
+def orthonormal(R: np.ndarray) -> np.ndarray:
+    """The rotations nearest to (..., 3, 3) matrices that are already nearly rotations (a product of
+    rotations, rounding apart; a blend of two close ones): one Newton step of the polar
+    decomposition, ``R (3 I - R^T R) / 2``, the error squared at each step, for a fraction of an
+    SVD's cost."""
+    return 0.5 * R @ (3.0 * np.eye(3) - np.swapaxes(R, -1, -2) @ R)
 
 
-_SKEW_ROW, _SKEW_COL = np.array([2, 0, 1]), np.array([1, 2, 0])  # (x, y, z) of a skew matrix
-
-
-def rot_exp_many(w: np.ndarray) -> np.ndarray:
-    """``rot_exp`` of each of (S, 3) rotation vectors in one pass, (S, 3, 3)."""
-    w = np.asarray(w, dtype=float)
-    angle = np.sqrt(np.einsum("si,si->s", w, w))
-    small = angle < 1e-12
-    k = w / np.where(small, 1.0, angle)[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, _SKEW_ROW, _SKEW_COL] = k
-    K -= np.transpose(K, (0, 2, 1))
-    sin, cos1 = np.where(small, 0.0, np.sin(angle)), np.where(small, 0.0, 1.0 - np.cos(angle))
-    return np.eye(3) + sin[:, None, None] * K + cos1[:, None, None] * (K @ K)
+def _alpha(cutoff_hz: float, dt: float) -> float:
+    return 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff_hz * dt))
 
 
 class OneEuroPose:
@@ -91,8 +106,9 @@ class OneEuroPose:
         self.beta_pos = beta_pos
         self.d_cutoff_hz = d_cutoff_hz
         self.T: np.ndarray | None = None
-        self._v = np.zeros(3)
-        self._w = np.zeros(3)
+        self._v: Vec3 = (0.0, 0.0, 0.0)  # filtered velocity, m/s (world frame)
+        self._w: Vec3 = (0.0, 0.0, 0.0)  # filtered angular velocity, rad/s (filtered body frame)
+        self._steps = 0
 
     def set_cutoff(self, min_cutoff_hz: float) -> None:
         if not (math.isfinite(min_cutoff_hz) and 0.01 <= min_cutoff_hz <= 1000.0):
@@ -101,58 +117,43 @@ class OneEuroPose:
 
     def reset(self, T: np.ndarray) -> np.ndarray:
         self.T = np.array(T, dtype=float)
-        self._v[:] = 0.0
-        self._w[:] = 0.0
+        self._v = self._w = (0.0, 0.0, 0.0)
         return self.T.copy()
 
     def __call__(self, T: np.ndarray, dt: float) -> np.ndarray:
-        return filter_many([self], np.asarray(T, dtype=float)[None], np.array([dt], dtype=float))[0]
-
-
-def orthonormal(R: np.ndarray) -> np.ndarray:
-    """The rotations nearest to (S, 3, 3) matrices that are already nearly rotations (a product of
-    rotations, rounding apart; a blend of two close ones): one Newton step of the polar
-    decomposition, ``R (3 I - R^T R) / 2``, the error squared at each step, for a fraction of an
-    SVD's cost."""
-    return 0.5 * R @ (3.0 * np.eye(3) - np.transpose(R, (0, 2, 1)) @ R)
-
-
-def _alpha_many(cutoff_hz: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff_hz * dt))
+        """The filtered pose for the raw pose ``T`` (4, 4) ``dt`` seconds after the last one; with no
+        pose yet, or ``dt`` not > 0, the filter restarts at ``T``."""
+        T = np.asarray(T, dtype=float)
+        if self.T is None or not (dt > 0.0):
+            return self.reset(T)
+        T_prev = self.T
+        R_prev = T_prev[:3, :3]
+        (px, py, pz), (qx, qy, qz) = T_prev[:3, 3].tolist(), T[:3, 3].tolist()
+        sx, sy, sz = qx - px, qy - py, qz - pz
+        dx, dy, dz = log3((R_prev.T @ T[:3, :3]).tolist())  # in the filtered body frame
+        a_d, inv_dt = _alpha(self.d_cutoff_hz, dt), 1.0 / dt
+        (vx, vy, vz), (wx, wy, wz) = self._v, self._w
+        vx, vy, vz = vx + a_d * (sx * inv_dt - vx), vy + a_d * (sy * inv_dt - vy), vz + a_d * (sz * inv_dt - vz)
+        wx, wy, wz = wx + a_d * (dx * inv_dt - wx), wy + a_d * (dy * inv_dt - wy), wz + a_d * (dz * inv_dt - wz)
+        self._v, self._w = (vx, vy, vz), (wx, wy, wz)
+        a_p = _alpha(self.min_cutoff_hz + self.beta_pos * math.sqrt(vx * vx + vy * vy + vz * vz), dt)
+        a_r = _alpha(self.min_cutoff_hz + self.beta_rot * math.sqrt(wx * wx + wy * wy + wz * wz), dt)
+        R = R_prev @ np.array(exp3(a_r * dx, a_r * dy, a_r * dz))
+        self._steps += 1
+        if self._steps % REORTHONORMALISE_EVERY == 0:
+            R = orthonormal(R)
+        T_out = np.empty((4, 4))
+        T_out[:3, :3] = R
+        T_out[:3, 3] = (px + a_p * sx, py + a_p * sy, pz + a_p * sz)
+        T_out[3] = (0.0, 0.0, 0.0, 1.0)
+        self.T = T_out
+        return T_out.copy()
 
 
 def filter_many(filters: list[OneEuroPose], T: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    """Each filter's next pose for its new raw pose ``T`` (P, 4, 4) after ``dt`` (P,) seconds, in one
-    pass over the P filters (several persons' heads in one marker frame). A filter with no pose yet,
-    or ``dt`` not > 0, restarts at its raw pose."""
-    out = np.empty_like(T)
-    live = []
+    """Each filter's next pose for its new raw pose ``T`` (P, 4, 4) after ``dt`` (P,) seconds (several
+    persons' heads in one marker frame)."""
+    out = np.empty((len(filters), 4, 4))
     for k, f in enumerate(filters):
-        if f.T is None or not (dt[k] > 0.0):
-            out[k] = f.reset(T[k])
-        else:
-            live.append(k)
-    if not live:
-        return out
-    F = [filters[k] for k in live]
-    T_new, dt_l = T[live], dt[live]
-    T_prev = np.stack([f.T for f in F])
-    v_prev, w_prev = np.stack([f._v for f in F]), np.stack([f._w for f in F])
-    params = np.array([(f.min_cutoff_hz, f.beta_pos, f.beta_rot, f.d_cutoff_hz) for f in F])
-    a_d = _alpha_many(params[:, 3], dt_l)[:, None]
-    p_prev, R_prev = T_prev[:, :3, 3], T_prev[:, :3, :3]
-    step = T_new[:, :3, 3] - p_prev
-    delta = rot_log_many(np.transpose(R_prev, (0, 2, 1)) @ T_new[:, :3, :3])  # in the filtered body frame
-    v = v_prev + a_d * (step / dt_l[:, None] - v_prev)
-    w = w_prev + a_d * (delta / dt_l[:, None] - w_prev)
-    speed = np.sqrt(np.stack([np.einsum("si,si->s", v, v), np.einsum("si,si->s", w, w)], axis=1))
-    a = _alpha_many(params[:, :1] + params[:, 1:3] * speed, dt_l[:, None])  # (P, 2): position, rotation
-    R = R_prev @ rot_exp_many(a[:, 1:] * delta)
-    T_out = np.zeros_like(T_prev)
-    T_out[:, :3, :3] = orthonormal(R)  # keep R orthonormal over millions of steps
-    T_out[:, :3, 3] = p_prev + a[:, :1] * step
-    T_out[:, 3, 3] = 1.0
-    for s, f in enumerate(F):
-        f.T, f._v, f._w = T_out[s], v[s], w[s]
-    out[live] = T_out
+        out[k] = f(T[k], float(dt[k]))
     return out
