@@ -89,10 +89,9 @@ def test_no_jump_when_a_marker_drops_and_returns():
     T = pose(0.0)
     truth = markers(T)  # the real cap (the model is wrong)
     cfg = TrackerConfig(min_cutoff_hz=1000.0)  # no filter smoothing: the correction alone
-    for tracker, limit in (
-        (PersonTracker(model, cfg), 0.05),
-        (PersonTracker(model, TrackerConfig(min_cutoff_hz=1000.0, max_subsets=0)), None),
-    ):
+    uncorrected = PersonTracker(model, cfg)
+    uncorrected._learn_layout = lambda T_full, p_obs: None  # subsets fitted onto the model as it is
+    for tracker, limit in ((PersonTracker(model, cfg), 0.05), (uncorrected, None)):
         prev, steps = None, []
         for i in range(120):
             m = truth if not (40 <= i < 80) else truth[1:]  # marker C1 drops out, then comes back

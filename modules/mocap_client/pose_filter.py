@@ -150,9 +150,9 @@ class OneEuroPose:
         return T_out.copy()
 
 
-def filter_many(filters: list[OneEuroPose], T: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    """Each filter's next pose for its new raw pose ``T`` (P, 4, 4) after ``dt`` (P,) seconds (several
-    persons' heads in one marker frame)."""
+def filter_many(filters: list[OneEuroPose], T, dt) -> np.ndarray:
+    """Each filter's next pose (P, 4, 4) for its new raw pose ``T[k]`` (4, 4) after ``dt[k]`` seconds
+    (several persons' heads in one marker frame)."""
     out = np.empty((len(filters), 4, 4))
     for k, f in enumerate(filters):
         out[k] = f(T[k], float(dt[k]))

@@ -7,10 +7,11 @@ points are ignored and the frame counts as one with fewer markers.
 - 3 or more markers identified: least-squares fit with outlier rejection, then the filter.
 - fewer than 3: the last pose is kept, ``stale`` is set and ``age_s`` says how old it is.
 - the set of markers used changes (one drops out or comes back): a fit on a subset differs from the
-  fit on all markers by the cap model's error on that subset, a step in the pose. Each subset's
-  offset to the full set (a head-frame transform) is measured on frames where every marker is seen
-  (the first from the frame just before the subset appeared) and averaged; a subset fit is corrected
-  by it, so the pose does not jump and the correction adds no motion noise (it is never integrated).
+  fit on all markers by the cap model's error on that subset, a step in the pose. Frames that see
+  every marker teach where the markers really sit in the head frame of the full fit (the observed
+  layout: the first such frame, then an average); a subset is fitted onto that layout, which gives
+  what the full fit would have, so the pose does not jump whichever markers drop out, and the
+  correction adds no motion noise (it is never integrated).
 - between frames the cap is predicted from the last fit and a velocity averaged over time, not over
   frames (``velocity_tau_s``): a source that delivers late and then in bursts (frames 1 ms apart,
   then a 35 ms gap) must not turn marker noise into a metre per second and mislead the prediction.
@@ -29,7 +30,7 @@ import numpy as np
 
 from modules.mocap_client.cap_model import CapModel
 from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
-from modules.mocap_client.pose_filter import OneEuroPose, filter_many, orthonormal, rot_log
+from modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_log
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from scene.rigid import degenerate, kabsch, kabsch_many
 
@@ -41,8 +42,7 @@ class TrackerConfig:
     recheck_m: float = 0.075  # a 3-marker prediction is searched again when a free point is this near a missing one
     outlier_m: float = 0.010  # residual above which a marker is rejected (when > 3 remain)
     max_rms_m: float = 0.006  # a fit worse than this is refused (a stray taken for a marker)
-    bias_rate: float = 0.05  # learning rate of the per-subset offsets
-    max_subsets: int = 6  # subset offsets kept (least recently used dropped)
+    layout_rate: float = 0.05  # learning rate of the cap's layout as observed (frames with every marker)
     reacquire_s: float = 0.5  # after this long without a fit, identify from distances again
     max_nodes: int = 20000  # identification search budget per frame
     max_turn_rad_s: float = 15.0  # a re-identification further than this from the last pose is refused
@@ -105,13 +105,9 @@ class PersonTracker:
         self._last_fit: FitResult | None = None
         self._last_fit_ns: int | None = None
         self._last_stamp_ns: int | None = None
-        self._prev_obs = np.full((self.cap.n, 3), np.nan)
-        self._prev_used: frozenset[int] = frozenset()
-        self._bias: dict[frozenset[int], np.ndarray] = {}  # subset -> head-frame offset to the full fit
         self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
-        self._weights: dict[frozenset[int], np.ndarray] = {}  # subset -> its row in a batched fit
         self._bits_ok: dict[int, bool] = {}  # _subset_ok by bit mask
-        self._full_prev = False
+        self._p_head_seen: np.ndarray | None = None  # (N, 3) the markers where the full fits see them
         self._vel = np.zeros(3)
         self._out: TrackOutput | None = None
         self.filter.T = None
@@ -328,8 +324,6 @@ class PersonTracker:
         return out
 
     def _stale(self, stamp_ns: int, found: int, assign: np.ndarray, reason: str) -> TrackOutput | None:
-        self._prev_used = frozenset()
-        self._prev_obs[:] = np.nan
         if self._out is None:
             return None
         age = max(0.0, (stamp_ns - (self._last_fit_ns or stamp_ns)) * 1e-9)
@@ -382,110 +376,55 @@ class PersonTracker:
             self._subset_ok[subset] = ok
         return ok
 
-    def _subset_offset(self, subset: frozenset[int], obs: np.ndarray, T_full: np.ndarray) -> np.ndarray | None:
-        idx = sorted(subset)
-        if not self._usable_subset(subset) or not np.all(np.isfinite(obs[idx])):
-            return None
-        R, t = kabsch(self.cap.p_head_markers[idx], obs[idx])
-        return _rigid_inv(R, t) @ T_full
+    def _learn_layout(self, T_full: np.ndarray, p_obs: np.ndarray) -> None:
+        """Move the observed layout toward this full frame's markers in its head frame, ``layout_rate``
+        of the way (the first full frame: all the way)."""
+        p_head = (p_obs - T_full[:3, 3]) @ T_full[:3, :3]
+        if self._p_head_seen is None:
+            self._p_head_seen = p_head
+        else:
+            self._p_head_seen += self.config.layout_rate * (p_head - self._p_head_seen)
 
-    def _first_offset(self, subset: frozenset[int]) -> np.ndarray:
-        """A new subset's offset, from the frame just before when it had every marker."""
-        if self._full_prev and self._last_fit is not None:
-            C = self._subset_offset(subset, self._prev_obs, self._last_fit.T)
-            if C is not None:
-                return C
-        return np.eye(4)
-
-    def _subset_weights(self, subset: frozenset[int]) -> np.ndarray:
-        """(N,) 1 on the subset's markers, 0 elsewhere: a row of a batched fit (cached)."""
-        w = self._weights.get(subset)
-        if w is None:
-            w = self._weights[subset] = np.zeros(self.cap.n)
-            w[sorted(subset)] = 1.0
-        return w
-
-    def _remember(self, subset: frozenset[int], C: np.ndarray) -> None:
-        self._bias.pop(subset, None)
-        self._bias[subset] = C
-        while len(self._bias) > self.config.max_subsets:
-            self._bias.pop(next(iter(self._bias)))
+    def _subset_pose(self, fit: FitResult, p_obs: np.ndarray) -> np.ndarray:
+        """The pose of a frame that saw some of the markers (3 or more, not collinear: ``fit`` exists):
+        their fit onto where the full frames see them (what the full fit would have given); the
+        model's fit before any full frame."""
+        if self._p_head_seen is None:
+            return fit.T
+        R, t = kabsch(self._p_head_seen[fit.used], p_obs)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, t
+        return T
 
 
 def _update_many(
     items: list[tuple[PersonTracker, np.ndarray, FitResult]], stamp_ns: int, p: np.ndarray
 ) -> list[TrackOutput]:
     """Each person's accepted fit of this frame (tracker, assignment, fit) turned into its output:
-    the subset offsets (learnt on full frames, applied on the others), the cap's velocity and the
-    filter. The persons' offsets are learnt in one batched fit and their filters run in one pass."""
-    learn, raw, dts = [], [], []
+    the pose (a full frame's fit, which also teaches the observed layout; a subset's fit onto that
+    layout), the cap's velocity and the filter."""
+    raw, dts = [], []
     for tr, assign, fit in items:
-        c, n = tr.config, tr.cap.n
-        used = frozenset(fit.used.tolist())
-        obs = np.full((n, 3), np.nan)
-        obs[fit.used] = p[assign[fit.used]]
+        c = tr.config
+        p_obs = p[assign[fit.used]]
         dt = (stamp_ns - tr._last_fit_ns) * 1e-9 if tr._last_fit_ns is not None else 0.0
         continuing = tr._last_fit is not None and 0.0 < dt < c.reacquire_s
-        full = len(used) == n
-        if full:
-            learn.append((tr, obs, fit.T))
+        if len(fit.used) == tr.cap.n:
+            tr._learn_layout(fit.T, p_obs)
             raw.append(fit.T)
         else:
-            C = tr._bias.get(used)
-            if C is None:
-                C = tr._first_offset(used) if continuing else np.eye(4)
-            tr._remember(used, C)
-            raw.append(fit.T @ C)
+            raw.append(tr._subset_pose(fit, p_obs))
         if continuing:
-            gain = 1.0 - np.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
+            gain = 1.0 - math.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
             tr._vel += gain * ((fit.T[:3, 3] - tr._last_fit.T[:3, 3]) / dt - tr._vel)
         else:
             tr._vel[:] = 0.0
         dts.append(dt if continuing else 0.0)
         tr._last_fit, tr._last_fit_ns = fit, stamp_ns
-        tr._prev_used, tr._prev_obs, tr._full_prev = used, obs, full
-    _learn_offsets_many(learn)
-    T_out = filter_many([tr.filter for tr, _, _ in items], np.stack(raw), np.array(dts))
+    T_out = filter_many([tr.filter for tr, _, _ in items], raw, dts)
     for tr, _, _ in items:
         tr._last_stamp_ns = stamp_ns
     return [tr._output(stamp_ns, assign, fit, T_out[k]) for k, (tr, assign, fit) in enumerate(items)]
-
-
-def _learn_offsets_many(full_frames: list[tuple[PersonTracker, np.ndarray, np.ndarray]]) -> None:
-    """For each (tracker, observed markers (N, 3), full fit ``T_full``) of a frame that saw the
-    whole cap: move every remembered subset's offset toward this frame's, ``bias_rate`` of the way.
-    One weighted Kabsch per subset, every person's subsets in one batched fit."""
-    jobs = []
-    for tr, obs, T_full in full_frames:
-        subsets = [sub for sub in tr._bias if tr._usable_subset(sub)]
-        if subsets and np.all(np.isfinite(obs)):
-            jobs.append((tr, obs, T_full, subsets))
-    if not jobs:
-        return
-    rows = sum(len(j[3]) for j in jobs)
-    n_max = max(tr.cap.n for tr, *_ in jobs)
-    a, b, W = np.zeros((rows, n_max, 3)), np.zeros((rows, n_max, 3)), np.zeros((rows, n_max))
-    T_full, rate = np.zeros((rows, 4, 4)), np.zeros(rows)
-    s0 = 0
-    for tr, obs, T, subsets in jobs:
-        s1, n = s0 + len(subsets), tr.cap.n
-        a[s0:s1, :n], b[s0:s1, :n], T_full[s0:s1], rate[s0:s1] = tr.cap.p_head_markers, obs, T, tr.config.bias_rate
-        W[s0:s1, :n] = [tr._subset_weights(sub) for sub in subsets]
-        s0 = s1
-    R, t = kabsch_many(a, b, W)
-    # each subset's offset D = (R, t)^-1 T_full, and C moved ``rate`` of the way toward it
-    Rt = np.transpose(R, (0, 2, 1))
-    D_R = Rt @ T_full[:, :3, :3]
-    D_t = np.einsum("sij,sj->si", Rt, T_full[:, :3, 3] - t)
-    C = np.stack([tr._bias[sub] for tr, _, _, subsets in jobs for sub in subsets])
-    C2 = C.copy()  # the rotation blended and made a rotation again: D is within a degree of C
-    C2[:, :3, :3] = orthonormal(C[:, :3, :3] + rate[:, None, None] * (D_R - C[:, :3, :3]))
-    C2[:, :3, 3] = C[:, :3, 3] + rate[:, None] * (D_t - C[:, :3, 3])
-    k = 0
-    for tr, _, _, subsets in jobs:
-        for sub in subsets:
-            tr._bias[sub] = C2[k]
-            k += 1
 
 
 def _fit_batch(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
