@@ -23,7 +23,8 @@ def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[n
     (N, 3) point sets, N >= 3, optional weights (N,)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if w is None:
-        ca, cb = a.mean(axis=0), b.mean(axis=0)
+        inv_n = 1.0 / len(a)
+        ca, cb = a.sum(axis=0) * inv_n, b.sum(axis=0) * inv_n
         H = (a - ca).T @ (b - cb)
     else:
         w = np.asarray(w, dtype=float) / np.sum(w)
@@ -46,15 +47,24 @@ def _proper_rotation(H: np.ndarray) -> np.ndarray:
 def kabsch_many(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``kabsch`` of S problems in one pass: (S, N, 3) point sets and (S, N) weights (zero for a point
     that is not in that problem, each row with >= 3 positive), giving ``R`` (S, 3, 3) and ``t`` (S, 3).
-    Their 3x3 SVDs go in one call: the cost of many small fits is a few numpy calls, not S times as
-    many."""
+    The cross-covariances in a few numpy calls; their 3x3 SVDs one by one through OpenCV up to
+    ``SVD_ONE_BY_ONE`` problems (a few microseconds each), in one numpy call above."""
     w = w / np.sum(w, axis=1, keepdims=True)
-    ca, cb = np.einsum("sn,sni->si", w, a), np.einsum("sn,sni->si", w, b)
-    H = np.transpose((a - ca[:, None]) * w[:, :, None], (0, 2, 1)) @ (b - cb[:, None])
-    U, _, Vt = np.linalg.svd(H)
-    V, Ut = np.transpose(Vt, (0, 2, 1)), np.transpose(U, (0, 2, 1))
-    # V diag(1, 1, d) U^T, d = det(V U^T): a proper rotation (not det(H)'s sign: 3 markers, or a
-    # flat cap, make H singular)
-    V[:, :, 2] *= np.where(np.linalg.det(V @ Ut) < 0.0, -1.0, 1.0)[:, None]
-    R = V @ Ut
-    return R, cb - np.einsum("sij,sj->si", R, ca)
+    ca, cb = (w[:, None] @ a)[:, 0], (w[:, None] @ b)[:, 0]
+    H = np.transpose(a * w[:, :, None], (0, 2, 1)) @ b - ca[:, :, None] * cb[:, None, :]
+    if len(H) <= SVD_ONE_BY_ONE:
+        R = np.empty_like(H)
+        for s, h in enumerate(H):
+            R[s] = _proper_rotation(h)
+    else:
+        U, _, Vt = np.linalg.svd(H)
+        V, Ut = np.transpose(Vt, (0, 2, 1)), np.transpose(U, (0, 2, 1))
+        # V diag(1, 1, d) U^T, d = det(V U^T): a proper rotation (not det(H)'s sign: 3 markers, or a
+        # flat cap, make H singular)
+        V[:, :, 2] *= np.where(np.linalg.det(V @ Ut) < 0.0, -1.0, 1.0)[:, None]
+        R = V @ Ut
+    return R, cb - (R @ ca[:, :, None])[:, :, 0]
+
+
+#: up to this many problems ``kabsch_many`` takes their SVDs one by one (cheaper than numpy's batch)
+SVD_ONE_BY_ONE = 12

@@ -18,7 +18,8 @@ points are ignored and the frame counts as one with fewer markers.
   A prediction that finds fewer than all the cap's markers is checked against the distances search
   near the last pose: a wrong 3-marker labelling can fit within ``max_rms_m``, the right 4 cannot lose.
   The search runs only where a free point lies near a missing marker's predicted place
-  (``recheck_m``): a marker that dropped out leaves none, and most 3-marker frames are that.
+  (``recheck_m``) at the cap's distances from the markers found: a marker that dropped out leaves
+  none (or a stray, seldom at those distances), and most 3-marker frames are that.
 """
 
 from __future__ import annotations
@@ -98,6 +99,7 @@ class PersonTracker:
         c = self.config
         self.filter = OneEuroPose(c.min_cutoff_hz, c.beta_rot, c.beta_pos)
         self._dist = cap.distances()
+        self._pair_dist_m = self._dist[np.triu_indices(cap.n, 1)]  # every inter-marker distance
         self._cap_radius = float(np.max(np.linalg.norm(cap.p_head_markers, axis=1)))
         self.reset()
 
@@ -227,18 +229,27 @@ class PersonTracker:
         return best
 
     def _could_be_missing(self, predicted: np.ndarray, pts: np.ndarray, local: np.ndarray) -> bool:
-        """Whether a point that the prediction left free lies within ``recheck_m`` of the predicted
-        place of a marker it did not find: a wrong labelling (a prediction off by centimetres after a
-        gap) leaves the cap's own markers there, a marker that dropped out leaves nothing."""
-        missing = np.flatnonzero(local < 0)
-        if not len(missing):
-            return False
+        """``_cap_point_near`` for a prediction's labelling ``local`` (N,) of ``pts``."""
+        found = local[local >= 0]
         free = np.ones(len(pts), dtype=bool)
-        free[local[local >= 0]] = False
-        if not free.any():
+        free[found] = False
+        return self._cap_point_near(predicted[local < 0], pts[free], pts[found])
+
+    def _cap_point_near(self, p_missing: np.ndarray, p_free: np.ndarray, p_found: np.ndarray) -> bool:
+        """Whether a point that the prediction left free lies within ``recheck_m`` of the predicted
+        place of a marker it did not find, at one of the cap's inter-marker distances (within
+        ``tol_m``) from every marker it found: a wrong labelling (a prediction off by centimetres
+        after a gap) leaves the cap's own markers there, a marker that dropped out leaves nothing
+        or a stray, which seldom sits at the cap's distances from all the others."""
+        if not len(p_missing) or not len(p_free):
             return False
-        d = np.linalg.norm(predicted[missing][:, None, :] - pts[free][None, :, :], axis=2)
-        return bool((d < self.config.recheck_m).any())
+        g = p_missing[:, None, :] - p_free[None, :, :]
+        near = (np.einsum("mfi,mfi->mf", g, g) < self.config.recheck_m**2).any(axis=0)
+        if not near.any():
+            return False
+        e = p_free[near][:, None, :] - p_found[None, :, :]
+        d = np.sqrt(np.einsum("fji,fji->fj", e, e))
+        return bool((np.abs(d[:, :, None] - self._pair_dist_m) < self.config.tol_m).any(axis=2).all(axis=1).any())
 
     def _plausible(self, T: np.ndarray, stamp_ns: int) -> bool:
         """A head cannot turn or move further than ``max_rate`` allows since the last fit."""
@@ -431,7 +442,8 @@ def _fit_batch(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray,
     """Fits of model points ``a`` onto observed ``b`` (S, N, 3), weights ``w`` (S, N) 1 or 0: ``R``
     (S, 3, 3), ``t`` (S, 3) and each point's residual (S, N), 0 where not used."""
     R, t = kabsch_many(a, b, w)
-    return R, t, np.linalg.norm(a @ np.transpose(R, (0, 2, 1)) + t[:, None] - b, axis=2) * w
+    e = a @ np.transpose(R, (0, 2, 1)) + t[:, None] - b
+    return R, t, np.sqrt(np.einsum("sni,sni->sn", e, e)) * w
 
 
 def _fit_result(R: np.ndarray, t: np.ndarray, used: np.ndarray, residuals_m: np.ndarray) -> FitResult:
@@ -475,10 +487,9 @@ class MultiTracker:
             self._model[k, : c.n], self._real[k, : c.n] = c.p_head_markers, True
         self._bits = 1 << np.arange(n_max)
         cfg = [tr.config for tr in self._trackers]
-        self._gate_m = np.array([c.gate_m for c in cfg])
+        self._gate2_rows = np.array([[c.gate_m**2] * n_max for c in cfg]).reshape(len(caps), n_max)
         self._outlier_m = np.array([c.outlier_m for c in cfg])
         self._max_rms_m = np.array([c.max_rms_m for c in cfg])
-        self._recheck_m = np.array([c.recheck_m for c in cfg])
         self._need = np.minimum([c.acquire_min_markers for c in cfg], self._sizes)
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
@@ -520,50 +531,55 @@ class MultiTracker:
         """The persons whose prediction alone identifies their cap, each with its assignment (point
         indices) and fit: what ``PersonTracker.step`` would find for them, in a few numpy calls."""
         trs = self._trackers
-        poses = [(k, tr.predicted_pose(now)) for k, tr in enumerate(trs)]
-        poses = [(k, pose) for k, pose in poses if pose is not None]
+        act, R_pred, t_pred = [], [], []
+        for k, tr in enumerate(trs):
+            pose = tr.predicted_pose(now)
+            if pose is not None:
+                act.append(k)
+                R_pred.append(pose[0])
+                t_pred.append(pose[1])
         cand = np.flatnonzero(valid)
-        if not poses or len(cand) < 3:
+        if not act or len(cand) < 3:
             return {}
-        act = np.array([k for k, _ in poses])
-        R_pred, t_pred = np.stack([pose[0] for _, pose in poses]), np.stack([pose[1] for _, pose in poses])
-        pred = np.einsum("anj,aij->ani", self._model[act], R_pred) + t_pred[:, None]  # (A, n_max, 3)
+        act = np.array(act)
+        pred = self._model[act] @ np.transpose(R_pred, (0, 2, 1)) + np.array(t_pred)[:, None]  # (A, n_max, 3)
         real = self._real[act]
         rows, pts = pred[real], p[cand]  # every predicted marker, every usable point
-        centre = rows.mean(axis=0)
+        centre = rows[0]
         r, q = rows - centre, pts - centre
-        d2 = np.einsum("ki,ki->k", r, r)[:, None] + np.einsum("mi,mi->m", q, q)[None] - 2.0 * (r @ q.T)
+        d2 = np.einsum("ki,ki->k", r, r)[:, None] + np.einsum("mi,mi->m", q, q) - 2.0 * (r @ q.T)
         near = np.argmin(d2, axis=1)
-        hit = np.linalg.norm(rows - pts[near], axis=1) < np.repeat(self._gate_m[act], self._sizes[act])
+        hit = d2[np.arange(len(near)), near] < self._gate2_rows[act][real]
         if hit.any() and np.bincount(near[hit]).max() > 1:
             return {}  # a point within two predicted markers' gates: one by one, closest pairs first
         local = np.full(real.shape, -1)
         local[real] = np.where(hit, near, -1)
         seen = local >= 0
         count = seen.sum(axis=1)
-        bits = seen @ self._bits
-        usable = np.array([trs[k]._usable_bits(int(m)) for k, m in zip(act, bits, strict=True)])
+        bits = (seen @ self._bits).tolist()
+        usable = [trs[k]._usable_bits(m) for k, m in zip(act.tolist(), bits, strict=True)]
         sel = np.flatnonzero((count >= 3) & usable)
         if not len(sel):
             return {}
         ks, seen_s, local_s = act[sel], seen[sel], local[sel]
         b = np.zeros((len(sel), real.shape[1], 3))
         b[seen_s] = pts[local_s[seen_s]]
-        model = self._model[ks]
-        R, t, res = _fit_batch(model, b, seen_s.astype(float))
-        rms = np.sqrt(np.sum(res**2, axis=1) / count[sel])
+        R, t, res = _fit_batch(self._model[ks], b, seen_s.astype(float))
+        rms = np.sqrt(np.einsum("sn,sn->s", res, res) / count[sel])
         ok = (res.max(axis=1) <= self._outlier_m[ks]) & (rms <= self._max_rms_m[ks])
         sure = ok & (count[sel] >= self._need[ks])
         # a person found with fewer markers than an acquisition needs is searched for (one by one)
         # when a point no confident person took lies near a missing marker's predicted place
-        taken = np.zeros(len(pts), dtype=bool)
-        taken[local_s[sure][seen_s[sure]]] = True
-        for s in np.flatnonzero(ok & ~sure):
-            free = ~taken
-            free[local_s[s][seen_s[s]]] = False
-            missing = pred[sel[s]][real[sel[s]] & ~seen_s[s]]
-            gap = np.linalg.norm(missing[:, None, :] - pts[free][None, :, :], axis=2)
-            ok[s] = not (gap < self._recheck_m[ks[s]]).any()
+        unsure = np.flatnonzero(ok & ~sure)
+        if len(unsure):
+            taken = np.zeros(len(pts), dtype=bool)
+            taken[local_s[sure][seen_s[sure]]] = True
+            for s in unsure:
+                found = local_s[s][seen_s[s]]
+                free = ~taken
+                free[found] = False
+                missing = pred[sel[s]][real[sel[s]] & ~seen_s[s]]
+                ok[s] = not trs[ks[s]]._cap_point_near(missing, pts[free], pts[found])
         out: dict[str, tuple[np.ndarray, FitResult]] = {}
         for s in np.flatnonzero(ok):
             tr = trs[ks[s]]
