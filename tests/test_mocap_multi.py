@@ -242,8 +242,9 @@ def test_two_caps_tracked_through_bursty_delivery_never_a_wrong_pose():
 
 
 def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypatch):
-    """MultiTracker fits every person its prediction identifies at once; the same frames through the
-    one-by-one path (the batch turned off) give the same poses and the same stale flags."""
+    """MultiTracker fits every person its prediction identifies at once (and reports those it finds
+    with 1 or 2 markers lost); the same frames through the one-by-one path (the batch turned off)
+    give the same poses, the same stale flags and the same reasons."""
     from bench.mocap import head_motion, multi_cloud, random_caps, seat_heads
 
     rng = np.random.default_rng(3)
@@ -257,8 +258,11 @@ def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypat
     single = MultiTracker(caps)
     ref = [single.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
     assert single.batched == 0
+    few = [o for outs in got for o in outs if o.reason.endswith("markers where predicted, a pose needs 3")]
+    assert len(few) > 10  # 20 % dropout: 2 of 5 markers seen now and then
     for a_outs, b_outs in zip(got, ref, strict=True):
-        assert [(o.person, o.stale) for o in a_outs] == [(o.person, o.stale) for o in b_outs]
+        key = [(o.person, o.stale, o.reason, o.markers_used) for o in a_outs]
+        assert key == [(o.person, o.stale, o.reason, o.markers_used) for o in b_outs]
         for a, b in zip(a_outs, b_outs, strict=True):
             np.testing.assert_allclose(a.T_world_head, b.T_world_head, atol=1e-9)
             np.testing.assert_array_equal(a.assignment, b.assignment)

@@ -86,8 +86,8 @@ def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((0, 3)), np.zeros(0, dtype=bool)
     if p.ndim != 2 or p.shape[1] != 3:
         return np.zeros((0, 3)), np.zeros(0, dtype=bool)
-    valid = np.all(np.isfinite(p), axis=1) & np.all(np.abs(p) < 1e6, axis=1)
-    return np.where(valid[:, None], p, 0.0), valid
+    valid = np.all(np.abs(p) < 1e6, axis=1)  # False for NaN and infinities too
+    return (p if valid.all() else np.where(valid[:, None], p, 0.0)), valid
 
 
 class PersonTracker:
@@ -446,19 +446,14 @@ def _fit_batch(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray,
     return R, t, np.sqrt(np.einsum("sni,sni->sn", e, e)) * w
 
 
+_NONE_REJECTED = np.zeros(0, dtype=int)
+
+
 def _fit_result(R: np.ndarray, t: np.ndarray, used: np.ndarray, residuals_m: np.ndarray) -> FitResult:
     """One fit of a batch, with nothing rejected."""
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
-    return FitResult(T, used, residuals_m, np.zeros(0, dtype=int))
-
-
-def _rigid_inv(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """The 4x4 inverse of the rigid transform (R, t), in closed form."""
-    T = np.eye(4)
-    T[:3, :3] = R.T
-    T[:3, 3] = -R.T @ t
-    return T
+    return FitResult(T, used, residuals_m, _NONE_REJECTED)
 
 
 class MultiTracker:
@@ -503,13 +498,19 @@ class MultiTracker:
             now = None
         items: list[tuple[PersonTracker, np.ndarray, FitResult]] = []  # fitted this frame, updated at once
         if now is not None and labels is None:
-            for name, (assign, fit) in self._predicted_fits(now, p, valid).items():
+            predicted = self._predicted_fits(now, p, valid)
+            for name, (assign, fit) in predicted.items():
                 tr = self.trackers[name]
                 tr.frames += 1
+                if fit is None:  # its cap where predicted, too few of its markers: what identify finds
+                    tr._why = f"lost: {int(np.sum(assign >= 0))} markers where predicted, a pose needs 3"
+                    if (out := tr.lost(now, assign)) is not None:
+                        outs[name] = out
+                    continue
                 items.append((tr, assign, fit))
                 claimed[assign[assign >= 0]] = True
             self.batched += len(items)
-        done = {tr.cap.person for tr, _, _ in items}
+        done = {tr.cap.person for tr, _, _ in items} | set(outs)
         rest = [tr for name, tr in self.trackers.items() if name not in done]
         t = now or 0
         for tr in [tr for tr in rest if tr.recent(t)] + [tr for tr in rest if not tr.recent(t)]:
@@ -527,9 +528,12 @@ class MultiTracker:
             outs[out.person] = out
         return [outs[name] for name in self.trackers if name in outs]
 
-    def _predicted_fits(self, now: int, p: np.ndarray, valid: np.ndarray) -> dict[str, tuple[np.ndarray, FitResult]]:
+    def _predicted_fits(
+        self, now: int, p: np.ndarray, valid: np.ndarray
+    ) -> dict[str, tuple[np.ndarray, FitResult | None]]:
         """The persons whose prediction alone identifies their cap, each with its assignment (point
-        indices) and fit: what ``PersonTracker.step`` would find for them, in a few numpy calls."""
+        indices) and fit, and those whose cap it finds with 1 or 2 markers (fit None, lost): what
+        ``PersonTracker.step`` would find for them, in a few numpy calls."""
         trs = self._trackers
         act, R_pred, t_pred = [], [], []
         for k, tr in enumerate(trs):
@@ -558,9 +562,14 @@ class MultiTracker:
         count = seen.sum(axis=1)
         bits = (seen @ self._bits).tolist()
         usable = [trs[k]._usable_bits(m) for k, m in zip(act.tolist(), bits, strict=True)]
+        out: dict[str, tuple[np.ndarray, FitResult | None]] = {}
+        for s in np.flatnonzero((count > 0) & (count < 3)).tolist():  # seen where predicted: too few
+            tr = trs[act[s]]
+            loc = local[s, : tr.cap.n]
+            out[tr.cap.person] = (np.where(loc >= 0, cand[np.maximum(loc, 0)], -1), None)
         sel = np.flatnonzero((count >= 3) & usable)
         if not len(sel):
-            return {}
+            return out
         ks, seen_s, local_s = act[sel], seen[sel], local[sel]
         b = np.zeros((len(sel), real.shape[1], 3))
         b[seen_s] = pts[local_s[seen_s]]
@@ -580,11 +589,11 @@ class MultiTracker:
                 free[found] = False
                 missing = pred[sel[s]][real[sel[s]] & ~seen_s[s]]
                 ok[s] = not trs[ks[s]]._cap_point_near(missing, pts[free], pts[found])
-        out: dict[str, tuple[np.ndarray, FitResult]] = {}
-        for s in np.flatnonzero(ok):
+        T = np.zeros((len(sel), 4, 4))
+        T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, t, 1.0
+        assign = np.where(local_s >= 0, cand[np.maximum(local_s, 0)], -1)
+        for s in np.flatnonzero(ok).tolist():
             tr = trs[ks[s]]
-            loc = local_s[s, : tr.cap.n]
-            used = np.flatnonzero(loc >= 0)
-            assign = np.where(loc >= 0, cand[np.maximum(loc, 0)], -1)
-            out[tr.cap.person] = (assign, _fit_result(R[s], t[s], used, res[s, used]))
+            used = np.flatnonzero(seen_s[s])
+            out[tr.cap.person] = (assign[s, : tr.cap.n], FitResult(T[s], used, res[s, used], _NONE_REJECTED))
         return out
