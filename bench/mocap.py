@@ -17,19 +17,25 @@ markers 3 cm apart with 2 mm noise legitimately err by up to ~20 deg).
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from bench.timing import Goal, goal_cells
+from bench.timing import Goal, goal_cells, goal_fields
 from modules.mocap_client.cap_model import CapModel, from_person
 from modules.mocap_client.pose_filter import rot_exp, rot_log
 from modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
 from scene.scenario import load_knowledge
 
 RATE_HZ = 120.0
-#: The budget of ../shared/DESIGN.md: at least 1000 marker frames per second through the head fit.
+#: The budget of ../shared/DESIGN.md and issue 15: at least 1000 marker frames per second through
+#: the head fit, several persons in a lab's cloud (4 caps in 300 points) included.
 GOAL_FPS = Goal(1000, at_most=False)
+#: Issue 19's goal for one 5-marker cap, unlabelled, 2 strays, at 0.5 mm and any dropout.
+GOAL_FPS_ONE_CAP = Goal(5000, at_most=False)
 
 
 def head_motion(T0: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -215,8 +221,14 @@ def run_multi(
     }
 
 
-def main_multi(persons: list[int], markers: int, seconds: float, seed: int) -> int:
+def main_multi(persons: list[int], markers: int, seconds: float, seed: int, json_out: str | None = None) -> int:
     n = int(seconds * RATE_HZ)
+    rows = []
+    for count in persons:
+        r = run_multi(count, markers, n, 0.001, 0.2, seed)
+        rows.append({"persons": count, "markers": markers, **r, **goal_fields(GOAL_FPS, r["fps"])})
+    if _emit_json(rows, json_out):
+        return 0
     print(
         f"mocap_client, several persons in one unlabelled cloud ({n} frames per case at {RATE_HZ:g} Hz, "
         f"heads 0.3 m apart, 1 mm noise, 20 % dropout, padded with strays to {markers} points)"
@@ -225,14 +237,27 @@ def main_multi(persons: list[int], markers: int, seconds: float, seed: int) -> i
         f"{'persons':>7} {'points':>6} {'frames/s':>9} {'posed_%':>7} {'correct_%':>9} {'wrong':>5} "
         f"{'goal':>8} {'meets':>5}"
     )
-    for count in persons:
-        r = run_multi(count, markers, n, 0.001, 0.2, seed)
+    for r in rows:
         goal, meets = goal_cells(GOAL_FPS, r["fps"])
         print(
-            f"{count:7d} {r['points']:6d} {r['fps']:9.0f} {r['posed_of_visible_pct']:7.1f} "
+            f"{r['persons']:7d} {r['points']:6d} {r['fps']:9.0f} {r['posed_of_visible_pct']:7.1f} "
             f"{r['correct_pct']:9.2f} {r['wrong']:5d} {goal:>8} {meets:>5}"
         )
     return 0
+
+
+def _emit_json(rows: list[dict], json_out: str | None) -> bool:
+    """Write the rows as JSON lines (``-``: stdout, then no table); whether the table is left out."""
+    if json_out is None:
+        return False
+    text = "".join(
+        json.dumps({k: (v.item() if isinstance(v, np.generic) else v) for k, v in r.items()}) + "\n" for r in rows
+    )
+    if json_out == "-":
+        sys.stdout.write(text)
+        return True
+    Path(json_out).write_text(text)
+    return False
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -244,6 +269,9 @@ def main(argv: list[str] | None = None) -> int:
         "--persons", default=None, help="several caps in one cloud: comma-separated person counts (e.g. 2,4)"
     )
     ap.add_argument("--markers", type=int, default=300, help="points per cloud with --persons (strays pad)")
+    ap.add_argument(
+        "--json", nargs="?", const="-", default=None, metavar="FILE", help="rows as JSON lines (to stdout without FILE)"
+    )
     a = ap.parse_args(argv)
     if a.persons:
         try:
@@ -252,11 +280,22 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--persons {a.persons!r}: expected comma-separated integers")
         if any(c < 1 or c > 8 for c in counts):
             ap.error(f"--persons {a.persons!r}: each count must be 1 to 8")
-        return main_multi(counts, a.markers, min(a.seconds, 10.0), a.seed)
+        return main_multi(counts, a.markers, min(a.seconds, 10.0), a.seed, a.json)
     person = load_knowledge(a.scenario).persons[0]
     cap = from_person(person)
     T0 = person.T_world_head_nominal()
     n = int(a.seconds * RATE_HZ)
+    rows = []
+    for noise in (0.5, 1.0, 2.0):
+        for drop in (0.0, 0.2, 0.4):
+            rng = np.random.default_rng(a.seed)
+            truth = head_motion(T0, n, rng)
+            r = run_case(cap, truth, noise * 1e-3, drop, rng)
+            goal = GOAL_FPS_ONE_CAP if noise == 0.5 else GOAL_FPS
+            rows.append({"noise_mm": noise, "dropout": drop, **r, **goal_fields(goal, r["fps"])})
+    lags = {w: lag_ms(cap, T0, w) for w in (0.25, 1.0, 3.0)}
+    if _emit_json(rows + [{"filter_lag_ms": {str(w): v for w, v in lags.items()}}], a.json):
+        return 0
     print(
         f"mocap_client: {a.scenario} cap ({cap.n} markers), {n} frames per case at {RATE_HZ:g} Hz, "
         "unlabelled, shuffled, 2 strays"
@@ -265,18 +304,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{'noise_mm':>8} {'dropout':>7} {'frames/s':>9} {'orient_rms_deg':>14} {'p95_deg':>7} "
         f"{'unfiltered_deg':>14} {'pos_rms_mm':>10} {'stale_%':>7} {'goal':>8} {'meets':>5}"
     )
-    for noise in (0.5, 1.0, 2.0):
-        for drop in (0.0, 0.2, 0.4):
-            rng = np.random.default_rng(a.seed)
-            truth = head_motion(T0, n, rng)
-            r = run_case(cap, truth, noise * 1e-3, drop, rng)
-            goal, meets = goal_cells(GOAL_FPS, r["fps"])
-            print(
-                f"{noise:8.1f} {drop * 100:6.0f}% {r['fps']:9.0f} {r['rms_deg']:14.3f} {r['p95_deg']:7.3f} "
-                f"{r['raw_rms_deg']:14.3f} {r['pos_rms_mm']:10.2f} {r['stale_pct']:7.1f} {goal:>8} {meets:>5}"
-            )
-    lags = ", ".join(f"{w:g} rad/s: {lag_ms(cap, T0, w):.1f} ms" for w in (0.25, 1.0, 3.0))
-    print(f"filter lag (steady yaw, noise-free): {lags}")
+    for r in rows:
+        goal, meets = goal_cells(GOAL_FPS_ONE_CAP if r["noise_mm"] == 0.5 else GOAL_FPS, r["fps"])
+        print(
+            f"{r['noise_mm']:8.1f} {r['dropout'] * 100:6.0f}% {r['fps']:9.0f} {r['rms_deg']:14.3f} "
+            f"{r['p95_deg']:7.3f} {r['raw_rms_deg']:14.3f} {r['pos_rms_mm']:10.2f} {r['stale_pct']:7.1f} "
+            f"{goal:>8} {meets:>5}"
+        )
+    print("filter lag (steady yaw, noise-free): " + ", ".join(f"{w:g} rad/s: {v:.1f} ms" for w, v in lags.items()))
     return 0
 
 
