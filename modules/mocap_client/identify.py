@@ -56,18 +56,20 @@ def by_prediction(predicted: np.ndarray, points: np.ndarray, gate_m: float) -> n
     assign = np.full(n, -1, dtype=int)
     if len(points) == 0:
         return assign
-    d = np.linalg.norm(predicted[:, None, :] - points[None, :, :], axis=2)
-    near = np.argmin(d, axis=1)
-    dn = d[np.arange(n), near]
-    if len(set(near[dn < gate_m].tolist())) == int(np.sum(dn < gate_m)):  # no conflicts: the common case
-        ok = dn < gate_m
-        assign[ok] = near[ok]
+    e = predicted[:, None, :] - points[None, :, :]
+    d2 = np.einsum("nmi,nmi->nm", e, e)  # squared distances: the same order, no square roots
+    gate2 = gate_m * gate_m
+    near = np.argmin(d2, axis=1)
+    ok = d2[np.arange(n), near] < gate2
+    hits = near[ok]
+    if len(set(hits.tolist())) == len(hits):  # no conflicts: the common case
+        assign[ok] = hits
         return assign
-    order = np.argsort(d, axis=None)
+    order = np.argsort(d2, axis=None)
     used = np.zeros(len(points), dtype=bool)
     for flat in order:
         i, j = divmod(int(flat), len(points))
-        if d[i, j] >= gate_m:
+        if d2[i, j] >= gate2:
             break
         if assign[i] < 0 and not used[j]:
             assign[i] = j

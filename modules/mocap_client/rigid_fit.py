@@ -7,6 +7,7 @@ the worst marker while its residual exceeds a gate and more than 3 markers remai
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,22 +32,32 @@ class FitResult:
 
 def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     R, t = kabsch(a, b)
-    return R, t, np.linalg.norm(a @ R.T + t - b, axis=1)
+    e = a @ R.T + t - b
+    return R, t, np.sqrt(np.einsum("ni,ni->n", e, e))
 
 
 def fit_rigid(
-    model: np.ndarray, observed: np.ndarray, model_idx: np.ndarray, gate_m: float = 0.010, min_markers: int = 3
+    model: np.ndarray,
+    observed: np.ndarray,
+    model_idx: np.ndarray,
+    gate_m: float = 0.010,
+    min_markers: int = 3,
+    fixes_pose: Callable[[np.ndarray], bool] | None = None,
 ) -> FitResult | None:
     """Fit ``model[model_idx]`` onto ``observed`` (same order). None when fewer than 3 usable markers.
 
     Outliers: while the largest residual is above ``gate_m`` and more than ``min_markers`` remain,
     each marker is left out in turn and the subset whose fit has the smallest largest residual is kept
     (one outlier drags a least-squares fit, so its own residual alone does not always point at it).
+    ``fixes_pose(idx)``: whether the model's markers ``idx`` fix a pose (3 or more, not collinear);
+    by default computed (a tracker passes its cached answer).
     """
     idx = np.asarray(model_idx, dtype=int)
     obs = np.asarray(observed, dtype=float)
+    if fixes_pose is None:
+        fixes_pose = lambda sub: not degenerate(model[sub])  # noqa: E731
     keep = np.arange(len(idx))
-    if len(keep) < min_markers or degenerate(model[idx]):
+    if len(keep) < min_markers or not fixes_pose(idx):
         return None
     rejected: list[int] = []
     R, t, res = _fit(model[idx], obs)
@@ -54,7 +65,7 @@ def fit_rigid(
         best = None
         for j in range(len(keep)):
             sub = np.delete(keep, j)
-            if degenerate(model[idx[sub]]):
+            if not fixes_pose(idx[sub]):
                 continue
             cand = _fit(model[idx[sub]], obs[sub])
             if best is None or cand[2].max() < best[1][2].max():
@@ -64,7 +75,6 @@ def fit_rigid(
         rejected.append(int(idx[keep[best[0]]]))
         keep = np.delete(keep, best[0])
         R, t, res = best[1]
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
+    T = np.zeros((4, 4))
+    T[:3, :3], T[:3, 3], T[3, 3] = R, t, 1.0
     return FitResult(T, idx[keep], res, np.array(rejected, dtype=int))

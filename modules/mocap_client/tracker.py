@@ -86,8 +86,10 @@ def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((0, 3)), np.zeros(0, dtype=bool)
     if p.ndim != 2 or p.shape[1] != 3:
         return np.zeros((0, 3)), np.zeros(0, dtype=bool)
-    valid = np.all(np.abs(p) < 1e6, axis=1)  # False for NaN and infinities too
-    return (p if valid.all() else np.where(valid[:, None], p, 0.0)), valid
+    if np.abs(p).max() < 1e6:  # False for NaN and infinities too: the common case, every point sound
+        return p, np.ones(len(p), dtype=bool)
+    valid = np.all(np.abs(p) < 1e6, axis=1)
+    return np.where(valid[:, None], p, 0.0), valid
 
 
 class PersonTracker:
@@ -149,12 +151,12 @@ class PersonTracker:
         cap, c = self.cap, self.config
         usable = valid & ~claimed
         self._why = ""
-        if int(np.sum(usable)) < 3:
-            self._why = f"lost: {int(np.sum(usable))} unclaimed points, a pose needs 3 markers"
+        if np.count_nonzero(usable) < 3:
+            self._why = f"lost: {np.count_nonzero(usable)} unclaimed points, a pose needs 3 markers"
             return np.full(cap.n, -1, dtype=int), None
         if labels is not None and len(labels) == len(p):
             assign = by_labels(cap.labels, labels, usable)
-            if np.sum(assign >= 0) >= 3 or any(lab in cap.labels for lab in labels):
+            if np.count_nonzero(assign >= 0) >= 3 or any(lab in cap.labels for lab in labels):
                 return assign, self._fit(assign, p)
         cand = np.flatnonzero(usable)
         pts = p[cand]
@@ -170,7 +172,7 @@ class PersonTracker:
             predicted = (assign, fit) if fit is not None else None  # 3 markers: weighed against the search
             if predicted is not None and not self._could_be_missing(pred, pts, local):
                 return predicted  # no free point near a missing marker's place: nothing a search could add
-            found = int(np.sum(local >= 0))
+            found = np.count_nonzero(local >= 0)
             if predicted is None and 0 < found < 3:  # the cap is where predicted, too few markers: no search
                 self._why = f"lost: {found} markers where predicted, a pose needs 3"
                 return assign, None
@@ -290,7 +292,9 @@ class PersonTracker:
         idx = np.flatnonzero(assign >= 0)
         if len(idx) < 3:
             return None
-        fit = fit_rigid(self.cap.p_head_markers, p[assign[idx]], idx, self.config.outlier_m)
+        fit = fit_rigid(
+            self.cap.p_head_markers, p[assign[idx]], idx, self.config.outlier_m, fixes_pose=self._fixes_pose
+        )
         if fit is None or fit.rms_m > self.config.max_rms_m:
             return None
         return fit
@@ -330,7 +334,7 @@ class PersonTracker:
 
     def lost(self, stamp_ns: int, assign: np.ndarray) -> TrackOutput | None:
         """The second half of ``step`` for a frame with no fit: the last pose, stale, with the reason."""
-        out = self._stale(stamp_ns, int(np.sum(assign >= 0)), assign, self._why or "lost: no fit")
+        out = self._stale(stamp_ns, np.count_nonzero(assign >= 0), assign, self._why or "lost: no fit")
         self._last_stamp_ns = stamp_ns
         return out
 
@@ -370,6 +374,13 @@ class PersonTracker:
             self.cap.person, stamp_ns, T_out, eyes, gaze, rms_mm, len(fit.used), False, 0.0, assign, res, fit.T
         )
         return self._out
+
+    def _fixes_pose(self, idx: np.ndarray) -> bool:
+        """``_usable_bits`` of the model markers ``idx``."""
+        bits = 0
+        for i in idx.tolist():
+            bits |= 1 << i
+        return self._usable_bits(bits)
 
     def _usable_bits(self, bits: int) -> bool:
         """``_usable_subset`` of the markers whose bits are set in ``bits`` (cached)."""
@@ -503,7 +514,7 @@ class MultiTracker:
                 tr = self.trackers[name]
                 tr.frames += 1
                 if fit is None:  # its cap where predicted, too few of its markers: what identify finds
-                    tr._why = f"lost: {int(np.sum(assign >= 0))} markers where predicted, a pose needs 3"
+                    tr._why = f"lost: {np.count_nonzero(assign >= 0)} markers where predicted, a pose needs 3"
                     if (out := tr.lost(now, assign)) is not None:
                         outs[name] = out
                     continue
