@@ -8,10 +8,10 @@ points are ignored and the frame counts as one with fewer markers.
 - fewer than 3: the last pose is kept, ``stale`` is set and ``age_s`` says how old it is.
 - the set of markers used changes (one drops out or comes back): a fit on a subset differs from the
   fit on all markers by the cap model's error on that subset, a step in the pose. Frames that see
-  every marker teach where the markers really sit in the head frame of the full fit (the observed
-  layout: the first such frame, then an average); a subset is fitted onto that layout, which gives
-  what the full fit would have, so the pose does not jump whichever markers drop out, and the
-  correction adds no motion noise (it is never integrated).
+  every marker teach where the markers really sit (the layout: the first such frame, then an
+  average), kept aligned with the model by a Kabsch fit so that the head frame stays the model's;
+  every fit is onto that layout, so a subset gives what the full set would have: the pose does not
+  jump whichever markers drop out, and the correction adds no motion noise (it is never integrated).
 - between frames the cap is predicted from the last fit and a velocity averaged over time, not over
   frames (``velocity_tau_s``): a source that delivers late and then in bursts (frames 1 ms apart,
   then a 35 ms gap) must not turn marker noise into a metre per second and mislead the prediction.
@@ -34,6 +34,9 @@ from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_la
 from modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_log
 from modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from scene.rigid import degenerate, kabsch, kabsch_many
+
+#: the learnt layout is aligned with the cap model again every this many full frames
+ALIGN_LAYOUT_EVERY = 16
 
 
 @dataclass
@@ -111,7 +114,8 @@ class PersonTracker:
         self._last_stamp_ns: int | None = None
         self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
         self._bits_ok: dict[int, bool] = {}  # _subset_ok by bit mask
-        self._p_head_seen: np.ndarray | None = None  # (N, 3) the markers where the full fits see them
+        self.p_head_fit = self.cap.p_head_markers.copy()  # (N, 3) the layout every fit uses
+        self.layout_version = 0  # counts the changes of p_head_fit
         self._vel = np.zeros(3)
         self._out: TrackOutput | None = None
         self.filter.T = None
@@ -141,7 +145,7 @@ class PersonTracker:
     def predicted_markers(self, stamp_ns: int) -> np.ndarray | None:
         """Where ``predicted_pose`` puts the cap's markers (N, 3); None without a recent fit."""
         pose = self.predicted_pose(stamp_ns)
-        return None if pose is None else self.cap.p_head_markers @ pose[0].T + pose[1]
+        return None if pose is None else self.p_head_fit @ pose[0].T + pose[1]
 
     # --- identification ---------------------------------------------------------------------------
 
@@ -276,7 +280,7 @@ class PersonTracker:
         w = seen[ok].astype(float)
         b = np.zeros((len(ok), self.cap.n, 3))
         b[seen[ok]] = p[np.stack(assigns)[ok][seen[ok]]]
-        a = np.broadcast_to(self.cap.p_head_markers, b.shape)
+        a = np.broadcast_to(self.p_head_fit, b.shape)
         R, t, res = _fit_batch(a, b, w)
         c = self.config
         for s, k in enumerate(ok):
@@ -292,9 +296,7 @@ class PersonTracker:
         idx = np.flatnonzero(assign >= 0)
         if len(idx) < 3:
             return None
-        fit = fit_rigid(
-            self.cap.p_head_markers, p[assign[idx]], idx, self.config.outlier_m, fixes_pose=self._fixes_pose
-        )
+        fit = fit_rigid(self.p_head_fit, p[assign[idx]], idx, self.config.outlier_m, fixes_pose=self._fixes_pose)
         if fit is None or fit.rms_m > self.config.max_rms_m:
             return None
         return fit
@@ -399,43 +401,36 @@ class PersonTracker:
         return ok
 
     def _learn_layout(self, T_full: np.ndarray, p_obs: np.ndarray) -> None:
-        """Move the observed layout toward this full frame's markers in its head frame, ``layout_rate``
-        of the way (the first full frame: all the way)."""
+        """Move the layout the fits use toward this full frame's markers in its head frame,
+        ``layout_rate`` of the way (the first full frame: all the way), and every
+        ``ALIGN_LAYOUT_EVERY`` frames align it with the cap model (Kabsch): the head frame stays
+        the model's, it cannot drift with the layout (a blend of aligned layouts stays aligned to
+        first order: the drift between two alignments is far below the markers' noise)."""
         p_head = (p_obs - T_full[:3, 3]) @ T_full[:3, :3]
-        if self._p_head_seen is None:
-            self._p_head_seen = p_head
+        if self.layout_version == 0:
+            L = p_head
         else:
-            self._p_head_seen += self.config.layout_rate * (p_head - self._p_head_seen)
-
-    def _subset_pose(self, fit: FitResult, p_obs: np.ndarray) -> np.ndarray:
-        """The pose of a frame that saw some of the markers (3 or more, not collinear: ``fit`` exists):
-        their fit onto where the full frames see them (what the full fit would have given); the
-        model's fit before any full frame."""
-        if self._p_head_seen is None:
-            return fit.T
-        R, t = kabsch(self._p_head_seen[fit.used], p_obs)
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = R, t
-        return T
+            L = self.p_head_fit + self.config.layout_rate * (p_head - self.p_head_fit)
+        if self.layout_version % ALIGN_LAYOUT_EVERY == 0:
+            R, t = kabsch(L, self.cap.p_head_markers)
+            L = L @ R.T + t
+        self.p_head_fit = L
+        self.layout_version += 1
 
 
 def _update_many(
     items: list[tuple[PersonTracker, np.ndarray, FitResult]], stamp_ns: int, p: np.ndarray
 ) -> list[TrackOutput]:
     """Each person's accepted fit of this frame (tracker, assignment, fit) turned into its output:
-    the pose (a full frame's fit, which also teaches the observed layout; a subset's fit onto that
-    layout), the cap's velocity and the filter."""
+    the layout learnt from a full frame, the cap's velocity and the filter."""
     raw, dts = [], []
     for tr, assign, fit in items:
         c = tr.config
-        p_obs = p[assign[fit.used]]
         dt = (stamp_ns - tr._last_fit_ns) * 1e-9 if tr._last_fit_ns is not None else 0.0
         continuing = tr._last_fit is not None and 0.0 < dt < c.reacquire_s
         if len(fit.used) == tr.cap.n:
-            tr._learn_layout(fit.T, p_obs)
-            raw.append(fit.T)
-        else:
-            raw.append(tr._subset_pose(fit, p_obs))
+            tr._learn_layout(fit.T, p[assign])
+        raw.append(fit.T)
         if continuing:
             gain = 1.0 - math.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
             tr._vel += gain * ((fit.T[:3, 3] - tr._last_fit.T[:3, 3]) / dt - tr._vel)
@@ -483,7 +478,7 @@ class MultiTracker:
     def __init__(self, caps: list[CapModel], config: TrackerConfig | None = None):
         self.trackers = {c.person: PersonTracker(c, config) for c in caps}
         self.batched = 0  # person-frames posed by the batched prediction (the rest: one by one)
-        # every cap's model padded to the largest, and each person's gates: the batch's tables
+        # every cap's layout (the fits') padded to the largest, and each person's gates: the batch's tables
         self._trackers = list(self.trackers.values())
         self._sizes = np.array([c.n for c in caps], dtype=int)
         n_max = int(self._sizes.max(initial=0))
@@ -491,6 +486,7 @@ class MultiTracker:
         self._real = np.zeros((len(caps), n_max), dtype=bool)
         for k, c in enumerate(caps):
             self._model[k, : c.n], self._real[k, : c.n] = c.p_head_markers, True
+        self._versions = [0] * len(caps)  # each tracker's layout_version in _model
         self._bits = 1 << np.arange(n_max)
         cfg = [tr.config for tr in self._trackers]
         self._gate2_rows = np.array([[c.gate_m**2] * n_max for c in cfg]).reshape(len(caps), n_max)
@@ -548,6 +544,8 @@ class MultiTracker:
         trs = self._trackers
         act, R_pred, t_pred = [], [], []
         for k, tr in enumerate(trs):
+            if tr.layout_version != self._versions[k]:  # the layout its fits use was learnt further
+                self._model[k, : tr.cap.n], self._versions[k] = tr.p_head_fit, tr.layout_version
             pose = tr.predicted_pose(now)
             if pose is not None:
                 act.append(k)
