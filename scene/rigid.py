@@ -34,6 +34,17 @@ def kabsch(a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> tuple[n
     return R, cb - R @ ca
 
 
+def kabsch_residuals(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``kabsch(a, b)`` and each point's residual ``|R a_i + t - b_i|`` (N,), from the same centred
+    points (the fit of a marker frame: its residuals decide which marker is an outlier)."""
+    inv_n = 1.0 / len(a)
+    ca, cb = a.sum(axis=0) * inv_n, b.sum(axis=0) * inv_n
+    A, B = a - ca, b - cb
+    R = _proper_rotation(A.T @ B)
+    e = A @ R.T - B
+    return R, cb - R @ ca, np.sqrt(np.einsum("ni,ni->n", e, e))
+
+
 def _proper_rotation(H: np.ndarray) -> np.ndarray:
     """``V diag(1, 1, d) U^T`` of ``H = U S V^T``, ``d = det(V U^T)``: the rotation of a Kabsch fit.
     OpenCV's SVD of a 3x3 costs a quarter of numpy's (whose per-call overhead dominates a fit)."""

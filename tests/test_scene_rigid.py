@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from scene import rigid
-from scene.rigid import degenerate, kabsch, kabsch_many
+from scene.rigid import degenerate, kabsch, kabsch_many, kabsch_residuals
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:
@@ -51,3 +51,14 @@ def test_collinear_points_are_degenerate():
     line = np.outer(np.linspace(0, 0.1, 4), [1.0, 0.5, 0.2])
     assert degenerate(line) and degenerate(line[:2])
     assert not degenerate(np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0]]))
+
+
+def test_the_fit_with_residuals_is_kabsch_and_each_points_distance():
+    rng = np.random.default_rng(5)
+    a = rng.normal(0, 0.05, (5, 3))
+    b = a @ _rotation(rng).T + rng.normal(size=3) + rng.normal(0, 0.003, (5, 3))
+    R, t, res = kabsch_residuals(a, b)
+    R1, t1 = kabsch(a, b)
+    np.testing.assert_allclose(R, R1, atol=1e-12)
+    np.testing.assert_allclose(t, t1, atol=1e-12)
+    np.testing.assert_allclose(res, np.linalg.norm(a @ R1.T + t1 - b, axis=1), atol=1e-12)

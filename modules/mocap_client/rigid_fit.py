@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scene.rigid import degenerate, kabsch
+from scene.rigid import degenerate, kabsch_residuals
 
 
 @dataclass
@@ -30,10 +30,7 @@ class FitResult:
         return math.sqrt(float(r @ r) / len(r)) if len(r) else float("nan")
 
 
-def _fit(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    R, t = kabsch(a, b)
-    e = a @ R.T + t - b
-    return R, t, np.sqrt(np.einsum("ni,ni->n", e, e))
+_fit = kabsch_residuals
 
 
 def fit_rigid(
