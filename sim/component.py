@@ -87,11 +87,11 @@ class Simulator(ComponentShell):
         self._record_input("joint_state", msg)
 
     def task_mocap(self) -> None:
-        msg, packet = self.core.mocap(self.clock.now_ns())
+        msg = self.core.marker_frame(self.clock.now_ns())
         self.publish("markers", msg)
-        self._record_input("markers", msg)
         if self.natnet is not None:
-            self.natnet.send_frame(packet)
+            self.natnet.send_frame(self.core.natnet_packet())
+        self._record_input("markers", msg)
 
     def task_camera(self) -> None:
         msg = self.core.camera(self.clock.now_ns())

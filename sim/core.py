@@ -83,6 +83,7 @@ class SimCore:
         self.responder = GazeResponder(rtg, self.seed) if rtg is not None else None
         self.responses: list[Response] = []
         self.frame_number = 0
+        self._last_markers: tuple | None = None  # (now_ns, t_s, entries, points) of the last marker frame
         # NatNet as Motive streams it: its own tick clock (counted from here), Y up by default; the cap
         # as unlabelled markers ("markers": no Motive asset) or as a Motive rigid body ("rigid-body")
         self.natnet_clock = nn.TickClock(nn.SIM_CLOCK_HZ, start_ns)
@@ -135,9 +136,9 @@ class SimCore:
         """Every person's cap (with ``natnet_cap="rigid-body"``: rigid body k+1 for the knowledge's k-th)."""
         return natnet_models(list(self.knowledge.persons), up_axis=self.natnet_up_axis, cap=self.natnet_cap)
 
-    def mocap(self, now_ns: int) -> tuple[MarkerFrame, bytes]:
-        """The marker frame (every person's markers in one cloud, unlabelled, shuffled) and the same
-        frame as a NatNet packet. ``occlude_markers`` hides the scenario's acting person's cap."""
+    def marker_frame(self, now_ns: int) -> MarkerFrame:
+        """The marker frame: every person's markers in one cloud, unlabelled, shuffled.
+        ``occlude_markers`` hides the scenario's acting person's cap."""
         t = self.t_s(now_ns)
         st = self.player.state(t)
         entries = []
@@ -153,12 +154,19 @@ class SimCore:
         points = np.vstack(cloud)
         if len(cloud) > 1:
             points = points[self.markers.rng.permutation(len(points))]
-        msg = MarkerFrame(
-            stamp_ns=now_ns,
-            frame_number=self.frame_number,
-            positions_m=[(float(p[0]), float(p[1]), float(p[2])) for p in points],
+        self._last_markers = (now_ns, t, entries, points)
+        return MarkerFrame(
+            stamp_ns=now_ns, frame_number=self.frame_number, positions_m=list(map(tuple, points.tolist()))
         )
-        packet = nn.frame_of_data(
+
+    def natnet_packet(self) -> bytes:
+        """The last ``marker_frame`` as a NatNet frame-of-data packet (the same markers, each cap
+        also as a rigid body): built only where a NatNet server sends it, after the Zenoh frame
+        went out (it costs as much again as the frame)."""
+        if self._last_markers is None:
+            raise RuntimeError("natnet_packet() before any marker_frame()")
+        now_ns, t, entries, points = self._last_markers
+        return nn.frame_of_data(
             natnet_frame_persons(
                 self.frame_number,
                 entries,
@@ -169,7 +177,11 @@ class SimCore:
                 cloud_m=points,
             )
         )
-        return msg, packet
+
+    def mocap(self, now_ns: int) -> tuple[MarkerFrame, bytes]:
+        """``marker_frame(now_ns)`` and its ``natnet_packet()``."""
+        msg = self.marker_frame(now_ns)
+        return msg, self.natnet_packet()
 
     # --- camera ---------------------------------------------------------------------------------
 

@@ -17,6 +17,7 @@ every person's head and hands in ``persons``.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -99,13 +100,18 @@ def wrap_pi(a: np.ndarray) -> np.ndarray:
 
 def gaze_angles(person: PersonModel, p_head_centre: np.ndarray, p_target: np.ndarray) -> np.ndarray:
     """(yaw, pitch) of the head such that the eyes' ray along the head's X axis passes through
-    ``p_target`` (a few fixed-point iterations: the eyes sit off the head's rotation centre)."""
-    yaw, pitch = 0.0, 0.0
+    ``p_target`` (a few fixed-point iterations: the eyes sit off the head's rotation centre). On
+    Python floats: the simulator asks this for every person at every marker frame."""
+    ex, ey, ez = (float(v) for v in person.p_head_eyes)
+    cx, cy, cz = (float(v) for v in p_head_centre)
+    tx, ty, tz = (float(v) for v in p_target)
+    yaw = pitch = 0.0
     for _ in range(5):
-        eyes = p_head_centre + rot_z(yaw) @ rot_y(pitch) @ person.p_head_eyes
-        d = p_target - eyes
-        yaw = float(np.arctan2(d[1], d[0]))
-        pitch = float(np.arctan2(-d[2], np.hypot(d[0], d[1])))
+        cp, sp, cw, sw = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+        vx, vz = cp * ex + sp * ez, -sp * ex + cp * ez  # rot_y(pitch) @ eyes
+        dx, dy, dz = tx - (cx + cw * vx - sw * ey), ty - (cy + sw * vx + cw * ey), tz - (cz + vz)  # rot_z(yaw)
+        yaw = math.atan2(dy, dx)
+        pitch = math.atan2(-dz, math.hypot(dx, dy))
     return np.array([yaw, pitch])
 
 

@@ -166,3 +166,21 @@ def test_hand_move_overlap_is_an_error():
     bad = text.replace("{at_s: 9.0, hand: left", "{at_s: 5.5, hand: left")
     with pytest.raises(ScenarioError, match=r"hand left: at_s 5.5 must come after"):
         parse_scenario(bad, "overlap.yaml")
+
+
+def test_gaze_angles_are_the_fixed_point_of_the_eyes_ray():
+    """``gaze_angles`` (on floats) is the fixed-point iteration written with rotation matrices: each
+    step aims the ray from where the eyes are at the last step's (yaw, pitch)."""
+    from scene.transforms import rot_y, rot_z
+    from sim.player import gaze_angles
+
+    person = load_scenario("face_to_face").knowledge.persons[0]
+    rng = np.random.default_rng(4)
+    centre = np.array([0.3, -0.2, 1.2])
+    for _ in range(200):
+        target = centre + rng.uniform(0.3, 3.0) * rng.normal(size=3) * [1.0, 1.0, 0.4]
+        yaw = pitch = 0.0
+        for _ in range(5):
+            d = target - (centre + rot_z(yaw) @ rot_y(pitch) @ person.p_head_eyes)
+            yaw, pitch = np.arctan2(d[1], d[0]), np.arctan2(-d[2], np.hypot(d[0], d[1]))
+        np.testing.assert_allclose(gaze_angles(person, centre, target), [yaw, pitch], atol=1e-12)
