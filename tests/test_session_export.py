@@ -217,6 +217,8 @@ def test_rrd_world_is_z_up_segmentation_is_labelled_and_stamps_are_ns(session):
     assert any(v.endswith("(person)") for v in labels.values())
     assert any(c.startswith("/geo/alice/human_view/cone:") for c in t.column_names)  # the cone in the view
     assert any(c.startswith("/geo/alice/masks/") for c in t.column_names)  # the candidates' masks, drawn when logged
+    assert any(c.startswith("/world/mocap/markers:Points3D:positions") for c in t.column_names)  # the cloud
+    assert any(c.startswith("/world/alice/head:") for c in t.column_names)  # mocap_client's head pose
     assert str(t.schema.field("time").type) == "timestamp[ns]"
     times = t.column("time").cast("int64").to_pylist()
     stamps = t.column("/ports/mocap_client/head_pose:stamp_ns").to_pylist()

@@ -211,6 +211,8 @@ class MocapClient(ComponentShell):
         hands = self._hands(f, outs, by_person)
         every = log_every(self.args, self.args.rr_every)
         log = every > 0 and self._frames % every == 0
+        if log:
+            self._log_markers(f)
         for o in by_person.values():
             z = float(o.T_world_head[2, 3])
             if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
@@ -222,7 +224,7 @@ class MocapClient(ComponentShell):
                 )
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
             if log:
-                self._log_rerun(f, o)
+                self._log_person(f, o)
         with self._lock:
             publish = self.presence.update(int(f.stamp_ns), list(by_person.values()))
         if publish:
@@ -261,15 +263,23 @@ class MocapClient(ComponentShell):
             return self.src.rec.up_axis
         return {"natnet": "y", "zenoh": "z (our world)"}.get(a.source, "z")
 
-    def _log_rerun(self, f: SourceFrame, o: TrackOutput) -> None:
+    def _log_markers(self, f: SourceFrame) -> None:
+        """The frame's marker cloud, once a logged frame (every person's cap is in it)."""
         if self.rr is None:
             return
         import rerun as rr
 
         self.log_time(f.stamp_ns)
         p = np.asarray(f.positions_m, dtype=float).reshape(-1, 3)
-        p = p[np.all(np.isfinite(p), axis=1)]
-        self.rr.log("world/mocap/markers", rr.Points3D(p, radii=0.006))
+        self.rr.log("world/mocap/markers", rr.Points3D(p[np.all(np.isfinite(p), axis=1)], radii=0.006))
+
+    def _log_person(self, f: SourceFrame, o: TrackOutput) -> None:
+        """One person's head pose and fit quality."""
+        if self.rr is None:
+            return
+        import rerun as rr
+
+        self.log_time(f.stamp_ns)
         T = o.T_world_head
         self.rr.log(
             f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), rr.TransformAxes3D(0.15)
