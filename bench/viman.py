@@ -10,6 +10,8 @@ images, fitting and tracking, at 640x480 with 6 tags in view.
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -17,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bench.timing import Goal, goal_cells
+from bench.timing import Goal, goal_cells, goal_fields
 from modules.viman.calibration import Calibration
 from modules.viman.detect import DetectorOptions
 from modules.viman.pipeline import StereoPipeline
@@ -211,10 +213,27 @@ def main(argv: list[str] | None = None) -> int:
         choices=(1, 2, 4, 8),
         help="samples per pixel of the rendered images (4: antialiased)",
     )
+    ap.add_argument(
+        "--json", nargs="?", const="-", default=None, metavar="FILE", help="rows as JSON lines (to stdout without FILE)"
+    )
     a = ap.parse_args(argv)
     options = DetectorOptions(decimate=a.decimate, sigma=a.sigma).validated()
-    if a.what in ("accuracy", "all"):
-        rows = accuracy(a.trials, a.object, options, track_frames=a.frames, samples=a.samples)
+    rows = (
+        accuracy(a.trials, a.object, options, track_frames=a.frames, samples=a.samples)
+        if a.what != "throughput"
+        else []
+    )
+    t = throughput(a.seconds, options) if a.what != "accuracy" else None
+    if a.json is not None:
+        out = [{"bench": "accuracy", **r, **goal_fields(None, None)} for r in rows]
+        if t is not None:
+            out.append({"bench": "throughput", **t, **goal_fields(GOAL_PAIRS_S, t["pairs_per_s"])})
+        text = "".join(json.dumps(r, default=str) + "\n" for r in out)
+        if a.json == "-":
+            sys.stdout.write(text)
+            return 0
+        Path(a.json).write_text(text)
+    if rows:
         print(
             f"accuracy: {a.object} alone, noise 2 grey levels, blur 0.6 px, {a.samples} sample(s) per pixel, "
             f"{a.trials} trials per row; "
@@ -228,8 +247,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"    {_fmt(r['pos_rms_mm'])} |    {_fmt(r['pos_max_mm'])} |     {_fmt(r['rot_rms_deg'])} |"
                 f"     {_fmt(r['rot_max_deg'])} |"
             )
-    if a.what in ("throughput", "all"):
-        t = throughput(a.seconds, options)
+    if t is not None:
         print(f"throughput: 640x480 stereo, {t['tags_in_view']:.1f} tags in view, options {t['options']}")
         goal, meets = goal_cells(GOAL_PAIRS_S, t["pairs_per_s"])
         print("| pairs | pairs/s | ms/pair | detect ms/image | goal pairs/s | meets |")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.thresholds import BUILTIN_SCENARIOS, RANDOM, failures, is_random, thresholds_for
+from evaluation.thresholds import BUILTIN_SCENARIOS, LATENCY_GOAL, RANDOM, failures, is_random, thresholds_for
 from runtime.stop_signals import stop_on_signals
 
 COLUMNS = (
@@ -153,6 +153,8 @@ def judge(rows: list[dict]) -> list[dict]:
         if r.get("phase_accuracy") is not None and r.get("phases", 0) == 0:
             r["failures"].append("no phase could be judged")
         r["passed"] = not r["failures"]
+        r["goal"] = LATENCY_GOAL.text()
+        r["meets_goal"] = LATENCY_GOAL.met(r.get("latency_median_ms"), r.get("latency_p95_ms"))
     rnd = [r for r in rows if is_random(r.get("scenario", ""))]
     if rnd:
         n = sum(r.get("phases", 0) for r in rnd)
@@ -207,7 +209,7 @@ def format_table(rows: list[dict]) -> str:
     head = (
         f"{'scenario':<28}{'seed':>5}{'person':>8}{'phases':>7}"
         + "".join(f"{h:>12}" for _, h, _ in COLUMNS)
-        + f"{'joint':>7}{'gazing':>7}  result"
+        + f"{'lat goal':>9}{'joint':>7}{'gazing':>7}  result"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -217,9 +219,11 @@ def format_table(rows: list[dict]) -> str:
         joint = f"{it['joint_attention_found']}/{it['joint_attention_due']}" if it else "-"
         gazing = f"{it['people_gazing_found']}/{it['people_gazing_due']}" if it else "-"
         verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures", []))
+        met = LATENCY_GOAL.met(r.get("latency_median_ms"), r.get("latency_p95_ms"))
+        goal = "-" if met is None else ("yes" if met else "NO")
         lines.append(
             f"{r.get('scenario', '?'):<28}{seed:>5}{r.get('person', '') or '':>8}{r.get('phases', 0):>7}{cells}"
-            f"{joint:>7}{gazing:>7}  {verdict}"
+            f"{goal:>9}{joint:>7}{gazing:>7}  {verdict}"
         )
     return "\n".join(lines)
 
@@ -453,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
             write_json(args.json, rows)
     pooled = judge(rows)
     print(format_table(rows + pooled))
+    print(f"[eval] lat goal: issue 19's budget, marker frame -> head target, {LATENCY_GOAL.text()} (not a verdict)")
     for line in starved_truth_notes(rows):
         print(line)
     if any(r.get("requests") for r in rows):

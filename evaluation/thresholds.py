@@ -30,6 +30,26 @@ PAPER = EvalThresholds(min_phase_accuracy=1.0, min_expect_agreement=1.0, max_spu
 RANDOM = EvalThresholds(min_phase_accuracy=0.98)  # issue 13: >= 98 % of the pooled phases
 
 
+@dataclass(frozen=True)
+class LatencyGoal:
+    """Issue 19's budget for the loop (marker frame -> head target), printed beside the latency:
+    a goal, not a pass criterion (``EvalThresholds.max_latency_p95_ms`` is that)."""
+
+    median_ms: float = 6.0
+    p95_ms: float = 10.0
+
+    def text(self) -> str:
+        return f"median <= {self.median_ms:g} ms, p95 <= {self.p95_ms:g} ms"
+
+    def met(self, median_ms: float | None, p95_ms: float | None) -> bool | None:
+        if median_ms is None or p95_ms is None:
+            return None
+        return median_ms <= self.median_ms and p95_ms <= self.p95_ms
+
+
+LATENCY_GOAL = LatencyGoal()
+
+
 def is_random(scenario: str) -> bool:
     return scenario.startswith("random")
 

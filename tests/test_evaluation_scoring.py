@@ -280,6 +280,22 @@ def test_random_scenes_are_judged_pooled():
     assert "FAIL: pooled phase_accuracy" in format_table(rows + pooled)
 
 
+def test_rows_carry_the_latency_goal_beside_the_verdict():
+    """Issue 19's loop budget (median <= 6 ms, p95 <= 10 ms) goes with every row, JSON and table,
+    and never decides the verdict."""
+    fast = {"scenario": "face_to_face", "seed": 0, "phases": 4, "phase_accuracy": 1.0, "frame_agreement": 1.0}
+    rows = [
+        dict(fast, latency_median_ms=5.5, latency_p95_ms=9.0, reaction_p95_s=0.5),
+        dict(fast, seed=1, latency_median_ms=8.0, latency_p95_ms=17.0, reaction_p95_s=0.5),
+    ]
+    judge(rows)
+    assert [r["meets_goal"] for r in rows] == [True, False]
+    assert rows[0]["goal"] == "median <= 6 ms, p95 <= 10 ms"
+    assert "lat goal" in format_table(rows).splitlines()[0]
+    cells = [line.split() for line in format_table(rows).splitlines()[2:]]
+    assert "yes" in cells[0] and "NO" in cells[1]
+
+
 def test_stage_latencies_split_the_marker_path():
     from evaluation.latency import stage_latencies_ms
     from interfaces.messages import HeadPose

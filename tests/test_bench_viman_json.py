@@ -1,0 +1,14 @@
+"""bench viman --json: the throughput row carries its goal (40 pairs/s) and whether it is met."""
+
+from __future__ import annotations
+
+import json
+
+from bench import viman
+
+
+def test_viman_bench_json_row_carries_the_goal(capsys):
+    assert viman.main(["throughput", "--seconds", "0.5", "--json"]) == 0
+    (row,) = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert row["bench"] == "throughput" and row["pairs"] > 0
+    assert row["goal"] == ">= 40" and row["meets_goal"] == (row["pairs_per_s"] >= 40)
