@@ -155,21 +155,23 @@ class PersonTracker:
         cap, c = self.cap, self.config
         usable = valid & ~claimed
         self._why = ""
-        if np.count_nonzero(usable) < 3:
-            self._why = f"lost: {np.count_nonzero(usable)} unclaimed points, a pose needs 3 markers"
+        n_usable = np.count_nonzero(usable)
+        if n_usable < 3:
+            self._why = f"lost: {n_usable} unclaimed points, a pose needs 3 markers"
             return np.full(cap.n, -1, dtype=int), None
         if labels is not None and len(labels) == len(p):
             assign = by_labels(cap.labels, labels, usable)
             if np.count_nonzero(assign >= 0) >= 3 or any(lab in cap.labels for lab in labels):
                 return assign, self._fit(assign, p)
-        cand = np.flatnonzero(usable)
-        pts = p[cand]
+        every = n_usable == len(p)  # one person alone on a clean cloud: the points are the candidates
+        cand = np.arange(len(p)) if every else np.flatnonzero(usable)
+        pts = p if every else p[cand]
         predicted = None
         recent = self._last_fit_ns is not None and (stamp_ns - self._last_fit_ns) * 1e-9 < c.reacquire_s
         if recent and self._last_fit is not None and len(pts) > 0:
             pred = self.predicted_markers(stamp_ns)
             local = by_prediction(pred, pts, c.gate_m)
-            assign = np.where(local >= 0, cand[np.maximum(local, 0)], -1)
+            assign = local if every else np.where(local >= 0, cand[np.maximum(local, 0)], -1)
             fit = self._fit(assign, p)
             if fit is not None and len(fit.used) >= min(c.acquire_min_markers, cap.n):
                 return assign, fit  # as many markers as an acquisition needs: as trustworthy as one
@@ -408,13 +410,12 @@ class PersonTracker:
         first order: the drift between two alignments is far below the markers' noise)."""
         p_head = (p_obs - T_full[:3, 3]) @ T_full[:3, :3]
         if self.layout_version == 0:
-            L = p_head
+            self.p_head_fit = p_head
         else:
-            L = self.p_head_fit + self.config.layout_rate * (p_head - self.p_head_fit)
+            self.p_head_fit += self.config.layout_rate * (p_head - self.p_head_fit)
         if self.layout_version % ALIGN_LAYOUT_EVERY == 0:
-            R, t = kabsch(L, self.cap.p_head_markers)
-            L = L @ R.T + t
-        self.p_head_fit = L
+            R, t = kabsch(self.p_head_fit, self.cap.p_head_markers)
+            self.p_head_fit = self.p_head_fit @ R.T + t
         self.layout_version += 1
 
 
