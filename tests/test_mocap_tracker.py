@@ -105,6 +105,31 @@ def test_no_jump_when_a_marker_drops_and_returns():
             assert max(steps) < limit
 
 
+def test_no_jump_whichever_subset_each_frame_sees():
+    """A cap model off by 3 mm on two markers, the head still, every frame a random subset of 3 or 4
+    of the 5 markers after a few full ones (all 15 subsets that fix a pose come and go, as at 20 %
+    dropout): the output never steps (a memory of 6 subsets' offsets evicted them: steps of up to 5 deg)."""
+    import itertools
+
+    wrong = CAP.p_head_markers.copy()
+    wrong[0] += [0.0, 0.003, 0.003]
+    wrong[3] += [0.003, -0.002, 0.0]
+    model = CapModel("alice", CAP.labels, wrong, CAP.p_head_eyes)
+    truth = markers(pose(0.0))
+    subsets = [list(c) for k in (3, 4) for c in itertools.combinations(range(5), k)]
+    rng = np.random.default_rng(2)
+    tracker = PersonTracker(model, TrackerConfig(min_cutoff_hz=1000.0))
+    outs = [tracker.step(i * 8_333_333, truth) for i in range(5)]
+    for i in range(5, 400):
+        sub = subsets[int(rng.integers(len(subsets)))]
+        outs.append(tracker.step(i * 8_333_333, truth[sub]))
+    posed = [o.T_world_head for o in outs if not o.stale]
+    assert len(posed) > 390
+    steps = [angle_deg(a[:3, :3], b[:3, :3]) for a, b in zip(posed, posed[1:], strict=False)]
+    assert max(steps) < 0.05
+    assert angle_deg(posed[4][:3, :3], posed[-1][:3, :3]) < 0.05  # the full frames' pose, held
+
+
 def test_bad_input_never_raises():
     tr = PersonTracker(CAP)
     m = markers(pose(0.0))
