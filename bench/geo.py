@@ -23,15 +23,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
-import json
 import sys
 import time
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 
-from bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms
+from bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms, write_json_lines
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.perspective import assess
 from modules.geo.view import eye_view
@@ -239,14 +237,11 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--resolution wants WxH, got {args.resolution}")
     counts = (10,) if args.quick else COUNTS
     rows = run(args.repeat, res, counts, cpu=args.cpu)
-    if args.json == "-":
-        for r in rows:
-            print(json.dumps(r))
-    else:
+    if args.json:
+        write_json_lines(rows, args.json)
+    if args.json != "-":
         print(f"times: {'CPU time of the benchmark thread' if args.cpu else 'wall'}, medians of {args.repeat}")
         print(table(rows))
-        if args.json:
-            Path(args.json).write_text("".join(json.dumps(r) + "\n" for r in rows))
     return 0
 
 

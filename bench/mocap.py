@@ -17,14 +17,11 @@ markers 3 cm apart with 2 mm noise legitimately err by up to ~20 deg).
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from bench.timing import Goal, goal_cells, goal_fields
+from bench.timing import Goal, goal_cells, goal_fields, write_json_lines
 from modules.mocap_client.cap_model import CapModel, from_person
 from modules.mocap_client.pose_filter import rot_exp, rot_log
 from modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
@@ -247,17 +244,10 @@ def main_multi(persons: list[int], markers: int, seconds: float, seed: int, json
 
 
 def _emit_json(rows: list[dict], json_out: str | None) -> bool:
-    """Write the rows as JSON lines (``-``: stdout, then no table); whether the table is left out."""
-    if json_out is None:
-        return False
-    text = "".join(
-        json.dumps({k: (v.item() if isinstance(v, np.generic) else v) for k, v in r.items()}) + "\n" for r in rows
-    )
-    if json_out == "-":
-        sys.stdout.write(text)
-        return True
-    Path(json_out).write_text(text)
-    return False
+    """``write_json_lines`` when asked; whether the table is left out (the rows went to stdout)."""
+    if json_out is not None:
+        write_json_lines(rows, json_out)
+    return json_out == "-"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,9 +9,12 @@ prints and every ``--json`` row carries (``goal``, ``meets_goal``).
 
 from __future__ import annotations
 
+import json
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -90,3 +93,19 @@ def goal_cells(goal: Goal | None, value: float | None) -> tuple[str, str]:
 def goal_fields(goal: Goal | None, value: float | None) -> dict:
     """The ``goal`` and ``meets_goal`` keys of a JSON row."""
     return {"goal": goal.text() if goal else None, "meets_goal": goal.met(value) if goal else None}
+
+
+def write_json_lines(rows: Sequence[dict], dest: str) -> None:
+    """The rows of a ``--json`` run, one JSON object a line: to stdout for ``-``, else to the file
+    ``dest`` (numpy scalars as plain numbers, anything else JSON cannot say as its text)."""
+    text = "".join(
+        json.dumps(r, default=lambda v: v.item() if isinstance(v, np.generic) else str(v)) + "\n" for r in rows
+    )
+    if dest == "-":
+        sys.stdout.write(text)
+    else:
+        Path(dest).write_text(text)
+
+
+def _plain(v: object) -> object:
+    return v.item() if isinstance(v, np.generic) else str(v)

@@ -10,8 +10,6 @@ images, fitting and tracking, at 640x480 with 6 tags in view.
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bench.timing import Goal, goal_cells, goal_fields
+from bench.timing import Goal, goal_cells, goal_fields, write_json_lines
 from modules.viman.calibration import Calibration
 from modules.viman.detect import DetectorOptions
 from modules.viman.pipeline import StereoPipeline
@@ -228,11 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         out = [{"bench": "accuracy", **r, **goal_fields(None, None)} for r in rows]
         if t is not None:
             out.append({"bench": "throughput", **t, **goal_fields(GOAL_PAIRS_S, t["pairs_per_s"])})
-        text = "".join(json.dumps(r, default=str) + "\n" for r in out)
+        write_json_lines(out, a.json)
         if a.json == "-":
-            sys.stdout.write(text)
             return 0
-        Path(a.json).write_text(text)
     if rows:
         print(
             f"accuracy: {a.object} alone, noise 2 grey levels, blur 0.6 px, {a.samples} sample(s) per pixel, "

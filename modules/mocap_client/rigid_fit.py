@@ -30,9 +30,6 @@ class FitResult:
         return math.sqrt(float(r @ r) / len(r)) if len(r) else float("nan")
 
 
-_fit = kabsch_residuals
-
-
 def fit_rigid(
     model: np.ndarray,
     observed: np.ndarray,
@@ -57,14 +54,14 @@ def fit_rigid(
     if len(keep) < min_markers or not fixes_pose(idx):
         return None
     rejected: list[int] = []
-    R, t, res = _fit(model[idx], obs)
+    R, t, res = kabsch_residuals(model[idx], obs)
     while res.max() > gate_m and len(keep) > min_markers:
         best = None
         for j in range(len(keep)):
             sub = np.delete(keep, j)
             if not fixes_pose(idx[sub]):
                 continue
-            cand = _fit(model[idx[sub]], obs[sub])
+            cand = kabsch_residuals(model[idx[sub]], obs[sub])
             if best is None or cand[2].max() < best[1][2].max():
                 best = (j, cand)
         if best is None:
