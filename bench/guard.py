@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         for r in geo.run(25, ((320, 240),), (10,), cpu=True)
     ]
     ns = argparse.Namespace(
-        count=400, large_count=100, burst=3000, large_burst=200, window=64, large_bytes=100_000, run_dir=None
+        count=400, large_count=100, burst=3000, large_burst=500, window=64, large_bytes=100_000, rounds=5, run_dir=None
     )
     rows += [(f"runtime {r.case} {r.payload}", r.ratio, runtime.GOAL_RATIO.limit) for r in runtime.run(ns)]
     for name, ratio, limit in rows:

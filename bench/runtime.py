@@ -1,7 +1,7 @@
 """Benchmark of the runtime's own overhead between processes on loopback, against raw Zenoh.
 
 ``shared-attention bench runtime [--count N] [--large-count N] [--burst N] [--large-burst N]
-[--large-bytes B] [--json FILE]``
+[--large-bytes B] [--rounds N] [--json FILE]``
 
 Path measured, the same for both columns: the bench process (a Zenoh client) -> the launcher's
 router (in the bench process, TCP on 127.0.0.1) -> an echo process -> router -> the bench process.
@@ -18,6 +18,8 @@ Small payloads are a two-joint ``JointState`` (about 100 B), large ones a ``Ster
 mono images (about 100 kB). Round trips are sequential (one in flight); a burst sends N messages
 back to back, at most ``--window`` unanswered (64; 0 = no limit, which overflows queues and
 measures what survives), and counts the echoes (messages/s = echoes / (last echo - first send)).
+The bursts come in ``--rounds`` rounds, ours and raw alternating; a rate is the median of a side's
+rounds (one burst each side was at the mercy of the machine's state: 1.1x and 4.0x in two runs).
 """
 
 from __future__ import annotations
@@ -363,29 +365,36 @@ class Loopback:
 
 
 def port_rows(
-    label: str, ours: Stream, raw: Stream, n: int, n_burst: int, window: int, ids: itertools.count
+    label: str, ours: Stream, raw: Stream, n: int, n_burst: int, window: int, ids: itertools.count, rounds: int = 5
 ) -> list[Row]:
-    """Sequential round trips, then a burst, ours and raw in turn."""
+    """Sequential round trips, ours and raw in turn; then ``n_burst`` messages each in ``rounds``
+    bursts, ours and raw alternating, so that a change of the machine's state falls on both sides
+    (a rate is the median of its rounds)."""
     ours_t, lost_o = round_trips(ours.send, ours.echoes, n, next_ids(ids, n))
     raw_t, lost_r = round_trips(raw.send, raw.echoes, n, next_ids(ids, n))
     trip = Row("port round trip", label, ours.nbytes, n, lost=lost_o + lost_r)
     trip.ours_median_ms, trip.ours_p99_ms = _stats(ours_t)
     trip.raw_median_ms, trip.raw_p99_ms = _stats(raw_t)
-    ours_rate, ours_got = burst(ours.send, ours.echoes, n_burst, next_ids(ids, n_burst), window)
-    time.sleep(0.2)  # let the queues empty between the two bursts
-    raw_rate, raw_got = burst(raw.send, raw.echoes, n_burst, next_ids(ids, n_burst), window)
-    time.sleep(0.2)
+    per_round = max(1, n_burst // rounds)
+    rates: dict[str, list[float]] = {"ours": [], "raw": []}
+    got = {"ours": 0, "raw": 0}
+    for _ in range(rounds):
+        for side, stream in (("ours", ours), ("raw", raw)):
+            rate, echoed = burst(stream.send, stream.echoes, per_round, next_ids(ids, per_round), window)
+            rates[side].append(rate)
+            got[side] += echoed
+            time.sleep(0.05)  # let the queues empty between two bursts
     return [
         trip,
         Row(
             "port burst",
             label,
             ours.nbytes,
-            n_burst,
-            ours_msgs_s=ours_rate,
-            raw_msgs_s=raw_rate,
-            ours_received=ours_got,
-            raw_received=raw_got,
+            per_round * rounds,
+            ours_msgs_s=median(rates["ours"]),
+            raw_msgs_s=median(rates["raw"]),
+            ours_received=got["ours"],
+            raw_received=got["raw"],
         ),
     ]
 
@@ -420,8 +429,8 @@ def run(args: argparse.Namespace) -> list[Row]:
         for st in (small, large, raw_small):
             _warm(st.send, st.echoes, next_ids(ids, 10_000))
         rows = [
-            *port_rows("small", small, raw_small, args.count, args.burst, args.window, ids),
-            *port_rows("large", large, raw_large, args.large_count, args.large_burst, args.window, ids),
+            *port_rows("small", small, raw_small, args.count, args.burst, args.window, ids, args.rounds),
+            *port_rows("large", large, raw_large, args.large_count, args.large_burst, args.window, ids, args.rounds),
         ]
         rows += [
             service_row(lb, "small", 100, args.count),
@@ -520,9 +529,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--large-bytes", type=int, default=100_000, help="image bytes of a large payload")
     p.add_argument(
+        "--rounds", type=int, default=5, help="bursts per side, ours and raw alternating (a rate: their median)"
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
-        help="fewer messages (--count 400 --large-count 100 --burst 3000 --large-burst 200), for the CI guard",
+        help="fewer messages (--count 400 --large-count 100 --burst 3000 --large-burst 500), for the CI guard",
     )
     p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
@@ -537,8 +549,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{r['payload']:<14}{r['layer']:<36}{r['us']:>9.2f}")
         return 0
     if args.quick:
-        args.count, args.large_count, args.burst, args.large_burst = 400, 100, 3000, 200
-    for name in ("count", "large_count", "burst", "large_burst", "large_bytes"):
+        args.count, args.large_count, args.burst, args.large_burst = 400, 100, 3000, 500
+    for name in ("count", "large_count", "burst", "large_burst", "large_bytes", "rounds"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.window < 0:

@@ -1,4 +1,12 @@
-"""Give freed heap back to the operating system after a burst (a flood, a big payload).
+"""Keep freed heap for the next message, and give it back to the operating system after a burst.
+
+``hold_freed_heap()`` (once, at a component's start) tells glibc to keep what a message freed:
+by default it gives the top of each thread's arena back to the kernel as soon as a message is
+freed (another thread's arena often: Zenoh's thread decodes, a task frees), and the next message
+takes the pages again, one fault each: 15 faults and ~45 us more per 100 kB message in
+``bench runtime``. Freed memory now stays up to ``TRIM_THRESHOLD_BYTES`` at the top of an arena,
+and blocks below ``MMAP_THRESHOLD_BYTES`` (a stereo pair of 640x480 rgb8 is 1.8 MB) come from the
+arenas, not from a fresh mapping each.
 
 glibc keeps freed memory in its arenas: after a flood a component's resident size stays at its
 peak though nothing uses it. ``HeapTrimmer.tick()`` (once a second, from the state loop) calls
@@ -28,6 +36,23 @@ def rss_bytes() -> int:
             return int(f.read().split()[1]) * _PAGE
     except (OSError, ValueError, IndexError):
         return 0
+
+
+#: ``mallopt`` parameters (glibc's malloc.h).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD_BYTES = 8 << 20
+TRIM_THRESHOLD_BYTES = 32 << 20
+
+
+def hold_freed_heap() -> bool:
+    """Keep freed memory in the process for the next message (see above); False where the C
+    library has no ``mallopt`` (not glibc) or refuses."""
+    mallopt = getattr(_libc, "mallopt", None) if _libc is not None else None
+    if mallopt is None:
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES)
+    )
 
 
 class HeapTrimmer:

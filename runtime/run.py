@@ -16,6 +16,7 @@ from pathlib import Path
 from runtime.clock import Clock
 from runtime.component import ContractError
 from runtime.config_error import EXIT_CONFIG, ConfigError
+from runtime.heap import hold_freed_heap
 from runtime.params import add_params
 from runtime.recording import SegmentedRecording, add_recording_arguments
 from runtime.registry import COMPONENTS, shell_class
@@ -113,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         level=args.log_level.upper(), stream=sys.stderr, format=f"%(asctime)s {name} %(levelname)s %(message)s"
     )
     log = logging.getLogger(name)
+    hold_freed_heap()  # no page faults per message (runtime/heap.py); the trimmer gives bursts back
     try:
         interval_s = switch_interval_s()
         if interval_s is not None:

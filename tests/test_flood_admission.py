@@ -4,9 +4,12 @@ anything is decoded (runtime/admission.py, runtime/ports.py), and the heap trimm
 from __future__ import annotations
 
 import logging
+import subprocess
+import sys
 import threading
 import time
 
+import pytest
 import zenoh
 
 from interfaces import keys
@@ -162,3 +165,36 @@ def test_what_a_trim_cannot_give_back_becomes_the_floor():
     assert trimmer.trims == 1, "a process that grew on purpose is trimmed once, not at every tick"
     assert trimmer.floor >= rss_bytes() * 0.9
     del live
+
+
+_HOLD_PROBE = """
+import ctypes, sys
+from runtime.heap import hold_freed_heap, rss_bytes
+held = sys.argv[1] == "hold" and hold_freed_heap()
+block = bytearray(6 << 20)  # a big message: under MMAP_THRESHOLD_BYTES, so from the heap once held
+for i in range(0, len(block), 4096):
+    block[i] = 1
+high = rss_bytes()
+del block
+freed = rss_bytes()
+ctypes.CDLL(None).malloc_trim(0)  # what HeapTrimmer.tick calls after a burst
+print(held, (high - freed) >> 20, (high - rss_bytes()) >> 20)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_freed_heap_is_held_for_the_next_message_and_trimmed_after_a_burst():
+    """By default glibc gives a freed 6 MB block back at once (the next message faults its pages
+    in again); held, it stays until the trimmer's ``malloc_trim``."""
+
+    def probe(mode: str) -> list[str]:
+        out = subprocess.run(
+            [sys.executable, "-c", _HOLD_PROBE, mode], capture_output=True, text=True, timeout=30, check=True
+        )
+        return out.stdout.split()
+
+    held, given_back_at_free, given_back_at_trim = probe("hold")
+    assert held == "True"
+    assert int(given_back_at_free) == 0 and int(given_back_at_trim) >= 5
+    _, default_at_free, _ = probe("default")
+    assert int(default_at_free) >= 5
