@@ -60,6 +60,7 @@ class MentalRotation:
             release_context(self.renderer)
         self.renders = 0
         self.silhouette_cache = None  # perspective.py's SilhouetteCache, made on first use
+        self._placed: dict[tuple[int, str], bytes] = {}  # the pose last given to each moving node
 
     def twin(self) -> MentalRotation:
         """Another scene of the same meshes (shared, uploaded once) and nodes of its own."""
@@ -69,6 +70,7 @@ class MentalRotation:
         t.scene = pr.Scene(bg_color=np.zeros(4), ambient_light=np.ones(3))
         t.nodes, t._colour = {}, {}
         t.silhouette_cache = None  # its own: its nodes move on their own
+        t._placed = {}
         for key, node in self.nodes.items():
             n = t.scene.add(node.mesh, name=node.name, pose=node.matrix)
             t.nodes[key] = n
@@ -78,7 +80,13 @@ class MentalRotation:
         return t
 
     def set_pose(self, element_id: int, group: str, T_world_part: np.ndarray) -> None:
-        self.scene.set_pose(self.nodes[(element_id, group)], T_world_part)
+        """Place a moving part group; a pose the node already has is not set again (pyrender's
+        ``set_pose`` walks its scene graph: GEO places every part before each of its views)."""
+        key = (element_id, group)
+        placed = T_world_part.tobytes()
+        if self._placed.get(key) != placed:
+            self.scene.set_pose(self.nodes[key], T_world_part)
+            self._placed[key] = placed
 
     def node_keys(self, element_id: int) -> list[tuple[int, str]]:
         return [k for k in self.nodes if k[0] == element_id]

@@ -21,10 +21,13 @@ Two methods, exact and equal up to the rasteriser's sub-pixel precision on silho
 
 from __future__ import annotations
 
+import functools
+import math
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from interfaces.components import GEO_METHODS
@@ -108,6 +111,13 @@ def sync_scene(world: WorldModel, mr: MentalRotation) -> set[tuple[int, str]]:
     return unplaced
 
 
+def id_counts(ids: np.ndarray, n: int) -> np.ndarray:
+    """The pixels of each id ``0..n-1`` in an id image (uint16): ``np.bincount``'s counts, by
+    OpenCV's histogram (exact below 2**24 pixels a bin), which reads the uint16 pixels as they are
+    where ``bincount`` first widens them all to 64 bits (40 against 95 us at 320x240)."""
+    return cv2.calcHist([ids], [0], None, [n], [0, n]).ravel().astype(np.int64)
+
+
 def _in_frustum_all(view: View, centres_world: np.ndarray, radii_m: np.ndarray) -> np.ndarray:
     """Which bounding spheres (N, 3), (N,) can touch the view frustum."""
     T = view.T_optical_world
@@ -120,16 +130,23 @@ def _side_normals(view: View) -> np.ndarray:
     """The outward unit normals (4, 3), optical frame, of the frustum's left, right, top and
     bottom planes (through the optical centre)."""
     K = view.K
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    return _side_normals_of(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), view.width, view.height)
+
+
+@functools.lru_cache(maxsize=32)
+def _side_normals_of(fx: float, fy: float, cx: float, cy: float, width: int, height: int) -> np.ndarray:
+    """``_side_normals`` of one set of intrinsics, kept (read-only): a few per process."""
     n = np.array(
         [
             [-1.0, 0.0, -cx / fx],
-            [1.0, 0.0, -(view.width - cx) / fx],
+            [1.0, 0.0, -(width - cx) / fx],
             [0.0, -1.0, -cy / fy],
-            [0.0, 1.0, -(view.height - cy) / fy],
+            [0.0, 1.0, -(height - cy) / fy],
         ]
     )
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n.flags.writeable = False
+    return n
 
 
 def angle_to_axis(view: View, p_world: np.ndarray) -> float:
@@ -164,7 +181,7 @@ def assess(
     include = {eid for eid in world.elements if world.present(eid)}
     renders0 = mr.renders
     ids = mr.render_ids(view, include, unplaced)
-    counts = np.bincount(ids.ravel(), minlength=max(world.elements) + 1)
+    counts = id_counts(ids, max(world.elements) + 1)
     items = []
     for eid in sorted(include):
         if eid == viewer:
@@ -220,13 +237,17 @@ def _cogs(
 
 
 def _angles_to_axis(view: View, p_world: list[np.ndarray]) -> list[float]:
-    """``angle_to_axis`` of many points at once."""
-    if not p_world:
-        return []
-    d = np.asarray(p_world, dtype=float) - view.origin_world
-    n = np.linalg.norm(d, axis=1)
-    c = np.clip(d @ view.axis_world / np.where(n < 1e-9, 1.0, n), -1.0, 1.0)
-    return np.where(n < 1e-9, 0.0, np.arccos(c)).tolist()
+    """``angle_to_axis`` of many points (a few tens a view: on Python floats, where numpy's calls
+    would cost more than the arithmetic)."""
+    ox, oy, oz = view.origin_world.tolist()
+    ax, ay, az = view.axis_world.tolist()
+    out = []
+    for p in p_world:
+        x, y, z = p.tolist()
+        dx, dy, dz = x - ox, y - oy, z - oz
+        n = math.sqrt(dx * dx + dy * dy + dz * dz)
+        out.append(0.0 if n < 1e-9 else math.acos(max(-1.0, min(1.0, (dx * ax + dy * ay + dz * az) / n))))
+    return out
 
 
 @dataclass
@@ -255,6 +276,7 @@ class SilhouetteCache:
         self.size = size
         self._views: OrderedDict[bytes, dict[int, tuple[tuple, _Silhouette]]] = OrderedDict()
         self.cogs: dict[int, tuple[tuple, np.ndarray]] = {}  # element -> (part poses, centre of gravity)
+        self.world: dict[int, tuple[tuple, np.ndarray, np.ndarray]] = {}  # -> (poses, vertices, centres)
         self._lock = threading.Lock()
 
     def for_view(self, view: View) -> dict[int, tuple[tuple, _Silhouette]]:
@@ -374,23 +396,35 @@ def _layout(parts: list) -> _Layout:
     return got
 
 
+def _world_geometry(cache: dict, todo: list) -> tuple[np.ndarray, np.ndarray]:
+    """Every vertex and bounding-sphere centre of the parts of ``todo`` ((eid, parts, key) each)
+    in the world frame, in their order. An element's are kept with its part poses (``key``): a
+    head that turns sees the same world, only projected anew."""
+    verts, centres = [], []
+    for eid, parts, key in todo:
+        hit = cache.get(eid)
+        if hit is None or hit[0] != key:
+            v = np.concatenate([p.vertices @ T[:3, :3].T + T[:3, 3] for p, T in parts])
+            c = np.stack([T[:3, :3] @ p.centre_m + T[:3, 3] for p, T in parts])
+            hit = cache[eid] = (key, v, c)
+        verts.append(hit[1])
+        centres.append(hit[2])
+    return np.concatenate(verts), np.concatenate(centres)
+
+
 def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]]) -> dict[int, _Silhouette]:
     """The silhouettes of the elements in ``todo`` ((eid, parts, key) each), those in view only."""
-    K = view.K
     H, W = view.height, view.width
     flat = [(eid, part, T) for eid, parts, _ in todo for part, T in parts]
     if not flat:
         return {}
     L = _layout([part for _, part, _ in flat])
-    Ts = np.stack([T for _, _, T in flat])
-    centres = (Ts[:, :3, :3] @ L.centres[:, :, None])[:, :, 0] + Ts[:, :3, 3]
-    inside = _in_frustum_all(view, centres, L.radii)
+    p_world, centres_world = _world_geometry(_cache_of(mr).world, todo)
+    inside = _in_frustum_all(view, centres_world, L.radii)
     if not inside.any():
         return {}
-    # every vertex of every part, in the optical frame, at once
-    M = view.T_optical_world @ Ts
-    rep = np.repeat(np.arange(len(flat)), L.nv)
-    p_cam = (M[rep, :3, :3] @ L.V[:, :, None])[:, :, 0] + M[rep, :3, 3]
+    T_ow = view.T_optical_world  # every vertex of every part, in the optical frame, at once
+    p_cam = p_world @ T_ow[:3, :3].T + T_ow[:3, 3]
     zmax = np.maximum.reduceat(p_cam[:, 2], L.starts)
     batched = inside & L.convex & (zmax <= view.zfar_m)  # those across the near plane clipped there
     rows_lo: list[np.ndarray] = []  # per part not batched: (H,) first and last covered column
@@ -409,6 +443,7 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
     b_parts = np.nonzero(batched)[0]
     on_edge = batched[L.edge_part]
     pts, segments, segment_part = clipped_segments(p_cam, L.edges[on_edge], L.edge_part[on_edge], view.znear_m)
+    K = view.K
     with np.errstate(divide="ignore", invalid="ignore"):  # a vertex behind the camera: on no segment
         uv = np.column_stack([K[0, 0] * pts[:, 0] / pts[:, 2] + K[0, 2], K[1, 1] * pts[:, 1] / pts[:, 2] + K[1, 2]])
     blo, bhi = edge_spans(uv, segments, segment_part, len(flat), W, H)

@@ -73,6 +73,7 @@ class WorldModel:
         self.neck_stamp_ns = 0
         self.postures: dict[str, Posture] = {p.name: p.posture for p in knowledge.persons}
         self._limb_cache: dict[str, tuple[bytes, dict[str, np.ndarray]]] = {}
+        self._robot_head: tuple[tuple[float, float], np.ndarray] | None = None  # (neck_rad, T_world_head)
         static = [
             p.mesh.bounds + p.T_world_part[:3, 3] for e in self.elements.values() for p in e.parts if not p.moving
         ]
@@ -225,10 +226,18 @@ class WorldModel:
             h = self.heads.get(e.name)
             return None if h is None else h.T_world_head
         if part.moving == "neck":
-            return self.knowledge.robot.T_world_head(*self.neck_rad)
+            return self._T_world_robot_head()
         if part.moving.endswith(("_arm", "_hand")) and e.kind == "person":
             return self._limbs(e.name)[part.moving]
         raise ValueError(f"unknown moving kind {part.moving!r}")
+
+    def _T_world_robot_head(self) -> np.ndarray:
+        """The robot's head at the current neck angles, kept with them (each view of a cycle places
+        it and asks its pose again: the forward kinematics once per neck state, not each time)."""
+        kept = self._robot_head
+        if kept is None or kept[0] != self.neck_rad:
+            kept = self._robot_head = (self.neck_rad, self.knowledge.robot.T_world_head(*self.neck_rad))
+        return kept[1]
 
     def part_poses(self, element_id: int) -> list[tuple[ElementPart, np.ndarray]]:
         out = []
