@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri
 
-.PHONY: demo test setup debs lint format bench clean
+.PHONY: demo test setup debs lint format bench guard clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -30,6 +30,10 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# issue 19's regression guard: GEO's and the runtime's ratios within their goals + 30 % (bench/guard.py)
+guard: setup
+	$(BIN)/shared-attention bench guard
 
 lint: setup
 	$(BIN)/ruff format --check .

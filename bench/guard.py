@@ -1,21 +1,26 @@
-"""``shared-attention bench guard``: the regression guard of issue 19 (for CI).
+"""``shared-attention bench guard``: the regression guard of issue 19 (CI runs it: ``make guard``).
 
 Runs ``bench geo --quick --cpu`` and ``bench runtime --quick`` and fails (exit 1) when a ratio
 exceeds its goal by more than ``--slack`` (30 %): GEO's full assessment over one render (goal
 1.3x, the moving-head case) and each runtime case, ours over raw (goal 2x). Ratios, not absolute
-times: they hold on a shared machine, where absolute times do not.
+times: they hold on a shared machine, where absolute times do not. A ratio over its limit is
+measured again, up to ``--tries`` times in all, and fails only when every try is over it: a
+regression shows in each run, another process's burst on the machine in one.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from bench import geo, runtime
 
+#: A measured row: (name, ratio or None when it could not be taken, the goal's limit).
+Row = tuple[str, float | None, float]
 
-def over(rows: Iterable[tuple[str, float | None, float]], slack: float) -> list[str]:
+
+def over(rows: Iterable[Row], slack: float) -> list[str]:
     """The rows (name, ratio, goal limit) whose ratio exceeds ``limit * (1 + slack)``."""
     return [
         f"{name}: {ratio:.2f}x > {limit:g}x + {slack:.0%}"
@@ -24,20 +29,52 @@ def over(rows: Iterable[tuple[str, float | None, float]], slack: float) -> list[
     ]
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench guard", description=__doc__.splitlines()[0])
-    p.add_argument("--slack", type=float, default=0.3, help="how far over the goal a ratio may be (0.3: 30 %%)")
-    args = p.parse_args(argv)
-    rows = [
+def best_of(measure: Callable[[], list[Row]], slack: float, tries: int, report=print) -> list[Row]:
+    """``measure()`` again while a row is over its limit, at most ``tries`` times in all; each
+    row's lowest ratio (a slow try of the machine's does not fail a figure another try met)."""
+    best: dict[str, Row] = {}
+    for attempt in range(1, tries + 1):
+        for name, ratio, limit in measure():
+            report(f"try {attempt}  {name:<40} {'-' if ratio is None else f'{ratio:.2f}x':>6}  goal <= {limit:g}x")
+            kept = best.get(name)
+            if kept is None or (ratio is not None and (kept[1] is None or ratio < kept[1])):
+                best[name] = (name, ratio, limit)
+        if not over(best.values(), slack):
+            break
+    return list(best.values())
+
+
+def measure() -> list[Row]:
+    rows: list[Row] = [
         (f"geo {r['resolution']} {r['objects']} objects", r["ours_over_single"], geo.GOAL_OVER_SINGLE.limit)
         for r in geo.run(25, ((320, 240),), (10,), cpu=True)
     ]
     ns = argparse.Namespace(
-        count=400, large_count=100, burst=3000, large_burst=500, window=64, large_bytes=100_000, rounds=5, run_dir=None
+        count=400,
+        large_count=100,
+        burst=3000,
+        large_burst=500,
+        window=64,
+        large_bytes=100_000,
+        rounds=5,
+        run_dir=None,
     )
     rows += [(f"runtime {r.case} {r.payload}", r.ratio, runtime.GOAL_RATIO.limit) for r in runtime.run(ns)]
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="shared-attention bench guard", description=__doc__.splitlines()[0])
+    p.add_argument("--slack", type=float, default=0.3, help="how far over the goal a ratio may be (0.3: 30 %%)")
+    p.add_argument("--tries", type=int, default=3, help="measurements at most, while a ratio is over its limit")
+    args = p.parse_args(argv)
+    if args.tries < 1:
+        p.error("--tries must be >= 1")
+    rows = best_of(measure, args.slack, args.tries)
     for name, ratio, limit in rows:
-        print(f"{name:<40} {ratio if ratio is None else round(ratio, 2)!s:>6}  goal <= {limit:g}x")
+        print(
+            f"best   {name:<40} {'-' if ratio is None else f'{ratio:.2f}x':>6}  limit {limit * (1 + args.slack):.2f}x"
+        )
     bad = over(rows, args.slack)
     for line in bad:
         print(f"REGRESSION {line}", file=sys.stderr)

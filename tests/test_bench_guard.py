@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bench.guard import over
+from bench.guard import best_of, over
 
 
 def test_a_ratio_within_the_slack_passes_and_one_beyond_it_fails() -> None:
@@ -13,3 +13,28 @@ def test_a_ratio_within_the_slack_passes_and_one_beyond_it_fails() -> None:
         "runtime small: 2.59x > 2x + 0%",
         "runtime large: 2.61x > 2x + 0%",
     ]
+
+
+def test_a_ratio_over_its_limit_is_measured_again_and_fails_only_when_every_try_is_over() -> None:
+    tries = iter(
+        [
+            [("geo", 1.75, 1.3), ("runtime", 2.1, 2.0)],  # geo over 1.69 in the first try only
+            [("geo", 1.50, 1.3), ("runtime", 2.7, 2.0)],
+            [("geo", 1.80, 1.3), ("runtime", 2.65, 2.0)],  # runtime over 2.6 in the last two
+        ]
+    )
+    calls = []
+
+    def measure():
+        calls.append(1)
+        return next(tries)
+
+    best = best_of(measure, 0.3, 3, report=lambda line: None)
+    assert len(calls) == 2  # the second try brought every row within its limit: no third
+    assert dict((n, r) for n, r, _ in best) == {"geo": 1.50, "runtime": 2.1}
+    assert over(best, 0.3) == []
+
+
+def test_a_regression_in_every_try_fails() -> None:
+    best = best_of(lambda: [("geo", 1.9, 1.3), ("none", None, 2.0)], 0.3, 3, report=lambda line: None)
+    assert over(best, 0.3) == ["geo: 1.90x > 1.3x + 30%"]
