@@ -8,6 +8,7 @@ its world pose of a node by one that skips the product for a child of the world 
 
 from __future__ import annotations
 
+import ctypes
 import os
 
 import numpy as np
@@ -178,3 +179,24 @@ def _read_colour_only(renderer):
     buf = glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE)
     colour = np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3))
     return np.ascontiguousarray(colour[::-1]), None
+
+
+def read_rg16(renderer) -> np.ndarray:
+    """The red and green channels of the last single-sampled render as one (H, W) uint16 image,
+    top row first: ``R | G << 8`` (GL_RG bytes read as little-endian 16-bit words, straight into
+    the array: PyOpenGL's checked ``glReadPixels`` does not know GL_RG)."""
+    from OpenGL.GL import GL_PACK_ALIGNMENT, GL_READ_FRAMEBUFFER, GL_RG, GL_UNSIGNED_BYTE, glBindFramebuffer
+    from OpenGL.raw.GL.VERSION.GL_1_0 import glGetIntegerv, glPixelStorei, glReadPixels
+
+    t: _Target = renderer._sa_target
+    width, height = renderer.viewport_width, renderer.viewport_height
+    if t.read != t.draw:
+        raise ValueError("read_rg16 reads a single-sampled render (samples=1)")
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, t.read)
+    out = np.empty((height, width), dtype="<u2")
+    alignment = ctypes.c_int(4)
+    glGetIntegerv(GL_PACK_ALIGNMENT, ctypes.byref(alignment))
+    glPixelStorei(GL_PACK_ALIGNMENT, 2)  # rows of 2 * width bytes, no padding
+    glReadPixels(0, 0, width, height, GL_RG, GL_UNSIGNED_BYTE, out.ctypes.data_as(ctypes.c_void_p))
+    glPixelStorei(GL_PACK_ALIGNMENT, alignment.value)
+    return out[::-1].copy()

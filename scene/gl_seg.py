@@ -8,22 +8,47 @@ program, in pyrender's order (``Renderer._sorted_mesh_nodes``: solid nodes furth
 the camera set once and each primitive costing a colour, a pose and a draw. The image is pyrender's
 to the bit (tests/test_gl_seg.py). With the kept uniform locations (scene/gl_uniforms.py) a
 320x240 id image of ten objects takes half the CPU time of pyrender's pass (docs/PERFORMANCE.md,
-round 6).
+round 6). The order is pyrender's, found without its cost: only the nodes drawn are ordered, each
+mesh's transparency is kept (pyrender asks every primitive's material, every render), distances
+on floats. With ``ids=True`` the two id channels are read back as one 16-bit image (R the low byte,
+G the high one: GL_RG read as little-endian uint16), not as colour to be recombined.
 """
 
 from __future__ import annotations
 
 import ctypes
+import math
 
 import numpy as np
 
-from scene.gl import pyrender
+from scene.gl import pyrender, read_rg16
 
 
-def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
+def draw_order(scene, drawn) -> list:
+    """The nodes of ``drawn`` in pyrender's order (``Renderer._sorted_mesh_nodes``: solid meshes,
+    then transparent ones, each furthest from the camera first, a stable sort of
+    ``scene.mesh_nodes``), each mesh's transparency asked once and kept on it."""
+    cx, cy, cz = scene.get_pose(scene.main_camera_node)[:3, 3].tolist()
+    solid, clear = [], []
+    for node in scene.mesh_nodes:
+        if node not in drawn:
+            continue
+        mesh = node.mesh
+        transparent = getattr(mesh, "_sa_transparent", None)
+        if transparent is None:
+            transparent = mesh._sa_transparent = bool(mesh.is_transparent)
+        x, y, z = scene.get_pose(node)[:3, 3].tolist()
+        (clear if transparent else solid).append((-math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2), node))
+    solid.sort(key=lambda dn: dn[0])
+    clear.sort(key=lambda dn: dn[0])
+    return [n for _, n in solid] + [n for _, n in clear]
+
+
+def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.ndarray:
     """The colour image (H, W, 3) uint8 of ``scene`` with each node of ``seg_node_map`` flat in
     its (3,) 0..255 colour and every other node left out, as ``offscreen.render(scene,
-    RenderFlags.SEG, seg_node_map)`` draws it. Hold ``scene.gl.GL_LOCK`` around the call."""
+    RenderFlags.SEG, seg_node_map)`` draws it; with ``ids``, (H, W) uint16 ``R | G << 8``
+    instead. Hold ``scene.gl.GL_LOCK`` around the call."""
     pr = pyrender()
     from OpenGL.GL import (
         GL_BACK,
@@ -70,9 +95,9 @@ def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program = None
     programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
-    for node in inner._sorted_mesh_nodes(scene):  # pyrender's order: solid, then transparent, far first
+    for node in draw_order(scene, seg_node_map):  # pyrender's order: solid, then transparent, far first
         mesh = node.mesh
-        if not mesh.is_visible or node not in seg_node_map:
+        if not mesh.is_visible:
             continue
         colour = np.asarray(seg_node_map[node], dtype=float) / 255.0
         pose = scene.get_pose(node)
@@ -108,6 +133,9 @@ def render_seg(offscreen, scene, seg_node_map: dict) -> np.ndarray:
     if program is not None:
         program._unbind()
     glFlush()
-    colour_image, _ = inner._read_main_framebuffer(scene, flags)
+    if ids:
+        image = read_rg16(inner)
+    else:
+        image, _ = inner._read_main_framebuffer(scene, flags)
     offscreen._platform.make_uncurrent()
-    return colour_image
+    return image

@@ -55,3 +55,20 @@ def test_render_ids_goes_through_it_and_leaves_the_context_free() -> None:
     from OpenGL.EGL import eglGetCurrentContext
 
     assert not eglGetCurrentContext()  # another thread may render next
+
+
+def test_an_odd_sized_crop_reads_back_without_row_padding() -> None:
+    """The id image is read as 16-bit words (GL_RG): a crop 161 px wide has rows of 322 bytes,
+    which the default pack alignment of 4 would pad."""
+    k = load_knowledge("face_to_face")
+    world = WorldModel(k)
+    mr = MentalRotation(list(world.elements.values()))
+    person = k.persons[0]
+    view = eye_view(person.name, person.T_world_head_nominal(), person.p_head_eyes, person.fov_deg, 320, 240)
+    own_head = {(world.person_ids[person.name], "head")}
+    for r0, r1, c0, c1 in ((40, 203, 17, 178), (0, 1, 0, 1), (100, 177, 3, 320)):
+        crop = view.crop(r0, r1, c0, c1)
+        ids = mr.render_ids(crop, None, own_head)
+        assert ids.shape == (r1 - r0, c1 - c0)
+        assert np.array_equal(ids, mr.render_ids(crop, None, own_head, pyrender_pass=True))
+        assert np.array_equal(ids, mr.render_ids(view, None, own_head)[r0:r1, c0:c1])

@@ -116,12 +116,13 @@ class MentalRotation:
             try:
                 if pyrender_pass:
                     colour, _ = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
+                    ids = colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
                 else:
-                    colour = render_seg(r, self.scene, seg)
+                    ids = render_seg(r, self.scene, seg, ids=True)  # read back as one uint16 image
             finally:
                 release_context(r)
         self.renders += 1
-        return colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
+        return ids
 
     def close(self) -> None:
         """Forget the scene (the process's renderer stays, for the next ``MentalRotation``)."""

@@ -442,7 +442,9 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
         rows_hi.append(hi)
     b_parts = np.nonzero(batched)[0]
     on_edge = batched[L.edge_part]
-    pts, segments, segment_part = clipped_segments(p_cam, L.edges[on_edge], L.edge_part[on_edge], view.znear_m)
+    pts, segments, segment_part = clipped_segments(
+        p_cam, np.compress(on_edge, L.edges, axis=0), np.compress(on_edge, L.edge_part), view.znear_m
+    )
     K = view.K
     with np.errstate(divide="ignore", invalid="ignore"):  # a vertex behind the camera: on no segment
         uv = np.column_stack([K[0, 0] * pts[:, 0] / pts[:, 2] + K[0, 2], K[1, 1] * pts[:, 1] / pts[:, 2] + K[1, 2]])

@@ -106,11 +106,22 @@ def clipped_segments(
     clipped = edges[cross]  # a copy: its end behind the plane becomes the crossing
     clipped[np.arange(len(cross)), f[cross, 0].view(np.int8)] = n + np.arange(len(cross))
     part = edge_part[cross]
-    i, j = np.nonzero(np.triu(part[:, None] == part[None, :], 1))  # the new face's pairs of crossings
-    both = f[:, 0] & f[:, 1]
-    segments = np.concatenate([edges[both], clipped, np.column_stack([n + i, n + j])])
+    i, j = _same_part_pairs(part)  # the new face's pairs of crossings
+    both = f[:, 0] & f[:, 1]  # np.compress: a boolean index of a 2-D array costs three times more
+    segments = np.concatenate([np.compress(both, edges, axis=0), clipped, np.column_stack([n + i, n + j])])
     points = np.concatenate([p_cam, a + t[:, None] * (b - a)])
-    return points, segments, np.concatenate([edge_part[both], part, part[i]])
+    return points, segments, np.concatenate([np.compress(both, edge_part), part, part[i]])
+
+
+def _same_part_pairs(part: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair ``i < j`` of crossings of the same part (a few crossings a view: the floor's,
+    the table's; in Python below 32 of them, where the matrix of pairs costs more)."""
+    if len(part) >= 32:
+        return np.nonzero(np.triu(part[:, None] == part[None, :], 1))
+    p = part.tolist()
+    pairs = [(a, b) for a in range(len(p)) for b in range(a + 1, len(p)) if p[a] == p[b]]
+    out = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    return out[:, 0], out[:, 1]
 
 
 #: Up to this many points, the hull is Andrew's monotone chain in Python (a clipped box has 8 to
