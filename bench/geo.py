@@ -13,9 +13,10 @@ again, the case of a live person); ``single`` is timed on the same views in each
 (scene/gl_seg.py); ``pyrender single`` is pyrender's forward pass drawing the same image (the
 render the goal was first set against, here with the uniform locations kept, scene/gl_uniforms.py,
 as every pyrender pass in this process), and ``moving/pyrender`` ours over it: information, the
-goal stays on ``single``. ``--cpu`` times this
-thread's CPU time instead of wall time: on a machine shared with other jobs, the ratio then leaves
-their preemption out.
+goal stays on ``single``. Ours projects the silhouettes in a helper thread while the render
+rasterises (modules/geo/alongside.py): wall time is the latency GEO sees; ``--cpu`` times the
+process's CPU time instead (both threads: what the overlap does not save), on a machine shared
+with other jobs the figure that leaves their preemption out.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ def _assess_in(world, mr, viewer, view):
 def run(
     repeat: int, resolutions=RESOLUTIONS, counts=COUNTS, scenario: str = "face_to_face", cpu: bool = False
 ) -> list[dict]:
-    clock = time.thread_time_ns if cpu else time.perf_counter_ns
+    clock = time.process_time_ns if cpu else time.perf_counter_ns
     base = load_knowledge(scenario)
     rows = []
     for n in counts:
@@ -212,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N[,M...]",
         help="GEO's whole cycle with N persons at the table (bench/geo_persons.py), e.g. 1,2,3",
     )
-    p.add_argument("--cpu", action="store_true", help="time this thread's CPU time, not wall time")
+    p.add_argument("--cpu", action="store_true", help="time the process's CPU time (all threads), not wall time")
     p.add_argument(
         "--resolution", action="append", default=None, metavar="WxH", help="only this resolution (repeatable)"
     )
@@ -240,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         write_json_lines(rows, args.json)
     if args.json != "-":
-        print(f"times: {'CPU time of the benchmark thread' if args.cpu else 'wall'}, medians of {args.repeat}")
+        print(f"times: {'CPU time of the process (all threads)' if args.cpu else 'wall'}, medians of {args.repeat}")
         print(table(rows))
     return 0
 

@@ -1,11 +1,13 @@
 """``shared-attention bench guard``: the regression guard of issue 19 (CI runs it: ``make guard``).
 
-Runs ``bench geo --quick --cpu`` and ``bench runtime --quick`` and fails (exit 1) when a ratio
+Runs ``bench geo --quick`` and ``bench runtime --quick`` and fails (exit 1) when a ratio
 exceeds its goal by more than ``--slack`` (30 %): GEO's full assessment over one render (goal
 1.3x, the moving-head case) and each runtime case, ours over raw (goal 2x). Ratios, not absolute
-times: they hold on a shared machine, where absolute times do not. A ratio over its limit is
-measured again, up to ``--tries`` times in all, and fails only when every try is over it: a
-regression shows in each run, another process's burst on the machine in one.
+times: they hold on a shared machine, where absolute times do not. Wall time, as the goals are
+latencies (GEO's assessment overlaps its render with a helper thread: its CPU time does not
+fall). A ratio over its limit is measured again, up to ``--tries`` times in all, and fails only
+when every try is over it: a regression shows in each run, another process's burst on the
+machine in one.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ def best_of(measure: Callable[[], list[Row]], slack: float, tries: int, report=p
 def measure() -> list[Row]:
     rows: list[Row] = [
         (f"geo {r['resolution']} {r['objects']} objects", r["ours_over_single"], geo.GOAL_OVER_SINGLE.limit)
-        for r in geo.run(25, ((320, 240),), (10,), cpu=True)
+        for r in geo.run(25, ((320, 240),), (10,))
     ]
     ns = argparse.Namespace(
         count=400,

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -44,11 +45,15 @@ def draw_order(scene, drawn) -> list:
     return [n for _, n in solid] + [n for _, n in clear]
 
 
-def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.ndarray:
+def render_seg(
+    offscreen, scene, seg_node_map: dict, ids: bool = False, on_flush: Callable[[], None] | None = None
+) -> np.ndarray:
     """The colour image (H, W, 3) uint8 of ``scene`` with each node of ``seg_node_map`` flat in
     its (3,) 0..255 colour and every other node left out, as ``offscreen.render(scene,
     RenderFlags.SEG, seg_node_map)`` draws it; with ``ids``, (H, W) uint16 ``R | G << 8``
-    instead. Hold ``scene.gl.GL_LOCK`` around the call."""
+    instead. ``on_flush`` is called once every draw is issued, just before the rasteriser runs
+    (with the GIL released): work to do alongside (modules/geo/alongside.py). Hold ``scene.gl.GL_LOCK``
+    around the call."""
     pr = pyrender()
     from OpenGL.GL import (
         GL_BACK,
@@ -132,10 +137,12 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
             gl3.glBindVertexArray(0)
     if program is not None:
         program._unbind()
-    glFlush()
-    if ids:
-        image = read_rg16(inner)
+    if ids:  # no glFlush: the read-back rasterises what is pending, in one call without the GIL
+        image = read_rg16(inner, before_read=on_flush)
     else:
+        if on_flush is not None:
+            on_flush()
+        glFlush()
         image, _ = inner._read_main_framebuffer(scene, flags)
     offscreen._platform.make_uncurrent()
     return image

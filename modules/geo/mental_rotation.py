@@ -12,6 +12,8 @@ meshes drawn: twins alternate at no cost, two separate scenes would upload all a
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import trimesh
 
@@ -97,28 +99,30 @@ class MentalRotation:
         include: set[int] | None = None,
         exclude: set[tuple[int, str]] = frozenset(),
         pyrender_pass: bool = False,
+        on_flush: Callable[[], None] | None = None,
     ) -> np.ndarray:
         """The id image (height, width) uint16 of ``view``; only elements in ``include`` (all when
         None), leaving out the part groups in ``exclude`` (a person's own head in their view).
         ``pyrender_pass``: drawn by pyrender's own forward pass instead of the lean one
-        (scene/gl_seg.py), the same image at twice the cost: the reference of tests and benches."""
+        (scene/gl_seg.py), the same image at twice the cost: the reference of tests and benches.
+        ``on_flush``: called when the rasteriser starts (``render_seg``; not with pyrender's pass)."""
         seg = {
             node: self._colour[node]
             for key, node in self.nodes.items()
             if (include is None or key[0] in include) and key not in exclude
         }
         K = view.K
-        self._cam.fx, self._cam.fy, self._cam.cx, self._cam.cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-        self._cam.znear, self._cam.zfar = view.znear_m, view.zfar_m
-        self.scene.set_pose(self._cam_node, view.T_world_optical @ _FLIP_YZ)
-        with GL_LOCK:  # one renderer per process, usable from any thread
+        with GL_LOCK:  # one renderer per process, usable from any thread; the camera set under it
+            self._cam.fx, self._cam.fy, self._cam.cx, self._cam.cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+            self._cam.znear, self._cam.zfar = view.znear_m, view.zfar_m
+            self.scene.set_pose(self._cam_node, view.T_world_optical @ _FLIP_YZ)
             r = shared_renderer(view.width, view.height, samples=1)  # no multisample buffer to resolve
             try:
                 if pyrender_pass:
                     colour, _ = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
                     ids = colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
                 else:
-                    ids = render_seg(r, self.scene, seg, ids=True)  # read back as one uint16 image
+                    ids = render_seg(r, self.scene, seg, ids=True, on_flush=on_flush)  # one uint16 image
             finally:
                 release_context(r)
         self.renders += 1

@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 
 from interfaces.components import GEO_METHODS
+from modules.geo.alongside import Job
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
 from modules.geo.view import View
@@ -180,8 +181,6 @@ def assess(
         unplaced |= {k for k in mr.node_keys(viewer) if k[1] == "head"}
     include = {eid for eid in world.elements if world.present(eid)}
     renders0 = mr.renders
-    ids = mr.render_ids(view, include, unplaced)
-    counts = id_counts(ids, max(world.elements) + 1)
     items = []
     for eid in sorted(include):
         if eid == viewer:
@@ -190,6 +189,8 @@ def assess(
         if parts:
             items.append((eid, parts, tuple((id(p), T.tobytes()) for p, T in parts)))  # the poses' key
     if method == "naive":
+        ids = mr.render_ids(view, include, unplaced)
+        counts = id_counts(ids, max(world.elements) + 1)
         desired = {}
         for eid, *_ in items:
             alone = mr.render_ids(view, {eid}, unplaced) == eid
@@ -199,20 +200,39 @@ def assess(
                 alone if masks else None,
                 None,
             )
-    else:
-        desired = _desired_fast(mr, view, items, ids, counts, unplaced)
+        angle_of = _angles_of(world, mr, view, items, unplaced)
+    else:  # the silhouettes and angles found while the render rasterises (modules/geo/alongside.py)
+        job = Job(functools.partial(_silhouettes_of, mr, view, items, unplaced))
+        ids = mr.render_ids(view, include, unplaced, on_flush=job.start)
+        counts = id_counts(ids, max(world.elements) + 1)
+        desired = _desired_fast(job.result(), ids, counts)
+        angle_of = _angles_of(world, mr, view, items, unplaced)
     seen = []
     for eid, *_ in items:
         vis = int(counts[eid])
         d, rect, mask, spans = desired.get(eid, (0, (0, 0, 0, 0), None, None))
         if d or vis:
             seen.append((eid, vis, max(d, vis), rect, mask, spans))
-    angles = _angles_to_axis(view, _cogs(world, mr, [eid for eid, *_ in seen], items, unplaced))
     out: list[ElementAssessment] = []
-    for (eid, vis, d, rect, mask, spans), angle in zip(seen, angles, strict=True):
+    for eid, vis, d, rect, mask, spans in seen:
         e = world.elements[eid]
-        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask, spans))
+        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle_of[eid], e.fixed, rect, mask, spans))
     return Assessment(view, ids, out, mr.renders - renders0)
+
+
+def _angles_of(
+    world: WorldModel, mr: MentalRotation, view: View, items: list, unplaced: set[tuple[int, str]]
+) -> dict[int, float]:
+    """The angle from the view's axis to the centre of gravity of every element of ``items``."""
+    eids = [eid for eid, *_ in items]
+    return dict(zip(eids, _angles_to_axis(view, _cogs(world, mr, eids, items, unplaced)), strict=True))
+
+
+def _geometry_of(
+    world: WorldModel, mr: MentalRotation, view: View, items: list, unplaced: set[tuple[int, str]]
+) -> tuple[dict[int, _Silhouette], dict[int, float]]:
+    """What the fast method needs besides the id image: every element's silhouette and angle."""
+    return _silhouettes_of(mr, view, items, unplaced), _angles_of(world, mr, view, items, unplaced)
 
 
 def _cogs(
@@ -307,20 +327,13 @@ def _cache_of(mr: MentalRotation) -> SilhouetteCache:
     return cache
 
 
-def _desired_fast(
-    mr: MentalRotation,
-    view: View,
-    items: list,
-    ids: np.ndarray,
-    counts: np.ndarray,
-    unplaced: set[tuple[int, str]],
-) -> dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None, tuple | None]]:
-    """Pr_desired of every element from exact silhouettes (see the module's docstring).
-
-    Silhouettes of elements whose part poses and view did not change come from the cache; the
-    others are projected together: every vertex of every part in one matrix product, every
-    (edge, row) crossing in one pass (``edge_spans``), each multi-part element's mask in one
-    expression. Only a multi-part element's union with its visible pixels is redone every time."""
+def _silhouettes_of(
+    mr: MentalRotation, view: View, items: list, unplaced: set[tuple[int, str]]
+) -> dict[int, _Silhouette]:
+    """The desired silhouette of every element of ``items`` ((eid, parts, key) each) in ``view``:
+    those whose part poses and view did not change from the cache, the others projected together
+    (every vertex of every part in one matrix product, every (edge, row) crossing in one pass,
+    ``edge_spans``). Needs no id image: it runs alongside the render (``assess``)."""
     cached = _cache_of(mr).for_view(view)
     sil: dict[int, _Silhouette] = {}
     todo = []
@@ -335,6 +348,14 @@ def _desired_fast(
         for eid, _, key in todo:
             sil[eid] = fresh.get(eid, _NOTHING)  # out of the view frustum: nothing
             cached[eid] = (key, sil[eid])
+    return sil
+
+
+def _desired_fast(
+    sil: dict[int, _Silhouette], ids: np.ndarray, counts: np.ndarray
+) -> dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None, tuple | None]]:
+    """Pr_desired of every element from its exact silhouette (see the module's docstring): a
+    multi-part element's mask united with its visible pixels, the one step that needs ``ids``."""
     out: dict[int, tuple[int, tuple[int, int, int, int], np.ndarray | None, tuple | None]] = {}
     for eid, sl in sil.items():
         if sl.mask is None:
