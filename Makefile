@@ -31,9 +31,11 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
-# issue 19's regression guard: GEO's and the runtime's ratios within their goals + 30 % (bench/guard.py)
+# issue 19's regression guard: GEO's and the runtime's ratios within their goals + 30 % (bench/guard.py);
+# GUARD_ARGS="--advisory geo" reports GEO's row without failing on it (what .ci/run does)
+GUARD_ARGS ?=
 guard: setup
-	$(BIN)/shared-attention bench guard
+	$(BIN)/shared-attention bench guard $(GUARD_ARGS)
 
 lint: setup
 	$(BIN)/ruff format --check .

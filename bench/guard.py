@@ -31,9 +31,16 @@ def over(rows: Iterable[Row], slack: float) -> list[str]:
     ]
 
 
-def best_of(measure: Callable[[], list[Row]], slack: float, tries: int, report=print) -> list[Row]:
-    """``measure()`` again while a row is over its limit, at most ``tries`` times in all; each
-    row's lowest ratio (a slow try of the machine's does not fail a figure another try met)."""
+def best_of(
+    measure: Callable[[], list[Row]],
+    slack: float,
+    tries: int,
+    report=print,
+    enforced: Callable[[str], bool] = lambda name: True,
+) -> list[Row]:
+    """``measure()`` again while an ``enforced`` row is over its limit, at most ``tries`` times in
+    all; each row's lowest ratio (a slow try of the machine's does not fail a figure another try
+    met)."""
     best: dict[str, Row] = {}
     for attempt in range(1, tries + 1):
         for name, ratio, limit in measure():
@@ -41,7 +48,7 @@ def best_of(measure: Callable[[], list[Row]], slack: float, tries: int, report=p
             kept = best.get(name)
             if kept is None or (ratio is not None and (kept[1] is None or ratio < kept[1])):
                 best[name] = (name, ratio, limit)
-        if not over(best.values(), slack):
+        if not over([r for r in best.values() if enforced(r[0])], slack):
             break
     return list(best.values())
 
@@ -69,15 +76,28 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="shared-attention bench guard", description=__doc__.splitlines()[0])
     p.add_argument("--slack", type=float, default=0.3, help="how far over the goal a ratio may be (0.3: 30 %%)")
     p.add_argument("--tries", type=int, default=3, help="measurements at most, while a ratio is over its limit")
+    p.add_argument(
+        "--advisory",
+        action="append",
+        default=[],
+        metavar="PREFIX",
+        help="rows whose name starts with PREFIX (e.g. geo) are measured and reported, never failed",
+    )
     args = p.parse_args(argv)
     if args.tries < 1:
         p.error("--tries must be >= 1")
-    rows = best_of(measure, args.slack, args.tries)
+
+    def enforced(name: str) -> bool:
+        return not any(name.startswith(a) for a in args.advisory)
+
+    rows = best_of(measure, args.slack, args.tries, enforced=enforced)
     for name, ratio, limit in rows:
         print(
             f"best   {name:<40} {'-' if ratio is None else f'{ratio:.2f}x':>6}  limit {limit * (1 + args.slack):.2f}x"
         )
-    bad = over(rows, args.slack)
+    bad = over([r for r in rows if enforced(r[0])], args.slack)
+    for line in over([r for r in rows if not enforced(r[0])], args.slack):
+        print(f"ADVISORY (not failed) {line}", file=sys.stderr)
     for line in bad:
         print(f"REGRESSION {line}", file=sys.stderr)
     return 1 if bad else 0

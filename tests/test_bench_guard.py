@@ -38,3 +38,15 @@ def test_a_ratio_over_its_limit_is_measured_again_and_fails_only_when_every_try_
 def test_a_regression_in_every_try_fails() -> None:
     best = best_of(lambda: [("geo", 1.9, 1.3), ("none", None, 2.0)], 0.3, 3, report=lambda line: None)
     assert over(best, 0.3) == ["geo: 1.90x > 1.3x + 30%"]
+
+
+def test_an_advisory_row_is_measured_but_never_measured_again_for_itself() -> None:
+    calls = []
+
+    def measure():
+        calls.append(1)
+        return [("geo", 1.9, 1.3), ("runtime", 2.1, 2.0)]
+
+    best = best_of(measure, 0.3, 3, report=lambda line: None, enforced=lambda name: not name.startswith("geo"))
+    assert len(calls) == 1  # geo over its limit, but advisory: no second try for it
+    assert over(best, 0.3) == ["geo: 1.90x > 1.3x + 30%"]

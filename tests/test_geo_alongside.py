@@ -9,7 +9,7 @@ import pytest
 
 from bench.geo import crowded
 from modules.geo import alongside, perspective
-from modules.geo.alongside import Job
+from modules.geo.alongside import Chooser, Job
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.view import eye_view
 from modules.geo.world_model import WorldModel
@@ -63,21 +63,35 @@ def test_an_exception_in_the_helper_is_raised_to_the_caller_and_the_helper_lives
     assert alongside._HELPER is not None and alongside._HELPER.is_alive()
 
 
+class _Forced:
+    """A chooser that always answers the same."""
+
+    def __init__(self, alongside: bool) -> None:
+        self.value = alongside
+
+    def alongside(self, key) -> bool:
+        return self.value
+
+    def record(self, key, alongside: bool, seconds: float) -> None:
+        pass
+
+
 def test_the_silhouettes_are_projected_in_the_helper_while_the_render_runs_and_count_the_same(geo_scene, monkeypatch):
     """The fast method's silhouettes come from the helper thread, started by the render itself,
     and give every element the counts of the same assessment done in one thread."""
     world, mr, view, viewer = geo_scene
     threads = []
-    real = perspective._silhouettes_of
+    real = perspective._projected
 
     def traced(*args):
         threads.append(threading.get_ident())
         return real(*args)
 
-    monkeypatch.setattr(perspective, "_silhouettes_of", traced)
+    monkeypatch.setattr(perspective, "_projected", traced)
+    monkeypatch.setattr(perspective, "ALONGSIDE", _Forced(True))
     overlapped = perspective.assess(world, mr, view, viewer, "fast")
     assert threads and threads[0] != threading.get_ident()
-    monkeypatch.setattr(alongside.Job, "start", lambda self: None)  # never handed over: runs inline
+    monkeypatch.setattr(perspective, "ALONGSIDE", _Forced(False))
     mr.silhouette_cache = None  # projected again, not taken from the cache
     inline = perspective.assess(world, mr, view, viewer, "fast")
     assert threads[-1] == threading.get_ident()
@@ -85,3 +99,25 @@ def test_the_silhouettes_are_projected_in_the_helper_while_the_render_runs_and_c
     want = {e.element_id: (e.pr_visible, e.pr_desired) for e in inline.elements}
     assert got == want and len(got) >= 3
     assert np.array_equal(overlapped.ids, inline.ids)
+
+
+def test_the_chooser_tries_both_ways_then_keeps_the_faster_and_tries_the_other_now_and_then():
+    c = Chooser(explore=8, warm=2, weight=0.5)
+    cost = {False: 2e-3, True: 1e-3}  # alongside pays
+    ways = []
+    for _ in range(40):
+        way = c.alongside("view")
+        ways.append(way)
+        c.record("view", way, cost[way])
+    assert ways[:4] == [False, True, False, True]  # warming: each way twice, inline first
+    assert 30 <= sum(ways[4:]) < 36  # alongside, but for one call in 8
+    cost = {False: 1e-3, True: 3e-3}  # the second core got busy: alongside now loses
+    later = []
+    for _ in range(40):
+        way = c.alongside("view")
+        later.append(way)
+        c.record("view", way, cost[way])
+    assert sum(later[-24:]) <= 3
+    inline_s, along_s = c.means("view")
+    assert inline_s == pytest.approx(1e-3) and along_s > 2e-3
+    assert c.means("other view") == (None, None)

@@ -1,18 +1,24 @@
 """Work done alongside a call that releases the GIL: GEO's silhouettes while llvmpipe rasterises.
 
-A segmentation render spends about 40 % of its time rasterising and reading back inside
-``glFlush`` and ``glReadPixels``, with Python's GIL released and the second core free. A
-``Job`` is prepared before the render, started by the render at its flush (``start``), run by
-the process's one helper thread, and collected after (``result``); a job never started runs in
-the caller. The helper takes the GIL only while the caller is in the GL: it is woken at the flush,
-not before, so the render's own Python (its draw calls) never waits for it.
+A segmentation render spends about 40 % of its time rasterising and reading back inside one
+``glReadPixels``, with Python's GIL released and the second core free. A ``Job`` is prepared
+before the render, started by the render just before that call (``start``), run by the process's
+one helper thread, and collected after (``result``); a job never started runs in the caller. The
+helper is woken at the read-back, not before: started earlier, it holds the GIL whenever the
+render's draw calls return from the GL, and the render waits for all of it (measured: 1.6-2.0x
+one render against 1.2-1.4x, docs/PERFORMANCE.md round 9).
+
+Whether it pays depends on the machine: the helper runs slower beside the rasteriser than alone,
+and the hand-over costs tens of microseconds, so a short render (160x120) or a second core taken
+by another process can make it a loss. ``Chooser`` measures both ways per kind of call and keeps
+the faster, trying the other one again now and then.
 """
 
 from __future__ import annotations
 
 import queue
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
@@ -72,3 +78,39 @@ def _helper() -> None:
 def _serve() -> None:
     while True:
         _QUEUE.get()._run()
+
+
+class Chooser:
+    """Whether to run a kind of job alongside (``key``: e.g. a view's name and size): the mean wall
+    time of each way, an exponential average over the last calls of that way, each way tried
+    ``warm`` times first and the slower one again every ``explore`` calls."""
+
+    def __init__(self, explore: int = 16, warm: int = 3, weight: float = 0.2) -> None:
+        self.explore, self.warm, self.weight = explore, warm, weight
+        self._means: dict[Hashable, list[float | None]] = {}  # key -> [inline, alongside] seconds
+        self._counts: dict[Hashable, list[int]] = {}
+        self._lock = threading.Lock()
+
+    def alongside(self, key: Hashable) -> bool:
+        """Run the next call of ``key`` alongside?"""
+        with self._lock:
+            n = self._counts.setdefault(key, [0, 0])
+            if min(n) < self.warm:
+                return n[1] < n[0]  # alternate: inline first
+            inline, along = self._means[key]
+            faster = along < inline  # type: ignore[operator]
+            return faster != (sum(n) % self.explore == 0)
+
+    def record(self, key: Hashable, alongside: bool, seconds: float) -> None:
+        """The wall time of a call of ``key`` made that way."""
+        with self._lock:
+            means = self._means.setdefault(key, [None, None])
+            self._counts.setdefault(key, [0, 0])[int(alongside)] += 1
+            m = means[int(alongside)]
+            means[int(alongside)] = seconds if m is None else m + self.weight * (seconds - m)
+
+    def means(self, key: Hashable) -> tuple[float | None, float | None]:
+        """The mean seconds (inline, alongside) of ``key`` so far (None: never made that way)."""
+        with self._lock:
+            inline, along = self._means.get(key, (None, None))
+            return inline, along

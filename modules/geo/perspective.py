@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 import math
 import threading
+import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -31,13 +32,16 @@ import cv2
 import numpy as np
 
 from interfaces.components import GEO_METHODS
-from modules.geo.alongside import Job
+from modules.geo.alongside import Chooser, Job
 from modules.geo.mental_rotation import MentalRotation
 from modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
 from modules.geo.view import View
 from modules.geo.world_model import WorldModel
 
 METHODS = GEO_METHODS  # declared in GEO's contract (its --method parameter)
+#: Whether a view's silhouettes are projected alongside its render, measured per view size and
+#: number of silhouettes to project.
+ALONGSIDE = Chooser()
 
 
 @dataclass
@@ -200,39 +204,30 @@ def assess(
                 alone if masks else None,
                 None,
             )
-        angle_of = _angles_of(world, mr, view, items, unplaced)
-    else:  # the silhouettes and angles found while the render rasterises (modules/geo/alongside.py)
-        job = Job(functools.partial(_silhouettes_of, mr, view, items, unplaced))
-        ids = mr.render_ids(view, include, unplaced, on_flush=job.start)
+    else:  # the silhouettes projected while the render rasterises, where that pays (alongside.py)
+        cached, silhouettes, todo = _cached_silhouettes(mr, view, items)
+        way = (view.width, view.height, len(todo))  # what the render and the projection cost
+        along = bool(todo) and ALONGSIDE.alongside(way)
+        t0 = time.perf_counter()
+        job = Job(functools.partial(_projected, mr, view, todo, unplaced, cached))
+        ids = mr.render_ids(view, include, unplaced, on_flush=job.start if along else None)
         counts = id_counts(ids, max(world.elements) + 1)
-        desired = _desired_fast(job.result(), ids, counts)
-        angle_of = _angles_of(world, mr, view, items, unplaced)
+        if todo:
+            silhouettes.update(job.result())
+            ALONGSIDE.record(way, along, time.perf_counter() - t0)
+        desired = _desired_fast(silhouettes, ids, counts)
     seen = []
     for eid, *_ in items:
         vis = int(counts[eid])
         d, rect, mask, spans = desired.get(eid, (0, (0, 0, 0, 0), None, None))
         if d or vis:
             seen.append((eid, vis, max(d, vis), rect, mask, spans))
+    angles = _angles_to_axis(view, _cogs(world, mr, [eid for eid, *_ in seen], items, unplaced))
     out: list[ElementAssessment] = []
-    for eid, vis, d, rect, mask, spans in seen:
+    for (eid, vis, d, rect, mask, spans), angle in zip(seen, angles, strict=True):
         e = world.elements[eid]
-        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle_of[eid], e.fixed, rect, mask, spans))
+        out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask, spans))
     return Assessment(view, ids, out, mr.renders - renders0)
-
-
-def _angles_of(
-    world: WorldModel, mr: MentalRotation, view: View, items: list, unplaced: set[tuple[int, str]]
-) -> dict[int, float]:
-    """The angle from the view's axis to the centre of gravity of every element of ``items``."""
-    eids = [eid for eid, *_ in items]
-    return dict(zip(eids, _angles_to_axis(view, _cogs(world, mr, eids, items, unplaced)), strict=True))
-
-
-def _geometry_of(
-    world: WorldModel, mr: MentalRotation, view: View, items: list, unplaced: set[tuple[int, str]]
-) -> tuple[dict[int, _Silhouette], dict[int, float]]:
-    """What the fast method needs besides the id image: every element's silhouette and angle."""
-    return _silhouettes_of(mr, view, items, unplaced), _angles_of(world, mr, view, items, unplaced)
 
 
 def _cogs(
@@ -327,13 +322,9 @@ def _cache_of(mr: MentalRotation) -> SilhouetteCache:
     return cache
 
 
-def _silhouettes_of(
-    mr: MentalRotation, view: View, items: list, unplaced: set[tuple[int, str]]
-) -> dict[int, _Silhouette]:
-    """The desired silhouette of every element of ``items`` ((eid, parts, key) each) in ``view``:
-    those whose part poses and view did not change from the cache, the others projected together
-    (every vertex of every part in one matrix product, every (edge, row) crossing in one pass,
-    ``edge_spans``). Needs no id image: it runs alongside the render (``assess``)."""
+def _cached_silhouettes(mr: MentalRotation, view: View, items: list) -> tuple[dict, dict[int, _Silhouette], list]:
+    """The view's cache, the silhouettes of the elements of ``items`` ((eid, parts, key) each)
+    whose part poses and view did not change, and the items whose silhouettes must be projected."""
     cached = _cache_of(mr).for_view(view)
     sil: dict[int, _Silhouette] = {}
     todo = []
@@ -343,12 +334,21 @@ def _silhouettes_of(
             sil[eid] = hit[1]
         else:
             todo.append((eid, parts, key))
-    if todo:
-        fresh = _silhouettes(mr, view, todo, unplaced)
-        for eid, _, key in todo:
-            sil[eid] = fresh.get(eid, _NOTHING)  # out of the view frustum: nothing
-            cached[eid] = (key, sil[eid])
-    return sil
+    return cached, sil, todo
+
+
+def _projected(
+    mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]], cached: dict
+) -> dict[int, _Silhouette]:
+    """The silhouettes of the items of ``todo`` in ``view``, kept in its cache: projected together
+    (every vertex of every part in one matrix product, every (edge, row) crossing in one pass,
+    ``edge_spans``). Needs no id image: it can run alongside the render (``assess``)."""
+    fresh = _silhouettes(mr, view, todo, unplaced)
+    out = {}
+    for eid, _, key in todo:
+        out[eid] = fresh.get(eid, _NOTHING)  # out of the view frustum: nothing
+        cached[eid] = (key, out[eid])
+    return out
 
 
 def _desired_fast(
