@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 
 import numpy as np
@@ -14,6 +15,17 @@ from modules.geo.mental_rotation import MentalRotation
 from modules.geo.view import eye_view
 from modules.geo.world_model import WorldModel
 from scene.scenario import load_knowledge
+
+
+@pytest.fixture(autouse=True)
+def own_helper(monkeypatch):
+    """A helper thread of this test's, made from the test's thread (at its niceness), on a queue
+    of its own: what other tests left behind does not decide where these jobs run."""
+    import queue
+
+    monkeypatch.setattr(alongside, "_QUEUE", queue.SimpleQueue())
+    monkeypatch.setattr(alongside, "_HELPER", None)
+    alongside.start_helper()
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +133,23 @@ def test_the_chooser_tries_both_ways_then_keeps_the_faster_and_tries_the_other_n
     inline_s, along_s = c.means("view")
     assert inline_s == pytest.approx(1e-3) and along_s > 2e-3
     assert c.means("other view") == (None, None)
+
+
+def test_a_job_from_a_thread_of_another_niceness_runs_in_that_thread():
+    """GEO's place task runs at +10: its jobs must not run in (nor wait behind) the helper that
+    serves the assessment at 0."""
+    seen = {}  # the helper: made from this thread, at its niceness (own_helper)
+
+    def nicer_thread():
+        os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) + 5)  # this thread only
+        job = Job(lambda: threading.get_ident())
+        job.start()
+        seen["ran_in"], seen["caller"] = job.result(), threading.get_ident()
+
+    t = threading.Thread(target=nicer_thread)
+    t.start()
+    t.join(10)
+    assert seen["ran_in"] == seen["caller"]
+    job = Job(lambda: threading.get_ident())  # this thread's niceness: the helper's
+    job.start()
+    assert job.result() != threading.get_ident()

@@ -12,10 +12,16 @@ Whether it pays depends on the machine: the helper runs slower beside the raster
 and the hand-over costs tens of microseconds, so a short render (160x120) or a second core taken
 by another process can make it a loss. ``Chooser`` measures both ways per kind of call and keeps
 the faster, trying the other one again now and then.
+
+The helper has the niceness of the thread that made it (Linux niceness is per thread and
+inherited, docs/ARCHITECTURE.md): a job started from a thread of another niceness runs in its
+caller, so that GEO's ``place`` task (+10) neither waits behind nor borrows the priority of the
+assessment's helper. GEO makes the helper at set-up, from its main thread (``start_helper``).
 """
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from collections.abc import Callable, Hashable
@@ -25,6 +31,7 @@ T = TypeVar("T")
 
 _QUEUE: queue.SimpleQueue[Job] = queue.SimpleQueue()
 _HELPER: threading.Thread | None = None
+_HELPER_NICE = 0  # the helper's niceness: its maker's
 _HELPER_LOCK = threading.Lock()
 
 
@@ -39,11 +46,11 @@ class Job(Generic[T]):
         self._error: BaseException | None = None
 
     def start(self) -> None:
-        """Hand the job to the helper thread (once; later calls do nothing)."""
-        if self._started:
+        """Hand the job to the helper thread (once; later calls do nothing); from a thread whose
+        niceness is not the helper's, nothing: the job then runs in the caller of ``result``."""
+        if self._started or start_helper() != _niceness():
             return
         self._started = True
-        _helper()
         _QUEUE.put(self)
 
     def result(self) -> T:
@@ -65,14 +72,25 @@ class Job(Generic[T]):
             self._done.set()
 
 
-def _helper() -> None:
-    global _HELPER
-    if _HELPER is not None:
-        return
-    with _HELPER_LOCK:
-        if _HELPER is None:
-            _HELPER = threading.Thread(target=_serve, name="geo-alongside", daemon=True)
-            _HELPER.start()
+def start_helper() -> int:
+    """Make the process's helper thread if there is none (from this thread: its niceness); the
+    helper's niceness."""
+    global _HELPER, _HELPER_NICE
+    if _HELPER is None:
+        with _HELPER_LOCK:
+            if _HELPER is None:
+                _HELPER_NICE = _niceness()
+                _HELPER = threading.Thread(target=_serve, name="geo-alongside", daemon=True)
+                _HELPER.start()
+    return _HELPER_NICE
+
+
+def _niceness() -> int:
+    """The calling thread's niceness (Linux: ``PRIO_PROCESS`` 0 is the calling thread)."""
+    try:
+        return os.getpriority(os.PRIO_PROCESS, 0)
+    except OSError:
+        return 0
 
 
 def _serve() -> None:
