@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from evaluation.thresholds import BUILTIN_SCENARIOS, LATENCY_GOAL, RANDOM, failures, is_random, thresholds_for
+from modules.geo.stage_times import STAGES as GEO_STAGES
 from runtime.stop_signals import stop_on_signals
 
 COLUMNS = (
@@ -53,6 +54,7 @@ KEEP = (
     "head_pose_latency_p95_ms",
     "head_target_latency_median_ms",
     "head_target_latency_p95_ms",
+    *(f"geo_{stage}_{q}_ms" for stage in GEO_STAGES for q in ("median", "p95")),
     "attention_events",
     "restarts",
     "startup_s",

@@ -24,7 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from evaluation.eye_contact import score_mutual_gaze
-from evaluation.latency import stage_latencies_ms
+from evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
 from evaluation.monitor import Monitor, Recorder
 from evaluation.requests import RequestRunner
 from evaluation.scoring import score
@@ -132,6 +132,7 @@ def run_once(
         summary = {
             **score(monitor.rec, follow=follow),
             **stage_latencies_ms(monitor.rec),
+            **geo_stage_latencies_ms(live.client),
             **score_mutual_gaze(monitor.rec),
         }
         switches = [s.msg for s in monitor.rec.behaviour]

@@ -62,6 +62,12 @@ def test_eval_face_to_face_first_gaze_phase(tmp_path: Path):
     assert row["phases"] >= 2, row.get("phase_detail")
     assert row["phase_accuracy"] == 1.0, row.get("phase_detail")
     assert {"frame_agreement", "reaction_p95_s", "latency_p95_ms"} <= set(row)
+    # GEO's share split by GEO (modules/geo/stage_times.py): each stage non-negative, the decision
+    # (a render at least) a real duration, and the three within what the loop took end to end
+    stages = [row[f"geo_{s}_median_ms"] for s in ("hop", "wait", "decide")]
+    assert all(x >= 0 for x in stages) and row["geo_decide_median_ms"] > 0.5, row
+    assert row["geo_decide_p95_ms"] >= row["geo_decide_median_ms"]
+    assert sum(stages) <= row["head_target_latency_p95_ms"], row
     assert proc.returncode == (0 if row["passed"] else 1)
     assert "face_to_face" in proc.stdout and "phase acc" in proc.stdout
     assert row["reaped"] is True

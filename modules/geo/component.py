@@ -29,6 +29,7 @@ from interfaces.messages import HeadPose
 from modules.geo.attention import AttentionConfig
 from modules.geo.engine import GeoEngine, PersonCycle
 from modules.geo.pose_slots import HeadPoseSlots
+from modules.geo.stage_times import StageTimes
 from modules.geo.world_model import GeoInputError
 from runtime.component import ComponentShell, DeferredCall, ServiceError
 from runtime.recording import images_mode, log_every
@@ -84,6 +85,8 @@ class Geo(ComponentShell):
         self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
         self._place_calls = self.defer("visible_to")
         self._log_memo: dict[str, LogMemo] = {}  # person -> what went out to rerun last
+        self._stages = StageTimes()  # where GEO's share of the latency goes (the state's info)
+        self._took: dict[str, tuple[int, int, int]] = {}  # person -> pose sent, received, cycle start
 
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
@@ -159,6 +162,7 @@ class Geo(ComponentShell):
     # --- the task --------------------------------------------------------------------------------
 
     def task_assess(self) -> None:
+        start_ns = self.clock.now_ns()
         eng = self.engine
         objs = self.latest("objects")
         if objs is not None and objs is not self._last_objects:
@@ -177,6 +181,7 @@ class Geo(ComponentShell):
         for msg, recv_ns in heads:
             try:
                 eng.on_head_pose(msg, recv_ns)
+                self._took[msg.person] = (msg.sent_ns, recv_ns, start_ns)
             except GeoInputError as e:
                 self.reject("head_pose", str(e))
         self._cycle += 1
@@ -232,6 +237,11 @@ class Geo(ComponentShell):
         view check and the other persons' renders are off their path."""
         if c.head_target is not None:
             self.publish("head_target", c.head_target)
+            took = self._took.pop(c.person, None)
+            if took is not None:
+                self._stages.add(*took, c.head_target.sent_ns)
+                if self._stages.added % 30 == 1:  # ~once a second a person: the window's percentiles
+                    self.info.update(self._stages.info())
         for ev in c.events:
             self.publish("events", ev)
             self.log.info("attention %s: %s %s", c.person, ev.kind, ev.name)
