@@ -78,6 +78,9 @@ class Geo(ComponentShell):
         persons = tuple(p.name for p in self.knowledge.persons)
         slot_s = max(period_s, len(persons) / self.args.cycles_hz)  # each person's assessment period
         self._heads = HeadPoseSlots(int(slot_s * 1e9), persons)  # which poses to assess, whose cycle
+        # the slots' own lock: a head pose is taken in at once, not after the decision that holds
+        # ``_lock`` (Zenoh's callback thread blocked behind a render delays every input behind it)
+        self._heads_lock = threading.Lock()
         self._cycle = 0
         self._person_cycles: dict[str, int] = {}  # person -> cycles that assessed them
         self._last_objects = None  # by identity, not seq: a restarted or raw publisher repeats seqs
@@ -91,11 +94,11 @@ class Geo(ComponentShell):
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
     def on_head_pose(self, msg: HeadPose) -> None:
-        with self._lock:
+        with self._heads_lock:
             self._heads.offer(msg, self.clock.now_ns())
 
     def due_assess(self) -> bool:
-        with self._lock:
+        with self._heads_lock:
             return self._heads.due()
 
     # --- services ------------------------------------------------------------------------------
@@ -176,7 +179,7 @@ class Geo(ComponentShell):
                 eng.on_joint_state(js)
             except GeoInputError as e:
                 self.reject("joint_state", str(e))
-        with self._lock:
+        with self._heads_lock:
             heads = self._heads.take()
         for msg, recv_ns in heads:
             try:
