@@ -42,13 +42,18 @@ def test_id_images_equal_pyrenders(scenario: str, objects: int) -> None:
     assert compared >= 4  # most views show the table and something on it
 
 
-def test_render_ids_goes_through_it_and_leaves_the_context_free() -> None:
+def _person_view() -> tuple[MentalRotation, object, set]:
+    """face_to_face's renderer, its person's view at the nominal head pose, that person's head."""
     k = load_knowledge("face_to_face")
     world = WorldModel(k)
     mr = MentalRotation(list(world.elements.values()))
     person = k.persons[0]
     view = eye_view(person.name, person.T_world_head_nominal(), person.p_head_eyes, person.fov_deg, 320, 240)
-    own_head = {(world.person_ids[person.name], "head")}
+    return mr, view, {(world.person_ids[person.name], "head")}
+
+
+def test_render_ids_goes_through_it_and_leaves_the_context_free() -> None:
+    mr, view, own_head = _person_view()
     ids = mr.render_ids(view, None, own_head)
     assert len(np.unique(ids)) >= 3
     assert np.array_equal(ids, mr.render_ids(view, None, own_head, pyrender_pass=True))
@@ -60,12 +65,7 @@ def test_render_ids_goes_through_it_and_leaves_the_context_free() -> None:
 def test_an_odd_sized_crop_reads_back_without_row_padding() -> None:
     """The id image is read as 16-bit words (GL_RG): a crop 161 px wide has rows of 322 bytes,
     which the default pack alignment of 4 would pad."""
-    k = load_knowledge("face_to_face")
-    world = WorldModel(k)
-    mr = MentalRotation(list(world.elements.values()))
-    person = k.persons[0]
-    view = eye_view(person.name, person.T_world_head_nominal(), person.p_head_eyes, person.fov_deg, 320, 240)
-    own_head = {(world.person_ids[person.name], "head")}
+    mr, view, own_head = _person_view()
     for r0, r1, c0, c1 in ((40, 203, 17, 178), (0, 1, 0, 1), (100, 177, 3, 320)):
         crop = view.crop(r0, r1, c0, c1)
         ids = mr.render_ids(crop, None, own_head)
