@@ -46,12 +46,12 @@ def draw_order(scene, drawn) -> list:
 
 
 def render_seg(
-    offscreen, scene, seg_node_map: dict, ids: bool = False, on_flush: Callable[[], None] | None = None
+    offscreen, scene, seg_node_map: dict, ids: bool = False, before_read: Callable[[], None] | None = None
 ) -> np.ndarray:
     """The colour image (H, W, 3) uint8 of ``scene`` with each node of ``seg_node_map`` flat in
     its (3,) 0..255 colour and every other node left out, as ``offscreen.render(scene,
     RenderFlags.SEG, seg_node_map)`` draws it; with ``ids``, (H, W) uint16 ``R | G << 8``
-    instead. ``on_flush`` is called once every draw is issued, just before the rasteriser runs
+    instead. ``before_read`` is called once every draw is issued, just before the rasteriser runs
     (with the GIL released): work to do alongside (modules/geo/alongside.py). Hold ``scene.gl.GL_LOCK``
     around the call."""
     pr = pyrender()
@@ -138,10 +138,10 @@ def render_seg(
     if program is not None:
         program._unbind()
     if ids:  # no glFlush: the read-back rasterises what is pending, in one call without the GIL
-        image = read_rg16(inner, before_read=on_flush)
+        image = read_rg16(inner, before_read)
     else:
-        if on_flush is not None:
-            on_flush()
+        if before_read is not None:
+            before_read()
         glFlush()
         image, _ = inner._read_main_framebuffer(scene, flags)
     offscreen._platform.make_uncurrent()

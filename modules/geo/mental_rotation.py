@@ -99,13 +99,13 @@ class MentalRotation:
         include: set[int] | None = None,
         exclude: set[tuple[int, str]] = frozenset(),
         pyrender_pass: bool = False,
-        on_flush: Callable[[], None] | None = None,
+        before_read: Callable[[], None] | None = None,
     ) -> np.ndarray:
         """The id image (height, width) uint16 of ``view``; only elements in ``include`` (all when
         None), leaving out the part groups in ``exclude`` (a person's own head in their view).
         ``pyrender_pass``: drawn by pyrender's own forward pass instead of the lean one
         (scene/gl_seg.py), the same image at twice the cost: the reference of tests and benches.
-        ``on_flush``: called when the rasteriser starts (``render_seg``; not with pyrender's pass)."""
+        ``before_read``: called just before the read-back that rasterises (``render_seg``; not with pyrender's pass)."""
         seg = {
             node: self._colour[node]
             for key, node in self.nodes.items()
@@ -122,7 +122,7 @@ class MentalRotation:
                     colour, _ = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
                     ids = colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
                 else:
-                    ids = render_seg(r, self.scene, seg, ids=True, on_flush=on_flush)  # one uint16 image
+                    ids = render_seg(r, self.scene, seg, ids=True, before_read=before_read)  # one uint16 image
             finally:
                 release_context(r)
         self.renders += 1

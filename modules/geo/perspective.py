@@ -210,7 +210,7 @@ def assess(
         along = bool(todo) and ALONGSIDE.alongside(way)
         t0 = time.perf_counter()
         job = Job(functools.partial(_projected, mr, view, todo, unplaced, cached))
-        ids = mr.render_ids(view, include, unplaced, on_flush=job.start if along else None)
+        ids = mr.render_ids(view, include, unplaced, before_read=job.start if along else None)
         counts = id_counts(ids, max(world.elements) + 1)
         if todo:
             silhouettes.update(job.result())
