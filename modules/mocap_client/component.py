@@ -4,7 +4,8 @@ Sources (``--source``): ``zenoh`` (the simulator's ``markers`` in port, default)
 ``motioncapture`` (libmotioncapture rigid bodies) or ``c3d`` (a recording, ``--c3d-rate recorded|fast``).
 The non-Zenoh sources run in the ``source`` task, which reconnects on its own and never blocks the
 ``track`` task or the services. One cap per person of the scenario (its knowledge), replaced by the
-``calibrate`` activity.
+``calibrate`` activity. A frame's head poses go out before anything of it is logged to rerun
+(every ``--rr-every``th frame): the recording is off the marker-to-head-target path.
 """
 
 from __future__ import annotations
@@ -209,10 +210,6 @@ class MocapClient(ComponentShell):
                 )
         self._frames += 1
         hands = self._hands(f, outs, by_person)
-        every = log_every(self.args, self.args.rr_every)
-        log = every > 0 and self._frames % every == 0
-        if log:
-            self._log_markers(f)
         for o in by_person.values():
             z = float(o.T_world_head[2, 3])
             if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
@@ -223,7 +220,10 @@ class MocapClient(ComponentShell):
                     f"(--up-axis, now {self._up_axis()})? Is the floor at height 0?",
                 )
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
-            if log:
+        every = log_every(self.args, self.args.rr_every)
+        if every > 0 and self._frames % every == 0:  # after every head pose is out: off the loop's path
+            self._log_markers(f)
+            for o in by_person.values():
                 self._log_person(f, o)
         with self._lock:
             publish = self.presence.update(int(f.stamp_ns), list(by_person.values()))
