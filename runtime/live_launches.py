@@ -6,7 +6,9 @@ the user's private directory (``$XDG_RUNTIME_DIR/shared-attention``, else
 reach the router: the socket takes the process's umask, the directory keeps others out. Next to
 the socket the launch writes its state file ``launch-<pid>.json`` (mode 0600: router, run
 directory, pid). ``ps`` and ``call`` find live launches by checking each state file's process, not
-by trusting one file: a stale file (its launcher gone) is removed.
+by trusting one file: a stale file (its launcher gone) is removed, with its socket and Zenoh's
+lock file beside it, whenever launches are listed and whenever a launch registers (a killed
+launcher's three files do not pile up on a machine that runs studies for months).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ def register(router: str, run_dir: Path, pid: int | None = None, deployment: str
     """Write this launch's state file (0600); returns its path. ``deployment``: the deployment file
     of a launch that is one host's share (the launches of one deployment reach the same system)."""
     pid = pid or os.getpid()
+    live_launches()  # the stale ones swept first
     path = private_dir() / f"launch-{pid}.json"
     tmp = path.with_suffix(".tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
@@ -66,7 +69,10 @@ def register(router: str, run_dir: Path, pid: int | None = None, deployment: str
 
 
 def unregister(path: Path | None, router: str | None = None) -> None:
-    for p in (path, socket_path(router or "")):
+    """Remove a launch's state file, its router's socket and the socket's lock file (Zenoh's)."""
+    sock = socket_path(router or "")
+    lock = sock.with_name(sock.name + ".lock") if sock is not None else None
+    for p in (path, sock, lock):
         if p is not None:
             try:
                 p.unlink()
