@@ -7,19 +7,19 @@ import sys
 
 #: name -> module whose ``main(argv) -> int`` runs that benchmark.
 BENCHES: dict[str, str] = {
-    "runtime": "bench.runtime",
-    "geo": "bench.geo",
-    "viman": "bench.viman",
-    "mocap": "bench.mocap",
-    "head_ctrl": "bench.head_ctrl",
-    "sim_camera": "bench.sim_camera",
-    "ros2": "bench.ros2",
-    "clock": "bench.clock",
-    "follow_path": "bench.follow_path",
-    "placement": "bench.placement",
-    "guard": "bench.guard",
-    "cpu_share": "bench.cpu_share",
-    "sim_timeline": "bench.sim_timeline",
+    "runtime": "shared_attention.bench.runtime",
+    "geo": "shared_attention.bench.geo",
+    "viman": "shared_attention.bench.viman",
+    "mocap": "shared_attention.bench.mocap",
+    "head_ctrl": "shared_attention.bench.head_ctrl",
+    "sim_camera": "shared_attention.bench.sim_camera",
+    "ros2": "shared_attention.bench.ros2",
+    "clock": "shared_attention.bench.clock",
+    "follow_path": "shared_attention.bench.follow_path",
+    "placement": "shared_attention.bench.placement",
+    "guard": "shared_attention.bench.guard",
+    "cpu_share": "shared_attention.bench.cpu_share",
+    "sim_timeline": "shared_attention.bench.sim_timeline",
 }
 
 

@@ -12,10 +12,10 @@ import argparse
 import sys
 import time
 
-from bench.timing import interleaved_medians_ms
-from interfaces.codec import encode
-from interfaces.messages import HeadPose, Pose
-from runtime.clock import Clock
+from shared_attention.bench.timing import interleaved_medians_ms
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.messages import HeadPose, Pose
+from shared_attention.runtime.clock import Clock
 
 
 class _Sync:

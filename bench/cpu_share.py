@@ -43,8 +43,8 @@ def parse_stat(text: str) -> tuple[str, int, int, int]:
 def component_of(cmdline: list[str]) -> str | None:
     """The component a process runs (``runtime.run NAME``; a warm spare: ``NAME*``), ``launcher`` for
     the launcher itself, None for anything else."""
-    if "runtime.run" in cmdline:
-        i = cmdline.index("runtime.run")
+    if "shared_attention.runtime.run" in cmdline:
+        i = cmdline.index("shared_attention.runtime.run")
         if i + 1 < len(cmdline):
             return cmdline[i + 1] + ("*" if "--standby" in cmdline else "")
     if "launch" in cmdline and any(a.endswith("shared-attention") or a == "shared_attention.cli" for a in cmdline):

@@ -9,9 +9,20 @@ the test that drives it.
 
 from __future__ import annotations
 
-from interfaces.declaration import Arg, Component, Float, InPort, Int, OutPort, Service, Str, Task, attribute
-from interfaces.messages import JointState, StereoImages
-from runtime.component import ComponentShell, ServiceError
+from shared_attention.interfaces.declaration import (
+    Arg,
+    Component,
+    Float,
+    InPort,
+    Int,
+    OutPort,
+    Service,
+    Str,
+    Task,
+    attribute,
+)
+from shared_attention.interfaces.messages import JointState, StereoImages
+from shared_attention.runtime.component import ComponentShell, ServiceError
 
 #: The component name the driver publishes under; the echo's in ports listen to it.
 SENDER = "driver"

@@ -22,8 +22,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from runtime.registry import LAUNCH_ORDER
+from shared_attention.runtime.registry import LAUNCH_ORDER
 
 VARIANTS = {
     "without": ",".join(c for c in LAUNCH_ORDER if c != "attention_behaviour"),
@@ -45,7 +44,7 @@ def _head_ctrl_latency(live) -> dict:
 
 
 def run(scenario: str, duration_s: float, pairs: int, out: Path, startup_timeout_s: float = 180.0) -> list[dict]:
-    from evaluation.session import run_once
+    from shared_attention.evaluation.session import run_once
 
     rows = []
     for i in range(pairs):

@@ -29,15 +29,14 @@ import time
 from functools import partial
 
 import numpy as np
-
-from bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms, write_json_lines
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.perspective import assess
-from modules.geo.view import eye_view
-from modules.geo.world_model import WorldModel
-from scene.objects import ObjectModel, Part
-from scene.scenario import Knowledge, load_knowledge
-from scene.transforms import look_rotation, make_T, rot_z
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms, write_json_lines
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.perspective import assess
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.scene.objects import ObjectModel, Part
+from shared_attention.scene.scenario import Knowledge, load_knowledge
+from shared_attention.scene.transforms import look_rotation, make_T, rot_z
 
 RESOLUTIONS = ((160, 120), (320, 240), (640, 480))
 COUNTS = (10, 50)
@@ -225,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--persons {args.persons!r}: expected comma-separated integers")
         if any(not 1 <= c <= 4 for c in counts):
             p.error(f"--persons {args.persons!r}: each count must be 1 to 4")
-        from bench.geo_persons import main as persons_main
+        from shared_attention.bench.geo_persons import main as persons_main
 
         return persons_main(counts, args.repeat)
     if args.repeat < 1:

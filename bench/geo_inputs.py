@@ -4,10 +4,9 @@ a point, and the objects at given places (what mocap_client and ViMan would publ
 from __future__ import annotations
 
 import numpy as np
-
-from interfaces.messages import HeadPose, ObjectPose, ObjectPoses, Pose
-from scene.scenario import Knowledge
-from scene.transforms import look_rotation, make_T, pose_from_T
+from shared_attention.interfaces.messages import HeadPose, ObjectPose, ObjectPoses, Pose
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import look_rotation, make_T, pose_from_T
 
 #: face_to_face's objects on the table (world m)
 FACE_TO_FACE_OBJECTS = {"toolbox": [0.78, 0.30, 0.81], "small_box": [0.70, -0.02, 0.785], "cup": [0.80, -0.30, 0.795]}

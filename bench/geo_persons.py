@@ -13,13 +13,12 @@ import dataclasses
 import time
 
 import numpy as np
-
-from bench.geo_inputs import FACE_TO_FACE_OBJECTS, head_looking_at, object_poses
-from bench.timing import Goal, goal_cells
-from interfaces.messages import JointState
-from modules.geo.engine import GeoEngine
-from scene.scenario import Knowledge, load_knowledge
-from scene.transforms import make_T, rot_z
+from shared_attention.bench.geo_inputs import FACE_TO_FACE_OBJECTS, head_looking_at, object_poses
+from shared_attention.bench.timing import Goal, goal_cells
+from shared_attention.interfaces.messages import JointState
+from shared_attention.modules.geo.engine import GeoEngine
+from shared_attention.scene.scenario import Knowledge, load_knowledge
+from shared_attention.scene.transforms import make_T, rot_z
 
 #: The issue's budget per person: 30 Hz each with two persons, 20 Hz each with three or more.
 GOALS_HZ = {1: Goal(30, at_most=False), 2: Goal(30, at_most=False)}

@@ -16,7 +16,7 @@ import argparse
 import sys
 from collections.abc import Callable, Iterable
 
-from bench import geo, runtime
+from shared_attention.bench import geo, runtime
 
 #: A measured row: (name, ratio or None when it could not be taken, the goal's limit).
 Row = tuple[str, float | None, float]

@@ -20,14 +20,13 @@ import threading
 import time
 
 import numpy as np
-
-from bench.timing import Goal, goal_cells, percentile
-from modules.head_ctrl.controller import HeadController
-from modules.head_ctrl.look_at import aim_world, gaze_error_rad
-from runtime.ratelimit import RateLimitedLog
-from runtime.tasks import Task
-from scene.scenario import load_knowledge
-from sim.neck import NeckPlant
+from shared_attention.bench.timing import Goal, goal_cells, percentile
+from shared_attention.modules.head_ctrl.controller import HeadController
+from shared_attention.modules.head_ctrl.look_at import aim_world, gaze_error_rad
+from shared_attention.runtime.ratelimit import RateLimitedLog
+from shared_attention.runtime.tasks import Task
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.sim.neck import NeckPlant
 
 DT = 0.01
 #: The budget of ../shared/DESIGN.md: the control task at 100 Hz or more (mean period <= 10 ms, 1 % slack).
@@ -123,7 +122,9 @@ def bench_timing(scenario: str, view: str, seconds: float) -> dict[str, float]:
         costs.append(time.perf_counter() - t0)
 
     stopping = threading.Event()
-    task = Task("control", body, stopping, RateLimitedLog(logging.getLogger("bench.head_ctrl")), period_s=DT)
+    task = Task(
+        "control", body, stopping, RateLimitedLog(logging.getLogger("shared_attention.bench.head_ctrl")), period_s=DT
+    )
     task.timer.keep_periods = 1_000_000
     task.start()
     time.sleep(seconds)

@@ -20,12 +20,11 @@ import argparse
 import time
 
 import numpy as np
-
-from bench.timing import Goal, goal_cells, goal_fields, write_json_lines
-from modules.mocap_client.cap_model import CapModel, from_person
-from modules.mocap_client.pose_filter import rot_exp, rot_log
-from modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
-from scene.scenario import load_knowledge
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_lines
+from shared_attention.modules.mocap_client.cap_model import CapModel, from_person
+from shared_attention.modules.mocap_client.pose_filter import rot_exp, rot_log
+from shared_attention.modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
+from shared_attention.scene.scenario import load_knowledge
 
 RATE_HZ = 120.0
 #: The budget of ../shared/DESIGN.md and issue 15: at least 1000 marker frames per second through

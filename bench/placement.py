@@ -25,14 +25,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from bench.geo_inputs import head_looking_at, object_poses
-from modules.geo.component import PLACE_YIELD_S
-from modules.geo.engine import GeoEngine
-from modules.geo.perspective import assess
-from modules.geo.visible_to import _person_view, snapshot, visible_to
-from runtime.priority import raise_thread_niceness
-from scene.scenario import load_knowledge
+from shared_attention.bench.geo_inputs import head_looking_at, object_poses
+from shared_attention.modules.geo.component import PLACE_YIELD_S
+from shared_attention.modules.geo.engine import GeoEngine
+from shared_attention.modules.geo.perspective import assess
+from shared_attention.modules.geo.visible_to import _person_view, snapshot, visible_to
+from shared_attention.runtime.priority import raise_thread_niceness
+from shared_attention.scene.scenario import load_knowledge
 
 #: occluded_cup's world: the toolbox hides the cup from alice.
 POSITIONS = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}
@@ -107,7 +106,7 @@ def _locked_search(eng: GeoEngine, lock: threading.Lock) -> dict:
     """The first version's way: the engine itself, its lock held around each candidate's render."""
     from contextlib import contextmanager
 
-    import modules.geo.visible_to as vt
+    import shared_attention.modules.geo.visible_to as vt
 
     @contextmanager
     def guard():

@@ -14,10 +14,9 @@ import json
 from pathlib import Path
 
 import numpy as np
-
-from bench.timing import Goal, goal_cells, goal_fields, median, percentile, times_ms
-from interfaces.components import ROS2
-from interfaces.messages import (
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, median, percentile, times_ms
+from shared_attention.interfaces.components import ROS2
+from shared_attention.interfaces.messages import (
     Attention,
     AttentionEvent,
     CameraInfo,
@@ -30,10 +29,10 @@ from interfaces.messages import (
     Pose,
     StereoImages,
 )
-from modules.ros2.convert import RosBridge
-from modules.ros2.types import serialize
-from scene.scenario import load_knowledge
-from scene.transforms import pose_from_T
+from shared_attention.modules.ros2.convert import RosBridge
+from shared_attention.modules.ros2.types import serialize
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import pose_from_T
 
 GOAL_CORE_SHARE = Goal(15.0, unit=" %")
 

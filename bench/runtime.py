@@ -40,15 +40,14 @@ from functools import partial
 from pathlib import Path
 
 import zenoh
-
-from bench.echo import SENDER
-from bench.timing import Goal, interleaved_ms, median, percentile
-from interfaces.declaration import InPort, OutPort
-from interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
-from runtime.client import Client
-from runtime.launcher import Launch
-from runtime.ports import InPortBinding, OutPortBinding
-from runtime.ratelimit import RateLimitedLog
+from shared_attention.bench.echo import SENDER
+from shared_attention.bench.timing import Goal, interleaved_ms, median, percentile
+from shared_attention.interfaces.declaration import InPort, OutPort
+from shared_attention.interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.ports import InPortBinding, OutPortBinding
+from shared_attention.runtime.ratelimit import RateLimitedLog
 
 RAW_PING, RAW_PONG, RAW_SRV, RAW_ALIVE = "bench/raw/ping", "bench/raw/pong", "bench/raw/srv", "bench/raw/alive"
 #: Message ids ride in ``stamp_ns`` above this (now, at import): inputs stamped far from the clock are
@@ -205,7 +204,7 @@ def _stats(times: list[float]) -> tuple[float | None, float | None]:
 
 def serve_raw_echo(router: str) -> int:
     """A plain zenoh-python echo: what our ports and services add is measured against this."""
-    from runtime.zenoh_session import open_client
+    from shared_attention.runtime.zenoh_session import open_client
 
     session = open_client(router)
     pub = session.declare_publisher(RAW_PONG)
@@ -215,7 +214,7 @@ def serve_raw_echo(router: str) -> int:
     stop = threading.Event()
     import signal
 
-    from runtime.stop_signals import stop_on_signals
+    from shared_attention.runtime.stop_signals import stop_on_signals
 
     stop_on_signals(stop, (signal.SIGTERM,))
     while not stop.wait(0.2):
@@ -227,12 +226,12 @@ def serve_raw_echo(router: str) -> int:
 
 
 def _start_raw_echo(router: str, session: zenoh.Session, timeout_s: float = 20.0) -> subprocess.Popen:
-    from runtime.launcher import _child_setup
+    from shared_attention.runtime.launcher import _child_setup
 
     seen = threading.Event()
     watch = session.liveliness().declare_subscriber(RAW_ALIVE, lambda s: seen.set(), history=True)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "bench.runtime", "--serve-raw-echo", router],
+        [sys.executable, "-m", "shared_attention.bench.runtime", "--serve-raw-echo", router],
         stdin=subprocess.DEVNULL,
         preexec_fn=lambda: _child_setup(0),
         env=dict(
@@ -280,7 +279,9 @@ class Loopback:
     launcher's router, and this process's client session with its ports on both."""
 
     def __init__(self, run_dir: Path, large_bytes: int):
-        self.launch = Launch(["echo"], run_dir, spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True)
+        self.launch = Launch(
+            ["echo"], run_dir, spec={"echo": "shared_attention.bench.echo:Echo"}, record_rrd=False, quiet=True
+        )
         self.large_bytes = large_bytes
         self.client: Client | None = None
         self.raw_proc: subprocess.Popen | None = None
@@ -446,7 +447,7 @@ def layers(repeat: int = 5) -> list[dict]:
     plan per type, sums of float sequences), and the whole ``decode``."""
     import timeit
 
-    from interfaces import codec
+    from shared_attention.interfaces import codec
 
     out = []
     for label, msg, t, n in (

@@ -13,11 +13,10 @@ import argparse
 import time
 
 import numpy as np
-
-from bench.timing import times_ms
-from scene.transforms import make_T, rot_z
-from sim.camera_render import StereoRenderer
-from sim.world import load_scenario
+from shared_attention.bench.timing import times_ms
+from shared_attention.scene.transforms import make_T, rot_z
+from shared_attention.sim.camera_render import StereoRenderer
+from shared_attention.sim.world import load_scenario
 
 
 def _times_ms(fn, frames: int) -> np.ndarray:

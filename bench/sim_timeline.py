@@ -17,9 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from evaluation.soak import repeated_scenario
-from sim.player import WorldPlayer
-from sim.world import load_scenario
+from shared_attention.evaluation.soak import repeated_scenario
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,13 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-
-from bench.timing import Goal, goal_cells, goal_fields, write_json_lines
-from modules.viman.calibration import Calibration
-from modules.viman.detect import DetectorOptions
-from modules.viman.pipeline import StereoPipeline
-from modules.viman.tag_pose import rotation_angle_rad
-from scene.transforms import make_T, rot_z, transform_points
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_lines
+from shared_attention.modules.viman.calibration import Calibration
+from shared_attention.modules.viman.detect import DetectorOptions
+from shared_attention.modules.viman.pipeline import StereoPipeline
+from shared_attention.modules.viman.tag_pose import rotation_angle_rad
+from shared_attention.scene.transforms import make_T, rot_z, transform_points
 
 #: Issue 19: at least 40 stereo pairs per second at 640x480, 6 tags in view (DESIGN.md asked 15).
 GOAL_PAIRS_S = Goal(40, at_most=False)
@@ -47,8 +46,8 @@ def accuracy(
 ) -> list[dict]:
     """Per distance, angle and mode: one frame (mono, stereo) and the tracker's pose after
     ``track_frames`` frames of the still object (mono+track, stereo+track)."""
-    from sim.camera_render import StereoRenderer
-    from sim.world import load_scenario
+    from shared_attention.sim.camera_render import StereoRenderer
+    from shared_attention.sim.world import load_scenario
 
     sc = load_scenario("face_to_face")
     k = sc.knowledge
@@ -136,11 +135,11 @@ def six_tag_scenario(folder: Path) -> Path:
 
 
 def throughput(seconds: float, options: DetectorOptions) -> dict:
-    from interfaces.codec import decode, encode
-    from interfaces.messages import Image, StereoImages
-    from modules.viman.frames import stereo_arrays
-    from sim.camera_render import StereoRenderer
-    from sim.world import load_scenario
+    from shared_attention.interfaces.codec import decode, encode
+    from shared_attention.interfaces.messages import Image, StereoImages
+    from shared_attention.modules.viman.frames import stereo_arrays
+    from shared_attention.sim.camera_render import StereoRenderer
+    from shared_attention.sim.world import load_scenario
 
     with tempfile.TemporaryDirectory() as d:
         sc = load_scenario(six_tag_scenario(Path(d)))

@@ -42,12 +42,11 @@ from pathlib import Path
 import msgspec
 import numpy as np
 import yaml
-
-from evaluation.loop_health import LoopHealth
-from evaluation.monitor import Monitor
-from interfaces import keys
-from interfaces.components import ALL_COMPONENTS
-from interfaces.messages import (
+from shared_attention.evaluation.loop_health import LoopHealth
+from shared_attention.evaluation.monitor import Monitor
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.components import ALL_COMPONENTS
+from shared_attention.interfaces.messages import (
     BehaviourState,
     CameraInfo,
     HeadPose,
@@ -61,8 +60,8 @@ from interfaces.messages import (
     Pose,
     StereoImages,
 )
-from runtime.registry import LAUNCH_ORDER
-from runtime.session import LiveSession, new_run_dir
+from shared_attention.runtime.registry import LAUNCH_ORDER
+from shared_attention.runtime.session import LiveSession, new_run_dir
 
 HOLD_MARGIN_S = 0.3
 SCENARIOS = Path(__file__).resolve().parents[1] / "sim" / "scenarios"
@@ -321,7 +320,7 @@ BAD_CALLS: tuple[tuple[str, str, dict], ...] = (
 def bad_calls(client, calls=BAD_CALLS) -> list[dict]:
     """Each call's outcome: ``error`` (the typed error's kind, or an activity that failed) or
     ``accepted`` (what came back; an activity's final status)."""
-    from runtime.client import ServiceCallError
+    from shared_attention.runtime.client import ServiceCallError
 
     saved = {(c, s): client.call(c, s) for c, s in (("geo", "mu"), ("geo", "cone_deg"))}
     out = []
@@ -362,8 +361,8 @@ def rss_mb(pids: dict[str, int]) -> dict[str, float]:
 def window_scores(rec, t0_ns: int, t1_ns: int, lag_ns: int = 1_000_000_000) -> dict:
     """Phase accuracy of the ground truth stamped in [t0_ns, t1_ns], against what the system said
     then (its records up to ``lag_ns`` later: GEO's view of a phase's end comes after it)."""
-    from evaluation.monitor import Recorder
-    from evaluation.scoring import score
+    from shared_attention.evaluation.monitor import Recorder
+    from shared_attention.evaluation.scoring import score
 
     part = Recorder(
         **{
@@ -552,7 +551,7 @@ def launcher_kill_row(out: Path, run_s: float = 12.0, say=lambda *a: None) -> di
     ``recording_lost_s``: from the kill back to the last row of the recovered recording."""
     import subprocess
 
-    from runtime.recording import recording_files, recover_runs, rerun_cli
+    from shared_attention.runtime.recording import recording_files, recover_runs, rerun_cli
 
     out.mkdir(parents=True, exist_ok=True)
     proc = subprocess.Popen(

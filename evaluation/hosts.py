@@ -34,12 +34,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-
-from evaluation.deploy_files import write_deployment
-from evaluation.latency import stage_latencies_ms
-from evaluation.monitor import Monitor
-from evaluation.scoring import Thresholds, score
-from evaluation.thresholds import failures, thresholds_for
+from shared_attention.evaluation.deploy_files import write_deployment
+from shared_attention.evaluation.latency import stage_latencies_ms
+from shared_attention.evaluation.monitor import Monitor
+from shared_attention.evaluation.scoring import Thresholds, score
+from shared_attention.evaluation.thresholds import failures, thresholds_for
 
 #: the two-host latency p95 may exceed the single host's by this much (ms)
 LATENCY_MARGIN_MS = 12.0
@@ -186,11 +185,11 @@ def run_two_hosts(
     say=lambda *a: None,
 ) -> dict:
     """One two-host run; returns its row (scores plus hosts, clock_offset_error_ms, link_delay_ms)."""
-    from evaluation.session import scenario_duration
-    from runtime.client import Client
-    from runtime.clock import Clock
-    from runtime.live_launches import live_launches
-    from sim.scenario_spec import resolve_scenario, scenario_name
+    from shared_attention.evaluation.session import scenario_duration
+    from shared_attention.runtime.client import Client
+    from shared_attention.runtime.clock import Clock
+    from shared_attention.runtime.live_launches import live_launches
+    from shared_attention.sim.scenario_spec import resolve_scenario, scenario_name
 
     stop = stop or threading.Event()
     out = Path(out).resolve()
@@ -216,7 +215,13 @@ def run_two_hosts(
         launch += ["--quiet", "--clock-sync", sync]
         with _processes() as procs:
             relay_log = open(base / "relay.log", "w")
-            relay = [sys.executable, "-m", "evaluation.tcp_relay", "--listen", f"127.0.0.1:{RELAY_PORT}"]
+            relay = [
+                sys.executable,
+                "-m",
+                "shared_attention.evaluation.tcp_relay",
+                "--listen",
+                f"127.0.0.1:{RELAY_PORT}",
+            ]
             relay += ["--to", f"{net.robot_ip}:{ROUTER_PORT}", "--delay-ms", str(link_delay_ms)]
             procs.append(
                 subprocess.Popen([*net.prefix(net.ws), *relay], env=env, stdout=relay_log, stderr=subprocess.STDOUT)
@@ -299,7 +304,7 @@ def _clock_states(client) -> dict[str, dict]:
 def _offset_errors(states: dict[str, dict], clock_offset_ms: float, sync: str) -> dict:
     """How far each component's estimated offset is from the true one (minus the test offset on
     the workstation, 0 on the robot), ms; the largest is ``clock_offset_error_ms``."""
-    from evaluation.deploy_files import WORKSTATION
+    from shared_attention.evaluation.deploy_files import WORKSTATION
 
     errs, unc = {}, {}
     for comp, info in states.items():
@@ -388,7 +393,7 @@ def _unjudged_in_outage(row: dict, rec, down_ns: int | None, up_ns: int | None, 
 def _merge_hosts(robot_dir: Path, ws_dir: Path | None) -> str | None:
     """The workstation's recording parts merged into the robot's session.rrd: one timeline (every
     stamp is in the router host's time base)."""
-    from runtime.recording import merge_hosts
+    from shared_attention.runtime.recording import merge_hosts
 
     if not (robot_dir / "session.rrd").exists():
         return None

@@ -10,8 +10,7 @@ read from its ``state`` port at the end of a session.
 from __future__ import annotations
 
 import numpy as np
-
-from modules.geo.stage_times import from_info
+from shared_attention.modules.geo.stage_times import from_info
 
 
 def stage_latencies_ms(rec) -> dict[str, float]:

@@ -11,8 +11,7 @@ late: sim/truth_clock.py). Only the publishers' own messages count: anything els
 from __future__ import annotations
 
 import numpy as np
-
-from evaluation.monitor import Monitor
+from shared_attention.evaluation.monitor import Monitor
 
 FRESH_S = 0.3
 STABLE_S = 0.5

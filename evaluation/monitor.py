@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 
-from interfaces.messages import (
+from shared_attention.interfaces.messages import (
     Attention,
     AttentionEvent,
     BehaviourState,
@@ -20,8 +20,8 @@ from interfaces.messages import (
     JointCommand,
     JointState,
 )
-from runtime.client import Client
-from runtime.clock import Clock
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.clock import Clock
 
 
 @dataclass

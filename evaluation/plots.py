@@ -136,9 +136,8 @@ def plot_gaze(rec, summary: dict, knowledge, out: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from scene.joints import neck_joints
-    from scene.transforms import T_from_pose
+    from shared_attention.scene.joints import neck_joints
+    from shared_attention.scene.transforms import T_from_pose
 
     truth = sorted((s.msg for s in rec.truth), key=lambda m: m.stamp_ns)
     if not truth:

@@ -14,12 +14,11 @@ import threading
 from dataclasses import replace
 
 import numpy as np
-
-from runtime.client import Client, ServiceCallError
-from sim.gaze_response import visible_if_looked_at
-from sim.player import WorldPlayer
-from sim.truth import TruthOracle
-from sim.world import Request, Scenario
+from shared_attention.runtime.client import Client, ServiceCallError
+from shared_attention.sim.gaze_response import visible_if_looked_at
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.truth import TruthOracle
+from shared_attention.sim.world import Request, Scenario
 
 #: Wait this much longer than the request's own timeout for the activity's end.
 GRACE_S = 15.0

@@ -13,10 +13,10 @@ import json
 import sys
 from pathlib import Path
 
-from evaluation.run import person_rows
-from evaluation.scoring import score
-from evaluation.session import load_record
-from sim.world import load_scenario
+from shared_attention.evaluation.run import person_rows
+from shared_attention.evaluation.scoring import score
+from shared_attention.evaluation.session import load_record
+from shared_attention.sim.world import load_scenario
 
 
 def _scenario(run_dir: Path):

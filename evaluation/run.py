@@ -18,10 +18,16 @@ import threading
 from pathlib import Path
 
 import numpy as np
-
-from evaluation.thresholds import BUILTIN_SCENARIOS, LATENCY_GOAL, RANDOM, failures, is_random, thresholds_for
-from modules.geo.stage_times import STAGES as GEO_STAGES
-from runtime.stop_signals import stop_on_signals
+from shared_attention.evaluation.thresholds import (
+    BUILTIN_SCENARIOS,
+    LATENCY_GOAL,
+    RANDOM,
+    failures,
+    is_random,
+    thresholds_for,
+)
+from shared_attention.modules.geo.stage_times import STAGES as GEO_STAGES
+from shared_attention.runtime.stop_signals import stop_on_signals
 
 COLUMNS = (
     ("phase_accuracy", "phase acc", "{:.3f}"),
@@ -188,7 +194,7 @@ def starved_truth_notes(rows: list[dict]) -> list[str]:
     """A line for each run whose truth ticked well below its grid's rate: its task (niceness 10)
     starved on a loaded machine, so that run's latency and its coarser truth say as much about
     the machine as about the system (docs/EVAL.md)."""
-    from interfaces.components import SIM
+    from shared_attention.interfaces.components import SIM
 
     nominal_hz = 1.0 / SIM.task("truth").period_s
     out, seen = [], set()
@@ -269,8 +275,8 @@ HOST_COLUMNS = (
 def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     """``eval SCENARIO --hosts 2``: a single-host run, each variant across two namespaces, and a
     single-host run again (the latency reference is both single runs')."""
-    from evaluation.hosts import VARIANTS, check_row, netns_unavailable, run_two_hosts
-    from evaluation.session import run_once
+    from shared_attention.evaluation.hosts import VARIANTS, check_row, netns_unavailable, run_two_hosts
+    from shared_attention.evaluation.session import run_once
 
     variants = [v for v in args.variants.split(",") if v]
     bad = [v for v in variants if v not in VARIANTS]
@@ -369,7 +375,7 @@ def format_hosts_table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--faults" in argv:  # the fault schedule (issue 9): evaluation/faults.py
-        from evaluation.faults import main as faults_main
+        from shared_attention.evaluation.faults import main as faults_main
 
         return faults_main(argv)
     p = argparse.ArgumentParser(prog="shared-attention eval", description=__doc__.split("\n\n")[0])
@@ -425,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     runs = plan(scenarios, args.seeds, args.random, args.random_objects, args.persons, args.requests)
     stop = threading.Event()
     stop_on_signals(stop)
-    from evaluation.session import run_once
+    from shared_attention.evaluation.session import run_once
 
     rows: list[dict] = []
     for i, (scenario, seed) in enumerate(runs):

@@ -23,20 +23,26 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from evaluation.eye_contact import score_mutual_gaze
-from evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
-from evaluation.monitor import Monitor, Recorder
-from evaluation.requests import RequestRunner
-from evaluation.scoring import score
-from runtime.launcher import LaunchCancelled, LaunchError
-from runtime.recording import DEFAULT_SEGMENT_S, recover_runs
-from runtime.registry import LAUNCH_ORDER
-from runtime.session import LiveSession, add_launch_arguments, launched_components, new_run_dir, recording_args
-from runtime.stop_signals import stop_on_signals
-from scene.scenario import load_root
-from scene.yamlread import ScenarioError
-from sim.scenario_spec import parse_random, resolve_scenario, scenario_name
-from sim.world import load_scenario
+from shared_attention.evaluation.eye_contact import score_mutual_gaze
+from shared_attention.evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
+from shared_attention.evaluation.monitor import Monitor, Recorder
+from shared_attention.evaluation.requests import RequestRunner
+from shared_attention.evaluation.scoring import score
+from shared_attention.runtime.launcher import LaunchCancelled, LaunchError
+from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, recover_runs
+from shared_attention.runtime.registry import LAUNCH_ORDER
+from shared_attention.runtime.session import (
+    LiveSession,
+    add_launch_arguments,
+    launched_components,
+    new_run_dir,
+    recording_args,
+)
+from shared_attention.runtime.stop_signals import stop_on_signals
+from shared_attention.scene.scenario import load_root
+from shared_attention.scene.yamlread import ScenarioError
+from shared_attention.sim.scenario_spec import parse_random, resolve_scenario, scenario_name
+from shared_attention.sim.world import load_scenario
 
 
 def scenario_duration(scenario: str) -> float:
@@ -148,15 +154,15 @@ def run_once(
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
     if plots is not None:
-        from evaluation.plots import plot_name, plot_run
+        from shared_attention.evaluation.plots import plot_name, plot_run
 
         try:
             summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
             if monitor.rec.behaviour and any(
                 m.msg.behaviour in ("direct", "eye_contact") for m in monitor.rec.behaviour
             ):
-                from evaluation.plots import plot_gaze
-                from scene.scenario import load_knowledge
+                from shared_attention.evaluation.plots import plot_gaze
+                from shared_attention.scene.scenario import load_knowledge
 
                 gaze = Path(plots) / plot_name(name, seed).replace(".png", "-gaze.png")
                 summary["gaze_plot"] = str(plot_gaze(monitor.rec, summary, load_knowledge(scenario_path), gaze))
@@ -251,7 +257,7 @@ def run_session(args: argparse.Namespace) -> int:
     components, extra = launched_components(args)
     deployment = None
     if args.deployment is not None or args.host is not None:
-        from runtime.deployment import check_deployment_file
+        from shared_attention.runtime.deployment import check_deployment_file
 
         if args.deployment is None or args.host is None:
             print("error: --deployment FILE and --host NAME go together", file=sys.stderr)

@@ -28,15 +28,14 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-
-from evaluation.latency import stage_latencies_ms
-from evaluation.monitor import Monitor
-from evaluation.scoring import score
-from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
-from runtime.session import LiveSession, new_run_dir, recording_args
-from runtime.stop_signals import stop_on_signals
-from scene.scenario import BUILTIN_DIR
-from sim.scenario_spec import resolve_scenario, scenario_name
+from shared_attention.evaluation.latency import stage_latencies_ms
+from shared_attention.evaluation.monitor import Monitor
+from shared_attention.evaluation.scoring import score
+from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
+from shared_attention.runtime.session import LiveSession, new_run_dir, recording_args
+from shared_attention.runtime.stop_signals import stop_on_signals
+from shared_attention.scene.scenario import BUILTIN_DIR
+from shared_attention.sim.scenario_spec import resolve_scenario, scenario_name
 
 SLOPE_GOAL_MB_H = 5.0
 DISK_GOAL_MB_S = 0.5

@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 
-from runtime.stop_signals import stop_on_signals
+from shared_attention.runtime.stop_signals import stop_on_signals
 
 #: above the loop's processes (runtime/priority.py LOOP_NICENESS = -5): the link is not on the hosts' cores
 RELAY_NICENESS = -10

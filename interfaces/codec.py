@@ -11,8 +11,7 @@ import typing
 from typing import TypeVar
 
 import msgspec
-
-from interfaces.messages import (
+from shared_attention.interfaces.messages import (
     ALL_MESSAGES,
     STAMP_WINDOW_NS,
     HeadPose,

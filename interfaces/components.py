@@ -13,7 +13,7 @@ by a string (``"fov_deg"``) is resolved by the component from its knowledge at s
 
 from __future__ import annotations
 
-from interfaces.declaration import (
+from shared_attention.interfaces.declaration import (
     Arg,
     Bool,
     Component,
@@ -30,7 +30,7 @@ from interfaces.declaration import (
     Vec,
     attribute,
 )
-from interfaces.messages import (
+from shared_attention.interfaces.messages import (
     Attention,
     AttentionEvent,
     BehaviourState,

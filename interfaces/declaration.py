@@ -23,7 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from interfaces.messages import Message
+from shared_attention.interfaces.messages import Message
 
 #: A bound: a number, a name resolved by the component at start, or none.
 Bound = float | int | str | None

@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _component(argv: list[str]) -> int:
-    from runtime.run import main as run_main
+    from shared_attention.runtime.run import main as run_main
 
     return run_main(argv)
 
@@ -46,7 +46,7 @@ def _targets(args: argparse.Namespace) -> tuple[list[dict], str | None]:
     """The systems to talk to, as [{"router", "run_dir"}], or an error line."""
     import os
 
-    from runtime.live_launches import pick
+    from shared_attention.runtime.live_launches import pick
 
     if args.router or args.zenoh_config or (os.environ.get("SA_ROUTER") and not args.run):
         return [{"router": args.router or os.environ.get("SA_ROUTER"), "run_dir": None}], None
@@ -55,8 +55,8 @@ def _targets(args: argparse.Namespace) -> tuple[list[dict], str | None]:
 
 def _open(target: dict, config_file: str | None):
     """A Client of ``target``, or an error line."""
-    from runtime.client import Client
-    from runtime.zenoh_session import RouterUnreachable, ZenohConfigError
+    from shared_attention.runtime.client import Client
+    from shared_attention.runtime.zenoh_session import RouterUnreachable, ZenohConfigError
 
     try:
         return Client(target["router"], config_file, connect_timeout_s=CONNECT_TIMEOUT_S), None
@@ -123,7 +123,7 @@ def _ps(argv: list[str]) -> int:
 
 
 def _ps_rows(c) -> list[dict]:
-    from interfaces.components import ALL_COMPONENTS
+    from shared_attention.interfaces.components import ALL_COMPONENTS
 
     rows = []
     for name in c.alive():
@@ -192,7 +192,7 @@ def _call(argv: list[str]) -> int:
     """Call a service; exit 0 on a result, 1 with one line on stderr on an error reply. A service
     that starts an activity is waited for (``--timeout``) and exits 1 when it fails, is
     interrupted or is still running at the timeout, with the reason."""
-    from runtime.client import ServiceCallError
+    from shared_attention.runtime.client import ServiceCallError
 
     p = argparse.ArgumentParser(
         prog="shared-attention call",
@@ -248,7 +248,7 @@ def _started_activity(result) -> bool:
 
 def _wait(c, component: str, started: dict, end: float) -> dict:
     """The activity's final status; ``ServiceCallError`` when it did not end done."""
-    from runtime.client import ServiceCallError
+    from shared_attention.runtime.client import ServiceCallError
 
     act_id, name = started["activity_id"], f"{component} {started['activity']} #{started['activity_id']}"
     try:

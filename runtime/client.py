@@ -11,12 +11,11 @@ from collections.abc import Callable
 from typing import Any
 
 import zenoh
-
-from interfaces import keys
-from interfaces.codec import DecodeError, decode
-from interfaces.messages import ComponentState, Message
-from runtime.services import decode_json, encode_json
-from runtime.zenoh_session import COMPONENT_CONNECT_S, open_client
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import DecodeError, decode
+from shared_attention.interfaces.messages import ComponentState, Message
+from shared_attention.runtime.services import decode_json, encode_json
+from shared_attention.runtime.zenoh_session import COMPONENT_CONNECT_S, open_client
 
 
 class ServiceCallError(Exception):

@@ -28,9 +28,8 @@ from typing import Any, ClassVar
 
 import rerun as rr
 import zenoh
-
-from interfaces import keys
-from interfaces.declaration import (
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.declaration import (
     COMMON_SERVICES,
     ArgError,
     Component,
@@ -39,17 +38,17 @@ from interfaces.declaration import (
     check_value,
     validate_args,
 )
-from interfaces.messages import ComponentState, Message
-from runtime.admission import Admission
-from runtime.clock import Clock
-from runtime.heap import HeapTrimmer
-from runtime.port_record import SKIPPED, log_port
-from runtime.ports import InPortBinding, OutPortBinding
-from runtime.ratelimit import RateLimitedLog
-from runtime.rerun_blueprint import set_time_ns
-from runtime.rerun_scalars import ScalarColumns
-from runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
-from runtime.tasks import Task
+from shared_attention.interfaces.messages import ComponentState, Message
+from shared_attention.runtime.admission import Admission
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.heap import HeapTrimmer
+from shared_attention.runtime.port_record import SKIPPED, log_port
+from shared_attention.runtime.ports import InPortBinding, OutPortBinding
+from shared_attention.runtime.ratelimit import RateLimitedLog
+from shared_attention.runtime.rerun_blueprint import set_time_ns
+from shared_attention.runtime.rerun_scalars import ScalarColumns
+from shared_attention.runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
+from shared_attention.runtime.tasks import Task
 
 __all__ = ["ComponentShell", "ContractError", "DeferredCall", "ServiceError"]
 
@@ -402,7 +401,7 @@ class ComponentShell:
 
 
 def _state_port(session: zenoh.Session, component: str) -> OutPortBinding:
-    from interfaces.declaration import OutPort
+    from shared_attention.interfaces.declaration import OutPort
 
     return OutPortBinding(session, component, OutPort("state", ComponentState, 1.0, "genom_state"))
 
@@ -410,7 +409,7 @@ def _state_port(session: zenoh.Session, component: str) -> OutPortBinding:
 def _stamp_window_ns() -> int:
     """How far from the clock an input's stamp may be: a day, or ``SA_STAMP_WINDOW_S`` (a replay
     of an older recording sets it)."""
-    from interfaces.messages import STAMP_WINDOW_NS
+    from shared_attention.interfaces.messages import STAMP_WINDOW_NS
 
     try:
         return int(float(os.environ["SA_STAMP_WINDOW_S"]) * 1e9)
@@ -420,7 +419,7 @@ def _stamp_window_ns() -> int:
 
 def _source_rate_hz(port) -> float | None:
     """The declared rate of the out port an in port is wired to by default (its own if it says)."""
-    from interfaces.components import ALL_COMPONENTS
+    from shared_attention.interfaces.components import ALL_COMPONENTS
 
     if port.rate_hz:
         return port.rate_hz

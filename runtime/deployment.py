@@ -30,11 +30,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
-
-from runtime.registry import COMPONENTS
-from runtime.timesync import DEFAULT_BOUND_MS
-from runtime.zenoh_session import _local_only, load_config_file
-from scene.yamlread import Node, ScenarioError, load_yaml
+from shared_attention.runtime.registry import COMPONENTS
+from shared_attention.runtime.timesync import DEFAULT_BOUND_MS
+from shared_attention.runtime.zenoh_session import _local_only, load_config_file
+from shared_attention.scene.yamlread import Node, ScenarioError, load_yaml
 
 _ENDPOINT = re.compile(r"(tls|tcp|quic)/[^\s/]+:\d{1,5}")
 _HOST = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,62}")

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from runtime.recording import STOP_FILE, recording_bytes
+from shared_attention.runtime.recording import STOP_FILE, recording_bytes
 
 BUDGET_BYTES_S = 0.5e6
 CHECK_S = 60.0

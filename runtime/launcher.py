@@ -31,13 +31,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
-
-from interfaces import keys
-from runtime.clock import Clock, clock_test_offset_ns
-from runtime.config_error import EXIT_CONFIG
-from runtime.disk_guard import CHECK_S, DiskGuard
-from runtime.live_launches import new_router_endpoint, register, unregister
-from runtime.priority import (
+from shared_attention.interfaces import keys
+from shared_attention.runtime.clock import Clock, clock_test_offset_ns
+from shared_attention.runtime.config_error import EXIT_CONFIG
+from shared_attention.runtime.disk_guard import CHECK_S, DiskGuard
+from shared_attention.runtime.live_launches import new_router_endpoint, register, unregister
+from shared_attention.runtime.priority import (
     SPARE_NICENESS,
     SPARE_POLICY,
     can_raise_priority,
@@ -47,7 +46,7 @@ from runtime.priority import (
     threads,
     wanted_loop_niceness,
 )
-from runtime.recording import (
+from shared_attention.runtime.recording import (
     BLUEPRINT_FILE,
     DEFAULT_SEGMENT_S,
     MIMALLOC_PURGE_DELAY_MS,
@@ -56,7 +55,7 @@ from runtime.recording import (
     merge_session,
     segment_index,
 )
-from runtime.zenoh_session import router_config
+from shared_attention.runtime.zenoh_session import router_config
 
 #: a component's exit code for a configuration error (bad scenario, bad option): not restarted
 CONFIG_ERROR_EXIT = EXIT_CONFIG
@@ -189,7 +188,7 @@ class Launch:
                 [
                     sys.executable,
                     "-m",
-                    "runtime.run",
+                    "shared_attention.runtime.run",
                     spec.get(name, name),
                     "--scenario",
                     scenario,
@@ -323,9 +322,9 @@ class Launch:
 
     def _write_blueprint(self) -> None:
         """The session's default viewer layout, once (runtime/rerun_blueprint.py)."""
-        from runtime.recording import APP_ID
-        from runtime.rerun_blueprint import write_blueprint_rrd
-        from scene.scenario import load_knowledge
+        from shared_attention.runtime.recording import APP_ID
+        from shared_attention.runtime.rerun_blueprint import write_blueprint_rrd
+        from shared_attention.scene.scenario import load_knowledge
 
         try:
             persons = [p.name for p in load_knowledge(self.scenario).persons]
@@ -346,8 +345,8 @@ class Launch:
         """The router host opens the deployment's router and serves the time and its launch; every
         host opens its own router linked to it; another host waits for the router host, takes its
         recording id and keeps its own clock's offset (runtime/timesync_zenoh.py)."""
-        from interfaces import keys
-        from runtime.timesync_zenoh import TimeSync, serve_time, wait_for_time_service
+        from shared_attention.interfaces import keys
+        from shared_attention.runtime.timesync_zenoh import TimeSync, serve_time, wait_for_time_service
 
         d = self.deployment
         if self.clock.scale != 1.0:

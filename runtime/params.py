@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from interfaces.declaration import Arg, ArgError, Bool, ListOf, OneOf, UnresolvedBound, Vec
+from shared_attention.interfaces.declaration import Arg, ArgError, Bool, ListOf, OneOf, UnresolvedBound, Vec
 
 
 def flag(arg: Arg) -> str:

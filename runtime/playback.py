@@ -25,8 +25,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from interfaces import keys
-from runtime.stop_signals import stop_on_signals
+from shared_attention.interfaces import keys
+from shared_attention.runtime.stop_signals import stop_on_signals
 
 INPUT_PORTS: tuple[str, ...] = ("markers", "stereo", "joint_state")
 PLAY_COMPONENTS: tuple[str, ...] = ("mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl")
@@ -43,7 +43,7 @@ class RecordedInput:
 
 def recording_paths(path: Path) -> list[Path]:
     """The recording files of a run directory (session.rrd or its segments), or ``path`` itself."""
-    from runtime.recording import recording_files
+    from shared_attention.runtime.recording import recording_files
 
     path = Path(path)
     if path.is_dir():
@@ -70,7 +70,7 @@ def read_inputs(rrd: Path) -> list[RecordedInput]:
 
 
 def _read_file(path: Path) -> list[RecordedInput]:
-    from runtime.recording import read_payloads
+    from shared_attention.runtime.recording import read_payloads
 
     return [
         RecordedInput(sent, stamp, entity.removeprefix("inputs/"), data)
@@ -145,9 +145,9 @@ def play(
     viewer: str | None = None,
 ) -> dict:
     """Play ``rrd`` once through the components; returns events, attention count and inputs sent."""
-    from interfaces.messages import Attention, AttentionEvent
-    from runtime.client import Client
-    from runtime.launcher import Launch
+    from shared_attention.interfaces.messages import Attention, AttentionEvent
+    from shared_attention.runtime.client import Client
+    from shared_attention.runtime.launcher import Launch
 
     if speed <= 0:
         raise ValueError(f"speed must be positive, got {speed}")
@@ -158,7 +158,7 @@ def play(
     run_dir = plays / f"play-{time.strftime('%Y%m%d-%H%M%S')}-{time.monotonic_ns()}"
     live_viewer = None
     if viewer:
-        from runtime.viewer import start_viewer
+        from shared_attention.runtime.viewer import start_viewer
 
         live_viewer = start_viewer(viewer)
         if live_viewer.web_url:
@@ -204,7 +204,7 @@ def play(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from runtime.session import add_viewer_arguments
+    from shared_attention.runtime.session import add_viewer_arguments
 
     p = argparse.ArgumentParser(prog="shared-attention play", description=__doc__.split("\n\n")[0])
     p.add_argument("rrd", type=Path, help="the run directory (or a session.rrd) of a launch --record")

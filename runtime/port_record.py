@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import pyarrow as pa
 import rerun as rr
-
-from interfaces.codec import encode
-from runtime.rerun_blueprint import set_time_ns
+from shared_attention.interfaces.codec import encode
+from shared_attention.runtime.rerun_blueprint import set_time_ns
 
 #: ports never recorded: the 1 Hz genom_state is bookkeeping, not data
 SKIPPED = frozenset({"state"})

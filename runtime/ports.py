@@ -18,13 +18,12 @@ from collections import deque
 from collections.abc import Callable
 
 import zenoh
-
-from interfaces import keys
-from interfaces.codec import MAX_PAYLOAD_BYTES, DecodeError, check_stamp, decode, encode
-from interfaces.declaration import InPort, OutPort
-from interfaces.messages import STAMP_WINDOW_NS, Message, PortStats
-from runtime.admission import Admission
-from runtime.ratelimit import RateLimitedLog
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import MAX_PAYLOAD_BYTES, DecodeError, check_stamp, decode, encode
+from shared_attention.interfaces.declaration import InPort, OutPort
+from shared_attention.interfaces.messages import STAMP_WINDOW_NS, Message, PortStats
+from shared_attention.runtime.admission import Admission
+from shared_attention.runtime.ratelimit import RateLimitedLog
 
 
 class OutPortBinding:

@@ -40,9 +40,8 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
-
-from runtime.rerun_blueprint import log_world_conventions
-from runtime.rerun_scalars import SCALAR_FLUSH_S, ScalarColumns
+from shared_attention.runtime.rerun_blueprint import log_world_conventions
+from shared_attention.runtime.rerun_scalars import SCALAR_FLUSH_S, ScalarColumns
 
 APP_ID = "shared_attention"
 RR_MODES = ("full", "reduced", "off")

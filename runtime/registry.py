@@ -6,13 +6,13 @@ from __future__ import annotations
 import importlib
 
 COMPONENTS: dict[str, str] = {
-    "sim": "sim.component:Simulator",
-    "mocap_client": "modules.mocap_client.component:MocapClient",
-    "viman": "modules.viman.component:ViMan",
-    "geo": "modules.geo.component:Geo",
-    "attention_behaviour": "modules.attention_behaviour.component:AttentionBehaviour",
-    "head_ctrl": "modules.head_ctrl.component:HeadCtrl",
-    "ros2": "modules.ros2.component:Ros2",  # off by default: launch --ros2
+    "sim": "shared_attention.sim.component:Simulator",
+    "mocap_client": "shared_attention.modules.mocap_client.component:MocapClient",
+    "viman": "shared_attention.modules.viman.component:ViMan",
+    "geo": "shared_attention.modules.geo.component:Geo",
+    "attention_behaviour": "shared_attention.modules.attention_behaviour.component:AttentionBehaviour",
+    "head_ctrl": "shared_attention.modules.head_ctrl.component:HeadCtrl",
+    "ros2": "shared_attention.modules.ros2.component:Ros2",  # off by default: launch --ros2
 }
 
 #: Start order of a launch: the hardware first, then perception, reasoning, behaviour, action.

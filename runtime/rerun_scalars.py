@@ -16,8 +16,7 @@ import time
 
 import numpy as np
 import rerun as rr
-
-from runtime.rerun_blueprint import TIMELINE
+from shared_attention.runtime.rerun_blueprint import TIMELINE
 
 #: how often the recording's flush thread sends the series (runtime/recording.py)
 SCALAR_FLUSH_S = 0.5

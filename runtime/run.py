@@ -13,17 +13,17 @@ import os
 import sys
 from pathlib import Path
 
-from runtime.clock import Clock
-from runtime.component import ContractError
-from runtime.config_error import EXIT_CONFIG, ConfigError
-from runtime.heap import hold_freed_heap
-from runtime.params import add_params
-from runtime.recording import SegmentedRecording, add_recording_arguments
-from runtime.registry import COMPONENTS, shell_class
-from runtime.stop_signals import stop_on_signals
-from runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_client
-from scene.scenario import load_knowledge
-from scene.yamlread import ScenarioError
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.component import ContractError
+from shared_attention.runtime.config_error import EXIT_CONFIG, ConfigError
+from shared_attention.runtime.heap import hold_freed_heap
+from shared_attention.runtime.params import add_params
+from shared_attention.runtime.recording import SegmentedRecording, add_recording_arguments
+from shared_attention.runtime.registry import COMPONENTS, shell_class
+from shared_attention.runtime.stop_signals import stop_on_signals
+from shared_attention.runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_client
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.yamlread import ScenarioError
 
 CONFIG_ERROR_EXIT = EXIT_CONFIG  # runtime/launcher.py does not restart a component that exits with it
 
@@ -60,7 +60,7 @@ def wait_for_go(stdin=None) -> list[str] | None:
 def start_timesync(session, clock: Clock):
     """On a deployment (``SA_CLOCK_SYNC=on``): the clock's offset to the router host, estimated
     before the component starts and then kept (runtime/timesync_zenoh.py); else None."""
-    from runtime.timesync_zenoh import TimeSync, bound_ms, sync_mode
+    from shared_attention.runtime.timesync_zenoh import TimeSync, bound_ms, sync_mode
 
     if sync_mode() != "on":
         return None

@@ -15,13 +15,13 @@ import threading
 import time
 from pathlib import Path
 
-from runtime.client import Client
-from runtime.clock import Clock
-from runtime.launcher import Launch, LaunchCancelled, LaunchError
-from runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_files
-from runtime.registry import LAUNCH_ORDER
-from runtime.zenoh_session import free_tcp_port
-from scene.scenario import load_knowledge
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.launcher import Launch, LaunchCancelled, LaunchError
+from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_files
+from shared_attention.runtime.registry import LAUNCH_ORDER
+from shared_attention.runtime.zenoh_session import free_tcp_port
+from shared_attention.scene.scenario import load_knowledge
 
 
 def add_launch_arguments(p: argparse.ArgumentParser) -> None:
@@ -147,7 +147,7 @@ def latest_router() -> str | None:
     """``$SA_ROUTER``, else the router of the newest live launch of this user (None: none)."""
     import os
 
-    from runtime.live_launches import live_launches
+    from shared_attention.runtime.live_launches import live_launches
 
     if os.environ.get("SA_ROUTER"):
         return os.environ["SA_ROUTER"]
@@ -209,7 +209,7 @@ class LiveSession:
         self.run_dir = Path(run_dir)
         self.viewer = None
         if viewer:
-            from runtime.viewer import start_viewer
+            from shared_attention.runtime.viewer import start_viewer
 
             self.viewer = start_viewer(viewer)
         self.deployment = deployment

@@ -12,9 +12,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from interfaces.messages import TaskStats
-from runtime.priority import raise_thread_niceness
-from runtime.ratelimit import RateLimitedLog
+from shared_attention.interfaces.messages import TaskStats
+from shared_attention.runtime.priority import raise_thread_niceness
+from shared_attention.runtime.ratelimit import RateLimitedLog
 
 _libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 

@@ -16,10 +16,9 @@ import threading
 import time
 
 import zenoh
-
-from interfaces import keys
-from runtime.clock import Clock
-from runtime.timesync import (
+from shared_attention.interfaces import keys
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.timesync import (
     DEFAULT_BOUND_MS,
     UNKNOWN,
     Estimate,

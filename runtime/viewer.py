@@ -14,8 +14,8 @@ import subprocess
 import time
 from dataclasses import dataclass
 
-from runtime.recording import rerun_cli
-from runtime.zenoh_session import free_tcp_port
+from shared_attention.runtime.recording import rerun_cli
+from shared_attention.runtime.zenoh_session import free_tcp_port
 
 KINDS = ("native", "web")
 SETTLE_S = 1.5

@@ -23,8 +23,7 @@ def pyrender():
     if not hasattr(np, "infty"):
         np.infty = np.inf  # type: ignore[attr-defined]
     import pyrender as _pyrender
-
-    from scene import gl_poses, gl_uniforms
+    from shared_attention.scene import gl_poses, gl_uniforms
 
     gl_uniforms.install(_pyrender.shader_program.ShaderProgram)  # its locations kept: a quarter of a render's CPU
     gl_poses.install(_pyrender.Scene)  # a node's pose asked twice a render: its matrix, no product

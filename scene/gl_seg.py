@@ -21,8 +21,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-
-from scene.gl import pyrender, read_rg16
+from shared_attention.scene.gl import pyrender, read_rg16
 
 
 def draw_order(scene, drawn) -> list:

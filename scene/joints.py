@@ -5,9 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-
-from interfaces.messages import JointState
-from scene.robot import JOINT_NAMES
+from shared_attention.interfaces.messages import JointState
+from shared_attention.scene.robot import JOINT_NAMES
 
 
 def joint_positions(names: Sequence[str], values: Sequence[float], wanted: Sequence[str] = JOINT_NAMES) -> np.ndarray:

@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
-
-from scene.objects import ObjectModel, Obstacle
-from scene.person import PersonModel, Posture
-from scene.robot import RobotModel
+from shared_attention.scene.objects import ObjectModel, Obstacle
+from shared_attention.scene.person import PersonModel, Posture
+from shared_attention.scene.robot import RobotModel
 
 
 def box(extents_m: np.ndarray, T_world_part: np.ndarray) -> trimesh.Trimesh:

@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
-
-from scene.transforms import make_T
+from shared_attention.scene.transforms import make_T
 
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
 

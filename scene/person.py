@@ -10,8 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from scene.transforms import look_rotation, make_T, transform_points
+from shared_attention.scene.transforms import look_rotation, make_T, transform_points
 
 WRIST_M = 0.06  # from the wrist to the hand's centre
 

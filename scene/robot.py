@@ -14,8 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from scene.transforms import R_BODY_OPTICAL, make_T, rot_y, rot_z
+from shared_attention.scene.transforms import R_BODY_OPTICAL, make_T, rot_y, rot_z
 
 
 @dataclass(frozen=True)

@@ -10,12 +10,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from scene.objects import FACES, ObjectModel, Obstacle, Part, TagModel, tag_pose_on_face
-from scene.person import HAND_CLUSTER_M, PersonModel, Posture
-from scene.robot import NeckLimits, RobotModel, stereo_pair
-from scene.transforms import make_T, rot_y, rot_z
-from scene.yamlread import Node, ScenarioError, load_yaml
+from shared_attention.scene.objects import FACES, ObjectModel, Obstacle, Part, TagModel, tag_pose_on_face
+from shared_attention.scene.person import HAND_CLUSTER_M, PersonModel, Posture
+from shared_attention.scene.robot import NeckLimits, RobotModel, stereo_pair
+from shared_attention.scene.transforms import make_T, rot_y, rot_z
+from shared_attention.scene.yamlread import Node, ScenarioError, load_yaml
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
 TAG_FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagStandard41h12")

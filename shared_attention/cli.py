@@ -21,18 +21,18 @@ import sys
 
 #: command -> the module whose ``main(argv) -> int`` runs it (imported only when used).
 COMMANDS: dict[str, str] = {
-    "launch": "evaluation.session",
-    "ps": "runtime.cli",
-    "call": "runtime.cli",
-    "component": "runtime.cli",
-    "eval": "evaluation.run",
-    "play": "runtime.playback",
-    "export": "modules.ros2.export",
-    "merge": "runtime.recording",
-    "soak": "evaluation.soak",
-    "tags": "modules.viman.cli",
-    "mocap": "modules.mocap_client.cli",
-    "bench": "bench.cli",
+    "launch": "shared_attention.evaluation.session",
+    "ps": "shared_attention.runtime.cli",
+    "call": "shared_attention.runtime.cli",
+    "component": "shared_attention.runtime.cli",
+    "eval": "shared_attention.evaluation.run",
+    "play": "shared_attention.runtime.playback",
+    "export": "shared_attention.modules.ros2.export",
+    "merge": "shared_attention.runtime.recording",
+    "soak": "shared_attention.evaluation.soak",
+    "tags": "shared_attention.modules.viman.cli",
+    "mocap": "shared_attention.modules.mocap_client.cli",
+    "bench": "shared_attention.bench.cli",
 }
 #: commands whose module also reads the command's own name
 WITH_NAME = {"ps", "call", "component"}

@@ -34,16 +34,15 @@ import cv2
 import numpy as np
 import trimesh
 from PIL import Image as PILImage
-
-from scene.gl import GL_LOCK, release_context, shared_renderer
-from scene.gl import pyrender as _import_pyrender
-from scene.meshes import box, person_body_meshes
-from scene.objects import ObjectModel, TagModel
-from scene.person import PersonModel, Posture
-from scene.robot import CameraModel
-from scene.scenario import Knowledge
-from scene.transforms import checked_transform, transform_points
-from sim.tag_texture import quad_size_m, tag_texture_rgb
+from shared_attention.scene.gl import GL_LOCK, release_context, shared_renderer
+from shared_attention.scene.gl import pyrender as _import_pyrender
+from shared_attention.scene.meshes import box, person_body_meshes
+from shared_attention.scene.objects import ObjectModel, TagModel
+from shared_attention.scene.person import PersonModel, Posture
+from shared_attention.scene.robot import CameraModel
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import checked_transform, transform_points
+from shared_attention.sim.tag_texture import quad_size_m, tag_texture_rgb
 
 pyrender = _import_pyrender()
 

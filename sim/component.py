@@ -13,12 +13,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from interfaces.components import SIM
-from runtime.component import ComponentShell, ServiceError
-from sim.core import SimCore
-from sim.truth_clock import TruthClock
-from sim.world import load_scenario
+from shared_attention.interfaces.components import SIM
+from shared_attention.runtime.component import ComponentShell, ServiceError
+from shared_attention.sim.core import SimCore
+from shared_attention.sim.truth_clock import TruthClock
+from shared_attention.sim.world import load_scenario
 
 
 class Simulator(ComponentShell):
@@ -26,7 +25,7 @@ class Simulator(ComponentShell):
 
     @classmethod
     def preload(cls) -> None:
-        from scene.gl import pyrender
+        from shared_attention.scene.gl import pyrender
 
         pyrender()
 
@@ -51,7 +50,7 @@ class Simulator(ComponentShell):
             self.core.start_ns = 2**62
         self.natnet = None
         if a.natnet_port:
-            from sim.natnet_server import NatNetServer
+            from shared_attention.sim.natnet_server import NatNetServer
 
             self.natnet = NatNetServer(
                 "127.0.0.1",
@@ -159,8 +158,8 @@ class Simulator(ComponentShell):
     def _record_input(self, port: str, msg) -> None:
         """With --record-inputs: the published message to rerun (sim/input_record.py)."""
         if self.args.record_inputs:
-            from runtime.recording import ImageRate
-            from sim.input_record import log_input
+            from shared_attention.runtime.recording import ImageRate
+            from shared_attention.sim.input_record import log_input
 
             if not hasattr(self, "_input_images"):
                 self._input_images = ImageRate.from_args(self.args)
@@ -168,8 +167,7 @@ class Simulator(ComponentShell):
 
     def _log_static(self) -> None:
         import rerun as rr
-
-        from scene.meshes import obstacle_mesh
+        from shared_attention.scene.meshes import obstacle_mesh
 
         for ob in self.core.knowledge.obstacles:
             m = obstacle_mesh(ob)

@@ -13,8 +13,7 @@ import threading
 from dataclasses import replace
 
 import numpy as np
-
-from interfaces.messages import (
+from shared_attention.interfaces.messages import (
     CameraInfo,
     GroundTruth,
     Image,
@@ -26,16 +25,16 @@ from interfaces.messages import (
     StereoImages,
     TruthWatch,
 )
-from scene.robot import JOINT_NAMES
-from scene.transforms import pose_from_T
-from sim import natnet_packets as nn
-from sim.expect import Expectations, statements
-from sim.gaze_response import GazeResponder, Response, visible_if_looked_at
-from sim.markers import MarkerSynth, natnet_frame_persons, natnet_models
-from sim.neck import NeckPlant
-from sim.player import WorldPlayer, WorldState
-from sim.truth import TruthOracle, TruthTick
-from sim.world import Scenario
+from shared_attention.scene.robot import JOINT_NAMES
+from shared_attention.scene.transforms import pose_from_T
+from shared_attention.sim import natnet_packets as nn
+from shared_attention.sim.expect import Expectations, statements
+from shared_attention.sim.gaze_response import GazeResponder, Response, visible_if_looked_at
+from shared_attention.sim.markers import MarkerSynth, natnet_frame_persons, natnet_models
+from shared_attention.sim.neck import NeckPlant
+from shared_attention.sim.player import WorldPlayer, WorldState
+from shared_attention.sim.truth import TruthOracle, TruthTick
+from shared_attention.sim.world import Scenario
 
 
 def pose(T: np.ndarray) -> Pose:
@@ -200,7 +199,7 @@ class SimCore:
 
     def _ensure_renderer(self) -> None:
         if self._renderer is None:
-            from sim.camera_render import StereoRenderer  # pyrender: only in the process that renders
+            from shared_attention.sim.camera_render import StereoRenderer  # pyrender: only in the process that renders
 
             self._renderer = StereoRenderer(
                 self.knowledge, noise_sigma=self.image_noise, blur_px=self.image_blur, seed=self.seed

@@ -11,8 +11,8 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-from sim.player import WorldPlayer
-from sim.world import Gaze
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import Gaze
 
 SLACK_S = 0.2  # a truth tick and the streak's quantisation, after the dwell
 

@@ -13,12 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from scene.person import PersonModel
-from scene.transforms import make_T, rot_y, rot_z
-from sim.player import WorldState, gaze_angles
-from sim.truth import TruthOracle, angle_to
-from sim.world import RespondsToGaze
+from shared_attention.scene.person import PersonModel
+from shared_attention.scene.transforms import make_T, rot_y, rot_z
+from shared_attention.sim.player import WorldState, gaze_angles
+from shared_attention.sim.truth import TruthOracle, angle_to
+from shared_attention.sim.world import RespondsToGaze
 
 EYE_CONTACT_DEG = 8.0
 OBJECT_DEG = 6.0

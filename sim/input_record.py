@@ -13,10 +13,9 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 import rerun as rr
-
-from interfaces.codec import encode
-from runtime.recording import ImageRate, compress_payload
-from runtime.rerun_blueprint import set_time_ns
+from shared_attention.interfaces.codec import encode
+from shared_attention.runtime.recording import ImageRate, compress_payload
+from shared_attention.runtime.rerun_blueprint import set_time_ns
 
 
 def log_input(stream: rr.RecordingStream, port: str, msg, images: ImageRate | None = None) -> None:

@@ -13,8 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from scene.person import PersonModel, Posture
+from shared_attention.scene.person import PersonModel, Posture
 
 
 @dataclass(frozen=True)
@@ -84,7 +83,7 @@ def natnet_model(person: PersonModel, rigid_body_id: int = 1, up_axis: str = "y"
 def natnet_models(persons: list[PersonModel], up_axis: str = "y", cap: str = "rigid-body", first_id: int = 1):
     """NatNet model definitions of every person's cap: with ``cap="rigid-body"`` one marker set
     ``cap_<name>`` and one rigid body (id ``first_id + k``, in the persons' order) each."""
-    from sim import natnet_packets as nn
+    from shared_attention.sim import natnet_packets as nn
 
     if cap == "markers":
         return nn.model_definitions([], [])
@@ -137,8 +136,8 @@ def natnet_frame_persons(
     person (ids as ``natnet_models``), each cap's markers under its body's model id, every loose
     point (strays, wrists) under model id 0; with ``cap="markers"`` the one unlabelled cloud
     (``cloud_m``, the same points as the Zenoh frame, or the samples' points in order)."""
-    from scene.transforms import pose_from_T
-    from sim import natnet_packets as nn
+    from shared_attention.scene.transforms import pose_from_T
+    from shared_attention.sim import natnet_packets as nn
 
     R = _to_streamed(up_axis)
 

@@ -18,7 +18,7 @@ import socket
 import threading
 import time
 
-from sim import natnet_packets as nn
+from shared_attention.sim import natnet_packets as nn
 
 log = logging.getLogger(__name__)
 

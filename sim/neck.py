@@ -12,8 +12,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-
-from scene.robot import JOINT_NAMES, NeckLimits
+from shared_attention.scene.robot import JOINT_NAMES, NeckLimits
 
 
 class NeckPlant:

@@ -15,11 +15,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
-from scene.robot import CameraModel
-from scene.transforms import R_BODY_OPTICAL, look_rotation, make_T
-from sim.camera_render import StereoRenderer
-from sim.world import load_scenario
+from shared_attention.scene.robot import CameraModel
+from shared_attention.scene.transforms import R_BODY_OPTICAL, look_rotation, make_T
+from shared_attention.sim.camera_render import StereoRenderer
+from shared_attention.sim.world import load_scenario
 
 
 def eyes_camera(width: int, height: int, hfov_deg: float) -> CameraModel:

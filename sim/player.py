@@ -21,12 +21,11 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-
-from scene.person import PersonModel, Posture
-from scene.scenario import Knowledge
-from scene.transforms import make_T, rot_x, rot_y, rot_z, transform_points
-from sim.motion import Jitter, min_jerk
-from sim.world import Gaze, World
+from shared_attention.scene.person import PersonModel, Posture
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import make_T, rot_x, rot_y, rot_z, transform_points
+from shared_attention.sim.motion import Jitter, min_jerk
+from shared_attention.sim.world import Gaze, World
 
 
 @dataclass(frozen=True)

@@ -20,13 +20,12 @@ object placed in front of it, when the scene placed one).
 from __future__ import annotations
 
 import numpy as np
-
-from scene.scenario import BUILTIN_DIR
-from sim.expect import hold_windows
-from sim.player import WorldPlayer
-from sim.tag_check import tag_views
-from sim.truth import SceneMeshes, TruthOracle, truth_timeline
-from sim.world import parse_scenario
+from shared_attention.scene.scenario import BUILTIN_DIR
+from shared_attention.sim.expect import hold_windows
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.tag_check import tag_views
+from shared_attention.sim.truth import SceneMeshes, TruthOracle, truth_timeline
+from shared_attention.sim.world import parse_scenario
 
 TABLE_X = (0.45, 1.05)  # usable table area (world), the table being face_to_face's
 TABLE_Y = (-0.40, 0.40)
@@ -162,7 +161,7 @@ REQUEST_TAIL_S = 2.0
 
 def _request(rng: np.random.Generator, objs: list[dict], at_s: float, sc, player) -> dict:
     """A direct_attention request for a random object, its expect decided by the truth."""
-    from sim.gaze_response import visible_if_looked_at
+    from shared_attention.sim.gaze_response import visible_if_looked_at
 
     o = objs[int(rng.integers(len(objs)))]
     ts = sc.world.truth

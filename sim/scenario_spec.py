@@ -42,7 +42,7 @@ def resolve_scenario(spec: str, run_dir: Path) -> str:
     rnd = parse_random(spec)
     if rnd is None:
         return spec
-    from sim.random_scene import random_scenario
+    from shared_attention.sim.random_scene import random_scenario
 
     path = Path(run_dir) / "scenario.yaml"
     path.write_text(random_scenario(*rnd, requests=spec.startswith("random+requests:")))

@@ -10,12 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from scene.objects import tag_corners_tag
-from scene.transforms import invert, transform_points
-from sim.player import WorldState
-from sim.raycast import first_hits
-from sim.truth import SceneMeshes
+from shared_attention.scene.objects import tag_corners_tag
+from shared_attention.scene.transforms import invert, transform_points
+from shared_attention.sim.player import WorldState
+from shared_attention.sim.raycast import first_hits
+from shared_attention.sim.truth import SceneMeshes
 
 
 @dataclass(frozen=True)

@@ -38,13 +38,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import trimesh
-
-from scene.meshes import obstacle_mesh, person_head_mesh
-from scene.scenario import Knowledge
-from scene.transforms import R_BODY_OPTICAL, make_T
-from sim.player import WorldState
-from sim.raycast import RayMesh, convex_distances, ray_triangles
-from sim.truth_attention import DwellAttention, DwellRules, instant_choice
+from shared_attention.scene.meshes import obstacle_mesh, person_head_mesh
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import R_BODY_OPTICAL, make_T
+from shared_attention.sim.player import WorldState
+from shared_attention.sim.raycast import RayMesh, convex_distances, ray_triangles
+from shared_attention.sim.truth_attention import DwellAttention, DwellRules, instant_choice
 
 
 def ray_grid(eye: np.ndarray, centre: np.ndarray, radius_m: float, n: int) -> np.ndarray:

@@ -12,11 +12,10 @@ import sys
 import time
 
 import numpy as np
-
-from sim.expect import expected_at, statements
-from sim.player import WorldPlayer
-from sim.truth import TruthOracle
-from sim.world import load_scenario
+from shared_attention.sim.expect import expected_at, statements
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.truth import TruthOracle
+from shared_attention.sim.world import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

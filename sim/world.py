@@ -14,10 +14,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-
-from scene.scenario import Knowledge, parse_knowledge, resolve
-from scene.transforms import make_T, rot_z
-from scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
+from shared_attention.scene.scenario import Knowledge, parse_knowledge, resolve
+from shared_attention.scene.transforms import make_T, rot_z
+from shared_attention.scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
 
 HANDS = ("left", "right")
 TIMELINE_KINDS = ("look_at", "hand", "move", "request")

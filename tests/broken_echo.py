@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bench.echo import Echo
+from shared_attention.bench.echo import Echo
 
 
 class EchoWithoutCount(Echo):

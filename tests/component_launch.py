@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from pathlib import Path
 
-from runtime.client import Client
-from runtime.launcher import Launch
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.launcher import Launch
 
 
 def launched_component(name: str, run_dir: Path) -> Iterator[tuple[Launch, Client]]:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from shared_attention.modules.mocap_client.sources.natnet import NatNetSource
 
-from modules.mocap_client.sources.natnet import NatNetSource
 from tests.test_mocap_natnet_spec import RATE_HZ, SpecServer, _run
 
 

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import rerun as rr
-
-from interfaces.declaration import Component, Task
-from runtime.component import ComponentShell
+from shared_attention.interfaces.declaration import Component, Task
+from shared_attention.runtime.component import ComponentShell
 
 PROBE = Component(name="probe", doc="logs /probe/value at 100 Hz", tasks=(Task("log", 0.01),))
 

@@ -52,7 +52,14 @@ def imports_of(source: str, module: str) -> list[tuple[int, str]]:
             else:
                 name = node.module or ""
             out.append((node.lineno, name))
-    return [(line, name) for line, name in out if name.split(".")[0] in PACKAGES]
+    named = [(line, _short(name)) for line, name in out]
+    return [(line, name) for line, name in named if name.split(".")[0] in PACKAGES]
+
+
+def _short(name: str) -> str:
+    """``shared_attention.runtime.cli`` -> ``runtime.cli``: the layers are the repository's folders."""
+    head, _, rest = name.partition(".")
+    return rest if head == "shared_attention" and rest.split(".")[0] in PACKAGES else name
 
 
 def violations(files: dict[str, str]) -> list[str]:

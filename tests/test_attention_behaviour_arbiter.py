@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from modules.attention_behaviour.arbiter import Arbiter, FollowPolicy, PolicyError
+from shared_attention.modules.attention_behaviour.arbiter import Arbiter, FollowPolicy, PolicyError
 
 S = 1_000_000_000
 REST = (1.0, 0.0, 1.0)

@@ -13,14 +13,14 @@ import time
 import pytest
 import rerun as rr
 import zenoh
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import decode, encode
+from shared_attention.interfaces.messages import BehaviourState, HeadPose, HeadTarget, Pose
+from shared_attention.modules.attention_behaviour.component import AttentionBehaviour
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.zenoh_session import client_config, free_tcp_port, router_config
+from shared_attention.scene.scenario import load_knowledge
 
-from interfaces import keys
-from interfaces.codec import decode, encode
-from interfaces.messages import BehaviourState, HeadPose, HeadTarget, Pose
-from modules.attention_behaviour.component import AttentionBehaviour
-from runtime.clock import Clock
-from runtime.zenoh_session import client_config, free_tcp_port, router_config
-from scene.scenario import load_knowledge
 from tests.waiting import wait_until
 
 KNOWLEDGE = load_knowledge("face_to_face")

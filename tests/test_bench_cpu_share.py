@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bench.cpu_share import TICKS_PER_S, component_of, parse_stat, shares, snapshot
+from shared_attention.bench.cpu_share import TICKS_PER_S, component_of, parse_stat, shares, snapshot
 
 
 def _stat(pid: int, comm: str, ticks: int, ppid: int, nice: int = 0) -> str:
@@ -29,15 +29,15 @@ def test_parse_stat_reads_a_comm_with_spaces_and_parentheses():
 
 
 def test_component_of_names_components_spares_and_the_launcher():
-    assert component_of(["python3", "-m", "runtime.run", "geo", "--scenario", "x"]) == "geo"
-    assert component_of(["python3", "-m", "runtime.run", "geo", "--standby"]) == "geo*"
+    assert component_of(["python3", "-m", "shared_attention.runtime.run", "geo", "--scenario", "x"]) == "geo"
+    assert component_of(["python3", "-m", "shared_attention.runtime.run", "geo", "--standby"]) == "geo*"
     assert component_of(["python3", "-m", "shared_attention.cli", "launch", "face_to_face"]) == "launcher"
     assert component_of(["bash", "-c", "sleep 1"]) is None
 
 
 def test_shares_per_component_and_thread_over_a_window(tmp_path):
     launch = ["python3", "-m", "shared_attention.cli", "launch", "x"]
-    geo = ["python3", "-m", "runtime.run", "geo"]
+    geo = ["python3", "-m", "shared_attention.runtime.run", "geo"]
     _proc(tmp_path / "a", 100, 1, launch, {100: ("python3", 0)})
     _proc(tmp_path / "a", 101, 100, geo, {101: ("python3", 10), 102: ("task-assess", 50), 103: ("rx-0", 5)})
     _proc(tmp_path / "a", 200, 1, geo, {200: ("python3", 999)})  # another session's: not ours

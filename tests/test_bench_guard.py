@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bench.guard import best_of, over
+from shared_attention.bench.guard import best_of, over
 
 
 def test_a_ratio_within_the_slack_passes_and_one_beyond_it_fails() -> None:

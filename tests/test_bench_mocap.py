@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from bench import mocap
+from shared_attention.bench import mocap
 
 
 def test_mocap_bench_json_rows_carry_the_goals(capsys):

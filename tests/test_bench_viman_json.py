@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from bench import viman
+from shared_attention.bench import viman
 
 
 def test_viman_bench_json_row_carries_the_goal(capsys):

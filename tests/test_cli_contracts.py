@@ -11,16 +11,16 @@ import sys
 import time
 
 import pytest
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.messages import JointState
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.zenoh_session import free_tcp_port
 
-from interfaces import keys
-from interfaces.codec import encode
-from interfaces.messages import JointState
-from runtime.client import Client
-from runtime.launcher import Launch
-from runtime.zenoh_session import free_tcp_port
 from tests.waiting import wait_until
 
-ECHO = "bench.echo:Echo"
+ECHO = "shared_attention.bench.echo:Echo"
 CALL_LIMIT_S = 10.0
 
 
@@ -55,7 +55,7 @@ def _alive(pid: int) -> bool:
 def call(router: str, *args: str) -> tuple[subprocess.CompletedProcess, float]:
     t0 = time.monotonic()
     p = subprocess.run(
-        [sys.executable, "-m", "runtime.cli", "call", *args, "--router", router],
+        [sys.executable, "-m", "shared_attention.runtime.cli", "call", *args, "--router", router],
         capture_output=True,
         text=True,
         timeout=CALL_LIMIT_S + 20,
@@ -196,7 +196,7 @@ def test_a_component_whose_code_misses_a_declared_activity_fails_at_start(tmp_pa
         [
             sys.executable,
             "-m",
-            "runtime.run",
+            "shared_attention.runtime.run",
             "tests.broken_echo:EchoWithoutCount",
             "--router",
             f"tcp/127.0.0.1:{free_tcp_port()}",

@@ -18,11 +18,11 @@ import time
 from pathlib import Path
 
 import pytest
+from shared_attention.runtime.launcher import Launch
 
-from runtime.launcher import Launch
 from tests.waiting import wait_until
 
-ECHO = "bench.echo:Echo"
+ECHO = "shared_attention.bench.echo:Echo"
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -105,8 +105,9 @@ class socket_port:
 SECOND_LAUNCH = """
 import sys, time
 from pathlib import Path
-from runtime.launcher import Launch
-lc = Launch(["echo"], Path(sys.argv[1]), spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True)
+from shared_attention.runtime.launcher import Launch
+lc = Launch(["echo"], Path(sys.argv[1]), spec={"echo": "shared_attention.bench.echo:Echo"},
+            record_rrd=False, quiet=True)
 lc.start(timeout_s=30)
 print("up", flush=True)
 time.sleep(120)

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import pytest
-
-from interfaces.codec import DecodeError, _finite_fast, decode, encode
-from interfaces.messages import HeadPose, JointState, MarkerFrame, Pose
+from shared_attention.interfaces.codec import DecodeError, _finite_fast, decode, encode
+from shared_attention.interfaces.messages import HeadPose, JointState, MarkerFrame, Pose
 
 
 def test_huge_but_finite_floats_are_accepted_though_their_sum_overflows() -> None:

@@ -6,10 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
-
-from evaluation.deploy_files import write_deployment
-from runtime.deployment import check_deployment_file, load_deployment
-from scene.yamlread import ScenarioError
+from shared_attention.evaluation.deploy_files import write_deployment
+from shared_attention.runtime.deployment import check_deployment_file, load_deployment
+from shared_attention.scene.yamlread import ScenarioError
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +91,7 @@ def test_the_example_in_deploy_loads():
 
 
 def test_ps_clock_cell_and_one_row_per_component():
-    from runtime.cli import _clock_cell, _dedupe
+    from shared_attention.runtime.cli import _clock_cell, _dedupe
 
     ok = {"clock_offset_ms": "-249.985", "clock_uncertainty_ms": "0.124", "clock_ok": "true"}
     assert _clock_cell(ok) == "-249.985   0.124"

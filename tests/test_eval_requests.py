@@ -3,11 +3,11 @@ suggested spot, the request tallies, and random scenes that carry a request."""
 
 from __future__ import annotations
 
-from evaluation.requests import suggestion_seen, verdict
-from evaluation.run import format_requests, judge
-from sim.random_scene import random_scenario
-from sim.scenario_spec import parse_random, scenario_name
-from sim.world import load_scenario, parse_scenario
+from shared_attention.evaluation.requests import suggestion_seen, verdict
+from shared_attention.evaluation.run import format_requests, judge
+from shared_attention.sim.random_scene import random_scenario
+from shared_attention.sim.scenario_spec import parse_random, scenario_name
+from shared_attention.sim.world import load_scenario, parse_scenario
 
 
 def test_verdict_against_expect_and_hidden_by():

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from evaluation.eye_contact import robot_phases, score_mutual_gaze
-from evaluation.monitor import Sample
-from interfaces.messages import BehaviourState, GroundTruth, InteractionEvent, Pose
+from shared_attention.evaluation.eye_contact import robot_phases, score_mutual_gaze
+from shared_attention.evaluation.monitor import Sample
+from shared_attention.interfaces.messages import BehaviourState, GroundTruth, InteractionEvent, Pose
 
 S = 1_000_000_000
 

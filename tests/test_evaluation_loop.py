@@ -26,7 +26,7 @@ def _running(pid: int) -> bool:
     except OSError:
         return False
     state = stat.rsplit(")", 1)[1].split()[0]
-    return b"runtime.run" in cmdline and state != "Z"
+    return b"shared_attention.runtime.run" in cmdline and state != "Z"
 
 
 @pytest.mark.timeout(150)

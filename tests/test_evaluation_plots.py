@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import cv2
 import pytest
-
-from evaluation.monitor import Recorder, Sample
-from evaluation.plots import plot_name, plot_run
-from interfaces.messages import Attention, GroundTruth, HeadTarget, Pose
+from shared_attention.evaluation.monitor import Recorder, Sample
+from shared_attention.evaluation.plots import plot_name, plot_run
+from shared_attention.interfaces.messages import Attention, GroundTruth, HeadTarget, Pose
 
 POSE = Pose(position_m=(0.0, 0.0, 1.2), quat_xyzw=(0.0, 0.0, 0.0, 1.0))
 
@@ -80,10 +79,10 @@ def test_plot_run_without_truth_says_so(tmp_path):
 
 
 def test_plot_gaze_draws_the_robot_line_of_sight_per_behaviour(tmp_path):
-    from evaluation.plots import plot_gaze
-    from interfaces.messages import BehaviourState, JointState
-    from scene.robot import JOINT_NAMES
-    from scene.scenario import load_knowledge
+    from shared_attention.evaluation.plots import plot_gaze
+    from shared_attention.interfaces.messages import BehaviourState, JointState
+    from shared_attention.scene.robot import JOINT_NAMES
+    from shared_attention.scene.scenario import load_knowledge
 
     k = load_knowledge("face_to_face")
     rec = _records()

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
-
-from evaluation.monitor import Recorder, Sample
-from evaluation.run import format_table, judge, plan
-from evaluation.scoring import score
-from evaluation.thresholds import PAPER, failures
-from interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadTarget, Pose
+from shared_attention.evaluation.monitor import Recorder, Sample
+from shared_attention.evaluation.run import format_table, judge, plan
+from shared_attention.evaluation.scoring import score
+from shared_attention.evaluation.thresholds import PAPER, failures
+from shared_attention.interfaces.messages import Attention, AttentionEvent, GroundTruth, HeadTarget, Pose
 
 S = 1_000_000_000
 T0 = 5 * S
@@ -297,8 +296,8 @@ def test_rows_carry_the_latency_goal_beside_the_verdict():
 
 
 def test_stage_latencies_split_the_marker_path():
-    from evaluation.latency import stage_latencies_ms
-    from interfaces.messages import HeadPose
+    from shared_attention.evaluation.latency import stage_latencies_ms
+    from shared_attention.interfaces.messages import HeadPose
 
     rec = recording(latency_ms=[40.0] * 10)
     for k in range(10):
@@ -340,7 +339,7 @@ def test_a_run_with_nothing_attended_times_the_no_target_head_targets():
 
 
 def _switch(t_ns: int, behaviour: str, person: str = "alice") -> Sample:
-    from interfaces.messages import BehaviourState
+    from shared_attention.interfaces.messages import BehaviourState
 
     return Sample(t_ns, BehaviourState(stamp_ns=t_ns, behaviour=behaviour, reason="test", person=person, switched=True))
 
@@ -397,8 +396,8 @@ def test_whoever_the_behaviour_follows_must_share_not_only_the_first_person(foll
 def test_the_progress_line_shows_each_persons_truth_beside_the_same_persons_geo():
     from types import SimpleNamespace as NS
 
-    from evaluation.monitor import Monitor
-    from evaluation.session import progress_line
+    from shared_attention.evaluation.monitor import Monitor
+    from shared_attention.evaluation.session import progress_line
 
     mon = Monitor.__new__(Monitor)  # no Zenoh: only its records
     mon.rec = Recorder()
@@ -416,10 +415,10 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
     a file that is not such a record is refused, naming it."""
     import shutil
 
-    from evaluation.rescore import main as rescore_main
-    from evaluation.rescore import rescore
-    from evaluation.session import RECORD_FILE, load_record, save_record
-    from scene.scenario import BUILTIN_DIR
+    from shared_attention.evaluation.rescore import main as rescore_main
+    from shared_attention.evaluation.rescore import rescore
+    from shared_attention.evaluation.session import RECORD_FILE, load_record, save_record
+    from shared_attention.scene.scenario import BUILTIN_DIR
 
     rec = recording(unshared=(5.0, 6.0))
     save_record(rec, tmp_path)
@@ -446,7 +445,7 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
 
 
 def test_a_run_whose_truth_starved_gets_a_note_once():
-    from evaluation.run import starved_truth_notes
+    from shared_attention.evaluation.run import starved_truth_notes
 
     rows = [
         {"spec": "three_people", "seed": 0, "person": p, "truth_rate_hz": 4.9, "truth_max_gap_s": 1.33}

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from evaluation.faults import garbage, gaze_scenario, subscribed_keys
-from interfaces.codec import DecodeError, decode
-from interfaces.messages import JointState
-from runtime.registry import LAUNCH_ORDER
-from scene.scenario import load_root
+from shared_attention.evaluation.faults import garbage, gaze_scenario, subscribed_keys
+from shared_attention.interfaces.codec import DecodeError, decode
+from shared_attention.interfaces.messages import JointState
+from shared_attention.runtime.registry import LAUNCH_ORDER
+from shared_attention.scene.scenario import load_root
 
 
 def test_every_in_port_key_is_covered():

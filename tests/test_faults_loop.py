@@ -14,15 +14,15 @@ import subprocess
 import time
 
 import pytest
+from shared_attention.evaluation.faults import gaze_scenario, rejected_total, storm, subscribed_keys, wait_restarted
+from shared_attention.evaluation.loop_health import LoopHealth
+from shared_attention.evaluation.monitor import Monitor
+from shared_attention.interfaces.messages import JointCommand
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.recording import rerun_cli
+from shared_attention.runtime.registry import LAUNCH_ORDER
 
-from evaluation.faults import gaze_scenario, rejected_total, storm, subscribed_keys, wait_restarted
-from evaluation.loop_health import LoopHealth
-from evaluation.monitor import Monitor
-from interfaces.messages import JointCommand
-from runtime.client import Client
-from runtime.launcher import Launch
-from runtime.recording import rerun_cli
-from runtime.registry import LAUNCH_ORDER
 from tests.waiting import wait_until
 
 TARGET = "toolbox"
@@ -114,7 +114,7 @@ def test_garbage_storm_on_every_key_is_counted_and_survived(loop):
 
 def test_markers_occluded_head_pose_stale_attention_kept_head_holds(loop):
     launch, client, watch = loop
-    from interfaces.messages import Attention, HeadPose
+    from shared_attention.interfaces.messages import Attention, HeadPose
 
     poses = client.collect("mocap_client", "head_pose", HeadPose)
     atts = client.collect("geo", "attention", Attention)

@@ -9,17 +9,17 @@ import threading
 import time
 
 import zenoh
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.declaration import InPort
+from shared_attention.interfaces.messages import HeadPose, JointState
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.ports import InPortBinding
+from shared_attention.runtime.ratelimit import RateLimitedLog
+from shared_attention.runtime.session import component_args
+from shared_attention.runtime.zenoh_session import free_tcp_port
 
-from interfaces import keys
-from interfaces.codec import encode
-from interfaces.declaration import InPort
-from interfaces.messages import HeadPose, JointState
-from runtime.client import Client
-from runtime.launcher import Launch
-from runtime.ports import InPortBinding
-from runtime.ratelimit import RateLimitedLog
-from runtime.session import component_args
-from runtime.zenoh_session import free_tcp_port
 from tests.waiting import wait_until
 
 
@@ -71,7 +71,9 @@ def test_natnet_drop_and_the_mocap_source_reconnects(tmp_path):
 
 
 def test_blocked_subscriber_never_stalls_the_producer(tmp_path):
-    launch = Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True)
+    launch = Launch(
+        ["echo"], tmp_path / "run", spec={"echo": "shared_attention.bench.echo:Echo"}, record_rrd=False, quiet=True
+    )
     try:
         launch.start(timeout_s=60)
         release = threading.Event()

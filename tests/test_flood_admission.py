@@ -11,15 +11,15 @@ import time
 
 import pytest
 import zenoh
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.declaration import InPort
+from shared_attention.interfaces.messages import JointState
+from shared_attention.runtime.admission import Admission, TokenBucket
+from shared_attention.runtime.heap import HeapTrimmer, rss_bytes
+from shared_attention.runtime.ports import InPortBinding
+from shared_attention.runtime.ratelimit import RateLimitedLog
 
-from interfaces import keys
-from interfaces.codec import encode
-from interfaces.declaration import InPort
-from interfaces.messages import JointState
-from runtime.admission import Admission, TokenBucket
-from runtime.heap import HeapTrimmer, rss_bytes
-from runtime.ports import InPortBinding
-from runtime.ratelimit import RateLimitedLog
 from tests.waiting import wait_until
 
 
@@ -169,7 +169,7 @@ def test_what_a_trim_cannot_give_back_becomes_the_floor():
 
 _HOLD_PROBE = """
 import ctypes, sys
-from runtime.heap import hold_freed_heap, rss_bytes
+from shared_attention.runtime.heap import hold_freed_heap, rss_bytes
 held = sys.argv[1] == "hold" and hold_freed_heap()
 block = bytearray(6 << 20)  # a big message: under MMAP_THRESHOLD_BYTES, so from the heap once held
 for i in range(0, len(block), 4096):

@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from scene.yamlread import ScenarioError
-from sim.gaze_response import GazeResponder, visible_if_looked_at
-from sim.player import WorldPlayer
-from sim.truth import TruthOracle
-from sim.world import RespondsToGaze, load_scenario, parse_scenario
+from shared_attention.scene.yamlread import ScenarioError
+from shared_attention.sim.gaze_response import GazeResponder, visible_if_looked_at
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.truth import TruthOracle
+from shared_attention.sim.world import RespondsToGaze, load_scenario, parse_scenario
 
 EYES = np.array([1.6, 0.0, 1.2])
 CUP = np.array([0.8, -0.3, 0.8])

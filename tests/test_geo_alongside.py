@@ -7,14 +7,13 @@ import threading
 
 import numpy as np
 import pytest
-
-from bench.geo import crowded
-from modules.geo import alongside, perspective
-from modules.geo.alongside import Chooser, Job
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.view import eye_view
-from modules.geo.world_model import WorldModel
-from scene.scenario import load_knowledge
+from shared_attention.bench.geo import crowded
+from shared_attention.modules.geo import alongside, perspective
+from shared_attention.modules.geo.alongside import Chooser, Job
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.scene.scenario import load_knowledge
 
 
 @pytest.fixture(autouse=True)

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-
-from modules.geo.attention import AttentionConfig, AttentionState
-from modules.geo.perspective import ElementAssessment
+from shared_attention.modules.geo.attention import AttentionConfig, AttentionState
+from shared_attention.modules.geo.perspective import ElementAssessment
 
 MS = 1_000_000
 

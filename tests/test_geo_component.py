@@ -10,15 +10,23 @@ import time
 
 import numpy as np
 import pytest
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.components import GEO
+from shared_attention.interfaces.messages import (
+    Attention,
+    HeadPose,
+    HeadTarget,
+    JointState,
+    ObjectPose,
+    ObjectPoses,
+    Pose,
+)
+from shared_attention.runtime.client import Client, ServiceCallError
+from shared_attention.scene.transforms import pose_from_T, transform_points
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import load_scenario
 
-from interfaces import keys
-from interfaces.codec import encode
-from interfaces.components import GEO
-from interfaces.messages import Attention, HeadPose, HeadTarget, JointState, ObjectPose, ObjectPoses, Pose
-from runtime.client import Client, ServiceCallError
-from scene.transforms import pose_from_T, transform_points
-from sim.player import WorldPlayer
-from sim.world import load_scenario
 from tests.component_launch import launched_component
 from tests.waiting import wait_until
 

@@ -7,14 +7,13 @@ import dataclasses
 import msgspec
 import numpy as np
 import pytest
-
-from bench.geo_inputs import FACE_TO_FACE_OBJECTS, head_looking_at, object_poses
-from interfaces.messages import HeadPose, JointState, ObjectPose, ObjectPoses, Pose
-from modules.geo.attention import AttentionConfig
-from modules.geo.engine import GeoEngine
-from modules.geo.world_model import GeoInputError
-from scene.objects import ObjectModel, Part
-from scene.scenario import load_knowledge
+from shared_attention.bench.geo_inputs import FACE_TO_FACE_OBJECTS, head_looking_at, object_poses
+from shared_attention.interfaces.messages import HeadPose, JointState, ObjectPose, ObjectPoses, Pose
+from shared_attention.modules.geo.attention import AttentionConfig
+from shared_attention.modules.geo.engine import GeoEngine
+from shared_attention.modules.geo.world_model import GeoInputError
+from shared_attention.scene.objects import ObjectModel, Part
+from shared_attention.scene.scenario import load_knowledge
 
 OBJECTS = FACE_TO_FACE_OBJECTS
 

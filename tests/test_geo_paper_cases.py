@@ -4,14 +4,13 @@ the true object poses and the head pose looking at each target; GEO itself never
 from __future__ import annotations
 
 import numpy as np
-
-from modules.geo.attention import AttentionConfig, AttentionState
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.perspective import assess
-from modules.geo.view import eye_view
-from modules.geo.world_model import WorldModel
-from sim.player import WorldPlayer
-from sim.world import load_scenario
+from shared_attention.modules.geo.attention import AttentionConfig, AttentionState
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.perspective import assess
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import load_scenario
 
 RATE_HZ = 30.0
 

@@ -7,15 +7,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.perspective import assess
-from modules.geo.silhouette import convex_spans
-from modules.geo.view import View
-from modules.geo.world_model import WorldModel
-from scene.objects import ObjectModel, Obstacle, Part
-from scene.scenario import load_knowledge
-from scene.transforms import R_BODY_OPTICAL, make_T, rot_x, rot_y, rot_z
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.perspective import assess
+from shared_attention.modules.geo.silhouette import convex_spans
+from shared_attention.modules.geo.view import View
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.scene.objects import ObjectModel, Obstacle, Part
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import R_BODY_OPTICAL, make_T, rot_x, rot_y, rot_z
 
 Z = 3.0  # the test scene floats at this height, above the scenario's robot and person
 
@@ -262,9 +261,8 @@ def test_clipped_segments_fill_the_hull_of_the_clipped_solid():
     """A convex part across the near plane: the row spans of its clipped segments (GEO's batched
     pass) are those of the clipped solid's hull (``convex_spans``), row by row."""
     import trimesh
-
-    from modules.geo.elements import ElementPart
-    from modules.geo.silhouette import clipped_segments, edge_spans
+    from shared_attention.modules.geo.elements import ElementPart
+    from shared_attention.modules.geo.silhouette import clipped_segments, edge_spans
 
     rng = np.random.default_rng(5)
     view = _view()

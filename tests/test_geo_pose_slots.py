@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-
-from interfaces.messages import HeadPose, Pose
-from modules.geo.pose_slots import HeadPoseSlots
+from shared_attention.interfaces.messages import HeadPose, Pose
+from shared_attention.modules.geo.pose_slots import HeadPoseSlots
 
 PERIOD_NS = 33_333_333
 

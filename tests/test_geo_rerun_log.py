@@ -7,10 +7,10 @@ changes and at least once a second of stamps; the masks only for the candidates.
 from __future__ import annotations
 
 import rerun as rr
+from shared_attention.modules.geo.engine import GeoEngine
+from shared_attention.modules.geo.rerun_log import BOX_EVERY_NS, LogMemo, log_person_cycle
+from shared_attention.scene.scenario import load_knowledge
 
-from modules.geo.engine import GeoEngine
-from modules.geo.rerun_log import BOX_EVERY_NS, LogMemo, log_person_cycle
-from scene.scenario import load_knowledge
 from tests.test_geo_engine import _head, _objects
 
 

@@ -4,12 +4,12 @@ gazing at each other, joint attention."""
 from __future__ import annotations
 
 import numpy as np
+from shared_attention.bench.geo_inputs import head_looking_at
+from shared_attention.interfaces.messages import HeadPose, JointState
+from shared_attention.modules.geo.engine import GeoEngine
+from shared_attention.modules.geo.social import Relation, SocialState, relations_now
+from shared_attention.scene.scenario import load_knowledge
 
-from bench.geo_inputs import head_looking_at
-from interfaces.messages import HeadPose, JointState
-from modules.geo.engine import GeoEngine
-from modules.geo.social import Relation, SocialState, relations_now
-from scene.scenario import load_knowledge
 from tests.test_geo_engine import OBJECTS, _cycle, _objects
 
 K = load_knowledge("face_to_face")
@@ -110,9 +110,8 @@ def test_joint_attention_group_changes_end_and_start_with_since():
 
 def test_two_persons_on_the_same_object_is_joint_attention_and_each_is_named():
     import rerun as rr
-
-    from bench.geo_persons import seated
-    from modules.geo.rerun_log import log_joint_attention
+    from shared_attention.bench.geo_persons import seated
+    from shared_attention.modules.geo.rerun_log import log_joint_attention
 
     k2 = seated(K, 2)
     eng = GeoEngine(k2)
@@ -142,7 +141,7 @@ def test_interleaved_cycles_one_person_each_still_see_joint_attention():
     """With several persons, GEO's cycles interleave (one person each, modules/geo/pose_slots.py):
     the social relations weigh every person's latest decision, not only this cycle's; and each
     person's cycle goes out (``decided``) in the order asked, as soon as it is decided."""
-    from bench.geo_persons import seated
+    from shared_attention.bench.geo_persons import seated
 
     k2 = seated(K, 2)
     eng = GeoEngine(k2)
@@ -167,7 +166,7 @@ def test_interleaved_cycles_one_person_each_still_see_joint_attention():
 
 def _two_persons_robot_between_cup_and_box():
     """Two seated persons; the robot looks between the cup and the small box (both in its cone)."""
-    from bench.geo_persons import seated
+    from shared_attention.bench.geo_persons import seated
 
     k2 = seated(K, 2)
     eng = GeoEngine(k2)

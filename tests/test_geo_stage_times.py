@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from modules.geo.stage_times import StageTimes, from_info
+from shared_attention.modules.geo.stage_times import StageTimes, from_info
 
 MS = 1_000_000
 

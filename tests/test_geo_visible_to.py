@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from bench.geo_inputs import head_looking_at, object_poses
-from modules.geo.engine import GeoEngine
-from modules.geo.visible_to import seen_by, visible_to
-from modules.geo.world_model import GeoInputError
-from scene.scenario import load_knowledge
+from shared_attention.bench.geo_inputs import head_looking_at, object_poses
+from shared_attention.modules.geo.engine import GeoEngine
+from shared_attention.modules.geo.visible_to import seen_by, visible_to
+from shared_attention.modules.geo.world_model import GeoInputError
+from shared_attention.scene.scenario import load_knowledge
 
 # occluded_cup's world: the toolbox hides the cup from alice
 OCCLUDED = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}

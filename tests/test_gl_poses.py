@@ -6,9 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-
-from scene.gl import pyrender
-from scene.transforms import make_T, rot_x, rot_z
+from shared_attention.scene.gl import pyrender
+from shared_attention.scene.transforms import make_T, rot_x, rot_z
 
 
 def test_world_pose_of_every_node_as_pyrender_computes_it():

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from bench.geo import crowded
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.view import eye_view
-from modules.geo.world_model import WorldModel
-from scene.scenario import load_knowledge
-from scene.transforms import make_T, rot_y, rot_z
+from shared_attention.bench.geo import crowded
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import make_T, rot_y, rot_z
 
 
 @pytest.mark.parametrize(("scenario", "objects"), [("face_to_face", 0), ("occluded_cup", 0), ("face_to_face", 30)])

@@ -6,13 +6,12 @@ from __future__ import annotations
 from contextlib import contextmanager
 
 import numpy as np
-
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.view import eye_view
-from modules.geo.world_model import WorldModel
-from scene.gl import pyrender
-from sim.camera_render import StereoRenderer
-from sim.world import load_scenario
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.scene.gl import pyrender
+from shared_attention.sim.camera_render import StereoRenderer
+from shared_attention.sim.world import load_scenario
 
 
 @contextmanager

@@ -9,24 +9,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from interfaces.codec import decode, encode
-from interfaces.messages import HeadPose
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.perspective import assess
-from modules.geo.view import eye_view
-from modules.geo.world_model import GeoInputError, WorldModel
-from modules.mocap_client.cap_model import from_person
-from modules.mocap_client.hand_clusters import HandClusterTracker
-from modules.mocap_client.head_pose import head_pose_message
-from modules.mocap_client.tracker import MultiTracker
-from modules.mocap_client.wrists import hand_trackers
-from scene.scenario import BUILTIN_DIR, ScenarioError
-from scene.transforms import T_from_pose, look_rotation, make_T
-from sim.markers import MarkerSynth
-from sim.player import WorldPlayer
-from sim.truth import TruthOracle
-from sim.world import load_scenario, parse_scenario
+from shared_attention.interfaces.codec import decode, encode
+from shared_attention.interfaces.messages import HeadPose
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.perspective import assess
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import GeoInputError, WorldModel
+from shared_attention.modules.mocap_client.cap_model import from_person
+from shared_attention.modules.mocap_client.hand_clusters import HandClusterTracker
+from shared_attention.modules.mocap_client.head_pose import head_pose_message
+from shared_attention.modules.mocap_client.tracker import MultiTracker
+from shared_attention.modules.mocap_client.wrists import hand_trackers
+from shared_attention.scene.scenario import BUILTIN_DIR, ScenarioError
+from shared_attention.scene.transforms import T_from_pose, look_rotation, make_T
+from shared_attention.sim.markers import MarkerSynth
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.truth import TruthOracle
+from shared_attention.sim.world import load_scenario, parse_scenario
 
 
 def test_the_wrist_and_the_cluster_give_the_hand_back():
@@ -143,7 +142,7 @@ def test_real_vicon_wrist_bar_and_finger_markers_as_hand_clusters():
     """vicon_zerowire.c3d (Plug-in Gait, 100 Hz, walking): each hand's wrist bar (WRA, WRB) and finger
     (FIN) markers as a 3-marker cluster. The layout is taken from the first frame; in every frame
     the tracker finds the hand among all 39 body markers (unlabelled, shuffled) and fits it."""
-    from modules.mocap_client.sources.c3d import read_c3d
+    from shared_attention.modules.mocap_client.sources.c3d import read_c3d
 
     rec = read_c3d(C3D)
     rng = np.random.default_rng(0)
@@ -269,11 +268,10 @@ def test_the_hand_markers_go_over_natnet_with_the_cap(cap):
     import time
 
     from natnet import NatNetClient
-
-    from modules.mocap_client.sources.natnet import axis_rotation, unlabelled_points
-    from sim import natnet_packets as nn
-    from sim.markers import natnet_frame, natnet_model
-    from sim.natnet_server import NatNetServer
+    from shared_attention.modules.mocap_client.sources.natnet import axis_rotation, unlabelled_points
+    from shared_attention.sim import natnet_packets as nn
+    from shared_attention.sim.markers import natnet_frame, natnet_model
+    from shared_attention.sim.natnet_server import NatNetServer
 
     sc = load_scenario("moving_hand")
     person = sc.knowledge.person("alice")

@@ -17,16 +17,16 @@ import numpy as np
 import pytest
 import rerun as rr
 import zenoh
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import decode, encode
+from shared_attention.interfaces.messages import HeadTarget, JointCommand, JointState
+from shared_attention.modules.head_ctrl.component import HeadCtrl
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.zenoh_session import client_config, free_tcp_port, router_config
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import invert, transform_points
+from shared_attention.sim.neck import NeckPlant
 
-from interfaces import keys
-from interfaces.codec import decode, encode
-from interfaces.messages import HeadTarget, JointCommand, JointState
-from modules.head_ctrl.component import HeadCtrl
-from runtime.clock import Clock
-from runtime.zenoh_session import client_config, free_tcp_port, router_config
-from scene.scenario import load_knowledge
-from scene.transforms import invert, transform_points
-from sim.neck import NeckPlant
 from tests.waiting import wait_until
 
 KNOWLEDGE = load_knowledge("face_to_face")

@@ -10,13 +10,12 @@ import itertools
 
 import numpy as np
 import pytest
-
-from modules.head_ctrl.controller import HeadController
-from modules.head_ctrl.look_at import TargetRejected, make_aim
-from scene.robot import NeckLimits
-from scene.scenario import load_knowledge
-from scene.transforms import invert, transform_points
-from sim.neck import NeckPlant
+from shared_attention.modules.head_ctrl.controller import HeadController
+from shared_attention.modules.head_ctrl.look_at import TargetRejected, make_aim
+from shared_attention.scene.robot import NeckLimits
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import invert, transform_points
+from shared_attention.sim.neck import NeckPlant
 
 ROBOT = load_knowledge("face_to_face").robot
 LIM = ROBOT.limits

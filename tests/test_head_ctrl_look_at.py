@@ -7,17 +7,16 @@ import itertools
 
 import numpy as np
 import pytest
-
-from modules.head_ctrl.look_at import (
+from shared_attention.modules.head_ctrl.look_at import (
     TargetRejected,
     check_target,
     gaze_error_rad,
     make_aim,
     solve_look_at,
 )
-from scene.robot import CameraModel
-from scene.scenario import load_knowledge
-from scene.transforms import invert, transform_points
+from shared_attention.scene.robot import CameraModel
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import invert, transform_points
 
 ROBOT = load_knowledge("face_to_face").robot
 # points across the table top (x 0.35 to 1.15, y -0.6 to 0.6, top at z 0.74) and above it; the

@@ -3,8 +3,8 @@ the behaviour's point otherwise, GEO's latest without a fresh selector, never th
 
 from __future__ import annotations
 
-from interfaces.messages import BehaviourState, HeadTarget
-from modules.head_ctrl.selector import TargetSelector
+from shared_attention.interfaces.messages import BehaviourState, HeadTarget
+from shared_attention.modules.head_ctrl.selector import TargetSelector
 
 S = 1_000_000_000
 

@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from modules.head_ctrl.limiter import LimitGuard, _stoppable, braking_distance
-from modules.head_ctrl.trajectory import JointBounds, feasible, plan_move, quintic, rest_to_rest_duration
+from shared_attention.modules.head_ctrl.limiter import LimitGuard, _stoppable, braking_distance
+from shared_attention.modules.head_ctrl.trajectory import (
+    JointBounds,
+    feasible,
+    plan_move,
+    quintic,
+    rest_to_rest_duration,
+)
 
 B = [JointBounds(np.radians(-45), np.radians(45), 2.0, 8.0), JointBounds(np.radians(-30), np.radians(45), 2.0, 8.0)]
 

@@ -14,10 +14,9 @@ import time
 from pathlib import Path
 
 import pytest
-
-from evaluation.hosts import netns_unavailable
-from evaluation.tcp_relay import RELAY_NICENESS
-from runtime.priority import LOOP_NICENESS
+from shared_attention.evaluation.hosts import netns_unavailable
+from shared_attention.evaluation.tcp_relay import RELAY_NICENESS
+from shared_attention.runtime.priority import LOOP_NICENESS
 
 REPO = Path(__file__).resolve().parent.parent
 WHY = netns_unavailable()
@@ -43,7 +42,7 @@ def test_relay_delays_each_way_and_closes_both_sides():
     threading.Thread(target=serve, daemon=True).start()
     port = _free_port()
     relay = subprocess.Popen(
-        [sys.executable, "-m", "evaluation.tcp_relay", "--listen", f"127.0.0.1:{port}"]
+        [sys.executable, "-m", "shared_attention.evaluation.tcp_relay", "--listen", f"127.0.0.1:{port}"]
         + ["--to", f"127.0.0.1:{echo.getsockname()[1]}", "--delay-ms", "40"],
         cwd=REPO,
         stdout=subprocess.PIPE,
@@ -118,7 +117,7 @@ def test_a_phase_whose_end_falls_in_the_outage_is_not_judged():
     lies in the outage is marked and left out of the accuracy; the others still count."""
     from types import SimpleNamespace as NS
 
-    from evaluation.hosts import _unjudged_in_outage
+    from shared_attention.evaluation.hosts import _unjudged_in_outage
 
     base = 1_000_000_000_000
     rec = NS(truth=[NS(msg=NS(stamp_ns=base + int(t * 1e9), t_s=t)) for t in (0.0, 5.0, 10.0, 20.0)])
@@ -135,7 +134,7 @@ def test_a_phase_whose_end_falls_in_the_outage_is_not_judged():
 
 
 def test_the_latency_reference_is_both_single_host_runs():
-    from evaluation.run import reference_p95_ms
+    from shared_attention.evaluation.run import reference_p95_ms
 
     assert reference_p95_ms([{"latency_p95_ms": 34.5}, {"latency_p95_ms": 45.5}]) == 40.0
     assert reference_p95_ms([{"latency_p95_ms": 30.0}, {"latency_p95_ms": None}]) == 30.0

@@ -9,9 +9,8 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from interfaces.components import ALL_COMPONENTS, GEO, HEAD_CTRL, SIM
-from interfaces.declaration import (
+from shared_attention.interfaces.components import ALL_COMPONENTS, GEO, HEAD_CTRL, SIM
+from shared_attention.interfaces.declaration import (
     Arg,
     ArgError,
     Bool,
@@ -30,9 +29,9 @@ from interfaces.declaration import (
     check_value,
     validate_args,
 )
-from runtime.component import ComponentShell, ContractError
-from runtime.params import add_params
-from runtime.registry import COMPONENTS, shell_class
+from shared_attention.runtime.component import ComponentShell, ContractError
+from shared_attention.runtime.params import add_params
+from shared_attention.runtime.registry import COMPONENTS, shell_class
 
 LOOK_AT = HEAD_CTRL.service("look_at")
 

@@ -16,9 +16,8 @@ import msgspec.inspect as mi
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-
-from interfaces.codec import MAX_PAYLOAD_BYTES, SCHEMAS, DecodeError, decode, encode, schema_of
-from interfaces.messages import (
+from shared_attention.interfaces.codec import MAX_PAYLOAD_BYTES, SCHEMAS, DecodeError, decode, encode, schema_of
+from shared_attention.interfaces.messages import (
     ALL_MESSAGES,
     CameraInfo,
     HeadPose,
@@ -411,7 +410,7 @@ def _frame(n: int) -> bytes:
 def test_a_marker_cloud_over_the_bound_is_refused_before_it_is_decoded() -> None:
     import time
 
-    from interfaces.messages import MAX_MARKERS
+    from shared_attention.interfaces.messages import MAX_MARKERS
 
     assert decode(_frame(MAX_MARKERS), MarkerFrame).positions_m[0] == (0.1, 0.2, 0.3)
     big = _frame(1_100_000)  # 29 MB, under the payload cap
@@ -423,8 +422,8 @@ def test_a_marker_cloud_over_the_bound_is_refused_before_it_is_decoded() -> None
 
 
 def test_joints_stamps_and_image_sizes_are_bounded() -> None:
-    from interfaces.codec import check_stamp
-    from interfaces.messages import MAX_JOINTS, STAMP_WINDOW_NS
+    from shared_attention.interfaces.codec import check_stamp
+    from shared_attention.interfaces.messages import MAX_JOINTS, STAMP_WINDOW_NS
 
     many = JointState(names=["j"] * 200_000, position_rad=[0.0] * 200_000, velocity_rad_s=[0.0] * 200_000)
     with pytest.raises(DecodeError, match=r"\$.names"):

@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 
 import pytest
-
-from runtime.registry import LAUNCH_ORDER
-from runtime.session import add_launch_arguments, component_args, launched_components
+from shared_attention.runtime.registry import LAUNCH_ORDER
+from shared_attention.runtime.session import add_launch_arguments, component_args, launched_components
 
 
 def parse(*argv: str) -> argparse.Namespace:

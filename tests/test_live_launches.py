@@ -8,8 +8,7 @@ import subprocess
 import sys
 
 import pytest
-
-from runtime import live_launches as ll
+from shared_attention.runtime import live_launches as ll
 
 
 @pytest.fixture

@@ -7,9 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from modules.mocap_client import cli
-from modules.mocap_client.sources.c3d import C3DError, C3DSource, read_c3d
+from shared_attention.modules.mocap_client import cli
+from shared_attention.modules.mocap_client.sources.c3d import C3DError, C3DSource, read_c3d
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "c3d"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"real test data not found at {DATA}")

@@ -11,9 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from modules.mocap_client import cli
-from modules.mocap_client.sources.c3d import read_c3d
+from shared_attention.modules.mocap_client import cli
+from shared_attention.modules.mocap_client.sources.c3d import read_c3d
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "c3d"
@@ -54,7 +53,7 @@ def _heads(tmp_path: Path, path: Path, markers: list[str], *extra: str) -> tuple
         [
             sys.executable,
             "-m",
-            "modules.mocap_client.cli",
+            "shared_attention.modules.mocap_client.cli",
             "c3d",
             str(path),
             "--markers",
@@ -106,7 +105,7 @@ def test_head_markers_alone_stand_above_1_m(tmp_path):
     """With no other markers the axis must put the head above 1 m."""
     rec = read_c3d(_y_up_without_screen(tmp_path / "yup.c3d"))
     assert rec.up_axis == "z"  # no head named: nothing to judge the data by
-    from modules.mocap_client.sources.c3d import infer_up_axis
+    from shared_attention.modules.mocap_client.sources.c3d import infer_up_axis
 
     raw = rec.select(VICON)  # taken as Z up: raw file coordinates
     best, scores, others = infer_up_axis(raw, [0, 1, 2, 3])
@@ -148,7 +147,7 @@ def test_three_marker_set_asks_for_front_and_back(tmp_path, capsys):
 
 
 def test_bad_c3d_in_the_component_is_one_line_exit_2_and_no_restart(tmp_path):
-    from runtime.launcher import Launch
+    from shared_attention.runtime.launcher import Launch
 
     bad = tmp_path / "bad.c3d"
     bad.write_bytes(b"not a c3d file" * 10)

@@ -4,8 +4,7 @@ and a server restart."""
 from __future__ import annotations
 
 import numpy as np
-
-from modules.mocap_client.clock_map import ClockMap
+from shared_attention.modules.mocap_client.clock_map import ClockMap
 
 HZ = 3_312_787
 RATE = 120.0

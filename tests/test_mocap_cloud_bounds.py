@@ -6,11 +6,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from modules.mocap_client.cap_model import from_person
-from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances
-from modules.mocap_client.tracker import MultiTracker
-from scene.scenario import load_knowledge
+from shared_attention.modules.mocap_client.cap_model import from_person
+from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances
+from shared_attention.modules.mocap_client.tracker import MultiTracker
+from shared_attention.scene.scenario import load_knowledge
 
 KNOW = load_knowledge("face_to_face")
 PERSON = KNOW.persons[0]
@@ -54,7 +53,7 @@ def test_a_tracked_head_survives_three_3000_marker_frames():
 def test_the_pair_table_and_the_kd_tree_give_the_same_labellings(monkeypatch):
     """by_distances on a few points tests candidates on every pair's distance, on many on a k-d
     tree's neighbours: the same assignments, in the same order, either way."""
-    from modules.mocap_client import identify
+    from shared_attention.modules.mocap_client import identify
 
     rng = np.random.default_rng(5)
     model = rng.uniform(-0.08, 0.08, (5, 3))

@@ -7,14 +7,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from modules.mocap_client.cap_model import from_person
-from modules.mocap_client.component import MocapClient
-from modules.mocap_client.sources.frame import SourceFrame
-from runtime.clock import Clock
-from runtime.params import add_params
-from runtime.run import common_parser
-from scene.scenario import load_knowledge
+from shared_attention.modules.mocap_client.cap_model import from_person
+from shared_attention.modules.mocap_client.component import MocapClient
+from shared_attention.modules.mocap_client.sources.frame import SourceFrame
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.params import add_params
+from shared_attention.runtime.run import common_parser
+from shared_attention.scene.scenario import load_knowledge
 
 
 class _Stream:

@@ -8,13 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from bench.mocap import run_multi
-from modules.mocap_client.cap_model import CapModel, from_person
-from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances
-from modules.mocap_client.pose_filter import rot_exp, rot_log
-from modules.mocap_client.tracker import MultiTracker
-from scene.scenario import BUILTIN_DIR, ScenarioError, load_knowledge
+from shared_attention.bench.mocap import run_multi
+from shared_attention.modules.mocap_client.cap_model import CapModel, from_person
+from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances
+from shared_attention.modules.mocap_client.pose_filter import rot_exp, rot_log
+from shared_attention.modules.mocap_client.tracker import MultiTracker
+from shared_attention.scene.scenario import BUILTIN_DIR, ScenarioError, load_knowledge
 
 
 @pytest.mark.parametrize("persons", [2, 4])
@@ -148,10 +147,10 @@ def test_knowledge_accepts_distinct_caps(tmp_path):
 
 
 def test_presence_appears_lost_with_times_and_reason_and_round_trips():
-    from interfaces.codec import decode, encode
-    from interfaces.messages import PersonsPresent
-    from modules.mocap_client.head_pose import persons_present_message
-    from modules.mocap_client.presence import Presence
+    from shared_attention.interfaces.codec import decode, encode
+    from shared_attention.interfaces.messages import PersonsPresent
+    from shared_attention.modules.mocap_client.head_pose import persons_present_message
+    from shared_attention.modules.mocap_client.presence import Presence
 
     mt = MultiTracker([CAP_A])
     pres = Presence(["alice", "bob"], lost_after_s=0.5, heartbeat_s=0.5)
@@ -174,9 +173,9 @@ def test_presence_appears_lost_with_times_and_reason_and_round_trips():
 
 def test_simulator_streams_every_persons_cap_in_one_cloud_and_both_are_tracked(tmp_path):
     """Two persons with distinct caps: the simulator's cloud holds both, the tracker poses both."""
-    from modules.mocap_client.cap_model import from_person
-    from sim.core import SimCore
-    from sim.world import load_scenario
+    from shared_attention.modules.mocap_client.cap_model import from_person
+    from shared_attention.sim.core import SimCore
+    from shared_attention.sim.world import load_scenario
 
     path = _two_person_yaml(
         tmp_path,
@@ -217,8 +216,8 @@ def test_two_caps_tracked_through_bursty_delivery_never_a_wrong_pose():
     """A loaded source delivers late, then in bursts: frames 1 ms apart, then 20-35 ms gaps. The
     cap's velocity must not turn 1 ms of marker noise into metres per second (it once predicted
     alice's cap 2 cm off and a wrong 3-marker labelling won, 45 deg off, not stale)."""
-    from sim.core import SimCore
-    from sim.world import load_scenario
+    from shared_attention.sim.core import SimCore
+    from shared_attention.sim.world import load_scenario
 
     sc = load_scenario("two_people")
     core = SimCore(sc, 0, seed=0)
@@ -245,7 +244,7 @@ def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypat
     """MultiTracker fits every person its prediction identifies at once (and reports those it finds
     with 1 or 2 markers lost); the same frames through the one-by-one path (the batch turned off)
     give the same poses, the same stale flags and the same reasons."""
-    from bench.mocap import head_motion, multi_cloud, random_caps, seat_heads
+    from shared_attention.bench.mocap import head_motion, multi_cloud, random_caps, seat_heads
 
     rng = np.random.default_rng(3)
     caps = random_caps(3, rng)

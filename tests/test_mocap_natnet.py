@@ -8,19 +8,18 @@ import time
 
 import numpy as np
 import pytest
+from shared_attention.interfaces.codec import decode, encode
+from shared_attention.interfaces.messages import MarkerFrame
+from shared_attention.modules.mocap_client.cap_model import from_person, from_rigid_body
+from shared_attention.modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
+from shared_attention.modules.mocap_client.sources.natnet import NatNetSource
+from shared_attention.modules.mocap_client.tracker import PersonTracker
+from shared_attention.scene.scenario import load_knowledge
+from shared_attention.scene.transforms import make_T, rot_z
 
-from interfaces.codec import decode, encode
-from interfaces.messages import MarkerFrame
-from modules.mocap_client.cap_model import from_person, from_rigid_body
-from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
-from modules.mocap_client.sources.natnet import NatNetSource
-from modules.mocap_client.tracker import PersonTracker
-from scene.scenario import load_knowledge
-from scene.transforms import make_T, rot_z
-
-natnet_server = pytest.importorskip("sim.natnet_server", reason="sim/natnet_server.py not written yet")
-sim_markers = pytest.importorskip("sim.markers", reason="sim/markers.py not written yet")
-from sim import natnet_packets  # noqa: E402
+natnet_server = pytest.importorskip("shared_attention.sim.natnet_server", reason="sim/natnet_server.py not written yet")
+sim_markers = pytest.importorskip("shared_attention.sim.markers", reason="sim/markers.py not written yet")
+from shared_attention.sim import natnet_packets  # noqa: E402
 
 PERSON = load_knowledge("face_to_face").persons[0]
 

@@ -8,12 +8,11 @@ import time
 
 import numpy as np
 import pytest
-
-from interfaces.messages import HeadPose
-from runtime.client import Client
-from runtime.launcher import Launch
-from runtime.zenoh_session import free_tcp_port
-from scene.scenario import load_knowledge
+from shared_attention.interfaces.messages import HeadPose
+from shared_attention.runtime.client import Client
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.zenoh_session import free_tcp_port
+from shared_attention.scene.scenario import load_knowledge
 
 
 def _wait(predicate, timeout_s: float) -> bool:

@@ -14,9 +14,8 @@ import time
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-
-from modules.mocap_client.component import rigid_body_name
-from modules.mocap_client.sources.natnet import NatNetSource, unlabelled_points
+from shared_attention.modules.mocap_client.component import rigid_body_name
+from shared_attention.modules.mocap_client.sources.natnet import NatNetSource, unlabelled_points
 
 CLOCK_HZ = 3_312_787  # Motive 2.1's high-resolution clock in one real capture
 RATE_HZ = 120.0

@@ -6,13 +6,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from modules.mocap_client.cap_model import CapModel, calibrate_looking_at, from_person
-from modules.mocap_client.identify import by_distances
-from modules.mocap_client.pose_filter import rot_exp, rot_log
-from modules.mocap_client.rigid_fit import fit_rigid
-from modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
-from scene.scenario import load_knowledge
+from shared_attention.modules.mocap_client.cap_model import CapModel, calibrate_looking_at, from_person
+from shared_attention.modules.mocap_client.identify import by_distances
+from shared_attention.modules.mocap_client.pose_filter import rot_exp, rot_log
+from shared_attention.modules.mocap_client.rigid_fit import fit_rigid
+from shared_attention.modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
+from shared_attention.scene.scenario import load_knowledge
 
 KNOW = load_knowledge("face_to_face")
 PERSON = KNOW.persons[0]
@@ -183,7 +182,7 @@ def test_calibrate_looking_at_fixes_a_tilted_cap():
     T_true = T0.copy()
     target = np.array([0.7, 0.0, 0.8])
     eyes = T0[:3, :3] @ CAP.p_head_eyes + T0[:3, 3]
-    from scene.transforms import look_rotation
+    from shared_attention.scene.transforms import look_rotation
 
     T_true[:3, :3] = look_rotation(target - eyes)
     for _ in range(3):  # fixed point: eyes move with the rotation
@@ -202,9 +201,9 @@ def test_calibrate_looking_at_fixes_a_tilted_cap():
 
 
 def test_head_pose_message_round_trips_through_the_codec():
-    from interfaces.codec import decode, encode
-    from interfaces.messages import HeadPose
-    from modules.mocap_client.head_pose import head_pose_message
+    from shared_attention.interfaces.codec import decode, encode
+    from shared_attention.interfaces.messages import HeadPose
+    from shared_attention.modules.mocap_client.head_pose import head_pose_message
 
     tr = PersonTracker(CAP)
     T = pose(1.0)
@@ -248,7 +247,7 @@ def test_the_rotation_maps_match_scipy_and_invert_each_other():
 
 def test_the_filter_of_several_persons_is_each_persons_filter_and_stays_a_rotation():
     """``filter_many`` steps each person's filter as if alone; 5000 noisy steps leave R orthonormal."""
-    from modules.mocap_client.pose_filter import OneEuroPose, filter_many
+    from shared_attention.modules.mocap_client.pose_filter import OneEuroPose, filter_many
 
     rng = np.random.default_rng(3)
     together, alone = [OneEuroPose() for _ in range(3)], [OneEuroPose() for _ in range(3)]

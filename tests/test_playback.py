@@ -12,8 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-from runtime.playback import PLAY_COMPONENTS, read_inputs, same_events, tolerance_s
+from shared_attention.runtime.playback import PLAY_COMPONENTS, read_inputs, same_events, tolerance_s
 
 
 def test_same_events_tolerates_one_cycle_but_not_another_sequence():
@@ -26,10 +25,9 @@ def test_same_events_tolerates_one_cycle_but_not_another_sequence():
 
 def test_recorded_inputs_read_back_as_the_exact_payloads(tmp_path: Path):
     import rerun as rr
-
-    from interfaces.codec import decode, encode
-    from interfaces.messages import CameraInfo, Image, JointState, MarkerFrame, Pose, StereoImages
-    from sim.input_record import log_input
+    from shared_attention.interfaces.codec import decode, encode
+    from shared_attention.interfaces.messages import CameraInfo, Image, JointState, MarkerFrame, Pose, StereoImages
+    from shared_attention.sim.input_record import log_input
 
     stream = rr.RecordingStream("test_playback", recording_id="rec")
     stream.save(str(tmp_path / "sim.rrd"))
@@ -93,10 +91,9 @@ def test_recorded_inputs_read_back_as_the_exact_payloads(tmp_path: Path):
 
 def test_a_run_directory_plays_all_its_segments_in_order(tmp_path: Path):
     import rerun as rr
-
-    from interfaces.messages import MarkerFrame
-    from runtime.playback import session_scenario
-    from sim.input_record import log_input
+    from shared_attention.interfaces.messages import MarkerFrame
+    from shared_attention.runtime.playback import session_scenario
+    from shared_attention.sim.input_record import log_input
 
     t = 1_797_000_000_000_000_000
     for seg in range(2):  # two merged segments, written out of order on purpose
@@ -142,8 +139,8 @@ def test_a_session_without_recorded_inputs_is_refused(tmp_path: Path):
 
 @pytest.mark.timeout(400)
 def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
-    from evaluation.session import run_once
-    from runtime.playback import play
+    from shared_attention.evaluation.session import run_once
+    from shared_attention.runtime.playback import play
 
     rec = run_once("face_to_face", duration=10.5, out=tmp_path, record=True)  # the toolbox phase ends ~7.5 s
     assert rec["reaped"] and rec["rrd"], rec

@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
-
-from runtime.disk_guard import STOP_S, WARN_S, DiskGuard, verdict
-from runtime.recording import (
+from shared_attention.runtime.disk_guard import STOP_S, WARN_S, DiskGuard, verdict
+from shared_attention.runtime.recording import (
     STOP_FILE,
     ImageRate,
     SegmentedRecording,
@@ -157,7 +156,7 @@ def test_disk_guard_warns_then_stops_recording(tmp_path: Path):
 LAUNCHER = """
 import sys, time
 from pathlib import Path
-from runtime.launcher import Launch
+from shared_attention.runtime.launcher import Launch
 lc = Launch(["probe"], Path(sys.argv[1]), spec={"probe": "tests.rr_probe_component:Probe"}, quiet=True,
             warm_spares=False)
 lc.start(timeout_s=20)
@@ -232,7 +231,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.timeout(60)
 def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
-    from runtime.launcher import Launch
+    from shared_attention.runtime.launcher import Launch
 
     lc = Launch(
         ["probe"], tmp_path / "run", spec={"probe": "tests.rr_probe_component:Probe"}, quiet=True, warm_spares=False
@@ -258,7 +257,7 @@ def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
 
 
 def test_scalar_plots_go_out_as_columns_with_their_stamps(tmp_path: Path):
-    from runtime.rerun_scalars import ScalarColumns
+    from shared_attention.runtime.rerun_scalars import ScalarColumns
 
     rec = SegmentedRecording("probe", tmp_path, "rec-sc")
     t0 = 1_700_000_000_000_000_000

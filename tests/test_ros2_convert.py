@@ -6,13 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from mcap_ros2._dynamic import generate_dynamic
-
-from bench.ros2 import sample_messages
-from interfaces.messages import Attention, JointState
-from modules.ros2 import frames
-from modules.ros2.convert import RosBridge, cone_segments, make
-from modules.ros2.types import msgdef, serialize
-from scene.scenario import load_knowledge
+from shared_attention.bench.ros2 import sample_messages
+from shared_attention.interfaces.messages import Attention, JointState
+from shared_attention.modules.ros2 import frames
+from shared_attention.modules.ros2.convert import RosBridge, cone_segments, make
+from shared_attention.modules.ros2.types import msgdef, serialize
+from shared_attention.scene.scenario import load_knowledge
 
 
 @pytest.fixture(scope="module")

@@ -15,14 +15,14 @@ import time
 import numpy as np
 import pytest
 import zenoh
+from shared_attention.interfaces.messages import HeadPose
+from shared_attention.modules.ros2 import rmw_zenoh
+from shared_attention.modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, T_of_transform, make, pose_T
+from shared_attention.modules.ros2.types import deserialize, serialize, type_hash
+from shared_attention.runtime.session import LiveSession
+from shared_attention.runtime.zenoh_session import open_client
+from shared_attention.scene.scenario import resolve
 
-from interfaces.messages import HeadPose
-from modules.ros2 import rmw_zenoh
-from modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, T_of_transform, make, pose_T
-from modules.ros2.types import deserialize, serialize, type_hash
-from runtime.session import LiveSession
-from runtime.zenoh_session import open_client
-from scene.scenario import resolve
 from tests.waiting import wait_until
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"

@@ -5,8 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from bench.runtime import main
+from shared_attention.bench.runtime import main
 
 
 def test_runtime_bench_prints_a_table_and_json(tmp_path, capsys):

@@ -7,10 +7,9 @@ import subprocess
 import sys
 
 import pytest
-
-from runtime.cli import parse_call_args
-from runtime.clock import Clock
-from runtime.launcher import Launch
+from shared_attention.runtime.cli import parse_call_args
+from shared_attention.runtime.clock import Clock
+from shared_attention.runtime.launcher import Launch
 
 
 def test_call_arguments():
@@ -38,12 +37,17 @@ def test_scaled_clock_runs_slower():
 
 def _cli(*args: str, router: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "runtime.cli", *args, "--router", router], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "shared_attention.runtime.cli", *args, "--router", router],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
 
 
 def test_ps_and_call_against_a_live_component(tmp_path):
-    with Launch(["echo"], tmp_path / "run", spec={"echo": "bench.echo:Echo"}, record_rrd=False, quiet=True) as lc:
+    with Launch(
+        ["echo"], tmp_path / "run", spec={"echo": "shared_attention.bench.echo:Echo"}, record_rrd=False, quiet=True
+    ) as lc:
         ps = _cli("ps", "--json", router=lc.router)
         assert ps.returncode == 0, ps.stderr
         rows = json.loads(ps.stdout)

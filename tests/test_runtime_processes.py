@@ -8,15 +8,15 @@ import signal
 import time
 
 import pytest
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.messages import HeadPose, JointState, Pose
+from shared_attention.runtime.client import Client, ServiceCallError
+from shared_attention.runtime.launcher import Launch
 
-from interfaces import keys
-from interfaces.codec import encode
-from interfaces.messages import HeadPose, JointState, Pose
-from runtime.client import Client, ServiceCallError
-from runtime.launcher import Launch
 from tests.waiting import wait_until
 
-ECHO = "bench.echo:Echo"
+ECHO = "shared_attention.bench.echo:Echo"
 
 
 @pytest.fixture
@@ -176,7 +176,13 @@ def _policies_of_threads(pid: int) -> set[int]:
 
 
 def test_warm_spares_wait_at_low_priority_and_a_promoted_one_gets_it_back(launch, client):
-    from runtime.priority import LOOP_NICENESS, SPARE_NICENESS, SPARE_POLICY, can_raise_priority, can_set_niceness
+    from shared_attention.runtime.priority import (
+        LOOP_NICENESS,
+        SPARE_NICENESS,
+        SPARE_POLICY,
+        can_raise_priority,
+        can_set_niceness,
+    )
 
     if not can_raise_priority():
         pytest.skip("this user may not lower a niceness: spares run at the component's")

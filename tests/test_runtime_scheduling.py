@@ -11,11 +11,10 @@ import threading
 import time
 
 import pytest
-
-from interfaces.declaration import Task as TaskDecl
-from runtime.priority import can_raise_priority, set_niceness
-from runtime.ratelimit import RateLimitedLog
-from runtime.tasks import Task
+from shared_attention.interfaces.declaration import Task as TaskDecl
+from shared_attention.runtime.priority import can_raise_priority, set_niceness
+from shared_attention.runtime.ratelimit import RateLimitedLog
+from shared_attention.runtime.tasks import Task
 
 
 def _log() -> RateLimitedLog:
@@ -148,7 +147,7 @@ def test_set_niceness_renices_every_thread_of_a_process():
 
 
 def test_the_loop_asks_for_its_niceness_and_falls_back_to_its_own(monkeypatch):
-    import runtime.priority as pr
+    import shared_attention.runtime.priority as pr
 
     own = os.getpriority(os.PRIO_PROCESS, 0)
     monkeypatch.setenv("SA_LOOP_NICENESS", "-3")
@@ -160,7 +159,7 @@ def test_the_loop_asks_for_its_niceness_and_falls_back_to_its_own(monkeypatch):
 
 
 def test_the_switch_interval_comes_from_the_environment_and_a_bad_one_is_refused():
-    from runtime.run import switch_interval_s
+    from shared_attention.runtime.run import switch_interval_s
 
     assert switch_interval_s({}) is None and switch_interval_s({"SA_SWITCH_INTERVAL_MS": " "}) is None
     assert switch_interval_s({"SA_SWITCH_INTERVAL_MS": "0.5"}) == 0.0005

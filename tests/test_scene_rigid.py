@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from scene import rigid
-from scene.rigid import degenerate, kabsch, kabsch_many, kabsch_residuals
+from shared_attention.scene import rigid
+from shared_attention.scene.rigid import degenerate, kabsch, kabsch_many, kabsch_residuals
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:

@@ -17,15 +17,14 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.zenoh_session import free_tcp_port
 
-from runtime.launcher import Launch
-from runtime.zenoh_session import free_tcp_port
-
-ECHO = "bench.echo:Echo"
+ECHO = "shared_attention.bench.echo:Echo"
 ROOT = Path(__file__).resolve().parents[1]
 CLIENT = """
 import sys
-from runtime.client import Client
+from shared_attention.runtime.client import Client
 try:
     c = Client(sys.argv[1], connect_timeout_s=1.5)
 except Exception as e:

@@ -18,10 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from shared_attention.runtime.launcher import Launch
 
-from runtime.launcher import Launch
-
-ECHO = "bench.echo:Echo"
+ECHO = "shared_attention.bench.echo:Echo"
 TCP_LISTEN = "0A"
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads Linux /proc")
 
@@ -171,7 +170,7 @@ def _free_udp_port() -> int:
 
 def test_the_whole_system_binds_only_loopback(tmp_path):
     """All real components, with the motion capture over NatNet (UDP) instead of Zenoh."""
-    from runtime.registry import LAUNCH_ORDER
+    from shared_attention.runtime.registry import LAUNCH_ORDER
 
     natnet, data = _free_udp_port(), _free_udp_port()
     extra = {

@@ -24,8 +24,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-
-from runtime.zenoh_session import free_tcp_port
+from shared_attention.runtime.zenoh_session import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy"

@@ -8,9 +8,8 @@ import math
 import msgspec
 import numpy as np
 import pytest
-
-from interfaces.messages import JointState
-from runtime.services import ServiceError, decode_json, encode_json, ok_reply, parse_args
+from shared_attention.interfaces.messages import JointState
+from shared_attention.runtime.services import ServiceError, decode_json, encode_json, ok_reply, parse_args
 
 
 def test_values_round_trip_as_json_writes_them() -> None:

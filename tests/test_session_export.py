@@ -13,12 +13,11 @@ import threading
 import numpy as np
 import pytest
 import yaml
-
-from interfaces.messages import AttentionEvent, HeadPose
-from modules.ros2.convert import T_of_transform, pose_T
-from modules.ros2.export import export_mcap
-from runtime.session import LiveSession
-from scene.scenario import resolve
+from shared_attention.interfaces.messages import AttentionEvent, HeadPose
+from shared_attention.modules.ros2.convert import T_of_transform, pose_T
+from shared_attention.modules.ros2.export import export_mcap
+from shared_attention.runtime.session import LiveSession
+from shared_attention.scene.scenario import resolve
 
 DURATION_S = 11.0  # face_to_face: toolbox from ~3 s to ~8.5 s, the small box from ~10 s
 EXPECTED_TYPES = {

@@ -8,14 +8,13 @@ import threading
 import cv2
 import numpy as np
 import pytest
-
-from modules.viman.detect import SafeDetector as Detector
-from modules.viman.detect import shared_detector
-from scene.objects import tag_corners_tag
-from scene.robot import CameraModel
-from scene.transforms import R_BODY_OPTICAL, invert, look_rotation, make_T, rot_z, transform_points
-from sim.camera_render import StereoRenderer
-from sim.world import load_scenario
+from shared_attention.modules.viman.detect import SafeDetector as Detector
+from shared_attention.modules.viman.detect import shared_detector
+from shared_attention.scene.objects import tag_corners_tag
+from shared_attention.scene.robot import CameraModel
+from shared_attention.scene.transforms import R_BODY_OPTICAL, invert, look_rotation, make_T, rot_z, transform_points
+from shared_attention.sim.camera_render import StereoRenderer
+from shared_attention.sim.world import load_scenario
 
 APRILTAG_PIXEL_OFFSET = 0.5  # AprilTag 3 puts pixel centres at +0.5 (AprilRobotics/apriltag#121)
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from modules.viman.detect import SafeDetector as Detector
-from modules.viman.detect import shared_detector
-from scene.objects import tag_corners_tag
-from sim.tag_texture import FAMILIES, family, quad_size_m, tag_bitmap, tag_texture_rgb
+from shared_attention.modules.viman.detect import SafeDetector as Detector
+from shared_attention.modules.viman.detect import shared_detector
+from shared_attention.scene.objects import tag_corners_tag
+from shared_attention.sim.tag_texture import FAMILIES, family, quad_size_m, tag_bitmap, tag_texture_rgb
 
 CELL_PX = 12
 ORIGIN_PX = 40

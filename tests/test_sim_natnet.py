@@ -8,13 +8,12 @@ import time
 import numpy as np
 import pytest
 from natnet import NatNetClient
-
-from scene.transforms import pose_from_T
-from sim import natnet_packets as nn
-from sim.markers import MarkerSynth, natnet_frame, natnet_model
-from sim.natnet_server import NatNetServer
-from sim.player import WorldPlayer
-from sim.world import load_scenario
+from shared_attention.scene.transforms import pose_from_T
+from shared_attention.sim import natnet_packets as nn
+from shared_attention.sim.markers import MarkerSynth, natnet_frame, natnet_model
+from shared_attention.sim.natnet_server import NatNetServer
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import load_scenario
 
 
 @pytest.fixture()

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-
-from scene.robot import NeckLimits
-from sim.neck import NeckPlant
+from shared_attention.scene.robot import NeckLimits
+from shared_attention.sim.neck import NeckPlant
 
 LIMITS = NeckLimits((-0.78, 0.78), (-0.52, 0.78), 2.0, 8.0)
 

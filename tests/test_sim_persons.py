@@ -5,15 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from evaluation.monitor import Recorder, Sample
-from evaluation.scoring import score_interactions, truth_relations
-from interfaces.messages import GroundTruth, InteractionEvent, Pose
-from scene.scenario import BUILTIN_DIR
-from sim import markers as sim_markers
-from sim.core import SimCore
-from sim.player import WorldPlayer
-from sim.world import ScenarioError, load_scenario, parse_scenario
+from shared_attention.evaluation.monitor import Recorder, Sample
+from shared_attention.evaluation.scoring import score_interactions, truth_relations
+from shared_attention.interfaces.messages import GroundTruth, InteractionEvent, Pose
+from shared_attention.scene.scenario import BUILTIN_DIR
+from shared_attention.sim import markers as sim_markers
+from shared_attention.sim.core import SimCore
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import ScenarioError, load_scenario, parse_scenario
 
 MULTI = ("two_people", "look_at_each_other", "three_people")
 
@@ -149,8 +148,8 @@ def test_joint_attention_and_gazing_are_checked_against_the_truth():
 
 
 def test_eval_writes_a_row_per_person_and_random_specs_take_persons():
-    from evaluation.run import person_rows, plan
-    from sim.scenario_spec import parse_random, scenario_name
+    from shared_attention.evaluation.run import person_rows, plan
+    from shared_attention.sim.scenario_spec import parse_random, scenario_name
 
     s = {
         "scenario": "two_people",

@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from interfaces.codec import decode, encode
-from interfaces.messages import GroundTruth, JointCommand, MarkerFrame
-from scene.scenario import builtin_names
-from sim.core import SimCore
-from sim.expect import expected_at, statements
-from sim.markers import MarkerSynth
-from sim.player import WorldPlayer
-from sim.random_scene import random_scenario
-from sim.tag_check import tag_views
-from sim.truth import SceneMeshes, TruthOracle, truth_timeline
-from sim.world import load_scenario, parse_scenario
+from shared_attention.interfaces.codec import decode, encode
+from shared_attention.interfaces.messages import GroundTruth, JointCommand, MarkerFrame
+from shared_attention.scene.scenario import builtin_names
+from shared_attention.sim.core import SimCore
+from shared_attention.sim.expect import expected_at, statements
+from shared_attention.sim.markers import MarkerSynth
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.random_scene import random_scenario
+from shared_attention.sim.tag_check import tag_views
+from shared_attention.sim.truth import SceneMeshes, TruthOracle, truth_timeline
+from shared_attention.sim.world import load_scenario, parse_scenario
 
 
 @pytest.mark.parametrize("name", builtin_names())
@@ -40,7 +39,7 @@ def test_a_tag_turned_away_or_out_of_view_is_not_seen():
     assert not all(v.in_image for v in views.values())
     from dataclasses import replace
 
-    from scene.transforms import make_T, rot_z
+    from shared_attention.scene.transforms import make_T, rot_z
 
     turned = dict(st.T_world_objects)
     turned["small_box"] = make_T(rot_z(np.pi), st.T_world_objects["small_box"][:3, 3])

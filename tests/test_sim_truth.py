@@ -9,15 +9,22 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import trimesh
-
-from scene.scenario import builtin_names
-from scene.transforms import invert, make_T, rot_z, transform_points
-from sim.expect import expected_at, statements
-from sim.player import WorldPlayer
-from sim.raycast import RayMesh, first_hits, hit_distances, ray_triangles
-from sim.truth import Element, EyeCamera, SceneMeshes, TruthOracle, box_mesh, element_watches, truth_timeline
-from sim.truth_attention import DwellAttention, DwellRules, instant_choice
-from sim.world import load_scenario, parse_scenario
+from shared_attention.scene.scenario import builtin_names
+from shared_attention.scene.transforms import invert, make_T, rot_z, transform_points
+from shared_attention.sim.expect import expected_at, statements
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.raycast import RayMesh, first_hits, hit_distances, ray_triangles
+from shared_attention.sim.truth import (
+    Element,
+    EyeCamera,
+    SceneMeshes,
+    TruthOracle,
+    box_mesh,
+    element_watches,
+    truth_timeline,
+)
+from shared_attention.sim.truth_attention import DwellAttention, DwellRules, instant_choice
+from shared_attention.sim.world import load_scenario, parse_scenario
 
 
 def _segment_hits_box(p0: np.ndarray, p1: np.ndarray, T_world_box: np.ndarray, size: np.ndarray) -> np.ndarray:
@@ -336,7 +343,7 @@ def test_scene_meshes_follow_the_hands_and_objects():
     ],
 )
 def test_convex_clipping_gives_the_triangles_distances(mesh):
-    from sim.raycast import convex_distances
+    from shared_attention.sim.raycast import convex_distances
 
     rng = np.random.default_rng(1)
     T = make_T(trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3], np.array([1.0, 0.1, 0.2]))
@@ -362,9 +369,9 @@ def test_the_robots_sight_of_the_attended_element_agrees_with_geos_and_says_when
     robot's cameras even when the robot looks straight at it: the truth calls it ``robot_hidden``;
     the truth's robot Watch matches GEO's robot-camera assessment of the same true world; an object
     the robot does not look at gives -1."""
-    from modules.geo.engine import GeoEngine
-    from modules.head_ctrl.look_at import make_aim, solve_look_at
-    from sim.random_scene import random_scenario
+    from shared_attention.modules.geo.engine import GeoEngine
+    from shared_attention.modules.head_ctrl.look_at import make_aim, solve_look_at
+    from shared_attention.sim.random_scene import random_scenario
 
     sc = parse_scenario(random_scenario(14, 4), "<random 14>")
     k = sc.knowledge
@@ -393,7 +400,7 @@ def test_the_dwell_rules_step_between_ray_casts_so_a_short_attention_is_seen_at_
     margin) takes over, as GEO at 30 Hz does. Ray casts at 12 Hz, whatever their phase, have it
     (``attended_between``: the rules step at 30 Hz with the angles of each instant); without the
     steps most phases of a 12 Hz clock miss it (both obj4 and obj2 are ready at the same tick)."""
-    from sim.random_scene import random_scenario
+    from shared_attention.sim.random_scene import random_scenario
 
     sc = parse_scenario(random_scenario(3, 4), "<random 3>")
     ts = sc.world.truth
@@ -419,7 +426,7 @@ def test_a_neighbour_the_gaze_sweeps_past_between_two_casts_is_weighed():
     30 Hz steps, both out of the cone by the next cast. The steps weigh every element the cone held
     at one of them (its Watch from the next cast), so every tick phase has obj4, as GEO at 30 Hz;
     weighing only the elements in the cone at the cast, most phases missed it."""
-    from sim.random_scene import random_scenario
+    from shared_attention.sim.random_scene import random_scenario
 
     sc = parse_scenario(random_scenario(16, 4), "<random 16>")
     ts = sc.world.truth
@@ -437,7 +444,7 @@ def test_a_neighbour_the_gaze_sweeps_past_between_two_casts_is_weighed():
 
 
 def test_the_expectations_index_answers_as_the_scan_with_overlapping_windows():
-    from sim.expect import Expectations, Statement
+    from shared_attention.sim.expect import Expectations, Statement
 
     rng = np.random.default_rng(3)
     stmts = []
@@ -452,7 +459,7 @@ def test_the_expectations_index_answers_as_the_scan_with_overlapping_windows():
 
 
 def test_segment_at_by_bisection_is_the_plans_segment_in_force():
-    from sim.random_scene import random_scenario
+    from shared_attention.sim.random_scene import random_scenario
 
     sc = parse_scenario(random_scenario(7, 4), "<random 7>")
     pl = WorldPlayer(sc.knowledge, sc.world).main
@@ -476,9 +483,9 @@ def test_segment_at_by_bisection_is_the_plans_segment_in_force():
 def test_hands_and_objects_from_their_moves_in_force_are_the_whole_timelines():
     """posture and object_pose start from the last finished move (a day's session has thousands):
     the same poses as composing every move since the start."""
-    from scene.transforms import make_T, rot_z
-    from sim.motion import min_jerk
-    from sim.player import wrap_pi
+    from shared_attention.scene.transforms import make_T, rot_z
+    from shared_attention.sim.motion import min_jerk
+    from shared_attention.sim.player import wrap_pi
 
     def posture_ref(pl, t_s):
         hands = {"left": pl.person.posture.left_hand_m.copy(), "right": pl.person.posture.right_hand_m.copy()}

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from scene.scenario import builtin_names
-from sim.motion import min_jerk
-from sim.player import WorldPlayer
-from sim.world import ScenarioError, load_scenario, parse_scenario
+from shared_attention.scene.scenario import builtin_names
+from shared_attention.sim.motion import min_jerk
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.world import ScenarioError, load_scenario, parse_scenario
 
 BUILTINS = builtin_names()
 
@@ -171,8 +170,8 @@ def test_hand_move_overlap_is_an_error():
 def test_gaze_angles_are_the_fixed_point_of_the_eyes_ray():
     """``gaze_angles`` (on floats) is the fixed-point iteration written with rotation matrices: each
     step aims the ray from where the eyes are at the last step's (yaw, pitch)."""
-    from scene.transforms import rot_y, rot_z
-    from sim.player import gaze_angles
+    from shared_attention.scene.transforms import rot_y, rot_z
+    from shared_attention.sim.player import gaze_angles
 
     person = load_scenario("face_to_face").knowledge.persons[0]
     rng = np.random.default_rng(4)

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-
-from evaluation.soak import (
+from shared_attention.evaluation.soak import (
     DISK_GOAL_MB_S,
     MemoryTrace,
     failures,

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 WAITER = """
 import sys, threading
 sys.path.insert(0, sys.argv[1])
-from runtime.stop_signals import stop_on_signals
+from shared_attention.runtime.stop_signals import stop_on_signals
 stop = threading.Event()
 stop_on_signals(stop)
 print("ready", flush=True)
@@ -57,7 +57,7 @@ class _Recording(threading.Event):
 
 
 def test_the_handler_takes_no_lock_the_watcher_sets_the_event() -> None:
-    from runtime import stop_signals
+    from shared_attention.runtime import stop_signals
 
     stop = _Recording()
     old = signal.getsignal(signal.SIGUSR1)
@@ -72,7 +72,7 @@ def test_the_handler_takes_no_lock_the_watcher_sets_the_event() -> None:
 
 
 def test_only_the_signals_asked_set_the_event_and_a_later_call_takes_over() -> None:
-    from runtime.stop_signals import stop_on_signals
+    from shared_attention.runtime.stop_signals import stop_on_signals
 
     first, second = threading.Event(), threading.Event()
     old = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT, signal.SIGUSR1)}

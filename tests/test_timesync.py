@@ -6,9 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
-from runtime.clock import Clock, clock_test_offset_ns
-from runtime.timesync import (
+from shared_attention.runtime.clock import Clock, clock_test_offset_ns
+from shared_attention.runtime.timesync import (
     DRIFT_PPM,
     FLOOR_NS,
     OffsetEstimator,

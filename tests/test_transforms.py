@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-
-from scene.transforms import R_from_quat, T_from_pose, look_rotation, pose_from_T, quat_from_R
+from shared_attention.scene.transforms import R_from_quat, T_from_pose, look_rotation, pose_from_T, quat_from_R
 
 
 def _rotations() -> list[np.ndarray]:

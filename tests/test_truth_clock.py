@@ -1,8 +1,7 @@
 """The truth's clock (sim/truth_clock.py): a grid of instants, each judged once, however late."""
 
 import pytest
-
-from sim.truth_clock import TruthClock
+from shared_attention.sim.truth_clock import TruthClock
 
 P = 100
 

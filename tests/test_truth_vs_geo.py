@@ -6,15 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.perspective import assess
-from modules.geo.view import eye_view
-from modules.geo.world_model import WorldModel
-from sim.player import WorldPlayer
-from sim.random_scene import random_scenario
-from sim.truth import TruthOracle
-from sim.world import parse_scenario
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.perspective import assess
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.sim.player import WorldPlayer
+from shared_attention.sim.random_scene import random_scenario
+from shared_attention.sim.truth import TruthOracle
+from shared_attention.sim.world import parse_scenario
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,7 @@ import urllib.request
 
 import pytest
 import rerun as rr
-
-from runtime.viewer import start_viewer
+from shared_attention.runtime.viewer import start_viewer
 
 
 def test_web_viewer_serves_and_accepts_a_stream():

@@ -7,8 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
-from modules.viman.calibration import (
+from shared_attention.modules.viman.calibration import (
     Calibration,
     CalibrationError,
     dumps_calibration,
@@ -16,8 +15,8 @@ from modules.viman.calibration import (
     load_calibration,
     loads_calibration,
 )
-from modules.viman.tag_pose import normalize
-from scene.transforms import R_BODY_OPTICAL, make_T
+from shared_attention.modules.viman.tag_pose import normalize
+from shared_attention.scene.transforms import R_BODY_OPTICAL, make_T
 
 ROS_TEXT = """image_width: 640
 image_height: 480

@@ -8,15 +8,15 @@ import time
 import msgspec
 import numpy as np
 import pytest
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.codec import encode
+from shared_attention.interfaces.components import VIMAN
+from shared_attention.interfaces.messages import CameraInfo, Image, JointState, ObjectPoses, Pose, StereoImages
+from shared_attention.runtime.client import Client, ServiceCallError
+from shared_attention.scene.transforms import T_from_pose, pose_from_T
+from shared_attention.sim.camera_render import StereoRenderer
+from shared_attention.sim.world import load_scenario
 
-from interfaces import keys
-from interfaces.codec import encode
-from interfaces.components import VIMAN
-from interfaces.messages import CameraInfo, Image, JointState, ObjectPoses, Pose, StereoImages
-from runtime.client import Client, ServiceCallError
-from scene.transforms import T_from_pose, pose_from_T
-from sim.camera_render import StereoRenderer
-from sim.world import load_scenario
 from tests.component_launch import launched_component
 from tests.waiting import wait_until
 

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from modules.viman.detect import (
+from shared_attention.modules.viman.detect import (
     MIN_CLUSTER_PIXELS,
     DetectorOptions,
     SafeDetector,
@@ -23,8 +22,8 @@ from modules.viman.detect import (
     shared_detector,
     to_gray,
 )
-from modules.viman.sources import read_image
-from sim.tag_texture import tag_bitmap
+from shared_attention.modules.viman.sources import read_image
+from shared_attention.sim.tag_texture import tag_bitmap
 
 ROOT = Path(__file__).resolve().parents[1]
 PHOTOS = ROOT.parent / "shared" / "data" / "apriltag"
@@ -60,7 +59,7 @@ def test_tag_detector_reconfigures_without_a_new_detector_and_detects() -> None:
 _DROP = """
 import gc, sys
 sys.path.insert(0, {root!r})
-from modules.viman.detect import SafeDetector
+from shared_attention.modules.viman.detect import SafeDetector
 for family in ("tag36h11", "tag25h9"):
     d = SafeDetector(families=family)
     del d
@@ -126,8 +125,8 @@ def _heap_in_use() -> int:
 def noisy_views() -> list[np.ndarray]:
     """The robot's noisy view of face_to_face: blurred by the detector (sigma 0.8, viman's default),
     its noise leaves many tiny round blobs, the leak's food."""
-    from sim.camera_render import StereoRenderer
-    from sim.world import load_scenario
+    from shared_attention.sim.camera_render import StereoRenderer
+    from shared_attention.sim.world import load_scenario
 
     sc = load_scenario("face_to_face")
     r = StereoRenderer(sc.knowledge, noise_sigma=2.0, blur_px=0.6, seed=3)

@@ -9,12 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
-from modules.viman import cli
-from modules.viman.calibration import Calibration, save_calibration
-from modules.viman.detect import DetectorOptions, TagDetector
-from modules.viman.sources import read_image
-from modules.viman.tag_pose import mono_tag_pose, normalize
+from shared_attention.modules.viman import cli
+from shared_attention.modules.viman.calibration import Calibration, save_calibration
+from shared_attention.modules.viman.detect import DetectorOptions, TagDetector
+from shared_attention.modules.viman.sources import read_image
+from shared_attention.modules.viman.tag_pose import mono_tag_pose, normalize
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "apriltag"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"real test data absent ({DATA})")

@@ -12,9 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
-from modules.viman import cli
-from modules.viman.detect import PIXEL_OFFSET, decimated_size, shared_detector
+from shared_attention.modules.viman import cli
+from shared_attention.modules.viman.detect import PIXEL_OFFSET, decimated_size, shared_detector
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "apriltag"
@@ -54,8 +53,8 @@ def test_every_decimate_from_1_to_1000_ends_without_a_crash(tmp_path) -> None:
     photo = DATA / "cpm_lab" / "test_img_tag36h11_id_0.jpg"  # 540x413
     script = f"""
 import json, sys
-from modules.viman.cli import detect_images
-from modules.viman.detect import DetectorOptions
+from shared_attention.modules.viman.cli import detect_images
+from shared_attention.modules.viman.detect import DetectorOptions
 out = []
 for d in range(1, 1001):
     for path in ({str(tiny)!r}, {str(photo)!r}):

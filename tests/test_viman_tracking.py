@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from modules.viman.joint_history import JointHistory
-from modules.viman.tag_pose import (
+from shared_attention.modules.viman.joint_history import JointHistory
+from shared_attention.modules.viman.tag_pose import (
     Observation,
     mono_tag_pose,
     refine_pose,
     rotation_angle_rad,
     stereo_tag_pose,
 )
-from modules.viman.tracker import Tracker, TrackerSettings
-from scene.objects import tag_corners_tag
-from scene.transforms import invert, make_T, rot_x, rot_y, rot_z, transform_points
+from shared_attention.modules.viman.tracker import Tracker, TrackerSettings
+from shared_attention.scene.objects import tag_corners_tag
+from shared_attention.scene.transforms import invert, make_T, rot_x, rot_y, rot_z, transform_points
 
 MS = 1_000_000
 

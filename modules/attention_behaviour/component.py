@@ -20,13 +20,19 @@ import threading
 from collections import deque
 
 import numpy as np
-
-from interfaces import keys
-from interfaces.components import ATTENTION_BEHAVIOUR
-from interfaces.messages import BehaviourState, HeadPose, HeadTarget
-from modules.attention_behaviour.arbiter import ROBOT_TARGET, Arbiter, Decision, FollowPolicy, PolicyError, Switch
-from runtime.component import ComponentShell, ServiceError
-from scene.joints import neck_joints
+from shared_attention.interfaces import keys
+from shared_attention.interfaces.components import ATTENTION_BEHAVIOUR
+from shared_attention.interfaces.messages import BehaviourState, HeadPose, HeadTarget
+from shared_attention.modules.attention_behaviour.arbiter import (
+    ROBOT_TARGET,
+    Arbiter,
+    Decision,
+    FollowPolicy,
+    PolicyError,
+    Switch,
+)
+from shared_attention.runtime.component import ComponentShell, ServiceError
+from shared_attention.scene.joints import neck_joints
 
 #: How long to wait for GEO's visible_to answer (its placement search renders up to ~120 views).
 VISIBLE_TO_TIMEOUT_S = 10.0

@@ -18,9 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from interfaces.messages import Candidate
-from modules.geo.perspective import ElementAssessment
+from shared_attention.interfaces.messages import Candidate
+from shared_attention.modules.geo.perspective import ElementAssessment
 
 
 @dataclass

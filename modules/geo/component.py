@@ -23,19 +23,18 @@ import time
 from typing import TYPE_CHECKING
 
 import msgspec
-
-from interfaces.components import GEO
-from interfaces.messages import HeadPose
-from modules.geo.attention import AttentionConfig
-from modules.geo.engine import GeoEngine, PersonCycle
-from modules.geo.pose_slots import HeadPoseSlots
-from modules.geo.stage_times import StageTimes
-from modules.geo.world_model import GeoInputError
-from runtime.component import ComponentShell, DeferredCall, ServiceError
-from runtime.recording import images_mode, log_every
+from shared_attention.interfaces.components import GEO
+from shared_attention.interfaces.messages import HeadPose
+from shared_attention.modules.geo.attention import AttentionConfig
+from shared_attention.modules.geo.engine import GeoEngine, PersonCycle
+from shared_attention.modules.geo.pose_slots import HeadPoseSlots
+from shared_attention.modules.geo.stage_times import StageTimes
+from shared_attention.modules.geo.world_model import GeoInputError
+from shared_attention.runtime.component import ComponentShell, DeferredCall, ServiceError
+from shared_attention.runtime.recording import images_mode, log_every
 
 if TYPE_CHECKING:
-    from modules.geo.rerun_log import LogMemo
+    from shared_attention.modules.geo.rerun_log import LogMemo
 
 #: The placement search sleeps this long between candidates (it yields the processor and the GIL).
 PLACE_YIELD_S = 0.002
@@ -46,7 +45,7 @@ class Geo(ComponentShell):
 
     @classmethod
     def preload(cls) -> None:
-        from scene.gl import pyrender
+        from shared_attention.scene.gl import pyrender
 
         pyrender()
 
@@ -138,7 +137,7 @@ class Geo(ComponentShell):
 
     def srv_visible_to(self, person: str, object: str, reach_m: float, suggest: bool) -> dict:
         """Run by the place task (deferred): the assess task keeps its lock and its period."""
-        from modules.geo.visible_to import snapshot, visible_to
+        from shared_attention.modules.geo.visible_to import snapshot, visible_to
 
         with self._lock:  # the inputs now: a copy (microseconds), then no lock while rendering
             snap = snapshot(self.engine, self._placer_mr)
@@ -227,8 +226,7 @@ class Geo(ComponentShell):
         if cycles and self.rr is not None and log_images:
             try:
                 import rerun as rr
-
-                from modules.geo.rerun_log import log_joint_attention
+                from shared_attention.modules.geo.rerun_log import log_joint_attention
 
                 log_joint_attention(self.rr, rr, eng)
             except Exception as e:  # rerun must never stop the assessment
@@ -251,7 +249,7 @@ class Geo(ComponentShell):
 
     def _log_annotations(self) -> None:
         """Segmentation ids -> element names and colours, for every person's id image and masks."""
-        from runtime.rerun_blueprint import element_annotations, mask_annotations
+        from shared_attention.runtime.rerun_blueprint import element_annotations, mask_annotations
 
         ann = element_annotations((e.element_id, e.name, e.kind) for e in self.engine.world.elements.values())
         self.rr.log("geo", ann, static=True)
@@ -260,8 +258,7 @@ class Geo(ComponentShell):
 
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
         import rerun as rr
-
-        from modules.geo.rerun_log import SCENE_EVERY, LogMemo, log_person_cycle
+        from shared_attention.modules.geo.rerun_log import SCENE_EVERY, LogMemo, log_person_cycle
 
         if self.rr is None:
             return

@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
-
-from scene.meshes import person_body_meshes
-from scene.scenario import Knowledge
-from scene.transforms import make_T
+from shared_attention.scene.meshes import person_body_meshes
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import make_T
 
 KINDS = ("object", "person", "robot", "obstacle")
 OBSTACLE_BASE, PERSON_BASE, ROBOT_BASE = 100, 200, 300

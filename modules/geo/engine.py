@@ -13,8 +13,7 @@ from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from interfaces.messages import (
+from shared_attention.interfaces.messages import (
     Attention,
     AttentionEvent,
     ElementVisibility,
@@ -25,17 +24,17 @@ from interfaces.messages import (
     ObjectPoses,
     Visibility,
 )
-from modules.geo.alongside import start_helper
-from modules.geo.attention import AttentionConfig, AttentionResult, AttentionState
-from modules.geo.elements import ROBOT_TARGET, DegenerateMeshError, Element, build_elements
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.perspective import Assessment, assess
-from modules.geo.social import SocialState, face_looked_at
-from modules.geo.view import camera_view, eye_view
-from modules.geo.world_model import GeoInputError, WorldModel
-from scene.joints import neck_joints
-from scene.scenario import Knowledge
-from scene.transforms import T_from_pose
+from shared_attention.modules.geo.alongside import start_helper
+from shared_attention.modules.geo.attention import AttentionConfig, AttentionResult, AttentionState
+from shared_attention.modules.geo.elements import ROBOT_TARGET, DegenerateMeshError, Element, build_elements
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.perspective import Assessment, assess
+from shared_attention.modules.geo.social import SocialState, face_looked_at
+from shared_attention.modules.geo.view import camera_view, eye_view
+from shared_attention.modules.geo.world_model import GeoInputError, WorldModel
+from shared_attention.scene.joints import neck_joints
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import T_from_pose
 
 
 @dataclass

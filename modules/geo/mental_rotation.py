@@ -16,11 +16,10 @@ from collections.abc import Callable
 
 import numpy as np
 import trimesh
-
-from modules.geo.elements import Element
-from modules.geo.view import View
-from scene.gl import GL_LOCK, pyrender, release_context, shared_renderer
-from scene.gl_seg import render_seg
+from shared_attention.modules.geo.elements import Element
+from shared_attention.modules.geo.view import View
+from shared_attention.scene.gl import GL_LOCK, pyrender, release_context, shared_renderer
+from shared_attention.scene.gl_seg import render_seg
 
 _FLIP_YZ = np.diag([1.0, -1.0, -1.0, 1.0])  # optical frame -> GL camera frame (looks along -Z)
 

@@ -30,13 +30,12 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-
-from interfaces.components import GEO_METHODS
-from modules.geo.alongside import Chooser, Job
-from modules.geo.mental_rotation import MentalRotation
-from modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
-from modules.geo.view import View
-from modules.geo.world_model import WorldModel
+from shared_attention.interfaces.components import GEO_METHODS
+from shared_attention.modules.geo.alongside import Chooser, Job
+from shared_attention.modules.geo.mental_rotation import MentalRotation
+from shared_attention.modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
+from shared_attention.modules.geo.view import View
+from shared_attention.modules.geo.world_model import WorldModel
 
 METHODS = GEO_METHODS  # declared in GEO's contract (its --method parameter)
 #: Whether a view's silhouettes are projected alongside its render, measured per view size and

@@ -13,7 +13,7 @@ person's render alone, not for everyone's.
 
 from __future__ import annotations
 
-from interfaces.messages import HeadPose
+from shared_attention.interfaces.messages import HeadPose
 
 #: A stamp this many slots before the last assessed one means its source restarted: start over.
 RESTART_SLOTS = 30

@@ -9,9 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
-
-from modules.geo.engine import GeoEngine, PersonCycle
-from scene.transforms import transform_points
+from shared_attention.modules.geo.engine import GeoEngine, PersonCycle
+from shared_attention.scene.transforms import transform_points
 
 
 def cone_lines(half_rad: float, length_m: float = 1.2, n: int = 16) -> list[np.ndarray]:

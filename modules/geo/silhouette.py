@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
-
-from modules.geo.view import View
+from shared_attention.modules.geo.view import View
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-
-from scene.transforms import R_BODY_OPTICAL, invert, make_T
+from shared_attention.scene.transforms import R_BODY_OPTICAL, invert, make_T
 
 ZNEAR_M, ZFAR_M = 0.02, 50.0
 

@@ -25,11 +25,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-
-from modules.geo.perspective import angle_to_axis, assess
-from modules.geo.view import eye_view
-from modules.geo.world_model import GeoInputError
-from scene.transforms import look_rotation, make_T
+from shared_attention.modules.geo.perspective import angle_to_axis, assess
+from shared_attention.modules.geo.view import eye_view
+from shared_attention.modules.geo.world_model import GeoInputError
+from shared_attention.scene.transforms import look_rotation, make_T
 
 #: Fewer desired pixels than this (at GEO's person view size) is too small to be seen.
 MIN_PIXELS = 12

@@ -13,11 +13,10 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
-
-from modules.geo.elements import Element, ElementPart, build_elements
-from scene.person import Posture
-from scene.scenario import Knowledge
-from scene.transforms import checked_transform, make_T, transform_points
+from shared_attention.modules.geo.elements import Element, ElementPart, build_elements
+from shared_attention.scene.person import Posture
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import checked_transform, make_T, transform_points
 
 SCENE_MARGIN_M = 3.0  # how far outside the static scene's bounds a pose may be before it is refused
 MAX_REACH_M = 1.0  # a wrist marker farther than this from its shoulder is not that person's

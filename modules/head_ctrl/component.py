@@ -16,17 +16,16 @@ import threading
 from collections import deque
 
 import numpy as np
-
-from interfaces.components import HEAD_CTRL
-from interfaces.messages import BehaviourState, HeadTarget, JointCommand
-from modules.head_ctrl.controller import HeadController
-from modules.head_ctrl.look_at import TargetRejected, aim_world
-from modules.head_ctrl.selector import Pick, TargetSelector
-from runtime.component import ComponentShell, ServiceError
-from runtime.config_error import ConfigError
-from runtime.recording import log_every
-from scene.joints import neck_joints
-from scene.robot import JOINT_NAMES, NeckLimits
+from shared_attention.interfaces.components import HEAD_CTRL
+from shared_attention.interfaces.messages import BehaviourState, HeadTarget, JointCommand
+from shared_attention.modules.head_ctrl.controller import HeadController
+from shared_attention.modules.head_ctrl.look_at import TargetRejected, aim_world
+from shared_attention.modules.head_ctrl.selector import Pick, TargetSelector
+from shared_attention.runtime.component import ComponentShell, ServiceError
+from shared_attention.runtime.config_error import ConfigError
+from shared_attention.runtime.recording import log_every
+from shared_attention.scene.joints import neck_joints
+from shared_attention.scene.robot import JOINT_NAMES, NeckLimits
 
 
 def limits_from_value(current: NeckLimits, value: dict) -> NeckLimits:

@@ -13,9 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from modules.head_ctrl.limiter import LimitGuard
-from modules.head_ctrl.look_at import (
+from shared_attention.modules.head_ctrl.limiter import LimitGuard
+from shared_attention.modules.head_ctrl.look_at import (
     LookAtSolution,
     TargetRejected,
     check_target,
@@ -23,8 +22,8 @@ from modules.head_ctrl.look_at import (
     make_aim,
     solve_look_at,
 )
-from modules.head_ctrl.trajectory import JointBounds, Plan, hold_plan, plan_move
-from scene.robot import NeckLimits, RobotModel
+from shared_attention.modules.head_ctrl.trajectory import JointBounds, Plan, hold_plan, plan_move
+from shared_attention.scene.robot import NeckLimits, RobotModel
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from modules.head_ctrl.trajectory import JointBounds
+from shared_attention.modules.head_ctrl.trajectory import JointBounds
 
 
 @dataclass

@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-
-from scene.robot import CameraModel, NeckLimits, RobotModel
-from scene.transforms import invert, transform_points
+from shared_attention.scene.robot import CameraModel, NeckLimits, RobotModel
+from shared_attention.scene.transforms import invert, transform_points
 
 #: Targets nearer than this to the aim's origin or to a camera are refused (m).
 MIN_RANGE_M = 0.12

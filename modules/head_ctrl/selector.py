@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from interfaces.messages import BehaviourState, HeadTarget
+from shared_attention.interfaces.messages import BehaviourState, HeadTarget
 
 #: GEO target names that are the robot itself (issue 15's robot target): never a point to look at.
 ROBOT_TARGETS = frozenset({"robot"})

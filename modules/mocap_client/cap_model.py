@@ -11,8 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from scene.rigid import kabsch
+from shared_attention.scene.rigid import kabsch
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
 

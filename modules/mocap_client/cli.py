@@ -23,12 +23,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from modules.mocap_client.cap_model import CapModel, CapModelError
-from modules.mocap_client.recording_cap import calibrate_from_recording, front_back, load_cap
-from modules.mocap_client.sources.c3d import C3DError, read_c3d
-from modules.mocap_client.tracker import PersonTracker, TrackerConfig
-from scene.transforms import pose_from_T
+from shared_attention.modules.mocap_client.cap_model import CapModel, CapModelError
+from shared_attention.modules.mocap_client.recording_cap import calibrate_from_recording, front_back, load_cap
+from shared_attention.modules.mocap_client.sources.c3d import C3DError, read_c3d
+from shared_attention.modules.mocap_client.tracker import PersonTracker, TrackerConfig
+from shared_attention.scene.transforms import pose_from_T
 
 
 def track_recording(

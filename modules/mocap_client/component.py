@@ -14,18 +14,17 @@ import threading
 import time
 
 import numpy as np
-
-from interfaces.components import MOCAP_CLIENT
-from modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
-from modules.mocap_client.head_pose import head_pose_message, persons_present_message
-from modules.mocap_client.identify import MAX_SEARCH_POINTS
-from modules.mocap_client.presence import Presence
-from modules.mocap_client.sources.frame import SourceFrame
-from modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
-from modules.mocap_client.wrists import hand_trackers
-from runtime.component import ComponentShell, ServiceError
-from runtime.config_error import ConfigError
-from runtime.recording import log_every
+from shared_attention.interfaces.components import MOCAP_CLIENT
+from shared_attention.modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
+from shared_attention.modules.mocap_client.head_pose import head_pose_message, persons_present_message
+from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS
+from shared_attention.modules.mocap_client.presence import Presence
+from shared_attention.modules.mocap_client.sources.frame import SourceFrame
+from shared_attention.modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
+from shared_attention.modules.mocap_client.wrists import hand_trackers
+from shared_attention.runtime.component import ComponentShell, ServiceError
+from shared_attention.runtime.config_error import ConfigError
+from shared_attention.runtime.recording import log_every
 
 #: A head outside this height range (m above the floor) is worth a warning: usually a wrong up axis.
 HEAD_Z_RANGE_M = (0.3, 2.5)
@@ -78,7 +77,7 @@ class MocapClient(ComponentShell):
         self.info["persons"] = ",".join(self.caps)
 
     def _c3d_source(self):
-        from modules.mocap_client.sources.c3d import C3DError, C3DSource
+        from shared_attention.modules.mocap_client.sources.c3d import C3DError, C3DSource
 
         a = self.args
         if not a.c3d:
@@ -107,7 +106,7 @@ class MocapClient(ComponentShell):
 
     def _c3d_cap(self):
         """A recording's own cap model (see cli.py) for the scenario's first person."""
-        from modules.mocap_client.recording_cap import calibrate_from_recording, front_back
+        from shared_attention.modules.mocap_client.recording_cap import calibrate_from_recording, front_back
 
         a = self.args
         markers = a.c3d_markers.split(",")
@@ -162,7 +161,7 @@ class MocapClient(ComponentShell):
     def _make_source(self):
         a = self.args
         if a.source == "natnet":
-            from modules.mocap_client.sources.natnet import NatNetSource
+            from shared_attention.modules.mocap_client.sources.natnet import NatNetSource
 
             return NatNetSource(
                 a.natnet_server,
@@ -175,7 +174,7 @@ class MocapClient(ComponentShell):
                 now_ns=self.clock.now_ns,
             )
         if a.source == "motioncapture":
-            from modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
+            from shared_attention.modules.mocap_client.sources.libmotioncapture import LibMotionCaptureSource
 
             return LibMotionCaptureSource(a.mc_type, a.mc_host, up_axis=a.up_axis or "z", now_ns=self.clock.now_ns)
         return self._c3d_source()

@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 from itertools import permutations
 
 import numpy as np
-
-from scene.rigid import kabsch
+from shared_attention.scene.rigid import kabsch
 
 
 @dataclass(frozen=True)

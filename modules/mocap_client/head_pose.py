@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-
-from interfaces.messages import HandPosition, HeadPose, PersonsPresent, PersonState, Pose
-from modules.mocap_client.presence import Presence
-from modules.mocap_client.tracker import TrackOutput
-from scene.transforms import pose_from_T
+from shared_attention.interfaces.messages import HandPosition, HeadPose, PersonsPresent, PersonState, Pose
+from shared_attention.modules.mocap_client.presence import Presence
+from shared_attention.modules.mocap_client.tracker import TrackOutput
+from shared_attention.scene.transforms import pose_from_T
 
 
 def head_pose_message(o: TrackOutput, hands: dict[str, tuple[np.ndarray, float]] | None = None) -> HeadPose:

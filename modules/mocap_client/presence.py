@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from modules.mocap_client.tracker import TrackOutput
+from shared_attention.modules.mocap_client.tracker import TrackOutput
 
 
 @dataclass

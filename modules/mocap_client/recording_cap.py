@@ -10,8 +10,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-
-from modules.mocap_client.cap_model import CapModel, CapModelError, from_static_markers, robust_layout
+from shared_attention.modules.mocap_client.cap_model import CapModel, CapModelError, from_static_markers, robust_layout
 
 KNOWN_FRONT = {"LFHD", "RFHD", "FHEA", "FHD", "HEADF", "FRONT"}
 KNOWN_BACK = {"LBHD", "RBHD", "RHEA", "BHD", "HEADB", "BACK", "REAR"}

@@ -11,8 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-
-from scene.rigid import degenerate, kabsch_residuals
+from shared_attention.scene.rigid import degenerate, kabsch_residuals
 
 
 @dataclass

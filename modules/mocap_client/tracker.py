@@ -28,12 +28,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from modules.mocap_client.cap_model import CapModel
-from modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
-from modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_log
-from modules.mocap_client.rigid_fit import FitResult, fit_rigid
-from scene.rigid import degenerate, kabsch, kabsch_many
+from shared_attention.modules.mocap_client.cap_model import CapModel
+from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
+from shared_attention.modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_log
+from shared_attention.modules.mocap_client.rigid_fit import FitResult, fit_rigid
+from shared_attention.scene.rigid import degenerate, kabsch, kabsch_many
 
 #: the learnt layout is aligned with the cap model again every this many full frames
 ALIGN_LAYOUT_EVERY = 16

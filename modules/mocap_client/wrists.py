@@ -11,9 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from modules.mocap_client.hand_clusters import HandClusterTracker
-from scene.person import PersonModel
+from shared_attention.modules.mocap_client.hand_clusters import HandClusterTracker
+from shared_attention.scene.person import PersonModel
 
 
 @dataclass

@@ -16,12 +16,12 @@ import math
 import os
 import threading
 
-from interfaces.components import ROS2
-from modules.ros2 import rmw_zenoh
-from modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, RosBridge
-from modules.ros2.types import deserialize, serialize
-from runtime.component import ComponentShell
-from runtime.config_error import ConfigError
+from shared_attention.interfaces.components import ROS2
+from shared_attention.modules.ros2 import rmw_zenoh
+from shared_attention.modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, RosBridge
+from shared_attention.modules.ros2.types import deserialize, serialize
+from shared_attention.runtime.component import ComponentShell
+from shared_attention.runtime.config_error import ConfigError
 
 NODE = "shared_attention"
 

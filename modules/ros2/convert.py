@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from rosbags.typesys.store import Nodetype
-
-from interfaces.messages import (
+from shared_attention.interfaces.messages import (
     Attention,
     AttentionEvent,
     HeadPose,
@@ -27,11 +26,11 @@ from interfaces.messages import (
     ObjectPoses,
     StereoImages,
 )
-from modules.ros2 import frames
-from modules.ros2.types import typestore
-from scene.joints import neck_joints
-from scene.scenario import Knowledge
-from scene.transforms import T_from_pose, pose_from_T
+from shared_attention.modules.ros2 import frames
+from shared_attention.modules.ros2.types import typestore
+from shared_attention.scene.joints import neck_joints
+from shared_attention.scene.scenario import Knowledge
+from shared_attention.scene.transforms import T_from_pose, pose_from_T
 
 TF = "/tf"
 TRACKED = "/humans/persons/tracked"

@@ -14,11 +14,11 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from interfaces.codec import DecodeError, decode
-from interfaces.components import ALL_COMPONENTS, SIM
-from modules.ros2.convert import RosBridge
-from modules.ros2.types import msgdef, serialize, type_hash
-from scene.scenario import load_knowledge
+from shared_attention.interfaces.codec import DecodeError, decode
+from shared_attention.interfaces.components import ALL_COMPONENTS, SIM
+from shared_attention.modules.ros2.convert import RosBridge
+from shared_attention.modules.ros2.types import msgdef, serialize, type_hash
+from shared_attention.scene.scenario import load_knowledge
 
 #: what the export reads: recorded entity -> (component, port)
 SOURCES: dict[str, tuple[str, str]] = {
@@ -56,7 +56,7 @@ class Recorded:
 
 def read_recorded(rrd: Path, entities=tuple(SOURCES)) -> list[Recorded]:
     """Every recorded payload of ``entities`` in ``rrd``, in (stamp, sent) order."""
-    from runtime.recording import read_payloads
+    from shared_attention.runtime.recording import read_payloads
 
     out = [Recorded(stamp, sent, entity, data) for entity, stamp, sent, data in read_payloads(rrd, entities)]
     out.sort(key=lambda r: (r.stamp_ns, r.sent_ns))

@@ -12,8 +12,7 @@ All roots are ``world`` (Z up).
 from __future__ import annotations
 
 import numpy as np
-
-from scene.transforms import invert, make_T
+from shared_attention.scene.transforms import invert, make_T
 
 WORLD = "world"
 ROBOT_HEAD = "head"

@@ -20,7 +20,7 @@ import hashlib
 import struct
 from dataclasses import dataclass
 
-from modules.ros2.types import dds_type_name, type_hash
+from shared_attention.modules.ros2.types import dds_type_name, type_hash
 
 LIVELINESS_PREFIX = "@ros2_lv"
 ATTACHMENT = struct.Struct("<qqB16s")

@@ -14,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-
-from interfaces.messages import CameraInfo, Pose
-from scene.transforms import T_from_pose, pose_from_T
-from scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
+from shared_attention.interfaces.messages import CameraInfo, Pose
+from shared_attention.scene.transforms import T_from_pose, pose_from_T
+from shared_attention.scene.yamlread import Node, ScenarioError, load_yaml, parse_yaml
 
 CalibrationError = ScenarioError
 DISTORTION_MODELS = {"plumb_bob": (4, 5, 8, 12, 14), "rational_polynomial": (8, 12, 14), "equidistant": (4,)}

@@ -11,18 +11,17 @@ from __future__ import annotations
 import threading
 
 import numpy as np
-
-from interfaces.components import VIMAN
-from interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
-from modules.viman.calibration import Calibration, CalibrationError, load_calibration
-from modules.viman.detect import DetectorOptions
-from modules.viman.frames import add_joint_state, stereo_arrays
-from modules.viman.joint_history import JointHistory
-from modules.viman.pipeline import FrameResult, StereoPipeline
-from modules.viman.sources import open_source
-from runtime.component import ComponentShell
-from runtime.recording import ImageRate, image_archetype
-from scene.transforms import pose_from_T
+from shared_attention.interfaces.components import VIMAN
+from shared_attention.interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
+from shared_attention.modules.viman.calibration import Calibration, CalibrationError, load_calibration
+from shared_attention.modules.viman.detect import DetectorOptions
+from shared_attention.modules.viman.frames import add_joint_state, stereo_arrays
+from shared_attention.modules.viman.joint_history import JointHistory
+from shared_attention.modules.viman.pipeline import FrameResult, StereoPipeline
+from shared_attention.modules.viman.sources import open_source
+from shared_attention.runtime.component import ComponentShell
+from shared_attention.runtime.recording import ImageRate, image_archetype
+from shared_attention.scene.transforms import pose_from_T
 
 
 class ViMan(ComponentShell):

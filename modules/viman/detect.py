@@ -35,8 +35,7 @@ from dataclasses import asdict, dataclass, replace
 import cv2
 import numpy as np
 import pupil_apriltags
-
-from interfaces.components import TAG_FAMILIES
+from shared_attention.interfaces.components import TAG_FAMILIES
 
 FAMILIES = TAG_FAMILIES  # declared with ViMan's contract (its detector attribute)
 

@@ -5,12 +5,11 @@ what is wrong and where, so that the component can reject the message and keep r
 from __future__ import annotations
 
 import numpy as np
-
-from interfaces.messages import Image, JointState, StereoImages
-from modules.viman.calibration import Calibration, from_camera_info
-from modules.viman.joint_history import JointHistory
-from scene.joints import neck_joints
-from scene.robot import JOINT_NAMES
+from shared_attention.interfaces.messages import Image, JointState, StereoImages
+from shared_attention.modules.viman.calibration import Calibration, from_camera_info
+from shared_attention.modules.viman.joint_history import JointHistory
+from shared_attention.scene.joints import neck_joints
+from shared_attention.scene.robot import JOINT_NAMES
 
 CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3, "rgba8": 4}
 

@@ -10,10 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from modules.viman.calibration import Calibration
-from modules.viman.detect import TagDetection
-from modules.viman.tag_pose import (
+from shared_attention.modules.viman.calibration import Calibration
+from shared_attention.modules.viman.detect import TagDetection
+from shared_attention.modules.viman.tag_pose import (
     Observation,
     mono_tag_pose,
     normalize,
@@ -21,8 +20,8 @@ from modules.viman.tag_pose import (
     rotation_angle_rad,
     stereo_tag_pose,
 )
-from scene.objects import ObjectModel, TagModel, tag_corners_tag
-from scene.transforms import invert, transform_points
+from shared_attention.scene.objects import ObjectModel, TagModel, tag_corners_tag
+from shared_attention.scene.transforms import invert, transform_points
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,7 @@ import bisect
 from collections import deque
 
 import numpy as np
-
-from scene.joints import joint_positions
+from shared_attention.scene.joints import joint_positions
 
 
 class JointHistory:

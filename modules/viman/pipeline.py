@@ -8,14 +8,13 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from modules.viman.calibration import Calibration
-from modules.viman.detect import DetectorOptions, TagDetection, TagDetector
-from modules.viman.fuse import Catalogue, ObjectEstimate, estimate_objects, make_view
-from modules.viman.tracker import Tracker, TrackerSettings, measurement_quality
-from scene.objects import ObjectModel
-from scene.robot import RobotModel
-from scene.transforms import invert
+from shared_attention.modules.viman.calibration import Calibration
+from shared_attention.modules.viman.detect import DetectorOptions, TagDetection, TagDetector
+from shared_attention.modules.viman.fuse import Catalogue, ObjectEstimate, estimate_objects, make_view
+from shared_attention.modules.viman.tracker import Tracker, TrackerSettings, measurement_quality
+from shared_attention.scene.objects import ObjectModel
+from shared_attention.scene.robot import RobotModel
+from shared_attention.scene.transforms import invert
 
 
 @dataclass

@@ -13,11 +13,10 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-
-from modules.viman.calibration import Calibration
-from scene.objects import tag_corners_tag
-from scene.rigid import degenerate, kabsch
-from scene.transforms import invert, make_T, transform_points
+from shared_attention.modules.viman.calibration import Calibration
+from shared_attention.scene.objects import tag_corners_tag
+from shared_attention.scene.rigid import degenerate, kabsch
+from shared_attention.scene.transforms import invert, make_T, transform_points
 
 #: Take the lower-error IPPE solution without looking at the prior when the other one's error is
 #: this many times larger (a clear, unambiguous view).

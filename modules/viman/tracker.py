@@ -8,9 +8,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-
-from modules.viman.tag_pose import rotation_angle_rad
-from scene.transforms import make_T
+from shared_attention.modules.viman.tag_pose import rotation_angle_rad
+from shared_attention.scene.transforms import make_T
 
 
 @dataclass

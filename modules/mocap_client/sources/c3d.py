@@ -24,8 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from modules.mocap_client.sources.frame import SourceFrame, axis_rotation, canonical_axis
+from shared_attention.modules.mocap_client.sources.frame import SourceFrame, axis_rotation, canonical_axis
 
 _UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "dm": 0.1, "in": 0.0254}
 

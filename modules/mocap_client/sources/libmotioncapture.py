@@ -15,8 +15,7 @@ import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
-
-from modules.mocap_client.sources.frame import SourceFrame, axis_rotation
+from shared_attention.modules.mocap_client.sources.frame import SourceFrame, axis_rotation
 
 log = logging.getLogger(__name__)
 

@@ -33,10 +33,9 @@ import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
-
-from modules.mocap_client.clock_map import ClockMap
-from modules.mocap_client.sources.frame import SourceFrame, axis_rotation
-from scene.transforms import T_from_pose
+from shared_attention.modules.mocap_client.clock_map import ClockMap
+from shared_attention.modules.mocap_client.sources.frame import SourceFrame, axis_rotation
+from shared_attention.scene.transforms import T_from_pose
 
 log = logging.getLogger(__name__)
 

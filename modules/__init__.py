@@ -1,0 +1,1 @@
+"""The components that a robot runs, one package each (GenoM-style modules)."""

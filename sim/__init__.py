@@ -1,0 +1,1 @@
+"""The simulator: the world, the robot's hardware and the truth that the evaluation scores against."""
