@@ -31,7 +31,7 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
-# issue 19's regression guard: GEO's and the runtime's ratios within their goals + 30 % (bench/guard.py);
+# The regression guard: GEO's and the runtime's ratios within their goals + 30 % (bench/guard.py);
 # GUARD_ARGS="--advisory geo" reports GEO's row without failing on it (what .ci/run does)
 GUARD_ARGS ?=
 guard: setup

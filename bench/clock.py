@@ -1,7 +1,7 @@
 """``shared-attention bench clock``: what the clock correction of several machines costs on one.
 
 Rows (interleaved medians of blocks of ``--n`` calls, ns per call): ``time.time_ns()`` itself,
-the clock's ``now_ns()`` as it was before issue 22, as it is now on one machine (no correction),
+the clock's ``now_ns()`` without any correction support, as it is now on one machine (no correction),
 with a correction set (a deployment), and the ``publish`` header step with and without a
 ``TimeSync`` (the quality flag), plus the encoded size of a HeadPose (the flag adds one field to every message).
 """
@@ -23,7 +23,7 @@ class _Sync:
 
 
 class _ClockBefore:
-    """The clock's ``now_ns`` as it was before issue 22 (no correction), for the comparison row."""
+    """The clock's ``now_ns`` without correction support, for the comparison row."""
 
     def __init__(self, epoch_ns: int, scale: float = 1.0):
         self.epoch_ns, self.scale = epoch_ns, scale
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = [
         ("time.time_ns()", time.time_ns),
-        ("Clock.now_ns before issue 22", _ClockBefore(time.time_ns()).now_ns),
+        ("Clock.now_ns, no correction support", _ClockBefore(time.time_ns()).now_ns),
         ("Clock.now_ns, one machine", plain.now_ns),
         ("Clock.now_ns, corrected", corrected.now_ns),
         ("publish header, no TimeSync", header(None)),

@@ -11,7 +11,7 @@ alternating the order in each pair (A B, then B A, ...):
 Per run: marker frame -> head target as head_ctrl's port receives it, for the targets it followed
 (head_ctrl's ``follow_latency``), and marker frame -> GEO's publication (the eval's latency, from
 the monitor); then the growth ``with - without`` of the median and the p95 over the pooled runs,
-against the issue's budget of 1 ms. Run it under ``flock /tmp/sa-heavy.lock`` on a quiet machine.
+against a budget of 1 ms. Run it alone on a quiet machine.
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ from shared_attention.scene.transforms import look_rotation, make_T, rot_z
 
 RESOLUTIONS = ((160, 120), (320, 240), (640, 480))
 COUNTS = (10, 50)
-#: Issue 19: a full assessment costs at most 1.3x one segmentation render (DESIGN.md asked 2x).
+#: The goal: a full assessment costs at most 1.3x one segmentation render (the design asked 2x).
 GOAL_OVER_SINGLE = Goal(1.3, unit="x")
 #: The moving case's views: the head turned about the vertical by up to this (deg), a new view each call.
 MOVING_DEG = 1.0

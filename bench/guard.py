@@ -1,4 +1,4 @@
-"""``shared-attention bench guard``: the regression guard of issue 19 (CI runs it: ``make guard``).
+"""``shared-attention bench guard``: the regression guard (CI runs it: ``make guard``).
 
 Runs ``bench geo --quick`` and ``bench runtime --quick`` and fails (exit 1) when a ratio
 exceeds its goal by more than ``--slack`` (30 %): GEO's full assessment over one render (goal

@@ -29,7 +29,7 @@ from shared_attention.scene.scenario import load_knowledge
 from shared_attention.sim.neck import NeckPlant
 
 DT = 0.01
-#: The budget of ../shared/DESIGN.md: the control task at 100 Hz or more (mean period <= 10 ms, 1 % slack).
+#: The design's budget: the control task at 100 Hz or more (mean period <= 10 ms, 1 % slack).
 GOAL_PERIOD_MS = Goal(10.1, unit=" ms")
 
 

@@ -27,10 +27,10 @@ from shared_attention.modules.mocap_client.tracker import MultiTracker, PersonTr
 from shared_attention.scene.scenario import load_knowledge
 
 RATE_HZ = 120.0
-#: The budget of ../shared/DESIGN.md and issue 15: at least 1000 marker frames per second through
+#: The design's budget: at least 1000 marker frames per second through
 #: the head fit, several persons in a lab's cloud (4 caps in 300 points) included.
 GOAL_FPS = Goal(1000, at_most=False)
-#: Issue 19's goal for one 5-marker cap, unlabelled, 2 strays, at 0.5 mm and any dropout.
+#: The goal for one 5-marker cap, unlabelled, 2 strays, at 0.5 mm and any dropout.
 GOAL_FPS_ONE_CAP = Goal(5000, at_most=False)
 
 

@@ -7,12 +7,12 @@ that the toolbox hides from alice (occluded_cup). Three modes, each for ``--seco
 
 - ``idle``: no search (the reference);
 - ``locked``: the search on the engine itself, the engine's lock held around each candidate
-  (how issue 16's first version ran it; the assess cycle takes the same lock);
+  (the simple way; the assess cycle takes the same lock);
 - ``task``: GEO's ``place`` task: a snapshot, a twin of the renderer's scene, a thread at nice +10
   that sleeps 2 ms between candidates, no engine lock while rendering.
 
 The table gives each mode's cycle duration and start lateness (median, p95, max, ms) and the
-searches completed. Run it under ``flock /tmp/sa-heavy.lock``.
+searches completed. Run it alone on a quiet machine.
 """
 
 from __future__ import annotations

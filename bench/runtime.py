@@ -53,9 +53,9 @@ RAW_PING, RAW_PONG, RAW_SRV, RAW_ALIVE = "bench/raw/ping", "bench/raw/pong", "be
 #: Message ids ride in ``stamp_ns`` above this (now, at import): inputs stamped far from the clock are
 #: refused at the boundary (interfaces/codec.py).
 ID_EPOCH_NS = time.time_ns()
-#: What our runtime may add to raw Zenoh, per case (issue 19): at most twice its time, or half its rate.
+#: What our runtime may add to raw Zenoh, per case: at most twice its time, or half its rate.
 GOAL_RATIO = Goal(2.0, unit="x")
-#: And a round trip's 99th percentile through our runtime (issue 19).
+#: And a round trip's 99th percentile through our runtime.
 GOAL_P99_MS = Goal(2.0, unit=" ms")
 
 

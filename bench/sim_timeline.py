@@ -3,8 +3,8 @@
 The simulator asks the world's state (every person's head and hands, every object) for each marker
 frame (120 Hz), image pair and truth step: about 190 times a second. A soak repeats the scenario's
 timeline for hours, so its plan holds thousands of gaze segments; the state's cost must not grow
-with the time into the session (issue 21: each lookup used to scan the whole plan, and hands and
-objects composed every move since the start). Prints the cost of one ``WorldPlayer.state(t)`` at
+with the time into the session (a lookup must not scan the whole plan, nor hands and objects
+compose every move since the start). Prints the cost of one ``WorldPlayer.state(t)`` at
 several times into a repeated timeline, and its ratio to the first.
 
     shared-attention bench sim_timeline [--scenario face_to_face] [--duration 3600] [--calls 400]

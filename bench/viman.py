@@ -23,7 +23,7 @@ from shared_attention.modules.viman.pipeline import StereoPipeline
 from shared_attention.modules.viman.tag_pose import rotation_angle_rad
 from shared_attention.scene.transforms import make_T, rot_z, transform_points
 
-#: Issue 19: at least 40 stereo pairs per second at 640x480, 6 tags in view (DESIGN.md asked 15).
+#: The goal: at least 40 stereo pairs per second at 640x480, 6 tags in view (the design asked 15).
 GOAL_PAIRS_S = Goal(40, at_most=False)
 
 

@@ -1,10 +1,10 @@
-"""``shared-attention eval --faults``: a fault schedule on one face_to_face session (issue 9).
+"""``shared-attention eval --faults``: a fault schedule on one face_to_face session.
 
 The session plays face_to_face with a longer timeline: the person looks at toolbox, small_box,
 cup in turn, one gaze per fault, each held ``hold_s``. ``fault_at_s`` after each gaze shift
 (attention is established by then) one fault is injected: kill -9 of each component in turn, a
 garbage storm on every subscribed key, markers occluded, camera paused, NatNet dropped (with
-``--natnet``), and (issue 18) a 5 s flood of garbage on every key, oversized marker clouds, and
+``--natnet``), and a 5 s flood of garbage on every key, oversized marker clouds, and
 service calls with bad arguments. Per fault:
 
 - ``outage_s``: time, from the fault's start to the end of that gaze's hold, during which the loop was
@@ -22,7 +22,7 @@ service calls with bad arguments. Per fault:
   at 1 again: what a dead process did not publish is outage, not loss), ignoring messages that
   the storm injected (``source`` not the publisher's name).
 
-The issue-18 rows add ``extra``: for the flood, the head-target latency p95 during the flood, the
+The flood, cloud and argument rows add ``extra``: for the flood, the head-target latency p95 during the flood, the
 phase accuracy of that gaze (evaluation/scoring.py on the gaze's records), each component's
 resident memory before the flood and 30 s after it (``mem_back``: every one within 20 %); for the
 marker clouds, mocap_client's memory and the head pose's longest gap; for the bad arguments, each
@@ -666,7 +666,7 @@ def format_row(r: dict) -> str:
 
 
 def row_failed(r: dict) -> bool:
-    """A fault row that misses its goal (issue 9's recovery and loss; issue 18's flood budgets)."""
+    """A fault row that misses its goal (recovery and loss; the flood's budgets)."""
     x = r.get("extra", {})
     if r["recovery_s"] is None or r["lost"]:
         return True

@@ -2,7 +2,7 @@
 
     shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--json FILE] [--plots DIR]
 
-Each scenario (default: the four paper scenarios and the four of issue 13) runs ``--seeds`` times (the simulator's seed
+Each scenario (default: the paper scenarios and the four truth scenarios) runs ``--seeds`` times (the simulator's seed
 changes sensor noise and jitter) and ``--random N`` adds random scenes ``random:0`` ..
 ``random:N-1``; runs are sequential, each a full launch (evaluation/session.py ``run_once``). Prints
 a table, writes one JSON object per scenario and seed, and exits 1 when a run (or the random
@@ -374,7 +374,7 @@ def format_hosts_table(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if "--faults" in argv:  # the fault schedule (issue 9): evaluation/faults.py
+    if "--faults" in argv:  # the fault schedule: evaluation/faults.py
         from shared_attention.evaluation.faults import main as faults_main
 
         return faults_main(argv)
@@ -465,7 +465,7 @@ def main(argv: list[str] | None = None) -> int:
             write_json(args.json, rows)
     pooled = judge(rows)
     print(format_table(rows + pooled))
-    print(f"[eval] lat goal: issue 19's budget, marker frame -> head target, {LATENCY_GOAL.text()} (not a verdict)")
+    print(f"[eval] lat goal: the loop's budget, marker frame -> head target, {LATENCY_GOAL.text()} (not a verdict)")
     for line in starved_truth_notes(rows):
         print(line)
     if any(r.get("requests") for r in rows):

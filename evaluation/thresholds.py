@@ -1,4 +1,4 @@
-"""The evaluation's pass/fail table (issue 8): what each kind of scenario must reach.
+"""The evaluation's pass/fail table: what each kind of scenario must reach.
 
 The four paper scenarios must get every phase right; random scenes are judged on the share of
 phases right over all their seeds together (one hard random layout must not hide in a mean of
@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 PAPER_SCENARIOS: tuple[str, ...] = ("face_to_face", "occluded_cup", "laptop", "hand_occlusion")
-TRUTH_SCENARIOS: tuple[str, ...] = ("tie_break", "occluder_leaves", "moving_hand", "bare_table")  # issue 13
+TRUTH_SCENARIOS: tuple[str, ...] = ("tie_break", "occluder_leaves", "moving_hand", "bare_table")  # judged on the truth
 BUILTIN_SCENARIOS: tuple[str, ...] = PAPER_SCENARIOS + TRUTH_SCENARIOS
 GEO_DWELL_S = 0.4  # GEO's default --dwell-s
 
@@ -27,12 +27,12 @@ class EvalThresholds:
 
 
 PAPER = EvalThresholds(min_phase_accuracy=1.0, min_expect_agreement=1.0, max_spurious_events=0)
-RANDOM = EvalThresholds(min_phase_accuracy=0.98)  # issue 13: >= 98 % of the pooled phases
+RANDOM = EvalThresholds(min_phase_accuracy=0.98)  # >= 98 % of the pooled phases
 
 
 @dataclass(frozen=True)
 class LatencyGoal:
-    """Issue 19's budget for the loop (marker frame -> head target), printed beside the latency:
+    """The budget for the loop (marker frame -> head target), printed beside the latency:
     a goal, not a pass criterion (``EvalThresholds.max_latency_p95_ms`` is that)."""
 
     median_ms: float = 6.0

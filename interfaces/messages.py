@@ -9,7 +9,7 @@ Z up, camera optical frames X right / Y down / Z forward, quaternions ``quat_xyz
 ``stamp_ns`` is the time of the data at its source (the sensor), propagated through the stages;
 ``sent_ns`` is when this message was published. Both come from the system clock.
 
-Bounds per field (issue 18), declared here with ``msgspec.Meta`` so that the decoder refuses an
+Bounds per field, declared here with ``msgspec.Meta`` so that the decoder refuses an
 over-long list when it reads the list's length, before it decodes an element: a payload over a
 bound is rejected (``invalid``) at a cost independent of its size. Checks that need two fields or
 the clock are in interfaces/codec.py: an image's size against its calibration, a stamp within

@@ -7,8 +7,8 @@ state. ``render_seg`` draws pyrender's own uploaded primitives with pyrender's o
 program, in pyrender's order (``Renderer._sorted_mesh_nodes``: solid nodes furthest first), with
 the camera set once and each primitive costing a colour, a pose and a draw. The image is pyrender's
 to the bit (tests/test_gl_seg.py). With the kept uniform locations (scene/gl_uniforms.py) a
-320x240 id image of ten objects takes half the CPU time of pyrender's pass (docs/PERFORMANCE.md,
-round 6). The order is pyrender's, found without its cost: only the nodes drawn are ordered, each
+320x240 id image of ten objects takes half the CPU time of pyrender's pass.
+The order is pyrender's, found without its cost: only the nodes drawn are ordered, each
 mesh's transparency is kept (pyrender asks every primitive's material, every render), distances
 on floats. With ``ids=True`` the two id channels are read back as one 16-bit image (R the low byte,
 G the high one: GL_RG read as little-endian uint16), not as colour to be recombined.

@@ -3,8 +3,8 @@
 pyrender 0.1.45 sets ~75 uniforms a render (the view, the projection and each primitive's pose and
 colour). Each ``ShaderProgram.set_uniform`` asks the driver for the uniform's location again and
 goes through PyOpenGL's checked wrappers; a name the program does not have raises and is caught.
-That was a quarter of the CPU time of GEO's 320x240 segmentation render (docs/PERFORMANCE.md,
-round 6). This setter keeps each program's locations, calls PyOpenGL's raw entry points and skips
+That was a quarter of the CPU time of GEO's 320x240 segmentation render.
+This setter keeps each program's locations, calls PyOpenGL's raw entry points and skips
 the values pyrender's own setter would skip (an unknown name, an unsupported type or shape), so the
 images are the same to the bit (tests/test_gl_uniforms.py).
 """

@@ -1,4 +1,4 @@
-"""``shared-attention call`` against real components (issue 18, item 4): arguments that break the
+"""``shared-attention call`` against real components: arguments that break the
 contract, activities that fail, and ``connect_port`` that keeps the old wiring when the new source
 is bad. Each call exits non-zero with one clear line on stderr, no traceback, within 10 s."""
 

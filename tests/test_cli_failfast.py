@@ -1,4 +1,4 @@
-"""Nothing hangs, and bad input fails fast and clearly (issue 18): every client command answers
+"""Nothing hangs, and bad input fails fast and clearly: every client command answers
 within 3 s when nothing is there; ``ps`` finds live launches by checking each one; bad launch
 arguments and bad scenarios are one line and exit code 2, before anything starts.
 

@@ -1,4 +1,4 @@
-"""The codec's fast finite check (sums per float sequence) agrees with the exact one (issue 19)."""
+"""The codec's fast finite check (sums per float sequence) agrees with the exact one."""
 
 from __future__ import annotations
 

@@ -280,7 +280,7 @@ def test_random_scenes_are_judged_pooled():
 
 
 def test_rows_carry_the_latency_goal_beside_the_verdict():
-    """Issue 19's loop budget (median <= 6 ms, p95 <= 10 ms) goes with every row, JSON and table,
+    """The loop budget (median <= 6 ms, p95 <= 10 ms) goes with every row, JSON and table,
     and never decides the verdict."""
     fast = {"scenario": "face_to_face", "seed": 0, "phases": 4, "phase_accuracy": 1.0, "frame_agreement": 1.0}
     rows = [

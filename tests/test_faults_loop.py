@@ -1,4 +1,4 @@
-"""Faults on the whole loop (issue 9), on one face_to_face session where the person holds the
+"""Faults on the whole loop, on one face_to_face session where the person holds the
 toolbox in view: a garbage storm on every subscribed key, markers occluded, the camera paused,
 kill -9 of GEO; then the session recording is read back across the crash.
 
@@ -41,7 +41,7 @@ def loop(tmp_path_factory):
         client = Client(launch.router)
         watch = LoopHealth(Monitor(client, launch.clock))
         client.call("sim", "start")
-        # alice rests on the robot (a GEO target since issue 15; eye contact) until the timeline
+        # alice rests on the robot (a GEO target; eye contact) until the timeline
         # starts: established means correct and on the toolbox
         assert wait_until(
             lambda: watch.correct_at(now := watch.now_s()) and set(watch.attention_names(now - 0.5, now)) == {TARGET},

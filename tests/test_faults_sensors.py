@@ -1,4 +1,4 @@
-"""Sensor loss and slow consumers (issue 9): a NatNet server that drops out and comes back (the
+"""Sensor loss and slow consumers: a NatNet server that drops out and comes back (the
 mocap source reconnects by itself), a subscriber whose callback blocks (the producer's task keeps
 its period), and an in port's bounded queue (drops the oldest, counted)."""
 

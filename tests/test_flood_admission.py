@@ -1,4 +1,4 @@
-"""Floods cannot starve an in port of its wired source (issue 18): per-source token buckets before
+"""Floods cannot starve an in port of its wired source: per-source token buckets before
 anything is decoded (runtime/admission.py, runtime/ports.py), and the heap trimmer."""
 
 from __future__ import annotations

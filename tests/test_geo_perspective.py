@@ -230,7 +230,7 @@ def test_id_images_hold_only_element_ids_at_sizes_in_turn(renderer_factory):
 
 @pytest.mark.parametrize("masks", [False, True])
 def test_cached_silhouettes_follow_a_moved_object_and_a_turned_view(renderer_factory, masks):
-    """The silhouette cache (issue 19) gives what a fresh assessment gives, after an object moved
+    """The silhouette cache gives what a fresh assessment gives, after an object moved
     and after the view turned: only unchanged elements are reused."""
     objects = [
         (1, "near", _square(0.2), make_T(p=np.array([1.0, -0.1, Z]))),

@@ -137,7 +137,7 @@ def test_a_cluster_is_known_by_its_distances_not_by_nearness():
 C3D = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "c3d" / "vicon_zerowire.c3d"
 
 
-@pytest.mark.skipif(not C3D.exists(), reason=f"real recording not found: {C3D} (see ../shared/data/MANIFEST.md)")
+@pytest.mark.skipif(not C3D.exists(), reason=f"real recording not found: {C3D} (see the data MANIFEST.md)")
 def test_real_vicon_wrist_bar_and_finger_markers_as_hand_clusters():
     """vicon_zerowire.c3d (Plug-in Gait, 100 Hz, walking): each hand's wrist bar (WRA, WRB) and finger
     (FIN) markers as a 3-marker cluster. The layout is taken from the first frame; in every frame

@@ -400,7 +400,7 @@ def test_every_message_type_has_a_strategy() -> None:
     assert set(_STRATEGIES) == set(ALL_MESSAGES) == set(SCHEMAS.values())
 
 
-# --- per-field bounds (issue 18) -----------------------------------------------------------------
+# --- per-field bounds --------------------------------------------------------------------------
 
 
 def _frame(n: int) -> bytes:

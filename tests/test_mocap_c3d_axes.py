@@ -1,6 +1,6 @@
 """C3D files as labs record them: the up axis from the data when POINT:Y_SCREEN is missing or wrong,
 truncated files, 3-marker sets whose front cannot be guessed, and a bad file in the component
-(one line, exit 2, no restart). Built from the real recordings in ../shared/data/c3d."""
+(one line, exit 2, no restart). Built from the real recordings of the shared data folder (c3d/)."""
 
 from __future__ import annotations
 

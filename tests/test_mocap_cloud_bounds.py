@@ -1,4 +1,4 @@
-"""A marker cloud cannot freeze the tracker (issue 18): identification by distances refuses clouds
+"""A marker cloud cannot freeze the tracker: identification by distances refuses clouds
 over ``MAX_SEARCH_POINTS`` before any work; labels and prediction stay linear in the points."""
 
 from __future__ import annotations

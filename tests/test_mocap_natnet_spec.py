@@ -1,5 +1,5 @@
 """mocap_client's NatNet source on packets built here to the NatNet 3.0 byte layout, as Motive 2.1 sends
-them (../shared/LIBRARIES.md: read from real captures), through the real client path (the ``natnet``
+them (the layout read from real captures), through the real client path (the ``natnet``
 library's sockets and threads, our source): a clock of 3 312 787 Hz, model ids in the labelled list,
 the rigid body's own markers in "other markers", Y up. Written from the specification, not from
 sim/natnet_packets.py."""

@@ -158,7 +158,7 @@ def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
     kinds = [(e["kind"], e["name"]) for e in first["events"]]
     assert ("start", "toolbox") in kinds, f"the first gaze phase (toolbox) was not recomputed: {kinds}"
     # two GEO periods, and half as much again: under a host's steal one cycle slips further (an
-    # event 78 ms apart against 67 in CI, session 9); a different sequence still fails at once
+    # event 78 ms apart against 67 was seen in CI); a different sequence still fails at once
     tol = 1.5 * tolerance_s(first, second)
     assert tol < 0.5, f"GEO ran at {1 / first['geo_period_s']:.1f} / {1 / second['geo_period_s']:.1f} Hz"
     assert same_events(first["events"], second["events"], tol) is None, (first["events"], second["events"])

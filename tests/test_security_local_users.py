@@ -1,4 +1,4 @@
-"""Another local user cannot open a Zenoh session to a running launch's router (issue 18).
+"""Another local user cannot open a Zenoh session to a running launch's router.
 
 The router listens on a Unix socket in the launching user's 0700 private directory. A client run
 as ``nobody`` (setpriv) tries to open a session to it and to list the live components; it must

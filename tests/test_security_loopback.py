@@ -1,5 +1,5 @@
-"""By default nothing listens beyond loopback (issue 9, item 5), and the router not even there: it
-listens on a Unix socket in a 0700 directory (issue 18).
+"""By default nothing listens beyond loopback, and the router not even there: it
+listens on a Unix socket in a 0700 directory.
 
 Launches components as the launcher does (router in this process, one process per component),
 then reads every socket of this process and of every descendant from ``/proc/<pid>/fd`` and

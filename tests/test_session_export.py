@@ -116,7 +116,7 @@ def test_face_frame_equals_the_published_head_pose(exported, session):
 def test_attention_matches_geo_events(exported, session):
     out, _ = exported
     events = [(e.stamp_ns, e.kind, e.name) for e in session["events"]]
-    # alice may rest on the robot first (a GEO target since issue 15): the gaze plan's objects follow
+    # alice may rest on the robot first (a GEO target): the gaze plan's objects follow
     objects = [(k, n) for _, k, n in events if n != "robot"]
     assert objects[:3] == [("start", "toolbox"), ("end", "toolbox"), ("start", "small_box")]
     rows = read_mcap(out, ["/shared_attention/attention", "/shared_attention/events"])

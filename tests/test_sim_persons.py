@@ -1,4 +1,4 @@
-"""Several acting persons (issue 15): each on a timeline of their own, every cap in one cloud over
+"""Several acting persons: each on a timeline of their own, every cap in one cloud over
 Zenoh and NatNet (a Motive rigid body per cap), the truth per person, the scenario errors."""
 
 from __future__ import annotations

@@ -158,7 +158,7 @@ def test_the_detector_keeps_no_heap_where_the_library_leaks(noisy_views) -> None
 @pytest.mark.skipif(not PHOTOS.is_dir(), reason=f"real test data absent ({PHOTOS})")
 @pytest.mark.parametrize("decimate", [1.0, 2.0, 3.0, 4.0])
 def test_dropping_the_small_clusters_loses_no_tag_on_real_photos(decimate) -> None:
-    """Every real photo of ../shared/data/apriltag: the same tags and corners as the library's
+    """Every real photo of the shared data folder's apriltag set: the same tags and corners as the library's
     default of 5 points, at viman's blur and up to a decimation of 4."""
     ours = shared_detector("tag36h11", f"test_viman_detector/photos-{decimate}", decimate=decimate, sigma=0.8)
     default = shared_detector("tag36h11", f"test_viman_detector/default-{decimate}", decimate=decimate, sigma=0.8)

@@ -1,4 +1,4 @@
-"""ViMan on real photos (../shared/data/apriltag): ids, corners, and pose from the turntable set."""
+"""ViMan on real photos (the shared data folder's apriltag set): ids, corners, and pose from the turntable set."""
 
 from __future__ import annotations
 

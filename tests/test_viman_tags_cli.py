@@ -1,4 +1,4 @@
-"""``shared-attention tags detect`` on photos as labs record them (../shared/data/apriltag): the same
+"""``shared-attention tags detect`` on photos as labs record them (the shared data's apriltag set): the same
 ids and corners as pupil-apriltags on a greyscale decode, no crash at any decimation, quiet on a closed
 pipe, each error once on stderr naming the file, the corner convention in --help."""
 

@@ -24,7 +24,7 @@ import numpy as np
 
 BEHAVIOURS = ("direct", "eye_contact", "follow", "rest")
 PRIORITY = {"direct": 3, "eye_contact": 2, "follow": 1, "rest": 0}
-#: The target name (and kind) of the robot itself in GEO's attention (issue 15).
+#: The target name (and kind) of the robot itself in GEO's attention.
 ROBOT_TARGET = "robot"
 
 

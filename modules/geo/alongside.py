@@ -6,7 +6,7 @@ before the render, started by the render just before that call (``start``), run 
 one helper thread, and collected after (``result``); a job never started runs in the caller. The
 helper is woken at the read-back, not before: started earlier, it holds the GIL whenever the
 render's draw calls return from the GL, and the render waits for all of it (measured: 1.6-2.1x
-one render against 1.2-1.7x, docs/PERFORMANCE.md round 9).
+one render against 1.2-1.7x).
 
 Whether it pays depends on the machine: the helper runs slower beside the rasteriser than alone,
 and the hand-over costs tens of microseconds, so a short render (160x120) or a second core taken

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from shared_attention.interfaces.messages import BehaviourState, HeadTarget
 
-#: GEO target names that are the robot itself (issue 15's robot target): never a point to look at.
+#: GEO target names that are the robot itself (the robot as a target): never a point to look at.
 ROBOT_TARGETS = frozenset({"robot"})
 
 

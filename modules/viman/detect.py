@@ -9,7 +9,7 @@ them (a use after free: ``malloc(): mismatching next->prev_size`` aborts a later
 e.g. when two test files that create detectors run in one pytest process, or at exit).
 
 Pixel coordinates: the AprilTag library puts a pixel's centre at (0.5, 0.5) (AprilRobotics/apriltag
-issue 121; confirmed here on rendered tags: a constant +0.5 px offset in u and v), OpenCV and the
+#121; confirmed here on rendered tags: a constant +0.5 px offset in u and v), OpenCV and the
 ROS camera model at (0, 0). ``TagDetection`` gives OpenCV's convention (the library's values minus
 0.5), the one ``K`` is calibrated in.
 

@@ -1,4 +1,4 @@
-# Issue 13: the person looks at a bare patch of table, far from every object: nothing is in the
+# Truth scenario: the person looks at a bare patch of table, far from every object: nothing is in the
 # attentional cone, so the truth is none during the holds and the robot's head must never turn
 # (at rest she looks at the robot's head, a target GEO never turns the head to).
 name: bare_table
@@ -73,7 +73,7 @@ world:
     - {at_s: 8.0, look_at: [0.62, 0.02, 0.74], hold_s: 4.0, expect: none}
 
 expect:
-  # between the holds she rests, looking straight at the robot's head (issue 15: the robot is a target)
+  # between the holds she rests, looking straight at the robot's head (the robot is a target)
   - {person: alice, from_s: 0.5, to_s: 1.9, attended: robot}
   - {person: alice, from_s: 3.0, to_s: 6.5, attended: none}
   - {person: alice, from_s: 7.5, to_s: 7.9, attended: robot}

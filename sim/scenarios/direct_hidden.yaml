@@ -1,4 +1,4 @@
-# Issue 16: the cup is behind the toolbox for alice (occluded_cup's table). The robot is asked to
+# Directed attention: the cup is behind the toolbox for alice (occluded_cup's table). The robot is asked to
 # direct her to the cup: GEO says it is hidden by the toolbox, so the request fails at once with
 # that reason, and the suggestion is the nearest spot on the table where she would see it.
 name: direct_hidden

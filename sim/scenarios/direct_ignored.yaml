@@ -1,5 +1,5 @@
-# Issue 16: the robot directs alice to the visible cup, but she does not respond (probability 0):
-# she keeps her script (the robot, at rest) and the request times out.
+# Directed attention, ignored: the robot directs alice to the visible cup, but she does not
+# respond (probability 0): she keeps her script (the robot, at rest) and the request times out.
 name: direct_ignored
 description: the robot directs alice to the cup; she does not respond and the request times out
 

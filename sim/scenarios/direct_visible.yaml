@@ -1,4 +1,4 @@
-# Issue 16: the robot directs alice's attention to the cup. She looks at the toolbox, then back at
+# Directed attention: the robot directs alice's attention to the cup. She looks at the toolbox, then back at
 # the robot; at 5 s the robot asks direct_attention(alice, cup): the cup is visible to her, so the
 # robot makes eye contact, then looks at the cup, and she follows its gaze (responds_to_gaze).
 name: direct_visible

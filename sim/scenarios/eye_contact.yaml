@@ -1,5 +1,5 @@
-# Issue 16: alice looks at the robot and the robot looks back (eye contact). GEO has the robot as
-# an attention target (issue 15): attention_behaviour switches to eye_contact and head_ctrl turns to
+# Eye contact: alice looks at the robot and the robot looks back. GEO has the robot as an
+# attention target: attention_behaviour switches to eye_contact and head_ctrl turns to
 # her face; GEO then reports mutual_gaze (eval: mutual_gaze_due / _missed / _max_s).
 name: eye_contact
 description: alice looks at the robot; the robot looks back at her face

@@ -1,4 +1,4 @@
-# Issue 13: a moving hand. The person looks at the laptop; at 4 s the left hand rises in front
+# Truth scenario: a moving hand. The person looks at the laptop; at 4 s the left hand rises in front
 # of the eyes and covers most of the laptop (attention ends: Watch below mu, and a hand is never
 # a target); at 9 s it goes back down and the attention returns. GEO follows the hands only
 # through their markers: a rigid cluster of 3 on the back of the moving (left) hand

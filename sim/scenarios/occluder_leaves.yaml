@@ -1,4 +1,4 @@
-# Issue 13: an occluder leaves while the gaze holds still. The person looks toward the bottle,
+# Truth scenario: an occluder leaves while the gaze holds still. The person looks toward the bottle,
 # hidden behind the laptop's screen: the laptop holds the attention (the paper's Fig. 5). At 7 s
 # the laptop slides away to the person's left; the bottle comes into view and, after the dwell,
 # holds the attention. Nothing in the gaze script changes: only the geometry does.

@@ -1,4 +1,4 @@
-# Issue 13: a tie broken by the line of sight. Two small boxes about 6 degrees apart as the
+# Truth scenario: a tie broken by the line of sight. Two small boxes about 6 degrees apart as the
 # person sees them, both fully visible, both in the attentional cone; the gaze rests 1 degree off
 # box_a (toward box_b), then 1 degree off box_b (toward box_a). The paper's rule (the candidate
 # closest to the line of sight) gives box_a, then box_b.

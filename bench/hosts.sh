@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The measurements of issue 22 (README "Several machines"), each part under the heavy-job lock:
-#   bench/issue22.sh single OUT_DIR [BEFORE_TREE]   face_to_face on one host, before (BEFORE_TREE, a
-#                                                   checkout of main without issue 22) and after
-#   bench/issue22.sh hosts OUT_DIR                  eval --hosts 2, the three variants (root, netns)
+# The several-machines measurements (docs/HARDWARE.md), each part under the heavy-job lock:
+#   bench/hosts.sh single OUT_DIR [BEFORE_TREE]   face_to_face on one host, for BEFORE_TREE (another
+#                                                 checkout, to compare with) and for this tree
+#   bench/hosts.sh hosts OUT_DIR                  eval --hosts 2, the three variants (root, netns)
 set -uo pipefail
 what="$1"; out="$2"; before="${3:-}"
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -10,7 +10,7 @@ mkdir -p "$out"
 load() { echo "load $(cut -d' ' -f1-3 /proc/loadavg) at $(date -u +%T)"; }
 case "$what" in
 single)
-    flock /tmp/sa-heavy.lock bash -c "
+    flock "${TMPDIR:-/tmp}/sa-heavy.lock" bash -c "
         $(declare -f load); load
         if [ -n '$before' ]; then
             cd '$before' && PYTHONPATH='$before' timeout 280 .venv/bin/shared-attention eval face_to_face \
@@ -20,7 +20,7 @@ single)
             --out '$out/runs-after' --json '$out/after.json' --quiet | tail -3; load"
     ;;
 hosts)
-    flock /tmp/sa-heavy.lock bash -c "
+    flock "${TMPDIR:-/tmp}/sa-heavy.lock" bash -c "
         $(declare -f load); load
         cd '$here' && PYTHONPATH='$here' timeout 590 .venv/bin/shared-attention eval face_to_face --hosts 2 \
             --link-delay-ms 5 --clock-offset-ms 250 --variants base,link_down,no_correction \
