@@ -7,8 +7,9 @@
 
 from __future__ import annotations
 
-import os
 import re
+
+from shared_attention.interfaces import knobs
 
 DEFAULT_NAMESPACE = "sa"
 
@@ -17,7 +18,7 @@ _CHUNK = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*")
 
 
 def namespace() -> str:
-    return os.environ.get("SA_NAMESPACE", DEFAULT_NAMESPACE)
+    return knobs.value("SA_NAMESPACE") or DEFAULT_NAMESPACE
 
 
 def port_key(component: str, port: str, ns: str | None = None) -> str:

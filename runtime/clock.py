@@ -14,15 +14,16 @@ only (two network namespaces share one kernel clock; the test puts one host 250 
 from __future__ import annotations
 
 import math
-import os
 import time
+
+from shared_attention.interfaces import knobs
 
 TEST_OFFSET_ENV = "SA_CLOCK_TEST_OFFSET_MS"
 
 
 def clock_test_offset_ns(env: dict[str, str] | None = None) -> int:
     """This host's test-only clock offset (``SA_CLOCK_TEST_OFFSET_MS``), ns; 0 when unset."""
-    text = (os.environ if env is None else env).get(TEST_OFFSET_ENV, "") or "0"
+    text = knobs.value(TEST_OFFSET_ENV, env) or "0"
     try:
         ms = float(text)
     except ValueError:
@@ -45,8 +46,8 @@ class Clock:
 
     @classmethod
     def from_env(cls) -> Clock:
-        epoch = int(os.environ.get("SA_CLOCK_EPOCH_NS", "0") or 0)
-        scale = float(os.environ.get("SA_CLOCK_SCALE", "1") or 1)
+        epoch = int(knobs.value("SA_CLOCK_EPOCH_NS") or 0)
+        scale = float(knobs.value("SA_CLOCK_SCALE") or 1)
         if scale <= 0:
             raise ValueError(f"SA_CLOCK_SCALE must be positive, got {scale}")
         return cls(epoch or time.time_ns(), scale, clock_test_offset_ns())

@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 
 import rerun as rr
 import zenoh
-from shared_attention.interfaces import keys
+from shared_attention.interfaces import keys, knobs
 from shared_attention.interfaces.declaration import (
     COMMON_SERVICES,
     ArgError,
@@ -98,7 +98,7 @@ class ComponentShell:
         self.timesync = None  # runtime/timesync_zenoh.TimeSync on a deployment: the outputs' clock flag
         self.scalars: ScalarColumns | None = None  # the recording's (runtime/run.py); None: logged at once
         self._rr_stamp_ns = 0
-        self.host = os.environ.get("SA_HOST", "")
+        self.host = knobs.value("SA_HOST") or ""
 
     # --- to override ------------------------------------------------------------------------
 
@@ -412,8 +412,8 @@ def _stamp_window_ns() -> int:
     from shared_attention.interfaces.messages import STAMP_WINDOW_NS
 
     try:
-        return int(float(os.environ["SA_STAMP_WINDOW_S"]) * 1e9)
-    except (KeyError, ValueError):
+        return int(float(knobs.value("SA_STAMP_WINDOW_S") or "") * 1e9)
+    except ValueError:
         return STAMP_WINDOW_NS
 
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 import threading
 
+from shared_attention.interfaces import knobs
+
 SPARE_NICENESS = 19
 #: the scheduling policy of a warm spare (None where Linux's SCHED_IDLE is not available): at
 #: niceness 19 alone, six spares importing took 12 % of a core from a saturated loop (three_people)
@@ -27,7 +29,7 @@ LOOP_NICENESS = -5
 def wanted_loop_niceness() -> int:
     """This process's own niceness plus ``SA_LOOP_NICENESS`` (default ``LOOP_NICENESS``)."""
     own = os.getpriority(os.PRIO_PROCESS, 0)
-    return max(-20, min(19, own + int(os.environ.get("SA_LOOP_NICENESS", LOOP_NICENESS))))
+    return max(-20, min(19, own + int(knobs.value("SA_LOOP_NICENESS") or LOOP_NICENESS)))
 
 
 def loop_niceness() -> int:

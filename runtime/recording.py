@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
+from shared_attention.interfaces import knobs
 from shared_attention.runtime.rerun_blueprint import log_world_conventions
 from shared_attention.runtime.rerun_scalars import SCALAR_FLUSH_S, ScalarColumns
 
@@ -261,15 +262,15 @@ class SegmentedRecording:
         return cls(
             component,
             run_dir,
-            os.environ.get("SA_RECORDING_ID"),
-            int(os.environ.get("SA_SEGMENT_EPOCH_NS", "0") or 0),
-            float(os.environ.get("SA_SEGMENT_S", DEFAULT_SEGMENT_S) or DEFAULT_SEGMENT_S),
+            knobs.value("SA_RECORDING_ID"),
+            int(knobs.value("SA_SEGMENT_EPOCH_NS") or 0),
+            float(knobs.value("SA_SEGMENT_S") or DEFAULT_SEGMENT_S),
             enabled=level != "off",
         )
 
     def _open(self, path: Path) -> None:
         """Write to ``path`` (no footer), and to the live viewer when there is one."""
-        url = os.environ.get(VIEWER_ENV)
+        url = knobs.value(VIEWER_ENV)
         if not url:
             self.stream.save(str(path), write_footer=False)
             return

@@ -69,22 +69,6 @@ def start_timesync(session, clock: Clock):
     return ts.start()
 
 
-def switch_interval_s(env: dict | None = None) -> float | None:
-    """``SA_SWITCH_INTERVAL_MS``: how long a thread may hold the interpreter lock while another waits
-    for it (Python's default is 5 ms). A Zenoh callback that carries the next input waits up to that
-    long behind a task thread in pure Python; None: leave the default. Raises ValueError when bad."""
-    raw = (os.environ if env is None else env).get("SA_SWITCH_INTERVAL_MS", "").strip()
-    if not raw:
-        return None
-    try:
-        ms = float(raw)
-    except ValueError:
-        raise ValueError(f"SA_SWITCH_INTERVAL_MS={raw!r}: not a number of milliseconds") from None
-    if not 0.05 <= ms <= 100.0:
-        raise ValueError(f"SA_SWITCH_INTERVAL_MS={raw!r}: outside 0.05..100 ms")
-    return ms / 1000.0
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in COMPONENTS and ":" not in argv[0]):
@@ -116,9 +100,6 @@ def main(argv: list[str] | None = None) -> int:
     log = logging.getLogger(name)
     hold_freed_heap()  # no page faults per message (runtime/heap.py); the trimmer gives bursts back
     try:
-        interval_s = switch_interval_s()
-        if interval_s is not None:
-            sys.setswitchinterval(interval_s)
         knowledge = load_knowledge(args.scenario)
         clock = Clock.from_env()
         session = open_client(args.router, args.zenoh_config)

@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+from shared_attention.interfaces import knobs
 from shared_attention.runtime.client import Client
 from shared_attention.runtime.clock import Clock
 from shared_attention.runtime.launcher import Launch, LaunchCancelled, LaunchError
@@ -145,12 +146,11 @@ def new_run_dir(out: Path, name: str, seed: int = 0) -> Path:
 
 def latest_router() -> str | None:
     """``$SA_ROUTER``, else the router of the newest live launch of this user (None: none)."""
-    import os
 
     from shared_attention.runtime.live_launches import live_launches
 
-    if os.environ.get("SA_ROUTER"):
-        return os.environ["SA_ROUTER"]
+    if knobs.value("SA_ROUTER"):
+        return knobs.value("SA_ROUTER")
     launches = live_launches()
     return launches[-1]["router"] if launches else None
 
@@ -276,9 +276,11 @@ class LiveSession:
             self.client.close()
         self._procs = [c.proc for c in self.launch.children.values() if c.proc is not None]
         cancelled_at_start = self.launch.cancel.is_set() and not self.startup_s
-        self.rrd = self.launch.stop(2.0 if cancelled_at_start else 8.0)
-        if self.viewer is not None:
-            self.viewer.stop()
+        try:
+            self.rrd = self.launch.stop(2.0 if cancelled_at_start else 8.0)
+        finally:  # the web viewer goes with the session, however its stop ends
+            if self.viewer is not None:
+                self.viewer.stop()
 
     def elapsed_s(self) -> float:
         """Seconds of scenario time since the timeline started."""

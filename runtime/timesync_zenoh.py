@@ -11,12 +11,11 @@ turned off: the clock is trusted as it is, nothing is flagged), unset (one machi
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 
 import zenoh
-from shared_attention.interfaces import keys
+from shared_attention.interfaces import keys, knobs
 from shared_attention.runtime.clock import Clock
 from shared_attention.runtime.timesync import (
     DEFAULT_BOUND_MS,
@@ -38,14 +37,14 @@ BURST = 4
 
 
 def sync_mode(env: dict[str, str] | None = None) -> str:
-    mode = (os.environ if env is None else env).get(SYNC_ENV, "") or ""
+    mode = knobs.value(SYNC_ENV, env) or ""
     if mode not in ("", "on", "off"):
         raise ValueError(f"{SYNC_ENV} must be on or off, got {mode!r}")
     return mode
 
 
 def bound_ms(env: dict[str, str] | None = None) -> float:
-    text = (os.environ if env is None else env).get(BOUND_ENV, "") or str(DEFAULT_BOUND_MS)
+    text = knobs.value(BOUND_ENV, env) or str(DEFAULT_BOUND_MS)
     try:
         v = float(text)
     except ValueError:

@@ -15,12 +15,13 @@ import re
 import socket
 
 import zenoh
+from shared_attention.interfaces import knobs
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 
 
 def router_endpoint() -> str:
-    return os.environ.get("SA_ROUTER", DEFAULT_ROUTER)
+    return knobs.value("SA_ROUTER") or DEFAULT_ROUTER
 
 
 #: how long a component waits for its router (the launcher starts the router first)

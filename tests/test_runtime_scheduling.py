@@ -156,13 +156,3 @@ def test_the_loop_asks_for_its_niceness_and_falls_back_to_its_own(monkeypatch):
     assert pr.loop_niceness() == own  # the launcher then says so once (event no_priority)
     monkeypatch.setenv("SA_LOOP_NICENESS", "0")
     assert pr.loop_niceness() == own == pr.wanted_loop_niceness()
-
-
-def test_the_switch_interval_comes_from_the_environment_and_a_bad_one_is_refused():
-    from shared_attention.runtime.run import switch_interval_s
-
-    assert switch_interval_s({}) is None and switch_interval_s({"SA_SWITCH_INTERVAL_MS": " "}) is None
-    assert switch_interval_s({"SA_SWITCH_INTERVAL_MS": "0.5"}) == 0.0005
-    for bad in ("fast", "0", "nan", "1000"):
-        with pytest.raises(ValueError, match="SA_SWITCH_INTERVAL_MS"):
-            switch_interval_s({"SA_SWITCH_INTERVAL_MS": bad})
