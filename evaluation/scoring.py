@@ -39,7 +39,7 @@ the comparison:
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -107,100 +107,150 @@ def score(rec, th: Thresholds = Thresholds(), follow: str | None = None) -> dict
     return out
 
 
-def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_needed: bool = True) -> dict:
-    """``person``'s scores (None: every message, the single-person case). ``shared_needed``: a
-    correct attention must also be shared (the robot follows this person); for the others the
-    attended element alone is judged (the robot cannot look at two objects at once)."""
+@dataclass
+class PersonStreams:
+    """One person's messages in stamp order, and the rules that judge GEO's attention against them
+    (who must share it, when the robot leads, the truth in force at a stamp)."""
 
-    def mine(s) -> bool:
-        return person is None or s.msg.person == person
+    person: str | None
+    shared_needed: bool
+    truth: list
+    att: list
+    events: list  # samples of GEO's attention events
+    heads: list  # samples of the head targets, as received
+    targets: list  # the head targets' messages in stamp order
+    switches: list  # the robot's behaviour switches in stamp order
+    window_ns: int  # dwell_s + grace_s: the time GEO is given after a change
+    tick_ns: int  # the truth's period: GEO may lead the truth's quantised change by one tick
+    t_truth: list[int] = field(init=False)
+    t_att: list[int] = field(init=False)
+    t_targets: list[int] = field(init=False)
+    t_switches: list[int] = field(init=False)
 
-    truth = sorted((s.msg for s in rec.truth if mine(s)), key=lambda m: m.stamp_ns)
-    att = sorted((s.msg for s in rec.attention if mine(s)), key=lambda m: m.stamp_ns)
-    events = [s for s in rec.events if mine(s)]
-    out: dict = {"truth_samples": len(truth), "attention_samples": len(att), "attention_events": len(events)}
-    if person is not None:
-        out["person"] = person
-    heads = [s for s in rec.head_targets if mine(s)]
-    valid = [s.msg for s in heads if s.msg.valid]
-    timed = valid or [s.msg for s in heads]  # none attended all along: GEO's "no target" ones
-    lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
-    if lat.size:
-        out["latency_median_ms"] = float(np.median(lat))
-        out["latency_p95_ms"] = float(np.percentile(lat, 95))
-    stated = [m for m in truth if getattr(m, "expect", "?") != "?"]
-    out["expect_ticks"] = len(stated)
-    out["expect_agreement"] = (sum(m.attended == m.expect for m in stated) / len(stated)) if stated else None
-    if not truth or not att:
-        out.update(phases=0, phase_accuracy=0.0, frame_agreement=0.0, reactions_due=0, reactions=0)
-        return out
-    t_truth = [m.stamp_ns for m in truth]
-    t_att = [m.stamp_ns for m in att]
-    targets = sorted((s.msg for s in heads), key=lambda m: m.stamp_ns)
+    @classmethod
+    def of(cls, rec, person: str | None, th: Thresholds, shared_needed: bool) -> PersonStreams:
+        def mine(s) -> bool:
+            return person is None or s.msg.person == person
 
-    def needs_sharing(attended: str) -> bool:
-        return shared_needed and _needs_sharing(attended)
+        truth = sorted((s.msg for s in rec.truth if mine(s)), key=lambda m: m.stamp_ns)
+        heads = [s for s in rec.head_targets if mine(s)]
+        t_truth = [m.stamp_ns for m in truth]
+        return cls(
+            person=person,
+            shared_needed=shared_needed,
+            truth=truth,
+            att=sorted((s.msg for s in rec.attention if mine(s)), key=lambda m: m.stamp_ns),
+            events=[s for s in rec.events if mine(s)],
+            heads=heads,
+            targets=sorted((s.msg for s in heads), key=lambda m: m.stamp_ns),
+            switches=sorted((s.msg for s in getattr(rec, "behaviour", [])), key=lambda m: m.stamp_ns),
+            window_ns=int((th.dwell_s + th.grace_s) * 1e9),
+            # the truth's clock quantises its changes (10-12 Hz against GEO's 30 Hz)
+            tick_ns=int(np.median(np.diff(t_truth))) if len(t_truth) > 1 else 0,
+        )
 
-    t_targets = [m.stamp_ns for m in targets]
-    window = int((th.dwell_s + th.grace_s) * 1e9)
-    # the truth's clock quantises its changes (10-12 Hz against GEO's 30 Hz): GEO may lead it by a tick
-    tick = int(np.median(np.diff(t_truth))) if len(t_truth) > 1 else 0
+    def __post_init__(self) -> None:
+        self.t_truth = [m.stamp_ns for m in self.truth]
+        self.t_att = [m.stamp_ns for m in self.att]
+        self.t_targets = [m.stamp_ns for m in self.targets]
+        self.t_switches = [m.stamp_ns for m in self.switches]
 
-    def truth_at(t_ns: int):
-        i = bisect.bisect_right(t_truth, t_ns) - 1
-        return truth[max(i, 0)]
+    def truth_at(self, t_ns: int):
+        """The truth in force at ``t_ns`` (the first one before the truth's record)."""
+        i = bisect.bisect_right(self.t_truth, t_ns) - 1
+        return self.truth[max(i, 0)]
 
-    switches = sorted((s.msg for s in getattr(rec, "behaviour", [])), key=lambda m: m.stamp_ns)
-    t_switches = [m.stamp_ns for m in switches]
-
-    def leading(t_ns: int) -> bool:
+    def leading(self, t_ns: int) -> bool:
         """The robot's head behaviour at ``t_ns`` is not following this person: its own (direct: it
         leads the person's gaze; eye_contact: it looks at a face) or following another person
         (``latest`` and ``majority`` choose whom as they go): nothing for this person to share. Nor
-        within ``window`` of a switch to following this person: the head is on its way (the time
+        within ``window_ns`` of a switch to following this person: the head is on its way (the time
         GEO itself is given after the truth changes)."""
-        i = bisect.bisect_right(t_switches, t_ns) - 1
+        i = bisect.bisect_right(self.t_switches, t_ns) - 1
         if i < 0:
             return False
-        b = switches[i]
+        b = self.switches[i]
         if b.behaviour in ("direct", "eye_contact"):
             return True
-        if b.behaviour == "follow" and person is not None and bool(b.person) and b.person != person:
+        if b.behaviour == "follow" and self.person is not None and bool(b.person) and b.person != self.person:
             return True
-        return b.behaviour == "follow" and t_ns - b.stamp_ns < window
+        return b.behaviour == "follow" and t_ns - b.stamp_ns < self.window_ns
 
-    def sharing_done(a) -> bool:
+    def sharing_done(self, a) -> bool:
         """GEO's attention ``a`` is shared, or needs no sharing (none, the robot, a person the robot
         does not follow, a moment the robot leads: ``leading``), or the truth says the robot, looking
         at the element, cannot see it (sharing impossible in the true world)."""
         return (
             a.shared
-            or not needs_sharing(a.name)
-            or leading(a.stamp_ns)
-            or bool(getattr(truth_at(a.stamp_ns), "robot_hidden", False))
+            or not (self.shared_needed and _needs_sharing(a.name))
+            or self.leading(a.stamp_ns)
+            or bool(getattr(self.truth_at(a.stamp_ns), "robot_hidden", False))
         )
 
-    # phases
-    runs = truth_phases(truth, th.min_phase_s)
+
+def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_needed: bool = True) -> dict:
+    """``person``'s scores (None: every message, the single-person case). ``shared_needed``: a
+    correct attention must also be shared (the robot follows this person); for the others the
+    attended element alone is judged (the robot cannot look at two objects at once). One step per
+    metric of the module's docstring, in this order."""
+    p = PersonStreams.of(rec, person, th, shared_needed)
+    out: dict = {"truth_samples": len(p.truth), "attention_samples": len(p.att), "attention_events": len(p.events)}
+    if person is not None:
+        out["person"] = person
+    out.update(latency_scores(p.heads))
+    out.update(expect_scores(p.truth))
+    if not p.truth or not p.att:
+        out.update(phases=0, phase_accuracy=0.0, frame_agreement=0.0, reactions_due=0, reactions=0)
+        return out
+    runs = truth_phases(p.truth, th.min_phase_s)
+    out.update(phase_scores(p, runs, th))
+    out.update(frame_scores(p))
+    out.update(reaction_scores(p, runs))
+    out.update(spurious_scores(p, th))
+    return out
+
+
+def latency_scores(heads: list) -> dict:
+    """``sent_ns - stamp_ns`` of the valid head targets (of all of them, "no target" included, in a
+    run where nothing is ever attended), median and p95 in ms; empty without head targets."""
+    valid = [s.msg for s in heads if s.msg.valid]
+    timed = valid or [s.msg for s in heads]  # none attended all along: GEO's "no target" ones
+    lat = np.array([(m.sent_ns - m.stamp_ns) * 1e-6 for m in timed])
+    if not lat.size:
+        return {}
+    return {"latency_median_ms": float(np.median(lat)), "latency_p95_ms": float(np.percentile(lat, 95))}
+
+
+def expect_scores(truth: list) -> dict:
+    """The share of truth ticks where the author's ``expect`` in force equals the truth (None: no
+    statement anywhere)."""
+    stated = [m for m in truth if getattr(m, "expect", "?") != "?"]
+    agreement = (sum(m.attended == m.expect for m in stated) / len(stated)) if stated else None
+    return {"expect_ticks": len(stated), "expect_agreement": agreement}
+
+
+def phase_scores(p: PersonStreams, runs: list[tuple[int, int, str]], th: Thresholds) -> dict:
+    """Each phase judged over its last ``settle_tail_s`` (a phase of none also by the head targets
+    from ``window_ns`` after its start); phases whose end GEO's record does not reach are left out."""
     results = []
     for first, last, attended in runs:
-        t0, t1 = t_truth[first], t_truth[last] - tick
-        if t1 > t_att[-1]:
+        t0, t1 = p.t_truth[first], p.t_truth[last] - p.tick_ns
+        if t1 > p.t_att[-1]:
             continue  # the session ended before GEO's view of the phase's end
-        lo = bisect.bisect_left(t_att, t1 - int(th.settle_tail_s * 1e9))
-        hi = bisect.bisect_right(t_att, t1)
-        tail = att[lo:hi] or att[max(0, hi - 1) : hi]  # GEO's latest view of the phase's end
-        ok = bool(tail) and all(a.name == attended and sharing_done(a) for a in tail)
-        hidden = bool(attended) and any(truth_at(a.stamp_ns).robot_hidden for a in tail)
+        lo = bisect.bisect_left(p.t_att, t1 - int(th.settle_tail_s * 1e9))
+        hi = bisect.bisect_right(p.t_att, t1)
+        tail = p.att[lo:hi] or p.att[max(0, hi - 1) : hi]  # GEO's latest view of the phase's end
+        ok = bool(tail) and all(a.name == attended and p.sharing_done(a) for a in tail)
+        hidden = bool(attended) and any(p.truth_at(a.stamp_ns).robot_hidden for a in tail)
         turned = []
         if not attended:
-            a, b = bisect.bisect_left(t_targets, t0 + window), bisect.bisect_right(t_targets, t1)
-            turned = sorted({m.name for m in targets[a:b] if m.valid})
+            a, b = bisect.bisect_left(p.t_targets, t0 + p.window_ns), bisect.bisect_right(p.t_targets, t1)
+            turned = sorted({m.name for m in p.targets[a:b] if m.valid})
             ok = ok and not turned
         results.append(
             {
-                "start_s": truth[first].t_s,
-                "end_s": truth[last].t_s,
+                "start_s": p.truth[first].t_s,
+                "end_s": p.truth[last].t_s,
                 "attended": attended or "none",
                 "correct": ok,
                 "geo": (tail[-1].name or "none") if tail else "?",
@@ -208,85 +258,115 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
                 **({"robot_hidden": True} if hidden else {}),
             }
         )
-    out["phases"] = len(results)
-    out["phase_accuracy"] = float(np.mean([r["correct"] for r in results])) if results else 0.0
-    out["phases_robot_hidden"] = sum(bool(r.get("robot_hidden")) for r in results)
-    out["phase_detail"] = results
+    return {
+        "phases": len(results),
+        "phase_accuracy": float(np.mean([r["correct"] for r in results])) if results else 0.0,
+        "phases_robot_hidden": sum(bool(r.get("robot_hidden")) for r in results),
+        "phase_detail": results,
+    }
 
-    # frame agreement outside the dwell windows, where the truth was looking (a truth task starved
-    # on a loaded machine leaves gaps: GEO is not judged against a stale truth)
-    gaps = np.diff(t_truth) * 1e-9 if len(t_truth) > 1 else np.zeros(0)
-    out["truth_max_gap_s"] = float(gaps.max()) if gaps.size else None
-    out["truth_rate_hz"] = float(len(gaps) / gaps.sum()) if gaps.size and gaps.sum() > 0 else None
+
+def _judged(p: PersonStreams, changes: list[int], t_ns: int) -> bool:
+    """Whether GEO's attention stamped ``t_ns`` counts for frame agreement: outside the dwell window
+    after a change, not a truth tick before the next change, within the truth's record, and not
+    between two truth ticks more than two periods apart (a truth task starved on a loaded machine:
+    GEO is not judged against a stale truth)."""
+    j = bisect.bisect_right(changes, t_ns) - 1
+    if j >= 0 and t_ns - changes[j] < p.window_ns:
+        return False
+    if j + 1 < len(changes) and changes[j + 1] - t_ns <= p.tick_ns:
+        return False  # GEO may complete the same dwell up to a truth tick before the truth
+    if t_ns < p.t_truth[0] or t_ns > p.t_truth[-1]:
+        return False
+    i = bisect.bisect_right(p.t_truth, t_ns)
+    return not (0 < i < len(p.t_truth) and p.t_truth[i] - p.t_truth[i - 1] > 2 * p.tick_ns)
+
+
+def frame_scores(p: PersonStreams) -> dict:
+    """Frame agreement where it is judged (``_judged``), the intervals where GEO and the truth
+    differ (``frame_disagreements``), and the truth's longest gap and rate."""
+    gaps = np.diff(p.t_truth) * 1e-9 if len(p.t_truth) > 1 else np.zeros(0)
+    out: dict = {
+        "truth_max_gap_s": float(gaps.max()) if gaps.size else None,
+        "truth_rate_hz": float(len(gaps) / gaps.sum()) if gaps.size and gaps.sum() > 0 else None,
+    }
     # the first tick counts as a change: the truth's dwell starts with the timeline, while GEO's may
     # have settled on the person at rest while the timeline was held (a deployment's start-up)
-    changes = [t_truth[0]] + [t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended]
+    truth = p.truth
+    changes = [p.t_truth[0]] + [
+        p.t_truth[i] for i in range(1, len(truth)) if truth[i].attended != truth[i - 1].attended
+    ]
     agree = total = 0
     disagree: list[dict] = []
-    for a in att:
-        j = bisect.bisect_right(changes, a.stamp_ns) - 1
-        if j >= 0 and a.stamp_ns - changes[j] < window:
+    for a in p.att:
+        if not _judged(p, changes, a.stamp_ns):
             continue
-        if j + 1 < len(changes) and changes[j + 1] - a.stamp_ns <= tick:
-            continue  # GEO may complete the same dwell up to a truth tick before the truth
-        if a.stamp_ns < t_truth[0] or a.stamp_ns > t_truth[-1]:
-            continue
-        i = bisect.bisect_right(t_truth, a.stamp_ns)
-        if 0 < i < len(t_truth) and t_truth[i] - t_truth[i - 1] > 2 * tick:
-            continue  # between two truth ticks too far apart: not observed
         total += 1
-        want = truth_at(a.stamp_ns).attended or ""
+        now = p.truth_at(a.stamp_ns)
+        want = now.attended or ""
         agree += a.name == want
-        if a.name != want:  # where they differ, merged into intervals (frame_disagreements)
-            t_s = truth_at(a.stamp_ns).t_s + (a.stamp_ns - truth_at(a.stamp_ns).stamp_ns) * 1e-9
-            last = disagree[-1] if disagree else None
-            if (
-                last
-                and last["geo"] == (a.name or "none")
-                and last["truth"] == (want or "none")
-                and t_s - last["to_s"] < 0.2
-            ):
-                last["to_s"] = t_s
-            else:
-                disagree.append({"from_s": t_s, "to_s": t_s, "geo": a.name or "none", "truth": want or "none"})
+        if a.name == want:
+            continue
+        t_s = now.t_s + (a.stamp_ns - now.stamp_ns) * 1e-9  # merged into intervals
+        last = disagree[-1] if disagree else None
+        if (
+            last
+            and last["geo"] == (a.name or "none")
+            and last["truth"] == (want or "none")
+            and t_s - last["to_s"] < 0.2
+        ):
+            last["to_s"] = t_s
+        else:
+            disagree.append({"from_s": t_s, "to_s": t_s, "geo": a.name or "none", "truth": want or "none"})
     out["frame_agreement"] = agree / total if total else 0.0
     out["frame_disagreements"] = disagree
+    return out
 
-    # reactions: due at every change of the truth that starts a phase
+
+def reaction_scores(p: PersonStreams, runs: list[tuple[int, int, str]]) -> dict:
+    """A reaction is due at every change of the truth that starts a phase; timed from the start of
+    the truth's ``instant`` streak that caused it (``cause_index``) to GEO's first attention on the
+    new element, shared (``attention_s``: GEO's share, sharing left out)."""
     reactions, detail, missed = [], [], 0
     for first, last, target in runs:
-        if first == 0 or t_truth[last] > t_att[-1]:
+        if first == 0 or p.t_truth[last] > p.t_att[-1]:
             continue  # the run's first phase has no change; GEO's view of the end is missing
-        c = cause_index(truth, first)
-        t_cause = t_truth[c]
-        k = bisect.bisect_left(t_att, t_cause)
-        hit = next((a for a in att[k:] if a.stamp_ns <= t_truth[last] and a.name == target and sharing_done(a)), None)
+        c = cause_index(p.truth, first)
+        t_cause = p.t_truth[c]
+        k = bisect.bisect_left(p.t_att, t_cause)
+        hit = next(
+            (a for a in p.att[k:] if a.stamp_ns <= p.t_truth[last] and a.name == target and p.sharing_done(a)), None
+        )
         row = {
-            "change_s": truth[first].t_s,
-            "cause_s": truth[c].t_s,
+            "change_s": p.truth[first].t_s,
+            "cause_s": p.truth[c].t_s,
             "target": target or "none",
-            "from": truth[first - 1].attended or "none",
-            "looking_at": truth[first].looking_at,
+            "from": p.truth[first - 1].attended or "none",
+            "looking_at": p.truth[first].looking_at,
         }
         if hit is None:
             missed += 1
             detail.append({**row, "reaction_s": None})
             continue
         reactions.append((hit.stamp_ns - t_cause) * 1e-9)
-        seen = next(a for a in att[k:] if a.name == target)  # GEO's share of the reaction
+        seen = next(a for a in p.att[k:] if a.name == target)
         detail.append({**row, "attention_s": (seen.stamp_ns - t_cause) * 1e-9, "reaction_s": reactions[-1]})
+    out: dict = {}
     if reactions:
         out["reaction_median_s"] = float(np.median(reactions))
         out["reaction_p95_s"] = float(np.percentile(reactions, 95))
-    out["reactions_due"] = len(reactions) + missed
-    out["reactions"] = len(reactions)
-    out["reactions_missed"] = missed
+    out.update(reactions_due=len(reactions) + missed, reactions=len(reactions), reactions_missed=missed)
     out["reaction_detail"] = detail
+    return out
 
-    # spurious attention events
+
+def spurious_scores(p: PersonStreams, th: Thresholds) -> dict:
+    """GEO's attention start events on an element the truth does not attend within
+    ``event_tolerance_s`` (at a tick, or between ticks by its dwell rules: ``attended_between``)."""
     tol = int(th.event_tolerance_s * 1e9)
+    t_truth, tick = p.t_truth, p.tick_ns
     spurious = []
-    for s in events:
+    for s in p.events:
         ev = s.msg
         if ev.kind != "start":
             continue
@@ -301,11 +381,9 @@ def score_person(rec, person: str | None, th: Thresholds = Thresholds(), shared_
             a -= 1
         if b <= a:
             continue
-        if not any(m.attended == ev.name or ev.name in getattr(m, "attended_between", ()) for m in truth[a:b]):
-            spurious.append({"t_s": truth_at(ev.stamp_ns).t_s, "name": ev.name})
-    out["spurious_events"] = len(spurious)
-    out["spurious_detail"] = spurious
-    return out
+        if not any(m.attended == ev.name or ev.name in getattr(m, "attended_between", ()) for m in p.truth[a:b]):
+            spurious.append({"t_s": p.truth_at(ev.stamp_ns).t_s, "name": ev.name})
+    return {"spurious_events": len(spurious), "spurious_detail": spurious}
 
 
 def truth_relations(rec, min_s: float) -> list[dict]:
