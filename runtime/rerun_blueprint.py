@@ -8,6 +8,7 @@ stream (``log_world_conventions``). Entity paths are those of docs/ARCHITECTURE.
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -30,6 +31,12 @@ MASK_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
     (1, "hidden", (200, 60, 60)),
     (2, "visible", (60, 200, 60)),
 )
+
+
+#: the state of a lane while nothing is attended
+NO_ATTENTION = "none"
+#: the two lanes of a person's "attention vs truth" timeline: the simulator's truth, GEO's attention
+ATTENTION_SOURCES = ("truth", "geo")
 
 
 def set_time_ns(stream: rr.RecordingStream, stamp_ns: int) -> None:
@@ -64,14 +71,57 @@ def mask_annotations() -> rr.AnnotationContext:
     return rr.AnnotationContext([rr.AnnotationInfo(id=i, label=n, color=c) for i, n, c in MASK_CLASSES])
 
 
+def attention_path(person: str, source: str) -> str:
+    """The entity of one lane of ``person``'s attention timeline (``source``: truth or geo)."""
+    if source not in ATTENTION_SOURCES:
+        raise ValueError(f"attention source must be one of {ATTENTION_SOURCES}, got {source!r}")
+    return f"attention/{person}/{source}"
+
+
+def state_colour(name: str) -> tuple[int, int, int]:
+    """One colour per element name, the same in every process (a CRC of the name, not Python's
+    per-process ``hash``): the truth's lane and GEO's agree where their colours do."""
+    if name == NO_ATTENTION:
+        return (90, 90, 90)
+    h = zlib.crc32(name.encode())
+    hue = (h % 360) / 360.0
+    rgb = np.clip(np.abs(((hue * 6.0 + np.array([0.0, 4.0, 2.0])) % 6.0) - 3.0) - 1.0, 0.0, 1.0)
+    return tuple(int(40 + 190 * c) for c in rgb)
+
+
+def attention_states(names: Iterable[str]) -> rr.StateConfiguration:
+    """The labels and colours of a lane's states: every element name that may be attended, and none."""
+    values = [NO_ATTENTION, *sorted({str(n) for n in names} - {NO_ATTENTION})]
+    colours = [0xFF | (r << 24) | (g << 16) | (b << 8) for r, g, b in map(state_colour, values)]
+    return rr.StateConfiguration(values=values, labels=values, colors=colours)
+
+
+class AttentionLanes:
+    """Each (person, source)'s last state: a ``StateChange`` goes out when the attended name changes,
+    so the timeline is one coloured span per attended element, named, not an id on a y axis."""
+
+    def __init__(self) -> None:
+        self.last: dict[tuple[str, str], str] = {}
+
+    def log(self, stream: rr.RecordingStream, person: str, source: str, name: str | None) -> bool:
+        """Log ``name`` (None: nothing attended) at the stream's current time if it changed."""
+        state = name or NO_ATTENTION
+        if self.last.get((person, source)) == state:
+            return False
+        self.last[(person, source)] = state
+        stream.log(attention_path(person, source), rr.StateChange(state=state))
+        return True
+
+
 def session_blueprint(persons: Sequence[str]) -> rrb.Blueprint:
     """The default layout: the 3D world, the robot's left camera with its tags, each person's view
-    with the attentional cone, and the time series (Watch; attention against the truth)."""
+    with the attentional cone, the Watch series, and attention against the truth as a state timeline
+    (one lane for the truth, one for GEO, each span named by the attended element)."""
     person_views = [
         rrb.Spatial2DView(origin=f"geo/{p}/human_view", name=f"{p}'s view + attentional cone") for p in persons
     ]
     series = [rrb.TimeSeriesView(origin=f"geo/{p}/watch", name=f"{p}: Watch") for p in persons]
-    series += [rrb.TimeSeriesView(origin=f"attention/{p}", name=f"{p}: attention vs truth") for p in persons]
+    series += [rrb.StateTimelineView(origin=f"attention/{p}", name=f"{p}: attention vs truth") for p in persons]
     top = rrb.Horizontal(
         rrb.Spatial3DView(origin="world", name="world (Z up)"),
         rrb.Vertical(rrb.Spatial2DView(origin="viman/left", name="robot left camera + tags"), *person_views),

@@ -15,6 +15,7 @@ import time
 import numpy as np
 from shared_attention.interfaces.components import SIM
 from shared_attention.runtime.component import ComponentShell, ServiceError
+from shared_attention.runtime.rerun_blueprint import AttentionLanes
 from shared_attention.sim.core import SimCore
 from shared_attention.sim.truth_clock import TruthClock
 from shared_attention.sim.world import load_scenario
@@ -63,6 +64,7 @@ class Simulator(ComponentShell):
         self.info["scenario"] = scenario.name
         self.info["duration_s"] = f"{scenario.world.duration_s:g}"
         self._attended: dict[str, str] = {}
+        self._attention_lanes = AttentionLanes()  # the truth's lane of each person's attention timeline
         self.truth_clock = TruthClock(round(SIM.task("truth").period_s * 1e9))
         self._log_static()
         t0 = time.monotonic()
@@ -167,8 +169,13 @@ class Simulator(ComponentShell):
 
     def _log_static(self) -> None:
         import rerun as rr
+        from shared_attention.runtime.rerun_blueprint import attention_path, attention_states
         from shared_attention.scene.meshes import obstacle_mesh
 
+        knowledge = self.core.knowledge
+        states = attention_states([o.name for o in knowledge.objects] + [p.name for p in knowledge.persons])
+        for p in knowledge.persons:
+            self.rr.log(attention_path(p.name, "truth"), states, static=True)
         for ob in self.core.knowledge.obstacles:
             m = obstacle_mesh(ob)
             self.rr.log(
@@ -196,8 +203,7 @@ class Simulator(ComponentShell):
         self.rr.log(f"{base}/gaze", rr.Arrows3D(origins=[eyes], vectors=[st.p_target - eyes]))
         for w in truth.watches:
             self.log_scalar(f"{base}/watch/{w.name}", w.watch)
-        ids = {o.name: o.object_id for o in self.core.knowledge.objects}
-        self.log_scalar(f"attention/{st.person}/truth", float(ids.get(truth.attended, -1)))
+        self._attention_lanes.log(self.rr, st.person, "truth", truth.attended)
         if truth.attended != self._attended.get(st.person):
             self._attended[st.person] = truth.attended
             who = f"{st.person}: " if many else ""

@@ -199,7 +199,7 @@ def test_rrd_carries_the_blueprint(session):
         "viman/left": "2D",
         "geo/alice/human_view": "2D",
         "geo/alice/watch": "TimeSeries",
-        "attention/alice": "TimeSeries",
+        "attention/alice": "StateTimeline",
         "events": "TextLog",
     }
 

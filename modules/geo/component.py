@@ -32,6 +32,7 @@ from shared_attention.modules.geo.stage_times import StageTimes
 from shared_attention.modules.geo.world_model import GeoInputError
 from shared_attention.runtime.component import ComponentShell, DeferredCall, ServiceError
 from shared_attention.runtime.recording import images_mode, log_every
+from shared_attention.runtime.rerun_blueprint import AttentionLanes
 
 if TYPE_CHECKING:
     from shared_attention.modules.geo.rerun_log import LogMemo
@@ -87,6 +88,7 @@ class Geo(ComponentShell):
         self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
         self._place_calls = self.defer("visible_to")
         self._log_memo: dict[str, LogMemo] = {}  # person -> what went out to rerun last
+        self._attention_lanes = AttentionLanes()  # GEO's lane of each person's attention timeline
         self._stages = StageTimes()  # where GEO's share of the latency goes (the state's info)
         self._took: dict[str, tuple[int, int, int]] = {}  # person -> pose sent, received, cycle start
 
@@ -249,12 +251,20 @@ class Geo(ComponentShell):
 
     def _log_annotations(self) -> None:
         """Segmentation ids -> element names and colours, for every person's id image and masks."""
-        from shared_attention.runtime.rerun_blueprint import element_annotations, mask_annotations
+        from shared_attention.runtime.rerun_blueprint import (
+            attention_path,
+            attention_states,
+            element_annotations,
+            mask_annotations,
+        )
 
-        ann = element_annotations((e.element_id, e.name, e.kind) for e in self.engine.world.elements.values())
+        elements = list(self.engine.world.elements.values())
+        ann = element_annotations((e.element_id, e.name, e.kind) for e in elements)
         self.rr.log("geo", ann, static=True)
+        states = attention_states(e.name for e in elements)
         for p in self.knowledge.persons:
             self.rr.log(f"geo/{p.name}/masks", mask_annotations(), static=True)
+            self.rr.log(attention_path(p.name, "geo"), states, static=True)
 
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
         import rerun as rr
@@ -266,4 +276,4 @@ class Geo(ComponentShell):
         memo = self._log_memo.setdefault(c.person, LogMemo())
         scene = self._person_cycles.get(c.person, self._cycle) % SCENE_EVERY == 0
         log_person_cycle(self.rr, rr, c, self.engine, images, memo, scene=scene, scalar=self.log_scalar)
-        self.log_scalar(f"attention/{c.person}/geo", float(c.attention.element_id))
+        self._attention_lanes.log(self.rr, c.person, "geo", c.attention.name)
