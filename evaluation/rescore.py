@@ -1,9 +1,13 @@
-"""``python -m evaluation.rescore RUN_DIR...``: score recorded eval runs again with today's rules.
+"""``python -m shared_attention.evaluation.rescore RUN_DIR...``: score recorded runs again with today's rules.
 
-Each run directory that ``eval`` made keeps what its score was computed from
-(``evaluation.session.RECORD_FILE``). A change of the scoring is then measured on the very runs it
-is meant to judge, without running them again; a change of the system still needs a new ``eval``.
-Prints a row per (run, person), every wrong phase, and the pooled phase accuracy.
+Each run directory that ``eval`` or ``launch`` made keeps what its score was computed from
+(``evaluation/scoring_record.py``: data only, type-checked on reading). A change of the scoring is
+then measured on the very runs it is meant to judge, without running them again; a change of the
+system still needs a new ``eval``.
+
+Prints a row per (run, person), every wrong phase, and the pooled phase accuracy. A run directory
+without a readable record (missing, corrupt, foreign, another version) is one line on stderr, and
+the exit code is then 2; 1 when no phase was scored; 0 otherwise.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from pathlib import Path
 
 from shared_attention.evaluation.run import person_rows
 from shared_attention.evaluation.scoring import score
-from shared_attention.evaluation.session import load_record
+from shared_attention.evaluation.scoring_record import load_record
 from shared_attention.sim.world import load_scenario
 
 
@@ -41,15 +45,19 @@ def rescore(run_dir: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m evaluation.rescore", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m shared_attention.evaluation.rescore", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("run_dirs", nargs="+", type=Path, help="directories eval made (runs/eval/<scenario>-<time>)")
     args = ap.parse_args(argv)
     phases = correct = 0
+    refused = False
     for run_dir in args.run_dirs:
         try:
             rows = rescore(run_dir)
         except (OSError, ValueError) as e:
-            print(f"{run_dir}: {e}", file=sys.stderr)
+            print(f"error: {e}", file=sys.stderr)
+            refused = True
             continue
         for r in rows:
             n, acc = r.get("phases", 0), r.get("phase_accuracy", 0.0)
@@ -61,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"    wrong: {ph}")
     if phases:
         print(f"pooled: {correct}/{phases} = {correct / phases:.3f}")
-    return 0 if phases else 1
+    return 2 if refused else (0 if phases else 1)
 
 
 if __name__ == "__main__":

@@ -14,10 +14,8 @@ that component's log, and exit code 1. Ctrl-C stops it at any stage.
 from __future__ import annotations
 
 import argparse
-import gzip
 import json
 import os
-import pickle
 import sys
 import threading
 from collections.abc import Callable
@@ -25,9 +23,10 @@ from pathlib import Path
 
 from shared_attention.evaluation.eye_contact import score_mutual_gaze
 from shared_attention.evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
-from shared_attention.evaluation.monitor import Monitor, Recorder
+from shared_attention.evaluation.monitor import Monitor
 from shared_attention.evaluation.requests import RequestRunner
 from shared_attention.evaluation.scoring import score
+from shared_attention.evaluation.scoring_record import save_record
 from shared_attention.runtime.launcher import LaunchCancelled, LaunchError
 from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from shared_attention.runtime.registry import LAUNCH_ORDER
@@ -174,31 +173,6 @@ def run_once(
     return summary
 
 
-#: the evaluation's record of a run (truth, attention, head targets, switches), for scoring again
-RECORD_FILE = "scoring_record.pkl.gz"
-
-
-def save_record(rec: Recorder, run_dir: Path) -> None:
-    """Keep what the score was computed from (``python -m evaluation.rescore RUN_DIR`` scores it
-    again with today's rules: a change of scoring is measured on the same runs). Compressed: about
-    a quarter of the run's recording (20 s, two persons: 0.8 MB)."""
-    data = pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL)
-    (run_dir / RECORD_FILE).write_bytes(gzip.compress(data, compresslevel=3))
-
-
-def load_record(run_dir: Path) -> Recorder:
-    path = run_dir / RECORD_FILE
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no scoring record (runs made before it was kept, or not by eval)")
-    try:
-        rec = pickle.loads(gzip.decompress(path.read_bytes()))
-    except (OSError, EOFError, pickle.UnpicklingError) as e:
-        raise ValueError(f"{path}: not a scoring record ({e})") from None
-    if not isinstance(rec, Recorder):
-        raise ValueError(f"{path}: not a scoring record")
-    return rec
-
-
 def check_out_dir(out: Path) -> None:
     """``--out`` must be a directory this process can write in (created if missing)."""
     try:
@@ -305,7 +279,7 @@ def run_session(args: argparse.Namespace) -> int:
         print(f"error: launch failed: {e}", file=sys.stderr)
         return 1
     except RuntimeError as e:  # a viewer that cannot open
-        print(f"[launch] error: {e}", flush=True)
+        print(f"error: {e}", file=sys.stderr, flush=True)
         return 2
     if not args.quiet:
         print(format_summary(summary), flush=True)
@@ -320,7 +294,13 @@ def run_session(args: argparse.Namespace) -> int:
     return 0
 
 
+#: the one-line summary (shared_attention/cli.py lists it)
+SUMMARY = "Run the whole system on one scenario, watch it and score it against the ground truth."
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention launch")
+    from shared_attention.runtime.cli_args import CommandParser
+
+    p = CommandParser(prog="shared-attention launch", description=SUMMARY)
     add_launch_arguments(p)
     return run_session(p.parse_args(argv if argv is not None else sys.argv[1:]))

@@ -417,7 +417,7 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
 
     from shared_attention.evaluation.rescore import main as rescore_main
     from shared_attention.evaluation.rescore import rescore
-    from shared_attention.evaluation.session import RECORD_FILE, load_record, save_record
+    from shared_attention.evaluation.scoring_record import RECORD_FILE, load_record, save_record
     from shared_attention.scene.scenario import BUILTIN_DIR
 
     rec = recording(unshared=(5.0, 6.0))
@@ -436,7 +436,7 @@ def test_a_kept_scoring_record_scores_again_the_same(tmp_path, capsys):
     (tmp_path / "launch.json").unlink()
     with pytest.raises(ValueError, match="no scenario"):
         rescore(tmp_path)
-    (tmp_path / RECORD_FILE).write_bytes(gzip.compress(b"\x80\x04K\x01."))  # a pickle of the number 1
+    (tmp_path / RECORD_FILE).write_bytes(gzip.compress(b"\x01"))  # MessagePack's 1: not a record
     with pytest.raises(ValueError, match="not a scoring record"):
         load_record(tmp_path)
     (tmp_path / RECORD_FILE).write_bytes(b"not gzip at all")
