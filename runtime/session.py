@@ -35,7 +35,12 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", action="store_true", help="keep the raw sensor inputs in the recording")
     p.add_argument("--time-scale", type=_positive_scale, default=1.0, help="system time per wall second (<1: slower)")
     p.add_argument("--router", default=None, help="router endpoint to open (default: a free loopback port)")
-    p.add_argument("--components", default=",".join(LAUNCH_ORDER))
+    p.add_argument(
+        "--components",
+        default=",".join(LAUNCH_ORDER),
+        metavar="NAME[=MODULE:CLASS],...",
+        help="the components to start; NAME=package.module:Class runs a component of your own",
+    )
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
     p.add_argument(
         "--ros2",
@@ -107,6 +112,18 @@ def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[s
         if args.ros_domain is not None:
             extra["ros2"] = ["--ros-domain", str(args.ros_domain)]
     return ",".join(names), extra
+
+
+def component_specs(components: str) -> tuple[list[str], dict[str, str]]:
+    """``--components`` entries as names, and the class of each ``NAME=package.module:Class`` entry."""
+    names: list[str] = []
+    spec: dict[str, str] = {}
+    for entry in filter(None, components.split(",")):
+        name, sep, target = entry.partition("=")
+        names.append(name)
+        if sep:
+            spec[name] = target
+    return names, spec
 
 
 def _positive(text: str, what: str, hi: float) -> float:
@@ -215,8 +232,9 @@ class LiveSession:
         self.deployment = deployment
         if deployment is not None:
             components = ",".join(deployment.host(host).components)
+        names, spec = component_specs(components)
         self.launch = Launch(
-            components.split(","),
+            names,
             self.run_dir,
             scenario=scenario_path,
             seed=seed,
@@ -231,6 +249,7 @@ class LiveSession:
             deployment=deployment,
             host=host,
             clock_sync=clock_sync,
+            spec=spec,
         )
         self.startup_timeout_s = startup_timeout_s
         self.client: Client | None = None
