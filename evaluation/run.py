@@ -85,6 +85,8 @@ KEEP = (
     "plot",
     "plot_error",
     "interactions",
+    "latency_samples_ms",
+    "attention_timeline",
 )
 #: the scores that are each person's own (the rest of a row is the session's)
 PER_PERSON = (

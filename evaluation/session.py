@@ -25,6 +25,7 @@ from shared_attention.evaluation.eye_contact import score_mutual_gaze
 from shared_attention.evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
 from shared_attention.evaluation.monitor import Monitor
 from shared_attention.evaluation.requests import RequestRunner
+from shared_attention.evaluation.run_series import run_series
 from shared_attention.evaluation.scoring import score
 from shared_attention.evaluation.scoring_record import save_record
 from shared_attention.runtime.launcher import LaunchCancelled, LaunchError
@@ -137,6 +138,7 @@ def run_once(
         summary = {
             **score(monitor.rec, follow=follow),
             **stage_latencies_ms(monitor.rec),
+            **run_series(monitor.rec),
             **geo_stage_latencies_ms(live.client),
             **score_mutual_gaze(monitor.rec),
         }
