@@ -1,0 +1,174 @@
+"""Every command that README.md and docs/*.md show in a shell block runs as written, at least its help.
+
+Fenced blocks marked ``sh``, ``bash``, ``console``, ``shell`` or unmarked are read; a line that starts
+(after an optional ``$ `` prompt, a ``host$ `` prompt or ``.venv/bin/``) with ``shared-attention`` or
+``make`` is a command. ``shared-attention CMD [SUB] --help`` must exit 0, so an unknown command or
+bench fails; ``make -n TARGET`` must succeed.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Info strings of the fenced blocks that hold shell commands.
+SHELL_INFOS = frozenset({"", "sh", "bash", "console", "shell"})
+
+_FENCE = re.compile(r"^(\s*)(`{3,}|~{3,})\s*([\w+-]*)")
+_PROMPT = re.compile(r"^(?:[\w.-]*\$\s+)?(?:\.venv/bin/)?")
+#: A token that names a subcommand (a bench, ``tags detect``, a scenario, a component), not a path.
+_WORD = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class DocCommand:
+    """One command line of a document: where it is, and its words."""
+
+    where: str
+    words: tuple[str, ...]
+
+
+def shell_lines(markdown: str) -> list[tuple[int, str]]:
+    """``(line_number, line)`` of every line inside a shell block, backslash continuations joined."""
+    lines: list[tuple[int, str]] = []
+    fence: str | None = None
+    pending: tuple[int, str] | None = None
+    for number, line in enumerate(markdown.splitlines(), start=1):
+        m = _FENCE.match(line)
+        if fence is None:
+            if m:
+                fence = m.group(2) if m.group(3) in SHELL_INFOS else "skip:" + m.group(2)
+            continue
+        if m and line.strip().startswith(fence.removeprefix("skip:")) and not m.group(3):
+            fence, pending = None, None
+            continue
+        if fence.startswith("skip:"):
+            continue
+        if pending is not None:
+            number, line = pending[0], pending[1] + " " + line.strip()
+            pending = None
+        if line.rstrip().endswith("\\"):
+            pending = (number, line.rstrip()[:-1])
+            continue
+        lines.append((number, line))
+    return lines
+
+
+def commands_in(markdown: str, name: str) -> list[DocCommand]:
+    """The ``shared-attention`` and ``make`` commands of a document called ``name``."""
+    found = []
+    for number, line in shell_lines(markdown):
+        text = _PROMPT.sub("", line.strip(), count=1)
+        if not text.startswith(("shared-attention", "make")):
+            continue
+        text = text.split(" #", 1)[0]
+        try:
+            words = tuple(shlex.split(text))
+        except ValueError:  # an unbalanced quote in prose-like lines: keep the words before it
+            words = tuple(text.split())
+        if words and words[0] in ("shared-attention", "make"):
+            found.append(DocCommand(f"{name}:{number}", words))
+    return found
+
+
+def help_form(words: tuple[str, ...]) -> tuple[str, ...]:
+    """The check of one documented command: ``shared-attention CMD [SUB] --help`` or ``make -n TARGET...``."""
+    if words[0] == "make":
+        targets = tuple(w for w in words[1:] if not w.startswith("-") and "=" not in w)
+        return ("make", "-n", *(targets or ("demo",)))
+    if len(words) < 2:
+        return ("shared-attention", "--help")
+    head = words[1:2]
+    if len(words) > 2 and _WORD.match(words[2]):
+        head = words[1:3]
+    return ("shared-attention", *head, "--help")
+
+
+def documents() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def documented_commands() -> dict[tuple[str, ...], list[str]]:
+    """Each distinct check, with the places that need it."""
+    checks: dict[tuple[str, ...], list[str]] = {}
+    for path in documents():
+        for cmd in commands_in(path.read_text(encoding="utf-8"), str(path.relative_to(ROOT))):
+            checks.setdefault(help_form(cmd.words), []).append(cmd.where)
+    return checks
+
+
+SAMPLE = """
+Text with `shared-attention inline` that is not a command.
+
+```sh
+$ shared-attention launch face_to_face --duration 20   # a comment
+shared-attention bench geo \\
+    --quick
+make demo
+ls runs/
+```
+
+```python
+shared-attention not_a_shell_block
+```
+
+```
+robot$ .venv/bin/shared-attention call geo mu 0.6
+make guard GUARD_ARGS="--advisory geo"
+```
+"""
+
+
+def test_commands_are_read_from_shell_blocks_only():
+    cmds = commands_in(SAMPLE, "S.md")
+    assert [c.words[:3] for c in cmds] == [
+        ("shared-attention", "launch", "face_to_face"),
+        ("shared-attention", "bench", "geo"),
+        ("make", "demo"),
+        ("shared-attention", "call", "geo"),
+        ("make", "guard", "GUARD_ARGS=--advisory geo"),
+    ]
+    assert cmds[1].words == ("shared-attention", "bench", "geo", "--quick")
+    assert cmds[0].where == "S.md:5"
+
+
+def test_help_forms():
+    assert help_form(("shared-attention", "launch", "face_to_face", "--duration", "20")) == (
+        "shared-attention",
+        "launch",
+        "face_to_face",
+        "--help",
+    )
+    assert help_form(("shared-attention", "play", "runs/<...>/session.rrd")) == ("shared-attention", "play", "--help")
+    assert help_form(("shared-attention", "bench", "geo", "--quick")) == ("shared-attention", "bench", "geo", "--help")
+    assert help_form(("make", "guard", "GUARD_ARGS=--advisory geo")) == ("make", "-n", "guard")
+
+
+def _run(check: tuple[str, ...]) -> subprocess.CompletedProcess:
+    if check[0] == "make":
+        return subprocess.run(check, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    argv = [sys.executable, "-c", "import sys; from shared_attention.cli import main; sys.exit(main())", *check[1:]]
+    return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+CHECKS = documented_commands()
+
+
+def test_the_docs_show_commands():
+    assert any(c[0] == "make" for c in CHECKS) and any(c[0] == "shared-attention" for c in CHECKS)
+
+
+@pytest.mark.parametrize("check", sorted(CHECKS), ids=" ".join)
+def test_documented_command_runs(check: tuple[str, ...]):
+    p = _run(check)
+    assert p.returncode == 0, (
+        f"{' '.join(check)} exited {p.returncode} (shown at {', '.join(CHECKS[check])}): {p.stderr.strip()[-500:]}"
+    )
