@@ -1,0 +1,756 @@
+"""``shared-attention report [--quick] [--from DIR] [--save DIR] --out docs/RESULTS.md``: the results page.
+
+Runs every benchmark and evaluation that states a goal (``JOBS``), each as its own subprocess
+(``python -m shared_attention.cli ... --json FILE``), and writes one Markdown page: a header naming
+the machine (cores, CPU model, GL renderer), the date and the package version; one table per area,
+each row beside its goal and whether it meets it, under the exact command that produced it; and
+plots in ``img/`` beside the page (the loop's latency distributions, one scene's attention against
+the truth over time, the soak's memory and processor lines). The JSON of every command, its log
+and a manifest (``manifest.json``: commands, exit statuses, durations, machine) go to ``--save``;
+``--from DIR`` renders the page again from such a folder without running anything. A command that
+fails gives a row saying so and why, never a crashed report. With ``<!-- results:begin -->`` and
+``<!-- results:end -->`` in the README, the block between them becomes a short summary table.
+
+``--quick`` runs fewer scenes, faults and repeats, and a short soak: under 10 minutes on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: the one-line summary (shared_attention/cli.py lists it)
+SUMMARY = "Run the benchmarks and evaluations and write the results page: tables beside their goals, plots."
+README = Path("README.md")
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+MANIFEST = "manifest.json"
+#: how long a stopped command gets after SIGTERM before SIGKILL (a launch merges its recording)
+STOP_GRACE_S = 30.0
+#: how many characters of a failed command's last output line its row quotes
+WHY_CHARS = 240
+
+
+@dataclass(frozen=True)
+class Column:
+    """A table column: the row's ``key``, its header, and how a value reads (``fmt``: a format spec)."""
+
+    key: str
+    head: str
+    fmt: str = ""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One command of the page: its words (``cmd``), its options in full and in ``--quick``, the
+    table's area and columns, and how a row is named and judged."""
+
+    name: str
+    area: str
+    cmd: tuple[str, ...]
+    full: tuple[str, ...]
+    quick: tuple[str, ...]
+    columns: tuple[Column, ...]
+    timeout_s: float = 600.0
+    quick_timeout_s: float = 300.0
+    what: str = ""
+    rows: Callable[[object], list[dict]] | None = None
+
+    def argv(self, quick: bool, json_path: str) -> list[str]:
+        return [*self.cmd, *(self.quick if quick else self.full), "--json", json_path]
+
+
+# --- the rows of each command's JSON --------------------------------------------------------------
+
+
+def parse_json_output(text: str) -> object:
+    """One JSON document, or JSON lines (one object a line) as a list."""
+    text = text.strip()
+    if not text:
+        raise ValueError("empty JSON output")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return [json.loads(line) for line in text.splitlines() if line.strip()]
+
+
+def plain_rows(data: object) -> list[dict]:
+    """A list of rows as it is; an object with ``rows`` gives its rows, then itself as a total row."""
+    if isinstance(data, list):
+        return [r for r in data if isinstance(r, dict)]
+    if isinstance(data, dict):
+        if isinstance(data.get("rows"), list):
+            total = {k: v for k, v in data.items() if k != "rows"}
+            return [r for r in data["rows"] if isinstance(r, dict)] + ([{"case": "all", **total}] if total else [])
+        return [data]
+    raise ValueError(f"expected a JSON list or object, got {type(data).__name__}")
+
+
+def fault_rows(data: object) -> list[dict]:
+    """Fault rows with their goal (the fault recovers, nothing lost, its budgets kept: ``row_failed``)."""
+    from shared_attention.evaluation.faults import row_failed
+
+    out = []
+    for r in plain_rows(data):
+        try:
+            meets = not row_failed(r)
+        except (KeyError, TypeError):
+            meets = None
+        out.append({**r, "goal": "recovers, nothing lost, budgets kept", "meets_goal": meets})
+    return out
+
+
+def soak_rows(data: object) -> list[dict]:
+    """A soak's report as rows: each component's memory slope, the disk rate, each window's loop."""
+    from shared_attention.evaluation.soak import DISK_GOAL_MB_S, LATENCY_DRIFT, SLOPE_GOAL_MB_H
+
+    if not isinstance(data, dict) or "components" not in data:
+        return plain_rows(data)
+    rows = []
+    for name, c in data["components"].items():
+        slope = c.get("slope_mb_h")
+        rows.append(
+            {
+                "case": f"{name} memory",
+                "rss_start_mb": c.get("rss_start_mb"),
+                "rss_end_mb": c.get("rss_end_mb"),
+                "figure": slope,
+                "unit": "MB/h",
+                "goal": f"<= {SLOPE_GOAL_MB_H:g} MB/h",
+                "meets_goal": None if slope is None else slope <= SLOPE_GOAL_MB_H,
+            }
+        )
+    disk = data.get("disk_mb_s")
+    rows.append(
+        {
+            "case": "recording's disk rate",
+            "figure": disk,
+            "unit": "MB/s",
+            "goal": f"<= {DISK_GOAL_MB_S:g} MB/s",
+            "meets_goal": None if disk is None else disk <= DISK_GOAL_MB_S,
+        }
+    )
+    windows = data.get("windows") or []
+    first = windows[0].get("latency_p95_ms") if windows else None
+    for w in windows:
+        p95 = w.get("latency_p95_ms")
+        ok = None if p95 is None or first is None else p95 <= first * (1 + LATENCY_DRIFT)
+        rows.append(
+            {
+                "case": f"window {w.get('window')} ({w.get('from_s', 0):.0f}-{w.get('to_s', 0):.0f} s) latency p95",
+                "phase_accuracy": w.get("phase_accuracy"),
+                "figure": p95,
+                "unit": "ms",
+                "goal": f"<= window 0 + {LATENCY_DRIFT:.0%}",
+                "meets_goal": ok,
+            }
+        )
+    rows.append(
+        {"case": "restarts", "figure": data.get("restarts"), "goal": "0", "meets_goal": not data.get("restarts")}
+    )
+    return rows
+
+
+def eval_rows(data: object) -> list[dict]:
+    """eval's rows, each with a case name and its verdict against the scenario's thresholds."""
+    out = []
+    for r in plain_rows(data):
+        case = str(r.get("scenario", "?")) + ("" if r.get("pooled") else f" seed {r.get('seed', 0)}")
+        if r.get("person"):
+            case += f" ({r['person']})"
+        verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures") or ["?"])
+        out.append({**r, "case": case, "verdict": verdict})
+    return out
+
+
+C = Column
+JOBS: tuple[Job, ...] = (
+    Job(
+        "eval",
+        "Whole loop (eval)",
+        ("eval",),
+        ("--seeds", "2"),
+        ("face_to_face",),
+        (
+            C("case", "run"),
+            C("phase_accuracy", "phase acc", ".3f"),
+            C("frame_agreement", "frame agr", ".3f"),
+            C("reaction_median_s", "reaction med s", ".2f"),
+            C("latency_median_ms", "latency med ms", ".1f"),
+            C("latency_p95_ms", "latency p95 ms", ".1f"),
+            C("verdict", "thresholds"),
+        ),
+        timeout_s=3600.0,
+        quick_timeout_s=300.0,
+        what="every scenario through the real processes; the goal is the loop's latency, marker frame -> head target",
+        rows=eval_rows,
+    ),
+    Job(
+        "geo",
+        "GEO",
+        ("bench", "geo"),
+        (),
+        ("--quick", "--repeat", "10"),
+        (
+            C("resolution", "resolution"),
+            C("objects", "objects"),
+            C("single_moving_ms", "one render ms", ".2f"),
+            C("ours_ms", "assessment ms", ".2f"),
+            C("ours_hz", "assessments/s", ".0f"),
+            C("ours_over_single", "over one render", ".2f"),
+        ),
+        what="one person's visibility assessment against a single render of the scene",
+    ),
+    Job(
+        "viman",
+        "ViMan",
+        ("bench", "viman"),
+        (),
+        ("--trials", "2", "--frames", "4", "--duration", "3"),
+        (
+            C("bench", "bench"),
+            C("distance_m", "distance m", ".1f"),
+            C("angle_deg", "angle deg", ".0f"),
+            C("mode", "mode"),
+            C("pos_rms_mm", "pos rms mm", ".1f"),
+            C("rot_rms_deg", "rot rms deg", ".2f"),
+            C("pairs_per_s", "stereo pairs/s", ".1f"),
+            C("ms_per_pair", "ms/pair", ".1f"),
+        ),
+        what="tag pose accuracy, and stereo throughput at 640x480",
+    ),
+    Job(
+        "mocap",
+        "mocap_client",
+        ("bench", "mocap"),
+        (),
+        ("--duration", "3"),
+        (
+            C("noise_mm", "noise mm", ".1f"),
+            C("dropout", "dropout", ".0%"),
+            C("fps", "frames/s", ".0f"),
+            C("rms_deg", "orient rms deg", ".3f"),
+            C("pos_rms_mm", "pos rms mm", ".2f"),
+            C("filter_lag_ms", "filter lag ms"),
+        ),
+        what="unlabelled marker clouds at 120 Hz to head poses",
+    ),
+    Job(
+        "runtime",
+        "Runtime",
+        ("bench", "runtime"),
+        (),
+        ("--quick",),
+        (
+            C("case", "case"),
+            C("payload", "payload"),
+            C("ours_median_ms", "ours med ms", ".3f"),
+            C("ours_p99_ms", "ours p99 ms", ".3f"),
+            C("raw_median_ms", "raw med ms", ".3f"),
+            C("ours_msgs_s", "ours msg/s", ".0f"),
+            C("raw_msgs_s", "raw msg/s", ".0f"),
+            C("ratio", "ratio", ".2f"),
+        ),
+        what="the runtime's overhead between processes on loopback against raw Zenoh",
+    ),
+    Job(
+        "head_ctrl",
+        "head_ctrl",
+        ("bench", "head_ctrl"),
+        (),
+        ("--duration", "2"),
+        (
+            C("ticks", "ticks"),
+            C("mean_period_ms", "mean period ms", ".3f"),
+            C("p99_dev_ms", "p99 |dev| ms", ".3f"),
+            C("overruns", "overruns"),
+            C("tick_p99_ms", "tick p99 ms", ".3f"),
+        ),
+        what="the 100 Hz control loop in real time",
+    ),
+    Job(
+        "ros2",
+        "ros2",
+        ("bench", "ros2"),
+        (),
+        ("--repeat", "100"),
+        (
+            C("port", "port"),
+            C("case", "case"),
+            C("rate_hz", "rate Hz", "g"),
+            C("median_ms", "median ms", ".3f"),
+            C("p99_ms", "p99 ms", ".3f"),
+            C("core_share_pct", "% of a core", ".2f"),
+        ),
+        what="our messages to ROS 2 messages and CDR, per port at its nominal rate",
+        rows=plain_rows,
+    ),
+    Job(
+        "faults",
+        "Faults",
+        ("faults",),
+        ("face_to_face",),
+        ("face_to_face", "--only", "kill -9 geo,markers occluded 2 s,bad service arguments", "--hold-s", "12"),
+        (
+            C("fault", "fault"),
+            C("at_s", "at s", ".1f"),
+            C("outage_s", "outage s", ".2f"),
+            C("recovery_s", "recovery s", ".2f"),
+            C("rejected", "rejected"),
+            C("lost", "lost"),
+        ),
+        timeout_s=1800.0,
+        quick_timeout_s=300.0,
+        what="faults injected into one face_to_face session",
+        rows=fault_rows,
+    ),
+    Job(
+        "soak",
+        "Soak",
+        ("soak",),
+        ("face_to_face", "--duration", "1800", "--window", "300"),
+        ("face_to_face", "--duration", "60", "--window", "20", "--sample-every", "2"),
+        (
+            C("case", "what"),
+            C("rss_start_mb", "rss start MB", ".1f"),
+            C("rss_end_mb", "rss end MB", ".1f"),
+            C("phase_accuracy", "phase acc", ".3f"),
+            C("figure", "figure", ".2f"),
+            C("unit", "unit"),
+        ),
+        timeout_s=2400.0,
+        quick_timeout_s=240.0,
+        what="one long session watched for drift",
+        rows=soak_rows,
+    ),
+)
+JOB_NAMES = tuple(j.name for j in JOBS)
+
+
+# --- what ran: a command's outcome ----------------------------------------------------------------
+
+
+@dataclass
+class Outcome:
+    """What one command gave: its command line, exit status, time, JSON (or why there is none)."""
+
+    name: str
+    command: str
+    rc: int | None = None
+    duration_s: float | None = None
+    data: object = None
+    error: str | None = None
+    extra: dict = field(default_factory=dict)
+
+    def manifest(self) -> dict:
+        return {"command": self.command, "rc": self.rc, "duration_s": self.duration_s, "error": self.error}
+
+
+def job_rows(job: Job, outcome: Outcome) -> tuple[list[dict], str | None]:
+    """The table rows of ``outcome`` and why there are none (its failure, or JSON it cannot read)."""
+    if outcome.data is None:
+        return [], outcome.error or "no JSON output"
+    try:
+        return (job.rows or plain_rows)(outcome.data), None
+    except (ValueError, TypeError, KeyError, AttributeError) as e:
+        return [], f"unreadable JSON: {type(e).__name__}: {e}"
+
+
+# --- Markdown -------------------------------------------------------------------------------------
+
+
+def cell(value: object, fmt: str = "") -> str:
+    """A table cell: numbers by ``fmt`` (or a readable default), booleans yes/no, none ``-``."""
+    if value is None or value == "":
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, dict):
+        return ", ".join(f"{k}: {cell(v, fmt)}" for k, v in value.items())
+    if isinstance(value, list | tuple):
+        return f"{len(value)} items"
+    if isinstance(value, int | float) and fmt:
+        try:
+            return format(value, fmt)
+        except (ValueError, TypeError):
+            return str(value)
+    if isinstance(value, float):
+        a = abs(value)
+        return (
+            f"{value:.0f}" if a >= 100 else f"{value:.1f}" if a >= 10 else f"{value:.2f}" if a >= 1 else f"{value:.3f}"
+        )
+    return str(value).replace("|", "\\|").replace("\n", " ")
+
+
+def meets_cell(meets: object) -> str:
+    return "-" if meets is None else ("yes" if meets else "**NO**")
+
+
+def used_columns(job: Job, rows: Sequence[dict]) -> list[Column]:
+    """The job's columns that some row has; a format this page does not know: the rows' scalar keys."""
+    cols = [c for c in job.columns if any(c.key in r for r in rows)]
+    if cols or not rows:
+        return cols
+    keys = [k for k, v in rows[0].items() if k not in ("goal", "meets_goal") and isinstance(v, str | int | float)]
+    return [Column(k, k) for k in keys[:8]]
+
+
+def area_table(job: Job, outcome: Outcome) -> str:
+    """The area's section: what it measures, the command, and its rows with their goals."""
+    rows, why = job_rows(job, outcome)
+    lines = [f"## {job.area}", ""]
+    if job.what:
+        lines += [job.what[0].upper() + job.what[1:] + ".", ""]
+    lines.append(f"`{outcome.command}`")
+    took = f", {outcome.duration_s:.0f} s" if outcome.duration_s is not None else ""
+    if outcome.rc not in (None, 0):
+        lines[-1] += f" (exit status {outcome.rc}{took})"
+    elif took:
+        lines[-1] += f" ({took[2:]})"
+    lines.append("")
+    if why:
+        lines += ["| result |", "|---|", f"| **failed**: {cell(why)} |", ""]
+        return "\n".join(lines)
+    cols = used_columns(job, rows)
+    head = [c.head for c in cols] + ["goal", "meets"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [cell(r.get(c.key), c.fmt) for c in cols] + [cell(r.get("goal")), meets_cell(r.get("meets_goal"))]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines + [""])
+
+
+def tally(rows: Sequence[dict]) -> tuple[int, int]:
+    """(rows meeting their goal, rows with a goal)."""
+    judged = [r for r in rows if r.get("meets_goal") is not None]
+    return sum(bool(r["meets_goal"]) for r in judged), len(judged)
+
+
+def summary_table(outcomes: dict[str, Outcome], link: str) -> str:
+    """The README's block: per area, how many rows meet their goal, and the command."""
+    lines = ["| area | rows meeting their goal | command |", "|---|---|---|"]
+    for job in JOBS:
+        if job.name not in outcomes:
+            continue
+        o = outcomes[job.name]
+        rows, why = job_rows(job, o)
+        ok, n = tally(rows)
+        got = f"failed: {cell(why)[:80]}" if why else (f"{ok}/{n}" if n else "no goal stated")
+        lines.append(f"| [{job.area}]({link}#{anchor(job.area)}) | {got} | `{o.command}` |")
+    return "\n".join(lines)
+
+
+def anchor(title: str) -> str:
+    """GitHub's anchor of a ``##`` title."""
+    return re.sub(r"[^a-z0-9 _-]", "", title.lower()).replace(" ", "-")
+
+
+def header(machine: dict, version: str, date: str, quick: bool) -> str:
+    kind = "quick run (`--quick`: fewer scenes, faults and repeats; a short soak)" if quick else "full run"
+    return "\n".join(
+        [
+            "# Results",
+            "",
+            "Generated by `shared-attention report`; do not edit by hand. Each table names the command that",
+            "produced its rows; each row stands beside its goal.",
+            "",
+            f"- machine: {machine.get('cores', '?')} cores, {machine.get('cpu', '?')}; "
+            f"GL renderer: {machine.get('gl_renderer', '?')}",
+            f"- date: {date}",
+            f"- version: shared-attention {version}",
+            f"- {kind}",
+            "",
+        ]
+    )
+
+
+def render_page(
+    outcomes: dict[str, Outcome], machine: dict, version: str, date: str, quick: bool, plots: dict[str, str]
+) -> str:
+    """The whole page; ``plots``: caption -> image path relative to the page."""
+    parts = [header(machine, version, date, quick)]
+    if plots:
+        parts.append("## Plots\n")
+        parts += [f"![{caption}]({path})\n\n*{caption}*\n" for caption, path in plots.items()]
+    parts += [area_table(job, outcomes[job.name]) for job in JOBS if job.name in outcomes]
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def replace_block(text: str, block: str) -> str | None:
+    """``text`` with what lies between the results markers replaced by ``block``; None without markers."""
+    i, j = text.find(BEGIN), text.find(END)
+    if i < 0 or j < i:
+        return None
+    return text[: i + len(BEGIN)] + "\n" + block.strip() + "\n" + text[j:]
+
+
+# --- the machine ----------------------------------------------------------------------------------
+
+GL_PROBE = (
+    "import os; os.environ.setdefault('PYOPENGL_PLATFORM', 'egl')\n"
+    "from shared_attention.scene.gl import pyrender\n"
+    "r = pyrender().OffscreenRenderer(8, 8)\n"
+    "from OpenGL.GL import GL_RENDERER, GL_VERSION, glGetString\n"
+    "print(glGetString(GL_RENDERER).decode(), '/ OpenGL', glGetString(GL_VERSION).decode())\n"
+    "r.delete()\n"
+)
+
+
+def cpu_model(cpuinfo: str) -> str:
+    """The ``model name`` of /proc/cpuinfo's text (ARM: ``Hardware`` or ``CPU part``)."""
+    for key in ("model name", "Hardware", "Processor", "CPU part"):
+        m = re.search(rf"^{key}\s*:\s*(.+)$", cpuinfo, re.M)
+        if m:
+            return m.group(1).strip()
+    return "unknown CPU"
+
+
+def machine_info() -> dict:
+    try:
+        cpu = cpu_model(Path("/proc/cpuinfo").read_text())
+    except OSError:
+        cpu = "unknown CPU"
+    try:
+        gl = subprocess.run([sys.executable, "-c", GL_PROBE], capture_output=True, text=True, timeout=60)
+        renderer = gl.stdout.strip() or f"none ({last_line(gl.stderr)})"
+    except (OSError, subprocess.TimeoutExpired) as e:
+        renderer = f"none ({e})"
+    return {"cores": os.cpu_count(), "cpu": cpu, "gl_renderer": renderer}
+
+
+def package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("shared-attention")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+# --- running the commands -------------------------------------------------------------------------
+
+
+def last_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[-1][:WHY_CHARS] if lines else ""
+
+
+def adapt(argv: list[str], help_text: str, commands: Sequence[str]) -> tuple[list[str], str | None]:
+    """``argv`` fitted to the parser that printed ``help_text`` (options renamed across versions:
+    ``--duration``/``--seconds``; ``faults`` as ``eval --faults``), and why it cannot run, if so."""
+    out = list(argv)
+    if out and out[0] == "faults" and "faults" not in commands:
+        out = ["eval", "--faults", *out[1:]]
+    if "--duration" in out and "--duration" not in help_text and "--seconds" in help_text:
+        out[out.index("--duration")] = "--seconds"
+    if "--json" not in help_text:
+        return out, "this version of the command has no --json option"
+    return out, None
+
+
+def command_words(argv: Sequence[str]) -> list[str]:
+    """The command's words before its first option or argument (``bench geo``, ``eval``)."""
+    words = [argv[0]]
+    if argv[0] == "bench" and len(argv) > 1:
+        words.append(argv[1])
+    if argv[0] == "eval" and "--faults" in argv:
+        words.append("--faults")
+    return words
+
+
+def display(argv: Sequence[str], json_path: str) -> str:
+    """The command line as a reader would type it (the JSON file named by its file name)."""
+    shown = [a if a != json_path else Path(json_path).name for a in argv]
+    return "shared-attention " + shlex.join(shown)
+
+
+def run_job(job: Job, quick: bool, save: Path, commands: Sequence[str], say) -> Outcome:
+    json_path = save / f"{job.name}.json"
+    json_path.unlink(missing_ok=True)
+    argv = job.argv(quick, str(json_path))
+    base = [sys.executable, "-m", "shared_attention.cli"]
+    try:
+        help_run = subprocess.run([*base, *command_words(argv), "--help"], capture_output=True, text=True, timeout=120)
+        help_text = help_run.stdout + help_run.stderr
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return Outcome(job.name, display(argv, str(json_path)), error=f"--help did not answer: {e}")
+    argv, why = adapt(argv, help_text, commands)
+    out = Outcome(job.name, display(argv, str(json_path)))
+    if why:
+        out.error = why
+        return out
+    say(f"[report] {job.name}: {out.command}")
+    log = save / f"{job.name}.log"
+    t0 = time.monotonic()
+    timeout_s = job.quick_timeout_s if quick else job.timeout_s
+    with log.open("w") as f:
+        proc = subprocess.Popen([*base, *argv], stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            out.rc = proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            stop_process_group(proc)
+            out.error = f"did not finish within {timeout_s:g} s"
+        except KeyboardInterrupt:
+            stop_process_group(proc)
+            raise
+    out.duration_s = round(time.monotonic() - t0, 1)
+    try:
+        out.data = parse_json_output(json_path.read_text())
+    except (OSError, ValueError) as e:
+        why = out.error or f"exit status {out.rc}: {last_line(log.read_text(errors='replace')) or e}"
+        out.error = why
+    say(f"[report] {job.name}: exit {out.rc} in {out.duration_s:g} s" + (f" ({out.error})" if out.error else ""))
+    return out
+
+
+def stop_process_group(proc: subprocess.Popen) -> None:
+    """SIGTERM to the command's group (its session), SIGKILL after ``STOP_GRACE_S``."""
+    for sig, wait_s in ((signal.SIGTERM, STOP_GRACE_S), (signal.SIGKILL, 10.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def read_saved(folder: Path, names: Sequence[str]) -> tuple[dict[str, Outcome], dict]:
+    """The outcomes saved in ``folder`` (its manifest, and each command's JSON), and the manifest."""
+    manifest_path = folder / MANIFEST
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
+    quick = bool(manifest.get("quick"))
+    outcomes = {}
+    for job in JOBS:
+        if job.name not in names:
+            continue
+        saved = (manifest.get("runs") or {}).get(job.name, {})
+        path = folder / f"{job.name}.json"
+        if not saved and not path.is_file():
+            continue
+        o = Outcome(
+            job.name,
+            saved.get("command") or display(job.argv(quick, str(path)), str(path)),
+            rc=saved.get("rc"),
+            duration_s=saved.get("duration_s"),
+            error=saved.get("error"),
+        )
+        if path.is_file():
+            try:
+                o.data = parse_json_output(path.read_text())
+            except (OSError, ValueError) as e:
+                o.error = o.error or f"{path.name}: {e}"
+        outcomes[job.name] = o
+    return outcomes, manifest
+
+
+def draw_plots(outcomes: dict[str, Outcome], img_dir: Path, page_dir: Path, say) -> dict[str, str]:
+    """Every plot the outcomes allow: caption -> path relative to the page. A plot that cannot be
+    drawn is left out with a line on stderr."""
+    from shared_attention.evaluation import report_plots as rp
+
+    wanted = []
+    ev = outcomes.get("eval")
+    if ev is not None and ev.data is not None:
+        runs = [r for r in plain_rows(ev.data) if r.get("latency_samples_ms")]
+        wanted.append(("latency", "The loop's latency per run, marker frame -> head target", rp.latency_plot, runs))
+        scene = rp.timeline_run(plain_rows(ev.data))
+        if scene is not None:
+            caption = f"Attention against the truth over time: {scene.get('scenario')} seed {scene.get('seed', 0)}"
+            wanted.append(("attention", caption, rp.attention_plot, scene))
+    soak = outcomes.get("soak")
+    if soak is not None and isinstance(soak.data, dict) and soak.data.get("components"):
+        wanted.append(("soak", "The soak's memory and processor share over time", rp.soak_plot, soak.data))
+    plots = {}
+    for stem, caption, draw, data in wanted:
+        try:
+            path = draw(data, img_dir / f"{stem}.png")
+        except (ValueError, KeyError, TypeError) as e:
+            print(f"[report] no {stem} plot: {e}", file=sys.stderr)
+            continue
+        plots[caption] = os.path.relpath(path, page_dir)
+        say(f"[report] plot {path}")
+    return plots
+
+
+def write_page(
+    outcomes: dict[str, Outcome], machine: dict, quick: bool, out: Path, date: str, readme: Path | None, say
+) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plots = draw_plots(outcomes, out.parent / "img", out.parent, say)
+    out.write_text(render_page(outcomes, machine, package_version(), date, quick, plots))
+    say(f"[report] wrote {out}")
+    if readme is not None and readme.is_file():
+        link = os.path.relpath(out, readme.parent)
+        new = replace_block(readme.read_text(), summary_table(outcomes, link))
+        if new is not None:
+            readme.write_text(new)
+            say(f"[report] updated the results block of {readme}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        from shared_attention.runtime.cli_args import CommandParser
+    except ImportError:  # an older tree: argparse's own parser
+        CommandParser = argparse.ArgumentParser
+    p = CommandParser(prog="shared-attention report", description=SUMMARY)
+    p.add_argument("--quick", action="store_true", help="fewer scenes, faults and repeats, a short soak (< 10 min)")
+    p.add_argument("--from", dest="source", type=Path, default=None, metavar="DIR", help="render from saved JSON")
+    p.add_argument("--save", type=Path, default=Path("runs/report"), metavar="DIR", help="where the JSON goes")
+    p.add_argument("--out", type=Path, default=Path("docs/RESULTS.md"), metavar="FILE", help="the page to write")
+    p.add_argument("--only", default=None, metavar="NAMES", help=f"comma-separated, of {', '.join(JOB_NAMES)}")
+    p.add_argument("--readme", type=Path, default=README, help="the README whose results block is rewritten")
+    p.add_argument("--quiet", action="store_true")
+    a = p.parse_args(argv)
+    names = [n.strip() for n in a.only.split(",")] if a.only else list(JOB_NAMES)
+    bad = [n for n in names if n not in JOB_NAMES]
+    if bad:
+        p.error(f"--only: no job named {', '.join(bad)} (jobs: {', '.join(JOB_NAMES)})")
+    say = (lambda *m: None) if a.quiet else (lambda *m: print(*m, file=sys.stderr, flush=True))
+    if a.source is not None:
+        if not a.source.is_dir():
+            p.error(f"--from {a.source}: not a directory")
+        outcomes, manifest = read_saved(a.source, names)
+        if not outcomes:
+            p.error(f"--from {a.source}: no saved results ({', '.join(f'{n}.json' for n in names)})")
+        machine = manifest.get("machine") or machine_info()
+        date = manifest.get("date") or dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+        write_page(outcomes, machine, bool(manifest.get("quick")), a.out, date, a.readme, say)
+        return 0
+    from shared_attention.cli import COMMANDS
+
+    a.save.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    machine = machine_info()
+    date = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    outcomes: dict[str, Outcome] = {}
+    for job in JOBS:
+        if job.name not in names:
+            continue
+        outcomes[job.name] = run_job(job, a.quick, a.save, list(COMMANDS), say)
+        manifest = {
+            "quick": a.quick,
+            "date": date,
+            "machine": machine,
+            "runs": {n: o.manifest() for n, o in outcomes.items()},
+        }
+        (a.save / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
+    write_page(outcomes, machine, a.quick, a.out, date, a.readme, say)
+    say(f"[report] {len(outcomes)} commands in {time.monotonic() - t0:.0f} s; JSON in {a.save}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
