@@ -712,7 +712,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("docs/RESULTS.md"), metavar="FILE", help="the page to write")
     p.add_argument("--only", default=None, metavar="NAMES", help=f"comma-separated, of {', '.join(JOB_NAMES)}")
     p.add_argument("--readme", type=Path, default=README, help="the README whose results block is rewritten")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     a = p.parse_args(argv)
     names = [n.strip() for n in a.only.split(",")] if a.only else list(JOB_NAMES)
     bad = [n for n in names if n not in JOB_NAMES]
