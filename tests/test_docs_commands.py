@@ -172,3 +172,13 @@ def test_documented_command_runs(check: tuple[str, ...]):
     assert p.returncode == 0, (
         f"{' '.join(check)} exited {p.returncode} (shown at {', '.join(CHECKS[check])}): {p.stderr.strip()[-500:]}"
     )
+
+
+def test_knobs_page_is_the_table_of_the_code():
+    from shared_attention.interfaces import knobs
+
+    page = (ROOT / "docs" / "KNOBS.md").read_text(encoding="utf-8")
+    for scope in knobs.SCOPES:
+        assert knobs.markdown_table((scope,)) in page, (
+            f"docs/KNOBS.md: the {scope} table differs from interfaces/knobs.py"
+        )

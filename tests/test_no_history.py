@@ -18,8 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Suffixes never read as text (images, recordings, archives).
 BINARY_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".gif", ".rrd", ".mcap", ".c3d", ".npz", ".npy", ".gz", ".zip"})
 
-#: Work-log words followed by a number: "session 3", "sessions 8-16", "issue #19", "round-9"; a file
-#: counter such as ``session-0001.rrd`` (four digits after a hyphen) is a name, not history.
+#: Work-log words (session, issue, round; singular or plural) followed by a number, after a space, a
+#: "#" or a hyphen; a file counter such as ``session-0001.rrd`` (four digits after a hyphen) is a name.
 _WORKLOG = re.compile(r"\b(?:sessions?|issues?|rounds?)(?:[ \t]*#?[ \t]*\d|-\d(?!\d{3}))", re.IGNORECASE)
 
 #: First person singular as a word in prose ("I had", "I did", "I'm"); "I/O", "I-frame" and code such as
@@ -30,7 +30,7 @@ _FIRST_PERSON = re.compile(r"(?<![\w/.\-'\"`])I(?:'(?:m|ve|d|ll)\b|[ \t]+[a-z]+\
 _FIRST_PERSON_ALLOWED_NEXT = frozenset({"in", "is", "of", "and", "or", "to", "as", "if", "for"})
 
 #: Absolute paths that belong to a work machine, not to the project.
-_FOREIGN_PATH = re.compile(r"(?:(?<![\w.])/(?:work|home|root)/|/tmp/sa-heavy|\.\./shared\b)")
+_FOREIGN_PATH = re.compile(r"(?:(?<![\w.])/(?:work|home|root)/|/tmp/sa[-]heavy|\.\./shared\b)")
 
 
 def scan_text(text: str) -> list[tuple[int, str]]:
