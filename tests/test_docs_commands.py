@@ -182,3 +182,17 @@ def test_knobs_page_is_the_table_of_the_code():
         assert knobs.markdown_table((scope,)) in page, (
             f"docs/KNOBS.md: the {scope} table differs from interfaces/knobs.py"
         )
+
+
+def test_readme_is_short_and_lists_every_command_once():
+    from shared_attention.cli import COMMANDS
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.splitlines()) <= 250
+    assert readme.count("<!-- results:begin -->") == 1 and readme.count("<!-- results:end -->") == 1
+    rows = [line for line in readme.splitlines() if line.startswith("| `")]
+    listed = [re.match(r"\| `([a-z0-9_]+)", row).group(1) for row in rows if re.match(r"\| `[a-z0-9_]+[ `]", row)]
+    for command in COMMANDS:
+        assert listed.count(command) == 1, (
+            f"README.md: the command table lists {command!r} {listed.count(command)} times"
+        )
