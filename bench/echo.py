@@ -19,6 +19,7 @@ from shared_attention.interfaces.declaration import (
     Service,
     Str,
     Task,
+    Throw,
     attribute,
 )
 from shared_attention.interfaces.messages import JointState, StereoImages
@@ -44,9 +45,9 @@ ECHO = Component(
     ),
     services=(
         attribute("gain", Float(gt=0)),
-        Service("add", "function", (Arg("a", Float()), Arg("b", Float())), "float"),
+        Service("add", "function", (Arg("a", Float()), Arg("b", Float())), float),
         Service(
-            "echo", "function", (Arg("blob", Str(max_len=1 << 30, nonempty=False)),), "str", doc="returns its argument"
+            "echo", "function", (Arg("blob", Str(max_len=1 << 30, nonempty=False)),), str, doc="returns its argument"
         ),
         Service(
             "count",
@@ -56,7 +57,8 @@ ECHO = Component(
                 Arg("step_s", Float(gt=0, le=1, unit="s"), 0.01),
                 Arg("fail_at", Int(ge=1), None, doc="fail when the count gets there"),
             ),
-            "int",
+            int,
+            throws=(Throw("failed", "the count reached fail_at"),),
         ),
     ),
     tasks=(Task("echo", None, triggers=("ping",)), Task("echo_images", None, triggers=("images",)), Task("tick", 0.01)),

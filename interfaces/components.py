@@ -8,11 +8,15 @@ the runtime's common services (``describe``, ``connect_port``, ``activity_status
 
 Service arguments, attribute values and parameters (command-line options) are typed and bounded
 data (interfaces/declaration.py), validated by the runtime before any handler runs; a bound named
-by a string (``"fov_deg"``) is resolved by the component from its knowledge at start.
+by a string (``"fov_deg"``) is resolved by the component from its knowledge at start. Each service
+returns a record of interfaces/replies.py (checked by the runtime after the handler), names the
+errors its handler raises (``throws``) and the activities it ends (``interrupts``). The module
+READMEs' contract blocks are generated from here (interfaces/contract_doc.py).
 """
 
 from __future__ import annotations
 
+from shared_attention.interfaces import replies as r
 from shared_attention.interfaces.declaration import (
     Arg,
     Bool,
@@ -27,6 +31,7 @@ from shared_attention.interfaces.declaration import (
     Service,
     Str,
     Task,
+    Throw,
     Vec,
     attribute,
 )
@@ -81,16 +86,24 @@ SIM = Component(
         OutPort("ground_truth", GroundTruth, rate_hz=12, doc="for evaluation only"),
     ),
     services=(
-        Service("occlude_markers", "function", (FAULT_S,), "dict", doc="hide the cap (fault)"),
-        Service("pause_camera", "function", (FAULT_S,), "dict", doc="stop the images (fault)"),
-        Service("drop_natnet", "function", (FAULT_S,), "dict", doc="NatNet server goes away (fault)"),
-        Service("scenario", "function", returns="dict", doc="name, duration and clock of the scenario"),
+        Service("occlude_markers", "function", (FAULT_S,), r.Occluded, doc="hide the cap (fault)"),
+        Service("pause_camera", "function", (FAULT_S,), r.CameraPaused, doc="stop the images (fault)"),
+        Service(
+            "drop_natnet",
+            "function",
+            (FAULT_S,),
+            r.NatNetDropped,
+            doc="NatNet server goes away (fault)",
+            throws=(Throw("invalid", "no NatNet server: the simulator runs without --natnet-port"),),
+        ),
+        Service("scenario", "function", returns=r.ScenarioInfo, doc="name, duration and clock of the scenario"),
         Service(
             "start",
             "function",
             (Arg("start_ns", Int(gt=0, unit="ns"), None),),
-            "dict",
+            r.TimelineStarted,
             doc="start the timeline (with --wait-start), or resume it at start_ns after a restart",
+            throws=(Throw("invalid", "start_ns is in the future"),),
         ),
     ),
     tasks=(
@@ -150,11 +163,18 @@ MOCAP_CLIENT = Component(
             "calibrate",
             "activity",
             (Arg("person", Str()), Arg("duration_s", Float(ge=0.1, le=60, unit="s")), Arg("target", POINT_WORLD)),
-            "dict",
+            r.CapCalibration,
             doc="build a cap model from a static capture looking at a known point",
+            throws=(
+                Throw("invalid", "unknown person"),
+                Throw("invalid", "fewer than 5 frames with the whole cap seen"),
+                Throw("invalid", "the head moved more than 20 mm during the capture"),
+                Throw("invalid", "no cap model fits the capture"),
+            ),
+            interrupts=("calibrate",),
         ),
         attribute("filter_cutoff_hz", Float(ge=0.01, le=1000, unit="Hz"), doc="the pose filter's minimum cutoff"),
-        Service("source", "function", returns="dict", doc="the marker source and its link status"),
+        Service("source", "function", returns=r.MarkerSourceStatus, doc="the marker source and its link status"),
     ),
     tasks=(
         Task("track", None, triggers=("markers",), doc="identify, fit and filter each marker frame"),
@@ -210,10 +230,10 @@ VIMAN = Component(
                 Arg("sigma", Float(ge=0, le=10), None),
                 Arg("refine_edges", Bool(), None),
             ),
-            "dict",
+            r.DetectorOptions,
             doc="the AprilTag detector's options: none given reads them",
         ),
-        Service("objects", "function", returns="list", doc="the tracked objects now"),
+        Service("objects", "function", returns=list[r.TrackedObject], doc="the tracked objects now"),
     ),
     tasks=(
         Task(
@@ -270,8 +290,20 @@ GEO = Component(
         attribute("mu", MU, doc="visibility threshold on Watch = visible / desired pixels"),
         attribute("cone_deg", CONE_DEG, doc="attentional cone, within the field of view"),
         attribute("dwell_s", DWELL_S, doc="time an element must hold the attention"),
-        attribute("fixed_obstacles", ListOf(Str()), doc="elements that occlude but are never attended"),
-        Service("what_does_agent_see", "function", (Arg("agent", Str()),), "Visibility"),
+        attribute(
+            "fixed_obstacles",
+            ListOf(Str()),
+            doc="elements that occlude but are never attended",
+            throws=(Throw("invalid", "a name that is not an obstacle or object of the world model"),),
+        ),
+        Service(
+            "what_does_agent_see",
+            "function",
+            (Arg("agent", Str()),),
+            Visibility,
+            doc="the agent's latest visibility of every element",
+            throws=(Throw("invalid", "no view of that agent yet"),),
+        ),
         Service(
             "visible_to",
             "function",
@@ -281,10 +313,14 @@ GEO = Component(
                 Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion"),
                 Arg("suggest", Bool(), True, doc="search where the object would be visible"),
             ),
-            "dict",
+            r.VisibleTo,
             doc="is the object visible to the person from where they are (Watch >= mu, in "
             "the cone); why not (hidden_by: <element>, outside_field_of_view, too_small); and the "
             "nearest spot on the table top, within reach, where they would see it",
+            throws=(
+                Throw("invalid", "unknown person or object"),
+                Throw("unavailable", "8 calls already waiting for the place task"),
+            ),
         ),
     ),
     tasks=(
@@ -356,7 +392,12 @@ ATTENTION_BEHAVIOUR = Component(
         ),
     ),
     services=(
-        attribute("follow", Str(), doc="whom to follow: person:<name>, latest or majority"),
+        attribute(
+            "follow",
+            Str(),
+            doc="whom to follow: person:<name>, latest or majority",
+            throws=(Throw("invalid", "not a policy, or an unknown person"),),
+        ),
         Service(
             "direct_attention",
             "activity",
@@ -366,12 +407,18 @@ ATTENTION_BEHAVIOUR = Component(
                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 6.0),
                 Arg("reach_m", Float(gt=0, le=5, unit="m"), 0.8, doc="the robot's reach for a suggestion"),
             ),
-            "dict",
+            r.DirectAttentionResult,
             doc="carry the person's attention to the object: ask geo whether they can see it "
             "(else fail at once with the reason and a suggested spot), eye contact, then look at the "
-            "object; done when geo reports their attention on it, failed at the timeout",
+            "object; done when geo reports their attention on it; outcome timeout at the timeout",
+            throws=(
+                Throw("invalid", "unknown person"),
+                Throw("failed", "geo's visible_to answered an error"),
+                Throw("unavailable", "geo's visible_to did not answer in time"),
+            ),
+            interrupts=("direct_attention",),
         ),
-        Service("behaviour", "function", returns="dict", doc="the active behaviour and the last switches"),
+        Service("behaviour", "function", returns=r.BehaviourReport, doc="the active behaviour and the last switches"),
     ),
     tasks=(Task("arbitrate", 1 / 30, doc="timers of the behaviours: direct's phases, stale inputs, eye contact"),),
     params=(
@@ -406,22 +453,35 @@ HEAD_CTRL = Component(
                 Arg("tolerance_deg", TOLERANCE_DEG, None, doc="default: --tolerance-deg"),
                 Arg("timeout_s", Float(gt=0, le=600, unit="s"), 10.0),
             ),
-            "dict",
+            r.LookAtResult,
             doc="turn to a point; done when the gaze error is below tolerance (clamped "
             "targets: when the joints reach the nearest reachable gaze); the head then holds",
+            throws=(
+                Throw("invalid", "a target not 3 finite numbers, beyond 100 m or too near the aim's origin"),
+                Throw("invalid", "the target changed under it other than by an interrupting service"),
+                Throw("invalid", "not settled within timeout_s"),
+            ),
+            interrupts=("look_at",),
         ),
-        Service("stop", "function", returns="dict", doc="brake smoothly and hold the head there"),
+        Service(
+            "stop",
+            "function",
+            returns=r.HeadMode,
+            doc="brake smoothly and hold the head there",
+            interrupts=("look_at",),
+        ),
         Service(
             "follow",
             "function",
-            returns="dict",
+            returns=r.HeadMode,
             doc="follow the head target attention_behaviour selects (the default mode)",
+            interrupts=("look_at",),
         ),
         Service(
             "follow_latency",
             "function",
             (Arg("reset", Bool(), False),),
-            "dict",
+            r.FollowLatency,
             doc="marker frame -> GEO head target followable here (at its port, or at the switch to "
             "follow that selects it): count, median, p95 (ms)",
         ),
@@ -436,6 +496,8 @@ HEAD_CTRL = Component(
                 )
             ),
             doc="narrow the hardware limits of the scenario (never widen them); the keys left out stay",
+            returns=r.NeckLimits,
+            throws=(Throw("invalid", "a limit wider than the hardware's, or a range the head is outside of"),),
         ),
     ),
     tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
@@ -465,7 +527,10 @@ ROS2 = Component(
     ),
     services=(
         Service(
-            "ros2", "function", returns="dict", doc="domain, node, data keys, liveliness tokens, and what ROS 2 sent us"
+            "ros2",
+            "function",
+            returns=r.RosBridgeStatus,
+            doc="domain, node, data keys, liveliness tokens, and what ROS 2 sent us",
         ),
     ),
     tasks=(

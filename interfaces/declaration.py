@@ -3,7 +3,12 @@
 A ``Component`` lists its in and out ports (with message types and nominal rates), its services
 (``attribute``: get/set with validation; ``function``: immediate; ``activity``: long-running,
 interruptible), its periodic tasks and its parameters (command-line options). The runtime binds a
-declaration to Zenoh; ``describe`` and the docs print it.
+declaration to Zenoh; ``describe`` and the module READMEs (interfaces/contract_doc.py) print it.
+
+A service also declares, as in GenoM, what it returns (a record of interfaces/replies.py, a
+message type or a plain type: ``check_return`` holds a handler's return to it), the errors it may
+``throw`` (``Throw(kind, when)``) and the activities it ``interrupts`` (started, it ends them
+first).
 
 Service arguments, attribute values and parameters are typed data: ``Arg(name, type, default)``
 with a type from the small set below (``Float``, ``Int``, ``Bool``, ``Str``, ``OneOf``, ``Vec``,
@@ -19,11 +24,15 @@ from __future__ import annotations
 import json
 import math
 import operator
+import types
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import msgspec
 from shared_attention.interfaces.messages import Message
+from shared_attention.interfaces.replies import ActivityReport
 
 #: A bound: a number, a name resolved by the component at start, or none.
 Bound = float | int | str | None
@@ -406,16 +415,44 @@ class InPort:
     doc: str = ""
 
 
+#: The kinds of a service's error reply: the call is wrong (``invalid``), something it needs is not
+#: there now (``unavailable``), or it was tried and did not succeed (``failed``).
+ERROR_KINDS = ("invalid", "unavailable", "failed")
+
+
+@dataclass(frozen=True)
+class Throw:
+    """An error a service's handler may raise, like GenoM's ``throw``: its kind and when."""
+
+    kind: Literal["invalid", "unavailable", "failed"]
+    when: str
+
+    def __post_init__(self) -> None:
+        if self.kind not in ERROR_KINDS:
+            raise ValueError(f"throw {self.when!r}: unknown kind {self.kind!r} (kinds: {', '.join(ERROR_KINDS)})")
+
+    def __str__(self) -> str:
+        return f"{self.kind} ({self.when})"
+
+
+class ReturnError(ValueError):
+    """A handler's return that is not its service's declared type: a bug of the component."""
+
+
 @dataclass(frozen=True)
 class Service:
-    """A service and its typed arguments. An attribute's arguments are all optional: a call with
-    none reads it."""
+    """A service: its typed arguments, what it returns (for an activity: its result, read with
+    ``activity_status``; the call itself answers ``ActivityStarted``), the errors its handler may
+    raise and the activities of its component that it interrupts. An attribute's arguments are all
+    optional: a call with none reads it."""
 
     name: str
     kind: Literal["attribute", "function", "activity"]
     args: tuple[Arg, ...] = ()
-    returns: str = "null"
+    returns: Any = None
     doc: str = ""
+    throws: tuple[Throw, ...] = ()
+    interrupts: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in ("attribute", "function", "activity"):
@@ -424,18 +461,92 @@ class Service:
             raise TypeError(f"service {self.name}: args must be Arg(...) declarations")
         if self.kind == "attribute" and any(not a.optional for a in self.args):
             raise ValueError(f"attribute {self.name}: every argument must be optional (none given reads it)")
+        if isinstance(self.returns, str):
+            raise TypeError(f"service {self.name}: returns must be a type (a record of interfaces/replies.py)")
+        if not all(isinstance(t, Throw) for t in self.throws):
+            raise TypeError(f"service {self.name}: throws must be Throw(...) declarations")
+        if isinstance(self.interrupts, str):
+            raise TypeError(f"service {self.name}: interrupts must be a tuple of activity names")
 
     def named_bounds(self) -> set[str]:
         return set().union(*(a.type.named_bounds() for a in self.args))
 
+    def throw_kinds(self) -> set[str]:
+        """The error kinds the handler may raise (argument errors, ``invalid``, are the runtime's)."""
+        return {t.kind for t in self.throws}
 
-def attribute(name: str, value: Any, doc: str = "", returns: str | None = None) -> Service:
-    """An attribute with one ``value`` argument: ``value`` absent (None) reads, given sets."""
-    return Service(name, "attribute", (Arg("value", value, None),), returns or _short(value), doc)
+
+def type_text(tp: Any) -> str:
+    """A return type as the contract prints it: a record by its name, ``[T, ...]``, ``T?``."""
+    if tp is None or tp is type(None):
+        return "null"
+    if tp is Any:
+        return "any"
+    origin, targs = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (types.UnionType, typing.Union):
+        rest = [a for a in targs if a is not type(None)]
+        inner = " | ".join(type_text(a) for a in rest)
+        return f"{inner}?" if len(rest) < len(targs) else inner
+    if origin in (list, tuple) and targs:
+        return f"[{type_text(targs[0])}, ...]"
+    if origin is dict and targs:
+        return f"{{{type_text(targs[0])}: {type_text(targs[1])}}}"
+    return getattr(tp, "__name__", str(tp))
 
 
-def _short(t: Any) -> str:
-    return {Record: "dict", ListOf: "list", Vec: "list", OneOf: "str"}.get(type(t)) or str(t).split(" ")[0]
+def records_of(tp: Any) -> list[type[msgspec.Struct]]:
+    """The records a return type names, itself first, then those of its fields (each once)."""
+    out: list[type[msgspec.Struct]] = []
+
+    def walk(t: Any) -> None:
+        if isinstance(t, type) and issubclass(t, msgspec.Struct):
+            if t in out or issubclass(t, Message):
+                return
+            out.append(t)
+            for f in msgspec.structs.fields(t):
+                walk(f.type)
+            return
+        for a in typing.get_args(t):
+            walk(a)
+
+    walk(tp)
+    return out
+
+
+def record_text(cls: type[msgspec.Struct]) -> str:
+    """``Name {key: type, key?: type}``: ``?`` marks a key that may be absent."""
+    fields = [f"{f.encode_name}{'' if f.required else '?'}: {type_text(f.type)}" for f in msgspec.structs.fields(cls)]
+    return f"{cls.__name__} {{{', '.join(fields)}}}"
+
+
+def check_return(service: Service, value: Any, returns: Any = ...) -> Any:
+    """``value`` (JSON values: what the reply carries) as ``service.returns`` (or ``returns``), or
+    ``ReturnError`` naming the service, the type declared and what is wrong."""
+    tp = service.returns if returns is ... else returns
+    try:
+        return msgspec.convert(value, tp)
+    except msgspec.ValidationError as e:
+        raise ReturnError(f"{service.name} returned {show(value)}: {e} (declared {type_text(tp)})") from None
+
+
+def attribute(name: str, value: Any, doc: str = "", returns: Any = None, throws: tuple[Throw, ...] = ()) -> Service:
+    """An attribute with one ``value`` argument: ``value`` absent (None) reads, given sets; it
+    returns the value in force (its type follows ``value``'s; a ``Record`` needs ``returns``)."""
+    if returns is None:
+        returns = _value_type(value)
+    return Service(name, "attribute", (Arg("value", value, None),), returns, doc, throws)
+
+
+def _value_type(t: Any) -> Any:
+    """The Python type of a value declared as ``t`` (what an attribute reads back)."""
+    if isinstance(t, ListOf):
+        return list[_value_type(t.item)]
+    if isinstance(t, Vec):
+        return list[float]
+    simple = {Float: float, Int: int, Bool: bool, Str: str, OneOf: str}.get(type(t))
+    if simple is None:
+        raise TypeError(f"an attribute of {t} needs returns=<a record>")
+    return simple
 
 
 @dataclass(frozen=True)
@@ -471,6 +582,14 @@ class Component:
     tasks: tuple[Task, ...] = ()
     params: tuple[Arg, ...] = field(default=())
 
+    def __post_init__(self) -> None:
+        activities = {s.name for s in self.services if s.kind == "activity"}
+        for s in self.services:
+            for name in s.interrupts:
+                if name not in activities:
+                    known = ", ".join(sorted(activities)) or "none"
+                    raise ValueError(f"{self.name} {s.name}: interrupts {name!r}, not an activity ({known})")
+
     def input(self, name: str) -> InPort:
         return _find(self.inputs, name, self.name, "in port")
 
@@ -498,10 +617,14 @@ class Component:
             lines.append(f"  out  {p.name}: {p.type.__name__}{rate}")
         for s in self.services:
             if s.kind == "attribute" and [a.name for a in s.args] == ["value"]:
-                lines.append(f"  attribute {s.name}: {s.args[0].type}")
-                continue
-            args = ", ".join(str(a) for a in s.args)
-            lines.append(f"  {s.kind:<9} {s.name}({args}) -> {s.returns}")
+                record = isinstance(s.returns, type) and issubclass(s.returns, msgspec.Struct)
+                lines.append(f"  attribute {s.name}: {s.args[0].type}{' -> ' + s.returns.__name__ if record else ''}")
+            else:
+                args = ", ".join(str(a) for a in s.args)
+                lines.append(f"  {s.kind:<9} {s.name}({args}) -> {type_text(s.returns)}")
+            lines += [f"    throws {t.kind}: {t.when}" for t in s.throws]
+            if s.interrupts:
+                lines.append(f"    interrupts {', '.join(s.interrupts)}")
         for t in self.tasks:
             if t.period_s and t.triggers:
                 when = f"every {t.period_s * 1000:g} ms, on a fresh " + " or ".join(t.triggers)
@@ -519,7 +642,17 @@ class Component:
         for name in sorted(self.named_bounds()):
             value = (bounds or {}).get(name)
             lines.append(f"  bound {name} = {'(resolved at start)' if value is None else _g(value)}")
+        for cls in self.records():
+            lines.append(f"  record {record_text(cls)}")
         return "\n".join(lines)
+
+    def records(self) -> list[type[msgspec.Struct]]:
+        """The records the services return, in the order they first appear (messages left out:
+        they are the ports' types)."""
+        out: list[type[msgspec.Struct]] = []
+        for s in self.services:
+            out += [r for r in records_of(s.returns) if r not in out]
+        return out
 
 
 def _find(items, name: str, component: str, what: str):
@@ -531,15 +664,30 @@ def _find(items, name: str, component: str, what: str):
 
 #: Services that the runtime gives every component.
 COMMON_SERVICES: tuple[Service, ...] = (
-    Service("describe", "function", returns="str", doc="the component's declaration as text"),
+    Service("describe", "function", returns=str, doc="the component's declaration as text"),
     Service(
         "connect_port",
         "function",
         (Arg("port", Str()), Arg("source", Str(), doc="component/port")),
-        "str",
-        doc="re-wire an in port to another component/port, like GenoM's connect_port",
+        str,
+        doc="re-wire an in port to another component/port, like GenoM's connect_port; returns the new key",
+        throws=(Throw("invalid", "no such in port, or a source that is not component/port"),),
     ),
-    Service("activity_status", "function", (Arg("activity_id", Int(ge=1)),), "dict"),
-    Service("interrupt", "function", (Arg("activity_id", Int(ge=1)),), "dict"),
-    Service("kill", "function", doc="stop the component cleanly"),
+    Service(
+        "activity_status",
+        "function",
+        (Arg("activity_id", Int(ge=1)),),
+        ActivityReport,
+        doc="an activity's status, progress and result",
+        throws=(Throw("invalid", "no such activity"),),
+    ),
+    Service(
+        "interrupt",
+        "function",
+        (Arg("activity_id", Int(ge=1)),),
+        ActivityReport,
+        doc="interrupt an activity and wait for it (at most 2 s)",
+        throws=(Throw("invalid", "no such activity"),),
+    ),
+    Service("kill", "function", doc="stop the component cleanly (its activities are interrupted)"),
 )

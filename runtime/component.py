@@ -13,6 +13,11 @@ rule) and fails at start, naming what is missing, when not; it then binds it all
 session: ports, services (plus the common ones), tasks, the liveliness
 token and the 1 Hz ``state`` port. Every call's arguments are validated against the declaration
 before the handler runs (``interfaces.declaration.validate_args``): handlers get clean values.
+The declaration also holds the handler to its word: a return that is not the declared type is a
+contract error (logged, and the caller gets a ``failed`` error naming it, never the stray value),
+an error of a kind that the service does not declare in ``throws`` is logged as one, and the
+activities a service ``interrupts`` are interrupted before its handler runs (a function waits for
+them to end, up to ``INTERRUPT_WAIT_S``).
 """
 
 from __future__ import annotations
@@ -33,12 +38,15 @@ from shared_attention.interfaces.declaration import (
     COMMON_SERVICES,
     ArgError,
     Component,
+    ReturnError,
     Service,
     UnresolvedBound,
+    check_return,
     check_value,
     validate_args,
 )
 from shared_attention.interfaces.messages import ComponentState, Message
+from shared_attention.interfaces.replies import ActivityStarted
 from shared_attention.runtime.admission import Admission
 from shared_attention.runtime.clock import Clock
 from shared_attention.runtime.heap import HeapTrimmer
@@ -47,12 +55,31 @@ from shared_attention.runtime.ports import InPortBinding, OutPortBinding
 from shared_attention.runtime.ratelimit import RateLimitedLog
 from shared_attention.runtime.rerun_blueprint import set_time_ns
 from shared_attention.runtime.rerun_scalars import ScalarColumns
-from shared_attention.runtime.services import ActivityTable, ServiceError, err_reply, ok_reply, parse_args
+from shared_attention.runtime.services import (
+    ActivityTable,
+    ServiceError,
+    decode_json,
+    encode_json,
+    err_reply,
+    ok_reply,
+    parse_args,
+    reply_result,
+)
 from shared_attention.runtime.tasks import Task
 
 __all__ = ["ComponentShell", "ContractError", "DeferredCall", "ServiceError"]
 
 _LATER = object()  # _answer's mark: a deferred call, answered by a task
+#: How long a function or attribute waits for the activities it interrupts to end (s).
+INTERRUPT_WAIT_S = 2.0
+#: Plain return types and the Python types of a result that is one as it stands.
+_PLAIN: dict[Any, tuple[type, ...]] = {
+    None: (type(None),),
+    str: (str,),
+    int: (int,),
+    float: (float, int),
+    bool: (bool,),
+}
 
 
 class ContractError(TypeError):
@@ -171,7 +198,7 @@ class ComponentShell:
     def answer_deferred(self, call: DeferredCall) -> None:
         """Run a deferred call's ``srv_<service>`` here and reply as ``_answer`` would."""
         try:
-            self._reply(call.query, call.service, lambda: getattr(self, f"srv_{call.service.name}")(**call.args))
+            self._reply(call.query, call.service, lambda: self._handle(call.service, call.args))
         finally:
             call.query.drop()
 
@@ -310,7 +337,13 @@ class ComponentShell:
             result = run()
             if result is _LATER:
                 return
-            query.reply(query.key_expr, ok_reply(result))
+            started = service.kind == "activity" and service not in COMMON_SERVICES
+            returns = ActivityStarted if started else service.returns
+            if type(result) in _PLAIN.get(returns, ()):  # a str, a number: checked as it is, not decoded again
+                data = ok_reply(result)
+            else:
+                data = reply_result(result, lambda v: self._conform(service, v, returns))
+            query.reply(query.key_expr, data)
         except ServiceError as e:
             query.reply_err(err_reply(e.kind, str(e)))
         except Exception as e:
@@ -330,10 +363,48 @@ class ComponentShell:
         if service in COMMON_SERVICES:
             return getattr(self, f"_common_{service.name}")(**clean)
         if service.kind == "activity":
-            body = getattr(self, f"act_{service.name}")
-            act = self.activities.start(service.name, lambda a: body(a, **clean))
+            body = lambda a: self._run_activity(service, a, clean)  # noqa: E731
+            act = self.activities.start(service.name, body, service.interrupts)
             return {"activity_id": act.activity_id, "activity": service.name, "status": act.status}
-        return getattr(self, f"srv_{service.name}")(**clean)
+        return self._handle(service, clean)
+
+    def _handle(self, service: Service, clean: dict[str, Any]) -> Any:
+        """A function's or attribute's handler, after the activities it interrupts have ended."""
+        if service.interrupts:
+            self.activities.interrupt(service.interrupts, INTERRUPT_WAIT_S)
+        try:
+            return getattr(self, f"srv_{service.name}")(**clean)
+        except ServiceError as e:
+            self._check_throw(service, e)
+            raise
+
+    def _run_activity(self, service: Service, activity, clean: dict[str, Any]) -> Any:
+        """An activity's body, in its thread; its result held to the declared return."""
+        try:
+            result = getattr(self, f"act_{service.name}")(activity, **clean)
+        except ServiceError as e:
+            self._check_throw(service, e)
+            raise
+        self._conform(service, decode_json(encode_json(result)), service.returns)
+        return result
+
+    def _conform(self, service: Service, value: Any, returns: Any) -> None:
+        """``value`` (the reply's JSON values) is of type ``returns``; otherwise a contract error:
+        logged, and a ``failed`` ServiceError for the caller."""
+        try:
+            check_return(service, value, returns)
+        except ReturnError as e:
+            self.rlog.error(f"contract:{service.name}", f"contract: {self.name} {e}")
+            raise ServiceError(f"{self.name} {service.name}: contract: {e}", "failed") from None
+
+    def _check_throw(self, service: Service, e: ServiceError) -> None:
+        """Log an error whose kind the service does not declare (the caller still gets it)."""
+        if e.kind not in service.throw_kinds():
+            declared = ", ".join(sorted(service.throw_kinds())) or "none"
+            self.rlog.error(
+                f"contract:{service.name}:{e.kind}",
+                f"contract: {self.name} {service.name} raised {e.kind} ({e}), not a declared throw ({declared})",
+            )
 
     # --- common services ----------------------------------------------------------------------
 

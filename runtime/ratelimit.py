@@ -29,6 +29,12 @@ class RateLimitedLog:
             more = f" (+{n} similar)" if n else ""
             self.logger.warning("%s%s", message, more)
 
+    def error(self, key: str, message: str) -> None:
+        n = self._allow(key)
+        if n is not None:
+            more = f" (+{n} similar)" if n else ""
+            self.logger.error("%s%s", message, more)
+
     def exception(self, key: str, exc: BaseException) -> None:
         n = self._allow(key)
         if n is not None:

@@ -3,12 +3,13 @@
 A call's payload is a JSON object of arguments (msgspec's JSON codec: a 100 kB string argument
 costs 40 us to encode against the standard library's 300), validated against the service's
 declaration by the component shell before the handler runs; the reply is ``{"result": ...}`` or,
-through ``reply_err``, ``{"error": kind, "message": ...}``. An ``attribute`` handler gets ``value=None``
-to read. An ``activity`` starts at once in its own thread and returns ``{"activity_id": n, "activity":
-name, "status": ...}``;
-its status (running, done, interrupted, failed), progress and result are read with the common
-``activity_status`` service and it stops on ``interrupt``. Starting an activity again interrupts
-the running one of the same name, as GenoM's ``interrupts`` does.
+through ``reply_err``, ``{"error": kind, "message": ...}``. The shell holds the result to the
+service's declared return (``reply_result``: the JSON is encoded once, checked, and sent as it is).
+An ``attribute`` handler gets ``value=None`` to read. An ``activity`` starts at once in its own
+thread and returns ``{"activity_id": n, "activity": name, "status": ...}``; its status (running,
+done, interrupted, failed), progress and result are read with the common ``activity_status``
+service and it stops on ``interrupt``. Starting a service interrupts the running activities that
+its declaration names in ``interrupts``, as GenoM's ``interrupts`` does.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import itertools
 import json
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -59,11 +61,11 @@ class ActivityTable:
         self._all: dict[int, Activity] = {}
         self._lock = threading.Lock()
 
-    def start(self, name: str, body: Callable[[Activity], Any]) -> Activity:
+    def start(self, name: str, body: Callable[[Activity], Any], interrupts: tuple[str, ...] = ()) -> Activity:
+        """Run ``body`` in a thread of its own as activity ``name``, after interrupting the running
+        activities named in ``interrupts`` (without waiting: the new one takes over at once)."""
         with self._lock:
-            for a in self._all.values():
-                if a.name == name and a.status == "running":
-                    a.interrupted.set()
+            self._interrupt_locked(interrupts)
             act = Activity(next(self._ids), name)
             self._all[act.activity_id] = act
             # keep the table small: forget finished activities beyond the last 50
@@ -88,6 +90,21 @@ class ActivityTable:
             return self._all[int(activity_id)]
         except (KeyError, ValueError, TypeError):
             raise ServiceError(f"no activity {activity_id!r}") from None
+
+    def interrupt(self, names: tuple[str, ...], wait_s: float) -> list[Activity]:
+        """Interrupt the running activities named ``names`` and wait up to ``wait_s`` for each to end."""
+        with self._lock:
+            hit = self._interrupt_locked(names)
+        deadline = time.monotonic() + wait_s
+        for a in hit:
+            a.done.wait(max(0.0, deadline - time.monotonic()))
+        return hit
+
+    def _interrupt_locked(self, names: tuple[str, ...]) -> list[Activity]:
+        hit = [a for a in self._all.values() if a.name in names and a.status == "running"]
+        for a in hit:
+            a.interrupted.set()
+        return hit
 
     def interrupt_all(self) -> None:
         for a in list(self._all.values()):
@@ -134,6 +151,14 @@ def decode_json(payload: bytes) -> Any:
 
 def ok_reply(result: Any) -> bytes:
     return encode_json({"result": result})
+
+
+def reply_result(result: Any, check: Callable[[Any], Any]) -> bytes:
+    """The reply of a result that ``check`` accepts (it gets the JSON values the caller will
+    read, and raises when they are not the declared type): the result is encoded once."""
+    data = encode_json(result)
+    check(decode_json(data))
+    return b'{"result":' + data + b"}"
 
 
 def err_reply(kind: str, message: str) -> bytes:

@@ -185,7 +185,7 @@ def test_direct_attention_not_visible_fails_at_once_with_the_reason(rig):
         "reason": "hidden_by: toolbox",
         "hidden_by": "toolbox",
         "p_object": list(CUP),
-        "suggestion": {"p_world": [0.7, -0.2, 0.795]},
+        "suggestion": {"p_world": [0.7, -0.2, 0.795], "tried": 3, "on": "table"},
     }
     t0 = time.monotonic()
     act = rig.call("direct_attention", person="alice", object="cup", timeout_s=5.0)
