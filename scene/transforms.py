@@ -8,6 +8,8 @@ import numpy as np
 
 
 def make_T(R: np.ndarray | None = None, p: np.ndarray | None = None) -> np.ndarray:
+    """The (4, 4) float transform of rotation ``R`` (3, 3) and translation ``p`` (3,) m; identity
+    parts where None."""
     T = np.eye(4)
     if R is not None:
         T[:3, :3] = R
@@ -30,27 +32,40 @@ def checked_transform(T: np.ndarray, what: str, atol: float = 1e-3) -> np.ndarra
 
 
 def rot_x(a_rad: float) -> np.ndarray:
+    """The (3, 3) rotation by ``a_rad`` about X (right-handed)."""
     c, s = np.cos(a_rad), np.sin(a_rad)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
 
 
 def rot_y(a_rad: float) -> np.ndarray:
+    """The (3, 3) rotation by ``a_rad`` about Y (right-handed)."""
     c, s = np.cos(a_rad), np.sin(a_rad)
     return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
 def rot_z(a_rad: float) -> np.ndarray:
+    """The (3, 3) rotation by ``a_rad`` about Z (right-handed)."""
     c, s = np.cos(a_rad), np.sin(a_rad)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
 def invert(T: np.ndarray) -> np.ndarray:
+    """The inverse (4, 4) of a rigid transform (4, 4): ``T_b_a`` from ``T_a_b``, in closed form
+    (``R.T``, ``-R.T @ p``), without a general matrix inverse.
+
+    >>> T_world_head = make_T(rot_z(np.pi / 2), [1.0, 2.0, 0.5])
+    >>> T_head_world = invert(T_world_head)
+    >>> np.allclose(T_head_world @ T_world_head, np.eye(4))
+    True
+    >>> np.round(transform_points(T_head_world, [1.0, 2.0, 0.5]), 12).tolist()
+    [0.0, 0.0, 0.0]
+    """
     R, p = T[:3, :3], T[:3, 3]
     return make_T(R.T, -R.T @ p)
 
 
 def transform_points(T: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Apply ``T`` to points ``p`` of shape (3,) or (N, 3)."""
+    """Apply ``T`` (4, 4) to points ``p`` (3,) or (N, 3): float points of the same shape."""
     p = np.asarray(p, dtype=float)
     return p @ T[:3, :3].T + T[:3, 3]
 
@@ -60,8 +75,16 @@ def transform_points(T: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def R_from_quat(quat_xyzw) -> np.ndarray:
-    """Rotation matrix of a quaternion (x, y, z, w), normalised first; ValueError for a zero or
-    non-finite one."""
+    """The (3, 3) rotation of a quaternion ``quat_xyzw`` (4,), normalised first; ValueError for a
+    zero or non-finite one.
+
+    >>> np.round(R_from_quat([0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)]), 12).tolist()
+    [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    >>> R_from_quat([0.0, 0.0, 0.0, 0.0])
+    Traceback (most recent call last):
+    ...
+    ValueError: quaternion (0.0, 0.0, 0.0, 0.0) has zero or non-finite norm
+    """
     x, y, z, w = (float(v) for v in quat_xyzw)
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if not (n > 0.0 and math.isfinite(n)):
@@ -77,8 +100,16 @@ def R_from_quat(quat_xyzw) -> np.ndarray:
 
 
 def quat_from_R(R) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Shepperd's method: the largest of
-    the four squares first, so that no division is by a small number)."""
+    """The unit quaternion (x, y, z, w), w >= 0, of a rotation ``R`` (3, 3) (or the rotation part of
+    a (4, 4) transform), by Shepperd's method: the largest of the four squares first, so that no
+    division is by a small number.
+
+    >>> [round(v, 12) for v in quat_from_R(rot_x(math.pi / 2))]
+    [0.707106781187, 0.0, 0.0, 0.707106781187]
+    >>> q = quat_from_R(rot_z(0.3) @ rot_y(-1.2))
+    >>> np.allclose(R_from_quat(q), rot_z(0.3) @ rot_y(-1.2))
+    True
+    """
     (a, b, c), (d, e, f), (g, h, i) = np.asarray(R, dtype=float)[:3, :3].tolist()
     tr = a + e + i
     if tr >= a and tr >= e and tr >= i:
@@ -99,16 +130,19 @@ def quat_from_R(R) -> tuple[float, float, float, float]:
 
 
 def T_from_pose(position_m, quat_xyzw) -> np.ndarray:
+    """The (4, 4) transform of a pose: ``position_m`` (3,) and ``quat_xyzw`` (4,)."""
     return make_T(R_from_quat(quat_xyzw), np.asarray(position_m, dtype=float))
 
 
 def pose_from_T(T: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """The pose of a transform ``T`` (4, 4): its position (3 floats, m) and ``quat_xyzw`` (4 floats)."""
     p = T[:3, 3].tolist()
     return (float(p[0]), float(p[1]), float(p[2])), quat_from_R(T)
 
 
 def look_rotation(forward: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
-    """Rotation of a body frame (X forward, Y left, Z up) whose X axis points along ``forward``."""
+    """The (3, 3) rotation of a body frame (X forward, Y left, Z up) whose X axis points along
+    ``forward`` (3,), with Z as near ``up`` (3,; default world Z) as it can be."""
     up = np.array([0.0, 0.0, 1.0]) if up is None else up
     x = np.asarray(forward, dtype=float)
     x = x / np.linalg.norm(x)
