@@ -243,25 +243,66 @@ def parse_expect(root: Node, knowledge: Knowledge, world: World) -> tuple[Expect
     return tuple(out)
 
 
-def parse_world(root: Node, knowledge: Knowledge) -> World:
-    w = root.mapping("world")
-    w.check_keys(
-        {
-            "seed",
-            "duration_s",
-            "robot",
-            "objects",
-            "person",
-            "rest",
-            "head_motion",
-            "truth",
-            "timeline",
-            "responds_to_gaze",
-            "persons",
-        }
-    )
-    duration = w.num("duration_s", lo=0.1, hi=86400.0)
+WORLD_KEYS = {
+    "seed",
+    "duration_s",
+    "robot",
+    "objects",
+    "person",
+    "rest",
+    "head_motion",
+    "truth",
+    "timeline",
+    "responds_to_gaze",
+    "persons",
+}
 
+
+@dataclass
+class _Timeline:
+    """The timeline's entries by kind, in file order."""
+
+    gazes: list[Gaze] = field(default_factory=list)
+    requests: list[Request] = field(default_factory=list)
+    hands: list[HandMove] = field(default_factory=list)
+    moves: list[ObjectMove] = field(default_factory=list)
+
+
+def parse_world(root: Node, knowledge: Knowledge) -> World:
+    """The ``world`` mapping of ``root``, checked against ``knowledge``: one step per section
+    (the neck, the true poses, who acts and where they rest, the head motion, the truth's
+    settings, the response to the robot's gaze, the timeline and its order)."""
+    w = root.mapping("world")
+    w.check_keys(WORLD_KEYS)
+    duration = w.num("duration_s", lo=0.1, hi=86400.0)
+    pan, tilt = _neck(w, knowledge)
+    poses = _true_poses(w, knowledge)
+    person, named, rest, rests = _persons(w, knowledge)
+    tl = _timeline(w, knowledge, duration, person, named)
+    _check_timeline_order(w, knowledge, tl, many=len(named) > 1)
+    persons = [p.name for p in knowledge.persons]
+    return World(
+        w.int("seed", 0, lo=0),
+        duration,
+        pan,
+        tilt,
+        poses,
+        person,
+        rest,
+        _head_motion(w),
+        _truth_settings(w),
+        tuple(tl.gazes),
+        tuple(tl.hands),
+        tuple(tl.moves),
+        requests=tuple(tl.requests),
+        responds_to_gaze=_responds_to_gaze(w),
+        acting=(person, *(n for n in persons if n in named and n != person)),
+        rests=rests,
+    )
+
+
+def _neck(w: Node, knowledge: Knowledge) -> tuple[float, float]:
+    """``robot``: the initial neck angles (rad), within the neck's limits."""
     robot = w.mapping("robot")
     robot.check_keys({"pan_deg", "tilt_deg"})
     pan, tilt = np.radians(robot.num("pan_deg", 0.0)), np.radians(robot.num("tilt_deg", 0.0))
@@ -269,7 +310,11 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         raise robot.error(
             f"initial neck angles ({np.degrees(pan):.1f}, {np.degrees(tilt):.1f}) deg are outside the neck limits"
         )
+    return float(pan), float(tilt)
 
+
+def _true_poses(w: Node, knowledge: Knowledge) -> dict[str, np.ndarray]:
+    """``objects``: the true pose ``T_world_object`` of every object the knowledge names."""
     objs = w.mapping("objects")
     names = [o.name for o in knowledge.objects]
     objs.check_keys(set(names))
@@ -280,7 +325,15 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         o = objs.mapping(name)
         o.check_keys({"position", "yaw_deg"})
         poses[name] = _T_pose(o)
+    return poses
 
+
+Target = str | tuple[float, float, float]
+
+
+def _persons(w: Node, knowledge: Knowledge) -> tuple[str, set[str], Target, dict[str, Target]]:
+    """``person``, ``persons`` and ``rest``: the scenario's person, the persons named so far (who
+    act), the shared rest target and each person's own where ``rest`` is a mapping."""
     persons = [p.name for p in knowledge.persons]
     person = w.str("person", persons[0], choices=tuple(persons))
     named = {person}
@@ -289,8 +342,8 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
             if item.value not in persons:
                 raise item.error(f"{item.value!r} is not a person ({', '.join(persons)})")
             named.add(item.value)
-    rest: str | tuple[float, float, float] = "robot"
-    rests: dict[str, str | tuple[float, float, float]] = {}
+    rest: Target = "robot"
+    rests: dict[str, Target] = {}
     if w.has("rest") and isinstance(w.child("rest").value, dict):  # {person: target} each their own
         r = w.mapping("rest")
         r.check_keys(set(persons))
@@ -301,48 +354,60 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         rest = rests.pop(person, "robot")
     elif w.has("rest"):
         rest = _target(w, "rest", knowledge, person)
+    return person, named, rest, rests
 
+
+def _head_motion(w: Node) -> HeadMotion:
     hm = HeadMotion()
-    if w.has("head_motion"):
-        h = w.mapping("head_motion")
-        h.check_keys({"shift_s", "jitter_deg", "sway_mm"})
-        s = h.vec("shift_s", 2, list(hm.shift_s))
-        if not 0.05 <= s[0] <= s[1] <= 5.0:
-            raise h.error("expected [shortest, longest] with 0.05 <= shortest <= longest <= 5", "shift_s")
-        hm = HeadMotion(
-            (s[0], s[1]),
-            h.num("jitter_deg", hm.jitter_deg, lo=0.0, hi=10.0),
-            h.num("sway_mm", hm.sway_mm, lo=0.0, hi=50.0),
-        )
+    if not w.has("head_motion"):
+        return hm
+    h = w.mapping("head_motion")
+    h.check_keys({"shift_s", "jitter_deg", "sway_mm"})
+    s = h.vec("shift_s", 2, list(hm.shift_s))
+    if not 0.05 <= s[0] <= s[1] <= 5.0:
+        raise h.error("expected [shortest, longest] with 0.05 <= shortest <= longest <= 5", "shift_s")
+    return HeadMotion(
+        (s[0], s[1]),
+        h.num("jitter_deg", hm.jitter_deg, lo=0.0, hi=10.0),
+        h.num("sway_mm", hm.sway_mm, lo=0.0, hi=50.0),
+    )
+
+
+def _truth_settings(w: Node) -> TruthSettings:
     ts = TruthSettings()
-    if w.has("truth"):
-        t = w.mapping("truth")
-        t.check_keys({"mu", "width", "height", "dwell_s"})
-        ts = TruthSettings(
-            t.num("mu", ts.mu, lo=0.01, hi=1.0),
-            t.int("width", ts.width, lo=16, hi=4096),
-            t.int("height", ts.height, lo=12, hi=4096),
-            t.num("dwell_s", ts.dwell_s, lo=0.0, hi=60.0),
-        )
+    if not w.has("truth"):
+        return ts
+    t = w.mapping("truth")
+    t.check_keys({"mu", "width", "height", "dwell_s"})
+    return TruthSettings(
+        t.num("mu", ts.mu, lo=0.01, hi=1.0),
+        t.int("width", ts.width, lo=16, hi=4096),
+        t.int("height", ts.height, lo=12, hi=4096),
+        t.num("dwell_s", ts.dwell_s, lo=0.0, hi=60.0),
+    )
 
-    rtg = None
-    if w.has("responds_to_gaze"):
-        r = w.mapping("responds_to_gaze")
-        r.check_keys({"probability", "latency_s", "hold_s", "otherwise"})
-        lat = r.vec("latency_s", 2, [0.4, 1.2])
-        if not 0.0 <= lat[0] <= lat[1] <= 10.0:
-            raise r.error("expected [shortest, longest] with 0 <= shortest <= longest <= 10", "latency_s")
-        rtg = RespondsToGaze(
-            r.num("probability", 1.0, lo=0.0, hi=1.0),
-            (lat[0], lat[1]),
-            r.num("hold_s", 3.0, lo=0.1, hi=600.0),
-            r.str("otherwise", "script", choices=("script", "robot")),
-        )
 
-    requests: list[Request] = []
-    gazes: list[Gaze] = []
-    hands: list[HandMove] = []
-    moves: list[ObjectMove] = []
+def _responds_to_gaze(w: Node) -> RespondsToGaze | None:
+    if not w.has("responds_to_gaze"):
+        return None
+    r = w.mapping("responds_to_gaze")
+    r.check_keys({"probability", "latency_s", "hold_s", "otherwise"})
+    lat = r.vec("latency_s", 2, [0.4, 1.2])
+    if not 0.0 <= lat[0] <= lat[1] <= 10.0:
+        raise r.error("expected [shortest, longest] with 0 <= shortest <= longest <= 10", "latency_s")
+    return RespondsToGaze(
+        r.num("probability", 1.0, lo=0.0, hi=1.0),
+        (lat[0], lat[1]),
+        r.num("hold_s", 3.0, lo=0.1, hi=600.0),
+        r.str("otherwise", "script", choices=("script", "robot")),
+    )
+
+
+def _timeline(w: Node, knowledge: Knowledge, duration: float, person: str, named: set[str]) -> _Timeline:
+    """``timeline``: each entry is exactly one of ``TIMELINE_KINDS``; a person named by an entry
+    joins ``named`` (who act)."""
+    persons = tuple(p.name for p in knowledge.persons)
+    out = _Timeline()
     for i, e in enumerate(w.items("timeline", required=False)):
         if not isinstance(e.value, dict):
             raise e.error("expected a mapping")
@@ -350,104 +415,80 @@ def parse_world(root: Node, knowledge: Knowledge) -> World:
         if len(kinds) != 1:
             raise e.error(f"an entry needs exactly one of {', '.join(TIMELINE_KINDS)}")
         at = e.num("at_s", lo=0.0, hi=duration)
-        who = e.str("person", person, choices=tuple(persons)) if kinds[0] != "move" else person
+        who = e.str("person", person, choices=persons) if kinds[0] != "move" else person
         if kinds[0] != "move":
             named.add(who)
         if kinds[0] == "look_at":
-            e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect", "offset_deg", "person"})
-            expect = _attended(e, "expect", knowledge) if e.has("expect") else None
-            shift = e.num("shift_s", lo=0.05, hi=5.0) if e.has("shift_s") else None
-            off = e.vec("offset_deg", 2) if e.has("offset_deg") else [0.0, 0.0]
-            if max(abs(off[0]), abs(off[1])) > 90.0:
-                raise e.error(f"offset_deg {off} must be within [-90, 90] degrees", "offset_deg")
-            gazes.append(
-                Gaze(
-                    i,
-                    at,
-                    _target(e, "look_at", knowledge, who),
-                    e.num("hold_s", lo=0.0),
-                    shift,
-                    expect,
-                    (float(off[0]), float(off[1])),
-                    who,
-                )
-            )
+            out.gazes.append(_gaze_entry(e, i, at, who, knowledge))
         elif kinds[0] == "request":
-            e.check_keys({"at_s", "request", "expect", "hidden_by"})
-            rq = e.mapping("request")
-            rq.check_keys(set(REQUEST_KINDS))
-            if len(rq.value) != 1:
-                raise e.error(f"a request names exactly one of {', '.join(REQUEST_KINDS)}", "request")
-            kind = next(iter(rq.value))
-            a = rq.mapping(kind)
-            a.check_keys({"person", "object", "timeout_s"})
-            requests.append(
-                Request(
-                    i,
-                    at,
-                    kind,
-                    a.str("person", person, choices=tuple(p.name for p in knowledge.persons)),
-                    a.str("object", choices=tuple(names)),
-                    a.num("timeout_s", 6.0, lo=0.1, hi=600.0),
-                    e.str("expect", choices=REQUEST_OUTCOMES) if e.has("expect") else None,
-                    e.str("hidden_by") if e.has("hidden_by") else None,
-                )
-            )
+            out.requests.append(_request_entry(e, i, at, person, knowledge))
         elif kinds[0] == "hand":
             e.check_keys({"at_s", "hand", "to", "duration_s", "person"})
-            hands.append(
-                HandMove(
-                    i,
-                    at,
-                    e.str("hand", choices=HANDS),
-                    np.array(e.vec("to", 3)),
-                    e.num("duration_s", lo=0.01, hi=60.0),
-                    who,
-                )
+            hand = e.str("hand", choices=HANDS)
+            out.hands.append(
+                HandMove(i, at, hand, np.array(e.vec("to", 3)), e.num("duration_s", lo=0.01, hi=60.0), who)
             )
         else:
-            e.check_keys({"at_s", "move", "to", "yaw_deg", "duration_s"})
-            name = e.str("move")
-            if name not in names:
-                raise e.error(f"{name!r} is not an object ({', '.join(names)})", "move")
-            T = make_T(rot_z(np.radians(e.num("yaw_deg", 0.0))), np.array(e.vec("to", 3)))
-            moves.append(ObjectMove(i, at, name, T, e.num("duration_s", 0.0, lo=0.0, hi=60.0)))
+            out.moves.append(_move_entry(e, i, at, knowledge))
+    return out
 
-    tl = w.child("timeline") if w.has("timeline") else w
-    many = len(named) > 1
-    for who in persons:
-        mine = f"{who}'s " if many else ""
-        _check_order(tl, [(g.index, g.at_s, g.at_s, f"{mine}look_at") for g in gazes if g.person == who])
-        for hand in HANDS:
-            _check_order(
-                tl,
-                [
-                    (h.index, h.at_s, h.at_s + h.duration_s, f"{mine}hand {hand}")
-                    for h in hands
-                    if h.hand == hand and h.person == who
-                ],
-            )
-    for name in names:
-        _check_order(tl, [(m.index, m.at_s, m.at_s + m.duration_s, f"move {name}") for m in moves if m.name == name])
 
-    return World(
-        w.int("seed", 0, lo=0),
-        duration,
-        float(pan),
-        float(tilt),
-        poses,
-        person,
-        rest,
-        hm,
-        ts,
-        tuple(gazes),
-        tuple(hands),
-        tuple(moves),
-        requests=tuple(requests),
-        responds_to_gaze=rtg,
-        acting=(person, *(n for n in persons if n in named and n != person)),
-        rests=rests,
+def _gaze_entry(e: Node, i: int, at: float, who: str, knowledge: Knowledge) -> Gaze:
+    e.check_keys({"at_s", "look_at", "hold_s", "shift_s", "expect", "offset_deg", "person"})
+    expect = _attended(e, "expect", knowledge) if e.has("expect") else None
+    shift = e.num("shift_s", lo=0.05, hi=5.0) if e.has("shift_s") else None
+    off = e.vec("offset_deg", 2) if e.has("offset_deg") else [0.0, 0.0]
+    if max(abs(off[0]), abs(off[1])) > 90.0:
+        raise e.error(f"offset_deg {off} must be within [-90, 90] degrees", "offset_deg")
+    target = _target(e, "look_at", knowledge, who)
+    return Gaze(i, at, target, e.num("hold_s", lo=0.0), shift, expect, (float(off[0]), float(off[1])), who)
+
+
+def _request_entry(e: Node, i: int, at: float, person: str, knowledge: Knowledge) -> Request:
+    e.check_keys({"at_s", "request", "expect", "hidden_by"})
+    rq = e.mapping("request")
+    rq.check_keys(set(REQUEST_KINDS))
+    if len(rq.value) != 1:
+        raise e.error(f"a request names exactly one of {', '.join(REQUEST_KINDS)}", "request")
+    kind = next(iter(rq.value))
+    a = rq.mapping(kind)
+    a.check_keys({"person", "object", "timeout_s"})
+    return Request(
+        i,
+        at,
+        kind,
+        a.str("person", person, choices=tuple(p.name for p in knowledge.persons)),
+        a.str("object", choices=tuple(o.name for o in knowledge.objects)),
+        a.num("timeout_s", 6.0, lo=0.1, hi=600.0),
+        e.str("expect", choices=REQUEST_OUTCOMES) if e.has("expect") else None,
+        e.str("hidden_by") if e.has("hidden_by") else None,
     )
+
+
+def _move_entry(e: Node, i: int, at: float, knowledge: Knowledge) -> ObjectMove:
+    e.check_keys({"at_s", "move", "to", "yaw_deg", "duration_s"})
+    names = [o.name for o in knowledge.objects]
+    name = e.str("move")
+    if name not in names:
+        raise e.error(f"{name!r} is not an object ({', '.join(names)})", "move")
+    T = make_T(rot_z(np.radians(e.num("yaw_deg", 0.0))), np.array(e.vec("to", 3)))
+    return ObjectMove(i, at, name, T, e.num("duration_s", 0.0, lo=0.0, hi=60.0))
+
+
+def _check_timeline_order(w: Node, knowledge: Knowledge, tl: _Timeline, many: bool) -> None:
+    """Each person's gazes and each of their hands, and each object's moves, in time order without
+    overlap (``_check_order``); ``many``: name the person in the error."""
+    node = w.child("timeline") if w.has("timeline") else w
+    for who in (p.name for p in knowledge.persons):
+        mine = f"{who}'s " if many else ""
+        _check_order(node, [(g.index, g.at_s, g.at_s, f"{mine}look_at") for g in tl.gazes if g.person == who])
+        for hand in HANDS:
+            mine_hand = [h for h in tl.hands if h.hand == hand and h.person == who]
+            _check_order(node, [(h.index, h.at_s, h.at_s + h.duration_s, f"{mine}hand {hand}") for h in mine_hand])
+    for name in (o.name for o in knowledge.objects):
+        _check_order(
+            node, [(m.index, m.at_s, m.at_s + m.duration_s, f"move {name}") for m in tl.moves if m.name == name]
+        )
 
 
 def _check_order(tl: Node, spans: list[tuple[int, float, float, str]]) -> None:
