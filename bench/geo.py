@@ -13,10 +13,8 @@ again, the case of a live person); ``single`` is timed on the same views in each
 (scene/gl_seg.py); ``pyrender single`` is pyrender's forward pass drawing the same image (the
 render the goal was first set against, here with the uniform locations kept, scene/gl_uniforms.py,
 as every pyrender pass in this process), and ``moving/pyrender`` ours over it: information, the
-goal stays on ``single``. Ours projects the silhouettes in a helper thread while the render
-rasterises (modules/geo/alongside.py): wall time is the latency GEO sees; ``--cpu`` times the
-process's CPU time instead (both threads: what the overlap does not save), on a machine shared
-with other jobs the figure that leaves their preemption out.
+goal stays on ``single``. Wall time is the latency GEO sees; ``--cpu`` times the process's CPU
+time instead, on a machine shared with other jobs the figure that leaves their preemption out.
 """
 
 from __future__ import annotations

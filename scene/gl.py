@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-from collections.abc import Callable
 
 import numpy as np
 
@@ -181,12 +180,11 @@ def _read_colour_only(renderer):
     return np.ascontiguousarray(colour[::-1]), None
 
 
-def read_rg16(renderer, before_read: Callable[[], None] | None = None) -> np.ndarray:
+def read_rg16(renderer) -> np.ndarray:
     """The red and green channels of the last single-sampled render as one (H, W) uint16 image,
     top row first: ``R | G << 8`` (GL_RG bytes read as little-endian 16-bit words, straight into
-    the array: PyOpenGL's checked ``glReadPixels`` does not know GL_RG). ``before_read`` is
-    called just before the one ``glReadPixels`` that rasterises what is pending and reads it, a
-    long call with the GIL released."""
+    the array: PyOpenGL's checked ``glReadPixels`` does not know GL_RG). The one ``glReadPixels``
+    rasterises what is pending and reads it, a long call with the GIL released."""
     from OpenGL.GL import GL_PACK_ALIGNMENT, GL_READ_FRAMEBUFFER, GL_RG, GL_UNSIGNED_BYTE, glBindFramebuffer
     from OpenGL.raw.GL.VERSION.GL_1_0 import glGetIntegerv, glPixelStorei, glReadPixels
 
@@ -199,8 +197,6 @@ def read_rg16(renderer, before_read: Callable[[], None] | None = None) -> np.nda
     alignment = ctypes.c_int(4)
     glGetIntegerv(GL_PACK_ALIGNMENT, ctypes.byref(alignment))
     glPixelStorei(GL_PACK_ALIGNMENT, 2)  # rows of 2 * width bytes, no padding
-    if before_read is not None:
-        before_read()
     glReadPixels(0, 0, width, height, GL_RG, GL_UNSIGNED_BYTE, out.ctypes.data_as(ctypes.c_void_p))
     glPixelStorei(GL_PACK_ALIGNMENT, alignment.value)
     return out[::-1].copy()

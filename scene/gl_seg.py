@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-from collections.abc import Callable
 
 import numpy as np
 from shared_attention.scene.gl import pyrender, read_rg16
@@ -44,15 +43,11 @@ def draw_order(scene, drawn) -> list:
     return [n for _, n in solid] + [n for _, n in clear]
 
 
-def render_seg(
-    offscreen, scene, seg_node_map: dict, ids: bool = False, before_read: Callable[[], None] | None = None
-) -> np.ndarray:
+def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.ndarray:
     """The colour image (H, W, 3) uint8 of ``scene`` with each node of ``seg_node_map`` flat in
     its (3,) 0..255 colour and every other node left out, as ``offscreen.render(scene,
     RenderFlags.SEG, seg_node_map)`` draws it; with ``ids``, (H, W) uint16 ``R | G << 8``
-    instead. ``before_read`` is called once every draw is issued, just before the rasteriser runs
-    (with the GIL released): work to do alongside (modules/geo/alongside.py). Hold ``scene.gl.GL_LOCK``
-    around the call."""
+    instead. Hold ``scene.gl.GL_LOCK`` around the call."""
     pr = pyrender()
     from OpenGL.GL import (
         GL_BACK,
@@ -137,10 +132,8 @@ def render_seg(
     if program is not None:
         program._unbind()
     if ids:  # no glFlush: the read-back rasterises what is pending, in one call without the GIL
-        image = read_rg16(inner, before_read)
+        image = read_rg16(inner)
     else:
-        if before_read is not None:
-            before_read()
         glFlush()
         image, _ = inner._read_main_framebuffer(scene, flags)
     offscreen._platform.make_uncurrent()

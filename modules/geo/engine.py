@@ -24,7 +24,6 @@ from shared_attention.interfaces.messages import (
     ObjectPoses,
     Visibility,
 )
-from shared_attention.modules.geo.alongside import start_helper
 from shared_attention.modules.geo.attention import AttentionConfig, AttentionResult, AttentionState
 from shared_attention.modules.geo.elements import ROBOT_TARGET, DegenerateMeshError, Element, build_elements
 from shared_attention.modules.geo.mental_rotation import MentalRotation
@@ -355,9 +354,7 @@ class GeoEngine:
     def warm_up(self) -> None:
         """One person view and one robot camera view rendered from the nominal poses, so that the
         first real cycle does not pay for shader compilation and mesh upload (a restarted GEO is
-        then ready when it says it is alive), and the helper thread of ``alongside.py`` made from
-        this thread, at its niceness. Changes no state."""
-        start_helper()
+        then ready when it says it is alive). Changes no state."""
         person = self.knowledge.persons[0]
         T_head = person.T_world_seat.copy()
         T_head[:3, 3] = person.T_world_seat[:3, :3] @ person.p_seat_head + person.T_world_seat[:3, 3]

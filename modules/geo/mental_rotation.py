@@ -12,8 +12,6 @@ meshes drawn: twins alternate at no cost, two separate scenes would upload all a
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import trimesh
 from shared_attention.modules.geo.elements import Element
@@ -98,13 +96,11 @@ class MentalRotation:
         include: set[int] | None = None,
         exclude: set[tuple[int, str]] = frozenset(),
         pyrender_pass: bool = False,
-        before_read: Callable[[], None] | None = None,
     ) -> np.ndarray:
         """The id image (height, width) uint16 of ``view``; only elements in ``include`` (all when
         None), leaving out the part groups in ``exclude`` (a person's own head in their view).
         ``pyrender_pass``: drawn by pyrender's own forward pass instead of the lean one
-        (scene/gl_seg.py), the same image at twice the cost: the reference of tests and benches.
-        ``before_read``: called just before the read-back that rasterises (``render_seg``; not with pyrender's pass)."""
+        (scene/gl_seg.py), the same image at twice the cost: the reference of tests and benches."""
         seg = {
             node: self._colour[node]
             for key, node in self.nodes.items()
@@ -121,7 +117,7 @@ class MentalRotation:
                     colour, _ = r.render(self.scene, flags=self._pr.RenderFlags.SEG, seg_node_map=seg)
                     ids = colour[:, :, 0].astype(np.uint16) | (colour[:, :, 1].astype(np.uint16) << 8)
                 else:
-                    ids = render_seg(r, self.scene, seg, ids=True, before_read=before_read)  # one uint16 image
+                    ids = render_seg(r, self.scene, seg, ids=True)  # one uint16 image
             finally:
                 release_context(r)
         self.renders += 1

@@ -24,23 +24,18 @@ from __future__ import annotations
 import functools
 import math
 import threading
-import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 from shared_attention.interfaces.components import GEO_METHODS
-from shared_attention.modules.geo.alongside import Chooser, Job
 from shared_attention.modules.geo.mental_rotation import MentalRotation
 from shared_attention.modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
 from shared_attention.modules.geo.view import View
 from shared_attention.modules.geo.world_model import WorldModel
 
 METHODS = GEO_METHODS  # declared in GEO's contract (its --method parameter)
-#: Whether a view's silhouettes are projected alongside its render, measured per view size and
-#: number of silhouettes to project.
-ALONGSIDE = Chooser()
 
 
 @dataclass
@@ -203,17 +198,12 @@ def assess(
                 alone if masks else None,
                 None,
             )
-    else:  # the silhouettes projected while the render rasterises, where that pays (alongside.py)
+    else:
         cached, silhouettes, todo = _cached_silhouettes(mr, view, items)
-        way = (view.width, view.height, len(todo))  # what the render and the projection cost
-        along = bool(todo) and ALONGSIDE.alongside(way)
-        t0 = time.perf_counter()
-        job = Job(functools.partial(_projected, mr, view, todo, unplaced, cached))
-        ids = mr.render_ids(view, include, unplaced, before_read=job.start if along else None)
+        ids = mr.render_ids(view, include, unplaced)
         counts = id_counts(ids, max(world.elements) + 1)
         if todo:
-            silhouettes.update(job.result())
-            ALONGSIDE.record(way, along, time.perf_counter() - t0)
+            silhouettes.update(_projected(mr, view, todo, unplaced, cached))
         desired = _desired_fast(silhouettes, ids, counts)
     seen = []
     for eid, *_ in items:
@@ -341,7 +331,7 @@ def _projected(
 ) -> dict[int, _Silhouette]:
     """The silhouettes of the items of ``todo`` in ``view``, kept in its cache: projected together
     (every vertex of every part in one matrix product, every (edge, row) crossing in one pass,
-    ``edge_spans``). Needs no id image: it can run alongside the render (``assess``)."""
+    ``edge_spans``)."""
     fresh = _silhouettes(mr, view, todo, unplaced)
     out = {}
     for eid, _, key in todo:
