@@ -564,6 +564,18 @@ class Task:
     doc: str = ""
     niceness: int = 0
 
+    def schedule(self) -> str:
+        """When the task runs, as the contract prints it (``every 10 ms``, ``on stereo, nice +10``)."""
+        if self.period_s and self.triggers:
+            when = f"every {self.period_s * 1000:g} ms, on a fresh " + " or ".join(self.triggers)
+        elif self.period_s:
+            when = f"every {self.period_s * 1000:g} ms"
+        elif self.triggers:
+            when = "on " + ", ".join(self.triggers)
+        else:
+            when = "own loop"
+        return when + (f", nice +{self.niceness}" if self.niceness else "")
+
     def __post_init__(self) -> None:
         if not 0 <= self.niceness <= 19:
             raise ValueError(f"task {self.name}: niceness {self.niceness} is outside 0..19")
@@ -625,17 +637,7 @@ class Component:
             lines += [f"    throws {t.kind}: {t.when}" for t in s.throws]
             if s.interrupts:
                 lines.append(f"    interrupts {', '.join(s.interrupts)}")
-        for t in self.tasks:
-            if t.period_s and t.triggers:
-                when = f"every {t.period_s * 1000:g} ms, on a fresh " + " or ".join(t.triggers)
-            elif t.period_s:
-                when = f"every {t.period_s * 1000:g} ms"
-            elif t.triggers:
-                when = "on " + ", ".join(t.triggers)
-            else:
-                when = "own loop"
-            nice = f", nice +{t.niceness}" if t.niceness else ""
-            lines.append(f"  task {t.name} {when}{nice}")
+        lines += [f"  task {t.name} {t.schedule()}" for t in self.tasks]
         for p in self.params:
             doc = f"  # {p.doc}" if p.doc else ""
             lines.append(f"  param --{p.name.replace('_', '-')} {str(p).split(': ', 1)[1]}{doc}")
