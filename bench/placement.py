@@ -3,11 +3,9 @@
 In one process, as in GEO's component: an assess thread runs the person's perspective taking every
 33.3 ms (``modules.geo.perspective.assess`` on the engine's renderer) and records how long each
 cycle took and how late it started; meanwhile placement searches run back to back for the cup
-that the toolbox hides from alice (occluded_cup). Three modes, each for ``--seconds``, back to back:
+that the toolbox hides from alice (occluded_cup). Two modes, each for ``--seconds``, back to back:
 
 - ``idle``: no search (the reference);
-- ``locked``: the search on the engine itself, the engine's lock held around each candidate
-  (the simple way; the assess cycle takes the same lock);
 - ``task``: GEO's ``place`` task: a snapshot, a twin of the renderer's scene, a thread at nice +10
   that sleeps 2 ms between candidates, no engine lock while rendering.
 
@@ -36,7 +34,7 @@ from shared_attention.scene.scenario import load_knowledge
 #: occluded_cup's world: the toolbox hides the cup from alice.
 POSITIONS = {"toolbox": [0.73, 0.02, 0.85], "cup": [0.56, 0.02, 0.775], "small_box": [0.70, -0.38, 0.785]}
 PERIOD_S = 1 / 30
-MODES = ("idle", "locked", "task")
+MODES = ("idle", "task")
 
 
 def engine() -> GeoEngine:
@@ -58,12 +56,9 @@ def run_mode(eng: GeoEngine, mode: str, seconds: float) -> dict:
             raise_thread_niceness(10)
         while not stop.is_set():
             t0 = time.monotonic()
-            if mode == "locked":
-                r = _locked_search(eng, lock)
-            else:
-                with lock:
-                    snap = snapshot(eng, twin)
-                r = visible_to(snap, "alice", "cup", 0.9, True, 2.0, lambda: time.sleep(PLACE_YIELD_S))
+            with lock:
+                snap = snapshot(eng, twin)
+            r = visible_to(snap, "alice", "cup", 0.9, True, 2.0, lambda: time.sleep(PLACE_YIELD_S))
             searches.append((time.monotonic() - t0, r["suggestion"]["tried"] if r["suggestion"] else 0))
 
     view, viewer = _person_view(eng, "alice")
@@ -100,42 +95,6 @@ def run_mode(eng: GeoEngine, mode: str, seconds: float) -> dict:
         "searches": len(searches),
         "search_s_median": round(float(np.median([s for s, _ in searches])), 3) if searches else None,
     }
-
-
-def _locked_search(eng: GeoEngine, lock: threading.Lock) -> dict:
-    """The first version's way: the engine itself, its lock held around each candidate's render."""
-    from contextlib import contextmanager
-
-    import shared_attention.modules.geo.visible_to as vt
-
-    @contextmanager
-    def guard():
-        with lock:
-            yield
-
-    eid = vt._object_id(eng, "cup")
-    st = eng.world.objects[eid]
-    with lock:
-        seen = vt.seen_by(eng, "alice", "cup")
-    tried = 0
-    for ring in range(1, vt.RINGS + 1):
-        for k in range(vt.PER_RING):
-            ang = 2 * np.pi * k / vt.PER_RING
-            p = st.T_world_object[:3, 3] + ring * vt.RING_STEP_M * np.array([np.cos(ang), np.sin(ang), 0.0])
-            with guard():
-                view, viewer = vt._person_view(eng, "alice", p)
-                T = st.T_world_object.copy()
-                T[:3, 3] = p
-                eng.world.objects[eid] = type(st)(T, st.last_seen_ns, st.confidence)
-                try:
-                    a = assess(eng.world, eng.mr, view, viewer, eng.method)
-                finally:
-                    eng.world.objects[eid] = st
-            tried += 1
-            e = a.get(eid)
-            if e is not None and e.watch >= eng.config.mu and e.angle_rad <= eng.config.cone_half_rad:
-                return {"visible": seen.visible, "suggestion": {"tried": tried}}
-    return {"visible": seen.visible, "suggestion": {"tried": tried}}
 
 
 def table(rows: list[dict]) -> str:
