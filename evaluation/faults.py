@@ -27,6 +27,9 @@ phase accuracy of that gaze (evaluation/scoring.py on the gaze's records), each 
 resident memory before the flood and 30 s after it (``mem_back``: every one within 20 %); for the
 marker clouds, mocap_client's memory and the head pose's longest gap; for the bad arguments, each
 call's reply (a typed error, or what came back) and whether every component kept its pid.
+
+Each kind of fault is one class (``Fault``: ``inject``, ``settle``, ``measure``, ``failed``) in the
+table ``FAULTS``; ``schedule`` lists them in order and ``run_fault`` runs any of them the same way.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import os
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
@@ -221,7 +225,8 @@ def flood_process(
     import subprocess
 
     code = (
-        "import sys; from runtime.client import Client; from evaluation.faults import flood, subscribed_keys; "
+        "import sys; from shared_attention.runtime.client import Client; "
+        "from shared_attention.evaluation.faults import flood, subscribed_keys; "
         "c = Client(sys.argv[1]); "
         "import time; t0 = time.time_ns(); "
         "n = flood(c, subscribed_keys(sys.argv[2].split(',')), float(sys.argv[3]), int(sys.argv[4]), "
@@ -266,7 +271,7 @@ def marker_clouds(
     huge: int = 1_100_000,
     seed: int = 0,
 ) -> int:
-    """The issue's clouds on the markers key: ``n_valid`` valid frames of ``markers`` points (the
+    """Marker clouds on the markers key: ``n_valid`` valid frames of ``markers`` points (the
     latest real frame's cap markers among strays in the room), then ``n_over`` frames of ``over``
     points, over the message's bound (rejected when their length is read), and one of ``huge``
     points (26 MB: Zenoh may drop it on the way). Returns the payloads sent."""
@@ -406,26 +411,262 @@ def wait_restarted(launch, name: str, old_pid: int, timeout_s: float) -> bool:
     return False
 
 
-# --- the schedule ------------------------------------------------------------------------------
+# --- the faults --------------------------------------------------------------------------------
 
 
 FLOOD_S = 5.0
 MEMORY_AFTER_S = 30.0  # the flood's memory is read again this long after it ends
 FLOOD_HOLD_S = 3.0 + FLOOD_S + MEMORY_AFTER_S + 2.0
+KILL_RESTART_S = 60.0  # how long a killed component is given to come alive again
+FLOOD_P95_MS = 100.0  # the head target's latency p95 allowed during the flood
+MEMORY_BACK = 1.2  # after the flood, each component's resident memory within this of its own before
 
 
-def schedule(natnet: bool) -> list[tuple[str, str]]:
-    """(fault, what): the faults in order, one per gaze."""
-    out = [(f"kill -9 {c}", c) for c in LAUNCH_ORDER]
-    out += [("garbage storm", ""), ("markers occluded 2 s", "occlude_markers"), ("camera paused 2 s", "pause_camera")]
+@dataclass
+class FaultSession:
+    """What a fault acts on and reads: the live session, the loop's health and the run's settings."""
+
+    live: LiveSession
+    watch: LoopHealth
+    loop: list[str]  # the components of the loop, in launch order
+    seed: int = 0
+    burst: int = 10_000
+    sensor_s: float = 2.0
+    flood_rate_hz: float = 0.0
+
+    @property
+    def client(self):
+        return self.live.client
+
+    @property
+    def launch(self):
+        return self.live.launch
+
+    def wait_until(self, t_s: float, step_s: float) -> None:
+        while self.watch.now_s() < t_s:
+            time.sleep(step_s)
+
+
+class Fault:
+    """One fault of the schedule. ``inject`` it (returns the fault's end, system time in s), let it
+    ``settle`` after its end, ``measure`` it at the end of its gaze's hold; ``failed`` judges its
+    row. ``extra`` gathers the fault's own figures for the row; ``pids0`` and ``mem0`` are the
+    components' pids and resident memory (MB) just before the fault."""
+
+    kind = ""  # its key in FAULTS
+
+    def __init__(self, what: str = "") -> None:
+        self.what = what
+        self.extra: dict = {}
+        self.pids0: dict[str, int] = {}
+        self.mem0: dict[str, float] = {}
+
+    @property
+    def name(self) -> str:
+        """The row's name (and ``--only``'s)."""
+        raise NotImplementedError
+
+    def hold_s(self, hold_s: float) -> float:
+        """How long its gaze is held (the schedule's ``hold_s``, unless the fault needs more)."""
+        return hold_s
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        raise NotImplementedError
+
+    def settle(self, s: FaultSession, t_end: float) -> None:
+        """Between the fault's end and the end of the hold (nothing, but for the flood)."""
+
+    def measure(self, s: FaultSession, t_shift: float, t_window: float) -> None:
+        """At the end of the hold (``t_shift``: the gaze's shift, system time in s)."""
+
+    @staticmethod
+    def failed(row: dict) -> bool:
+        """Every fault: the loop recovers before the hold ends, and no valid message is lost."""
+        return row["recovery_s"] is None or bool(row["lost"])
+
+
+class Kill(Fault):
+    """kill -9 of one component; it ends when the launcher has it alive again under a new pid."""
+
+    kind = "kill"
+
+    @property
+    def name(self) -> str:
+        return f"kill -9 {self.what}"
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        old = s.launch.pids()[self.what]
+        os.kill(old, signal.SIGKILL)
+        wait_restarted(s.launch, self.what, old, KILL_RESTART_S)
+        return s.watch.now_s()
+
+
+class Storm(Fault):
+    """Every kind of garbage on every key the loop subscribes to, then a burst on each (``storm``)."""
+
+    kind = "storm"
+    name = "garbage storm"
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        storm(s.client, subscribed_keys(s.loop), s.burst, s.seed)
+        return s.watch.now_s()
+
+
+class SensorOut(Fault):
+    """A sensor out for ``sensor_s``, by the simulator's service ``what``; it ends when the sensor is back."""
+
+    kind = "sensor"
+    NAMES = {
+        "occlude_markers": "markers occluded 2 s",
+        "pause_camera": "camera paused 2 s",
+        "drop_natnet": "natnet dropped 2 s",
+    }
+
+    @property
+    def name(self) -> str:
+        return self.NAMES[self.what]
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        s.client.call("sim", self.what, {"duration_s": s.sensor_s})
+        return t0 + s.sensor_s
+
+
+class NoneDies(Fault):
+    """A fault that no component may die of: ``same_pids`` in its row."""
+
+    def measure(self, s: FaultSession, t_shift: float, t_window: float) -> None:
+        self.extra["same_pids"] = s.launch.pids() == self.pids0
+
+    @staticmethod
+    def failed(row: dict) -> bool:
+        return Fault.failed(row) or not row.get("extra", {}).get("same_pids", False)
+
+
+class Flood(NoneDies):
+    """``FLOOD_S`` of garbage on every key from a process of its own; its figures: the head target's
+    latency p95 during it, the gaze's phase accuracy, the memory before and ``MEMORY_AFTER_S`` after."""
+
+    kind = "flood"
+    name = f"flood all keys {FLOOD_S:g} s"
+
+    def hold_s(self, hold_s: float) -> float:
+        return max(hold_s, FLOOD_HOLD_S)
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        sent, w0, w1 = flood_process(s.launch.router, s.loop, FLOOD_S, s.seed, s.flood_rate_hz)
+        t_end = s.watch.now_s()
+        c = s.live.clock  # the flood's own first and last put, in system time
+        f0, f1 = ((c.epoch_ns + (w - c.epoch_ns) * c.scale) * 1e-9 for w in (w0, w1))
+        self.extra.update(
+            sent=sent,
+            flood_rate_hz=round(sent / max(1e-9, f1 - f0)),
+            flood_s=round(f1 - f0, 2),
+            latency_p95_ms=latency_p95_ms(s.watch.monitor, f0, f1),
+            latency_p95_before_ms=latency_p95_ms(s.watch.monitor, t0 - 3.0, t0),
+        )
+        return t_end
+
+    def settle(self, s: FaultSession, t_end: float) -> None:
+        s.wait_until(t_end + MEMORY_AFTER_S, 0.05)
+        mem1 = rss_mb(s.launch.pids())
+        self.extra.update(
+            mem_before_mb=self.mem0,
+            mem_after_mb=mem1,
+            mem_back=all(mem1.get(n, 0) <= MEMORY_BACK * m for n, m in self.mem0.items()),
+        )
+
+    def measure(self, s: FaultSession, t_shift: float, t_window: float) -> None:
+        self.extra.update(window_scores(s.watch.monitor.rec, int(t_shift * 1e9), int(t_window * 1e9)))
+        super().measure(s, t_shift, t_window)
+
+    @staticmethod
+    def failed(row: dict) -> bool:
+        x = row.get("extra", {})
+        p95 = x.get("latency_p95_ms")
+        return (
+            NoneDies.failed(row)
+            or p95 is None
+            or p95 > FLOOD_P95_MS
+            or x.get("phase_accuracy") != 1.0
+            or not x.get("mem_back", False)
+        )
+
+
+class Clouds(NoneDies):
+    """Oversized marker clouds on the markers key (``marker_clouds``); its figures: mocap_client's memory."""
+
+    kind = "clouds"
+    name = "oversized marker cloud"
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        marker_clouds(s.client, seed=s.seed)
+        return s.watch.now_s()
+
+    def measure(self, s: FaultSession, t_shift: float, t_window: float) -> None:
+        self.extra.update(
+            mocap_mem_before_mb=self.mem0.get("mocap_client"),
+            mocap_mem_after_mb=rss_mb(s.launch.pids()).get("mocap_client"),
+        )
+        super().measure(s, t_shift, t_window)
+
+
+class BadCalls(NoneDies):
+    """Service calls with bad arguments (``BAD_CALLS``); its figures: each call's reply."""
+
+    kind = "calls"
+    name = "bad service arguments"
+
+    def inject(self, s: FaultSession, t0: float) -> float:
+        self.extra["calls"] = bad_calls(s.client)
+        return s.watch.now_s()
+
+    def measure(self, s: FaultSession, t_shift: float, t_window: float) -> None:
+        super().measure(s, t_shift, t_window)
+        self.extra["typed_errors"] = sum(1 for c in self.extra["calls"] if "error" in c)
+
+
+#: every kind of fault, by its ``kind``
+FAULTS: dict[str, type[Fault]] = {f.kind: f for f in (Kill, Storm, SensorOut, Flood, Clouds, BadCalls)}
+
+
+def schedule(natnet: bool) -> list[Fault]:
+    """The faults in order, one per gaze."""
+    out: list[tuple[str, str]] = [("kill", c) for c in LAUNCH_ORDER]
+    out += [("storm", ""), ("sensor", "occlude_markers"), ("sensor", "pause_camera")]
     if natnet:
-        out.append(("natnet dropped 2 s", "drop_natnet"))
-    out += [
-        (f"flood all keys {FLOOD_S:g} s", "flood"),
-        ("oversized marker cloud", "clouds"),
-        ("bad service arguments", "calls"),
-    ]
-    return out
+        out.append(("sensor", "drop_natnet"))
+    out += [("flood", ""), ("clouds", ""), ("calls", "")]
+    return [FAULTS[kind](what) for kind, what in out]
+
+
+def run_fault(s: FaultSession, fault: Fault, t_start: float, t_shift: float, t_window: float, at_s: float) -> dict:
+    """One fault, ``at_s`` after its gaze's shift at ``t_shift``, measured to ``t_window`` (the end of
+    the hold); returns its row. Times are system times in s (``t_start``: the session's start)."""
+    s.wait_until(t_shift + at_s, 0.01)
+    rej0 = rejected_total(s.client, s.loop)
+    fault.pids0 = s.launch.pids()
+    fault.mem0 = rss_mb(fault.pids0)
+    t0 = s.watch.now_s()
+    t_end = fault.inject(s, t0)
+    fault.settle(s, t_end)
+    s.wait_until(t_window, 0.05)
+    fault.measure(s, t_shift, t_window)
+    outage, recovery = s.watch.outage(t0, t_end, t_window)
+    row = {
+        "fault": fault.name,
+        "at_s": round(t0 - t_start, 2),
+        "outage_s": round(outage, 2),
+        "recovery_s": None if recovery is None else round(recovery, 2),
+        "rejected": max(0, rejected_total(s.client, s.loop) - rej0),
+        "lost": s.watch.lost(t0, t_window),
+        "fault_s": round(t_end - t0, 2),
+        "max_gap_s": s.watch.max_gaps(t0, t_window),
+        "attention_seen": s.watch.names(t0, t_window),
+        "truth_seen": s.watch.truth_names(t0, t_window),
+    }
+    if fault.extra:
+        row["extra"] = fault.extra
+    return row
 
 
 def run_faults(
@@ -440,101 +681,26 @@ def run_faults(
     only: list[str] | None = None,
     flood_rate_hz: float = 0.0,
 ) -> list[dict]:
-    """Run the fault schedule (or the faults named in ``only``) on one session; one row per fault."""
+    """Run the fault schedule (or the faults named in ``only``) on one session; one row per fault,
+    and one for the launcher's own kill -9 (``launcher_kill_row``) in a session of its own."""
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
-    faults = [f for f in schedule(natnet) if not only or f[0] in only]
+    faults = [f for f in schedule(natnet) if not only or f.name in only]
     if not faults:
-        raise ValueError(f"no fault named {only} (faults: {', '.join(f for f, _ in schedule(natnet))})")
+        raise ValueError(f"no fault named {only} (faults: {', '.join(f.name for f in schedule(natnet))})")
     run_dir = new_run_dir(out, "faults")
     gazes = [TARGETS[i % len(TARGETS)] for i in range(len(faults))]
-    holds = [max(hold_s, FLOOD_HOLD_S) if what == "flood" else hold_s for _, what in faults]
+    holds = [f.hold_s(hold_s) for f in faults]
     scenario, shifts = gaze_scenario(run_dir, gazes, holds)
-    loop = list(LAUNCH_ORDER)
     live = LiveSession(str(scenario), run_dir, seed=seed, natnet=natnet, startup_timeout_s=120)
     rows: list[dict] = []
     with live:
-        client, launch = live.client, live.launch
-        watch = LoopHealth(Monitor(client, live.clock))
+        watch = LoopHealth(Monitor(live.client, live.clock))
+        s = FaultSession(live, watch, list(LAUNCH_ORDER), seed, burst, sensor_s, flood_rate_hz)
         t_start = live.start_ns * 1e-9
-        for i, (fault, what) in enumerate(faults):
-            t_fault = t_start + shifts[i] + fault_at_s
-            t_window = t_start + shifts[i] + holds[i] - HOLD_MARGIN_S  # the gaze's hold ends there
-            while watch.now_s() < t_fault:
-                time.sleep(0.01)
-            rej0 = rejected_total(client, loop)
-            pids0 = launch.pids()
-            mem0 = rss_mb(pids0)
-            extra: dict = {}
-            t0 = watch.now_s()
-            if what == "flood":
-                sent, w0, w1 = flood_process(launch.router, loop, FLOOD_S, seed, flood_rate_hz)
-                t_end = watch.now_s()
-                c = live.clock  # the flood's own first and last put, in system time
-                f0, f1 = ((c.epoch_ns + (w - c.epoch_ns) * c.scale) * 1e-9 for w in (w0, w1))
-                extra.update(
-                    sent=sent,
-                    flood_rate_hz=round(sent / max(1e-9, f1 - f0)),
-                    flood_s=round(f1 - f0, 2),
-                    latency_p95_ms=latency_p95_ms(watch.monitor, f0, f1),
-                    latency_p95_before_ms=latency_p95_ms(watch.monitor, t0 - 3.0, t0),
-                )
-            elif what == "clouds":
-                marker_clouds(client, seed=seed)
-                t_end = watch.now_s()
-            elif what == "calls":
-                extra["calls"] = bad_calls(client)
-                t_end = watch.now_s()
-            elif fault.startswith("kill"):
-                old = launch.pids()[what]
-                os.kill(old, signal.SIGKILL)
-                wait_restarted(launch, what, old, 60.0)
-                t_end = watch.now_s()
-            elif fault == "garbage storm":
-                storm(client, subscribed_keys(loop), burst, seed)
-                t_end = watch.now_s()
-            else:
-                client.call("sim", what, {"duration_s": sensor_s})
-                t_end = t0 + sensor_s
-            if what == "flood":  # memory, 30 s after the flood
-                while watch.now_s() < t_end + MEMORY_AFTER_S:
-                    time.sleep(0.05)
-                mem1 = rss_mb(launch.pids())
-                extra.update(
-                    mem_before_mb=mem0,
-                    mem_after_mb=mem1,
-                    mem_back=all(mem1.get(n, 0) <= 1.2 * m for n, m in mem0.items()),
-                )
-            while watch.now_s() < t_window:
-                time.sleep(0.05)
-            if what == "flood":
-                shift_ns = int((t_start + shifts[i]) * 1e9)
-                extra.update(window_scores(watch.monitor.rec, shift_ns, int(t_window * 1e9)))
-            if what == "clouds":
-                extra.update(
-                    mocap_mem_before_mb=mem0.get("mocap_client"),
-                    mocap_mem_after_mb=rss_mb(launch.pids()).get("mocap_client"),
-                )
-            if what in ("flood", "clouds", "calls"):
-                extra["same_pids"] = launch.pids() == pids0
-            if what == "calls":
-                extra["typed_errors"] = sum(1 for c in extra["calls"] if "error" in c)
-            outage, recovery = watch.outage(t0, t_end, t_window)
-            row = {
-                "fault": fault,
-                "at_s": round(t0 - t_start, 2),
-                "outage_s": round(outage, 2),
-                "recovery_s": None if recovery is None else round(recovery, 2),
-                "rejected": max(0, rejected_total(client, loop) - rej0),
-                "lost": watch.lost(t0, t_window),
-                "fault_s": round(t_end - t0, 2),
-                "max_gap_s": watch.max_gaps(t0, t_window),
-                "attention_seen": watch.names(t0, t_window),
-                "truth_seen": watch.truth_names(t0, t_window),
-            }
-            if extra:
-                row["extra"] = extra
-            rows.append(row)
-            say(f"[faults] {format_row(row)}")
+        for fault, shift, hold in zip(faults, shifts, holds, strict=True):
+            t_window = t_start + shift + hold - HOLD_MARGIN_S  # the gaze's hold ends there
+            rows.append(run_fault(s, fault, t_start, t_start + shift, t_window, fault_at_s))
+            say(f"[faults] {format_row(rows[-1])}")
     rows.append(launcher_kill_row(run_dir / "launcher_kill", say=say))
     say(f"[faults] {format_row(rows[-1])}")
     result = live.result()
@@ -665,17 +831,14 @@ def format_row(r: dict) -> str:
     return line
 
 
+def fault_named(name: str) -> type[Fault]:
+    """The class of the fault whose rows are named ``name`` (``Fault`` for the launcher's kill)."""
+    return next((type(f) for f in schedule(natnet=True) if f.name == name), Fault)
+
+
 def row_failed(r: dict) -> bool:
-    """A fault row that misses its goal (recovery and loss; the flood's budgets)."""
-    x = r.get("extra", {})
-    if r["recovery_s"] is None or r["lost"]:
-        return True
-    if "mem_back" in x:
-        p95 = x.get("latency_p95_ms")
-        return p95 is None or p95 > 100.0 or x.get("phase_accuracy") != 1.0 or not x["mem_back"] or not x["same_pids"]
-    if "same_pids" in x:
-        return not x["same_pids"]
-    return False
+    """A fault row that misses its goal: its fault's verdict (``Fault.failed`` and its kinds')."""
+    return fault_named(r["fault"]).failed(r)
 
 
 def main(argv: list[str] | None = None) -> int:
