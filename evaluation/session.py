@@ -79,17 +79,14 @@ def run_once(
     Prints nothing when ``quiet``; ``stop`` (set from a signal handler, say) ends it early; with
     ``plots``, writes the run's picture there (evaluation/plots.py, ``summary["plot"]``);
     ``before_end(live)``, called while the system still runs, adds to the summary (a bench's reads).
+    Its steps: ``prepare_run`` (everything checked before anything starts), the session watched
+    until its end (``watch_until_end``), ``session_summary`` while the system still runs, then
+    ``plot_summary`` and the summary file.
     """
     stop = stop or threading.Event()
     name = scenario_name(scenario)
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
-    recover_runs(out, say)  # what a killed launcher left unmerged
-    if parse_random(scenario) is None:
-        load_scenario(scenario)  # the whole scenario, before a directory or a process exists
-    check_out_dir(out)
-    run_dir = new_run_dir(out, name, seed)
-    scenario_path = resolve_scenario(scenario, run_dir)
-    duration = duration or scenario_duration(scenario_path)
+    run_dir, scenario_path, duration = prepare_run(scenario, out, seed, duration, say)
     live = LiveSession(
         scenario_path,
         run_dir,
@@ -113,41 +110,15 @@ def run_once(
     say(f"[launch] {name}: {', '.join(live.launch.children)} -> {run_dir}")
     if live.viewer is not None and live.viewer.web_url:
         say(f"[launch] web viewer: {live.viewer.web_url}")
-    summary: dict = {}
     with live:
         say(
             f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
             f"running {duration:g} s of scenario time"
         )
         monitor = Monitor(live.client, live.clock)
-        requests = RequestRunner(live.client, load_scenario(scenario_path))
-        last_progress = -1.0
-        while not stop.is_set():
-            t = live.elapsed_s()
-            if t >= duration:
-                break
-            requests.poll(t)
-            if progress and t - last_progress >= 1.0:
-                say(progress_line(t, monitor))
-                last_progress = t
-            nxt = requests.next_at_s()
-            stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
-        made = requests.finish() if requests.made_any() else []
-        follow = load_scenario(scenario_path).knowledge.persons[0].name  # head_ctrl's default
+        made = watch_until_end(live, monitor, scenario_path, duration, stop, say if progress else None)
         save_record(monitor.rec, run_dir)
-        summary = {
-            **score(monitor.rec, follow=follow),
-            **stage_latencies_ms(monitor.rec),
-            **run_series(monitor.rec),
-            **geo_stage_latencies_ms(live.client),
-            **score_mutual_gaze(monitor.rec),
-        }
-        switches = [s.msg for s in monitor.rec.behaviour]
-        if switches:
-            summary["behaviour_switches"] = [
-                {"to": m.behaviour, "person": m.person, "phase": m.phase, "reason": m.reason, "stamp_ns": m.stamp_ns}
-                for m in switches
-            ]
+        summary = session_summary(live, monitor, scenario_path)
         if before_end is not None and not stop.is_set():
             summary.update(before_end(live))
         if made:
@@ -155,24 +126,91 @@ def run_once(
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
     if plots is not None:
-        from shared_attention.evaluation.plots import plot_name, plot_run
+        from shared_attention.evaluation.plots import plot_name
 
-        try:
-            summary["plot"] = str(plot_run(monitor.rec, summary, Path(plots) / plot_name(name, seed)))
-            if monitor.rec.behaviour and any(
-                m.msg.behaviour in ("direct", "eye_contact") for m in monitor.rec.behaviour
-            ):
-                from shared_attention.evaluation.plots import plot_gaze
-                from shared_attention.scene.scenario import load_knowledge
-
-                gaze = Path(plots) / plot_name(name, seed).replace(".png", "-gaze.png")
-                summary["gaze_plot"] = str(plot_gaze(monitor.rec, summary, load_knowledge(scenario_path), gaze))
-        except ValueError as e:
-            summary["plot_error"] = str(e)
+        summary.update(plot_summary(monitor, summary, scenario_path, Path(plots) / plot_name(name, seed)))
     rec_bytes = summary["recording"]["bytes"]
     summary["recording_mb_s"] = round(rec_bytes / 1e6 / max(summary["duration_s"], 1e-9), 4)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def prepare_run(
+    scenario: str, out: Path, seed: int, duration: float | None, say: Callable[..., None]
+) -> tuple[Path, str, float]:
+    """Before any process starts: what a killed launcher left unmerged merged, the whole scenario
+    checked (``ScenarioError`` naming file and key), ``out`` writable (``UsageError``); returns
+    the run directory, the scenario file the session plays and its duration (s)."""
+    recover_runs(out, say)
+    if parse_random(scenario) is None:
+        load_scenario(scenario)  # the whole scenario, before a directory or a process exists
+    check_out_dir(out)
+    run_dir = new_run_dir(out, scenario_name(scenario), seed)
+    scenario_path = resolve_scenario(scenario, run_dir)
+    return run_dir, scenario_path, duration or scenario_duration(scenario_path)
+
+
+def watch_until_end(
+    live: LiveSession,
+    monitor: Monitor,
+    scenario_path: str,
+    duration: float,
+    stop: threading.Event,
+    progress: Callable[..., None] | None,
+) -> list[dict]:
+    """Run the session to ``duration`` s of scenario time (or ``stop``): the scenario's robot
+    requests made when due, a progress line each second to ``progress``; returns the requests made."""
+    requests = RequestRunner(live.client, load_scenario(scenario_path))
+    last_progress = -1.0
+    while not stop.is_set():
+        t = live.elapsed_s()
+        if t >= duration:
+            break
+        requests.poll(t)
+        if progress is not None and t - last_progress >= 1.0:
+            progress(progress_line(t, monitor))
+            last_progress = t
+        nxt = requests.next_at_s()
+        stop.wait(live.clock.wall_s(1.0 if nxt is None else min(1.0, max(0.01, nxt - t))))
+    return requests.finish() if requests.made_any() else []
+
+
+def session_summary(live: LiveSession, monitor: Monitor, scenario_path: str) -> dict:
+    """The scores against the truth (following the scenario's first person, head_ctrl's default),
+    the stage latencies, the mutual gaze and the behaviour's switches; read while the system still
+    runs (GEO's stage times come from its state port)."""
+    follow = load_scenario(scenario_path).knowledge.persons[0].name
+    summary = {
+        **score(monitor.rec, follow=follow),
+        **stage_latencies_ms(monitor.rec),
+        **run_series(monitor.rec),
+        **geo_stage_latencies_ms(live.client),
+        **score_mutual_gaze(monitor.rec),
+    }
+    switches = [s.msg for s in monitor.rec.behaviour]
+    if switches:
+        summary["behaviour_switches"] = [
+            {"to": m.behaviour, "person": m.person, "phase": m.phase, "reason": m.reason, "stamp_ns": m.stamp_ns}
+            for m in switches
+        ]
+    return summary
+
+
+def plot_summary(monitor: Monitor, summary: dict, scenario_path: str, path: Path) -> dict:
+    """The run's picture at ``path`` (``plot``), and the gaze picture beside it where the robot led
+    (``gaze_plot``: a direct or eye_contact behaviour); ``plot_error`` where it cannot be drawn."""
+    from shared_attention.evaluation.plots import plot_gaze, plot_run
+    from shared_attention.scene.scenario import load_knowledge
+
+    out: dict = {}
+    try:
+        out["plot"] = str(plot_run(monitor.rec, summary, path))
+        if any(m.msg.behaviour in ("direct", "eye_contact") for m in monitor.rec.behaviour):
+            gaze = path.with_name(path.name.replace(".png", "-gaze.png"))
+            out["gaze_plot"] = str(plot_gaze(monitor.rec, summary, load_knowledge(scenario_path), gaze))
+    except ValueError as e:
+        out["plot_error"] = str(e)
+    return out
 
 
 def check_out_dir(out: Path) -> None:
