@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import math
 import os
 import re
 import shlex
@@ -65,6 +66,9 @@ class Job:
     quick_timeout_s: float = 300.0
     what: str = ""
     rows: Callable[[object], list[dict]] | None = None
+    #: the figures of the README's summary: each column's range over the rows with a goal
+    #: (``head``: a template, ``{}`` the range)
+    headline: tuple[Column, ...] = ()
 
     def argv(self, quick: bool, json_path: str) -> list[str]:
         return [*self.cmd, *(self.quick if quick else self.full), "--json", json_path]
@@ -125,6 +129,7 @@ def soak_rows(data: object) -> list[dict]:
                 "rss_start_mb": c.get("rss_start_mb"),
                 "rss_end_mb": c.get("rss_end_mb"),
                 "figure": slope,
+                "slope_mb_h": slope,
                 "unit": "MB/h",
                 "goal": f"<= {SLOPE_GOAL_MB_H:g} MB/h",
                 "meets_goal": None if slope is None else slope <= SLOPE_GOAL_MB_H,
@@ -150,6 +155,7 @@ def soak_rows(data: object) -> list[dict]:
                 "case": f"window {w.get('window')} ({w.get('from_s', 0):.0f}-{w.get('to_s', 0):.0f} s) latency p95",
                 "phase_accuracy": w.get("phase_accuracy"),
                 "figure": p95,
+                "latency_p95_ms": p95,
                 "unit": "ms",
                 "goal": f"<= window 0 + {LATENCY_DRIFT:.0%}",
                 "meets_goal": ok,
@@ -194,6 +200,7 @@ JOBS: tuple[Job, ...] = (
         quick_timeout_s=300.0,
         what="every scenario through the real processes; the goal is the loop's latency, marker frame -> head target",
         rows=eval_rows,
+        headline=(C("phase_accuracy", "phase accuracy {}", ".3f"), C("latency_p95_ms", "latency p95 {} ms", ".1f")),
     ),
     Job(
         "geo",
@@ -210,13 +217,14 @@ JOBS: tuple[Job, ...] = (
             C("ours_over_single", "over one render", ".2f"),
         ),
         what="one person's visibility assessment against a single render of the scene",
+        headline=(C("ours_ms", "assessment {} ms", ".2f"), C("ours_over_single", "{}x one render", ".2f")),
     ),
     Job(
         "viman",
         "ViMan",
         ("bench", "viman"),
         (),
-        ("--trials", "2", "--frames", "4", "--duration", "3"),
+        ("throughput", "--duration", "3"),
         (
             C("bench", "bench"),
             C("distance_m", "distance m", ".1f"),
@@ -228,6 +236,7 @@ JOBS: tuple[Job, ...] = (
             C("ms_per_pair", "ms/pair", ".1f"),
         ),
         what="tag pose accuracy, and stereo throughput at 640x480",
+        headline=(C("pairs_per_s", "{} stereo pairs/s", ".1f"),),
     ),
     Job(
         "mocap",
@@ -244,6 +253,7 @@ JOBS: tuple[Job, ...] = (
             C("filter_lag_ms", "filter lag ms"),
         ),
         what="unlabelled marker clouds at 120 Hz to head poses",
+        headline=(C("fps", "{} frames/s", ".0f"),),
     ),
     Job(
         "runtime",
@@ -262,6 +272,7 @@ JOBS: tuple[Job, ...] = (
             C("ratio", "ratio", ".2f"),
         ),
         what="the runtime's overhead between processes on loopback against raw Zenoh",
+        headline=(C("ratio", "ours/raw {}x", ".2f"), C("ours_p99_ms", "round trip p99 {} ms", ".2f")),
     ),
     Job(
         "head_ctrl",
@@ -277,6 +288,7 @@ JOBS: tuple[Job, ...] = (
             C("tick_p99_ms", "tick p99 ms", ".3f"),
         ),
         what="the 100 Hz control loop in real time",
+        headline=(C("mean_period_ms", "period {} ms", ".3f"),),
     ),
     Job(
         "ros2",
@@ -294,6 +306,7 @@ JOBS: tuple[Job, ...] = (
         ),
         what="our messages to ROS 2 messages and CDR, per port at its nominal rate",
         rows=plain_rows,
+        headline=(C("core_share_pct", "{} % of a core", ".1f"),),
     ),
     Job(
         "faults",
@@ -313,6 +326,7 @@ JOBS: tuple[Job, ...] = (
         quick_timeout_s=300.0,
         what="faults injected into one face_to_face session",
         rows=fault_rows,
+        headline=(C("outage_s", "outage {} s", ".2f"), C("recovery_s", "recovery {} s", ".2f")),
     ),
     Job(
         "soak",
@@ -332,6 +346,10 @@ JOBS: tuple[Job, ...] = (
         quick_timeout_s=240.0,
         what="one long session watched for drift",
         rows=soak_rows,
+        headline=(
+            C("slope_mb_h", "memory slope {} MB/h", ".1f"),
+            C("latency_p95_ms", "window latency p95 {} ms", ".1f"),
+        ),
     ),
 )
 JOB_NAMES = tuple(j.name for j in JOBS)
@@ -379,6 +397,10 @@ def cell(value: object, fmt: str = "") -> str:
         return ", ".join(f"{k}: {cell(v, fmt)}" for k, v in value.items())
     if isinstance(value, list | tuple):
         return f"{len(value)} items"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "-"
+    if isinstance(value, int) and fmt.endswith("f"):
+        return str(value)
     if isinstance(value, int | float) and fmt:
         try:
             return format(value, fmt)
@@ -436,17 +458,43 @@ def tally(rows: Sequence[dict]) -> tuple[int, int]:
     return sum(bool(r["meets_goal"]) for r in judged), len(judged)
 
 
+def value_range(rows: Sequence[dict], key: str, fmt: str) -> str | None:
+    """``lo-hi`` (or the one value) of ``key``'s finite numbers in ``rows``; None without any."""
+    vals = [r[key] for r in rows if isinstance(r.get(key), int | float) and not isinstance(r.get(key), bool)]
+    vals = [v for v in vals if math.isfinite(v)]
+    if not vals:
+        return None
+    lo, hi = cell(min(vals), fmt), cell(max(vals), fmt)
+    return lo if lo == hi else f"{lo} to {hi}"
+
+
+def headline(job: Job, rows: Sequence[dict]) -> str:
+    """The job's headline figures over its rows with a goal (all rows when none has one)."""
+    judged = [r for r in rows if r.get("goal")] or list(rows)
+    parts = [c.head.format(v) for c in job.headline if (v := value_range(judged, c.key, c.fmt)) is not None]
+    return "; ".join(parts) or "-"
+
+
+def goals(rows: Sequence[dict]) -> str:
+    """The distinct goal texts of ``rows``, in order."""
+    return "; ".join(dict.fromkeys(str(r["goal"]) for r in rows if r.get("goal"))) or "-"
+
+
 def summary_table(outcomes: dict[str, Outcome], link: str) -> str:
-    """The README's block: per area, how many rows meet their goal, and the command."""
-    lines = ["| area | rows meeting their goal | command |", "|---|---|---|"]
+    """The README's block: per area its headline figures, goals, how many rows meet them, the command."""
+    lines = ["| area | figure | goal | rows meeting it | command |", "|---|---|---|---|---|"]
     for job in JOBS:
         if job.name not in outcomes:
             continue
         o = outcomes[job.name]
         rows, why = job_rows(job, o)
         ok, n = tally(rows)
-        got = f"failed: {cell(why)[:80]}" if why else (f"{ok}/{n}" if n else "no goal stated")
-        lines.append(f"| [{job.area}]({link}#{anchor(job.area)}) | {got} | `{o.command}` |")
+        area = f"[{job.area}]({link}#{anchor(job.area)})"
+        if why:
+            lines.append(f"| {area} | failed: {cell(why)[:100]} | - | - | `{o.command}` |")
+            continue
+        met = f"{ok}/{n}" if n else "-"
+        lines.append(f"| {area} | {headline(job, rows)} | {cell(goals(rows))} | {met} | `{o.command}` |")
     return "\n".join(lines)
 
 
@@ -656,6 +704,17 @@ def read_saved(folder: Path, names: Sequence[str]) -> tuple[dict[str, Outcome], 
     return outcomes, manifest
 
 
+def kept_runs(folder: Path, quick: bool) -> dict:
+    """The runs a folder's manifest holds from an earlier report of the same kind (quick or full):
+    ``--only`` runs some again and keeps the rest."""
+    path = folder / MANIFEST
+    try:
+        manifest = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, ValueError):
+        return {}
+    return dict(manifest.get("runs") or {}) if bool(manifest.get("quick")) == quick else {}
+
+
 def draw_plots(outcomes: dict[str, Outcome], img_dir: Path, page_dir: Path, say) -> dict[str, str]:
     """Every plot the outcomes allow: caption -> path relative to the page. A plot that cannot be
     drawn is left out with a line on stderr."""
@@ -676,7 +735,7 @@ def draw_plots(outcomes: dict[str, Outcome], img_dir: Path, page_dir: Path, say)
     plots = {}
     for stem, caption, draw, data in wanted:
         try:
-            path = draw(data, img_dir / f"{stem}.png")
+            path = draw(data, img_dir / f"results-{stem}.png")
         except (ValueError, KeyError, TypeError) as e:
             print(f"[report] no {stem} plot: {e}", file=sys.stderr)
             continue
@@ -735,20 +794,25 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     machine = machine_info()
     date = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    kept = kept_runs(a.save, a.quick) if a.only else {}
+    ran = 0
     outcomes: dict[str, Outcome] = {}
     for job in JOBS:
         if job.name not in names:
             continue
         outcomes[job.name] = run_job(job, a.quick, a.save, list(COMMANDS), say)
+        ran += 1
         manifest = {
             "quick": a.quick,
             "date": date,
             "machine": machine,
-            "runs": {n: o.manifest() for n, o in outcomes.items()},
+            "runs": {**kept, **{n: o.manifest() for n, o in outcomes.items()}},
         }
         (a.save / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
+    if kept:  # --only: the page has the other areas' saved results too
+        outcomes = read_saved(a.save, JOB_NAMES)[0]
     write_page(outcomes, machine, a.quick, a.out, date, a.readme, say)
-    say(f"[report] {len(outcomes)} commands in {time.monotonic() - t0:.0f} s; JSON in {a.save}")
+    say(f"[report] {ran} commands in {time.monotonic() - t0:.0f} s; JSON in {a.save}")
     return 0
 
 

@@ -121,13 +121,16 @@ def test_page_from_saved_json(saved, tmp_path):
     assert "| **failed**: this version of the command has no --json option |" in page
     # the plots exist, are PNGs and are linked from the page
     for stem in ("latency", "attention", "soak"):
-        png = out.parent / "img" / f"{stem}.png"
+        png = out.parent / "img" / f"results-{stem}.png"
         assert png.read_bytes()[:8] == PNG
-        assert f"](img/{stem}.png)" in page
+        assert f"](img/results-{stem}.png)" in page
     # the README's block became the short table, linking the page; the rest is untouched
     text = readme.read_text()
     assert "old table" not in text and text.startswith("# x\n\nbefore\n") and text.endswith(f"{report.END}\nafter\n")
-    assert "| [GEO](docs/RESULTS.md#geo) | 1/2 | `shared-attention bench geo --quick --json geo.json` |" in text
+    geo = "| [GEO](docs/RESULTS.md#geo) | assessment 4.20 to 9.90 ms; 1.21 to 1.44x one render | <= 1.3x | 1/2 |"
+    assert geo + " `shared-attention bench geo --quick --json geo.json` |" in text
+    assert "| [ros2](docs/RESULTS.md#ros2) | 6.0 % of a core | <= 15 % | 1/1 |" in text
+    assert "| [head_ctrl](docs/RESULTS.md#head_ctrl) | failed: this version of the command has no --json" in text
 
 
 def test_unreadable_json_is_a_failed_row(saved, tmp_path):
@@ -170,5 +173,6 @@ def test_json_lines_and_documents_read_alike():
 
 def test_cells_and_block():
     assert cell(None) == "-" and cell(True) == "yes" and cell(0.25, ".0%") == "25%" and cell(1234.5) == "1234"
+    assert cell(float("nan"), ".2f") == "-" and cell(3, ".2f") == "3"
     assert cell("a|b") == "a\\|b"
     assert replace_block("no markers here", "x") is None
