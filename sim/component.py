@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import SIM
 from shared_attention.runtime.component import ComponentShell, ServiceError
 from shared_attention.runtime.rerun_blueprint import AttentionLanes
@@ -168,7 +169,6 @@ class Simulator(ComponentShell):
             log_input(self.rr, port, msg, self._input_images)
 
     def _log_static(self) -> None:
-        import rerun as rr
         from shared_attention.runtime.rerun_blueprint import attention_path, attention_states
         from shared_attention.scene.meshes import obstacle_mesh
 
@@ -187,8 +187,6 @@ class Simulator(ComponentShell):
     def _log_truth(self, now_ns: int, truth, st, many: bool = False, first: bool = True) -> None:
         """The true scene to rerun; with several acting persons each one's head, gaze and Watch go
         under ``world/truth/<person>/`` (one person: ``world/truth/``, as before)."""
-        import rerun as rr
-
         if first:
             self.log_time(now_ns)
             names = list(st.T_world_objects)

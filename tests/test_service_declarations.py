@@ -171,6 +171,7 @@ def _gain_answers(call) -> bool:
         return False
 
 
+@pytest.mark.system
 def test_replies_keep_the_handlers_json_and_a_wrong_shape_is_a_failed_call(toy, caplog):
     shell, call = toy
     assert call("good") == ("ok", {"mode": "hold", "goal_deg": [1.0, 2.0]})
@@ -184,6 +185,7 @@ def test_replies_keep_the_handlers_json_and_a_wrong_shape_is_a_failed_call(toy, 
     assert any("contract: contract_toy bad returned" in rec.getMessage() for rec in caplog.records)
 
 
+@pytest.mark.system
 def test_an_undeclared_throw_reaches_the_caller_and_is_logged(toy, caplog):
     shell, call = toy
     with caplog.at_level(logging.ERROR, logger=TOY.name):
@@ -193,6 +195,7 @@ def test_an_undeclared_throw_reaches_the_caller_and_is_logged(toy, caplog):
     assert any("raised invalid (no such thing), not a declared throw (unavailable)" in m for m in said), said
 
 
+@pytest.mark.system
 def test_a_function_ends_the_activities_it_interrupts_before_its_handler(toy):
     shell, call = toy
     _, started = call("wait")
@@ -204,6 +207,7 @@ def test_a_function_ends_the_activities_it_interrupts_before_its_handler(toy):
     assert st["status"] == "interrupted" and st["result"]["count"] == 0
 
 
+@pytest.mark.system
 def test_an_activity_result_of_the_wrong_shape_fails_the_activity(toy):
     shell, call = toy
     _, started = call("bad_result")

@@ -20,6 +20,7 @@ import threading
 from collections import deque
 
 import numpy as np
+import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces import keys
 from shared_attention.interfaces.components import ATTENTION_BEHAVIOUR
 from shared_attention.interfaces.messages import BehaviourState, HeadPose, HeadTarget
@@ -238,8 +239,6 @@ class AttentionBehaviour(ComponentShell):
         if self.rr is None or not suggestion or suggestion.get("p_world") is None:
             return
         try:
-            import rerun as rr
-
             p = np.asarray(suggestion["p_world"])
             ring = [p + 0.05 * np.array([math.cos(a), math.sin(a), 0.0]) for a in np.linspace(0, 2 * math.pi, 33)]
             self.log_time(self.clock.now_ns())
@@ -254,8 +253,6 @@ class AttentionBehaviour(ComponentShell):
         if self.rr is None:
             return
         try:
-            import rerun as rr
-
             self.log_time(sw.t_ns)
             phase = f" ({d.phase})" if d.phase else ""
             self.rr.log("attention_behaviour/switches", rr.TextLog(f"{sw.old or '-'} -> {sw.new}{phase}: {sw.reason}"))

@@ -23,6 +23,7 @@ import time
 from typing import TYPE_CHECKING
 
 import msgspec
+import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import GEO
 from shared_attention.interfaces.messages import HeadPose
 from shared_attention.modules.geo.attention import AttentionConfig
@@ -227,7 +228,6 @@ class Geo(ComponentShell):
                 self.log.warning("rerun logging failed: %s", e)
         if cycles and self.rr is not None and log_images:
             try:
-                import rerun as rr
                 from shared_attention.modules.geo.rerun_log import log_joint_attention
 
                 log_joint_attention(self.rr, rr, eng)
@@ -267,7 +267,6 @@ class Geo(ComponentShell):
             self.rr.log(attention_path(p.name, "geo"), states, static=True)
 
     def _log_rerun(self, c: PersonCycle, images: bool) -> None:
-        import rerun as rr
         from shared_attention.modules.geo.rerun_log import SCENE_EVERY, LogMemo, log_person_cycle
 
         if self.rr is None:

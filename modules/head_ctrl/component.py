@@ -16,6 +16,7 @@ import threading
 from collections import deque
 
 import numpy as np
+import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import HEAD_CTRL
 from shared_attention.interfaces.messages import BehaviourState, HeadTarget, JointCommand
 from shared_attention.modules.head_ctrl.controller import HeadController
@@ -54,6 +55,12 @@ def limits_dict(lim: NeckLimits) -> dict:
 
 #: follow_latency keeps the last this many GEO targets followed (about 5 minutes at 30 Hz).
 FOLLOW_LATENCY_SAMPLES = 10000
+#: The state's info (mode, status, gaze error) is refreshed every this many control ticks (10 Hz of 100).
+INFO_EVERY_TICKS = 10
+#: In follow mode, no head target for longer than this (s) is reported as holding.
+HOLDING_AFTER_S = 1.0
+#: The gaze arrow goes to rerun once every this many logged ticks (2 Hz at the default 10 Hz logging).
+GAZE_ARROW_EVERY_LOGS = 5
 
 
 class HeadCtrl(ComponentShell):
@@ -160,21 +167,19 @@ class HeadCtrl(ComponentShell):
     def _report(self, now_ns: int, commanded: np.ndarray) -> None:
         every = log_every(self.args, self.args.rr_every)
         logging_tick = self.rr is not None and every > 0 and self.ticks % every == 0 and self.rr.is_enabled()
-        if self.ticks % 10 and not logging_tick:
+        if self.ticks % INFO_EVERY_TICKS and not logging_tick:
             return  # the gaze error's kinematics cost a fifth of the 100 Hz tick: only when reported
         err = self.ctrl.gaze_error_rad()
         meas = self.ctrl.measured_rad
-        if self.ticks % 10 == 0:
+        if self.ticks % INFO_EVERY_TICKS == 0:
             self.info["mode"] = self.mode
             age_s = self.latest_age_s("head_target")
-            following = self.mode == "follow" and math.isfinite(age_s) and age_s > 1.0
+            following = self.mode == "follow" and math.isfinite(age_s) and age_s > HOLDING_AFTER_S
             self.info["status"] = f"holding: no head target for {age_s:.1f} s" if following else "running"
             self.info["gaze_error_deg"] = "-" if err is None else f"{math.degrees(err):.3f}"
             self.info["resyncs"] = str(self.ctrl.resyncs)
         if not logging_tick:
             return  # 10 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
-        import rerun as rr
-
         self.log_time(now_ns)
         for j, name in enumerate(JOINT_NAMES):
             self.log_scalar(f"head_ctrl/joints/{name}/commanded_deg", math.degrees(commanded[j]))
@@ -191,7 +196,7 @@ class HeadCtrl(ComponentShell):
                 rr.Points3D([target], radii=0.015, colors=[255, 0, 255], labels=[self.target_name or "target"]),
             )
             self.logged_target = target
-        if meas is not None and self.ticks % (5 * every) == 0:
+        if meas is not None and self.ticks % (GAZE_ARROW_EVERY_LOGS * every) == 0:
             o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
             length = 1.0 if target is None else float(np.linalg.norm(target - o))
             self.rr.log("world/head_ctrl/gaze", rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))

@@ -14,6 +14,7 @@ import threading
 import time
 
 import numpy as np
+import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import MOCAP_CLIENT
 from shared_attention.modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
 from shared_attention.modules.mocap_client.head_pose import head_pose_message, persons_present_message
@@ -266,8 +267,6 @@ class MocapClient(ComponentShell):
         """The frame's marker cloud, once a logged frame (every person's cap is in it)."""
         if self.rr is None:
             return
-        import rerun as rr
-
         self.log_time(f.stamp_ns)
         p = np.asarray(f.positions_m, dtype=float).reshape(-1, 3)
         self.rr.log("world/mocap/markers", rr.Points3D(p[np.all(np.isfinite(p), axis=1)], radii=0.006))
@@ -276,8 +275,6 @@ class MocapClient(ComponentShell):
         """One person's head pose and fit quality."""
         if self.rr is None:
             return
-        import rerun as rr
-
         self.log_time(f.stamp_ns)
         T = o.T_world_head
         self.rr.log(

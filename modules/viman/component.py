@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 
 import numpy as np
+import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import VIMAN
 from shared_attention.interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
 from shared_attention.modules.viman.calibration import Calibration, CalibrationError, load_calibration
@@ -149,8 +150,6 @@ class ViMan(ComponentShell):
             self.log.warning("rerun logging failed: %s", e)
 
     def _log_rerun(self, res: FrameResult, images: dict[str, np.ndarray]) -> None:
-        import rerun as rr
-
         rec = self.rr
         if rec is None:
             return
