@@ -31,11 +31,11 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
-# The regression guard: GEO's and the runtime's ratios within their goals + 30 % (bench/guard.py);
+# The regression guard (shared-attention check, bench/guard.py): the ratios within their goals + 30 %;
 # GUARD_ARGS="--advisory geo" reports GEO's row without failing on it (what .ci/run does)
 GUARD_ARGS ?=
 guard: setup
-	$(BIN)/shared-attention bench guard $(GUARD_ARGS)
+	$(BIN)/shared-attention check $(GUARD_ARGS)
 
 lint: setup
 	$(BIN)/ruff format --check .

@@ -8,13 +8,13 @@ with a correction set (a deployment), and the ``publish`` header step with and w
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 from shared_attention.bench.timing import interleaved_medians_ms
 from shared_attention.interfaces.codec import encode
 from shared_attention.interfaces.messages import HeadPose, Pose
+from shared_attention.runtime.cli_args import CommandParser
 from shared_attention.runtime.clock import Clock
 
 
@@ -35,7 +35,9 @@ class _ClockBefore:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench clock")
+    p = CommandParser(
+        prog="shared-attention bench clock", description="What the clock correction of several machines costs on one."
+    )
     p.add_argument("--n", type=int, default=20000, help="calls per block")
     p.add_argument("--repeat", type=int, default=15, help="interleaved blocks")
     a = p.parse_args(argv)

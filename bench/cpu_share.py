@@ -13,7 +13,6 @@ days than on others on these shared machines, so figures of different days compa
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import subprocess
@@ -22,6 +21,8 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 
 TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 
@@ -125,18 +126,23 @@ def speed_ms(n: int = 2_000_000) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = CommandParser(
         prog="shared-attention bench cpu_share",
-        description=__doc__.split("\n\n")[0],
+        description="Where the processor goes in a running session, per component and thread.",
         epilog="arguments after -- go to launch (e.g. -- --rr-level off)",
     )
-    ap.add_argument("scenario", nargs="?", default="face_to_face")
+    ap.add_argument("scenario", nargs="?", default="face_to_face", help="the scenario to launch (default face_to_face)")
     ap.add_argument("--warmup", type=float, default=25.0, help="seconds after the launch before the window")
     ap.add_argument("--window", type=float, default=10.0, help="seconds of the measured window")
-    ap.add_argument("--json", help="write the table here")
+    add_json_argument(ap, "the table (per component and thread, % of a core)")
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = argv[argv.index("--") + 1 :] if "--" in argv else []  # after --: more arguments for launch
     a = ap.parse_args(argv[: argv.index("--")] if "--" in argv else argv)
+    with JsonOut(a.json) as out:
+        return _main(a, ap, out, extra)
+
+
+def _main(a: argparse.Namespace, ap: argparse.ArgumentParser, out: JsonOut, extra: list[str]) -> int:
     if a.warmup < 0 or not a.window > 0:
         ap.error("--warmup must be >= 0 and --window > 0")
     speed = speed_ms()
@@ -170,14 +176,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{comp:22s} {sum(threads.values()):7.1f}  " + ", ".join(f"{t} {p:.1f}" for t, p in top))
     print(f"{'session total':22s} {total:7.1f}")
     print(f"{'machine busy':22s} {busy:7.1f}  of {100 * (os.cpu_count() or 1)}")
-    if a.json:
-        Path(a.json).write_text(
-            json.dumps(
-                {"scenario": a.scenario, "window_s": a.window, "speed_ms": speed, "machine_busy_pct": busy}
-                | {"components": table},
-                indent=1,
-            )
-        )
+    out.write(
+        {"scenario": a.scenario, "window_s": a.window, "speed_ms": speed, "machine_busy_pct": busy}
+        | {"components": table}
+    )
     return 0
 
 

@@ -16,12 +16,11 @@ against a budget of 1 ms. Run it alone on a quiet machine.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.runtime.registry import LAUNCH_ORDER
 
 VARIANTS = {
@@ -109,23 +108,25 @@ def verdict(rows: list[dict]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench follow_path", description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default="face_to_face")
+    p = CommandParser(
+        prog="shared-attention bench follow_path",
+        description="The follow path with and without attention_behaviour, on the real system.",
+    )
+    p.add_argument("--scenario", default="face_to_face", help="the scenario to launch (default face_to_face)")
     p.add_argument("--duration", type=float, default=30.0, help="seconds per run")
     p.add_argument("--pairs", type=int, default=2, help="pairs of runs (without, with), order alternating")
-    p.add_argument("--out", type=Path, default=Path("runs/bench-follow-path"))
-    p.add_argument("--json", type=Path, default=None, help="write the rows and the verdict here")
+    p.add_argument("--out", type=Path, default=Path("runs/bench-follow-path"), help="where run directories go")
+    add_json_argument(p, "the rows and the verdict")
     p.add_argument("--startup-timeout", type=float, default=180.0, help="seconds for the components to come up")
     args = p.parse_args(argv)
     if args.pairs < 1 or args.duration <= 0:
         p.error("--pairs must be >= 1 and --duration > 0")
-    print(HEAD, flush=True)
-    rows = run(args.scenario, args.duration, args.pairs, args.out, args.startup_timeout)
-    lines = verdict(rows)
-    print("\n".join(lines))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"rows": rows, "verdict": lines}, indent=1))
+    with JsonOut(args.json) as out:
+        print(HEAD, flush=True)
+        rows = run(args.scenario, args.duration, args.pairs, args.out, args.startup_timeout)
+        lines = verdict(rows)
+        print("\n".join(lines))
+        out.write({"rows": rows, "verdict": lines})
     return 0
 
 

@@ -19,7 +19,6 @@ time instead, on a machine shared with other jobs the figure that leaves their p
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 import sys
@@ -27,11 +26,12 @@ import time
 from functools import partial
 
 import numpy as np
-from shared_attention.bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms, write_json_lines
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, interleaved_medians_ms, write_json_rows
 from shared_attention.modules.geo.mental_rotation import MentalRotation
 from shared_attention.modules.geo.perspective import assess
 from shared_attention.modules.geo.view import eye_view
 from shared_attention.modules.geo.world_model import WorldModel
+from shared_attention.runtime.cli_args import CommandParser, add_json_argument
 from shared_attention.scene.objects import ObjectModel, Part
 from shared_attention.scene.scenario import Knowledge, load_knowledge
 from shared_attention.scene.transforms import look_rotation, make_T, rot_z
@@ -193,15 +193,11 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench geo", description=__doc__.splitlines()[0])
-    p.add_argument(
-        "--json",
-        nargs="?",
-        const="-",
-        default=None,
-        metavar="FILE",
-        help="write one JSON row per case (to FILE, or stdout when no FILE)",
+    p = CommandParser(
+        prog="shared-attention bench geo",
+        description="The cost of perspective taking: GEO's assessment per resolution and object count.",
     )
+    add_json_argument(p, "one row per case (instead of the table with '-')")
     p.add_argument("--repeat", type=int, default=40, help="timed runs per case (median)")
     p.add_argument("--quick", action="store_true", help="320x240 with 10 objects only")
     p.add_argument(
@@ -236,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     counts = (10,) if args.quick else COUNTS
     rows = run(args.repeat, res, counts, cpu=args.cpu)
     if args.json:
-        write_json_lines(rows, args.json)
+        write_json_rows(rows, args.json)
     if args.json != "-":
         print(f"times: {'CPU time of the process (all threads)' if args.cpu else 'wall'}, medians of {args.repeat}")
         print(table(rows))

@@ -1,4 +1,4 @@
-"""``shared-attention bench guard``: the regression guard (CI runs it: ``make guard``).
+"""``shared-attention check``: the regression guard (CI runs it: ``make guard``).
 
 Runs ``bench geo --quick`` and ``bench runtime --quick`` and fails (exit 1) when a ratio
 exceeds its goal by more than ``--slack`` (30 %): GEO's full assessment over one render (goal
@@ -17,6 +17,7 @@ import sys
 from collections.abc import Callable, Iterable
 
 from shared_attention.bench import geo, runtime
+from shared_attention.runtime.cli_args import CommandParser
 
 #: A measured row: (name, ratio or None when it could not be taken, the goal's limit).
 Row = tuple[str, float | None, float]
@@ -73,7 +74,12 @@ def measure() -> list[Row]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench guard", description=__doc__.splitlines()[0])
+    p = CommandParser(
+        prog="shared-attention check",
+        description="The regression guard: fail when a benchmark ratio exceeds its goal by more than the slack.",
+        epilog="the rows: GEO's assessment over one render (goal 1.3x) and each runtime case, ours over raw "
+        "(goal 2x); a row over its limit is measured again, up to --tries times",
+    )
     p.add_argument("--slack", type=float, default=0.3, help="how far over the goal a ratio may be (0.3: 30 %%)")
     p.add_argument("--tries", type=int, default=3, help="measurements at most, while a ratio is over its limit")
     p.add_argument(

@@ -9,12 +9,11 @@
    jitter (std and p99 of |period - 10 ms|), overruns (the runtime's count: a cycle that ended
    after the next one was due) and the tick's own cost.
 
-    shared-attention bench head_ctrl [--scenario face_to_face] [--seconds 5] [--view view]
+    shared-attention bench head_ctrl [--scenario face_to_face] [--duration 5] [--view view]
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import threading
 import time
@@ -23,6 +22,7 @@ import numpy as np
 from shared_attention.bench.timing import Goal, goal_cells, percentile
 from shared_attention.modules.head_ctrl.controller import HeadController
 from shared_attention.modules.head_ctrl.look_at import aim_world, gaze_error_rad
+from shared_attention.runtime.cli_args import CommandParser
 from shared_attention.runtime.ratelimit import RateLimitedLog
 from shared_attention.runtime.tasks import Task
 from shared_attention.scene.scenario import load_knowledge
@@ -147,18 +147,21 @@ def bench_timing(scenario: str, view: str, seconds: float) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention bench head_ctrl", description=__doc__.split("\n")[0])
-    ap.add_argument("--scenario", default="face_to_face")
-    ap.add_argument("--view", default="view")
-    ap.add_argument("--seconds", type=float, default=5.0, help="real-time timing run (s)")
+    ap = CommandParser(
+        prog="shared-attention bench head_ctrl",
+        description="head_ctrl's settling time of 30 deg gaze shifts, and its control loop's real timing.",
+    )
+    ap.add_argument("--scenario", default="face_to_face", help="the scenario whose robot is used")
+    ap.add_argument("--view", default="view", help="the robot camera whose view is aimed (default view)")
+    ap.add_argument("--duration", type=float, default=5.0, help="real-time timing run (s)")
     args = ap.parse_args(argv)
 
     print(f"head_ctrl settling, {args.scenario}, view {args.view!r}, sim.neck.NeckPlant at 100 Hz (simulated time)")
     print(f"{'30 deg gaze shift':<44}{'plan s':>8}{'2 px s':>8}{'0.1 deg s':>11}")
     for name, T, t_px, t_deg in bench_settling(args.scenario, args.view):
         print(f"{name:<44}{T:>8.3f}{t_px:>8.3f}{t_deg:>11.3f}")
-    r = bench_timing(args.scenario, args.view, args.seconds)
-    print(f"\nhead_ctrl control loop, real time, {args.seconds:g} s at 100 Hz, target jumps every 0.4 s")
+    r = bench_timing(args.scenario, args.view, args.duration)
+    print(f"\nhead_ctrl control loop, real time, {args.duration:g} s at 100 Hz, target jumps every 0.4 s")
     print(
         f"{'ticks':>7}{'mean ms':>9}{'std ms':>8}{'p99 |dev| ms':>14}{'max |dev| ms':>14}{'overruns':>10}"
         f"{'tick mean ms':>14}{'tick p99 ms':>13}{'tick max ms':>13}{'goal mean':>12}{'meets':>6}"

@@ -4,7 +4,7 @@ error against the truth, for marker noise 0.5 / 1 / 2 mm and dropout 0 / 20 / 40
 Truth: the face_to_face person's cap (scene knowledge), random smooth head motion (sums of sinusoids,
 yaw +-35 deg, pitch +-15 deg, roll +-5 deg, sway +-3 cm, up to ~1.5 rad/s), 120 Hz. Each frame: Gaussian
 noise on every marker, each marker dropped with the dropout probability, 2 stray markers, shuffled,
-unlabelled. ``shared-attention bench mocap [--seconds S] [--seed N]``.
+unlabelled. ``shared-attention bench mocap [--duration S] [--seed N]``.
 
 Several persons (``--persons N --markers M``): N random caps (5 markers, distinct distances), heads
 0.3 m apart around a table, each with its own random motion, in one unlabelled cloud padded with strays
@@ -16,14 +16,14 @@ markers 3 cm apart with 2 mm noise legitimately err by up to ~20 deg).
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
-from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_lines
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_rows
 from shared_attention.modules.mocap_client.cap_model import CapModel, from_person
 from shared_attention.modules.mocap_client.pose_filter import rot_exp, rot_log
 from shared_attention.modules.mocap_client.tracker import MultiTracker, PersonTracker, TrackerConfig
+from shared_attention.runtime.cli_args import CommandParser, add_json_argument
 from shared_attention.scene.scenario import load_knowledge
 
 RATE_HZ = 120.0
@@ -243,24 +243,25 @@ def main_multi(persons: list[int], markers: int, seconds: float, seed: int, json
 
 
 def _emit_json(rows: list[dict], json_out: str | None) -> bool:
-    """``write_json_lines`` when asked; whether the table is left out (the rows went to stdout)."""
+    """``write_json_rows`` when asked; whether the table is left out (the rows went to stdout)."""
     if json_out is not None:
-        write_json_lines(rows, json_out)
+        write_json_rows(rows, json_out)
     return json_out == "-"
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention bench mocap", description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per case (120 Hz)")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--scenario", default="face_to_face")
+    ap = CommandParser(
+        prog="shared-attention bench mocap",
+        description="Marker frames a second through identification, fit and filter, and the head orientation error.",
+    )
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per case (120 Hz)")
+    ap.add_argument("--seed", type=int, default=1, help="the random seed of the motion, noise and dropout")
+    ap.add_argument("--scenario", default="face_to_face", help="the scenario whose person's cap is used")
     ap.add_argument(
         "--persons", default=None, help="several caps in one cloud: comma-separated person counts (e.g. 2,4)"
     )
     ap.add_argument("--markers", type=int, default=300, help="points per cloud with --persons (strays pad)")
-    ap.add_argument(
-        "--json", nargs="?", const="-", default=None, metavar="FILE", help="rows as JSON lines (to stdout without FILE)"
-    )
+    add_json_argument(ap, "one row per case (instead of the table with '-')")
     a = ap.parse_args(argv)
     if a.persons:
         try:
@@ -269,11 +270,11 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--persons {a.persons!r}: expected comma-separated integers")
         if any(c < 1 or c > 8 for c in counts):
             ap.error(f"--persons {a.persons!r}: each count must be 1 to 8")
-        return main_multi(counts, a.markers, min(a.seconds, 10.0), a.seed, a.json)
+        return main_multi(counts, a.markers, min(a.duration, 10.0), a.seed, a.json)
     person = load_knowledge(a.scenario).persons[0]
     cap = from_person(person)
     T0 = person.T_world_head_nominal()
-    n = int(a.seconds * RATE_HZ)
+    n = int(a.duration * RATE_HZ)
     rows = []
     for noise in (0.5, 1.0, 2.0):
         for drop in (0.0, 0.2, 0.4):

@@ -3,7 +3,7 @@
 In one process, as in GEO's component: an assess thread runs the person's perspective taking every
 33.3 ms (``modules.geo.perspective.assess`` on the engine's renderer) and records how long each
 cycle took and how late it started; meanwhile placement searches run back to back for the cup
-that the toolbox hides from alice (occluded_cup). Two modes, each for ``--seconds``, back to back:
+that the toolbox hides from alice (occluded_cup). Two modes, each for ``--duration``, back to back:
 
 - ``idle``: no search (the reference);
 - ``task``: GEO's ``place`` task: a snapshot, a twin of the renderer's scene, a thread at nice +10
@@ -16,11 +16,9 @@ searches completed. Run it alone on a quiet machine.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 from shared_attention.bench.geo_inputs import head_looking_at, object_poses
@@ -28,6 +26,7 @@ from shared_attention.modules.geo.component import PLACE_YIELD_S
 from shared_attention.modules.geo.engine import GeoEngine
 from shared_attention.modules.geo.perspective import assess
 from shared_attention.modules.geo.visible_to import _person_view, snapshot, visible_to
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.runtime.priority import raise_thread_niceness
 from shared_attention.scene.scenario import load_knowledge
 
@@ -112,19 +111,26 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench placement", description=__doc__.splitlines()[0])
-    p.add_argument("--seconds", type=float, default=10.0, help="per mode")
+    p = CommandParser(
+        prog="shared-attention bench placement",
+        description="GEO's 30 Hz assessment while visible_to's placement search runs.",
+    )
+    p.add_argument("--duration", type=float, default=10.0, help="seconds per mode")
     p.add_argument("--modes", default=",".join(MODES), help=f"comma-separated, of {', '.join(MODES)}")
-    p.add_argument("--json", type=Path, default=None)
+    add_json_argument(p, "one row per mode")
     args = p.parse_args(argv)
+    with JsonOut(args.json) as out:
+        return _main(args, p, out)
+
+
+def _main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut) -> int:
     modes = [m for m in args.modes.split(",") if m]
-    if not modes or any(m not in MODES for m in modes) or args.seconds <= 0:
-        p.error(f"--modes must name some of {', '.join(MODES)}; --seconds > 0")
+    if not modes or any(m not in MODES for m in modes) or args.duration <= 0:
+        p.error(f"--modes must name some of {', '.join(MODES)}; --duration > 0")
     eng = engine()
-    rows = [run_mode(eng, m, args.seconds) for m in modes]
+    rows = [run_mode(eng, m, args.duration) for m in modes]
     print(table(rows))
-    if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
+    out.write(rows)
     return 0
 
 

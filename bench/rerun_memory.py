@@ -1,6 +1,6 @@
 """Resident memory of a process logging to a rerun file, with and without rerun's footer manifest.
 
-    python -m bench.rerun_memory [--seconds 300] [--rows-per-s 1000] [--footer] [--purge-delay-ms MS]
+    shared-attention bench rerun_memory [--duration 300] [--rows-per-s 1000] [--footer] [--purge-delay-ms MS]
 
 Logs ``--rows-per-s`` scalar rows a second (10 entities) to a file in a temporary folder, flushing
 every 2 s as the components do, samples the RSS every 5 s and prints its least-squares slope after
@@ -11,7 +11,6 @@ pages before it returns them; what the components run with, runtime/recording.py
 
 from __future__ import annotations
 
-import argparse
 import os
 import resource
 import tempfile
@@ -19,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from shared_attention.runtime.cli_args import CommandParser
 
 
 def rss_mb() -> float:
@@ -71,13 +71,16 @@ def run(seconds: float, rows_per_s: float, footer: bool, purge_delay_ms: int | N
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m bench.rerun_memory", description=__doc__.split("\n\n")[0])
-    p.add_argument("--seconds", type=float, default=300.0)
-    p.add_argument("--rows-per-s", type=float, default=1000.0)
+    p = CommandParser(
+        prog="shared-attention bench rerun_memory",
+        description="Resident memory of a process logging to a rerun file, with and without the footer.",
+    )
+    p.add_argument("--duration", type=float, default=300.0, help="seconds of logging")
+    p.add_argument("--rows-per-s", type=float, default=1000.0, help="scalar rows logged a second")
     p.add_argument("--footer", action="store_true", help="write rerun's footer (the manifest kept in memory)")
     p.add_argument("--purge-delay-ms", type=int, default=None, help="MIMALLOC_PURGE_DELAY for this run")
     a = p.parse_args(argv)
-    print(run(a.seconds, a.rows_per_s, a.footer, a.purge_delay_ms))
+    print(run(a.duration, a.rows_per_s, a.footer, a.purge_delay_ms))
     return 0
 
 

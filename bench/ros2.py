@@ -10,8 +10,6 @@ core it takes at that rate. The goal: the whole bridge takes at most 15 % of one
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 from shared_attention.bench.timing import Goal, goal_cells, goal_fields, median, percentile, times_ms
@@ -31,6 +29,7 @@ from shared_attention.interfaces.messages import (
 )
 from shared_attention.modules.ros2.convert import RosBridge
 from shared_attention.modules.ros2.types import serialize
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.scene.scenario import load_knowledge
 from shared_attention.scene.transforms import pose_from_T
 
@@ -141,10 +140,18 @@ def run(repeat: int) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench ros2", description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeat", type=int, default=500)
-    p.add_argument("--json", type=Path, default=None)
+    p = CommandParser(
+        prog="shared-attention bench ros2",
+        description="What the ros2 component costs per message and at the ports' nominal rates.",
+    )
+    p.add_argument("--repeat", type=int, default=500, help="conversions timed per port (median, p99)")
+    add_json_argument(p, "the rows and the total core share")
     args = p.parse_args(argv)
+    with JsonOut(args.json) as out:
+        return _main(args, p, out)
+
+
+def _main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut) -> int:
     rows = run(args.repeat)
     total = sum(r["core_share_pct"] for r in rows)
     print(f"{'port':<12}{'rate Hz':>9}{'median ms':>11}{'p99 ms':>9}{'CDR bytes':>11}{'core %':>8}")
@@ -155,8 +162,5 @@ def main(argv: list[str] | None = None) -> int:
         )
     goal, meets = goal_cells(GOAL_CORE_SHARE, total)
     print(f"{'all':<12}{'':>9}{'':>11}{'':>9}{'':>11}{total:>8.2f}   goal {goal}: {meets}")
-    if args.json:
-        args.json.write_text(
-            json.dumps({"rows": rows, "core_share_pct": total, **goal_fields(GOAL_CORE_SHARE, total)}, indent=1)
-        )
+    out.write({"rows": rows, "core_share_pct": total, **goal_fields(GOAL_CORE_SHARE, total)})
     return 0

@@ -44,6 +44,7 @@ from shared_attention.bench.echo import SENDER
 from shared_attention.bench.timing import Goal, interleaved_ms, median, percentile
 from shared_attention.interfaces.declaration import InPort, OutPort
 from shared_attention.interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.runtime.client import Client
 from shared_attention.runtime.launcher import Launch
 from shared_attention.runtime.ports import InPortBinding, OutPortBinding
@@ -517,7 +518,10 @@ def table(rows: list[Row], window: int = 0) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench runtime", description=__doc__.split("\n\n")[0])
+    p = CommandParser(
+        prog="shared-attention bench runtime",
+        description="The runtime's own overhead between processes on loopback, against raw Zenoh.",
+    )
     p.add_argument("--count", type=int, default=2000, help="round trips with small payloads (and service calls)")
     p.add_argument("--large-count", type=int, default=300, help="round trips with large payloads")
     p.add_argument("--burst", type=int, default=20000, help="small messages sent back to back")
@@ -537,11 +541,16 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="fewer messages (--count 400 --large-count 100 --burst 3000 --large-burst 500), for the CI guard",
     )
-    p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
+    add_json_argument(p, "the rows")
     p.add_argument("--run-dir", type=Path, default=None, help="keep the echo component's logs here")
     p.add_argument("--layers", action="store_true", help="only the cost of each layer per message, in this process")
     p.add_argument("--serve-raw-echo", metavar="ROUTER", default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    with JsonOut(args.json) as out:
+        return _main(args, p, out)
+
+
+def _main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut) -> int:
     if args.serve_raw_echo:
         return serve_raw_echo(args.serve_raw_echo)
     if args.layers:
@@ -558,13 +567,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--window must be >= 0")
     rows = run(args)
     print(table(rows, args.window))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(
-            json.dumps(
-                [{**asdict(r), "ratio": r.ratio, "goal": r.goal, "meets_goal": r.meets_goal} for r in rows], indent=1
-            )
-        )
+    out.write([{**asdict(r), "ratio": r.ratio, "goal": r.goal, "meets_goal": r.meets_goal} for r in rows])
     return 0
 
 

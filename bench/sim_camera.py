@@ -9,11 +9,11 @@ turns (re-shading every frame), and one 320x240 view; each with its time relativ
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 from shared_attention.bench.timing import times_ms
+from shared_attention.runtime.cli_args import CommandParser
 from shared_attention.scene.transforms import make_T, rot_z
 from shared_attention.sim.camera_render import StereoRenderer
 from shared_attention.sim.world import load_scenario
@@ -26,9 +26,12 @@ def _times_ms(fn, frames: int) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention bench sim_camera", description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="face_to_face")
-    ap.add_argument("--frames", type=int, default=50)
+    ap = CommandParser(
+        prog="shared-attention bench sim_camera",
+        description="The simulator's camera rendering: milliseconds per stereo pair.",
+    )
+    ap.add_argument("--scenario", default="face_to_face", help="the scenario to render")
+    ap.add_argument("--frames", type=int, default=50, help="timed renders per case")
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario)
     k, w = sc.knowledge, sc.world

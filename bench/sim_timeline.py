@@ -12,19 +12,22 @@ several times into a repeated timeline, and its ratio to the first.
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 import time
 from pathlib import Path
 
 from shared_attention.evaluation.soak import repeated_scenario
+from shared_attention.runtime.cli_args import CommandParser
 from shared_attention.sim.player import WorldPlayer
 from shared_attention.sim.world import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention bench sim_timeline", description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default="face_to_face")
+    p = CommandParser(
+        prog="shared-attention bench sim_timeline",
+        description="The simulator's world state over a day's timeline: the cost of a state call.",
+    )
+    p.add_argument("--scenario", default="face_to_face", help="the scenario whose timeline repeats")
     p.add_argument("--duration", type=float, default=3600.0, help="seconds of repeated timeline")
     p.add_argument("--calls", type=int, default=400, help="state calls per time")
     a = p.parse_args(argv)

@@ -9,14 +9,12 @@ prints and every ``--json`` row carries (``goal``, ``meets_goal``).
 
 from __future__ import annotations
 
-import json
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
+from shared_attention.runtime.cli_args import JsonOut
 
 
 def times_ms(fn: Callable[[], object], n: int, warm: int = 1) -> list[float]:
@@ -95,16 +93,10 @@ def goal_fields(goal: Goal | None, value: float | None) -> dict:
     return {"goal": goal.text() if goal else None, "meets_goal": goal.met(value) if goal else None}
 
 
-def write_json_lines(rows: Sequence[dict], dest: str) -> None:
-    """The rows of a ``--json`` run, one JSON object a line: to stdout for ``-``, else to the file
+def write_json_rows(rows: Sequence[dict], dest: str) -> None:
+    """The rows of a ``--json FILE`` run as one JSON list: to stdout for ``-``, else to the file
     ``dest`` (numpy scalars as plain numbers, anything else JSON cannot say as its text)."""
-    text = "".join(
-        json.dumps(r, default=lambda v: v.item() if isinstance(v, np.generic) else str(v)) + "\n" for r in rows
-    )
-    if dest == "-":
-        sys.stdout.write(text)
-    else:
-        Path(dest).write_text(text)
+    JsonOut(dest).write(list(rows))
 
 
 def _plain(v: object) -> object:

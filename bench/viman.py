@@ -1,4 +1,4 @@
-"""``shared-attention bench viman [accuracy|throughput|all] [--trials N] [--object NAME] [--seconds S]``
+"""``shared-attention bench viman [accuracy|throughput|all] [--trials N] [--object NAME] [--duration S]``
 
 accuracy: one object alone in front of the robot's cameras at 0.5 to 2 m, its tagged face turned
 by 0 to 60 deg from the view axis, rendered (pyrender, pixel noise and blur) with random lateral
@@ -9,18 +9,18 @@ images, fitting and tracking, at 640x480 with 6 tags in view.
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import yaml
-from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_lines
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_rows
 from shared_attention.modules.viman.calibration import Calibration
 from shared_attention.modules.viman.detect import DetectorOptions
 from shared_attention.modules.viman.pipeline import StereoPipeline
 from shared_attention.modules.viman.tag_pose import rotation_angle_rad
+from shared_attention.runtime.cli_args import CommandParser, add_json_argument
 from shared_attention.scene.transforms import make_T, rot_z, transform_points
 
 #: The goal: at least 40 stereo pairs per second at 640x480, 6 tags in view (the design asked 15).
@@ -195,14 +195,20 @@ def _fmt(x: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention bench viman", description=__doc__.split("\n\n")[1])
-    ap.add_argument("what", nargs="?", default="all", choices=("accuracy", "throughput", "all"))
-    ap.add_argument("--trials", type=int, default=6)
+    ap = CommandParser(
+        prog="shared-attention bench viman",
+        description="ViMan's accuracy (poses against the truth) and throughput (stereo pairs a second).",
+        epilog=__doc__.split("\n\n")[1].replace("``", ""),
+    )
+    ap.add_argument(
+        "what", nargs="?", default="all", choices=("accuracy", "throughput", "all"), help="which part (default all)"
+    )
+    ap.add_argument("--trials", type=int, default=6, help="trials per accuracy row")
     ap.add_argument("--frames", type=int, default=8, help="frames of a still object through the tracker")
-    ap.add_argument("--object", default="small_box")
-    ap.add_argument("--seconds", type=float, default=5.0)
-    ap.add_argument("--decimate", type=float, default=1.0)
-    ap.add_argument("--sigma", type=float, default=0.8)
+    ap.add_argument("--object", default="small_box", help="the object of the accuracy rows")
+    ap.add_argument("--duration", type=float, default=5.0, help="seconds of the throughput run")
+    ap.add_argument("--decimate", type=float, default=1.0, help="the detector's quad decimation (>= 1)")
+    ap.add_argument("--sigma", type=float, default=0.8, help="the detector's Gaussian blur (px)")
     ap.add_argument(
         "--samples",
         type=int,
@@ -210,9 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=(1, 2, 4, 8),
         help="samples per pixel of the rendered images (4: antialiased)",
     )
-    ap.add_argument(
-        "--json", nargs="?", const="-", default=None, metavar="FILE", help="rows as JSON lines (to stdout without FILE)"
-    )
+    add_json_argument(ap, "one row per case (instead of the table with '-')")
     a = ap.parse_args(argv)
     options = DetectorOptions(decimate=a.decimate, sigma=a.sigma).validated()
     rows = (
@@ -220,12 +224,12 @@ def main(argv: list[str] | None = None) -> int:
         if a.what != "throughput"
         else []
     )
-    t = throughput(a.seconds, options) if a.what != "accuracy" else None
+    t = throughput(a.duration, options) if a.what != "accuracy" else None
     if a.json is not None:
         out = [{"bench": "accuracy", **r, **goal_fields(None, None)} for r in rows]
         if t is not None:
             out.append({"bench": "throughput", **t, **goal_fields(GOAL_PAIRS_S, t["pairs_per_s"])})
-        write_json_lines(out, a.json)
+        write_json_rows(out, a.json)
         if a.json == "-":
             return 0
     if rows:

@@ -1,4 +1,4 @@
-"""``shared-attention eval --faults``: a fault schedule on one face_to_face session.
+"""``shared-attention faults``: a fault schedule on one face_to_face session.
 
 The session plays face_to_face with a longer timeline: the person looks at toolbox, small_box,
 cup in turn, one gaze per fault, each held ``hold_s``. ``fault_at_s`` after each gaze shift
@@ -34,7 +34,6 @@ table ``FAULTS``; ``schedule`` lists them in order and ``run_fault`` runs any of
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -842,15 +841,21 @@ def row_failed(r: dict) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention eval --faults", description=__doc__.split("\n")[0])
-    p.add_argument("scenarios", nargs="*", help="face_to_face (the only one the schedule is written for)")
-    p.add_argument("--faults", action="store_true", help="(the eval command's switch; implied here)")
-    p.add_argument("--out", type=Path, default=Path("runs"))
-    p.add_argument("--json", type=Path, default=None, help="write one row per fault")
+    from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
+
+    p = CommandParser(
+        prog="shared-attention faults",
+        description="Inject faults into one face_to_face session and measure each one's outage and recovery.",
+    )
+    p.add_argument(
+        "scenarios", nargs="*", metavar="SCENARIO", help="face_to_face (the only one the schedule is written for)"
+    )
+    p.add_argument("--out", type=Path, default=Path("runs"), help="where the run directory goes")
+    add_json_argument(p, "one row per fault")
     p.add_argument("--natnet", action="store_true", help="mocap over NatNet, and add the NatNet drop")
     p.add_argument("--hold-s", type=float, default=18.0, help="gaze hold: room for a restart and its recovery")
-    p.add_argument("--burst", type=int, default=10_000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--burst", type=int, default=10_000, help="garbage payloads per key of a storm")
+    p.add_argument("--seed", type=int, default=0, help="the simulator's random seed (noise, jitter)")
     p.add_argument("--only", default=None, help="comma-separated fault names: run only these")
     p.add_argument(
         "--flood-rate",
@@ -862,14 +867,14 @@ def main(argv: list[str] | None = None) -> int:
     if any(Path(s).stem != "face_to_face" for s in a.scenarios):
         p.error(f"the fault schedule runs on face_to_face only, got {a.scenarios}")
     only = [x.strip() for x in a.only.split(",")] if a.only else None
-    rows = run_faults(
-        a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only, flood_rate_hz=a.flood_rate
-    )
-    print(HEADER)
-    for r in rows:
-        print(format_row(r))
-    if a.json:
-        a.json.write_text(json.dumps(rows, indent=1))
+    with JsonOut(a.json) as out:
+        rows = run_faults(
+            a.out, natnet=a.natnet, hold_s=a.hold_s, burst=a.burst, seed=a.seed, only=only, flood_rate_hz=a.flood_rate
+        )
+        print(HEADER)
+        for r in rows:
+            print(format_row(r))
+        out.write(rows)
     bad = [r for r in rows if row_failed(r)]
     return 0 if not bad and rows else (1 if rows else 2)
 

@@ -12,7 +12,6 @@ scenes pooled) falls below its thresholds (evaluation/thresholds.py).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import threading
 from pathlib import Path
@@ -27,7 +26,11 @@ from shared_attention.evaluation.thresholds import (
     thresholds_for,
 )
 from shared_attention.modules.geo.stage_times import STAGES as GEO_STAGES
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.runtime.stop_signals import stop_on_signals
+
+#: the one-line summary (shared_attention/cli.py lists it)
+SUMMARY = "Score scenarios through the real multi-process system."
 
 COLUMNS = (
     ("phase_accuracy", "phase acc", "{:.3f}"),
@@ -261,11 +264,6 @@ def format_requests(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_json(path: Path, rows: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(rows, indent=1))
-
-
 HOST_COLUMNS = (
     ("hosts", "hosts", "{:d}"),
     ("link_delay_ms", "delay ms", "{:g}"),
@@ -274,7 +272,7 @@ HOST_COLUMNS = (
 )
 
 
-def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
+def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut) -> int:
     """``eval SCENARIO --hosts 2``: a single-host run, each variant across two namespaces, and a
     single-host run again (the latency reference is both single runs')."""
     from shared_attention.evaluation.hosts import VARIANTS, check_row, netns_unavailable, run_two_hosts
@@ -330,8 +328,7 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
             row = {"scenario": scenario, "variant": v, "hosts": 2, "failures": [f"{type(e).__name__}: {e}"]}
         rows.append(row)
         two.append(row)
-        if args.json:
-            write_json(args.json, rows)
+        out.write(rows, partial=True)
     if not args.no_reference and not stop.is_set():
         reference("last")
     single_p95 = reference_p95_ms(refs)
@@ -343,8 +340,7 @@ def hosts_main(args: argparse.Namespace, p: argparse.ArgumentParser) -> int:
         if row["variant"] == "no_correction":  # it must fail: that it does shows the correction is what passes
             row["expected_to_fail"] = True
     print(format_hosts_table(rows))
-    if args.json:
-        write_json(args.json, rows)
+    out.write(rows)
     ok = len(two) == len(variants) and all(r["passed"] != bool(r.get("expected_to_fail")) for r in two)
     print(f"[eval] {'PASS' if ok else 'FAIL'}: --hosts 2 {', '.join(variants)}")
     return 0 if ok else 1
@@ -376,13 +372,15 @@ def format_hosts_table(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if "--faults" in argv:  # the fault schedule: evaluation/faults.py
-        from shared_attention.evaluation.faults import main as faults_main
-
-        return faults_main(argv)
-    p = argparse.ArgumentParser(prog="shared-attention eval", description=__doc__.split("\n\n")[0])
+    if "--faults" in argv:  # the fault schedule is a command of its own (evaluation/faults.py)
+        print("error: --faults: the fault schedule is the command shared-attention faults", file=sys.stderr)
+        return 2
+    p = CommandParser(prog="shared-attention eval", description=SUMMARY)
     p.add_argument(
-        "scenarios", nargs="*", help=f"names, YAML files or random:SEED[:N] (default: {' '.join(BUILTIN_SCENARIOS)})"
+        "scenarios",
+        nargs="*",
+        metavar="SCENARIO",
+        help=f"names, YAML files or random:SEED[:N] (default: {' '.join(BUILTIN_SCENARIOS)})",
     )
     p.add_argument("--seeds", type=int, default=1, help="simulator seeds per scenario (0..N-1)")
     p.add_argument("--random", type=int, default=0, metavar="N", help="add N random scenes random:0..N-1")
@@ -394,14 +392,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-paper", action="store_true", help="without SCENARIOs: only the random scenes")
     p.add_argument("--random-objects", type=int, default=None, help="objects per random scene")
     p.add_argument("--persons", type=int, default=1, choices=(1, 2, 3, 4), help="acting persons per random scene")
-    p.add_argument("--duration", type=float, default=None, help="seconds per run (default: the scenario's)")
+    p.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="seconds per run (default: the scenario's)"
+    )
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="where run directories go")
-    p.add_argument("--json", type=Path, default=None, help="write the results here (a JSON list)")
-    p.add_argument("--time-scale", type=float, default=1.0)
+    add_json_argument(p, "the results (a list: one row per scenario, seed and person, then the pooled rows)")
+    p.add_argument("--time-scale", type=float, default=1.0, help="system time per wall second (<1: slower)")
     p.add_argument(
         "--startup-timeout",
         type=float,
         default=180.0,
+        metavar="S",
         help="seconds for every component to come alive (a loaded 2-core machine needs minutes)",
     )
     p.add_argument(
@@ -422,11 +423,17 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated: base, link_down (the link down --link-down-s in the middle), "
         "no_correction (clock correction off: must fail)",
     )
-    g.add_argument("--link-down-s", type=float, default=3.0)
+    g.add_argument("--link-down-s", type=float, default=3.0, help="how long link_down takes the link down (s)")
     g.add_argument("--no-reference", action="store_true", help="skip the single-host run (no latency comparison then)")
     args = p.parse_args(argv)
-    if args.hosts == 2:
-        return hosts_main(args, p)
+    with JsonOut(args.json) as out:
+        if args.hosts == 2:
+            return hosts_main(args, p, out)
+        return eval_main(args, p, out)
+
+
+def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut) -> int:
+    """The scenarios and seeds, one launch each, scored; the table, and the rows to ``out``."""
     if args.seeds < 1 or args.random < 0:
         p.error("--seeds must be >= 1 and --random >= 0")
     scenarios = args.scenarios or ([] if args.no_paper else list(BUILTIN_SCENARIOS))
@@ -463,17 +470,18 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quiet:
             judge(new)
             print("\n".join(format_table(new).splitlines()[2:]), flush=True)
-        if args.json:  # after every run, so that an interrupted evaluation keeps what it measured
-            write_json(args.json, rows)
+        out.write(rows, partial=True)  # after every run: an interrupted evaluation keeps what it measured
     pooled = judge(rows)
     print(format_table(rows + pooled))
-    print(f"[eval] lat goal: the loop's budget, marker frame -> head target, {LATENCY_GOAL.text()} (not a verdict)")
+    print(
+        f"[eval] lat goal: the latency from a marker frame to the head target it yields is meant to stay within "
+        f"{LATENCY_GOAL.text()}; met or not is shown, it is no pass criterion"
+    )
     for line in starved_truth_notes(rows):
         print(line)
     if any(r.get("requests") for r in rows):
         print(format_requests(rows))
-    if args.json:
-        write_json(args.json, rows + pooled)
+    out.write(rows + pooled)
     done = {(r["spec"], r.get("seed")) for r in rows}
     ok_runs = sum(all(r["passed"] for r in rows if (r["spec"], r.get("seed")) == k) for k in done)
     passed = bool(rows) and len(done) == len(runs) and all(r["passed"] for r in rows + pooled)

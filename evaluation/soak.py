@@ -18,8 +18,6 @@ restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, ``DISK_GOAL_MB_S``
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
 import threading
@@ -420,25 +418,47 @@ def format_report(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention soak", description=__doc__.split("\n\n")[0])
-    p.add_argument("scenario", nargs="?", default="face_to_face")
-    p.add_argument("--duration", type=float, default=3600.0, help="seconds of scenario time")
-    p.add_argument("--window", type=float, default=600.0, help="seconds per scored window")
+    from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
+
+    p = CommandParser(prog="shared-attention soak", description="Run one long session and watch it for drift.")
+    p.add_argument(
+        "scenario", nargs="?", default="face_to_face", help="built-in name or YAML file (its timeline repeats)"
+    )
+    p.add_argument("--duration", type=float, default=3600.0, metavar="S", help="seconds of scenario time")
+    p.add_argument("--window", type=float, default=600.0, metavar="S", help="seconds per scored window")
     p.add_argument(
         "--warmup",
         type=float,
         default=None,
         help="seconds left out of the slopes (default: 300, or a third of a shorter run)",
     )
-    p.add_argument("--sample-every", type=float, default=10.0, help="seconds between memory samples")
-    p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
-    p.add_argument("--rr-images", choices=RR_MODES, default=None)
-    p.add_argument("--rr-level", action="append", default=[], metavar="[COMPONENT=]LEVEL")
+    p.add_argument("--sample-every", type=float, default=10.0, metavar="S", help="seconds between memory samples")
+    p.add_argument(
+        "--segment", type=float, default=DEFAULT_SEGMENT_S, metavar="S", help="recording segment length (seconds)"
+    )
+    p.add_argument(
+        "--rr-images",
+        choices=RR_MODES,
+        default=None,
+        help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off",
+    )
+    p.add_argument(
+        "--rr-level",
+        action="append",
+        default=[],
+        metavar="[COMPONENT=]LEVEL",
+        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
+    )
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
-    p.add_argument("--out", type=Path, default=Path("runs/soak"))
-    p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", type=Path, default=Path("runs/soak"), help="where the run directory goes")
+    add_json_argument(p, "the report (windows, slopes, failures)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines, only the report")
     a = p.parse_args(argv)
+    with JsonOut(a.json) as out:
+        return _soak_main(a, p, out)
+
+
+def _soak_main(a, p, out) -> int:
     if a.duration <= 0 or a.window <= 0 or a.sample_every <= 0:
         p.error("--duration, --window and --sample-every must be positive")
     warmup = a.warmup if a.warmup is not None else min(300.0, a.duration / 3)
@@ -459,9 +479,7 @@ def main(argv: list[str] | None = None) -> int:
         stop=stop,
         say=say,
     )
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(r, indent=1))
+    out.write(r)
     print(format_report(r))
     return 0 if not r["failures"] else 1
 

@@ -133,6 +133,18 @@ KNOBS: dict[str, Knob] = {
             "test",
         ),
         Knob(
+            "SA_VIEWER_TEST",
+            "a mark the viewer test puts in a launch's environment, to find that launch's rerun processes",
+            "unset",
+            "test",
+        ),
+        Knob(
+            "SA_TEST_SUITE",
+            "a mark the test suite puts in the environment of every process it starts, to find any left running",
+            "unset",
+            "test",
+        ),
+        Knob(
             "SA_TEST_SYSTEM_START_S",
             "seconds the loopback security test waits for the whole system to start",
             "40",

@@ -1,6 +1,6 @@
 """The runtime's own commands: ``ps``, ``call`` and ``component`` (shared_attention/cli.py has them all).
 
-    shared-attention ps [--json] [--run DIR]
+    shared-attention ps [--json FILE] [--run DIR]
     shared-attention call COMPONENT SERVICE [ARGS...] [--run DIR] [--timeout S] [--no-wait]
     shared-attention component NAME [options]      (one component in the foreground)
 
@@ -16,12 +16,22 @@ import json
 import sys
 import time
 
+from shared_attention.interfaces import knobs
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
+
+#: each command's one-line summary (its parser's description; shared_attention/cli.py lists them)
+SUMMARIES = {
+    "ps": "List the live components: status, messages in and out, services.",
+    "call": "Call a service of a live component; an activity is waited for.",
+    "component": "Run one component in the foreground.",
+}
+
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     handlers = {"ps": _ps, "call": _call, "component": _component}
     if not argv or argv[0] not in handlers:
-        print(__doc__, file=sys.stderr)
+        print(f"error: the runtime's commands are {', '.join(handlers)}", file=sys.stderr)
         return 2
     return handlers[argv[0]](argv[1:])
 
@@ -37,19 +47,20 @@ CONNECT_TIMEOUT_S = 1.5
 
 
 def _router_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER, else the live launch)")
-    p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
+    p.add_argument(
+        "--router", default=None, help="Zenoh router endpoint (default: $SA_ROUTER, else every live launch of yours)"
+    )
+    p.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 configuration file")
     p.add_argument("--run", default=None, metavar="DIR", help="the live launch running in this run directory")
 
 
 def _targets(args: argparse.Namespace) -> tuple[list[dict], str | None]:
     """The systems to talk to, as [{"router", "run_dir"}], or an error line."""
-    import os
-
     from shared_attention.runtime.live_launches import pick
 
-    if args.router or args.zenoh_config or (os.environ.get("SA_ROUTER") and not args.run):
-        return [{"router": args.router or os.environ.get("SA_ROUTER"), "run_dir": None}], None
+    env_router = knobs.value("SA_ROUTER")
+    if args.router or args.zenoh_config or (env_router and not args.run):
+        return [{"router": args.router or env_router, "run_dir": None}], None
     return pick(args.run)
 
 
@@ -65,10 +76,15 @@ def _open(target: dict, config_file: str | None):
 
 
 def _ps(argv: list[str]) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention ps")
+    p = CommandParser(prog="shared-attention ps", description=SUMMARIES["ps"])
     _router_arg(p)
-    p.add_argument("--json", action="store_true")
+    add_json_argument(p, "one object per component (ports, tasks, services, clock)")
     args = p.parse_args(argv)
+    with JsonOut(args.json) as out:
+        return _ps_run(args, out)
+
+
+def _ps_run(args: argparse.Namespace, out: JsonOut) -> int:
     targets, error = _targets(args)
     if error:
         print(f"error: {error}", file=sys.stderr)
@@ -82,8 +98,7 @@ def _ps(argv: list[str]) -> int:
         with client:
             rows += [{**r, "run_dir": target["run_dir"], "router": target["router"]} for r in _ps_rows(client)]
     rows = _dedupe(rows)
-    if args.json:
-        print(json.dumps(rows, indent=1))
+    out.write(rows)
     for e in errors:
         print(f"error: {e}", file=sys.stderr)
     if args.json:
@@ -194,15 +209,16 @@ def _call(argv: list[str]) -> int:
     interrupted or is still running at the timeout, with the reason."""
     from shared_attention.runtime.client import ServiceCallError
 
-    p = argparse.ArgumentParser(
+    p = CommandParser(
         prog="shared-attention call",
-        description="ARGS: key=value pairs (values in JSON), a JSON object, or one "
+        description=SUMMARIES["call"],
+        epilog="ARGS: key=value pairs (values in JSON), a JSON object, or one "
         "bare value for an attribute (shared-attention call geo mu 0.6)",
     )
     _router_arg(p)
-    p.add_argument("component")
-    p.add_argument("service")
-    p.add_argument("args", nargs="*")
+    p.add_argument("component", help="the component's name (shared-attention ps lists the live ones)")
+    p.add_argument("service", help="the service's name (shared-attention ps lists each component's)")
+    p.add_argument("args", nargs="*", help="the service's arguments (below)")
     p.add_argument(
         "--timeout",
         type=float,

@@ -1,4 +1,4 @@
-"""``shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--json EVENTS]``: recompute a recorded session.
+"""``shared-attention play RUN_DIR|SESSION.rrd [--speed X] [--json FILE]``: recompute a recorded session.
 
 A session launched with ``--record`` holds the simulator's raw inputs (``inputs/markers``,
 ``inputs/stereo``, ``inputs/joint_state``: the exact encoded payloads, compressed losslessly, with
@@ -18,8 +18,8 @@ when a loaded machine runs GEO slower; ``same_events`` checks that.
 
 from __future__ import annotations
 
-import argparse
 import json
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -27,6 +27,9 @@ from pathlib import Path
 
 from shared_attention.interfaces import keys
 from shared_attention.runtime.stop_signals import stop_on_signals
+
+#: the one-line summary (shared_attention/cli.py lists it)
+SUMMARY = "Recompute a recorded session: its raw inputs through the components again."
 
 INPUT_PORTS: tuple[str, ...] = ("markers", "stereo", "joint_state")
 PLAY_COMPONENTS: tuple[str, ...] = ("mocap_client", "viman", "geo", "attention_behaviour", "head_ctrl")
@@ -204,22 +207,30 @@ def play(
 
 
 def main(argv: list[str] | None = None) -> int:
+    from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
     from shared_attention.runtime.session import add_viewer_arguments
 
-    p = argparse.ArgumentParser(prog="shared-attention play", description=__doc__.split("\n\n")[0])
-    p.add_argument("rrd", type=Path, help="the run directory (or a session.rrd) of a launch --record")
+    p = CommandParser(prog="shared-attention play", description=SUMMARY)
+    p.add_argument("rrd", type=Path, metavar="RUN_DIR|SESSION.rrd", help="the recording of a launch --record")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (2: twice as fast)")
-    p.add_argument("--json", type=Path, default=None, help="write the attention events here")
-    p.add_argument("--scenario", default=None, help="default: the session's (launch.json next to the rrd)")
+    add_json_argument(p, "the play's result (counts and GEO's attention events)")
+    p.add_argument(
+        "--scenario", default=None, help="the scenario to play on (default: the session's, launch.json next to the rrd)"
+    )
     p.add_argument("--out", type=Path, default=None, help="play run directories (default: next to the rrd)")
     add_viewer_arguments(p)
     args = p.parse_args(argv)
+    with JsonOut(args.json) as out:
+        return _play_main(args, out)
+
+
+def _play_main(args, out) -> int:
     stop = threading.Event()
     stop_on_signals(stop)
     try:
         r = play(args.rrd, args.speed, args.out, args.scenario, stop=stop, viewer=args.viewer)
     except (OSError, ValueError, KeyError, RuntimeError) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 2
     t0 = r["events"][0]["stamp_ns"] if r["events"] else 0
     print(
@@ -228,6 +239,5 @@ def main(argv: list[str] | None = None) -> int:
     )
     for e in r["events"]:
         print(f"  +{(e['stamp_ns'] - t0) * 1e-9:7.3f} s  {e['person']:<8} {e['kind']:<6} {e['name']}")
-    if args.json:
-        args.json.write_text(json.dumps(r, indent=1))
+    out.write(r)
     return 0

@@ -33,6 +33,7 @@ import logging
 import os
 import shutil
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -510,10 +511,14 @@ def merge_hosts(run_dir: Path, others: list[Path]) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     """``shared-attention merge RUN_DIR [--keep-parts] [--with OTHER_HOST_RUN_DIR ...]``."""
-    p = argparse.ArgumentParser(
-        prog="shared-attention merge", description="merge a run directory's recording parts into its session recording"
+    from shared_attention.runtime.cli_args import CommandParser
+
+    p = CommandParser(
+        prog="shared-attention merge",
+        description="Merge a run directory's recording parts into its session recording.",
+        epilog="for the recording of a launch whose launcher died before merging it",
     )
-    p.add_argument("run_dir", type=Path)
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the run directory of a launch")
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component parts")
     p.add_argument(
         "--with",
@@ -527,17 +532,17 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     for d in [a.run_dir, *a.others]:
         if not d.is_dir():
-            print(f"error: {d}: not a run directory")
+            print(f"error: {d}: not a run directory", file=sys.stderr)
             return 2
     try:
         files = merge_run(a.run_dir, a.keep_parts)
         if a.others and files:
             files = [merge_hosts(a.run_dir, a.others)]
     except (RuntimeError, OSError, subprocess.TimeoutExpired) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 1
     if not files:
-        print(f"error: {a.run_dir}: no recording (no rrd/ parts, no session.rrd)")
+        print(f"error: {a.run_dir}: no recording (no rrd/ parts, no session.rrd)", file=sys.stderr)
         return 1
     for f in files:
         print(f"{f}  {f.stat().st_size / 1e6:.1f} MB")

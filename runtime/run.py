@@ -1,4 +1,7 @@
-"""Run one component as its own process: ``python -m runtime.run <component> [options]``.
+"""Run one component as its own process: ``shared-attention component NAME [options]``.
+
+``python -m shared_attention.runtime.run NAME [options]`` is the same; the launcher starts each
+component that way.
 
 Exit codes: 0 stopped, 1 failed while running, 2 a configuration error (the scenario, an option,
 the Zenoh configuration: one line in the log, and the launcher does not restart it).
@@ -13,6 +16,7 @@ import os
 import sys
 from pathlib import Path
 
+from shared_attention.runtime.cli_args import CommandParser
 from shared_attention.runtime.clock import Clock
 from shared_attention.runtime.component import ContractError
 from shared_attention.runtime.config_error import EXIT_CONFIG, ConfigError
@@ -28,14 +32,31 @@ from shared_attention.scene.yamlread import ScenarioError
 CONFIG_ERROR_EXIT = EXIT_CONFIG  # runtime/launcher.py does not restart a component that exits with it
 
 
-def common_parser(component: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f"runtime.run {component}")
+#: the one-line summary (shared_attention/cli.py lists it)
+SUMMARY = "Run one component in the foreground."
+
+
+def common_parser(component: str | None) -> argparse.ArgumentParser:
+    """The options every component takes; ``component`` None: the help of ``component`` itself."""
+    name = component or "NAME"
+    p = CommandParser(
+        prog=f"shared-attention component {component}" if component else "shared-attention component",
+        description=SUMMARY,
+        epilog=None
+        if component
+        else f"NAME: one of {', '.join(COMPONENTS)} (or package.module:Class); "
+        f"shared-attention component NAME --help adds that component's own options",
+    )
+    if component is None:
+        p.add_argument("name", metavar=name, help="the component to run")
     p.add_argument("--scenario", default="face_to_face", help="built-in scenario name or YAML file")
     p.add_argument("--run-dir", type=Path, default=None, help="session directory (logs, rrd)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--router", default=None, help="Zenoh router endpoint (default $SA_ROUTER)")
-    p.add_argument("--zenoh-config", default=None, help="a Zenoh JSON5 configuration file")
-    p.add_argument("--log-level", default="INFO")
+    p.add_argument("--seed", type=int, default=0, help="the simulator's random seed (noise, jitter)")
+    p.add_argument(
+        "--router", default=None, help="Zenoh router endpoint (default: $SA_ROUTER, else tcp/127.0.0.1:7447)"
+    )
+    p.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh JSON5 configuration file")
+    p.add_argument("--log-level", default="INFO", help="logging level: DEBUG, INFO (default), WARNING, ERROR")
     p.add_argument(
         "--record-ports",
         action="store_true",
@@ -71,10 +92,12 @@ def start_timesync(session, clock: Clock):
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("-h", "--help"):
+        common_parser(None).print_help()
+        return 0
     if not argv or (argv[0] not in COMPONENTS and ":" not in argv[0]):
-        print(
-            f"usage: python -m runtime.run {{{','.join(COMPONENTS)}|package.module:Class}} [options]", file=sys.stderr
-        )
+        got = f"unknown component {argv[0]!r}" if argv else "a component NAME is needed"
+        print(f"error: {got}: one of {', '.join(COMPONENTS)} (or package.module:Class)", file=sys.stderr)
         return 2
     spec = argv.pop(0)
     cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})

@@ -29,12 +29,18 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "scenario", nargs="?", default="face_to_face", help="built-in name, a YAML file, or random:SEED[:N_OBJECTS]"
     )
-    p.add_argument("--duration", type=_positive_seconds, default=None, help="seconds (default: the scenario's)")
+    p.add_argument(
+        "--duration", type=_positive_seconds, default=None, metavar="S", help="seconds (default: the scenario's)"
+    )
     p.add_argument("--out", type=Path, default=Path("runs"), help="where run directories go")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the simulator's random seed (noise, jitter)")
     p.add_argument("--record", action="store_true", help="keep the raw sensor inputs in the recording")
     p.add_argument("--time-scale", type=_positive_scale, default=1.0, help="system time per wall second (<1: slower)")
-    p.add_argument("--router", default=None, help="router endpoint to open (default: a free loopback port)")
+    p.add_argument(
+        "--router",
+        default=None,
+        help="router endpoint to open, e.g. tcp/0.0.0.0:7447 (default: a Unix socket private to this user)",
+    )
     p.add_argument(
         "--components",
         default=",".join(LAUNCH_ORDER),
@@ -51,7 +57,7 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
         "--ros-domain", type=int, default=None, help="ROS_DOMAIN_ID of --ros2 (default: $ROS_DOMAIN_ID or 0)"
     )
     add_viewer_arguments(p)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress line, no summary")
     p.add_argument(
         "--rr-images",
         choices=RR_MODES,
@@ -65,7 +71,9 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
         metavar="[COMPONENT=]LEVEL",
         help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
     )
-    p.add_argument("--segment", type=float, default=DEFAULT_SEGMENT_S, help="recording segment length, s")
+    p.add_argument(
+        "--segment", type=float, default=DEFAULT_SEGMENT_S, metavar="S", help="recording segment length (seconds)"
+    )
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
     p.add_argument("--deployment", type=Path, default=None, help="several machines: the deployment file (YAML)")
     p.add_argument("--host", default=None, help="with --deployment: which host's share this launch starts")

@@ -8,7 +8,7 @@ from shared_attention.bench import viman
 
 
 def test_viman_bench_json_row_carries_the_goal(capsys):
-    assert viman.main(["throughput", "--seconds", "0.5", "--json"]) == 0
-    (row,) = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert viman.main(["throughput", "--duration", "0.5", "--json", "-"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
     assert row["bench"] == "throughput" and row["pairs"] > 0
     assert row["goal"] == ">= 40" and row["meets_goal"] == (row["pairs_per_s"] >= 40)

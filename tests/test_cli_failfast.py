@@ -52,7 +52,8 @@ def one_clear_line(r: subprocess.CompletedProcess) -> str:
 
 
 @pytest.mark.parametrize(
-    "args", [["ps"], ["ps", "--json"], ["call", "geo", "mu", "0.6"], ["call", "geo", "mu", "0.6", "--timeout", "1"]]
+    "args",
+    [["ps"], ["ps", "--json", "-"], ["call", "geo", "mu", "0.6"], ["call", "geo", "mu", "0.6", "--timeout", "1"]],
 )
 def test_client_commands_answer_when_no_launch_runs(private, args):
     r, dt = sa(*args)
@@ -121,10 +122,10 @@ def test_ps_lists_every_live_launch_and_skips_a_killed_one(private, tmp_path):
         )
         try:
             assert second.stdout.readline().strip() == "up"
-            r, _ = sa("ps", "--json")
+            r, _ = sa("ps", "--json", "-")
             rows = json.loads(r.stdout)
             assert r.returncode == 0 and sorted(Path(x["run_dir"]).name for x in rows) == ["first", "second"]
-            picked, _ = sa("ps", "--json", "--run", str(tmp_path / "second"))
+            picked, _ = sa("ps", "--json", "-", "--run", str(tmp_path / "second"))
             assert [Path(x["run_dir"]).name for x in json.loads(picked.stdout)] == ["second"]
             call, _ = sa("call", "echo", "add", "a=1", "b=2")
             assert call.returncode == 1 and "pick one with --run DIR" in one_clear_line(call)
@@ -134,7 +135,7 @@ def test_ps_lists_every_live_launch_and_skips_a_killed_one(private, tmp_path):
             assert len(state_files) == 2 and all(p.stat().st_mode & 0o777 == 0o600 for p in state_files)
             second.send_signal(signal.SIGKILL)  # its echo dies with it (PR_SET_PDEATHSIG); its state file stays
             second.wait(10)
-            r, dt = sa("ps", "--json")
+            r, dt = sa("ps", "--json", "-")
             assert r.returncode == 0 and dt < 3.0
             assert [Path(x["run_dir"]).name for x in json.loads(r.stdout)] == ["first"]
             assert [x["pid"] for x in json.loads(r.stdout)] == [first.pids()["echo"]]

@@ -78,7 +78,7 @@ def _namespaces() -> set[str]:
 @pytest.mark.skipif(
     os.environ.get("SA_NETNS") != "1",
     reason="a two-host run (~3 min) whose clock error and phases depend on the 2-core machine's load: "
-    "run with SA_NETNS=1 on a quiet machine (bench/hosts.sh gives the numbers)",
+    "run with SA_NETNS=1 on a quiet machine (shared-attention bench two_hosts gives the numbers)",
 )
 def test_two_hosts_run_scores_and_tears_down(tmp_path: Path):
     """A short face_to_face across the namespaces: the rows carry hosts, link_delay_ms and a clock

@@ -48,7 +48,7 @@ def test_ps_and_call_against_a_live_component(tmp_path):
     with Launch(
         ["echo"], tmp_path / "run", spec={"echo": "shared_attention.bench.echo:Echo"}, record_rrd=False, quiet=True
     ) as lc:
-        ps = _cli("ps", "--json", router=lc.router)
+        ps = _cli("ps", "--json", "-", router=lc.router)
         assert ps.returncode == 0, ps.stderr
         rows = json.loads(ps.stdout)
         assert [r["component"] for r in rows] == ["echo"]

@@ -91,7 +91,17 @@ def test_cli_json_with_pose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     bad = tmp_path / "truncated.png"
     bad.write_bytes((PUPIL / "test_image.png").read_bytes()[:200])
     rc = cli.main(
-        ["detect", str(PUPIL / "test_image.png"), str(bad), "--camera", str(calib), "--tag-size", "0.065", "--json"]
+        [
+            "detect",
+            str(PUPIL / "test_image.png"),
+            str(bad),
+            "--camera",
+            str(calib),
+            "--tag-size",
+            "0.065",
+            "--json",
+            "-",
+        ]
     )
     out = json.loads(capsys.readouterr().out)
     assert rc == 1  # one image failed

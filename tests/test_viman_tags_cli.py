@@ -24,7 +24,7 @@ PHOTOS = sorted(PUPIL.glob("test_image*.png"))
 
 def test_same_ids_and_corners_as_pupil_apriltags_on_a_grey_decode(capsys) -> None:
     assert len(PHOTOS) >= 25
-    assert cli.main(["detect", *map(str, PHOTOS), "--json"]) == 0
+    assert cli.main(["detect", *map(str, PHOTOS), "--json", "-"]) == 0
     results = json.loads(capsys.readouterr().out)
     ref = shared_detector("tag36h11", slot="test-reference", decimate=1.0)  # pupil-apriltags, its defaults
     compared = 0

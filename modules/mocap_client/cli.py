@@ -18,15 +18,14 @@ file with fewer frames than it declares is an error (exit 1) unless ``--allow-tr
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 from shared_attention.modules.mocap_client.cap_model import CapModel, CapModelError
 from shared_attention.modules.mocap_client.recording_cap import calibrate_from_recording, front_back, load_cap
 from shared_attention.modules.mocap_client.sources.c3d import C3DError, read_c3d
 from shared_attention.modules.mocap_client.tracker import PersonTracker, TrackerConfig
+from shared_attention.runtime.cli_args import STDOUT, CommandParser, JsonOut, add_json_argument
 from shared_attention.scene.transforms import pose_from_T
 
 
@@ -107,17 +106,15 @@ def cmd_c3d(a: argparse.Namespace) -> int:
     frames = [rec.first_frame + i for i in range(rec.n_frames)]
     entries = track_recording(pts, markers, cap, stamps, frames, a.unlabelled)
     if a.json:
-        Path(a.json).write_text(
-            json.dumps(
-                {
-                    "file": str(a.file),
-                    "rate_hz": rec.rate_hz,
-                    "units": rec.units,
-                    "up_axis": rec.up_axis,
-                    "cap": cap.to_dict(),
-                    "frames": entries,
-                }
-            )
+        JsonOut(a.json).write(
+            {
+                "file": str(a.file),
+                "rate_hz": rec.rate_hz,
+                "units": rec.units,
+                "up_axis": rec.up_axis,
+                "cap": cap.to_dict(),
+                "frames": entries,
+            }
         )
     else:
         print(
@@ -148,18 +145,22 @@ def cmd_c3d(a: argparse.Namespace) -> int:
     print(
         f"{a.file}: {len(entries)} frames, {len(posed)} with a pose, {n_stale} stale, "
         f"rms {mean:.2f} mm mean, {worst:.2f} max",
-        file=sys.stderr if not a.json else sys.stdout,
+        file=sys.stdout if a.json and a.json != STDOUT else sys.stderr,
     )
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="shared-attention mocap", description="motion-capture tools")
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    c = sub.add_parser("c3d", help="head pose per frame of a C3D recording")
-    c.add_argument("file")
+    ap = CommandParser(
+        prog="shared-attention mocap", description="Motion-capture tools: head poses from a C3D recording."
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="TOOL", help="c3d")
+    c = sub.add_parser(
+        "c3d", help="head pose per frame of a C3D recording", description="Head pose per frame of a C3D recording."
+    )
+    c.add_argument("file", metavar="FILE", help="the C3D recording")
     c.add_argument("--markers", required=True, help="head markers, comma separated (3 or more)")
-    c.add_argument("--json", help="write the per-frame poses to this JSON file")
+    add_json_argument(c, "the per-frame poses, the cap model and the file's axes (instead of the table)")
     c.add_argument("--cap", help="a cap model JSON (else calibrated from the recording)")
     c.add_argument("--front", help="front markers, comma separated")
     c.add_argument("--back", help="back markers, comma separated")

@@ -9,8 +9,8 @@ MCAP file: ``ros2`` profile, ``ros2msg`` schemas, CDR messages (rosbags), log ti
 
 from __future__ import annotations
 
-import argparse
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -129,18 +129,22 @@ def export_mcap(rrd: Path, out: Path, knowledge=None, images_every: int = 1) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="shared-attention export", description=__doc__.split("\n\n")[0])
-    p.add_argument("rrd", type=Path, help="a session.rrd of a launch --record")
+    from shared_attention.runtime.cli_args import CommandParser
+
+    p = CommandParser(
+        prog="shared-attention export", description="Write a recorded session as ROS 2 messages to an MCAP file."
+    )
+    p.add_argument("rrd", type=Path, metavar="SESSION.rrd", help="a session.rrd of a launch --record")
     p.add_argument("--mcap", type=Path, required=True, help="the MCAP file to write")
     p.add_argument("--images-every", type=int, default=1, help="keep one stereo pair in N (default: all)")
     args = p.parse_args(argv)
     if args.images_every < 1:
-        print(f"error: --images-every must be >= 1, got {args.images_every}")
+        print(f"error: --images-every must be >= 1, got {args.images_every}", file=sys.stderr)
         return 2
     try:
         r = export_mcap(args.rrd, args.mcap, images_every=args.images_every)
     except (OSError, ValueError) as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"[export] {args.mcap}: {sum(r['messages'].values())} messages ({r['rejected']} recorded payloads rejected)")
     for topic, n in sorted(r["messages"].items()):

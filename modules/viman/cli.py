@@ -1,12 +1,13 @@
 """``shared-attention tags detect IMAGE... [--family F] [--decimate D] [--sigma S] [--refine-edges 0|1]
-[--camera CALIB.yaml --tag-size M] [--json]``: AprilTag detections of image files, offline.
+[--camera CALIB.yaml --tag-size M] [--json FILE]``: AprilTag detections of image files, offline.
 
 Prints, per image, each tag's id, its corners in the AprilTag 3 library's order and its centre
 (pixels, OpenCV's convention: pixel centres at integer coordinates, i.e. the library's values minus
 0.5), and with a calibration its pose in the camera's optical frame (IPPE, refined). Images are
-decoded straight to grey, as the library's own tests do. ``--json`` prints a list with one object
-per image: ``{"image": PATH, "detections": [...]}`` (``"error"`` instead when the image cannot be
-used). Each error is printed once, on stderr, naming the file; exit status 1 if any image failed.
+decoded straight to grey, as the library's own tests do. ``--json FILE`` writes a list with one
+object per image (``-``: to stdout, instead of the text): ``{"image": PATH, "detections": [...]}``
+(``"error"`` instead when the image cannot be used). Each error is printed once, on stderr,
+naming the file; exit status 1 if any image failed.
 An image that decimation would leave under 16 px a side is refused (the C library crashes on it).
 A closed pipe (``| head``) ends the output quietly.
 """
@@ -14,7 +15,6 @@ A closed pipe (``| head``) ends the output quietly.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 
@@ -23,12 +23,13 @@ from shared_attention.modules.viman.calibration import Calibration, CalibrationE
 from shared_attention.modules.viman.detect import FAMILIES, DetectorOptions, TagDetector
 from shared_attention.modules.viman.sources import read_image
 from shared_attention.modules.viman.tag_pose import mono_tag_pose, normalize
+from shared_attention.runtime.cli_args import STDOUT, CommandParser, JsonOut, add_json_argument
 from shared_attention.scene.transforms import pose_from_T
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="shared-attention tags", description="AprilTag tools")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = CommandParser(prog="shared-attention tags", description="AprilTag tools: detect tags in image files, offline.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="TOOL", help="detect")
     d = sub.add_parser(
         "detect",
         help="detect AprilTags in image files",
@@ -36,19 +37,21 @@ def _parser() -> argparse.ArgumentParser:
         "pixels in OpenCV's convention: the centre of the top-left pixel is (0, 0), so each value "
         "is the AprilTag library's own minus 0.5. Corners come in the library's order.",
     )
-    d.add_argument("images", nargs="+", metavar="IMAGE")
-    d.add_argument("--family", default="tag36h11", choices=FAMILIES)
+    d.add_argument("images", nargs="+", metavar="IMAGE", help="image files (PNG, JPEG, PGM...)")
+    d.add_argument("--family", default="tag36h11", choices=FAMILIES, help="the tag family (default tag36h11)")
     d.add_argument(
         "--decimate",
         type=float,
         default=DetectorOptions.decimate,
         help="quad decimation (>= 1); images must keep 16 px a side after it",
     )
-    d.add_argument("--sigma", type=float, default=DetectorOptions.sigma)
-    d.add_argument("--refine-edges", type=int, choices=(0, 1), default=1)
+    d.add_argument(
+        "--sigma", type=float, default=DetectorOptions.sigma, help="Gaussian blur before detection (px; 0: none)"
+    )
+    d.add_argument("--refine-edges", type=int, choices=(0, 1), default=1, help="1: snap the quads' edges (default)")
     d.add_argument("--camera", metavar="CALIB.yaml", help="ROS camera_info YAML: adds each tag's pose")
     d.add_argument("--tag-size", type=float, metavar="M", help="edge of the tag's black square (m)")
-    d.add_argument("--json", action="store_true", help="print JSON")
+    add_json_argument(d, "one object per image (its detections, or its error)")
     return p
 
 
@@ -119,10 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     results = detect_images(args.images, options, cal, args.tag_size)
     try:
-        if args.json:
-            print(json.dumps(results, indent=1))
-        else:
+        if args.json != STDOUT:
             _print_text(results)
+        JsonOut(args.json).write(results)
         sys.stdout.flush()
     except BrokenPipeError:  # the reader went away (| head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
