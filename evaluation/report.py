@@ -735,7 +735,7 @@ def draw_plots(outcomes: dict[str, Outcome], img_dir: Path, page_dir: Path, say)
     plots = {}
     for stem, caption, draw, data in wanted:
         try:
-            path = draw(data, img_dir / f"results-{stem}.png")
+            path = draw(data, img_dir / f"{stem}.png")
         except (ValueError, KeyError, TypeError) as e:
             print(f"[report] no {stem} plot: {e}", file=sys.stderr)
             continue

@@ -121,9 +121,9 @@ def test_page_from_saved_json(saved, tmp_path):
     assert "| **failed**: this version of the command has no --json option |" in page
     # the plots exist, are PNGs and are linked from the page
     for stem in ("latency", "attention", "soak"):
-        png = out.parent / "img" / f"results-{stem}.png"
+        png = out.parent / "img" / f"{stem}.png"
         assert png.read_bytes()[:8] == PNG
-        assert f"](img/results-{stem}.png)" in page
+        assert f"](img/{stem}.png)" in page
     # the README's block became the short table, linking the page; the rest is untouched
     text = readme.read_text()
     assert "old table" not in text and text.startswith("# x\n\nbefore\n") and text.endswith(f"{report.END}\nafter\n")
