@@ -3,7 +3,10 @@
 It is a client of the session's Zenoh router (or of whatever ``--zenoh-config`` names, a user's
 ``zenohd`` or ``rmw_zenohd``), so a ROS 2 node running with ``RMW_IMPLEMENTATION=rmw_zenoh_cpp`` on
 the same Zenoh network sees node ``/shared_attention`` and its topics (docs/ROS2.md). The
-conversion is ``RosBridge`` (convert.py), the wire format rmw_zenoh.py.
+conversion is ``RosBridge`` (convert.py), the wire format rmw_zenoh.py. Latched topics
+(``/tf_static``, ``/humans/persons/<id>/face_id``) are transient local as rmw_zenoh makes them: an
+advanced publisher whose cache answers late subscribers, with sporadic heartbeats for reliable
+miss detection.
 
 It subscribes to ``/shared_attention/direct_attention`` (shared_attention_msgs/DirectAttention): a
 request is decoded and validated; with no behaviour component to serve it yet, it is counted and
@@ -16,14 +19,17 @@ import math
 import os
 import threading
 
+import zenoh.ext
 from shared_attention.interfaces.components import ROS2
 from shared_attention.modules.ros2 import rmw_zenoh
-from shared_attention.modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, RosBridge
+from shared_attention.modules.ros2.convert import DIRECT_ATTENTION, LATCHED_DEPTH, SUBSCRIBED, RosBridge
 from shared_attention.modules.ros2.types import deserialize, serialize
 from shared_attention.runtime.component import ComponentShell
 from shared_attention.runtime.config_error import ConfigError
 
 NODE = "shared_attention"
+#: rmw_zenoh's sample-miss heartbeat of a reliable transient-local publisher (500 ms, sporadic)
+LATCHED_HEARTBEAT_S = 0.5
 
 
 class Ros2(ComponentShell):
@@ -41,24 +47,26 @@ class Ros2(ComponentShell):
             self.domain = rmw_zenoh.check_domain(domain)
         except ValueError as e:
             raise ConfigError(str(e)) from None
-        self.bridge = RosBridge(self.knowledge)
+        try:
+            self.bridge = RosBridge(self.knowledge)
+        except ValueError as e:  # a person whose name cannot be a ROS 2 id
+            raise ConfigError(f"the scenario's persons: {e}") from None
         self.zid = str(self.session.info.zid())
         self._lock = threading.Lock()
         self._stereo_n = 0
         self.requests = {"received": 0, "rejected": 0, "unserved": 0}
         self.last_request: dict = {}
         self._tokens = [self.session.liveliness().declare_token(rmw_zenoh.node_token(self.domain, self.zid, 0, NODE))]
-        self._pubs: dict[str, tuple] = {}  # topic -> (publisher, gid, typename)
+        self._pubs: dict[str, list] = {}  # topic -> [publisher, gid, typename, sequence]
+        latched = self.bridge.latched()
         entity = 10
         for topic, typename in self.bridge.topics().items():
             key = rmw_zenoh.topic_key(self.domain, topic, typename)
-            gid = rmw_zenoh.gid_for(self.zid, entity)
-            self._pubs[topic] = [self.session.declare_publisher(key), gid, typename, 0]
-            self._tokens.append(
-                self.session.liveliness().declare_token(
-                    rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MP", NODE, topic, typename)
-                )
-            )
+            qos = rmw_zenoh.LATCHED_QOS if topic in latched else rmw_zenoh.DEFAULT_QOS
+            token = rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MP", NODE, topic, typename, qos=qos)
+            pub = self._latched_publisher(key) if topic in latched else self.session.declare_publisher(key)
+            self._pubs[topic] = [pub, rmw_zenoh.gid_for(token), typename, 0]
+            self._tokens.append(self.session.liveliness().declare_token(token))
             entity += 1
         typename = SUBSCRIBED[DIRECT_ATTENTION]
         self._sub = self.session.declare_subscriber(
@@ -70,6 +78,16 @@ class Ros2(ComponentShell):
             )
         )
         self.info.update(ros_domain=str(self.domain), node=f"/{NODE}", session_id=self.zid)
+
+    def _latched_publisher(self, key: str):
+        """A transient-local publisher as rmw_zenoh declares one: its cache keeps the last message."""
+        return zenoh.ext.declare_advanced_publisher(
+            self.session,
+            key,
+            cache=zenoh.ext.CacheConfig(LATCHED_DEPTH),
+            sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=LATCHED_HEARTBEAT_S),
+            publisher_detection=True,
+        )
 
     def teardown(self) -> None:
         self._sub.undeclare()

@@ -3,10 +3,14 @@ MCAP export: ``RosBridge.convert(msg)`` returns what to publish for one message 
 
 Topics (docs/ROS2.md):
 
-- ``/tf`` (tf2_msgs/TFMessage): REP-155's ``face_<p>`` and ``gaze_<p>``, the robot's ``head`` and
-  camera optical frames, ``object_<name>`` (modules/ros2/frames.py);
-- ``/humans/persons/tracked`` (hri_msgs/IdsList), ``/humans/interactions/gazing`` (hri_msgs/Gaze);
-- ``/shared_attention/attention`` and ``/shared_attention/events`` (shared_attention_msgs);
+- ``/tf`` (tf2_msgs/TFMessage): REP-155's ``face_<faceID>``, ``gaze_<faceID>`` and
+  ``person_<personID>``, the robot's ``head``, ``object_<name>`` (modules/ros2/frames.py);
+  ``/tf_static``: the constant camera optical frames, once (latched);
+- ``/humans/faces/tracked``, ``/humans/persons/tracked`` (hri_msgs/IdsList),
+  ``/humans/persons/<personID>/face_id`` (std_msgs/String, latched),
+  ``/humans/interactions/gazing`` (hri_msgs/Gaze: a person looking at a person or at the robot);
+- ``/shared_attention/attention`` and ``/shared_attention/events`` (shared_attention_msgs): the
+  attentional object, whatever its kind;
 - ``/robot/<camera>/image_raw`` and ``/robot/<camera>/camera_info`` (sensor_msgs);
 - ``/shared_attention/markers`` (visualization_msgs/MarkerArray): object boxes, each person's
   attentional cone, the attentional object.
@@ -33,6 +37,8 @@ from shared_attention.scene.scenario import Knowledge
 from shared_attention.scene.transforms import T_from_pose, pose_from_T
 
 TF = "/tf"
+TF_STATIC = "/tf_static"
+FACES_TRACKED = "/humans/faces/tracked"
 TRACKED = "/humans/persons/tracked"
 GAZING = "/humans/interactions/gazing"
 ATTENTION = "/shared_attention/attention"
@@ -43,6 +49,8 @@ DIRECT_ATTENTION = "/shared_attention/direct_attention"
 #: every topic we publish -> its ROS 2 type
 TOPICS: dict[str, str] = {
     TF: "tf2_msgs/msg/TFMessage",
+    TF_STATIC: "tf2_msgs/msg/TFMessage",
+    FACES_TRACKED: "hri_msgs/msg/IdsList",
     TRACKED: "hri_msgs/msg/IdsList",
     GAZING: "hri_msgs/msg/Gaze",
     ATTENTION: "shared_attention_msgs/msg/Attention",
@@ -54,6 +62,14 @@ SUBSCRIBED: dict[str, str] = {DIRECT_ATTENTION: "shared_attention_msgs/msg/Direc
 
 #: a person is tracked while their latest head pose is fresher than this
 TRACKED_MAX_AGE_S = 0.5
+#: history depth of the topics: keep last 10; a latched topic keeps its last message only
+DEPTH = 10
+LATCHED_DEPTH = 1
+
+
+def face_id_topic(person: str) -> str:
+    """REP-155's latched ``/humans/persons/<personID>/face_id``."""
+    return f"/humans/persons/{frames.check_id(person)}/face_id"
 
 
 def image_topic(camera: str) -> str:
@@ -70,6 +86,16 @@ def camera_topics(cameras) -> dict[str, str]:
         out[image_topic(c)] = "sensor_msgs/msg/Image"
         out[camera_info_topic(c)] = "sensor_msgs/msg/CameraInfo"
     return out
+
+
+def gaze_receiver(sender: str, target: str, target_kind: str) -> str | None:
+    """REP-155's Gaze receiver for ``sender`` attending to ``target``: a known person's id, ``""``
+    for the robot (an unset receiver), None for no Gaze message (no target, an object, oneself)."""
+    if target_kind == "robot":
+        return ""
+    if target_kind == "person" and target and target != sender:
+        return target
+    return None
 
 
 @dataclass(frozen=True)
@@ -208,11 +234,20 @@ class RosBridge:
         self.kinds["robot"] = "robot"  # GEO names the robot as a target 'robot', whatever its model's name
         self.extents = {o.name: np.asarray(o.extents_m, dtype=float) for o in knowledge.objects}
         self.cone_half_rad = {p.name: float(np.radians(p.cone_deg) / 2.0) for p in knowledge.persons}
+        for p in knowledge.persons:
+            frames.check_id(p.name)
         self.heads: dict[str, HeadPose] = {}
         self.objects: ObjectPoses | None = None
+        self.face_ids_sent: set[str] = set()  # persons whose latched face_id went out
+        self.static_sent = False
 
     def topics(self) -> dict[str, str]:
-        return {**TOPICS, **camera_topics(self.k.robot.cameras)}
+        faces = {face_id_topic(p.name): "std_msgs/msg/String" for p in self.k.persons}
+        return {**TOPICS, **faces, **camera_topics(self.k.robot.cameras)}
+
+    def latched(self) -> frozenset[str]:
+        """The topics published once and kept for late subscribers (transient local, depth 1)."""
+        return frozenset({TF_STATIC} | {face_id_topic(p.name) for p in self.k.persons})
 
     def convert(self, msg) -> list[RosMessage]:
         if isinstance(msg, HeadPose):
@@ -233,32 +268,49 @@ class RosBridge:
 
     def from_head_pose(self, hp: HeadPose) -> list[RosMessage]:
         self.heads[hp.person] = hp
-        T = pose_T(hp.T_world_head)
-        s = hp.stamp_ns
+        T_head = pose_T(hp.T_world_head)
+        T_face = frames.T_world_face(T_head, hp.gaze_origin_m)
+        face, s = frames.face_id(hp.person), hp.stamp_ns
         tfs = [
-            transform_stamped(s, frames.WORLD, frames.face_frame(hp.person), T),
+            transform_stamped(s, frames.WORLD, frames.face_frame(face), T_face),
             transform_stamped(
                 s,
-                frames.face_frame(hp.person),
-                frames.gaze_frame(hp.person),
-                frames.T_face_gaze(T, np.asarray(hp.gaze_origin_m), np.asarray(hp.gaze_dir)),
+                frames.face_frame(face),
+                frames.gaze_frame(face),
+                frames.T_face_gaze(T_head, np.asarray(hp.gaze_dir, dtype=float)),
             ),
+            transform_stamped(s, frames.WORLD, frames.person_frame(hp.person), T_face),
         ]
         ids = sorted(p for p, h in self.heads.items() if not h.stale and (s - h.stamp_ns) * 1e-9 <= TRACKED_MAX_AGE_S)
-        return [
+        out = [
             RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs)),
+            RosMessage(
+                FACES_TRACKED,
+                TOPICS[FACES_TRACKED],
+                s,
+                make(TOPICS[FACES_TRACKED], header=header(s), ids=[frames.face_id(p) for p in ids]),
+            ),
             RosMessage(TRACKED, TOPICS[TRACKED], s, make(TOPICS[TRACKED], header=header(s), ids=ids)),
         ]
+        if hp.person not in self.face_ids_sent:
+            self.face_ids_sent.add(hp.person)
+            topic = face_id_topic(hp.person)
+            out.append(RosMessage(topic, "std_msgs/msg/String", s, make("std_msgs/msg/String", data=face)))
+        return out
 
     def from_joint_state(self, js: JointState) -> list[RosMessage]:
         (pan, tilt), _ = neck_joints(js)
         r, s = self.k.robot, js.stamp_ns
         tfs = [transform_stamped(s, frames.WORLD, frames.ROBOT_HEAD, r.T_world_head(pan, tilt))]
-        tfs += [
-            transform_stamped(s, frames.ROBOT_HEAD, frames.camera_frame(name), cam.T_head_camera)
-            for name, cam in r.cameras.items()
-        ]
-        return [RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs))]
+        out = [RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs))]
+        if not self.static_sent:
+            self.static_sent = True
+            static = [
+                transform_stamped(s, frames.ROBOT_HEAD, frames.camera_frame(name), cam.T_head_camera)
+                for name, cam in r.cameras.items()
+            ]
+            out.append(RosMessage(TF_STATIC, TOPICS[TF_STATIC], s, make(TOPICS[TF_STATIC], transforms=static)))
+        return out
 
     def from_objects(self, op: ObjectPoses) -> list[RosMessage]:
         self.objects = op
@@ -298,12 +350,10 @@ class RosBridge:
             candidates=cands,
         )
         out = [RosMessage(ATTENTION, TOPICS[ATTENTION], s, att)]
-        if target:
-            out.append(
-                RosMessage(
-                    GAZING, TOPICS[GAZING], s, make(TOPICS[GAZING], header=header(s), sender=a.person, receiver=target)
-                )
-            )
+        receiver = gaze_receiver(a.person, target, att.target_kind)
+        if receiver is not None:
+            gaze = make(TOPICS[GAZING], header=header(s), sender=a.person, receiver=receiver)
+            out.append(RosMessage(GAZING, TOPICS[GAZING], s, gaze))
         out.append(RosMessage(MARKERS, TOPICS[MARKERS], s, self.markers(a)))
         return out
 

@@ -1,7 +1,8 @@
 """rmw_zenoh's wire conventions, as plain functions (no I/O).
 
-From rmw_zenoh's ``docs/design.md`` (github.com/ros2/rmw_zenoh, the format of rmw_zenoh 0.2.4 and
-later: ROS 2 Jazzy, Kilted, Rolling; read at commit 2feea92b):
+From rmw_zenoh's ``docs/design.md`` (github.com/ros2/rmw_zenoh, read at commit 2feea92b) and its
+``rmw_zenoh_cpp/src/detail/liveliness_utils.cpp`` and ``qos.cpp`` (docs/ROS2.md says which
+versions these match):
 
 - data key ``<domain_id>/<fully qualified name>/<DDS type name>/<RIHS01 type hash>``, e.g.
   ``0/chatter/std_msgs::msg::dds_::String_/RIHS01_df66...1a18``;
@@ -11,23 +12,57 @@ later: ROS 2 Jazzy, Kilted, Rolling; read at commit 2feea92b):
 - liveliness tokens ``@ros2_lv/<domain>/<session id>/<node id>/<node id>/NN/<enclave>/<namespace>/<node>``
   for a node and ``@ros2_lv/<domain>/<session id>/<node id>/<entity id>/<MP|MS|SS|SC>/<enclave>/
   <namespace>/<node>/<topic>/<type>/<hash>/<qos>`` for its entities, names mangled (``/`` -> ``%``,
-  ``%`` for an empty one); ``::,10:,:,:,,`` is the default QoS (reliable, volatile, keep last 10).
+  ``%`` for an empty one); the QoS part names only what differs from rmw_zenoh's defaults;
+- an entity's GID: XXH3-128 of its whole liveliness key expression, low 64 bits then high 64,
+  little-endian (``Entity::Entity`` in liveliness_utils.cpp). rmw_zenoh rebuilds the key of a
+  remote entity from the parsed token, so the token must be in that canonical form for the GID
+  it computes for us to be the one our attachments carry.
 """
 
 from __future__ import annotations
 
-import hashlib
 import struct
 from dataclasses import dataclass
 
+import xxhash
 from shared_attention.modules.ros2.types import dds_type_name, type_hash
 
 LIVELINESS_PREFIX = "@ros2_lv"
 ATTACHMENT = struct.Struct("<qqB16s")
 GID_LEN = 16
-#: reliability : durability : history,depth : deadline : lifespan : liveliness (empty = default)
-DEFAULT_QOS = "::,10:,:,:,,"
 ENTITY_KINDS = ("NN", "MP", "MS", "SS", "SC")
+
+#: rmw's enum values (rmw/types.h) and rmw_zenoh's defaults, against which the QoS part is written
+RELIABILITY_RELIABLE, RELIABILITY_BEST_EFFORT = 1, 2
+DURABILITY_TRANSIENT_LOCAL, DURABILITY_VOLATILE = 1, 2
+DEFAULT_RELIABILITY = RELIABILITY_RELIABLE
+DEFAULT_DURABILITY = DURABILITY_VOLATILE
+#: keep last is the default history; depth 42 is rmw_zenoh's choice for depth 0
+DEFAULT_DEPTH = 42
+
+
+def qos_part(reliability: int = RELIABILITY_RELIABLE, durability: int = DURABILITY_VOLATILE, depth: int = 10) -> str:
+    """The token's QoS chunk as rmw_zenoh's ``qos_to_keyexpr`` writes it for a keep-last profile
+    with infinite deadline, lifespan and lease: ``reliability:durability:,depth:,:,:,,`` with
+    each value left empty where it is the default."""
+    if reliability not in (RELIABILITY_RELIABLE, RELIABILITY_BEST_EFFORT):
+        raise ValueError(f"reliability must be 1 (reliable) or 2 (best effort), got {reliability!r}")
+    if durability not in (DURABILITY_TRANSIENT_LOCAL, DURABILITY_VOLATILE):
+        raise ValueError(f"durability must be 1 (transient local) or 2 (volatile), got {durability!r}")
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise ValueError(f"depth must be a whole number >= 1, got {depth!r}")
+
+    def part(value: int, default: int) -> str:
+        return "" if value == default else str(value)
+
+    rel, dur = part(reliability, DEFAULT_RELIABILITY), part(durability, DEFAULT_DURABILITY)
+    return f"{rel}:{dur}:,{part(depth, DEFAULT_DEPTH)}:,:,:,,"
+
+
+#: reliable, volatile, keep last 10: the publishers' default (rclcpp's default profile)
+DEFAULT_QOS = qos_part()
+#: reliable, transient local, keep last 1: latched topics (tf2's static broadcaster profile)
+LATCHED_QOS = qos_part(durability=DURABILITY_TRANSIENT_LOCAL, depth=1)
 
 
 def mangle(name: str) -> str:
@@ -50,9 +85,9 @@ def check_domain(domain_id: int) -> int:
     return domain_id
 
 
-def gid_for(session_id: str, entity_id: int) -> bytes:
-    """A 16-byte GID, unique per session and entity."""
-    return hashlib.sha256(f"{session_id}/{entity_id}".encode()).digest()[:GID_LEN]
+def gid_for(token: str) -> bytes:
+    """The 16-byte GID rmw_zenoh derives from an entity's liveliness token."""
+    return xxhash.xxh3_128_intdigest(token.encode()).to_bytes(GID_LEN, "little")
 
 
 def encode_attachment(sequence: int, source_timestamp_ns: int, gid: bytes) -> bytes:
