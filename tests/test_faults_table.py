@@ -4,12 +4,11 @@ the live session (no Zenoh), and each kind's verdict on its row."""
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 import time
 from types import SimpleNamespace
 
 import pytest
+from shared_attention.evaluation import faults
 from shared_attention.evaluation.faults import (
     FAULTS,
     FaultSession,
@@ -75,23 +74,19 @@ class FakeClient:
 
 
 class FakeLaunch:
-    """A launcher of one component, a real process that it starts again once it has died."""
+    """A launcher of one component that starts it again, under a new pid, once it was killed."""
 
     def __init__(self) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
         self.alive = {"geo"}
-        self.restarted: subprocess.Popen | None = None
+        self.pid = 1000
+        self.killed: list[tuple[int, int]] = []
+
+    def kill(self, pid: int, sig: int) -> None:
+        self.killed.append((pid, sig))
+        self.pid += 1
 
     def pids(self) -> dict[str, int]:
-        if self.restarted is None and self.proc.poll() is not None:
-            self.restarted = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
-        return {"geo": (self.restarted or self.proc).pid}
-
-    def close(self) -> None:
-        for p in (self.proc, self.restarted):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait(5)
+        return {"geo": self.pid}
 
 
 def _session(launch=None) -> FaultSession:
@@ -110,17 +105,13 @@ def test_a_sensor_fault_calls_its_service_and_ends_when_the_sensor_is_back():
     assert not row_failed(row)
 
 
-def test_a_kill_is_a_sigkill_and_ends_when_the_component_is_back_under_a_new_pid():
+def test_a_kill_is_a_sigkill_and_ends_when_the_component_is_back_under_a_new_pid(monkeypatch):
     launch = FakeLaunch()
-    try:
-        s = _session(launch)
-        old = launch.proc.pid
-        row = run_fault(s, Kill("geo"), 0.0, s.watch.now_s(), s.watch.now_s() + 0.1, at_s=0.0)
-        assert launch.proc.wait(5) == -signal.SIGKILL
-        assert launch.pids()["geo"] != old
-        assert row["fault"] == "kill -9 geo" and row["fault_s"] < 5.0
-    finally:
-        launch.close()
+    monkeypatch.setattr(faults.os, "kill", launch.kill)
+    s = _session(launch)
+    row = run_fault(s, Kill("geo"), 0.0, s.watch.now_s(), s.watch.now_s() + 0.1, at_s=0.0)
+    assert launch.killed == [(1000, signal.SIGKILL)]
+    assert row["fault"] == "kill -9 geo" and row["fault_s"] < 1.0
 
 
 def _row(fault: str, **extra) -> dict:
