@@ -88,6 +88,16 @@ def test_every_command_help_exits_0_with_its_summary_and_every_option_explained(
             assert not undocumented(p), f"{p.prog}: options without help: {undocumented(p)}"
 
 
+@pytest.mark.system  # the simulator's and GEO's imports load EGL, which runs ldconfig
+def test_every_component_help_exits_0_with_every_option_explained(capsys, monkeypatch):
+    from shared_attention.runtime.registry import COMPONENTS
+
+    for name in COMPONENTS:
+        code, out, parsers = run_help(["component", name], capsys, monkeypatch)
+        assert code == 0 and parsers and f"shared-attention component {name}" in out, out
+        assert all(not undocumented(p) for p in parsers), (name, [undocumented(p) for p in parsers])
+
+
 def test_bench_help_lists_every_bench_and_exits_0(capsys):
     assert cli.main(["bench", "--help"]) == 0
     out = capsys.readouterr().out

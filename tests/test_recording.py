@@ -214,7 +214,7 @@ def test_merge_of_a_directory_without_a_recording_says_so(tmp_path: Path):
         capture_output=True,
         timeout=30,
     )
-    assert proc.returncode == 1 and b"no recording" in proc.stdout
+    assert proc.returncode == 1 and b"no recording" in proc.stderr
 
 
 def _probe_pids(run_dir: Path) -> list[int]:
