@@ -593,50 +593,18 @@ def last_line(text: str) -> str:
     return lines[-1][:WHY_CHARS] if lines else ""
 
 
-def adapt(argv: list[str], help_text: str, commands: Sequence[str]) -> tuple[list[str], str | None]:
-    """``argv`` fitted to the parser that printed ``help_text`` (options renamed across versions:
-    ``--duration``/``--seconds``; ``faults`` as ``eval --faults``), and why it cannot run, if so."""
-    out = list(argv)
-    if out and out[0] == "faults" and "faults" not in commands:
-        out = ["eval", "--faults", *out[1:]]
-    if "--duration" in out and "--duration" not in help_text and "--seconds" in help_text:
-        out[out.index("--duration")] = "--seconds"
-    if "--json" not in help_text:
-        return out, "this version of the command has no --json option"
-    return out, None
-
-
-def command_words(argv: Sequence[str]) -> list[str]:
-    """The command's words before its first option or argument (``bench geo``, ``eval``)."""
-    words = [argv[0]]
-    if argv[0] == "bench" and len(argv) > 1:
-        words.append(argv[1])
-    if argv[0] == "eval" and "--faults" in argv:
-        words.append("--faults")
-    return words
-
-
 def display(argv: Sequence[str], json_path: str) -> str:
     """The command line as a reader would type it (the JSON file named by its file name)."""
     shown = [a if a != json_path else Path(json_path).name for a in argv]
     return "shared-attention " + shlex.join(shown)
 
 
-def run_job(job: Job, quick: bool, save: Path, commands: Sequence[str], say) -> Outcome:
+def run_job(job: Job, quick: bool, save: Path, say) -> Outcome:
     json_path = save / f"{job.name}.json"
     json_path.unlink(missing_ok=True)
     argv = job.argv(quick, str(json_path))
     base = [sys.executable, "-m", "shared_attention.cli"]
-    try:
-        help_run = subprocess.run([*base, *command_words(argv), "--help"], capture_output=True, text=True, timeout=120)
-        help_text = help_run.stdout + help_run.stderr
-    except (OSError, subprocess.TimeoutExpired) as e:
-        return Outcome(job.name, display(argv, str(json_path)), error=f"--help did not answer: {e}")
-    argv, why = adapt(argv, help_text, commands)
     out = Outcome(job.name, display(argv, str(json_path)))
-    if why:
-        out.error = why
-        return out
     say(f"[report] {job.name}: {out.command}")
     log = save / f"{job.name}.log"
     t0 = time.monotonic()
@@ -788,8 +756,6 @@ def main(argv: list[str] | None = None) -> int:
         date = manifest.get("date") or dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
         write_page(outcomes, machine, bool(manifest.get("quick")), a.out, date, a.readme, say)
         return 0
-    from shared_attention.cli import COMMANDS
-
     a.save.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     machine = machine_info()
@@ -800,7 +766,7 @@ def main(argv: list[str] | None = None) -> int:
     for job in JOBS:
         if job.name not in names:
             continue
-        outcomes[job.name] = run_job(job, a.quick, a.save, list(COMMANDS), say)
+        outcomes[job.name] = run_job(job, a.quick, a.save, say)
         ran += 1
         manifest = {
             "quick": a.quick,

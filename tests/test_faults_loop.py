@@ -25,6 +25,8 @@ from shared_attention.runtime.registry import LAUNCH_ORDER
 
 from tests.waiting import wait_until
 
+pytestmark = pytest.mark.system
+
 TARGET = "toolbox"
 
 

@@ -73,6 +73,7 @@ def _namespaces() -> set[str]:
     return {line.split()[0] for line in r.stdout.splitlines() if line.strip()}
 
 
+@pytest.mark.system
 @pytest.mark.timeout(480)
 @pytest.mark.skipif(WHY is not None, reason=f"two network namespaces: {WHY}")
 @pytest.mark.skipif(

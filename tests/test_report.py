@@ -6,7 +6,7 @@ import json
 
 import pytest
 from shared_attention.evaluation import report
-from shared_attention.evaluation.report import adapt, cell, parse_json_output, replace_block
+from shared_attention.evaluation.report import cell, parse_json_output, replace_block
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -150,18 +150,6 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         report.main(["--only", "geo,nope", "--out", str(tmp_path / "R.md")])
     assert e.value.code == 2
-
-
-def test_adapt_fits_the_command_line_to_the_parser():
-    argv = ["bench", "mocap", "--duration", "3", "--json", "f"]
-    assert adapt(argv, "usage: --seconds S --json FILE", ["bench"]) == (
-        ["bench", "mocap", "--seconds", "3", "--json", "f"],
-        None,
-    )
-    assert adapt(argv, "usage: --duration S --json FILE", ["bench"])[0] == argv
-    faults = adapt(["faults", "face_to_face", "--json", "f"], "--json FILE", ["eval"])[0]
-    assert faults == ["eval", "--faults", "face_to_face", "--json", "f"]
-    assert adapt(argv, "usage: --seconds S", ["bench"])[1] == "this version of the command has no --json option"
 
 
 def test_json_lines_and_documents_read_alike():
