@@ -1,9 +1,12 @@
 """The live ``ros2`` component against rmw_zenoh's documented formats (docs/ROS2.md).
 
-The codels are checked against the examples of rmw_zenoh's docs/design.md; the live component
-(sim + mocap_client + ros2 over a real router) is read by a plain Zenoh session that subscribes to
-rmw_zenoh's key expressions, decodes the CDR with rosbags and checks the attachments and the
-liveliness tokens, and that ``/tf`` follows the moving head.
+The codels are checked against the examples of rmw_zenoh's docs/design.md and against GIDs that
+rmw_zenoh's own hash code (``simplified_xxhash3.cpp``, compiled from its sources) gives; the live
+component (sim + mocap_client + ros2 over a real router) is read by a plain Zenoh session that
+subscribes to rmw_zenoh's key expressions, decodes the CDR with rosbags and checks the
+attachments (their GID recomputed from the liveliness token with xxhash), the liveliness tokens,
+the transient-local ``/tf_static`` a late subscriber still gets, and that ``/tf`` follows the
+moving head.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ import time
 
 import numpy as np
 import pytest
+import xxhash
 import zenoh
+import zenoh.ext
 from shared_attention.interfaces.messages import HeadPose
 from shared_attention.modules.ros2 import rmw_zenoh
 from shared_attention.modules.ros2.convert import DIRECT_ATTENTION, SUBSCRIBED, T_of_transform, make, pose_T
@@ -26,6 +31,24 @@ from shared_attention.scene.scenario import resolve
 from tests.waiting import wait_until
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+TALKER_TOKEN = (
+    "@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/std_msgs::msg::dds_::String_/"
+    f"{STRING_HASH}/::,7:,:,:,,"
+)
+#: GIDs printed by rmw_zenoh's simplified_XXH3_128bits (rmw_zenoh_cpp/src/detail/simplified_xxhash3.cpp,
+#: compiled) with the low then high 64 bits copied out as Entity::Entity does, on x86-64
+RMW_ZENOH_GIDS = {
+    TALKER_TOKEN: "ac170f31eadcd9ff0cd86d7a17907d1c",
+    "a": "1f4e961eb632c6e63468f15a70af6fa9",
+    "x" * 300: "5435c87d60b4d1a57abcd72aea375212",
+}
+
+
+def xxh3_gid(token: str) -> bytes:
+    """An entity's GID as liveliness_utils.cpp derives it: XXH3-128, low64 then high64, little-endian."""
+    h = xxhash.xxh3_128(token.encode())
+    return struct.pack("<QQ", int.from_bytes(h.digest()[8:], "big"), int.from_bytes(h.digest()[:8], "big"))
+
 
 # --- the codels against the examples of rmw_zenoh's docs/design.md ------------------------------
 
@@ -73,6 +96,23 @@ def test_liveliness_tokens_match_the_documented_examples():
     )
 
 
+def test_gid_is_rmw_zenohs_xxh3_of_the_token():
+    for token, gid_hex in RMW_ZENOH_GIDS.items():
+        assert rmw_zenoh.gid_for(token).hex() == gid_hex
+        assert xxh3_gid(token).hex() == gid_hex
+
+
+def test_qos_part_leaves_rmw_zenohs_defaults_empty():
+    assert rmw_zenoh.qos_part() == rmw_zenoh.DEFAULT_QOS == "::,10:,:,:,,"  # the design document's listener
+    assert rmw_zenoh.qos_part(depth=7) == "::,7:,:,:,,"  # its talker
+    assert rmw_zenoh.qos_part(depth=42) == "::,:,:,:,,"  # 42 is rmw_zenoh's default depth: left empty
+    assert rmw_zenoh.LATCHED_QOS == ":1:,1:,:,:,,"  # transient local, keep last 1
+    assert rmw_zenoh.qos_part(reliability=2) == "2::,10:,:,:,,"
+    for bad in ({"depth": 0}, {"durability": 3}, {"reliability": 0}, {"depth": True}):
+        with pytest.raises(ValueError):
+            rmw_zenoh.qos_part(**bad)
+
+
 def test_attachment_layout_is_33_bytes_little_endian():
     gid = bytes(range(16))
     a = rmw_zenoh.encode_attachment(7, 1_765_000_000_123_456_789, gid)
@@ -118,6 +158,7 @@ def live(tmp_path_factory):
     assert "Traceback" not in log, log[-3000:]
 
 
+@pytest.mark.system
 def test_tf_on_the_rmw_zenoh_key_with_cdr_and_attachment(live):
     s, session, samples, heads, lock = live
     assert wait_until(lambda: len(samples) > 200, 20), f"{len(samples)} /tf samples"
@@ -138,8 +179,12 @@ def test_tf_on_the_rmw_zenoh_key_with_cdr_and_attachment(live):
     assert len(by_gid) == 1  # one publisher, one GID
     seqs = next(iter(by_gid.values()))
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs) and seqs[0] >= 1
+    tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=2.0) if r.ok]
+    tf_token = next(t for t in tokens if t.split("/")[5] == "MP" and t.split("/")[9] == "%tf")
+    assert next(iter(by_gid)) == xxh3_gid(tf_token)  # the GID rmw_zenoh computes for this publisher
 
 
+@pytest.mark.system
 def test_liveliness_tokens_let_ros2_topic_list_see_us(live):
     s, session, *_ = live
     tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=2.0) if r.ok]
@@ -154,7 +199,19 @@ def test_liveliness_tokens_let_ros2_topic_list_see_us(live):
         assert parts[:5] == ["@ros2_lv", "0", zid, "0", parts[4]] and parts[6:9] == ["%", "%", "shared_attention"]
         pubs[parts[9]] = (parts[10], parts[11], parts[12])
     assert pubs["%tf"] == ("tf2_msgs::msg::dds_::TFMessage_", type_hash("tf2_msgs/msg/TFMessage"), "::,10:,:,:,,")
+    # latched: transient local, keep last 1, in the QoS chunk as rmw_zenoh writes it
+    assert pubs["%tf_static"] == (
+        "tf2_msgs::msg::dds_::TFMessage_",
+        type_hash("tf2_msgs/msg/TFMessage"),
+        ":1:,1:,:,:,,",
+    )
+    assert pubs["%humans%persons%alice%face_id"] == (
+        "std_msgs::msg::dds_::String_",
+        STRING_HASH,
+        ":1:,1:,:,:,,",
+    )
     for topic in (
+        "%humans%faces%tracked",
         "%humans%persons%tracked",
         "%humans%interactions%gazing",
         "%shared_attention%attention",
@@ -170,6 +227,34 @@ def test_liveliness_tokens_let_ros2_topic_list_see_us(live):
     )
 
 
+@pytest.mark.system
+def test_a_late_subscriber_gets_the_latched_camera_frames(live):
+    s, session, *_ = live
+    tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=2.0) if r.ok]
+    static_token = next(t for t in tokens if t.split("/")[5] == "MP" and t.split("/")[9] == "%tf_static")
+    key = rmw_zenoh.topic_key(0, "/tf_static", "tf2_msgs/msg/TFMessage")
+    # joining long after the one publication, as a transient-local rmw_zenoh subscription does
+    sub = zenoh.ext.declare_advanced_subscriber(
+        session, key, history=zenoh.ext.HistoryConfig(detect_late_publishers=True), subscriber_detection=True
+    )
+    try:
+        sample, deadline = None, time.monotonic() + 10.0
+        while sample is None and time.monotonic() < deadline:
+            sample = sub.try_recv()
+            time.sleep(0.05)
+    finally:
+        sub.undeclare()
+    assert sample is not None, "no /tf_static from the publisher's cache"
+    msg = deserialize(sample.payload.to_bytes(), "tf2_msgs/msg/TFMessage")
+    assert {(t.header.frame_id, t.child_frame_id) for t in msg.transforms} == {
+        ("head", "left_camera_optical_frame"),
+        ("head", "right_camera_optical_frame"),
+    }
+    att = rmw_zenoh.decode_attachment(sample.attachment.to_bytes())
+    assert att.sequence == 1 and att.gid == xxh3_gid(static_token)
+
+
+@pytest.mark.system
 def test_tf_follows_the_moving_head(live):
     s, session, samples, heads, lock = live
     assert wait_until(lambda: len(heads) > 100, 20)
@@ -179,14 +264,15 @@ def test_tf_follows_the_moving_head(live):
     faces: dict[int, np.ndarray] = {}
     for _, payload, _ in got:
         for t in deserialize(payload, "tf2_msgs/msg/TFMessage").transforms:
-            if t.child_frame_id == "face_alice":
+            if t.child_frame_id == "face_mocap_alice":
                 assert t.header.frame_id == "world"
                 faces[t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec] = T_of_transform(t.transform)
     assert len(faces) > 100
     matched = 0
     for hp in list(heads):
-        if hp.stamp_ns in faces:
-            np.testing.assert_allclose(faces[hp.stamp_ns], pose_T(hp.T_world_head), atol=1e-6)
+        if hp.stamp_ns in faces:  # REP-155: the head's rotation, the origin at the eyes' midpoint
+            np.testing.assert_allclose(faces[hp.stamp_ns][:3, :3], pose_T(hp.T_world_head)[:3, :3], atol=1e-6)
+            assert np.linalg.norm(faces[hp.stamp_ns][:3, 3] - np.asarray(hp.gaze_origin_m)) < 1e-6
             matched += 1
     assert matched > 100
     stamps = sorted(faces)
@@ -195,11 +281,12 @@ def test_tf_follows_the_moving_head(live):
     assert turned_deg > 5.0, f"the head's forward axis turned by only {turned_deg:.2f} deg"
 
 
+@pytest.mark.system
 def test_direct_attention_requests_are_decoded_and_reported_unserved(live):
     s, session, *_ = live
     typename = SUBSCRIBED[DIRECT_ATTENTION]
     key = rmw_zenoh.topic_key(0, DIRECT_ATTENTION, typename)
-    gid = rmw_zenoh.gid_for("test", 1)
+    gid = rmw_zenoh.gid_for("@ros2_lv/0/test/0/1/MP/%/%/tester")
     good = make(typename, person="alice", target="cup", timeout_s=5.0)
     bad_target = make(typename, person="alice", target="unicorn", timeout_s=5.0)
     for i, payload in enumerate((serialize(good, typename), serialize(bad_target, typename), b"\x00\x01garbage")):

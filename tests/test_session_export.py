@@ -1,28 +1,40 @@
 """A recorded face_to_face session: its ``.rrd`` opens ready (blueprint, Z up, segmentation
-labels, ns stamps), and ``export --mcap`` writes ROS 2 messages that an independent reader reads
-back (the ``mcap`` package and ``mcap-ros2-support``'s CDR decoder, not rosbags, which wrote it).
+labels, ns stamps), and ``export --mcap`` writes ROS 2 messages that independent readers read
+back: the ``mcap`` package with ``mcap-ros2-support``'s CDR decoder, and rosbags' own MCAP reader
+with the types it builds from the file's schemas (not this package's type store).
 
-One short launch (``--record``) for the whole file; the head poses and GEO's events it checks
-against are collected live from our own ports while the session runs, not from the recording.
+One short launch (``--record``), shared with the playback tests (``recorded_session`` in
+conftest.py); the head poses and GEO's events it checks against are collected live from our own
+ports while the session runs, not from the recording. A run directory holding only a scoring
+record (written by the evaluation's own ``save_record``) stands for a session launched without
+``--record``, as ``make demo`` does.
 """
 
 from __future__ import annotations
 
-import threading
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from shared_attention.interfaces.messages import AttentionEvent, HeadPose
+from shared_attention.evaluation import scoring_record
+from shared_attention.evaluation.monitor import Recorder, Sample
+from shared_attention.interfaces.codec import decode
+from shared_attention.interfaces.messages import HeadPose
+from shared_attention.modules.ros2 import export
 from shared_attention.modules.ros2.convert import T_of_transform, pose_T
 from shared_attention.modules.ros2.export import export_mcap
-from shared_attention.runtime.session import LiveSession
-from shared_attention.scene.scenario import resolve
 
 DURATION_S = 11.0  # face_to_face: toolbox from ~3 s to ~8.5 s, the small box from ~10 s
+COLLOCATED_M = 1e-6
+LATCHED = {"/tf_static", "/humans/persons/alice/face_id"}
 EXPECTED_TYPES = {
     "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/humans/faces/tracked": "hri_msgs/msg/IdsList",
     "/humans/persons/tracked": "hri_msgs/msg/IdsList",
+    "/humans/persons/alice/face_id": "std_msgs/msg/String",
     "/humans/interactions/gazing": "hri_msgs/msg/Gaze",
     "/shared_attention/attention": "shared_attention_msgs/msg/Attention",
     "/shared_attention/events": "shared_attention_msgs/msg/AttentionEvent",
@@ -35,18 +47,10 @@ EXPECTED_TYPES = {
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("export")
-    stop = threading.Event()
-    with LiveSession(str(resolve("face_to_face")), run_dir, record=True, startup_timeout_s=120) as s:
-        heads = s.client.collect("mocap_client", "head_pose", HeadPose)
-        events = s.client.collect("geo", "events", AttentionEvent)
-        while s.elapsed_s() < DURATION_S and not stop.wait(0.1):
-            pass
-        heads, events = list(heads), list(events)
-    r = s.result()
-    assert r["reaped"] and r["rrd"], r
-    return {"rrd": r["rrd"], "heads": heads, "events": events, "dir": run_dir}
+def session(recorded_session):
+    """The suite's recorded face_to_face session (conftest.py), ``DURATION_S`` of its timeline."""
+    assert recorded_session["duration_s"] >= DURATION_S
+    return recorded_session
 
 
 @pytest.fixture(scope="module")
@@ -68,13 +72,36 @@ def read_mcap(path, topics=None):
         ]
 
 
+def read_with_rosbags(path):
+    """(topic, type, log time, message) with rosbags' MCAP reader and the types it builds from the
+    file's own ``ros2msg`` schemas, and {topic: the RIHS01 hash rosbags computes for its type}."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        hashes = {c.topic: reader.typestore.hash_rihs01(c.msgtype) for c in reader.connections}
+        rows = [(c.topic, c.msgtype, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+    return rows, hashes
+
+
 def stamp(hdr) -> int:
     return hdr.stamp.sec * 1_000_000_000 + hdr.stamp.nanosec
+
+
+def tf_by_stamp(rows, child: str) -> dict[int, tuple[str, np.ndarray]]:
+    return {
+        stamp(t.header): (t.header.frame_id, T_of_transform(t.transform))
+        for topic, _, _, m in rows
+        if topic == "/tf"
+        for t in m.transforms
+        if t.child_frame_id == child
+    }
 
 
 # --- MCAP --------------------------------------------------------------------------------------
 
 
+@pytest.mark.system
 def test_mcap_has_the_documented_topics_and_types(exported):
     from mcap.reader import make_reader
 
@@ -84,8 +111,11 @@ def test_mcap_has_the_documented_topics_and_types(exported):
     channels = {c.topic: (c.message_encoding, s.schemas[c.schema_id]) for c in s.channels.values()}
     for c in s.channels.values():  # rosbag2's channel metadata: the QoS profile and the type hash
         qos = yaml.safe_load(c.metadata["offered_qos_profiles"])
-        assert qos[0]["reliability"] == 1 and qos[0]["depth"] == 10
-        assert c.metadata["type_description_hash"].startswith("RIHS01_")
+        latched = c.topic in LATCHED  # transient local, keep last 1; the rest volatile, keep last 10
+        assert qos[0]["reliability"] == 1 and qos[0]["durability"] == (1 if latched else 2)
+        assert qos[0]["depth"] == (1 if latched else 10)
+        assert set(c.metadata) == {"offered_qos_profiles", "topic_type_hash"}  # rosbag2_storage_mcap's keys
+        assert c.metadata["topic_type_hash"].startswith("RIHS01_")
     for topic, typename in EXPECTED_TYPES.items():
         enc, schema = channels[topic]
         assert enc == "cdr" and schema.encoding == "ros2msg" and schema.name == typename, (topic, schema.name)
@@ -95,6 +125,13 @@ def test_mcap_has_the_documented_topics_and_types(exported):
     assert summary["rejected"] == 0
 
 
+def face_matches_head(T_face: np.ndarray, hp: HeadPose) -> None:
+    """REP-155: the head's rotation, the origin at the sellion (the eyes' midpoint)."""
+    np.testing.assert_allclose(T_face[:3, :3], pose_T(hp.T_world_head)[:3, :3], atol=1e-6)
+    assert np.linalg.norm(T_face[:3, 3] - np.asarray(hp.gaze_origin_m)) < COLLOCATED_M
+
+
+@pytest.mark.system
 def test_face_frame_equals_the_published_head_pose(exported, session):
     out, _ = exported
     heads = {h.stamp_ns: h for h in session["heads"] if h.person == "alice"}
@@ -102,17 +139,48 @@ def test_face_frame_equals_the_published_head_pose(exported, session):
     faces = {}
     for _, _, log_time, msg in read_mcap(out, ["/tf"]):
         for t in msg.transforms:
-            if t.child_frame_id == "face_alice":
+            if t.child_frame_id == "face_mocap_alice":
                 assert t.header.frame_id == "world" and stamp(t.header) == log_time
                 faces[log_time] = t.transform
     common = sorted(set(faces) & set(heads))
     assert len(common) > 0.9 * len(heads)
-    chosen = common[len(common) // 2]  # a stamp in the middle of the session
-    np.testing.assert_allclose(T_of_transform(faces[chosen]), pose_T(heads[chosen].T_world_head), atol=1e-6)
+    for t in [common[len(common) // 2], *common[:: max(1, len(common) // 50)]]:  # the middle, then spread
+        face_matches_head(T_of_transform(faces[t]), heads[t])
+
+
+@pytest.mark.system
+def test_rosbags_reads_every_message_with_the_hashes_we_declare(exported, session):
+    from mcap.reader import make_reader
+
+    out, summary = exported
+    rows, hashes = read_with_rosbags(out)
+    assert len(rows) == sum(summary["messages"].values())
+    with open(out, "rb") as f:
+        declared = {c.topic: c.metadata["topic_type_hash"] for c in make_reader(f).get_summary().channels.values()}
+    assert declared == hashes  # the hash rosbags derives from each schema in the file
+    # REP-155, read back by rosbags: face_, gaze_ and person_ collocated, every stamp
+    faces = tf_by_stamp(rows, "face_mocap_alice")
+    gazes = tf_by_stamp(rows, "gaze_mocap_alice")
+    persons = tf_by_stamp(rows, "person_alice")
+    assert len(faces) > 300 and set(faces) == set(gazes) == set(persons)
+    for t, (parent, T_world_face) in faces.items():
+        assert parent == "world" and gazes[t][0] == "face_mocap_alice" and persons[t][0] == "world"
+        assert np.linalg.norm(gazes[t][1][:3, 3]) < COLLOCATED_M
+        assert np.linalg.norm(persons[t][1][:3, 3] - T_world_face[:3, 3]) < COLLOCATED_M
+    heads = {h.stamp_ns: h for h in session["heads"] if h.person == "alice"}
+    common = sorted(set(faces) & set(heads))
+    assert len(common) > 0.9 * len(heads)
     for t in common[:: max(1, len(common) // 50)]:
-        np.testing.assert_allclose(T_of_transform(faces[t]), pose_T(heads[t].T_world_head), atol=1e-6)
+        face_matches_head(faces[t][1], heads[t])
+    ids = {topic: m for topic, _, _, m in rows if topic in ("/humans/persons/alice/face_id",)}
+    assert ids["/humans/persons/alice/face_id"].data == "mocap_alice"
+    tracked = [list(m.ids) for topic, _, _, m in rows if topic == "/humans/faces/tracked"]
+    assert ["mocap_alice"] in tracked
+    gazing = [m for topic, _, _, m in rows if topic == "/humans/interactions/gazing"]
+    assert gazing and {(g.sender, g.receiver) for g in gazing} == {("alice", "")}  # only the robot is a receiver
 
 
+@pytest.mark.system
 def test_attention_matches_geo_events(exported, session):
     out, _ = exported
     events = [(e.stamp_ns, e.kind, e.name) for e in session["events"]]
@@ -143,6 +211,7 @@ def test_attention_matches_geo_events(exported, session):
             assert m.target_kind == "" and m.target_id == -1
 
 
+@pytest.mark.system
 def test_images_and_camera_frames(exported):
     out, _ = exported
     rows = read_mcap(out, ["/robot/left/image_raw", "/robot/left/camera_info", "/tf"])
@@ -154,14 +223,58 @@ def test_images_and_camera_frames(exported):
     children = {t.child_frame_id for topic, _, _, m in rows if topic == "/tf" for t in m.transforms}
     assert {
         "head",
-        "left_camera_optical_frame",
-        "right_camera_optical_frame",
-        "face_alice",
-        "gaze_alice",
+        "face_mocap_alice",
+        "gaze_mocap_alice",
+        "person_alice",
         "object_toolbox",
         "object_cup",
         "object_small_box",
     } <= children
+    static = [m for _, _, _, m in read_mcap(out, ["/tf_static"])]
+    assert len(static) == 1  # the constant camera frames, once
+    assert {(t.header.frame_id, t.child_frame_id) for t in static[0].transforms} == {
+        ("head", "left_camera_optical_frame"),
+        ("head", "right_camera_optical_frame"),
+    }
+    assert not children & {"left_camera_optical_frame", "right_camera_optical_frame"}
+
+
+@pytest.mark.system
+def test_a_session_without_record_exports_from_its_scoring_record(exported, session, tmp_path, capsys):
+    """What ``make demo`` writes: no recorded ports, only the scoring record beside the recording.
+    The record holds the recording's own messages, so both exports must agree."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    shutil.copy(session["dir"] / "launch.json", run_dir / "launch.json")
+    streams = {v: k for k, v in export.FROM_SCORING_RECORD.items()}
+    rec = Recorder()
+    for r in export.read_recorded(session["rrd"], tuple(streams.values())):
+        msg = decode(r.payload, export.message_type(r.entity))
+        getattr(rec, next(k for k, v in streams.items() if v == r.entity)).append(Sample(r.sent_ns, msg))
+    scoring_record.save_record(rec, run_dir)  # the evaluation's writer, as launch uses it
+    out = tmp_path / "demo.mcap"
+    assert export.main([str(run_dir), "--mcap", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "stereo images" in err[0] and "ViMan's objects" in err[0] and "--record" in err[0]
+    rows = read_mcap(out)
+    topics = {topic for topic, _, _, _ in rows}
+    assert {"/tf", "/tf_static", "/humans/persons/tracked", "/shared_attention/attention"} <= topics
+    assert not any(t.startswith("/robot/") for t in topics)
+    full = read_mcap(exported[0], ["/shared_attention/events"])
+    demo = [(stamp(m.header), m.kind, m.target) for topic, _, _, m in rows if topic == "/shared_attention/events"]
+    assert demo and demo == [(stamp(m.header), m.kind, m.target) for _, _, _, m in full]  # the same events
+
+
+def test_the_scoring_record_format_is_the_evaluations(tmp_path):
+    assert (export.SCORING_RECORD_FILE, export.SCORING_RECORD_SCHEMA, export.SCORING_RECORD_VERSION) == (
+        scoring_record.RECORD_FILE,
+        scoring_record.RECORD_SCHEMA,
+        scoring_record.RECORD_VERSION,
+    )
+    bad = tmp_path / scoring_record.RECORD_FILE
+    bad.write_bytes(b"not gzip")
+    with pytest.raises(ValueError, match="not a readable scoring record"):
+        export.read_scoring_streams(bad)
 
 
 def test_export_of_a_recording_without_outputs_says_so(tmp_path):
@@ -174,13 +287,14 @@ def test_export_of_a_recording_without_outputs_says_so(tmp_path):
     stream.flush()
     stream.disconnect()
     (tmp_path / "launch.json").write_text('{"scenario": "face_to_face"}')
-    with pytest.raises(ValueError, match="launch it with --record"):
+    with pytest.raises(ValueError, match="no messages to export"):
         export_mcap(rrd, tmp_path / "out.mcap")
 
 
 # --- the .rrd opens ready -------------------------------------------------------------------------
 
 
+@pytest.mark.system
 def test_rrd_carries_the_blueprint(session):
     import rerun as rr
 
@@ -204,6 +318,7 @@ def test_rrd_carries_the_blueprint(session):
     }
 
 
+@pytest.mark.system
 def test_rrd_world_is_z_up_segmentation_is_labelled_and_stamps_are_ns(session):
     import rerun as rr
 
