@@ -19,10 +19,10 @@ import threading
 import time
 
 import numpy as np
-from shared_attention.bench.timing import Goal, goal_cells, percentile
+from shared_attention.bench.timing import Goal, goal_cells, goal_fields, percentile
 from shared_attention.modules.head_ctrl.controller import HeadController
 from shared_attention.modules.head_ctrl.look_at import aim_world, gaze_error_rad
-from shared_attention.runtime.cli_args import CommandParser
+from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.runtime.ratelimit import RateLimitedLog
 from shared_attention.runtime.tasks import Task
 from shared_attention.scene.scenario import load_knowledge
@@ -154,12 +154,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="face_to_face", help="the scenario whose robot is used")
     ap.add_argument("--view", default="view", help="the robot camera whose view is aimed (default view)")
     ap.add_argument("--duration", type=float, default=5.0, help="real-time timing run (s)")
+    add_json_argument(ap, "the settling rows and the control loop's timing row")
     args = ap.parse_args(argv)
+    with JsonOut(args.json) as out:
+        return _main(args, out)
+
+
+def _main(args, out: JsonOut) -> int:
+    rows = []
 
     print(f"head_ctrl settling, {args.scenario}, view {args.view!r}, sim.neck.NeckPlant at 100 Hz (simulated time)")
     print(f"{'30 deg gaze shift':<44}{'plan s':>8}{'2 px s':>8}{'0.1 deg s':>11}")
     for name, T, t_px, t_deg in bench_settling(args.scenario, args.view):
         print(f"{name:<44}{T:>8.3f}{t_px:>8.3f}{t_deg:>11.3f}")
+        rows.append({"case": name, "plan_s": T, "settle_2px_s": t_px, "settle_0p1deg_s": t_deg})
     r = bench_timing(args.scenario, args.view, args.duration)
     print(f"\nhead_ctrl control loop, real time, {args.duration:g} s at 100 Hz, target jumps every 0.4 s")
     print(
@@ -172,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{r['max_dev_ms']:>14.3f}{r['overruns']:>10}{r['tick_mean_ms']:>14.3f}{r['tick_p99_ms']:>13.3f}"
         f"{r['tick_max_ms']:>13.3f}{goal:>12}{meets:>6}"
     )
+    rows.append({"case": "control loop", **r, **goal_fields(GOAL_PERIOD_MS, r["mean_period_ms"])})
+    out.write(rows)
     return 0
 
 
