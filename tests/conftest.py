@@ -1,10 +1,22 @@
-"""Test set-up: the repository root on sys.path, the shared data folder, EGL for pyrender."""
+"""Test set-up: the repository root on sys.path, EGL for pyrender, one recorded face_to_face
+session shared by the files that only read it, and the suite's last check: no process it started
+is left running.
+
+Markers (registered in pyproject.toml): ``system`` on every test that starts processes or a Zenoh
+session (``pytest -m "not system"`` is the unit suite), ``slow`` on the few that run a scenario's
+timeline for tens of seconds.
+"""
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
+import time
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
@@ -12,3 +24,189 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
+
+#: every process the suite starts inherits this variable (a component, a router, a launcher, a viewer)
+SUITE_MARK_VAR = "SA_TEST_SUITE"
+SUITE_MARK = (
+    f"{os.getpid()}-{Path('/proc/self/stat').read_text().rsplit(')', 1)[1].split()[19]}"
+    if (sys.platform.startswith("linux"))
+    else str(os.getpid())
+)  # this process's pid and start: the same value however often this file is imported
+os.environ[SUITE_MARK_VAR] = SUITE_MARK
+#: how long processes that are stopping may take to go before the leftover check names them
+LEFTOVER_GRACE_S = 5.0
+#: the recorded session: face_to_face's toolbox phase runs ~3 s to ~8.5 s, the small box's from ~10 s
+RECORDED_DURATION_S = 11.0
+
+
+# --- the processes the suite leaves --------------------------------------------------------------
+
+
+def proc_table() -> dict[int, dict]:
+    """Every live, non-zombie process: ``{pid: {ppid, start, cmdline, environ}}`` (what is readable)."""
+    table = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmdline = (d / "cmdline").read_bytes()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if fields[0] in ("Z", "X"):
+            continue  # exited; its parent has not reaped it yet
+        try:
+            environ = (d / "environ").read_bytes()
+        except OSError:
+            environ = b""
+        table[int(d.name)] = {"ppid": int(fields[1]), "start": int(fields[19]), "cmdline": cmdline, "environ": environ}
+    return table
+
+
+def descendants_of(pid: int, table: dict[int, dict]) -> set[int]:
+    children: dict[int, list[int]] = {}
+    for p, row in table.items():
+        children.setdefault(row["ppid"], []).append(p)
+    found, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in found:
+                found.add(c)
+                todo.append(c)
+    return found
+
+
+def leftovers(
+    table: dict[int, dict], before: set[tuple[int, int]], me: int, mark: bytes, folders: list[bytes]
+) -> dict[int, str]:
+    """The processes of ``table`` the suite started and left: descendants of ``me``, or carrying the
+    suite's mark in their environment, or one of its run folders in their command line; never one
+    that ran before the suite (``before``: (pid, start) pairs) nor ``me``."""
+    mine = descendants_of(me, table)
+    out = {}
+    for pid, row in table.items():
+        if pid == me or (pid, row["start"]) in before:
+            continue
+        ours = pid in mine or mark in row["environ"].split(b"\0") or any(f in row["cmdline"] for f in folders)
+        if ours:
+            out[pid] = row["cmdline"].replace(b"\0", b" ").decode(errors="replace").strip()[:200]
+    return out
+
+
+_BEFORE: set[tuple[int, int]] = set()
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    _BEFORE.update((pid, row["start"]) for pid, row in proc_table().items())
+
+
+def _run_folders(config: pytest.Config) -> list[bytes]:
+    factory = getattr(config, "_tmp_path_factory", None)
+    base = getattr(factory, "_basetemp", None)
+    return [str(base).encode()] if base is not None else []
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """Fail the run when a process it started is still there (and end those processes)."""
+    if not sys.platform.startswith("linux"):
+        return
+    mark = f"{SUITE_MARK_VAR}={SUITE_MARK}".encode()
+    folders = _run_folders(session.config)
+    end = time.monotonic() + LEFTOVER_GRACE_S
+    while (left := leftovers(proc_table(), _BEFORE, os.getpid(), mark, folders)) and time.monotonic() < end:
+        time.sleep(0.2)
+    if not left:
+        return
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    lines = [f"pid {pid}: {cmd}" for pid, cmd in sorted(left.items())]
+    if reporter is not None:
+        reporter.write_sep("=", f"{len(left)} processes started by the suite are still running", red=True)
+        for line in lines:
+            reporter.write_line(line)
+    else:
+        print("\n".join(["processes started by the suite are still running:", *lines]), file=sys.stderr)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+# --- one recorded session for the files that read it ---------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def recorded_session(tmp_path_factory) -> dict:
+    """A face_to_face session launched with ``--record`` for ``RECORDED_DURATION_S`` of its
+    timeline: its run folder, the merged ``.rrd``, and the head poses and GEO events collected live
+    from the ports while it ran (not from the recording), for the tests that check the recording."""
+    from shared_attention.interfaces.messages import AttentionEvent, HeadPose
+    from shared_attention.runtime.session import LiveSession
+    from shared_attention.scene.scenario import resolve
+
+    run_dir = tmp_path_factory.mktemp("recorded")
+    stop = threading.Event()
+    with LiveSession(str(resolve("face_to_face")), run_dir, record=True, startup_timeout_s=120) as s:
+        heads = s.client.collect("mocap_client", "head_pose", HeadPose)
+        events = s.client.collect("geo", "events", AttentionEvent)
+        while s.elapsed_s() < RECORDED_DURATION_S and not stop.wait(0.1):
+            pass
+        heads, events = list(heads), list(events)
+    result = s.result()
+    assert result["reaped"] and result["rrd"], result
+    return {
+        "rrd": Path(result["rrd"]),
+        "heads": heads,
+        "events": events,
+        "dir": run_dir,
+        "duration_s": RECORDED_DURATION_S,
+        "result": result,
+    }
+
+
+# --- the system marker, checked ------------------------------------------------------------------
+
+
+class UnmarkedSystemTest(AssertionError):
+    """A test without the ``system`` marker started a process or opened a Zenoh session."""
+
+
+#: tools a unit test may run: the library look-up of ctypes, and git for the file list
+UNIT_TOOLS = frozenset({"git", "ldconfig", "gcc", "cc", "ld", "objdump"})
+
+
+@pytest.fixture(autouse=True)
+def _system_marker_is_complete(request, monkeypatch):
+    """A test that is not marked ``system`` may start neither a process (other than ``UNIT_TOOLS``)
+    nor a Zenoh session, so that ``-m "not system"`` really is the suite without them."""
+    if request.node.get_closest_marker("system") is not None:
+        yield
+        return
+    import subprocess
+
+    import zenoh
+
+    def refused(what: str) -> UnmarkedSystemTest:
+        return UnmarkedSystemTest(f"{request.node.nodeid} {what}: mark it @pytest.mark.system")
+
+    execute_child = subprocess.Popen._execute_child
+
+    def guarded_child(self, args, *rest, **kwargs):
+        argv = [args] if isinstance(args, (str, bytes, os.PathLike)) else list(args)
+        tool = Path(os.fsdecode(argv[0]).split()[0]).name if argv else ""
+        if tool not in UNIT_TOOLS:
+            raise refused(f"starts a process ({tool})")
+        return execute_child(self, args, *rest, **kwargs)
+
+    def refuse(what: str):
+        def guard(*args, **kwargs):
+            raise refused(what)
+
+        return guard
+
+    monkeypatch.setattr(subprocess.Popen, "_execute_child", guarded_child)
+    monkeypatch.setattr(os, "fork", refuse("forks a process"))
+    monkeypatch.setattr(zenoh, "open", refuse("opens a Zenoh session"))
+    yield

@@ -20,6 +20,8 @@ from shared_attention.runtime.zenoh_session import free_tcp_port
 
 from tests.waiting import wait_until
 
+pytestmark = pytest.mark.system
+
 ECHO = "shared_attention.bench.echo:Echo"
 CALL_LIMIT_S = 10.0
 

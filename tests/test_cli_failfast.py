@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from shared_attention.runtime.launcher import Launch
 
-from tests.waiting import wait_until
+from tests.waiting import cli_start_s, wait_until
 
 ECHO = "shared_attention.bench.echo:Echo"
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,11 +37,13 @@ def private(monkeypatch):
 
 
 def sa(*args: str, timeout_s: float = 10.0) -> tuple[subprocess.CompletedProcess, float]:
+    """Run the CLI; returns its result and the seconds it took beyond the CLI's own start-up."""
+    start_s = cli_start_s()
     t0 = time.monotonic()
     r = subprocess.run(
         [sys.executable, "-m", "shared_attention", *args], capture_output=True, text=True, timeout=timeout_s, cwd=ROOT
     )
-    return r, time.monotonic() - t0
+    return r, time.monotonic() - t0 - start_s
 
 
 def one_clear_line(r: subprocess.CompletedProcess) -> str:
@@ -107,6 +109,8 @@ SECOND_LAUNCH = """
 import sys, time
 from pathlib import Path
 from shared_attention.runtime.launcher import Launch
+
+pytestmark = pytest.mark.system
 lc = Launch(["echo"], Path(sys.argv[1]), spec={"echo": "shared_attention.bench.echo:Echo"},
             record_rrd=False, quiet=True)
 lc.start(timeout_s=30)

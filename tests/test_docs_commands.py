@@ -166,6 +166,7 @@ def test_the_docs_show_commands():
     assert any(c[0] == "make" for c in CHECKS) and any(c[0] == "shared-attention" for c in CHECKS)
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("check", sorted(CHECKS), ids=" ".join)
 def test_documented_command_runs(check: tuple[str, ...]):
     p = _run(check)
@@ -174,6 +175,7 @@ def test_documented_command_runs(check: tuple[str, ...]):
     )
 
 
+@pytest.mark.system
 def test_knobs_page_is_the_table_of_the_code():
     from shared_attention.interfaces import knobs
 

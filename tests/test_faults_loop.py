@@ -93,7 +93,7 @@ def test_garbage_storm_on_every_key_is_counted_and_survived(loop):
     n_in_ports = sum(1 for c in LAUNCH_ORDER for k in subscribed_keys([c]))
     # every component counts its rejects (state ports publish at 1 Hz)
     want = n_in_ports * burst // 2  # Zenoh may drop part of a burst under congestion: still a storm
-    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, 0.5), (
+    assert wait_until(lambda: rejected_total(client, list(LAUNCH_ORDER)) - rej0 >= want, 15.0, step_s=0.5), (
         f"rejects {rejected_total(client, list(LAUNCH_ORDER)) - rej0} < {want}"
     )
     assert launch.pids() == pids, "a component died or restarted under the storm"

@@ -8,6 +8,7 @@ import logging
 import threading
 import time
 
+import pytest
 import zenoh
 from shared_attention.interfaces import keys
 from shared_attention.interfaces.codec import encode
@@ -21,6 +22,8 @@ from shared_attention.runtime.session import component_args
 from shared_attention.runtime.zenoh_session import free_tcp_port
 
 from tests.waiting import wait_until
+
+pytestmark = pytest.mark.system
 
 
 def _reaped(launch: Launch) -> None:

@@ -105,6 +105,7 @@ def test_a_sensor_fault_calls_its_service_and_ends_when_the_sensor_is_back():
     assert not row_failed(row)
 
 
+@pytest.mark.system
 def test_a_kill_is_a_sigkill_and_ends_when_the_component_is_back_under_a_new_pid(monkeypatch):
     launch = FakeLaunch()
     monkeypatch.setattr(faults.os, "kill", launch.kill)

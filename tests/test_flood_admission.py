@@ -52,6 +52,7 @@ def _js(seq: int) -> bytes:
     )
 
 
+@pytest.mark.system
 def test_a_flood_on_the_key_is_dropped_before_decoding_and_the_wired_source_gets_through():
     session = _session()
     try:
@@ -100,6 +101,7 @@ def test_a_flood_on_the_key_is_dropped_before_decoding_and_the_wired_source_gets
         session.close()
 
 
+@pytest.mark.system
 def test_a_stale_or_future_stamp_is_rejected_at_the_port():
     session = _session()
     try:
@@ -182,6 +184,7 @@ print(held, (high - freed) >> 20, (high - rss_bytes()) >> 20)
 """
 
 
+@pytest.mark.system
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
 def test_freed_heap_is_held_for_the_next_message_and_trimmed_after_a_burst():
     """By default glibc gives a freed 6 MB block back at once (the next message faults its pages

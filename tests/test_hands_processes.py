@@ -7,11 +7,14 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 from shared_attention.interfaces.messages import GroundTruth, HeadPose
 from shared_attention.runtime.client import Client
 from shared_attention.runtime.launcher import Launch
 from shared_attention.sim.player import WorldPlayer
 from shared_attention.sim.world import load_scenario
+
+pytestmark = pytest.mark.system
 
 
 def test_mocap_client_publishes_the_hands_the_simulator_streams(tmp_path):

@@ -29,6 +29,8 @@ from shared_attention.sim.neck import NeckPlant
 
 from tests.waiting import wait_until
 
+pytestmark = pytest.mark.system
+
 KNOWLEDGE = load_knowledge("face_to_face")
 ROBOT = KNOWLEDGE.robot
 
@@ -106,6 +108,12 @@ class Rig:
         uv = aim.camera.project(transform_points(invert(T), np.asarray(p_world)))[0]
         return float(np.linalg.norm(uv - [319.5, 239.5]))
 
+    def at_rest(self, window_s: float = 0.2) -> bool:
+        """The plant moved less than 1e-7 rad over ``window_s``: its last creep has ended."""
+        q0 = self.q()
+        time.sleep(window_s)
+        return float(np.abs(self.q() - q0).max()) < 1e-7
+
     def close(self) -> None:
         self.stop.set()
         self.shell.stopping.set()
@@ -141,7 +149,7 @@ def test_follows_geo_head_target_and_centres_it_then_ignores_bad_ones(rig: Rig) 
         )
     )
     assert wait_until(lambda: rig.pixel_error(target) < 2.0, 5.0), rig.pixel_error(target)
-    time.sleep(1.0)  # the plant's last creep
+    wait_until(rig.at_rest, 3.0, "the plant's last creep to end")
     q0 = rig.q()
     # a NaN target (rejected at the port) and one at the camera (rejected by the codel)
     nan = encode(
@@ -189,7 +197,7 @@ def test_look_at_activity_reports_done_and_clamped(rig: Rig) -> None:
     assert st["status"] == "done" and st["result"]["clamped"]
     assert "outside the limits" in st["result"]["reason"]
     assert ROBOT.limits.contains(*rig.q(), tol=1e-9)
-    time.sleep(0.8)  # done means within tolerance: let the plant finish its last creep
+    wait_until(rig.at_rest, 3.0, "the plant's last creep to end (done means within tolerance)")
     q0 = rig.q()
     # refused at the call by the contract (types, finite values) ...
     for bad, words in (
@@ -217,10 +225,11 @@ def test_limits_stop_and_follow_services(rig: Rig) -> None:
         rig.call("limits", value={"velocity_rad_s": 9.0})
     with pytest.raises(RuntimeError, match=r"value\.speed=1\.0: unknown argument"):
         rig.call("limits", value={"speed": 1.0})
+    q_start = rig.q()
     rig.call("look_at", point=[0.8, 0.5, 0.8])
-    time.sleep(0.3)
+    wait_until(lambda: np.abs(rig.q() - q_start).max() > 0.02, 3.0, "the head to start towards the target")
     assert rig.call("stop")["mode"] == "hold"
-    time.sleep(0.6)
+    wait_until(rig.at_rest, 3.0, "the head to come to rest after stop")
     q_stop = rig.q()
     time.sleep(0.3)
     assert np.abs(rig.q() - q_stop).max() < 1e-4  # stopped, short of the target

@@ -28,6 +28,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.system
 def test_relay_delays_each_way_and_closes_both_sides():
     echo = socket.socket()
     echo.bind(("127.0.0.1", 0))

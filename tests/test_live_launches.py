@@ -10,6 +10,8 @@ import sys
 import pytest
 from shared_attention.runtime import live_launches as ll
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture
 def private(tmp_path, monkeypatch):

@@ -73,6 +73,7 @@ def _heads(tmp_path: Path, path: Path, markers: list[str], *extra: str) -> tuple
     return 0, pos, r.stderr
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("kind", ["vicon", "mac", "y_up_no_screen", "z_up_labelled_y"])
 def test_head_between_1_2_and_2_m_with_no_flag(tmp_path, kind):
     path, markers = {
@@ -94,6 +95,7 @@ def test_head_between_1_2_and_2_m_with_no_flag(tmp_path, kind):
     assert "outside [0.3, 2.5] m" not in err
 
 
+@pytest.mark.system
 def test_up_overrides_the_data(tmp_path):
     path = _y_up_without_screen(tmp_path / "yup.c3d")
     code, pos, err = _heads(tmp_path, path, VICON, "--up", "z")
@@ -112,6 +114,7 @@ def test_head_markers_alone_stand_above_1_m(tmp_path):
     assert not others and best == "y" and scores["y"] > 1.2
 
 
+@pytest.mark.system
 def test_truncated_copy_fails_and_says_how_many_frames(tmp_path):
     data = (DATA / "vicon_zerowire.c3d").read_bytes()
     cut = tmp_path / "cut.c3d"
@@ -146,6 +149,7 @@ def test_three_marker_set_asks_for_front_and_back(tmp_path, capsys):
     assert np.median(np.degrees(np.arccos(np.clip(gaze @ walk, -1, 1)))) < 10.0
 
 
+@pytest.mark.system
 def test_bad_c3d_in_the_component_is_one_line_exit_2_and_no_restart(tmp_path):
     from shared_attention.runtime.launcher import Launch
 

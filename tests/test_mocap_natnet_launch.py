@@ -14,6 +14,8 @@ from shared_attention.runtime.launcher import Launch
 from shared_attention.runtime.zenoh_session import free_tcp_port
 from shared_attention.scene.scenario import load_knowledge
 
+pytestmark = pytest.mark.system
+
 
 def _wait(predicate, timeout_s: float) -> bool:
     end = time.monotonic() + timeout_s

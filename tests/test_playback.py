@@ -1,6 +1,6 @@
 """Recording and playback: a short recorded session played twice gives the same attention events.
 
-``launch --record`` (run_once(record=True)) keeps the simulator's raw inputs in session.rrd; each
+``launch --record`` (the suite's ``recorded_session``) keeps the simulator's raw inputs in session.rrd; each
 play launches mocap_client, viman, geo and head_ctrl and republishes them at their recorded timing.
 What is deterministic (runtime/playback.py): the sequence of (person, kind, name) events exactly,
 and their stamps within two GEO periods (GEO assesses the latest head pose at 30 Hz, slower on a
@@ -137,14 +137,13 @@ def test_a_session_without_recorded_inputs_is_refused(tmp_path: Path):
         read_inputs(tmp_path / "empty.rrd")
 
 
+@pytest.mark.system
+@pytest.mark.slow
 @pytest.mark.timeout(400)
-def test_a_recorded_session_played_twice_gives_the_same_events(tmp_path: Path):
-    from shared_attention.evaluation.session import run_once
+def test_a_recorded_session_played_twice_gives_the_same_events(recorded_session, tmp_path: Path):
     from shared_attention.runtime.playback import play
 
-    rec = run_once("face_to_face", duration=10.5, out=tmp_path, record=True)  # the toolbox phase ends ~7.5 s
-    assert rec["reaped"] and rec["rrd"], rec
-    rrd = Path(rec["rrd"])
+    rrd = recorded_session["rrd"]  # launched with --record (conftest.py); the toolbox phase ends ~8.5 s
     inputs = read_inputs(rrd)
     ports = {r.port for r in inputs}
     assert ports == {"markers", "stereo", "joint_state"}, ports

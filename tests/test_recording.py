@@ -16,6 +16,7 @@ import pytest
 import rerun as rr
 from shared_attention.runtime.disk_guard import STOP_S, WARN_S, DiskGuard, verdict
 from shared_attention.runtime.recording import (
+    FLUSH_S,
     STOP_FILE,
     ImageRate,
     SegmentedRecording,
@@ -27,6 +28,8 @@ from shared_attention.runtime.recording import (
     rerun_cli,
     segment_dirs,
 )
+
+from tests.waiting import cli_start_s, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -71,6 +74,7 @@ def _log(stream: rr.RecordingStream, t0: int, n: int) -> None:
         stream.log("value", rr.Scalars(float(t0 + i)))
 
 
+@pytest.mark.system
 def test_segments_rotate_and_merge_into_session_files(tmp_path: Path):
     epoch = time.time_ns()
     rec = SegmentedRecording("probe", tmp_path, "rec-1", epoch_ns=epoch, segment_s=600.0)
@@ -95,6 +99,7 @@ def columns(path: Path) -> set[str]:
     return set(rr.chunk.RrdReader(str(path)).stream().collect().reader(index="log_time").to_arrow_table().column_names)
 
 
+@pytest.mark.system
 def test_every_segment_starts_with_the_statics_logged_once(tmp_path: Path):
     epoch = time.time_ns()
     rec = SegmentedRecording("probe", tmp_path, "rec-s", epoch_ns=epoch, segment_s=600.0)
@@ -114,6 +119,7 @@ def test_every_segment_starts_with_the_statics_logged_once(tmp_path: Path):
         assert rows(f, "/value") == 5
 
 
+@pytest.mark.system
 def test_one_segment_is_session_rrd_and_parts_can_be_kept(tmp_path: Path):
     rec = SegmentedRecording("probe", tmp_path, "rec-2")
     _log(rec.stream, 0, 40)
@@ -126,6 +132,7 @@ def test_one_segment_is_session_rrd_and_parts_can_be_kept(tmp_path: Path):
     assert not needs_recovery(tmp_path)  # finished: the kept parts are not merged again
 
 
+@pytest.mark.system
 def test_the_stop_file_stops_recording_not_the_process(tmp_path: Path):
     rec = SegmentedRecording("probe", tmp_path, "rec-3")
     swapped = []
@@ -165,6 +172,7 @@ time.sleep(60)
 """
 
 
+@pytest.mark.system
 @pytest.mark.timeout(30)
 def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: Path):
     run_dir = tmp_path / "run"
@@ -202,10 +210,13 @@ def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: 
     verify(run_dir / "session.rrd")
     assert rows(run_dir / "session.rrd", "/probe/value") >= 100  # at least the first second and a half
     assert not needs_recovery(run_dir) and not segment_dirs(run_dir)
-    assert merge_s < 10.0, f"the merge took {merge_s:.1f} s"
-    assert time.monotonic() - t0 < 25.0  # ~5 s on a quiet machine: start, 2.5 s of recording, kill, merge
+    start_s = cli_start_s()  # the merge and the launcher are each a fresh interpreter
+    assert merge_s - start_s < 10.0, f"the merge took {merge_s:.1f} s, {start_s:.1f} s of it the CLI's start"
+    # ~5 s on a quiet machine: start, 2.5 s of recording, kill, merge
+    assert time.monotonic() - t0 - 2 * start_s < 25.0
 
 
+@pytest.mark.system
 def test_merge_of_a_directory_without_a_recording_says_so(tmp_path: Path):
     proc = subprocess.run(
         [sys.executable, "-m", "shared_attention.cli", "merge", str(tmp_path)],
@@ -229,6 +240,7 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text()
 
 
+@pytest.mark.system
 @pytest.mark.timeout(60)
 def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
     from shared_attention.runtime.launcher import Launch
@@ -238,24 +250,26 @@ def test_a_full_disk_stops_the_recording_and_not_the_component(tmp_path: Path):
     )
     try:
         lc.start(timeout_s=30)
-        time.sleep(2.5)
+        log = lc.run_dir / "logs" / "probe.log"
+        time.sleep(FLUSH_S + 0.5)  # two seconds of rows at least before the disk fills (checked below)
         lc.disk.free = lambda p: int(lc.disk.budget * 60)  # one minute of recording left
         lc._check_disk()
         assert (lc.run_dir / "rrd" / STOP_FILE).exists()
         events = (lc.run_dir / "events.jsonl").read_text()
         assert '"disk_stopped"' in events
-        time.sleep(3.0)  # the probe reads the STOP file at its next flush (2 s)
+        # the probe reads the STOP file at its next flush (FLUSH_S)
+        wait_until(lambda: "recording stopped" in log.read_text(), 3 * FLUSH_S, "the probe to stop its recording")
         part = next((lc.run_dir / "rrd").glob("seg-*/probe-*.rrd"))
         size = part.stat().st_size
-        time.sleep(3.0)
+        time.sleep(FLUSH_S + 0.5)  # a whole flush period: nothing more may reach the file
         assert part.stat().st_size == size, "still recording"
         assert "probe" in lc.alive and lc.children["probe"].proc.poll() is None  # still running
-        assert "recording stopped" in (lc.run_dir / "logs" / "probe.log").read_text()
     finally:
         rrd = lc.stop()
     assert rrd is not None and rows(rrd, "/probe/value") >= 200
 
 
+@pytest.mark.system
 def test_scalar_plots_go_out_as_columns_with_their_stamps(tmp_path: Path):
     from shared_attention.runtime.rerun_scalars import ScalarColumns
 

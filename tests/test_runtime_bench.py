@@ -8,6 +8,7 @@ import pytest
 from shared_attention.bench.runtime import main
 
 
+@pytest.mark.system
 def test_runtime_bench_prints_a_table_and_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert (

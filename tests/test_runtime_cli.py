@@ -44,6 +44,7 @@ def _cli(*args: str, router: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.system
 def test_ps_and_call_against_a_live_component(tmp_path):
     with Launch(
         ["echo"], tmp_path / "run", spec={"echo": "shared_attention.bench.echo:Echo"}, record_rrd=False, quiet=True

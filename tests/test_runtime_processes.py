@@ -16,12 +16,14 @@ from shared_attention.runtime.launcher import Launch
 
 from tests.waiting import wait_until
 
+pytestmark = pytest.mark.system
+
 ECHO = "shared_attention.bench.echo:Echo"
 
 
-@pytest.fixture
-def launch(tmp_path):
-    lc = Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True)
+def _launched(run_dir):
+    """One echo component; after the tests: stopped, and every process of it gone."""
+    lc = Launch(["echo"], run_dir, spec={"echo": ECHO}, record_rrd=False, quiet=True)
     lc.start(timeout_s=30)
     try:
         yield lc
@@ -31,8 +33,27 @@ def launch(tmp_path):
         assert pids and not any(_pid_alive(pid) for pid in pids)
 
 
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    """One launch for the tests that only talk to the component (its ports, services, activities)."""
+    yield from _launched(tmp_path_factory.mktemp("echo") / "run")
+
+
+@pytest.fixture(scope="module")
+def client(shared):
+    c = Client(shared.router)
+    yield c
+    c.close()
+
+
 @pytest.fixture
-def client(launch):
+def launch(tmp_path):
+    """A launch of the test's own, for the tests that kill its component."""
+    yield from _launched(tmp_path / "run")
+
+
+@pytest.fixture
+def own_client(launch):
     c = Client(launch.router)
     yield c
     c.close()
@@ -57,7 +78,7 @@ def _ping(i: float) -> JointState:
     return JointState(stamp_ns=T0_NS + int(i), names=["pan"], position_rad=[i], velocity_rad_s=[0.0])
 
 
-def test_pub_sub_round_trip(launch, client):
+def test_pub_sub_round_trip(client):
     got = client.collect("echo", "pong", JointState)
     time.sleep(0.3)
     for i in range(20):
@@ -68,10 +89,12 @@ def test_pub_sub_round_trip(launch, client):
     assert got[1].seq == got[0].seq + 1
 
 
-def test_services_results_and_typed_errors(launch, client):
+def test_services_results_and_typed_errors(client):
     assert client.call("echo", "add", {"a": 2, "b": 3.5}) == 5.5
+    gain = client.call("echo", "gain")
     assert client.call("echo", "gain", {"value": 2.0}) == 2.0
     assert client.call("echo", "gain") == 2.0
+    assert client.call("echo", "gain", {"value": gain}) == gain  # as the other tests of the launch expect
     with pytest.raises(ServiceCallError) as e:
         client.call("echo", "gain", {"value": -1})
     assert e.value.kind == "invalid" and "value=-1: is at or below 0" in e.value.message
@@ -81,7 +104,7 @@ def test_services_results_and_typed_errors(launch, client):
     assert "component echo" in client.call("echo", "describe")
 
 
-def test_activity_runs_and_is_interrupted(launch, client):
+def test_activity_runs_and_is_interrupted(client):
     act = client.call("echo", "count", {"n": 5, "step_s": 0.01})
     done = client.wait_activity("echo", act["activity_id"])
     assert done["status"] == "done" and done["result"] == 5
@@ -91,7 +114,7 @@ def test_activity_runs_and_is_interrupted(launch, client):
     assert st["status"] == "interrupted" and 0 < st["result"] < 100000
 
 
-def test_periodic_task_and_state_port(launch, client):
+def test_periodic_task_and_state_port(shared, client):
     def tick_of(st):
         return next(t for t in st.tasks if t.name == "tick")
 
@@ -99,10 +122,10 @@ def test_periodic_task_and_state_port(launch, client):
     st = client.state("echo")
     tick = tick_of(st)
     assert tick.period_s == 0.01 and abs(tick.mean_period_s - 0.01) < 0.005
-    assert st.pid in launch.pids().values()
+    assert st.pid in shared.pids().values()
 
 
-def test_malformed_payloads_are_counted_and_survived(launch, client):
+def test_malformed_payloads_are_counted_and_survived(client):
     got = client.collect("echo", "pong", JointState)
     time.sleep(0.3)
     key = keys.port_key("driver", "ping")
@@ -146,10 +169,10 @@ def test_clean_shutdown_leaves_no_process(tmp_path):
     assert '"started"' in events and '"stopped"' in events
 
 
-def test_kill9_is_seen_and_restarted(launch, client):
+def test_kill9_is_seen_and_restarted(launch, own_client):
     pid = launch.pids()["echo"]
     lost = []
-    sub = client.session.liveliness().declare_subscriber(
+    sub = own_client.session.liveliness().declare_subscriber(
         keys.alive_key("echo"), lambda s: lost.append(s.kind), history=False
     )
     try:
@@ -157,8 +180,8 @@ def test_kill9_is_seen_and_restarted(launch, client):
         os.kill(pid, signal.SIGKILL)
         assert wait_until(lambda: any(str(k).endswith("DELETE") for k in lost), 3.0)
         assert time.monotonic() - t0 < 3.0
-        assert wait_until(lambda: "echo" in client.alive() and launch.pids().get("echo", pid) != pid, 10.0)
-        assert client.call("echo", "add", {"a": 1, "b": 1}) == 2
+        assert wait_until(lambda: "echo" in own_client.alive() and launch.pids().get("echo", pid) != pid, 10.0)
+        assert own_client.call("echo", "add", {"a": 1, "b": 1}) == 2
     finally:
         sub.undeclare()
 
@@ -175,7 +198,7 @@ def _policies_of_threads(pid: int) -> set[int]:
     return {os.sched_getscheduler(int(tid)) for tid in os.listdir(f"/proc/{pid}/task")}
 
 
-def test_warm_spares_wait_at_low_priority_and_a_promoted_one_gets_it_back(launch, client):
+def test_warm_spares_wait_at_low_priority_and_a_promoted_one_gets_it_back(launch, own_client):
     from shared_attention.runtime.priority import (
         LOOP_NICENESS,
         SPARE_NICENESS,
@@ -194,7 +217,7 @@ def test_warm_spares_wait_at_low_priority_and_a_promoted_one_gets_it_back(launch
     assert launch.niceness == (max(-20, own + LOOP_NICENESS) if can_set_niceness(own + LOOP_NICENESS) else own)
     assert _niceness_of_threads(launch.pids()["echo"]) == {launch.niceness}  # the loop's, above the default
     os.kill(launch.pids()["echo"], signal.SIGKILL)
-    assert wait_until(lambda: launch.pids().get("echo") == spare.pid and "echo" in client.alive(), 10.0)
+    assert wait_until(lambda: launch.pids().get("echo") == spare.pid and "echo" in own_client.alive(), 10.0)
     assert _niceness_of_threads(spare.pid) == {launch.niceness}
     assert _policies_of_threads(spare.pid) == {os.SCHED_OTHER}
-    assert client.call("echo", "add", {"a": 2, "b": 3}) == 5
+    assert own_client.call("echo", "add", {"a": 2, "b": 3}) == 5

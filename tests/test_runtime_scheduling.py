@@ -122,6 +122,7 @@ def test_a_periodic_triggered_task_still_runs_when_its_triggers_stop():
     assert 3 <= len(starts) <= 15
 
 
+@pytest.mark.system
 def test_set_niceness_renices_every_thread_of_a_process():
     code = (
         "import threading, time\n[threading.Thread(target=time.sleep, args=(30,)).start() for _ in range(3)]\n"

@@ -156,6 +156,7 @@ def unix_listening(pid: int) -> set[str]:
     return out
 
 
+@pytest.mark.system
 def test_echo_component_binds_only_loopback(tmp_path):
     with Launch(["echo"], tmp_path / "run", spec={"echo": ECHO}, record_rrd=False, quiet=True) as lc:
         bound = _check_launch(lc)
@@ -168,6 +169,7 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.system
 def test_the_whole_system_binds_only_loopback(tmp_path):
     """All real components, with the motion capture over NatNet (UDP) instead of Zenoh."""
     from shared_attention.runtime.registry import LAUNCH_ORDER
@@ -181,9 +183,9 @@ def test_the_whole_system_binds_only_loopback(tmp_path):
     try:
         # five processes importing pyrender, apriltags and rerun at once: slow on a loaded 2-core machine
         lc.start(timeout_s=float(os.environ.get("SA_TEST_SYSTEM_START_S", "40")))
-    except Exception as e:  # the real components are others' work in progress
+    except Exception as e:  # a system that does not start proves nothing about its sockets: a failure
         lc.stop()
-        pytest.skip(f"the real components did not start cleanly: {e}")
+        pytest.fail(f"the real components did not start: {e}")
     try:
         mocap = lc.pids()["mocap_client"]
         deadline = time.monotonic() + 15.0  # the NatNet source binds its sockets in its own task

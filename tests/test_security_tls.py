@@ -30,10 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 DEPLOY = ROOT / "deploy"
 CLIENT_TIMEOUT_S = 40
 
-pytestmark = pytest.mark.skipif(
-    shutil.which("openssl") is None or shutil.which("bash") is None,
-    reason="deploy/make_certs.sh needs bash and openssl",
-)
+pytestmark = [
+    pytest.mark.system,
+    pytest.mark.skipif(
+        shutil.which("openssl") is None or shutil.which("bash") is None,
+        reason="deploy/make_certs.sh needs bash and openssl",
+    ),
+]
 
 
 def make_certs(out: Path, *clients: str) -> Path:

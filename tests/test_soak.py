@@ -65,6 +65,8 @@ def test_failures_name_what_missed_its_goal():
     assert any("disk rate" in x for x in f) and any("window 1" in x for x in f) and "1 restarts" in f
 
 
+@pytest.mark.slow
+@pytest.mark.system
 @pytest.mark.timeout(90)
 def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: Path):
     r = run_soak(

@@ -12,6 +12,8 @@ import sys
 import threading
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 WAITER = """
@@ -27,6 +29,7 @@ print("stopped", flush=True)
 """
 
 
+@pytest.mark.system
 def test_a_storm_of_signals_always_stops_the_waiting_process() -> None:
     hung = 0
     for _ in range(15):

@@ -9,6 +9,7 @@ import rerun as rr
 from shared_attention.runtime.viewer import start_viewer
 
 
+@pytest.mark.system
 def test_web_viewer_serves_and_accepts_a_stream():
     v = start_viewer("web")
     try:

@@ -91,6 +91,7 @@ def test_a_launcher_stopped_by_a_signal_leaves_no_web_viewer(tmp_path, sig):
             os.kill(pid, signal.SIGKILL)
 
 
+@pytest.mark.system
 def test_stop_group_ends_a_wrapper_and_its_child():
     """What the ``rerun`` wrapper does (runs the binary as its child), ended as one group."""
     mark = uuid.uuid4().hex

@@ -47,6 +47,7 @@ def test_decimated_size_follows_the_library() -> None:
     assert decimated_size(640, 480, 1) == (640, 480)
 
 
+@pytest.mark.system
 def test_every_decimate_from_1_to_1000_ends_without_a_crash(tmp_path) -> None:
     tiny = tmp_path / "tiny.png"
     cv2.imwrite(str(tiny), np.full((8, 8), 200, np.uint8))
@@ -76,6 +77,7 @@ print(json.dumps(out))
     assert [ids for d, p, _, ids in rows if p == str(photo) and d == 1] == [[0]]
 
 
+@pytest.mark.system
 def test_closed_pipe_is_quiet() -> None:
     cmd = (
         f"{sys.executable} -m modules.viman.cli detect {' '.join(map(str, PHOTOS))} | head -1; exit ${{PIPESTATUS[0]}}"
