@@ -121,7 +121,8 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     lines = [f"pid {pid}: {cmd}" for pid, cmd in sorted(left.items())]
     if reporter is not None:
-        reporter.write_sep("=", f"{len(left)} processes started by the suite are still running", red=True)
+        reporter.write("\n")
+        reporter.write_sep("=", f"still running, started by the suite: {len(left)}", red=True)
         for line in lines:
             reporter.write_line(line)
     else:

@@ -25,6 +25,8 @@ from tests.waiting import cli_start_s, wait_until
 ECHO = "shared_attention.bench.echo:Echo"
 ROOT = Path(__file__).resolve().parents[1]
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture
 def private(monkeypatch):
@@ -109,8 +111,6 @@ SECOND_LAUNCH = """
 import sys, time
 from pathlib import Path
 from shared_attention.runtime.launcher import Launch
-
-pytestmark = pytest.mark.system
 lc = Launch(["echo"], Path(sys.argv[1]), spec={"echo": "shared_attention.bench.echo:Echo"},
             record_rrd=False, quiet=True)
 lc.start(timeout_s=30)
