@@ -52,6 +52,10 @@ BENCHES: dict[str, tuple[str, str]] = {
         "shared_attention.bench.cpu_share",
         "Where the processor goes in a running session, per component and thread.",
     ),
+    "bill": (
+        "shared_attention.bench.bill",
+        "The product's processor and memory bill per component (all but sim), beside its goal.",
+    ),
     "sim_timeline": (
         "shared_attention.bench.sim_timeline",
         "The simulator's world state over a day's timeline: the cost of a state call.",
