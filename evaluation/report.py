@@ -351,6 +351,28 @@ JOBS: tuple[Job, ...] = (
             C("latency_p95_ms", "window latency p95 {} ms", ".1f"),
         ),
     ),
+    Job(
+        "bill",
+        "Processor bill",
+        ("bench", "bill"),
+        (),
+        ("--scenarios", "face_to_face", "--settle", "15", "--duration", "10"),
+        (
+            C("scenario", "scenario"),
+            C("product_cpu_pct", "product % of a core", ".1f"),
+            C("launcher_cpu_pct", "launcher %", ".1f"),
+            C("head_ctrl_cpu_pct", "head_ctrl %", ".1f"),
+            C("product_pss_mb", "PSS MB (spares incl.)", ".0f"),
+            C("mocap_frames_s", "mocap frames/s", ".0f"),
+            C("geo_decisions_s", "GEO decisions/s", ".1f"),
+            C("viman_images_s", "ViMan images/s", ".1f"),
+        ),
+        timeout_s=900.0,
+        quick_timeout_s=240.0,
+        what="what the product (every component but the simulator, the launcher included) takes of the machine",
+        rows=plain_rows,
+        headline=(C("product_cpu_pct", "product {} % of a core", ".0f"), C("product_pss_mb", "PSS {} MB", ".0f")),
+    ),
 )
 JOB_NAMES = tuple(j.name for j in JOBS)
 

@@ -90,6 +90,7 @@ KEEP = (
     "interactions",
     "latency_samples_ms",
     "attention_timeline",
+    "bill",
 )
 #: the scores that are each person's own (the rest of a row is the session's)
 PER_PERSON = (

@@ -29,6 +29,7 @@ from shared_attention.evaluation.run_series import run_series
 from shared_attention.evaluation.scoring import score
 from shared_attention.evaluation.scoring_record import save_record
 from shared_attention.runtime.launcher import LaunchCancelled, LaunchError
+from shared_attention.runtime.proc_stats import bill, sample_launch
 from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from shared_attention.runtime.registry import LAUNCH_ORDER
 from shared_attention.runtime.session import (
@@ -116,9 +117,12 @@ def run_once(
             f"running {duration:g} s of scenario time"
         )
         monitor = Monitor(live.client, live.clock)
+        paid_from = sample_launch(live.launch, live.client)
         made = watch_until_end(live, monitor, scenario_path, duration, stop, say if progress else None)
+        paid_to = sample_launch(live.launch, live.client)
         save_record(monitor.rec, run_dir)
         summary = session_summary(live, monitor, scenario_path)
+        summary["bill"] = bill(paid_from, paid_to)  # the launcher's share includes this process's monitor
         if before_end is not None and not stop.is_set():
             summary.update(before_end(live))
         if made:

@@ -9,7 +9,10 @@ share of it) and dropped, and each component's processor share over the window i
 ``merge``: the recording merges it ran), with each component's busiest threads, and the
 machine's own account (``/proc/stat``: busy, iowait, steal by the hypervisor, and ``others``: busy
 time that is none of the session's), so a latency that drifts points at the component whose work
-grows, or at whatever outside the session took the cores. At the end, per
+grows, or at whatever outside the session took the cores. Each window also has the launch's
+``bill`` (runtime/proc_stats.py: per component % of one core, wake-ups a second, PSS with the warm
+spares apart, processor time per in-port message; its ``launcher`` is this process, the scoring
+monitor included). At the end, per
 component: RSS at start and end and the least-squares slope (MB/h) of the samples after
 ``--warmup``; the recording's disk rate (MB/s: the recording files of the run over its duration);
 restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, ``DISK_GOAL_MB_S``,
@@ -29,6 +32,7 @@ import yaml
 from shared_attention.evaluation.latency import stage_latencies_ms
 from shared_attention.evaluation.monitor import Monitor
 from shared_attention.evaluation.scoring import score
+from shared_attention.runtime.proc_stats import bill, sample_launch
 from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
 from shared_attention.runtime.session import LiveSession, new_run_dir, recording_args
 from shared_attention.runtime.stop_signals import stop_on_signals
@@ -214,6 +218,7 @@ def window_row(
     cpu_pct: dict | None = None,
     machine_pct: dict | None = None,
     threads_pct: dict | None = None,
+    window_bill: dict | None = None,
 ) -> dict:
     s = {**score(rec), **stage_latencies_ms(rec)}
     return {
@@ -230,6 +235,7 @@ def window_row(
         "cpu_pct": cpu_pct or {},
         "machine_pct": machine_pct or {},
         "threads_pct": threads_pct or {},
+        "bill": window_bill or {},
     }
 
 
@@ -299,6 +305,7 @@ def run_soak(
         names = list(live.launch.children)
         t_win, next_sample, restarts_before = 0.0, 0.0, 0
         cpu_before = CpuReading.now(live.launch.pids())
+        bill_before = sample_launch(live.launch, live.client)
         while not stop.is_set():
             t = live.elapsed_s()
             if t >= next_sample:
@@ -313,7 +320,11 @@ def run_soak(
                 cpu_now = CpuReading.now(live.launch.pids())
                 shares = cpu_now.shares(cpu_before, live.clock.wall_s(t - t_win))
                 cpu_before = cpu_now
-                windows.append(window_row(len(windows), t_win, t, monitor.take(), restarts - restarts_before, *shares))
+                bill_now = sample_launch(live.launch, live.client)
+                paid = bill(bill_before, bill_now)
+                bill_before = bill_now
+                rows = (len(windows), t_win, t, monitor.take(), restarts - restarts_before, *shares)
+                windows.append(window_row(*rows, window_bill=paid))
                 restarts_before, t_win = restarts, t
                 w = windows[-1]
                 say(
@@ -413,6 +424,13 @@ def format_report(r: dict) -> str:
             f"{_fmt(w['latency_p95_ms'], '.1f'):>12}{_fmt(w.get('head_pose_latency_p95_ms'), '.1f'):>13}"
             f"{w['restarts']:>10}  {cpu}"
         )
+        b = w.get("bill") or {}
+        if b:
+            wake = ", ".join(f"{n} {v:.0f}" for n, v in sorted(b["wakeups_per_s"].items()))
+            lines.append(
+                f"{'':>6}  bill: product {b['product_cpu_pct']:.0f} % of a core, PSS {b['product_pss_mb']:.0f} MB "
+                f"(spares included); wake-ups/s {wake}"
+            )
     lines.append("[soak] PASS" if not r["failures"] else "[soak] FAIL: " + "; ".join(r["failures"]))
     return "\n".join(lines)
 

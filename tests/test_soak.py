@@ -91,6 +91,9 @@ def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: 
         assert set(w["threads_pct"]) == {*r["components"], "launcher"} and w["threads_pct"]["geo"], w
         assert 0.0 < w["cpu_pct"]["geo"] < 200.0 and 0.0 < w["cpu_pct"]["sim"] < 200.0, w
         assert 0.0 < w["head_pose_latency_p95_ms"] <= w["latency_p95_ms"], w
+        b = w["bill"]  # the launch's bill: every component, the spares apart, sim outside the product
+        assert b["cpu_pct"]["geo"] > 0.0 and b["wakeups_per_s"]["geo"] > 0.0 and b["spares"], b
+        assert b["product_pss_mb"] > sum(v for n, v in b["pss_mb"].items() if n != "sim"), b
     head = r["components"]["head_ctrl"]
     assert head["samples"] >= 5 and head["slope_mb_h"] is not None
     # 20 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
