@@ -6,8 +6,9 @@ Each scenario is launched (its timeline repeated so that it outlasts the window)
 from /proc at the start and the end of ``--duration`` seconds (runtime/proc_stats.py): % of one
 core, wake-ups a second (voluntary context switches), PSS (MB), each warm spare apart, and each
 component's processor time per message of each in port. The product is everything but the
-simulator, which a real robot replaces: the components, their spares and the launcher (this
-process: the router, the supervision, the recording's merges; no scoring runs in it). Beside the
+simulator, which a real robot replaces: the components and the launcher (this process: the
+router, the supervision, the recording's merges; no scoring runs in it), and in its PSS their
+warm spares (whose processor time, a start-up cost at the idle priority, is listed apart). Beside the
 bill, the rates that a cut must keep (mocap frames, GEO's decisions per person, ViMan's images per
 camera), so that a cut that saves work by doing less of it is seen.
 """
@@ -108,6 +109,7 @@ def scenario_row(scenario: str, persons: int, b: dict, recording: str = "default
         "head_ctrl_cpu_pct": keep["cpu_pct"].get("head_ctrl"),
         "merge_cpu_pct": b["merge_cpu_pct"],
         "product_pss_mb": b["product_pss_mb"],
+        "spares_cpu_pct": b["spares_cpu_pct"],
         "spares": {n: v for n, v in b["spares"].items() if n != "sim"},
         "cpu_us_per_msg": b["cpu_us_per_msg"],
         "threads": {n: v for n, v in b["threads"].items() if n != "sim"},
@@ -147,6 +149,7 @@ def format_row(row: dict) -> str:
         lines.append(f"  {n + ' (warm spare)':<34}{s['cpu_pct']:>8.1f}{s['wakeups_per_s']:>12.0f}{pss:>9}")
     goal = product_goal_pct(row["persons"])
     lines.append(f"  {'the product':<34}{row['product_cpu_pct']:>8.1f}{'':>12}{row['product_pss_mb']:>9.0f}")
+    lines.append(f"  (% of a core without the spares: theirs {row['spares_cpu_pct']:.1f} %; PSS with them)")
     lines.append(f"  goal: product <= {goal:g} %, PSS <= {PSS_GOAL_MB:g} MB, launcher and head_ctrl <= 3 %")
     for n, o in row["outside_product"].items():
         if o["cpu_pct"] is not None:

@@ -180,9 +180,11 @@ def sample_launch(launch, client=None, mono_s: float | None = None, proc: Path =
 def bill(before: LaunchSample, after: LaunchSample) -> dict:
     """The launch's bill over the window between two samples (a process restarted in between is
     left out of it): per process % of one core, wake-ups a second and PSS (MB), the warm spares
-    apart; the product's totals (everything but ``NOT_PRODUCT`` and their spares, the launcher and
-    the spares included); each port's messages a second, and each component's processor time per
-    message of each of its in ports (µs: all of the component's time over that port's messages)."""
+    apart; the product's totals (everything but ``NOT_PRODUCT`` and their spares, the launcher
+    included): its processor share without the spares (``spares_cpu_pct``: theirs, a start-up cost
+    taken at the idle priority, nothing once they are warm), its PSS with them; each port's
+    messages a second, and each component's processor time per message of each of its in ports
+    (µs: all of the component's time over that port's messages)."""
     wall_s = after.mono_s - before.mono_s
     if not wall_s > 0:
         raise ValueError(f"the second sample must come after the first (window {wall_s} s)")
@@ -193,7 +195,8 @@ def bill(before: LaunchSample, after: LaunchSample) -> dict:
             used[name] = usage(b, a, wall_s)
     main = {n: u for n, u in used.items() if not n.endswith(SPARE_SUFFIX)}
     spares = {n.removesuffix(SPARE_SUFFIX): u for n, u in used.items() if n.endswith(SPARE_SUFFIX)}
-    product = [u for n, u in [*main.items(), *spares.items()] if n not in NOT_PRODUCT]
+    product = [u for n, u in main.items() if n not in NOT_PRODUCT]
+    product_spares = [u for n, u in spares.items() if n not in NOT_PRODUCT]
     merge_pct = 0.0
     if "launcher" in used:  # the merges ran as the launcher's children: its work, counted apart
         merge_pct = 100.0 * (after.procs["launcher"].child_ticks - before.procs["launcher"].child_ticks)
@@ -218,7 +221,8 @@ def bill(before: LaunchSample, after: LaunchSample) -> dict:
     return {
         "window_s": round(wall_s, 2),
         "product_cpu_pct": round(sum(u.cpu_pct for u in product) + merge_pct, 1),
-        "product_pss_mb": round(sum(u.pss_mb or 0.0 for u in product), 1),
+        "product_pss_mb": round(sum(u.pss_mb or 0.0 for u in [*product, *product_spares]), 1),
+        "spares_cpu_pct": round(sum(u.cpu_pct for u in product_spares), 1),
         "cpu_pct": {n: round(u.cpu_pct, 1) for n, u in main.items()},
         "merge_cpu_pct": round(merge_pct, 1),
         "wakeups_per_s": {n: round(u.wakeups_per_s, 1) for n, u in main.items()},

@@ -108,7 +108,7 @@ def _proc(pid: int, cpu_s: float, child_s: float = 0.0, pss_mb: float = 100.0, s
     )
 
 
-def test_bill_totals_the_product_without_sim_with_spares_launcher_and_merges():
+def test_bill_totals_the_product_without_sim_with_the_launcher_and_merges_spares_apart():
     before = LaunchSample(
         0.0,
         {
@@ -134,7 +134,8 @@ def test_bill_totals_the_product_without_sim_with_spares_launcher_and_merges():
         {"geo": {"in": {"head_pose": 1000, "objects": 0}, "out": {"attention": 300}}},
     )
     b = bill(before, after)
-    assert b["product_cpu_pct"] == pytest.approx(5.0 + 2.0 + 20.0 + 1.0)
+    assert b["product_cpu_pct"] == pytest.approx(5.0 + 2.0 + 20.0)  # the spares' apart
+    assert b["spares_cpu_pct"] == pytest.approx(1.0)
     assert b["merge_cpu_pct"] == pytest.approx(2.0)
     assert b["product_pss_mb"] == pytest.approx(50.0 + 200.0 + 90.0, abs=0.1)
     assert b["cpu_pct"] == {"launcher": 5.0, "sim": 40.0, "geo": 20.0}
