@@ -36,6 +36,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "soak": ("shared_attention.evaluation.soak", "Run one long session and watch it for drift."),
     "tags": ("shared_attention.modules.viman.cli", "AprilTag tools: detect tags in image files, offline."),
+    "faces": ("shared_attention.modules.face_tracker.cli", "Face tools: head poses in photos or videos."),
     "mocap": ("shared_attention.modules.mocap_client.cli", "Motion-capture tools: head poses from a C3D recording."),
     "bench": ("shared_attention.bench.cli", "Run one benchmark by name."),
     "check": (
