@@ -31,7 +31,7 @@ MIN_FACE_PX = 20.0
 #: an estimate's orientation error above this makes it stale
 MAX_ERR_DEG = 20.0
 #: head axes of a face that looks straight into the camera, as columns in the optical frame
-R_CAMERA_FRONTAL = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]]).T
+R_CAMERA_FRONTAL = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
 SHAPE_M = np.asarray(SHAPE_MM, float) / 1e3
 MIRROR_INDEX = np.asarray(MIRROR, int)
 
