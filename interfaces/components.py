@@ -80,7 +80,12 @@ SIM = Component(
     doc="world simulator: the true scene, the scripted person, the robot's cameras, mocap and neck",
     inputs=(InPort("joint_command", JointCommand, "head_ctrl/joint_command", rate_hz=100),),
     outputs=(
-        OutPort("stereo", StereoImages, rate_hz=15, doc="left and right camera images with calibration"),
+        OutPort(
+            "stereo",
+            StereoImages,
+            rate_hz=15,
+            doc="left and right camera images with calibration (rendered only while subscribed)",
+        ),
         OutPort("markers", MarkerFrame, rate_hz=120, doc="cap markers, unlabelled, shuffled"),
         OutPort("joint_state", JointState, rate_hz=100, doc="measured neck joints"),
         OutPort("ground_truth", GroundTruth, rate_hz=12, doc="for evaluation only"),
@@ -500,10 +505,17 @@ HEAD_CTRL = Component(
             throws=(Throw("invalid", "a limit wider than the hardware's, or a range the head is outside of"),),
         ),
     ),
-    tasks=(Task("control", 0.01, doc="plan minimum-jerk motion and publish joint commands"),),
+    tasks=(
+        Task(
+            "control",
+            0.01,
+            doc="plan minimum-jerk motion and publish joint commands; once the neck has settled, only "
+            "every 0.1 s (the hold command) until an input or a service call wakes it",
+        ),
+    ),
     params=(
         Arg("view", Str(), "view", doc="what to centre the target in: 'view' (stereo midpoint) or a camera"),
-        Arg("rr_every", Int(ge=0), 10, doc="log the joints to rerun every Nth control tick (0: never; 10: 10 Hz)"),
+        Arg("rr_every", Int(ge=0), 10, doc="log the joints to rerun every N control periods (0: never; 10: 10 Hz)"),
         Arg("tolerance_deg", TOLERANCE_DEG, 0.2, doc="look_at is done below this gaze error"),
         Arg(
             "follow_person",

@@ -4,7 +4,9 @@ is left running.
 
 Markers (registered in pyproject.toml): ``system`` on every test that starts processes or a Zenoh
 session (``pytest -m "not system"`` is the unit suite), ``slow`` on the few that run a scenario's
-timeline for tens of seconds.
+timeline for tens of seconds. The suite runs on two workers (pytest-xdist, ``--dist loadgroup``,
+set in pyproject.toml; ``-n 0`` runs it in this process): the system tests are grouped so that a
+module's shared launch is made once and no two whole systems run at the same time.
 """
 
 from __future__ import annotations
@@ -107,31 +109,53 @@ def _run_folders(config: pytest.Config) -> list[bytes]:
     return [str(base).encode()] if base is not None else []
 
 
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    """Fail the run when a process it started is still there (and end those processes)."""
-    if not sys.platform.startswith("linux"):
-        return
+_LEFT_IN_WORKERS: list[str] = []
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error) -> None:
+    """pytest-xdist's controller: what a worker found left (its ``workeroutput``)."""
+    _LEFT_IN_WORKERS.extend(getattr(node, "workeroutput", {}).get("leftovers", []))
+
+
+def _left_by_this_process(config: pytest.Config) -> list[str]:
+    """The processes this pytest process started and left, ended once named."""
     mark = f"{SUITE_MARK_VAR}={SUITE_MARK}".encode()
-    folders = _run_folders(session.config)
+    folders = _run_folders(config)
     end = time.monotonic() + LEFTOVER_GRACE_S
     while (left := leftovers(proc_table(), _BEFORE, os.getpid(), mark, folders)) and time.monotonic() < end:
         time.sleep(0.2)
-    if not left:
-        return
-    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
-    lines = [f"pid {pid}: {cmd}" for pid, cmd in sorted(left.items())]
-    if reporter is not None:
-        reporter.write("\n")
-        reporter.write_sep("=", f"still running, started by the suite: {len(left)}", red=True)
-        for line in lines:
-            reporter.write_line(line)
-    else:
-        print("\n".join(["processes started by the suite are still running:", *lines]), file=sys.stderr)
     for pid in left:
         try:
             os.kill(pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+    return [f"pid {pid}: {cmd}" for pid, cmd in sorted(left.items())]
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """Fail the run when a process it started is still there (and end those processes). Under
+    pytest-xdist each worker checks its own and hands the list to the controller, which fails."""
+    if not sys.platform.startswith("linux"):
+        return
+    config = session.config
+    if config.pluginmanager.has_plugin("dsession"):  # the controller: it starts only its workers
+        lines = list(_LEFT_IN_WORKERS)
+    else:
+        lines = _left_by_this_process(config)
+        if hasattr(config, "workeroutput"):
+            config.workeroutput["leftovers"] = lines
+            return
+    if not lines:
+        return
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write("\n")
+        reporter.write_sep("=", f"still running, started by the suite: {len(lines)}", red=True)
+        for line in lines:
+            reporter.write_line(line)
+    else:
+        print("\n".join(["processes started by the suite are still running:", *lines]), file=sys.stderr)
     session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
@@ -211,3 +235,36 @@ def _system_marker_is_complete(request, monkeypatch):
     monkeypatch.setattr(os, "fork", refuse("forks a process"))
     monkeypatch.setattr(zenoh, "open", refuse("opens a Zenoh session"))
     yield
+
+
+# --- running on two workers (pytest-xdist, ``-n 2 --dist loadgroup``) -----------------------------
+
+#: the files that launch the whole system or a timeline-bound part of it: one worker runs them one
+#: after the other, so that two such systems never share the cores (their latencies are asserted)
+WHOLE_SYSTEM_FILES = frozenset(
+    {
+        "test_bench_bill.py",
+        "test_evaluation_loop.py",
+        "test_faults_loop.py",
+        "test_faults_sensors.py",
+        "test_hands_processes.py",
+        "test_mocap_natnet_launch.py",
+        "test_playback.py",
+        "test_ros2_live.py",
+        "test_security_loopback.py",
+        "test_service_declarations.py",
+        "test_session_export.py",
+        "test_soak.py",
+        "test_viewer_reaped.py",
+    }
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Group the system tests for ``--dist loadgroup``: the whole-system files in one group, every
+    other file's system tests in a group of their own (a module's shared launch is made once)."""
+    for item in items:
+        if item.get_closest_marker("system") is None:
+            continue
+        name = item.path.name
+        item.add_marker(pytest.mark.xdist_group("whole_system" if name in WHOLE_SYSTEM_FILES else name))
