@@ -2,7 +2,9 @@
 
 A subclass names its ``declaration`` (interfaces/components.py) and provides, by naming
 convention, ``setup()``, ``on_<in port>(msg)``, ``task_<task>()`` (and, for a periodic task with
-triggers, optionally ``due_<task>()``: is the newest input the one to start a cycle on),
+triggers, optionally ``due_<task>()``: is the newest input the one to start a cycle on; for a
+periodic task without triggers, optionally ``idle_<task>()``: how long it may sleep, until
+``wake(task)``, before its next cycle: runtime/tasks.py),
 ``srv_<service>(**args)`` and ``act_<activity>(activity, **args)``, and ``resolve_bounds()``
 for the named bounds of its contract. A function service that takes long is answered off Zenoh's
 thread: ``defer(name)`` gives the queue its validated calls go to, and a task of the component
@@ -163,6 +165,16 @@ class ComponentShell:
         if getattr(self.args, "record_ports", False) and port not in SKIPPED:
             log_port(self.rr, self.name, port, msg, data)
 
+    def wake(self, task: str) -> None:
+        """Start task ``task``'s next cycle now if it rests (``idle_<task>()``); else nothing changes."""
+        for t in self._tasks:
+            if t.name == task:
+                t.wake()
+
+    def subscribed(self, port: str) -> bool:
+        """Whether any subscriber matches out port ``port`` now (Zenoh's matching status)."""
+        return self._outs[port].matching()
+
     def latest(self, port: str) -> Any:
         return self._ins[port].latest()
 
@@ -224,6 +236,7 @@ class ComponentShell:
                 triggered=bool(t.triggers),
                 niceness=t.niceness,
                 due=getattr(self, f"due_{t.name}", None),
+                idle=getattr(self, f"idle_{t.name}", None),
             )
             self._tasks.append(task)
             for port in t.triggers:

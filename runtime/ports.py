@@ -47,6 +47,10 @@ class OutPortBinding:
         self.messages += 1
         return data
 
+    def matching(self) -> bool:
+        """Whether a subscriber matches the port's key now (a camera nobody watches need not render)."""
+        return bool(self._publisher.matching_status.matching)
+
     def _answer_latest(self, query: zenoh.Query) -> None:
         if self._latest is not None:
             query.reply(self.key, self._latest)

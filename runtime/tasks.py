@@ -1,6 +1,6 @@
-"""Execution tasks: periodic loops with measured period, jitter and overruns; input-triggered
-tasks; periodic tasks locked to their inputs; free-running loops. A body that raises is counted
-and logged, and the task goes on."""
+"""Execution tasks: periodic loops with measured period, jitter and overruns (optionally idle
+between inputs); input-triggered tasks; periodic tasks locked to their inputs; free-running loops.
+A body that raises is counted and logged, and the task goes on."""
 
 from __future__ import annotations
 
@@ -58,6 +58,10 @@ class TaskTimer:
     def finished(self, exec_s: float) -> None:
         self.max_exec_s = max(self.max_exec_s, exec_s)
 
+    def rested(self) -> None:
+        """The task slept past its period on purpose (idle): that gap is no period of its own."""
+        self._last_start = None
+
     @property
     def mean_period_s(self) -> float:
         return self._mean
@@ -86,7 +90,11 @@ class Task:
     120 Hz reads it ~0 ms old instead of 0-8 ms); without triggers for a period, it runs anyway.
     With ``due``, the first trigger that ``due()`` accepts, however soon: the component picks its
     inputs by their own stamps (GEO's head-pose slots, one cycle a slot and person), so a replay
-    picks the same ones, and several persons' cycles may come a fraction of a period apart."""
+    picks the same ones, and several persons' cycles may come a fraction of a period apart.
+
+    Periodic with ``idle``: after each cycle ``idle()`` says how long (wall s) there is nothing to
+    do; the task then sleeps that long or until ``wake()`` (an input, a service call), and runs
+    every period again from there. None (or no longer than a period): the next period, as usual."""
 
     def __init__(
         self,
@@ -98,10 +106,12 @@ class Task:
         triggered: bool = False,
         niceness: int = 0,
         due: Callable[[], bool] | None = None,
+        idle: Callable[[], float | None] | None = None,
     ):
         self.name, self.body, self.stopping, self.log = name, body, stopping, log
         self.period_s, self.triggered, self.niceness = period_s, triggered, niceness
         self.due = due  # periodic and triggered: whether a trigger is the one to start a cycle on
+        self.idle = idle  # periodic: after a cycle, how long to sleep until a wake() (None: a period)
         self.timer = TaskTimer(period_s or 0.0)
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"task-{name}", daemon=True)
@@ -144,10 +154,28 @@ class Task:
         else:
             self._call()
 
+    def _rest_s(self) -> float | None:
+        """``idle()``'s answer; a failing ``idle`` counts as an error and means: no rest."""
+        try:
+            return self.idle()
+        except Exception as e:
+            self.timer.errors += 1
+            self.log.exception(f"task {self.name} idle", e)
+            return None
+
     def _run_periodic(self, period: float) -> None:
         next_t = time.perf_counter()
         while not self.stopping.is_set():
+            if self.idle is not None:
+                self._wake.clear()  # a wake() from here on is news for the rest below
             self._call()
+            rest_s = self._rest_s() if self.idle is not None else None
+            if rest_s is not None and rest_s > period:
+                if self._wake.wait(rest_s) and self.stopping.is_set():
+                    break
+                self.timer.rested()
+                next_t = time.perf_counter()
+                continue
             next_t += period
             now = time.perf_counter()
             if now > next_t:

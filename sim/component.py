@@ -1,7 +1,9 @@
 """The world simulator as a component: the shell that wires sim/core.py to its ports.
 
 Tasks: ``neck`` (100 Hz, joint state), ``mocap`` (120 Hz, marker frames on Zenoh and, with
-``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images), ``truth``
+``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images, rendered only while
+a subscriber matches the port or the inputs are recorded: Zenoh's matching status; the state's
+``stereo_rendered`` counts the pairs), ``truth``
 (12 Hz: the truth's clock, a fixed grid of instants judged in order however late the task runs,
 sim/truth_clock.py; ground truth and the true scene to rerun). Services: fault injection
 (``occlude_markers``, ``pause_camera``, ``drop_natnet``) and ``scenario``. The launcher stops the
@@ -71,6 +73,8 @@ class Simulator(ComponentShell):
         t0 = time.monotonic()
         self.core.warm_up()  # before the liveliness token: alive means the cameras are ready
         self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
+        self.stereo_rendered = 0
+        self.info["stereo_rendered"] = "0"
 
     def teardown(self) -> None:
         if self.natnet is not None:
@@ -96,8 +100,16 @@ class Simulator(ComponentShell):
         self._record_input("markers", msg)
 
     def task_camera(self) -> None:
+        # nobody watches the cameras (a launch without viman): no image is rendered or sent; the
+        # first frame period after a subscriber appears renders again (the check costs ~2 us)
+        if not (self.args.record_inputs or self.subscribed("stereo")):
+            self.info["stereo"] = "idle: no subscriber"
+            return
         msg = self.core.camera(self.clock.now_ns())
         if msg is not None:
+            self.stereo_rendered += 1
+            self.info["stereo"] = "rendering"
+            self.info["stereo_rendered"] = str(self.stereo_rendered)
             self.publish("stereo", msg)
             self._record_input("stereo", msg)
 

@@ -3,8 +3,11 @@
 Modes: ``follow`` (the default: the target attention_behaviour selects, modules/head_ctrl/selector.py:
 GEO's head target of the followed person, straight from GEO, or the behaviour's own point),
 ``look_at`` (the activity's point), ``hold`` (after ``stop``, an interrupted or finished
-``look_at``). The control task ticks every 10 ms: read the joint state, take a new target in
-follow mode, tick the controller, publish the joint command, log to rerun. ``follow_latency``
+``look_at``). The control task ticks every 10 ms while there is work: read the joint state, take
+a new target in follow mode, tick the controller, publish the joint command, log to rerun. Once
+the plan has ended and the neck has settled (``HeadController.at_rest``) it ticks only every
+``HOLD_PERIOD_S`` (the hold command, stale selectors, the holding status) until an input wakes
+it: a head target, a behaviour state, a joint state away from the command, a service call. ``follow_latency``
 reports marker frame -> GEO head target followable here, for each one: when it arrives while
 selected, or when a switch to follow selects it (then the path had attention_behaviour's hop).
 """
@@ -18,7 +21,7 @@ from collections import deque
 import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import HEAD_CTRL
-from shared_attention.interfaces.messages import BehaviourState, HeadTarget, JointCommand
+from shared_attention.interfaces.messages import BehaviourState, HeadTarget, JointCommand, JointState
 from shared_attention.modules.head_ctrl.controller import HeadController
 from shared_attention.modules.head_ctrl.look_at import TargetRejected, aim_world
 from shared_attention.modules.head_ctrl.selector import Pick, TargetSelector
@@ -55,8 +58,14 @@ def limits_dict(lim: NeckLimits) -> dict:
 
 #: follow_latency keeps the last this many GEO targets followed (about 5 minutes at 30 Hz).
 FOLLOW_LATENCY_SAMPLES = 10000
-#: The state's info (mode, status, gaze error) is refreshed every this many control ticks (10 Hz of 100).
-INFO_EVERY_TICKS = 10
+#: The control task's period while the neck moves (s, system time).
+CONTROL_PERIOD_S = HEAD_CTRL.task("control").period_s
+#: While the neck rests, the control task ticks this often (s, system time): the hold command keeps
+#: the robot's command watchdog and the loop's health check (commands fresh within 0.3 s) fed, and a
+#: selector gone stale (0.5 s) or a target gone quiet (the holding status) is seen within it.
+HOLD_PERIOD_S = 0.1
+#: The state's info (mode, status, gaze error) is refreshed this often (s; 10 Hz).
+INFO_PERIOD_S = 0.1
 #: In follow mode, no head target for longer than this (s) is reported as holding.
 HOLDING_AFTER_S = 1.0
 #: The gaze arrow goes to rerun once every this many logged ticks (2 Hz at the default 10 Hz logging).
@@ -68,7 +77,7 @@ class HeadCtrl(ComponentShell):
 
     def setup(self) -> None:
         robot = self.knowledge.robot
-        self.ctrl = HeadController(robot, view=self.args.view, period_s=HEAD_CTRL.task("control").period_s)
+        self.ctrl = HeadController(robot, view=self.args.view, period_s=CONTROL_PERIOD_S)
         self.lock = threading.Lock()
         self.mode = "follow"
         self.target_key: tuple | None = None
@@ -76,6 +85,10 @@ class HeadCtrl(ComponentShell):
         self.last_clamped: bool | None = None
         self.logged_target: np.ndarray | None = None
         self.ticks = 0
+        self.logs = 0
+        self.resting = False  # the control task sleeps until an input (idle_control)
+        self.next_info_ns = 0
+        self.next_log_ns = 0
         self.selector = TargetSelector()
         self.follow_lat_ms: deque[float] = deque(maxlen=FOLLOW_LATENCY_SAMPLES)
         self.t0_ns = self.clock.now_ns()  # plans run on seconds since start: full float precision
@@ -101,11 +114,26 @@ class HeadCtrl(ComponentShell):
                 self.info["unsynced_targets"] = str(int(self.info.get("unsynced_targets", "0")) + 1)
                 return
             self._timed(self.selector.on_geo(msg, now), now)
+        self.wake("control")
 
     def on_behaviour(self, msg: BehaviourState) -> None:
         now = self.clock.now_ns()
         with self.lock:
             self._timed(self.selector.on_behaviour(msg, now), now)
+        self.wake("control")
+
+    def on_joint_state(self, msg: JointState) -> None:
+        """While the control task rests: wake it when the neck is not where it was told to be
+        (the first measurement, a push, a blocked joint, a bad message for the task to reject)."""
+        if not self.resting:
+            return
+        try:
+            p, v = neck_joints(msg)
+        except ValueError:
+            self.wake("control")
+            return
+        if not self.ctrl.neck_settled(p, v):
+            self.wake("control")
 
     def _timed(self, ht: HeadTarget | None, now_ns: int) -> None:
         """A GEO target that became followable now: marker frame -> here, in follow_latency."""
@@ -115,6 +143,7 @@ class HeadCtrl(ComponentShell):
     # --- the control task ----------------------------------------------------------------------
 
     def task_control(self) -> None:
+        self.resting = False
         js = self.latest("joint_state")
         if js is not None:
             try:
@@ -142,6 +171,16 @@ class HeadCtrl(ComponentShell):
         self.ticks += 1
         self._report(now_ns, cmd.position_rad)
 
+    def idle_control(self) -> float | None:
+        """After a tick: rest (wall s until the next tick, an input earlier) when the neck has no
+        work (no joint state yet, or the plan ended and the neck settled, and no look_at waits on
+        it); None: tick again in a period."""
+        with self.lock:
+            t_s = (self.clock.now_ns() - self.t0_ns) * 1e-9
+            rest = self.ctrl.plan is None or (self.mode != "look_at" and self.ctrl.at_rest(t_s))
+            self.resting = rest
+        return HOLD_PERIOD_S / self.clock.scale if rest else None
+
     def _follow(self, pick: Pick | None) -> None:
         if pick is None or pick.key == self.target_key:
             return
@@ -165,13 +204,19 @@ class HeadCtrl(ComponentShell):
         self.info["clamped"] = reason if clamped else "no"
 
     def _report(self, now_ns: int, commanded: np.ndarray) -> None:
+        """The state's info at ``INFO_PERIOD_S``, rerun every ``rr_every`` control periods: by the
+        clock, not by ticks (a resting task ticks ten times slower). Half a period of slack, so a
+        tick a little early still counts."""
         every = log_every(self.args, self.args.rr_every)
-        logging_tick = self.rr is not None and every > 0 and self.ticks % every == 0 and self.rr.is_enabled()
-        if self.ticks % INFO_EVERY_TICKS and not logging_tick:
+        slack_ns = int(CONTROL_PERIOD_S * 0.5e9)
+        logging_tick = self.rr is not None and every > 0 and now_ns >= self.next_log_ns and self.rr.is_enabled()
+        info_tick = now_ns >= self.next_info_ns
+        if not (info_tick or logging_tick):
             return  # the gaze error's kinematics cost a fifth of the 100 Hz tick: only when reported
         err = self.ctrl.gaze_error_rad()
         meas = self.ctrl.measured_rad
-        if self.ticks % INFO_EVERY_TICKS == 0:
+        if info_tick:
+            self.next_info_ns = now_ns + int(INFO_PERIOD_S * 1e9) - slack_ns
             self.info["mode"] = self.mode
             age_s = self.latest_age_s("head_target")
             following = self.mode == "follow" and math.isfinite(age_s) and age_s > HOLDING_AFTER_S
@@ -180,6 +225,8 @@ class HeadCtrl(ComponentShell):
             self.info["resyncs"] = str(self.ctrl.resyncs)
         if not logging_tick:
             return  # 10 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
+        self.next_log_ns = now_ns + int(every * CONTROL_PERIOD_S * 1e9) - slack_ns
+        self.logs += 1
         self.log_time(now_ns)
         for j, name in enumerate(JOINT_NAMES):
             self.log_scalar(f"head_ctrl/joints/{name}/commanded_deg", math.degrees(commanded[j]))
@@ -196,7 +243,7 @@ class HeadCtrl(ComponentShell):
                 rr.Points3D([target], radii=0.015, colors=[255, 0, 255], labels=[self.target_name or "target"]),
             )
             self.logged_target = target
-        if meas is not None and self.ticks % (GAZE_ARROW_EVERY_LOGS * every) == 0:
+        if meas is not None and self.logs % GAZE_ARROW_EVERY_LOGS == 0:
             o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
             length = 1.0 if target is None else float(np.linalg.norm(target - o))
             self.rr.log("world/head_ctrl/gaze", rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))
@@ -216,6 +263,7 @@ class HeadCtrl(ComponentShell):
             self.target_name = "look_at"
             self._clamp_report(sol.clamped, sol.reason)
             target = self.ctrl.target.copy()
+        self.wake("control")
         t0 = self.clock.now_ns()
         tol = math.radians(tol_deg)
         while True:
@@ -227,6 +275,7 @@ class HeadCtrl(ComponentShell):
                 if activity.interrupted.is_set():
                     self.ctrl.hold()
                     self.mode = "hold"
+                    self.wake("control")
                     return self._result(sol, t0, interrupted=True)
                 err = self.ctrl.gaze_error_rad()
                 if err is not None:
@@ -258,12 +307,14 @@ class HeadCtrl(ComponentShell):
             self.ctrl.hold()
             self.mode = "hold"
             goal = self.ctrl.goal_rad
+        self.wake("control")
         return {"mode": "hold", "goal_deg": None if goal is None else [math.degrees(x) for x in goal]}
 
     def srv_follow(self) -> dict:
         with self.lock:
             self.mode = "follow"
             self.target_key = None  # take the latest head target at the next tick
+        self.wake("control")
         return {"mode": "follow"}
 
     def srv_follow_latency(self, reset: bool) -> dict:
@@ -282,4 +333,5 @@ class HeadCtrl(ComponentShell):
                     self.ctrl.set_limits(limits_from_value(self.ctrl.limits, value))
                 except ValueError as e:
                     raise ServiceError(f"limits: {e}") from None
+                self.wake("control")
             return limits_dict(self.ctrl.limits)
