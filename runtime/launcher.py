@@ -20,6 +20,7 @@ import ctypes
 import json
 import os
 import re
+import select
 import signal
 import subprocess
 import sys
@@ -78,6 +79,32 @@ def _child_setup(niceness: int, policy: int | None = None) -> None:
             os.sched_setscheduler(0, policy, os.sched_param(0))
         except OSError:
             pass  # not allowed: the normal policy
+
+
+#: the supervision's longest sleep: an exit wakes it at once; this often it also takes in the
+#: processes started since (a restart's) and sees the launch stopping
+SUPERVISE_WAIT_S = 1.0
+#: where a process cannot be waited for by its pidfd (no pidfd_open): how often it is polled
+SUPERVISE_POLL_S = 0.05
+
+
+def wait_exits(procs: list[subprocess.Popen], pidfds: dict[int, int], timeout_s: float) -> None:
+    """Sleep until one of ``procs`` ends, or ``timeout_s``. Each process is waited for by its
+    pidfd (Linux 5.3: readable once it exits; ``pidfds`` keeps them across calls, pid -> fd, and
+    closes those of processes no longer given); without one, a short poll."""
+    pids = {p.pid for p in procs}
+    for pid in set(pidfds) - pids:
+        os.close(pidfds.pop(pid))
+    for pid in pids - set(pidfds):
+        try:
+            pidfds[pid] = os.pidfd_open(pid)
+        except (AttributeError, OSError):  # no pidfd here, or already reaped: poll
+            time.sleep(SUPERVISE_POLL_S)
+            return
+    if pidfds:
+        select.select(list(pidfds.values()), [], [], timeout_s)
+    else:
+        time.sleep(min(timeout_s, SUPERVISE_POLL_S))
 
 
 class LaunchError(RuntimeError):
@@ -526,11 +553,20 @@ class Launch:
             self._spawn_spare(child)
 
     def _supervise(self) -> None:
-        while not self.stopping.wait(0.05):
-            for child in self.children.values():
-                p = child.proc
-                if p is not None and not child.failed and p.poll() is not None and not self.stopping.is_set():
-                    self._died(child)
+        """Restart each component whose process ends: woken by the exit itself (``wait_exits``),
+        so that supervising costs nothing while every process runs."""
+        pidfds: dict[int, int] = {}
+        try:
+            while not self.stopping.is_set():
+                procs = [c.proc for c in self.children.values() if c.proc is not None and not c.failed]
+                wait_exits(procs, pidfds, SUPERVISE_WAIT_S)
+                for child in self.children.values():
+                    p = child.proc
+                    if p is not None and not child.failed and p.poll() is not None and not self.stopping.is_set():
+                        self._died(child)
+        finally:
+            for fd in pidfds.values():
+                os.close(fd)
 
     def _recording_loop(self) -> None:
         """The disk guard every minute; each finished segment merged (its parts deleted)."""
