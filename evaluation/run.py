@@ -414,6 +414,9 @@ def main(argv: list[str] | None = None) -> int:
         help="write one PNG per run: attention against the truth, reactions, latency",
     )
     p.add_argument("--quiet", action="store_true", help="only the table")
+    from shared_attention.runtime.session import add_robot_arguments
+
+    add_robot_arguments(p, domain=True)
     g = p.add_argument_group("several machines (evaluation/hosts.py; root, ip netns)")
     g.add_argument("--hosts", type=int, choices=(1, 2), default=1, help="2: robot and workstation namespaces")
     g.add_argument("--link-delay-ms", type=float, default=5.0, help="the relay's delay each way (ms)")
@@ -442,6 +445,7 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
     stop = threading.Event()
     stop_on_signals(stop)
     from shared_attention.evaluation.session import run_once
+    from shared_attention.runtime.session import robot_args
 
     rows: list[dict] = []
     for i, (scenario, seed) in enumerate(runs):
@@ -460,6 +464,7 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
                 stop=stop,
                 startup_timeout_s=args.startup_timeout,
                 plots=args.plots,
+                extra_args=robot_args(args),
             )
         except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
             s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}

@@ -56,6 +56,24 @@ from shared_attention.interfaces.messages import (
 POINT_WORLD = Vec(names=("x", "y", "z"), unit="m (world)")
 #: How long a simulated fault lasts (s).
 FAULT_S = Arg("duration_s", Float(ge=0, le=3600, unit="s"))
+#: How a component reaches the robot: our own ports (the simulator), or a ROS 2 robot on rmw_zenoh.
+ROBOTS = ("sim", "ros2")
+ROS_DOMAIN = Arg("ros_domain", Int(ge=0, le=232), None, doc="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)")
+ROS_JOINTS = Arg(
+    "ros_joints",
+    Str(nonempty=False),
+    "",
+    doc="the robot's names of the neck's pan and tilt joints, comma separated (default: the knowledge's)",
+)
+ROS_CAMERAS = Arg(
+    "ros_cameras",
+    Str(),
+    "/head/{camera}",
+    doc="each camera's topic prefix ({camera}: the knowledge's camera name): <prefix>/image_raw, <prefix>/camera_info",
+)
+ROS_CONTROLLER = Arg(
+    "ros_controller", Str(), "head_controller", doc="ros2_control's neck controller: /<controller>/joint_trajectory"
+)
 #: The AprilTag families that the detector knows (pupil-apriltags, AprilTag 3).
 TAG_FAMILIES = (
     "tag36h11",
@@ -147,6 +165,18 @@ SIM = Component(
             False,
             doc="log every published marker frame, stereo pair and joint state to rerun for shared-attention play",
         ),
+        Arg(
+            "as",
+            OneOf(("sim", "ros2-robot")),
+            "sim",
+            doc="ros2-robot: the cameras, joint states and /tf as a ROS 2 robot publishes them, the neck "
+            "commanded by JointTrajectory (sim/ros2_robot.py); truth and markers as always",
+        ),
+        ROS_DOMAIN,
+        ROS_JOINTS,
+        ROS_CAMERAS,
+        ROS_CONTROLLER,
+        Arg("ros_compressed", Bool(), False, doc="also publish <prefix>/image_raw/compressed (JPEG)"),
     ),
 )
 
@@ -267,6 +297,16 @@ VIMAN = Component(
             doc="neck angles to use when no joint state is received",
         ),
         Arg("rr_image_every", Int(ge=0), 3, doc="log every Nth image pair to rerun (0: none)"),
+        Arg(
+            "robot",
+            OneOf(ROBOTS),
+            "sim",
+            doc="ros2: images, CameraInfo and /joint_states from a ROS 2 robot, not the stereo and joint_state ports",
+        ),
+        ROS_DOMAIN,
+        ROS_JOINTS,
+        ROS_CAMERAS,
+        Arg("ros_compressed", Bool(), False, doc="subscribe to <prefix>/image_raw/compressed (JPEG, PNG)"),
     ),
 )
 
@@ -523,6 +563,15 @@ HEAD_CTRL = Component(
             "",
             doc="whose head target to follow (default: the knowledge's first person)",
         ),
+        Arg(
+            "robot",
+            OneOf(ROBOTS),
+            "sim",
+            doc="ros2: read /joint_states and command /<controller>/joint_trajectory (limits stay ours)",
+        ),
+        ROS_DOMAIN,
+        ROS_JOINTS,
+        ROS_CONTROLLER,
     ),
 )
 

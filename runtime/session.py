@@ -53,9 +53,7 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also run the ros2 component: ROS 2 topics on rmw_zenoh's keys (docs/ROS2.md)",
     )
-    p.add_argument(
-        "--ros-domain", type=int, default=None, help="ROS_DOMAIN_ID of --ros2 (default: $ROS_DOMAIN_ID or 0)"
-    )
+    add_robot_arguments(p, domain=True)
     add_viewer_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress line, no summary")
     p.add_argument(
@@ -110,8 +108,70 @@ def add_viewer_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: where the loop meets the robot: the simulator's own ports, or a ROS 2 robot (docs/ROS2.md)
+ROBOTS = ("sim", "ros2")
+
+
+def add_robot_arguments(p: argparse.ArgumentParser, domain: bool = False) -> None:
+    """``--robot ros2`` and the names it needs: topics, controller, joints (and ``--ros-domain``)."""
+    if domain:
+        p.add_argument(
+            "--ros-domain",
+            type=int,
+            default=None,
+            help="ROS_DOMAIN_ID of --ros2 and --robot ros2 (default: $ROS_DOMAIN_ID or 0)",
+        )
+    p.add_argument(
+        "--robot",
+        choices=ROBOTS,
+        default="sim",
+        help="ros2: viman and head_ctrl talk to a ROS 2 robot (images, /joint_states, JointTrajectory); "
+        "the simulator, when launched, plays that robot (sim --as ros2-robot)",
+    )
+    p.add_argument(
+        "--ros-cameras",
+        default=None,
+        metavar="PREFIX",
+        help="with --robot ros2: each camera's topic prefix, {camera} its name (default: /head/{camera})",
+    )
+    p.add_argument(
+        "--ros-controller",
+        default=None,
+        metavar="NAME",
+        help="with --robot ros2: the neck's JointTrajectoryController (default: head_controller)",
+    )
+    p.add_argument(
+        "--ros-joints",
+        default=None,
+        metavar="PAN,TILT",
+        help="with --robot ros2: the robot's names of the neck's pan and tilt joints (default: pan,tilt)",
+    )
+    p.add_argument(
+        "--ros-compressed",
+        action="store_true",
+        help="with --robot ros2: viman reads <prefix>/image_raw/compressed (JPEG), the simulator publishes it",
+    )
+
+
+def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:
+    """The components' options of ``--robot ros2`` (none for ``--robot sim``)."""
+    if getattr(args, "robot", "sim") != "ros2":
+        return {}
+    common = ["--ros-domain", str(args.ros_domain)] if getattr(args, "ros_domain", None) is not None else []
+    if args.ros_joints:
+        common += ["--ros-joints", args.ros_joints]
+    cameras = ["--ros-cameras", args.ros_cameras] if args.ros_cameras else []
+    controller = ["--ros-controller", args.ros_controller] if args.ros_controller else []
+    compressed = ["--ros-compressed"] if args.ros_compressed else []
+    return {
+        "sim": ["--as", "ros2-robot", *common, *cameras, *controller, *compressed],
+        "viman": ["--robot", "ros2", *common, *cameras, *compressed],
+        "head_ctrl": ["--robot", "ros2", *common, *controller],
+    }
+
+
 def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
-    """``--components`` plus ``ros2`` with ``--ros2``, and the ros2 component's arguments."""
+    """``--components`` plus ``ros2`` with ``--ros2``, and the arguments of ``--ros2`` and ``--robot``."""
     names = [c for c in args.components.split(",") if c]
     extra: dict[str, list[str]] = {}
     if getattr(args, "ros2", False):
@@ -119,6 +179,8 @@ def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[s
             names.append("ros2")
         if args.ros_domain is not None:
             extra["ros2"] = ["--ros-domain", str(args.ros_domain)]
+    for comp, more in robot_args(args).items():
+        extra.setdefault(comp, []).extend(more)
     return ",".join(names), extra
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import SIM
 from shared_attention.runtime.component import ComponentShell, ServiceError
+from shared_attention.runtime.config_error import ConfigError
 from shared_attention.runtime.rerun_blueprint import AttentionLanes
 from shared_attention.sim.core import SimCore
 from shared_attention.sim.truth_clock import TruthClock
@@ -75,20 +76,57 @@ class Simulator(ComponentShell):
         self.info["warm_up_s"] = f"{time.monotonic() - t0:.2f}"
         self.stereo_rendered = 0
         self.info["stereo_rendered"] = "0"
+        self.ros_robot = self._ros_robot() if getattr(a, "as") == "ros2-robot" else None
+
+    def _ros_robot(self):
+        """``--as ros2-robot``: the cameras, joints and neck on ROS 2 (sim/ros2_robot.py)."""
+        from shared_attention.runtime import ros2_codec, ros2_wire
+        from shared_attention.sim.ros2_robot import Ros2Robot
+
+        a = self.args
+        try:
+            domain = ros2_wire.domain_of(a.ros_domain)
+            joints = ros2_codec.ros_joint_names(a.ros_joints)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        robot = Ros2Robot(
+            self.session,
+            domain,
+            self.core.knowledge,
+            self.clock.now_ns,
+            lambda kind, detail: self.reject("joint_command", detail, f"ros2_{kind}"),
+            camera_prefix=a.ros_cameras,
+            controller=a.ros_controller,
+            ros_joints=joints,
+            compressed=a.ros_compressed,
+        )
+        self.info["as"] = f"ros2-robot (domain {domain}, {robot.trajectory_topic})"
+        return robot
 
     def teardown(self) -> None:
         if self.natnet is not None:
             self.natnet.stop()
+        if self.ros_robot is not None:
+            self.ros_robot.close()
 
     # --- ports ----------------------------------------------------------------------------------
 
     def on_joint_command(self, msg) -> None:
+        if self.ros_robot is not None:
+            return  # a ROS 2 robot takes its neck commands from its JointTrajectory topic only
         err = self.core.command(msg)
         if err:
             self.reject("joint_command", err)
 
     def task_neck(self) -> None:
+        if self.ros_robot is not None:
+            cmd = self.ros_robot.due(self.clock.now_ns())
+            err = self.core.command(cmd) if cmd is not None else None
+            if err:
+                self.reject("joint_command", f"ros2 trajectory: {err}", "ros2_trajectory")
         msg = self.core.neck_step(self.clock.now_ns())
+        if self.ros_robot is not None:
+            self.ros_robot.publish_joints(msg)
         self.publish("joint_state", msg)
         self._record_input("joint_state", msg)
 
@@ -102,7 +140,7 @@ class Simulator(ComponentShell):
     def task_camera(self) -> None:
         # nobody watches the cameras (a launch without viman): no image is rendered or sent; the
         # first frame period after a subscriber appears renders again (the check costs ~2 us)
-        if not (self.args.record_inputs or self.subscribed("stereo")):
+        if not (self.args.record_inputs or self.ros_robot is not None or self.subscribed("stereo")):
             self.info["stereo"] = "idle: no subscriber"
             return
         msg = self.core.camera(self.clock.now_ns())
@@ -110,7 +148,10 @@ class Simulator(ComponentShell):
             self.stereo_rendered += 1
             self.info["stereo"] = "rendering"
             self.info["stereo_rendered"] = str(self.stereo_rendered)
-            self.publish("stereo", msg)
+            if self.ros_robot is not None:
+                self.ros_robot.publish_stereo(msg)  # the robot's cameras are on ROS 2 only
+            else:
+                self.publish("stereo", msg)
             self._record_input("stereo", msg)
 
     def task_truth(self) -> None:

@@ -104,6 +104,33 @@ class HeadCtrl(ComponentShell):
             )
         self.selector.fallback_person = self.follow_person
         self.info["follow_person"] = self.follow_person
+        self.ros_neck = self._ros_neck() if self.args.robot == "ros2" else None
+
+    def _ros_neck(self):
+        """``--robot ros2``: /joint_states in, /<controller>/joint_trajectory out (ros2_neck.py)."""
+        from shared_attention.modules.head_ctrl.ros2_neck import RosNeck
+        from shared_attention.runtime import ros2_codec, ros2_wire
+
+        a = self.args
+        try:
+            neck = RosNeck(
+                self.session,
+                ros2_wire.domain_of(a.ros_domain),
+                self.clock.now_ns,
+                lambda kind, detail: self.reject("joint_state", detail, kind),
+                self.on_joint_state,
+                controller=a.ros_controller,
+                ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
+                period_s=CONTROL_PERIOD_S,
+            )
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.info["robot"] = f"ros2: /joint_states -> {neck.trajectory_topic}"
+        return neck
+
+    def teardown(self) -> None:
+        if self.ros_neck is not None:
+            self.ros_neck.close()
 
     # --- in ports (Zenoh thread: store only) ---------------------------------------------------
 
@@ -144,7 +171,7 @@ class HeadCtrl(ComponentShell):
 
     def task_control(self) -> None:
         self.resting = False
-        js = self.latest("joint_state")
+        js = self.latest("joint_state") if self.ros_neck is None else self.ros_neck.latest()
         if js is not None:
             try:
                 p, v = neck_joints(js)
@@ -159,15 +186,15 @@ class HeadCtrl(ComponentShell):
         if cmd is None:
             self.info["status"] = "waiting for joint_state"
             return
-        self.publish(
-            "joint_command",
-            JointCommand(
-                stamp_ns=now_ns,
-                names=list(JOINT_NAMES),
-                position_rad=[float(x) for x in cmd.position_rad],
-                velocity_rad_s=[float(x) for x in cmd.velocity_rad_s],
-            ),
+        command = JointCommand(
+            stamp_ns=now_ns,
+            names=list(JOINT_NAMES),
+            position_rad=[float(x) for x in cmd.position_rad],
+            velocity_rad_s=[float(x) for x in cmd.velocity_rad_s],
         )
+        self.publish("joint_command", command)  # on a ROS 2 robot too: the evaluation and ps watch it
+        if self.ros_neck is not None:
+            self.ros_neck.command(command)
         self.ticks += 1
         self._report(now_ns, cmd.position_rad)
 

@@ -21,6 +21,7 @@ from shared_attention.modules.viman.joint_history import JointHistory
 from shared_attention.modules.viman.pipeline import FrameResult, StereoPipeline
 from shared_attention.modules.viman.sources import open_source
 from shared_attention.runtime.component import ComponentShell
+from shared_attention.runtime.config_error import ConfigError
 from shared_attention.runtime.recording import ImageRate, image_archetype
 from shared_attention.scene.transforms import pose_from_T
 
@@ -47,11 +48,39 @@ class ViMan(ComponentShell):
         self._logged_meshes = False
         self.images = ImageRate.from_args(a)  # which images go to rerun (runtime/recording.py)
         self.info["detector"] = str(options.to_dict())
+        self.ros = self._ros_input() if a.robot == "ros2" else None
+
+    def _ros_input(self):
+        """``--robot ros2``: the images, CameraInfo and joint states of a ROS 2 robot (ros2_input.py)."""
+        from shared_attention.modules.viman.ros2_input import RosStereoInput
+        from shared_attention.runtime import ros2_codec, ros2_wire
+
+        a = self.args
+        try:
+            ros = RosStereoInput(
+                self.session,
+                ros2_wire.domain_of(a.ros_domain),
+                self.knowledge.robot,
+                self.clock.now_ns,
+                lambda port, kind, detail: self.reject(port, detail, kind),
+                lambda: self.wake("detect"),
+                camera_prefix=a.ros_cameras,
+                compressed=a.ros_compressed,
+                ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
+            )
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.info["robot"] = "ros2: " + ", ".join(ros.topics)
+        return ros
+
+    def teardown(self) -> None:
+        if self.ros is not None:
+            self.ros.close()
 
     # --- inputs ------------------------------------------------------------------------------------
 
     def _update_history(self) -> None:
-        for js in self.drain("joint_state"):
+        for js in self.drain("joint_state") if self.ros is None else self.ros.drain_joints():
             try:
                 add_joint_state(self.history, js)
             except ValueError as e:
@@ -70,7 +99,7 @@ class ViMan(ComponentShell):
     # --- tasks -------------------------------------------------------------------------------------
 
     def task_detect(self) -> None:
-        msg: StereoImages | None = self.latest("stereo")
+        msg: StereoImages | None = self.latest("stereo") if self.ros is None else self.ros.latest_pair()
         self._update_history()
         if msg is None or msg is self._last_msg:  # identity, not seq: raw publishers all send seq 0
             return
