@@ -7,7 +7,8 @@ GEO's head target of the followed person, straight from GEO, or the behaviour's 
 a new target in follow mode, tick the controller, publish the joint command, log to rerun. Once
 the plan has ended and the neck has settled (``HeadController.at_rest``) it ticks only every
 ``HOLD_PERIOD_S`` (the hold command, stale selectors, the holding status) until an input wakes
-it: a head target, a behaviour state, a joint state away from the command, a service call. ``follow_latency``
+it: a head target or behaviour state that changes the point to follow, a joint state away from
+the command, a service call. ``follow_latency``
 reports marker frame -> GEO head target followable here, for each one: when it arrives while
 selected, or when a switch to follow selects it (then the path had attention_behaviour's hop).
 """
@@ -64,6 +65,9 @@ CONTROL_PERIOD_S = HEAD_CTRL.task("control").period_s
 #: the robot's command watchdog and the loop's health check (commands fresh within 0.3 s) fed, and a
 #: selector gone stale (0.5 s) or a target gone quiet (the holding status) is seen within it.
 HOLD_PERIOD_S = 0.1
+#: A followed point that moved less than this (m) wakes no resting control task: the hold tick
+#: takes it (at 1 m, 0.1 mm is 1e-4 rad: the controller's re-plan tolerance).
+NEWS_M = 1e-4
 #: The state's info (mode, status, gaze error) is refreshed this often (s; 10 Hz).
 INFO_PERIOD_S = 0.1
 #: In follow mode, no head target for longer than this (s) is reported as holding.
@@ -87,6 +91,7 @@ class HeadCtrl(ComponentShell):
         self.ticks = 0
         self.logs = 0
         self.resting = False  # the control task sleeps until an input (idle_control)
+        self.followed: tuple | None = None  # (source, name, p_world) of the pick followed last
         self.next_info_ns = 0
         self.next_log_ns = 0
         self.selector = TargetSelector()
@@ -141,13 +146,31 @@ class HeadCtrl(ComponentShell):
                 self.info["unsynced_targets"] = str(int(self.info.get("unsynced_targets", "0")) + 1)
                 return
             self._timed(self.selector.on_geo(msg, now), now)
-        self.wake("control")
+            news = self._news(now)
+        if news:
+            self.wake("control")
 
     def on_behaviour(self, msg: BehaviourState) -> None:
         now = self.clock.now_ns()
         with self.lock:
             self._timed(self.selector.on_behaviour(msg, now), now)
-        self.wake("control")
+            news = self._news(now)
+        if news:
+            self.wake("control")
+
+    def _news(self, now_ns: int) -> bool:
+        """Whether the target to follow now differs from the one followed (under the lock): only
+        then does an input wake a resting control task. A point that moved less than ``NEWS_M``
+        (below the re-plan tolerance at the table's distances) waits for the hold tick."""
+        if self.mode != "follow":
+            return False  # look_at ticks anyway; hold ignores the inputs
+        pick = self.selector.pick(now_ns)
+        if pick is None or pick.key == self.target_key:
+            return False
+        was = self.followed
+        if was is None or (pick.source, pick.name) != was[:2] or (pick.p_world is None) != (was[2] is None):
+            return True
+        return pick.p_world is not None and math.dist(pick.p_world, was[2]) > NEWS_M
 
     def on_joint_state(self, msg: JointState) -> None:
         """While the control task rests: wake it when the neck is not where it was told to be
@@ -212,6 +235,7 @@ class HeadCtrl(ComponentShell):
         if pick is None or pick.key == self.target_key:
             return
         self.target_key = pick.key
+        self.followed = (pick.source, pick.name, pick.p_world)
         self.info["source"] = pick.source
         if pick.p_world is None:
             return  # no attentional object, or a behaviour that holds: keep looking where we look
@@ -341,6 +365,7 @@ class HeadCtrl(ComponentShell):
         with self.lock:
             self.mode = "follow"
             self.target_key = None  # take the latest head target at the next tick
+            self.followed = None
         self.wake("control")
         return {"mode": "follow"}
 
