@@ -42,6 +42,7 @@ from shared_attention.scene.person import PersonModel, Posture
 from shared_attention.scene.robot import CameraModel
 from shared_attention.scene.scenario import Knowledge
 from shared_attention.scene.transforms import checked_transform, transform_points
+from shared_attention.sim import face_texture
 from shared_attention.sim.tag_texture import quad_size_m, tag_texture_rgb
 
 pyrender = _import_pyrender()
@@ -181,6 +182,17 @@ class _Body:
         return pyrender.Mesh(primitives=prims)
 
 
+def _face_quad(person, head: trimesh.Trimesh, variant: int) -> _TagQuad:
+    """The person's photographic face as a textured element of the head (sim/face_texture.py)."""
+    mesh = face_texture.face_mesh(person.p_head_eyes, variant=variant)
+    gltf = pyrender.GLTF
+    sampler = pyrender.Sampler(
+        magFilter=gltf.LINEAR, minFilter=gltf.LINEAR_MIPMAP_LINEAR, wrapS=gltf.CLAMP_TO_EDGE, wrapT=gltf.CLAMP_TO_EDGE
+    )
+    rgb = face_texture.textured_photo(variant)
+    return _TagQuad(mesh, pyrender.Texture(source=rgb, source_channels="RGB", sampler=sampler))
+
+
 def object_body(obj: ObjectModel, tag_px: int = 256) -> _Body:
     return _Body([(p.mesh(), obj.colour) for p in obj.parts], [_TagQuad.of(t, tag_px) for t in obj.tags])
 
@@ -238,10 +250,12 @@ class StereoRenderer:
         tag_px: int = 256,
         lighting: Lighting | None = None,
         samples: int = 1,
+        faces: bool = False,
     ):
         """``samples`` per pixel: 1 is a point-sampling sensor whose optics are the Gaussian
         ``blur_px`` (half the cost of 4x antialiasing on llvmpipe, and the same tag poses within the
-        noise of ``bench viman accuracy``); 4 is pyrender's antialiasing."""
+        noise of ``bench viman accuracy``); 4 is pyrender's antialiasing. ``faces``: each person's
+        head carries a photographic face (sim/face_texture.py), for the face tracker."""
         if samples not in (1, 2, 4, 8):
             raise ValueError(f"samples must be 1, 2, 4 or 8, got {samples}")
         self.samples = samples
@@ -262,6 +276,7 @@ class StereoRenderer:
         self._shaded_R: dict[str, np.ndarray] = {}
         self._postures: dict[str, Posture] = {}
         self._camera_nodes: dict[tuple, pyrender.Node] = {}
+        self._faces = bool(faces)
         self._build(tag_px)
 
     # --- scene ----------------------------------------------------------------------------------
@@ -291,11 +306,15 @@ class StereoRenderer:
         T_head_box = np.linalg.inv(self._robot.T_world_head(0.0, 0.0)) @ T_world_headbox
         self._bodies["robot/head"] = _Body([(box(ext, T_head_box), ROBOT_COLOUR)])
         self._place("robot/head", self._robot.T_world_head(0.0, 0.0))
-        for person in k.persons:
+        for i, person in enumerate(k.persons):
             self._set_person_body(person, person.posture)
             head = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
             head.apply_scale(person.head_extents_m() / 2.0)
-            self._bodies[f"person/{person.name}/head"] = _Body([(head, SKIN_COLOUR)], smooth=True)
+            face = _face_quad(person, head, i) if self._faces else None
+            if face is not None:
+                head = face_texture.head_behind_face(head, face.quad)
+            parts, faces = [(head, SKIN_COLOUR)], [face] if face is not None else []
+            self._bodies[f"person/{person.name}/head"] = _Body(parts, faces, smooth=True)
             self._place(f"person/{person.name}/head", person.T_world_head_nominal())
         for obj in k.objects:
             self._bodies[f"object/{obj.name}"] = object_body(obj, tag_px)

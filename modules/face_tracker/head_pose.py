@@ -3,7 +3,7 @@ stereo pair (landmarks triangulated, then fitted by the project's one Kabsch, sc
 
 Frames: ``camera`` is the optical frame (x right, y down, z forward); ``head`` is the person's
 head frame as the cap gives it (origin at the head's centre, X along the gaze, Y left, Z up). The
-face model (face_shape.py) sits with the outer eye corners' midpoint at the person's eyes
+face model (scene/face_shape.py) sits with the outer eye corners' midpoint at the person's eyes
 (``p_head_eyes``) and scales with the person's eye span. Each pose carries an error estimate
 from the fit's covariance (reprojection residuals through the Jacobian, or the Kabsch residuals).
 """
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from shared_attention.modules.face_tracker.face_shape import EYE_SPAN_MM, MIRROR, SHAPE_MM
+from shared_attention.scene.face_shape import EYE_SPAN_MM, MIRROR, SHAPE_MM
 from shared_attention.scene.rigid import kabsch
 from shared_attention.scene.transforms import make_T
 

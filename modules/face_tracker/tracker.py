@@ -1,0 +1,129 @@
+"""Faces to declared persons: each face observed in the world is given to the person whose predicted
+head (the last track, else the seat's nominal head) is nearest, within a gate, by an optimal
+assignment (never by order in the image); a face near no one is unknown. A person without a face
+this frame keeps the last pose, stale, with the reason; present while seen within ``lost_after_s``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+#: a face farther than this from a person's predicted head is not that person's (m)
+GATE_M = 0.35
+#: a person not seen for this long is lost (s)
+LOST_AFTER_S = 0.5
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One face's head pose in the world, its 1-sigma errors, how it was made, and why it is not to
+    be trusted ("" when it is: the face was too small or turned away, say)."""
+
+    T_world_head: np.ndarray
+    err_deg: float
+    err_m: float
+    method: str
+    camera: str
+    reason: str = ""
+
+
+@dataclass
+class Track:
+    """A person's head: the last usable pose and its stamp, and why it is stale when it is."""
+
+    person: str
+    T_nominal: np.ndarray
+    T_world_head: np.ndarray | None = None
+    last_seen_ns: int = 0
+    err_deg: float = 0.0
+    err_m: float = 0.0
+    method: str = ""
+    reason: str = "never seen"
+    tracked: bool = False
+    since_ns: int = 0
+    history: list[str] = field(default_factory=list)
+
+    def predicted(self) -> np.ndarray:
+        return self.T_nominal if self.T_world_head is None else self.T_world_head
+
+
+@dataclass(frozen=True)
+class PersonOutput:
+    """What the shell publishes for one person this frame."""
+
+    person: str
+    T_world_head: np.ndarray
+    err_deg: float
+    err_m: float
+    method: str
+    stale: bool
+    age_s: float
+    reason: str
+
+
+def assign(predicted_m: np.ndarray, observed_m: np.ndarray, gate_m: float = GATE_M) -> dict[int, int]:
+    """``{observation: person}`` minimising the summed distance between observed (M, 3) and predicted
+    (N, 3) head positions, pairs beyond ``gate_m`` left out."""
+    if len(predicted_m) == 0 or len(observed_m) == 0:
+        return {}
+    d = np.linalg.norm(observed_m[:, None, :] - predicted_m[None, :, :], axis=2)
+    big = 1e6
+    rows, cols = linear_sum_assignment(np.where(d <= gate_m, d, big))
+    return {int(r): int(c) for r, c in zip(rows, cols, strict=True) if d[r, c] <= gate_m}
+
+
+class FaceTracker:
+    """The declared persons' tracks: ``update`` folds one frame's observations in."""
+
+    def __init__(self, nominal: dict[str, np.ndarray], gate_m: float = GATE_M, lost_after_s: float = LOST_AFTER_S):
+        self.tracks = {name: Track(name, np.asarray(T, float)) for name, T in nominal.items()}
+        self.gate_m = gate_m
+        self.lost_after_ns = int(lost_after_s * 1e9)
+        self.unknown_faces = 0
+
+    def update(self, stamp_ns: int, observations: list[Observation]) -> tuple[list[PersonOutput], bool]:
+        """One frame: the outputs of every person seen now or seen before, and whether presence changed."""
+        names = list(self.tracks)
+        pred = np.array([self.tracks[n].predicted()[:3, 3] for n in names]).reshape(-1, 3)
+        obs = np.array([o.T_world_head[:3, 3] for o in observations]).reshape(-1, 3)
+        pairs = assign(pred, obs, self.gate_m)
+        self.unknown_faces = len(observations) - len(pairs)
+        got = {names[p]: observations[o] for o, p in pairs.items()}
+        outs, changed = [], False
+        for name in names:
+            t = self.tracks[name]
+            o = got.get(name)
+            if o is not None and not o.reason:
+                t.T_world_head, t.last_seen_ns, t.err_deg, t.err_m, t.method = (
+                    o.T_world_head,
+                    int(stamp_ns),
+                    o.err_deg,
+                    o.err_m,
+                    o.method,
+                )
+                t.reason = ""
+            elif o is not None:
+                t.reason = o.reason
+            elif t.last_seen_ns:
+                t.reason = "lost: no face in view"
+            recent = t.last_seen_ns > 0 and stamp_ns - t.last_seen_ns <= self.lost_after_ns
+            if recent != t.tracked:
+                t.tracked, t.since_ns, changed = recent, int(stamp_ns), True
+            if t.T_world_head is None:
+                continue
+            stale = t.last_seen_ns != stamp_ns
+            outs.append(
+                PersonOutput(
+                    name,
+                    t.T_world_head,
+                    t.err_deg,
+                    t.err_m,
+                    t.method,
+                    stale,
+                    (stamp_ns - t.last_seen_ns) / 1e9,
+                    t.reason if stale else "",
+                )
+            )
+        return outs, changed
