@@ -5,7 +5,7 @@ this frame keeps the last pose, stale, with the reason; present while seen withi
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -43,7 +43,7 @@ class Track:
     reason: str = "never seen"
     tracked: bool = False
     since_ns: int = 0
-    history: list[str] = field(default_factory=list)
+    seen: bool = False  # a usable pose was ever had
 
     def predicted(self) -> np.ndarray:
         return self.T_nominal if self.T_world_head is None else self.T_world_head
@@ -103,12 +103,12 @@ class FaceTracker:
                     o.err_m,
                     o.method,
                 )
-                t.reason = ""
+                t.reason, t.seen = "", True
             elif o is not None:
                 t.reason = o.reason
-            elif t.last_seen_ns:
+            elif t.seen:
                 t.reason = "lost: no face in view"
-            recent = t.last_seen_ns > 0 and stamp_ns - t.last_seen_ns <= self.lost_after_ns
+            recent = t.seen and stamp_ns - t.last_seen_ns <= self.lost_after_ns
             if recent != t.tracked:
                 t.tracked, t.since_ns, changed = recent, int(stamp_ns), True
             if t.T_world_head is None:

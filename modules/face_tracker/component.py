@@ -1,0 +1,172 @@
+"""The face_tracker component: the robot's stereo images + joint state -> each declared person's
+``HeadPose`` and ``PersonsPresent``, as mocap_client publishes them, from the faces (no cap).
+
+The shell only wires codels to ports: ``camera`` (messages -> checked calibrations), ``joints``
+(the neck at the image's stamp), ``pipeline`` (crops, detection, mesh, pose; stereo where both
+cameras see the face), ``tracker`` (faces to persons by position; stale poses with their reason).
+Bad input (a wrong-size image, a bad calibration, no joint state at the image's time) is rejected
+with a message saying what; the component keeps running.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from shared_attention.interfaces.components import FACE_TRACKER
+from shared_attention.interfaces.messages import HeadPose, PersonsPresent, PersonState, Pose, StereoImages
+from shared_attention.modules.face_tracker import head_pose as hp
+from shared_attention.modules.face_tracker.camera import from_camera_info
+from shared_attention.modules.face_tracker.head_pose import FaceModel
+from shared_attention.modules.face_tracker.joints import NeckAt
+from shared_attention.modules.face_tracker.networks import FaceNetworks
+from shared_attention.modules.face_tracker.pipeline import PlacedCamera, faces_in_camera, observations
+from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOutput
+from shared_attention.runtime.component import ComponentShell
+from shared_attention.scene.joints import neck_joints
+from shared_attention.scene.transforms import pose_from_T
+
+#: PersonsPresent goes out on every change and at least this often (s)
+HEARTBEAT_S = 0.5
+CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3}
+
+
+def image_rgb(img, where: str) -> np.ndarray:
+    """An ``Image`` message as (H, W, 3) RGB uint8; ``ValueError`` naming ``where`` when malformed."""
+    c = CHANNELS.get(img.encoding)
+    if c is None:
+        raise ValueError(f"{where}: unsupported encoding {img.encoding!r} (supported: {', '.join(CHANNELS)})")
+    if len(img.data) != img.width * img.height * c:
+        raise ValueError(f"{where}: {len(img.data)} bytes, {img.width}x{img.height} {img.encoding} needs more or less")
+    a = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, c)
+    if c == 1:
+        return np.repeat(a, 3, axis=2)
+    return np.ascontiguousarray(a[:, :, ::-1]) if img.encoding == "bgr8" else a
+
+
+def head_pose_message(stamp_ns: int, o: PersonOutput, p_head_eyes: np.ndarray) -> HeadPose:
+    """The output as mocap_client's message: the gaze is the head's X axis from the eyes; ``rms_mm``
+    carries the position's 1-sigma error and ``markers_used`` 0 (no markers)."""
+    T = o.T_world_head
+    pos, q = pose_from_T(T)
+    eyes = T[:3, :3] @ p_head_eyes + T[:3, 3]
+    return HeadPose(
+        stamp_ns=int(stamp_ns),
+        person=o.person,
+        T_world_head=Pose(pos, q),
+        gaze_origin_m=tuple(float(x) for x in eyes),
+        gaze_dir=tuple(float(x) for x in T[:3, 0]),
+        rms_mm=float(o.err_m * 1e3) if np.isfinite(o.err_m) else 0.0,
+        markers_used=0,
+        stale=o.stale,
+        age_s=float(o.age_s),
+        stale_reason=o.reason,
+    )
+
+
+class FaceTrackerShell(ComponentShell):
+    declaration = FACE_TRACKER
+
+    def setup(self) -> None:
+        a = self.args
+        self.nets = FaceNetworks(a.detector)
+        self.persons = {p.name: p for p in self.knowledge.persons}
+        self.models = {p.name: FaceModel.for_person(p.p_head_eyes) for p in self.knowledge.persons}
+        self.tracker = FaceTracker({p.name: p.T_world_head_nominal() for p in self.knowledge.persons})
+        self.neck = NeckAt()
+        self.lock = threading.Lock()
+        self._last_msg: StereoImages | None = None
+        self._last_presence_ns = 0
+        self._frames = 0
+        self.info["model"] = f"MediaPipe BlazeFace ({a.detector} range) + face mesh, LiteRT"
+
+    def _update_neck(self) -> None:
+        for js in self.drain("joint_state"):
+            try:
+                q, _ = neck_joints(js)
+                self.neck.add(js.stamp_ns, np.asarray(q[:2], float))
+            except ValueError as e:
+                self.reject("joint_state", str(e))
+
+    def _joints_at(self, stamp_ns: int) -> tuple[float, float] | None:
+        try:
+            q = self.neck.at(stamp_ns)
+            return float(q[0]), float(q[1])
+        except LookupError as e:
+            if self.args.fixed_joints is not None:
+                return float(self.args.fixed_joints[0]), float(self.args.fixed_joints[1])
+            self.reject("stereo", f"cannot place the cameras: {e}")
+            return None
+
+    def task_track(self) -> None:
+        msg: StereoImages | None = self.latest("stereo")
+        self._update_neck()
+        if msg is None or msg is self._last_msg:
+            return
+        self._last_msg = msg
+        joints = self._joints_at(msg.stamp_ns)
+        if joints is None:
+            return
+        try:
+            cams, images = self._placed(msg, joints)
+        except ValueError as e:
+            self.reject("stereo", str(e))
+            return
+        with self.lock:
+            self._track(msg.stamp_ns, cams, images)
+
+    def _placed(self, msg: StereoImages, joints: tuple[float, float]):
+        T_world_head = self.knowledge.robot.T_world_head(*joints)
+        cams, images = {}, {}
+        for side, img, info in (("left", msg.left, msg.left_info), ("right", msg.right, msg.right_info)):
+            cam = from_camera_info(info)
+            a = image_rgb(img, f"{side} image")
+            if (a.shape[1], a.shape[0]) != (cam.width, cam.height):
+                raise ValueError(f"{side} image is {a.shape[1]}x{a.shape[0]}, its calibration {cam.width}x{cam.height}")
+            cams[side] = PlacedCamera(cam, T_world_head @ cam.T_mount_camera)
+            images[side] = a
+        return cams, images
+
+    def _track(self, stamp_ns: int, cams: dict[str, PlacedCamera], images: dict[str, np.ndarray]) -> None:
+        predicted = [
+            (t.predicted(), self.models[n], self.persons[n].p_head_eyes) for n, t in self.tracker.tracks.items()
+        ]
+        per_camera = {s: faces_in_camera(self.nets, images[s], cams[s], predicted) for s in cams}
+        obs = observations(per_camera, cams, ("left", "right") if self.args.stereo_fit else None)
+        outs, changed = self.tracker.update(stamp_ns, obs)
+        for o in outs:
+            self.publish("head_pose", head_pose_message(stamp_ns, o, self.persons[o.person].p_head_eyes))
+        if changed or stamp_ns - self._last_presence_ns >= HEARTBEAT_S * 1e9:
+            self._last_presence_ns = stamp_ns
+            self.publish("persons", self._presence(stamp_ns))
+        self._frames += 1
+        self.info["frames"] = str(self._frames)
+        self.info["faces"] = str(len(obs))
+        self.info["unknown_faces"] = str(self.tracker.unknown_faces)
+
+    def _presence(self, stamp_ns: int) -> PersonsPresent:
+        return PersonsPresent(
+            stamp_ns=int(stamp_ns),
+            persons=[
+                PersonState(
+                    person=t.person,
+                    tracked=t.tracked,
+                    since_ns=t.since_ns,
+                    last_seen_ns=t.last_seen_ns,
+                    reason="" if t.tracked else t.reason,
+                )
+                for t in self.tracker.tracks.values()
+            ],
+        )
+
+    # --- services ----------------------------------------------------------------------------------
+
+    def srv_max_yaw_deg(self, value: float | None) -> float:
+        if value is not None:
+            hp.MAX_YAW_DEG = float(value)
+        return hp.MAX_YAW_DEG
+
+    def srv_min_face_px(self, value: float | None) -> float:
+        if value is not None:
+            hp.MIN_FACE_PX = float(value)
+        return hp.MIN_FACE_PX
