@@ -157,6 +157,7 @@ SIM = Component(
         Arg("marker_strays", Int(ge=0, le=1000), 0, doc="spurious markers per frame"),
         Arg("image_noise", Float(ge=0, le=255), 2.0, doc="image noise sigma (grey levels)"),
         Arg("image_blur", Float(ge=0, le=50, unit="px"), 0.5, doc="image blur sigma"),
+        Arg("faces", Bool(), False, doc="draw a photographic face on each person's head (for face_tracker)"),
         Arg("wait_start", Bool(), False, doc="hold the timeline at t=0 until the start service is called"),
         Arg("start_ns", Int(ge=0, unit="ns"), 0, doc="resume a timeline started at this system time (a restart)"),
         Arg(
@@ -307,6 +308,44 @@ VIMAN = Component(
         ROS_JOINTS,
         ROS_CAMERAS,
         Arg("ros_compressed", Bool(), False, doc="subscribe to <prefix>/image_raw/compressed (JPEG, PNG)"),
+    ),
+)
+
+FACE_TRACKER = Component(
+    name="face_tracker",
+    doc="the robot's camera images -> each person's head pose and gaze, from the face (no cap)",
+    inputs=(
+        InPort("stereo", StereoImages, "sim/stereo", rate_hz=15),
+        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512),
+    ),
+    outputs=(
+        OutPort("head_pose", HeadPose, rate_hz=15, doc="one message per seen person per frame, as mocap_client's"),
+        OutPort(
+            "persons", PersonsPresent, rate_hz=2, doc="who is tracked or lost, with times: on changes and every 0.5 s"
+        ),
+    ),
+    services=(
+        attribute("max_yaw_deg", Float(ge=10, le=90, unit="deg"), doc="a face turned further from the camera is stale"),
+        attribute("min_face_px", Float(ge=8, le=400, unit="px"), doc="a smaller face is stale"),
+    ),
+    tasks=(
+        Task(
+            "track",
+            None,
+            triggers=("stereo",),
+            niceness=5,
+            doc="detect, mesh, fit and match the faces of each stereo pair to the declared persons",
+        ),
+    ),
+    params=(
+        Arg("detector", OneOf(("short", "full")), "short", doc="BlazeFace short range (crops) or full range"),
+        Arg("stereo_fit", Bool(), True, doc="fit triangulated landmarks where both cameras see the face"),
+        Arg(
+            "fixed_joints",
+            Vec(names=("pan", "tilt"), unit="rad"),
+            None,
+            doc="neck angles to use when no joint state is received",
+        ),
     ),
 )
 
@@ -611,5 +650,5 @@ ROS2 = Component(
 )
 
 ALL_COMPONENTS: dict[str, Component] = {
-    c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL, ROS2)
+    c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, FACE_TRACKER, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL, ROS2)
 }

@@ -49,6 +49,13 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--natnet", action="store_true", help="mocap over the simulator's NatNet stream")
     p.add_argument(
+        "--persons-from",
+        choices=PERSON_SOURCES,
+        default="mocap",
+        help="where the persons' heads come from: mocap (mocap_client, the default) or camera (face_tracker: "
+        "faces in the robot's cameras; the simulator draws faces)",
+    )
+    p.add_argument(
         "--ros2",
         action="store_true",
         help="also run the ros2 component: ROS 2 topics on rmw_zenoh's keys (docs/ROS2.md)",
@@ -170,10 +177,18 @@ def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:
     }
 
 
+#: ``--persons-from``: the component that gives the persons' heads
+PERSON_SOURCES = ("mocap", "camera")
+
+
 def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
-    """``--components`` plus ``ros2`` with ``--ros2``, and the arguments of ``--ros2`` and ``--robot``."""
+    """``--components`` plus ``ros2`` with ``--ros2``, and the arguments of ``--ros2`` and ``--robot``;
+    ``--persons-from camera`` puts face_tracker in mocap_client's place and has the simulator draw faces."""
     names = [c for c in args.components.split(",") if c]
     extra: dict[str, list[str]] = {}
+    if getattr(args, "persons_from", "mocap") == "camera":
+        names = ["face_tracker" if n == "mocap_client" else n for n in names]
+        extra["sim"] = ["--faces"]
     if getattr(args, "ros2", False):
         if "ros2" not in names:
             names.append("ros2")
@@ -348,6 +363,7 @@ class LiveSession:
                         f"components of other hosts not alive after {self.startup_timeout_s:.0f} s: {missing}"
                     )
                 self.launch.event("all_hosts_alive", components=sorted(everyone))
+            self._persons_from_faces()
             if "sim" in self.launch.children:
                 self.start_ns = self.client.call("sim", "start")["start_ns"]
                 # a restarted simulator resumes the same timeline instead of waiting at t=0
@@ -359,6 +375,22 @@ class LiveSession:
             self.__exit__()
             raise
         return self
+
+    def _persons_from_faces(self) -> None:
+        """With face_tracker in mocap_client's place, every in port wired to a mocap_client port
+        that face_tracker also has (``head_pose``, ``persons``) is connected to face_tracker's."""
+        from shared_attention.interfaces.components import ALL_COMPONENTS
+
+        children = self.launch.children
+        if "face_tracker" not in children or "mocap_client" in children:
+            return
+        given = {o.name for o in ALL_COMPONENTS["face_tracker"].outputs}
+        for name in children:
+            decl = ALL_COMPONENTS.get(name)
+            for port in decl.inputs if decl is not None else ():
+                comp, _, out = port.default_source.partition("/")
+                if comp == "mocap_client" and out in given:
+                    self.client.call(name, "connect_port", {"port": port.name, "source": f"face_tracker/{out}"})
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:

@@ -46,6 +46,7 @@ class Simulator(ComponentShell):
             marker_strays=a.marker_strays,
             image_noise=a.image_noise,
             image_blur=a.image_blur,
+            faces=a.faces,
             natnet_up_axis=a.natnet_up_axis,
             natnet_cap=a.natnet_cap,
         )

@@ -55,6 +55,7 @@ class SimCore:
         image_blur: float = 0.5,
         natnet_up_axis: str = "y",
         natnet_cap: str = "markers",
+        faces: bool = False,
     ):
         self.scenario, self.knowledge, self.world = scenario, scenario.knowledge, scenario.world
         self.seed = self.world.seed if not seed else seed  # 0 / None: the scenario's own seed
@@ -73,6 +74,7 @@ class SimCore:
             for i, p in enumerate(others)
         }
         self.image_noise, self.image_blur = image_noise, image_blur
+        self.faces = faces  # a photographic face on each head (sim/face_texture.py)
         self._renderer = None
         ts = self.world.truth
         self.oracle = TruthOracle(self.knowledge, ts.mu, ts.width, ts.height, ts.dwell_s)
@@ -202,7 +204,11 @@ class SimCore:
             from shared_attention.sim.camera_render import StereoRenderer  # pyrender: only in the process that renders
 
             self._renderer = StereoRenderer(
-                self.knowledge, noise_sigma=self.image_noise, blur_px=self.image_blur, seed=self.seed
+                self.knowledge,
+                noise_sigma=self.image_noise,
+                blur_px=self.image_blur,
+                seed=self.seed,
+                faces=self.faces,
             )
             self._infos = self.camera_infos()
 
