@@ -128,7 +128,8 @@ def scenario_row(scenario: str, persons: int, b: dict, recording: str = "default
 def format_row(row: dict) -> str:
     """The bill of one scenario as a table, each figure beside its goal."""
     lines = [
-        f"{row['scenario']} ({row['persons']} person{'s' if row['persons'] > 1 else ''}), {row['window_s']:g} s window",
+        f"{row['scenario']} ({row['persons']} person{'s' if row['persons'] > 1 else ''}), "
+        f"{row['window_s']:g} s window, recording: {row.get('recording', 'default')}",
         f"  {'process':<34}{'% core':>8}{'wake-ups/s':>12}{'PSS MB':>9}  µs CPU per message (in ports)",
     ]
     for n, pct in sorted(row["cpu_pct"].items(), key=lambda kv: -kv[1]):

@@ -5,9 +5,8 @@ conversion), and the components log a few hundred a second (GEO's Watch of every
 person and cycle; the truth's; the tracker's residuals; the neck's joints): with three persons, GEO
 alone spent 8 % of a core on them, on its assessment thread. ``ScalarColumns`` keeps each series'
 (stamp, value) samples and the recording's flush thread sends them, one ``send_columns`` a series,
-every ``SCALAR_FLUSH_S`` (~200 us for any number of rows), giving the GIL back every
-``YIELD_EVERY_S`` of sending. The recording holds the same values on the same ``time`` timeline;
-a live viewer sees them up to ``SCALAR_FLUSH_S`` late.
+every ``SCALAR_FLUSH_S`` (~200 us for any number of rows). The recording holds the same values on
+the same ``time`` timeline; a live viewer sees them up to ``SCALAR_FLUSH_S`` late.
 """
 
 from __future__ import annotations
@@ -19,14 +18,10 @@ import numpy as np
 import rerun as rr
 from shared_attention.runtime.rerun_blueprint import TIMELINE
 
-#: how often the recording's flush thread sends the series (runtime/recording.py): rerun's
-#: batcher sends a chunk once a second (``RERUN_FLUSH_TICK_S``), so a live viewer sees nothing sooner
-#: at any shorter period; each series costs one call a flush, so the period sets what plots cost
-SCALAR_FLUSH_S = 1.0
-#: after this long of sending (s), the flusher sleeps ``YIELD_S``: the GIL goes back to the
-#: component's tasks within a flush, never held for a whole one (a sleep after every series woke
-#: the thread once per series and flush: a hundred times a second in GEO)
-YIELD_EVERY_S = 0.001
+#: how often the recording's flush thread sends the series (runtime/recording.py)
+SCALAR_FLUSH_S = 0.5
+#: between two series' sends the flusher sleeps this long: the GIL goes back to the component's
+#: tasks between sends, never held for a whole flush
 YIELD_S = 0.0002
 
 
@@ -59,7 +54,6 @@ class ScalarColumns:
         with self._lock:
             series, self._series = self._series, {}
         n = 0
-        held_from = time.perf_counter()
         for path, (stamps, values) in series.items():
             stream.send_columns(
                 path,
@@ -67,8 +61,7 @@ class ScalarColumns:
                 columns=rr.Scalars.columns(scalars=np.array(values, dtype=float)),
             )
             n += len(stamps)
-            if yield_s > 0 and time.perf_counter() - held_from >= YIELD_EVERY_S:
+            if yield_s > 0:
                 time.sleep(yield_s)
-                held_from = time.perf_counter()
         self.sent += n
         return n
