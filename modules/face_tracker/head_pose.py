@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
 from shared_attention.scene.face_shape import EYE_SPAN_MM, MIRROR, SHAPE_MM
 from shared_attention.scene.rigid import kabsch
 from shared_attention.scene.transforms import make_T
@@ -34,6 +35,12 @@ MAX_ERR_DEG = 20.0
 R_CAMERA_FRONTAL = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
 SHAPE_M = np.asarray(SHAPE_MM, float) / 1e3
 MIRROR_INDEX = np.asarray(MIRROR, int)
+#: the landmarks a pose is fitted to: all but the face's sides (more than 25 mm behind the outer eye
+#: corners), whose mesh points follow the visible outline as the head turns rather than fixed flesh
+#: (on rendered faces: the median orientation error 7.5 -> 6.7 deg)
+FIT_MASK = SHAPE_M[:, 0] > -0.025
+#: the stereo refinement uses every this-many fitted landmark (the cost of the numeric Jacobian)
+REFINE_STRIDE = 3
 
 
 @dataclass(frozen=True)
@@ -97,8 +104,8 @@ def mono_pose(points_px: np.ndarray, model: FaceModel, K, D=None) -> FacePose:
     """The head's pose in one camera from the mesh's image points (468, 2+) px."""
     K = _camera_matrix(K)
     D = np.zeros(5) if D is None else np.asarray(D, float)
-    img = np.ascontiguousarray(np.asarray(points_px, float)[:, :2])
-    obj = np.ascontiguousarray(model.points_head_m)
+    img = np.ascontiguousarray(np.asarray(points_px, float)[FIT_MASK, :2])
+    obj = np.ascontiguousarray(model.points_head_m[FIT_MASK])
     ok, rvec, tvec = cv2.solvePnP(obj, img, K, D, flags=cv2.SOLVEPNP_SQPNP)
     if not ok:
         raise ValueError("solvePnP found no pose")
@@ -137,21 +144,59 @@ def triangulate(left_px: np.ndarray, right_px: np.ndarray, K_left, K_right, T_le
 
 
 def stereo_pose(
-    left_px: np.ndarray, right_px: np.ndarray, model: FaceModel, K_left, K_right, T_left_right: np.ndarray
+    left_px: np.ndarray,
+    right_px: np.ndarray,
+    model: FaceModel,
+    K_left,
+    K_right,
+    T_left_right: np.ndarray,
+    refine: bool = True,
 ) -> FacePose:
     """The head's pose in the left camera from the mesh in both images: the triangulated landmarks
-    fitted to the face model by Kabsch. Error: the residuals' spread over the face's extent."""
-    pts = triangulate(left_px, right_px, K_left, K_right, T_left_right)
+    fitted to the face model by Kabsch, then (``refine``) on both images' pixels. Without refining,
+    the error is the Kabsch residuals' spread over the face's extent."""
+    pts = triangulate(np.asarray(left_px)[FIT_MASK], np.asarray(right_px)[FIT_MASK], K_left, K_right, T_left_right)
     if not np.all(np.isfinite(pts)) or np.median(pts[:, 2]) <= 0:
         raise ValueError("the triangulated face is not in front of the cameras")
-    R, t = kabsch(model.points_head_m, pts)
-    res = np.linalg.norm(model.points_head_m @ R.T + t - pts, axis=1)
+    obj = model.points_head_m[FIT_MASK]
+    R, t = kabsch(obj, pts)
+    res = np.linalg.norm(obj @ R.T + t - pts, axis=1)
     rms = float(np.sqrt((res**2).mean()))
-    spread = float(np.sqrt(((model.points_head_m - model.points_head_m.mean(axis=0)) ** 2).sum(axis=1).mean()))
+    spread = float(np.sqrt(((obj - obj.mean(axis=0)) ** 2).sum(axis=1).mean()))
     n = len(pts)
-    err_deg = math.degrees(rms / (spread * math.sqrt(n / 3)))
-    err_m = rms / math.sqrt(n / 3)
-    return FacePose(make_T(R, t), err_deg, err_m, rms, "stereo")
+    if not refine:
+        err_deg = math.degrees(rms / (spread * math.sqrt(n / 3)))
+        return FacePose(make_T(R, t), err_deg, rms / math.sqrt(n / 3), rms, "stereo")
+    return _refine_in_both(make_T(R, t), obj, left_px, right_px, K_left, K_right, T_left_right)
+
+
+def _refine_in_both(T0, obj, left_px, right_px, K_left, K_right, T_left_right) -> FacePose:
+    """The Kabsch pose refined by Levenberg-Marquardt on the reprojection error in both images at
+    once: triangulated depth is noisy at a short baseline (2 cm per landmark at 1.5 m, 0.1 m, 0.5 px),
+    while both images' pixels constrain the orientation. Errors from the fit's covariance."""
+    K1, K2 = _camera_matrix(K_left), _camera_matrix(K_right)
+    T_right_left = np.linalg.inv(T_left_right)
+    obj = obj[::REFINE_STRIDE]
+    uv = np.concatenate(
+        [
+            np.asarray(left_px, float)[FIT_MASK, :2][::REFINE_STRIDE],
+            np.asarray(right_px, float)[FIT_MASK, :2][::REFINE_STRIDE],
+        ]
+    )
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        R, _ = cv2.Rodrigues(x[:3])
+        pl = obj @ R.T + x[3:]
+        pr = pl @ T_right_left[:3, :3].T + T_right_left[:3, 3]
+        p1, p2 = pl @ K1.T, pr @ K2.T
+        return (np.concatenate([p1[:, :2] / p1[:, 2:], p2[:, :2] / p2[:, 2:]]) - uv).ravel()
+
+    x0 = np.concatenate([cv2.Rodrigues(T0[:3, :3])[0].ravel(), T0[:3, 3]])
+    sol = least_squares(residuals, x0, method="lm", max_nfev=200)
+    r = sol.fun.reshape(-1, 2)
+    err_deg, err_m = _covariance_errors(sol.jac, r)
+    R, _ = cv2.Rodrigues(sol.x[:3])
+    return FacePose(make_T(R, sol.x[3:]), err_deg, err_m, float(np.sqrt((r**2).sum(axis=1).mean())), "stereo")
 
 
 def stale_reason(face_px: float, yaw_deg: float | None, err_deg: float | None) -> str:
