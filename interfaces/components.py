@@ -336,10 +336,19 @@ FACE_TRACKER = Component(
             niceness=5,
             doc="detect, mesh, fit and match the faces of each stereo pair to the declared persons",
         ),
+        Task("source", None, doc="read a video file, a video device or an image folder when configured"),
     ),
     params=(
         Arg("detector", OneOf(("short", "full")), "short", doc="BlazeFace short range (crops) or full range"),
         Arg("stereo_fit", Bool(), True, doc="fit triangulated landmarks where both cameras see the face"),
+        Arg(
+            "source",
+            Str(max_len=4096),
+            None,
+            doc="one camera instead of the port: video file, device (0, /dev/video0), image folder",
+        ),
+        Arg("source_calib", Str(max_len=4096), None, doc="the source's ROS camera_info YAML with T_head_camera"),
+        Arg("source_rate", Float(gt=0, le=1000, unit="Hz"), 15.0, doc="image folders' frame rate"),
         Arg(
             "fixed_joints",
             Vec(names=("pan", "tilt"), unit="rad"),

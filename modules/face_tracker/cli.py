@@ -15,18 +15,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from pathlib import Path
 
-import cv2
-import numpy as np
 from shared_attention.modules.face_tracker.camera import Camera, CameraError, load_camera
 from shared_attention.modules.face_tracker.faces import Face, faces_in_image
 from shared_attention.modules.face_tracker.head_pose import DEFAULT_EYE_SPAN_M, FaceModel, default_K
 from shared_attention.modules.face_tracker.networks import FaceNetworks, ModelMissing
+from shared_attention.modules.face_tracker.sources import check_source, frames
 from shared_attention.runtime.cli_args import STDOUT, CommandParser, JsonOut, add_json_argument
 from shared_attention.scene.transforms import pose_from_T
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg")
 #: a video's frames beyond this are not read (``--max-frames`` changes it)
 MAX_FRAMES = 300
 
@@ -72,27 +69,13 @@ def face_json(f: Face, with_position: bool) -> dict:
 def frames_of(path: str, max_frames: int):
     """``(frame index or None, RGB image)`` of an image file or a video file; ``ValueError`` naming
     the file when it is missing or unreadable."""
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"{p}: no such file")
-    if p.suffix.lower() not in VIDEO_SUFFIXES:
-        bgr = cv2.imdecode(np.frombuffer(p.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise ValueError(f"{p}: not a readable image (truncated or unknown format)")
-        yield None, np.ascontiguousarray(bgr[:, :, ::-1])
-        return
-    cap = cv2.VideoCapture(str(p))
-    try:
-        ok, bgr = cap.read()
-        if not ok:
-            raise ValueError(f"{p}: not a readable video")
-        i = 0
-        while ok and i < max_frames:
-            yield i, np.ascontiguousarray(bgr[:, :, ::-1])
-            i += 1
-            ok, bgr = cap.read()
-    finally:
-        cap.release()
+    kind = check_source(path)
+    if kind not in ("image", "video"):
+        raise ValueError(f"{path}: a {kind}, not an image or video file")
+    for i, (_, image) in enumerate(frames(path)):
+        if i >= max_frames:
+            return
+        yield (None if kind == "image" else i), image
 
 
 def detect_inputs(paths: list[str], nets: FaceNetworks, model: FaceModel, cam: Camera | None, max_frames: int):

@@ -16,13 +16,15 @@ import numpy as np
 from shared_attention.interfaces.components import FACE_TRACKER
 from shared_attention.interfaces.messages import HeadPose, PersonsPresent, PersonState, Pose, StereoImages
 from shared_attention.modules.face_tracker import head_pose as hp
-from shared_attention.modules.face_tracker.camera import from_camera_info
+from shared_attention.modules.face_tracker.camera import CameraError, from_camera_info, load_camera
 from shared_attention.modules.face_tracker.head_pose import FaceModel
 from shared_attention.modules.face_tracker.joints import NeckAt
 from shared_attention.modules.face_tracker.networks import FaceNetworks
 from shared_attention.modules.face_tracker.pipeline import PlacedCamera, faces_in_camera, observations
+from shared_attention.modules.face_tracker.sources import check_source, frames
 from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOutput
 from shared_attention.runtime.component import ComponentShell
+from shared_attention.runtime.config_error import ConfigError
 from shared_attention.scene.joints import neck_joints
 from shared_attention.scene.transforms import pose_from_T
 
@@ -79,6 +81,17 @@ class FaceTrackerShell(ComponentShell):
         self._last_presence_ns = 0
         self._frames = 0
         self.info["model"] = f"MediaPipe BlazeFace ({a.detector} range) + face mesh, LiteRT"
+        self.source_camera, self.source_kind = None, ""
+        if a.source:
+            if not a.source_calib:
+                raise ConfigError("--source needs --source-calib (the camera's camera_info YAML with T_head_camera)")
+            try:
+                self.source_kind = check_source(a.source)
+                self.source_camera = load_camera(a.source_calib)
+            except (ValueError, CameraError) as e:
+                raise ConfigError(f"--source: {e}") from None
+            if self.source_camera.T_mount_camera is None:
+                raise ConfigError(f"--source-calib {a.source_calib}: no T_head_camera (the camera on the head)")
 
     def _update_neck(self) -> None:
         for js in self.drain("joint_state"):
@@ -114,6 +127,38 @@ class FaceTrackerShell(ComponentShell):
             return
         with self.lock:
             self._track(msg.stamp_ns, cams, images)
+
+    def task_source(self) -> None:
+        """One camera's frames (the source), placed by the neck at each frame's stamp."""
+        cam = self.source_camera
+        if cam is None:
+            self.stopping.wait()
+            return
+        live = self.source_kind == "device"
+        try:
+            for stamp_ns, image in frames(
+                self.args.source, self.args.source_rate, self.clock.now_ns(), self.clock.now_ns
+            ):
+                if self.stopping.is_set():
+                    return
+                self._update_neck()
+                joints = self._joints_at(stamp_ns)
+                if joints is not None and (image.shape[1], image.shape[0]) == (cam.width, cam.height):
+                    placed = PlacedCamera(cam, self.knowledge.robot.T_world_head(*joints) @ cam.T_mount_camera)
+                    with self.lock:
+                        self._track(stamp_ns, {cam.name: placed}, {cam.name: image})
+                elif joints is not None:
+                    self.reject(
+                        "stereo",
+                        f"source frame {image.shape[1]}x{image.shape[0]}, its calibration {cam.width}x{cam.height}",
+                    )
+                if not live:
+                    self.stopping.wait(1.0 / self.args.source_rate)
+        except ValueError as e:
+            self.log.error("source: %s", e)
+            self.info["source"] = f"error: {e}"
+            return
+        self.info["source"] = "ended"
 
     def _placed(self, msg: StereoImages, joints: tuple[float, float]):
         T_world_head = self.knowledge.robot.T_world_head(*joints)
