@@ -31,6 +31,10 @@ BENCHES: dict[str, tuple[str, str]] = {
         "shared_attention.bench.head_ctrl",
         "head_ctrl's settling time of 30 deg gaze shifts, and its control loop's real timing.",
     ),
+    "face_tracker": (
+        "shared_attention.bench.face_tracker",
+        "face_tracker on rendered faces: orientation and position error by yaw, ms per frame.",
+    ),
     "sim_camera": (
         "shared_attention.bench.sim_camera",
         "The simulator's camera rendering: milliseconds per stereo pair.",

@@ -1,0 +1,165 @@
+"""Benchmark: face_tracker on the simulator's rendered faces (sim/face_texture.py) against the truth,
+and its cost per frame.
+
+Accuracy: each scene's persons, one at a time, the neck turned to the person's head, the head turned
+from facing the robot by yaw -75..75 deg (15 deg bins) and pitch -10/0/+10 deg, rendered at
+640x480, fx 500 with the simulator's noise (2 grey levels) and blur (0.5 px); per yaw bin the
+orientation error (the angle between the estimated and the true head rotations), the position error
+and how often a usable pose came (a stale one, "turned away", does not count). Cost: milliseconds per
+stereo pair through the whole pipeline (crops, detection, mesh, fit, stereo) with one, two and three
+faces in view (three_people's heads side by side, facing the robot).
+``shared-attention bench face_tracker [--scenario NAME]... [--json FILE]``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from shared_attention.bench.timing import write_json_rows
+from shared_attention.modules.face_tracker import pipeline as pl
+from shared_attention.modules.face_tracker.camera import Camera
+from shared_attention.modules.face_tracker.head_pose import FaceModel
+from shared_attention.modules.face_tracker.networks import FaceNetworks
+from shared_attention.runtime.cli_args import STDOUT, CommandParser, add_json_argument
+from shared_attention.scene.transforms import look_rotation, make_T, rot_y, rot_z
+from shared_attention.sim.world import load_scenario
+
+YAWS_DEG = tuple(range(-75, 76, 15))
+PITCHES_DEG = (-10, 0, 10)
+
+
+def angle_deg(R1: np.ndarray, R2: np.ndarray) -> float:
+    return math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R1.T @ R2) - 1) / 2))))
+
+
+def neck_towards(robot, p_world: np.ndarray) -> tuple[float, float]:
+    v = np.linalg.inv(robot.T_world_head(0.0, 0.0)) @ np.append(p_world, 1.0)
+    return robot.limits.clamp(math.atan2(v[1], v[0]), -math.atan2(v[2], math.hypot(v[0], v[1])))
+
+
+def placed(robot, pan: float, tilt: float) -> dict[str, pl.PlacedCamera]:
+    out = {}
+    for s in ("left", "right"):
+        c = robot.cameras[s]
+        out[s] = pl.PlacedCamera(Camera(s, c.width, c.height, c.K, np.zeros(5)), robot.T_world_camera(s, pan, tilt))
+    return out
+
+
+def run_frame(nets, renderer, k, w, pan, tilt, heads, predicted):
+    left, right = renderer.render_stereo(w.T_world_objects, pan, tilt, heads)
+    cams = placed(k.robot, pan, tilt)
+    t = time.perf_counter()
+    per = {s: pl.faces_in_camera(nets, img, cams[s], predicted) for s, img in (("left", left), ("right", right))}
+    obs = pl.observations(per, cams, ("left", "right"))
+    return obs, (time.perf_counter() - t) * 1e3
+
+
+def accuracy_rows(nets, scenario: str) -> list[dict]:
+    from shared_attention.sim.camera_render import StereoRenderer
+
+    sc = load_scenario(scenario)
+    k, w = sc.knowledge, sc.world
+    r = StereoRenderer(k, noise_sigma=2.0, blur_px=0.5, faces=True)
+    rows = []
+    for person in k.persons:
+        T0 = person.T_world_head_nominal()
+        pan, tilt = neck_towards(k.robot, T0[:3, 3])
+        facing = look_rotation(k.robot.T_world_view(pan, tilt)[:3, 3] - T0[:3, 3])
+        predicted = [(T0, FaceModel.for_person(p.p_head_eyes), p.p_head_eyes) for p in (person,)]
+        for yaw in YAWS_DEG:
+            errs, pos, ms, n = [], [], [], 0
+            for pitch in PITCHES_DEG:
+                T = make_T(facing @ rot_z(math.radians(yaw)) @ rot_y(math.radians(pitch)), T0[:3, 3])
+                obs, dt = run_frame(nets, r, k, w, pan, tilt, {person.name: T}, predicted)
+                n += 1
+                ms.append(dt)
+                good = [o for o in obs if not o.reason]
+                if good:
+                    o = min(good, key=lambda o: np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3]))
+                    errs.append(angle_deg(o.T_world_head[:3, :3], T[:3, :3]))
+                    pos.append(float(np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3])))
+            rows.append(
+                {
+                    "scenario": scenario,
+                    "person": person.name,
+                    "yaw_deg": yaw,
+                    "found": f"{len(errs)}/{n}",
+                    "err_median_deg": round(float(np.median(errs)), 2) if errs else None,
+                    "err_max_deg": round(float(np.max(errs)), 2) if errs else None,
+                    "pos_err_median_cm": round(float(np.median(pos)) * 100, 2) if pos else None,
+                    "ms_per_frame": round(float(np.median(ms)), 1),
+                }
+            )
+    return rows
+
+
+def cost_rows(nets) -> list[dict]:
+    """Milliseconds per stereo pair with 1, 2, 3 faces: three_people's heads moved side by side at the
+    first person's place, 0.3 m apart, facing the robot (at their seats two of them are outside the
+    head cameras' 65 deg field of view)."""
+    from shared_attention.sim.camera_render import StereoRenderer
+
+    sc = load_scenario("three_people")
+    k, w = sc.knowledge, sc.world
+    r = StereoRenderer(k, noise_sigma=2.0, blur_px=0.5, faces=True)
+    p_first = k.persons[0].T_world_head_nominal()[:3, 3]
+    pan, tilt = neck_towards(k.robot, p_first)
+    p_view = k.robot.T_world_view(pan, tilt)[:3, 3]
+    heads = {}
+    for i, p in enumerate(k.persons):
+        p0 = p_first + np.array([0.0, 0.3 * (i - 1), 0.0])
+        heads[p.name] = make_T(look_rotation(p_view - p0), p0)
+    rows = []
+    for n in range(1, len(k.persons) + 1):
+        persons = k.persons[:n]
+        predicted = [(heads[p.name], FaceModel.for_person(p.p_head_eyes), p.p_head_eyes) for p in persons]
+        times, faces = [], []
+        for _ in range(8):
+            obs, dt = run_frame(nets, r, k, w, pan, tilt, heads, predicted)
+            times.append(dt)
+            faces.append(len(obs))
+        rows.append(
+            {
+                "persons_tracked": n,
+                "faces_found": int(np.median(faces)),
+                "ms_per_frame": round(float(np.median(times)), 1),
+            }
+        )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = CommandParser(
+        prog="shared-attention bench face_tracker",
+        description="face_tracker on rendered faces: orientation and position error by yaw, ms per frame.",
+    )
+    ap.add_argument(
+        "--scenario", action="append", default=None, help="scenes to measure (default face_to_face, two_people)"
+    )
+    ap.add_argument("--no-cost", action="store_true", help="leave out the cost rows")
+    add_json_argument(ap, "one row per yaw bin and person, then the cost rows")
+    a = ap.parse_args(argv)
+    nets = FaceNetworks()
+    rows = []
+    for s in a.scenario or ["face_to_face", "two_people"]:
+        rows += accuracy_rows(nets, s)
+    cost = [] if a.no_cost else cost_rows(nets)
+    if a.json != STDOUT:
+        print(f"{'scenario':<14}{'person':<8}{'yaw':>5}{'found':>7}{'err med':>9}{'err max':>9}{'pos cm':>8}{'ms':>7}")
+        for r in rows:
+            med = "-" if r["err_median_deg"] is None else f"{r['err_median_deg']:.1f}"
+            mx = "-" if r["err_max_deg"] is None else f"{r['err_max_deg']:.1f}"
+            pc = "-" if r["pos_err_median_cm"] is None else f"{r['pos_err_median_cm']:.1f}"
+            head = f"{r['scenario']:<14}{r['person']:<8}{r['yaw_deg']:>5}{r['found']:>7}"
+            print(f"{head}{med:>9}{mx:>9}{pc:>8}{r['ms_per_frame']:>7.1f}")
+        errs = [r["err_median_deg"] for r in rows if r["err_median_deg"] is not None and abs(r["yaw_deg"]) <= 45]
+        if errs:
+            print(f"median of the bins within +-45 deg: {np.median(errs):.1f} deg")
+        for c in cost:
+            n, found, ms = c["persons_tracked"], c["faces_found"], c["ms_per_frame"]
+            print(f"{n} person(s) tracked, {found} face(s) found: {ms:.1f} ms per stereo pair")
+    if a.json:
+        write_json_rows(rows + cost, a.json)
+    return 0
