@@ -7,7 +7,8 @@ from facing the robot by yaw -75..75 deg (15 deg bins) and pitch -10/0/+10 deg, 
 orientation error (the angle between the estimated and the true head rotations), the position error
 and how often a usable pose came (a stale one, "turned away", does not count). Cost: milliseconds per
 stereo pair through the whole pipeline (crops, detection, mesh, fit, stereo) with one, two and three
-faces in view (three_people's heads side by side, facing the robot).
+faces in view (three_people's heads side by side, facing the robot), tracked from frame to frame
+as the component does (the first frame: detection).
 ``shared-attention bench face_tracker [--scenario NAME]... [--json FILE]``.
 """
 
@@ -47,11 +48,16 @@ def placed(robot, pan: float, tilt: float) -> dict[str, pl.PlacedCamera]:
     return out
 
 
-def run_frame(nets, renderer, k, w, pan, tilt, heads, predicted):
+def run_frame(nets, renderer, k, w, pan, tilt, heads, predicted, tracking=None):
+    """One stereo pair rendered and through the pipeline: (observations, ms); ``tracking``: a
+    ``CameraTracking`` per camera, kept across frames (the component's way), else detection only."""
     left, right = renderer.render_stereo(w.T_world_objects, pan, tilt, heads)
     cams = placed(k.robot, pan, tilt)
     t = time.perf_counter()
-    per = {s: pl.faces_in_camera(nets, img, cams[s], predicted) for s, img in (("left", left), ("right", right))}
+    if tracking is None:
+        per = {s: pl.faces_in_camera(nets, img, cams[s], predicted) for s, img in (("left", left), ("right", right))}
+    else:
+        per = {s: tracking[s].faces(nets, img, cams[s], predicted) for s, img in (("left", left), ("right", right))}
     obs = pl.observations(per, cams, ("left", "right"))
     return obs, (time.perf_counter() - t) * 1e3
 
@@ -116,15 +122,17 @@ def cost_rows(nets) -> list[dict]:
         persons = k.persons[:n]
         predicted = [(heads[p.name], FaceModel.for_person(p.p_head_eyes), p.p_head_eyes) for p in persons]
         times, faces = [], []
-        for _ in range(8):
-            obs, dt = run_frame(nets, r, k, w, pan, tilt, heads, predicted)
+        tracking = {"left": pl.CameraTracking(), "right": pl.CameraTracking()}
+        for _ in range(9):
+            obs, dt = run_frame(nets, r, k, w, pan, tilt, heads, predicted, tracking)
             times.append(dt)
             faces.append(len(obs))
         rows.append(
             {
                 "persons_tracked": n,
                 "faces_found": int(np.median(faces)),
-                "ms_per_frame": round(float(np.median(times)), 1),
+                "ms_first_frame": round(times[0], 1),
+                "ms_per_frame": round(float(np.median(times[1:])), 1),
             }
         )
     return rows
@@ -159,7 +167,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"median of the bins within +-45 deg: {np.median(errs):.1f} deg")
         for c in cost:
             n, found, ms = c["persons_tracked"], c["faces_found"], c["ms_per_frame"]
-            print(f"{n} person(s) tracked, {found} face(s) found: {ms:.1f} ms per stereo pair")
+            print(
+                f"{n} person(s), {found} face(s) found: {ms:.1f} ms per stereo pair tracked "
+                f"({c['ms_first_frame']:.1f} ms the first, detected)"
+            )
     if a.json:
         write_json_rows(rows + cost, a.json)
     return 0

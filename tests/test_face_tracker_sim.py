@@ -68,3 +68,26 @@ def test_a_rendered_face_gives_the_true_head(scene, yaw_deg) -> None:
 def test_no_face_without_faces(scene) -> None:
     _, obs = _observe(scene, scene[2], 0.0)
     assert obs == []
+
+
+def test_tracking_meshes_again_without_detection(scene, monkeypatch) -> None:
+    """The second frame of a face is meshed in the crop of its last landmarks: no detector call."""
+    sc, faces_renderer, _, nets = scene
+    k, w = sc.knowledge, sc.world
+    person, robot = k.persons[0], k.robot
+    T0 = person.T_world_head_nominal()
+    v = np.linalg.inv(robot.T_world_head(0.0, 0.0)) @ np.append(T0[:3, 3], 1.0)
+    pan, tilt = robot.limits.clamp(math.atan2(v[1], v[0]), -math.atan2(v[2], math.hypot(v[0], v[1])))
+    T = make_T(look_rotation(robot.T_world_view(pan, tilt)[:3, 3] - T0[:3, 3]), T0[:3, 3])
+    left, _ = faces_renderer.render_stereo(w.T_world_objects, pan, tilt, {person.name: T})
+    c = robot.cameras["left"]
+    cam = pl.PlacedCamera(Camera("left", c.width, c.height, c.K, np.zeros(5)), robot.T_world_camera("left", pan, tilt))
+    predicted = [(T0, FaceModel.for_person(person.p_head_eyes), person.p_head_eyes)]
+    tracking = pl.CameraTracking()
+    (first,) = tracking.faces(nets, left, cam, predicted)
+    calls = []
+    monkeypatch.setattr(nets, "detect_in", lambda *a, **kw: calls.append(a) or [])
+    (second,) = tracking.faces(nets, left, cam, predicted)
+    assert calls == []
+    assert angle_deg(first.pose.T_camera_head[:3, :3], second.pose.T_camera_head[:3, :3]) < 3.0
+    assert np.linalg.norm(second.pose.T_camera_head[:3, 3] - first.pose.T_camera_head[:3, 3]) < 0.02

@@ -20,7 +20,7 @@ from shared_attention.modules.face_tracker.camera import CameraError, from_camer
 from shared_attention.modules.face_tracker.head_pose import FaceModel
 from shared_attention.modules.face_tracker.joints import NeckAt
 from shared_attention.modules.face_tracker.networks import FaceNetworks
-from shared_attention.modules.face_tracker.pipeline import PlacedCamera, faces_in_camera, observations
+from shared_attention.modules.face_tracker.pipeline import CameraTracking, PlacedCamera, observations
 from shared_attention.modules.face_tracker.sources import check_source, frames
 from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOutput
 from shared_attention.runtime.component import ComponentShell
@@ -76,6 +76,7 @@ class FaceTrackerShell(ComponentShell):
         self.models = {p.name: FaceModel.for_person(p.p_head_eyes) for p in self.knowledge.persons}
         self.tracker = FaceTracker({p.name: p.T_world_head_nominal() for p in self.knowledge.persons})
         self.neck = NeckAt()
+        self.tracking: dict[str, CameraTracking] = {}  # per camera: the faces meshed in its last frame
         self.lock = threading.Lock()
         self._last_msg: StereoImages | None = None
         self._last_presence_ns = 0
@@ -176,7 +177,10 @@ class FaceTrackerShell(ComponentShell):
         predicted = [
             (t.predicted(), self.models[n], self.persons[n].p_head_eyes) for n, t in self.tracker.tracks.items()
         ]
-        per_camera = {s: faces_in_camera(self.nets, images[s], cams[s], predicted) for s in cams}
+        per_camera = {}
+        for s in cams:
+            tracking = self.tracking.setdefault(s, CameraTracking())
+            per_camera[s] = tracking.faces(self.nets, images[s], cams[s], predicted)
         obs = observations(per_camera, cams, ("left", "right") if self.args.stereo_fit else None)
         outs, changed = self.tracker.update(stamp_ns, obs)
         for o in outs:

@@ -22,7 +22,7 @@ from shared_attention.modules.face_tracker.head_pose import (
     stereo_pose,
     yaw_pitch_roll_deg,
 )
-from shared_attention.modules.face_tracker.networks import FaceBox, FaceNetworks, iou
+from shared_attention.modules.face_tracker.networks import FaceBox, FaceNetworks, iou, landmark_roi
 from shared_attention.modules.face_tracker.tracker import Observation
 
 #: the crop around a predicted face spans this much of the world at the face's distance (m): room
@@ -109,6 +109,60 @@ def faces_in_camera(
             continue
         out.append(CameraFace(cam.camera.name, box, pts, pose, model))
     return out
+
+
+class CameraTracking:
+    """One camera's faces from frame to frame, as MediaPipe's tracking does: a face meshed in the
+    last frame is meshed again in the crop its landmarks give (no detection, one mesh pass: a third
+    of the cost); the detector runs only around predicted heads with no tracked face near them."""
+
+    def __init__(self) -> None:
+        self.rois: list[tuple[np.ndarray, float, float, FaceModel]] = []
+
+    def faces(
+        self,
+        nets: FaceNetworks,
+        image: np.ndarray,
+        cam: PlacedCamera,
+        predicted: list[tuple[np.ndarray, FaceModel, tuple]],
+    ) -> list[CameraFace]:
+        meshes: list[tuple[np.ndarray, FaceModel]] = []
+        for centre, size, angle, model in self.rois:
+            m = nets.mesh_at(image, centre, size, angle)
+            if m is not None:
+                meshes.append((m.points_px, model))
+        for T_world_head, model, p_eyes in predicted:
+            crop = crop_for(cam, T_world_head, p_eyes)
+            if crop is None or any(
+                np.linalg.norm(pts[:, :2].mean(axis=0) - crop[0]) < crop[1] / 3 for pts, _ in meshes
+            ):
+                continue
+            found = nets.detect_in(image, *crop)
+            if found:
+                best = min(found, key=lambda b: float(np.linalg.norm(b.centre_px - crop[0])))
+                m = nets.mesh_refined(image, best)
+                if m is not None:
+                    meshes.append((m.points_px, model))
+        out, self.rois = [], []
+        for pts_px, model in meshes:
+            box = _box(pts_px)
+            if any(iou(box.box_px, f.box.box_px) > SAME_FACE_IOU for f in out):
+                continue
+            pts = _undistort(pts_px, cam.camera)
+            try:
+                pose = mono_pose(pts, model, cam.camera.K)
+            except ValueError:
+                continue
+            out.append(CameraFace(cam.camera.name, box, pts, pose, model))
+            self.rois.append((*landmark_roi(pts_px), model))
+        return out
+
+
+def _box(points_px: np.ndarray) -> FaceBox:
+    """A detection-like box of a mesh (its landmarks' extent, 1/1.2: a mesh spans about 1.2 boxes)."""
+    lo, hi = points_px[:, :2].min(axis=0), points_px[:, :2].max(axis=0)
+    c, half = (lo + hi) / 2, (hi - lo).max() / 2 / 1.2
+    return FaceBox(np.array([c[0] - half, c[1] - half, c[0] + half, c[1] + half]), points_px[:6, :2], 1.0)
 
 
 def _world(cam: PlacedCamera, T_camera_head: np.ndarray) -> np.ndarray:
