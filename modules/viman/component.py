@@ -173,6 +173,7 @@ class ViMan(ComponentShell):
         self._frames += 1
         self.info["frames"] = str(self._frames)
         self.info["unknown_tags"] = str(self.pipeline.unknown_total)
+        self.info["searches"] = ", ".join(f"{k} {v}" for k, v in self.pipeline.searches.items())  # per image
         try:
             self._log_rerun(res, images)
         except Exception as e:  # rerun must never stop perception

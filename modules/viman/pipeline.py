@@ -1,20 +1,93 @@
 """One stereo pair -> object poses in the world: detect in each image, fit each object's tags in the
 head frame, place the head with the neck angles at the image's time, filter over time. No I/O: the
-component shell feeds it and publishes what it returns."""
+component shell feeds it and publishes what it returns.
+
+Between full-frame searches (every ``RoiSettings.full_every`` pairs) each camera is searched only
+in windows around the tags it found in the last pair, grown by a tag size, a margin and the neck's
+move since then; a window that loses a tag has its camera searched whole at once, so a tag lost
+to motion costs one full search, and a tag that appears waits for the next full search."""
 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from shared_attention.modules.viman.calibration import Calibration
-from shared_attention.modules.viman.detect import DetectorOptions, TagDetection, TagDetector
+from shared_attention.modules.viman.detect import (
+    MIN_DECIMATED_PX,
+    DetectorOptions,
+    TagDetection,
+    TagDetector,
+    to_gray,
+)
 from shared_attention.modules.viman.fuse import Catalogue, ObjectEstimate, estimate_objects, make_view
 from shared_attention.modules.viman.tracker import Tracker, TrackerSettings, measurement_quality
 from shared_attention.scene.objects import ObjectModel
 from shared_attention.scene.robot import RobotModel
 from shared_attention.scene.transforms import invert
+
+
+@dataclass(frozen=True)
+class RoiSettings:
+    """Where to search between full-frame searches (see the module's docstring)."""
+
+    full_every: int = 3  # a full-frame search every this many pairs (5 Hz at 15 Hz); 1: always
+    margin_tags: float = 1.0  # a window: the tag's last box grown by this many of its sizes a side,
+    margin_px: float = 16.0  # plus this (px), plus the neck's move since that pair (f |d pan| + |d tilt|)
+    max_area: float = 0.6  # windows covering more than this fraction of the image: search it whole
+    align_px: int = 4  # window origins on this grid (the decimation's pixel grid)
+
+
+Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (px, x1 and y1 excluded)
+
+
+def _merge(boxes: list[Box]) -> list[Box]:
+    """Overlapping boxes joined into their bounding box until none overlap."""
+    out = list(boxes)
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    out[i] = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                    del out[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return out
+
+
+def search_windows(
+    corners: list[np.ndarray], width: int, height: int, extra_px: float, roi: RoiSettings, min_side_px: int
+) -> list[Box] | None:
+    """Windows around the tags of ``corners`` (each (4, 2) px) in a ``width`` x ``height`` image,
+    each at least ``min_side_px`` a side; None when they would cover more than ``roi.max_area``."""
+    boxes = []
+    for c in corners:
+        lo, hi = c.min(axis=0), c.max(axis=0)
+        m = roi.margin_tags * float(np.max(hi - lo)) + roi.margin_px + extra_px
+        x0, y0 = (int(max(0.0, v - m)) // roi.align_px * roi.align_px for v in lo)
+        x1, y1 = int(min(width, np.ceil(hi[0] + m) + 1)), int(min(height, np.ceil(hi[1] + m) + 1))
+        if x1 - x0 < min_side_px:
+            x0 = max(0, min(x0, width - min_side_px) // roi.align_px * roi.align_px)
+            x1 = min(width, x0 + min_side_px + roi.align_px)
+        if y1 - y0 < min_side_px:
+            y0 = max(0, min(y0, height - min_side_px) // roi.align_px * roi.align_px)
+            y1 = min(height, y0 + min_side_px + roi.align_px)
+        boxes.append((x0, y0, x1, y1))
+    boxes = _merge(boxes)
+    if sum((b[2] - b[0]) * (b[3] - b[1]) for b in boxes) > roi.max_area * width * height:
+        return None
+    return boxes
+
+
+def _shifted(d: TagDetection, dx: int, dy: int) -> TagDetection:
+    off = np.array([dx, dy], dtype=float)
+    return replace(d, corners_px=d.corners_px + off, center_px=d.center_px + off)
 
 
 @dataclass
@@ -40,6 +113,7 @@ class StereoPipeline:
         tracker: TrackerSettings | None = None,
         cameras: tuple[str, ...] = ("left", "right"),
         max_rms_px: float = 4.0,
+        roi: RoiSettings | None = None,
     ):
         self.robot = robot
         self.catalogue = Catalogue(objects)
@@ -52,6 +126,11 @@ class StereoPipeline:
         self.tracker = Tracker(tracker)
         self.max_rms_px = max_rms_px
         self.unknown_total = 0
+        self.roi = roi or RoiSettings()
+        self._seen: dict[str, list[np.ndarray]] = {}  # camera -> corners of the tags of the last pair
+        self._q_last: np.ndarray | None = None  # the neck (pan, tilt) at the last pair
+        self._since_full = -1  # pairs since the last full-frame search (-1: none yet)
+        self.searches = {"full": 0, "windows": 0, "lost": 0}  # per camera image: how it was searched
 
     def configure(self, options: DetectorOptions) -> DetectorOptions:
         options = options.validated()
@@ -66,6 +145,54 @@ class StereoPipeline:
         futures = {c: self._pool.submit(self.detectors[c].detect, images[c]) for c in rest}
         out = {first: self.detectors[first].detect(images[first])}
         out.update({c: f.result() for c, f in futures.items()})
+        return out
+
+    def _search(self, camera: str, image: np.ndarray, windows: list[Box] | None) -> list[TagDetection]:
+        """One camera's detections: the whole image (``windows`` None), or each window, shifted back
+        into the image; a window that lost one of its tags has the whole image searched now."""
+        det = self.detectors[camera]
+        if windows is None:
+            self.searches["full"] += 1
+            return det.detect(image)
+        self.searches["windows"] += 1
+        gray = to_gray(image)
+        found: dict[int, TagDetection] = {}
+        for x0, y0, x1, y1 in windows:
+            for d in det.detect(gray[y0:y1, x0:x1]):
+                if d.tag_id not in found or d.decision_margin > found[d.tag_id].decision_margin:
+                    found[d.tag_id] = _shifted(d, x0, y0)
+        if len(found) < len(self._seen.get(camera, ())):
+            self.searches["lost"] += 1
+            self.searches["full"] += 1
+            return det.detect(gray)
+        return sorted(found.values(), key=lambda t: t.tag_id)
+
+    def _windows(self, cals: dict[str, Calibration], q: np.ndarray) -> dict[str, list[Box] | None]:
+        """Per camera: its windows, or None for a full-frame search (due, or none to go on)."""
+        full_due = self._since_full < 0 or self._since_full + 1 >= self.roi.full_every or self._q_last is None
+        if full_due:
+            return dict.fromkeys(self.cameras)
+        dq = float(np.sum(np.abs(q - self._q_last)))
+        min_side = int(np.ceil(MIN_DECIMATED_PX * max(1.0, self.options.decimate))) + 2
+        out: dict[str, list[Box] | None] = {}
+        for c in self.cameras:
+            cal = cals[c]
+            extra = float(cal.K[0, 0]) * dq
+            out[c] = search_windows(self._seen.get(c, []), cal.width, cal.height, extra, self.roi, min_side)
+        return out
+
+    def detect_tracked(
+        self, images: dict[str, np.ndarray], cals: dict[str, Calibration], pan_rad: float, tilt_rad: float
+    ) -> dict[str, list[TagDetection]]:
+        """``detect``, in windows around the last pair's tags between full-frame searches."""
+        q = np.array([pan_rad, tilt_rad], dtype=float)
+        windows = self._windows(cals, q)
+        first, *rest = self.cameras
+        futures = {c: self._pool.submit(self._search, c, images[c], windows[c]) for c in rest}
+        out = {first: self._search(first, images[first], windows[first])}
+        out.update({c: f.result() for c, f in futures.items()})
+        self._since_full = 0 if all(w is None for w in windows.values()) else self._since_full + 1
+        self._q_last = q
         return out
 
     def process(
@@ -85,8 +212,9 @@ class StereoPipeline:
                 raise ValueError(
                     f"{c} image is {img.shape[1]}x{img.shape[0]}, its calibration {cal.width}x{cal.height}"
                 )
-        found = self.detect(images)
+        found = self.detect_tracked(images, cals, pan_rad, tilt_rad) if self.roi.full_every > 1 else self.detect(images)
         dets = {c: [d for d in found[c] if d.family == self.options.family] for c in self.cameras}
+        self._seen = {c: [d.corners_px for d in dets[c]] for c in self.cameras}
         views = [make_view(cals[c], dets[c]) for c in self.cameras]
         priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items()}
         estimates, unknown = estimate_objects(views, self.catalogue, priors, self.max_rms_px)

@@ -1,0 +1,84 @@
+"""ViMan between full-frame searches: windows around the last pair's tags find what a full search
+finds (same tags, same corners), a tag lost to motion costs one full search of that camera."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shared_attention.modules.viman.calibration import Calibration
+from shared_attention.modules.viman.pipeline import RoiSettings, StereoPipeline, _merge, search_windows
+
+ROI = RoiSettings()
+
+
+def test_windows_grow_merge_and_give_up_past_the_area_limit() -> None:
+    tag = np.array([[100.0, 100.0], [120.0, 100.0], [120.0, 120.0], [100.0, 120.0]])
+    (box,) = search_windows([tag], 640, 480, 0.0, ROI, 18)
+    assert box[0] <= 100 - 20 - 16 and box[2] >= 120 + 20 + 16  # a tag size and the margin a side
+    assert box[0] % ROI.align_px == 0 and box[1] % ROI.align_px == 0
+    (moved,) = search_windows([tag], 640, 480, 30.0, ROI, 18)  # the neck turned: 30 px more a side
+    assert moved[0] <= box[0] - 28 and moved[2] >= box[2] + 30
+    near = tag + [30.0, 0.0]
+    assert len(search_windows([tag, near], 640, 480, 0.0, ROI, 18)) == 1  # overlapping: joined
+    assert len(search_windows([tag, tag + [400.0, 300.0]], 640, 480, 0.0, ROI, 18)) == 2
+    big = np.array([[220.0, 140.0], [420.0, 140.0], [420.0, 340.0], [220.0, 340.0]])
+    assert search_windows([big], 640, 480, 0.0, ROI, 18) is None  # most of the image: search it whole
+    (edge,) = search_windows([np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])], 640, 480, 0.0, ROI, 40)
+    assert edge[0] == 0 and edge[1] == 0 and edge[2] - edge[0] >= 40 and edge[3] - edge[1] >= 40
+    assert _merge([(0, 0, 10, 10), (5, 5, 20, 20), (19, 19, 30, 30)]) == [(0, 0, 30, 30)]
+
+
+@pytest.fixture(scope="module")
+def frames():
+    """Six stereo pairs of face_to_face's first second, the neck still (the simulator's renderer)."""
+    from shared_attention.sim.core import SimCore
+    from shared_attention.sim.world import load_scenario
+
+    sc = load_scenario("face_to_face")
+    core = SimCore(sc, 0, seed=0)
+    core.start(0)
+    out = []
+    for k in range(6):
+        msg = core.camera(int(0.5e9) + k * 66_666_667)
+        out.append(
+            {
+                img.camera: np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
+                for img in (msg.left, msg.right)
+            }
+        )
+    cals = {
+        c: Calibration(c, m.width, m.height, m.K, np.zeros(5), "plumb_bob", m.T_head_camera)
+        for c, m in sc.knowledge.robot.cameras.items()
+    }
+    return sc.knowledge, out, cals
+
+
+def test_windows_find_what_the_full_search_finds(frames) -> None:
+    knowledge, pairs, cals = frames
+    full = StereoPipeline(knowledge.robot, knowledge.objects, roi=RoiSettings(full_every=1))
+    roi = StereoPipeline(knowledge.robot, knowledge.objects)
+    for k, images in enumerate(pairs):
+        a = full.process(k * 66_666_667, images, cals, 0.0, 0.0)
+        b = roi.process(k * 66_666_667, images, cals, 0.0, 0.0)
+        for c in ("left", "right"):
+            assert [d.tag_id for d in a.detections[c]] == [d.tag_id for d in b.detections[c]], (k, c)
+            assert a.detections[c], "the scene shows tags"
+            for da, db in zip(a.detections[c], b.detections[c], strict=True):
+                assert np.abs(da.corners_px - db.corners_px).max() < 0.05, (k, c, da.tag_id)
+        assert sorted(a.T_world_objects) == sorted(b.T_world_objects)
+        for oid, T in a.T_world_objects.items():
+            assert np.linalg.norm(T[:3, 3] - b.T_world_objects[oid][:3, 3]) < 1e-3
+    # six pairs: full searches at the 1st and 4th, windows at the others (two cameras each)
+    assert roi.searches == {"full": 4, "windows": 8, "lost": 0}
+
+
+def test_a_tag_lost_to_a_jump_costs_one_full_search_of_that_camera(frames) -> None:
+    knowledge, pairs, cals = frames
+    roi = StereoPipeline(knowledge.robot, knowledge.objects)
+    roi.process(0, pairs[0], cals, 0.0, 0.0)  # full: tags known
+    jumped = dict(pairs[1])
+    jumped["left"] = np.ascontiguousarray(np.roll(pairs[1]["left"], 150, axis=1))  # the left image moved 150 px
+    res = roi.process(66_666_667, jumped, cals, 0.0, 0.0)
+    assert roi.searches["lost"] == 1
+    ref = StereoPipeline(knowledge.robot, knowledge.objects, roi=RoiSettings(full_every=1)).detect(jumped)
+    assert [d.tag_id for d in res.detections["left"]] == [d.tag_id for d in ref["left"]]
