@@ -124,7 +124,7 @@ def add_robot_arguments(p: argparse.ArgumentParser, domain: bool = False) -> Non
     if domain:
         p.add_argument(
             "--ros-domain",
-            type=int,
+            type=_ros_domain,
             default=None,
             help="ROS_DOMAIN_ID of --ros2 and --robot ros2 (default: $ROS_DOMAIN_ID or 0)",
         )
@@ -149,6 +149,7 @@ def add_robot_arguments(p: argparse.ArgumentParser, domain: bool = False) -> Non
     )
     p.add_argument(
         "--ros-joints",
+        type=_ros_joints,
         default=None,
         metavar="PAN,TILT",
         help="with --robot ros2: the robot's names of the neck's pan and tilt joints (default: pan,tilt)",
@@ -158,6 +159,26 @@ def add_robot_arguments(p: argparse.ArgumentParser, domain: bool = False) -> Non
         action="store_true",
         help="with --robot ros2: viman reads <prefix>/image_raw/compressed (JPEG), the simulator publishes it",
     )
+
+
+def _ros_domain(text: str) -> int:
+    from shared_attention.runtime.ros2_wire import check_domain
+
+    try:
+        return check_domain(int(text))
+    except ValueError as e:
+        why = f"{text!r}: {e}" if "domain" in str(e) else f"{text!r} is not a whole number"
+        raise argparse.ArgumentTypeError(why) from None
+
+
+def _ros_joints(text: str) -> str:
+    from shared_attention.runtime.ros2_codec import ros_joint_names
+
+    try:
+        ros_joint_names(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
 
 
 def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:

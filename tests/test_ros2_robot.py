@@ -396,3 +396,16 @@ def test_viman_input_pairs_good_images_and_counts_bad_ones(knowledge):
     assert [js.position_rad for js in vin.drain_joints()] == [[0.0, 0.5]]
     vin.close()
     assert s.subs == []
+
+
+@pytest.mark.parametrize("bad", [["--ros-joints", "a,a"], ["--ros-domain", "300"], ["--ros-domain", "x"]])
+def test_launch_refuses_bad_robot_options_before_anything_starts(bad, capsys):
+    from shared_attention.runtime.session import add_launch_arguments
+
+    p = argparse.ArgumentParser(prog="launch")
+    add_launch_arguments(p)
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["face_to_face", "--robot", "ros2", *bad])
+    assert e.value.code == 2 and bad[0] in capsys.readouterr().err
+    ok = p.parse_args(["face_to_face", "--robot", "ros2", "--ros-joints", "h1,h2", "--ros-domain", "7"])
+    assert robot_args(ok)["head_ctrl"][:4] == ["--robot", "ros2", "--ros-domain", "7"]
