@@ -536,7 +536,15 @@ HEAD_CTRL = Component(
         ),
         InPort("joint_state", JointState, "sim/joint_state", rate_hz=100),
     ),
-    outputs=(OutPort("joint_command", JointCommand, rate_hz=100),),
+    outputs=(
+        OutPort("joint_command", JointCommand, rate_hz=100),
+        OutPort(
+            "joint_state",
+            JointState,
+            doc="with --robot ros2: the neck's joints as the robot reports them on /joint_states (launch wires "
+            "geo's and attention_behaviour's joint_state here when no simulator runs)",
+        ),
+    ),
     services=(
         Service(
             "look_at",

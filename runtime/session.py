@@ -385,6 +385,7 @@ class LiveSession:
                     )
                 self.launch.event("all_hosts_alive", components=sorted(everyone))
             self._persons_from_faces()
+            self._joints_from_robot()
             if "sim" in self.launch.children:
                 self.start_ns = self.client.call("sim", "start")["start_ns"]
                 # a restarted simulator resumes the same timeline instead of waiting at t=0
@@ -412,6 +413,23 @@ class LiveSession:
                 comp, _, out = port.default_source.partition("/")
                 if comp == "mocap_client" and out in given:
                     self.client.call(name, "connect_port", {"port": port.name, "source": f"face_tracker/{out}"})
+
+    def _joints_from_robot(self) -> None:
+        """With head_ctrl on a ROS 2 robot and no simulator, every in port wired to the simulator's
+        joint_state is connected to head_ctrl's (the robot's /joint_states as head_ctrl reads them)."""
+        from shared_attention.interfaces.components import ALL_COMPONENTS
+
+        children = self.launch.children
+        if "sim" in children or "head_ctrl" not in children:
+            return
+        argv = children["head_ctrl"].argv
+        if not any(a == "--robot" and b == "ros2" for a, b in zip(argv, argv[1:], strict=False)):
+            return
+        for name in children:
+            decl = ALL_COMPONENTS.get(name)
+            for port in decl.inputs if decl is not None and name != "head_ctrl" else ():
+                if port.default_source == "sim/joint_state":
+                    self.client.call(name, "connect_port", {"port": port.name, "source": "head_ctrl/joint_state"})
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:

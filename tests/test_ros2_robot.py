@@ -409,3 +409,31 @@ def test_launch_refuses_bad_robot_options_before_anything_starts(bad, capsys):
     assert e.value.code == 2 and bad[0] in capsys.readouterr().err
     ok = p.parse_args(["face_to_face", "--robot", "ros2", "--ros-joints", "h1,h2", "--ros-domain", "7"])
     assert robot_args(ok)["head_ctrl"][:4] == ["--robot", "ros2", "--ros-domain", "7"]
+
+
+def test_without_a_simulator_the_robots_joint_states_reach_geo_and_attention_behaviour_through_head_ctrl():
+    from shared_attention.runtime.session import LiveSession
+
+    calls = []
+    live = LiveSession.__new__(LiveSession)
+    live.client = argparse.Namespace(call=lambda *a: calls.append(a))
+    child = argparse.Namespace
+    live.launch = argparse.Namespace(
+        children={
+            "viman": child(argv=["--robot", "ros2"]),
+            "geo": child(argv=[]),
+            "attention_behaviour": child(argv=[]),
+            "head_ctrl": child(argv=["run", "head_ctrl", "--robot", "ros2"]),
+        }
+    )
+    live._joints_from_robot()
+    wired = {(c[0], c[2]["port"], c[2]["source"]) for c in calls}
+    assert wired == {
+        ("viman", "joint_state", "head_ctrl/joint_state"),
+        ("geo", "joint_state", "head_ctrl/joint_state"),
+        ("attention_behaviour", "joint_state", "head_ctrl/joint_state"),
+    }
+    calls.clear()
+    live.launch.children["sim"] = child(argv=[])  # the simulator's own joint_state: nothing re-wired
+    live._joints_from_robot()
+    assert calls == []

@@ -123,7 +123,7 @@ class HeadCtrl(ComponentShell):
                 ros2_wire.domain_of(a.ros_domain),
                 self.clock.now_ns,
                 lambda kind, detail: self.reject("joint_state", detail, kind),
-                self.on_joint_state,
+                self._on_robot_joint_state,
                 controller=a.ros_controller,
                 ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
                 period_s=CONTROL_PERIOD_S,
@@ -132,6 +132,12 @@ class HeadCtrl(ComponentShell):
             raise ConfigError(str(e)) from None
         self.info["robot"] = f"ros2: /joint_states -> {neck.trajectory_topic}"
         return neck
+
+    def _on_robot_joint_state(self, msg: JointState) -> None:
+        """A good /joint_states sample (Zenoh thread): on our joint_state port for the components
+        that need the neck's state, and a wake-up for the control task as from the port."""
+        self.publish("joint_state", msg)
+        self.on_joint_state(msg)
 
     def teardown(self) -> None:
         if self.ros_neck is not None:
