@@ -133,7 +133,8 @@ def test_markers_occluded_head_pose_stale_attention_kept_head_holds(loop):
     assert during, "geo stopped publishing attention while its input was stale"
     assert all(a.input_stale and a.name == TARGET for a in during), {(a.name, a.input_stale) for a in during}
     held = [c.position_rad for c in cmds[n_cmd:] if c.source == "head_ctrl"]
-    assert len(held) > 20
+    # a resting neck is commanded every HOLD_PERIOD_S (0.1 s): at least 6 holds in the 0.9 s
+    assert len(held) >= 6, f"only {len(held)} hold commands in 0.9 s"
     spread = max(max(c[j] for c in held) - min(c[j] for c in held) for j in range(2))
     assert spread < 1e-3, f"the head moved {spread:.4f} rad while the markers were hidden"
     assert wait_until(lambda: not atts[-1].input_stale and not poses[-1].stale, 4.0), "input still stale"
@@ -173,8 +174,15 @@ def test_kill9_geo_restarted_and_attention_correct_within_3s(loop):
 
 def test_session_recording_readable_across_the_crash(loop):
     launch, client, watch = loop
-    parts = sorted((launch.run_dir / "rrd").glob("seg-*/geo-*.rrd"), key=lambda p: -p.stat().st_size)
-    assert len(parts) >= 2, f"expected the killed and the restarted geo's recordings, got {parts}"
+
+    def geo_parts():
+        return sorted((launch.run_dir / "rrd").glob("seg-*/geo-*.rrd"), key=lambda p: -p.stat().st_size)
+
+    # the restarted geo's file appears with its recording's first flush
+    assert wait_until(lambda: len(geo_parts()) >= 2, 10.0), (
+        f"expected the killed and the restarted geo's recordings, got {geo_parts()}"
+    )
+    parts = geo_parts()
     # the killed process's own file has no footer (it never closed) but reads up to its last flush
     proc = subprocess.run([rerun_cli(), "rrd", "print", str(parts[0])], capture_output=True, timeout=60)
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-500:]
