@@ -244,13 +244,20 @@ def _system_marker_is_complete(request, monkeypatch):
 WHOLE_SYSTEM_FILES = frozenset(
     {
         "test_bench_bill.py",
+        "test_bench_cpu_share.py",
+        "test_cli_failfast.py",
         "test_evaluation_loop.py",
         "test_faults_loop.py",
         "test_faults_sensors.py",
+        "test_faults_garbage.py",
         "test_hands_processes.py",
+        "test_head_ctrl_component.py",
+        "test_launch_options.py",
+        "test_launcher_supervise.py",
         "test_mocap_natnet_launch.py",
         "test_playback.py",
         "test_ros2_live.py",
+        "test_ros2_robot_live.py",
         "test_security_loopback.py",
         "test_service_declarations.py",
         "test_session_export.py",
@@ -261,10 +268,12 @@ WHOLE_SYSTEM_FILES = frozenset(
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Group the system tests for ``--dist loadgroup``: the whole-system files in one group, every
-    other file's system tests in a group of their own (a module's shared launch is made once)."""
+    """Group the tests for ``--dist loadgroup``: the whole-system files' system tests in one group,
+    every other file's tests in a group of their own (a module's fixtures are made once and its tests
+    run in file order, as they do serially)."""
     for item in items:
-        if item.get_closest_marker("system") is None:
-            continue
         name = item.path.name
+        if item.get_closest_marker("system") is None:
+            item.add_marker(pytest.mark.xdist_group(name))
+            continue
         item.add_marker(pytest.mark.xdist_group("whole_system" if name in WHOLE_SYSTEM_FILES else name))
