@@ -373,6 +373,8 @@ def test_viman_input_pairs_good_images_and_counts_bad_ones(knowledge):
     vin = RosStereoInput(
         s, 0, knowledge.robot, now_ns, lambda p, k, d: rejects.append((p, k, d)), lambda: woken.append(1)
     )
+    put_ros(s, "/head/left/image_raw", codec.IMAGE, ros_image(4, 2))  # before any CameraInfo: waits, uncounted
+    assert vin.before_info == 1 and rejects == []
     for cam in ("left", "right"):
         put_ros(s, f"/head/{cam}/camera_info", codec.CAMERA_INFO, ros_info(4, 2))
     put_ros(s, "/head/left/image_raw", codec.IMAGE, ros_image(6, 2))  # disagrees with its CameraInfo

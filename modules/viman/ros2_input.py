@@ -5,9 +5,10 @@ mono8) or ``<prefix>/image_raw/compressed`` (sensor_msgs/CompressedImage: JPEG, 
 ``<prefix>/camera_info`` of each camera, and to ``/joint_states``. Images of one instant become a
 ``StereoImages`` with each camera's CameraInfo and its mounting from the knowledge; joint states
 become our ``JointState``, the neck's joints only. What a robot sends wrong (a size that disagrees
-with the CameraInfo, an image before any CameraInfo, a JointState without the neck's joints, a
+with the CameraInfo, a JointState without the neck's joints, a
 sample of another type or type hash) is rejected on the matching in port (``stereo``,
-``joint_state``) with its reason, and nothing is computed from it.
+``joint_state``) with its reason, and nothing is computed from it. Images that come before
+their camera's first CameraInfo (a subscription joining a running robot) wait for it, uncounted.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ class RosStereoInput:
         self._pair: StereoImages | None = None
         self._joints: deque[JointState] = deque(maxlen=JOINT_QUEUE)
         self.pairs = 0
+        self.before_info = 0  # images dropped, uncounted, before their camera's first CameraInfo
         self.node = RosNode(session, domain_id, NODE, now_ns)
         self.topics: list[str] = []
         for cam in cams:
@@ -81,6 +83,9 @@ class RosStereoInput:
 
     def _image_cb(self, cam: str, compressed: bool):
         def on_image(msg, _source_ns: int) -> None:
+            if not self.pairer.has_info(cam):  # joining a running robot: its CameraInfo comes next
+                self.before_info += 1
+                return
             try:
                 img = codec.image_from_compressed(msg, cam) if compressed else codec.image_from_ros(msg, cam)
                 pair = self.pairer.add_image(stamp_ns_of(msg.header), img)
@@ -127,6 +132,10 @@ class StereoLock:
     def add_info(self, info) -> None:
         with self._lock:
             self.pairer.add_info(info)
+
+    def has_info(self, camera: str) -> bool:
+        with self._lock:
+            return camera in self.pairer.infos
 
     def add_image(self, stamp_ns: int, img):
         with self._lock:
