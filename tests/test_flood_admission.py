@@ -139,7 +139,8 @@ def test_the_heap_trimmer_gives_freed_memory_back():
     trimmer.tick()
     after = rss_bytes()
     assert trimmer.trims == 1
-    assert high - before > 200e6 and after < before + 0.2 * (high - before), (before, high, after)
+    # the heap may reuse what earlier tests of this process freed: at least half the 256 MB is new
+    assert high - before > 128e6 and after < before + 0.2 * (high - before), (before, high, after)
 
 
 def test_the_heap_is_trimmed_on_a_schedule_too():
