@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 from shared_attention.bench.timing import Goal, goal_cells, goal_fields, write_json_rows
-from shared_attention.modules.viman.calibration import Calibration
 from shared_attention.modules.viman.detect import DetectorOptions
 from shared_attention.modules.viman.pipeline import StereoPipeline
 from shared_attention.modules.viman.tag_pose import rotation_angle_rad
 from shared_attention.runtime.cli_args import CommandParser, add_json_argument
+from shared_attention.scene.calibration import Calibration
 from shared_attention.scene.transforms import make_T, rot_z, transform_points
 
 #: The goal: at least 40 stereo pairs per second at 640x480, 6 tags in view (the design asked 15).

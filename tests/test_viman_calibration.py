@@ -7,7 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from shared_attention.modules.viman.calibration import (
+from shared_attention.modules.viman.tag_pose import normalize
+from shared_attention.scene.calibration import (
     Calibration,
     CalibrationError,
     dumps_calibration,
@@ -15,7 +16,6 @@ from shared_attention.modules.viman.calibration import (
     load_calibration,
     loads_calibration,
 )
-from shared_attention.modules.viman.tag_pose import normalize
 from shared_attention.scene.transforms import R_BODY_OPTICAL, make_T
 
 ROS_TEXT = """image_width: 640

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 from shared_attention.modules.viman import cli
-from shared_attention.modules.viman.calibration import Calibration, save_calibration
 from shared_attention.modules.viman.detect import DetectorOptions, TagDetector
 from shared_attention.modules.viman.sources import read_image
 from shared_attention.modules.viman.tag_pose import mono_tag_pose, normalize
+from shared_attention.scene.calibration import Calibration, save_calibration
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "apriltag"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"real test data absent ({DATA})")

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from shared_attention.modules.viman.calibration import Calibration
 from shared_attention.modules.viman.pipeline import RoiSettings, StereoPipeline, _merge, search_windows
+from shared_attention.scene.calibration import Calibration
 
 ROI = RoiSettings()
 

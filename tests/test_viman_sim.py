@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from shared_attention.interfaces.codec import decode, encode
 from shared_attention.interfaces.messages import Image, StereoImages
-from shared_attention.modules.viman.calibration import Calibration
 from shared_attention.modules.viman.detect import DetectorOptions
 from shared_attention.modules.viman.frames import stereo_arrays
 from shared_attention.modules.viman.joint_history import JointHistory
 from shared_attention.modules.viman.pipeline import StereoPipeline
 from shared_attention.modules.viman.tag_pose import rotation_angle_rad
+from shared_attention.scene.calibration import Calibration
 from shared_attention.sim.camera_render import StereoRenderer
 from shared_attention.sim.world import load_scenario
 

@@ -19,11 +19,11 @@ import os
 import sys
 
 import numpy as np
-from shared_attention.modules.viman.calibration import Calibration, CalibrationError, load_calibration
 from shared_attention.modules.viman.detect import FAMILIES, DetectorOptions, TagDetector
 from shared_attention.modules.viman.sources import read_image
 from shared_attention.modules.viman.tag_pose import mono_tag_pose, normalize
 from shared_attention.runtime.cli_args import STDOUT, CommandParser, JsonOut, add_json_argument
+from shared_attention.scene.calibration import Calibration, CalibrationError, load_calibration
 from shared_attention.scene.transforms import pose_from_T
 
 

@@ -14,7 +14,6 @@ import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import VIMAN
 from shared_attention.interfaces.messages import ObjectPose, ObjectPoses, Pose, StereoImages
-from shared_attention.modules.viman.calibration import Calibration, CalibrationError, load_calibration
 from shared_attention.modules.viman.detect import DetectorOptions
 from shared_attention.modules.viman.frames import add_joint_state, stereo_arrays
 from shared_attention.modules.viman.joint_history import JointHistory
@@ -23,6 +22,7 @@ from shared_attention.modules.viman.sources import open_source
 from shared_attention.runtime.component import ComponentShell
 from shared_attention.runtime.config_error import ConfigError
 from shared_attention.runtime.recording import ImageRate, image_archetype
+from shared_attention.scene.calibration import Calibration, CalibrationError, load_calibration
 from shared_attention.scene.transforms import pose_from_T
 
 

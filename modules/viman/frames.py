@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 from shared_attention.interfaces.messages import Image, JointState, StereoImages
-from shared_attention.modules.viman.calibration import Calibration, from_camera_info
 from shared_attention.modules.viman.joint_history import JointHistory
+from shared_attention.scene.calibration import Calibration, from_camera_info
 from shared_attention.scene.joints import neck_joints
 from shared_attention.scene.robot import JOINT_NAMES
 

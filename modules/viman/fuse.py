@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from shared_attention.modules.viman.calibration import Calibration
 from shared_attention.modules.viman.detect import TagDetection
 from shared_attention.modules.viman.tag_pose import (
     Observation,
@@ -20,6 +19,7 @@ from shared_attention.modules.viman.tag_pose import (
     rotation_angle_rad,
     stereo_tag_pose,
 )
+from shared_attention.scene.calibration import Calibration
 from shared_attention.scene.objects import ObjectModel, TagModel, tag_corners_tag
 from shared_attention.scene.transforms import invert, transform_points
 

@@ -13,7 +13,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from shared_attention.modules.viman.calibration import Calibration
 from shared_attention.modules.viman.detect import (
     MIN_DECIMATED_PX,
     DetectorOptions,
@@ -23,6 +22,7 @@ from shared_attention.modules.viman.detect import (
 )
 from shared_attention.modules.viman.fuse import Catalogue, ObjectEstimate, estimate_objects, make_view
 from shared_attention.modules.viman.tracker import Tracker, TrackerSettings, measurement_quality
+from shared_attention.scene.calibration import Calibration
 from shared_attention.scene.objects import ObjectModel
 from shared_attention.scene.robot import RobotModel
 from shared_attention.scene.transforms import invert

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from shared_attention.modules.viman.calibration import Calibration
+from shared_attention.scene.calibration import Calibration
 from shared_attention.scene.objects import tag_corners_tag
 from shared_attention.scene.rigid import degenerate, kabsch
 from shared_attention.scene.transforms import invert, make_T, transform_points
