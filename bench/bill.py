@@ -24,7 +24,7 @@ from pathlib import Path
 
 from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
 from shared_attention.runtime.proc_stats import bill, sample_launch
-from shared_attention.runtime.recording import RR_MODES
+from shared_attention.runtime.session import add_recording_level_arguments
 
 SCENARIOS = ("face_to_face", "two_people", "three_people")
 #: the product's processor goal (% of one core) by the number of persons; more persons: the
@@ -204,19 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--settle", type=float, default=20.0, metavar="S", help="seconds after the start before sampling")
     ap.add_argument("--duration", type=float, default=20.0, metavar="S", help="seconds of the measured window")
-    ap.add_argument(
-        "--rr-images",
-        choices=RR_MODES,
-        default=None,
-        help="camera images in the recording: full, reduced (the default) or off",
-    )
-    ap.add_argument(
-        "--rr-level",
-        action="append",
-        default=[],
-        metavar="[COMPONENT=]LEVEL",
-        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
-    )
+    add_recording_level_arguments(ap)
     ap.add_argument("--out", type=Path, default=None, help="where the run directories go (default: a temporary one)")
     add_json_argument(ap, "one object per scenario (a list)")
     a = ap.parse_args(argv)

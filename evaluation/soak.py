@@ -33,8 +33,8 @@ from shared_attention.evaluation.latency import stage_latencies_ms
 from shared_attention.evaluation.monitor import Monitor
 from shared_attention.evaluation.scoring import score
 from shared_attention.runtime.proc_stats import bill, sample_launch
-from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, RR_MODES, recording_bytes
-from shared_attention.runtime.session import LiveSession, new_run_dir, recording_args
+from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, recording_bytes
+from shared_attention.runtime.session import LiveSession, add_recording_level_arguments, new_run_dir, recording_args
 from shared_attention.runtime.stop_signals import stop_on_signals
 from shared_attention.scene.scenario import BUILTIN_DIR
 from shared_attention.sim.scenario_spec import resolve_scenario, scenario_name
@@ -454,19 +454,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--segment", type=float, default=DEFAULT_SEGMENT_S, metavar="S", help="recording segment length (seconds)"
     )
-    p.add_argument(
-        "--rr-images",
-        choices=RR_MODES,
-        default=None,
-        help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off",
-    )
-    p.add_argument(
-        "--rr-level",
-        action="append",
-        default=[],
-        metavar="[COMPONENT=]LEVEL",
-        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
-    )
+    add_recording_level_arguments(p)
     p.add_argument("--keep-parts", action="store_true", help="keep the per-component recording parts")
     p.add_argument("--out", type=Path, default=Path("runs/soak"), help="where the run directory goes")
     add_json_argument(p, "the report (windows, slopes, failures)")

@@ -63,19 +63,7 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
     add_robot_arguments(p, domain=True)
     add_viewer_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress line, no summary")
-    p.add_argument(
-        "--rr-images",
-        choices=RR_MODES,
-        default=None,
-        help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off",
-    )
-    p.add_argument(
-        "--rr-level",
-        action="append",
-        default=[],
-        metavar="[COMPONENT=]LEVEL",
-        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
-    )
+    add_recording_level_arguments(p)
     p.add_argument(
         "--segment", type=float, default=DEFAULT_SEGMENT_S, metavar="S", help="recording segment length (seconds)"
     )
@@ -101,6 +89,23 @@ def recording_args(rr_images: str | None = None, rr_levels: list[str] | None = N
             raise ValueError(f"--rr-level {spec!r}: the level must be one of {', '.join(RR_MODES)}")
         extra.setdefault(comp or "*", []).extend(["--rr-level", level])
     return extra
+
+
+def add_recording_level_arguments(p: argparse.ArgumentParser) -> None:
+    """``--rr-images`` and ``--rr-level``: what goes into the session recording (read by ``recording_args``)."""
+    p.add_argument(
+        "--rr-images",
+        choices=RR_MODES,
+        default=None,
+        help="camera images in the recording: full, reduced (JPEG, 2 Hz per camera; default) or off",
+    )
+    p.add_argument(
+        "--rr-level",
+        action="append",
+        default=[],
+        metavar="[COMPONENT=]LEVEL",
+        help="what a component (or, without COMPONENT=, every one) logs: full, reduced, off",
+    )
 
 
 def add_viewer_arguments(p: argparse.ArgumentParser) -> None:
