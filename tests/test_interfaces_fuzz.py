@@ -127,9 +127,26 @@ _STRATEGIES = {t: strategy_for(mi.type_info(t)) for t in ALL_MESSAGES}
 _STRATEGIES_NONEMPTY = {t: strategy_for(mi.type_info(t), min_list=1) for t in ALL_MESSAGES}
 
 
-def messages(nonempty: bool = False) -> st.SearchStrategy:
+def messages(nonempty: bool = False, types: st.SearchStrategy = TYPES) -> st.SearchStrategy:
     table = _STRATEGIES_NONEMPTY if nonempty else _STRATEGIES
-    return TYPES.flatmap(lambda t: table[t])
+    return types.flatmap(lambda t: table[t])
+
+
+def _holds_pose(t: mi.Type, seen: frozenset = frozenset()) -> bool:
+    """Whether a value of schema ``t`` may carry a ``Pose`` somewhere."""
+    if isinstance(t, mi.StructType):
+        if t.cls is Pose:
+            return True
+        if t.cls in seen:
+            return False
+        return any(_holds_pose(f.type, seen | {t.cls}) for f in t.fields)
+    inner = [getattr(t, "item_type", None), getattr(t, "key_type", None), getattr(t, "value_type", None)]
+    inner += list(getattr(t, "types", ()) or ())
+    return any(x is not None and _holds_pose(x, seen) for x in inner)
+
+
+#: the message types with a quaternion or a gaze to break
+WITH_UNITS = st.sampled_from([m for m in ALL_MESSAGES if m is HeadPose or _holds_pose(mi.type_info(m))])
 
 
 # --- builtins trees and typed paths ---------------------------------------------------------------
@@ -341,7 +358,7 @@ def test_image_byte_count_off_by_one_is_invalid(left: Image, right: Image, side:
 
 
 @FAST
-@given(msg=messages(nonempty=True), data=st.data(), scale=st.floats(0.5, 0.99) | st.floats(1.01, 3.0))
+@given(msg=messages(nonempty=True, types=WITH_UNITS), data=st.data(), scale=st.floats(0.5, 0.99) | st.floats(1.01, 3.0))
 def test_non_unit_quaternions_and_gaze_are_invalid(msg, data, scale: float) -> None:
     tree = to_tree(msg)
     info = mi.type_info(type(msg))
