@@ -253,6 +253,12 @@ class ComponentShell:
                 now_ns=self.clock.now_ns,
                 stamp_window_ns=_stamp_window_ns(),
             )
+        for port, source in getattr(self.args, "connect", None) or ():  # --connect: the launch's rewiring
+            if port not in self._ins:
+                from shared_attention.runtime.config_error import ConfigError
+
+                raise ConfigError(f"--connect {port}={source}: no in port {port!r} (in ports: {', '.join(self._ins)})")
+            self._ins[port].connect(source)
         self.setup()
         for p in self._ins.values():
             p.ready = True

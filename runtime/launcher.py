@@ -492,6 +492,14 @@ class Launch:
                 preexec_fn=lambda: _child_setup(niceness, policy),
             )
 
+    def rewire(self, name: str, port: str, source: str) -> list[str]:
+        """Keep a live rewiring of ``name``'s in port ``port`` (a ``connect_port`` call) in its argv
+        as ``--connect PORT=SOURCE``: a restart, cold or a promoted spare (which gets the arguments
+        added since it started with its 'go'), comes back wired the same. Returns the argv."""
+        child = self.children[name]
+        child.argv += ["--connect", f"{port}={source}"]
+        return child.argv
+
     def _spawn_spare(self, child: Child) -> None:
         """Start a standby copy that imports and loads now, so that a restart costs only set-up.
         It warms up at the lowest priority when this launcher may give the priority back on

@@ -63,10 +63,27 @@ def common_parser(component: str | None) -> argparse.ArgumentParser:
         help="also log every published message to the rerun stream (runtime/port_record.py)",
     )
     p.add_argument(
+        "--connect",
+        type=port_source,
+        action="append",
+        default=[],
+        metavar="PORT=COMPONENT/PORT",
+        help="wire an in port to another source than its default (a launch's rewiring, kept across restarts)",
+    )
+    p.add_argument(
         "--standby", action="store_true", help="a warm spare: import and load, then wait for a 'go' line on stdin"
     )
     add_recording_arguments(p)
     return p
+
+
+def port_source(text: str) -> tuple[str, str]:
+    """``--connect joint_state=head_ctrl/joint_state`` -> ``("joint_state", "head_ctrl/joint_state")``."""
+    port, sep, source = text.partition("=")
+    comp, slash, out = source.partition("/")
+    if not sep or not port or not slash or not comp or not out:
+        raise argparse.ArgumentTypeError(f"{text!r}: want PORT=COMPONENT/PORT")
+    return port, source
 
 
 def wait_for_go(stdin=None) -> list[str] | None:

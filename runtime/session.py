@@ -417,7 +417,7 @@ class LiveSession:
             for port in decl.inputs if decl is not None else ():
                 comp, _, out = port.default_source.partition("/")
                 if comp == "mocap_client" and out in given:
-                    self.client.call(name, "connect_port", {"port": port.name, "source": f"face_tracker/{out}"})
+                    self._rewire(name, port.name, f"face_tracker/{out}")
 
     def _joints_from_robot(self) -> None:
         """With head_ctrl on a ROS 2 robot and no simulator, every in port wired to the simulator's
@@ -434,7 +434,12 @@ class LiveSession:
             decl = ALL_COMPONENTS.get(name)
             for port in decl.inputs if decl is not None and name != "head_ctrl" else ():
                 if port.default_source == "sim/joint_state":
-                    self.client.call(name, "connect_port", {"port": port.name, "source": "head_ctrl/joint_state"})
+                    self._rewire(name, port.name, "head_ctrl/joint_state")
+
+    def _rewire(self, name: str, port: str, source: str) -> None:
+        """Wire ``name``'s in port to ``source`` now, and in its argv for any restart."""
+        self.client.call(name, "connect_port", {"port": port, "source": source})
+        self.launch.rewire(name, port, source)
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:

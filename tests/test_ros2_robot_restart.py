@@ -1,0 +1,68 @@
+"""A component the launcher restarts under ``--robot ros2`` comes back with the same arguments and
+wiring: the argv of a cold restart and the 'go' of a promoted warm spare, parsed as run.py parses
+them (no processes)."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+from shared_attention.runtime.launcher import Launch
+from shared_attention.runtime.params import add_params
+from shared_attention.runtime.registry import shell_class
+from shared_attention.runtime.run import common_parser
+from shared_attention.runtime.session import add_launch_arguments, launched_components
+
+
+def component_parser(name: str) -> argparse.ArgumentParser:
+    """The parser run.py builds for component ``name``."""
+    cls = shell_class(name)
+    p = common_parser(name)
+    add_params(p, cls.declaration.params)
+    cls.add_arguments(p)
+    return p
+
+
+def ros2_launch(tmp_path, *more: str) -> Launch:
+    p = argparse.ArgumentParser()
+    add_launch_arguments(p)
+    names, extra = launched_components(p.parse_args(["face_to_face", "--robot", "ros2", *more]))
+    return Launch(names.split(","), tmp_path, extra_args=extra, router="tcp/127.0.0.1:1")
+
+
+def restart_args(launch: Launch, name: str, spare_argc: int) -> tuple[argparse.Namespace, argparse.Namespace]:
+    """What a cold restart and a promoted spare (started when argv had ``spare_argc`` items) parse."""
+    argv = launch.children[name].argv
+    tail = argv[argv.index(name) + 1 :]  # after "-m shared_attention.runtime.run NAME"
+    p = component_parser(name)
+    cold = p.parse_args(tail)
+    spare_tail = [*argv[:spare_argc], "--standby"][argv.index(name) + 1 :]
+    warm = p.parse_args([a for a in spare_tail if a != "--standby"] + argv[spare_argc:])
+    return cold, warm
+
+
+@pytest.mark.parametrize("name", ["viman", "head_ctrl"])
+def test_a_restarted_robot_facing_component_keeps_its_ros2_arguments(tmp_path, name):
+    launch = ros2_launch(tmp_path, "--ros-joints", "head_1_joint,head_2_joint", "--ros-domain", "4")
+    spare_argc = len(launch.children[name].argv)  # the spare starts once every component is alive
+    for args in restart_args(launch, name, spare_argc):
+        assert args.robot == "ros2" and args.ros_joints == "head_1_joint,head_2_joint" and args.ros_domain == 4
+
+
+def test_a_rewiring_after_the_spare_started_reaches_both_restarts(tmp_path):
+    launch = ros2_launch(tmp_path, "--components", "viman,head_ctrl,geo,attention_behaviour")
+    spare_argc = len(launch.children["geo"].argv)
+    argv = launch.rewire("geo", "joint_state", "head_ctrl/joint_state")
+    assert argv[spare_argc:] == ["--connect", "joint_state=head_ctrl/joint_state"]  # the spare's 'go'
+    for args in restart_args(launch, "geo", spare_argc):
+        assert args.connect == [("joint_state", "head_ctrl/joint_state")]
+    cold, _ = restart_args(launch, "attention_behaviour", len(launch.children["attention_behaviour"].argv))
+    assert cold.connect == []  # the others as launched
+
+
+def test_connect_takes_port_equals_component_slash_port():
+    p = component_parser("geo")
+    with pytest.raises(SystemExit):
+        p.parse_args(["--connect", "joint_state"])
+    with pytest.raises(SystemExit):
+        p.parse_args(["--connect", "joint_state=head_ctrl"])
