@@ -43,8 +43,26 @@ class Recorder:
     behaviour: list[Sample] = field(default_factory=list)  # attention_behaviour's switches only
 
 
+def head_pose_sources(components) -> tuple[str, ...]:
+    """The components among ``components`` (names) that publish the persons' heads: an out port
+    ``head_pose`` of type ``HeadPose`` (mocap_client, face_tracker, or any other source of persons)."""
+    from shared_attention.interfaces.components import ALL_COMPONENTS
+
+    return tuple(
+        name
+        for name in components
+        if name in ALL_COMPONENTS
+        and any(o.name == "head_pose" and o.type is HeadPose for o in ALL_COMPONENTS[name].outputs)
+    )
+
+
 class Monitor:
-    def __init__(self, client: Client, clock: Clock, joint_every: int = 5):
+    """``head_pose_from``: the components whose ``head_pose`` port is recorded (``head_pose_sources``
+    of a launch; mocap_client by default)."""
+
+    def __init__(
+        self, client: Client, clock: Clock, joint_every: int = 5, head_pose_from: tuple[str, ...] = ("mocap_client",)
+    ):
         self.clock = clock
         self.rec = Recorder()
         self._lock = threading.Lock()
@@ -55,7 +73,7 @@ class Monitor:
             ("geo", "events", AttentionEvent, "events"),
             ("geo", "interactions", InteractionEvent, "interactions"),
             ("geo", "head_target", HeadTarget, "head_targets"),
-            ("mocap_client", "head_pose", HeadPose, "head_poses"),
+            *((src, "head_pose", HeadPose, "head_poses") for src in head_pose_from),
             ("head_ctrl", "joint_command", JointCommand, "joint_commands"),
         )
         for comp, port, typ, into in subs:  # what the components published (not what a flood injects)

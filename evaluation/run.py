@@ -1,10 +1,12 @@
 """``shared-attention eval``: score scenarios through the real multi-process system.
 
-    shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--json FILE] [--plots DIR]
+    shared-attention eval [SCENARIO...] [--seeds N] [--random N] [--duration S] [--persons-from SOURCE]
+                          [--json FILE] [--plots DIR]
 
 Each scenario (default: the paper scenarios and the four truth scenarios) runs ``--seeds`` times (the simulator's seed
 changes sensor noise and jitter) and ``--random N`` adds random scenes ``random:0`` ..
-``random:N-1``; runs are sequential, each a full launch (evaluation/session.py ``run_once``). Prints
+``random:N-1``; runs are sequential, each a full launch (evaluation/session.py ``run_once``) with the
+persons' heads from ``--persons-from`` (the truth is the simulator's in every case). Prints
 a table, writes one JSON object per scenario and seed, and exits 1 when a run (or the random
 scenes pooled) falls below its thresholds (evaluation/thresholds.py).
 """
@@ -414,8 +416,15 @@ def main(argv: list[str] | None = None) -> int:
         help="write one PNG per run: attention against the truth, reactions, latency",
     )
     p.add_argument("--quiet", action="store_true", help="only the table")
-    from shared_attention.runtime.session import add_robot_arguments
+    from shared_attention.runtime.session import PERSON_SOURCES, add_robot_arguments
 
+    p.add_argument(
+        "--persons-from",
+        choices=PERSON_SOURCES,
+        default="mocap",
+        help="where the persons' heads come from, as launch's --persons-from (camera: face_tracker, no mocap); "
+        "the truth is the same",
+    )
     add_robot_arguments(p, domain=True)
     g = p.add_argument_group("several machines (evaluation/hosts.py; root, ip netns)")
     g.add_argument("--hosts", type=int, choices=(1, 2), default=1, help="2: robot and workstation namespaces")
@@ -432,8 +441,19 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     with JsonOut(args.json) as out:
         if args.hosts == 2:
+            if args.persons_from != "mocap":
+                p.error(f"--hosts 2 runs with the persons from mocap (got --persons-from {args.persons_from})")
             return hosts_main(args, p, out)
         return eval_main(args, p, out)
+
+
+def eval_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
+    """The components every run launches and their extra arguments: launch's own choice for the
+    same ``--persons-from`` and ``--robot`` (runtime/session.py ``launched_components``)."""
+    from shared_attention.runtime.registry import LAUNCH_ORDER
+    from shared_attention.runtime.session import launched_components
+
+    return launched_components(argparse.Namespace(**{**vars(args), "components": ",".join(LAUNCH_ORDER)}))
 
 
 def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut) -> int:
@@ -445,7 +465,8 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
     stop = threading.Event()
     stop_on_signals(stop)
     from shared_attention.evaluation.session import run_once
-    from shared_attention.runtime.session import robot_args
+
+    components, extra = eval_components(args)
 
     rows: list[dict] = []
     for i, (scenario, seed) in enumerate(runs):
@@ -464,7 +485,8 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
                 stop=stop,
                 startup_timeout_s=args.startup_timeout,
                 plots=args.plots,
-                extra_args=robot_args(args),
+                components=components,
+                extra_args=extra,
             )
         except Exception as e:  # a run that cannot start is a failed run, not a crashed evaluation
             s = {"scenario": scenario, "seed": seed, "error": f"{type(e).__name__}: {e}"}

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from shared_attention.evaluation.eye_contact import score_mutual_gaze
 from shared_attention.evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
-from shared_attention.evaluation.monitor import Monitor
+from shared_attention.evaluation.monitor import Monitor, head_pose_sources
 from shared_attention.evaluation.requests import RequestRunner
 from shared_attention.evaluation.run_series import run_series
 from shared_attention.evaluation.scoring import score
@@ -116,7 +116,7 @@ def run_once(
             f"[launch] all alive in {live.startup_s:.1f} s (router {live.launch.router}); "
             f"running {duration:g} s of scenario time"
         )
-        monitor = Monitor(live.client, live.clock)
+        monitor = Monitor(live.client, live.clock, head_pose_from=head_pose_sources(live.launch.children))
         paid_from = sample_launch(live.launch, live.client)
         made = watch_until_end(live, monitor, scenario_path, duration, stop, say if progress else None)
         paid_to = sample_launch(live.launch, live.client)
