@@ -101,6 +101,97 @@ def accuracy_rows(nets, scenario: str) -> list[dict]:
     return rows
 
 
+#: the scenes of the paper with one person, and the several-person scenes
+VIEW_SCENES = (
+    "face_to_face",
+    "occluded_cup",
+    "laptop",
+    "hand_occlusion",
+    "tie_break",
+    "occluder_leaves",
+    "two_people",
+    "three_people",
+)
+#: a face is in a camera's view when these points of the head frame (the face's centre, its top and
+#: chin, its sides; m) are all in the image, and it is turned no further than MAX_YAW_DEG from it
+FACE_EXTENT_HEAD_M = np.array(
+    [[0.09, 0.0, -0.01], [0.08, 0.0, 0.08], [0.08, 0.0, -0.09], [0.07, 0.07, -0.01], [0.07, -0.07, -0.01]]
+)
+
+
+def face_in_view(K: np.ndarray, width: int, height: int, T_world_camera: np.ndarray, T_world_head: np.ndarray) -> str:
+    """ "" when the face is in this camera's view, else why not (``out of the image``, ``turned
+    away``). Pure geometry from the true head: no rendering, no model."""
+    from shared_attention.modules.face_tracker.head_pose import MAX_YAW_DEG
+
+    T = np.linalg.inv(T_world_camera) @ T_world_head
+    p = FACE_EXTENT_HEAD_M @ T[:3, :3].T + T[:3, 3]
+    if np.any(p[:, 2] <= 0.1):
+        return "out of the image"
+    uv = (p @ K.T)[:, :2] / p[:, 2:3]
+    if np.any(uv < 0) or np.any(uv[:, 0] > width - 1) or np.any(uv[:, 1] > height - 1):
+        return "out of the image"
+    to_camera = -T[:3, 3] / np.linalg.norm(T[:3, 3])  # the camera as the head sees it, in the camera frame
+    if math.degrees(math.acos(float(np.clip(T[:3, 0] @ to_camera, -1, 1)))) > MAX_YAW_DEG:
+        return "turned away"
+    return ""
+
+
+def view_rows(scenario: str, step_s: float = 0.1) -> list[dict]:
+    """How often each person's face leaves the head's cameras, from the truth: every ``step_s`` of
+    the timeline, the neck aimed where the scene's acting person looks (the loop's joint attention;
+    at the person's face while the person looks at the robot or rests; the aim itself, not the
+    neck's travel to it), each person's true head checked in the left and right cameras and in every
+    person camera the knowledge declares."""
+    from shared_attention.modules.head_ctrl.look_at import make_aim, solve_look_at
+    from shared_attention.sim.player import WorldPlayer
+
+    sc = load_scenario(scenario)
+    k, w = sc.knowledge, sc.world
+    player = WorldPlayer(k, w)
+    robot, aim = k.robot, make_aim(k.robot)
+    eyes = {p.name: p for p in k.persons}
+    times = np.arange(0.0, w.duration_s, step_s)
+    counts = {p.name: {"head": 0, "fixed": 0, "any": 0} for p in k.persons}
+    reasons: dict[str, dict[str, int]] = {p.name: {} for p in k.persons}
+    for t in times:
+        st = player.state(float(t))
+        heads = {p.name: p.T_world_head_nominal() for p in k.persons} | player.T_world_heads(st)
+        target = st.p_target if st.looking_at in {o.name for o in k.objects} else None
+        if target is None:
+            target = eyes[st.person].eyes_world(heads[st.person])
+        sol = solve_look_at(robot, aim, target)
+        for name, T_head in heads.items():
+            why = [
+                face_in_view(c.K, c.width, c.height, robot.T_world_camera(c.name, sol.pan_rad, sol.tilt_rad), T_head)
+                for c in robot.cameras.values()
+            ]
+            head_lost = all(why)
+            fixed_lost = all(
+                face_in_view(c.K, c.width, c.height, c.T_world_camera(robot.T_world_base), T_head)
+                for c in k.person_cameras
+            )
+            if head_lost:
+                counts[name]["head"] += 1
+                reasons[name][why[0]] = reasons[name].get(why[0], 0) + 1
+            counts[name]["fixed"] += fixed_lost
+            counts[name]["any"] += head_lost and fixed_lost
+    n = len(times)
+    return [
+        {
+            "scenario": scenario,
+            "person": name,
+            "seconds": round(n * step_s, 1),
+            "head_cameras_lost": round(c["head"] / n, 3),
+            "why": ", ".join(f"{r} {v / n:.0%}" for r, v in sorted(reasons[name].items())) or "-",
+            "person_cameras": ", ".join(f"{pc.name} ({pc.mount})" for pc in k.person_cameras) or "none",
+            "person_cameras_lost": round(c["fixed"] / n, 3) if k.person_cameras else None,
+            "every_camera_lost": round(c["any"] / n, 3),
+        }
+        for name, c in counts.items()
+    ]
+
+
 def cost_rows(nets) -> list[dict]:
     """Milliseconds per stereo pair with 1, 2, 3 faces: three_people's heads moved side by side at the
     first person's place, 0.3 m apart, facing the robot (at their seats two of them are outside the
@@ -147,8 +238,26 @@ def main(argv: list[str] | None = None) -> int:
         "--scenario", action="append", default=None, help="scenes to measure (default face_to_face, two_people)"
     )
     ap.add_argument("--no-cost", action="store_true", help="leave out the cost rows")
+    ap.add_argument(
+        "--view",
+        action="store_true",
+        help="only how often each face leaves the head's cameras (and the person cameras), from the truth",
+    )
     add_json_argument(ap, "one row per yaw bin and person, then the cost rows")
     a = ap.parse_args(argv)
+    if a.view:
+        rows = [r for s in a.scenario or VIEW_SCENES for r in view_rows(s)]
+        if a.json != STDOUT:
+            print(f"{'scenario':<16}{'person':<8}{'head lost':>10}{'fixed lost':>11}{'all lost':>9}  why (head), fixed")
+            for r in rows:
+                fx = "-" if r["person_cameras_lost"] is None else f"{r['person_cameras_lost']:.0%}"
+                print(
+                    f"{r['scenario']:<16}{r['person']:<8}{r['head_cameras_lost']:>10.0%}{fx:>11}"
+                    f"{r['every_camera_lost']:>9.0%}  {r['why']}; {r['person_cameras']}"
+                )
+        if a.json:
+            write_json_rows(rows, a.json)
+        return 0
     nets = FaceNetworks()
     rows = []
     for s in a.scenario or ["face_to_face", "two_people"]:

@@ -17,6 +17,7 @@ import json
 import sys
 from pathlib import Path
 
+from shared_attention.evaluation.head_errors import view_point_of
 from shared_attention.evaluation.run import person_rows
 from shared_attention.evaluation.scoring import score
 from shared_attention.evaluation.scoring_record import load_record
@@ -39,8 +40,10 @@ def _scenario(run_dir: Path):
 def rescore(run_dir: Path) -> list[dict]:
     """The rows ``eval`` would write for ``run_dir`` (per person), scored now."""
     rec = load_record(run_dir)
-    follow = _scenario(run_dir).knowledge.persons[0].name  # head_ctrl's default
-    rows = person_rows({**score(rec, follow=follow), "run_dir": str(run_dir)})
+    knowledge = _scenario(run_dir).knowledge
+    follow = knowledge.persons[0].name  # head_ctrl's default
+    scores = score(rec, follow=follow, view_point=view_point_of(knowledge.robot))
+    rows = person_rows({**scores, "run_dir": str(run_dir)})
     return rows
 
 

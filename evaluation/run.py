@@ -43,6 +43,20 @@ COLUMNS = (
     ("reaction_p95_s", "react p95 s", "{:.2f}"),
     ("latency_median_ms", "lat med ms", "{:.1f}"),
     ("latency_p95_ms", "lat p95 ms", "{:.1f}"),
+    ("head_err_median_deg", "head med deg", "{:.2f}"),
+    ("head_err_p95_deg", "head p95 deg", "{:.2f}"),
+    ("head_pos_err_median_m", "head pos m", "{:.3f}"),
+)
+#: each person's head poses against the true head (evaluation/head_errors.py)
+HEAD_KEYS = (
+    "head_err_median_deg",
+    "head_err_p95_deg",
+    "head_err_by_yaw_deg",
+    "head_err_by_yaw_n",
+    "head_pos_err_median_m",
+    "head_pos_err_p95_m",
+    "head_poses_scored",
+    "head_stale_share",
 )
 KEEP = (
     "scenario",
@@ -93,6 +107,7 @@ KEEP = (
     "latency_samples_ms",
     "attention_timeline",
     "bill",
+    *HEAD_KEYS,
 )
 #: the scores that are each person's own (the rest of a row is the session's)
 PER_PERSON = (
@@ -114,6 +129,7 @@ PER_PERSON = (
     "reaction_detail",
     "spurious_detail",
     "frame_disagreements",
+    *HEAD_KEYS,
 )
 
 
@@ -241,6 +257,19 @@ def format_table(rows: list[dict]) -> str:
             f"{r.get('scenario', '?'):<28}{seed:>5}{r.get('person', '') or '':>8}{r.get('phases', 0):>7}{cells}"
             f"{goal:>9}{joint:>7}{gazing:>7}  {verdict}"
         )
+    return "\n".join(lines)
+
+
+def format_head_yaw(rows: list[dict]) -> str:
+    """A line per person-run with scored head poses: the median head error (deg) in each 15 deg bin
+    of the true head's yaw to the robot's head camera, and the poses in it."""
+    lines = []
+    for r in rows:
+        bins, n = r.get("head_err_by_yaw_deg"), r.get("head_err_by_yaw_n") or {}
+        if bins:
+            cells = ", ".join(f"{k}: {v:.2f} ({n.get(k, 0)})" for k, v in bins.items())
+            who = f" {r['person']}" if r.get("person") else ""
+            lines.append(f"[eval] head error by yaw, {r.get('scenario', '?')} seed {r.get('seed', '')}{who}: {cells}")
     return "\n".join(lines)
 
 
@@ -507,6 +536,8 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
     )
     for line in starved_truth_notes(rows):
         print(line)
+    if any(r.get("head_err_by_yaw_deg") for r in rows):
+        print(format_head_yaw(rows))
     if any(r.get("requests") for r in rows):
         print(format_requests(rows))
     out.write(rows + pooled)

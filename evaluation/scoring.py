@@ -39,9 +39,11 @@ the comparison:
 from __future__ import annotations
 
 import bisect
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from shared_attention.evaluation.head_errors import score_heads
 
 
 @dataclass(frozen=True)
@@ -86,7 +88,12 @@ def truth_persons(rec) -> list[str]:
     return list(dict.fromkeys(s.msg.person for s in sorted(rec.truth, key=lambda s: s.msg.stamp_ns)))
 
 
-def score(rec, th: Thresholds = Thresholds(), follow: str | None = None) -> dict:
+def score(
+    rec,
+    th: Thresholds = Thresholds(),
+    follow: str | None = None,
+    view_point: Callable[[float, float], np.ndarray] | None = None,
+) -> dict:
     """Scores of the session: one person's at the top level (``follow``, the person whose head
     targets the robot follows; by default the first the truth speaks of). With several acting
     persons, ``persons`` holds each one's scores (``score_person``) and ``interactions`` the
@@ -95,13 +102,22 @@ def score(rec, th: Thresholds = Thresholds(), follow: str | None = None) -> dict
     Whose attention must be shared: with the robot's behaviour switches recorded (the
     attention_behaviour component: its ``latest`` and ``majority`` policies choose whom to follow
     as they go), every person's, wherever the behaviour in force follows them (``leading`` in
-    ``score_person`` excuses the others); without them, ``follow``'s alone."""
+    ``score_person`` excuses the others); without them, ``follow``'s alone.
+
+    Each person's head poses are scored against the true head too (evaluation/head_errors.py
+    ``score_heads``; ``view_point(pan_rad, tilt_rad)``, the robot's head camera, gives the yaw bins)."""
     names = truth_persons(rec)
     follow = follow if follow in names else (names[0] if names else follow)
-    out = score_person(rec, follow, th, shared_needed=True)
+    out = {**score_person(rec, follow, th, shared_needed=True), **score_heads(rec, follow, view_point)}
     if len(names) > 1:
         chosen_as_it_goes = bool(getattr(rec, "behaviour", None))
-        out["persons"] = {n: score_person(rec, n, th, shared_needed=chosen_as_it_goes or n == follow) for n in names}
+        out["persons"] = {
+            n: {
+                **score_person(rec, n, th, shared_needed=chosen_as_it_goes or n == follow),
+                **score_heads(rec, n, view_point),
+            }
+            for n in names
+        }
         out["follow_person"] = follow
         out["interactions"] = score_interactions(rec, th)
     return out

@@ -22,6 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from shared_attention.evaluation.eye_contact import score_mutual_gaze
+from shared_attention.evaluation.head_errors import view_point_of
 from shared_attention.evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
 from shared_attention.evaluation.monitor import Monitor, head_pose_sources
 from shared_attention.evaluation.requests import RequestRunner
@@ -180,12 +181,14 @@ def watch_until_end(
 
 
 def session_summary(live: LiveSession, monitor: Monitor, scenario_path: str) -> dict:
-    """The scores against the truth (following the scenario's first person, head_ctrl's default),
-    the stage latencies, the mutual gaze and the behaviour's switches; read while the system still
-    runs (GEO's stage times come from its state port)."""
-    follow = load_scenario(scenario_path).knowledge.persons[0].name
+    """The scores against the truth (following the scenario's first person, head_ctrl's default;
+    each person's head poses against the true head), the stage latencies, the mutual gaze and the
+    behaviour's switches; read while the system still runs (GEO's stage times come from its state
+    port)."""
+    knowledge = load_scenario(scenario_path).knowledge
+    follow = knowledge.persons[0].name
     summary = {
-        **score(monitor.rec, follow=follow),
+        **score(monitor.rec, follow=follow, view_point=view_point_of(knowledge.robot)),
         **stage_latencies_ms(monitor.rec),
         **run_series(monitor.rec),
         **geo_stage_latencies_ms(live.client),

@@ -14,6 +14,7 @@ import msgspec
 from shared_attention.interfaces.messages import (
     ALL_MESSAGES,
     STAMP_WINDOW_NS,
+    CameraImages,
     HeadPose,
     Image,
     JointCommand,
@@ -134,6 +135,9 @@ def validate(msg: Message) -> None:
                     "invalid",
                     f"$.{side} is {img.width}x{img.height}, its calibration $.{side}_info {info.width}x{info.height}",
                 )
+    elif isinstance(msg, CameraImages):
+        for i, img in enumerate(msg.images):
+            _check_image(img, f"$.images[{i}]")
     elif isinstance(msg, HeadPose):
         if abs(math.hypot(*msg.gaze_dir) - 1.0) > 1e-3:
             raise DecodeError("invalid", "$.gaze_dir is not a unit vector")

@@ -39,6 +39,7 @@ from shared_attention.interfaces.messages import (
     Attention,
     AttentionEvent,
     BehaviourState,
+    CameraImages,
     GroundTruth,
     HeadPose,
     HeadTarget,
@@ -103,6 +104,12 @@ SIM = Component(
             StereoImages,
             rate_hz=15,
             doc="left and right camera images with calibration (rendered only while subscribed)",
+        ),
+        OutPort(
+            "person_cameras",
+            CameraImages,
+            rate_hz=15,
+            doc="the knowledge's person cameras (base or world), with the stereo pair's stamp, while subscribed",
         ),
         OutPort("markers", MarkerFrame, rate_hz=120, doc="cap markers, unlabelled, shuffled"),
         OutPort("joint_state", JointState, rate_hz=100, doc="measured neck joints"),
@@ -317,6 +324,7 @@ FACE_TRACKER = Component(
     inputs=(
         InPort("stereo", StereoImages, "sim/stereo", rate_hz=15),
         InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512),
+        InPort("person_cameras", CameraImages, "sim/person_cameras", rate_hz=15),
     ),
     outputs=(
         OutPort("head_pose", HeadPose, rate_hz=15, doc="one message per seen person per frame, as mocap_client's"),

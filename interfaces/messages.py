@@ -35,6 +35,8 @@ MAX_ELEMENTS = 1000
 MAX_IMAGE_SIDE = 4096
 #: characters in a name or label
 MAX_NAME = 256
+#: images in one CameraImages (the person cameras a scene declares)
+MAX_CAMERAS = 16
 #: a stamp (``stamp_ns``, ``sent_ns``) is a non-negative int64; the codec checks it is within this
 #: window of the receiver's clock (a day)
 STAMP_WINDOW_NS = 86_400 * 10**9
@@ -160,6 +162,14 @@ class StereoImages(Message, tag=_tag("StereoImages", 1)):
     right: Image
     left_info: CameraInfo
     right_info: CameraInfo
+
+
+class CameraImages(Message, tag=_tag("CameraImages", 1)):
+    """The images of the person cameras, taken together at ``stamp_ns``: cameras fixed to the
+    robot's base or to the world, whose intrinsics and poses the knowledge declares (each image
+    names its camera)."""
+
+    images: Annotated[list[Image], msgspec.Meta(max_length=MAX_CAMERAS)]
 
 
 class JointState(Message, tag=_tag("JointState", 1)):
@@ -386,6 +396,7 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     HeadPose,
     PersonsPresent,
     StereoImages,
+    CameraImages,
     JointState,
     JointCommand,
     ObjectPoses,

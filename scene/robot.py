@@ -142,3 +142,25 @@ def stereo_pair(
         p = np.asarray(p_head_mid, dtype=float) + np.array([0.0, sign * baseline_m / 2.0, 0.0])
         cams[name] = CameraModel(name, width, height, K, make_T(R_BODY_OPTICAL, p))
     return cams
+
+
+#: where a person camera is fixed: to the robot's base (a torso camera) or to the world (a webcam)
+CAMERA_MOUNTS = ("base", "world")
+
+
+@dataclass(frozen=True)
+class PersonCamera:
+    """A camera that watches the persons, fixed to the robot's base or to the world (it does not
+    move with the neck): intrinsics ``K`` (pixels) and its optical frame in the mount's frame."""
+
+    name: str
+    mount: str
+    width: int
+    height: int
+    K: np.ndarray
+    T_mount_camera: np.ndarray
+    D: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def T_world_camera(self, T_world_base: np.ndarray) -> np.ndarray:
+        """The optical frame in the world, given where the robot's base is."""
+        return T_world_base @ self.T_mount_camera if self.mount == "base" else self.T_mount_camera.copy()

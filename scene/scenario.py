@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from shared_attention.scene.objects import FACES, ObjectModel, Obstacle, Part, TagModel, tag_pose_on_face
 from shared_attention.scene.person import HAND_CLUSTER_M, PersonModel, Posture
-from shared_attention.scene.robot import NeckLimits, RobotModel, stereo_pair
-from shared_attention.scene.transforms import make_T, rot_y, rot_z
+from shared_attention.scene.robot import CAMERA_MOUNTS, NeckLimits, PersonCamera, RobotModel, stereo_pair
+from shared_attention.scene.transforms import R_BODY_OPTICAL, look_rotation, make_T, rot_y, rot_z
 from shared_attention.scene.yamlread import Node, ScenarioError, load_yaml
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
@@ -29,6 +29,8 @@ class Knowledge:
     robot: RobotModel
     persons: tuple[PersonModel, ...]
     objects: tuple[ObjectModel, ...]
+    #: cameras fixed to the robot's base or to the world that see the persons (face_tracker)
+    person_cameras: tuple[PersonCamera, ...] = ()
 
     def object_by_tag(self) -> dict[tuple[str, int], tuple[ObjectModel, TagModel]]:
         return {(t.family, t.tag_id): (o, t) for o in self.objects for t in o.tags}
@@ -74,7 +76,7 @@ def load_knowledge(scenario: str | Path) -> Knowledge:
 
 def parse_knowledge(root: Node) -> Knowledge:
     k = root.mapping("knowledge")
-    k.check_keys({"environment", "robot", "persons", "objects"})
+    k.check_keys({"environment", "robot", "persons", "objects", "person_cameras"})
     env = k.mapping("environment")
     env.check_keys({"obstacles"})
     obstacles = tuple(_obstacle(n) for n in env.items("obstacles"))
@@ -89,7 +91,27 @@ def parse_knowledge(root: Node) -> Knowledge:
         raise k.error("at least one person is needed", "persons")
     _unique(k, "persons", [p.name for p in persons], list(range(len(persons))))
     _caps_separable(person_nodes, persons)
-    return Knowledge(root.str("name"), obstacles, _robot(k.mapping("robot")), persons, objects)
+    robot = _robot(k.mapping("robot"))
+    cams = tuple(_person_camera(n) for n in k.items("person_cameras", required=False))
+    names = [c.name for c in cams]
+    if len(set(names)) != len(names) or set(names) & set(robot.cameras):
+        raise k.error("camera names must be unique and differ from the head's (left, right)", "person_cameras")
+    return Knowledge(root.str("name"), obstacles, robot, persons, objects, cams)
+
+
+def _person_camera(n: Node) -> PersonCamera:
+    """``{name, mount: base|world, position_m, look_at_m, width, height, fx, fy}``: the camera at
+    ``position_m`` looking at ``look_at_m`` (both in the mount's frame), its image's up as near the
+    mount's +Z as it can be."""
+    n.check_keys({"name", "mount", "position_m", "look_at_m", "width", "height", "fx", "fy"})
+    p, target = np.array(n.vec("position_m", 3)), np.array(n.vec("look_at_m", 3))
+    if np.linalg.norm(target - p) < 0.05:
+        raise n.error("look_at_m must be at least 5 cm from position_m", "look_at_m")
+    w, h = n.int("width", lo=16, hi=4096), n.int("height", lo=16, hi=4096)
+    fx, fy = n.num("fx", lo=1.0), n.num("fy", lo=1.0)
+    K = np.array([[fx, 0.0, (w - 1) / 2.0], [0.0, fy, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
+    R = look_rotation(target - p) @ R_BODY_OPTICAL
+    return PersonCamera(n.str("name"), n.str("mount", choices=CAMERA_MOUNTS), w, h, K, make_T(R, p))
 
 
 def _unique(node: Node, key: str, names: list[str], ids: list[int]) -> None:

@@ -3,7 +3,7 @@
 Tasks: ``neck`` (100 Hz, joint state), ``mocap`` (120 Hz, marker frames on Zenoh and, with
 ``--natnet-port``, NatNet over UDP loopback), ``camera`` (15 Hz, stereo images, rendered only while
 a subscriber matches the port or the inputs are recorded: Zenoh's matching status; the state's
-``stereo_rendered`` counts the pairs), ``truth``
+``stereo_rendered`` counts the pairs; the knowledge's person cameras likewise on ``person_cameras``), ``truth``
 (12 Hz: the truth's clock, a fixed grid of instants judged in order however late the task runs,
 sim/truth_clock.py; ground truth and the true scene to rerun). Services: fault injection
 (``occlude_markers``, ``pause_camera``, ``drop_natnet``) and ``scenario``. The launcher stops the
@@ -141,10 +141,16 @@ class Simulator(ComponentShell):
     def task_camera(self) -> None:
         # nobody watches the cameras (a launch without viman): no image is rendered or sent; the
         # first frame period after a subscriber appears renders again (the check costs ~2 us)
+        now_ns = self.clock.now_ns()
+        if self.core.knowledge.person_cameras and self.subscribed("person_cameras"):
+            fixed = self.core.person_cameras(now_ns)  # the person cameras: the same instant as the pair
+            if fixed is not None:
+                self.publish("person_cameras", fixed)
+                self.info["person_cameras_rendered"] = str(int(self.info.get("person_cameras_rendered", "0")) + 1)
         if not (self.args.record_inputs or self.ros_robot is not None or self.subscribed("stereo")):
             self.info["stereo"] = "idle: no subscriber"
             return
-        msg = self.core.camera(self.clock.now_ns())
+        msg = self.core.camera(now_ns)
         if msg is not None:
             self.stereo_rendered += 1
             self.info["stereo"] = "rendering"

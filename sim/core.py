@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 from shared_attention.interfaces.messages import (
+    CameraImages,
     CameraInfo,
     GroundTruth,
     Image,
@@ -256,6 +257,42 @@ class SimCore:
             left_info=self._infos["left"],
             right_info=self._infos["right"],
         )
+
+    def person_cameras(self, now_ns: int) -> CameraImages | None:
+        """The knowledge's person cameras (fixed to the base or the world) at ``now_ns``, the world
+        as the stereo pair sees it then; None while the cameras are paused or none is declared. A
+        base camera sits in the body's shell: the body is not drawn in it."""
+        cams = self.knowledge.person_cameras
+        if now_ns < self.camera_paused_until_ns or not cams:
+            return None
+        self._ensure_renderer()
+        st = self.state(now_ns)
+        pan, tilt = self.joints_at(now_ns)
+        heads, postures = self.player.T_world_heads(st), self.player.postures(st)
+        T_world_base = self.knowledge.robot.T_world_base
+        images = []
+        for k, cam in enumerate(cams):
+            a = self._renderer.render_view(
+                (cam.K, cam.width, cam.height),
+                cam.T_world_camera(T_world_base),
+                st.T_world_objects if k == 0 else None,
+                float(pan),
+                float(tilt),
+                heads,
+                postures,
+                hide=("robot/body",) if cam.mount == "base" else (),
+                sensor=True,
+            )
+            images.append(
+                Image(
+                    camera=cam.name,
+                    width=int(a.shape[1]),
+                    height=int(a.shape[0]),
+                    encoding="rgb8",
+                    data=np.ascontiguousarray(a).tobytes(),
+                )
+            )
+        return CameraImages(stamp_ns=now_ns, images=images)
 
     # --- truth ----------------------------------------------------------------------------------
 

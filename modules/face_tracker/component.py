@@ -16,13 +16,13 @@ import numpy as np
 from shared_attention.interfaces.components import FACE_TRACKER
 from shared_attention.interfaces.messages import HeadPose, PersonsPresent, PersonState, Pose, StereoImages
 from shared_attention.modules.face_tracker import head_pose as hp
-from shared_attention.modules.face_tracker.camera import CameraError, from_camera_info, load_camera
+from shared_attention.modules.face_tracker.camera import Camera, CameraError, from_camera_info, load_camera
 from shared_attention.modules.face_tracker.head_pose import FaceModel
 from shared_attention.modules.face_tracker.joints import NeckAt
 from shared_attention.modules.face_tracker.networks import FaceNetworks
 from shared_attention.modules.face_tracker.pipeline import CameraTracking, PlacedCamera, observations
 from shared_attention.modules.face_tracker.sources import check_source, frames
-from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOutput
+from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOutput, merge_views
 from shared_attention.runtime.component import ComponentShell
 from shared_attention.runtime.config_error import ConfigError
 from shared_attention.scene.joints import neck_joints
@@ -81,6 +81,11 @@ class FaceTrackerShell(ComponentShell):
         self._last_msg: StereoImages | None = None
         self._last_presence_ns = 0
         self._frames = 0
+        # the person cameras (fixed to the base or the world): looked in only for the persons the
+        # head's cameras do not see usably this frame
+        self.fixed = {c.name: c for c in self.knowledge.person_cameras}
+        self._fixed_used: set[str] = set()
+        self.info["person_cameras"] = ", ".join(f"{c.name} ({c.mount})" for c in self.fixed.values()) or "none"
         self.info["model"] = f"MediaPipe BlazeFace ({a.detector} range) + face mesh, LiteRT"
         self.source_camera, self.source_kind = None, ""
         if a.source:
@@ -126,8 +131,34 @@ class FaceTrackerShell(ComponentShell):
         except ValueError as e:
             self.reject("stereo", str(e))
             return
+        fixed = self._fixed_images(msg.stamp_ns)
         with self.lock:
-            self._track(msg.stamp_ns, cams, images)
+            self._track(msg.stamp_ns, cams, images, fixed)
+
+    def _fixed_images(self, stamp_ns: int) -> dict[str, tuple[PlacedCamera, np.ndarray]]:
+        """The person cameras' images taken with the pair (same stamp), placed from the knowledge."""
+        msg = self.latest("person_cameras") if self.fixed else None
+        if msg is None or msg.stamp_ns != stamp_ns:
+            return {}
+        out = {}
+        T_world_base = self.knowledge.robot.T_world_base
+        for img in msg.images:
+            pc = self.fixed.get(img.camera)
+            if pc is None:
+                self.reject("person_cameras", f"image of {img.camera!r}: no such person camera in the knowledge")
+                continue
+            try:
+                a = image_rgb(img, f"person camera {img.camera}")
+            except ValueError as e:
+                self.reject("person_cameras", str(e))
+                continue
+            if (a.shape[1], a.shape[0]) != (pc.width, pc.height):
+                size = f"{a.shape[1]}x{a.shape[0]}, declared {pc.width}x{pc.height}"
+                self.reject("person_cameras", f"{img.camera} is {size}")
+                continue
+            cam = Camera(pc.name, pc.width, pc.height, pc.K, np.asarray(pc.D, float), pc.T_mount_camera)
+            out[pc.name] = (PlacedCamera(cam, pc.T_world_camera(T_world_base)), a)
+        return out
 
     def task_source(self) -> None:
         """One camera's frames (the source), placed by the neck at each frame's stamp."""
@@ -173,15 +204,32 @@ class FaceTrackerShell(ComponentShell):
             images[side] = a
         return cams, images
 
-    def _track(self, stamp_ns: int, cams: dict[str, PlacedCamera], images: dict[str, np.ndarray]) -> None:
-        predicted = [
-            (t.predicted(), self.models[n], self.persons[n].p_head_eyes) for n, t in self.tracker.tracks.items()
-        ]
+    def _track(
+        self,
+        stamp_ns: int,
+        cams: dict[str, PlacedCamera],
+        images: dict[str, np.ndarray],
+        fixed: dict[str, tuple[PlacedCamera, np.ndarray]] | None = None,
+    ) -> None:
+        predicted = {
+            n: (t.predicted(), self.models[n], self.persons[n].p_head_eyes) for n, t in self.tracker.tracks.items()
+        }
         per_camera = {}
         for s in cams:
             tracking = self.tracking.setdefault(s, CameraTracking())
-            per_camera[s] = tracking.faces(self.nets, images[s], cams[s], predicted)
+            per_camera[s] = tracking.faces(self.nets, images[s], cams[s], list(predicted.values()))
         obs = observations(per_camera, cams, ("left", "right") if self.args.stereo_fit else None)
+        missing = [predicted[n] for n in predicted if n not in self.tracker.covered(obs)]
+        used = set()
+        if fixed and missing:  # the persons the head's cameras lost: from the fixed cameras
+            per_fixed = {}
+            for name, (pc, image) in fixed.items():
+                if name not in self._fixed_used:
+                    self.tracking[name] = CameraTracking()  # not looked in last frame: its face crops are old
+                per_fixed[name] = self.tracking.setdefault(name, CameraTracking()).faces(self.nets, image, pc, missing)
+                used.add(name)
+            obs = merge_views(obs + observations(per_fixed, {n: pc for n, (pc, _) in fixed.items()}, None))
+        self._fixed_used = used
         outs, changed = self.tracker.update(stamp_ns, obs)
         for o in outs:
             self.publish("head_pose", head_pose_message(stamp_ns, o, self.persons[o.person].p_head_eyes))

@@ -12,6 +12,8 @@ from scipy.optimize import linear_sum_assignment
 
 #: a face farther than this from a person's predicted head is not that person's (m)
 GATE_M = 0.35
+#: two cameras' heads within this are one face (m)
+SAME_FACE_M = 0.15
 #: a person not seen for this long is lost (s)
 LOST_AFTER_S = 0.5
 
@@ -74,6 +76,18 @@ def assign(predicted_m: np.ndarray, observed_m: np.ndarray, gate_m: float = GATE
     return {int(r): int(c) for r, c in zip(rows, cols, strict=True) if d[r, c] <= gate_m}
 
 
+def merge_views(observations: list[Observation], same_m: float = SAME_FACE_M) -> list[Observation]:
+    """One observation per face: observations from different cameras whose heads lie within
+    ``same_m`` are one face, and the most trusted is kept (a usable one before a stale one, then
+    the smallest orientation error), so that a face seen by two cameras is not also an unknown one."""
+    kept: list[Observation] = []
+    for o in sorted(observations, key=lambda o: (bool(o.reason), o.err_deg)):
+        p = o.T_world_head[:3, 3]
+        if not any(k.camera != o.camera and np.linalg.norm(k.T_world_head[:3, 3] - p) <= same_m for k in kept):
+            kept.append(o)
+    return kept
+
+
 class FaceTracker:
     """The declared persons' tracks: ``update`` folds one frame's observations in."""
 
@@ -82,6 +96,14 @@ class FaceTracker:
         self.gate_m = gate_m
         self.lost_after_ns = int(lost_after_s * 1e9)
         self.unknown_faces = 0
+
+    def covered(self, observations: list[Observation]) -> set[str]:
+        """The persons a usable observation would be given to (as ``update`` assigns them)."""
+        names = list(self.tracks)
+        usable = [o for o in observations if not o.reason]
+        pred = np.array([self.tracks[n].predicted()[:3, 3] for n in names]).reshape(-1, 3)
+        obs = np.array([o.T_world_head[:3, 3] for o in usable]).reshape(-1, 3)
+        return {names[p] for p in assign(pred, obs, self.gate_m).values()}
 
     def update(self, stamp_ns: int, observations: list[Observation]) -> tuple[list[PersonOutput], bool]:
         """One frame: the outputs of every person seen now or seen before, and whether presence changed."""
