@@ -8,10 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+from shared_attention.scene.seat_match import GATE_M, assign  # noqa: F401 (assign: this module's API too)
 
-#: a face farther than this from a person's predicted head is not that person's (m)
-GATE_M = 0.35
 #: two cameras' heads within this are one face (m)
 SAME_FACE_M = 0.15
 #: a person not seen for this long is lost (s)
@@ -63,17 +61,6 @@ class PersonOutput:
     stale: bool
     age_s: float
     reason: str
-
-
-def assign(predicted_m: np.ndarray, observed_m: np.ndarray, gate_m: float = GATE_M) -> dict[int, int]:
-    """``{observation: person}`` minimising the summed distance between observed (M, 3) and predicted
-    (N, 3) head positions, pairs beyond ``gate_m`` left out."""
-    if len(predicted_m) == 0 or len(observed_m) == 0:
-        return {}
-    d = np.linalg.norm(observed_m[:, None, :] - predicted_m[None, :, :], axis=2)
-    big = 1e6
-    rows, cols = linear_sum_assignment(np.where(d <= gate_m, d, big))
-    return {int(r): int(c) for r, c in zip(rows, cols, strict=True) if d[r, c] <= gate_m}
 
 
 def merge_views(observations: list[Observation], same_m: float = SAME_FACE_M) -> list[Observation]:
