@@ -75,6 +75,11 @@ ROS_CAMERAS = Arg(
 ROS_CONTROLLER = Arg(
     "ros_controller", Str(), "head_controller", doc="ros2_control's neck controller: /<controller>/joint_trajectory"
 )
+USE_SIM_TIME = Arg(
+    "use_sim_time", Bool(), False, doc="ROS time from the robot's /clock: its stamps mapped to ours (docs/ROS2.md)"
+)
+#: Where viman's camera and head frames come from on a ROS 2 robot.
+FRAMES_FROM = ("knowledge", "tf")
 #: The AprilTag families that the detector knows (pupil-apriltags, AprilTag 3).
 TAG_FAMILIES = (
     "tag36h11",
@@ -185,6 +190,7 @@ SIM = Component(
         ROS_CAMERAS,
         ROS_CONTROLLER,
         Arg("ros_compressed", Bool(), False, doc="also publish <prefix>/image_raw/compressed (JPEG)"),
+        Arg("ros_clock", Bool(), False, doc="publish /clock and stamp every header in the robot's time (0 at start)"),
     ),
 )
 
@@ -315,6 +321,13 @@ VIMAN = Component(
         ROS_JOINTS,
         ROS_CAMERAS,
         Arg("ros_compressed", Bool(), False, doc="subscribe to <prefix>/image_raw/compressed (JPEG, PNG)"),
+        USE_SIM_TIME,
+        Arg(
+            "frames_from",
+            OneOf(FRAMES_FROM),
+            "knowledge",
+            doc="tf: T_world_camera at each image's stamp from the robot's /tf and /tf_static, not the kinematics",
+        ),
     ),
 )
 
@@ -636,6 +649,7 @@ HEAD_CTRL = Component(
         ROS_DOMAIN,
         ROS_JOINTS,
         ROS_CONTROLLER,
+        USE_SIM_TIME,
     ),
 )
 

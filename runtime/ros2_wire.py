@@ -271,6 +271,73 @@ def stamp_ns_of(hdr) -> int:
     return int(hdr.stamp.sec) * 1_000_000_000 + int(hdr.stamp.nanosec)
 
 
+# --- ROS time: /clock and use_sim_time --------------------------------------------------------
+
+CLOCK = "rosgraph_msgs/msg/Clock"
+CLOCK_TOPIC = "/clock"
+
+
+def clock_to_ros(clock_ns: int):
+    """``rosgraph_msgs/Clock`` at ``clock_ns`` (the robot's time, ns)."""
+    sec, nanosec = divmod(int(clock_ns), 1_000_000_000)
+    return make(CLOCK, clock=make("builtin_interfaces/msg/Time", sec=sec, nanosec=nanosec))
+
+
+def clock_from_ros(msg) -> int:
+    """A ``rosgraph_msgs/Clock``'s time in ns; ValueError for a negative one."""
+    ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+    if ns < 0 or not 0 <= int(msg.clock.nanosec) < 1_000_000_000:
+        raise ValueError(f"/clock {msg.clock.sec} s {msg.clock.nanosec} ns is not a time")
+    return ns
+
+
+class RosClock:
+    """ROS time as a ROS 2 node keeps it, and the map between it and our clock. No I/O.
+
+    Without ``use_sim_time`` ROS time is our clock and stamps pass unchanged. With it, ROS time is
+    the latest ``/clock`` (zero before the first, as rclcpp's clock is), and a stamp of the robot
+    maps to ours by the offset at the latest ``/clock``: ``ours = ros + (arrival - clock)``. The
+    offset includes the transport of that one sample (well under a millisecond on one host); a
+    robot's time that runs slower or faster than ours (a simulator's real-time factor) is followed
+    from one ``/clock`` to the next. A ``/clock`` that goes back (a bag looping) resets the map."""
+
+    def __init__(self, local_now_ns: Callable[[], int], use_sim_time: bool = False):
+        self.local_now_ns, self.use_sim_time = local_now_ns, use_sim_time
+        self._lock = threading.Lock()
+        self._clock_ns: int | None = None
+        self._offset_ns = 0
+        self.ticks = 0
+        self.jumps_back = 0
+
+    def on_clock(self, clock_ns: int, arrival_ns: int) -> None:
+        with self._lock:
+            if self._clock_ns is not None and clock_ns < self._clock_ns:
+                self.jumps_back += 1
+            self._clock_ns, self._offset_ns = clock_ns, arrival_ns - clock_ns
+            self.ticks += 1
+
+    def now_ns(self) -> int:
+        """ROS time now: our clock, or the latest /clock (0 before one came)."""
+        if not self.use_sim_time:
+            return self.local_now_ns()
+        with self._lock:
+            return self._clock_ns or 0
+
+    def to_local(self, ros_ns: int) -> int:
+        """A robot's stamp on our clock (unchanged without use_sim_time or before any /clock)."""
+        with self._lock:
+            if not self.use_sim_time or self._clock_ns is None:
+                return ros_ns
+            return ros_ns + self._offset_ns
+
+    def to_ros(self, local_ns: int) -> int:
+        """One of our stamps in the robot's time (the inverse of ``to_local``)."""
+        with self._lock:
+            if not self.use_sim_time or self._clock_ns is None:
+                return local_ns
+            return max(0, local_ns - self._offset_ns)
+
+
 # --- the shell: a ROS 2 node on a Zenoh session ----------------------------------------------
 
 #: reject(kind, detail): a sample refused before or while decoding (kinds: type_hash, attachment, undecodable)
@@ -282,15 +349,35 @@ class RosNode:
     attachment of each put) and subscriptions (token; each sample's key checked against the
     expected type and hash, its attachment and CDR decoded; a bad sample goes to ``reject``)."""
 
-    def __init__(self, session, domain_id: int, node: str, now_ns: Callable[[], int], namespace: str = ""):
+    def __init__(
+        self,
+        session,
+        domain_id: int,
+        node: str,
+        now_ns: Callable[[], int],
+        namespace: str = "",
+        use_sim_time: bool = False,
+        reject: Reject | None = None,
+    ):
         self.session, self.domain, self.node, self.namespace = session, check_domain(domain_id), node, namespace
-        self.now_ns = now_ns
+        self.now_ns = now_ns  # the attachments' source time: the system clock, as rmw_zenoh's
         self.zid = str(session.info.zid())
         self._lock = threading.Lock()
         self._entity = 0
         self._tokens = [session.liveliness().declare_token(node_token(self.domain, self.zid, 0, node, namespace))]
         self._closers: list = []
         self.tokens: dict[str, str] = {}  # topic/kind -> its liveliness token
+        self.clock = RosClock(now_ns, use_sim_time)
+        self._clock_reject = reject
+        if use_sim_time:  # use_sim_time: ROS time from the robot's /clock
+            self.subscribe(CLOCK_TOPIC, CLOCK, self._on_clock, reject or (lambda _k, _d: None))
+
+    def _on_clock(self, msg, _source_ns: int) -> None:
+        try:
+            self.clock.on_clock(clock_from_ros(msg), self.now_ns())
+        except ValueError as e:
+            if self._clock_reject is not None:
+                self._clock_reject("clock", str(e))
 
     def _next_entity(self) -> int:
         with self._lock:

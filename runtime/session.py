@@ -164,6 +164,17 @@ def add_robot_arguments(p: argparse.ArgumentParser, domain: bool = False) -> Non
         action="store_true",
         help="with --robot ros2: viman reads <prefix>/image_raw/compressed (JPEG), the simulator publishes it",
     )
+    p.add_argument(
+        "--use-sim-time",
+        action="store_true",
+        help="with --robot ros2: ROS time from the robot's /clock (use_sim_time); the simulator publishes /clock",
+    )
+    p.add_argument(
+        "--frames-from",
+        choices=("knowledge", "tf"),
+        default="knowledge",
+        help="with --robot ros2: tf: viman's camera and head frames from the robot's /tf and /tf_static",
+    )
 
 
 def _ros_domain(text: str) -> int:
@@ -196,10 +207,20 @@ def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:
     cameras = ["--ros-cameras", args.ros_cameras] if args.ros_cameras else []
     controller = ["--ros-controller", args.ros_controller] if args.ros_controller else []
     compressed = ["--ros-compressed"] if args.ros_compressed else []
+    sim_time = ["--use-sim-time"] if getattr(args, "use_sim_time", False) else []
+    tf = ["--frames-from", "tf"] if getattr(args, "frames_from", "knowledge") == "tf" else []
     return {
-        "sim": ["--as", "ros2-robot", *common, *cameras, *controller, *compressed],
-        "viman": ["--robot", "ros2", *common, *cameras, *compressed],
-        "head_ctrl": ["--robot", "ros2", *common, *controller],
+        "sim": [
+            "--as",
+            "ros2-robot",
+            *common,
+            *cameras,
+            *controller,
+            *compressed,
+            *(["--ros-clock"] if sim_time else []),
+        ],
+        "viman": ["--robot", "ros2", *common, *cameras, *compressed, *sim_time, *tf],
+        "head_ctrl": ["--robot", "ros2", *common, *controller, *sim_time],
     }
 
 

@@ -100,6 +100,7 @@ class Simulator(ComponentShell):
             controller=a.ros_controller,
             ros_joints=joints,
             compressed=a.ros_compressed,
+            publish_clock=a.ros_clock,
         )
         self.info["as"] = f"ros2-robot (domain {domain}, {robot.trajectory_topic})"
         return robot

@@ -6,7 +6,9 @@ Published (node ``/robot``, rosbags' CDR, rmw_zenoh's keys, attachments and live
 ``<prefix>/image_raw/compressed``, JPEG) and ``<prefix>/camera_info`` per camera
 (``/head/left``, ``/head/right`` by default), ``/joint_states`` (the neck's two joints, in the
 robot's names), ``/tf`` (``world`` -> ``head`` as the neck moves) and ``/tf_static`` (``head`` ->
-each camera's optical frame, latched). Subscribed: ``/<controller>/joint_trajectory``
+each camera's optical frame, latched); with ``--ros-clock`` also ``/clock`` (rosgraph_msgs/Clock,
+with each joint state) and every header in that robot time, which starts at zero when the robot
+does (a simulator's time, for ``--use-sim-time`` on our side). Subscribed: ``/<controller>/joint_trajectory``
 (trajectory_msgs/JointTrajectory); its set-points go to the neck plant (sim/neck.py), which keeps
 its velocity and acceleration limits. A bad trajectory (a NaN, foreign joints, no point) or a
 sample of the wrong type is a counted reject and commands nothing. The truth is unchanged.
@@ -14,12 +16,14 @@ sample of the wrong type is a counted reject and commands nothing. The truth is 
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Callable
 
+import msgspec
 from shared_attention.interfaces.messages import JointCommand, JointState, StereoImages
 from shared_attention.runtime import ros2_codec as codec
-from shared_attention.runtime.ros2_wire import RosNode
+from shared_attention.runtime.ros2_wire import CLOCK, CLOCK_TOPIC, RosNode, clock_to_ros
 from shared_attention.scene.scenario import Knowledge
 
 NODE = "robot"
@@ -77,8 +81,11 @@ class Ros2Robot:
         controller: str = codec.CONTROLLER,
         ros_joints: tuple[str, str] = ("pan", "tilt"),
         compressed: bool = False,
+        publish_clock: bool = False,
     ):
         self.robot, self.now_ns, self.reject = knowledge.robot, now_ns, reject
+        #: the robot's time is ours less this (0: the same clock; with /clock, zero at the start)
+        self.epoch_ns = now_ns() if publish_clock else 0
         self.compressed = compressed
         self.ros_joints = ros_joints
         self.node = RosNode(session, domain_id, NODE, now_ns)
@@ -86,6 +93,7 @@ class Ros2Robot:
         self.joint_states = self.node.publisher(codec.JOINT_STATES, codec.JOINT_STATE)
         self.tf = self.node.publisher(codec.TF, codec.TF_MESSAGE)
         self.tf_static = self.node.publisher(codec.TF_STATIC, codec.TF_MESSAGE, latched=True)
+        self.clock = self.node.publisher(CLOCK_TOPIC, CLOCK) if publish_clock else None
         self.cameras = {}
         for name in self.robot.cameras:
             prefix = codec.camera_prefix(name, camera_prefix)
@@ -99,7 +107,9 @@ class Ros2Robot:
         self.trajectory_topic = codec.trajectory_topic(controller)
         self.node.subscribe(self.trajectory_topic, codec.TRAJECTORY, self._on_trajectory, reject)
         self.tf_static.put(
-            codec.tf_to_ros(now_ns(), [(HEAD, camera_frame(n), c.T_head_camera) for n, c in self.robot.cameras.items()])
+            codec.tf_to_ros(
+                self.ros_ns(now_ns()), [(HEAD, camera_frame(n), c.T_head_camera) for n, c in self.robot.cameras.items()]
+            )
         )
 
     def _on_trajectory(self, msg, _source_ns: int) -> None:
@@ -108,24 +118,33 @@ class Ros2Robot:
         except ValueError as e:
             self.reject("trajectory", f"{self.trajectory_topic}: {e}")
             return
+        if traj.start_ns:  # the header's stamp is the robot's time
+            traj = dataclasses.replace(traj, start_ns=traj.start_ns + self.epoch_ns)
         self.follower.take(traj, self.now_ns())
+
+    def ros_ns(self, stamp_ns: int) -> int:
+        """One of our stamps in the robot's time."""
+        return stamp_ns - self.epoch_ns
 
     def due(self, now_ns: int) -> JointCommand | None:
         return self.follower.due(now_ns)
 
     def publish_joints(self, js: JointState) -> None:
-        self.joint_states.put(codec.joint_state_to_ros(js, self.ros_joints))
+        stamp = self.ros_ns(js.stamp_ns)
+        if self.clock is not None:
+            self.clock.put(clock_to_ros(stamp))
+        self.joint_states.put(codec.joint_state_to_ros(msgspec.structs.replace(js, stamp_ns=stamp), self.ros_joints))
         pan, tilt = js.position_rad[0], js.position_rad[1]
-        self.tf.put(codec.tf_to_ros(js.stamp_ns, [(WORLD, HEAD, self.robot.T_world_head(pan, tilt))]))
+        self.tf.put(codec.tf_to_ros(stamp, [(WORLD, HEAD, self.robot.T_world_head(pan, tilt))]))
 
     def publish_stereo(self, st: StereoImages) -> None:
         for img, info in ((st.left, st.left_info), (st.right, st.right_info)):
             image_pub, info_pub, jpeg_pub = self.cameras[info.camera]
-            frame = camera_frame(info.camera)
-            info_pub.put(codec.camera_info_to_ros(info, st.stamp_ns, frame))
-            image_pub.put(codec.image_to_ros(img, st.stamp_ns, frame))
+            frame, stamp = camera_frame(info.camera), self.ros_ns(st.stamp_ns)
+            info_pub.put(codec.camera_info_to_ros(info, stamp, frame))
+            image_pub.put(codec.image_to_ros(img, stamp, frame))
             if jpeg_pub is not None:
-                jpeg_pub.put(codec.compressed_to_ros(img, st.stamp_ns, frame))
+                jpeg_pub.put(codec.compressed_to_ros(img, stamp, frame))
 
     def close(self) -> None:
         self.node.close()

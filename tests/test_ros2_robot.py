@@ -416,17 +416,18 @@ def test_launch_refuses_bad_robot_options_before_anything_starts(bad, capsys):
 def test_without_a_simulator_the_robots_joint_states_reach_geo_and_attention_behaviour_through_head_ctrl():
     from shared_attention.runtime.session import LiveSession
 
-    calls = []
+    calls, rewired = [], []
     live = LiveSession.__new__(LiveSession)
     live.client = argparse.Namespace(call=lambda *a: calls.append(a))
     child = argparse.Namespace
     live.launch = argparse.Namespace(
+        rewire=lambda *a: rewired.append(a),
         children={
             "viman": child(argv=["--robot", "ros2"]),
             "geo": child(argv=[]),
             "attention_behaviour": child(argv=[]),
             "head_ctrl": child(argv=["run", "head_ctrl", "--robot", "ros2"]),
-        }
+        },
     )
     live._joints_from_robot()
     wired = {(c[0], c[2]["port"], c[2]["source"]) for c in calls}
@@ -435,6 +436,7 @@ def test_without_a_simulator_the_robots_joint_states_reach_geo_and_attention_beh
         ("geo", "joint_state", "head_ctrl/joint_state"),
         ("attention_behaviour", "joint_state", "head_ctrl/joint_state"),
     }
+    assert set(rewired) == wired  # and in their argv, for a restart (test_ros2_robot_restart.py)
     calls.clear()
     live.launch.children["sim"] = child(argv=[])  # the simulator's own joint_state: nothing re-wired
     live._joints_from_robot()

@@ -127,6 +127,7 @@ class HeadCtrl(ComponentShell):
                 controller=a.ros_controller,
                 ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
                 period_s=CONTROL_PERIOD_S,
+                use_sim_time=a.use_sim_time,
             )
         except ValueError as e:
             raise ConfigError(str(e)) from None

@@ -6,6 +6,7 @@ goes out as a one-point ``trajectory_msgs/JointTrajectory`` (positions, velociti
 control period after arrival). ``/joint_states`` is read for the neck's two joints (the robot's
 names from ``--ros-joints``); a JointState without them, with a NaN, or a sample of another type
 or type hash is rejected on the ``joint_state`` in port with its reason and measures nothing.
+With ``use_sim_time`` the joint states' stamps are the robot's ``/clock`` time, mapped to ours.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
+import msgspec
 from shared_attention.interfaces.messages import JointCommand, JointState
 from shared_attention.runtime import ros2_codec as codec
 from shared_attention.runtime.ros2_wire import RosNode
@@ -33,11 +35,14 @@ class RosNeck:
         controller: str = codec.CONTROLLER,
         ros_joints: tuple[str, str] = ("pan", "tilt"),
         period_s: float = 0.01,
+        use_sim_time: bool = False,
     ):
         self.reject, self.on_state, self.ros_joints, self.period_s = reject, on_state, ros_joints, period_s
         self._lock = threading.Lock()
         self._latest: JointState | None = None
-        self.node = RosNode(session, domain_id, NODE, now_ns)
+        self.node = RosNode(
+            session, domain_id, NODE, now_ns, use_sim_time=use_sim_time, reject=lambda k, d: reject(f"ros2_{k}", d)
+        )
         self.trajectory_topic = codec.trajectory_topic(controller)
         self.trajectory = self.node.publisher(self.trajectory_topic, codec.TRAJECTORY)
         self.node.subscribe(
@@ -50,6 +55,7 @@ class RosNeck:
         except ValueError as e:
             self.reject("ros2_joint_state", f"{codec.JOINT_STATES}: {e}")
             return
+        js = msgspec.structs.replace(js, stamp_ns=self.node.clock.to_local(js.stamp_ns))
         with self._lock:
             self._latest = js
         self.on_state(js)

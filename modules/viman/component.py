@@ -67,6 +67,8 @@ class ViMan(ComponentShell):
                 camera_prefix=a.ros_cameras,
                 compressed=a.ros_compressed,
                 ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
+                use_sim_time=a.use_sim_time,
+                frames_from=a.frames_from,
             )
         except ValueError as e:
             raise ConfigError(str(e)) from None
@@ -99,7 +101,7 @@ class ViMan(ComponentShell):
     # --- tasks -------------------------------------------------------------------------------------
 
     def task_detect(self) -> None:
-        msg: StereoImages | None = self.latest("stereo") if self.ros is None else self.ros.latest_pair()
+        msg, T_world_head = (self.latest("stereo"), None) if self.ros is None else self.ros.latest()  # tf's or None
         self._update_history()
         if msg is None or msg is self._last_msg:  # identity, not seq: raw publishers all send seq 0
             return
@@ -111,7 +113,7 @@ class ViMan(ComponentShell):
             return
         joints = self._joints_at(msg.stamp_ns)
         if joints is not None:
-            self._process(msg.stamp_ns, images, cals, joints)
+            self._process(msg.stamp_ns, images, cals, joints, T_world_head)
 
     def task_source(self) -> None:
         a = self.args
@@ -149,11 +151,16 @@ class ViMan(ComponentShell):
         self.info["source"] = "ended"
 
     def _process(
-        self, stamp_ns: int, images: dict[str, np.ndarray], cals: dict[str, Calibration], joints: tuple[float, float]
+        self,
+        stamp_ns: int,
+        images: dict[str, np.ndarray],
+        cals: dict[str, Calibration],
+        joints: tuple[float, float],
+        T_world_head: np.ndarray | None = None,
     ) -> None:
         with self.lock:
             try:
-                res = self.pipeline.process(stamp_ns, images, cals, *joints)
+                res = self.pipeline.process(stamp_ns, images, cals, *joints, T_world_head=T_world_head)
             except ValueError as e:
                 self.reject("stereo", str(e))
                 return

@@ -202,9 +202,13 @@ class StereoPipeline:
         cals: dict[str, Calibration],
         pan_rad: float,
         tilt_rad: float,
+        T_world_head: np.ndarray | None = None,
     ) -> FrameResult:
-        """Detect, fit and track one synchronised set of images (``images[camera]`` RGB or grey)."""
-        T_world_head = self.robot.T_world_head(pan_rad, tilt_rad)
+        """Detect, fit and track one synchronised set of images (``images[camera]`` RGB or grey);
+        the head placed by the kinematics at (pan, tilt), or by ``T_world_head`` (4, 4) when given
+        (a robot's /tf)."""
+        if T_world_head is None:
+            T_world_head = self.robot.T_world_head(pan_rad, tilt_rad)
         T_head_world = invert(T_world_head)
         for c in self.cameras:
             img, cal = images[c], cals[c]

@@ -9,6 +9,9 @@ with the CameraInfo, a JointState without the neck's joints, a
 sample of another type or type hash) is rejected on the matching in port (``stereo``,
 ``joint_state``) with its reason, and nothing is computed from it. Images that come before
 their camera's first CameraInfo (a subscription joining a running robot) wait for it, uncounted.
+With ``frames_from="tf"`` each pair's ``T_world_head`` and cameras' ``T_head_camera`` come from
+the robot's ``/tf`` and ``/tf_static`` at the pair's stamp (``TfFrames``) instead of the knowledge.
+With ``use_sim_time`` the robot's stamps are its ``/clock`` time, mapped to ours (ros2_wire.RosClock).
 """
 
 from __future__ import annotations
@@ -17,12 +20,18 @@ import threading
 from collections import deque
 from collections.abc import Callable
 
-from shared_attention.interfaces.messages import JointState, StereoImages
+import msgspec
+from shared_attention.interfaces.messages import JointState, Pose, StereoImages
 from shared_attention.runtime import ros2_codec as codec
+from shared_attention.runtime import ros2_wire
 from shared_attention.runtime.ros2_wire import RosNode, stamp_ns_of
 from shared_attention.scene.robot import RobotModel
+from shared_attention.scene.tf_buffer import TfBuffer, TfExtrapolationError
+from shared_attention.scene.transforms import T_from_pose, pose_from_T
 
 NODE = "viman"
+#: the robot's tf frames of the world and of the head (what sim/ros2_robot.py publishes)
+TF_WORLD, TF_HEAD = "world", "head"
 #: joint states kept between two detect cycles (100 Hz for 1/15 s, with room)
 JOINT_QUEUE = 512
 
@@ -42,19 +51,28 @@ class RosStereoInput:
         camera_prefix: str = codec.CAMERA_PREFIX,
         compressed: bool = False,
         ros_joints: tuple[str, str] = ("pan", "tilt"),
+        use_sim_time: bool = False,
+        frames_from: str = "knowledge",
     ):
         self.robot, self.reject, self.on_pair, self.ros_joints = robot, reject, on_pair, ros_joints
+        if frames_from not in ("knowledge", "tf"):
+            raise ValueError(f"frames from {frames_from!r}: knowledge or tf")
         cams = list(robot.cameras)
         if len(cams) != 2:
             raise ValueError(f"a stereo head has two cameras, the knowledge's robot has {len(cams)}")
         self.pairer = StereoLock(codec.StereoPairer(cams[0], cams[1]))
         self._lock = threading.Lock()
         self._pair: StereoImages | None = None
+        self._T_world_head = None  # the latest pair's head in the world, from /tf (frames from tf)
+        self.tf = TfFrames() if frames_from == "tf" else None
         self._joints: deque[JointState] = deque(maxlen=JOINT_QUEUE)
         self.pairs = 0
         self.before_info = 0  # images dropped, uncounted, before their camera's first CameraInfo
-        self.node = RosNode(session, domain_id, NODE, now_ns)
-        self.topics: list[str] = []
+        self._frame_ids: dict[str, str] = {}  # each camera's optical frame, as its images name it
+        self.node = RosNode(
+            session, domain_id, NODE, now_ns, use_sim_time=use_sim_time, reject=self._rejecter("stereo")
+        )
+        self.topics: list[str] = [ros2_wire.CLOCK_TOPIC] if use_sim_time else []
         for cam in cams:
             prefix = codec.camera_prefix(cam, camera_prefix)
             image_type = codec.COMPRESSED if compressed else codec.IMAGE
@@ -66,6 +84,12 @@ class RosStereoInput:
             self.topics += [image_topic, codec.camera_info_topic(prefix)]
         self.node.subscribe(codec.JOINT_STATES, codec.JOINT_STATE, self._on_joint_state, self._rejecter("joint_state"))
         self.topics.append(codec.JOINT_STATES)
+        if self.tf is not None:
+            for topic in (codec.TF, codec.TF_STATIC):
+                self.node.subscribe(
+                    topic, codec.TF_MESSAGE, self._tf_cb(topic == codec.TF_STATIC), self._rejecter("stereo")
+                )
+                self.topics.append(topic)
 
     def _rejecter(self, port: str):
         return lambda kind, detail: self.reject(port, f"ros2_{kind}", detail)
@@ -81,22 +105,41 @@ class RosStereoInput:
 
         return on_info
 
+    def _tf_cb(self, static: bool):
+        def on_tf(msg, _source_ns: int) -> None:
+            for t in msg.transforms:
+                try:
+                    self.tf.add(t, self.node.clock.to_local(stamp_ns_of(t.header)), static)
+                except ValueError as e:
+                    self.reject("stereo", "ros2_tf", str(e))
+
+        return on_tf
+
     def _image_cb(self, cam: str, compressed: bool):
         def on_image(msg, _source_ns: int) -> None:
+            self._frame_ids[cam] = str(msg.header.frame_id)
             if not self.pairer.has_info(cam):  # joining a running robot: its CameraInfo comes next
                 self.before_info += 1
                 return
             try:
                 img = codec.image_from_compressed(msg, cam) if compressed else codec.image_from_ros(msg, cam)
-                pair = self.pairer.add_image(stamp_ns_of(msg.header), img)
+                pair = self.pairer.add_image(self.node.clock.to_local(stamp_ns_of(msg.header)), img)
             except ValueError as e:
                 self.reject("stereo", "ros2_image", str(e))
                 return
-            if pair is not None:
-                with self._lock:
-                    self._pair = pair
-                    self.pairs += 1
-                self.on_pair()
+            if pair is None:
+                return
+            T_world_head = None
+            if self.tf is not None:
+                try:
+                    pair, T_world_head = self.tf.place(pair, str(msg.header.frame_id), self._frame_ids)
+                except LookupError as e:
+                    self.reject("stereo", "ros2_tf", str(e))
+                    return
+            with self._lock:
+                self._pair, self._T_world_head = pair, T_world_head
+                self.pairs += 1
+            self.on_pair()
 
         return on_image
 
@@ -106,12 +149,18 @@ class RosStereoInput:
         except ValueError as e:
             self.reject("joint_state", "ros2_joint_state", str(e))
             return
+        js = msgspec.structs.replace(js, stamp_ns=self.node.clock.to_local(js.stamp_ns))
         with self._lock:
             self._joints.append(js)
 
     def latest_pair(self) -> StereoImages | None:
         with self._lock:
             return self._pair
+
+    def latest(self):
+        """The latest pair and its ``T_world_head`` from /tf (None: from the kinematics)."""
+        with self._lock:
+            return self._pair, self._T_world_head
 
     def drain_joints(self) -> list[JointState]:
         with self._lock:
@@ -140,3 +189,45 @@ class StereoLock:
     def add_image(self, stamp_ns: int, img):
         with self._lock:
             return self.pairer.add_image(stamp_ns, img)
+
+
+class TfFrames:
+    """The robot's /tf and /tf_static (scene/tf_buffer.py) for a stereo pair: ``T_world_head`` and
+    each camera's ``T_head_camera`` at the pair's stamp, in place of the knowledge's kinematics.
+    The frames are ``world`` and ``head`` (sim/ros2_robot.py's names) and each image's
+    ``frame_id``. A stamp just after the newest /tf sample (the image came first) takes the newest
+    sample, counted in ``latest``; anything else missing is a LookupError naming the edge."""
+
+    def __init__(self, world: str = TF_WORLD, head: str = TF_HEAD):
+        self.world, self.head = world, head
+        self.buffer = TfBuffer()
+        self._lock = threading.Lock()
+        self.latest = 0
+
+    def add(self, t, stamp_ns: int, static: bool) -> None:
+        """One ``geometry_msgs/TransformStamped`` (ValueError: a non-rigid one, a loop)."""
+        tr, q = t.transform.translation, t.transform.rotation
+        T = T_from_pose((tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w))
+        with self._lock:
+            self.buffer.add(str(t.header.frame_id), str(t.child_frame_id), T, stamp_ns, static)
+
+    def _lookup(self, target: str, source: str, stamp_ns: int):
+        try:
+            return self.buffer.lookup(target, source, stamp_ns)
+        except TfExtrapolationError:
+            self.latest += 1
+            return self.buffer.lookup(target, source, None)
+
+    def place(self, pair: StereoImages, _frame: str, frame_ids: dict[str, str]):
+        """``pair`` with each CameraInfo's ``T_head_camera`` from tf, and ``T_world_head``."""
+        with self._lock:
+            T_world_head = self._lookup(self.world, self.head, pair.stamp_ns)
+            infos = []
+            for info in (pair.left_info, pair.right_info):
+                frame = frame_ids.get(info.camera)
+                if not frame:
+                    raise LookupError(f"{info.camera} images name no frame_id")
+                p, q = pose_from_T(self._lookup(self.head, frame, pair.stamp_ns))
+                pose = Pose(position_m=tuple(map(float, p)), quat_xyzw=tuple(map(float, q)))
+                infos.append(msgspec.structs.replace(info, T_head_camera=pose))
+        return msgspec.structs.replace(pair, left_info=infos[0], right_info=infos[1]), T_world_head
