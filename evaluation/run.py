@@ -136,7 +136,9 @@ PER_PERSON = (
 def person_rows(s: dict) -> list[dict]:
     """One row per (scenario, seed, person) of a session's summary: a single-person session gives
     one row as before; with several persons each row carries that person's own scores, and the
-    interaction check (joint attention, people gazing, mutual gaze) goes with every row."""
+    interaction check (joint attention, people gazing, mutual gaze) goes with every row. Each robot
+    request goes with its person's row, one for a person with no row of their own (who sits still:
+    the truth scores only the acting) with the followed person's: every request is in one row."""
     row = {k: s[k] for k in KEEP if k in s}
     persons = s.get("persons")
     if not persons:
@@ -148,6 +150,13 @@ def person_rows(s: dict) -> list[dict]:
         r["person"] = name
         r["follows"] = name == s.get("follow_person")
         out.append(r)
+    requests = s.get("requests") or []
+    if requests:
+        home = next((r for r in out if r["follows"]), out[0])
+        for r in out:
+            mine = [q for q in requests if q.get("person") == r["person"]]
+            others = [q for q in requests if q.get("person") not in persons] if r is home else []
+            r["requests"] = sorted(mine + others, key=lambda q: q.get("at_s", 0.0))
     return out
 
 

@@ -25,7 +25,7 @@ from shared_attention.evaluation.eye_contact import score_mutual_gaze
 from shared_attention.evaluation.head_errors import view_point_of
 from shared_attention.evaluation.latency import geo_stage_latencies_ms, stage_latencies_ms
 from shared_attention.evaluation.monitor import Monitor, head_pose_sources
-from shared_attention.evaluation.requests import RequestRunner
+from shared_attention.evaluation.requests import RequestRunner, confirm_with_truth
 from shared_attention.evaluation.run_series import run_series
 from shared_attention.evaluation.scoring import score
 from shared_attention.evaluation.scoring_record import save_record
@@ -127,7 +127,7 @@ def run_once(
         if before_end is not None and not stop.is_set():
             summary.update(before_end(live))
         if made:
-            summary["requests"] = made
+            summary["requests"] = confirm_with_truth(made, [s.msg for s in monitor.rec.truth])
         summary.update(scenario=name, seed=seed, duration_s=duration, interrupted=stop.is_set())
     summary.update(live.result())
     if plots is not None:
