@@ -43,9 +43,9 @@ COLUMNS = (
     ("reaction_p95_s", "react p95 s", "{:.2f}"),
     ("latency_median_ms", "lat med ms", "{:.1f}"),
     ("latency_p95_ms", "lat p95 ms", "{:.1f}"),
-    ("head_err_median_deg", "head med deg", "{:.2f}"),
-    ("head_err_p95_deg", "head p95 deg", "{:.2f}"),
-    ("head_pos_err_median_m", "head pos m", "{:.3f}"),
+    ("head_err_median_deg", "hd med deg", "{:.2f}"),
+    ("head_err_p95_deg", "hd p95 deg", "{:.2f}"),
+    ("head_pos_err_median_m", "hd pos m", "{:.4f}"),
 )
 #: each person's head poses against the true head (evaluation/head_errors.py)
 HEAD_KEYS = (

@@ -159,6 +159,6 @@ def test_score_gives_every_person_their_head_errors_and_eval_shows_them():
     assert [r["person"] for r in rows] == ["alice", "bob"]
     assert all(r["head_err_median_deg"] == pytest.approx(2.0, abs=0.01) and "head_err_by_yaw_deg" in r for r in rows)
     table = format_table(rows)
-    assert "head med deg" in table.splitlines()[0] and "2.00" in table.splitlines()[2]
+    assert "hd med deg" in table.splitlines()[0] and "2.00" in table.splitlines()[2]
     yaw = format_head_yaw(rows).splitlines()
     assert len(yaw) == 2 and yaw[1].startswith("[eval] head error by yaw, two seed 0 bob: ") and "(" in yaw[1]
