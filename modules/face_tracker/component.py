@@ -26,6 +26,7 @@ from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOut
 from shared_attention.runtime.component import ComponentShell
 from shared_attention.runtime.config_error import ConfigError
 from shared_attention.scene.joints import neck_joints
+from shared_attention.scene.robot import PersonCamera
 from shared_attention.scene.transforms import pose_from_T
 
 #: PersonsPresent goes out on every change and at least this often (s)
@@ -64,6 +65,31 @@ def head_pose_message(stamp_ns: int, o: PersonOutput, p_head_eyes: np.ndarray) -
         age_s=float(o.age_s),
         stale_reason=o.reason,
     )
+
+
+def fixed_cameras(
+    declared: dict[str, PersonCamera], T_world_base: np.ndarray, images: list
+) -> tuple[dict[str, tuple[PlacedCamera, np.ndarray]], list[str]]:
+    """The person cameras' ``Image`` messages as placed cameras (their pose in the world from the
+    knowledge) with RGB arrays, and one error per image refused (an undeclared camera, a size
+    other than the declared one, a malformed image)."""
+    out, errors = {}, []
+    for img in images:
+        pc = declared.get(img.camera)
+        if pc is None:
+            errors.append(f"image of {img.camera!r}: no such person camera in the knowledge")
+            continue
+        try:
+            a = image_rgb(img, f"person camera {img.camera}")
+        except ValueError as e:
+            errors.append(str(e))
+            continue
+        if (a.shape[1], a.shape[0]) != (pc.width, pc.height):
+            errors.append(f"{img.camera} is {a.shape[1]}x{a.shape[0]}, declared {pc.width}x{pc.height}")
+            continue
+        cam = Camera(pc.name, pc.width, pc.height, pc.K, np.asarray(pc.D, float), pc.T_mount_camera)
+        out[pc.name] = (PlacedCamera(cam, pc.T_world_camera(T_world_base)), a)
+    return out, errors
 
 
 class FaceTrackerShell(ComponentShell):
@@ -140,24 +166,9 @@ class FaceTrackerShell(ComponentShell):
         msg = self.latest("person_cameras") if self.fixed else None
         if msg is None or msg.stamp_ns != stamp_ns:
             return {}
-        out = {}
-        T_world_base = self.knowledge.robot.T_world_base
-        for img in msg.images:
-            pc = self.fixed.get(img.camera)
-            if pc is None:
-                self.reject("person_cameras", f"image of {img.camera!r}: no such person camera in the knowledge")
-                continue
-            try:
-                a = image_rgb(img, f"person camera {img.camera}")
-            except ValueError as e:
-                self.reject("person_cameras", str(e))
-                continue
-            if (a.shape[1], a.shape[0]) != (pc.width, pc.height):
-                size = f"{a.shape[1]}x{a.shape[0]}, declared {pc.width}x{pc.height}"
-                self.reject("person_cameras", f"{img.camera} is {size}")
-                continue
-            cam = Camera(pc.name, pc.width, pc.height, pc.K, np.asarray(pc.D, float), pc.T_mount_camera)
-            out[pc.name] = (PlacedCamera(cam, pc.T_world_camera(T_world_base)), a)
+        out, errors = fixed_cameras(self.fixed, self.knowledge.robot.T_world_base, msg.images)
+        for e in errors:
+            self.reject("person_cameras", e)
         return out
 
     def task_source(self) -> None:
