@@ -504,7 +504,11 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
     stop_on_signals(stop)
     from shared_attention.evaluation.session import run_once
 
-    components, extra = eval_components(args)
+    try:
+        components, extra = eval_components(args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
     rows: list[dict] = []
     for i, (scenario, seed) in enumerate(runs):

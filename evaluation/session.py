@@ -275,7 +275,11 @@ def format_summary(s: dict) -> str:
 def run_session(args: argparse.Namespace) -> int:
     stop = threading.Event()
     stop_on_signals(stop)
-    components, extra = launched_components(args)
+    try:
+        components, extra = launched_components(args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     deployment = None
     if args.deployment is not None or args.host is not None:
         from shared_attention.runtime.deployment import check_deployment_file

@@ -170,6 +170,13 @@ SIM = Component(
         Arg("image_noise", Float(ge=0, le=255), 2.0, doc="image noise sigma (grey levels)"),
         Arg("image_blur", Float(ge=0, le=50, unit="px"), 0.5, doc="image blur sigma"),
         Arg("faces", Bool(), False, doc="draw a photographic face on each person's head (for face_tracker)"),
+        Arg(
+            "hri_faces",
+            Bool(),
+            False,
+            doc="with --as ros2-robot: the true heads in view as ROS4HRI faces (/humans/faces/tracked, "
+            "face_<id> and gaze_<id> on /tf under each camera's optical frame), for ros4hri_persons",
+        ),
         Arg("wait_start", Bool(), False, doc="hold the timeline at t=0 until the start service is called"),
         Arg("start_ns", Int(ge=0, unit="ns"), 0, doc="resume a timeline started at this system time (a restart)"),
         Arg(
@@ -375,6 +382,54 @@ FACE_TRACKER = Component(
             Vec(names=("pan", "tilt"), unit="rad"),
             None,
             doc="neck angles to use when no joint state is received",
+        ),
+    ),
+)
+
+ROS4HRI_PERSONS = Component(
+    name="ros4hri_persons",
+    doc="ROS4HRI faces (/humans/faces/tracked, face_<id> and gaze_<id> on /tf) -> each person's head pose and "
+    "gaze, as mocap_client's",
+    outputs=(
+        OutPort(
+            "head_pose", HeadPose, rate_hz=30, doc="one message per seen person per tracked list, as mocap_client's"
+        ),
+        OutPort(
+            "persons", PersonsPresent, rate_hz=2, doc="who is tracked or lost, with times: on changes and every 0.5 s"
+        ),
+    ),
+    tasks=(
+        Task(
+            "track",
+            0.01,
+            doc="resolve each tracked list's faces in the tf buffer (waiting up to tf_wait_s for the chain), "
+            "match them to the declared persons, publish",
+        ),
+    ),
+    params=(
+        ROS_DOMAIN,
+        Arg("faces_topic", Str(), "/humans/faces/tracked", doc="hri_msgs/IdsList of the tracked face ids"),
+        Arg("world_frame", Str(), "world", doc="the tf frame that is the knowledge's world (Z up)"),
+        Arg(
+            "gate_m",
+            Float(gt=0, le=2, unit="m"),
+            0.35,
+            doc="a new face farther from a seat's predicted head is no one's",
+        ),
+        Arg(
+            "max_jump_m",
+            Float(gt=0, le=10, unit="m"),
+            0.5,
+            doc="a face frame that moves farther between two samples is a counted reject",
+        ),
+        Arg("max_face_age_s", Float(gt=0, le=10, unit="s"), 0.25, doc="a listed face whose frame is older is stale"),
+        Arg("lost_after_s", Float(gt=0, le=60, unit="s"), 0.5, doc="a person not seen for this long is lost"),
+        Arg("tf_wait_s", Float(ge=0, le=2, unit="s"), 0.1, doc="how long a list waits for its faces' tf chains"),
+        Arg(
+            "ignore_faces",
+            Str(nonempty=False),
+            "mocap_",
+            doc="face ids with this prefix are never read (the ros2 component's own faces; empty: none)",
         ),
     ),
 )
@@ -689,5 +744,6 @@ ROS2 = Component(
 )
 
 ALL_COMPONENTS: dict[str, Component] = {
-    c.name: c for c in (SIM, MOCAP_CLIENT, VIMAN, FACE_TRACKER, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL, ROS2)
+    c.name: c
+    for c in (SIM, MOCAP_CLIENT, VIMAN, FACE_TRACKER, ROS4HRI_PERSONS, GEO, ATTENTION_BEHAVIOUR, HEAD_CTRL, ROS2)
 }

@@ -10,6 +10,7 @@ COMPONENTS: dict[str, str] = {
     "mocap_client": "shared_attention.modules.mocap_client.component:MocapClient",
     "viman": "shared_attention.modules.viman.component:ViMan",
     "face_tracker": "shared_attention.modules.face_tracker.component:FaceTrackerShell",  # launch --persons-from camera
+    "ros4hri_persons": "shared_attention.modules.ros4hri_persons.component:Ros4hriPersons",  # --persons-from ros4hri
     "geo": "shared_attention.modules.geo.component:Geo",
     "attention_behaviour": "shared_attention.modules.attention_behaviour.component:AttentionBehaviour",
     "head_ctrl": "shared_attention.modules.head_ctrl.component:HeadCtrl",

@@ -52,8 +52,9 @@ def add_launch_arguments(p: argparse.ArgumentParser) -> None:
         "--persons-from",
         choices=PERSON_SOURCES,
         default="mocap",
-        help="where the persons' heads come from: mocap (mocap_client, the default) or camera (face_tracker: "
-        "faces in the robot's cameras; the simulator draws faces)",
+        help="where the persons' heads come from: mocap (mocap_client, the default), camera (face_tracker: "
+        "faces in the robot's cameras; the simulator draws faces) or ros4hri (ros4hri_persons: ROS4HRI faces "
+        "on /humans/faces/tracked and /tf; needs --robot ros2, the simulator publishes them)",
     )
     p.add_argument(
         "--ros2",
@@ -225,17 +226,26 @@ def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:
 
 
 #: ``--persons-from``: the component that gives the persons' heads
-PERSON_SOURCES = ("mocap", "camera")
+PERSON_SOURCES = ("mocap", "camera", "ros4hri")
+#: the component each ``--persons-from`` puts in mocap_client's place
+PERSON_COMPONENTS = {"mocap": "mocap_client", "camera": "face_tracker", "ros4hri": "ros4hri_persons"}
 
 
 def launched_components(args: argparse.Namespace) -> tuple[str, dict[str, list[str]]]:
     """``--components`` plus ``ros2`` with ``--ros2``, and the arguments of ``--ros2`` and ``--robot``;
-    ``--persons-from camera`` puts face_tracker in mocap_client's place and has the simulator draw faces."""
+    ``--persons-from camera`` puts face_tracker in mocap_client's place and has the simulator draw faces;
+    ``--persons-from ros4hri`` puts ros4hri_persons there and has the simulator, as a ROS 2 robot, publish
+    ROS4HRI faces (ValueError without ``--robot ros2``)."""
     names = [c for c in args.components.split(",") if c]
     extra: dict[str, list[str]] = {}
-    if getattr(args, "persons_from", "mocap") == "camera":
-        names = ["face_tracker" if n == "mocap_client" else n for n in names]
-        extra["sim"] = ["--faces"]
+    source = getattr(args, "persons_from", "mocap")
+    if source == "ros4hri" and getattr(args, "robot", "sim") != "ros2":
+        raise ValueError("--persons-from ros4hri reads ROS4HRI faces from a ROS 2 robot: add --robot ros2")
+    if source != "mocap":
+        names = [PERSON_COMPONENTS[source] if n == "mocap_client" else n for n in names]
+        extra["sim"] = ["--faces"] if source == "camera" else ["--hri-faces"]
+    if source == "ros4hri" and getattr(args, "ros_domain", None) is not None:
+        extra["ros4hri_persons"] = ["--ros-domain", str(args.ros_domain)]
     if getattr(args, "ros2", False):
         if "ros2" not in names:
             names.append("ros2")
@@ -425,20 +435,22 @@ class LiveSession:
         return self
 
     def _persons_from_faces(self) -> None:
-        """With face_tracker in mocap_client's place, every in port wired to a mocap_client port
-        that face_tracker also has (``head_pose``, ``persons``) is connected to face_tracker's."""
+        """With face_tracker or ros4hri_persons in mocap_client's place, every in port wired to a mocap_client
+        port that the source also has (``head_pose``, ``persons``) is connected to the source's."""
         from shared_attention.interfaces.components import ALL_COMPONENTS
 
         children = self.launch.children
-        if "face_tracker" not in children or "mocap_client" in children:
+        sources = [c for c in ("face_tracker", "ros4hri_persons") if c in children]
+        if len(sources) != 1 or "mocap_client" in children:
             return
-        given = {o.name for o in ALL_COMPONENTS["face_tracker"].outputs}
+        source = sources[0]
+        given = {o.name for o in ALL_COMPONENTS[source].outputs}
         for name in children:
             decl = ALL_COMPONENTS.get(name)
             for port in decl.inputs if decl is not None else ():
                 comp, _, out = port.default_source.partition("/")
                 if comp == "mocap_client" and out in given:
-                    self._rewire(name, port.name, f"face_tracker/{out}")
+                    self._rewire(name, port.name, f"{source}/{out}")
 
     def _joints_from_robot(self) -> None:
         """With head_ctrl on a ROS 2 robot and no simulator, every in port wired to the simulator's

@@ -78,6 +78,7 @@ class Simulator(ComponentShell):
         self.stereo_rendered = 0
         self.info["stereo_rendered"] = "0"
         self.ros_robot = self._ros_robot() if getattr(a, "as") == "ros2-robot" else None
+        self.hri_faces = self._hri_faces() if a.hri_faces else None
 
     def _ros_robot(self):
         """``--as ros2-robot``: the cameras, joints and neck on ROS 2 (sim/ros2_robot.py)."""
@@ -104,6 +105,15 @@ class Simulator(ComponentShell):
         )
         self.info["as"] = f"ros2-robot (domain {domain}, {robot.trajectory_topic})"
         return robot
+
+    def _hri_faces(self):
+        """``--hri-faces``: the true heads in view as ROS4HRI faces on the robot's node (sim/hri_faces.py)."""
+        from shared_attention.sim.hri_faces import HriFacePublisher
+
+        if self.ros_robot is None:
+            raise ConfigError("--hri-faces needs --as ros2-robot (the faces are on the ROS 2 robot's cameras)")
+        ros_ns = getattr(self.ros_robot, "ros_ns", lambda stamp_ns: stamp_ns)
+        return HriFacePublisher(self.ros_robot.node, self.core.knowledge, self.clock.now_ns, self.core.seed, ros_ns)
 
     def teardown(self) -> None:
         if self.natnet is not None:
@@ -158,6 +168,10 @@ class Simulator(ComponentShell):
             self.info["stereo_rendered"] = str(self.stereo_rendered)
             if self.ros_robot is not None:
                 self.ros_robot.publish_stereo(msg)  # the robot's cameras are on ROS 2 only
+                if self.hri_faces is not None:  # what a face detector on these images gives
+                    pan, tilt = self.core.joints_at(msg.stamp_ns)
+                    heads = self.core.player.T_world_heads(self.core.state(msg.stamp_ns))
+                    self.hri_faces.publish(msg.stamp_ns, heads, float(pan), float(tilt))
             else:
                 self.publish("stereo", msg)
             self._record_input("stereo", msg)
