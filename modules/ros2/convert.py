@@ -8,7 +8,8 @@ Topics (docs/ROS2.md):
   ``/tf_static``: the constant camera optical frames, once (latched);
 - ``/humans/faces/tracked``, ``/humans/persons/tracked`` (hri_msgs/IdsList),
   ``/humans/persons/<personID>/face_id`` (std_msgs/String, latched),
-  ``/humans/interactions/gazing`` (hri_msgs/Gaze: a person looking at a person or at the robot);
+  ``/humans/interactions/gazing`` (hri_msgs/Gaze: a person looking at a person or at the robot),
+  ``/humans/persons/<personID>/engagement_status`` (hri_msgs/EngagementLevel, engagement.py);
 - ``/shared_attention/attention`` and ``/shared_attention/events`` (shared_attention_msgs): the
   attentional object, whatever its kind;
 - ``/robot/<camera>/image_raw`` and ``/robot/<camera>/camera_info`` (sensor_msgs);
@@ -31,6 +32,7 @@ from shared_attention.interfaces.messages import (
     StereoImages,
 )
 from shared_attention.modules.ros2 import frames
+from shared_attention.modules.ros2.engagement import PersonEngagement, social_engagement
 from shared_attention.modules.ros2.types import typestore
 from shared_attention.scene.joints import neck_joints
 from shared_attention.scene.scenario import Knowledge
@@ -57,6 +59,7 @@ TOPICS: dict[str, str] = {
     EVENTS: "shared_attention_msgs/msg/AttentionEvent",
     MARKERS: "visualization_msgs/msg/MarkerArray",
 }
+ENGAGEMENT_LEVEL = "hri_msgs/msg/EngagementLevel"
 #: the one topic we subscribe to
 SUBSCRIBED: dict[str, str] = {DIRECT_ATTENTION: "shared_attention_msgs/msg/DirectAttention"}
 
@@ -65,6 +68,11 @@ TRACKED_MAX_AGE_S = 0.5
 #: history depth of the topics: keep last 10; a latched topic keeps its last message only
 DEPTH = 10
 LATCHED_DEPTH = 1
+
+
+def engagement_topic(person: str) -> str:
+    """REP-155's ``/humans/persons/<personID>/engagement_status`` (hri_msgs/EngagementLevel)."""
+    return f"/humans/persons/{frames.check_id(person)}/engagement_status"
 
 
 def face_id_topic(person: str) -> str:
@@ -238,12 +246,15 @@ class RosBridge:
             frames.check_id(p.name)
         self.heads: dict[str, HeadPose] = {}
         self.objects: ObjectPoses | None = None
+        self.T_world_robot_head: np.ndarray | None = None  # from the latest joint state
+        self.engagement = {p.name: PersonEngagement() for p in knowledge.persons}
         self.face_ids_sent: set[str] = set()  # persons whose latched face_id went out
         self.static_sent = False
 
     def topics(self) -> dict[str, str]:
         faces = {face_id_topic(p.name): "std_msgs/msg/String" for p in self.k.persons}
-        return {**TOPICS, **faces, **camera_topics(self.k.robot.cameras)}
+        engagement = {engagement_topic(p.name): ENGAGEMENT_LEVEL for p in self.k.persons}
+        return {**TOPICS, **faces, **engagement, **camera_topics(self.k.robot.cameras)}
 
     def latched(self) -> frozenset[str]:
         """The topics published once and kept for late subscribers (transient local, depth 1)."""
@@ -301,7 +312,8 @@ class RosBridge:
     def from_joint_state(self, js: JointState) -> list[RosMessage]:
         (pan, tilt), _ = neck_joints(js)
         r, s = self.k.robot, js.stamp_ns
-        tfs = [transform_stamped(s, frames.WORLD, frames.ROBOT_HEAD, r.T_world_head(pan, tilt))]
+        self.T_world_robot_head = r.T_world_head(pan, tilt)
+        tfs = [transform_stamped(s, frames.WORLD, frames.ROBOT_HEAD, self.T_world_robot_head)]
         out = [RosMessage(TF, TOPICS[TF], s, make(TOPICS[TF], transforms=tfs))]
         if not self.static_sent:
             self.static_sent = True
@@ -355,7 +367,29 @@ class RosBridge:
             gaze = make(TOPICS[GAZING], header=header(s), sender=a.person, receiver=receiver)
             out.append(RosMessage(GAZING, TOPICS[GAZING], s, gaze))
         out.append(RosMessage(MARKERS, TOPICS[MARKERS], s, self.markers(a)))
-        return out
+        return out + self.engagement_of(a, target)
+
+    def engagement_of(self, a: Attention, target: str) -> list[RosMessage]:
+        """The person's engagement level (engagement.py) when an assessment is due: from the
+        latest head pose and robot head, and whether our attention has the robot as the target."""
+        state, hp = self.engagement.get(a.person), self.heads.get(a.person)
+        if state is None:
+            return []
+        s = a.stamp_ns
+        if hp is None or hp.stale or self.T_world_robot_head is None:
+            level = state.level if state.expire(s) else None
+        else:
+            score = social_engagement(
+                self.T_world_robot_head,
+                np.asarray(hp.gaze_origin_m, dtype=float),
+                np.asarray(hp.gaze_dir, dtype=float),
+                bool(target) and (a.target_kind or self.kinds.get(target, "object")) == "robot",
+            )
+            level = state.assess(s, score)
+        if level is None:
+            return []
+        msg = make(ENGAGEMENT_LEVEL, header=header(s), level=level)
+        return [RosMessage(engagement_topic(a.person), ENGAGEMENT_LEVEL, s, msg)]
 
     def from_event(self, ev: AttentionEvent) -> list[RosMessage]:
         m = make(
