@@ -1,17 +1,18 @@
 """The multi-process launcher: a Zenoh router, one process per component, supervision, one session.
 
-``Launch`` starts the router on a Unix socket in the user's private directory (registered there
-for ``ps``: runtime/live_launches.py), each component as its own process (logs in
+``Launch`` starts the router on a Unix socket in the user's private directory (registered there for
+``ps``: runtime/live_launches.py), each component as its own process (logs in
 ``<run_dir>/logs/<component>.log``), waits until every component's liveliness token is there,
 restarts a component that dies (at most ``max_restarts`` per minute, each event logged in
-``events.jsonl``; giving up is reported once, with the reason read from the component's log; a
-component that exits with code 2, a configuration error, is not restarted and fails the start at
-once), and on stop (Ctrl-C, SIGTERM, the scenario's end) terminates every process,
-then merges the session's recording into ``<run_dir>/session.rrd`` (or ``session-NNNN.rrd``, one
-per segment: runtime/recording.py). While it runs it merges each finished segment and checks the
-disk once a minute (runtime/disk_guard.py). Children get PR_SET_PDEATHSIG, so not even a kill -9
-of the launcher leaves orphans; the recording parts it leaves are merged by ``shared-attention
-merge`` or the next launch.
+``events.jsonl``; a restart promotes the launch's one warm spare, a process that has imported and
+loaded every component's code and becomes the one that died, and a new spare warms up behind it;
+giving up is reported once, with the reason read from the component's log; a component that exits
+with code 2, a configuration error, is not restarted and fails the start at once), and on stop
+(Ctrl-C, SIGTERM, the scenario's end) terminates every process, then merges the session's recording
+into ``<run_dir>/session.rrd`` (or ``session-NNNN.rrd``, one per segment: runtime/recording.py).
+While it runs it merges each finished segment and checks the disk once a minute
+(runtime/disk_guard.py). Children get PR_SET_PDEATHSIG, so not even a kill -9 of the launcher leaves
+orphans; the recording parts it leaves are merged by ``shared-attention merge`` or the next launch.
 """
 
 from __future__ import annotations
@@ -81,6 +82,9 @@ def _child_setup(niceness: int, policy: int | None = None) -> None:
             pass  # not allowed: the normal policy
 
 
+#: runtime/run.py's first argument for the launch's warm spare, and its log's name before promotion
+SPARE_ARG = SPARE_LOG = "spare"
+
 #: the supervision's longest sleep: an exit wakes it at once; this often it also takes in the
 #: processes started since (a restart's) and sees the launch stopping
 SUPERVISE_WAIT_S = 1.0
@@ -147,10 +151,10 @@ class Child:
     argv: list[str]
     proc: subprocess.Popen | None = None
     failed: str = ""  # why it is not restarted any more (given up, configuration error)
+    spec: str = ""  # what runtime/run.py runs: a component name, or package.module:Class
     restarts: deque = field(default_factory=deque)
     starts: int = 0
-    spare: subprocess.Popen | None = None  # a warm standby process, promoted on a restart
-    spare_argc: int = 0  # len(argv) when the spare was started: later arguments go with its 'go'
+    spare: subprocess.Popen | None = None  # the launch's warm spare (one for all), promoted on a restart
 
 
 class Launch:
@@ -209,6 +213,7 @@ class Launch:
         self.session: zenoh.Session | None = None
         extra_args = extra_args or {}
         spec = spec or {}
+        self.spare: subprocess.Popen | None = None  # one warm standby for every component
         self.children = {
             name: Child(
                 name,
@@ -227,6 +232,7 @@ class Launch:
                     *extra_args.get("*", []),
                     *extra_args.get(name, []),
                 ],
+                spec=spec.get(name, name),
             )
             for name in components
         }
@@ -286,8 +292,7 @@ class Launch:
             )
         self.event("all_alive", components=sorted(self.alive))
         if self.warm_spares:
-            for child in self.children.values():
-                self._spawn_spare(child)
+            self._spawn_spare()
         self._supervisor = threading.Thread(target=self._supervise, name="supervisor", daemon=True)
         self._supervisor.start()
         if self.record_rrd:
@@ -310,10 +315,11 @@ class Launch:
     def stop(self, timeout_s: float = 8.0) -> Path | None:
         """Stop every component and merge the session recording; returns its path."""
         self.stopping.set()
-        for c in self.children.values():
-            if c.spare is not None and c.spare.poll() is None:
-                c.spare.stdin.close()  # a spare that is not promoted exits when its stdin closes
-        procs = [p for c in self.children.values() for p in (c.proc, c.spare) if p and p.poll() is None]
+        spare = self.spare
+        if spare is not None and spare.poll() is None:
+            spare.stdin.close()  # a spare that is not promoted exits when its stdin closes
+        procs = [c.proc for c in self.children.values() if c.proc and c.proc.poll() is None]
+        procs += [spare] if spare is not None and spare.poll() is None else []
         for p in procs:
             p.send_signal(signal.SIGTERM)
         end = time.monotonic() + timeout_s
@@ -461,7 +467,7 @@ class Launch:
     # --- supervision --------------------------------------------------------------------------
 
     def _popen(
-        self, child: Child, argv: list[str], stdin, niceness: int = 0, policy: int | None = None
+        self, log_name: str, argv: list[str], stdin, niceness: int = 0, policy: int | None = None
     ) -> subprocess.Popen:
         env = dict(
             os.environ,
@@ -482,7 +488,7 @@ class Launch:
             )
         if self.stamp_window_s is not None:
             env["SA_STAMP_WINDOW_S"] = repr(float(self.stamp_window_s))
-        with open(self.run_dir / "logs" / f"{child.name}.log", "ab") as log:
+        with open(self.run_dir / "logs" / f"{log_name}.log", "ab") as log:
             return subprocess.Popen(
                 argv,
                 stdout=log,
@@ -494,29 +500,43 @@ class Launch:
 
     def rewire(self, name: str, port: str, source: str) -> list[str]:
         """Keep a live rewiring of ``name``'s in port ``port`` (a ``connect_port`` call) in its argv
-        as ``--connect PORT=SOURCE``: a restart, cold or a promoted spare (which gets the arguments
-        added since it started with its 'go'), comes back wired the same. Returns the argv."""
+        as ``--connect PORT=SOURCE``: a restart, cold or a promoted spare (which gets the whole
+        argv with its 'go'), comes back wired the same. Returns the argv."""
         child = self.children[name]
         child.argv += ["--connect", f"{port}={source}"]
         return child.argv
 
-    def _spawn_spare(self, child: Child) -> None:
-        """Start a standby copy that imports and loads now, so that a restart costs only set-up.
-        It warms up at the lowest priority when this launcher may give the priority back on
-        promotion (runtime/priority.py), so that spares never slow the running loop."""
+    def _spawn_spare(self) -> None:
+        """Start the launch's warm spare: one process that imports and loads every component's
+        code now (runtime/run.py ``serve_spare``), so that a restart of any of them costs only its
+        set-up. One for all, not one per component: the libraries they share (numpy, Zenoh, rerun,
+        OpenGL) take their memory once. It warms up at the lowest priority when this launcher may
+        give the priority back on promotion (runtime/priority.py), so that it never slows the
+        running loop. Two components that die together: the second starts cold."""
         niceness = SPARE_NICENESS if self._may_renice else self.niceness
         policy = SPARE_POLICY if self._may_renice else None
-        child.spare = self._popen(child, [*child.argv, "--standby"], subprocess.PIPE, niceness, policy)
-        child.spare_argc = len(child.argv)
+        specs = list(dict.fromkeys(c.spec for c in self.children.values()))
+        argv = [sys.executable, "-m", "shared_attention.runtime.run", SPARE_ARG, "--standby", *specs]
+        self.spare = self._popen(SPARE_LOG, argv, subprocess.PIPE, niceness, policy)
+        for c in self.children.values():
+            c.spare = self.spare
+
+    def _take_spare(self) -> subprocess.Popen | None:
+        spare, self.spare = self.spare, None
+        for c in self.children.values():
+            c.spare = None
+        return spare
 
     def _promote_spare(self, child: Child) -> bool:
-        spare, child.spare = child.spare, None
+        spare = self._take_spare()
         if spare is None or spare.poll() is not None:
             return False
+        # the component's argv after "python -m shared_attention.runtime.run", and its log
+        go = {"argv": child.argv[3:], "log": str(self.run_dir / "logs" / f"{child.name}.log")}
         try:
             if self._may_renice:
                 set_niceness(self.niceness, spare.pid, normal_policy=True)  # the loop's
-            spare.stdin.write(f"go {json.dumps(child.argv[child.spare_argc :])}\n".encode())
+            spare.stdin.write(f"go {json.dumps(go)}\n".encode())
             spare.stdin.flush()
         except OSError:
             spare.kill()  # gone, or could not be given its priority back: start a cold one
@@ -528,7 +548,7 @@ class Launch:
         return True
 
     def _spawn(self, child: Child) -> None:
-        child.proc = self._popen(child, child.argv, subprocess.DEVNULL, self.niceness)
+        child.proc = self._popen(child.name, child.argv, subprocess.DEVNULL, self.niceness)
         child.starts += 1
         self.event("started", component=child.name, pid=child.proc.pid, start=child.starts)
 
@@ -557,8 +577,8 @@ class Launch:
         self.event("restart", component=child.name, why=why)
         if not self._promote_spare(child):
             self._spawn(child)
-        if self.warm_spares and not self.stopping.is_set():
-            self._spawn_spare(child)
+        if self.warm_spares and not self.stopping.is_set() and self.spare is None:
+            self._spawn_spare()
 
     def _supervise(self) -> None:
         """Restart each component whose process ends: woken by the exit itself (``wait_exits``),

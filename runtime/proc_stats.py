@@ -27,6 +27,8 @@ TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 NOT_PRODUCT = ("sim",)
 #: a warm spare's name in a bill: its component's with this suffix
 SPARE_SUFFIX = "*"
+#: the name of the launch's one warm spare, shared by every component (``spare*`` in a bill)
+SHARED_SPARE = "spare"
 
 
 def parse_stat(text: str) -> tuple[str, int, int, int]:
@@ -142,14 +144,15 @@ class LaunchSample:
 
 
 def launch_pids(launch) -> dict[str, int]:
-    """name -> pid of a running ``Launch``: each component, each warm spare (``NAME*``), the
+    """name -> pid of a running ``Launch``: each component, its warm spare (``spare*``), the
     launcher (this process: the router, the supervision, the recording's merges)."""
     out = {"launcher": os.getpid()}
     for name, c in launch.children.items():
         if c.proc is not None and c.proc.poll() is None:
             out[name] = c.proc.pid
-        if c.spare is not None and c.spare.poll() is None:
-            out[name + SPARE_SUFFIX] = c.spare.pid
+    spare = getattr(launch, "spare", None)  # one for every component (runtime/launcher.py)
+    if spare is not None and spare.poll() is None:
+        out[SHARED_SPARE + SPARE_SUFFIX] = spare.pid
     return out
 
 

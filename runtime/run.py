@@ -86,13 +86,38 @@ def port_source(text: str) -> tuple[str, str]:
     return port, source
 
 
-def wait_for_go(stdin=None) -> list[str] | None:
-    """Block until the launcher says ``go [extra args as JSON]``; None when stdin closes."""
+def wait_for_go(stdin=None):
+    """Block until the launcher says ``go [JSON]``; the JSON (``[]`` without one), None when stdin
+    closes."""
     line = (stdin or sys.stdin).readline()
     if not line.startswith("go"):
         return None
     extra = line[2:].strip()
     return json.loads(extra) if extra else []
+
+
+#: ``run spare --standby SPEC...``: the launch's one warm spare, for any of its components
+SPARE = "spare"
+
+
+def serve_spare(specs: list[str], stdin=None) -> int:
+    """The launch's warm spare: import every component of ``specs`` and do their costly loads
+    (``preload``), then wait for ``go {"argv": [NAME, options...], "log": FILE}`` and become that
+    component, its output appended to ``FILE``. One spare serves every component of a launch:
+    the common libraries are loaded once, not once per component."""
+    for spec in specs:
+        cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})
+        cls.check_code()
+        cls.preload()
+    go = wait_for_go(stdin)
+    if not go:
+        return 0
+    if go.get("log"):
+        fd = os.open(go["log"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
+    return main(list(go["argv"]))
 
 
 def start_timesync(session, clock: Clock):
@@ -109,6 +134,8 @@ def start_timesync(session, clock: Clock):
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:2] == [SPARE, "--standby"]:
+        return serve_spare(argv[2:])
     if argv and argv[0] in ("-h", "--help"):
         common_parser(None).print_help()
         return 0
