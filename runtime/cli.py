@@ -134,6 +134,9 @@ def _ps_run(args: argparse.Namespace, out: JsonOut) -> int:
             )
         if several_hosts:
             break  # every launch of a deployment sees every host's components: one table
+    for r in rows:  # a component that paces the loop says whether it keeps its rate (runtime/degrade.py)
+        if r.get("health"):
+            print(f"health: {r['health']}")
     return 0
 
 
@@ -178,6 +181,7 @@ def _ps_rows(c) -> list[dict]:
         row["clock_offset_ms"] = info.get("clock_offset_ms")
         row["clock_uncertainty_ms"] = info.get("clock_uncertainty_ms")
         row["clock_ok"] = info.get("clock_ok")
+        row["health"] = info.get("health")
         rows.append(row)
     return rows
 

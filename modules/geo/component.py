@@ -13,7 +13,9 @@ then checks whether the robot shares it (renders of its cameras) and publishes `
 ``visibility`` (per agent). The ``place`` task answers ``visible_to`` (deferred off Zenoh's thread)
 at a lower priority, on a snapshot of the world model and a twin of the renderer's scene, never
 holding the assessment's lock while it renders; the placement search has a wall-time budget and
-yields between candidates. Bad inputs are refused with a counted, logged error; the component keeps running."""
+yields between candidates. When the assessment cannot keep its rate, it sheds rerun images, then
+slows the robot's-view check, never a person's attention, and says so once (runtime/degrade.py).
+Bad inputs are refused with a counted, logged error; the component keeps running."""
 
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ from shared_attention.modules.geo.pose_slots import HeadPoseSlots
 from shared_attention.modules.geo.stage_times import StageTimes
 from shared_attention.modules.geo.world_model import GeoInputError
 from shared_attention.runtime.component import ComponentShell, DeferredCall, ServiceError
+from shared_attention.runtime.degrade import WINDOW_S, RateGovernor, Window
 from shared_attention.runtime.recording import images_mode, log_every
 from shared_attention.runtime.rerun_blueprint import AttentionLanes
 
@@ -92,12 +95,20 @@ class Geo(ComponentShell):
         self._attention_lanes = AttentionLanes()  # GEO's lane of each person's attention timeline
         self._stages = StageTimes()  # where GEO's share of the latency goes (the state's info)
         self._took: dict[str, tuple[int, int, int]] = {}  # person -> pose sent, received, cycle start
+        # when the loop cannot keep its rate: images first, then the robot's-view check (runtime/degrade.py)
+        self._governor = RateGovernor(self.name)
+        self._goal_hz, self._persons_n = 1.0 / slot_s, len(persons) or 1
+        self._offered_n = self._decided_n = 0
+        self._rate_window = (time.monotonic(), 0, 0)  # start s, decided, offered
+        self._shared_last: dict[str, tuple[int, bool]] = {}  # person -> element, shared: carried between checks
+        self.info["health"] = self._governor.health()
 
     # --- in ports (Zenoh thread: store only) -------------------------------------------------
 
     def on_head_pose(self, msg: HeadPose) -> None:
         with self._heads_lock:
             self._heads.offer(msg, self.clock.now_ns())
+            self._offered_n += 1
 
     def due_assess(self) -> bool:
         with self._heads_lock:
@@ -196,9 +207,12 @@ class Geo(ComponentShell):
         due = [m.person for m, _ in sorted(heads, key=lambda mr: mr[1])]  # the longest waiting first
         for name in due:  # the persons' cycles interleave: each person's own count paces its images
             self._person_cycles[name] = self._person_cycles.get(name, 0) + 1
+        self._decided_n += len(due)
+        self._judge_rate()
         every = log_every(self.args, self.args.rr_every)
         log_images = (
-            every > 0
+            self._governor.images
+            and every > 0
             and any(self._person_cycles[name] % every == 0 for name in due)
             and images_mode(self.args) != "off"
         )
@@ -212,7 +226,7 @@ class Geo(ComponentShell):
                 self.log.info("%s %s: %s %s", ev.relation, ev.kind, ",".join(ev.persons), ev.target)
         for c in cycles:
             with self._lock:
-                eng.share(c)
+                self._share(c)
             self.publish("attention", c.attention)
             if c.visibility is not None:
                 self.publish("visibility", c.visibility)
@@ -234,6 +248,39 @@ class Geo(ComponentShell):
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)
+
+    def _share(self, c: PersonCycle) -> None:
+        """The robot's-view check, or its last answer for the same element while the governor
+        slows the check down (the person's attention itself is decided every cycle)."""
+        if self._governor.robot_view_due(self._person_cycles.get(c.person, 0)):
+            self.engine.share(c)
+            self._shared_last[c.person] = (c.attention.element_id, c.attention.shared)
+            return
+        last = self._shared_last.get(c.person)
+        if last is not None and last[0] == c.attention.element_id:
+            c.attention.shared = last[1]
+
+    def _judge_rate(self) -> None:
+        """Once a window: the governor's level from the decisions made and the poses offered; a
+        change of health said once (the log, the state's ``health``, a rerun text log)."""
+        now_s = time.monotonic()
+        t0, decided0, offered0 = self._rate_window
+        if now_s - t0 < WINDOW_S:
+            return
+        with self._heads_lock:
+            offered = self._offered_n
+        self._rate_window = (now_s, self._decided_n, offered)
+        w = Window(now_s - t0, self._decided_n - decided0, offered - offered0, self._persons_n, self._goal_hz)
+        line = self._governor.update(w)
+        self.info["health"] = self._governor.health()
+        if line is None:
+            return
+        self.log.warning("%s", line)
+        if self.rr is not None:
+            try:
+                self.rr.log("health/geo", rr.TextLog(line, level=rr.TextLogLevel.WARN))
+            except Exception as e:  # rerun must never stop the assessment
+                self.log.warning("rerun logging failed: %s", e)
 
     def _decided(self, c: PersonCycle) -> None:
         """A person's head target and events, out as soon as that person is decided: the robot's
