@@ -107,10 +107,10 @@ class FaceTrackerShell(ComponentShell):
         self._last_msg: StereoImages | None = None
         self._last_presence_ns = 0
         self._frames = 0
-        # the person cameras (fixed to the base or the world): looked in only for the persons the
-        # head's cameras do not see usably this frame
+        # the person cameras (fixed to the base or the world): the head's pair looks only for the
+        # persons they do not see usably this frame
         self.fixed = {c.name: c for c in self.knowledge.person_cameras}
-        self._fixed_used: set[str] = set()
+        self._used: set[str] = set()  # the cameras looked in last frame
         self.info["person_cameras"] = ", ".join(f"{c.name} ({c.mount})" for c in self.fixed.values()) or "none"
         self.info["model"] = f"MediaPipe BlazeFace ({a.detector} range) + face mesh, LiteRT"
         self.source_camera, self.source_kind = None, ""
@@ -225,22 +225,26 @@ class FaceTrackerShell(ComponentShell):
         predicted = {
             n: (t.predicted(), self.models[n], self.persons[n].p_head_eyes) for n, t in self.tracker.tracks.items()
         }
-        per_camera = {}
-        for s in cams:
-            tracking = self.tracking.setdefault(s, CameraTracking())
-            per_camera[s] = tracking.faces(self.nets, images[s], cams[s], list(predicted.values()))
-        obs = observations(per_camera, cams, ("left", "right") if self.args.stereo_fit else None)
-        missing = [predicted[n] for n in predicted if n not in self.tracker.covered(obs)]
-        used = set()
-        if fixed and missing:  # the persons the head's cameras lost: from the fixed cameras
-            per_fixed = {}
-            for name, (pc, image) in fixed.items():
-                if name not in self._fixed_used:
-                    self.tracking[name] = CameraTracking()  # not looked in last frame: its face crops are old
-                per_fixed[name] = self.tracking.setdefault(name, CameraTracking()).faces(self.nets, image, pc, missing)
+        # the person cameras first (fixed, a longer lens: the face larger and always in view), then
+        # the head's pair for the persons they do not see usably; a camera not looked in last frame
+        # starts its tracking afresh (its face crops are old)
+        groups = []
+        if fixed:
+            groups.append(({n: pc for n, (pc, _) in fixed.items()}, {n: a for n, (_, a) in fixed.items()}, None))
+        groups.append((cams, images, ("left", "right") if self.args.stereo_fit else None))
+        obs, used = [], set()
+        for placed, imgs, stereo in groups:
+            missing = [predicted[n] for n in predicted if n not in self.tracker.covered(obs)]
+            if not missing:
+                break
+            per_camera = {}
+            for name in placed:
+                if name not in self._used:
+                    self.tracking[name] = CameraTracking()
+                per_camera[name] = self.tracking[name].faces(self.nets, imgs[name], placed[name], missing)
                 used.add(name)
-            obs = merge_views(obs + observations(per_fixed, {n: pc for n, (pc, _) in fixed.items()}, None))
-        self._fixed_used = used
+            obs = merge_views(obs + observations(per_camera, placed, stereo))
+        self._used = used
         outs, changed = self.tracker.update(stamp_ns, obs)
         for o in outs:
             self.publish("head_pose", head_pose_message(stamp_ns, o, self.persons[o.person].p_head_eyes))

@@ -44,6 +44,9 @@ knowledge:                      # what the robot knows: modules read only this p
       fov_deg: 120
       cone_deg: 30
       wrist_markers: [left, right]      # one marker on each wrist: GEO follows the hands
+  person_cameras:               # fixed cameras that keep the persons' faces in view (face_tracker): the head's never lose hers here, this one sees her face larger
+    # on the robot's chest, below the neck, a longer lens than the head's (36 deg wide: her face ~85 px)
+    - {name: torso, mount: base, position_m: [0.14, 0.0, 1.15], look_at_m: [1.80, 0.0, 1.15], width: 640, height: 480, fx: 1000.0, fy: 1000.0}
   objects:
     - name: laptop
       id: 1

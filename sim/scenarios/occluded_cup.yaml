@@ -44,8 +44,8 @@ knowledge:                      # what the robot knows: modules read only this p
       fov_deg: 120
       cone_deg: 30
   person_cameras:               # fixed cameras that keep the persons' faces in view (face_tracker)
-    # on the robot's chest, below the neck: it sees alice when the head looks down at the table
-    - {name: torso, mount: base, position_m: [0.14, 0.0, 1.15], look_at_m: [1.80, 0.0, 1.15], width: 640, height: 480, fx: 500.0, fy: 500.0}
+    # on the robot's chest, below the neck, a longer lens than the head's (36 deg wide: her face ~85 px)
+    - {name: torso, mount: base, position_m: [0.14, 0.0, 1.15], look_at_m: [1.80, 0.0, 1.15], width: 640, height: 480, fx: 1000.0, fy: 1000.0}
   objects:
     - name: toolbox
       id: 1
