@@ -91,7 +91,7 @@ def test_a_bad_person_camera_is_refused_naming_the_key(cameras: str, says: str) 
 
 
 def test_no_person_cameras_is_none() -> None:
-    assert load_knowledge("hand_occlusion").person_cameras == ()
+    assert load_knowledge("bare_table").person_cameras == ()
 
 
 def test_face_in_view_from_the_true_head() -> None:
