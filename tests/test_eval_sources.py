@@ -12,10 +12,10 @@ from shared_attention.runtime.registry import LAUNCH_ORDER
 from shared_attention.runtime.session import PERSON_SOURCES
 
 
-def _args(persons_from: str) -> argparse.Namespace:
+def _args(persons_from: str, robot: str = "sim") -> argparse.Namespace:
     return argparse.Namespace(
         persons_from=persons_from,
-        robot="sim",
+        robot=robot,
         ros_domain=None,
         ros_joints=None,
         ros_cameras=None,
@@ -39,8 +39,11 @@ def test_camera_puts_face_tracker_in_mocap_clients_place():
 
 def test_every_source_launch_accepts_gives_a_head_pose_publisher():
     for source in PERSON_SOURCES:
-        names = eval_components(_args(source))[0].split(",")
-        assert head_pose_sources(names), source
+        try:
+            names = eval_components(_args(source))[0].split(",")
+        except ValueError:  # a source of a ROS 2 robot
+            names = eval_components(_args(source, robot="ros2"))[0].split(",")
+        assert len(head_pose_sources(names)) == 1, source
 
 
 def test_head_pose_sources_are_the_head_pose_publishers():
@@ -55,6 +58,14 @@ def test_an_unknown_source_is_one_line_and_exit_2(capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--persons-from" in err[0]
+
+
+def test_a_source_refused_by_launch_is_refused_by_eval_in_one_line(capsys):
+    if "ros4hri" not in PERSON_SOURCES:
+        pytest.skip("no source that needs --robot ros2")
+    assert main(["face_to_face", "--persons-from", "ros4hri"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--robot ros2" in err[0]
 
 
 def test_two_hosts_take_the_persons_from_mocap(capsys):
