@@ -50,3 +50,15 @@ def test_an_advisory_row_is_measured_but_never_measured_again_for_itself() -> No
     best = best_of(measure, 0.3, 3, report=lambda line: None, enforced=lambda name: not name.startswith("geo"))
     assert len(calls) == 1  # geo over its limit, but advisory: no second try for it
     assert over(best, 0.3) == ["geo: 1.90x > 1.3x + 30%"]
+
+
+def test_check_keeps_geo_advisory_without_being_told(monkeypatch, capsys) -> None:
+    from shared_attention.bench import guard
+
+    monkeypatch.setattr(guard, "measure", lambda: [("geo 320x240 10 objects", 1.9, 1.3), ("runtime small", 2.1, 2.0)])
+    assert guard.main(["--tries", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "ADVISORY (not failed) geo 320x240 10 objects" in err and "REGRESSION" not in err
+    monkeypatch.setattr(guard, "measure", lambda: [("geo 320x240 10 objects", 1.2, 1.3), ("runtime small", 2.9, 2.0)])
+    assert guard.main(["--tries", "1"]) == 1
+    assert "REGRESSION runtime small" in capsys.readouterr().err
