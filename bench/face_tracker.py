@@ -62,7 +62,23 @@ def run_frame(nets, renderer, k, w, pan, tilt, heads, predicted, tracking=None):
     return obs, (time.perf_counter() - t) * 1e3
 
 
+def fixed_frame(nets, renderer, k, w, pc, heads, predicted):
+    """One person camera's image rendered and through the pipeline: (observations, ms)."""
+    T_cam = pc.T_world_camera(k.robot.T_world_base)
+    hide = ("robot/body",) if pc.mount == "base" else ()
+    img = renderer.render_view(
+        (pc.K, pc.width, pc.height), T_cam, w.T_world_objects, 0.0, 0.0, heads, hide=hide, sensor=True
+    )
+    cam = pl.PlacedCamera(Camera(pc.name, pc.width, pc.height, pc.K, np.zeros(5)), T_cam)
+    t = time.perf_counter()
+    obs = pl.observations({pc.name: pl.faces_in_camera(nets, img, cam, predicted)}, {pc.name: cam}, None)
+    return obs, (time.perf_counter() - t) * 1e3
+
+
 def accuracy_rows(nets, scenario: str) -> list[dict]:
+    """Per person and per camera that sees the person's seat (the head's pair turned to the person,
+    and each person camera with the nominal face in its view), one row per yaw bin: the head turned
+    from facing that camera by the bin's yaw and -10/0/+10 deg of pitch."""
     from shared_attention.sim.camera_render import StereoRenderer
 
     sc = load_scenario(scenario)
@@ -72,32 +88,43 @@ def accuracy_rows(nets, scenario: str) -> list[dict]:
     for person in k.persons:
         T0 = person.T_world_head_nominal()
         pan, tilt = neck_towards(k.robot, T0[:3, 3])
-        facing = look_rotation(k.robot.T_world_view(pan, tilt)[:3, 3] - T0[:3, 3])
         predicted = [(T0, FaceModel.for_person(p.p_head_eyes), p.p_head_eyes) for p in (person,)]
-        for yaw in YAWS_DEG:
-            errs, pos, ms, n = [], [], [], 0
-            for pitch in PITCHES_DEG:
-                T = make_T(facing @ rot_z(math.radians(yaw)) @ rot_y(math.radians(pitch)), T0[:3, 3])
-                obs, dt = run_frame(nets, r, k, w, pan, tilt, {person.name: T}, predicted)
-                n += 1
-                ms.append(dt)
-                good = [o for o in obs if not o.reason]
-                if good:
-                    o = min(good, key=lambda o: np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3]))
-                    errs.append(angle_deg(o.T_world_head[:3, :3], T[:3, :3]))
-                    pos.append(float(np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3])))
-            rows.append(
-                {
-                    "scenario": scenario,
-                    "person": person.name,
-                    "yaw_deg": yaw,
-                    "found": f"{len(errs)}/{n}",
-                    "err_median_deg": round(float(np.median(errs)), 2) if errs else None,
-                    "err_max_deg": round(float(np.max(errs)), 2) if errs else None,
-                    "pos_err_median_cm": round(float(np.median(pos)) * 100, 2) if pos else None,
-                    "ms_per_frame": round(float(np.median(ms)), 1),
-                }
-            )
+        views = [("left+right", k.robot.T_world_view(pan, tilt)[:3, 3], None)]
+        for pc in k.person_cameras:
+            T_cam = pc.T_world_camera(k.robot.T_world_base)
+            facing_cam = make_T(look_rotation(T_cam[:3, 3] - T0[:3, 3]), T0[:3, 3])
+            if face_in_view(pc.K, pc.width, pc.height, T_cam, facing_cam) == "":
+                views.append((pc.name, T_cam[:3, 3], pc))
+        for view, p_camera, pc in views:
+            facing = look_rotation(p_camera - T0[:3, 3])
+            for yaw in YAWS_DEG:
+                errs, pos, ms, n = [], [], [], 0
+                for pitch in PITCHES_DEG:
+                    T = make_T(facing @ rot_z(math.radians(yaw)) @ rot_y(math.radians(pitch)), T0[:3, 3])
+                    if pc is None:
+                        obs, dt = run_frame(nets, r, k, w, pan, tilt, {person.name: T}, predicted)
+                    else:
+                        obs, dt = fixed_frame(nets, r, k, w, pc, {person.name: T}, predicted)
+                    n += 1
+                    ms.append(dt)
+                    good = [o for o in obs if not o.reason]
+                    if good:
+                        o = min(good, key=lambda o: np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3]))
+                        errs.append(angle_deg(o.T_world_head[:3, :3], T[:3, :3]))
+                        pos.append(float(np.linalg.norm(o.T_world_head[:3, 3] - T[:3, 3])))
+                rows.append(
+                    {
+                        "scenario": scenario,
+                        "person": person.name,
+                        "camera": view,
+                        "yaw_deg": yaw,
+                        "found": f"{len(errs)}/{n}",
+                        "err_median_deg": round(float(np.median(errs)), 2) if errs else None,
+                        "err_max_deg": round(float(np.max(errs)), 2) if errs else None,
+                        "pos_err_median_cm": round(float(np.median(pos)) * 100, 2) if pos else None,
+                        "ms_per_frame": round(float(np.median(ms)), 1),
+                    }
+                )
     return rows
 
 
@@ -264,16 +291,26 @@ def main(argv: list[str] | None = None) -> int:
         rows += accuracy_rows(nets, s)
     cost = [] if a.no_cost else cost_rows(nets)
     if a.json != STDOUT:
-        print(f"{'scenario':<14}{'person':<8}{'yaw':>5}{'found':>7}{'err med':>9}{'err max':>9}{'pos cm':>8}{'ms':>7}")
+        print(
+            f"{'scenario':<14}{'person':<8}{'camera':<12}{'yaw':>5}{'found':>7}{'err med':>9}{'err max':>9}"
+            f"{'pos cm':>8}{'ms':>7}"
+        )
         for r in rows:
             med = "-" if r["err_median_deg"] is None else f"{r['err_median_deg']:.1f}"
             mx = "-" if r["err_max_deg"] is None else f"{r['err_max_deg']:.1f}"
             pc = "-" if r["pos_err_median_cm"] is None else f"{r['pos_err_median_cm']:.1f}"
-            head = f"{r['scenario']:<14}{r['person']:<8}{r['yaw_deg']:>5}{r['found']:>7}"
+            head = f"{r['scenario']:<14}{r['person']:<8}{r['camera']:<12}{r['yaw_deg']:>5}{r['found']:>7}"
             print(f"{head}{med:>9}{mx:>9}{pc:>8}{r['ms_per_frame']:>7.1f}")
-        errs = [r["err_median_deg"] for r in rows if r["err_median_deg"] is not None and abs(r["yaw_deg"]) <= 45]
-        if errs:
-            print(f"median of the bins within +-45 deg: {np.median(errs):.1f} deg")
+        for key in dict.fromkeys((r["scenario"], r["person"], r["camera"]) for r in rows):
+            errs = [
+                r["err_median_deg"]
+                for r in rows
+                if (r["scenario"], r["person"], r["camera"]) == key
+                and r["err_median_deg"] is not None
+                and abs(r["yaw_deg"]) <= 45
+            ]
+            if errs:
+                print(f"{' '.join(key)}: median of the bins within +-45 deg {np.median(errs):.1f} deg")
         for c in cost:
             n, found, ms = c["persons_tracked"], c["faces_found"], c["ms_per_frame"]
             print(
