@@ -11,6 +11,7 @@ import pytest
 from shared_attention.modules.ros2 import frames
 from shared_attention.modules.ros2.types import type_hash as ros2_type_hash
 from shared_attention.modules.ros4hri_persons.faces import Face, FaceMatcher
+from shared_attention.runtime import ros2_codec as codec
 from shared_attention.runtime import ros2_wire as wire
 from shared_attention.runtime import ros4hri_codec as hri
 from shared_attention.runtime.session import add_launch_arguments, launched_components
@@ -159,3 +160,23 @@ def test_persons_from_ros4hri_replaces_mocap_client_and_needs_a_ros2_robot():
         launched_components(_parse("two_people", "--persons-from", "ros4hri"))
     names, extra = launched_components(_parse("face_to_face"))  # the default path is unchanged
     assert "mocap_client" in names.split(",") and "--hri-faces" not in extra.get("sim", [])
+
+
+def test_bad_transforms_are_left_out_with_their_reason():
+    good = (make_T(rot_z(0.3), [0.1, 0.2, 1.5]), "left_camera_optical_frame", "face_f1")
+    msg = codec_tf([good, (np.eye(4), "left_camera_optical_frame", "face_f2"), (np.eye(4), "", "face_f3")])
+    msg.transforms[1].transform.translation.x = float("nan")
+    msg.transforms[2].header.frame_id = ""
+    kept, bad = hri.tf_from_ros(msg)
+    assert [(p, c) for p, c, _, _ in kept] == [("left_camera_optical_frame", "face_f1")]
+    assert np.allclose(kept[0][2], good[0]) and kept[0][3] == 5 * S
+    assert "face_f2: non-finite value" in bad[0] and "empty frame name" in bad[1]
+    msg = codec_tf([good])
+    q = msg.transforms[0].transform.rotation
+    q.x = q.y = q.z = q.w = 0.0
+    assert hri.tf_from_ros(msg) == ([], ["transform left_camera_optical_frame -> face_f1: zero quaternion"])
+
+
+def codec_tf(entries):
+    """A TFMessage at 5 s of (T_parent_child, parent, child) entries (an empty parent as "x", blanked after)."""
+    return codec.tf_to_ros(5 * S, [(parent or "x", child, T) for T, parent, child in entries])

@@ -77,6 +77,7 @@ class Ros4hriPersons(ComponentShell):
     def _subscribe_latched(self, topic: str, typename: str, on_message):
         """A transient-local subscription as rmw_zenoh declares one: an advanced subscriber that also
         takes what the publishers' caches hold (tf2's static broadcaster latches ``/tf_static``)."""
+        # entity id 1000: beyond the node's own counter, which numbers its few other entities from 1
         token = wire.entity_token(
             self.domain, self.node.zid, 0, 1000, "MS", NODE, topic, typename, qos=wire.LATCHED_QOS
         )
