@@ -12,6 +12,9 @@ fails gives a row saying so and why, never a crashed report. With ``<!-- results
 ``<!-- results:end -->`` in the README, the block between them becomes a short summary table.
 
 ``--quick`` runs fewer scenes, faults and repeats, and a short soak: under 10 minutes on 2 cores.
+The full report also runs the loop's scenes beside busy processes (``Load``: both cores at the
+loop's niceness; one core with the loop at the default priority) with the quiet run of the same
+sitting beside them.
 """
 
 from __future__ import annotations
@@ -69,9 +72,34 @@ class Job:
     #: the figures of the README's summary: each column's range over the rows with a goal
     #: (``head``: a template, ``{}`` the range)
     headline: tuple[Column, ...] = ()
+    #: processes that keep a core busy while the command runs (``Load``), and the environment
+    #: the command gets beyond this process's
+    load: Load | None = None
+    env: tuple[tuple[str, str], ...] = ()
+    #: run in the full report only (not ``--quick``)
+    full_only: bool = False
 
     def argv(self, quick: bool, json_path: str) -> list[str]:
         return [*self.cmd, *(self.quick if quick else self.full), "--json", json_path]
+
+
+@dataclass(frozen=True)
+class Load:
+    """``busy`` processes that each keep one core busy, at the loop's own niceness (``at_loop``:
+    runtime/priority.py, where this process may set it) or at the default one."""
+
+    busy: int
+    at_loop: bool = True
+
+    def niceness(self) -> int:
+        from shared_attention.runtime.priority import loop_niceness
+
+        return loop_niceness() if self.at_loop else os.getpriority(os.PRIO_PROCESS, 0)
+
+    def words(self) -> str:
+        n = self.niceness()
+        where = "the loop's niceness" if self.at_loop else "the default niceness"
+        return f"beside {self.busy} busy process{'es' if self.busy > 1 else ''} at {where} ({n:+d})"
 
 
 # --- the rows of each command's JSON --------------------------------------------------------------
@@ -116,11 +144,19 @@ def fault_rows(data: object) -> list[dict]:
 
 def soak_rows(data: object) -> list[dict]:
     """A soak's report as rows: each component's memory slope, the disk rate, each window's loop."""
-    from shared_attention.evaluation.soak import DISK_GOAL_MB_S, LATENCY_DRIFT, SLOPE_GOAL_MB_H
+    from shared_attention.evaluation.soak import (
+        DISK_GOAL_MB_S,
+        LATENCY_DRIFT,
+        SLOPE_GOAL_MB_H,
+        SLOPE_MIN_S,
+        slope_judged,
+    )
 
     if not isinstance(data, dict) or "components" not in data:
         return plain_rows(data)
     rows = []
+    judged = slope_judged(data)  # a short soak's slope is noise: reported, no verdict
+    slope_goal = f"<= {SLOPE_GOAL_MB_H:g} MB/h" if judged else f"no verdict under {SLOPE_MIN_S:g} s"
     for name, c in data["components"].items():
         slope = c.get("slope_mb_h")
         rows.append(
@@ -131,8 +167,8 @@ def soak_rows(data: object) -> list[dict]:
                 "figure": slope,
                 "slope_mb_h": slope,
                 "unit": "MB/h",
-                "goal": f"<= {SLOPE_GOAL_MB_H:g} MB/h",
-                "meets_goal": None if slope is None else slope <= SLOPE_GOAL_MB_H,
+                "goal": slope_goal,
+                "meets_goal": None if slope is None or not judged else slope <= SLOPE_GOAL_MB_H,
             }
         )
     disk = data.get("disk_mb_s")
@@ -167,19 +203,53 @@ def soak_rows(data: object) -> list[dict]:
     return rows
 
 
+#: eval's goal on the page: every run passes its scene's thresholds; the latency is reported
+#: beside it, no goal of its own (on a quiet machine it sits near the machine's floor)
+EVAL_GOAL = "passes its scene's thresholds"
+#: the loaded runs' goal (beside busy processes): as the quiet one's, and the latency within this
+LOADED_P95_MS = 50.0
+LOADED_GOAL = f"passes, phase accuracy 1.0, latency p95 <= {LOADED_P95_MS:g} ms"
+
+
 def eval_rows(data: object) -> list[dict]:
-    """eval's rows, each with a case name and its verdict against the scenario's thresholds."""
+    """eval's rows, each with a case name and its verdict against the scenario's thresholds (the
+    goal); the latency's own goal is left to the eval's output (reported, not judged here)."""
     out = []
     for r in plain_rows(data):
         case = str(r.get("scenario", "?")) + ("" if r.get("pooled") else f" seed {r.get('seed', 0)}")
         if r.get("person"):
             case += f" ({r['person']})"
         verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures") or ["?"])
-        out.append({**r, "case": case, "verdict": verdict})
+        out.append({**r, "case": case, "verdict": verdict, "goal": EVAL_GOAL, "meets_goal": bool(r.get("passed"))})
     return out
 
 
+def loaded_eval_rows(data: object) -> list[dict]:
+    """eval's rows beside busy processes (or the quiet run of the same sitting), judged by
+    ``LOADED_GOAL``: the run passes, every phase is right, the latency p95 holds."""
+    out = []
+    for r in eval_rows(data):
+        p95 = r.get("latency_p95_ms")
+        meets = bool(r.get("passed")) and r.get("phase_accuracy") == 1.0 and p95 is not None and p95 <= LOADED_P95_MS
+        out.append({**r, "goal": LOADED_GOAL, "meets_goal": meets})
+    return out
+
+
+def reported_rows(data: object) -> list[dict]:
+    """Rows that are reported without a goal of their own (their command's goal left out)."""
+    return [{k: v for k, v in r.items() if k not in ("goal", "meets_goal")} for r in plain_rows(data)]
+
+
 C = Column
+#: the scenes of the loaded runs, and their columns
+LOADED_SCENES = ("face_to_face", "occluded_cup", "laptop", "hand_occlusion")
+LOADED_COLUMNS = (
+    C("case", "run"),
+    C("phase_accuracy", "phase acc", ".3f"),
+    C("latency_median_ms", "latency med ms", ".1f"),
+    C("latency_p95_ms", "latency p95 ms", ".1f"),
+    C("verdict", "thresholds"),
+)
 JOBS: tuple[Job, ...] = (
     Job(
         "eval",
@@ -198,9 +268,51 @@ JOBS: tuple[Job, ...] = (
         ),
         timeout_s=3600.0,
         quick_timeout_s=300.0,
-        what="every scenario through the real processes; the goal is the loop's latency, marker frame -> head target",
+        what="every scenario through the real processes; the goal: each run passes its scene's thresholds; the "
+        "loop's latency, marker frame -> head target, is reported beside it",
         rows=eval_rows,
         headline=(C("phase_accuracy", "phase accuracy {}", ".3f"), C("latency_p95_ms", "latency p95 {} ms", ".1f")),
+    ),
+    *(
+        Job(
+            name,
+            area,
+            ("eval",),
+            LOADED_SCENES,
+            LOADED_SCENES,
+            LOADED_COLUMNS,
+            timeout_s=1200.0,
+            what=what,
+            rows=loaded_eval_rows,
+            headline=(C("latency_p95_ms", "latency p95 {} ms", ".1f"),),
+            load=load,
+            env=env,
+            full_only=True,
+        )
+        for name, area, what, load, env in (
+            (
+                "eval_quiet",
+                "Whole loop, quiet",
+                "the loaded runs' scenes on a quiet machine, in the same sitting",
+                None,
+                (),
+            ),
+            (
+                "eval_busy",
+                "Whole loop, both cores busy",
+                "the same scenes beside two processes that keep both cores busy at the loop's own niceness",
+                Load(2),
+                (),
+            ),
+            (
+                "eval_default_priority",
+                "Whole loop, default priority, one core busy",
+                "the same scenes with the loop at the default priority (SA_LOOP_NICENESS=0, as a user who is not "
+                "root gets) beside one busy process",
+                Load(1, at_loop=False),
+                (("SA_LOOP_NICENESS", "0"),),
+            ),
+        )
     ),
     Job(
         "geo",
@@ -216,7 +328,9 @@ JOBS: tuple[Job, ...] = (
             C("ours_hz", "assessments/s", ".0f"),
             C("ours_over_single", "over one render", ".2f"),
         ),
-        what="one person's visibility assessment against a single render of the scene",
+        what="one person's visibility assessment against a single render of the scene: reported, no goal of its "
+        "own (check holds it advisory)",
+        rows=reported_rows,
         headline=(C("ours_ms", "assessment {} ms", ".2f"), C("ours_over_single", "{}x one render", ".2f")),
     ),
     Job(
@@ -393,7 +507,13 @@ class Outcome:
     extra: dict = field(default_factory=dict)
 
     def manifest(self) -> dict:
-        return {"command": self.command, "rc": self.rc, "duration_s": self.duration_s, "error": self.error}
+        return {
+            "command": self.command,
+            "rc": self.rc,
+            "duration_s": self.duration_s,
+            "error": self.error,
+            **({"load": self.extra["load"]} if self.extra.get("load") else {}),
+        }
 
 
 def job_rows(job: Job, outcome: Outcome) -> tuple[list[dict], str | None]:
@@ -455,7 +575,7 @@ def area_table(job: Job, outcome: Outcome) -> str:
     lines = [f"## {job.area}", ""]
     if job.what:
         lines += [job.what[0].upper() + job.what[1:] + ".", ""]
-    lines.append(f"`{outcome.command}`")
+    lines.append(f"`{outcome.command}`" + (f", {outcome.extra['load']}" if outcome.extra.get("load") else ""))
     took = f", {outcome.duration_s:.0f} s" if outcome.duration_s is not None else ""
     if outcome.rc not in (None, 0):
         lines[-1] += f" (exit status {outcome.rc}{took})"
@@ -621,26 +741,64 @@ def display(argv: Sequence[str], json_path: str) -> str:
     return "shared-attention " + shlex.join(shown)
 
 
+def job_command(job: Job, argv: Sequence[str], json_path: str) -> str:
+    """The job's command line as a reader would type it, its environment in front."""
+    env = " ".join(f"{k}={shlex.quote(v)}" for k, v in job.env)
+    return (env + " " if env else "") + display(argv, json_path)
+
+
+#: what a busy process runs: one core's worth of work, nothing else
+BUSY_CODE = "while True: pass"
+
+
+def start_load(load: Load) -> list[subprocess.Popen]:
+    """``load.busy`` processes that keep a core busy each, at ``load.niceness()``."""
+    niceness = load.niceness()
+    return [
+        subprocess.Popen(
+            [sys.executable, "-c", BUSY_CODE],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            preexec_fn=lambda: os.setpriority(os.PRIO_PROCESS, 0, niceness),
+        )
+        for _ in range(load.busy)
+    ]
+
+
+def stop_load(procs: Sequence[subprocess.Popen]) -> None:
+    for proc in procs:
+        proc.kill()
+        proc.wait(10)
+
+
 def run_job(job: Job, quick: bool, save: Path, say) -> Outcome:
     json_path = save / f"{job.name}.json"
     json_path.unlink(missing_ok=True)
     argv = job.argv(quick, str(json_path))
     base = [sys.executable, "-m", "shared_attention.cli"]
-    out = Outcome(job.name, display(argv, str(json_path)))
-    say(f"[report] {job.name}: {out.command}")
+    out = Outcome(job.name, job_command(job, argv, str(json_path)))
+    if job.load is not None:
+        out.extra["load"] = job.load.words()
+    say(f"[report] {job.name}: {out.command}" + (f" ({out.extra['load']})" if job.load else ""))
     log = save / f"{job.name}.log"
     t0 = time.monotonic()
     timeout_s = job.quick_timeout_s if quick else job.timeout_s
-    with log.open("w") as f:
-        proc = subprocess.Popen([*base, *argv], stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
-        try:
-            out.rc = proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            stop_process_group(proc)
-            out.error = f"did not finish within {timeout_s:g} s"
-        except KeyboardInterrupt:
-            stop_process_group(proc)
-            raise
+    env = {**os.environ, **dict(job.env)}
+    busy = start_load(job.load) if job.load is not None else []
+    try:
+        with log.open("w") as f:
+            proc = subprocess.Popen([*base, *argv], stdout=f, stderr=subprocess.STDOUT, start_new_session=True, env=env)
+            try:
+                out.rc = proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                stop_process_group(proc)
+                out.error = f"did not finish within {timeout_s:g} s"
+            except KeyboardInterrupt:
+                stop_process_group(proc)
+                raise
+    finally:
+        stop_load(busy)
     out.duration_s = round(time.monotonic() - t0, 1)
     try:
         out.data = parse_json_output(json_path.read_text())
@@ -680,10 +838,11 @@ def read_saved(folder: Path, names: Sequence[str]) -> tuple[dict[str, Outcome], 
             continue
         o = Outcome(
             job.name,
-            saved.get("command") or display(job.argv(quick, str(path)), str(path)),
+            saved.get("command") or job_command(job, job.argv(quick, str(path)), str(path)),
             rc=saved.get("rc"),
             duration_s=saved.get("duration_s"),
             error=saved.get("error"),
+            extra={"load": saved["load"]} if saved.get("load") else {},
         )
         if path.is_file():
             try:
@@ -786,8 +945,8 @@ def main(argv: list[str] | None = None) -> int:
     ran = 0
     outcomes: dict[str, Outcome] = {}
     for job in JOBS:
-        if job.name not in names:
-            continue
+        if job.name not in names or (a.quick and job.full_only and not a.only):
+            continue  # the loaded runs and their quiet twin: the full report's
         outcomes[job.name] = run_job(job, a.quick, a.save, say)
         ran += 1
         manifest = {

@@ -15,8 +15,8 @@ spares apart, processor time per in-port message; its ``launcher`` is this proce
 monitor included). At the end, per
 component: RSS at start and end and the least-squares slope (MB/h) of the samples after
 ``--warmup``; the recording's disk rate (MB/s: the recording files of the run over its duration);
-restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, ``DISK_GOAL_MB_S``,
-``LATENCY_DRIFT``, no restarts).
+restarts. Exits 1 when a goal is missed (``SLOPE_GOAL_MB_H``, judged on runs of ``SLOPE_MIN_S``
+or more; ``DISK_GOAL_MB_S``, ``LATENCY_DRIFT``, no restarts).
 """
 
 from __future__ import annotations
@@ -40,6 +40,9 @@ from shared_attention.scene.scenario import BUILTIN_DIR
 from shared_attention.sim.scenario_spec import resolve_scenario, scenario_name
 
 SLOPE_GOAL_MB_H = 5.0
+#: a run shorter than this gives slopes without a verdict: over a minute, a component's start-up
+#: and its heap's settling are larger than any leak the goal is meant to catch
+SLOPE_MIN_S = 600.0
 DISK_GOAL_MB_S = 0.5
 LATENCY_DRIFT = 0.20  # each window's latency p95 within 20 % of the first window's
 
@@ -353,6 +356,7 @@ def run_soak(
         "reaped": result["reaped"],
         "windows": windows,
     }
+    report["slope_judged"] = slope_judged(report)
     report["failures"] = failures(report)
     return report
 
@@ -361,10 +365,16 @@ def _fmt(v, f: str) -> str:
     return "-" if v is None else format(v, f)
 
 
+def slope_judged(report: dict) -> bool:
+    """Whether the run is long enough for its memory slopes to be judged (``SLOPE_MIN_S``)."""
+    duration_s = report.get("duration_s")
+    return duration_s is None or duration_s >= SLOPE_MIN_S
+
+
 def failures(report: dict) -> list[str]:
     out = []
     for n, c in report["components"].items():
-        if c["slope_mb_h"] is not None and c["slope_mb_h"] > SLOPE_GOAL_MB_H:
+        if slope_judged(report) and c["slope_mb_h"] is not None and c["slope_mb_h"] > SLOPE_GOAL_MB_H:
             out.append(f"{n}: memory grows {c['slope_mb_h']:.1f} MB/h > {SLOPE_GOAL_MB_H:g}")
     if report["disk_mb_s"] > DISK_GOAL_MB_S:
         out.append(f"disk rate {report['disk_mb_s']:.3f} MB/s > {DISK_GOAL_MB_S:g}")

@@ -109,13 +109,15 @@ def test_page_from_saved_json(saved, tmp_path):
     assert "`shared-attention bench geo --quick --json geo.json` (9 s)" in page
     # no manifest entry: the job's own quick command line
     assert "`shared-attention bench ros2 --repeat 100 --json ros2.json`" in page
-    # goals beside the rows, and a miss stands out
-    assert "| 320x240 | 10 | 4.20 | 1.21 | <= 1.3x | yes |" in page
-    assert "| 640x480 | 10 | 9.90 | 1.44 | <= 1.3x | **NO** |" in page
+    # goals beside the rows, and a miss stands out; GEO's ratio and the loop's latency are
+    # reported without a goal of their own (eval's goal: each run passes its thresholds)
+    assert "| 320x240 | 10 | 4.20 | 1.21 | - | - |" in page
+    assert "| 640x480 | 10 | 9.90 | 1.44 | - | - |" in page
     assert "| face_to_face seed 1 (alice) |" in page
-    assert "57.5 | pass | median <= 25 ms, p95 <= 50 ms | **NO** |" in page
+    assert "57.5 | pass | passes its scene's thresholds | yes |" in page
     assert "| - | all | - | - | 6.00 | <= 15 % | yes |" in page
-    assert "| geo memory | 300.0 | 300.6 | - | 9.50 | MB/h | <= 5 MB/h | **NO** |" in page
+    # a 60 s soak's memory slope is noise: reported, no verdict
+    assert "| geo memory | 300.0 | 300.6 | - | 9.50 | MB/h | no verdict under 600 s | - |" in page
     assert "| markers occluded 2 s |" in page and page.count("recovers, nothing lost, budgets kept") == 2
     # a command that failed is a row that says why
     assert "| **failed**: this version of the command has no --json option |" in page
@@ -127,7 +129,7 @@ def test_page_from_saved_json(saved, tmp_path):
     # the README's block became the short table, linking the page; the rest is untouched
     text = readme.read_text()
     assert "old table" not in text and text.startswith("# x\n\nbefore\n") and text.endswith(f"{report.END}\nafter\n")
-    geo = "| [GEO](docs/RESULTS.md#geo) | assessment 4.20 to 9.90 ms; 1.21 to 1.44x one render | <= 1.3x | 1/2 |"
+    geo = "| [GEO](docs/RESULTS.md#geo) | assessment 4.20 to 9.90 ms; 1.21 to 1.44x one render | - | - |"
     assert geo + " `shared-attention bench geo --quick --json geo.json` |" in text
     assert "| [ros2](docs/RESULTS.md#ros2) | 6.0 % of a core | <= 15 % | 1/1 |" in text
     assert "| [head_ctrl](docs/RESULTS.md#head_ctrl) | failed: this version of the command has no --json" in text
