@@ -198,6 +198,12 @@ SIM = Component(
         ROS_CONTROLLER,
         Arg("ros_compressed", Bool(), False, doc="also publish <prefix>/image_raw/compressed (JPEG)"),
         Arg("ros_clock", Bool(), False, doc="publish /clock and stamp every header in the robot's time (0 at start)"),
+        Arg(
+            "neck_action",
+            Bool(),
+            False,
+            doc="also serve FollowJointTrajectory on /<controller>/follow_joint_trajectory",
+        ),
     ),
 )
 
@@ -705,6 +711,7 @@ HEAD_CTRL = Component(
         ROS_JOINTS,
         ROS_CONTROLLER,
         USE_SIM_TIME,
+        Arg("neck_action", Bool(), False, doc="command the neck by FollowJointTrajectory goals, not the topic"),
     ),
 )
 

@@ -401,6 +401,10 @@ class RosNode:
         self.tokens[f"{kind} {topic}"] = t
         return t
 
+    def entity(self, kind: str, name: str, typename: str) -> str:
+        """Declare one more entity's liveliness token (a service server SS or client SC); the token."""
+        return self._token(kind, name, typename, DEFAULT_QOS)
+
     def publisher(self, topic: str, typename: str, latched: bool = False) -> RosPublisher:
         key = topic_key(self.domain, topic, typename)
         token = self._token("MP", topic, typename, LATCHED_QOS if latched else DEFAULT_QOS)

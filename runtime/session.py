@@ -171,6 +171,11 @@ def add_robot_arguments(p: argparse.ArgumentParser, domain: bool = False) -> Non
         help="with --robot ros2: ROS time from the robot's /clock (use_sim_time); the simulator publishes /clock",
     )
     p.add_argument(
+        "--neck-action",
+        action="store_true",
+        help="with --robot ros2: head_ctrl commands the neck by FollowJointTrajectory goals; the simulator serves them",
+    )
+    p.add_argument(
         "--frames-from",
         choices=("knowledge", "tf"),
         default="knowledge",
@@ -210,18 +215,12 @@ def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:
     compressed = ["--ros-compressed"] if args.ros_compressed else []
     sim_time = ["--use-sim-time"] if getattr(args, "use_sim_time", False) else []
     tf = ["--frames-from", "tf"] if getattr(args, "frames_from", "knowledge") == "tf" else []
+    action = ["--neck-action"] if getattr(args, "neck_action", False) else []
+    clock = ["--ros-clock"] if sim_time else []
     return {
-        "sim": [
-            "--as",
-            "ros2-robot",
-            *common,
-            *cameras,
-            *controller,
-            *compressed,
-            *(["--ros-clock"] if sim_time else []),
-        ],
+        "sim": ["--as", "ros2-robot", *common, *cameras, *controller, *compressed, *clock, *action],
         "viman": ["--robot", "ros2", *common, *cameras, *compressed, *sim_time, *tf],
-        "head_ctrl": ["--robot", "ros2", *common, *controller, *sim_time],
+        "head_ctrl": ["--robot", "ros2", *common, *controller, *sim_time, *action],
     }
 
 

@@ -102,6 +102,7 @@ class Simulator(ComponentShell):
             ros_joints=joints,
             compressed=a.ros_compressed,
             publish_clock=a.ros_clock,
+            neck_action=a.neck_action,
         )
         self.info["as"] = f"ros2-robot (domain {domain}, {robot.trajectory_topic})"
         return robot

@@ -9,7 +9,9 @@ robot's names), ``/tf`` (``world`` -> ``head`` as the neck moves) and ``/tf_stat
 each camera's optical frame, latched); with ``--ros-clock`` also ``/clock`` (rosgraph_msgs/Clock,
 with each joint state) and every header in that robot time, which starts at zero when the robot
 does (a simulator's time, for ``--use-sim-time`` on our side). Subscribed: ``/<controller>/joint_trajectory``
-(trajectory_msgs/JointTrajectory); its set-points go to the neck plant (sim/neck.py), which keeps
+(trajectory_msgs/JointTrajectory) and, with ``--neck-action``, the
+``/<controller>/follow_joint_trajectory`` action (runtime/ros2_action.py: goals, feedback, status,
+results, cancel); their set-points go to the neck plant (sim/neck.py), which keeps
 its velocity and acceleration limits. A bad trajectory (a NaN, foreign joints, no point) or a
 sample of the wrong type is a counted reject and commands nothing. The truth is unchanged.
 """
@@ -45,6 +47,7 @@ class TrajectoryFollower:
         self._start_ns = 0
         self._last: tuple | None = None
         self.received = 0
+        self.current: JointCommand | None = None  # the set-point given last
 
     def take(self, traj: codec.Trajectory, arrival_ns: int) -> None:
         """A new trajectory replaces the one running (as the JointTrajectoryController does)."""
@@ -63,7 +66,7 @@ class TrajectoryFollower:
             key = (tuple(cmd.names), tuple(cmd.position_rad), tuple(cmd.velocity_rad_s))
             if key == self._last:
                 return None
-            self._last = key
+            self._last, self.current = key, cmd
             return cmd
 
 
@@ -82,6 +85,7 @@ class Ros2Robot:
         ros_joints: tuple[str, str] = ("pan", "tilt"),
         compressed: bool = False,
         publish_clock: bool = False,
+        neck_action: bool = False,
     ):
         self.robot, self.now_ns, self.reject = knowledge.robot, now_ns, reject
         #: the robot's time is ours less this (0: the same clock; with /clock, zero at the start)
@@ -106,6 +110,21 @@ class Ros2Robot:
             )
         self.trajectory_topic = codec.trajectory_topic(controller)
         self.node.subscribe(self.trajectory_topic, codec.TRAJECTORY, self._on_trajectory, reject)
+        self._last_js: JointState | None = None
+        self.action = None
+        if neck_action:  # the JointTrajectoryController's action beside its topic
+            from shared_attention.runtime import ros2_action
+
+            self.action = ros2_action.ActionServer(
+                self.node,
+                ros2_action.action_name(controller),
+                ros_joints,
+                now_ns,
+                lambda traj: self.follower.take(traj, self.now_ns()),
+                self._hold,
+                reject,
+                robot_to_local=lambda ns: ns + self.epoch_ns,
+            )
         self.tf_static.put(
             codec.tf_to_ros(
                 self.ros_ns(now_ns()), [(HEAD, camera_frame(n), c.T_head_camera) for n, c in self.robot.cameras.items()]
@@ -122,6 +141,13 @@ class Ros2Robot:
             traj = dataclasses.replace(traj, start_ns=traj.start_ns + self.epoch_ns)
         self.follower.take(traj, self.now_ns())
 
+    def _hold(self) -> None:
+        """A canceled goal: the neck holds where it is."""
+        js = self._last_js
+        if js is not None:
+            hold = codec.Waypoint(0.0, tuple(js.position_rad), (0.0,) * len(js.position_rad))
+            self.follower.take(codec.Trajectory(tuple(js.names), 0, (hold,)), self.now_ns())
+
     def ros_ns(self, stamp_ns: int) -> int:
         """One of our stamps in the robot's time."""
         return stamp_ns - self.epoch_ns
@@ -133,7 +159,11 @@ class Ros2Robot:
         stamp = self.ros_ns(js.stamp_ns)
         if self.clock is not None:
             self.clock.put(clock_to_ros(stamp))
-        self.joint_states.put(codec.joint_state_to_ros(msgspec.structs.replace(js, stamp_ns=stamp), self.ros_joints))
+        robot_js = msgspec.structs.replace(js, stamp_ns=stamp)
+        self.joint_states.put(codec.joint_state_to_ros(robot_js, self.ros_joints))
+        self._last_js = js
+        if self.action is not None:
+            self.action.step(js.stamp_ns, self.follower.current, robot_js)
         pan, tilt = js.position_rad[0], js.position_rad[1]
         self.tf.put(codec.tf_to_ros(stamp, [(WORLD, HEAD, self.robot.T_world_head(pan, tilt))]))
 
@@ -147,4 +177,6 @@ class Ros2Robot:
                 jpeg_pub.put(codec.compressed_to_ros(img, stamp, frame))
 
     def close(self) -> None:
+        if self.action is not None:
+            self.action.close()
         self.node.close()

@@ -128,6 +128,7 @@ class HeadCtrl(ComponentShell):
                 ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
                 period_s=CONTROL_PERIOD_S,
                 use_sim_time=a.use_sim_time,
+                neck_action=a.neck_action,
             )
         except ValueError as e:
             raise ConfigError(str(e)) from None

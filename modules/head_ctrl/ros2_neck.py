@@ -6,6 +6,8 @@ goes out as a one-point ``trajectory_msgs/JointTrajectory`` (positions, velociti
 control period after arrival). ``/joint_states`` is read for the neck's two joints (the robot's
 names from ``--ros-joints``); a JointState without them, with a NaN, or a sample of another type
 or type hash is rejected on the ``joint_state`` in port with its reason and measures nothing.
+With ``neck_action`` each set-point is a ``control_msgs/FollowJointTrajectory`` goal instead
+(runtime/ros2_action.py); a refused goal or feedback with a NaN is counted the same way.
 With ``use_sim_time`` the joint states' stamps are the robot's ``/clock`` time, mapped to ours.
 """
 
@@ -36,6 +38,7 @@ class RosNeck:
         ros_joints: tuple[str, str] = ("pan", "tilt"),
         period_s: float = 0.01,
         use_sim_time: bool = False,
+        neck_action: bool = False,
     ):
         self.reject, self.on_state, self.ros_joints, self.period_s = reject, on_state, ros_joints, period_s
         self._lock = threading.Lock()
@@ -44,7 +47,19 @@ class RosNeck:
             session, domain_id, NODE, now_ns, use_sim_time=use_sim_time, reject=lambda k, d: reject(f"ros2_{k}", d)
         )
         self.trajectory_topic = codec.trajectory_topic(controller)
-        self.trajectory = self.node.publisher(self.trajectory_topic, codec.TRAJECTORY)
+        self.trajectory = None if neck_action else self.node.publisher(self.trajectory_topic, codec.TRAJECTORY)
+        self.action = None
+        if neck_action:  # each set-point a FollowJointTrajectory goal instead
+            from shared_attention.runtime import ros2_action
+
+            self.action = ros2_action.ActionClient(
+                self.node,
+                ros2_action.action_name(controller),
+                ros_joints,
+                lambda k, d: reject(f"ros2_{k}", d),
+                period_s,
+            )
+            self.trajectory_topic = ros2_action.action_name(controller)
         self.node.subscribe(
             codec.JOINT_STATES, codec.JOINT_STATE, self._on_joint_state, lambda k, d: reject(f"ros2_{k}", d)
         )
@@ -65,7 +80,15 @@ class RosNeck:
             return self._latest
 
     def command(self, cmd: JointCommand) -> None:
-        self.trajectory.put(codec.trajectory_to_ros(cmd, self.ros_joints, self.period_s))
+        if self.action is not None:
+            self.action.send(cmd)
+        else:
+            self.trajectory.put(codec.trajectory_to_ros(cmd, self.ros_joints, self.period_s))
 
     def close(self) -> None:
+        if self.action is not None:
+            try:
+                self.action.cancel_all()  # the robot holds, as when a node's action client goes
+            except Exception:  # a session already closing: nothing left to cancel through
+                pass
         self.node.close()
