@@ -100,3 +100,24 @@ def test_geo_holds_the_newest_pose_per_person_and_drops_the_stale_ones_unqueued(
     assert sorted(m.person for m, _ in taken) == ["alice", "bob"]  # one each, not ten
     assert all(m.stamp_ns == 10 * period_ns + period_ns // 2 for m, _ in taken)  # the newest slot's pose
     assert slots.take() == [] and not slots.due()  # nothing left queued behind them
+
+
+def test_ps_carries_each_component_s_health():
+    from shared_attention.interfaces.messages import ComponentState
+    from shared_attention.runtime.cli import _ps_rows
+
+    line = "geo: behind, 18.0 of 30.0 decisions/s: rerun images off; the persons' attention is kept"
+    states = {
+        "geo": ComponentState("geo", 11, 0, [], [], [], info={"health": line}),
+        "sim": ComponentState("sim", 12, 0, [], [], []),
+    }
+
+    class Client:
+        def alive(self):
+            return list(states)
+
+        def state(self, name):
+            return states[name]
+
+    rows = {r["component"]: r for r in _ps_rows(Client())}
+    assert rows["geo"]["health"] == line and rows["sim"]["health"] is None
