@@ -8,6 +8,8 @@ bench fails; ``make -n TARGET`` must succeed.
 
 from __future__ import annotations
 
+import functools
+import json
 import re
 import shlex
 import subprocess
@@ -152,11 +154,49 @@ def test_help_forms():
     assert help_form(("make", "guard", "GUARD_ARGS=--advisory geo")) == ("make", "-n", "guard")
 
 
+#: one process runs every ``shared-attention`` check in turn (each through the CLI's ``main``, its
+#: output captured), so that the package is imported once rather than once per check
+RUN_ALL = """
+import contextlib, io, json, sys
+from shared_attention.cli import main
+results = []
+for argv in json.loads(sys.stdin.read()):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        except Exception as e:  # a crash of one check is that check's failure, not the others'
+            code, err = 1, io.StringIO(f"{type(e).__name__}: {e}")
+    results.append({"returncode": code or 0, "stderr": err.getvalue()})
+print(json.dumps(results))
+"""
+
+
 def _run(check: tuple[str, ...]) -> subprocess.CompletedProcess:
     if check[0] == "make":
         return subprocess.run(check, cwd=ROOT, capture_output=True, text=True, timeout=60)
-    argv = [sys.executable, "-c", "import sys; from shared_attention.cli import main; sys.exit(main())", *check[1:]]
-    return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    return _cli_results()[check]
+
+
+@functools.cache
+def _cli_results() -> dict[tuple[str, ...], subprocess.CompletedProcess]:
+    """Every ``shared-attention`` check's exit code and stderr, from one process."""
+    checks = sorted(c for c in CHECKS if c[0] == "shared-attention")
+    p = subprocess.run(
+        [sys.executable, "-c", RUN_ALL],
+        input=json.dumps([list(c[1:]) for c in checks]),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, f"the checks' process failed: {p.stderr[-800:]}"
+    rows = json.loads(p.stdout.strip().splitlines()[-1])
+    return {
+        c: subprocess.CompletedProcess(c, r["returncode"], "", r["stderr"]) for c, r in zip(checks, rows, strict=True)
+    }
 
 
 CHECKS = documented_commands()
