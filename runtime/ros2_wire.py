@@ -425,10 +425,19 @@ class RosNode:
         self._closers.append(pub.undeclare)
         return RosPublisher(pub, typename, gid_for(token), self.now_ns)
 
-    def subscribe(self, topic: str, typename: str, on_message: Callable[[object, int], None], reject: Reject) -> None:
+    def subscribe(
+        self,
+        topic: str,
+        typename: str,
+        on_message: Callable[[object, int], None],
+        reject: Reject,
+        latched: bool = False,
+    ) -> None:
         """``on_message(msg, source_timestamp_ns)`` for each good sample of ``topic`` (Zenoh's
-        thread); a sample of another type or hash, a bad attachment or undecodable CDR: ``reject``."""
-        self._token("MS", topic, typename, DEFAULT_QOS)
+        thread); a sample of another type or hash, a bad attachment or undecodable CDR: ``reject``.
+        ``latched``: transient local, as rmw_zenoh subscribes to ``/tf_static``: an advanced
+        subscriber that also gets what the publishers' caches hold from before it started."""
+        self._token("MS", topic, typename, LATCHED_QOS if latched else DEFAULT_QOS)
 
         def on_sample(sample) -> None:
             problem = key_problem(str(sample.key_expr), self.domain, topic, typename)
@@ -450,7 +459,19 @@ class RosNode:
             on_message(msg, source_ns)
 
         # every type on the topic: a wrong one is counted, not silently missed
-        sub = self.session.declare_subscriber(f"{self.domain}/{topic_name(topic)}/*/*", on_sample)
+        key = f"{self.domain}/{topic_name(topic)}/*/*"
+        if latched:
+            import zenoh.ext
+
+            sub = zenoh.ext.declare_advanced_subscriber(
+                self.session,
+                key,
+                on_sample,
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True),
+                subscriber_detection=True,
+            )
+        else:
+            sub = self.session.declare_subscriber(key, on_sample)
         self._closers.append(sub.undeclare)
 
     def close(self) -> None:

@@ -62,10 +62,21 @@ def live():
     core.start(time.time_ns())
     rejects: list = []
     robot = Ros2Robot(
-        robot_s, 0, core.knowledge, time.time_ns, lambda k, d: rejects.append(("sim", k, d)), compressed=True
+        robot_s,
+        0,
+        core.knowledge,
+        time.time_ns,
+        lambda k, d: rejects.append(("sim", k, d)),
+        compressed=True,
+        neck_action=True,
     )
     vin = RosStereoInput(ours_s, 0, core.knowledge.robot, time.time_ns, lambda *a: rejects.append(a), lambda: None)
     neck = RosNeck(ours_s, 0, time.time_ns, lambda *a: rejects.append(a), lambda js: None)
+    # the same robot through its FollowJointTrajectory action, and its frames from /tf
+    action_neck = RosNeck(ours_s, 0, time.time_ns, lambda *a: rejects.append(a), lambda js: None, neck_action=True)
+    vin_tf = RosStereoInput(
+        ours_s, 0, core.knowledge.robot, time.time_ns, lambda *a: rejects.append(a), lambda: None, frames_from="tf"
+    )
     samples: dict[str, list] = {t: [] for t in ROBOT_TOPICS}
     lock = threading.Lock()
 
@@ -100,13 +111,22 @@ def live():
     t.start()
     try:
         yield argparse.Namespace(
-            core=core, robot=robot, vin=vin, neck=neck, reader=reader, samples=samples, lock=lock, rejects=rejects
+            core=core,
+            robot=robot,
+            vin=vin,
+            neck=neck,
+            action_neck=action_neck,
+            vin_tf=vin_tf,
+            reader=reader,
+            samples=samples,
+            lock=lock,
+            rejects=rejects,
         )
     finally:
         stop.set()
         t.join(2.0)
         sub.undeclare()
-        for x in (robot, vin, neck):
+        for x in (robot, vin, neck, action_neck, vin_tf):
             x.close()
         for s in (robot_s, ours_s, reader, router):
             s.close()
@@ -189,3 +209,25 @@ def test_a_late_subscriber_gets_the_robots_latched_camera_frames(live):
     }
     token = live.robot.node.tokens["MP /tf_static"]
     assert token.endswith(wire.LATCHED_QOS)
+
+
+@pytest.mark.system
+def test_action_goals_move_the_neck_and_viman_places_the_head_from_tf(live):
+    from shared_attention.runtime import ros2_action as act
+
+    target = [0.1, -0.1]
+    live.action_neck.command(
+        JointCommand(stamp_ns=0, names=["pan", "tilt"], position_rad=target, velocity_rad_s=[0, 0])
+    )
+    assert wait_until(lambda: np.allclose(live.neck.latest().position_rad, target, atol=0.005), 10)
+    assert wait_until(lambda: live.action_neck.action.latest_status == act.SUCCEEDED, 5)
+    fb = live.action_neck.action.latest_feedback
+    assert live.action_neck.action.counts["accepted"] == 1 and fb is not None and len(fb.actual_rad) == 2
+    time.sleep(0.3)  # a pair taken with the neck at rest
+    pair, T_world_head = live.vin_tf.latest()
+    assert pair is not None and T_world_head is not None
+    pan, tilt = live.neck.latest().position_rad
+    assert np.allclose(T_world_head, live.core.knowledge.robot.T_world_head(pan, tilt), atol=2e-3)
+    cam = live.core.knowledge.robot.cameras["left"]
+    assert np.allclose(pair.left_info.T_head_camera.position_m, cam.T_head_camera[:3, 3], atol=1e-9)
+    assert live.rejects == []

@@ -68,7 +68,7 @@ def put_clock(s: FakeSession, clock_ns: int) -> None:
 
 def test_head_ctrl_maps_the_robots_joint_stamps_through_its_clock():
     s, states, rejects, local = FakeSession(), [], [], Clock(9_000_000_000)
-    neck = RosNeck(s, 0, local, lambda k, d: rejects.append(k), states.append, use_sim_time=True)
+    RosNeck(s, 0, local, lambda k, d: rejects.append(k), states.append, use_sim_time=True)
     put_clock(s, 40)  # header stamps of joint_state() are 42
     put_ros(s, "/joint_states", codec.JOINT_STATE, joint_state(["pan", "tilt"], [0.1, 0.2]))
     assert states[0].stamp_ns == 9_000_000_002 and rejects == []
@@ -135,7 +135,12 @@ def put_tf(s: FakeSession, topic: str, stamp_ns: int, edges) -> None:
     put_ros(s, topic, codec.TF_MESSAGE, codec.tf_to_ros(stamp_ns, edges))
 
 
-def tf_input(knowledge):
+def tf_input(knowledge, monkeypatch):
+    import zenoh.ext  # /tf_static's transient-local subscription, as a plain one on the stand-in
+
+    monkeypatch.setattr(
+        zenoh.ext, "declare_advanced_subscriber", lambda s, key, cb, **_kw: s.declare_subscriber(key, cb)
+    )
     s, rejects = FakeSession(), []
     vin = RosStereoInput(
         s, 0, knowledge.robot, Clock(), lambda p, k, d: rejects.append((k, d)), lambda: None, frames_from="tf"
@@ -145,8 +150,8 @@ def tf_input(knowledge):
     return s, vin, rejects
 
 
-def test_viman_places_the_head_and_cameras_from_tf_at_the_images_stamp(knowledge):
-    s, vin, rejects = tf_input(knowledge)
+def test_viman_places_the_head_and_cameras_from_tf_at_the_images_stamp(knowledge, monkeypatch):
+    s, vin, rejects = tf_input(knowledge, monkeypatch)
     T_head_left = make_T(p=[0.0, 0.05, 0.1])
     put_tf(s, "/tf_static", 0, [("head", camera_frame(c), T_head_left) for c in ("left", "right")])
     put_tf(s, "/tf", 1_000, [("world", "head", make_T(rot_z(0.0), [0.0, 0.0, 1.0]))])
@@ -159,15 +164,20 @@ def test_viman_places_the_head_and_cameras_from_tf_at_the_images_stamp(knowledge
     assert np.allclose(pair.left_info.T_head_camera.position_m, [0.0, 0.05, 0.1])
 
 
-def test_viman_counts_a_pair_it_cannot_place_from_tf_and_keeps_none(knowledge):
-    s, vin, rejects = tf_input(knowledge)
-    put_tf(s, "/tf", 1_000, [("world", "head", make_T())])  # no /tf_static: cameras unknown
+def test_viman_waits_for_the_frames_then_counts_a_pair_it_cannot_place(knowledge, monkeypatch):
+    s, vin, rejects = tf_input(knowledge, monkeypatch)
+    put_tf(s, "/tf", 1_000, [("world", "head", make_T())])  # no /tf_static yet: cameras unknown
     for cam in ("left", "right"):
         put_ros(s, f"/head/{cam}/image_raw", codec.IMAGE, camera_image(cam, 1_000))
-    assert vin.latest() == (None, None)
-    assert rejects and rejects[0][0] == "ros2_tf" and "left_camera_optical_frame" in rejects[0][1]
-    msg = codec.tf_to_ros(2_000, [("world", "head", make_T())])
+    assert vin.latest() == (None, None) and vin.before_tf == 1 and rejects == []  # waits, uncounted
+    put_tf(s, "/tf_static", 0, [("head", camera_frame(c), make_T()) for c in ("left", "right")])
+    put_tf(s, "/tf", 2_000_000, [("world", "head", make_T())])
+    for stamp in (20_000_000, 900_000_000):  # 18 ms after the newest /tf: taken; 0.9 s: refused
+        for cam in ("left", "right"):
+            put_ros(s, f"/head/{cam}/image_raw", codec.IMAGE, camera_image(cam, stamp))
+    assert vin.latest()[0].stamp_ns == 20_000_000 and vin.tf.latest == 1
+    assert [k for k, _ in rejects] == ["ros2_tf"] and "outside its history" in rejects[0][1]
+    msg = codec.tf_to_ros(3_000_000, [("world", "head", make_T())])
     msg.transforms[0].transform.rotation.w = 0.0  # a zero quaternion: no rotation at all
-    n = len(rejects)
     put_ros(s, "/tf", codec.TF_MESSAGE, msg)
-    assert len(rejects) == n + 1 and rejects[-1][0] == "ros2_tf"  # counted, not kept
+    assert len(rejects) == 2 and rejects[-1][0] == "ros2_tf"  # counted, not kept

@@ -32,6 +32,8 @@ from shared_attention.scene.transforms import T_from_pose, pose_from_T
 NODE = "viman"
 #: the robot's tf frames of the world and of the head (what sim/ros2_robot.py publishes)
 TF_WORLD, TF_HEAD = "world", "head"
+#: a pair stamped this much after the head's newest /tf sample takes that sample (ns)
+TF_LATEST_TOLERANCE_NS = 50_000_000
 #: joint states kept between two detect cycles (100 Hz for 1/15 s, with room)
 JOINT_QUEUE = 512
 
@@ -69,6 +71,7 @@ class RosStereoInput:
         self.pairs = 0
         self.before_info = 0  # images dropped, uncounted, before their camera's first CameraInfo
         self._frame_ids: dict[str, str] = {}  # each camera's optical frame, as its images name it
+        self.before_tf = 0  # pairs dropped, uncounted, before their frames' first /tf or /tf_static
         self.node = RosNode(
             session, domain_id, NODE, now_ns, use_sim_time=use_sim_time, reject=self._rejecter("stereo")
         )
@@ -86,8 +89,9 @@ class RosStereoInput:
         self.topics.append(codec.JOINT_STATES)
         if self.tf is not None:
             for topic in (codec.TF, codec.TF_STATIC):
+                static = topic == codec.TF_STATIC
                 self.node.subscribe(
-                    topic, codec.TF_MESSAGE, self._tf_cb(topic == codec.TF_STATIC), self._rejecter("stereo")
+                    topic, codec.TF_MESSAGE, self._tf_cb(static), self._rejecter("stereo"), latched=static
                 )
                 self.topics.append(topic)
 
@@ -132,10 +136,14 @@ class RosStereoInput:
             T_world_head = None
             if self.tf is not None:
                 try:
-                    pair, T_world_head = self.tf.place(pair, str(msg.header.frame_id), self._frame_ids)
+                    placed = self.tf.place(pair, self._frame_ids)
                 except LookupError as e:
                     self.reject("stereo", "ros2_tf", str(e))
                     return
+                if placed is None:  # a frame not yet on /tf or /tf_static: joining a running robot
+                    self.before_tf += 1
+                    return
+                pair, T_world_head = placed
             with self._lock:
                 self._pair, self._T_world_head = pair, T_world_head
                 self.pairs += 1
@@ -195,8 +203,9 @@ class TfFrames:
     """The robot's /tf and /tf_static (scene/tf_buffer.py) for a stereo pair: ``T_world_head`` and
     each camera's ``T_head_camera`` at the pair's stamp, in place of the knowledge's kinematics.
     The frames are ``world`` and ``head`` (sim/ros2_robot.py's names) and each image's
-    ``frame_id``. A stamp just after the newest /tf sample (the image came first) takes the newest
-    sample, counted in ``latest``; anything else missing is a LookupError naming the edge."""
+    ``frame_id``; until each has been on /tf or /tf_static, pairs wait uncounted (``before_tf``).
+    A stamp at most ``TF_LATEST_TOLERANCE_NS`` after the head's newest /tf sample (the image came
+    first) takes that sample, counted in ``latest``; anything else is a LookupError naming the edge."""
 
     def __init__(self, world: str = TF_WORLD, head: str = TF_HEAD):
         self.world, self.head = world, head
@@ -215,18 +224,24 @@ class TfFrames:
         try:
             return self.buffer.lookup(target, source, stamp_ns)
         except TfExtrapolationError:
+            newest = self.buffer.latest_stamp_ns(target, source)  # the head's edge, when it is one
+            if newest is None or not 0 < stamp_ns - newest <= TF_LATEST_TOLERANCE_NS:
+                raise
             self.latest += 1
             return self.buffer.lookup(target, source, None)
 
-    def place(self, pair: StereoImages, _frame: str, frame_ids: dict[str, str]):
-        """``pair`` with each CameraInfo's ``T_head_camera`` from tf, and ``T_world_head``."""
+    def place(self, pair: StereoImages, frame_ids: dict[str, str]):
+        """``pair`` with each CameraInfo's ``T_head_camera`` from tf, and ``T_world_head``; None
+        while a frame has not yet been on /tf or /tf_static (a robot just joined)."""
+        cameras = [frame_ids.get(info.camera) for info in (pair.left_info, pair.right_info)]
+        if not all(cameras):
+            raise LookupError(f"{pair.left.camera} or {pair.right.camera} images name no frame_id")
         with self._lock:
+            if not {self.world, self.head, *cameras} <= self.buffer.frames():
+                return None
             T_world_head = self._lookup(self.world, self.head, pair.stamp_ns)
             infos = []
-            for info in (pair.left_info, pair.right_info):
-                frame = frame_ids.get(info.camera)
-                if not frame:
-                    raise LookupError(f"{info.camera} images name no frame_id")
+            for info, frame in zip((pair.left_info, pair.right_info), cameras, strict=True):
                 p, q = pose_from_T(self._lookup(self.head, frame, pair.stamp_ns))
                 pose = Pose(position_m=tuple(map(float, p)), quat_xyzw=tuple(map(float, q)))
                 infos.append(msgspec.structs.replace(info, T_head_camera=pose))
