@@ -154,6 +154,12 @@ class Simulator(ComponentShell):
         # nobody watches the cameras (a launch without viman): no image is rendered or sent; the
         # first frame period after a subscriber appears renders again (the check costs ~2 us)
         now_ns = self.clock.now_ns()
+        if self.hri_faces is not None and now_ns >= self.core.camera_paused_until_ns:
+            # a face detector's faces of this instant's images, sent before they are rendered: the render's
+            # delay is the simulator's, a detector's own delay is not modelled (sim/hri_faces.py)
+            pan, tilt = self.core.joints_at(now_ns)
+            heads = self.core.player.T_world_heads(self.core.state(now_ns))
+            self.hri_faces.publish(now_ns, heads, float(pan), float(tilt))
         if self.core.knowledge.person_cameras and self.subscribed("person_cameras"):
             fixed = self.core.person_cameras(now_ns)  # the person cameras: the same instant as the pair
             if fixed is not None:
@@ -169,10 +175,6 @@ class Simulator(ComponentShell):
             self.info["stereo_rendered"] = str(self.stereo_rendered)
             if self.ros_robot is not None:
                 self.ros_robot.publish_stereo(msg)  # the robot's cameras are on ROS 2 only
-                if self.hri_faces is not None:  # what a face detector on these images gives
-                    pan, tilt = self.core.joints_at(msg.stamp_ns)
-                    heads = self.core.player.T_world_heads(self.core.state(msg.stamp_ns))
-                    self.hri_faces.publish(msg.stamp_ns, heads, float(pan), float(tilt))
             else:
                 self.publish("stereo", msg)
             self._record_input("stereo", msg)

@@ -8,8 +8,9 @@ detector's track). Published with the camera image's stamp: ``/humans/faces/trac
 and, on ``/tf``, ``face_<id>`` under the camera's optical frame (REP-155: origin at the sellion, the head's
 axes) with a small noise of a monocular estimate, and ``gaze_<id>`` under it, collocated (zero
 translation), Z along the face's X axis. The person cameras' optical frames go on ``/tf_static`` (latched;
-their mounts do not move). The faces are not occluded by objects or hands here: a detector's misses are not
-modelled.
+their mounts do not move). The faces are not occluded by objects or hands here, and a detector's misses and
+its processing delay are not modelled: the simulator sends the faces of an instant before it renders its
+images.
 """
 
 from __future__ import annotations
