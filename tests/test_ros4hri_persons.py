@@ -180,3 +180,13 @@ def test_bad_transforms_are_left_out_with_their_reason():
 def codec_tf(entries):
     """A TFMessage at 5 s of (T_parent_child, parent, child) entries (an empty parent as "x", blanked after)."""
     return codec.tf_to_ros(5 * S, [(parent or "x", child, T) for T, parent, child in entries])
+
+
+def test_the_doctests_of_the_shared_codels_pass():
+    import doctest
+
+    from shared_attention.scene import rep155, seat_match
+
+    for module in (rep155, seat_match):
+        result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert result.attempted >= 1 and result.failed == 0, module.__name__
