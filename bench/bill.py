@@ -2,13 +2,13 @@
 product's processor and memory bill, per component, beside its goal.
 
 Each scenario is launched (its timeline repeated so that it outlasts the window), left to settle
-``--settle`` seconds (start-up, the warm spares' imports), then every process of the launch is read
+``--settle`` seconds (start-up, the warm spare's imports), then every process of the launch is read
 from /proc at the start and the end of ``--duration`` seconds (runtime/proc_stats.py): % of one
-core, wake-ups a second (voluntary context switches), PSS (MB), each warm spare apart, and each
+core, wake-ups a second (voluntary context switches), PSS (MB), the launch's one warm spare (``spare``) apart, and each
 component's processor time per message of each in port. The product is everything but the
 simulator, which a real robot replaces: the components and the launcher (this process: the
 router, the supervision, the recording's merges; no scoring runs in it), and in its PSS their
-warm spares (whose processor time, a start-up cost at the idle priority, is listed apart). Beside the
+warm spare (whose processor time, a start-up cost at the idle priority, is listed apart). Beside the
 bill, the rates that a cut must keep (mocap frames, GEO's decisions per person, ViMan's images per
 camera), so that a cut that saves work by doing less of it is seen.
 """
