@@ -27,6 +27,10 @@ from scipy.spatial.transform import Rotation, Slerp
 MAX_TRUTH_GAP_S = 0.2
 #: The width of the by-yaw bins (deg).
 YAW_BIN_DEG = 15.0
+#: The histograms that let runs be pooled: orientation in 0.1 deg bins, position in 1 mm bins; the
+#: last bin holds everything beyond.
+HIST_BIN_DEG, HIST_MAX_DEG = 0.1, 45.0
+HIST_BIN_MM, HIST_MAX_MM = 1.0, 300.0
 
 
 def rotation_error_deg(R_true: np.ndarray, R_est: np.ndarray) -> np.ndarray:
@@ -102,6 +106,44 @@ def yaw_bins(yaw_deg: np.ndarray, err_deg: np.ndarray, width_deg: float = YAW_BI
     return out
 
 
+def histogram(values: np.ndarray, bin_width: float, top: float) -> list[int]:
+    """Counts of ``values`` (``(n,)``, >= 0) in bins ``[k w, (k + 1) w)`` up to ``top``, the last bin
+    holding everything beyond; trailing empty bins left out."""
+    k = np.minimum(np.floor(np.asanyarray(values, dtype=float) / bin_width), round(top / bin_width)).astype(int)
+    counts = np.bincount(k[k >= 0]) if k.size else np.zeros(0, dtype=int)
+    return [int(c) for c in np.trim_zeros(counts, "b")]
+
+
+def pooled_quantile(hists: list[list[int]], q: float, bin_width: float) -> float | None:
+    """The ``q`` quantile (0..1) of the values behind several ``histogram``s together, to one bin:
+    the centre of the bin that holds it; None without values."""
+    n = max((len(h) for h in hists), default=0)
+    total = np.zeros(n, dtype=np.int64)
+    for h in hists:
+        total[: len(h)] += np.asarray(h, dtype=np.int64)
+    if not total.sum():
+        return None
+    k = int(np.searchsorted(np.cumsum(total), q * total.sum(), side="left"))
+    return (k + 0.5) * bin_width
+
+
+def pooled(rows: list[dict]) -> dict:
+    """The head errors of several person-runs together (their histograms): poses, orientation
+    median and p95 (deg), position median (m); empty without a scored pose."""
+    deg = [r["head_err_hist_deg"] for r in rows if r.get("head_err_hist_deg")]
+    mm = [r["head_pos_err_hist_mm"] for r in rows if r.get("head_pos_err_hist_mm")]
+    if not deg:
+        return {}
+    pos_mm = pooled_quantile(mm, 0.5, HIST_BIN_MM)
+    return {
+        "person_runs": len(deg),
+        "head_poses_scored": int(sum(sum(h) for h in deg)),
+        "head_err_median_deg": pooled_quantile(deg, 0.5, HIST_BIN_DEG),
+        "head_err_p95_deg": pooled_quantile(deg, 0.95, HIST_BIN_DEG),
+        "head_pos_err_median_m": None if pos_mm is None else pos_mm / 1000.0,
+    }
+
+
 def summarize(err_deg: np.ndarray, pos_err_m: np.ndarray, yaw_deg: np.ndarray | None, stale: int) -> dict:
     """The per person-run figures of eval's table and JSON (none of them without a scored pose;
     no by-yaw bins without ``yaw_deg``)."""
@@ -115,6 +157,8 @@ def summarize(err_deg: np.ndarray, pos_err_m: np.ndarray, yaw_deg: np.ndarray | 
         head_pos_err_median_m=float(np.median(pos_err_m)),
         head_pos_err_p95_m=float(np.percentile(pos_err_m, 95)),
     )
+    out["head_err_hist_deg"] = histogram(err_deg, HIST_BIN_DEG, HIST_MAX_DEG)
+    out["head_pos_err_hist_mm"] = histogram(np.asanyarray(pos_err_m) * 1000.0, HIST_BIN_MM, HIST_MAX_MM)
     if yaw_deg is not None:
         bins = yaw_bins(yaw_deg, err_deg)
         out["head_err_by_yaw_deg"] = {k: round(med, 3) for k, (_, med) in bins.items()}

@@ -57,6 +57,8 @@ HEAD_KEYS = (
     "head_pos_err_p95_m",
     "head_poses_scored",
     "head_stale_share",
+    "head_err_hist_deg",
+    "head_pos_err_hist_mm",
 )
 KEEP = (
     "scenario",
@@ -271,7 +273,9 @@ def format_table(rows: list[dict]) -> str:
 
 def format_head_yaw(rows: list[dict]) -> str:
     """A line per person-run with scored head poses: the median head error (deg) in each 15 deg bin
-    of the true head's yaw to the robot's head camera, and the poses in it."""
+    of the true head's yaw to the robot's head camera, and the poses in it; then all of them pooled."""
+    from shared_attention.evaluation.head_errors import HIST_BIN_DEG, pooled
+
     lines = []
     for r in rows:
         bins, n = r.get("head_err_by_yaw_deg"), r.get("head_err_by_yaw_n") or {}
@@ -279,6 +283,14 @@ def format_head_yaw(rows: list[dict]) -> str:
             cells = ", ".join(f"{k}: {v:.2f} ({n.get(k, 0)})" for k, v in bins.items())
             who = f" {r['person']}" if r.get("person") else ""
             lines.append(f"[eval] head error by yaw, {r.get('scenario', '?')} seed {r.get('seed', '')}{who}: {cells}")
+    p = pooled(rows)
+    if p:
+        pos = p["head_pos_err_median_m"]
+        lines.append(
+            f"[eval] head error over {p['person_runs']} person-runs ({p['head_poses_scored']} poses, to "
+            f"{HIST_BIN_DEG:g} deg): median {p['head_err_median_deg']:.2f} deg, p95 {p['head_err_p95_deg']:.2f} deg; "
+            f"position median " + ("-" if pos is None else f"{pos * 100:.1f} cm")
+        )
     return "\n".join(lines)
 
 

@@ -6,7 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from shared_attention.evaluation.head_errors import (
+    histogram,
     interpolate_heads,
+    pooled,
+    pooled_quantile,
     rotation_error_deg,
     score_heads,
     yaw_bins,
@@ -161,4 +164,28 @@ def test_score_gives_every_person_their_head_errors_and_eval_shows_them():
     table = format_table(rows)
     assert "hd med deg" in table.splitlines()[0] and "2.00" in table.splitlines()[2]
     yaw = format_head_yaw(rows).splitlines()
-    assert len(yaw) == 2 and yaw[1].startswith("[eval] head error by yaw, two seed 0 bob: ") and "(" in yaw[1]
+    assert len(yaw) == 3 and yaw[1].startswith("[eval] head error by yaw, two seed 0 bob: ") and "(" in yaw[1]
+    assert yaw[2].startswith("[eval] head error over 2 person-runs (236 poses, to 0.1 deg): median ")
+    assert float(yaw[2].split("median ")[1].split(" deg")[0]) == pytest.approx(2.0, abs=0.1)
+
+
+def test_histograms_pool_runs_to_one_bin():
+    rng = np.random.default_rng(3)
+    a, b = rng.gamma(2.0, 1.5, 400), rng.gamma(2.0, 4.0, 900)
+    ha, hb = histogram(a, 0.1, 45.0), histogram(b, 0.1, 45.0)
+    assert sum(ha) == 400 and ha[-1] > 0  # trailing empty bins left out
+    both = np.concatenate([a, b])
+    for q in (0.5, 0.95):
+        assert pooled_quantile([ha, hb], q, 0.1) == pytest.approx(np.quantile(both, q), abs=0.1)
+    assert histogram(np.array([50.0, 0.05]), 0.1, 45.0)[450] == 1  # beyond the top: the last bin
+    assert pooled_quantile([[], []], 0.5, 0.1) is None
+
+
+def test_pooled_rows_are_the_poses_of_all_runs_not_a_median_of_medians():
+    few_bad = {"head_err_hist_deg": histogram(np.full(10, 9.0), 0.1, 45.0), "head_pos_err_hist_mm": [0, 10]}
+    many_good = {"head_err_hist_deg": histogram(np.full(90, 1.0), 0.1, 45.0), "head_pos_err_hist_mm": [0, 0, 90]}
+    p = pooled([few_bad, many_good, {"scenario": "no poses"}])
+    assert p["person_runs"] == 2 and p["head_poses_scored"] == 100
+    assert p["head_err_median_deg"] == pytest.approx(1.05) and p["head_err_p95_deg"] == pytest.approx(9.05)
+    assert p["head_pos_err_median_m"] == pytest.approx(0.0025)
+    assert pooled([{"scenario": "no poses"}]) == {}
