@@ -12,6 +12,7 @@ reachable gaze closest in angle to the target, and reported as clamped.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,14 +150,22 @@ def _residual(robot: RobotModel, aim: Aim, p_world: np.ndarray, x: np.ndarray) -
     if along <= 1e-9:
         return None  # behind the aim
     T = robot.T_world_head(float(x[0]), float(x[1]))
-    # two directions perpendicular to the aim, fixed in the head: head Z-ish and Y-ish
-    e1 = np.cross(aim.dir_head, [0.0, 0.0, 1.0])
-    if np.linalg.norm(e1) < 1e-6:
-        e1 = np.cross(aim.dir_head, [1.0, 0.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(aim.dir_head, e1)
+    e1, e2 = _tangent_basis(tuple(float(c) for c in aim.dir_head))
     R = T[:3, :3]
     return np.array([(R @ e1) @ v, (R @ e2) @ v]) / along
+
+
+@functools.lru_cache(maxsize=16)
+def _tangent_basis(dir_head: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit directions (3,) perpendicular to the aim, fixed in the head (head Z-ish and
+    Y-ish): made once per aim, not in each of a solve's dozens of residuals."""
+    e1 = np.cross(dir_head, [0.0, 0.0, 1.0])
+    if np.linalg.norm(e1) < 1e-6:
+        e1 = np.cross(dir_head, [1.0, 0.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(dir_head, e1)
+    e1.flags.writeable = e2.flags.writeable = False  # shared by every later call
+    return e1, e2
 
 
 def solve_exact(robot: RobotModel, aim: Aim, p_world: np.ndarray, iterations: int = 12) -> tuple[float, float] | None:

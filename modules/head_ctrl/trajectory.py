@@ -35,26 +35,47 @@ class JointBounds:
     acceleration_rad_s2: float
 
 
-def quintic(p0: float, v0: float, a0: float, pf: float, T: float) -> Polynomial:
-    """The minimum-jerk polynomial p(t), 0 <= t <= T, from (p0, v0, a0) to (pf, 0, 0)."""
+def quintic_coef(p0: float, v0: float, a0: float, pf: float, T: float) -> list[float]:
+    """The ascending coefficients (6 floats) of ``quintic``: plain floats, no Polynomial (a
+    move's planning tries a dozen durations per joint, and a Polynomial costs ~20 us to make)."""
     D = pf - p0
     c3 = (20.0 * D - 12.0 * v0 * T - 3.0 * a0 * T**2) / (2.0 * T**3)
     c4 = (-30.0 * D + 16.0 * v0 * T + 3.0 * a0 * T**2) / (2.0 * T**4)
     c5 = (12.0 * D - 6.0 * v0 * T - a0 * T**2) / (2.0 * T**5)
-    return Polynomial([p0, v0, a0 / 2.0, c3, c4, c5])
+    return [float(x) for x in (p0, v0, a0 / 2.0, c3, c4, c5)]
 
 
-def _range_on(c: np.ndarray, crit: np.ndarray, T: float) -> tuple[float, float]:
+def quintic(p0: float, v0: float, a0: float, pf: float, T: float) -> Polynomial:
+    """The minimum-jerk polynomial p(t), 0 <= t <= T, from (p0, v0, a0) to (pf, 0, 0)."""
+    return Polynomial(quintic_coef(p0, v0, a0, pf, T))
+
+
+def _deriv(c: list[float]) -> list[float]:
+    """The ascending coefficients of the derivative (numpy's ``polyder``, in plain floats)."""
+    return [c[i] * i for i in range(1, len(c))] or [0.0]
+
+
+def _horner(c: list[float], t: float) -> float:
+    """The polynomial with ascending coefficients ``c`` at ``t`` (numpy's ``polyval`` order)."""
+    acc = 0.0
+    for x in reversed(c):
+        acc = acc * t + x
+    return acc
+
+
+def _range_on(c: list[float], crit, T: float) -> tuple[float, float]:
     """min and max of the polynomial with ascending coefficients ``c`` on [0, T], given the real
     and complex roots ``crit`` of its derivative."""
     ts = [0.0, T] + [float(r.real) for r in crit if abs(r.imag) < 1e-9 and 0.0 < r.real < T]
-    vals = np.polynomial.polynomial.polyval(np.array(ts), c)
-    return float(np.min(vals)), float(np.max(vals))
+    vals = [_horner(c, t) for t in ts]
+    return min(vals), max(vals)
 
 
-def _roots(c: np.ndarray) -> np.ndarray:
+def _roots(c) -> np.ndarray:
     """Roots of the polynomial with ascending coefficients ``c`` (leading zeros dropped)."""
-    c = np.trim_zeros(np.asarray(c, dtype=float), "b")
+    c = [float(x) for x in c]
+    while c and c[-1] == 0.0:
+        c.pop()
     if len(c) <= 1:
         return np.empty(0)
     if len(c) == 2:
@@ -63,7 +84,7 @@ def _roots(c: np.ndarray) -> np.ndarray:
         disc = c[1] ** 2 - 4.0 * c[2] * c[0]
         if disc < 0:
             return np.empty(0)
-        sq = np.sqrt(disc)
+        sq = float(np.sqrt(disc))
         return np.array([(-c[1] - sq) / (2.0 * c[2]), (-c[1] + sq) / (2.0 * c[2])])
     return np.roots(c[::-1])
 
@@ -71,11 +92,15 @@ def _roots(c: np.ndarray) -> np.ndarray:
 def feasible(p: Polynomial, T: float, b: JointBounds, tol: float = 1e-9) -> bool:
     """True when position, velocity and acceleration stay within ``b`` on [0, T]: checked at the
     ends and at the real critical points inside (cheapest check first)."""
-    c = np.zeros(6)
-    c[: len(p.coef)] = p.coef
-    cv = c[1:] * np.arange(1, 6)
-    ca = cv[1:] * np.arange(1, 5)
-    cj = ca[1:] * np.arange(1, 4)
+    return feasible_coef([float(x) for x in p.coef], T, b, tol)
+
+
+def feasible_coef(coef: list[float], T: float, b: JointBounds, tol: float = 1e-9) -> bool:
+    """``feasible`` of the polynomial with ascending coefficients ``coef`` (at most 6)."""
+    c = list(coef) + [0.0] * (6 - len(coef))
+    cv = _deriv(c)
+    ca = _deriv(cv)
+    cj = _deriv(ca)
     lo, hi = _range_on(ca, _roots(cj), T)
     if max(-lo, hi) > b.acceleration_rad_s2 * (1 + 1e-9):
         return False
@@ -103,7 +128,11 @@ class Segment:
     def __post_init__(self) -> None:
         # plain float coefficients (highest first) for Horner's rule: the 100 Hz control tick
         # evaluates six polynomials, and numpy's Polynomial costs ~20 us a call
-        self._coef = [[tuple(float(x) for x in d.coef[::-1]) for d in (q, q.deriv(), q.deriv(2))] for q in self.polys]
+        self._coef = []
+        for q in self.polys:
+            c = [float(x) for x in q.coef]
+            d1 = _deriv(c)
+            self._coef.append([tuple(reversed(d)) for d in (c, d1, _deriv(d1))])
 
     def state(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tau = min(max(t_s - self.t0_s, 0.0), self.duration_s)
@@ -151,9 +180,9 @@ def hold_plan(t_s: float, p: np.ndarray) -> Plan:
 
 
 def _all_feasible(p0, v0, a0, goal, T, bounds) -> list[Polynomial] | None:
-    polys = [quintic(p0[j], v0[j], a0[j], goal[j], T) for j in range(len(goal))]
-    if all(feasible(q, T, b) for q, b in zip(polys, bounds, strict=True)):
-        return polys
+    coefs = [quintic_coef(p0[j], v0[j], a0[j], goal[j], T) for j in range(len(goal))]
+    if all(feasible_coef(c, T, b) for c, b in zip(coefs, bounds, strict=True)):
+        return [Polynomial(c) for c in coefs]
     return None
 
 
