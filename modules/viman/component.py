@@ -8,6 +8,7 @@ rejected with a message saying what and where; the component keeps running.
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -24,6 +25,27 @@ from shared_attention.runtime.config_error import ConfigError
 from shared_attention.runtime.recording import ImageRate, image_archetype
 from shared_attention.scene.calibration import Calibration, CalibrationError, load_calibration
 from shared_attention.scene.transforms import pose_from_T
+
+#: an object's pose goes to rerun again once it moved this far (m), turned this far (rad), or its
+#: confidence changed this much: a still object costs no log a frame (one ``Transform3D`` log costs
+#: ~80 us; the tracked objects at 15 Hz took ~1-2 % of a core), and the viewer keeps the last pose
+RR_MOVE_M = 0.002
+RR_TURN_RAD = math.radians(0.5)
+RR_CONFIDENCE_STEP = 0.02
+
+
+def pose_news(
+    last: tuple[np.ndarray, np.ndarray, float] | None, p_world_m: np.ndarray, q_xyzw: np.ndarray, confidence: float
+) -> bool:
+    """Whether an object's pose (position (3,) m, unit quaternion (4,) xyzw) and confidence differ
+    from ``last`` (the same three, as logged last; None: never logged) by more than the steps above."""
+    if last is None:
+        return True
+    p0, q0, c0 = last
+    if abs(confidence - c0) > RR_CONFIDENCE_STEP or float(np.linalg.norm(p_world_m - p0)) > RR_MOVE_M:
+        return True
+    dot = min(1.0, abs(float(np.dot(q_xyzw, q0))))
+    return 2.0 * math.acos(dot) > RR_TURN_RAD
 
 
 class ViMan(ComponentShell):
@@ -46,6 +68,7 @@ class ViMan(ComponentShell):
         self._last_msg: StereoImages | None = None
         self._frames = 0
         self._logged_meshes = False
+        self._logged_poses: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}  # name -> as logged last
         self.images = ImageRate.from_args(a)  # which images go to rerun (runtime/recording.py)
         self.info["detector"] = str(options.to_dict())
         self.ros = self._ros_input() if a.robot == "ros2" else None
@@ -213,9 +236,12 @@ class ViMan(ComponentShell):
                     ),
                 )
         for t, c in self.pipeline.tracker.snapshot(res.stamp_ns):
-            p, q = pose_from_T(t.T_world_object)
+            p, q = (np.asarray(x, dtype=float) for x in pose_from_T(t.T_world_object))
+            if not pose_news(self._logged_poses.get(t.name), p, q, float(c)):
+                continue
+            self._logged_poses[t.name] = (p, q, float(c))
             rec.log(f"world/viman/objects/{t.name}", rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
-            rec.log(f"viman/confidence/{t.name}", rr.Scalars(c))
+            self.log_scalar(f"viman/confidence/{t.name}", float(c))
 
     # --- services ----------------------------------------------------------------------------------
 
