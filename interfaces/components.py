@@ -747,6 +747,7 @@ ROS2 = Component(
     params=(
         Arg("ros_domain", Int(ge=0, le=232), None, doc="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or 0)"),
         Arg("image_every", Int(ge=0), 1, doc="publish one stereo pair in N on /robot/<camera>/image_raw (0: none)"),
+        USE_SIM_TIME,
     ),
 )
 

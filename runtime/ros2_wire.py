@@ -338,6 +338,25 @@ class RosClock:
             return max(0, local_ns - self._offset_ns)
 
 
+def restamp(msg, to_ros: Callable[[int], int]):
+    """Every ``std_msgs/Header`` stamp in ``msg`` (nested messages and lists of them included)
+    put through ``to_ros``, in place: our stamps in the robot's time before they go out. ``msg``."""
+    kind = getattr(msg, "__msgtype__", "")
+    if kind == "std_msgs/msg/Header":
+        sec, nanosec = divmod(int(to_ros(stamp_ns_of(msg))), 1_000_000_000)
+        msg.stamp.sec, msg.stamp.nanosec = sec, nanosec
+        return msg
+    if not kind or kind.startswith("builtin_interfaces/"):
+        return msg
+    for name, value in vars(msg).items():
+        if isinstance(value, list):
+            for item in value:
+                restamp(item, to_ros)
+        elif hasattr(value, "__msgtype__") and name != "__msgtype__":
+            restamp(value, to_ros)
+    return msg
+
+
 # --- the shell: a ROS 2 node on a Zenoh session ----------------------------------------------
 
 #: reject(kind, detail): a sample refused before or while decoding (kinds: type_hash, attachment, undecodable)

@@ -221,6 +221,7 @@ def robot_args(args: argparse.Namespace) -> dict[str, list[str]]:
         "sim": ["--as", "ros2-robot", *common, *cameras, *controller, *compressed, *clock, *action],
         "viman": ["--robot", "ros2", *common, *cameras, *compressed, *sim_time, *tf],
         "head_ctrl": ["--robot", "ros2", *common, *controller, *sim_time, *action],
+        **({"ros2": sim_time} if sim_time else {}),  # with --ros2: our outputs in the robot's time too
     }
 
 

@@ -181,3 +181,27 @@ def test_viman_waits_for_the_frames_then_counts_a_pair_it_cannot_place(knowledge
     msg.transforms[0].transform.rotation.w = 0.0  # a zero quaternion: no rotation at all
     put_ros(s, "/tf", codec.TF_MESSAGE, msg)
     assert len(rejects) == 2 and rejects[-1][0] == "ros2_tf"  # counted, not kept
+
+
+def test_restamp_puts_every_header_of_a_message_in_the_robots_time():
+    msg = codec.tf_to_ros(5_000_000_123, [("world", "head", make_T()), ("head", "left", make_T())])
+    c = wire.RosClock(Clock(), use_sim_time=True)
+    c.on_clock(1_000_000_000, 5_000_000_000)  # the robot's 1 s is our 5 s
+    wire.restamp(msg, c.to_ros)
+    assert [wire.stamp_ns_of(t.header) for t in msg.transforms] == [1_000_000_123, 1_000_000_123]
+    js = wire.restamp(
+        codec.joint_state_to_ros(
+            JointState(stamp_ns=5_500_000_000, names=["pan", "tilt"], position_rad=[0, 0], velocity_rad_s=[0, 0])
+        ),
+        c.to_ros,
+    )
+    assert wire.stamp_ns_of(js.header) == 1_500_000_000
+
+
+def test_use_sim_time_also_reaches_the_ros2_component():
+    ns = argparse.Namespace(
+        robot="ros2", ros_domain=None, ros_joints="", ros_cameras=None, ros_controller=None, ros_compressed=False
+    )
+    assert "ros2" not in robot_args(ns)
+    ns.use_sim_time = True
+    assert robot_args(ns)["ros2"] == ["--use-sim-time"]

@@ -26,6 +26,7 @@ from shared_attention.modules.ros2.convert import DIRECT_ATTENTION, LATCHED_DEPT
 from shared_attention.modules.ros2.types import deserialize, serialize
 from shared_attention.runtime.component import ComponentShell
 from shared_attention.runtime.config_error import ConfigError
+from shared_attention.runtime.ros2_wire import restamp
 
 NODE = "shared_attention"
 #: rmw_zenoh's sample-miss heartbeat of a reliable transient-local publisher (500 ms, sporadic)
@@ -77,7 +78,32 @@ class Ros2(ComponentShell):
                 rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MS", NODE, DIRECT_ATTENTION, typename)
             )
         )
+        self.ros_clock = self._sim_time(entity + 1) if self.args.use_sim_time else None
         self.info.update(ros_domain=str(self.domain), node=f"/{NODE}", session_id=self.zid)
+
+    def _sim_time(self, entity: int):
+        """``--use-sim-time``: ROS time from the robot's ``/clock``; our stamps go out in it."""
+        from shared_attention.runtime import ros2_wire
+
+        clock = ros2_wire.RosClock(self.clock.now_ns, use_sim_time=True)
+        typename = ros2_wire.CLOCK
+
+        def on_clock(sample) -> None:
+            try:
+                ns = ros2_wire.clock_from_ros(ros2_wire.deserialize(sample.payload.to_bytes(), typename))
+            except Exception as e:  # the robot's fault: counted in the state, never fatal
+                self.rlog.warning("clock:bad", f"/clock: {type(e).__name__}: {e}")
+                return
+            clock.on_clock(ns, self.clock.now_ns())
+
+        key = rmw_zenoh.topic_key(self.domain, ros2_wire.CLOCK_TOPIC, typename)
+        self._clock_sub = self.session.declare_subscriber(key, on_clock)
+        self._tokens.append(
+            self.session.liveliness().declare_token(
+                rmw_zenoh.entity_token(self.domain, self.zid, 0, entity, "MS", NODE, ros2_wire.CLOCK_TOPIC, typename)
+            )
+        )
+        return clock
 
     def _latched_publisher(self, key: str):
         """A transient-local publisher as rmw_zenoh declares one: its cache keeps the last message."""
@@ -91,6 +117,8 @@ class Ros2(ComponentShell):
 
     def teardown(self) -> None:
         self._sub.undeclare()
+        if self.ros_clock is not None:
+            self._clock_sub.undeclare()
         for pub, *_ in self._pubs.values():
             pub.undeclare()
         for t in self._tokens:
@@ -119,7 +147,10 @@ class Ros2(ComponentShell):
 
     def _put_all(self, messages) -> None:
         now = self.clock.now_ns()
+        sim_time = self.ros_clock is not None and self.ros_clock.ticks > 0
         for m in messages:
+            if sim_time:  # our stamps in the robot's /clock time
+                restamp(m.msg, self.ros_clock.to_ros)
             entry = self._pubs[m.topic]
             pub, gid, typename, seq = entry
             entry[3] = seq = seq + 1
