@@ -15,7 +15,7 @@ import re
 import socket
 
 import zenoh
-from shared_attention.interfaces import knobs
+from shared_attention.interfaces import keys, knobs
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 #: Zenoh's own threads (RON, read by Zenoh from ``ZENOH_RUNTIME`` once, when a process first
@@ -78,12 +78,27 @@ def client_config(
     return c
 
 
+#: the simulator's neck joint states reach each subscriber at half their 100 Hz: what its consumers
+#: need (head_ctrl's 100 Hz tick reads the newest; viman and geo interpolate the neck between two
+#: states, off by ~0.02 deg at the neck's peak acceleration), at half the receiving cost in every
+#: consumer and in the router. The router's downsampling passes a sample once 1/freq has passed
+#: since the last one it passed: 55 Hz passes every other sample of a 100 Hz stream with jitter.
+JOINT_STATE_DOWNSAMPLE_HZ = 55.0
+
+
+def downsampling_rules() -> list[dict]:
+    """The router's downsampling (Zenoh's ``downsampling`` configuration): egress puts only."""
+    key = keys.port_key("sim", "joint_state")
+    return [{"messages": ["put"], "flows": ["egress"], "rules": [{"key_expr": key, "freq": JOINT_STATE_DOWNSAMPLE_HZ}]}]
+
+
 def router_config(endpoint: str | None = None, config_file: str | None = None) -> zenoh.Config:
     if config_file:
         return load_config_file(config_file)
     c = zenoh.Config()
     c.insert_json5("mode", '"router"')
     c.insert_json5("listen/endpoints", json.dumps([endpoint or router_endpoint()]))
+    c.insert_json5("downsampling", json.dumps(downsampling_rules()))
     _local_only(c)
     return c
 

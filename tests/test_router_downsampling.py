@@ -1,0 +1,43 @@
+"""The launcher's router passes every other sample of the simulator's 100 Hz joint states to each
+subscriber, and every sample of any other key."""
+
+import time
+
+import pytest
+import zenoh
+from shared_attention.interfaces import keys
+from shared_attention.runtime import zenoh_session as zs
+
+
+@pytest.mark.system  # opens Zenoh sessions (in this process, ~1 s; no launch)
+def test_the_router_halves_the_joint_states_to_each_subscriber_and_nothing_else():
+    endpoint = f"tcp/127.0.0.1:{zs.free_tcp_port()}"
+    joint_key, other_key = keys.port_key("sim", "joint_state"), keys.port_key("sim", "markers")
+    with zenoh.open(zs.router_config(endpoint)) as _router, zenoh.open(zs.client_config(endpoint)) as pub_s:
+        subs_s = [zenoh.open(zs.client_config(endpoint)) for _ in range(2)]
+        got = {(i, k): 0 for i in range(2) for k in (joint_key, other_key)}
+
+        def counter(i):
+            def on_sample(sample):
+                got[(i, str(sample.key_expr))] += 1
+
+            return on_sample
+
+        subs = [s.declare_subscriber(f"{keys.namespace()}/sim/*", counter(i)) for i, s in enumerate(subs_s)]
+        pubs = [pub_s.declare_publisher(joint_key), pub_s.declare_publisher(other_key)]
+        time.sleep(0.2)
+        sent, next_t = 0, time.perf_counter()
+        for _ in range(50):  # 0.5 s at 100 Hz
+            for p in pubs:
+                p.put(b"x" * 100)
+            sent += 1
+            next_t += 0.01
+            time.sleep(max(0.0, next_t - time.perf_counter()))
+        time.sleep(0.2)
+        for s in subs:
+            s.undeclare()
+        for s in subs_s:
+            s.close()
+    for i in range(2):
+        assert got[(i, other_key)] == sent
+        assert 0.4 * sent <= got[(i, joint_key)] <= 0.6 * sent, got
