@@ -56,7 +56,7 @@ def test_a_world_camera_stays_where_declared() -> None:
     cam = {c.name: c for c in k.person_cameras}["bob_cam"]
     assert cam.mount == "world"
     T = cam.T_world_camera(make_T(p=np.array([5.0, 5.0, 0.0])))  # the base does not move it
-    np.testing.assert_allclose(T[:3, 3], [0.90, -0.55, 0.95])
+    np.testing.assert_allclose(T[:3, 3], [0.40, -0.45, 0.95])
     np.testing.assert_allclose(centre_px(cam, T, np.array([0.90, 0.95, 1.20])), [319.5, 239.5], atol=1e-6)
 
 
@@ -115,8 +115,8 @@ def test_the_head_cameras_lose_alice_and_the_torso_camera_keeps_her() -> None:
     assert row["person_cameras_lost"] == 0.0 and row["every_camera_lost"] == 0.0
 
 
-def obs(p, camera: str, err_deg: float = 2.0, reason: str = "") -> Observation:
-    return Observation(make_T(p=np.asarray(p, float)), err_deg, 0.01, "mono", camera, reason)
+def obs(p, camera: str, err_deg: float = 2.0, reason: str = "", yaw_deg: float = 0.0) -> Observation:
+    return Observation(make_T(p=np.asarray(p, float)), err_deg, 0.01, "mono", camera, reason, yaw_deg)
 
 
 def test_one_face_seen_by_two_cameras_is_one_observation_the_most_trusted() -> None:
@@ -128,6 +128,15 @@ def test_one_face_seen_by_two_cameras_is_one_observation_the_most_trusted() -> N
     assert [id(o) for o in merge_views([stale, a_head])] == [id(a_head)]  # a usable one before a stale one
     # two faces of one camera are two faces, however near
     assert len(merge_views([obs(ALICE_HEAD, "torso"), obs(ALICE_HEAD + 0.05, "torso")])) == 2
+
+
+def test_the_more_frontal_view_of_a_face_is_kept() -> None:
+    turned = obs(ALICE_HEAD, "bob_cam", 1.0, yaw_deg=-45.0)  # the mesh reads a turned face short
+    frontal = obs(ALICE_HEAD + 0.02, "left+right", 3.0, yaw_deg=12.0)
+    assert [id(o) for o in merge_views([turned, frontal])] == [id(frontal)]
+    t = FaceTracker({"alice": make_T(p=ALICE_HEAD)})
+    assert t.covered([turned]) == set()  # a turned face: the other cameras are looked in
+    assert t.covered([frontal]) == {"alice"}
 
 
 def test_covered_names_the_persons_a_usable_face_would_go_to() -> None:

@@ -206,4 +206,4 @@ def observations(
 def _observation(cam: PlacedCamera, pose: FacePose, face_px: float, camera: str) -> Observation:
     yaw = yaw_pitch_roll_deg(pose.T_camera_head)[0]
     reason = stale_reason(face_px, yaw, pose.err_deg)
-    return Observation(_world(cam, pose.T_camera_head), pose.err_deg, pose.err_m, pose.method, camera, reason)
+    return Observation(_world(cam, pose.T_camera_head), pose.err_deg, pose.err_m, pose.method, camera, reason, yaw)

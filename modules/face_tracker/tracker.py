@@ -12,6 +12,9 @@ from shared_attention.scene.seat_match import GATE_M, assign  # noqa: F401 (assi
 
 #: two cameras' heads within this are one face (m)
 SAME_FACE_M = 0.15
+#: a face turned further than this from its camera is read less well (the mesh reads yaw short of
+#: the truth beyond it: bench face_tracker): another camera is looked in, and the more frontal kept
+FRONTAL_DEG = 30.0
 #: a person not seen for this long is lost (s)
 LOST_AFTER_S = 0.5
 
@@ -27,6 +30,7 @@ class Observation:
     method: str
     camera: str
     reason: str = ""
+    yaw_deg: float = 0.0  # the face's yaw from facing its camera, as estimated
 
 
 @dataclass
@@ -66,9 +70,15 @@ class PersonOutput:
 def merge_views(observations: list[Observation], same_m: float = SAME_FACE_M) -> list[Observation]:
     """One observation per face: observations from different cameras whose heads lie within
     ``same_m`` are one face, and the most trusted is kept (a usable one before a stale one, then
-    the smallest orientation error), so that a face seen by two cameras is not also an unknown one."""
+    one within FRONTAL_DEG of facing its camera, then the most frontal, then the smallest orientation
+    error), so that a face seen by two
+    cameras is not also an unknown one."""
     kept: list[Observation] = []
-    for o in sorted(observations, key=lambda o: (bool(o.reason), o.err_deg)):
+
+    def trust(o: Observation) -> tuple:
+        return bool(o.reason), abs(o.yaw_deg) > FRONTAL_DEG, abs(o.yaw_deg), o.err_deg
+
+    for o in sorted(observations, key=trust):
         p = o.T_world_head[:3, 3]
         if not any(k.camera != o.camera and np.linalg.norm(k.T_world_head[:3, 3] - p) <= same_m for k in kept):
             kept.append(o)
@@ -85,9 +95,10 @@ class FaceTracker:
         self.unknown_faces = 0
 
     def covered(self, observations: list[Observation]) -> set[str]:
-        """The persons a usable observation would be given to (as ``update`` assigns them)."""
+        """The persons a usable observation within FRONTAL_DEG of facing its camera would be given
+        to (as ``update`` assigns them): the others are looked for in more cameras."""
         names = list(self.tracks)
-        usable = [o for o in observations if not o.reason]
+        usable = [o for o in observations if not o.reason and abs(o.yaw_deg) <= FRONTAL_DEG]
         pred = np.array([self.tracks[n].predicted()[:3, 3] for n in names]).reshape(-1, 3)
         obs = np.array([o.T_world_head[:3, 3] for o in usable]).reshape(-1, 3)
         return {names[p] for p in assign(pred, obs, self.gate_m).values()}

@@ -59,8 +59,9 @@ knowledge:                      # what the robot knows: modules read only this p
   person_cameras:               # fixed cameras that keep the persons' faces in view (face_tracker)
     # on the robot's chest, below the neck, a longer lens than the head's (36 deg wide: her face ~85 px)
     - {name: torso, mount: base, position_m: [0.14, 0.0, 1.15], look_at_m: [1.80, 0.0, 1.15], width: 640, height: 480, fx: 1000.0, fy: 1000.0}
-    # a webcam standing on the table's far edge, facing bob's seat: from the robot he is 30-70 deg turned
-    - {name: bob_cam, mount: world, position_m: [0.90, -0.55, 0.95], look_at_m: [0.90, 0.95, 1.20], width: 640, height: 480, fx: 1000.0, fy: 1000.0}
+    # a webcam on the table's near corner facing bob's seat, between his view of the robot and of the
+    # table (from the robot's head he is 30-70 deg turned; from here within about 30 deg)
+    - {name: bob_cam, mount: world, position_m: [0.40, -0.45, 0.95], look_at_m: [0.90, 0.95, 1.20], width: 640, height: 480, fx: 1000.0, fy: 1000.0}
   objects:
     - name: toolbox
       id: 1
