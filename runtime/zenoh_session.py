@@ -80,7 +80,8 @@ def client_config(
 
 #: the simulator's neck joint states reach each subscriber at half their 100 Hz: what its consumers
 #: need (head_ctrl's 100 Hz tick reads the newest; viman and geo interpolate the neck between two
-#: states, off by ~0.02 deg at the neck's peak acceleration), at half the receiving cost in every
+#: states, or extrapolate past the newest, off by at most ~0.1 deg at the neck's peak acceleration
+#: of 8 rad/s^2 where 100 Hz was off by ~0.02 deg), at half the receiving cost in every
 #: consumer and in the router. The router's downsampling passes a sample once 1/freq has passed
 #: since the last one it passed: 55 Hz passes every other sample of a 100 Hz stream with jitter.
 JOINT_STATE_DOWNSAMPLE_HZ = 55.0
