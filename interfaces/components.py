@@ -408,8 +408,8 @@ ROS4HRI_PERSONS = Component(
         Task(
             "track",
             0.01,
-            doc="resolve each tracked list's faces in the tf buffer (waiting up to tf_wait_s for the chain), "
-            "match them to the declared persons, publish",
+            doc="on each tracked list (resting up to 50 ms between): resolve its faces in the tf buffer "
+            "(waiting up to tf_wait_s for the chain), match them to the declared persons, publish",
         ),
     ),
     params=(

@@ -30,6 +30,8 @@ from shared_attention.scene.transforms import pose_from_T
 NODE = "ros4hri_persons"
 #: PersonsPresent goes out on every change and at least this often (s)
 HEARTBEAT_S = 0.5
+#: the track task's longest rest between lists (s): how late a silent detector is noticed
+IDLE_S = 0.05
 #: tracked lists kept while their tf chains are awaited (30 Hz for tf_wait_s, with room)
 PENDING_LISTS = 64
 
@@ -124,9 +126,12 @@ class Ros4hriPersons(ComponentShell):
             return  # the ros2 component's own list: our output, not a detector's
         with self.lock:
             self.pending.append((self.clock.now_ns(), stamp_ns, [i for i in ids if i not in ours]))
+        self.wake("track")
 
     def _on_tf(self, msg, _source_ns: int) -> None:
         self._add_tf(msg, static=False)
+        if self.pending:  # a list waits for a chain: this may complete it
+            self.wake("track")
 
     def _on_tf_static(self, msg, _source_ns: int) -> None:
         self._add_tf(msg, static=True)
@@ -163,6 +168,10 @@ class Ros4hriPersons(ComponentShell):
         silent_s = (now_ns - self._last_list_ns) / 1e9
         if self.lists and silent_s > self.args.lost_after_s and now_ns - self._last_presence_ns >= HEARTBEAT_S * 1e9:
             self._emit(now_ns, self.matcher.idle(now_ns, f"lost: no {self.args.faces_topic} for {silent_s:.1f} s"))
+
+    def idle_track(self) -> float:
+        """Rest until a list or, while one waits, a transform comes (``wake``); at most ``IDLE_S``."""
+        return IDLE_S
 
     def _resolve(self, stamp_ns: int, ids: list[str]) -> tuple[list[Face], bool]:
         """The listed faces in the world (under the lock), and whether any chain may still be completed."""
