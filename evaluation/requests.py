@@ -133,20 +133,22 @@ def _identity(r: Request) -> dict:
         "person": r.person,
         "object": r.object,
         "at_s": r.at_s,
+        "timeout_s": r.timeout_s,
         "expect": r.expect,
         "expect_hidden_by": r.hidden_by,
     }
 
 
-#: The truth must show the person attending the object within this long after the joint attention (s).
+#: The truth must show the person attending the object within this long after the request's timeout (s).
 TRUTH_CONFIRM_S = 1.5
 
 
 def confirm_with_truth(rows: list[dict], truth: list) -> list[dict]:
     """Each succeeded request's ``truth_attended``: whether the truth (``GroundTruth`` messages of
-    the session) has the person attending the object between the request and
-    ``TRUTH_CONFIRM_S`` after its joint attention; False fails the row. None where the truth does
-    not speak of the person (who sits still)."""
+    the session) has the person attending the object between the request and ``TRUTH_CONFIRM_S``
+    after its timeout (a request succeeds within its timeout; ``time_to_joint_attention_s`` runs
+    from the robot's gaze on the object, not from the request); False fails the row. None where
+    the truth does not speak of the person (who sits still)."""
     by_person: dict[str, list] = {}
     for m in truth:
         by_person.setdefault(m.person, []).append(m)
@@ -157,8 +159,7 @@ def confirm_with_truth(rows: list[dict], truth: list) -> list[dict]:
         if not ticks:
             q["truth_attended"] = None
             continue
-        t_ja = q.get("time_to_joint_attention_s")
-        end = q["at_s"] + (t_ja if t_ja is not None else 0.0) + TRUTH_CONFIRM_S
+        end = q["at_s"] + q["timeout_s"] + TRUTH_CONFIRM_S
         q["truth_attended"] = any(q["at_s"] <= m.t_s <= end and m.attended == q["object"] for m in ticks)
         if not q["truth_attended"] and q.get("ok"):
             q["ok"] = False

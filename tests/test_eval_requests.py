@@ -208,10 +208,12 @@ def test_the_truth_confirms_a_success_for_the_acting_person_only():
             stamp_ns=int(t_s * 1e9), person=person, T_world_head=pose, objects=[], attended=attended, phase=0, t_s=t_s
         )
 
-    base = {"at_s": 8.0, "object": "small_box", "outcome": "succeeded", "time_to_joint_attention_s": 1.0, "ok": True}
-    seen = confirm_with_truth([{**base, "person": "alice"}], [tick(8.5, "alice", ""), tick(9.5, "alice", "small_box")])
+    base = {"at_s": 8.0, "timeout_s": 6.0, "object": "small_box", "outcome": "succeeded", "ok": True}
+    seen = confirm_with_truth([{**base, "person": "alice"}], [tick(8.5, "alice", ""), tick(12.0, "alice", "small_box")])
     assert seen[0]["truth_attended"] is True and seen[0]["ok"]
-    late = confirm_with_truth([{**base, "person": "alice"}], [tick(12.0, "alice", "small_box")])
+    before = confirm_with_truth([{**base, "person": "alice"}], [tick(7.5, "alice", "small_box")])
+    assert before[0]["truth_attended"] is False
+    late = confirm_with_truth([{**base, "person": "alice"}], [tick(16.0, "alice", "small_box")])
     assert late[0]["truth_attended"] is False and not late[0]["ok"] and "attend no small_box" in late[0]["why"]
     still = confirm_with_truth([{**base, "person": "bob"}], [tick(9.5, "alice", "small_box")])
     assert still[0]["truth_attended"] is None and still[0]["ok"]
