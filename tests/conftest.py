@@ -176,6 +176,7 @@ def recorded_session(tmp_path_factory) -> dict:
     with LiveSession(str(resolve("face_to_face")), run_dir, record=True, startup_timeout_s=120) as s:
         heads = s.client.collect("mocap_client", "head_pose", HeadPose)
         events = s.client.collect("geo", "events", AttentionEvent)
+        collected_from_ns = s.clock.now_ns()
         while s.elapsed_s() < RECORDED_DURATION_S and not stop.wait(0.1):
             pass
         heads, events = list(heads), list(events)
@@ -185,6 +186,7 @@ def recorded_session(tmp_path_factory) -> dict:
         "rrd": Path(result["rrd"]),
         "heads": heads,
         "events": events,
+        "events_from_ns": collected_from_ns,  # when the collection began (the live events before it are not seen)
         "dir": run_dir,
         "duration_s": RECORDED_DURATION_S,
         "result": result,

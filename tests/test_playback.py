@@ -1,10 +1,10 @@
-"""Recording and playback: a short recorded session played twice gives the same attention events.
+"""Recording and playback: a short recorded session, played, gives the attention events of the live session.
 
 ``launch --record`` (the suite's ``recorded_session``) keeps the simulator's raw inputs in session.rrd; each
 play launches mocap_client, viman, geo and head_ctrl and republishes them at their recorded timing.
 What is deterministic (runtime/playback.py): the sequence of (person, kind, name) events exactly,
 and their stamps within two GEO periods (GEO assesses the latest head pose at 30 Hz, slower on a
-loaded machine: the tolerance takes the slowest period measured in the two plays).
+loaded machine: the tolerance takes the period measured in the play).
 """
 
 from __future__ import annotations
@@ -140,8 +140,8 @@ def test_a_session_without_recorded_inputs_is_refused(tmp_path: Path):
 @pytest.mark.system
 @pytest.mark.slow
 @pytest.mark.timeout(400)
-def test_a_recorded_session_played_twice_gives_the_same_events(recorded_session, tmp_path: Path):
-    from shared_attention.runtime.playback import play
+def test_a_recorded_session_played_gives_the_events_of_the_live_session(recorded_session, tmp_path: Path):
+    from shared_attention.runtime.playback import event_rows, play
 
     rrd = recorded_session["rrd"]  # launched with --record (conftest.py); the toolbox phase ends ~8.5 s
     inputs = read_inputs(rrd)
@@ -149,16 +149,40 @@ def test_a_recorded_session_played_twice_gives_the_same_events(recorded_session,
     assert ports == {"markers", "stereo", "joint_state"}, ports
     assert all(r.sent_ns >= r.stamp_ns for r in inputs)
 
-    first = play(rrd, out=tmp_path / "plays")
-    second = play(rrd, out=tmp_path / "plays")
-    for r in (first, second):
-        assert r["reaped"] and r["sent"] == len(inputs)
-        assert r["attention_messages"] > 0
-    kinds = [(e["kind"], e["name"]) for e in first["events"]]
+    played = play(rrd, out=tmp_path / "plays")
+    assert played["reaped"] and played["sent"] == len(inputs)
+    assert played["attention_messages"] > 0
+    kinds = [(e["kind"], e["name"]) for e in played["events"]]
     assert ("start", "toolbox") in kinds, f"the first gaze phase (toolbox) was not recomputed: {kinds}"
-    # two GEO periods, and half as much again: under a host's steal one cycle slips further (an
-    # event 78 ms apart against 67 was seen in CI); a different sequence still fails at once
-    tol = 1.5 * tolerance_s(first, second)
-    assert tol < 0.5, f"GEO ran at {1 / first['geo_period_s']:.1f} / {1 / second['geo_period_s']:.1f} Hz"
-    assert same_events(first["events"], second["events"], tol) is None, (first["events"], second["events"])
+    # the live session's GEO saw the same inputs at the same times: the same events, stamps within
+    # two GEO periods and half as much again (under a host's steal one cycle slips further); a
+    # different sequence fails at once. Compared where both looked: after the live collection began
+    # (and its subscription reached the router) and before the recording's last second (a dwell
+    # that the live session completed after its inputs stopped being recorded)
+    tol = 1.5 * tolerance_s(played)
+    assert tol < 0.5, f"GEO ran at {1 / played['geo_period_s']:.1f} Hz"
+    both = event_rows(recorded_session["events"]) + played["events"]
+    lo_ns = clear_of(both, recorded_session["events_from_ns"] + 500_000_000, +1, tol)
+    hi_ns = clear_of(both, inputs[-1].stamp_ns - 1_000_000_000, -1, tol)
+
+    def window(rows: list[dict]) -> list[dict]:
+        return [e for e in rows if lo_ns <= e["stamp_ns"] <= hi_ns]
+
+    live, replayed = window(event_rows(recorded_session["events"])), window(played["events"])
+    assert any(e["name"] == "toolbox" for e in live), live
+    assert same_events(live, replayed, tol) is None, (live, replayed)
     assert len(PLAY_COMPONENTS) == 5 and "sim" not in PLAY_COMPONENTS and "attention_behaviour" in PLAY_COMPONENTS
+
+
+def clear_of(events: list[dict], bound_ns: int, direction: int, tolerance_s: float) -> int:
+    """``bound_ns`` moved (later for +1, earlier for -1) until no event lies within ``tolerance_s`` of
+    it, so that an event and its counterpart a cycle away fall on the same side of the bound."""
+    tol_ns = int(tolerance_s * 1e9)
+    moved = True
+    while moved:
+        moved = False
+        for e in events:
+            if abs(e["stamp_ns"] - bound_ns) < tol_ns:
+                bound_ns = e["stamp_ns"] + direction * tol_ns
+                moved = True
+    return bound_ns

@@ -7,7 +7,7 @@ import time
 
 import pytest
 from shared_attention.interfaces.components import SIM
-from shared_attention.interfaces.messages import StereoImages
+from shared_attention.interfaces.messages import JointState, StereoImages
 from shared_attention.runtime.client import Client
 from shared_attention.runtime.launcher import Launch
 
@@ -33,13 +33,15 @@ def test_no_subscriber_no_images_then_a_subscriber_gets_them_within_a_frame_peri
             assert rendered(watcher) == 0
             assert watcher.state("sim").info["stereo"] == "idle: no subscriber"
             with Client(lc.router) as viewer:
-                t_sub = time.monotonic()
+                # the reference: a port that always publishes, subscribed at the same moment, gives how
+                # long a new subscription takes to match through the router on this machine right now
+                joints: list[float] = []
                 arrivals: list[float] = []
+                viewer.subscribe("sim", "joint_state", JointState, lambda m: joints.append(time.monotonic()))
                 viewer.subscribe("sim", "stereo", StereoImages, lambda m: arrivals.append(time.monotonic()))
-                wait_until(lambda: len(arrivals) >= 5, 5.0, "5 stereo pairs once subscribed")
-                # within a frame period of the subscription (plus the match's way through the
-                # router and one render: a loaded machine's margin)
-                assert arrivals[0] - t_sub < FRAME_S + 0.5, arrivals[0] - t_sub
+                wait_until(lambda: len(arrivals) >= 5 and joints, 5.0, "5 stereo pairs once subscribed")
+                # the cameras resume within a frame period of the match (plus one render's margin)
+                assert arrivals[0] - joints[0] < FRAME_S + 0.5, (arrivals[0] - joints[0], FRAME_S)
                 wait_until(lambda: rendered(watcher) >= 5, 3.0, "the state to count the rendered pairs")
             # the subscriber gone: the cameras rest again
             wait_until(lambda: watcher.state("sim").info["stereo"] == "idle: no subscriber", 3.0, "sim to notice")
