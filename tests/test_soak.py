@@ -65,15 +65,19 @@ def test_failures_name_what_missed_its_goal():
     assert any("disk rate" in x for x in f) and any("window 1" in x for x in f) and "1 restarts" in f
 
 
+#: the real soak's length: two windows of 10 s
+SOAK_S = 20.0
+
+
 @pytest.mark.slow
 @pytest.mark.system
 @pytest.mark.timeout(90)
 def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: Path):
     r = run_soak(
         "face_to_face",
-        duration_s=30.0,
-        window_s=15.0,
-        warmup_s=10.0,
+        duration_s=SOAK_S,
+        window_s=SOAK_S / 2,
+        warmup_s=6.0,
         sample_every_s=2.0,
         out=tmp_path,
         startup_timeout_s=60.0,
@@ -96,14 +100,14 @@ def test_a_short_soak_keeps_the_recording_budget_and_a_bounded_memory(tmp_path: 
         assert b["product_pss_mb"] > sum(v for n, v in b["pss_mb"].items() if n != "sim"), b
     head = r["components"]["head_ctrl"]
     assert head["samples"] >= 5 and head["slope_mb_h"] is not None
-    # 20 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
+    # 14 s of samples: noise of a few MB reads as hundreds of MB/h; a leak of the old kind (images
     # kept, histories without bound) reads as thousands
     assert head["slope_mb_h"] < 1000.0, head
     # the viewer's camera images: JPEG at 2 Hz per camera, each with its tag detections
     files = [Path(f) for f in r["recording"]["files"]]
     jpeg = sum(_rows(f, "/viman/left:", "EncodedImage") for f in files)
     tags = sum(_rows(f, "/viman/left/tags:", "LineStrips2D") for f in files)
-    assert 0.8 * 2 * 30 <= jpeg <= 2 * 45 and tags == jpeg, (jpeg, tags)  # 30 s run, plus start-up
+    assert 0.8 * 2 * SOAK_S <= jpeg <= 2 * (SOAK_S + 15) and tags == jpeg, (jpeg, tags)  # the run, plus start-up
     assert sum(_rows(f, "/viman/left:", ":Image:") for f in files) == 0  # no raw images
 
 
