@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -25,7 +26,8 @@ from tests.waiting import cli_start_s, wait_until
 ECHO = "shared_attention.bench.echo:Echo"
 ROOT = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.system
+#: the tests that start processes (the others run the CLI in this process: bad input fails before anything starts)
+system = pytest.mark.system
 
 
 @pytest.fixture
@@ -35,7 +37,7 @@ def private(monkeypatch):
     monkeypatch.setenv("XDG_RUNTIME_DIR", d)
     monkeypatch.delenv("SA_ROUTER", raising=False)
     yield Path(d)
-    subprocess.run(["rm", "-rf", d], check=False)
+    shutil.rmtree(d, ignore_errors=True)
 
 
 def sa(*args: str, timeout_s: float = 10.0) -> tuple[subprocess.CompletedProcess, float]:
@@ -48,6 +50,20 @@ def sa(*args: str, timeout_s: float = 10.0) -> tuple[subprocess.CompletedProcess
     return r, time.monotonic() - t0 - start_s
 
 
+def sa_here(capsys, *args: str) -> subprocess.CompletedProcess:
+    """Run the CLI in this process (what fails before anything starts needs no process of its own; a
+    process or Zenoh session started here fails the test: tests/conftest.py guards unit tests)."""
+    from shared_attention.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code or 0, out, err)
+
+
 def one_clear_line(r: subprocess.CompletedProcess) -> str:
     lines = [x for x in r.stderr.splitlines() if x.strip()]
     assert "Traceback" not in r.stderr, r.stderr
@@ -55,6 +71,7 @@ def one_clear_line(r: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
+@system
 @pytest.mark.parametrize(
     "args",
     [["ps"], ["ps", "--json", "-"], ["call", "geo", "mu", "0.6"], ["call", "geo", "mu", "0.6", "--timeout", "1"]],
@@ -65,6 +82,7 @@ def test_client_commands_answer_when_no_launch_runs(private, args):
     assert "no launch is running" in one_clear_line(r)
 
 
+@system
 @pytest.mark.parametrize("args", [["ps"], ["call", "geo", "mu", "0.6"]])
 def test_client_commands_answer_when_the_router_is_closed(private, args):
     with socket_port() as port:  # a port nobody listens on
@@ -83,6 +101,7 @@ def test_client_commands_answer_when_the_router_is_closed(private, args):
     assert dt < 3.0
 
 
+@system
 def test_zenoh_config_missing_or_invalid(private, tmp_path):
     bad = tmp_path / "bad.json5"
     bad.write_text('{ mode: "client", connect: { endpoints: [ }')
@@ -119,6 +138,7 @@ time.sleep(120)
 """
 
 
+@system
 def test_ps_lists_every_live_launch_and_skips_a_killed_one(private, tmp_path):
     with Launch(["echo"], tmp_path / "first", spec={"echo": ECHO}, record_rrd=False, quiet=True) as first:
         second = subprocess.Popen(
@@ -188,16 +208,16 @@ def _thousand_objects(root):
         (_thousand_objects, "knowledge.objects"),
     ],
 )
-def test_bad_scenario_fails_before_anything_starts(private, tmp_path, edit, where):
+def test_bad_scenario_fails_before_anything_starts(private, tmp_path, capsys, edit, where):
     path = _scenario(tmp_path, edit)
-    r, dt = sa("launch", str(path), "--out", str(tmp_path / "runs"))
+    r = sa_here(capsys, "launch", str(path), "--out", str(tmp_path / "runs"))
     line = one_clear_line(r)
-    assert r.returncode == 2 and dt < 10.0
+    assert r.returncode == 2
     assert line.startswith(f"error: {path}:") and where in line, line
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())  # nothing started
 
 
-def test_missing_scenario_and_yaml_syntax_error(private, tmp_path):
+def test_missing_scenario_and_yaml_syntax_error(private, tmp_path, capsys):
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: x\nknowledge: [1, 2\n")
     for spec, what in (
@@ -205,7 +225,7 @@ def test_missing_scenario_and_yaml_syntax_error(private, tmp_path):
         ("no_such_builtin", "no such file"),
         (str(broken), "not valid YAML"),
     ):
-        r, _ = sa("launch", spec, "--out", str(tmp_path / "runs"))
+        r = sa_here(capsys, "launch", spec, "--out", str(tmp_path / "runs"))
         assert r.returncode == 2 and what in one_clear_line(r)
 
 
@@ -218,24 +238,25 @@ def test_missing_scenario_and_yaml_syntax_error(private, tmp_path):
         (["--time-scale", "0"], "--time-scale"),
     ],
 )
-def test_bad_launch_arguments(private, tmp_path, args, what):
-    r, dt = sa("launch", *args, "--out", str(tmp_path / "runs"))
-    assert r.returncode == 2 and dt < 10.0
+def test_bad_launch_arguments(private, tmp_path, capsys, args, what):
+    r = sa_here(capsys, "launch", *args, "--out", str(tmp_path / "runs"))
+    assert r.returncode == 2
     line = [x for x in r.stderr.splitlines() if x.startswith("shared-attention launch: error:")]
     assert line and what in line[0] and "Traceback" not in r.stderr
 
 
-def test_out_on_a_read_only_place(private, tmp_path):
+def test_out_on_a_read_only_place(private, tmp_path, capsys):
     ro = tmp_path / "ro"
     ro.mkdir()
-    r, dt = sa("launch", "--out", "/proc/sa-runs")
-    assert r.returncode == 2 and dt < 10.0 and "--out /proc/sa-runs" in one_clear_line(r)
+    r = sa_here(capsys, "launch", "--out", "/proc/sa-runs")
+    assert r.returncode == 2 and "--out /proc/sa-runs" in one_clear_line(r)
     if os.getuid() != 0:  # root writes anywhere but /proc
         ro.chmod(0o500)
-        r, _ = sa("launch", "--out", str(ro))
+        r = sa_here(capsys, "launch", "--out", str(ro))
         assert r.returncode == 2 and "not a writable directory" in one_clear_line(r)
 
 
+@system
 def test_a_component_failing_at_setup_is_not_restarted(private, tmp_path):
     """A component that exits with a configuration error fails the start at once, with the reason
     from its log, and is started once (no restart loop)."""
@@ -258,6 +279,7 @@ def test_a_component_failing_at_setup_is_not_restarted(private, tmp_path):
     assert events.count("config_error") == 1 and "restart" not in events
 
 
+@system
 def test_a_restart_loop_is_reported_once_with_the_reason_from_the_log(private, tmp_path):
     lc = Launch(
         ["echo"],
@@ -279,6 +301,7 @@ def test_a_restart_loop_is_reported_once_with_the_reason_from_the_log(private, t
     assert next(x for x in events if x["event"] == "gave_up")["reason"].endswith("the gripper is on fire")
 
 
+@system
 def test_ctrl_c_while_starting_acts_within_3_s(private, tmp_path):
     """SIGINT while the components are still importing: the launcher stops within 3 s."""
     p = subprocess.Popen(
@@ -302,6 +325,7 @@ def test_ctrl_c_while_starting_acts_within_3_s(private, tmp_path):
             p.wait(10)
 
 
+@system
 def test_a_component_with_a_bad_zenoh_config_exits_2_in_one_line(private, tmp_path):
     bad = tmp_path / "bad.json5"
     bad.write_text("{ mode: ")
