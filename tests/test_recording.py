@@ -216,16 +216,11 @@ def test_merge_recovers_the_recording_of_a_launcher_killed_with_kill9(tmp_path: 
     assert time.monotonic() - t0 - 2 * start_s < 25.0
 
 
-@pytest.mark.system
-def test_merge_of_a_directory_without_a_recording_says_so(tmp_path: Path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "shared_attention.cli", "merge", str(tmp_path)],
-        env=dict(os.environ, PYTHONPATH=str(ROOT)),
-        cwd=ROOT,
-        capture_output=True,
-        timeout=30,
-    )
-    assert proc.returncode == 1 and b"no recording" in proc.stderr
+def test_merge_of_a_directory_without_a_recording_says_so(tmp_path: Path, capsys):
+    from shared_attention.cli import main
+
+    assert main(["merge", str(tmp_path)]) == 1  # in this process: the unit guard fails it if it starts one
+    assert "no recording" in capsys.readouterr().err
 
 
 def _probe_pids(run_dir: Path) -> list[int]:
