@@ -71,9 +71,11 @@ def test_random_scene_loads_and_its_truth_follows_the_rule(seed, n):
 
 def test_random_scenes_include_occlusions():
     hidden = 0
-    for seed in range(4):
+    for seed in range(4):  # one of the first four seeds' scenes at least
         sc = parse_scenario(random_scenario(seed, 8))
         hidden += sum(1 for g in sc.world.gazes if g.expect not in (None, g.target))
+        if hidden:
+            break
     assert hidden >= 1
 
 
