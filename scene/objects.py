@@ -8,12 +8,17 @@ tag, origin at the tag's centre; ``size_m`` is the edge of the black square.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 from shared_attention.scene.transforms import make_T
 
+if TYPE_CHECKING:  # imported where a mesh is built: ~46 MB that the components without meshes never load
+    import trimesh
+
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
+#: the sections of a cylinder part's mesh
+CYLINDER_SECTIONS = 32
 
 
 @dataclass(frozen=True)
@@ -24,11 +29,31 @@ class Part:
     size_m: np.ndarray
     T_object_part: np.ndarray = field(default_factory=lambda: np.eye(4))
 
+    def vertices(self) -> np.ndarray:
+        """(n, 3) float: the vertices of ``mesh()`` in the object's frame, without building it: a
+        box's corners; a cylinder's rims at ``CYLINDER_SECTIONS`` angles and its caps' centres."""
+        if self.shape == "box":
+            half = np.asarray(self.size_m, dtype=float) / 2.0
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+            local = signs * half
+        elif self.shape == "cylinder":
+            r, h = self.size_m[0] / 2.0, self.size_m[2] / 2.0
+            a = 2.0 * np.pi * np.arange(CYLINDER_SECTIONS) / CYLINDER_SECTIONS
+            rim = np.column_stack([r * np.cos(a), r * np.sin(a)])
+            local = np.vstack([np.column_stack([rim, np.full(len(a), z)]) for z in (-h, h)] + [[0, 0, -h], [0, 0, h]])
+        else:
+            raise ValueError(f"unknown part shape {self.shape!r} (box, cylinder)")
+        T = np.asarray(self.T_object_part, dtype=float)
+        return local @ T[:3, :3].T + T[:3, 3]
+
     def mesh(self) -> trimesh.Trimesh:
+        import trimesh
+
         if self.shape == "box":
             m = trimesh.creation.box(extents=self.size_m)
         elif self.shape == "cylinder":
-            m = trimesh.creation.cylinder(radius=self.size_m[0] / 2.0, height=self.size_m[2], sections=32)
+            r, h = self.size_m[0] / 2.0, self.size_m[2]
+            m = trimesh.creation.cylinder(radius=r, height=h, sections=CYLINDER_SECTIONS)
         else:
             raise ValueError(f"unknown shape {self.shape!r}")
         m.apply_transform(self.T_object_part)
@@ -56,9 +81,14 @@ class ObjectModel:
 
     @property
     def extents_m(self) -> np.ndarray:
-        return self.mesh().bounding_box.extents
+        """(3,) float: the edges of the axis-aligned box around every part's mesh vertices, from
+        the vertices alone (``Part.vertices``), as the mesh's bounding box gives them."""
+        v = np.vstack([p.vertices() for p in self.parts])
+        return v.max(axis=0) - v.min(axis=0)
 
     def mesh(self) -> trimesh.Trimesh:
+        import trimesh
+
         meshes = [p.mesh() for p in self.parts]
         return meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
 
@@ -105,6 +135,8 @@ class Obstacle:
     colour: tuple[float, float, float]
 
     def mesh(self) -> trimesh.Trimesh:
+        import trimesh
+
         meshes = [p.mesh() for p in self.parts]
         m = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
         m.apply_transform(self.T_world_obstacle)
