@@ -10,9 +10,11 @@ the Zenoh configuration: one line in the log, and the launcher does not restart 
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import logging
 import os
+import select
 import sys
 from pathlib import Path
 
@@ -101,12 +103,25 @@ def wait_for_go(stdin=None):
 SPARE = "spare"
 
 
+def go_waiting(stdin) -> bool:
+    """Whether a line waits on ``stdin`` (False for a stream that cannot be polled)."""
+    try:
+        return bool(select.select([stdin], [], [], 0)[0])
+    except (TypeError, ValueError, OSError, io.UnsupportedOperation):
+        return False
+
+
 def serve_spare(specs: list[str], stdin=None) -> int:
     """The launch's warm spare: import every component of ``specs`` and do their costly loads
     (``preload``), then wait for ``go {"argv": [NAME, options...], "log": FILE}`` and become that
     component, its output appended to ``FILE``. One spare serves every component of a launch:
-    the common libraries are loaded once, not once per component."""
+    the common libraries are loaded once, not once per component. A ``go`` that comes while it
+    still loads stops the loading there: the component loads what it lacks itself, as a cold
+    start would, with what was loaded already."""
+    stdin = stdin or sys.stdin
     for spec in specs:
+        if go_waiting(stdin):
+            break
         cls = shell_class(spec) if spec in COMPONENTS else shell_class(spec, {spec: spec})
         cls.check_code()
         cls.preload()

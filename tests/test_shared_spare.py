@@ -75,3 +75,17 @@ def test_the_spare_is_started_by_its_own_first_argument():
     assert run.wait_for_go(io.StringIO('go {"argv": ["geo"], "log": "x"}\n')) == {"argv": ["geo"], "log": "x"}
     assert run.wait_for_go(io.StringIO("go\n")) == []
     assert run.wait_for_go(io.StringIO("")) is None
+
+
+def test_a_go_during_the_loading_stops_it_there():
+    import os
+
+    r, w = os.pipe()
+    with os.fdopen(r) as reader, os.fdopen(w, "w") as writer:
+        assert not run.go_waiting(reader)
+        writer.write("\n")  # a line that is no 'go': the spare then ends
+        writer.flush()
+        assert run.go_waiting(reader)
+        # nothing is loaded once a line waits: a spec that cannot load is never tried
+        assert run.serve_spare(["no.such.module:Nothing"], stdin=reader) == 0
+    assert not run.go_waiting(io.StringIO("go\n"))  # a stream that cannot be polled: load on
