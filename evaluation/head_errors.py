@@ -116,15 +116,19 @@ def histogram(values: np.ndarray, bin_width: float, top: float) -> list[int]:
 
 def pooled_quantile(hists: list[list[int]], q: float, bin_width: float) -> float | None:
     """The ``q`` quantile (0..1) of the values behind several ``histogram``s together, to one bin:
-    the centre of the bin that holds it; None without values."""
+    interpolated within the bin that holds it (its values taken as spread evenly); None without
+    values."""
     n = max((len(h) for h in hists), default=0)
     total = np.zeros(n, dtype=np.int64)
     for h in hists:
         total[: len(h)] += np.asarray(h, dtype=np.int64)
     if not total.sum():
         return None
-    k = int(np.searchsorted(np.cumsum(total), q * total.sum(), side="left"))
-    return (k + 0.5) * bin_width
+    cum = np.cumsum(total)
+    target = q * cum[-1]
+    k = int(np.searchsorted(cum, target, side="left"))
+    before = cum[k - 1] if k else 0
+    return float((k + (target - before) / total[k]) * bin_width)
 
 
 def pooled(rows: list[dict]) -> dict:

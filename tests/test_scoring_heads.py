@@ -186,6 +186,8 @@ def test_pooled_rows_are_the_poses_of_all_runs_not_a_median_of_medians():
     many_good = {"head_err_hist_deg": histogram(np.full(90, 1.0), 0.1, 45.0), "head_pos_err_hist_mm": [0, 0, 90]}
     p = pooled([few_bad, many_good, {"scenario": "no poses"}])
     assert p["person_runs"] == 2 and p["head_poses_scored"] == 100
-    assert p["head_err_median_deg"] == pytest.approx(1.05) and p["head_err_p95_deg"] == pytest.approx(9.05)
-    assert p["head_pos_err_median_m"] == pytest.approx(0.0025)
+    assert p["head_err_median_deg"] == pytest.approx(1.0 + 0.1 * 50 / 90) and p["head_err_p95_deg"] == pytest.approx(
+        9.05
+    )
+    assert p["head_pos_err_median_m"] == pytest.approx((2.0 + 40 / 90) / 1000.0)
     assert pooled([{"scenario": "no poses"}]) == {}
