@@ -1,10 +1,11 @@
 """A component the launcher restarts under ``--robot ros2`` comes back with the same arguments and
-wiring: the argv of a cold restart and the 'go' of a promoted warm spare, parsed as run.py parses
-them (no processes)."""
+wiring: the argv of a cold restart and the 'go' the launcher gives a promoted warm spare, parsed
+as run.py parses them (no processes)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 
 import pytest
 from shared_attention.runtime.launcher import Launch
@@ -30,33 +31,51 @@ def ros2_launch(tmp_path, *more: str) -> Launch:
     return Launch(names.split(","), tmp_path, extra_args=extra, router="tcp/127.0.0.1:1")
 
 
-def restart_args(launch: Launch, name: str, spare_argc: int) -> tuple[argparse.Namespace, argparse.Namespace]:
-    """What a cold restart and a promoted spare (started when argv had ``spare_argc`` items) parse."""
+class FakeSpare:
+    """A warm spare that is alive and records the 'go' line it is given."""
+
+    def __init__(self):
+        self.lines: list[bytes] = []
+        self.pid = 0
+        self.stdin = self
+
+    def poll(self):
+        return None
+
+    def write(self, data: bytes) -> None:
+        self.lines.append(data)
+
+    def flush(self) -> None:
+        pass
+
+
+def restart_args(launch: Launch, name: str) -> tuple[argparse.Namespace, argparse.Namespace]:
+    """What a cold restart (the child's argv) and a promoted warm spare (its 'go') parse."""
     argv = launch.children[name].argv
-    tail = argv[argv.index(name) + 1 :]  # after "-m shared_attention.runtime.run NAME"
-    p = component_parser(name)
-    cold = p.parse_args(tail)
-    spare_tail = [*argv[:spare_argc], "--standby"][argv.index(name) + 1 :]
-    warm = p.parse_args([a for a in spare_tail if a != "--standby"] + argv[spare_argc:])
-    return cold, warm
+    cold = component_parser(name).parse_args(argv[argv.index(name) + 1 :])
+    spare = FakeSpare()
+    launch.spare, launch._may_renice = spare, False
+    assert launch._promote_spare(launch.children[name])
+    go = json.loads(spare.lines[-1].decode().removeprefix("go "))
+    assert go["argv"][0] == name
+    return cold, component_parser(name).parse_args(go["argv"][1:])
 
 
 @pytest.mark.parametrize("name", ["viman", "head_ctrl"])
 def test_a_restarted_robot_facing_component_keeps_its_ros2_arguments(tmp_path, name):
     launch = ros2_launch(tmp_path, "--ros-joints", "head_1_joint,head_2_joint", "--ros-domain", "4")
-    spare_argc = len(launch.children[name].argv)  # the spare starts once every component is alive
-    for args in restart_args(launch, name, spare_argc):
+    for args in restart_args(launch, name):
         assert args.robot == "ros2" and args.ros_joints == "head_1_joint,head_2_joint" and args.ros_domain == 4
 
 
-def test_a_rewiring_after_the_spare_started_reaches_both_restarts(tmp_path):
+def test_a_rewiring_after_the_start_reaches_both_restarts(tmp_path):
     launch = ros2_launch(tmp_path, "--components", "viman,head_ctrl,geo,attention_behaviour")
-    spare_argc = len(launch.children["geo"].argv)
+    before = len(launch.children["geo"].argv)
     argv = launch.rewire("geo", "joint_state", "head_ctrl/joint_state")
-    assert argv[spare_argc:] == ["--connect", "joint_state=head_ctrl/joint_state"]  # the spare's 'go'
-    for args in restart_args(launch, "geo", spare_argc):
+    assert argv[before:] == ["--connect", "joint_state=head_ctrl/joint_state"]
+    for args in restart_args(launch, "geo"):
         assert args.connect == [("joint_state", "head_ctrl/joint_state")]
-    cold, _ = restart_args(launch, "attention_behaviour", len(launch.children["attention_behaviour"].argv))
+    cold, _ = restart_args(launch, "attention_behaviour")
     assert cold.connect == []  # the others as launched
 
 
