@@ -611,8 +611,9 @@ def value_range(rows: Sequence[dict], key: str, fmt: str) -> str | None:
 
 
 def headline(job: Job, rows: Sequence[dict]) -> str:
-    """The job's headline figures over its rows with a goal (all rows when none has one)."""
-    judged = [r for r in rows if r.get("goal")] or list(rows)
+    """The job's headline figures over its rows with a verdict (else those with a goal, else all
+    rows): a figure reported without a verdict, as a short soak's memory slope, stays out of it."""
+    judged = [r for r in rows if r.get("meets_goal") is not None] or [r for r in rows if r.get("goal")] or list(rows)
     parts = [c.head.format(v) for c in job.headline if (v := value_range(judged, c.key, c.fmt)) is not None]
     return "; ".join(parts) or "-"
 

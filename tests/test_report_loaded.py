@@ -75,3 +75,16 @@ def test_a_short_soak_gives_its_slope_no_verdict():
     assert slope_judged(long) and failures(long)[0].startswith("geo: memory grows")
     rows = report.soak_rows({**short, "windows": []})
     assert rows[0]["meets_goal"] is None and "no verdict" in rows[0]["goal"]
+
+
+def test_the_summary_leaves_an_unjudged_slope_out_of_the_soak_s_headline():
+    soak = next(j for j in report.JOBS if j.name == "soak")
+    data = {
+        "duration_s": 60.0,
+        "components": {"geo": {"slope_mb_h": 337.0}},
+        "disk_mb_s": 0.1,
+        "restarts": 0,
+        "windows": [{"window": 0, "from_s": 0.0, "to_s": 20.0, "latency_p95_ms": 12.3}],
+    }
+    line = report.headline(soak, report.soak_rows(data))
+    assert "12.3" in line and "337" not in line and "memory slope" not in line
