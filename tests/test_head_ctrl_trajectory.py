@@ -147,3 +147,15 @@ def test_the_closed_form_stoppable_speed_is_the_searched_one_and_never_over_the_
             v = _stoppable(float(room), a, dt)
             assert braking_distance(v, a, dt) <= room
             assert abs(v - _stoppable_by_bisection(float(room), a, dt)) <= 1e-9 * max(1.0, v)
+
+
+def test_a_move_braking_near_the_edge_stops_inside_the_range_and_turns_back() -> None:
+    # a move towards 0.766 rad, 0.045 rad short of the tilt's edge, re-planned 62.5 % of the way
+    # to go back to 0: the smooth stop would overrun the edge; braking as the neck already does fits
+    first = plan_move(0.0, np.zeros(2), np.zeros(2), np.zeros(2), np.array([0.0, 0.765625]), B)
+    t = 0.625 * first.duration_s
+    p, v, a = first.state(t)
+    second = plan_move(t, p, v, a, np.zeros(2), B)
+    assert len(second.segments) == 2
+    within(second)
+    assert np.allclose(second.state(t + second.duration_s)[0], np.zeros(2))

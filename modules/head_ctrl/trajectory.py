@@ -221,6 +221,32 @@ def _stop_then_go(t_s, p0, v0, goal, bounds) -> Plan | None:
     return Plan([stop, go], goal)
 
 
+#: where ``_brake_in_range`` tries to stop: these shares of the way from the position to the range's
+#: edge ahead of each joint's velocity
+BRAKE_SHARES = (0.25, 0.5, 0.75, 0.9, 0.97, 1.0)
+
+
+def _brake_in_range(t_s, p0, v0, a0, goal, bounds) -> Plan | None:
+    """Brake with one quintic from the state as it is (a neck already decelerating keeps doing so)
+    to rest short of the range's edge ahead, then a rest-to-rest move to the goal: the state a
+    move near the edge leaves when a new goal lies behind, where the smooth stop of
+    ``_stop_then_go`` (which drops the deceleration) would overrun the edge. None when no stop fits."""
+    edge = np.array([b.hi_rad if v > 0 else b.lo_rad for v, b in zip(v0, bounds, strict=True)])
+    for share in BRAKE_SHARES:
+        p_stop = p0 + share * (edge - p0)
+        brake = _direct(t_s, p0, v0, a0, p_stop, bounds, T_MIN_S, T_MAX_S)
+        if brake is None:
+            continue
+        stop = brake.segments[0]
+        if np.all(np.abs(goal - p_stop) < 1e-12):
+            return Plan([stop], p_stop)
+        T_go = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p_stop, bounds, strict=True))
+        go_t0 = t_s + stop.duration_s
+        go = Segment(go_t0, T_go, [quintic(p, 0.0, 0.0, g, T_go) for p, g in zip(p_stop, goal, strict=True)])
+        return Plan([stop, go], goal)
+    return None
+
+
 def plan_move(
     t_s: float, p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, bounds: list[JointBounds]
 ) -> Plan:
@@ -228,7 +254,8 @@ def plan_move(
 
     Candidates: one quintic from the state as it is; one from the state without its
     acceleration (a step in acceleration, still within the limits); a smooth stop followed by a
-    rest-to-rest move (for reversals at speed, where one quintic would overshoot the range). The
+    rest-to-rest move (for reversals at speed, where one quintic would overshoot the range); last,
+    a braking quintic that keeps the deceleration, then a rest-to-rest move (``_brake_in_range``). The
     goal is clamped into each joint's range first. ValueError when none fits (the state cannot
     stop inside the range at all).
     """
@@ -245,4 +272,7 @@ def plan_move(
             return plan
     if fallback is not None:
         return fallback
+    braked = _brake_in_range(t_s, p0, v0, a0, goal, bounds)
+    if braked is not None:
+        return braked
     raise ValueError(f"no feasible move from {p0.tolist()} (v {v0.tolist()}) to {goal.tolist()}")
