@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 from shared_attention.evaluation.plots import LATENCY_BUDGET_MS
-from shared_attention.evaluation.thresholds import LATENCY_GOAL
 
 #: a span narrower than this share of the timeline carries no text label (its colour says it)
 LABEL_MIN_SHARE = 0.04
@@ -74,9 +73,6 @@ def latency_plot(rows: Sequence[dict], out: Path) -> Path:
             lw=1.4,
             label=f"{r.get('scenario')} seed {r.get('seed', 0)}: median {p50:.1f}, p95 {p95:.1f} ms ({lat.size})",
         )
-    goal = LATENCY_GOAL
-    ax.axvline(goal.median_ms, color="green", ls="--", lw=1.0, label=f"goal: median {goal.median_ms:g} ms")
-    ax.axvline(goal.p95_ms, color="orange", ls="--", lw=1.0, label=f"goal: p95 {goal.p95_ms:g} ms")
     ax.axvline(LATENCY_BUDGET_MS, color="red", ls=":", lw=1.2, label=f"pass threshold {LATENCY_BUDGET_MS:g} ms")
     ax.set_xlabel("latency ms (marker frame -> head target)")
     ax.set_ylabel("share of head targets")

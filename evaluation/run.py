@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 from shared_attention.evaluation.thresholds import (
     BUILTIN_SCENARIOS,
-    LATENCY_GOAL,
     RANDOM,
+    RUN_GOAL,
     failures,
     is_random,
     thresholds_for,
@@ -185,10 +185,11 @@ def judge(rows: list[dict]) -> list[dict]:
     pooled: list[dict] = []
     for r in rows:
         random = is_random(r.get("scenario", ""))
+        th = thresholds_for(r.get("scenario", ""), r.get("persons_from", "mocap"))
         r["failures"] = (
             ([r["error"]] if r.get("error") else [])
             + (["interrupted"] if r.get("interrupted") else [])
-            + failures(r, thresholds_for(r.get("scenario", "")), check_phases=not random)
+            + failures(r, th, check_phases=not random)
         )
         for q in r.get("requests", []):
             if not q.get("ok"):
@@ -196,8 +197,8 @@ def judge(rows: list[dict]) -> list[dict]:
         if r.get("phase_accuracy") is not None and r.get("phases", 0) == 0:
             r["failures"].append("no phase could be judged")
         r["passed"] = not r["failures"]
-        r["goal"] = LATENCY_GOAL.text()
-        r["meets_goal"] = LATENCY_GOAL.met(r.get("latency_median_ms"), r.get("latency_p95_ms"))
+        r["goal"] = RUN_GOAL
+        r["meets_goal"] = r["passed"]
     rnd = [r for r in rows if is_random(r.get("scenario", ""))]
     if rnd:
         n = sum(r.get("phases", 0) for r in rnd)
@@ -252,7 +253,7 @@ def format_table(rows: list[dict]) -> str:
     head = (
         f"{'scenario':<28}{'seed':>5}{'person':>8}{'phases':>7}"
         + "".join(f"{h:>12}" for _, h, _ in COLUMNS)
-        + f"{'lat goal':>9}{'joint':>7}{'gazing':>7}  result"
+        + f"{'joint':>7}{'gazing':>7}  result"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -262,11 +263,9 @@ def format_table(rows: list[dict]) -> str:
         joint = f"{it['joint_attention_found']}/{it['joint_attention_due']}" if it else "-"
         gazing = f"{it['people_gazing_found']}/{it['people_gazing_due']}" if it else "-"
         verdict = "pass" if r.get("passed") else "FAIL: " + "; ".join(r.get("failures", []))
-        met = LATENCY_GOAL.met(r.get("latency_median_ms"), r.get("latency_p95_ms"))
-        goal = "-" if met is None else ("yes" if met else "NO")
         lines.append(
             f"{r.get('scenario', '?'):<28}{seed:>5}{r.get('person', '') or '':>8}{r.get('phases', 0):>7}{cells}"
-            f"{goal:>9}{joint:>7}{gazing:>7}  {verdict}"
+            f"{joint:>7}{gazing:>7}  {verdict}"
         )
     return "\n".join(lines)
 
@@ -548,6 +547,7 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
         for row in new:
             row.setdefault("scenario", scenario)
             row["spec"] = scenario
+            row["persons_from"] = args.persons_from
         rows += new
         if not args.quiet:
             judge(new)
@@ -555,10 +555,6 @@ def eval_main(args: argparse.Namespace, p: argparse.ArgumentParser, out: JsonOut
         out.write(rows, partial=True)  # after every run: an interrupted evaluation keeps what it measured
     pooled = judge(rows)
     print(format_table(rows + pooled))
-    print(
-        f"[eval] lat goal: the latency from a marker frame to the head target it yields is meant to stay within "
-        f"{LATENCY_GOAL.text()}; met or not is shown, it is no pass criterion"
-    )
     for line in starved_truth_notes(rows):
         print(line)
     if any(r.get("head_err_by_yaw_deg") for r in rows):

@@ -3,12 +3,13 @@
 The four paper scenarios must get every phase right; random scenes are judged on the share of
 phases right over all their seeds together (one hard random layout must not hide in a mean of
 ones). Reaction time is bounded by GEO's dwell time plus one second; end-to-end latency (marker
-frame to the head target it causes) by the design budget.
+frame to the head target it causes) by the design budget, or, with the persons from the robot's
+cameras, by three camera frame periods. A run's goal is that it passes: latency is reported beside it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 PAPER_SCENARIOS: tuple[str, ...] = ("face_to_face", "occluded_cup", "laptop", "hand_occlusion")
 TRUTH_SCENARIOS: tuple[str, ...] = ("tie_break", "occluder_leaves", "moving_hand", "bare_table")  # judged on the truth
@@ -30,32 +31,25 @@ PAPER = EvalThresholds(min_phase_accuracy=1.0, min_expect_agreement=1.0, max_spu
 RANDOM = EvalThresholds(min_phase_accuracy=0.98)  # >= 98 % of the pooled phases
 
 
-@dataclass(frozen=True)
-class LatencyGoal:
-    """The budget for the loop (marker frame -> head target), printed beside the latency:
-    a goal, not a pass criterion (``EvalThresholds.max_latency_p95_ms`` is that)."""
+#: the goal of every eval run: latency and the rest are reported beside it
+RUN_GOAL = "passes its scene's thresholds"
 
-    median_ms: float = 6.0
-    p95_ms: float = 10.0
-
-    def text(self) -> str:
-        return f"median <= {self.median_ms:g} ms, p95 <= {self.p95_ms:g} ms"
-
-    def met(self, median_ms: float | None, p95_ms: float | None) -> bool | None:
-        if median_ms is None or p95_ms is None:
-            return None
-        return median_ms <= self.median_ms and p95_ms <= self.p95_ms
-
-
-LATENCY_GOAL = LatencyGoal()
+#: the latency limit of a run whose persons come from the robot's cameras (``--persons-from camera``):
+#: its latency runs from the image's exposure through the face model on every camera that sees a
+#: person, a few tens of ms per face on a 2-core machine; three frame periods of the 15 Hz cameras
+CAMERA_LATENCY_P95_MS = 200.0
 
 
 def is_random(scenario: str) -> bool:
     return scenario.startswith("random")
 
 
-def thresholds_for(scenario: str) -> EvalThresholds:
-    return RANDOM if is_random(scenario) else PAPER
+def thresholds_for(scenario: str, persons_from: str = "mocap") -> EvalThresholds:
+    """The thresholds of a run of ``scenario`` with its persons from ``persons_from``."""
+    th = RANDOM if is_random(scenario) else PAPER
+    if persons_from == "camera":
+        th = replace(th, max_latency_p95_ms=CAMERA_LATENCY_P95_MS)
+    return th
 
 
 def failures(row: dict, th: EvalThresholds, check_phases: bool = True) -> list[str]:

@@ -279,20 +279,21 @@ def test_random_scenes_are_judged_pooled():
     assert "FAIL: pooled phase_accuracy" in format_table(rows + pooled)
 
 
-def test_rows_carry_the_latency_goal_beside_the_verdict():
-    """The loop budget (median <= 6 ms, p95 <= 10 ms) goes with every row, JSON and table,
-    and never decides the verdict."""
+def test_a_rows_goal_is_its_verdict_and_the_camera_source_has_its_own_latency_limit():
+    """A run's goal is that it passes (latency is reported beside it, never a goal of its own); a run
+    with the persons from the robot's cameras is held to three camera frame periods instead of 50 ms."""
     fast = {"scenario": "face_to_face", "seed": 0, "phases": 4, "phase_accuracy": 1.0, "frame_agreement": 1.0}
     rows = [
         dict(fast, latency_median_ms=5.5, latency_p95_ms=9.0, reaction_p95_s=0.5),
-        dict(fast, seed=1, latency_median_ms=8.0, latency_p95_ms=17.0, reaction_p95_s=0.5),
+        dict(fast, seed=1, latency_median_ms=30.0, latency_p95_ms=120.0, reaction_p95_s=0.5),
+        dict(fast, seed=2, latency_median_ms=30.0, latency_p95_ms=120.0, reaction_p95_s=0.5, persons_from="camera"),
+        dict(fast, seed=3, latency_median_ms=90.0, latency_p95_ms=250.0, reaction_p95_s=0.5, persons_from="camera"),
     ]
     judge(rows)
-    assert [r["meets_goal"] for r in rows] == [True, False]
-    assert rows[0]["goal"] == "median <= 6 ms, p95 <= 10 ms"
-    assert "lat goal" in format_table(rows).splitlines()[0]
-    cells = [line.split() for line in format_table(rows).splitlines()[2:]]
-    assert "yes" in cells[0] and "NO" in cells[1]
+    assert [r["meets_goal"] for r in rows] == [True, False, True, False]
+    assert [r["passed"] for r in rows] == [r["meets_goal"] for r in rows]
+    assert rows[1]["failures"] == ["latency_p95_ms 120 > 50"] and rows[3]["failures"] == ["latency_p95_ms 250 > 200"]
+    assert "lat goal" not in format_table(rows).splitlines()[0]
 
 
 def test_stage_latencies_split_the_marker_path():
