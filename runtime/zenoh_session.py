@@ -18,15 +18,6 @@ import zenoh
 from shared_attention.interfaces import keys, knobs
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
-#: Zenoh's own threads (RON, read by Zenoh from ``ZENOH_RUNTIME`` once, when a process first
-#: uses it): the acceptor, transmit, receive and network runtimes handed over to the application
-#: runtime, one worker thread. A sample then crosses no thread inside a process: on the 2-core
-#: machine the router's process (the launcher) went from 8.1 to 5.3 % of a core and from 2500
-#: to 1000 wake-ups a second, each component's wake-ups fell by a third (bench bill
-#: face_to_face). Blocking Zenoh calls from a callback stay safe: Zenoh blocks in place (Tokio
-#: moves the runtime to a fresh worker meanwhile). A ``ZENOH_RUNTIME`` of the user's wins.
-ZENOH_RUNTIME = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app))"
-os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)  # before any session; launched components inherit it
 
 
 def router_endpoint() -> str:

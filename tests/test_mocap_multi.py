@@ -91,7 +91,8 @@ def test_large_cloud_identification_is_bounded():
 
 def _two_person_yaml(tmp_path: Path, bob_markers: str) -> Path:
     text = (BUILTIN_DIR / "face_to_face.yaml").read_text()
-    head, tail = text.split("  objects:", 1)
+    after_persons = "  person_cameras:" if "  person_cameras:" in text else "  objects:"
+    head, tail = text.split(after_persons, 1)
     bob = f"""    - name: bob
       seat: {{position: [1.55, 0.5, 0.0], yaw_deg: 180}}
       head_in_seat_m: [0.0, 0.0, 1.20]
@@ -103,7 +104,7 @@ def _two_person_yaml(tmp_path: Path, bob_markers: str) -> Path:
         right_hand_m: [0.38, -0.18, 0.78]
 """
     path = tmp_path / "two.yaml"
-    path.write_text(head + bob + "  objects:" + tail)
+    path.write_text(head + bob + after_persons + tail)
     return path
 
 

@@ -67,7 +67,7 @@ def system(tmp_path_factory):
 
 
 def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = True) -> None:
-    """Joint states around ``stamp_ns`` (100 Hz, initial neck angles), then the stereo pair."""
+    """Joint states around ``stamp_ns`` (every 10 ms of stamps, initial neck angles), then the stereo pair."""
     w = sc.world
     if joints:
         for dt in range(-50, 60, 10):
@@ -78,6 +78,7 @@ def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = Tr
                 velocity_rad_s=[0.0, 0.0],
             )
             client.put_raw(JOINT_KEY, encode(js), source="sim")  # standing in for the simulator
+            time.sleep(0.02)  # at a stream's pace: the router passes the simulator's joint states at <= 55 Hz
         time.sleep(0.05)  # the joint states are queued before the image wakes the detect task
     client.put_raw(STEREO_KEY, encode(msgspec.structs.replace(msg, stamp_ns=stamp_ns)), source="sim")
 
