@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
+from shared_attention.runtime.lean_imports import refuse_imports
 from shared_attention.runtime.proc_stats import bill, sample_launch
 from shared_attention.runtime.session import add_recording_level_arguments
 
@@ -208,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="where the run directories go (default: a temporary one)")
     add_json_argument(ap, "one object per scenario (a list)")
     a = ap.parse_args(argv)
+    refuse_imports()  # this process launches the loop: no pandas (runtime/lean_imports.py)
     with JsonOut(a.json) as out:
         return _main(a, ap, out)
 

@@ -63,6 +63,7 @@ from shared_attention.interfaces.messages import (
     Pose,
     StereoImages,
 )
+from shared_attention.runtime.lean_imports import refuse_imports
 from shared_attention.runtime.registry import LAUNCH_ORDER
 from shared_attention.runtime.session import LiveSession, new_run_dir
 
@@ -864,6 +865,7 @@ def main(argv: list[str] | None = None) -> int:
         help="payloads a second of the flood, in all (default 0: as fast as one process can)",
     )
     a = p.parse_args(argv)
+    refuse_imports()  # this process launches the loop: no pandas (runtime/lean_imports.py)
     if any(Path(s).stem != "face_to_face" for s in a.scenarios):
         p.error(f"the fault schedule runs on face_to_face only, got {a.scenarios}")
     only = [x.strip() for x in a.only.split(",")] if a.only else None

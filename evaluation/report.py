@@ -250,6 +250,29 @@ LOADED_COLUMNS = (
     C("latency_p95_ms", "latency p95 ms", ".1f"),
     C("verdict", "thresholds"),
 )
+#: the scenes of the rows over ROS 2 and from the cameras
+ROS2_SCENES = ("face_to_face", "occluded_cup", "hand_occlusion", "two_people")
+CAMERA_SCENES = (
+    "face_to_face",
+    "occluded_cup",
+    "laptop",
+    "hand_occlusion",
+    "tie_break",
+    "occluder_leaves",
+    "two_people",
+    "three_people",
+)
+SOURCE_COLUMNS = (
+    C("case", "run"),
+    C("phase_accuracy", "phase acc", ".3f"),
+    C("frame_agreement", "frame agr", ".3f"),
+    C("head_err_median_deg", "head err med deg", ".1f"),
+    C("head_err_p95_deg", "head err p95 deg", ".1f"),
+    C("head_pos_err_median_m", "head pos err m", ".3f"),
+    C("latency_median_ms", "latency med ms", ".1f"),
+    C("latency_p95_ms", "latency p95 ms", ".1f"),
+    C("verdict", "thresholds"),
+)
 JOBS: tuple[Job, ...] = (
     Job(
         "eval",
@@ -311,6 +334,54 @@ JOBS: tuple[Job, ...] = (
                 "root gets) beside one busy process",
                 Load(1, at_loop=False),
                 (("SA_LOOP_NICENESS", "0"),),
+            ),
+        )
+    ),
+    *(
+        Job(
+            name,
+            area,
+            ("eval",),
+            (*scenes, *args),
+            (*scenes, *args),
+            SOURCE_COLUMNS,
+            timeout_s=1800.0,
+            quick_timeout_s=1800.0,
+            what=what,
+            rows=eval_rows,
+            headline=(C("phase_accuracy", "phase accuracy {}", ".3f"),),
+            full_only=True,
+        )
+        for name, area, scenes, args, what in (
+            (
+                "eval_ros2_ref",
+                "Whole loop, the simulator's own ports",
+                ROS2_SCENES,
+                (),
+                "the ROS 2 rows' scenes without --robot ros2, in the same sitting (their reference)",
+            ),
+            (
+                "eval_ros2",
+                "Whole loop over ROS 2",
+                ROS2_SCENES,
+                ("--robot", "ros2"),
+                "the loop on a ROS 2 robot (the simulator as one: images, /joint_states, JointTrajectory on "
+                "rmw_zenoh keys); the goal: each run passes, within 10 % of its reference",
+            ),
+            (
+                "eval_ros4hri",
+                "Persons from ROS4HRI",
+                ("face_to_face", "two_people"),
+                ("--robot", "ros2", "--persons-from", "ros4hri"),
+                "the persons from ROS4HRI faces (/humans/faces/tracked, face_<id> on /tf) instead of the cap",
+            ),
+            (
+                "eval_camera",
+                "Persons from the robot's cameras",
+                CAMERA_SCENES,
+                ("--persons-from", "camera"),
+                "no motion capture: the persons' heads from the faces in the robot's cameras (face_tracker); "
+                "the head errors against the true head",
             ),
         )
     ),

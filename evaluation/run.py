@@ -29,6 +29,7 @@ from shared_attention.evaluation.thresholds import (
 )
 from shared_attention.modules.geo.stage_times import STAGES as GEO_STAGES
 from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
+from shared_attention.runtime.lean_imports import refuse_imports
 from shared_attention.runtime.stop_signals import stop_on_signals
 
 #: the one-line summary (shared_attention/cli.py lists it)
@@ -488,6 +489,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--link-down-s", type=float, default=3.0, help="how long link_down takes the link down (s)")
     g.add_argument("--no-reference", action="store_true", help="skip the single-host run (no latency comparison then)")
     args = p.parse_args(argv)
+    refuse_imports()  # this process launches the loop: no pandas (runtime/lean_imports.py)
     with JsonOut(args.json) as out:
         if args.hosts == 2:
             if args.persons_from != "mocap":

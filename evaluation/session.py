@@ -30,6 +30,7 @@ from shared_attention.evaluation.run_series import run_series
 from shared_attention.evaluation.scoring import score
 from shared_attention.evaluation.scoring_record import save_record
 from shared_attention.runtime.launcher import LaunchCancelled, LaunchError
+from shared_attention.runtime.lean_imports import refuse_imports
 from shared_attention.runtime.proc_stats import bill, sample_launch
 from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, recover_runs
 from shared_attention.runtime.registry import LAUNCH_ORDER
@@ -354,4 +355,6 @@ def main(argv: list[str] | None = None) -> int:
 
     p = CommandParser(prog="shared-attention launch", description=SUMMARY)
     add_launch_arguments(p)
-    return run_session(p.parse_args(argv if argv is not None else sys.argv[1:]))
+    args = p.parse_args(argv if argv is not None else sys.argv[1:])
+    refuse_imports()  # this process launches the loop: no pandas (runtime/lean_imports.py)
+    return run_session(args)

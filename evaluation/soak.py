@@ -32,6 +32,7 @@ import yaml
 from shared_attention.evaluation.latency import stage_latencies_ms
 from shared_attention.evaluation.monitor import Monitor
 from shared_attention.evaluation.scoring import score
+from shared_attention.runtime.lean_imports import refuse_imports
 from shared_attention.runtime.proc_stats import bill, sample_launch
 from shared_attention.runtime.recording import DEFAULT_SEGMENT_S, recording_bytes
 from shared_attention.runtime.session import LiveSession, add_recording_level_arguments, new_run_dir, recording_args
@@ -470,6 +471,7 @@ def main(argv: list[str] | None = None) -> int:
     add_json_argument(p, "the report (windows, slopes, failures)")
     p.add_argument("--quiet", action="store_true", help="no progress lines, only the report")
     a = p.parse_args(argv)
+    refuse_imports()  # this process launches the loop: no pandas (runtime/lean_imports.py)
     with JsonOut(a.json) as out:
         return _soak_main(a, p, out)
 

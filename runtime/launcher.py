@@ -37,7 +37,6 @@ from shared_attention.interfaces import keys
 from shared_attention.runtime.clock import Clock, clock_test_offset_ns
 from shared_attention.runtime.config_error import EXIT_CONFIG
 from shared_attention.runtime.disk_guard import CHECK_S, DiskGuard
-from shared_attention.runtime.lean_imports import refuse_imports
 from shared_attention.runtime.live_launches import new_router_endpoint, register, unregister
 from shared_attention.runtime.priority import (
     SPARE_NICENESS,
@@ -241,7 +240,6 @@ class Launch:
     # --- life cycle ---------------------------------------------------------------------------
 
     def start(self, timeout_s: float = 30.0) -> None:
-        refuse_imports()  # the blueprint's arrays would load pandas (runtime/lean_imports.py)
         before = threads()
         if self.deployment is None:
             self.session = zenoh.open(router_config(self.router))
