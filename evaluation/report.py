@@ -466,13 +466,15 @@ JOBS: tuple[Job, ...] = (
         (),
         ("--duration", "2"),
         (
+            C("case", "case"),
+            C("settle_2px_s", "settled within 2 px s", ".2f"),
             C("ticks", "ticks"),
             C("mean_period_ms", "mean period ms", ".3f"),
             C("p99_dev_ms", "p99 |dev| ms", ".3f"),
             C("overruns", "overruns"),
             C("tick_p99_ms", "tick p99 ms", ".3f"),
         ),
-        what="the 100 Hz control loop in real time",
+        what="the neck's moves (the time to settle within 2 px) and the 100 Hz control loop in real time",
         headline=(C("mean_period_ms", "period {} ms", ".3f"),),
     ),
     Job(
