@@ -366,7 +366,7 @@ JOBS: tuple[Job, ...] = (
                 ROS2_SCENES,
                 ("--robot", "ros2"),
                 "the loop on a ROS 2 robot (the simulator as one: images, /joint_states, JointTrajectory on "
-                "rmw_zenoh keys); the goal: each run passes, within 10 % of its reference",
+                "rmw_zenoh keys); the goal: each run passes; the table above is its reference, the same sitting",
             ),
             (
                 "eval_ros4hri",
