@@ -56,10 +56,13 @@ def sa_here(capsys, *args: str) -> subprocess.CompletedProcess:
     from shared_attention.cli import main
 
     capsys.readouterr()
+    finders = list(sys.meta_path)  # a launching command refuses pandas in its process: not in the suite's
     try:
         code = main(list(args))
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else 1
+    finally:
+        sys.meta_path[:] = finders
     out, err = capsys.readouterr()
     return subprocess.CompletedProcess(args, code or 0, out, err)
 

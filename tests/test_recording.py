@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 import rerun as rr
 from shared_attention.runtime.disk_guard import STOP_S, WARN_S, DiskGuard, verdict
@@ -278,9 +279,10 @@ def test_scalar_plots_go_out_as_columns_with_their_stamps(tmp_path: Path):
     assert rec.scalars.pending() == 0 and rec.scalars.sent == 80
     (f,) = merge_run(tmp_path)
     t = rr.chunk.RrdReader(str(f)).stream().collect().reader(index="time").to_arrow_table()
-    stamps = [v.value if hasattr(v, "value") else v for v in t.column("time").to_pylist()]
+    # the stamps as integers of ns: pyarrow's Python datetimes stop at microseconds (and need pandas for ns)
+    stamps = t.column("time").cast(pa.int64()).to_pylist()
     watch = t.column("/geo/alice/watch/cup:Scalars:scalars").to_pylist()
-    got = {int(np.datetime64(s, "ns").astype(np.int64)): w[0] for s, w in zip(stamps, watch, strict=True) if w}
+    got = {s: w[0] for s, w in zip(stamps, watch, strict=True) if w}
     assert got == {t0 + i * 33_333_333: pytest.approx(0.01 * i) for i in range(40)}
     off = ScalarColumns(enabled=False)
     off.add("x", 1, 1.0)
