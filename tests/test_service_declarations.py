@@ -259,6 +259,9 @@ def test_every_component_answers_with_its_declared_record(tmp_path):
         client = Client(lc.router)
         try:
             assert wait_until(lambda: _answers(client, "geo", "what_does_agent_see", {"agent": "alice"}), 30.0)
+            # GEO answers for an object once ViMan has seen it
+            cup = {"person": "alice", "object": "cup", "suggest": True}
+            assert wait_until(lambda: _answers(client, "geo", "visible_to", cup), 30.0), "GEO never saw the cup"
             for component, service, args in READS:
                 decl = ALL_COMPONENTS[component].service(service)
                 result = client.call(component, service, args, timeout_s=15.0)
