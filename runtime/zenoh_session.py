@@ -79,9 +79,14 @@ JOINT_STATE_DOWNSAMPLE_HZ = 55.0
 
 
 def downsampling_rules() -> list[dict]:
-    """The router's downsampling (Zenoh's ``downsampling`` configuration): egress puts only."""
-    key = keys.port_key("sim", "joint_state")
-    return [{"messages": ["put"], "flows": ["egress"], "rules": [{"key_expr": key, "freq": JOINT_STATE_DOWNSAMPLE_HZ}]}]
+    """The router's downsampling (Zenoh's ``downsampling`` configuration): egress puts only. The
+    neck's joint states, from the simulator, or from head_ctrl where it relays a robot's
+    ``/joint_states`` (``--robot ros2``)."""
+    rules = [
+        {"key_expr": keys.port_key(source, "joint_state"), "freq": JOINT_STATE_DOWNSAMPLE_HZ}
+        for source in ("sim", "head_ctrl")
+    ]
+    return [{"messages": ["put"], "flows": ["egress"], "rules": rules}]
 
 
 def router_config(endpoint: str | None = None, config_file: str | None = None) -> zenoh.Config:
