@@ -9,10 +9,12 @@ from shared_attention.runtime.client import Client
 from shared_attention.runtime.launcher import Launch
 
 
-def launched_component(name: str, run_dir: Path) -> Iterator[tuple[Launch, Client]]:
-    """Launch ``name`` alone with its rerun recording; after the tests: every process reaped, no
-    traceback nor failed rerun logging in its log, and a session recording with content."""
-    lc = Launch([name], run_dir, record_rrd=True, quiet=True)
+def launched_component(
+    name: str, run_dir: Path, extra_args: list[str] | None = None
+) -> Iterator[tuple[Launch, Client]]:
+    """Launch ``name`` alone (with ``extra_args``) and its rerun recording; after the tests: every
+    process reaped, no traceback nor failed rerun logging in its log, and a session recording with content."""
+    lc = Launch([name], run_dir, record_rrd=True, quiet=True, extra_args={name: list(extra_args or [])})
     try:
         lc.start(timeout_s=40)
         client = Client(lc.router)

@@ -23,7 +23,10 @@ from tests.waiting import wait_until
 pytestmark = pytest.mark.timeout(120)
 
 STEREO_KEY = keys.port_key(*VIMAN.input("stereo").default_source.split("/"))
-JOINT_KEY = keys.port_key(*VIMAN.input("joint_state").default_source.split("/"))
+#: the test's own joint states: the router passes the simulator's at <= 55 Hz, and a burst of them
+#: from one put after another would lose all but the first
+JOINT_SOURCE = "viman_test/joint_state"
+JOINT_KEY = keys.port_key(*JOINT_SOURCE.split("/"))
 MS = 1_000_000
 
 
@@ -63,7 +66,9 @@ def pair():
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
-    yield from launched_component("viman", tmp_path_factory.mktemp("viman_run"))
+    yield from launched_component(
+        "viman", tmp_path_factory.mktemp("viman_run"), ["--connect", f"joint_state={JOINT_SOURCE}"]
+    )
 
 
 def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = True) -> None:
@@ -78,7 +83,6 @@ def send(client: Client, sc, msg: StereoImages, stamp_ns: int, joints: bool = Tr
                 velocity_rad_s=[0.0, 0.0],
             )
             client.put_raw(JOINT_KEY, encode(js), source="sim")  # standing in for the simulator
-            time.sleep(0.02)  # at a stream's pace: the router passes the simulator's joint states at <= 55 Hz
         time.sleep(0.05)  # the joint states are queued before the image wakes the detect task
     client.put_raw(STEREO_KEY, encode(msgspec.structs.replace(msg, stamp_ns=stamp_ns)), source="sim")
 
