@@ -18,6 +18,7 @@ the clock are in interfaces/codec.py: an image's size against its calibration, a
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Annotated
 
 import msgspec
@@ -131,6 +132,24 @@ class PersonsPresent(Message, tag=_tag("PersonsPresent", 1)):
     and as a heartbeat (every ``heartbeat_s``) otherwise. ``stamp_ns``: the marker frame's."""
 
     persons: list[PersonState]
+
+
+def persons_present(stamp_ns: int, tracks: Iterable) -> PersonsPresent:
+    """The ``persons`` port's message of any person source: its tracks (each with ``person``,
+    ``tracked``, ``since_ns``, ``last_seen_ns`` and ``reason``), a tracked person with no reason."""
+    return PersonsPresent(
+        stamp_ns=int(stamp_ns),
+        persons=[
+            PersonState(
+                person=t.person,
+                tracked=bool(t.tracked),
+                since_ns=int(t.since_ns),
+                last_seen_ns=int(t.last_seen_ns),
+                reason="" if t.tracked else t.reason,
+            )
+            for t in tracks
+        ],
+    )
 
 
 class CameraInfo(msgspec.Struct, kw_only=True):

@@ -14,7 +14,13 @@ import threading
 
 import numpy as np
 from shared_attention.interfaces.components import FACE_TRACKER
-from shared_attention.interfaces.messages import HeadPose, PersonsPresent, PersonState, Pose, StereoImages
+from shared_attention.interfaces.messages import (
+    HeadPose,
+    PersonsPresent,
+    Pose,
+    StereoImages,
+    persons_present,
+)
 from shared_attention.modules.face_tracker import head_pose as hp
 from shared_attention.modules.face_tracker.camera import Camera, CameraError, from_camera_info, load_camera
 from shared_attention.modules.face_tracker.head_pose import FaceModel
@@ -257,19 +263,7 @@ class FaceTrackerShell(ComponentShell):
         self.info["unknown_faces"] = str(self.tracker.unknown_faces)
 
     def _presence(self, stamp_ns: int) -> PersonsPresent:
-        return PersonsPresent(
-            stamp_ns=int(stamp_ns),
-            persons=[
-                PersonState(
-                    person=t.person,
-                    tracked=t.tracked,
-                    since_ns=t.since_ns,
-                    last_seen_ns=t.last_seen_ns,
-                    reason="" if t.tracked else t.reason,
-                )
-                for t in self.tracker.tracks.values()
-            ],
-        )
+        return persons_present(stamp_ns, self.tracker.tracks.values())
 
     # --- services ----------------------------------------------------------------------------------
 

@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from shared_attention.interfaces.messages import HandPosition, HeadPose, PersonsPresent, PersonState, Pose
+from shared_attention.interfaces.messages import (
+    HandPosition,
+    HeadPose,
+    PersonsPresent,
+    Pose,
+    persons_present,
+)
 from shared_attention.modules.mocap_client.presence import Presence
 from shared_attention.modules.mocap_client.tracker import TrackOutput
 from shared_attention.scene.transforms import pose_from_T
@@ -31,15 +37,7 @@ def head_pose_message(o: TrackOutput, hands: dict[str, tuple[np.ndarray, float]]
 
 def persons_present_message(stamp_ns: int, presence: Presence) -> PersonsPresent:
     """The ``persons`` port's message: every declared person, tracked or lost, with times."""
-    return PersonsPresent(
-        stamp_ns=int(stamp_ns),
-        persons=[
-            PersonState(
-                person=s.person, tracked=s.tracked, since_ns=s.since_ns, last_seen_ns=s.last_seen_ns, reason=s.reason
-            )
-            for s in presence.state.values()
-        ],
-    )
+    return persons_present(stamp_ns, presence.state.values())
 
 
 def _hand(side: str, p: np.ndarray, age_s: float) -> HandPosition:

@@ -18,7 +18,7 @@ import threading
 
 import zenoh.ext
 from shared_attention.interfaces.components import ROS4HRI_PERSONS
-from shared_attention.interfaces.messages import HeadPose, PersonsPresent, PersonState, Pose
+from shared_attention.interfaces.messages import HeadPose, PersonsPresent, Pose, persons_present
 from shared_attention.modules.ros4hri_persons.faces import Face, FaceMatcher, Update
 from shared_attention.runtime import ros2_wire as wire
 from shared_attention.runtime import ros4hri_codec as hri
@@ -235,16 +235,4 @@ class Ros4hriPersons(ComponentShell):
         )
 
     def _presence(self, stamp_ns: int) -> PersonsPresent:
-        return PersonsPresent(
-            stamp_ns=int(stamp_ns),
-            persons=[
-                PersonState(
-                    person=t.person,
-                    tracked=t.tracked,
-                    since_ns=t.since_ns,
-                    last_seen_ns=t.last_seen_ns,
-                    reason="" if t.tracked else t.reason,
-                )
-                for t in self.matcher.tracks.values()
-            ],
-        )
+        return persons_present(stamp_ns, self.matcher.tracks.values())
