@@ -42,6 +42,7 @@ from pathlib import Path
 import zenoh
 from shared_attention.bench.echo import SENDER
 from shared_attention.bench.timing import Goal, interleaved_ms, median, percentile
+from shared_attention.interfaces.codec import encode
 from shared_attention.interfaces.declaration import InPort, OutPort
 from shared_attention.interfaces.messages import CameraInfo, Image, JointState, Pose, StereoImages
 from shared_attention.runtime.cli_args import CommandParser, JsonOut, add_json_argument
@@ -337,8 +338,8 @@ class Loopback:
             out_large.publish(template)
 
         return (
-            Stream(len(out_small.publish(small_message(1))), lambda i: out_small.publish(small_message(i)), small),
-            Stream(len(out_large.publish(large_message(1, self.large_bytes))), send_large, large),
+            Stream(len(encode(small_message(1))), lambda i: out_small.publish(small_message(i)), small),
+            Stream(len(encode(large_message(1, self.large_bytes))), send_large, large),
         )
 
     def raw(self, nbytes: tuple[int, ...]) -> tuple[Stream, ...]:

@@ -279,7 +279,7 @@ VIMAN = Component(
     doc="stereo images + AprilTags -> object poses in the world",
     inputs=(
         InPort("stereo", StereoImages, "sim/stereo", rate_hz=15),
-        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512),
+        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512, pull=True),
     ),
     outputs=(OutPort("objects", ObjectPoses, rate_hz=15, doc="tracked objects with age and confidence"),),
     services=(
@@ -349,7 +349,7 @@ FACE_TRACKER = Component(
     doc="the robot's camera images -> each person's head pose and gaze, from the face (no cap)",
     inputs=(
         InPort("stereo", StereoImages, "sim/stereo", rate_hz=15),
-        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512),
+        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, queue=512, pull=True),
         InPort("person_cameras", CameraImages, "sim/person_cameras", rate_hz=15),
     ),
     outputs=(
@@ -445,8 +445,8 @@ GEO = Component(
     doc="world model, mental rotation, perspective taking -> attention, visibility, what each agent sees",
     inputs=(
         InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120),
-        InPort("objects", ObjectPoses, "viman/objects", rate_hz=15),
-        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100),
+        InPort("objects", ObjectPoses, "viman/objects", rate_hz=15, pull=True),
+        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100, pull=True),
     ),
     outputs=(
         OutPort("attention", Attention, rate_hz=30),
@@ -555,6 +555,7 @@ ATTENTION_BEHAVIOUR = Component(
             "sim/joint_state",
             rate_hz=100,
             doc="where the head looks: direct's phases start when it is on the face, the object",
+            pull=True,
         ),
     ),
     outputs=(

@@ -405,7 +405,11 @@ class OutPort:
 
 @dataclass(frozen=True)
 class InPort:
-    """An input, wired by default to ``default_source`` (``component/port``); re-wirable at run time."""
+    """An input, wired by default to ``default_source`` (``component/port``); re-wirable at run time.
+
+    ``pull``: the port costs nothing until the component reads it (``latest``, ``drain``): its
+    samples wait in Zenoh and are checked when read, in the reader's thread (runtime/ports.py). For
+    ports that only a task reads; a pull port triggers no task and has no ``on_<port>`` handler."""
 
     name: str
     type: type[Message]
@@ -413,6 +417,7 @@ class InPort:
     rate_hz: float | None = None
     queue: int = 1
     doc: str = ""
+    pull: bool = False
 
 
 #: The kinds of a service's error reply: the call is wrong (``invalid``), something it needs is not
@@ -595,6 +600,13 @@ class Component:
     params: tuple[Arg, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        pulled = {p.name for p in self.inputs if p.pull}
+        for t in self.tasks:
+            for name in t.triggers:
+                if name in pulled:
+                    raise ValueError(
+                        f"{self.name} task {t.name}: triggered by {name!r}, a pull port (nothing wakes it)"
+                    )
         activities = {s.name for s in self.services if s.kind == "activity"}
         for s in self.services:
             for name in s.interrupts:

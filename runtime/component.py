@@ -162,9 +162,10 @@ class ComponentShell:
             msg.clock_unsynced = not self.timesync.ok
         if not msg.stamp_ns:
             msg.stamp_ns = now
-        data = self._outs[port].publish(msg)
+        out = self._outs[port]
+        out.publish(msg)
         if getattr(self.args, "record_ports", False) and port not in SKIPPED:
-            log_port(self.rr, self.name, port, msg, data)
+            log_port(self.rr, self.name, port, msg, out.latest_bytes())
 
     def wake(self, task: str) -> None:
         """Start task ``task``'s next cycle now if it rests (``idle_<task>()``); else nothing changes."""
@@ -298,6 +299,9 @@ class ComponentShell:
         for t in d.tasks:
             if not callable(getattr(cls, f"task_{t.name}", None)):
                 problems.append(f"task {t.name!r} has no task_{t.name}()")
+        for p in d.inputs:
+            if p.pull and callable(getattr(cls, f"on_{p.name}", None)):
+                problems.append(f"in port {p.name!r} is a pull port: on_{p.name}() would never run")
         if problems:
             raise ContractError(f"component {d.name} ({cls.__name__}): " + "; ".join(problems))
 
