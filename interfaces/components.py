@@ -210,7 +210,7 @@ SIM = Component(
 MOCAP_CLIENT = Component(
     name="mocap_client",
     doc="cap markers -> head pose and gaze of each person",
-    inputs=(InPort("markers", MarkerFrame, "sim/markers", rate_hz=120, queue=256),),
+    inputs=(InPort("markers", MarkerFrame, "sim/markers", rate_hz=120, doc="tracked in its callback as it comes"),),
     outputs=(
         OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
         OutPort(
@@ -238,10 +238,7 @@ MOCAP_CLIENT = Component(
         attribute("filter_cutoff_hz", Float(ge=0.01, le=1000, unit="Hz"), doc="the pose filter's minimum cutoff"),
         Service("source", "function", returns=r.MarkerSourceStatus, doc="the marker source and its link status"),
     ),
-    tasks=(
-        Task("track", None, triggers=("markers",), doc="identify, fit and filter each marker frame"),
-        Task("source", None, doc="read a NatNet, libmotioncapture or C3D source when configured"),
-    ),
+    tasks=(Task("source", None, doc="read a NatNet, libmotioncapture or C3D source when configured"),),
     params=(
         Arg("source", OneOf(("zenoh", "natnet", "motioncapture", "c3d")), "zenoh", doc="where the markers come from"),
         Arg("natnet_server", Str(), "127.0.0.1", doc="the NatNet server's address"),

@@ -1,9 +1,10 @@
 """The mocap_client component shell: marker source -> tracker codels -> ``head_pose`` port.
 
-Sources (``--source``): ``zenoh`` (the simulator's ``markers`` in port, default), ``natnet``,
+Sources (``--source``): ``zenoh`` (the simulator's ``markers`` in port, default: each frame tracked in
+the port's callback), ``natnet``,
 ``motioncapture`` (libmotioncapture rigid bodies) or ``c3d`` (a recording, ``--c3d-rate recorded|fast``).
 The non-Zenoh sources run in the ``source`` task, which reconnects on its own and never blocks the
-``track`` task or the services. One cap per person of the scenario (its knowledge), replaced by the
+services. One cap per person of the scenario (its knowledge), replaced by the
 ``calibrate`` activity. A frame's head poses go out before anything of it is logged to rerun
 (every ``--rr-every``th frame): the recording is off the marker-to-head-target path.
 """
@@ -16,6 +17,7 @@ import time
 import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import MOCAP_CLIENT
+from shared_attention.interfaces.messages import MarkerFrame
 from shared_attention.modules.mocap_client.cap_model import CapModelError, calibrate_looking_at, from_person
 from shared_attention.modules.mocap_client.head_pose import head_pose_message, persons_present_message
 from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS
@@ -122,24 +124,24 @@ class MocapClient(ComponentShell):
 
     # --- inputs -------------------------------------------------------------------------------------
 
-    def task_track(self) -> None:
-        msgs = self.drain("markers") or []
-        if self.args.source != "zenoh":
-            return  # another source feeds the tracker: two sources would double (and mask) its frames
-        for msg in msgs:
-            labels = list(msg.labels) if msg.labels else None
-            refused = sum(t.refused for t in self.tracker.trackers.values())
-            self.process(
-                SourceFrame(
-                    msg.stamp_ns, msg.frame_number, np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels
-                )
+    def on_markers(self, msg: MarkerFrame) -> None:
+        """A simulator frame tracked in the port's callback thread as it comes: no wake-up of a
+        task thread a frame (with the hop, ~1.5 % of a core more at 120 Hz, bench bill)."""
+        if self.args.source == "zenoh":  # else another source feeds the tracker: two would double its frames
+            self._track(msg)
+
+    def _track(self, msg: MarkerFrame) -> None:
+        labels = list(msg.labels) if msg.labels else None
+        refused = sum(t.refused for t in self.tracker.trackers.values())
+        self.process(
+            SourceFrame(msg.stamp_ns, msg.frame_number, np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels)
+        )
+        if sum(t.refused for t in self.tracker.trackers.values()) > refused:
+            self.reject(
+                "markers",
+                f"{len(msg.positions_m)} markers: more than {MAX_SEARCH_POINTS} to identify by distances",
+                "too_many_markers",
             )
-            if sum(t.refused for t in self.tracker.trackers.values()) > refused:
-                self.reject(
-                    "markers",
-                    f"{len(msg.positions_m)} markers: more than {MAX_SEARCH_POINTS} to identify by distances",
-                    "too_many_markers",
-                )
 
     def task_source(self) -> None:
         a = self.args
