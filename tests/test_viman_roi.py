@@ -11,6 +11,7 @@ from shared_attention.modules.viman.pipeline import RoiSettings, StereoPipeline,
 from shared_attention.scene.calibration import Calibration
 
 ROI = RoiSettings()
+WINDOWS = RoiSettings(reuse=False)  # every window searched, every full search whole
 
 
 def test_windows_grow_merge_and_give_up_past_the_area_limit() -> None:
@@ -59,7 +60,7 @@ def frames():
 def test_windows_find_what_the_full_search_finds(frames) -> None:
     knowledge, pairs, cals = frames
     full = StereoPipeline(knowledge.robot, knowledge.objects, roi=RoiSettings(full_every=1))
-    roi = StereoPipeline(knowledge.robot, knowledge.objects)
+    roi = StereoPipeline(knowledge.robot, knowledge.objects, roi=WINDOWS)
     for k, images in enumerate(pairs):
         a = full.process(k * 66_666_667, images, cals, 0.0, 0.0)
         b = roi.process(k * 66_666_667, images, cals, 0.0, 0.0)
@@ -74,23 +75,23 @@ def test_windows_find_what_the_full_search_finds(frames) -> None:
             assert np.linalg.norm(T[:3, 3] - b.T_world_objects[oid][:3, 3]) < 1e-3
     # six pairs: both cameras searched whole at the 1st; each sees every tag of the catalogue
     # then (nothing left to find): windows at the others
-    assert roi.searches == {"full": 2, "windows": 10, "lost": 0}
+    assert roi.searches == {"full": 2, "windows": 10, "lost": 0, "kept": 0, "changed": 0}
 
 
 def test_a_camera_that_sees_every_tag_is_searched_whole_only_every_refresh_every_pairs(frames) -> None:
     knowledge, pairs, cals = frames
-    p = StereoPipeline(knowledge.robot, knowledge.objects)
+    p = StereoPipeline(knowledge.robot, knowledge.objects, roi=WINDOWS)
     assert p.roi.refresh_every == 30
     for k in range(31):
         p.process(k * 66_666_667, pairs[k % len(pairs)], cals, 0.0, 0.0)
     # the first pair, then the right camera at the 28th (the cameras in turn), the left at the 31st
-    assert p.searches == {"full": 4, "windows": 58, "lost": 0}
+    assert p.searches == {"full": 4, "windows": 58, "lost": 0, "kept": 0, "changed": 0}
     cup = knowledge.objects[-1]
     ghost = replace(cup, object_id=99, name="ghost", tags=(replace(cup.tags[0], tag_id=9),))  # in no image
-    q = StereoPipeline(knowledge.robot, [*knowledge.objects, ghost])
+    q = StereoPipeline(knowledge.robot, [*knowledge.objects, ghost], roi=WINDOWS)
     for k in range(6):  # a tag of the catalogue is still to find: the cameras in turn, every sixth pair
         q.process(k * 66_666_667, pairs[k], cals, 0.0, 0.0)
-    assert q.searches == {"full": 3, "windows": 9, "lost": 0}
+    assert q.searches == {"full": 3, "windows": 9, "lost": 0, "kept": 0, "changed": 0}
 
 
 def test_a_tag_lost_to_a_jump_costs_one_full_search_of_that_camera(frames) -> None:
@@ -116,7 +117,7 @@ def test_the_cameras_are_searched_whole_in_turn_each_every_full_every_pairs() ->
         for c, m in knowledge.robot.cameras.items()
     }
     blank = {c: np.full((cal.height, cal.width), 128, np.uint8) for c, cal in cals.items()}
-    p = StereoPipeline(knowledge.robot, knowledge.objects)
+    p = StereoPipeline(knowledge.robot, knowledge.objects, roi=WINDOWS)
     whole: list[tuple[int, str]] = []
     search = p._search
 
@@ -129,4 +130,86 @@ def test_the_cameras_are_searched_whole_in_turn_each_every_full_every_pairs() ->
     for k in range(12):
         p.process(k * 66_666_667, blank, cals, 0.0, 0.0)
     assert sorted(whole) == [(0, "left"), (0, "right"), (3, "right"), (6, "left"), (9, "right")]
-    assert p.searches == {"full": 5, "windows": 19, "lost": 0}
+    assert p.searches == {"full": 5, "windows": 19, "lost": 0, "kept": 0, "changed": 0}
+
+
+def _counting(p: StereoPipeline) -> dict[str, int]:
+    """The pipeline's detector calls per camera, counted from now."""
+    calls = dict.fromkeys(p.cameras, 0)
+    for c, det in p.detectors.items():
+
+        def counted(image, _c=c, _detect=det.detect):
+            calls[_c] += 1
+            return _detect(image)
+
+        det.detect = counted
+    return calls
+
+
+def test_a_still_scene_keeps_its_tags_and_fits_without_detector_calls(frames) -> None:
+    knowledge, pairs, cals = frames
+    full = StereoPipeline(knowledge.robot, knowledge.objects, roi=RoiSettings(full_every=1))
+    p = StereoPipeline(knowledge.robot, knowledge.objects)
+    calls = _counting(p)
+    for k in range(12):  # fresh sensor noise each pair, nothing moves
+        images = pairs[k % len(pairs)]
+        a = full.process(k * 66_666_667, images, cals, 0.0, 0.0)
+        b = p.process(k * 66_666_667, images, cals, 0.0, 0.0)
+        for c in ("left", "right"):
+            assert [d.tag_id for d in a.detections[c]] == [d.tag_id for d in b.detections[c]], (k, c)
+            for da, db in zip(a.detections[c], b.detections[c], strict=True):
+                assert np.abs(da.corners_px - db.corners_px).max() < 0.3, (k, c, da.tag_id)  # another pair's noise
+        for oid, T in a.T_world_objects.items():
+            assert np.linalg.norm(T[:3, 3] - b.T_world_objects[oid][:3, 3]) < 2e-3
+    # the first pair whole in both cameras (each sees every tag: the next whole search in 2 s), then
+    # nothing changed: the three windows of each camera kept, no detector call
+    assert calls == {"left": 1, "right": 1}
+    assert p.searches == {"full": 2, "windows": 22, "lost": 0, "kept": 66, "changed": 0}
+    p.process(12 * 66_666_667, pairs[0], cals, 0.01, 0.0)  # the neck turned 0.6 deg: every window searched
+    assert calls == {"left": 4, "right": 4} and p.searches["kept"] == 66
+
+
+def test_a_window_that_changed_is_searched_again(frames) -> None:
+    knowledge, pairs, cals = frames
+    p = StereoPipeline(knowledge.robot, knowledge.objects)
+    for k in range(3):
+        p.process(k * 66_666_667, pairs[k], cals, 0.0, 0.0)
+    calls = _counting(p)
+    before = p.process(3 * 66_666_667, pairs[3], cals, 0.0, 0.0).detections["left"]
+    assert calls == {"left": 0, "right": 0}
+    moved = dict(pairs[4])
+    tag = before[0].corners_px
+    x0, y0 = (int(v) - 20 for v in tag.min(axis=0))
+    x1, y1 = (int(v) + 20 for v in tag.max(axis=0))
+    left = pairs[4]["left"].copy()
+    left[y0:y1, x0 + 2 : x1] = pairs[4]["left"][y0:y1, x0 : x1 - 2]  # that tag moved 2 px right
+    moved["left"] = left
+    after = p.process(4 * 66_666_667, moved, cals, 0.0, 0.0).detections["left"]
+    assert calls["left"] >= 1 and calls["right"] == 0
+    d = after[[t.tag_id for t in after].index(before[0].tag_id)].corners_px - tag
+    assert np.allclose(d[:, 0], 2.0, atol=0.3) and np.allclose(d[:, 1], 0.0, atol=0.3)
+
+
+def test_a_tag_that_appears_is_found_by_a_search_of_the_changed_blocks(frames) -> None:
+    knowledge, pairs, cals = frames
+    ref = StereoPipeline(knowledge.robot, knowledge.objects, roi=RoiSettings(full_every=1)).detect(pairs[0])
+    last = ref["left"][-1]  # covered by grey at first, uncovered later
+    lo, hi = last.corners_px.min(axis=0).astype(int) - 3, last.corners_px.max(axis=0).astype(int) + 4
+
+    def covered(images: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        left = images["left"].copy()
+        left[lo[1] : hi[1], lo[0] : hi[0]] = 128
+        return {**images, "left": left}
+
+    p = StereoPipeline(knowledge.robot, knowledge.objects, roi=replace(ROI, refresh_every=1000))
+    for k in range(4):
+        res = p.process(k * 66_666_667, covered(pairs[k % 6]), cals, 0.0, 0.0)
+        assert last.tag_id not in {d.tag_id for d in res.detections["left"]}
+    full_before = p.searches["full"]
+    for k in range(4, 4 + p.roi.full_every):  # uncovered: found by the next full search of the left camera
+        res = p.process(k * 66_666_667, pairs[k % 6], cals, 0.0, 0.0)
+        if last.tag_id in {d.tag_id for d in res.detections["left"]}:
+            break
+    else:
+        raise AssertionError("the uncovered tag was not found")
+    assert p.searches["changed"] >= 1 and p.searches["full"] == full_before  # not by a whole search

@@ -8,13 +8,24 @@ half a tag size, a margin and the neck's move since then; a window that loses a 
 searched whole at once, so a tag lost to motion costs one full search, and a tag that appears
 waits for the next full search of a camera that sees it. A camera that sees every tag of the
 catalogue has nothing left to find: it is searched whole only every ``RoiSettings.refresh_every``
-pairs (tags that are no object's are counted then)."""
+pairs (tags that are no object's are counted then).
+
+Work is paid only where the image changed. Each grey image is reduced to the means of its
+``RoiSettings.block_px`` blocks; while the neck stays where it was at the camera's last full search
+(within ``RoiSettings.still_px`` of image motion), a window whose blocks all differ from those of
+the image last searched there by under ``RoiSettings.change_grey`` keeps the tags it had, with no
+detector call, and a full search that falls due covers only the changed blocks (grown by
+``RoiSettings.change_margin_px``) besides the windows; a full search of the whole image comes when
+the neck has moved, when the changed blocks would cover more than ``max_area``, when a window loses a
+tag, and at least every ``refresh_every`` pairs. A pair whose images were searched nowhere has the
+last pair's fits again (same detections, same head)."""
 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 from shared_attention.modules.viman.detect import (
     MIN_DECIMATED_PX,
@@ -44,9 +55,22 @@ class RoiSettings:
     margin_px: float = 24.0  # plus this (px), plus the neck's move since that pair (f |d pan| + |d tilt|)
     max_area: float = 0.6  # windows covering more than this fraction of the image: search it whole
     align_px: int = 4  # window origins on this grid (the decimation's pixel grid)
+    # change detection: the block means of the grey image (block_px a side, rounded to grey levels)
+    # against those of the image last searched there; a block changed when it differs by change_grey
+    # or more. The simulator's pixel noise (2 grey levels) gives block-mean differences of 0.3 grey
+    # levels (sigma) at 8 px, up to 4 over an image of a still scene; a tag's edge of 150 grey levels
+    # moved by 0.25 px changes its blocks by 5
+    block_px: int = 8
+    change_grey: float = 5.0
+    change_margin_px: float = 64.0  # changed blocks grown by this (a near tag's side) before a search
+    still_px: float = 0.5  # the neck counts as still while it moved the image by under this (f |d q|)
+    reuse: bool = True  # False: search every window and every full search whole, changed or not
 
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (px, x1 and y1 excluded)
+
+#: A reference block not searched since the neck stopped: it differs from any image's.
+UNKNOWN_GREY = -1000.0
 
 
 def _merge(boxes: list[Box]) -> list[Box]:
@@ -90,6 +114,13 @@ def search_windows(
     if sum((b[2] - b[0]) * (b[3] - b[1]) for b in boxes) > roi.max_area * width * height:
         return None
     return boxes
+
+
+def _inside(d: TagDetection, box: Box) -> bool:
+    """Whether a tag's corners all lie in the box."""
+    x0, y0, x1, y1 = box
+    c = d.corners_px
+    return bool(c[:, 0].min() >= x0 and c[:, 1].min() >= y0 and c[:, 0].max() < x1 and c[:, 1].max() < y1)
 
 
 def _shifted(d: TagDetection, dx: int, dy: int) -> TagDetection:
@@ -139,7 +170,21 @@ class StereoPipeline:
         self._seen_ids: dict[str, set[int]] = {}  # camera -> ids of the tags of the last pair
         self._q_last: np.ndarray | None = None  # the neck (pan, tilt) at the last pair
         self._since_full: dict[str, int] = {}  # camera -> pairs since its last full-frame search (none: never)
-        self.searches = {"full": 0, "windows": 0, "lost": 0}  # per camera image: how it was searched
+        self._since_whole: dict[str, int] = {}  # camera -> pairs since its image was last searched whole
+        self._full_done: dict[str, bool] = {}  # camera -> searched whole on this pair
+        self._whole_due: dict[str, bool] = {}  # camera -> due a search of the whole image on this pair
+        self._settled: dict[str, bool] = {}  # camera -> the neck still since the last pair (not since q_ref)
+        self._rebased: dict[str, bool] = {}  # camera -> its reference restarted from this pair's windows
+        self._tracked_windows: dict[str, list[Box] | None] = {}  # camera -> this pair's windows of its tags
+        self._last_dets: dict[str, list[TagDetection]] = {}  # camera -> the last pair's detections
+        # per camera image: how it was searched; "kept": windows whose tags were kept unchanged,
+        # "changed": full searches that covered only the changed blocks
+        self.searches = {"full": 0, "windows": 0, "lost": 0, "kept": 0, "changed": 0}
+        self._ref: dict[str, np.ndarray] = {}  # camera -> block means of the image last searched there
+        self._q_ref: dict[str, np.ndarray] = {}  # camera -> the neck at its last full search
+        self._still: dict[str, bool] = {}  # camera -> the neck where it was at that search (this pair)
+        self._searched: dict[str, bool] = {}  # camera -> the detector ran on this pair's image
+        self._last_fit: tuple[list[ObjectEstimate], int] | None = None  # the last pair's fits, unknown tags
 
     def configure(self, options: DetectorOptions) -> DetectorOptions:
         options = options.validated()
@@ -167,23 +212,128 @@ class StereoPipeline:
     ) -> tuple[list[TagDetection], np.ndarray]:
         """One camera's detections and its grey image: the whole image searched (``windows`` None),
         or each window, shifted back into the image; a window that lost one of its tags has the
-        whole image searched now."""
+        whole image searched now. With the neck still (``_still``), an unchanged window keeps its
+        tags, and a full search covers only the changed blocks when they are few."""
         det = self.detectors[camera]
         gray = to_gray(image)
+        still = self._still.get(camera, False) and self.roi.reuse
+        blocks = self._blocks(gray) if self.roi.reuse else None
+        ref = self._ref.get(camera)
+        self._searched[camera] = True
+        if (
+            windows is None
+            and still
+            and not self._whole_due.get(camera, True)
+            and ref is not None
+            and ref.shape == blocks.shape
+        ):
+            windows = self._changed_windows(camera, gray.shape[1], gray.shape[0], blocks, ref)
+            if windows is not None:
+                self.searches["changed"] += 1
         if windows is None:
-            self.searches["full"] += 1
-            return det.detect(gray), gray
+            return self._full(camera, gray, blocks), gray
         self.searches["windows"] += 1
         found: dict[int, TagDetection] = {}
+        last = self._last_dets.get(camera, [])
+        ran = False
         for x0, y0, x1, y1 in windows:
-            for d in det.detect(gray[y0:y1, x0:x1]):
+            if (
+                still
+                and ref is not None
+                and ref.shape == blocks.shape
+                and not self._changed(blocks, ref, (x0, y0, x1, y1))
+            ):
+                self.searches["kept"] += 1
+                dets = [d for d in last if _inside(d, (x0, y0, x1, y1))]
+            else:
+                ran = True
+                dets = [_shifted(d, x0, y0) for d in det.detect(gray[y0:y1, x0:x1])]
+                if ref is not None and blocks is not None and ref.shape == blocks.shape:
+                    self._update_ref(ref, blocks, (x0, y0, x1, y1))
+            for d in dets:
                 if d.tag_id not in found or d.decision_margin > found[d.tag_id].decision_margin:
-                    found[d.tag_id] = _shifted(d, x0, y0)
+                    found[d.tag_id] = d
+        self._searched[camera] = ran
+        if blocks is not None and not still and self._settled.get(camera, False):
+            self._rebase(camera, blocks, windows)
         if len(found) < len(self._seen.get(camera, ())):
             self.searches["lost"] += 1
-            self.searches["full"] += 1
-            return det.detect(gray), gray
+            return self._full(camera, gray, blocks), gray
         return sorted(found.values(), key=lambda t: t.tag_id), gray
+
+    def _full(self, camera: str, gray: np.ndarray, blocks: np.ndarray | None) -> list[TagDetection]:
+        """The whole image searched; its blocks and the neck become the camera's references."""
+        self.searches["full"] += 1
+        self._searched[camera] = True
+        self._full_done[camera] = True
+        if blocks is not None:
+            self._ref[camera] = blocks
+        return self.detectors[camera].detect(gray)
+
+    def _blocks(self, gray: np.ndarray) -> np.ndarray:
+        """The means of the image's ``block_px`` blocks (the incomplete ones at the right and bottom
+        edges left out), float32."""
+        b = self.roi.block_px
+        h, w = gray.shape[0] // b, gray.shape[1] // b
+        return cv2.resize(gray[: h * b, : w * b], (w, h), interpolation=cv2.INTER_AREA).astype(np.float32)
+
+    def _rebase(self, camera: str, blocks: np.ndarray, windows: list[Box]) -> None:
+        """The neck stopped away from the camera's last full search: this pair's windows (searched
+        now) become the reference there, every other block counts as changed until searched."""
+        ref = np.full_like(blocks, UNKNOWN_GREY)
+        for box in windows:
+            self._update_ref(ref, blocks, box)
+        self._ref[camera] = ref
+        self._rebased[camera] = True
+
+    def _block_range(self, box: Box, shape: tuple[int, int], inner: bool) -> tuple[int, int, int, int]:
+        """The blocks a box touches (``inner`` False) or covers whole (True): bx0, by0, bx1, by1."""
+        b = self.roi.block_px
+        x0, y0, x1, y1 = box
+        if inner:
+            bx0, by0, bx1, by1 = -(-x0 // b), -(-y0 // b), x1 // b, y1 // b
+        else:
+            bx0, by0, bx1, by1 = x0 // b, y0 // b, -(-x1 // b), -(-y1 // b)
+        return bx0, by0, min(bx1, shape[1]), min(by1, shape[0])
+
+    def _changed(self, blocks: np.ndarray, ref: np.ndarray, box: Box) -> bool:
+        """Whether a block the box touches differs from the reference by ``change_grey`` or more;
+        a box reaching past the blocks (the image's incomplete edge blocks) counts as changed."""
+        bx0, by0, bx1, by1 = self._block_range(box, blocks.shape, inner=False)
+        b = self.roi.block_px
+        if box[2] > blocks.shape[1] * b or box[3] > blocks.shape[0] * b:
+            return True
+        d = cv2.absdiff(blocks[by0:by1, bx0:bx1], ref[by0:by1, bx0:bx1])
+        return bool(d.size) and float(d.max()) >= self.roi.change_grey
+
+    def _update_ref(self, ref: np.ndarray, blocks: np.ndarray, box: Box) -> None:
+        """The blocks a searched box covers whole take this image's means."""
+        bx0, by0, bx1, by1 = self._block_range(box, blocks.shape, inner=True)
+        if bx1 > bx0 and by1 > by0:
+            ref[by0:by1, bx0:bx1] = blocks[by0:by1, bx0:bx1]
+
+    def _changed_windows(
+        self, camera: str, width: int, height: int, blocks: np.ndarray, ref: np.ndarray
+    ) -> list[Box] | None:
+        """A full search's windows with the neck still: the changed blocks' clusters grown by
+        ``change_margin_px``, with the tracked tags' windows; None (search whole) when they would
+        cover more than ``max_area`` or when the image's incomplete edge blocks could hide a change."""
+        b = self.roi.block_px
+        if blocks.shape[1] * b != width or blocks.shape[0] * b != height:
+            return None
+        mask = (cv2.absdiff(blocks, ref) >= self.roi.change_grey).astype(np.uint8)
+        boxes = list(self._tracked_windows.get(camera) or [])
+        if mask.any():
+            grow = int(np.ceil(self.roi.change_margin_px / b))
+            mask = cv2.dilate(mask, np.ones((2 * grow + 1, 2 * grow + 1), np.uint8))
+            n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            a = self.roi.align_px
+            for x, y, w, h, _ in stats[1:n]:
+                boxes.append((x * b // a * a, y * b // a * a, min(width, (x + w) * b), min(height, (y + h) * b)))
+            boxes = _merge(boxes)
+        if sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in boxes) > self.roi.max_area * width * height:
+            return None
+        return boxes
 
     def _windows(self, cals: dict[str, Calibration], q: np.ndarray) -> dict[str, list[Box] | None]:
         """Per camera: its windows, or None for a full-frame search (due, or none to go on)."""
@@ -192,14 +342,24 @@ class StereoPipeline:
         out: dict[str, list[Box] | None] = {}
         wanted = {tag_id for family, tag_id in self.catalogue.by_tag if family == self.options.family}
         for c in self.cameras:
+            cal = cals[c]
+            q_ref = self._q_ref.get(c)
+            self._still[c] = (
+                q_ref is not None and float(cal.K[0, 0]) * float(np.sum(np.abs(q - q_ref))) < self.roi.still_px
+            )
+            self._tracked_windows[c] = None
+            self._settled[c] = self._q_last is not None and float(cal.K[0, 0]) * dq < self.roi.still_px
+            # searched whole at least this often, whatever changed
+            self._whole_due[c] = self._since_whole.get(c, 0) + 1 >= self.roi.refresh_every
             since = self._since_full.get(c)
             every = self.roi.refresh_every if wanted and wanted <= self._seen_ids.get(c, set()) else self.roi.full_every
-            if since is None or since + 1 >= every or self._q_last is None:
+            if since is None or self._q_last is None:
                 out[c] = None
                 continue
-            cal = cals[c]
             extra = float(cal.K[0, 0]) * dq
-            out[c] = search_windows(self._seen.get(c, []), cal.width, cal.height, extra, self.roi, min_side)
+            windows = search_windows(self._seen.get(c, []), cal.width, cal.height, extra, self.roi, min_side)
+            self._tracked_windows[c] = windows
+            out[c] = None if since + 1 >= every else windows
         return out
 
     def detect_tracked(
@@ -209,8 +369,16 @@ class StereoPipeline:
         between full-frame searches."""
         q = np.array([pan_rad, tilt_rad], dtype=float)
         windows = self._windows(cals, q)
+        self._full_done = dict.fromkeys(self.cameras, False)
+        self._rebased = dict.fromkeys(self.cameras, False)
         out = self._detect_all(images, windows)
         for k, c in enumerate(self.cameras):
+            if self._full_done[c] or self._rebased[c]:
+                self._q_ref[c] = q
+            if self._full_done[c]:
+                self._since_whole[c] = 0
+            else:
+                self._since_whole[c] = self._since_whole.get(c, 0) + 1
             if c not in self._since_full:  # the first search: the cameras' next ones in turn
                 self._since_full[c] = k * self.roi.full_every // len(self.cameras)
             else:
@@ -246,9 +414,14 @@ class StereoPipeline:
         dets = {c: [d for d in found[c][0] if d.family == self.options.family] for c in self.cameras}
         self._seen = {c: [d.corners_px for d in dets[c]] for c in self.cameras}
         self._seen_ids = {c: {d.tag_id for d in dets[c]} for c in self.cameras}
-        views = [make_view(cals[c], dets[c]) for c in self.cameras]
-        priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items()}
-        estimates, unknown = estimate_objects(views, self.catalogue, priors, self.max_rms_px)
+        self._last_dets = {c: found[c][0] for c in self.cameras}
+        if self._last_fit is not None and not any(self._searched.get(c, True) for c in self.cameras):
+            estimates, unknown = self._last_fit  # the same detections in every camera, the head still
+        else:
+            views = [make_view(cals[c], dets[c]) for c in self.cameras]
+            priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items()}
+            estimates, unknown = estimate_objects(views, self.catalogue, priors, self.max_rms_px)
+        self._last_fit = (estimates, unknown)
         self.unknown_total += unknown
         res = FrameResult(stamp_ns, dets, estimates, T_world_head, unknown, gray={c: found[c][1] for c in self.cameras})
         for e in estimates:
