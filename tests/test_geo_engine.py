@@ -140,6 +140,7 @@ def test_the_head_target_is_decided_before_the_robot_views_are_rendered(engine):
     )
     _run(engine, k, "cup", 50 * 10**9)
     engine._shared_cache = {}  # ask the robot's cameras again
+    engine.views.forget()  # and render the views again (the poses repeat exactly)
     stamp = 51 * 10**9
     engine.on_head_pose(_head(k, "cup", stamp), stamp)
     renders = engine.mr.renders

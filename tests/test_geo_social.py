@@ -186,6 +186,7 @@ def test_two_persons_on_two_objects_render_the_robots_cameras_once_a_cycle():
         for person, target in (("alice", box), ("bob", cup)):
             eng.on_head_pose(_head_at(person, target, t, k2), t)
         eng._shared_cache = {}  # no reuse across cycles: every cycle checks again
+        eng.views.forget()  # and render the views again (the poses repeat exactly)
         cycles = eng.decide(t)
         before = eng.mr.renders
         for c in cycles:
@@ -206,6 +207,7 @@ def test_interleaved_persons_share_the_robots_views_within_one_robot_frame():
         person, target = (("alice", box), ("bob", cup))[i % 2]
         eng.on_head_pose(_head_at(person, target, t, k2), t)
         eng._shared_cache = {}  # no reuse of a positive answer: every cycle checks
+        eng.views.forget()  # and render the views again (the poses repeat exactly)
         (c,) = eng.decide(t, persons=[person])
         before = eng.mr.renders
         eng.share(c)

@@ -248,6 +248,7 @@ class Geo(ComponentShell):
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
         self.info["renders"] = str(eng.mr.renders)
+        self.info["views_reused"] = f"{eng.views.reused}/{eng.views.reused + eng.views.rendered}"
 
     def _share(self, c: PersonCycle) -> None:
         """The robot's-view check, or its last answer for the same element while the governor

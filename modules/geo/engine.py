@@ -30,6 +30,7 @@ from shared_attention.modules.geo.mental_rotation import MentalRotation
 from shared_attention.modules.geo.perspective import Assessment, assess
 from shared_attention.modules.geo.social import SocialState, face_looked_at
 from shared_attention.modules.geo.view import camera_view, eye_view
+from shared_attention.modules.geo.view_reuse import ViewReuse
 from shared_attention.modules.geo.world_model import GeoInputError, WorldModel
 from shared_attention.scene.joints import neck_joints
 from shared_attention.scene.scenario import Knowledge
@@ -95,6 +96,7 @@ class GeoEngine:
         elements = _elements(knowledge, self.mesh_errors)
         self.world = WorldModel(knowledge, elements)
         self.mr = MentalRotation(elements, width, height)
+        self.views = ViewReuse()  # a view's last render, while nothing in it moved by half a pixel
         self.width, self.height = width, height
         self.robot_size = (robot_width, robot_height)
         self.method = method
@@ -225,7 +227,7 @@ class GeoEngine:
         p_head_eyes = self.world.p_head_eyes(person.name)  # the mocap client's: one source of the eyes
         view = eye_view(person.name, T_head, p_head_eyes, person.fov_deg, self.width, self.height)
         viewer = self.world.person_ids[person.name]
-        a = assess(self.world, self.mr, view, viewer, self.method, masks=masks)
+        a = self.views.assess(self.world, self.mr, view, viewer, self.method, masks=masks)
         res = self.attention[person.name].update(stamp, a.elements)
         c = self.config
         vis = visibility_msg(person.name, a, c.mu, c.cone_half_rad, stamp)
@@ -335,9 +337,10 @@ class GeoEngine:
             views = last[1]  # rendered for another person's check within the same robot frame
         else:  # the cameras render at most once a robot frame, whichever persons' elements they check
             views = []
+            robot_id = self.world.element("robot", ROBOT_TARGET).element_id
             for name in robot.cameras:
                 v = self._robot_view(name, pan, tilt)
-                a = assess(self.world, self.mr, v, self.world.element("robot", ROBOT_TARGET).element_id, self.method)
+                a = self.views.assess(self.world, self.mr, v, robot_id, self.method)
                 views.append(a)
                 self.latest_visibility[v.name] = visibility_msg(
                     v.name, a, self.config.mu, self.config.cone_half_rad, stamp_ns

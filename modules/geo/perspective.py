@@ -174,11 +174,19 @@ def assess(
     """
     if method not in METHODS:
         raise ValueError(f"method {method!r} is not one of {', '.join(METHODS)}")
+    return assess_items(world, mr, view, viewer, method, masks, *scene_items(world, mr, viewer, hide))
+
+
+def scene_items(
+    world: WorldModel, mr: MentalRotation, viewer: int | None = None, hide: set[tuple[int, str]] = frozenset()
+) -> tuple[set[tuple[int, str]], set[int], list]:
+    """What a view of the world model draws now (the scene's moving nodes placed): the part groups
+    left out (unplaced, hidden, the viewer's head), the elements present, and the assessed ones as
+    ``(element id, [(part, T_world_part)], poses' key)`` (every present element but the viewer)."""
     unplaced = sync_scene(world, mr) | set(hide)
     if viewer is not None:
         unplaced |= {k for k in mr.node_keys(viewer) if k[1] == "head"}
     include = {eid for eid in world.elements if world.present(eid)}
-    renders0 = mr.renders
     items = []
     for eid in sorted(include):
         if eid == viewer:
@@ -186,6 +194,22 @@ def assess(
         parts = [(p, T) for p, T in world.part_poses(eid) if (eid, p.group) not in unplaced]
         if parts:
             items.append((eid, parts, tuple((id(p), T.tobytes()) for p, T in parts)))  # the poses' key
+    return unplaced, include, items
+
+
+def assess_items(
+    world: WorldModel,
+    mr: MentalRotation,
+    view: View,
+    viewer: int | None,
+    method: str,
+    masks: bool,
+    unplaced: set[tuple[int, str]],
+    include: set[int],
+    items: list,
+) -> Assessment:
+    """``assess`` on the scene items that ``scene_items`` gave."""
+    renders0 = mr.renders
     if method == "naive":
         ids = mr.render_ids(view, include, unplaced)
         counts = id_counts(ids, max(world.elements) + 1)
@@ -211,12 +235,19 @@ def assess(
         d, rect, mask, spans = desired.get(eid, (0, (0, 0, 0, 0), None, None))
         if d or vis:
             seen.append((eid, vis, max(d, vis), rect, mask, spans))
-    angles = _angles_to_axis(view, _cogs(world, mr, [eid for eid, *_ in seen], items, unplaced))
+    angles = element_angles(world, mr, view, [eid for eid, *_ in seen], items, unplaced)
     out: list[ElementAssessment] = []
     for (eid, vis, d, rect, mask, spans), angle in zip(seen, angles, strict=True):
         e = world.elements[eid]
         out.append(ElementAssessment(eid, e.name, e.kind, vis, d, angle, e.fixed, rect, mask, spans))
     return Assessment(view, ids, out, mr.renders - renders0)
+
+
+def element_angles(
+    world: WorldModel, mr: MentalRotation, view: View, eids: list[int], items: list, unplaced: set[tuple[int, str]]
+) -> list[float]:
+    """Each element's angle (rad) between the view's line of sight and its centre of gravity."""
+    return _angles_to_axis(view, _cogs(world, mr, eids, items, unplaced))
 
 
 def _cogs(
