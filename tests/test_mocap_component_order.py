@@ -9,6 +9,7 @@ import time
 import numpy as np
 from shared_attention.modules.mocap_client.cap_model import from_person
 from shared_attention.modules.mocap_client.component import MocapClient
+from shared_attention.modules.mocap_client.rr_columns import FrameColumns
 from shared_attention.modules.mocap_client.sources.frame import SourceFrame
 from shared_attention.runtime.clock import Clock
 from shared_attention.runtime.params import add_params
@@ -25,6 +26,9 @@ class _Stream:
     def log(self, path: str, *_, **__) -> None:
         self.calls.append(("log", path))
 
+    def send_columns(self, path: str, *_, **__) -> None:
+        self.calls.append(("log", path))
+
     def set_time(self, *_, **__) -> None:
         pass
 
@@ -37,6 +41,7 @@ def _shell(calls: list[tuple[str, str]], rr_every: int) -> MocapClient:
     shell = MocapClient(args, None, load_knowledge("face_to_face"), Clock(time.time_ns()), _Stream(calls))
     shell.check_contract()  # the parameters' defaults filled in, as at a start
     shell.setup()
+    shell._rr_frames = FrameColumns(frames_per_send=1)  # each logged frame sent at once
     shell.publish = lambda port, msg: calls.append(("publish", port))
     shell.log_scalar = lambda path, value: calls.append(("log", path))
     return shell
@@ -63,3 +68,22 @@ def test_a_logged_frame_logs_after_its_head_poses_are_out():
             assert last_pose < first_log, f"frame {i}: logged before its head pose went out: {calls}"
             assert ("log", "world/mocap/markers") in calls and ("log", f"world/{person.name}/head") in calls
     assert logged == 2  # every 3rd of 6 frames
+
+
+def test_logged_frames_wait_for_a_send_and_teardown_sends_the_rest():
+    calls: list[tuple[str, str]] = []
+    shell = _shell(calls, 1)
+    shell._rr_frames = FrameColumns(frames_per_send=4)
+    person = shell.knowledge.persons[0]
+    cap = from_person(person)
+    T = person.T_world_head_nominal()
+    p_world = cap.p_head_markers @ T[:3, :3].T + T[:3, 3]
+    sends = []
+    for i in range(6):
+        calls.clear()
+        shell.process(SourceFrame(10**9 + i * 8_333_333, i, p_world))
+        sends.append(("log", "world/mocap/markers") in calls)
+    assert sends == [False, False, False, True, False, False]
+    calls.clear()
+    shell.teardown()
+    assert ("log", "world/mocap/markers") in calls and ("log", f"world/{person.name}/head") in calls

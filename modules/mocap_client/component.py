@@ -6,7 +6,8 @@ the port's callback), ``natnet``,
 The non-Zenoh sources run in the ``source`` task, which reconnects on its own and never blocks the
 services. One cap per person of the scenario (its knowledge), replaced by the
 ``calibrate`` activity. A frame's head poses go out before anything of it is logged to rerun
-(every ``--rr-every``th frame): the recording is off the marker-to-head-target path.
+(every ``--rr-every``th frame; its cloud and poses sent as columns once a second, rr_columns.py):
+the recording is off the marker-to-head-target path.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from shared_attention.modules.mocap_client.cap_model import CapModelError, calib
 from shared_attention.modules.mocap_client.head_pose import head_pose_message, persons_present_message
 from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS
 from shared_attention.modules.mocap_client.presence import Presence
+from shared_attention.modules.mocap_client.rr_columns import FrameColumns, head_path, warm_up
 from shared_attention.modules.mocap_client.sources.frame import SourceFrame
 from shared_attention.modules.mocap_client.tracker import MultiTracker, TrackerConfig, TrackOutput, clean_points
 from shared_attention.modules.mocap_client.wrists import hand_trackers
@@ -49,6 +51,10 @@ def rigid_body_name(spec: str, bodies: dict, ids: dict[int, str]) -> str | None:
 
 class MocapClient(ComponentShell):
     declaration = MOCAP_CLIENT
+
+    @classmethod
+    def preload(cls) -> None:
+        warm_up()  # rerun's column API loaded once, in the fork server: not at the first send
 
     def setup(self) -> None:
         self._lock = threading.Lock()
@@ -79,6 +85,7 @@ class MocapClient(ComponentShell):
         self.info["source"] = self.args.source
         self.info["persons"] = ",".join(self.caps)
         self._axes_logged: set[str] = set()  # persons whose head axes (static) are in the recording
+        self._rr_frames = FrameColumns()
 
     def _c3d_source(self):
         from shared_attention.modules.mocap_client.sources.c3d import C3DError, C3DSource
@@ -225,9 +232,7 @@ class MocapClient(ComponentShell):
             self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
         every = log_every(self.args, self.args.rr_every)
         if every > 0 and self._frames % every == 0:  # after every head pose is out: off the loop's path
-            self._log_markers(f)
-            for o in by_person.values():
-                self._log_person(f, o)
+            self._log_frame(f, by_person)
         with self._lock:
             publish = self.presence.update(int(f.stamp_ns), list(by_person.values()))
         if publish:
@@ -266,29 +271,28 @@ class MocapClient(ComponentShell):
             return self.src.rec.up_axis
         return {"natnet": "y", "zenoh": "z (our world)"}.get(a.source, "z")
 
-    def _log_markers(self, f: SourceFrame) -> None:
-        """The frame's marker cloud, once a logged frame (every person's cap is in it)."""
+    def _log_frame(self, f: SourceFrame, by_person: dict[str, TrackOutput]) -> None:
+        """The frame's marker cloud and each person's head pose (kept, sent as columns every
+        ``FRAMES_PER_SEND`` logged frames), each person's fit quality as plots."""
         if self.rr is None:
             return
         self.log_time(f.stamp_ns)
-        p = np.asarray(f.positions_m, dtype=float).reshape(-1, 3)
-        self.rr.log("world/mocap/markers", rr.Points3D(p[np.all(np.isfinite(p), axis=1)], radii=0.006))
+        for person in by_person.keys() - self._axes_logged:  # the axes' length is static: once
+            self._axes_logged.add(person)
+            self.rr.log(head_path(person), rr.TransformAxes3D(0.15), static=True)
+        heads = {o.person: o.T_world_head for o in by_person.values()}
+        if self._rr_frames.add(f.stamp_ns, f.positions_m, heads):
+            self._rr_frames.send(self.rr)
+        for o in by_person.values():
+            self.log_scalar(f"mocap_client/{o.person}/rms_mm", float(o.rms_mm))
+            self.log_scalar(f"mocap_client/{o.person}/stale", float(o.stale))
+            for i, r in enumerate(o.residuals_mm):
+                if np.isfinite(r):
+                    self.log_scalar(f"mocap_client/{o.person}/residual_mm/{i}", float(r))
 
-    def _log_person(self, f: SourceFrame, o: TrackOutput) -> None:
-        """One person's head pose and fit quality."""
-        if self.rr is None:
-            return
-        self.log_time(f.stamp_ns)
-        T = o.T_world_head
-        if o.person not in self._axes_logged:  # the axes' length is static: once, not every frame
-            self._axes_logged.add(o.person)
-            self.rr.log(f"world/{o.person}/head", rr.TransformAxes3D(0.15), static=True)
-        self.rr.log(f"world/{o.person}/head", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-        self.log_scalar(f"mocap_client/{o.person}/rms_mm", float(o.rms_mm))
-        self.log_scalar(f"mocap_client/{o.person}/stale", float(o.stale))
-        for i, r in enumerate(o.residuals_mm):
-            if np.isfinite(r):
-                self.log_scalar(f"mocap_client/{o.person}/residual_mm/{i}", float(r))
+    def teardown(self) -> None:
+        if self.rr is not None:
+            self._rr_frames.send(self.rr)  # the last logged frames, fewer than a send's
 
     # --- services -----------------------------------------------------------------------------------
 
