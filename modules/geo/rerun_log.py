@@ -4,6 +4,7 @@ masks of the candidates, Watch per element as time series, the attentional cone 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -78,6 +79,21 @@ SCENE_EVERY = 3
 BOX_EVERY_NS = 1_000_000_000
 
 
+#: The cone's pose goes out again when its line of sight turned by more than this, or its apex
+#: moved by more than ``CONE_STEP_M`` (its rim, 1.2 m away, moves by about a centimetre), and at
+#: least every ``BOX_EVERY_NS``: a fixating person's head trembles by tenths of a degree a frame.
+CONE_STEP_RAD = math.radians(0.5)
+CONE_STEP_M = 0.005
+
+
+def _cone_moved(T_last: np.ndarray | None, T: np.ndarray) -> bool:
+    if T_last is None:
+        return True
+    c = (float(np.trace(T_last[:3, :3].T @ T[:3, :3])) - 1.0) / 2.0
+    turned = math.acos(max(-1.0, min(1.0, c)))
+    return turned > CONE_STEP_RAD or float(np.linalg.norm(T[:3, 3] - T_last[:3, 3])) > CONE_STEP_M
+
+
 @dataclass
 class LogMemo:
     """What went out last for one person, so that only changes go out again: each element's Watch,
@@ -92,6 +108,11 @@ class LogMemo:
     box_ns: int = 0
     box_key: tuple | None = None  # the attentional object's part poses that ``box_drawn`` was drawn from
     box_drawn: tuple | None = None  # (box, lo, hi)
+    cone_T: np.ndarray | None = None  # the cone's pose last logged, and its stamp
+    cone_ns: int = 0
+    images: tuple | None = None  # (id image's id, candidates) last logged, the image itself, its stamp
+    images_of: np.ndarray | None = None
+    images_ns: int = 0
 
 
 def log_person_cycle(
@@ -108,7 +129,9 @@ def log_person_cycle(
     here: only changes go out; ``scalar(path, value)`` plots a point, by default ``rec.log``); with
     ``scene`` (or an event) the cone's pose and the attentional object; with ``images`` the id
     image and the candidates' masks. The cone and the view's pinhole are drawn once (static) and
-    again only when what they are drawn from changes."""
+    again only when what they are drawn from changes; the cone's pose when it moved (``CONE_STEP_RAD``,
+    ``CONE_STEP_M``), the images when the render or the candidates changed, and both at least every
+    ``BOX_EVERY_NS`` of stamps (a recording's segment opened alone shows them within a second)."""
     if scalar is None:
         scalar = lambda path, value: rec.log(path, rr.Scalars([value]))  # noqa: E731
     memo = memo if memo is not None else LogMemo()
@@ -140,7 +163,10 @@ def log_person_cycle(
         rec.log(cone, rr.LineStrips3D(cone_lines(half), colors=[colour]), static=True)
         memo.cone = (half, tuple(colour))
     T = view.T_world_optical
-    rec.log(cone, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+    stamp = c.attention.stamp_ns
+    if _cone_moved(memo.cone_T, T) or not 0 <= stamp - memo.cone_ns < BOX_EVERY_NS:
+        rec.log(cone, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+        memo.cone_T, memo.cone_ns = T, stamp
     _log_attentional_object(rec, rr, c, engine, memo, colour)
     if not images:
         return
@@ -153,8 +179,12 @@ def log_person_cycle(
         )
         rec.log(f"{base}/human_view/cone", rr.LineStrips2D([cone_in_view(view.K, half)], colors=[colour]), static=True)
         memo.view = key
-    rec.log(f"{base}/human_view/ids", rr.SegmentationImage(a.ids))
     ids = {x.element_id for x in c.result.candidates} if c.result else set()
+    drawn = (id(a.ids), tuple(sorted(ids)))  # a reused view's render (view_reuse.py) is the same image
+    if memo.images == drawn and memo.images_of is a.ids and 0 <= stamp - memo.images_ns < BOX_EVERY_NS:
+        return
+    memo.images, memo.images_of, memo.images_ns = drawn, a.ids, stamp
+    rec.log(f"{base}/human_view/ids", rr.SegmentationImage(a.ids))
     for e in a.elements:
         got = a.desired(e) if e.element_id in ids else None
         if got is None:
