@@ -545,7 +545,15 @@ ATTENTION_BEHAVIOUR = Component(
     "which head target head_ctrl takes (and where its own behaviours look)",
     inputs=(
         InPort("attended", HeadTarget, "geo/head_target", rate_hz=30, doc="each person's attentional object"),
-        InPort("head_pose", HeadPose, "mocap_client/head_pose", rate_hz=120, doc="the persons' faces"),
+        InPort(
+            "head_pose",
+            HeadPose,
+            "mocap_client/head_pose",
+            rate_hz=120,
+            queue=64,
+            pull=True,
+            doc="the persons' faces: drained when arbitrating, the newest of each person kept",
+        ),
         InPort(
             "joint_state",
             JointState,

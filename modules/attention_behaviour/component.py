@@ -1,7 +1,8 @@
 """The attention_behaviour component: wires the ``Arbiter`` codel to ports, services and rerun.
 
 It arbitrates and does not relay. In ports: ``attended`` (GEO's head target per person: their
-attentional object and point), ``head_pose`` (the persons' eyes, for eye contact) and
+attentional object and point), ``head_pose`` (the persons' eyes, for eye contact: a pull port,
+drained when arbitrating: a face counts from its read, at most a heartbeat after it came) and
 ``joint_state`` (is the head on the point yet). Out port ``behaviour`` (``BehaviourState``) is
 head_ctrl's selector (modules/head_ctrl/selector.py): under ``follow`` head_ctrl takes GEO's head
 target of the followed person straight from GEO, so the follow path has no hop more than without
@@ -71,6 +72,7 @@ class AttentionBehaviour(ComponentShell):
     def on_attended(self, msg: HeadTarget) -> None:
         now = self.clock.now_ns()
         with self.lock:
+            self._take_faces(now)
             # the robot as the target comes without a point (GEO's head target is not valid then)
             name = msg.name if msg.valid or msg.name == ROBOT_TARGET else ""
             self.arbiter.observe(msg.person, name, msg.p_world if msg.valid else None, msg.stamp_ns, now)
@@ -81,12 +83,13 @@ class AttentionBehaviour(ComponentShell):
         if moving:
             self.wake("arbitrate")  # a face to follow (eye contact): the task's cycles, not its rest
 
-    def on_head_pose(self, msg: HeadPose) -> None:
-        if msg.stale:
-            return
-        now = self.clock.now_ns()
-        with self.lock:
-            self.arbiter.face(msg.person, msg.gaze_origin_m, now)
+    def _take_faces(self, now_ns: int) -> None:
+        """The faces that came since the last arbitration (a pull port: no callback for each of
+        the 120 a second and person), the newest of each person kept (the caller holds ``lock``)."""
+        msg: HeadPose
+        for msg in self.drain("head_pose"):
+            if not msg.stale:
+                self.arbiter.face(msg.person, msg.gaze_origin_m, now_ns)
 
     # --- arbitration ---------------------------------------------------------------------------
 
@@ -141,6 +144,7 @@ class AttentionBehaviour(ComponentShell):
     def task_arbitrate(self) -> None:
         now = self.clock.now_ns()
         with self.lock:
+            self._take_faces(now)
             cur = self.arbiter.current
             if cur is not None and cur.behaviour == "direct":
                 self.arbiter.on_target(now, self._on_target(cur))
