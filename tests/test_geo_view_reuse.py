@@ -1,4 +1,4 @@
-"""GEO's view reuse: a view's last render stands while nothing drawn moved by half a pixel, and only then."""
+"""GEO's view reuse: a view's last render stands while nothing drawn moved by a pixel, and only then."""
 
 from __future__ import annotations
 
@@ -54,11 +54,12 @@ def test_a_view_within_the_tolerance_is_reused_and_angles_are_fresh(engine):
     assert _counts(a1) == _counts(a0)
     fresh = {e.element_id: e.angle_rad for e in assess(engine.world, engine.mr, v1, viewer).elements}
     assert {e.element_id: e.angle_rad for e in a1.elements} == pytest.approx(fresh, abs=1e-12)
-    # the render's own pixels are close to the reused ones (a fraction of a pixel of motion)
+    # a fresh render differs by edge pixels only: under a pixel of motion, at most one a pixel of the
+    # outline (a square's, 4 sqrt(n), for an element of n pixels)
     fresh_counts = _counts(assess(engine.world, engine.mr, v1, viewer))
     for eid, (vis, des) in _counts(a0).items():
-        assert abs(fresh_counts[eid][0] - vis) <= max(3, 0.05 * vis)
-        assert abs(fresh_counts[eid][1] - des) <= max(3, 0.05 * des)
+        assert abs(fresh_counts[eid][0] - vis) <= 4 * vis**0.5 + 3
+        assert abs(fresh_counts[eid][1] - des) <= 4 * des**0.5 + 3
 
 
 def test_drift_is_measured_from_the_render_not_the_last_reuse(engine):
@@ -91,7 +92,7 @@ def test_a_step_of_the_eyes_counts_by_the_nearest_part(engine):
     assert reuse.rendered == 2
 
 
-def test_an_object_that_moved_renders_and_masks_always_render(engine):
+def test_an_object_that_moved_renders_and_the_naive_methods_masks_render(engine):
     reuse = ViewReuse()
     v0, viewer = _view(engine)
     reuse.assess(engine.world, engine.mr, v0, viewer)
@@ -101,12 +102,17 @@ def test_an_object_that_moved_renders_and_masks_always_render(engine):
     try:
         w.set_object(cup, make_T(p=st.T_world_object[:3, 3] + [0.0, 0.01, 0.0]), st.last_seen_ns)
         reuse.assess(w, engine.mr, v0, viewer)
-        assert reuse.rendered == 2  # 1 cm at about a metre: more than half a pixel of 0.65 deg
+        assert reuse.rendered == 2  # 1 cm at about a metre: more than a pixel of 0.6 deg
     finally:
         w.objects[cup] = st
     reuse.assess(w, engine.mr, v0, viewer)
     assert reuse.rendered == 3  # back: moved again since the last render
     a = reuse.assess(w, engine.mr, v0, viewer, masks=True)
+    assert reuse.rendered == 3 and a.renders == 0  # the fast method draws masks from the render's spans
+    cup_a = a.get(cup)
+    rect, mask = a.desired(cup_a)
+    assert mask.sum() >= cup_a.pr_visible
+    a = reuse.assess(w, engine.mr, v0, viewer, method="naive", masks=True)
     assert reuse.rendered == 4 and a.renders >= 1
 
 

@@ -96,7 +96,7 @@ class GeoEngine:
         elements = _elements(knowledge, self.mesh_errors)
         self.world = WorldModel(knowledge, elements)
         self.mr = MentalRotation(elements, width, height)
-        self.views = ViewReuse()  # a view's last render, while nothing in it moved by half a pixel
+        self.views = ViewReuse()  # a view's last render, while nothing in it moved by a pixel
         self.width, self.height = width, height
         self.robot_size = (robot_width, robot_height)
         self.method = method

@@ -1,8 +1,8 @@
 """A view's last assessment, reused while nothing it draws has moved by a pixel's fraction.
 
 Mocap's head poses are never the same twice, but most of a fixating person's consecutive poses
-differ by less than a pixel of GEO's 320x240 view (its pixel angle at 120 deg across is 0.6 deg;
-the head's jitter and the fit's noise are a few tenths of a degree a frame). ``ViewReuse`` keeps,
+differ by less than a pixel of GEO's 320x240 view (its pixel angle at the centre, 120 deg across,
+is 0.6 deg; the head's jitter and the fit's noise are a few tenths of a degree a frame). ``ViewReuse`` keeps,
 per view name, the assessment last rendered with what it was drawn from: the view's pose and the
 world vertices of every part drawn. A new view of the same name takes that assessment's pixel
 counts when every point of every part inside the view frustum moved, as seen from the eyes, by less
@@ -14,7 +14,8 @@ than ``tolerance_px`` pixels at the view's centre since that render:
 move at most as far as its farthest vertex: it is the hull of them). The comparison is always with
 the rendered pose, so drift never accumulates past the tolerance. The angles of the elements to
 the line of sight are computed anew (the cone's test is exact in every cycle); only the pixel
-counts, the id image and the masks are the render's. A view asked with masks is rendered.
+counts, the id image and the masks are the render's (the naive method's masks, kept by the render
+that asks for them, are rendered when asked).
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ from shared_attention.modules.geo.view import View
 from shared_attention.modules.geo.world_model import WorldModel
 
 #: The largest displacement (pixels at the view's centre) of anything drawn for which a view's
-#: last render still stands: half a pixel, the distance from a pixel's centre to its side.
-REUSE_PX = 0.5
+#: last render still stands: under a pixel, every edge crosses at most one pixel centre a row.
+REUSE_PX = 1.0
 
 # the corners of a unit box, for the parts' world bounding boxes
 _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=float)
@@ -59,9 +60,7 @@ class ViewReuse:
     """Per view name, the last rendered assessment and when it still stands (module docstring)."""
 
     def __init__(self, tolerance_px: float = REUSE_PX) -> None:
-        import os  # TEMPORARY A/B
-
-        self.tolerance_px = float(os.environ.get("SA_GEO_REUSE_AB", tolerance_px))
+        self.tolerance_px = tolerance_px
         self._drawn: dict[str, _Drawn] = {}
         self._verts: dict[int, tuple[bytes, np.ndarray]] = {}  # id(part) -> (pose, world vertices)
         self._parts: dict[int, object] = {}  # id(part) -> part (kept alive: ids stay theirs)
@@ -98,7 +97,8 @@ class ViewReuse:
         poses = [T.tobytes() for _, T in drawn]
         verts = np.concatenate([self._world_vertices(p, T, b) for (p, T), b in zip(drawn, poses, strict=True)])
         last = self._drawn.get(view.name)
-        if not masks and last is not None and last.key == key and self._stands(last, view, verts, poses):
+        fresh = masks and method == "naive"  # the fast method's masks are drawn from the render's spans
+        if not fresh and last is not None and last.key == key and self._stands(last, view, verts, poses):
             self.reused += 1
             a = last.assessment
             angles = element_angles(world, mr, view, [e.element_id for e in a.elements], items, unplaced)
