@@ -39,9 +39,6 @@ from shared_attention.runtime.tasks import name_os_thread
 #: a pull port's ring holds its queue plus this many samples: what arrives between two reads,
 #: a flood's garbage included (dropped by admission when read, before decoding)
 PULL_RING_SLACK = 256
-import os  # TEMP A/B
-
-_AB = os.environ.get("SA_PORTS_AB", "")
 
 
 class OutPortBinding:
@@ -65,9 +62,7 @@ class OutPortBinding:
         if not isinstance(msg, self.decl.type):
             raise TypeError(f"port {self.decl.name} carries {self.decl.type.__name__}, not {type(msg).__name__}")
         if self._matched is None:
-            self._matched = self.matching() or _AB == "push"
-        if _AB == "push":
-            self._matched = True
+            self._matched = self.matching()
         if self._matched:
             data = encode(msg)
             self._latest = (msg, data)
@@ -130,7 +125,7 @@ class InPortBinding:
         if decl.pull and (on_message is not None or wake is not None):
             raise ValueError(f"in port {decl.name} is a pull port: it runs no handler and wakes no task")
         self.decl = decl
-        self._pulls = decl.pull and _AB != "push"
+        self._pulls = decl.pull
         self._session, self._log, self._on_message, self._wake = session, log, on_message, wake
         self._admission, self._now_ns, self._stamp_window_ns = admission, now_ns, stamp_window_ns
         self.messages = 0
