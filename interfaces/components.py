@@ -622,7 +622,14 @@ HEAD_CTRL = Component(
             rate_hz=30,
             doc="which target to follow (without it, or stale: geo's latest head target)",
         ),
-        InPort("joint_state", JointState, "sim/joint_state", rate_hz=100),
+        InPort(
+            "joint_state",
+            JointState,
+            "sim/joint_state",
+            rate_hz=100,
+            pull=True,
+            doc="the measured neck, read by each control tick (a resting neck's hold ticks see a push)",
+        ),
     ),
     outputs=(
         OutPort("joint_command", JointCommand, rate_hz=100),

@@ -8,9 +8,11 @@ a new target in follow mode, tick the controller, publish the joint command, log
 the plan has ended and the neck has settled (``HeadController.at_rest``) it ticks only every
 ``HOLD_PERIOD_S`` (the hold command, stale selectors, the holding status) until an input wakes
 it: a head target or behaviour state that changes the point to follow (beyond a dead-band of half
-the tolerance: ``FOLLOW_DEADBAND_OF_TOLERANCE``), a joint state away from the command, a service
-call. ``follow_latency`` reports marker frame -> GEO head target followable here, for each one: when it arrives while
-selected, or when a switch to follow selects it (then the path had attention_behaviour's hop).
+the tolerance: ``FOLLOW_DEADBAND_OF_TOLERANCE``), a service call. The joint state is a pull port,
+read by each tick: a neck away from the command (a push, a blocked joint) ends the rest at the next
+hold tick. ``follow_latency`` reports marker frame -> GEO head target followable here, for each
+one: when it arrives while selected, or when a switch to follow selects it (then the path had
+attention_behaviour's hop).
 """
 
 from __future__ import annotations
@@ -158,7 +160,7 @@ class HeadCtrl(ComponentShell):
         """A good /joint_states sample (Zenoh thread): on our joint_state port for the components
         that need the neck's state, and a wake-up for the control task as from the port."""
         self.publish("joint_state", msg)
-        self.on_joint_state(msg)
+        self._wake_if_pushed(msg)
 
     def teardown(self) -> None:
         if self.ros_neck is not None:
@@ -205,9 +207,10 @@ class HeadCtrl(ComponentShell):
             return True  # still nothing to look at: keep holding
         return aimed is not None and within_deadband(pick.p_world, aimed, self.aim_origin, self.deadband_rad)
 
-    def on_joint_state(self, msg: JointState) -> None:
-        """While the control task rests: wake it when the neck is not where it was told to be
-        (the first measurement, a push, a blocked joint, a bad message for the task to reject)."""
+    def _wake_if_pushed(self, msg: JointState) -> None:
+        """A robot's joint state while the control task rests: wake it when the neck is not where
+        it was told to be (the first measurement, a push, a blocked joint, a bad message for the
+        task to reject). The joint_state port is a pull port: there the hold ticks see it."""
         if not self.resting:
             return
         try:
