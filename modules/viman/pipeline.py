@@ -17,8 +17,8 @@ the image last searched there by under ``RoiSettings.change_grey`` keeps the tag
 detector call, and a full search that falls due covers only the changed blocks (grown by
 ``RoiSettings.change_margin_px``) besides the windows; a full search of the whole image comes when
 the neck has moved, when the changed blocks would cover more than ``max_area``, when a window loses a
-tag, and at least every ``refresh_every`` pairs. A pair whose images were searched nowhere has the
-last pair's fits again (same detections, same head)."""
+tag, and at least every ``refresh_every`` pairs. An object whose tags were all kept has its last fit
+again (same detections, the head still)."""
 
 from __future__ import annotations
 
@@ -183,8 +183,8 @@ class StereoPipeline:
         self._ref: dict[str, np.ndarray] = {}  # camera -> block means of the image last searched there
         self._q_ref: dict[str, np.ndarray] = {}  # camera -> the neck at its last full search
         self._still: dict[str, bool] = {}  # camera -> the neck where it was at that search (this pair)
-        self._searched: dict[str, bool] = {}  # camera -> the detector ran on this pair's image
-        self._last_fit: tuple[list[ObjectEstimate], int] | None = None  # the last pair's fits, unknown tags
+        # object id -> the detections of its last fit (every camera's, in order) and that fit (None: refused)
+        self._fits: dict[int, tuple[list[TagDetection], ObjectEstimate | None]] = {}
 
     def configure(self, options: DetectorOptions) -> DetectorOptions:
         options = options.validated()
@@ -217,16 +217,13 @@ class StereoPipeline:
         det = self.detectors[camera]
         gray = to_gray(image)
         still = self._still.get(camera, False) and self.roi.reuse
-        blocks = self._blocks(gray) if self.roi.reuse else None
+        # the blocks serve only a neck that stays: while it moves, no reference would be compared
+        blocks = self._blocks(gray) if self.roi.reuse and (still or self._settled.get(camera, False)) else None
         ref = self._ref.get(camera)
-        self._searched[camera] = True
-        if (
-            windows is None
-            and still
-            and not self._whole_due.get(camera, True)
-            and ref is not None
-            and ref.shape == blocks.shape
-        ):
+        if ref is not None and (blocks is None or ref.shape != blocks.shape):
+            ref = None
+        compare = still and ref is not None  # this image against the reference, at the same neck pose
+        if windows is None and compare and not self._whole_due.get(camera, True):
             windows = self._changed_windows(camera, gray.shape[1], gray.shape[0], blocks, ref)
             if windows is not None:
                 self.searches["changed"] += 1
@@ -235,26 +232,18 @@ class StereoPipeline:
         self.searches["windows"] += 1
         found: dict[int, TagDetection] = {}
         last = self._last_dets.get(camera, [])
-        ran = False
         for x0, y0, x1, y1 in windows:
-            if (
-                still
-                and ref is not None
-                and ref.shape == blocks.shape
-                and not self._changed(blocks, ref, (x0, y0, x1, y1))
-            ):
+            if compare and not self._changed(blocks, ref, (x0, y0, x1, y1)):
                 self.searches["kept"] += 1
                 dets = [d for d in last if _inside(d, (x0, y0, x1, y1))]
             else:
-                ran = True
                 dets = [_shifted(d, x0, y0) for d in det.detect(gray[y0:y1, x0:x1])]
-                if ref is not None and blocks is not None and ref.shape == blocks.shape:
+                if compare:
                     self._update_ref(ref, blocks, (x0, y0, x1, y1))
             for d in dets:
                 if d.tag_id not in found or d.decision_margin > found[d.tag_id].decision_margin:
                     found[d.tag_id] = d
-        self._searched[camera] = ran
-        if blocks is not None and not still and self._settled.get(camera, False):
+        if blocks is not None and not compare and self._settled.get(camera, False):
             self._rebase(camera, blocks, windows)
         if len(found) < len(self._seen.get(camera, ())):
             self.searches["lost"] += 1
@@ -264,10 +253,9 @@ class StereoPipeline:
     def _full(self, camera: str, gray: np.ndarray, blocks: np.ndarray | None) -> list[TagDetection]:
         """The whole image searched; its blocks and the neck become the camera's references."""
         self.searches["full"] += 1
-        self._searched[camera] = True
         self._full_done[camera] = True
-        if blocks is not None:
-            self._ref[camera] = blocks
+        if self.roi.reuse:
+            self._ref[camera] = self._blocks(gray) if blocks is None else blocks
         return self.detectors[camera].detect(gray)
 
     def _blocks(self, gray: np.ndarray) -> np.ndarray:
@@ -297,14 +285,13 @@ class StereoPipeline:
         return bx0, by0, min(bx1, shape[1]), min(by1, shape[0])
 
     def _changed(self, blocks: np.ndarray, ref: np.ndarray, box: Box) -> bool:
-        """Whether a block the box touches differs from the reference by ``change_grey`` or more;
-        a box reaching past the blocks (the image's incomplete edge blocks) counts as changed."""
-        bx0, by0, bx1, by1 = self._block_range(box, blocks.shape, inner=False)
-        b = self.roi.block_px
-        if box[2] > blocks.shape[1] * b or box[3] > blocks.shape[0] * b:
+        """Whether a block the box covers whole differs from the reference by ``change_grey`` or
+        more (a window's margin holds its partly covered edge blocks: its tags are in the rest)."""
+        bx0, by0, bx1, by1 = self._block_range(box, blocks.shape, inner=True)
+        if bx1 <= bx0 or by1 <= by0:
             return True
         d = cv2.absdiff(blocks[by0:by1, bx0:bx1], ref[by0:by1, bx0:bx1])
-        return bool(d.size) and float(d.max()) >= self.roi.change_grey
+        return float(d.max()) >= self.roi.change_grey
 
     def _update_ref(self, ref: np.ndarray, blocks: np.ndarray, box: Box) -> None:
         """The blocks a searched box covers whole take this image's means."""
@@ -386,6 +373,44 @@ class StereoPipeline:
         self._q_last = q
         return out
 
+    def _fit(
+        self, dets: dict[str, list[TagDetection]], cals: dict[str, Calibration], T_head_world: np.ndarray
+    ) -> tuple[list[ObjectEstimate], int]:
+        """Each object's fit in the head frame, and the unknown tags: an object whose detections are
+        the very ones of its last fit (kept, in every camera) has that fit again, the others are
+        fitted together."""
+        by_object: dict[int, list[TagDetection]] = {}
+        owner: dict[int, int] = {}  # id() of a detection -> its object's id
+        unknown = 0
+        for c in self.cameras:
+            for d in dets[c]:
+                entry = self.catalogue.by_tag.get((d.family, d.tag_id))
+                if entry is None:
+                    unknown += 1
+                else:
+                    by_object.setdefault(entry[0].object_id, []).append(d)
+                    owner[id(d)] = entry[0].object_id
+        out: dict[int, ObjectEstimate] = {}
+        dirty = set()
+        for oid, ds in by_object.items():
+            cached = self._fits.get(oid)
+            if (
+                cached is not None
+                and len(cached[0]) == len(ds)
+                and all(a is b for a, b in zip(cached[0], ds, strict=True))
+            ):
+                if cached[1] is not None:
+                    out[oid] = cached[1]
+            else:
+                dirty.add(oid)
+        if dirty:
+            views = [make_view(cals[c], [d for d in dets[c] if owner.get(id(d)) in dirty]) for c in self.cameras]
+            priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items() if oid in dirty}
+            fitted = {e.object_id: e for e in estimate_objects(views, self.catalogue, priors, self.max_rms_px)[0]}
+            out.update(fitted)
+        self._fits = {oid: (ds, out.get(oid)) if oid in dirty else self._fits[oid] for oid, ds in by_object.items()}
+        return [out[oid] for oid in sorted(out)], unknown
+
     def process(
         self,
         stamp_ns: int,
@@ -415,13 +440,7 @@ class StereoPipeline:
         self._seen = {c: [d.corners_px for d in dets[c]] for c in self.cameras}
         self._seen_ids = {c: {d.tag_id for d in dets[c]} for c in self.cameras}
         self._last_dets = {c: found[c][0] for c in self.cameras}
-        if self._last_fit is not None and not any(self._searched.get(c, True) for c in self.cameras):
-            estimates, unknown = self._last_fit  # the same detections in every camera, the head still
-        else:
-            views = [make_view(cals[c], dets[c]) for c in self.cameras]
-            priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items()}
-            estimates, unknown = estimate_objects(views, self.catalogue, priors, self.max_rms_px)
-        self._last_fit = (estimates, unknown)
+        estimates, unknown = self._fit(dets, cals, T_head_world)
         self.unknown_total += unknown
         res = FrameResult(stamp_ns, dets, estimates, T_world_head, unknown, gray={c: found[c][1] for c in self.cameras})
         for e in estimates:
