@@ -1,8 +1,14 @@
 """Zenoh sessions: loopback only and multicast scouting off by default.
 
-Zenoh keeps its own runtime threads: with its acceptor runtime handed to its receive one
-(``ZENOH_RUNTIME="(acc: (handover: rx))"``) a router lost a 1.8 MB sample put by a client that then
-idled, 4 times out of 4 (with no handover: 4 out of 4 arrived).
+Zenoh keeps its own runtime threads; the router keeps Zenoh's default runtimes. A router's accepted
+links are driven by its acceptor runtime's reactor (acc-0 wakes for every sample in), its receive
+runtime (rx, two workers) routes and its transmit one (tx) writes: about 2100 wake-ups a second for
+the face_to_face flows. All three on one runtime (``ZENOH_RUNTIME="(rx: (handover: acc), tx:
+(handover: acc))"``) routed the same flows for 3.4 and 3.8 % of a core against 5.0 and 5.8 %
+(alternated, a router and clients replaying those flows), but a sample fragmented through it (1.8 MB
+with shared memory off) never arrived, 0 of 5, as with ``acc`` handed to ``rx`` or two workers: the
+receive task waits for a free batch on the thread that would send one. With Zenoh's default runtimes
+5 of 5 arrived; one receive worker, or tx handed to rx or acc, saved nothing measurable.
 
 On one machine the launcher runs a router on a Unix socket in the user's private directory
 (runtime/live_launches.py: no other local user can reach it) and every component is a client of
