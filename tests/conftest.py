@@ -200,8 +200,9 @@ class UnmarkedSystemTest(AssertionError):
     """A test without the ``system`` marker started a process or opened a Zenoh session."""
 
 
-#: tools a unit test may run: the library look-up of ctypes, and git for the file list
-UNIT_TOOLS = frozenset({"git", "ldconfig", "gcc", "cc", "ld", "objdump"})
+#: tools a unit test may run: the library look-up of ctypes, git for the file list, and fontconfig's
+#: list that matplotlib runs once to build its font cache (a first run on a new machine)
+UNIT_TOOLS = frozenset({"git", "ldconfig", "gcc", "cc", "ld", "objdump", "fc-list"})
 
 
 @pytest.fixture(autouse=True)
