@@ -191,11 +191,23 @@ class StereoPipeline:
         for d in self.detectors.values():
             d.configure(options)
         self.options = options
+        self._forget()  # what was kept came from the old options
         return options
 
+    def _forget(self) -> None:
+        """No reference images, no kept fits: the next pair of each camera is searched afresh."""
+        self._ref.clear()
+        self._q_ref.clear()
+        self._fits.clear()
+
     def detect(self, images: dict[str, np.ndarray]) -> dict[str, list[TagDetection]]:
-        """Every camera's detections, the cameras searched in parallel (the first in this thread)."""
-        return {c: dets for c, (dets, _) in self._detect_all(images, dict.fromkeys(self.cameras)).items()}
+        """Every camera's detections, the cameras searched in parallel (the first in this thread), each
+        image whole (it need not be the tracked cameras': what was kept is forgotten)."""
+        self._forget()
+        self._still = {}
+        found = self._detect_all(images, dict.fromkeys(self.cameras))
+        self._forget()
+        return {c: dets for c, (dets, _) in found.items()}
 
     def _detect_all(
         self, images: dict[str, np.ndarray], windows: dict[str, list[Box] | None]
