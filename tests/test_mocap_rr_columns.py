@@ -36,7 +36,8 @@ def test_columns_hold_each_frame_as_a_log_would(tmp_path):
     logged.flush()
     batched.flush()
     a, b = _table(tmp_path / "log.rrd"), _table(tmp_path / "columns.rrd")
-    assert a.column(TIMELINE).to_pylist() == b.column(TIMELINE).to_pylist()
+    # as integers: pyarrow turns a nanosecond stamp that is no whole microsecond into datetime only with pandas
+    assert a.column(TIMELINE).cast("int64").to_pylist() == b.column(TIMELINE).cast("int64").to_pylist()
     for col in (
         "/world/mocap/markers:Points3D:positions",
         "/world/alice/head:Transform3D:mat3x3",
