@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from shared_attention.modules.head_ctrl.limiter import LimitGuard, _stoppable, braking_distance
 from shared_attention.modules.head_ctrl.trajectory import (
@@ -68,6 +68,9 @@ angles = st.floats(np.radians(-29), np.radians(44))
     g2=st.tuples(angles, angles),
     frac=st.floats(0.05, 0.95),
 )
+# the tilt racing to within 1 deg of its lower edge while the pan drifts slowly, re-planned back to 0:
+# no common share of the way to the edges stops both joints in one shared duration
+@example(start=(0.5, 0.125), g1=(0.375, -0.505859375), g2=(0.0, 0.0), frac=0.640625)
 def test_replanning_mid_move_is_continuous_and_within_limits(start, g1, g2, frac) -> None:
     first = plan_move(0.0, np.array(start), np.zeros(2), np.zeros(2), np.array(g1), B)
     t = frac * first.duration_s

@@ -247,6 +247,82 @@ def _brake_in_range(t_s, p0, v0, a0, goal, bounds) -> Plan | None:
     return None
 
 
+def _violation(coef: list[float], T: float, b: JointBounds) -> float:
+    """How far the polynomial with ascending coefficients ``coef`` leaves ``b`` on [0, T], as the
+    largest of its acceleration and velocity excess (shares of the limit) and its position excess
+    (share of the range); <= 0 inside. For the quintics to ``(pf, 0, 0)`` over a fixed T this is
+    convex in pf (each term is the largest, over t, of an affine function of pf)."""
+    cv = _deriv(coef)
+    ca = _deriv(cv)
+    lo_a, hi_a = _range_on(ca, _roots(_deriv(ca)), T)
+    lo_v, hi_v = _range_on(cv, _roots(ca), T)
+    lo_p, hi_p = _range_on(coef, _roots(cv), T)
+    span = b.hi_rad - b.lo_rad
+    return max(
+        max(-lo_a, hi_a) / b.acceleration_rad_s2 - 1.0,
+        max(-lo_v, hi_v) / b.velocity_rad_s - 1.0,
+        (b.lo_rad - lo_p) / span,
+        (hi_p - b.hi_rad) / span,
+    )
+
+
+#: golden-section steps of ``_stop_point`` (the bracket shrinks to 0.618^n of the range), and the
+#: growth of the braking duration between tries in ``_stop_anywhere``
+STOP_POINT_STEPS = 48
+STOP_T_GROWTH = 1.04
+
+
+def _stop_point(p0: float, v0: float, a0: float, T: float, b: JointBounds) -> float | None:
+    """A rest position in the range that one quintic from ``(p0, v0, a0)`` reaches over exactly
+    ``T`` within the limits, or None. The feasible positions form an interval (``_violation`` is
+    convex in it): a golden-section search for its least violation, stopping at the first feasible."""
+    f = lambda x: _violation(quintic_coef(p0, v0, a0, x, T), T, b)  # noqa: E731
+    lo, hi = b.lo_rad, b.hi_rad
+    r = (np.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = hi - r * (hi - lo), lo + r * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(STOP_POINT_STEPS):
+        for x, fx in ((x1, f1), (x2, f2)):
+            if fx <= 0.0 and feasible_coef(quintic_coef(p0, v0, a0, x, T), T, b):
+                return x
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - r * (hi - lo)
+            f1 = f(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + r * (hi - lo)
+            f2 = f(x2)
+    return None
+
+
+def _stop_anywhere(t_s, p0, v0, a0, goal, bounds) -> Plan | None:
+    """Brake with one quintic from the state as it is to rest at a position of each joint's own
+    (searched, not a common share of the way to the edge), over the shortest shared duration that
+    lets every joint stop within the limits, then a rest-to-rest move to the goal. The last resort
+    of ``plan_move``: a state on a feasible plan always has such a stop (that plan's own rest), but a
+    joint far from its edge and one near it may need stops that no common share gives."""
+    # no stop is shorter than the time to lose the velocity at full deceleration
+    T = max(T_MIN_S, max(abs(float(v)) / b.acceleration_rad_s2 for v, b in zip(v0, bounds, strict=True)))
+    while T <= T_MAX_S:
+        stops = []
+        for p, v, a, b in zip(p0, v0, a0, bounds, strict=True):
+            x = _stop_point(float(p), float(v), float(a), T, b)
+            if x is None:
+                break
+            stops.append(x)
+        else:
+            p_stop = np.array(stops)
+            stop = Segment(t_s, T, [quintic(p, v, a, x, T) for p, v, a, x in zip(p0, v0, a0, p_stop, strict=True)])
+            if np.all(np.abs(goal - p_stop) < 1e-12):
+                return Plan([stop], p_stop)
+            T_go = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p_stop, bounds, strict=True))
+            go = Segment(t_s + T, T_go, [quintic(p, 0.0, 0.0, g, T_go) for p, g in zip(p_stop, goal, strict=True)])
+            return Plan([stop, go], goal)
+        T *= STOP_T_GROWTH
+    return None
+
+
 def plan_move(
     t_s: float, p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, bounds: list[JointBounds]
 ) -> Plan:
@@ -275,4 +351,7 @@ def plan_move(
     braked = _brake_in_range(t_s, p0, v0, a0, goal, bounds)
     if braked is not None:
         return braked
+    anywhere = _stop_anywhere(t_s, p0, v0, a0, goal, bounds)
+    if anywhere is not None:
+        return anywhere
     raise ValueError(f"no feasible move from {p0.tolist()} (v {v0.tolist()}) to {goal.tolist()}")
