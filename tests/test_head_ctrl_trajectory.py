@@ -162,3 +162,24 @@ def test_a_move_braking_near_the_edge_stops_inside_the_range_and_turns_back() ->
     assert len(second.segments) == 2
     within(second)
     assert np.allclose(second.state(t + second.duration_s)[0], np.zeros(2))
+
+
+def _joint_goal(b: JointBounds):
+    """A goal anywhere in the joint's range, often on its edge (where the controller clamps one)."""
+    return st.one_of(st.sampled_from([b.lo_rad, b.hi_rad]), st.floats(b.lo_rad, b.hi_rad))
+
+
+goals = st.tuples(_joint_goal(B[0]), _joint_goal(B[1]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(start=goals, hops=st.lists(st.tuples(goals, st.floats(0.0, 1.0)), min_size=2, max_size=4))
+def test_replanning_again_and_again_from_any_reached_state_finds_a_move_within_limits(start, hops) -> None:
+    plan = plan_move(0.0, np.array(start), np.zeros(2), np.zeros(2), np.array(hops[0][0]), B)
+    for goal, frac in hops[1:]:
+        t = plan.t0_s + frac * plan.duration_s
+        p, v, a = plan.state(t)
+        plan = plan_move(t, p, v, a, np.array(goal), B)
+        p2, v2, _ = plan.state(t)
+        assert np.allclose(p2, p, atol=1e-12) and np.allclose(v2, v, atol=1e-9)
+        within(plan)

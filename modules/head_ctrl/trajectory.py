@@ -266,10 +266,11 @@ def _violation(coef: list[float], T: float, b: JointBounds) -> float:
     )
 
 
-#: golden-section steps of ``_stop_point`` (the bracket shrinks to 0.618^n of the range), and the
-#: growth of the braking duration between tries in ``_stop_anywhere``
+#: golden-section steps of ``_stop_point`` (the bracket shrinks to 0.618^n of the range); the growth
+#: of the braking duration between tries in ``_stop_anywhere`` and the bisections that then tighten it
 STOP_POINT_STEPS = 48
-STOP_T_GROWTH = 1.04
+STOP_T_GROWTH = 1.25
+STOP_T_BISECTIONS = 4
 
 
 def _stop_point(p0: float, v0: float, a0: float, T: float, b: JointBounds) -> float | None:
@@ -296,31 +297,46 @@ def _stop_point(p0: float, v0: float, a0: float, T: float, b: JointBounds) -> fl
     return None
 
 
+def _stop_points(p0, v0, a0, T: float, bounds) -> np.ndarray | None:
+    """``_stop_point`` of every joint over the shared duration ``T``, or None when one has none."""
+    stops = []
+    for p, v, a, b in zip(p0, v0, a0, bounds, strict=True):
+        x = _stop_point(float(p), float(v), float(a), T, b)
+        if x is None:
+            return None
+        stops.append(x)
+    return np.array(stops)
+
+
 def _stop_anywhere(t_s, p0, v0, a0, goal, bounds) -> Plan | None:
     """Brake with one quintic from the state as it is to rest at a position of each joint's own
     (searched, not a common share of the way to the edge), over the shortest shared duration that
-    lets every joint stop within the limits, then a rest-to-rest move to the goal. The last resort
-    of ``plan_move``: a state on a feasible plan always has such a stop (that plan's own rest), but a
-    joint far from its edge and one near it may need stops that no common share gives."""
+    lets every joint stop within the limits (to a few per cent), then a rest-to-rest move to the
+    goal. The last resort of ``plan_move``: a state on a feasible plan always has such a stop (that
+    plan's own rest), but a joint far from its edge and one near it may need stops that no common
+    share gives."""
     # no stop is shorter than the time to lose the velocity at full deceleration
-    T = max(T_MIN_S, max(abs(float(v)) / b.acceleration_rad_s2 for v, b in zip(v0, bounds, strict=True)))
-    while T <= T_MAX_S:
-        stops = []
-        for p, v, a, b in zip(p0, v0, a0, bounds, strict=True):
-            x = _stop_point(float(p), float(v), float(a), T, b)
-            if x is None:
-                break
-            stops.append(x)
-        else:
-            p_stop = np.array(stops)
-            stop = Segment(t_s, T, [quintic(p, v, a, x, T) for p, v, a, x in zip(p0, v0, a0, p_stop, strict=True)])
-            if np.all(np.abs(goal - p_stop) < 1e-12):
-                return Plan([stop], p_stop)
-            T_go = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p_stop, bounds, strict=True))
-            go = Segment(t_s + T, T_go, [quintic(p, 0.0, 0.0, g, T_go) for p, g in zip(p_stop, goal, strict=True)])
-            return Plan([stop, go], goal)
-        T *= STOP_T_GROWTH
-    return None
+    T_bad, T = None, max(T_MIN_S, max(abs(float(v)) / b.acceleration_rad_s2 for v, b in zip(v0, bounds, strict=True)))
+    p_stop = _stop_points(p0, v0, a0, T, bounds)
+    while p_stop is None and T < T_MAX_S:
+        T_bad, T = T, min(T * STOP_T_GROWTH, T_MAX_S)
+        p_stop = _stop_points(p0, v0, a0, T, bounds)
+    if p_stop is None:
+        return None
+    if T_bad is not None:  # tighten the bracket, keeping the shortest duration found feasible
+        for _ in range(STOP_T_BISECTIONS):
+            mid = 0.5 * (T_bad + T)
+            q = _stop_points(p0, v0, a0, mid, bounds)
+            if q is None:
+                T_bad = mid
+            else:
+                T, p_stop = mid, q
+    stop = Segment(t_s, T, [quintic(p, v, a, x, T) for p, v, a, x in zip(p0, v0, a0, p_stop, strict=True)])
+    if np.all(np.abs(goal - p_stop) < 1e-12):
+        return Plan([stop], p_stop)
+    T_go = max(rest_to_rest_duration(g - p, b) for g, p, b in zip(goal, p_stop, bounds, strict=True))
+    go = Segment(t_s + T, T_go, [quintic(p, 0.0, 0.0, g, T_go) for p, g in zip(p_stop, goal, strict=True)])
+    return Plan([stop, go], goal)
 
 
 def plan_move(
