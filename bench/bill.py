@@ -1,5 +1,5 @@
-"""``shared-attention bench bill [--scenarios A,B] [--settle S] [--duration S] [--json FILE]``: the
-product's processor and memory bill, per component, beside its goal.
+"""``shared-attention bench bill [--scenarios A,B] [--settle S] [--duration S] [--natnet] [--json FILE]``:
+the product's processor and memory bill, per component, beside its goal.
 
 Each scenario is launched (its timeline repeated so that it outlasts the window), left to settle
 ``--settle`` seconds (start-up), then every process of the launch is read from /proc at the start
@@ -11,6 +11,10 @@ and the launcher (this process: the router, the supervision, the recording's mer
 runs in it), and in its PSS their fork server (whose processor time is listed apart). Beside the
 bill, the rates that a cut must keep (mocap frames, GEO's decisions per person, ViMan's images per
 camera), so that a cut that saves work by doing less of it is seen.
+
+``--natnet``: the markers come as a lab's Motive sends them, over the simulator's NatNet stream
+straight to mocap_client, instead of over Zenoh from the simulator (a simulator's convenience that
+costs the router two hops a frame). The mocap rate is then mocap_client's head poses per person.
 """
 
 from __future__ import annotations
@@ -72,8 +76,9 @@ def rates(b: dict, persons: int) -> dict[str, float | None]:
         v = m.get(component, {}).get(port)
         return None if v is None else round(v / max(1, per), 1)
 
+    frames = rate("mocap_client", "in/markers") or rate("mocap_client", "out/head_pose", persons)
     return {
-        "mocap_frames_s": rate("mocap_client", "in/markers"),
+        "mocap_frames_s": frames,
         "geo_decisions_s": rate("geo", "out/attention", persons),
         "viman_images_s": rate("viman", "in/stereo"),
         "viman_assessed_s": rate("viman", "out/objects"),
@@ -143,7 +148,8 @@ def format_row(row: dict) -> str:
     """The bill of one scenario as a table, each figure beside its goal."""
     lines = [
         f"{row['scenario']} ({row['persons']} person{'s' if row['persons'] > 1 else ''}), "
-        f"{row['window_s']:g} s window, recording: {row.get('recording', 'default')}",
+        f"{row['window_s']:g} s window, recording: {row.get('recording', 'default')}, "
+        f"markers: {row.get('markers', 'zenoh')}",
         f"  {'process':<34}{'% core':>8}{'wake-ups/s':>12}{'PSS MB':>9}  µs CPU per message (in ports)",
     ]
     for n, pct in sorted(row["cpu_pct"].items(), key=lambda kv: -kv[1]):
@@ -186,9 +192,10 @@ def measure(
     out: Path,
     stop: threading.Event,
     extra_args: dict[str, list[str]] | None = None,
+    natnet: bool = False,
 ) -> dict:
-    """Launch ``scenario`` (``extra_args``: more arguments per component, ``*`` for every one), let
-    it settle, and return its row (``scenario_row``)."""
+    """Launch ``scenario`` (``extra_args``: more arguments per component, ``*`` for every one;
+    ``natnet``: the markers over NatNet), let it settle, and return its row (``scenario_row``)."""
     from shared_attention.evaluation.soak import repeated_scenario
     from shared_attention.runtime.session import LiveSession, new_run_dir
     from shared_attention.scene.scenario import load_knowledge
@@ -197,7 +204,7 @@ def measure(
     run_dir = new_run_dir(out, f"bill-{scenario_name(scenario)}")
     path = repeated_scenario(scenario, run_dir, settle_s + duration_s + MARGIN_S)
     persons = len(load_knowledge(str(path)).persons)
-    with LiveSession(str(path), run_dir, cancel=stop, extra_args=extra_args) as live:
+    with LiveSession(str(path), run_dir, cancel=stop, extra_args=extra_args, natnet=natnet) as live:
         stop.wait(settle_s)
         before = sample_launch(live.launch, live.client)
         stop.wait(duration_s)
@@ -205,7 +212,9 @@ def measure(
         if stop.is_set():
             raise KeyboardInterrupt
     said = " ".join(f"{c}: {' '.join(v)}" for c, v in (extra_args or {}).items()) or "default"
-    return scenario_row(scenario_name(scenario), persons, bill(before, after), said)
+    row = scenario_row(scenario_name(scenario), persons, bill(before, after), said)
+    row["markers"] = "natnet" if natnet else "zenoh"
+    return row
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -218,6 +227,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--settle", type=float, default=20.0, metavar="S", help="seconds after the start before sampling")
     ap.add_argument("--duration", type=float, default=20.0, metavar="S", help="seconds of the measured window")
+    ap.add_argument(
+        "--natnet",
+        action="store_true",
+        help="the markers over the simulator's NatNet stream, as a lab's Motive sends them (default: over Zenoh)",
+    )
     add_recording_level_arguments(ap)
     ap.add_argument("--out", type=Path, default=None, help="where the run directories go (default: a temporary one)")
     add_json_argument(ap, "one object per scenario (a list)")
@@ -257,7 +271,7 @@ def _main(a: argparse.Namespace, ap: argparse.ArgumentParser, out: JsonOut) -> i
         t0 = time.monotonic()
         for s in scenarios:
             try:
-                rows.append(measure(s, a.settle, a.duration, a.out or Path(tmp), stop, extra))
+                rows.append(measure(s, a.settle, a.duration, a.out or Path(tmp), stop, extra, a.natnet))
             except KeyboardInterrupt:
                 print("bill: interrupted", file=sys.stderr)
                 return 130

@@ -189,6 +189,12 @@ class ComponentShell:
     def reject(self, port: str, detail: str, kind: str = "invalid") -> None:
         self._ins[port].count_reject(kind, detail)
 
+    def unwire(self, port: str) -> None:
+        """Stop reading in port ``port``, which this configuration takes from elsewhere (mocap_client's
+        NatNet source: no markers over Zenoh). Its subscriber goes, so that its publisher sees no match
+        and skips its puts; the ``connect_port`` service wires it again."""
+        self._ins[port].close()
+
     def log_time(self, stamp_ns: int) -> None:
         set_time_ns(self.rr, stamp_ns)
         self._rr_stamp_ns = int(stamp_ns)

@@ -300,6 +300,7 @@ class InPortBinding:
         )
 
     def close(self) -> None:
+        """Undeclare the subscriber: nothing more arrives until ``connect``."""
         with self._pull_lock:
             if self._subscriber is not None:
                 self._subscriber.undeclare()

@@ -50,6 +50,12 @@ def test_rates_divide_geo_decisions_by_the_persons():
     assert rates({"msgs_per_s": {}}, 1)["mocap_frames_s"] is None
 
 
+def test_without_zenoh_markers_the_mocap_rate_is_its_head_poses_per_person():
+    b = _bill()
+    b["msgs_per_s"]["mocap_client"] = {"in/markers": 0.0, "out/head_pose": 357.0}  # --natnet, three persons
+    assert rates(b, persons=3)["mocap_frames_s"] == 119.0
+
+
 def test_a_row_leaves_sim_out_and_meets_its_goal_only_when_every_figure_does():
     row = scenario_row("two_people", 2, _bill())
     assert row["meets_goal"] and row["misses"] == [], row["misses"]

@@ -220,3 +220,19 @@ def test_an_out_port_nobody_subscribes_to_neither_encodes_nor_puts_but_answers_i
     out.publish(decode(_js(3), JointState))
     assert out._latest[1] is None and out.latest_bytes() is not None and out.messages == 3
     out.close()
+
+
+def test_a_closed_in_port_unmatches_its_source_and_a_connect_wires_it_again(session):
+    out = OutPortBinding(session, "sim", OutPort("joint_state", JointState, rate_hz=100))
+    port = _pull_port(session)
+    assert wait_until(lambda: out.matching() and out._matched, 3.0)
+    port.close()  # what ComponentShell.unwire does: the publisher skips its puts
+    assert wait_until(lambda: out._matched is False, 3.0)
+    out.publish(decode(_js(1), JointState))
+    assert port.latest() is None and out._latest[1] is None
+    port.connect("sim/joint_state")
+    assert wait_until(lambda: out._matched, 3.0)
+    out.publish(decode(_js(2), JointState))
+    assert wait_until(lambda: port.latest() is not None and port.latest().seq == 2, 3.0)
+    port.close()
+    out.close()

@@ -83,6 +83,8 @@ class MocapClient(ComponentShell):
         self._rb_found: set[str] = set()
         self._recent: list[SourceFrame] = []
         self.info["source"] = self.args.source
+        if self.args.source != "zenoh":
+            self.unwire("markers")  # the simulator then skips its marker puts (nobody else reads them)
         self.info["persons"] = ",".join(self.caps)
         self._axes_logged: set[str] = set()  # persons whose head axes (static) are in the recording
         self._rr_frames = FrameColumns()
