@@ -43,6 +43,7 @@ from shared_attention.scene.robot import CameraModel
 from shared_attention.scene.scenario import Knowledge
 from shared_attention.scene.transforms import checked_transform, transform_points
 from shared_attention.sim import face_texture
+from shared_attention.sim.gl_flat import render_flat
 from shared_attention.sim.tag_texture import quad_size_m, tag_texture_rgb
 
 pyrender = _import_pyrender()
@@ -105,13 +106,26 @@ def _flat_primitive(
         return pyrender.Primitive(
             positions=m.vertices, normals=m.vertex_normals, color_0=rgba, indices=m.faces, material=_PLAIN
         )
-    shade = lighting.shade(m.face_normals @ R_world_local.T)
-    rgba = np.ones((len(m.faces), 4), dtype=np.float32)
-    rgba[:, :3] = shade[:, None] * np.asarray(colour)[None, :]
+    return _flat_faces_primitive([(m, colour)], R_world_local, lighting)
+
+
+def _flat_faces_primitive(
+    parts: list[tuple[trimesh.Trimesh, tuple[float, float, float]]], R_world_local: np.ndarray, lighting: Lighting
+) -> pyrender.Primitive:
+    """The parts' triangles, in order, as one un-indexed primitive with Lambert colours per face:
+    one draw rasterises the same triangles in the same order as one draw a part."""
+    positions, normals, colours = [], [], []
+    for m, colour in parts:
+        shade = lighting.shade(m.face_normals @ R_world_local.T)
+        rgba = np.ones((len(m.faces), 4), dtype=np.float32)
+        rgba[:, :3] = shade[:, None] * np.asarray(colour)[None, :]
+        positions.append(m.vertices[m.faces].reshape(-1, 3))
+        normals.append(np.repeat(m.face_normals, 3, axis=0))
+        colours.append(np.repeat(rgba, 3, axis=0))
     return pyrender.Primitive(
-        positions=m.vertices[m.faces].reshape(-1, 3),
-        normals=np.repeat(m.face_normals, 3, axis=0),
-        color_0=np.repeat(rgba, 3, axis=0),
+        positions=np.concatenate(positions),
+        normals=np.concatenate(normals),
+        color_0=np.concatenate(colours),
         material=_PLAIN,
     )
 
@@ -176,8 +190,12 @@ class _Body:
     tags: list[_TagQuad] = field(default_factory=list)
     smooth: bool = False
 
-    def mesh(self, R_world_local: np.ndarray, lighting: Lighting) -> pyrender.Mesh:
-        prims = [_flat_primitive(m, c, R_world_local, lighting, self.smooth) for m, c in self.parts]
+    def mesh(self, R_world_local: np.ndarray, lighting: Lighting, merged: bool = True) -> pyrender.Mesh:
+        """``merged``: the flat parts as one primitive (one draw, the same image), else one each."""
+        if merged and not self.smooth and len(self.parts) > 1:
+            prims = [_flat_faces_primitive(self.parts, R_world_local, lighting)]
+        else:
+            prims = [_flat_primitive(m, c, R_world_local, lighting, self.smooth) for m, c in self.parts]
         prims += [t.primitive(R_world_local, lighting) for t in self.tags]
         return pyrender.Mesh(primitives=prims)
 
@@ -251,11 +269,15 @@ class StereoRenderer:
         lighting: Lighting | None = None,
         samples: int = 1,
         faces: bool = False,
+        pyrender_pass: bool = False,
     ):
         """``samples`` per pixel: 1 is a point-sampling sensor whose optics are the Gaussian
         ``blur_px`` (half the cost of 4x antialiasing on llvmpipe, and the same tag poses within the
         noise of ``bench viman accuracy``); 4 is pyrender's antialiasing. ``faces``: each person's
-        head carries a photographic face (sim/face_texture.py), for the face tracker."""
+        head carries a photographic face (sim/face_texture.py), for the face tracker.
+        ``pyrender_pass``: draw through pyrender's own forward pass, one primitive a part (the
+        reference that the trimmed pass, sim/gl_flat.py, and the merged parts are compared with)."""
+        self.pyrender_pass = bool(pyrender_pass)
         if samples not in (1, 2, 4, 8):
             raise ValueError(f"samples must be 1, 2, 4 or 8, got {samples}")
         self.samples = samples
@@ -288,7 +310,8 @@ class StereoRenderer:
         if node is None or _turn_rad(self._shaded_R[name], R) > RESHADE_RAD:
             if node is not None:
                 self._scene.remove_node(node)
-            node = self._scene.add(self._bodies[name].mesh(R, self.lighting), name=name, pose=T_world_local)
+            mesh = self._bodies[name].mesh(R, self.lighting, merged=not self.pyrender_pass)
+            node = self._scene.add(mesh, name=name, pose=T_world_local)
             self._nodes[name], self._shaded_R[name] = node, R.copy()
         else:
             self._scene.set_pose(node, T_world_local)
@@ -404,7 +427,10 @@ class StereoRenderer:
                 m.is_visible = False
             r = shared_renderer(width, height, samples=self.samples)
             try:
-                colour, _ = r.render(self._scene, flags=pyrender.RenderFlags.FLAT)
+                if self.pyrender_pass:
+                    colour, _ = r.render(self._scene, flags=pyrender.RenderFlags.FLAT)
+                else:
+                    colour = render_flat(r, self._scene)
             finally:
                 for m, v in zip(hidden, was, strict=True):
                     m.is_visible = v

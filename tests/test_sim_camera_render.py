@@ -190,3 +190,55 @@ def test_bad_input_is_refused_clearly_and_the_renderer_keeps_working(scenario, r
         StereoRenderer(scenario.knowledge, noise_sigma=-1.0)
     left, _ = renderer.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
     assert set(_detect(detector, left)) == {1, 2, 3, 4}
+
+
+def _moving_states(name: str, n: int):
+    """``n`` instants of scenario ``name``'s timeline, the neck swinging: render_stereo's arguments."""
+    from shared_attention.sim.player import WorldPlayer
+
+    sc = load_scenario(name)
+    player = WorldPlayer(sc.knowledge, sc.world)
+    for t in np.linspace(0.0, sc.world.duration_s, n):
+        st = player.state(float(t))
+        pan, tilt = sc.world.pan_rad + 0.3 * np.sin(t), sc.world.tilt_rad + 0.1 * np.cos(t)
+        yield sc, (st.T_world_objects, pan, tilt, player.T_world_heads(st), player.postures(st))
+
+
+@pytest.mark.parametrize(("name", "faces"), [("three_people", False), ("face_to_face", True)])
+def test_the_trimmed_pass_draws_pyrenders_image_to_the_bit(name, faces) -> None:
+    """sim/gl_flat.py against pyrender's forward pass, on the same scene (the same nodes, so the
+    same order of the nodes at equal distance), both cameras over a moving timeline."""
+    renderer = None
+    for sc, args in _moving_states(name, 8):
+        renderer = renderer or StereoRenderer(sc.knowledge, faces=faces)
+        renderer.set_state(*args)
+        for side in ("left", "right"):
+            cam = sc.knowledge.robot.cameras[side]
+            T = sc.knowledge.robot.T_world_camera(side, args[1], args[2])
+            renderer.pyrender_pass = False
+            ours = renderer.render_view(cam, T, hide=("robot/head",))
+            renderer.pyrender_pass = True
+            theirs = renderer.render_view(cam, T, hide=("robot/head",))
+            assert ours.shape == (cam.height, cam.width, 3)
+            assert np.array_equal(ours, theirs), int((ours != theirs).any(axis=2).sum())
+    from OpenGL.EGL import eglGetCurrentContext
+
+    assert not eglGetCurrentContext()  # another thread may render next
+
+
+def test_merged_parts_draw_the_parts_image_but_where_pyrender_orders_ties_by_chance() -> None:
+    """A body's parts as one primitive (sim/camera_render.py) against one primitive a part through
+    pyrender's pass (no sensor blur to spread a pixel): the same image but for the odd pixel where two
+    coplanar faces of nodes at the same place meet (pyrender orders such nodes by its set of nodes,
+    which differs between any two scenes: two pyrender renderers differ there as much)."""
+    ours = theirs = None
+    worst = 0
+    for sc, args in _moving_states("three_people", 10):
+        if ours is None:
+            ours = StereoRenderer(sc.knowledge)
+            theirs = StereoRenderer(sc.knowledge, pyrender_pass=True)
+            assert len(ours._nodes["person/alice/body"].mesh.primitives) == 1
+            assert len(theirs._nodes["person/alice/body"].mesh.primitives) > 1
+        for a, b in zip(ours.render_stereo(*args), theirs.render_stereo(*args), strict=True):
+            worst = max(worst, int((a != b).any(axis=2).sum()))
+    assert worst <= 2
