@@ -318,17 +318,31 @@ class SimCore:
             for o in self.knowledge.objects
         ]
         out = []
+        worlds: dict[float, WorldState] = {}  # the instants between casts, shared by every person's tick
         for name in world.acting:
             st = world.of(name)
-            tick = self.oracle.tick(st, float(pan), float(tilt), self._state_of(name))
+            tick = self.oracle.tick(st, float(pan), float(tilt), self._state_of(name, worlds))
             if self.responder is not None and name == self.person.name:
+                n = len(self.responses)
                 self._respond(st, float(pan), float(tilt))
+                if len(self.responses) != n:
+                    worlds.clear()  # the person's plan changed: the next ticks see it
             out.append((self._truth_msg(now_ns, st, tick, objects), tick, st))
         return out
 
-    def _state_of(self, person: str):
-        """The true world at a time as ``person`` acts in it (the truth's steps between ray casts)."""
-        return lambda t_s: self.player.state(t_s).of(person)
+    def _state_of(self, person: str, worlds: dict[float, WorldState] | None = None):
+        """The true world at a time as ``person`` acts in it (the truth's steps between ray casts),
+        each instant's world computed once in ``worlds`` for all the persons judged at one tick."""
+
+        def world_at(t_s: float) -> WorldState:
+            w = worlds.get(t_s) if worlds is not None else None
+            if w is None:
+                w = self.player.state(t_s)
+                if worlds is not None:
+                    worlds[t_s] = w
+            return w.of(person)
+
+        return world_at
 
     def _truth_msg(self, now_ns: int, st: WorldState, tick: TruthTick, objects: list[ObjectPose]) -> GroundTruth:
         expect = self.expectations.at(st.person, st.t_s)

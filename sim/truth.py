@@ -107,6 +107,29 @@ class SceneMeshes:
             parts.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(p.T_world_head_nominal())))
             self.idle[p.name] = parts
         self._posture_cache: dict[str, tuple[bytes, list[tuple[str, str, RayMesh]]]] = {}
+        self._moved_cache: dict[object, tuple[bytes, RayMesh]] = {}
+
+    def _moved(self, key: object, unit: RayMesh, T: np.ndarray) -> RayMesh:
+        """``unit.transformed(T)``, kept per ``key`` while ``T`` stays (objects at rest, and each head
+        seen by every other person at one instant: moved once, not once a viewer)."""
+        pose = np.asarray(T, dtype=float).tobytes()
+        kept = self._moved_cache.get(key)
+        if kept is not None and kept[0] == pose:
+            return kept[1]
+        m = unit.transformed(T)
+        self._moved_cache[key] = (pose, m)
+        return m
+
+    def _robot_head(self, pan_rad: float, tilt_rad: float) -> RayMesh:
+        """The robot's head box at the neck's angles, kept while they stay."""
+        key = ("robot.head", float(pan_rad), float(tilt_rad))
+        kept = self._moved_cache.get("robot.head")
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        ext, T = self.knowledge.robot.head_box(pan_rad, tilt_rad)
+        m = box_mesh(ext, T)
+        self._moved_cache["robot.head"] = (key, m)
+        return m
 
     @staticmethod
     def _body(p, posture) -> list[tuple[str, str, RayMesh]]:
@@ -139,26 +162,26 @@ class SceneMeshes:
         view), the robot's head only when ``with_robot_head`` (its cameras are inside it). Every
         other acting person (``state.persons``) with their true head and hands."""
         out = [
-            (name, "object", m.transformed(state.T_world_objects[name]))
+            (name, "object", self._moved((name, k), m, state.T_world_objects[name]))
             for name, parts in self.object_meshes.items()
-            for m in parts
+            for k, m in enumerate(parts)
         ]
         out += self.fixed
         if with_robot_head:
-            ext, T = self.knowledge.robot.head_box(pan_rad, tilt_rad)
-            out.append((f"{self.knowledge.robot.name}.head", "robot", box_mesh(ext, T)))
+            out.append((f"{self.knowledge.robot.name}.head", "robot", self._robot_head(pan_rad, tilt_rad)))
         for p in self.knowledge.persons:
+            head = f"{p.name}.head"
             if p.name == state.person:
                 out += self._moving_body(p, state.posture)
                 if with_own_head:
-                    out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(state.T_world_head)))
+                    out.append((head, "person", self._moved(head, self._head_unit[p.name], state.T_world_head)))
                 continue
             ps = state.persons.get(p.name)
             if ps is None or not ps.acting:
                 out += self.idle[p.name]
                 continue
             out += self._moving_body(p, ps.posture)
-            out.append((f"{p.name}.head", "person", self._head_unit[p.name].transformed(ps.T_world_head)))
+            out.append((head, "person", self._moved(head, self._head_unit[p.name], ps.T_world_head)))
         return out
 
 
@@ -288,6 +311,16 @@ def angle_to(cam: EyeCamera, p_world: np.ndarray) -> float:
     return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
+def angles_to(cam: EyeCamera, p_world: np.ndarray) -> np.ndarray:
+    """``angle_to`` of many points ``p_world`` (K, 3) at once, the same values to the bit: the dot
+    product and the norm summed in the same order (x, y, z), as BLAS sums three terms."""
+    d = np.asarray(p_world, dtype=float).reshape(-1, 3) - cam.p_eye
+    los = cam.line_of_sight
+    dot = d[:, 0] * los[0] + d[:, 1] * los[1] + d[:, 2] * los[2]
+    norm = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+    return np.arccos(np.clip(dot / np.maximum(norm, 1e-12), -1.0, 1.0))
+
+
 def element_watches(
     cam: EyeCamera, elements: list[Element], max_angle_rad: float = np.pi, also: frozenset[str] = frozenset()
 ) -> list[ElementWatch]:
@@ -303,26 +336,33 @@ def element_watches(
     other part is cast against those rays only, and only where its box can be nearer than the
     nearest weighed element on the ray: ``visible`` counts the rays whose first hit is the element.
     """
-    cands = [
-        i
-        for i, el in enumerate(elements)
-        if el.target and (el.name in also or angle_to(cam, el.p_cog) <= max_angle_rad)
-    ]
+    targets = [i for i, el in enumerate(elements) if el.target]
+    if not targets:
+        return []
+    angles = dict(zip(targets, angles_to(cam, np.array([elements[i].p_cog for i in targets])).tolist(), strict=True))
+    cands = [i for i in targets if elements[i].name in also or angles[i] <= max_angle_rad]
     if not cands:
         return []
-    part_rects = cam.rects(np.array([m.bounds for el in elements for m in el.parts]))
+    # every part's and every candidate's screen rectangle, in one pass
+    n_parts = sum(len(el.parts) for el in elements)
+    boxes = [m.bounds for el in elements for m in el.parts] + [elements[i].bounds for i in cands]
+    rects = cam.rects(np.array(boxes))
+    part_rects = rects[:n_parts]
     first_part = np.cumsum([0] + [len(el.parts) for el in elements])
-    weighed = {
-        i: r for i, r in zip(cands, cam.rects(np.array([elements[i].bounds for i in cands])), strict=True) if r[0] >= 0
-    }
+    weighed = {i: r for i, r in zip(cands, rects[n_parts:], strict=True) if r[0] >= 0}
     if not weighed:
         return []
-    ray_at = np.full((cam.height, cam.width), -1)
-    for u0, u1, v0, v1 in weighed.values():
-        ray_at[v0:v1, u0:u1] = 0
+    # the rays: the pixel centres of the weighed rectangles, numbered in row-major order within the
+    # rectangle that holds them all (as in the whole image: the same rays in the same order)
+    w_rects = np.array(list(weighed.values()))
+    U0, V0 = int(w_rects[:, 0].min()), int(w_rects[:, 2].min())
+    U1, V1 = int(w_rects[:, 1].max()), int(w_rects[:, 3].max())
+    ray_at = np.full((V1 - V0, U1 - U0), -1)
+    for u0, u1, v0, v1 in w_rects:
+        ray_at[v0 - V0 : v1 - V0, u0 - U0 : u1 - U0] = 0
     rows, cols = np.nonzero(ray_at == 0)
     ray_at[rows, cols] = np.arange(len(rows))
-    dirs = cam.rays(np.stack([cols, rows], axis=1))
+    dirs = cam.rays(np.stack([cols + U0, rows + V0], axis=1))
     eye = cam.p_eye
     # the weighed elements on the rays of their parts' rectangles
     order = list(weighed)
@@ -330,41 +370,56 @@ def element_watches(
     for row, i in enumerate(order):
         parts = elements[i].parts
         for m, r in zip(parts, part_rects[first_part[i] : first_part[i + 1]], strict=True):
-            ray = _rays_in(ray_at, r)
+            ray = _rays_in(ray_at, r, U0, V0)
             if len(ray):
                 t_el[row, ray] = np.minimum(t_el[row, ray], _distances(eye, dirs[ray], m))
     desired = np.isfinite(t_el).sum(axis=1)
     nearest = t_el.argmin(axis=0)
     t_near = t_el[nearest, np.arange(len(dirs))]
-    # every other part, where it can be in front of a weighed element
+    # every other part, where it can be in front of a weighed element: only parts whose rectangle
+    # meets a weighed one and whose box comes nearer than the farthest first hit can hide a ray
     hidden = np.zeros(len(dirs), dtype=bool)
     met = np.isfinite(t_near)
-    ray_met = np.full(ray_at.shape, -1)
-    ray_met[rows[met], cols[met]] = np.flatnonzero(met)
-    others = [k for i, el in enumerate(elements) if i not in weighed for k in range(first_part[i], first_part[i + 1])]
-    if others and met.any():
+    others = np.array(
+        [k for i, el in enumerate(elements) if i not in weighed for k in range(first_part[i], first_part[i + 1])],
+        dtype=int,
+    )
+    if len(others) and met.any():
+        ray_met = np.full(ray_at.shape, -1)
+        ray_met[rows[met], cols[met]] = np.flatnonzero(met)
         meshes = [m for el in elements for m in el.parts]
         bounds = np.array([meshes[k].bounds for k in others])
         d_min = np.linalg.norm(np.maximum(0.0, np.maximum(bounds[:, 0] - eye, eye - bounds[:, 1])), axis=1)
-        for k, d in zip(others, d_min, strict=True):
-            m, r = meshes[k], part_rects[k]
-            ray = _rays_in(ray_met, r)
+        r = part_rects[others]
+        meets = (
+            (r[:, None, 0] < w_rects[None, :, 1])
+            & (w_rects[None, :, 0] < r[:, None, 1])
+            & (r[:, None, 2] < w_rects[None, :, 3])
+            & (w_rects[None, :, 2] < r[:, None, 3])
+        ).any(axis=1)
+        near = meets & (r[:, 0] >= 0) & (d_min < t_near[met].max())
+        for k, d in zip(others[near].tolist(), d_min[near].tolist(), strict=True):
+            ray = _rays_in(ray_met, part_rects[k], U0, V0)
             ray = ray[~hidden[ray] & (t_near[ray] > d)]
             if len(ray):
-                hidden[ray] = _distances(eye, dirs[ray], m) < t_near[ray]
+                hidden[ray] = _distances(eye, dirs[ray], meshes[k]) < t_near[ray]
     visible = np.bincount(nearest[met & ~hidden], minlength=len(order))
     out = []
     for row, i in enumerate(order):
         el, d, v = elements[i], int(desired[row]), int(visible[row])
-        out.append(ElementWatch(el.name, el.kind, v / d if d else 0.0, v, d, angle_to(cam, el.p_cog)))
+        out.append(ElementWatch(el.name, el.kind, v / d if d else 0.0, v, d, angles[i]))
     return out
 
 
-def _rays_in(ray_at: np.ndarray, rect: np.ndarray) -> np.ndarray:
-    """The ray indices of the pixels of ``rect`` (-1 rows: none) in an image of ray indices (-1: none)."""
+def _rays_in(ray_at: np.ndarray, rect: np.ndarray, u_origin: int = 0, v_origin: int = 0) -> np.ndarray:
+    """The ray indices of the pixels of ``rect`` (-1 rows: none) in an image of ray indices (-1: none)
+    whose pixel (0, 0) is the image's (``u_origin``, ``v_origin``)."""
     if rect[0] < 0:
         return np.zeros(0, dtype=int)
-    ray = ray_at[rect[2] : rect[3], rect[0] : rect[1]].ravel()
+    h, w = ray_at.shape
+    u0, u1 = min(max(rect[0] - u_origin, 0), w), min(max(rect[1] - u_origin, 0), w)
+    v0, v1 = min(max(rect[2] - v_origin, 0), h), min(max(rect[3] - v_origin, 0), h)
+    ray = ray_at[v0:v1, u0:u1].ravel()
     return ray[ray >= 0]
 
 
@@ -520,15 +575,16 @@ class TruthOracle:
         subs: list[tuple[float, dict[str, float]]] = []
         if state_at is not None and last is not None and state.t_s > last:
             n = min(int(np.ceil((state.t_s - last) / SUBSTEP_S - 1e-9)), 30)  # a starved tick: 30 at most
+            names = [e.name for e in elements if e.target]
             for k in range(1, n):
                 sub = state_at(last + k * (state.t_s - last) / n)
-                cam = self.camera(sub)
-                at = {
-                    e.name: sub.T_world_objects[e.name][:3, 3] if e.name in sub.T_world_objects else e.p_cog
+                at = [
+                    sub.T_world_objects[e.name][:3, 3] if e.name in sub.T_world_objects else e.p_cog
                     for e in elements
                     if e.target
-                }
-                subs.append((sub.t_s, {name: angle_to(cam, p) for name, p in at.items()}))
+                ]
+                angles = angles_to(self.camera(sub), np.array(at)).tolist() if at else []
+                subs.append((sub.t_s, dict(zip(names, angles, strict=True))))
         weighed = self.weighed_angle_rad
         also = frozenset(name for _, angles in subs for name, a in angles.items() if a <= weighed)
         watches = element_watches(self.camera(state), elements, weighed, also)
