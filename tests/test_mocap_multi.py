@@ -254,7 +254,7 @@ def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypat
     batched = MultiTracker(caps)
     got = [batched.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
     assert batched.batched > 0.6 * 3 * 240  # most person-frames go through the batch
-    monkeypatch.setattr(MultiTracker, "_predicted_fits", lambda self, now, p, valid: {})
+    monkeypatch.setattr(MultiTracker, "_predicted_fits", lambda self, now, p, valid, every=None: {})
     single = MultiTracker(caps)
     ref = [single.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
     assert single.batched == 0

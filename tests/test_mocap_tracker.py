@@ -89,7 +89,7 @@ def test_no_jump_when_a_marker_drops_and_returns():
     truth = markers(T)  # the real cap (the model is wrong)
     cfg = TrackerConfig(min_cutoff_hz=1000.0)  # no filter smoothing: the correction alone
     uncorrected = PersonTracker(model, cfg)
-    uncorrected._learn_layout = lambda T_full, p_obs: None  # subsets fitted onto the model as it is
+    uncorrected._learn_layout_rows = lambda R, t, p_obs: None  # subsets fitted onto the model as it is
     for tracker, limit in ((PersonTracker(model, cfg), 0.05), (uncorrected, None)):
         prev, steps = None, []
         for i in range(120):

@@ -117,13 +117,20 @@ class OneEuroPose:
             raise ValueError(f"filter cutoff must be in [0.01, 1000] Hz, got {min_cutoff_hz}")
         self.min_cutoff_hz = float(min_cutoff_hz)
 
-    def reset(self, T: np.ndarray) -> np.ndarray:
+    def reset(self, T: np.ndarray, copy: bool = True) -> np.ndarray:
+        """Restart at ``T`` (4, 4); returns a copy of the filter's ``T`` (``copy=False``: ``T`` itself,
+        then the filter's own)."""
         self.T = np.array(T, dtype=float)
         rows = self.T.tolist()
         self._R = tuple(tuple(r[:3]) for r in rows[:3])  # the filtered rotation as rows (floats)
         self._p = (rows[0][3], rows[1][3], rows[2][3])
         self._v = self._w = (0.0, 0.0, 0.0)
-        return self.T.copy()
+        return self.T.copy() if copy else self.T
+
+    @property
+    def pose_rows(self) -> tuple[Mat3, Vec3]:
+        """The filtered pose as floats: rotation rows and position (m), as in ``T``."""
+        return self._R, self._p
 
     def __call__(self, T: np.ndarray, dt: float) -> np.ndarray:
         """The filtered pose for the raw pose ``T`` (4, 4) ``dt`` seconds after the last one; with no
@@ -137,8 +144,24 @@ class OneEuroPose:
         if self.T is None or not (dt > 0.0):
             self.reset(T)
             return self.T
-        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._R
         (b00, b01, b02, qx), (b10, b11, b12, qy), (b20, b21, b22, qz) = T[:3].tolist()
+        return self.step_rows(((b00, b01, b02), (b10, b11, b12), (b20, b21, b22)), (qx, qy, qz), dt)
+
+    def step_rows(self, R_raw: Mat3, t_raw: Vec3, dt: float) -> np.ndarray:
+        """``step`` of a raw pose given as floats (rotation rows, position m): what a fit on floats
+        gives, with no array between; the filtered pose as floats is then ``pose_rows``."""
+        if self.T is None or not (dt > 0.0):
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_raw
+            return self.reset(
+                np.array(
+                    ((r00, r01, r02, t_raw[0]), (r10, r11, r12, t_raw[1]), (r20, r21, r22, t_raw[2]), (0, 0, 0, 1.0)),
+                    dtype=float,
+                ),
+                copy=False,
+            )
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._R
+        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = R_raw
+        qx, qy, qz = t_raw
         px, py, pz = self._p
         sx, sy, sz = qx - px, qy - py, qz - pz
         # R_prev^T R: the step in the filtered body frame

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from shared_attention.scene.rigid import degenerate, kabsch_residuals
@@ -22,6 +22,17 @@ class FitResult:
     used: np.ndarray  # model indices used in the final fit
     residuals_m: np.ndarray  # (len(used),) distances after the fit
     rejected: np.ndarray  # model indices rejected as outliers
+    #: ``T`` as floats (rotation rows, translation m), made on first use or given by a fit on floats
+    rows: tuple | None = field(default=None, repr=False, compare=False)
+    #: the observed points of ``used`` as floats (m), where the fit had them so
+    observed_rows: list | None = field(default=None, repr=False, compare=False)
+
+    def pose_rows(self) -> tuple[tuple[tuple[float, float, float], ...], tuple[float, float, float]]:
+        """``T``'s rotation rows and translation as floats (cached: ``T`` is not changed after a fit)."""
+        if self.rows is None:
+            (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = self.T[:3].tolist()
+            self.rows = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (x, y, z)
+        return self.rows
 
     @property
     def rms_m(self) -> float:

@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from shared_attention.modules.mocap_client.cap_model import CapModel
 from shared_attention.modules.mocap_client.float_fit import (
-    NEAREST_FLOATS_MAX,
     Mat3,
     Vec3,
     kabsch_floats,
@@ -39,12 +38,15 @@ from shared_attention.modules.mocap_client.float_fit import (
     transform,
 )
 from shared_attention.modules.mocap_client.identify import MAX_SEARCH_POINTS, by_distances, by_labels, by_prediction
-from shared_attention.modules.mocap_client.pose_filter import OneEuroPose, filter_many, rot_log
+from shared_attention.modules.mocap_client.pose_filter import OneEuroPose, rot_log
 from shared_attention.modules.mocap_client.rigid_fit import FitResult, fit_rigid
 from shared_attention.scene.rigid import degenerate, kabsch, kabsch_many
 
 #: the learnt layout is aligned with the cap model again every this many full frames
 ALIGN_LAYOUT_EVERY = 16
+#: a cloud of up to this many points is read as floats at once for the fits (a lab's larger cloud:
+#: only the points near a predicted marker)
+POINTS_AS_FLOATS_MAX = 64
 
 
 @dataclass
@@ -89,18 +91,24 @@ class TrackOutput:
 
 def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
     """``(points (M, 3) float, valid (M,) bool)`` from anything; malformed input gives no points."""
+    p, valid, _ = _clean(points)
+    return p, valid
+
+
+def _clean(points) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``clean_points`` and whether every point is valid (the common case, told apart for free)."""
     try:
         p = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
-        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool), True
     if p.size == 0:
-        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool), True
     if p.ndim != 2 or p.shape[1] != 3:
-        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool), True
     if np.abs(p).max() < 1e6:  # False for NaN and infinities too: the common case, every point sound
-        return p, np.ones(len(p), dtype=bool)
+        return p, np.ones(len(p), dtype=bool), True
     valid = np.all(np.abs(p) < 1e6, axis=1)
-    return np.where(valid[:, None], p, 0.0), valid
+    return np.where(valid[:, None], p, 0.0), valid, False
 
 
 class PersonTracker:
@@ -124,6 +132,7 @@ class PersonTracker:
         self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
         self._bits_ok: dict[int, bool] = {}  # _subset_ok by bit mask
         self.p_head_fit = self.cap.p_head_markers.copy()  # (N, 3) the layout every fit uses
+        self._layout: list[Vec3] = [tuple(q) for q in self.p_head_fit.tolist()]  # p_head_fit as floats
         self.layout_version = 0  # counts the changes of p_head_fit
         self._vel: Vec3 = (0.0, 0.0, 0.0)  # the cap's velocity, m/s (world)
         self._out: TrackOutput | None = None
@@ -152,10 +161,10 @@ class PersonTracker:
         """``predicted_pose`` on floats: the rotation as rows and the position."""
         if self._last_fit is None or not self.recent(stamp_ns):
             return None
-        (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = self._last_fit.T[:3].tolist()
+        R, (x, y, z) = self._last_fit.pose_rows()
         dt = min(0.05, max(0.0, (stamp_ns - (self._last_stamp_ns or stamp_ns)) * 1e-9))
         vx, vy, vz = self._vel
-        return ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (x + vx * dt, y + vy * dt, z + vz * dt)
+        return R, (x + vx * dt, y + vy * dt, z + vz * dt)
 
     def predicted_markers(self, stamp_ns: int) -> np.ndarray | None:
         """Where ``predicted_pose`` puts the cap's markers (N, 3); None without a recent fit."""
@@ -380,13 +389,38 @@ class PersonTracker:
         return self._out
 
     def _update(self, stamp_ns: int, p: np.ndarray, assign: np.ndarray, fit: FitResult) -> TrackOutput:
-        return _update_many([(self, assign, fit)], stamp_ns, p)[0]
+        """The second half of ``step`` for a frame with a fit: the layout learnt from a full frame,
+        the cap's velocity, the filter, the output."""
+        c = self.config
+        last = self._last_fit
+        dt = (stamp_ns - self._last_fit_ns) * 1e-9 if self._last_fit_ns is not None else 0.0
+        continuing = last is not None and 0.0 < dt < c.reacquire_s
+        R, t = fit.pose_rows()
+        if len(fit.used) == self.cap.n:
+            self._learn_layout_rows(R, t, fit.observed_rows if fit.observed_rows is not None else p[assign].tolist())
+        if continuing:
+            gain = 1.0 - math.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
+            (qx, qy, qz), (px, py, pz) = t, last.pose_rows()[1]
+            vx, vy, vz = self._vel
+            inv_dt = 1.0 / dt
+            self._vel = (
+                vx + gain * ((qx - px) * inv_dt - vx),
+                vy + gain * ((qy - py) * inv_dt - vy),
+                vz + gain * ((qz - pz) * inv_dt - vz),
+            )
+        else:
+            self._vel = (0.0, 0.0, 0.0)
+        self._last_fit, self._last_fit_ns = fit, stamp_ns
+        T_out = self.filter.step_rows(R, t, dt if continuing else 0.0)
+        self._last_stamp_ns = stamp_ns
+        return self._output(stamp_ns, assign, fit, T_out)
 
     def _output(self, stamp_ns: int, assign: np.ndarray, fit: FitResult, T_out: np.ndarray) -> TrackOutput:
+        """The output of a fitted frame; ``T_out`` is the filter's pose, ``filter.pose_rows`` as floats."""
         res = [math.nan] * self.cap.n
         for i, r in zip(fit.used.tolist(), fit.residuals_m.tolist(), strict=True):
             res[i] = r * 1000.0
-        (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_out[:3].tolist()
+        ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tx, ty, tz) = self.filter.pose_rows
         ex, ey, ez = self._p_head_eyes
         eyes = (
             r00 * ex + r01 * ey + r02 * ez + tx,
@@ -442,59 +476,42 @@ class PersonTracker:
         the model's, it cannot drift with the layout (a blend of aligned layouts stays aligned to
         first order: the drift between two alignments is far below the markers' noise)."""
         (r00, r01, r02, tx), (r10, r11, r12, ty), (r20, r21, r22, tz) = T_full[:3].tolist()
+        R = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22))
+        self._learn_layout_rows(R, (tx, ty, tz), np.asarray(p_obs, dtype=float).tolist())
+
+    def _learn_layout_rows(self, R: Mat3, t: Vec3, p_obs: list[Vec3]) -> None:
+        """``_learn_layout`` of a fit given as floats (rotation rows, translation) and its observed
+        markers as floats (N, in the cap's order)."""
+        ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tx, ty, tz) = R, t
         p_head = [
             (
                 (x - tx) * r00 + (y - ty) * r10 + (z - tz) * r20,
                 (x - tx) * r01 + (y - ty) * r11 + (z - tz) * r21,
                 (x - tx) * r02 + (y - ty) * r12 + (z - tz) * r22,
             )
-            for x, y, z in p_obs.tolist()
+            for x, y, z in p_obs
         ]
         if self.layout_version > 0:
             k = self.config.layout_rate
             p_head = [
                 (ax + k * (bx - ax), ay + k * (by - ay), az + k * (bz - az))
-                for (ax, ay, az), (bx, by, bz) in zip(self.p_head_fit.tolist(), p_head, strict=True)
+                for (ax, ay, az), (bx, by, bz) in zip(self._layout, p_head, strict=True)
             ]
         layout = np.array(p_head)
         if self.layout_version % ALIGN_LAYOUT_EVERY == 0:
-            R, t = kabsch(layout, self.cap.p_head_markers)
-            layout = layout @ R.T + t
-        self.p_head_fit = layout
+            R_align, t_align = kabsch(layout, self.cap.p_head_markers)
+            layout = layout @ R_align.T + t_align
+            p_head = [tuple(q) for q in layout.tolist()]
+        self.p_head_fit, self._layout = layout, p_head
         self.layout_version += 1
 
 
 def _update_many(
     items: list[tuple[PersonTracker, np.ndarray, FitResult]], stamp_ns: int, p: np.ndarray
 ) -> list[TrackOutput]:
-    """Each person's accepted fit of this frame (tracker, assignment, fit) turned into its output:
-    the layout learnt from a full frame, the cap's velocity and the filter."""
-    raw, dts = [], []
-    for tr, assign, fit in items:
-        c = tr.config
-        dt = (stamp_ns - tr._last_fit_ns) * 1e-9 if tr._last_fit_ns is not None else 0.0
-        continuing = tr._last_fit is not None and 0.0 < dt < c.reacquire_s
-        if len(fit.used) == tr.cap.n:
-            tr._learn_layout(fit.T, p[assign])
-        raw.append(fit.T)
-        if continuing:
-            gain = 1.0 - math.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
-            (qx, qy, qz), (px, py, pz) = fit.T[:3, 3].tolist(), tr._last_fit.T[:3, 3].tolist()
-            vx, vy, vz = tr._vel
-            inv_dt = 1.0 / dt
-            tr._vel = (
-                vx + gain * ((qx - px) * inv_dt - vx),
-                vy + gain * ((qy - py) * inv_dt - vy),
-                vz + gain * ((qz - pz) * inv_dt - vz),
-            )
-        else:
-            tr._vel = (0.0, 0.0, 0.0)
-        dts.append(dt if continuing else 0.0)
-        tr._last_fit, tr._last_fit_ns = fit, stamp_ns
-    T_out = filter_many([tr.filter for tr, _, _ in items], raw, dts)
-    for tr, _, _ in items:
-        tr._last_stamp_ns = stamp_ns
-    return [tr._output(stamp_ns, assign, fit, T_out[k]) for k, (tr, assign, fit) in enumerate(items)]
+    """Each person's accepted fit of this frame (tracker, assignment, fit) turned into its output
+    (``PersonTracker._update``: the persons' filters and layouts are their own)."""
+    return [tr._update(stamp_ns, p, assign, fit) for tr, assign, fit in items]
 
 
 def _fit_batch(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -535,7 +552,7 @@ class MultiTracker:
         self._gate2_max = max((tr.config.gate_m**2 for tr in self._trackers), default=0.0)
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
-        p, valid = clean_points(points)
+        p, valid, every = _clean(points)
         outs: dict[str, TrackOutput] = {}
         try:
             now = int(stamp_ns)
@@ -543,7 +560,7 @@ class MultiTracker:
             now = None
         items: list[tuple[PersonTracker, np.ndarray, FitResult]] = []  # fitted this frame, updated at once
         if now is not None and labels is None:
-            predicted = self._predicted_fits(now, p, valid)
+            predicted = self._predicted_fits(now, p, valid, every)
             for name, (assign, fit) in predicted.items():
                 tr = self.trackers[name]
                 tr.frames += 1
@@ -554,6 +571,8 @@ class MultiTracker:
                     continue
                 items.append((tr, assign, fit))
             self.batched += len(items)
+            if len(predicted) == len(self._trackers) and len(items) == len(predicted):  # every person posed
+                return [tr._update(now, p, assign, fit) for tr, assign, fit in items]
         done = {tr.cap.person for tr, _, _ in items} | set(outs)
         rest = [tr for name, tr in self.trackers.items() if name not in done]
         claimed = np.zeros(len(p), dtype=bool)
@@ -576,7 +595,7 @@ class MultiTracker:
         return [outs[name] for name in self.trackers if name in outs]
 
     def _predicted_fits(
-        self, now: int, p: np.ndarray, valid: np.ndarray
+        self, now: int, p: np.ndarray, valid: np.ndarray, every: bool | None = None
     ) -> dict[str, tuple[np.ndarray, FitResult | None]]:
         """The persons whose prediction alone identifies their cap, each with its assignment (point
         indices) and fit, and those whose cap it finds with 1 or 2 markers (fit None, lost): what
@@ -585,16 +604,19 @@ class MultiTracker:
         for tr in self._trackers:
             pose = tr._predicted(now)
             if pose is not None:
-                layout = tr.p_head_fit.tolist()
+                layout = tr._layout
                 followed.append((tr, layout, transform(pose[0], pose[1], layout)))
-        cand = np.flatnonzero(valid)
-        if not followed or len(cand) < 3:
+        if not followed:
             return {}
-        every = len(cand) == len(p)
-        P = p if every else p[cand]
+        if every is None:
+            every = bool(valid.all())
+        cand = None if every else np.flatnonzero(valid)  # (only the valid points are candidates)
+        P = p if cand is None else p[cand]
+        if len(P) < 3:
+            return {}
         rows = [q for _, _, pred in followed for q in pred]
         near, dist2 = nearest(rows, P)
-        if len(rows) * len(P) <= NEAREST_FLOATS_MAX:
+        if len(P) <= POINTS_AS_FLOATS_MAX:
             pts = P.tolist()
         else:  # a lab's cloud: only the points a cap takes as floats
             pts = dict.fromkeys(m for m, d2 in zip(near, dist2, strict=True) if d2 < self._gate2_max)
@@ -625,15 +647,17 @@ class MultiTracker:
                 bits |= 1 << i
             if not used or not tr._usable_bits(bits):
                 continue
-            R, t, res = kabsch_floats([layout[i] for i in used], [pts[local[i]] for i in used])
+            observed = [pts[local[i]] for i in used]
+            R, t, res = kabsch_floats([layout[i] for i in used], observed)
             c = tr.config
             if max(res) > c.outlier_m or math.sqrt(sum(r * r for r in res) / len(res)) > c.max_rms_m:
                 continue
-            fits.append((tr, pred, local, used, R, t, res, len(used) >= min(c.acquire_min_markers, tr.cap.n)))
+            sure = len(used) >= min(c.acquire_min_markers, tr.cap.n)
+            fits.append((tr, pred, local, used, R, t, res, sure, observed))
         # a person found with fewer markers than an acquisition needs is searched for (one by one)
         # when a point no confident person took lies near a missing marker's predicted place
-        sure_taken = {local[i] for _, _, local, used, _, _, _, sure in fits if sure for i in used}
-        for tr, pred, local, used, R, t, res, sure in fits:
+        sure_taken = {local[i] for _, _, local, used, _, _, _, sure, _ in fits if sure for i in used}
+        for tr, pred, local, used, R, t, res, sure, observed in fits:
             if not sure:
                 found = [local[i] for i in used]
                 free = np.ones(len(P), dtype=bool)
@@ -642,12 +666,12 @@ class MultiTracker:
                 missing = [q for q, m in zip(pred, local, strict=True) if m < 0]
                 if tr._cap_point_near(np.array(missing).reshape(-1, 3), P[free], P[found]):
                     continue
-            fit = FitResult(pose_matrix(R, t), np.array(used), np.array(res), _NONE_REJECTED)
+            fit = FitResult(pose_matrix(R, t), np.array(used), np.array(res), _NONE_REJECTED, (R, t), observed)
             out[tr.cap.person] = (self._assign(local, cand, every), fit)
         return out
 
     @staticmethod
-    def _assign(local: list[int], cand: np.ndarray, every: bool) -> np.ndarray:
+    def _assign(local: list[int], cand: np.ndarray | None, every: bool) -> np.ndarray:
         """A cap's assignment (point index per marker, -1: not found) from its local labelling."""
         if every:
             return np.array(local)
