@@ -223,7 +223,7 @@ class MocapClient(ComponentShell):
         self._frames += 1
         hands = self._hands(f, outs, by_person)
         for o in by_person.values():
-            z = float(o.T_world_head[2, 3])
+            z = o.pose_rows[1][2]
             if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
                 self._warn_once(
                     f"z:{o.person}",

@@ -112,3 +112,26 @@ def pose_matrix(R: Mat3, t: Vec3) -> np.ndarray:
     return np.array(
         ((r00, r01, r02, t[0]), (r10, r11, r12, t[1]), (r20, r21, r22, t[2]), (0.0, 0.0, 0.0, 1.0)), dtype=float
     )
+
+
+def quat_from_rows(R: Mat3) -> tuple[float, float, float, float]:
+    """``scene.transforms.quat_from_R`` of a rotation given as rows of floats (x, y, z, w; w >= 0):
+    Shepperd's method, the same operations in the same order, so the same floats."""
+    (a, b, c), (d, e, f), (g, h, i) = R
+    tr = a + e + i
+    if tr >= a and tr >= e and tr >= i:
+        r = math.sqrt(max(0.0, 1.0 + tr)) * 2.0
+        q = ((h - f) / r, (c - g) / r, (d - b) / r, r / 4.0)
+    elif a >= e and a >= i:
+        r = math.sqrt(max(0.0, 1.0 + a - e - i)) * 2.0
+        q = (r / 4.0, (b + d) / r, (c + g) / r, (h - f) / r)
+    elif e >= i:
+        r = math.sqrt(max(0.0, 1.0 + e - a - i)) * 2.0
+        q = ((b + d) / r, r / 4.0, (f + h) / r, (c - g) / r)
+    else:
+        r = math.sqrt(max(0.0, 1.0 + i - a - e)) * 2.0
+        q = ((c + g) / r, (f + h) / r, r / 4.0, (d - b) / r)
+    x, y, z, w = q
+    n = math.sqrt(sum(v * v for v in q))
+    sign = -1.0 if w < 0.0 else 1.0
+    return (sign * x / n, sign * y / n, sign * z / n, sign * w / n)

@@ -12,6 +12,7 @@ from shared_attention.interfaces.messages import (
     Pose,
     persons_present,
 )
+from shared_attention.modules.mocap_client.float_fit import quat_from_rows
 from shared_attention.modules.mocap_client.presence import Presence
 from shared_attention.modules.mocap_client.tracker import TrackOutput
 from shared_attention.scene.transforms import pose_from_T
@@ -20,20 +21,21 @@ from shared_attention.scene.transforms import pose_from_T
 def head_pose_message(o: TrackOutput, hands: dict[str, tuple[np.ndarray, float]] | None = None) -> HeadPose:
     """``stamp_ns`` is the marker frame's; a stale pose keeps the last fit's rms; ``hands``: side:
     (wrist world m, age s) from ``WristTracker``, or (T_world_hand 4x4, age s) from
-    ``HandClusterTracker``."""
-    pos, q = pose_from_T(o.T_world_head)
+    ``HandClusterTracker``. Made from the output's floats (``pose_rows``, ``gaze_floats``)."""
+    R, (x, y, z) = o.pose_rows
+    eyes, gaze = o.gaze_floats
     rms_mm = float(o.rms_mm)
     return HeadPose(
         stamp_ns=int(o.stamp_ns),
         person=o.person,
-        T_world_head=Pose(pos, q),
-        gaze_origin_m=tuple(np.asarray(o.gaze_origin_m, dtype=float).tolist()),
-        gaze_dir=tuple(np.asarray(o.gaze_dir, dtype=float).tolist()),
+        T_world_head=Pose((x, y, z), quat_from_rows(R)),
+        gaze_origin_m=eyes,
+        gaze_dir=gaze,
         rms_mm=rms_mm if math.isfinite(rms_mm) else 0.0,
         markers_used=int(o.markers_used),
         stale=bool(o.stale),
         age_s=float(o.age_s),
-        hands=[_hand(side, p, age) for side, (p, age) in sorted((hands or {}).items())],
+        hands=[_hand(side, p, age) for side, (p, age) in sorted(hands.items())] if hands else [],
         stale_reason=o.reason if o.stale else "",
     )
 

@@ -105,7 +105,8 @@ class OneEuroPose:
         self.beta_rot = beta_rot
         self.beta_pos = beta_pos
         self.d_cutoff_hz = d_cutoff_hz
-        self.T: np.ndarray | None = None
+        self._T: np.ndarray | None = None  # the filtered pose as an array, made when read (``T``)
+        self._on = False  # a pose is held
         self._R: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
         self._p: Vec3 = (0.0, 0.0, 0.0)
         self._v: Vec3 = (0.0, 0.0, 0.0)  # filtered velocity, m/s (world frame)
@@ -117,15 +118,33 @@ class OneEuroPose:
             raise ValueError(f"filter cutoff must be in [0.01, 1000] Hz, got {min_cutoff_hz}")
         self.min_cutoff_hz = float(min_cutoff_hz)
 
-    def reset(self, T: np.ndarray, copy: bool = True) -> np.ndarray:
-        """Restart at ``T`` (4, 4); returns a copy of the filter's ``T`` (``copy=False``: ``T`` itself,
-        then the filter's own)."""
-        self.T = np.array(T, dtype=float)
-        rows = self.T.tolist()
+    @property
+    def T(self) -> np.ndarray | None:
+        """The filtered pose (4, 4), None before the first; the filter's own, not to be changed."""
+        if self._T is None and self._on:
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R
+            x, y, z = self._p
+            self._T = np.array(
+                ((r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), (0.0, 0.0, 0.0, 1.0)), dtype=float
+            )
+        return self._T
+
+    @T.setter
+    def T(self, T: np.ndarray | None) -> None:
+        """None forgets the pose (the next step restarts); a pose restarts there (``reset``)."""
+        if T is None:
+            self._T, self._on = None, False
+        else:
+            self.reset(T)
+
+    def reset(self, T: np.ndarray) -> np.ndarray:
+        """Restart at ``T`` (4, 4); returns a copy of the filter's ``T``."""
+        self._T, self._on = np.array(T, dtype=float), True
+        rows = self._T.tolist()
         self._R = tuple(tuple(r[:3]) for r in rows[:3])  # the filtered rotation as rows (floats)
         self._p = (rows[0][3], rows[1][3], rows[2][3])
         self._v = self._w = (0.0, 0.0, 0.0)
-        return self.T.copy() if copy else self.T
+        return self._T.copy()
 
     @property
     def pose_rows(self) -> tuple[Mat3, Vec3]:
@@ -141,24 +160,21 @@ class OneEuroPose:
         """``__call__`` without the copy: the returned array is the filter's own ``T``, not to be
         changed by the caller."""
         T = np.asarray(T, dtype=float)
-        if self.T is None or not (dt > 0.0):
+        if not self._on or not (dt > 0.0):
             self.reset(T)
-            return self.T
+            return self._T
         (b00, b01, b02, qx), (b10, b11, b12, qy), (b20, b21, b22, qz) = T[:3].tolist()
-        return self.step_rows(((b00, b01, b02), (b10, b11, b12), (b20, b21, b22)), (qx, qy, qz), dt)
+        self.step_rows(((b00, b01, b02), (b10, b11, b12), (b20, b21, b22)), (qx, qy, qz), dt)
+        return self.T
 
-    def step_rows(self, R_raw: Mat3, t_raw: Vec3, dt: float) -> np.ndarray:
-        """``step`` of a raw pose given as floats (rotation rows, position m): what a fit on floats
-        gives, with no array between; the filtered pose as floats is then ``pose_rows``."""
-        if self.T is None or not (dt > 0.0):
-            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_raw
-            return self.reset(
-                np.array(
-                    ((r00, r01, r02, t_raw[0]), (r10, r11, r12, t_raw[1]), (r20, r21, r22, t_raw[2]), (0, 0, 0, 1.0)),
-                    dtype=float,
-                ),
-                copy=False,
-            )
+    def step_rows(self, R_raw: Mat3, t_raw: Vec3, dt: float) -> None:
+        """``step`` of a raw pose given as floats (rotation rows, position m), what a fit on floats
+        gives: the filtered pose is then ``pose_rows`` (floats), its array ``T`` made when read."""
+        if not self._on or not (dt > 0.0):
+            self._R, self._p = tuple(tuple(r) for r in R_raw), tuple(t_raw)
+            self._T, self._on = None, True
+            self._v = self._w = (0.0, 0.0, 0.0)
+            return
         (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._R
         (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = R_raw
         qx, qy, qz = t_raw
@@ -200,13 +216,8 @@ class OneEuroPose:
         self._steps += 1
         if self._steps % REORTHONORMALISE_EVERY == 0:
             R = tuple(tuple(r) for r in orthonormal(np.array(R)).tolist())
-        p = (px + a_p * sx, py + a_p * sy, pz + a_p * sz)
-        self._R, self._p = R, p
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
-        self.T = np.array(
-            ((r00, r01, r02, p[0]), (r10, r11, r12, p[1]), (r20, r21, r22, p[2]), (0.0, 0.0, 0.0, 1.0)), dtype=float
-        )
-        return self.T
+        self._R, self._p = R, (px + a_p * sx, py + a_p * sy, pz + a_p * sz)
+        self._T = None
 
 
 def filter_many(filters: list[OneEuroPose], T, dt) -> np.ndarray:

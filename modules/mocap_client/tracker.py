@@ -25,7 +25,7 @@ points are ignored and the frame counts as one with fewer markers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from shared_attention.modules.mocap_client.cap_model import CapModel
@@ -70,23 +70,122 @@ class TrackerConfig:
     beta_pos: float = 40.0
 
 
-@dataclass
 class TrackOutput:
-    """What one frame gives for one person: the head pose (filtered) and its quality."""
+    """What one frame gives for one person: the head pose (filtered) and its quality.
 
-    person: str
-    stamp_ns: int
-    T_world_head: np.ndarray
-    gaze_origin_m: np.ndarray
-    gaze_dir: np.ndarray
-    rms_mm: float
-    markers_used: int
-    stale: bool
-    age_s: float
-    assignment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) point index / -1
-    residuals_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,) NaN where not used
-    T_fit: np.ndarray | None = None  # the raw least-squares pose of this frame
-    reason: str = ""  # why the pose is stale ("" when it is not): lost, ambiguous, no fit
+    ``T_world_head`` (4, 4), ``gaze_origin_m`` (3,), ``gaze_dir`` (3,), ``assignment`` (N,) point
+    index / -1, ``residuals_mm`` (N,) NaN where not used, ``T_fit`` (the raw least-squares pose of the
+    frame, or None), ``reason`` (why the pose is stale, "" when it is not: lost, ambiguous, no fit).
+    A fitted frame's output is made of floats (``rows``: the pose's rotation rows and position, the
+    gaze as tuples, the residuals as a list) and its arrays are made when first read: the frame's
+    head pose message reads the floats (``pose_rows``, ``gaze_floats``), no array between.
+    """
+
+    __slots__ = (
+        "person",
+        "stamp_ns",
+        "rms_mm",
+        "markers_used",
+        "stale",
+        "age_s",
+        "reason",
+        "_T",
+        "_rows",
+        "_eyes",
+        "_gaze",
+        "_assignment",
+        "_residuals",
+        "_T_fit",
+        "_fit",
+    )
+
+    def __init__(
+        self,
+        person: str,
+        stamp_ns: int,
+        T_world_head: np.ndarray | None,
+        gaze_origin_m,
+        gaze_dir,
+        rms_mm: float,
+        markers_used: int,
+        stale: bool,
+        age_s: float,
+        assignment=None,
+        residuals_mm=None,
+        T_fit: np.ndarray | None = None,
+        reason: str = "",
+        rows: tuple[Mat3, Vec3] | None = None,
+        fit: FitResult | None = None,
+    ):
+        if T_world_head is None and rows is None:
+            raise ValueError("a track output needs T_world_head or its rows")
+        self.person, self.stamp_ns, self.rms_mm, self.markers_used = person, stamp_ns, rms_mm, markers_used
+        self.stale, self.age_s, self.reason = stale, age_s, reason
+        self._T, self._rows = T_world_head, rows
+        self._eyes, self._gaze = gaze_origin_m, gaze_dir  # arrays, or tuples of floats
+        self._assignment = np.zeros(0, dtype=int) if assignment is None else assignment
+        self._residuals = np.zeros(0) if residuals_mm is None else residuals_mm
+        self._T_fit, self._fit = T_fit, fit  # the raw pose, or the fit it is made from when read
+
+    def __repr__(self) -> str:
+        return (
+            f"TrackOutput({self.person!r}, stamp_ns={self.stamp_ns}, markers_used={self.markers_used}, "
+            f"stale={self.stale}, rms_mm={self.rms_mm:.3f}, reason={self.reason!r})"
+        )
+
+    @property
+    def T_world_head(self) -> np.ndarray:
+        if self._T is None:
+            self._T = pose_matrix(*self._rows)
+        return self._T
+
+    @property
+    def pose_rows(self) -> tuple[Mat3, Vec3]:
+        """``T_world_head`` as floats: rotation rows and position (m)."""
+        if self._rows is None:
+            (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = np.asarray(self._T, dtype=float)[:3].tolist()
+            self._rows = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (x, y, z)
+        return self._rows
+
+    @property
+    def gaze_origin_m(self) -> np.ndarray:
+        if not isinstance(self._eyes, np.ndarray):
+            self._eyes = np.array(self._eyes, dtype=float)
+        return self._eyes
+
+    @property
+    def gaze_dir(self) -> np.ndarray:
+        if not isinstance(self._gaze, np.ndarray):
+            self._gaze = np.array(self._gaze, dtype=float)
+        return self._gaze
+
+    @property
+    def gaze_floats(self) -> tuple[Vec3, Vec3]:
+        """``gaze_origin_m`` and ``gaze_dir`` as tuples of floats."""
+        eyes, gaze = self._eyes, self._gaze
+        if not isinstance(eyes, tuple):
+            eyes = tuple(np.asarray(eyes, dtype=float).tolist())
+        if not isinstance(gaze, tuple):
+            gaze = tuple(np.asarray(gaze, dtype=float).tolist())
+        return eyes, gaze
+
+    @property
+    def assignment(self) -> np.ndarray:
+        if not isinstance(self._assignment, np.ndarray):
+            self._assignment = np.array(self._assignment, dtype=int)
+        return self._assignment
+
+    @property
+    def residuals_mm(self) -> np.ndarray:
+        if not isinstance(self._residuals, np.ndarray):
+            self._residuals = np.array(self._residuals, dtype=float)
+        return self._residuals
+
+    @property
+    def T_fit(self) -> np.ndarray | None:
+        if self._T_fit is None and self._fit is not None:
+            self._T_fit = self._fit.T
+        return self._T_fit
 
 
 def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
@@ -374,17 +473,18 @@ class PersonTracker:
         self._out = TrackOutput(
             self.cap.person,
             stamp_ns,
-            o.T_world_head,
-            o.gaze_origin_m,
-            o.gaze_dir,
+            o._T,
+            o._eyes,
+            o._gaze,
             o.rms_mm,
             found,
             True,
             age,
             assign,
-            np.full(self.cap.n, np.nan),
+            [math.nan] * self.cap.n,
             None,
             reason,
+            rows=o._rows,
         )
         return self._out
 
@@ -411,16 +511,17 @@ class PersonTracker:
         else:
             self._vel = (0.0, 0.0, 0.0)
         self._last_fit, self._last_fit_ns = fit, stamp_ns
-        T_out = self.filter.step_rows(R, t, dt if continuing else 0.0)
+        self.filter.step_rows(R, t, dt if continuing else 0.0)
         self._last_stamp_ns = stamp_ns
-        return self._output(stamp_ns, assign, fit, T_out)
+        return self._output(stamp_ns, assign, fit)
 
-    def _output(self, stamp_ns: int, assign: np.ndarray, fit: FitResult, T_out: np.ndarray) -> TrackOutput:
-        """The output of a fitted frame; ``T_out`` is the filter's pose, ``filter.pose_rows`` as floats."""
+    def _output(self, stamp_ns: int, assign, fit: FitResult) -> TrackOutput:
+        """The output of a fitted frame, the filter's pose (as floats) its pose."""
         res = [math.nan] * self.cap.n
         for i, r in zip(fit.used.tolist(), fit.residuals_m.tolist(), strict=True):
             res[i] = r * 1000.0
-        ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tx, ty, tz) = self.filter.pose_rows
+        rows = self.filter.pose_rows
+        ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tx, ty, tz) = rows
         ex, ey, ez = self._p_head_eyes
         eyes = (
             r00 * ex + r01 * ey + r02 * ez + tx,
@@ -433,16 +534,18 @@ class PersonTracker:
         self._out = TrackOutput(
             self.cap.person,
             stamp_ns,
-            T_out,
-            np.array(eyes),
-            np.array(gaze),
+            None,
+            eyes,
+            gaze,
             rms_mm,
             len(fit.used),
             False,
             0.0,
             assign,
-            np.array(res),
-            fit.T,
+            res,
+            None,
+            rows=rows,
+            fit=fit,
         )
         return self._out
 
