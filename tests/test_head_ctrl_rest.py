@@ -34,7 +34,7 @@ def closed_loop(ctrl: HeadController, plant: NeckPlant, t_s: float, n: int) -> t
     return t_s, rest
 
 
-def test_at_rest_only_once_the_plan_has_ended_and_the_neck_has_settled() -> None:
+def test_at_rest_from_the_plans_end_and_the_plant_creeps_onto_the_held_command() -> None:
     plant = NeckPlant(ROBOT.limits, 0.0, np.radians(32.0))
     ctrl = HeadController(ROBOT)
     assert not ctrl.at_rest(0.0)  # no measurement yet: nothing planned
@@ -42,12 +42,26 @@ def test_at_rest_only_once_the_plan_has_ended_and_the_neck_has_settled() -> None
     assert all(rest)  # still, no target: nothing to do
     ctrl.set_target([1.5, 0.6, 1.2])
     assert not ctrl.at_rest(t)  # a re-plan is pending
-    t, rest = closed_loop(ctrl, plant, t, 400)
+    t0 = t
+    t, rest = closed_loop(ctrl, plant, t, 100)
     first = rest.index(True)
     assert not any(rest[:first]) and all(rest[first:])  # busy through the move, then at rest for good
-    assert first * DT >= ctrl.plan.duration_s - 1e-9  # never before the plan has ended
-    assert first * DT < ctrl.plan.duration_s + 1.0  # and not long after: the plant's creep
+    t_rest = t0 + (first + 1) * DT  # at_rest is asked after each tick, a period on
+    assert ctrl.plan.done(t_rest) and not ctrl.plan.done(t_rest - DT)  # from the plan's end, not later
+    for _ in range(100):  # no more commands: the plant follows the last one
+        plant.step(DT)
     assert np.max(np.abs(plant.q - ctrl.goal_rad)) <= ctrl.settle_rad
+    assert np.max(np.abs(plant.v)) <= ctrl.settle_rad_s
+
+
+def test_a_measurement_is_off_the_command_only_beyond_the_resync_distance() -> None:
+    plant = NeckPlant(ROBOT.limits, 0.1, 0.2)
+    ctrl = HeadController(ROBOT)
+    assert ctrl.off_command(plant.q)  # nothing commanded yet: the first measurement is work
+    closed_loop(ctrl, plant, 0.0, 3)
+    q = ctrl.guard.p.copy()
+    assert not ctrl.off_command(q + [0.5 * ctrl.resync_rad, 0.0])  # the tick would send the same
+    assert ctrl.off_command(q + [0.0, 1.5 * ctrl.resync_rad])  # pushed: the tick starts from it
 
 
 def test_neck_settled_within_the_tolerances_of_the_last_command() -> None:
@@ -86,8 +100,9 @@ def test_the_control_task_rests_between_inputs_and_wakes_on_each(rig: Rig) -> No
     wait_until(lambda: not shell.resting, 1.0, "the head target to wake the control task")
     moving_hz, _ = rates(0.3)
     assert moving_hz > 40, moving_hz
-    wait_until(lambda: shell.resting, 8.0, "the control task to rest once the neck has settled on the target")
-    assert rig.pixel_error(target) < 2.0
+    wait_until(lambda: shell.resting, 8.0, "the control task to rest once the move has ended")
+    # resting, the plant creeps onto the held command: the target comes to the image centre
+    wait_until(lambda: shell.resting and rig.pixel_error(target) < 2.0, 2.0, "the head on target, resting")
     # a push away from the command (by hand, a blocked joint) wakes it through the joint state
     resyncs = shell.ctrl.resyncs
     with rig.lock:

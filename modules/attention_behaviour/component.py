@@ -39,10 +39,16 @@ from shared_attention.modules.attention_behaviour.arbiter import (
 from shared_attention.runtime.component import ComponentShell, ServiceError
 from shared_attention.scene.joints import neck_joints
 
+_AB_OLD = __import__("os").environ.get("SA_HNECK_AB") == "0"
+
 #: How long to wait for GEO's visible_to answer (its placement search renders up to ~120 views).
 VISIBLE_TO_TIMEOUT_S = 10.0
 #: The head is on a point when its view axis passes this close to it (deg).
 ON_TARGET_DEG = 3.0
+#: A point (eye contact's face) that moved less than this since the state last published (m) is
+#: no change: a face's mocap noise is ~0.5 mm a step, and head_ctrl re-plans only beyond its
+#: dead-band of 0.1 deg (2.6 mm at 1.5 m). The heartbeat carries the newest point anyway.
+POINT_STEP_M = 1e-3
 #: An unchanged state goes out at least this often: head_ctrl's selector holds one for 0.5 s
 #: (modules/head_ctrl/selector.py), five heartbeats.
 HEARTBEAT_S = 0.1
@@ -62,8 +68,10 @@ class AttentionBehaviour(ComponentShell):
         self.arbiter = Arbiter(policy, a.rest_point, a.stale_s)
         self.switches: deque[dict] = deque(maxlen=50)
         self.reached: dict[str, tuple[str, int]] = {}  # person -> (attended name, recv_ns): direct's goal
+        self.pending: dict[str, tuple] = {}  # person -> newest unchanged attention (Arbiter.observe's arguments)
         self.cycles = 0
         self._sent: tuple | None = None  # the fields of the last state published
+        self._sent_p: tuple[float, float, float] = (0.0, 0.0, 0.0)  # and its point
         self._sent_ns = 0  # its wall time (clock.now_ns)
         self.info["follow"] = str(policy)
 
@@ -71,17 +79,41 @@ class AttentionBehaviour(ComponentShell):
 
     def on_attended(self, msg: HeadTarget) -> None:
         now = self.clock.now_ns()
+        # the robot as the target comes without a point (GEO's head target is not valid then)
+        name = msg.name if msg.valid or msg.name == ROBOT_TARGET else ""
+        seen = (msg.person, name, msg.p_world if msg.valid else None, msg.stamp_ns, now)
         with self.lock:
-            self._take_faces(now)
-            # the robot as the target comes without a point (GEO's head target is not valid then)
-            name = msg.name if msg.valid or msg.name == ROBOT_TARGET else ""
-            self.arbiter.observe(msg.person, name, msg.p_world if msg.valid else None, msg.stamp_ns, now)
             if msg.valid:
                 self.reached[msg.person] = (msg.name, now)
+            if self._unchanged(msg.person, name, now) and not _AB_OLD:
+                # the same target, still fresh: nothing to decide (the arbitration takes the newest)
+                self.pending[msg.person] = seen
+                return
+            self._take_pending()
+            self._take_faces(now)
+            self.arbiter.observe(*seen)
             self._step(now)  # a switch goes out at once; under follow, head_ctrl has GEO's target
             moving = self.arbiter.next_change_ns(now) is None
         if moving:
             self.wake("arbitrate")  # a face to follow (eye contact): the task's cycles, not its rest
+
+    def _unchanged(self, person: str, name: str, now_ns: int) -> bool:
+        """Whether a person's attention on ``name`` changes no decision: the person's last one named
+        the same target and is still fresh (under the lock). Then only its point, stamp and time of
+        arrival are news: the newest is kept for the next arbitration (``_take_pending``)."""
+        o = self.arbiter.observed.get(person)
+        if o is None or o.name != name:
+            return False
+        last = self.pending.get(person)
+        recv_ns = last[4] if last is not None else o.recv_ns
+        return now_ns - recv_ns <= self.arbiter.stale_s * 1e9
+
+    def _take_pending(self) -> None:
+        """The newest unchanged attention of each person into the arbiter (under the lock)."""
+        if self.pending:
+            for seen in self.pending.values():
+                self.arbiter.observe(*seen)
+            self.pending.clear()
 
     def _take_faces(self, now_ns: int) -> None:
         """The faces that came since the last arbitration (a pull port: no callback for each of
@@ -94,6 +126,7 @@ class AttentionBehaviour(ComponentShell):
     # --- arbitration ---------------------------------------------------------------------------
 
     def _step(self, now_ns: int) -> Decision:
+        self._take_pending()
         d, sw = self.arbiter.step(now_ns)
         if sw is not None:
             self._switched(d, sw)
@@ -124,7 +157,7 @@ class AttentionBehaviour(ComponentShell):
 
     def _send(self, st: BehaviourState, now_ns: int) -> None:
         self.publish("behaviour", st)
-        self._sent, self._sent_ns = _fields(st), now_ns
+        self._sent, self._sent_p, self._sent_ns = _fields(st), tuple(st.p_world), now_ns
 
     def _on_target(self, d: Decision | None) -> bool:
         """Is the head's view axis (measured joints) on the decision's point?"""
@@ -151,14 +184,22 @@ class AttentionBehaviour(ComponentShell):
             d = self._step(now)
             self.cycles += 1
             st = self._state(d, False)
-            if _fields(st) != self._sent or now - self._sent_ns >= HEARTBEAT_S * 1e9:
+            if self._changed(st) or now - self._sent_ns >= HEARTBEAT_S * 1e9:
                 self._send(st, now)
+
+    def _changed(self, st: BehaviourState) -> bool:
+        """Whether the state differs from the last one published: any field head_ctrl's selector
+        reads, or the point moved by ``POINT_STEP_M`` or more."""
+        if _AB_OLD:
+            return _fields(st) != self._sent or tuple(st.p_world) != self._sent_p
+        return _fields(st) != self._sent or math.dist(st.p_world, self._sent_p) >= POINT_STEP_M
 
     def idle_arbitrate(self) -> float | None:
         """How long (wall s) the task may rest: until the heartbeat or the next input goes stale,
         under follow or rest with nobody attending the robot; None (a cycle a period) otherwise."""
         now = self.clock.now_ns()
         with self.lock:
+            self._take_pending()
             change_ns = self.arbiter.next_change_ns(now)
         if change_ns is None:
             return None
@@ -308,5 +349,5 @@ class AttentionBehaviour(ComponentShell):
 
 
 def _fields(st: BehaviourState) -> tuple:
-    """What head_ctrl's selector reads of a state: a change of any is news."""
-    return (st.behaviour, st.reason, st.person, st.target, tuple(st.p_world), st.aim, st.phase, st.policy)
+    """What head_ctrl's selector reads of a state but its point: a change of any is news."""
+    return (st.behaviour, st.reason, st.person, st.target, st.aim, st.phase, st.policy)

@@ -25,7 +25,7 @@ import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import HEAD_CTRL
 from shared_attention.interfaces.messages import BehaviourState, HeadTarget, JointCommand, JointState
-from shared_attention.modules.head_ctrl.controller import HeadController
+from shared_attention.modules.head_ctrl.controller import _AB_OLD, HeadController
 from shared_attention.modules.head_ctrl.look_at import TargetRejected, aim_world, within_deadband
 from shared_attention.modules.head_ctrl.selector import Pick, TargetSelector
 from shared_attention.runtime.component import ComponentShell, ServiceError
@@ -81,6 +81,8 @@ GAZE_ARROW_EVERY_LOGS = 5
 #: A plotted angle (deg) that moved less than this since its last point is not logged again (a
 #: resting neck's plots cost nothing), unless ``RR_KEEP_S`` passed: the plot still reaches the present.
 RR_STEP_DEG = 1e-3
+#: The target is drawn again when it moved by more than this along an axis (m), or changed name.
+RR_TARGET_STEP_M = 0.005
 #: Each plot gets a point at least this often (s) while the control task ticks.
 RR_KEEP_S = 1.0
 
@@ -102,9 +104,13 @@ class HeadCtrl(ComponentShell):
         self.target_key: tuple | None = None
         self.target_name = ""
         self.last_clamped: bool | None = None
-        self.logged_target: np.ndarray | None = None
+        self.logged_target: np.ndarray | None = None  # the target last drawn, and its name
+        self.logged_name = ""
         self.plotted: dict[str, tuple[int, float]] = {}  # path -> (stamp_ns, value) of its last point
         self.arrow_meas: np.ndarray | None = None  # the joints of the last gaze arrow logged
+        self._stamped = False  # this logging tick has set the recording's time
+        self._gaze_key: tuple | None = None  # (measured pan, tilt, target x, y, z) of _gaze_err
+        self._gaze_err: float | None = None
         self.ticks = 0
         self.logs = 0
         self.resting = False  # the control task sleeps until an input (idle_control)
@@ -174,8 +180,10 @@ class HeadCtrl(ComponentShell):
             if msg.clock_unsynced:  # stamped in an unknown time base (runtime/timesync.py): stale, hold
                 self.info["unsynced_targets"] = str(int(self.info.get("unsynced_targets", "0")) + 1)
                 return
+            followed = self.selector.picks_geo_of(msg.person, now)
             self._timed(self.selector.on_geo(msg, now), now)
-            news = self._news(now)
+            # another person's target changes nothing followed now (a selector gone stale: the next tick)
+            news = (followed or _AB_OLD) and self._news(now)
         if news:
             self.wake("control")
 
@@ -218,7 +226,7 @@ class HeadCtrl(ComponentShell):
         except ValueError:
             self.wake("control")
             return
-        if not self.ctrl.neck_settled(p, v):
+        if self.ctrl.off_command(p):
             self.wake("control")
 
     def _timed(self, ht: HeadTarget | None, now_ns: int) -> None:
@@ -303,7 +311,7 @@ class HeadCtrl(ComponentShell):
         info_tick = now_ns >= self.next_info_ns
         if not (info_tick or logging_tick):
             return  # the gaze error's kinematics cost a fifth of the 100 Hz tick: only when reported
-        err = self.ctrl.gaze_error_rad()
+        err = self._gaze_error_rad()
         meas = self.ctrl.measured_rad
         if info_tick:
             self.next_info_ns = now_ns + int(INFO_PERIOD_S * 1e9) - slack_ns
@@ -317,7 +325,7 @@ class HeadCtrl(ComponentShell):
             return  # 10 Hz of the 100 Hz loop by default: rerun's cost stays off the control period
         self.next_log_ns = now_ns + int(every * CONTROL_PERIOD_S * 1e9) - slack_ns
         self.logs += 1
-        self.log_time(now_ns)
+        self._stamped = False  # the recording's time is set by the first log of this tick
         for j, name in enumerate(JOINT_NAMES):
             self._plot(f"head_ctrl/joints/{name}/commanded_deg", math.degrees(commanded[j]), now_ns)
             if meas is not None:
@@ -327,17 +335,28 @@ class HeadCtrl(ComponentShell):
         if err is not None:
             self._plot("head_ctrl/gaze_error_deg", math.degrees(err), now_ns)
         target = self.ctrl.target
-        if target is not None and (self.logged_target is None or np.any(target != self.logged_target)):
+        if target is not None and self._target_moved(target):
+            self._stamp(now_ns)
             self.rr.log(
                 "world/head_ctrl/target",
                 rr.Points3D([target], radii=0.015, colors=[255, 0, 255], labels=[self.target_name or "target"]),
             )
-            self.logged_target = target
+            self.logged_target, self.logged_name = target, self.target_name
         if meas is not None and self.logs % GAZE_ARROW_EVERY_LOGS == 0 and self._arrow_moved(meas):
             self.arrow_meas = meas.copy()
             o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
             length = 1.0 if target is None else float(np.linalg.norm(target - o))
+            self._stamp(now_ns)
             self.rr.log("world/head_ctrl/gaze", rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))
+
+    def _target_moved(self, target: np.ndarray) -> bool:
+        """The target to draw again: another name, or a point ``RR_TARGET_STEP_M`` or more from the
+        one drawn (a face's small re-plans in eye contact are not drawn each)."""
+        last = self.logged_target
+        if last is None or self.target_name != self.logged_name:
+            return True
+        step_m = 0.0 if _AB_OLD else RR_TARGET_STEP_M
+        return float(np.max(np.abs(target - last))) > step_m
 
     def _arrow_moved(self, meas: np.ndarray) -> bool:
         """The joints moved ``RR_STEP_DEG`` or more since the last gaze arrow (a still one stays drawn)."""
@@ -347,7 +366,24 @@ class HeadCtrl(ComponentShell):
     def _plot(self, path: str, value: float, now_ns: int) -> None:
         if plot_news(self.plotted.get(path), value, now_ns):
             self.plotted[path] = (now_ns, value)
+            self._stamp(now_ns)
             self.log_scalar(path, value)
+
+    def _stamp(self, now_ns: int) -> None:
+        """The recording's time of this logging tick, set once and only when something is logged
+        (a resting neck's ticks log nothing)."""
+        if not self._stamped or _AB_OLD:
+            self.log_time(now_ns)
+            self._stamped = True
+
+    def _gaze_error_rad(self) -> float | None:
+        """The controller's gaze error, computed again only when the measured joints or the target
+        changed (a resting neck reports the same angle: its kinematics cost a fifth of a tick)."""
+        meas, target = self.ctrl.measured_rad, self.ctrl.target
+        key = None if meas is None or target is None else (*meas.tolist(), *target.tolist())
+        if key is None or key != self._gaze_key or _AB_OLD:
+            self._gaze_key, self._gaze_err = key, self.ctrl.gaze_error_rad()
+        return self._gaze_err
 
     # --- services ------------------------------------------------------------------------------
 

@@ -12,6 +12,7 @@ then ticks only to hold, until an input changes something.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,8 @@ from shared_attention.modules.head_ctrl.look_at import (
 )
 from shared_attention.modules.head_ctrl.trajectory import JointBounds, Plan, hold_plan, plan_move
 from shared_attention.scene.robot import NeckLimits, RobotModel
+
+_AB_OLD = os.environ.get("SA_HNECK_AB") == "0"
 
 
 @dataclass(frozen=True)
@@ -211,6 +214,15 @@ class HeadController:
 
     # --- whether there is work ----------------------------------------------------------------
 
+    def off_command(self, position_rad) -> bool:
+        """Whether a measurement changes what the next tick sends: nothing commanded yet, or the
+        neck further than ``resync_rad`` from the last command (moved by hand, blocked), where the
+        tick starts again from it. Nearer, the tick's command does not depend on the measurement."""
+        sent = self.guard.p
+        if sent is None or position_rad is None:
+            return True
+        return bool(np.max(np.abs(np.asarray(position_rad) - sent)) > self.resync_rad)
+
     def neck_settled(self, position_rad, velocity_rad_s) -> bool:
         """The neck at the last command, within ``settle_rad``, and still, within ``settle_rad_s``
         (False before any command: the first measurement is work). Cheap: a port handler asks it."""
@@ -224,11 +236,15 @@ class HeadController:
         )
 
     def at_rest(self, t_s: float) -> bool:
-        """Nothing to do at ``t_s`` until an input: the plan has ended, no re-plan is pending, the
-        guard did not limit the last command, and the measured neck has settled at it."""
-        if self.plan is None or self._replan or self._limited_last or not self.plan.done(t_s):
-            return False
-        return self.neck_settled(self.measured_rad, self.measured_vel)
+        """Nothing to do at ``t_s`` until an input: the plan has ended, no re-plan is pending and
+        the guard did not limit the last command, so every tick would send that command again.
+        The neck may still creep onto it (the plant follows the last command it got): that needs
+        no tick, and a neck pushed away by more than ``resync_rad`` is seen by the next hold tick."""
+        if _AB_OLD:
+            if self.plan is None or self._replan or self._limited_last or not self.plan.done(t_s):
+                return False
+            return self.neck_settled(self.measured_rad, self.measured_vel)
+        return not (self.plan is None or self._replan or self._limited_last or not self.plan.done(t_s))
 
     # --- what the component reports ----------------------------------------------------------
 

@@ -72,12 +72,15 @@ class TargetSelector:
 
     def follows_geo(self, ht: HeadTarget, now_ns: int) -> bool:
         """Would a GEO head target of ``ht.person`` be followed now (the follow path's latency)?"""
+        return ht.name not in ROBOT_TARGETS and self.picks_geo_of(ht.person, now_ns)
+
+    def picks_geo_of(self, person: str, now_ns: int) -> bool:
+        """Whether ``pick`` takes GEO's target of ``person`` now: another person's target cannot
+        change the pick (until the selector goes stale, which no target changes)."""
         st = self.selector(now_ns)
-        if ht.name in ROBOT_TARGETS:
-            return False
         if st is None:
-            return not self.fallback_person or ht.person == self.fallback_person
-        return st.behaviour == "follow" and st.person == ht.person
+            return not self.fallback_person or person == self.fallback_person
+        return st.behaviour == "follow" and st.person == person
 
     def _fallback(self) -> HeadTarget | None:
         return self.geo.get(self.fallback_person) if self.fallback_person else self.last_geo
