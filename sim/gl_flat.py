@@ -6,8 +6,9 @@ same culling, blending and polygon state for every primitive, through PyOpenGL's
 about two thirds of the CPU time of the simulator's 640x480 ``RenderFlags.FLAT`` images (the
 rasteriser the rest). ``render_flat`` draws pyrender's own uploaded primitives with pyrender's own
 programs in pyrender's order (solid nodes furthest first, scene/gl_seg.py's ``draw_order``): each
-program bound and given the camera once, each primitive its pose, its material's uniforms and
-textures and a draw, the state set only when a material changes it. The image is pyrender's to
+program bound and given the camera once a render, a node's pose and a material's factors once a
+program (uniforms keep their values in a program), each primitive its textures and a draw, the
+state set only when a material changes it. The image is pyrender's to
 the bit (tests/test_sim_camera_render.py compares them).
 """
 
@@ -88,6 +89,7 @@ def render_flat(offscreen, scene):
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program, state = None, None
     programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
+    given: dict[int, tuple] = {}  # per program (id): the pose and the material its uniforms hold now
     for node in draw_order(scene, scene.mesh_nodes):
         mesh = node.mesh
         if not mesh.is_visible:
@@ -104,10 +106,14 @@ def render_flat(offscreen, scene):
             if p is not program:
                 program = p
                 program._bind()
-                program.set_uniform("V", V)
-                program.set_uniform("P", P)
-                program.set_uniform("cam_pos", cam_pos)
-            program.set_uniform("M", pose)
+                if id(program) not in given:
+                    program.set_uniform("V", V)
+                    program.set_uniform("P", P)
+                    program.set_uniform("cam_pos", cam_pos)
+                    given[id(program)] = (None, None)
+            held_node, held_material = given[id(program)]
+            if held_node is not node:
+                program.set_uniform("M", pose)
             gl3.glBindVertexArray(primitive._vaid)
             unit = 0
             tf = material.tex_flags
@@ -118,15 +124,17 @@ def render_flat(offscreen, scene):
                     gl11.glBindTexture(texture.tex_type, texture._texid)
                     program.set_uniform(uniform, unit)
                     unit += 1
-            program.set_uniform("material.emissive_factor", material.emissiveFactor)
-            if isinstance(material, pr.MetallicRoughnessMaterial):
-                program.set_uniform("material.base_color_factor", material.baseColorFactor)
-                program.set_uniform("material.metallic_factor", material.metallicFactor)
-                program.set_uniform("material.roughness_factor", material.roughnessFactor)
-            elif isinstance(material, pr.SpecularGlossinessMaterial):
-                program.set_uniform("material.diffuse_factor", material.diffuseFactor)
-                program.set_uniform("material.specular_factor", material.specularFactor)
-                program.set_uniform("material.glossiness_factor", material.glossinessFactor)
+            if held_material is not material:  # the factors of one material object, set once a render
+                program.set_uniform("material.emissive_factor", material.emissiveFactor)
+                if isinstance(material, pr.MetallicRoughnessMaterial):
+                    program.set_uniform("material.base_color_factor", material.baseColorFactor)
+                    program.set_uniform("material.metallic_factor", material.metallicFactor)
+                    program.set_uniform("material.roughness_factor", material.roughnessFactor)
+                elif isinstance(material, pr.SpecularGlossinessMaterial):
+                    program.set_uniform("material.diffuse_factor", material.diffuseFactor)
+                    program.set_uniform("material.specular_factor", material.specularFactor)
+                    program.set_uniform("material.glossiness_factor", material.glossinessFactor)
+            given[id(program)] = (node, material)
             s = _state_key(material)
             if s != state:
                 state = s

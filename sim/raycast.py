@@ -25,15 +25,23 @@ class HasTriangles(Protocol):
 class RayMesh:
     """What a ray cast needs of a mesh: its triangles ``(M, 3, 3)`` and bounds ``(2, 3)``, world m;
     for a convex mesh also its face planes ``(P, 4)`` (outward unit normal, offset: n.x <= d
-    inside), which a ray meets by clipping against them (exact, P planes instead of M triangles)."""
+    inside), which a ray meets by clipping against them (exact, P planes instead of M triangles).
+    A mesh from trimesh also keeps its ``vertices`` (V, 3) and ``faces`` (M, 3): moving V vertices
+    instead of 3 M corners gives the same triangles and bounds, to the bit, for a fraction of the cost."""
 
     triangles: np.ndarray
     bounds: np.ndarray
     planes: np.ndarray | None = None
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
 
     @classmethod
     def from_trimesh(cls, m: trimesh.Trimesh) -> RayMesh:
-        return cls.from_triangles(np.asarray(m.triangles, dtype=float))
+        mesh = cls.from_triangles(np.asarray(m.triangles, dtype=float))
+        vertices, faces = np.asarray(m.vertices, dtype=float), np.asarray(m.faces)
+        if len(np.unique(faces)) != len(vertices):
+            return mesh  # a vertex on no face would widen the bounds
+        return cls(mesh.triangles, mesh.bounds, mesh.planes, vertices, faces)
 
     @classmethod
     def from_triangles(cls, triangles: np.ndarray) -> RayMesh:
@@ -43,13 +51,18 @@ class RayMesh:
     def transformed(self, T: np.ndarray) -> RayMesh:
         """The mesh moved by a rigid transform ``T``."""
         R, t = T[:3, :3], T[:3, 3]
-        tris = self.triangles @ R.T + t
-        flat = tris.reshape(-1, 3)
+        vertices = None
+        if self.vertices is not None:
+            vertices = self.vertices @ R.T + t
+            tris, flat = vertices[self.faces], vertices
+        else:
+            tris = self.triangles @ R.T + t
+            flat = tris.reshape(-1, 3)
         planes = None
         if self.planes is not None:
             n = self.planes[:, :3] @ R.T
             planes = np.hstack([n, (self.planes[:, 3] + n @ t)[:, None]])
-        return RayMesh(tris, np.array([flat.min(axis=0), flat.max(axis=0)]), planes)
+        return RayMesh(tris, np.array([flat.min(axis=0), flat.max(axis=0)]), planes, vertices, self.faces)
 
 
 def convex_planes(triangles: np.ndarray, tol_m: float = 1e-7) -> np.ndarray | None:

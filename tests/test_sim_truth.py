@@ -521,3 +521,23 @@ def test_hands_and_objects_from_their_moves_in_force_are_the_whole_timelines():
                 np.testing.assert_allclose(got_T, want_T, atol=1e-12)
             checked += 1
     assert checked > 1000
+
+
+def test_a_mesh_moved_by_its_vertices_is_the_mesh_moved_by_its_corners():
+    """RayMesh keeps a trimesh's vertices and faces: moving the vertices gives the triangles, bounds
+    and planes that moving every triangle's corners gives, to the bit."""
+    from shared_attention.scene.transforms import rot_x, rot_y
+
+    head = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    head.apply_scale([0.08, 0.1, 0.12])
+    rng = np.random.default_rng(5)
+    for m in (head, trimesh.creation.cylinder(radius=0.04, height=0.1, sections=32)):
+        fast = RayMesh.from_trimesh(m)
+        assert fast.vertices is not None
+        corners = RayMesh(fast.triangles, fast.bounds, fast.planes)
+        for _ in range(50):
+            R = rot_z(rng.uniform(-3, 3)) @ rot_y(rng.uniform(-1, 1)) @ rot_x(rng.uniform(-1, 1))
+            T = make_T(R, rng.normal(size=3))
+            a, b = fast.transformed(T), corners.transformed(T)
+            assert np.array_equal(a.triangles, b.triangles) and np.array_equal(a.bounds, b.bounds)
+            assert np.array_equal(a.planes, b.planes)
