@@ -227,9 +227,11 @@ class GeoEngine:
         p_head_eyes = self.world.p_head_eyes(person.name)  # the mocap client's: one source of the eyes
         view = eye_view(person.name, T_head, p_head_eyes, person.fov_deg, self.width, self.height)
         viewer = self.world.person_ids[person.name]
-        a = self.views.assess(self.world, self.mr, view, viewer, self.method, masks=masks)
-        res = self.attention[person.name].update(stamp, a.elements)
         c = self.config
+        state = self.attention[person.name]
+        cone_rad = c.cone_half_rad + c.cone_margin_rad  # what the decision reads (attention.py)
+        a = self.views.assess(self.world, self.mr, view, viewer, self.method, masks, cone_rad, state.current)
+        res = state.update(stamp, a.elements)
         vis = visibility_msg(person.name, a, c.mu, c.cone_half_rad, stamp)
         self.latest_visibility[person.name] = vis
         events = [
