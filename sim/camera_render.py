@@ -290,7 +290,7 @@ class StereoRenderer:
         self.blur_px = float(blur_px)
         self.lighting = lighting or Lighting()
         self._rng = np.random.default_rng(seed)
-        self._noise_pool: np.ndarray | None = None
+        self._noise_pool: tuple[np.ndarray, np.ndarray] | None = None
         self._robot = knowledge.robot
         self._scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=(0.0, 0.0, 0.0))
         self._nodes: dict[str, pyrender.Node] = {}
@@ -438,23 +438,31 @@ class StereoRenderer:
         return np.ascontiguousarray(colour[:, :, :3])
 
     def _noise(self, shape: tuple[int, ...]) -> np.ndarray:
-        """Gaussian noise (rounded to grey levels) for one image: a window at a random offset of a
-        pool of i.i.d. draws four images long, drawn once (numpy's normal draws cost ~12 ms per
+        """Gaussian noise (rounded to grey levels, int16) for one image: a window at a random offset
+        of a pool of i.i.d. draws four images long, drawn once (numpy's normal draws cost ~12 ms per
         640x480x3 image here, the window ~0 ms)."""
+        up, down = self._noise_parts(shape)
+        return up.astype(np.int16) - down
+
+    def _noise_parts(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """``_noise``'s window as its positive and negative parts, grey levels (uint8): the pool is
+        kept so, its two parts as large as the int16 draws, for saturating uint8 arithmetic."""
         n = int(np.prod(shape))
-        if self._noise_pool is None or len(self._noise_pool) < 2 * n:
+        if self._noise_pool is None or len(self._noise_pool[0]) < 2 * n:
             draws = self._rng.standard_normal(4 * n, dtype=np.float32) * np.float32(self.noise_sigma)
-            self._noise_pool = np.rint(np.clip(draws, -255, 255)).astype(np.int16)
-        start = int(self._rng.integers(0, len(self._noise_pool) - n + 1))
-        return self._noise_pool[start : start + n].reshape(shape)
+            levels = np.rint(np.clip(draws, -255, 255)).astype(np.int16)
+            self._noise_pool = (np.clip(levels, 0, 255).astype(np.uint8), np.clip(-levels, 0, 255).astype(np.uint8))
+        start = int(self._rng.integers(0, len(self._noise_pool[0]) - n + 1))
+        return tuple(a[start : start + n].reshape(shape) for a in self._noise_pool)
 
     def _sensor(self, img: np.ndarray) -> np.ndarray:
         if self.blur_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_px)
         if self.noise_sigma > 0:
-            noisy = img.astype(np.int16)
-            noisy += self._noise(img.shape)
-            img = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
+            # clip(img + noise, 0, 255) as two saturating uint8 steps: a grey level's noise is either
+            # added or taken away (the other part is 0), so neither step saturates what the other needs
+            up, down = self._noise_parts(img.shape)
+            img = cv2.subtract(cv2.add(img, up), down)
         return img
 
     def render_stereo(

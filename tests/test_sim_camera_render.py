@@ -242,3 +242,15 @@ def test_merged_parts_draw_the_parts_image_but_where_pyrender_orders_ties_by_cha
         for a, b in zip(ours.render_stereo(*args), theirs.render_stereo(*args), strict=True):
             worst = max(worst, int((a != b).any(axis=2).sum()))
     assert worst <= 2
+
+
+def test_the_sensor_noise_is_the_clipped_sum_of_the_image_and_the_noise(scenario) -> None:
+    """The noise goes on as two saturating uint8 steps (its positive and negative parts): the same
+    image as clip(image + noise, 0, 255) in int16, dark and bright pixels included."""
+    ours = StereoRenderer(scenario.knowledge, noise_sigma=6.0, blur_px=0.5, seed=9)
+    twin = StereoRenderer(scenario.knowledge, noise_sigma=6.0, blur_px=0.5, seed=9)
+    img = (np.random.default_rng(1).random((480, 640, 3)) * 255).astype(np.uint8)
+    img[:40], img[40:80] = 0, 255
+    for _ in range(3):
+        noisy = cv2.GaussianBlur(img, (0, 0), 0.5).astype(np.int16) + twin._noise(img.shape)
+        assert np.array_equal(ours._sensor(img), np.clip(noisy, 0, 255).astype(np.uint8))
