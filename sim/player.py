@@ -130,6 +130,7 @@ class PersonPlayer:
         self.knowledge, self.world = knowledge, world
         self.person = knowledge.person(name)
         self.p_head_centre = transform_points(self.person.T_world_seat, self.person.p_seat_head)
+        self._gaze_kept: tuple[tuple[float, ...], np.ndarray] | None = None
         hm = world.head_motion
         base = world.seed * 7919 + 10 * k  # the first actor's streams are the single-person ones
         self._jitter = Jitter(base + 1, 3, np.radians(hm.jitter_deg))
@@ -174,8 +175,20 @@ class PersonPlayer:
         self, target: str | tuple[float, float, float], t_s: float, gaze: Gaze | None = None
     ) -> np.ndarray:
         """(yaw, pitch) toward ``target``, turned by the gaze's ``offset_deg`` (yaw left, pitch down)."""
-        a = gaze_angles(self.person, self.p_head_centre, self._target_point(target, t_s))
+        a = self._gaze_angles(self._target_point(target, t_s))
         return a + np.radians(gaze.offset_deg) if gaze is not None else a
+
+    def _gaze_angles(self, p_target: np.ndarray) -> np.ndarray:
+        """``gaze_angles`` from the head's centre, the last answer kept for its point: a target at rest
+        (an object, the rest point) is asked by every marker frame, image and truth step. One tuple
+        swapped whole, so that the simulator's threads may share it."""
+        key = (*(float(v) for v in self.p_head_centre), *(float(v) for v in p_target))
+        kept = self._gaze_kept
+        if kept is not None and kept[0] == key:
+            return kept[1].copy()
+        a = gaze_angles(self.person, self.p_head_centre, p_target)
+        self._gaze_kept = (key, a.copy())
+        return a
 
     def _shift_duration(self, a0: np.ndarray, a1: np.ndarray, gaze: Gaze | None) -> float:
         if gaze is not None and gaze.shift_s is not None:
