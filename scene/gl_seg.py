@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 
 import numpy as np
 from shared_attention.scene.gl import pyrender, read_rg16
@@ -93,7 +94,12 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
     V, P = inner._get_camera_matrices(scene)
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program = None
-    programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
+    # pyrender's program of a primitive, by what chooses it: kept on the renderer while its
+    # program cache holds them (``Renderer.delete`` clears that cache, and the kept ones with it)
+    kept = getattr(inner, "_sa_seg_programs", None)
+    if kept is None or kept[0] is not inner._program_cache._program_cache or os.environ.get("SA_GEO_LEAN") == "0":
+        kept = inner._sa_seg_programs = (inner._program_cache._program_cache, {})
+    programs: dict[tuple, object] = kept[1]
     for node in draw_order(scene, seg_node_map):  # pyrender's order: solid, then transparent, far first
         mesh = node.mesh
         if not mesh.is_visible:
