@@ -700,7 +700,7 @@ HEAD_CTRL = Component(
         Task(
             "control",
             0.01,
-            doc="plan minimum-jerk motion and publish joint commands; once the neck has settled, only "
+            doc="plan minimum-jerk motion and publish joint commands; once the move has ended, only "
             "every 0.1 s (the hold command) until an input or a service call wakes it",
         ),
     ),

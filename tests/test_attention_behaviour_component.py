@@ -241,3 +241,33 @@ def test_direct_attention_times_out(rig):
     act = rig.call("direct_attention", person="zoe", object="cup")
     st = rig.wait_activity(act["activity_id"], 2.0)
     assert st["status"] == "failed" and "unknown person 'zoe'" in st["error"]
+
+
+def test_an_attention_on_the_same_target_waits_for_the_arbitration_a_new_one_switches_at_once(rig, monkeypatch):
+    me = threading.get_ident()
+    steps_here: list[int] = []
+    step = rig.shell._step
+
+    def counted(now_ns):
+        if threading.get_ident() == me:
+            steps_here.append(now_ns)
+        return step(now_ns)
+
+    monkeypatch.setattr(rig.shell, "_step", counted)
+
+    def attend(name: str, p=CUP) -> int:
+        stamp = time.time_ns()
+        ht = HeadTarget(stamp_ns=stamp, person="alice", element_id=3, name=name, p_world=p, source="geo")
+        rig.shell.on_attended(ht)
+        return stamp
+
+    attend("cup")
+    assert rig.shell.arbiter.current.target == "cup" and steps_here  # arbitrated in the callback
+    n = len(steps_here)
+    stamp = attend("cup", p=(0.81, -0.30, 0.795))
+    assert len(steps_here) == n  # the same target, fresh: no arbitration in the callback
+    # the newest is the arbiter's at its next cycle (a heartbeat at the latest)
+    assert wait_until(lambda: rig.shell.arbiter.observed["alice"].stamp_ns == stamp, 2.0)
+    assert rig.shell.arbiter.observed["alice"].p_world[0] == 0.81
+    attend("toolbox", p=(0.78, 0.30, 0.81))
+    assert len(steps_here) == n + 1 and rig.shell.arbiter.current.target == "toolbox"  # a switch at once

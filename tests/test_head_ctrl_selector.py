@@ -87,3 +87,18 @@ def test_each_geo_target_is_timed_once_when_it_becomes_followable():
     assert got is not None and got.seq == 2
     assert s.on_behaviour(state("follow", "alice", seq=3), 0) is None  # once
     assert s.on_geo(geo("alice", "box", 3), 0).seq == 3
+
+
+def test_only_the_picked_persons_geo_target_can_change_the_pick():
+    s = TargetSelector(fallback_person="alice")
+    assert s.picks_geo_of("alice", 0) and not s.picks_geo_of("bob", 0)  # no selector: the fallback
+    s.on_behaviour(state("follow", "bob"), 0)
+    assert s.picks_geo_of("bob", S // 10) and not s.picks_geo_of("alice", S // 10)
+    s.on_geo(geo("bob", "robot", 1))  # the robot as bob's target: still bob's pick (to hold the head)
+    assert s.picks_geo_of("bob", S // 10) and not s.follows_geo(geo("bob", "robot", 2), S // 10)
+    s.on_behaviour(state("eye_contact", "bob", p=(1.6, 0.0, 1.2)), 0)
+    assert not s.picks_geo_of("bob", S // 10)  # the behaviour's own point: no GEO target is picked
+    pick = s.pick(S // 10)
+    s.on_geo(geo("alice", "cup", 3))
+    assert s.pick(S // 10) == pick
+    assert s.picks_geo_of("alice", S)  # the selector gone stale: the fallback again

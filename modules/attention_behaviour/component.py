@@ -7,14 +7,17 @@ drained when arbitrating: a face counts from its read, at most a heartbeat after
 head_ctrl's selector (modules/head_ctrl/selector.py): under ``follow`` head_ctrl takes GEO's head
 target of the followed person straight from GEO, so the follow path has no hop more than without
 this component; under ``eye_contact``, ``direct`` and ``rest`` the state carries the point to look
-at. A GEO message is arbitrated in the port's callback, and a switch published at once; the
-``arbitrate`` task (30 Hz) runs the behaviours' timers (direct's eye contact then object, stale
-inputs, eye contact as the face moves) and publishes the state when it changes (a switch, a point
-that moves) and every ``HEARTBEAT_S`` (head_ctrl's selector stays fresh). Under follow and rest,
-with nobody attending the robot, nothing changes between inputs but an input going stale: the task
-then rests until that moment or the heartbeat, whichever comes first, and a GEO message is
-arbitrated in its callback anyway. Every switch is logged, published and kept. ``direct_attention`` asks GEO's
-``visible_to`` first, then runs the referential gaze."""
+at. A GEO message that names another target than the person's last one (or comes after it went
+stale) is arbitrated in the port's callback, and a switch published at once; one on the same
+target can change no decision, and only the newest of each person is kept for the next
+arbitration (its point, stamp and arrival: ``_take_pending``). The ``arbitrate`` task (30 Hz)
+runs the behaviours' timers (direct's eye contact then object, stale inputs, eye contact as the
+face moves) and publishes the state when it changes (a switch, a point that moves by
+``POINT_STEP_M`` or more) and every ``HEARTBEAT_S`` (head_ctrl's selector stays fresh). Under
+follow and rest, with nobody attending the robot, nothing changes between inputs but an input
+going stale: the task then rests until that moment or the heartbeat, whichever comes first, and
+a GEO message on a new target is arbitrated in its callback anyway. Every switch is logged,
+published and kept. ``direct_attention`` asks GEO's ``visible_to`` first, then runs the referential gaze."""
 
 from __future__ import annotations
 
