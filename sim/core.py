@@ -142,14 +142,16 @@ class SimCore:
         """The marker frame: every person's markers in one cloud, unlabelled, shuffled.
         ``occlude_markers`` hides the scenario's acting person's cap."""
         t = self.t_s(now_ns)
-        st = self.player.state(t)
+        heads = self.player.heads_at(t)  # the world's heads only: the state's objects and gazes are not used
         entries = []
         for p in self.knowledge.persons:
-            ps = st.persons[p.name]
+            T_world_head, acting = heads[p.name]
             occluded = p.name == self.person.name and now_ns < self.markers_occluded_until_ns
-            posture = ps.posture if ps.acting else None
+            # the hands only where the cap has hand markers (without, a frame draws nothing for them)
+            hands = acting and bool(p.wrist_markers or p.hand_clusters)
+            posture = self.player.posture(t, p.name) if hands else None
             entries.append(
-                (p, self.synths[p.name].frame(ps.T_world_head, occluded=occluded, posture=posture), ps.T_world_head)
+                (p, self.synths[p.name].frame(T_world_head, occluded=occluded, posture=posture), T_world_head)
             )
         self.frame_number += 1
         cloud = [s.unlabelled_m for _, s, _ in entries]

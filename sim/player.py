@@ -382,6 +382,16 @@ class WorldPlayer:
             persons,
         )
 
+    def heads_at(self, t_s: float) -> dict[str, tuple[np.ndarray, bool]]:
+        """Every person's head at ``t_s`` and whether they act: ``state(t_s)``'s, without the objects,
+        hands and gazes that a marker frame does not use (120 times a second)."""
+        return {
+            p.name: (self.players[p.name].head_pose(t_s)[0], True)
+            if p.name in self.players
+            else (p.T_world_head_nominal(), False)
+            for p in self.knowledge.persons
+        }
+
     def T_world_heads(self, state: WorldState) -> dict[str, np.ndarray]:
         """Every person's head: the acting ones' from the state, the others' nominal."""
         if state.persons:
