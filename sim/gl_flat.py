@@ -19,6 +19,10 @@ import ctypes
 from shared_attention.scene.gl import pyrender
 from shared_attention.scene.gl_seg import draw_order
 
+#: per renderer (id of pyrender's ``Renderer``): its program of a primitive, by what chooses it (the
+#: primitive's buffers, its material's textures and kind), asked of pyrender once
+_PROGRAMS: dict[int, dict[tuple, object]] = {}
+
 
 def _state_key(material) -> tuple:
     """What of a material sets GL state in pyrender's ``_bind_and_draw_primitive`` (no flip or
@@ -88,7 +92,7 @@ def render_flat(offscreen, scene):
     V, P = inner._get_camera_matrices(scene)
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program, state = None, None
-    programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
+    programs = _PROGRAMS.setdefault(id(inner), {})  # pyrender's program of a primitive: by what chooses it
     given: dict[int, tuple] = {}  # per program (id): the pose and the material its uniforms hold now
     for node in draw_order(scene, scene.mesh_nodes):
         mesh = node.mesh
@@ -99,7 +103,7 @@ def render_flat(offscreen, scene):
             material = primitive.material
             key = (primitive.buf_flags, material.tex_flags, type(material))
             p = programs.get(key)
-            if p is None:
+            if p is None or p._program_id is None:  # none yet, or taken out of the context
                 p = programs[key] = inner._get_primitive_program(
                     primitive, flags, pr.constants.ProgramFlags.USE_MATERIAL
                 )
