@@ -2,8 +2,9 @@
 
     shared-attention bench sim_camera [--scenario face_to_face] [--frames 50]
 
-Rows: the renderer's creation, one stereo pair at the scenario's resolution (clean; with 4x
-multisampling, pyrender's default, for comparison; with noise and blur), a pair while an object
+Rows: the renderer's creation, one stereo pair at the scenario's resolution (clean; through
+pyrender's own forward pass with one primitive a part, the reference that sim/gl_flat.py trims; with
+4x multisampling, pyrender's default, for comparison; with noise and blur), a pair while an object
 turns (re-shading every frame), and one 320x240 view; each with its time relative to the clean pair.
 """
 
@@ -43,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     first_ms = (time.perf_counter() - t0) * 1e3
     noisy = StereoRenderer(k, noise_sigma=6.0, blur_px=0.8)
     msaa = StereoRenderer(k, samples=4)
+    reference = StereoRenderer(k, pyrender_pass=True)
     name0 = k.objects[0].name
 
     def turning(i: int = 0) -> None:
@@ -56,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     def pair(i: int = 0) -> None:
         clean.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
 
+    def reference_pair(i: int = 0) -> None:
+        reference.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
+
     def msaa_pair(i: int = 0) -> None:
         msaa.render_stereo(w.T_world_objects, w.pan_rad, w.tilt_rad)
 
@@ -68,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     size = f"{cam.width}x{cam.height}"
     rows = [
         (f"stereo pair {size}", _times_ms(pair, args.frames)),
+        (f"stereo pair {size}, pyrender's own pass", _times_ms(reference_pair, args.frames)),
         (f"stereo pair {size}, 4x multisampling", _times_ms(msaa_pair, args.frames)),
         (f"stereo pair {size}, noise 6 + blur 0.8", _times_ms(noisy_pair, args.frames)),
         (f"stereo pair {size}, object turning", _times_ms(turning, args.frames)),
