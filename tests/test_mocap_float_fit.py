@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from shared_attention.modules.mocap_client.float_fit import (
@@ -9,6 +10,7 @@ from shared_attention.modules.mocap_client.float_fit import (
     kabsch_floats,
     nearest,
     pose_matrix,
+    quat_from_rows,
     transform,
 )
 from shared_attention.scene.rigid import kabsch_residuals
@@ -48,3 +50,16 @@ def test_nearest_is_a_brute_force_search(m):
     full = ((rows[:, None, :] - points[None, :, :]) ** 2).sum(axis=2)
     assert near == full.argmin(axis=1).tolist()
     assert np.allclose(d2, full.min(axis=1), atol=1e-9)
+
+
+def test_quat_from_rows_is_quat_from_R():
+    """The head pose message's quaternion, on floats, is scene.transforms' to the last bit, near
+    each of Shepperd's four cases (identity, half turns about x, y and z) included."""
+    from shared_attention.scene.transforms import quat_from_R
+
+    rng = np.random.default_rng(2)
+    axes = [rng.normal(size=3) * s for s in (0.01, 1.0, 3.0) for _ in range(200)]
+    axes += [np.array(a) * (np.pi - 1e-6) for a in ((1, 0, 0), (0, 1, 0), (0, 0, 1))] + [np.zeros(3)]
+    for w in axes:
+        R = cv2.Rodrigues(np.asarray(w, dtype=float))[0]
+        assert quat_from_rows(tuple(tuple(r) for r in R.tolist())) == quat_from_R(R)

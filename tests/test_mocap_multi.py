@@ -254,7 +254,7 @@ def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypat
     batched = MultiTracker(caps)
     got = [batched.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
     assert batched.batched > 0.6 * 3 * 240  # most person-frames go through the batch
-    monkeypatch.setattr(MultiTracker, "_predicted_fits", lambda self, now, p, valid, every=None: {})
+    monkeypatch.setattr(MultiTracker, "_predicted_fits", lambda self, now, p, valid, every=None, floats=None: {})
     single = MultiTracker(caps)
     ref = [single.step(int(i * 1e9 / 120), f) for i, f in enumerate(frames)]
     assert single.batched == 0
@@ -266,3 +266,30 @@ def test_the_batched_prediction_gives_the_poses_of_the_one_by_one_path(monkeypat
         for a, b in zip(a_outs, b_outs, strict=True):
             np.testing.assert_allclose(a.T_world_head, b.T_world_head, atol=1e-9)
             np.testing.assert_array_equal(a.assignment, b.assignment)
+
+
+def test_a_cloud_given_as_float_tuples_tracks_as_its_array():
+    """A decoded MarkerFrame's list of (x, y, z) floats is read as it is (no array a frame): every
+    output equals that of the same frames as arrays, a frame with a NaN point (read as an array)
+    and the frames where persons are lost or acquired included."""
+    from shared_attention.bench.mocap import head_motion, multi_cloud, random_caps, seat_heads
+
+    rng = np.random.default_rng(5)
+    caps = random_caps(3, rng)
+    truths = [head_motion(T0, 240, rng) for T0 in seat_heads(3)]
+    frames = [multi_cloud(caps, truths, i, 0.001, 0.2, 20, rng)[0] for i in range(240)]
+    frames[100] = np.vstack([frames[100], [np.nan, 0.0, 0.0]])
+    as_arrays, as_floats = MultiTracker(caps), MultiTracker(caps)
+    for i, f in enumerate(frames):
+        stamp = int(i * 1e9 / 120)
+        a = as_arrays.step(stamp, f)
+        b = as_floats.step(stamp, [tuple(q) for q in f.tolist()])
+        assert [(o.person, o.stale, o.reason, o.markers_used) for o in a] == [
+            (o.person, o.stale, o.reason, o.markers_used) for o in b
+        ]
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x.T_world_head, y.T_world_head)
+            np.testing.assert_array_equal(x.gaze_origin_m, y.gaze_origin_m)
+            np.testing.assert_array_equal(x.assignment, y.assignment)
+            np.testing.assert_array_equal(x.residuals_mm, y.residuals_mm)
+    assert as_floats.batched == as_arrays.batched > 0.6 * 3 * 240

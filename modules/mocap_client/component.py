@@ -142,9 +142,8 @@ class MocapClient(ComponentShell):
     def _track(self, msg: MarkerFrame) -> None:
         labels = list(msg.labels) if msg.labels else None
         refused = sum(t.refused for t in self.tracker.trackers.values())
-        self.process(
-            SourceFrame(msg.stamp_ns, msg.frame_number, np.array(msg.positions_m, dtype=float).reshape(-1, 3), labels)
-        )
+        # the decoded list of (x, y, z) as it is: the tracker reads its floats, no array a frame
+        self.process(SourceFrame(msg.stamp_ns, msg.frame_number, msg.positions_m, labels))
         if sum(t.refused for t in self.tracker.trackers.values()) > refused:
             self.reject(
                 "markers",

@@ -30,17 +30,17 @@ def transform(R: Mat3, t: Vec3, points: list[Vec3]) -> list[Vec3]:
     ]
 
 
-def nearest(rows: list[Vec3], points: np.ndarray) -> tuple[list[int], list[float]]:
+def nearest(rows: list[Vec3], points: np.ndarray | list[Vec3]) -> tuple[list[int], list[float]]:
     """For each row, the index of its nearest point (the first of equals) and the squared distance
-    (m^2); ``points`` (M, 3), M > 0. On floats up to ``NEAREST_FLOATS_MAX`` distances, above in
-    numpy (a lab's cloud of hundreds of points)."""
+    (m^2); ``points`` (M, 3) or a list of M (x, y, z), M > 0. On floats up to ``NEAREST_FLOATS_MAX``
+    distances, above in numpy (a lab's cloud of hundreds of points)."""
     if len(rows) * len(points) > NEAREST_FLOATS_MAX:
         r = np.array(rows)
-        r, q = r - r[0], points - r[0]  # centred: the expansion below cancels less
+        r, q = r - r[0], np.asarray(points, dtype=float) - r[0]  # centred: the expansion below cancels less
         d2 = np.einsum("ki,ki->k", r, r)[:, None] + np.einsum("mi,mi->m", q, q) - 2.0 * (r @ q.T)
         near = np.argmin(d2, axis=1)
         return near.tolist(), np.maximum(d2[np.arange(len(rows)), near], 0.0).tolist()
-    pts = points.tolist()
+    pts = points if isinstance(points, list) else points.tolist()
     near, dist2 = [], []
     for x, y, z in rows:
         best, best_d2 = 0, math.inf

@@ -8,35 +8,83 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 from shared_attention.scene.rigid import degenerate, kabsch_residuals
 
 
-@dataclass
 class FitResult:
-    """A fitted ``T_world_head`` and its quality: which model markers were used, their residuals."""
+    """A fitted ``T_world_head`` and its quality: which model markers were used (``used``, model
+    indices), their residuals (``residuals_m``, distances after the fit), those rejected as outliers.
 
-    T: np.ndarray
-    used: np.ndarray  # model indices used in the final fit
-    residuals_m: np.ndarray  # (len(used),) distances after the fit
-    rejected: np.ndarray  # model indices rejected as outliers
-    #: ``T`` as floats (rotation rows, translation m), made on first use or given by a fit on floats
-    rows: tuple | None = field(default=None, repr=False, compare=False)
-    #: the observed points of ``used`` as floats (m), where the fit had them so
-    observed_rows: list | None = field(default=None, repr=False, compare=False)
+    A fit on floats (the tracker's predicted frames) gives its pose as ``rows`` (rotation rows,
+    translation m), ``used`` and ``residuals_m`` as lists and its observed points as
+    ``observed_rows``: the arrays are made when first read, the tracker reads the floats."""
+
+    __slots__ = ("_T", "_used", "_residuals", "rejected", "rows", "observed_rows")
+
+    def __init__(
+        self,
+        T: np.ndarray | None,
+        used,
+        residuals_m,
+        rejected: np.ndarray,
+        rows: tuple | None = None,
+        observed_rows: list | None = None,
+    ):
+        if T is None and rows is None:
+            raise ValueError("a fit needs T or its rows")
+        self._T, self._used, self._residuals, self.rejected = T, used, residuals_m, rejected
+        self.rows, self.observed_rows = rows, observed_rows
+
+    def __repr__(self) -> str:
+        return f"FitResult(used={self.used_list()}, rms_mm={self.rms_m * 1000:.3f})"
+
+    @property
+    def T(self) -> np.ndarray:
+        if self._T is None:
+            ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (x, y, z) = self.rows
+            self._T = np.array(
+                ((r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), (0.0, 0.0, 0.0, 1.0)), dtype=float
+            )
+        return self._T
+
+    @property
+    def used(self) -> np.ndarray:
+        if not isinstance(self._used, np.ndarray):
+            self._used = np.array(self._used, dtype=int)
+        return self._used
+
+    @property
+    def residuals_m(self) -> np.ndarray:
+        if not isinstance(self._residuals, np.ndarray):
+            self._residuals = np.array(self._residuals, dtype=float)
+        return self._residuals
+
+    @property
+    def n_used(self) -> int:
+        return len(self._used)
+
+    def used_list(self) -> list[int]:
+        u = self._used
+        return u.tolist() if isinstance(u, np.ndarray) else list(u)
+
+    def residual_list(self) -> list[float]:
+        r = self._residuals
+        return r.tolist() if isinstance(r, np.ndarray) else list(r)
 
     def pose_rows(self) -> tuple[tuple[tuple[float, float, float], ...], tuple[float, float, float]]:
         """``T``'s rotation rows and translation as floats (cached: ``T`` is not changed after a fit)."""
         if self.rows is None:
-            (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = self.T[:3].tolist()
+            (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z) = self._T[:3].tolist()
             self.rows = ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (x, y, z)
         return self.rows
 
     @property
     def rms_m(self) -> float:
-        r = self.residuals_m
+        r = self._residuals
+        if not isinstance(r, np.ndarray):
+            return math.sqrt(sum(x * x for x in r) / len(r)) if len(r) else float("nan")
         return math.sqrt(float(r @ r) / len(r)) if len(r) else float("nan")
 
 

@@ -194,6 +194,20 @@ def clean_points(points) -> tuple[np.ndarray, np.ndarray]:
     return p, valid
 
 
+def _sound_floats(points) -> list[Vec3] | None:
+    """``points`` itself when it is a list of (x, y, z) tuples of floats, each within 1e6 m (as
+    ``clean_points`` wants them); else None (NaN, an infinity or another shape: ``clean_points``)."""
+    if type(points) is not list:
+        return None
+    for q in points:
+        if type(q) is not tuple or len(q) != 3:
+            return None
+        x, y, z = q
+        if not (-1e6 < x < 1e6 and -1e6 < y < 1e6 and -1e6 < z < 1e6 and type(x) is type(y) is type(z) is float):
+            return None
+    return points
+
+
 def _clean(points) -> tuple[np.ndarray, np.ndarray, bool]:
     """``clean_points`` and whether every point is valid (the common case, told apart for free)."""
     try:
@@ -230,8 +244,7 @@ class PersonTracker:
         self._last_stamp_ns: int | None = None
         self._subset_ok: dict[frozenset[int], bool] = {}  # subset -> fixes a pose (3+, not collinear)
         self._bits_ok: dict[int, bool] = {}  # _subset_ok by bit mask
-        self.p_head_fit = self.cap.p_head_markers.copy()  # (N, 3) the layout every fit uses
-        self._layout: list[Vec3] = [tuple(q) for q in self.p_head_fit.tolist()]  # p_head_fit as floats
+        self.p_head_fit = self.cap.p_head_markers  # (N, 3) the layout every fit uses (a copy)
         self.layout_version = 0  # counts the changes of p_head_fit
         self._vel: Vec3 = (0.0, 0.0, 0.0)  # the cap's velocity, m/s (world)
         self._out: TrackOutput | None = None
@@ -241,6 +254,19 @@ class PersonTracker:
         self._why = ""
         self._last_search_ns: int | None = None
         self.refused = 0  # searches refused: more than MAX_SEARCH_POINTS points
+
+    @property
+    def p_head_fit(self) -> np.ndarray:
+        """The layout every fit uses (N, 3) in the head frame (m): kept as floats (``_layout``), the
+        array made when read (a frame the prediction poses never reads it)."""
+        if self._p_head_fit is None:
+            self._p_head_fit = np.array(self._layout, dtype=float)
+        return self._p_head_fit
+
+    @p_head_fit.setter
+    def p_head_fit(self, layout: np.ndarray) -> None:
+        self._p_head_fit = np.array(layout, dtype=float)
+        self._layout: list[Vec3] = [tuple(q) for q in self._p_head_fit.tolist()]
 
     def recent(self, stamp_ns: int) -> bool:
         """Whether a pose was fitted within ``reacquire_s`` (the tracker follows by prediction)."""
@@ -496,7 +522,7 @@ class PersonTracker:
         dt = (stamp_ns - self._last_fit_ns) * 1e-9 if self._last_fit_ns is not None else 0.0
         continuing = last is not None and 0.0 < dt < c.reacquire_s
         R, t = fit.pose_rows()
-        if len(fit.used) == self.cap.n:
+        if fit.n_used == self.cap.n:
             self._learn_layout_rows(R, t, fit.observed_rows if fit.observed_rows is not None else p[assign].tolist())
         if continuing:
             gain = 1.0 - math.exp(-dt / c.velocity_tau_s)  # by time: two frames 1 ms apart weigh little
@@ -518,7 +544,7 @@ class PersonTracker:
     def _output(self, stamp_ns: int, assign, fit: FitResult) -> TrackOutput:
         """The output of a fitted frame, the filter's pose (as floats) its pose."""
         res = [math.nan] * self.cap.n
-        for i, r in zip(fit.used.tolist(), fit.residuals_m.tolist(), strict=True):
+        for i, r in zip(fit.used_list(), fit.residual_list(), strict=True):
             res[i] = r * 1000.0
         rows = self.filter.pose_rows
         ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (tx, ty, tz) = rows
@@ -538,7 +564,7 @@ class PersonTracker:
             eyes,
             gaze,
             rms_mm,
-            len(fit.used),
+            fit.n_used,
             False,
             0.0,
             assign,
@@ -600,12 +626,12 @@ class PersonTracker:
                 (ax + k * (bx - ax), ay + k * (by - ay), az + k * (bz - az))
                 for (ax, ay, az), (bx, by, bz) in zip(self._layout, p_head, strict=True)
             ]
-        layout = np.array(p_head)
         if self.layout_version % ALIGN_LAYOUT_EVERY == 0:
+            layout = np.array(p_head)
             R_align, t_align = kabsch(layout, self.cap.p_head_markers)
-            layout = layout @ R_align.T + t_align
-            p_head = [tuple(q) for q in layout.tolist()]
-        self.p_head_fit, self._layout = layout, p_head
+            self.p_head_fit = layout @ R_align.T + t_align
+        else:
+            self._layout, self._p_head_fit = p_head, None
         self.layout_version += 1
 
 
@@ -655,7 +681,14 @@ class MultiTracker:
         self._gate2_max = max((tr.config.gate_m**2 for tr in self._trackers), default=0.0)
 
     def step(self, stamp_ns: int, points, labels: list[str] | None = None) -> list[TrackOutput]:
-        p, valid, every = _clean(points)
+        """One frame's outputs, in the persons' order. ``points``: (M, 3) world m, anything array-like;
+        a list of (x, y, z) tuples of floats (a decoded ``MarkerFrame``) is read as it is while every
+        point is sound: a frame whose every person the prediction poses makes no array."""
+        floats = _sound_floats(points)
+        if floats is None:
+            p, valid, every = _clean(points)
+        else:
+            p, valid, every = None, None, True
         outs: dict[str, TrackOutput] = {}
         try:
             now = int(stamp_ns)
@@ -663,19 +696,22 @@ class MultiTracker:
             now = None
         items: list[tuple[PersonTracker, np.ndarray, FitResult]] = []  # fitted this frame, updated at once
         if now is not None and labels is None:
-            predicted = self._predicted_fits(now, p, valid, every)
+            predicted = self._predicted_fits(now, p, valid, every, floats)
             for name, (assign, fit) in predicted.items():
                 tr = self.trackers[name]
                 tr.frames += 1
                 if fit is None:  # its cap where predicted, too few of its markers: what identify finds
-                    tr._why = f"lost: {np.count_nonzero(assign >= 0)} markers where predicted, a pose needs 3"
-                    if (out := tr.lost(now, assign)) is not None:
+                    tr._why = f"lost: {sum(m >= 0 for m in assign)} markers where predicted, a pose needs 3"
+                    if (out := tr.lost(now, np.array(assign, dtype=int))) is not None:
                         outs[name] = out
                     continue
                 items.append((tr, assign, fit))
             self.batched += len(items)
             if len(predicted) == len(self._trackers) and len(items) == len(predicted):  # every person posed
                 return [tr._update(now, p, assign, fit) for tr, assign, fit in items]
+            items = [(tr, np.array(assign, dtype=int), fit) for tr, assign, fit in items]
+        if p is None:
+            p, valid, every = _clean(floats)
         done = {tr.cap.person for tr, _, _ in items} | set(outs)
         rest = [tr for name, tr in self.trackers.items() if name not in done]
         claimed = np.zeros(len(p), dtype=bool)
@@ -698,11 +734,17 @@ class MultiTracker:
         return [outs[name] for name in self.trackers if name in outs]
 
     def _predicted_fits(
-        self, now: int, p: np.ndarray, valid: np.ndarray, every: bool | None = None
-    ) -> dict[str, tuple[np.ndarray, FitResult | None]]:
+        self,
+        now: int,
+        p: np.ndarray | None,
+        valid: np.ndarray | None,
+        every: bool | None = None,
+        floats: list[Vec3] | None = None,
+    ) -> dict[str, tuple[list[int], FitResult | None]]:
         """The persons whose prediction alone identifies their cap, each with its assignment (point
-        indices) and fit, and those whose cap it finds with 1 or 2 markers (fit None, lost): what
-        ``PersonTracker.step`` would find for them, on Python floats (float_fit.py)."""
+        index per marker, -1: not found) and fit, and those whose cap it finds with 1 or 2 markers
+        (fit None, lost): what ``PersonTracker.step`` would find for them, on Python floats
+        (float_fit.py). ``floats``: the cloud as floats, every point sound (then ``p`` may be None)."""
         followed = []  # (tracker, its layout, its predicted markers)
         for tr in self._trackers:
             pose = tr._predicted(now)
@@ -711,15 +753,22 @@ class MultiTracker:
                 followed.append((tr, layout, transform(pose[0], pose[1], layout)))
         if not followed:
             return {}
-        if every is None:
-            every = bool(valid.all())
-        cand = None if every else np.flatnonzero(valid)  # (only the valid points are candidates)
-        P = p if cand is None else p[cand]
-        if len(P) < 3:
+        if floats is not None:
+            every, cand, P = True, None, None
+            n_points = len(floats)
+        else:
+            if every is None:
+                every = bool(valid.all())
+            cand = None if every else np.flatnonzero(valid)  # (only the valid points are candidates)
+            P = p if cand is None else p[cand]
+            n_points = len(P)
+        if n_points < 3:
             return {}
         rows = [q for _, _, pred in followed for q in pred]
-        near, dist2 = nearest(rows, P)
-        if len(P) <= POINTS_AS_FLOATS_MAX:
+        near, dist2 = nearest(rows, floats if floats is not None else P)
+        if floats is not None:
+            pts = floats
+        elif len(P) <= POINTS_AS_FLOATS_MAX:
             pts = P.tolist()
         else:  # a lab's cloud: only the points a cap takes as floats
             pts = dict.fromkeys(m for m, d2 in zip(near, dist2, strict=True) if d2 < self._gate2_max)
@@ -738,7 +787,7 @@ class MultiTracker:
                 local.append(near[j] if hit else -1)
                 j += 1
             locals_.append(local)
-        out: dict[str, tuple[np.ndarray, FitResult | None]] = {}
+        out: dict[str, tuple[list[int], FitResult | None]] = {}
         fits = []  # (tracker, layout, predicted, local, used, R, t, residuals, sure)
         for (tr, layout, pred), local in zip(followed, locals_, strict=True):
             used = [i for i, m in enumerate(local) if m >= 0]
@@ -762,6 +811,8 @@ class MultiTracker:
         sure_taken = {local[i] for _, _, local, used, _, _, _, sure, _ in fits if sure for i in used}
         for tr, pred, local, used, R, t, res, sure, observed in fits:
             if not sure:
+                if P is None:
+                    P = np.array(floats, dtype=float)
                 found = [local[i] for i in used]
                 free = np.ones(len(P), dtype=bool)
                 free[list(sure_taken)] = False
@@ -769,13 +820,15 @@ class MultiTracker:
                 missing = [q for q, m in zip(pred, local, strict=True) if m < 0]
                 if tr._cap_point_near(np.array(missing).reshape(-1, 3), P[free], P[found]):
                     continue
-            fit = FitResult(pose_matrix(R, t), np.array(used), np.array(res), _NONE_REJECTED, (R, t), observed)
-            out[tr.cap.person] = (self._assign(local, cand, every), fit)
+            out[tr.cap.person] = (
+                self._assign(local, cand, every),
+                FitResult(None, used, res, _NONE_REJECTED, (R, t), observed),
+            )
         return out
 
     @staticmethod
-    def _assign(local: list[int], cand: np.ndarray | None, every: bool) -> np.ndarray:
+    def _assign(local: list[int], cand: np.ndarray | None, every: bool) -> list[int]:
         """A cap's assignment (point index per marker, -1: not found) from its local labelling."""
         if every:
-            return np.array(local)
-        return np.array([int(cand[m]) if m >= 0 else -1 for m in local])
+            return local
+        return [int(cand[m]) if m >= 0 else -1 for m in local]

@@ -36,12 +36,13 @@ def canonical_axis(up_axis: str) -> str:
 
 @dataclass
 class SourceFrame:
-    """Markers (M, 3) in our world frame (m), labels (or None), rigid bodies name -> T_world_body
-    (and their ids -> names, where the source numbers them)."""
+    """Markers (M, 3) in our world frame (m): an array, or a list of (x, y, z) tuples (a decoded
+    ``MarkerFrame``'s), labels (or None), rigid bodies name -> T_world_body (and their ids ->
+    names, where the source numbers them)."""
 
     stamp_ns: int
     frame_number: int
-    positions_m: np.ndarray
+    positions_m: np.ndarray | list[tuple[float, float, float]]
     labels: list[str] | None = None
     rigid_bodies: dict[str, np.ndarray] = field(default_factory=dict)
     rigid_body_errors_m: dict[str, float] = field(default_factory=dict)
