@@ -50,8 +50,8 @@ def test_at_rest_from_the_plans_end_and_the_plant_creeps_onto_the_held_command()
     assert ctrl.plan.done(t_rest) and not ctrl.plan.done(t_rest - DT)  # from the plan's end, not later
     for _ in range(100):  # no more commands: the plant follows the last one
         plant.step(DT)
-    assert np.max(np.abs(plant.q - ctrl.goal_rad)) <= ctrl.settle_rad
-    assert np.max(np.abs(plant.v)) <= ctrl.settle_rad_s
+    assert np.max(np.abs(plant.q - ctrl.goal_rad)) <= 1e-3  # rad
+    assert np.max(np.abs(plant.v)) <= 0.02  # rad/s
 
 
 def test_a_measurement_is_off_the_command_only_beyond_the_resync_distance() -> None:
@@ -62,18 +62,6 @@ def test_a_measurement_is_off_the_command_only_beyond_the_resync_distance() -> N
     q = ctrl.guard.p.copy()
     assert not ctrl.off_command(q + [0.5 * ctrl.resync_rad, 0.0])  # the tick would send the same
     assert ctrl.off_command(q + [0.0, 1.5 * ctrl.resync_rad])  # pushed: the tick starts from it
-
-
-def test_neck_settled_within_the_tolerances_of_the_last_command() -> None:
-    plant = NeckPlant(ROBOT.limits, 0.1, 0.2)
-    ctrl = HeadController(ROBOT)
-    closed_loop(ctrl, plant, 0.0, 3)
-    q = ctrl.guard.p.copy()
-    assert ctrl.neck_settled(q, np.zeros(2))
-    assert ctrl.neck_settled(q + 0.5 * ctrl.settle_rad, None)
-    assert not ctrl.neck_settled(q + [2 * ctrl.settle_rad, 0.0], np.zeros(2))  # pushed
-    assert not ctrl.neck_settled(q, [0.0, 2 * ctrl.settle_rad_s])  # moving
-    assert not HeadController(ROBOT).neck_settled(q, np.zeros(2))  # nothing commanded yet
 
 
 @pytest.mark.system

@@ -42,8 +42,6 @@ from shared_attention.modules.attention_behaviour.arbiter import (
 from shared_attention.runtime.component import ComponentShell, ServiceError
 from shared_attention.scene.joints import neck_joints
 
-_AB_OLD = __import__("os").environ.get("SA_HNECK_AB") == "0"
-
 #: How long to wait for GEO's visible_to answer (its placement search renders up to ~120 views).
 VISIBLE_TO_TIMEOUT_S = 10.0
 #: The head is on a point when its view axis passes this close to it (deg).
@@ -88,7 +86,7 @@ class AttentionBehaviour(ComponentShell):
         with self.lock:
             if msg.valid:
                 self.reached[msg.person] = (msg.name, now)
-            if self._unchanged(msg.person, name, now) and not _AB_OLD:
+            if self._unchanged(msg.person, name, now):
                 # the same target, still fresh: nothing to decide (the arbitration takes the newest)
                 self.pending[msg.person] = seen
                 return
@@ -193,8 +191,6 @@ class AttentionBehaviour(ComponentShell):
     def _changed(self, st: BehaviourState) -> bool:
         """Whether the state differs from the last one published: any field head_ctrl's selector
         reads, or the point moved by ``POINT_STEP_M`` or more."""
-        if _AB_OLD:
-            return _fields(st) != self._sent or tuple(st.p_world) != self._sent_p
         return _fields(st) != self._sent or math.dist(st.p_world, self._sent_p) >= POINT_STEP_M
 
     def idle_arbitrate(self) -> float | None:

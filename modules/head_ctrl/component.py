@@ -25,7 +25,7 @@ import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import HEAD_CTRL
 from shared_attention.interfaces.messages import BehaviourState, HeadTarget, JointCommand, JointState
-from shared_attention.modules.head_ctrl.controller import _AB_OLD, HeadController
+from shared_attention.modules.head_ctrl.controller import HeadController
 from shared_attention.modules.head_ctrl.look_at import TargetRejected, aim_world, within_deadband
 from shared_attention.modules.head_ctrl.selector import Pick, TargetSelector
 from shared_attention.runtime.component import ComponentShell, ServiceError
@@ -183,7 +183,7 @@ class HeadCtrl(ComponentShell):
             followed = self.selector.picks_geo_of(msg.person, now)
             self._timed(self.selector.on_geo(msg, now), now)
             # another person's target changes nothing followed now (a selector gone stale: the next tick)
-            news = (followed or _AB_OLD) and self._news(now)
+            news = followed and self._news(now)
         if news:
             self.wake("control")
 
@@ -355,8 +355,7 @@ class HeadCtrl(ComponentShell):
         last = self.logged_target
         if last is None or self.target_name != self.logged_name:
             return True
-        step_m = 0.0 if _AB_OLD else RR_TARGET_STEP_M
-        return float(np.max(np.abs(target - last))) > step_m
+        return float(np.max(np.abs(target - last))) > RR_TARGET_STEP_M
 
     def _arrow_moved(self, meas: np.ndarray) -> bool:
         """The joints moved ``RR_STEP_DEG`` or more since the last gaze arrow (a still one stays drawn)."""
@@ -372,7 +371,7 @@ class HeadCtrl(ComponentShell):
     def _stamp(self, now_ns: int) -> None:
         """The recording's time of this logging tick, set once and only when something is logged
         (a resting neck's ticks log nothing)."""
-        if not self._stamped or _AB_OLD:
+        if not self._stamped:
             self.log_time(now_ns)
             self._stamped = True
 
@@ -381,7 +380,7 @@ class HeadCtrl(ComponentShell):
         changed (a resting neck reports the same angle: its kinematics cost a fifth of a tick)."""
         meas, target = self.ctrl.measured_rad, self.ctrl.target
         key = None if meas is None or target is None else (*meas.tolist(), *target.tolist())
-        if key is None or key != self._gaze_key or _AB_OLD:
+        if key is None or key != self._gaze_key:
             self._gaze_key, self._gaze_err = key, self.ctrl.gaze_error_rad()
         return self._gaze_err
 

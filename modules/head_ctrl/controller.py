@@ -5,14 +5,13 @@ far from what was commanded), re-plan a minimum-jerk move when the goal changed,
 plan at the tick's time, pass it through the limit guard, and return the command. A new target
 is checked (``look_at.check_target``) and solved (``look_at.solve_look_at``) once; a rejected one
 raises ``TargetRejected`` and changes nothing, so the head keeps doing what it did (holds still
-when it was still). ``at_rest`` says when a tick has nothing left to do (the plan has ended and
-the neck stands where it was told, within ``settle_rad`` and ``settle_rad_s``): the component
-then ticks only to hold, until an input changes something.
+when it was still). ``at_rest`` says when a tick has nothing left to do (the plan has ended:
+every tick would send the same command, which the neck keeps following): the component then
+ticks only to hold, until an input changes something.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,8 +26,6 @@ from shared_attention.modules.head_ctrl.look_at import (
 )
 from shared_attention.modules.head_ctrl.trajectory import JointBounds, Plan, hold_plan, plan_move
 from shared_attention.scene.robot import NeckLimits, RobotModel
-
-_AB_OLD = os.environ.get("SA_HNECK_AB") == "0"
 
 
 @dataclass(frozen=True)
@@ -83,8 +80,6 @@ class HeadController:
         period_s: float = 0.01,
         replan_tol_rad: float = 1e-4,
         resync_rad: float = 0.2,
-        settle_rad: float = 1e-3,
-        settle_rad_s: float = 0.02,
     ) -> None:
         self.robot = robot
         self.aim = make_aim(robot, view)
@@ -93,7 +88,6 @@ class HeadController:
         self.period_s = period_s
         self.replan_tol_rad = replan_tol_rad
         self.resync_rad = resync_rad
-        self.settle_rad, self.settle_rad_s = settle_rad, settle_rad_s
         self.guard = LimitGuard(bounds_of(self.limits))
         self.plan: Plan | None = None
         self.goal_rad: np.ndarray | None = None
@@ -223,27 +217,11 @@ class HeadController:
             return True
         return bool(np.max(np.abs(np.asarray(position_rad) - sent)) > self.resync_rad)
 
-    def neck_settled(self, position_rad, velocity_rad_s) -> bool:
-        """The neck at the last command, within ``settle_rad``, and still, within ``settle_rad_s``
-        (False before any command: the first measurement is work). Cheap: a port handler asks it."""
-        sent = self.guard.p
-        if sent is None or position_rad is None:
-            return False
-        v = np.zeros(2) if velocity_rad_s is None else velocity_rad_s
-        return bool(
-            np.max(np.abs(np.asarray(position_rad) - sent)) <= self.settle_rad
-            and np.max(np.abs(np.asarray(v))) <= self.settle_rad_s
-        )
-
     def at_rest(self, t_s: float) -> bool:
         """Nothing to do at ``t_s`` until an input: the plan has ended, no re-plan is pending and
         the guard did not limit the last command, so every tick would send that command again.
         The neck may still creep onto it (the plant follows the last command it got): that needs
         no tick, and a neck pushed away by more than ``resync_rad`` is seen by the next hold tick."""
-        if _AB_OLD:
-            if self.plan is None or self._replan or self._limited_last or not self.plan.done(t_s):
-                return False
-            return self.neck_settled(self.measured_rad, self.measured_vel)
         return not (self.plan is None or self._replan or self._limited_last or not self.plan.done(t_s))
 
     # --- what the component reports ----------------------------------------------------------
