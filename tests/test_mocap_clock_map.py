@@ -52,3 +52,22 @@ def test_a_server_restart_steps_the_offset():
     assert cm.steps == 2
     mid, _, _, true_mid = again[-1]
     assert 0 < cm.to_system_ns(mid) - true_mid < 1e6
+
+
+def test_the_drift_line_kept_between_chunk_changes_is_the_line_fitted_anew():
+    """The estimate refits its line only when a chunk minimum changes: after every frame it equals
+    a fit of the chunks as they are then (lowered minima, new chunks, the window sliding)."""
+    cm = ClockMap(HZ)
+    checked = 0
+    for mid, tx, rx, _ in _stream(120 * 40, drift_ppm=-40.0, seed=3):
+        cm.update(tx, rx, mid)
+        if len(cm._chunks) >= 3 and mid % 7 == 0:
+            ts = np.array([c[0] for c in cm._chunks])
+            off = np.array([c[1] for c in cm._chunks])
+            slope, icpt = np.polyfit(ts - ts[-1], off, 1)
+            icpt += float(np.min(off - (slope * (ts - ts[-1]) + icpt)))
+            t_s = cm.seconds(mid)
+            assert cm.estimate_ns(t_s) == float(icpt + slope * (t_s - ts[-1]))
+            assert cm.drift_ppm == float(slope * 1e-3)
+            checked += 1
+    assert checked > 100

@@ -49,6 +49,7 @@ class ClockMap:
         self._first_rx: int | None = None
         self._last_rx: int = 0
         self.applied_ns: float | None = None  # relative to ``_ref_ns`` (floats keep 0.2 ns, not 256 ns)
+        self._fit: tuple[float, float, float] | None = None  # (last chunk s, slope, envelope intercept)
         self._ref_ns: int | None = None
         self.steps = 0
 
@@ -68,6 +69,7 @@ class ClockMap:
         offset = float(int(received_ns) - self.tick_ns(transmit_ticks) - self._ref_ns)
         c = self.config
         if self._last_s is not None and t_s < self._last_s - 1.0:  # the server clock went back: restarted
+            self._fit = None
             self._chunks.clear()
             self._chunk_start_s = None
             self._first_s = None
@@ -81,10 +83,13 @@ class ClockMap:
         if self._chunk_start_s is None or t_s - self._chunk_start_s >= c.chunk_s:
             self._chunks.append((t_s, offset))
             self._chunk_start_s = t_s
+            self._fit = None
         elif offset < self._chunks[-1][1]:
             self._chunks[-1] = (t_s, offset)
+            self._fit = None
         while self._chunks and self._chunks[0][0] < t_s - c.window_s:
             self._chunks.popleft()
+            self._fit = None
         self._last_s = t_s
 
     def settled(self) -> bool:
@@ -117,24 +122,30 @@ class ClockMap:
         self.observe(transmit_ticks, received_ns)
         self.advance(transmit_ticks if stamp_ticks is None else stamp_ticks)
 
-    def estimate_ns(self, t_s: float) -> float:
-        """The offset (ns) at server time ``t_s``: the lower envelope, with its drift."""
-        if len(self._chunks) >= 3:
+    def _line(self) -> tuple[float, float, float]:
+        """The drift line through the chunk minima, shifted down onto the lowest of them (the lower
+        envelope): (the last chunk's server s, slope ns/s, intercept ns there). Fitted again only
+        when a chunk changed, a few times a second, not for every frame."""
+        if self._fit is None:
             ts = np.array([x[0] for x in self._chunks])
             off = np.array([x[1] for x in self._chunks])
             slope, icpt = np.polyfit(ts - ts[-1], off, 1)
-            # the lower envelope: shift the line down onto the lowest chunk minimum
             icpt += float(np.min(off - (slope * (ts - ts[-1]) + icpt)))
-            return float(icpt + slope * (t_s - ts[-1]))
+            self._fit = (float(ts[-1]), float(slope), float(icpt))
+        return self._fit
+
+    def estimate_ns(self, t_s: float) -> float:
+        """The offset (ns) at server time ``t_s``: the lower envelope, with its drift."""
+        if len(self._chunks) >= 3:
+            t_last, slope, icpt = self._line()
+            return icpt + slope * (t_s - t_last)
         return float(min(x[1] for x in self._chunks))
 
     @property
     def drift_ppm(self) -> float:
         if len(self._chunks) < 3:
             return 0.0
-        ts = np.array([x[0] for x in self._chunks])
-        off = np.array([x[1] for x in self._chunks])
-        return float(np.polyfit(ts - ts[-1], off, 1)[0] * 1e-3)  # ns per s -> ppm
+        return self._line()[1] * 1e-3  # ns per s -> ppm
 
     def to_system_ns(self, ticks: int) -> int:
         """A server tick as system time (ns) with the applied offset; ``update`` (or ``advance``) first."""

@@ -76,21 +76,18 @@ def parse_server_info_extra(packet: bytes) -> dict:
     return out
 
 
-def unlabelled_points(df) -> list[tuple[float, float, float]]:
-    """NatNet's unlabelled markers: labelled-list entries of model id 0 (not occluded), plus legacy
-    "other markers" that coincide with no labelled-list marker (those belong to an asset, or are the
-    same unlabelled marker twice)."""
-    out, seen = [], []
-    for m in df.labeled_markers or ():
-        seen.append(m.pos)
-        if m.model_id == 0 and not (m.param is not None and m.param & 0x01):
-            out.append(tuple(m.pos))
-    S = np.array(seen, dtype=float).reshape(-1, 3)
-    for p in df.unlabeled_marker_pos or ():
-        if len(S) and np.min(np.max(np.abs(S - np.asarray(p, dtype=float)), axis=1)) < 1e-5:
-            continue
-        out.append(tuple(p))
-    return out
+def unlabelled_points(df) -> np.ndarray:
+    """NatNet's unlabelled markers, (N, 3): labelled-list entries of model id 0 (not occluded), plus
+    legacy "other markers" that coincide with no labelled-list marker (those belong to an asset, or
+    are the same unlabelled marker twice). One numpy pass over the frame's markers."""
+    labelled = df.labeled_markers or ()
+    S = np.array([m.pos for m in labelled], dtype=float).reshape(-1, 3)
+    keep = [m.model_id == 0 and not (m.param is not None and m.param & 0x01) for m in labelled]
+    own = S[np.array(keep, dtype=bool)] if labelled else S
+    U = np.array(df.unlabeled_marker_pos or (), dtype=float).reshape(-1, 3)
+    if len(S) and len(U):
+        U = U[~(np.abs(U[:, None, :] - S[None, :, :]).max(axis=2) < 1e-5).any(axis=1)]
+    return np.concatenate([own, U])
 
 
 class NatNetSource:
@@ -228,7 +225,7 @@ class NatNetSource:
                     labels.append(f"{ms.model_name}:{names[i] if i < len(names) else i + 1}")
             p = np.array(pts, dtype=float).reshape(-1, 3)
         else:
-            p = np.array(unlabelled_points(df), dtype=float).reshape(-1, 3)
+            p = unlabelled_points(df)
         p[np.all(p == 0.0, axis=1)] = np.nan  # Motive sends occluded markers at the origin
         p = p @ self.R.T
         M = np.eye(4)
