@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 
 import numpy as np
 from shared_attention.scene.gl import pyrender, read_rg16
@@ -97,7 +96,7 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
     # pyrender's program of a primitive, by what chooses it: kept on the renderer while its
     # program cache holds them (``Renderer.delete`` clears that cache, and the kept ones with it)
     kept = getattr(inner, "_sa_seg_programs", None)
-    if kept is None or kept[0] is not inner._program_cache._program_cache or os.environ.get("SA_GEO_LEAN") == "0":
+    if kept is None or kept[0] is not inner._program_cache._program_cache:
         kept = inner._sa_seg_programs = (inner._program_cache._program_cache, {})
     programs: dict[tuple, object] = kept[1]
     for node in draw_order(scene, seg_node_map):  # pyrender's order: solid, then transparent, far first

@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from shared_attention.interfaces.components import GEO_METHODS
-from shared_attention.modules.geo._ab import LEAN
 from shared_attention.modules.geo.mental_rotation import MentalRotation
 from shared_attention.modules.geo.silhouette import Spans, clipped_segments, convex_spans, edge_spans
 from shared_attention.modules.geo.view import View
@@ -450,7 +449,7 @@ def _world_geometry(cache: SilhouetteCache, todo: list) -> tuple[np.ndarray, np.
     for eid, parts, key in todo:
         hit = cache.world.get(eid)
         if hit is None or hit[0] != key:
-            got = [_part_world(cache.parts if LEAN["on"] else {}, p, T) for p, T in parts]
+            got = [_part_world(cache.parts, p, T) for p, T in parts]
             hit = cache.world[eid] = (
                 key,
                 np.concatenate([g[1] for g in got]),
@@ -516,7 +515,7 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
     front = batched & (np.minimum.reduceat(p_cam[:, 2], L.starts) >= view.znear_m)
     on_edge = batched[L.edge_part]
     ahead = front[L.edge_part]
-    if ahead.any() and LEAN["on"]:
+    if ahead.any():
         eyes = T_part_world[:, :, :3] @ view.T_world_optical[:3, 3] + T_part_world[:, :, 3]  # (n_parts, 3)
         on_edge[ahead] = _outline_edges(L.planes[ahead], eyes[L.edge_part[ahead]])
     rows_lo: list[np.ndarray] = []  # per part not batched: (H,) first and last covered column

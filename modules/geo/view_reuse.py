@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from shared_attention.modules.geo._ab import LEAN
 from shared_attention.modules.geo.mental_rotation import MentalRotation
 from shared_attention.modules.geo.perspective import (
     Assessment,
@@ -115,7 +114,7 @@ class ViewReuse:
         fresh = masks and method == "naive"  # the fast method's masks are drawn from the render's spans
         moved = None if fresh or last is None or last.key != key else self._moved(last, view, verts, poses)
         angles = None
-        if moved is not None and moved.any() and cone_rad is not None and LEAN["on"]:
+        if moved is not None and moved.any() and cone_rad is not None:
             a = last.assessment
             ids = [e.element_id for e in a.elements]
             movers = sorted({owners[i] for i in np.nonzero(moved)[0]})

@@ -13,7 +13,6 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
-from shared_attention.modules.geo._ab import LEAN
 from shared_attention.modules.geo.elements import Element, ElementPart, build_elements
 from shared_attention.scene.person import Posture
 from shared_attention.scene.scenario import Knowledge
@@ -264,7 +263,7 @@ class WorldModel:
         else:  # static
             state = ()
         hit = self._cogs.get(element_id)
-        if hit is not None and _same_state(hit[0], state) and LEAN["on"]:
+        if hit is not None and _same_state(hit[0], state):
             return hit[1]
         p = self._cog_now(element_id)
         p.flags.writeable = False
