@@ -490,8 +490,8 @@ def _outline_edges(planes: np.ndarray, p_part_eyes: np.ndarray) -> np.ndarray:
     return ~((front[:, 0] & front[:, 1]) | (back[:, 0] & back[:, 1]))  # NaN planes: neither, kept
 
 
-#: Faces this close to the eyes' plane (m, for a unit normal) count as seen edge-on: their edges
-#: are kept (more edges only add crossings inside the outline).
+#: Faces this close to the eyes' plane (the part frame's units, unit normals) count as seen
+#: edge-on: their edges are kept (more edges only add crossings inside the outline).
 OUTLINE_TOL_M = 1e-9
 
 

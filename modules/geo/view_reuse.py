@@ -16,6 +16,13 @@ the rendered pose, so drift never accumulates past the tolerance. The angles of 
 the line of sight are computed anew (the cone's test is exact in every cycle); only the pixel
 counts, the id image and the masks are the render's (the naive method's masks, kept by the render
 that asks for them, are rendered when asked).
+
+Given what the decision reads (``cone_rad``, ``current``: the elements within the attentional cone
+and the attended one, fixed obstacles left out), the render also stands when the parts that moved
+by more belong to none of them and their image rectangles, at the render and now, lie
+``APART_PX`` clear of those elements' rectangles: nothing that moved covered or uncovered a pixel
+of theirs (another person's trembling head at the edge of the view). The other elements' counts
+are then the render's.
 """
 
 from __future__ import annotations
