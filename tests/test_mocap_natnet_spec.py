@@ -293,3 +293,23 @@ def test_a_backlog_at_start_keeps_stamps_increasing():
     assert np.max(np.abs(gaps - 1e9 / RATE_HZ)) < 0.1e6
     true_mid = t0 + np.round(numbers[late] * 1e9 / RATE_HZ)
     assert np.max(np.abs(stamps[late] - true_mid)) < 2e6  # the waiting was not taken for the offset
+
+
+def test_unicast_keep_alives_are_spaced_not_one_a_packet():
+    """The library sends a keep-alive before each packet it waits for (120 a second with a stream):
+    ours go at most every KEEPALIVE_S."""
+    from shared_attention.modules.mocap_client.sources.natnet import KEEPALIVE_S, _client_class
+
+    class Silent:  # a command socket with nothing to read
+        def recvfrom(self, n):
+            raise TimeoutError
+
+    client = _client_class()(server_ip_address="127.0.0.1", local_ip_address="127.0.0.1")
+    sent: list[int] = []
+    client.send_request = lambda command, command_str="": sent.append(command)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 3 * KEEPALIVE_S:
+        client._NatNetClient__process_socket(Silent(), send_keep_alive=True)
+    assert 3 <= len(sent) <= 4 and set(sent) == {client.NAT_KEEPALIVE}
+    client._NatNetClient__process_socket(Silent(), send_keep_alive=False)
+    assert len(sent) <= 4

@@ -43,6 +43,10 @@ log = logging.getLogger(__name__)
 SUPPORTED = ((3, 0), (4, 2))
 NAT_SERVERINFO, NAT_FRAMEOFDATA = 1, 7
 HOLD_MAX_S = 0.5  # frames held for the clock estimate at most this long (a stream that stops early)
+#: unicast keep-alives at most this often: the library sends one before each packet it waits for (a
+#: frame's arrival, 120 a second, or its 0.1 s receive timeout); a server forgets a client after
+#: seconds of silence (Motive's, the simulator's ``client_timeout_s``)
+KEEPALIVE_S = 0.1
 
 
 class NatNetVersionError(RuntimeError):
@@ -382,11 +386,13 @@ def _client_class():
       thread would die) is reported through ``sa_on_bad_packet`` and dropped.
     - The server info's clock frequency (which the library does not read) goes to ``sa_on_server_info``.
     - Frames are decoded only once the NatNet version is known to be supported (``sa_decode``).
+    - Unicast keep-alives go at most every ``KEEPALIVE_S``, not one before each packet received.
     """
     from natnet import NatNetClient
 
     class LocalNatNetClient(NatNetClient):
         sa_decode = False
+        sa_next_keepalive_s = 0.0
         sa_on_server_info: Callable[[dict], None] | None = None
         sa_on_bad_packet: Callable[[str], None] | None = None
 
@@ -407,6 +413,14 @@ def _client_class():
             except Exception as e:  # noqa: BLE001 - whatever the decoder raises, the thread must live
                 if self.sa_on_bad_packet is not None:
                     self.sa_on_bad_packet(f"{type(e).__name__}: {e}"[:200])
+
+        def _NatNetClient__process_socket(self, in_socket, recv_buffer_size=64 * 1024, send_keep_alive=False):
+            if send_keep_alive:  # the library's keep-alive, spaced by KEEPALIVE_S instead of one a packet
+                now = time.monotonic()
+                send_keep_alive = now >= self.sa_next_keepalive_s
+                if send_keep_alive:
+                    self.sa_next_keepalive_s = now + KEEPALIVE_S
+            return super()._NatNetClient__process_socket(in_socket, recv_buffer_size, send_keep_alive)
 
         def sa_threads_alive(self) -> bool:
             threads = (self._NatNetClient__data_thread, self._NatNetClient__command_thread)
