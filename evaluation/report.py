@@ -130,6 +130,11 @@ def plain_rows(data: object) -> list[dict]:
     raise ValueError(f"expected a JSON list or object, got {type(data).__name__}")
 
 
+def natnet_bill_rows(data: object) -> list[dict]:
+    """bench bill's rows with mocap_client's share beside the launcher's (the component NatNet moves)."""
+    return [{**r, "mocap_client_cpu_pct": r.get("cpu_pct", {}).get("mocap_client")} for r in plain_rows(data)]
+
+
 def fault_rows(data: object) -> list[dict]:
     """Fault rows with their goal (the fault recovers, nothing lost, its budgets kept: ``row_failed``)."""
     from shared_attention.evaluation.faults import row_failed
@@ -552,6 +557,29 @@ JOBS: tuple[Job, ...] = (
         what="what the product (every component but the simulator, the launcher included) takes of the machine",
         rows=plain_rows,
         headline=(C("product_cpu_pct", "product {} % of a core", ".0f"), C("product_pss_mb", "PSS {} MB", ".0f")),
+    ),
+    Job(
+        "bill_natnet",
+        "Processor bill, markers over NatNet",
+        ("bench", "bill"),
+        ("--natnet",),
+        ("--natnet", "--scenarios", "face_to_face,three_people", "--settle", "15", "--duration", "10"),
+        (
+            C("scenario", "scenario"),
+            C("product_cpu_pct", "product % of a core", ".1f"),
+            C("launcher_cpu_pct", "launcher %", ".1f"),
+            C("head_ctrl_cpu_pct", "head_ctrl %", ".1f"),
+            C("mocap_client_cpu_pct", "mocap_client %", ".1f"),
+            C("product_pss_mb", "PSS MB (spares incl.)", ".0f"),
+            C("mocap_frames_s", "mocap frames/s", ".0f"),
+            C("geo_decisions_s", "GEO decisions/s", ".1f"),
+            C("viman_images_s", "ViMan images/s", ".1f"),
+        ),
+        timeout_s=900.0,
+        quick_timeout_s=240.0,
+        what="the same bill with the markers as a lab's Motive sends them (NatNet, straight to mocap_client)",
+        rows=natnet_bill_rows,
+        headline=(C("product_cpu_pct", "product {} % of a core", ".0f"),),
     ),
 )
 JOB_NAMES = tuple(j.name for j in JOBS)
