@@ -54,6 +54,10 @@ class OutPortBinding:
         # whether a subscriber matches: the listener's news, else asked at the first publish (after the
         # component's setup, when the router has long answered)
         self._matched: bool | None = None
+        # a put and the undeclare never overlap (Zenoh refuses the second: "Already borrowed"): a
+        # component's shutdown closes its ports while an in port's callback may still publish
+        self._put_lock = threading.Lock()
+        self._closed = False
         self._listener = self._publisher.declare_matching_listener(self._on_matching)
         self._queryable = session.declare_queryable(self.key, self._answer_latest)
 
@@ -66,7 +70,9 @@ class OutPortBinding:
         if self._matched:
             data = encode(msg)
             self._latest = (msg, data)
-            self._publisher.put(data, attachment=self._attachment)
+            with self._put_lock:
+                if not self._closed:
+                    self._publisher.put(data, attachment=self._attachment)
         else:
             self._latest = (msg, None)
         self.messages += 1
@@ -84,7 +90,8 @@ class OutPortBinding:
 
     def matching(self) -> bool:
         """Whether a subscriber matches the port's key now (a camera nobody watches need not render)."""
-        return bool(self._publisher.matching_status.matching)
+        with self._put_lock:
+            return not self._closed and bool(self._publisher.matching_status.matching)
 
     def _on_matching(self, status: zenoh.MatchingStatus) -> None:
         self._matched = bool(status.matching)
@@ -98,9 +105,12 @@ class OutPortBinding:
         return PortStats(name=self.decl.name, direction="out", key=self.key, messages=self.messages, rejected=0)
 
     def close(self) -> None:
-        self._queryable.undeclare()
-        self._listener.undeclare()
-        self._publisher.undeclare()
+        """Undeclare the port; a publish from here on keeps its message for nobody."""
+        with self._put_lock:
+            self._closed = True
+            self._queryable.undeclare()
+            self._listener.undeclare()
+            self._publisher.undeclare()
 
 
 class InPortBinding:

@@ -236,3 +236,32 @@ def test_a_closed_in_port_unmatches_its_source_and_a_connect_wires_it_again(sess
     assert wait_until(lambda: port.latest() is not None and port.latest().seq == 2, 3.0)
     port.close()
     out.close()
+
+
+def test_an_out_port_closes_while_another_thread_publishes(session):
+    """A component's shutdown closes its ports while an in port's callback may still publish: neither
+    side raises, and what comes after the close is kept for nobody."""
+    sub = session.declare_subscriber(keys.port_key("sim", "joint_state"), lambda s: None)
+    for _ in range(5):
+        out = OutPortBinding(session, "sim", OutPort("joint_state", JointState, rate_hz=100))
+        assert wait_until(lambda: out.matching(), 3.0)
+        errors: list[BaseException] = []
+        started = threading.Event()
+
+        def publish(port=out, errors=errors, started=started):
+            msg = decode(_js(1), JointState)
+            try:
+                for i in range(20000):
+                    port.publish(msg)
+                    if i == 10:
+                        started.set()
+            except BaseException as e:  # noqa: BLE001 - the test reports what escaped
+                errors.append(e)
+
+        t = threading.Thread(target=publish)
+        t.start()
+        started.wait(3.0)
+        out.close()
+        t.join(10.0)
+        assert not errors and not out.matching()
+    sub.undeclare()
