@@ -256,7 +256,7 @@ class ComponentShell:
                 p,
                 self.rlog,
                 getattr(self, f"on_{p.name}", None),
-                (lambda ws=wakers: [w.wake() for w in ws]) if wakers else None,
+                (lambda ws=wakers: [w.news() for w in ws]) if wakers else None,
                 admission=Admission(_source_rate_hz(p) * self.clock.scale if _source_rate_hz(p) else None),
                 now_ns=self.clock.now_ns,
                 stamp_window_ns=_stamp_window_ns(),

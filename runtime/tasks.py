@@ -122,6 +122,18 @@ class Task:
     def wake(self) -> None:
         self._wake.set()
 
+    def news(self) -> None:
+        """A trigger port's news: wake the task only when it opens a cycle (``due``, checked here in
+        the port's thread), not for every message only to find it is not due yet (GEO: 120 head
+        poses a second a person, 30 cycles)."""
+        try:
+            if self.due is not None and not self.due():
+                return
+        except Exception as e:  # a failing due counts as an error and wakes the task, which asks again
+            self.timer.errors += 1
+            self.log.exception(f"task {self.name} due", e)
+        self._wake.set()
+
     def join(self, timeout: float) -> None:
         self._wake.set()
         if self._thread.is_alive():
