@@ -60,6 +60,10 @@ BENCHES: dict[str, tuple[str, str]] = {
         "shared_attention.bench.bill",
         "The product's processor and memory bill per component (all but sim), beside its goal.",
     ),
+    "geo_replay": (
+        "shared_attention.bench.geo_replay",
+        "GEO's engine replayed on a launch's scoring record: CPU per person-cycle, decisions kept or not.",
+    ),
     "sim_timeline": (
         "shared_attention.bench.sim_timeline",
         "The simulator's world state over a day's timeline: the cost of a state call.",

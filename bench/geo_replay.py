@@ -127,13 +127,19 @@ def replay(run_dir: Path, reuse_px: float | None = None, engine: GeoEngine | Non
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
+    from shared_attention.runtime.cli_args import CommandParser
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("run_dir", type=Path)
+    p = CommandParser(prog="shared-attention bench geo_replay", description=__doc__.splitlines()[0])
+    p.add_argument("run_dir", type=Path, help="a launch's run directory (its scoring_record.msgpack.gz)")
     p.add_argument("--compare", action="store_true", help="also replay with a render every cycle and compare")
     args = p.parse_args(argv)
-    r = replay(args.run_dir)
+    record = args.run_dir / "scoring_record.msgpack.gz"
+    if not record.is_file():
+        p.error(f"{record}: no scoring record (a launch's run directory keeps one)")
+    try:
+        r = replay(args.run_dir)
+    except (OSError, EOFError, msgspec.DecodeError, KeyError, ValueError) as e:
+        p.error(f"{record}: not a readable scoring record ({type(e).__name__}: {e})")
     print(
         f"{r['scenario']}: {r['person_cycles']} person-cycles, {r['cpu_ms_per_person_cycle']:.2f} ms CPU each, "
         f"views reused {r['reused']}/{r['reused'] + r['rendered']}"
