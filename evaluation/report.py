@@ -130,8 +130,8 @@ def plain_rows(data: object) -> list[dict]:
     raise ValueError(f"expected a JSON list or object, got {type(data).__name__}")
 
 
-def natnet_bill_rows(data: object) -> list[dict]:
-    """bench bill's rows with mocap_client's share beside the launcher's (the component NatNet moves)."""
+def bill_rows(data: object) -> list[dict]:
+    """bench bill's rows with mocap_client's share beside the launcher's (what NatNet moves)."""
     return [{**r, "mocap_client_cpu_pct": r.get("cpu_pct", {}).get("mocap_client")} for r in plain_rows(data)]
 
 
@@ -271,6 +271,20 @@ SOURCE_COLUMNS = (
     C("latency_p95_ms", "latency p95 ms", ".1f"),
     C("verdict", "thresholds"),
 )
+#: bench bill's options and table, with the markers over Zenoh and over NatNet
+BILL_ARGS = ("--scenarios", "face_to_face,three_people", "--settle", "15", "--duration", "10")
+BILL_COLUMNS = (
+    C("scenario", "scenario"),
+    C("product_cpu_pct", "product % of a core", ".1f"),
+    C("launcher_cpu_pct", "launcher %", ".1f"),
+    C("head_ctrl_cpu_pct", "head_ctrl %", ".1f"),
+    C("mocap_client_cpu_pct", "mocap_client %", ".1f"),
+    C("product_pss_mb", "PSS MB (spares incl.)", ".0f"),
+    C("mocap_frames_s", "mocap frames/s", ".0f"),
+    C("geo_decisions_s", "GEO decisions/s", ".1f"),
+    C("viman_images_s", "ViMan images/s", ".1f"),
+)
+
 JOBS: tuple[Job, ...] = (
     Job(
         "eval",
@@ -541,21 +555,12 @@ JOBS: tuple[Job, ...] = (
         "Processor bill",
         ("bench", "bill"),
         (),
-        ("--scenarios", "face_to_face,three_people", "--settle", "15", "--duration", "10"),
-        (
-            C("scenario", "scenario"),
-            C("product_cpu_pct", "product % of a core", ".1f"),
-            C("launcher_cpu_pct", "launcher %", ".1f"),
-            C("head_ctrl_cpu_pct", "head_ctrl %", ".1f"),
-            C("product_pss_mb", "PSS MB (spares incl.)", ".0f"),
-            C("mocap_frames_s", "mocap frames/s", ".0f"),
-            C("geo_decisions_s", "GEO decisions/s", ".1f"),
-            C("viman_images_s", "ViMan images/s", ".1f"),
-        ),
+        BILL_ARGS,
+        BILL_COLUMNS,
         timeout_s=900.0,
         quick_timeout_s=240.0,
         what="what the product (every component but the simulator, the launcher included) takes of the machine",
-        rows=plain_rows,
+        rows=bill_rows,
         headline=(C("product_cpu_pct", "product {} % of a core", ".0f"), C("product_pss_mb", "PSS {} MB", ".0f")),
     ),
     Job(
@@ -563,22 +568,12 @@ JOBS: tuple[Job, ...] = (
         "Processor bill, markers over NatNet",
         ("bench", "bill"),
         ("--natnet",),
-        ("--natnet", "--scenarios", "face_to_face,three_people", "--settle", "15", "--duration", "10"),
-        (
-            C("scenario", "scenario"),
-            C("product_cpu_pct", "product % of a core", ".1f"),
-            C("launcher_cpu_pct", "launcher %", ".1f"),
-            C("head_ctrl_cpu_pct", "head_ctrl %", ".1f"),
-            C("mocap_client_cpu_pct", "mocap_client %", ".1f"),
-            C("product_pss_mb", "PSS MB (spares incl.)", ".0f"),
-            C("mocap_frames_s", "mocap frames/s", ".0f"),
-            C("geo_decisions_s", "GEO decisions/s", ".1f"),
-            C("viman_images_s", "ViMan images/s", ".1f"),
-        ),
+        ("--natnet", *BILL_ARGS),
+        BILL_COLUMNS,
         timeout_s=900.0,
         quick_timeout_s=240.0,
         what="the same bill with the markers as a lab's Motive sends them (NatNet, straight to mocap_client)",
-        rows=natnet_bill_rows,
+        rows=bill_rows,
         headline=(C("product_cpu_pct", "product {} % of a core", ".0f"),),
     ),
 )
