@@ -62,7 +62,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     ),
     "geo_replay": (
         "shared_attention.bench.geo_replay",
-        "GEO's engine replayed on a launch's scoring record: CPU per person-cycle, decisions kept or not.",
+        "GEO's engine replayed offline on a launch's scoring record: its cost per person-cycle and its decisions.",
     ),
     "sim_timeline": (
         "shared_attention.bench.sim_timeline",
