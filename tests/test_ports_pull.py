@@ -244,7 +244,7 @@ def test_an_out_port_closes_while_another_thread_publishes(session):
     sub = session.declare_subscriber(keys.port_key("sim", "joint_state"), lambda s: None)
     for _ in range(5):
         out = OutPortBinding(session, "sim", OutPort("joint_state", JointState, rate_hz=100))
-        assert wait_until(lambda: out.matching(), 3.0)
+        assert wait_until(lambda port=out: port.matching(), 3.0)
         errors: list[BaseException] = []
         started = threading.Event()
 
