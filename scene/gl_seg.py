@@ -43,6 +43,34 @@ def draw_order(scene, drawn) -> list:
     return [n for _, n in solid] + [n for _, n in clear]
 
 
+#: the GL calls of ``draw_primitive``, imported at its first call (after the platform is chosen),
+#: not at each primitive of a render
+_DRAW_GL: tuple | None = None
+
+
+def draw_primitive(inner, primitive) -> None:
+    """Draw ``primitive`` (its vertex array and program bound) as pyrender does: instanced over its
+    poses, points at the renderer's point size."""
+    global _DRAW_GL
+    if _DRAW_GL is None:
+        from OpenGL.GL import GL_PROGRAM_POINT_SIZE, GL_UNSIGNED_INT, glDisable, glEnable, glPointSize
+        from OpenGL.raw.GL.VERSION import GL_3_1 as gl31
+
+        _DRAW_GL = (GL_PROGRAM_POINT_SIZE, GL_UNSIGNED_INT, glDisable, glEnable, glPointSize, gl31)
+    point_size_flag, unsigned_int, gl_disable, gl_enable, gl_point_size, gl31 = _DRAW_GL
+    points = primitive.mode == pyrender().constants.GLTF.POINTS
+    count = 1 if primitive.poses is None else len(primitive.poses)
+    if points:
+        gl_enable(point_size_flag)
+        gl_point_size(inner.point_size)
+    if primitive.indices is not None:
+        gl31.glDrawElementsInstanced(primitive.mode, primitive.indices.size, unsigned_int, ctypes.c_void_p(0), count)
+    else:
+        gl31.glDrawArraysInstanced(primitive.mode, 0, len(primitive.positions), count)
+    if points:
+        gl_disable(point_size_flag)
+
+
 def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.ndarray:
     """The colour image (H, W, 3) uint8 of ``scene`` with each node of ``seg_node_map`` flat in
     its (3,) 0..255 colour and every other node left out, as ``offscreen.render(scene,
@@ -60,7 +88,6 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
         GL_MULTISAMPLE,
         GL_ONE,
         GL_PROGRAM_POINT_SIZE,
-        GL_UNSIGNED_INT,
         GL_ZERO,
         glBlendFunc,
         glClear,
@@ -69,11 +96,9 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
         glDisable,
         glEnable,
         glFlush,
-        glPointSize,
         glPolygonMode,
     )
     from OpenGL.raw.GL.VERSION import GL_3_0 as gl3
-    from OpenGL.raw.GL.VERSION import GL_3_1 as gl31
 
     flags = pr.RenderFlags.SEG | pr.RenderFlags.OFFSCREEN
     inner = offscreen._renderer
@@ -116,18 +141,7 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
             program.set_uniform("color", colour)
             program.set_uniform("M", pose)
             gl3.glBindVertexArray(primitive._vaid)
-            count = 1 if primitive.poses is None else len(primitive.poses)
-            if primitive.mode == pr.constants.GLTF.POINTS:
-                glEnable(GL_PROGRAM_POINT_SIZE)
-                glPointSize(inner.point_size)
-            if primitive.indices is not None:
-                gl31.glDrawElementsInstanced(
-                    primitive.mode, primitive.indices.size, GL_UNSIGNED_INT, ctypes.c_void_p(0), count
-                )
-            else:
-                gl31.glDrawArraysInstanced(primitive.mode, 0, len(primitive.positions), count)
-            if primitive.mode == pr.constants.GLTF.POINTS:
-                glDisable(GL_PROGRAM_POINT_SIZE)
+            draw_primitive(inner, primitive)
             gl3.glBindVertexArray(0)
     if program is not None:
         program._unbind()

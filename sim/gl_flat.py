@@ -14,10 +14,8 @@ the bit (tests/test_sim_camera_render.py compares them).
 
 from __future__ import annotations
 
-import ctypes
-
 from shared_attention.scene.gl import pyrender
-from shared_attention.scene.gl_seg import draw_order
+from shared_attention.scene.gl_seg import draw_order, draw_primitive
 
 #: per renderer (id of pyrender's ``Renderer``): its program of a primitive, by what chooses it (the
 #: primitive's buffers, its material's textures and kind), asked of pyrender once
@@ -50,7 +48,6 @@ def render_flat(offscreen, scene):
         GL_PROGRAM_POINT_SIZE,
         GL_SRC_ALPHA,
         GL_TEXTURE0,
-        GL_UNSIGNED_INT,
         GL_ZERO,
         glBlendFunc,
         glClear,
@@ -59,13 +56,11 @@ def render_flat(offscreen, scene):
         glDisable,
         glEnable,
         glFlush,
-        glPointSize,
         glPolygonMode,
     )
     from OpenGL.raw.GL.VERSION import GL_1_1 as gl11
     from OpenGL.raw.GL.VERSION import GL_1_3 as gl13
     from OpenGL.raw.GL.VERSION import GL_3_0 as gl3
-    from OpenGL.raw.GL.VERSION import GL_3_1 as gl31
 
     flags = pr.RenderFlags.FLAT | pr.RenderFlags.OFFSCREEN
     tex = pr.constants.TexFlags
@@ -154,18 +149,7 @@ def render_flat(offscreen, scene):
                 else:
                     glEnable(GL_CULL_FACE)
                     glCullFace(GL_BACK)
-            count = 1 if primitive.poses is None else len(primitive.poses)
-            if primitive.mode == pr.constants.GLTF.POINTS:
-                glEnable(GL_PROGRAM_POINT_SIZE)
-                glPointSize(inner.point_size)
-            if primitive.indices is not None:
-                gl31.glDrawElementsInstanced(
-                    primitive.mode, primitive.indices.size, GL_UNSIGNED_INT, ctypes.c_void_p(0), count
-                )
-            else:
-                gl31.glDrawArraysInstanced(primitive.mode, 0, len(primitive.positions), count)
-            if primitive.mode == pr.constants.GLTF.POINTS:
-                glDisable(GL_PROGRAM_POINT_SIZE)
+            draw_primitive(inner, primitive)
             gl3.glBindVertexArray(0)
     if program is not None:
         program._unbind()
