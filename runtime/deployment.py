@@ -19,7 +19,7 @@ Relative paths are relative to the file. Errors name the file, the line and the 
 scenario's (scene/yamlread.py). Each host's launcher runs its own local router (the Unix socket of
 one machine, runtime/live_launches.py) and links it to the deployment's router with the host's
 Zenoh file, so that a host's own components keep talking to each other when the link is down,
-and every component stays a client of its host's router.
+and every component is a peer of its host's router (runtime/zenoh_session.py).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 import zenoh
 from shared_attention.runtime.registry import COMPONENTS
 from shared_attention.runtime.timesync import DEFAULT_BOUND_MS
-from shared_attention.runtime.zenoh_session import _local_only, load_config_file
+from shared_attention.runtime.zenoh_session import _local_only, brokers_local_peers, load_config_file
 from shared_attention.scene.yamlread import Node, ScenarioError, load_yaml
 
 _ENDPOINT = re.compile(r"(tls|tcp|quic)/[^\s/]+:\d{1,5}")
@@ -85,6 +85,7 @@ class Deployment:
                 c.insert_json5("transport/link/protocols", json.dumps(sorted({*protocols, "unixsock-stream"})))
             if "true" in (c.get_json("access_control/enabled") or ""):
                 _allow_local(c)
+            brokers_local_peers(c)
         self._lease(c)
         return c
 
@@ -106,6 +107,7 @@ class Deployment:
         if protocols:
             c.insert_json5("transport/link/protocols", json.dumps(sorted({*protocols, "unixsock-stream"})))
         _local_only(c)
+        brokers_local_peers(c)
         self._lease(c)
         return c
 

@@ -8,7 +8,9 @@ the socket the launch writes its state file ``launch-<pid>.json`` (mode 0600: ro
 directory, pid). ``ps`` and ``call`` find live launches by checking each state file's process, not
 by trusting one file: a stale file (its launcher gone) is removed, with its socket and Zenoh's
 lock file beside it, whenever launches are listed and whenever a launch registers (a killed
-launcher's three files do not pile up on a machine that runs studies for months).
+launcher's three files do not pile up on a machine that runs studies for months). Each component
+listens on a socket of its own there too (``p-<pid>-<hex>.sock``, as a peer of the router), swept
+the same way once its process is gone.
 """
 
 from __future__ import annotations
@@ -44,6 +46,27 @@ def private_dir() -> Path:
 def new_router_endpoint() -> str:
     """A fresh Unix-socket endpoint in the private directory (short: sun_path holds 108 bytes)."""
     return f"unixsock-stream/{private_dir() / f'r-{uuid.uuid4().hex[:10]}.sock'}"
+
+
+def new_peer_endpoint(pid: int | None = None) -> str:
+    """A component's own Unix-socket endpoint (runtime/zenoh_session.py: a peer of the local
+    router), named after its process so that a killed component's socket is swept."""
+    return f"unixsock-stream/{private_dir() / f'p-{pid or os.getpid()}-{uuid.uuid4().hex[:6]}.sock'}"
+
+
+def sweep_peer_sockets(d: Path) -> None:
+    """Remove the sockets (and Zenoh's lock files) of peers whose process is gone."""
+    for sock in d.glob("p-*.sock"):
+        try:
+            pid = int(sock.name.split("-")[1])
+        except (IndexError, ValueError):
+            continue
+        if not pid_alive(pid):
+            for p in (sock, sock.with_name(sock.name + ".lock")):
+                try:
+                    p.unlink()
+                except OSError:
+                    pass
 
 
 def socket_path(endpoint: str) -> Path | None:
@@ -97,6 +120,7 @@ def live_launches() -> list[dict]:
         d = private_dir()
     except (OSError, PrivateDirError):
         return []
+    sweep_peer_sockets(d)
     out = []
     for path in sorted(d.glob("launch-*.json")):
         try:

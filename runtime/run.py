@@ -27,7 +27,7 @@ from shared_attention.runtime.params import add_params
 from shared_attention.runtime.recording import SegmentedRecording, add_recording_arguments
 from shared_attention.runtime.registry import COMPONENTS, shell_class
 from shared_attention.runtime.stop_signals import stop_on_signals
-from shared_attention.runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_client
+from shared_attention.runtime.zenoh_session import RouterUnreachable, ZenohConfigError, open_component
 from shared_attention.scene.scenario import load_knowledge
 from shared_attention.scene.yamlread import ScenarioError
 
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         knowledge = load_knowledge(args.scenario)
         clock = Clock.from_env()
-        session = open_client(args.router, args.zenoh_config)
+        session = open_component(args.router, args.zenoh_config)
         timesync = start_timesync(session, clock)
     except (ScenarioError, ZenohConfigError, ValueError) as e:
         log.error("configuration error: %s", e)

@@ -11,8 +11,15 @@ receive task waits for a free batch on the thread that would send one. With Zeno
 5 of 5 arrived; one receive worker, or tx handed to rx or acc, saved nothing measurable.
 
 On one machine the launcher runs a router on a Unix socket in the user's private directory
-(runtime/live_launches.py: no other local user can reach it) and every component is a client of
-it. A client gives up connecting after ``connect_timeout_s`` (``zenoh.open`` raises) instead of
+(runtime/live_launches.py: no other local user can reach it). A component whose router is such a
+local socket joins as a *peer* (as rmw_zenoh's nodes do with their host's router): it listens on a
+socket of its own in the same directory, learns the other peers from the router (gossip, one hop)
+and sends each subscriber its samples directly. The router then brokers discovery and liveliness
+only; a sample no longer pays a routed hop (about 50 us of the router's processor each: the
+launcher's share of the face_to_face bill fell from 10.2 to 0.8 % of a core, ``bench bill``
+alternated). The neck's downsampling moves with the samples: the publishing peer applies it on
+its own egress. Any other endpoint (a router across the network) keeps components as clients. A
+session gives up connecting after ``connect_timeout_s`` (``zenoh.open`` raises) instead of
 retrying for ever. ``--zenoh-config FILE`` replaces all of this by a standard Zenoh JSON5 file (e.g. a
 client of a ``zenohd`` router on the network, with TLS: docs/DEPLOYMENT.md).
 """
@@ -26,6 +33,7 @@ import socket
 
 import zenoh
 from shared_attention.interfaces import keys, knobs
+from shared_attention.runtime.live_launches import new_peer_endpoint
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 
@@ -79,6 +87,39 @@ def client_config(
     return c
 
 
+def joins_as_peer(endpoint: str | None, config_file: str | None = None) -> bool:
+    """Whether a component of this router is a peer: the router is a local Unix socket and no
+    ``--zenoh-config`` file decides instead."""
+    return config_file is None and (endpoint or router_endpoint()).startswith("unixsock-stream/")
+
+
+def peer_config(endpoint: str, connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Config:
+    """A peer of the local router ``endpoint``: it listens on its own socket in the private
+    directory and links directly to the peers the router tells it of (never to routers: a
+    deployment's router is the local router's business)."""
+    c = zenoh.Config()
+    c.insert_json5("mode", '"peer"')
+    c.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    c.insert_json5("connect/timeout_ms", json.dumps({"peer": int(connect_timeout_s * 1000)}))
+    c.insert_json5("connect/exit_on_failure", '{"peer": true}')
+    c.insert_json5("listen/endpoints", json.dumps([new_peer_endpoint()]))
+    c.insert_json5("downsampling", json.dumps(downsampling_rules()))
+    _local_only(c)
+    c.insert_json5("scouting/gossip/enabled", "true")
+    c.insert_json5("scouting/gossip/multihop", "false")
+    c.insert_json5("scouting/gossip/autoconnect", '{"peer": ["peer"]}')
+    return c
+
+
+def component_config(
+    endpoint: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
+) -> zenoh.Config:
+    """A component's session: a peer of a local router, else a client (``joins_as_peer``)."""
+    if joins_as_peer(endpoint, config_file):
+        return peer_config(endpoint or router_endpoint(), connect_timeout_s)
+    return client_config(endpoint, config_file, connect_timeout_s)
+
+
 #: the simulator's neck joint states reach each subscriber at half their 100 Hz: what its consumers
 #: need (head_ctrl's 100 Hz tick reads the newest; viman and geo interpolate the neck between two
 #: states, or extrapolate past the newest, off by at most ~0.1 deg at the neck's peak acceleration
@@ -89,11 +130,10 @@ JOINT_STATE_DOWNSAMPLE_HZ = 55.0
 
 
 def downsampling_rules() -> list[dict]:
-    """The router's downsampling (Zenoh's ``downsampling`` configuration): egress puts only. The
-    neck's joint states, from the simulator, or from head_ctrl where it relays a robot's
-    ``/joint_states`` (``--robot ros2``). Egress rules do not apply to subscribers on the router's
-    own session (the launch's watchers get every sample). The same rules on ingress cost the
-    launcher more, not less (bench bill face_to_face, alternated: 7.4, 8.0, 6.2, 8.0 % of a core)."""
+    """The neck's downsampling (Zenoh's ``downsampling`` configuration), on the router's and on
+    every peer's egress puts: the joint states from the simulator, or from head_ctrl where it
+    relays a robot's ``/joint_states`` (``--robot ros2``). Egress rules do not apply to
+    subscribers on the same session (the launch's watchers on the router's get every sample)."""
     rules = [
         {"key_expr": keys.port_key(source, "joint_state"), "freq": JOINT_STATE_DOWNSAMPLE_HZ}
         for source in ("sim", "head_ctrl")
@@ -109,6 +149,7 @@ def router_config(endpoint: str | None = None, config_file: str | None = None) -
     c.insert_json5("listen/endpoints", json.dumps([endpoint or router_endpoint()]))
     c.insert_json5("downsampling", json.dumps(downsampling_rules()))
     _local_only(c)
+    brokers_local_peers(c)
     return c
 
 
@@ -116,6 +157,15 @@ def _local_only(c: zenoh.Config) -> None:
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
     c.insert_json5("adminspace/enabled", "false")
+
+
+def brokers_local_peers(c: zenoh.Config) -> None:
+    """A router that tells its peers of each other (gossip, one hop, to peers only: another
+    router never learns the local sockets) and brokers between two that did not link."""
+    c.insert_json5("scouting/gossip/enabled", "true")
+    c.insert_json5("scouting/gossip/multihop", "false")
+    c.insert_json5("scouting/gossip/target", '{"router": ["peer"]}')
+    c.insert_json5("routing/router/peers_failover_brokering", "true")
 
 
 def free_tcp_port() -> int:
@@ -128,7 +178,17 @@ def open_client(
     endpoint: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
 ) -> zenoh.Session:
     """A client session; ``RouterUnreachable`` when no router answers within the timeout."""
-    config = client_config(endpoint, config_file, connect_timeout_s)
+    return _open(client_config(endpoint, config_file, connect_timeout_s), endpoint, config_file, connect_timeout_s)
+
+
+def open_component(
+    endpoint: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
+) -> zenoh.Session:
+    """A component's session (``component_config``); ``RouterUnreachable`` as ``open_client``."""
+    return _open(component_config(endpoint, config_file, connect_timeout_s), endpoint, config_file, connect_timeout_s)
+
+
+def _open(config: zenoh.Config, endpoint: str | None, config_file: str | None, connect_timeout_s: float):
     try:
         return zenoh.open(config)
     except zenoh.ZError as e:

@@ -61,3 +61,21 @@ def test_listing_sweeps_too_and_unregister_takes_the_lock_file(private, tmp_path
     (private / "r-x.sock.lock").touch()
     ll.unregister(state, router)
     assert list(private.iterdir()) == []
+
+
+def test_a_gone_components_peer_socket_is_swept_and_a_live_ones_kept(private):
+    dead = _dead_pid()
+    stale = [private / f"p-{dead}-abc123.sock", private / f"p-{dead}-abc123.sock.lock"]
+    live = [private / f"p-{os.getpid()}-def456.sock", private / f"p-{os.getpid()}-def456.sock.lock"]
+    for p in (*stale, *live):
+        p.touch()
+    ll.live_launches()
+    assert not any(p.exists() for p in stale)
+    assert all(p.exists() for p in live)
+
+
+def test_a_peer_endpoint_is_a_socket_of_its_process_in_the_private_directory(private):
+    endpoint = ll.new_peer_endpoint()
+    path = ll.socket_path(endpoint)
+    assert path is not None and path.parent == private
+    assert path.name.startswith(f"p-{os.getpid()}-") and len(str(path)) < 108

@@ -74,3 +74,42 @@ def test_a_client_on_the_routers_own_session_gets_the_samples_and_leaves_the_ses
         watcher.close()
         assert [m.seq for m in got] == list(range(1, 21))
         assert not router.is_closed()  # the launcher's router goes on
+
+
+@pytest.mark.system  # opens Zenoh sessions (in this process, ~1 s; no launch)
+def test_peers_of_a_local_router_link_directly_and_the_publisher_halves_the_joint_states(tmp_path, monkeypatch):
+    """A component of a local (Unix-socket) router is a peer: it links to the other peers the
+    router tells it of, and its own egress downsamples the neck's joint states, since the router
+    no longer carries the samples."""
+    from shared_attention.runtime.live_launches import new_router_endpoint
+
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
+    endpoint = new_router_endpoint()
+    assert zs.joins_as_peer(endpoint) and not zs.joins_as_peer(f"tcp/127.0.0.1:{zs.free_tcp_port()}")
+    assert not zs.joins_as_peer(endpoint, config_file="zenoh.json5")
+    joint_key, other_key = keys.port_key("sim", "joint_state"), keys.port_key("sim", "markers")
+    with zenoh.open(zs.router_config(endpoint)) as router, zs.open_component(endpoint) as pub_s:
+        sub_s = zs.open_component(endpoint)
+        got = {joint_key: 0, other_key: 0}
+        sub = sub_s.declare_subscriber(
+            f"{keys.namespace()}/sim/*", lambda s: got.__setitem__(str(s.key_expr), got[str(s.key_expr)] + 1)
+        )
+        pubs = [pub_s.declare_publisher(joint_key), pub_s.declare_publisher(other_key)]
+        deadline = time.monotonic() + 5.0
+        while str(sub_s.info.zid()) not in {str(z) for z in pub_s.info.peers_zid()} and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert str(sub_s.info.zid()) in {str(z) for z in pub_s.info.peers_zid()}  # a direct link
+        assert len(list(router.info.peers_zid())) == 2  # both peers of the router too
+        time.sleep(0.2)
+        sent, next_t = 0, time.perf_counter()
+        for _ in range(50):
+            for p in pubs:
+                p.put(b"x" * 100)
+            sent += 1
+            next_t += 0.01
+            time.sleep(max(0.0, next_t - time.perf_counter()))
+        time.sleep(0.2)
+        sub.undeclare()
+        sub_s.close()
+    assert got[other_key] == sent
+    assert 0.4 * sent <= got[joint_key] <= 0.6 * sent, got
