@@ -11,17 +11,17 @@ receive task waits for a free batch on the thread that would send one. With Zeno
 5 of 5 arrived; one receive worker, or tx handed to rx or acc, saved nothing measurable.
 
 On one machine the launcher runs a router on a Unix socket in the user's private directory
-(runtime/live_launches.py: no other local user can reach it). A component whose router is such a
-local socket joins as a *peer* (as rmw_zenoh's nodes do with their host's router): it listens on a
-socket of its own in the same directory, learns the other peers from the router (gossip, one hop)
-and sends each subscriber its samples directly. The router then brokers discovery and liveliness
-only; a sample no longer pays a routed hop (about 50 us of the router's processor each: the
-launcher's share of the face_to_face bill fell from 10.2 to 0.8 % of a core, ``bench bill``
-alternated). The neck's downsampling moves with the samples: the publishing peer applies it on
-its own egress. Any other endpoint (a router across the network) keeps components as clients. A
-session gives up connecting after ``connect_timeout_s`` (``zenoh.open`` raises) instead of
-retrying for ever. ``--zenoh-config FILE`` replaces all of this by a standard Zenoh JSON5 file (e.g. a
-client of a ``zenohd`` router on the network, with TLS: docs/DEPLOYMENT.md).
+(runtime/live_launches.py: no other local user can reach it). A component whose router runs on this
+machine (that socket, or TCP on loopback) joins as a *peer* (as rmw_zenoh's nodes do with their
+host's router): it listens on a socket of its own in the same directory, learns the other peers from
+the router (gossip, one hop) and sends each subscriber its samples directly. The router then brokers
+discovery and liveliness only; a sample no longer pays a routed hop (about 50 us of the router's
+processor each: the launcher's share of the face_to_face bill fell from 10.2 to 0.8 % of a core,
+``bench bill`` alternated). The neck's downsampling moves with the samples: the publishing peer
+applies it on its own egress. Any other endpoint (a router across the network) keeps components as
+clients. A session gives up connecting after ``connect_timeout_s`` (``zenoh.open`` raises) instead
+of retrying for ever. ``--zenoh-config FILE`` replaces all of this by a standard Zenoh JSON5 file
+(e.g. a client of a ``zenohd`` router on the network, with TLS: docs/DEPLOYMENT.md).
 """
 
 from __future__ import annotations
@@ -87,10 +87,15 @@ def client_config(
     return c
 
 
+#: a router on this machine: its Unix socket, or TCP on loopback or on every interface
+_LOCAL_ROUTER = re.compile(r"unixsock-stream/.+|tcp/(127(\.\d{1,3}){3}|localhost|\[::1?\]|0\.0\.0\.0):\d{1,5}")
+
+
 def joins_as_peer(endpoint: str | None, config_file: str | None = None) -> bool:
-    """Whether a component of this router is a peer: the router is a local Unix socket and no
+    """Whether a component of this router is a peer: the router runs on this machine (its Unix
+    socket, or TCP on loopback, as with ``--router tcp/127.0.0.1:7447`` for ROS 2 nodes) and no
     ``--zenoh-config`` file decides instead."""
-    return config_file is None and (endpoint or router_endpoint()).startswith("unixsock-stream/")
+    return config_file is None and _LOCAL_ROUTER.fullmatch(endpoint or router_endpoint()) is not None
 
 
 def peer_config(endpoint: str, connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Config:

@@ -85,7 +85,8 @@ def test_peers_of_a_local_router_link_directly_and_the_publisher_halves_the_join
 
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
     endpoint = new_router_endpoint()
-    assert zs.joins_as_peer(endpoint) and not zs.joins_as_peer(f"tcp/127.0.0.1:{zs.free_tcp_port()}")
+    assert zs.joins_as_peer(endpoint) and zs.joins_as_peer("tcp/127.0.0.1:7447")
+    assert not zs.joins_as_peer("tcp/192.0.2.1:7447") and not zs.joins_as_peer("tls/127.0.0.1:7447")
     assert not zs.joins_as_peer(endpoint, config_file="zenoh.json5")
     joint_key, other_key = keys.port_key("sim", "joint_state"), keys.port_key("sim", "markers")
     with zenoh.open(zs.router_config(endpoint)) as router, zs.open_component(endpoint) as pub_s:
