@@ -4,7 +4,8 @@
 [--large-bytes B] [--rounds N] [--json FILE]``
 
 Path measured, the same for both columns: the bench process (a Zenoh client) -> the launcher's
-router (in the bench process, TCP on 127.0.0.1) -> an echo process -> router -> the bench process.
+router (in the bench process, TCP on 127.0.0.1) -> an echo process (a Zenoh peer of the router, as
+every component is) -> router -> the bench process.
 
 - **ours**: the bench publishes through an ``OutPortBinding`` (encode), the ``Echo``
   component (bench/echo.py, its own process, started by ``Launch``) receives it on an in port (decode,
@@ -206,9 +207,9 @@ def _stats(times: list[float]) -> tuple[float | None, float | None]:
 
 def serve_raw_echo(router: str) -> int:
     """A plain zenoh-python echo: what our ports and services add is measured against this."""
-    from shared_attention.runtime.zenoh_session import open_client
+    from shared_attention.runtime.zenoh_session import open_component
 
-    session = open_client(router)
+    session = open_component(router)  # the same kind of session as the echo component's
     pub = session.declare_publisher(RAW_PONG)
     sub = session.declare_subscriber(RAW_PING, lambda s: pub.put(s.payload))
     qbl = session.declare_queryable(RAW_SRV, lambda q: q.reply(q.key_expr, q.payload if q.payload is not None else b""))
