@@ -78,4 +78,4 @@ def test_a_peer_endpoint_is_a_socket_of_its_process_in_the_private_directory(pri
     endpoint = ll.new_peer_endpoint()
     path = ll.socket_path(endpoint)
     assert path is not None and path.parent == private
-    assert path.name.startswith(f"p-{os.getpid()}-") and len(str(path)) < 108
+    assert path.name.startswith(f"p-{os.getpid()}-") and len(path.name) <= 20  # sun_path holds 108 bytes

@@ -2,6 +2,8 @@
 subscriber, and every sample of any other key. The launch's watchers subscribe on the router's own
 session: they get every sample without a link, and closing them leaves the router open."""
 
+import shutil
+import tempfile
 import time
 
 import pytest
@@ -77,14 +79,21 @@ def test_a_client_on_the_routers_own_session_gets_the_samples_and_leaves_the_ses
 
 
 @pytest.mark.system  # opens Zenoh sessions (in this process, ~1 s; no launch)
-def test_peers_of_a_local_router_link_directly_and_the_publisher_halves_the_joint_states(tmp_path, monkeypatch):
+def test_peers_of_a_local_router_link_directly_and_the_publisher_halves_the_joint_states(monkeypatch):
     """A component of a local (Unix-socket) router is a peer: it links to the other peers the
     router tells it of, and its own egress downsamples the neck's joint states, since the router
     no longer carries the samples."""
     from shared_attention.runtime.live_launches import new_router_endpoint
 
-    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
-    endpoint = new_router_endpoint()
+    short = tempfile.mkdtemp(prefix="sa-", dir="/tmp")  # a socket's path holds 108 bytes: not pytest's tmp_path
+    monkeypatch.setenv("XDG_RUNTIME_DIR", short)
+    try:
+        _peers_link_directly_and_halve_the_joint_states(new_router_endpoint())
+    finally:
+        shutil.rmtree(short, ignore_errors=True)
+
+
+def _peers_link_directly_and_halve_the_joint_states(endpoint: str) -> None:
     assert zs.joins_as_peer(endpoint) and zs.joins_as_peer("tcp/127.0.0.1:7447")
     assert not zs.joins_as_peer("tcp/192.0.2.1:7447") and not zs.joins_as_peer("tls/127.0.0.1:7447")
     assert not zs.joins_as_peer(endpoint, config_file="zenoh.json5")
