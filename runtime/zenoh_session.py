@@ -98,16 +98,20 @@ def joins_as_peer(endpoint: str | None, config_file: str | None = None) -> bool:
     return config_file is None and _LOCAL_ROUTER.fullmatch(endpoint or router_endpoint()) is not None
 
 
-def peer_config(endpoint: str, connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Config:
-    """A peer of the local router ``endpoint``: it listens on its own socket in the private
-    directory and links directly to the peers the router tells it of (never to routers: a
-    deployment's router is the local router's business)."""
+#: the longest path of a Unix socket (``sun_path``, with its terminating zero)
+SUN_PATH_MAX = 107
+
+
+def peer_config(endpoint: str, listen: str, connect_timeout_s: float = COMPONENT_CONNECT_S) -> zenoh.Config:
+    """A peer of the local router ``endpoint``: it listens on ``listen`` (its own socket in the
+    private directory) and links directly to the peers the router tells it of (never to routers:
+    a deployment's router is the local router's business)."""
     c = zenoh.Config()
     c.insert_json5("mode", '"peer"')
     c.insert_json5("connect/endpoints", json.dumps([endpoint]))
     c.insert_json5("connect/timeout_ms", json.dumps({"peer": int(connect_timeout_s * 1000)}))
     c.insert_json5("connect/exit_on_failure", '{"peer": true}')
-    c.insert_json5("listen/endpoints", json.dumps([new_peer_endpoint()]))
+    c.insert_json5("listen/endpoints", json.dumps([listen]))
     c.insert_json5("downsampling", json.dumps(downsampling_rules()))
     _local_only(c)
     c.insert_json5("scouting/gossip/enabled", "true")
@@ -119,9 +123,12 @@ def peer_config(endpoint: str, connect_timeout_s: float = COMPONENT_CONNECT_S) -
 def component_config(
     endpoint: str | None = None, config_file: str | None = None, connect_timeout_s: float = COMPONENT_CONNECT_S
 ) -> zenoh.Config:
-    """A component's session: a peer of a local router, else a client (``joins_as_peer``)."""
+    """A component's session: a peer of a local router, else a client (``joins_as_peer``; also a
+    client where the private directory is too deep for a socket's path)."""
     if joins_as_peer(endpoint, config_file):
-        return peer_config(endpoint or router_endpoint(), connect_timeout_s)
+        listen = new_peer_endpoint()
+        if len(listen) - len("unixsock-stream/") <= SUN_PATH_MAX:
+            return peer_config(endpoint or router_endpoint(), listen, connect_timeout_s)
     return client_config(endpoint, config_file, connect_timeout_s)
 
 

@@ -123,3 +123,18 @@ def _peers_link_directly_and_halve_the_joint_states(endpoint: str) -> None:
         sub_s.close()
     assert got[other_key] == sent
     assert 0.4 * sent <= got[joint_key] <= 0.6 * sent, got
+
+
+def test_a_component_joins_as_a_client_where_its_socket_path_would_be_too_long(monkeypatch, tmp_path):
+    deep = tmp_path / ("d" * 90)
+    deep.mkdir()
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(deep))
+    endpoint = "tcp/127.0.0.1:7447"
+    assert zs.joins_as_peer(endpoint)
+    assert zs.component_config(endpoint).get_json("mode") == '"client"'
+    short = tempfile.mkdtemp(prefix="sa-", dir="/tmp")
+    monkeypatch.setenv("XDG_RUNTIME_DIR", short)
+    try:
+        assert zs.component_config(endpoint).get_json("mode") == '"peer"'
+    finally:
+        shutil.rmtree(short, ignore_errors=True)
