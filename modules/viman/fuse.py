@@ -34,11 +34,36 @@ class CameraView:
     uv: dict[tuple[str, int], np.ndarray] = field(default_factory=dict)
 
 
+#: a tag with a corner closer than this to the image's edge (px) is not fitted: its edge is cut
+#: there, so that corner is extrapolated from a clipped edge, and one such tag alone can fit on the
+#: wrong side of IPPE's ambiguity (rendered three_people neck grid, 2277 fits: every fit off by over
+#: 5 cm or 10 deg had a corner within 1 px of the edge, 12 cm / 120 deg at worst; orientation p95
+#: 1.8 deg within 1-2 px, 0.4-0.9 deg from 2 px on, as deep inside). OpenCV's ArUco detector keeps
+#: 3 px as well (``minDistanceToBorder``)
+BORDER_PX = 3.0
+
+
+def inside_image(d: TagDetection, width: int, height: int, border_px: float = BORDER_PX) -> bool:
+    """Whether every corner of ``d`` lies at least ``border_px`` inside a ``width`` x ``height``
+    image (pixel centres at integer coordinates: the last pixel is ``width - 1``)."""
+    c = d.corners_px
+    return bool(
+        c[:, 0].min() >= border_px
+        and c[:, 1].min() >= border_px
+        and c[:, 0].max() <= width - 1 - border_px
+        and c[:, 1].max() <= height - 1 - border_px
+    )
+
+
 def make_view(cal: Calibration, detections: list[TagDetection]) -> CameraView:
+    """One camera's detections ready to fit: one per id (the most confident), none cut by the
+    image's edge (``BORDER_PX``)."""
     if cal.T_head_camera is None:
         raise ValueError(f"camera {cal.camera!r} has no T_head_camera")
     best: dict[tuple[str, int], TagDetection] = {}
     for d in detections:  # one detection per id: the most confident
+        if not inside_image(d, cal.width, cal.height):
+            continue
         k = (d.family, d.tag_id)
         if k not in best or d.decision_margin > best[k].decision_margin:
             best[k] = d
