@@ -118,7 +118,12 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
     V, P = inner._get_camera_matrices(scene)
     cam_pos = scene.get_pose(scene.main_camera_node)[:3, 3]
     program = None
-    programs: dict[tuple, object] = {}  # pyrender's program of a primitive: by what chooses it
+    # pyrender's program of a primitive, by what chooses it: kept on the renderer while its
+    # program cache holds them (``Renderer.delete`` clears that cache, and the kept ones with it)
+    kept = getattr(inner, "_sa_seg_programs", None)
+    if kept is None or kept[0] is not inner._program_cache._program_cache:
+        kept = inner._sa_seg_programs = (inner._program_cache._program_cache, {})
+    programs: dict[tuple, object] = kept[1]
     for node in draw_order(scene, seg_node_map):  # pyrender's order: solid, then transparent, far first
         mesh = node.mesh
         if not mesh.is_visible:

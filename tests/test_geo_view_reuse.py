@@ -127,3 +127,100 @@ def test_fixed_flags_are_the_world_models_on_reuse(engine):
         assert a.get(engine.world.element("object", "cup").element_id).fixed
     finally:
         engine.set_fixed([])
+
+
+@pytest.fixture(scope="module")
+def three():
+    """three_people's persons all looking at the cup."""
+    k = load_knowledge("three_people")
+    eng = GeoEngine(k, 320, 240)
+    eng.on_objects(object_poses(k, FACE_TO_FACE_OBJECTS))
+    eng.on_joint_state(JointState(stamp_ns=1, names=["pan", "tilt"], position_rad=[0.0, 0.55], velocity_rad_s=[0, 0]))
+    for p in k.persons:
+        eng.on_head_pose(head_looking_at(k, p.name, FACE_TO_FACE_OBJECTS["cup"], 1), 1)
+    yield eng
+    eng.mr.close()
+
+
+def _alice(eng):
+    w = eng.world
+    p = eng.knowledge.person("alice")
+    return eye_view("alice", w.heads["alice"].T_world_head, w.p_head_eyes("alice"), p.fov_deg, 320, 240)
+
+
+def _moved_head(eng, person: str, dy_m: float):
+    """``person``'s head moved along the world's y, in the world model (restored by the caller)."""
+    st = eng.world.heads[person]
+    T = st.T_world_head.copy()
+    T[1, 3] += dy_m
+    eng.world.set_head(person, T, st.stamp_ns)
+    return st
+
+
+def test_a_head_that_moved_far_from_the_cone_keeps_the_render_for_the_decision(three):
+    """Carol's head, 40 deg off Alice's line of sight, moves by many pixels: the cup she looks at
+    keeps the render's pixels (nothing that moved covers or uncovers them); without the cone
+    given, the view renders."""
+    w, v = three.world, _alice(three)
+    viewer, cone = w.person_ids["alice"], three.config.cone_half_rad + three.config.cone_margin_rad
+    for given, rendered in ((True, 1), (False, 2)):
+        reuse = ViewReuse()
+        a0 = reuse.assess(w, three.mr, v, viewer, cone_rad=cone)
+        st = _moved_head(three, "carol", 0.03)
+        try:
+            a1 = reuse.assess(w, three.mr, v, viewer, cone_rad=cone if given else None)
+            assert reuse.rendered == rendered and reuse.reused_apart == (1 if given else 0)
+            cup = w.element("object", "cup").element_id
+            fresh = assess(w, three.mr, v, viewer)
+            assert (a1.get(cup).pr_visible, a1.get(cup).pr_desired) == (a0.get(cup).pr_visible, a0.get(cup).pr_desired)
+            assert (fresh.get(cup).pr_visible, fresh.get(cup).pr_desired) == (
+                a0.get(cup).pr_visible,
+                a0.get(cup).pr_desired,
+            )
+        finally:
+            w.heads["carol"] = st
+
+
+def test_a_moved_element_in_the_cone_or_attended_renders(three):
+    w, v = three.world, _alice(three)
+    viewer, cone = w.person_ids["alice"], three.config.cone_half_rad + three.config.cone_margin_rad
+    cup = w.element("object", "cup").element_id
+    carol = w.person_ids["carol"]
+    reuse = ViewReuse()
+    reuse.assess(w, three.mr, v, viewer, cone_rad=cone)
+    st = w.objects[cup]
+    try:  # the cup itself, in the cone, moved by 2 cm
+        w.set_object(cup, make_T(p=st.T_world_object[:3, 3] + [0.0, 0.02, 0.0]), st.last_seen_ns)
+        reuse.assess(w, three.mr, v, viewer, cone_rad=cone)
+        assert reuse.rendered == 2 and reuse.reused_apart == 0
+    finally:
+        w.objects[cup] = st
+    reuse.assess(w, three.mr, v, viewer, cone_rad=cone)
+    assert reuse.rendered == 3
+    st = _moved_head(three, "carol", 0.03)
+    try:  # carol's head, out of the cone, is the attended element: her pixels are the decision's
+        reuse.assess(w, three.mr, v, viewer, cone_rad=cone, current=carol)
+        assert reuse.rendered == 4 and reuse.reused_apart == 0
+    finally:
+        w.heads["carol"] = st
+
+
+def test_a_moved_head_before_the_decisions_element_renders(three):
+    """Carol's head moves in front of the floor: were the floor a target (no fixed obstacles),
+    its pixels are the decision's and the view renders; fixed, it never attracts and the render stands."""
+    w, v = three.world, _alice(three)
+    viewer, floor = w.person_ids["alice"], w.element("obstacle", "floor").element_id
+    fixed = three.fixed_names()
+    try:
+        for names, rendered in (([], 2), (fixed, 1)):
+            three.set_fixed(names)
+            reuse = ViewReuse()
+            reuse.assess(w, three.mr, v, viewer, cone_rad=0.3)
+            st = _moved_head(three, "carol", 0.03)
+            try:
+                reuse.assess(w, three.mr, v, viewer, cone_rad=0.3, current=floor)
+                assert reuse.rendered == rendered
+            finally:
+                w.heads["carol"] = st
+    finally:
+        three.set_fixed(fixed)

@@ -52,6 +52,7 @@ class ElementPart:
     def __post_init__(self) -> None:
         if not len(self.edges):
             self.edges = feature_edges(self.mesh)
+        self.edge_planes = edge_planes(self.mesh, self.edges)  # part frame
         self.vertices = np.array(self.mesh.vertices, dtype=float)  # plain array: faster than trimesh's
         lo, hi = self.mesh.bounds
         self.centre_m = (lo + hi) / 2.0
@@ -81,6 +82,28 @@ def checked_mesh(mesh: trimesh.Trimesh, what: str) -> trimesh.Trimesh:
     if float(np.max(ext)) > 100.0:
         raise DegenerateMeshError(f"{what}: mesh is {float(np.max(ext)):.0f} m across")
     return mesh
+
+
+def edge_planes(mesh: trimesh.Trimesh, edges: np.ndarray) -> np.ndarray:
+    """The planes (n_edges, 2, 4) of the two faces beside each edge, ``n . p = d`` as (n, d) with
+    outward unit normals ``n`` in the mesh's frame; NaN for an edge with no two faces (open): it
+    bounds a silhouette from any side. An edge lies on the outline of a convex mesh's image only
+    when one of its faces turns to the eyes and the other away (``silhouette.outline_edges``)."""
+    out = np.full((len(edges), 2, 4), np.nan)
+    if not len(edges) or not len(mesh.faces):
+        return out
+    normals = np.asarray(mesh.face_normals, dtype=float)
+    offsets = np.einsum("ij,ij->i", normals, np.asarray(mesh.vertices, dtype=float)[mesh.faces[:, 0]])
+    planes = np.column_stack([normals, offsets])
+    beside = {
+        (int(a), int(b)): (int(f), int(g))
+        for (a, b), (f, g) in zip(np.sort(mesh.face_adjacency_edges, axis=1), mesh.face_adjacency, strict=True)
+    }
+    for i, (a, b) in enumerate(np.sort(edges, axis=1)):
+        got = beside.get((int(a), int(b)))
+        if got is not None:
+            out[i, 0], out[i, 1] = planes[got[0]], planes[got[1]]
+    return out
 
 
 def feature_edges(mesh: trimesh.Trimesh) -> np.ndarray:

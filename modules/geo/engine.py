@@ -227,9 +227,11 @@ class GeoEngine:
         p_head_eyes = self.world.p_head_eyes(person.name)  # the mocap client's: one source of the eyes
         view = eye_view(person.name, T_head, p_head_eyes, person.fov_deg, self.width, self.height)
         viewer = self.world.person_ids[person.name]
-        a = self.views.assess(self.world, self.mr, view, viewer, self.method, masks=masks)
-        res = self.attention[person.name].update(stamp, a.elements)
         c = self.config
+        state = self.attention[person.name]
+        cone_rad = c.cone_half_rad + c.cone_margin_rad  # what the decision reads (attention.py)
+        a = self.views.assess(self.world, self.mr, view, viewer, self.method, masks, cone_rad, state.current)
+        res = state.update(stamp, a.elements)
         vis = visibility_msg(person.name, a, c.mu, c.cone_half_rad, stamp)
         self.latest_visibility[person.name] = vis
         events = [
@@ -277,13 +279,14 @@ class GeoEngine:
         """The cycle's social events: mutual gaze, people gazing at each other, joint attention; of
         every person's latest decision, this cycle's or an earlier one's."""
         attended = {**self._attended, **{c.person: (c.attention.name, c.attention.target_kind) for c in cycles}}
-        faces = {}
-        for p in self.knowledge.persons:
-            h = self.world.heads.get(p.name)
-            if h is not None:
-                faces[p.name] = self.world.cog_world(self.world.person_ids[p.name])
-        T_view = self.T_world_view()
-        looks_at = face_looked_at(T_view, faces, self.config.cone_half_rad)
+        looks_at = ""  # whose face the robot looks at matters only to a person who attends the robot
+        if any(kind == "robot" for _, kind in attended.values()):
+            faces = {}
+            for p in self.knowledge.persons:
+                h = self.world.heads.get(p.name)
+                if h is not None:
+                    faces[p.name] = self.world.cog_world(self.world.person_ids[p.name])
+            looks_at = face_looked_at(self.T_world_view(), faces, self.config.cone_half_rad)
         return [
             InteractionEvent(
                 stamp_ns=ev.stamp_ns,

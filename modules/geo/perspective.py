@@ -311,7 +311,8 @@ class SilhouetteCache:
         self.size = size
         self._views: OrderedDict[bytes, dict[int, tuple[tuple, _Silhouette]]] = OrderedDict()
         self.cogs: dict[int, tuple[tuple, np.ndarray]] = {}  # element -> (part poses, centre of gravity)
-        self.world: dict[int, tuple[tuple, np.ndarray, np.ndarray]] = {}  # -> (poses, vertices, centres)
+        self.world: dict[int, tuple] = {}  # element -> (poses, vertices, centres, world-to-part)
+        self.parts: dict[int, tuple] = {}  # id(part) -> (part, pose, vertices, centre, world-to-part)
         self._lock = threading.Lock()
 
     def for_view(self, view: View) -> dict[int, tuple[tuple, _Silhouette]]:
@@ -404,6 +405,7 @@ class _Layout:
     centres: np.ndarray  # (n_parts, 3) bounding-sphere centres in the part frames
     radii: np.ndarray
     convex: np.ndarray
+    planes: np.ndarray  # (n_edges, 2, 4) each edge's two face planes, part frames (``edge_planes``)
 
     @classmethod
     def of(cls, parts: list) -> _Layout:
@@ -421,6 +423,7 @@ class _Layout:
             np.stack([p.centre_m for p in parts]),
             np.array([p.radius_m for p in parts]),
             np.array([p.convex for p in parts]),
+            np.concatenate([p.edge_planes for p in parts]),
         )
 
 
@@ -437,20 +440,59 @@ def _layout(parts: list) -> _Layout:
     return got
 
 
-def _world_geometry(cache: dict, todo: list) -> tuple[np.ndarray, np.ndarray]:
+def _world_geometry(cache: SilhouetteCache, todo: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every vertex and bounding-sphere centre of the parts of ``todo`` ((eid, parts, key) each)
-    in the world frame, in their order. An element's are kept with its part poses (``key``): a
-    head that turns sees the same world, only projected anew."""
-    verts, centres = [], []
+    in the world frame, in their order, and each part's world-to-part transform (n_parts, 3, 4).
+    An element's are kept with its part poses (``key``), each part's with its own pose: a head
+    that turns sees the same world, only projected anew, and moves its head alone."""
+    verts, centres, inverses = [], [], []
     for eid, parts, key in todo:
-        hit = cache.get(eid)
+        hit = cache.world.get(eid)
         if hit is None or hit[0] != key:
-            v = np.concatenate([p.vertices @ T[:3, :3].T + T[:3, 3] for p, T in parts])
-            c = np.stack([T[:3, :3] @ p.centre_m + T[:3, 3] for p, T in parts])
-            hit = cache[eid] = (key, v, c)
+            got = [_part_world(cache.parts, p, T) for p, T in parts]
+            hit = cache.world[eid] = (
+                key,
+                np.concatenate([g[1] for g in got]),
+                np.stack([g[2] for g in got]),
+                np.stack([g[3] for g in got]),
+            )
         verts.append(hit[1])
         centres.append(hit[2])
-    return np.concatenate(verts), np.concatenate(centres)
+        inverses.append(hit[3])
+    return np.concatenate(verts), np.concatenate(centres), np.concatenate(inverses)
+
+
+def _part_world(cache: dict, part, T: np.ndarray) -> tuple:
+    """``(part, pose, world vertices, world centre, world-to-part (3, 4))`` of one part, kept
+    with its pose."""
+    pose = T.tobytes()
+    hit = cache.get(id(part))
+    if hit is None or hit[0] is not part or hit[1] != pose:
+        A_inv = np.linalg.inv(T[:3, :3])  # the parts' transforms may scale (a posed arm's box)
+        hit = cache[id(part)] = (
+            part,
+            pose,
+            part.vertices @ T[:3, :3].T + T[:3, 3],
+            T[:3, :3] @ part.centre_m + T[:3, 3],
+            np.column_stack([A_inv, -A_inv @ T[:3, 3]]),
+        )
+    return hit[1:]
+
+
+def _outline_edges(planes: np.ndarray, p_part_eyes: np.ndarray) -> np.ndarray:
+    """Which edges (their two face planes ``edge_planes``, (n, 2, 4)) can lie on the outline of a
+    convex part's image seen from ``p_part_eyes`` (n, 3; each edge's part frame) in front of it:
+    one face turned to the eyes, the other away (an edge beside a face seen edge-on, or open,
+    counts too). The outline of a convex polytope's image is the image of those edges, so each
+    row's extreme crossings are theirs alone."""
+    side = np.einsum("ekj,ej->ek", planes[..., :3], p_part_eyes) - planes[..., 3]  # > 0: the face sees the eyes
+    front, back = side > OUTLINE_TOL_M, side < -OUTLINE_TOL_M
+    return ~((front[:, 0] & front[:, 1]) | (back[:, 0] & back[:, 1]))  # NaN planes: neither, kept
+
+
+#: Faces this close to the eyes' plane (the part frame's units, unit normals) count as seen
+#: edge-on: their edges are kept (more edges only add crossings inside the outline).
+OUTLINE_TOL_M = 1e-9
 
 
 def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple[int, str]]) -> dict[int, _Silhouette]:
@@ -460,7 +502,7 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
     if not flat:
         return {}
     L = _layout([part for _, part, _ in flat])
-    p_world, centres_world = _world_geometry(_cache_of(mr).world, todo)
+    p_world, centres_world, T_part_world = _world_geometry(_cache_of(mr), todo)
     inside = _in_frustum_all(view, centres_world, L.radii)
     if not inside.any():
         return {}
@@ -468,6 +510,14 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
     p_cam = p_world @ T_ow[:3, :3].T + T_ow[:3, 3]
     zmax = np.maximum.reduceat(p_cam[:, 2], L.starts)
     batched = inside & L.convex & (zmax <= view.zfar_m)  # those across the near plane clipped there
+    # a part wholly in front of the near plane is bounded by its outline's edges alone; one
+    # across it keeps every edge (its clipped solid's new face is made of their crossings)
+    front = batched & (np.minimum.reduceat(p_cam[:, 2], L.starts) >= view.znear_m)
+    on_edge = batched[L.edge_part]
+    ahead = front[L.edge_part]
+    if ahead.any():
+        eyes = T_part_world[:, :, :3] @ view.T_world_optical[:3, 3] + T_part_world[:, :, 3]  # (n_parts, 3)
+        on_edge[ahead] = _outline_edges(L.planes[ahead], eyes[L.edge_part[ahead]])
     rows_lo: list[np.ndarray] = []  # per part not batched: (H,) first and last covered column
     rows_hi: list[np.ndarray] = []
     part_rows: dict[int, list[int]] = {}  # element id -> its rows in LO, HI below
@@ -482,7 +532,6 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
         rows_lo.append(lo)
         rows_hi.append(hi)
     b_parts = np.nonzero(batched)[0]
-    on_edge = batched[L.edge_part]
     pts, segments, segment_part = clipped_segments(
         p_cam, np.compress(on_edge, L.edges, axis=0), np.compress(on_edge, L.edge_part), view.znear_m
     )

@@ -16,6 +16,13 @@ the rendered pose, so drift never accumulates past the tolerance. The angles of 
 the line of sight are computed anew (the cone's test is exact in every cycle); only the pixel
 counts, the id image and the masks are the render's (the naive method's masks, kept by the render
 that asks for them, are rendered when asked).
+
+Given what the decision reads (``cone_rad``, ``current``: the elements within the attentional cone
+and the attended one, fixed obstacles left out), the render also stands when the parts that moved
+by more belong to none of them and their image rectangles, at the render and now, lie
+``APART_PX`` clear of those elements' rectangles: nothing that moved covered or uncovered a pixel
+of theirs (another person's trembling head at the edge of the view). The other elements' counts
+are then the render's.
 """
 
 from __future__ import annotations
@@ -39,6 +46,10 @@ from shared_attention.modules.geo.world_model import WorldModel
 #: The largest displacement (pixels at the view's centre) of anything drawn for which a view's
 #: last render still stands: under a pixel, every edge crosses at most one pixel centre a row.
 REUSE_PX = 1.0
+#: How far apart (pixels) the image rectangles of what moved and of the decision's elements must be
+#: for a render to stand beside a larger motion: the tolerance's sub-pixel motion of the rest, and
+#: one pixel of the rasteriser's edge rule, on each side.
+APART_PX = 2.0
 
 # the corners of a unit box, for the parts' world bounding boxes
 _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=float)
@@ -66,6 +77,7 @@ class ViewReuse:
         self._parts: dict[int, object] = {}  # id(part) -> part (kept alive: ids stay theirs)
         self._starts_of: dict[tuple, np.ndarray] = {}
         self.reused = 0
+        self.reused_apart = 0  # of them, beside a larger motion away from the decision's elements
         self.rendered = 0
 
     def assess(
@@ -76,14 +88,23 @@ class ViewReuse:
         viewer: int | None,
         method: str = "fast",
         masks: bool = False,
+        cone_rad: float | None = None,
+        current: int = -1,
     ) -> Assessment:
-        """``perspective.assess`` of ``view``, or its last render's pixels when they still stand."""
+        """``perspective.assess`` of ``view``, or its last render's pixels when they still stand.
+
+        ``cone_rad`` (the attentional cone's half angle with its margin) and ``current`` (the
+        attended element) name what the decision reads: the elements within the cone and the
+        current one. Given them, a render also stands when what moved by more than the tolerance
+        is none of those and its image, before and after, lies apart from theirs (module docstring)."""
         unplaced, include, items = scene_items(world, mr, viewer)
         drawn = []  # every part drawn: the viewer's body too (it occludes), not its head
+        owners = []
         for eid in sorted(include):
             for p, T in world.part_poses(eid):
                 if (eid, p.group) not in unplaced:
                     drawn.append((p, T))
+                    owners.append(eid)
         key = (
             view.K.tobytes(),
             view.width,
@@ -98,10 +119,25 @@ class ViewReuse:
         verts = np.concatenate([self._world_vertices(p, T, b) for (p, T), b in zip(drawn, poses, strict=True)])
         last = self._drawn.get(view.name)
         fresh = masks and method == "naive"  # the fast method's masks are drawn from the render's spans
-        if not fresh and last is not None and last.key == key and self._stands(last, view, verts, poses):
+        moved = None if fresh or last is None or last.key != key else self._moved(last, view, verts, poses)
+        angles = None
+        if moved is not None and moved.any() and cone_rad is not None:
+            a = last.assessment
+            ids = [e.element_id for e in a.elements]
+            movers = sorted({owners[i] for i in np.nonzero(moved)[0]})
+            extra = [m for m in movers if m not in ids]
+            angles = element_angles(world, mr, view, ids + extra, items, unplaced)
+            near = {eid for eid, ang in zip(ids + extra, angles, strict=True) if ang <= cone_rad} | {current}
+            near = {e for e in near if e in world.elements and e != viewer and not world.elements[e].fixed}
+            if self._apart(last, view, verts, moved, owners, near):
+                self.reused_apart += 1
+                moved = moved & False
+            angles = angles[: len(ids)]
+        if moved is not None and not moved.any():
             self.reused += 1
             a = last.assessment
-            angles = element_angles(world, mr, view, [e.element_id for e in a.elements], items, unplaced)
+            if angles is None:
+                angles = element_angles(world, mr, view, [e.element_id for e in a.elements], items, unplaced)
             elements = [
                 dataclasses.replace(e, angle_rad=ang, fixed=world.elements[e.element_id].fixed)
                 for e, ang in zip(a.elements, angles, strict=True)
@@ -124,14 +160,16 @@ class ViewReuse:
             self._parts[id(part)] = part
         return got[1]
 
-    def _stands(self, last: _Drawn, view: View, verts: np.ndarray, poses: list[bytes]) -> bool:
+    def _moved(self, last: _Drawn, view: View, verts: np.ndarray, poses: list[bytes]) -> np.ndarray | None:
+        """Which drawn parts inside the view frustum moved, as seen from the eyes, by more than
+        the tolerance since the render (None: the camera alone turned by more)."""
         T = view.T_world_optical
         R, eyes = T[:3, :3], T[:3, 3]
         c = (float(np.trace(last.R_world_optical.T @ R)) - 1.0) / 2.0
         rotation_rad = math.acos(max(-1.0, min(1.0, c)))
         budget_rad = self.tolerance_px / float(max(view.K[0, 0], view.K[1, 1])) - rotation_rad
         if budget_rad < 0.0:
-            return False
+            return None
         eyes_m = float(np.linalg.norm(eyes - last.p_world_eyes))
         starts = self._starts(last.key)
         if poses == last.poses:
@@ -141,10 +179,41 @@ class ViewReuse:
         lo, hi = np.minimum.reduceat(verts, starts), np.maximum.reduceat(verts, starts)
         gap = np.maximum(np.maximum(lo - eyes, eyes - hi), 0.0)  # eyes to each part's box, per axis
         dist_m = np.sqrt((gap**2).sum(axis=1)) - eyes_m
-        far = (eyes_m + moved_m) <= budget_rad * np.maximum(dist_m, 0.0)
-        if np.all(far):
-            return True
-        return not _boxes_in_frustum(view, lo[~far], hi[~far]).any()  # only the parts in view count
+        moved = ~((eyes_m + moved_m) <= budget_rad * np.maximum(dist_m, 0.0))
+        if moved.any():  # only the parts in view count
+            moved[moved] = _boxes_in_frustum(view, lo[moved], hi[moved])
+        return moved
+
+    def _apart(
+        self, last: _Drawn, view: View, verts: np.ndarray, moved: np.ndarray, owners: list[int], near: set[int]
+    ) -> bool:
+        """Do the moved parts' images, at the render and now, lie ``APART_PX`` clear of the
+        images of the elements ``near`` (the decision's), none of which moved? Then those
+        elements' pixels are the render's: nothing that moved covered or uncovered any of them."""
+        owner = np.asarray(owners)
+        if np.isin(owner[moved], list(near)).any():
+            return False
+        starts = self._starts(last.key)
+        part_near = np.isin(owner, list(near))
+        if not part_near.any():
+            return True  # the decision reads no pixel of this view (nothing in the cone)
+        n = np.diff(np.append(starts, len(verts)))
+        was = _image_rects(view.K, last.R_world_optical, last.p_world_eyes, view.znear_m, last.vertices, starts, n)
+        T = view.T_world_optical
+        now = _image_rects(view.K, T[:3, :3], T[:3, 3], view.znear_m, verts, starts, n)
+        m = np.concatenate([was[moved], now[moved]])
+        if not np.all(np.isfinite(m)):
+            return False  # a moved part reaches behind the near plane: its image is unbounded
+        r = now[part_near]
+        r[~np.all(np.isfinite(r), axis=1)] = (-np.inf, -np.inf, np.inf, np.inf)  # across the near plane: all
+        m = m[:, None, :]
+        overlap = (
+            (m[..., 0] - APART_PX <= r[None, :, 2])
+            & (r[None, :, 0] <= m[..., 2] + APART_PX)
+            & (m[..., 1] - APART_PX <= r[None, :, 3])
+            & (r[None, :, 1] <= m[..., 3] + APART_PX)
+        )
+        return not overlap.any()
 
     def _starts(self, key: tuple) -> np.ndarray:
         """Where each drawn part's vertices start in the concatenated array."""
@@ -155,6 +224,29 @@ class ViewReuse:
                 self._starts_of.clear()
             got = self._starts_of[key] = np.cumsum(n) - n
         return got
+
+
+def _image_rects(
+    K: np.ndarray, R_world_optical: np.ndarray, p_world_eyes: np.ndarray, znear_m: float, verts, starts, n
+) -> np.ndarray:
+    """Each part's image rectangle (u0, v0, u1, v1) in pixels, from its world vertices seen by a
+    camera at ``R_world_optical``, ``p_world_eyes``; NaN for a part with a vertex before the near plane."""
+    p = (verts - p_world_eyes) @ R_world_optical  # optical frame
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = K[0, 0] * p[:, 0] / z + K[0, 2]
+        v = K[1, 1] * p[:, 1] / z + K[1, 2]
+    rect = np.column_stack(
+        [
+            np.minimum.reduceat(u, starts),
+            np.minimum.reduceat(v, starts),
+            np.maximum.reduceat(u, starts),
+            np.maximum.reduceat(v, starts),
+        ]
+    )
+    behind = np.minimum.reduceat(z, starts) < znear_m
+    rect[behind | (n == 0)] = np.nan
+    return rect
 
 
 def _boxes_in_frustum(view: View, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

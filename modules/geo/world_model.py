@@ -73,6 +73,7 @@ class WorldModel:
         self.postures: dict[str, Posture] = {p.name: p.posture for p in knowledge.persons}
         self._limb_cache: dict[str, tuple[bytes, dict[str, np.ndarray]]] = {}
         self._robot_head: tuple[tuple[float, float], np.ndarray] | None = None  # (neck_rad, T_world_head)
+        self._cogs: dict[int, tuple[object, np.ndarray]] = {}  # element -> (the state it is of, centre)
         static = [
             p.mesh.bounds + p.T_world_part[:3, 3] for e in self.elements.values() for p in e.parts if not p.moving
         ]
@@ -202,6 +203,7 @@ class WorldModel:
         snap = copy.copy(self)
         snap.heads, snap.objects, snap.postures = dict(self.heads), dict(self.objects), dict(self.postures)
         snap._limb_cache = dict(self._limb_cache)
+        snap._cogs = dict(self._cogs)
         return snap
 
     # --- queries ------------------------------------------------------------------------------
@@ -248,7 +250,27 @@ class WorldModel:
 
     def cog_world(self, element_id: int) -> np.ndarray:
         """The element's centre of gravity: an object's frame origin; a person's or the robot's head
-        centre (they are looked at in the face); else the parts' bounds' centre."""
+        centre (they are looked at in the face); else the parts' bounds' centre. Kept (read-only)
+        with the state it comes from, which every input replaces whole: each cycle asks it of every
+        person (the social relations, the cone), and most elements hold still."""
+        e = self.elements[element_id]
+        if e.kind == "object":
+            state = self.objects.get(element_id)
+        elif e.kind == "person":
+            state = (self.heads.get(e.name), self.postures.get(e.name))
+        elif e.kind == "robot":
+            state = self.neck_rad
+        else:  # static
+            state = ()
+        hit = self._cogs.get(element_id)
+        if hit is not None and _same_state(hit[0], state):
+            return hit[1]
+        p = self._cog_now(element_id)
+        p.flags.writeable = False
+        self._cogs[element_id] = (state, p)
+        return p
+
+    def _cog_now(self, element_id: int) -> np.ndarray:
         e = self.elements[element_id]
         if e.kind == "object":
             s = self.objects.get(element_id)
@@ -264,3 +286,11 @@ class WorldModel:
 
     def T_world_eyes_axis(self, person: str) -> np.ndarray:
         return self.heads[person].T_world_head @ make_T(p=self.p_head_eyes(person))
+
+
+def _same_state(a, b) -> bool:
+    """The same input state: the same objects (states are replaced, never changed in place), or
+    equal neck angles."""
+    if isinstance(a, tuple) and isinstance(b, tuple) and len(a) == len(b):
+        return all(x is y or (isinstance(x, float) and x == y) for x, y in zip(a, b, strict=True))
+    return a is b
