@@ -10,6 +10,7 @@ inside the range.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,29 +34,31 @@ class LimitGuard:
         )
         self.dt_prev = None
 
-    def step(self, p_wanted: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """The position to send now for ``p_wanted``, its velocity, and whether it was limited."""
+    def step(self, p_wanted, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """The position to send now for ``p_wanted``, its velocity, and whether it was limited.
+        Plain floats inside: a 2-joint step on numpy scalars cost several times as much."""
         if self.p is None or self.v is None:
             self.reset(p_wanted)
             return self.p.copy(), self.v.copy(), False
         dt = max(float(dt), 1e-6)
         dv_dt = 0.5 * (dt + (self.dt_prev if self.dt_prev is not None else dt))
-        p_out = np.empty_like(self.p)
-        v_out = np.empty_like(self.v)
-        for j, b in enumerate(self.bounds):
-            v = (float(p_wanted[j]) - self.p[j]) / dt
+        p_out, v_out = [], []
+        limited = False
+        for b, p_last, v_last, want in zip(self.bounds, self.p.tolist(), self.v.tolist(), p_wanted, strict=True):
+            want = float(want)
+            v = (want - p_last) / dt
             a, dv = b.acceleration_rad_s2, b.acceleration_rad_s2 * dv_dt
             # the fastest speed from which the discrete sequence can still stop inside the range
-            v_hi = _stoppable(max(b.hi_rad - self.p[j], 0.0), a, dt)
-            v_lo = _stoppable(max(self.p[j] - b.lo_rad, 0.0), a, dt)
+            v_hi = _stoppable(max(b.hi_rad - p_last, 0.0), a, dt)
+            v_lo = _stoppable(max(p_last - b.lo_rad, 0.0), a, dt)
             v = min(max(v, -min(b.velocity_rad_s, v_lo)), min(b.velocity_rad_s, v_hi))
-            v = min(max(v, self.v[j] - dv), self.v[j] + dv)  # acceleration wins over braking
-            p = min(max(self.p[j] + v * dt, b.lo_rad), b.hi_rad)
-            v_out[j] = (p - self.p[j]) / dt
-            p_out[j] = p
-        limited = bool(np.any(np.abs(p_out - np.asarray(p_wanted, dtype=float)) > 1e-9))
-        self.p, self.v, self.dt_prev = p_out, v_out, dt
-        return p_out.copy(), v_out.copy(), limited
+            v = min(max(v, v_last - dv), v_last + dv)  # acceleration wins over braking
+            p = min(max(p_last + v * dt, b.lo_rad), b.hi_rad)
+            v_out.append((p - p_last) / dt)
+            p_out.append(p)
+            limited = limited or abs(p - want) > 1e-9
+        self.p, self.v, self.dt_prev = np.array(p_out), np.array(v_out), dt
+        return self.p.copy(), self.v.copy(), limited
 
 
 def braking_distance(v: float, a: float, dt: float) -> float:
@@ -77,12 +80,12 @@ def _stoppable(room: float, a: float, dt: float) -> float:
     if c <= 0.0:
         return room / dt
     x = room / (dt * c)  # the kinks at n (n + 1) / 2 in these units
-    n = max(int((np.sqrt(1.0 + 8.0 * x) - 1.0) / 2.0), 0)
+    n = max(int((math.sqrt(1.0 + 8.0 * x) - 1.0) / 2.0), 0)
     while (n + 1) * (n + 2) / 2.0 <= x:  # the square root's rounding, at a kink
         n += 1
     while n > 0 and n * (n + 1) / 2.0 > x:
         n -= 1
     v = (room / dt + c * n * (n + 1) / 2.0) / (n + 1)
     while v > 0.0 and braking_distance(v, a, dt) > room:  # never a hair over the room
-        v = float(np.nextafter(v, 0.0))
+        v = math.nextafter(v, 0.0)
     return v

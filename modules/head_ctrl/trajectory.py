@@ -11,6 +11,7 @@ moves along one smooth path and arrives at once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,30 +64,101 @@ def _horner(c: list[float], t: float) -> float:
     return acc
 
 
-def _range_on(c: list[float], crit, T: float) -> tuple[float, float]:
-    """min and max of the polynomial with ascending coefficients ``c`` on [0, T], given the real
-    and complex roots ``crit`` of its derivative."""
-    ts = [0.0, T] + [float(r.real) for r in crit if abs(r.imag) < 1e-9 and 0.0 < r.real < T]
-    vals = [_horner(c, t) for t in ts]
-    return min(vals), max(vals)
+def _range_on(c: list[float], ts, T: float) -> tuple[float, float]:
+    """min and max of the polynomial with ascending coefficients ``c`` on [0, T], given the times
+    ``ts`` inside where its derivative changes sign (other times in [0, T] may be among them:
+    their values lie within the range anyway)."""
+    lo = hi = _horner(c, 0.0)
+    for t in (T, *ts):
+        x = _horner(c, t)
+        if x < lo:
+            lo = x
+        elif x > hi:
+            hi = x
+    return lo, hi
 
 
-def _roots(c) -> np.ndarray:
-    """Roots of the polynomial with ascending coefficients ``c`` (leading zeros dropped)."""
-    c = [float(x) for x in c]
-    while c and c[-1] == 0.0:
-        c.pop()
-    if len(c) <= 1:
-        return np.empty(0)
-    if len(c) == 2:
-        return np.array([-c[0] / c[1]])
-    if len(c) == 3:
-        disc = c[1] ** 2 - 4.0 * c[2] * c[0]
-        if disc < 0:
-            return np.empty(0)
-        sq = float(np.sqrt(disc))
-        return np.array([(-c[1] - sq) / (2.0 * c[2]), (-c[1] + sq) / (2.0 * c[2])])
-    return np.roots(c[::-1])
+def _quadratic_roots(c: list[float], T: float) -> list[float]:
+    """The real roots in (0, T), ascending, of ``c[0] + c[1] t + c[2] t^2``, in closed form."""
+    k, b, a = c[0], c[1], c[2]
+    if a == 0.0:
+        return [] if b == 0.0 else [t for t in (-k / b,) if 0.0 < t < T]
+    disc = b * b - 4.0 * a * k
+    if disc < 0.0:
+        return []
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))  # without cancellation
+    ts = sorted((q / a, k / q)) if q != 0.0 else [0.0]
+    return [t for t in ts if 0.0 < t < T]
+
+
+#: Newton steps at most for one root (a bracketed monotonic polynomial converges in a handful), and
+#: the value, as a share of the bracket's larger end value, taken as zero
+ROOT_STEPS = 60
+ROOT_VALUE_TOL = 1e-12
+
+
+def _sign_changes(c: list[float], marks: list[float], T: float) -> list[float]:
+    """The times in (0, T) where the polynomial with ascending coefficients ``c`` changes sign,
+    given the times ``marks`` (ascending, inside) where its derivative does. Between two marks the
+    polynomial is monotonic, so a sign change there is one root: Newton's method kept inside its
+    bracket (a false-position step where a Newton step would leave it: a root a rounding error
+    from the bracket's end, as at a rest-to-rest move's ends, is found in a step or two). A root
+    without a sign change (a tangency) is no extremum of the polynomial's integral, which is all
+    these roots are for. Plain floats: numpy's companion-matrix roots cost ~40 us a cubic or
+    quartic, and a move's planning checks dozens of quintics."""
+    dc = _deriv(c)
+    out = []
+    a, fa = 0.0, _horner(c, 0.0)
+    for b in (*marks, T):
+        fb = _horner(c, b)
+        if fa == 0.0 and a > 0.0:
+            out.append(a)
+        elif fa * fb < 0.0:
+            out.append(_bracketed_root(c, dc, a, fa, b, fb))
+        a, fa = b, fb
+    return out
+
+
+def _bracketed_root(c: list[float], dc: list[float], lo: float, f_lo: float, hi: float, f_hi: float) -> float:
+    """The root of the monotonic polynomial ``c`` (derivative ``dc``) in [lo, hi], where its
+    values ``f_lo`` and ``f_hi`` have opposite signs; or a time where its value is within
+    ``ROOT_VALUE_TOL`` of the larger of those from zero (a near double root, as a rest-to-rest
+    move's velocity at its end, where Newton only halves the distance a step): the integral's
+    value there is off its extremum by that value times the distance, far below the limits' tolerances."""
+    tiny = ROOT_VALUE_TOL * max(-f_lo if f_lo < 0.0 else f_lo, -f_hi if f_hi < 0.0 else f_hi)
+    x = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    for _ in range(ROOT_STEPS):
+        fx = _horner(c, x)
+        if -tiny <= fx <= tiny:
+            return x
+        if (fx < 0.0) == (f_lo < 0.0):
+            lo, f_lo = x, fx
+        else:
+            hi, f_hi = x, fx
+        d = _horner(dc, x)
+        x_new = x - fx / d if d != 0.0 else lo
+        if not lo < x_new < hi:
+            x_new = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+            if not lo < x_new < hi:
+                x_new = 0.5 * (lo + hi)
+        if abs(x_new - x) <= 1e-15 * (1.0 + abs(x)) or hi - lo <= 1e-15 * (1.0 + abs(hi)):
+            return x_new
+        x = x_new
+    return x
+
+
+def _extrema(c: list[float], T: float) -> tuple[list[float], list[float], list[float]]:
+    """For the ascending coefficients ``c`` (six) of a quintic: the times in (0, T) where its
+    acceleration, velocity and position have their extrema (the sign changes of jerk, acceleration
+    and velocity), each level bracketed by the one below (the jerk, a quadratic, in closed form).
+    The velocity's list also holds the acceleration's: a velocity root missed beside one of those is
+    as good as it."""
+    cv = _deriv(c)
+    ca = _deriv(cv)
+    t_jerk = _quadratic_roots(_deriv(ca), T)
+    t_acc = _sign_changes(ca, t_jerk, T)
+    marks = sorted(t_acc + t_jerk)
+    return t_jerk, t_acc, _sign_changes(cv, marks, T) + marks
 
 
 def feasible(p: Polynomial, T: float, b: JointBounds, tol: float = 1e-9) -> bool:
@@ -100,14 +172,16 @@ def feasible_coef(coef: list[float], T: float, b: JointBounds, tol: float = 1e-9
     c = list(coef) + [0.0] * (6 - len(coef))
     cv = _deriv(c)
     ca = _deriv(cv)
-    cj = _deriv(ca)
-    lo, hi = _range_on(ca, _roots(cj), T)
+    t_jerk = _quadratic_roots(_deriv(ca), T)
+    lo, hi = _range_on(ca, t_jerk, T)
     if max(-lo, hi) > b.acceleration_rad_s2 * (1 + 1e-9):
         return False
-    lo, hi = _range_on(cv, _roots(ca), T)
+    t_acc = _sign_changes(ca, t_jerk, T)
+    lo, hi = _range_on(cv, t_acc, T)
     if max(-lo, hi) > b.velocity_rad_s * (1 + 1e-9):
         return False
-    lo, hi = _range_on(c, _roots(cv), T)
+    marks = sorted(t_acc + t_jerk)
+    lo, hi = _range_on(c, _sign_changes(cv, marks, T) + marks, T)
     return lo >= b.lo_rad - tol and hi <= b.hi_rad + tol
 
 
@@ -254,9 +328,10 @@ def _violation(coef: list[float], T: float, b: JointBounds) -> float:
     convex in pf (each term is the largest, over t, of an affine function of pf)."""
     cv = _deriv(coef)
     ca = _deriv(cv)
-    lo_a, hi_a = _range_on(ca, _roots(_deriv(ca)), T)
-    lo_v, hi_v = _range_on(cv, _roots(ca), T)
-    lo_p, hi_p = _range_on(coef, _roots(cv), T)
+    t_jerk, t_acc, t_vel = _extrema(coef, T)
+    lo_a, hi_a = _range_on(ca, t_jerk, T)
+    lo_v, hi_v = _range_on(cv, t_acc, T)
+    lo_p, hi_p = _range_on(coef, t_vel, T)
     span = b.hi_rad - b.lo_rad
     return max(
         max(-lo_a, hi_a) / b.acceleration_rad_s2 - 1.0,
