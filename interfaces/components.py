@@ -363,9 +363,10 @@ FACE_TRACKER = Component(
         Task(
             "track",
             None,
-            triggers=("stereo",),
+            triggers=("stereo", "person_cameras"),
             niceness=5,
-            doc="detect, mesh, fit and match the faces of each stereo pair to the declared persons",
+            doc="detect, mesh, fit and match each instant's faces to the declared persons: the person cameras' "
+            "images as they come, the stereo pair's for the persons those miss",
         ),
         Task("source", None, doc="read a video file, a video device or an image folder when configured"),
     ),

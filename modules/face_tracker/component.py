@@ -10,11 +10,14 @@ with a message saying what; the component keeps running.
 
 from __future__ import annotations
 
+import os
 import threading
+from dataclasses import dataclass, field
 
 import numpy as np
 from shared_attention.interfaces.components import FACE_TRACKER
 from shared_attention.interfaces.messages import (
+    CameraImages,
     HeadPose,
     PersonsPresent,
     Pose,
@@ -28,7 +31,7 @@ from shared_attention.modules.face_tracker.joints import NeckAt
 from shared_attention.modules.face_tracker.networks import FaceNetworks
 from shared_attention.modules.face_tracker.pipeline import CameraTracking, PlacedCamera, observations
 from shared_attention.modules.face_tracker.sources import check_source, frames
-from shared_attention.modules.face_tracker.tracker import FaceTracker, PersonOutput, merge_views
+from shared_attention.modules.face_tracker.tracker import FaceTracker, Observation, PersonOutput, merge_views
 from shared_attention.runtime.component import ComponentShell
 from shared_attention.runtime.config_error import ConfigError
 from shared_attention.scene.joints import neck_joints
@@ -38,6 +41,17 @@ from shared_attention.scene.transforms import pose_from_T
 #: PersonsPresent goes out on every change and at least this often (s)
 HEARTBEAT_S = 0.5
 CHANNELS = {"mono8": 1, "rgb8": 3, "bgr8": 3}
+
+
+@dataclass
+class Frame:
+    """One instant's looking as its images come: the tracks' predictions at its start (person ->
+    (T_world_head, face model, p_head_eyes)), the faces observed so far, the cameras looked in."""
+
+    stamp_ns: int
+    predicted: dict[str, tuple]
+    obs: list[Observation] = field(default_factory=list)
+    used: set[str] = field(default_factory=set)
 
 
 def image_rgb(img, where: str) -> np.ndarray:
@@ -111,6 +125,9 @@ class FaceTrackerShell(ComponentShell):
         self.tracking: dict[str, CameraTracking] = {}  # per camera: the faces meshed in its last frame
         self.lock = threading.Lock()
         self._last_msg: StereoImages | None = None
+        self._last_pc: CameraImages | None = None
+        self._waiting: Frame | None = None  # the person cameras looked in, the pair to come
+        self._done_ns = 0  # the stamp of the last instant finished
         self._last_presence_ns = 0
         self._frames = 0
         # the person cameras (fixed to the base or the world): the head's pair looks only for the
@@ -150,8 +167,24 @@ class FaceTrackerShell(ComponentShell):
             return None
 
     def task_track(self) -> None:
-        msg: StereoImages | None = self.latest("stereo")
+        """Each instant's images as they come: the person cameras' first (the simulator sends them
+        before the pair), the persons they see usably published at once; the head's pair, when it
+        comes, only for the others (or for everyone where there are no person cameras)."""
         self._update_neck()
+        if os.environ.get("SA_FT_EARLY", "1") == "0":
+            self._task_track_on_pair()
+            return
+        pc: CameraImages | None = self.latest("person_cameras") if self.fixed else None
+        if pc is not None and pc is not self._last_pc:
+            self._last_pc = pc
+            self._on_person_cameras(pc)
+        msg: StereoImages | None = self.latest("stereo")
+        if msg is not None and msg is not self._last_msg:
+            self._last_msg = msg
+            self._on_pair(msg)
+
+    def _task_track_on_pair(self) -> None:
+        msg: StereoImages | None = self.latest("stereo")
         if msg is None or msg is self._last_msg:
             return
         self._last_msg = msg
@@ -166,6 +199,44 @@ class FaceTrackerShell(ComponentShell):
         fixed = self._fixed_images(msg.stamp_ns)
         with self.lock:
             self._track(msg.stamp_ns, cams, images, fixed)
+
+    def _on_person_cameras(self, msg: CameraImages) -> None:
+        fixed, errors = fixed_cameras(self.fixed, self.knowledge.robot.T_world_base, msg.images)
+        for e in errors:
+            self.reject("person_cameras", e)
+        with self.lock:
+            if msg.stamp_ns <= self._done_ns:
+                return  # its instant was finished already (its pair came first)
+            self._close_open()
+            frame = self._open(msg.stamp_ns)
+            self._look(frame, {n: pc for n, (pc, _) in fixed.items()}, {n: a for n, (_, a) in fixed.items()}, None)
+            if self._missing(frame):
+                self._waiting = frame  # the pair of the same instant looks for the others
+            else:
+                self._finish(frame)
+
+    def _on_pair(self, msg: StereoImages) -> None:
+        with self.lock:
+            waiting = self._waiting if self._waiting is not None and self._waiting.stamp_ns == msg.stamp_ns else None
+            if waiting is None and msg.stamp_ns <= self._done_ns:
+                return  # the person cameras saw everyone at this instant
+        placed = None
+        joints = self._joints_at(msg.stamp_ns)
+        if joints is not None:
+            try:
+                placed = self._placed(msg, joints)
+            except ValueError as e:
+                self.reject("stereo", str(e))
+        with self.lock:
+            if placed is None:
+                self._close_open()
+                return
+            if waiting is None or self._waiting is not waiting:
+                self._close_open()
+                waiting = self._open(msg.stamp_ns)
+            self._waiting = None
+            self._look(waiting, *placed, ("left", "right") if self.args.stereo_fit else None)
+            self._finish(waiting)
 
     def _fixed_images(self, stamp_ns: int) -> dict[str, tuple[PlacedCamera, np.ndarray]]:
         """The person cameras' images taken with the pair (same stamp), placed from the knowledge."""
@@ -228,30 +299,58 @@ class FaceTrackerShell(ComponentShell):
         images: dict[str, np.ndarray],
         fixed: dict[str, tuple[PlacedCamera, np.ndarray]] | None = None,
     ) -> None:
+        """One instant with all its images at hand: the person cameras first (fixed, a longer lens:
+        the face larger and always in view), then the head's pair for the persons they do not see
+        usably."""
+        self._close_open()
+        frame = self._open(stamp_ns)
+        if fixed:
+            self._look(frame, {n: pc for n, (pc, _) in fixed.items()}, {n: a for n, (_, a) in fixed.items()}, None)
+        self._look(frame, cams, images, ("left", "right") if self.args.stereo_fit else None)
+        self._finish(frame)
+
+    def _open(self, stamp_ns: int) -> Frame:
         predicted = {
             n: (t.predicted(), self.models[n], self.persons[n].p_head_eyes) for n, t in self.tracker.tracks.items()
         }
-        # the person cameras first (fixed, a longer lens: the face larger and always in view), then
-        # the head's pair for the persons they do not see usably; a camera not looked in last frame
-        # starts its tracking afresh (its face crops are old)
-        groups = []
-        if fixed:
-            groups.append(({n: pc for n, (pc, _) in fixed.items()}, {n: a for n, (_, a) in fixed.items()}, None))
-        groups.append((cams, images, ("left", "right") if self.args.stereo_fit else None))
-        obs, used = [], set()
-        for placed, imgs, stereo in groups:
-            missing = [predicted[n] for n in predicted if n not in self.tracker.covered(obs)]
-            if not missing:
-                break
-            per_camera = {}
-            for name in placed:
-                if name not in self._used:
-                    self.tracking[name] = CameraTracking()
-                per_camera[name] = self.tracking[name].faces(self.nets, imgs[name], placed[name], missing)
-                used.add(name)
-            obs = merge_views(obs + observations(per_camera, placed, stereo))
-        self._used = used
-        outs, changed = self.tracker.update(stamp_ns, obs)
+        return Frame(stamp_ns, predicted)
+
+    def _missing(self, frame: Frame) -> list[tuple]:
+        """The predictions of the persons no usable observation of the frame covers yet."""
+        covered = self.tracker.covered(frame.obs)
+        return [frame.predicted[n] for n in frame.predicted if n not in covered]
+
+    def _look(
+        self,
+        frame: Frame,
+        placed: dict[str, PlacedCamera],
+        images: dict[str, np.ndarray],
+        stereo: tuple[str, str] | None,
+    ) -> None:
+        """Look for the persons still missing in one group of cameras (a camera not looked in last
+        frame starts its tracking afresh: its face crops are old)."""
+        missing = self._missing(frame)
+        if not missing or not placed:
+            return
+        per_camera = {}
+        for name in placed:
+            if name not in self._used:
+                self.tracking[name] = CameraTracking()
+            per_camera[name] = self.tracking[name].faces(self.nets, images[name], placed[name], missing)
+            frame.used.add(name)
+        frame.obs = merge_views(frame.obs + observations(per_camera, placed, stereo))
+
+    def _close_open(self) -> None:
+        """A frame still waiting for its pair when a later instant comes: finished with what it has."""
+        if self._waiting is not None:
+            frame, self._waiting = self._waiting, None
+            self._finish(frame)
+
+    def _finish(self, frame: Frame) -> None:
+        stamp_ns = frame.stamp_ns
+        self._used = frame.used
+        self._done_ns = max(self._done_ns, stamp_ns)
+        outs, changed = self.tracker.update(stamp_ns, frame.obs)
         for o in outs:
             self.publish("head_pose", head_pose_message(stamp_ns, o, self.persons[o.person].p_head_eyes))
         if changed or stamp_ns - self._last_presence_ns >= HEARTBEAT_S * 1e9:
@@ -259,7 +358,7 @@ class FaceTrackerShell(ComponentShell):
             self.publish("persons", self._presence(stamp_ns))
         self._frames += 1
         self.info["frames"] = str(self._frames)
-        self.info["faces"] = str(len(obs))
+        self.info["faces"] = str(len(frame.obs))
         self.info["unknown_faces"] = str(self.tracker.unknown_faces)
 
     def _presence(self, stamp_ns: int) -> PersonsPresent:
