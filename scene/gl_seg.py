@@ -43,8 +43,8 @@ def draw_order(scene, drawn) -> list:
     return [n for _, n in solid] + [n for _, n in clear]
 
 
-#: the GL calls of ``draw_primitive``, imported at its first call (after the platform is chosen),
-#: not at each primitive of a render
+#: the GL calls of ``draw_primitive`` and pyrender's points mode, imported at its first call (after
+#: the platform is chosen), not at each primitive of a render
 _DRAW_GL: tuple | None = None
 
 
@@ -56,9 +56,10 @@ def draw_primitive(inner, primitive) -> None:
         from OpenGL.GL import GL_PROGRAM_POINT_SIZE, GL_UNSIGNED_INT, glDisable, glEnable, glPointSize
         from OpenGL.raw.GL.VERSION import GL_3_1 as gl31
 
-        _DRAW_GL = (GL_PROGRAM_POINT_SIZE, GL_UNSIGNED_INT, glDisable, glEnable, glPointSize, gl31)
-    point_size_flag, unsigned_int, gl_disable, gl_enable, gl_point_size, gl31 = _DRAW_GL
-    points = primitive.mode == pyrender().constants.GLTF.POINTS
+        points_mode = pyrender().constants.GLTF.POINTS  # (``pyrender()`` sets the platform up: ~35 us a call)
+        _DRAW_GL = (GL_PROGRAM_POINT_SIZE, GL_UNSIGNED_INT, glDisable, glEnable, glPointSize, gl31, points_mode)
+    point_size_flag, unsigned_int, gl_disable, gl_enable, gl_point_size, gl31, points_mode = _DRAW_GL
+    points = primitive.mode == points_mode
     count = 1 if primitive.poses is None else len(primitive.poses)
     if points:
         gl_enable(point_size_flag)
@@ -104,7 +105,10 @@ def render_seg(offscreen, scene, seg_node_map: dict, ids: bool = False) -> np.nd
     inner = offscreen._renderer
     offscreen._platform.make_current()
     inner.viewport_width, inner.viewport_height = offscreen.viewport_width, offscreen.viewport_height
-    inner._update_context(scene, flags)  # meshes new to the context are uploaded (once)
+    # meshes new to the context are uploaded (once); the same meshes, no lights: nothing to do
+    # (pyrender walks every primitive's textures to find that out, ~0.2 ms a render)
+    if scene.meshes != inner._meshes or scene.lights or inner._shadow_textures:
+        inner._update_context(scene, flags)
     inner._configure_forward_pass_viewport(flags)
     glClearColor(0.0, 0.0, 0.0, 1.0)
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT)

@@ -122,3 +122,15 @@ def test_kept_centres_of_gravity_follow_the_inputs():
         assert w.cog_world(robot) == pytest.approx(w._cog_now(robot))
     finally:
         eng.mr.close()
+
+
+def test_the_inverse_of_a_part_pose_is_numpys():
+    """``_inverse_affine``: a part's world-to-part transform, scaled or sheared poses too."""
+    from shared_attention.modules.geo.perspective import _inverse_affine
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        T = np.eye(4)
+        T[:3, :3] = rng.normal(size=(3, 3))
+        T[:3, 3] = rng.normal(size=3)
+        assert np.allclose(_inverse_affine(T), np.linalg.inv(T)[:3], rtol=1e-9, atol=1e-9)

@@ -217,3 +217,20 @@ def test_interleaved_persons_share_the_robots_views_within_one_robot_frame():
     at = [i for i, n in enumerate(renders[-24:]) if n]
     gaps = {b - a for a, b in zip(at, at[1:], strict=False)}
     assert gaps <= {2, 3}  # never two cycles in a row (16.7 ms): once per 33 ms robot frame, at most
+
+
+def test_the_relations_are_updated_only_when_what_they_read_changed():
+    """``interactions`` asks the social state again only when a person's attended target or the
+    face the robot looks at changed: the same inputs give the same relations, no event."""
+    eng = GeoEngine(K)
+    eng.on_objects(_objects(K, 1))
+    cup = np.array([0.80, -0.30, 0.795])
+    updates = []
+    update = eng.social.update
+    eng.social.update = lambda *a: updates.append(a[1:]) or update(*a)
+    for i in range(30):
+        t = 10**9 + i * 33_333_333
+        eng.on_head_pose(_head_at("alice", cup, t), t)
+        assert eng.interactions(_cycle(eng, t), t) == []
+    assert 1 <= len(updates) <= 3  # nothing, then the cup: never once a cycle
+    assert updates[-1] == ({"alice": ("cup", "object")}, "")

@@ -114,6 +114,7 @@ class GeoEngine:
         self._views_out: tuple | None = None  # the key of the views last handed to a PersonCycle
         self._T_view: tuple[tuple[float, float], np.ndarray] | None = None  # (neck_rad, T_world_view)
         self.social = SocialState()
+        self._social_inputs: tuple | None = None  # what ``social`` was last updated with
 
     def T_world_view(self) -> np.ndarray:
         """The robot's cyclopean view at the current neck angles, kept with them: the relations
@@ -287,6 +288,10 @@ class GeoEngine:
                 if h is not None:
                     faces[p.name] = self.world.cog_world(self.world.person_ids[p.name])
             looks_at = face_looked_at(self.T_world_view(), faces, self.config.cone_half_rad)
+        inputs = (tuple(sorted(attended.items())), looks_at)
+        if inputs == self._social_inputs:
+            return []  # the relations are a function of these: the same ones hold, none starts or ends
+        self._social_inputs = inputs
         return [
             InteractionEvent(
                 stamp_ns=ev.stamp_ns,

@@ -468,15 +468,30 @@ def _part_world(cache: dict, part, T: np.ndarray) -> tuple:
     pose = T.tobytes()
     hit = cache.get(id(part))
     if hit is None or hit[0] is not part or hit[1] != pose:
-        A_inv = np.linalg.inv(T[:3, :3])  # the parts' transforms may scale (a posed arm's box)
         hit = cache[id(part)] = (
             part,
             pose,
             part.vertices @ T[:3, :3].T + T[:3, 3],
             T[:3, :3] @ part.centre_m + T[:3, 3],
-            np.column_stack([A_inv, -A_inv @ T[:3, 3]]),
+            _inverse_affine(T),
         )
     return hit[1:]
+
+
+def _inverse_affine(T: np.ndarray) -> np.ndarray:
+    """The inverse (3, 4) of the affine transform ``T`` (4, 4; its 3x3 block may scale: a posed
+    arm's box), by the adjugate on Python floats: a few microseconds where ``np.linalg.inv`` of one
+    3x3 matrix costs tens."""
+    (a, b, c, x), (d, e, f, y), (g, h, i, z) = T[:3].tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    k = 1.0 / (a * A + b * B + c * C)
+    r0 = (A * k, (c * h - b * i) * k, (b * f - c * e) * k)
+    r1 = (B * k, (a * i - c * g) * k, (c * d - a * f) * k)
+    r2 = (C * k, (b * g - a * h) * k, (a * e - b * d) * k)
+    return np.array(
+        [[*r, -(r[0] * x + r[1] * y + r[2] * z)] for r in (r0, r1, r2)],
+        dtype=float,
+    )
 
 
 def _outline_edges(planes: np.ndarray, p_part_eyes: np.ndarray) -> np.ndarray:
