@@ -13,8 +13,11 @@ then checks whether the robot shares it (renders of its cameras) and publishes `
 ``visibility`` (per agent). The ``place`` task answers ``visible_to`` (deferred off Zenoh's thread)
 at a lower priority, on a snapshot of the world model and a twin of the renderer's scene, never
 holding the assessment's lock while it renders; the placement search has a wall-time budget and
-yields between candidates. When the assessment cannot keep its rate, it sheds rerun images, then
-slows the robot's-view check, never a person's attention, and says so once (runtime/degrade.py).
+yields between candidates. A person's id image and masks go to rerun every ``rr_every``-th cycle
+of theirs, and at most ``--rr-image-hz`` a person when images are reduced (the cameras' rate: a
+viewer needs no more, and each is an id image and a mask per candidate). When the assessment
+cannot keep its rate, it sheds rerun images, then slows the robot's-view check, never a person's
+attention, and says so once (runtime/degrade.py).
 Bad inputs are refused with a counted, logged error; the component keeps running."""
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from shared_attention.modules.geo.stage_times import StageTimes
 from shared_attention.modules.geo.world_model import GeoInputError
 from shared_attention.runtime.component import ComponentShell, DeferredCall, ServiceError
 from shared_attention.runtime.degrade import WINDOW_S, RateGovernor, Window
-from shared_attention.runtime.recording import images_mode, log_every
+from shared_attention.runtime.recording import ImageRate, images_mode, log_every
 from shared_attention.runtime.rerun_blueprint import AttentionLanes
 
 if TYPE_CHECKING:
@@ -43,6 +46,12 @@ if TYPE_CHECKING:
 
 #: The placement search sleeps this long between candidates (it yields the processor and the GIL).
 PLACE_YIELD_S = 0.002
+
+
+def images_due(rate: ImageRate, every: int, cycles: dict[str, int], due: list[str], stamps: dict[str, int]) -> bool:
+    """Whether a cycle of the persons ``due`` logs images: one's ``every``-th cycle (``cycles``:
+    each person's count) that ``rate`` allows on its head pose's stamp (``stamps``)."""
+    return every > 0 and any(cycles[name] % every == 0 and rate.due(name, stamps[name]) for name in due)
 
 
 class Geo(ComponentShell):
@@ -92,6 +101,8 @@ class Geo(ComponentShell):
         self._placer_mr = self.engine.mr.twin()  # visible_to's renders: its own poses, the same meshes
         self._place_calls = self.defer("visible_to")
         self._log_memo: dict[str, LogMemo] = {}  # person -> what went out to rerun last
+        # a person's images: every rr_every-th cycle and, reduced, at most --rr-image-hz (the cameras' rate)
+        self._image_rate = ImageRate.from_args(self.args)
         self._attention_lanes = AttentionLanes()  # GEO's lane of each person's attention timeline
         self._stages = StageTimes()  # where GEO's share of the latency goes (the state's info)
         self._took: dict[str, tuple[int, int, int]] = {}  # person -> pose sent, received, cycle start
@@ -210,11 +221,11 @@ class Geo(ComponentShell):
         self._decided_n += len(due)
         self._judge_rate()
         every = log_every(self.args, self.args.rr_every)
+        stamps = {m.person: m.stamp_ns for m, _ in heads}
         log_images = (
             self._governor.images
-            and every > 0
-            and any(self._person_cycles[name] % every == 0 for name in due)
             and images_mode(self.args) != "off"
+            and images_due(self._image_rate, every, self._person_cycles, due, stamps)
         )
         with self._lock:
             cycles = eng.decide(self.clock.now_ns(), masks=log_images, persons=due, decided=self._decided)

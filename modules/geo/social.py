@@ -11,6 +11,7 @@ robot looks at. Relations (started and ended as events, each with the time it be
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,13 +80,15 @@ def face_looked_at(T_world_view: np.ndarray, faces_world: dict[str, np.ndarray],
     """The person whose face (head centre, world m) is closest to the robot's line of sight (the
     view frame's Z axis) and within ``cone_half_rad`` of it; "" when none."""
     best, best_angle = "", cone_half_rad
-    axis = T_world_view[:3, 2] / np.linalg.norm(T_world_view[:3, 2])
+    (_, _, ax, ox), (_, _, ay, oy), (_, _, az, oz) = T_world_view[:3].tolist()  # on Python floats: a
+    a = math.sqrt(ax * ax + ay * ay + az * az)  # few persons a cycle, where numpy's calls cost more
     for person, p in faces_world.items():
-        d = np.asarray(p, dtype=float) - T_world_view[:3, 3]
-        n = float(np.linalg.norm(d))
+        x, y, z = np.asarray(p, dtype=float).tolist()
+        dx, dy, dz = x - ox, y - oy, z - oz
+        n = math.sqrt(dx * dx + dy * dy + dz * dz)
         if n < 1e-6:
             continue
-        angle = float(np.arccos(np.clip(axis @ d / n, -1.0, 1.0)))
+        angle = math.acos(max(-1.0, min(1.0, (ax * dx + ay * dy + az * dz) / a / n)))
         if angle <= best_angle:
             best, best_angle = person, angle
     return best
