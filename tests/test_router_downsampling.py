@@ -12,6 +12,20 @@ from shared_attention.interfaces import keys
 from shared_attention.runtime import zenoh_session as zs
 
 
+def _put_at_100_hz(pubs, count: int = 50) -> int:
+    """Put a sample on each publisher ``count`` times at 100 Hz (0.5 s), with a settle before and
+    after; returns ``count``."""
+    time.sleep(0.2)
+    next_t = time.perf_counter()
+    for _ in range(count):
+        for p in pubs:
+            p.put(b"x" * 100)
+        next_t += 0.01
+        time.sleep(max(0.0, next_t - time.perf_counter()))
+    time.sleep(0.2)
+    return count
+
+
 @pytest.mark.system  # opens Zenoh sessions (in this process, ~1 s; no launch)
 def test_the_router_halves_the_joint_states_to_each_subscriber_and_nothing_else():
     endpoint = f"tcp/127.0.0.1:{zs.free_tcp_port()}"
@@ -28,15 +42,7 @@ def test_the_router_halves_the_joint_states_to_each_subscriber_and_nothing_else(
 
         subs = [s.declare_subscriber(f"{keys.namespace()}/sim/*", counter(i)) for i, s in enumerate(subs_s)]
         pubs = [pub_s.declare_publisher(joint_key), pub_s.declare_publisher(other_key)]
-        time.sleep(0.2)
-        sent, next_t = 0, time.perf_counter()
-        for _ in range(50):  # 0.5 s at 100 Hz
-            for p in pubs:
-                p.put(b"x" * 100)
-            sent += 1
-            next_t += 0.01
-            time.sleep(max(0.0, next_t - time.perf_counter()))
-        time.sleep(0.2)
+        sent = _put_at_100_hz(pubs)
         for s in subs:
             s.undeclare()
         for s in subs_s:
@@ -110,15 +116,7 @@ def _peers_link_directly_and_halve_the_joint_states(endpoint: str) -> None:
             time.sleep(0.05)
         assert str(sub_s.info.zid()) in {str(z) for z in pub_s.info.peers_zid()}  # a direct link
         assert len(list(router.info.peers_zid())) == 2  # both peers of the router too
-        time.sleep(0.2)
-        sent, next_t = 0, time.perf_counter()
-        for _ in range(50):
-            for p in pubs:
-                p.put(b"x" * 100)
-            sent += 1
-            next_t += 0.01
-            time.sleep(max(0.0, next_t - time.perf_counter()))
-        time.sleep(0.2)
+        sent = _put_at_100_hz(pubs)
         sub.undeclare()
         sub_s.close()
     assert got[other_key] == sent
