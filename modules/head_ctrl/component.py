@@ -112,6 +112,7 @@ class HeadCtrl(ComponentShell):
         self._gaze_key: tuple | None = None  # (measured pan, tilt, target x, y, z) of _gaze_err
         self._gaze_err: float | None = None
         self.ticks = 0
+        self.measured_js: JointState | None = None  # the joint state the controller measured last
         self.logs = 0
         self.resting = False  # the control task sleeps until an input (idle_control)
         self.followed: tuple | None = None  # (source, name, p_world) of the pick followed last
@@ -137,6 +138,11 @@ class HeadCtrl(ComponentShell):
         self.selector.fallback_person = self.follow_person
         self.info["follow_person"] = self.follow_person
         self.ros_neck = self._ros_neck() if self.args.robot == "ros2" else None
+        self.log_every = log_every(self.args, self.args.rr_every)
+        if self.rr is not None:  # the drawings' styling, once: each logging tick sends only what moved
+            magenta = [255, 0, 255]
+            self.rr.log("world/head_ctrl/target", rr.Points3D.from_fields(radii=0.015, colors=magenta), static=True)
+            self.rr.log("world/head_ctrl/gaze", rr.Arrows3D.from_fields(colors=magenta), static=True)
 
     def _ros_neck(self):
         """``--robot ros2``: /joint_states in, /<controller>/joint_trajectory out (ros2_neck.py)."""
@@ -239,7 +245,8 @@ class HeadCtrl(ComponentShell):
     def task_control(self) -> None:
         self.resting = False
         js = self.latest("joint_state") if self.ros_neck is None else self.ros_neck.latest()
-        if js is not None:
+        if js is not None and js is not self.measured_js:  # a tick between two joint states: as measured
+            self.measured_js = js
             try:
                 p, v = neck_joints(js)
                 self.ctrl.measure(p, v)
@@ -256,8 +263,8 @@ class HeadCtrl(ComponentShell):
         command = JointCommand(
             stamp_ns=now_ns,
             names=list(JOINT_NAMES),
-            position_rad=[float(x) for x in cmd.position_rad],
-            velocity_rad_s=[float(x) for x in cmd.velocity_rad_s],
+            position_rad=cmd.position_rad.tolist(),
+            velocity_rad_s=cmd.velocity_rad_s.tolist(),
         )
         self.publish("joint_command", command)  # on a ROS 2 robot too: the evaluation and ps watch it
         if self.ros_neck is not None:
@@ -305,7 +312,7 @@ class HeadCtrl(ComponentShell):
         """The state's info at ``INFO_PERIOD_S``, rerun every ``rr_every`` control periods: by the
         clock, not by ticks (a resting task ticks ten times slower). Half a period of slack, so a
         tick a little early still counts."""
-        every = log_every(self.args, self.args.rr_every)
+        every = self.log_every
         slack_ns = int(CONTROL_PERIOD_S * 0.5e9)
         logging_tick = self.rr is not None and every > 0 and now_ns >= self.next_log_ns and self.rr.is_enabled()
         info_tick = now_ns >= self.next_info_ns
@@ -337,17 +344,19 @@ class HeadCtrl(ComponentShell):
         target = self.ctrl.target
         if target is not None and self._target_moved(target):
             self._stamp(now_ns)
+            renamed = self.target_name != self.logged_name or self.logged_target is None
+            # the styling is static (setup): a point's own fields cost a fifth of the whole archetype
             self.rr.log(
                 "world/head_ctrl/target",
-                rr.Points3D([target], radii=0.015, colors=[255, 0, 255], labels=[self.target_name or "target"]),
+                rr.Points3D.from_fields(positions=[target], labels=[self.target_name or "target"] if renamed else None),
             )
             self.logged_target, self.logged_name = target, self.target_name
         if meas is not None and self.logs % GAZE_ARROW_EVERY_LOGS == 0 and self._arrow_moved(meas):
             self.arrow_meas = meas.copy()
-            o, d = aim_world(self.ctrl.robot, self.ctrl.aim, float(meas[0]), float(meas[1]))
-            length = 1.0 if target is None else float(np.linalg.norm(target - o))
+            o, d = self.ctrl.aim_ray.ray(*meas.tolist())
+            length = 1.0 if target is None else math.dist(target.tolist(), o)
             self._stamp(now_ns)
-            self.rr.log("world/head_ctrl/gaze", rr.Arrows3D(origins=[o], vectors=[d * length], colors=[255, 0, 255]))
+            self.rr.log("world/head_ctrl/gaze", rr.Arrows3D.from_fields(origins=[o], vectors=[[x * length for x in d]]))
 
     def _target_moved(self, target: np.ndarray) -> bool:
         """The target to draw again: another name, or a point ``RR_TARGET_STEP_M`` or more from the
@@ -365,8 +374,11 @@ class HeadCtrl(ComponentShell):
     def _plot(self, path: str, value: float, now_ns: int) -> None:
         if plot_news(self.plotted.get(path), value, now_ns):
             self.plotted[path] = (now_ns, value)
-            self._stamp(now_ns)
-            self.log_scalar(path, value)
+            if self.scalars is not None:  # gathered as columns at their own stamp: no recording time to set
+                self.scalars.add(path, now_ns, value)
+            else:
+                self._stamp(now_ns)
+                self.log_scalar(path, value)
 
     def _stamp(self, now_ns: int) -> None:
         """The recording's time of this logging tick, set once and only when something is logged

@@ -12,15 +12,16 @@ ticks only to hold, until an input changes something.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from shared_attention.modules.head_ctrl.limiter import LimitGuard
 from shared_attention.modules.head_ctrl.look_at import (
+    AimRay,
     LookAtSolution,
     TargetRejected,
     check_target,
-    gaze_error_rad,
     make_aim,
     solve_look_at,
 )
@@ -36,6 +37,16 @@ class Command:
     position_rad: np.ndarray
     velocity_rad_s: np.ndarray
     limited: bool
+
+
+def _finite_pair(values) -> tuple[float, float] | tuple[None, None]:
+    """Two finite floats from a pair (a list, a tuple, an array), else (None, None)."""
+    try:
+        a, b = values
+        a, b = float(a), float(b)
+    except (TypeError, ValueError):
+        return None, None
+    return (a, b) if math.isfinite(a) and math.isfinite(b) else (None, None)
 
 
 def bounds_of(limits: NeckLimits) -> list[JointBounds]:
@@ -83,6 +94,7 @@ class HeadController:
     ) -> None:
         self.robot = robot
         self.aim = make_aim(robot, view)
+        self.aim_ray = AimRay(robot, self.aim)
         self.limits = limits or robot.limits
         check_limits(robot.limits, self.limits, None)
         self.period_s = period_s
@@ -103,13 +115,12 @@ class HeadController:
 
     def measure(self, position_rad, velocity_rad_s=None) -> None:
         """The robot's measured pan and tilt (rad) and their velocities (rad/s)."""
-        p = np.asarray(position_rad, dtype=float)
-        if p.shape != (2,) or not np.all(np.isfinite(p)):
+        pan, tilt = _finite_pair(position_rad)
+        if pan is None:
             raise ValueError(f"measured joints must be 2 finite angles, got {position_rad!r}")
-        v = np.zeros(2) if velocity_rad_s is None else np.asarray(velocity_rad_s, dtype=float)
-        if v.shape != (2,) or not np.all(np.isfinite(v)):
-            v = np.zeros(2)
-        self.measured_rad, self.measured_vel = p, v
+        v = (0.0, 0.0) if velocity_rad_s is None else _finite_pair(velocity_rad_s)
+        self.measured_rad = np.array((pan, tilt))
+        self.measured_vel = np.zeros(2) if v[0] is None else np.array(v)
 
     def posture(self) -> np.ndarray | None:
         """The best knowledge of where the head is: the last command, else the measurement."""
@@ -177,7 +188,7 @@ class HeadController:
             self.guard.reset(self.measured_rad, self.measured_vel)
             self.plan = hold_plan(t_s, self.guard.p)
             self._replan = self.goal_rad is not None
-        elif self.measured_rad is not None and np.max(np.abs(self.measured_rad - self.guard.p)) > self.resync_rad:
+        elif self.measured_rad is not None and self.off_command(self.measured_rad):
             # the robot is not where it was told to be (moved by hand, blocked): start from it
             self.resyncs += 1
             self.guard.reset(self.measured_rad, self.measured_vel)
@@ -215,7 +226,8 @@ class HeadController:
         sent = self.guard.p
         if sent is None or position_rad is None:
             return True
-        return bool(np.max(np.abs(np.asarray(position_rad) - sent)) > self.resync_rad)
+        (pan, tilt), (pan_sent, tilt_sent) = position_rad, sent.tolist()
+        return abs(pan - pan_sent) > self.resync_rad or abs(tilt - tilt_sent) > self.resync_rad
 
     def at_rest(self, t_s: float) -> bool:
         """Nothing to do at ``t_s`` until an input: the plan has ended, no re-plan is pending and
@@ -230,9 +242,8 @@ class HeadController:
         """Angle between the measured gaze and the target (rad), or None without both."""
         if self.target is None or self.measured_rad is None:
             return None
-        return gaze_error_rad(
-            self.robot, self.aim, float(self.measured_rad[0]), float(self.measured_rad[1]), self.target
-        )
+        pan, tilt = self.measured_rad.tolist()
+        return self.aim_ray.gaze_error_rad(pan, tilt, self.target.tolist())
 
     def joint_error_rad(self) -> float | None:
         """Largest difference between the measured joints and the goal (rad)."""

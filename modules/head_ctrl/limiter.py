@@ -16,6 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 from shared_attention.modules.head_ctrl.trajectory import JointBounds
 
+#: the room ahead, as a multiple of the bound on the braking distance, beyond which the guard need
+#: not compute the stoppable speeds (the bound holds exactly; the margin covers their rounding)
+FAR_MARGIN = 1.01
+
 
 @dataclass
 class LimitGuard:
@@ -48,10 +52,16 @@ class LimitGuard:
             want = float(want)
             v = (want - p_last) / dt
             a, dv = b.acceleration_rad_s2, b.acceleration_rad_s2 * dv_dt
-            # the fastest speed from which the discrete sequence can still stop inside the range
-            v_hi = _stoppable(max(b.hi_rad - p_last, 0.0), a, dt)
-            v_lo = _stoppable(max(p_last - b.lo_rad, 0.0), a, dt)
-            v = min(max(v, -min(b.velocity_rad_s, v_lo)), min(b.velocity_rad_s, v_hi))
+            room = b.hi_rad - p_last if v >= 0.0 else p_last - b.lo_rad  # ahead of the motion
+            if room >= FAR_MARGIN * (dt * abs(v) + v * v / (2.0 * a)) + 1e-12:
+                # far from the edge ahead: the speed stoppable there exceeds v (``braking_distance``
+                # is at most dt v + v^2 / 2a), the one behind bounds the other sign: speed alone
+                v = min(max(v, -b.velocity_rad_s), b.velocity_rad_s)
+            else:
+                # the fastest speed from which the discrete sequence can still stop inside the range
+                v_hi = _stoppable(max(b.hi_rad - p_last, 0.0), a, dt)
+                v_lo = _stoppable(max(p_last - b.lo_rad, 0.0), a, dt)
+                v = min(max(v, -min(b.velocity_rad_s, v_lo)), min(b.velocity_rad_s, v_hi))
             v = min(max(v, v_last - dv), v_last + dv)  # acceleration wins over braking
             p = min(max(p_last + v * dt, b.lo_rad), b.hi_rad)
             v_out.append((p - p_last) / dt)

@@ -88,6 +88,55 @@ def gaze_error_rad(robot: RobotModel, aim: Aim, pan_rad: float, tilt_rad: float,
     return float(np.arctan2(np.linalg.norm(np.cross(d, v)), d @ v))
 
 
+class AimRay:
+    """The aim ray in the world at given joint angles in plain floats: the chain of
+    ``RobotModel.T_world_head`` (base, pan about Z at ``pan_axis_m``, tilt about Y at
+    ``tilt_offset_m``) applied to the aim's origin and direction, without 4x4 arrays (a gaze error
+    through ``aim_world`` and ``np.cross`` cost ~60 us, a fifth of a control tick's work)."""
+
+    def __init__(self, robot: RobotModel, aim: Aim) -> None:
+        self._R = tuple(tuple(row) for row in robot.T_world_base[:3, :3].tolist())
+        self._t = tuple(robot.T_world_base[:3, 3].tolist())
+        self._pan_axis = tuple(robot.pan_axis_m.tolist())
+        self._tilt_offset = tuple(robot.tilt_offset_m.tolist())
+        self._origin = tuple(aim.origin_head.tolist())
+        self._dir = tuple(aim.dir_head.tolist())
+
+    def ray(self, pan_rad: float, tilt_rad: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(origin, unit direction) of the aim in the world (m), as ``aim_world``."""
+        cp, sp, ct, st = math.cos(pan_rad), math.sin(pan_rad), math.cos(tilt_rad), math.sin(tilt_rad)
+        (ox, oy, oz), (dx, dy, dz) = self._origin, self._dir
+        tx, ty, tz = self._tilt_offset
+        ox, oz = ct * ox + st * oz + tx, -st * ox + ct * oz + tz  # tilt about Y, then the tilt joint's origin
+        oy += ty
+        dx, dz = ct * dx + st * dz, -st * dx + ct * dz
+        px, py, pz = self._pan_axis
+        ox, oy, oz = cp * ox - sp * oy + px, sp * ox + cp * oy + py, oz + pz  # pan about Z, the pan joint's origin
+        dx, dy = cp * dx - sp * dy, sp * dx + cp * dy
+        (r0, r1, r2), t = self._R, self._t
+        o = (
+            r0[0] * ox + r0[1] * oy + r0[2] * oz + t[0],
+            r1[0] * ox + r1[1] * oy + r1[2] * oz + t[1],
+            r2[0] * ox + r2[1] * oy + r2[2] * oz + t[2],
+        )
+        d = (
+            r0[0] * dx + r0[1] * dy + r0[2] * dz,
+            r1[0] * dx + r1[1] * dy + r1[2] * dz,
+            r2[0] * dx + r2[1] * dy + r2[2] * dz,
+        )
+        return o, d
+
+    def gaze_error_rad(self, pan_rad: float, tilt_rad: float, p_world) -> float:
+        """``gaze_error_rad`` of a world point (m) at these joints."""
+        (ox, oy, oz), (dx, dy, dz) = self.ray(pan_rad, tilt_rad)
+        vx, vy, vz = (float(x) for x in p_world)
+        vx, vy, vz = vx - ox, vy - oy, vz - oz
+        if math.sqrt(vx * vx + vy * vy + vz * vz) < 1e-12:
+            return math.pi
+        cross = math.sqrt((dy * vz - dz * vy) ** 2 + (dz * vx - dx * vz) ** 2 + (dx * vy - dy * vx) ** 2)
+        return math.atan2(cross, dx * vx + dy * vy + dz * vz)
+
+
 def within_deadband(p_world, aimed_world, origin_world, deadband_rad: float) -> bool:
     """Whether a point (m) is seen from ``origin_world`` within ``deadband_rad`` of the point aimed
     at: the chord between them against the aimed point's range (small angles; plain floats, cheap
