@@ -43,7 +43,6 @@ def seen(T_world_head: np.ndarray, camera: str) -> Observation:
 def shell(monkeypatch):
     monkeypatch.setattr(ftc, "CameraTracking", ScriptedTracking)
     monkeypatch.setattr(ftc, "observations", scripted_observations)
-    monkeypatch.delenv("SA_FT_EARLY", raising=False)
     ScriptedTracking.script, ScriptedTracking.looked = {}, []
     k = load_scenario("three_people").knowledge
     s = object.__new__(ftc.FaceTrackerShell)

@@ -10,7 +10,6 @@ with a message saying what; the component keeps running.
 
 from __future__ import annotations
 
-import os
 import threading
 from dataclasses import dataclass, field
 
@@ -171,9 +170,6 @@ class FaceTrackerShell(ComponentShell):
         before the pair), the persons they see usably published at once; the head's pair, when it
         comes, only for the others (or for everyone where there are no person cameras)."""
         self._update_neck()
-        if os.environ.get("SA_FT_EARLY", "1") == "0":
-            self._task_track_on_pair()
-            return
         pc: CameraImages | None = self.latest("person_cameras") if self.fixed else None
         if pc is not None and pc is not self._last_pc:
             self._last_pc = pc
@@ -182,23 +178,6 @@ class FaceTrackerShell(ComponentShell):
         if msg is not None and msg is not self._last_msg:
             self._last_msg = msg
             self._on_pair(msg)
-
-    def _task_track_on_pair(self) -> None:
-        msg: StereoImages | None = self.latest("stereo")
-        if msg is None or msg is self._last_msg:
-            return
-        self._last_msg = msg
-        joints = self._joints_at(msg.stamp_ns)
-        if joints is None:
-            return
-        try:
-            cams, images = self._placed(msg, joints)
-        except ValueError as e:
-            self.reject("stereo", str(e))
-            return
-        fixed = self._fixed_images(msg.stamp_ns)
-        with self.lock:
-            self._track(msg.stamp_ns, cams, images, fixed)
 
     def _on_person_cameras(self, msg: CameraImages) -> None:
         fixed, errors = fixed_cameras(self.fixed, self.knowledge.robot.T_world_base, msg.images)
@@ -220,6 +199,8 @@ class FaceTrackerShell(ComponentShell):
             waiting = self._waiting if self._waiting is not None and self._waiting.stamp_ns == msg.stamp_ns else None
             if waiting is None and msg.stamp_ns <= self._done_ns:
                 return  # the person cameras saw everyone at this instant
+            if waiting is None and self._waiting is not None and msg.stamp_ns < self._waiting.stamp_ns:
+                return  # a pair older than the instant being looked at: late, left out
         placed = None
         joints = self._joints_at(msg.stamp_ns)
         if joints is not None:
@@ -237,16 +218,6 @@ class FaceTrackerShell(ComponentShell):
             self._waiting = None
             self._look(waiting, *placed, ("left", "right") if self.args.stereo_fit else None)
             self._finish(waiting)
-
-    def _fixed_images(self, stamp_ns: int) -> dict[str, tuple[PlacedCamera, np.ndarray]]:
-        """The person cameras' images taken with the pair (same stamp), placed from the knowledge."""
-        msg = self.latest("person_cameras") if self.fixed else None
-        if msg is None or msg.stamp_ns != stamp_ns:
-            return {}
-        out, errors = fixed_cameras(self.fixed, self.knowledge.robot.T_world_base, msg.images)
-        for e in errors:
-            self.reject("person_cameras", e)
-        return out
 
     def task_source(self) -> None:
         """One camera's frames (the source), placed by the neck at each frame's stamp."""
