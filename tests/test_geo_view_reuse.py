@@ -206,8 +206,9 @@ def test_a_moved_element_in_the_cone_or_attended_renders(three):
 
 
 def test_a_moved_head_before_the_decisions_element_renders(three):
-    """Carol's head moves in front of the floor: were the floor a target (no fixed obstacles),
-    its pixels are the decision's and the view renders; fixed, it never attracts and the render stands."""
+    """Carol's head moves down in front of the floor (its image clipped at the near plane, as the
+    floor reaches behind Alice's eyes): were the floor a target (no fixed obstacles), its pixels are
+    the decision's and the view renders; fixed, it never attracts and the render stands."""
     w, v = three.world, _alice(three)
     viewer, floor = w.person_ids["alice"], w.element("obstacle", "floor").element_id
     fixed = three.fixed_names()
@@ -216,7 +217,10 @@ def test_a_moved_head_before_the_decisions_element_renders(three):
             three.set_fixed(names)
             reuse = ViewReuse()
             reuse.assess(w, three.mr, v, viewer, cone_rad=0.3)
-            st = _moved_head(three, "carol", 0.03)
+            st = w.heads["carol"]
+            T = st.T_world_head.copy()
+            T[2, 3] -= 0.35
+            w.set_head("carol", T, st.stamp_ns)
             try:
                 reuse.assess(w, three.mr, v, viewer, cone_rad=0.3, current=floor)
                 assert reuse.rendered == rendered
@@ -224,3 +228,47 @@ def test_a_moved_head_before_the_decisions_element_renders(three):
                 w.heads["carol"] = st
     finally:
         three.set_fixed(fixed)
+
+
+def test_a_part_across_the_near_plane_has_its_clipped_image_rectangle():
+    """``_image_rects`` of a box that reaches behind the eyes: the bounds of what the rasteriser
+    draws of it (the box clipped at the near plane), from points sampled on its surface."""
+    import numpy as np
+    import trimesh
+    from shared_attention.modules.geo.view_reuse import _image_rects
+
+    K = np.array([[277.0, 0.0, 160.0], [0.0, 277.0, 120.0], [0.0, 0.0, 1.0]])
+    zn = 0.02
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        box = trimesh.creation.box(rng.uniform(0.05, 0.4, 3))
+        box.apply_translation([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.1, 0.1)])
+        verts = np.asarray(box.vertices, dtype=float)
+        edges = [np.asarray(box.edges_unique)]
+        rect = _image_rects(K, np.eye(3), np.zeros(3), zn, verts, np.array([0]), np.array([len(verts)]), edges)[0]
+        pts = trimesh.sample.sample_surface(box, 20000, seed=1)[0]
+        pts = pts[pts[:, 2] >= zn]
+        if not len(pts):
+            assert rect[0] == np.inf and rect[2] == -np.inf  # wholly behind: covers nothing
+            continue
+        u, v = K[0, 0] * pts[:, 0] / pts[:, 2] + K[0, 2], K[1, 1] * pts[:, 1] / pts[:, 2] + K[1, 2]
+        assert rect[0] <= u.min() and rect[1] <= v.min() and rect[2] >= u.max() and rect[3] >= v.max()
+        span = max(rect[2] - rect[0], rect[3] - rect[1])
+        assert max(u.min() - rect[0], v.min() - rect[1], rect[2] - u.max(), rect[3] - v.max()) <= 0.05 * span
+
+
+def test_an_object_that_left_the_view_renders(engine):
+    """A part in the render that is now out of the view frustum changed the image: it renders."""
+    reuse = ViewReuse()
+    v0, viewer = _view(engine)
+    a0 = reuse.assess(engine.world, engine.mr, v0, viewer)
+    w = engine.world
+    cup = w.element("object", "cup").element_id
+    assert a0.get(cup) is not None and a0.get(cup).pr_visible > 0
+    st = w.objects[cup]
+    try:
+        w.set_object(cup, make_T(p=v0.T_world_optical[:3, 3] - 3.0 * v0.T_world_optical[:3, 2]), st.last_seen_ns)
+        a1 = reuse.assess(w, engine.mr, v0, viewer)
+        assert reuse.rendered == 2 and a1.get(cup) is None
+    finally:
+        w.objects[cup] = st

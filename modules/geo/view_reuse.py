@@ -22,7 +22,9 @@ and the attended one, fixed obstacles left out), the render also stands when the
 by more belong to none of them and their image rectangles, at the render and now, lie
 ``APART_PX`` clear of those elements' rectangles: nothing that moved covered or uncovered a pixel
 of theirs (another person's trembling head at the edge of the view). The other elements' counts
-are then the render's.
+are then the render's. A part across the near plane (the floor, the viewer's own arm, both
+reaching behind the eyes) has the rectangle of what the rasteriser draws of it: clipped there.
+A part counts as moved only while in view, now or in the render (one that left the view renders).
 """
 
 from __future__ import annotations
@@ -76,6 +78,7 @@ class ViewReuse:
         self._verts: dict[int, tuple[bytes, np.ndarray]] = {}  # id(part) -> (pose, world vertices)
         self._parts: dict[int, object] = {}  # id(part) -> part (kept alive: ids stay theirs)
         self._starts_of: dict[tuple, np.ndarray] = {}
+        self._edge_of: dict[int, np.ndarray] = {}  # id(part) -> its mesh's edges
         self.reused = 0
         self.reused_apart = 0  # of them, beside a larger motion away from the decision's elements
         self.rendered = 0
@@ -180,8 +183,12 @@ class ViewReuse:
         gap = np.maximum(np.maximum(lo - eyes, eyes - hi), 0.0)  # eyes to each part's box, per axis
         dist_m = np.sqrt((gap**2).sum(axis=1)) - eyes_m
         moved = ~((eyes_m + moved_m) <= budget_rad * np.maximum(dist_m, 0.0))
-        if moved.any():  # only the parts in view count
-            moved[moved] = _boxes_in_frustum(view, lo[moved], hi[moved])
+        if moved.any():  # only the parts in view count: now, or in the render (one that left the view)
+            lo0, hi0 = np.minimum.reduceat(last.vertices, starts), np.maximum.reduceat(last.vertices, starts)
+            then = dataclasses.replace(view, T_world_optical=_pose(last.R_world_optical, last.p_world_eyes))
+            moved[moved] = _boxes_in_frustum(view, lo[moved], hi[moved]) | _boxes_in_frustum(
+                then, lo0[moved], hi0[moved]
+            )
         return moved
 
     def _apart(
@@ -198,14 +205,16 @@ class ViewReuse:
         if not part_near.any():
             return True  # the decision reads no pixel of this view (nothing in the cone)
         n = np.diff(np.append(starts, len(verts)))
-        was = _image_rects(view.K, last.R_world_optical, last.p_world_eyes, view.znear_m, last.vertices, starts, n)
+        edges = [self._edges(i) for i in last.key[-1]]
+        K, zn = view.K, view.znear_m
+        was = _image_rects(K, last.R_world_optical, last.p_world_eyes, zn, last.vertices, starts, n, edges)
         T = view.T_world_optical
-        now = _image_rects(view.K, T[:3, :3], T[:3, 3], view.znear_m, verts, starts, n)
+        now = _image_rects(K, T[:3, :3], T[:3, 3], zn, verts, starts, n, edges)
         m = np.concatenate([was[moved], now[moved]])
-        if not np.all(np.isfinite(m)):
-            return False  # a moved part reaches behind the near plane: its image is unbounded
+        if np.isnan(m).any():
+            return False
         r = now[part_near]
-        r[~np.all(np.isfinite(r), axis=1)] = (-np.inf, -np.inf, np.inf, np.inf)  # across the near plane: all
+        r[np.isnan(r).any(axis=1)] = (-np.inf, -np.inf, np.inf, np.inf)  # (no vertices: never here)
         m = m[:, None, :]
         overlap = (
             (m[..., 0] - APART_PX <= r[None, :, 2])
@@ -214,6 +223,14 @@ class ViewReuse:
             & (r[None, :, 1] <= m[..., 3] + APART_PX)
         )
         return not overlap.any()
+
+    def _edges(self, part_id: int) -> np.ndarray:
+        """Every edge (n, 2) of a drawn part's mesh, into its vertices: where a part across the
+        near plane is clipped."""
+        got = self._edge_of.get(part_id)
+        if got is None:
+            got = self._edge_of[part_id] = np.asarray(self._parts[part_id].mesh.edges_unique, dtype=np.int64)
+        return got
 
     def _starts(self, key: tuple) -> np.ndarray:
         """Where each drawn part's vertices start in the concatenated array."""
@@ -227,10 +244,13 @@ class ViewReuse:
 
 
 def _image_rects(
-    K: np.ndarray, R_world_optical: np.ndarray, p_world_eyes: np.ndarray, znear_m: float, verts, starts, n
+    K: np.ndarray, R_world_optical: np.ndarray, p_world_eyes: np.ndarray, znear_m: float, verts, starts, n, edges
 ) -> np.ndarray:
     """Each part's image rectangle (u0, v0, u1, v1) in pixels, from its world vertices seen by a
-    camera at ``R_world_optical``, ``p_world_eyes``; NaN for a part with a vertex before the near plane."""
+    camera at ``R_world_optical``, ``p_world_eyes``. A part across the near plane is clipped there
+    as the rasteriser clips it: its rectangle bounds the vertices in front and the crossings of its
+    edges (``edges``: each part's (n, 2) vertex pairs, every edge of its mesh) with the plane; one
+    wholly behind covers nothing (an empty rectangle: +inf, +inf, -inf, -inf); NaN for no vertices."""
     p = (verts - p_world_eyes) @ R_world_optical  # optical frame
     z = p[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -244,9 +264,25 @@ def _image_rects(
             np.maximum.reduceat(v, starts),
         ]
     )
-    behind = np.minimum.reduceat(z, starts) < znear_m
-    rect[behind | (n == 0)] = np.nan
+    for i in np.nonzero(np.minimum.reduceat(z, starts) < znear_m)[0]:
+        s = slice(starts[i], starts[i] + n[i])
+        q, front = p[s], z[s] >= znear_m
+        a, b = edges[i][:, 0], edges[i][:, 1]
+        cross = front[a] != front[b]
+        qa, qb = q[a[cross]], q[b[cross]]
+        t = (znear_m - qa[:, 2]) / (qb[:, 2] - qa[:, 2])
+        on = qa + t[:, None] * (qb - qa)  # on the near plane
+        us = np.concatenate([u[s][front], K[0, 0] * on[:, 0] / znear_m + K[0, 2]])
+        vs = np.concatenate([v[s][front], K[1, 1] * on[:, 1] / znear_m + K[1, 2]])
+        rect[i] = (us.min(), vs.min(), us.max(), vs.max()) if len(us) else (np.inf, np.inf, -np.inf, -np.inf)
+    rect[n == 0] = np.nan
     return rect
+
+
+def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T
 
 
 def _boxes_in_frustum(view: View, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
