@@ -16,7 +16,7 @@ import zenoh
 from shared_attention.interfaces import keys
 from shared_attention.interfaces.codec import decode, encode
 from shared_attention.interfaces.messages import BehaviourState, HeadPose, HeadTarget, Pose
-from shared_attention.modules.attention_behaviour.component import AttentionBehaviour
+from shared_attention.modules.attention_behaviour.component import FACE_PERIOD_S, HEARTBEAT_S, AttentionBehaviour
 from shared_attention.runtime.clock import Clock
 from shared_attention.runtime.zenoh_session import client_config, free_tcp_port, router_config
 from shared_attention.scene.scenario import load_knowledge
@@ -271,3 +271,23 @@ def test_an_attention_on_the_same_target_waits_for_the_arbitration_a_new_one_swi
     assert rig.shell.arbiter.observed["alice"].p_world[0] == 0.81
     attend("toolbox", p=(0.78, 0.30, 0.81))
     assert len(steps_here) == n + 1 and rig.shell.arbiter.current.target == "toolbox"  # a switch at once
+
+
+def test_eye_contact_takes_the_face_at_the_heartbeat_and_direct_cycles_every_period(rig):
+    rig.attended("robot", p=FACE)
+    assert wait_until(lambda: _aims_at(rig, "alice") and rig.shell.arbiter.current.behaviour == "eye_contact", 3.0)
+    cycles = rig.shell.cycles
+    time.sleep(1.0)
+    rate = rig.shell.cycles - cycles  # cycles a second in eye contact: the heartbeat's, not the task's 30
+    assert 5 <= rate <= 1.0 / HEARTBEAT_S + 3, rate
+    rest = rig.shell.idle_arbitrate()
+    assert rest is not None and 0.0 <= rest <= FACE_PERIOD_S / rig.shell.clock.scale + 0.01
+    with rig.shell.lock:  # directing attention runs its timers every period
+        rig.shell.arbiter.start_direct("alice", "cup", CUP, rig.shell.clock.now_ns())
+    try:
+        assert rig.shell.idle_arbitrate() is None
+    finally:
+        with rig.shell.lock:
+            rig.shell.arbiter.direct = None
+    rig.attended("cup")  # back to following the cup for the tests after
+    assert wait_until(lambda: rig.shell.arbiter.current.behaviour == "follow", 3.0)

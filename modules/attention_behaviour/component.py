@@ -53,6 +53,10 @@ POINT_STEP_M = 1e-3
 #: An unchanged state goes out at least this often: head_ctrl's selector holds one for 0.5 s
 #: (modules/head_ctrl/selector.py), five heartbeats.
 HEARTBEAT_S = 0.1
+#: In eye contact the task takes the face this often (s), not at its 30 Hz: a face sways a few mm a
+#: second, within head_ctrl's follow dead-band (0.1 deg, 2.6 mm at 1.5 m) over such a period, and a
+#: switch to or from eye contact is decided in the attended port's callback anyway.
+FACE_PERIOD_S = HEARTBEAT_S
 
 
 class AttentionBehaviour(ComponentShell):
@@ -195,13 +199,19 @@ class AttentionBehaviour(ComponentShell):
 
     def idle_arbitrate(self) -> float | None:
         """How long (wall s) the task may rest: until the heartbeat or the next input goes stale,
-        under follow or rest with nobody attending the robot; None (a cycle a period) otherwise."""
+        under follow or rest with nobody attending the robot; until the heartbeat in eye contact
+        (or while a person attending the robot waits for their face): the face is taken at the
+        heartbeat's pace (``FACE_PERIOD_S``); None (a cycle a period) while directing attention."""
         now = self.clock.now_ns()
         with self.lock:
             self._take_pending()
             change_ns = self.arbiter.next_change_ns(now)
+            cur = self.arbiter.current
+            directing = self.arbiter.direct is not None or (cur is not None and cur.behaviour == "direct")
         if change_ns is None:
-            return None
+            if directing:
+                return None  # its phases' timers and the head's arrival on the face, the object
+            change_ns = now + int(FACE_PERIOD_S * 1e9)
         wake_ns = min(change_ns, self._sent_ns + int(HEARTBEAT_S * 1e9))
         return max(0.0, (wake_ns - now) * 1e-9 / self.clock.scale)
 
