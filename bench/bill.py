@@ -7,14 +7,15 @@ and the end of ``--duration`` seconds (runtime/proc_stats.py): % of one core, wa
 (voluntary context switches), PSS (MB), the launch's fork server (``spare``, which forks every
 component: runtime/fork_server.py) apart, and each component's processor time per message of each
 in port. The product is everything but the simulator, which a real robot replaces: the components
-and the launcher (this process: the router, the supervision, the recording's merges; no scoring
+and the launcher (this process: the router, which brokers discovery while the components, its
+peers, send each other their samples directly; the supervision; the recording's merges; no scoring
 runs in it), and in its PSS their fork server (whose processor time is listed apart). Beside the
 bill, the rates that a cut must keep (mocap frames, GEO's decisions per person, ViMan's images per
 camera), so that a cut that saves work by doing less of it is seen.
 
 ``--natnet``: the markers come as a lab's Motive sends them, over the simulator's NatNet stream
-straight to mocap_client, instead of over Zenoh from the simulator (a simulator's convenience that
-costs the router two hops a frame). The mocap rate is then mocap_client's head poses per person.
+straight to mocap_client, instead of over Zenoh from the simulator (a simulator's convenience). The
+mocap rate is then mocap_client's head poses per person.
 """
 
 from __future__ import annotations
