@@ -48,10 +48,10 @@ def new_router_endpoint() -> str:
     return f"unixsock-stream/{private_dir() / f'r-{uuid.uuid4().hex[:10]}.sock'}"
 
 
-def new_peer_endpoint(pid: int | None = None) -> str:
+def new_peer_endpoint() -> str:
     """A component's own Unix-socket endpoint (runtime/zenoh_session.py: a peer of the local
     router), named after its process so that a killed component's socket is swept."""
-    return f"unixsock-stream/{private_dir() / f'p-{pid or os.getpid()}-{uuid.uuid4().hex[:6]}.sock'}"
+    return f"unixsock-stream/{private_dir() / f'p-{os.getpid()}-{uuid.uuid4().hex[:6]}.sock'}"
 
 
 def sweep_peer_sockets(d: Path) -> None:
@@ -62,11 +62,7 @@ def sweep_peer_sockets(d: Path) -> None:
         except (IndexError, ValueError):
             continue
         if not pid_alive(pid):
-            for p in (sock, sock.with_name(sock.name + ".lock")):
-                try:
-                    p.unlink()
-                except OSError:
-                    pass
+            _remove_socket(sock)
 
 
 def socket_path(endpoint: str) -> Path | None:
@@ -93,14 +89,24 @@ def register(router: str, run_dir: Path, pid: int | None = None, deployment: str
 
 def unregister(path: Path | None, router: str | None = None) -> None:
     """Remove a launch's state file, its router's socket and the socket's lock file (Zenoh's)."""
+    if path is not None:
+        _unlink(path)
     sock = socket_path(router or "")
-    lock = sock.with_name(sock.name + ".lock") if sock is not None else None
-    for p in (path, sock, lock):
-        if p is not None:
-            try:
-                p.unlink()
-            except OSError:
-                pass
+    if sock is not None:
+        _remove_socket(sock)
+
+
+def _remove_socket(sock: Path) -> None:
+    """A Unix socket and Zenoh's lock file beside it, if there."""
+    _unlink(sock)
+    _unlink(sock.with_name(sock.name + ".lock"))
+
+
+def _unlink(p: Path) -> None:
+    try:
+        p.unlink()
+    except OSError:
+        pass
 
 
 def pid_alive(pid: int) -> bool:
