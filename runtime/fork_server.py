@@ -41,6 +41,8 @@ _PR_SET_PDEATHSIG, _PR_SET_CHILD_SUBREAPER = 1, 36
 FORK_SERVER = "--fork-server"
 #: how long a forked component waits to be re-parented to the launcher (the middle process exits at once)
 REPARENT_WAIT_S = 5.0
+#: how often a wait for the server's answer looks at the launch's cancel event
+CANCEL_POLL_S = 0.05
 
 
 def become_subreaper() -> bool:
@@ -102,9 +104,21 @@ def fork_request(argv: list[str], log: str, env: dict[str, str]) -> bytes:
     return f"fork {json.dumps({'argv': argv, 'log': log, 'env': env})}\n".encode()
 
 
-def ask_fork(server: subprocess.Popen, argv: list[str], log: str, env: dict[str, str], timeout_s: float) -> int:
+class ForkCancelled(RuntimeError):
+    """The launch was cancelled while the server was still loading or forking."""
+
+
+def ask_fork(
+    server: subprocess.Popen,
+    argv: list[str],
+    log: str,
+    env: dict[str, str],
+    timeout_s: float,
+    cancel: threading.Event | None = None,
+) -> int:
     """Have ``server`` fork a component (``argv``: runtime/run.py's, after the module); its pid.
-    ``RuntimeError`` when the server is gone, refuses or does not answer within ``timeout_s``."""
+    ``RuntimeError`` when the server is gone, refuses or does not answer within ``timeout_s``;
+    ``ForkCancelled`` as soon as ``cancel`` is set (a Ctrl-C while the server still loads)."""
     if server.poll() is not None:
         raise RuntimeError(f"the fork server exited with {server.returncode}")
     try:
@@ -112,7 +126,9 @@ def ask_fork(server: subprocess.Popen, argv: list[str], log: str, env: dict[str,
         server.stdin.flush()
     except OSError as e:
         raise RuntimeError(f"the fork server does not listen: {e}") from None
-    line = _read_line(server.stdout, timeout_s)
+    line = _read_line(server.stdout, timeout_s, cancel)
+    if line is None and cancel is not None and cancel.is_set():
+        raise ForkCancelled("cancelled while the fork server was loading")
     if line is None:
         raise RuntimeError(f"the fork server did not answer within {timeout_s:g} s")
     word, _, rest = line.partition(" ")
@@ -121,15 +137,18 @@ def ask_fork(server: subprocess.Popen, argv: list[str], log: str, env: dict[str,
     return int(rest)
 
 
-def _read_line(stream, timeout_s: float) -> str | None:
-    """One line from a pipe, or None after ``timeout_s`` (the server answers one line a request)."""
+def _read_line(stream, timeout_s: float, cancel: threading.Event | None = None) -> str | None:
+    """One line from a pipe, or None after ``timeout_s`` or once ``cancel`` is set (the server
+    answers one line a request)."""
     fd = stream.fileno()
     data = b""
     end = time.monotonic() + timeout_s
     while not data.endswith(b"\n"):
         left = end - time.monotonic()
-        if left <= 0 or not select.select([fd], [], [], left)[0]:
+        if left <= 0 or (cancel is not None and cancel.is_set()):
             return None
+        if not select.select([fd], [], [], min(left, CANCEL_POLL_S))[0]:
+            continue
         chunk = os.read(fd, 1)
         if not chunk:
             break

@@ -38,7 +38,13 @@ from shared_attention.interfaces import keys
 from shared_attention.runtime.clock import Clock, clock_test_offset_ns
 from shared_attention.runtime.config_error import EXIT_CONFIG
 from shared_attention.runtime.disk_guard import CHECK_S, DiskGuard
-from shared_attention.runtime.fork_server import FORK_SERVER, ForkedProcess, ask_fork, become_subreaper
+from shared_attention.runtime.fork_server import (
+    FORK_SERVER,
+    ForkCancelled,
+    ForkedProcess,
+    ask_fork,
+    become_subreaper,
+)
 from shared_attention.runtime.live_launches import new_router_endpoint, register, unregister
 from shared_attention.runtime.priority import (
     SPARE_NICENESS,
@@ -292,6 +298,8 @@ class Launch:
         if self.warm_spares and become_subreaper():
             self._spawn_spare(idle=False)  # nothing runs yet: it loads at the loop's priority
         for child in self.children.values():
+            if self.cancel.is_set():
+                raise LaunchCancelled("interrupted while the components were starting")
             self._spawn(child, first=True)
         if not self.wait_alive(list(self.children), timeout_s):
             if self.cancel.is_set():
@@ -538,15 +546,18 @@ class Launch:
         self.spare = self._popen(SPARE_LOG, argv, subprocess.PIPE, niceness, policy, stdout=subprocess.PIPE)
         self._server_loaded = False
 
-    def _fork(self, child: Child) -> ForkedProcess | None:
-        """``child`` forked by the fork server; None (and the server stopped) when it cannot."""
+    def _fork(self, child: Child, cancel: threading.Event | None = None) -> ForkedProcess | None:
+        """``child`` forked by the fork server; None (and the server stopped) when it cannot.
+        ``cancel``: a set event ends the wait for the server at once (``LaunchCancelled``)."""
         server = self.spare
         if server is None:
             return None
         log = str(self.run_dir / "logs" / f"{child.name}.log")
         timeout_s = FORK_TIMEOUT_S if self._server_loaded else FORK_LOAD_TIMEOUT_S
         try:
-            pid = ask_fork(server, child.argv[3:], log, self._env(), timeout_s)
+            pid = ask_fork(server, child.argv[3:], log, self._env(), timeout_s, cancel)
+        except ForkCancelled:
+            raise LaunchCancelled("interrupted while the components were starting") from None
         except (RuntimeError, ValueError) as e:
             self.event("fork_server_failed", component=child.name, why=str(e))
             self.spare = None
@@ -568,7 +579,7 @@ class Launch:
     def _spawn(self, child: Child, first: bool = False) -> None:
         """Start ``child``: forked by the fork server when there is one (the simulator's first
         start apart: ``COLD_AT_START``), else a process of its own."""
-        proc = None if first and child.name in COLD_AT_START else self._fork(child)
+        proc = None if first and child.name in COLD_AT_START else self._fork(child, self.cancel if first else None)
         child.proc = proc or self._popen(child.name, child.argv, subprocess.DEVNULL, self.niceness)
         child.starts += 1
         warm = {"warm": True} if proc is not None else {}

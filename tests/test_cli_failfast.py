@@ -319,7 +319,7 @@ def test_ctrl_c_while_starting_acts_within_3_s(private, tmp_path):
         t0 = time.monotonic()
         p.send_signal(signal.SIGINT)
         p.wait(10)
-        assert time.monotonic() - t0 < 3.0 + 2.0  # acts at once; the children get 2 s to go
+        assert time.monotonic() - t0 < 3.0  # acts at once, even while the fork server still loads
         out, err = p.communicate()
         assert p.returncode == 130 and "Traceback" not in err, err
     finally:

@@ -6,10 +6,13 @@ from __future__ import annotations
 import io
 import json
 import os
+import threading
+import time
 
+import pytest
 from shared_attention.runtime import run
 from shared_attention.runtime.fork_server import FORK_SERVER, ForkedProcess, serve_forks
-from shared_attention.runtime.launcher import SPARE_ARG, Launch
+from shared_attention.runtime.launcher import SPARE_ARG, Launch, LaunchCancelled
 from shared_attention.runtime.proc_stats import SHARED_SPARE, launch_pids
 
 
@@ -76,6 +79,23 @@ def test_a_server_that_refuses_is_stopped_and_the_launcher_starts_cold(tmp_path)
     failed = [e for e in _events(lc) if e["event"] == "fork_server_failed"]
     assert failed and "forked nothing" in failed[0]["why"]
     assert lc._fork(lc.children["head_ctrl"]) is None  # no server: cold
+    lc._events.close()
+
+
+def test_a_ctrl_c_while_the_server_still_loads_ends_the_wait_at_once(tmp_path):
+    lc = _launch(tmp_path)
+    server = FakeServer()
+    r, w = os.pipe()  # a server that is still importing: its output open and silent
+    server.stdout = os.fdopen(r, "rb")
+    lc.spare = server
+    threading.Timer(0.2, lc.cancel.set).start()
+    t0 = time.monotonic()
+    with pytest.raises(LaunchCancelled):
+        lc._spawn(lc.children["geo"], first=True)
+    assert time.monotonic() - t0 < 2.0  # the server's load timeout is far longer
+    assert not server.killed and lc.children["geo"].proc is None
+    os.close(w)
+    server.stdout.close()
     lc._events.close()
 
 
