@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from shared_attention.interfaces.codec import encode
 from shared_attention.interfaces.messages import HeadTarget
-from shared_attention.modules.head_ctrl.component import HOLD_PERIOD_S
+from shared_attention.modules.head_ctrl.component import HOLD_PERIOD_S, MOVE_PERIOD_S
 from shared_attention.modules.head_ctrl.controller import HeadController
 from shared_attention.scene.scenario import load_knowledge
 from shared_attention.sim.neck import NeckPlant
@@ -79,7 +79,7 @@ def test_the_control_task_rests_between_inputs_and_wakes_on_each(rig: Rig) -> No
     hold_hz = 1.0 / HOLD_PERIOD_S
     assert 0.5 * hold_hz <= ticks_hz <= 2.0 * hold_hz, ticks_hz  # holding: HOLD_PERIOD_S, not 100 Hz
     assert commands_hz >= 0.5 * hold_hz, commands_hz  # the hold command keeps coming
-    # a head target wakes it: 100 Hz while the neck moves, then it rests again, on the target
+    # a head target wakes it: every MOVE_PERIOD_S while the neck moves, then it rests again, on the target
     target = [0.78, 0.30, 0.81]
     ht = HeadTarget(
         stamp_ns=time.time_ns(), seq=1, source="geo", person="alice", element_id=1, name="toolbox", p_world=target
@@ -87,7 +87,7 @@ def test_the_control_task_rests_between_inputs_and_wakes_on_each(rig: Rig) -> No
     rig.pub_ht.put(encode(ht))
     wait_until(lambda: not shell.resting, 1.0, "the head target to wake the control task")
     moving_hz, _ = rates(0.3)
-    assert moving_hz > 40, moving_hz
+    assert moving_hz > 0.6 / MOVE_PERIOD_S, moving_hz
     wait_until(lambda: shell.resting, 8.0, "the control task to rest once the move has ended")
     # resting, the plant creeps onto the held command: the target comes to the image centre
     wait_until(lambda: shell.resting and rig.pixel_error(target) < 2.0, 2.0, "the head on target, resting")

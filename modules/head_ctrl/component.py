@@ -3,9 +3,10 @@
 Modes: ``follow`` (the default: the target attention_behaviour selects, modules/head_ctrl/selector.py:
 GEO's head target of the followed person, straight from GEO, or the behaviour's own point),
 ``look_at`` (the activity's point), ``hold`` (after ``stop``, an interrupted or finished
-``look_at``). The control task ticks every 10 ms while there is work: read the joint state, take
-a new target in follow mode, tick the controller, publish the joint command, log to rerun. Once
-the plan has ended and the neck has settled (``HeadController.at_rest``) it ticks only every
+``look_at``). The control task ticks every ``MOVE_PERIOD_S`` (20 ms; 10 ms while a re-plan waits or
+the guard limits) while there is work: read the joint state, take a new target in follow mode,
+tick the controller, publish the joint command (the plan ``COMMAND_LEAD_S`` ahead), log to rerun.
+Once the plan's goal was sent (``HeadController.at_rest``) it ticks only every
 ``HOLD_PERIOD_S`` (the hold command, stale selectors, the holding status) until an input wakes
 it: a head target or behaviour state that changes the point to follow (beyond a dead-band of half
 the tolerance: ``FOLLOW_DEADBAND_OF_TOLERANCE``), a service call. The joint state is a pull port,
@@ -63,6 +64,19 @@ def limits_dict(lim: NeckLimits) -> dict:
 FOLLOW_LATENCY_SAMPLES = 10000
 #: The control task's period while the neck moves (s, system time).
 CONTROL_PERIOD_S = HEAD_CTRL.task("control").period_s
+#: While the neck moves, the control task ticks this often (s, system time), an input earlier: a
+#: held set-point leads the plan by ``COMMAND_LEAD_S``, so the neck's path stays that of 100 Hz
+#: commands within ~0.15 deg (the plant's own phase against the ticks moves it by ~0.8 deg at
+#: speed) and arrives as before, at half the wake-ups and puts (bench/head_rate.py).
+MOVE_PERIOD_S = 0.02
+import os as _os  # noqa: E402  temporary A/B switch
+
+if _os.environ.get("SA_HC_AB") == "0":
+    MOVE_PERIOD_S = CONTROL_PERIOD_S
+#: A command sent for ``MOVE_PERIOD_S`` is the plan this far ahead of the tick (s): the held
+#: set-point then sits near the middle of the path it stands for (0.7 of the time it is held
+#: beyond a control period, the least deviation against ``sim.neck.NeckPlant``).
+COMMAND_LEAD_S = 0.7 * (MOVE_PERIOD_S - CONTROL_PERIOD_S)
 #: While the neck rests, the control task ticks this often (s, system time): the hold command keeps
 #: the robot's command watchdog and the loop's health check (commands fresh within 0.3 s) fed, and a
 #: selector gone stale (0.5 s) or a target gone quiet (the holding status) is seen within it.
@@ -159,7 +173,7 @@ class HeadCtrl(ComponentShell):
                 self._on_robot_joint_state,
                 controller=a.ros_controller,
                 ros_joints=ros2_codec.ros_joint_names(a.ros_joints),
-                period_s=CONTROL_PERIOD_S,
+                period_s=MOVE_PERIOD_S,
                 use_sim_time=a.use_sim_time,
                 neck_action=a.neck_action,
             )
@@ -256,7 +270,7 @@ class HeadCtrl(ComponentShell):
             if self.mode == "follow":
                 self._follow(self.selector.pick(self.clock.now_ns()))
             now_ns = self.clock.now_ns()
-            cmd = self.ctrl.tick((now_ns - self.t0_ns) * 1e-9)
+            cmd = self.ctrl.tick((now_ns - self.t0_ns) * 1e-9, COMMAND_LEAD_S)
         if cmd is None:
             self.info["status"] = "waiting for joint_state"
             return
@@ -273,14 +287,20 @@ class HeadCtrl(ComponentShell):
         self._report(now_ns, cmd.position_rad)
 
     def idle_control(self) -> float | None:
-        """After a tick: rest (wall s until the next tick, an input earlier) when the neck has no
-        work (no joint state yet, or the plan ended and the neck settled, and no look_at waits on
-        it); None: tick again in a period."""
+        """After a tick: wall s until the next one, an input earlier. ``HOLD_PERIOD_S`` when the
+        neck has no work (no joint state yet, or the plan's goal was sent and no look_at waits
+        on it), else ``MOVE_PERIOD_S``; None (a control period) while the guard limits or a
+        re-plan waits (the plan then starts from the guard's state at once)."""
         with self.lock:
-            t_s = (self.clock.now_ns() - self.t0_ns) * 1e-9
-            rest = self.ctrl.plan is None or (self.mode != "look_at" and self.ctrl.at_rest(t_s))
+            ctrl = self.ctrl
+            sent_s = None if ctrl.t_last is None else ctrl.t_last + COMMAND_LEAD_S
+            t_s = (self.clock.now_ns() - self.t0_ns) * 1e-9 if sent_s is None else sent_s
+            rest = ctrl.plan is None or (self.mode != "look_at" and ctrl.at_rest(t_s))
             self.resting = rest
-        return HOLD_PERIOD_S / self.clock.scale if rest else None
+            busy = ctrl.pending()
+        if rest:
+            return HOLD_PERIOD_S / self.clock.scale
+        return None if busy else MOVE_PERIOD_S / self.clock.scale
 
     def _follow(self, pick: Pick | None) -> None:
         if pick is None or pick.key == self.target_key:

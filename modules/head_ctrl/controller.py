@@ -180,8 +180,9 @@ class HeadController:
 
     # --- the tick ----------------------------------------------------------------------------
 
-    def tick(self, t_s: float) -> Command | None:
-        """The command for time ``t_s`` (s, monotonic), or None before any measurement."""
+    def tick(self, t_s: float, lead_s: float = 0.0) -> Command | None:
+        """The command for time ``t_s`` (s, monotonic), or None before any measurement: the plan
+        at ``t_s + lead_s`` (a set-point held longer than a control period leads the plan)."""
         if self.plan is None:
             if self.measured_rad is None:
                 return None
@@ -206,7 +207,7 @@ class HeadController:
                 self._replan = False
             except ValueError:  # cannot stop inside the range from here: the guard brakes first
                 self.plan = hold_plan(t_s, self.guard.p)
-        p_want, v_ff, _ = self.plan.state(t_s)
+        p_want, v_ff, _ = self.plan.state(t_s + lead_s)
         dt = self.period_s if self.t_last is None else t_s - self.t_last
         self.t_last = t_s
         p, v_fd, limited = self.guard.step(p_want, dt)
@@ -228,6 +229,10 @@ class HeadController:
             return True
         (pan, tilt), (pan_sent, tilt_sent) = position_rad, sent.tolist()
         return abs(pan - pan_sent) > self.resync_rad or abs(tilt - tilt_sent) > self.resync_rad
+
+    def pending(self) -> bool:
+        """A re-plan waits or the guard limited the last command: the next tick is due in a period."""
+        return self._replan or self._limited_last
 
     def at_rest(self, t_s: float) -> bool:
         """Nothing to do at ``t_s`` until an input: the plan has ended, no re-plan is pending and
