@@ -255,6 +255,7 @@ class Geo(ComponentShell):
             try:
                 from shared_attention.modules.geo.rerun_log import log_joint_attention
 
+                self.log_time(cycles[-1].attention.stamp_ns)
                 log_joint_attention(self.rr, rr, eng)
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
@@ -290,6 +291,7 @@ class Geo(ComponentShell):
         self.log.warning("%s", line)
         if self.rr is not None:
             try:
+                self.log_time(self.clock.now_ns())
                 self.rr.log("health/geo", rr.TextLog(line, level=rr.TextLogLevel.WARN))
             except Exception as e:  # rerun must never stop the assessment
                 self.log.warning("rerun logging failed: %s", e)
@@ -330,8 +332,31 @@ class Geo(ComponentShell):
 
         if self.rr is None:
             return
-        self.log_time(c.attention.stamp_ns)
+        stamp_ns = c.attention.stamp_ns
+        rec = _TimedStream(self, stamp_ns)
+        scalars = self.scalars
+        if scalars is not None:  # the plots' columns carry their own stamps: no timeline to set for them
+            scalar = lambda path, value: scalars.add(path, stamp_ns, value)  # noqa: E731
+        else:
+            scalar = lambda path, value: rec.log(path, rr.Scalars(float(value)))  # noqa: E731
         memo = self._log_memo.setdefault(c.person, LogMemo())
         scene = self._person_cycles.get(c.person, self._cycle) % SCENE_EVERY == 0
-        log_person_cycle(self.rr, rr, c, self.engine, images, memo, scene=scene, scalar=self.log_scalar)
-        self._attention_lanes.log(self.rr, c.person, "geo", c.attention.name)
+        log_person_cycle(rec, rr, c, self.engine, images, memo, scene=scene, scalar=scalar)
+        self._attention_lanes.log(rec, c.person, "geo", c.attention.name)
+
+
+class _TimedStream:
+    """The recording stream of one person's cycle: its stamp goes on the timeline at the first log
+    call, not in every cycle (a cycle whose only news is a few plot points, sent as columns with
+    their stamps, sets none: ~75 us a set)."""
+
+    __slots__ = ("_shell", "_stamp_ns", "_set")
+
+    def __init__(self, shell: ComponentShell, stamp_ns: int) -> None:
+        self._shell, self._stamp_ns, self._set = shell, stamp_ns, False
+
+    def log(self, *args, **kwargs) -> None:
+        if not self._set:
+            self._shell.log_time(self._stamp_ns)
+            self._set = True
+        self._shell.rr.log(*args, **kwargs)

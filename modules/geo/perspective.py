@@ -581,7 +581,18 @@ def _silhouettes(mr: MentalRotation, view: View, todo: list, unplaced: set[tuple
         if eid in render:
             mask = mr.render_ids(view.crop(r0, r1, c0, c1), {eid}, unplaced) == eid
         else:
-            cols = np.arange(c0, c1)
-            mask = ((cols >= lo[:, :, None]) & (cols <= hi[:, :, None])).any(axis=0)
+            mask = _spans_union(lo, hi, ok, c0, c1)
         out[eid] = _Silhouette(int(np.count_nonzero(mask)), rect, mask)
     return out
+
+
+def _spans_union(lo: np.ndarray, hi: np.ndarray, ok: np.ndarray, c0: int, c1: int) -> np.ndarray:
+    """The union (rows, c1 - c0) bool of several parts' row spans (parts, rows): columns ``lo``
+    to ``hi`` of each row where ``ok``, by the running sum of +1 at each span's start and -1 past
+    its end (a few hundred spans, where comparing every pixel with every span costs a part's area
+    each)."""
+    n_rows, width = lo.shape[1], c1 - c0 + 1
+    rows = np.nonzero(ok)[1] * width
+    starts = np.bincount(rows + (lo[ok] - c0), minlength=n_rows * width)
+    ends = np.bincount(rows + (hi[ok] - c0 + 1), minlength=n_rows * width)
+    return np.cumsum((starts - ends).reshape(n_rows, width)[:, :-1], axis=1) > 0

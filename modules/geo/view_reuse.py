@@ -67,6 +67,12 @@ class _Drawn:
     vertices: np.ndarray  # every drawn part's world vertices, in the key's order
     poses: list[bytes]
     assessment: Assessment
+    # of the render alone, computed at its first reuse test and kept: each part's world box
+    # corners, whether that box reached into the view frustum, the part's image rectangle
+    lo: np.ndarray | None = None
+    hi: np.ndarray | None = None
+    in_view: np.ndarray | None = None
+    rects: np.ndarray | None = None
 
 
 class ViewReuse:
@@ -184,12 +190,17 @@ class ViewReuse:
         dist_m = np.sqrt((gap**2).sum(axis=1)) - eyes_m
         moved = ~((eyes_m + moved_m) <= budget_rad * np.maximum(dist_m, 0.0))
         if moved.any():  # only the parts in view count: now, or in the render (one that left the view)
-            lo0, hi0 = np.minimum.reduceat(last.vertices, starts), np.maximum.reduceat(last.vertices, starts)
-            then = dataclasses.replace(view, T_world_optical=_pose(last.R_world_optical, last.p_world_eyes))
-            moved[moved] = _boxes_in_frustum(view, lo[moved], hi[moved]) | _boxes_in_frustum(
-                then, lo0[moved], hi0[moved]
-            )
+            moved[moved] = _boxes_in_frustum(view, lo[moved], hi[moved]) | self._in_view_then(last, view)[moved]
         return moved
+
+    def _in_view_then(self, last: _Drawn, view: View) -> np.ndarray:
+        """Which drawn parts' world boxes reached into the frustum of ``last``'s render (kept)."""
+        if last.in_view is None:
+            starts = self._starts(last.key)
+            last.lo, last.hi = np.minimum.reduceat(last.vertices, starts), np.maximum.reduceat(last.vertices, starts)
+            then = dataclasses.replace(view, T_world_optical=_pose(last.R_world_optical, last.p_world_eyes))
+            last.in_view = _boxes_in_frustum(then, last.lo, last.hi)
+        return last.in_view
 
     def _apart(
         self, last: _Drawn, view: View, verts: np.ndarray, moved: np.ndarray, owners: list[int], near: set[int]
@@ -207,7 +218,9 @@ class ViewReuse:
         n = np.diff(np.append(starts, len(verts)))
         edges = [self._edges(i) for i in last.key[-1]]
         K, zn = view.K, view.znear_m
-        was = _image_rects(K, last.R_world_optical, last.p_world_eyes, zn, last.vertices, starts, n, edges)
+        if last.rects is None:  # the render's rectangles: the same at every reuse test of it
+            last.rects = _image_rects(K, last.R_world_optical, last.p_world_eyes, zn, last.vertices, starts, n, edges)
+        was = last.rects
         T = view.T_world_optical
         now = _image_rects(K, T[:3, :3], T[:3, 3], zn, verts, starts, n, edges)
         m = np.concatenate([was[moved], now[moved]])
