@@ -75,7 +75,7 @@ def test_windows_find_what_the_full_search_finds(frames) -> None:
             assert np.linalg.norm(T[:3, 3] - b.T_world_objects[oid][:3, 3]) < 1e-3
     # six pairs: both cameras searched whole at the 1st; each sees every tag of the catalogue
     # then (nothing left to find): windows at the others
-    assert roi.searches == {"full": 2, "windows": 10, "lost": 0, "kept": 0, "changed": 0}
+    assert roi.searches == {"full": 2, "windows": 10, "lost": 0, "kept": 0, "changed": 0, "coarse": 0}
 
 
 def test_a_camera_that_sees_every_tag_is_searched_whole_only_every_refresh_every_pairs(frames) -> None:
@@ -85,13 +85,13 @@ def test_a_camera_that_sees_every_tag_is_searched_whole_only_every_refresh_every
     for k in range(31):
         p.process(k * 66_666_667, pairs[k % len(pairs)], cals, 0.0, 0.0)
     # the first pair, then the right camera at the 28th (the cameras in turn), the left at the 31st
-    assert p.searches == {"full": 4, "windows": 58, "lost": 0, "kept": 0, "changed": 0}
+    assert p.searches == {"full": 4, "windows": 58, "lost": 0, "kept": 0, "changed": 0, "coarse": 0}
     cup = knowledge.objects[-1]
     ghost = replace(cup, object_id=99, name="ghost", tags=(replace(cup.tags[0], tag_id=9),))  # in no image
     q = StereoPipeline(knowledge.robot, [*knowledge.objects, ghost], roi=WINDOWS)
-    for k in range(6):  # a tag of the catalogue is still to find: the cameras in turn, every sixth pair
-        q.process(k * 66_666_667, pairs[k], cals, 0.0, 0.0)
-    assert q.searches == {"full": 3, "windows": 9, "lost": 0, "kept": 0, "changed": 0}
+    for k in range(6):  # a tag of the catalogue is still to find: the cameras in turn, every sixth pair,
+        q.process(k * 66_666_667, pairs[k], cals, 0.0, 0.0)  # decimated besides the tracked windows
+    assert q.searches == {"full": 2, "windows": 10, "lost": 0, "kept": 0, "changed": 0, "coarse": 1}
 
 
 def test_a_tag_lost_to_a_jump_costs_one_full_search_of_that_camera(frames) -> None:
@@ -130,7 +130,8 @@ def test_the_cameras_are_searched_whole_in_turn_each_every_full_every_pairs() ->
     for k in range(12):
         p.process(k * 66_666_667, blank, cals, 0.0, 0.0)
     assert sorted(whole) == [(0, "left"), (0, "right"), (3, "right"), (6, "left"), (9, "right")]
-    assert p.searches == {"full": 5, "windows": 19, "lost": 0, "kept": 0, "changed": 0}
+    # after the first pair, those whole searches are decimated ones (besides the windows: none here)
+    assert p.searches == {"full": 2, "windows": 22, "lost": 0, "kept": 0, "changed": 0, "coarse": 3}
 
 
 def _counting(p: StereoPipeline) -> dict[str, int]:
@@ -164,7 +165,7 @@ def test_a_still_scene_keeps_its_tags_and_fits_without_detector_calls(frames) ->
     # the first pair whole in both cameras (each sees every tag: the next whole search in 2 s), then
     # nothing changed: the three windows of each camera kept, no detector call
     assert calls == {"left": 1, "right": 1}
-    assert p.searches == {"full": 2, "windows": 22, "lost": 0, "kept": 66, "changed": 0}
+    assert p.searches == {"full": 2, "windows": 22, "lost": 0, "kept": 66, "changed": 0, "coarse": 0}
     p.process(12 * 66_666_667, pairs[0], cals, 0.01, 0.0)  # the neck turned 0.6 deg: every window searched
     assert calls == {"left": 4, "right": 4} and p.searches["kept"] == 66
 
@@ -213,3 +214,53 @@ def test_a_tag_that_appears_is_found_by_a_search_of_the_changed_blocks(frames) -
     else:
         raise AssertionError("the uncovered tag was not found")
     assert p.searches["changed"] >= 1 and p.searches["full"] == full_before  # not by a whole search
+
+
+def test_a_tag_that_appears_with_the_neck_moving_is_found_by_the_decimated_search_at_full_resolution(
+    frames,
+) -> None:
+    """The decimated whole-image search finds the tag outside the tracked windows; its corners come
+    from a window searched at full resolution: the full search's own."""
+    knowledge, pairs, cals = frames
+    ref = StereoPipeline(knowledge.robot, knowledge.objects, roi=RoiSettings(full_every=1)).detect(pairs[0])
+    last = ref["left"][-1]
+    lo, hi = last.corners_px.min(axis=0).astype(int) - 3, last.corners_px.max(axis=0).astype(int) + 4
+    left = pairs[0]["left"].copy()
+    left[lo[1] : hi[1], lo[0] : hi[0]] = 128
+    p = StereoPipeline(knowledge.robot, knowledge.objects, roi=replace(WINDOWS, refresh_every=1000))
+    p.process(0, {**pairs[0], "left": left}, cals, 0.0, 0.0)  # whole, at full resolution: the tag hidden
+    for k in range(1, 1 + p.roi.full_every):
+        res = p.process(k * 66_666_667, pairs[0], cals, 0.0, 0.0)
+        found = {d.tag_id: d for d in res.detections["left"]}
+        if last.tag_id in found:
+            break
+    else:
+        raise AssertionError("the uncovered tag was not found")
+    assert p.searches["coarse"] == 1 and p.searches["full"] == 2  # the first pair's two only
+    assert np.abs(found[last.tag_id].corners_px - last.corners_px).max() < 0.05
+    for d in ref["left"]:
+        assert np.abs(found[d.tag_id].corners_px - d.corners_px).max() < 0.05, d.tag_id
+
+
+def test_a_window_follows_the_image_motion_of_the_neck(frames) -> None:
+    """Corners moved by the cameras' rotation from one neck pose to another land where the camera
+    sees the point: within 0.05 px for a point 200 m away (0.16 px at 20 m: the camera also shifts),
+    within a quarter of the move at 0.5 m."""
+    knowledge, _, cals = frames
+    p = StereoPipeline(knowledge.robot, knowledge.objects)
+    robot = knowledge.robot
+    q0, q1 = np.array([0.10, 0.30]), np.array([0.16, 0.27])
+    for c, cal in cals.items():
+        for depth_m, tol_px in ((200.0, 0.05), (0.5, 0.25 * float(cal.K[0, 0]) * float(np.abs(q1 - q0).sum()))):
+            rays = np.array([[-0.2, -0.1, 1.0], [0.1, 0.05, 1.0], [0.3, 0.2, 1.0], [0.0, 0.0, 1.0]])
+            p_cam0 = rays * depth_m
+
+            def pixels(T_world_cam, p_world, K=cal.K):
+                p = (np.linalg.inv(T_world_cam) @ np.c_[p_world, np.ones(len(p_world))].T).T[:, :3]
+                return (p[:, :2] / p[:, 2:3]) @ K[:2, :2].T + K[:2, 2]
+
+            T0, T1 = (robot.T_world_head(*q) @ cal.T_head_camera for q in (q0, q1))
+            p_world = (T0 @ np.c_[p_cam0, np.ones(4)].T).T[:, :3]
+            (moved,) = p._predicted([pixels(T0, p_world)], cal, q0, q1)
+            assert np.abs(moved - pixels(T1, p_world)).max() < tol_px, (c, depth_m)
+            assert np.abs(pixels(T0, p_world) - pixels(T1, p_world)).max() > 10.0  # the image did move

@@ -9,6 +9,7 @@ rejected with a message saying what and where; the component keeps running.
 from __future__ import annotations
 
 import math
+import os
 import threading
 
 import cv2
@@ -220,7 +221,16 @@ class ViMan(ComponentShell):
         rec = self.rr
         if rec is None:
             return
-        self.log_time(res.stamp_ns)
+        timed = False  # the recording's time set once, and only for a pair that logs something
+
+        def at_stamp() -> None:
+            nonlocal timed
+            if not timed and os.environ.get("SA_VIMAN_RRTIME", "1") == "1":
+                self.log_time(res.stamp_ns)
+                timed = True
+
+        if os.environ.get("SA_VIMAN_RRTIME", "1") != "1":
+            self.log_time(res.stamp_ns)
         if not self._logged_meshes:
             for o in self.knowledge.objects:
                 vertices, faces = object_mesh(o)  # not o.mesh(): trimesh is 57 MB of this process
@@ -232,6 +242,7 @@ class ViMan(ComponentShell):
             self._logged_meshes = True
         for side, img in images.items():
             if self.images.due(side, res.stamp_ns):
+                at_stamp()
                 # the grey image the tags were searched in: its JPEG costs a third of the colour one's
                 rec.log(f"viman/{side}", image_archetype(res.gray.get(side, img), self.images.mode))
                 dets = res.detections.get(side, [])
@@ -248,6 +259,7 @@ class ViMan(ComponentShell):
             if not pose_news(self._logged_poses.get(t.name), p, q, float(c)):
                 continue
             self._logged_poses[t.name] = (p, q, float(c))
+            at_stamp()
             rec.log(f"world/viman/objects/{t.name}", rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
             self.log_scalar(f"viman/confidence/{t.name}", float(c))
 

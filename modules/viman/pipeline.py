@@ -22,6 +22,7 @@ again (same detections, the head still)."""
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -35,6 +36,7 @@ from shared_attention.modules.viman.detect import (
     to_gray,
 )
 from shared_attention.modules.viman.fuse import Catalogue, ObjectEstimate, estimate_objects, make_view
+from shared_attention.modules.viman.tag_pose import normalize, project_rays
 from shared_attention.modules.viman.tracker import Tracker, TrackerSettings, measurement_quality
 from shared_attention.scene.calibration import Calibration
 from shared_attention.scene.objects import ObjectModel
@@ -65,6 +67,16 @@ class RoiSettings:
     change_margin_px: float = 64.0  # changed blocks grown by this (a near tag's side) before a search
     still_px: float = 0.5  # the neck counts as still while it moved the image by under this (f |d q|)
     reuse: bool = True  # False: search every window and every full search whole, changed or not
+    # a full search that falls due while the last pair's tags are tracked in windows: those windows at
+    # full resolution, the whole image at this decimation only to find the tags outside them (each
+    # then searched in its own window at full resolution); whole at full resolution every
+    # refresh_every pairs. 1 (or the detector's own decimation or more): whole at full resolution
+    coarse_decimate: float = 2.0
+    # a window follows its tag's image motion predicted from the neck's move since the last pair (the
+    # camera's rotation; the tag's corners moved as if far away), grown by this share of that move
+    # (f |d pan| + |d tilt|) for what the rotation leaves out (the camera's shift: parallax) instead of
+    # by all of it; None: not predicted, grown by the whole move
+    motion_residual: float | None = 0.25
 
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (px, x1 and y1 excluded)
@@ -153,25 +165,37 @@ class StereoPipeline:
         cameras: tuple[str, ...] = ("left", "right"),
         max_rms_px: float = 4.0,
         roi: RoiSettings | None = None,
+        parallel: bool | None = None,
     ):
         self.robot = robot
         self.catalogue = Catalogue(objects)
         self.cameras = cameras
         self.options = (options or DetectorOptions()).validated()
         self.detectors = {c: TagDetector(self.options, slot=f"viman/{c}") for c in cameras}
-        # one thread per extra camera: the C detector runs without the GIL (ctypes), so the two
-        # images of a pair are searched at once on two cores
-        self._pool = ThreadPoolExecutor(len(cameras) - 1, "viman-detect") if len(cameras) > 1 else None
+        self.roi = roi or RoiSettings()
+        if os.environ.get("SA_VIMAN_COARSE", "1") != "1":
+            self.roi = replace(self.roi, coarse_decimate=1.0)
+        if os.environ.get("SA_VIMAN_PREDICT", "1") != "1":
+            self.roi = replace(self.roi, motion_residual=None)
+        self.coarse: dict[str, TagDetector] = {}
+        self._configure_coarse()
+        # ``parallel``: one thread per extra camera (the C detector runs without the GIL), the images
+        # of a pair searched at once on two cores; else one after the other in the calling thread
+        if parallel is None:
+            parallel = os.environ.get("SA_VIMAN_POOL", "0") == "1"
+        self._pool = ThreadPoolExecutor(len(cameras) - 1, "viman-detect") if parallel and len(cameras) > 1 else None
         self.tracker = Tracker(tracker)
         self.max_rms_px = max_rms_px
         self.unknown_total = 0
-        self.roi = roi or RoiSettings()
         self._seen: dict[str, list[np.ndarray]] = {}  # camera -> corners of the tags of the last pair
         self._seen_ids: dict[str, set[int]] = {}  # camera -> ids of the tags of the last pair
         self._q_last: np.ndarray | None = None  # the neck (pan, tilt) at the last pair
         self._since_full: dict[str, int] = {}  # camera -> pairs since its last full-frame search (none: never)
         self._since_whole: dict[str, int] = {}  # camera -> pairs since its image was last searched whole
         self._full_done: dict[str, bool] = {}  # camera -> searched whole on this pair
+        self._coarse_done: dict[str, bool] = {}  # camera -> searched whole, decimated, on this pair
+        self._coarse_due: dict[str, bool] = {}  # camera -> its full search may be the decimated one
+        self._min_side = MIN_DECIMATED_PX + 2  # a window's smallest side (px) at the detector's decimation
         self._whole_due: dict[str, bool] = {}  # camera -> due a search of the whole image on this pair
         self._settled: dict[str, bool] = {}  # camera -> the neck still since the last pair (not since q_ref)
         self._rebased: dict[str, bool] = {}  # camera -> its reference restarted from this pair's windows
@@ -179,7 +203,8 @@ class StereoPipeline:
         self._last_dets: dict[str, list[TagDetection]] = {}  # camera -> the last pair's detections
         # per camera image: how it was searched; "kept": windows whose tags were kept unchanged,
         # "changed": full searches that covered only the changed blocks
-        self.searches = {"full": 0, "windows": 0, "lost": 0, "kept": 0, "changed": 0}
+        # "coarse": full searches decimated besides the tracked windows (``coarse_decimate``)
+        self.searches = {"full": 0, "windows": 0, "lost": 0, "kept": 0, "changed": 0, "coarse": 0}
         self._ref: dict[str, np.ndarray] = {}  # camera -> block means of the image last searched there
         self._q_ref: dict[str, np.ndarray] = {}  # camera -> the neck at its last full search
         self._still: dict[str, bool] = {}  # camera -> the neck where it was at that search (this pair)
@@ -191,8 +216,21 @@ class StereoPipeline:
         for d in self.detectors.values():
             d.configure(options)
         self.options = options
+        self._configure_coarse()
         self._forget()  # what was kept came from the old options
         return options
+
+    def _configure_coarse(self) -> None:
+        """The decimated detectors of the full searches, when ``coarse_decimate`` is above the options'."""
+        if self.roi.coarse_decimate > max(1.0, self.options.decimate):
+            coarse = replace(self.options, decimate=self.roi.coarse_decimate)
+            for c in self.cameras:
+                if c in self.coarse:
+                    self.coarse[c].configure(coarse)
+                else:
+                    self.coarse[c] = TagDetector(coarse, slot=f"viman/{c}/coarse")
+        else:
+            self.coarse = {}
 
     def _forget(self) -> None:
         """No reference images, no kept fits: the next pair of each camera is searched afresh."""
@@ -213,6 +251,8 @@ class StereoPipeline:
         self, images: dict[str, np.ndarray], windows: dict[str, list[Box] | None]
     ) -> dict[str, tuple[list[TagDetection], np.ndarray]]:
         """``_search`` in every camera, in parallel (the first camera in this thread)."""
+        if self._pool is None:
+            return {c: self._search(c, images[c], windows[c]) for c in self.cameras}
         first, *rest = self.cameras
         futures = {c: self._pool.submit(self._search, c, images[c], windows[c]) for c in rest}
         out = {first: self._search(first, images[first], windows[first])}
@@ -239,6 +279,10 @@ class StereoPipeline:
             windows = self._changed_windows(camera, gray.shape[1], gray.shape[0], blocks, ref)
             if windows is not None:
                 self.searches["changed"] += 1
+        coarse = False
+        if windows is None and self._coarse_due.get(camera, False) and camera in self.coarse:
+            windows = self._coarse_windows(camera, gray)
+            coarse = windows is not None
         if windows is None:
             return self._full(camera, gray, blocks), gray
         self.searches["windows"] += 1
@@ -255,12 +299,36 @@ class StereoPipeline:
             for d in dets:
                 if d.tag_id not in found or d.decision_margin > found[d.tag_id].decision_margin:
                     found[d.tag_id] = d
-        if blocks is not None and not compare and self._settled.get(camera, False):
-            self._rebase(camera, blocks, windows)
         if len(found) < len(self._seen.get(camera, ())):
             self.searches["lost"] += 1
             return self._full(camera, gray, blocks), gray
+        if coarse:  # the whole image looked at: its blocks and the neck become the references
+            self._coarse_done[camera] = True
+            if self.roi.reuse:
+                self._ref[camera] = self._blocks(gray) if blocks is None else blocks
+        elif blocks is not None and not compare and self._settled.get(camera, False):
+            self._rebase(camera, blocks, windows)
         return sorted(found.values(), key=lambda t: t.tag_id), gray
+
+    def _coarse_windows(self, camera: str, gray: np.ndarray) -> list[Box] | None:
+        """A full search's windows: the tracked tags' and one around each tag the decimated search
+        of the whole image finds outside them; None (search whole at full resolution) when they
+        would cover more than ``max_area``."""
+        tracked = self._tracked_windows.get(camera)
+        if tracked is None:
+            return None
+        self.searches["coarse"] += 1
+        new = [d.corners_px for d in self.coarse[camera].detect(gray) if not any(_inside(d, b) for b in tracked)]
+        if not new:
+            return list(tracked)
+        h, w = gray.shape[:2]
+        extra = search_windows(new, w, h, 0.0, self.roi, self._min_side)
+        if extra is None:
+            return None
+        boxes = _merge(list(tracked) + extra)
+        if sum((b[2] - b[0]) * (b[3] - b[1]) for b in boxes) > self.roi.max_area * w * h:
+            return None
+        return boxes
 
     def _full(self, camera: str, gray: np.ndarray, blocks: np.ndarray | None) -> list[TagDetection]:
         """The whole image searched; its blocks and the neck become the camera's references."""
@@ -338,6 +406,7 @@ class StereoPipeline:
         """Per camera: its windows, or None for a full-frame search (due, or none to go on)."""
         dq = float(np.sum(np.abs(q - self._q_last))) if self._q_last is not None else 0.0
         min_side = int(np.ceil(MIN_DECIMATED_PX * max(1.0, self.options.decimate))) + 2
+        self._min_side = min_side
         out: dict[str, list[Box] | None] = {}
         wanted = {tag_id for family, tag_id in self.catalogue.by_tag if family == self.options.family}
         for c in self.cameras:
@@ -352,14 +421,40 @@ class StereoPipeline:
             self._whole_due[c] = self._since_whole.get(c, 0) + 1 >= self.roi.refresh_every
             since = self._since_full.get(c)
             every = self.roi.refresh_every if wanted and wanted <= self._seen_ids.get(c, set()) else self.roi.full_every
+            self._coarse_due[c] = False
             if since is None or self._q_last is None:
                 out[c] = None
                 continue
             extra = float(cal.K[0, 0]) * dq
-            windows = search_windows(self._seen.get(c, []), cal.width, cal.height, extra, self.roi, min_side)
+            corners = self._seen.get(c, [])
+            if corners and dq > 0.0 and self.roi.motion_residual is not None and cal.T_head_camera is not None:
+                corners = self._predicted(corners, cal, self._q_last, q)
+                extra *= self.roi.motion_residual
+            windows = search_windows(corners, cal.width, cal.height, extra, self.roi, min_side)
             self._tracked_windows[c] = windows
-            out[c] = None if since + 1 >= every else windows
+            due = since + 1 >= every
+            # decimated: the frequent searches for tags left to find, not the seldom whole ones
+            self._coarse_due[c] = due and not self._whole_due[c] and every == self.roi.full_every
+            out[c] = None if due else windows
         return out
+
+    def _predicted(
+        self, corners: list[np.ndarray], cal: Calibration, q_last: np.ndarray, q: np.ndarray
+    ) -> list[np.ndarray]:
+        """The tags' corners (each (4, 2) px, seen with the neck at ``q_last``) where the camera's
+        rotation to the neck at ``q`` moves them (points far away: the camera's shift is left out)."""
+        R_head_cam = cal.T_head_camera[:3, :3]
+        R_last = self.robot.T_world_head(float(q_last[0]), float(q_last[1]))[:3, :3] @ R_head_cam
+        R_now = self.robot.T_world_head(float(q[0]), float(q[1]))[:3, :3] @ R_head_cam
+        uv = normalize(np.concatenate(corners), cal)
+        rays = np.column_stack([uv, np.ones(len(uv))]) @ (R_now.T @ R_last).T  # in the camera now
+        if np.any(rays[:, 2] <= 1e-6):  # a corner turned behind the camera: keep the last pixels
+            return corners
+        if cal.has_distortion:
+            px = project_rays(rays, cal)
+        else:
+            px = rays[:, :2] / rays[:, 2:3] @ cal.K[:2, :2].T + cal.K[:2, 2]
+        return [px[4 * i : 4 * i + 4] for i in range(len(corners))]
 
     def detect_tracked(
         self, images: dict[str, np.ndarray], cals: dict[str, Calibration], pan_rad: float, tilt_rad: float
@@ -369,10 +464,11 @@ class StereoPipeline:
         q = np.array([pan_rad, tilt_rad], dtype=float)
         windows = self._windows(cals, q)
         self._full_done = dict.fromkeys(self.cameras, False)
+        self._coarse_done = dict.fromkeys(self.cameras, False)
         self._rebased = dict.fromkeys(self.cameras, False)
         out = self._detect_all(images, windows)
         for k, c in enumerate(self.cameras):
-            if self._full_done[c] or self._rebased[c]:
+            if self._full_done[c] or self._coarse_done[c] or self._rebased[c]:
                 self._q_ref[c] = q
             if self._full_done[c]:
                 self._since_whole[c] = 0

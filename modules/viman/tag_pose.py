@@ -36,6 +36,15 @@ def normalize(points_px: np.ndarray, cal: Calibration) -> np.ndarray:
     return cv2.undistortPoints(p, cal.K, cal.D).reshape(-1, 2)
 
 
+def project_rays(rays: np.ndarray, cal: Calibration) -> np.ndarray:
+    """Rays (N, 3) in the camera's optical frame (z > 0) to pixel coordinates (N, 2), distortion applied."""
+    p = np.ascontiguousarray(rays, dtype=np.float64).reshape(-1, 1, 3)
+    zero = np.zeros(3)
+    if cal.distortion_model == "equidistant":
+        return cv2.fisheye.projectPoints(p, zero, zero, cal.K, cal.D.reshape(-1, 1))[0].reshape(-1, 2)
+    return cv2.projectPoints(p, zero, zero, cal.K, cal.D)[0].reshape(-1, 2)
+
+
 @dataclass(frozen=True)
 class MonoPose:
     """``T_cam_tag`` chosen among IPPE's two solutions, with both reprojection errors (px)."""
