@@ -213,6 +213,7 @@ MOCAP_CLIENT = Component(
     inputs=(InPort("markers", MarkerFrame, "sim/markers", rate_hz=120, doc="tracked in its callback as it comes"),),
     outputs=(
         OutPort("head_pose", HeadPose, rate_hz=120, doc="one message per person per frame"),
+        OutPort("faces", HeadPose, rate_hz=10, doc="head_pose's messages of a frame every 0.1 s: for who needs faces"),
         OutPort(
             "persons",
             PersonsPresent,
@@ -549,11 +550,11 @@ ATTENTION_BEHAVIOUR = Component(
         InPort(
             "head_pose",
             HeadPose,
-            "mocap_client/head_pose",
-            rate_hz=120,
+            "mocap_client/faces",
+            rate_hz=10,
             queue=64,
             pull=True,
-            doc="the persons' faces: drained when arbitrating, the newest of each person kept",
+            doc="the persons' faces (10 Hz): drained when arbitrating, the newest of each person kept",
         ),
         InPort(
             "joint_state",

@@ -437,7 +437,8 @@ class LiveSession:
 
     def _persons_from_faces(self) -> None:
         """With face_tracker or ros4hri_persons in mocap_client's place, every in port wired to a mocap_client
-        port that the source also has (``head_pose``, ``persons``) is connected to the source's."""
+        port that the source also has (``head_pose``, ``persons``) is connected to the source's; one wired
+        to mocap_client's ``faces`` (its head poses at 10 Hz) to the source's ``head_pose``."""
         from shared_attention.interfaces.components import ALL_COMPONENTS
 
         children = self.launch.children
@@ -450,6 +451,8 @@ class LiveSession:
             decl = ALL_COMPONENTS.get(name)
             for port in decl.inputs if decl is not None else ():
                 comp, _, out = port.default_source.partition("/")
+                if comp == "mocap_client" and out == "faces" and "faces" not in given:
+                    out = "head_pose"
                 if comp == "mocap_client" and out in given:
                     self._rewire(name, port.name, f"{source}/{out}")
 

@@ -54,7 +54,8 @@ class Rig:
         self.visible_answer: dict = {}
         self.sub = self.me.declare_subscriber(keys.port_key("attention_behaviour", "behaviour"), self._on_state)
         self.pub_att = self.me.declare_publisher(keys.port_key("geo", "head_target"))
-        self.pub_head = self.me.declare_publisher(keys.port_key("mocap_client", "head_pose"))
+        # the faces as mocap_client sends them to this component: its head poses at 10 Hz
+        self.pub_head = self.me.declare_publisher(keys.port_key("mocap_client", "faces"))
         self.geo = self.me.declare_queryable(keys.service_key("geo", "visible_to"), self._visible_to)
         self.stop = threading.Event()
         self.threads = [
@@ -74,7 +75,7 @@ class Rig:
             self.states.append(decode(sample.payload.to_bytes(), BehaviourState))
 
     def _faces(self) -> None:
-        while not self.stop.wait(0.02):
+        while not self.stop.wait(0.1):
             self.pub_head.put(
                 encode(
                     HeadPose(

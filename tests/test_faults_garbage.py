@@ -14,10 +14,10 @@ from shared_attention.scene.scenario import load_root
 
 def test_every_in_port_key_is_covered():
     keys = subscribed_keys(list(LAUNCH_ORDER))
-    # 13 in ports on 8 keys: sim/joint_state shared by viman, geo, attention_behaviour and
-    # head_ctrl, mocap_client/head_pose by geo and attention_behaviour, geo/head_target by
+    # 13 in ports on 9 keys: sim/joint_state shared by viman, geo, attention_behaviour and
+    # head_ctrl, mocap_client/head_pose geo's, mocap_client/faces attention_behaviour's, geo/head_target by
     # attention_behaviour and head_ctrl; attention_behaviour/behaviour is head_ctrl's
-    assert len(keys) == 8
+    assert len(keys) == 9
     assert sum(len(subscribed_keys([c])) for c in LAUNCH_ORDER) == 13
 
 

@@ -3,7 +3,9 @@
 It arbitrates and does not relay. In ports: ``attended`` (GEO's head target per person: their
 attentional object and point), ``head_pose`` (the persons' eyes, for eye contact: a pull port,
 drained when arbitrating: a face counts from its read, at most a heartbeat after it came) and
-``joint_state`` (is the head on the point yet). Out port ``behaviour`` (``BehaviourState``) is
+``joint_state`` (is the head on the point yet). The faces come from mocap_client's ``faces``
+port (its head poses every 0.1 s): the task takes one at most that often, and every message a port
+receives costs Zenoh's threads a wake-up, pull port or not. Out port ``behaviour`` (``BehaviourState``) is
 head_ctrl's selector (modules/head_ctrl/selector.py): under ``follow`` head_ctrl takes GEO's head
 target of the followed person straight from GEO, so the follow path has no hop more than without
 this component; under ``eye_contact``, ``direct`` and ``rest`` the state carries the point to look

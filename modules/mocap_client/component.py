@@ -7,7 +7,8 @@ The non-Zenoh sources run in the ``source`` task, which reconnects on its own an
 services. One cap per person of the scenario (its knowledge), replaced by the
 ``calibrate`` activity. A frame's head poses go out before anything of it is logged to rerun
 (every ``--rr-every``th frame; its cloud and poses sent as columns once a second, rr_columns.py):
-the recording is off the marker-to-head-target path.
+the recording is off the marker-to-head-target path. Every ``FACES_PERIOD_S`` a frame's head poses
+also go out on the ``faces`` port, for the readers that need faces, not every frame.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import threading
 import time
 
+import msgspec
 import numpy as np
 import rerun as rr  # already loaded by the shell (runtime/component.py): no cost at import
 from shared_attention.interfaces.components import MOCAP_CLIENT
@@ -36,6 +38,12 @@ HEAD_Z_RANGE_M = (0.3, 2.5)
 UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 #: Frames with rigid bodies but never the one ``--rigid-body`` names before it is worth a warning.
 RB_MISSING_WARN_FRAMES = 120
+#: The ``faces`` port's period (s of frame stamps): a frame's head poses go out there too when this
+#: long has passed since the last that did (less half a 120 Hz frame's jitter). A reader that wants
+#: the faces, not every frame (attention_behaviour's eye contact takes one every 0.1 s), receives a
+#: twelfth of the messages: each one costs its receiver's Zenoh threads a wake-up, the sender a link.
+FACES_PERIOD_S = 0.1
+_FACES_PERIOD_NS = int((FACES_PERIOD_S - 0.004) * 1e9)
 
 
 def rigid_body_name(spec: str, bodies: dict, ids: dict[int, str]) -> str | None:
@@ -88,6 +96,7 @@ class MocapClient(ComponentShell):
         self.info["persons"] = ",".join(self.caps)
         self._axes_logged: set[str] = set()  # persons whose head axes (static) are in the recording
         self._rr_frames = FrameColumns()
+        self._faces_ns: int | None = None  # the stamp of the last frame sent on the faces port
 
     def _c3d_source(self):
         from shared_attention.modules.mocap_client.sources.c3d import C3DError, C3DSource
@@ -221,6 +230,10 @@ class MocapClient(ComponentShell):
                 )
         self._frames += 1
         hands = self._hands(f, outs, by_person)
+        stamp_ns = int(f.stamp_ns)
+        faces = self._faces_ns is None or not 0 <= stamp_ns - self._faces_ns < _FACES_PERIOD_NS
+        if faces and by_person:
+            self._faces_ns = stamp_ns
         for o in by_person.values():
             z = o.pose_rows[1][2]
             if not o.stale and not HEAD_Z_RANGE_M[0] <= z <= HEAD_Z_RANGE_M[1]:
@@ -230,7 +243,10 @@ class MocapClient(ComponentShell):
                     f"[{HEAD_Z_RANGE_M[0]}, {HEAD_Z_RANGE_M[1]}] m: is the source's up axis right "
                     f"(--up-axis, now {self._up_axis()})? Is the floor at height 0?",
                 )
-            self.publish("head_pose", head_pose_message(o, hands.get(o.person)))
+            msg = head_pose_message(o, hands.get(o.person))
+            self.publish("head_pose", msg)
+            if faces:
+                self.publish("faces", msgspec.structs.replace(msg))  # its own header (seq, sent_ns)
         every = log_every(self.args, self.args.rr_every)
         if every > 0 and self._frames % every == 0:  # after every head pose is out: off the loop's path
             self._log_frame(f, by_person)
