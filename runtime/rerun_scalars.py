@@ -36,8 +36,9 @@ class ScalarColumns:
         self._lock = threading.Lock()
         self.sent = 0  # samples sent so far
 
-    def add(self, path: str, stamp_ns: int, value: float) -> None:
-        """One sample of the series at ``path`` at ``stamp_ns`` on the ``time`` timeline."""
+    def add(self, path: str, stamp_ns: int, value: float | tuple[float, ...]) -> None:
+        """One sample of the series at ``path`` at ``stamp_ns`` on the ``time`` timeline; a tuple:
+        one row of several series at one entity (the same length each time), sent in one column."""
         if not self.enabled:
             return
         with self._lock:
@@ -45,7 +46,7 @@ class ScalarColumns:
             if s is None:
                 s = self._series[path] = ([], [])
             s[0].append(int(stamp_ns))
-            s[1].append(float(value))
+            s[1].append(tuple(float(x) for x in value) if isinstance(value, tuple) else float(value))
 
     def pending(self) -> int:
         with self._lock:

@@ -95,7 +95,10 @@ def test_another_target_name_is_new_however_near() -> None:
 
 def test_a_plot_gets_a_point_when_it_moves_or_once_a_keep_period() -> None:
     t0 = 1_000_000_000
-    assert plot_news(None, 5.0, t0)  # the first point
-    assert not plot_news((t0, 5.0), 5.0 + 0.5 * RR_STEP_DEG, t0 + 10_000_000)  # a resting neck
-    assert plot_news((t0, 5.0), 5.0 - RR_STEP_DEG, t0 + 10_000_000)  # a move
-    assert plot_news((t0, 5.0), 5.0, t0 + int(RR_KEEP_S * 1e9))  # the plot reaches the present
+    nan = float("nan")
+    last = (t0, (5.0, 1.0, nan))
+    assert plot_news(None, (5.0, 1.0, nan), t0)  # the first point
+    assert not plot_news(last, (5.0 + 0.5 * RR_STEP_DEG, 1.0, nan), t0 + 10_000_000)  # a resting neck
+    assert plot_news(last, (5.0, 1.0 - RR_STEP_DEG, nan), t0 + 10_000_000)  # a move, of one series
+    assert plot_news(last, (5.0, 1.0, 0.2), t0 + 10_000_000)  # a value known now (the gaze error)
+    assert plot_news(last, (5.0, 1.0, nan), t0 + int(RR_KEEP_S * 1e9))  # the plot reaches the present

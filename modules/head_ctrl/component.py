@@ -92,19 +92,34 @@ INFO_PERIOD_S = 0.1
 HOLDING_AFTER_S = 1.0
 #: The gaze arrow goes to rerun once every this many logged ticks (2 Hz at the default 10 Hz logging).
 GAZE_ARROW_EVERY_LOGS = 5
-#: A plotted angle (deg) that moved less than this since its last point is not logged again (a
-#: resting neck's plots cost nothing), unless ``RR_KEEP_S`` passed: the plot still reaches the present.
+#: A row of the neck's plot whose angles (deg) all moved less than this since its last point is not
+#: logged (a resting neck's plot costs nothing), unless ``RR_KEEP_S`` passed: it reaches the present.
 RR_STEP_DEG = 1e-3
 #: The target is drawn again when it moved by more than this along an axis (m), or changed name.
 RR_TARGET_STEP_M = 0.005
-#: Each plot gets a point at least this often (s) while the control task ticks.
+#: The plot gets a point at least this often (s) while the control task ticks.
 RR_KEEP_S = 1.0
+#: The neck's plot: one entity of seven series (deg; NaN: not known yet), so that the recording's
+#: flush sends one column a second for head_ctrl, not seven (~0.4 ms each on the 2-core machine).
+RR_NECK_PATH = "head_ctrl/neck_deg"
+RR_NECK_SERIES = (
+    "pan commanded",
+    "tilt commanded",
+    "pan measured",
+    "tilt measured",
+    "pan goal",
+    "tilt goal",
+    "gaze error",
+)
 
 
-def plot_news(last: tuple[int, float] | None, value: float, now_ns: int) -> bool:
-    """Whether a plot's new value is worth a point: its first, one that moved ``RR_STEP_DEG`` or
-    more since the last point ``last`` (stamp_ns, value), or one ``RR_KEEP_S`` after it."""
-    return last is None or abs(value - last[1]) >= RR_STEP_DEG or now_ns - last[0] >= RR_KEEP_S * 1e9
+def plot_news(last: tuple[int, tuple[float, ...]] | None, row: tuple[float, ...], now_ns: int) -> bool:
+    """Whether a row of the plot is worth a point: the first, one with an angle that moved
+    ``RR_STEP_DEG`` or more (or became known) since the last point ``last`` (stamp_ns, row), or
+    one ``RR_KEEP_S`` after it."""
+    if last is None or now_ns - last[0] >= RR_KEEP_S * 1e9:
+        return True
+    return any(abs(a - b) >= RR_STEP_DEG or math.isnan(a) != math.isnan(b) for a, b in zip(row, last[1], strict=True))
 
 
 class HeadCtrl(ComponentShell):
@@ -120,7 +135,7 @@ class HeadCtrl(ComponentShell):
         self.last_clamped: bool | None = None
         self.logged_target: np.ndarray | None = None  # the target last drawn, and its name
         self.logged_name = ""
-        self.plotted: dict[str, tuple[int, float]] = {}  # path -> (stamp_ns, value) of its last point
+        self.plotted: tuple[int, tuple[float, ...]] | None = None  # (stamp_ns, row) of the plot's last point
         self.arrow_meas: np.ndarray | None = None  # the joints of the last gaze arrow logged
         self._stamped = False  # this logging tick has set the recording's time
         self._gaze_key: tuple | None = None  # (measured pan, tilt, target x, y, z) of _gaze_err
@@ -157,6 +172,7 @@ class HeadCtrl(ComponentShell):
             magenta = [255, 0, 255]
             self.rr.log("world/head_ctrl/target", rr.Points3D.from_fields(radii=0.015, colors=magenta), static=True)
             self.rr.log("world/head_ctrl/gaze", rr.Arrows3D.from_fields(colors=magenta), static=True)
+            self.rr.log(RR_NECK_PATH, rr.SeriesLines.from_fields(names=list(RR_NECK_SERIES)), static=True)
 
     def _ros_neck(self):
         """``--robot ros2``: /joint_states in, /<controller>/joint_trajectory out (ros2_neck.py)."""
@@ -353,14 +369,14 @@ class HeadCtrl(ComponentShell):
         self.next_log_ns = now_ns + int(every * CONTROL_PERIOD_S * 1e9) - slack_ns
         self.logs += 1
         self._stamped = False  # the recording's time is set by the first log of this tick
-        for j, name in enumerate(JOINT_NAMES):
-            self._plot(f"head_ctrl/joints/{name}/commanded_deg", math.degrees(commanded[j]), now_ns)
-            if meas is not None:
-                self._plot(f"head_ctrl/joints/{name}/measured_deg", math.degrees(meas[j]), now_ns)
-            if self.ctrl.goal_rad is not None:
-                self._plot(f"head_ctrl/joints/{name}/goal_deg", math.degrees(self.ctrl.goal_rad[j]), now_ns)
-        if err is not None:
-            self._plot("head_ctrl/gaze_error_deg", math.degrees(err), now_ns)
+        goal, nan2 = self.ctrl.goal_rad, (math.nan, math.nan)
+        row = (
+            *(math.degrees(x) for x in commanded.tolist()),
+            *(nan2 if meas is None else (math.degrees(x) for x in meas.tolist())),
+            *(nan2 if goal is None else (math.degrees(x) for x in goal.tolist())),
+            math.nan if err is None else math.degrees(err),
+        )
+        self._plot(row, now_ns)
         target = self.ctrl.target
         if target is not None and self._target_moved(target):
             self._stamp(now_ns)
@@ -391,14 +407,14 @@ class HeadCtrl(ComponentShell):
         last = self.arrow_meas
         return last is None or float(np.max(np.abs(np.degrees(meas - last)))) >= RR_STEP_DEG
 
-    def _plot(self, path: str, value: float, now_ns: int) -> None:
-        if plot_news(self.plotted.get(path), value, now_ns):
-            self.plotted[path] = (now_ns, value)
+    def _plot(self, row: tuple[float, ...], now_ns: int) -> None:
+        if plot_news(self.plotted, row, now_ns):
+            self.plotted = (now_ns, row)
             if self.scalars is not None:  # gathered as columns at their own stamp: no recording time to set
-                self.scalars.add(path, now_ns, value)
+                self.scalars.add(RR_NECK_PATH, now_ns, row)
             else:
                 self._stamp(now_ns)
-                self.log_scalar(path, value)
+                self.rr.log(RR_NECK_PATH, rr.Scalars(row))
 
     def _stamp(self, now_ns: int) -> None:
         """The recording's time of this logging tick, set once and only when something is logged
