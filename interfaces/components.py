@@ -702,8 +702,9 @@ HEAD_CTRL = Component(
         Task(
             "control",
             0.01,
-            doc="plan minimum-jerk motion and publish joint commands; once the move has ended, only "
-            "every 0.1 s (the hold command) until an input or a service call wakes it",
+            doc="plan minimum-jerk motion and publish joint commands, every 20 ms while the neck moves (the plan "
+            "7 ms ahead); once the move has ended, only every 0.1 s (the hold command) until an input or a "
+            "service call wakes it",
         ),
     ),
     params=(

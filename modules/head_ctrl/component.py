@@ -69,10 +69,6 @@ CONTROL_PERIOD_S = HEAD_CTRL.task("control").period_s
 #: commands within ~0.15 deg (the plant's own phase against the ticks moves it by ~0.8 deg at
 #: speed) and arrives as before, at half the wake-ups and puts (bench/head_rate.py).
 MOVE_PERIOD_S = 0.02
-import os as _os  # noqa: E402  temporary A/B switch
-
-if _os.environ.get("SA_HC_AB") == "0":
-    MOVE_PERIOD_S = CONTROL_PERIOD_S
 #: A command sent for ``MOVE_PERIOD_S`` is the plan this far ahead of the tick (s): the held
 #: set-point then sits near the middle of the path it stands for (0.7 of the time it is held
 #: beyond a control period, the least deviation against ``sim.neck.NeckPlant``).
