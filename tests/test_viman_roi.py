@@ -264,3 +264,38 @@ def test_a_window_follows_the_image_motion_of_the_neck(frames) -> None:
             (moved,) = p._predicted([pixels(T0, p_world)], cal, q0, q1)
             assert np.abs(moved - pixels(T1, p_world)).max() < tol_px, (c, depth_m)
             assert np.abs(pixels(T0, p_world) - pixels(T1, p_world)).max() > 10.0  # the image did move
+
+
+def test_a_tag_the_neck_takes_out_of_the_image_is_not_lost(frames) -> None:
+    """Tags gone with the neck still cost a whole search (lost); tags the neck's turn moves out of
+    the image do not."""
+    knowledge, pairs, cals = frames
+    blank = {c: np.full_like(img, 128) for c, img in pairs[0].items()}
+    for pan_rad, lost in ((0.0, 2), (1.2, 0)):  # 1.2 rad: every tag out of both images
+        p = StereoPipeline(knowledge.robot, knowledge.objects, roi=WINDOWS)
+        p.process(0, pairs[0], cals, 0.0, 0.0)
+        p.process(66_666_667, blank, cals, pan_rad, 0.0)
+        assert p.searches["lost"] == lost and p.searches["full"] == 2 + lost, pan_rad
+
+
+def test_an_object_detected_again_within_a_quarter_pixel_keeps_its_fit(frames) -> None:
+    knowledge, pairs, cals = frames
+    p = StereoPipeline(knowledge.robot, knowledge.objects)
+    res = p.process(0, pairs[0], cals, 0.0, 0.0)
+    T_head_world = np.linalg.inv(res.T_world_head)
+    first = {e.object_id: e for e in res.estimates}
+
+    def fitted(shift_px: float) -> dict:
+        dets = {c: [_shifted_by(d, shift_px) for d in res.detections[c]] for c in p.cameras}
+        return {e.object_id: e for e in p._fit(dets, cals, T_head_world)[0]}
+
+    again = fitted(0.1)
+    assert all(again[oid] is e for oid, e in first.items())  # the same fits, not refitted
+    moved = fitted(1.0)
+    assert all(moved[oid] is not e for oid, e in first.items())
+    for oid, e in first.items():  # refitted: the object moved with its corners
+        assert np.linalg.norm(moved[oid].T_head_object[:3, 3] - e.T_head_object[:3, 3]) > 1e-4
+
+
+def _shifted_by(d, dx_px: float):
+    return replace(d, corners_px=d.corners_px + np.array([dx_px, 0.0]), center_px=d.center_px + np.array([dx_px, 0.0]))

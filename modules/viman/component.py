@@ -9,7 +9,6 @@ rejected with a message saying what and where; the component keeps running.
 from __future__ import annotations
 
 import math
-import os
 import threading
 
 import cv2
@@ -35,6 +34,8 @@ from shared_attention.scene.transforms import pose_from_T
 RR_MOVE_M = 0.002
 RR_TURN_RAD = math.radians(0.5)
 RR_CONFIDENCE_STEP = 0.02
+#: the JPEG quality of the logged images (runtime/recording.py's ``image_archetype`` default)
+JPEG_QUALITY = 75
 
 
 def pose_news(
@@ -225,12 +226,10 @@ class ViMan(ComponentShell):
 
         def at_stamp() -> None:
             nonlocal timed
-            if not timed and os.environ.get("SA_VIMAN_RRTIME", "1") == "1":
+            if not timed:
                 self.log_time(res.stamp_ns)
                 timed = True
 
-        if os.environ.get("SA_VIMAN_RRTIME", "1") != "1":
-            self.log_time(res.stamp_ns)
         if not self._logged_meshes:
             for o in self.knowledge.objects:
                 vertices, faces = object_mesh(o)  # not o.mesh(): trimesh is 57 MB of this process
@@ -244,7 +243,7 @@ class ViMan(ComponentShell):
             if self.images.due(side, res.stamp_ns):
                 at_stamp()
                 # the grey image the tags were searched in: its JPEG costs a third of the colour one's
-                rec.log(f"viman/{side}", image_archetype(res.gray.get(side, img), self.images.mode))
+                rec.log(f"viman/{side}", self._image(res.gray.get(side, img)))
                 dets = res.detections.get(side, [])
                 rec.log(
                     f"viman/{side}/tags",
@@ -262,6 +261,16 @@ class ViMan(ComponentShell):
             at_stamp()
             rec.log(f"world/viman/objects/{t.name}", rr.Transform3D(translation=p, quaternion=rr.Quaternion(xyzw=q)))
             self.log_scalar(f"viman/confidence/{t.name}", float(c))
+
+    def _image(self, gray: np.ndarray):
+        """The image to log: a JPEG by OpenCV when images are reduced (quality 75, as
+        ``image_archetype``'s; a third of the processor of its encoder), else the image itself."""
+        if self.images.mode != "reduced":
+            return image_archetype(gray, self.images.mode)
+        ok, jpeg = cv2.imencode(".jpg", gray, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            return image_archetype(gray, self.images.mode)
+        return rr.EncodedImage(contents=jpeg.tobytes(), media_type="image/jpeg")
 
     # --- services ----------------------------------------------------------------------------------
 

@@ -22,7 +22,6 @@ again (same detections, the head still)."""
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -54,7 +53,8 @@ class RoiSettings:
     # a camera that saw every tag of the catalogue in the last pair: searched whole this seldom (2 s)
     refresh_every: int = 30
     margin_tags: float = 0.5  # a window: the tag's last box grown by this many of its sizes a side,
-    margin_px: float = 24.0  # plus this (px), plus the neck's move since that pair (f |d pan| + |d tilt|)
+    margin_px: float = 24.0  # plus this (px), plus the neck's move since that pair (f |d pan| + |d tilt|,
+    # times motion_residual around the predicted box)
     max_area: float = 0.6  # windows covering more than this fraction of the image: search it whole
     align_px: int = 4  # window origins on this grid (the decimation's pixel grid)
     # change detection: the block means of the grey image (block_px a side, rounded to grey levels)
@@ -77,6 +77,9 @@ class RoiSettings:
     # (f |d pan| + |d tilt|) for what the rotation leaves out (the camera's shift: parallax) instead of
     # by all of it; None: not predicted, grown by the whole move
     motion_residual: float | None = 0.25
+    # an object whose tags are detected again (a window searched anew) with every corner within this
+    # of those of its last fit (px) keeps that fit: below the corners' noise from image to image
+    fit_keep_px: float = 0.25
 
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 (px, x1 and y1 excluded)
@@ -135,6 +138,16 @@ def _inside(d: TagDetection, box: Box) -> bool:
     return bool(c[:, 0].min() >= x0 and c[:, 1].min() >= y0 and c[:, 0].max() < x1 and c[:, 1].max() < y1)
 
 
+def _in_image(corners_px: np.ndarray, width: int, height: int) -> bool:
+    """Whether a tag's corners (4, 2) all lie in the image (pixel centres at integer coordinates)."""
+    return bool(
+        corners_px[:, 0].min() >= 0.0
+        and corners_px[:, 1].min() >= 0.0
+        and corners_px[:, 0].max() <= width - 1
+        and corners_px[:, 1].max() <= height - 1
+    )
+
+
 def _shifted(d: TagDetection, dx: int, dy: int) -> TagDetection:
     off = np.array([dx, dy], dtype=float)
     return replace(d, corners_px=d.corners_px + off, center_px=d.center_px + off)
@@ -165,7 +178,7 @@ class StereoPipeline:
         cameras: tuple[str, ...] = ("left", "right"),
         max_rms_px: float = 4.0,
         roi: RoiSettings | None = None,
-        parallel: bool | None = None,
+        parallel: bool = False,
     ):
         self.robot = robot
         self.catalogue = Catalogue(objects)
@@ -173,16 +186,10 @@ class StereoPipeline:
         self.options = (options or DetectorOptions()).validated()
         self.detectors = {c: TagDetector(self.options, slot=f"viman/{c}") for c in cameras}
         self.roi = roi or RoiSettings()
-        if os.environ.get("SA_VIMAN_COARSE", "1") != "1":
-            self.roi = replace(self.roi, coarse_decimate=1.0)
-        if os.environ.get("SA_VIMAN_PREDICT", "1") != "1":
-            self.roi = replace(self.roi, motion_residual=None)
         self.coarse: dict[str, TagDetector] = {}
         self._configure_coarse()
         # ``parallel``: one thread per extra camera (the C detector runs without the GIL), the images
         # of a pair searched at once on two cores; else one after the other in the calling thread
-        if parallel is None:
-            parallel = os.environ.get("SA_VIMAN_POOL", "0") == "1"
         self._pool = ThreadPoolExecutor(len(cameras) - 1, "viman-detect") if parallel and len(cameras) > 1 else None
         self.tracker = Tracker(tracker)
         self.max_rms_px = max_rms_px
@@ -195,6 +202,7 @@ class StereoPipeline:
         self._full_done: dict[str, bool] = {}  # camera -> searched whole on this pair
         self._coarse_done: dict[str, bool] = {}  # camera -> searched whole, decimated, on this pair
         self._coarse_due: dict[str, bool] = {}  # camera -> its full search may be the decimated one
+        self._expected: dict[str, int] = {}  # camera -> the last pair's tags expected in the image now
         self._min_side = MIN_DECIMATED_PX + 2  # a window's smallest side (px) at the detector's decimation
         self._whole_due: dict[str, bool] = {}  # camera -> due a search of the whole image on this pair
         self._settled: dict[str, bool] = {}  # camera -> the neck still since the last pair (not since q_ref)
@@ -208,8 +216,8 @@ class StereoPipeline:
         self._ref: dict[str, np.ndarray] = {}  # camera -> block means of the image last searched there
         self._q_ref: dict[str, np.ndarray] = {}  # camera -> the neck at its last full search
         self._still: dict[str, bool] = {}  # camera -> the neck where it was at that search (this pair)
-        # object id -> the detections of its last fit (every camera's, in order) and that fit (None: refused)
-        self._fits: dict[int, tuple[list[TagDetection], ObjectEstimate | None]] = {}
+        # object id -> the detections of its last fit (every camera's, in order), their cameras, the fit (None: refused)
+        self._fits: dict[int, tuple[list[TagDetection], list[str], ObjectEstimate | None]] = {}
 
     def configure(self, options: DetectorOptions) -> DetectorOptions:
         options = options.validated()
@@ -299,7 +307,7 @@ class StereoPipeline:
             for d in dets:
                 if d.tag_id not in found or d.decision_margin > found[d.tag_id].decision_margin:
                     found[d.tag_id] = d
-        if len(found) < len(self._seen.get(camera, ())):
+        if len(found) < self._expected.get(camera, len(self._seen.get(camera, ()))):
             self.searches["lost"] += 1
             return self._full(camera, gray, blocks), gray
         if coarse:  # the whole image looked at: its blocks and the neck become the references
@@ -416,6 +424,7 @@ class StereoPipeline:
                 q_ref is not None and float(cal.K[0, 0]) * float(np.sum(np.abs(q - q_ref))) < self.roi.still_px
             )
             self._tracked_windows[c] = None
+            self._expected.pop(c, None)
             self._settled[c] = self._q_last is not None and float(cal.K[0, 0]) * dq < self.roi.still_px
             # searched whole at least this often, whatever changed
             self._whole_due[c] = self._since_whole.get(c, 0) + 1 >= self.roi.refresh_every
@@ -427,11 +436,14 @@ class StereoPipeline:
                 continue
             extra = float(cal.K[0, 0]) * dq
             corners = self._seen.get(c, [])
-            if corners and dq > 0.0 and self.roi.motion_residual is not None and cal.T_head_camera is not None:
+            moved = extra >= self.roi.still_px
+            if corners and moved and self.roi.motion_residual is not None and cal.T_head_camera is not None:
                 corners = self._predicted(corners, cal, self._q_last, q)
                 extra *= self.roi.motion_residual
             windows = search_windows(corners, cal.width, cal.height, extra, self.roi, min_side)
             self._tracked_windows[c] = windows
+            # a tag the neck's move takes out of the image is not lost: no whole search for it
+            self._expected[c] = sum(_in_image(x, cal.width, cal.height) for x in corners)
             due = since + 1 >= every
             # decimated: the frequent searches for tags left to find, not the seldom whole ones
             self._coarse_due[c] = due and not self._whole_due[c] and every == self.roi.full_every
@@ -485,9 +497,12 @@ class StereoPipeline:
         self, dets: dict[str, list[TagDetection]], cals: dict[str, Calibration], T_head_world: np.ndarray
     ) -> tuple[list[ObjectEstimate], int]:
         """Each object's fit in the head frame, and the unknown tags: an object whose detections are
-        the very ones of its last fit (kept, in every camera) has that fit again, the others are
-        fitted together."""
+        the very ones of its last fit (kept, in every camera), or the same tags in the same cameras
+        with every corner within ``RoiSettings.fit_keep_px`` of them, has that fit again (the head
+        frame moves with the cameras: the same pixels give the same fit); the others are fitted
+        together."""
         by_object: dict[int, list[TagDetection]] = {}
+        cams_of: dict[int, list[str]] = {}  # object id -> the camera of each of its detections
         owner: dict[int, int] = {}  # id() of a detection -> its object's id
         unknown = 0
         for c in self.cameras:
@@ -497,18 +512,15 @@ class StereoPipeline:
                     unknown += 1
                 else:
                     by_object.setdefault(entry[0].object_id, []).append(d)
+                    cams_of.setdefault(entry[0].object_id, []).append(c)
                     owner[id(d)] = entry[0].object_id
         out: dict[int, ObjectEstimate] = {}
         dirty = set()
         for oid, ds in by_object.items():
             cached = self._fits.get(oid)
-            if (
-                cached is not None
-                and len(cached[0]) == len(ds)
-                and all(a is b for a, b in zip(cached[0], ds, strict=True))
-            ):
-                if cached[1] is not None:
-                    out[oid] = cached[1]
+            if cached is not None and self._same_pixels(cached[0], cached[1], ds, cams_of[oid]):
+                if cached[2] is not None:
+                    out[oid] = cached[2]
             else:
                 dirty.add(oid)
         if dirty:
@@ -516,8 +528,25 @@ class StereoPipeline:
             priors = {oid: T_head_world @ tr.T_world_object for oid, tr in self.tracker.tracks.items() if oid in dirty}
             fitted = {e.object_id: e for e in estimate_objects(views, self.catalogue, priors, self.max_rms_px)[0]}
             out.update(fitted)
-        self._fits = {oid: (ds, out.get(oid)) if oid in dirty else self._fits[oid] for oid, ds in by_object.items()}
+        self._fits = {
+            oid: (ds, cams_of[oid], out.get(oid)) if oid in dirty else self._fits[oid] for oid, ds in by_object.items()
+        }
         return [out[oid] for oid in sorted(out)], unknown
+
+    def _same_pixels(
+        self, fitted: list[TagDetection], fitted_cams: list[str], ds: list[TagDetection], cams: list[str]
+    ) -> bool:
+        """Whether detections ``ds`` (in ``cams``) are those of a fit: the very objects, or the same
+        tags in the same cameras with every corner within ``fit_keep_px``."""
+        if len(fitted) != len(ds) or fitted_cams != cams:
+            return False
+        if all(a is b for a, b in zip(fitted, ds, strict=True)):
+            return True
+        keep = self.roi.fit_keep_px
+        return keep > 0.0 and all(
+            a.tag_id == b.tag_id and float(np.abs(a.corners_px - b.corners_px).max()) < keep
+            for a, b in zip(fitted, ds, strict=True)
+        )
 
     def process(
         self,
