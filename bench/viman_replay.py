@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
-import pickle
 import resource
 import sys
 import time
@@ -47,20 +46,23 @@ def load_path(run_dir: Path) -> tuple[str, int, list[JointState]]:
     return scenario, start_ns, joints
 
 
-def render_pairs(run_dir: Path, seconds: float) -> dict:
-    """The stereo pairs (RGB arrays) at 15 Hz along the record's first ``seconds`` of neck path."""
+def render_pairs(run_dir: Path, seconds: float, images: Path | None = None) -> dict:
+    """The stereo pairs (RGB arrays) at 15 Hz along the record's first ``seconds`` of neck path;
+    ``images``: an ``.npz`` of them written by an earlier call (read when present, else written)."""
     from shared_attention.sim.core import SimCore
     from shared_attention.sim.world import load_scenario
 
     scenario, start_ns, joints = load_path(run_dir)
     sc = load_scenario(scenario)
     core = SimCore(sc, start_ns, seed=0)
-    core._ensure_renderer()
+    cached = images is not None and images.exists()
+    if not cached:
+        core._ensure_renderer()
     stamps = np.array([j.stamp_ns for j in joints], dtype=np.int64)
     q = np.array([j.position_rad for j in joints], dtype=float)
     t0 = max(int(stamps[0]), start_ns)
     pairs = []
-    for k in range(int(seconds * CAMERA_HZ)):
+    for k in range(0 if cached else int(seconds * CAMERA_HZ)):
         t = t0 + int(k * 1e9 / CAMERA_HZ)
         if t > stamps[-1]:
             break
@@ -70,6 +72,17 @@ def render_pairs(run_dir: Path, seconds: float) -> dict:
             st.T_world_objects, pan, tilt, core.player.T_world_heads(st), core.player.postures(st)
         )
         pairs.append((t, {"left": left, "right": right}))
+    if cached:
+        z = np.load(images)
+        stamps, left, right = z["stamps_ns"], z["left"], z["right"]
+        pairs = [(int(t), {"left": a, "right": b}) for t, a, b in zip(stamps, left, right, strict=True)]
+    elif images is not None:
+        np.savez(
+            images,
+            stamps_ns=np.array([t for t, _ in pairs], dtype=np.int64),
+            left=np.stack([p["left"] for _, p in pairs]),
+            right=np.stack([p["right"] for _, p in pairs]),
+        )
     cals = {
         c: Calibration(c, m.width, m.height, m.K, np.zeros(5), "plumb_bob", m.T_head_camera)
         for c, m in sc.knowledge.robot.cameras.items()
@@ -141,17 +154,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="shared-attention bench viman_replay", description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path, help="a launch's run directory (its scoring_record.msgpack.gz)")
     ap.add_argument("--seconds", type=float, default=30.0, help="seconds of the record's neck path to render")
-    ap.add_argument("--cache", type=Path, help="rendered pairs kept in this file (read when present)")
+    ap.add_argument("--cache", type=Path, help="rendered pairs kept in this .npz file (read when present)")
     ap.add_argument("--repeat", type=int, default=1, help="replays of the pairs (the processor's median of each)")
     ap.add_argument("--json", type=Path, help="write the result (objects of every pair included) here")
     ap.add_argument("--compare", type=Path, help="a --json of another replay: the objects' differences")
     args = ap.parse_args(argv)
-    if args.cache and args.cache.exists():
-        data = pickle.loads(args.cache.read_bytes())
-    else:
-        data = render_pairs(args.run_dir, args.seconds)
-        if args.cache:
-            args.cache.write_bytes(pickle.dumps(data))
+    data = render_pairs(args.run_dir, args.seconds, args.cache)
     runs = [replay(data) for _ in range(args.repeat)]
     res = runs[-1]
     res["cpu_ms_mean_runs"] = [round(r["cpu_ms_mean"], 3) for r in runs]
