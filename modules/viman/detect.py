@@ -122,6 +122,8 @@ class SafeDetector(pupil_apriltags.Detector):
     """``pupil_apriltags.Detector`` freed in the upstream library's order: the detector first
     (``apriltag_detector_destroy`` clears its families, reading them), then the families."""
 
+    applied: object | None = None  # the TagDetector whose options are set (``set_options``)
+
     def __del__(self) -> None:
         ptr = getattr(self, "tag_detector_ptr", None)
         if ptr is None:
@@ -159,6 +161,15 @@ def shared_detector(
         det = _POOL.get((family, slot))
         if det is None:
             det = _POOL[(family, slot)] = SafeDetector(families=family, nthreads=int(threads))
+    set_options(det, decimate=decimate, sigma=sigma, refine_edges=refine_edges, sharpening=sharpening, threads=threads)
+    return det
+
+
+def set_options(
+    det: SafeDetector, *, decimate: float, sigma: float, refine_edges: bool, sharpening: float, threads: int
+) -> None:
+    """Set a detector's options in place: one C detector (its family's decode table is ~36 MB) then
+    serves several option sets of one thread, e.g. a camera's windows and its decimated searches."""
     c = det.tag_detector_ptr.contents
     c.quad_decimate = float(decimate)
     c.quad_sigma = float(sigma)
@@ -167,7 +178,7 @@ def shared_detector(
     c.nthreads = int(threads)
     det.params["nthreads"] = int(threads)
     quad_params(det).min_cluster_pixels = min_cluster_px(float(decimate))
-    return det
+    det.applied = None  # whose options these are: TagDetector sets itself
 
 
 @dataclass(frozen=True)
@@ -236,7 +247,9 @@ def to_gray(image: np.ndarray) -> np.ndarray:
 
 
 class TagDetector:
-    """A detector for one camera (``slot``), reconfigurable without creating a new C detector."""
+    """A detector for one camera (``slot``), reconfigurable without creating a new C detector. Two
+    TagDetectors of one slot share its C detector, each with its own options (set before a detection
+    when the other one set its own): they must be used from one thread."""
 
     def __init__(self, options: DetectorOptions | None = None, slot: str = "default"):
         self.slot = slot
@@ -256,12 +269,28 @@ class TagDetector:
             threads=options.threads,
         )
         self.options = options
+        self._det.applied = self
         return options
+
+    def _own_options(self) -> None:
+        """The shared C detector set to these options, if another TagDetector of the slot set its own."""
+        if self._det.applied is not self:
+            o = self.options
+            set_options(
+                self._det,
+                decimate=o.decimate,
+                sigma=o.sigma,
+                refine_edges=o.refine_edges,
+                sharpening=o.sharpening,
+                threads=o.threads,
+            )
+            self._det.applied = self
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
         """Detections in an RGB or grey image; ``ValueError`` for one too small for the decimation."""
         gray = to_gray(image)
         check_size(gray.shape[1], gray.shape[0], self.options.decimate)
+        self._own_options()
         out = []
         for d in self._det.detect(gray):
             fam = d.tag_family.decode() if isinstance(d.tag_family, bytes) else str(d.tag_family)

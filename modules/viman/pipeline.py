@@ -236,7 +236,7 @@ class StereoPipeline:
                 if c in self.coarse:
                     self.coarse[c].configure(coarse)
                 else:
-                    self.coarse[c] = TagDetector(coarse, slot=f"viman/{c}/coarse")
+                    self.coarse[c] = TagDetector(coarse, slot=f"viman/{c}")  # the camera's C detector
         else:
             self.coarse = {}
 
