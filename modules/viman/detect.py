@@ -275,16 +275,7 @@ class TagDetector:
     def _own_options(self) -> None:
         """The shared C detector set to these options, if another TagDetector of the slot set its own."""
         if self._det.applied is not self:
-            o = self.options
-            set_options(
-                self._det,
-                decimate=o.decimate,
-                sigma=o.sigma,
-                refine_edges=o.refine_edges,
-                sharpening=o.sharpening,
-                threads=o.threads,
-            )
-            self._det.applied = self
+            self.configure(self.options)
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
         """Detections in an RGB or grey image; ``ValueError`` for one too small for the decimation."""
